@@ -1,0 +1,65 @@
+# piste: two commands do everything on a fresh machine: `make demo` and `make test`.
+SHELL := /bin/bash
+.DEFAULT_GOAL := help
+
+VENV        := .venv
+PY          := $(VENV)/bin/python
+PIP_STAMP   := $(VENV)/.requirements.stamp
+NATIVE_STAMP:= $(VENV)/.native.stamp
+MUJOCO_DIR  := .mujoco/lib
+MUJOCO_LINK := $(MUJOCO_DIR)/libmujoco.so
+# Debian packages: headless rendering (OSMesa) and what the Rust crates link.
+APT_PACKAGES := libosmesa6 pkg-config
+RUST_SOURCES := $(shell find Cargo.toml Cargo.lock .cargo rules sim ipc bindings -path '*/target' -prune -o -path 'rules/fuzz' -prune -o \( -name '*.rs' -o -name '*.toml' -o -name '*.pest' -o -name '*.xml' -o -name '*.py' -o -name '*.pyi' -o -name '*.rules' \) -print 2>/dev/null)
+
+.PHONY: help setup apt demo test test-rust test-python bench clean
+
+help:
+	@echo "make demo   set up, then run piste's main job"
+	@echo "make test   set up, then run every test (Rust, then Python)"
+	@echo "make bench  benchmarks, each a table of ratios measured side by side"
+	@echo "make setup  install everything piste needs (idempotent)"
+
+setup: apt $(PIP_STAMP) $(MUJOCO_LINK) $(NATIVE_STAMP)
+
+apt:
+	@missing=""; for p in $(APT_PACKAGES); do dpkg -s $$p >/dev/null 2>&1 || missing="$$missing $$p"; done; \
+	if [ -n "$$missing" ]; then \
+	  echo "installing Debian packages:$$missing"; \
+	  apt-get update -qq && DEBIAN_FRONTEND=noninteractive apt-get install -y -qq --no-install-recommends $$missing; \
+	fi
+
+$(PIP_STAMP): requirements.txt
+	@test -x $(PY) || python3 -m venv $(VENV)
+	$(VENV)/bin/pip install -q --disable-pip-version-check -r requirements.txt
+	@touch $@
+
+# The MuJoCo library comes from the pinned PyPI wheel; cargo links it through this folder.
+$(MUJOCO_LINK): $(PIP_STAMP)
+	@mkdir -p $(MUJOCO_DIR)
+	@lib=$$($(PY) -c 'import mujoco, pathlib; print(pathlib.Path(mujoco.__file__).parent / "libmujoco.so.3.17.0")'); \
+	test -f "$$lib" || { echo "error: $$lib not found: the mujoco wheel is not the pinned 3.17.0"; exit 1; }; \
+	ln -sfn "$$lib" $(MUJOCO_DIR)/libmujoco.so.3.17.0; ln -sfn libmujoco.so.3.17.0 $@
+
+$(NATIVE_STAMP): $(PIP_STAMP) $(MUJOCO_LINK) $(RUST_SOURCES)
+	cargo build --release --quiet
+	cd bindings && VIRTUAL_ENV=$(CURDIR)/$(VENV) PATH=$(CURDIR)/$(VENV)/bin:$$PATH maturin develop --release --quiet
+	@touch $@
+
+demo: setup
+	$(VENV)/bin/piste demo
+
+test: setup test-rust test-python
+
+test-rust:
+	cargo test --quiet
+
+test-python:
+	$(VENV)/bin/pytest -q
+
+bench: setup
+	$(VENV)/bin/piste bench
+
+clean:
+	cargo clean
+	rm -rf $(VENV) .mujoco

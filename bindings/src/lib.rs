@@ -1,0 +1,1 @@
+//! The Python module `piste._native`.

@@ -1,0 +1,122 @@
+//! The sports' MuJoCo models: one fencer definition placed twice in one arena, with the contact pairs
+//! each sport's targets need. The MJCF is generated from the templates in `sim/models/` so the fencer
+//! exists once in the source; the generated text is what the model hash covers.
+
+use std::sync::Arc;
+
+use mujoco_rs::prelude::*;
+use sha2::{Digest, Sha256};
+
+use crate::error::SimError;
+use crate::layout::Layout;
+
+const ARENA: &str = include_str!("../models/arena.xml");
+const FENCER: &str = include_str!("../models/fencer.xml");
+const MOTORS: &str = include_str!("../models/fencer_motors.xml");
+const FOIL_PAIRS: &str = include_str!("../models/foil_pairs.xml");
+
+/// The fencers' name prefixes in the model, in agent order (left = agent 0, right = agent 1).
+pub const PREFIXES: [&str; 2] = ["left/", "right/"];
+
+/// The models piste ships, by the name a rule file gives.
+pub const SPORT_MODELS: [&str; 3] = ["foil", "epee", "sabre"];
+
+/// Geoms of a fencer that an épée tip can touch: the whole body (the guard, `sword_handle`, is not target).
+const EPEE_TARGETS: [&str; 12] = [
+    "y_slide", "shoulder_pan", "shoulder_lift", "shoulder_turn", "upper_arm_roll", "upper_arm",
+    "elbow_flex", "forearm_roll", "forearm", "wrist_flex", "hat", "x_slide",
+];
+/// Geoms above a sabreur's waist: torso, arms and head.
+const SABRE_TARGETS: [&str; 10] = [
+    "shoulder_pan", "shoulder_lift", "shoulder_turn", "upper_arm_roll", "upper_arm", "elbow_flex",
+    "forearm_roll", "forearm", "wrist_flex", "hat",
+];
+
+/// A compiled sport model, shared by every match that plays it.
+#[derive(Debug)]
+pub struct SportModel {
+    /// The name the rule file gives (`foil`, `epee`, `sabre`).
+    pub sport: String,
+    /// The generated MJCF text.
+    pub xml: String,
+    /// sha256 of `xml`.
+    pub hash: [u8; 32],
+    /// The compiled model; one `MjData` per match refers to it.
+    pub mj: Arc<MjModel>,
+    /// Ids and addresses resolved once from the model's names.
+    pub layout: Layout,
+}
+
+impl SportModel {
+    /// Builds the named sport's model.
+    pub fn load(sport: &str) -> Result<Arc<SportModel>, SimError> {
+        let xml = mjcf(sport)?;
+        let mj = MjModel::from_xml_string(&xml)
+            .map_err(|e| SimError::Model { sport: sport.to_string(), message: e.to_string() })?;
+        let layout = Layout::resolve(&mj)?;
+        let hash = Sha256::digest(xml.as_bytes()).into();
+        Ok(Arc::new(SportModel { sport: sport.to_string(), xml, hash, mj: Arc::new(mj), layout }))
+    }
+}
+
+/// The MJCF text of a sport's arena.
+pub fn mjcf(sport: &str) -> Result<String, SimError> {
+    let extra = match sport {
+        "foil" => String::new(),
+        // Épée: the tip reaches the whole body, so every body geom gets a pair with the opponent's tip.
+        "epee" => tip_pairs(&EPEE_TARGETS, &["sword_tip"]),
+        // Sabre: point and cutting edge both score above the waist, the head included.
+        "sabre" => tip_pairs(&SABRE_TARGETS, &["sword_tip", "sword_blade"]),
+        other => {
+            return Err(SimError::UnknownModel {
+                name: other.to_string(),
+                known: SPORT_MODELS.iter().map(|s| s.to_string()).collect(),
+            });
+        }
+    };
+    let placements = [("0 -1 0", "1 0 0 0", "0 0 1 1", "blade_left"), ("0 1 0", "0 0 0 1", "1 1 0 1", "blade_right")];
+    let mut fencers = String::new();
+    let mut motors = String::new();
+    for (prefix, (pos, quat, hat, blade)) in PREFIXES.iter().zip(placements) {
+        fencers.push_str(
+            &FENCER
+                .replace("{p}", prefix)
+                .replace("{pos}", pos)
+                .replace("{quat}", quat)
+                .replace("{hat_rgba}", hat)
+                .replace("{blade_material}", blade),
+        );
+        motors.push_str(&MOTORS.replace("{p}", prefix));
+    }
+    let contacts = format!("{FOIL_PAIRS}{extra}");
+    Ok(ARENA
+        .replace("{sport}", sport)
+        .replace("{fencers}", &fencers)
+        .replace("{motors}", &motors)
+        .replace("{contacts}", &contacts))
+}
+
+/// Pairs between each fencer's weapon parts and the opponent's target geoms that foil lacks.
+fn tip_pairs(targets: &[&str], parts: &[&str]) -> String {
+    let foil: Vec<(String, String)> = FOIL_PAIRS
+        .lines()
+        .filter_map(|l| {
+            let g1 = l.split("geom1=\"").nth(1)?.split('"').next()?;
+            let g2 = l.split("geom2=\"").nth(1)?.split('"').next()?;
+            Some((g1.to_string(), g2.to_string()))
+        })
+        .collect();
+    let mut out = String::new();
+    for (attacker, defender) in [(0, 1), (1, 0)] {
+        for part in parts {
+            for target in targets {
+                let g1 = format!("{}{part}", PREFIXES[attacker]);
+                let g2 = format!("{}{target}", PREFIXES[defender]);
+                if !foil.iter().any(|(a, b)| (a == &g1 && b == &g2) || (a == &g2 && b == &g1)) {
+                    out.push_str(&format!("  <pair geom1=\"{g1}\" geom2=\"{g2}\"/>\n"));
+                }
+            }
+        }
+    }
+    out
+}
