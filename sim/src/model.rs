@@ -50,7 +50,12 @@ pub struct SportModel {
 impl SportModel {
     /// Builds the named sport's model.
     pub fn load(sport: &str) -> Result<Arc<SportModel>, SimError> {
-        let xml = mjcf(sport)?;
+        Self::from_xml(sport, mjcf(sport)?)
+    }
+
+    /// Compiles a model text of the arena's shape (both fencers with piste's names): for model authors
+    /// trying a variant, and for the tests that show the physics oracle catches one.
+    pub fn from_xml(sport: &str, xml: String) -> Result<Arc<SportModel>, SimError> {
         let mj = MjModel::from_xml_string(&xml)
             .map_err(|e| SimError::Model { sport: sport.to_string(), message: e.to_string() })?;
         let layout = Layout::resolve(&mj)?;

@@ -4,6 +4,8 @@
 //! step from the reference state of the step before (the warm start carried over), within 1e-6 after
 //! that one step, over all 200 steps.
 
+use std::sync::Arc;
+
 use piste_sim::{Arena, NJ, SportModel};
 use serde_json::Value;
 
@@ -49,30 +51,23 @@ fn max_err(a: &[f64], b: &[f64]) -> f64 {
     a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
 }
 
-#[test]
-fn free_running_matches_reference_over_50_steps() {
-    let model = SportModel::load("foil").unwrap();
-    for case in cases() {
-        let mut arena = Arena::new(model.clone());
-        let mut worst = 0.0f64;
-        for t in 0..50 {
+/// The worst joint-position error of each step, free-running over the first 50 steps.
+fn free_running(model: &Arc<SportModel>, case: &Case) -> Vec<f64> {
+    let mut arena = Arena::new(model.clone());
+    (0..50)
+        .map(|t| {
             let a = &case.actions[t];
             arena.step_controls(&a[..NJ], &a[NJ..]);
-            let err = max_err(&both(&arena, Arena::joint_positions), &case.qpos[t]);
-            worst = worst.max(err);
-            assert!(err <= 1e-4, "{}: step {}: joint positions differ by {err:e}", case.name, t + 1);
-        }
-        eprintln!("{}: free-running worst joint error over 50 steps {worst:.2e}", case.name);
-    }
+            max_err(&both(&arena, Arena::joint_positions), &case.qpos[t])
+        })
+        .collect()
 }
 
-#[test]
-fn one_step_restarts_match_reference_over_200_steps() {
-    let model = SportModel::load("foil").unwrap();
-    for case in cases() {
-        let mut arena = Arena::new(model.clone());
-        let mut worst = 0.0f64;
-        for t in 0..case.actions.len() {
+/// The joint-position error after each one-step restart from the reference state of the step before.
+fn restarts(model: &Arc<SportModel>, case: &Case) -> Vec<f64> {
+    let mut arena = Arena::new(model.clone());
+    (0..case.actions.len())
+        .map(|t| {
             if t > 0 {
                 for agent in 0..2 {
                     let q: [f64; NJ] = case.qpos[t - 1][agent * NJ..(agent + 1) * NJ].try_into().unwrap();
@@ -82,10 +77,77 @@ fn one_step_restarts_match_reference_over_200_steps() {
             }
             let a = &case.actions[t];
             arena.step_controls(&a[..NJ], &a[NJ..]);
-            let err = max_err(&both(&arena, Arena::joint_positions), &case.qpos[t]);
-            worst = worst.max(err);
-            assert!(err <= 1e-6, "{}: step {}: joint positions differ by {err:e} after one step", case.name, t + 1);
+            max_err(&both(&arena, Arena::joint_positions), &case.qpos[t])
+        })
+        .collect()
+}
+
+fn worst(errors: &[f64]) -> f64 {
+    errors.iter().copied().fold(0.0, f64::max)
+}
+
+#[test]
+fn free_running_matches_reference_over_50_steps() {
+    let model = SportModel::load("foil").unwrap();
+    for case in cases() {
+        let errors = free_running(&model, &case);
+        for (t, err) in errors.iter().enumerate() {
+            assert!(*err <= 1e-4, "{}: step {}: joint positions differ by {err:e}", case.name, t + 1);
         }
-        eprintln!("{}: restart worst joint error {worst:.2e}", case.name);
+        eprintln!("{}: free-running worst joint error over 50 steps {:.2e}", case.name, worst(&errors));
     }
+}
+
+#[test]
+fn one_step_restarts_match_reference_over_200_steps() {
+    let model = SportModel::load("foil").unwrap();
+    for case in cases() {
+        let errors = restarts(&model, &case);
+        for (t, err) in errors.iter().enumerate() {
+            assert!(*err <= 1e-6, "{}: step {}: joint positions differ by {err:e} after one step", case.name, t + 1);
+        }
+        eprintln!("{}: restart worst joint error {:.2e}", case.name, worst(&errors));
+    }
+}
+
+/// A model text that differs from piste's foil model in one fact must fail one of the two checks.
+fn assert_caught(what: &str, xml: String) {
+    let model = SportModel::from_xml("foil", xml).unwrap();
+    let (mut free, mut restart) = (0.0f64, 0.0f64);
+    for case in cases() {
+        free = free.max(worst(&free_running(&model, &case)));
+        restart = restart.max(worst(&restarts(&model, &case)));
+    }
+    eprintln!("{what}: free-running {free:.2e}, restart {restart:.2e}");
+    assert!(free > 1e-4 || restart > 1e-6, "{what} passed the oracle (free {free:e}, restart {restart:e})");
+}
+
+fn foil_xml() -> String {
+    piste_sim::model::mjcf("foil").unwrap()
+}
+
+fn replace_once(xml: &str, from: &str, to: &str) -> String {
+    assert!(xml.contains(from), "the foil model has no `{from}`");
+    xml.replacen(from, to, 1)
+}
+
+#[test]
+fn oracle_catches_one_percent_more_damping() {
+    assert_caught("damping +1%", replace_once(&foil_xml(), r#"damping="1" limited"#, r#"damping="1.01" limited"#));
+}
+
+#[test]
+fn oracle_catches_one_percent_more_density() {
+    assert_caught("density +1%", replace_once(&foil_xml(), r#"density="300""#, r#"density="303""#));
+}
+
+#[test]
+fn oracle_catches_a_missing_contact_pair() {
+    let pair = r#"<pair geom1="left/sword_blade" geom2="right/sword_blade"/>"#;
+    assert_caught("no blade-on-blade pair", replace_once(&foil_xml(), pair, ""));
+}
+
+#[test]
+fn oracle_catches_another_joint_range() {
+    assert_caught("elbow range", replace_once(&foil_xml(), r#"range="-0.6713 1.65""#, r#"range="-0.6 1.65""#));
 }
