@@ -1,0 +1,240 @@
+//! `piste rules check` and `piste rules run`, as functions that return their text and exit code (the
+//! Python `piste` command calls them through the native module and prints).
+//!
+//! Exit codes: 0 success; 1 the rule file has errors; 2 a usage error (a bad `--set`, an unknown
+//! parameter, an unreadable or malformed events file).
+
+use std::fmt::Write as _;
+use std::path::Path;
+
+use serde_json::Value;
+
+use crate::limits::{MAX_EVENTS_FILE_BYTES, MAX_RUN_STEPS};
+use crate::params::parse_set;
+use crate::referee::{Event, Referee};
+use crate::ruleset::{EventKind, RuleSet};
+use crate::suggest::closest;
+
+/// What a command printed and how it exited.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct CliOutput {
+    /// Standard output.
+    pub stdout: String,
+    /// Standard error.
+    pub stderr: String,
+    /// Exit code.
+    pub code: i32,
+}
+
+impl CliOutput {
+    fn fail(code: i32, stderr: String) -> CliOutput {
+        CliOutput { stdout: String::new(), stderr, code }
+    }
+}
+
+/// `piste rules check FILE`: the summary and exit 0, or every diagnostic and exit 1.
+pub fn check(path: &Path) -> CliOutput {
+    match RuleSet::from_file(path) {
+        Ok(rules) => {
+            let warnings = rules.warnings();
+            let stderr = if warnings.warnings.is_empty() { String::new() } else { warnings.to_string() };
+            CliOutput { stdout: rules.summary(), stderr, code: 0 }
+        }
+        Err(d) => CliOutput::fail(1, d.to_string()),
+    }
+}
+
+/// One scripted event.
+#[derive(Debug, Clone)]
+struct Scripted {
+    step: u32,
+    event_name: String,
+    agent_name: String,
+    event: Event,
+}
+
+/// `piste rules run FILE --events EVENTS.json [--set NAME=VALUE ...] [--json]`: runs the referee
+/// alone on the scripted events until the episode ends, and prints the outcome.
+pub fn run(path: &Path, events_json: &Path, sets: &[String], json: bool) -> CliOutput {
+    let rules = match RuleSet::from_file(path) {
+        Ok(r) => r,
+        Err(d) => return CliOutput::fail(1, d.to_string()),
+    };
+    let mut overrides = Vec::new();
+    for s in sets {
+        match parse_set(s) {
+            Ok(o) => overrides.push(o),
+            Err(e) => return CliOutput::fail(2, format!("error: {e}\n")),
+        }
+    }
+    let params = match rules.resolve_params(&overrides) {
+        Ok(p) => p,
+        Err(e) => return CliOutput::fail(2, format!("error: {e}\n")),
+    };
+    let script = match read_events(&rules, events_json) {
+        Ok(s) => s,
+        Err(msg) => return CliOutput::fail(2, format!("error: {}: {msg}\n", events_json.display())),
+    };
+
+    let mut referee = Referee::new(&rules, &params);
+    // Without events, only timers, `when` rules and conditions on the clock can still change the
+    // match; when none of them can, the run stops instead of stepping to the cap.
+    let clock_conditions = rules
+        .events()
+        .iter()
+        .any(|e| matches!(&e.kind, EventKind::Condition(c) if !c.uses_measure()));
+    let last_event = script.last().map_or(0, |e| e.step);
+    let cap = last_event.saturating_add(MAX_RUN_STEPS);
+    let mut next = 0usize;
+    let mut buf: Vec<Event> = Vec::new();
+    let mut verdict = referee.verdict();
+    while !verdict.done && verdict.step < cap {
+        let step = verdict.step + 1;
+        buf.clear();
+        while next < script.len() && script[next].step == step {
+            buf.push(script[next].event);
+            next += 1;
+        }
+        verdict = referee.step(&buf, None);
+        if !verdict.done && next >= script.len() && !clock_conditions && quiescent(&rules, &referee) {
+            break;
+        }
+    }
+    let ignored: Vec<&Scripted> = script[next..].iter().collect();
+
+    let [left, right] = rules.agent_names();
+    let state = rules.state_name(verdict.state);
+    let winner = verdict.winner.map(|a| rules.agent_names()[a.index()]);
+    let cause = verdict.cause.map(|c| rules.cause_name(c));
+    let mut out = String::new();
+    if json {
+        let mut ign = Vec::new();
+        for e in &ignored {
+            ign.push(format!(
+                "{{\"step\": {}, \"event\": {}, \"agent\": {}}}",
+                e.step,
+                jstr(&e.event_name),
+                jstr(&e.agent_name)
+            ));
+        }
+        let _ = writeln!(
+            out,
+            "{{\"state\": {}, \"winner\": {}, \"cause\": {}, \"decided_step\": {}, \"end_step\": {}, \"rewards\": {{{}: {}, {}: {}}}, \"ignored\": [{}]}}",
+            jstr(state),
+            winner.map_or("null".to_string(), jstr),
+            cause.map_or("null".to_string(), jstr),
+            jopt(verdict.decided_step),
+            jopt(verdict.end_step),
+            jstr(left),
+            jnum(verdict.match_reward[0]),
+            jstr(right),
+            jnum(verdict.match_reward[1]),
+            ign.join(", ")
+        );
+    } else {
+        let _ = writeln!(out, "state: {state}");
+        let _ = writeln!(out, "winner: {}", winner.unwrap_or("none"));
+        let _ = writeln!(out, "cause: {}", cause.unwrap_or("none"));
+        let _ = writeln!(out, "decided_step: {}", verdict.decided_step.map_or("none".to_string(), |s| s.to_string()));
+        let _ = writeln!(out, "end_step: {}", verdict.end_step.map_or("none".to_string(), |s| s.to_string()));
+        let _ = writeln!(out, "score: {} {}, {} {}", left, verdict.score[0], right, verdict.score[1]);
+        let _ = writeln!(out, "rewards: {left} {}, {right} {}", verdict.match_reward[0], verdict.match_reward[1]);
+        if !verdict.done {
+            let _ = writeln!(out, "the episode did not end (stopped at step {})", verdict.step);
+        }
+        for e in &ignored {
+            let _ = writeln!(out, "ignored (after the episode's end): step {} {} {}", e.step, e.event_name, e.agent_name);
+        }
+    }
+    CliOutput { stdout: out, stderr: String::new(), code: 0 }
+}
+
+/// Whether nothing but an event could still change the match: no timer runs and the current state
+/// has no `when` rule.
+fn quiescent(rules: &RuleSet, referee: &Referee) -> bool {
+    let c = &rules.c;
+    let st = &c.states[c.instances[usize::from(referee.verdict().state.0)].decl];
+    !referee.timers_running() && st.rules.iter().all(|r| r.when.is_none())
+}
+
+fn jstr(s: &str) -> String {
+    serde_json::to_string(s).unwrap_or_else(|_| "\"?\"".to_string())
+}
+
+fn jopt(v: Option<u32>) -> String {
+    v.map_or("null".to_string(), |s| s.to_string())
+}
+
+fn jnum(v: f64) -> String {
+    match serde_json::Number::from_f64(v) {
+        Some(n) => n.to_string(),
+        None => "null".to_string(),
+    }
+}
+
+/// Reads and checks EVENTS.json: an array of `{"step": N, "event": NAME, "agent": NAME}`, steps from
+/// 1 and never decreasing.
+fn read_events(rules: &RuleSet, path: &Path) -> Result<Vec<Scripted>, String> {
+    use std::io::Read;
+    let f = std::fs::File::open(path).map_err(|e| format!("cannot read it: {e}"))?;
+    let mut bytes = Vec::new();
+    f.take(MAX_EVENTS_FILE_BYTES + 1).read_to_end(&mut bytes).map_err(|e| format!("cannot read it: {e}"))?;
+    if bytes.len() as u64 > MAX_EVENTS_FILE_BYTES {
+        return Err(format!("it is larger than the {MAX_EVENTS_FILE_BYTES} bytes an events file may have"));
+    }
+    let value: Value = serde_json::from_slice(&bytes).map_err(|e| format!("not valid JSON: {e}"))?;
+    let Value::Array(items) = value else {
+        return Err("expected a JSON array of events, e.g. [{\"step\": 12, \"event\": \"touch\", \"agent\": \"left\"}]".into());
+    };
+    let event_names: Vec<&str> = rules.events().iter().map(|e| e.name.as_str()).collect();
+    let mut out: Vec<Scripted> = Vec::with_capacity(items.len());
+    for (i, item) in items.iter().enumerate() {
+        let at = format!("event {} (index {i})", i + 1);
+        let Value::Object(obj) = item else {
+            return Err(format!("{at}: expected an object with \"step\", \"event\" and \"agent\""));
+        };
+        for k in obj.keys() {
+            if !matches!(k.as_str(), "step" | "event" | "agent") {
+                return Err(format!("{at}: unknown field `{k}` (the fields are \"step\", \"event\", \"agent\")"));
+            }
+        }
+        let step = match obj.get("step") {
+            Some(Value::Number(n)) => match n.as_u64() {
+                Some(0) => return Err(format!("{at}: step 0 does not exist; the first step after a reset is step 1")),
+                Some(s) if s <= u64::from(MAX_RUN_STEPS) => s as u32,
+                Some(s) => return Err(format!("{at}: step {s} is beyond the longest run, {MAX_RUN_STEPS} steps")),
+                None => return Err(format!("{at}: \"step\" must be a whole number from 1, got {n}")),
+            },
+            Some(other) => return Err(format!("{at}: \"step\" must be a whole number from 1, got {other}")),
+            None => return Err(format!("{at}: missing \"step\"")),
+        };
+        let event_name = match obj.get("event") {
+            Some(Value::String(s)) => s.clone(),
+            Some(other) => return Err(format!("{at}: \"event\" must be an event's name, got {other}")),
+            None => return Err(format!("{at}: missing \"event\"")),
+        };
+        let agent_name = match obj.get("agent") {
+            Some(Value::String(s)) => s.clone(),
+            Some(other) => return Err(format!("{at}: \"agent\" must be a fencer's name, got {other}")),
+            None => return Err(format!("{at}: missing \"agent\"")),
+        };
+        let Some(event) = rules.event_by_name(&event_name) else {
+            let hint = closest(&event_name, event_names.iter().copied())
+                .map(|s| format!("; did you mean `{s}`?"))
+                .unwrap_or_else(|| format!("; the events are {}", event_names.join(", ")));
+            return Err(format!("{at}: unknown event `{event_name}`{hint}"));
+        };
+        let Some(agent) = rules.agent_by_name(&agent_name) else {
+            let [l, r] = rules.agent_names();
+            let hint = closest(&agent_name, [l, r]).map(|s| format!("; did you mean `{s}`?")).unwrap_or_default();
+            return Err(format!("{at}: unknown agent `{agent_name}` (the agents are `{l}` and `{r}`){hint}"));
+        };
+        if let Some(prev) = out.last() {
+            if step < prev.step {
+                return Err(format!("{at}: step {step} comes after step {}; list events in step order", prev.step));
+            }
+        }
+        out.push(Scripted { step, event_name, agent_name, event: Event { event, agent } });
+    }
+    Ok(out)
+}

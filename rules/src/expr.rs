@@ -1,0 +1,421 @@
+//! Typed, compiled expressions and their evaluation.
+//!
+//! Expressions are type-checked once, when the rule set compiles, and evaluated without allocating:
+//! a list (distances to a point set, a fencer's actions) is never materialised; list-valued nodes are
+//! read element by element by the reductions (`sum`, `mean`, `min`, `max`) that consume them.
+
+use crate::agent::Agent;
+use crate::ast::BinOp;
+use crate::measure::Measure;
+use crate::timer::TimerState;
+
+/// Length of a list-valued expression.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Len {
+    /// Known when the rules compile (a point set).
+    Fixed(usize),
+    /// Known only from the engine (a fencer's actions).
+    Dynamic,
+}
+
+/// The type of an expression.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Ty {
+    /// A number.
+    Num,
+    /// A truth value.
+    Bool,
+    /// A point in the world (x across the piste, y along it, z up).
+    Point,
+    /// A list of numbers.
+    Nums(Len),
+    /// A list of points.
+    Points(usize),
+    /// A fencer (only as a function argument).
+    Agent,
+    /// A timer (only as a function argument).
+    Timer,
+}
+
+impl Ty {
+    /// The type in a sentence.
+    pub fn describe(self) -> &'static str {
+        match self {
+            Ty::Num => "a number",
+            Ty::Bool => "a truth value",
+            Ty::Point => "a point",
+            Ty::Nums(_) => "a list of numbers",
+            Ty::Points(_) => "a set of points",
+            Ty::Agent => "a fencer",
+            Ty::Timer => "a timer",
+        }
+    }
+}
+
+/// A fencer as an expression names it: relative to the fencer the rule is about, or by name.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum ARef {
+    /// `self`.
+    Me,
+    /// `opponent`.
+    Other,
+    /// A fixed fencer.
+    Fixed(Agent),
+}
+
+impl ARef {
+    /// The fencer meant when the rule is about `me` (`Left` where a rule is about no fencer; the
+    /// validator rejects `self` there, so that default is never observed).
+    pub fn resolve(self, me: Option<Agent>) -> Agent {
+        match self {
+            ARef::Me => me.unwrap_or(Agent::Left),
+            ARef::Other => me.unwrap_or(Agent::Left).opponent(),
+            ARef::Fixed(a) => a,
+        }
+    }
+}
+
+/// One-argument numeric functions (applied element-wise to lists).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum F1 {
+    Exp,
+    Abs,
+    Sqrt,
+    Log,
+}
+
+/// Reductions over numbers and lists of numbers.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Red {
+    Sum,
+    Mean,
+    Min,
+    Max,
+}
+
+/// World axis of a coordinate.
+pub type Axis = usize;
+
+/// A compiled node with its type.
+#[derive(Debug, Clone)]
+pub struct Node {
+    /// Its type.
+    pub ty: Ty,
+    /// What it computes.
+    pub op: Op,
+}
+
+/// What a node computes.
+#[derive(Debug, Clone)]
+pub enum Op {
+    Const(f64),
+    Param(usize),
+    Step,
+    SinceEntry,
+    Score(ARef),
+    Running(usize),
+    Expired(usize),
+    Remaining(usize),
+    Recorded(ARef),
+    Neg(Box<Node>),
+    Not(Box<Node>),
+    Bin(BinOp, Box<Node>, Box<Node>),
+    F1(F1, Box<Node>),
+    Clip(Box<Node>, Box<Node>, Box<Node>),
+    Reduce(Red, Vec<Node>),
+    Centroid(Vec<Node>),
+    Point(ARef, u16),
+    PointSet(ARef, Vec<u16>),
+    Dist(Box<Node>, Box<Node>),
+    Coord(Axis, Box<Node>),
+    Action(ARef),
+    ActionAt(ARef, usize),
+    Prev(usize),
+}
+
+/// Everything an expression may read.
+pub struct Cx<'a> {
+    /// Parameter values, by index.
+    pub params: &'a [f64],
+    /// The step being processed (from 1).
+    pub step: u32,
+    /// Steps since the current state was entered.
+    pub since_entry: u32,
+    /// The fencer the rule is about.
+    pub me: Option<Agent>,
+    /// Touches scored.
+    pub scores: [u32; 2],
+    /// Timers.
+    pub timers: &'a [TimerState],
+    /// The fencer last recorded by `record`.
+    pub recorded: Option<Agent>,
+    /// The bodies, where the engine measures them.
+    pub measure: Option<&'a dyn Measure>,
+    /// `prev` memory of `me` (one value per slot), and whether it holds the previous step.
+    pub prev: &'a [f64],
+    /// Whether `prev` holds values of the previous step.
+    pub prev_valid: bool,
+    /// The expressions inside each `prev(...)`, by slot.
+    pub prev_exprs: &'a [Node],
+}
+
+impl Cx<'_> {
+    fn agent(&self, a: ARef) -> Agent {
+        a.resolve(self.me)
+    }
+}
+
+fn arith(op: BinOp, a: f64, b: f64) -> f64 {
+    match op {
+        BinOp::Add => a + b,
+        BinOp::Sub => a - b,
+        BinOp::Mul => a * b,
+        BinOp::Div => a / b,
+        BinOp::Pow => a.powf(b),
+        _ => f64::NAN,
+    }
+}
+
+fn f1(f: F1, x: f64) -> f64 {
+    match f {
+        F1::Exp => x.exp(),
+        F1::Abs => x.abs(),
+        F1::Sqrt => x.sqrt(),
+        F1::Log => x.ln(),
+    }
+}
+
+/// `clip(x, lo, hi)`: `x` limited to `[lo, hi]`; NaN stays NaN (f64::clamp panics on lo > hi).
+fn clip(x: f64, lo: f64, hi: f64) -> f64 {
+    if x.is_nan() {
+        x
+    } else {
+        x.max(lo).min(hi)
+    }
+}
+
+impl Node {
+    /// The value of a `Num` (or `Bool`, as 1 or 0) node.
+    pub fn num(&self, cx: &Cx<'_>) -> f64 {
+        match &self.op {
+            Op::Const(v) => *v,
+            Op::Param(i) => cx.params.get(*i).copied().unwrap_or(0.0),
+            Op::Step => f64::from(cx.step),
+            Op::SinceEntry => f64::from(cx.since_entry),
+            Op::Score(a) => f64::from(cx.scores[cx.agent(*a).index()]),
+            Op::Remaining(t) => f64::from(cx.timers.get(*t).map_or(0, |s| s.remaining(cx.step))),
+            Op::Neg(x) => -x.num(cx),
+            Op::Bin(op, l, r) if self.ty == Ty::Num => arith(*op, l.num(cx), r.num(cx)),
+            Op::F1(f, x) => f1(*f, x.num(cx)),
+            Op::Clip(x, lo, hi) => clip(x.num(cx), lo.num(cx), hi.num(cx)),
+            Op::Reduce(red, args) => reduce(*red, args, cx),
+            Op::Dist(a, b) => dist(a.point(cx), b.point(cx)),
+            Op::Coord(axis, p) => p.point(cx)[*axis],
+            Op::ActionAt(a, i) => cx.measure.and_then(|m| m.action(cx.agent(*a)).get(*i).copied()).unwrap_or(0.0),
+            Op::Prev(slot) => {
+                if cx.prev_valid {
+                    cx.prev.get(*slot).copied().unwrap_or(0.0)
+                } else {
+                    // No previous step: the quantity's current value, so differences start at 0.
+                    cx.prev_exprs.get(*slot).map_or(0.0, |e| e.num(cx))
+                }
+            }
+            _ if self.ty == Ty::Bool => f64::from(u8::from(self.truth(cx))),
+            _ => f64::NAN,
+        }
+    }
+
+    /// The value of a `Bool` node. Both sides of `and`/`or` are evaluated (no short cut), so that
+    /// every evaluation costs the same and reads the same memory.
+    pub fn truth(&self, cx: &Cx<'_>) -> bool {
+        match &self.op {
+            Op::Not(x) => !x.truth(cx),
+            Op::Running(t) => cx.timers.get(*t).is_some_and(TimerState::running),
+            Op::Expired(t) => cx.timers.get(*t).is_some_and(|s| s.expired),
+            Op::Recorded(a) => cx.recorded == Some(cx.agent(*a)),
+            Op::Bin(op, l, r) => match op {
+                BinOp::And => {
+                    let (a, b) = (l.truth(cx), r.truth(cx));
+                    a && b
+                }
+                BinOp::Or => {
+                    let (a, b) = (l.truth(cx), r.truth(cx));
+                    a || b
+                }
+                BinOp::Lt => l.num(cx) < r.num(cx),
+                BinOp::Le => l.num(cx) <= r.num(cx),
+                BinOp::Gt => l.num(cx) > r.num(cx),
+                BinOp::Ge => l.num(cx) >= r.num(cx),
+                BinOp::Eq => l.num(cx) == r.num(cx),
+                BinOp::Ne => l.num(cx) != r.num(cx),
+                _ => false,
+            },
+            _ => false,
+        }
+    }
+
+    /// The value of a `Point` node.
+    pub fn point(&self, cx: &Cx<'_>) -> [f64; 3] {
+        match &self.op {
+            Op::Point(a, p) => cx.measure.map_or([0.0; 3], |m| m.point(cx.agent(*a), crate::PointId(*p))),
+            Op::Centroid(args) => {
+                let mut sum = [0.0; 3];
+                let mut n = 0usize;
+                for arg in args {
+                    match arg.ty {
+                        Ty::Points(k) => {
+                            for i in 0..k {
+                                let p = arg.point_at(i, cx);
+                                add3(&mut sum, p);
+                            }
+                            n += k;
+                        }
+                        _ => {
+                            add3(&mut sum, arg.point(cx));
+                            n += 1;
+                        }
+                    }
+                }
+                let n = n.max(1) as f64;
+                [sum[0] / n, sum[1] / n, sum[2] / n]
+            }
+            _ => [0.0; 3],
+        }
+    }
+
+    /// Element `i` of a `Points` node.
+    pub fn point_at(&self, i: usize, cx: &Cx<'_>) -> [f64; 3] {
+        match &self.op {
+            Op::PointSet(a, ps) => match (cx.measure, ps.get(i)) {
+                (Some(m), Some(p)) => m.point(cx.agent(*a), crate::PointId(*p)),
+                _ => [0.0; 3],
+            },
+            _ => [0.0; 3],
+        }
+    }
+
+    /// Length of a list node (1 for a scalar).
+    pub fn len(&self, cx: &Cx<'_>) -> usize {
+        match self.ty {
+            Ty::Nums(Len::Fixed(n)) | Ty::Points(n) => n,
+            Ty::Nums(Len::Dynamic) => self.dynamic_len(cx),
+            _ => 1,
+        }
+    }
+
+    fn dynamic_len(&self, cx: &Cx<'_>) -> usize {
+        match &self.op {
+            Op::Action(a) => cx.measure.map_or(0, |m| m.action(cx.agent(*a)).len()),
+            Op::Neg(x) | Op::F1(_, x) | Op::Coord(_, x) => x.len(cx),
+            Op::Clip(x, _, _) => x.len(cx),
+            Op::Bin(_, l, r) => {
+                if matches!(l.ty, Ty::Nums(Len::Dynamic)) {
+                    l.len(cx)
+                } else {
+                    r.len(cx)
+                }
+            }
+            _ => 0,
+        }
+    }
+
+    /// Element `i` of a `Nums` node; a scalar node gives its value for every `i` (broadcasting).
+    pub fn elem(&self, i: usize, cx: &Cx<'_>) -> f64 {
+        if !matches!(self.ty, Ty::Nums(_)) {
+            return self.num(cx);
+        }
+        match &self.op {
+            Op::Neg(x) => -x.elem(i, cx),
+            Op::Bin(op, l, r) => arith(*op, l.elem(i, cx), r.elem(i, cx)),
+            Op::F1(f, x) => f1(*f, x.elem(i, cx)),
+            Op::Clip(x, lo, hi) => clip(x.elem(i, cx), lo.num(cx), hi.num(cx)),
+            Op::Action(a) => cx.measure.and_then(|m| m.action(cx.agent(*a)).get(i).copied()).unwrap_or(0.0),
+            Op::Coord(axis, p) => p.point_at(i, cx)[*axis],
+            Op::Dist(a, b) => {
+                let pa = if a.ty == Ty::Point { a.point(cx) } else { a.point_at(i, cx) };
+                let pb = if b.ty == Ty::Point { b.point(cx) } else { b.point_at(i, cx) };
+                dist(pa, pb)
+            }
+            _ => f64::NAN,
+        }
+    }
+}
+
+fn add3(sum: &mut [f64; 3], p: [f64; 3]) {
+    sum[0] += p[0];
+    sum[1] += p[1];
+    sum[2] += p[2];
+}
+
+fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
+    let (dx, dy, dz) = (a[0] - b[0], a[1] - b[1], a[2] - b[2]);
+    (dx * dx + dy * dy + dz * dz).sqrt()
+}
+
+/// A reduction over all elements of all arguments, in order. `min`/`max` propagate NaN (a NaN
+/// anywhere is a bug in the measurement and should show), `mean` of nothing is NaN.
+fn reduce(red: Red, args: &[Node], cx: &Cx<'_>) -> f64 {
+    let mut acc = match red {
+        Red::Sum | Red::Mean => 0.0,
+        Red::Min => f64::INFINITY,
+        Red::Max => f64::NEG_INFINITY,
+    };
+    let mut n = 0usize;
+    for arg in args {
+        let len = if matches!(arg.ty, Ty::Nums(_)) { arg.len(cx) } else { 1 };
+        for i in 0..len {
+            let v = arg.elem(i, cx);
+            n += 1;
+            acc = match red {
+                Red::Sum | Red::Mean => acc + v,
+                Red::Min => {
+                    if v.is_nan() || acc.is_nan() { f64::NAN } else { acc.min(v) }
+                }
+                Red::Max => {
+                    if v.is_nan() || acc.is_nan() { f64::NAN } else { acc.max(v) }
+                }
+            };
+        }
+    }
+    match red {
+        Red::Mean => acc / n as f64,
+        _ if n == 0 => f64::NAN,
+        _ => acc,
+    }
+}
+
+impl Node {
+    /// Whether evaluating this node reads the bodies (points or actions).
+    pub fn uses_measure(&self, prev_exprs: &[Node]) -> bool {
+        let mut found = false;
+        self.visit(&mut |n| {
+            if matches!(n.op, Op::Point(..) | Op::PointSet(..) | Op::Action(_) | Op::ActionAt(..)) {
+                found = true;
+            }
+            if let Op::Prev(s) = n.op {
+                if prev_exprs.get(s).is_some_and(|e| e.uses_measure(prev_exprs)) {
+                    found = true;
+                }
+            }
+        });
+        found
+    }
+
+    fn visit(&self, f: &mut dyn FnMut(&Node)) {
+        f(self);
+        match &self.op {
+            Op::Neg(x) | Op::Not(x) | Op::F1(_, x) | Op::Coord(_, x) => x.visit(f),
+            Op::Bin(_, a, b) | Op::Dist(a, b) => {
+                a.visit(f);
+                b.visit(f);
+            }
+            Op::Clip(a, b, c) => {
+                a.visit(f);
+                b.visit(f);
+                c.visit(f);
+            }
+            Op::Reduce(_, args) | Op::Centroid(args) => args.iter().for_each(|a| a.visit(f)),
+            _ => {}
+        }
+    }
+}

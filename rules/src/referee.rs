@@ -1,0 +1,494 @@
+//! The referee: runs a compiled rule set one step at a time.
+//!
+//! One step, in this order:
+//! 1. the step's events: those handed in (engine contacts or scripted events of any kind) and the
+//!    `when` events the referee evaluates for both fencers;
+//! 2. in the order of the file's `priority`: for each event, the left fencer's then the right's; for
+//!    each timer, its expiry if due. Each is offered to the current state, whose first matching rule
+//!    (file order, `by` filter, guard) is taken;
+//! 3. the current state's `when` rules (at most one is taken per step);
+//! 4. the shaped reward terms of both fencers (when the bodies are measured), then `prev` memory;
+//! 5. if this is the episode's last step (the first decisive step plus `end after`), the match
+//!    rewards of the terminal state reached.
+//!
+//! `step` allocates nothing: all buffers are sized in `new`.
+
+use std::hash::Hasher;
+use std::sync::Arc;
+
+use crate::agent::Agent;
+use crate::expr::{ARef, Cx};
+use crate::measure::Measure;
+use crate::params::{Params, steps_of};
+use crate::ruleset::{CAction, CRule, CauseId, Compiled, Dur, EventId, EventKind, RuleSet, Src, StateId, WhoC};
+use crate::timer::TimerState;
+
+/// The match as the referee sees it after a step.
+#[derive(Clone, Copy, Debug, PartialEq)]
+pub struct Verdict {
+    /// The step just processed (0 after a reset).
+    pub step: u32,
+    /// The current state.
+    pub state: StateId,
+    /// A decisive event has happened (a terminal state was entered).
+    pub decided: bool,
+    /// This step is the episode's last step (the engine sets `terminated`).
+    pub done: bool,
+    /// The winner of the current terminal state (`None` for a draw, a foul, a timeout, or undecided).
+    pub winner: Option<Agent>,
+    /// Why the current terminal state was reached.
+    pub cause: Option<CauseId>,
+    /// The step of the first decisive event.
+    pub decided_step: Option<u32>,
+    /// The episode's last step, once decided.
+    pub end_step: Option<u32>,
+    /// Match rewards, paid once, on the last step; 0 otherwise.
+    pub match_reward: [f64; 2],
+    /// Touches scored.
+    pub score: [u32; 2],
+    /// The rules put both fencers back on guard this step: the engine resets their poses before the
+    /// next step.
+    pub on_guard: bool,
+}
+
+/// An event of one step: which event, for which fencer.
+#[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
+pub struct Event {
+    /// The event.
+    pub event: EventId,
+    /// The fencer it fired for.
+    pub agent: Agent,
+}
+
+/// Runs one match of a rule set.
+#[derive(Clone)]
+pub struct Referee {
+    c: Arc<Compiled>,
+    params: Vec<f64>,
+    step: u32,
+    state: StateId,
+    entered: u32,
+    timers: Vec<TimerState>,
+    scores: [u32; 2],
+    recorded: Option<Agent>,
+    decided_step: Option<u32>,
+    end_step: Option<u32>,
+    done: bool,
+    on_guard: bool,
+    match_reward: [f64; 2],
+    prev_mem: [Vec<f64>; 2],
+    prev_step: Option<u32>,
+    prev_scratch: Vec<f64>,
+    fired: Vec<[bool; 2]>,
+    terms: [Vec<f64>; 2],
+    reward: [f64; 2],
+    verdict: Verdict,
+}
+
+impl std::fmt::Debug for Referee {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Referee")
+            .field("rules", &self.c.root_name)
+            .field("step", &self.step)
+            .field("state", &self.c.instances[usize::from(self.state.0)].name)
+            .field("scores", &self.scores)
+            .field("decided_step", &self.decided_step)
+            .field("end_step", &self.end_step)
+            .finish()
+    }
+}
+
+impl Referee {
+    /// A referee at step 0 in the initial state. `params` should come from this rule set
+    /// (`default_params`, `resolve_params`); values of another rule set are matched by name, and a
+    /// parameter they lack keeps its default.
+    pub fn new(rules: &RuleSet, params: &Params) -> Referee {
+        let c = rules.c.clone();
+        let values: Vec<f64> = if params.names() == &c.param_names[..] {
+            params.values().to_vec()
+        } else {
+            c.params.iter().map(|p| params.get(&p.name).unwrap_or(p.default)).collect()
+        };
+        let slots = c.prev_exprs.len();
+        let n_terms = c.terms.len();
+        let mut r = Referee {
+            params: values,
+            step: 0,
+            state: c.initial,
+            entered: 0,
+            timers: vec![TimerState::default(); c.timers.len()],
+            scores: [0; 2],
+            recorded: None,
+            decided_step: None,
+            end_step: None,
+            done: false,
+            on_guard: false,
+            match_reward: [0.0; 2],
+            prev_mem: [vec![0.0; slots], vec![0.0; slots]],
+            prev_step: None,
+            prev_scratch: vec![0.0; slots],
+            fired: vec![[false; 2]; c.events.len()],
+            terms: [vec![0.0; n_terms], vec![0.0; n_terms]],
+            reward: [0.0; 2],
+            verdict: Verdict {
+                step: 0,
+                state: c.initial,
+                decided: false,
+                done: false,
+                winner: None,
+                cause: None,
+                decided_step: None,
+                end_step: None,
+                match_reward: [0.0; 2],
+                score: [0; 2],
+                on_guard: false,
+            },
+            c,
+        };
+        r.reset();
+        r
+    }
+
+    /// Back to the initial state at step 0, and the `at start` actions run.
+    pub fn reset(&mut self) {
+        self.step = 0;
+        self.state = self.c.initial;
+        self.entered = 0;
+        self.timers.iter_mut().for_each(|t| *t = TimerState::default());
+        self.scores = [0; 2];
+        self.recorded = None;
+        self.decided_step = None;
+        self.end_step = None;
+        self.done = false;
+        self.on_guard = false;
+        self.match_reward = [0.0; 2];
+        for m in &mut self.prev_mem {
+            m.iter_mut().for_each(|v| *v = 0.0);
+        }
+        self.prev_step = None;
+        for t in &mut self.terms {
+            t.iter_mut().for_each(|v| *v = 0.0);
+        }
+        self.reward = [0.0; 2];
+        let c = self.c.clone();
+        for a in &c.start_actions {
+            self.act(a, None);
+        }
+        self.on_guard = false;
+        self.verdict = self.make_verdict();
+    }
+
+    /// Advances one step (the first call after a reset is step 1). `events` are this step's events;
+    /// duplicates count once, their order does not matter (the file's `priority` decides). With
+    /// `measure`, the `when` events over the bodies and the shaped terms are evaluated too; without
+    /// it shaped terms are 0. After the episode's last step, returns the final verdict and changes
+    /// nothing.
+    pub fn step(&mut self, events: &[Event], measure: Option<&dyn Measure>) -> Verdict {
+        if self.done {
+            return self.verdict;
+        }
+        let c = self.c.clone();
+        self.step = self.step.saturating_add(1);
+        let now = self.step;
+        self.on_guard = false;
+        self.match_reward = [0.0; 2];
+        for f in &mut self.fired {
+            *f = [false; 2];
+        }
+
+        // 1. The step's events.
+        for e in events {
+            let i = usize::from(e.event.0);
+            if let Some(decl) = c.events.get(i) {
+                let target = decl.parent.map_or(i, |p| usize::from(p.0));
+                self.fired[target][e.agent.index()] = true;
+            }
+        }
+        for (i, decl) in c.events.iter().enumerate() {
+            if let EventKind::Condition(cond) = &decl.kind {
+                if measure.is_none() && cond.uses_measure {
+                    continue;
+                }
+                for a in Agent::BOTH {
+                    if cond.node.truth(&self.cx(Some(a), measure)) {
+                        self.fired[i][a.index()] = true;
+                    }
+                }
+            }
+        }
+
+        // 2. In priority order.
+        for src in &c.priority {
+            match *src {
+                Src::Event(e) => {
+                    for a in Agent::BOTH {
+                        if self.fired[usize::from(e.0)][a.index()] {
+                            self.offer(&c, *src, Some(a), measure);
+                        }
+                    }
+                }
+                Src::Timer(t) => {
+                    if self.timers[t].take_expiry(now) {
+                        self.offer(&c, *src, None, measure);
+                    }
+                }
+            }
+        }
+
+        // 3. `when` rules.
+        self.whens(&c, measure);
+
+        // 4. Shaped terms and `prev` memory.
+        for a in Agent::BOTH {
+            for (k, term) in c.terms.iter().enumerate() {
+                let v = match measure {
+                    Some(_) => {
+                        let cx = self.cx(Some(a), measure);
+                        let w = self.params.get(term.weight_index).copied().unwrap_or(0.0);
+                        let sign = if term.penalty { -1.0 } else { 1.0 };
+                        sign * w * term.expr.num(&cx)
+                    }
+                    None => 0.0,
+                };
+                self.terms[a.index()][k] = v;
+            }
+        }
+        if measure.is_some() && !c.prev_exprs.is_empty() {
+            for a in Agent::BOTH {
+                for (slot, e) in c.prev_exprs.iter().enumerate() {
+                    let v = e.num(&self.cx(Some(a), measure));
+                    self.prev_scratch[slot] = v;
+                }
+                let (mem, scratch) = (&mut self.prev_mem[a.index()], &self.prev_scratch);
+                mem.copy_from_slice(scratch);
+            }
+            self.prev_step = Some(now);
+        }
+
+        // 5. The end.
+        if self.end_step.is_some_and(|end| now >= end) {
+            self.done = true;
+            self.match_reward = self.match_rewards(&c);
+        }
+        for a in Agent::BOTH {
+            let mut r = self.match_reward[a.index()];
+            for v in &self.terms[a.index()] {
+                r += v;
+            }
+            self.reward[a.index()] = r;
+        }
+        self.verdict = self.make_verdict();
+        self.verdict
+    }
+
+    /// The verdict of the last step (or of the reset).
+    pub fn verdict(&self) -> Verdict {
+        self.verdict
+    }
+
+    /// This step's weighted shaped terms of that fencer, in `reward_terms()` order (penalties are
+    /// negative).
+    pub fn term_values(&self, agent: Agent) -> &[f64] {
+        &self.terms[agent.index()]
+    }
+
+    /// This step's reward of that fencer: the match reward plus the term values, added in that order.
+    pub fn reward(&self, agent: Agent) -> f64 {
+        self.reward[agent.index()]
+    }
+
+    /// The parameter values this referee runs with, in `RuleSet::params` order.
+    pub fn param_values(&self) -> &[f64] {
+        &self.params
+    }
+
+    /// Feeds every dynamic bit to `h`: step, state, entry step, timers, scores, the recorded fencer,
+    /// decision and end steps, the last verdict's rewards and flags, the shaped terms and the `prev`
+    /// memory (floats by their bits).
+    pub fn hash_state<H: Hasher>(&self, h: &mut H) {
+        h.write_u32(self.step);
+        h.write_u16(self.state.0);
+        h.write_u32(self.entered);
+        for t in &self.timers {
+            h.write_u32(t.expires_at.map_or(u32::MAX, |x| x));
+            h.write_u8(u8::from(t.running()));
+            h.write_u8(u8::from(t.expired));
+        }
+        h.write_u32(self.scores[0]);
+        h.write_u32(self.scores[1]);
+        h.write_u8(self.recorded.map_or(2, |a| a as u8));
+        h.write_u32(self.decided_step.map_or(u32::MAX, |x| x));
+        h.write_u32(self.end_step.map_or(u32::MAX, |x| x));
+        h.write_u8(u8::from(self.done));
+        h.write_u8(u8::from(self.on_guard));
+        for v in self.match_reward.iter().chain(&self.reward) {
+            h.write_u64(v.to_bits());
+        }
+        for t in &self.terms {
+            for v in t {
+                h.write_u64(v.to_bits());
+            }
+        }
+        h.write_u32(self.prev_step.map_or(u32::MAX, |x| x));
+        for m in &self.prev_mem {
+            for v in m {
+                h.write_u64(v.to_bits());
+            }
+        }
+    }
+
+    /// Whether any timer runs.
+    pub(crate) fn timers_running(&self) -> bool {
+        self.timers.iter().any(TimerState::running)
+    }
+
+    fn cx<'a>(&'a self, me: Option<Agent>, measure: Option<&'a dyn Measure>) -> Cx<'a> {
+        let who = me.unwrap_or(Agent::Left).index();
+        Cx {
+            params: &self.params,
+            step: self.step,
+            since_entry: self.step.saturating_sub(self.entered),
+            me,
+            scores: self.scores,
+            timers: &self.timers,
+            recorded: self.recorded,
+            measure,
+            prev: &self.prev_mem[who],
+            prev_valid: self.prev_step.is_some() && self.prev_step == self.step.checked_sub(1),
+            prev_exprs: &self.c.prev_exprs,
+        }
+    }
+
+    fn owner(&self) -> Option<Agent> {
+        self.c.instances[usize::from(self.state.0)].owner
+    }
+
+    /// Offers an event (for `agent`) or a timer expiry (`agent` None) to the current state.
+    fn offer(&mut self, c: &Compiled, src: Src, agent: Option<Agent>, measure: Option<&dyn Measure>) {
+        let inst = &c.instances[usize::from(self.state.0)];
+        let decl = &c.states[inst.decl];
+        let me = if decl.per_fencer { inst.owner } else { agent };
+        for rule in &decl.rules {
+            if rule.source != Some(src) {
+                continue;
+            }
+            if let (Some(by), Some(a)) = (rule.by, agent) {
+                if by.resolve(me) != a {
+                    continue;
+                }
+            }
+            if let Some(g) = &rule.guard {
+                if !g.truth(&self.cx(me, measure)) {
+                    continue;
+                }
+            }
+            self.take(c, rule, me);
+            return;
+        }
+    }
+
+    /// The first `when` rule of the current state that holds, if any, is taken.
+    fn whens(&mut self, c: &Compiled, measure: Option<&dyn Measure>) {
+        let inst = &c.instances[usize::from(self.state.0)];
+        let decl = &c.states[inst.decl];
+        let owner = self.owner();
+        for rule in &decl.rules {
+            let Some(when) = &rule.when else { continue };
+            let candidates: [Option<Agent>; 2] =
+                if rule.for_each { [Some(Agent::Left), Some(Agent::Right)] } else { [owner, None] };
+            let tries = if rule.for_each { 2 } else { 1 };
+            for me in candidates.iter().take(tries).copied() {
+                let cx = self.cx(me, measure);
+                let holds = when.truth(&cx) && rule.guard.as_ref().is_none_or(|g| g.truth(&cx));
+                if holds {
+                    self.take(c, rule, me);
+                    return;
+                }
+            }
+        }
+    }
+
+    fn take(&mut self, c: &Compiled, rule: &CRule, me: Option<Agent>) {
+        for a in &rule.actions {
+            self.act(a, me);
+        }
+        if let Some(t) = rule.target {
+            let decl = &c.states[t.decl];
+            let offset = match (decl.per_fencer, t.arg) {
+                (true, Some(arg)) => arg.resolve(me).index() as u16,
+                _ => 0,
+            };
+            self.state = StateId(decl.base + offset);
+            self.entered = self.step;
+            if decl.terminal && self.decided_step.is_none() {
+                self.decided_step = Some(self.step);
+                let extra = match c.end_after {
+                    Dur::Steps(n) => n,
+                    Dur::Param(p) => steps_of(self.params.get(p).copied().unwrap_or(0.0)),
+                };
+                self.end_step = Some(self.step.saturating_add(extra));
+            }
+        }
+    }
+
+    fn act(&mut self, a: &CAction, me: Option<Agent>) {
+        match *a {
+            CAction::Start(t, d) => {
+                let steps = match d {
+                    Dur::Steps(n) => n,
+                    Dur::Param(p) => steps_of(self.params.get(p).copied().unwrap_or(0.0)),
+                };
+                self.timers[t].start(self.step, steps);
+            }
+            CAction::Stop(t) => self.timers[t].stop(),
+            CAction::Score(who, n) => match who {
+                WhoC::Both => {
+                    self.scores[0] = self.scores[0].saturating_add(n);
+                    self.scores[1] = self.scores[1].saturating_add(n);
+                }
+                WhoC::One(r) => {
+                    let i = r.resolve(me).index();
+                    self.scores[i] = self.scores[i].saturating_add(n);
+                }
+            },
+            CAction::Record(r) => self.recorded = Some(r.resolve(me)),
+            CAction::OnGuard => self.on_guard = true,
+        }
+    }
+
+    fn match_rewards(&self, c: &Compiled) -> [f64; 2] {
+        let inst = &c.instances[usize::from(self.state.0)];
+        let decl = &c.states[inst.decl];
+        let Some(rewards) = &decl.rewards else { return [0.0; 2] };
+        let me = inst.owner;
+        let cx = self.cx(me, None);
+        let (a, b) = (rewards[0].num(&cx), rewards[1].num(&cx));
+        match (decl.rewards_relative, me) {
+            (true, Some(Agent::Right)) => [b, a],
+            _ => [a, b],
+        }
+    }
+
+    fn make_verdict(&self) -> Verdict {
+        let inst = &self.c.instances[usize::from(self.state.0)];
+        let decl = &self.c.states[inst.decl];
+        let (winner, cause) = if decl.terminal {
+            (decl.winner.map(|w: ARef| w.resolve(inst.owner)), decl.cause)
+        } else {
+            (None, None)
+        };
+        Verdict {
+            step: self.step,
+            state: self.state,
+            decided: self.decided_step.is_some(),
+            done: self.done,
+            winner,
+            cause,
+            decided_step: self.decided_step,
+            end_step: self.end_step,
+            match_reward: self.match_reward,
+            score: self.scores,
+            on_guard: self.on_guard,
+        }
+    }
+}

@@ -1,0 +1,352 @@
+//! The compiled rule set: what the engine and the referee read. Built by compile.rs; immutable and
+//! shared (an `Arc`) between every referee made from it.
+
+use std::path::Path;
+use std::sync::Arc;
+
+use crate::agent::Agent;
+use crate::diagnostics::{Diagnostics, SourceFile, Span};
+use crate::error::RulesError;
+use crate::expr::{ARef, Node};
+use crate::params::{ParamDecl, Params, check_value};
+use crate::source::{Root, load};
+use crate::suggest::closest;
+
+/// Index into `RuleSet::points`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct PointId(pub u16);
+/// Index into `RuleSet::events`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct EventId(pub u16);
+/// Index into `RuleSet::reward_terms`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct TermId(pub u16);
+/// A state of the match (a per-fencer state has one id per fencer).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct StateId(pub u16);
+/// Why a terminal state was reached (`touch`, `foul`, ...).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
+pub struct CauseId(pub u16);
+
+/// A boolean condition over the measured bodies, compiled; evaluated by the referee.
+#[derive(Clone)]
+pub struct Condition {
+    pub(crate) node: Node,
+    pub(crate) uses_measure: bool,
+    pub(crate) text: String,
+}
+
+impl Condition {
+    /// The condition as written in the rule file.
+    pub fn text(&self) -> &str {
+        &self.text
+    }
+
+    /// Whether it reads the bodies (points, actions). One that does not (a condition on `step`) is
+    /// also evaluated when the referee runs alone.
+    pub fn uses_measure(&self) -> bool {
+        self.uses_measure
+    }
+}
+
+impl std::fmt::Debug for Condition {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(f, "Condition({})", self.text)
+    }
+}
+
+/// What makes an event fire. The engine detects `Contact` (and, where it has such geoms,
+/// `ArenaContact`) events and reports them; the referee evaluates `Condition`s itself and derives
+/// `AnyOf` events from their alternatives. An engine ignores the kinds it does not know.
+#[derive(Debug, Clone)]
+#[non_exhaustive]
+pub enum EventKind {
+    /// Fires for fencer A when a physics contact joins one of A's `parts` (own geoms, e.g.
+    /// sword_tip) with one of the opponent's `targets` (opponent geoms); if `height_between` is
+    /// Some((lo, hi)) the contact point's world z must lie between the z of the opponent's points lo
+    /// and hi (either order). The engine checks contacts after every physics substep.
+    Contact { parts: Vec<PointId>, targets: Vec<PointId>, height_between: Option<(PointId, PointId)> },
+    /// Fires for fencer A at the end of a step when the boolean expression, evaluated with self = A,
+    /// holds. Evaluated by the referee.
+    Condition(Condition),
+    /// An event written as several contact patterns joined by `|`: it fires when any alternative
+    /// does. Each alternative is a `Contact` event of its own (named `NAME.1`, `NAME.2`, ...) whose
+    /// `parent` is this event; the engine reports the alternatives, the referee maps them here.
+    AnyOf(Vec<EventId>),
+    /// Fires for fencer A when one of A's `parts` touches one of the arena's geoms named in `arena`
+    /// (world geoms, not a fencer's). None of the shipped sports uses it.
+    ArenaContact { parts: Vec<PointId>, arena: Vec<String> },
+}
+
+/// An event as compiled.
+#[derive(Debug, Clone)]
+pub struct EventDecl {
+    /// Its name (`touch`; an alternative of a `|` event is `touch.1`, `touch.2`, ...).
+    pub name: String,
+    /// What makes it fire.
+    pub kind: EventKind,
+    /// For an alternative of a `|` event: the event it stands for.
+    pub parent: Option<EventId>,
+    /// Where it was declared.
+    pub span: Option<Span>,
+}
+
+/// A shaped reward term.
+#[derive(Debug, Clone)]
+pub struct RewardTermDecl {
+    /// Its name (`agent_near`).
+    pub name: String,
+    /// The parameter that weighs it (`w_agent_near`); 0 switches the term off.
+    pub weight: String,
+    /// Whether it is a penalty: its weighted value is `-weight * value`, else `+weight * value`.
+    pub penalty: bool,
+    /// The expression as written.
+    pub text: String,
+    pub(crate) weight_index: usize,
+    pub(crate) expr: Node,
+    /// Where it was declared.
+    pub span: Span,
+}
+
+/// A step count in an action or in `end after`.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Dur {
+    Steps(u32),
+    Param(usize),
+}
+
+/// Who an action or a reward speaks of.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum WhoC {
+    Both,
+    One(ARef),
+}
+
+/// An action, compiled.
+#[derive(Debug, Clone)]
+pub(crate) enum CAction {
+    Start(usize, Dur),
+    Stop(usize),
+    Score(WhoC, u32),
+    Record(ARef),
+    OnGuard,
+}
+
+/// What a step applies, in priority order.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum Src {
+    Event(EventId),
+    Timer(usize),
+}
+
+/// The state a transition enters.
+#[derive(Debug, Clone, Copy)]
+pub(crate) struct CTarget {
+    pub decl: usize,
+    pub arg: Option<ARef>,
+}
+
+/// A transition, compiled.
+#[derive(Debug, Clone)]
+pub(crate) struct CRule {
+    /// `on SOURCE [by WHO]`; `None` for `when`.
+    pub source: Option<Src>,
+    pub by: Option<ARef>,
+    /// The `when` condition.
+    pub when: Option<Node>,
+    pub guard: Option<Node>,
+    pub actions: Vec<CAction>,
+    pub target: Option<CTarget>,
+    /// For a `when` rule of a plain state that mentions `self`: tried for each fencer in turn.
+    pub for_each: bool,
+}
+
+/// A state block, compiled (a per-fencer block stands for two states).
+#[derive(Debug, Clone)]
+pub(crate) struct CState {
+    pub name: String,
+    pub per_fencer: bool,
+    pub terminal: bool,
+    pub reachable: bool,
+    pub from_include: bool,
+    /// The first `StateId` of this block (the `Left` instance of a per-fencer block).
+    pub base: u16,
+    pub winner: Option<ARef>,
+    pub cause: Option<CauseId>,
+    /// Match reward of each fencer (evaluated when paid, on the last step).
+    pub rewards: Option<[Node; 2]>,
+    /// Whether `rewards` are [self, opponent] (written with `self`/`opponent`) rather than by agent index.
+    pub rewards_relative: bool,
+    pub rules: Vec<CRule>,
+    pub span: Span,
+}
+
+/// One state instance.
+#[derive(Debug, Clone)]
+pub(crate) struct StateInst {
+    pub name: String,
+    pub decl: usize,
+    pub owner: Option<Agent>,
+}
+
+/// Everything compiled.
+#[derive(Debug)]
+pub(crate) struct Compiled {
+    pub sources: Arc<Vec<SourceFile>>,
+    pub root_name: String,
+    pub hash: [u8; 32],
+    pub agents: [String; 2],
+    pub model: String,
+    pub params: Vec<ParamDecl>,
+    pub param_names: Arc<[String]>,
+    pub points: Vec<String>,
+    pub events: Vec<EventDecl>,
+    pub timers: Vec<String>,
+    pub terms: Vec<RewardTermDecl>,
+    pub states: Vec<CState>,
+    pub instances: Vec<StateInst>,
+    pub causes: Vec<String>,
+    pub priority: Vec<Src>,
+    pub start_actions: Vec<CAction>,
+    pub end_after: Dur,
+    pub initial: StateId,
+    pub prev_exprs: Vec<Node>,
+    pub warnings: Vec<crate::diagnostics::Diagnostic>,
+}
+
+/// A compiled rule file with its includes. Cheap to clone (shared).
+#[derive(Debug, Clone)]
+pub struct RuleSet {
+    pub(crate) c: Arc<Compiled>,
+}
+
+impl RuleSet {
+    /// Loads, parses, validates and compiles a rule file; includes resolve relative to the including
+    /// file. On failure, every problem found.
+    pub fn from_file(path: impl AsRef<Path>) -> Result<RuleSet, Diagnostics> {
+        crate::compile::compile(load(Root::File(path.as_ref())))
+    }
+
+    /// The same for text in memory; `file_name` is shown in diagnostics and is where includes resolve
+    /// from (relative to its folder).
+    #[allow(clippy::should_implement_trait)]
+    pub fn from_str(source: &str, file_name: &str) -> Result<RuleSet, Diagnostics> {
+        crate::compile::compile(load(Root::Text { text: source, name: file_name }))
+    }
+
+    /// The agents' names, by `Agent::index`.
+    pub fn agent_names(&self) -> [&str; 2] {
+        [&self.c.agents[0], &self.c.agents[1]]
+    }
+
+    /// The agent of that name.
+    pub fn agent_by_name(&self, name: &str) -> Option<Agent> {
+        self.c.agents.iter().position(|a| a == name).and_then(Agent::from_index)
+    }
+
+    /// The sport model the file names (`foil`, `epee`, `sabre`).
+    pub fn model(&self) -> &str {
+        &self.c.model
+    }
+
+    /// SHA-256 over the file and all its includes, in load order (see `source::Loaded::hash`).
+    pub fn source_hash(&self) -> [u8; 32] {
+        self.c.hash
+    }
+
+    /// The parameters, in file order.
+    pub fn params(&self) -> &[ParamDecl] {
+        &self.c.params
+    }
+
+    /// Every parameter at its default.
+    pub fn default_params(&self) -> Params {
+        Params::new(self.c.param_names.clone(), self.c.params.iter().map(|p| p.default).collect())
+    }
+
+    /// The defaults with `overrides` applied in order (a later one for the same name wins).
+    pub fn resolve_params(&self, overrides: &[(String, f64)]) -> Result<Params, RulesError> {
+        let mut values: Vec<f64> = self.c.params.iter().map(|p| p.default).collect();
+        for (name, value) in overrides {
+            let Some(i) = self.c.params.iter().position(|p| &p.name == name) else {
+                let suggestion = closest(name, self.c.params.iter().map(|p| p.name.as_str())).map(str::to_string);
+                return Err(RulesError::UnknownParam { name: name.clone(), suggestion });
+            };
+            check_value(&self.c.params[i], *value)?;
+            values[i] = *value;
+        }
+        Ok(Params::new(self.c.param_names.clone(), values))
+    }
+
+    /// Every per-fencer model name (geom or site, without a fencer prefix) any event or expression
+    /// refers to; `PointId` indexes this list.
+    pub fn points(&self) -> &[String] {
+        &self.c.points
+    }
+
+    /// The events; `EventId` indexes this list. Declared events come first, in file order; the
+    /// alternatives of `|` events follow.
+    pub fn events(&self) -> &[EventDecl] {
+        &self.c.events
+    }
+
+    /// The event of that name.
+    pub fn event_by_name(&self, name: &str) -> Option<EventId> {
+        self.c.events.iter().position(|e| e.name == name).map(|i| EventId(i as u16))
+    }
+
+    /// The shaped reward terms, in file order; `TermId` indexes this list.
+    pub fn reward_terms(&self) -> &[RewardTermDecl] {
+        &self.c.terms
+    }
+
+    /// The timers' names, in file order.
+    pub fn timers(&self) -> &[String] {
+        &self.c.timers
+    }
+
+    /// The number of states (a per-fencer state counts twice).
+    pub fn state_count(&self) -> usize {
+        self.c.instances.len()
+    }
+
+    /// A state's name: `idle`, or `hit(left)` for a per-fencer state.
+    pub fn state_name(&self, s: StateId) -> &str {
+        self.c.instances.get(usize::from(s.0)).map_or("?", |i| i.name.as_str())
+    }
+
+    /// The state of that name.
+    pub fn state_by_name(&self, name: &str) -> Option<StateId> {
+        self.c.instances.iter().position(|i| i.name == name).map(|i| StateId(i as u16))
+    }
+
+    /// Whether a state is terminal.
+    pub fn is_terminal(&self, s: StateId) -> bool {
+        self.c.instances.get(usize::from(s.0)).is_some_and(|i| self.c.states[i.decl].terminal)
+    }
+
+    /// The initial state.
+    pub fn initial_state(&self) -> StateId {
+        self.c.initial
+    }
+
+    /// A cause's name.
+    pub fn cause_name(&self, c: CauseId) -> &str {
+        self.c.causes.get(usize::from(c.0)).map_or("?", String::as_str)
+    }
+
+    /// Every cause, by `CauseId`.
+    pub fn causes(&self) -> &[String] {
+        &self.c.causes
+    }
+
+    /// Warnings found while compiling (the rule set is usable).
+    pub fn warnings(&self) -> Diagnostics {
+        Diagnostics { errors: Vec::new(), warnings: self.c.warnings.clone(), sources: self.c.sources.clone() }
+    }
+
+    /// The text `piste rules check` prints.
+    pub fn summary(&self) -> String {
+        crate::summary::summary(self)
+    }
+}

@@ -1,0 +1,205 @@
+//! Loading a rule file and its includes: size caps, UTF-8, include resolution relative to the
+//! including file, cycle detection, and the source hash.
+
+use std::path::{Path, PathBuf};
+
+use sha2::{Digest, Sha256};
+
+use crate::ast::{FileAst, Item};
+use crate::diagnostics::{Diagnostic, SourceFile, Span};
+use crate::limits::{MAX_FILE_BYTES, MAX_FILES, MAX_INCLUDE_DEPTH, MAX_TOTAL_BYTES};
+use crate::parser::parse_file;
+
+/// Every file of a rule set, parsed, in load order: each file's includes come before it, so a later
+/// file's declarations override an earlier file's (a variant overrides what it includes).
+#[derive(Debug, Default)]
+pub struct Loaded {
+    /// The files' names and texts, in load order (the index is `Span::file`).
+    pub sources: Vec<SourceFile>,
+    /// The parsed files, by the same index (`None` where reading or parsing failed).
+    pub asts: Vec<Option<FileAst>>,
+    /// Load order of the files whose declarations count: includes first, the root last.
+    pub order: Vec<usize>,
+    /// Problems found while loading.
+    pub errors: Vec<Diagnostic>,
+    total_bytes: usize,
+    /// Canonical paths of the files loaded, by index (for de-duplication and cycles).
+    keys: Vec<Option<PathBuf>>,
+}
+
+/// Where the root text comes from.
+pub enum Root<'a> {
+    /// A file on disk.
+    File(&'a Path),
+    /// Text handed over directly, shown under `name`.
+    Text { text: &'a str, name: &'a str },
+}
+
+/// Loads the root and, depth first, everything it includes.
+pub fn load(root: Root<'_>) -> Loaded {
+    let mut l = Loaded::default();
+    match root {
+        Root::File(path) => {
+            let name = path.display().to_string();
+            match read_file(path) {
+                Ok(text) => {
+                    let key = std::fs::canonicalize(path).ok();
+                    l.add(name, text, key, path.parent().map(Path::to_path_buf), &mut Vec::new(), None);
+                }
+                Err(msg) => {
+                    l.sources.push(SourceFile { name: name.clone(), text: String::new() });
+                    l.asts.push(None);
+                    l.keys.push(None);
+                    l.errors.push(Diagnostic::error(format!("cannot read `{name}`: {msg}"), None));
+                }
+            }
+        }
+        Root::Text { text, name } => {
+            if text.len() > MAX_FILE_BYTES {
+                l.sources.push(SourceFile { name: name.to_string(), text: String::new() });
+                l.asts.push(None);
+                l.keys.push(None);
+                l.errors.push(too_big(name, text.len() as u64));
+                return l;
+            }
+            let dir = Path::new(name).parent().map(Path::to_path_buf);
+            l.add(name.to_string(), text.to_string(), None, dir, &mut Vec::new(), None);
+        }
+    }
+    l
+}
+
+fn too_big(name: &str, len: u64) -> Diagnostic {
+    Diagnostic::error(format!("`{name}` is {len} bytes, more than the {MAX_FILE_BYTES} a rule file may have"), None)
+}
+
+/// Reads a file with the size cap checked before reading, and UTF-8 checked after.
+fn read_file(path: &Path) -> Result<String, String> {
+    use std::io::Read;
+    let meta = std::fs::metadata(path).map_err(|e| e.to_string())?;
+    if meta.is_dir() {
+        return Err("it is a directory".into());
+    }
+    let f = std::fs::File::open(path).map_err(|e| e.to_string())?;
+    // Read at most one byte past the cap: the metadata length of a pipe or a growing file can lie.
+    let mut bytes = Vec::new();
+    f.take(MAX_FILE_BYTES as u64 + 1).read_to_end(&mut bytes).map_err(|e| e.to_string())?;
+    if bytes.len() > MAX_FILE_BYTES {
+        return Err(format!(
+            "it is {} bytes, more than the {MAX_FILE_BYTES} a rule file may have",
+            meta.len().max(bytes.len() as u64)
+        ));
+    }
+    String::from_utf8(bytes).map_err(|e| {
+        let at = e.utf8_error().valid_up_to();
+        format!("it is not valid UTF-8 (the first bad byte is at offset {at})")
+    })
+}
+
+impl Loaded {
+    /// Parses `text` as file number `sources.len()` and loads its includes; `stack` holds the indices
+    /// of the files that include this one (to detect cycles).
+    fn add(
+        &mut self,
+        name: String,
+        text: String,
+        key: Option<PathBuf>,
+        dir: Option<PathBuf>,
+        stack: &mut Vec<usize>,
+        _from: Option<&Span>,
+    ) -> usize {
+        let index = self.sources.len();
+        self.total_bytes += text.len();
+        let parsed = parse_file(&text, index);
+        self.sources.push(SourceFile { name, text });
+        self.keys.push(key);
+        let ast = match parsed {
+            Ok(ast) => ast,
+            Err(d) => {
+                self.errors.push(d);
+                self.asts.push(None);
+                self.order.push(index);
+                return index;
+            }
+        };
+        let includes: Vec<(String, Span)> = ast
+            .items
+            .iter()
+            .filter_map(|i| match i {
+                Item::Include { path, span } => Some((path.clone(), span.clone())),
+                _ => None,
+            })
+            .collect();
+        self.asts.push(Some(ast));
+        stack.push(index);
+        for (rel, span) in includes {
+            self.include(&rel, &span, dir.as_deref(), stack);
+        }
+        stack.pop();
+        self.order.push(index);
+        index
+    }
+
+    fn include(&mut self, rel: &str, span: &Span, dir: Option<&Path>, stack: &mut Vec<usize>) {
+        if stack.len() >= MAX_INCLUDE_DEPTH {
+            self.errors.push(Diagnostic::error(
+                format!("includes nest deeper than {MAX_INCLUDE_DEPTH} files"),
+                Some(span.clone()),
+            ));
+            return;
+        }
+        let path = match dir {
+            Some(d) if !d.as_os_str().is_empty() => d.join(rel),
+            _ => PathBuf::from(rel),
+        };
+        let key = std::fs::canonicalize(&path).ok();
+        if let Some(k) = &key {
+            if let Some(pos) = self.keys.iter().position(|x| x.as_ref() == Some(k)) {
+                if stack.contains(&pos) {
+                    self.errors.push(
+                        Diagnostic::error(format!("include cycle: `{rel}` includes this file again"), Some(span.clone()))
+                            .with_label("this include closes the cycle"),
+                    );
+                }
+                // Already loaded (a diamond): its declarations count once, where they were first loaded.
+                return;
+            }
+        }
+        if self.sources.len() >= MAX_FILES {
+            self.errors.push(Diagnostic::error(
+                format!("the rule set loads more than {MAX_FILES} files"),
+                Some(span.clone()),
+            ));
+            return;
+        }
+        match read_file(&path) {
+            Ok(text) => {
+                if self.total_bytes + text.len() > MAX_TOTAL_BYTES {
+                    self.errors.push(Diagnostic::error(
+                        format!("the rule set's files add up to more than {MAX_TOTAL_BYTES} bytes"),
+                        Some(span.clone()),
+                    ));
+                    return;
+                }
+                let sub_dir = path.parent().map(Path::to_path_buf);
+                self.add(path.display().to_string(), text, key, sub_dir, stack, Some(span));
+            }
+            Err(msg) => self.errors.push(
+                Diagnostic::error(format!("cannot include `{rel}`: {msg}"), Some(span.clone()))
+                    .with_note(format!("looked for {}", path.display())),
+            ),
+        }
+    }
+
+    /// SHA-256 over every loaded file in load order, each as its byte length (u64, little endian)
+    /// and its bytes. Names are left out so that moving a folder keeps the hash.
+    pub fn hash(&self) -> [u8; 32] {
+        let mut h = Sha256::new();
+        for &i in &self.order {
+            let text = &self.sources[i].text;
+            h.update((text.len() as u64).to_le_bytes());
+            h.update(text.as_bytes());
+        }
+        h.finalize().into()
+    }
+}

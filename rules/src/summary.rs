@@ -1,0 +1,118 @@
+//! The text `piste rules check` prints for a rule set that compiles.
+
+use std::fmt::Write as _;
+
+use crate::ruleset::{Dur, EventKind, RuleSet, Src};
+
+fn fmt_num(v: f64) -> String {
+    format!("{v}")
+}
+
+fn names(rules: &RuleSet, ids: &[crate::PointId]) -> String {
+    let n: Vec<&str> = ids.iter().map(|p| rules.points()[usize::from(p.0)].as_str()).collect();
+    if n.len() == 1 { n[0].to_string() } else { format!("{{{}}}", n.join(", ")) }
+}
+
+/// Describes an event kind in the language's own words.
+pub fn describe_event(rules: &RuleSet, kind: &EventKind) -> String {
+    match kind {
+        EventKind::Contact { parts, targets, height_between } => {
+            let mut s = format!("contact self.{} -> opponent.{}", names(rules, parts), names(rules, targets));
+            if let Some((lo, hi)) = height_between {
+                let p = rules.points();
+                let _ = write!(s, " height between opponent.{} and opponent.{}", p[usize::from(lo.0)], p[usize::from(hi.0)]);
+            }
+            s
+        }
+        EventKind::Condition(c) => format!("when {}", c.text()),
+        EventKind::AnyOf(ids) => {
+            let alts: Vec<&str> = ids.iter().map(|i| rules.events()[usize::from(i.0)].name.as_str()).collect();
+            format!("any of {}", alts.join(" | "))
+        }
+        EventKind::ArenaContact { parts, arena } => {
+            let a = if arena.len() == 1 { arena[0].clone() } else { format!("{{{}}}", arena.join(", ")) };
+            format!("contact self.{} -> arena.{a}", names(rules, parts))
+        }
+    }
+}
+
+pub fn summary(rules: &RuleSet) -> String {
+    let c = &rules.c;
+    let mut s = String::new();
+    let hash: String = c.hash.iter().map(|b| format!("{b:02x}")).collect();
+    let _ = writeln!(s, "{}: ok", c.root_name);
+    let _ = writeln!(s, "model: {}", c.model);
+    let _ = writeln!(s, "agents: {}, {}", c.agents[0], c.agents[1]);
+    let files: Vec<&str> = c.sources.iter().map(|f| f.name.as_str()).collect();
+    let _ = writeln!(s, "files: {}", files.join(", "));
+    let _ = writeln!(s, "source hash: {hash}");
+
+    let _ = writeln!(s, "\nevents ({}):", c.events.iter().filter(|e| e.parent.is_none()).count());
+    let width = c.events.iter().map(|e| e.name.len()).max().unwrap_or(0);
+    for e in &c.events {
+        let indent = if e.parent.is_some() { "    " } else { "  " };
+        let _ = writeln!(s, "{indent}{:width$}  {}", e.name, describe_event(rules, &e.kind));
+    }
+
+    let _ = writeln!(s, "\ntimers ({}):", c.timers.len());
+    for t in &c.timers {
+        let _ = writeln!(s, "  {t}");
+    }
+    let order: Vec<String> = c
+        .priority
+        .iter()
+        .map(|p| match p {
+            Src::Event(e) => c.events[usize::from(e.0)].name.clone(),
+            Src::Timer(t) => format!("{} (timer)", c.timers[*t]),
+        })
+        .collect();
+    let _ = writeln!(s, "\npriority on one step: {}", order.join(" > "));
+
+    let _ = writeln!(s, "\nstates ({}):", c.states.iter().filter(|st| st.reachable).count());
+    let initial = &c.instances[usize::from(c.initial.0)];
+    for (i, st) in c.states.iter().enumerate() {
+        let name = if st.per_fencer { format!("{}(self)", st.name) } else { st.name.clone() };
+        let mut tags = Vec::new();
+        if initial.decl == i {
+            tags.push("initial".to_string());
+        }
+        if st.terminal {
+            tags.push("terminal".to_string());
+            let w = match st.winner {
+                None => "none".to_string(),
+                Some(crate::expr::ARef::Me) => "self".to_string(),
+                Some(crate::expr::ARef::Other) => "opponent".to_string(),
+                Some(crate::expr::ARef::Fixed(a)) => c.agents[a.index()].clone(),
+            };
+            tags.push(format!("winner {w}"));
+            if let Some(cause) = st.cause {
+                tags.push(format!("cause {}", c.causes[usize::from(cause.0)]));
+            }
+        }
+        if !st.reachable {
+            tags.push("unused (from an included file)".to_string());
+        }
+        let _ = writeln!(s, "  {name:20} {}", tags.join(", "));
+    }
+    let end = match c.end_after {
+        Dur::Steps(n) => format!("{n}"),
+        Dur::Param(p) => format!("{} = {}", c.params[p].name, fmt_num(c.params[p].default)),
+    };
+    let _ = writeln!(s, "episode end: the first decisive step + {end} steps");
+
+    let _ = writeln!(s, "\nparameters ({}):", c.params.len());
+    let width = c.params.iter().map(|p| p.name.len()).max().unwrap_or(0);
+    for p in &c.params {
+        let unit = if p.counts_steps { "  (steps)" } else { "" };
+        let _ = writeln!(s, "  {:width$} = {}{unit}", p.name, fmt_num(p.default));
+    }
+
+    let _ = writeln!(s, "\nreward terms ({}):", c.terms.len());
+    for t in &c.terms {
+        let sign = if t.penalty { "-" } else { "+" };
+        let w = c.params[t.weight_index].default;
+        let _ = writeln!(s, "  {sign} {} * {}  ({} = {})", t.weight, t.name, t.weight, fmt_num(w));
+        let _ = writeln!(s, "      {} = {}", t.name, t.text);
+    }
+    s
+}
