@@ -32,5 +32,6 @@ pub use measure::Measure;
 pub use params::{ParamDecl, Params, parse_set};
 pub use referee::{Event, Referee, Verdict};
 pub use ruleset::{CauseId, Condition, EventDecl, EventId, EventKind, PointId, RewardTermDecl, RuleSet, StateId, TermId};
+pub use suggest::closest;
 pub use summary::describe_event;
 pub use timer::TimerState;

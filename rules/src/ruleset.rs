@@ -315,6 +315,11 @@ impl RuleSet {
         self.c.instances.get(usize::from(s.0)).map_or("?", |i| i.name.as_str())
     }
 
+    /// The fencer a per-fencer state instance belongs to (`hit(left)`: left); `None` for a plain state.
+    pub fn state_owner(&self, s: StateId) -> Option<Agent> {
+        self.c.instances.get(usize::from(s.0)).and_then(|i| i.owner)
+    }
+
     /// The state of that name.
     pub fn state_by_name(&self, name: &str) -> Option<StateId> {
         self.c.instances.iter().position(|i| i.name == name).map(|i| StateId(i as u16))
