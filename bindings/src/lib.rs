@@ -1,1 +1,15 @@
-//! The Python module `piste._native`.
+//! The Python module `piste._native`: the engine inside the learner's process. The public Python
+//! package `piste` is written on top of it; nothing here is meant to be imported directly.
+
+use pyo3::prelude::*;
+
+mod cli;
+mod errors;
+
+#[pymodule]
+fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    cli::register(m)?;
+    m.add("MUJOCO_VERSION", piste_sim::MUJOCO_VERSION)?;
+    m.add("VERSION", env!("CARGO_PKG_VERSION"))?;
+    Ok(())
+}

@@ -15,8 +15,8 @@ pub enum SimError {
     #[error("the model has no {kind} named `{name}`")]
     MissingName { kind: String, name: String },
     /// A rule file refers to a point or geom the sport's model lacks.
-    #[error("rule file {rules}: event `{event}` refers to `{name}`, which the `{sport}` model does not have{hint}")]
-    UnboundName { rules: String, event: String, name: String, sport: String, hint: String },
+    #[error("{place} refers to `{name}`, which the `{sport}` model does not have{hint}")]
+    UnboundName { place: String, name: String, sport: String, hint: String },
     /// An action array of the wrong length.
     #[error("{who}'s action has {got} values; the {sport} fencer has {expected} motors")]
     ActionShape { who: String, expected: usize, got: usize, sport: String },

@@ -27,6 +27,12 @@ pub struct FencerIds {
     pub ctrl_range: [[f64; 2]; NJ],
     /// The body that carries the torso geom (and the reference points).
     pub torso_body: usize,
+    /// The torso geom, whose centre the observation measures from.
+    pub torso_geom: usize,
+    /// The sword's tip geom.
+    pub tip_geom: usize,
+    /// The reference points in observation order: target1, target2, target0 (the shoulders, then the stomach).
+    pub target_geoms: [usize; 3],
 }
 
 /// A point of a fencer the rules or the observation measure: a geom, a site or a body.
@@ -52,6 +58,9 @@ impl Layout {
                 motor: [0; NJ],
                 ctrl_range: [[0.0; 2]; NJ],
                 torso_body: 0,
+                torso_geom: 0,
+                tip_geom: 0,
+                target_geoms: [0; 3],
             };
             let ffi = m.ffi();
             for (i, joint) in JOINTS.iter().enumerate() {
@@ -67,6 +76,10 @@ impl Layout {
                 ids.motor[i] = a;
             }
             ids.torso_body = id(m, MjtObjBase::mjOBJ_BODY, &format!("{prefix}torso"))?;
+            let geom = |name: &str| id(m, MjtObjBase::mjOBJ_GEOM, &format!("{prefix}{name}"));
+            ids.torso_geom = geom("shoulder_pan")?;
+            ids.tip_geom = geom("sword_tip")?;
+            ids.target_geoms = [geom("target1")?, geom("target2")?, geom("target0")?];
             Ok(ids)
         };
         Ok(Layout { fencers: [fencer(PREFIXES[0])?, fencer(PREFIXES[1])?] })

@@ -4,11 +4,27 @@
 //! a match to the bit.
 
 pub mod arena;
+pub mod batch;
+pub mod cli;
 pub mod error;
+pub mod events;
+pub mod hash;
 pub mod layout;
+pub mod r#match;
+pub mod replay;
 pub mod model;
+pub mod observation;
+pub mod opponent;
+pub mod rng;
+pub mod tally;
 
 pub use arena::{Arena, FRAME_SKIP};
 pub use error::SimError;
 pub use layout::{JOINTS, NJ};
 pub use model::SportModel;
+pub use observation::OBS_SIZE;
+pub use r#match::{Fault, Match, MatchSpec, Outcome, Snapshot};
+pub use batch::{Batch, BatchSpec, Controller, EnvInfo, Outputs};
+
+/// The MuJoCo version piste links (the PyPI wheel's library).
+pub const MUJOCO_VERSION: &str = "3.17.0";

@@ -1,0 +1,138 @@
+"""The `piste` command. Subcommands that run the engine are carried out in Rust (piste._native);
+this module parses arguments, resolves sport names to rule files and prints."""
+
+from __future__ import annotations
+
+import argparse
+import sys
+from pathlib import Path
+
+from piste import _native
+from piste.errors import PisteError
+from piste.sports import SPORTS, sport_path
+
+OPPONENTS = ("stationary", "random", "lunge", "retreat")
+
+
+def _emit(result: tuple[str, str, int]) -> int:
+    stdout, stderr, code = result
+    if stdout:
+        sys.stdout.write(stdout)
+    if stderr:
+        sys.stderr.write(stderr)
+    return code
+
+
+def _rules(value: str) -> Path:
+    """A rule file path, or the name of a shipped sport."""
+    try:
+        return sport_path(value)
+    except PisteError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+def _non_negative_int(value: str) -> int:
+    try:
+        n = int(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, not {value!r}") from None
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, not {n}")
+    return n
+
+
+def _positive_int(value: str) -> int:
+    n = _non_negative_int(value)
+    if n == 0:
+        raise argparse.ArgumentTypeError("expected a number >= 1, not 0")
+    return n
+
+
+def _seed(value: str) -> int:
+    n = _non_negative_int(value)
+    if n >= 2**64:
+        raise argparse.ArgumentTypeError(f"a seed is below 2**64, not {n}")
+    return n
+
+
+def _noise(value: str) -> float:
+    try:
+        r = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, not {value!r}") from None
+    if not (r >= 0.0 and r < float("inf")):
+        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, not {value}")
+    return r
+
+
+def _parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(prog="piste", description="A deterministic physics arena for two-player sports.")
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+
+    rules = sub.add_parser("rules", help="check a rule file, or run its referee on scripted events")
+    rsub = rules.add_subparsers(dest="rules_command", required=True, metavar="ACTION")
+    check = rsub.add_parser("check", help="print a rule file's summary, or every diagnostic")
+    check.add_argument("file", type=Path)
+    run = rsub.add_parser("run", help="run the referee alone on an event list")
+    run.add_argument("file", type=Path)
+    run.add_argument("--events", type=Path, required=True, help='JSON list: [{"step": 12, "event": "touch", "agent": "left"}, ...]')
+    run.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE")
+    run.add_argument("--json", action="store_true")
+
+    sim = sub.add_parser("simulate", help="play seeded matches between built-in opponents")
+    sim.add_argument("--rules", type=_rules, default="foil", help=f"a rule file or one of {', '.join(SPORTS)}")
+    sim.add_argument("--seed", type=_seed, default=0)
+    sim.add_argument("--episodes", type=_positive_int, default=10)
+    sim.add_argument("--n-envs", type=_positive_int, default=1)
+    sim.add_argument("--threads", type=_positive_int, default=1)
+    sim.add_argument("--left", choices=OPPONENTS, default="random")
+    sim.add_argument("--right", choices=OPPONENTS, default="random")
+    sim.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE")
+    sim.add_argument("--random-init", type=_noise, default=0.0, help="start noise U(-r, r) on joint states")
+    sim.add_argument("--record", type=Path, metavar="DIR", help="write a replay of every match into DIR")
+    sim.add_argument("--json", action="store_true")
+
+    replay = sub.add_parser("replay", help="work with replay files")
+    rpsub = replay.add_subparsers(dest="replay_command", required=True, metavar="ACTION")
+    verify = rpsub.add_parser("verify", help="re-simulate a replay and compare its state hashes")
+    verify.add_argument("file", type=Path)
+    verify.add_argument("--rules", type=Path, help="the rule file (default: the path the replay recorded)")
+
+    sub.add_parser("demo", help="piste's main job as it stands: seeded matches and their outcome tables")
+    return p
+
+
+def demo() -> int:
+    """Seeded foil matches between the built-in opponents, with their outcome tables."""
+    foil = str(sport_path("foil"))
+    print("piste demo: seeded foil matches in the Rust engine (each table from left's view)\n")
+    code = 0
+    for left, right, episodes in (("lunge", "stationary", 20), ("random", "random", 20), ("lunge", "retreat", 10)):
+        code |= _emit(_native.simulate(foil, 7, episodes, 4, 2, left, right, [], None, False, 0.1))
+        print()
+    return code
+
+
+def main(argv: list[str] | None = None) -> int:
+    args = _parser().parse_args(argv)
+    if args.command == "rules":
+        if args.rules_command == "check":
+            return _emit(_native.rules_check(str(args.file)))
+        return _emit(_native.rules_run(str(args.file), str(args.events), args.sets, args.json))
+    if args.command == "simulate":
+        record = str(args.record) if args.record else None
+        return _emit(
+            _native.simulate(
+                str(args.rules), args.seed, args.episodes, args.n_envs, args.threads, args.left, args.right,
+                args.sets, record, args.json, args.random_init,
+            )
+        )
+    if args.command == "replay":
+        return _emit(_native.replay_verify(str(args.file), str(args.rules) if args.rules else None))
+    if args.command == "demo":
+        return demo()
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())

@@ -1,0 +1,27 @@
+"""piste's exceptions. Every error piste raises derives from `PisteError`; each kind also derives from
+the built-in exception a Python user would catch for it (ValueError for bad input, OSError for files),
+so `except ValueError` keeps working in code that does not know piste."""
+
+
+class PisteError(Exception):
+    """The root of every error piste raises."""
+
+
+class RulesError(PisteError, ValueError):
+    """A rule file or a parameter override is wrong; the message holds every diagnostic."""
+
+
+class ActionError(PisteError, ValueError):
+    """An action array of the wrong shape or dtype, or holding NaN or infinity."""
+
+
+class ReplayError(PisteError, ValueError):
+    """A replay file that cannot be read, or that does not match its rules."""
+
+
+class ConfigError(PisteError, ValueError):
+    """A bad argument: an unknown opponent or sport, a zero-sized batch, a bad setting."""
+
+
+class PisteIOError(PisteError, OSError):
+    """Reading or writing a file failed."""

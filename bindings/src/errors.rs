@@ -1,0 +1,29 @@
+//! Engine errors become the exceptions of `piste.errors` (one root, `piste.PisteError`). The classes
+//! are defined in Python, where an exception can derive from both PisteError and ValueError.
+
+use pyo3::exceptions::PyRuntimeError;
+use pyo3::prelude::*;
+
+/// Raises `piste.errors.<kind>(message)`.
+pub fn raise(kind: &str, message: String) -> PyErr {
+    Python::attach(|py| {
+        let class = py.import("piste.errors").and_then(|m| m.getattr(kind));
+        match class.and_then(|c| c.call1((message.clone(),))) {
+            Ok(instance) => PyErr::from_value(instance),
+            Err(_) => PyRuntimeError::new_err(message),
+        }
+    })
+}
+
+/// Maps an engine error to the Python exception of its kind.
+pub fn to_py(e: piste_sim::SimError) -> PyErr {
+    use piste_sim::SimError as E;
+    let kind = match &e {
+        E::Rules(_) | E::Params(_) | E::UnboundName { .. } => "RulesError",
+        E::ActionShape { .. } | E::ActionNotFinite { .. } | E::Buffer { .. } => "ActionError",
+        E::Replay { .. } => "ReplayError",
+        E::Io { .. } => "PisteIOError",
+        E::UnknownModel { .. } | E::Model { .. } | E::MissingName { .. } | E::Invalid(_) => "ConfigError",
+    };
+    raise(kind, e.to_string())
+}

@@ -1,0 +1,128 @@
+//! `make bench`, engine part: env steps per second of piste's match and batch against the ceiling, a
+//! bare `mj_step` loop on the same model with random controls and 5 substeps per env step. The
+//! configurations run interleaved, round after round, so machine noise hits them alike; each figure is
+//! the median over the rounds, and each ratio is taken against a baseline of the same run.
+
+use std::sync::Arc;
+use std::time::Instant;
+
+use mujoco_rs::mujoco_c::mj_step;
+use mujoco_rs::prelude::*;
+use piste_rules::{Agent, RuleSet};
+use piste_sim::opponent;
+use piste_sim::{Batch, BatchSpec, Controller, EnvInfo, Match, MatchSpec, NJ, OBS_SIZE, Outputs, SportModel};
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64Mcg;
+
+const ROUNDS: usize = 7;
+
+fn spec() -> MatchSpec {
+    let path = concat!(env!("CARGO_MANIFEST_DIR"), "/../rules/sports/foil.rules");
+    let rules = RuleSet::from_file(path).unwrap_or_else(|d| panic!("{d}"));
+    let params = rules.default_params();
+    MatchSpec::new(Arc::new(rules), params, 0.0).expect("foil builds")
+}
+
+/// Env steps per second of the bare physics loop.
+fn ceiling(model: &Arc<SportModel>, steps: usize) -> f64 {
+    let mut d = MjData::new(model.mj.clone());
+    let mut rng = Pcg64Mcg::seed_from_u64(1);
+    let t = Instant::now();
+    for _ in 0..steps {
+        for c in d.ctrl_mut().iter_mut() {
+            *c = rng.random_range(-2.0..=2.0);
+        }
+        for _ in 0..5 {
+            // SAFETY: model and data belong together.
+            unsafe { mj_step(model.mj.ffi(), d.ffi_mut()) };
+        }
+    }
+    steps as f64 / t.elapsed().as_secs_f64()
+}
+
+/// Env steps per second of one match on one thread: physics, events, referee, observations, rewards.
+fn one_match(spec: &MatchSpec, steps: usize) -> f64 {
+    let mut m = Match::new(spec.clone());
+    let mut rng = Pcg64Mcg::seed_from_u64(1);
+    let (mut left, mut right) = ([0.0; NJ], [0.0; NJ]);
+    let t = Instant::now();
+    let mut sink = 0.0f64;
+    for _ in 0..steps {
+        for v in left.iter_mut().chain(right.iter_mut()) {
+            *v = rng.random_range(-2.0..=2.0);
+        }
+        let done = m.step(&left, &right).expect("valid actions").terminated();
+        sink += m.reward(Agent::Left) + f64::from(m.observation(Agent::Right)[0]);
+        if done {
+            m.reset_next();
+        }
+    }
+    std::hint::black_box(sink);
+    steps as f64 / t.elapsed().as_secs_f64()
+}
+
+/// Env steps per second (summed over envs) of a batch with random play on both sides.
+fn batch(spec: &MatchSpec, n: usize, threads: usize, steps: usize) -> f64 {
+    let random = Controller::Policy(opponent::built_in("random").expect("built in"));
+    let mut b = Batch::new(BatchSpec {
+        spec: spec.clone(),
+        n_envs: n,
+        threads,
+        controllers: [random.clone(), random],
+        max_episode_steps: None,
+        auto_reset: true,
+    })
+    .expect("batch builds");
+    let terms = b.n_terms();
+    let (mut obs, mut fin) = (vec![0f32; n * 2 * OBS_SIZE], vec![0f32; n * 2 * OBS_SIZE]);
+    let (mut rew, mut tr) = (vec![0f32; n * 2], vec![0f32; n * 2 * terms]);
+    let (mut te, mut tu) = (vec![0u8; n], vec![0u8; n]);
+    let mut info = vec![EnvInfo::default(); n];
+    let mut actions = vec![0f64; n * 2 * NJ];
+    b.reset(1, &mut obs).expect("reset");
+    let rounds = steps / n;
+    let t = Instant::now();
+    for _ in 0..rounds {
+        let mut out = Outputs { obs: &mut obs, rewards: &mut rew, terminated: &mut te, truncated: &mut tu, final_obs: &mut fin, terms: &mut tr, info: &mut info };
+        b.step(&mut actions, &mut out).expect("step");
+    }
+    (rounds * n) as f64 / t.elapsed().as_secs_f64()
+}
+
+fn median(mut v: Vec<f64>) -> f64 {
+    v.sort_by(f64::total_cmp);
+    v[v.len() / 2]
+}
+
+fn main() {
+    let quick = std::env::args().any(|a| a == "--quick");
+    let steps = if quick { 2_000 } else { 20_000 };
+    let spec = spec();
+    let model = spec.model.clone();
+    let mut results: Vec<(&str, Vec<f64>)> = vec![
+        ("ceiling: bare mj_step loop, 1 thread", vec![]),
+        ("match, 1 thread", vec![]),
+        ("batch of 64, 1 thread", vec![]),
+        ("batch of 64, 2 threads", vec![]),
+    ];
+    for _ in 0..ROUNDS {
+        results[0].1.push(ceiling(&model, steps));
+        results[1].1.push(one_match(&spec, steps));
+        results[2].1.push(batch(&spec, 64, 1, steps));
+        results[3].1.push(batch(&spec, 64, 2, 2 * steps));
+    }
+    let med: Vec<f64> = results.iter().map(|(_, v)| median(v.clone())).collect();
+    println!("engine benchmark: foil, random controls on both sides, 5 physics steps per env step");
+    println!("median of {ROUNDS} interleaved rounds, {steps} env steps per round and configuration");
+    println!("{:<40} {:>14} {:>10} {:>8}", "configuration", "env steps/s", "ratio", "goal");
+    let rows = [
+        (0, 0, "", ""),
+        (1, 0, "of ceiling", ">= 0.9"),
+        (2, 0, "of ceiling", ""),
+        (3, 2, "of 1 thread", ">= 1.8"),
+    ];
+    for (i, base, what, goal) in rows {
+        let ratio = med[i] / med[base];
+        println!("{:<40} {:>14.0} {:>6.2} {:<11} {:>6}", results[i].0, med[i], ratio, what, goal);
+    }
+}

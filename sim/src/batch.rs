@@ -1,0 +1,341 @@
+//! A batch of matches sharing one model, stepped together on a thread pool. Results go into contiguous
+//! buffers the caller owns; nothing is allocated per step. Each env's results depend only on its own
+//! seed and actions: not on the number of threads, the batch size, or which thread finishes first.
+
+use std::sync::Arc;
+
+use piste_rules::Agent;
+use rayon::prelude::*;
+
+use crate::error::SimError;
+use crate::layout::NJ;
+use crate::observation::OBS_SIZE;
+use crate::opponent::Policy;
+use crate::r#match::{Match, MatchSpec};
+
+/// Who plays a side of every match in the batch.
+#[derive(Debug, Clone)]
+pub enum Controller {
+    /// The caller's actions (a learner).
+    External,
+    /// A policy run inside the engine.
+    Policy(Arc<dyn Policy>),
+}
+
+impl Controller {
+    pub fn name(&self) -> &str {
+        match self {
+            Controller::External => "learner",
+            Controller::Policy(p) => p.name(),
+        }
+    }
+}
+
+/// One env's facts after a step, laid out for a zero-copy view from Python.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct EnvInfo {
+    /// The referee's state id (names from the rule set).
+    pub state: u32,
+    /// The cause id of the outcome, or -1 while undecided; -2 for a physics divergence.
+    pub cause: i32,
+    /// 0 left, 1 right, -1 none.
+    pub winner: i32,
+    /// Step of the first decisive event, or -1.
+    pub decided_step: i32,
+    /// The episode's last step once known, or -1.
+    pub end_step: i32,
+    /// Steps taken in the episode that this step belongs to.
+    pub episode_length: u32,
+    /// Touches scored, per fencer.
+    pub score: [u32; 2],
+    /// Sum of each fencer's rewards over the episode this step belongs to.
+    pub episode_return: [f64; 2],
+    /// Which episode of this env the step belongs to.
+    pub episode: u64,
+}
+
+/// Buffers a batch step writes into: `n` envs, two fencers each.
+#[derive(Debug)]
+pub struct Outputs<'a> {
+    /// n x 2 x 60: each fencer's observation (after an automatic reset, the new episode's first).
+    pub obs: &'a mut [f32],
+    /// n x 2.
+    pub rewards: &'a mut [f32],
+    /// n: the episode ended under the rules (or by a physics fault).
+    pub terminated: &'a mut [u8],
+    /// n: the episode was cut by the step limit from outside the rules.
+    pub truncated: &'a mut [u8],
+    /// n x 2 x 60: the last observation of an episode that ended this step (other rows untouched).
+    pub final_obs: &'a mut [f32],
+    /// n x 2 x terms: each fencer's weighted shaped terms this step.
+    pub terms: &'a mut [f32],
+    /// n.
+    pub info: &'a mut [EnvInfo],
+}
+
+struct Env {
+    m: Match,
+    controllers: [Controller; 2],
+    pending: [Option<Controller>; 2],
+    episode_return: [f64; 2],
+}
+
+/// What a batch is built from.
+#[derive(Debug, Clone)]
+pub struct BatchSpec {
+    pub spec: MatchSpec,
+    pub n_envs: usize,
+    pub threads: usize,
+    pub controllers: [Controller; 2],
+    /// A step limit from outside the rules: an episode reaching it is truncated.
+    pub max_episode_steps: Option<u32>,
+    /// Reset finished envs within the step (what a VecEnv does); off, they wait for `reset_env`.
+    pub auto_reset: bool,
+}
+
+/// N matches stepped together.
+pub struct Batch {
+    envs: Vec<Env>,
+    pool: Option<rayon::ThreadPool>,
+    n_terms: usize,
+    max_episode_steps: Option<u32>,
+    auto_reset: bool,
+}
+
+impl std::fmt::Debug for Batch {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Batch").field("n_envs", &self.envs.len()).finish_non_exhaustive()
+    }
+}
+
+impl Batch {
+    pub fn new(b: BatchSpec) -> Result<Batch, SimError> {
+        if b.n_envs == 0 {
+            return Err(SimError::Invalid("a batch needs at least one env (n_envs >= 1)".into()));
+        }
+        if b.threads == 0 {
+            return Err(SimError::Invalid("a batch needs at least one thread (threads >= 1)".into()));
+        }
+        let pool = if b.threads > 1 {
+            Some(
+                rayon::ThreadPoolBuilder::new()
+                    .num_threads(b.threads)
+                    .build()
+                    .map_err(|e| SimError::Invalid(format!("could not start {} threads: {e}", b.threads)))?,
+            )
+        } else {
+            None
+        };
+        let n_terms = b.spec.rules.reward_terms().len();
+        let envs = (0..b.n_envs)
+            .map(|i| {
+                let mut m = Match::new(b.spec.clone());
+                m.reset_episode(0, i as u64, 0);
+                Env { m, controllers: b.controllers.clone(), pending: [None, None], episode_return: [0.0; 2] }
+            })
+            .collect();
+        Ok(Batch { envs, pool, n_terms, max_episode_steps: b.max_episode_steps, auto_reset: b.auto_reset })
+    }
+
+    pub fn n_envs(&self) -> usize {
+        self.envs.len()
+    }
+
+    pub fn n_terms(&self) -> usize {
+        self.n_terms
+    }
+
+    pub fn matches(&self) -> impl Iterator<Item = &Match> {
+        self.envs.iter().map(|e| &e.m)
+    }
+
+    pub fn get(&self, env: usize) -> Option<&Match> {
+        self.envs.get(env).map(|e| &e.m)
+    }
+
+    /// Who plays `side` in `env` now.
+    pub fn controller(&self, env: usize, side: Agent) -> &Controller {
+        &self.envs[env].controllers[side.index()]
+    }
+
+    /// Changes who plays `side` in one env, from its next reset on (never in mid-episode).
+    pub fn set_controller(&mut self, env: usize, side: Agent, c: Controller) -> Result<(), SimError> {
+        let n = self.envs.len();
+        let e = self.envs.get_mut(env).ok_or_else(|| SimError::Invalid(format!("env {env} out of range (n_envs = {n})")))?;
+        e.pending[side.index()] = Some(c);
+        Ok(())
+    }
+
+    /// Resets every env: env i starts episode 0 of (seed, i). Writes the first observations.
+    pub fn reset(&mut self, seed: u64, obs: &mut [f32]) -> Result<(), SimError> {
+        check_len("obs", obs, self.envs.len() * 2 * OBS_SIZE)?;
+        for (i, (e, o)) in self.envs.iter_mut().zip(obs.chunks_mut(2 * OBS_SIZE)).enumerate() {
+            e.start(seed, i as u64, 0);
+            e.write_obs(o);
+        }
+        Ok(())
+    }
+
+    /// Resets one env to episode `episode` of (seed, env_index).
+    pub fn reset_env(&mut self, env: usize, seed: u64, env_index: u64, episode: u64, obs: &mut [f32]) -> Result<(), SimError> {
+        check_len("obs", obs, 2 * OBS_SIZE)?;
+        let e = &mut self.envs[env];
+        e.start(seed, env_index, episode);
+        e.write_obs(obs);
+        Ok(())
+    }
+
+    /// One step of every env. `actions` is n x 2 x 10: the rows of externally controlled sides are used,
+    /// the others are filled in by their in-engine policies. Actions are checked for every env before
+    /// any is stepped: a non-finite value steps nothing.
+    pub fn step(&mut self, actions: &mut [f64], out: &mut Outputs<'_>) -> Result<(), SimError> {
+        let n = self.envs.len();
+        check_len("actions", actions, n * 2 * NJ)?;
+        check_len("obs", out.obs, n * 2 * OBS_SIZE)?;
+        check_len("final_obs", out.final_obs, n * 2 * OBS_SIZE)?;
+        check_len("rewards", out.rewards, n * 2)?;
+        check_len("terminated", out.terminated, n)?;
+        check_len("truncated", out.truncated, n)?;
+        check_len("terms", out.terms, n * 2 * self.n_terms)?;
+        check_len("info", out.info, n)?;
+        for (i, (e, a)) in self.envs.iter().zip(actions.chunks(2 * NJ)).enumerate() {
+            for side in Agent::BOTH {
+                if !matches!(e.controllers[side.index()], Controller::External) {
+                    continue;
+                }
+                let row = &a[side.index() * NJ..(side.index() + 1) * NJ];
+                if let Some((j, v)) = row.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+                    return Err(SimError::ActionNotFinite { who: format!("env {i} {}", side_name(side)), index: j, value: *v });
+                }
+            }
+        }
+        let (limit, auto_reset, n_terms) = (self.max_episode_steps, self.auto_reset, self.n_terms);
+        let work = (
+            self.envs.par_iter_mut(),
+            actions.par_chunks_mut(2 * NJ),
+            out.obs.par_chunks_mut(2 * OBS_SIZE),
+            out.final_obs.par_chunks_mut(2 * OBS_SIZE),
+            out.rewards.par_chunks_mut(2),
+            out.terminated.par_iter_mut(),
+            out.truncated.par_iter_mut(),
+            out.terms.par_chunks_mut((2 * n_terms).max(1)),
+            out.info.par_iter_mut(),
+        );
+        let run = move || {
+            work.into_par_iter().for_each(|(e, a, obs, final_obs, rewards, term, trunc, terms, info)| {
+                e.step(a, limit, auto_reset, obs, final_obs, rewards, term, trunc, terms, info);
+            })
+        };
+        match &self.pool {
+            Some(pool) => pool.install(run),
+            None => run(),
+        }
+        Ok(())
+    }
+
+    /// Each env's `state_hash()`.
+    pub fn state_hashes(&self) -> Vec<u64> {
+        self.envs.iter().map(|e| e.m.state_hash()).collect()
+    }
+}
+
+impl Env {
+    fn start(&mut self, seed: u64, env_index: u64, episode: u64) {
+        for side in 0..2 {
+            if let Some(c) = self.pending[side].take() {
+                self.controllers[side] = c;
+            }
+        }
+        self.m.reset_episode(seed, env_index, episode);
+        self.episode_return = [0.0; 2];
+    }
+
+    fn write_obs(&self, obs: &mut [f32]) {
+        obs[..OBS_SIZE].copy_from_slice(self.m.observation(Agent::Left));
+        obs[OBS_SIZE..].copy_from_slice(self.m.observation(Agent::Right));
+    }
+
+    #[allow(clippy::too_many_arguments)]
+    fn step(
+        &mut self,
+        actions: &mut [f64],
+        limit: Option<u32>,
+        auto_reset: bool,
+        obs: &mut [f32],
+        final_obs: &mut [f32],
+        rewards: &mut [f32],
+        terminated: &mut u8,
+        truncated: &mut u8,
+        terms: &mut [f32],
+        info: &mut EnvInfo,
+    ) {
+        if self.m.outcome().terminated() {
+            // A finished env that waits for `reset_env` repeats its last results and steps nothing.
+            *terminated = 1;
+            return;
+        }
+        for side in Agent::BOTH {
+            if let Controller::Policy(p) = &self.controllers[side.index()] {
+                let mut row = [0.0; NJ];
+                let o = *self.m.observation(side);
+                p.act(&o, self.m.policy_rng(side), &mut row);
+                actions[side.index() * NJ..(side.index() + 1) * NJ].copy_from_slice(&row);
+            }
+        }
+        self.m.step_unchecked([&actions[..NJ], &actions[NJ..]]);
+        let outcome = *self.m.outcome();
+        for side in Agent::BOTH {
+            let r = self.m.reward(side);
+            rewards[side.index()] = r as f32;
+            self.episode_return[side.index()] += r;
+            let t = self.m.term_values(side);
+            let n = t.len();
+            for (dst, v) in terms[side.index() * n..(side.index() + 1) * n].iter_mut().zip(t) {
+                *dst = *v as f32;
+            }
+        }
+        let done = outcome.terminated();
+        let cut = !done && limit.is_some_and(|l| self.m.step_count() >= l);
+        *terminated = u8::from(done);
+        *truncated = u8::from(cut);
+        let v = outcome.verdict;
+        *info = EnvInfo {
+            state: u32::from(v.state.0),
+            cause: match (outcome.fault, v.cause) {
+                (Some(_), _) => -2,
+                (None, Some(c)) => i32::from(c.0),
+                (None, None) => -1,
+            },
+            winner: v.winner.map_or(-1, |w| w.index() as i32),
+            decided_step: v.decided_step.map_or(-1, |s| s as i32),
+            end_step: v.end_step.map_or(-1, |s| s as i32),
+            episode_length: self.m.step_count(),
+            score: v.score,
+            episode_return: self.episode_return,
+            episode: self.m.episode(),
+        };
+        if done || cut {
+            self.write_obs(final_obs);
+            if auto_reset {
+                let (seed, env, episode) = (self.m.seed(), self.m.env_index(), self.m.episode() + 1);
+                self.start(seed, env, episode);
+            }
+        }
+        self.write_obs(obs);
+    }
+}
+
+fn side_name(side: Agent) -> &'static str {
+    match side {
+        Agent::Left => "left",
+        Agent::Right => "right",
+    }
+}
+
+fn check_len<T>(name: &'static str, buf: &[T], expected: usize) -> Result<(), SimError> {
+    if buf.len() != expected {
+        return Err(SimError::Buffer { name, expected, got: buf.len() });
+    }
+    Ok(())
+}

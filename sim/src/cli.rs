@@ -1,0 +1,201 @@
+//! The engine's command-line subcommands, `piste simulate` and `piste replay verify`. They return
+//! their text and exit code; the `piste` command prints them.
+
+use std::fmt::Write as _;
+use std::path::{Path, PathBuf};
+use std::sync::Arc;
+
+use piste_rules::cli::CliOutput;
+use piste_rules::RuleSet;
+
+use crate::batch::{Batch, BatchSpec, Controller, EnvInfo, Outputs};
+use crate::hash::StateHasher;
+use crate::layout::NJ;
+use crate::observation::OBS_SIZE;
+use crate::opponent;
+use crate::r#match::{Match, MatchSpec};
+use crate::replay::{self, Recorder, Replay, Verification};
+use crate::tally::{Tally, classify};
+
+/// `piste simulate`'s arguments.
+#[derive(Debug, Clone)]
+pub struct SimulateArgs {
+    pub rules: PathBuf,
+    pub seed: u64,
+    pub episodes: u64,
+    pub n_envs: usize,
+    pub threads: usize,
+    pub left: String,
+    pub right: String,
+    pub sets: Vec<String>,
+    pub record: Option<PathBuf>,
+    pub json: bool,
+    pub random_init: f64,
+}
+
+fn fail(message: impl std::fmt::Display, code: i32) -> CliOutput {
+    CliOutput { stdout: String::new(), stderr: format!("error: {message}\n"), code }
+}
+
+/// Loads a rule file and applies `--set NAME=VALUE` overrides; every problem as printable text.
+pub fn load_rules(path: &Path, sets: &[String]) -> Result<(Arc<RuleSet>, piste_rules::Params), String> {
+    let rules = RuleSet::from_file(path).map_err(|d| d.to_string())?;
+    let mut overrides = Vec::new();
+    for s in sets {
+        overrides.push(piste_rules::parse_set(s).map_err(|e| format!("--set {s}: {e}"))?);
+    }
+    let params = rules.resolve_params(&overrides).map_err(|e| e.to_string())?;
+    Ok((Arc::new(rules), params))
+}
+
+fn policy(name: &str, side: &str) -> Result<Controller, String> {
+    opponent::built_in(name).map(Controller::Policy).ok_or_else(|| {
+        format!("--{side} {name}: unknown opponent; the built-in ones are {}", opponent::BUILT_IN.join(", "))
+    })
+}
+
+/// Plays `episodes` seeded matches (match k seeded by (seed, k)) and prints the outcome table.
+pub fn simulate(a: &SimulateArgs) -> CliOutput {
+    match run_simulation(a) {
+        Ok(report) => CliOutput { stdout: report, stderr: String::new(), code: 0 },
+        Err(e) => fail(e, 1),
+    }
+}
+
+fn run_simulation(a: &SimulateArgs) -> Result<String, String> {
+    if a.episodes == 0 {
+        return Err("--episodes must be at least 1".into());
+    }
+    let (rules, params) = load_rules(&a.rules, &a.sets)?;
+    let controllers = [policy(&a.left, "left")?, policy(&a.right, "right")?];
+    let spec = MatchSpec::new(rules.clone(), params, a.random_init).map_err(|e| e.to_string())?;
+    let n_envs = a.n_envs.clamp(1, a.episodes as usize);
+    let mut batch = Batch::new(BatchSpec { spec, n_envs, threads: a.threads, controllers, max_episode_steps: None, auto_reset: false })
+        .map_err(|e| e.to_string())?;
+    if let Some(dir) = &a.record {
+        std::fs::create_dir_all(dir).map_err(|e| format!("--record {}: {e}", dir.display()))?;
+    }
+    let n_terms = batch.n_terms();
+    let (mut obs, mut final_obs) = (vec![0f32; n_envs * 2 * OBS_SIZE], vec![0f32; n_envs * 2 * OBS_SIZE]);
+    let (mut rewards, mut terms) = (vec![0f32; n_envs * 2], vec![0f32; n_envs * 2 * n_terms]);
+    let (mut terminated, mut truncated) = (vec![0u8; n_envs], vec![0u8; n_envs]);
+    let mut info = vec![EnvInfo::default(); n_envs];
+    let mut actions = vec![0f64; n_envs * 2 * NJ];
+    // Env i plays matches i, i + n, i + 2n, ...; match k always starts from (seed, k, episode 0).
+    let mut playing: Vec<Option<u64>> = (0..n_envs as u64).map(Some).collect();
+    let mut next = n_envs as u64;
+    let mut recorders: Vec<Option<Recorder>> = vec![None; n_envs];
+    for (i, k) in playing.iter().enumerate() {
+        let k = k.expect("every env starts a match");
+        batch.reset_env(i, a.seed, k, 0, &mut obs[i * 2 * OBS_SIZE..(i + 1) * 2 * OBS_SIZE]).map_err(|e| e.to_string())?;
+        if a.record.is_some() {
+            recorders[i] = Some(Recorder::start(batch.get(i).expect("env exists"), &a.rules.display().to_string(), 50));
+        }
+    }
+    let mut results: Vec<Option<(crate::tally::Category, u32, u64)>> = vec![None; a.episodes as usize];
+    while playing.iter().any(Option::is_some) {
+        let mut out = Outputs {
+            obs: &mut obs,
+            rewards: &mut rewards,
+            terminated: &mut terminated,
+            truncated: &mut truncated,
+            final_obs: &mut final_obs,
+            terms: &mut terms,
+            info: &mut info,
+        };
+        batch.step(&mut actions, &mut out).map_err(|e| e.to_string())?;
+        for i in 0..n_envs {
+            let Some(k) = playing[i] else { continue };
+            let m = batch.get(i).expect("env exists");
+            if let Some(r) = &mut recorders[i] {
+                r.record(m);
+            }
+            if terminated[i] == 0 {
+                continue;
+            }
+            let category = classify(&rules, m.outcome());
+            results[k as usize] = Some((category, m.step_count(), m.state_hash()));
+            if let (Some(dir), Some(r)) = (&a.record, recorders[i].take()) {
+                r.finish().save(&dir.join(format!("match_{k:06}.replay"))).map_err(|e| e.to_string())?;
+            }
+            if next < a.episodes {
+                playing[i] = Some(next);
+                batch.reset_env(i, a.seed, next, 0, &mut obs[i * 2 * OBS_SIZE..(i + 1) * 2 * OBS_SIZE]).map_err(|e| e.to_string())?;
+                if a.record.is_some() {
+                    recorders[i] = Some(Recorder::start(batch.get(i).expect("env exists"), &a.rules.display().to_string(), 50));
+                }
+                next += 1;
+            } else {
+                playing[i] = None;
+            }
+        }
+    }
+    let mut tally = Tally::default();
+    let mut digest = StateHasher::default();
+    for (category, len, hash) in results.iter().flatten() {
+        tally.add(*category, *len);
+        std::hash::Hasher::write_u64(&mut digest, *hash);
+    }
+    let state_hash = std::hash::Hasher::finish(&digest);
+    if a.json {
+        let mut v = tally.to_json();
+        v["episodes"] = a.episodes.into();
+        v["seed"] = a.seed.into();
+        v["left"] = a.left.clone().into();
+        v["right"] = a.right.clone().into();
+        v["rules_hash"] = replay::hex(&rules.source_hash()).into();
+        v["state_hash"] = format!("{state_hash:016x}").into();
+        return Ok(format!("{v}\n"));
+    }
+    let mut s = String::new();
+    let _ = writeln!(s, "{} episodes of {} (seed {}), {} (left) against {} (right), from left's view:", a.episodes, a.rules.display(), a.seed, a.left, a.right);
+    s.push_str(&tally.table());
+    Ok(s)
+}
+
+/// Re-simulates a replay and says "identical" or the first step that differs.
+pub fn replay_verify(path: &Path, rules_override: Option<&Path>) -> CliOutput {
+    match verify_file(path, rules_override) {
+        Ok((Verification::Identical { steps }, _)) => {
+            CliOutput { stdout: format!("identical ({steps} steps re-simulated)\n"), stderr: String::new(), code: 0 }
+        }
+        Ok((Verification::Differs { step, expected, got }, _)) => CliOutput {
+            stdout: format!("differs at step {step}: recorded state hash {expected:016x}, re-simulated {got:016x}\n"),
+            stderr: String::new(),
+            code: 1,
+        },
+        Err(e) => fail(e, 2),
+    }
+}
+
+/// Loads a replay and its rules (checking the rule file's hash) and re-simulates it.
+pub fn verify_file(path: &Path, rules_override: Option<&Path>) -> Result<(Verification, Replay), String> {
+    let replay = Replay::load(path).map_err(|e| e.to_string())?;
+    let m = match_for(&replay, rules_override, path)?;
+    let mut m = m;
+    let v = replay::verify(&replay, &mut m).map_err(|e| e.to_string())?;
+    Ok((v, replay))
+}
+
+/// A match built from a replay's rules and parameters.
+pub fn match_for(replay: &Replay, rules_override: Option<&Path>, path: &Path) -> Result<Match, String> {
+    let h = &replay.header;
+    let rules_path = rules_override.map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from(&h.rules_path));
+    let rules = RuleSet::from_file(&rules_path).map_err(|d| format!("the replay's rules {}: {d}", rules_path.display()))?;
+    let hash = replay::hex(&rules.source_hash());
+    if hash != h.rules_hash {
+        return Err(format!(
+            "{}: recorded with rules of hash {}, but {} has hash {hash}; pass the rule file it was recorded with (--rules)",
+            path.display(),
+            h.rules_hash,
+            rules_path.display()
+        ));
+    }
+    let params = rules.resolve_params(&h.params).map_err(|e| format!("{}: {e}", path.display()))?;
+    let spec = MatchSpec::new(Arc::new(rules), params, h.random_init).map_err(|e| e.to_string())?;
+    if replay::hex(&spec.model.hash) != h.model_hash {
+        return Err(format!("{}: recorded on another `{}` model (hash {}); this piste builds {}", path.display(), h.sport, h.model_hash, replay::hex(&spec.model.hash)));
+    }
+    Ok(Match::new(spec))
+}
+

@@ -1,0 +1,202 @@
+//! The rule file's events bound to the model: every name resolved to an id once, when a match is built.
+//! Contacts become events after every physics substep through a table indexed by geom pair, so the
+//! step loop never compares names.
+
+use std::sync::Arc;
+
+use mujoco_rs::prelude::*;
+use piste_rules::{Agent, Event, EventId, EventKind, Measure, PointId, RuleSet};
+
+use crate::error::SimError;
+use crate::layout::{Layout, PointRef, NJ};
+use crate::model::SportModel;
+
+/// Which events fired this step, per fencer (bit i: event i).
+pub type Seen = [u64; 2];
+
+#[derive(Debug, Clone)]
+struct Candidate {
+    event: u16,
+    attacker: Agent,
+    /// The defender's two points whose heights bound the contact point, if the event restricts height.
+    height: Option<(PointRef, PointRef)>,
+}
+
+/// A rule set's events and points resolved against one model.
+#[derive(Debug)]
+pub struct EventBinding {
+    n_events: usize,
+    /// Per PointId, the point of each fencer.
+    points: Vec<[PointRef; 2]>,
+    ngeom: usize,
+    /// For geom pair (g1, g2): the range of `candidates` to check (start, end).
+    pair_index: Vec<(u32, u32)>,
+    candidates: Vec<Candidate>,
+    model: Arc<MjModel>,
+}
+
+impl EventBinding {
+    /// Resolves every point and contact of `rules` in `model`; a missing name is an error here.
+    pub fn bind(rules: &RuleSet, model: &SportModel) -> Result<EventBinding, SimError> {
+        let m = &model.mj;
+        let events = rules.events();
+        if events.len() > 64 {
+            return Err(SimError::Rules(format!("{} events declared; the engine handles at most 64", events.len())));
+        }
+        let unbound = |place: &str, name: &str| {
+            let known = geom_names(m);
+            let hint = closest(name, &known).map(|s| format!("; did you mean `{s}`?")).unwrap_or_default();
+            SimError::UnboundName {
+                place: place.to_string(),
+                name: name.to_string(),
+                sport: model.sport.clone(),
+                hint,
+            }
+        };
+        let mut points = Vec::with_capacity(rules.points().len());
+        for name in rules.points() {
+            let resolve = |agent| Layout::point(m, agent, name).ok_or_else(|| unbound("the rule file", name));
+            points.push([resolve(0)?, resolve(1)?]);
+        }
+        let ngeom = m.ffi().ngeom as usize;
+        let mut per_pair: Vec<Vec<Candidate>> = vec![Vec::new(); ngeom * ngeom];
+        for (e, decl) in events.iter().enumerate() {
+            if let EventKind::ArenaContact { parts, arena } = &decl.kind {
+                // A fencer's part against a geom of the arena itself (the floor, a rail).
+                for attacker in Agent::BOTH {
+                    for name in arena {
+                        let g2 = m
+                            .name_to_id(MjtObjBase::mjOBJ_GEOM, name)
+                            .ok_or_else(|| unbound(&format!("event `{}`", decl.name), name))?;
+                        for part in parts {
+                            let PointRef::Geom(g1) = points[part.0 as usize][attacker.index()] else {
+                                return Err(unbound(&format!("event `{}` (a contact needs geoms)", decl.name), &rules.points()[part.0 as usize]));
+                            };
+                            let c = Candidate { event: e as u16, attacker, height: None };
+                            per_pair[g1 * ngeom + g2].push(c.clone());
+                            per_pair[g2 * ngeom + g1].push(c);
+                        }
+                    }
+                }
+                continue;
+            }
+            let EventKind::Contact { parts, targets, height_between } = &decl.kind else { continue };
+            for attacker in Agent::BOTH {
+                let defender = attacker.opponent();
+                let geom = |p: &PointId, owner: Agent| match points[p.0 as usize][owner.index()] {
+                    PointRef::Geom(g) => Ok(g),
+                    _ => Err(unbound(&format!("event `{}` (a contact needs geoms)", decl.name), &rules.points()[p.0 as usize])),
+                };
+                let height = match height_between {
+                    Some((lo, hi)) => Some((points[lo.0 as usize][defender.index()], points[hi.0 as usize][defender.index()])),
+                    None => None,
+                };
+                for part in parts {
+                    let g1 = geom(part, attacker)?;
+                    for target in targets {
+                        let g2 = geom(target, defender)?;
+                        let c = Candidate { event: e as u16, attacker, height };
+                        per_pair[g1 * ngeom + g2].push(c.clone());
+                        per_pair[g2 * ngeom + g1].push(c);
+                    }
+                }
+            }
+        }
+        let mut pair_index = Vec::with_capacity(ngeom * ngeom);
+        let mut candidates = Vec::new();
+        for list in per_pair {
+            let start = candidates.len() as u32;
+            candidates.extend(list);
+            pair_index.push((start, candidates.len() as u32));
+        }
+        Ok(EventBinding { n_events: events.len(), points, ngeom, pair_index, candidates, model: m.clone() })
+    }
+
+    pub fn empty_seen(&self) -> Seen {
+        [0; 2]
+    }
+
+    /// Marks the contact events of the contacts MuJoCo found in the last substep.
+    pub fn scan_contacts(&self, d: &MjData<Arc<MjModel>>, seen: &mut Seen) {
+        for c in d.contact() {
+            let (g1, g2) = (c.geom1 as usize, c.geom2 as usize);
+            if g1 >= self.ngeom || g2 >= self.ngeom {
+                continue;
+            }
+            let (start, end) = self.pair_index[g1 * self.ngeom + g2];
+            for cand in &self.candidates[start as usize..end as usize] {
+                if let Some((lo, hi)) = cand.height {
+                    let (a, b) = (point_pos(d, lo)[2], point_pos(d, hi)[2]);
+                    let z = c.pos[2];
+                    if z < a.min(b) || z > a.max(b) {
+                        continue;
+                    }
+                }
+                seen[cand.attacker.index()] |= 1 << cand.event;
+            }
+        }
+    }
+
+    /// The step's events in a fixed order (event id, then fencer); the referee orders them by priority.
+    pub fn events_into(&self, seen: &Seen, out: &mut Vec<Event>) {
+        for e in 0..self.n_events {
+            for agent in Agent::BOTH {
+                if seen[agent.index()] & (1 << e) != 0 {
+                    out.push(Event { event: EventId(e as u16), agent });
+                }
+            }
+        }
+    }
+
+    /// The model this binding was resolved in.
+    pub fn model(&self) -> &Arc<MjModel> {
+        &self.model
+    }
+}
+
+/// The known name nearest to `name` by edit distance, if it is close enough to be a likely typo.
+fn closest<'a>(name: &str, known: &'a [String]) -> Option<&'a str> {
+    piste_rules::closest(name, known.iter().map(String::as_str))
+}
+
+fn geom_names(m: &MjModel) -> Vec<String> {
+    let mut names: Vec<String> = (0..m.ffi().ngeom as usize)
+        .filter_map(|g| m.id_to_name(MjtObjBase::mjOBJ_GEOM, g))
+        .filter_map(|n| n.split_once('/').map(|(_, rest)| rest.to_string()))
+        .collect();
+    names.sort();
+    names.dedup();
+    names
+}
+
+/// World position of a resolved point, from the data's current kinematics.
+pub fn point_pos(d: &MjData<Arc<MjModel>>, p: PointRef) -> [f64; 3] {
+    match p {
+        PointRef::Geom(g) => d.geom_xpos()[g],
+        PointRef::Site(s) => d.site_xpos()[s],
+        PointRef::Body(b) => d.xpos()[b],
+    }
+}
+
+/// What the referee measures at the end of a step: points of either fencer and the applied controls.
+pub struct Measurements<'a> {
+    binding: &'a EventBinding,
+    data: &'a MjData<Arc<MjModel>>,
+    controls: &'a [[f64; NJ]; 2],
+}
+
+impl<'a> Measurements<'a> {
+    pub fn new(binding: &'a EventBinding, data: &'a MjData<Arc<MjModel>>, controls: &'a [[f64; NJ]; 2]) -> Self {
+        Measurements { binding, data, controls }
+    }
+}
+
+impl Measure for Measurements<'_> {
+    fn point(&self, owner: Agent, p: PointId) -> [f64; 3] {
+        point_pos(self.data, self.binding.points[p.0 as usize][owner.index()])
+    }
+
+    fn action(&self, agent: Agent) -> &[f64] {
+        &self.controls[agent.index()]
+    }
+}

@@ -1,0 +1,421 @@
+//! A match: both fencers' actions in, physics, events, the referee's verdict, rewards and observations
+//! out. Steps are numbered from 1; one step is `FRAME_SKIP` physics steps (0.05 s).
+
+use std::hash::Hasher;
+use std::sync::Arc;
+
+use mujoco_rs::mujoco_c::{mjtWarning, mj_comPos, mj_comVel, mj_kinematics};
+use piste_rules::{Agent, Event, Params, Referee, RuleSet, Verdict};
+use rand::Rng as _;
+
+use crate::arena::{Arena, FRAME_SKIP};
+use crate::error::SimError;
+use crate::events::EventBinding;
+use crate::hash::StateHasher;
+use crate::layout::NJ;
+use crate::model::SportModel;
+use crate::observation::{self, OBS_SIZE};
+use crate::rng::{self, Rng, Stream};
+
+/// Everything a match is built from. One rule set and model are shared by every match of a batch.
+#[derive(Debug, Clone)]
+pub struct MatchSpec {
+    pub rules: Arc<RuleSet>,
+    pub params: Params,
+    pub model: Arc<SportModel>,
+    pub binding: Arc<EventBinding>,
+    /// Half-width r of the uniform start noise U(-r, r) on joint positions and velocities (0: none).
+    pub random_init: f64,
+}
+
+impl MatchSpec {
+    /// Loads the sport model the rules name and binds the rules' events to it; a name the model lacks
+    /// is an error now, not in the step loop.
+    pub fn new(rules: Arc<RuleSet>, params: Params, random_init: f64) -> Result<MatchSpec, SimError> {
+        if !(random_init.is_finite() && random_init >= 0.0) {
+            return Err(SimError::Invalid(format!("random_init must be a finite value >= 0, not {random_init}")));
+        }
+        let model = SportModel::load(rules.model())?;
+        let binding = Arc::new(EventBinding::bind(&rules, &model)?);
+        Ok(MatchSpec { rules, params, model, binding, random_init })
+    }
+
+    /// The time limit the observation's time feature divides by (the rules' `time_limit`, else 600).
+    fn time_limit(&self) -> f64 {
+        self.params.get("time_limit").filter(|t| *t > 0.0).unwrap_or(600.0)
+    }
+}
+
+/// Why an episode ended outside the rules.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Fault {
+    /// MuJoCo flagged a bad or non-finite state; the episode ends here rather than silently resetting.
+    PhysicsDivergence,
+}
+
+impl Fault {
+    pub fn name(self) -> &'static str {
+        match self {
+            Fault::PhysicsDivergence => "physics_divergence",
+        }
+    }
+}
+
+/// Where a match stands after a step.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Outcome {
+    pub verdict: Verdict,
+    /// Set when the physics ended the episode.
+    pub fault: Option<Fault>,
+}
+
+impl Outcome {
+    /// The episode is over: the referee finished its terminal state's extra steps, or the physics failed.
+    pub fn terminated(&self) -> bool {
+        self.verdict.done || self.fault.is_some()
+    }
+}
+
+/// One match.
+pub struct Match {
+    spec: MatchSpec,
+    arena: Arena,
+    referee: Referee,
+    seed: u64,
+    env_index: u64,
+    episode: u64,
+    noise_rng: Rng,
+    policy_rng: [Rng; 2],
+    step: u32,
+    controls: [[f64; NJ]; 2],
+    obs: [[f32; OBS_SIZE]; 2],
+    outcome: Outcome,
+    events: Vec<Event>,
+}
+
+impl std::fmt::Debug for Match {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("Match").field("sport", &self.spec.model.sport).field("step", &self.step).finish_non_exhaustive()
+    }
+}
+
+/// A complete copy of a match's dynamic state: restoring it continues bit for bit.
+#[derive(Debug, Clone)]
+pub struct Snapshot {
+    qpos: Vec<f64>,
+    qvel: Vec<f64>,
+    act: Vec<f64>,
+    warmstart: Vec<f64>,
+    ctrl: Vec<f64>,
+    time: f64,
+    referee: Referee,
+    seed: u64,
+    env_index: u64,
+    episode: u64,
+    noise_rng: Rng,
+    policy_rng: [Rng; 2],
+    step: u32,
+    controls: [[f64; NJ]; 2],
+    obs: [[f32; OBS_SIZE]; 2],
+    outcome: Outcome,
+}
+
+impl Match {
+    /// A match in its start state for (seed 0, env 0, episode 0).
+    pub fn new(spec: MatchSpec) -> Match {
+        let referee = Referee::new(&spec.rules, &spec.params);
+        let verdict = referee.verdict();
+        let arena = Arena::new(spec.model.clone());
+        let mut m = Match {
+            arena,
+            referee,
+            seed: 0,
+            env_index: 0,
+            episode: 0,
+            noise_rng: rng::episode_rng(0, 0, 0, Stream::StartNoise),
+            policy_rng: [rng::episode_rng(0, 0, 0, Stream::LeftPolicy), rng::episode_rng(0, 0, 0, Stream::RightPolicy)],
+            step: 0,
+            controls: [[0.0; NJ]; 2],
+            obs: [[0.0; OBS_SIZE]; 2],
+            outcome: Outcome { verdict, fault: None },
+            events: Vec::with_capacity(16),
+            spec,
+        };
+        m.reset_episode(0, 0, 0);
+        m
+    }
+
+    pub fn spec(&self) -> &MatchSpec {
+        &self.spec
+    }
+
+    /// Starts episode `episode` of env `env_index` under `seed`: the start pose, fresh noise from that
+    /// episode's own generator (never accumulated across resets), the referee back to its initial state.
+    pub fn reset_episode(&mut self, seed: u64, env_index: u64, episode: u64) {
+        self.seed = seed;
+        self.env_index = env_index;
+        self.episode = episode;
+        self.noise_rng = rng::episode_rng(seed, env_index, episode, Stream::StartNoise);
+        self.policy_rng = [
+            rng::episode_rng(seed, env_index, episode, Stream::LeftPolicy),
+            rng::episode_rng(seed, env_index, episode, Stream::RightPolicy),
+        ];
+        self.arena.reset();
+        self.on_guard();
+        self.referee.reset();
+        self.step = 0;
+        self.controls = [[0.0; NJ]; 2];
+        self.outcome = Outcome { verdict: self.referee.verdict(), fault: None };
+        self.write_observations();
+    }
+
+    /// The next episode of the same env: what an automatic reset does.
+    pub fn reset_next(&mut self) {
+        self.reset_episode(self.seed, self.env_index, self.episode + 1);
+    }
+
+    /// Both fencers to the on-guard pose (every joint at 0, at rest) plus the start noise.
+    fn on_guard(&mut self) {
+        let r = self.spec.random_init;
+        for agent in 0..2 {
+            let mut q = [0.0; NJ];
+            let mut v = [0.0; NJ];
+            if r > 0.0 {
+                for x in q.iter_mut().chain(v.iter_mut()) {
+                    *x = self.noise_rng.random_range(-r..=r);
+                }
+            }
+            self.arena.set_joint_state(agent, &q, &v);
+        }
+        self.arena.data_mut().qacc_warmstart_mut().fill(0.0);
+    }
+
+    /// One step. Actions are the fencers' controls (10 each): a wrong length or a non-finite value is
+    /// refused and nothing is stepped; values outside the control range are clamped to it.
+    pub fn step(&mut self, left: &[f64], right: &[f64]) -> Result<&Outcome, SimError> {
+        self.check_action("left", left)?;
+        self.check_action("right", right)?;
+        if self.outcome.terminated() {
+            return Err(SimError::Invalid("the episode is over; reset the match before stepping it".into()));
+        }
+        self.step_unchecked([left, right]);
+        Ok(&self.outcome)
+    }
+
+    fn check_action(&self, who: &str, action: &[f64]) -> Result<(), SimError> {
+        if action.len() != NJ {
+            return Err(SimError::ActionShape {
+                who: who.to_string(),
+                expected: NJ,
+                got: action.len(),
+                sport: self.spec.model.sport.clone(),
+            });
+        }
+        if let Some((index, value)) = action.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+            return Err(SimError::ActionNotFinite { who: who.to_string(), index, value: *value });
+        }
+        Ok(())
+    }
+
+    /// The step itself, for callers that validated the actions (a batch validates all envs first).
+    pub(crate) fn step_unchecked(&mut self, actions: [&[f64]; 2]) {
+        for (agent, action) in actions.iter().enumerate() {
+            let ids = &self.spec.model.layout.fencers[agent];
+            for i in 0..NJ {
+                let [lo, hi] = ids.ctrl_range[i];
+                self.controls[agent][i] = action[i].clamp(lo, hi);
+            }
+        }
+        self.arena.set_controls([&self.controls[0], &self.controls[1]]);
+        let warnings_before = self.warning_count();
+        let mut seen = self.spec.binding.empty_seen();
+        let mut fault = None;
+        for _ in 0..FRAME_SKIP {
+            self.arena.physics_step();
+            // Contacts are examined after every substep, so a touch shorter than one step still counts.
+            self.spec.binding.scan_contacts(self.arena.data(), &mut seen);
+            if self.warning_count() != warnings_before || !self.state_finite() {
+                fault = Some(Fault::PhysicsDivergence);
+                break;
+            }
+        }
+        self.refresh_kinematics();
+        self.step += 1;
+        self.events.clear();
+        self.spec.binding.events_into(&seen, &mut self.events);
+        let verdict = {
+            let measure = crate::events::Measurements::new(&self.spec.binding, self.arena.data(), &self.controls);
+            self.referee.step(&self.events, Some(&measure))
+        };
+        if verdict.on_guard && !verdict.done && fault.is_none() {
+            self.on_guard();
+            self.refresh_kinematics();
+        }
+        self.outcome = Outcome { verdict, fault };
+        self.write_observations();
+    }
+
+    fn warning_count(&self) -> i64 {
+        let w = &self.arena.data().ffi().warning;
+        [mjtWarning::mjWARN_BADQACC, mjtWarning::mjWARN_BADQVEL, mjtWarning::mjWARN_BADQPOS, mjtWarning::mjWARN_BADCTRL]
+            .iter()
+            .map(|k| i64::from(w[*k as usize].number))
+            .sum()
+    }
+
+    fn state_finite(&self) -> bool {
+        let d = self.arena.data();
+        d.qpos().iter().chain(d.qvel().iter()).all(|x| x.is_finite())
+    }
+
+    /// mj_step leaves positions and velocities derived from the state before its last integration;
+    /// events, rewards and observations are measured on the state after it.
+    fn refresh_kinematics(&mut self) {
+        let m = self.spec.model.mj.clone();
+        let d = self.arena.data_mut();
+        // SAFETY: model and data belong together; these stages only write derived quantities.
+        unsafe {
+            mj_kinematics(m.ffi(), d.ffi_mut());
+            mj_comPos(m.ffi(), d.ffi_mut());
+            mj_comVel(m.ffi(), d.ffi_mut());
+        }
+    }
+
+    fn write_observations(&mut self) {
+        let time = f64::from(self.step) / self.spec.time_limit();
+        let [a, b] = &mut self.obs;
+        observation::write(&self.spec.model.mj, self.arena.data(), &self.spec.model.layout, time, [a, b]);
+    }
+
+    /// A fencer's observation (60 values, its own frame).
+    pub fn observation(&self, agent: Agent) -> &[f32; OBS_SIZE] {
+        &self.obs[agent.index()]
+    }
+
+    /// This step's reward of a fencer: its match reward plus its weighted shaped terms.
+    pub fn reward(&self, agent: Agent) -> f64 {
+        self.referee.reward(agent)
+    }
+
+    /// This step's weighted shaped terms of a fencer, in the rule file's order.
+    pub fn term_values(&self, agent: Agent) -> &[f64] {
+        self.referee.term_values(agent)
+    }
+
+    pub fn outcome(&self) -> &Outcome {
+        &self.outcome
+    }
+
+    /// Steps taken in this episode.
+    pub fn step_count(&self) -> u32 {
+        self.step
+    }
+
+    pub fn episode(&self) -> u64 {
+        self.episode
+    }
+
+    pub fn env_index(&self) -> u64 {
+        self.env_index
+    }
+
+    pub fn seed(&self) -> u64 {
+        self.seed
+    }
+
+    /// The controls applied in the last step, after clamping.
+    pub fn controls(&self) -> &[[f64; NJ]; 2] {
+        &self.controls
+    }
+
+    /// The generator a built-in policy of this fencer draws from (its own stream of this episode).
+    pub fn policy_rng(&mut self, agent: Agent) -> &mut Rng {
+        &mut self.policy_rng[agent.index()]
+    }
+
+    pub fn arena(&self) -> &Arena {
+        &self.arena
+    }
+
+    /// Mutable physics access (tests and tools that pose the fencers); observations are rewritten.
+    pub fn set_joint_state(&mut self, agent: Agent, positions: &[f64; NJ], velocities: &[f64; NJ]) {
+        self.arena.set_joint_state(agent.index(), positions, velocities);
+        self.refresh_kinematics();
+        self.write_observations();
+    }
+
+    /// A 64-bit digest of the whole dynamic state: qpos, qvel, act, the solver's warm start and time,
+    /// the referee's state and timers, every generator's state, and the parameters the match runs under.
+    pub fn state_hash(&self) -> u64 {
+        let mut h = StateHasher::default();
+        let d = self.arena.data();
+        h.f64s(d.qpos());
+        h.f64s(d.qvel());
+        h.f64s(d.act());
+        h.f64s(d.qacc_warmstart());
+        h.f64s(&[d.ffi().time]);
+        self.referee.hash_state(&mut h);
+        h.write_u128(rng::rng_state(&self.noise_rng));
+        for r in &self.policy_rng {
+            h.write_u128(rng::rng_state(r));
+        }
+        for (_, v) in self.spec.params.iter() {
+            h.f64s(&[v]);
+        }
+        h.write_u64(self.seed);
+        h.write_u64(self.env_index);
+        h.write_u64(self.episode);
+        h.write_u32(self.step);
+        h.finish()
+    }
+
+    /// Drops the solver's warm start: the state stays, but the next step's solver starts cold. Tests
+    /// use it as the negative control that shows the warm start is part of the state.
+    pub fn clear_warm_start(&mut self) {
+        self.arena.data_mut().qacc_warmstart_mut().fill(0.0);
+    }
+
+    pub fn snapshot(&self) -> Snapshot {
+        let d = self.arena.data();
+        Snapshot {
+            qpos: d.qpos().to_vec(),
+            qvel: d.qvel().to_vec(),
+            act: d.act().to_vec(),
+            warmstart: d.qacc_warmstart().to_vec(),
+            ctrl: d.ctrl().to_vec(),
+            time: d.ffi().time,
+            referee: self.referee.clone(),
+            seed: self.seed,
+            env_index: self.env_index,
+            episode: self.episode,
+            noise_rng: self.noise_rng.clone(),
+            policy_rng: self.policy_rng.clone(),
+            step: self.step,
+            controls: self.controls,
+            obs: self.obs,
+            outcome: self.outcome,
+        }
+    }
+
+    pub fn restore(&mut self, s: &Snapshot) {
+        let d = self.arena.data_mut();
+        d.qpos_mut().copy_from_slice(&s.qpos);
+        d.qvel_mut().copy_from_slice(&s.qvel);
+        d.act_mut().copy_from_slice(&s.act);
+        d.qacc_warmstart_mut().copy_from_slice(&s.warmstart);
+        d.ctrl_mut().copy_from_slice(&s.ctrl);
+        // SAFETY: writing a plain field of this data.
+        unsafe { d.ffi_mut().time = s.time };
+        self.referee = s.referee.clone();
+        self.seed = s.seed;
+        self.env_index = s.env_index;
+        self.episode = s.episode;
+        self.noise_rng = s.noise_rng.clone();
+        self.policy_rng = s.policy_rng.clone();
+        self.step = s.step;
+        self.controls = s.controls;
+        self.obs = s.obs;
+        self.outcome = s.outcome;
+        self.refresh_kinematics();
+    }
+}

@@ -1,0 +1,62 @@
+//! Each fencer's 60 observation values, in its own frame: the right fencer's world vectors are mirrored
+//! (x and y negated, a rotation by pi about the vertical), so one policy can play either side.
+//! The layout is documented in docs/observation.md.
+
+use mujoco_rs::mujoco_c::{mjtObj, mj_objectVelocity};
+use mujoco_rs::prelude::*;
+
+use crate::layout::{Layout, NJ};
+
+/// Values per fencer.
+pub const OBS_SIZE: usize = 60;
+/// Offsets of the blocks, in order.
+pub const QPOS: usize = 0;
+pub const QVEL: usize = QPOS + NJ;
+pub const TIME: usize = QVEL + NJ;
+pub const TORSO_TO_TIP: usize = TIME + 1;
+pub const TIP_TO_OPPONENT: usize = TORSO_TO_TIP + 3;
+pub const OPPONENT_TIP_TO_OWN: usize = TIP_TO_OPPONENT + 9;
+pub const RATES: usize = OPPONENT_TIP_TO_OWN + 9;
+const _: () = assert!(RATES + 18 == OBS_SIZE);
+
+/// Writes both fencers' observations. The data's kinematics and body velocities must be current
+/// (`mj_kinematics`, `mj_comPos`, `mj_comVel` after the last substep).
+pub fn write(m: &MjModel, d: &MjData<std::sync::Arc<MjModel>>, layout: &Layout, time: f64, out: [&mut [f32]; 2]) {
+    let pos = |g: usize| -> [f64; 3] { d.geom_xpos()[g] };
+    let vel = |g: usize| -> [f64; 3] {
+        let mut res = [0.0f64; 6];
+        // SAFETY: g is a geom id of this model; res holds the 6 values mj_objectVelocity writes.
+        unsafe { mj_objectVelocity(m.ffi(), d.ffi(), mjtObj::mjOBJ_GEOM as i32, g as i32, &mut res, 0) };
+        [res[3], res[4], res[5]]
+    };
+    let qpos = d.qpos();
+    let qvel = d.qvel();
+    for (agent, obs) in out.into_iter().enumerate() {
+        let me = &layout.fencers[agent];
+        let them = &layout.fencers[1 - agent];
+        // The right fencer stands rotated by pi about z: its frame maps world (x, y, z) to (-x, -y, z).
+        let s = if agent == 0 { 1.0 } else { -1.0 };
+        let mut put = |at: usize, v: [f64; 3]| {
+            obs[at] = (s * v[0]) as f32;
+            obs[at + 1] = (s * v[1]) as f32;
+            obs[at + 2] = v[2] as f32;
+        };
+        let sub = |a: [f64; 3], b: [f64; 3]| [a[0] - b[0], a[1] - b[1], a[2] - b[2]];
+        let (tip, opp_tip) = (pos(me.tip_geom), pos(them.tip_geom));
+        let (tip_v, opp_tip_v) = (vel(me.tip_geom), vel(them.tip_geom));
+        put(TORSO_TO_TIP, sub(tip, pos(me.torso_geom)));
+        for k in 0..3 {
+            let (theirs, mine) = (them.target_geoms[k], me.target_geoms[k]);
+            put(TIP_TO_OPPONENT + 3 * k, sub(pos(theirs), tip));
+            put(OPPONENT_TIP_TO_OWN + 3 * k, sub(pos(mine), opp_tip));
+            // Rates are analytic: the difference of the two points' velocities, so no spike after a reset.
+            put(RATES + 3 * k, sub(vel(theirs), tip_v));
+            put(RATES + 9 + 3 * k, sub(vel(mine), opp_tip_v));
+        }
+        for i in 0..NJ {
+            obs[QPOS + i] = qpos[me.qpos[i]] as f32;
+            obs[QVEL + i] = qvel[me.dof[i]] as f32;
+        }
+        obs[TIME] = time as f32;
+    }
+}

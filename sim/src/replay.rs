@@ -1,0 +1,297 @@
+//! Replays: a versioned binary file holding what a match needs to be re-simulated to the bit: the
+//! rule file's and model's hashes, the parameters, the seed, env and episode index, the start-noise
+//! setting, both fencers' controls per step and a state hash every N steps.
+//!
+//! Layout (little-endian): magic `PISTERPL`, format version (u32), header length (u32) and header
+//! (JSON), step count (u32), 20 f64 controls per step, hash count (u32), (step u32, hash u64) pairs,
+//! the final state hash (u64), and an FNV-1a checksum (u64) of every byte before it. Every length is
+//! capped before anything is allocated, so a hostile file cannot make the reader allocate gigabytes.
+
+use std::hash::Hasher;
+use std::io::Write;
+use std::path::Path;
+
+use serde::{Deserialize, Serialize};
+
+use crate::error::SimError;
+use crate::hash::StateHasher;
+use crate::layout::NJ;
+use crate::r#match::Match;
+
+pub const MAGIC: &[u8; 8] = b"PISTERPL";
+pub const FORMAT_VERSION: u32 = 1;
+const MAX_HEADER: usize = 1 << 20;
+/// More steps than any rule file's episode could take (a 10-hour bout at 20 steps per second).
+pub const MAX_STEPS: usize = 720_000;
+
+/// What a replay depends on.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct ReplayHeader {
+    pub piste_version: String,
+    pub mujoco_version: String,
+    /// The rule file as recorded (used by `replay verify` unless another is given).
+    pub rules_path: String,
+    /// sha256 of the rule file and its includes, hex.
+    pub rules_hash: String,
+    /// sha256 of the generated model text, hex.
+    pub model_hash: String,
+    pub sport: String,
+    /// Every parameter's value, in the rule file's order.
+    pub params: Vec<(String, f64)>,
+    pub seed: u64,
+    pub env_index: u64,
+    pub episode: u64,
+    pub random_init: f64,
+    /// A state hash is stored every this many steps.
+    pub hash_every: u32,
+}
+
+/// A recorded match.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Replay {
+    pub header: ReplayHeader,
+    /// Both fencers' controls per step (left's 10, then right's).
+    pub controls: Vec<[f64; 2 * NJ]>,
+    /// (step, state hash) every `hash_every` steps.
+    pub hashes: Vec<(u32, u64)>,
+    /// The state hash after the last step.
+    pub final_hash: u64,
+}
+
+pub fn hex(bytes: &[u8]) -> String {
+    bytes.iter().map(|b| format!("{b:02x}")).collect()
+}
+
+/// Records a match as it is played.
+#[derive(Debug, Clone)]
+pub struct Recorder {
+    replay: Replay,
+}
+
+impl Recorder {
+    /// Starts recording a match that has just been reset.
+    pub fn start(m: &Match, rules_path: &str, hash_every: u32) -> Recorder {
+        let spec = m.spec();
+        let header = ReplayHeader {
+            piste_version: env!("CARGO_PKG_VERSION").to_string(),
+            mujoco_version: crate::MUJOCO_VERSION.to_string(),
+            rules_path: rules_path.to_string(),
+            rules_hash: hex(&spec.rules.source_hash()),
+            model_hash: hex(&spec.model.hash),
+            sport: spec.model.sport.clone(),
+            params: spec.params.iter().map(|(k, v)| (k.to_string(), v)).collect(),
+            seed: m.seed(),
+            env_index: m.env_index(),
+            episode: m.episode(),
+            random_init: spec.random_init,
+            hash_every: hash_every.max(1),
+        };
+        Recorder { replay: Replay { header, controls: Vec::new(), hashes: Vec::new(), final_hash: m.state_hash() } }
+    }
+
+    /// Records the step the match has just taken.
+    pub fn record(&mut self, m: &Match) {
+        let c = m.controls();
+        let mut row = [0.0; 2 * NJ];
+        row[..NJ].copy_from_slice(&c[0]);
+        row[NJ..].copy_from_slice(&c[1]);
+        self.replay.controls.push(row);
+        let step = m.step_count();
+        let hash = m.state_hash();
+        if step % self.replay.header.hash_every == 0 {
+            self.replay.hashes.push((step, hash));
+        }
+        self.replay.final_hash = hash;
+    }
+
+    pub fn finish(self) -> Replay {
+        self.replay
+    }
+}
+
+impl Replay {
+    pub fn to_bytes(&self) -> Vec<u8> {
+        let header = serde_json::to_vec(&self.header).expect("a replay header always serializes");
+        let mut out = Vec::with_capacity(32 + header.len() + self.controls.len() * 2 * NJ * 8);
+        out.extend_from_slice(MAGIC);
+        out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
+        out.extend_from_slice(&(header.len() as u32).to_le_bytes());
+        out.extend_from_slice(&header);
+        out.extend_from_slice(&(self.controls.len() as u32).to_le_bytes());
+        for row in &self.controls {
+            for v in row {
+                out.extend_from_slice(&v.to_le_bytes());
+            }
+        }
+        out.extend_from_slice(&(self.hashes.len() as u32).to_le_bytes());
+        for (step, hash) in &self.hashes {
+            out.extend_from_slice(&step.to_le_bytes());
+            out.extend_from_slice(&hash.to_le_bytes());
+        }
+        out.extend_from_slice(&self.final_hash.to_le_bytes());
+        let sum = checksum(&out);
+        out.extend_from_slice(&sum.to_le_bytes());
+        out
+    }
+
+    /// Parses a replay; every problem is an error naming what is wrong.
+    pub fn from_bytes(bytes: &[u8]) -> Result<Replay, String> {
+        let mut r = Reader { bytes, at: 0 };
+        if r.take(8).ok() != Some(MAGIC.as_slice()) {
+            return Err("not a piste replay (the file does not start with PISTERPL)".into());
+        }
+        let version = r.u32("format version")?;
+        if version != FORMAT_VERSION {
+            return Err(format!("replay format version {version}; this piste reads version {FORMAT_VERSION}"));
+        }
+        if bytes.len() < 8 {
+            return Err("truncated: the file ends before its checksum".into());
+        }
+        let (body, tail) = bytes.split_at(bytes.len() - 8);
+        let stored = u64::from_le_bytes(tail.try_into().expect("8 bytes"));
+        let header_len = r.len("header", MAX_HEADER, 1)?;
+        let header: ReplayHeader = serde_json::from_slice(r.take(header_len).map_err(|_| truncated("header"))?)
+            .map_err(|e| format!("bad header: {e}"))?;
+        let steps = r.len("step count", MAX_STEPS, 2 * NJ * 8)?;
+        let mut controls = Vec::with_capacity(steps);
+        for _ in 0..steps {
+            let mut row = [0.0; 2 * NJ];
+            for v in row.iter_mut() {
+                *v = f64::from_le_bytes(r.take(8).map_err(|_| truncated("controls"))?.try_into().expect("8 bytes"));
+            }
+            controls.push(row);
+        }
+        let n_hashes = r.len("hash count", MAX_STEPS, 12)?;
+        let mut hashes = Vec::with_capacity(n_hashes);
+        for _ in 0..n_hashes {
+            let step = r.u32("hash step")?;
+            let hash = r.u64("hash")?;
+            hashes.push((step, hash));
+        }
+        let final_hash = r.u64("final hash")?;
+        if r.at != body.len() {
+            return Err(format!("{} unexpected bytes after the final hash", body.len().saturating_sub(r.at)));
+        }
+        if checksum(body) != stored {
+            return Err("checksum mismatch: the file was altered or damaged".into());
+        }
+        Ok(Replay { header, controls, hashes, final_hash })
+    }
+
+    /// Writes atomically: a temporary file in the same folder, flushed, then renamed.
+    pub fn save(&self, path: &Path) -> Result<(), SimError> {
+        write_atomic(path, &self.to_bytes())
+    }
+
+    pub fn load(path: &Path) -> Result<Replay, SimError> {
+        let io = |source| SimError::Io { path: path.display().to_string(), source };
+        let meta = std::fs::metadata(path).map_err(io)?;
+        let cap = (MAX_HEADER + MAX_STEPS * (2 * NJ * 8 + 12) + 64) as u64;
+        if meta.len() > cap {
+            return Err(SimError::Replay { path: path.display().to_string(), message: format!("{} bytes is more than any replay holds", meta.len()) });
+        }
+        let bytes = std::fs::read(path).map_err(io)?;
+        Replay::from_bytes(&bytes).map_err(|message| SimError::Replay { path: path.display().to_string(), message })
+    }
+}
+
+fn truncated(what: &str) -> String {
+    format!("truncated: the file ends inside the {what}")
+}
+
+fn checksum(bytes: &[u8]) -> u64 {
+    let mut h = StateHasher::default();
+    h.write(bytes);
+    h.finish()
+}
+
+struct Reader<'a> {
+    bytes: &'a [u8],
+    at: usize,
+}
+
+impl<'a> Reader<'a> {
+    fn take(&mut self, n: usize) -> Result<&'a [u8], ()> {
+        // The last 8 bytes are the checksum, never part of the body.
+        let end = self.at.checked_add(n).ok_or(())?;
+        if end > self.bytes.len().saturating_sub(8) {
+            return Err(());
+        }
+        let s = &self.bytes[self.at..end];
+        self.at = end;
+        Ok(s)
+    }
+    fn u32(&mut self, what: &str) -> Result<u32, String> {
+        Ok(u32::from_le_bytes(self.take(4).map_err(|_| truncated(what))?.try_into().expect("4 bytes")))
+    }
+    fn u64(&mut self, what: &str) -> Result<u64, String> {
+        Ok(u64::from_le_bytes(self.take(8).map_err(|_| truncated(what))?.try_into().expect("8 bytes")))
+    }
+    /// A count, capped, and checked against the bytes left so nothing is allocated for a lie.
+    fn len(&mut self, what: &str, cap: usize, item_size: usize) -> Result<usize, String> {
+        let n = self.u32(what)? as usize;
+        if n > cap {
+            return Err(format!("{what} {n} exceeds the limit of {cap}"));
+        }
+        if n.saturating_mul(item_size) > self.bytes.len().saturating_sub(8 + self.at) {
+            return Err(truncated(what));
+        }
+        Ok(n)
+    }
+}
+
+/// Writes a file atomically: a temporary file in the same folder, flushed to disk, then renamed over
+/// the target, so a reader never sees half a file and an interrupted write loses nothing.
+pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SimError> {
+    let io = |source| SimError::Io { path: path.display().to_string(), source };
+    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
+    let name = path.file_name().ok_or_else(|| SimError::Invalid(format!("{} is not a file path", path.display())))?;
+    let tmp = dir.join(format!(".{}.tmp{}", name.to_string_lossy(), std::process::id()));
+    let result = (|| {
+        let mut f = std::fs::File::create(&tmp)?;
+        f.write_all(bytes)?;
+        f.sync_all()?;
+        std::fs::rename(&tmp, path)
+    })();
+    if result.is_err() {
+        let _ = std::fs::remove_file(&tmp);
+    }
+    result.map_err(io)
+}
+
+/// What re-simulating a replay found.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub enum Verification {
+    Identical { steps: usize },
+    /// The first stored hash that differs, at this step.
+    Differs { step: u32, expected: u64, got: u64 },
+}
+
+/// Re-simulates a replay in `m` (built from the replay's rules and parameters) and compares hashes.
+pub fn verify(replay: &Replay, m: &mut Match) -> Result<Verification, SimError> {
+    let h = &replay.header;
+    m.reset_episode(h.seed, h.env_index, h.episode);
+    let mut next = replay.hashes.iter().peekable();
+    for (t, row) in replay.controls.iter().enumerate() {
+        if m.outcome().terminated() {
+            return Err(SimError::Invalid(format!("the replay goes on after its episode ended at step {t}")));
+        }
+        m.step(&row[..NJ], &row[NJ..])?;
+        let step = m.step_count();
+        while let Some((s, expected)) = next.peek() {
+            if *s > step {
+                break;
+            }
+            let got = m.state_hash();
+            if *s == step && got != *expected {
+                return Ok(Verification::Differs { step, expected: *expected, got });
+            }
+            next.next();
+        }
+    }
+    let got = m.state_hash();
+    if got != replay.final_hash {
+        return Ok(Verification::Differs { step: m.step_count(), expected: replay.final_hash, got });
+    }
+    Ok(Verification::Identical { steps: replay.controls.len() })
+}

@@ -1,0 +1,46 @@
+//! Shared test helpers: the shipped sports, seeded random actions.
+
+#![allow(dead_code)]
+
+use std::sync::Arc;
+
+use piste_rules::RuleSet;
+use piste_sim::{MatchSpec, NJ};
+use rand::{Rng, SeedableRng};
+use rand_pcg::Pcg64Mcg;
+
+pub fn sport_file(name: &str) -> String {
+    format!("{}/../rules/sports/{name}.rules", env!("CARGO_MANIFEST_DIR"))
+}
+
+pub fn rules(name: &str) -> Arc<RuleSet> {
+    Arc::new(RuleSet::from_file(sport_file(name)).unwrap_or_else(|d| panic!("{d}")))
+}
+
+pub fn spec_with(name: &str, sets: &[(&str, f64)], random_init: f64) -> MatchSpec {
+    let rules = rules(name);
+    let overrides: Vec<(String, f64)> = sets.iter().map(|(k, v)| (k.to_string(), *v)).collect();
+    let params = rules.resolve_params(&overrides).unwrap();
+    MatchSpec::new(rules, params, random_init).unwrap()
+}
+
+pub fn spec(name: &str) -> MatchSpec {
+    spec_with(name, &[], 0.0)
+}
+
+/// A reproducible stream of actions for both fencers.
+pub struct Actions(Pcg64Mcg);
+
+impl Actions {
+    pub fn new(seed: u64) -> Actions {
+        Actions(Pcg64Mcg::seed_from_u64(seed))
+    }
+    pub fn next(&mut self) -> ([f64; NJ], [f64; NJ]) {
+        let mut l = [0.0; NJ];
+        let mut r = [0.0; NJ];
+        for v in l.iter_mut().chain(r.iter_mut()) {
+            *v = self.0.random_range(-2.0..=2.0);
+        }
+        (l, r)
+    }
+}

@@ -1,0 +1,184 @@
+//! Determinism: the same seed, rules and actions give the same bits, in one run or two, with one
+//! thread or two, in batches of 1 or 16; snapshots restore bit for bit; negative controls diverge.
+
+mod common;
+
+use common::{Actions, spec, spec_with};
+use piste_rules::Agent;
+use piste_sim::{Batch, BatchSpec, Controller, EnvInfo, Match, NJ, OBS_SIZE, Outputs};
+
+/// Plays `steps` steps of random actions (resetting finished episodes) and returns the final hash.
+fn play(m: &mut Match, actions: &mut Actions, steps: usize) -> u64 {
+    for _ in 0..steps {
+        let (l, r) = actions.next();
+        if m.step(&l, &r).unwrap().terminated() {
+            m.reset_next();
+        }
+    }
+    m.state_hash()
+}
+
+#[test]
+fn same_seed_and_actions_give_the_same_hash_after_1000_steps() {
+    let run = || {
+        let mut m = Match::new(spec_with("foil", &[], 0.1));
+        m.reset_episode(42, 0, 0);
+        play(&mut m, &mut Actions::new(7), 1000)
+    };
+    assert_eq!(run(), run());
+}
+
+#[test]
+fn different_seeds_give_different_hashes() {
+    let mut a = Match::new(spec_with("foil", &[], 0.1));
+    let mut b = Match::new(spec_with("foil", &[], 0.1));
+    a.reset_episode(1, 0, 0);
+    b.reset_episode(2, 0, 0);
+    assert_ne!(a.state_hash(), b.state_hash(), "start noise must depend on the seed");
+    assert_ne!(play(&mut a, &mut Actions::new(7), 100), play(&mut b, &mut Actions::new(7), 100));
+}
+
+#[test]
+fn reset_after_steps_equals_a_fresh_reset() {
+    let mut used = Match::new(spec_with("foil", &[], 0.1));
+    used.reset_episode(5, 3, 2);
+    play(&mut used, &mut Actions::new(1), 137);
+    used.reset_episode(5, 3, 2);
+    let mut fresh = Match::new(spec_with("foil", &[], 0.1));
+    fresh.reset_episode(5, 3, 2);
+    assert_eq!(used.state_hash(), fresh.state_hash());
+    assert_eq!(used.observation(Agent::Left), fresh.observation(Agent::Left));
+    // And they continue alike: nothing of the earlier episode leaks into the new one.
+    assert_eq!(play(&mut used, &mut Actions::new(9), 200), play(&mut fresh, &mut Actions::new(9), 200));
+}
+
+#[test]
+fn start_noise_does_not_accumulate_across_resets() {
+    let mut m = Match::new(spec_with("foil", &[], 0.1));
+    m.reset_episode(5, 0, 0);
+    let first = *m.observation(Agent::Left);
+    for _ in 0..5 {
+        m.reset_episode(5, 0, 0);
+    }
+    assert_eq!(&first, m.observation(Agent::Left));
+    assert!(first[..NJ].iter().all(|q| q.abs() <= 0.1 + 1e-6), "noise stays within U(-0.1, 0.1): {:?}", &first[..NJ]);
+}
+
+#[test]
+fn snapshot_and_restore_continue_bit_identically() {
+    let mut m = Match::new(spec_with("foil", &[], 0.1));
+    m.reset_episode(11, 0, 0);
+    play(&mut m, &mut Actions::new(3), 40);
+    let snap = m.snapshot();
+    let reference = play(&mut m, &mut Actions::new(4), 300);
+    m.restore(&snap);
+    assert_eq!(play(&mut m, &mut Actions::new(4), 300), reference);
+}
+
+/// The controls of the reference's contact-rich "duel" trajectory (the physics oracle's fixture).
+fn duel_actions() -> Vec<Vec<f64>> {
+    let v: serde_json::Value = serde_json::from_str(include_str!("fixtures/reference_trajectories.json")).unwrap();
+    let case = v["cases"].as_array().unwrap().iter().find(|c| c["kind"] == "duel").expect("a duel case").clone();
+    case["actions"].as_array().unwrap().iter().map(|r| r.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect()).collect()
+}
+
+#[test]
+fn restoring_is_exact_and_dropping_the_warm_start_diverges() {
+    // At every step of a contact-rich match: a restored copy takes the next step exactly as the
+    // original does, while a copy without the solver's warm start (the negative control) must differ
+    // at some steps: the warm start is part of the state.
+    let actions = duel_actions();
+    let mut m = Match::new(spec("foil"));
+    let mut cold_differs = 0;
+    for t in 0..actions.len() - 1 {
+        let a = &actions[t];
+        if m.step(&a[..NJ], &a[NJ..]).unwrap().terminated() {
+            break;
+        }
+        let snap = m.snapshot();
+        let (mut warm, mut cold) = (Match::new(spec("foil")), Match::new(spec("foil")));
+        warm.restore(&snap);
+        cold.restore(&snap);
+        cold.clear_warm_start();
+        assert_eq!(warm.state_hash(), m.state_hash());
+        let b = &actions[t + 1];
+        let mut original = Match::new(spec("foil"));
+        original.restore(&snap);
+        original.step(&b[..NJ], &b[NJ..]).unwrap();
+        warm.step(&b[..NJ], &b[NJ..]).unwrap();
+        cold.step(&b[..NJ], &b[NJ..]).unwrap();
+        assert_eq!(warm.state_hash(), original.state_hash(), "restored copy differs after step {}", t + 2);
+        if cold.state_hash() != original.state_hash() {
+            cold_differs += 1;
+        }
+    }
+    assert!(cold_differs > 0, "dropping the warm start never changed a step: the hash would not catch it");
+}
+
+#[test]
+fn changing_one_parameter_diverges() {
+    // A shorter time limit ends the episode earlier: the same actions lead to other states.
+    let mut a = Match::new(spec("foil"));
+    let mut b = Match::new(spec_with("foil", &[("time_limit", 50.0)], 0.0));
+    assert_ne!(play(&mut a, &mut Actions::new(2), 120), play(&mut b, &mut Actions::new(2), 120));
+    // And a parameter that changes no state still changes the digest: it is part of the match.
+    let mut c = Match::new(spec_with("foil", &[("w_energy", 0.03)], 0.0));
+    let mut d = Match::new(spec("foil"));
+    assert_ne!(c.state_hash(), d.state_hash());
+    assert_ne!(play(&mut c, &mut Actions::new(2), 10), play(&mut d, &mut Actions::new(2), 10));
+}
+
+fn batch_hashes(n_envs: usize, threads: usize, steps: usize) -> Vec<u64> {
+    let mut b = Batch::new(BatchSpec {
+        spec: spec_with("foil", &[], 0.1),
+        n_envs,
+        threads,
+        controllers: [Controller::External, Controller::External],
+        max_episode_steps: None,
+        auto_reset: true,
+    })
+    .unwrap();
+    let terms = b.n_terms();
+    let (mut obs, mut fin) = (vec![0f32; n_envs * 2 * OBS_SIZE], vec![0f32; n_envs * 2 * OBS_SIZE]);
+    let (mut rew, mut tr) = (vec![0f32; n_envs * 2], vec![0f32; n_envs * 2 * terms]);
+    let (mut te, mut tu) = (vec![0u8; n_envs], vec![0u8; n_envs]);
+    let mut info = vec![EnvInfo::default(); n_envs];
+    b.reset(99, &mut obs).unwrap();
+    // Env i's actions come from its own stream, so env 0 sees the same actions in every batch size.
+    let mut streams: Vec<Actions> = (0..n_envs as u64).map(|i| Actions::new(1000 + i)).collect();
+    let mut actions = vec![0f64; n_envs * 2 * NJ];
+    for _ in 0..steps {
+        for (i, s) in streams.iter_mut().enumerate() {
+            let (l, r) = s.next();
+            actions[i * 2 * NJ..i * 2 * NJ + NJ].copy_from_slice(&l);
+            actions[i * 2 * NJ + NJ..(i + 1) * 2 * NJ].copy_from_slice(&r);
+        }
+        let mut out = Outputs { obs: &mut obs, rewards: &mut rew, terminated: &mut te, truncated: &mut tu, final_obs: &mut fin, terms: &mut tr, info: &mut info };
+        b.step(&mut actions, &mut out).unwrap();
+    }
+    b.state_hashes()
+}
+
+#[test]
+fn batch_results_do_not_depend_on_threads_or_batch_size() {
+    let one_thread = batch_hashes(16, 1, 1000);
+    let two_threads = batch_hashes(16, 2, 1000);
+    assert_eq!(one_thread, two_threads);
+    let single = batch_hashes(1, 1, 1000);
+    assert_eq!(single[0], one_thread[0], "env 0 alone equals env 0 of a batch of 16");
+    // And a batch env equals a plain match driven with the same seed and actions.
+    let mut m = Match::new(spec_with("foil", &[], 0.1));
+    m.reset_episode(99, 0, 0);
+    assert_eq!(play(&mut m, &mut Actions::new(1000), 1000), single[0]);
+}
+
+/// A golden digest: seed 1, 200 steps of seeded random actions on foil with start noise 0.1. It changes
+/// only when the physics, the rules or the hash change; update it deliberately, never to make CI green.
+#[test]
+fn golden_state_hash() {
+    let mut m = Match::new(spec_with("foil", &[], 0.1));
+    m.reset_episode(1, 0, 0);
+    let got = play(&mut m, &mut Actions::new(1), 200);
+    let golden = 0x7a46_d15e_56f9_2c12_u64;
+    assert_eq!(got, golden, "golden digest changed: {got:#018x}");
+}
