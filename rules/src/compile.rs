@@ -49,6 +49,9 @@ pub fn compile(loaded: Loaded) -> Result<RuleSet, Diagnostics> {
     for w in warnings {
         diags.push(w);
     }
+    // Files in load order, the root last: show the root's problems after its includes'.
+    let order = loaded.order.clone();
+    diags.sort(|f| order.iter().position(|&x| x == f).unwrap_or(usize::MAX));
     match result {
         Some(mut compiled) if !diags.has_errors() => {
             compiled.sources = sources;
@@ -465,7 +468,7 @@ impl<'a> Compiler<'a> {
             if let Some((other, other_span)) = spaces.get(&id.name) {
                 let note = format!("the {other} is declared at {}", self.where_(other_span));
                 self.err(
-                    Diagnostic::error(format!("`{}` is both a {other} and a {kind}", id.name), Some(id.span.clone()))
+                    Diagnostic::error(format!("`{}` is both {} and {}", id.name, article(other), article(kind)), Some(id.span.clone()))
                         .with_note(note),
                 );
                 continue;
@@ -1115,7 +1118,7 @@ impl<'a> Compiler<'a> {
         if self.let_active[i] {
             let (name, _) = &self.lets[i];
             let span = use_span.cloned().unwrap_or_else(|| name.span.clone());
-            self.err(Diagnostic::error(format!("`let {}` refers to itself", name.name), Some(span)));
+            self.err(Diagnostic::error(format!("`let {}` refers to itself, directly or through other `let`s", name.name), Some(span)));
             return None;
         }
         self.let_active[i] = true;
@@ -1505,6 +1508,10 @@ impl<'a> Compiler<'a> {
 /// A fencer as an argument: carried in a `Score` op, read back by `agent_arg`.
 fn agent_marker(a: ARef) -> Op {
     Op::Score(a)
+}
+
+fn article(word: &str) -> String {
+    if word.starts_with(['a', 'e', 'i', 'o', 'u']) { format!("an {word}") } else { format!("a {word}") }
 }
 
 fn single_span(item: &Item) -> Span {

@@ -98,6 +98,17 @@ impl Diagnostics {
         }
     }
 
+    /// Orders errors and warnings by file and position (problems of the whole rule set last), so
+    /// that they read top to bottom.
+    pub fn sort(&mut self, file_rank: impl Fn(usize) -> usize) {
+        let key = |d: &Diagnostic| match &d.span {
+            Some(s) => (0, file_rank(s.file), s.range.start),
+            None => (1, 0, 0),
+        };
+        self.errors.sort_by_key(key);
+        self.warnings.sort_by_key(key);
+    }
+
     /// Whether any error was found.
     pub fn has_errors(&self) -> bool {
         !self.errors.is_empty()
@@ -111,23 +122,24 @@ impl Diagnostics {
             Severity::Warning => "warning",
         };
         out.push_str(&format!("{kind}: {}\n", d.message));
-        match d.span.as_ref().and_then(|s| self.sources.get(s.file).map(|f| (s, f))) {
+        let pad = match d.span.as_ref().and_then(|s| self.sources.get(s.file).map(|f| (s, f))) {
             Some((span, file)) => render_snippet(&mut out, file, span, d.label.as_deref()),
             None => {
                 if let Some(label) = &d.label {
                     out.push_str(&format!("  = {label}\n"));
                 }
+                " ".to_string()
             }
-        }
+        };
         for note in &d.notes {
-            out.push_str(&format!("  = note: {note}\n"));
+            out.push_str(&format!("{pad} = note: {note}\n"));
         }
         out
     }
 }
 
-/// Writes `--> FILE:LINE:COL`, the source line and the carets.
-fn render_snippet(out: &mut String, file: &SourceFile, span: &Span, label: Option<&str>) {
+/// Writes `--> FILE:LINE:COL`, the source line and the carets; returns the gutter's padding.
+fn render_snippet(out: &mut String, file: &SourceFile, span: &Span, label: Option<&str>) -> String {
     let text = &file.text;
     let start = floor_char_boundary(text, span.range.start.min(text.len()));
     let end = floor_char_boundary(text, span.range.end.clamp(start, text.len()));
@@ -151,6 +163,7 @@ fn render_snippet(out: &mut String, file: &SourceFile, span: &Span, label: Optio
         out.push_str(label);
     }
     out.push('\n');
+    pad
 }
 
 fn floor_char_boundary(s: &str, mut i: usize) -> usize {

@@ -67,6 +67,9 @@ fn check_nesting(text: &str, file: usize) -> Result<(), Diagnostic> {
     Ok(())
 }
 
+/// The reserved words (the grammar's `keyword` rule), named in parse errors.
+const KEYWORDS: &[&str] = &["self", "opponent", "both", "none", "and", "or", "not", "arena"];
+
 /// A grammar rule in the user's words (tera's `renamed_rules`).
 fn describe(rule: Rule) -> Option<&'static str> {
     use self::Rule as R;
@@ -142,10 +145,13 @@ fn parse_error(text: &str, file: usize, e: pest::error::Error<Rule>) -> Diagnost
         InputLocation::Span((a, _)) => a,
     };
     let found_end = found_end(text, pos);
+    let word = &text[pos.min(text.len())..found_end];
     let found = if pos >= text.len() {
         "end of file".to_string()
+    } else if KEYWORDS.contains(&word) {
+        format!("the keyword `{word}`")
     } else {
-        format!("`{}`", &text[pos..found_end])
+        format!("`{word}`")
     };
     let message = match &e.variant {
         ErrorVariant::ParsingError { positives, .. } => {
