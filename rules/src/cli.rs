@@ -96,7 +96,7 @@ pub fn run(path: &Path, events_json: &Path, sets: &[String], json: bool) -> CliO
             next += 1;
         }
         verdict = referee.step(&buf, None);
-        if !verdict.done && next >= script.len() && !clock_conditions && quiescent(&rules, &referee) {
+        if !verdict.decided && next >= script.len() && !clock_conditions && quiescent(&rules, &referee) {
             break;
         }
     }
