@@ -80,6 +80,10 @@ fn read_file(path: &Path) -> Result<String, String> {
     if meta.is_dir() {
         return Err("it is a directory".into());
     }
+    // Devices and pipes (`/dev/stdin`, a FIFO) could block or never end.
+    if !meta.is_file() {
+        return Err("it is not a regular file".into());
+    }
     let f = std::fs::File::open(path).map_err(|e| e.to_string())?;
     // Read at most one byte past the cap: the metadata length of a pipe or a growing file can lie.
     let mut bytes = Vec::new();

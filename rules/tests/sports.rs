@@ -139,3 +139,18 @@ fn bout_out_gives_a_penalty_touch_and_the_time_limit_waits_for_a_pending_touch()
     let o = run(&rules, &[("touches_to_win", 1.0)], &[(10, "touch", "left")]);
     assert_eq!((o.state.as_str(), o.decided_step), ("won(left)", Some(40)));
 }
+
+#[test]
+fn the_worked_example_of_docs_rules_md_compiles_and_behaves_as_described() {
+    let doc = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/../docs/rules.md")).unwrap();
+    let start = doc.find("## A worked example").unwrap();
+    let block = &doc[start..];
+    let code_start = block.find("```\n").unwrap() + 4;
+    let code_end = code_start + block[code_start..].find("```").unwrap();
+    let rules = piste_rules::RuleSet::from_str(&block[code_start..code_end], "docs/rules.md")
+        .unwrap_or_else(|d| panic!("the worked example does not compile:\n{d}"));
+    let o = run(&rules, &[], &[(10, "touch", "left"), (40, "touch", "right")]);
+    assert_eq!((o.state.as_str(), o.end_step), ("double", Some(40)));
+    let o = run(&rules, &[], &[(10, "touch", "left")]);
+    assert_eq!((o.state.as_str(), o.rewards), ("hit(left)", [10.0, -10.0]));
+}
