@@ -12,6 +12,7 @@ use crate::layout::NJ;
 use crate::observation::OBS_SIZE;
 use crate::opponent::Policy;
 use crate::r#match::{Match, MatchSpec};
+use crate::rng::{self, Rng, Stream};
 
 /// Who plays a side of every match in the batch.
 #[derive(Debug, Clone)]
@@ -76,6 +77,8 @@ pub struct Outputs<'a> {
 
 struct Env {
     m: Match,
+    /// Each side's policy generator, seeded per (seed, env index, episode) at every start.
+    policy_rng: [Rng; 2],
     controllers: [Controller; 2],
     pending: [Option<Controller>; 2],
     episode_return: [f64; 2],
@@ -130,9 +133,16 @@ impl Batch {
         let n_terms = b.spec.rules.reward_terms().len();
         let envs = (0..b.n_envs)
             .map(|i| {
-                let mut m = Match::new(b.spec.clone());
-                m.reset_episode(0, i as u64, 0);
-                Env { m, controllers: b.controllers.clone(), pending: [None, None], episode_return: [0.0; 2] }
+                let m = Match::new(b.spec.clone());
+                let mut e = Env {
+                    m,
+                    policy_rng: [rng::episode_rng(0, 0, 0, Stream::LeftPolicy), rng::episode_rng(0, 0, 0, Stream::RightPolicy)],
+                    controllers: b.controllers.clone(),
+                    pending: [None, None],
+                    episode_return: [0.0; 2],
+                };
+                e.start(0, i as u64, 0);
+                e
             })
             .collect();
         Ok(Batch { envs, pool, n_terms, max_episode_steps: b.max_episode_steps, auto_reset: b.auto_reset })
@@ -248,6 +258,10 @@ impl Env {
             }
         }
         self.m.reset_episode(seed, env_index, episode);
+        self.policy_rng = [
+            rng::episode_rng(seed, env_index, episode, Stream::LeftPolicy),
+            rng::episode_rng(seed, env_index, episode, Stream::RightPolicy),
+        ];
         self.episode_return = [0.0; 2];
     }
 
@@ -279,7 +293,7 @@ impl Env {
             if let Controller::Policy(p) = &self.controllers[side.index()] {
                 let mut row = [0.0; NJ];
                 let o = *self.m.observation(side);
-                p.act(&o, self.m.policy_rng(side), &mut row);
+                p.act(&o, &mut self.policy_rng[side.index()], &mut row);
                 actions[side.index() * NJ..(side.index() + 1) * NJ].copy_from_slice(&row);
             }
         }

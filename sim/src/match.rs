@@ -85,7 +85,6 @@ pub struct Match {
     env_index: u64,
     episode: u64,
     noise_rng: Rng,
-    policy_rng: [Rng; 2],
     step: u32,
     controls: [[f64; NJ]; 2],
     obs: [[f32; OBS_SIZE]; 2],
@@ -113,7 +112,6 @@ pub struct Snapshot {
     env_index: u64,
     episode: u64,
     noise_rng: Rng,
-    policy_rng: [Rng; 2],
     step: u32,
     controls: [[f64; NJ]; 2],
     obs: [[f32; OBS_SIZE]; 2],
@@ -133,7 +131,6 @@ impl Match {
             env_index: 0,
             episode: 0,
             noise_rng: rng::episode_rng(0, 0, 0, Stream::StartNoise),
-            policy_rng: [rng::episode_rng(0, 0, 0, Stream::LeftPolicy), rng::episode_rng(0, 0, 0, Stream::RightPolicy)],
             step: 0,
             controls: [[0.0; NJ]; 2],
             obs: [[0.0; OBS_SIZE]; 2],
@@ -156,10 +153,6 @@ impl Match {
         self.env_index = env_index;
         self.episode = episode;
         self.noise_rng = rng::episode_rng(seed, env_index, episode, Stream::StartNoise);
-        self.policy_rng = [
-            rng::episode_rng(seed, env_index, episode, Stream::LeftPolicy),
-            rng::episode_rng(seed, env_index, episode, Stream::RightPolicy),
-        ];
         self.arena.reset();
         self.on_guard();
         self.referee.reset();
@@ -328,11 +321,6 @@ impl Match {
         &self.controls
     }
 
-    /// The generator a built-in policy of this fencer draws from (its own stream of this episode).
-    pub fn policy_rng(&mut self, agent: Agent) -> &mut Rng {
-        &mut self.policy_rng[agent.index()]
-    }
-
     pub fn arena(&self) -> &Arena {
         &self.arena
     }
@@ -345,7 +333,9 @@ impl Match {
     }
 
     /// A 64-bit digest of the whole dynamic state: qpos, qvel, act, the solver's warm start and time,
-    /// the referee's state and timers, every generator's state, and the parameters the match runs under.
+    /// the referee's state and timers, the start-noise generator's state, and the parameters the match
+    /// runs under. (An in-engine opponent's generator belongs to the opponent, not to the match, so a
+    /// replay of its recorded controls re-simulates to the same hash.)
     pub fn state_hash(&self) -> u64 {
         let mut h = StateHasher::default();
         let d = self.arena.data();
@@ -356,9 +346,6 @@ impl Match {
         h.f64s(&[d.ffi().time]);
         self.referee.hash_state(&mut h);
         h.write_u128(rng::rng_state(&self.noise_rng));
-        for r in &self.policy_rng {
-            h.write_u128(rng::rng_state(r));
-        }
         for (_, v) in self.spec.params.iter() {
             h.f64s(&[v]);
         }
@@ -389,7 +376,6 @@ impl Match {
             env_index: self.env_index,
             episode: self.episode,
             noise_rng: self.noise_rng.clone(),
-            policy_rng: self.policy_rng.clone(),
             step: self.step,
             controls: self.controls,
             obs: self.obs,
@@ -411,7 +397,6 @@ impl Match {
         self.env_index = s.env_index;
         self.episode = s.episode;
         self.noise_rng = s.noise_rng.clone();
-        self.policy_rng = s.policy_rng.clone();
         self.step = s.step;
         self.controls = s.controls;
         self.obs = s.obs;

@@ -22,14 +22,14 @@ pub const PREFIXES: [&str; 2] = ["left/", "right/"];
 pub const SPORT_MODELS: [&str; 3] = ["foil", "epee", "sabre"];
 
 /// Geoms of a fencer that an épée tip can touch: the whole body (the guard, `sword_handle`, is not target).
-const EPEE_TARGETS: [&str; 12] = [
-    "y_slide", "shoulder_pan", "shoulder_lift", "shoulder_turn", "upper_arm_roll", "upper_arm",
-    "elbow_flex", "forearm_roll", "forearm", "wrist_flex", "hat", "x_slide",
+const EPEE_TARGETS: [&str; 16] = [
+    "x_slide", "y_slide", "shoulder_pan", "shoulder_lift", "shoulder_turn", "upper_arm_roll", "upper_arm",
+    "elbow_flex", "forearm_roll", "forearm", "wrist_flex", "hat", "l_eye", "r_eye", "l_eye_pin", "r_eye_pin",
 ];
 /// Geoms above a sabreur's waist: torso, arms and head.
-const SABRE_TARGETS: [&str; 10] = [
+const SABRE_TARGETS: [&str; 14] = [
     "shoulder_pan", "shoulder_lift", "shoulder_turn", "upper_arm_roll", "upper_arm", "elbow_flex",
-    "forearm_roll", "forearm", "wrist_flex", "hat",
+    "forearm_roll", "forearm", "wrist_flex", "hat", "l_eye", "r_eye", "l_eye_pin", "r_eye_pin",
 ];
 
 /// A compiled sport model, shared by every match that plays it.

@@ -5,7 +5,7 @@
 use rand::Rng as _;
 
 use crate::layout::NJ;
-use crate::observation::{OBS_SIZE, TIP_TO_OPPONENT};
+use crate::observation::{OBS_SIZE, QPOS};
 use crate::rng::Rng;
 
 /// Something that picks a fencer's controls from its observation.
@@ -58,8 +58,9 @@ impl Policy for Random {
     }
 }
 
-/// Advances along the piste and extends the sword arm towards the opponent's chest: a crude attack
-/// that scores against a stationary opponent often enough to test the referee in the engine.
+/// Advances along the piste, keeping to its middle, with the sword arm turned in and the elbow and
+/// wrist flexed towards the opponent's chest: a crude attack that often reaches a stationary opponent,
+/// enough to test the referee in the engine and to anchor ratings.
 #[derive(Debug)]
 pub struct Lunge;
 
@@ -68,14 +69,13 @@ impl Policy for Lunge {
         "lunge"
     }
     fn act(&self, obs: &[f32; OBS_SIZE], _: &mut Rng, out: &mut [f64; NJ]) {
-        // The vector from own tip to the opponent's stomach (target0), in own frame.
-        let at = TIP_TO_OPPONENT + 6;
-        let (dx, dy) = (f64::from(obs[at]), f64::from(obs[at + 1]));
         *out = [0.0; NJ];
-        out[0] = (4.0 * dx).clamp(-2.0, 2.0); // line up across the piste
-        out[1] = if dy > 0.05 { 2.0 } else { 0.0 }; // advance while the target is ahead
-        out[3] = 1.0; // raise the arm
-        out[6] = -1.0; // straighten the elbow
+        out[0] = (-4.0 * f64::from(obs[QPOS])).clamp(-2.0, 2.0); // back to the middle of the piste
+        out[1] = 2.0; // advance
+        out[4] = 1.0; // shoulder turn
+        out[5] = 2.0; // upper-arm roll
+        out[6] = 2.0; // elbow
+        out[8] = 1.0; // wrist
     }
 }
 

@@ -179,6 +179,6 @@ fn golden_state_hash() {
     let mut m = Match::new(spec_with("foil", &[], 0.1));
     m.reset_episode(1, 0, 0);
     let got = play(&mut m, &mut Actions::new(1), 200);
-    let golden = 0x7a46_d15e_56f9_2c12_u64;
+    let golden = 0xddf3_c176_cb0c_3f8c_u64;
     assert_eq!(got, golden, "golden digest changed: {got:#018x}");
 }

@@ -1,0 +1,136 @@
+//! Replays re-simulate to the bit; truncated, altered or foreign files give clear errors.
+
+mod common;
+
+use common::{Actions, sport_file, spec_with};
+use piste_sim::replay::{Recorder, Replay, Verification, verify};
+use piste_sim::{Match, NJ};
+
+fn recorded(steps: usize) -> (Replay, Match) {
+    let mut m = Match::new(spec_with("foil", &[("w_energy", 0.05)], 0.1));
+    m.reset_episode(3, 2, 1);
+    let mut rec = Recorder::start(&m, &sport_file("foil"), 10);
+    let mut actions = Actions::new(5);
+    for _ in 0..steps {
+        let (l, r) = actions.next();
+        let done = m.step(&l, &r).unwrap().terminated();
+        rec.record(&m);
+        if done {
+            break;
+        }
+    }
+    (rec.finish(), m)
+}
+
+#[test]
+fn a_replay_re_simulates_identically_through_a_file() {
+    let (replay, m) = recorded(120);
+    let dir = tempdir();
+    let path = dir.join("a.replay");
+    replay.save(&path).unwrap();
+    let loaded = Replay::load(&path).unwrap();
+    assert_eq!(loaded, replay);
+    let mut fresh = piste_sim::cli::match_for(&loaded, None, &path).unwrap();
+    assert_eq!(verify(&loaded, &mut fresh).unwrap(), Verification::Identical { steps: replay.controls.len() });
+    assert_eq!(fresh.state_hash(), m.state_hash());
+    let out = piste_sim::cli::replay_verify(&path, None);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    assert!(out.stdout.starts_with("identical"), "{}", out.stdout);
+}
+
+#[test]
+fn a_changed_action_is_reported_at_the_first_differing_step() {
+    let (mut replay, _) = recorded(120);
+    replay.controls[42][3] += 0.25;
+    let path = tempdir().join("changed.replay");
+    replay.save(&path).unwrap();
+    let out = piste_sim::cli::replay_verify(&path, None);
+    assert_eq!(out.code, 1);
+    // Hashes are stored every 10 steps: the change at step 43 shows at step 50.
+    assert!(out.stdout.contains("differs at step 50"), "{}", out.stdout);
+}
+
+#[test]
+fn a_changed_parameter_is_caught() {
+    let (mut replay, _) = recorded(60);
+    for (name, value) in replay.header.params.iter_mut() {
+        if name == "w_energy" {
+            *value = 0.02;
+        }
+    }
+    let path = tempdir().join("param.replay");
+    replay.save(&path).unwrap();
+    let out = piste_sim::cli::replay_verify(&path, None);
+    assert_eq!(out.code, 1, "{}{}", out.stdout, out.stderr);
+}
+
+#[test]
+fn truncated_altered_and_foreign_files_are_refused_clearly() {
+    let (replay, _) = recorded(50);
+    let bytes = replay.to_bytes();
+    let dir = tempdir();
+    for cut in [0, 4, 8, 20, bytes.len() / 2, bytes.len() - 1] {
+        let err = Replay::from_bytes(&bytes[..cut]).unwrap_err();
+        assert!(err.contains("truncated") || err.contains("not a piste replay") || err.contains("checksum"), "cut at {cut}: {err}");
+    }
+    let mut altered = bytes.clone();
+    let at = altered.len() - 100;
+    altered[at] ^= 0x40;
+    assert!(Replay::from_bytes(&altered).unwrap_err().contains("checksum"));
+    let mut huge = bytes.clone();
+    // A step count claiming more than the file holds is refused before anything is allocated.
+    let header_len = u32::from_le_bytes(huge[12..16].try_into().unwrap()) as usize;
+    huge[16 + header_len..20 + header_len].copy_from_slice(&u32::MAX.to_le_bytes());
+    assert!(Replay::from_bytes(&huge).unwrap_err().contains("exceeds the limit"));
+    let foreign = dir.join("foreign.replay");
+    std::fs::write(&foreign, b"GIF89a not a replay at all").unwrap();
+    let out = piste_sim::cli::replay_verify(&foreign, None);
+    assert_eq!(out.code, 2);
+    assert!(out.stderr.contains("not a piste replay"), "{}", out.stderr);
+    let missing = piste_sim::cli::replay_verify(&dir.join("missing.replay"), None);
+    assert_eq!(missing.code, 2);
+    assert!(missing.stderr.contains("missing.replay"), "{}", missing.stderr);
+}
+
+#[test]
+fn a_replay_of_other_rules_is_refused() {
+    let (replay, _) = recorded(30);
+    let path = tempdir().join("r.replay");
+    replay.save(&path).unwrap();
+    let out = piste_sim::cli::replay_verify(&path, Some(std::path::Path::new(&sport_file("epee"))));
+    assert_eq!(out.code, 2);
+    assert!(out.stderr.contains("hash"), "{}", out.stderr);
+}
+
+#[test]
+fn simulate_records_replays_that_verify() {
+    let dir = tempdir();
+    let args = piste_sim::cli::SimulateArgs {
+        rules: sport_file("foil").into(),
+        seed: 4,
+        episodes: 3,
+        n_envs: 2,
+        threads: 2,
+        left: "lunge".into(),
+        right: "random".into(),
+        sets: vec![],
+        record: Some(dir.clone()),
+        json: true,
+        random_init: 0.1,
+    };
+    let out = piste_sim::cli::simulate(&args);
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    for k in 0..3 {
+        let v = piste_sim::cli::replay_verify(&dir.join(format!("match_{k:06}.replay")), None);
+        assert_eq!(v.code, 0, "match {k}: {}{}", v.stdout, v.stderr);
+    }
+    let _ = NJ;
+}
+
+fn tempdir() -> std::path::PathBuf {
+    use std::sync::atomic::{AtomicU32, Ordering};
+    static N: AtomicU32 = AtomicU32::new(0);
+    let d = std::env::temp_dir().join(format!("piste-replay-test-{}-{}", std::process::id(), N.fetch_add(1, Ordering::SeqCst)));
+    std::fs::create_dir_all(&d).unwrap();
+    d
+}
