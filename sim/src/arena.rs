@@ -3,7 +3,7 @@
 
 use std::sync::Arc;
 
-use mujoco_rs::mujoco_c::{mj_forward, mj_resetData, mj_step};
+use mujoco_rs::mujoco_c::{mj_forward, mj_resetData, mj_step1, mj_step2};
 use mujoco_rs::prelude::*;
 
 use crate::layout::NJ;
@@ -59,10 +59,18 @@ impl Arena {
         }
     }
 
-    /// One physics step (0.01 s) with the controls in place.
+    /// One physics step (0.01 s) with the controls in place. MuJoCo's step is split in two: the
+    /// second half (actuation, constraints, integration) runs first, then the first half of the next
+    /// step (kinematics, collision, velocities) on the new state. The sequence is the same as repeated
+    /// `mj_step`, but after each call positions, contacts and body velocities describe the state the
+    /// step ended in, so events, rewards and observations need no extra forward pass.
     pub fn physics_step(&mut self) {
-        // SAFETY: model and data belong together.
-        unsafe { mj_step(self.model.mj.ffi(), self.data.ffi_mut()) }
+        // SAFETY: model and data belong together; every state change (reset, set_joint_state) ends
+        // with a forward pass, so the first half is always current when the second half runs.
+        unsafe {
+            mj_step2(self.model.mj.ffi(), self.data.ffi_mut());
+            mj_step1(self.model.mj.ffi(), self.data.ffi_mut());
+        }
     }
 
     /// One env step: the controls held for `FRAME_SKIP` physics steps. Panics if a slice is shorter than 10.
@@ -98,6 +106,12 @@ impl Arena {
             v[ids.dof[i]] = velocities[i];
         }
         // SAFETY: model and data belong together. mj_forward leaves qacc_warmstart untouched.
+        unsafe { mj_forward(self.model.mj.ffi(), self.data.ffi_mut()) }
+    }
+
+    /// Recomputes everything derived from the state (after writing qpos, qvel or the like directly).
+    pub fn forward(&mut self) {
+        // SAFETY: model and data belong together.
         unsafe { mj_forward(self.model.mj.ffi(), self.data.ffi_mut()) }
     }
 

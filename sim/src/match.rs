@@ -4,7 +4,7 @@
 use std::hash::Hasher;
 use std::sync::Arc;
 
-use mujoco_rs::mujoco_c::{mjtWarning, mj_comPos, mj_comVel, mj_kinematics};
+use mujoco_rs::mujoco_c::mjtWarning;
 use piste_rules::{Agent, Event, Params, Referee, RuleSet, Verdict};
 use rand::Rng as _;
 
@@ -232,7 +232,6 @@ impl Match {
                 break;
             }
         }
-        self.refresh_kinematics();
         self.step += 1;
         self.events.clear();
         self.spec.binding.events_into(&seen, &mut self.events);
@@ -242,7 +241,6 @@ impl Match {
         };
         if verdict.on_guard && !verdict.done && fault.is_none() {
             self.on_guard();
-            self.refresh_kinematics();
         }
         self.outcome = Outcome { verdict, fault };
         self.write_observations();
@@ -259,19 +257,6 @@ impl Match {
     fn state_finite(&self) -> bool {
         let d = self.arena.data();
         d.qpos().iter().chain(d.qvel().iter()).all(|x| x.is_finite())
-    }
-
-    /// mj_step leaves positions and velocities derived from the state before its last integration;
-    /// events, rewards and observations are measured on the state after it.
-    fn refresh_kinematics(&mut self) {
-        let m = self.spec.model.mj.clone();
-        let d = self.arena.data_mut();
-        // SAFETY: model and data belong together; these stages only write derived quantities.
-        unsafe {
-            mj_kinematics(m.ffi(), d.ffi_mut());
-            mj_comPos(m.ffi(), d.ffi_mut());
-            mj_comVel(m.ffi(), d.ffi_mut());
-        }
     }
 
     fn write_observations(&mut self) {
@@ -328,7 +313,6 @@ impl Match {
     /// Mutable physics access (tests and tools that pose the fencers); observations are rewritten.
     pub fn set_joint_state(&mut self, agent: Agent, positions: &[f64; NJ], velocities: &[f64; NJ]) {
         self.arena.set_joint_state(agent.index(), positions, velocities);
-        self.refresh_kinematics();
         self.write_observations();
     }
 
@@ -401,6 +385,6 @@ impl Match {
         self.controls = s.controls;
         self.obs = s.obs;
         self.outcome = s.outcome;
-        self.refresh_kinematics();
+        self.arena.forward();
     }
 }
