@@ -6,11 +6,12 @@
 use std::sync::Arc;
 use std::time::Instant;
 
-use mujoco_rs::mujoco_c::mj_step;
+use mujoco_rs::mujoco_c::{mj_resetData, mj_step};
 use mujoco_rs::prelude::*;
 use piste_rules::{Agent, RuleSet};
 use piste_sim::opponent;
 use piste_sim::{Batch, BatchSpec, Controller, EnvInfo, Match, MatchSpec, NJ, OBS_SIZE, Outputs, SportModel};
+
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 
@@ -23,42 +24,71 @@ fn spec() -> MatchSpec {
     MatchSpec::new(Arc::new(rules), params, 0.0).expect("foil builds")
 }
 
-/// Env steps per second of the bare physics loop.
-fn ceiling(model: &Arc<SportModel>, steps: usize) -> f64 {
-    let mut d = MjData::new(model.mj.clone());
+/// A fixed workload: random controls for both fencers, and the steps after which the match ended
+/// (a touch, an out, the time limit). The ceiling and the match both play exactly this, so they
+/// simulate the same states and the difference between them is what piste adds to the physics.
+struct Workload {
+    actions: Vec<[f64; 2 * NJ]>,
+    ends: Vec<bool>,
+}
+
+fn workload(spec: &MatchSpec, steps: usize) -> Workload {
+    let mut m = Match::new(spec.clone());
     let mut rng = Pcg64Mcg::seed_from_u64(1);
-    let t = Instant::now();
+    let mut w = Workload { actions: Vec::with_capacity(steps), ends: Vec::with_capacity(steps) };
     for _ in 0..steps {
-        for c in d.ctrl_mut().iter_mut() {
-            *c = rng.random_range(-2.0..=2.0);
+        let mut a = [0.0; 2 * NJ];
+        for v in a.iter_mut() {
+            *v = rng.random_range(-2.0..=2.0);
+        }
+        let done = m.step(&a[..NJ], &a[NJ..]).expect("valid actions").terminated();
+        if done {
+            m.reset_next();
+        }
+        w.actions.push(a);
+        w.ends.push(done);
+    }
+    w
+}
+
+/// Env steps per second of the bare physics loop: controls in, 5 `mj_step`s, reset where the match ended.
+fn ceiling(model: &Arc<SportModel>, w: &Workload) -> f64 {
+    let mut d = MjData::new(model.mj.clone());
+    let layout = &model.layout;
+    let t = Instant::now();
+    for (a, end) in w.actions.iter().zip(&w.ends) {
+        let ctrl = d.ctrl_mut();
+        for agent in 0..2 {
+            for i in 0..NJ {
+                ctrl[layout.fencers[agent].motor[i]] = a[agent * NJ + i];
+            }
         }
         for _ in 0..5 {
             // SAFETY: model and data belong together.
             unsafe { mj_step(model.mj.ffi(), d.ffi_mut()) };
         }
+        if *end {
+            // SAFETY: as above.
+            unsafe { mj_resetData(model.mj.ffi(), d.ffi_mut()) };
+        }
     }
-    steps as f64 / t.elapsed().as_secs_f64()
+    w.actions.len() as f64 / t.elapsed().as_secs_f64()
 }
 
 /// Env steps per second of one match on one thread: physics, events, referee, observations, rewards.
-fn one_match(spec: &MatchSpec, steps: usize) -> f64 {
+fn one_match(spec: &MatchSpec, w: &Workload) -> f64 {
     let mut m = Match::new(spec.clone());
-    let mut rng = Pcg64Mcg::seed_from_u64(1);
-    let (mut left, mut right) = ([0.0; NJ], [0.0; NJ]);
     let t = Instant::now();
     let mut sink = 0.0f64;
-    for _ in 0..steps {
-        for v in left.iter_mut().chain(right.iter_mut()) {
-            *v = rng.random_range(-2.0..=2.0);
-        }
-        let done = m.step(&left, &right).expect("valid actions").terminated();
+    for a in &w.actions {
+        let done = m.step(&a[..NJ], &a[NJ..]).expect("valid actions").terminated();
         sink += m.reward(Agent::Left) + f64::from(m.observation(Agent::Right)[0]);
         if done {
             m.reset_next();
         }
     }
     std::hint::black_box(sink);
-    steps as f64 / t.elapsed().as_secs_f64()
+    w.actions.len() as f64 / t.elapsed().as_secs_f64()
 }
 
 /// Env steps per second (summed over envs) of a batch with random play on both sides.
@@ -99,6 +129,7 @@ fn main() {
     let steps = if quick { 2_000 } else { 20_000 };
     let spec = spec();
     let model = spec.model.clone();
+    let w = workload(&spec, steps);
     let mut results: Vec<(&str, Vec<f64>)> = vec![
         ("ceiling: bare mj_step loop, 1 thread", vec![]),
         ("match, 1 thread", vec![]),
@@ -106,21 +137,19 @@ fn main() {
         ("batch of 64, 2 threads", vec![]),
     ];
     for _ in 0..ROUNDS {
-        results[0].1.push(ceiling(&model, steps));
-        results[1].1.push(one_match(&spec, steps));
-        results[2].1.push(batch(&spec, 64, 1, steps));
-        results[3].1.push(batch(&spec, 64, 2, 2 * steps));
+        results[0].1.push(ceiling(&model, &w));
+        results[1].1.push(one_match(&spec, &w));
+        results[2].1.push(batch(&spec, 64, 1, 4 * steps));
+        results[3].1.push(batch(&spec, 64, 2, 4 * steps));
     }
     let med: Vec<f64> = results.iter().map(|(_, v)| median(v.clone())).collect();
     println!("engine benchmark: foil, random controls on both sides, 5 physics steps per env step");
-    println!("median of {ROUNDS} interleaved rounds, {steps} env steps per round and configuration");
+    println!("median of {ROUNDS} interleaved rounds; ceiling and match replay one workload of {steps} env steps");
+    println!("(same controls, same resets, so the same states); each batch config runs {} env steps a round", 4 * steps);
     println!("{:<40} {:>14} {:>10} {:>8}", "configuration", "env steps/s", "ratio", "goal");
-    let rows = [
-        (0, 0, "", ""),
-        (1, 0, "of ceiling", ">= 0.9"),
-        (2, 0, "of ceiling", ""),
-        (3, 2, "of 1 thread", ">= 1.8"),
-    ];
+    // The batch rows play other episodes than the workload (64 envs from their own starts), so they
+    // are compared with each other: both do exactly the same work, on one thread or two.
+    let rows = [(0, 0, "", ""), (1, 0, "of ceiling", ">= 0.9"), (2, 2, "", ""), (3, 2, "of 1 thread", ">= 1.8")];
     for (i, base, what, goal) in rows {
         let ratio = med[i] / med[base];
         println!("{:<40} {:>14.0} {:>6.2} {:<11} {:>6}", results[i].0, med[i], ratio, what, goal);
