@@ -60,7 +60,11 @@ pub enum Item {
     /// `model foil`.
     Model(Ident),
     /// `param name = value`.
-    Param { name: Ident, value: f64, value_span: Span },
+    Param {
+        name: Ident,
+        value: f64,
+        value_span: Span,
+    },
     /// `event name = ...`.
     Event { name: Ident, body: EventBody },
     /// `timer name`.
@@ -74,7 +78,13 @@ pub enum Item {
     /// `let name = expr`.
     Let { name: Ident, expr: Expr },
     /// `bonus|penalty name weight w = expr`.
-    Term { penalty: bool, name: Ident, weight: Ident, expr: Expr, span: Span },
+    Term {
+        penalty: bool,
+        name: Ident,
+        weight: Ident,
+        expr: Expr,
+        span: Span,
+    },
     /// `[initial] [terminal] state name[(self)] { ... }`.
     State(StateDecl),
 }
@@ -218,7 +228,11 @@ pub struct Target {
 #[derive(Debug, Clone, PartialEq)]
 pub enum Action {
     /// `start TIMER DURATION`.
-    Start { timer: Ident, duration: Duration, span: Span },
+    Start {
+        timer: Ident,
+        duration: Duration,
+        span: Span,
+    },
     /// `stop TIMER`.
     Stop { timer: Ident, span: Span },
     /// `score WHO [N]`.

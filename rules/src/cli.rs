@@ -28,7 +28,11 @@ pub struct CliOutput {
 
 impl CliOutput {
     fn fail(code: i32, stderr: String) -> CliOutput {
-        CliOutput { stdout: String::new(), stderr, code }
+        CliOutput {
+            stdout: String::new(),
+            stderr,
+            code,
+        }
     }
 }
 
@@ -37,8 +41,16 @@ pub fn check(path: &Path) -> CliOutput {
     match RuleSet::from_file(path) {
         Ok(rules) => {
             let warnings = rules.warnings();
-            let stderr = if warnings.warnings.is_empty() { String::new() } else { warnings.to_string() };
-            CliOutput { stdout: rules.summary(), stderr, code: 0 }
+            let stderr = if warnings.warnings.is_empty() {
+                String::new()
+            } else {
+                warnings.to_string()
+            };
+            CliOutput {
+                stdout: rules.summary(),
+                stderr,
+                code: 0,
+            }
         }
         Err(d) => CliOutput::fail(1, d.to_string()),
     }
@@ -73,7 +85,9 @@ pub fn run(path: &Path, events_json: &Path, sets: &[String], json: bool) -> CliO
     };
     let script = match read_events(&rules, events_json) {
         Ok(s) => s,
-        Err(msg) => return CliOutput::fail(2, format!("error: {}: {msg}\n", events_json.display())),
+        Err(msg) => {
+            return CliOutput::fail(2, format!("error: {}: {msg}\n", events_json.display()));
+        }
     };
 
     let mut referee = Referee::new(&rules, &params);
@@ -96,7 +110,11 @@ pub fn run(path: &Path, events_json: &Path, sets: &[String], json: bool) -> CliO
             next += 1;
         }
         verdict = referee.step(&buf, None);
-        if !verdict.decided && next >= script.len() && !clock_conditions && quiescent(&rules, &referee) {
+        if !verdict.decided
+            && next >= script.len()
+            && !clock_conditions
+            && quiescent(&rules, &referee)
+        {
             break;
         }
     }
@@ -135,18 +153,50 @@ pub fn run(path: &Path, events_json: &Path, sets: &[String], json: bool) -> CliO
         let _ = writeln!(out, "state: {state}");
         let _ = writeln!(out, "winner: {}", winner.unwrap_or("none"));
         let _ = writeln!(out, "cause: {}", cause.unwrap_or("none"));
-        let _ = writeln!(out, "decided_step: {}", verdict.decided_step.map_or("none".to_string(), |s| s.to_string()));
-        let _ = writeln!(out, "end_step: {}", verdict.end_step.map_or("none".to_string(), |s| s.to_string()));
-        let _ = writeln!(out, "score: {} {}, {} {}", left, verdict.score[0], right, verdict.score[1]);
-        let _ = writeln!(out, "rewards: {left} {}, {right} {}", verdict.match_reward[0], verdict.match_reward[1]);
+        let _ = writeln!(
+            out,
+            "decided_step: {}",
+            verdict
+                .decided_step
+                .map_or("none".to_string(), |s| s.to_string())
+        );
+        let _ = writeln!(
+            out,
+            "end_step: {}",
+            verdict
+                .end_step
+                .map_or("none".to_string(), |s| s.to_string())
+        );
+        let _ = writeln!(
+            out,
+            "score: {} {}, {} {}",
+            left, verdict.score[0], right, verdict.score[1]
+        );
+        let _ = writeln!(
+            out,
+            "rewards: {left} {}, {right} {}",
+            verdict.match_reward[0], verdict.match_reward[1]
+        );
         if !verdict.done {
-            let _ = writeln!(out, "the episode did not end (stopped at step {})", verdict.step);
+            let _ = writeln!(
+                out,
+                "the episode did not end (stopped at step {})",
+                verdict.step
+            );
         }
         for e in &ignored {
-            let _ = writeln!(out, "ignored (after the episode's end): step {} {} {}", e.step, e.event_name, e.agent_name);
+            let _ = writeln!(
+                out,
+                "ignored (after the episode's end): step {} {} {}",
+                e.step, e.event_name, e.agent_name
+            );
         }
     }
-    CliOutput { stdout: out, stderr: String::new(), code: 0 }
+    CliOutput {
+        stdout: out,
+        stderr: String::new(),
+        code: 0,
+    }
 }
 
 /// Whether nothing but an event could still change the match: no timer runs and the current state
@@ -178,11 +228,16 @@ fn read_events(rules: &RuleSet, path: &Path) -> Result<Vec<Scripted>, String> {
     use std::io::Read;
     let f = std::fs::File::open(path).map_err(|e| format!("cannot read it: {e}"))?;
     let mut bytes = Vec::new();
-    f.take(MAX_EVENTS_FILE_BYTES + 1).read_to_end(&mut bytes).map_err(|e| format!("cannot read it: {e}"))?;
+    f.take(MAX_EVENTS_FILE_BYTES + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| format!("cannot read it: {e}"))?;
     if bytes.len() as u64 > MAX_EVENTS_FILE_BYTES {
-        return Err(format!("it is larger than the {MAX_EVENTS_FILE_BYTES} bytes an events file may have"));
+        return Err(format!(
+            "it is larger than the {MAX_EVENTS_FILE_BYTES} bytes an events file may have"
+        ));
     }
-    let value: Value = serde_json::from_slice(&bytes).map_err(|e| format!("not valid JSON: {e}"))?;
+    let value: Value =
+        serde_json::from_slice(&bytes).map_err(|e| format!("not valid JSON: {e}"))?;
     let Value::Array(items) = value else {
         return Err("expected a JSON array of events, e.g. [{\"step\": 12, \"event\": \"touch\", \"agent\": \"left\"}]".into());
     };
@@ -191,31 +246,59 @@ fn read_events(rules: &RuleSet, path: &Path) -> Result<Vec<Scripted>, String> {
     for (i, item) in items.iter().enumerate() {
         let at = format!("event {} (index {i})", i + 1);
         let Value::Object(obj) = item else {
-            return Err(format!("{at}: expected an object with \"step\", \"event\" and \"agent\""));
+            return Err(format!(
+                "{at}: expected an object with \"step\", \"event\" and \"agent\""
+            ));
         };
         for k in obj.keys() {
             if !matches!(k.as_str(), "step" | "event" | "agent") {
-                return Err(format!("{at}: unknown field `{k}` (the fields are \"step\", \"event\", \"agent\")"));
+                return Err(format!(
+                    "{at}: unknown field `{k}` (the fields are \"step\", \"event\", \"agent\")"
+                ));
             }
         }
         let step = match obj.get("step") {
             Some(Value::Number(n)) => match n.as_u64() {
-                Some(0) => return Err(format!("{at}: step 0 does not exist; the first step after a reset is step 1")),
+                Some(0) => {
+                    return Err(format!(
+                        "{at}: step 0 does not exist; the first step after a reset is step 1"
+                    ));
+                }
                 Some(s) if s <= u64::from(MAX_RUN_STEPS) => s as u32,
-                Some(s) => return Err(format!("{at}: step {s} is beyond the longest run, {MAX_RUN_STEPS} steps")),
-                None => return Err(format!("{at}: \"step\" must be a whole number from 1, got {n}")),
+                Some(s) => {
+                    return Err(format!(
+                        "{at}: step {s} is beyond the longest run, {MAX_RUN_STEPS} steps"
+                    ));
+                }
+                None => {
+                    return Err(format!(
+                        "{at}: \"step\" must be a whole number from 1, got {n}"
+                    ));
+                }
             },
-            Some(other) => return Err(format!("{at}: \"step\" must be a whole number from 1, got {other}")),
+            Some(other) => {
+                return Err(format!(
+                    "{at}: \"step\" must be a whole number from 1, got {other}"
+                ));
+            }
             None => return Err(format!("{at}: missing \"step\"")),
         };
         let event_name = match obj.get("event") {
             Some(Value::String(s)) => s.clone(),
-            Some(other) => return Err(format!("{at}: \"event\" must be an event's name, got {other}")),
+            Some(other) => {
+                return Err(format!(
+                    "{at}: \"event\" must be an event's name, got {other}"
+                ));
+            }
             None => return Err(format!("{at}: missing \"event\"")),
         };
         let agent_name = match obj.get("agent") {
             Some(Value::String(s)) => s.clone(),
-            Some(other) => return Err(format!("{at}: \"agent\" must be a fencer's name, got {other}")),
+            Some(other) => {
+                return Err(format!(
+                    "{at}: \"agent\" must be a fencer's name, got {other}"
+                ));
+            }
             None => return Err(format!("{at}: missing \"agent\"")),
         };
         let Some(event) = rules.event_by_name(&event_name) else {
@@ -226,15 +309,27 @@ fn read_events(rules: &RuleSet, path: &Path) -> Result<Vec<Scripted>, String> {
         };
         let Some(agent) = rules.agent_by_name(&agent_name) else {
             let [l, r] = rules.agent_names();
-            let hint = closest(&agent_name, [l, r]).map(|s| format!("; did you mean `{s}`?")).unwrap_or_default();
-            return Err(format!("{at}: unknown agent `{agent_name}` (the agents are `{l}` and `{r}`){hint}"));
+            let hint = closest(&agent_name, [l, r])
+                .map(|s| format!("; did you mean `{s}`?"))
+                .unwrap_or_default();
+            return Err(format!(
+                "{at}: unknown agent `{agent_name}` (the agents are `{l}` and `{r}`){hint}"
+            ));
         };
-        if let Some(prev) = out.last() {
-            if step < prev.step {
-                return Err(format!("{at}: step {step} comes after step {}; list events in step order", prev.step));
-            }
+        if let Some(prev) = out.last()
+            && step < prev.step
+        {
+            return Err(format!(
+                "{at}: step {step} comes after step {}; list events in step order",
+                prev.step
+            ));
         }
-        out.push(Scripted { step, event_name, agent_name, event: Event { event, agent } });
+        out.push(Scripted {
+            step,
+            event_name,
+            agent_name,
+            event: Event { event, agent },
+        });
     }
     Ok(out)
 }

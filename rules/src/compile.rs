@@ -17,9 +17,28 @@ use crate::suggest::closest;
 
 /// Geoms of one fencer in the models piste builds (`foil`, `epee`, `sabre`), without the fencer prefix.
 pub const FENCER_GEOMS: &[&str] = &[
-    "x_slide", "y_slide", "shoulder_pan", "shoulder_lift", "shoulder_turn", "upper_arm_roll", "upper_arm",
-    "elbow_flex", "forearm_roll", "forearm", "wrist_flex", "sword_blade", "sword_tip", "sword_handle", "hat",
-    "l_eye", "r_eye", "l_eye_pin", "r_eye_pin", "target0", "target1", "target2",
+    "x_slide",
+    "y_slide",
+    "shoulder_pan",
+    "shoulder_lift",
+    "shoulder_turn",
+    "upper_arm_roll",
+    "upper_arm",
+    "elbow_flex",
+    "forearm_roll",
+    "forearm",
+    "wrist_flex",
+    "sword_blade",
+    "sword_tip",
+    "sword_handle",
+    "hat",
+    "l_eye",
+    "r_eye",
+    "l_eye_pin",
+    "r_eye_pin",
+    "target0",
+    "target1",
+    "target2",
 ];
 
 /// The sport models piste's engine builds; point names are checked against `FENCER_GEOMS` for these.
@@ -30,8 +49,26 @@ const BUILTIN_NAMES: &[&str] = &["step", "since_entry"];
 
 /// Functions, for suggestions.
 const FUNCTIONS: &[&str] = &[
-    "exp", "abs", "sqrt", "log", "clip", "min", "max", "sum", "mean", "dist", "x", "y", "z", "action", "prev",
-    "score", "running", "expired", "remaining", "recorded",
+    "exp",
+    "abs",
+    "sqrt",
+    "log",
+    "clip",
+    "min",
+    "max",
+    "sum",
+    "mean",
+    "dist",
+    "x",
+    "y",
+    "z",
+    "action",
+    "prev",
+    "score",
+    "running",
+    "expired",
+    "remaining",
+    "recorded",
 ];
 
 /// Deepest compiled expression (after `let`s are expanded); evaluation and drop recurse over it.
@@ -39,7 +76,11 @@ const MAX_COMPILED_DEPTH: usize = 512;
 
 pub fn compile(loaded: Loaded) -> Result<RuleSet, Diagnostics> {
     let sources = Arc::new(loaded.sources.clone());
-    let mut diags = Diagnostics { errors: loaded.errors.clone(), warnings: Vec::new(), sources: sources.clone() };
+    let mut diags = Diagnostics {
+        errors: loaded.errors.clone(),
+        warnings: Vec::new(),
+        sources: sources.clone(),
+    };
     if diags.has_errors() {
         return Err(diags);
     }
@@ -57,7 +98,9 @@ pub fn compile(loaded: Loaded) -> Result<RuleSet, Diagnostics> {
             compiled.sources = sources;
             compiled.hash = loaded.hash();
             compiled.warnings = diags.warnings.clone();
-            Ok(RuleSet { c: Arc::new(compiled) })
+            Ok(RuleSet {
+                c: Arc::new(compiled),
+            })
         }
         _ => Err(diags),
     }
@@ -145,7 +188,9 @@ impl<'a> Compiler<'a> {
     }
 
     fn where_(&self, span: &Span) -> String {
-        let Some(f) = self.loaded.sources.get(span.file) else { return String::new() };
+        let Some(f) = self.loaded.sources.get(span.file) else {
+            return String::new();
+        };
         let start = span.range.start.min(f.text.len());
         let line = f.text[..start].matches('\n').count() + 1;
         let col = f.text[..start].rfind('\n').map_or(start, |i| start - i - 1) + 1;
@@ -153,7 +198,12 @@ impl<'a> Compiler<'a> {
     }
 
     fn text_of(&self, span: &Span) -> String {
-        self.loaded.sources.get(span.file).and_then(|f| f.text.get(span.range.clone())).unwrap_or("").to_string()
+        self.loaded
+            .sources
+            .get(span.file)
+            .and_then(|f| f.text.get(span.range.clone()))
+            .unwrap_or("")
+            .to_string()
     }
 
     /// Merges the files: keyed declarations override by name (keeping the position of the first),
@@ -165,7 +215,9 @@ impl<'a> Compiler<'a> {
         let mut singles_order: Vec<&'static str> = Vec::new();
         let mut initial_seen: HashMap<usize, Span> = HashMap::new();
         for &file in &self.loaded.order {
-            let Some(ast) = self.loaded.asts[file].as_ref() else { continue };
+            let Some(ast) = self.loaded.asts[file].as_ref() else {
+                continue;
+            };
             let mut seen_here: HashMap<(&'static str, String), Span> = HashMap::new();
             let mut singles_here: HashMap<&'static str, Span> = HashMap::new();
             for item in &ast.items {
@@ -174,9 +226,12 @@ impl<'a> Compiler<'a> {
                     if let Some(first) = seen_here.get(&k) {
                         let note = format!("first declared at {}", self.where_(first));
                         self.err(
-                            Diagnostic::error(format!("duplicate {ns} `{}`", id.name), Some(id.span.clone()))
-                                .with_label("declared twice in this file")
-                                .with_note(note),
+                            Diagnostic::error(
+                                format!("duplicate {ns} `{}`", id.name),
+                                Some(id.span.clone()),
+                            )
+                            .with_label("declared twice in this file")
+                            .with_note(note),
                         );
                         continue;
                     }
@@ -188,17 +243,21 @@ impl<'a> Compiler<'a> {
                             keyed.push((file, item));
                         }
                     }
-                    if let Item::State(s) = item {
-                        if s.initial {
-                            if let Some(first) = initial_seen.get(&file) {
-                                let note = format!("the other initial state is at {}", self.where_(first));
-                                self.err(
-                                    Diagnostic::error("two initial states in one file", Some(s.name.span.clone()))
-                                        .with_note(note),
-                                );
-                            }
-                            initial_seen.insert(file, s.name.span.clone());
+                    if let Item::State(s) = item
+                        && s.initial
+                    {
+                        if let Some(first) = initial_seen.get(&file) {
+                            let note =
+                                format!("the other initial state is at {}", self.where_(first));
+                            self.err(
+                                Diagnostic::error(
+                                    "two initial states in one file",
+                                    Some(s.name.span.clone()),
+                                )
+                                .with_note(note),
+                            );
                         }
+                        initial_seen.insert(file, s.name.span.clone());
                     }
                     continue;
                 }
@@ -214,7 +273,8 @@ impl<'a> Compiler<'a> {
                 if let Some(first) = singles_here.get(single) {
                     let note = format!("first given at {}", self.where_(first));
                     self.err(
-                        Diagnostic::error(format!("`{single}` is given twice"), Some(span)).with_note(note),
+                        Diagnostic::error(format!("`{single}` is given twice"), Some(span))
+                            .with_note(note),
                     );
                     continue;
                 }
@@ -247,8 +307,11 @@ impl<'a> Compiler<'a> {
                     have_agents = true;
                     if names[0].name == names[1].name {
                         self.err(
-                            Diagnostic::error("the two agents need different names", Some(names[1].span.clone()))
-                                .with_label(format!("`{}` again", names[1].name)),
+                            Diagnostic::error(
+                                "the two agents need different names",
+                                Some(names[1].span.clone()),
+                            )
+                            .with_label(format!("`{}` again", names[1].name)),
                         );
                     }
                     self.agents = [names[0].name.clone(), names[1].name.clone()];
@@ -259,7 +322,10 @@ impl<'a> Compiler<'a> {
                     self.model_known = KNOWN_MODELS.contains(&m.name.as_str());
                     if !self.model_known {
                         let mut d = Diagnostic::warning(
-                            format!("model `{}` is not one piste builds; point names are not checked", m.name),
+                            format!(
+                                "model `{}` is not one piste builds; point names are not checked",
+                                m.name
+                            ),
                             Some(m.span.clone()),
                         );
                         if let Some(s) = closest(&m.name, KNOWN_MODELS.iter().copied()) {
@@ -290,7 +356,8 @@ impl<'a> Compiler<'a> {
         for (_, item) in items {
             match item {
                 Item::Param { name, value, .. } => {
-                    self.param_index.insert(name.name.clone(), self.params.len());
+                    self.param_index
+                        .insert(name.name.clone(), self.params.len());
                     self.params.push(ParamDecl {
                         name: name.name.clone(),
                         default: *value,
@@ -303,11 +370,13 @@ impl<'a> Compiler<'a> {
                     self.lets.push((name.clone(), expr));
                 }
                 Item::Timer(name) => {
-                    self.timer_index.insert(name.name.clone(), self.timers.len());
+                    self.timer_index
+                        .insert(name.name.clone(), self.timers.len());
                     self.timers.push(name.name.clone());
                 }
                 Item::Event { name, .. } => {
-                    self.event_index.insert(name.name.clone(), self.event_index.len());
+                    self.event_index
+                        .insert(name.name.clone(), self.event_index.len());
                 }
                 _ => {}
             }
@@ -325,11 +394,22 @@ impl<'a> Compiler<'a> {
                 let id = events.len();
                 let kind = match body {
                     ast::EventBody::Condition(e) => {
-                        let env = ExprEnv { ctx: Ctx::Measured, me_ok: true, me_why: "" };
+                        let env = ExprEnv {
+                            ctx: Ctx::Measured,
+                            me_ok: true,
+                            me_why: "",
+                        };
                         let node = self.expr_of(e, &env, Ty::Bool, "an event condition");
-                        let node = node.unwrap_or(Node { ty: Ty::Bool, op: Op::Const(0.0) });
+                        let node = node.unwrap_or(Node {
+                            ty: Ty::Bool,
+                            op: Op::Const(0.0),
+                        });
                         let uses_measure = node.uses_measure(&self.prev_exprs);
-                        EventKind::Condition(Condition { node, uses_measure, text: self.text_of(&e.span) })
+                        EventKind::Condition(Condition {
+                            node,
+                            uses_measure,
+                            text: self.text_of(&e.span),
+                        })
                     }
                     ast::EventBody::Contacts(alts) if alts.len() == 1 => self.contact(&alts[0]),
                     ast::EventBody::Contacts(alts) => {
@@ -348,7 +428,12 @@ impl<'a> Compiler<'a> {
                         EventKind::AnyOf(ids)
                     }
                 };
-                events.push(EventDecl { name: name.name.clone(), kind, parent: None, span: Some(name.span.clone()) });
+                events.push(EventDecl {
+                    name: name.name.clone(),
+                    kind,
+                    parent: None,
+                    span: Some(name.span.clone()),
+                });
             }
         }
         events.extend(alternatives);
@@ -362,8 +447,19 @@ impl<'a> Compiler<'a> {
         }
         let mut terms = Vec::new();
         for (_, item) in items {
-            if let Item::Term { penalty, name, weight, expr, span } = item {
-                let env = ExprEnv { ctx: Ctx::Measured, me_ok: true, me_why: "" };
+            if let Item::Term {
+                penalty,
+                name,
+                weight,
+                expr,
+                span,
+            } = item
+            {
+                let env = ExprEnv {
+                    ctx: Ctx::Measured,
+                    me_ok: true,
+                    me_why: "",
+                };
                 let node = self.expr_of(expr, &env, Ty::Num, "a reward term");
                 let weight_index = match self.param_index.get(&weight.name) {
                     Some(&i) => i,
@@ -378,7 +474,10 @@ impl<'a> Compiler<'a> {
                     penalty: *penalty,
                     text: self.text_of(&expr.span),
                     weight_index,
-                    expr: node.unwrap_or(Node { ty: Ty::Num, op: Op::Const(0.0) }),
+                    expr: node.unwrap_or(Node {
+                        ty: Ty::Num,
+                        op: Op::Const(0.0),
+                    }),
                     span: span.clone(),
                 });
             }
@@ -391,7 +490,8 @@ impl<'a> Compiler<'a> {
         for (_, item) in items {
             match item {
                 Item::Start { actions, .. } => {
-                    start_actions = self.actions(actions, false, "`at start` happens before any fencer acts");
+                    start_actions =
+                        self.actions(actions, false, "`at start` happens before any fencer acts");
                 }
                 Item::End { after, .. } => end_after = self.duration(after),
                 Item::Priority { names, span } => priority_item = Some((names, span)),
@@ -412,7 +512,12 @@ impl<'a> Compiler<'a> {
         let param_names: Arc<[String]> = self.params.iter().map(|p| p.name.clone()).collect();
         Some(Compiled {
             sources: Arc::new(Vec::new()),
-            root_name: self.loaded.sources.get(root).map(|s| s.name.clone()).unwrap_or_default(),
+            root_name: self
+                .loaded
+                .sources
+                .get(root)
+                .map(|s| s.name.clone())
+                .unwrap_or_default(),
             hash: [0; 32],
             agents: self.agents.clone(),
             model: self.model.clone(),
@@ -468,8 +573,16 @@ impl<'a> Compiler<'a> {
             if let Some((other, other_span)) = spaces.get(&id.name) {
                 let note = format!("the {other} is declared at {}", self.where_(other_span));
                 self.err(
-                    Diagnostic::error(format!("`{}` is both {} and {}", id.name, article(other), article(kind)), Some(id.span.clone()))
-                        .with_note(note),
+                    Diagnostic::error(
+                        format!(
+                            "`{}` is both {} and {}",
+                            id.name,
+                            article(other),
+                            article(kind)
+                        ),
+                        Some(id.span.clone()),
+                    )
+                    .with_note(note),
                 );
                 continue;
             }
@@ -485,7 +598,10 @@ impl<'a> Compiler<'a> {
         }
         if self.model_known && !FENCER_GEOMS.contains(&id.name.as_str()) {
             let mut d = Diagnostic::error(
-                format!("unknown point `{}`: the {} model has no such geom", id.name, self.model),
+                format!(
+                    "unknown point `{}`: the {} model has no such geom",
+                    id.name, self.model
+                ),
                 Some(id.span.clone()),
             );
             if let Some(s) = closest(&id.name, FENCER_GEOMS.iter().copied()) {
@@ -501,23 +617,44 @@ impl<'a> Compiler<'a> {
 
     fn owner(&mut self, r: &ast::AgentRef, want: AgentRefKind, what: &str) {
         if r.kind != want {
-            let want_s = if want == AgentRefKind::SelfAgent { "self" } else { "opponent" };
+            let want_s = if want == AgentRefKind::SelfAgent {
+                "self"
+            } else {
+                "opponent"
+            };
             self.err(
-                Diagnostic::error(format!("{what} must belong to `{want_s}`"), Some(r.span.clone()))
-                    .with_label(format!("write `{want_s}` here"))
-                    .with_note("a contact event fires for the fencer whose parts touch the opponent's geoms"),
+                Diagnostic::error(
+                    format!("{what} must belong to `{want_s}`"),
+                    Some(r.span.clone()),
+                )
+                .with_label(format!("write `{want_s}` here"))
+                .with_note(
+                    "a contact event fires for the fencer whose parts touch the opponent's geoms",
+                ),
             );
         }
     }
 
     fn contact(&mut self, alt: &ast::ContactAlt) -> EventKind {
-        self.owner(&alt.parts.owner, AgentRefKind::SelfAgent, "the parts of a contact");
-        let parts: Vec<PointId> = alt.parts.names.iter().map(|n| PointId(self.point(n))).collect();
+        self.owner(
+            &alt.parts.owner,
+            AgentRefKind::SelfAgent,
+            "the parts of a contact",
+        );
+        let parts: Vec<PointId> = alt
+            .parts
+            .names
+            .iter()
+            .map(|n| PointId(self.point(n)))
+            .collect();
         let dup_check = |c: &mut Self, names: &[ast::Ident]| {
             let mut seen = HashSet::new();
             for n in names {
                 if !seen.insert(n.name.as_str()) {
-                    c.err(Diagnostic::error(format!("`{}` is listed twice", n.name), Some(n.span.clone())));
+                    c.err(Diagnostic::error(
+                        format!("`{}` is listed twice", n.name),
+                        Some(n.span.clone()),
+                    ));
                 }
             }
         };
@@ -531,18 +668,33 @@ impl<'a> Compiler<'a> {
                         Some(lo.name.span.clone()),
                     ));
                 }
-                EventKind::ArenaContact { parts, arena: names.iter().map(|n| n.name.clone()).collect() }
+                EventKind::ArenaContact {
+                    parts,
+                    arena: names.iter().map(|n| n.name.clone()).collect(),
+                }
             }
             ast::ContactTarget::Points(g) => {
                 self.owner(&g.owner, AgentRefKind::Opponent, "the targets of a contact");
                 dup_check(self, &g.names);
                 let targets = g.names.iter().map(|n| PointId(self.point(n))).collect();
                 let height_between = alt.height.as_ref().map(|(lo, hi)| {
-                    self.owner(&lo.owner, AgentRefKind::Opponent, "a height reference point");
-                    self.owner(&hi.owner, AgentRefKind::Opponent, "a height reference point");
+                    self.owner(
+                        &lo.owner,
+                        AgentRefKind::Opponent,
+                        "a height reference point",
+                    );
+                    self.owner(
+                        &hi.owner,
+                        AgentRefKind::Opponent,
+                        "a height reference point",
+                    );
                     (PointId(self.point(&lo.name)), PointId(self.point(&hi.name)))
                 });
-                EventKind::Contact { parts, targets, height_between }
+                EventKind::Contact {
+                    parts,
+                    targets,
+                    height_between,
+                }
             }
         }
     }
@@ -550,7 +702,10 @@ impl<'a> Compiler<'a> {
     // ---- parameters, durations, actions ----
 
     fn unknown_param(&mut self, id: &ast::Ident) {
-        let mut d = Diagnostic::error(format!("unknown parameter `{}`", id.name), Some(id.span.clone()));
+        let mut d = Diagnostic::error(
+            format!("unknown parameter `{}`", id.name),
+            Some(id.span.clone()),
+        );
         if let Some(s) = closest(&id.name, self.param_index.keys().map(String::as_str)) {
             d = d.with_label(format!("did you mean `{s}`?"));
         }
@@ -603,7 +758,10 @@ impl<'a> Compiler<'a> {
         match self.timer_index.get(&id.name) {
             Some(&t) => t,
             None => {
-                let mut d = Diagnostic::error(format!("unknown timer `{}`", id.name), Some(id.span.clone()));
+                let mut d = Diagnostic::error(
+                    format!("unknown timer `{}`", id.name),
+                    Some(id.span.clone()),
+                );
                 if let Some(s) = closest(&id.name, self.timer_index.keys().map(String::as_str)) {
                     d = d.with_label(format!("did you mean `{s}`?"));
                 } else if self.timers.is_empty() {
@@ -619,23 +777,35 @@ impl<'a> Compiler<'a> {
         match &r.kind {
             AgentRefKind::SelfAgent | AgentRefKind::Opponent => {
                 if !me_ok {
-                    let word = if r.kind == AgentRefKind::SelfAgent { "self" } else { "opponent" };
+                    let word = if r.kind == AgentRefKind::SelfAgent {
+                        "self"
+                    } else {
+                        "opponent"
+                    };
                     self.err(
-                        Diagnostic::error(format!("`{word}` means no fencer here"), Some(r.span.clone()))
-                            .with_note(me_why.to_string())
-                            .with_note(format!(
-                                "name a fencer instead: `{}` or `{}`",
-                                self.agents[0], self.agents[1]
-                            )),
+                        Diagnostic::error(
+                            format!("`{word}` means no fencer here"),
+                            Some(r.span.clone()),
+                        )
+                        .with_note(me_why.to_string())
+                        .with_note(format!(
+                            "name a fencer instead: `{}` or `{}`",
+                            self.agents[0], self.agents[1]
+                        )),
                     );
                 }
                 self.me_used = true;
-                if r.kind == AgentRefKind::SelfAgent { ARef::Me } else { ARef::Other }
+                if r.kind == AgentRefKind::SelfAgent {
+                    ARef::Me
+                } else {
+                    ARef::Other
+                }
             }
             AgentRefKind::Named(n) => match self.agents.iter().position(|a| a == n) {
                 Some(i) => ARef::Fixed(Agent::from_index(i).expect("two agents")),
                 None => {
-                    let mut d = Diagnostic::error(format!("unknown fencer `{n}`"), Some(r.span.clone()));
+                    let mut d =
+                        Diagnostic::error(format!("unknown fencer `{n}`"), Some(r.span.clone()));
                     if let Some(s) = closest(n, self.agents.iter().map(String::as_str)) {
                         d = d.with_label(format!("did you mean `{s}`?"));
                     } else {
@@ -662,16 +832,24 @@ impl<'a> Compiler<'a> {
         let mut out = Vec::new();
         for a in actions {
             out.push(match a {
-                ast::Action::Start { timer, duration, .. } => {
+                ast::Action::Start {
+                    timer, duration, ..
+                } => {
                     let t = self.timer(timer);
                     CAction::Start(t, self.duration(duration))
                 }
                 ast::Action::Stop { timer, .. } => CAction::Stop(self.timer(timer)),
                 ast::Action::Score { who, amount, span } => {
                     if *amount > u64::from(u32::MAX) {
-                        self.err(Diagnostic::error("a score step must fit in 32 bits", Some(span.clone())));
+                        self.err(Diagnostic::error(
+                            "a score step must fit in 32 bits",
+                            Some(span.clone()),
+                        ));
                     }
-                    CAction::Score(self.who(who, me_ok, me_why), (*amount).min(u64::from(u32::MAX)) as u32)
+                    CAction::Score(
+                        self.who(who, me_ok, me_why),
+                        (*amount).min(u64::from(u32::MAX)) as u32,
+                    )
                 }
                 ast::Action::Record { who, .. } => CAction::Record(self.aref(who, me_ok, me_why)),
                 ast::Action::OnGuard(_) => CAction::OnGuard,
@@ -694,7 +872,12 @@ impl<'a> Compiler<'a> {
             .filter(|(_, e)| e.parent.is_none())
             .map(|(i, e)| (e.name.clone(), Src::Event(EventId(i as u16))))
             .collect();
-        all.extend(self.timers.iter().enumerate().map(|(i, t)| (t.clone(), Src::Timer(i))));
+        all.extend(
+            self.timers
+                .iter()
+                .enumerate()
+                .map(|(i, t)| (t.clone(), Src::Timer(i))),
+        );
         let Some((names, span)) = item else {
             if all.len() > 1 {
                 let list: Vec<String> = all.iter().map(|(n, _)| n.clone()).collect();
@@ -737,7 +920,11 @@ impl<'a> Compiler<'a> {
                 }
             }
         }
-        let missing: Vec<String> = all.iter().filter(|(n, _)| !seen.contains(n)).map(|(n, _)| format!("`{n}`")).collect();
+        let missing: Vec<String> = all
+            .iter()
+            .filter(|(n, _)| !seen.contains(n))
+            .map(|(n, _)| format!("`{n}`"))
+            .collect();
         if !missing.is_empty() {
             self.err(
                 Diagnostic::error(
@@ -765,7 +952,11 @@ impl<'a> Compiler<'a> {
                 _ => None,
             })
             .collect();
-        let by_name: HashMap<&str, usize> = decls.iter().enumerate().map(|(i, (_, s))| (s.name.name.as_str(), i)).collect();
+        let by_name: HashMap<&str, usize> = decls
+            .iter()
+            .enumerate()
+            .map(|(i, (_, s))| (s.name.name.as_str(), i))
+            .collect();
         let root = self.root_file();
         let file_rank = |f: usize| self.loaded.order.iter().position(|&x| x == f).unwrap_or(0);
 
@@ -778,8 +969,11 @@ impl<'a> Compiler<'a> {
             .map(|(i, _)| i);
         if initial_decl.is_none() {
             self.err(
-                Diagnostic::error("the rule set has no initial state", Some(Span::new(root, 0..0)))
-                    .with_note("mark one state `initial`, e.g. `initial state idle { ... }`"),
+                Diagnostic::error(
+                    "the rule set has no initial state",
+                    Some(Span::new(root, 0..0)),
+                )
+                .with_note("mark one state `initial`, e.g. `initial state idle { ... }`"),
             );
         }
 
@@ -792,10 +986,18 @@ impl<'a> Compiler<'a> {
             if s.per_fencer {
                 for a in Agent::BOTH {
                     let an = &self.agents[a.index()];
-                    instances.push(StateInst { name: format!("{}({an})", s.name.name), decl: i, owner: Some(a) });
+                    instances.push(StateInst {
+                        name: format!("{}({an})", s.name.name),
+                        decl: i,
+                        owner: Some(a),
+                    });
                 }
             } else {
-                instances.push(StateInst { name: s.name.name.clone(), decl: i, owner: None });
+                instances.push(StateInst {
+                    name: s.name.name.clone(),
+                    decl: i,
+                    owner: None,
+                });
             }
             if s.per_fencer && s.initial && Some(i) == initial_decl {
                 self.err(Diagnostic::error(
@@ -803,13 +1005,16 @@ impl<'a> Compiler<'a> {
                     Some(s.name.span.clone()),
                 ));
             }
-            let cause = s.causes.first().map(|c| match causes.iter().position(|x| x == &c.name) {
-                Some(k) => CauseId(k as u16),
-                None => {
-                    causes.push(c.name.clone());
-                    CauseId((causes.len() - 1) as u16)
-                }
-            });
+            let cause = s
+                .causes
+                .first()
+                .map(|c| match causes.iter().position(|x| x == &c.name) {
+                    Some(k) => CauseId(k as u16),
+                    None => {
+                        causes.push(c.name.clone());
+                        CauseId((causes.len() - 1) as u16)
+                    }
+                });
             states.push(CState {
                 name: s.name.name.clone(),
                 per_fencer: s.per_fencer,
@@ -826,31 +1031,49 @@ impl<'a> Compiler<'a> {
             });
         }
         if instances.len() > usize::from(u16::MAX) {
-            self.err(Diagnostic::error("too many states", Some(Span::new(root, 0..0))));
+            self.err(Diagnostic::error(
+                "too many states",
+                Some(Span::new(root, 0..0)),
+            ));
         }
 
         // Outcomes, rewards and rules of each block.
         for (i, (_, s)) in decls.iter().enumerate() {
-            let me_why_plain = "this state is not a per-fencer state; write it `state NAME(self)` to make it one";
+            let me_why_plain =
+                "this state is not a per-fencer state; write it `state NAME(self)` to make it one";
             if s.terminal {
                 match s.winners.len() {
                     0 => self.err(
-                        Diagnostic::error(format!("terminal state `{}` says no winner", s.name.name), Some(s.name.span.clone()))
-                            .with_note("add `winner self`, `winner opponent`, `winner none` or `winner NAME`"),
+                        Diagnostic::error(
+                            format!("terminal state `{}` says no winner", s.name.name),
+                            Some(s.name.span.clone()),
+                        )
+                        .with_note(
+                            "add `winner self`, `winner opponent`, `winner none` or `winner NAME`",
+                        ),
                     ),
                     1 => {}
-                    _ => self.err(Diagnostic::error("`winner` is given twice", Some(s.winners[1].1.clone()))),
+                    _ => self.err(Diagnostic::error(
+                        "`winner` is given twice",
+                        Some(s.winners[1].1.clone()),
+                    )),
                 }
                 if let Some((Some(w), _)) = s.winners.first() {
                     states[i].winner = Some(self.aref(w, s.per_fencer, me_why_plain));
                 }
                 match s.causes.len() {
                     0 => self.err(
-                        Diagnostic::error(format!("terminal state `{}` gives no cause", s.name.name), Some(s.name.span.clone()))
-                            .with_note("add a line such as `cause touch`"),
+                        Diagnostic::error(
+                            format!("terminal state `{}` gives no cause", s.name.name),
+                            Some(s.name.span.clone()),
+                        )
+                        .with_note("add a line such as `cause touch`"),
                     ),
                     1 => {}
-                    _ => self.err(Diagnostic::error("`cause` is given twice", Some(s.causes[1].span.clone()))),
+                    _ => self.err(Diagnostic::error(
+                        "`cause` is given twice",
+                        Some(s.causes[1].span.clone()),
+                    )),
                 }
                 if let Some((r, relative)) = self.rewards(s, me_why_plain) {
                     states[i].rewards = Some(r);
@@ -858,10 +1081,16 @@ impl<'a> Compiler<'a> {
                 }
             } else {
                 for (_, span) in &s.winners {
-                    self.err(Diagnostic::error("only a terminal state has a winner", Some(span.clone())));
+                    self.err(Diagnostic::error(
+                        "only a terminal state has a winner",
+                        Some(span.clone()),
+                    ));
                 }
                 for c in &s.causes {
-                    self.err(Diagnostic::error("only a terminal state has a cause", Some(c.span.clone())));
+                    self.err(Diagnostic::error(
+                        "only a terminal state has a cause",
+                        Some(c.span.clone()),
+                    ));
                 }
                 for r in &s.rewards {
                     self.err(
@@ -884,7 +1113,11 @@ impl<'a> Compiler<'a> {
             let mut queue = VecDeque::from([init]);
             states[init].reachable = true;
             while let Some(i) = queue.pop_front() {
-                let targets: Vec<usize> = states[i].rules.iter().filter_map(|r| r.target.map(|t| t.decl)).collect();
+                let targets: Vec<usize> = states[i]
+                    .rules
+                    .iter()
+                    .filter_map(|r| r.target.map(|t| t.decl))
+                    .collect();
                 for t in targets {
                     if !states[t].reachable {
                         states[t].reachable = true;
@@ -896,8 +1129,11 @@ impl<'a> Compiler<'a> {
                 // States of an included file may be left unused by a variant with its own machine.
                 if !st.reachable && !st.from_include {
                     self.err(
-                        Diagnostic::error(format!("state `{}` can never be entered", st.name), Some(st.span.clone()))
-                            .with_note("no transition from the initial state leads here"),
+                        Diagnostic::error(
+                            format!("state `{}` can never be entered", st.name),
+                            Some(st.span.clone()),
+                        )
+                        .with_note("no transition from the initial state leads here"),
                     );
                 }
             }
@@ -918,7 +1154,11 @@ impl<'a> Compiler<'a> {
         let mut complete = true;
         for r in &s.rewards {
             for (who, e) in &r.shares {
-                let env = ExprEnv { ctx: Ctx::Referee, me_ok: s.per_fencer, me_why };
+                let env = ExprEnv {
+                    ctx: Ctx::Referee,
+                    me_ok: s.per_fencer,
+                    me_why,
+                };
                 let node = self.expr_of(e, &env, Ty::Num, "a match reward");
                 let span = match who {
                     Who::Both(sp) => sp.clone(),
@@ -934,7 +1174,10 @@ impl<'a> Compiler<'a> {
                 };
                 for t in targets {
                     if slots[t].is_some() {
-                        self.err(Diagnostic::error("this fencer's reward is given twice", Some(span.clone())));
+                        self.err(Diagnostic::error(
+                            "this fencer's reward is given twice",
+                            Some(span.clone()),
+                        ));
                         complete = false;
                     }
                     slots[t] = node.clone();
@@ -948,13 +1191,15 @@ impl<'a> Compiler<'a> {
         let relative = s.rewards.iter().flat_map(|r| &r.shares).any(|(w, _)| {
             matches!(w, Who::Agent(a) if matches!(a.kind, AgentRefKind::SelfAgent | AgentRefKind::Opponent))
         });
-        let fixed = s.rewards.iter().flat_map(|r| &r.shares).any(|(w, _)| {
-            matches!(w, Who::Agent(a) if matches!(a.kind, AgentRefKind::Named(_)))
-        });
-        if relative && fixed {
-            self.err(
-                Diagnostic::error("name the fencers either as `self`/`opponent` or by name, not both", Some(s.rewards[0].span.clone())),
+        let fixed =
+            s.rewards.iter().flat_map(|r| &r.shares).any(
+                |(w, _)| matches!(w, Who::Agent(a) if matches!(a.kind, AgentRefKind::Named(_))),
             );
+        if relative && fixed {
+            self.err(Diagnostic::error(
+                "name the fencers either as `self`/`opponent` or by name, not both",
+                Some(s.rewards[0].span.clone()),
+            ));
             return None;
         }
         let [a, b] = slots;
@@ -962,14 +1207,28 @@ impl<'a> Compiler<'a> {
             (Some(a), Some(b)) if complete => Some(([a, b], relative)),
             (a, _) => {
                 if complete {
-                    let missing = if a.is_none() { "the first fencer (`self`)" } else { "the second fencer (`opponent`)" };
+                    let missing = if a.is_none() {
+                        "the first fencer (`self`)"
+                    } else {
+                        "the second fencer (`opponent`)"
+                    };
                     let missing = if relative || !fixed {
                         missing.to_string()
                     } else {
-                        format!("`{}`", if a.is_none() { &self.agents[0] } else { &self.agents[1] })
+                        format!(
+                            "`{}`",
+                            if a.is_none() {
+                                &self.agents[0]
+                            } else {
+                                &self.agents[1]
+                            }
+                        )
                     };
                     self.err(Diagnostic::error(
-                        format!("terminal state `{}` gives no match reward to {missing}", s.name.name),
+                        format!(
+                            "terminal state `{}` gives no match reward to {missing}",
+                            s.name.name
+                        ),
                         Some(s.rewards[0].span.clone()),
                     ));
                 }
@@ -986,7 +1245,15 @@ impl<'a> Compiler<'a> {
         decls: &[(usize, &ast::StateDecl)],
         events: &[EventDecl],
     ) -> Option<CRule> {
-        let mut cr = CRule { source: None, by: None, when: None, guard: None, actions: Vec::new(), target: None, for_each: false };
+        let mut cr = CRule {
+            source: None,
+            by: None,
+            when: None,
+            guard: None,
+            actions: Vec::new(),
+            target: None,
+            for_each: false,
+        };
         let (me_ok, me_why): (bool, &'static str) = match &r.trigger {
             Trigger::On { source, by } => {
                 let src = if let Some(&e) = self.event_index.get(&source.name) {
@@ -994,8 +1261,15 @@ impl<'a> Compiler<'a> {
                 } else if let Some(&t) = self.timer_index.get(&source.name) {
                     Some(Src::Timer(t))
                 } else {
-                    let names = events.iter().filter(|e| e.parent.is_none()).map(|e| e.name.as_str()).chain(self.timers.iter().map(String::as_str));
-                    let mut d = Diagnostic::error(format!("unknown event or timer `{}`", source.name), Some(source.span.clone()));
+                    let names = events
+                        .iter()
+                        .filter(|e| e.parent.is_none())
+                        .map(|e| e.name.as_str())
+                        .chain(self.timers.iter().map(String::as_str));
+                    let mut d = Diagnostic::error(
+                        format!("unknown event or timer `{}`", source.name),
+                        Some(source.span.clone()),
+                    );
                     if let Some(sug) = closest(&source.name, names) {
                         d = d.with_label(format!("did you mean `{sug}`?"));
                     }
@@ -1006,7 +1280,10 @@ impl<'a> Compiler<'a> {
                 let is_timer = matches!(src, Some(Src::Timer(_)));
                 if let Some(b) = by {
                     if is_timer {
-                        self.err(Diagnostic::error("a timer's expiry belongs to no fencer; drop `by`", Some(b.span.clone())));
+                        self.err(Diagnostic::error(
+                            "a timer's expiry belongs to no fencer; drop `by`",
+                            Some(b.span.clone()),
+                        ));
                     } else if !s.per_fencer && !matches!(b.kind, AgentRefKind::Named(_)) {
                         self.err(
                             Diagnostic::error("`by self` or `by opponent` needs a per-fencer state", Some(b.span.clone()))
@@ -1019,7 +1296,10 @@ impl<'a> Compiler<'a> {
                 if s.per_fencer {
                     (true, "")
                 } else if is_timer {
-                    (false, "a timer's expiry belongs to no fencer, and this state is not a per-fencer state")
+                    (
+                        false,
+                        "a timer's expiry belongs to no fencer, and this state is not a per-fencer state",
+                    )
                 } else {
                     (true, "")
                 }
@@ -1028,18 +1308,29 @@ impl<'a> Compiler<'a> {
         };
         self.me_used = false;
         if let Trigger::When(e) = &r.trigger {
-            let env = ExprEnv { ctx: Ctx::Referee, me_ok, me_why };
+            let env = ExprEnv {
+                ctx: Ctx::Referee,
+                me_ok,
+                me_why,
+            };
             cr.when = self.expr_of(e, &env, Ty::Bool, "a `when` condition");
         }
         if let Some(g) = &r.guard {
-            let env = ExprEnv { ctx: Ctx::Referee, me_ok, me_why };
+            let env = ExprEnv {
+                ctx: Ctx::Referee,
+                me_ok,
+                me_why,
+            };
             cr.guard = self.expr_of(g, &env, Ty::Bool, "a guard");
         }
         cr.actions = self.actions(&r.actions, me_ok, me_why);
         if let Some(t) = &r.target {
             match by_name.get(t.state.name.as_str()) {
                 None => {
-                    let mut d = Diagnostic::error(format!("unknown state `{}`", t.state.name), Some(t.state.span.clone()));
+                    let mut d = Diagnostic::error(
+                        format!("unknown state `{}`", t.state.name),
+                        Some(t.state.span.clone()),
+                    );
                     if let Some(sug) = closest(&t.state.name, by_name.keys().copied()) {
                         d = d.with_label(format!("did you mean `{sug}`?"));
                     }
@@ -1052,16 +1343,25 @@ impl<'a> Compiler<'a> {
                         (None, true) => {
                             self.err(
                                 Diagnostic::error(
-                                    format!("state `{}` is per fencer: say for whom", target.name.name),
+                                    format!(
+                                        "state `{}` is per fencer: say for whom",
+                                        target.name.name
+                                    ),
                                     Some(t.span.clone()),
                                 )
-                                .with_label(format!("write `{}(self)` or `{}(opponent)`", target.name.name, target.name.name)),
+                                .with_label(format!(
+                                    "write `{}(self)` or `{}(opponent)`",
+                                    target.name.name, target.name.name
+                                )),
                             );
                             None
                         }
                         (Some(a), false) => {
                             self.err(Diagnostic::error(
-                                format!("state `{}` is not per fencer and takes no fencer", target.name.name),
+                                format!(
+                                    "state `{}` is not per fencer and takes no fencer",
+                                    target.name.name
+                                ),
                                 Some(a.span.clone()),
                             ));
                             None
@@ -1091,8 +1391,15 @@ impl<'a> Compiler<'a> {
         let n = self.expr(e, env)?;
         if n.ty != want {
             self.err(
-                Diagnostic::error(format!("{what} must be {}, but this is {}", want.describe(), n.ty.describe()), Some(e.span.clone()))
-                    .with_label(format!("{}", n.ty.describe())),
+                Diagnostic::error(
+                    format!(
+                        "{what} must be {}, but this is {}",
+                        want.describe(),
+                        n.ty.describe()
+                    ),
+                    Some(e.span.clone()),
+                )
+                .with_label(n.ty.describe().to_string()),
             );
             return None;
         }
@@ -1118,12 +1425,22 @@ impl<'a> Compiler<'a> {
         if self.let_active[i] {
             let (name, _) = &self.lets[i];
             let span = use_span.cloned().unwrap_or_else(|| name.span.clone());
-            self.err(Diagnostic::error(format!("`let {}` refers to itself, directly or through other `let`s", name.name), Some(span)));
+            self.err(Diagnostic::error(
+                format!(
+                    "`let {}` refers to itself, directly or through other `let`s",
+                    name.name
+                ),
+                Some(span),
+            ));
             return None;
         }
         self.let_active[i] = true;
         let expr = self.lets[i].1;
-        let env = ExprEnv { ctx: Ctx::Measured, me_ok: true, me_why: "" };
+        let env = ExprEnv {
+            ctx: Ctx::Measured,
+            me_ok: true,
+            me_why: "",
+        };
         let mut n = self.expr(expr, &env);
         self.let_active[i] = false;
         // Every `let` used inside was checked already, so this recursion is bounded by the parse-time
@@ -1149,7 +1466,9 @@ impl<'a> Compiler<'a> {
             if !self.node_budget_reported {
                 self.node_budget_reported = true;
                 self.err(Diagnostic::error(
-                    format!("the rule set's expressions expand to more than {MAX_EXPR_NODES} nodes"),
+                    format!(
+                        "the rule set's expressions expand to more than {MAX_EXPR_NODES} nodes"
+                    ),
                     Some(e.span.clone()),
                 ));
             }
@@ -1157,12 +1476,21 @@ impl<'a> Compiler<'a> {
         }
         let span = &e.span;
         match &e.kind {
-            ExprKind::Number(v) => Some(Node { ty: Ty::Num, op: Op::Const(*v) }),
+            ExprKind::Number(v) => Some(Node {
+                ty: Ty::Num,
+                op: Op::Const(*v),
+            }),
             ExprKind::Name(n) => self.name(n, span, env),
             ExprKind::Agent(kind) => {
-                let r = ast::AgentRef { kind: kind.clone(), span: span.clone() };
+                let r = ast::AgentRef {
+                    kind: kind.clone(),
+                    span: span.clone(),
+                };
                 let a = self.aref(&r, env.me_ok, env.me_why);
-                Some(Node { ty: Ty::Agent, op: agent_marker(a) })
+                Some(Node {
+                    ty: Ty::Agent,
+                    op: agent_marker(a),
+                })
             }
             ExprKind::Point(g) => {
                 if env.ctx == Ctx::Referee {
@@ -1172,21 +1500,37 @@ impl<'a> Compiler<'a> {
                 let owner = self.aref(&g.owner, env.me_ok, env.me_why);
                 let ids: Vec<u16> = g.names.iter().map(|n| self.point(n)).collect();
                 if g.set {
-                    Some(Node { ty: Ty::Points(ids.len()), op: Op::PointSet(owner, ids) })
+                    Some(Node {
+                        ty: Ty::Points(ids.len()),
+                        op: Op::PointSet(owner, ids),
+                    })
                 } else {
-                    Some(Node { ty: Ty::Point, op: Op::Point(owner, ids[0]) })
+                    Some(Node {
+                        ty: Ty::Point,
+                        op: Op::Point(owner, ids[0]),
+                    })
                 }
             }
             ExprKind::Unary(op, x) => {
                 let x = self.expr(x, env)?;
                 match op {
                     UnOp::Neg => match x.ty {
-                        Ty::Num | Ty::Nums(_) => Some(Node { ty: x.ty, op: Op::Neg(Box::new(x)) }),
-                        t => self.type_err(span, format!("`-` needs a number, found {}", t.describe())),
+                        Ty::Num | Ty::Nums(_) => Some(Node {
+                            ty: x.ty,
+                            op: Op::Neg(Box::new(x)),
+                        }),
+                        t => self
+                            .type_err(span, format!("`-` needs a number, found {}", t.describe())),
                     },
                     UnOp::Not => match x.ty {
-                        Ty::Bool => Some(Node { ty: Ty::Bool, op: Op::Not(Box::new(x)) }),
-                        t => self.type_err(span, format!("`not` needs a truth value, found {}", t.describe())),
+                        Ty::Bool => Some(Node {
+                            ty: Ty::Bool,
+                            op: Op::Not(Box::new(x)),
+                        }),
+                        t => self.type_err(
+                            span,
+                            format!("`not` needs a truth value, found {}", t.describe()),
+                        ),
                     },
                 }
             }
@@ -1201,20 +1545,31 @@ impl<'a> Compiler<'a> {
     }
 
     fn type_err(&mut self, span: &Span, msg: String) -> Option<Node> {
-        self.err(Diagnostic::error(format!("type error: {msg}"), Some(span.clone())));
+        self.err(Diagnostic::error(
+            format!("type error: {msg}"),
+            Some(span.clone()),
+        ));
         None
     }
 
     fn no_bodies(&mut self, span: &Span, what: &str) {
         self.err(
-            Diagnostic::error(format!("{what} reads the bodies, which a guard or a match reward cannot see"), Some(span.clone()))
-                .with_note("measure bodies in an `event NAME = when ...` or a `bonus`/`penalty` term"),
+            Diagnostic::error(
+                format!("{what} reads the bodies, which a guard or a match reward cannot see"),
+                Some(span.clone()),
+            )
+            .with_note("measure bodies in an `event NAME = when ...` or a `bonus`/`penalty` term"),
         );
     }
 
     fn name(&mut self, n: &str, span: &Span, env: &ExprEnv) -> Option<Node> {
         match n {
-            "step" => return Some(Node { ty: Ty::Num, op: Op::Step }),
+            "step" => {
+                return Some(Node {
+                    ty: Ty::Num,
+                    op: Op::Step,
+                });
+            }
             "since_entry" => {
                 if env.ctx == Ctx::Measured {
                     self.err(
@@ -1222,12 +1577,18 @@ impl<'a> Compiler<'a> {
                     );
                     return None;
                 }
-                return Some(Node { ty: Ty::Num, op: Op::SinceEntry });
+                return Some(Node {
+                    ty: Ty::Num,
+                    op: Op::SinceEntry,
+                });
             }
             _ => {}
         }
         if let Some(&i) = self.param_index.get(n) {
-            return Some(Node { ty: Ty::Num, op: Op::Param(i) });
+            return Some(Node {
+                ty: Ty::Num,
+                op: Op::Param(i),
+            });
         }
         if let Some(&i) = self.let_index.get(n) {
             if env.ctx == Ctx::Referee {
@@ -1243,10 +1604,16 @@ impl<'a> Compiler<'a> {
             return Some(node);
         }
         if let Some(&t) = self.timer_index.get(n) {
-            return Some(Node { ty: Ty::Timer, op: Op::Running(t) });
+            return Some(Node {
+                ty: Ty::Timer,
+                op: Op::Running(t),
+            });
         }
         if let Some(i) = self.agents.iter().position(|a| a == n) {
-            return Some(Node { ty: Ty::Agent, op: agent_marker(ARef::Fixed(Agent::from_index(i).expect("two agents"))) });
+            return Some(Node {
+                ty: Ty::Agent,
+                op: agent_marker(ARef::Fixed(Agent::from_index(i).expect("two agents"))),
+            });
         }
         let mut candidates: Vec<&str> = self.param_index.keys().map(String::as_str).collect();
         candidates.extend(self.let_index.keys().map(String::as_str));
@@ -1267,44 +1634,86 @@ impl<'a> Compiler<'a> {
             BinOp::And | BinOp::Or => {
                 if l.ty != Ty::Bool || r.ty != Ty::Bool {
                     let bad = if l.ty != Ty::Bool { l.ty } else { r.ty };
-                    return self.type_err(span, format!("`{sym}` joins truth values, found {}", bad.describe()));
+                    return self.type_err(
+                        span,
+                        format!("`{sym}` joins truth values, found {}", bad.describe()),
+                    );
                 }
-                Some(Node { ty: Ty::Bool, op: Op::Bin(op, Box::new(l), Box::new(r)) })
+                Some(Node {
+                    ty: Ty::Bool,
+                    op: Op::Bin(op, Box::new(l), Box::new(r)),
+                })
             }
             BinOp::Lt | BinOp::Le | BinOp::Gt | BinOp::Ge | BinOp::Eq | BinOp::Ne => {
                 if l.ty != Ty::Num || r.ty != Ty::Num {
                     let bad = if l.ty != Ty::Num { l.ty } else { r.ty };
-                    return self.type_err(span, format!("`{sym}` compares numbers, found {}", bad.describe()));
+                    return self.type_err(
+                        span,
+                        format!("`{sym}` compares numbers, found {}", bad.describe()),
+                    );
                 }
-                Some(Node { ty: Ty::Bool, op: Op::Bin(op, Box::new(l), Box::new(r)) })
+                Some(Node {
+                    ty: Ty::Bool,
+                    op: Op::Bin(op, Box::new(l), Box::new(r)),
+                })
             }
             _ => {
                 let ty = match (l.ty, r.ty) {
                     (Ty::Num, Ty::Num) => Ty::Num,
                     (Ty::Nums(n), Ty::Num) | (Ty::Num, Ty::Nums(n)) => Ty::Nums(n),
-                    (Ty::Nums(Len::Fixed(a)), Ty::Nums(Len::Fixed(b))) if a == b => Ty::Nums(Len::Fixed(a)),
+                    (Ty::Nums(Len::Fixed(a)), Ty::Nums(Len::Fixed(b))) if a == b => {
+                        Ty::Nums(Len::Fixed(a))
+                    }
                     (Ty::Nums(_), Ty::Nums(_)) => {
-                        return self.type_err(span, format!("`{sym}` between two lists needs both of the same fixed length"));
+                        return self.type_err(
+                            span,
+                            format!(
+                                "`{sym}` between two lists needs both of the same fixed length"
+                            ),
+                        );
                     }
                     (Ty::Point | Ty::Points(_), _) | (_, Ty::Point | Ty::Points(_)) => {
-                        return self.type_err(span, format!("points have no `{sym}`; use dist(), x(), y() or z()"));
+                        return self.type_err(
+                            span,
+                            format!("points have no `{sym}`; use dist(), x(), y() or z()"),
+                        );
                     }
                     (a, b) => {
-                        let bad = if matches!(a, Ty::Num | Ty::Nums(_)) { b } else { a };
-                        return self.type_err(span, format!("`{sym}` needs numbers, found {}", bad.describe()));
+                        let bad = if matches!(a, Ty::Num | Ty::Nums(_)) {
+                            b
+                        } else {
+                            a
+                        };
+                        return self.type_err(
+                            span,
+                            format!("`{sym}` needs numbers, found {}", bad.describe()),
+                        );
                     }
                 };
-                Some(Node { ty, op: Op::Bin(op, Box::new(l), Box::new(r)) })
+                Some(Node {
+                    ty,
+                    op: Op::Bin(op, Box::new(l), Box::new(r)),
+                })
             }
         }
     }
 
-    fn call(&mut self, name: &ast::Ident, args: &[ast::Expr], span: &Span, env: &ExprEnv) -> Option<Node> {
+    fn call(
+        &mut self,
+        name: &ast::Ident,
+        args: &[ast::Expr],
+        span: &Span,
+        env: &ExprEnv,
+    ) -> Option<Node> {
         let f = name.name.as_str();
         let measured_only = matches!(f, "dist" | "x" | "y" | "z" | "action" | "prev");
-        let referee_only = matches!(f, "score" | "running" | "expired" | "remaining" | "recorded");
+        let referee_only = matches!(
+            f,
+            "score" | "running" | "expired" | "remaining" | "recorded"
+        );
         if !FUNCTIONS.contains(&f) {
-            let mut d = Diagnostic::error(format!("unknown function `{f}`"), Some(name.span.clone()));
+            let mut d =
+                Diagnostic::error(format!("unknown function `{f}`"), Some(name.span.clone()));
             if let Some(s) = closest(f, FUNCTIONS.iter().copied()) {
                 d = d.with_label(format!("did you mean `{s}`?"));
             }
@@ -1316,16 +1725,29 @@ impl<'a> Compiler<'a> {
             return None;
         }
         if referee_only && env.ctx == Ctx::Measured {
-            self.err(
-                Diagnostic::error(format!("`{f}` reads the match state, which only guards and match rewards can read"), Some(span.clone())),
-            );
+            self.err(Diagnostic::error(
+                format!(
+                    "`{f}` reads the match state, which only guards and match rewards can read"
+                ),
+                Some(span.clone()),
+            ));
             return None;
         }
         let arity = |c: &mut Self, lo: usize, hi: usize| -> bool {
             if args.len() < lo || args.len() > hi {
-                let want = if lo == hi { format!("{lo}") } else if hi == usize::MAX { format!("at least {lo}") } else { format!("{lo} or {hi}") };
+                let want = if lo == hi {
+                    format!("{lo}")
+                } else if hi == usize::MAX {
+                    format!("at least {lo}")
+                } else {
+                    format!("{lo} or {hi}")
+                };
                 c.err(Diagnostic::error(
-                    format!("`{f}` takes {want} argument{}, found {}", if hi == 1 { "" } else { "s" }, args.len()),
+                    format!(
+                        "`{f}` takes {want} argument{}, found {}",
+                        if hi == 1 { "" } else { "s" },
+                        args.len()
+                    ),
                     Some(span.clone()),
                 ));
                 false
@@ -1346,8 +1768,14 @@ impl<'a> Compiler<'a> {
                     _ => F1::Log,
                 };
                 match x.ty {
-                    Ty::Num | Ty::Nums(_) => Some(Node { ty: x.ty, op: Op::F1(g, Box::new(x)) }),
-                    t => self.type_err(&args[0].span, format!("`{f}` needs a number, found {}", t.describe())),
+                    Ty::Num | Ty::Nums(_) => Some(Node {
+                        ty: x.ty,
+                        op: Op::F1(g, Box::new(x)),
+                    }),
+                    t => self.type_err(
+                        &args[0].span,
+                        format!("`{f}` needs a number, found {}", t.describe()),
+                    ),
                 }
             }
             "clip" => {
@@ -1359,12 +1787,18 @@ impl<'a> Compiler<'a> {
                 let hi = self.expr(&args[2], env);
                 let (x, lo, hi) = (x?, lo?, hi?);
                 if !matches!(x.ty, Ty::Num | Ty::Nums(_)) {
-                    return self.type_err(&args[0].span, format!("`clip` limits a number, found {}", x.ty.describe()));
+                    return self.type_err(
+                        &args[0].span,
+                        format!("`clip` limits a number, found {}", x.ty.describe()),
+                    );
                 }
                 if lo.ty != Ty::Num || hi.ty != Ty::Num {
                     return self.type_err(span, "`clip`'s bounds must be numbers".to_string());
                 }
-                Some(Node { ty: x.ty, op: Op::Clip(Box::new(x), Box::new(lo), Box::new(hi)) })
+                Some(Node {
+                    ty: x.ty,
+                    op: Op::Clip(Box::new(x), Box::new(lo), Box::new(hi)),
+                })
             }
             "min" | "max" | "sum" | "mean" => {
                 if !arity(self, 1, usize::MAX) {
@@ -1381,14 +1815,29 @@ impl<'a> Compiler<'a> {
                 if !ok {
                     return None;
                 }
-                let all_points = nodes.iter().all(|(n, _)| matches!(n.ty, Ty::Point | Ty::Points(_)));
+                let all_points = nodes
+                    .iter()
+                    .all(|(n, _)| matches!(n.ty, Ty::Point | Ty::Points(_)));
                 if f == "mean" && all_points {
-                    return Some(Node { ty: Ty::Point, op: Op::Centroid(nodes.into_iter().map(|(n, _)| n).collect()) });
+                    return Some(Node {
+                        ty: Ty::Point,
+                        op: Op::Centroid(nodes.into_iter().map(|(n, _)| n).collect()),
+                    });
                 }
                 for (n, sp) in &nodes {
                     if !matches!(n.ty, Ty::Num | Ty::Nums(_)) {
-                        let hint = if matches!(n.ty, Ty::Point | Ty::Points(_)) { "; `mean` of points only gives their centre" } else { "" };
-                        return self.type_err(sp, format!("`{f}` takes numbers or lists of numbers, found {}{hint}", n.ty.describe()));
+                        let hint = if matches!(n.ty, Ty::Point | Ty::Points(_)) {
+                            "; `mean` of points only gives their centre"
+                        } else {
+                            ""
+                        };
+                        return self.type_err(
+                            sp,
+                            format!(
+                                "`{f}` takes numbers or lists of numbers, found {}{hint}",
+                                n.ty.describe()
+                            ),
+                        );
                     }
                 }
                 let red = match f {
@@ -1397,7 +1846,10 @@ impl<'a> Compiler<'a> {
                     "sum" => Red::Sum,
                     _ => Red::Mean,
                 };
-                Some(Node { ty: Ty::Num, op: Op::Reduce(red, nodes.into_iter().map(|(n, _)| n).collect()) })
+                Some(Node {
+                    ty: Ty::Num,
+                    op: Op::Reduce(red, nodes.into_iter().map(|(n, _)| n).collect()),
+                })
             }
             "dist" => {
                 if !arity(self, 2, 2) {
@@ -1408,17 +1860,32 @@ impl<'a> Compiler<'a> {
                 let (a, b) = (a?, b?);
                 let ty = match (a.ty, b.ty) {
                     (Ty::Point, Ty::Point) => Ty::Num,
-                    (Ty::Point, Ty::Points(n)) | (Ty::Points(n), Ty::Point) => Ty::Nums(Len::Fixed(n)),
+                    (Ty::Point, Ty::Points(n)) | (Ty::Points(n), Ty::Point) => {
+                        Ty::Nums(Len::Fixed(n))
+                    }
                     (Ty::Points(n), Ty::Points(m)) if n == m => Ty::Nums(Len::Fixed(n)),
                     (Ty::Points(_), Ty::Points(_)) => {
-                        return self.type_err(span, "`dist` between two point sets needs sets of the same size".to_string());
+                        return self.type_err(
+                            span,
+                            "`dist` between two point sets needs sets of the same size".to_string(),
+                        );
                     }
                     (x, y) => {
-                        let bad = if matches!(x, Ty::Point | Ty::Points(_)) { y } else { x };
-                        return self.type_err(span, format!("`dist` measures between points, found {}", bad.describe()));
+                        let bad = if matches!(x, Ty::Point | Ty::Points(_)) {
+                            y
+                        } else {
+                            x
+                        };
+                        return self.type_err(
+                            span,
+                            format!("`dist` measures between points, found {}", bad.describe()),
+                        );
                     }
                 };
-                Some(Node { ty, op: Op::Dist(Box::new(a), Box::new(b)) })
+                Some(Node {
+                    ty,
+                    op: Op::Dist(Box::new(a), Box::new(b)),
+                })
             }
             "x" | "y" | "z" => {
                 if !arity(self, 1, 1) {
@@ -1433,9 +1900,17 @@ impl<'a> Compiler<'a> {
                 let ty = match p.ty {
                     Ty::Point => Ty::Num,
                     Ty::Points(n) => Ty::Nums(Len::Fixed(n)),
-                    t => return self.type_err(&args[0].span, format!("`{f}` takes a point, found {}", t.describe())),
+                    t => {
+                        return self.type_err(
+                            &args[0].span,
+                            format!("`{f}` takes a point, found {}", t.describe()),
+                        );
+                    }
                 };
-                Some(Node { ty, op: Op::Coord(axis, Box::new(p)) })
+                Some(Node {
+                    ty,
+                    op: Op::Coord(axis, Box::new(p)),
+                })
             }
             "action" => {
                 if !arity(self, 1, 2) {
@@ -1443,7 +1918,10 @@ impl<'a> Compiler<'a> {
                 }
                 let a = self.agent_arg(&args[0], env)?;
                 if args.len() == 1 {
-                    return Some(Node { ty: Ty::Nums(Len::Dynamic), op: Op::Action(a) });
+                    return Some(Node {
+                        ty: Ty::Nums(Len::Dynamic),
+                        op: Op::Action(a),
+                    });
                 }
                 match &args[1].kind {
                     ExprKind::Number(v) if *v >= 0.0 && v.fract() == 0.0 && *v < 1e6 => {
@@ -1458,11 +1936,17 @@ impl<'a> Compiler<'a> {
                 }
                 let x = self.expr(&args[0], env)?;
                 if x.ty != Ty::Num {
-                    return self.type_err(&args[0].span, format!("`prev` remembers a number, found {}", x.ty.describe()));
+                    return self.type_err(
+                        &args[0].span,
+                        format!("`prev` remembers a number, found {}", x.ty.describe()),
+                    );
                 }
                 let slot = self.prev_exprs.len();
                 self.prev_exprs.push(x);
-                Some(Node { ty: Ty::Num, op: Op::Prev(slot) })
+                Some(Node {
+                    ty: Ty::Num,
+                    op: Op::Prev(slot),
+                })
             }
             "score" | "recorded" => {
                 if !arity(self, 1, 1) {
@@ -1470,9 +1954,15 @@ impl<'a> Compiler<'a> {
                 }
                 let a = self.agent_arg(&args[0], env)?;
                 if f == "score" {
-                    Some(Node { ty: Ty::Num, op: Op::Score(a) })
+                    Some(Node {
+                        ty: Ty::Num,
+                        op: Op::Score(a),
+                    })
                 } else {
-                    Some(Node { ty: Ty::Bool, op: Op::Recorded(a) })
+                    Some(Node {
+                        ty: Ty::Bool,
+                        op: Op::Recorded(a),
+                    })
                 }
             }
             "running" | "expired" | "remaining" => {
@@ -1481,15 +1971,29 @@ impl<'a> Compiler<'a> {
                 }
                 let t = match &args[0].kind {
                     ExprKind::Name(n) => {
-                        let id = ast::Ident { name: n.clone(), span: args[0].span.clone() };
+                        let id = ast::Ident {
+                            name: n.clone(),
+                            span: args[0].span.clone(),
+                        };
                         self.timer(&id)
                     }
-                    _ => return self.type_err(&args[0].span, format!("`{f}` takes a timer's name")),
+                    _ => {
+                        return self.type_err(&args[0].span, format!("`{f}` takes a timer's name"));
+                    }
                 };
                 Some(match f {
-                    "running" => Node { ty: Ty::Bool, op: Op::Running(t) },
-                    "expired" => Node { ty: Ty::Bool, op: Op::Expired(t) },
-                    _ => Node { ty: Ty::Num, op: Op::Remaining(t) },
+                    "running" => Node {
+                        ty: Ty::Bool,
+                        op: Op::Running(t),
+                    },
+                    "expired" => Node {
+                        ty: Ty::Bool,
+                        op: Op::Expired(t),
+                    },
+                    _ => Node {
+                        ty: Ty::Num,
+                        op: Op::Remaining(t),
+                    },
                 })
             }
             _ => None,
@@ -1500,7 +2004,15 @@ impl<'a> Compiler<'a> {
         let n = self.expr(e, env)?;
         match (n.ty, &n.op) {
             (Ty::Agent, Op::Score(a)) => Some(*a),
-            (t, _) => self.type_err(&e.span, format!("expected a fencer (`self`, `opponent` or a name), found {}", t.describe())).map(|_| ARef::Me),
+            (t, _) => self
+                .type_err(
+                    &e.span,
+                    format!(
+                        "expected a fencer (`self`, `opponent` or a name), found {}",
+                        t.describe()
+                    ),
+                )
+                .map(|_| ARef::Me),
         }
     }
 }
@@ -1511,12 +2023,19 @@ fn agent_marker(a: ARef) -> Op {
 }
 
 fn article(word: &str) -> String {
-    if word.starts_with(['a', 'e', 'i', 'o', 'u']) { format!("an {word}") } else { format!("a {word}") }
+    if word.starts_with(['a', 'e', 'i', 'o', 'u']) {
+        format!("an {word}")
+    } else {
+        format!("a {word}")
+    }
 }
 
 fn single_span(item: &Item) -> Span {
     match item {
-        Item::Agents { span, .. } | Item::Priority { span, .. } | Item::End { span, .. } | Item::Start { span, .. } => span.clone(),
+        Item::Agents { span, .. }
+        | Item::Priority { span, .. }
+        | Item::End { span, .. }
+        | Item::Start { span, .. } => span.clone(),
         Item::Model(m) => m.span.clone(),
         _ => Span::new(0, 0..0),
     }

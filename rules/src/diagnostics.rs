@@ -57,12 +57,24 @@ pub struct Diagnostic {
 impl Diagnostic {
     /// An error at `span`.
     pub fn error(message: impl Into<String>, span: Option<Span>) -> Diagnostic {
-        Diagnostic { severity: Severity::Error, message: message.into(), span, label: None, notes: Vec::new() }
+        Diagnostic {
+            severity: Severity::Error,
+            message: message.into(),
+            span,
+            label: None,
+            notes: Vec::new(),
+        }
     }
 
     /// A warning at `span`.
     pub fn warning(message: impl Into<String>, span: Option<Span>) -> Diagnostic {
-        Diagnostic { severity: Severity::Warning, message: message.into(), span, label: None, notes: Vec::new() }
+        Diagnostic {
+            severity: Severity::Warning,
+            message: message.into(),
+            span,
+            label: None,
+            notes: Vec::new(),
+        }
     }
 
     /// The same diagnostic with a label under the carets.
@@ -122,7 +134,11 @@ impl Diagnostics {
             Severity::Warning => "warning",
         };
         out.push_str(&format!("{kind}: {}\n", d.message));
-        let pad = match d.span.as_ref().and_then(|s| self.sources.get(s.file).map(|f| (s, f))) {
+        let pad = match d
+            .span
+            .as_ref()
+            .and_then(|s| self.sources.get(s.file).map(|f| (s, f)))
+        {
             Some((span, file)) => render_snippet(&mut out, file, span, d.label.as_deref()),
             None => {
                 if let Some(label) = &d.label {
@@ -154,7 +170,10 @@ fn render_snippet(out: &mut String, file: &SourceFile, span: &Span, label: Optio
     let line = text[line_start..line_end].trim_end_matches('\r');
     out.push_str(&format!("{line_no} | {line}\n"));
     // Keep tabs in the prefix so the carets line up under the span in any terminal.
-    let prefix: String = text[line_start..start].chars().map(|c| if c == '\t' { '\t' } else { ' ' }).collect();
+    let prefix: String = text[line_start..start]
+        .chars()
+        .map(|c| if c == '\t' { '\t' } else { ' ' })
+        .collect();
     let caret_end = end.min(line_end);
     let width = text[start..caret_end].chars().count().max(1);
     out.push_str(&format!("{pad} | {prefix}{}", "^".repeat(width)));
@@ -186,7 +205,11 @@ impl fmt::Display for Diagnostics {
         if !self.errors.is_empty() {
             let n = self.errors.len();
             writeln!(f)?;
-            writeln!(f, "error: the rule set has {n} error{}", if n == 1 { "" } else { "s" })?;
+            writeln!(
+                f,
+                "error: the rule set has {n} error{}",
+                if n == 1 { "" } else { "s" }
+            )?;
         }
         Ok(())
     }

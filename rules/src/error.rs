@@ -22,7 +22,9 @@ pub enum RulesError {
         value: f64,
     },
     /// A parameter used as a step count got a value that is not a whole number of steps in range.
-    #[error("parameter `{name}` counts steps, so it must be a whole number from 0 to {max}, got {value}")]
+    #[error(
+        "parameter `{name}` counts steps, so it must be a whole number from 0 to {max}, got {value}"
+    )]
     StepCount {
         /// The parameter.
         name: String,

@@ -187,11 +187,7 @@ fn f1(f: F1, x: f64) -> f64 {
 
 /// `clip(x, lo, hi)`: `x` limited to `[lo, hi]`; NaN stays NaN (f64::clamp panics on lo > hi).
 fn clip(x: f64, lo: f64, hi: f64) -> f64 {
-    if x.is_nan() {
-        x
-    } else {
-        x.max(lo).min(hi)
-    }
+    if x.is_nan() { x } else { x.max(lo).min(hi) }
 }
 
 impl Node {
@@ -211,7 +207,10 @@ impl Node {
             Op::Reduce(red, args) => reduce(*red, args, cx),
             Op::Dist(a, b) => dist(a.point(cx), b.point(cx)),
             Op::Coord(axis, p) => p.point(cx)[*axis],
-            Op::ActionAt(a, i) => cx.measure.and_then(|m| m.action(cx.agent(*a)).get(*i).copied()).unwrap_or(0.0),
+            Op::ActionAt(a, i) => cx
+                .measure
+                .and_then(|m| m.action(cx.agent(*a)).get(*i).copied())
+                .unwrap_or(0.0),
             Op::Prev(slot) => {
                 if cx.prev_valid {
                     cx.prev.get(*slot).copied().unwrap_or(0.0)
@@ -257,7 +256,9 @@ impl Node {
     /// The value of a `Point` node.
     pub fn point(&self, cx: &Cx<'_>) -> [f64; 3] {
         match &self.op {
-            Op::Point(a, p) => cx.measure.map_or([0.0; 3], |m| m.point(cx.agent(*a), crate::PointId(*p))),
+            Op::Point(a, p) => cx
+                .measure
+                .map_or([0.0; 3], |m| m.point(cx.agent(*a), crate::PointId(*p))),
             Op::Centroid(args) => {
                 let mut sum = [0.0; 3];
                 let mut n = 0usize;
@@ -329,11 +330,22 @@ impl Node {
             Op::Bin(op, l, r) => arith(*op, l.elem(i, cx), r.elem(i, cx)),
             Op::F1(f, x) => f1(*f, x.elem(i, cx)),
             Op::Clip(x, lo, hi) => clip(x.elem(i, cx), lo.num(cx), hi.num(cx)),
-            Op::Action(a) => cx.measure.and_then(|m| m.action(cx.agent(*a)).get(i).copied()).unwrap_or(0.0),
+            Op::Action(a) => cx
+                .measure
+                .and_then(|m| m.action(cx.agent(*a)).get(i).copied())
+                .unwrap_or(0.0),
             Op::Coord(axis, p) => p.point_at(i, cx)[*axis],
             Op::Dist(a, b) => {
-                let pa = if a.ty == Ty::Point { a.point(cx) } else { a.point_at(i, cx) };
-                let pb = if b.ty == Ty::Point { b.point(cx) } else { b.point_at(i, cx) };
+                let pa = if a.ty == Ty::Point {
+                    a.point(cx)
+                } else {
+                    a.point_at(i, cx)
+                };
+                let pb = if b.ty == Ty::Point {
+                    b.point(cx)
+                } else {
+                    b.point_at(i, cx)
+                };
                 dist(pa, pb)
             }
             _ => f64::NAN,
@@ -362,17 +374,29 @@ fn reduce(red: Red, args: &[Node], cx: &Cx<'_>) -> f64 {
     };
     let mut n = 0usize;
     for arg in args {
-        let len = if matches!(arg.ty, Ty::Nums(_)) { arg.len(cx) } else { 1 };
+        let len = if matches!(arg.ty, Ty::Nums(_)) {
+            arg.len(cx)
+        } else {
+            1
+        };
         for i in 0..len {
             let v = arg.elem(i, cx);
             n += 1;
             acc = match red {
                 Red::Sum | Red::Mean => acc + v,
                 Red::Min => {
-                    if v.is_nan() || acc.is_nan() { f64::NAN } else { acc.min(v) }
+                    if v.is_nan() || acc.is_nan() {
+                        f64::NAN
+                    } else {
+                        acc.min(v)
+                    }
                 }
                 Red::Max => {
-                    if v.is_nan() || acc.is_nan() { f64::NAN } else { acc.max(v) }
+                    if v.is_nan() || acc.is_nan() {
+                        f64::NAN
+                    } else {
+                        acc.max(v)
+                    }
                 }
             };
         }
@@ -389,13 +413,18 @@ impl Node {
     pub fn uses_measure(&self, prev_exprs: &[Node]) -> bool {
         let mut found = false;
         self.visit(&mut |n| {
-            if matches!(n.op, Op::Point(..) | Op::PointSet(..) | Op::Action(_) | Op::ActionAt(..)) {
+            if matches!(
+                n.op,
+                Op::Point(..) | Op::PointSet(..) | Op::Action(_) | Op::ActionAt(..)
+            ) {
                 found = true;
             }
-            if let Op::Prev(s) = n.op {
-                if prev_exprs.get(s).is_some_and(|e| e.uses_measure(prev_exprs)) {
-                    found = true;
-                }
+            if let Op::Prev(s) = n.op
+                && prev_exprs
+                    .get(s)
+                    .is_some_and(|e| e.uses_measure(prev_exprs))
+            {
+                found = true;
             }
         });
         found

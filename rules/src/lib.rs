@@ -31,7 +31,10 @@ pub use error::RulesError;
 pub use measure::Measure;
 pub use params::{ParamDecl, Params, parse_set};
 pub use referee::{Event, Referee, Verdict};
-pub use ruleset::{CauseId, Condition, EventDecl, EventId, EventKind, PointId, RewardTermDecl, RuleSet, StateId, TermId};
+pub use ruleset::{
+    CauseId, Condition, EventDecl, EventId, EventKind, PointId, RewardTermDecl, RuleSet, StateId,
+    TermId,
+};
 pub use suggest::closest;
 pub use summary::describe_event;
 pub use timer::TimerState;

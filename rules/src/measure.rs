@@ -1,8 +1,8 @@
 //! What the referee reads from the physics each step. The engine implements it; the referee
 //! alone (`piste rules run`) has none, and its shaped terms are then 0.
 
-use crate::agent::Agent;
 use crate::PointId;
+use crate::agent::Agent;
 
 /// The bodies as the engine measures them after a step's physics.
 pub trait Measure {

@@ -17,7 +17,9 @@ struct RulesParser;
 pub fn parse_file(text: &str, file: usize) -> Result<FileAst, Diagnostic> {
     check_nesting(text, file)?;
     let mut pairs = RulesParser::parse(Rule::file, text).map_err(|e| parse_error(text, file, e))?;
-    let root = pairs.next().expect("the `file` rule always yields one pair");
+    let root = pairs
+        .next()
+        .expect("the `file` rule always yields one pair");
     let b = Builder { file };
     let mut items = Vec::new();
     for pair in root.into_inner() {
@@ -68,7 +70,9 @@ fn check_nesting(text: &str, file: usize) -> Result<(), Diagnostic> {
 }
 
 /// The reserved words (the grammar's `keyword` rule), named in parse errors.
-const KEYWORDS: &[&str] = &["self", "opponent", "both", "none", "and", "or", "not", "arena"];
+const KEYWORDS: &[&str] = &[
+    "self", "opponent", "both", "none", "and", "or", "not", "arena",
+];
 
 /// A grammar rule in the user's words (tera's `renamed_rules`).
 fn describe(rule: Rule) -> Option<&'static str> {
@@ -116,7 +120,9 @@ fn describe(rule: Rule) -> Option<&'static str> {
         R::act_on_guard => "`on_guard`",
         R::action_list => "an action",
         R::ident | R::fname => "a name",
-        R::agent_ref | R::agent_atom | R::kw_self | R::kw_opponent => "a fencer (`self`, `opponent` or a name)",
+        R::agent_ref | R::agent_atom | R::kw_self | R::kw_opponent => {
+            "a fencer (`self`, `opponent` or a name)"
+        }
         R::kw_both => "`both`",
         R::kw_none => "`none`",
         R::kw_arena | R::arena_group => "`arena`",
@@ -127,8 +133,18 @@ fn describe(rule: Rule) -> Option<&'static str> {
         R::duration | R::integer => "a whole number",
         R::number | R::signed_number => "a number",
         R::string => "a quoted path",
-        R::expr | R::or_expr | R::and_expr | R::not_expr | R::cmp_expr | R::sum_expr | R::prod_expr
-        | R::neg_expr | R::pow_expr | R::neg_expr_flat | R::paren | R::call => "an expression",
+        R::expr
+        | R::or_expr
+        | R::and_expr
+        | R::not_expr
+        | R::cmp_expr
+        | R::sum_expr
+        | R::prod_expr
+        | R::neg_expr
+        | R::pow_expr
+        | R::neg_expr_flat
+        | R::paren
+        | R::call => "an expression",
         R::cmp_op => "a comparison",
         R::sum_op => "`+` or `-`",
         R::prod_op => "`*` or `/`",
@@ -157,10 +173,10 @@ fn parse_error(text: &str, file: usize, e: pest::error::Error<Rule>) -> Diagnost
         ErrorVariant::ParsingError { positives, .. } => {
             let mut names: Vec<&str> = Vec::new();
             for r in positives {
-                if let Some(d) = describe(*r) {
-                    if !names.contains(&d) {
-                        names.push(d);
-                    }
+                if let Some(d) = describe(*r)
+                    && !names.contains(&d)
+                {
+                    names.push(d);
                 }
             }
             match names.len() {
@@ -174,7 +190,10 @@ fn parse_error(text: &str, file: usize, e: pest::error::Error<Rule>) -> Diagnost
         }
         ErrorVariant::CustomError { message } => message.clone(),
     };
-    Diagnostic::error(format!("syntax error: {message}"), Some(Span::new(file, pos..found_end.max(pos))))
+    Diagnostic::error(
+        format!("syntax error: {message}"),
+        Some(Span::new(file, pos..found_end.max(pos))),
+    )
 }
 
 /// End of the token starting at `pos`: a whole word, or one character.
@@ -183,8 +202,16 @@ fn found_end(text: &str, pos: usize) -> usize {
         return pos;
     }
     let rest = &text[pos..];
-    let word: usize = rest.chars().take_while(|c| c.is_ascii_alphanumeric() || *c == '_').map(char::len_utf8).sum();
-    if word > 0 { pos + word.min(64) } else { pos + rest.chars().next().map_or(0, char::len_utf8) }
+    let word: usize = rest
+        .chars()
+        .take_while(|c| c.is_ascii_alphanumeric() || *c == '_')
+        .map(char::len_utf8)
+        .sum();
+    if word > 0 {
+        pos + word.min(64)
+    } else {
+        pos + rest.chars().next().map_or(0, char::len_utf8)
+    }
 }
 
 /// Keyword tokens that carry no meaning beyond the grammar's shape; the builder skips them.
@@ -243,7 +270,10 @@ impl Builder {
     }
 
     fn ident(&self, pair: Pair<'_, Rule>) -> Ident {
-        Ident { name: pair.as_str().to_string(), span: self.span(&pair) }
+        Ident {
+            name: pair.as_str().to_string(),
+            span: self.span(&pair),
+        }
     }
 
     fn item(&self, pair: Pair<'_, Rule>) -> Res<Item> {
@@ -254,12 +284,18 @@ impl Builder {
             Rule::include_decl => {
                 let s = it.next().expect("grammar: string");
                 let raw = s.as_str();
-                Item::Include { path: raw[1..raw.len() - 1].to_string(), span }
+                Item::Include {
+                    path: raw[1..raw.len() - 1].to_string(),
+                    span,
+                }
             }
             Rule::agents_decl => {
                 let a = self.ident(it.next().expect("grammar: ident"));
                 let b = self.ident(it.next().expect("grammar: ident"));
-                Item::Agents { names: [a, b], span }
+                Item::Agents {
+                    names: [a, b],
+                    span,
+                }
             }
             Rule::model_decl => Item::Model(self.ident(it.next().expect("grammar: ident"))),
             Rule::param_decl => {
@@ -267,7 +303,11 @@ impl Builder {
                 let v = it.next().expect("grammar: number");
                 let value_span = self.span(&v);
                 let value = self.number(v.as_str(), &value_span)?;
-                Item::Param { name, value, value_span }
+                Item::Param {
+                    name,
+                    value,
+                    value_span,
+                }
             }
             Rule::event_decl => {
                 let name = self.ident(it.next().expect("grammar: ident"));
@@ -285,12 +325,18 @@ impl Builder {
                 Item::Event { name, body }
             }
             Rule::timer_decl => Item::Timer(self.ident(it.next().expect("grammar: ident"))),
-            Rule::priority_decl => Item::Priority { names: it.map(|p| self.ident(p)).collect(), span },
+            Rule::priority_decl => Item::Priority {
+                names: it.map(|p| self.ident(p)).collect(),
+                span,
+            },
             Rule::start_decl => {
                 let actions = self.actions(it.next().expect("grammar: actions"))?;
                 Item::Start { actions, span }
             }
-            Rule::end_decl => Item::End { after: self.duration(it.next().expect("grammar: duration"))?, span },
+            Rule::end_decl => Item::End {
+                after: self.duration(it.next().expect("grammar: duration"))?,
+                span,
+            },
             Rule::let_decl => {
                 let name = self.ident(it.next().expect("grammar: ident"));
                 let expr = self.expr(it.next().expect("grammar: expr"))?;
@@ -302,7 +348,13 @@ impl Builder {
                 let name = self.ident(it.next().expect("grammar: ident"));
                 let weight = self.ident(it.next().expect("grammar: ident"));
                 let expr = self.expr(it.next().expect("grammar: expr"))?;
-                Item::Term { penalty, name, weight, expr, span }
+                Item::Term {
+                    penalty,
+                    name,
+                    weight,
+                    expr,
+                    span,
+                }
             }
             Rule::state_decl => Item::State(self.state(span, it)?),
             other => unreachable!("grammar: unexpected item {other:?}"),
@@ -312,7 +364,10 @@ impl Builder {
     fn number(&self, text: &str, span: &Span) -> Res<f64> {
         match text.parse::<f64>() {
             Ok(v) if v.is_finite() => Ok(v),
-            _ => Err(Diagnostic::error(format!("the number `{text}` is out of range"), Some(span.clone()))),
+            _ => Err(Diagnostic::error(
+                format!("the number `{text}` is out of range"),
+                Some(span.clone()),
+            )),
         }
     }
 
@@ -326,8 +381,12 @@ impl Builder {
     }
 
     fn integer(&self, text: &str, span: &Span) -> Res<u64> {
-        text.parse::<u64>()
-            .map_err(|_| Diagnostic::error(format!("the whole number `{text}` is out of range"), Some(span.clone())))
+        text.parse::<u64>().map_err(|_| {
+            Diagnostic::error(
+                format!("the whole number `{text}` is out of range"),
+                Some(span.clone()),
+            )
+        })
     }
 
     fn agent_ref(&self, pair: Pair<'_, Rule>) -> AgentRef {
@@ -342,7 +401,11 @@ impl Builder {
     }
 
     fn who(&self, pair: Pair<'_, Rule>) -> Who {
-        if pair.as_rule() == Rule::kw_both { Who::Both(self.span(&pair)) } else { Who::Agent(self.agent_ref(pair)) }
+        if pair.as_rule() == Rule::kw_both {
+            Who::Both(self.span(&pair))
+        } else {
+            Who::Agent(self.agent_ref(pair))
+        }
     }
 
     fn names(&self, pair: Pair<'_, Rule>) -> (Vec<Ident>, bool) {
@@ -358,7 +421,12 @@ impl Builder {
         let mut it = inner(pair);
         let owner = self.agent_ref(it.next().expect("grammar: owner"));
         let (names, set) = self.names(it.next().expect("grammar: names"));
-        PointGroup { owner, names, set, span }
+        PointGroup {
+            owner,
+            names,
+            set,
+            span,
+        }
     }
 
     fn point_ref(&self, pair: Pair<'_, Rule>) -> PointRef {
@@ -391,12 +459,20 @@ impl Builder {
             }
             None => None,
         };
-        Ok(ContactAlt { parts, targets, height, span })
+        Ok(ContactAlt {
+            parts,
+            targets,
+            height,
+            span,
+        })
     }
 
     fn state<'a>(&self, span: Span, it: impl Iterator<Item = Pair<'a, Rule>>) -> Res<StateDecl> {
         let mut decl = StateDecl {
-            name: Ident { name: String::new(), span: span.clone() },
+            name: Ident {
+                name: String::new(),
+                span: span.clone(),
+            },
             initial: false,
             terminal: false,
             per_fencer: false,
@@ -417,10 +493,16 @@ impl Builder {
                 Rule::state_param => decl.per_fencer = true,
                 Rule::winner_decl => {
                     let w = inner(p).next().expect("grammar: winner");
-                    let who = if w.as_rule() == Rule::kw_none { None } else { Some(self.agent_ref(w)) };
+                    let who = if w.as_rule() == Rule::kw_none {
+                        None
+                    } else {
+                        Some(self.agent_ref(w))
+                    };
                     decl.winners.push((who, pspan));
                 }
-                Rule::cause_decl => decl.causes.push(self.ident(inner(p).next().expect("grammar: cause"))),
+                Rule::cause_decl => decl
+                    .causes
+                    .push(self.ident(inner(p).next().expect("grammar: cause"))),
                 Rule::reward_decl => {
                     let mut shares = Vec::new();
                     for share in inner(p) {
@@ -429,7 +511,10 @@ impl Builder {
                         let e = self.expr(si.next().expect("grammar: expr"))?;
                         shares.push((who, e));
                     }
-                    decl.rewards.push(RewardDecl { shares, span: pspan });
+                    decl.rewards.push(RewardDecl {
+                        shares,
+                        span: pspan,
+                    });
                 }
                 Rule::on_rule | Rule::when_rule => decl.rules.push(self.rule(p)?),
                 other => unreachable!("grammar: unexpected state item {other:?}"),
@@ -455,17 +540,31 @@ impl Builder {
             };
             Trigger::On { source, by }
         };
-        let mut rule = crate::ast::Rule { trigger, guard: None, actions: Vec::new(), target: None, span };
+        let mut rule = crate::ast::Rule {
+            trigger,
+            guard: None,
+            actions: Vec::new(),
+            target: None,
+            span,
+        };
         for p in it {
             match p.as_rule() {
-                Rule::guard => rule.guard = Some(self.expr(inner(p).next().expect("grammar: expr"))?),
-                Rule::do_clause => rule.actions = self.actions(inner(p).next().expect("grammar: actions"))?,
+                Rule::guard => {
+                    rule.guard = Some(self.expr(inner(p).next().expect("grammar: expr"))?)
+                }
+                Rule::do_clause => {
+                    rule.actions = self.actions(inner(p).next().expect("grammar: actions"))?
+                }
                 Rule::target => {
                     let tspan = self.span(&p);
                     let mut ti = inner(p);
                     let state = self.ident(ti.next().expect("grammar: state"));
                     let arg = ti.next().map(|a| self.agent_ref(a));
-                    rule.target = Some(Target { state, arg, span: tspan });
+                    rule.target = Some(Target {
+                        state,
+                        arg,
+                        span: tspan,
+                    });
                 }
                 other => unreachable!("grammar: unexpected rule part {other:?}"),
             }
@@ -487,9 +586,16 @@ impl Builder {
                 Rule::act_start => {
                     let timer = self.ident(it.next().expect("grammar: timer"));
                     let duration = self.duration(it.next().expect("grammar: duration"))?;
-                    Action::Start { timer, duration, span }
+                    Action::Start {
+                        timer,
+                        duration,
+                        span,
+                    }
                 }
-                Rule::act_stop => Action::Stop { timer: self.ident(it.next().expect("grammar: timer")), span },
+                Rule::act_stop => Action::Stop {
+                    timer: self.ident(it.next().expect("grammar: timer")),
+                    span,
+                },
                 Rule::act_score => {
                     let who = self.who(it.next().expect("grammar: who"));
                     let amount = match it.next() {
@@ -498,7 +604,10 @@ impl Builder {
                     };
                     Action::Score { who, amount, span }
                 }
-                Rule::act_record => Action::Record { who: self.agent_ref(it.next().expect("grammar: agent")), span },
+                Rule::act_record => Action::Record {
+                    who: self.agent_ref(it.next().expect("grammar: agent")),
+                    span,
+                },
                 other => unreachable!("grammar: unexpected action {other:?}"),
             });
         }
@@ -519,7 +628,10 @@ impl Builder {
     }
 
     fn join(&self, a: &Span, b: &Span) -> Span {
-        Span::new(self.file, a.range.start.min(b.range.start)..a.range.end.max(b.range.end))
+        Span::new(
+            self.file,
+            a.range.start.min(b.range.start)..a.range.end.max(b.range.end),
+        )
     }
 
     fn binary(&self, op: BinOp, l: Expr, r: Expr) -> Res<Expr> {
@@ -545,7 +657,11 @@ impl Builder {
                 Ok(e)
             }
             Rule::or_expr | Rule::and_expr => {
-                let op = if pair.as_rule() == Rule::or_expr { BinOp::Or } else { BinOp::And };
+                let op = if pair.as_rule() == Rule::or_expr {
+                    BinOp::Or
+                } else {
+                    BinOp::And
+                };
                 let mut it = inner(pair);
                 let mut acc = self.expr(it.next().expect("grammar: operand"))?;
                 for p in it {
@@ -555,7 +671,11 @@ impl Builder {
                 Ok(acc)
             }
             Rule::not_expr | Rule::neg_expr | Rule::neg_expr_flat => {
-                let op = if pair.as_rule() == Rule::not_expr { UnOp::Not } else { UnOp::Neg };
+                let op = if pair.as_rule() == Rule::not_expr {
+                    UnOp::Not
+                } else {
+                    UnOp::Neg
+                };
                 let parts: Vec<Pair<'_, Rule>> = inner(pair).collect();
                 let (ops, last) = parts.split_at(parts.len() - 1);
                 let mut acc = self.expr(last[0].clone())?;

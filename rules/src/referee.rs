@@ -20,7 +20,9 @@ use crate::agent::Agent;
 use crate::expr::{ARef, Cx};
 use crate::measure::Measure;
 use crate::params::{Params, steps_of};
-use crate::ruleset::{CAction, CRule, CauseId, Compiled, Dur, EventId, EventKind, RuleSet, Src, StateId, WhoC};
+use crate::ruleset::{
+    CAction, CRule, CauseId, Compiled, Dur, EventId, EventKind, RuleSet, Src, StateId, WhoC,
+};
 use crate::timer::TimerState;
 
 /// The match as the referee sees it after a step.
@@ -107,7 +109,10 @@ impl Referee {
         let values: Vec<f64> = if params.names() == &c.param_names[..] {
             params.values().to_vec()
         } else {
-            c.params.iter().map(|p| params.get(&p.name).unwrap_or(p.default)).collect()
+            c.params
+                .iter()
+                .map(|p| params.get(&p.name).unwrap_or(p.default))
+                .collect()
         };
         let slots = c.prev_exprs.len();
         let n_terms = c.terms.len();
@@ -154,7 +159,9 @@ impl Referee {
         self.step = 0;
         self.state = self.c.initial;
         self.entered = 0;
-        self.timers.iter_mut().for_each(|t| *t = TimerState::default());
+        self.timers
+            .iter_mut()
+            .for_each(|t| *t = TimerState::default());
         self.scores = [0; 2];
         self.recorded = None;
         self.decided_step = None;
@@ -364,7 +371,13 @@ impl Referee {
     }
 
     /// Offers an event (for `agent`) or a timer expiry (`agent` None) to the current state.
-    fn offer(&mut self, c: &Compiled, src: Src, agent: Option<Agent>, measure: Option<&dyn Measure>) {
+    fn offer(
+        &mut self,
+        c: &Compiled,
+        src: Src,
+        agent: Option<Agent>,
+        measure: Option<&dyn Measure>,
+    ) {
         let inst = &c.instances[usize::from(self.state.0)];
         let decl = &c.states[inst.decl];
         let me = if decl.per_fencer { inst.owner } else { agent };
@@ -372,15 +385,15 @@ impl Referee {
             if rule.source != Some(src) {
                 continue;
             }
-            if let (Some(by), Some(a)) = (rule.by, agent) {
-                if by.resolve(me) != a {
-                    continue;
-                }
+            if let (Some(by), Some(a)) = (rule.by, agent)
+                && by.resolve(me) != a
+            {
+                continue;
             }
-            if let Some(g) = &rule.guard {
-                if !g.truth(&self.cx(me, measure)) {
-                    continue;
-                }
+            if let Some(g) = &rule.guard
+                && !g.truth(&self.cx(me, measure))
+            {
+                continue;
             }
             self.take(c, rule, me);
             return;
@@ -394,8 +407,11 @@ impl Referee {
         let owner = self.owner();
         for rule in &decl.rules {
             let Some(when) = &rule.when else { continue };
-            let candidates: [Option<Agent>; 2] =
-                if rule.for_each { [Some(Agent::Left), Some(Agent::Right)] } else { [owner, None] };
+            let candidates: [Option<Agent>; 2] = if rule.for_each {
+                [Some(Agent::Left), Some(Agent::Right)]
+            } else {
+                [owner, None]
+            };
             let tries = if rule.for_each { 2 } else { 1 };
             for me in candidates.iter().take(tries).copied() {
                 let cx = self.cx(me, measure);
@@ -459,7 +475,9 @@ impl Referee {
     fn match_rewards(&self, c: &Compiled) -> [f64; 2] {
         let inst = &c.instances[usize::from(self.state.0)];
         let decl = &c.states[inst.decl];
-        let Some(rewards) = &decl.rewards else { return [0.0; 2] };
+        let Some(rewards) = &decl.rewards else {
+            return [0.0; 2];
+        };
         let me = inst.owner;
         let cx = self.cx(me, None);
         let (a, b) = (rewards[0].num(&cx), rewards[1].num(&cx));

@@ -65,7 +65,11 @@ pub enum EventKind {
     /// sword_tip) with one of the opponent's `targets` (opponent geoms); if `height_between` is
     /// Some((lo, hi)) the contact point's world z must lie between the z of the opponent's points lo
     /// and hi (either order). The engine checks contacts after every physics substep.
-    Contact { parts: Vec<PointId>, targets: Vec<PointId>, height_between: Option<(PointId, PointId)> },
+    Contact {
+        parts: Vec<PointId>,
+        targets: Vec<PointId>,
+        height_between: Option<(PointId, PointId)>,
+    },
     /// Fires for fencer A at the end of a step when the boolean expression, evaluated with self = A,
     /// holds. Evaluated by the referee.
     Condition(Condition),
@@ -75,7 +79,10 @@ pub enum EventKind {
     AnyOf(Vec<EventId>),
     /// Fires for fencer A when one of A's `parts` touches one of the arena's geoms named in `arena`
     /// (world geoms, not a fencer's). None of the shipped sports uses it.
-    ArenaContact { parts: Vec<PointId>, arena: Vec<String> },
+    ArenaContact {
+        parts: Vec<PointId>,
+        arena: Vec<String>,
+    },
 }
 
 /// An event as compiled.
@@ -231,7 +238,10 @@ impl RuleSet {
     /// from (relative to its folder).
     #[allow(clippy::should_implement_trait)]
     pub fn from_str(source: &str, file_name: &str) -> Result<RuleSet, Diagnostics> {
-        crate::compile::compile(load(Root::Text { text: source, name: file_name }))
+        crate::compile::compile(load(Root::Text {
+            text: source,
+            name: file_name,
+        }))
     }
 
     /// The agents' names, by `Agent::index`.
@@ -241,7 +251,11 @@ impl RuleSet {
 
     /// The agent of that name.
     pub fn agent_by_name(&self, name: &str) -> Option<Agent> {
-        self.c.agents.iter().position(|a| a == name).and_then(Agent::from_index)
+        self.c
+            .agents
+            .iter()
+            .position(|a| a == name)
+            .and_then(Agent::from_index)
     }
 
     /// The sport model the file names (`foil`, `epee`, `sabre`).
@@ -261,7 +275,10 @@ impl RuleSet {
 
     /// Every parameter at its default.
     pub fn default_params(&self) -> Params {
-        Params::new(self.c.param_names.clone(), self.c.params.iter().map(|p| p.default).collect())
+        Params::new(
+            self.c.param_names.clone(),
+            self.c.params.iter().map(|p| p.default).collect(),
+        )
     }
 
     /// The defaults with `overrides` applied in order (a later one for the same name wins).
@@ -269,8 +286,12 @@ impl RuleSet {
         let mut values: Vec<f64> = self.c.params.iter().map(|p| p.default).collect();
         for (name, value) in overrides {
             let Some(i) = self.c.params.iter().position(|p| &p.name == name) else {
-                let suggestion = closest(name, self.c.params.iter().map(|p| p.name.as_str())).map(str::to_string);
-                return Err(RulesError::UnknownParam { name: name.clone(), suggestion });
+                let suggestion = closest(name, self.c.params.iter().map(|p| p.name.as_str()))
+                    .map(str::to_string);
+                return Err(RulesError::UnknownParam {
+                    name: name.clone(),
+                    suggestion,
+                });
             };
             check_value(&self.c.params[i], *value)?;
             values[i] = *value;
@@ -292,7 +313,11 @@ impl RuleSet {
 
     /// The event of that name.
     pub fn event_by_name(&self, name: &str) -> Option<EventId> {
-        self.c.events.iter().position(|e| e.name == name).map(|i| EventId(i as u16))
+        self.c
+            .events
+            .iter()
+            .position(|e| e.name == name)
+            .map(|i| EventId(i as u16))
     }
 
     /// The shaped reward terms, in file order; `TermId` indexes this list.
@@ -312,7 +337,10 @@ impl RuleSet {
 
     /// A state's name: `idle`, or `hit(left)` for a per-fencer state.
     pub fn state_name(&self, s: StateId) -> &str {
-        self.c.instances.get(usize::from(s.0)).map_or("?", |i| i.name.as_str())
+        self.c
+            .instances
+            .get(usize::from(s.0))
+            .map_or("?", |i| i.name.as_str())
     }
 
     /// The fencer a per-fencer state instance belongs to (`hit(left)`: left); `None` for a plain state.
@@ -322,12 +350,19 @@ impl RuleSet {
 
     /// The state of that name.
     pub fn state_by_name(&self, name: &str) -> Option<StateId> {
-        self.c.instances.iter().position(|i| i.name == name).map(|i| StateId(i as u16))
+        self.c
+            .instances
+            .iter()
+            .position(|i| i.name == name)
+            .map(|i| StateId(i as u16))
     }
 
     /// Whether a state is terminal.
     pub fn is_terminal(&self, s: StateId) -> bool {
-        self.c.instances.get(usize::from(s.0)).is_some_and(|i| self.c.states[i.decl].terminal)
+        self.c
+            .instances
+            .get(usize::from(s.0))
+            .is_some_and(|i| self.c.states[i.decl].terminal)
     }
 
     /// The initial state.
@@ -337,7 +372,10 @@ impl RuleSet {
 
     /// A cause's name.
     pub fn cause_name(&self, c: CauseId) -> &str {
-        self.c.causes.get(usize::from(c.0)).map_or("?", String::as_str)
+        self.c
+            .causes
+            .get(usize::from(c.0))
+            .map_or("?", String::as_str)
     }
 
     /// Every cause, by `CauseId`.
@@ -347,7 +385,11 @@ impl RuleSet {
 
     /// Warnings found while compiling (the rule set is usable).
     pub fn warnings(&self) -> Diagnostics {
-        Diagnostics { errors: Vec::new(), warnings: self.c.warnings.clone(), sources: self.c.sources.clone() }
+        Diagnostics {
+            errors: Vec::new(),
+            warnings: self.c.warnings.clone(),
+            sources: self.c.sources.clone(),
+        }
     }
 
     /// The text `piste rules check` prints.

@@ -44,33 +44,59 @@ pub fn load(root: Root<'_>) -> Loaded {
             match read_file(path) {
                 Ok(text) => {
                     let key = std::fs::canonicalize(path).ok();
-                    l.add(name, text, key, path.parent().map(Path::to_path_buf), &mut Vec::new(), None);
+                    l.add(
+                        name,
+                        text,
+                        key,
+                        path.parent().map(Path::to_path_buf),
+                        &mut Vec::new(),
+                        None,
+                    );
                 }
                 Err(msg) => {
-                    l.sources.push(SourceFile { name: name.clone(), text: String::new() });
+                    l.sources.push(SourceFile {
+                        name: name.clone(),
+                        text: String::new(),
+                    });
                     l.asts.push(None);
                     l.keys.push(None);
-                    l.errors.push(Diagnostic::error(format!("cannot read `{name}`: {msg}"), None));
+                    l.errors.push(Diagnostic::error(
+                        format!("cannot read `{name}`: {msg}"),
+                        None,
+                    ));
                 }
             }
         }
         Root::Text { text, name } => {
             if text.len() > MAX_FILE_BYTES {
-                l.sources.push(SourceFile { name: name.to_string(), text: String::new() });
+                l.sources.push(SourceFile {
+                    name: name.to_string(),
+                    text: String::new(),
+                });
                 l.asts.push(None);
                 l.keys.push(None);
                 l.errors.push(too_big(name, text.len() as u64));
                 return l;
             }
             let dir = Path::new(name).parent().map(Path::to_path_buf);
-            l.add(name.to_string(), text.to_string(), None, dir, &mut Vec::new(), None);
+            l.add(
+                name.to_string(),
+                text.to_string(),
+                None,
+                dir,
+                &mut Vec::new(),
+                None,
+            );
         }
     }
     l
 }
 
 fn too_big(name: &str, len: u64) -> Diagnostic {
-    Diagnostic::error(format!("`{name}` is {len} bytes, more than the {MAX_FILE_BYTES} a rule file may have"), None)
+    Diagnostic::error(
+        format!("`{name}` is {len} bytes, more than the {MAX_FILE_BYTES} a rule file may have"),
+        None,
+    )
 }
 
 /// Reads a file with the size cap checked before reading, and UTF-8 checked after.
@@ -87,7 +113,9 @@ fn read_file(path: &Path) -> Result<String, String> {
     let f = std::fs::File::open(path).map_err(|e| e.to_string())?;
     // Read at most one byte past the cap: the metadata length of a pipe or a growing file can lie.
     let mut bytes = Vec::new();
-    f.take(MAX_FILE_BYTES as u64 + 1).read_to_end(&mut bytes).map_err(|e| e.to_string())?;
+    f.take(MAX_FILE_BYTES as u64 + 1)
+        .read_to_end(&mut bytes)
+        .map_err(|e| e.to_string())?;
     if bytes.len() > MAX_FILE_BYTES {
         return Err(format!(
             "it is {} bytes, more than the {MAX_FILE_BYTES} a rule file may have",
@@ -157,17 +185,20 @@ impl Loaded {
             _ => PathBuf::from(rel),
         };
         let key = std::fs::canonicalize(&path).ok();
-        if let Some(k) = &key {
-            if let Some(pos) = self.keys.iter().position(|x| x.as_ref() == Some(k)) {
-                if stack.contains(&pos) {
-                    self.errors.push(
-                        Diagnostic::error(format!("include cycle: `{rel}` includes this file again"), Some(span.clone()))
-                            .with_label("this include closes the cycle"),
-                    );
-                }
-                // Already loaded (a diamond): its declarations count once, where they were first loaded.
-                return;
+        if let Some(k) = &key
+            && let Some(pos) = self.keys.iter().position(|x| x.as_ref() == Some(k))
+        {
+            if stack.contains(&pos) {
+                self.errors.push(
+                    Diagnostic::error(
+                        format!("include cycle: `{rel}` includes this file again"),
+                        Some(span.clone()),
+                    )
+                    .with_label("this include closes the cycle"),
+                );
             }
+            // Already loaded (a diamond): its declarations count once, where they were first loaded.
+            return;
         }
         if self.sources.len() >= MAX_FILES {
             self.errors.push(Diagnostic::error(
@@ -186,7 +217,14 @@ impl Loaded {
                     return;
                 }
                 let sub_dir = path.parent().map(Path::to_path_buf);
-                self.add(path.display().to_string(), text, key, sub_dir, stack, Some(span));
+                self.add(
+                    path.display().to_string(),
+                    text,
+                    key,
+                    sub_dir,
+                    stack,
+                    Some(span),
+                );
             }
             Err(msg) => self.errors.push(
                 Diagnostic::error(format!("cannot include `{rel}`: {msg}"), Some(span.clone()))

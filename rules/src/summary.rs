@@ -9,28 +9,55 @@ fn fmt_num(v: f64) -> String {
 }
 
 fn names(rules: &RuleSet, ids: &[crate::PointId]) -> String {
-    let n: Vec<&str> = ids.iter().map(|p| rules.points()[usize::from(p.0)].as_str()).collect();
-    if n.len() == 1 { n[0].to_string() } else { format!("{{{}}}", n.join(", ")) }
+    let n: Vec<&str> = ids
+        .iter()
+        .map(|p| rules.points()[usize::from(p.0)].as_str())
+        .collect();
+    if n.len() == 1 {
+        n[0].to_string()
+    } else {
+        format!("{{{}}}", n.join(", "))
+    }
 }
 
 /// Describes an event kind in the language's own words.
 pub fn describe_event(rules: &RuleSet, kind: &EventKind) -> String {
     match kind {
-        EventKind::Contact { parts, targets, height_between } => {
-            let mut s = format!("contact self.{} -> opponent.{}", names(rules, parts), names(rules, targets));
+        EventKind::Contact {
+            parts,
+            targets,
+            height_between,
+        } => {
+            let mut s = format!(
+                "contact self.{} -> opponent.{}",
+                names(rules, parts),
+                names(rules, targets)
+            );
             if let Some((lo, hi)) = height_between {
                 let p = rules.points();
-                let _ = write!(s, " height between opponent.{} and opponent.{}", p[usize::from(lo.0)], p[usize::from(hi.0)]);
+                let _ = write!(
+                    s,
+                    " height between opponent.{} and opponent.{}",
+                    p[usize::from(lo.0)],
+                    p[usize::from(hi.0)]
+                );
             }
             s
         }
         EventKind::Condition(c) => format!("when {}", c.text()),
         EventKind::AnyOf(ids) => {
-            let alts: Vec<&str> = ids.iter().map(|i| rules.events()[usize::from(i.0)].name.as_str()).collect();
+            let alts: Vec<&str> = ids
+                .iter()
+                .map(|i| rules.events()[usize::from(i.0)].name.as_str())
+                .collect();
             format!("any of {}", alts.join(" | "))
         }
         EventKind::ArenaContact { parts, arena } => {
-            let a = if arena.len() == 1 { arena[0].clone() } else { format!("{{{}}}", arena.join(", ")) };
+            let a = if arena.len() == 1 {
+                arena[0].clone()
+            } else {
+                format!("{{{}}}", arena.join(", "))
+            };
             format!("contact self.{} -> arena.{a}", names(rules, parts))
         }
     }
@@ -47,11 +74,20 @@ pub fn summary(rules: &RuleSet) -> String {
     let _ = writeln!(s, "files: {}", files.join(", "));
     let _ = writeln!(s, "source hash: {hash}");
 
-    let _ = writeln!(s, "\nevents ({}):", c.events.iter().filter(|e| e.parent.is_none()).count());
+    let _ = writeln!(
+        s,
+        "\nevents ({}):",
+        c.events.iter().filter(|e| e.parent.is_none()).count()
+    );
     let width = c.events.iter().map(|e| e.name.len()).max().unwrap_or(0);
     for e in &c.events {
         let indent = if e.parent.is_some() { "    " } else { "  " };
-        let _ = writeln!(s, "{indent}{:width$}  {}", e.name, describe_event(rules, &e.kind));
+        let _ = writeln!(
+            s,
+            "{indent}{:width$}  {}",
+            e.name,
+            describe_event(rules, &e.kind)
+        );
     }
 
     let _ = writeln!(s, "\ntimers ({}):", c.timers.len());
@@ -68,10 +104,18 @@ pub fn summary(rules: &RuleSet) -> String {
         .collect();
     let _ = writeln!(s, "\npriority on one step: {}", order.join(" > "));
 
-    let _ = writeln!(s, "\nstates ({}):", c.states.iter().filter(|st| st.reachable).count());
+    let _ = writeln!(
+        s,
+        "\nstates ({}):",
+        c.states.iter().filter(|st| st.reachable).count()
+    );
     let initial = &c.instances[usize::from(c.initial.0)];
     for (i, st) in c.states.iter().enumerate() {
-        let name = if st.per_fencer { format!("{}(self)", st.name) } else { st.name.clone() };
+        let name = if st.per_fencer {
+            format!("{}(self)", st.name)
+        } else {
+            st.name.clone()
+        };
         let mut tags = Vec::new();
         if initial.decl == i {
             tags.push("initial".to_string());
@@ -111,7 +155,14 @@ pub fn summary(rules: &RuleSet) -> String {
     for t in &c.terms {
         let sign = if t.penalty { "-" } else { "+" };
         let w = c.params[t.weight_index].default;
-        let _ = writeln!(s, "  {sign} {} * {}  ({} = {})", t.weight, t.name, t.weight, fmt_num(w));
+        let _ = writeln!(
+            s,
+            "  {sign} {} * {}  ({} = {})",
+            t.weight,
+            t.name,
+            t.weight,
+            fmt_num(w)
+        );
         let _ = writeln!(s, "      {} = {}", t.name, t.text);
     }
     s

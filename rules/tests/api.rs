@@ -57,7 +57,10 @@ fn a_step_allocates_nothing() {
         let rules = sport(sport_name);
         let m = FixedMeasure::new(&rules);
         let mut r = Referee::new(&rules, &rules.default_params());
-        let touch = Event { event: rules.event_by_name("touch").unwrap(), agent: Agent::Left };
+        let touch = Event {
+            event: rules.event_by_name("touch").unwrap(),
+            agent: Agent::Left,
+        };
         let events = [touch];
         ALLOCS.store(0, Ordering::Relaxed);
         COUNTING.with(|c| c.set(true));
@@ -66,7 +69,11 @@ fn a_step_allocates_nothing() {
             r.step(evs, Some(&m));
         }
         COUNTING.with(|c| c.set(false));
-        assert_eq!(ALLOCS.load(Ordering::Relaxed), 0, "{sport_name}: step allocated");
+        assert_eq!(
+            ALLOCS.load(Ordering::Relaxed),
+            0,
+            "{sport_name}: step allocated"
+        );
     }
 }
 
@@ -80,20 +87,33 @@ fn params_iterate_in_file_order_and_resolve_by_name() {
     assert_eq!(p.get("w_energy"), Some(0.02));
     assert_eq!(rules.params()[0].name, "counter_window");
     assert_eq!(rules.params()[0].default, 30.0);
-    let q = rules.resolve_params(&[("w_energy".into(), 0.5), ("w_energy".into(), 0.25)]).unwrap();
+    let q = rules
+        .resolve_params(&[("w_energy".into(), 0.5), ("w_energy".into(), 0.25)])
+        .unwrap();
     assert_eq!(q.get("w_energy"), Some(0.25), "a later override wins");
     // Params of another rule set are matched by name.
     let bout = sport("foil_bout");
     let bp = bout.resolve_params(&[("time_limit".into(), 77.0)]).unwrap();
     let r = Referee::new(&rules, &bp);
-    let i = rules.params().iter().position(|d| d.name == "time_limit").unwrap();
+    let i = rules
+        .params()
+        .iter()
+        .position(|d| d.name == "time_limit")
+        .unwrap();
     assert_eq!(r.param_values()[i], 77.0);
 }
 
 #[test]
 fn points_events_and_hashes() {
     let rules = sport("foil");
-    for p in ["sword_tip", "shoulder_pan", "shoulder_lift", "target0", "target1", "target2"] {
+    for p in [
+        "sword_tip",
+        "shoulder_pan",
+        "shoulder_lift",
+        "target0",
+        "target1",
+        "target2",
+    ] {
         assert!(rules.points().iter().any(|x| x == p), "{p}");
     }
     assert_eq!(rules.event_by_name("touch"), Some(EventId(0)));
@@ -102,8 +122,16 @@ fn points_events_and_hashes() {
     assert_ne!(rules.source_hash(), sport("epee").source_hash());
     let text = std::fs::read_to_string(sport_path("foil")).unwrap();
     let same = RuleSet::from_str(&text, "elsewhere/foil.rules").unwrap();
-    assert_eq!(same.source_hash(), rules.source_hash(), "the hash covers contents, not paths");
-    let edited = RuleSet::from_str(&text.replace("param w_energy        = 0.02", "param w_energy = 0.02"), "x.rules").unwrap();
+    assert_eq!(
+        same.source_hash(),
+        rules.source_hash(),
+        "the hash covers contents, not paths"
+    );
+    let edited = RuleSet::from_str(
+        &text.replace("param w_energy        = 0.02", "param w_energy = 0.02"),
+        "x.rules",
+    )
+    .unwrap();
     assert_ne!(edited.source_hash(), rules.source_hash());
 }
 
@@ -111,8 +139,14 @@ fn points_events_and_hashes() {
 fn unknown_event_ids_and_repeated_events_are_harmless() {
     let rules = sport("foil");
     let mut r = Referee::new(&rules, &rules.default_params());
-    let bogus = Event { event: EventId(999), agent: Agent::Right };
-    let touch = Event { event: EventId(0), agent: Agent::Left };
+    let bogus = Event {
+        event: EventId(999),
+        agent: Agent::Right,
+    };
+    let touch = Event {
+        event: EventId(0),
+        agent: Agent::Left,
+    };
     let v = r.step(&[bogus, touch, touch, touch], None);
     assert_eq!(rules.state_name(v.state), "hit(left)");
 }

@@ -33,13 +33,21 @@ fn run_json(tmp: &Tmp, sport: &str, events: &str, sets: &[&str]) -> (serde_json:
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
     let out = cli::run(&sport_path(sport), &ev, &sets, true);
     assert_eq!(out.code, 0, "{}", out.stderr);
-    (serde_json::from_str(&out.stdout).expect("one JSON object"), out)
+    (
+        serde_json::from_str(&out.stdout).expect("one JSON object"),
+        out,
+    )
 }
 
 #[test]
 fn run_prints_the_outcome_as_json() {
     let tmp = Tmp::new("json");
-    let (v, _) = run_json(&tmp, "foil", r#"[{"step": 10, "event": "touch", "agent": "left"}]"#, &[]);
+    let (v, _) = run_json(
+        &tmp,
+        "foil",
+        r#"[{"step": 10, "event": "touch", "agent": "left"}]"#,
+        &[],
+    );
     assert_eq!(
         v,
         serde_json::json!({"state": "hit(left)", "winner": "left", "cause": "touch", "decided_step": 10,
@@ -47,9 +55,20 @@ fn run_prints_the_outcome_as_json() {
     );
     let keys: Vec<&str> = {
         let out = cli::run(&sport_path("foil"), &tmp.file("e.json", "[]"), &[], true).stdout;
-        let order = ["\"state\"", "\"winner\"", "\"cause\"", "\"decided_step\"", "\"end_step\"", "\"rewards\"", "\"ignored\""];
+        let order = [
+            "\"state\"",
+            "\"winner\"",
+            "\"cause\"",
+            "\"decided_step\"",
+            "\"end_step\"",
+            "\"rewards\"",
+            "\"ignored\"",
+        ];
         let pos: Vec<usize> = order.iter().map(|k| out.find(k).unwrap()).collect();
-        assert!(pos.windows(2).all(|w| w[0] < w[1]), "keys in the documented order: {out}");
+        assert!(
+            pos.windows(2).all(|w| w[0] < w[1]),
+            "keys in the documented order: {out}"
+        );
         order.to_vec()
     };
     assert_eq!(keys.len(), 7);
@@ -67,17 +86,62 @@ fn run_reports_null_winners_events_after_the_end_and_overrides() {
     );
     assert_eq!(v["winner"], serde_json::Value::Null);
     assert_eq!(v["cause"], "double");
-    assert_eq!(v["ignored"], serde_json::json!([{"step": 41, "event": "out", "agent": "right"}]));
-    let (v, _) = run_json(&tmp, "foil", "[]", &["time_limit=50", "timeout_reward = -2"]);
-    assert_eq!((v["state"].as_str(), v["decided_step"].as_u64(), v["end_step"].as_u64()), (Some("timeout"), Some(50), Some(80)));
-    assert_eq!(v["rewards"], serde_json::json!({"left": -2.0, "right": -2.0}));
-    let (v, _) = run_json(&tmp, "foil", r#"[{"step": 3, "event": "out", "agent": "left"}]"#, &[]);
-    assert_eq!((v["state"].as_str(), v["cause"].as_str(), v["winner"].is_null()), (Some("foul(left)"), Some("foul"), true));
-    assert_eq!(v["rewards"], serde_json::json!({"left": -5.0, "right": 5.0}));
+    assert_eq!(
+        v["ignored"],
+        serde_json::json!([{"step": 41, "event": "out", "agent": "right"}])
+    );
+    let (v, _) = run_json(
+        &tmp,
+        "foil",
+        "[]",
+        &["time_limit=50", "timeout_reward = -2"],
+    );
+    assert_eq!(
+        (
+            v["state"].as_str(),
+            v["decided_step"].as_u64(),
+            v["end_step"].as_u64()
+        ),
+        (Some("timeout"), Some(50), Some(80))
+    );
+    assert_eq!(
+        v["rewards"],
+        serde_json::json!({"left": -2.0, "right": -2.0})
+    );
+    let (v, _) = run_json(
+        &tmp,
+        "foil",
+        r#"[{"step": 3, "event": "out", "agent": "left"}]"#,
+        &[],
+    );
+    assert_eq!(
+        (
+            v["state"].as_str(),
+            v["cause"].as_str(),
+            v["winner"].is_null()
+        ),
+        (Some("foul(left)"), Some("foul"), true)
+    );
+    assert_eq!(
+        v["rewards"],
+        serde_json::json!({"left": -5.0, "right": 5.0})
+    );
     // Text output.
-    let out = cli::run(&sport_path("foil"), &tmp.file("t.json", r#"[{"step": 5, "event": "touch", "agent": "right"}]"#), &[], false);
+    let out = cli::run(
+        &sport_path("foil"),
+        &tmp.file(
+            "t.json",
+            r#"[{"step": 5, "event": "touch", "agent": "right"}]"#,
+        ),
+        &[],
+        false,
+    );
     assert_eq!(out.code, 0);
-    assert!(out.stdout.contains("state: hit(right)") && out.stdout.contains("end_step: 35"), "{}", out.stdout);
+    assert!(
+        out.stdout.contains("state: hit(right)") && out.stdout.contains("end_step: 35"),
+        "{}",
+        out.stdout
+    );
 }
 
 #[test]
@@ -90,15 +154,51 @@ fn run_rejects_bad_input_with_clear_errors() {
         ("[]", &["=5"], "name is empty"),
         ("[]", &["time_limit=nan"], "finite"),
         ("[]", &["time_limit=2.5"], "whole number"),
-        ("[{\"step\": 1, \"event\": \"tuoch\", \"agent\": \"left\"}]", &[], "did you mean `touch`"),
-        ("[{\"step\": 1, \"event\": \"touch\", \"agent\": \"lefty\"}]", &[], "unknown agent `lefty`"),
-        ("[{\"step\": 0, \"event\": \"touch\", \"agent\": \"left\"}]", &[], "step 0 does not exist"),
-        ("[{\"step\": -3, \"event\": \"touch\", \"agent\": \"left\"}]", &[], "whole number"),
-        ("[{\"step\": 1.5, \"event\": \"touch\", \"agent\": \"left\"}]", &[], "whole number"),
-        ("[{\"step\": 5, \"event\": \"touch\", \"agent\": \"left\"}, {\"step\": 4, \"event\": \"out\", \"agent\": \"left\"}]", &[], "step order"),
-        ("[{\"step\": 99999999999, \"event\": \"touch\", \"agent\": \"left\"}]", &[], "beyond the longest run"),
-        ("[{\"step\": 1, \"event\": \"touch\"}]", &[], "missing \"agent\""),
-        ("[{\"step\": 1, \"event\": \"touch\", \"agent\": \"left\", \"x\": 1}]", &[], "unknown field"),
+        (
+            "[{\"step\": 1, \"event\": \"tuoch\", \"agent\": \"left\"}]",
+            &[],
+            "did you mean `touch`",
+        ),
+        (
+            "[{\"step\": 1, \"event\": \"touch\", \"agent\": \"lefty\"}]",
+            &[],
+            "unknown agent `lefty`",
+        ),
+        (
+            "[{\"step\": 0, \"event\": \"touch\", \"agent\": \"left\"}]",
+            &[],
+            "step 0 does not exist",
+        ),
+        (
+            "[{\"step\": -3, \"event\": \"touch\", \"agent\": \"left\"}]",
+            &[],
+            "whole number",
+        ),
+        (
+            "[{\"step\": 1.5, \"event\": \"touch\", \"agent\": \"left\"}]",
+            &[],
+            "whole number",
+        ),
+        (
+            "[{\"step\": 5, \"event\": \"touch\", \"agent\": \"left\"}, {\"step\": 4, \"event\": \"out\", \"agent\": \"left\"}]",
+            &[],
+            "step order",
+        ),
+        (
+            "[{\"step\": 99999999999, \"event\": \"touch\", \"agent\": \"left\"}]",
+            &[],
+            "beyond the longest run",
+        ),
+        (
+            "[{\"step\": 1, \"event\": \"touch\"}]",
+            &[],
+            "missing \"agent\"",
+        ),
+        (
+            "[{\"step\": 1, \"event\": \"touch\", \"agent\": \"left\", \"x\": 1}]",
+            &[],
+            "unknown field",
+        ),
         ("[1, 2]", &[], "expected an object"),
         ("{\"step\": 1}", &[], "JSON array"),
         ("[{\"step\": 1,", &[], "not valid JSON"),
@@ -109,12 +209,26 @@ fn run_rejects_bad_input_with_clear_errors() {
         let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
         let out = cli::run(&sport_path("foil"), &ev, &sets, true);
         assert_eq!(out.code, 2, "{events} {sets:?}: {out:?}");
-        assert!(out.stderr.contains(want), "{events} {sets:?}: want {want:?}, got {}", out.stderr);
+        assert!(
+            out.stderr.contains(want),
+            "{events} {sets:?}: want {want:?}, got {}",
+            out.stderr
+        );
         assert!(out.stdout.is_empty());
     }
-    let out = cli::run(&sport_path("foil"), Path::new("/no/such/events.json"), &[], true);
+    let out = cli::run(
+        &sport_path("foil"),
+        Path::new("/no/such/events.json"),
+        &[],
+        true,
+    );
     assert_eq!(out.code, 2);
-    let out = cli::run(Path::new("tests/fixtures/err/unknown_state.rules"), &tmp.file("e.json", "[]"), &[], true);
+    let out = cli::run(
+        Path::new("tests/fixtures/err/unknown_state.rules"),
+        &tmp.file("e.json", "[]"),
+        &[],
+        true,
+    );
     assert_eq!(out.code, 1);
     assert!(out.stderr.contains("did you mean `pending`?"));
 }
@@ -123,12 +237,30 @@ fn run_rejects_bad_input_with_clear_errors() {
 fn check_prints_a_summary_or_every_diagnostic() {
     let out = cli::check(&sport_path("foil"));
     assert_eq!(out.code, 0);
-    for word in ["model: foil", "agents: left, right", "touch", "out", "clock", "hit(self)", "counter_window", "agent_near", "priority"] {
-        assert!(out.stdout.contains(word), "{word} missing from:\n{}", out.stdout);
+    for word in [
+        "model: foil",
+        "agents: left, right",
+        "touch",
+        "out",
+        "clock",
+        "hit(self)",
+        "counter_window",
+        "agent_near",
+        "priority",
+    ] {
+        assert!(
+            out.stdout.contains(word),
+            "{word} missing from:\n{}",
+            out.stdout
+        );
     }
     let out = cli::check(Path::new("tests/fixtures/err/many_errors.rules"));
     assert_eq!(out.code, 1);
-    assert!(out.stderr.contains("the rule set has 14 errors"), "{}", out.stderr);
+    assert!(
+        out.stderr.contains("the rule set has 14 errors"),
+        "{}",
+        out.stderr
+    );
     assert!(out.stdout.is_empty());
 }
 
@@ -143,8 +275,23 @@ fn a_run_without_an_end_stops_instead_of_spinning() {
     let out = cli::run(&rules, &tmp.file("e.json", "[]"), &[], true);
     assert_eq!(out.code, 0, "{}", out.stderr);
     let v: serde_json::Value = serde_json::from_str(&out.stdout).unwrap();
-    assert_eq!((v["state"].as_str(), v["end_step"].is_null()), (Some("idle"), true));
-    let out = cli::run(&rules, &tmp.file("e.json", r#"[{"step": 7, "event": "touch", "agent": "b"}]"#), &[], true);
+    assert_eq!(
+        (v["state"].as_str(), v["end_step"].is_null()),
+        (Some("idle"), true)
+    );
+    let out = cli::run(
+        &rules,
+        &tmp.file("e.json", r#"[{"step": 7, "event": "touch", "agent": "b"}]"#),
+        &[],
+        true,
+    );
     let v: serde_json::Value = serde_json::from_str(&out.stdout).unwrap();
-    assert_eq!((v["winner"].as_str(), v["end_step"].as_u64(), v["rewards"]["b"].as_f64()), (Some("b"), Some(7), Some(1.0)));
+    assert_eq!(
+        (
+            v["winner"].as_str(),
+            v["end_step"].as_u64(),
+            v["rewards"]["b"].as_f64()
+        ),
+        (Some("b"), Some(7), Some(1.0))
+    );
 }

@@ -26,9 +26,14 @@ fn render(path: &Path) -> (bool, String) {
             let w = r.warnings();
             let mut s = r.summary();
             // The hash line would change with every edit of a fixture; it is tested elsewhere.
-            s = s.lines().filter(|l| !l.starts_with("source hash:")).collect::<Vec<_>>().join("\n") + "\n";
+            s = s
+                .lines()
+                .filter(|l| !l.starts_with("source hash:"))
+                .collect::<Vec<_>>()
+                .join("\n")
+                + "\n";
             if !w.warnings.is_empty() {
-                s.push_str("\n");
+                s.push('\n');
                 s.push_str(&w.to_string());
             }
             (true, s)
@@ -46,7 +51,11 @@ fn check(kind: &str, want_ok: bool) {
         let (ok, got) = render(&case);
         let expected_path = case.with_extension("expected");
         if ok != want_ok {
-            failures.push(format!("{}: expected {}, got:\n{got}", case.display(), if want_ok { "success" } else { "errors" }));
+            failures.push(format!(
+                "{}: expected {}, got:\n{got}",
+                case.display(),
+                if want_ok { "success" } else { "errors" }
+            ));
             continue;
         }
         if update {
@@ -55,8 +64,15 @@ fn check(kind: &str, want_ok: bool) {
         }
         match std::fs::read_to_string(&expected_path) {
             Ok(want) if want == got => {}
-            Ok(want) => failures.push(format!("{}: output differs\n--- expected\n{want}\n--- got\n{got}", case.display())),
-            Err(_) => failures.push(format!("{}: no {} (run with UPDATE_EXPECT=1)", case.display(), expected_path.display())),
+            Ok(want) => failures.push(format!(
+                "{}: output differs\n--- expected\n{want}\n--- got\n{got}",
+                case.display()
+            )),
+            Err(_) => failures.push(format!(
+                "{}: no {} (run with UPDATE_EXPECT=1)",
+                case.display(),
+                expected_path.display()
+            )),
         }
     }
     assert!(failures.is_empty(), "{}", failures.join("\n\n"));

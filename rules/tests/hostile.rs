@@ -13,7 +13,9 @@ fn rejects(text: String) -> String {
     std::thread::Builder::new()
         .stack_size(2 << 20)
         .spawn(move || {
-            let r = RuleSet::from_str(&text, "hostile.rules").map(|_| ()).map_err(|d| d.to_string());
+            let r = RuleSet::from_str(&text, "hostile.rules")
+                .map(|_| ())
+                .map_err(|d| d.to_string());
             let _ = tx.send(r);
         })
         .unwrap();
@@ -28,7 +30,11 @@ const HEAD: &str = "agents left, right\nmodel foil\n";
 
 #[test]
 fn ten_thousand_nested_parentheses() {
-    let text = format!("{HEAD}event e = when {}step > 1{}\n", "(".repeat(10_000), ")".repeat(10_000));
+    let text = format!(
+        "{HEAD}event e = when {}step > 1{}\n",
+        "(".repeat(10_000),
+        ")".repeat(10_000)
+    );
     assert!(rejects(text).contains("nest deeper than 64"));
     let text = format!("{HEAD}{}\n", "{".repeat(10_000));
     assert!(rejects(text).contains("nest deeper"));
@@ -57,7 +63,9 @@ fn invalid_utf8_and_odd_files() {
     assert!(err.contains("not valid UTF-8"), "{err}");
     let err = RuleSet::from_file(&dir).unwrap_err().to_string();
     assert!(err.contains("directory"), "{err}");
-    let err = RuleSet::from_file(dir.join("missing.rules")).unwrap_err().to_string();
+    let err = RuleSet::from_file(dir.join("missing.rules"))
+        .unwrap_err()
+        .to_string();
     assert!(err.contains("cannot read"), "{err}");
     std::fs::remove_dir_all(&dir).ok();
 }
@@ -66,7 +74,10 @@ fn invalid_utf8_and_odd_files() {
 fn an_empty_file_and_blank_ones() {
     for text in ["", "\n\n", "# only a comment", "   \t  "] {
         let d = rejects(text.to_string());
-        assert!(d.contains("names no agents") && d.contains("no initial state"), "{d}");
+        assert!(
+            d.contains("names no agents") && d.contains("no initial state"),
+            "{d}"
+        );
     }
 }
 
@@ -99,32 +110,47 @@ fn lets_that_double_at_each_step_hit_the_node_cap() {
     text.push_str("bonus t weight w = a1999\n");
     // A linear chain grows in size faster than in depth, so either cap may stop it first.
     let d = rejects(text);
-    assert!(d.contains("deeper than 512") || d.contains("more than 200000 nodes"), "{d}");
+    assert!(
+        d.contains("deeper than 512") || d.contains("more than 200000 nodes"),
+        "{d}"
+    );
 }
 
 #[test]
 fn huge_numbers_names_and_counts() {
     assert!(rejects(format!("{HEAD}param p = 1e999\n")).contains("out of range"));
-    assert!(rejects(format!("{HEAD}timer t\nat start do start t 99999999999999999999999\n")).contains("out of range"));
-    assert!(rejects(format!("{HEAD}timer t\nat start do start t 4000000000\n")).contains("more than"));
+    assert!(
+        rejects(format!(
+            "{HEAD}timer t\nat start do start t 99999999999999999999999\n"
+        ))
+        .contains("out of range")
+    );
+    assert!(
+        rejects(format!("{HEAD}timer t\nat start do start t 4000000000\n")).contains("more than")
+    );
     let long = "a".repeat(200_000);
     assert!(rejects(format!("{HEAD}event e = when {long} > 0\n")).contains("unknown name"));
     let many: String = (0..20_000).map(|i| format!("param p{i} = {i}\n")).collect();
     assert!(rejects(format!("{HEAD}{many}")).contains("no initial state"));
     let args = vec!["1"; 100_000].join(", ");
-    assert!(rejects(format!("{HEAD}event e = when max({args}) > 0\n")).contains("no initial state"));
+    assert!(
+        rejects(format!("{HEAD}event e = when max({args}) > 0\n")).contains("no initial state")
+    );
 }
 
 #[test]
 fn garbage_never_panics() {
-    let foil = std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/sports/foil.rules")).unwrap();
+    let foil =
+        std::fs::read_to_string(concat!(env!("CARGO_MANIFEST_DIR"), "/sports/foil.rules")).unwrap();
     // Every prefix cut of a real file (at char boundaries), and a few byte-level manglings.
     let mut n = 0;
     for (i, _) in foil.char_indices().step_by(7) {
         let _ = RuleSet::from_str(&foil[..i], "cut.rules");
         n += 1;
     }
-    for junk in ["\u{0}", "\u{feff}", "é", "\"", "{", "}", "(", ")", "->", "#", "1e", ".", ",", "|"] {
+    for junk in [
+        "\u{0}", "\u{feff}", "é", "\"", "{", "}", "(", ")", "->", "#", "1e", ".", ",", "|",
+    ] {
         for (i, _) in foil.char_indices().step_by(97) {
             let text = format!("{}{junk}{}", &foil[..i], &foil[i..]);
             let _ = RuleSet::from_str(&text, "junk.rules");

@@ -8,10 +8,18 @@ use piste_rules::{Agent, Event, Referee, RuleSet};
 fn foil_measure(rules: &RuleSet) -> FixedMeasure {
     let mut m = FixedMeasure::new(rules);
     // Left's tip 0.3 m in front of right's targets; right's tip far from left's.
-    for (name, p) in [("target0", [0.0, 1.0, -0.3]), ("target1", [0.15, 1.0, 0.1]), ("target2", [-0.15, 1.0, 0.1])] {
+    for (name, p) in [
+        ("target0", [0.0, 1.0, -0.3]),
+        ("target1", [0.15, 1.0, 0.1]),
+        ("target2", [-0.15, 1.0, 0.1]),
+    ] {
         m.set(rules, Agent::Right, name, p);
     }
-    for (name, p) in [("target0", [0.0, -1.0, -0.3]), ("target1", [0.15, -1.0, 0.1]), ("target2", [-0.15, -1.0, 0.1])] {
+    for (name, p) in [
+        ("target0", [0.0, -1.0, -0.3]),
+        ("target1", [0.15, -1.0, 0.1]),
+        ("target2", [-0.15, -1.0, 0.1]),
+    ] {
         m.set(rules, Agent::Left, name, p);
     }
     m.set(rules, Agent::Left, "sword_tip", [0.0, 0.7, 0.0]);
@@ -21,13 +29,22 @@ fn foil_measure(rules: &RuleSet) -> FixedMeasure {
 }
 
 fn mean_dist(tip: [f64; 3], pts: &[[f64; 3]]) -> f64 {
-    pts.iter().map(|p| ((tip[0] - p[0]).powi(2) + (tip[1] - p[1]).powi(2) + (tip[2] - p[2]).powi(2)).sqrt()).sum::<f64>() / pts.len() as f64
+    pts.iter()
+        .map(|p| {
+            ((tip[0] - p[0]).powi(2) + (tip[1] - p[1]).powi(2) + (tip[2] - p[2]).powi(2)).sqrt()
+        })
+        .sum::<f64>()
+        / pts.len() as f64
 }
 
 #[test]
 fn foil_terms_follow_equations_2_to_5_with_their_signs() {
     let rules = sport("foil");
-    let names: Vec<&str> = rules.reward_terms().iter().map(|t| t.name.as_str()).collect();
+    let names: Vec<&str> = rules
+        .reward_terms()
+        .iter()
+        .map(|t| t.name.as_str())
+        .collect();
     assert_eq!(names, ["agent_near", "opponent_near", "energy"]);
     let m = foil_measure(&rules);
     let mut r = Referee::new(&rules, &rules.default_params());
@@ -42,11 +59,18 @@ fn foil_terms_follow_equations_2_to_5_with_their_signs() {
     let energy = 10.0 * 0.25;
     let t = r.term_values(Agent::Left);
     assert!((t[0] - agent_near).abs() < 1e-12, "{t:?}");
-    assert!((t[1] + opponent_near).abs() < 1e-12, "opponent_near is a penalty: {t:?}");
+    assert!(
+        (t[1] + opponent_near).abs() < 1e-12,
+        "opponent_near is a penalty: {t:?}"
+    );
     assert!((t[2] + 0.02 * energy).abs() < 1e-12, "{t:?}");
     for a in Agent::BOTH {
         let sum = r.term_values(a).iter().fold(0.0, |acc, v| acc + v);
-        assert_eq!(r.reward(a).to_bits(), sum.to_bits(), "reward = match + terms, added in order");
+        assert_eq!(
+            r.reward(a).to_bits(),
+            sum.to_bits(),
+            "reward = match + terms, added in order"
+        );
     }
     // Right's energy uses right's actions.
     assert!((r.term_values(Agent::Right)[2] + 0.02 * 10.0).abs() < 1e-12);
@@ -55,7 +79,9 @@ fn foil_terms_follow_equations_2_to_5_with_their_signs() {
 #[test]
 fn a_zero_weight_switches_a_term_off_and_no_measure_means_zero_terms() {
     let rules = sport("foil");
-    let params = rules.resolve_params(&[("w_energy".into(), 0.0), ("w_agent_near".into(), 0.0)]).unwrap();
+    let params = rules
+        .resolve_params(&[("w_energy".into(), 0.0), ("w_agent_near".into(), 0.0)])
+        .unwrap();
     let m = foil_measure(&rules);
     let mut r = Referee::new(&rules, &params);
     r.step(&[], Some(&m));
@@ -72,7 +98,10 @@ fn terms_are_paid_every_step_including_the_extra_steps_and_the_match_reward_once
     let rules = sport("foil");
     let m = foil_measure(&rules);
     let mut r = Referee::new(&rules, &rules.default_params());
-    let touch = Event { event: rules.event_by_name("touch").unwrap(), agent: Agent::Left };
+    let touch = Event {
+        event: rules.event_by_name("touch").unwrap(),
+        agent: Agent::Left,
+    };
     let mut v = r.step(&[touch], Some(&m));
     let mut steps = 1;
     let mut paid = 0;
@@ -85,14 +114,23 @@ fn terms_are_paid_every_step_including_the_extra_steps_and_the_match_reward_once
         }
     }
     assert_eq!((steps, paid), (31, 1));
-    let sum = r.term_values(Agent::Left).iter().fold(v.match_reward[0], |acc, x| acc + x);
+    let sum = r
+        .term_values(Agent::Left)
+        .iter()
+        .fold(v.match_reward[0], |acc, x| acc + x);
     assert_eq!(r.reward(Agent::Left).to_bits(), sum.to_bits());
 }
 
 #[test]
 fn out_is_the_reference_geometric_test_on_the_torso_centre() {
     let rules = sport("foil");
-    for (x, out) in [(0.0, false), (0.53, false), (0.54, true), (-0.55, true), (0.7, true)] {
+    for (x, out) in [
+        (0.0, false),
+        (0.53, false),
+        (0.54, true),
+        (-0.55, true),
+        (0.7, true),
+    ] {
         let mut m = foil_measure(&rules);
         m.set(&rules, Agent::Right, "shoulder_pan", [x, 1.0, -0.1]);
         let mut r = Referee::new(&rules, &rules.default_params());
@@ -159,7 +197,11 @@ fn identical_runs_hash_identically_and_different_ones_do_not() {
 
 #[test]
 fn conditions_on_the_clock_fire_without_a_measure() {
-    let rules = RuleSet::from_str(&PREV_RULES.replace("step > 1000", "step >= 3"), "clock.rules").unwrap();
+    let rules = RuleSet::from_str(
+        &PREV_RULES.replace("step > 1000", "step >= 3"),
+        "clock.rules",
+    )
+    .unwrap();
     let o = run(&rules, &[], &[]);
     assert_eq!((o.state.as_str(), o.decided_step), ("t", Some(3)));
 }

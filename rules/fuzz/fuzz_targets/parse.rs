@@ -7,14 +7,21 @@ use libfuzzer_sys::fuzz_target;
 use piste_rules::{Agent, Event, EventId, Referee, RuleSet};
 
 fuzz_target!(|data: &[u8]| {
-    let Ok(text) = std::str::from_utf8(data) else { return };
+    let Ok(text) = std::str::from_utf8(data) else {
+        return;
+    };
     // Includes resolve relative to this name; keep them inside a folder that does not exist.
     match RuleSet::from_str(text, "/nonexistent-piste-fuzz/fuzz.rules") {
         Ok(rules) => {
             let _ = rules.summary();
             let mut r = Referee::new(&rules, &rules.default_params());
             let all: Vec<Event> = (0..rules.events().len())
-                .flat_map(|i| Agent::BOTH.map(|agent| Event { event: EventId(i as u16), agent }))
+                .flat_map(|i| {
+                    Agent::BOTH.map(|agent| Event {
+                        event: EventId(i as u16),
+                        agent,
+                    })
+                })
                 .collect();
             for step in 0..64 {
                 let evs = if step % 3 == 0 { &all[..] } else { &[][..] };

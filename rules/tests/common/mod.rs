@@ -6,11 +6,14 @@ use std::path::PathBuf;
 use piste_rules::{Agent, Event, Measure, PointId, Referee, RuleSet, Verdict};
 
 pub fn sport_path(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("sports").join(format!("{name}.rules"))
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("sports")
+        .join(format!("{name}.rules"))
 }
 
 pub fn sport(name: &str) -> RuleSet {
-    RuleSet::from_file(sport_path(name)).unwrap_or_else(|d| panic!("{name}.rules does not compile:\n{d}"))
+    RuleSet::from_file(sport_path(name))
+        .unwrap_or_else(|d| panic!("{name}.rules does not compile:\n{d}"))
 }
 
 /// The outcome of a scripted run.
@@ -50,7 +53,10 @@ pub fn run(rules: &RuleSet, sets: &[(&str, f64)], events: &[(u32, &str, &str)]) 
         let evs: Vec<Event> = events
             .iter()
             .filter(|(s, _, _)| *s == step)
-            .map(|(_, e, a)| Event { event: rules.event_by_name(e).expect("event"), agent: agent(a) })
+            .map(|(_, e, a)| Event {
+                event: rules.event_by_name(e).expect("event"),
+                agent: agent(a),
+            })
             .collect();
         v = r.step(&evs, None);
         if v.on_guard {
@@ -62,7 +68,9 @@ pub fn run(rules: &RuleSet, sets: &[(&str, f64)], events: &[(u32, &str, &str)]) 
     }
     Outcome {
         state: rules.state_name(v.state).to_string(),
-        winner: v.winner.map(|a| if a == Agent::Left { "left" } else { "right" }),
+        winner: v
+            .winner
+            .map(|a| if a == Agent::Left { "left" } else { "right" }),
         cause: v.cause.map(|c| rules.cause_name(c).to_string()),
         decided_step: v.decided_step,
         end_step: v.end_step,
@@ -84,11 +92,18 @@ pub struct FixedMeasure {
 impl FixedMeasure {
     pub fn new(rules: &RuleSet) -> FixedMeasure {
         let n = rules.points().len();
-        FixedMeasure { points: [vec![[0.0; 3]; n], vec![[0.0; 3]; n]], actions: [vec![0.0; 10], vec![0.0; 10]] }
+        FixedMeasure {
+            points: [vec![[0.0; 3]; n], vec![[0.0; 3]; n]],
+            actions: [vec![0.0; 10], vec![0.0; 10]],
+        }
     }
 
     pub fn set(&mut self, rules: &RuleSet, owner: Agent, name: &str, p: [f64; 3]) {
-        let i = rules.points().iter().position(|x| x == name).unwrap_or_else(|| panic!("point {name}"));
+        let i = rules
+            .points()
+            .iter()
+            .position(|x| x == name)
+            .unwrap_or_else(|| panic!("point {name}"));
         self.points[owner.index()][i] = p;
     }
 }
