@@ -58,7 +58,7 @@ test-python:
 	$(VENV)/bin/pytest -q
 
 bench: setup
-	$(VENV)/bin/piste bench
+	cargo bench --quiet -p piste-sim --bench engine
 
 clean:
 	cargo clean

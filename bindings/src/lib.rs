@@ -3,12 +3,16 @@
 
 use pyo3::prelude::*;
 
+mod arena;
 mod cli;
+mod engine;
 mod errors;
 
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    arena::register(m)?;
     cli::register(m)?;
+    engine::register(m)?;
     m.add("MUJOCO_VERSION", piste_sim::MUJOCO_VERSION)?;
     m.add("VERSION", env!("CARGO_PKG_VERSION"))?;
     Ok(())

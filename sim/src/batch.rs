@@ -2,6 +2,7 @@
 //! buffers the caller owns; nothing is allocated per step. Each env's results depend only on its own
 //! seed and actions: not on the number of threads, the batch size, or which thread finishes first.
 
+use std::path::PathBuf;
 use std::sync::Arc;
 
 use piste_rules::Agent;
@@ -12,6 +13,7 @@ use crate::layout::NJ;
 use crate::observation::OBS_SIZE;
 use crate::opponent::Policy;
 use crate::r#match::{Match, MatchSpec};
+use crate::replay::Recorder;
 use crate::rng::{self, Rng, Stream};
 
 /// Who plays a side of every match in the batch.
@@ -82,6 +84,12 @@ struct Env {
     controllers: [Controller; 2],
     pending: [Option<Controller>; 2],
     episode_return: [f64; 2],
+    /// A replay being recorded, written to its path when the episode ends.
+    recording: Option<(Recorder, PathBuf)>,
+    /// A pending request to record the next episode (rules path for the header, output path).
+    record_next: Option<(String, PathBuf)>,
+    /// The last replay write's error, reported by `take_record_errors`.
+    record_error: Option<SimError>,
 }
 
 /// What a batch is built from.
@@ -140,6 +148,9 @@ impl Batch {
                     controllers: b.controllers.clone(),
                     pending: [None, None],
                     episode_return: [0.0; 2],
+                    recording: None,
+                    record_next: None,
+                    record_error: None,
                 };
                 e.start(0, i as u64, 0);
                 e
@@ -244,6 +255,20 @@ impl Batch {
         Ok(())
     }
 
+    /// Records env `env`'s next episode (from its next reset) into a replay file at `path`; the file is
+    /// written atomically when the episode ends. `rules_path` is stored in the replay's header.
+    pub fn record_next_episode(&mut self, env: usize, rules_path: &str, path: PathBuf) -> Result<(), SimError> {
+        let n = self.envs.len();
+        let e = self.envs.get_mut(env).ok_or_else(|| SimError::Invalid(format!("env {env} out of range (n_envs = {n})")))?;
+        e.record_next = Some((rules_path.to_string(), path));
+        Ok(())
+    }
+
+    /// Errors from writing replays since the last call.
+    pub fn take_record_errors(&mut self) -> Vec<SimError> {
+        self.envs.iter_mut().filter_map(|e| e.record_error.take()).collect()
+    }
+
     /// Each env's `state_hash()`.
     pub fn state_hashes(&self) -> Vec<u64> {
         self.envs.iter().map(|e| e.m.state_hash()).collect()
@@ -263,6 +288,7 @@ impl Env {
             rng::episode_rng(seed, env_index, episode, Stream::RightPolicy),
         ];
         self.episode_return = [0.0; 2];
+        self.recording = self.record_next.take().map(|(rules, path)| (Recorder::start(&self.m, &rules, 50), path));
     }
 
     fn write_obs(&self, obs: &mut [f32]) {
@@ -299,6 +325,9 @@ impl Env {
         }
         self.m.step_unchecked([&actions[..NJ], &actions[NJ..]]);
         let outcome = *self.m.outcome();
+        if let Some((rec, _)) = &mut self.recording {
+            rec.record(&self.m);
+        }
         for side in Agent::BOTH {
             let r = self.m.reward(side);
             rewards[side.index()] = r as f32;
@@ -331,6 +360,11 @@ impl Env {
         };
         if done || cut {
             self.write_obs(final_obs);
+            if let Some((rec, path)) = self.recording.take() {
+                if let Err(e) = rec.finish().save(&path) {
+                    self.record_error = Some(e);
+                }
+            }
             if auto_reset {
                 let (seed, env, episode) = (self.m.seed(), self.m.env_index(), self.m.episode() + 1);
                 self.start(seed, env, episode);

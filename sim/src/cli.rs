@@ -49,9 +49,7 @@ pub fn load_rules(path: &Path, sets: &[String]) -> Result<(Arc<RuleSet>, piste_r
 }
 
 fn policy(name: &str, side: &str) -> Result<Controller, String> {
-    opponent::built_in(name).map(Controller::Policy).ok_or_else(|| {
-        format!("--{side} {name}: unknown opponent; the built-in ones are {}", opponent::BUILT_IN.join(", "))
-    })
+    opponent::resolve(name).map(Controller::Policy).map_err(|e| format!("--{side}: {e}"))
 }
 
 /// Plays `episodes` seeded matches (match k seeded by (seed, k)) and prints the outcome table.

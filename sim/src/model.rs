@@ -56,12 +56,23 @@ impl SportModel {
     /// Compiles a model text of the arena's shape (both fencers with piste's names): for model authors
     /// trying a variant, and for the tests that show the physics oracle catches one.
     pub fn from_xml(sport: &str, xml: String) -> Result<Arc<SportModel>, SimError> {
+        quiet_mujoco_log();
         let mj = MjModel::from_xml_string(&xml)
             .map_err(|e| SimError::Model { sport: sport.to_string(), message: e.to_string() })?;
         let layout = Layout::resolve(&mj)?;
         let hash = Sha256::digest(xml.as_bytes()).into();
         Ok(Arc::new(SportModel { sport: sport.to_string(), xml, hash, mj: Arc::new(mj), layout }))
     }
+}
+
+/// MuJoCo reports warnings (a diverging state, say) by printing them and appending to MUJOCO_LOG.TXT
+/// in the working directory. The engine reads the warning counters instead and reports a divergence
+/// as the episode's cause, so the messages go to the `log` crate, which drops them unless the host
+/// program installs a logger.
+fn quiet_mujoco_log() {
+    static ONCE: std::sync::Once = std::sync::Once::new();
+    // SAFETY: installs MuJoCo's log handler once, before any model is compiled by this process.
+    ONCE.call_once(|| unsafe { mujoco_rs::logging::install_logging_hook() });
 }
 
 /// The MJCF text of a sport's arena.

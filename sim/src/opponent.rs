@@ -19,6 +19,14 @@ pub trait Policy: Send + Sync + std::fmt::Debug {
 /// The names of the built-in opponents.
 pub const BUILT_IN: [&str; 4] = ["stationary", "random", "lunge", "retreat"];
 
+/// An opponent by what a user names: a built-in opponent's name. (Every place that takes an
+/// opponent, the command line, the Python APIs and the shared-memory server, resolves it here.)
+pub fn resolve(name: &str) -> Result<std::sync::Arc<dyn Policy>, crate::SimError> {
+    built_in(name).ok_or_else(|| {
+        crate::SimError::Invalid(format!("unknown opponent `{name}`; the built-in opponents are {}", BUILT_IN.join(", ")))
+    })
+}
+
 /// A built-in opponent by name.
 pub fn built_in(name: &str) -> Option<std::sync::Arc<dyn Policy>> {
     Some(match name {

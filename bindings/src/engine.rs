@@ -1,0 +1,353 @@
+//! `piste._native.Engine`: a Rust `Batch` behind numpy arrays it owns. Each step writes into the next
+//! slot of a small fixed ring of buffers, so the arrays handed out for one step stay valid (and
+//! unchanged) while the following `ring - 1` steps run: SB3 reads the previous step's observations
+//! after the next step returns. The GIL is released while the engine steps.
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use numpy::ndarray::{ArrayView1, ArrayView2, ArrayView3};
+use numpy::{PyArray1, PyArray2, PyArray3, PyReadonlyArray2};
+use piste_rules::{Agent, RuleSet};
+use piste_sim::{Batch, BatchSpec, Controller, EnvInfo, MatchSpec, NJ, OBS_SIZE, Outputs, opponent};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+use crate::errors::{raise, to_py};
+
+/// One slot of the ring.
+struct Slot {
+    obs: Box<[f32]>,
+    final_obs: Box<[f32]>,
+    rewards: Box<[f32]>,
+    terminated: Box<[u8]>,
+    truncated: Box<[u8]>,
+    terms: Box<[f32]>,
+    info: Box<[EnvInfo]>,
+}
+
+impl Slot {
+    fn new(n: usize, terms: usize) -> Slot {
+        Slot {
+            obs: vec![0.0; n * 2 * OBS_SIZE].into(),
+            final_obs: vec![0.0; n * 2 * OBS_SIZE].into(),
+            rewards: vec![0.0; n * 2].into(),
+            terminated: vec![0; n].into(),
+            truncated: vec![0; n].into(),
+            terms: vec![0.0; n * 2 * terms].into(),
+            info: vec![EnvInfo::default(); n].into(),
+        }
+    }
+}
+
+/// A batch of matches stepped in Rust; see the module docs for the buffer ring.
+#[pyclass(module = "piste._native", unsendable)]
+pub struct Engine {
+    batch: Batch,
+    rules: Arc<RuleSet>,
+    rules_path: String,
+    slots: Vec<Slot>,
+    next: usize,
+    actions: Vec<f64>,
+    n: usize,
+}
+
+fn controller(name: &str) -> PyResult<Controller> {
+    if name == "learner" {
+        return Ok(Controller::External);
+    }
+    opponent::resolve(name).map(Controller::Policy).map_err(to_py)
+}
+
+fn side(name: &str) -> PyResult<Agent> {
+    match name {
+        "left" => Ok(Agent::Left),
+        "right" => Ok(Agent::Right),
+        other => Err(raise("ConfigError", format!("side must be \"left\" or \"right\", not {other:?}"))),
+    }
+}
+
+#[pymethods]
+impl Engine {
+    #[new]
+    #[pyo3(signature = (rules, n_envs, threads, params, random_init, left, right, max_episode_steps=None, ring=3))]
+    #[allow(clippy::too_many_arguments)]
+    fn new(
+        rules: PathBuf,
+        n_envs: usize,
+        threads: usize,
+        params: Vec<(String, f64)>,
+        random_init: f64,
+        left: &str,
+        right: &str,
+        max_episode_steps: Option<u32>,
+        ring: usize,
+    ) -> PyResult<Engine> {
+        if ring < 2 {
+            return Err(raise("ConfigError", format!("the buffer ring needs at least 2 slots, not {ring}")));
+        }
+        let set = RuleSet::from_file(&rules).map_err(|d| raise("RulesError", d.to_string()))?;
+        let p = set.resolve_params(&params).map_err(|e| raise("RulesError", e.to_string()))?;
+        let set = Arc::new(set);
+        let spec = MatchSpec::new(set.clone(), p, random_init).map_err(to_py)?;
+        let controllers = [controller(left)?, controller(right)?];
+        let batch = Batch::new(BatchSpec { spec, n_envs, threads, controllers, max_episode_steps, auto_reset: true })
+            .map_err(to_py)?;
+        let terms = batch.n_terms();
+        Ok(Engine {
+            batch,
+            rules: set,
+            rules_path: rules.display().to_string(),
+            slots: (0..ring).map(|_| Slot::new(n_envs, terms)).collect(),
+            next: 0,
+            actions: vec![0.0; n_envs * 2 * NJ],
+            n: n_envs,
+        })
+    }
+
+    #[getter]
+    fn n_envs(&self) -> usize {
+        self.n
+    }
+
+    #[getter]
+    fn ring(&self) -> usize {
+        self.slots.len()
+    }
+
+    #[getter]
+    fn term_names(&self) -> Vec<String> {
+        self.rules.reward_terms().iter().map(|t| t.name.clone()).collect()
+    }
+
+    #[getter]
+    fn agent_names(&self) -> Vec<String> {
+        self.rules.agent_names().iter().map(|s| s.to_string()).collect()
+    }
+
+    #[getter]
+    fn rules_hash(&self) -> String {
+        piste_sim::replay::hex(&self.rules.source_hash())
+    }
+
+    #[getter]
+    fn time_limit(&self) -> f64 {
+        self.batch.get(0).and_then(|m| m.spec().params.get("time_limit")).unwrap_or(600.0)
+    }
+
+    /// Resets every env (env i: episode 0 of (seed, i)) into the next slot; returns the slot.
+    fn reset(&mut self, py: Python<'_>, seed: u64) -> PyResult<usize> {
+        let k = self.advance();
+        let obs = &mut self.slots[k].obs;
+        let batch = &mut self.batch;
+        py.detach(|| batch.reset(seed, obs)).map_err(to_py)?;
+        Ok(k)
+    }
+
+    /// One step of every env into the next slot; returns the slot. `left` / `right` are (n_envs, 10)
+    /// float32 or float64 arrays for the sides played by learners (None for in-engine opponents).
+    #[pyo3(signature = (left=None, right=None))]
+    fn step(&mut self, py: Python<'_>, left: Option<&Bound<'_, PyAny>>, right: Option<&Bound<'_, PyAny>>) -> PyResult<usize> {
+        for (s, given) in [(Agent::Left, left), (Agent::Right, right)] {
+            let external = (0..self.n).all(|e| matches!(self.batch.controller(e, s), Controller::External));
+            match given {
+                Some(a) => self.copy_actions(s, a)?,
+                None if external => {
+                    return Err(raise("ActionError", format!("the {} side is played by a learner: pass its actions", side_name(s))));
+                }
+                None => {}
+            }
+        }
+        let k = self.advance();
+        let slot = &mut self.slots[k];
+        let mut out = Outputs {
+            obs: &mut slot.obs,
+            rewards: &mut slot.rewards,
+            terminated: &mut slot.terminated,
+            truncated: &mut slot.truncated,
+            final_obs: &mut slot.final_obs,
+            terms: &mut slot.terms,
+            info: &mut slot.info,
+        };
+        let (batch, actions) = (&mut self.batch, &mut self.actions);
+        let result = py.detach(|| batch.step(actions, &mut out));
+        if result.is_err() {
+            // Nothing was stepped: the slot is not handed out.
+            self.next = (self.next + self.slots.len() - 1) % self.slots.len();
+        }
+        result.map_err(to_py)?;
+        if let Some(e) = self.batch.take_record_errors().into_iter().next() {
+            return Err(to_py(e));
+        }
+        Ok(k)
+    }
+
+    /// Views (no copies) of a slot's buffers: obs (n, 2, 60), rewards (n, 2), terminated (n,) and
+    /// truncated (n,) as uint8, final_obs (n, 2, 60), terms (n, 2, n_terms).
+    fn views<'py>(slf: &Bound<'py, Self>, slot: usize) -> PyResult<Bound<'py, PyDict>> {
+        let py = slf.py();
+        let this = slf.borrow();
+        let s = this.slots.get(slot).ok_or_else(|| raise("ConfigError", format!("slot {slot} out of range")))?;
+        let n = this.n;
+        let t = this.batch.n_terms();
+        let owner = slf.clone().into_any();
+        let d = PyDict::new(py);
+        // SAFETY: every buffer is a boxed slice the Engine owns and never reallocates; each view keeps
+        // the Engine alive through its base object, so the memory outlives the arrays.
+        unsafe {
+            fn v3(b: &[f32], n: usize, m: usize) -> ArrayView3<'_, f32> {
+                ArrayView3::from_shape((n, 2, m), b).expect("buffer sized at construction")
+            }
+            d.set_item("obs", PyArray3::borrow_from_array(&v3(&s.obs, n, OBS_SIZE), owner.clone()))?;
+            d.set_item("final_obs", PyArray3::borrow_from_array(&v3(&s.final_obs, n, OBS_SIZE), owner.clone()))?;
+            d.set_item("terms", PyArray3::borrow_from_array(&v3(&s.terms, n, t), owner.clone()))?;
+            d.set_item("rewards", PyArray2::borrow_from_array(&ArrayView2::from_shape((n, 2), &*s.rewards).expect("sized"), owner.clone()))?;
+            d.set_item("terminated", PyArray1::borrow_from_array(&ArrayView1::from(&*s.terminated), owner.clone()))?;
+            d.set_item("truncated", PyArray1::borrow_from_array(&ArrayView1::from(&*s.truncated), owner))?;
+        }
+        Ok(d)
+    }
+
+    /// Per-env info dicts of a slot, from `side`'s view: the verdict (state, winner, cause, decided
+    /// and end step, score), the opponent's name, each reward term as `reward_<term>`, and at an
+    /// episode's end `episode` = {"r": return, "l": length}.
+    fn infos<'py>(&self, py: Python<'py>, slot: usize, side_name: &str) -> PyResult<Bound<'py, PyList>> {
+        let me = side(side_name)?;
+        let s = self.slots.get(slot).ok_or_else(|| raise("ConfigError", format!("slot {slot} out of range")))?;
+        let names = self.term_names();
+        let t = names.len();
+        let list = PyList::empty(py);
+        let agents = self.rules.agent_names();
+        for e in 0..self.n {
+            let i = &s.info[e];
+            let d = PyDict::new(py);
+            d.set_item("state", self.rules.state_name(piste_rules::StateId(i.state as u16)))?;
+            d.set_item("winner", if i.winner < 0 { None } else { Some(agents[i.winner as usize]) })?;
+            let cause = match i.cause {
+                -2 => Some("physics_divergence"),
+                c if c >= 0 => Some(self.rules.cause_name(piste_rules::CauseId(c as u16))),
+                _ => None,
+            };
+            d.set_item("cause", cause)?;
+            d.set_item("decided_step", (i.decided_step >= 0).then_some(i.decided_step))?;
+            d.set_item("end_step", (i.end_step >= 0).then_some(i.end_step))?;
+            d.set_item("score", (i.score[0], i.score[1]))?;
+            d.set_item("opponent", self.batch.controller(e, me.opponent()).name())?;
+            for (j, name) in names.iter().enumerate() {
+                d.set_item(format!("reward_{name}"), s.terms[(e * 2 + me.index()) * t + j])?;
+            }
+            if s.terminated[e] != 0 || s.truncated[e] != 0 {
+                let ep = PyDict::new(py);
+                ep.set_item("r", i.episode_return[me.index()])?;
+                ep.set_item("l", i.episode_length)?;
+                d.set_item("episode", ep)?;
+            }
+            list.append(d)?;
+        }
+        Ok(list)
+    }
+
+    /// Who plays `side` from each env's next reset on: "learner" or a built-in opponent's name.
+    #[pyo3(signature = (side_name, opponent, env=None))]
+    fn set_opponent(&mut self, side_name: &str, opponent: &str, env: Option<usize>) -> PyResult<()> {
+        let s = side(side_name)?;
+        let c = controller(opponent)?;
+        let envs: Vec<usize> = match env {
+            Some(e) => vec![e],
+            None => (0..self.n).collect(),
+        };
+        for e in envs {
+            self.batch.set_controller(e, s, c.clone()).map_err(to_py)?;
+        }
+        Ok(())
+    }
+
+    /// The name of who plays `side` in `env` now.
+    fn opponent_name(&self, side_name: &str, env: usize) -> PyResult<String> {
+        let s = side(side_name)?;
+        if env >= self.n {
+            return Err(raise("ConfigError", format!("env {env} out of range (n_envs = {})", self.n)));
+        }
+        Ok(self.batch.controller(env, s).name().to_string())
+    }
+
+    /// Records env `env`'s next episode into a replay file (written when the episode ends).
+    fn record_next_episode(&mut self, env: usize, path: PathBuf) -> PyResult<()> {
+        let rules = self.rules_path.clone();
+        self.batch.record_next_episode(env, &rules, path).map_err(to_py)
+    }
+
+    /// Env `env`'s joint positions of the whole model (qpos), for rendering.
+    fn qpos<'py>(&self, py: Python<'py>, env: usize) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        let m = self.batch.get(env).ok_or_else(|| raise("ConfigError", format!("env {env} out of range (n_envs = {})", self.n)))?;
+        Ok(PyArray1::from_slice(py, m.arena().data().qpos()))
+    }
+
+    /// The generated MJCF text of the sport's model (for rendering with MuJoCo's own Python package).
+    #[getter]
+    fn model_xml(&self) -> String {
+        self.batch.get(0).map(|m| m.spec().model.xml.clone()).unwrap_or_default()
+    }
+
+    /// Each env's state hash.
+    fn state_hashes(&self) -> Vec<u64> {
+        self.batch.state_hashes()
+    }
+}
+
+impl Engine {
+    fn advance(&mut self) -> usize {
+        let k = self.next;
+        self.next = (self.next + 1) % self.slots.len();
+        k
+    }
+
+    fn copy_actions(&mut self, s: Agent, given: &Bound<'_, PyAny>) -> PyResult<()> {
+        let arr = if let Ok(a) = given.extract::<PyReadonlyArray2<'_, f64>>() {
+            a
+        } else if let Ok(a) = given.extract::<PyReadonlyArray2<'_, f32>>() {
+            // float32 actions widen exactly to float64.
+            let wide = a.as_array().mapv(f64::from);
+            return self.write_actions(s, wide.view());
+        } else {
+            let dtype = given.getattr("dtype").map(|d| d.to_string()).unwrap_or_else(|_| given.get_type().to_string());
+            let shape = given.getattr("shape").map(|d| d.to_string()).unwrap_or_default();
+            return Err(raise(
+                "ActionError",
+                format!("{} actions must be a float32 or float64 array of shape ({}, {NJ}); got {dtype} {shape}", side_name(s), self.n),
+            ));
+        };
+        let view = arr.as_array();
+        self.write_actions(s, view)
+    }
+
+    fn write_actions(&mut self, s: Agent, a: numpy::ndarray::ArrayView2<'_, f64>) -> PyResult<()> {
+        if a.shape() != [self.n, NJ] {
+            return Err(raise(
+                "ActionError",
+                format!("{} actions must have shape ({}, {NJ}); got {:?}", side_name(s), self.n, a.shape()),
+            ));
+        }
+        for e in 0..self.n {
+            for j in 0..NJ {
+                self.actions[e * 2 * NJ + s.index() * NJ + j] = a[[e, j]];
+            }
+        }
+        Ok(())
+    }
+}
+
+fn side_name(s: Agent) -> &'static str {
+    match s {
+        Agent::Left => "left",
+        Agent::Right => "right",
+    }
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<Engine>()?;
+    m.add("OBS_SIZE", OBS_SIZE)?;
+    m.add("ACTION_SIZE", NJ)?;
+    m.add("BUILT_IN_OPPONENTS", opponent::BUILT_IN.to_vec())?;
+    Ok(())
+}
