@@ -55,18 +55,19 @@ fn policy(name: &str, side: &str) -> Result<Controller, String> {
 /// Plays `episodes` seeded matches (match k seeded by (seed, k)) and prints the outcome table.
 pub fn simulate(a: &SimulateArgs) -> CliOutput {
     match run_simulation(a) {
-        Ok(report) => CliOutput { stdout: report, stderr: String::new(), code: 0 },
+        Ok((report, warnings)) => CliOutput { stdout: report, stderr: warnings, code: 0 },
         Err(e) => fail(e, 1),
     }
 }
 
-fn run_simulation(a: &SimulateArgs) -> Result<String, String> {
+fn run_simulation(a: &SimulateArgs) -> Result<(String, String), String> {
     if a.episodes == 0 {
         return Err("--episodes must be at least 1".into());
     }
     let (rules, params) = load_rules(&a.rules, &a.sets)?;
     let controllers = [policy(&a.left, "left")?, policy(&a.right, "right")?];
     let spec = MatchSpec::new(rules.clone(), params, a.random_init).map_err(|e| e.to_string())?;
+    let warnings: String = spec.binding.warnings().iter().map(|w| format!("warning: {w}\n")).collect();
     let n_envs = a.n_envs.clamp(1, a.episodes as usize);
     let mut batch = Batch::new(BatchSpec { spec, n_envs, threads: a.threads, controllers, max_episode_steps: None, auto_reset: false })
         .map_err(|e| e.to_string())?;
@@ -143,12 +144,12 @@ fn run_simulation(a: &SimulateArgs) -> Result<String, String> {
         v["right"] = a.right.clone().into();
         v["rules_hash"] = replay::hex(&rules.source_hash()).into();
         v["state_hash"] = format!("{state_hash:016x}").into();
-        return Ok(format!("{v}\n"));
+        return Ok((format!("{v}\n"), warnings));
     }
     let mut s = String::new();
     let _ = writeln!(s, "{} episodes of {} (seed {}), {} (left) against {} (right), from left's view:", a.episodes, a.rules.display(), a.seed, a.left, a.right);
     s.push_str(&tally.table());
-    Ok(s)
+    Ok((s, warnings))
 }
 
 /// Re-simulates a replay and says "identical" or the first step that differs.

@@ -33,6 +33,7 @@ pub struct EventBinding {
     pair_index: Vec<(u32, u32)>,
     candidates: Vec<Candidate>,
     model: Arc<MjModel>,
+    warnings: Vec<String>,
 }
 
 impl EventBinding {
@@ -60,6 +61,7 @@ impl EventBinding {
         }
         let ngeom = m.ffi().ngeom as usize;
         let mut per_pair: Vec<Vec<Candidate>> = vec![Vec::new(); ngeom * ngeom];
+        let mut never = Vec::new();
         for (e, decl) in events.iter().enumerate() {
             if let EventKind::ArenaContact { parts, arena } = &decl.kind {
                 // A fencer's part against a geom of the arena itself (the floor, a rail).
@@ -95,6 +97,10 @@ impl EventBinding {
                     let g1 = geom(part, attacker)?;
                     for target in targets {
                         let g2 = geom(target, defender)?;
+                        if attacker == Agent::Left && !can_collide(m, g1, g2) {
+                            let (p, t) = (&rules.points()[part.0 as usize], &rules.points()[target.0 as usize]);
+                            never.push(format!("event `{}`: the `{}` model has no contact between `{p}` and `{t}`, so that contact never fires", decl.name, model.sport));
+                        }
                         let c = Candidate { event: e as u16, attacker, height };
                         per_pair[g1 * ngeom + g2].push(c.clone());
                         per_pair[g2 * ngeom + g1].push(c);
@@ -109,7 +115,13 @@ impl EventBinding {
             candidates.extend(list);
             pair_index.push((start, candidates.len() as u32));
         }
-        Ok(EventBinding { n_events: events.len(), points, ngeom, pair_index, candidates, model: m.clone() })
+        Ok(EventBinding { n_events: events.len(), points, ngeom, pair_index, candidates, model: m.clone(), warnings: never })
+    }
+
+    /// Contacts the rules count that the model can never produce (no contact pair, no matching
+    /// contype/conaffinity): a rule file naming a geom its sport's model does not let collide.
+    pub fn warnings(&self) -> &[String] {
+        &self.warnings
     }
 
     pub fn empty_seen(&self) -> Seen {
@@ -157,6 +169,23 @@ impl EventBinding {
 /// The known name nearest to `name` by edit distance, if it is close enough to be a likely typo.
 fn closest<'a>(name: &str, known: &'a [String]) -> Option<&'a str> {
     piste_rules::closest(name, known.iter().map(String::as_str))
+}
+
+/// Whether MuJoCo can report a contact between two geoms: an explicit pair, or compatible collision
+/// bits (contype of one against conaffinity of the other) on different bodies.
+fn can_collide(m: &MjModel, g1: usize, g2: usize) -> bool {
+    let f = m.ffi();
+    // SAFETY: g1, g2 and the pair indices are within this model's arrays.
+    unsafe {
+        for p in 0..f.npair as usize {
+            let (a, b) = (*f.pair_geom1.add(p) as usize, *f.pair_geom2.add(p) as usize);
+            if (a, b) == (g1, g2) || (a, b) == (g2, g1) {
+                return true;
+            }
+        }
+        let bits = (*f.geom_contype.add(g1) & *f.geom_conaffinity.add(g2)) | (*f.geom_contype.add(g2) & *f.geom_conaffinity.add(g1));
+        bits != 0 && *f.geom_bodyid.add(g1) != *f.geom_bodyid.add(g2)
+    }
 }
 
 fn geom_names(m: &MjModel) -> Vec<String> {

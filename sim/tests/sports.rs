@@ -130,3 +130,26 @@ fn a_bout_reaches_five_touches_with_on_guard_resets_in_between() {
     }
     panic!("the bout did not end; score {last_score:?}");
 }
+
+#[test]
+fn every_contact_the_shipped_sports_count_can_happen_in_their_models() {
+    for sport in ["foil", "epee", "sabre", "foil_bout"] {
+        let spec = spec(sport);
+        assert!(spec.binding.warnings().is_empty(), "{sport}: {:?}", spec.binding.warnings());
+    }
+}
+
+#[test]
+fn a_contact_the_model_cannot_produce_is_reported() {
+    // Foil's model has no pair between the tip and the arm: épée's target list on foil's model.
+    let text = std::fs::read_to_string(common::sport_file("epee")).unwrap().replace("model epee", "model foil");
+    let dir = std::env::temp_dir().join(format!("piste-pairs-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    std::fs::copy(common::sport_file("foil"), dir.join("foil.rules")).unwrap();
+    std::fs::write(dir.join("epee_on_foil.rules"), text).unwrap();
+    let rules = Arc::new(piste_rules::RuleSet::from_file(dir.join("epee_on_foil.rules")).unwrap_or_else(|d| panic!("{d}")));
+    let params = rules.default_params();
+    let spec = piste_sim::MatchSpec::new(rules, params, 0.0).unwrap();
+    let w = spec.binding.warnings();
+    assert!(w.iter().any(|w| w.contains("`sword_tip` and `forearm`")), "{w:?}");
+}
