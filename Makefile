@@ -9,7 +9,7 @@ NATIVE_STAMP:= $(VENV)/.native.stamp
 MUJOCO_DIR  := .mujoco/lib
 MUJOCO_LINK := $(MUJOCO_DIR)/libmujoco.so
 # Debian packages: headless rendering (OSMesa) and what the Rust crates link.
-APT_PACKAGES := libosmesa6 pkg-config
+APT_PACKAGES := libosmesa6 pkg-config patchelf
 RUST_SOURCES := $(shell find Cargo.toml Cargo.lock .cargo rules sim ipc bindings -path '*/target' -prune -o -path 'rules/fuzz' -prune -o \( -name '*.rs' -o -name '*.toml' -o -name '*.pest' -o -name '*.xml' -o -name '*.py' -o -name '*.pyi' -o -name '*.rules' \) -print 2>/dev/null)
 
 .PHONY: help setup apt demo test test-rust test-python bench clean
