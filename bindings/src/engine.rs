@@ -2,6 +2,8 @@
 //! slot of a small fixed ring of buffers, so the arrays handed out for one step stay valid (and
 //! unchanged) while the following `ring - 1` steps run: SB3 reads the previous step's observations
 //! after the next step returns. The GIL is released while the engine steps.
+//! With `auto_reset` off (single-env Gymnasium and PettingZoo use), a finished env keeps its last
+//! state until `reset`, so a render of the last step shows how the episode ended.
 
 use std::path::PathBuf;
 use std::sync::Arc;
@@ -24,10 +26,13 @@ struct Slot {
     truncated: Box<[u8]>,
     terms: Box<[f32]>,
     info: Box<[EnvInfo]>,
+    /// Who played each side of each env in the step this slot holds: an automatic reset may already
+    /// have switched the controllers, and the step's info must name the ones that played it.
+    players: Box<[[Controller; 2]]>,
 }
 
 impl Slot {
-    fn new(n: usize, terms: usize) -> Slot {
+    fn new(n: usize, terms: usize, players: [Controller; 2]) -> Slot {
         Slot {
             obs: vec![0.0; n * 2 * OBS_SIZE].into(),
             final_obs: vec![0.0; n * 2 * OBS_SIZE].into(),
@@ -36,6 +41,7 @@ impl Slot {
             truncated: vec![0; n].into(),
             terms: vec![0.0; n * 2 * terms].into(),
             info: vec![EnvInfo::default(); n].into(),
+            players: vec![players; n].into(),
         }
     }
 }
@@ -70,7 +76,7 @@ fn side(name: &str) -> PyResult<Agent> {
 #[pymethods]
 impl Engine {
     #[new]
-    #[pyo3(signature = (rules, n_envs, threads, params, random_init, left, right, max_episode_steps=None, ring=3))]
+    #[pyo3(signature = (rules, n_envs, threads, params, random_init, left, right, max_episode_steps=None, ring=3, auto_reset=true))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         rules: PathBuf,
@@ -82,6 +88,7 @@ impl Engine {
         right: &str,
         max_episode_steps: Option<u32>,
         ring: usize,
+        auto_reset: bool,
     ) -> PyResult<Engine> {
         if ring < 2 {
             return Err(raise("ConfigError", format!("the buffer ring needs at least 2 slots, not {ring}")));
@@ -91,14 +98,15 @@ impl Engine {
         let set = Arc::new(set);
         let spec = MatchSpec::new(set.clone(), p, random_init).map_err(to_py)?;
         let controllers = [controller(left)?, controller(right)?];
-        let batch = Batch::new(BatchSpec { spec, n_envs, threads, controllers, max_episode_steps, auto_reset: true })
+        let players = controllers.clone();
+        let batch = Batch::new(BatchSpec { spec, n_envs, threads, controllers, max_episode_steps, auto_reset })
             .map_err(to_py)?;
         let terms = batch.n_terms();
         Ok(Engine {
             batch,
             rules: set,
             rules_path: rules.display().to_string(),
-            slots: (0..ring).map(|_| Slot::new(n_envs, terms)).collect(),
+            slots: (0..ring).map(|_| Slot::new(n_envs, terms, players.clone())).collect(),
             next: 0,
             actions: vec![0.0; n_envs * 2 * NJ],
             n: n_envs,
@@ -135,12 +143,34 @@ impl Engine {
         self.batch.get(0).and_then(|m| m.spec().params.get("time_limit")).unwrap_or(600.0)
     }
 
-    /// Resets every env (env i: episode 0 of (seed, i)) into the next slot; returns the slot.
-    fn reset(&mut self, py: Python<'_>, seed: u64) -> PyResult<usize> {
+    /// Resets every env into the next slot and returns the slot. With a seed, env i starts episode 0 of
+    /// (seed, i); without one, each env starts its next episode (the one an automatic reset has just
+    /// begun, if it has taken no step yet, else the following one). Pending opponent changes and
+    /// replay requests take effect here. The slot's rewards, flags and terms are zeroed.
+    #[pyo3(signature = (seed=None))]
+    fn reset(&mut self, py: Python<'_>, seed: Option<u64>) -> PyResult<usize> {
         let k = self.advance();
-        let obs = &mut self.slots[k].obs;
+        let slot = &mut self.slots[k];
         let batch = &mut self.batch;
-        py.detach(|| batch.reset(seed, obs)).map_err(to_py)?;
+        match seed {
+            Some(seed) => py.detach(|| batch.reset(seed, &mut slot.obs)).map_err(to_py)?,
+            None => {
+                for (e, obs) in slot.obs.chunks_mut(2 * OBS_SIZE).enumerate() {
+                    let m = batch.get(e).expect("env index below n_envs");
+                    let episode = if m.step_count() == 0 { m.episode() } else { m.episode() + 1 };
+                    let (seed, index) = (m.seed(), m.env_index());
+                    batch.reset_env(e, seed, index, episode, obs).map_err(to_py)?;
+                }
+            }
+        }
+        slot.rewards.fill(0.0);
+        slot.terminated.fill(0);
+        slot.truncated.fill(0);
+        slot.terms.fill(0.0);
+        slot.info.fill(EnvInfo::default());
+        for (e, p) in slot.players.iter_mut().enumerate() {
+            *p = [batch.controller(e, Agent::Left).clone(), batch.controller(e, Agent::Right).clone()];
+        }
         Ok(k)
     }
 
@@ -160,6 +190,11 @@ impl Engine {
         }
         let k = self.advance();
         let slot = &mut self.slots[k];
+        for (e, p) in slot.players.iter_mut().enumerate() {
+            // Arc clones: no allocation.
+            p[0].clone_from(self.batch.controller(e, Agent::Left));
+            p[1].clone_from(self.batch.controller(e, Agent::Right));
+        }
         let mut out = Outputs {
             obs: &mut slot.obs,
             rewards: &mut slot.rewards,
@@ -232,7 +267,7 @@ impl Engine {
             d.set_item("decided_step", (i.decided_step >= 0).then_some(i.decided_step))?;
             d.set_item("end_step", (i.end_step >= 0).then_some(i.end_step))?;
             d.set_item("score", (i.score[0], i.score[1]))?;
-            d.set_item("opponent", self.batch.controller(e, me.opponent()).name())?;
+            d.set_item("opponent", s.players[e][me.opponent().index()].name())?;
             for (j, name) in names.iter().enumerate() {
                 d.set_item(format!("reward_{name}"), s.terms[(e * 2 + me.index()) * t + j])?;
             }
@@ -303,25 +338,22 @@ impl Engine {
     }
 
     fn copy_actions(&mut self, s: Agent, given: &Bound<'_, PyAny>) -> PyResult<()> {
-        let arr = if let Ok(a) = given.extract::<PyReadonlyArray2<'_, f64>>() {
-            a
+        if let Ok(a) = given.extract::<PyReadonlyArray2<'_, f64>>() {
+            self.write_actions(s, a.as_array())
         } else if let Ok(a) = given.extract::<PyReadonlyArray2<'_, f32>>() {
-            // float32 actions widen exactly to float64.
-            let wide = a.as_array().mapv(f64::from);
-            return self.write_actions(s, wide.view());
+            // float32 actions widen exactly to float64, element by element (no temporary array).
+            self.write_actions(s, a.as_array())
         } else {
             let dtype = given.getattr("dtype").map(|d| d.to_string()).unwrap_or_else(|_| given.get_type().to_string());
             let shape = given.getattr("shape").map(|d| d.to_string()).unwrap_or_default();
-            return Err(raise(
+            Err(raise(
                 "ActionError",
                 format!("{} actions must be a float32 or float64 array of shape ({}, {NJ}); got {dtype} {shape}", side_name(s), self.n),
-            ));
-        };
-        let view = arr.as_array();
-        self.write_actions(s, view)
+            ))
+        }
     }
 
-    fn write_actions(&mut self, s: Agent, a: numpy::ndarray::ArrayView2<'_, f64>) -> PyResult<()> {
+    fn write_actions<T: Copy + Into<f64>>(&mut self, s: Agent, a: numpy::ndarray::ArrayView2<'_, T>) -> PyResult<()> {
         if a.shape() != [self.n, NJ] {
             return Err(raise(
                 "ActionError",
@@ -330,7 +362,7 @@ impl Engine {
         }
         for e in 0..self.n {
             for j in 0..NJ {
-                self.actions[e * 2 * NJ + s.index() * NJ + j] = a[[e, j]];
+                self.actions[e * 2 * NJ + s.index() * NJ + j] = a[[e, j]].into();
             }
         }
         Ok(())
