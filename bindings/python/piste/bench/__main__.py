@@ -1,0 +1,106 @@
+"""`make bench`, Python part: piste's VecEnv against a peer written the usual way, measured side by
+side in one run. Every configuration runs in interleaved rounds (so machine noise hits them alike);
+each figure is the median over the rounds and each ratio is taken within this run.
+
+Run: `python -m piste.bench [--quick]`."""
+
+from __future__ import annotations
+
+import argparse
+import statistics
+import time
+from typing import Callable
+
+import numpy as np
+
+
+def _rate(step: Callable[[np.ndarray], None], actions: np.ndarray) -> float:
+    start = time.perf_counter()
+    for a in actions:
+        step(a)
+    return len(actions) * actions.shape[1] / (time.perf_counter() - start)
+
+
+def vec_env_table(rounds: int, steps: int) -> None:
+    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
+
+    import piste
+    from piste import _native
+    from piste.bench.peer import PeerFoilEnv
+
+    n, threads = 16, 2
+    rng = np.random.default_rng(0)
+    actions16 = rng.uniform(-2, 2, size=(steps, n, 10)).astype(np.float32)
+    actions2 = actions16[:, :2]
+    dummy = DummyVecEnv([PeerFoilEnv for _ in range(n)])
+    subproc = SubprocVecEnv([PeerFoilEnv for _ in range(2)], start_method="forkserver")
+    vec = piste.make_vec_env(n, threads, rules="foil", opponent="stationary", seed=0)
+    engine = _native.Engine(str(piste.sport_path("foil")), n, threads, [], 0.0, "learner", "stationary")
+    for env in (dummy, subproc, vec):
+        env.reset()
+    engine.reset(0)
+
+    def vec_step(env):
+        return lambda a: env.step(a)
+
+    configs = {
+        "peer: MujocoEnv in DummyVecEnv, 16 envs": (vec_step(dummy), actions16),
+        "peer: MujocoEnv in SubprocVecEnv, 2 workers": (vec_step(subproc), actions2),
+        "piste VecEnv, 16 envs, 2 threads": (vec_step(vec), actions16),
+        "Rust batch alone (engine step), 16 envs, 2 threads": (lambda a: engine.step(a), actions16),
+    }
+    results: dict[str, list[float]] = {k: [] for k in configs}
+    for _ in range(rounds):
+        for name, (step, acts) in configs.items():
+            results[name].append(_rate(step, acts))
+    med = {k: statistics.median(v) for k, v in results.items()}
+    subproc.close()
+    names = list(configs)
+    piste_rate = med[names[2]]
+    print(f"VecEnv throughput: foil, random actions against the stationary opponent; median of {rounds} interleaved rounds of {steps} steps")
+    print(f"{'configuration':<52} {'env steps/s':>12} {'piste is':>10}  goal")
+    goals = {names[0]: ">= 8x", names[1]: ">= 5x", names[3]: ">= 0.8x"}
+    for name in names:
+        ratio = "" if name == names[2] else f"{piste_rate / med[name]:.2f}x"
+        print(f"{name:<52} {med[name]:>12.0f} {ratio:>10}  {goals.get(name, '')}")
+    print()
+
+
+def ppo_table(steps: int) -> None:
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.vec_env import DummyVecEnv
+
+    import piste
+    from piste.bench.peer import PeerFoilEnv
+
+    n = 4
+    rates = {}
+    for name, make in (
+        ("peer: MujocoEnv in DummyVecEnv", lambda: DummyVecEnv([PeerFoilEnv for _ in range(n)])),
+        ("piste VecEnv (2 threads)", lambda: piste.make_vec_env(n, 2, rules="foil", opponent="stationary", seed=0)),
+    ):
+        env = make()
+        model = PPO("MlpPolicy", env, n_steps=256, batch_size=256, n_epochs=4, seed=0, device="cpu", verbose=0)
+        start = time.perf_counter()
+        model.learn(total_timesteps=steps)
+        rates[name] = steps / (time.perf_counter() - start)
+        env.close()
+    a, b = rates.values()
+    print(f"SB3 PPO training, {n} envs, n_steps 256, batch 256, 4 epochs, {steps} steps each (one run)")
+    for name, r in rates.items():
+        print(f"{name:<52} {r:>12.0f} steps/s")
+    print(f"{'piste / peer':<52} {b / a:>12.2f}x")
+    print()
+
+
+def main() -> None:
+    p = argparse.ArgumentParser(prog="python -m piste.bench")
+    p.add_argument("--quick", action="store_true", help="short runs (a smoke test, not a measurement)")
+    args = p.parse_args()
+    rounds, steps = (2, 50) if args.quick else (5, 400)
+    vec_env_table(rounds, steps)
+    ppo_table(2048 if args.quick else 16384)
+
+
+if __name__ == "__main__":
+    main()
