@@ -23,6 +23,7 @@ pub fn to_py(e: piste_sim::SimError) -> PyErr {
         E::ActionShape { .. } | E::ActionNotFinite { .. } | E::Buffer { .. } => "ActionError",
         E::Replay { .. } => "ReplayError",
         E::Io { .. } => "PisteIOError",
+        E::Actor { .. } => "CheckpointError",
         E::UnknownModel { .. } | E::Model { .. } | E::MissingName { .. } | E::Invalid(_) => "ConfigError",
     };
     raise(kind, e.to_string())

@@ -3,6 +3,7 @@
 
 use pyo3::prelude::*;
 
+mod actor;
 mod arena;
 mod cli;
 mod engine;
@@ -10,6 +11,7 @@ mod errors;
 
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    actor::register(m)?;
     arena::register(m)?;
     cli::register(m)?;
     engine::register(m)?;

@@ -38,6 +38,10 @@ pub enum SimError {
     /// A replay file that cannot be read or does not belong to these rules.
     #[error("replay {path}: {message}")]
     Replay { path: String, message: String },
+    /// An actor file (an exported checkpoint opponent) that is truncated, altered, foreign or does
+    /// not fit a fencer.
+    #[error("actor file {path}: {message}")]
+    Actor { path: String, message: String },
     /// Reading or writing a file failed.
     #[error("{path}: {source}")]
     Io { path: String, #[source] source: std::io::Error },

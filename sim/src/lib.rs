@@ -3,6 +3,7 @@
 //! writes observations and rewards; a `Batch` steps many matches on a thread pool; replays re-simulate
 //! a match to the bit.
 
+pub mod actor;
 pub mod arena;
 pub mod batch;
 pub mod cli;

@@ -4,6 +4,7 @@
 
 use rand::Rng as _;
 
+use crate::actor;
 use crate::layout::NJ;
 use crate::observation::{OBS_SIZE, QPOS};
 use crate::rng::Rng;
@@ -19,12 +20,30 @@ pub trait Policy: Send + Sync + std::fmt::Debug {
 /// The names of the built-in opponents.
 pub const BUILT_IN: [&str; 4] = ["stationary", "random", "lunge", "retreat"];
 
-/// An opponent by what a user names: a built-in opponent's name. (Every place that takes an
-/// opponent, the command line, the Python APIs and the shared-memory server, resolves it here.)
+/// An opponent by what a user names: a built-in opponent's name, or the path of an actor file (an
+/// exported SB3 checkpoint, see docs/checkpoints.md): one ending in `.piste-actor`, or any file that
+/// starts with the actor magic tag. (Every place that takes an opponent, the command line, the
+/// Python APIs and the shared-memory server, resolves it here.) Each call loads the file afresh;
+/// callers share the returned Arc among their envs.
 pub fn resolve(name: &str) -> Result<std::sync::Arc<dyn Policy>, crate::SimError> {
-    built_in(name).ok_or_else(|| {
-        crate::SimError::Invalid(format!("unknown opponent `{name}`; the built-in opponents are {}", BUILT_IN.join(", ")))
-    })
+    if let Some(p) = built_in(name) {
+        return Ok(p);
+    }
+    let path = std::path::Path::new(name);
+    if name.ends_with(actor::SUFFIX) || actor::has_magic(path) {
+        return Ok(std::sync::Arc::new(actor::ActorPolicy::load(path)?));
+    }
+    if name.ends_with(".zip") && path.is_file() {
+        return Err(crate::SimError::Invalid(format!(
+            "`{name}` is a stable-baselines3 checkpoint; export its actor first with \
+             piste.checkpoint.export_actor (the Python envs and `piste simulate` do this for you)"
+        )));
+    }
+    Err(crate::SimError::Invalid(format!(
+        "unknown opponent `{name}`; the built-in opponents are {}, or give the path of an actor file (*{})",
+        BUILT_IN.join(", "),
+        actor::SUFFIX
+    )))
 }
 
 /// A built-in opponent by name.

@@ -23,5 +23,10 @@ class ConfigError(PisteError, ValueError):
     """A bad argument: an unknown opponent or sport, a zero-sized batch, a bad setting."""
 
 
+class CheckpointError(ConfigError):
+    """A checkpoint opponent that cannot be used: an actor file that is truncated, altered or not an
+    actor file at all, or an SB3 checkpoint whose policy the exporter cannot represent."""
+
+
 class PisteIOError(PisteError, OSError):
     """Reading or writing a file failed."""

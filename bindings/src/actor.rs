@@ -1,0 +1,73 @@
+//! `piste._native.actor_act` and `actor_info`: the engine's own evaluation of an actor file (a
+//! checkpoint opponent, see docs/checkpoints.md) on given observations, so Python can check it
+//! against stable-baselines3's `predict` and inspect a file without stepping a match.
+
+use std::path::PathBuf;
+
+use numpy::{PyArray2, PyReadonlyArray2};
+use piste_sim::actor::ActorPolicy;
+use piste_sim::{NJ, OBS_SIZE};
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use crate::errors::{raise, to_py};
+
+/// The actions the engine's opponent loaded from `path` takes for each row of `obs` (N, 60) float32:
+/// an (N, 10) float64 array. Loads the file afresh, with every check the engine makes.
+#[pyfunction]
+fn actor_act<'py>(py: Python<'py>, path: PathBuf, obs: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let policy = ActorPolicy::load(&path).map_err(to_py)?;
+    let obs: PyReadonlyArray2<'py, f32> = obs.extract().map_err(|_| {
+        let dtype = obs.getattr("dtype").map(|d| d.to_string()).unwrap_or_else(|_| obs.get_type().to_string());
+        raise("ActionError", format!("observations must be a float32 array of shape (N, {OBS_SIZE}); got {dtype}"))
+    })?;
+    let view = obs.as_array();
+    if view.ncols() != OBS_SIZE {
+        return Err(raise("ActionError", format!("observations must have shape (N, {OBS_SIZE}); got {:?}", view.shape())));
+    }
+    let n = view.nrows();
+    let mut out = vec![0.0f64; n * NJ];
+    let mut row = [0.0f32; OBS_SIZE];
+    for (i, o) in view.rows().into_iter().zip(out.chunks_exact_mut(NJ)) {
+        row.iter_mut().zip(i.iter()).for_each(|(r, v)| *r = *v);
+        policy.actor().forward(&row, o);
+    }
+    let arr = numpy::ndarray::Array2::from_shape_vec((n, NJ), out).expect("sized n x NJ");
+    Ok(PyArray2::from_owned_array(py, arr))
+}
+
+/// What an actor file declares: its name as an opponent, sizes, layer kinds, output mode and the
+/// provenance metadata (a dict parsed from its JSON block).
+#[pyfunction]
+fn actor_info<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDict>> {
+    use piste_sim::opponent::Policy as _;
+    let policy = ActorPolicy::load(&path).map_err(to_py)?;
+    let a = policy.actor();
+    let d = PyDict::new(py);
+    d.set_item("name", policy.name())?;
+    d.set_item("obs_dim", a.obs_dim)?;
+    d.set_item("act_dim", a.act_dim)?;
+    let layers: Vec<String> = a
+        .ops
+        .iter()
+        .map(|op| match op {
+            piste_sim::actor::Op::Dense { weights, .. } => format!("dense {}x{}", weights.ncols(), weights.nrows()),
+            other => format!("{other:?}").to_lowercase(),
+        })
+        .collect();
+    d.set_item("layers", layers)?;
+    d.set_item("output", format!("{:?}", a.output).to_lowercase())?;
+    d.set_item("low", a.low.clone())?;
+    d.set_item("high", a.high.clone())?;
+    let json = py.import("json")?;
+    d.set_item("metadata", json.call_method1("loads", (a.metadata_json(),))?)?;
+    Ok(d)
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(actor_act, m)?)?;
+    m.add_function(wrap_pyfunction!(actor_info, m)?)?;
+    m.add("ACTOR_SUFFIX", piste_sim::actor::SUFFIX)?;
+    m.add("ACTOR_FORMAT_VERSION", piste_sim::actor::FORMAT_VERSION)?;
+    Ok(())
+}
