@@ -80,6 +80,14 @@ impl Outcome {
 pub struct Match {
     spec: MatchSpec,
     arena: Arena,
+    /// Everything dynamic besides the physics; a snapshot copies it whole.
+    p: Progress,
+    events: Vec<Event>,
+}
+
+/// A match's dynamic state outside MuJoCo's data.
+#[derive(Debug, Clone)]
+struct Progress {
     referee: Referee,
     seed: u64,
     env_index: u64,
@@ -89,12 +97,11 @@ pub struct Match {
     controls: [[f64; NJ]; 2],
     obs: [[f32; OBS_SIZE]; 2],
     outcome: Outcome,
-    events: Vec<Event>,
 }
 
 impl std::fmt::Debug for Match {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Match").field("sport", &self.spec.model.sport).field("step", &self.step).finish_non_exhaustive()
+        f.debug_struct("Match").field("sport", &self.spec.model.sport).field("step", &self.p.step).finish_non_exhaustive()
     }
 }
 
@@ -107,15 +114,7 @@ pub struct Snapshot {
     warmstart: Vec<f64>,
     ctrl: Vec<f64>,
     time: f64,
-    referee: Referee,
-    seed: u64,
-    env_index: u64,
-    episode: u64,
-    noise_rng: Rng,
-    step: u32,
-    controls: [[f64; NJ]; 2],
-    obs: [[f32; OBS_SIZE]; 2],
-    outcome: Outcome,
+    progress: Progress,
 }
 
 impl Match {
@@ -126,15 +125,17 @@ impl Match {
         let arena = Arena::new(spec.model.clone());
         let mut m = Match {
             arena,
-            referee,
-            seed: 0,
-            env_index: 0,
-            episode: 0,
-            noise_rng: rng::episode_rng(0, 0, 0, Stream::StartNoise),
-            step: 0,
-            controls: [[0.0; NJ]; 2],
-            obs: [[0.0; OBS_SIZE]; 2],
-            outcome: Outcome { verdict, fault: None },
+            p: Progress {
+                referee,
+                seed: 0,
+                env_index: 0,
+                episode: 0,
+                noise_rng: rng::episode_rng(0, 0, 0, Stream::StartNoise),
+                step: 0,
+                controls: [[0.0; NJ]; 2],
+                obs: [[0.0; OBS_SIZE]; 2],
+                outcome: Outcome { verdict, fault: None },
+            },
             events: Vec::with_capacity(16),
             spec,
         };
@@ -149,22 +150,22 @@ impl Match {
     /// Starts episode `episode` of env `env_index` under `seed`: the start pose, fresh noise from that
     /// episode's own generator (never accumulated across resets), the referee back to its initial state.
     pub fn reset_episode(&mut self, seed: u64, env_index: u64, episode: u64) {
-        self.seed = seed;
-        self.env_index = env_index;
-        self.episode = episode;
-        self.noise_rng = rng::episode_rng(seed, env_index, episode, Stream::StartNoise);
+        self.p.seed = seed;
+        self.p.env_index = env_index;
+        self.p.episode = episode;
+        self.p.noise_rng = rng::episode_rng(seed, env_index, episode, Stream::StartNoise);
         self.arena.reset();
         self.on_guard();
-        self.referee.reset();
-        self.step = 0;
-        self.controls = [[0.0; NJ]; 2];
-        self.outcome = Outcome { verdict: self.referee.verdict(), fault: None };
+        self.p.referee.reset();
+        self.p.step = 0;
+        self.p.controls = [[0.0; NJ]; 2];
+        self.p.outcome = Outcome { verdict: self.p.referee.verdict(), fault: None };
         self.write_observations();
     }
 
     /// The next episode of the same env: what an automatic reset does.
     pub fn reset_next(&mut self) {
-        self.reset_episode(self.seed, self.env_index, self.episode + 1);
+        self.reset_episode(self.p.seed, self.p.env_index, self.p.episode + 1);
     }
 
     /// Both fencers to the on-guard pose (every joint at 0, at rest) plus the start noise.
@@ -175,7 +176,7 @@ impl Match {
             let mut v = [0.0; NJ];
             if r > 0.0 {
                 for x in q.iter_mut().chain(v.iter_mut()) {
-                    *x = self.noise_rng.random_range(-r..=r);
+                    *x = self.p.noise_rng.random_range(-r..=r);
                 }
             }
             self.arena.set_joint_state(agent, &q, &v);
@@ -188,11 +189,11 @@ impl Match {
     pub fn step(&mut self, left: &[f64], right: &[f64]) -> Result<&Outcome, SimError> {
         self.check_action("left", left)?;
         self.check_action("right", right)?;
-        if self.outcome.terminated() {
+        if self.p.outcome.terminated() {
             return Err(SimError::Invalid("the episode is over; reset the match before stepping it".into()));
         }
         self.step_unchecked([left, right]);
-        Ok(&self.outcome)
+        Ok(&self.p.outcome)
     }
 
     fn check_action(&self, who: &str, action: &[f64]) -> Result<(), SimError> {
@@ -216,10 +217,10 @@ impl Match {
             let ids = &self.spec.model.layout.fencers[agent];
             for i in 0..NJ {
                 let [lo, hi] = ids.ctrl_range[i];
-                self.controls[agent][i] = action[i].clamp(lo, hi);
+                self.p.controls[agent][i] = action[i].clamp(lo, hi);
             }
         }
-        self.arena.set_controls([&self.controls[0], &self.controls[1]]);
+        self.arena.set_controls([&self.p.controls[0], &self.p.controls[1]]);
         let warnings_before = self.warning_count();
         let mut seen = self.spec.binding.empty_seen();
         let mut fault = None;
@@ -232,17 +233,17 @@ impl Match {
                 break;
             }
         }
-        self.step += 1;
+        self.p.step += 1;
         self.events.clear();
         self.spec.binding.events_into(&seen, &mut self.events);
         let verdict = {
-            let measure = crate::events::Measurements::new(&self.spec.binding, self.arena.data(), &self.controls);
-            self.referee.step(&self.events, Some(&measure))
+            let measure = crate::events::Measurements::new(&self.spec.binding, self.arena.data(), &self.p.controls);
+            self.p.referee.step(&self.events, Some(&measure))
         };
         if verdict.on_guard && !verdict.done && fault.is_none() {
             self.on_guard();
         }
-        self.outcome = Outcome { verdict, fault };
+        self.p.outcome = Outcome { verdict, fault };
         self.write_observations();
     }
 
@@ -260,50 +261,50 @@ impl Match {
     }
 
     fn write_observations(&mut self) {
-        let time = f64::from(self.step) / self.spec.time_limit();
-        let [a, b] = &mut self.obs;
+        let time = f64::from(self.p.step) / self.spec.time_limit();
+        let [a, b] = &mut self.p.obs;
         observation::write(&self.spec.model.mj, self.arena.data(), &self.spec.model.layout, time, [a, b]);
     }
 
     /// A fencer's observation (60 values, its own frame).
     pub fn observation(&self, agent: Agent) -> &[f32; OBS_SIZE] {
-        &self.obs[agent.index()]
+        &self.p.obs[agent.index()]
     }
 
     /// This step's reward of a fencer: its match reward plus its weighted shaped terms.
     pub fn reward(&self, agent: Agent) -> f64 {
-        self.referee.reward(agent)
+        self.p.referee.reward(agent)
     }
 
     /// This step's weighted shaped terms of a fencer, in the rule file's order.
     pub fn term_values(&self, agent: Agent) -> &[f64] {
-        self.referee.term_values(agent)
+        self.p.referee.term_values(agent)
     }
 
     pub fn outcome(&self) -> &Outcome {
-        &self.outcome
+        &self.p.outcome
     }
 
     /// Steps taken in this episode.
     pub fn step_count(&self) -> u32 {
-        self.step
+        self.p.step
     }
 
     pub fn episode(&self) -> u64 {
-        self.episode
+        self.p.episode
     }
 
     pub fn env_index(&self) -> u64 {
-        self.env_index
+        self.p.env_index
     }
 
     pub fn seed(&self) -> u64 {
-        self.seed
+        self.p.seed
     }
 
     /// The controls applied in the last step, after clamping.
     pub fn controls(&self) -> &[[f64; NJ]; 2] {
-        &self.controls
+        &self.p.controls
     }
 
     pub fn arena(&self) -> &Arena {
@@ -328,15 +329,15 @@ impl Match {
         h.f64s(d.act());
         h.f64s(d.qacc_warmstart());
         h.f64s(&[d.ffi().time]);
-        self.referee.hash_state(&mut h);
-        h.write_u128(rng::rng_state(&self.noise_rng));
+        self.p.referee.hash_state(&mut h);
+        h.write_u128(rng::rng_state(&self.p.noise_rng));
         for (_, v) in self.spec.params.iter() {
             h.f64s(&[v]);
         }
-        h.write_u64(self.seed);
-        h.write_u64(self.env_index);
-        h.write_u64(self.episode);
-        h.write_u32(self.step);
+        h.write_u64(self.p.seed);
+        h.write_u64(self.p.env_index);
+        h.write_u64(self.p.episode);
+        h.write_u32(self.p.step);
         h.finish()
     }
 
@@ -355,15 +356,7 @@ impl Match {
             warmstart: d.qacc_warmstart().to_vec(),
             ctrl: d.ctrl().to_vec(),
             time: d.ffi().time,
-            referee: self.referee.clone(),
-            seed: self.seed,
-            env_index: self.env_index,
-            episode: self.episode,
-            noise_rng: self.noise_rng.clone(),
-            step: self.step,
-            controls: self.controls,
-            obs: self.obs,
-            outcome: self.outcome,
+            progress: self.p.clone(),
         }
     }
 
@@ -376,15 +369,7 @@ impl Match {
         d.ctrl_mut().copy_from_slice(&s.ctrl);
         // SAFETY: writing a plain field of this data.
         unsafe { d.ffi_mut().time = s.time };
-        self.referee = s.referee.clone();
-        self.seed = s.seed;
-        self.env_index = s.env_index;
-        self.episode = s.episode;
-        self.noise_rng = s.noise_rng.clone();
-        self.step = s.step;
-        self.controls = s.controls;
-        self.obs = s.obs;
-        self.outcome = s.outcome;
+        self.p = s.progress.clone();
         self.arena.forward();
     }
 }
