@@ -65,6 +65,22 @@ def _noise(value: str) -> float:
     return r
 
 
+def _opponent(value: str) -> str:
+    """A built-in opponent's name, an actor file, or an SB3 `.zip` checkpoint (exported on first use)."""
+    if value in OPPONENTS:
+        return value
+    if not Path(value).is_file():
+        raise argparse.ArgumentTypeError(
+            f"invalid choice: {value!r} (choose from {', '.join(OPPONENTS)}, or give an actor file or .zip checkpoint)"
+        )
+    from piste.checkpoint import resolve_opponent
+
+    try:
+        return resolve_opponent(value)
+    except PisteError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
 def _parser() -> argparse.ArgumentParser:
     p = argparse.ArgumentParser(prog="piste", description="A deterministic physics arena for two-player sports.")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
@@ -79,14 +95,15 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE")
     run.add_argument("--json", action="store_true")
 
-    sim = sub.add_parser("simulate", help="play seeded matches between built-in opponents")
+    sim = sub.add_parser("simulate", help="play seeded matches between built-in or checkpoint opponents")
     sim.add_argument("--rules", type=_rules, default="foil", help=f"a rule file or one of {', '.join(SPORTS)}")
     sim.add_argument("--seed", type=_seed, default=0)
     sim.add_argument("--episodes", type=_positive_int, default=10)
     sim.add_argument("--n-envs", type=_positive_int, default=1)
     sim.add_argument("--threads", type=_positive_int, default=1)
-    sim.add_argument("--left", choices=OPPONENTS, default="random")
-    sim.add_argument("--right", choices=OPPONENTS, default="random")
+    who = f"one of {', '.join(OPPONENTS)}, an actor file, or an SB3 .zip checkpoint"
+    sim.add_argument("--left", type=_opponent, default="random", help=who)
+    sim.add_argument("--right", type=_opponent, default="random", help=who)
     sim.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE")
     sim.add_argument("--random-init", type=_noise, default=0.0, help="start noise U(-r, r) on joint states")
     sim.add_argument("--record", type=Path, metavar="DIR", help="write a replay of every match into DIR")
