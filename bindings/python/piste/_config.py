@@ -1,0 +1,103 @@
+"""The arguments every piste interface shares (rules, params, side, opponent), checked once, in the
+user's terms, before the native engine sees them."""
+
+from __future__ import annotations
+
+import math
+import os
+from collections.abc import Callable, Iterable, Mapping
+from typing import Union
+
+import numpy as np
+from gymnasium import spaces
+
+from piste import _native
+from piste.errors import ConfigError
+from piste.sports import sport_path
+
+OBS_SIZE: int = _native.OBS_SIZE
+ACTION_SIZE: int = _native.ACTION_SIZE
+SIDES = ("left", "right")
+
+#: A batch policy: observations (N, 60) float32 -> actions (N, 10).
+BatchPolicy = Callable[[np.ndarray], np.ndarray]
+#: Who plays the other side: a built-in opponent's name (or whatever else the engine resolves from a
+#: string, such as a checkpoint's path), or a Python callable.
+Opponent = Union[str, "os.PathLike[str]", BatchPolicy]
+Params = Union[Mapping[str, float], Iterable[tuple[str, float]], None]
+
+
+def action_space() -> spaces.Box:
+    """Ten motor controls, each in [-2, 2] (values outside are clamped by the engine)."""
+    return spaces.Box(-2.0, 2.0, (ACTION_SIZE,), np.float32)
+
+
+def observation_space() -> spaces.Box:
+    """Sixty unbounded float32 features, in the fencer's own frame (docs/observation.md)."""
+    return spaces.Box(-np.inf, np.inf, (OBS_SIZE,), np.float32)
+
+
+def rules_path(rules: str | os.PathLike[str]) -> str:
+    return str(sport_path(rules))
+
+
+def params_list(params: Params) -> list[tuple[str, float]]:
+    """Parameter overrides as (name, value) pairs, from a mapping or a sequence of pairs."""
+    if params is None:
+        return []
+    items = params.items() if isinstance(params, Mapping) else params
+    out = []
+    for item in items:
+        try:
+            name, value = item
+        except (TypeError, ValueError):
+            raise ConfigError(f"params must be a mapping of name to number or (name, value) pairs, not {item!r}") from None
+        if not isinstance(name, str):
+            raise ConfigError(f"a parameter's name is a string, not {name!r}")
+        try:
+            v = float(value)
+        except (TypeError, ValueError):
+            raise ConfigError(f"parameter `{name}` must be a number, not {value!r}") from None
+        if not math.isfinite(v):
+            raise ConfigError(f"parameter `{name}` must be finite, not {value!r}")
+        out.append((name, v))
+    return out
+
+
+def check_side(side: str) -> int:
+    """The index of a side in the engine's arrays (0 left, 1 right)."""
+    if side not in SIDES:
+        raise ConfigError(f'side must be "left" or "right", not {side!r}')
+    return SIDES.index(side)
+
+
+def engine_name(opponent: Opponent) -> str:
+    """What the engine is told plays a side: "learner" for a Python callable, else the opponent's name."""
+    if isinstance(opponent, (str, os.PathLike)):
+        return os.fspath(opponent)
+    if callable(opponent):
+        return "learner"
+    raise ConfigError(
+        f"an opponent is a built-in opponent's name ({', '.join(_native.BUILT_IN_OPPONENTS)}), a checkpoint's "
+        f"path, or a callable from observations (N, {OBS_SIZE}) to actions (N, {ACTION_SIZE}); not {opponent!r}"
+    )
+
+
+def random_init_value(random_init: float) -> float:
+    try:
+        r = float(random_init)
+    except (TypeError, ValueError):
+        raise ConfigError(f"random_init must be a number, not {random_init!r}") from None
+    if not (r >= 0.0 and math.isfinite(r)):
+        raise ConfigError(f"random_init must be a finite number >= 0, not {random_init!r}")
+    return r
+
+
+def positive_int(name: str, value: int) -> int:
+    if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
+        raise ConfigError(f"{name} must be a whole number >= 1, not {value!r}")
+    return int(value)
+
+
+def optional_steps(value: int | None) -> int | None:
+    return None if value is None else positive_int("max_episode_steps", value)

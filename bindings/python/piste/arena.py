@@ -1,0 +1,53 @@
+"""`Arena`: the physics alone (no referee, no rewards): raw controls in, joint states out, for model
+authors and physics checks."""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from piste import _native
+from piste._config import rules_path
+
+
+class Arena:
+    """The two fencers of a sport's model in MuJoCo, stepped with raw controls.
+
+    Joint arrays hold 10 values in the canonical order `x_slide`, `y_slide`, `shoulder_pan`,
+    `shoulder_lift`, `shoulder_turn`, `upper_arm_roll`, `elbow_flex`, `forearm_roll`, `wrist_flex`,
+    `wrist_roll`, each fencer in its own joint frame. Nothing here is mirrored or observed: see
+    `piste.FoilEnv` for observations.
+
+    Args:
+        rules: a shipped sport's name or a rule file's path; the arena is the model it names.
+    """
+
+    def __init__(self, rules: str | os.PathLike[str] = "foil") -> None:
+        self._arena = _native.Arena(rules_path(rules))
+
+    def reset(self) -> None:
+        """Back to the initial state: every joint at 0, at rest."""
+        self._arena.reset()
+
+    def step_controls(self, left: np.ndarray, right: np.ndarray) -> None:
+        """One env step: each fencer's 10 controls (clamped to [-2, 2]), held for 5 physics steps of
+        0.01 s. Non-finite values or a wrong length raise `piste.ActionError`."""
+        self._arena.step_controls(left, right)
+
+    def joint_positions(self, agent: str) -> np.ndarray:
+        """`agent`'s ("left" or "right") 10 joint positions (a new float64 array)."""
+        return self._arena.joint_positions(agent)
+
+    def joint_velocities(self, agent: str) -> np.ndarray:
+        """`agent`'s 10 joint velocities (a new float64 array)."""
+        return self._arena.joint_velocities(agent)
+
+    def set_joint_state(self, agent: str, positions: np.ndarray, velocities: np.ndarray) -> None:
+        """Sets `agent`'s 10 joint positions and velocities; the solver's warm start is kept."""
+        self._arena.set_joint_state(agent, positions, velocities)
+
+    @property
+    def xml(self) -> str:
+        """The generated MJCF text of the arena (load it with `mujoco.MjModel.from_xml_string`)."""
+        return self._arena.xml

@@ -1,0 +1,105 @@
+"""Opponents written in Python: a callable from a batch of observations (N, 60) to actions (N, 10).
+
+The engine runs such a side as a learner; before each step the interface calls the callable once per
+distinct callable with the observations of the envs it plays (the opponent side's observations from
+the previous step or reset, in the opponent's own frame) and passes the actions in. Changes of
+opponent, named or Python, take effect at each env's next reset, exactly as in the engine.
+"""
+
+from __future__ import annotations
+
+from collections.abc import Sequence
+
+import numpy as np
+
+from piste import _native
+from piste._config import ACTION_SIZE, BatchPolicy, Opponent, engine_name
+from piste.errors import ActionError
+
+
+def callable_name(policy: BatchPolicy) -> str:
+    """The name a Python opponent gets in every step's info: `python:` and its own name."""
+    name = getattr(policy, "name", None)
+    if not isinstance(name, str):
+        name = getattr(policy, "__qualname__", None) or type(policy).__qualname__
+    return f"python:{name}"
+
+
+class OpponentTable:
+    """Who plays one side of each env: a callable (run here) or None (run inside the engine).
+
+    Args:
+        engine: the native engine.
+        side: the side the opponents play, "left" or "right".
+        opponent: who plays it in every env at the start.
+    """
+
+    def __init__(self, engine: _native.Engine, side: str, opponent: Opponent) -> None:
+        self._engine = engine
+        self._side = side
+        self._index = 0 if side == "left" else 1
+        n = engine.n_envs
+        first = opponent if callable(opponent) and not isinstance(opponent, str) else None
+        self._current: list[BatchPolicy | None] = [first] * n
+        self._pending: dict[int, BatchPolicy | None] = {}
+        # Rows of envs the engine plays are ignored by it; one buffer serves every step.
+        self._actions = np.zeros((n, ACTION_SIZE), np.float64)
+
+    def set(self, opponent: Opponent, envs: Sequence[int]) -> None:
+        """Who plays from each of `envs`' next reset on."""
+        name = engine_name(opponent)
+        for e in envs:
+            self._engine.set_opponent(self._side, name, e)
+        for e in envs:
+            self._pending[e] = None if name != "learner" else opponent  # type: ignore[assignment]
+
+    def started(self, envs: Sequence[int] | np.ndarray) -> None:
+        """`envs` began a new episode: their pending changes apply now (the engine's did too)."""
+        if not self._pending:
+            return
+        for e in envs:
+            e = int(e)
+            if e in self._pending:
+                self._current[e] = self._pending.pop(e)
+
+    @property
+    def any_python(self) -> bool:
+        return any(p is not None for p in self._current)
+
+    def name(self, env: int) -> str:
+        p = self._current[env]
+        return self._engine.opponent_name(self._side, env) if p is None else callable_name(p)
+
+    def actions(self, obs: np.ndarray) -> np.ndarray | None:
+        """This step's actions for the Python-played envs, from `obs` (n, 2, 60) of the last step or
+        reset; None when the engine plays every env."""
+        if not self.any_python:
+            return None
+        mine = obs[:, self._index]
+        groups: dict[int, tuple[BatchPolicy, list[int]]] = {}
+        for e, p in enumerate(self._current):
+            if p is not None:
+                groups.setdefault(id(p), (p, []))[1].append(e)
+        n = len(self._current)
+        for policy, envs in groups.values():
+            # The whole batch is passed as the engine's own view (no copy) when one callable plays it all.
+            batch = mine if len(envs) == n else mine[envs]
+            a = np.asarray(policy(batch))
+            if a.shape != (len(envs), ACTION_SIZE):
+                raise ActionError(
+                    f"the Python opponent {callable_name(policy)} must return actions of shape "
+                    f"({len(envs)}, {ACTION_SIZE}) for observations {batch.shape}; it returned {a.shape}"
+                )
+            if not np.issubdtype(a.dtype, np.floating) and not np.issubdtype(a.dtype, np.integer):
+                raise ActionError(f"the Python opponent {callable_name(policy)} returned {a.dtype} actions, not numbers")
+            if len(envs) == n:
+                self._actions[...] = a
+            else:
+                self._actions[envs] = a
+        return self._actions
+
+    def label_infos(self, infos: list[dict]) -> None:
+        """Writes the Python opponents' names into the step's infos (the engine calls them "learner")."""
+        for e, p in enumerate(self._current):
+            if p is not None:
+                infos[e]["opponent"] = callable_name(p)

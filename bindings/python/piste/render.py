@@ -1,0 +1,88 @@
+"""Pictures of a match with MuJoCo's own Python package: the engine's generated model loaded into a
+`mujoco.MjModel`, posed from the engine's joint positions.
+
+Headless machines render through OSMesa: when there is no display and `MUJOCO_GL` is unset, piste sets
+`MUJOCO_GL=osmesa` on import, before `mujoco` is imported (MuJoCo reads the variable once, at import).
+"""
+
+from __future__ import annotations
+
+import os
+
+import numpy as np
+
+from piste.errors import ConfigError
+
+RENDER_MODES = ("human", "rgb_array")
+#: One env step is 0.05 s of simulated time.
+RENDER_FPS = 20
+
+
+def has_display() -> bool:
+    return bool(os.environ.get("DISPLAY") or os.environ.get("WAYLAND_DISPLAY"))
+
+
+def default_gl() -> None:
+    """OSMesa when there is no display and the user chose no backend."""
+    if not has_display() and "MUJOCO_GL" not in os.environ:
+        os.environ["MUJOCO_GL"] = "osmesa"
+
+
+def check_mode(render_mode: str | None) -> None:
+    if render_mode is not None and render_mode not in RENDER_MODES:
+        raise ConfigError(f"render_mode must be None, \"human\" or \"rgb_array\", not {render_mode!r}")
+    if render_mode == "human" and not has_display():
+        raise ConfigError(
+            'render_mode="human" opens MuJoCo\'s viewer window, and there is no display here (DISPLAY and '
+            'WAYLAND_DISPLAY are unset); use render_mode="rgb_array" for frames on a headless machine'
+        )
+
+
+class MatchRenderer:
+    """Draws one env of an engine, as an RGB frame or in MuJoCo's passive viewer.
+
+    Args:
+        model_xml: the engine's `model_xml`.
+        mode: "rgb_array" or "human".
+        width, height: the frame's size in pixels (rgb_array).
+        camera: a camera of the model: "side" (along the piste, from the side) or "top".
+    """
+
+    def __init__(self, model_xml: str, mode: str, width: int = 640, height: int = 480, camera: str = "side") -> None:
+        import mujoco
+
+        check_mode(mode)
+        self._mujoco = mujoco
+        self.mode = mode
+        self.model = mujoco.MjModel.from_xml_string(model_xml)
+        self.data = mujoco.MjData(self.model)
+        self.camera = camera
+        self._renderer = None
+        self._viewer = None
+        if mode == "rgb_array":
+            self._renderer = mujoco.Renderer(self.model, height=height, width=width)
+
+    def _pose(self, qpos: np.ndarray) -> None:
+        self.data.qpos[:] = qpos
+        self._mujoco.mj_forward(self.model, self.data)
+
+    def render(self, qpos: np.ndarray) -> np.ndarray | None:
+        """An (height, width, 3) uint8 frame in rgb_array mode; in human mode, updates the window."""
+        self._pose(qpos)
+        if self._renderer is not None:
+            self._renderer.update_scene(self.data, camera=self.camera)
+            return self._renderer.render()
+        if self._viewer is None:
+            import mujoco.viewer
+
+            self._viewer = mujoco.viewer.launch_passive(self.model, self.data)
+        self._viewer.sync()
+        return None
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
+        if self._viewer is not None:
+            self._viewer.close()
+            self._viewer = None

@@ -1,0 +1,276 @@
+"""`make_vec_env`: a stable-baselines3 `VecEnv` over the Rust engine's batch, handing out the engine's
+own buffers (no copy per step).
+
+How long a returned array stays valid: the engine writes each step (and each reset) into the next
+slot of a fixed ring of `ring` buffer sets (default 3). The observations, rewards and dones returned
+by step `t` are rewritten by step `t + ring`, and stay unchanged until then. SB3 keeps the previous
+step's observations and dones (`_last_obs`, `_last_episode_starts`) and reads them after the next
+step returns, which any ring of 2 or more keeps intact. Copy an array (`np.copy`) to keep it longer.
+`terminal_observation` in an info is always a copy, owned by the caller.
+"""
+
+from __future__ import annotations
+
+import os
+from collections.abc import Iterable, Sequence
+from typing import Any
+
+import numpy as np
+from stable_baselines3.common.monitor import Monitor
+from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
+
+from piste import _native
+from piste._config import (
+    Opponent,
+    Params,
+    action_space,
+    check_side,
+    engine_name,
+    observation_space,
+    optional_steps,
+    params_list,
+    positive_int,
+    random_init_value,
+    rules_path,
+)
+from piste.errors import ActionError, ConfigError
+from piste.python_opponent import OpponentTable
+
+
+class _EnvHandle:
+    """What `get_attr`, `set_attr` and `env_method` reach for one env of the batch."""
+
+    def __init__(self, vec: PisteVecEnv, env: int) -> None:
+        self._vec = vec
+        self._env = env
+
+    @property
+    def opponent(self) -> str:
+        return self._vec._opponents.name(self._env)
+
+    @property
+    def render_mode(self) -> None:
+        return None
+
+    @property
+    def side(self) -> str:
+        return self._vec.side
+
+    @property
+    def rules(self) -> str:
+        return self._vec.rules
+
+    @property
+    def observation_space(self):  # noqa: ANN201 (a gymnasium space)
+        return self._vec.observation_space
+
+    @property
+    def action_space(self):  # noqa: ANN201
+        return self._vec.action_space
+
+    def set_opponent(self, opponent: Opponent) -> None:
+        self._vec.set_opponent(opponent, env=self._env)
+
+    def state_hash(self) -> int:
+        return self._vec._engine.state_hashes()[self._env]
+
+    def record_next_episode(self, path: str | os.PathLike[str]) -> None:
+        self._vec.record_next_episode(self._env, path)
+
+
+class PisteVecEnv(VecEnv):
+    """`n_envs` matches stepped together by the Rust engine, one fencer of each played by the learner.
+
+    Observations `(n_envs, 60)` float32, rewards `(n_envs,)` float32 and dones `(n_envs,)` bool are
+    views of engine-owned buffers (see the module docs for how long they stay valid); finished envs
+    reset automatically within the step, with `terminal_observation` (a copy of the episode's last
+    observation) and `TimeLimit.truncated` in their info, and `episode` = {"r", "l"} so SB3 logs
+    `ep_rew_mean`. Env `k`'s episode `i` under seed `s` is seeded by (s, k, i): results do not depend
+    on `threads`. Spaces, rewards and episode ends are those of `piste.FoilEnv`.
+
+    Build it with `piste.make_vec_env`.
+    """
+
+    def __init__(
+        self,
+        n_envs: int,
+        threads: int,
+        rules: str | os.PathLike[str] = "foil",
+        side: str = "left",
+        opponent: Opponent = "stationary",
+        seed: int | None = None,
+        params: Params = None,
+        random_init: float = 0.0,
+        max_episode_steps: int | None = None,
+        ring: int = 3,
+    ) -> None:
+        n_envs = positive_int("n_envs", n_envs)
+        threads = positive_int("threads", threads)
+        self._side = check_side(side)
+        self.side = side
+        self.opponent_side = "right" if side == "left" else "left"
+        names = {side: "learner", self.opponent_side: engine_name(opponent)}
+        self.rules = rules_path(rules)
+        self._engine = _native.Engine(
+            self.rules, n_envs, threads, params_list(params), random_init_value(random_init), names["left"],
+            names["right"], optional_steps(max_episode_steps), positive_int("ring", ring),
+        )
+        self._opponents = OpponentTable(self._engine, self.opponent_side, opponent)
+        s = self._side
+        # Every array handed out is made here, once per slot; a step only picks the slot's arrays.
+        self._views = [self._engine.views(k) for k in range(self._engine.ring)]
+        self._obs = [v["obs"][:, s] for v in self._views]
+        self._rewards = [v["rewards"][:, s] for v in self._views]
+        self._dones = [np.zeros(n_envs, dtype=bool) for _ in self._views]
+        self._slot: int | None = None
+        self._actions: np.ndarray | None = None
+        self._next_seed = seed
+        self._closed = False
+        super().__init__(n_envs, observation_space(), action_space())
+
+    # ---- the engine ------------------------------------------------------------------------------
+
+    @property
+    def engine(self) -> _native.Engine:
+        return self._engine
+
+    @property
+    def ring(self) -> int:
+        """Slots in the buffer ring: an array returned by step t is rewritten by step t + ring."""
+        return self._engine.ring
+
+    @property
+    def term_names(self) -> list[str]:
+        return self._engine.term_names
+
+    def state_hashes(self) -> list[int]:
+        """Each env's state hash (a 64-bit digest of its whole dynamic state)."""
+        return self._engine.state_hashes()
+
+    def set_opponent(self, opponent: Opponent, env: int | Iterable[int] | None = None) -> None:
+        """Who plays the other side, from each env's next reset on (never in mid-episode)."""
+        envs = self._get_indices(env)
+        for e in envs:
+            if not 0 <= e < self.num_envs:
+                raise ConfigError(f"env {e} out of range (n_envs = {self.num_envs})")
+        self._opponents.set(opponent, envs)
+
+    def opponents(self) -> list[str]:
+        """The name of who plays the other side in each env now."""
+        return [self._opponents.name(e) for e in range(self.num_envs)]
+
+    def record_next_episode(self, env: int, path: str | os.PathLike[str]) -> None:
+        """Records env `env`'s next episode into a replay file, written when that episode ends."""
+        self._engine.record_next_episode(env, os.fspath(path))
+
+    # ---- VecEnv ----------------------------------------------------------------------------------
+
+    def seed(self, seed: int | None = None) -> Sequence[int | None]:
+        """The seed of the next `reset()`: env k's episode i is then seeded by (seed, k, i)."""
+        if seed is not None and not 0 <= seed < 2**64:
+            raise ConfigError(f"a seed is in [0, 2**64), not {seed}")
+        self._next_seed = seed
+        return [seed] * self.num_envs
+
+    def reset(self) -> np.ndarray:
+        """Every env starts episode 0 of the seed given to `seed()` or `make_vec_env` (once); without
+        one, its next episode (the first time ever, of a seed drawn from entropy)."""
+        self._check_open()
+        seed = self._next_seed
+        if seed is None and self._slot is None:
+            seed = int(np.random.SeedSequence().generate_state(1, np.uint64)[0])
+        self._next_seed = None
+        self._slot = self._engine.reset(seed)
+        self._opponents.started(range(self.num_envs))
+        self.reset_infos = [{"opponent": self._opponents.name(e)} for e in range(self.num_envs)]
+        self._reset_seeds()
+        self._reset_options()
+        return self._obs[self._slot]
+
+    def step_async(self, actions: np.ndarray) -> None:
+        self._actions = actions
+
+    def step_wait(self) -> VecEnvStepReturn:
+        self._check_open()
+        if self._slot is None:
+            raise ConfigError("call reset() before step()")
+        if self._actions is None:
+            raise ConfigError("step_wait() needs a step_async(actions) first")
+        mine = self._actions
+        if not isinstance(mine, np.ndarray):
+            raise ActionError(f"actions must be a numpy array of shape ({self.num_envs}, 10), not {type(mine).__name__}")
+        self._actions = None
+        theirs = self._opponents.actions(self._views[self._slot]["obs"])
+        pair = (mine, theirs) if self._side == 0 else (theirs, mine)
+        k = self._engine.step(*pair)
+        self._slot = k
+        v = self._views[k]
+        dones = self._dones[k]
+        np.logical_or(v["terminated"], v["truncated"], out=dones)
+        infos = self._engine.infos(k, self.side)
+        self._opponents.label_infos(infos)
+        ended = np.flatnonzero(dones)
+        if ended.size:
+            final = v["final_obs"]
+            trunc, term = v["truncated"], v["terminated"]
+            for e in ended:
+                infos[e]["terminal_observation"] = final[e, self._side].copy()
+                infos[e]["TimeLimit.truncated"] = bool(trunc[e]) and not bool(term[e])
+            self._opponents.started(ended)
+        return self._obs[k], self._rewards[k], dones, infos
+
+    def close(self) -> None:
+        self._closed = True
+
+    def _check_open(self) -> None:
+        if self._closed:
+            raise ConfigError("this VecEnv is closed")
+
+    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
+        return [getattr(_EnvHandle(self, e), attr_name) for e in self._get_indices(indices)]
+
+    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
+        if attr_name != "opponent":
+            raise AttributeError(f"piste's envs have one settable attribute, `opponent`; not `{attr_name}`")
+        self.set_opponent(value, env=list(self._get_indices(indices)))
+
+    def env_method(self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any) -> list[Any]:
+        return [getattr(_EnvHandle(self, e), method_name)(*method_args, **method_kwargs) for e in self._get_indices(indices)]
+
+    def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
+        # The engine reports `episode` in the infos as SB3's Monitor does (evaluate_policy relies on
+        # it); there is no other wrapper.
+        return [wrapper_class is Monitor for _ in self._get_indices(indices)]
+
+
+def make_vec_env(
+    n_envs: int,
+    threads: int = 1,
+    rules: str | os.PathLike[str] = "foil",
+    side: str = "left",
+    opponent: Opponent = "stationary",
+    seed: int | None = None,
+    params: Params = None,
+    random_init: float = 0.0,
+    max_episode_steps: int | None = None,
+    ring: int = 3,
+) -> PisteVecEnv:
+    """A stable-baselines3 VecEnv of `n_envs` matches stepped by the Rust engine on `threads` threads.
+
+    Args:
+        n_envs: matches in the batch.
+        threads: engine threads (the GIL is released while they run); results do not depend on it.
+        rules: a shipped sport's name or a rule file's path.
+        side: the learner's side in every env, "left" or "right".
+        opponent: who plays the other side: a built-in opponent's name, a checkpoint's path, or a
+            Python callable from observations (n, 60) float32 to actions (n, 10), called once per step
+            with the opponent side's observations of the previous step (an engine-owned view, valid as
+            the returned observations are).
+        seed: the seed of the first `reset()` (SB3's `seed()` sets the next one).
+        params: overrides of the rule file's parameters, e.g. `{"time_limit": 300}`.
+        random_init: start noise U(-r, r) on every joint position and velocity.
+        max_episode_steps: a step limit from outside the rules; reaching it truncates.
+        ring: buffer sets in the ring (at least 2): an array returned by step t is rewritten by step
+            t + ring.
+    """
+    return PisteVecEnv(n_envs, threads, rules, side, opponent, seed, params, random_init, max_episode_steps, ring)
