@@ -10,7 +10,7 @@ use std::cell::RefCell;
 use std::io::Read as _;
 use std::path::Path;
 
-use nalgebra::{DMatrix, DVector, DVectorView, DVectorViewMut};
+use nalgebra::{DMatrix, DVector};
 use sha2::{Digest, Sha256};
 
 use crate::error::SimError;
@@ -38,8 +38,9 @@ const CHECKSUM_BYTES: usize = 32;
 /// One step of the network, in file order.
 #[derive(Debug, Clone)]
 pub enum Op {
-    /// `y = W x + b`, W of shape (out, in).
-    Dense { weights: DMatrix<f64>, bias: DVector<f64> },
+    /// `y = W x + b`, W of shape (out, in). W stays float32 in memory (its exact stored values, which
+    /// widen to float64 without rounding): half the memory traffic, which bounds a wide layer's cost.
+    Dense { weights: DMatrix<f32>, bias: DVector<f64> },
     Tanh,
     Relu,
     /// `x` if positive, else `slope * x` (torch's LeakyReLU).
@@ -147,7 +148,7 @@ impl Actor {
                     if parameters > MAX_PARAMETERS {
                         return Err(format!("more than {MAX_PARAMETERS} parameters"));
                     }
-                    let w = r.f32s(n_in * n_out, &format!("layer {k}'s weights"))?;
+                    let w = r.f32s_exact(n_in * n_out, &format!("layer {k}'s weights"))?;
                     let b = r.f32s(n_out, &format!("layer {k}'s biases"))?;
                     width = n_out;
                     max_width = max_width.max(n_out);
@@ -223,10 +224,9 @@ impl Actor {
                 match op {
                     Op::Dense { weights, bias } => {
                         let n_out = bias.len();
-                        let x = DVectorView::from_slice(&cur[..width], width);
-                        let mut y = DVectorViewMut::from_slice(&mut next[..n_out], n_out);
-                        y.copy_from(bias);
-                        y.gemv(1.0, weights, &x, 1.0);
+                        let y = &mut next[..n_out];
+                        y.copy_from_slice(bias.as_slice());
+                        dense(weights.as_slice(), &cur[..width], y);
                         std::mem::swap(&mut cur, &mut next);
                         width = n_out;
                     }
@@ -256,6 +256,52 @@ impl Actor {
             }
         })
     }
+}
+
+/// `y += W x` for a column-major (out, in) W: column by column, y += W[:, j] x_j, in float64.
+///
+/// Each y_i is summed in the same order (j = 0, 1, ...) with a separate multiply and add (Rust never
+/// fuses them into an FMA), so the wide AVX2 path gives the same bits as the baseline one: a replay
+/// against a checkpoint does not depend on the machine's vector width.
+fn dense(w: &[f32], x: &[f64], y: &mut [f64]) {
+    #[cfg(target_arch = "x86_64")]
+    {
+        if std::arch::is_x86_feature_detected!("avx2") {
+            // SAFETY: the CPU has AVX2 (checked just above).
+            return unsafe { dense_avx2(w, x, y) };
+        }
+    }
+    dense_portable(w, x, y)
+}
+
+#[inline(always)]
+fn dense_portable(w: &[f32], x: &[f64], y: &mut [f64]) {
+    let n = y.len();
+    // Four columns per pass keep y_i in a register between them; the order of its sums is unchanged.
+    let (blocks, rest) = x.split_at(x.len() - x.len() % 4);
+    for (k, xs) in blocks.chunks_exact(4).enumerate() {
+        let c = &w[4 * k * n..4 * (k + 1) * n];
+        let (c0, c1, c2, c3) = (&c[..n], &c[n..2 * n], &c[2 * n..3 * n], &c[3 * n..]);
+        for i in 0..n {
+            let mut t = y[i];
+            t += f64::from(c0[i]) * xs[0];
+            t += f64::from(c1[i]) * xs[1];
+            t += f64::from(c2[i]) * xs[2];
+            t += f64::from(c3[i]) * xs[3];
+            y[i] = t;
+        }
+    }
+    for (col, xj) in w[blocks.len() * n..].chunks_exact(n).zip(rest) {
+        for (yi, wi) in y.iter_mut().zip(col) {
+            *yi += f64::from(*wi) * xj;
+        }
+    }
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2")]
+unsafe fn dense_avx2(w: &[f32], x: &[f64], y: &mut [f64]) {
+    dense_portable(w, x, y)
 }
 
 fn sigmoid(v: f64) -> f64 {
@@ -307,6 +353,9 @@ impl<'a> Reader<'a> {
         Ok(f64::from(v))
     }
     fn f32s(&mut self, n: usize, what: &str) -> Result<Vec<f64>, String> {
+        Ok(self.f32s_exact(n, what)?.into_iter().map(f64::from).collect())
+    }
+    fn f32s_exact(&mut self, n: usize, what: &str) -> Result<Vec<f32>, String> {
         let at = self.at;
         let bytes = self.take(n * 4, what)?;
         let mut v = Vec::with_capacity(n);
@@ -315,7 +364,7 @@ impl<'a> Reader<'a> {
             if !x.is_finite() {
                 return Err(format!("{what}: value {i} is {x} (at byte {}); values must be finite", at + 4 * i));
             }
-            v.push(f64::from(x));
+            v.push(x);
         }
         Ok(v)
     }
@@ -540,6 +589,29 @@ mod tests {
         let e = crate::opponent::resolve(dir.join("missing.piste-actor").to_str().unwrap()).unwrap_err().to_string();
         assert!(e.contains("missing.piste-actor"), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
+    }
+
+    #[test]
+    fn the_vector_paths_give_the_same_bits_as_a_plain_loop() {
+        use rand::Rng as _;
+        let mut rng = crate::rng::episode_rng(3, 0, 0, crate::rng::Stream::StartNoise);
+        for (n_in, n_out) in [(60, 256), (7, 3), (1, 1), (13, 10), (256, 10)] {
+            let w: Vec<f32> = (0..n_in * n_out).map(|_| rng.random_range(-1.0f32..1.0)).collect();
+            let x: Vec<f64> = (0..n_in).map(|_| rng.random_range(-3.0..3.0)).collect();
+            let b: Vec<f64> = (0..n_out).map(|_| rng.random_range(-1.0..1.0)).collect();
+            let mut plain = b.clone();
+            for (j, xj) in x.iter().enumerate() {
+                for (i, yi) in plain.iter_mut().enumerate() {
+                    *yi += f64::from(w[j * n_out + i]) * xj;
+                }
+            }
+            let (mut fast, mut portable) = (b.clone(), b.clone());
+            dense(&w, &x, &mut fast);
+            dense_portable(&w, &x, &mut portable);
+            let bits = |v: &[f64]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&fast), bits(&plain), "{n_in}x{n_out}");
+            assert_eq!(bits(&portable), bits(&plain), "{n_in}x{n_out}");
+        }
     }
 
     #[test]
