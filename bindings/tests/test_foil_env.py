@@ -2,6 +2,9 @@
 
 from __future__ import annotations
 
+import subprocess
+import sys
+
 import gymnasium as gym
 import numpy as np
 import pytest
@@ -189,3 +192,20 @@ def test_human_mode_without_a_display_says_so(monkeypatch: pytest.MonkeyPatch) -
         piste.FoilEnv(render_mode="human")
     with pytest.raises(piste.ConfigError, match="render_mode"):
         piste.FoilEnv(render_mode="video")
+
+
+def test_rendering_then_training_in_one_process_does_not_crash() -> None:
+    # OSMesa's libLLVM and triton's clash when triton loads second (a segfault when SB3 builds its
+    # policy); piste's rendering loads them in the order that works. A fresh interpreter, so the
+    # order is the one this test sets up.
+    script = (
+        "import piste\n"
+        "from stable_baselines3 import PPO\n"
+        "env = piste.FoilEnv(render_mode='rgb_array', width=64, height=48)\n"
+        "env.reset(seed=0)\n"
+        "assert env.render().shape == (48, 64, 3)\n"
+        "PPO('MlpPolicy', env, n_steps=32, batch_size=16, n_epochs=1, seed=0, device='cpu').learn(32)\n"
+        "print('ok')\n"
+    )
+    proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
+    assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr[-2000:]

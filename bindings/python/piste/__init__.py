@@ -4,20 +4,15 @@ The first sport is foil fencing. The rules of a sport are a text file (see docs/
 written in Rust and runs inside this process.
 """
 
-from piste.render import default_gl
+from piste._native import MUJOCO_VERSION, VERSION as __version__
+from piste.errors import ActionError, ConfigError, PisteError, PisteIOError, ReplayError, RulesError
+from piste.sports import SPORTS, sport_path
+from piste.arena import Arena
+from piste.env import FoilEnv
+from piste.parallel import PisteParallelEnv, parallel_env
+from piste.vec_env import PisteVecEnv, make_vec_env
 
-# Before anything imports mujoco: MuJoCo picks its GL backend once, at import.
-default_gl()
-
-from piste._native import MUJOCO_VERSION, VERSION as __version__  # noqa: E402
-from piste.errors import ActionError, ConfigError, PisteError, PisteIOError, ReplayError, RulesError  # noqa: E402
-from piste.sports import SPORTS, sport_path  # noqa: E402
-from piste.arena import Arena  # noqa: E402
-from piste.env import FoilEnv  # noqa: E402
-from piste.parallel import PisteParallelEnv, parallel_env  # noqa: E402
-from piste.vec_env import PisteVecEnv, make_vec_env  # noqa: E402
-
-import gymnasium as _gym  # noqa: E402
+import gymnasium as _gym
 
 # Bumped whenever a change could change learning results.
 ENV_ID = "piste/Foil-v0"

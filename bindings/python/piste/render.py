@@ -2,12 +2,17 @@
 `mujoco.MjModel`, posed from the engine's joint positions.
 
 Headless machines render through OSMesa: when there is no display and `MUJOCO_GL` is unset, piste sets
-`MUJOCO_GL=osmesa` on import, before `mujoco` is imported (MuJoCo reads the variable once, at import).
+`MUJOCO_GL=osmesa` before it first imports `mujoco` (MuJoCo reads the variable once, at import). It
+does so at the first render, not when piste is imported, because OSMesa carries a hazard (see
+`import_mujoco`) that a process which never renders should not take on.
 """
 
 from __future__ import annotations
 
+import importlib.util
 import os
+import sys
+from types import ModuleType
 
 import numpy as np
 
@@ -26,6 +31,27 @@ def default_gl() -> None:
     """OSMesa when there is no display and the user chose no backend."""
     if not has_display() and "MUJOCO_GL" not in os.environ:
         os.environ["MUJOCO_GL"] = "osmesa"
+
+
+def import_mujoco() -> ModuleType:
+    """The `mujoco` package, imported so that rendering works headless and beside torch.
+
+    OSMesa and Mesa's EGL bring the system's libLLVM into the process's global symbols (PyOpenGL
+    loads them with RTLD_GLOBAL); triton's own LLVM, loaded after that, crashes the process the first
+    time torch imports triton (SB3 does when it builds a policy). Loaded the other way round, the two
+    coexist, so triton, where installed, is loaded first. If `mujoco` is already imported, it is
+    returned as it is: import piste's rendering (or triton) before importing mujoco yourself.
+    """
+    if "mujoco" not in sys.modules:
+        default_gl()
+        if importlib.util.find_spec("triton") is not None:
+            try:
+                import triton  # noqa: F401
+            except Exception:  # noqa: BLE001 (a broken triton is torch's problem, not rendering's)
+                pass
+    import mujoco
+
+    return mujoco
 
 
 def check_mode(render_mode: str | None) -> None:
@@ -49,9 +75,8 @@ class MatchRenderer:
     """
 
     def __init__(self, model_xml: str, mode: str, width: int = 640, height: int = 480, camera: str = "side") -> None:
-        import mujoco
-
         check_mode(mode)
+        mujoco = import_mujoco()
         self._mujoco = mujoco
         self.mode = mode
         self.model = mujoco.MjModel.from_xml_string(model_xml)
@@ -60,7 +85,14 @@ class MatchRenderer:
         self._renderer = None
         self._viewer = None
         if mode == "rgb_array":
-            self._renderer = mujoco.Renderer(self.model, height=height, width=width)
+            try:
+                self._renderer = mujoco.Renderer(self.model, height=height, width=width)
+            except Exception as e:  # noqa: BLE001 (GL context failures come as several types)
+                raise ConfigError(
+                    f"MuJoCo could not open an offscreen GL context ({e}); on a machine without a display, "
+                    "set MUJOCO_GL=osmesa (or egl) before mujoco is imported, or import piste first, which "
+                    f"sets it (MUJOCO_GL is {os.environ.get('MUJOCO_GL')!r} now)"
+                ) from e
 
     def _pose(self, qpos: np.ndarray) -> None:
         self.data.qpos[:] = qpos
