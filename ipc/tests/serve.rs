@@ -1,0 +1,237 @@
+//! The engine process end to end: lockstep against the in-process batch, refused input, separate
+//! names, permissions, a killed engine. Every test runs under a watchdog (the engine child is
+//! killed when the test ends, and a test that takes over its limit aborts the process).
+
+use std::path::PathBuf;
+use std::process::{Child, Command, Stdio};
+use std::sync::atomic::{AtomicU32, Ordering};
+use std::time::{Duration, Instant};
+
+use piste_ipc::protocol::RequestKind;
+use piste_ipc::{Client, ErrorCode, IpcError, Side};
+use piste_sim::{Batch, BatchSpec, Controller, EnvInfo, MatchSpec, NJ, OBS_SIZE, Outputs};
+
+const T: Duration = Duration::from_secs(20);
+
+fn rules() -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../rules/sports/foil.rules")
+}
+
+fn unique(tag: &str) -> String {
+    static N: AtomicU32 = AtomicU32::new(0);
+    format!("t{}-{tag}-{}", std::process::id(), N.fetch_add(1, Ordering::Relaxed))
+}
+
+/// Kills the engine when dropped; aborts the test process if the test outlives `limit`.
+struct Engine {
+    child: Child,
+    _watchdog: std::sync::mpsc::Sender<()>,
+}
+
+impl Engine {
+    fn start(name: &str, n: usize, left: &str, right: &str) -> Engine {
+        let child = Command::new(env!("CARGO_BIN_EXE_piste-engine"))
+            .args(["--rules", rules().to_str().unwrap(), "--name", name, "--n-envs", &n.to_string(), "--threads", "2"])
+            .args(["--seed", "5", "--left", left, "--right", right, "--attach-timeout", "30"])
+            .stdout(Stdio::null())
+            .stderr(Stdio::null())
+            .spawn()
+            .expect("the engine starts");
+        let (tx, rx) = std::sync::mpsc::channel::<()>();
+        std::thread::spawn(move || {
+            if let Err(std::sync::mpsc::RecvTimeoutError::Timeout) = rx.recv_timeout(Duration::from_secs(120)) {
+                eprintln!("watchdog: test ran over 120 s");
+                std::process::abort();
+            }
+        });
+        Engine { child, _watchdog: tx }
+    }
+}
+
+impl Drop for Engine {
+    fn drop(&mut self) {
+        unsafe { libc_kill(self.child.id() as i32, 15) };
+        let start = Instant::now();
+        while start.elapsed() < Duration::from_secs(5) {
+            if let Ok(Some(_)) = self.child.try_wait() {
+                return;
+            }
+            std::thread::sleep(Duration::from_millis(20));
+        }
+        let _ = self.child.kill();
+        let _ = self.child.wait();
+    }
+}
+
+unsafe extern "C" {
+    #[link_name = "kill"]
+    fn libc_kill(pid: i32, sig: i32) -> i32;
+}
+
+fn action(seed: u64, step: u64, env: usize, side: usize, j: usize) -> f64 {
+    let x = (seed ^ (step * 0x9E37_79B9) ^ ((env as u64) << 20) ^ ((side as u64) << 40) ^ ((j as u64) << 48))
+        .wrapping_mul(0x2545_F491_4F6C_DD1D);
+    ((x >> 11) as f64 / (1u64 << 53) as f64) * 5.0 - 2.5 // some beyond the ±2 range: clamped
+}
+
+fn in_process_hashes(n: usize, steps: u64) -> Vec<u64> {
+    let (rules, params) = piste_sim::cli::load_rules(&rules(), &[]).unwrap();
+    let spec = MatchSpec::new(rules, params, 0.0).unwrap();
+    let mut b = Batch::new(BatchSpec {
+        spec,
+        n_envs: n,
+        threads: 1,
+        controllers: [Controller::External, Controller::External],
+        max_episode_steps: None,
+        auto_reset: true,
+    })
+    .unwrap();
+    let t = b.n_terms();
+    let (mut obs, mut fo) = (vec![0f32; n * 2 * OBS_SIZE], vec![0f32; n * 2 * OBS_SIZE]);
+    let (mut r, mut terms) = (vec![0f32; n * 2], vec![0f32; n * 2 * t]);
+    let (mut te, mut tr, mut info) = (vec![0u8; n], vec![0u8; n], vec![EnvInfo::default(); n]);
+    b.reset(11, &mut obs).unwrap();
+    let mut a = vec![0f64; n * 2 * NJ];
+    for s in 1..=steps {
+        for e in 0..n {
+            for side in 0..2 {
+                for j in 0..NJ {
+                    a[e * 2 * NJ + side * NJ + j] = action(11, s, e, side, j);
+                }
+            }
+        }
+        let mut out = Outputs { obs: &mut obs, rewards: &mut r, terminated: &mut te, truncated: &mut tr, final_obs: &mut fo, terms: &mut terms, info: &mut info };
+        b.step(&mut a, &mut out).unwrap();
+    }
+    b.state_hashes()
+}
+
+fn learner(name: String, side: Side, n: usize, steps: u64, slow: bool) -> Vec<u64> {
+    let mut c = Client::connect(&name, side, T, 3).expect("connect");
+    c.reset(Some(11), Some(T)).expect("reset");
+    for s in 1..=steps {
+        if slow {
+            std::thread::sleep(Duration::from_millis(15));
+        }
+        let si = side.index();
+        let req = c
+            .send_step(|a| {
+                for e in 0..n {
+                    for j in 0..NJ {
+                        a[e * NJ + j] = action(11, s, e, si, j);
+                    }
+                }
+            })
+            .unwrap();
+        c.wait_step(req, Some(T)).expect("step");
+        assert_eq!(c.step(), s);
+    }
+    c.state_hashes(Some(T)).unwrap()
+}
+
+#[test]
+fn two_learners_in_lockstep_match_the_in_process_batch() {
+    let name = unique("lockstep");
+    let _e = Engine::start(&name, 3, "learner", "learner");
+    let steps = 60;
+    let (n1, n2) = (name.clone(), name.clone());
+    let left = std::thread::spawn(move || learner(n1, Side::Left, 3, steps, false));
+    let right = std::thread::spawn(move || learner(n2, Side::Right, 3, steps, true));
+    let (l, r) = (left.join().unwrap(), right.join().unwrap());
+    assert_eq!(l, r);
+    assert_eq!(l, in_process_hashes(3, steps));
+}
+
+#[test]
+fn malformed_requests_are_refused_and_step_nothing() {
+    let name = unique("bad");
+    let _e = Engine::start(&name, 2, "learner", "stationary");
+    let mut c = Client::connect(&name, Side::Left, T, 3).unwrap();
+    c.reset(Some(1), Some(T)).unwrap();
+    let before = c.state_hashes(Some(T)).unwrap();
+    let refused = |c: &mut Client, mut h: piste_ipc::protocol::Request, payload: &[f64]| -> ErrorCode {
+        h.request += 1000;
+        let want = h.request;
+        c.send_raw(h, payload).unwrap();
+        match c.wait_reply(want, Some(T)) {
+            Err(IpcError::Refused { code, .. }) => code,
+            other => panic!("expected a refusal, got {:?}", other.map(|s| s.user_header().kind)),
+        }
+    };
+    let good = vec![0.5; 2 * NJ];
+    let mut h = c.header(RequestKind::Step);
+    h.step = 7; // the next step is 1
+    assert_eq!(refused(&mut c, h, &good), ErrorCode::Sequence);
+    let mut h = c.header(RequestKind::Step);
+    h.step = 1;
+    let mut nan = good.clone();
+    nan[13] = f64::NAN;
+    assert_eq!(refused(&mut c, h, &nan), ErrorCode::Action);
+    let mut inf = good.clone();
+    inf[0] = f64::INFINITY;
+    assert_eq!(refused(&mut c, h, &inf), ErrorCode::Action);
+    assert_eq!(refused(&mut c, h, &good[..NJ]), ErrorCode::Malformed);
+    let mut foreign = h;
+    foreign.magic = 0xdead_beef;
+    assert_eq!(refused(&mut c, foreign, &good), ErrorCode::Malformed);
+    let mut odd = h;
+    odd.kind = 99;
+    assert_eq!(refused(&mut c, odd, &good), ErrorCode::Malformed);
+    let mut stranger = h;
+    stranger.value ^= 1; // not the attached learner's node
+    assert_eq!(refused(&mut c, stranger, &good), ErrorCode::Config);
+    assert_eq!(c.state_hashes(Some(T)).unwrap(), before, "nothing was stepped");
+    let req = c.send_step(|a| a.fill(0.5)).unwrap();
+    c.wait_step(req, Some(T)).unwrap();
+    assert_eq!(c.step(), 1);
+    assert_ne!(c.state_hashes(Some(T)).unwrap(), before);
+}
+
+#[test]
+fn engines_with_different_names_never_see_each_other_and_files_are_private() {
+    let (a, b) = (unique("a"), unique("b"));
+    let _ea = Engine::start(&a, 1, "learner", "stationary");
+    let _eb = Engine::start(&b, 2, "learner", "lunge");
+    let ca = Client::connect(&a, Side::Left, T, 3).unwrap();
+    let cb = Client::connect(&b, Side::Left, T, 3).unwrap();
+    assert_eq!((ca.meta().n_envs, cb.meta().n_envs), (1, 2));
+    assert_eq!(cb.meta().players[1], "lunge");
+    // A third name has no engine.
+    let err = Client::connect(&unique("none"), Side::Left, Duration::from_millis(300), 3).unwrap_err();
+    assert!(matches!(err, IpcError::NoEngine { .. }), "{err}");
+    use std::os::unix::fs::PermissionsExt;
+    let mut seen = 0;
+    for dir in ["/dev/shm", "/tmp/iceoryx2", "/tmp/iceoryx2/services", "/tmp/iceoryx2/nodes"] {
+        for e in std::fs::read_dir(dir).unwrap().flatten() {
+            let f = e.file_name().to_string_lossy().into_owned();
+            if f.starts_with(&format!("piste_{a}_")) || f.starts_with(&format!("piste_{b}_")) {
+                let mode = e.metadata().unwrap().permissions().mode();
+                assert_eq!(mode & 0o077, 0, "{dir}/{f} has mode {mode:o}");
+                seen += 1;
+            }
+        }
+    }
+    assert!(seen > 4, "found {seen} files of the two engines");
+}
+
+#[test]
+fn a_killed_engine_is_engine_gone_within_5_s() {
+    let name = unique("gone");
+    let mut e = Engine::start(&name, 1, "learner", "stationary");
+    let mut c = Client::connect(&name, Side::Left, T, 3).unwrap();
+    c.reset(None, Some(T)).unwrap();
+    e.child.kill().unwrap(); // SIGKILL
+    e.child.wait().unwrap();
+    let start = Instant::now();
+    let req = c.send_step(|a| a.fill(0.0)).unwrap();
+    let err = c.wait_step(req, None).map(|_| ()).unwrap_err();
+    assert!(matches!(err, IpcError::EngineGone { .. }), "{err}");
+    assert!(start.elapsed() < Duration::from_secs(5), "{:?}", start.elapsed());
+    drop(c);
+    // A new engine of the same name starts with no manual cleanup and serves.
+    let _e2 = Engine::start(&name, 1, "learner", "stationary");
+    let mut c = Client::connect(&name, Side::Left, T, 3).unwrap();
+    c.reset(Some(3), Some(T)).unwrap();
+    let req = c.send_step(|a| a.fill(0.1)).unwrap();
+    c.wait_step(req, Some(T)).unwrap();
+}
