@@ -1,0 +1,91 @@
+"""Type stubs of piste's native module (Rust, pyo3). Private: the public API is the `piste` package."""
+
+from typing import Any
+
+import numpy as np
+import numpy.typing as npt
+
+OBS_SIZE: int
+ACTION_SIZE: int
+BUILT_IN_OPPONENTS: list[str]
+MUJOCO_VERSION: str
+VERSION: str
+ACTOR_FORMAT_VERSION: int
+ACTOR_SUFFIX: str
+
+_Actions = npt.NDArray[np.float32] | npt.NDArray[np.float64]
+
+class Engine:
+    """A batch of matches stepped in Rust, writing into a ring of `ring` engine-owned buffer sets."""
+
+    def __init__(
+        self,
+        rules: str,
+        n_envs: int,
+        threads: int,
+        params: list[tuple[str, float]],
+        random_init: float,
+        left: str,
+        right: str,
+        max_episode_steps: int | None = None,
+        ring: int = 3,
+        auto_reset: bool = True,
+    ) -> None: ...
+    @property
+    def n_envs(self) -> int: ...
+    @property
+    def ring(self) -> int: ...
+    @property
+    def term_names(self) -> list[str]: ...
+    @property
+    def agent_names(self) -> list[str]: ...
+    @property
+    def rules_hash(self) -> str: ...
+    @property
+    def time_limit(self) -> float: ...
+    @property
+    def model_xml(self) -> str: ...
+    def reset(self, seed: int | None = None) -> int:
+        """Resets every env into the next slot; returns the slot."""
+    def step(self, left: _Actions | None = None, right: _Actions | None = None) -> int:
+        """One step of every env into the next slot; returns the slot."""
+    def views(self, slot: int) -> dict[str, np.ndarray]:
+        """obs (n, 2, 60) f32, final_obs (n, 2, 60) f32, rewards (n, 2) f32, terminated (n,) u8,
+        truncated (n,) u8, terms (n, 2, n_terms) f32: views of the slot's buffers, no copies."""
+    def infos(self, slot: int, side_name: str) -> list[dict[str, Any]]: ...
+    def set_opponent(self, side_name: str, opponent: str, env: int | None = None) -> None: ...
+    def opponent_name(self, side_name: str, env: int) -> str: ...
+    def record_next_episode(self, env: int, path: str) -> None: ...
+    def qpos(self, env: int) -> npt.NDArray[np.float64]: ...
+    def state_hashes(self) -> list[int]: ...
+
+class Arena:
+    """Physics only: raw controls, joint states in the canonical order, no referee."""
+
+    def __init__(self, rules: str) -> None: ...
+    def reset(self) -> None: ...
+    def step_controls(self, left: npt.ArrayLike, right: npt.ArrayLike) -> None: ...
+    def joint_positions(self, agent_name: str) -> npt.NDArray[np.float64]: ...
+    def joint_velocities(self, agent_name: str) -> npt.NDArray[np.float64]: ...
+    def set_joint_state(self, agent_name: str, positions: npt.ArrayLike, velocities: npt.ArrayLike) -> None: ...
+    @property
+    def xml(self) -> str: ...
+
+def rules_check(path: str) -> tuple[str, str, int]: ...
+def rules_run(path: str, events: str, sets: list[str], json: bool) -> tuple[str, str, int]: ...
+def simulate(
+    rules: str,
+    seed: int,
+    episodes: int,
+    n_envs: int,
+    threads: int,
+    left: str,
+    right: str,
+    sets: list[str],
+    record: str | None,
+    json: bool,
+    random_init: float,
+) -> tuple[str, str, int]: ...
+def replay_verify(path: str, rules: str | None = None) -> tuple[str, str, int]: ...
+def actor_act(path: str, obs: npt.NDArray[np.float32]) -> npt.NDArray[np.float64]: ...
+def actor_info(path: str) -> dict[str, Any]: ...
