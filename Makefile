@@ -59,6 +59,7 @@ test-python:
 
 bench: setup
 	cargo bench --quiet -p piste-sim --bench engine
+	$(VENV)/bin/python -m piste.bench
 
 clean:
 	cargo clean
