@@ -7,7 +7,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from piste import _native
+from piste import _native, cli_scenarios
 from piste.errors import PisteError
 from piste.sports import SPORTS, sport_path
 
@@ -116,6 +116,10 @@ def _parser() -> argparse.ArgumentParser:
     verify.add_argument("--rules", type=Path, help="the rule file (default: the path the replay recorded)")
 
     sub.add_parser("demo", help="piste's main job as it stands: seeded matches and their outcome tables")
+    from piste import serve
+
+    serve.add_parser(sub, _rules, _seed, _positive_int, _noise, ", ".join(SPORTS))
+    cli_scenarios.add_parsers(sub)
     return p
 
 
@@ -148,6 +152,12 @@ def main(argv: list[str] | None = None) -> int:
         return _emit(_native.replay_verify(str(args.file), str(args.rules) if args.rules else None))
     if args.command == "demo":
         return demo()
+    if args.command == "serve":
+        from piste import serve
+
+        return serve.main(args)
+    if args.command in cli_scenarios.COMMANDS:
+        return cli_scenarios.main(args)
     return 2
 
 

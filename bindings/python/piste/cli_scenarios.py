@@ -1,0 +1,164 @@
+"""`piste run`, `piste eval` and `piste tournament`: the scenario runner and evaluations on the command line."""
+
+from __future__ import annotations
+
+import argparse
+import json
+import sys
+from pathlib import Path
+
+from piste.errors import PisteError
+
+COMMANDS = ("run", "eval", "tournament")
+
+
+def _scale(value: str) -> float:
+    try:
+        f = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, not {value!r}") from None
+    if not f > 0 or f == float("inf"):
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, not {value}")
+    return f
+
+
+def _count(value: str) -> int:
+    try:
+        n = int(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, not {value!r}") from None
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, not {n}")
+    return n
+
+
+def add_parsers(sub: argparse._SubParsersAction) -> None:
+    run = sub.add_parser("run", help="train and evaluate as a scenario file says (reproducibly)")
+    run.add_argument("scenario", type=Path)
+    run.add_argument("--out", type=Path, help="the run folder (default: a new one under runs/)")
+    run.add_argument("--seed", type=_count, help="overrides the scenario's seed")
+    run.add_argument("--steps-scale", type=_scale, default=1.0, help="multiplies every step and episode count")
+    run.add_argument("--resume", action="store_true", help="continue the run in --out from its last complete checkpoint")
+    run.add_argument("--cell", type=_count, help="run only this cell of the scenario's grid (default: every cell)")
+    run.add_argument("--no-progress", action="store_true", help="no progress bar")
+
+    ev = sub.add_parser("eval", help="seeded matches between two players, from A's view (Tables 2 and 3)")
+    ev.add_argument("a", help="a checkpoint (.zip or actor file) or a built-in opponent")
+    ev.add_argument("b")
+    ev.add_argument("--rules", default="foil", help="a rule file or a sport's name")
+    ev.add_argument("--episodes", type=_count, default=100)
+    ev.add_argument("--seed", type=_count, default=0)
+    ev.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE")
+    ev.add_argument("--random-init", type=float, default=0.0)
+    ev.add_argument("--n-envs", type=_count, default=8)
+    ev.add_argument("--threads", type=_count, default=1)
+    ev.add_argument("--json", action="store_true")
+
+    t = sub.add_parser("tournament", help="a round robin between checkpoints and anchors: cross table and Elo")
+    t.add_argument("players", nargs="+", help="checkpoints (.zip or actor files) or built-in opponents")
+    t.add_argument("--anchors", default="stationary,random,lunge", help="built-in opponents added to the field ('' for none)")
+    t.add_argument("--rules", default="foil")
+    t.add_argument("--episodes", type=_count, default=40, help="episodes per pairing (half on each side)")
+    t.add_argument("--seed", type=_count, default=0)
+    t.add_argument("--out", type=Path, default=Path("tournament"), help="folder for cross_table.csv, ratings.csv, tournament.png")
+    t.add_argument("--json", action="store_true")
+
+
+def _params(sets: list[str]) -> dict[str, float]:
+    out = {}
+    for s in sets:
+        name, eq, value = s.partition("=")
+        if not eq:
+            raise PisteError(f"--set takes NAME=VALUE, not {s!r}")
+        try:
+            out[name.strip()] = float(value)
+        except ValueError:
+            raise PisteError(f"--set {name}: expected a number, not {value!r}") from None
+    return out
+
+
+def main(args: argparse.Namespace) -> int:
+    try:
+        if args.command == "run":
+            return _run(args)
+        if args.command == "eval":
+            return _eval(args)
+        return _tournament(args)
+    except PisteError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 1
+
+
+def _run(args: argparse.Namespace) -> int:
+    from piste.runner import Runner, default_out
+    from piste.scenario import load
+
+    if args.resume:
+        if args.out is None:
+            print("error: --resume needs --out, the run folder to continue", file=sys.stderr)
+            return 2
+        # A resumed run reads its own resolved scenario (run.json), not the file again.
+        sc = load(args.scenario, seed=args.seed, steps_scale=args.steps_scale, cell=args.cell)
+        return _run_cells(args, sc, args.out)
+    sc = load(args.scenario, seed=args.seed, steps_scale=args.steps_scale, cell=args.cell)
+    out = args.out or default_out(sc)
+    return _run_cells(args, sc, out)
+
+
+def _run_cells(args: argparse.Namespace, sc, out: Path) -> int:  # noqa: ANN001 (a Scenario)
+    from piste.evaluation import table
+    from piste.runner import Runner
+    from piste.scenario import load
+
+    cells = [args.cell] if args.cell is not None or len(sc.cells) == 1 else list(range(len(sc.cells)))
+    finals: dict[int, Path] = {}
+    for c in cells:
+        cell_sc = sc if c == sc.cell else load(args.scenario, seed=args.seed, steps_scale=args.steps_scale, cell=c)
+        folder = out if len(sc.cells) == 1 else out / f"cell_{c:03d}"
+        if len(sc.cells) > 1:
+            print(f"grid cell {c} of {len(sc.cells)}: {cell_sc.cells[c]}", file=sys.stderr)
+        result = Runner(cell_sc, folder, progress=not args.no_progress, resume=args.resume).execute()
+        for r in result["evaluations"]:
+            print(f"## {r['name']} ({folder})\n")
+            print(table(r))
+        last = json.loads((folder / "checkpoints" / "manifest.json").read_text())["checkpoints"][-1]
+        finals[c] = folder / "checkpoints" / last["file"]
+    for cx in sc.data.get("cross_evaluation", []):
+        if cx["a"] in finals and cx["b"] in finals:
+            from piste.checkpoints import write_atomically
+            from piste.evaluation import evaluate
+
+            e = sc.data["env"]
+            r = evaluate(str(finals[cx["a"]]), str(finals[cx["b"]]), e["rules"], cx["episodes"], sc.seed,
+                         params=e["params"], random_init=e["random_init"], n_envs=e["n_envs"], threads=e["threads"])
+            write_atomically(out / f"{cx['name']}.json", (json.dumps(r, indent=2) + "\n").encode())
+            write_atomically(out / f"{cx['name']}.txt", table(r).encode())
+            print(f"## {cx['name']}: cell {cx['a']} against cell {cx['b']}\n")
+            print(table(r))
+    print(f"run folder: {out}", file=sys.stderr)
+    return 0
+
+
+def _eval(args: argparse.Namespace) -> int:
+    from piste.evaluation import evaluate, table
+
+    r = evaluate(args.a, args.b, args.rules, args.episodes, args.seed, params=_params(args.sets),
+                 random_init=args.random_init, n_envs=max(1, args.n_envs), threads=max(1, args.threads))
+    if args.json:
+        print(json.dumps(r, indent=2, sort_keys=True))
+    else:
+        print(table(r), end="")
+    return 0
+
+
+def _tournament(args: argparse.Namespace) -> int:
+    from piste.tournament import run_tournament
+
+    anchors = [a for a in args.anchors.split(",") if a.strip()]
+    players = list(dict.fromkeys([*args.players, *anchors]))
+    r = run_tournament(players, args.rules, args.episodes, args.seed, args.out)
+    if args.json:
+        print(json.dumps(r, indent=2, sort_keys=True))
+    else:
+        print(r["text"], end="")
+    return 0

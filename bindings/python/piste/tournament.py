@@ -1,0 +1,100 @@
+"""`piste tournament`: a round robin between players (checkpoints and built-in anchors), the cross table
+of scores, and Elo ratings fitted to the outcomes.
+
+Every pairing plays `episodes` matches, half with each on the left (`piste.evaluation.evaluate`).
+A score counts a win 1, a draw, a timeout or a foul by both 1/2, a loss 0, and a foul as a loss for
+the fencer who committed it (the paper's Table 3 rule); it is computed from the engine's verdicts,
+never from rewards. Ratings are the maximum-likelihood Bradley-Terry strengths on the Elo scale
+(400 * log10), with one virtual draw of each player against a player of the field's mean strength so
+that a perfect score stays finite, and shifted so the field's mean rating is 1000.
+"""
+
+from __future__ import annotations
+
+import csv
+import io
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from piste.checkpoints import write_atomically
+from piste.errors import ConfigError
+from piste.evaluation import evaluate
+
+
+def elo(scores: list[list[float | None]], games: list[list[int]], iterations: int = 2000) -> list[float]:
+    """Bradley-Terry strengths by the MM algorithm (Hunter 2004), on the Elo scale, mean 1000."""
+    n = len(scores)
+    gamma = [1.0] * n
+    for _ in range(iterations):
+        new = []
+        for i in range(n):
+            wins = 0.5  # the virtual draw against the mean player
+            denom = 1.0 / (gamma[i] + 1.0)
+            for j in range(n):
+                if i != j and games[i][j]:
+                    wins += scores[i][j] * games[i][j]
+                    denom += games[i][j] / (gamma[i] + gamma[j])
+            new.append(wins / denom)
+        g = math.exp(sum(math.log(x) for x in new) / n)
+        new = [x / g for x in new]
+        done = max(abs(a - b) for a, b in zip(new, gamma)) < 1e-12
+        gamma = new
+        if done:
+            break
+    r = [400.0 * math.log10(x) for x in gamma]
+    mean = sum(r) / n
+    return [1000.0 + x - mean for x in r]
+
+
+def run_tournament(players: list[str], rules: str, episodes: int, seed: int, out: Path) -> dict[str, Any]:
+    if len(players) < 2:
+        raise ConfigError("a tournament needs at least two players")
+    n = len(players)
+    scores: list[list[float | None]] = [[None] * n for _ in range(n)]
+    games = [[0] * n for _ in range(n)]
+    results = []
+    rules_hash = None
+    for i in range(n):
+        for j in range(i + 1, n):
+            r = evaluate(players[i], players[j], rules, episodes, seed + 1000 * i + j)
+            if rules_hash is None:
+                rules_hash = r["rules_sha256"]
+            assert r["rules_sha256"] == rules_hash
+            scores[i][j] = r["score"]
+            scores[j][i] = 1.0 - r["score"]
+            games[i][j] = games[j][i] = episodes
+            results.append({"a": players[i], "b": players[j], "counts": r["counts"], "score": r["score"]})
+    ratings = elo(scores, games)
+    out.mkdir(parents=True, exist_ok=True)
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["player", *players])
+    for i, p in enumerate(players):
+        w.writerow([p, *("" if s is None else f"{s:.4f}" for s in scores[i])])
+    write_atomically(out / "cross_table.csv", buf.getvalue().encode())
+    order = sorted(range(n), key=lambda i: -ratings[i])
+    buf = io.StringIO()
+    w = csv.writer(buf, lineterminator="\n")
+    w.writerow(["rank", "player", "elo", "mean_score", "rules_sha256"])
+    for rank, i in enumerate(order, 1):
+        mean = sum(s for s in scores[i] if s is not None) / (n - 1)
+        w.writerow([rank, players[i], f"{ratings[i]:.1f}", f"{mean:.4f}", rules_hash])
+    write_atomically(out / "ratings.csv", buf.getvalue().encode())
+    doc = {"players": players, "episodes_per_pairing": episodes, "seed": seed, "rules": rules, "rules_sha256": rules_hash,
+           "scores": scores, "ratings": dict(zip(players, ratings)), "pairings": results}
+    write_atomically(out / "tournament.json", (json.dumps(doc, indent=2) + "\n").encode())
+    from piste.plots import plot_cross_table
+
+    plot_cross_table(players, scores, ratings, out / "tournament.png")
+    width = max(len(p) for p in players)
+    lines = [f"round robin of {n} players, {episodes} episodes per pairing, rules sha256 {rules_hash[:16]}", ""]
+    lines.append(f"{'':<{width}}  " + " ".join(f"{k:>6}" for k in range(1, n + 1)))
+    for i, p in enumerate(players):
+        lines.append(f"{p:<{width}}  " + " ".join("     -" if s is None else f"{s:6.2f}" for s in scores[i]) + f"   ({i + 1})")
+    lines += ["", "rank  elo     player"]
+    lines += [f"{k:>4}  {ratings[i]:6.1f}  {players[i]}" for k, i in enumerate(order, 1)]
+    lines += ["", f"written: {out}/cross_table.csv, ratings.csv, tournament.json, tournament.png", ""]
+    doc["text"] = "\n".join(lines)
+    return doc
