@@ -8,6 +8,7 @@ mod arena;
 mod cli;
 mod engine;
 mod errors;
+mod shm;
 
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -15,6 +16,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     arena::register(m)?;
     cli::register(m)?;
     engine::register(m)?;
+    shm::register(m)?;
     m.add("MUJOCO_VERSION", piste_sim::MUJOCO_VERSION)?;
     m.add("VERSION", env!("CARGO_PKG_VERSION"))?;
     Ok(())

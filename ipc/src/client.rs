@@ -196,12 +196,17 @@ impl Client {
         h.value2 = (id >> 64) as u64;
         h.seed = u64::from(std::process::id());
         let want = h.request;
-        c.send(h, &[])?;
-        let left = deadline.saturating_duration_since(Instant::now()).max(Duration::from_millis(500));
-        let s = c.wait_reply(want, Some(left)).map_err(|e| match e {
-            IpcError::Iceoryx { .. } => no_engine(),
-            other => other,
-        })?;
+        // Sent again until answered: the engine may be starting (or restarting on services this
+        // learner opened before it listened), and a request sent before its subscriber existed is lost.
+        let s = loop {
+            c.send(h, &[])?;
+            match c.wait_reply(want, Some(Duration::from_millis(250))) {
+                Ok(s) => break s,
+                Err(IpcError::Iceoryx { .. }) if Instant::now() < deadline => continue,
+                Err(IpcError::Iceoryx { .. }) => return Err(no_engine()),
+                Err(e) => return Err(e),
+            }
+        };
         let bytes = payload_bytes(&s);
         let meta: Meta = serde_json::from_slice(bytes).map_err(|e| IpcError::Protocol(format!("the engine's description: {e}")))?;
         if meta.protocol != PROTOCOL_VERSION {

@@ -59,3 +59,8 @@ impl From<&ResultLayout> for LayoutMeta {
         }
     }
 }
+
+/// The description as JSON text.
+pub fn to_json(m: &Meta) -> String {
+    serde_json::to_string(m).expect("the description serializes")
+}

@@ -136,6 +136,8 @@ pub struct Server {
     layout: ResultLayout,
     meta: Meta,
     log: Box<dyn FnMut(&str)>,
+    /// A stop decided while serving a request (a dead learner found on a hello, with `exit`).
+    stop: Option<Stop>,
 }
 
 impl std::fmt::Debug for Server {
@@ -303,7 +305,7 @@ impl Server {
             step: 0,
             started: false,
         };
-        Ok(Server { args, config, node, listener: Some(listener), sides, engine, layout, meta, log })
+        Ok(Server { args, config, node, listener: Some(listener), sides, engine, layout, meta, log, stop: None })
     }
 
     /// Serves until a signal, an attach timeout or (if so configured) a learner's death.
@@ -335,6 +337,9 @@ impl Server {
             }
             let _ = listener.try_wait(|_| {});
             self.serve_requests()?;
+            if let Some(stop) = self.stop.take() {
+                break stop;
+            }
             if last_check.elapsed() >= TICK {
                 last_check = Instant::now();
                 if let Some(stop) = self.check_learners() {
@@ -469,6 +474,13 @@ impl Server {
         }
         let id = (u128::from(h.value2) << 64) | u128::from(h.value);
         if kind == RequestKind::Hello {
+            if self.sides[i].learner.is_some_and(|(other, _)| other != id) {
+                // The attached learner may have died since the last check: look now.
+                if let Some(stop) = self.check_learners() {
+                    self.stop = Some(stop);
+                    return Ok(());
+                }
+            }
             if let Some((other, pid)) = self.sides[i].learner {
                 if other != id {
                     return Err((ErrorCode::Config, format!("the {label} side already has a learner (pid {pid})")));

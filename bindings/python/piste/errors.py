@@ -30,3 +30,8 @@ class CheckpointError(ConfigError):
 
 class PisteIOError(PisteError, OSError):
     """Reading or writing a file failed."""
+
+
+class EngineGone(PisteError, ConnectionError):
+    """The `piste serve` engine a learner is attached to stopped or died (or never answered):
+    raised within about a second instead of waiting forever."""

@@ -1,0 +1,68 @@
+"""`piste serve`: start the `piste-engine` binary, which serves a batch of matches to learners in
+other processes through iceoryx2 shared memory (see docs/shm.md and `piste.connect`)."""
+
+from __future__ import annotations
+
+import argparse
+import os
+import shutil
+import sys
+from pathlib import Path
+
+from piste.errors import PisteError
+
+
+def engine_binary() -> str:
+    """The `piste-engine` binary: $PISTE_ENGINE, else the repository's target/release (an editable
+    install, as `make setup` leaves it), else `piste-engine` on PATH."""
+    env = os.environ.get("PISTE_ENGINE")
+    if env:
+        return env
+    repo = Path(__file__).resolve().parents[3] / "target" / "release" / "piste-engine"
+    if repo.is_file():
+        return str(repo)
+    found = shutil.which("piste-engine")
+    if found:
+        return found
+    raise PisteError("the piste-engine binary was not found: run `make setup`, or set PISTE_ENGINE to its path")
+
+
+def add_parser(sub: argparse._SubParsersAction, rules_type, seed_type, positive_int, noise, sports: str) -> None:
+    s = sub.add_parser("serve", help="serve a batch to learners in other processes through shared memory (docs/shm.md)")
+    s.add_argument("--rules", type=rules_type, default="foil", help=f"a rule file or one of {sports}")
+    s.add_argument("--n-envs", type=positive_int, default=1)
+    s.add_argument("--threads", type=positive_int, default=1)
+    s.add_argument("--name", required=True, help="the name learners connect to: piste.connect(NAME)")
+    s.add_argument("--seed", type=seed_type, default=0)
+    s.add_argument("--left", default="learner", help="learner, a built-in opponent or an actor file")
+    s.add_argument("--right", default="stationary", help="learner, a built-in opponent or an actor file")
+    s.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE")
+    s.add_argument("--random-init", type=noise, default=0.0)
+    s.add_argument("--max-episode-steps", type=positive_int)
+    s.add_argument("--attach-timeout", type=noise, default=60.0, help="seconds to wait for each learner side's first learner")
+    s.add_argument("--on-learner-death", choices=("wait", "exit"), default="wait")
+
+
+def argv(args: argparse.Namespace) -> list[str]:
+    a = [engine_binary(), "--rules", str(args.rules), "--n-envs", str(args.n_envs), "--threads", str(args.threads),
+         "--name", args.name, "--seed", str(args.seed), "--left", args.left, "--right", args.right,
+         "--random-init", str(args.random_init), "--attach-timeout", str(args.attach_timeout),
+         "--on-learner-death", args.on_learner_death]
+    for s in args.sets:
+        a += ["--set", s]
+    if args.max_episode_steps:
+        a += ["--max-episode-steps", str(args.max_episode_steps)]
+    return a
+
+
+def main(args: argparse.Namespace) -> int:
+    try:
+        a = argv(args)
+    except PisteError as e:
+        sys.stderr.write(f"error: {e}\n")
+        return 2
+    # The engine replaces this process, so SIGINT and SIGTERM reach it directly.
+    sys.stdout.flush()
+    sys.stderr.flush()
+    os.execv(a[0], a)
+    return 2  # not reached

@@ -1,0 +1,243 @@
+//! `piste._native.ShmClient`: a learner attached to a `piste-engine` process through iceoryx2
+//! shared memory (crate piste-ipc). Results are numpy views of the received samples themselves
+//! (read-only: the engine's memory), kept alive by the client's ring: the arrays of step t stay
+//! valid and unchanged until step t + ring is received. Actions are written straight into a loaned
+//! sample. The GIL is released while waiting.
+
+use std::time::Duration;
+
+use numpy::ndarray::{ArrayView1, ArrayView2};
+use numpy::{PyArray1, PyArray2, PyReadonlyArray2};
+use piste_ipc::{Client, ErrorCode, IpcError, Side};
+use piste_sim::{EnvInfo, NJ, OBS_SIZE};
+use pyo3::prelude::*;
+use pyo3::types::{PyDict, PyList};
+
+use crate::errors::raise;
+
+fn to_py(e: IpcError) -> PyErr {
+    let kind = match &e {
+        IpcError::EngineGone { .. } | IpcError::NoEngine { .. } => "EngineGone",
+        IpcError::Refused { code: ErrorCode::Action | ErrorCode::Malformed | ErrorCode::Sequence, .. } => "ActionError",
+        IpcError::Refused { .. } | IpcError::Config(_) | IpcError::Name { .. } => "ConfigError",
+        IpcError::Sim(_) => "RulesError",
+        IpcError::Iceoryx { .. } | IpcError::Protocol(_) => "PisteError",
+    };
+    raise(kind, e.to_string())
+}
+
+/// The client moves into `Python::detach` and back on the same thread: the closure runs
+/// synchronously on the calling thread, so no other thread ever touches it.
+struct OnThisThread<T>(T);
+// SAFETY: see the type's comment; the value never leaves the thread that owns it.
+unsafe impl<T> Send for OnThisThread<T> {}
+
+fn secs(t: Option<f64>) -> PyResult<Option<Duration>> {
+    match t {
+        None => Ok(None),
+        Some(s) if s.is_finite() && s >= 0.0 => Ok(Some(Duration::from_secs_f64(s))),
+        Some(s) => Err(raise("ConfigError", format!("a timeout is a finite number of seconds >= 0, not {s}"))),
+    }
+}
+
+#[pyclass(module = "piste._native", unsendable)]
+pub struct ShmClient {
+    c: Client,
+    n: usize,
+    /// Whether the latest results are a step's (rewards, flags and infos meaningful).
+    stepped: bool,
+}
+
+#[pymethods]
+impl ShmClient {
+    #[new]
+    #[pyo3(signature = (name, side, timeout=10.0, ring=3))]
+    fn new(py: Python<'_>, name: &str, side: &str, timeout: f64, ring: usize) -> PyResult<ShmClient> {
+        let side = Side::parse(side).map_err(to_py)?;
+        let t = secs(Some(timeout))?.unwrap_or_default();
+        let name = name.to_string();
+        let c = py.detach(move || Client::connect(&name, side, t, ring).map(OnThisThread)).map_err(to_py)?.0;
+        let n = c.meta().n_envs;
+        Ok(ShmClient { c, n, stepped: false })
+    }
+
+    #[getter]
+    fn n_envs(&self) -> usize {
+        self.n
+    }
+
+    /// The engine's description as JSON (sizes, names, players, the payload layout).
+    #[getter]
+    fn meta_json(&self) -> String {
+        serde_json_string(self.c.meta())
+    }
+
+    /// The engine's step counter as of the last reply.
+    #[getter]
+    fn step_count(&self) -> u64 {
+        self.c.step()
+    }
+
+    #[pyo3(signature = (seed=None, timeout=None))]
+    fn reset(&mut self, py: Python<'_>, seed: Option<u64>, timeout: Option<f64>) -> PyResult<()> {
+        let t = secs(timeout)?;
+        let c = OnThisThread(&mut self.c);
+        py.detach(move || {
+            let c = c;
+            c.0.reset(seed, t).map(|_| ())
+        })
+        .map_err(to_py)?;
+        self.stepped = false;
+        Ok(())
+    }
+
+    /// Writes (n_envs, 10) float32 or float64 actions into a loaned sample and sends it; returns
+    /// the request number to pass to `step_recv`.
+    fn step_send(&mut self, actions: &Bound<'_, PyAny>) -> PyResult<u64> {
+        let n = self.n;
+        let shape_err = |what: String| raise("ActionError", format!("actions must be a float32 or float64 array of shape ({n}, {NJ}); got {what}"));
+        if let Ok(a) = actions.extract::<PyReadonlyArray2<'_, f64>>() {
+            let a = a.as_array();
+            if a.shape() != [n, NJ] {
+                return Err(shape_err(format!("shape {:?}", a.shape())));
+            }
+            return self.c.send_step(|dst| fill(dst, &a)).map_err(to_py);
+        }
+        if let Ok(a) = actions.extract::<PyReadonlyArray2<'_, f32>>() {
+            let a = a.as_array();
+            if a.shape() != [n, NJ] {
+                return Err(shape_err(format!("shape {:?}", a.shape())));
+            }
+            return self.c.send_step(|dst| fill(dst, &a)).map_err(to_py);
+        }
+        let dtype = actions.getattr("dtype").map(|d| d.to_string()).unwrap_or_else(|_| actions.get_type().to_string());
+        let shape = actions.getattr("shape").map(|d| d.to_string()).unwrap_or_default();
+        Err(shape_err(format!("{dtype} {shape}")))
+    }
+
+    #[pyo3(signature = (request, timeout=None))]
+    fn step_recv(&mut self, py: Python<'_>, request: u64, timeout: Option<f64>) -> PyResult<()> {
+        let t = secs(timeout)?;
+        let c = OnThisThread(&mut self.c);
+        py.detach(move || {
+            let c = c;
+            c.0.wait_step(request, t).map(|_| ())
+        })
+        .map_err(to_py)?;
+        self.stepped = true;
+        Ok(())
+    }
+
+    /// Read-only views of the latest results, in this learner's frame: obs (n, 60), final_obs
+    /// (n, 60), rewards (n,), terms (n, n_terms) float32; terminated, truncated (n,) uint8.
+    fn views<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyDict>> {
+        let py = slf.py();
+        let this = slf.borrow();
+        let l = *this.c.layout();
+        let bytes = this.c.latest_bytes().ok_or_else(|| raise("ConfigError", "call reset() first".into()))?;
+        let base = bytes.as_ptr();
+        let (n, t) = (l.n_envs, l.n_terms);
+        let owner = slf.clone().into_any();
+        let d = PyDict::new(py);
+        let kw = PyDict::new(py);
+        kw.set_item("write", false)?;
+        // SAFETY: the sample is `l.size` bytes (checked when received), 8-aligned, with 8-aligned
+        // sections (ResultLayout); it stays in the client's ring, and the client stays alive as each
+        // array's base object, so the memory outlives the arrays (its contents change only once
+        // `ring` further results have been received, as documented).
+        unsafe {
+            let f2 = |off: usize, m: usize| ArrayView2::from_shape_ptr((n, m), base.add(off).cast::<f32>());
+            let arrays: [(&str, Bound<'py, PyAny>); 6] = [
+                ("obs", PyArray2::borrow_from_array(&f2(l.obs, OBS_SIZE), owner.clone()).into_any()),
+                ("final_obs", PyArray2::borrow_from_array(&f2(l.final_obs, OBS_SIZE), owner.clone()).into_any()),
+                ("terms", PyArray2::borrow_from_array(&f2(l.terms, t), owner.clone()).into_any()),
+                ("rewards", PyArray1::borrow_from_array(&ArrayView1::from_shape_ptr(n, base.add(l.rewards).cast::<f32>()), owner.clone()).into_any()),
+                ("terminated", PyArray1::borrow_from_array(&ArrayView1::from_shape_ptr(n, base.add(l.terminated)), owner.clone()).into_any()),
+                ("truncated", PyArray1::borrow_from_array(&ArrayView1::from_shape_ptr(n, base.add(l.truncated)), owner).into_any()),
+            ];
+            for (k, a) in arrays {
+                a.call_method("setflags", (), Some(&kw))?;
+                d.set_item(k, a)?;
+            }
+        }
+        Ok(d)
+    }
+
+    /// Per-env info dicts of the latest step, from this learner's view (as the in-process engine's).
+    fn infos<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        let m = self.c.meta();
+        let l = *self.c.layout();
+        let list = PyList::empty(py);
+        let Some(bytes) = self.c.latest_bytes() else { return Ok(list) };
+        let me = self.c.side().index();
+        let f32_at = |off: usize| f32::from_ne_bytes(bytes[off..off + 4].try_into().expect("4 bytes"));
+        for e in 0..self.n {
+            // SAFETY: an EnvInfo is plain repr(C) data; read unaligned from inside the sample.
+            let i: EnvInfo = unsafe { std::ptr::read_unaligned(bytes.as_ptr().add(l.info + e * size_of::<EnvInfo>()).cast()) };
+            let d = PyDict::new(py);
+            if self.stepped {
+                d.set_item("state", m.state_names.get(i.state as usize))?;
+                d.set_item("winner", (i.winner >= 0).then(|| m.agent_names.get(i.winner as usize)).flatten())?;
+                let cause = match i.cause {
+                    -2 => Some("physics_divergence"),
+                    c if c >= 0 => m.cause_names.get(c as usize).map(String::as_str),
+                    _ => None,
+                };
+                d.set_item("cause", cause)?;
+                d.set_item("decided_step", (i.decided_step >= 0).then_some(i.decided_step))?;
+                d.set_item("end_step", (i.end_step >= 0).then_some(i.end_step))?;
+                d.set_item("score", (i.score[0], i.score[1]))?;
+                for (j, name) in m.term_names.iter().enumerate() {
+                    d.set_item(format!("reward_{name}"), f32_at(l.terms + (e * l.n_terms + j) * 4))?;
+                }
+                if bytes[l.terminated + e] != 0 || bytes[l.truncated + e] != 0 {
+                    let ep = PyDict::new(py);
+                    ep.set_item("r", i.episode_return[me])?;
+                    ep.set_item("l", i.episode_length)?;
+                    d.set_item("episode", ep)?;
+                }
+            }
+            d.set_item("opponent", &m.players[1 - me])?;
+            list.append(d)?;
+        }
+        Ok(list)
+    }
+
+    #[pyo3(signature = (timeout=None))]
+    fn state_hashes(&mut self, py: Python<'_>, timeout: Option<f64>) -> PyResult<Vec<u64>> {
+        let t = secs(timeout)?;
+        let c = OnThisThread(&mut self.c);
+        py.detach(move || {
+            let c = c;
+            c.0.state_hashes(t)
+        })
+        .map_err(to_py)
+    }
+
+    /// Who plays this learner's opponent from each env's (or env `env`'s) next reset on.
+    #[pyo3(signature = (opponent, env=None, timeout=None))]
+    fn set_opponent(&mut self, opponent: &str, env: Option<usize>, timeout: Option<f64>) -> PyResult<()> {
+        let t = secs(timeout)?;
+        self.c.set_opponent(opponent, env, t).map_err(to_py)
+    }
+
+    /// Leaves the engine: its side waits for a new learner.
+    fn close(&mut self) {
+        self.c.detach();
+    }
+}
+
+fn fill<T: Copy + Into<f64>>(dst: &mut [f64], a: &numpy::ndarray::ArrayView2<'_, T>) {
+    for (k, v) in a.iter().enumerate() {
+        dst[k] = (*v).into();
+    }
+}
+
+fn serde_json_string(m: &piste_ipc::Meta) -> String {
+    piste_ipc::meta::to_json(m)
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_class::<ShmClient>()?;
+    Ok(())
+}
