@@ -104,7 +104,13 @@ def save_model(model: Any, path: Path) -> str:
 
 def save_state(state: dict[str, Any], path: Path) -> str:
     """Pickles the resume state (RNG states, the runner's position, metrics window) atomically."""
-    data = pickle.dumps(state, protocol=4)
+    buf = io.BytesIO()
+    p = pickle.Pickler(buf, protocol=4)
+    # No memo: an object referenced twice is written twice, so the bytes depend on the values only,
+    # not on which of them happen to be the same object (which differs after a resume).
+    p.fast = True
+    p.dump(state)
+    data = buf.getvalue()
     write_atomically(path, data)
     return sha256_bytes(data)
 

@@ -1,0 +1,262 @@
+"""Scenario files and `piste run`, `piste eval`, `piste tournament` end to end: every shipped scenario
+runs at a tiny scale, bad files get one message listing every problem, runs are bit-reproducible,
+and a run killed with SIGKILL resumes to the same checkpoints."""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import os
+import signal
+import subprocess
+import sys
+import time
+from pathlib import Path
+
+import pytest
+
+from conftest import ROOT, run_piste
+
+SCENARIOS = sorted((ROOT / "scenarios").rglob("*.toml"))
+
+TINY = """
+[scenario]
+name = "tiny"
+seed = 5
+
+[env]
+n_envs = 2
+params = { time_limit = 100, extra_steps = 10 }
+
+[learner]
+policy_net = [16]
+value_net = [16]
+hyperparameters = { n_steps = 64, batch_size = 64, n_epochs = 2 }
+
+[metrics]
+every = 128
+window = 20
+
+[[stage]]
+name = "warmup"
+steps = 768
+opponent = "stationary"
+checkpoint_every = 256
+
+[[stage]]
+name = "selfplay"
+steps = 768
+opponent = { kind = "self", refresh_every = 256 }
+eval_every = 384
+eval_episodes = 4
+eval_against = ["stationary", "stage:warmup"]
+
+[[stage]]
+name = "pool"
+steps = 512
+opponent = { kind = "pool", members = [{ opponent = "stage:warmup", weight = 1.0 }, { opponent = "random", weight = 2.0 }] }
+checkpoint_every = 256
+
+[[evaluation]]
+a = "learner"
+b = "stationary"
+episodes = 4
+"""
+
+
+def piste_proc(*args: str) -> subprocess.Popen[str]:
+    return subprocess.Popen([sys.executable, "-m", "piste.cli", *args], cwd=ROOT, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+
+
+def digests(run: Path) -> dict[str, str]:
+    files = sorted((run / "checkpoints").glob("*.zip")) + sorted((run / "checkpoints").glob("*.state"))
+    out = {f.name: hashlib.sha256(f.read_bytes()).hexdigest() for f in files}
+    out["metrics.csv"] = hashlib.sha256((run / "metrics.csv").read_bytes()).hexdigest()
+    out["evaluations.csv"] = hashlib.sha256((run / "evaluations.csv").read_bytes()).hexdigest()
+    return out
+
+
+@pytest.fixture(scope="module")
+def tiny(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    d = tmp_path_factory.mktemp("tiny")
+    p = d / "tiny.toml"
+    p.write_text(TINY)
+    return p
+
+
+@pytest.fixture(scope="module")
+def tiny_run(tiny: Path) -> Path:
+    out = tiny.parent / "run_a"
+    run_piste("run", str(tiny), "--out", str(out), "--no-progress", check=True)
+    return out
+
+
+def _tiny_scale(path: Path) -> float:
+    from piste.scenario import load
+
+    sc = load(path)
+    total = sum(s["steps"] for s in sc.stages)
+    return min(1.0, 600 / total)
+
+
+@pytest.mark.parametrize("path", SCENARIOS, ids=[str(p.relative_to(ROOT / "scenarios")) for p in SCENARIOS])
+def test_every_shipped_scenario_runs_at_a_tiny_scale(path: Path, tmp_path: Path) -> None:
+    out = tmp_path / "run"
+    proc = run_piste("run", str(path), "--out", str(out), "--steps-scale", f"{_tiny_scale(path):.8f}", "--cell", "0",
+                     "--no-progress")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    manifest = json.loads((out / "checkpoints" / "manifest.json").read_text())
+    assert manifest["checkpoints"] and all(c["rules_sha256"] for c in manifest["checkpoints"])
+    assert (out / "metrics.csv").exists() and (out / "scenario.toml").exists() and (out / "plots" / "metrics.png").exists()
+
+
+def test_the_run_folder_holds_what_the_issue_lists(tiny_run: Path) -> None:
+    for name in ("scenario.toml", "run.json", "metrics.csv", "times.csv", "evaluations.csv", "evaluation.txt",
+                 "checkpoints/manifest.json", "plots/metrics.png", "plots/00_warmup.png", "tb"):
+        assert (tiny_run / name).exists(), name
+    header = (tiny_run / "metrics.csv").read_text().splitlines()[0].split(",")
+    assert "win" in header and "foul_by_opponent" in header and "timeout" in header
+    assert not any("time" in h and h != "timeout" for h in header), header  # no wall clock in metrics
+    rows = (tiny_run / "metrics.csv").read_text().splitlines()[1:]
+    assert rows and int(rows[-1].split(",")[3]) > 0, "episodes must have finished"
+    m = json.loads((tiny_run / "checkpoints" / "manifest.json").read_text())["checkpoints"]
+    assert [c["stage"] for c in m if c["kind"] == "stage_end"] == ["warmup", "selfplay", "pool"]
+    for c in m:
+        assert set(c["versions"]) >= {"piste", "mujoco", "stable_baselines3", "torch"}
+        assert len(c["sha256"]) == 64 and len(c["model_sha256"]) == 64 and len(c["rules_sha256"]) == 64
+    # The self-play opponent took checkpoints as actor files.
+    assert list((tiny_run / "opponents").glob("*.piste-actor"))
+
+
+def test_checkpoints_load_with_sb3(tiny_run: Path) -> None:
+    from stable_baselines3 import PPO
+
+    last = sorted((tiny_run / "checkpoints").glob("*.zip"))[-1]
+    model = PPO.load(last, device="cpu")
+    assert model.num_timesteps > 0
+
+
+def test_the_same_scenario_and_seed_give_the_same_bits(tiny: Path, tiny_run: Path) -> None:
+    out = tiny.parent / "run_b"
+    run_piste("run", str(tiny), "--out", str(out), "--no-progress", check=True)
+    assert digests(out) == digests(tiny_run)
+
+
+def test_a_run_killed_with_sigkill_resumes_to_the_same_bits(tiny: Path, tiny_run: Path) -> None:
+    out = tiny.parent / "run_killed"
+    proc = piste_proc("run", str(tiny), "--out", str(out), "--no-progress")
+    manifest = out / "checkpoints" / "manifest.json"
+    deadline = time.monotonic() + 240
+    killed = False
+    try:
+        while time.monotonic() < deadline and proc.poll() is None:
+            if manifest.exists() and len(json.loads(manifest.read_text() or "{}").get("checkpoints", [])) >= 3:
+                os.kill(proc.pid, signal.SIGKILL)
+                killed = True
+                break
+            time.sleep(0.05)
+    finally:
+        if proc.poll() is None and not killed:
+            proc.kill()
+        proc.wait(timeout=60)
+    assert killed, "the run ended before it could be killed; the test needs a longer scenario"
+    done = len(json.loads(manifest.read_text())["checkpoints"])
+    assert done < len(json.loads((tiny_run / "checkpoints" / "manifest.json").read_text())["checkpoints"])
+    res = run_piste("run", str(tiny), "--out", str(out), "--resume", "--no-progress")
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert digests(out) == digests(tiny_run)
+
+
+def test_a_bad_scenario_lists_every_problem_and_writes_nothing(tmp_path: Path) -> None:
+    bad = tmp_path / "bad.toml"
+    bad.write_text(
+        '[scenario]\nseed = 1\n\n'
+        '[env]\nrules = "nowhere.rules"\nn_envz = 4\n\n'
+        '[learner]\nalgorithm = "PPO"\nhyperparameters = { n_stepz = 64 }\n\n'
+        '[[stage]]\nname = "a"\nsteps = "many"\nopponnet = "stationary"\n\n'
+        '[[stage]]\nname = "b"\nsteps = 100\nopponent = "stage:c"\n\n'
+        '[[stage]]\nname = "c"\nsteps = 100\nopponent = "missing/model.zip"\n'
+    )
+    out = tmp_path / "out"
+    proc = run_piste("run", str(bad), "--out", str(out))
+    assert proc.returncode != 0
+    msg = proc.stderr
+    expected = [
+        (f"{bad}:5: env.rules", "not found"),
+        (f"{bad}:6: env.n_envz", "did you mean `n_envs`?"),
+        (f"{bad}:10: learner.hyperparameters.n_stepz", "did you mean `n_steps`?"),
+        (f"{bad}:14: stage[0].steps", "expected a whole number"),
+        (f"{bad}:15: stage[0].opponnet", "did you mean `opponent`?"),
+        (f"{bad}:12: stage[0]", "missing key `opponent`"),
+        (f"{bad}:20: stage[1].opponent", "has not run yet"),
+        (f"{bad}:25: stage[2].opponent", "not found"),
+    ]
+    for where, what in expected:
+        assert any(where in line and what in line for line in msg.splitlines()), f"{where} ... {what}\n{msg}"
+    assert "8 problems" in msg, msg
+    assert not out.exists()
+
+
+def test_a_stage_that_does_not_exist_gets_a_suggestion(tmp_path: Path) -> None:
+    from piste.scenario import ScenarioError, load
+
+    bad = tmp_path / "s.toml"
+    bad.write_text('[[stage]]\nname = "warmup"\nsteps = 10\nopponent = "random"\n\n'
+                   '[[stage]]\nname = "next"\nsteps = 10\nopponent = { kind = "pool", members = [\n'
+                   '  { opponent = "stage:warmpu", weight = 1 },\n  { opponent = "lunge", weight = -1 },\n] }\n')
+    with pytest.raises(ScenarioError) as e:
+        load(bad)
+    text = str(e.value)
+    assert f"{bad}:10: stage[1].opponent.members[0].opponent: no stage named `warmpu`; did you mean `stage:warmup`?" in text, text
+    assert f"{bad}:11: stage[1].opponent.members[1].weight: expected a weight > 0" in text, text
+
+
+def test_resolved_scenario_fills_every_default(tiny_run: Path) -> None:
+    import tomllib
+
+    data = tomllib.loads((tiny_run / "scenario.toml").read_text())
+    assert data["learner"]["learning_rate"] == 3e-4 and data["learner"]["activation"] == "tanh"
+    assert data["stage"][0]["learner"] == "fresh" and data["stage"][1]["opponent"]["start"] == "learner"
+    assert len(data["env"]["rules_sha256"]) == 64
+
+
+def test_eval_json_counts_from_a_view_and_records_the_rules_hash() -> None:
+    proc = run_piste("eval", "lunge", "stationary", "--episodes", "6", "--json", check=True)
+    r = json.loads(proc.stdout)
+    assert r["episodes"] == 6 and sum(v for k, v in r["counts"].items()) == 6
+    assert r["counts"]["win"] == 6 and r["score"] == 1.0
+    assert [h["a_side"] for h in r["halves"]] == ["left", "right"]
+    assert len(r["rules_sha256"]) == 64
+    table = run_piste("eval", "stationary", "lunge", "--episodes", "4", check=True).stdout
+    assert "foul counts as loss" in table and "lose" in table
+
+
+def test_tournament_writes_cross_table_ratings_and_png(tiny_run: Path, tmp_path: Path) -> None:
+    last = sorted((tiny_run / "checkpoints").glob("*.zip"))[-1]
+    out = tmp_path / "t"
+    proc = run_piste("tournament", str(last), "--anchors", "stationary,lunge", "--episodes", "4", "--out", str(out), check=True)
+    assert "rank" in proc.stdout
+    for name in ("cross_table.csv", "ratings.csv", "tournament.json", "tournament.png"):
+        assert (out / name).exists(), name
+    doc = json.loads((out / "tournament.json").read_text())
+    assert abs(sum(doc["ratings"].values()) / 3 - 1000) < 1e-6
+
+
+def test_outcomes_come_from_the_verdict() -> None:
+    from piste.metrics import classify
+
+    assert classify({"winner": "left", "cause": "touch", "state": "hit(left)"}, "left") == "win"
+    assert classify({"winner": "left", "cause": "touch", "state": "hit(left)"}, "right") == "lose"
+    assert classify({"winner": None, "cause": "foul", "state": "foul(left)"}, "left") == "foul_by_learner"
+    assert classify({"winner": None, "cause": "foul", "state": "foul(left)"}, "right") == "foul_by_opponent"
+    assert classify({"winner": None, "cause": "double_foul", "state": "double_foul"}, "left") == "foul_by_both"
+    assert classify({"winner": None, "cause": "timeout", "state": "timeout"}, "left") == "timeout"
+    assert classify({"winner": None, "cause": "double", "state": "double"}, "left") == "draw"
+
+
+def test_elo_orders_players_by_score() -> None:
+    from piste.tournament import elo
+
+    r = elo([[None, 0.9, 1.0], [0.1, None, 0.7], [0.0, 0.3, None]], [[0, 10, 10], [10, 0, 10], [10, 10, 0]])
+    assert r[0] > r[1] > r[2] and abs(sum(r) / 3 - 1000) < 1e-9
