@@ -72,6 +72,12 @@ impl ShmClient {
         serde_json_string(self.c.meta())
     }
 
+    /// Nanoseconds the engine spent stepping the batch for the latest results (0 after a reset).
+    #[getter]
+    fn last_engine_ns(&self) -> u32 {
+        self.c.latest().map_or(0, |s| s.user_header().engine_ns)
+    }
+
     /// The engine's step counter as of the last reply.
     #[getter]
     fn step_count(&self) -> u64 {

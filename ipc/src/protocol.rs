@@ -20,7 +20,7 @@ use piste_sim::{EnvInfo, NJ, OBS_SIZE};
 /// "PIST" in every header: a sample from a foreign publisher is refused.
 pub const MAGIC: u32 = 0x5453_4950;
 /// Bumped whenever a header or the payload layout changes.
-pub const PROTOCOL_VERSION: u32 = 1;
+pub const PROTOCOL_VERSION: u32 = 2;
 /// Room for an opponent name or path (requests) and an error message (replies).
 pub const TEXT_LEN: usize = 256;
 /// The smallest reply payload a publisher can loan: room for the JSON description of the engine.
@@ -210,7 +210,9 @@ pub struct Reply {
     /// Bytes of the payload used.
     pub len: u64,
     pub text_len: u32,
-    pub _pad: u32,
+    /// Nanoseconds the engine spent in the batch's step for this reply (0 for other replies):
+    /// lets a benchmark take the transport's share of a round trip.
+    pub engine_ns: u32,
     pub text: [u8; TEXT_LEN],
 }
 
@@ -231,7 +233,7 @@ impl Reply {
             step,
             len: 0,
             text_len: 0,
-            _pad: 0,
+            engine_ns: 0,
             text: [0; TEXT_LEN],
         }
     }

@@ -124,6 +124,8 @@ struct Engine {
     /// Steps taken since the engine started.
     step: u64,
     started: bool,
+    /// Nanoseconds of the last batch step.
+    step_ns: u32,
 }
 
 pub struct Server {
@@ -304,6 +306,7 @@ impl Server {
             actions: vec![0.0; n * 2 * NJ],
             step: 0,
             started: false,
+            step_ns: 0,
         };
         Ok(Server { args, config, node, listener: Some(listener), sides, engine, layout, meta, log, stop: None })
     }
@@ -601,7 +604,10 @@ impl Server {
                 terms: &mut e.terms,
                 info: &mut e.info,
             };
-            if let Err(err) = e.batch.step(&mut e.actions, &mut out) {
+            let t0 = Instant::now();
+            let stepped = e.batch.step(&mut e.actions, &mut out);
+            e.step_ns = u32::try_from(t0.elapsed().as_nanos()).unwrap_or(u32::MAX);
+            if let Err(err) = stepped {
                 // Every row was checked on arrival; an error here steps nothing all the same.
                 let msg = err.to_string();
                 for &i in &learners {
@@ -686,6 +692,9 @@ impl Server {
             let h = sample.user_header_mut();
             *h = Reply::new(kind, request, e.step);
             h.len = l.size as u64;
+            if kind == ReplyKind::Step {
+                h.engine_ns = e.step_ns;
+            }
         }
         let buf = sample.payload_mut();
         let (n, t) = (e.n, e.n_terms);

@@ -93,6 +93,98 @@ def ppo_table(steps: int) -> None:
     print()
 
 
+def shm_table(rounds: int, steps: int) -> None:
+    """piste serve + piste.shm.connect against the in-process engine: the transport's round trip
+    (each step's time minus the engine's own step time, which the engine reports), VecEnv throughput,
+    and two learner processes in lockstep against in-process self-play."""
+    import subprocess
+    import sys
+    import textwrap
+    import uuid
+
+    import piste
+    from piste import _native
+    from piste.serve import engine_binary
+    from piste.shm import connect
+
+    foil = str(piste.sport_path("foil"))
+    started: list[subprocess.Popen] = []
+
+    def serve(n: int, threads: int, left: str, right: str) -> str:
+        name = f"bench-{uuid.uuid4().hex[:8]}"
+        started.append(subprocess.Popen(
+            [engine_binary(), "--rules", foil, "--name", name, "--n-envs", str(n), "--threads", str(threads),
+             "--left", left, "--right", right, "--attach-timeout", "60"], stderr=subprocess.DEVNULL))
+        return name
+
+    try:
+        print(f"shared memory (piste serve + piste.shm.connect); medians of {rounds} interleaved rounds of {steps} steps")
+        print(f"{'round trip, transport alone (engine step excluded)':<52} {'p50 us':>10} {'p99 us':>10}")
+        for n in (1, 64):
+            env = connect(serve(n, 1, "learner", "stationary"), timeout=30)
+            env.reset()
+            client = env._client
+            a = np.zeros((n, 10), np.float32)
+            lat = []
+            for _ in range(rounds * steps):
+                t0 = time.perf_counter_ns()
+                env.step(a)
+                lat.append((time.perf_counter_ns() - t0 - client.last_engine_ns) / 1000)
+            env.close()
+            q = np.percentile(lat, [50, 99])
+            print(f"{f'{n} envs':<52} {q[0]:>10.1f} {q[1]:>10.1f}")
+
+        n, threads = 16, 2
+        rng = np.random.default_rng(0)
+        acts = rng.uniform(-2, 2, size=(steps, n, 10)).astype(np.float32)
+        shm = connect(serve(n, threads, "learner", "stationary"), timeout=30)
+        local = piste.make_vec_env(n, threads, rules="foil", opponent="stationary", seed=0)
+        shm.reset()
+        local.reset()
+        res: dict[str, list[float]] = {"connect() VecEnv": [], "in-process VecEnv": []}
+        for _ in range(rounds):
+            res["connect() VecEnv"].append(_rate(shm.step, acts))
+            res["in-process VecEnv"].append(_rate(local.step, acts))
+        shm.close()
+        m = {k: statistics.median(v) for k, v in res.items()}
+        print(f"{f'VecEnv throughput, {n} envs, {threads} threads':<52} {'steps/s':>10} {'ratio':>10}  goal")
+        print(f"{'in-process VecEnv':<52} {m['in-process VecEnv']:>10.0f}")
+        print(f"{'connect() VecEnv':<52} {m['connect() VecEnv']:>10.0f} {m['connect() VecEnv'] / m['in-process VecEnv']:>9.2f}x  >= 0.9x")
+
+        learner = textwrap.dedent("""
+            import sys, time, numpy as np
+            from piste.shm import connect
+            name, side, n, steps = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
+            env = connect(name, side=side, timeout=30)
+            env.reset()
+            a = np.zeros((n, 10), np.float32)
+            t0 = time.perf_counter()
+            for _ in range(steps):
+                env.step(a)
+            print(n * steps / (time.perf_counter() - t0))
+        """)
+        total = rounds * steps
+        name = serve(n, threads, "learner", "learner")
+        ps = [subprocess.Popen([sys.executable, "-c", learner, name, side, str(n), str(total)], stdout=subprocess.PIPE, text=True)
+              for side in ("left", "right")]
+        lockstep = min(float(p.communicate(timeout=600)[0]) for p in ps)
+        engine = _native.Engine(foil, n, threads, [], 0.0, "learner", "learner")
+        engine.reset(0)
+        z = np.zeros((n, 10), np.float32)
+        t0 = time.perf_counter()
+        for _ in range(total):
+            engine.step(z, z)
+        selfplay = n * total / (time.perf_counter() - t0)
+        print(f"{f'self-play, {n} envs, {threads} threads':<52} {'steps/s':>10} {'ratio':>10}")
+        print(f"{'in-process self-play (one process, both sides)':<52} {selfplay:>10.0f}")
+        print(f"{'two learner processes in lockstep':<52} {lockstep:>10.0f} {lockstep / selfplay:>9.2f}x")
+        print()
+    finally:
+        for p in started:
+            p.terminate()
+            p.wait(10)
+
+
 def main() -> None:
     p = argparse.ArgumentParser(prog="python -m piste.bench")
     p.add_argument("--quick", action="store_true", help="short runs (a smoke test, not a measurement)")
@@ -100,6 +192,7 @@ def main() -> None:
     rounds, steps = (2, 50) if args.quick else (5, 400)
     vec_env_table(rounds, steps)
     ppo_table(2048 if args.quick else 16384)
+    shm_table(rounds, steps)
 
 
 if __name__ == "__main__":
