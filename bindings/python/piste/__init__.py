@@ -2,22 +2,50 @@
 
 The first sport is foil fencing. The rules of a sport are a text file (see docs/rules.md); the engine is
 written in Rust and runs inside this process.
+
+The interfaces that need Gymnasium, PettingZoo or stable-baselines3 (and so torch) load on first use,
+so `import piste` and the `piste` command stay quick.
 """
 
-from piste._native import MUJOCO_VERSION, VERSION as __version__
-from piste.errors import ActionError, ConfigError, PisteError, PisteIOError, ReplayError, RulesError
-from piste.sports import SPORTS, sport_path
-from piste.arena import Arena
-from piste.env import FoilEnv
-from piste.parallel import PisteParallelEnv, parallel_env
-from piste.vec_env import PisteVecEnv, make_vec_env
+from __future__ import annotations
+
+import importlib
+from typing import Any
 
 import gymnasium as _gym
+
+from piste._native import MUJOCO_VERSION, VERSION as __version__
+from piste.errors import ActionError, CheckpointError, ConfigError, PisteError, PisteIOError, ReplayError, RulesError
+from piste.sports import SPORTS, sport_path
 
 # Bumped whenever a change could change learning results.
 ENV_ID = "piste/Foil-v0"
 if ENV_ID not in _gym.registry:
     _gym.register(ENV_ID, entry_point="piste.env:FoilEnv")
+
+_LAZY = {
+    "Arena": "piste.arena",
+    "FoilEnv": "piste.env",
+    "PisteParallelEnv": "piste.parallel",
+    "parallel_env": "piste.parallel",
+    "PisteVecEnv": "piste.vec_env",
+    "make_vec_env": "piste.vec_env",
+    "export_actor": "piste.checkpoint",
+}
+
+
+def __getattr__(name: str) -> Any:
+    module = _LAZY.get(name)
+    if module is None:
+        raise AttributeError(f"module 'piste' has no attribute {name!r}")
+    value = getattr(importlib.import_module(module), name)
+    globals()[name] = value
+    return value
+
+
+def __dir__() -> list[str]:
+    return sorted(set(globals()) | set(_LAZY))
+
 
 __all__ = [
     "ENV_ID",
@@ -25,6 +53,7 @@ __all__ = [
     "SPORTS",
     "ActionError",
     "Arena",
+    "CheckpointError",
     "ConfigError",
     "FoilEnv",
     "PisteError",
@@ -34,6 +63,7 @@ __all__ = [
     "ReplayError",
     "RulesError",
     "__version__",
+    "export_actor",
     "make_vec_env",
     "parallel_env",
     "sport_path",

@@ -74,7 +74,10 @@ def check_side(side: str) -> int:
 def engine_name(opponent: Opponent) -> str:
     """What the engine is told plays a side: "learner" for a Python callable, else the opponent's name."""
     if isinstance(opponent, (str, os.PathLike)):
-        return os.fspath(opponent)
+        # An SB3 .zip becomes its exported actor file (exported once, again only when the zip changes).
+        from piste.checkpoint import resolve_opponent
+
+        return resolve_opponent(os.fspath(opponent))
     if callable(opponent):
         return "learner"
     raise ConfigError(
