@@ -185,12 +185,60 @@ def shm_table(rounds: int, steps: int) -> None:
             p.wait(10)
 
 
+def self_play_table(rounds: int, steps: int) -> None:
+    """A checkpoint opponent evaluated in the engine, against the same checkpoint called through SB3's
+    `predict` once per step (the usual way to play an earlier model)."""
+    import tempfile
+    from pathlib import Path
+
+    from stable_baselines3 import PPO
+
+    import piste
+    from piste.checkpoint import export_actor
+
+    n, threads = 16, 2
+    with tempfile.TemporaryDirectory() as tmp:
+        probe = piste.make_vec_env(1, 1, rules="foil", opponent="stationary", seed=0)
+        model = PPO("MlpPolicy", probe, seed=0, device="cpu")
+        probe.close()
+        zip_path = Path(tmp) / "opponent.zip"
+        model.save(zip_path)
+        actor = export_actor(zip_path)
+
+        def predict(obs: np.ndarray) -> np.ndarray:
+            return model.predict(obs, deterministic=True)[0]
+
+        configs = {
+            "1 env: opponent via SB3 predict per step": piste.make_vec_env(1, 1, rules="foil", opponent=predict, seed=0),
+            "1 env: opponent in the engine (exported actor)": piste.make_vec_env(1, 1, rules="foil", opponent=str(actor), seed=0),
+            f"{n} envs: opponent via SB3 predict per step (batched)": piste.make_vec_env(n, threads, rules="foil", opponent=predict, seed=0),
+            f"{n} envs: opponent in the engine (exported actor)": piste.make_vec_env(n, threads, rules="foil", opponent=str(actor), seed=0),
+        }
+        rng = np.random.default_rng(1)
+        acts = {1: rng.uniform(-2, 2, size=(steps * 4, 1, 10)).astype(np.float32), n: rng.uniform(-2, 2, size=(steps, n, 10)).astype(np.float32)}
+        results: dict[str, list[float]] = {k: [] for k in configs}
+        for env in configs.values():
+            env.reset()
+        for _ in range(rounds):
+            for name, env in configs.items():
+                results[name].append(_rate(lambda a, env=env: env.step(a), acts[env.num_envs]))
+        med = {k: statistics.median(v) for k, v in results.items()}
+    names = list(configs)
+    print(f"self-play against a PPO checkpoint (default MlpPolicy, {threads} threads for {n} envs); median of {rounds} interleaved rounds")
+    print(f"{'configuration':<60} {'env steps/s':>12} {'ratio':>8}  goal")
+    for i, name in enumerate(names):
+        ratio = "" if i % 2 == 0 else f"{med[name] / med[names[i - 1]]:.2f}x"
+        print(f"{name:<60} {med[name]:>12.0f} {ratio:>8}  {'>= 10x' if i % 2 else ''}")
+    print()
+
+
 def main() -> None:
     p = argparse.ArgumentParser(prog="python -m piste.bench")
     p.add_argument("--quick", action="store_true", help="short runs (a smoke test, not a measurement)")
     args = p.parse_args()
     rounds, steps = (2, 50) if args.quick else (5, 400)
     vec_env_table(rounds, steps)
+    self_play_table(rounds, steps)
     ppo_table(2048 if args.quick else 16384)
     shm_table(rounds, steps)
 
