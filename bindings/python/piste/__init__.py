@@ -15,7 +15,7 @@ from typing import Any
 import gymnasium as _gym
 
 from piste._native import MUJOCO_VERSION, VERSION as __version__
-from piste.errors import ActionError, CheckpointError, ConfigError, PisteError, PisteIOError, ReplayError, RulesError
+from piste.errors import ActionError, CheckpointError, ConfigError, EngineGone, PisteError, PisteIOError, ReplayError, RulesError
 from piste.sports import SPORTS, sport_path
 
 # Bumped whenever a change could change learning results.
@@ -31,6 +31,7 @@ _LAZY = {
     "PisteVecEnv": "piste.vec_env",
     "make_vec_env": "piste.vec_env",
     "export_actor": "piste.checkpoint",
+    "connect": "piste.shm",
 }
 
 
