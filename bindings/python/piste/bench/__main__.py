@@ -139,17 +139,26 @@ def shm_table(rounds: int, steps: int) -> None:
         acts = rng.uniform(-2, 2, size=(steps, n, 10)).astype(np.float32)
         shm = connect(serve(n, threads, "learner", "stationary"), timeout=30)
         local = piste.make_vec_env(n, threads, rules="foil", opponent="stationary", seed=0)
+        from stable_baselines3.common.vec_env import SubprocVecEnv
+
+        from piste.bench.peer import PeerFoilEnv
+
+        peer = SubprocVecEnv([PeerFoilEnv for _ in range(2)], start_method="forkserver")
         shm.reset()
         local.reset()
-        res: dict[str, list[float]] = {"connect() VecEnv": [], "in-process VecEnv": []}
+        peer.reset()
+        res: dict[str, list[float]] = {"connect() VecEnv": [], "in-process VecEnv": [], "peer": []}
         for _ in range(rounds):
             res["connect() VecEnv"].append(_rate(shm.step, acts))
             res["in-process VecEnv"].append(_rate(local.step, acts))
+            res["peer"].append(_rate(peer.step, acts[:, :2]))
         shm.close()
+        peer.close()
         m = {k: statistics.median(v) for k, v in res.items()}
         print(f"{f'VecEnv throughput, {n} envs, {threads} threads':<52} {'steps/s':>10} {'ratio':>10}  goal")
         print(f"{'in-process VecEnv':<52} {m['in-process VecEnv']:>10.0f}")
         print(f"{'connect() VecEnv':<52} {m['connect() VecEnv']:>10.0f} {m['connect() VecEnv'] / m['in-process VecEnv']:>9.2f}x  >= 0.9x")
+        print(f"{'peer: MujocoEnv in SubprocVecEnv, 2 workers':<52} {m['peer']:>10.0f} {m['connect() VecEnv'] / m['peer']:>9.2f}x  (connect() is; goal >= 5x)")
 
         learner = textwrap.dedent("""
             import sys, time, numpy as np
