@@ -47,7 +47,7 @@ $(NATIVE_STAMP): $(PIP_STAMP) $(MUJOCO_LINK) $(RUST_SOURCES)
 	@touch $@
 
 demo: setup
-	$(VENV)/bin/piste demo
+	$(VENV)/bin/piste run scenarios/quickstart.toml
 
 test: setup test-rust test-python
 

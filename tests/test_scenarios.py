@@ -106,6 +106,8 @@ def test_every_shipped_scenario_runs_at_a_tiny_scale(path: Path, tmp_path: Path)
     proc = run_piste("run", str(path), "--out", str(out), "--steps-scale", f"{_tiny_scale(path):.8f}", "--cell", "0",
                      "--no-progress")
     assert proc.returncode == 0, proc.stdout + proc.stderr
+    if (out / "cell_000").is_dir():
+        out = out / "cell_000"
     manifest = json.loads((out / "checkpoints" / "manifest.json").read_text())
     assert manifest["checkpoints"] and all(c["rules_sha256"] for c in manifest["checkpoints"])
     assert (out / "metrics.csv").exists() and (out / "scenario.toml").exists() and (out / "plots" / "metrics.png").exists()

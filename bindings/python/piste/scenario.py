@@ -41,7 +41,7 @@ NETWORKS = {
 }
 
 #: Hyperparameters that count steps: `--steps-scale` scales them with every other step count.
-SCALED_HYPERPARAMETERS = ("n_steps", "batch_size", "learning_starts")
+SCALED_HYPERPARAMETERS = ("n_steps", "learning_starts")  # batch_size: clamped to the rollout
 
 
 class ScenarioError(ConfigError):
