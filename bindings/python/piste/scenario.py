@@ -598,11 +598,9 @@ def _fill(ck: _Checker, raw: dict[str, Any], path: Path, seed: int | None) -> di
     if rules_hash:
         env["rules_sha256"] = rules_hash
     if env.get("backend") == "shm":
-        import piste
-
-        if not hasattr(piste, "connect"):
-            ck.add(("env", "backend"), "the `shm` backend is not available yet in this piste (no piste.connect); "
-                   "use backend = \"inproc\"")
+        # piste.connect exists (docs/shm.md), but the runner does not drive it yet: refuse rather than
+        # silently run in-process.
+        ck.add(("env", "backend"), "the runner does not drive the `shm` backend yet; use backend = \"inproc\"")
     stages = data["stage"]
     if not stages:
         ck.add(("stage",), "a scenario needs at least one [[stage]]", ())
