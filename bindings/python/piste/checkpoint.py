@@ -29,6 +29,7 @@ from typing import Any
 
 import numpy as np
 
+from piste.checkpoints import write_atomically
 from piste.errors import CheckpointError, PisteIOError
 
 MAGIC = b"PISTEACT"
@@ -269,31 +270,6 @@ def _encode(ops: list[tuple[int, tuple[Any, ...]]], obs_dim: int, low: np.ndarra
     return body + hashlib.sha256(body).digest()
 
 
-def _write_atomically(data: bytes, out: Path) -> None:
-    """A temporary file in the target folder, flushed and synced, then renamed over the target."""
-    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".tmp", dir=out.parent)
-    try:
-        with os.fdopen(fd, "wb") as f:
-            f.write(data)
-            f.flush()
-            os.fsync(f.fileno())
-        os.replace(tmp, out)
-    except BaseException:
-        try:
-            os.unlink(tmp)
-        except OSError:
-            pass
-        raise
-    try:  # make the rename itself durable
-        dfd = os.open(out.parent, os.O_RDONLY)
-        try:
-            os.fsync(dfd)
-        finally:
-            os.close(dfd)
-    except OSError:
-        pass
-
-
 def export_actor(
     zip_path: str | os.PathLike[str], out_path: str | os.PathLike[str] | None = None, *, algorithm: str | None = None
 ) -> Path:
@@ -358,7 +334,7 @@ def export_actor(
     output = _UNSCALE if model.policy.squash_output else _CLIP
     data = _encode(ops, obs_dim, low, high, output, meta)
     try:
-        _write_atomically(data, out)
+        write_atomically(out, data)
     except OSError as e:
         raise PisteIOError(f"{out}: {e.strerror or e}") from e
     return out

@@ -7,7 +7,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from piste import _native, cli_scenarios
+from piste import _native, argtypes, cli_scenarios
 from piste.errors import PisteError
 from piste.sports import SPORTS, sport_path
 
@@ -29,40 +29,6 @@ def _rules(value: str) -> Path:
         return sport_path(value)
     except PisteError as e:
         raise argparse.ArgumentTypeError(str(e)) from None
-
-
-def _non_negative_int(value: str) -> int:
-    try:
-        n = int(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, not {value!r}") from None
-    if n < 0:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, not {n}")
-    return n
-
-
-def _positive_int(value: str) -> int:
-    n = _non_negative_int(value)
-    if n == 0:
-        raise argparse.ArgumentTypeError("expected a number >= 1, not 0")
-    return n
-
-
-def _seed(value: str) -> int:
-    n = _non_negative_int(value)
-    if n >= 2**64:
-        raise argparse.ArgumentTypeError(f"a seed is below 2**64, not {n}")
-    return n
-
-
-def _noise(value: str) -> float:
-    try:
-        r = float(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, not {value!r}") from None
-    if not (r >= 0.0 and r < float("inf")):
-        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, not {value}")
-    return r
 
 
 def _opponent(value: str) -> str:
@@ -97,15 +63,15 @@ def _parser() -> argparse.ArgumentParser:
 
     sim = sub.add_parser("simulate", help="play seeded matches between built-in or checkpoint opponents")
     sim.add_argument("--rules", type=_rules, default="foil", help=f"a rule file or one of {', '.join(SPORTS)}")
-    sim.add_argument("--seed", type=_seed, default=0)
-    sim.add_argument("--episodes", type=_positive_int, default=10)
-    sim.add_argument("--n-envs", type=_positive_int, default=1)
-    sim.add_argument("--threads", type=_positive_int, default=1)
+    sim.add_argument("--seed", type=argtypes.seed, default=0)
+    sim.add_argument("--episodes", type=argtypes.positive_int, default=10)
+    sim.add_argument("--n-envs", type=argtypes.positive_int, default=1)
+    sim.add_argument("--threads", type=argtypes.positive_int, default=1)
     who = f"one of {', '.join(OPPONENTS)}, an actor file, or an SB3 .zip checkpoint"
     sim.add_argument("--left", type=_opponent, default="random", help=who)
     sim.add_argument("--right", type=_opponent, default="random", help=who)
     sim.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE")
-    sim.add_argument("--random-init", type=_noise, default=0.0, help="start noise U(-r, r) on joint states")
+    sim.add_argument("--random-init", type=argtypes.non_negative_float, default=0.0, help="start noise U(-r, r) on joint states")
     sim.add_argument("--record", type=Path, metavar="DIR", help="write a replay of every match into DIR")
     sim.add_argument("--json", action="store_true")
 
@@ -118,7 +84,7 @@ def _parser() -> argparse.ArgumentParser:
     sub.add_parser("demo", help="piste's main job as it stands: seeded matches and their outcome tables")
     from piste import serve
 
-    serve.add_parser(sub, _rules, _seed, _positive_int, _noise, ", ".join(SPORTS))
+    serve.add_parser(sub, _rules, ", ".join(SPORTS))
     cli_scenarios.add_parsers(sub)
     return p
 

@@ -7,59 +7,40 @@ import json
 import sys
 from pathlib import Path
 
+from piste import argtypes
 from piste.errors import PisteError
 
 COMMANDS = ("run", "eval", "tournament")
-
-
-def _scale(value: str) -> float:
-    try:
-        f = float(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, not {value!r}") from None
-    if not f > 0 or f == float("inf"):
-        raise argparse.ArgumentTypeError(f"expected a finite number > 0, not {value}")
-    return f
-
-
-def _count(value: str) -> int:
-    try:
-        n = int(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, not {value!r}") from None
-    if n < 0:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, not {n}")
-    return n
 
 
 def add_parsers(sub: argparse._SubParsersAction) -> None:
     run = sub.add_parser("run", help="train and evaluate as a scenario file says (reproducibly)")
     run.add_argument("scenario", type=Path)
     run.add_argument("--out", type=Path, help="the run folder (default: a new one under runs/)")
-    run.add_argument("--seed", type=_count, help="overrides the scenario's seed")
-    run.add_argument("--steps-scale", type=_scale, default=1.0, help="multiplies every step and episode count")
+    run.add_argument("--seed", type=argtypes.non_negative_int, help="overrides the scenario's seed")
+    run.add_argument("--steps-scale", type=argtypes.positive_float, default=1.0, help="multiplies every step and episode count")
     run.add_argument("--resume", action="store_true", help="continue the run in --out from its last complete checkpoint")
-    run.add_argument("--cell", type=_count, help="run only this cell of the scenario's grid (default: every cell)")
+    run.add_argument("--cell", type=argtypes.non_negative_int, help="run only this cell of the scenario's grid (default: every cell)")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
 
     ev = sub.add_parser("eval", help="seeded matches between two players, from A's view (Tables 2 and 3)")
     ev.add_argument("a", help="a checkpoint (.zip or actor file) or a built-in opponent")
     ev.add_argument("b")
     ev.add_argument("--rules", default="foil", help="a rule file or a sport's name")
-    ev.add_argument("--episodes", type=_count, default=100)
-    ev.add_argument("--seed", type=_count, default=0)
+    ev.add_argument("--episodes", type=argtypes.non_negative_int, default=100)
+    ev.add_argument("--seed", type=argtypes.non_negative_int, default=0)
     ev.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE")
     ev.add_argument("--random-init", type=float, default=0.0)
-    ev.add_argument("--n-envs", type=_count, default=8)
-    ev.add_argument("--threads", type=_count, default=1)
+    ev.add_argument("--n-envs", type=argtypes.non_negative_int, default=8)
+    ev.add_argument("--threads", type=argtypes.non_negative_int, default=1)
     ev.add_argument("--json", action="store_true")
 
     t = sub.add_parser("tournament", help="a round robin between checkpoints and anchors: cross table and Elo")
     t.add_argument("players", nargs="+", help="checkpoints (.zip or actor files) or built-in opponents")
     t.add_argument("--anchors", default="stationary,random,lunge", help="built-in opponents added to the field ('' for none)")
     t.add_argument("--rules", default="foil")
-    t.add_argument("--episodes", type=_count, default=40, help="episodes per pairing (half on each side)")
-    t.add_argument("--seed", type=_count, default=0)
+    t.add_argument("--episodes", type=argtypes.non_negative_int, default=40, help="episodes per pairing (half on each side)")
+    t.add_argument("--seed", type=argtypes.non_negative_int, default=0)
     t.add_argument("--out", type=Path, default=Path("tournament"), help="folder for cross_table.csv, ratings.csv, tournament.png")
     t.add_argument("--json", action="store_true")
 

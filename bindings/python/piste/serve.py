@@ -9,6 +9,8 @@ import shutil
 import sys
 from pathlib import Path
 
+from piste import argtypes
+
 from piste.errors import PisteError
 
 
@@ -27,19 +29,19 @@ def engine_binary() -> str:
     raise PisteError("the piste-engine binary was not found: run `make setup`, or set PISTE_ENGINE to its path")
 
 
-def add_parser(sub: argparse._SubParsersAction, rules_type, seed_type, positive_int, noise, sports: str) -> None:
+def add_parser(sub: argparse._SubParsersAction, rules_type, sports: str) -> None:  # noqa: ANN001 (an argparse type)
     s = sub.add_parser("serve", help="serve a batch to learners in other processes through shared memory (docs/shm.md)")
     s.add_argument("--rules", type=rules_type, default="foil", help=f"a rule file or one of {sports}")
-    s.add_argument("--n-envs", type=positive_int, default=1)
-    s.add_argument("--threads", type=positive_int, default=1)
+    s.add_argument("--n-envs", type=argtypes.positive_int, default=1)
+    s.add_argument("--threads", type=argtypes.positive_int, default=1)
     s.add_argument("--name", required=True, help="the name learners connect to: piste.connect(NAME)")
-    s.add_argument("--seed", type=seed_type, default=0)
+    s.add_argument("--seed", type=argtypes.seed, default=0)
     s.add_argument("--left", default="learner", help="learner, a built-in opponent or an actor file")
     s.add_argument("--right", default="stationary", help="learner, a built-in opponent or an actor file")
     s.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE")
-    s.add_argument("--random-init", type=noise, default=0.0)
-    s.add_argument("--max-episode-steps", type=positive_int)
-    s.add_argument("--attach-timeout", type=noise, default=60.0, help="seconds to wait for each learner side's first learner")
+    s.add_argument("--random-init", type=argtypes.non_negative_float, default=0.0)
+    s.add_argument("--max-episode-steps", type=argtypes.positive_int)
+    s.add_argument("--attach-timeout", type=argtypes.non_negative_float, default=60.0, help="seconds to wait for each learner side's first learner")
     s.add_argument("--on-learner-death", choices=("wait", "exit"), default="wait")
 
 

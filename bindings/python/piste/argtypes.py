@@ -1,0 +1,53 @@
+"""Argument types shared by the `piste` subcommands: each turns a command-line value into a checked
+number or says, in argparse's words, what is wrong with it."""
+
+from __future__ import annotations
+
+import argparse
+import math
+
+
+def non_negative_int(value: str) -> int:
+    try:
+        n = int(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, not {value!r}") from None
+    if n < 0:
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, not {n}")
+    return n
+
+
+def positive_int(value: str) -> int:
+    n = non_negative_int(value)
+    if n == 0:
+        raise argparse.ArgumentTypeError("expected a number >= 1, not 0")
+    return n
+
+
+def seed(value: str) -> int:
+    n = non_negative_int(value)
+    if n >= 2**64:
+        raise argparse.ArgumentTypeError(f"a seed is below 2**64, not {n}")
+    return n
+
+
+def _finite(value: str) -> float:
+    try:
+        f = float(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a number, not {value!r}") from None
+    return f
+
+
+def non_negative_float(value: str) -> float:
+    f = _finite(value)
+    if not (f >= 0.0 and math.isfinite(f)):
+        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, not {value}")
+    return f
+
+
+def positive_float(value: str) -> float:
+    f = _finite(value)
+    if not (f > 0.0 and math.isfinite(f)):
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, not {value}")
+    return f
