@@ -43,7 +43,7 @@ $(MUJOCO_LINK): $(PIP_STAMP)
 
 $(NATIVE_STAMP): $(PIP_STAMP) $(MUJOCO_LINK) $(RUST_SOURCES)
 	cargo build --release --quiet
-	cd bindings && VIRTUAL_ENV=$(CURDIR)/$(VENV) PATH=$(CURDIR)/$(VENV)/bin:$$PATH maturin develop --release --quiet
+	cd bindings && PIP_QUIET=1 VIRTUAL_ENV=$(CURDIR)/$(VENV) PATH=$(CURDIR)/$(VENV)/bin:$$PATH maturin develop --release --quiet
 	@touch $@
 
 demo: setup
