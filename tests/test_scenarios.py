@@ -262,3 +262,15 @@ def test_elo_orders_players_by_score() -> None:
 
     r = elo([[None, 0.9, 1.0], [0.1, None, 0.7], [0.0, 0.3, None]], [[0, 10, 10], [10, 0, 10], [10, 10, 0]])
     assert r[0] > r[1] > r[2] and abs(sum(r) / 3 - 1000) < 1e-9
+
+
+def test_the_shm_backend_gives_the_same_bits_as_in_process(tiny: Path, tiny_run: Path) -> None:
+    # The same scenario with the engine in its own process, reached through shared memory.
+    shm = tiny.parent / "tiny_shm.toml"
+    shm.write_text(TINY.replace("[env]\n", '[env]\nbackend = "shm"\n', 1))
+    assert 'backend = "shm"' in shm.read_text()
+    out = tiny.parent / "run_shm"
+    run_piste("run", str(shm), "--out", str(out), "--no-progress", check=True)
+    a, b = digests(out), digests(tiny_run)
+    assert a["metrics.csv"] == b["metrics.csv"]
+    assert a == b

@@ -95,6 +95,15 @@ def deterministic_zip(sb3_zip: bytes) -> bytes:
 
 def save_model(model: Any, path: Path) -> str:
     """Saves an SB3 model to `path` deterministically and atomically; returns the file's sha256."""
+    # The last observations SB3 keeps are views of the engine's buffers (read-only ones through shared
+    # memory), and numpy pickles a view by another route than an array it owns: save owned copies, so
+    # the bytes depend on the values only, whichever backend produced them.
+    import numpy as np
+
+    for attr in ("_last_obs", "_last_original_obs", "_last_episode_starts"):
+        value = getattr(model, attr, None)
+        if isinstance(value, np.ndarray):
+            setattr(model, attr, np.array(value, copy=True))
     buf = io.BytesIO()
     model.save(buf)
     data = deterministic_zip(buf.getvalue())

@@ -135,6 +135,14 @@ class Runner:
         import piste
 
         e = self.data["env"]
+        if e["backend"] == "shm":
+            from piste.serve import serve_and_connect
+
+            return serve_and_connect(
+                rules=e["rules"], n_envs=e["n_envs"], threads=e["threads"], seed=derive_seed(self.data["scenario"]["seed"], "env"),
+                params=e["params"], random_init=e["random_init"], max_episode_steps=e["max_episode_steps"] or None,
+                side=self.side, opponent="stationary",
+            )
         return piste.make_vec_env(
             e["n_envs"], e["threads"], rules=e["rules"], side=self.side, opponent="stationary",
             seed=derive_seed(self.data["scenario"]["seed"], "env"), params=e["params"], random_init=e["random_init"],
@@ -316,8 +324,12 @@ class Runner:
         L = self.data["learner"]
         self.schedule = LRSchedule(L["learning_rate"], L["lr_final"], L["lr_schedule"])
         self.env = self._make_env()
-        self.rules_hash = self.env.engine.rules_hash
-        self.model_hash = hashlib.sha256(self.env.engine.model_xml.encode()).hexdigest()
+        # The same for both backends: the rule file's hash as the engine computed it, and the hash of
+        # the model text this piste generates for the rules' sport.
+        self.rules_hash = self.env.engine.rules_hash if hasattr(self.env, "engine") else self.env.meta["rules_hash"]
+        from piste import _native
+
+        self.model_hash = hashlib.sha256(_native.Arena(self.data["env"]["rules"]).xml.encode()).hexdigest()
         total = sum(p["length"] for p in plan)
         state: dict[str, Any]
         if entry is None:
@@ -342,6 +354,8 @@ class Runner:
         finally:
             if self.bar is not None:
                 self.bar.close()
+            # The shm backend's engine process stops with its VecEnv.
+            self.env.close()
         results = self._final_evaluations()
         return {"out": str(self.out), "steps": total, "evaluations": results}
 

@@ -597,10 +597,6 @@ def _fill(ck: _Checker, raw: dict[str, Any], path: Path, seed: int | None) -> di
     rules_hash = _check_engine(ck, env)
     if rules_hash:
         env["rules_sha256"] = rules_hash
-    if env.get("backend") == "shm":
-        # piste.connect exists (docs/shm.md), but the runner does not drive it yet: refuse rather than
-        # silently run in-process.
-        ck.add(("env", "backend"), "the runner does not drive the `shm` backend yet; use backend = \"inproc\"")
     stages = data["stage"]
     if not stages:
         ck.add(("stage",), "a scenario needs at least one [[stage]]", ())

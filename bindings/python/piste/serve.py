@@ -45,6 +45,48 @@ def add_parser(sub: argparse._SubParsersAction, rules_type, sports: str) -> None
     s.add_argument("--on-learner-death", choices=("wait", "exit"), default="wait")
 
 
+def serve_and_connect(*, rules: str, n_envs: int, threads: int, seed: int, params: dict[str, float],
+                      random_init: float, max_episode_steps: int | None, side: str = "left",
+                      opponent: str = "stationary", timeout: float = 60.0):  # noqa: ANN201 (a ShmVecEnv)
+    """Starts a private `piste-engine` for one learner and connects to it: the `shm` backend of a
+    scenario. Closing the returned VecEnv stops the engine. The engine exits by itself if this
+    process dies (`--on-learner-death exit`), so nothing is left running."""
+    import subprocess
+    import uuid
+
+    from piste.shm import connect
+
+    name = f"run-{os.getpid()}-{uuid.uuid4().hex[:12]}"
+    a = [engine_binary(), "--rules", str(rules), "--name", name, "--n-envs", str(n_envs), "--threads", str(threads),
+         "--seed", str(seed), "--left", "learner" if side == "left" else opponent,
+         "--right", "learner" if side == "right" else opponent, "--random-init", repr(float(random_init)),
+         "--attach-timeout", str(timeout), "--on-learner-death", "exit"]
+    for k, v in params.items():
+        a += ["--set", f"{k}={float(v)!r}"]
+    if max_episode_steps:
+        a += ["--max-episode-steps", str(max_episode_steps)]
+    import tempfile
+
+    # The engine's own messages (attach, detach) are not the run's output; they are kept aside and
+    # shown only if the engine fails to come up.
+    log = tempfile.TemporaryFile()
+    proc = subprocess.Popen(a, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=log)
+    try:
+        env = connect(name, side=side, timeout=timeout)
+    except BaseException as e:
+        proc.terminate()
+        proc.wait(10)
+        log.seek(0)
+        said = log.read().decode(errors="replace").strip()
+        if said and isinstance(e, PisteError):
+            raise type(e)(f"{e}\nthe engine said:\n{said}") from None
+        raise
+    finally:
+        log.close()
+    env.own_engine(proc)
+    return env
+
+
 def argv(args: argparse.Namespace) -> list[str]:
     a = [engine_binary(), "--rules", str(args.rules), "--n-envs", str(args.n_envs), "--threads", str(args.threads),
          "--name", args.name, "--seed", str(args.seed), "--left", args.left, "--right", args.right,

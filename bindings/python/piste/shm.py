@@ -113,10 +113,22 @@ class ShmVecEnv(VecEnv):
             infos[e]["TimeLimit.truncated"] = bool(v["truncated"][e]) and not bool(v["terminated"][e])
         return v["obs"], v["rewards"], dones, infos
 
+    def own_engine(self, process) -> None:  # noqa: ANN001 (a subprocess.Popen)
+        """Makes this VecEnv responsible for the engine process it is connected to: `close()` stops it."""
+        self._engine_process = process
+
     def close(self) -> None:
         if not self._closed:
             self._closed = True
             self._client.close()
+            proc = getattr(self, "_engine_process", None)
+            if proc is not None:
+                proc.terminate()
+                try:
+                    proc.wait(10)
+                except Exception:  # noqa: BLE001 (a stuck engine is killed rather than left behind)
+                    proc.kill()
+                    proc.wait(10)
 
     def _check_open(self) -> None:
         if self._closed:
