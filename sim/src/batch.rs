@@ -79,6 +79,8 @@ pub struct Outputs<'a> {
 
 struct Env {
     m: Match,
+    /// This step's weighted shaped terms, left's then right's (2 x terms).
+    terms: Vec<f32>,
     /// Each side's policy generator, seeded per (seed, env index, episode) at every start.
     policy_rng: [Rng; 2],
     controllers: [Controller; 2],
@@ -143,6 +145,7 @@ impl Batch {
             .map(|i| {
                 let m = Match::new(b.spec.clone());
                 let mut e = Env {
+                    terms: vec![0.0; 2 * n_terms],
                     m,
                     policy_rng: [rng::episode_rng(0, 0, 0, Stream::LeftPolicy), rng::episode_rng(0, 0, 0, Stream::RightPolicy)],
                     controllers: b.controllers.clone(),
@@ -231,26 +234,50 @@ impl Batch {
                 }
             }
         }
-        let (limit, auto_reset, n_terms) = (self.max_episode_steps, self.auto_reset, self.n_terms);
-        let work = (
-            self.envs.par_iter_mut(),
-            actions.par_chunks_mut(2 * NJ),
-            out.obs.par_chunks_mut(2 * OBS_SIZE),
-            out.final_obs.par_chunks_mut(2 * OBS_SIZE),
-            out.rewards.par_chunks_mut(2),
-            out.terminated.par_iter_mut(),
-            out.truncated.par_iter_mut(),
-            out.terms.par_chunks_mut((2 * n_terms).max(1)),
-            out.info.par_iter_mut(),
-        );
-        let run = move || {
-            work.into_par_iter().for_each(|(e, a, obs, final_obs, rewards, term, trunc, terms, info)| {
-                e.step(a, limit, auto_reset, obs, final_obs, rewards, term, trunc, terms, info);
-            })
+        let (limit, auto_reset) = (self.max_episode_steps, self.auto_reset);
+        let step = |e: &mut Env, a: &mut [f64], obs: &mut [f32], fin: &mut [f32], rew: &mut [f32], te: &mut u8, tr: &mut u8, info: &mut EnvInfo| {
+            e.step(a, limit, auto_reset, obs, fin, rew, te, tr, info);
         };
         match &self.pool {
-            Some(pool) => pool.install(run),
-            None => run(),
+            Some(pool) => pool.install(|| {
+                (
+                    self.envs.par_iter_mut(),
+                    actions.par_chunks_mut(2 * NJ),
+                    out.obs.par_chunks_mut(2 * OBS_SIZE),
+                    out.final_obs.par_chunks_mut(2 * OBS_SIZE),
+                    out.rewards.par_chunks_mut(2),
+                    out.terminated.par_iter_mut(),
+                    out.truncated.par_iter_mut(),
+                    out.info.par_iter_mut(),
+                )
+                    .into_par_iter()
+                    .for_each(|(e, a, obs, fin, rew, te, tr, info)| step(e, a, obs, fin, rew, te, tr, info))
+            }),
+            // One thread: a plain loop on the calling thread (a parallel iterator outside the pool would
+            // run on rayon's global pool, on every core).
+            None => {
+                for (i, e) in self.envs.iter_mut().enumerate() {
+                    let (o, a) = (i * 2 * OBS_SIZE..(i + 1) * 2 * OBS_SIZE, i * 2 * NJ..(i + 1) * 2 * NJ);
+                    step(
+                        e,
+                        &mut actions[a],
+                        &mut out.obs[o.clone()],
+                        &mut out.final_obs[o],
+                        &mut out.rewards[2 * i..2 * i + 2],
+                        &mut out.terminated[i],
+                        &mut out.truncated[i],
+                        &mut out.info[i],
+                    );
+                }
+            }
+        }
+        // Each env keeps its terms in its own row; they are gathered here, so a rule file without shaped
+        // terms (an empty buffer) needs no special case in the parallel part.
+        let t = 2 * self.n_terms;
+        if t > 0 {
+            for (e, dst) in self.envs.iter().zip(out.terms.chunks_mut(t)) {
+                dst.copy_from_slice(&e.terms);
+            }
         }
         Ok(())
     }
@@ -307,7 +334,6 @@ impl Env {
         rewards: &mut [f32],
         terminated: &mut u8,
         truncated: &mut u8,
-        terms: &mut [f32],
         info: &mut EnvInfo,
     ) {
         if self.m.outcome().terminated() {
@@ -334,7 +360,7 @@ impl Env {
             self.episode_return[side.index()] += r;
             let t = self.m.term_values(side);
             let n = t.len();
-            for (dst, v) in terms[side.index() * n..(side.index() + 1) * n].iter_mut().zip(t) {
+            for (dst, v) in self.terms[side.index() * n..(side.index() + 1) * n].iter_mut().zip(t) {
                 *dst = *v as f32;
             }
         }

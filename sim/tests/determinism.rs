@@ -182,3 +182,32 @@ fn golden_state_hash() {
     let golden = 0xddf3_c176_cb0c_3f8c_u64;
     assert_eq!(got, golden, "golden digest changed: {got:#018x}");
 }
+
+#[test]
+fn a_batch_of_rules_without_shaped_terms_steps_every_env() {
+    // No reward terms means an empty terms buffer; every env must still be stepped.
+    let text: String = std::fs::read_to_string(common::sport_file("foil"))
+        .unwrap()
+        .lines()
+        .filter(|l| !l.starts_with("bonus") && !l.starts_with("penalty"))
+        .map(|l| format!("{l}\n"))
+        .collect();
+    let rules = std::sync::Arc::new(piste_rules::RuleSet::from_str(&text, "no_terms.rules").unwrap_or_else(|d| panic!("{d}")));
+    assert!(rules.reward_terms().is_empty());
+    let params = rules.default_params();
+    let spec = piste_sim::MatchSpec::new(rules, params, 0.0).unwrap();
+    for threads in [1, 2] {
+        let n = 4;
+        let mut b = Batch::new(BatchSpec { spec: spec.clone(), n_envs: n, threads, controllers: [Controller::External, Controller::External], max_episode_steps: None, auto_reset: true }).unwrap();
+        let (mut obs, mut fin) = (vec![0f32; n * 2 * OBS_SIZE], vec![0f32; n * 2 * OBS_SIZE]);
+        let (mut rew, mut tr) = (vec![0f32; n * 2], Vec::<f32>::new());
+        let (mut te, mut tu) = (vec![0u8; n], vec![0u8; n]);
+        let mut info = vec![EnvInfo::default(); n];
+        let mut actions = vec![0.5f64; n * 2 * NJ];
+        for _ in 0..3 {
+            let mut out = Outputs { obs: &mut obs, rewards: &mut rew, terminated: &mut te, truncated: &mut tu, final_obs: &mut fin, terms: &mut tr, info: &mut info };
+            b.step(&mut actions, &mut out).unwrap();
+        }
+        assert!(b.matches().all(|m| m.step_count() == 3), "threads {threads}");
+    }
+}
