@@ -75,6 +75,19 @@ fn ceiling(model: &Arc<SportModel>, w: &Workload) -> f64 {
     w.actions.len() as f64 / t.elapsed().as_secs_f64()
 }
 
+/// Env steps per second (summed) of two bare loops on two threads at once: what this machine's cores
+/// give to two fully independent physics loops, the bound for any two-thread speedup.
+fn two_ceilings(model: &Arc<SportModel>, w: &Workload) -> f64 {
+    let t = Instant::now();
+    std::thread::scope(|s| {
+        let a = s.spawn(|| ceiling(model, w));
+        let b = s.spawn(|| ceiling(model, w));
+        a.join().expect("thread");
+        b.join().expect("thread");
+    });
+    2.0 * w.actions.len() as f64 / t.elapsed().as_secs_f64()
+}
+
 /// Env steps per second of one match on one thread: physics, events, referee, observations, rewards.
 fn one_match(spec: &MatchSpec, w: &Workload) -> f64 {
     let mut m = Match::new(spec.clone());
@@ -135,12 +148,14 @@ fn main() {
         ("match, 1 thread", vec![]),
         ("batch of 64, 1 thread", vec![]),
         ("batch of 64, 2 threads", vec![]),
+        ("machine: 2 bare loops on 2 threads at once", vec![]),
     ];
     for _ in 0..ROUNDS {
         results[0].1.push(ceiling(&model, &w));
         results[1].1.push(one_match(&spec, &w));
         results[2].1.push(batch(&spec, 64, 1, 4 * steps));
         results[3].1.push(batch(&spec, 64, 2, 4 * steps));
+        results[4].1.push(two_ceilings(&model, &w));
     }
     let med: Vec<f64> = results.iter().map(|(_, v)| median(v.clone())).collect();
     println!("engine benchmark: foil, random controls on both sides, 5 physics steps per env step");
@@ -149,7 +164,13 @@ fn main() {
     println!("{:<40} {:>14} {:>10} {:>8}", "configuration", "env steps/s", "ratio", "goal");
     // The batch rows play other episodes than the workload (64 envs from their own starts), so they
     // are compared with each other: both do exactly the same work, on one thread or two.
-    let rows = [(0, 0, "", ""), (1, 0, "of ceiling", ">= 0.9"), (2, 2, "", ""), (3, 2, "of 1 thread", ">= 1.8")];
+    let rows = [
+        (0, 0, "", ""),
+        (1, 0, "of ceiling", ">= 0.9"),
+        (2, 2, "", ""),
+        (3, 2, "of 1 thread", ">= 1.8"),
+        (4, 0, "of ceiling", ""),
+    ];
     for (i, base, what, goal) in rows {
         let ratio = med[i] / med[base];
         println!("{:<40} {:>14.0} {:>6.2} {:<11} {:>6}", results[i].0, med[i], ratio, what, goal);
