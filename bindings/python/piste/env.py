@@ -25,7 +25,7 @@ from piste._config import (
 )
 from piste.errors import ActionError, ConfigError
 from piste.python_opponent import OpponentTable
-from piste.render import RENDER_FPS, RENDER_MODES, MatchRenderer, check_mode
+from piste.render import RENDER_FPS, RENDER_MODES, EngineRenderer, check_mode
 
 
 def check_action(action: Any, who: str = "action") -> np.ndarray:
@@ -142,8 +142,7 @@ class FoilEnv(gym.Env[np.ndarray, np.ndarray]):
         self.action_space = action_space()
         self.observation_space = observation_space()
         self.render_mode = render_mode
-        self._render_args = (width, height, camera)
-        self._renderer: MatchRenderer | None = None
+        self._view = EngineRenderer(render_mode, width, height, camera)
 
     @property
     def engine(self) -> _native.Engine:
@@ -211,12 +210,7 @@ class FoilEnv(gym.Env[np.ndarray, np.ndarray]):
         if self.render_mode is None:
             gym.logger.warn('render() was called without a render_mode; pass render_mode="rgb_array" or "human"')
             return None
-        if self._renderer is None:
-            w, h, cam = self._render_args
-            self._renderer = MatchRenderer(self._engine.model_xml, self.render_mode, w, h, cam)
-        return self._renderer.render(self._engine.qpos(0))
+        return self._view.frame(self._engine)
 
     def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        self._view.close()

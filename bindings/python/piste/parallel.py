@@ -23,7 +23,7 @@ from piste._config import (
 )
 from piste.env import check_action
 from piste.errors import ActionError, ConfigError
-from piste.render import RENDER_FPS, RENDER_MODES, MatchRenderer, check_mode
+from piste.render import RENDER_FPS, RENDER_MODES, EngineRenderer, check_mode
 
 
 class PisteParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):
@@ -88,8 +88,7 @@ class PisteParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):
         self.observation_spaces = self._obs_spaces
         self.action_spaces = self._act_spaces
         self.render_mode = render_mode
-        self._render_args = (width, height, camera)
-        self._renderer: MatchRenderer | None = None
+        self._view = EngineRenderer(render_mode, width, height, camera)
         self._seeded = False
         self._rng = np.random.default_rng()
 
@@ -148,15 +147,10 @@ class PisteParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):
     def render(self) -> np.ndarray | None:
         if self.render_mode is None:
             return None
-        if self._renderer is None:
-            w, h, cam = self._render_args
-            self._renderer = MatchRenderer(self._engine.model_xml, self.render_mode, w, h, cam)
-        return self._renderer.render(self._engine.qpos(0))
+        return self._view.frame(self._engine)
 
     def close(self) -> None:
-        if self._renderer is not None:
-            self._renderer.close()
-            self._renderer = None
+        self._view.close()
 
 
 def parallel_env(

@@ -118,3 +118,26 @@ class MatchRenderer:
         if self._viewer is not None:
             self._viewer.close()
             self._viewer = None
+
+
+class EngineRenderer:
+    """Renders env 0 of an engine on demand: the renderer is made at the first frame (so no GL
+    context exists until one is asked for) and released by `close()`."""
+
+    def __init__(self, render_mode: str | None, width: int, height: int, camera: str) -> None:
+        self.render_mode = render_mode
+        self._args = (width, height, camera)
+        self._renderer: MatchRenderer | None = None
+
+    def frame(self, engine) -> np.ndarray | None:  # noqa: ANN001 (a piste._native.Engine)
+        if self.render_mode is None:
+            return None
+        if self._renderer is None:
+            w, h, cam = self._args
+            self._renderer = MatchRenderer(engine.model_xml, self.render_mode, w, h, cam)
+        return self._renderer.render(engine.qpos(0))
+
+    def close(self) -> None:
+        if self._renderer is not None:
+            self._renderer.close()
+            self._renderer = None
