@@ -180,7 +180,7 @@ impl Client {
                 started: false,
                 engine_node: String::new(),
                 engine_pid: 0,
-                layout: (&placeholder).into(),
+                layout: placeholder,
             },
             layout: placeholder,
             engine_node: 0,

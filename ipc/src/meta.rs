@@ -30,34 +30,7 @@ pub struct Meta {
     pub engine_node: String,
     pub engine_pid: u32,
     /// Byte offsets in a reply payload.
-    pub layout: LayoutMeta,
-}
-
-#[derive(Debug, Clone, Serialize, Deserialize)]
-pub struct LayoutMeta {
-    pub size: usize,
-    pub info: usize,
-    pub obs: usize,
-    pub final_obs: usize,
-    pub rewards: usize,
-    pub terms: usize,
-    pub terminated: usize,
-    pub truncated: usize,
-}
-
-impl From<&ResultLayout> for LayoutMeta {
-    fn from(l: &ResultLayout) -> LayoutMeta {
-        LayoutMeta {
-            size: l.size,
-            info: l.info,
-            obs: l.obs,
-            final_obs: l.final_obs,
-            rewards: l.rewards,
-            terms: l.terms,
-            terminated: l.terminated,
-            truncated: l.truncated,
-        }
-    }
+    pub layout: ResultLayout,
 }
 
 /// The description as JSON text.

@@ -260,7 +260,7 @@ fn fit(s: &str, cap: usize) -> usize {
 
 /// Byte offsets of one side's results inside a reply payload, for `n` envs and `terms` reward terms.
 /// Every section starts on an 8-byte boundary, and so does the payload (a slice of u64).
-#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct ResultLayout {
     pub n_envs: usize,
     pub n_terms: usize,

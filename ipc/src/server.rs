@@ -22,7 +22,7 @@ use piste_rules::Agent;
 use piste_sim::{Batch, BatchSpec, Controller, EnvInfo, MatchSpec, NJ, OBS_SIZE, Outputs, opponent};
 
 use crate::error::{IceExt, IpcError};
-use crate::meta::{LayoutMeta, Meta};
+use crate::meta::Meta;
 use crate::names;
 use crate::protocol::{
     ErrorCode, MIN_REPLY_BYTES, PROTOCOL_VERSION, MAGIC, Reply, ReplyKind, Request, RequestKind, ResultLayout,
@@ -289,7 +289,7 @@ impl Server {
             started: false,
             engine_node: node.id().value().to_string(),
             engine_pid: std::process::id(),
-            layout: LayoutMeta::from(&layout),
+            layout,
         };
         let engine = Engine {
             batch,
