@@ -29,6 +29,9 @@ pub struct SimulateArgs {
     pub right: String,
     pub sets: Vec<String>,
     pub record: Option<PathBuf>,
+    /// Only matches k < N are recorded (None: every match). Which matches are kept depends on k
+    /// alone, never on `n_envs` or `threads`.
+    pub record_count: Option<u64>,
     pub json: bool,
     pub random_init: f64,
 }
@@ -64,6 +67,14 @@ fn run_simulation(a: &SimulateArgs) -> Result<(String, String), String> {
     if a.episodes == 0 {
         return Err("--episodes must be at least 1".into());
     }
+    if a.record_count == Some(0) {
+        return Err("--record-count must be at least 1".into());
+    }
+    if a.record_count.is_some() && a.record.is_none() {
+        return Err("--record-count needs --record DIR".into());
+    }
+    // Match k is recorded when this says so; it depends on k only.
+    let keep = |k: u64| a.record.is_some() && a.record_count.is_none_or(|n| k < n);
     let (rules, params) = load_rules(&a.rules, &a.sets)?;
     let controllers = [policy(&a.left, "left")?, policy(&a.right, "right")?];
     let spec = MatchSpec::new(rules.clone(), params, a.random_init).map_err(|e| e.to_string())?;
@@ -87,7 +98,7 @@ fn run_simulation(a: &SimulateArgs) -> Result<(String, String), String> {
     for (i, k) in playing.iter().enumerate() {
         let k = k.expect("every env starts a match");
         batch.reset_env(i, a.seed, k, 0, &mut obs[i * 2 * OBS_SIZE..(i + 1) * 2 * OBS_SIZE]).map_err(|e| e.to_string())?;
-        if a.record.is_some() {
+        if keep(k) {
             recorders[i] = Some(Recorder::start(batch.get(i).expect("env exists"), &a.rules.display().to_string(), 50));
         }
     }
@@ -120,7 +131,7 @@ fn run_simulation(a: &SimulateArgs) -> Result<(String, String), String> {
             if next < a.episodes {
                 playing[i] = Some(next);
                 batch.reset_env(i, a.seed, next, 0, &mut obs[i * 2 * OBS_SIZE..(i + 1) * 2 * OBS_SIZE]).map_err(|e| e.to_string())?;
-                if a.record.is_some() {
+                if keep(next) {
                     recorders[i] = Some(Recorder::start(batch.get(i).expect("env exists"), &a.rules.display().to_string(), 50));
                 }
                 next += 1;
@@ -144,6 +155,25 @@ fn run_simulation(a: &SimulateArgs) -> Result<(String, String), String> {
         v["right"] = a.right.clone().into();
         v["rules_hash"] = replay::hex(&rules.source_hash()).into();
         v["state_hash"] = format!("{state_hash:016x}").into();
+        if a.record.is_some() {
+            // The recorded matches, in match order: which file, and how each ended (left's view).
+            let recorded: Vec<serde_json::Value> = results
+                .iter()
+                .enumerate()
+                .filter(|(k, _)| keep(*k as u64))
+                .filter_map(|(k, r)| r.map(|(category, len, hash)| (k, category, len, hash)))
+                .map(|(k, category, len, hash)| {
+                    serde_json::json!({
+                        "match": k,
+                        "file": format!("match_{k:06}.replay"),
+                        "category": category.name(),
+                        "length": len,
+                        "state_hash": format!("{hash:016x}"),
+                    })
+                })
+                .collect();
+            v["recorded"] = recorded.into();
+        }
         return Ok((format!("{v}\n"), warnings));
     }
     let mut s = String::new();

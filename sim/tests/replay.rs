@@ -115,6 +115,7 @@ fn simulate_records_replays_that_verify() {
         right: "random".into(),
         sets: vec![],
         record: Some(dir.clone()),
+        record_count: None,
         json: true,
         random_init: 0.1,
     };
@@ -125,6 +126,79 @@ fn simulate_records_replays_that_verify() {
         assert_eq!(v.code, 0, "match {k}: {}{}", v.stdout, v.stderr);
     }
     let _ = NJ;
+}
+
+fn record_args(dir: &std::path::Path, episodes: u64, n_envs: usize, threads: usize, record_count: Option<u64>) -> piste_sim::cli::SimulateArgs {
+    piste_sim::cli::SimulateArgs {
+        rules: sport_file("foil").into(),
+        seed: 11,
+        episodes,
+        n_envs,
+        threads,
+        left: "lunge".into(),
+        right: "random".into(),
+        sets: vec![],
+        record: Some(dir.to_path_buf()),
+        record_count,
+        json: true,
+        random_init: 0.1,
+    }
+}
+
+fn files(dir: &std::path::Path) -> Vec<String> {
+    let mut names: Vec<String> = std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    names.sort();
+    names
+}
+
+#[test]
+fn simulate_record_count_keeps_only_the_first_matches() {
+    let dir = tempdir();
+    let out = piste_sim::cli::simulate(&record_args(&dir, 5, 2, 2, Some(2)));
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    assert_eq!(files(&dir), ["match_000000.replay", "match_000001.replay"]);
+    for k in 0..2 {
+        let v = piste_sim::cli::replay_verify(&dir.join(format!("match_{k:06}.replay")), None);
+        assert_eq!(v.code, 0, "match {k}: {}{}", v.stdout, v.stderr);
+        assert!(v.stdout.starts_with("identical"), "{}", v.stdout);
+    }
+    // The JSON lists the recorded matches, in order, with how each ended.
+    let json: serde_json::Value = serde_json::from_str(&out.stdout).unwrap();
+    let recorded = json["recorded"].as_array().unwrap();
+    assert_eq!(recorded.len(), 2);
+    for (k, r) in recorded.iter().enumerate() {
+        assert_eq!(r["match"], k as u64);
+        assert_eq!(r["file"], format!("match_{k:06}.replay"));
+        assert!(r["length"].as_u64().unwrap() > 0);
+        assert!(json["counts"][r["category"].as_str().unwrap()].as_u64().unwrap() >= 1);
+    }
+    assert_eq!(json["counts"].as_object().unwrap().values().map(|v| v.as_u64().unwrap()).sum::<u64>(), 5);
+}
+
+#[test]
+fn simulate_records_the_same_matches_with_any_envs_or_threads() {
+    let (one, many) = (tempdir(), tempdir());
+    assert_eq!(piste_sim::cli::simulate(&record_args(&one, 5, 1, 1, Some(3))).code, 0);
+    let out = piste_sim::cli::simulate(&record_args(&many, 5, 4, 3, Some(3)));
+    assert_eq!(out.code, 0, "{}", out.stderr);
+    assert_eq!(files(&one), files(&many));
+    for name in files(&one) {
+        assert_eq!(std::fs::read(one.join(&name)).unwrap(), std::fs::read(many.join(&name)).unwrap(), "{name}");
+    }
+}
+
+#[test]
+fn simulate_refuses_a_record_count_of_zero_or_without_a_folder() {
+    let dir = tempdir();
+    let out = piste_sim::cli::simulate(&record_args(&dir, 3, 1, 1, Some(0)));
+    assert_eq!(out.code, 1);
+    assert!(out.stderr.contains("--record-count must be at least 1"), "{}", out.stderr);
+    assert!(files(&dir).is_empty());
+    let mut args = record_args(&dir, 3, 1, 1, Some(2));
+    args.record = None;
+    let out = piste_sim::cli::simulate(&args);
+    assert_eq!(out.code, 1);
+    assert!(out.stderr.contains("needs --record"), "{}", out.stderr);
 }
 
 fn tempdir() -> std::path::PathBuf {
