@@ -17,6 +17,7 @@ pub mod model;
 pub mod observation;
 pub mod opponent;
 pub mod rng;
+pub mod scoreboard;
 pub mod tally;
 
 pub use arena::{Arena, FRAME_SKIP};

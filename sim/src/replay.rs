@@ -269,14 +269,23 @@ pub enum Verification {
 
 /// Re-simulates a replay in `m` (built from the replay's rules and parameters) and compares hashes.
 pub fn verify(replay: &Replay, m: &mut Match) -> Result<Verification, SimError> {
+    play(replay, m, |_| {})
+}
+
+/// Re-simulates a replay like [`verify`], handing `frame` the match after the reset and after every
+/// step (so `frame` is called once more than there are steps). It stops at the first stored hash
+/// that differs: `frame` has then seen the steps up to that one.
+pub fn play(replay: &Replay, m: &mut Match, mut frame: impl FnMut(&Match)) -> Result<Verification, SimError> {
     let h = &replay.header;
     m.reset_episode(h.seed, h.env_index, h.episode);
+    frame(m);
     let mut next = replay.hashes.iter().peekable();
     for (t, row) in replay.controls.iter().enumerate() {
         if m.outcome().terminated() {
             return Err(SimError::Invalid(format!("the replay goes on after its episode ended at step {t}")));
         }
         m.step(&row[..NJ], &row[NJ..])?;
+        frame(m);
         let step = m.step_count();
         while let Some((s, expected)) = next.peek() {
             if *s > step {
