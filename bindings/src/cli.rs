@@ -23,10 +23,11 @@ fn rules_run(py: Python<'_>, path: PathBuf, events: PathBuf, sets: Vec<String>, 
     py.detach(|| out(piste_rules::cli::run(&path, &events, &sets, json)))
 }
 
-/// `piste simulate ...`.
+/// `piste simulate ...`. `record_count` (keyword, default None = every match): only matches
+/// k < record_count are recorded into `record`.
 #[pyfunction]
 #[allow(clippy::too_many_arguments)]
-#[pyo3(signature = (rules, seed, episodes, n_envs, threads, left, right, sets, record, json, random_init))]
+#[pyo3(signature = (rules, seed, episodes, n_envs, threads, left, right, sets, record, json, random_init, *, record_count=None))]
 fn simulate(
     py: Python<'_>,
     rules: PathBuf,
@@ -40,8 +41,10 @@ fn simulate(
     record: Option<PathBuf>,
     json: bool,
     random_init: f64,
+    record_count: Option<u64>,
 ) -> Out {
-    let args = piste_sim::cli::SimulateArgs { rules, seed, episodes, n_envs, threads, left, right, sets, record, json, random_init };
+    let args =
+        piste_sim::cli::SimulateArgs { rules, seed, episodes, n_envs, threads, left, right, sets, record, record_count, json, random_init };
     py.detach(|| out(piste_sim::cli::simulate(&args)))
 }
 

@@ -72,7 +72,9 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--right", type=_opponent, default="random", help=who)
     sim.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE")
     sim.add_argument("--random-init", type=argtypes.non_negative_float, default=0.0, help="start noise U(-r, r) on joint states")
-    sim.add_argument("--record", type=Path, metavar="DIR", help="write a replay of every match into DIR")
+    sim.add_argument("--record", type=Path, metavar="DIR", help="write a replay of every match into DIR (DIR/match_KKKKKK.replay)")
+    sim.add_argument("--record-count", type=argtypes.positive_int, metavar="N",
+                     help="with --record: keep only matches 0 .. N-1 (which ones does not depend on --n-envs or --threads)")
     sim.add_argument("--json", action="store_true")
 
     replay = sub.add_parser("replay", help="work with replay files")
@@ -111,7 +113,7 @@ def main(argv: list[str] | None = None) -> int:
         return _emit(
             _native.simulate(
                 str(args.rules), args.seed, args.episodes, args.n_envs, args.threads, args.left, args.right,
-                args.sets, record, args.json, args.random_init,
+                args.sets, record, args.json, args.random_init, record_count=args.record_count,
             )
         )
     if args.command == "replay":
