@@ -8,7 +8,7 @@ import sys
 from pathlib import Path
 
 from piste import argtypes
-from piste.errors import PisteError
+from piste.errors import ConfigError, PisteError
 
 COMMANDS = ("run", "eval", "tournament")
 
@@ -23,7 +23,12 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     run.add_argument("--cell", type=argtypes.non_negative_int, help="run only this cell of the scenario's grid (default: every cell)")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
 
-    ev = sub.add_parser("eval", help="seeded matches between two players, from A's view (Tables 2 and 3)")
+    ev = sub.add_parser(
+        "eval", help="seeded matches between two players, from A's view (Tables 2 and 3)",
+        description="Seeded matches between A and B, A on the left in the first half and on the right in the second; "
+                    "the outcome table from A's view. With --record DIR, replays of the first N matches of each half "
+                    "go to DIR/a_left/ and DIR/a_right/ (match_KKKKKK.replay, checked by `piste replay verify`), "
+                    "listed with players, seeds, outcomes and lengths in DIR/index.json.")
     ev.add_argument("a", help="a checkpoint (.zip or actor file) or a built-in opponent")
     ev.add_argument("b")
     ev.add_argument("--rules", default="foil", help="a rule file or a sport's name")
@@ -33,16 +38,46 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     ev.add_argument("--random-init", type=float, default=0.0)
     ev.add_argument("--n-envs", type=argtypes.non_negative_int, default=8)
     ev.add_argument("--threads", type=argtypes.non_negative_int, default=1)
+    ev.add_argument("--record", type=Path, metavar="DIR",
+                    help="keep replays of the first matches of each half: DIR/a_left/, DIR/a_right/, DIR/index.json")
+    ev.add_argument("--record-count", type=_record_count, metavar="N",
+                    help="with --record: matches kept per half (default 2)")
     ev.add_argument("--json", action="store_true")
 
-    t = sub.add_parser("tournament", help="a round robin between checkpoints and anchors: cross table and Elo")
+    t = sub.add_parser(
+        "tournament", help="a round robin between checkpoints and anchors: cross table and Elo",
+        description="Every pairing plays --episodes matches, half with each player on the left. With --record DIR, "
+                    "pairing I against J (numbered as in the printed cross table, from 1) keeps replays as "
+                    "`piste eval --record` does, in DIR/II_vs_JJ/; DIR/index.json lists the pairings' folders.")
     t.add_argument("players", nargs="+", help="checkpoints (.zip or actor files) or built-in opponents")
     t.add_argument("--anchors", default="stationary,random,lunge", help="built-in opponents added to the field ('' for none)")
     t.add_argument("--rules", default="foil")
     t.add_argument("--episodes", type=argtypes.non_negative_int, default=40, help="episodes per pairing (half on each side)")
     t.add_argument("--seed", type=argtypes.non_negative_int, default=0)
     t.add_argument("--out", type=Path, default=Path("tournament"), help="folder for cross_table.csv, ratings.csv, tournament.png")
+    t.add_argument("--record", type=Path, metavar="DIR",
+                   help="keep replays of the first matches of each half of every pairing, in DIR/II_vs_JJ/")
+    t.add_argument("--record-count", type=_record_count, metavar="N",
+                   help="with --record: matches kept per half of each pairing (default 2)")
     t.add_argument("--json", action="store_true")
+
+
+def _record_count(value: str) -> int:
+    """--record-count: replays kept per half, at least 1."""
+    try:
+        n = int(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number of replays, not {value!r}") from None
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"expected a number of replays >= 1, not {n}")
+    return n
+
+
+def _record(args: argparse.Namespace) -> tuple[Path | None, int]:
+    """--record and --record-count, checked together (a count without a folder is a mistake)."""
+    if args.record_count is not None and args.record is None:
+        raise ConfigError("--record-count needs --record DIR")
+    return args.record, 2 if args.record_count is None else args.record_count
 
 
 def _params(sets: list[str]) -> dict[str, float]:
@@ -123,12 +158,16 @@ def _run_cells(args: argparse.Namespace, sc, out: Path) -> int:  # noqa: ANN001 
 def _eval(args: argparse.Namespace) -> int:
     from piste.evaluation import evaluate, table
 
+    record, count = _record(args)
     r = evaluate(args.a, args.b, args.rules, args.episodes, args.seed, params=_params(args.sets),
-                 random_init=args.random_init, n_envs=max(1, args.n_envs), threads=max(1, args.threads))
+                 random_init=args.random_init, n_envs=max(1, args.n_envs), threads=max(1, args.threads),
+                 record=record, record_count=count)
     if args.json:
         print(json.dumps(r, indent=2, sort_keys=True))
     else:
         print(table(r), end="")
+        if record is not None:
+            print(f"\nreplays: {len(r['replays']['files'])} in {record} (listed in {record / 'index.json'})")
     return 0
 
 
@@ -137,7 +176,8 @@ def _tournament(args: argparse.Namespace) -> int:
 
     anchors = [a for a in args.anchors.split(",") if a.strip()]
     players = list(dict.fromkeys([*args.players, *anchors]))
-    r = run_tournament(players, args.rules, args.episodes, args.seed, args.out)
+    record, count = _record(args)
+    r = run_tournament(players, args.rules, args.episodes, args.seed, args.out, record=record, record_count=count)
     if args.json:
         print(json.dumps(r, indent=2, sort_keys=True))
     else:

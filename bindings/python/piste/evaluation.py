@@ -8,6 +8,18 @@ in the second, so neither side's advantage leans the result. Outcomes come from 
 
 "Foul counts as a loss" (Table 3): a foul by A is a loss for A, a foul by B a win for A, a foul by both
 a draw.
+
+Replays (`record=DIR`): the first `record_count` matches of each half are kept, as the engine's
+PISTERPL files that `piste replay verify` re-simulates bit for bit:
+
+    DIR/a_left/match_000000.replay ...    A on the left (the first half)
+    DIR/a_right/match_000000.replay ...   A on the right (the second half)
+    DIR/index.json                        every replay file: who played left and right (as given and
+                                          as the engine played them), seed, match index, outcome,
+                                          length, final state hash
+
+Which matches are kept depends on the match index only (match k of a half is seeded by (that half's
+seed, k)), never on `n_envs` or `threads`, so the same call writes the same bytes.
 """
 
 from __future__ import annotations
@@ -18,11 +30,14 @@ from pathlib import Path
 from typing import Any
 
 from piste import _native
-from piste.errors import ConfigError, PisteError
+from piste.errors import ConfigError, PisteError, PisteIOError
 
 OUTCOMES = ("win", "lose", "draw", "foul_by_a", "foul_by_b", "foul_by_both", "timeout")
 BUILT_IN = tuple(_native.BUILT_IN_OPPONENTS) if hasattr(_native, "BUILT_IN_OPPONENTS") else (
     "stationary", "random", "lunge", "retreat")
+#: The replay folders of the two halves, under `record`.
+HALF_FOLDERS = ("a_left", "a_right")
+INDEX_FORMAT = 1
 
 
 def engine_player(ref: str | os.PathLike[str]) -> str:
@@ -38,29 +53,88 @@ def engine_player(ref: str | os.PathLike[str]) -> str:
 
 
 def _simulate(rules: str, seed: int, episodes: int, left: str, right: str, params: dict[str, float],
-              random_init: float, n_envs: int, threads: int) -> dict[str, Any]:
+              random_init: float, n_envs: int, threads: int, record: Path | None = None,
+              record_count: int | None = None) -> dict[str, Any]:
     sets = [f"{k}={v!r}" for k, v in params.items()]
     out, err, code = _native.simulate(rules, seed, episodes, min(n_envs, episodes), threads, left, right, sets,
-                                      None, True, random_init)
+                                      None if record is None else str(record), True, random_init,
+                                      record_count=record_count if record is not None else None)
     if code != 0:
         raise PisteError(f"evaluating {left} against {right} failed: {err.strip() or out.strip()}")
     return json.loads(out)
 
 
+def make_folder(path: Path, what: str = "replays") -> Path:
+    """Creates `path` (and its parents) for writing, or raises PisteIOError naming it."""
+    path = Path(path)
+    try:
+        path.mkdir(parents=True, exist_ok=True)
+    except FileExistsError:
+        raise PisteIOError(f"{path}: cannot write {what} there: it exists and is not a folder") from None
+    except OSError as e:
+        blocker = next((p for p in path.parents if p.exists()), None)
+        why = (f"{blocker} is a file, not a folder" if blocker is not None and not blocker.is_dir()
+               else e.strerror or str(e))
+        raise PisteIOError(f"{path}: cannot create the folder for {what}: {why}") from None
+    if not os.access(path, os.W_OK | os.X_OK):
+        raise PisteIOError(f"{path}: cannot write {what} there: the folder is not writable")
+    return path
+
+
+def check_record_count(record_count: Any) -> int:
+    if isinstance(record_count, bool) or not isinstance(record_count, int) or record_count < 1:
+        raise ConfigError(f"the record count (replays kept per half) must be a whole number >= 1, not {record_count!r}")
+    return record_count
+
+
+def _index_player(engine: str, folder: Path) -> str:
+    """An engine player for index.json: a built-in name, or an actor file relative to the index's
+    folder (so a run folder can move, and two runs of one scenario write the same index)."""
+    if engine in BUILT_IN or not Path(engine).is_absolute():
+        return engine
+    return os.path.relpath(engine, folder.resolve())
+
+
+def _for_a(category: str, a_left: bool) -> str:
+    """An outcome from left's view (the engine's category) as seen by A (evaluate's count names)."""
+    if category in ("win", "lose"):
+        return category if a_left else {"win": "lose", "lose": "win"}[category]
+    if category == "foul_by_left":
+        return "foul_by_a" if a_left else "foul_by_b"
+    if category == "foul_by_right":
+        return "foul_by_b" if a_left else "foul_by_a"
+    return category
+
+
 def evaluate(a: str, b: str, rules: str, episodes: int, seed: int, *, params: dict[str, float] | None = None,
-             random_init: float = 0.0, n_envs: int = 8, threads: int = 1) -> dict[str, Any]:
+             random_init: float = 0.0, n_envs: int = 8, threads: int = 1, record: Path | None = None,
+             record_count: int = 2, names: tuple[str, str] | None = None) -> dict[str, Any]:
     """Counts of every outcome from A's view over `episodes` matches (A left in the first half).
 
+    With `record`, replays of the first `record_count` matches of each half go to `record/a_left/`
+    and `record/a_right/`, listed in `record/index.json` (see the module docstring); `names` is how
+    A and B are named there and in the result (default: as given).
+
     Returns a JSON-able dict: counts, shares, foul_as_loss counts, episodes, mean_length, rules_sha256,
-    seed, and the players as given and as the engine played them.
+    seed, the players as given and as the engine played them, and with `record` a `replays` entry
+    (the folder and its files).
+
+    Raises:
+        ConfigError: episodes < 1, record_count < 1, or a player that does not exist.
+        PisteIOError: `record` cannot be created or written.
     """
     if episodes < 1:
         raise ConfigError(f"episodes must be >= 1, not {episodes}")
+    if record is not None:
+        record_count = check_record_count(record_count)
+        record = make_folder(Path(record))
     from piste.sports import sport_path
 
     rules = str(sport_path(rules))
     pa, pb = engine_player(a), engine_player(b)
+    name_a, name_b = names if names is not None else (os.fspath(a), os.fspath(b))
     params = params or {}
+    replays: list[dict[str, Any]] = []
     first = episodes - episodes // 2
     counts = dict.fromkeys(OUTCOMES, 0)
     counts["physics_fault"] = 0
@@ -70,7 +144,10 @@ def evaluate(a: str, b: str, rules: str, episodes: int, seed: int, *, params: di
     for half, (n, left, right, a_left) in enumerate(((first, pa, pb, True), (episodes - first, pb, pa, False))):
         if n == 0:
             continue
-        r = _simulate(rules, seed + half, n, left, right, params, random_init, n_envs, threads)
+        folder = None
+        if record is not None:
+            folder = make_folder(record / HALF_FOLDERS[half])
+        r = _simulate(rules, seed + half, n, left, right, params, random_init, n_envs, threads, folder, record_count)
         c = r["counts"]
         hashes.add(r["rules_hash"])
         me, them = ("left", "right") if a_left else ("right", "left")
@@ -84,6 +161,14 @@ def evaluate(a: str, b: str, rules: str, episodes: int, seed: int, *, params: di
         counts["physics_fault"] += c.get("physics_fault", 0)
         lengths += r["mean_length"] * n
         halves.append({"a_side": me, "episodes": n, "seed": seed + half, "state_hash": r["state_hash"]})
+        for m in r.get("recorded", []):
+            replays.append({
+                "file": f"{HALF_FOLDERS[half]}/{m['file']}", "a_side": me,
+                "left": name_a if a_left else name_b, "right": name_b if a_left else name_a,
+                "left_engine": _index_player(left, record), "right_engine": _index_player(right, record),
+                "seed": seed + half, "match": m["match"], "outcome": m["category"],
+                "outcome_for_a": _for_a(m["category"], a_left), "length": m["length"], "state_hash": m["state_hash"],
+            })
     assert len(hashes) == 1
     foul_as_loss = {
         "win": counts["win"] + counts["foul_by_b"],
@@ -91,14 +176,29 @@ def evaluate(a: str, b: str, rules: str, episodes: int, seed: int, *, params: di
         "draw": counts["draw"] + counts["foul_by_both"],
         "timeout": counts["timeout"],
     }
-    return {
-        "a": os.fspath(a), "b": os.fspath(b), "a_engine": pa, "b_engine": pb,
+    result = {
+        "a": name_a, "b": name_b, "a_engine": pa, "b_engine": pb,
         "episodes": episodes, "seed": seed, "rules": rules, "rules_sha256": hashes.pop(),
         "params": params, "random_init": random_init,
         "counts": counts, "foul_as_loss": foul_as_loss,
         "score": score(counts, episodes),
         "mean_length": lengths / episodes, "halves": halves,
     }
+    if record is not None:
+        index = {
+            "format": INDEX_FORMAT, "a": name_a, "b": name_b,
+            "a_engine": _index_player(pa, record), "b_engine": _index_player(pb, record),
+            "rules": rules, "rules_sha256": result["rules_sha256"], "params": params, "random_init": random_init,
+            "episodes": episodes, "seed": seed, "record_count": record_count, "replays": replays,
+        }
+        from piste.checkpoints import write_atomically
+
+        try:
+            write_atomically(record / "index.json", (json.dumps(index, indent=2) + "\n").encode())
+        except OSError as e:
+            raise PisteIOError(f"{record / 'index.json'}: cannot write it: {e.strerror or e}") from None
+        result["replays"] = {"folder": str(record), "index": "index.json", "files": [x["file"] for x in replays]}
+    return result
 
 
 def score(counts: dict[str, int], episodes: int) -> float:

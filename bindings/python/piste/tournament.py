@@ -7,6 +7,10 @@ the fencer who committed it (the paper's Table 3 rule); it is computed from the 
 never from rewards. Ratings are the maximum-likelihood Bradley-Terry strengths on the Elo scale
 (400 * log10), with one virtual draw of each player against a player of the field's mean strength so
 that a perfect score stays finite, and shifted so the field's mean rating is 1000.
+
+With `record=DIR`, pairing i against j (numbered from 1 as in the printed cross table) keeps the
+replays of its first `record_count` matches of each half in DIR/II_vs_JJ/ (as `piste eval --record`:
+a_left/, a_right/, index.json, with player i as A), and DIR/index.json lists every pairing's folder.
 """
 
 from __future__ import annotations
@@ -19,8 +23,8 @@ from pathlib import Path
 from typing import Any
 
 from piste.checkpoints import write_atomically
-from piste.errors import ConfigError
-from piste.evaluation import evaluate
+from piste.errors import ConfigError, PisteIOError
+from piste.evaluation import check_record_count, evaluate, make_folder
 
 
 def elo(scores: list[list[float | None]], games: list[list[int]], iterations: int = 2000) -> list[float]:
@@ -48,17 +52,30 @@ def elo(scores: list[list[float | None]], games: list[list[int]], iterations: in
     return [1000.0 + x - mean for x in r]
 
 
-def run_tournament(players: list[str], rules: str, episodes: int, seed: int, out: Path) -> dict[str, Any]:
+def pairing_folder(i: int, j: int) -> str:
+    """The replay folder of pairing i against j (0-based indices; named from 1, as the cross table)."""
+    return f"{i + 1:02d}_vs_{j + 1:02d}"
+
+
+def run_tournament(players: list[str], rules: str, episodes: int, seed: int, out: Path, *,
+                   record: Path | None = None, record_count: int = 2) -> dict[str, Any]:
     if len(players) < 2:
         raise ConfigError("a tournament needs at least two players")
     n = len(players)
+    if record is not None:
+        # Checked before any match is played, so a bad folder fails at once.
+        record_count = check_record_count(record_count)
+        record = make_folder(Path(record))
+    pairings_index = []
     scores: list[list[float | None]] = [[None] * n for _ in range(n)]
     games = [[0] * n for _ in range(n)]
     results = []
     rules_hash = None
     for i in range(n):
         for j in range(i + 1, n):
-            r = evaluate(players[i], players[j], rules, episodes, seed + 1000 * i + j)
+            folder = None if record is None else record / pairing_folder(i, j)
+            r = evaluate(players[i], players[j], rules, episodes, seed + 1000 * i + j, record=folder,
+                         record_count=record_count)
             if rules_hash is None:
                 rules_hash = r["rules_sha256"]
             assert r["rules_sha256"] == rules_hash
@@ -66,6 +83,17 @@ def run_tournament(players: list[str], rules: str, episodes: int, seed: int, out
             scores[j][i] = 1.0 - r["score"]
             games[i][j] = games[j][i] = episodes
             results.append({"a": players[i], "b": players[j], "counts": r["counts"], "score": r["score"]})
+            if folder is not None:
+                results[-1]["replays"] = str(folder)
+                pairings_index.append({"folder": pairing_folder(i, j), "a": players[i], "b": players[j],
+                                       "seed": seed + 1000 * i + j, "files": r["replays"]["files"]})
+    if record is not None:
+        doc = {"players": players, "episodes_per_pairing": episodes, "seed": seed, "rules": rules,
+               "record_count": record_count, "pairings": pairings_index}
+        try:
+            write_atomically(record / "index.json", (json.dumps(doc, indent=2) + "\n").encode())
+        except OSError as e:
+            raise PisteIOError(f"{record / 'index.json'}: cannot write it: {e.strerror or e}") from None
     ratings = elo(scores, games)
     out.mkdir(parents=True, exist_ok=True)
     buf = io.StringIO()
@@ -95,6 +123,9 @@ def run_tournament(players: list[str], rules: str, episodes: int, seed: int, out
         lines.append(f"{p:<{width}}  " + " ".join("     -" if s is None else f"{s:6.2f}" for s in scores[i]) + f"   ({i + 1})")
     lines += ["", "rank  elo     player"]
     lines += [f"{k:>4}  {ratings[i]:6.1f}  {players[i]}" for k, i in enumerate(order, 1)]
-    lines += ["", f"written: {out}/cross_table.csv, ratings.csv, tournament.json, tournament.png", ""]
+    lines += ["", f"written: {out}/cross_table.csv, ratings.csv, tournament.json, tournament.png"]
+    if record is not None:
+        lines += [f"replays: {record}/II_vs_JJ/ for each pairing, listed in {record}/index.json"]
+    lines += [""]
     doc["text"] = "\n".join(lines)
     return doc
