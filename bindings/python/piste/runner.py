@@ -14,7 +14,16 @@ for off-policy learners the replay buffer (kept for the latest checkpoint only).
 
 Run folder: scenario.toml (resolved), run.json, metrics.csv (no wall-clock column), times.csv,
 evaluations.csv, checkpoints/ (zips, state files, manifest.json), opponents/ (actor files),
-evaluation/ (end-of-run tables, JSON), plots/ (PNG per stage end), tb/ (TensorBoard).
+evaluation/ (end-of-run tables, JSON), plots/ (PNG per stage end), tb/ (TensorBoard), replays/.
+
+Replays (`[report] replays_per_stage = R`, 0: none): at each stage's end the stage's final model plays
+R matches against the stage's opponent (a fixed player as it is; for `self` the self opponent as it
+stands at the stage's end; for a pool its heaviest member, the first of equals), seeded by
+`derive_seed(seed, "replays", stage index)`, recorded into replays/NN_STAGE/ (a_left/, a_right/,
+index.json, as `piste eval --record`); each final evaluation keeps its first R matches of each half in
+replays/final/NAME/. They are recorded before the stage-end checkpoint is committed (so a run killed
+in between redoes them on `--resume`), by the engine alone: no generator of the training is drawn
+from, and the RNG states are restored after the checkpoint work in any case.
 """
 
 from __future__ import annotations
@@ -424,6 +433,8 @@ class Runner:
                     opponents = cb.opponents
                 if pos in p["evals"]:
                     self._periodic_eval(stage, zpath, state["step"], pos)
+                if end == p["length"]:
+                    self._stage_replays(si, stage, zpath, opponents)
                 self._flush_rows(state, force=True)
                 set_rng_state(rng)
                 nxt_stage, nxt_pos = (si, pos) if end < p["length"] else (si + 1, 0)
@@ -543,12 +554,37 @@ class Runner:
 
     # ---- evaluation -------------------------------------------------------------------------------
 
-    def _eval(self, a: str, b: str, episodes: int, seed: int) -> dict[str, Any]:
+    def _eval(self, a: str, b: str, episodes: int, seed: int, **record: Any) -> dict[str, Any]:
         from piste.evaluation import evaluate
 
         e = self.data["env"]
         return evaluate(a, b, e["rules"], episodes, seed, params=e["params"], random_init=e["random_init"],
-                        n_envs=e["n_envs"], threads=e["threads"])
+                        n_envs=e["n_envs"], threads=e["threads"], **record)
+
+    def replays_per_stage(self) -> int:
+        # Runs resumed from a run.json written before [report] existed record the default.
+        return int(self.data.get("report", {}).get("replays_per_stage", 2))
+
+    def _stage_replays(self, si: int, stage: dict[str, Any], zpath: Path, opponents: list[str]) -> None:
+        """Records the stage's final model against the stage's opponent into replays/NN_STAGE/."""
+        n = self.replays_per_stage()
+        if n == 0:
+            return
+        opp = stage["opponent"]
+        if isinstance(opp, dict) and opp["kind"] == "pool":
+            best = max(m["weight"] for m in opp["members"])
+            ref = next(m["opponent"] for m in opp["members"] if m["weight"] == best)
+            b, label = self._actor(ref, zpath), ref
+        elif isinstance(opp, dict):
+            b = opponents[0]  # the self opponent now: the last refresh, or what the stage started with
+            label = f"self ({b if b in BUILT_IN else Path(b).stem})"
+        else:
+            b, label = opponents[0], opp
+        a = self._actor("learner", zpath)
+        folder = self.out / "replays" / f"{si:02d}_{stage['name']}"
+        # Half the matches with the learner on the left (the first, for an odd count), half on the right.
+        self._eval(a, b, n, derive_seed(self.data["scenario"]["seed"], "replays", si), record=folder,
+                   record_count=n - n // 2, names=(f"learner ({zpath.name})", label))
 
     EVAL_COLUMNS = ("step", "stage", "stage_step", "a", "b", "episodes", "seed", *(
         "win", "lose", "draw", "foul_by_a", "foul_by_b", "foul_by_both", "timeout"), "score", "rules_sha256")
@@ -576,9 +612,16 @@ class Runner:
         for ev in self.data["evaluation"]:
             a = self._actor(ev["a"], final_zip)
             b = self._actor(ev["b"], final_zip)
-            r = self._eval(a, b, ev["episodes"], ev["seed"])
+            n = self.replays_per_stage()
+            record: dict[str, Any] = {}
+            if n:
+                record = {"record": self.out / "replays" / "final" / ev["name"], "record_count": n,
+                          "names": (ev["a"], ev["b"])}
+            r = self._eval(a, b, ev["episodes"], ev["seed"], **record)
             r["a"], r["b"] = ev["a"], ev["b"]
             r["name"] = ev["name"]
+            if n:
+                r["replays"]["folder"] = f"replays/final/{ev['name']}"  # relative to the run folder
             write_atomically(self.out / "evaluation" / f"{ev['name']}.json", (json.dumps(r, indent=2) + "\n").encode())
             texts.append(f"## {ev['name']}\n\n{table(r)}")
             out.append(r)

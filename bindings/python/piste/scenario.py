@@ -93,6 +93,14 @@ SCHEMA: dict[str, dict[str, tuple[Any, Any]]] = {
         "window": ("int", 100),
         "every": ("int", 10_000),
     },
+    "report": {
+        # Replays recorded at each stage's end (learner against the stage's opponent), and of the
+        # first matches of each half of every final evaluation; 0: none. Not scaled by --steps-scale.
+        "replays_per_stage": ("int", 2),
+        # Video clips rendered from a stage's replays (at most replays_per_stage; default 1, 0 when
+        # replays_per_stage is 0).
+        "clips_per_stage": ("int", 1),
+    },
     "stage": {
         "name": ("str", REQUIRED),
         "steps": ("int", REQUIRED),
@@ -117,7 +125,7 @@ SCHEMA: dict[str, dict[str, tuple[Any, Any]]] = {
         "episodes": ("int", 200),
     },
 }
-TOP = {"scenario": "table", "env": "table", "learner": "table", "metrics": "table", "stage": "list",
+TOP = {"scenario": "table", "env": "table", "learner": "table", "metrics": "table", "report": "table", "stage": "list",
        "evaluation": "list", "cross_evaluation": "list", "grid": "grid"}
 OPPONENT_KEYS = {"kind": None, "refresh_every": 100_000, "start": "learner", "members": None}
 MEMBER_KEYS = ("opponent", "weight")
@@ -589,6 +597,15 @@ def _fill(ck: _Checker, raw: dict[str, Any], path: Path, seed: int | None) -> di
     learner.setdefault("activation", act)
     learner.setdefault("learning_rate", lr)
     _check_hyperparameters(ck, learner)
+    report = data["report"]
+    raw_report = raw.get("report", {}) if isinstance(raw.get("report", {}), dict) else {}
+    replays, clips = report.get("replays_per_stage"), report.get("clips_per_stage")
+    if isinstance(replays, int) and isinstance(clips, int) and clips > replays:
+        if "clips_per_stage" in raw_report:
+            ck.add(("report", "clips_per_stage"), f"{clips} clips per stage, but only {replays} replays per stage to "
+                   "render them from (report.replays_per_stage)")
+        else:
+            report["clips_per_stage"] = replays  # the default follows replays_per_stage down to 0
     env = data["env"]
     for k in ("n_envs", "threads"):
         if env.get(k) == 0:
