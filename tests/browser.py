@@ -15,6 +15,7 @@ it cannot hang a test.
 from __future__ import annotations
 
 import base64
+import fcntl
 import json
 import os
 import queue
@@ -62,6 +63,7 @@ class PageReport:
     loaded: bool = False
     console_errors: list[str] = field(default_factory=list)
     failed_loads: list[str] = field(default_factory=list)
+    requests: list[str] = field(default_factory=list)
     images: list[dict[str, Any]] = field(default_factory=list)
     videos: list[dict[str, Any]] = field(default_factory=list)
     media_settled: bool = False
@@ -86,6 +88,20 @@ class PageReport:
         if not self.media_settled:
             out.append("images and videos were still loading at the deadline")
         return out
+
+
+def is_blank(png: bytes, min_colours: int = 16, min_stddev: float = 2.0) -> bool:
+    """Whether a screenshot shows (next to) nothing: fewer than `min_colours` distinct colours, or a
+    standard deviation of the pixel values under `min_stddev` in every channel."""
+    import io
+
+    from PIL import Image, ImageStat
+
+    img = Image.open(io.BytesIO(png)).convert("RGB")
+    colours = img.getcolors(maxcolors=min_colours)  # None when there are more than min_colours
+    if colours is not None:
+        return True
+    return max(ImageStat.Stat(img).stddev) < min_stddev
 
 
 class _Pipe:
@@ -210,13 +226,14 @@ def open_page(path: Path, timeout: float = 60.0, width: int = 1280, height: int 
     report = PageReport(url=url)
     deadline = time.monotonic() + timeout
     profile = tempfile.mkdtemp(prefix="piste-chromium-")
-    to_browser_r, to_browser_w = os.pipe()
-    from_browser_r, from_browser_w = os.pipe()
+    # Every pipe end at fd 10 or above, so that putting two of them at fds 3 and 4 clobbers neither.
+    to_browser_r, to_browser_w, from_browser_r, from_browser_w = _high_fds(*os.pipe(), *os.pipe())
     log = tempfile.TemporaryFile()
     proc = None
     try:
-        # fd 3 and fd 4 of the browser are the pipe ends; a shell puts them there, so no preexec_fn.
-        cmd = ["/bin/sh", "-c", f'exec "$0" "$@" 3<&{to_browser_r} 4>&{from_browser_w}',
+        # fd 3 and fd 4 of the browser are the pipe ends; bash puts them there (no preexec_fn; dash
+        # takes no fd numbers above 9).
+        cmd = ["/bin/bash", "-c", f'exec "$0" "$@" 3<&{to_browser_r} 4>&{from_browser_w}',
                *_args(chromium, profile, width, height)]
         proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log, stderr=log,
                                 pass_fds=(to_browser_r, from_browser_w), start_new_session=True)
@@ -243,6 +260,14 @@ def open_page(path: Path, timeout: float = 60.0, width: int = 1280, height: int 
         log.close()
         shutil.rmtree(profile, ignore_errors=True)
     return report
+
+
+def _high_fds(*fds: int) -> list[int]:
+    out = []
+    for fd in fds:
+        out.append(fcntl.fcntl(fd, fcntl.F_DUPFD_CLOEXEC, 10))
+        os.close(fd)
+    return out
 
 
 def _close(cdp: _Pipe, proc: subprocess.Popen[bytes]) -> None:
@@ -326,6 +351,7 @@ def _drive(cdp: _Pipe, report: PageReport, url: str, deadline: float, width: int
 
     urls = {e["params"]["requestId"]: e["params"]["request"]["url"] for e in cdp.events
             if e["method"] == "Network.requestWillBeSent"}
+    report.requests = sorted(set(urls.values()))
     for e in cdp.events[start:]:
         p = e.get("params", {})
         if e["method"] == "Network.loadingFailed" and not p.get("canceled"):
