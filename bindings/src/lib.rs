@@ -8,6 +8,7 @@ mod arena;
 mod cli;
 mod engine;
 mod errors;
+mod playback;
 mod shm;
 
 #[pymodule]
@@ -16,6 +17,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     arena::register(m)?;
     cli::register(m)?;
     engine::register(m)?;
+    playback::register(m)?;
     shm::register(m)?;
     m.add("MUJOCO_VERSION", piste_sim::MUJOCO_VERSION)?;
     m.add("VERSION", env!("CARGO_PKG_VERSION"))?;

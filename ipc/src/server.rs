@@ -62,6 +62,10 @@ pub struct ServerArgs {
     /// How long to wait for every learner side's first learner.
     pub attach_timeout: Duration,
     pub on_learner_death: OnLearnerDeath,
+    /// Record the first this-many episodes into this folder (`env{i:03}_{k:03}.replay`: env i, the
+    /// k-th replay recorded). Each env records its episodes from the learners' first reset on, in
+    /// turn, until the count is reached.
+    pub record: Option<(PathBuf, usize)>,
 }
 
 /// Why the server stopped.
@@ -126,6 +130,8 @@ struct Engine {
     started: bool,
     /// Nanoseconds of the last batch step.
     step_ns: u32,
+    /// Replays asked for so far (see `ServerArgs::record`).
+    recorded: usize,
 }
 
 pub struct Server {
@@ -161,6 +167,12 @@ impl Server {
         let config = names::config(&args.name)?;
         if !args.players.iter().any(|p| p == "learner") {
             return Err(IpcError::Config("at least one side must be played by a learner (--left learner or --right learner)".into()));
+        }
+        if let Some((dir, count)) = &args.record {
+            if *count == 0 {
+                return Err(IpcError::Config("--record-count must be at least 1".into()));
+            }
+            std::fs::create_dir_all(dir).map_err(|e| IpcError::Config(format!("--record {}: {e}", dir.display())))?;
         }
         let (rules, params) = piste_sim::cli::load_rules(&args.rules, &args.sets).map_err(IpcError::Sim)?;
         let spec = MatchSpec::new(rules.clone(), params, args.random_init).map_err(|e| IpcError::Sim(e.to_string()))?;
@@ -307,8 +319,32 @@ impl Server {
             step: 0,
             started: false,
             step_ns: 0,
+            recorded: 0,
         };
-        Ok(Server { args, config, node, listener: Some(listener), sides, engine, layout, meta, log, stop: None })
+        let mut server = Server { args, config, node, listener: Some(listener), sides, engine, layout, meta, log, stop: None };
+        server.arm_recordings();
+        Ok(server)
+    }
+
+    /// Asks the envs that record nothing for their next episode, until `--record-count` replays have
+    /// been asked for, and logs the replay writes that failed.
+    fn arm_recordings(&mut self) {
+        let errors: Vec<String> = self.engine.batch.take_record_errors().iter().map(|e| e.to_string()).collect();
+        for e in errors {
+            self.say(&format!("error: {e}"));
+        }
+        let Some((dir, count)) = &self.args.record else { return };
+        let e = &mut self.engine;
+        for i in 0..e.n {
+            if e.recorded >= *count {
+                break;
+            }
+            if !e.batch.is_recording(i) {
+                let path = dir.join(format!("env{i:03}_{:03}.replay", e.recorded));
+                e.batch.record_next_episode(i, &e.rules_path, path).expect("env index below n_envs");
+                e.recorded += 1;
+            }
+        }
     }
 
     /// Serves until a signal, an attach timeout or (if so configured) a learner's death.
@@ -619,6 +655,7 @@ impl Server {
             }
             e.step += 1;
             e.started = true;
+            self.arm_recordings();
             for &i in &learners {
                 let request = pending_request(&self.sides[i].pending);
                 self.sides[i].pending = None;
@@ -631,6 +668,7 @@ impl Server {
                 return self.refuse_all(&learners, &format!("the learners asked for resets with different seeds ({} and {})", seeds[0], seeds[1]));
             }
             self.reset(seeds.first().copied()).map_err(IpcError::Sim)?;
+            self.arm_recordings();
             for &i in &learners {
                 let request = pending_request(&self.sides[i].pending);
                 self.sides[i].pending = None;

@@ -291,6 +291,11 @@ impl Batch {
         Ok(())
     }
 
+    /// Whether env `env` is recording its episode or will record its next one.
+    pub fn is_recording(&self, env: usize) -> bool {
+        self.envs.get(env).is_some_and(|e| e.recording.is_some() || e.record_next.is_some())
+    }
+
     /// Errors from writing replays since the last call.
     pub fn take_record_errors(&mut self) -> Vec<SimError> {
         self.envs.iter_mut().filter_map(|e| e.record_error.take()).collect()

@@ -54,6 +54,20 @@ def import_mujoco() -> ModuleType:
     return mujoco
 
 
+def offscreen_renderer(mujoco: ModuleType, model, width: int, height: int):  # noqa: ANN001, ANN201 (mujoco types)
+    """A `mujoco.Renderer` of that size; the model's offscreen buffer is grown to hold it."""
+    model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), width)
+    model.vis.global_.offheight = max(int(model.vis.global_.offheight), height)
+    try:
+        return mujoco.Renderer(model, height=height, width=width)
+    except Exception as e:  # noqa: BLE001 (GL context failures come as several types)
+        raise ConfigError(
+            f"MuJoCo could not open an offscreen GL context ({e}); on a machine without a display, "
+            "set MUJOCO_GL=osmesa (or egl) before mujoco is imported, or import piste first, which "
+            f"sets it (MUJOCO_GL is {os.environ.get('MUJOCO_GL')!r} now)"
+        ) from e
+
+
 def check_mode(render_mode: str | None) -> None:
     if render_mode is not None and render_mode not in RENDER_MODES:
         raise ConfigError(f"render_mode must be None, \"human\" or \"rgb_array\", not {render_mode!r}")
@@ -85,14 +99,7 @@ class MatchRenderer:
         self._renderer = None
         self._viewer = None
         if mode == "rgb_array":
-            try:
-                self._renderer = mujoco.Renderer(self.model, height=height, width=width)
-            except Exception as e:  # noqa: BLE001 (GL context failures come as several types)
-                raise ConfigError(
-                    f"MuJoCo could not open an offscreen GL context ({e}); on a machine without a display, "
-                    "set MUJOCO_GL=osmesa (or egl) before mujoco is imported, or import piste first, which "
-                    f"sets it (MUJOCO_GL is {os.environ.get('MUJOCO_GL')!r} now)"
-                ) from e
+            self._renderer = offscreen_renderer(mujoco, self.model, width, height)
 
     def _pose(self, qpos: np.ndarray) -> None:
         self.data.qpos[:] = qpos

@@ -43,6 +43,10 @@ def add_parser(sub: argparse._SubParsersAction, rules_type, sports: str) -> None
     s.add_argument("--max-episode-steps", type=argtypes.positive_int)
     s.add_argument("--attach-timeout", type=argtypes.non_negative_float, default=60.0, help="seconds to wait for each learner side's first learner")
     s.add_argument("--on-learner-death", choices=("wait", "exit"), default="wait")
+    s.add_argument("--record", type=Path, metavar="DIR",
+                   help="keep replays of the first episodes in DIR (env{i}_{k}.replay; each env's next episode, in turn)")
+    s.add_argument("--record-count", type=argtypes.positive_int, default=1, metavar="N",
+                   help="how many episodes to record with --record (default 1)")
 
 
 def serve_and_connect(*, rules: str, n_envs: int, threads: int, seed: int, params: dict[str, float],
@@ -96,6 +100,8 @@ def argv(args: argparse.Namespace) -> list[str]:
         a += ["--set", s]
     if args.max_episode_steps:
         a += ["--max-episode-steps", str(args.max_episode_steps)]
+    if getattr(args, "record", None) is not None:
+        a += ["--record", str(args.record), "--record-count", str(args.record_count)]
     return a
 
 

@@ -51,6 +51,12 @@ struct Args {
     /// What to do when a learner dies: wait for a new one, or exit with status 4.
     #[arg(long, value_enum, default_value = "wait")]
     on_learner_death: Death,
+    /// Record replays of the first episodes into this folder (env{i}_{k}.replay).
+    #[arg(long)]
+    record: Option<PathBuf>,
+    /// How many episodes to record with --record.
+    #[arg(long, default_value_t = 1, requires = "record")]
+    record_count: usize,
 }
 
 fn main() {
@@ -78,6 +84,7 @@ fn main() {
             Death::Wait => OnLearnerDeath::Wait,
             Death::Exit => OnLearnerDeath::Exit,
         },
+        record: a.record.map(|dir| (dir, a.record_count)),
     };
     let log = Box::new(|s: &str| {
         let mut e = std::io::stderr().lock();

@@ -1,0 +1,89 @@
+//! Replay playback for videos: a replay re-simulated with its hashes checked, handing Python every
+//! frame's joint positions and scoring-box board.
+
+use std::path::{Path, PathBuf};
+
+use numpy::PyArray2;
+use pyo3::prelude::*;
+use pyo3::types::PyDict;
+
+use piste_sim::replay::{self, Replay, Verification};
+use piste_sim::scoreboard::{Board, Scoreboard};
+
+use crate::errors::{raise, to_py};
+
+fn board_dict<'py>(py: Python<'py>, b: &Board) -> PyResult<Bound<'py, PyDict>> {
+    let d = PyDict::new(py);
+    d.set_item("step", b.step)?;
+    d.set_item("seconds", b.seconds)?;
+    d.set_item("state", &b.state)?;
+    d.set_item("score", b.score.to_vec())?;
+    d.set_item("touch", b.touch.to_vec())?;
+    d.set_item("foul", b.foul.to_vec())?;
+    d.set_item("decided", b.decided)?;
+    d.set_item("winner", b.winner.map(|a| a.index()))?;
+    d.set_item("cause", b.cause.as_deref())?;
+    d.set_item("done", b.done)?;
+    Ok(d)
+}
+
+/// Re-simulates the replay at `path` (with its recorded rule file, or `rules`), checking every
+/// stored state hash, and returns a dict: `header` (the replay's header as JSON text), `model_xml`,
+/// `agents` (the rule file's names, left first; a board's `winner` indexes them), `qpos` (frames x nq: the reset pose, then the pose after each step) and `boards` (one dict per
+/// frame). A replay that does not re-simulate identically raises `ReplayError`.
+#[pyfunction]
+#[pyo3(signature = (path, rules=None))]
+fn replay_playback<'py>(py: Python<'py>, path: PathBuf, rules: Option<PathBuf>) -> PyResult<Bound<'py, PyDict>> {
+    let (header, xml, agents, nq, qpos, boards) = py.detach(|| play(&path, rules.as_deref()))?;
+    let d = PyDict::new(py);
+    d.set_item("header", header)?;
+    d.set_item("model_xml", xml)?;
+    d.set_item("agents", agents.to_vec())?;
+    let frames = boards.len();
+    let arr = numpy::ndarray::Array2::from_shape_vec((frames, nq), qpos).expect("one qpos row per frame");
+    d.set_item("qpos", PyArray2::from_owned_array(py, arr))?;
+    let list: Vec<Bound<'py, PyDict>> = boards.iter().map(|b| board_dict(py, b)).collect::<PyResult<_>>()?;
+    d.set_item("boards", list)?;
+    Ok(d)
+}
+
+type Played = (String, String, [String; 2], usize, Vec<f64>, Vec<Board>);
+
+fn play(path: &Path, rules: Option<&Path>) -> PyResult<Played> {
+    let replay = Replay::load(path).map_err(to_py)?;
+    let mut m = piste_sim::cli::match_for(&replay, rules, path).map_err(|e| raise("ReplayError", e))?;
+    let nq = m.arena().data().qpos().len();
+    let mut qpos = Vec::with_capacity((replay.controls.len() + 1) * nq);
+    let mut boards = Vec::with_capacity(replay.controls.len() + 1);
+    let mut board: Option<Scoreboard> = None;
+    let verdict = replay::play(&replay, &mut m, |m| {
+        qpos.extend_from_slice(m.arena().data().qpos());
+        match &mut board {
+            None => {
+                let (s, b) = Scoreboard::start(m);
+                board = Some(s);
+                boards.push(b);
+            }
+            Some(s) => boards.push(s.read(m)),
+        }
+    })
+    .map_err(|e| raise("ReplayError", format!("{}: {e}", path.display())))?;
+    if let Verification::Differs { step, expected, got } = verdict {
+        return Err(raise(
+            "ReplayError",
+            format!(
+                "{}: does not re-simulate identically: at step {step} the recorded state hash is {expected:016x}, \
+                 the re-simulated one {got:016x} (recorded by another build of piste, or with other rules)",
+                path.display()
+            ),
+        ));
+    }
+    let header = serde_json::to_string(&replay.header).expect("a replay header always serializes");
+    let agents = m.spec().rules.agent_names().map(str::to_string);
+    Ok((header, m.spec().model.xml.clone(), agents, nq, qpos, boards))
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(replay_playback, m)?)?;
+    Ok(())
+}
