@@ -8,11 +8,12 @@ from __future__ import annotations
 import os
 import re
 import shutil
+import time
 from pathlib import Path
 
 import pytest
 
-from browser import MISSING, PageReport, find_chromium, is_blank, open_page
+from browser import MISSING, BrowserError, PageReport, find_chromium, is_blank, open_page
 from conftest import run_piste
 
 TINY = """
@@ -132,7 +133,7 @@ def test_the_report_of_a_real_run_opens_cleanly_in_a_browser(run_dir: Path, brow
     assert '<video src="clips/00_vs_stationary.mp4" controls muted loop playsinline preload="auto"' in page
     # The ratings table names the learner and both opponents.
     ratings = page[page.index('id="ratings"'):page.index('id="clips"')]
-    assert all(f"<td class=l>{p}</td>" in ratings for p in ("learner", "stationary", "random")), ratings
+    assert all(f'<td class="l">{p}</td>' in ratings for p in ("learner", "stationary", "random")), ratings
 
 
 def test_the_report_of_a_tournament_folder(tmp_path: Path, browser: None) -> None:
@@ -180,6 +181,14 @@ def test_the_harness_judges_a_blank_page_blank(tmp_path: Path, browser: None) ->
     r = open_page(tmp_path / "p.html")
     assert not r.problems(), r.problems()
     assert r.screenshot.startswith(b"\x89PNG") and is_blank(r.screenshot)
+
+
+def test_the_harness_gives_up_at_its_deadline(tmp_path: Path, browser: None) -> None:
+    (tmp_path / "p.html").write_text("<!DOCTYPE html><title>t</title><p>text</p>")
+    start = time.monotonic()
+    with pytest.raises(BrowserError, match="timed out"):
+        open_page(tmp_path / "p.html", timeout=0.2)  # less than chromium takes to start
+    assert time.monotonic() - start < 15  # the kill and the reaping included
 
 
 # ---- determinism and bad input ----------------------------------------------------------------------

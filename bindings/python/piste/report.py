@@ -179,7 +179,8 @@ def _table(head: list[str] | None, rows: list[list[str]], left: int = 0, cls: st
     """An HTML table (no header row when `head` is None); cells are already-escaped HTML; the first
     `left` columns are left-aligned."""
     def cells(tag: str, row: list[str]) -> str:
-        return "".join(f'<{tag}{" class=l" if k < left else ""}>{c}</{tag}>' for k, c in enumerate(row))
+        lft = ' class="l"'
+        return "".join(f"<{tag}{lft if k < left else ''}>{c}</{tag}>" for k, c in enumerate(row))
 
     c = f' class="{cls}"' if cls else ""
     body = "".join(f"<tr>{cells('td', r)}</tr>" for r in rows)
@@ -208,6 +209,7 @@ def _files(folder: Path) -> list[Path]:
 class _Page:
     def __init__(self, root: Path) -> None:
         self.root = root
+        self.name = root.resolve().name  # also for "."
         self.parts: list[str] = []
 
     def add(self, *html_parts: str) -> None:
@@ -215,6 +217,17 @@ class _Page:
 
     def exists(self, rel: str) -> bool:
         return (self.root / rel).is_file()
+
+    def guarded(self, what: str, fn: Callable[..., Any], *args: Any) -> Any:
+        """Runs one section; if it fails in a way the checks above did not foresee, the page keeps the
+        other sections and says which one is missing and why (a report never crashes on its input)."""
+        mark = len(self.parts)
+        try:
+            return fn(*args)
+        except Exception as e:  # noqa: BLE001 - shown in the page instead
+            del self.parts[mark:]
+            self.add(_note(f"{what} could not be shown: {type(e).__name__}: {e}"))
+            return None
 
     def section(self, anchor: str, title: str, what: str) -> None:
         self.add(f'<section id="{_esc(anchor)}"><h2>{_esc(title)}</h2>', _what(what))
@@ -261,10 +274,10 @@ def _header(p: _Page, kind: str) -> dict[str, Any]:
             tour = None
 
     if kind == "tournament":
-        title = f"piste tournament: {p.root.name}"
+        title = f"piste tournament: {p.name}"
         lede = "A round robin: every pair of players fenced the same number of matches, half on each side."
     else:
-        title = f"piste run: {meta.get('name') or p.root.name}"
+        title = f"piste run: {meta.get('name') or p.name}"
         lede = str(meta.get("description") or "")
     p.add(f"<header><h1>{_esc(title)}</h1>")
     if lede:
@@ -275,7 +288,7 @@ def _header(p: _Page, kind: str) -> dict[str, Any]:
 
     facts: list[tuple[str, str]] = []
     if kind == "run":
-        facts.append(("folder", _esc(p.root.name)))
+        facts.append(("folder", _esc(p.name)))
         if meta.get("reproduces"):
             facts.append(("reproduces", _esc(meta["reproduces"])))
         if "seed" in meta:
@@ -285,7 +298,7 @@ def _header(p: _Page, kind: str) -> dict[str, Any]:
             facts.append(("rules", f"<code>{_esc(env['rules'])}</code>"))
         if env.get("rules_sha256"):
             facts.append(("rules sha256", f"<code>{_esc(env['rules_sha256'])}</code>"))
-        if env.get("params"):
+        if isinstance(env.get("params"), dict) and env["params"]:
             facts.append(("rule overrides", _esc(", ".join(f"{k} = {v}" for k, v in env["params"].items()))))
         learner = scenario.get("learner", {}) if isinstance(scenario.get("learner"), dict) else {}
         if learner.get("algorithm"):
@@ -400,12 +413,14 @@ def _evaluation_table(r: dict[str, Any]) -> str:
         raise _Damaged(f"a value of the wrong type ({e})") from None
     if n < 1:
         raise _Damaged(f"episodes = {n}")
+    if not 0.0 <= score <= 1.0:
+        raise _Damaged(f"score = {score}, outside [0, 1]")
     name = str(r.get("name", ""))
     out = [f"<h3>{_esc(name)}: {_esc(a)} against {_esc(b)}</h3>"]
     sides = ""
     halves = r.get("halves")
-    if isinstance(halves, list) and halves and isinstance(halves[0], dict) and "episodes" in halves[0]:
-        sides = f", A on the left in {halves[0]['episodes']} and on the right in {n - int(halves[0]['episodes'])}"
+    if isinstance(halves, list) and halves and isinstance(halves[0], dict) and isinstance(halves[0].get("episodes"), int):
+        sides = f", A on the left in {halves[0]['episodes']} and on the right in {n - halves[0]['episodes']}"
     facts = f"A = {a}, B = {b}; {n} episodes{sides}; seed {r.get('seed', '?')}"
     out.append(_what(facts))
     out.append(_table(["scoring", *(h for h, _ in TABLE_COLUMNS)],
@@ -477,8 +492,8 @@ def _ratings(p: _Page, evals: list[tuple[str, dict[str, Any]]]) -> None:
     from piste.tournament import elo
 
     p.section("ratings", "Ratings",
-              "Elo ratings: a difference of 400 points means the stronger player is expected to score 10 times as "
-              "much as the weaker; the field's mean is 1000.")
+              "Elo ratings: a difference of 400 points means the stronger player's expected score is 10 times the "
+              "weaker's; the field's mean is 1000.")
     if p.exists("ratings.csv"):
         try:
             rows = _read_csv(p.root / "ratings.csv", ("rank", "player", "elo", "mean_score"))
@@ -665,20 +680,21 @@ def render_report(run_dir: Path) -> str:
     is_tournament = any((root / f).is_file() for f in ("ratings.csv", "cross_table.csv", "tournament.json"))
     kind = "run" if is_run or not is_tournament else "tournament"
     p = _Page(root)
-    scenario = _header(p, kind)
-    name = (scenario.get("scenario") or {}).get("name") if isinstance(scenario.get("scenario"), dict) else None
+    scenario = p.guarded("the header", _header, p, kind) or {}
+    meta = scenario.get("scenario")
+    name = meta.get("name") if isinstance(meta, dict) else None
     if kind == "run":
         if not is_run:
-            p.add(_note(f"{root.name} holds none of the files of a piste run (run.json, scenario.toml, metrics.csv) "
+            p.add(_note(f"{p.name} holds none of the files of a piste run (run.json, scenario.toml, metrics.csv) "
                         "or of a piste tournament (ratings.csv, cross_table.csv, tournament.json)."))
-        evals, notes = _load_evaluations(p)
-        _curves(p)
-        _evaluations(p, evals, notes)
-        _ratings(p, evals)
-        _clips(p)
+        evals, notes = p.guarded("the final evaluations", _load_evaluations, p) or ([], [])
+        p.guarded("the outcome curves", _curves, p)
+        p.guarded("the evaluations", _evaluations, p, evals, notes)
+        p.guarded("the ratings", _ratings, p, evals)
+        p.guarded("the clips", _clips, p)
     else:
-        _ratings(p, [])
-    title = f"piste {'run' if kind == 'run' else 'tournament'}: {name or root.name}"
+        p.guarded("the ratings", _ratings, p, [])
+    title = f"piste {kind}: {name or p.name}"
     return ("<!DOCTYPE html>\n<html lang=\"en\">\n<head>\n<meta charset=\"utf-8\">\n"
             "<meta name=\"viewport\" content=\"width=device-width, initial-scale=1\">\n"
             "<meta name=\"generator\" content=\"piste report\">\n"
