@@ -74,6 +74,10 @@ def digests(run: Path) -> dict[str, str]:
     out = {f.name: hashlib.sha256(f.read_bytes()).hexdigest() for f in files}
     out["metrics.csv"] = hashlib.sha256((run / "metrics.csv").read_bytes()).hexdigest()
     out["evaluations.csv"] = hashlib.sha256((run / "evaluations.csv").read_bytes()).hexdigest()
+    # The replays of every stage's end and of the final evaluations, their index.json files included.
+    for f in sorted((run / "replays").rglob("*")):
+        if f.is_file():
+            out[f.relative_to(run).as_posix()] = hashlib.sha256(f.read_bytes()).hexdigest()
     return out
 
 
@@ -115,7 +119,8 @@ def test_every_shipped_scenario_runs_at_a_tiny_scale(path: Path, tmp_path: Path)
 
 def test_the_run_folder_holds_what_the_issue_lists(tiny_run: Path) -> None:
     for name in ("scenario.toml", "run.json", "metrics.csv", "times.csv", "evaluations.csv", "evaluation.txt",
-                 "checkpoints/manifest.json", "plots/metrics.png", "plots/00_warmup.png", "tb"):
+                 "checkpoints/manifest.json", "plots/metrics.png", "plots/00_warmup.png", "tb",
+                 "replays/00_warmup/index.json", "replays/02_pool/a_right", "replays/final/evaluation_0/index.json"):
         assert (tiny_run / name).exists(), name
     header = (tiny_run / "metrics.csv").read_text().splitlines()[0].split(",")
     assert "win" in header and "foul_by_opponent" in header and "timeout" in header
