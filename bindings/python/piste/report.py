@@ -56,6 +56,8 @@ table { border-collapse: collapse; margin: 6px 0 12px; font-variant-numeric: tab
 th, td { border: 1px solid #d5dbe3; padding: 3px 9px; text-align: right; }
 th { background: #eef1f5; font-weight: 600; }
 .scroll { overflow-x: auto; }
+table.wide { font-size: 0.87em; }
+table.wide th, table.wide td { padding: 3px 6px; }
 td.l, th.l { text-align: left; }
 table.facts td, table.facts th { text-align: left; vertical-align: top; }
 table.facts th { width: 11em; }
@@ -480,7 +482,7 @@ def _evaluations(p: _Page, evals: list[tuple[str, dict[str, Any]]], notes: list[
                               _esc(f"{_num(r, 'score'):.3f}")])
             if table:
                 p.add(_table(["step", "stage", "checkpoint (A)", "opponent (B)", "episodes",
-                              *(h for h, _ in TABLE_COLUMNS), "score"], table, left=4))
+                              *(h for h, _ in TABLE_COLUMNS), "score"], table, left=4, cls="wide"))
             else:
                 p.add(_missing("No periodic evaluations: no stage of this scenario sets eval_every."))
         except _Damaged as e:
@@ -652,21 +654,21 @@ def _replays(p: _Page) -> None:
                     o = str(m.get("outcome_for_a", "?")) if isinstance(m, dict) else "?"
                     outcomes[o] = outcomes.get(o, 0) + 1
                 text = ", ".join(f"{k} {v}" for k, v in sorted(outcomes.items()))
-                rows.append([_link(rel), _esc(index.get("a", "")), _esc(index.get("b", "")), _esc(len(index["replays"])),
-                             _esc(text), _link(rel + "index.json", "index.json")])
+                rows.append([_link(rel), _esc(index.get("a", "")), _esc(index.get("b", "")), _esc(text),
+                             _link(rel + "index.json", "index.json"), _esc(len(index["replays"]))])
             except _Damaged as e:
                 notes.append(f"{rel}index.json: {e}")
-                rows.append([_link(rel), "", "", _esc(len(list(d.rglob("*.replay")))), "", ""])
+                rows.append([_link(rel), "", "", "", "", _esc(len(list(d.rglob("*.replay"))))])
         elif not any(g in d.parents for g in groups):
             here = [f for f in _files(d) if f.suffix == ".replay"]
             if here:
-                rows.append([_link(rel), "", "", _esc(len(here)), "", ""])
+                rows.append([_link(rel), "", "", "", "", _esc(len(here))])
     p.add("<h3>Recorded matches</h3>",
           _what("Replay files: the seed, the rules and every action of a match, so that piste re-simulates it bit for "
                 "bit (piste replay verify FILE checks one). A is the first player named, as in the tables above."))
     p.add(*(_note(n) for n in notes))
     if rows:
-        p.add(_table(["folder", "A", "B", "replays", "outcomes for A", "index"], rows, left=3))
+        p.add(_table(["folder", "A", "B", "outcomes for A", "index", "replays"], rows, left=5))
     else:
         p.add(_missing("replays/ holds no .replay files."))
 
