@@ -7,7 +7,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from piste import _native, argtypes, cli_scenarios
+from piste import _native, argtypes, cli_media, cli_scenarios
 from piste.errors import PisteError
 from piste.sports import SPORTS, sport_path
 
@@ -82,12 +82,14 @@ def _parser() -> argparse.ArgumentParser:
     verify = rpsub.add_parser("verify", help="re-simulate a replay and compare its state hashes")
     verify.add_argument("file", type=Path)
     verify.add_argument("--rules", type=Path, help="the rule file (default: the path the replay recorded)")
+    cli_media.add_render_parser(rpsub)
 
     sub.add_parser("demo", help="piste's main job as it stands: seeded matches and their outcome tables")
     from piste import serve
 
     serve.add_parser(sub, _rules, ", ".join(SPORTS))
     cli_scenarios.add_parsers(sub)
+    cli_media.add_parsers(sub, _rules)
     return p
 
 
@@ -117,6 +119,8 @@ def main(argv: list[str] | None = None) -> int:
             )
         )
     if args.command == "replay":
+        if args.replay_command == "render":
+            return cli_media.render(args)
         return _emit(_native.replay_verify(str(args.file), str(args.rules) if args.rules else None))
     if args.command == "demo":
         return demo()
@@ -124,6 +128,10 @@ def main(argv: list[str] | None = None) -> int:
         from piste import serve
 
         return serve.main(args)
+    if args.command == "watch":
+        return cli_media.watch(args)
+    if args.command == "report":
+        return cli_media.report(args)
     if args.command in cli_scenarios.COMMANDS:
         return cli_scenarios.main(args)
     return 2

@@ -118,6 +118,10 @@ class MatchRenderer:
         self._viewer.sync()
         return None
 
+    def is_open(self) -> bool:
+        """False once the user has closed the viewer window (always True for rgb_array)."""
+        return self._viewer is None or self._viewer.is_running()
+
     def close(self) -> None:
         if self._renderer is not None:
             self._renderer.close()

@@ -1,0 +1,260 @@
+"""Videos of replays (`piste replay render`): a replay is re-simulated in the engine with every stored
+state hash checked, each frame is drawn with MuJoCo's renderer (headless through OSMesa, see
+`piste.render`), a scoring-box overlay is painted on it, and the frames are written as a GIF or an
+H.264 MP4.
+
+A video has one frame per engine step plus the start pose: a replay of T steps gives T + 1 frames,
+shown at 20 frames per second by default, which is real time (one step is 0.05 s).
+
+Nothing is written until the replay has re-simulated identically: a missing, truncated, altered or
+foreign replay, one recorded with other rules, an unknown camera or an output that cannot be written
+raises a `piste.PisteError` and leaves no file behind. The video is written to a temporary file
+beside the target and renamed over it at the end, and an existing file is only replaced when asked.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+from collections.abc import Iterator, Sequence
+from dataclasses import dataclass
+from pathlib import Path
+from typing import Any
+
+import numpy as np
+
+from piste import _native
+from piste.errors import ConfigError, PisteIOError, ReplayError
+
+CAMERAS = ("side", "top", "follow")
+FORMATS = (".gif", ".mp4")
+DEFAULT_SIZE = (640, 480)
+MAX_SIDE = 4096
+DEFAULT_FPS = 20
+
+# The scoring box's colours: the left fencer's light red and the right's green, as on a fencing
+# scoring box; a foul light is yellow.
+TOUCH_RGB = ((220, 30, 30), (30, 200, 60))
+FOUL_RGB = (250, 210, 40)
+OFF_RGB = (70, 70, 70)
+
+
+@dataclass(frozen=True)
+class Playback:
+    """A replay re-simulated: its header, the model, and per frame the joint positions and the
+    scoring box (`piste._native.replay_playback`)."""
+
+    path: Path
+    header: dict[str, Any]
+    model_xml: str
+    agents: tuple[str, str]
+    qpos: np.ndarray
+    boards: list[dict[str, Any]]
+
+    @property
+    def frames(self) -> int:
+        return len(self.boards)
+
+
+def load_playback(path: str | os.PathLike[str], rules: str | os.PathLike[str] | None = None) -> Playback:
+    """Re-simulates the replay at `path`; raises ReplayError (or PisteIOError) when it cannot be read
+    or does not re-simulate identically."""
+    p = Path(path)
+    if not p.is_file():
+        if p.exists():
+            raise ReplayError(f"{p}: not a file")
+        raise ReplayError(f"{p}: no such replay file")
+    d = _native.replay_playback(str(p), None if rules is None else str(rules))
+    return Playback(p, json.loads(d["header"]), d["model_xml"], tuple(d["agents"]), d["qpos"], d["boards"])
+
+
+def parse_size(value: str) -> tuple[int, int]:
+    """`WxH`, each side from 16 to 4096 pixels."""
+    parts = value.lower().split("x")
+    try:
+        w, h = (int(x) for x in parts)
+    except ValueError:
+        raise ConfigError(f"size {value!r}: expected WIDTHxHEIGHT in pixels, such as 640x480") from None
+    check_size((w, h))
+    return w, h
+
+
+def check_size(size: Sequence[int]) -> None:
+    w, h = size
+    if not (16 <= w <= MAX_SIDE and 16 <= h <= MAX_SIDE):
+        raise ConfigError(f"size {w}x{h}: each side must be from 16 to {MAX_SIDE} pixels")
+
+
+def check_output(out: Path, size: Sequence[int], overwrite: bool) -> str:
+    """The output's format (".gif" or ".mp4"), after checking that it can be written."""
+    suffix = out.suffix.lower()
+    if suffix not in FORMATS:
+        raise ConfigError(f"{out}: the video format comes from the file name; use .gif or .mp4, not {out.suffix or 'no suffix'!r}")
+    if suffix == ".mp4" and (size[0] % 2 or size[1] % 2):
+        raise ConfigError(f"{out}: an MP4 (H.264, 4:2:0 colour) needs an even width and height, not {size[0]}x{size[1]}")
+    if out.is_dir():
+        raise ConfigError(f"{out} is a folder; give a file name ending in .gif or .mp4")
+    if out.exists() and not overwrite:
+        raise ConfigError(f"{out} exists; pass --force (overwrite=True) to replace it")
+    parent = out.parent if str(out.parent) else Path(".")
+    if not parent.is_dir():
+        raise PisteIOError(f"{out}: the folder {parent} does not exist")
+    if not os.access(parent, os.W_OK | os.X_OK):
+        raise PisteIOError(f"{out}: the folder {parent} cannot be written")
+    return suffix
+
+
+class FrameRenderer:
+    """Draws a model's poses from one camera: a camera of the model ("side", "top") or "follow", a
+    side view that tracks the midpoint of the two fencers."""
+
+    def __init__(self, model_xml: str, size: Sequence[int], camera: str) -> None:
+        if camera not in CAMERAS:
+            raise ConfigError(f"unknown camera {camera!r}; choose from {', '.join(CAMERAS)}")
+        from piste.render import import_mujoco, offscreen_renderer
+
+        w, h = size
+        mujoco = import_mujoco()
+        model = mujoco.MjModel.from_xml_string(model_xml)
+        self._mujoco, self._model, self._data = mujoco, model, mujoco.MjData(model)
+        self._renderer = offscreen_renderer(mujoco, model, w, h)
+        self.camera: Any = camera
+        if camera == "follow":
+            cam = mujoco.MjvCamera()
+            cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+            # From +x, as the model's side camera: the left fencer on the left of the picture.
+            cam.azimuth, cam.elevation = 180.0, -12.0
+            self.camera = cam
+            self._torsos = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"{s}/torso") for s in ("left", "right")]
+
+    def render(self, qpos: np.ndarray) -> np.ndarray:
+        self._data.qpos[:] = qpos
+        self._mujoco.mj_forward(self._model, self._data)
+        if not isinstance(self.camera, str):
+            a, b = (self._data.xpos[i] for i in self._torsos)
+            self.camera.lookat[:] = (a + b) / 2.0
+            self.camera.distance = 1.2 + 1.1 * float(np.linalg.norm(a - b))
+        self._renderer.update_scene(self._data, camera=self.camera)
+        return self._renderer.render()
+
+    def close(self) -> None:
+        self._renderer.close()
+
+
+def _font(size: int):  # noqa: ANN202 (a PIL font)
+    from PIL import ImageFont
+
+    try:
+        return ImageFont.load_default(size=size)
+    except TypeError:  # a Pillow without FreeType
+        return ImageFont.load_default()
+
+
+def draw_board(frame: np.ndarray, board: dict[str, Any], agents: Sequence[str]) -> np.ndarray:
+    """The frame with the scoring box painted along its top: each fencer's light and score at its
+    side, the referee's state and the clock in the middle."""
+    from PIL import Image, ImageDraw
+
+    img = Image.fromarray(frame)
+    h, w = frame.shape[:2]
+    band = max(18, h // 9)
+    d = ImageDraw.Draw(img)
+    d.rectangle((0, 0, w, band), fill=(15, 15, 20))
+    font = _font(max(8, min(band * 5 // 11, w // 36)))
+    pad = max(2, band // 8)
+    lamp = band - 2 * pad
+    inner = [0.0, float(w)]  # the room left between the two fencers' blocks
+    for side in (0, 1):
+        on_touch, on_foul = board["touch"][side], board["foul"][side]
+        x0 = pad if side == 0 else w - pad - 2 * lamp - pad
+        d.rectangle((x0, pad, x0 + lamp, pad + lamp), fill=TOUCH_RGB[side] if on_touch else OFF_RGB)
+        d.rectangle((x0 + lamp + pad, pad, x0 + 2 * lamp + pad, pad + lamp), fill=FOUL_RGB if on_foul else OFF_RGB)
+        label = f"{agents[side]} {board['score'][side]}"
+        tw = d.textlength(label, font=font)
+        tx = x0 + 2 * lamp + 3 * pad if side == 0 else x0 - 2 * pad - tw
+        d.text((tx, band / 2), label, fill=(240, 240, 240), font=font, anchor="lm")
+        inner[side] = tx + tw + 2 * pad if side == 0 else tx - 2 * pad
+    # The middle says as much as fits: state, clock, step, end.
+    parts = [board["state"], f"{board['seconds']:.2f} s", f"step {board['step']}"] + (["end"] if board.get("done") else [])
+    while parts:
+        middle = "  ".join(parts)
+        if d.textlength(middle, font=font) <= inner[1] - inner[0] or len(parts) == 1:
+            break
+        parts.pop()
+    d.text(((inner[0] + inner[1]) / 2, band / 2), middle, fill=(240, 240, 240), font=font, anchor="mm")
+    return np.asarray(img)
+
+
+def frames(playback: Playback, camera: str = "side", size: Sequence[int] = DEFAULT_SIZE,
+           max_frames: int | None = None) -> Iterator[np.ndarray]:
+    """The video's frames, (height, width, 3) uint8, overlay included."""
+    check_size(size)
+    r = FrameRenderer(playback.model_xml, size, camera)
+    try:
+        n = playback.frames if max_frames is None else min(max_frames, playback.frames)
+        for k in range(n):
+            yield draw_board(r.render(playback.qpos[k]), playback.boards[k], playback.agents)
+    finally:
+        r.close()
+
+
+def _writer(tmp: Path, suffix: str, fps: int):  # noqa: ANN202 (an imageio writer)
+    import imageio.v2 as iio
+
+    if suffix == ".gif":
+        # GIF delays are whole hundredths of a second; loop forever.
+        return iio.get_writer(tmp, format="GIF", mode="I", duration=round(1000 / fps), loop=0)
+    return iio.get_writer(
+        tmp, format="FFMPEG", fps=fps, codec="libx264", pixelformat="yuv420p", macro_block_size=1,
+        ffmpeg_log_level="error", output_params=["-movflags", "+faststart"],
+    )
+
+
+def write_video(images: Iterator[np.ndarray], out: Path, fps: int, *, overwrite: bool = False,
+                size: Sequence[int] = DEFAULT_SIZE) -> int:
+    """Writes the frames to `out` (.gif or .mp4) atomically; returns the number of frames."""
+    if not (1 <= fps <= 50):
+        raise ConfigError(f"fps {fps}: from 1 to 50 frames per second (GIF delays are hundredths of a second)")
+    suffix = check_output(out, size, overwrite)
+    tmp = out.with_name(f".{out.name}.tmp{os.getpid()}{suffix}")
+    n = 0
+    try:
+        try:
+            w = _writer(tmp, suffix, fps)
+        except OSError as e:
+            raise PisteIOError(f"{out}: cannot write: {e}") from e
+        try:
+            for image in images:
+                w.append_data(image)
+                n += 1
+        finally:
+            w.close()
+        os.replace(tmp, out)
+    except OSError as e:
+        raise PisteIOError(f"{out}: cannot write: {e}") from e
+    finally:
+        if tmp.exists():
+            tmp.unlink()
+    return n
+
+
+def render_replay(replay: str | os.PathLike[str], out: str | os.PathLike[str], *, camera: str = "side",
+                  size: Sequence[int] = DEFAULT_SIZE, fps: int = DEFAULT_FPS, rules: str | os.PathLike[str] | None = None,
+                  overwrite: bool = False, max_steps: int | None = None) -> dict[str, Any]:
+    """Re-simulates `replay` and writes its video to `out` (.gif or .mp4).
+
+    `max_steps` cuts the video after that many steps (a short clip). Returns what was written: the
+    path, frames, size, fps, camera and the replay's steps. Everything is checked before a file is
+    made: the camera, the size, the output's folder and format, and the replay's re-simulation.
+    """
+    out = Path(out)
+    if camera not in CAMERAS:
+        raise ConfigError(f"unknown camera {camera!r}; choose from {', '.join(CAMERAS)}")
+    check_size(size)
+    check_output(out, size, overwrite)
+    if max_steps is not None and max_steps < 0:
+        raise ConfigError(f"max_steps must be >= 0, not {max_steps}")
+    pb = load_playback(replay, rules)
+    limit = None if max_steps is None else max_steps + 1
+    n = write_video(frames(pb, camera, size, limit), out, fps, overwrite=overwrite, size=size)
+    return {"path": str(out), "frames": n, "size": list(size), "fps": fps, "camera": camera, "steps": pb.frames - 1}

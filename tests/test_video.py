@@ -1,0 +1,253 @@
+"""Videos of replays (`piste replay render`, `piste.video`): frame counts and sizes, frames that change
+where the fencers move and nowhere else, the scoring box's lights, in-process and shared-memory
+replays rendering identically, and bad input refused with nothing left behind."""
+
+from __future__ import annotations
+
+import os
+import struct
+import subprocess
+import sys
+import uuid
+from pathlib import Path
+
+import imageio.v3 as iio
+import numpy as np
+import pytest
+
+import piste
+from piste import video
+from piste.errors import ConfigError, PisteError, PisteIOError, ReplayError
+
+from conftest import run_piste
+
+ROOT = Path(__file__).resolve().parent.parent
+FOIL = str(ROOT / "rules" / "sports" / "foil.rules")
+# Decided by the time limit at step 50, then foil's extra steps: exactly 60 steps when nothing else happens.
+SIXTY = {"time_limit": 50, "extra_steps": 10}
+SIZE = (160, 120)
+
+pytestmark = pytest.mark.timeout(300)
+
+
+def _actions(t: int) -> np.ndarray:
+    """Left's arm sweeps to and fro, its slides still, so the match reaches its time limit."""
+    a = np.zeros((1, 10), np.float32)
+    a[0, 2:] = 0.8 * np.sin(0.15 * t + np.arange(8))
+    return a
+
+
+def _record(path: Path, opponent: str, *, moving: bool = True, seed: int = 4) -> None:
+    env = piste.make_vec_env(1, 1, rules=FOIL, opponent=opponent, seed=seed, params=SIXTY)
+    env.record_next_episode(0, path)
+    env.reset()
+    for t in range(1000):
+        _, _, done, _ = env.step(_actions(t) if moving else np.zeros((1, 10), np.float32))
+        if done[0]:
+            break
+    env.close()
+    assert path.is_file()
+
+
+@pytest.fixture(scope="module")
+def replays(tmp_path_factory) -> dict[str, Path]:
+    d = tmp_path_factory.mktemp("replays")
+    out = {"moving": d / "moving.replay", "still": d / "still.replay"}
+    _record(out["moving"], "random")
+    _record(out["still"], "stationary", moving=False)
+    return out
+
+
+def _band(h: int) -> int:
+    return max(18, h // 9)
+
+
+def _listing(folder: Path) -> list[str]:
+    return sorted(p.name for p in folder.iterdir())
+
+
+def test_a_60_step_replay_renders_to_a_gif_and_an_mp4(replays, tmp_path):
+    pb = video.load_playback(replays["moving"])
+    assert pb.frames == 61, "60 steps and the start pose"
+    assert [b["step"] for b in pb.boards] == list(range(61))
+    for name in ("m.gif", "m.mp4"):
+        r = video.render_replay(replays["moving"], tmp_path / name, size=SIZE)
+        assert (r["frames"], r["steps"]) == (61, 60)
+        frames = iio.imread(tmp_path / name, index=None)
+        assert frames.shape[:3] == (61, 120, 160), name
+        below = frames[:, _band(120):, :, :3].astype(int)
+        # The fencers move: the scene below the scoring box changes across the match.
+        assert np.abs(below[0] - below[30]).mean() > 0.5, name
+        assert np.abs(below[30] - below[60]).mean() > 0.5, name
+    assert _listing(tmp_path) == ["m.gif", "m.mp4"], "no temporary files left"
+    proc = run_piste("replay", "render", str(replays["moving"]), "--out", str(tmp_path / "cli.gif"), "--size", "160x120",
+                     "--camera", "top", "--fps", "10")
+    assert proc.returncode == 0, proc.stderr
+    assert "61 frames of 160x120 at 10 fps, camera top" in proc.stdout
+    assert iio.imread(tmp_path / "cli.gif", index=None).shape[0] == 61
+
+
+def test_frames_change_where_the_fencers_move_and_nowhere_else(replays):
+    moving = np.stack(list(video.frames(video.load_playback(replays["moving"]), "side", SIZE)))
+    still = np.stack(list(video.frames(video.load_playback(replays["still"]), "side", SIZE)))
+    b = _band(SIZE[1])
+    # Nobody moves: the scene is the same picture from the first frame to the last; only the clock changes.
+    assert np.array_equal(still[0, b:], still[-1, b:])
+    assert not np.array_equal(still[0, :b], still[-1, :b])
+    changed = np.any(moving[0, b:] != moving[-1, b:], axis=-1)
+    assert changed.sum() > 50
+    # What changed is where the fencers are: the outer columns (floor and sky beyond them) stay.
+    assert not changed[:, :8].any() and not changed[:, -8:].any()
+    for camera in ("top", "follow"):
+        f = np.stack(list(video.frames(video.load_playback(replays["moving"]), camera, SIZE, max_frames=31)))
+        assert f.shape == (31, 120, 160, 3) and np.any(f[0, b:] != f[30, b:]), camera
+
+
+def _lamp(frame: np.ndarray, side: int, foul: bool) -> np.ndarray:
+    """The colour at the centre of a lamp of the scoring box (layout of `video.draw_board`)."""
+    h, w = frame.shape[:2]
+    band = _band(h)
+    pad = max(2, band // 8)
+    lamp = band - 2 * pad
+    x0 = pad if side == 0 else w - pad - 2 * lamp - pad
+    x = x0 + lamp // 2 + (lamp + pad if foul else 0)
+    return frame[pad + lamp // 2, x]
+
+
+def test_the_scoring_box_lights_the_touch_and_names_the_state(tmp_path):
+    proc = run_piste("simulate", "--left", "lunge", "--right", "stationary", "--episodes", "1", "--record", str(tmp_path))
+    assert proc.returncode == 0, proc.stderr
+    pb = video.load_playback(tmp_path / "match_000000.replay")
+    last = pb.boards[-1]
+    assert (last["state"], last["touch"], last["foul"], last["score"], last["done"]) == ("hit(left)", [True, False], [False, False], [1, 0], True)
+    assert pb.boards[0]["touch"] == [False, False] and pb.boards[0]["state"] == "idle"
+    frames = list(video.frames(pb, "side", (320, 240)))
+    assert tuple(_lamp(frames[0], 0, False)) == video.OFF_RGB
+    assert tuple(_lamp(frames[-1], 0, False)) == video.TOUCH_RGB[0]
+    assert tuple(_lamp(frames[-1], 1, False)) == video.OFF_RGB
+    assert tuple(_lamp(frames[-1], 1, True)) == video.OFF_RGB
+
+
+def test_in_process_and_shared_memory_replays_render_identically(tmp_path):
+    local = tmp_path / "local.replay"
+    _record(local, "random", seed=9)
+    name = f"video-{uuid.uuid4().hex[:8]}"
+    rec = tmp_path / "shm"
+    sets = [x for k, v in SIXTY.items() for x in ("--set", f"{k}={v}")]
+    engine = subprocess.Popen(
+        [sys.executable, "-m", "piste.cli", "serve", "--rules", FOIL, "--name", name, "--right", "random",
+         "--attach-timeout", "30", "--record", str(rec), "--record-count", "1", *sets],
+        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+    try:
+        env = piste.connect(name, timeout=20)
+        env.seed(9)
+        env.reset()
+        for t in range(1000):
+            _, _, done, _ = env.step(_actions(t))
+            if done[0]:
+                break
+        env.close()
+    finally:
+        engine.terminate()
+        engine.wait(10)
+    remote = rec / "env000_000.replay"
+    assert remote.is_file(), _listing(rec)
+    a, b = video.load_playback(local), video.load_playback(remote)
+    assert a.frames == b.frames == 61
+    fa = np.stack(list(video.frames(a, "side", SIZE)))
+    fb = np.stack(list(video.frames(b, "side", SIZE)))
+    assert np.array_equal(fa, fb)
+    video.render_replay(local, tmp_path / "a.mp4", size=SIZE)
+    video.render_replay(remote, tmp_path / "b.mp4", size=SIZE)
+    assert np.array_equal(iio.imread(tmp_path / "a.mp4", index=None), iio.imread(tmp_path / "b.mp4", index=None))
+
+
+def _fnv1a(data: bytes) -> int:
+    h = 0xCBF29CE484222325
+    for byte in data:
+        h = ((h ^ byte) * 0x100000001B3) & 0xFFFFFFFFFFFFFFFF
+    return h
+
+
+def _tampered(src: Path, dst: Path) -> None:
+    """The replay with one control changed and its checksum made right again: it reads, but does not
+    re-simulate to its stored hashes."""
+    data = bytearray(src.read_bytes())
+    header_len = struct.unpack_from("<I", data, 12)[0]
+    first = 16 + header_len + 4 + 8 * 12  # step 12, left's first control
+    struct.pack_into("<d", data, first, struct.unpack_from("<d", data, first)[0] + 0.5)
+    body = bytes(data[:-8])
+    dst.write_bytes(body + struct.pack("<Q", _fnv1a(body)))
+
+
+def test_bad_input_gets_a_clear_error_and_leaves_no_file(replays, tmp_path):
+    good = replays["moving"]
+    out = tmp_path / "out"
+    out.mkdir()
+    truncated = tmp_path / "truncated.replay"
+    truncated.write_bytes(good.read_bytes()[:300])
+    foreign = tmp_path / "foreign.replay"
+    foreign.write_bytes(b"GIF89a" + os.urandom(200))
+    damaged = tmp_path / "damaged.replay"
+    data = bytearray(good.read_bytes())
+    data[len(data) // 2] ^= 0xFF
+    damaged.write_bytes(bytes(data))
+    tampered = tmp_path / "tampered.replay"
+    _tampered(good, tampered)
+    other_rules = tmp_path / "epee_as_foil.rules"
+    other_rules.write_text(Path(FOIL).read_text() + "\n# changed\n")
+    blocker = tmp_path / "a_file"
+    blocker.write_text("not a folder")
+    cases = [
+        (tmp_path / "missing.replay", out / "v.gif", {}, ReplayError, "no such replay file"),
+        (truncated, out / "v.gif", {}, ReplayError, "truncated"),
+        (foreign, out / "v.mp4", {}, ReplayError, "not a piste replay"),
+        (damaged, out / "v.gif", {}, ReplayError, "checksum mismatch"),
+        (tampered, out / "v.mp4", {}, ReplayError, "does not re-simulate identically: at step"),
+        (good, out / "v.gif", {"rules": other_rules}, ReplayError, "recorded with rules of hash"),
+        (good, out / "v.gif", {"camera": "behind"}, ConfigError, "unknown camera 'behind'"),
+        (good, out / "v.avi", {}, ConfigError, "use .gif or .mp4"),
+        (good, out / "v.mp4", {"size": (161, 120)}, ConfigError, "even width and height"),
+        (good, out / "v.gif", {"size": (8, 8)}, ConfigError, "from 16 to"),
+        (good, blocker / "v.gif", {}, PisteIOError, "does not exist"),
+        (good, tmp_path / "no" / "such" / "v.gif", {}, PisteIOError, "does not exist"),
+    ]
+    for replay, target, kw, error, words in cases:
+        kw = {"size": SIZE, **kw}
+        with pytest.raises(error, match=words) as e:
+            video.render_replay(replay, target, **kw)
+        assert isinstance(e.value, PisteError)
+        assert not target.exists(), (replay, target)
+        assert _listing(out) == [], (replay, kw)
+
+
+def test_an_existing_video_is_kept_unless_forced(replays, tmp_path):
+    target = tmp_path / "v.gif"
+    target.write_bytes(b"the user's file")
+    proc = run_piste("replay", "render", str(replays["moving"]), "--out", str(target), "--size", "160x120")
+    assert proc.returncode == 2 and "exists; pass --force" in proc.stderr and "Traceback" not in proc.stderr
+    assert target.read_bytes() == b"the user's file"
+    proc = run_piste("replay", "render", str(replays["moving"]), "--out", str(target), "--size", "160x120", "--force")
+    assert proc.returncode == 0, proc.stderr
+    assert iio.imread(target, index=None).shape[0] == 61
+
+
+@pytest.mark.parametrize("args, words", [
+    (["--camera", "behind"], "invalid choice: 'behind'"),
+    (["--size", "640by480"], "expected WIDTHxHEIGHT"),
+    (["--size", "0x480"], "from 16 to"),
+    (["--fps", "0"], "expected a number >= 1"),
+    (["--fps", "500"], "at most 50"),
+])
+def test_bad_command_line_values_are_refused(replays, tmp_path, args, words):
+    proc = run_piste("replay", "render", str(replays["moving"]), "--out", str(tmp_path / "v.gif"), *args)
+    assert proc.returncode == 2 and words in proc.stderr and "Traceback" not in proc.stderr
+    assert not (tmp_path / "v.gif").exists()
+
+
+def test_watch_without_a_display_says_so_and_points_to_replay_render():
+    env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
+    proc = subprocess.run([sys.executable, "-m", "piste.cli", "watch", "lunge", "stationary"], capture_output=True,
+                          text=True, timeout=60, env=env, cwd=ROOT)
+    assert proc.returncode == 2
+    assert "no display" in proc.stderr and "piste replay render" in proc.stderr and "Traceback" not in proc.stderr
