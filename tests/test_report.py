@@ -64,27 +64,12 @@ def browser() -> None:
         pytest.fail(MISSING)
 
 
-def _standin_clips(run: Path) -> None:
-    """STAND-INS for rendered clips: a small H.264 MP4 and a GIF, drawn here with imageio, so that the
-    video and GIF paths of the page are covered before the runner renders real clips from replays.
-    Existing files (real clips) are left as they are. The replays are the runner's own."""
-    import imageio.v2 as iio
-    import numpy as np
-
-    clips = run / "clips"
-    clips.mkdir(exist_ok=True)
-    mp4 = clips / "00_vs_stationary.mp4"
-    if not mp4.exists():
-        w = iio.get_writer(mp4, fps=20, codec="libx264", pixelformat="yuv420p", macro_block_size=1)
-        for i in range(20):
-            frame = np.full((96, 160, 3), 235, np.uint8)
-            frame[30:66, 6 * i:6 * i + 24] = (200, 40, 40)
-            w.append_data(frame)
-        w.close()
-    gif = clips / "final_evaluation_0.gif"
-    if not gif.exists():
-        frames = [np.full((48, 80, 3), (40 * i, 120, 200 - 40 * i), np.uint8) for i in range(5)]
-        iio.mimsave(gif, frames, duration=0.1, loop=0)
+def _gif_clip(run: Path) -> None:
+    """A GIF beside the runner's MP4 clips, rendered with `piste replay render` from a final
+    evaluation's replay, so the page's <img> path for animations is covered by a real clip too."""
+    replay = run / "replays" / "final" / "evaluation_0" / "a_left" / "match_000000.replay"
+    run_piste("replay", "render", str(replay), "--out", str(run / "clips" / "final_evaluation_0.gif"),
+              "--size", "160x120", "--max-steps", "20", check=True)
 
 
 @pytest.fixture(scope="module")
@@ -92,8 +77,11 @@ def run_dir(tmp_path_factory: pytest.TempPathFactory) -> Path:
     d = tmp_path_factory.mktemp("report")
     (d / "tiny.toml").write_text(TINY)
     out = d / "run"
-    run_piste("run", str(d / "tiny.toml"), "--out", str(out), "--no-progress", check=True)
-    _standin_clips(out)
+    proc = run_piste("run", str(d / "tiny.toml"), "--out", str(out), "--no-progress", check=True)
+    # `piste run` renders each stage's first replay and writes the report itself.
+    assert (out / "clips" / "00_vs_stationary.mp4").is_file(), sorted(p.name for p in (out / "clips").iterdir())
+    assert f"report: {out / 'report.html'}" in proc.stdout
+    _gif_clip(out)
     return out
 
 
@@ -108,7 +96,7 @@ def _assert_clean(r: PageReport) -> None:
 def test_the_report_of_a_real_run_opens_cleanly_in_a_browser(run_dir: Path, browser: None) -> None:
     from piste.report import write_report
 
-    # `piste run` may already write report.html; the clips were added after it, so write it again.
+    # `piste run` wrote report.html; the GIF was added after it, so write it again.
     path = write_report(run_dir)
     assert path == run_dir / "report.html"
     page = path.read_text()

@@ -37,6 +37,10 @@ hyperparameters = { n_steps = 64, batch_size = 64, n_epochs = 2 }
 every = 128
 window = 20
 
+# Clips and the report are tested in test_report.py and test_video.py; these runs test training.
+[report]
+clips_per_stage = 0
+
 [[stage]]
 name = "warmup"
 steps = 768

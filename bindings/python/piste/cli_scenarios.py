@@ -137,6 +137,7 @@ def _run_cells(args: argparse.Namespace, sc, out: Path) -> int:  # noqa: ANN001 
         for r in result["evaluations"]:
             print(f"## {r['name']} ({folder})\n")
             print(table(r))
+        print(f"report: {result['report']} (opens in a browser, from disk)\n")
         last = json.loads((folder / "checkpoints" / "manifest.json").read_text())["checkpoints"][-1]
         finals[c] = folder / "checkpoints" / last["file"]
     for cx in sc.data.get("cross_evaluation", []):

@@ -191,11 +191,12 @@ def _table(head: list[str] | None, rows: list[list[str]], left: int = 0, cls: st
 
 
 def _stage_label(stem: str) -> str:
-    """`00_vs_stationary` -> `stage 0, vs_stationary`; `final_evaluation_0` -> `final evaluation
-    evaluation_0`; anything else stays as it is."""
-    m = re.fullmatch(r"(\d+)_(.+)", stem)
+    """`00_vs_stationary` -> `stage 0, vs_stationary`; `00_vs_stationary-2` (a stage's second clip)
+    -> `stage 0, vs_stationary, match 2`; `final_evaluation_0` -> `final evaluation evaluation_0`;
+    anything else stays as it is."""
+    m = re.fullmatch(r"(\d+)_(.+?)(?:-(\d+))?", stem)
     if m:
-        return f"stage {int(m.group(1))}, {m.group(2)}"
+        return f"stage {int(m.group(1))}, {m.group(2)}" + (f", match {m.group(3)}" if m.group(3) else "")
     if stem.startswith("final_") and len(stem) > len("final_"):
         return f"final evaluation {stem[len('final_'):]}"
     return stem
@@ -627,7 +628,7 @@ def _clips(p: _Page) -> None:
 
 def _replay_folder(root: Path, stem: str) -> str | None:
     """The replay folder of a clip: replays/<stem>/, or replays/final/<name>/ for a clip named final_<name>."""
-    cands = [f"replays/{stem}"]
+    cands = [f"replays/{stem}", f"replays/{re.sub(r'-[0-9]+$', '', stem)}"]
     if stem.startswith("final_"):
         cands.append(f"replays/final/{stem[len('final_'):]}")
     return next((c + "/" for c in cands if (root / c).is_dir()), None)

@@ -14,7 +14,8 @@ for off-policy learners the replay buffer (kept for the latest checkpoint only).
 
 Run folder: scenario.toml (resolved), run.json, metrics.csv (no wall-clock column), times.csv,
 evaluations.csv, checkpoints/ (zips, state files, manifest.json), opponents/ (actor files),
-evaluation/ (end-of-run tables, JSON), plots/ (PNG per stage end), tb/ (TensorBoard), replays/.
+evaluation/ (end-of-run tables, JSON), plots/ (PNG per stage end), tb/ (TensorBoard), replays/,
+clips/ (MP4s of the stages' first replays) and report.html (the run on one page, `piste.report`).
 
 Replays (`[report] replays_per_stage = R`, 0: none): at each stage's end the stage's final model plays
 R matches against the stage's opponent (a fixed player as it is; for `self` the self opponent as it
@@ -366,7 +367,22 @@ class Runner:
             # The shm backend's engine process stops with its VecEnv.
             self.env.close()
         results = self._final_evaluations()
-        return {"out": str(self.out), "steps": total, "evaluations": results}
+        return {"out": str(self.out), "steps": total, "evaluations": results, "report": self._report()}
+
+    def _report(self) -> str:
+        """Renders the clips of the stages' replays (`[report] clips_per_stage`) and writes report.html.
+        A clip that cannot be rendered is a warning, not a failed run: the report says it is missing."""
+        from piste.clips import render_clips
+        from piste.report import write_report
+
+        n = int(self.data.get("report", {}).get("clips_per_stage", 1))
+        if n:
+            if self.progress:
+                print(f"rendering up to {n} clip(s) per stage into {self.out / 'clips'}", file=sys.stderr)
+            for line in render_clips(self.out, per_stage=n):
+                if line.startswith("could not"):
+                    print(f"warning: {line}", file=sys.stderr)
+        return str(write_report(self.out))
 
     def _reset_outputs(self) -> None:
         for p in (self.metrics_csv, self.evals_csv):
