@@ -8,9 +8,11 @@ PIP_STAMP   := $(VENV)/.requirements.stamp
 NATIVE_STAMP:= $(VENV)/.native.stamp
 MUJOCO_DIR  := .mujoco/lib
 MUJOCO_LINK := $(MUJOCO_DIR)/libmujoco.so
-# Debian packages: headless rendering (OSMesa), what the Rust crates link, and chromium, the headless
-# browser tests/test_report.py drives (tests/browser.py) to open report.html as a reader would.
-APT_PACKAGES := libosmesa6 pkg-config patchelf chromium
+# Debian packages: headless rendering (OSMesa), what the Rust crates link, chromium, the headless
+# browser tests/test_report.py drives (tests/browser.py) to open report.html as a reader would, and a
+# virtual X display with Mesa's GL (xvfb, x11-utils, libgl1-mesa-dri) on which tests/test_video.py
+# opens `piste watch`'s viewer window.
+APT_PACKAGES := libosmesa6 pkg-config patchelf chromium xvfb x11-utils libgl1-mesa-dri libglx-mesa0
 RUST_SOURCES := $(shell find Cargo.toml Cargo.lock .cargo rules sim ipc bindings -path '*/target' -prune -o -path 'rules/fuzz' -prune -o \( -name '*.rs' -o -name '*.toml' -o -name '*.pest' -o -name '*.xml' -o -name '*.py' -o -name '*.pyi' -o -name '*.rules' \) -print 2>/dev/null)
 
 .PHONY: help setup apt demo test test-rust test-python bench clean

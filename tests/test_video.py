@@ -251,3 +251,47 @@ def test_watch_without_a_display_says_so_and_points_to_replay_render():
                           text=True, timeout=60, env=env, cwd=ROOT)
     assert proc.returncode == 2
     assert "no display" in proc.stderr and "piste replay render" in proc.stderr and "Traceback" not in proc.stderr
+
+
+def _free_display() -> int:
+    for n in range(90, 200):
+        if not Path(f"/tmp/.X11-unix/X{n}").exists() and not Path(f"/tmp/.X{n}-lock").exists():
+            return n
+    raise AssertionError("no free X display number")
+
+
+def test_watch_opens_the_viewer_window_on_a_display():
+    import shutil
+    import time
+
+    if not (shutil.which("Xvfb") and shutil.which("xwininfo")):
+        pytest.fail("Xvfb and xwininfo are missing: `make setup` installs them (xvfb, x11-utils)")
+    n = _free_display()
+    xvfb = subprocess.Popen(["Xvfb", f":{n}", "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
+                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "WAYLAND_DISPLAY")}
+    env["DISPLAY"] = f":{n}"
+    watch = None
+    try:
+        deadline = time.monotonic() + 20
+        while not Path(f"/tmp/.X11-unix/X{n}").exists():
+            assert time.monotonic() < deadline and xvfb.poll() is None, "Xvfb did not start"
+            time.sleep(0.1)
+        # One deterministic lunge episode (68 steps), in real time: about 3.4 s with the window open.
+        watch = subprocess.Popen([sys.executable, "-m", "piste.cli", "watch", "lunge", "stationary", "--episodes", "1",
+                                  "--random-init", "0"], cwd=ROOT, env=env, stdout=subprocess.PIPE,
+                                 stderr=subprocess.PIPE, text=True)
+        seen = False
+        while watch.poll() is None and not seen:
+            tree = subprocess.run(["xwininfo", "-root", "-tree"], capture_output=True, text=True, env=env).stdout
+            seen = "MuJoCo : piste-foil" in tree
+            time.sleep(0.2)
+        out, err = watch.communicate(timeout=60)
+        assert watch.returncode == 0, err
+        assert seen, "no MuJoCo viewer window appeared"
+        assert "episode 1: hit(left) (touch), won by left, score 1-0, 68 steps" in out, out
+    finally:
+        for p in (watch, xvfb):
+            if p is not None and p.poll() is None:
+                p.kill()
+                p.wait()

@@ -62,6 +62,8 @@ def add_parsers(sub: argparse._SubParsersAction, rules_type) -> None:  # noqa: A
     w.add_argument("--seed", type=argtypes.seed, default=0)
     w.add_argument("--episodes", type=argtypes.positive_int, metavar="N", help="stop after N episodes")
     w.add_argument("--speed", type=argtypes.positive_float, default=1.0, help="playback speed (1 = real time)")
+    w.add_argument("--random-init", type=argtypes.non_negative_float, default=0.1,
+                   help="start noise U(-r, r) on joint states, so episodes differ (default 0.1)")
 
     rep = sub.add_parser(
         "report", help="write report.html in a run or tournament folder",
@@ -111,23 +113,28 @@ def _watch(args: argparse.Namespace) -> int:
     from piste.render import RENDER_FPS, MatchRenderer
 
     left, right = engine_player(args.a), engine_player(args.b)
-    engine = _native.Engine(str(args.rules), 1, 1, [], 0.0, left, right)
+    engine = _native.Engine(str(args.rules), 1, 1, [], args.random_init, left, right)
     engine.reset(args.seed)
     view = MatchRenderer(engine.model_xml, "human")
     period = 1.0 / (RENDER_FPS * args.speed)
-    episodes = 0
+    labels = f"{args.a} (left)\n{args.b} (right)\nstate\nstep\nepisode"
+    episodes, step, score, state = 0, 0, (0, 0), "-"
     try:
         view.render(engine.qpos(0))
         next_frame = time.monotonic()
         while view.is_open():
             slot = engine.step()
+            step += 1
+            info = engine.infos(slot, "left")[0]
+            score, state = info["score"], info["state"]
+            view.caption(labels, f"{score[0]}\n{score[1]}\n{state}\n{step}\n{episodes + 1}")
             view.render(engine.qpos(0))
             if engine.views(slot)["terminated"][0]:
-                info = engine.infos(slot, "left")[0]
                 episodes += 1
                 winner = info["winner"] or "nobody"
                 print(f"episode {episodes}: {info['state']} ({info['cause']}), won by {winner}, score "
-                      f"{info['score'][0]}-{info['score'][1]}, {info['episode']['l']} steps", flush=True)
+                      f"{score[0]}-{score[1]}, {step} steps", flush=True)
+                step = 0
                 if args.episodes and episodes >= args.episodes:
                     break
             next_frame += period

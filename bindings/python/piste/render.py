@@ -98,6 +98,7 @@ class MatchRenderer:
         self.camera = camera
         self._renderer = None
         self._viewer = None
+        self._viewer_threads: list = []
         if mode == "rgb_array":
             self._renderer = offscreen_renderer(mujoco, self.model, width, height)
 
@@ -112,11 +113,23 @@ class MatchRenderer:
             self._renderer.update_scene(self.data, camera=self.camera)
             return self._renderer.render()
         if self._viewer is None:
+            import threading
+
             import mujoco.viewer
 
+            # The viewer renders on a daemon thread of its own; `close` joins it, since a thread
+            # still drawing while the interpreter tears the model down crashes the process.
+            before = set(threading.enumerate())
             self._viewer = mujoco.viewer.launch_passive(self.model, self.data)
+            self._viewer_threads = [t for t in threading.enumerate() if t not in before]
         self._viewer.sync()
         return None
+
+    def caption(self, labels: str, values: str) -> None:
+        """Text in the viewer window's top left corner (two columns, lines split by newlines); human
+        mode only, from the first render on."""
+        if self._viewer is not None:
+            self._viewer.set_texts((None, None, labels, values))
 
     def is_open(self) -> bool:
         """False once the user has closed the viewer window (always True for rgb_array)."""
@@ -128,6 +141,8 @@ class MatchRenderer:
             self._renderer = None
         if self._viewer is not None:
             self._viewer.close()
+            for t in self._viewer_threads:
+                t.join(timeout=10)
             self._viewer = None
 
 
