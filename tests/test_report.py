@@ -128,8 +128,11 @@ def test_the_report_of_a_tournament_folder(tmp_path: Path, browser: None) -> Non
     from piste.report import write_report
 
     out = tmp_path / "tour"
-    run_piste("tournament", "stationary", "lunge", "--anchors", "random", "--episodes", "2", "--out", str(out), check=True)
+    proc = run_piste("tournament", "stationary", "lunge", "--anchors", "random", "--episodes", "2", "--out", str(out), check=True)
+    assert f"report: {out / 'report.html'}" in proc.stdout
+    written = (out / "report.html").read_bytes()
     path = write_report(out)
+    assert path.read_bytes() == written, "piste tournament wrote the same page"
     page = path.read_text()
     for text in ("piste tournament", "Cross table", "ratings.csv", 'src="tournament.png"', "lunge", "episodes per pairing"):
         assert text in page, text
@@ -227,3 +230,23 @@ def test_a_folder_that_cannot_take_the_report_raises_a_piste_error(tmp_path: Pat
     (tmp_path / "report.html").mkdir()  # the rename onto it fails, as a read-only folder would make it fail
     with pytest.raises(PisteIOError, match="report.html"):
         write_report(tmp_path)
+
+
+def test_piste_report_renders_missing_clips_and_rewrites_the_page(run_dir: Path, tmp_path: Path) -> None:
+    import shutil
+
+    copy = tmp_path / "run"
+    shutil.copytree(run_dir, copy)
+    shutil.rmtree(copy / "clips")
+    (copy / "report.html").unlink()
+    proc = run_piste("report", str(copy))
+    assert proc.returncode == 0, proc.stderr
+    assert f"wrote {copy / 'clips' / '00_vs_stationary.mp4'}" in proc.stdout
+    assert (copy / "clips" / "00_vs_stationary.mp4").is_file() and (copy / "report.html").is_file()
+    again = run_piste("report", str(copy), "--clips", "2")
+    assert again.returncode == 0, again.stderr
+    assert f"kept {copy / 'clips' / '00_vs_stationary.mp4'}" in again.stdout
+    assert (copy / "clips" / "00_vs_stationary-2.mp4").is_file(), "a second clip when asked for"
+    assert "00_vs_stationary-2.mp4" in (copy / "report.html").read_text()
+    missing = run_piste("report", str(tmp_path / "nothing"))
+    assert missing.returncode == 2 and "nothing" in missing.stderr and "Traceback" not in missing.stderr

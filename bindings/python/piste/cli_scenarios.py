@@ -179,8 +179,12 @@ def _tournament(args: argparse.Namespace) -> int:
     players = list(dict.fromkeys([*args.players, *anchors]))
     record, count = _record(args)
     r = run_tournament(players, args.rules, args.episodes, args.seed, args.out, record=record, record_count=count)
+    from piste.report import write_report
+
+    report = write_report(args.out)
     if args.json:
         print(json.dumps(r, indent=2, sort_keys=True))
     else:
         print(r["text"], end="")
+        print(f"report: {report} (opens in a browser, from disk)")
     return 0
