@@ -79,7 +79,10 @@ def test_a_60_step_replay_renders_to_a_gif_and_an_mp4(replays, tmp_path):
         # The fencers move: the scene below the scoring box changes across the match.
         assert np.abs(below[0] - below[30]).mean() > 0.5, name
         assert np.abs(below[30] - below[60]).mean() > 0.5, name
-    assert _listing(tmp_path) == ["m.gif", "m.mp4"], "no temporary files left"
+    r = video.render_replay(replays["moving"], tmp_path / "short.gif", size=SIZE, max_steps=10)
+    assert (r["frames"], r["steps"]) == (11, 60)
+    assert iio.imread(tmp_path / "short.gif", index=None).shape[0] == 11
+    assert _listing(tmp_path) == ["m.gif", "m.mp4", "short.gif"], "no temporary files left"
     proc = run_piste("replay", "render", str(replays["moving"]), "--out", str(tmp_path / "cli.gif"), "--size", "160x120",
                      "--camera", "top", "--fps", "10")
     assert proc.returncode == 0, proc.stderr
@@ -204,6 +207,8 @@ def test_bad_input_gets_a_clear_error_and_leaves_no_file(replays, tmp_path):
         (foreign, out / "v.mp4", {}, ReplayError, "not a piste replay"),
         (damaged, out / "v.gif", {}, ReplayError, "checksum mismatch"),
         (tampered, out / "v.mp4", {}, ReplayError, "does not re-simulate identically: at step"),
+        # A short clip still re-simulates and checks the whole replay.
+        (tampered, out / "v.gif", {"max_steps": 5}, ReplayError, "does not re-simulate identically"),
         (good, out / "v.gif", {"rules": other_rules}, ReplayError, "recorded with rules of hash"),
         (good, out / "v.gif", {"camera": "behind"}, ConfigError, "unknown camera 'behind'"),
         (good, out / "v.avi", {}, ConfigError, "use .gif or .mp4"),

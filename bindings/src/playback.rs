@@ -29,12 +29,19 @@ fn board_dict<'py>(py: Python<'py>, b: &Board) -> PyResult<Bound<'py, PyDict>> {
 
 /// Re-simulates the replay at `path` (with its recorded rule file, or `rules`), checking every
 /// stored state hash, and returns a dict: `header` (the replay's header as JSON text), `model_xml`,
-/// `agents` (the rule file's names, left first; a board's `winner` indexes them), `qpos` (frames x nq: the reset pose, then the pose after each step) and `boards` (one dict per
-/// frame). A replay that does not re-simulate identically raises `ReplayError`.
+/// `agents` (the rule file's names, left first; a board's `winner` indexes them), `steps` (the
+/// replay's), `qpos` (frames x nq: the reset pose, then the pose after each step) and `boards` (one dict per
+/// frame; only the first `max_frames` are kept, though the whole replay is re-simulated and
+/// checked). A replay that does not re-simulate identically raises `ReplayError`.
 #[pyfunction]
-#[pyo3(signature = (path, rules=None))]
-fn replay_playback<'py>(py: Python<'py>, path: PathBuf, rules: Option<PathBuf>) -> PyResult<Bound<'py, PyDict>> {
-    let (header, xml, agents, nq, qpos, boards) = py.detach(|| play(&path, rules.as_deref()))?;
+#[pyo3(signature = (path, rules=None, max_frames=None))]
+fn replay_playback<'py>(
+    py: Python<'py>,
+    path: PathBuf,
+    rules: Option<PathBuf>,
+    max_frames: Option<usize>,
+) -> PyResult<Bound<'py, PyDict>> {
+    let (header, xml, agents, nq, qpos, boards, steps) = py.detach(|| play(&path, rules.as_deref(), max_frames.unwrap_or(usize::MAX)))?;
     let d = PyDict::new(py);
     d.set_item("header", header)?;
     d.set_item("model_xml", xml)?;
@@ -44,19 +51,24 @@ fn replay_playback<'py>(py: Python<'py>, path: PathBuf, rules: Option<PathBuf>) 
     d.set_item("qpos", PyArray2::from_owned_array(py, arr))?;
     let list: Vec<Bound<'py, PyDict>> = boards.iter().map(|b| board_dict(py, b)).collect::<PyResult<_>>()?;
     d.set_item("boards", list)?;
+    d.set_item("steps", steps)?;
     Ok(d)
 }
 
-type Played = (String, String, [String; 2], usize, Vec<f64>, Vec<Board>);
+type Played = (String, String, [String; 2], usize, Vec<f64>, Vec<Board>, usize);
 
-fn play(path: &Path, rules: Option<&Path>) -> PyResult<Played> {
+fn play(path: &Path, rules: Option<&Path>, max_frames: usize) -> PyResult<Played> {
     let replay = Replay::load(path).map_err(to_py)?;
     let mut m = piste_sim::cli::match_for(&replay, rules, path).map_err(|e| raise("ReplayError", e))?;
     let nq = m.arena().data().qpos().len();
-    let mut qpos = Vec::with_capacity((replay.controls.len() + 1) * nq);
-    let mut boards = Vec::with_capacity(replay.controls.len() + 1);
+    let frames = (replay.controls.len() + 1).min(max_frames);
+    let mut qpos = Vec::with_capacity(frames * nq);
+    let mut boards = Vec::with_capacity(frames);
     let mut board: Option<Scoreboard> = None;
     let verdict = replay::play(&replay, &mut m, |m| {
+        if boards.len() >= frames {
+            return;
+        }
         qpos.extend_from_slice(m.arena().data().qpos());
         match &mut board {
             None => {
@@ -80,7 +92,7 @@ fn play(path: &Path, rules: Option<&Path>) -> PyResult<Played> {
     }
     let header = serde_json::to_string(&replay.header).expect("a replay header always serializes");
     let agents = m.spec().rules.agent_names().map(str::to_string);
-    Ok((header, m.spec().model.xml.clone(), agents, nq, qpos, boards))
+    Ok((header, m.spec().model.xml.clone(), agents, nq, qpos, boards, replay.controls.len()))
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

@@ -50,22 +50,27 @@ class Playback:
     agents: tuple[str, str]
     qpos: np.ndarray
     boards: list[dict[str, Any]]
+    #: The replay's steps (all re-simulated, even when fewer frames were kept).
+    steps: int
 
     @property
     def frames(self) -> int:
         return len(self.boards)
 
 
-def load_playback(path: str | os.PathLike[str], rules: str | os.PathLike[str] | None = None) -> Playback:
-    """Re-simulates the replay at `path`; raises ReplayError (or PisteIOError) when it cannot be read
-    or does not re-simulate identically."""
+def load_playback(path: str | os.PathLike[str], rules: str | os.PathLike[str] | None = None,
+                  max_frames: int | None = None) -> Playback:
+    """Re-simulates the replay at `path`, keeping the first `max_frames` frames (all by default);
+    raises ReplayError (or PisteIOError) when it cannot be read or does not re-simulate identically,
+    to its last step."""
     p = Path(path)
     if not p.is_file():
         if p.exists():
             raise ReplayError(f"{p}: not a file")
         raise ReplayError(f"{p}: no such replay file")
-    d = _native.replay_playback(str(p), None if rules is None else str(rules))
-    return Playback(p, json.loads(d["header"]), d["model_xml"], tuple(d["agents"]), d["qpos"], d["boards"])
+    d = _native.replay_playback(str(p), None if rules is None else str(rules), max_frames)
+    header = json.loads(d["header"])
+    return Playback(p, header, d["model_xml"], tuple(d["agents"]), d["qpos"], d["boards"], d["steps"])
 
 
 def parse_size(value: str) -> tuple[int, int]:
@@ -254,7 +259,6 @@ def render_replay(replay: str | os.PathLike[str], out: str | os.PathLike[str], *
     check_output(out, size, overwrite)
     if max_steps is not None and max_steps < 0:
         raise ConfigError(f"max_steps must be >= 0, not {max_steps}")
-    pb = load_playback(replay, rules)
-    limit = None if max_steps is None else max_steps + 1
-    n = write_video(frames(pb, camera, size, limit), out, fps, overwrite=overwrite, size=size)
-    return {"path": str(out), "frames": n, "size": list(size), "fps": fps, "camera": camera, "steps": pb.frames - 1}
+    pb = load_playback(replay, rules, None if max_steps is None else max_steps + 1)
+    n = write_video(frames(pb, camera, size), out, fps, overwrite=overwrite, size=size)
+    return {"path": str(out), "frames": n, "size": list(size), "fps": fps, "camera": camera, "steps": pb.steps}
