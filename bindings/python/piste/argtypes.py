@@ -8,19 +8,23 @@ import math
 
 
 def non_negative_int(value: str) -> int:
-    try:
-        n = int(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, not {value!r}") from None
+    n = _whole(value)
     if n < 0:
         raise argparse.ArgumentTypeError(f"expected a number >= 0, not {n}")
     return n
 
 
+def _whole(value: str) -> int:
+    try:
+        return int(value)
+    except ValueError:
+        raise argparse.ArgumentTypeError(f"expected a whole number, not {value!r}") from None
+
+
 def positive_int(value: str) -> int:
-    n = non_negative_int(value)
-    if n == 0:
-        raise argparse.ArgumentTypeError("expected a number >= 1, not 0")
+    n = _whole(value)
+    if n < 1:
+        raise argparse.ArgumentTypeError(f"expected a number >= 1, not {n}")
     return n
 
 

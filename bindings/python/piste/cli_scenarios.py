@@ -40,7 +40,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     ev.add_argument("--threads", type=argtypes.non_negative_int, default=1)
     ev.add_argument("--record", type=Path, metavar="DIR",
                     help="keep replays of the first matches of each half: DIR/a_left/, DIR/a_right/, DIR/index.json")
-    ev.add_argument("--record-count", type=_record_count, metavar="N",
+    ev.add_argument("--record-count", type=argtypes.positive_int, metavar="N",
                     help="with --record: matches kept per half (default 2)")
     ev.add_argument("--json", action="store_true")
 
@@ -57,20 +57,9 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--out", type=Path, default=Path("tournament"), help="folder for cross_table.csv, ratings.csv, tournament.png")
     t.add_argument("--record", type=Path, metavar="DIR",
                    help="keep replays of the first matches of each half of every pairing, in DIR/II_vs_JJ/")
-    t.add_argument("--record-count", type=_record_count, metavar="N",
+    t.add_argument("--record-count", type=argtypes.positive_int, metavar="N",
                    help="with --record: matches kept per half of each pairing (default 2)")
     t.add_argument("--json", action="store_true")
-
-
-def _record_count(value: str) -> int:
-    """--record-count: replays kept per half, at least 1."""
-    try:
-        n = int(value)
-    except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number of replays, not {value!r}") from None
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"expected a number of replays >= 1, not {n}")
-    return n
 
 
 def _record(args: argparse.Namespace) -> tuple[Path | None, int]:
