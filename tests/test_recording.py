@@ -273,3 +273,12 @@ def test_report_defaults() -> None:
 
     sc = load(ROOT / "scenarios" / "quickstart.toml")
     assert sc.data["report"] == {"replays_per_stage": 2, "clips_per_stage": 1}
+
+
+def test_eval_record_keeps_the_replays_of_an_earlier_evaluation(tmp_path):
+    rec = tmp_path / "r"
+    run_piste("eval", "lunge", "random", "--episodes", "2", "--record", str(rec), check=True)
+    before = {p: p.read_bytes() for p in rec.rglob("*") if p.is_file()}
+    proc = run_piste("eval", "lunge", "stationary", "--episodes", "2", "--record", str(rec))
+    assert proc.returncode != 0 and "earlier evaluation" in proc.stderr and "Traceback" not in proc.stderr
+    assert {p: p.read_bytes() for p in rec.rglob("*") if p.is_file()} == before

@@ -66,6 +66,10 @@ def _record(args: argparse.Namespace) -> tuple[Path | None, int]:
     """--record and --record-count, checked together (a count without a folder is a mistake)."""
     if args.record_count is not None and args.record is None:
         raise ConfigError("--record-count needs --record DIR")
+    if args.record is not None and (args.record / "index.json").exists():
+        # The replays of an earlier evaluation are the user's; a new one would overwrite them.
+        raise ConfigError(f"--record {args.record}: it holds the replays of an earlier evaluation (index.json); "
+                          "choose a new folder or remove that one")
     return args.record, 2 if args.record_count is None else args.record_count
 
 
