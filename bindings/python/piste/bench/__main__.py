@@ -241,6 +241,63 @@ def self_play_table(rounds: int, steps: int) -> None:
     print()
 
 
+def render_table(rounds: int, frames: int) -> None:
+    """Video rendering: piste's frames (scoring-box overlay included) and a whole `render_replay` to
+    MP4 (re-simulation, hash checks and encoding included) against a bare `mujoco.Renderer` loop that
+    draws the same poses from the same camera at the same size."""
+    import subprocess
+    import sys
+    import tempfile
+    from pathlib import Path
+
+    from piste import video
+    from piste.render import import_mujoco, offscreen_renderer
+
+    tmp = Path(tempfile.mkdtemp(prefix="piste-bench-"))
+    subprocess.run([sys.executable, "-m", "piste.cli", "simulate", "--left", "lunge", "--right", "random", "--episodes", "1",
+                    "--seed", "3", "--set", "extra_steps=600", "--record", str(tmp)], check=True, capture_output=True)
+    replay = tmp / "match_000000.replay"
+    from piste.clips import CLIP_SIZE as size
+    pb = video.load_playback(replay, max_frames=frames)
+    n = pb.frames
+    mujoco = import_mujoco()
+    model = mujoco.MjModel.from_xml_string(pb.model_xml)
+    data = mujoco.MjData(model)
+    bare_renderer = offscreen_renderer(mujoco, model, *size)
+
+    def bare() -> None:
+        for q in pb.qpos:
+            data.qpos[:] = q
+            mujoco.mj_forward(model, data)
+            bare_renderer.update_scene(data, camera="side")
+            bare_renderer.render()
+
+    def piste_frames() -> None:
+        for _ in video.frames(pb, "side", size):
+            pass
+
+    def piste_mp4() -> None:
+        video.render_replay(replay, tmp / "bench.mp4", size=size, max_steps=n - 1, overwrite=True)
+
+    configs = {"bare mujoco.Renderer loop (the ceiling)": bare, "piste video.frames (overlay drawn)": piste_frames,
+               "piste render_replay to MP4 (re-simulate, draw, encode)": piste_mp4}
+    results: dict[str, list[float]] = {k: [] for k in configs}
+    for _ in range(rounds):
+        for name, run in configs.items():
+            t0 = time.perf_counter()
+            run()
+            results[name].append(n / (time.perf_counter() - t0))
+    bare_renderer.close()
+    med = {k: statistics.median(v) for k, v in results.items()}
+    ceiling = med[next(iter(configs))]
+    print(f"video rendering ({size[0]}x{size[1]}, side camera, {n} frames of one replay, MUJOCO_GL="
+          f"{__import__('os').environ.get('MUJOCO_GL')}); median of {rounds} interleaved rounds")
+    print(f"{'configuration':<60} {'frames/s':>10} {'ratio':>8}")
+    for name in configs:
+        print(f"{name:<60} {med[name]:>10.1f} {med[name] / ceiling:>7.2f}x")
+    print()
+
+
 def main() -> None:
     p = argparse.ArgumentParser(prog="python -m piste.bench")
     p.add_argument("--quick", action="store_true", help="short runs (a smoke test, not a measurement)")
@@ -250,6 +307,7 @@ def main() -> None:
     self_play_table(rounds, steps)
     ppo_table(2048 if args.quick else 16384)
     shm_table(rounds, steps)
+    render_table(3 if args.quick else 5, 60 if args.quick else 200)
 
 
 if __name__ == "__main__":
