@@ -216,6 +216,8 @@ def test_bad_input_gets_a_clear_error_and_leaves_no_file(replays, tmp_path):
         (good, out / "v.gif", {"size": (8, 8)}, ConfigError, "from 16 to"),
         (good, blocker / "v.gif", {}, PisteIOError, "does not exist"),
         (good, tmp_path / "no" / "such" / "v.gif", {}, PisteIOError, "does not exist"),
+        # sysfs takes no new files, even from root.
+        (good, Path("/sys/piste-video.gif"), {}, PisteIOError, "cannot write there"),
     ]
     for replay, target, kw, error, words in cases:
         kw = {"size": SIZE, **kw}
@@ -224,6 +226,21 @@ def test_bad_input_gets_a_clear_error_and_leaves_no_file(replays, tmp_path):
         assert isinstance(e.value, PisteError)
         assert not target.exists(), (replay, target)
         assert _listing(out) == [], (replay, kw)
+
+
+@pytest.mark.parametrize("name", ["v.gif", "v.mp4"])
+def test_a_render_that_fails_midway_leaves_no_file(tmp_path, name):
+    def broken():
+        for k in range(3):
+            yield np.full((120, 160, 3), 40 * k, np.uint8)
+        raise ConfigError("the renderer went away")
+
+    with pytest.raises(ConfigError, match="went away"):
+        video.write_video(broken(), tmp_path / name, 20, size=SIZE)
+    assert _listing(tmp_path) == []
+    with pytest.raises(PisteIOError, match="writing frame 1 failed"):
+        video.write_video(iter([np.zeros((120, 160, 3), np.uint8), "not a frame"]), tmp_path / name, 20, size=SIZE)
+    assert _listing(tmp_path) == []
 
 
 def test_an_existing_video_is_kept_unless_forced(replays, tmp_path):

@@ -24,7 +24,7 @@ from typing import Any
 import numpy as np
 
 from piste import _native
-from piste.errors import ConfigError, PisteIOError, ReplayError
+from piste.errors import ConfigError, PisteError, PisteIOError, ReplayError
 
 CAMERAS = ("side", "top", "follow")
 FORMATS = (".gif", ".mp4")
@@ -203,6 +203,13 @@ def frames(playback: Playback, camera: str = "side", size: Sequence[int] = DEFAU
         r.close()
 
 
+def _open_writer(out: Path, tmp: Path, suffix: str, fps: int):  # noqa: ANN202 (an imageio writer)
+    try:
+        return _writer(tmp, suffix, fps)
+    except Exception as e:  # noqa: BLE001 (imageio and ffmpeg fail with several types)
+        raise PisteIOError(f"{out}: cannot start writing the video: {e}") from e
+
+
 def _writer(tmp: Path, suffix: str, fps: int):  # noqa: ANN202 (an imageio writer)
     import imageio.v2 as iio
 
@@ -224,22 +231,39 @@ def write_video(images: Iterator[np.ndarray], out: Path, fps: int, *, overwrite:
     tmp = out.with_name(f".{out.name}.tmp{os.getpid()}{suffix}")
     n = 0
     try:
+        # Made first, by piste, so a folder that cannot take a file fails here, before any frame.
         try:
-            w = _writer(tmp, suffix, fps)
+            tmp.open("xb").close()
         except OSError as e:
-            raise PisteIOError(f"{out}: cannot write: {e}") from e
+            raise PisteIOError(f"{out}: cannot write there: {e.strerror or e}") from None
+        w = _open_writer(out, tmp, suffix, fps)
+        failed: BaseException | None = None
         try:
             for image in images:
-                w.append_data(image)
+                try:
+                    w.append_data(image)
+                except Exception as e:  # noqa: BLE001 (imageio and ffmpeg fail with several types)
+                    raise PisteIOError(f"{out}: writing frame {n} failed: {e}") from e
                 n += 1
+        except BaseException as e:
+            failed = e
+            raise
         finally:
-            w.close()
+            try:
+                w.close()
+            except Exception as e:  # noqa: BLE001
+                if failed is None:
+                    raise PisteIOError(f"{out}: finishing the video failed: {e}") from e
         os.replace(tmp, out)
+    except PisteError:
+        raise
     except OSError as e:
-        raise PisteIOError(f"{out}: cannot write: {e}") from e
+        raise PisteIOError(f"{out}: cannot write: {e.strerror or e}") from e
     finally:
-        if tmp.exists():
-            tmp.unlink()
+        try:
+            tmp.unlink(missing_ok=True)
+        except OSError:
+            pass
     return n
 
 
