@@ -250,3 +250,16 @@ def test_piste_report_renders_missing_clips_and_rewrites_the_page(run_dir: Path,
     assert "00_vs_stationary-2.mp4" in (copy / "report.html").read_text()
     missing = run_piste("report", str(tmp_path / "nothing"))
     assert missing.returncode == 2 and "nothing" in missing.stderr and "Traceback" not in missing.stderr
+
+
+def test_a_damaged_replay_index_costs_only_its_own_clips(run_dir: Path, tmp_path: Path) -> None:
+    import shutil
+
+    copy = tmp_path / "run"
+    shutil.copytree(run_dir, copy)
+    shutil.rmtree(copy / "clips")
+    (copy / "replays" / "00_vs_stationary" / "index.json").write_text("{ not json")
+    proc = run_piste("report", str(copy))
+    assert proc.returncode == 0, proc.stderr
+    assert "could not render the clips of" in proc.stdout and "not a replay index" in proc.stdout
+    assert (copy / "report.html").is_file()

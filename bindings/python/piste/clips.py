@@ -51,8 +51,8 @@ def _replays(folder: Path) -> list[dict[str, Any]]:
 def render_clips(run: str | Path, per_stage: int | None = None) -> list[str]:
     """Renders the missing clips of a run folder; returns a line per clip (written, kept or failed).
 
-    A replay that cannot be rendered (damaged, recorded with rules that changed since) is reported
-    in its line and skipped, so one bad file does not cost the other clips.
+    A replay or index that cannot be used (damaged, recorded with rules that changed since) is
+    reported in its line and skipped, so one bad file does not cost the other clips.
     """
     from piste.video import render_replay
 
@@ -62,7 +62,12 @@ def render_clips(run: str | Path, per_stage: int | None = None) -> list[str]:
     n = clips_per_stage(run) if per_stage is None else per_stage
     lines = []
     for folder in stage_folders(run):
-        for k, entry in enumerate(_replays(folder)[:n]):
+        try:
+            entries = _replays(folder)
+        except ConfigError as e:
+            lines.append(f"could not render the clips of {folder}: {e}")
+            continue
+        for k, entry in enumerate(entries[:n]):
             out = run / "clips" / (f"{folder.name}.mp4" if k == 0 else f"{folder.name}-{k + 1}.mp4")
             if out.exists():
                 lines.append(f"kept {out}")
