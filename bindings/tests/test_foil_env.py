@@ -209,3 +209,25 @@ def test_rendering_then_training_in_one_process_does_not_crash() -> None:
     )
     proc = subprocess.run([sys.executable, "-c", script], capture_output=True, text=True, timeout=300)
     assert proc.returncode == 0 and proc.stdout.strip() == "ok", proc.stderr[-2000:]
+
+
+def test_every_camera_renders_and_an_unknown_one_is_refused_at_once() -> None:
+    import piste
+    from piste.errors import ConfigError
+
+    frames = {}
+    for camera in ("side", "top", "follow"):
+        env = piste.FoilEnv(opponent="lunge", render_mode="rgb_array", width=64, height=48, camera=camera)
+        env.reset(seed=0)
+        first = env.render()
+        for _ in range(20):
+            env.step(np.zeros(10, np.float32))
+        later = env.render()
+        assert first.shape == later.shape == (48, 64, 3)
+        assert not np.array_equal(first, later), f"{camera}: the lunging opponent moved"
+        frames[camera] = first
+        env.close()
+    assert not np.array_equal(frames["side"], frames["top"])
+    assert not np.array_equal(frames["side"], frames["follow"])
+    with pytest.raises(ConfigError, match="unknown camera 'behind'"):
+        piste.FoilEnv(render_mode="rgb_array", camera="behind")

@@ -100,7 +100,7 @@ class FoilEnv(gym.Env[np.ndarray, np.ndarray]):
         render_mode: None, "rgb_array" (frames for `RecordVideo`) or "human" (MuJoCo's viewer; needs
             a display).
         width, height: the size of rgb_array frames.
-        camera: "side" or "top".
+        camera: "side", "top" or "follow" (see `piste.render.MatchRenderer`).
 
     `reset(seed=s)` starts episode 0 of seed `s`; `reset()` starts the next episode of the same seed
     (the first `reset()` without any seed draws one from entropy, as Gymnasium does). Episode `i` of

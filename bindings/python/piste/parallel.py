@@ -58,7 +58,7 @@ class PisteParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):
         max_episode_steps: a step limit from outside the rules (truncation).
         render_mode: None, "rgb_array" or "human".
         width, height: the size of rgb_array frames.
-        camera: "side" or "top".
+        camera: "side", "top" or "follow" (see `piste.render.MatchRenderer`).
     """
 
     metadata = {"name": "piste_v0", "render_modes": list(RENDER_MODES), "render_fps": RENDER_FPS, "is_parallelizable": True}

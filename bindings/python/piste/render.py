@@ -19,6 +19,8 @@ import numpy as np
 from piste.errors import ConfigError
 
 RENDER_MODES = ("human", "rgb_array")
+#: "side" and "top" are cameras of the model; "follow" is a side view that tracks the two fencers.
+CAMERAS = ("side", "top", "follow")
 #: One env step is 0.05 s of simulated time.
 RENDER_FPS = 20
 
@@ -85,17 +87,28 @@ class MatchRenderer:
         model_xml: the engine's `model_xml`.
         mode: "rgb_array" or "human".
         width, height: the frame's size in pixels (rgb_array).
-        camera: a camera of the model: "side" (along the piste, from the side) or "top".
+        camera: "side" (along the piste, from the side, the left fencer on the left), "top" (from
+            above) or "follow" (a side view aimed at the midpoint of the two fencers, drawing back as
+            they part); rgb_array only, the viewer's camera is the user's.
     """
 
     def __init__(self, model_xml: str, mode: str, width: int = 640, height: int = 480, camera: str = "side") -> None:
         check_mode(mode)
+        if camera not in CAMERAS:
+            raise ConfigError(f"unknown camera {camera!r}; choose from {', '.join(CAMERAS)}")
         mujoco = import_mujoco()
         self._mujoco = mujoco
         self.mode = mode
         self.model = mujoco.MjModel.from_xml_string(model_xml)
         self.data = mujoco.MjData(self.model)
-        self.camera = camera
+        self.camera: object = camera
+        if camera == "follow":
+            cam = mujoco.MjvCamera()
+            cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+            # From +x, as the model's side camera: the left fencer on the left of the picture.
+            cam.azimuth, cam.elevation = 180.0, -12.0
+            self.camera = cam
+            self._torsos = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, f"{s}/torso") for s in ("left", "right")]
         self._renderer = None
         self._viewer = None
         self._viewer_threads: list = []
@@ -110,6 +123,10 @@ class MatchRenderer:
         """An (height, width, 3) uint8 frame in rgb_array mode; in human mode, updates the window."""
         self._pose(qpos)
         if self._renderer is not None:
+            if not isinstance(self.camera, str):
+                a, b = (self.data.xpos[i] for i in self._torsos)
+                self.camera.lookat[:] = (a + b) / 2.0
+                self.camera.distance = 1.2 + 1.1 * float(np.linalg.norm(a - b))
             self._renderer.update_scene(self.data, camera=self.camera)
             return self._renderer.render()
         if self._viewer is None:
@@ -151,6 +168,8 @@ class EngineRenderer:
     context exists until one is asked for) and released by `close()`."""
 
     def __init__(self, render_mode: str | None, width: int, height: int, camera: str) -> None:
+        if camera not in CAMERAS:
+            raise ConfigError(f"unknown camera {camera!r}; choose from {', '.join(CAMERAS)}")
         self.render_mode = render_mode
         self._args = (width, height, camera)
         self._renderer: MatchRenderer | None = None

@@ -26,7 +26,7 @@ import numpy as np
 from piste import _native
 from piste.errors import ConfigError, PisteError, PisteIOError, ReplayError
 
-CAMERAS = ("side", "top", "follow")
+from piste.render import CAMERAS
 FORMATS = (".gif", ".mp4")
 DEFAULT_SIZE = (640, 480)
 MAX_SIDE = 4096
@@ -109,43 +109,6 @@ def check_output(out: Path, size: Sequence[int], overwrite: bool) -> str:
     return suffix
 
 
-class FrameRenderer:
-    """Draws a model's poses from one camera: a camera of the model ("side", "top") or "follow", a
-    side view that tracks the midpoint of the two fencers."""
-
-    def __init__(self, model_xml: str, size: Sequence[int], camera: str) -> None:
-        if camera not in CAMERAS:
-            raise ConfigError(f"unknown camera {camera!r}; choose from {', '.join(CAMERAS)}")
-        from piste.render import import_mujoco, offscreen_renderer
-
-        w, h = size
-        mujoco = import_mujoco()
-        model = mujoco.MjModel.from_xml_string(model_xml)
-        self._mujoco, self._model, self._data = mujoco, model, mujoco.MjData(model)
-        self._renderer = offscreen_renderer(mujoco, model, w, h)
-        self.camera: Any = camera
-        if camera == "follow":
-            cam = mujoco.MjvCamera()
-            cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-            # From +x, as the model's side camera: the left fencer on the left of the picture.
-            cam.azimuth, cam.elevation = 180.0, -12.0
-            self.camera = cam
-            self._torsos = [mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, f"{s}/torso") for s in ("left", "right")]
-
-    def render(self, qpos: np.ndarray) -> np.ndarray:
-        self._data.qpos[:] = qpos
-        self._mujoco.mj_forward(self._model, self._data)
-        if not isinstance(self.camera, str):
-            a, b = (self._data.xpos[i] for i in self._torsos)
-            self.camera.lookat[:] = (a + b) / 2.0
-            self.camera.distance = 1.2 + 1.1 * float(np.linalg.norm(a - b))
-        self._renderer.update_scene(self._data, camera=self.camera)
-        return self._renderer.render()
-
-    def close(self) -> None:
-        self._renderer.close()
-
-
 def _font(size: int):  # noqa: ANN202 (a PIL font)
     from PIL import ImageFont
 
@@ -160,11 +123,11 @@ def draw_board(frame: np.ndarray, board: dict[str, Any], agents: Sequence[str]) 
     side, the referee's state and the clock in the middle."""
     from PIL import Image, ImageDraw
 
-    img = Image.fromarray(frame)
     h, w = frame.shape[:2]
     band = max(18, h // 9)
+    # Only the band is drawn by Pillow and copied back: the scene below it is left as rendered.
+    img = Image.new("RGB", (w, band + 1), (15, 15, 20))
     d = ImageDraw.Draw(img)
-    d.rectangle((0, 0, w, band), fill=(15, 15, 20))
     font = _font(max(8, min(band * 5 // 11, w // 36)))
     pad = max(2, band // 8)
     lamp = band - 2 * pad
@@ -187,14 +150,18 @@ def draw_board(frame: np.ndarray, board: dict[str, Any], agents: Sequence[str]) 
             break
         parts.pop()
     d.text(((inner[0] + inner[1]) / 2, band / 2), middle, fill=(240, 240, 240), font=font, anchor="mm")
-    return np.asarray(img)
+    out = np.array(frame[..., :3], copy=True)
+    out[: band + 1] = np.asarray(img)[: min(band + 1, h)]
+    return out
 
 
 def frames(playback: Playback, camera: str = "side", size: Sequence[int] = DEFAULT_SIZE,
            max_frames: int | None = None) -> Iterator[np.ndarray]:
     """The video's frames, (height, width, 3) uint8, overlay included."""
+    from piste.render import MatchRenderer
+
     check_size(size)
-    r = FrameRenderer(playback.model_xml, size, camera)
+    r = MatchRenderer(playback.model_xml, "rgb_array", size[0], size[1], camera)
     try:
         n = playback.frames if max_frames is None else min(max_frames, playback.frames)
         for k in range(n):
