@@ -325,3 +325,21 @@ def test_max_differences_are_reported() -> None:
     for case, diff in MAX_DIFF.items():
         print(f"max |engine - predict| {case}: {diff:.3g}")
     assert all(d <= TOLERANCE for d in MAX_DIFF.values())
+
+
+def test_atomic_writes_get_the_permissions_of_any_new_file(tmp_path) -> None:
+    import os
+    import stat
+
+    from piste.checkpoints import write_atomically
+
+    old = os.umask(0o022)
+    try:
+        write_atomically(tmp_path / "shared.txt", b"x")
+        os.umask(0o077)
+        write_atomically(tmp_path / "private.txt", b"x")
+    finally:
+        os.umask(old)
+    assert stat.S_IMODE((tmp_path / "shared.txt").stat().st_mode) == 0o644
+    assert stat.S_IMODE((tmp_path / "private.txt").stat().st_mode) == 0o600
+    assert sorted(p.name for p in tmp_path.iterdir()) == ["private.txt", "shared.txt"]

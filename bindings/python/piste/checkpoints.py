@@ -34,11 +34,25 @@ _ZIP_TIME = (1980, 1, 1, 0, 0, 0)
 _ADDRESS = re.compile(rb" at 0x[0-9a-fA-F]+")
 
 
+def _umask() -> int:
+    """The process's umask, read without setting it (setting it, even briefly, would race with
+    files other threads create)."""
+    try:
+        for line in Path("/proc/self/status").read_text().splitlines():
+            if line.startswith("Umask:"):
+                return int(line.split()[1], 8)
+    except (OSError, ValueError, IndexError):
+        pass
+    return 0o022
+
+
 def write_atomically(path: Path, data: bytes) -> None:
     """Writes `data` to `path`: a temporary file in the same folder, fsynced, renamed, folder fsynced."""
     path = Path(path)
     fd, tmp = tempfile.mkstemp(prefix=f".{path.name}.", suffix=".tmp", dir=path.parent)
     try:
+        # mkstemp makes the file 0600; the result gets the permissions any new file would get.
+        os.fchmod(fd, 0o666 & ~_umask())
         with os.fdopen(fd, "wb") as f:
             f.write(data)
             f.flush()
