@@ -317,3 +317,29 @@ def test_watch_opens_the_viewer_window_on_a_display():
             if p is not None and p.poll() is None:
                 p.kill()
                 p.wait()
+
+
+def test_a_replay_whose_rule_file_moved_falls_back_to_the_shipped_sport_by_hash(tmp_path):
+    import shutil
+
+    moved = tmp_path / "elsewhere"
+    moved.mkdir()
+    shutil.copy(FOIL, moved / "foil.rules")
+    changed = tmp_path / "changed"
+    changed.mkdir()
+    (changed / "foil.rules").write_text(Path(FOIL).read_text().replace("param counter_window = 30", "param counter_window = 31"))
+    for folder in (moved, changed):
+        run_piste("simulate", "--rules", str(folder / "foil.rules"), "--left", "lunge", "--right", "stationary",
+                  "--episodes", "1", "--record", str(folder / "r"), check=True)
+        (folder / "foil.rules").unlink()
+    # The same text as the shipped foil: its hash matches, so the shipped file re-simulates it.
+    ok = moved / "r" / "match_000000.replay"
+    assert run_piste("replay", "verify", str(ok)).stdout.startswith("identical")
+    assert video.render_replay(ok, tmp_path / "ok.gif", size=SIZE, max_steps=5)["frames"] == 6
+    # Other rules under the same name: the fallback is refused by the hash, and nothing is written.
+    bad = changed / "r" / "match_000000.replay"
+    with pytest.raises(ReplayError, match="recorded with rules of hash"):
+        video.render_replay(bad, tmp_path / "bad.gif", size=SIZE)
+    assert not (tmp_path / "bad.gif").exists()
+    proc = run_piste("replay", "verify", str(bad))
+    assert proc.returncode == 2 and "recorded with rules of hash" in proc.stderr

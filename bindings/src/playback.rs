@@ -95,7 +95,15 @@ fn play(path: &Path, rules: Option<&Path>, max_frames: usize) -> PyResult<Played
     Ok((header, m.spec().model.xml.clone(), agents, nq, qpos, boards, replay.controls.len()))
 }
 
+/// The header of the replay at `path`, as JSON text (the file is read and checked whole).
+#[pyfunction]
+fn replay_header(py: Python<'_>, path: PathBuf) -> PyResult<String> {
+    let replay = py.detach(|| Replay::load(&path)).map_err(to_py)?;
+    Ok(serde_json::to_string(&replay.header).expect("a replay header always serializes"))
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(replay_playback, m)?)?;
+    m.add_function(wrap_pyfunction!(replay_header, m)?)?;
     Ok(())
 }

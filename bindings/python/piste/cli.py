@@ -121,7 +121,13 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "replay":
         if args.replay_command == "render":
             return cli_media.render(args)
-        return _emit(_native.replay_verify(str(args.file), str(args.rules) if args.rules else None))
+        try:
+            from piste.video import rules_for
+
+            rules = rules_for(args.file, args.rules)
+        except PisteError:
+            rules = None  # replay_verify reports what is wrong with the file
+        return _emit(_native.replay_verify(str(args.file), rules))
     if args.command == "demo":
         return demo()
     if args.command == "serve":

@@ -58,6 +58,21 @@ class Playback:
         return len(self.boards)
 
 
+def rules_for(path: str | os.PathLike[str], rules: str | os.PathLike[str] | None = None) -> str | None:
+    """The rule file to re-simulate a replay with: `rules` when given; else the path the replay
+    recorded, or, when no file is there any more (a run folder moved to another machine), the
+    shipped sport of that file name. The engine checks the file's hash against the recorded one
+    either way, so a fallback can never re-simulate with other rules."""
+    if rules is not None:
+        return os.fspath(rules)
+    from piste.sports import SPORTS, sport_path
+
+    recorded = Path(json.loads(_native.replay_header(os.fspath(path)))["rules_path"])
+    if not recorded.is_file() and recorded.suffix == ".rules" and recorded.stem in SPORTS:
+        return str(sport_path(recorded.stem))
+    return None
+
+
 def load_playback(path: str | os.PathLike[str], rules: str | os.PathLike[str] | None = None,
                   max_frames: int | None = None) -> Playback:
     """Re-simulates the replay at `path`, keeping the first `max_frames` frames (all by default);
@@ -68,7 +83,7 @@ def load_playback(path: str | os.PathLike[str], rules: str | os.PathLike[str] | 
         if p.exists():
             raise ReplayError(f"{p}: not a file")
         raise ReplayError(f"{p}: no such replay file")
-    d = _native.replay_playback(str(p), None if rules is None else str(rules), max_frames)
+    d = _native.replay_playback(str(p), rules_for(p, rules), max_frames)
     header = json.loads(d["header"])
     return Playback(p, header, d["model_xml"], tuple(d["agents"]), d["qpos"], d["boards"], d["steps"])
 
