@@ -6,7 +6,7 @@ from __future__ import annotations
 import math
 import os
 from collections.abc import Callable, Iterable, Mapping
-from typing import Union
+from typing import Any, Union
 
 import numpy as np
 from gymnasium import spaces
@@ -94,6 +94,15 @@ def random_init_value(random_init: float) -> float:
     if not (r >= 0.0 and math.isfinite(r)):
         raise ConfigError(f"random_init must be a finite number >= 0, not {random_init!r}")
     return r
+
+
+def check_seed(seed: Any) -> int | None:
+    """A seed as the engine takes it: None, or a whole number in [0, 2**64)."""
+    if seed is None:
+        return None
+    if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**64:
+        raise ConfigError(f"a seed is a whole number in [0, 2**64), not {seed!r}")
+    return int(seed)
 
 
 def positive_int(name: str, value: int) -> int:

@@ -15,6 +15,7 @@ from piste._config import (
     Opponent,
     Params,
     action_space,
+    check_seed,
     check_side,
     engine_name,
     observation_space,
@@ -164,14 +165,12 @@ class FoilEnv(gym.Env[np.ndarray, np.ndarray]):
         return self._opponents.name(0)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
-        if seed is not None and not (isinstance(seed, (int, np.integer)) and 0 <= seed < 2**64):
-            raise ConfigError(f"a seed is a whole number in [0, 2**64), not {seed!r}")
-        super().reset(seed=None if seed is None else int(seed))
+        seed = check_seed(seed)
+        super().reset(seed=seed)
         if seed is None and not self._seeded:
             # Gymnasium's convention: no seed at the first reset means one from entropy.
             seed = int(self.np_random.integers(0, 2**63))
         if seed is not None:
-            seed = int(seed)
             self._seeded = True
         self._slot = self._engine.reset(seed)
         self._opponents.started([0])

@@ -15,6 +15,7 @@ from piste._config import (
     SIDES,
     Params,
     action_space,
+    check_seed,
     observation_space,
     optional_steps,
     params_list,
@@ -107,9 +108,8 @@ class PisteParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):
         from entropy)."""
         if seed is None and not self._seeded:
             seed = int(self._rng.integers(0, 2**63))
+        seed = check_seed(seed)
         if seed is not None:
-            if not 0 <= seed < 2**64:
-                raise ConfigError(f"a seed is in [0, 2**64), not {seed}")
             self._seeded = True
         k = self._engine.reset(seed)
         self.agents = list(SIDES)

@@ -21,7 +21,7 @@ from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
 
 from piste import _native
-from piste._config import action_space, observation_space
+from piste._config import action_space, check_seed, observation_space
 from piste.errors import ConfigError, EngineGone
 
 __all__ = ["ShmVecEnv", "connect", "EngineGone"]
@@ -74,9 +74,7 @@ class ShmVecEnv(VecEnv):
     # ---- VecEnv ----------------------------------------------------------------------------------
 
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
-        if seed is not None and not 0 <= seed < 2**64:
-            raise ConfigError(f"a seed is in [0, 2**64), not {seed}")
-        self._next_seed = seed
+        self._next_seed = seed = check_seed(seed)
         return [seed] * self.num_envs
 
     def reset(self) -> np.ndarray:

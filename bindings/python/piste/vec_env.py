@@ -24,6 +24,7 @@ from piste._config import (
     Opponent,
     Params,
     action_space,
+    check_seed,
     check_side,
     engine_name,
     observation_space,
@@ -167,9 +168,7 @@ class PisteVecEnv(VecEnv):
 
     def seed(self, seed: int | None = None) -> Sequence[int | None]:
         """The seed of the next `reset()`: env k's episode i is then seeded by (seed, k, i)."""
-        if seed is not None and not 0 <= seed < 2**64:
-            raise ConfigError(f"a seed is in [0, 2**64), not {seed}")
-        self._next_seed = seed
+        self._next_seed = seed = check_seed(seed)
         return [seed] * self.num_envs
 
     def reset(self) -> np.ndarray:
