@@ -21,7 +21,8 @@ def _size(value: str) -> tuple[int, int]:
 
 
 def add_render_parser(rpsub: argparse._SubParsersAction) -> None:
-    from piste.video import CAMERAS, DEFAULT_FPS
+    from piste.render import CAMERAS
+    from piste.video import DEFAULT_FPS
 
     r = rpsub.add_parser(
         "render", help="re-simulate a replay (hashes checked) and write it as a GIF or MP4 video",
@@ -42,9 +43,13 @@ def add_render_parser(rpsub: argparse._SubParsersAction) -> None:
 
 
 def _fps(value: str) -> int:
+    from piste.video import check_fps
+
     n = argtypes.positive_int(value)
-    if n > 50:
-        raise argparse.ArgumentTypeError(f"at most 50 frames per second (GIF delays are hundredths of a second), not {n}")
+    try:
+        check_fps(n)
+    except PisteError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
     return n
 
 

@@ -70,6 +70,11 @@ def offscreen_renderer(mujoco: ModuleType, model, width: int, height: int):  # n
         ) from e
 
 
+def check_camera(camera: str) -> None:
+    if camera not in CAMERAS:
+        raise ConfigError(f"unknown camera {camera!r}; choose from {', '.join(CAMERAS)}")
+
+
 def check_mode(render_mode: str | None) -> None:
     if render_mode is not None and render_mode not in RENDER_MODES:
         raise ConfigError(f"render_mode must be None, \"human\" or \"rgb_array\", not {render_mode!r}")
@@ -94,8 +99,7 @@ class MatchRenderer:
 
     def __init__(self, model_xml: str, mode: str, width: int = 640, height: int = 480, camera: str = "side") -> None:
         check_mode(mode)
-        if camera not in CAMERAS:
-            raise ConfigError(f"unknown camera {camera!r}; choose from {', '.join(CAMERAS)}")
+        check_camera(camera)
         mujoco = import_mujoco()
         self._mujoco = mujoco
         self.mode = mode
@@ -168,8 +172,7 @@ class EngineRenderer:
     context exists until one is asked for) and released by `close()`."""
 
     def __init__(self, render_mode: str | None, width: int, height: int, camera: str) -> None:
-        if camera not in CAMERAS:
-            raise ConfigError(f"unknown camera {camera!r}; choose from {', '.join(CAMERAS)}")
+        check_camera(camera)
         self.render_mode = render_mode
         self._args = (width, height, camera)
         self._renderer: MatchRenderer | None = None

@@ -26,7 +26,7 @@ import numpy as np
 from piste import _native
 from piste.errors import ConfigError, PisteError, PisteIOError, ReplayError
 
-from piste.render import CAMERAS
+from piste.render import MatchRenderer, check_camera
 FORMATS = (".gif", ".mp4")
 DEFAULT_SIZE = (640, 480)
 MAX_SIDE = 4096
@@ -173,8 +173,6 @@ def draw_board(frame: np.ndarray, board: dict[str, Any], agents: Sequence[str]) 
 def frames(playback: Playback, camera: str = "side", size: Sequence[int] = DEFAULT_SIZE,
            max_frames: int | None = None) -> Iterator[np.ndarray]:
     """The video's frames, (height, width, 3) uint8, overlay included."""
-    from piste.render import MatchRenderer
-
     check_size(size)
     r = MatchRenderer(playback.model_xml, "rgb_array", size[0], size[1], camera)
     try:
@@ -204,14 +202,18 @@ def _writer(tmp: Path, suffix: str, fps: int):  # noqa: ANN202 (an imageio write
     )
 
 
+def check_fps(fps: int) -> None:
+    if not (isinstance(fps, int) and 1 <= fps <= 50):
+        raise ConfigError(f"fps {fps!r}: at least 1 and at most 50 frames per second (GIF delays are hundredths "
+                          "of a second)")
+
+
 def write_video(images: Iterator[np.ndarray], out: Path, fps: int, *, overwrite: bool = False,
                 size: Sequence[int] = DEFAULT_SIZE) -> int:
     """Writes the frames to `out` (.gif or .mp4) atomically; returns the number of frames."""
-    if not (1 <= fps <= 50):
-        raise ConfigError(f"fps {fps}: from 1 to 50 frames per second (GIF delays are hundredths of a second)")
+    check_fps(fps)
     suffix = check_output(out, size, overwrite)
     tmp = out.with_name(f".{out.name}.tmp{os.getpid()}{suffix}")
-    n = 0
     try:
         # Made first, by piste, so a folder that cannot take a file fails here, before any frame.
         try:
@@ -219,7 +221,7 @@ def write_video(images: Iterator[np.ndarray], out: Path, fps: int, *, overwrite:
         except OSError as e:
             raise PisteIOError(f"{out}: cannot write there: {e.strerror or e}") from None
         w = _open_writer(out, tmp, suffix, fps)
-        failed: BaseException | None = None
+        n = 0
         try:
             for image in images:
                 try:
@@ -227,15 +229,16 @@ def write_video(images: Iterator[np.ndarray], out: Path, fps: int, *, overwrite:
                 except Exception as e:  # noqa: BLE001 (imageio and ffmpeg fail with several types)
                     raise PisteIOError(f"{out}: writing frame {n} failed: {e}") from e
                 n += 1
-        except BaseException as e:
-            failed = e
-            raise
-        finally:
+        except BaseException:
             try:
                 w.close()
-            except Exception as e:  # noqa: BLE001
-                if failed is None:
-                    raise PisteIOError(f"{out}: finishing the video failed: {e}") from e
+            except Exception:  # noqa: BLE001 (the first failure is the one to report)
+                pass
+            raise
+        try:
+            w.close()
+        except Exception as e:  # noqa: BLE001
+            raise PisteIOError(f"{out}: finishing the video failed: {e}") from e
         os.replace(tmp, out)
     except PisteError:
         raise
@@ -259,8 +262,8 @@ def render_replay(replay: str | os.PathLike[str], out: str | os.PathLike[str], *
     made: the camera, the size, the output's folder and format, and the replay's re-simulation.
     """
     out = Path(out)
-    if camera not in CAMERAS:
-        raise ConfigError(f"unknown camera {camera!r}; choose from {', '.join(CAMERAS)}")
+    check_camera(camera)
+    check_fps(fps)
     check_size(size)
     check_output(out, size, overwrite)
     if max_steps is not None and max_steps < 0:
