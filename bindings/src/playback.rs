@@ -64,19 +64,11 @@ fn play(path: &Path, rules: Option<&Path>, max_frames: usize) -> PyResult<Played
     let frames = (replay.controls.len() + 1).min(max_frames);
     let mut qpos = Vec::with_capacity(frames * nq);
     let mut boards = Vec::with_capacity(frames);
-    let mut board: Option<Scoreboard> = None;
+    let mut board = Scoreboard::default();
     let verdict = replay::play(&replay, &mut m, |m| {
-        if boards.len() >= frames {
-            return;
-        }
-        qpos.extend_from_slice(m.arena().data().qpos());
-        match &mut board {
-            None => {
-                let (s, b) = Scoreboard::start(m);
-                board = Some(s);
-                boards.push(b);
-            }
-            Some(s) => boards.push(s.read(m)),
+        if boards.len() < frames {
+            qpos.extend_from_slice(m.arena().data().qpos());
+            boards.push(board.read(m));
         }
     })
     .map_err(|e| raise("ReplayError", format!("{}: {e}", path.display())))?;

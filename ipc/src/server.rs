@@ -329,11 +329,12 @@ impl Server {
     /// Asks the envs that record nothing for their next episode, until `--record-count` replays have
     /// been asked for, and logs the replay writes that failed.
     fn arm_recordings(&mut self) {
+        // Without --record nothing records, so a step costs nothing here.
+        let Some((dir, count)) = &self.args.record else { return };
         let errors: Vec<String> = self.engine.batch.take_record_errors().iter().map(|e| e.to_string()).collect();
         for e in errors {
-            self.say(&format!("error: {e}"));
+            (self.log)(&format!("error: {e}"));
         }
-        let Some((dir, count)) = &self.args.record else { return };
         let e = &mut self.engine;
         for i in 0..e.n {
             if e.recorded >= *count {

@@ -42,7 +42,8 @@ pub struct Board {
     pub done: bool,
 }
 
-/// Turns a match's verdicts into boards, one step at a time.
+/// Turns a match's verdicts into boards, one step at a time: read it after the reset and after
+/// every step. A verdict of step 0 is a new episode, which puts every light out.
 #[derive(Debug, Clone, Default)]
 pub struct Scoreboard {
     last_score: [u32; 2],
@@ -51,18 +52,14 @@ pub struct Scoreboard {
 }
 
 impl Scoreboard {
-    /// A board for a match that has just been reset; every light off.
-    pub fn start(m: &Match) -> (Scoreboard, Board) {
-        let mut s = Scoreboard { last_score: m.outcome().verdict.score, ..Scoreboard::default() };
-        let b = s.read(m);
-        (s, b)
-    }
-
-    /// The board after the step `m` has just taken.
+    /// The board after the step `m` has just taken (or after its reset).
     pub fn read(&mut self, m: &Match) -> Board {
         let rules = &m.spec().rules;
         let v = m.outcome().verdict;
         let step = v.step;
+        if step == 0 {
+            *self = Scoreboard { last_score: v.score, ..Scoreboard::default() };
+        }
         for a in Agent::BOTH {
             let i = a.index();
             if v.score[i] > self.last_score[i] {

@@ -14,8 +14,8 @@ use piste_sim::{Match, MatchSpec, NJ, opponent};
 fn lunge_boards(m: &mut Match, max_steps: usize) -> Vec<Board> {
     let mut rng = piste_sim::rng::episode_rng(0, 0, 0, piste_sim::rng::Stream::LeftPolicy);
     let lunge = opponent::built_in("lunge").unwrap();
-    let (mut sb, first) = Scoreboard::start(m);
-    let mut boards = vec![first];
+    let mut sb = Scoreboard::default();
+    let mut boards = vec![sb.read(m)];
     let mut a = [0.0; NJ];
     for _ in 0..max_steps {
         let obs = *m.observation(Agent::Left);
@@ -93,4 +93,24 @@ fn a_bout_touch_holds_its_light_then_clears_while_fencing_goes_on() {
     assert!(!boards[first + hold].touch[0], "then off");
     assert_eq!(boards.last().unwrap().score, [5, 0]);
     assert!(boards.last().unwrap().touch[0]);
+}
+
+#[test]
+fn a_new_episode_puts_every_light_out() {
+    let mut m = Match::new(spec("foil"));
+    let mut sb = Scoreboard::default();
+    sb.read(&m);
+    let mut rng = piste_sim::rng::episode_rng(0, 0, 0, piste_sim::rng::Stream::LeftPolicy);
+    let lunge = opponent::built_in("lunge").unwrap();
+    let mut a = [0.0; NJ];
+    while !m.outcome().terminated() {
+        let obs = *m.observation(Agent::Left);
+        lunge.act(&obs, &mut rng, &mut a);
+        m.step(&a, &[0.0; NJ]).unwrap();
+        sb.read(&m);
+    }
+    assert_eq!(sb.read(&m).touch, [true, false]);
+    m.reset_episode(0, 0, 1);
+    let b = sb.read(&m);
+    assert_eq!((b.step, b.touch, b.foul, b.score, b.state.as_str()), (0, [false; 2], [false; 2], [0, 0], "idle"));
 }
