@@ -8,7 +8,9 @@ mod arena;
 mod cli;
 mod engine;
 mod errors;
+mod opponent;
 mod playback;
+mod serve;
 mod shm;
 
 #[pymodule]
@@ -17,7 +19,9 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     arena::register(m)?;
     cli::register(m)?;
     engine::register(m)?;
+    opponent::register(m)?;
     playback::register(m)?;
+    serve::register(m)?;
     shm::register(m)?;
     m.add("MUJOCO_VERSION", piste_sim::MUJOCO_VERSION)?;
     m.add("VERSION", env!("CARGO_PKG_VERSION"))?;

@@ -15,7 +15,8 @@ use pyo3::types::{PyDict, PyList};
 
 use crate::errors::raise;
 
-fn to_py(e: IpcError) -> PyErr {
+/// Maps a transport error to the Python exception of its kind (the server's setup errors too).
+pub(crate) fn to_py(e: IpcError) -> PyErr {
     let kind = match &e {
         IpcError::EngineGone { .. } | IpcError::NoEngine { .. } => "EngineGone",
         IpcError::Refused { code: ErrorCode::Action | ErrorCode::Malformed | ErrorCode::Sequence, .. } => "ActionError",

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import subprocess
 import sys
+from pathlib import Path
 
 import gymnasium as gym
 import numpy as np
@@ -13,7 +14,7 @@ from gymnasium.utils.passive_env_checker import env_render_passive_checker
 from stable_baselines3.common.env_checker import check_env as sb3_check_env
 
 import piste
-from _helpers import SHORT, only_warnings
+from _helpers import SHORT, headless_env, only_warnings, virtual_display
 
 # The advice gymnasium gives for piste's spaces: the actions are in [-2, 2] (the paper's range), the
 # observations are unbounded.
@@ -185,13 +186,41 @@ def test_rgb_array_shows_the_last_step_of_an_episode() -> None:
     env.close()
 
 
-def test_human_mode_without_a_display_says_so(monkeypatch: pytest.MonkeyPatch) -> None:
+def test_human_mode_without_a_display_constructs_and_render_warns_once(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
-    with pytest.raises(piste.ConfigError, match="no display"):
-        piste.FoilEnv(render_mode="human")
+    for env in (piste.FoilEnv(render_mode="human"), piste.parallel_env(render_mode="human")):
+        env.reset(seed=0)
+        with only_warnings("DISPLAY") as seen:
+            assert env.render() is None
+            assert env.render() is None
+        assert len(seen) == 1, seen
+        env.close()
     with pytest.raises(piste.ConfigError, match="render_mode"):
         piste.FoilEnv(render_mode="video")
+
+
+def _check_env_defaults(env: dict[str, str]) -> list[str]:
+    script = Path(__file__).with_name("check_env_defaults.py")
+    proc = subprocess.run([sys.executable, str(script)], capture_output=True, text=True, timeout=300, env=env)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    lines = proc.stdout.splitlines()
+    assert lines[0] == "ok", proc.stdout
+    return lines[1:]
+
+
+def test_gymnasium_check_env_with_its_defaults_passes_headless() -> None:
+    warned = _check_env_defaults(headless_env())
+    assert sum("DISPLAY" in w for w in warned) == 1, warned  # the human mode's render(), once
+    assert not [w for w in warned if not any(a in w for a in (*GYM_ADVICE, "DISPLAY", "different from the unwrapped"))], warned
+
+
+def test_gymnasium_check_env_with_its_defaults_passes_on_a_display() -> None:
+    with virtual_display() as display:
+        env = headless_env()
+        env["DISPLAY"] = display
+        warned = _check_env_defaults(env)
+    assert not any("DISPLAY" in w for w in warned), warned  # the viewer window opened
 
 
 def test_rendering_then_training_in_one_process_does_not_crash() -> None:

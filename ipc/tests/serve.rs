@@ -29,10 +29,12 @@ struct Engine {
 }
 
 impl Engine {
+    /// This test binary run again as the engine process (see [`engine_process`]): the engine is a
+    /// library here; its command is the Python package's `piste serve` / `piste-engine`.
     fn start(name: &str, n: usize, left: &str, right: &str) -> Engine {
-        let child = Command::new(env!("CARGO_BIN_EXE_piste-engine"))
-            .args(["--rules", rules().to_str().unwrap(), "--name", name, "--n-envs", &n.to_string(), "--threads", "2"])
-            .args(["--seed", "5", "--left", left, "--right", right, "--attach-timeout", "30"])
+        let child = Command::new(std::env::current_exe().expect("the test binary's path"))
+            .args(["engine_process", "--exact", "--nocapture", "--test-threads=1"])
+            .env(ENGINE_ENV, format!("{name} {n} {left} {right}"))
             .stdout(Stdio::null())
             .stderr(Stdio::null())
             .spawn()
@@ -46,6 +48,40 @@ impl Engine {
         });
         Engine { child, _watchdog: tx }
     }
+}
+
+/// Tells [`engine_process`] to serve: "NAME N_ENVS LEFT RIGHT".
+const ENGINE_ENV: &str = "PISTE_TEST_ENGINE";
+
+/// The engine process of these tests, as `piste serve --threads 2 --seed 5 --attach-timeout 30`
+/// runs it; a plain test run (no PISTE_TEST_ENGINE) passes at once.
+#[test]
+fn engine_process() {
+    let Ok(spec) = std::env::var(ENGINE_ENV) else { return };
+    let f: Vec<&str> = spec.split(' ').collect();
+    let args = piste_ipc::ServerArgs {
+        rules: rules(),
+        n_envs: f[1].parse().unwrap(),
+        threads: 2,
+        name: f[0].to_string(),
+        seed: 5,
+        players: [f[2].to_string(), f[3].to_string()],
+        sets: Vec::new(),
+        random_init: 0.0,
+        max_episode_steps: None,
+        attach_timeout: Duration::from_secs(30),
+        on_learner_death: piste_ipc::OnLearnerDeath::Wait,
+        record: None,
+    };
+    let code = match piste_ipc::Server::new(args, Box::new(|s| eprintln!("{s}"))).and_then(|mut s| s.run()) {
+        Ok(stop) => stop.exit_code(),
+        Err(e) => {
+            eprintln!("error: {e}");
+            1
+        }
+    };
+    piste_ipc::names::remove_global_segment_if_unused(f[0]);
+    std::process::exit(code);
 }
 
 impl Drop for Engine {

@@ -13,6 +13,7 @@ from gymnasium import spaces
 
 from piste import _native
 from piste.errors import ConfigError
+from piste.opponents import BUILT_IN
 from piste.sports import sport_path
 
 OBS_SIZE: int = _native.OBS_SIZE
@@ -75,13 +76,13 @@ def engine_name(opponent: Opponent) -> str:
     """What the engine is told plays a side: "learner" for a Python callable, else the opponent's name."""
     if isinstance(opponent, (str, os.PathLike)):
         # An SB3 .zip becomes its exported actor file (exported once, again only when the zip changes).
-        from piste.checkpoint import resolve_opponent
+        from piste.opponents import resolve_opponent
 
-        return resolve_opponent(os.fspath(opponent))
+        return resolve_opponent(opponent)
     if callable(opponent):
         return "learner"
     raise ConfigError(
-        f"an opponent is a built-in opponent's name ({', '.join(_native.BUILT_IN_OPPONENTS)}), a checkpoint's "
+        f"an opponent is a built-in opponent's name ({', '.join(BUILT_IN)}), a checkpoint's "
         f"path, or a callable from observations (N, {OBS_SIZE}) to actions (N, {ACTION_SIZE}); not {opponent!r}"
     )
 

@@ -93,6 +93,24 @@ def replay_header(path: str) -> str: ...
 def replay_playback(path: str, rules: str | None = None, max_frames: int | None = None) -> dict[str, Any]: ...
 def actor_act(path: str, obs: npt.NDArray[np.float32]) -> npt.NDArray[np.float64]: ...
 def actor_info(path: str) -> dict[str, Any]: ...
+def check_opponent(name: str) -> None: ...
+def serve(
+    *,
+    rules: str,
+    name: str,
+    n_envs: int = 1,
+    threads: int = 1,
+    seed: int = 0,
+    left: str = "learner",
+    right: str = "stationary",
+    sets: list[str] = ...,
+    random_init: float = 0.0,
+    max_episode_steps: int | None = None,
+    attach_timeout: float = 60.0,
+    on_learner_death: str = "wait",
+    record: str | None = None,
+    record_count: int = 1,
+) -> int: ...
 
 class ShmClient:
     """A learner attached to a `piste serve` engine through shared memory (piste.shm)."""

@@ -5,6 +5,7 @@ from __future__ import annotations
 
 import argparse
 import math
+from pathlib import Path
 
 
 def non_negative_int(value: str) -> int:
@@ -55,3 +56,25 @@ def positive_float(value: str) -> float:
     if not (f > 0.0 and math.isfinite(f)):
         raise argparse.ArgumentTypeError(f"expected a finite number > 0, not {value}")
     return f
+
+
+def rules_file(value: str) -> Path:
+    """A rule file's path, or the name of a shipped sport (its file in the package)."""
+    from piste.errors import PisteError
+    from piste.sports import sport_path
+
+    try:
+        return sport_path(value)
+    except PisteError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
+def scenario_file(value: str) -> Path:
+    """A scenario file's path, or the name of a shipped scenario (its file in the package)."""
+    from piste.errors import PisteError
+    from piste.shipped import scenario_path
+
+    try:
+        return scenario_path(value)
+    except PisteError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None

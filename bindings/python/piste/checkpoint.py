@@ -29,6 +29,8 @@ from typing import Any
 
 import numpy as np
 
+from piste.algorithms import ALGORITHMS
+from piste.checkpoints import sha256_file as _sha256
 from piste.checkpoints import write_atomically
 from piste.errors import CheckpointError, PisteIOError
 
@@ -41,10 +43,6 @@ MAX_METADATA_BYTES = 64 << 10
 _DENSE, _TANH, _RELU, _LEAKY_RELU, _ELU, _SIGMOID, _SILU, _CLAMP = range(1, 9)
 _CLIP, _UNSCALE = 1, 2
 
-# The names of opponents the engine resolves itself, besides files.
-_NOT_FILES = frozenset(("learner", "stationary", "random", "lunge", "retreat"))
-
-ALGORITHMS = ("PPO", "A2C", "SAC", "TD3", "DDPG")
 
 
 def default_actor_path(zip_path: str | os.PathLike[str]) -> Path:
@@ -97,17 +95,6 @@ def is_actor_file(path: str | os.PathLike[str]) -> bool:
             return f.read(len(MAGIC)) == MAGIC
     except OSError:
         return False
-
-
-def _sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    try:
-        with open(path, "rb") as f:
-            for block in iter(lambda: f.read(1 << 20), b""):
-                h.update(block)
-    except OSError as e:
-        raise PisteIOError(f"{path}: {e.strerror or e}") from e
-    return h.hexdigest()
 
 
 def _detect_algorithm(zip_path: Path) -> str:
@@ -340,23 +327,16 @@ def export_actor(
     return out
 
 
-def resolve_opponent(spec: str | os.PathLike[str], *, cache_dir: str | os.PathLike[str] | None = None) -> str:
-    """What the engine should be given for an opponent named by a user.
-
-    Built-in names ("stationary", "random", "lunge", "retreat", "learner") and actor files come back
-    unchanged. A `.zip` checkpoint is exported to its actor file (beside it, or under `cache_dir` when
-    given or when its folder is not writable), only when that file is missing or was exported from
-    different checkpoint bytes (the sha256 in its header); the actor file's path is returned.
+def actor_for_checkpoint(zip_path: str | os.PathLike[str], *, cache_dir: str | os.PathLike[str] | None = None) -> str:
+    """The actor file of an SB3 `.zip` checkpoint, exported only when missing or stale: beside the
+    checkpoint when that file's `source_sha256` matches the checkpoint's bytes, else exported there,
+    falling back to `cache_dir` (default `$XDG_CACHE_HOME/piste/actors`) under a folder named by the
+    checkpoint's hash. `piste.opponents.resolve_opponent` (also importable from here) calls it.
 
     Raises:
         CheckpointError, PisteIOError: as `export_actor`.
     """
-    s = os.fspath(spec)
-    if s in _NOT_FILES:
-        return s
-    p = Path(s)
-    if p.suffix != ".zip" or is_actor_file(p):
-        return s  # the engine loads actor files and reports unknown names itself
+    p = Path(zip_path)
     if not p.is_file():
         raise PisteIOError(f"{p}: no such checkpoint file")
     sha = _sha256(p)
@@ -394,3 +374,6 @@ def _fresh(out: Path, sha: str) -> bool:
 def _default_cache() -> Path:
     root = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
     return Path(root) / "piste" / "actors"
+
+
+from piste.opponents import resolve_opponent  # noqa: E402 (the old import path; it calls back into this module lazily)

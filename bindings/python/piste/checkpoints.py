@@ -79,10 +79,15 @@ def sha256_bytes(b: bytes) -> str:
 
 
 def sha256_file(path: str | os.PathLike[str]) -> str:
+    """A file's sha256 in hex, read in blocks (piste's one file digest); PisteIOError (an OSError)
+    names the file if it cannot be read."""
     h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for block in iter(lambda: f.read(1 << 20), b""):
-            h.update(block)
+    try:
+        with open(path, "rb") as f:
+            for block in iter(lambda: f.read(1 << 20), b""):
+                h.update(block)
+    except OSError as e:
+        raise PisteIOError(f"{path}: {e.strerror or e}") from e
     return h.hexdigest()
 
 

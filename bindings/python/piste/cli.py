@@ -9,9 +9,10 @@ from pathlib import Path
 
 from piste import _native, argtypes, cli_media, cli_scenarios
 from piste.errors import PisteError
+from piste.opponents import BUILT_IN
 from piste.sports import SPORTS, sport_path
 
-OPPONENTS = ("stationary", "random", "lunge", "retreat")
+OPPONENTS = BUILT_IN  # the engine's list (piste.opponents)
 
 
 def _emit(result: tuple[str, str, int]) -> int:
@@ -23,28 +24,23 @@ def _emit(result: tuple[str, str, int]) -> int:
     return code
 
 
-def _rules(value: str) -> Path:
-    """A rule file path, or the name of a shipped sport."""
-    try:
-        return sport_path(value)
-    except PisteError as e:
-        raise argparse.ArgumentTypeError(str(e)) from None
+_rules = argtypes.rules_file
+
+
+def _checked_file(value: str) -> Path:
+    """`rules check` and `rules run`: a shipped sport's name is its rule file; any other value is a
+    path, whose problems the rules checker reports as diagnostics."""
+    return sport_path(value) if value in SPORTS and not Path(value).is_file() else Path(value)
 
 
 def _opponent(value: str) -> str:
     """A built-in opponent's name, an actor file, or an SB3 `.zip` checkpoint (exported on first use)."""
-    if value in OPPONENTS:
-        return value
-    if not Path(value).is_file():
-        raise argparse.ArgumentTypeError(
-            f"invalid choice: {value!r} (choose from {', '.join(OPPONENTS)}, or give an actor file or .zip checkpoint)"
-        )
-    from piste.checkpoint import resolve_opponent
+    from piste.opponents import resolve_opponent
 
     try:
         return resolve_opponent(value)
     except PisteError as e:
-        raise argparse.ArgumentTypeError(str(e)) from None
+        raise argparse.ArgumentTypeError(f"invalid choice: {e}") from None
 
 
 def _parser() -> argparse.ArgumentParser:
@@ -54,9 +50,9 @@ def _parser() -> argparse.ArgumentParser:
     rules = sub.add_parser("rules", help="check a rule file, or run its referee on scripted events")
     rsub = rules.add_subparsers(dest="rules_command", required=True, metavar="ACTION")
     check = rsub.add_parser("check", help="print a rule file's summary, or every diagnostic")
-    check.add_argument("file", type=Path)
+    check.add_argument("file", type=_checked_file, help=f"a rule file or one of {', '.join(SPORTS)}")
     run = rsub.add_parser("run", help="run the referee alone on an event list")
-    run.add_argument("file", type=Path)
+    run.add_argument("file", type=_checked_file)
     run.add_argument("--events", type=Path, required=True, help='JSON list: [{"step": 12, "event": "touch", "agent": "left"}, ...]')
     run.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE")
     run.add_argument("--json", action="store_true")
@@ -87,7 +83,7 @@ def _parser() -> argparse.ArgumentParser:
     sub.add_parser("demo", help="piste's main job as it stands: seeded matches and their outcome tables")
     from piste import serve
 
-    serve.add_parser(sub, _rules, ", ".join(SPORTS))
+    serve.add_parser(sub)
     cli_scenarios.add_parsers(sub)
     cli_media.add_parsers(sub, _rules)
     return p

@@ -15,7 +15,7 @@ COMMANDS = ("run", "eval", "tournament")
 
 def add_parsers(sub: argparse._SubParsersAction) -> None:
     run = sub.add_parser("run", help="train and evaluate as a scenario file says (reproducibly)")
-    run.add_argument("scenario", type=Path)
+    run.add_argument("scenario", type=argtypes.scenario_file, help="a scenario file, or a shipped scenario's name (quickstart, ...)")
     run.add_argument("--out", type=Path, help="the run folder (default: a new one under runs/)")
     run.add_argument("--seed", type=argtypes.non_negative_int, help="overrides the scenario's seed")
     run.add_argument("--steps-scale", type=argtypes.positive_float, default=1.0, help="multiplies every step and episode count")

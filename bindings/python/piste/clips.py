@@ -60,6 +60,10 @@ def render_clips(run: str | Path, per_stage: int | None = None) -> list[str]:
     if not run.is_dir():
         raise ConfigError(f"{run}: no such run folder")
     n = clips_per_stage(run) if per_stage is None else per_stage
+    from piste.extras import missing
+
+    if n and stage_folders(run) and (line := missing("video")) is not None:
+        return [f"could not render the clips: {line}"]  # one line for the run, not one per clip
     lines = []
     for folder in stage_folders(run):
         try:

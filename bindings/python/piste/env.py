@@ -98,8 +98,8 @@ class FoilEnv(gym.Env[np.ndarray, np.ndarray]):
         random_init: start noise: every joint position and velocity starts at U(-r, r).
         side: the side the learner plays, "left" or "right".
         max_episode_steps: a step limit from outside the rules; reaching it truncates the episode.
-        render_mode: None, "rgb_array" (frames for `RecordVideo`) or "human" (MuJoCo's viewer; needs
-            a display).
+        render_mode: None, "rgb_array" (frames for `RecordVideo`) or "human" (MuJoCo's viewer; without
+            a display, `render()` warns once and returns None).
         width, height: the size of rgb_array frames.
         camera: "side", "top" or "follow" (see `piste.render.MatchRenderer`).
 

@@ -31,10 +31,9 @@ from typing import Any
 
 from piste import _native
 from piste.errors import ConfigError, PisteError, PisteIOError
+from piste.opponents import BUILT_IN, resolve_opponent
 
 OUTCOMES = ("win", "lose", "draw", "foul_by_a", "foul_by_b", "foul_by_both", "timeout")
-BUILT_IN = tuple(_native.BUILT_IN_OPPONENTS) if hasattr(_native, "BUILT_IN_OPPONENTS") else (
-    "stationary", "random", "lunge", "retreat")
 #: The replay folders of the two halves, under `record`.
 HALF_FOLDERS = ("a_left", "a_right")
 INDEX_FORMAT = 1
@@ -42,14 +41,7 @@ INDEX_FORMAT = 1
 
 def engine_player(ref: str | os.PathLike[str]) -> str:
     """What the engine is given for a player: a built-in name, or an actor file's path."""
-    s = os.fspath(ref)
-    if s in BUILT_IN:
-        return s
-    if not Path(s).is_file():
-        raise ConfigError(f"{s!r} is neither a built-in opponent ({', '.join(BUILT_IN)}) nor a checkpoint file")
-    from piste.checkpoint import resolve_opponent
-
-    return resolve_opponent(s)
+    return resolve_opponent(ref)
 
 
 def _simulate(rules: str, seed: int, episodes: int, left: str, right: str, params: dict[str, float],

@@ -76,13 +76,21 @@ def check_camera(camera: str) -> None:
 
 
 def check_mode(render_mode: str | None) -> None:
+    """A render mode's name is checked when an env is made. `"human"` is accepted without a display
+    too (Gymnasium's `check_env` makes every declared mode, and headless servers run it): such an
+    env's `render()` warns once and returns None."""
     if render_mode is not None and render_mode not in RENDER_MODES:
         raise ConfigError(f"render_mode must be None, \"human\" or \"rgb_array\", not {render_mode!r}")
-    if render_mode == "human" and not has_display():
-        raise ConfigError(
-            'render_mode="human" opens MuJoCo\'s viewer window, and there is no display here (DISPLAY and '
-            'WAYLAND_DISPLAY are unset); use render_mode="rgb_array" for frames on a headless machine'
-        )
+
+
+NO_DISPLAY = ('render_mode="human" opens MuJoCo\'s viewer window, and there is no display here (DISPLAY and '
+              'WAYLAND_DISPLAY are unset); use render_mode="rgb_array" for frames on a headless machine')
+
+
+def check_display(mode: str) -> None:
+    """The viewer window needs a display: ConfigError when `mode` is "human" and there is none."""
+    if mode == "human" and not has_display():
+        raise ConfigError(NO_DISPLAY)
 
 
 class MatchRenderer:
@@ -99,6 +107,7 @@ class MatchRenderer:
 
     def __init__(self, model_xml: str, mode: str, width: int = 640, height: int = 480, camera: str = "side") -> None:
         check_mode(mode)
+        check_display(mode)
         check_camera(camera)
         mujoco = import_mujoco()
         self._mujoco = mujoco
@@ -169,16 +178,25 @@ class MatchRenderer:
 
 class EngineRenderer:
     """Renders env 0 of an engine on demand: the renderer is made at the first frame (so no GL
-    context exists until one is asked for) and released by `close()`."""
+    context exists until one is asked for) and released by `close()`. In "human" mode without a
+    display, the first frame asked for warns (naming DISPLAY) and every frame is None."""
 
     def __init__(self, render_mode: str | None, width: int, height: int, camera: str) -> None:
         check_camera(camera)
         self.render_mode = render_mode
         self._args = (width, height, camera)
         self._renderer: MatchRenderer | None = None
+        self._warned = False
 
     def frame(self, engine) -> np.ndarray | None:  # noqa: ANN001 (a piste._native.Engine)
         if self.render_mode is None:
+            return None
+        if self.render_mode == "human" and self._renderer is None and not has_display():
+            if not self._warned:
+                import gymnasium as gym
+
+                gym.logger.warn(f"{NO_DISPLAY}; render() returns None")
+                self._warned = True
             return None
         if self._renderer is None:
             w, h, cam = self._args

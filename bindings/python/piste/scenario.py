@@ -25,20 +25,10 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+# The algorithm and opponent lists live in their own modules; the names stay here for old imports.
+from piste.algorithms import ALGORITHMS, NETWORKS, ON_POLICY
 from piste.errors import ConfigError
-
-BUILT_IN = ("stationary", "random", "lunge", "retreat")
-ALGORITHMS = ("PPO", "SAC", "A2C", "TD3")
-ON_POLICY = ("PPO", "A2C")
-
-#: The paper's Table 1 (hidden layers; the input is the 60 observations, or 70 = 60 + 10 actions for
-#: the critics of SAC and TD3), SB3's default activations and learning rates.
-NETWORKS = {
-    "PPO": ([128, 64], [128, 64], "tanh", 3e-4),
-    "A2C": ([128, 64], [128, 64], "tanh", 7e-4),
-    "SAC": ([256], [256, 256], "relu", 3e-4),
-    "TD3": ([400, 300], [400, 300], "relu", 1e-3),
-}
+from piste.opponents import BUILT_IN
 
 #: Hyperparameters that count steps: `--steps-scale` scales them with every other step count.
 SCALED_HYPERPARAMETERS = ("n_steps", "learning_starts")  # batch_size: clamped to the rollout

@@ -1,67 +1,101 @@
-"""`piste serve`: start the `piste-engine` binary, which serves a batch of matches to learners in
-other processes through iceoryx2 shared memory (see docs/shm.md and `piste.connect`)."""
+"""`piste serve`: the engine as its own process, serving a batch of matches to learners in other
+processes through iceoryx2 shared memory (see docs/shm.md and `piste.connect`).
+
+The server is Rust (crate piste-ipc), compiled into `piste._native` and run in this process by
+`_native.serve`, so an installed wheel serves without any binary to find. Its options are declared
+once, by `add_arguments`; `piste serve`, the `piste-engine` command and `python -m piste.serve`
+all parse them there.
+"""
 
 from __future__ import annotations
 
 import argparse
 import os
-import shutil
 import sys
 from pathlib import Path
+from typing import Any
 
 from piste import argtypes
-
 from piste.errors import PisteError
+from piste.sports import SPORTS
+
+DESCRIPTION = "serve a batch to learners in other processes through shared memory (docs/shm.md)"
+
+
+def add_arguments(p: argparse.ArgumentParser) -> None:
+    """The engine server's options: the one place they are declared."""
+    p.add_argument("--rules", type=argtypes.rules_file, default="foil", help=f"a rule file or one of {', '.join(SPORTS)}")
+    p.add_argument("--n-envs", type=argtypes.positive_int, default=1)
+    p.add_argument("--threads", type=argtypes.positive_int, default=1)
+    p.add_argument("--name", required=True, help="the name learners connect to: piste.connect(NAME)")
+    p.add_argument("--seed", type=argtypes.seed, default=0)
+    p.add_argument("--left", default="learner", help="learner, a built-in opponent or an actor file")
+    p.add_argument("--right", default="stationary", help="learner, a built-in opponent or an actor file")
+    p.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE")
+    p.add_argument("--random-init", type=argtypes.non_negative_float, default=0.0)
+    p.add_argument("--max-episode-steps", type=argtypes.positive_int)
+    p.add_argument("--attach-timeout", type=argtypes.non_negative_float, default=60.0, help="seconds to wait for each learner side's first learner")
+    p.add_argument("--on-learner-death", choices=("wait", "exit"), default="wait")
+    p.add_argument("--record", type=Path, metavar="DIR",
+                   help="keep replays of the first episodes in DIR (env{i}_{k}.replay; each env's next episode, in turn)")
+    p.add_argument("--record-count", type=argtypes.positive_int, default=1, metavar="N",
+                   help="how many episodes to record with --record (default 1)")
+
+
+def add_parser(sub: argparse._SubParsersAction, rules_type=None, sports: str | None = None) -> None:  # noqa: ANN001 (kept for old callers)
+    """`piste serve` under the `piste` command."""
+    add_arguments(sub.add_parser("serve", help=DESCRIPTION))
+
+
+def engine_kwargs(args: argparse.Namespace) -> dict[str, Any]:
+    """The parsed options as `_native.serve` takes them."""
+    return {
+        "rules": str(args.rules), "name": args.name, "n_envs": args.n_envs, "threads": args.threads, "seed": args.seed,
+        "left": args.left, "right": args.right, "sets": list(args.sets), "random_init": args.random_init,
+        "max_episode_steps": args.max_episode_steps, "attach_timeout": args.attach_timeout,
+        "on_learner_death": args.on_learner_death,
+        "record": None if args.record is None else str(args.record), "record_count": args.record_count,
+    }
+
+
+def engine_command() -> list[str]:
+    """How to start an engine process: $PISTE_ENGINE when set (an engine command of your own), else
+    this interpreter running `piste.serve`, which is what the installed `piste-engine` runs."""
+    env = os.environ.get("PISTE_ENGINE")
+    return [env] if env else [sys.executable, "-m", "piste.serve"]
 
 
 def engine_binary() -> str:
-    """The `piste-engine` binary: $PISTE_ENGINE, else the repository's target/release (an editable
-    install, as `make setup` leaves it), else `piste-engine` on PATH."""
+    """An executable that takes the engine's options: $PISTE_ENGINE, else the `piste-engine` command
+    installed beside this interpreter, else `piste-engine` on PATH (prefer `engine_command`)."""
+    import shutil
+
     env = os.environ.get("PISTE_ENGINE")
     if env:
         return env
-    repo = Path(__file__).resolve().parents[3] / "target" / "release" / "piste-engine"
-    if repo.is_file():
-        return str(repo)
+    beside = Path(sys.executable).parent / "piste-engine"
+    if beside.is_file():
+        return str(beside)
     found = shutil.which("piste-engine")
     if found:
         return found
-    raise PisteError("the piste-engine binary was not found: run `make setup`, or set PISTE_ENGINE to its path")
-
-
-def add_parser(sub: argparse._SubParsersAction, rules_type, sports: str) -> None:  # noqa: ANN001 (an argparse type)
-    s = sub.add_parser("serve", help="serve a batch to learners in other processes through shared memory (docs/shm.md)")
-    s.add_argument("--rules", type=rules_type, default="foil", help=f"a rule file or one of {sports}")
-    s.add_argument("--n-envs", type=argtypes.positive_int, default=1)
-    s.add_argument("--threads", type=argtypes.positive_int, default=1)
-    s.add_argument("--name", required=True, help="the name learners connect to: piste.connect(NAME)")
-    s.add_argument("--seed", type=argtypes.seed, default=0)
-    s.add_argument("--left", default="learner", help="learner, a built-in opponent or an actor file")
-    s.add_argument("--right", default="stationary", help="learner, a built-in opponent or an actor file")
-    s.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE")
-    s.add_argument("--random-init", type=argtypes.non_negative_float, default=0.0)
-    s.add_argument("--max-episode-steps", type=argtypes.positive_int)
-    s.add_argument("--attach-timeout", type=argtypes.non_negative_float, default=60.0, help="seconds to wait for each learner side's first learner")
-    s.add_argument("--on-learner-death", choices=("wait", "exit"), default="wait")
-    s.add_argument("--record", type=Path, metavar="DIR",
-                   help="keep replays of the first episodes in DIR (env{i}_{k}.replay; each env's next episode, in turn)")
-    s.add_argument("--record-count", type=argtypes.positive_int, default=1, metavar="N",
-                   help="how many episodes to record with --record (default 1)")
+    raise PisteError("the piste-engine command was not found beside this Python; use piste.serve.engine_command()")
 
 
 def serve_and_connect(*, rules: str, n_envs: int, threads: int, seed: int, params: dict[str, float],
                       random_init: float, max_episode_steps: int | None, side: str = "left",
                       opponent: str = "stationary", timeout: float = 60.0):  # noqa: ANN201 (a ShmVecEnv)
-    """Starts a private `piste-engine` for one learner and connects to it: the `shm` backend of a
+    """Starts a private engine process for one learner and connects to it: the `shm` backend of a
     scenario. Closing the returned VecEnv stops the engine. The engine exits by itself if this
     process dies (`--on-learner-death exit`), so nothing is left running."""
     import subprocess
+    import tempfile
     import uuid
 
     from piste.shm import connect
 
     name = f"run-{os.getpid()}-{uuid.uuid4().hex[:12]}"
-    a = [engine_binary(), "--rules", str(rules), "--name", name, "--n-envs", str(n_envs), "--threads", str(threads),
+    a = [*engine_command(), "--rules", str(rules), "--name", name, "--n-envs", str(n_envs), "--threads", str(threads),
          "--seed", str(seed), "--left", "learner" if side == "left" else opponent,
          "--right", "learner" if side == "right" else opponent, "--random-init", repr(float(random_init)),
          "--attach-timeout", str(timeout), "--on-learner-death", "exit"]
@@ -69,8 +103,6 @@ def serve_and_connect(*, rules: str, n_envs: int, threads: int, seed: int, param
         a += ["--set", f"{k}={float(v)!r}"]
     if max_episode_steps:
         a += ["--max-episode-steps", str(max_episode_steps)]
-    import tempfile
-
     # The engine's own messages (attach, detach) are not the run's output; they are kept aside and
     # shown only if the engine fails to come up.
     log = tempfile.TemporaryFile()
@@ -91,28 +123,26 @@ def serve_and_connect(*, rules: str, n_envs: int, threads: int, seed: int, param
     return env
 
 
-def argv(args: argparse.Namespace) -> list[str]:
-    a = [engine_binary(), "--rules", str(args.rules), "--n-envs", str(args.n_envs), "--threads", str(args.threads),
-         "--name", args.name, "--seed", str(args.seed), "--left", args.left, "--right", args.right,
-         "--random-init", str(args.random_init), "--attach-timeout", str(args.attach_timeout),
-         "--on-learner-death", args.on_learner_death]
-    for s in args.sets:
-        a += ["--set", s]
-    if args.max_episode_steps:
-        a += ["--max-episode-steps", str(args.max_episode_steps)]
-    if getattr(args, "record", None) is not None:
-        a += ["--record", str(args.record), "--record-count", str(args.record_count)]
-    return a
-
-
 def main(args: argparse.Namespace) -> int:
-    try:
-        a = argv(args)
-    except PisteError as e:
-        sys.stderr.write(f"error: {e}\n")
-        return 2
-    # The engine replaces this process, so SIGINT and SIGTERM reach it directly.
+    """Serves in this process until a signal (0), an attach timeout (3) or, with
+    `--on-learner-death exit`, a learner's death (4); a setup error prints `error: ...` (1)."""
+    from piste import _native
+
     sys.stdout.flush()
     sys.stderr.flush()
-    os.execv(a[0], a)
-    return 2  # not reached
+    try:
+        return _native.serve(**engine_kwargs(args))
+    except PisteError as e:
+        sys.stderr.write(f"error: {e}\n")
+        return 1
+
+
+def engine_main(argv: list[str] | None = None) -> int:
+    """The `piste-engine` command (and `python -m piste.serve`): `piste serve` by another name."""
+    p = argparse.ArgumentParser(prog="piste-engine", description=DESCRIPTION[0].upper() + DESCRIPTION[1:])
+    add_arguments(p)
+    return main(p.parse_args(argv))
+
+
+if __name__ == "__main__":
+    sys.exit(engine_main())

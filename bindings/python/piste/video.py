@@ -184,6 +184,9 @@ def frames(playback: Playback, camera: str = "side", size: Sequence[int] = DEFAU
 
 
 def _open_writer(out: Path, tmp: Path, suffix: str, fps: int):  # noqa: ANN202 (an imageio writer)
+    from piste.extras import require
+
+    require("video", "imageio.v2")  # MissingExtra, naming the extra, rather than an ImportError
     try:
         return _writer(tmp, suffix, fps)
     except Exception as e:  # noqa: BLE001 (imageio and ffmpeg fail with several types)

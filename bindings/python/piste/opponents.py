@@ -1,0 +1,43 @@
+"""Who plays a side, as a user names it: the one place a name becomes what the engine plays.
+
+The built-in opponents are the engine's own list (Rust `piste_sim::opponent::BUILT_IN`), read from
+the native module; unknown names are refused with the engine's own message.
+"""
+
+from __future__ import annotations
+
+import os
+from pathlib import Path
+
+from piste import _native
+
+#: The built-in opponents, as the engine names them: stationary, random, lunge, retreat.
+BUILT_IN: tuple[str, ...] = tuple(_native.BUILT_IN_OPPONENTS)
+#: The side a learner (Python) plays.
+LEARNER = "learner"
+
+
+def resolve_opponent(spec: str | os.PathLike[str], *, cache_dir: str | os.PathLike[str] | None = None) -> str:
+    """What the engine is given for a player named by a user.
+
+    A built-in name and `"learner"` come back unchanged, as does an actor file's path. A `.zip`
+    stable-baselines3 checkpoint is exported to its actor file (beside it, or under `cache_dir` when
+    given or when its folder is not writable), only when that file is missing or was exported from
+    different checkpoint bytes; the actor file's path is returned.
+
+    Raises:
+        ConfigError: an unknown name (the engine's message, listing the built-in opponents).
+        CheckpointError, PisteIOError: a checkpoint or actor file that cannot be used, as
+            `piste.checkpoint.export_actor` and the engine say.
+    """
+    s = os.fspath(spec)
+    if s in BUILT_IN or s == LEARNER:
+        return s
+    p = Path(s)
+    if p.suffix == ".zip":
+        from piste.checkpoint import actor_for_checkpoint, is_actor_file
+
+        if not is_actor_file(p):
+            return actor_for_checkpoint(p, cache_dir=cache_dir)
+    _native.check_opponent(s)
+    return s

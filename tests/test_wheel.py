@@ -1,0 +1,168 @@
+"""The package installs anywhere: the wheel a bare `maturin build --release` makes is installed into a
+fresh virtual environment outside the checkout, and there every interface runs with no path into the
+repository's sources (the working folder is outside it, no PYTHONPATH, and no folder of the
+repository's code, rule files or scenarios on sys.path).
+
+The dependencies (torch and the rest, gigabytes) are not installed again: a `.pth` file in the fresh
+environment adds the project's .venv site-packages as a plain folder on sys.path (a folder added that
+way has its own `.pth` files ignored, so the editable install's link to bindings/python is not
+followed). piste itself comes only from the wheel, which pip installs with --no-deps --no-index. The
+mujoco package is linked into the fresh site-packages where pip would put it, so the extension finds
+libmujoco through its rpath `$ORIGIN/../mujoco` exactly as in a plain `pip install`.
+"""
+
+from __future__ import annotations
+
+import json
+import os
+import shutil
+import signal
+import subprocess
+import sys
+import sysconfig
+import textwrap
+import zipfile
+from pathlib import Path
+
+import pytest
+
+from conftest import ROOT
+
+SITE = Path(sysconfig.get_paths()["purelib"])  # the project's .venv site-packages: the dependencies
+#: Gymnasium's check with its defaults; its text is run there with `python -c`, not its path.
+CHECK_ENV = ROOT / "bindings" / "tests" / "check_env_defaults.py"
+
+
+@pytest.fixture(scope="session")
+def wheel(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The wheel, built once per session exactly as a user builds it."""
+    out = tmp_path_factory.mktemp("wheelhouse")
+    env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"}
+    proc = subprocess.run(["maturin", "build", "--release", "-o", str(out)], cwd=ROOT / "bindings", env=env,
+                          capture_output=True, text=True, timeout=1800)
+    assert proc.returncode == 0, proc.stderr[-4000:]
+    wheels = list(out.glob("piste-*.whl"))
+    assert len(wheels) == 1, wheels
+    return wheels[0]
+
+
+class Installed:
+    """A fresh virtual environment holding the wheel, and a working folder outside the checkout."""
+
+    def __init__(self, root: Path, wheel: Path) -> None:
+        self.root = root
+        self.venv = root / "venv"
+        subprocess.run([sys.executable, "-m", "venv", str(self.venv)], check=True, timeout=300)
+        self.python = self.venv / "bin" / "python"
+        site = Path(subprocess.run([str(self.python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                                   capture_output=True, text=True, check=True).stdout.strip())
+        (site / "_piste_test_dependencies.pth").write_text(f"{SITE}\n")
+        (site / "mujoco").symlink_to(SITE / "mujoco", target_is_directory=True)
+        subprocess.run([str(self.python), "-m", "pip", "install", "-q", "--disable-pip-version-check", "--no-deps",
+                        "--no-index", str(wheel)], check=True, timeout=300)
+        self.site = site
+        self.work = root / "work"
+        self.work.mkdir()
+        self.env = {k: v for k, v in os.environ.items()
+                    if k not in ("PYTHONPATH", "VIRTUAL_ENV", "DISPLAY", "WAYLAND_DISPLAY", "MUJOCO_GL", "PISTE_ENGINE")}
+        self.env["PATH"] = f"{self.venv / 'bin'}{os.pathsep}/usr/bin:/bin"
+        self.env["XDG_CACHE_HOME"] = str(root / "cache")
+
+    def run(self, *argv: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
+        return subprocess.run(list(argv), cwd=self.work, env=self.env, capture_output=True, text=True, timeout=timeout)
+
+    def piste(self, *args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
+        proc = self.run(str(self.venv / "bin" / "piste"), *args, timeout=timeout)
+        assert proc.returncode == 0, f"piste {' '.join(args)} exited {proc.returncode}:\n{proc.stdout}\n{proc.stderr[-4000:]}"
+        return proc
+
+    def python_code(self, code: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
+        return self.run(str(self.python), "-c", textwrap.dedent(code), timeout=timeout)
+
+
+@pytest.fixture(scope="module")
+def installed(wheel: Path, tmp_path_factory: pytest.TempPathFactory) -> Installed:
+    root = tmp_path_factory.mktemp("installed")
+    assert ROOT not in root.parents
+    return Installed(root, wheel)
+
+
+def test_the_wheel_carries_the_extension_the_engine_server_and_the_shipped_files(wheel: Path) -> None:
+    names = set(zipfile.ZipFile(wheel).namelist())
+    assert any(n.startswith("piste/_native") and n.endswith(".so") for n in names), sorted(names)[:20]
+    for sport in ("foil", "epee", "sabre", "foil_bout"):
+        assert f"piste/data/sports/{sport}.rules" in names
+    shipped = {p.relative_to(ROOT / "scenarios").as_posix() for p in (ROOT / "scenarios").rglob("*.toml")}
+    assert shipped and {f"piste/data/scenarios/{s}" for s in shipped} <= names
+    # The files are the repository's own (the links are packed as their targets' bytes).
+    z = zipfile.ZipFile(wheel)
+    assert z.read("piste/data/sports/foil.rules") == (ROOT / "rules" / "sports" / "foil.rules").read_bytes()
+    entry_points = next(z.read(n).decode() for n in names if n.endswith(".dist-info/entry_points.txt"))
+    assert "piste-engine = piste.serve:engine_main" in entry_points and "piste = piste.cli:main" in entry_points
+    # libmujoco is the mujoco wheel's, found by a relative rpath: no second copy, no absolute path.
+    assert not [n for n in names if "libmujoco" in n]
+
+
+def test_piste_comes_from_the_wheel_and_nothing_of_the_checkout_is_on_sys_path(installed: Installed) -> None:
+    proc = installed.python_code("""
+        import json, sys, piste, piste._native
+        print(json.dumps({"path": sys.path, "piste": piste.__file__, "native": piste._native.__file__,
+                          "maps": [l.split()[-1] for l in open("/proc/self/maps") if "libmujoco" in l]}))
+    """)
+    assert proc.returncode == 0, proc.stderr
+    seen = json.loads(proc.stdout)
+    assert Path(seen["piste"]).is_relative_to(installed.site) and Path(seen["native"]).is_relative_to(installed.site)
+    # The dependencies' folder (the project's .venv site-packages) is the only path under the checkout.
+    inside = [p for p in seen["path"] if p and Path(p).resolve().is_relative_to(ROOT.resolve())]
+    assert inside == [str(SITE)], inside
+    assert {Path(m).resolve() for m in seen["maps"]} == {(SITE / "mujoco" / "libmujoco.so.3.17.0").resolve()}
+    assert not [m for m in seen["maps"] if ".mujoco" in m]
+
+
+def test_gymnasium_check_env_with_defaults_passes_headless(installed: Installed) -> None:
+    proc = installed.python_code(CHECK_ENV.read_text())
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    lines = proc.stdout.splitlines()
+    assert lines[0] == "ok" and sum("DISPLAY" in w for w in lines[1:]) == 1, proc.stdout
+
+
+def test_rules_check_of_a_shipped_sport_by_name(installed: Installed) -> None:
+    out = installed.piste("rules", "check", "foil").stdout
+    assert out.startswith(f"{installed.site / 'piste' / 'data' / 'sports' / 'foil.rules'}: ok"), out
+
+
+def test_simulate_plays_seeded_matches(installed: Installed) -> None:
+    r = json.loads(installed.piste("simulate", "--episodes", "2", "--left", "lunge", "--right", "stationary", "--json").stdout)
+    assert r["episodes"] == 2, r
+
+
+def test_serve_and_connect(installed: Installed) -> None:
+    name = f"wheel-{os.getpid()}"
+    engine = subprocess.Popen([str(installed.venv / "bin" / "piste"), "serve", "--name", name, "--n-envs", "2",
+                               "--right", "lunge", "--attach-timeout", "60"],
+                              cwd=installed.work, env=installed.env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    try:
+        learner = installed.python_code(f"""
+            import numpy as np, piste
+            env = piste.connect({name!r}, side="left", timeout=60)
+            obs = env.reset()
+            for _ in range(5):
+                obs, rewards, dones, infos = env.step(np.zeros((2, 10), np.float32))
+            print(obs.shape, len(env.state_hashes()))
+            env.close()
+        """)
+        assert learner.returncode == 0, learner.stderr[-3000:]
+        assert learner.stdout.split() == ["(2,", "60)", "2"], learner.stdout
+    finally:
+        engine.send_signal(signal.SIGTERM)
+        _, err = engine.communicate(timeout=30)
+    assert engine.returncode == 0, err
+    assert "stopped by a signal" in err, err
+
+
+def test_run_of_a_shipped_scenario_by_name(installed: Installed) -> None:
+    proc = installed.piste("run", "quickstart", "--out", "run", "--steps-scale", "0.0005", "--no-progress", timeout=600)
+    run = installed.work / "run"
+    assert (run / "report.html").is_file() and (run / "checkpoints" / "manifest.json").is_file(), proc.stderr
+    assert "final_vs_stationary" in proc.stdout
+    assert shutil.which("piste", path=installed.env["PATH"]) == str(installed.venv / "bin" / "piste")
