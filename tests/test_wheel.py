@@ -56,10 +56,11 @@ class Installed:
         self.python = self.venv / "bin" / "python"
         site = Path(subprocess.run([str(self.python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
                                    capture_output=True, text=True, check=True).stdout.strip())
-        (site / "_piste_test_dependencies.pth").write_text(f"{SITE}\n")
-        (site / "mujoco").symlink_to(SITE / "mujoco", target_is_directory=True)
+        # The wheel first: pip must not see the project's own (editable) piste through the .pth file.
         subprocess.run([str(self.python), "-m", "pip", "install", "-q", "--disable-pip-version-check", "--no-deps",
                         "--no-index", str(wheel)], check=True, timeout=300)
+        (site / "_piste_test_dependencies.pth").write_text(f"{SITE}\n")
+        (site / "mujoco").symlink_to(SITE / "mujoco", target_is_directory=True)
         self.site = site
         self.work = root / "work"
         self.work.mkdir()
@@ -98,7 +99,7 @@ def test_the_wheel_carries_the_extension_the_engine_server_and_the_shipped_files
     z = zipfile.ZipFile(wheel)
     assert z.read("piste/data/sports/foil.rules") == (ROOT / "rules" / "sports" / "foil.rules").read_bytes()
     entry_points = next(z.read(n).decode() for n in names if n.endswith(".dist-info/entry_points.txt"))
-    assert "piste-engine = piste.serve:engine_main" in entry_points and "piste = piste.cli:main" in entry_points
+    assert {"piste=piste.cli:main", "piste-engine=piste.serve:engine_main"} <= set(entry_points.replace(" ", "").splitlines())
     # libmujoco is the mujoco wheel's, found by a relative rpath: no second copy, no absolute path.
     assert not [n for n in names if "libmujoco" in n]
 
@@ -107,16 +108,25 @@ def test_piste_comes_from_the_wheel_and_nothing_of_the_checkout_is_on_sys_path(i
     proc = installed.python_code("""
         import json, sys, piste, piste._native
         print(json.dumps({"path": sys.path, "piste": piste.__file__, "native": piste._native.__file__,
-                          "maps": [l.split()[-1] for l in open("/proc/self/maps") if "libmujoco" in l]}))
+                          "modules": sorted({m.__file__ for m in list(sys.modules.values())
+                                             if getattr(m, "__name__", "").startswith("piste") and getattr(m, "__file__", None)})}))
     """)
     assert proc.returncode == 0, proc.stderr
     seen = json.loads(proc.stdout)
     assert Path(seen["piste"]).is_relative_to(installed.site) and Path(seen["native"]).is_relative_to(installed.site)
+    assert all(Path(m).is_relative_to(installed.site) for m in seen["modules"]), seen["modules"]
     # The dependencies' folder (the project's .venv site-packages) is the only path under the checkout.
     inside = [p for p in seen["path"] if p and Path(p).resolve().is_relative_to(ROOT.resolve())]
     assert inside == [str(SITE)], inside
-    assert {Path(m).resolve() for m in seen["maps"]} == {(SITE / "mujoco" / "libmujoco.so.3.17.0").resolve()}
-    assert not [m for m in seen["maps"] if ".mujoco" in m]
+
+
+def test_the_extension_finds_libmujoco_beside_it_through_its_relative_rpath(installed: Installed) -> None:
+    proc = subprocess.run([str(installed.python), "-c", "import piste._native"], cwd=installed.work,
+                          env={**installed.env, "LD_DEBUG": "libs"}, capture_output=True, text=True, timeout=120)
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    loaded = [line.split("calling init:", 1)[1].strip() for line in proc.stderr.splitlines()
+              if "calling init:" in line and "libmujoco" in line]
+    assert loaded == [str(installed.site / "piste" / ".." / "mujoco" / "libmujoco.so.3.17.0")], loaded
 
 
 def test_gymnasium_check_env_with_defaults_passes_headless(installed: Installed) -> None:
