@@ -42,8 +42,9 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
                    help="how many episodes to record with --record (default 1)")
 
 
-def add_parser(sub: argparse._SubParsersAction, rules_type=None, sports: str | None = None) -> None:  # noqa: ANN001 (kept for old callers)
-    """`piste serve` under the `piste` command."""
+def add_parser(sub: argparse._SubParsersAction, rules_type: object = None, sports: str | None = None) -> None:
+    """`piste serve` under the `piste` command (`rules_type` and `sports` are no longer used: the
+    options, their types and help come from `add_arguments`)."""
     add_arguments(sub.add_parser("serve", help=DESCRIPTION))
 
 
