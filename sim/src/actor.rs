@@ -3,8 +3,11 @@
 //! self-play costs no Python per step. The file format is documented in docs/checkpoints.md; this
 //! module is its reader and must stay in step with `bindings/python/piste/checkpoint.py`, its writer.
 //!
-//! Weights are stored as float32 (exactly torch's parameters) and evaluated in float64, so the
-//! engine's actions differ from SB3's float32 `predict` only by torch's own rounding.
+//! Weights are stored as float32 (exactly torch's parameters). Files of format version 2 (what the
+//! exporter writes) are evaluated in float32, all envs of a share at once, one matrix product per
+//! layer (`dense32`); files of version 1 keep the float64 evaluation they were recorded with, env by
+//! env, so a match against one plays the same controls as before. Either way the engine's actions
+//! equal SB3's float32 `predict` within 1e-5.
 
 use std::cell::RefCell;
 use std::io::Read as _;
@@ -13,6 +16,7 @@ use std::path::Path;
 use nalgebra::{DMatrix, DVector};
 use sha2::{Digest, Sha256};
 
+use crate::actor32::Net32;
 use crate::error::SimError;
 use crate::layout::NJ;
 use crate::observation::OBS_SIZE;
@@ -21,8 +25,10 @@ use crate::rng::Rng;
 
 /// The first 8 bytes of every actor file.
 pub const MAGIC: &[u8; 8] = b"PISTEACT";
-/// The format version this reader understands.
-pub const FORMAT_VERSION: u32 = 1;
+/// The format version the exporter writes; this reader also reads version 1 (see the module docs).
+pub const FORMAT_VERSION: u32 = 2;
+/// The versions this reader reads.
+pub const READ_VERSIONS: [u32; 2] = [1, 2];
 /// The file name suffix the exporter writes (any file starting with `MAGIC` loads as well).
 pub const SUFFIX: &str = ".piste-actor";
 
@@ -66,6 +72,8 @@ pub enum Output {
 /// A parsed actor file.
 #[derive(Debug, Clone)]
 pub struct Actor {
+    /// The file's format version: 1 is evaluated in float64, 2 in float32 (see the module docs).
+    pub version: u32,
     pub obs_dim: usize,
     pub act_dim: usize,
     pub ops: Vec<Op>,
@@ -75,6 +83,8 @@ pub struct Actor {
     /// The provenance block (algorithm, source checkpoint's sha256, versions), a JSON object.
     pub metadata: serde_json::Map<String, serde_json::Value>,
     max_width: usize,
+    /// The float32 layout of a version-2 network.
+    net32: Option<Net32>,
 }
 
 thread_local! {
@@ -113,8 +123,8 @@ impl Actor {
         }
         let mut r = Reader { bytes, at: MAGIC.len() };
         let version = r.u32("the format version")?;
-        if version != FORMAT_VERSION {
-            return Err(format!("format version {version}; this piste reads version {FORMAT_VERSION} (re-export the checkpoint)"));
+        if !READ_VERSIONS.contains(&version) {
+            return Err(format!("format version {version}; this piste reads versions 1 and 2 (re-export the checkpoint)"));
         }
         let meta_len = r.u32("the metadata length")? as usize;
         if meta_len > MAX_METADATA_BYTES {
@@ -197,7 +207,11 @@ impl Actor {
         if computed.as_slice() != stored {
             return Err("checksum mismatch: the file was altered or damaged after it was written (re-export it)".into());
         }
-        Ok(Actor { obs_dim, act_dim, ops, output, low, high, metadata, max_width })
+        let mut a = Actor { version, obs_dim, act_dim, ops, output, low, high, metadata, max_width, net32: None };
+        if version >= 2 {
+            a.net32 = Some(Net32::new(&a));
+        }
+        Ok(a)
     }
 
     /// The provenance block as JSON text.
@@ -205,8 +219,29 @@ impl Actor {
         serde_json::Value::Object(self.metadata.clone()).to_string()
     }
 
+    /// The actions for `rows` observations at once (row-major), into `out` (row-major, `act_dim` per
+    /// row): row k comes out exactly as `forward` gives it for observation k alone.
+    pub fn forward_rows(&self, obs: &[f32], rows: usize, out: &mut [f64]) {
+        match &self.net32 {
+            Some(net) => net.forward(obs, rows, out),
+            None => {
+                for (o, a) in obs.chunks_exact(self.obs_dim).zip(out.chunks_exact_mut(self.act_dim)) {
+                    self.forward64(o, a);
+                }
+            }
+        }
+    }
+
     /// The action for one observation: `out` receives `act_dim` values. No randomness is involved.
     pub fn forward(&self, obs: &[f32], out: &mut [f64]) {
+        match &self.net32 {
+            Some(net) => net.forward(obs, 1, out),
+            None => self.forward64(obs, out),
+        }
+    }
+
+    /// Version 1's evaluation: one observation in float64.
+    fn forward64(&self, obs: &[f32], out: &mut [f64]) {
         debug_assert_eq!(obs.len(), self.obs_dim);
         debug_assert_eq!(out.len(), self.act_dim);
         SCRATCH.with(|s| {
@@ -415,6 +450,9 @@ impl Policy for ActorPolicy {
     fn act(&self, obs: &[f32; OBS_SIZE], _: &mut Rng, out: &mut [f64; NJ]) {
         self.actor.forward(obs, out);
     }
+    fn act_batch(&self, obs: &[[f32; OBS_SIZE]], _: &mut [crate::opponent::PolicyState], out: &mut [[f64; NJ]]) {
+        self.actor.forward_rows(obs.as_flattened(), obs.len(), out.as_flattened_mut());
+    }
 }
 
 #[cfg(test)]
@@ -612,6 +650,44 @@ mod tests {
             assert_eq!(bits(&fast), bits(&plain), "{n_in}x{n_out}");
             assert_eq!(bits(&portable), bits(&plain), "{n_in}x{n_out}");
         }
+    }
+
+    fn version(mut bytes: Vec<u8>, v: u32) -> Vec<u8> {
+        bytes.truncate(bytes.len() - CHECKSUM_BYTES);
+        bytes[8..12].copy_from_slice(&v.to_le_bytes());
+        seal(bytes)
+    }
+
+    #[test]
+    fn version_2_runs_in_float32_in_batches_and_version_1_in_float64() {
+        use rand::Rng as _;
+        let wide = Builder::new(60, 10)
+            .dense(60, 64, |o, i| (((o * 31 + i * 17) % 23) as f32 - 11.0) * 0.03, |o| o as f32 * 0.01)
+            .op(2, &[])
+            .dense(64, 64, |o, i| (((o * 13 + i * 7) % 19) as f32 - 9.0) * 0.04, |_| 0.05)
+            .op(2, &[])
+            .dense(64, 10, |o, i| (((o * 5 + i * 3) % 7) as f32 - 3.0) * 0.3, |_| 0.0);
+        let v2 = Actor::parse(&wide.bytes()).unwrap();
+        let v1 = Actor::parse(&version(wide.bytes(), 1)).unwrap();
+        assert_eq!((v1.version, v2.version), (1, 2));
+        let mut rng = crate::rng::episode_rng(9, 0, 0, crate::rng::Stream::StartNoise);
+        let rows = 19;
+        let obs: Vec<f32> = (0..rows * 60).map(|_| rng.random_range(-2.0f32..2.0)).collect();
+        let (mut a1, mut a2) = (vec![0.0; rows * 10], vec![0.0; rows * 10]);
+        v1.forward_rows(&obs, rows, &mut a1);
+        v2.forward_rows(&obs, rows, &mut a2);
+        let worst = a1.iter().zip(&a2).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
+        assert!(worst < 1e-5 && worst > 0.0, "float32 against float64: {worst}");
+        for k in 0..rows {
+            let (mut one1, mut one2) = ([0.0; 10], [0.0; 10]);
+            v1.forward(&obs[k * 60..(k + 1) * 60], &mut one1);
+            v2.forward(&obs[k * 60..(k + 1) * 60], &mut one2);
+            let bits = |v: &[f64]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(&one1), bits(&a1[k * 10..(k + 1) * 10]), "v1 row {k}");
+            assert_eq!(bits(&one2), bits(&a2[k * 10..(k + 1) * 10]), "v2 row {k} alone and in a run");
+        }
+        // Version 3 does not exist: refused, naming the versions read.
+        assert!(err(&version(wide.bytes(), 3)).contains("format version 3; this piste reads versions 1 and 2"));
     }
 
     #[test]

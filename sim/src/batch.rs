@@ -11,10 +11,10 @@ use rayon::prelude::*;
 use crate::error::SimError;
 use crate::layout::NJ;
 use crate::observation::OBS_SIZE;
-use crate::opponent::Policy;
+use crate::opponent::{Policy, PolicyState};
 use crate::r#match::{Match, MatchSpec};
 use crate::replay::Recorder;
-use crate::rng::{self, Rng, Stream};
+use crate::rng::{self, Stream};
 
 /// Who plays a side of every match in the batch.
 #[derive(Debug, Clone)]
@@ -81,8 +81,6 @@ struct Env {
     m: Match,
     /// This step's weighted shaped terms, left's then right's (2 x terms).
     terms: Vec<f32>,
-    /// Each side's policy generator, seeded per (seed, env index, episode) at every start.
-    policy_rng: [Rng; 2],
     controllers: [Controller; 2],
     pending: [Option<Controller>; 2],
     episode_return: [f64; 2],
@@ -107,9 +105,24 @@ pub struct BatchSpec {
     pub auto_reset: bool,
 }
 
+/// Envs per unit of parallel work: small enough that rayon can even out two threads when some envs
+/// cost more than others (contacts, resets), large enough that an in-engine network evaluates several
+/// observations per matrix product.
+const SHARE: usize = 4;
+
+/// A share's scratch rows for its in-engine policies, allocated once.
+struct Scratch {
+    obs: Vec<[f32; OBS_SIZE]>,
+    act: Vec<[f64; NJ]>,
+}
+
 /// N matches stepped together.
 pub struct Batch {
     envs: Vec<Env>,
+    /// Each side's policy state per env (kept apart from the envs so a share's rows are contiguous).
+    states: [Vec<PolicyState>; 2],
+    scratch: Vec<Scratch>,
+    share: usize,
     pool: Option<rayon::ThreadPool>,
     n_terms: usize,
     max_episode_steps: Option<u32>,
@@ -141,13 +154,14 @@ impl Batch {
             None
         };
         let n_terms = b.spec.rules.reward_terms().len();
+        let state = |s| PolicyState { rng: rng::episode_rng(0, 0, 0, s), slot: Vec::new() };
+        let mut states = [vec![state(Stream::LeftPolicy); b.n_envs], vec![state(Stream::RightPolicy); b.n_envs]];
         let envs = (0..b.n_envs)
             .map(|i| {
                 let m = Match::new(b.spec.clone());
                 let mut e = Env {
                     terms: vec![0.0; 2 * n_terms],
                     m,
-                    policy_rng: [rng::episode_rng(0, 0, 0, Stream::LeftPolicy), rng::episode_rng(0, 0, 0, Stream::RightPolicy)],
                     controllers: b.controllers.clone(),
                     pending: [None, None],
                     episode_return: [0.0; 2],
@@ -155,11 +169,16 @@ impl Batch {
                     record_next: None,
                     record_error: None,
                 };
-                e.start(0, i as u64, 0);
+                let [l, r] = &mut states;
+                e.start([&mut l[i], &mut r[i]], 0, i as u64, 0);
                 e
             })
             .collect();
-        Ok(Batch { envs, pool, n_terms, max_episode_steps: b.max_episode_steps, auto_reset: b.auto_reset })
+        let share = if b.threads > 1 { SHARE } else { b.n_envs };
+        let scratch = (0..b.n_envs.div_ceil(share))
+            .map(|_| Scratch { obs: vec![[0.0; OBS_SIZE]; share], act: vec![[0.0; NJ]; share] })
+            .collect();
+        Ok(Batch { envs, states, scratch, share, pool, n_terms, max_episode_steps: b.max_episode_steps, auto_reset: b.auto_reset })
     }
 
     pub fn n_envs(&self) -> usize {
@@ -194,8 +213,9 @@ impl Batch {
     /// Resets every env: env i starts episode 0 of (seed, i). Writes the first observations.
     pub fn reset(&mut self, seed: u64, obs: &mut [f32]) -> Result<(), SimError> {
         check_len("obs", obs, self.envs.len() * 2 * OBS_SIZE)?;
+        let [l, r] = &mut self.states;
         for (i, (e, o)) in self.envs.iter_mut().zip(obs.chunks_mut(2 * OBS_SIZE)).enumerate() {
-            e.start(seed, i as u64, 0);
+            e.start([&mut l[i], &mut r[i]], seed, i as u64, 0);
             e.write_obs(o);
         }
         Ok(())
@@ -205,7 +225,8 @@ impl Batch {
     pub fn reset_env(&mut self, env: usize, seed: u64, env_index: u64, episode: u64, obs: &mut [f32]) -> Result<(), SimError> {
         check_len("obs", obs, 2 * OBS_SIZE)?;
         let e = &mut self.envs[env];
-        e.start(seed, env_index, episode);
+        let [l, r] = &mut self.states;
+        e.start([&mut l[env], &mut r[env]], seed, env_index, episode);
         e.write_obs(obs);
         Ok(())
     }
@@ -234,41 +255,60 @@ impl Batch {
                 }
             }
         }
-        let (limit, auto_reset) = (self.max_episode_steps, self.auto_reset);
-        let step = |e: &mut Env, a: &mut [f64], obs: &mut [f32], fin: &mut [f32], rew: &mut [f32], te: &mut u8, tr: &mut u8, info: &mut EnvInfo| {
-            e.step(a, limit, auto_reset, obs, fin, rew, te, tr, info);
+        let (limit, auto_reset, c) = (self.max_episode_steps, self.auto_reset, self.share);
+        let step = |(envs, l, r, scratch, a, obs, fin, rew, te, tr, info): (
+            &mut [Env],
+            &mut [PolicyState],
+            &mut [PolicyState],
+            &mut Scratch,
+            &mut [f64],
+            &mut [f32],
+            &mut [f32],
+            &mut [f32],
+            &mut [u8],
+            &mut [u8],
+            &mut [EnvInfo],
+        )| {
+            policies(envs, [&mut *l, &mut *r], scratch, a);
+            for (k, e) in envs.iter_mut().enumerate() {
+                let (o, s) = (k * 2 * OBS_SIZE..(k + 1) * 2 * OBS_SIZE, k * 2 * NJ..(k + 1) * 2 * NJ);
+                e.step(
+                    [&mut l[k], &mut r[k]],
+                    &a[s],
+                    limit,
+                    auto_reset,
+                    &mut obs[o.clone()],
+                    &mut fin[o],
+                    &mut rew[2 * k..2 * k + 2],
+                    &mut te[k],
+                    &mut tr[k],
+                    &mut info[k],
+                );
+            }
         };
         match &self.pool {
-            Some(pool) => pool.install(|| {
-                (
-                    self.envs.par_iter_mut(),
-                    actions.par_chunks_mut(2 * NJ),
-                    out.obs.par_chunks_mut(2 * OBS_SIZE),
-                    out.final_obs.par_chunks_mut(2 * OBS_SIZE),
-                    out.rewards.par_chunks_mut(2),
-                    out.terminated.par_iter_mut(),
-                    out.truncated.par_iter_mut(),
-                    out.info.par_iter_mut(),
-                )
-                    .into_par_iter()
-                    .for_each(|(e, a, obs, fin, rew, te, tr, info)| step(e, a, obs, fin, rew, te, tr, info))
-            }),
-            // One thread: a plain loop on the calling thread (a parallel iterator outside the pool would
-            // run on rayon's global pool, on every core).
+            Some(pool) => {
+                let [left, right] = &mut self.states;
+                let shares = (
+                    self.envs.par_chunks_mut(c),
+                    left.par_chunks_mut(c),
+                    right.par_chunks_mut(c),
+                    self.scratch.par_iter_mut(),
+                    actions.par_chunks_mut(c * 2 * NJ),
+                    out.obs.par_chunks_mut(c * 2 * OBS_SIZE),
+                    out.final_obs.par_chunks_mut(c * 2 * OBS_SIZE),
+                    out.rewards.par_chunks_mut(c * 2),
+                    out.terminated.par_chunks_mut(c),
+                    out.truncated.par_chunks_mut(c),
+                    out.info.par_chunks_mut(c),
+                );
+                pool.install(|| shares.into_par_iter().for_each(step))
+            }
+            // One thread: one share, a plain loop on the calling thread (a parallel iterator outside the
+            // pool would run on rayon's global pool, on every core).
             None => {
-                for (i, e) in self.envs.iter_mut().enumerate() {
-                    let (o, a) = (i * 2 * OBS_SIZE..(i + 1) * 2 * OBS_SIZE, i * 2 * NJ..(i + 1) * 2 * NJ);
-                    step(
-                        e,
-                        &mut actions[a],
-                        &mut out.obs[o.clone()],
-                        &mut out.final_obs[o],
-                        &mut out.rewards[2 * i..2 * i + 2],
-                        &mut out.terminated[i],
-                        &mut out.truncated[i],
-                        &mut out.info[i],
-                    );
-                }
+                let [l, r] = &mut self.states;
+                step((&mut self.envs, l, r, &mut self.scratch[0], actions, out.obs, out.final_obs, out.rewards, out.terminated, out.truncated, out.info))
             }
         }
         // Each env keeps its terms in its own row; they are gathered here, so a rule file without shaped
@@ -308,17 +348,20 @@ impl Batch {
 }
 
 impl Env {
-    fn start(&mut self, seed: u64, env_index: u64, episode: u64) {
+    fn start(&mut self, states: [&mut PolicyState; 2], seed: u64, env_index: u64, episode: u64) {
         for side in 0..2 {
             if let Some(c) = self.pending[side].take() {
                 self.controllers[side] = c;
             }
         }
         self.m.reset_episode(seed, env_index, episode);
-        self.policy_rng = [
-            rng::episode_rng(seed, env_index, episode, Stream::LeftPolicy),
-            rng::episode_rng(seed, env_index, episode, Stream::RightPolicy),
-        ];
+        for (side, (state, stream)) in Agent::BOTH.into_iter().zip(states.into_iter().zip([Stream::LeftPolicy, Stream::RightPolicy])) {
+            state.rng = rng::episode_rng(seed, env_index, episode, stream);
+            if let Controller::Policy(p) = &self.controllers[side.index()] {
+                state.slot.resize(p.state_size(), 0.0);
+                p.reset(self.m.observation(side), state);
+            }
+        }
         self.episode_return = [0.0; 2];
         self.recording = self.record_next.take().map(|(rules, path)| (Recorder::start(&self.m, &rules, 50), path));
     }
@@ -331,7 +374,8 @@ impl Env {
     #[allow(clippy::too_many_arguments)]
     fn step(
         &mut self,
-        actions: &mut [f64],
+        states: [&mut PolicyState; 2],
+        actions: &[f64],
         limit: Option<u32>,
         auto_reset: bool,
         obs: &mut [f32],
@@ -345,14 +389,6 @@ impl Env {
             // A finished env that waits for `reset_env` repeats its last results and steps nothing.
             *terminated = 1;
             return;
-        }
-        for side in Agent::BOTH {
-            if let Controller::Policy(p) = &self.controllers[side.index()] {
-                let mut row = [0.0; NJ];
-                let o = *self.m.observation(side);
-                p.act(&o, &mut self.policy_rng[side.index()], &mut row);
-                actions[side.index() * NJ..(side.index() + 1) * NJ].copy_from_slice(&row);
-            }
         }
         self.m.step_unchecked([&actions[..NJ], &actions[NJ..]]);
         let outcome = *self.m.outcome();
@@ -398,10 +434,45 @@ impl Env {
             }
             if auto_reset {
                 let (seed, env, episode) = (self.m.seed(), self.m.env_index(), self.m.episode() + 1);
-                self.start(seed, env, episode);
+                self.start(states, seed, env, episode);
             }
         }
         self.write_obs(obs);
+    }
+}
+
+/// Fills in the actions of every side played by an in-engine policy in a share of envs: each run of
+/// consecutive unfinished envs that one policy plays on one side is evaluated in one call.
+fn policies(envs: &[Env], states: [&mut [PolicyState]; 2], scratch: &mut Scratch, actions: &mut [f64]) {
+    for side in Agent::BOTH {
+        let s = side.index();
+        fn playing(e: &Env, s: usize) -> Option<&Arc<dyn Policy>> {
+            match &e.controllers[s] {
+                Controller::Policy(p) if !e.m.outcome().terminated() => Some(p),
+                _ => None,
+            }
+        }
+        let mut k = 0;
+        while k < envs.len() {
+            let Some(p) = playing(&envs[k], s) else {
+                k += 1;
+                continue;
+            };
+            let mut end = k + 1;
+            while end < envs.len() && playing(&envs[end], s).is_some_and(|q| std::ptr::addr_eq(Arc::as_ptr(p), Arc::as_ptr(q))) {
+                end += 1;
+            }
+            let n = end - k;
+            for (row, e) in scratch.obs.iter_mut().zip(&envs[k..end]) {
+                *row = *e.m.observation(side);
+            }
+            p.act_batch(&scratch.obs[..n], &mut states[s][k..end], &mut scratch.act[..n]);
+            for (j, a) in scratch.act[..n].iter().enumerate() {
+                let at = (k + j) * 2 * NJ + s * NJ;
+                actions[at..at + NJ].copy_from_slice(a);
+            }
+            k = end;
+        }
     }
 }
 

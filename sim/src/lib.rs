@@ -4,6 +4,7 @@
 //! a match to the bit.
 
 pub mod actor;
+pub mod actor32;
 pub mod arena;
 pub mod batch;
 pub mod cli;

@@ -10,11 +10,45 @@ use crate::observation::{OBS_SIZE, QPOS};
 use crate::rng::Rng;
 
 /// Something that picks a fencer's controls from its observation.
+///
+/// The engine calls `act_batch` once per step for each run of consecutive envs of a thread's share
+/// that this policy plays, so a network can evaluate the whole run as one matrix product. A policy
+/// that remembers something between steps (an options policy's current option, a recurrent state)
+/// keeps it in each env's `PolicyState::slot`, sized by `state_size`, and sets it in `reset`.
+/// Results must depend only on each env's own observation and state: never on the run's length or
+/// the env's place in it (so they do not depend on the number of threads or the batch size).
 pub trait Policy: Send + Sync + std::fmt::Debug {
     /// The name reported in every step's info.
     fn name(&self) -> &str;
-    /// This step's controls. `rng` is the policy's own stream, seeded per env and episode.
+    /// One step's controls without memory between steps. `rng` is the policy's own stream, seeded per
+    /// env and episode.
     fn act(&self, obs: &[f32; OBS_SIZE], rng: &mut Rng, out: &mut [f64; NJ]);
+    /// How many values of per-env state (`PolicyState::slot`) the policy keeps; 0 for none.
+    fn state_size(&self) -> usize {
+        0
+    }
+    /// Called at every episode start, after `state.rng` is seeded for the episode and before its first
+    /// step, with the fencer's first observation: sets `state.slot` (drawing from `state.rng` if need be).
+    fn reset(&self, _obs: &[f32; OBS_SIZE], _state: &mut PolicyState) {}
+    /// One step's controls for one env, with its state.
+    fn act_one(&self, obs: &[f32; OBS_SIZE], state: &mut PolicyState, out: &mut [f64; NJ]) {
+        self.act(obs, &mut state.rng, out);
+    }
+    /// One step for a run of envs: row k of `obs`, `states` and `out` belong to the same env. Each row
+    /// must come out exactly as `act_one` would give it.
+    fn act_batch(&self, obs: &[[f32; OBS_SIZE]], states: &mut [PolicyState], out: &mut [[f64; NJ]]) {
+        for ((o, s), a) in obs.iter().zip(states.iter_mut()).zip(out.iter_mut()) {
+            self.act_one(o, s, a);
+        }
+    }
+}
+
+/// What a policy keeps per env: its random stream, seeded per (seed, env index, episode, side) at
+/// every episode start, and the state it declared with `state_size`.
+#[derive(Debug, Clone)]
+pub struct PolicyState {
+    pub rng: Rng,
+    pub slot: Vec<f64>,
 }
 
 /// The names of the built-in opponents.

@@ -33,7 +33,9 @@ from piste.checkpoints import write_atomically
 from piste.errors import CheckpointError, PisteIOError
 
 MAGIC = b"PISTEACT"
-FORMAT_VERSION = 1
+# Version 2 has version 1's layout; the engine evaluates it in float32, version 1 in float64.
+FORMAT_VERSION = 2
+READ_VERSIONS = (1, 2)
 SUFFIX = ".piste-actor"
 MAX_METADATA_BYTES = 64 << 10
 
@@ -69,8 +71,8 @@ def read_actor_metadata(path: str | os.PathLike[str]) -> dict[str, Any]:
             if len(head) < 16 or head[:8] != MAGIC:
                 raise CheckpointError(f"{p}: not a piste actor file (it does not start with {MAGIC!r})")
             version, length = struct.unpack("<II", head[8:16])
-            if version != FORMAT_VERSION:
-                raise CheckpointError(f"{p}: actor format version {version}; this piste reads version {FORMAT_VERSION}")
+            if version not in READ_VERSIONS:
+                raise CheckpointError(f"{p}: actor format version {version}; this piste reads versions 1 and 2")
             if length > MAX_METADATA_BYTES:
                 raise CheckpointError(f"{p}: metadata of {length} bytes; at most {MAX_METADATA_BYTES} are allowed")
             raw = f.read(length)

@@ -1,0 +1,77 @@
+//! Matches recorded against a checkpoint opponent (actor format version 1, evaluated in float64)
+//! before in-engine actors were batched: the fixture's replays still verify, and replaying the same
+//! seeds against the same actor file, in a batch on one or two threads, takes exactly the recorded
+//! controls (the version-1 path keeps its arithmetic).
+
+mod common;
+
+use std::path::PathBuf;
+use std::sync::Arc;
+
+use piste_sim::replay::{self, Replay, Verification};
+use piste_sim::{Batch, BatchSpec, Controller, EnvInfo, Match, NJ, OBS_SIZE, Outputs, actor, opponent};
+
+fn fixture(name: &str) -> PathBuf {
+    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/checkpoint_v1").join(name)
+}
+
+fn replays() -> Vec<Replay> {
+    (0..2).map(|k| Replay::load(&fixture(&format!("match_{k:06}.replay"))).expect("fixture replay loads")).collect()
+}
+
+#[test]
+fn replays_recorded_against_a_version_1_actor_still_verify() {
+    for r in replays() {
+        let mut m = Match::new(common::spec_with("foil", &[], r.header.random_init));
+        assert!(matches!(replay::verify(&r, &mut m).unwrap(), Verification::Identical { .. }), "{:?}", r.header);
+    }
+}
+
+#[test]
+fn a_version_1_actor_plays_the_recorded_controls_to_the_bit() {
+    let path = fixture("sparring_v1.piste-actor");
+    assert_eq!(actor::Actor::load(&path).unwrap().version, 1);
+    let recorded = replays();
+    for threads in [1, 2] {
+        let policy = opponent::resolve(path.to_str().unwrap()).unwrap();
+        let random = opponent::built_in("random").unwrap();
+        let h = &recorded[0].header;
+        let n = recorded.len();
+        let mut b = Batch::new(BatchSpec {
+            spec: common::spec_with("foil", &[], h.random_init),
+            n_envs: n,
+            threads,
+            controllers: [Controller::Policy(policy), Controller::Policy(Arc::clone(&random))],
+            max_episode_steps: None,
+            auto_reset: false,
+        })
+        .unwrap();
+        let terms = b.n_terms();
+        let (mut obs, mut fin) = (vec![0f32; n * 2 * OBS_SIZE], vec![0f32; n * 2 * OBS_SIZE]);
+        let (mut rew, mut tr) = (vec![0f32; n * 2], vec![0f32; n * 2 * terms]);
+        let (mut te, mut tu) = (vec![0u8; n], vec![0u8; n]);
+        let mut info = vec![EnvInfo::default(); n];
+        let mut actions = vec![0f64; n * 2 * NJ];
+        b.reset(h.seed, &mut obs).unwrap();
+        let mut played: Vec<Vec<[f64; 2 * NJ]>> = vec![Vec::new(); n];
+        while te.iter().any(|t| *t == 0) {
+            let mut out = Outputs { obs: &mut obs, rewards: &mut rew, terminated: &mut te, truncated: &mut tu, final_obs: &mut fin, terms: &mut tr, info: &mut info };
+            let before: Vec<u32> = b.matches().map(|m| m.step_count()).collect();
+            b.step(&mut actions, &mut out).unwrap();
+            for (e, m) in b.matches().enumerate() {
+                if m.step_count() > before[e] {
+                    let c = m.controls();
+                    let mut row = [0.0; 2 * NJ];
+                    row[..NJ].copy_from_slice(&c[0]);
+                    row[NJ..].copy_from_slice(&c[1]);
+                    played[e].push(row);
+                }
+            }
+        }
+        for r in &recorded {
+            let got = &played[r.header.env_index as usize];
+            let bits = |v: &[[f64; 2 * NJ]]| v.iter().flatten().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(bits(got), bits(&r.controls), "env {} on {threads} threads", r.header.env_index);
+        }
+    }
+}
