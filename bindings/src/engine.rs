@@ -13,7 +13,7 @@ use numpy::{PyArray1, PyArray2, PyArray3, PyReadonlyArray2};
 use piste_rules::{Agent, RuleSet};
 use piste_sim::{Batch, BatchSpec, Controller, EnvInfo, MatchSpec, NJ, OBS_SIZE, Outputs, opponent};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList};
+use pyo3::types::{PyDict, PyList, PyString};
 
 use crate::errors::{raise, to_py};
 
@@ -56,6 +56,75 @@ pub struct Engine {
     next: usize,
     actions: Vec<f64>,
     n: usize,
+    /// The info dicts' keys and names as Python strings, made on first use.
+    strings: Option<Strings>,
+}
+
+/// Python strings the info dicts reuse on every step.
+struct Strings {
+    /// state, winner, cause, decided_step, end_step, score, opponent, episode, r, l.
+    keys: Vec<Py<PyString>>,
+    /// `reward_<term>` per reward term.
+    terms: Vec<Py<PyString>>,
+    agents: [Py<PyString>; 2],
+    states: Vec<Option<Py<PyString>>>,
+    causes: Vec<Option<Py<PyString>>>,
+    /// Players' names by the address of their policy (0 for the learner); each entry holds its policy,
+    /// so the address cannot be reused by another while cached.
+    players: Vec<(usize, Controller, Py<PyString>)>,
+}
+
+impl Strings {
+    fn new(py: Python<'_>, rules: &RuleSet) -> Strings {
+        let s = |v: &str| PyString::new(py, v).unbind();
+        let keys = ["state", "winner", "cause", "decided_step", "end_step", "score", "opponent", "episode", "r", "l"];
+        let [a, b] = rules.agent_names();
+        Strings {
+            keys: keys.iter().map(|k| s(k)).collect(),
+            terms: rules.reward_terms().iter().map(|t| s(&format!("reward_{}", t.name))).collect(),
+            agents: [s(a), s(b)],
+            states: Vec::new(),
+            causes: Vec::new(),
+            players: Vec::new(),
+        }
+    }
+
+    fn cached<'py>(py: Python<'py>, v: &mut Vec<Option<Py<PyString>>>, i: usize, name: impl FnOnce() -> String) -> Bound<'py, PyString> {
+        if v.len() <= i {
+            v.resize_with(i + 1, || None);
+        }
+        v[i].get_or_insert_with(|| PyString::new(py, &name()).unbind()).bind(py).clone()
+    }
+
+    fn state<'py>(&mut self, py: Python<'py>, rules: &RuleSet, state: u32) -> Bound<'py, PyString> {
+        Self::cached(py, &mut self.states, state as usize, || rules.state_name(piste_rules::StateId(state as u16)).to_string())
+    }
+
+    fn cause<'py>(&mut self, py: Python<'py>, rules: &RuleSet, cause: i32) -> Option<Bound<'py, PyString>> {
+        match cause {
+            -2 => Some(PyString::intern(py, "physics_divergence")),
+            c if c >= 0 => Some(Self::cached(py, &mut self.causes, c as usize, || rules.cause_name(piste_rules::CauseId(c as u16)).to_string())),
+            _ => None,
+        }
+    }
+
+    fn player<'py>(&mut self, py: Python<'py>, c: &Controller) -> Bound<'py, PyString> {
+        let at = match c {
+            Controller::External => 0,
+            Controller::Policy(p) => Arc::as_ptr(p) as *const () as usize,
+        };
+        if let Some((_, _, s)) = self.players.iter().find(|(a, _, _)| *a == at) {
+            return s.bind(py).clone();
+        }
+        let s = PyString::new(py, c.name()).unbind();
+        let b = s.bind(py).clone();
+        // A long league run swaps opponents many times: keep the cache small.
+        if self.players.len() >= 64 {
+            self.players.clear();
+        }
+        self.players.push((at, c.clone(), s));
+        b
+    }
 }
 
 fn controller(name: &str) -> PyResult<Controller> {
@@ -110,6 +179,7 @@ impl Engine {
             next: 0,
             actions: vec![0.0; n_envs * 2 * NJ],
             n: n_envs,
+            strings: None,
         })
     }
 
@@ -245,37 +315,37 @@ impl Engine {
 
     /// Per-env info dicts of a slot, from `side`'s view: the verdict (state, winner, cause, decided
     /// and end step, score), the opponent's name, each reward term as `reward_<term>`, and at an
-    /// episode's end `episode` = {"r": return, "l": length}.
-    fn infos<'py>(&self, py: Python<'py>, slot: usize, side_name: &str) -> PyResult<Bound<'py, PyList>> {
+    /// episode's end `episode` = {"r": return, "l": length}. Every key and name is a string made once
+    /// per engine, so a step builds only the dicts and their numbers.
+    fn infos<'py>(&mut self, py: Python<'py>, slot: usize, side_name: &str) -> PyResult<Bound<'py, PyList>> {
         let me = side(side_name)?;
-        let s = self.slots.get(slot).ok_or_else(|| raise("ConfigError", format!("slot {slot} out of range")))?;
-        let names = self.term_names();
-        let t = names.len();
+        if slot >= self.slots.len() {
+            return Err(raise("ConfigError", format!("slot {slot} out of range")));
+        }
+        let t = self.batch.n_terms();
+        let strings = self.strings.get_or_insert_with(|| Strings::new(py, &self.rules));
+        let s = &self.slots[slot];
+        let k: Vec<Bound<'py, PyString>> = strings.keys.iter().map(|x| x.bind(py).clone()).collect();
+        let terms: Vec<Bound<'py, PyString>> = strings.terms.iter().map(|x| x.bind(py).clone()).collect();
         let list = PyList::empty(py);
-        let agents = self.rules.agent_names();
         for e in 0..self.n {
             let i = &s.info[e];
             let d = PyDict::new(py);
-            d.set_item("state", self.rules.state_name(piste_rules::StateId(i.state as u16)))?;
-            d.set_item("winner", if i.winner < 0 { None } else { Some(agents[i.winner as usize]) })?;
-            let cause = match i.cause {
-                -2 => Some("physics_divergence"),
-                c if c >= 0 => Some(self.rules.cause_name(piste_rules::CauseId(c as u16))),
-                _ => None,
-            };
-            d.set_item("cause", cause)?;
-            d.set_item("decided_step", (i.decided_step >= 0).then_some(i.decided_step))?;
-            d.set_item("end_step", (i.end_step >= 0).then_some(i.end_step))?;
-            d.set_item("score", (i.score[0], i.score[1]))?;
-            d.set_item("opponent", s.players[e][me.opponent().index()].name())?;
-            for (j, name) in names.iter().enumerate() {
-                d.set_item(format!("reward_{name}"), s.terms[(e * 2 + me.index()) * t + j])?;
+            d.set_item(&k[0], strings.state(py, &self.rules, i.state))?;
+            d.set_item(&k[1], if i.winner < 0 { None } else { Some(strings.agents[i.winner as usize].bind(py)) })?;
+            d.set_item(&k[2], strings.cause(py, &self.rules, i.cause))?;
+            d.set_item(&k[3], (i.decided_step >= 0).then_some(i.decided_step))?;
+            d.set_item(&k[4], (i.end_step >= 0).then_some(i.end_step))?;
+            d.set_item(&k[5], (i.score[0], i.score[1]))?;
+            d.set_item(&k[6], strings.player(py, &s.players[e][me.opponent().index()]))?;
+            for (j, key) in terms.iter().enumerate() {
+                d.set_item(key, s.terms[(e * 2 + me.index()) * t + j])?;
             }
             if s.terminated[e] != 0 || s.truncated[e] != 0 {
                 let ep = PyDict::new(py);
-                ep.set_item("r", i.episode_return[me.index()])?;
-                ep.set_item("l", i.episode_length)?;
-                d.set_item("episode", ep)?;
+                ep.set_item(&k[8], i.episode_return[me.index()])?;
+                ep.set_item(&k[9], i.episode_length)?;
+                d.set_item(&k[7], ep)?;
             }
             list.append(d)?;
         }
