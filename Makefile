@@ -62,7 +62,9 @@ test-python:
 
 bench: setup
 	cargo bench --quiet -p piste-sim --bench engine
-	$(VENV)/bin/python -m piste.bench
+	$(VENV)/bin/pip install -q --disable-pip-version-check --no-deps -r bench/requirements-nodeps.txt
+	cargo bench --quiet -p piste-sim --bench scaling
+	$(VENV)/bin/python -m bench
 
 clean:
 	cargo clean

@@ -1,8 +1,8 @@
-"""`make bench`, Python part: piste's VecEnv against a peer written the usual way, measured side by
-side in one run. Every configuration runs in interleaved rounds (so machine noise hits them alike);
+"""`make bench`, Python part: piste against the ceiling of bare physics and against the peers a user
+would pick instead, measured side by side in one run. Every configuration runs in interleaved rounds (so machine noise hits them alike);
 each figure is the median over the rounds and each ratio is taken within this run.
 
-Run: `python -m piste.bench [--quick]`."""
+Run from the repository root: `python -m bench [--quick] [--only goals,ppo,...]`."""
 
 from __future__ import annotations
 
@@ -19,78 +19,6 @@ def _rate(step: Callable[[np.ndarray], None], actions: np.ndarray) -> float:
     for a in actions:
         step(a)
     return len(actions) * actions.shape[1] / (time.perf_counter() - start)
-
-
-def vec_env_table(rounds: int, steps: int) -> None:
-    from stable_baselines3.common.vec_env import DummyVecEnv, SubprocVecEnv
-
-    import piste
-    from piste import _native
-    from piste.bench.peer import PeerFoilEnv
-
-    n, threads = 16, 2
-    rng = np.random.default_rng(0)
-    actions16 = rng.uniform(-2, 2, size=(steps, n, 10)).astype(np.float32)
-    actions2 = actions16[:, :2]
-    dummy = DummyVecEnv([PeerFoilEnv for _ in range(n)])
-    subproc = SubprocVecEnv([PeerFoilEnv for _ in range(2)], start_method="forkserver")
-    vec = piste.make_vec_env(n, threads, rules="foil", opponent="stationary", seed=0)
-    engine = _native.Engine(str(piste.sport_path("foil")), n, threads, [], 0.0, "learner", "stationary")
-    for env in (dummy, subproc, vec):
-        env.reset()
-    engine.reset(0)
-
-    def vec_step(env):
-        return lambda a: env.step(a)
-
-    configs = {
-        "peer: MujocoEnv in DummyVecEnv, 16 envs": (vec_step(dummy), actions16),
-        "peer: MujocoEnv in SubprocVecEnv, 2 workers": (vec_step(subproc), actions2),
-        "piste VecEnv, 16 envs, 2 threads": (vec_step(vec), actions16),
-        "Rust batch alone (engine step), 16 envs, 2 threads": (lambda a: engine.step(a), actions16),
-    }
-    results: dict[str, list[float]] = {k: [] for k in configs}
-    for _ in range(rounds):
-        for name, (step, acts) in configs.items():
-            results[name].append(_rate(step, acts))
-    med = {k: statistics.median(v) for k, v in results.items()}
-    subproc.close()
-    names = list(configs)
-    piste_rate = med[names[2]]
-    print(f"VecEnv throughput: foil, random actions against the stationary opponent; median of {rounds} interleaved rounds of {steps} steps")
-    print(f"{'configuration':<52} {'env steps/s':>12} {'piste is':>10}  goal")
-    goals = {names[0]: ">= 8x", names[1]: ">= 5x", names[3]: ">= 0.8x"}
-    for name in names:
-        ratio = "" if name == names[2] else f"{piste_rate / med[name]:.2f}x"
-        print(f"{name:<52} {med[name]:>12.0f} {ratio:>10}  {goals.get(name, '')}")
-    print()
-
-
-def ppo_table(steps: int) -> None:
-    from stable_baselines3 import PPO
-    from stable_baselines3.common.vec_env import DummyVecEnv
-
-    import piste
-    from piste.bench.peer import PeerFoilEnv
-
-    n = 4
-    rates = {}
-    for name, make in (
-        ("peer: MujocoEnv in DummyVecEnv", lambda: DummyVecEnv([PeerFoilEnv for _ in range(n)])),
-        ("piste VecEnv (2 threads)", lambda: piste.make_vec_env(n, 2, rules="foil", opponent="stationary", seed=0)),
-    ):
-        env = make()
-        model = PPO("MlpPolicy", env, n_steps=256, batch_size=256, n_epochs=4, seed=0, device="cpu", verbose=0)
-        start = time.perf_counter()
-        model.learn(total_timesteps=steps)
-        rates[name] = steps / (time.perf_counter() - start)
-        env.close()
-    a, b = rates.values()
-    print(f"SB3 PPO training, {n} envs, n_steps 256, batch 256, 4 epochs, {steps} steps each (one run)")
-    for name, r in rates.items():
-        print(f"{name:<52} {r:>12.0f} steps/s")
-    print(f"{'piste / peer':<52} {b / a:>12.2f}x")
-    print()
 
 
 def shm_table(rounds: int, steps: int) -> None:
@@ -141,7 +69,7 @@ def shm_table(rounds: int, steps: int) -> None:
         local = piste.make_vec_env(n, threads, rules="foil", opponent="stationary", seed=0)
         from stable_baselines3.common.vec_env import SubprocVecEnv
 
-        from piste.bench.peer import PeerFoilEnv
+        from bench.peer import PeerFoilEnv
 
         peer = SubprocVecEnv([PeerFoilEnv for _ in range(2)], start_method="forkserver")
         shm.reset()
@@ -298,16 +226,33 @@ def render_table(rounds: int, frames: int) -> None:
     print()
 
 
+TABLES = ("goals", "self_play", "ppo", "peers", "shm", "render")
+
+
 def main() -> None:
-    p = argparse.ArgumentParser(prog="python -m piste.bench")
+    p = argparse.ArgumentParser(prog="python -m bench")
     p.add_argument("--quick", action="store_true", help="short runs (a smoke test, not a measurement)")
+    p.add_argument("--only", default=",".join(TABLES), help=f"tables to run, comma-separated, of {', '.join(TABLES)}")
     args = p.parse_args()
+    only = set(args.only.split(","))
+    if only - set(TABLES):
+        p.error(f"unknown tables {sorted(only - set(TABLES))}; the tables are {', '.join(TABLES)}")
     rounds, steps = (2, 50) if args.quick else (5, 400)
-    vec_env_table(rounds, steps)
-    self_play_table(rounds, steps)
-    ppo_table(2048 if args.quick else 16384)
-    shm_table(rounds, steps)
-    render_table(3 if args.quick else 5, 60 if args.quick else 200)
+    from bench.goals import physics_table, ppo_table
+    from bench.peers import peers_table
+
+    if "goals" in only:
+        physics_table(3 if args.quick else 7, 400 if args.quick else 3200)
+    if "self_play" in only:
+        self_play_table(rounds, steps)
+    if "ppo" in only:
+        ppo_table(1 if args.quick else 3, 2048 if args.quick else 8192)
+    if "peers" in only:
+        peers_table(2 if args.quick else 5, 320 if args.quick else 1600)
+    if "shm" in only:
+        shm_table(rounds, steps)
+    if "render" in only:
+        render_table(3 if args.quick else 5, 60 if args.quick else 200)
 
 
 if __name__ == "__main__":

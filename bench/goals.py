@@ -1,0 +1,234 @@
+"""The headline table of `make bench`: each row a ratio of two configurations measured side by side in
+this run (interleaved rounds, medians), against a baseline of the same run.
+
+- the ceiling: a bare single-core `mj_step` loop on the same model, MuJoCo's own C loop
+  (`mujoco.rollout`, one thread, 5 physics steps per env step, random controls);
+- piste's VecEnv on 16 envs and 2 threads, and on 1 env, against a random opponent;
+- the Rust batch of 64 (random play on both sides) on 2 threads against 1 thread;
+- a checkpoint opponent in the engine against the same checkpoint through SB3's `predict`;
+- SB3 PPO end to end with the paper's hyperparameters against the same PPO on a zero-cost env.
+"""
+
+from __future__ import annotations
+
+import statistics
+import time
+from typing import Any, Callable
+
+import numpy as np
+
+SUBSTEPS = 5
+
+
+def _med(results: dict[str, list[float]]) -> dict[str, float]:
+    return {k: statistics.median(v) for k, v in results.items()}
+
+
+def _rounds(configs: dict[str, Callable[[], float]], rounds: int) -> dict[str, float]:
+    results: dict[str, list[float]] = {k: [] for k in configs}
+    for _ in range(rounds):
+        for name, run in configs.items():
+            results[name].append(run())
+    return _med(results)
+
+
+def bare_loop(steps: int) -> Callable[[], float]:
+    """Env steps/s of MuJoCo's own single-threaded loop on piste's foil model, random controls."""
+    import mujoco
+    from mujoco import rollout
+
+    import piste
+    from piste import _native
+
+    model = mujoco.MjModel.from_xml_string(_native.Arena(str(piste.sport_path("foil"))).xml)
+    data = mujoco.MjData(model)
+    state = np.zeros((1, mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS)))
+    mujoco.mj_getState(model, data, state[0], mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    rng = np.random.default_rng(0)
+    ctrl = np.repeat(rng.uniform(-2, 2, (steps, model.nu)), SUBSTEPS, axis=0)[None]
+
+    def run() -> float:
+        t0 = time.perf_counter()
+        rollout.rollout(model, data, state, ctrl)
+        return steps / (time.perf_counter() - t0)
+
+    return run
+
+
+def _vec_rate(env: Any, steps: int, n: int) -> Callable[[], float]:
+    acts = np.random.default_rng(1).uniform(-2, 2, (steps, n, 10)).astype(np.float32)
+    env.reset()
+
+    def run() -> float:
+        t0 = time.perf_counter()
+        for a in acts:
+            env.step(a)
+        return steps * n / (time.perf_counter() - t0)
+
+    return run
+
+
+def _engine_rate(n: int, threads: int, steps: int) -> Callable[[], float]:
+    import piste
+    from piste import _native
+
+    e = _native.Engine(str(piste.sport_path("foil")), n, threads, [], 0.0, "random", "random")
+    e.reset(0)
+    rounds = max(1, steps // n)
+
+    def run() -> float:
+        t0 = time.perf_counter()
+        for _ in range(rounds):
+            e.step()
+        return rounds * n / (time.perf_counter() - t0)
+
+    return run
+
+
+def physics_table(rounds: int, steps: int) -> None:
+    import piste
+
+    configs = {
+        "ceiling: bare mj_step loop (mujoco.rollout, 1 thread)": bare_loop(steps),
+        "make_vec_env 16 envs, 2 threads, random opponent": _vec_rate(piste.make_vec_env(16, 2, opponent="random", seed=0), steps // 16, 16),
+        "make_vec_env 1 env, random opponent": _vec_rate(piste.make_vec_env(1, 1, opponent="random", seed=0), steps, 1),
+        "Rust batch of 64, 1 thread (random play)": _engine_rate(64, 1, steps),
+        "Rust batch of 64, 2 threads (random play)": _engine_rate(64, 2, steps),
+    }
+    m = _rounds(configs, rounds)
+    n = list(configs)
+    print(f"physics rows (foil, {SUBSTEPS} physics steps per env step); median of {rounds} interleaved rounds of ~{steps} env steps")
+    print(f"{'configuration':<58} {'env steps/s':>12} {'ratio':>8}  {'of':<18} goal")
+    rows = [(0, None, "", ""), (1, 0, "the ceiling", ">= 1.6x"), (2, 0, "the ceiling", ">= 0.9x"), (3, None, "", ""), (4, 3, "1 thread", ">= 1.8x")]
+    for i, base, of, goal in rows:
+        ratio = "" if base is None else f"{m[n[i]] / m[n[base]]:.2f}x"
+        print(f"{n[i]:<58} {m[n[i]]:>12.0f} {ratio:>8}  {of:<18} {goal}")
+    print()
+
+
+class ZeroEnv:
+    """A VecEnv with piste's spaces that costs nothing: constant arrays, an episode end every 300 steps
+    (so SB3's episode bookkeeping runs as it does on piste)."""
+
+    def __new__(cls, n: int) -> Any:
+        from stable_baselines3.common.vec_env.base_vec_env import VecEnv
+
+        from piste._config import action_space, observation_space
+
+        class _Zero(VecEnv):
+            def __init__(self) -> None:
+                super().__init__(n, observation_space(), action_space())
+                self._obs = np.zeros((n, 60), np.float32)
+                self._rew = np.zeros(n, np.float32)
+                self._t = 0
+
+            def reset(self):  # noqa: ANN201
+                return self._obs
+
+            def step_async(self, actions) -> None:  # noqa: ANN001
+                self._t += 1
+
+            def step_wait(self):  # noqa: ANN201
+                done = np.full(n, self._t % 300 == 0)
+                infos = [{"episode": {"r": 0.0, "l": 300}, "terminal_observation": self._obs[0]} if d else {} for d in done]
+                return self._obs, self._rew, done, infos
+
+            def close(self) -> None:
+                pass
+
+            def get_attr(self, attr_name, indices=None):  # noqa: ANN001, ANN201
+                return [None] * n
+
+            def set_attr(self, attr_name, value, indices=None) -> None:  # noqa: ANN001
+                pass
+
+            def env_method(self, method_name, *a, indices=None, **k):  # noqa: ANN001, ANN201
+                return [None] * n
+
+            def env_is_wrapped(self, wrapper_class, indices=None):  # noqa: ANN001, ANN201
+                return [False] * n
+
+        return _Zero()
+
+
+def _ppo(env: Any, steps: int, phases: dict[str, float] | None = None) -> Callable[[], float]:
+    """Env steps/s of PPO with the paper's hyperparameters (n_steps 256, batch 64, 10 epochs,
+    networks (128, 64) tanh) learning `steps` steps; `phases` receives seconds per phase."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.callbacks import BaseCallback
+    from stable_baselines3.common.vec_env import VecEnvWrapper
+
+    torch.set_num_threads(1)
+
+    class Timed(VecEnvWrapper):
+        def __init__(self, venv: Any) -> None:
+            super().__init__(venv)
+            self.env_s = 0.0
+
+        def reset(self):  # noqa: ANN201
+            return self.venv.reset()
+
+        def step_wait(self):  # noqa: ANN201
+            t0 = time.perf_counter()
+            r = self.venv.step_wait()
+            self.env_s += time.perf_counter() - t0
+            return r
+
+    class Clock(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.rollout_s, self._t0 = 0.0, 0.0
+
+        def _on_rollout_start(self) -> None:
+            self._t0 = time.perf_counter()
+
+        def _on_rollout_end(self) -> None:
+            self.rollout_s += time.perf_counter() - self._t0
+
+        def _on_step(self) -> bool:
+            return True
+
+    venv = Timed(env) if phases is not None else env
+    kwargs = dict(n_steps=256, batch_size=64, n_epochs=10, gamma=0.99, gae_lambda=0.95, seed=0, device="cpu", verbose=0,
+                  policy_kwargs={"net_arch": {"pi": [128, 64], "vf": [128, 64]}, "activation_fn": torch.nn.Tanh})
+
+    def run() -> float:
+        model = PPO("MlpPolicy", venv, **kwargs)
+        clock = Clock()
+        t0 = time.perf_counter()
+        model.learn(total_timesteps=steps, callback=clock)
+        total = time.perf_counter() - t0
+        if phases is not None:
+            env_s, venv.env_s = venv.env_s, 0.0
+            for k, v in (("env step", env_s), ("rest of collect_rollouts", clock.rollout_s - env_s),
+                         ("train", total - clock.rollout_s), ("total", total)):
+                phases[k] = phases.get(k, 0.0) + v
+        return model.num_timesteps / total
+
+    return run
+
+
+def ppo_table(rounds: int, steps: int) -> None:
+    import piste
+
+    n = 8
+    phases: dict[str, dict[str, float]] = {"threads 1": {}, "threads 2": {}}
+    configs = {
+        "PPO on a zero-cost env (same spaces)": _ppo(ZeroEnv(n), steps),
+        "PPO on make_vec_env 8 envs, threads 1": _ppo(piste.make_vec_env(n, 1, seed=0), steps, phases["threads 1"]),
+        "PPO on make_vec_env 8 envs, threads 2": _ppo(piste.make_vec_env(n, 2, seed=0), steps, phases["threads 2"]),
+    }
+    m = _rounds(configs, rounds)
+    names = list(configs)
+    print(f"SB3 PPO end to end, the paper's hyperparameters (8 envs, n_steps 256, batch 64, 10 epochs, (128, 64) tanh, "
+          f"torch 1 thread), {steps} steps a run; median of {rounds} interleaved rounds")
+    print(f"{'configuration':<58} {'steps/s':>12} {'ratio':>8}  goal")
+    for i, name in enumerate(names):
+        ratio = "" if i == 0 else f"{m[name] / m[names[0]]:.2f}x"
+        print(f"{name:<58} {m[name]:>12.0f} {ratio:>8}  {'>= 0.93x (the better)' if i else ''}")
+    for t, ph in phases.items():
+        total_steps = rounds * (steps // (n * 256) + (steps % (n * 256) > 0)) * n * 256
+        per = "  ".join(f"{k} {v / total_steps * 1e6:.1f}" for k, v in ph.items())
+        print(f"  us per env step, {t}: {per}")
+    print()
