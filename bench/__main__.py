@@ -244,11 +244,11 @@ def main() -> None:
     if "goals" in only:
         physics_table(3 if args.quick else 7, 400 if args.quick else 3200)
     if "self_play" in only:
-        self_play_table(rounds, steps)
+        self_play_table(rounds if args.quick else 3, steps if args.quick else 100)
     if "ppo" in only:
-        ppo_table(1 if args.quick else 3, 2048 if args.quick else 8192)
+        ppo_table(1 if args.quick else 3, 2048)
     if "peers" in only:
-        peers_table(2 if args.quick else 5, 320 if args.quick else 1600)
+        peers_table(2 if args.quick else 3, 320 if args.quick else 1600)
     if "shm" in only:
         shm_table(rounds, steps)
     if "render" in only:

@@ -105,11 +105,6 @@ pub struct BatchSpec {
     pub auto_reset: bool,
 }
 
-/// Envs per unit of parallel work: small enough that rayon can even out two threads when some envs
-/// cost more than others (contacts, resets), large enough that an in-engine network evaluates several
-/// observations per matrix product.
-const SHARE: usize = 4;
-
 /// A share's scratch rows for its in-engine policies, allocated once.
 struct Scratch {
     obs: Vec<[f32; OBS_SIZE]>,
@@ -174,7 +169,10 @@ impl Batch {
                 e
             })
             .collect();
-        let share = if b.threads > 1 { SHARE } else { b.n_envs };
+        // One share per thread for the policies (each network sees as many observations at once as it
+        // can); the physics is then spread env by env, so rayon can even out threads when some envs
+        // cost more than others (contacts, resets).
+        let share = b.n_envs.div_ceil(b.threads);
         let scratch = (0..b.n_envs.div_ceil(share))
             .map(|_| Scratch { obs: vec![[0.0; OBS_SIZE]; share], act: vec![[0.0; NJ]; share] })
             .collect();
@@ -256,59 +254,64 @@ impl Batch {
             }
         }
         let (limit, auto_reset, c) = (self.max_episode_steps, self.auto_reset, self.share);
-        let step = |(envs, l, r, scratch, a, obs, fin, rew, te, tr, info): (
-            &mut [Env],
-            &mut [PolicyState],
-            &mut [PolicyState],
-            &mut Scratch,
-            &mut [f64],
+        let step = |(e, l, r, a, obs, fin, rew, te, tr, info): (
+            &mut Env,
+            &mut PolicyState,
+            &mut PolicyState,
+            &[f64],
             &mut [f32],
             &mut [f32],
             &mut [f32],
-            &mut [u8],
-            &mut [u8],
-            &mut [EnvInfo],
-        )| {
-            policies(envs, [&mut *l, &mut *r], scratch, a);
-            for (k, e) in envs.iter_mut().enumerate() {
-                let (o, s) = (k * 2 * OBS_SIZE..(k + 1) * 2 * OBS_SIZE, k * 2 * NJ..(k + 1) * 2 * NJ);
-                e.step(
-                    [&mut l[k], &mut r[k]],
-                    &a[s],
-                    limit,
-                    auto_reset,
-                    &mut obs[o.clone()],
-                    &mut fin[o],
-                    &mut rew[2 * k..2 * k + 2],
-                    &mut te[k],
-                    &mut tr[k],
-                    &mut info[k],
-                );
-            }
-        };
+            &mut u8,
+            &mut u8,
+            &mut EnvInfo,
+        )| e.step([l, r], a, limit, auto_reset, obs, fin, rew, te, tr, info);
+        let [left, right] = &mut self.states;
         match &self.pool {
-            Some(pool) => {
-                let [left, right] = &mut self.states;
-                let shares = (
-                    self.envs.par_chunks_mut(c),
+            Some(pool) => pool.install(|| {
+                (
+                    self.envs.par_chunks(c),
                     left.par_chunks_mut(c),
                     right.par_chunks_mut(c),
                     self.scratch.par_iter_mut(),
                     actions.par_chunks_mut(c * 2 * NJ),
-                    out.obs.par_chunks_mut(c * 2 * OBS_SIZE),
-                    out.final_obs.par_chunks_mut(c * 2 * OBS_SIZE),
-                    out.rewards.par_chunks_mut(c * 2),
-                    out.terminated.par_chunks_mut(c),
-                    out.truncated.par_chunks_mut(c),
-                    out.info.par_chunks_mut(c),
-                );
-                pool.install(|| shares.into_par_iter().for_each(step))
-            }
-            // One thread: one share, a plain loop on the calling thread (a parallel iterator outside the
-            // pool would run on rayon's global pool, on every core).
+                )
+                    .into_par_iter()
+                    .for_each(|(envs, l, r, scratch, a)| policies(envs, [l, r], scratch, a));
+                (
+                    self.envs.par_iter_mut(),
+                    left.par_iter_mut(),
+                    right.par_iter_mut(),
+                    actions.par_chunks(2 * NJ),
+                    out.obs.par_chunks_mut(2 * OBS_SIZE),
+                    out.final_obs.par_chunks_mut(2 * OBS_SIZE),
+                    out.rewards.par_chunks_mut(2),
+                    out.terminated.par_iter_mut(),
+                    out.truncated.par_iter_mut(),
+                    out.info.par_iter_mut(),
+                )
+                    .into_par_iter()
+                    .for_each(step)
+            }),
+            // One thread: a plain loop on the calling thread (a parallel iterator outside the pool would
+            // run on rayon's global pool, on every core).
             None => {
-                let [l, r] = &mut self.states;
-                step((&mut self.envs, l, r, &mut self.scratch[0], actions, out.obs, out.final_obs, out.rewards, out.terminated, out.truncated, out.info))
+                policies(&self.envs, [left, right], &mut self.scratch[0], actions);
+                for (k, e) in self.envs.iter_mut().enumerate() {
+                    let (o, a) = (k * 2 * OBS_SIZE..(k + 1) * 2 * OBS_SIZE, k * 2 * NJ..(k + 1) * 2 * NJ);
+                    step((
+                        e,
+                        &mut left[k],
+                        &mut right[k],
+                        &actions[a],
+                        &mut out.obs[o.clone()],
+                        &mut out.final_obs[o],
+                        &mut out.rewards[2 * k..2 * k + 2],
+                        &mut out.terminated[k],
+                        &mut out.truncated[k],
+                        &mut out.info[k],
+                    ));
+                }
             }
         }
         // Each env keeps its terms in its own row; they are gathered here, so a rule file without shaped
