@@ -58,6 +58,8 @@ pub struct Engine {
     n: usize,
     /// The info dicts' keys and names as Python strings, made on first use.
     strings: Option<Strings>,
+    /// Envs whose episode ended in the last step.
+    last_ended: usize,
 }
 
 /// Python strings the info dicts reuse on every step.
@@ -180,12 +182,19 @@ impl Engine {
             actions: vec![0.0; n_envs * 2 * NJ],
             n: n_envs,
             strings: None,
+            last_ended: 0,
         })
     }
 
     #[getter]
     fn n_envs(&self) -> usize {
         self.n
+    }
+
+    /// How many envs' episodes ended in the last step (0 lets a caller skip looking for them).
+    #[getter]
+    fn last_ended(&self) -> usize {
+        self.last_ended
     }
 
     #[getter]
@@ -281,6 +290,8 @@ impl Engine {
             self.next = (self.next + self.slots.len() - 1) % self.slots.len();
         }
         result.map_err(to_py)?;
+        let slot = &self.slots[k];
+        self.last_ended = slot.terminated.iter().zip(&slot.truncated).filter(|(a, b)| **a | **b != 0).count();
         if let Some(e) = self.batch.take_record_errors().into_iter().next() {
             return Err(to_py(e));
         }

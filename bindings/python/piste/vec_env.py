@@ -208,8 +208,8 @@ class PisteVecEnv(VecEnv):
         np.logical_or(v["terminated"], v["truncated"], out=dones)
         infos = self._engine.infos(k, self.side)
         self._opponents.label_infos(infos)
-        ended = np.flatnonzero(dones)
-        if ended.size:
+        if self._engine.last_ended:
+            ended = np.flatnonzero(dones)
             final = v["final_obs"]
             trunc, term = v["truncated"], v["terminated"]
             for e in ended:
