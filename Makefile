@@ -64,6 +64,7 @@ bench: setup
 	cargo bench --quiet -p piste-sim --bench engine
 	$(VENV)/bin/pip install -q --disable-pip-version-check --no-deps -r bench/requirements-nodeps.txt
 	cargo bench --quiet -p piste-sim --bench scaling
+	cargo bench --quiet -p piste-sim --bench actor
 	$(VENV)/bin/python -m bench
 
 clean:
