@@ -145,6 +145,8 @@ struct Compiler<'a> {
     nodes: usize,
     node_budget_reported: bool,
     me_used: bool,
+    /// A rule named a state that does not exist (reported), so the state graph is incomplete.
+    unknown_target: bool,
 }
 
 /// A declaration that counts after overrides: which file and where in the merged order.
@@ -176,6 +178,7 @@ impl<'a> Compiler<'a> {
             nodes: 0,
             node_budget_reported: false,
             me_used: false,
+            unknown_target: false,
         }
     }
 
@@ -1138,8 +1141,45 @@ impl<'a> Compiler<'a> {
                 }
             }
         }
+        self.check_every_state_can_end(&states);
         let initial = initial_decl.map(|i| StateId(states[i].base));
         (states, instances, causes, initial)
+    }
+
+    /// A reachable state from which no chain of transitions (on events, timers or `when`s, whichever
+    /// may fire) leads to a terminal state would run its episode forever: the engine's step cap would
+    /// end it, but the rule file is wrong, so say so. A walk backwards from the terminal states.
+    fn check_every_state_can_end(&mut self, states: &[CState]) {
+        if self.unknown_target {
+            return; // the graph has a hole already reported; a dead end here would be its echo
+        }
+        let mut into: Vec<Vec<usize>> = vec![Vec::new(); states.len()];
+        for (i, st) in states.iter().enumerate() {
+            for r in &st.rules {
+                if let Some(t) = r.target {
+                    into[t.decl].push(i);
+                }
+            }
+        }
+        let mut can_end: Vec<bool> = states.iter().map(|s| s.terminal).collect();
+        let mut queue: VecDeque<usize> = (0..states.len()).filter(|&i| can_end[i]).collect();
+        while let Some(t) = queue.pop_front() {
+            for &i in &into[t] {
+                if !can_end[i] {
+                    can_end[i] = true;
+                    queue.push_back(i);
+                }
+            }
+        }
+        for (i, st) in states.iter().enumerate() {
+            if st.reachable && !can_end[i] {
+                self.err(
+                    Diagnostic::error(format!("state `{}` can never end", st.name), Some(st.span.clone()))
+                        .with_label("no transition from here leads to a terminal state")
+                        .with_note("an episode that enters it would run until the engine's step cap; add a rule such as `on clock -> timeout`"),
+                );
+            }
+        }
     }
 
     fn rewards(&mut self, s: &ast::StateDecl, me_why: &'static str) -> Option<([Node; 2], bool)> {
@@ -1327,6 +1367,7 @@ impl<'a> Compiler<'a> {
         if let Some(t) = &r.target {
             match by_name.get(t.state.name.as_str()) {
                 None => {
+                    self.unknown_target = true;
                     let mut d = Diagnostic::error(
                         format!("unknown state `{}`", t.state.name),
                         Some(t.state.span.clone()),
@@ -1422,6 +1463,9 @@ impl<'a> Compiler<'a> {
         if let Some(done) = &self.let_cache[i] {
             return done.clone();
         }
+        if !self.let_active[i] {
+            self.expand_lets_used_by(i);
+        }
         if self.let_active[i] {
             let (name, _) = &self.lets[i];
             let span = use_span.cloned().unwrap_or_else(|| name.span.clone());
@@ -1459,6 +1503,63 @@ impl<'a> Compiler<'a> {
         }
         self.let_cache[i] = Some(n.clone());
         n
+    }
+
+    /// Compiles every `let` that `let i` uses, directly or not, dependencies first, with an explicit
+    /// stack: a chain of thousands of `let`s, each using the one before, would otherwise recurse once
+    /// per link through `expr` and `let_node` and overflow the stack. Afterwards compiling `let i`
+    /// finds each `let` it names already compiled (or on the stack: a cycle, reported there).
+    fn expand_lets_used_by(&mut self, i: usize) {
+        let mut stack: Vec<(usize, Vec<usize>, usize)> = Vec::new();
+        let deps = self.lets_named_in(self.lets[i].1);
+        self.let_active[i] = true;
+        stack.push((i, deps, 0));
+        while let Some((j, deps, k)) = stack.last_mut() {
+            if let Some(&d) = deps.get(*k) {
+                *k += 1;
+                if self.let_cache[d].is_none() && !self.let_active[d] {
+                    let dd = self.lets_named_in(self.lets[d].1);
+                    self.let_active[d] = true;
+                    stack.push((d, dd, 0));
+                }
+                continue;
+            }
+            let j = *j;
+            stack.pop();
+            self.let_active[j] = false;
+            if j != i {
+                self.let_node(j, None);
+            }
+        }
+    }
+
+    /// The `let`s an expression names, in the order the compiler meets them, each once.
+    fn lets_named_in(&self, e: &ast::Expr) -> Vec<usize> {
+        fn walk(c: &Compiler<'_>, e: &ast::Expr, out: &mut Vec<usize>) {
+            match &e.kind {
+                ExprKind::Name(n) => {
+                    if matches!(n.as_str(), "step" | "since_entry") || c.param_index.contains_key(n) {
+                        return;
+                    }
+                    if let Some(&i) = c.let_index.get(n)
+                        && !out.contains(&i)
+                    {
+                        out.push(i);
+                    }
+                }
+                ExprKind::Unary(_, x) => walk(c, x, out),
+                ExprKind::Binary(_, l, r) => {
+                    walk(c, l, out);
+                    walk(c, r, out);
+                }
+                ExprKind::Call { args, .. } => args.iter().for_each(|a| walk(c, a, out)),
+                ExprKind::Number(_) | ExprKind::Agent(_) | ExprKind::Point(_) => {}
+            }
+        }
+        // The parser caps an expression's depth (limits::MAX_EXPR_DEPTH), so this walk is shallow.
+        let mut out = Vec::new();
+        walk(self, e, &mut out);
+        out
     }
 
     fn expr(&mut self, e: &ast::Expr, env: &ExprEnv) -> Option<Node> {

@@ -159,3 +159,67 @@ fn garbage_never_panics() {
     }
     assert!(n > 100);
 }
+
+/// Compiles `text` on a fresh thread with the default 2 MiB stack: Ok on acceptance, the diagnostics
+/// on rejection (panics on a panic, a crash or after 60 s).
+fn compiles(text: String) -> Result<(), String> {
+    let (tx, rx) = mpsc::channel();
+    std::thread::Builder::new()
+        .stack_size(2 << 20)
+        .spawn(move || {
+            let r = RuleSet::from_str(&text, "hostile.rules").map(|_| ()).map_err(|d| d.to_string());
+            let _ = tx.send(r);
+        })
+        .unwrap();
+    rx.recv_timeout(Duration::from_secs(60)).expect("no answer (a panic, a crash or a hang)")
+}
+
+const SPORT: &str = "event e = contact self.sword_tip -> opponent.target0\n\
+    priority e\ninitial state idle { on e -> done }\n\
+    terminal state done { winner none cause c reward both 0 }\n";
+
+fn chain(n: usize, link: &str, last: &str) -> String {
+    let mut t = format!("{HEAD}{SPORT}let l0 = x(left.sword_tip)\n");
+    for i in 1..n {
+        t += &format!("let l{i} = l{}{link}\n", i - 1);
+    }
+    t + last
+}
+
+#[test]
+fn a_chain_of_six_thousand_lets_is_refused_at_the_depth_cap_not_by_a_crash() {
+    // Each link adds a level: the chain is deeper than an expression may be once expanded.
+    let d = compiles(chain(6_000, " + 0", "let torso_x = l5999\n")).unwrap_err();
+    assert!(d.contains("nests deeper than 512") || d.contains("nodes"), "{d}");
+    // Used from an event condition and a reward term (compiled before and after the `let`s).
+    let d = compiles(chain(6_000, " + 0", "event far = when l5999 > 1\n")).unwrap_err();
+    assert!(d.contains("deeper") || d.contains("nodes"), "{d}");
+    let d = compiles(chain(6_000, " + 0", "param w = 1\nbonus b weight w = l5999\n")).unwrap_err();
+    assert!(d.contains("deeper") || d.contains("nodes"), "{d}");
+}
+
+#[test]
+fn a_chain_of_lets_that_adds_no_depth_is_accepted_however_long() {
+    let text = chain(10_000, "", "param w = 1\nbonus b weight w = l9999\nevent far = when l9999 > 1\n");
+    compiles(text.replace("priority e\n", "priority e > far\n")).unwrap();
+}
+
+#[test]
+fn a_cycle_through_six_thousand_lets_is_reported_once() {
+    let text = chain(6_000, "", "").replace("let l0 = x(left.sword_tip)", "let l0 = l5999");
+    let d = compiles(text).unwrap_err();
+    assert!(d.contains("refers to itself"), "{d}");
+}
+
+#[test]
+fn wide_fan_outs_are_accepted_or_capped() {
+    let mut t = format!("{HEAD}{SPORT}");
+    for i in 0..5_000 {
+        t += &format!("let w{i} = x(left.sword_tip) * {i}\n");
+    }
+    let args: Vec<String> = (0..5_000).map(|i| format!("w{i}")).collect();
+    let wide = format!("{t}param k = 1\nbonus s weight k = sum({})\n", args.join(", "));
+    compiles(wide).unwrap();
+    let long = format!("{t}param k = 1\nbonus s weight k = {}\n", args.join(" + "));
+    assert!(compiles(long).unwrap_err().contains("nests deeper than"));
+}
