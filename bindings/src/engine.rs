@@ -260,6 +260,7 @@ impl Engine {
             d.set_item("winner", if i.winner < 0 { None } else { Some(agents[i.winner as usize]) })?;
             let cause = match i.cause {
                 -2 => Some("physics_divergence"),
+                -3 => Some("step_cap"),
                 c if c >= 0 => Some(self.rules.cause_name(piste_rules::CauseId(c as u16))),
                 _ => None,
             };

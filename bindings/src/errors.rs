@@ -19,7 +19,7 @@ pub fn raise(kind: &str, message: String) -> PyErr {
 pub fn to_py(e: piste_sim::SimError) -> PyErr {
     use piste_sim::SimError as E;
     let kind = match &e {
-        E::Rules(_) | E::Params(_) | E::UnboundName { .. } => "RulesError",
+        E::Rules(_) | E::Params(_) | E::UnboundName { .. } | E::NonFinite { .. } => "RulesError",
         E::ActionShape { .. } | E::ActionNotFinite { .. } | E::Buffer { .. } => "ActionError",
         E::Replay { .. } => "ReplayError",
         E::Io { .. } => "PisteIOError",

@@ -157,6 +157,9 @@ pub struct Cx<'a> {
     pub prev_valid: bool,
     /// The expressions inside each `prev(...)`, by slot.
     pub prev_exprs: &'a [Node],
+    /// Set when a comparison met a non-finite operand (NaN or infinity): a condition over such a
+    /// value is an error of the rule file, not a silent `false`.
+    pub non_finite: std::cell::Cell<bool>,
 }
 
 impl Cx<'_> {
@@ -241,12 +244,20 @@ impl Node {
                     let (a, b) = (l.truth(cx), r.truth(cx));
                     a || b
                 }
-                BinOp::Lt => l.num(cx) < r.num(cx),
-                BinOp::Le => l.num(cx) <= r.num(cx),
-                BinOp::Gt => l.num(cx) > r.num(cx),
-                BinOp::Ge => l.num(cx) >= r.num(cx),
-                BinOp::Eq => l.num(cx) == r.num(cx),
-                BinOp::Ne => l.num(cx) != r.num(cx),
+                BinOp::Lt | BinOp::Le | BinOp::Gt | BinOp::Ge | BinOp::Eq | BinOp::Ne => {
+                    let (a, b) = (l.num(cx), r.num(cx));
+                    if !(a.is_finite() && b.is_finite()) {
+                        cx.non_finite.set(true);
+                    }
+                    match op {
+                        BinOp::Lt => a < b,
+                        BinOp::Le => a <= b,
+                        BinOp::Gt => a > b,
+                        BinOp::Ge => a >= b,
+                        BinOp::Eq => a == b,
+                        _ => a != b,
+                    }
+                }
                 _ => false,
             },
             _ => false,

@@ -30,7 +30,7 @@ pub use diagnostics::{Diagnostic, Diagnostics, Severity, SourceFile, Span};
 pub use error::RulesError;
 pub use measure::Measure;
 pub use params::{ParamDecl, Params, parse_set};
-pub use referee::{Event, Referee, Verdict};
+pub use referee::{Event, NonFinite, Referee, Verdict};
 pub use ruleset::{
     CauseId, Condition, EventDecl, EventId, EventKind, PointId, RewardTermDecl, RuleSet, StateId,
     TermId,

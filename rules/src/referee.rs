@@ -85,6 +85,34 @@ pub struct Referee {
     terms: [Vec<f64>; 2],
     reward: [f64; 2],
     verdict: Verdict,
+    non_finite: Option<NonFinite>,
+}
+
+/// A value of the rule file that came out NaN or infinite on a step: a shaped term (or a `let` it
+/// uses) or an event condition. It is an error of the rule file; the engine stops with it rather
+/// than paying an infinite reward or reading a condition as false.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NonFinite {
+    /// What: "reward term `NAME`" or "the condition of event `NAME`".
+    pub what: String,
+    /// The fencer it was evaluated for, and that fencer's name in the rules.
+    pub agent: Agent,
+    pub fencer: String,
+    /// The step (from 1).
+    pub step: u32,
+    /// The value (for a condition, 0: the operand of a comparison was NaN or infinite).
+    pub value: f64,
+}
+
+impl std::fmt::Display for NonFinite {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let side = &self.fencer;
+        if self.what.starts_with("reward term") {
+            write!(f, "{} is {} for {side} at step {}; a reward must be finite (a division by zero, or the log or square root of a value out of range?)", self.what, self.value, self.step)
+        } else {
+            write!(f, "{} compares a NaN or infinite value for {side} at step {}; a condition must compare finite values", self.what, self.step)
+        }
+    }
 }
 
 impl std::fmt::Debug for Referee {
@@ -148,6 +176,7 @@ impl Referee {
                 score: [0; 2],
                 on_guard: false,
             },
+            non_finite: None,
             c,
         };
         r.reset();
@@ -156,6 +185,7 @@ impl Referee {
 
     /// Back to the initial state at step 0, and the `at start` actions run.
     pub fn reset(&mut self) {
+        self.non_finite = None;
         self.step = 0;
         self.state = self.c.initial;
         self.entered = 0;
@@ -217,7 +247,18 @@ impl Referee {
                     continue;
                 }
                 for a in Agent::BOTH {
-                    if cond.node.truth(&self.cx(Some(a), measure)) {
+                    let cx = self.cx(Some(a), measure);
+                    let fired = cond.node.truth(&cx);
+                    if cx.non_finite.get() && self.non_finite.is_none() {
+                        self.non_finite = Some(NonFinite {
+                            what: format!("the condition of event `{}`", decl.name),
+                            agent: a,
+                            fencer: c.agents[a.index()].clone(),
+                            step: now,
+                            value: 0.0,
+                        });
+                    }
+                    if fired {
                         self.fired[i][a.index()] = true;
                     }
                 }
@@ -253,7 +294,17 @@ impl Referee {
                         let cx = self.cx(Some(a), measure);
                         let w = self.params.get(term.weight_index).copied().unwrap_or(0.0);
                         let sign = if term.penalty { -1.0 } else { 1.0 };
-                        sign * w * term.expr.num(&cx)
+                        let x = term.expr.num(&cx);
+                        if !(x.is_finite() && (sign * w * x).is_finite()) && self.non_finite.is_none() {
+                            self.non_finite = Some(NonFinite {
+                                what: format!("reward term `{}`", term.name),
+                                agent: a,
+                                fencer: c.agents[a.index()].clone(),
+                                step: now,
+                                value: x,
+                            });
+                        }
+                        sign * w * x
                     }
                     None => 0.0,
                 };
@@ -286,6 +337,12 @@ impl Referee {
         }
         self.verdict = self.make_verdict();
         self.verdict
+    }
+
+    /// The first value of the rule file that came out NaN or infinite in this episode, if any: the
+    /// engine turns it into an error (see `NonFinite`).
+    pub fn non_finite(&self) -> Option<&NonFinite> {
+        self.non_finite.as_ref()
     }
 
     /// The verdict of the last step (or of the reset).
@@ -363,6 +420,7 @@ impl Referee {
             prev: &self.prev_mem[who],
             prev_valid: self.prev_step.is_some() && self.prev_step == self.step.checked_sub(1),
             prev_exprs: &self.c.prev_exprs,
+            non_finite: std::cell::Cell::new(false),
         }
     }
 

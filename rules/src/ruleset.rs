@@ -244,6 +244,11 @@ impl RuleSet {
         }))
     }
 
+    /// The name of the rule file (the root of its includes), as it was loaded.
+    pub fn root_name(&self) -> &str {
+        &self.c.root_name
+    }
+
     /// The agents' names, by `Agent::index`.
     pub fn agent_names(&self) -> [&str; 2] {
         [&self.c.agents[0], &self.c.agents[1]]

@@ -205,3 +205,42 @@ fn conditions_on_the_clock_fire_without_a_measure() {
     let o = run(&rules, &[], &[]);
     assert_eq!((o.state.as_str(), o.decided_step), ("t", Some(3)));
 }
+
+/// A shaped term or an event condition whose value is NaN or infinite is reported, naming it, the
+/// fencer and the step, rather than paid as a reward or read as `false`.
+#[test]
+fn a_non_finite_term_or_condition_is_reported_with_its_name_and_step() {
+    let foil = format!("{}/../rules/sports/foil.rules", env!("CARGO_MANIFEST_DIR"));
+    let term = format!(
+        "include \"{foil}\"\nparam w = 1\n\
+         bonus inv weight w = 1 / (x(self.shoulder_pan) - x(self.shoulder_pan))\n"
+    );
+    let rules = RuleSet::from_str(&term, "inv.rules").unwrap_or_else(|d| panic!("{d}"));
+    let m = foil_measure(&rules);
+    let mut r = Referee::new(&rules, &rules.default_params());
+    r.step(&[], Some(&m));
+    let nf = r.non_finite().expect("reported");
+    assert_eq!((nf.what.as_str(), nf.step, nf.agent), ("reward term `inv`", 1, Agent::Left));
+    assert!(nf.value.is_infinite() || nf.value.is_nan());
+    let msg = nf.to_string();
+    assert!(msg.contains("reward term `inv`") && msg.contains("at step 1"), "{msg}");
+    // A reset clears it.
+    r.reset();
+    assert!(r.non_finite().is_none());
+
+    let cond = format!(
+        "include \"{foil}\"\nlet ratio = 0 / (x(self.shoulder_pan) - x(self.shoulder_pan))\n\
+         event out = when ratio > 1\n"
+    );
+    let rules = RuleSet::from_str(&cond, "cond.rules").unwrap_or_else(|d| panic!("{d}"));
+    let m = foil_measure(&rules);
+    let mut r = Referee::new(&rules, &rules.default_params());
+    r.step(&[], Some(&m));
+    assert_eq!(r.non_finite().map(|n| n.what.as_str()), Some("the condition of event `out`"));
+    // The shipped sport itself stays finite: the same measure reports nothing (a negative control).
+    let rules = sport("foil");
+    let m = foil_measure(&rules);
+    let mut r = Referee::new(&rules, &rules.default_params());
+    r.step(&[], Some(&m));
+    assert!(r.non_finite().is_none());
+}

@@ -40,7 +40,8 @@ impl Controller {
 pub struct EnvInfo {
     /// The referee's state id (names from the rule set).
     pub state: u32,
-    /// The cause id of the outcome, or -1 while undecided; -2 for a physics divergence.
+    /// The cause id of the outcome, or -1 while undecided; -2 for a physics divergence, -3 for the
+    /// engine's step cap.
     pub cause: i32,
     /// 0 left, 1 right, -1 none.
     pub winner: i32,
@@ -92,6 +93,8 @@ struct Env {
     record_next: Option<(String, PathBuf)>,
     /// The last replay write's error, reported by `take_record_errors`.
     record_error: Option<SimError>,
+    /// A rule value that came out NaN or infinite this step (kept past an automatic reset).
+    rule_error: Option<piste_rules::NonFinite>,
 }
 
 /// What a batch is built from.
@@ -154,6 +157,7 @@ impl Batch {
                     recording: None,
                     record_next: None,
                     record_error: None,
+                    rule_error: None,
                 };
                 e.start(0, i as u64, 0);
                 e
@@ -271,6 +275,10 @@ impl Batch {
                 }
             }
         }
+        if let Some((i, nf)) = self.envs.iter_mut().enumerate().find_map(|(i, e)| e.rule_error.take().map(|nf| (i, nf))) {
+            let rules = self.envs[i].m.spec().rules.clone();
+            return Err(SimError::NonFinite { rules: rules.root_name().to_string(), env: Some(i), detail: nf });
+        }
         // Each env keeps its terms in its own row; they are gathered here, so a rule file without shaped
         // terms (an empty buffer) needs no special case in the parallel part.
         let t = 2 * self.n_terms;
@@ -355,6 +363,9 @@ impl Env {
             }
         }
         self.m.step_unchecked([&actions[..NJ], &actions[NJ..]]);
+        if let Some(nf) = self.m.non_finite() {
+            self.rule_error = Some(nf.clone());
+        }
         let outcome = *self.m.outcome();
         if let Some((rec, _)) = &mut self.recording {
             rec.record(&self.m);
@@ -369,14 +380,15 @@ impl Env {
                 *dst = *v as f32;
             }
         }
-        let done = outcome.terminated();
-        let cut = !done && limit.is_some_and(|l| self.m.step_count() >= l);
+        let done = outcome.terminated() && !outcome.truncated();
+        let cut = outcome.truncated() || (!done && limit.is_some_and(|l| self.m.step_count() >= l));
         *terminated = u8::from(done);
         *truncated = u8::from(cut);
         let v = outcome.verdict;
         *info = EnvInfo {
             state: u32::from(v.state.0),
             cause: match (outcome.fault, v.cause) {
+                (Some(crate::r#match::Fault::StepCap), _) => -3,
                 (Some(_), _) => -2,
                 (None, Some(c)) => i32::from(c.0),
                 (None, None) => -1,

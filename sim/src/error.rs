@@ -23,6 +23,10 @@ pub enum SimError {
     /// An action holding NaN or infinity.
     #[error("{who}'s action value {index} is {value}; actions must be finite")]
     ActionNotFinite { who: String, index: usize, value: f64 },
+    /// A value of the rule file (a shaped term, a `let` it uses, an event condition) came out NaN or
+    /// infinite on a step.
+    #[error("{rules}{}: {detail}", env.map(|e| format!(" (env {e})")).unwrap_or_default())]
+    NonFinite { rules: String, env: Option<usize>, detail: piste_rules::NonFinite },
     /// The rule file could not be read or compiled.
     #[error("{0}")]
     Rules(String),

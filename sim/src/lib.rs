@@ -25,7 +25,7 @@ pub use error::SimError;
 pub use layout::{JOINTS, NJ};
 pub use model::SportModel;
 pub use observation::OBS_SIZE;
-pub use r#match::{Fault, Match, MatchSpec, Outcome, Snapshot};
+pub use r#match::{Fault, Match, MatchSpec, Outcome, STEP_CAP_FACTOR, Snapshot};
 pub use batch::{Batch, BatchSpec, Controller, EnvInfo, Outputs};
 
 /// The MuJoCo version piste links (the PyPI wheel's library).

@@ -26,7 +26,14 @@ pub struct MatchSpec {
     pub binding: Arc<EventBinding>,
     /// Half-width r of the uniform start noise U(-r, r) on joint positions and velocities (0: none).
     pub random_init: f64,
+    /// The hard episode cap, in steps: an episode the rules have not ended by then ends as truncated,
+    /// with cause `step_cap`, so no rule file can run an episode forever. Default: `STEP_CAP_FACTOR`
+    /// times the rules' `time_limit` (600 steps where the rules have none).
+    pub step_cap: u32,
 }
+
+/// The default episode cap is this many times the rules' time limit.
+pub const STEP_CAP_FACTOR: u32 = 100;
 
 impl MatchSpec {
     /// Loads the sport model the rules name and binds the rules' events to it; a name the model lacks
@@ -37,7 +44,15 @@ impl MatchSpec {
         }
         let model = SportModel::load(rules.model())?;
         let binding = Arc::new(EventBinding::bind(&rules, &model)?);
-        Ok(MatchSpec { rules, params, model, binding, random_init })
+        let mut spec = MatchSpec { rules, params, model, binding, random_init, step_cap: 0 };
+        spec.step_cap = (spec.time_limit() * f64::from(STEP_CAP_FACTOR)).min(f64::from(u32::MAX)) as u32;
+        Ok(spec)
+    }
+
+    /// The same spec with another episode cap (at least 1 step).
+    pub fn with_step_cap(mut self, steps: u32) -> MatchSpec {
+        self.step_cap = steps.max(1);
+        self
     }
 
     /// The time limit the observation's time feature divides by (the rules' `time_limit`, else 600).
@@ -51,12 +66,15 @@ impl MatchSpec {
 pub enum Fault {
     /// MuJoCo flagged a bad or non-finite state; the episode ends here rather than silently resetting.
     PhysicsDivergence,
+    /// The episode reached `MatchSpec::step_cap` undecided; it ends truncated, not terminated.
+    StepCap,
 }
 
 impl Fault {
     pub fn name(self) -> &'static str {
         match self {
             Fault::PhysicsDivergence => "physics_divergence",
+            Fault::StepCap => "step_cap",
         }
     }
 }
@@ -73,6 +91,12 @@ impl Outcome {
     /// The episode is over: the referee finished its terminal state's extra steps, or the physics failed.
     pub fn terminated(&self) -> bool {
         self.verdict.done || self.fault.is_some()
+    }
+
+    /// The episode was cut by the engine's step cap rather than ended by the rules or the physics
+    /// (`terminated()` is true too: the episode is over either way).
+    pub fn truncated(&self) -> bool {
+        self.fault == Some(Fault::StepCap)
     }
 }
 
@@ -193,6 +217,9 @@ impl Match {
             return Err(SimError::Invalid("the episode is over; reset the match before stepping it".into()));
         }
         self.step_unchecked([left, right]);
+        if let Some(nf) = self.non_finite() {
+            return Err(SimError::NonFinite { rules: self.spec.rules.root_name().to_string(), env: None, detail: nf.clone() });
+        }
         Ok(&self.p.outcome)
     }
 
@@ -240,11 +267,19 @@ impl Match {
             let measure = crate::events::Measurements::new(&self.spec.binding, self.arena.data(), &self.p.controls);
             self.p.referee.step(&self.events, Some(&measure))
         };
+        if fault.is_none() && !verdict.done && self.p.step >= self.spec.step_cap {
+            fault = Some(Fault::StepCap);
+        }
         if verdict.on_guard && !verdict.done && fault.is_none() {
             self.on_guard();
         }
         self.p.outcome = Outcome { verdict, fault };
         self.write_observations();
+    }
+
+    /// The first rule value of this episode that came out NaN or infinite (see `SimError::NonFinite`).
+    pub fn non_finite(&self) -> Option<&piste_rules::NonFinite> {
+        self.p.referee.non_finite()
     }
 
     fn warning_count(&self) -> i64 {

@@ -49,6 +49,9 @@ impl Category {
 /// named like `foul` is a foul by the fencer the terminal state belongs to (by both when it belongs
 /// to neither), `timeout` is a timeout, anything else is a draw.
 pub fn classify(rules: &RuleSet, o: &Outcome) -> Category {
+    if o.truncated() {
+        return Category::Timeout;
+    }
     if o.fault.is_some() {
         return Category::Fault;
     }

@@ -80,7 +80,9 @@ class FoilEnv(gym.Env[np.ndarray, np.ndarray]):
     Terminated when the rules end the episode: for foil, `extra_steps` (30) steps after the first
     decisive event (a touch, a foul by going out, or the time limit of 600 steps), so a counter-touch
     in that window makes a double. Also terminated on a physics divergence (`info["cause"] ==
-    "physics_divergence"`). Truncated only when `max_episode_steps` is given and reached first.
+    "physics_divergence"`). Truncated when `max_episode_steps` is given and reached first, or at the
+    engine's hard cap of 100 times the rules' `time_limit` (`info["cause"] == "step_cap"`), which no
+    shipped sport reaches.
 
     `info` at every step: the verdict (`state`, `winner`, `cause`, `decided_step`, `end_step`,
     `score`), `opponent` (who played the other side this step) and `reward_<term>` for each shaped
