@@ -257,13 +257,16 @@ def test_tournament_writes_cross_table_ratings_and_png(tiny_run: Path, tmp_path:
 def test_outcomes_come_from_the_verdict() -> None:
     from piste.metrics import classify
 
-    assert classify({"winner": "left", "cause": "touch", "state": "hit(left)"}, "left") == "win"
-    assert classify({"winner": "left", "cause": "touch", "state": "hit(left)"}, "right") == "lose"
-    assert classify({"winner": None, "cause": "foul", "state": "foul(left)"}, "left") == "foul_by_learner"
-    assert classify({"winner": None, "cause": "foul", "state": "foul(left)"}, "right") == "foul_by_opponent"
-    assert classify({"winner": None, "cause": "double_foul", "state": "double_foul"}, "left") == "foul_by_both"
-    assert classify({"winner": None, "cause": "timeout", "state": "timeout"}, "left") == "timeout"
-    assert classify({"winner": None, "cause": "double", "state": "double"}, "left") == "draw"
+    # The engine puts the outcome, from that fencer's view, in the info; metrics only renames the
+    # fencer's own foul for its column and never reads the cause.
+    assert classify({"outcome": "win", "cause": "anything"}, "left") == "win"
+    assert classify({"outcome": "lose", "cause": "touch"}, "right") == "lose"
+    assert classify({"outcome": "foul_by_self", "cause": "timeout"}, "left") == "foul_by_learner"
+    assert classify({"outcome": "foul_by_opponent", "cause": "x"}, "right") == "foul_by_opponent"
+    assert classify({"outcome": "foul_by_both"}, "left") == "foul_by_both"
+    assert classify({"outcome": "draw", "cause": "foul"}, "left") == "draw"
+    assert classify({"outcome": "physics_fault"}, "left") == "physics_fault"
+    assert classify({"winner": None, "cause": None}, "left") == "timeout"
 
 
 def test_elo_orders_players_by_score() -> None:

@@ -265,6 +265,7 @@ impl Engine {
                 _ => None,
             };
             d.set_item("cause", cause)?;
+            d.set_item("outcome", piste_sim::tally::Category::from_code(i.outcome).map(|c| c.side_name(me)))?;
             d.set_item("decided_step", (i.decided_step >= 0).then_some(i.decided_step))?;
             d.set_item("end_step", (i.end_step >= 0).then_some(i.end_step))?;
             d.set_item("score", (i.score[0], i.score[1]))?;

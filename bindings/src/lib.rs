@@ -21,5 +21,9 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     shm::register(m)?;
     m.add("MUJOCO_VERSION", piste_sim::MUJOCO_VERSION)?;
     m.add("VERSION", env!("CARGO_PKG_VERSION"))?;
+    // The outcome vocabulary, from the engine's one classifier: from the left fencer's view (what
+    // `simulate` counts) and from one fencer's view (what each step's `info["outcome"]` holds).
+    m.add("OUTCOMES", piste_sim::tally::Category::ALL.map(|c| c.name()).to_vec())?;
+    m.add("SIDE_OUTCOMES", piste_sim::tally::Category::SIDE_NAMES.to_vec())?;
     Ok(())
 }

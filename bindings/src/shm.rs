@@ -186,10 +186,13 @@ impl ShmClient {
                 d.set_item("winner", (i.winner >= 0).then(|| m.agent_names.get(i.winner as usize)).flatten())?;
                 let cause = match i.cause {
                     -2 => Some("physics_divergence"),
+                    -3 => Some("step_cap"),
                     c if c >= 0 => m.cause_names.get(c as usize).map(String::as_str),
                     _ => None,
                 };
                 d.set_item("cause", cause)?;
+                let side = if me == 0 { piste_rules::Agent::Left } else { piste_rules::Agent::Right };
+                d.set_item("outcome", piste_sim::tally::Category::from_code(i.outcome).map(|c| c.side_name(side)))?;
                 d.set_item("decided_step", (i.decided_step >= 0).then_some(i.decided_step))?;
                 d.set_item("end_step", (i.end_step >= 0).then_some(i.end_step))?;
                 d.set_item("score", (i.score[0], i.score[1]))?;

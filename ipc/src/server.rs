@@ -768,7 +768,7 @@ impl Server {
                 let infos = std::slice::from_raw_parts_mut(base.add(l.info).cast::<EnvInfo>(), n);
                 for (k, info) in infos.iter_mut().enumerate() {
                     let m = e.batch.get(k).expect("env index below n_envs");
-                    *info = EnvInfo { cause: -1, winner: -1, decided_step: -1, end_step: -1, episode: m.episode(), ..EnvInfo::default() };
+                    *info = EnvInfo { cause: -1, winner: -1, decided_step: -1, end_step: -1, episode: m.episode(), outcome: -1, ..EnvInfo::default() };
                 }
             }
         }

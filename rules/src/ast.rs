@@ -172,12 +172,27 @@ pub struct StateDecl {
     pub winners: Vec<(Option<AgentRef>, Span)>,
     /// `cause ...` lines.
     pub causes: Vec<Ident>,
+    /// `outcome ...` lines.
+    pub outcomes: Vec<(OutcomeKind, Span)>,
     /// `reward ...` lines.
     pub rewards: Vec<RewardDecl>,
     /// Transitions, in file order.
     pub rules: Vec<Rule>,
     /// The whole block.
     pub span: Span,
+}
+
+/// What an `outcome` line declares.
+#[derive(Debug, Clone, PartialEq)]
+pub enum OutcomeKind {
+    /// `outcome win`: the state's `winner` won.
+    Win,
+    /// `outcome draw`.
+    Draw,
+    /// `outcome timeout`.
+    Timeout,
+    /// `outcome foul`, optionally `by` a fencer or `both`.
+    Foul(Option<Who>),
 }
 
 /// One `reward` line.

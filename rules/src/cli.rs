@@ -126,29 +126,23 @@ pub fn run(path: &Path, events_json: &Path, sets: &[String], json: bool) -> CliO
     let cause = verdict.cause.map(|c| rules.cause_name(c));
     let mut out = String::new();
     if json {
-        let mut ign = Vec::new();
-        for e in &ignored {
-            ign.push(format!(
-                "{{\"step\": {}, \"event\": {}, \"agent\": {}}}",
-                e.step,
-                jstr(&e.event_name),
-                jstr(&e.agent_name)
-            ));
-        }
-        let _ = writeln!(
-            out,
-            "{{\"state\": {}, \"winner\": {}, \"cause\": {}, \"decided_step\": {}, \"end_step\": {}, \"rewards\": {{{}: {}, {}: {}}}, \"ignored\": [{}]}}",
-            jstr(state),
-            winner.map_or("null".to_string(), jstr),
-            cause.map_or("null".to_string(), jstr),
-            jopt(verdict.decided_step),
-            jopt(verdict.end_step),
-            jstr(left),
-            jnum(verdict.match_reward[0]),
-            jstr(right),
-            jnum(verdict.match_reward[1]),
-            ign.join(", ")
-        );
+        let report = RunReport {
+            state,
+            winner,
+            cause,
+            decided_step: verdict.decided_step,
+            end_step: verdict.end_step,
+            rewards: Sides::new([left, right], verdict.match_reward.map(finite)),
+            ignored: ignored
+                .iter()
+                .map(|e| Ignored { step: e.step, event: &e.event_name, agent: &e.agent_name })
+                .collect(),
+            score: Sides::new([left, right], verdict.score),
+            recorded: referee.recorded().map(|a| rules.agent_names()[a.index()]),
+            outcome: verdict.ending.map(|e| e.kind()),
+        };
+        let text = serde_json::to_string(&report).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"));
+        let _ = writeln!(out, "{text}");
     } else {
         let _ = writeln!(out, "state: {state}");
         let _ = writeln!(out, "winner: {}", winner.unwrap_or("none"));
@@ -199,27 +193,68 @@ pub fn run(path: &Path, events_json: &Path, sets: &[String], json: bool) -> CliO
     }
 }
 
+/// What `piste rules run --json` prints: the final verdict, in the documented key order.
+#[derive(Debug, serde::Serialize)]
+pub struct RunReport<'a> {
+    pub state: &'a str,
+    pub winner: Option<&'a str>,
+    pub cause: Option<&'a str>,
+    pub decided_step: Option<u32>,
+    pub end_step: Option<u32>,
+    /// Each fencer's match reward (`null` where it is not a finite number).
+    pub rewards: Sides<'a, Option<f64>>,
+    /// Scripted events after the episode's end.
+    pub ignored: Vec<Ignored<'a>>,
+    /// Touches scored, per fencer.
+    pub score: Sides<'a, u32>,
+    /// The fencer last recorded by `record`, if any.
+    pub recorded: Option<&'a str>,
+    /// The declared outcome's kind (`win`, `draw`, `foul`, `timeout`), once decided.
+    pub outcome: Option<&'static str>,
+}
+
+/// One value per fencer, keyed by the fencers' names (left's first).
+#[derive(Debug)]
+pub struct Sides<'a, T> {
+    names: [&'a str; 2],
+    values: [T; 2],
+}
+
+impl<'a, T> Sides<'a, T> {
+    fn new(names: [&'a str; 2], values: [T; 2]) -> Self {
+        Sides { names, values }
+    }
+}
+
+impl<T: serde::Serialize> serde::Serialize for Sides<'_, T> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        let mut m = s.serialize_map(Some(2))?;
+        for (k, v) in self.names.iter().zip(&self.values) {
+            m.serialize_entry(k, v)?;
+        }
+        m.end()
+    }
+}
+
+/// A scripted event that came after the episode's end.
+#[derive(Debug, serde::Serialize)]
+pub struct Ignored<'a> {
+    pub step: u32,
+    pub event: &'a str,
+    pub agent: &'a str,
+}
+
+fn finite(v: f64) -> Option<f64> {
+    v.is_finite().then_some(v)
+}
+
 /// Whether nothing but an event could still change the match: no timer runs and the current state
 /// has no `when` rule.
 fn quiescent(rules: &RuleSet, referee: &Referee) -> bool {
     let c = &rules.c;
     let st = &c.states[c.instances[usize::from(referee.verdict().state.0)].decl];
     !referee.timers_running() && st.rules.iter().all(|r| r.when.is_none())
-}
-
-fn jstr(s: &str) -> String {
-    serde_json::to_string(s).unwrap_or_else(|_| "\"?\"".to_string())
-}
-
-fn jopt(v: Option<u32>) -> String {
-    v.map_or("null".to_string(), |s| s.to_string())
-}
-
-fn jnum(v: f64) -> String {
-    match serde_json::Number::from_f64(v) {
-        Some(n) => n.to_string(),
-        None => "null".to_string(),
-    }
 }
 
 /// Reads and checks EVENTS.json: an array of `{"step": N, "event": NAME, "agent": NAME}`, steps from

@@ -928,6 +928,27 @@ impl<'a> Compiler<'a> {
             .filter(|(n, _)| !seen.contains(n))
             .map(|(n, _)| format!("`{n}`"))
             .collect();
+        // An event a file adds to an included sport whose `priority` it does not restate: the mistake
+        // is in that file, so point at the event's declaration, with a note at the included line.
+        let mut elsewhere = Vec::new();
+        for e in events.iter().filter(|e| e.parent.is_none() && !seen.contains(&e.name)) {
+            if let Some(at) = &e.span
+                && at.file != span.file
+            {
+                elsewhere.push((e.name.clone(), at.clone()));
+            }
+        }
+        for (name, at) in &elsewhere {
+            let note = format!("the `priority` in effect is at {}", self.where_(span));
+            self.err(
+                Diagnostic::error(format!("event `{name}` has no place in `priority`"), Some(at.clone()))
+                    .with_label("declared here")
+                    .with_note(note)
+                    .with_note(format!("restate it in this file with `{name}` in it, e.g. `priority {} > {name}`", names.iter().map(|n| n.name.as_str()).collect::<Vec<_>>().join(" > "))),
+            );
+        }
+        let missing: Vec<String> =
+            missing.into_iter().filter(|m| !elsewhere.iter().any(|(n, _)| format!("`{n}`") == *m)).collect();
         if !missing.is_empty() {
             self.err(
                 Diagnostic::error(
@@ -1027,6 +1048,7 @@ impl<'a> Compiler<'a> {
                 base,
                 winner: None,
                 cause,
+                outcome: None,
                 rewards: None,
                 rewards_relative: false,
                 rules: Vec::new(),
@@ -1041,6 +1063,8 @@ impl<'a> Compiler<'a> {
         }
 
         // Outcomes, rewards and rules of each block.
+        let files: Vec<usize> = decls.iter().map(|(f, _)| *f).collect();
+        let f_of = |i: usize| &files[i];
         for (i, (_, s)) in decls.iter().enumerate() {
             let me_why_plain =
                 "this state is not a per-fencer state; write it `state NAME(self)` to make it one";
@@ -1078,6 +1102,7 @@ impl<'a> Compiler<'a> {
                         Some(s.causes[1].span.clone()),
                     )),
                 }
+                states[i].outcome = self.outcome(s, *f_of(i), me_why_plain);
                 if let Some((r, relative)) = self.rewards(s, me_why_plain) {
                     states[i].rewards = Some(r);
                     states[i].rewards_relative = relative;
@@ -1093,6 +1118,12 @@ impl<'a> Compiler<'a> {
                     self.err(Diagnostic::error(
                         "only a terminal state has a cause",
                         Some(c.span.clone()),
+                    ));
+                }
+                for (_, span) in &s.outcomes {
+                    self.err(Diagnostic::error(
+                        "only a terminal state has an outcome",
+                        Some(span.clone()),
                     ));
                 }
                 for r in &s.rewards {
@@ -1144,6 +1175,81 @@ impl<'a> Compiler<'a> {
         self.check_every_state_can_end(&states);
         let initial = initial_decl.map(|i| StateId(states[i].base));
         (states, instances, causes, initial)
+    }
+
+    /// A terminal state's outcome: its own `outcome` line; else that of the state of the same name in
+    /// an included file (a variant that redefines a shipped terminal state keeps its outcome); else
+    /// one derived from its winner (a winner: `win`; `winner none`: `draw`), with a warning.
+    fn outcome(&mut self, s: &ast::StateDecl, file: usize, me_why: &'static str) -> Option<COutcome> {
+        if let Some((_, span)) = s.outcomes.get(1) {
+            self.err(Diagnostic::error("`outcome` is given twice", Some(span.clone())));
+        }
+        let winner = s.winners.first().map(|(w, _)| w.is_some());
+        let (kind, span) = match s.outcomes.first() {
+            Some((k, span)) => (k.clone(), span.clone()),
+            None => match self.included_outcome(&s.name.name, file) {
+                Some(k) => (k, s.name.span.clone()),
+                None => {
+                    let (k, word) = match winner {
+                        Some(true) => (ast::OutcomeKind::Win, "win"),
+                        _ => (ast::OutcomeKind::Draw, "draw"),
+                    };
+                    if winner.is_some() {
+                        self.warnings.push(
+                            Diagnostic::warning(
+                                format!("terminal state `{}` declares no outcome; it counts as `outcome {word}`, from its winner", s.name.name),
+                                Some(s.name.span.clone()),
+                            )
+                            .with_note("say it: `outcome win`, `outcome draw`, `outcome foul` or `outcome timeout`"),
+                        );
+                    }
+                    (k, s.name.span.clone())
+                }
+            },
+        };
+        match (&kind, winner) {
+            (ast::OutcomeKind::Win, Some(false)) => {
+                self.err(
+                    Diagnostic::error("`outcome win` needs a winner, but this state says `winner none`", Some(span)).with_note("name the winner (`winner self`), or declare `outcome draw`, `outcome foul` or `outcome timeout`"),
+                );
+                return None;
+            }
+            (ast::OutcomeKind::Draw | ast::OutcomeKind::Timeout | ast::OutcomeKind::Foul(_), Some(true)) => {
+                self.err(
+                    Diagnostic::error("only `outcome win` has a winner; this state names one", Some(span)).with_note("write `winner none`, or declare `outcome win`"),
+                );
+                return None;
+            }
+            _ => {}
+        }
+        Some(match kind {
+            ast::OutcomeKind::Win => COutcome::Win,
+            ast::OutcomeKind::Draw => COutcome::Draw,
+            ast::OutcomeKind::Timeout => COutcome::Timeout,
+            ast::OutcomeKind::Foul(None) if s.per_fencer => COutcome::Foul(WhoC::One(ARef::Me)),
+            ast::OutcomeKind::Foul(None) => COutcome::Foul(WhoC::Both),
+            ast::OutcomeKind::Foul(Some(w)) => COutcome::Foul(self.who(&w, s.per_fencer, me_why)),
+        })
+    }
+
+    /// The outcome declared by the latest other file's state named `name`, if any.
+    fn included_outcome(&self, name: &str, file: usize) -> Option<ast::OutcomeKind> {
+        let mut found = None;
+        for &f in &self.loaded.order {
+            if f == file {
+                continue;
+            }
+            let Some(ast) = self.loaded.asts[f].as_ref() else { continue };
+            for item in &ast.items {
+                if let Item::State(st) = item
+                    && st.name.name == name
+                    && let Some((k, _)) = st.outcomes.first()
+                {
+                    found = Some(k.clone());
+                }
+            }
+        }
+        found
     }
 
     /// A reachable state from which no chain of transitions (on events, timers or `when`s, whichever

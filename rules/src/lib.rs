@@ -15,6 +15,7 @@ mod error;
 mod expr;
 pub mod limits;
 mod measure;
+mod outcome;
 mod params;
 mod parser;
 mod referee;
@@ -29,6 +30,7 @@ pub use compile::{FENCER_GEOMS, KNOWN_MODELS};
 pub use diagnostics::{Diagnostic, Diagnostics, Severity, SourceFile, Span};
 pub use error::RulesError;
 pub use measure::Measure;
+pub use outcome::{Ending, Fouler};
 pub use params::{ParamDecl, Params, parse_set};
 pub use referee::{Event, NonFinite, Referee, Verdict};
 pub use ruleset::{

@@ -106,6 +106,11 @@ fn describe(rule: Rule) -> Option<&'static str> {
         R::kw_not => "`not`",
         R::winner_decl | R::k_winner => "`winner`",
         R::cause_decl | R::k_cause => "`cause`",
+        R::outcome_decl | R::k_outcome => "`outcome`",
+        R::kw_win => "`win`",
+        R::kw_draw => "`draw`",
+        R::kw_timeout => "`timeout`",
+        R::foul_kind | R::kw_foul => "`foul`",
         R::reward_decl | R::k_reward => "`reward`",
         R::on_rule | R::k_on => "`on`",
         R::when_rule => "`when`",
@@ -179,6 +184,11 @@ fn parse_error(text: &str, file: usize, e: pest::error::Error<Rule>) -> Diagnost
                     names.push(d);
                 }
             }
+            // A literal `}` is no named rule, so pest leaves it out; where a state item may come, the
+            // block's closing brace may too.
+            if positives.iter().any(|r| matches!(r, Rule::on_rule | Rule::when_rule | Rule::winner_decl | Rule::k_winner | Rule::k_on)) {
+                names.push("`}`");
+            }
             match names.len() {
                 0 => format!("unexpected {found}"),
                 1 => format!("expected {}, found {found}", names[0]),
@@ -239,6 +249,7 @@ fn is_syntax(rule: Rule) -> bool {
             | R::k_state
             | R::k_winner
             | R::k_cause
+            | R::k_outcome
             | R::k_reward
             | R::k_on
             | R::k_by
@@ -478,6 +489,7 @@ impl Builder {
             per_fencer: false,
             winners: Vec::new(),
             causes: Vec::new(),
+            outcomes: Vec::new(),
             rewards: Vec::new(),
             rules: Vec::new(),
             span,
@@ -503,6 +515,16 @@ impl Builder {
                 Rule::cause_decl => decl
                     .causes
                     .push(self.ident(inner(p).next().expect("grammar: cause"))),
+                Rule::outcome_decl => {
+                    let k = inner(p).next().expect("grammar: outcome");
+                    let kind = match k.as_rule() {
+                        Rule::kw_win => OutcomeKind::Win,
+                        Rule::kw_draw => OutcomeKind::Draw,
+                        Rule::kw_timeout => OutcomeKind::Timeout,
+                        _ => OutcomeKind::Foul(inner(k).find(|x| x.as_rule() != Rule::kw_foul).map(|w| self.who(w))),
+                    };
+                    decl.outcomes.push((kind, pspan));
+                }
                 Rule::reward_decl => {
                     let mut shares = Vec::new();
                     for share in inner(p) {

@@ -18,10 +18,12 @@ use std::sync::Arc;
 
 use crate::agent::Agent;
 use crate::expr::{ARef, Cx};
+use crate::outcome::{Ending, Fouler};
 use crate::measure::Measure;
 use crate::params::{Params, steps_of};
 use crate::ruleset::{
-    CAction, CRule, CauseId, Compiled, Dur, EventId, EventKind, RuleSet, Src, StateId, WhoC,
+    CAction, COutcome, CRule, CauseId, Compiled, Dur, EventId, EventKind, RuleSet, Src, StateId,
+    WhoC,
 };
 use crate::timer::TimerState;
 
@@ -40,6 +42,8 @@ pub struct Verdict {
     pub winner: Option<Agent>,
     /// Why the current terminal state was reached.
     pub cause: Option<CauseId>,
+    /// How the match ended, as the current terminal state declares it (`None` while undecided).
+    pub ending: Option<Ending>,
     /// The step of the first decisive event.
     pub decided_step: Option<u32>,
     /// The episode's last step, once decided.
@@ -170,6 +174,7 @@ impl Referee {
                 done: false,
                 winner: None,
                 cause: None,
+                ending: None,
                 decided_step: None,
                 end_step: None,
                 match_reward: [0.0; 2],
@@ -323,6 +328,12 @@ impl Referee {
             self.prev_step = Some(now);
         }
 
+        // After a pose reset the bodies jump: `prev` starts afresh, as after a reset, so that a
+        // difference such as `prev(d) - d` is 0 on the next step rather than the jump.
+        if self.on_guard {
+            self.prev_step = None;
+        }
+
         // 5. The end.
         if self.end_step.is_some_and(|end| now >= end) {
             self.done = true;
@@ -343,6 +354,11 @@ impl Referee {
     /// engine turns it into an error (see `NonFinite`).
     pub fn non_finite(&self) -> Option<&NonFinite> {
         self.non_finite.as_ref()
+    }
+
+    /// The fencer last recorded by a `record` action, if any.
+    pub fn recorded(&self) -> Option<Agent> {
+        self.recorded
     }
 
     /// The verdict of the last step (or of the reset).
@@ -553,6 +569,13 @@ impl Referee {
         } else {
             (None, None)
         };
+        let ending = decl.outcome.filter(|_| decl.terminal).map(|o| match o {
+            COutcome::Win => winner.map_or(Ending::Draw, Ending::Win),
+            COutcome::Draw => Ending::Draw,
+            COutcome::Timeout => Ending::Timeout,
+            COutcome::Foul(WhoC::Both) => Ending::Foul(Fouler::Both),
+            COutcome::Foul(WhoC::One(a)) => Ending::Foul(Fouler::One(a.resolve(inst.owner))),
+        });
         Verdict {
             step: self.step,
             state: self.state,
@@ -560,6 +583,7 @@ impl Referee {
             done: self.done,
             winner,
             cause,
+            ending,
             decided_step: self.decided_step,
             end_step: self.end_step,
             match_reward: self.match_reward,

@@ -180,12 +180,23 @@ pub(crate) struct CState {
     pub base: u16,
     pub winner: Option<ARef>,
     pub cause: Option<CauseId>,
+    /// The declared (or inherited, or derived) outcome of a terminal state.
+    pub outcome: Option<COutcome>,
     /// Match reward of each fencer (evaluated when paid, on the last step).
     pub rewards: Option<[Node; 2]>,
     /// Whether `rewards` are [self, opponent] (written with `self`/`opponent`) rather than by agent index.
     pub rewards_relative: bool,
     pub rules: Vec<CRule>,
     pub span: Span,
+}
+
+/// A terminal state's outcome, compiled (`self` resolved per instance when the verdict is made).
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub(crate) enum COutcome {
+    Win,
+    Draw,
+    Timeout,
+    Foul(WhoC),
 }
 
 /// One state instance.

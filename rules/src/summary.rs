@@ -104,11 +104,14 @@ pub fn summary(rules: &RuleSet) -> String {
         .collect();
     let _ = writeln!(s, "\npriority on one step: {}", order.join(" > "));
 
-    let _ = writeln!(
-        s,
-        "\nstates ({}):",
-        c.states.iter().filter(|st| st.reachable).count()
-    );
+    // The count is of the lines listed below; unused states of an included file say so.
+    let used = c.states.iter().filter(|st| st.reachable).count();
+    let unused = c.states.len() - used;
+    if unused == 0 {
+        let _ = writeln!(s, "\nstates ({used}):");
+    } else {
+        let _ = writeln!(s, "\nstates ({}: {used} used, {unused} unused):", c.states.len());
+    }
     let initial = &c.instances[usize::from(c.initial.0)];
     for (i, st) in c.states.iter().enumerate() {
         let name = if st.per_fencer {
@@ -131,6 +134,22 @@ pub fn summary(rules: &RuleSet) -> String {
             tags.push(format!("winner {w}"));
             if let Some(cause) = st.cause {
                 tags.push(format!("cause {}", c.causes[usize::from(cause.0)]));
+            }
+            if let Some(o) = st.outcome {
+                tags.push(match o {
+                    crate::ruleset::COutcome::Win => "outcome win".to_string(),
+                    crate::ruleset::COutcome::Draw => "outcome draw".to_string(),
+                    crate::ruleset::COutcome::Timeout => "outcome timeout".to_string(),
+                    crate::ruleset::COutcome::Foul(crate::ruleset::WhoC::Both) => "outcome foul by both".to_string(),
+                    crate::ruleset::COutcome::Foul(crate::ruleset::WhoC::One(a)) => format!(
+                        "outcome foul by {}",
+                        match a {
+                            crate::expr::ARef::Me => "self",
+                            crate::expr::ARef::Other => "opponent",
+                            crate::expr::ARef::Fixed(f) => c.agents[f.index()].as_str(),
+                        }
+                    ),
+                });
             }
         }
         if !st.reachable {

@@ -51,7 +51,8 @@ fn run_prints_the_outcome_as_json() {
     assert_eq!(
         v,
         serde_json::json!({"state": "hit(left)", "winner": "left", "cause": "touch", "decided_step": 10,
-            "end_step": 40, "rewards": {"left": 10.0, "right": -10.0}, "ignored": []})
+            "end_step": 40, "rewards": {"left": 10.0, "right": -10.0}, "ignored": [],
+            "score": {"left": 1, "right": 0}, "recorded": null, "outcome": "win"})
     );
     let keys: Vec<&str> = {
         let out = cli::run(&sport_path("foil"), &tmp.file("e.json", "[]"), &[], true).stdout;
@@ -63,6 +64,9 @@ fn run_prints_the_outcome_as_json() {
             "\"end_step\"",
             "\"rewards\"",
             "\"ignored\"",
+            "\"score\"",
+            "\"recorded\"",
+            "\"outcome\"",
         ];
         let pos: Vec<usize> = order.iter().map(|k| out.find(k).unwrap()).collect();
         assert!(
@@ -71,7 +75,7 @@ fn run_prints_the_outcome_as_json() {
         );
         order.to_vec()
     };
-    assert_eq!(keys.len(), 7);
+    assert_eq!(keys.len(), 10);
 }
 
 #[test]

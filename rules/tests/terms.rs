@@ -244,3 +244,27 @@ fn a_non_finite_term_or_condition_is_reported_with_its_name_and_step() {
     r.step(&[], Some(&m));
     assert!(r.non_finite().is_none());
 }
+
+/// After `on_guard` (a pose reset), `prev(X)` is X's current value, as after a reset: a potential
+/// difference is 0 on the step after the reset, not the jump of the bodies.
+#[test]
+fn prev_starts_afresh_after_a_pose_reset() {
+    let text = "agents left, right\nmodel foil\n\
+        event reset_now = when step == 2\npriority reset_now\n\
+        initial state idle { on reset_now do on_guard  when step > 100 -> end }\n\
+        terminal state end { winner none cause c outcome draw reward both 0 }\n\
+        param w = 1\nbonus moved weight w = x(self.sword_tip) - prev(x(self.sword_tip))\n";
+    let rules = RuleSet::from_str(text, "prev.rules").unwrap_or_else(|d| panic!("{d}"));
+    let mut m = FixedMeasure::new(&rules);
+    let mut r = Referee::new(&rules, &rules.default_params());
+    let mut moved = Vec::new();
+    for x in [0.0, 1.0, 0.25, 0.5] {
+        m.set(&rules, Agent::Left, "sword_tip", [x, 0.0, 0.0]);
+        let v = r.step(&[], Some(&m));
+        assert_eq!(v.on_guard, v.step == 2);
+        moved.push(r.term_values(Agent::Left)[0]);
+    }
+    // Step 1: no previous step (0); step 2: 1 - 0; step 3, after the reset at step 2: 0, not 0.25 - 1;
+    // step 4: 0.5 - 0.25.
+    assert_eq!(moved, [0.0, 1.0, 0.0, 0.25]);
+}

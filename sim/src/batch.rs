@@ -57,6 +57,9 @@ pub struct EnvInfo {
     pub episode_return: [f64; 2],
     /// Which episode of this env the step belongs to.
     pub episode: u64,
+    /// How the match ended, once decided: `Category::code` from the left fencer's view (names in
+    /// `Category::ALL`; `Category::side_name` gives a fencer's view), or -1 while undecided.
+    pub outcome: i32,
 }
 
 /// Buffers a batch step writes into: `n` envs, two fencers each.
@@ -400,6 +403,11 @@ impl Env {
             score: v.score,
             episode_return: self.episode_return,
             episode: self.m.episode(),
+            outcome: if outcome.terminated() {
+                crate::tally::classify(&outcome).code()
+            } else {
+                v.ending.map_or(-1, |e| crate::tally::Category::of_ending(Some(e)).code())
+            },
         };
         if done || cut {
             self.write_obs(final_obs);

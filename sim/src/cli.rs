@@ -123,7 +123,7 @@ fn run_simulation(a: &SimulateArgs) -> Result<(String, String), String> {
             if terminated[i] == 0 {
                 continue;
             }
-            let category = classify(&rules, m.outcome());
+            let category = classify(m.outcome());
             results[k as usize] = Some((category, m.step_count(), m.state_hash()));
             if let (Some(dir), Some(r)) = (&a.record, recorders[i].take()) {
                 r.finish().save(&dir.join(format!("match_{k:06}.replay"))).map_err(|e| e.to_string())?;
@@ -210,7 +210,14 @@ pub fn verify_file(path: &Path, rules_override: Option<&Path>) -> Result<(Verifi
 pub fn match_for(replay: &Replay, rules_override: Option<&Path>, path: &Path) -> Result<Match, String> {
     let h = &replay.header;
     let rules_path = rules_override.map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from(&h.rules_path));
-    let rules = RuleSet::from_file(&rules_path).map_err(|d| format!("the replay's rules {}: {d}", rules_path.display()))?;
+    // A shipped sport edited since the recording: re-simulate with the earlier version piste ships.
+    let rules = match RuleSet::from_file(&rules_path) {
+        Ok(r) if replay::hex(&r.source_hash()) == h.rules_hash => r,
+        first => match replay::earlier_version(&rules_path, &h.rules_hash) {
+            Some(r) => r,
+            None => first.map_err(|d| format!("the replay's rules {}: {d}", rules_path.display()))?,
+        },
+    };
     let hash = replay::hex(&rules.source_hash());
     if hash != h.rules_hash {
         return Err(format!(

@@ -304,3 +304,18 @@ pub fn play(replay: &Replay, m: &mut Match, mut frame: impl FnMut(&Match)) -> Re
     }
     Ok(Verification::Identical { steps: replay.controls.len() })
 }
+
+/// The earlier version of a shipped sport a replay was recorded with, if piste still ships it: a
+/// sport's folder keeps each earlier version of its files under `history/<version>/`, and the one
+/// whose hash is `hash` (the replay's `rules_hash`) is the one. `path` is the rule file the replay
+/// names (or a file of the same name in the sport's folder); `None` when no version matches, so the
+/// caller's own hash check reports the mismatch.
+pub fn earlier_version(path: &std::path::Path, hash: &str) -> Option<piste_rules::RuleSet> {
+    let name = path.file_name()?;
+    let history = path.parent()?.join("history");
+    let mut dirs: Vec<_> = std::fs::read_dir(&history).ok()?.filter_map(|e| e.ok().map(|e| e.path())).collect();
+    dirs.sort();
+    dirs.into_iter().map(|d| d.join(name)).filter(|p| p.is_file()).find_map(|p| {
+        piste_rules::RuleSet::from_file(&p).ok().filter(|r| hex(&r.source_hash()) == hash)
+    })
+}

@@ -4,12 +4,12 @@
 //!
 //! The lights follow the referee, never the rewards, and hold the way a real box holds them: a touch
 //! light comes on at the step its fencer's score goes up, a foul light when the referee enters a
-//! foul state (a cause named like `foul`, owned by that fencer, or by both when it is owned by
-//! neither: the rule `piste eval` counts fouls by). A light stays on while the match is decided and
+//! terminal state whose declared outcome is a foul by that fencer (or by both): the outcome `piste
+//! eval` counts fouls by. A light stays on while the match is decided and
 //! for [`HOLD_STEPS`] after it came on otherwise, so that a bout's touch, scored and put back on guard
 //! within one step, is still seen.
 
-use piste_rules::Agent;
+use piste_rules::{Agent, Ending, Fouler};
 
 use crate::arena::FRAME_SKIP;
 use crate::r#match::Match;
@@ -68,11 +68,11 @@ impl Scoreboard {
         }
         self.last_score = v.score;
         let cause = v.cause.map(|c| rules.cause_name(c).to_string());
-        if v.decided && cause.as_deref().is_some_and(|c| c.contains("foul")) {
-            let owners: &[Agent] = match rules.state_owner(v.state) {
-                Some(Agent::Left) => &[Agent::Left],
-                Some(Agent::Right) => &[Agent::Right],
-                None => &Agent::BOTH,
+        if let (true, Some(Ending::Foul(by))) = (v.decided, v.ending) {
+            let owners: &[Agent] = match by {
+                Fouler::One(Agent::Left) => &[Agent::Left],
+                Fouler::One(Agent::Right) => &[Agent::Right],
+                Fouler::Both => &Agent::BOTH,
             };
             for a in owners {
                 self.foul_at[a.index()].get_or_insert(step);

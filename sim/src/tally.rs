@@ -1,7 +1,7 @@
 //! Outcomes counted from the left fencer's view: the table `piste simulate` prints (and, later,
 //! evaluations). Outcomes are classified from the referee's verdict, never from reward signs.
 
-use piste_rules::{Agent, RuleSet};
+use piste_rules::{Agent, Ending, Fouler};
 
 use crate::r#match::Outcome;
 
@@ -45,33 +45,63 @@ impl Category {
     }
 }
 
-/// The category of a finished episode. A winner decides it; with none, the cause does: a cause
-/// named like `foul` is a foul by the fencer the terminal state belongs to (by both when it belongs
-/// to neither), `timeout` is a timeout, anything else is a draw.
-pub fn classify(rules: &RuleSet, o: &Outcome) -> Category {
+/// The category of a finished episode, from the ending its terminal state declares (see
+/// `piste_rules::Ending`), seen from the left fencer. The engine's step cap counts as a timeout, a
+/// physics divergence as `physics_fault`.
+pub fn classify(o: &Outcome) -> Category {
     if o.truncated() {
         return Category::Timeout;
     }
     if o.fault.is_some() {
         return Category::Fault;
     }
-    let v = &o.verdict;
-    match v.winner {
-        Some(Agent::Left) => return Category::Win,
-        Some(Agent::Right) => return Category::Lose,
-        None => {}
-    }
-    let cause = v.cause.map(|c| rules.cause_name(c)).unwrap_or("");
-    if cause.contains("timeout") || cause.contains("time_limit") {
-        Category::Timeout
-    } else if cause.contains("foul") {
-        match rules.state_owner(v.state) {
-            Some(Agent::Left) => Category::FoulByLeft,
-            Some(Agent::Right) => Category::FoulByRight,
-            None => Category::FoulByBoth,
+    Category::of_ending(o.verdict.ending)
+}
+
+impl Category {
+    /// An ending seen from the left fencer (an undecided match, `None`, counts as a timeout).
+    pub fn of_ending(e: Option<Ending>) -> Category {
+        match e {
+            Some(Ending::Win(Agent::Left)) => Category::Win,
+            Some(Ending::Win(Agent::Right)) => Category::Lose,
+            Some(Ending::Draw) => Category::Draw,
+            Some(Ending::Foul(Fouler::One(Agent::Left))) => Category::FoulByLeft,
+            Some(Ending::Foul(Fouler::One(Agent::Right))) => Category::FoulByRight,
+            Some(Ending::Foul(Fouler::Both)) => Category::FoulByBoth,
+            Some(Ending::Timeout) | None => Category::Timeout,
         }
-    } else {
-        Category::Draw
+    }
+
+    /// The names of `ALL` from one fencer's view rather than the left's: what Python's `info["outcome"]`
+    /// holds (a foul by that fencer is `foul_by_self`).
+    pub const SIDE_NAMES: [&'static str; 8] =
+        ["win", "lose", "draw", "foul_by_self", "foul_by_opponent", "foul_by_both", "timeout", "physics_fault"];
+
+    /// The category with the fencers swapped: the right fencer's view of a left-view category.
+    pub fn swapped(self) -> Category {
+        match self {
+            Category::Win => Category::Lose,
+            Category::Lose => Category::Win,
+            Category::FoulByLeft => Category::FoulByRight,
+            Category::FoulByRight => Category::FoulByLeft,
+            c => c,
+        }
+    }
+
+    /// The category of an `EnvInfo::outcome` code (`None` for -1, undecided).
+    pub fn from_code(code: i32) -> Option<Category> {
+        usize::try_from(code).ok().and_then(|i| Category::ALL.get(i).copied())
+    }
+
+    /// This (left-view) category's name from `side`'s view, one of `SIDE_NAMES`.
+    pub fn side_name(self, side: Agent) -> &'static str {
+        let c = if side == Agent::Left { self } else { self.swapped() };
+        Category::SIDE_NAMES[c.code() as usize]
+    }
+
+    /// This category's index in `ALL`: the code `EnvInfo::outcome` carries to Python.
+    pub fn code(self) -> i32 {
+        Category::ALL.iter().position(|x| *x == self).expect("listed") as i32
     }
 }
 

@@ -1,10 +1,10 @@
 """Episode outcomes from a fencer's view, and the rolling-window probabilities of `metrics.csv`.
 
-Outcomes are classified from the referee's verdict in each finished episode's info (`winner`,
-`cause`, `state`), never from reward signs, as `sim/src/tally.rs` does: a winner decides it; with
-none, a cause naming a timeout is a timeout, a cause naming a foul is a foul by the fencer who owns
-the terminal state (`foul(left)`) or by both (`double_foul`), any other cause is a draw. An episode
-cut short by a step limit from outside the rules (no verdict) counts as a timeout.
+Outcomes come from the engine's one classifier: each terminal state of a rule file declares its
+outcome (`outcome win`, `outcome draw`, `outcome foul`, `outcome timeout`; see docs/rules.md), and
+every finished episode's info carries it as `info["outcome"]`, from that fencer's view (one of
+`piste._native.SIDE_OUTCOMES`). Nothing here reads reward signs or cause names. An episode cut short
+by a step limit from outside the rules (no verdict) counts as a timeout.
 """
 
 from __future__ import annotations
@@ -16,31 +16,23 @@ from collections import deque
 from collections.abc import Iterable, Mapping
 from typing import Any
 
-#: Outcome names from the learner's (or player A's) view, in table order.
-OUTCOMES = ("win", "lose", "draw", "foul_by_learner", "foul_by_opponent", "foul_by_both", "timeout")
-FAULT = "physics_fault"
+from piste import _native
+
+#: Outcome names from the learner's (or player A's) view, in table order: the engine's
+#: `SIDE_OUTCOMES` with `foul_by_self` named for the learner, as `metrics.csv`'s columns are.
+OUTCOMES = tuple("foul_by_learner" if o == "foul_by_self" else o for o in _native.SIDE_OUTCOMES[:-1])
+FAULT = _native.SIDE_OUTCOMES[-1]
 COLUMNS = ("step", "stage", "stage_step", "episodes", *OUTCOMES, "mean_length", "mean_return")
+_BY_ENGINE_NAME = dict(zip(_native.SIDE_OUTCOMES, (*OUTCOMES, FAULT)))
 
 
 def classify(info: Mapping[str, Any], side: str) -> str:
-    """The outcome of a finished episode from `side`'s view ("left" or "right")."""
-    winner = info.get("winner")
-    if winner is not None:
-        return "win" if winner == side else "lose"
-    cause = info.get("cause") or ""
-    if cause == "physics_divergence":
-        return FAULT
-    if not cause or "timeout" in cause or "time_limit" in cause:
+    """The outcome of a finished episode from the view of the fencer whose info this is (`side`, "left"
+    or "right", is that fencer: the engine already gave the info from its view)."""
+    outcome = info.get("outcome")
+    if outcome is None:
         return "timeout"
-    if "foul" in cause:
-        state = info.get("state") or ""
-        owner = state[state.find("(") + 1:state.rfind(")")] if "(" in state else ""
-        if owner == side:
-            return "foul_by_learner"
-        if owner in ("left", "right"):
-            return "foul_by_opponent"
-        return "foul_by_both"
-    return "draw"
+    return _BY_ENGINE_NAME[outcome]
 
 
 class Window:
