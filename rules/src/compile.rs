@@ -217,6 +217,10 @@ impl<'a> Compiler<'a> {
         let mut singles: HashMap<&'static str, (usize, &'a Item)> = HashMap::new();
         let mut singles_order: Vec<&'static str> = Vec::new();
         let mut initial_seen: HashMap<usize, Span> = HashMap::new();
+        // Overrides between two files neither of which includes the other (two sibling includes):
+        // (index in `keyed`, namespace, name, the file overridden, the file that won).
+        let mut sibling_clashes: Vec<(usize, &'static str, String, usize, usize)> = Vec::new();
+        let mut single_clashes: Vec<(&'static str, Span, usize, usize)> = Vec::new();
         for &file in &self.loaded.order {
             let Some(ast) = self.loaded.asts[file].as_ref() else {
                 continue;
@@ -240,7 +244,13 @@ impl<'a> Compiler<'a> {
                     }
                     seen_here.insert(k.clone(), id.span.clone());
                     match pos.get(&k) {
-                        Some(&i) => keyed[i] = (file, item),
+                        Some(&i) => {
+                            let (before, _) = keyed[i];
+                            if !self.loaded.reaches(file, before) {
+                                sibling_clashes.push((i, ns, id.name.clone(), before, file));
+                            }
+                            keyed[i] = (file, item);
+                        }
                         None => {
                             pos.insert(k, keyed.len());
                             keyed.push((file, item));
@@ -281,11 +291,46 @@ impl<'a> Compiler<'a> {
                     );
                     continue;
                 }
-                singles_here.insert(single, span);
+                singles_here.insert(single, span.clone());
                 if !singles.contains_key(single) {
                     singles_order.push(single);
                 }
+                if let Some(&(before, _)) = singles.get(single)
+                    && !self.loaded.reaches(file, before)
+                {
+                    single_clashes.push((single, span, before, file));
+                }
                 singles.insert(single, (file, item));
+            }
+        }
+        // Two included files that define one name, settled by neither the including file nor an
+        // include between them: the later include wins, which is rarely what was meant.
+        let root = self.root_file();
+        for (i, ns, name, lost, won) in sibling_clashes {
+            let (last, item) = keyed[i];
+            if last == root || last != won {
+                continue;
+            }
+            let span = item.key().map(|(_, id)| id.span.clone());
+            let file_name = |f: usize| self.loaded.sources.get(f).map(|s| s.name.clone()).unwrap_or_default();
+            self.warnings.push(
+                Diagnostic::warning(
+                    format!("{ns} `{name}` is defined by two included files, and the later one's counts"),
+                    span,
+                )
+                .with_label(format!("this one, from {}", file_name(won)))
+                .with_note(format!("{} defines it too; neither file includes the other", file_name(lost)))
+                .with_note(format!("declare `{name}` in the including file to settle it")),
+            );
+        }
+        for (single, span, lost, won) in single_clashes {
+            if singles.get(single).is_some_and(|(last, _)| *last == won && won != root) {
+                let file_name = |f: usize| self.loaded.sources.get(f).map(|s| s.name.clone()).unwrap_or_default();
+                self.warnings.push(
+                    Diagnostic::warning(format!("`{single}` is given by two included files, and the later one's counts"), Some(span))
+                        .with_note(format!("{} gives it too; neither file includes the other", file_name(lost)))
+                        .with_note(format!("give `{single}` in the including file to settle it")),
+                );
             }
         }
         // A later file's `initial` replaces an included one: keep only the initial flag of the last

@@ -25,6 +25,8 @@ pub struct Loaded {
     total_bytes: usize,
     /// Canonical paths of the files loaded, by index (for de-duplication and cycles).
     keys: Vec<Option<PathBuf>>,
+    /// The files each file includes directly, by index.
+    pub includes: Vec<Vec<usize>>,
 }
 
 /// Where the root text comes from.
@@ -145,6 +147,10 @@ impl Loaded {
         let parsed = parse_file(&text, index);
         self.sources.push(SourceFile { name, text });
         self.keys.push(key);
+        self.includes.push(Vec::new());
+        if let Some(&parent) = stack.last() {
+            self.includes[parent].push(index);
+        }
         let ast = match parsed {
             Ok(ast) => ast,
             Err(d) => {
@@ -198,6 +204,9 @@ impl Loaded {
                 );
             }
             // Already loaded (a diamond): its declarations count once, where they were first loaded.
+            if let Some(&parent) = stack.last() {
+                self.includes[parent].push(pos);
+            }
             return;
         }
         if self.sources.len() >= MAX_FILES {
@@ -231,6 +240,24 @@ impl Loaded {
                     .with_note(format!("looked for {}", path.display())),
             ),
         }
+    }
+
+    /// Whether file `a` includes file `b`, directly or through other files.
+    pub fn reaches(&self, a: usize, b: usize) -> bool {
+        let mut seen = vec![false; self.includes.len()];
+        let mut stack = vec![a];
+        while let Some(f) = stack.pop() {
+            for &g in self.includes.get(f).into_iter().flatten() {
+                if g == b {
+                    return true;
+                }
+                if !seen[g] {
+                    seen[g] = true;
+                    stack.push(g);
+                }
+            }
+        }
+        false
     }
 
     /// SHA-256 over every loaded file in load order, each as its byte length (u64, little endian)
