@@ -79,7 +79,7 @@ struct Strings {
 impl Strings {
     fn new(py: Python<'_>, rules: &RuleSet) -> Strings {
         let s = |v: &str| PyString::new(py, v).unbind();
-        let keys = ["state", "winner", "cause", "decided_step", "end_step", "score", "opponent", "episode", "r", "l"];
+        let keys = ["state", "winner", "cause", "decided_step", "end_step", "score", "opponent", "episode", "r", "l", "outcome"];
         let [a, b] = rules.agent_names();
         Strings {
             keys: keys.iter().map(|k| s(k)).collect(),
@@ -105,6 +105,7 @@ impl Strings {
     fn cause<'py>(&mut self, py: Python<'py>, rules: &RuleSet, cause: i32) -> Option<Bound<'py, PyString>> {
         match cause {
             -2 => Some(PyString::intern(py, "physics_divergence")),
+            -3 => Some(PyString::intern(py, "step_cap")),
             c if c >= 0 => Some(Self::cached(py, &mut self.causes, c as usize, || rules.cause_name(piste_rules::CauseId(c as u16)).to_string())),
             _ => None,
         }
@@ -345,6 +346,7 @@ impl Engine {
             d.set_item(&k[0], strings.state(py, &self.rules, i.state))?;
             d.set_item(&k[1], if i.winner < 0 { None } else { Some(strings.agents[i.winner as usize].bind(py)) })?;
             d.set_item(&k[2], strings.cause(py, &self.rules, i.cause))?;
+            d.set_item(&k[10], piste_sim::tally::Category::from_code(i.outcome).map(|c| PyString::intern(py, c.side_name(me))))?;
             d.set_item(&k[3], (i.decided_step >= 0).then_some(i.decided_step))?;
             d.set_item(&k[4], (i.end_step >= 0).then_some(i.end_step))?;
             d.set_item(&k[5], (i.score[0], i.score[1]))?;

@@ -145,6 +145,8 @@ struct Compiler<'a> {
     nodes: usize,
     node_budget_reported: bool,
     me_used: bool,
+    /// A rule named a state that does not exist (reported), so the state graph is incomplete.
+    unknown_target: bool,
 }
 
 /// A declaration that counts after overrides: which file and where in the merged order.
@@ -176,6 +178,7 @@ impl<'a> Compiler<'a> {
             nodes: 0,
             node_budget_reported: false,
             me_used: false,
+            unknown_target: false,
         }
     }
 
@@ -214,6 +217,10 @@ impl<'a> Compiler<'a> {
         let mut singles: HashMap<&'static str, (usize, &'a Item)> = HashMap::new();
         let mut singles_order: Vec<&'static str> = Vec::new();
         let mut initial_seen: HashMap<usize, Span> = HashMap::new();
+        // Overrides between two files neither of which includes the other (two sibling includes):
+        // (index in `keyed`, namespace, name, the file overridden, the file that won).
+        let mut sibling_clashes: Vec<(usize, &'static str, String, usize, usize)> = Vec::new();
+        let mut single_clashes: Vec<(&'static str, Span, usize, usize)> = Vec::new();
         for &file in &self.loaded.order {
             let Some(ast) = self.loaded.asts[file].as_ref() else {
                 continue;
@@ -237,7 +244,13 @@ impl<'a> Compiler<'a> {
                     }
                     seen_here.insert(k.clone(), id.span.clone());
                     match pos.get(&k) {
-                        Some(&i) => keyed[i] = (file, item),
+                        Some(&i) => {
+                            let (before, _) = keyed[i];
+                            if !self.loaded.reaches(file, before) {
+                                sibling_clashes.push((i, ns, id.name.clone(), before, file));
+                            }
+                            keyed[i] = (file, item);
+                        }
                         None => {
                             pos.insert(k, keyed.len());
                             keyed.push((file, item));
@@ -278,11 +291,46 @@ impl<'a> Compiler<'a> {
                     );
                     continue;
                 }
-                singles_here.insert(single, span);
+                singles_here.insert(single, span.clone());
                 if !singles.contains_key(single) {
                     singles_order.push(single);
                 }
+                if let Some(&(before, _)) = singles.get(single)
+                    && !self.loaded.reaches(file, before)
+                {
+                    single_clashes.push((single, span, before, file));
+                }
                 singles.insert(single, (file, item));
+            }
+        }
+        // Two included files that define one name, settled by neither the including file nor an
+        // include between them: the later include wins, which is rarely what was meant.
+        let root = self.root_file();
+        for (i, ns, name, lost, won) in sibling_clashes {
+            let (last, item) = keyed[i];
+            if last == root || last != won {
+                continue;
+            }
+            let span = item.key().map(|(_, id)| id.span.clone());
+            let file_name = |f: usize| self.loaded.sources.get(f).map(|s| s.name.clone()).unwrap_or_default();
+            self.warnings.push(
+                Diagnostic::warning(
+                    format!("{ns} `{name}` is defined by two included files, and the later one's counts"),
+                    span,
+                )
+                .with_label(format!("this one, from {}", file_name(won)))
+                .with_note(format!("{} defines it too; neither file includes the other", file_name(lost)))
+                .with_note(format!("declare `{name}` in the including file to settle it")),
+            );
+        }
+        for (single, span, lost, won) in single_clashes {
+            if singles.get(single).is_some_and(|(last, _)| *last == won && won != root) {
+                let file_name = |f: usize| self.loaded.sources.get(f).map(|s| s.name.clone()).unwrap_or_default();
+                self.warnings.push(
+                    Diagnostic::warning(format!("`{single}` is given by two included files, and the later one's counts"), Some(span))
+                        .with_note(format!("{} gives it too; neither file includes the other", file_name(lost)))
+                        .with_note(format!("give `{single}` in the including file to settle it")),
+                );
             }
         }
         // A later file's `initial` replaces an included one: keep only the initial flag of the last
@@ -925,6 +973,27 @@ impl<'a> Compiler<'a> {
             .filter(|(n, _)| !seen.contains(n))
             .map(|(n, _)| format!("`{n}`"))
             .collect();
+        // An event a file adds to an included sport whose `priority` it does not restate: the mistake
+        // is in that file, so point at the event's declaration, with a note at the included line.
+        let mut elsewhere = Vec::new();
+        for e in events.iter().filter(|e| e.parent.is_none() && !seen.contains(&e.name)) {
+            if let Some(at) = &e.span
+                && at.file != span.file
+            {
+                elsewhere.push((e.name.clone(), at.clone()));
+            }
+        }
+        for (name, at) in &elsewhere {
+            let note = format!("the `priority` in effect is at {}", self.where_(span));
+            self.err(
+                Diagnostic::error(format!("event `{name}` has no place in `priority`"), Some(at.clone()))
+                    .with_label("declared here")
+                    .with_note(note)
+                    .with_note(format!("restate it in this file with `{name}` in it, e.g. `priority {} > {name}`", names.iter().map(|n| n.name.as_str()).collect::<Vec<_>>().join(" > "))),
+            );
+        }
+        let missing: Vec<String> =
+            missing.into_iter().filter(|m| !elsewhere.iter().any(|(n, _)| format!("`{n}`") == *m)).collect();
         if !missing.is_empty() {
             self.err(
                 Diagnostic::error(
@@ -1024,6 +1093,7 @@ impl<'a> Compiler<'a> {
                 base,
                 winner: None,
                 cause,
+                outcome: None,
                 rewards: None,
                 rewards_relative: false,
                 rules: Vec::new(),
@@ -1038,6 +1108,8 @@ impl<'a> Compiler<'a> {
         }
 
         // Outcomes, rewards and rules of each block.
+        let files: Vec<usize> = decls.iter().map(|(f, _)| *f).collect();
+        let f_of = |i: usize| &files[i];
         for (i, (_, s)) in decls.iter().enumerate() {
             let me_why_plain =
                 "this state is not a per-fencer state; write it `state NAME(self)` to make it one";
@@ -1075,6 +1147,7 @@ impl<'a> Compiler<'a> {
                         Some(s.causes[1].span.clone()),
                     )),
                 }
+                states[i].outcome = self.outcome(s, *f_of(i), me_why_plain);
                 if let Some((r, relative)) = self.rewards(s, me_why_plain) {
                     states[i].rewards = Some(r);
                     states[i].rewards_relative = relative;
@@ -1090,6 +1163,12 @@ impl<'a> Compiler<'a> {
                     self.err(Diagnostic::error(
                         "only a terminal state has a cause",
                         Some(c.span.clone()),
+                    ));
+                }
+                for (_, span) in &s.outcomes {
+                    self.err(Diagnostic::error(
+                        "only a terminal state has an outcome",
+                        Some(span.clone()),
                     ));
                 }
                 for r in &s.rewards {
@@ -1138,8 +1217,120 @@ impl<'a> Compiler<'a> {
                 }
             }
         }
+        self.check_every_state_can_end(&states);
         let initial = initial_decl.map(|i| StateId(states[i].base));
         (states, instances, causes, initial)
+    }
+
+    /// A terminal state's outcome: its own `outcome` line; else that of the state of the same name in
+    /// an included file (a variant that redefines a shipped terminal state keeps its outcome); else
+    /// one derived from its winner (a winner: `win`; `winner none`: `draw`), with a warning.
+    fn outcome(&mut self, s: &ast::StateDecl, file: usize, me_why: &'static str) -> Option<COutcome> {
+        if let Some((_, span)) = s.outcomes.get(1) {
+            self.err(Diagnostic::error("`outcome` is given twice", Some(span.clone())));
+        }
+        let winner = s.winners.first().map(|(w, _)| w.is_some());
+        let (kind, span) = match s.outcomes.first() {
+            Some((k, span)) => (k.clone(), span.clone()),
+            None => match self.included_outcome(&s.name.name, file) {
+                Some(k) => (k, s.name.span.clone()),
+                None => {
+                    let (k, word) = match winner {
+                        Some(true) => (ast::OutcomeKind::Win, "win"),
+                        _ => (ast::OutcomeKind::Draw, "draw"),
+                    };
+                    if winner.is_some() {
+                        self.warnings.push(
+                            Diagnostic::warning(
+                                format!("terminal state `{}` declares no outcome; it counts as `outcome {word}`, from its winner", s.name.name),
+                                Some(s.name.span.clone()),
+                            )
+                            .with_note("say it: `outcome win`, `outcome draw`, `outcome foul` or `outcome timeout`"),
+                        );
+                    }
+                    (k, s.name.span.clone())
+                }
+            },
+        };
+        match (&kind, winner) {
+            (ast::OutcomeKind::Win, Some(false)) => {
+                self.err(
+                    Diagnostic::error("`outcome win` needs a winner, but this state says `winner none`", Some(span)).with_note("name the winner (`winner self`), or declare `outcome draw`, `outcome foul` or `outcome timeout`"),
+                );
+                return None;
+            }
+            (ast::OutcomeKind::Draw | ast::OutcomeKind::Timeout | ast::OutcomeKind::Foul(_), Some(true)) => {
+                self.err(
+                    Diagnostic::error("only `outcome win` has a winner; this state names one", Some(span)).with_note("write `winner none`, or declare `outcome win`"),
+                );
+                return None;
+            }
+            _ => {}
+        }
+        Some(match kind {
+            ast::OutcomeKind::Win => COutcome::Win,
+            ast::OutcomeKind::Draw => COutcome::Draw,
+            ast::OutcomeKind::Timeout => COutcome::Timeout,
+            ast::OutcomeKind::Foul(None) if s.per_fencer => COutcome::Foul(WhoC::One(ARef::Me)),
+            ast::OutcomeKind::Foul(None) => COutcome::Foul(WhoC::Both),
+            ast::OutcomeKind::Foul(Some(w)) => COutcome::Foul(self.who(&w, s.per_fencer, me_why)),
+        })
+    }
+
+    /// The outcome declared by the latest other file's state named `name`, if any.
+    fn included_outcome(&self, name: &str, file: usize) -> Option<ast::OutcomeKind> {
+        let mut found = None;
+        for &f in &self.loaded.order {
+            if f == file {
+                continue;
+            }
+            let Some(ast) = self.loaded.asts[f].as_ref() else { continue };
+            for item in &ast.items {
+                if let Item::State(st) = item
+                    && st.name.name == name
+                    && let Some((k, _)) = st.outcomes.first()
+                {
+                    found = Some(k.clone());
+                }
+            }
+        }
+        found
+    }
+
+    /// A reachable state from which no chain of transitions (on events, timers or `when`s, whichever
+    /// may fire) leads to a terminal state would run its episode forever: the engine's step cap would
+    /// end it, but the rule file is wrong, so say so. A walk backwards from the terminal states.
+    fn check_every_state_can_end(&mut self, states: &[CState]) {
+        if self.unknown_target {
+            return; // the graph has a hole already reported; a dead end here would be its echo
+        }
+        let mut into: Vec<Vec<usize>> = vec![Vec::new(); states.len()];
+        for (i, st) in states.iter().enumerate() {
+            for r in &st.rules {
+                if let Some(t) = r.target {
+                    into[t.decl].push(i);
+                }
+            }
+        }
+        let mut can_end: Vec<bool> = states.iter().map(|s| s.terminal).collect();
+        let mut queue: VecDeque<usize> = (0..states.len()).filter(|&i| can_end[i]).collect();
+        while let Some(t) = queue.pop_front() {
+            for &i in &into[t] {
+                if !can_end[i] {
+                    can_end[i] = true;
+                    queue.push_back(i);
+                }
+            }
+        }
+        for (i, st) in states.iter().enumerate() {
+            if st.reachable && !can_end[i] {
+                self.err(
+                    Diagnostic::error(format!("state `{}` can never end", st.name), Some(st.span.clone()))
+                        .with_label("no transition from here leads to a terminal state")
+                        .with_note("an episode that enters it would run until the engine's step cap; add a rule such as `on clock -> timeout`"),
+                );
+            }
+        }
     }
 
     fn rewards(&mut self, s: &ast::StateDecl, me_why: &'static str) -> Option<([Node; 2], bool)> {
@@ -1327,6 +1518,7 @@ impl<'a> Compiler<'a> {
         if let Some(t) = &r.target {
             match by_name.get(t.state.name.as_str()) {
                 None => {
+                    self.unknown_target = true;
                     let mut d = Diagnostic::error(
                         format!("unknown state `{}`", t.state.name),
                         Some(t.state.span.clone()),
@@ -1422,6 +1614,9 @@ impl<'a> Compiler<'a> {
         if let Some(done) = &self.let_cache[i] {
             return done.clone();
         }
+        if !self.let_active[i] {
+            self.expand_lets_used_by(i);
+        }
         if self.let_active[i] {
             let (name, _) = &self.lets[i];
             let span = use_span.cloned().unwrap_or_else(|| name.span.clone());
@@ -1459,6 +1654,63 @@ impl<'a> Compiler<'a> {
         }
         self.let_cache[i] = Some(n.clone());
         n
+    }
+
+    /// Compiles every `let` that `let i` uses, directly or not, dependencies first, with an explicit
+    /// stack: a chain of thousands of `let`s, each using the one before, would otherwise recurse once
+    /// per link through `expr` and `let_node` and overflow the stack. Afterwards compiling `let i`
+    /// finds each `let` it names already compiled (or on the stack: a cycle, reported there).
+    fn expand_lets_used_by(&mut self, i: usize) {
+        let mut stack: Vec<(usize, Vec<usize>, usize)> = Vec::new();
+        let deps = self.lets_named_in(self.lets[i].1);
+        self.let_active[i] = true;
+        stack.push((i, deps, 0));
+        while let Some((j, deps, k)) = stack.last_mut() {
+            if let Some(&d) = deps.get(*k) {
+                *k += 1;
+                if self.let_cache[d].is_none() && !self.let_active[d] {
+                    let dd = self.lets_named_in(self.lets[d].1);
+                    self.let_active[d] = true;
+                    stack.push((d, dd, 0));
+                }
+                continue;
+            }
+            let j = *j;
+            stack.pop();
+            self.let_active[j] = false;
+            if j != i {
+                self.let_node(j, None);
+            }
+        }
+    }
+
+    /// The `let`s an expression names, in the order the compiler meets them, each once.
+    fn lets_named_in(&self, e: &ast::Expr) -> Vec<usize> {
+        fn walk(c: &Compiler<'_>, e: &ast::Expr, out: &mut Vec<usize>) {
+            match &e.kind {
+                ExprKind::Name(n) => {
+                    if matches!(n.as_str(), "step" | "since_entry") || c.param_index.contains_key(n) {
+                        return;
+                    }
+                    if let Some(&i) = c.let_index.get(n)
+                        && !out.contains(&i)
+                    {
+                        out.push(i);
+                    }
+                }
+                ExprKind::Unary(_, x) => walk(c, x, out),
+                ExprKind::Binary(_, l, r) => {
+                    walk(c, l, out);
+                    walk(c, r, out);
+                }
+                ExprKind::Call { args, .. } => args.iter().for_each(|a| walk(c, a, out)),
+                ExprKind::Number(_) | ExprKind::Agent(_) | ExprKind::Point(_) => {}
+            }
+        }
+        // The parser caps an expression's depth (limits::MAX_EXPR_DEPTH), so this walk is shallow.
+        let mut out = Vec::new();
+        walk(self, e, &mut out);
+        out
     }
 
     fn expr(&mut self, e: &ast::Expr, env: &ExprEnv) -> Option<Node> {

@@ -18,10 +18,12 @@ use std::sync::Arc;
 
 use crate::agent::Agent;
 use crate::expr::{ARef, Cx};
+use crate::outcome::{Ending, Fouler};
 use crate::measure::Measure;
 use crate::params::{Params, steps_of};
 use crate::ruleset::{
-    CAction, CRule, CauseId, Compiled, Dur, EventId, EventKind, RuleSet, Src, StateId, WhoC,
+    CAction, COutcome, CRule, CauseId, Compiled, Dur, EventId, EventKind, RuleSet, Src, StateId,
+    WhoC,
 };
 use crate::timer::TimerState;
 
@@ -40,6 +42,8 @@ pub struct Verdict {
     pub winner: Option<Agent>,
     /// Why the current terminal state was reached.
     pub cause: Option<CauseId>,
+    /// How the match ended, as the current terminal state declares it (`None` while undecided).
+    pub ending: Option<Ending>,
     /// The step of the first decisive event.
     pub decided_step: Option<u32>,
     /// The episode's last step, once decided.
@@ -85,6 +89,34 @@ pub struct Referee {
     terms: [Vec<f64>; 2],
     reward: [f64; 2],
     verdict: Verdict,
+    non_finite: Option<NonFinite>,
+}
+
+/// A value of the rule file that came out NaN or infinite on a step: a shaped term (or a `let` it
+/// uses) or an event condition. It is an error of the rule file; the engine stops with it rather
+/// than paying an infinite reward or reading a condition as false.
+#[derive(Debug, Clone, PartialEq)]
+pub struct NonFinite {
+    /// What: "reward term `NAME`" or "the condition of event `NAME`".
+    pub what: String,
+    /// The fencer it was evaluated for, and that fencer's name in the rules.
+    pub agent: Agent,
+    pub fencer: String,
+    /// The step (from 1).
+    pub step: u32,
+    /// The value (for a condition, 0: the operand of a comparison was NaN or infinite).
+    pub value: f64,
+}
+
+impl std::fmt::Display for NonFinite {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        let side = &self.fencer;
+        if self.what.starts_with("reward term") {
+            write!(f, "{} is {} for {side} at step {}; a reward must be finite (a division by zero, or the log or square root of a value out of range?)", self.what, self.value, self.step)
+        } else {
+            write!(f, "{} compares a NaN or infinite value for {side} at step {}; a condition must compare finite values", self.what, self.step)
+        }
+    }
 }
 
 impl std::fmt::Debug for Referee {
@@ -142,12 +174,14 @@ impl Referee {
                 done: false,
                 winner: None,
                 cause: None,
+                ending: None,
                 decided_step: None,
                 end_step: None,
                 match_reward: [0.0; 2],
                 score: [0; 2],
                 on_guard: false,
             },
+            non_finite: None,
             c,
         };
         r.reset();
@@ -156,6 +190,7 @@ impl Referee {
 
     /// Back to the initial state at step 0, and the `at start` actions run.
     pub fn reset(&mut self) {
+        self.non_finite = None;
         self.step = 0;
         self.state = self.c.initial;
         self.entered = 0;
@@ -217,7 +252,18 @@ impl Referee {
                     continue;
                 }
                 for a in Agent::BOTH {
-                    if cond.node.truth(&self.cx(Some(a), measure)) {
+                    let cx = self.cx(Some(a), measure);
+                    let fired = cond.node.truth(&cx);
+                    if cx.non_finite.get() && self.non_finite.is_none() {
+                        self.non_finite = Some(NonFinite {
+                            what: format!("the condition of event `{}`", decl.name),
+                            agent: a,
+                            fencer: c.agents[a.index()].clone(),
+                            step: now,
+                            value: 0.0,
+                        });
+                    }
+                    if fired {
                         self.fired[i][a.index()] = true;
                     }
                 }
@@ -253,7 +299,17 @@ impl Referee {
                         let cx = self.cx(Some(a), measure);
                         let w = self.params.get(term.weight_index).copied().unwrap_or(0.0);
                         let sign = if term.penalty { -1.0 } else { 1.0 };
-                        sign * w * term.expr.num(&cx)
+                        let x = term.expr.num(&cx);
+                        if !(x.is_finite() && (sign * w * x).is_finite()) && self.non_finite.is_none() {
+                            self.non_finite = Some(NonFinite {
+                                what: format!("reward term `{}`", term.name),
+                                agent: a,
+                                fencer: c.agents[a.index()].clone(),
+                                step: now,
+                                value: x,
+                            });
+                        }
+                        sign * w * x
                     }
                     None => 0.0,
                 };
@@ -272,6 +328,12 @@ impl Referee {
             self.prev_step = Some(now);
         }
 
+        // After a pose reset the bodies jump: `prev` starts afresh, as after a reset, so that a
+        // difference such as `prev(d) - d` is 0 on the next step rather than the jump.
+        if self.on_guard {
+            self.prev_step = None;
+        }
+
         // 5. The end.
         if self.end_step.is_some_and(|end| now >= end) {
             self.done = true;
@@ -286,6 +348,17 @@ impl Referee {
         }
         self.verdict = self.make_verdict();
         self.verdict
+    }
+
+    /// The first value of the rule file that came out NaN or infinite in this episode, if any: the
+    /// engine turns it into an error (see `NonFinite`).
+    pub fn non_finite(&self) -> Option<&NonFinite> {
+        self.non_finite.as_ref()
+    }
+
+    /// The fencer last recorded by a `record` action, if any.
+    pub fn recorded(&self) -> Option<Agent> {
+        self.recorded
     }
 
     /// The verdict of the last step (or of the reset).
@@ -363,6 +436,7 @@ impl Referee {
             prev: &self.prev_mem[who],
             prev_valid: self.prev_step.is_some() && self.prev_step == self.step.checked_sub(1),
             prev_exprs: &self.c.prev_exprs,
+            non_finite: std::cell::Cell::new(false),
         }
     }
 
@@ -495,6 +569,13 @@ impl Referee {
         } else {
             (None, None)
         };
+        let ending = decl.outcome.filter(|_| decl.terminal).map(|o| match o {
+            COutcome::Win => winner.map_or(Ending::Draw, Ending::Win),
+            COutcome::Draw => Ending::Draw,
+            COutcome::Timeout => Ending::Timeout,
+            COutcome::Foul(WhoC::Both) => Ending::Foul(Fouler::Both),
+            COutcome::Foul(WhoC::One(a)) => Ending::Foul(Fouler::One(a.resolve(inst.owner))),
+        });
         Verdict {
             step: self.step,
             state: self.state,
@@ -502,6 +583,7 @@ impl Referee {
             done: self.done,
             winner,
             cause,
+            ending,
             decided_step: self.decided_step,
             end_step: self.end_step,
             match_reward: self.match_reward,
