@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import functools
 import json
 import sys
 from pathlib import Path
@@ -22,6 +23,8 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     run.add_argument("--resume", action="store_true", help="continue the run in --out from its last complete checkpoint")
     run.add_argument("--cell", type=argtypes.non_negative_int, help="run only this cell of the scenario's grid (default: every cell)")
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
+    run.add_argument("--ray", nargs="?", const="", metavar="ADDRESS",
+                     help="each grid cell a Ray task: an embedded instance without ADDRESS, or join `auto` / HOST:PORT")
 
     ev = sub.add_parser(
         "eval", help="seeded matches between two players, from A's view (Tables 2 and 3)",
@@ -43,6 +46,8 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     ev.add_argument("--record-count", type=argtypes.positive_int, metavar="N",
                     help="with --record: matches kept per half (default 2)")
     ev.add_argument("--json", action="store_true")
+    ev.add_argument("--ray", nargs="?", const="", metavar="ADDRESS",
+                    help="each half a Ray task: an embedded instance without ADDRESS, or join `auto` / HOST:PORT")
 
     t = sub.add_parser(
         "tournament", help="a round robin between checkpoints and anchors: cross table and Elo",
@@ -60,6 +65,8 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     t.add_argument("--record-count", type=argtypes.positive_int, metavar="N",
                    help="with --record: matches kept per half of each pairing (default 2)")
     t.add_argument("--json", action="store_true")
+    t.add_argument("--ray", nargs="?", const="", metavar="ADDRESS",
+                   help="each pairing a Ray task: an embedded instance without ADDRESS, or join `auto` / HOST:PORT")
 
 
 def _record(args: argparse.Namespace) -> tuple[Path | None, int]:
@@ -102,6 +109,11 @@ def _run(args: argparse.Namespace) -> int:
     from piste.runner import Runner, default_out
     from piste.scenario import load
 
+    if args.ray is not None:
+        from piste.distributed.cli import run
+
+        return run(args)
+
     if args.resume:
         if args.out is None:
             print("error: --resume needs --out, the run folder to continue", file=sys.stderr)
@@ -133,6 +145,19 @@ def _run_cells(args: argparse.Namespace, sc, out: Path) -> int:  # noqa: ANN001 
         print(f"report: {result['report']} (opens in a browser, from disk)\n")
         last = json.loads((folder / "checkpoints" / "manifest.json").read_text())["checkpoints"][-1]
         finals[c] = folder / "checkpoints" / last["file"]
+    cross_evaluations(sc, out, finals)
+    if len(sc.cells) > 1 and args.cell is None:
+        from piste.grid_report import write_grid_report
+
+        print(f"grid report: {write_grid_report(out, sc.cells, sc.name)}", file=sys.stderr)
+    print(f"run folder: {out}", file=sys.stderr)
+    return 0
+
+
+def cross_evaluations(sc, out: Path, finals: dict[int, Path]) -> None:  # noqa: ANN001 (a Scenario)
+    """The scenario's `[[cross_evaluation]]`s between cells whose final checkpoints are in `finals`."""
+    from piste.evaluation import table
+
     for cx in sc.data.get("cross_evaluation", []):
         if cx["a"] in finals and cx["b"] in finals:
             from piste.checkpoints import write_atomically
@@ -145,14 +170,16 @@ def _run_cells(args: argparse.Namespace, sc, out: Path) -> int:  # noqa: ANN001 
             write_atomically(out / f"{cx['name']}.txt", table(r).encode())
             print(f"## {cx['name']}: cell {cx['a']} against cell {cx['b']}\n")
             print(table(r))
-    print(f"run folder: {out}", file=sys.stderr)
-    return 0
 
 
 def _eval(args: argparse.Namespace) -> int:
     from piste.evaluation import evaluate, table
 
     record, count = _record(args)
+    if args.ray is not None:
+        from piste.distributed import evaluate  # noqa: F811 (the same call, its halves as Ray tasks)
+
+        evaluate = functools.partial(evaluate, address=args.ray or None)
     r = evaluate(args.a, args.b, args.rules, args.episodes, args.seed, params=_params(args.sets),
                  random_init=args.random_init, n_envs=max(1, args.n_envs), threads=max(1, args.threads),
                  record=record, record_count=count)
@@ -171,6 +198,10 @@ def _tournament(args: argparse.Namespace) -> int:
     anchors = [a for a in args.anchors.split(",") if a.strip()]
     players = list(dict.fromkeys([*args.players, *anchors]))
     record, count = _record(args)
+    if args.ray is not None:
+        from piste.distributed import tournament
+
+        run_tournament = functools.partial(tournament, address=args.ray or None)  # noqa: F811
     r = run_tournament(players, args.rules, args.episodes, args.seed, args.out, record=record, record_count=count)
     from piste.report import write_report
 

@@ -108,12 +108,14 @@ def _for_a(category: str, a_left: bool) -> str:
 
 def evaluate(a: str, b: str, rules: str, episodes: int, seed: int, *, params: dict[str, float] | None = None,
              random_init: float = 0.0, n_envs: int = 8, threads: int = 1, record: Path | None = None,
-             record_count: int = 2, names: tuple[str, str] | None = None) -> dict[str, Any]:
+             record_count: int = 2, names: tuple[str, str] | None = None,
+             map_halves: Any = None) -> dict[str, Any]:
     """Counts of every outcome from A's view over `episodes` matches (A left in the first half).
 
     With `record`, replays of the first `record_count` matches of each half go to `record/a_left/`
     and `record/a_right/`, listed in `record/index.json` (see the module docstring); `names` is how
-    A and B are named there and in the result (default: as given).
+    A and B are named there and in the result (default: as given). `map_halves` runs the halves'
+    engine calls (a list of `_simulate` keyword sets, in order; default: here, one after the other).
 
     Returns a JSON-able dict: counts, shares, foul_as_loss counts, episodes, mean_length, rules_sha256,
     seed, the players as given and as the engine played them, and with `record` a `replays` entry
@@ -141,13 +143,16 @@ def evaluate(a: str, b: str, rules: str, episodes: int, seed: int, *, params: di
     lengths = 0.0
     hashes = set()
     halves = []
+    specs = []
     for half, (n, left, right, a_left) in enumerate(((first, pa, pb, True), (episodes - first, pb, pa, False))):
-        if n == 0:
-            continue
-        folder = None
-        if record is not None:
-            folder = make_folder(record / HALF_FOLDERS[half])
-        r = _simulate(rules, seed + half, n, left, right, params, random_init, n_envs, threads, folder, record_count)
+        if n:
+            specs.append((half, n, left, right, a_left, None if record is None else make_folder(record / HALF_FOLDERS[half])))
+    # Each half is a seeded chunk of its own: where it runs cannot change which seed plays which match.
+    jobs = [{"rules": rules, "seed": seed + half, "episodes": n, "left": left, "right": right, "params": params,
+             "random_init": random_init, "n_envs": n_envs, "threads": threads, "record": folder,
+             "record_count": record_count} for half, n, left, right, _, folder in specs]
+    runs = [_simulate(**j) for j in jobs] if map_halves is None else map_halves(jobs)
+    for (half, n, left, right, a_left, folder), r in zip(specs, runs):
         c = r["counts"]
         hashes.add(r["rules_hash"])
         me, them = ("left", "right") if a_left else ("right", "left")

@@ -45,6 +45,7 @@ import numpy as np
 from piste import metrics as M
 from piste.checkpoints import Manifest, load_state, save_model, save_state, sha256_file, versions, write_atomically
 from piste.errors import ConfigError, PisteError
+from piste.runlock import LOCK_NAME, RunLock
 from piste.scenario import BUILT_IN, ON_POLICY, Scenario, dumps
 
 RUN_FORMAT = 1
@@ -100,8 +101,11 @@ def _truncate(p: Path, n: int) -> None:
 class Runner:
     """One scenario run (one grid cell) in folder `out`."""
 
-    def __init__(self, scenario: Scenario, out: Path, *, progress: bool = True, resume: bool = False) -> None:
+    def __init__(self, scenario: Scenario, out: Path, *, progress: bool = True, resume: bool = False,
+                 argv: list[str] | None = None) -> None:
         self.sc = scenario
+        # The command line run.json records (a cell run elsewhere, as a Ray task, records its driver's).
+        self.argv = sys.argv[1:] if argv is None else list(argv)
         self.data = scenario.data
         self.out = Path(out)
         self.progress = progress
@@ -132,12 +136,12 @@ class Runner:
             self.algo = self.data["learner"]["algorithm"]
             entry = Manifest(self.ckdir).last_complete()
             return entry
-        if self.out.exists() and any(self.out.iterdir()):
+        if self.out.exists() and any(f.name != LOCK_NAME for f in self.out.iterdir()):
             raise ConfigError(f"{self.out}: the folder exists and is not empty; choose another --out, or --resume it")
         for d in (self.out, self.ckdir, self.oppdir, self.out / "plots", self.out / "evaluation"):
             d.mkdir(parents=True, exist_ok=True)
         write_atomically(self.out / "scenario.toml", dumps(self.data).encode())
-        run = {"format": RUN_FORMAT, "scenario": self.data, "versions": versions(), "argv": sys.argv[1:]}
+        run = {"format": RUN_FORMAT, "scenario": self.data, "versions": versions(), "argv": self.argv}
         write_atomically(self.out / "run.json", (json.dumps(run, indent=2) + "\n").encode())
         return None
 
@@ -322,6 +326,19 @@ class Runner:
     # ---- the run -----------------------------------------------------------------------------------
 
     def execute(self) -> dict[str, Any]:
+        """Runs (or resumes) the cell, holding the run folder's lock throughout (`piste.runlock`)."""
+        if self.resume and not (self.out / "run.json").exists():
+            raise ConfigError(f"{self.out}: nothing to resume (no run.json)")
+        if not self.resume:
+            from piste.evaluation import make_folder
+
+            if self.out.exists() and any(f.name != LOCK_NAME for f in self.out.iterdir()):
+                raise ConfigError(f"{self.out}: the folder exists and is not empty; choose another --out, or --resume it")
+            make_folder(self.out, "the run")
+        with RunLock(self.out):
+            return self._execute()
+
+    def _execute(self) -> dict[str, Any]:
         import torch
 
         # One torch thread: the engine and SB3 share the cores, and a fixed count keeps the float

@@ -19,6 +19,7 @@ import csv
 import io
 import json
 import math
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
@@ -58,7 +59,10 @@ def pairing_folder(i: int, j: int) -> str:
 
 
 def run_tournament(players: list[str], rules: str, episodes: int, seed: int, out: Path, *,
-                   record: Path | None = None, record_count: int = 2) -> dict[str, Any]:
+                   record: Path | None = None, record_count: int = 2,
+                   map_pairings: Callable[[list[dict[str, Any]]], list[dict[str, Any]]] | None = None) -> dict[str, Any]:
+    """The round robin. `map_pairings` evaluates a list of `evaluate` keyword sets, one per pairing, in
+    order (default: one after the other here; `piste.distributed` runs them as Ray tasks)."""
     if len(players) < 2:
         raise ConfigError("a tournament needs at least two players")
     n = len(players)
@@ -71,22 +75,25 @@ def run_tournament(players: list[str], rules: str, episodes: int, seed: int, out
     games = [[0] * n for _ in range(n)]
     results = []
     rules_hash = None
-    for i in range(n):
-        for j in range(i + 1, n):
-            folder = None if record is None else record / pairing_folder(i, j)
-            r = evaluate(players[i], players[j], rules, episodes, seed + 1000 * i + j, record=folder,
-                         record_count=record_count)
-            if rules_hash is None:
-                rules_hash = r["rules_sha256"]
-            assert r["rules_sha256"] == rules_hash
-            scores[i][j] = r["score"]
-            scores[j][i] = 1.0 - r["score"]
-            games[i][j] = games[j][i] = episodes
-            results.append({"a": players[i], "b": players[j], "counts": r["counts"], "score": r["score"]})
-            if folder is not None:
-                results[-1]["replays"] = str(folder)
-                pairings_index.append({"folder": pairing_folder(i, j), "a": players[i], "b": players[j],
-                                       "seed": seed + 1000 * i + j, "files": r["replays"]["files"]})
+    pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
+    jobs = [{"a": players[i], "b": players[j], "rules": rules, "episodes": episodes, "seed": seed + 1000 * i + j,
+             "record": None if record is None else record / pairing_folder(i, j), "record_count": record_count}
+            for i, j in pairs]
+    done = [evaluate(**k) for k in jobs] if map_pairings is None else map_pairings(jobs)
+    for (i, j), job, r in zip(pairs, jobs, done):
+        folder = job["record"]
+        if rules_hash is None:
+            rules_hash = r["rules_sha256"]
+        assert r["rules_sha256"] == rules_hash
+        scores[i][j] = r["score"]
+        scores[j][i] = 1.0 - r["score"]
+        games[i][j] = games[j][i] = episodes
+        results.append({"a": players[i], "b": players[j], "counts": r["counts"], "score": r["score"],
+                        "halves": r["halves"]})
+        if folder is not None:
+            results[-1]["replays"] = str(folder)
+            pairings_index.append({"folder": pairing_folder(i, j), "a": players[i], "b": players[j],
+                                   "seed": seed + 1000 * i + j, "files": r["replays"]["files"]})
     if record is not None:
         doc = {"players": players, "episodes_per_pairing": episodes, "seed": seed, "rules": rules,
                "record_count": record_count, "pairings": pairings_index}
