@@ -176,11 +176,12 @@ def _eval(args: argparse.Namespace) -> int:
     from piste.evaluation import evaluate, table
 
     record, count = _record(args)
+    run = evaluate
     if args.ray is not None:
-        from piste.distributed import evaluate  # noqa: F811 (the same call, its halves as Ray tasks)
+        from piste.distributed import evaluate as on_ray  # the same call, its halves as Ray tasks
 
-        evaluate = functools.partial(evaluate, address=args.ray or None)
-    r = evaluate(args.a, args.b, args.rules, args.episodes, args.seed, params=_params(args.sets),
+        run = functools.partial(on_ray, address=args.ray or None)
+    r = run(args.a, args.b, args.rules, args.episodes, args.seed, params=_params(args.sets),
                  random_init=args.random_init, n_envs=max(1, args.n_envs), threads=max(1, args.threads),
                  record=record, record_count=count)
     if args.json:
@@ -198,11 +199,12 @@ def _tournament(args: argparse.Namespace) -> int:
     anchors = [a for a in args.anchors.split(",") if a.strip()]
     players = list(dict.fromkeys([*args.players, *anchors]))
     record, count = _record(args)
+    run = run_tournament
     if args.ray is not None:
-        from piste.distributed import tournament
+        from piste.distributed import tournament  # the same round robin, its pairings as Ray tasks
 
-        run_tournament = functools.partial(tournament, address=args.ray or None)  # noqa: F811
-    r = run_tournament(players, args.rules, args.episodes, args.seed, args.out, record=record, record_count=count)
+        run = functools.partial(tournament, address=args.ray or None)
+    r = run(players, args.rules, args.episodes, args.seed, args.out, record=record, record_count=count)
     from piste.report import write_report
 
     report = write_report(args.out)
