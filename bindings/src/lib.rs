@@ -21,5 +21,23 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     shm::register(m)?;
     m.add("MUJOCO_VERSION", piste_sim::MUJOCO_VERSION)?;
     m.add("VERSION", env!("CARGO_PKG_VERSION"))?;
+    m.add("MAX_ENVS", piste_sim::limits::MAX_ENVS)?;
+    m.add("MAX_THREADS", piste_sim::limits::MAX_THREADS)?;
+    m.add("MAX_EPISODES", piste_sim::limits::MAX_EPISODES)?;
+    m.add_function(wrap_pyfunction!(check_batch, m)?)?;
+    m.add_function(wrap_pyfunction!(available_bytes, m)?)?;
     Ok(())
+}
+
+/// The threads a batch of `n_envs` runs on, or the ConfigError `Batch::new` would raise (bounds and
+/// the memory estimate), checked before anything is built.
+#[pyfunction]
+fn check_batch(n_envs: usize, threads: usize) -> PyResult<usize> {
+    piste_sim::limits::check_batch(n_envs, threads).map_err(errors::to_py)
+}
+
+/// The bytes the engine considers available to a batch (memory or address-space limit), if known.
+#[pyfunction]
+fn available_bytes() -> Option<u64> {
+    piste_sim::limits::available_bytes().map(|(b, _)| b)
 }

@@ -130,6 +130,8 @@ impl Batch {
         if b.threads == 0 {
             return Err(SimError::Invalid("a batch needs at least one thread (threads >= 1)".into()));
         }
+        // Bounds and the memory estimate come before any allocation (crate::limits).
+        let b = BatchSpec { threads: crate::limits::check_batch(b.n_envs, b.threads)?, ..b };
         let pool = if b.threads > 1 {
             Some(
                 rayon::ThreadPoolBuilder::new()

@@ -67,6 +67,9 @@ fn run_simulation(a: &SimulateArgs) -> Result<(String, String), String> {
     if a.episodes == 0 {
         return Err("--episodes must be at least 1".into());
     }
+    if a.episodes > crate::limits::MAX_EPISODES {
+        return Err(format!("--episodes {} is above the limit of {}", a.episodes, crate::limits::MAX_EPISODES));
+    }
     if a.record_count == Some(0) {
         return Err("--record-count must be at least 1".into());
     }

@@ -11,6 +11,7 @@ pub mod error;
 pub mod events;
 pub mod hash;
 pub mod layout;
+pub mod limits;
 pub mod r#match;
 pub mod replay;
 pub mod model;

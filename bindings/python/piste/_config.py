@@ -105,9 +105,16 @@ def check_seed(seed: Any) -> int | None:
     return int(seed)
 
 
+#: Each count's ceiling, far above real use (the engine's own for envs and threads).
+BOUNDS = {"n_envs": _native.MAX_ENVS, "threads": _native.MAX_THREADS, "max_episode_steps": 10**9, "ring": 64}
+
+
 def positive_int(name: str, value: int) -> int:
     if isinstance(value, bool) or not isinstance(value, (int, np.integer)) or value < 1:
         raise ConfigError(f"{name} must be a whole number >= 1, not {value!r}")
+    bound = BOUNDS.get(name)
+    if bound is not None and value > bound:
+        raise ConfigError(f"{name} = {value} is above the limit of {bound}")
     return int(value)
 
 

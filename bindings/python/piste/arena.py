@@ -9,8 +9,10 @@ import numpy as np
 
 from piste import _native
 from piste._config import rules_path
+from piste.ownership import thread_bound
 
 
+@thread_bound
 class Arena:
     """The two fencers of a sport's model in MuJoCo, stepped with raw controls.
 

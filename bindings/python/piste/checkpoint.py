@@ -23,12 +23,12 @@ import json
 import os
 import struct
 import tempfile
-import zipfile
 from pathlib import Path
 from typing import Any
 
 import numpy as np
 
+from piste.checkpoint_reader import DENSE, READERS, read_checkpoint
 from piste.checkpoints import write_atomically
 from piste.errors import CheckpointError, PisteIOError
 
@@ -37,14 +37,24 @@ FORMAT_VERSION = 1
 SUFFIX = ".piste-actor"
 MAX_METADATA_BYTES = 64 << 10
 
-# Layer tags and output modes, as sim/src/actor.rs reads them.
-_DENSE, _TANH, _RELU, _LEAKY_RELU, _ELU, _SIGMOID, _SILU, _CLAMP = range(1, 9)
-_CLIP, _UNSCALE = 1, 2
 
 # The names of opponents the engine resolves itself, besides files.
 _NOT_FILES = frozenset(("learner", "stationary", "random", "lunge", "retreat"))
 
 ALGORITHMS = ("PPO", "A2C", "SAC", "TD3", "DDPG")
+
+
+def _sb3_version(_src: Path) -> str:
+    """The installed stable-baselines3's version (read from its metadata: nothing is imported)."""
+    from importlib.metadata import version
+
+    return version("stable_baselines3")
+
+
+def _torch_version() -> str:
+    import torch
+
+    return str(torch.__version__)
 
 
 def default_actor_path(zip_path: str | os.PathLike[str]) -> Path:
@@ -110,134 +120,6 @@ def _sha256(path: Path) -> str:
     return h.hexdigest()
 
 
-def _detect_algorithm(zip_path: Path) -> str:
-    """The algorithm that saved a checkpoint, from its `data` member (SB3 does not record it by name)."""
-    try:
-        with zipfile.ZipFile(zip_path) as z:
-            data = json.loads(z.read("data"))
-    except (zipfile.BadZipFile, KeyError, json.JSONDecodeError, UnicodeDecodeError) as e:
-        raise CheckpointError(f"{zip_path}: not a stable-baselines3 checkpoint ({e})") from None
-    module = str(data.get("policy_class", {}).get("__module__", ""))
-    if module.startswith("stable_baselines3.sac."):
-        return "SAC"
-    if module.startswith("stable_baselines3.td3."):
-        return "TD3"  # DDPG saves TD3's policy and loads as TD3
-    if module.startswith("stable_baselines3.common.") and "n_steps" in data:
-        # PPO and A2C share ActorCriticPolicy; only PPO has a clip range.
-        return "PPO" if "clip_range" in data else "A2C"
-    raise CheckpointError(
-        f"{zip_path}: cannot tell which algorithm saved it (policy from {module or 'an unknown module'}); "
-        f"pass algorithm= one of {', '.join(ALGORITHMS)}"
-    )
-
-
-def _load(zip_path: Path, algorithm: str) -> Any:
-    import stable_baselines3 as sb3
-
-    cls = getattr(sb3, algorithm)
-    # Schedules are pickled functions that may not unpickle in another Python; the actor needs none.
-    custom = {"learning_rate": 0.0, "lr_schedule": lambda _: 0.0, "clip_range": lambda _: 0.0, "clip_range_vf": None}
-    try:
-        return cls.load(zip_path, device="cpu", custom_objects=custom)
-    except Exception as e:  # SB3 raises many kinds (KeyError, RuntimeError, ...) for a bad checkpoint
-        raise CheckpointError(f"{zip_path}: stable-baselines3 could not load it as {algorithm}: {e}") from e
-
-
-def _layers(module: Any, where: str) -> list[tuple[int, tuple[Any, ...]]]:
-    """The piste ops of a torch module: Linear layers and element-wise activations, in order."""
-    from torch import nn
-
-    ops: list[tuple[int, tuple[Any, ...]]] = []
-    kind = type(module)
-    # Exact types: a subclass may override forward, and then it is not the function written here.
-    if kind is nn.Sequential:
-        for i, child in enumerate(module):
-            ops += _layers(child, f"{where}[{i}]")
-    elif kind is nn.Linear:
-        w = module.weight.detach().cpu().numpy()
-        b = module.bias.detach().cpu().numpy() if module.bias is not None else np.zeros(w.shape[0])
-        ops.append((_DENSE, (w, b)))
-    elif kind is nn.Tanh:
-        ops.append((_TANH, ()))
-    elif kind is nn.ReLU:
-        ops.append((_RELU, ()))
-    elif kind is nn.LeakyReLU:
-        ops.append((_LEAKY_RELU, (module.negative_slope,)))
-    elif kind is nn.ELU:
-        ops.append((_ELU, (module.alpha,)))
-    elif kind is nn.Sigmoid:
-        ops.append((_SIGMOID, ()))
-    elif kind is nn.SiLU:
-        ops.append((_SILU, ()))
-    elif kind in (nn.Hardtanh, nn.ReLU6):
-        ops.append((_CLAMP, (module.min_val, module.max_val)))
-    elif kind in (nn.Identity, nn.Flatten, nn.Dropout):
-        pass  # the identity on a flat observation in eval mode (predict sets eval mode)
-    else:
-        raise CheckpointError(
-            f"{where} is a {kind.__module__}.{kind.__name__}, which the piste actor format cannot represent "
-            "(supported: Linear, Tanh, ReLU, LeakyReLU, ELU, Sigmoid, SiLU, ReLU6, Hardtanh)"
-        )
-    return ops
-
-
-def _check_extractor(policy: Any, extractor: Any, source: Path) -> None:
-    from gymnasium import spaces
-    from stable_baselines3.common.preprocessing import is_image_space
-    from stable_baselines3.common.torch_layers import FlattenExtractor
-
-    if type(extractor) is not FlattenExtractor:
-        raise CheckpointError(
-            f"{source}: the policy uses the features extractor {type(extractor).__name__}; "
-            "the piste actor format supports SB3's FlattenExtractor (the default for Box observations)"
-        )
-    obs_space = policy.observation_space
-    if not isinstance(obs_space, spaces.Box):
-        raise CheckpointError(f"{source}: observations are {obs_space}; the piste actor format needs a Box")
-    if policy.normalize_images and is_image_space(obs_space, check_channels=False):
-        raise CheckpointError(f"{source}: an image observation space ({obs_space}); piste observations are vectors")
-
-
-def _actor_ops(model: Any, algorithm: str, source: Path) -> tuple[list[tuple[int, tuple[Any, ...]]], dict[str, Any]]:
-    """The deterministic actor of `model` as piste ops, and facts about it for the metadata."""
-    from stable_baselines3.common.distributions import (
-        DiagGaussianDistribution,
-        SquashedDiagGaussianDistribution,
-        StateDependentNoiseDistribution,
-    )
-
-    policy = model.policy
-    facts: dict[str, Any] = {"policy_class": type(policy).__name__, "squash_output": bool(policy.squash_output)}
-    if algorithm in ("PPO", "A2C"):
-        dist = policy.action_dist
-        if type(dist) not in (DiagGaussianDistribution, StateDependentNoiseDistribution):
-            raise CheckpointError(f"{source}: the action distribution is {type(dist).__name__}; piste needs Box actions")
-        _check_extractor(policy, policy.pi_features_extractor, source)
-        # predict: mean of the Gaussian = action_net(latent_pi); gSDE with squash_output adds tanh.
-        ops = _layers(policy.mlp_extractor.policy_net, "mlp_extractor.policy_net") + _layers(policy.action_net, "action_net")
-        if isinstance(dist, StateDependentNoiseDistribution) and dist.bijector is not None:
-            ops.append((_TANH, ()))
-        facts.update(net_arch=_jsonable(policy.net_arch), activation_fn=policy.activation_fn.__name__, use_sde=bool(policy.use_sde))
-    elif algorithm == "SAC":
-        actor = policy.actor
-        _check_extractor(actor, actor.features_extractor, source)
-        dist = actor.action_dist
-        if type(dist) not in (SquashedDiagGaussianDistribution, StateDependentNoiseDistribution):
-            raise CheckpointError(f"{source}: SAC actor distribution {type(dist).__name__} is not supported")
-        # predict: tanh(mu(latent_pi(features))), gSDE's clip_mean being a Hardtanh inside mu.
-        ops = _layers(actor.latent_pi, "actor.latent_pi") + _layers(actor.mu, "actor.mu") + [(_TANH, ())]
-        facts.update(net_arch=_jsonable(actor.net_arch), activation_fn=actor.activation_fn.__name__, use_sde=bool(actor.use_sde))
-    elif algorithm in ("TD3", "DDPG"):
-        actor = policy.actor
-        _check_extractor(actor, actor.features_extractor, source)
-        # predict: mu(features), whose last module is the Tanh of create_mlp(squash_output=True).
-        ops = _layers(actor.mu, "actor.mu")
-        facts.update(net_arch=_jsonable(actor.net_arch), activation_fn=actor.activation_fn.__name__)
-    else:
-        raise CheckpointError(f"{source}: algorithm {algorithm!r} is not one of {', '.join(ALGORITHMS)}")
-    return ops, facts
-
-
 def _jsonable(v: Any) -> Any:
     return json.loads(json.dumps(v, default=str))
 
@@ -251,7 +133,7 @@ def _encode(ops: list[tuple[int, tuple[Any, ...]]], obs_dim: int, low: np.ndarra
     width = obs_dim
     for tag, args in ops:
         parts.append(struct.pack("<B", tag))
-        if tag == _DENSE:
+        if tag == DENSE:
             w, b = args
             if w.shape[1] != width:
                 raise CheckpointError(f"a Linear layer takes {w.shape[1]} inputs but receives {width}")
@@ -296,42 +178,28 @@ def export_actor(
         raise PisteIOError(f"{out}: refusing to overwrite it: it is not a piste actor file")
     if not out.parent.is_dir():
         raise PisteIOError(f"{out.parent}: no such folder")
-    if algorithm is not None and algorithm.upper() not in ALGORITHMS:
-        raise CheckpointError(f"algorithm {algorithm!r} is not one of {', '.join(ALGORITHMS)}")
+    if algorithm is not None and algorithm.upper() not in READERS:
+        raise CheckpointError(f"algorithm {algorithm!r} is not one of {', '.join(sorted(READERS))}")
     sha = _sha256(src)
-    algo = algorithm.upper() if algorithm else _detect_algorithm(src)
-    model = _load(src, algo)
-    ops, facts = _actor_ops(model, algo, src)
-
-    from gymnasium import spaces
-
-    space = model.policy.action_space
-    if not isinstance(space, spaces.Box) or len(space.shape) != 1:
-        raise CheckpointError(f"{src}: the action space is {space}; piste needs a one-dimensional Box")
-    low, high = np.asarray(space.low, np.float32), np.asarray(space.high, np.float32)
-    if not (np.all(np.isfinite(low)) and np.all(np.isfinite(high))):
-        raise CheckpointError(f"{src}: the action space {space} is unbounded; SB3's clip and scale need finite bounds")
-    obs_dim = int(np.prod(model.policy.observation_space.shape))
-
-    import stable_baselines3
-    import torch
+    # Never SB3's `load`: it unpickles the checkpoint's data, which runs whatever code it holds.
+    spec = read_checkpoint(src, algorithm)
 
     import piste
 
     meta = {
         "format": "piste-actor",
-        "algorithm": algo,
+        "algorithm": spec.algorithm,
         "source": src.name,
         "source_sha256": sha,
-        "sb3_version": stable_baselines3.__version__,
-        "torch_version": torch.__version__,
+        "sb3_version": _sb3_version(src),
+        "torch_version": _torch_version(),
         "piste_version": piste.__version__,
-        "observation_space": str(model.policy.observation_space),
-        "action_space": str(space),
+        "observation_space": spec.observation_space,
+        "action_space": spec.action_space,
         "deterministic": True,
-        **facts,
+        **_jsonable(spec.facts),
     }
-    output = _UNSCALE if model.policy.squash_output else _CLIP
+    ops, obs_dim, low, high, output = spec.ops, spec.obs_dim, spec.low, spec.high, spec.output
     data = _encode(ops, obs_dim, low, high, output, meta)
     try:
         write_atomically(out, data)

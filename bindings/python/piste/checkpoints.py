@@ -138,9 +138,11 @@ def save_state(state: dict[str, Any], path: Path) -> str:
     return sha256_bytes(data)
 
 
-def load_state(path: Path) -> dict[str, Any]:
-    with open(path, "rb") as f:
-        return pickle.load(f)
+def load_state(path: Path, sha256: str | None) -> dict[str, Any]:
+    """The resume state; unpickled only from bytes whose sha256 is the one the manifest recorded."""
+    from piste.resume import vouched_bytes
+
+    return pickle.loads(vouched_bytes(path, sha256, "state file"))
 
 
 def versions() -> dict[str, str]:

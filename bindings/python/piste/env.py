@@ -27,6 +27,7 @@ from piste._config import (
 from piste.errors import ActionError, ConfigError
 from piste.python_opponent import OpponentTable
 from piste.render import RENDER_FPS, RENDER_MODES, EngineRenderer, check_mode
+from piste.ownership import thread_bound
 
 
 def check_action(action: Any, who: str = "action") -> np.ndarray:
@@ -42,6 +43,7 @@ def check_action(action: Any, who: str = "action") -> np.ndarray:
     return a.reshape(1, ACTION_SIZE)
 
 
+@thread_bound
 class FoilEnv(gym.Env[np.ndarray, np.ndarray]):
     """One fencer (the learner) against an opponent, under a sport's rule file.
 
@@ -165,6 +167,7 @@ class FoilEnv(gym.Env[np.ndarray, np.ndarray]):
         return self._opponents.name(0)
 
     def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+        self._check_open()
         seed = check_seed(seed)
         super().reset(seed=seed)
         if seed is None and not self._seeded:
@@ -179,6 +182,7 @@ class FoilEnv(gym.Env[np.ndarray, np.ndarray]):
         return v["obs"][0, self._side].copy(), {"opponent": self._opponents.name(0)}
 
     def step(self, action: np.ndarray) -> tuple[np.ndarray, float, bool, bool, dict[str, Any]]:
+        self._check_open()
         if self._slot is None:
             raise ConfigError("call reset() before step()")
         if self._done:
@@ -212,4 +216,9 @@ class FoilEnv(gym.Env[np.ndarray, np.ndarray]):
         return self._view.frame(self._engine)
 
     def close(self) -> None:
+        self._closed = True
         self._view.close()
+
+    def _check_open(self) -> None:
+        if self.__dict__.get("_closed"):
+            raise ConfigError("this FoilEnv is closed: make a new one")

@@ -52,6 +52,12 @@ def engine_player(ref: str | os.PathLike[str]) -> str:
     return resolve_opponent(s)
 
 
+def half_seed(seed: int, half: int) -> int:
+    """The seed of an evaluation's second half: seed + 1, wrapping at 2**64 (so every seed is valid,
+    and every seed below 2**64 - 1 gets the value it always had)."""
+    return (seed + half) % 2**64
+
+
 def _simulate(rules: str, seed: int, episodes: int, left: str, right: str, params: dict[str, float],
               random_init: float, n_envs: int, threads: int, record: Path | None = None,
               record_count: int | None = None) -> dict[str, Any]:
@@ -147,7 +153,7 @@ def evaluate(a: str, b: str, rules: str, episodes: int, seed: int, *, params: di
         folder = None
         if record is not None:
             folder = make_folder(record / HALF_FOLDERS[half])
-        r = _simulate(rules, seed + half, n, left, right, params, random_init, n_envs, threads, folder, record_count)
+        r = _simulate(rules, half_seed(seed, half), n, left, right, params, random_init, n_envs, threads, folder, record_count)
         c = r["counts"]
         hashes.add(r["rules_hash"])
         me, them = ("left", "right") if a_left else ("right", "left")
@@ -160,13 +166,13 @@ def evaluate(a: str, b: str, rules: str, episodes: int, seed: int, *, params: di
         counts["timeout"] += c["timeout"]
         counts["physics_fault"] += c.get("physics_fault", 0)
         lengths += r["mean_length"] * n
-        halves.append({"a_side": me, "episodes": n, "seed": seed + half, "state_hash": r["state_hash"]})
+        halves.append({"a_side": me, "episodes": n, "seed": half_seed(seed, half), "state_hash": r["state_hash"]})
         for m in r.get("recorded", []):
             replays.append({
                 "file": f"{HALF_FOLDERS[half]}/{m['file']}", "a_side": me,
                 "left": name_a if a_left else name_b, "right": name_b if a_left else name_a,
                 "left_engine": _index_player(left, record), "right_engine": _index_player(right, record),
-                "seed": seed + half, "match": m["match"], "outcome": m["category"],
+                "seed": half_seed(seed, half), "match": m["match"], "outcome": m["category"],
                 "outcome_for_a": _for_a(m["category"], a_left), "length": m["length"], "state_hash": m["state_hash"],
             })
     assert len(hashes) == 1

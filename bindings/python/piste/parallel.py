@@ -25,8 +25,10 @@ from piste._config import (
 from piste.env import check_action
 from piste.errors import ActionError, ConfigError
 from piste.render import RENDER_FPS, RENDER_MODES, EngineRenderer, check_mode
+from piste.ownership import thread_bound
 
 
+@thread_bound
 class PisteParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):
     """Two learners, `left` and `right`, stepping together (lockstep: every step takes both actions).
 

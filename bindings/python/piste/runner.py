@@ -44,7 +44,7 @@ import numpy as np
 
 from piste import metrics as M
 from piste.checkpoints import Manifest, load_state, save_model, save_state, sha256_file, versions, write_atomically
-from piste.errors import ConfigError, PisteError
+from piste.errors import ConfigError, PisteError, PisteIOError
 from piste.scenario import BUILT_IN, ON_POLICY, Scenario, dumps
 
 RUN_FORMAT = 1
@@ -123,19 +123,28 @@ class Runner:
 
     def _prepare_folder(self) -> dict[str, Any] | None:
         """Creates the run folder (or, resuming, checks it); returns the checkpoint to resume from."""
+        if self.out.exists() and not self.out.is_dir():
+            raise ConfigError(f"{self.out}: --out names a file, not a folder; choose a folder for the run")
         if self.resume:
-            run_json = self.out / "run.json"
-            if not run_json.exists():
-                raise ConfigError(f"{self.out}: nothing to resume (no run.json)")
-            saved = json.loads(run_json.read_text())
+            from piste.resume import check_same_scenario, read_run_json, remove_leftovers
+
+            saved = read_run_json(self.out, RUN_FORMAT)
+            # Refused unless the scenario given now means the same (seed, steps scale, every value).
+            check_same_scenario(self.out, self.data, saved["scenario"])
             self.data = saved["scenario"]
             self.algo = self.data["learner"]["algorithm"]
+            for d in (self.out, self.ckdir, self.oppdir, self.out / "evaluation"):
+                remove_leftovers(d)
             entry = Manifest(self.ckdir).last_complete()
+            self._resume_entry = entry
             return entry
-        if self.out.exists() and any(self.out.iterdir()):
-            raise ConfigError(f"{self.out}: the folder exists and is not empty; choose another --out, or --resume it")
-        for d in (self.out, self.ckdir, self.oppdir, self.out / "plots", self.out / "evaluation"):
-            d.mkdir(parents=True, exist_ok=True)
+        try:
+            if self.out.exists() and any(self.out.iterdir()):
+                raise ConfigError(f"{self.out}: the folder exists and is not empty; choose another --out, or --resume it")
+            for d in (self.out, self.ckdir, self.oppdir, self.out / "plots", self.out / "evaluation"):
+                d.mkdir(parents=True, exist_ok=True)
+        except OSError as e:
+            raise PisteIOError(f"{e.filename or self.out}: cannot create the run folder: {e.strerror or e}") from None
         write_atomically(self.out / "scenario.toml", dumps(self.data).encode())
         run = {"format": RUN_FORMAT, "scenario": self.data, "versions": versions(), "argv": sys.argv[1:]}
         write_atomically(self.out / "run.json", (json.dumps(run, indent=2) + "\n").encode())
@@ -210,8 +219,12 @@ class Runner:
     def _load_model(self, path: Path) -> Any:
         import stable_baselines3 as sb3
 
+        from piste.resume import vouched_stream
+
         cls = getattr(sb3, self.algo)
-        model = cls.load(path, env=self.env, device=self.data["learner"]["device"],
+        # SB3's loader unpickles: it gets only the bytes whose sha256 the run's manifest recorded.
+        sha = next((e.get("sha256") for e in reversed(self.manifest.entries) if e.get("file") == path.name), None)
+        model = cls.load(vouched_stream(path, sha, "checkpoint"), env=self.env, device=self.data["learner"]["device"],
                          custom_objects={"learning_rate": self.schedule, "lr_schedule": self.schedule})
         # SB3 rebuilds the schedule from learning_rate; keep ours so the runner drives it.
         from stable_baselines3.common.utils import FloatSchedule
@@ -350,7 +363,7 @@ class Runner:
                      "window": M.Window(self.data["metrics"]["window"]).state(), "opponents": None,
                      "self_actor": None, "latest_zip": None, "rng": None, "next_row": self.data["metrics"]["every"]}
         else:
-            state = load_state(self.ckdir / entry["state_file"])
+            state = load_state(self.ckdir / entry["state_file"], entry.get("state_sha256"))
             _truncate(self.metrics_csv, state["metrics_bytes"])
             _truncate(self.evals_csv, state["evals_bytes"])
         self.window = M.Window.from_state(state["window"])
@@ -468,13 +481,14 @@ class Runner:
                     self.model.save_replay_buffer(buf)
                     write_atomically(replay, buf.getvalue())
                     st["replay"] = replay.name
+                    replay_sha = hashlib.sha256(buf.getvalue()).hexdigest()
                 spath = self.ckdir / f"{name}.state"
                 ssha = save_state(st, spath)
                 self.manifest.add({
                     "file": zpath.name, "sha256": sha, "state_file": spath.name, "state_sha256": ssha,
                     "step": state["step"], "stage": stage["name"], "stage_index": si, "stage_step": pos, "kind": kind,
                     "algorithm": self.algo, "rules_sha256": self.rules_hash, "model_sha256": self.model_hash,
-                    "versions": versions(),
+                    "versions": versions(), **({"replay_sha256": replay_sha} if replay is not None else {}),
                 })
                 if replay is not None:
                     for old in self.ckdir.glob("*.replay.pkl"):
@@ -498,7 +512,10 @@ class Runner:
 
     def _load_replay(self, state: dict[str, Any]) -> None:
         if state.get("replay"):
-            self.model.load_replay_buffer(str(self.ckdir / state["replay"]))
+            from piste.resume import vouched_stream
+
+            entry = getattr(self, "_resume_entry", None) or {}
+            self.model.load_replay_buffer(vouched_stream(self.ckdir / state["replay"], entry.get("replay_sha256"), "replay buffer"))
 
     # ---- metrics --------------------------------------------------------------------------------
 

@@ -13,6 +13,7 @@ types and their defaults.
 
 from __future__ import annotations
 
+import bisect
 import copy
 import difflib
 import hashlib
@@ -61,6 +62,10 @@ class ScenarioError(ConfigError):
 # A default of REQUIRED must be given; a default of None means "absent unless given".
 
 REQUIRED = object()
+#: Far above any real scenario (a few kilobytes, a few hundred keys): a file past them is refused
+#: before it is parsed.
+MAX_FILE_BYTES = 1 << 20
+MAX_KEYS = 20_000
 
 SCHEMA: dict[str, dict[str, tuple[Any, Any]]] = {
     "scenario": {
@@ -172,9 +177,10 @@ class _Lines:
         self.lines: dict[tuple, int] = {}
         self._counts: dict[tuple, int] = {}
         self._pos = 0
+        self._starts = [0] + [m.end() for m in re.finditer("\n", text)]
         try:
             self._scan()
-        except (IndexError, ValueError):
+        except (IndexError, ValueError, RecursionError):
             pass  # positions are a courtesy; the data came from tomllib
 
     def line(self, path: tuple) -> int | None:
@@ -186,7 +192,9 @@ class _Lines:
         return None
 
     def _lineno(self, pos: int) -> int:
-        return self.text.count("\n", 0, pos) + 1
+        # A binary search over the line starts: counting newlines from the start for every key made
+        # a file of many keys quadratic.
+        return bisect.bisect_right(self._starts, pos)
 
     @staticmethod
     def _split_key(raw: str) -> tuple:
@@ -685,6 +693,13 @@ def _grid_cells(ck: _Checker, grid: Any) -> list[dict[str, Any]]:
             ck.add(("grid", key), f"expected a non-empty list of values, not {_describe(values)}")
             continue
         axes.append([(key, v) for v in values])
+    from piste.limits import MAX_CELLS
+
+    n = math.prod(len(a) for a in axes)
+    if n > MAX_CELLS:
+        # Counted before the cells are made: a product of a few long axes exhausts memory.
+        ck.add(("grid",), f"the grid has {n} cells; the limit is {MAX_CELLS}")
+        return [{}]
     return [dict(c) for c in itertools.product(*axes)] if axes else [{}]
 
 
@@ -699,19 +714,39 @@ def load(path: str | os.PathLike[str], *, seed: int | None = None, steps_scale: 
         cell: which grid cell (default the first; `Scenario.cells` lists them all).
     """
     p = Path(path)
+    if p.is_dir():
+        raise ScenarioError(p, [f"{p}: a folder, not a scenario file"])
     try:
-        text = p.read_text(encoding="utf-8")
+        with open(p, "rb") as f:
+            body = f.read(MAX_FILE_BYTES + 1)
     except OSError as e:
         raise ScenarioError(p, [f"{p}: cannot read it: {e.strerror or e}"]) from None
+    if len(body) > MAX_FILE_BYTES:
+        raise ScenarioError(p, [f"{p}: larger than the limit of {MAX_FILE_BYTES} bytes for a scenario file"])
+    try:
+        text = body.decode("utf-8")
     except UnicodeDecodeError as e:
         raise ScenarioError(p, [f"{p}: not UTF-8 text: {e}"]) from None
+    keys = text.count("=")
+    if keys > MAX_KEYS:
+        raise ScenarioError(p, [f"{p}: {keys} `=` signs; the limit is {MAX_KEYS} keys in a scenario file"])
     try:
         raw = tomllib.loads(text)
     except tomllib.TOMLDecodeError as e:
         m = re.search(r"line (\d+)", str(e))
         raise ScenarioError(p, [f"{p}:{m.group(1) if m else '?'}: not valid TOML: {e}"]) from None
+    except RecursionError:
+        raise ScenarioError(p, [f"{p}: tables or arrays nested too deeply to read"]) from None
     if not (steps_scale > 0 and math.isfinite(steps_scale)):
         raise ScenarioError(p, [f"--steps-scale must be a finite number > 0, not {steps_scale}"])
+    try:
+        return _check(p, text, raw, seed, steps_scale, cell)
+    except RecursionError:
+        # Values nested deeper than Python's stack (tomllib itself reads a few hundred levels).
+        raise ScenarioError(p, [f"{p}: tables or arrays nested too deeply to check"]) from None
+
+
+def _check(p: Path, text: str, raw: dict[str, Any], seed: int | None, steps_scale: float, cell: int | None) -> Scenario:
     lines = _Lines(text)
     ck = _Checker(p, lines)
     cells = _grid_cells(ck, raw.get("grid"))
@@ -753,6 +788,14 @@ def load(path: str | os.PathLike[str], *, seed: int | None = None, steps_scale: 
     assert data is not None
     data["cross_evaluation"] = cross
     _scale(data, steps_scale)
+    # Bounds after scaling: --steps-scale can carry a count past its ceiling.
+    from piste.limits import check_scenario
+
+    bck = _Checker(p, lines)
+    check_scenario(data, bck.add, len(cells))
+    if bck.problems:
+        suffix = f" (with --steps-scale {steps_scale})" if steps_scale != 1.0 else ""
+        raise ScenarioError(p, [m + suffix for _, m in sorted(bck.problems, key=lambda x: x[0])])
     data["run"] = {"steps_scale": steps_scale, "cell": index, "cells": len(cells),
                    "overrides": {k: v for k, v in cells[index].items()},
                    "source": str(p.resolve()), "source_sha256": hashlib.sha256(text.encode()).hexdigest()}

@@ -57,6 +57,11 @@ def pairing_folder(i: int, j: int) -> str:
     return f"{i + 1:02d}_vs_{j + 1:02d}"
 
 
+def pairing_seed(seed: int, i: int, j: int) -> int:
+    """Pairing (i, j)'s seed: seed + 1000 i + j, wrapping at 2**64 (unchanged wherever it did not overflow)."""
+    return (seed + 1000 * i + j) % 2**64
+
+
 def run_tournament(players: list[str], rules: str, episodes: int, seed: int, out: Path, *,
                    record: Path | None = None, record_count: int = 2) -> dict[str, Any]:
     if len(players) < 2:
@@ -74,7 +79,7 @@ def run_tournament(players: list[str], rules: str, episodes: int, seed: int, out
     for i in range(n):
         for j in range(i + 1, n):
             folder = None if record is None else record / pairing_folder(i, j)
-            r = evaluate(players[i], players[j], rules, episodes, seed + 1000 * i + j, record=folder,
+            r = evaluate(players[i], players[j], rules, episodes, pairing_seed(seed, i, j), record=folder,
                          record_count=record_count)
             if rules_hash is None:
                 rules_hash = r["rules_sha256"]
@@ -86,7 +91,7 @@ def run_tournament(players: list[str], rules: str, episodes: int, seed: int, out
             if folder is not None:
                 results[-1]["replays"] = str(folder)
                 pairings_index.append({"folder": pairing_folder(i, j), "a": players[i], "b": players[j],
-                                       "seed": seed + 1000 * i + j, "files": r["replays"]["files"]})
+                                       "seed": pairing_seed(seed, i, j), "files": r["replays"]["files"]})
     if record is not None:
         doc = {"players": players, "episodes_per_pairing": episodes, "seed": seed, "rules": rules,
                "record_count": record_count, "pairings": pairings_index}

@@ -36,6 +36,7 @@ from piste._config import (
 )
 from piste.errors import ActionError, ConfigError
 from piste.python_opponent import OpponentTable
+from piste.ownership import thread_bound
 
 
 class _EnvHandle:
@@ -79,6 +80,7 @@ class _EnvHandle:
         self._vec.record_next_episode(self._env, path)
 
 
+@thread_bound
 class PisteVecEnv(VecEnv):
     """`n_envs` matches stepped together by the Rust engine, one fencer of each played by the learner.
 

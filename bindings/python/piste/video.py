@@ -16,7 +16,10 @@ from __future__ import annotations
 
 import json
 import os
-from collections.abc import Iterator, Sequence
+import signal
+import sys
+import threading
+from collections.abc import Callable, Iterator, Sequence
 from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
@@ -190,8 +193,38 @@ def _open_writer(out: Path, tmp: Path, suffix: str, fps: int):  # noqa: ANN202 (
         raise PisteIOError(f"{out}: cannot start writing the video: {e}") from e
 
 
+def _die_with_parent() -> None:
+    """In the ffmpeg child, before exec: its own process group (as imageio_ffmpeg does, so a Ctrl-C
+    reaches piste first) and SIGKILL when piste dies, even by SIGKILL (Linux's PR_SET_PDEATHSIG):
+    otherwise ffmpeg would go on writing the temporary file after piste is gone."""
+    os.setpgrp()
+    try:
+        import ctypes
+
+        ctypes.CDLL(None, use_errno=True).prctl(1, int(signal.SIGKILL), 0, 0, 0)  # PR_SET_PDEATHSIG = 1
+    except (OSError, AttributeError):
+        pass  # not Linux: the child ends when its stdin closes
+
+
+def _child_kwargs(prevent_sigint: bool = False) -> dict[str, Any]:
+    kw = _IMAGEIO_POPEN_KWARGS(prevent_sigint=prevent_sigint)
+    if sys.platform.startswith("linux"):
+        kw["preexec_fn"] = _die_with_parent
+    return kw
+
+
+_IMAGEIO_POPEN_KWARGS: Any = None
+
+
 def _writer(tmp: Path, suffix: str, fps: int):  # noqa: ANN202 (an imageio writer)
+    global _IMAGEIO_POPEN_KWARGS
     import imageio.v2 as iio
+    import imageio_ffmpeg._io as ffmpeg_io
+
+    if _IMAGEIO_POPEN_KWARGS is None:
+        # imageio_ffmpeg starts ffmpeg with these keyword arguments; piste adds the parent-death signal.
+        _IMAGEIO_POPEN_KWARGS = ffmpeg_io._popen_kwargs
+        ffmpeg_io._popen_kwargs = _child_kwargs
 
     if suffix == ".gif":
         # GIF delays are whole hundredths of a second; loop forever.
@@ -214,6 +247,7 @@ def write_video(images: Iterator[np.ndarray], out: Path, fps: int, *, overwrite:
     check_fps(fps)
     suffix = check_output(out, size, overwrite)
     tmp = out.with_name(f".{out.name}.tmp{os.getpid()}{suffix}")
+    restore = _terminate_as_exit()
     try:
         # Made first, by piste, so a folder that cannot take a file fails here, before any frame.
         try:
@@ -249,7 +283,28 @@ def write_video(images: Iterator[np.ndarray], out: Path, fps: int, *, overwrite:
             tmp.unlink(missing_ok=True)
         except OSError:
             pass
+        restore()
     return n
+
+
+def _terminate_as_exit() -> Callable[[], None]:
+    """While a video is written, SIGTERM unwinds like an exit (so the temporary file is removed and
+    the ffmpeg child closed); returns what puts the previous handler back. Only the main thread can
+    set handlers; elsewhere nothing changes."""
+    if threading.current_thread() is not threading.main_thread():
+        return lambda: None
+
+    def on_term(signum: int, _frame: Any) -> None:
+        raise SystemExit(128 + signum)
+
+    try:
+        previous = signal.signal(signal.SIGTERM, on_term)
+    except (ValueError, OSError):
+        return lambda: None
+    if previous not in (signal.SIG_DFL, None):
+        signal.signal(signal.SIGTERM, previous)  # someone else's handler: leave it in charge
+        return lambda: None
+    return lambda: signal.signal(signal.SIGTERM, previous)
 
 
 def render_replay(replay: str | os.PathLike[str], out: str | os.PathLike[str], *, camera: str = "side",

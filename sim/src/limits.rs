@@ -1,0 +1,114 @@
+//! Bounds on the sizes a user picks: every count has a ceiling far above real use, threads are clamped
+//! to the envs they can share, and a batch's memory is estimated before anything is allocated, so one
+//! wrong number is refused with the figure instead of exhausting the machine.
+
+use crate::error::SimError;
+
+/// Envs in one batch: far above what one machine steps usefully, far below what exhausts it.
+pub const MAX_ENVS: usize = 65_536;
+/// Engine threads: more than any machine's cores; more than the envs only idle.
+pub const MAX_THREADS: usize = 1_024;
+/// Episodes one `simulate` plays.
+pub const MAX_EPISODES: u64 = 1_000_000_000;
+/// Memory per env, measured on the foil batch (MuJoCo's data and arena, the match, the batch's
+/// buffers: about 0.39 MB) and rounded up so sports with larger models stay under the estimate.
+pub const ENV_BYTES: u64 = 512 << 10;
+/// What the process needs besides the envs (the model, the rules, the thread stacks).
+pub const BASE_BYTES: u64 = 64 << 20;
+
+/// The threads a batch of `n_envs` runs on: `threads` checked and clamped to `n_envs`; the batch's
+/// estimated memory checked against what the process may still use.
+pub fn check_batch(n_envs: usize, threads: usize) -> Result<usize, SimError> {
+    if n_envs > MAX_ENVS {
+        return Err(SimError::Invalid(format!("n_envs = {n_envs} is above the limit of {MAX_ENVS} envs per batch")));
+    }
+    if threads > MAX_THREADS {
+        return Err(SimError::Invalid(format!("threads = {threads} is above the limit of {MAX_THREADS} threads")));
+    }
+    check_memory(n_envs)?;
+    Ok(threads.min(n_envs.max(1)))
+}
+
+/// The estimated bytes of a batch of `n_envs`.
+pub fn batch_bytes(n_envs: usize) -> u64 {
+    BASE_BYTES + ENV_BYTES * n_envs as u64
+}
+
+/// Refuses a batch whose estimate exceeds the memory available (or the process's address-space limit).
+pub fn check_memory(n_envs: usize) -> Result<(), SimError> {
+    let need = batch_bytes(n_envs);
+    if let Some((have, what)) = available_bytes() {
+        if need > have {
+            return Err(SimError::Invalid(format!(
+                "n_envs = {n_envs} needs about {} of memory ({} per env); {what} is {}",
+                mb(need),
+                mb(ENV_BYTES),
+                mb(have)
+            )));
+        }
+    }
+    Ok(())
+}
+
+fn mb(b: u64) -> String {
+    if b >= 10 << 30 {
+        format!("{:.0} GB", b as f64 / (1u64 << 30) as f64)
+    } else {
+        format!("{:.1} MB", b as f64 / (1u64 << 20) as f64).replace(".0 MB", " MB")
+    }
+}
+
+/// The smaller of the memory the system has available and the process's address-space limit, with
+/// which it is; None where neither can be read (then nothing is refused on memory).
+pub fn available_bytes() -> Option<(u64, &'static str)> {
+    let mem = std::fs::read_to_string("/proc/meminfo").ok().and_then(|t| kb_field(&t, "MemAvailable:")).map(|b| (b, "the memory available"));
+    let limit = std::fs::read_to_string("/proc/self/limits").ok().and_then(|t| address_limit(&t)).map(|b| (b, "the address-space limit (ulimit -v)"));
+    match (mem, limit) {
+        (Some(a), Some(b)) => Some(if b.0 < a.0 { b } else { a }),
+        (a, b) => a.or(b),
+    }
+}
+
+fn kb_field(text: &str, key: &str) -> Option<u64> {
+    let line = text.lines().find(|l| l.starts_with(key))?;
+    line[key.len()..].split_whitespace().next()?.parse::<u64>().ok().map(|kb| kb * 1024)
+}
+
+fn address_limit(text: &str) -> Option<u64> {
+    let line = text.lines().find(|l| l.starts_with("Max address space"))?;
+    // "Max address space  <soft> <hard> bytes"; "unlimited" parses to None.
+    line["Max address space".len()..].split_whitespace().next()?.parse::<u64>().ok()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn counts_above_their_bound_are_refused_with_the_bound() {
+        let e = check_batch(MAX_ENVS + 1, 1).unwrap_err().to_string();
+        assert!(e.contains("65536") && e.contains("n_envs = 65537"), "{e}");
+        let e = check_batch(1, 100_000).unwrap_err().to_string();
+        assert!(e.contains("threads = 100000") && e.contains("1024"), "{e}");
+    }
+
+    #[test]
+    fn threads_are_clamped_to_the_envs() {
+        assert_eq!(check_batch(4, 64).unwrap(), 4);
+        assert_eq!(check_batch(64, 8).unwrap(), 8);
+    }
+
+    #[test]
+    fn limits_are_parsed_from_proc() {
+        let limits = "Limit                     Soft Limit           Hard Limit           Units\nMax address space         2147483648           unlimited            bytes\n";
+        assert_eq!(address_limit(limits), Some(2 << 30));
+        assert_eq!(address_limit("Max address space         unlimited            unlimited            bytes"), None);
+        assert_eq!(kb_field("MemTotal: 10 kB\nMemAvailable:   2048 kB\n", "MemAvailable:"), Some(2 << 20));
+    }
+
+    #[test]
+    fn the_estimate_names_its_figure() {
+        assert_eq!(mb(ENV_BYTES), "0.5 MB");
+        assert_eq!(batch_bytes(2) - batch_bytes(1), ENV_BYTES);
+    }
+}
