@@ -37,7 +37,10 @@ pub struct SimulateArgs {
 }
 
 fn fail(message: impl std::fmt::Display, code: i32) -> CliOutput {
-    CliOutput { stdout: String::new(), stderr: format!("error: {message}\n"), code }
+    // Rule-file diagnostics already begin with "error: "; one prefix is enough.
+    let message = message.to_string();
+    let body = message.strip_prefix("error: ").unwrap_or(&message).trim_end();
+    CliOutput { stdout: String::new(), stderr: format!("error: {body}\n"), code }
 }
 
 /// Loads a rule file and applies `--set NAME=VALUE` overrides; every problem as printable text.
@@ -213,7 +216,35 @@ pub fn verify_file(path: &Path, rules_override: Option<&Path>) -> Result<(Verifi
 pub fn match_for(replay: &Replay, rules_override: Option<&Path>, path: &Path) -> Result<Match, String> {
     let h = &replay.header;
     let rules_path = rules_override.map(Path::to_path_buf).unwrap_or_else(|| PathBuf::from(&h.rules_path));
-    let rules = RuleSet::from_file(&rules_path).map_err(|d| format!("the replay's rules {}: {d}", rules_path.display()))?;
+    // A path the replay names (not the user) is only a claim: the replay's checksum has been checked,
+    // but anyone can recompute it. Read only a `.rules` file there, and never quote its lines back.
+    let recorded = rules_override.is_none();
+    if recorded && rules_path.extension().is_none_or(|e| e != "rules") {
+        return Err(format!(
+            "{}: the replay names {} as its rule file, which is not a .rules file; pass the rule file it was recorded with (--rules)",
+            path.display(),
+            rules_path.display()
+        ));
+    }
+    if recorded && !rules_path.is_file() {
+        return Err(format!(
+            "{}: the rule file the replay names, {}, is not there; pass the rule file it was recorded with (--rules)",
+            path.display(),
+            rules_path.display()
+        ));
+    }
+    let rules = RuleSet::from_file(&rules_path).map_err(|d| {
+        if recorded {
+            format!(
+                "{}: the rule file the replay names, {}, does not compile ({} diagnostic(s)); pass the rule file it was recorded with (--rules)",
+                path.display(),
+                rules_path.display(),
+                d.errors.len()
+            )
+        } else {
+            format!("the replay's rules {}: {d}", rules_path.display())
+        }
+    })?;
     let hash = replay::hex(&rules.source_hash());
     if hash != h.rules_hash {
         return Err(format!(

@@ -30,7 +30,7 @@ import numpy as np
 
 from piste.checkpoint_reader import DENSE, READERS, read_checkpoint
 from piste.checkpoints import write_atomically
-from piste.errors import CheckpointError, PisteIOError
+from piste.errors import CheckpointError, PisteError, PisteIOError
 
 MAGIC = b"PISTEACT"
 FORMAT_VERSION = 1
@@ -201,11 +201,54 @@ def export_actor(
     }
     ops, obs_dim, low, high, output = spec.ops, spec.obs_dim, spec.low, spec.high, spec.output
     data = _encode(ops, obs_dim, low, high, output, meta)
+    _probe_bytes(data, out, src)
     try:
         write_atomically(out, data)
     except OSError as e:
         raise PisteIOError(f"{out}: {e.strerror or e}") from e
     return out
+
+
+def _probe_observations() -> np.ndarray:
+    """Fixed observations an actor is tried on before it plays: zeros, and seeded normal draws at the
+    scales piste's observations take."""
+    from piste import _native
+
+    rng = np.random.default_rng(0)
+    rows = [np.zeros((1, _native.OBS_SIZE))] + [rng.normal(0.0, s, (8, _native.OBS_SIZE)) for s in (1.0, 5.0)]
+    return np.concatenate(rows).astype(np.float32)
+
+
+def probe_actor(path: str | os.PathLike[str], name: str | None = None) -> None:
+    """Refuses an actor whose weights are finite but whose actions are not (NaN or infinite for a
+    probe observation): in a match it would turn every episode into a physics fault, silently.
+
+    Raises:
+        CheckpointError: the actor produced NaN (or infinity), or the file is not a valid actor file.
+    """
+    from piste import _native
+
+    info = _native.actor_info(os.fspath(path))
+    if info["obs_dim"] != _native.OBS_SIZE:
+        return  # not a fencer's actor; the engine refuses it as an opponent with its own message
+    acts = _native.actor_act(os.fspath(path), _probe_observations())
+    if not np.all(np.isfinite(acts)):
+        row = int(np.flatnonzero(~np.all(np.isfinite(acts), axis=1))[0])
+        raise CheckpointError(f"{name or path}: actor produced NaN or infinity for probe observation {row} "
+                              "(its weights are finite but its outputs overflow); it cannot play")
+
+
+def _probe_bytes(data: bytes, out: Path, src: Path) -> None:
+    fd, tmp = tempfile.mkstemp(prefix=f".{out.name}.", suffix=".probe", dir=out.parent)
+    try:
+        with os.fdopen(fd, "wb") as f:
+            f.write(data)
+        probe_actor(tmp, name=f"{src} (exported)")
+    finally:
+        try:
+            os.unlink(tmp)
+        except OSError:
+            pass
 
 
 def resolve_opponent(spec: str | os.PathLike[str], *, cache_dir: str | os.PathLike[str] | None = None) -> str:
@@ -223,7 +266,10 @@ def resolve_opponent(spec: str | os.PathLike[str], *, cache_dir: str | os.PathLi
     if s in _NOT_FILES:
         return s
     p = Path(s)
-    if p.suffix != ".zip" or is_actor_file(p):
+    if is_actor_file(p):
+        probe_actor(p)
+        return s
+    if p.suffix != ".zip":
         return s  # the engine loads actor files and reports unknown names itself
     if not p.is_file():
         raise PisteIOError(f"{p}: no such checkpoint file")
@@ -250,13 +296,17 @@ def resolve_opponent(spec: str | os.PathLike[str], *, cache_dir: str | os.PathLi
 
 
 def _fresh(out: Path, sha: str) -> bool:
+    """Whether `out` is a whole, undamaged actor file exported from checkpoint bytes of `sha`: the
+    engine's full check (checksum included), so a damaged cached file is exported again."""
+    from piste import _native
+
     if not is_actor_file(out):
         return False
     try:
-        meta = read_actor_metadata(out)
-    except (CheckpointError, PisteIOError):
+        meta = _native.actor_info(str(out))["metadata"]
+    except (PisteError, OSError):
         return False
-    return meta.get("source_sha256") == sha
+    return isinstance(meta, dict) and meta.get("source_sha256") == sha
 
 
 def _default_cache() -> Path:

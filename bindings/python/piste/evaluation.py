@@ -66,7 +66,9 @@ def _simulate(rules: str, seed: int, episodes: int, left: str, right: str, param
                                       None if record is None else str(record), True, random_init,
                                       record_count=record_count if record is not None else None)
     if code != 0:
-        raise PisteError(f"evaluating {left} against {right} failed: {err.strip() or out.strip()}")
+        # The engine's message already starts with "error: "; the caller prints its own.
+        detail = (err.strip() or out.strip()).removeprefix("error: ")
+        raise PisteError(f"evaluating {left} against {right} failed: {detail}")
     return json.loads(out)
 
 
@@ -129,8 +131,16 @@ def evaluate(a: str, b: str, rules: str, episodes: int, seed: int, *, params: di
         ConfigError: episodes < 1, record_count < 1, or a player that does not exist.
         PisteIOError: `record` cannot be created or written.
     """
-    if episodes < 1:
-        raise ConfigError(f"episodes must be >= 1, not {episodes}")
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
+        raise ConfigError(f"episodes must be a whole number >= 1, not {episodes!r}")
+    from piste.limits import MAX_EPISODES
+
+    if episodes > MAX_EPISODES:
+        raise ConfigError(f"episodes = {episodes} is above the limit of {MAX_EPISODES}")
+    from piste._config import check_seed
+
+    if seed is None or check_seed(seed) is None:
+        raise ConfigError("an evaluation needs a seed, a whole number in [0, 2**64)")
     if record is not None:
         record_count = check_record_count(record_count)
         record = make_folder(Path(record))

@@ -24,6 +24,8 @@ def sport_path(rules: str | os.PathLike[str]) -> Path:
     if p.is_file():
         return p
     name = str(rules)
+    if p.is_dir():
+        raise ConfigError(f"{name} is a folder, not a rule file")
     if name in SPORTS:
         return _sports_dir() / f"{name}.rules"
     if p.suffix == ".rules" or os.sep in name:
