@@ -62,11 +62,11 @@ fn mb(b: u64) -> String {
 /// which it is; None where neither can be read (then nothing is refused on memory).
 pub fn available_bytes() -> Option<(u64, &'static str)> {
     let mem = std::fs::read_to_string("/proc/meminfo").ok().and_then(|t| kb_field(&t, "MemAvailable:")).map(|b| (b, "the memory available"));
-    let limit = std::fs::read_to_string("/proc/self/limits").ok().and_then(|t| address_limit(&t)).map(|b| (b, "the address-space limit (ulimit -v)"));
-    match (mem, limit) {
-        (Some(a), Some(b)) => Some(if b.0 < a.0 { b } else { a }),
-        (a, b) => a.or(b),
-    }
+    let limits = std::fs::read_to_string("/proc/self/limits").ok();
+    let limits = limits.as_deref().unwrap_or("");
+    let address = limit_line(limits, "Max address space").map(|b| (b, "the address-space limit (ulimit -v)"));
+    let data = limit_line(limits, "Max data size").map(|b| (b, "the data-size limit (ulimit -d)"));
+    [mem, address, data].into_iter().flatten().min_by_key(|(b, _)| *b)
 }
 
 fn kb_field(text: &str, key: &str) -> Option<u64> {
@@ -74,10 +74,10 @@ fn kb_field(text: &str, key: &str) -> Option<u64> {
     line[key.len()..].split_whitespace().next()?.parse::<u64>().ok().map(|kb| kb * 1024)
 }
 
-fn address_limit(text: &str) -> Option<u64> {
-    let line = text.lines().find(|l| l.starts_with("Max address space"))?;
+fn limit_line(text: &str, key: &str) -> Option<u64> {
+    let line = text.lines().find(|l| l.starts_with(key))?;
     // "Max address space  <soft> <hard> bytes"; "unlimited" parses to None.
-    line["Max address space".len()..].split_whitespace().next()?.parse::<u64>().ok()
+    line[key.len()..].split_whitespace().next()?.parse::<u64>().ok()
 }
 
 #[cfg(test)]
@@ -101,8 +101,9 @@ mod tests {
     #[test]
     fn limits_are_parsed_from_proc() {
         let limits = "Limit                     Soft Limit           Hard Limit           Units\nMax address space         2147483648           unlimited            bytes\n";
-        assert_eq!(address_limit(limits), Some(2 << 30));
-        assert_eq!(address_limit("Max address space         unlimited            unlimited            bytes"), None);
+        assert_eq!(limit_line(limits, "Max address space"), Some(2 << 30));
+        assert_eq!(limit_line("Max address space         unlimited            unlimited            bytes", "Max address space"), None);
+        assert_eq!(limit_line("Max data size             1048576              unlimited            bytes", "Max data size"), Some(1 << 20));
         assert_eq!(kb_field("MemTotal: 10 kB\nMemAvailable:   2048 kB\n", "MemAvailable:"), Some(2 << 20));
     }
 

@@ -137,9 +137,15 @@ impl Replay {
     /// Parses a replay; every problem is an error naming what is wrong.
     pub fn from_bytes(bytes: &[u8]) -> Result<Replay, String> {
         let mut r = Reader { bytes, at: 0 };
-        if r.take(8).ok() != Some(MAGIC.as_slice()) {
+        // The magic is checked on the raw bytes: `take` keeps the checksum's 8 bytes out of reach,
+        // which would call a short file that does start with the magic "not a replay".
+        if !bytes.starts_with(MAGIC) {
             return Err("not a piste replay (the file does not start with PISTERPL)".into());
         }
+        if bytes.len() < MAGIC.len() + 4 + 4 + 8 {
+            return Err(format!("truncated: {} bytes, too short for a replay's header and checksum", bytes.len()));
+        }
+        r.take(MAGIC.len()).map_err(|_| truncated("magic"))?;
         let version = r.u32("format version")?;
         if version != FORMAT_VERSION {
             return Err(format!("replay format version {version}; this piste reads version {FORMAT_VERSION}"));
@@ -303,4 +309,21 @@ pub fn play(replay: &Replay, m: &mut Match, mut frame: impl FnMut(&Match)) -> Re
         return Ok(Verification::Differs { step: m.step_count(), expected: replay.final_hash, got });
     }
     Ok(Verification::Identical { steps: replay.controls.len() })
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn a_short_file_that_starts_with_the_magic_is_called_truncated() {
+        for n in 8..40 {
+            let mut b = MAGIC.to_vec();
+            b.extend(std::iter::repeat_n(1u8, n - 8));
+            let e = Replay::from_bytes(&b).unwrap_err();
+            assert!(!e.contains("does not start with"), "{n} bytes: {e}");
+        }
+        assert!(Replay::from_bytes(b"PISTERP").unwrap_err().contains("does not start with"));
+        assert!(Replay::from_bytes(b"PISTERPL\x01\x00\x00\x00").unwrap_err().starts_with("truncated: 12 bytes"));
+    }
 }

@@ -201,7 +201,10 @@ def export_actor(
     }
     ops, obs_dim, low, high, output = spec.ops, spec.obs_dim, spec.low, spec.high, spec.output
     data = _encode(ops, obs_dim, low, high, output, meta)
-    _probe_bytes(data, out, src)
+    from piste import _native
+
+    if (obs_dim, len(low)) == (_native.OBS_SIZE, _native.ACTION_SIZE):
+        _probe_bytes(data, out, src)  # another shape is no fencer's: the engine refuses it as an opponent
     try:
         write_atomically(out, data)
     except OSError as e:
@@ -228,9 +231,7 @@ def probe_actor(path: str | os.PathLike[str], name: str | None = None) -> None:
     """
     from piste import _native
 
-    info = _native.actor_info(os.fspath(path))
-    if info["obs_dim"] != _native.OBS_SIZE:
-        return  # not a fencer's actor; the engine refuses it as an opponent with its own message
+    _native.actor_info(os.fspath(path))  # every check the engine makes, its message naming the file
     acts = _native.actor_act(os.fspath(path), _probe_observations())
     if not np.all(np.isfinite(acts)):
         row = int(np.flatnonzero(~np.all(np.isfinite(acts), axis=1))[0])

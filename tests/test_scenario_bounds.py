@@ -1,0 +1,109 @@
+"""The scenario check refuses, in its one pass and before anything runs, every value that used to
+exhaust the machine or fail only after the training; positions of keys are found in linear time."""
+
+from __future__ import annotations
+
+from pathlib import Path
+
+import pytest
+
+from piste.scenario import MAX_FILE_BYTES, ScenarioError, _Lines, load
+
+BASE = """
+[scenario]
+seed = {seed}
+[env]
+n_envs = {n_envs}
+threads = {threads}
+random_init = {random_init}
+[learner]
+hyperparameters = {{ n_steps = 8, batch_size = 8 }}
+[[stage]]
+name = "one"
+steps = {steps}
+checkpoint_every = {every}
+opponent = "stationary"
+[[evaluation]]
+episodes = {episodes}
+"""
+GOOD = {"seed": 0, "n_envs": 2, "threads": 1, "random_init": 0.0, "steps": 16, "every": 0, "episodes": 2}
+
+
+def _load(tmp_path: Path, **kw: object):  # noqa: ANN202
+    p = tmp_path / "s.toml"
+    p.write_text(BASE.format(**{**GOOD, **kw}))
+    return load(p)
+
+
+def test_the_good_scenario_loads(tmp_path: Path) -> None:
+    assert _load(tmp_path).data["env"]["n_envs"] == 2
+
+
+@pytest.mark.parametrize(("kw", "message"), [
+    ({"n_envs": 1_000_000}, r"s.toml:5: env.n_envs: 1000000 is above the limit of 65536 envs per batch"),
+    ({"n_envs": 10**23}, r"env.n_envs: 100000000000000000000000 is above the limit of 65536"),
+    ({"threads": 100_000}, r"env.threads: 100000 is above the limit of 1024 threads"),
+    ({"steps": 10**26}, r"stage\[0\].steps: 100000000000000000000000000 is above the limit of 1000000000000 steps"),
+    ({"steps": 10**9, "every": 1}, r"checkpoint_every: every 1 steps of 1000000000 is 1000000000 times; the limit is 100000"),
+    ({"seed": 2**64}, r"scenario.seed: a seed is a whole number in \[0, 2\*\*64\)"),
+    ({"episodes": 0}, r"evaluation\[0\].episodes: expected a number of episodes >= 1"),
+    ({"random_init": 1e300}, r"env.random_init: 1e\+300 is above the limit of 100.0"),
+])
+def test_values_that_failed_late_or_exhausted_the_machine_are_refused_first(tmp_path: Path, kw: dict, message: str) -> None:
+    with pytest.raises(ScenarioError, match=message):
+        _load(tmp_path, **kw)
+
+
+def test_the_largest_seed_is_a_valid_seed(tmp_path: Path) -> None:
+    assert _load(tmp_path, seed=2**64 - 1).seed == 2**64 - 1
+
+
+def test_steps_scale_cannot_carry_a_count_past_its_bound(tmp_path: Path) -> None:
+    p = tmp_path / "s.toml"
+    p.write_text(BASE.format(**{**GOOD, "steps": 10**11}))
+    load(p)
+    with pytest.raises(ScenarioError, match=r"above the limit of 1000000000000 steps per stage \(with --steps-scale 100.0\)"):
+        load(p, steps_scale=100.0)
+
+
+def test_a_grid_too_large_is_refused_before_its_cells_are_made(tmp_path: Path) -> None:
+    p = tmp_path / "s.toml"
+    axes = "\n".join(f'"env.params.p{i}" = [1.0, 2.0]' for i in range(40))  # 2**40 cells
+    p.write_text(BASE.format(**GOOD) + "[grid]\n" + axes + "\n")
+    with pytest.raises(ScenarioError, match=r"the grid has 1099511627776 cells; the limit is 1000"):
+        load(p)
+
+
+def test_scenarios_nested_5000_deep_are_one_clear_error(tmp_path: Path) -> None:
+    p = tmp_path / "deep.toml"
+    p.write_text("x = " + "[" * 5000 + "]" * 5000 + "\n")
+    with pytest.raises(ScenarioError, match=r"deep.toml: tables or arrays nested too deeply"):
+        load(p)
+    p.write_text("x = " + "{ a = " * 5000 + "1" + " }" * 5000 + "\n")
+    with pytest.raises(ScenarioError, match=r"deep.toml: .*nested too deeply"):
+        load(p)
+
+
+def test_a_file_past_the_size_or_key_caps_is_refused_before_parsing(tmp_path: Path) -> None:
+    p = tmp_path / "big.toml"
+    p.write_bytes(b"#" * (MAX_FILE_BYTES + 1))
+    with pytest.raises(ScenarioError, match=r"larger than the limit of 1048576 bytes"):
+        load(p)
+    p.write_text("\n".join(f"k{i} = {i}" for i in range(25_000)))
+    with pytest.raises(ScenarioError, match=r"25000 `=` signs; the limit is 20000 keys"):
+        load(p)
+
+
+def test_key_positions_are_right_on_a_large_file() -> None:
+    n = 100_000
+    text = "[env]\n" + "".join(f"k{i} = {i}\n" for i in range(n))
+    lines = _Lines(text)
+    assert lines.line(("env", "k0")) == 2 and lines.line(("env", f"k{n - 1}")) == n + 1
+    assert lines.line(("env", "k5000", "deeper")) == 5002
+    # The line lookup is a binary search over line starts, not a count from the file's start.
+    assert len(lines._starts) == n + 2
+
+
+def test_a_folder_is_not_a_scenario_file(tmp_path: Path) -> None:
+    with pytest.raises(ScenarioError, match="a folder, not a scenario file"):
+        load(tmp_path)
