@@ -5,7 +5,6 @@ with it, and no binding turns a user's input into a Rust panic."""
 from __future__ import annotations
 
 import json
-import os
 import re
 import signal
 import struct
