@@ -129,7 +129,7 @@ def test_a_checkpoint_missing_readable_parts_is_refused_naming_them(genuine: Pat
 
     ck = _rewrite(genuine, tmp_path / "partial.zip", edit)
     with pytest.raises(CheckpointError, match=f"`?{named}`?"):
-        export_actor(ck, tmp_path / "p.piste-actor", algorithm=None if key != "policy_class" else None)
+        export_actor(ck, tmp_path / "p.piste-actor")
 
 
 def test_an_activation_outside_the_whitelist_is_refused(genuine: Path, tmp_path: Path) -> None:
