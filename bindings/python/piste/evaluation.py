@@ -44,6 +44,12 @@ def engine_player(ref: str | os.PathLike[str]) -> str:
     return resolve_opponent(ref)
 
 
+def half_seed(seed: int, half: int) -> int:
+    """The seed of an evaluation's second half: seed + 1, wrapping at 2**64 (so every seed is valid,
+    and every seed below 2**64 - 1 gets the value it always had)."""
+    return (seed + half) % 2**64
+
+
 def _simulate(rules: str, seed: int, episodes: int, left: str, right: str, params: dict[str, float],
               random_init: float, n_envs: int, threads: int, record: Path | None = None,
               record_count: int | None = None) -> dict[str, Any]:
@@ -52,7 +58,9 @@ def _simulate(rules: str, seed: int, episodes: int, left: str, right: str, param
                                       None if record is None else str(record), True, random_init,
                                       record_count=record_count if record is not None else None)
     if code != 0:
-        raise PisteError(f"evaluating {left} against {right} failed: {err.strip() or out.strip()}")
+        # The engine's message already starts with "error: "; the caller prints its own.
+        detail = (err.strip() or out.strip()).removeprefix("error: ")
+        raise PisteError(f"evaluating {left} against {right} failed: {detail}")
     return json.loads(out)
 
 
@@ -117,8 +125,16 @@ def evaluate(a: str, b: str, rules: str, episodes: int, seed: int, *, params: di
         ConfigError: episodes < 1, record_count < 1, or a player that does not exist.
         PisteIOError: `record` cannot be created or written.
     """
-    if episodes < 1:
-        raise ConfigError(f"episodes must be >= 1, not {episodes}")
+    if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
+        raise ConfigError(f"episodes must be a whole number >= 1, not {episodes!r}")
+    from piste.limits import MAX_EPISODES
+
+    if episodes > MAX_EPISODES:
+        raise ConfigError(f"episodes = {episodes} is above the limit of {MAX_EPISODES}")
+    from piste._config import check_seed
+
+    if seed is None or check_seed(seed) is None:
+        raise ConfigError("an evaluation needs a seed, a whole number in [0, 2**64)")
     if record is not None:
         record_count = check_record_count(record_count)
         record = make_folder(Path(record))
@@ -140,7 +156,7 @@ def evaluate(a: str, b: str, rules: str, episodes: int, seed: int, *, params: di
         if n:
             specs.append((half, n, left, right, a_left, None if record is None else make_folder(record / HALF_FOLDERS[half])))
     # Each half is a seeded chunk of its own: where it runs cannot change which seed plays which match.
-    jobs = [{"rules": rules, "seed": seed + half, "episodes": n, "left": left, "right": right, "params": params,
+    jobs = [{"rules": rules, "seed": half_seed(seed, half), "episodes": n, "left": left, "right": right, "params": params,
              "random_init": random_init, "n_envs": n_envs, "threads": threads, "record": folder,
              "record_count": record_count} for half, n, left, right, _, folder in specs]
     runs = [_simulate(**j) for j in jobs] if map_halves is None else map_halves(jobs)
@@ -157,13 +173,13 @@ def evaluate(a: str, b: str, rules: str, episodes: int, seed: int, *, params: di
         counts["timeout"] += c["timeout"]
         counts["physics_fault"] += c.get("physics_fault", 0)
         lengths += r["mean_length"] * n
-        halves.append({"a_side": me, "episodes": n, "seed": seed + half, "state_hash": r["state_hash"]})
+        halves.append({"a_side": me, "episodes": n, "seed": half_seed(seed, half), "state_hash": r["state_hash"]})
         for m in r.get("recorded", []):
             replays.append({
                 "file": f"{HALF_FOLDERS[half]}/{m['file']}", "a_side": me,
                 "left": name_a if a_left else name_b, "right": name_b if a_left else name_a,
                 "left_engine": _index_player(left, record), "right_engine": _index_player(right, record),
-                "seed": seed + half, "match": m["match"], "outcome": m["category"],
+                "seed": half_seed(seed, half), "match": m["match"], "outcome": m["category"],
                 "outcome_for_a": _for_a(m["category"], a_left), "length": m["length"], "state_hash": m["state_hash"],
             })
     assert len(hashes) == 1

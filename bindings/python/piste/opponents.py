@@ -34,10 +34,12 @@ def resolve_opponent(spec: str | os.PathLike[str], *, cache_dir: str | os.PathLi
     if s in BUILT_IN or s == LEARNER:
         return s
     p = Path(s)
-    if p.suffix == ".zip":
-        from piste.checkpoint import actor_for_checkpoint, is_actor_file
+    from piste.checkpoint import actor_for_checkpoint, is_actor_file, probe_actor
 
-        if not is_actor_file(p):
-            return actor_for_checkpoint(p, cache_dir=cache_dir)
+    if is_actor_file(p):
+        probe_actor(p)  # refuses an actor whose outputs are NaN before it plays
+        return s
+    if p.suffix == ".zip":
+        return actor_for_checkpoint(p, cache_dir=cache_dir)
     _native.check_opponent(s)
     return s

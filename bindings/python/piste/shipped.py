@@ -25,6 +25,8 @@ def sport_path(rules: str | os.PathLike[str]) -> Path:
     if p.is_file():
         return p
     name = str(rules)
+    if p.is_dir():
+        raise ConfigError(f"{name} is a folder, not a rule file")
     if name in SPORTS:
         found = _folder("sports") / f"{name}.rules"
         if not found.is_file():

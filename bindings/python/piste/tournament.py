@@ -58,6 +58,11 @@ def pairing_folder(i: int, j: int) -> str:
     return f"{i + 1:02d}_vs_{j + 1:02d}"
 
 
+def pairing_seed(seed: int, i: int, j: int) -> int:
+    """Pairing (i, j)'s seed: seed + 1000 i + j, wrapping at 2**64 (unchanged wherever it did not overflow)."""
+    return (seed + 1000 * i + j) % 2**64
+
+
 def run_tournament(players: list[str], rules: str, episodes: int, seed: int, out: Path, *,
                    record: Path | None = None, record_count: int = 2,
                    map_pairings: Callable[[list[dict[str, Any]]], list[dict[str, Any]]] | None = None) -> dict[str, Any]:
@@ -76,7 +81,7 @@ def run_tournament(players: list[str], rules: str, episodes: int, seed: int, out
     results = []
     rules_hash = None
     pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
-    jobs = [{"a": players[i], "b": players[j], "rules": rules, "episodes": episodes, "seed": seed + 1000 * i + j,
+    jobs = [{"a": players[i], "b": players[j], "rules": rules, "episodes": episodes, "seed": pairing_seed(seed, i, j),
              "record": None if record is None else record / pairing_folder(i, j), "record_count": record_count}
             for i, j in pairs]
     done = [evaluate(**k) for k in jobs] if map_pairings is None else map_pairings(jobs)
@@ -93,7 +98,7 @@ def run_tournament(players: list[str], rules: str, episodes: int, seed: int, out
         if folder is not None:
             results[-1]["replays"] = str(folder)
             pairings_index.append({"folder": pairing_folder(i, j), "a": players[i], "b": players[j],
-                                   "seed": seed + 1000 * i + j, "files": r["replays"]["files"]})
+                                   "seed": pairing_seed(seed, i, j), "files": r["replays"]["files"]})
     if record is not None:
         doc = {"players": players, "episodes_per_pairing": episodes, "seed": seed, "rules": rules,
                "record_count": record_count, "pairings": pairings_index}
