@@ -60,7 +60,7 @@ fn run(left: &Controller, right: &Controller, n: usize, threads: usize, steps: u
         n_envs: n,
         threads,
         controllers: [left.clone(), right.clone()],
-        max_episode_steps: Some(80),
+        max_episode_steps: Some(50),
         auto_reset: true,
     })
     .unwrap();
@@ -72,20 +72,29 @@ fn run(left: &Controller, right: &Controller, n: usize, threads: usize, steps: u
     let mut actions = vec![0f64; n * 2 * NJ];
     b.reset(41, &mut obs).unwrap();
     let mut episodes = 0;
+    // Every step's state hash of each env, folded: a difference in any episode shows, not only in the
+    // one running at the end.
+    let mut digests = vec![0xcbf2_9ce4_8422_2325_u64; n];
     for _ in 0..steps {
         let mut out = Outputs { obs: &mut obs, rewards: &mut rew, terminated: &mut te, truncated: &mut tu, final_obs: &mut fin, terms: &mut tr, info: &mut info };
         b.step(&mut actions, &mut out).unwrap();
         episodes += te.iter().zip(&tu).filter(|(a, b)| **a + **b > 0).count() as u64;
+        for (d, h) in digests.iter_mut().zip(b.state_hashes()) {
+            *d = (*d ^ h).wrapping_mul(0x0100_0000_01b3);
+        }
     }
-    (b.state_hashes(), episodes)
+    (digests, episodes)
 }
 
 fn check(left: Controller, right: Controller) {
-    let steps = 200;
+    let steps = 120;
     let (reference, episodes) = run(&left, &right, 64, 1, steps);
     assert!(episodes >= 64, "episodes ended and restarted: {episodes}");
     for n in [1, 4, 16, 64] {
         for threads in [1, 2] {
+            if (n, threads) == (64, 1) {
+                continue; // the reference itself
+            }
             let (got, _) = run(&left, &right, n, threads, steps);
             assert_eq!(got, reference[..n], "{n} envs on {threads} threads");
         }
