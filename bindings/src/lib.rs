@@ -7,6 +7,7 @@ mod actor;
 mod arena;
 mod cli;
 mod engine;
+mod options_actor;
 mod errors;
 mod playback;
 mod shm;
@@ -17,6 +18,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     arena::register(m)?;
     cli::register(m)?;
     engine::register(m)?;
+    options_actor::register(m)?;
     playback::register(m)?;
     shm::register(m)?;
     m.add("MUJOCO_VERSION", piste_sim::MUJOCO_VERSION)?;

@@ -11,7 +11,7 @@ use rayon::prelude::*;
 use crate::error::SimError;
 use crate::layout::NJ;
 use crate::observation::OBS_SIZE;
-use crate::opponent::Policy;
+use crate::opponent::{Policy, PolicyState};
 use crate::r#match::{Match, MatchSpec};
 use crate::replay::Recorder;
 use crate::rng::{self, Rng, Stream};
@@ -83,6 +83,8 @@ struct Env {
     terms: Vec<f32>,
     /// Each side's policy generator, seeded per (seed, env index, episode) at every start.
     policy_rng: [Rng; 2],
+    /// Each side's policy memory (a DAC opponent's option), cleared at every start.
+    policy_state: [PolicyState; 2],
     controllers: [Controller; 2],
     pending: [Option<Controller>; 2],
     episode_return: [f64; 2],
@@ -148,6 +150,7 @@ impl Batch {
                     terms: vec![0.0; 2 * n_terms],
                     m,
                     policy_rng: [rng::episode_rng(0, 0, 0, Stream::LeftPolicy), rng::episode_rng(0, 0, 0, Stream::RightPolicy)],
+                    policy_state: [PolicyState::default(); 2],
                     controllers: b.controllers.clone(),
                     pending: [None, None],
                     episode_return: [0.0; 2],
@@ -319,6 +322,7 @@ impl Env {
             rng::episode_rng(seed, env_index, episode, Stream::LeftPolicy),
             rng::episode_rng(seed, env_index, episode, Stream::RightPolicy),
         ];
+        self.policy_state = [PolicyState::default(); 2];
         self.episode_return = [0.0; 2];
         self.recording = self.record_next.take().map(|(rules, path)| (Recorder::start(&self.m, &rules, 50), path));
     }
@@ -350,7 +354,7 @@ impl Env {
             if let Controller::Policy(p) = &self.controllers[side.index()] {
                 let mut row = [0.0; NJ];
                 let o = *self.m.observation(side);
-                p.act(&o, &mut self.policy_rng[side.index()], &mut row);
+                p.act_with_state(&o, &mut self.policy_rng[side.index()], &mut self.policy_state[side.index()], &mut row);
                 actions[side.index() * NJ..(side.index() + 1) * NJ].copy_from_slice(&row);
             }
         }

@@ -16,6 +16,7 @@ pub mod replay;
 pub mod model;
 pub mod observation;
 pub mod opponent;
+pub mod options_actor;
 pub mod rng;
 pub mod scoreboard;
 pub mod tally;

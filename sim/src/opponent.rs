@@ -15,6 +15,19 @@ pub trait Policy: Send + Sync + std::fmt::Debug {
     fn name(&self) -> &str;
     /// This step's controls. `rng` is the policy's own stream, seeded per env and episode.
     fn act(&self, obs: &[f32; OBS_SIZE], rng: &mut Rng, out: &mut [f64; NJ]);
+    /// This step's controls for a policy with memory across an episode's steps (a DAC opponent's
+    /// current option). The engine keeps one `state` per env and side and clears it at every episode
+    /// start; policies without memory keep this default.
+    fn act_with_state(&self, obs: &[f32; OBS_SIZE], rng: &mut Rng, _state: &mut PolicyState, out: &mut [f64; NJ]) {
+        self.act(obs, rng, out)
+    }
+}
+
+/// A policy's per-env memory within one episode; `Default` (empty) at every episode start.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct PolicyState {
+    /// The option an options policy is executing, or None before its first step of the episode.
+    pub option: Option<u32>,
 }
 
 /// The names of the built-in opponents.
@@ -30,6 +43,9 @@ pub fn resolve(name: &str) -> Result<std::sync::Arc<dyn Policy>, crate::SimError
         return Ok(p);
     }
     let path = std::path::Path::new(name);
+    if crate::options_actor::is_options_file(path) {
+        return Ok(std::sync::Arc::new(crate::options_actor::OptionsPolicy::load(path)?));
+    }
     if name.ends_with(actor::SUFFIX) || actor::has_magic(path) {
         return Ok(std::sync::Arc::new(actor::ActorPolicy::load(path)?));
     }

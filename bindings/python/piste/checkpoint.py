@@ -34,6 +34,7 @@ from piste.errors import CheckpointError, PisteIOError
 
 MAGIC = b"PISTEACT"
 FORMAT_VERSION = 1
+OPTIONS_FORMAT_VERSION = 2  # options (DAC) actors: piste.dac.export, sim/src/options_actor.rs
 SUFFIX = ".piste-actor"
 MAX_METADATA_BYTES = 64 << 10
 
@@ -69,7 +70,7 @@ def read_actor_metadata(path: str | os.PathLike[str]) -> dict[str, Any]:
             if len(head) < 16 or head[:8] != MAGIC:
                 raise CheckpointError(f"{p}: not a piste actor file (it does not start with {MAGIC!r})")
             version, length = struct.unpack("<II", head[8:16])
-            if version != FORMAT_VERSION:
+            if version not in (FORMAT_VERSION, OPTIONS_FORMAT_VERSION):
                 raise CheckpointError(f"{p}: actor format version {version}; this piste reads version {FORMAT_VERSION}")
             if length > MAX_METADATA_BYTES:
                 raise CheckpointError(f"{p}: metadata of {length} bytes; at most {MAX_METADATA_BYTES} are allowed")
@@ -296,8 +297,14 @@ def export_actor(
         raise PisteIOError(f"{out}: refusing to overwrite it: it is not a piste actor file")
     if not out.parent.is_dir():
         raise PisteIOError(f"{out.parent}: no such folder")
-    if algorithm is not None and algorithm.upper() not in ALGORITHMS:
+    if algorithm is not None and algorithm.upper() not in (*ALGORITHMS, "DAC"):
         raise CheckpointError(f"algorithm {algorithm!r} is not one of {', '.join(ALGORITHMS)}")
+    from piste.dac.io import is_dac_checkpoint
+
+    if (algorithm or "").upper() == "DAC" or (algorithm is None and is_dac_checkpoint(src)):
+        from piste.dac.export import export_dac  # an options actor file (format version 2)
+
+        return export_dac(src, out)
     sha = _sha256(src)
     algo = algorithm.upper() if algorithm else _detect_algorithm(src)
     model = _load(src, algo)

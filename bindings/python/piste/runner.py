@@ -45,7 +45,7 @@ import numpy as np
 from piste import metrics as M
 from piste.checkpoints import Manifest, load_state, save_model, save_state, sha256_file, versions, write_atomically
 from piste.errors import ConfigError, PisteError
-from piste.scenario import BUILT_IN, ON_POLICY, Scenario, dumps
+from piste.scenario import BUILT_IN, ON_POLICY, Scenario, algorithm_class, dumps
 
 RUN_FORMAT = 1
 
@@ -162,7 +162,7 @@ class Runner:
     def _hyperparameters(self) -> dict[str, Any]:
         hp = dict(self.data["learner"]["hyperparameters"])
         n = self.data["env"]["n_envs"]
-        if self.algo in ON_POLICY and self.algo == "PPO":
+        if self.algo in ("PPO", "DAC"):
             steps = hp.get("n_steps", 2048)
             hp["batch_size"] = min(hp.get("batch_size", 64), steps * n)
         if isinstance(hp.get("train_freq"), list):
@@ -172,7 +172,7 @@ class Runner:
     def rollout_size(self) -> int:
         n = self.data["env"]["n_envs"]
         hp = self.data["learner"]["hyperparameters"]
-        if self.algo == "PPO":
+        if self.algo in ("PPO", "DAC"):
             return hp.get("n_steps", 2048) * n
         if self.algo == "A2C":
             return hp.get("n_steps", 5) * n
@@ -184,7 +184,6 @@ class Runner:
         return int(tf) * n
 
     def _new_model(self, stage_index: int) -> Any:
-        import stable_baselines3 as sb3
         from torch import nn
 
         L = self.data["learner"]
@@ -193,9 +192,10 @@ class Runner:
             arch: Any = {"pi": list(L["policy_net"]), "vf": list(L["value_net"])}
         else:
             arch = {"pi": list(L["policy_net"]), "qf": list(L["value_net"])}
-        cls = getattr(sb3, self.algo)
-        model = cls(
-            "MlpPolicy", self.env, learning_rate=self.schedule, policy_kwargs={"net_arch": arch, "activation_fn": act},
+        if self.algo == "DAC":
+            arch = list(L["policy_net"])  # every DAC body (master, critic, options) has this shape
+        model = algorithm_class(self.algo)(
+            "MlpPolicy", self.env, learning_rate=self._rate(), policy_kwargs={"net_arch": arch, "activation_fn": act},
             seed=derive_seed(self.data["scenario"]["seed"], "learner", stage_index), device=L["device"], verbose=0,
             **self._hyperparameters(),
         )
@@ -207,17 +207,26 @@ class Runner:
 
         model.set_logger(configure(str(self.out / "tb"), ["tensorboard"]))
 
-    def _load_model(self, path: Path) -> Any:
-        import stable_baselines3 as sb3
+    def _rate(self) -> Any:
+        """The learning rate handed to the algorithm: the runner's schedule, or for DAC with a constant
+        schedule the DAC authors' two-stage one scaled to start at `learning_rate`, driven by the same progress."""
+        L = self.data["learner"]
+        if self.algo == "DAC" and L["lr_schedule"] == "constant":
+            from piste.dac import TwoStageLR
 
-        cls = getattr(sb3, self.algo)
-        model = cls.load(path, env=self.env, device=self.data["learner"]["device"],
-                         custom_objects={"learning_rate": self.schedule, "lr_schedule": self.schedule})
+            lr = self.schedule.start
+            return TwoStageLR(lr, lr * 1e-3 / 3e-4, lr * 5e-5 / 3e-4, driver=self.schedule)
+        return self.schedule
+
+    def _load_model(self, path: Path) -> Any:
+        rate = self._rate()
+        model = algorithm_class(self.algo).load(path, env=self.env, device=self.data["learner"]["device"],
+                                                custom_objects={"learning_rate": rate, "lr_schedule": rate})
         # SB3 rebuilds the schedule from learning_rate; keep ours so the runner drives it.
         from stable_baselines3.common.utils import FloatSchedule
 
-        model.learning_rate = self.schedule
-        model.lr_schedule = FloatSchedule(self.schedule)
+        model.learning_rate = rate
+        model.lr_schedule = FloatSchedule(rate)
         self._set_logger(model)
         return model
 

@@ -28,8 +28,8 @@ from typing import Any
 from piste.errors import ConfigError
 
 BUILT_IN = ("stationary", "random", "lunge", "retreat")
-ALGORITHMS = ("PPO", "SAC", "A2C", "TD3")
-ON_POLICY = ("PPO", "A2C")
+ALGORITHMS = ("PPO", "SAC", "A2C", "TD3", "DAC")
+ON_POLICY = ("PPO", "A2C", "DAC")
 
 #: The paper's Table 1 (hidden layers; the input is the 60 observations, or 70 = 60 + 10 actions for
 #: the critics of SAC and TD3), SB3's default activations and learning rates.
@@ -38,7 +38,19 @@ NETWORKS = {
     "A2C": ([128, 64], [128, 64], "tanh", 7e-4),
     "SAC": ([256], [256, 256], "relu", 3e-4),
     "TD3": ([400, 300], [400, 300], "relu", 1e-3),
+    "DAC": ([64, 64], [64, 64], "relu", 3e-4),  # piste.dac: the DAC authors' bodies and starting rate
 }
+
+
+def algorithm_class(name: str) -> Any:
+    """The class of an algorithm named in [learner]: SB3's, or piste's own DAC."""
+    if name == "DAC":
+        from piste.dac import DAC
+
+        return DAC
+    import stable_baselines3 as sb3
+
+    return getattr(sb3, name)
 
 #: Hyperparameters that count steps: `--steps-scale` scales them with every other step count.
 SCALED_HYPERPARAMETERS = ("n_steps", "learning_starts")  # batch_size: clamped to the rollout
@@ -558,10 +570,8 @@ def _check_engine(ck: _Checker, env: dict[str, Any]) -> str | None:
 def _check_hyperparameters(ck: _Checker, learner: dict[str, Any]) -> None:
     import inspect
 
-    import stable_baselines3 as sb3
-
     algo = learner.get("algorithm", "PPO")
-    sig = inspect.signature(getattr(sb3, algo).__init__)
+    sig = inspect.signature(algorithm_class(algo).__init__)
     own = {"policy", "env", "learning_rate", "policy_kwargs", "seed", "device", "tensorboard_log", "verbose",
            "_init_setup_model"}
     known = [k for k in sig.parameters if k not in own and k not in ("self",)]

@@ -1,0 +1,160 @@
+"""DAC's network: the option-critic heads of the authors' `OptionGaussianActorCriticNet`, with the
+running mean/std observation normaliser inside it (so it is saved, loaded and exported with the
+weights and the engine sees what `predict` sees)."""
+
+from __future__ import annotations
+
+from typing import Any
+
+import numpy as np
+import torch as th
+from gymnasium import spaces
+from stable_baselines3.common.policies import BasePolicy
+from torch import nn
+
+from piste.dac.equations import deterministic_option, pi_hat
+
+ACTIVATIONS = {"ReLU": nn.ReLU, "Tanh": nn.Tanh}
+
+
+def _body(n_in: int, net_arch: list[int], activation: type[nn.Module]) -> nn.Sequential:
+    layers: list[nn.Module] = []
+    for width in net_arch:
+        lin = nn.Linear(n_in, width)
+        nn.init.orthogonal_(lin.weight, 1.0)  # DeepRL's layer_init: orthogonal, zero bias
+        nn.init.zeros_(lin.bias)
+        layers += [lin, activation()]
+        n_in = width
+    return nn.Sequential(*layers)
+
+
+def _head(n_in: int, n_out: int) -> nn.Linear:
+    lin = nn.Linear(n_in, n_out)
+    nn.init.orthogonal_(lin.weight, 1e-3)  # the authors' heads start near zero (layer_init(..., 1e-3))
+    nn.init.zeros_(lin.bias)
+    return lin
+
+
+class DACPolicy(BasePolicy):
+    """pi(o|s) (master), beta_o(s) (terminations), pi_o(a|s) (Gaussian intra-option policies) and
+    q(s, o) (the shared critic), each on its own (64, 64) ReLU body as the authors build them (actor
+    body for the master, critic body for q, and per option a policy body and a termination body).
+
+    The intra-option mean is tanh(W h + b) mapped onto the action bounds (the authors' tanh mean, which
+    is the identity map for their [-1, 1] actions); the standard deviation is softplus of a free
+    parameter per option and action (0 at the start: 0.69). Observations pass first through
+    `clamp((obs - mean) / sqrt(var + 1e-8), -10, 10)` with running statistics (DeepRL's
+    MeanStdNormalizer), updated by the algorithm on every collected step and frozen during updates.
+    """
+
+    def __init__(self, observation_space: spaces.Box, action_space: spaces.Box, lr_schedule: Any,
+                 net_arch: list[int] | tuple[int, ...] = (64, 64), activation_fn: type[nn.Module] | str = "ReLU",
+                 num_options: int = 4, obs_clip: float = 10.0, adam_eps: float = 1e-5, use_sde: bool = False,
+                 **_: Any) -> None:
+        super().__init__(observation_space, action_space, squash_output=False)
+        if use_sde:
+            raise ValueError("DAC has no state-dependent exploration (use_sde)")
+        act = ACTIVATIONS[activation_fn] if isinstance(activation_fn, str) else activation_fn
+        self.net_arch = [int(w) for w in net_arch]
+        self.activation_fn = act
+        self.num_options = int(num_options)
+        self.obs_clip = float(obs_clip)
+        self.adam_eps = float(adam_eps)
+        n_obs = int(np.prod(observation_space.shape))
+        n_act = int(np.prod(action_space.shape))
+        k, h = self.num_options, (self.net_arch[-1] if self.net_arch else n_obs)
+        self.master = nn.Sequential(_body(n_obs, self.net_arch, act), _head(h, k))
+        self.critic = nn.Sequential(_body(n_obs, self.net_arch, act), _head(h, k))
+        self.option_pi = nn.ModuleList(nn.Sequential(_body(n_obs, self.net_arch, act), _head(h, n_act)) for _ in range(k))
+        self.option_beta = nn.ModuleList(nn.Sequential(_body(n_obs, self.net_arch, act), _head(h, 1)) for _ in range(k))
+        self.std_param = nn.Parameter(th.zeros(k, n_act))
+        low, high = np.asarray(action_space.low, np.float32), np.asarray(action_space.high, np.float32)
+        self.register_buffer("act_centre", th.as_tensor((high + low) / 2))
+        self.register_buffer("act_half", th.as_tensor((high - low) / 2))
+        # The normaliser: float64 statistics, and the float32 affine map the network (and the export) apply.
+        self.register_buffer("obs_mean", th.zeros(n_obs, dtype=th.float64))
+        self.register_buffer("obs_var", th.ones(n_obs, dtype=th.float64))
+        self.register_buffer("obs_count", th.tensor(1e-4, dtype=th.float64))
+        self.register_buffer("obs_scale", th.ones(n_obs))
+        self.register_buffer("obs_shift", th.zeros(n_obs))
+        self.optimizer = th.optim.Adam(self.parameters(), lr=lr_schedule(1), eps=self.adam_eps)
+
+    def _get_constructor_parameters(self) -> dict[str, Any]:
+        data = super()._get_constructor_parameters()
+        data.update(net_arch=self.net_arch, activation_fn=self.activation_fn, num_options=self.num_options,
+                    obs_clip=self.obs_clip, adam_eps=self.adam_eps)
+        return data
+
+    # ---- the normaliser ----------------------------------------------------------------------------
+
+    def update_normaliser(self, obs: np.ndarray) -> None:
+        """Welford's parallel update of the running mean/variance with a batch (N, obs) of raw observations."""
+        x = th.as_tensor(np.asarray(obs, np.float64).reshape(len(obs), -1), device=self.obs_mean.device)
+        n = float(x.shape[0])
+        mean, var = x.mean(0), x.var(0, unbiased=False)
+        total = self.obs_count + n
+        delta = mean - self.obs_mean
+        self.obs_mean += delta * n / total
+        self.obs_var.copy_((self.obs_var * self.obs_count + var * n + delta**2 * self.obs_count * n / total) / total)
+        self.obs_count.copy_(total)
+        scale = 1.0 / th.sqrt(self.obs_var + 1e-8)
+        self.obs_scale.copy_(scale.float())
+        self.obs_shift.copy_((-self.obs_mean * scale).float())
+
+    def normalise(self, obs: th.Tensor) -> th.Tensor:
+        return th.clamp(obs.float() * self.obs_scale + self.obs_shift, -self.obs_clip, self.obs_clip)
+
+    # ---- the heads -----------------------------------------------------------------------------------
+
+    def heads(self, x: th.Tensor) -> dict[str, th.Tensor]:
+        """Every head on normalised observations x (B, obs): master (B, K) = pi(.|s), beta (B, K),
+        q (B, K), mean (B, K, A), std (K, A)."""
+        master = th.softmax(self.master(x), dim=-1)
+        beta = th.cat([th.sigmoid(b(x)) for b in self.option_beta], dim=1)
+        mean = th.stack([self.act_centre + self.act_half * th.tanh(p(x)) for p in self.option_pi], dim=1)
+        return {"master": master, "beta": beta, "q": self.critic(x), "mean": mean,
+                "std": nn.functional.softplus(self.std_param)}
+
+    def forward(self, obs: th.Tensor, deterministic: bool = False) -> th.Tensor:  # noqa: ARG002
+        raise NotImplementedError("DAC's policy needs the previous option: call predict(obs, state, episode_start)")
+
+    def _predict(self, observation: th.Tensor, deterministic: bool = False) -> th.Tensor:  # noqa: ARG002
+        raise NotImplementedError("DAC's policy needs the previous option: call predict(obs, state, episode_start)")
+
+    def step(self, obs: th.Tensor, prev_option: th.Tensor, episode_start: th.Tensor, deterministic: bool) -> tuple[th.Tensor, th.Tensor]:
+        """One call-and-return step: the option (pi_hat, or its deterministic argmax) and the action
+        (a draw from that option's Gaussian, or its mean). Returns (option (B,), action (B, A))."""
+        h = self.heads(self.normalise(obs))
+        idx = th.arange(obs.shape[0], device=obs.device)
+        if deterministic:
+            option = deterministic_option(h["master"], h["beta"], prev_option, episode_start)
+            return option, h["mean"][idx, option]
+        option = th.distributions.Categorical(probs=pi_hat(h["master"], h["beta"], prev_option, episode_start)).sample()
+        action = th.distributions.Normal(h["mean"][idx, option], h["std"][option]).sample()
+        return option, action
+
+    def predict(self, observation: np.ndarray, state: tuple[np.ndarray, ...] | None = None,
+                episode_start: np.ndarray | None = None, deterministic: bool = False) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+        """SB3's recurrent-policy convention: `state` is what the previous call returned (here a 1-tuple
+        holding each env's current option), `episode_start` marks envs whose episode begins now (their
+        option is drawn afresh from the master policy). Actions are clipped to the action space."""
+        self.set_training_mode(False)
+        obs = np.asarray(observation, dtype=np.float32)
+        single = obs.ndim == len(self.observation_space.shape)
+        obs = obs.reshape(-1, *self.observation_space.shape)
+        n = obs.shape[0]
+        if state is None:
+            prev, start = np.zeros(n, np.int64), np.ones(n, bool)
+        else:
+            prev = np.asarray(state[0], np.int64).reshape(n)
+            start = np.zeros(n, bool) if episode_start is None else np.asarray(episode_start, bool).reshape(n)
+        if state is not None and (prev.min() < 0 or prev.max() >= self.num_options):
+            raise ValueError(f"state holds option {int(prev.max())}; this policy has options 0 to {self.num_options - 1}")
+        with th.no_grad():
+            t = lambda a: th.as_tensor(a, device=self.device)  # noqa: E731
+            option, action = self.step(t(obs).reshape(n, -1), t(prev), t(start), deterministic)
+        actions = np.clip(action.cpu().numpy().reshape(n, *self.action_space.shape), self.action_space.low, self.action_space.high)
+        options = option.cpu().numpy().astype(np.int64)
+        if single:
+            return actions[0], (options,)
+        return actions, (options,)

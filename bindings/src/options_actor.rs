@@ -1,0 +1,60 @@
+//! `piste._native.options_actor_run`: the engine's own evaluation of an options (DAC) actor file on a
+//! sequence of observations, carrying the option from step to step as the engine does per env, so
+//! Python can check it against `DAC.predict` step by step, options included.
+
+use std::path::PathBuf;
+
+use numpy::{PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
+use piste_sim::opponent::PolicyState;
+use piste_sim::options_actor::OptionsPolicy;
+use piste_sim::{NJ, OBS_SIZE};
+use pyo3::prelude::*;
+
+use crate::errors::{raise, to_py};
+
+/// Steps the options actor at `path` through `obs` (T, 60) float32, one env's consecutive steps;
+/// `episode_starts` (T,) bool clears the option before a step (as an episode start does in the engine).
+/// Sampling files draw from the policy stream of episode 0 of (`seed`, env 0). Returns the (T, 10)
+/// float64 actions and the (T,) options played.
+#[pyfunction]
+#[pyo3(signature = (path, obs, episode_starts, seed = 0))]
+fn options_actor_run<'py>(
+    py: Python<'py>,
+    path: PathBuf,
+    obs: &Bound<'py, PyAny>,
+    episode_starts: &Bound<'py, PyAny>,
+    seed: u64,
+) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<i64>>)> {
+    let policy = OptionsPolicy::load(&path).map_err(to_py)?;
+    let obs: PyReadonlyArray2<'py, f32> =
+        obs.extract().map_err(|_| raise("ActionError", format!("observations must be a float32 array of shape (T, {OBS_SIZE})")))?;
+    let starts: PyReadonlyArray1<'py, bool> =
+        episode_starts.extract().map_err(|_| raise("ActionError", "episode_starts must be a bool array of shape (T,)".to_string()))?;
+    let (view, starts) = (obs.as_array(), starts.as_array());
+    if view.ncols() != OBS_SIZE || starts.len() != view.nrows() {
+        return Err(raise(
+            "ActionError",
+            format!("observations must be (T, {OBS_SIZE}) and episode_starts (T,); got {:?} and {:?}", view.shape(), starts.shape()),
+        ));
+    }
+    let n = view.nrows();
+    let mut rng = piste_sim::rng::episode_rng(seed, 0, 0, piste_sim::rng::Stream::RightPolicy);
+    let mut state = PolicyState::default();
+    let (mut out, mut options) = (vec![0.0f64; n * NJ], vec![0i64; n]);
+    let mut row = [0.0f32; OBS_SIZE];
+    for (t, (o, a)) in view.rows().into_iter().zip(out.chunks_exact_mut(NJ)).enumerate() {
+        if starts[t] {
+            state = PolicyState::default();
+        }
+        row.iter_mut().zip(o.iter()).for_each(|(r, v)| *r = *v);
+        policy.actor().step(&row, &mut rng, &mut state, a);
+        options[t] = i64::from(state.option.unwrap_or(0));
+    }
+    let arr = numpy::ndarray::Array2::from_shape_vec((n, NJ), out).expect("sized n x NJ");
+    Ok((PyArray2::from_owned_array(py, arr), PyArray1::from_vec(py, options)))
+}
+
+pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(options_actor_run, m)?)?;
+    Ok(())
+}
