@@ -11,12 +11,15 @@ import io
 import gymnasium as gym
 import numpy as np
 import pytest
+import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.logger import configure
 from stable_baselines3.common.vec_env import DummyVecEnv
 
 import piste
 from piste.dac import DAC
+
+th.set_num_threads(1)  # as piste's runner does: small networks, and no oversubscription in CI
 
 
 class AlternatingGoals(gym.Env):
@@ -56,23 +59,25 @@ def goals_per_episode(act, episodes: int = 20, seed: int = 123) -> float:
         while not done:
             a, state = act(obs, state, start)
             start = np.zeros(1, bool)
-            obs, _, term, trunc, info = env.step(a)
+            obs, _, term, trunc, info = env.step(np.asarray(a, np.float32).reshape(-1))
             done = term or trunc
         total += info["goals"]
     return total / episodes
 
 
 def test_dac_learns_the_alternating_goals_far_beyond_a_random_policy() -> None:
+    # The authors' 4 options and PPO settings, with smaller bodies and rollouts to fit a CI budget.
     vec = DummyVecEnv([AlternatingGoals for _ in range(4)])
-    model = DAC("MlpPolicy", vec, n_steps=256, seed=0, device="cpu")
+    model = DAC("MlpPolicy", vec, n_steps=128, batch_size=128, n_epochs=4, learning_rate=1e-3,
+                policy_kwargs={"net_arch": [32, 32]}, seed=0, device="cpu")
     model.set_logger(configure(None, []))
-    model.learn(30_000)
+    model.learn(10_240)
     rng = np.random.default_rng(0)
     random = goals_per_episode(lambda o, s, st: (rng.uniform(-1, 1, 1).astype(np.float32), s))
     trained = goals_per_episode(lambda o, s, st: model.predict(o[None], state=s, episode_start=st, deterministic=True))
     # A straight run to the first goal is 10 steps and each next one 20: about 5 per episode at best.
     assert random < 0.5, random
-    assert trained >= 2.5, (trained, random)
+    assert trained >= 3.5, (trained, random)
     stats = model._option_stats
     assert sum(stats[f"options/usage_{k}"] for k in range(4)) == pytest.approx(1.0)
     assert stats["options/mean_duration"] >= 1.0 and 0.0 <= stats["options/termination_rate"] <= 1.0

@@ -199,7 +199,7 @@ class DAC(OnPolicyAlgorithm):
         b = self.rollout_buffer
         var = np.var(b.returns)
         self.logger.record("train/explained_variance", float(1 - np.var(b.returns - b.values) / var) if var > 0 else math.nan)
-        self.logger.record("train/std", float(th.nn.functional.softplus(self.policy.std_param).mean()))
+        self.logger.record("train/std", float(th.nn.functional.softplus(self.policy.std_param.detach()).mean()))
         self.logger.record("train/n_updates", self._n_updates)
         self.logger.record("train/clip_range", self.clip_range)
 
