@@ -161,7 +161,7 @@ class DAC(OnPolicyAlgorithm):
     def _v_hat(self, obs: np.ndarray, prev: np.ndarray, start: Any) -> np.ndarray:
         """v_hat(s, o_prev) of raw observations (normalised with the current statistics)."""
         with th.no_grad():
-            h = self.policy.heads(self.policy.normalise(obs_as_tensor(np.asarray(obs), self.device)))
+            h = self.policy.heads(self.policy.normalise(obs_as_tensor(np.asarray(obs), self.device)), low=False)
             st = th.as_tensor(np.broadcast_to(np.asarray(start, bool), (len(prev),)).copy(), device=self.device)
             return high_value(pi_hat(h["master"], h["beta"], th.as_tensor(prev, device=self.device), st), h["q"]).cpu().numpy()
 
@@ -204,7 +204,7 @@ class DAC(OnPolicyAlgorithm):
         self.logger.record("train/clip_range", self.clip_range)
 
     def _loss(self, mdp: str, s: Any) -> tuple[th.Tensor, dict[str, float]]:
-        h = self.policy.heads(s.observations)
+        h = self.policy.heads(s.observations, high=mdp == "hat", low=mdp == "bar")
         idx = th.arange(len(s.options), device=self.device)
         if mdp == "hat":  # the high MDP: pi_hat over options, value v_hat
             ph = pi_hat(h["master"], h["beta"], s.prev_options, s.episode_starts)

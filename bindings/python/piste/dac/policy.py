@@ -106,14 +106,18 @@ class DACPolicy(BasePolicy):
 
     # ---- the heads -----------------------------------------------------------------------------------
 
-    def heads(self, x: th.Tensor) -> dict[str, th.Tensor]:
-        """Every head on normalised observations x (B, obs): master (B, K) = pi(.|s), beta (B, K),
-        q (B, K), mean (B, K, A), std (K, A)."""
-        master = th.softmax(self.master(x), dim=-1)
-        beta = th.cat([th.sigmoid(b(x)) for b in self.option_beta], dim=1)
-        mean = th.stack([self.act_centre + self.act_half * th.tanh(p(x)) for p in self.option_pi], dim=1)
-        return {"master": master, "beta": beta, "q": self.critic(x), "mean": mean,
-                "std": nn.functional.softplus(self.std_param)}
+    def heads(self, x: th.Tensor, high: bool = True, low: bool = True) -> dict[str, th.Tensor]:
+        """The heads on normalised observations x (B, obs): q (B, K) always; with `high` the master
+        (B, K) = pi(.|s) and beta (B, K); with `low` mean (B, K, A) and std (K, A). (An update of one
+        MDP evaluates only what its loss reads.)"""
+        out = {"q": self.critic(x)}
+        if high:
+            out["master"] = th.softmax(self.master(x), dim=-1)
+            out["beta"] = th.cat([th.sigmoid(b(x)) for b in self.option_beta], dim=1)
+        if low:
+            out["mean"] = th.stack([self.act_centre + self.act_half * th.tanh(p(x)) for p in self.option_pi], dim=1)
+            out["std"] = nn.functional.softplus(self.std_param)
+        return out
 
     def forward(self, obs: th.Tensor, deterministic: bool = False) -> th.Tensor:  # noqa: ARG002
         raise NotImplementedError("DAC's policy needs the previous option: call predict(obs, state, episode_start)")
