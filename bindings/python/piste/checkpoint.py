@@ -14,6 +14,7 @@ FlattenExtractor and Box actions; MLPs of Linear layers with Tanh, ReLU, LeakyRe
 ReLU6 or Hardtanh activations (whatever `net_arch` and `activation_fn` the model was built with). The
 deterministic action is what `model.predict(obs, deterministic=True)` returns. Observation
 normalisation done outside the policy (VecNormalize) is not part of the checkpoint and is not exported.
+DAC checkpoints (piste.dac) export to options actor files, format version 2 (`piste.dac.export`).
 """
 
 from __future__ import annotations
