@@ -72,14 +72,16 @@ def test_a_dac_scenario_trains_plays_itself_in_the_engine_and_evaluates(dac_run:
     assert (dac_run / "evaluation.txt").exists()
 
 
-def test_eval_and_tournament_take_a_dac_checkpoint(dac_run: Path) -> None:
+def test_eval_and_tournament_take_a_dac_checkpoint(dac_run: Path, tmp_path: Path) -> None:
     manifest = json.loads((dac_run / "checkpoints" / "manifest.json").read_text())["checkpoints"]
     final = str(dac_run / "checkpoints" / manifest[-1]["file"])
     ev = json.loads(run_piste("eval", final, "stationary", "--episodes", "4", "--json", check=True).stdout)
     assert ev["episodes"] == 4 and sum(ev["counts"].values()) == 4
     assert ev["a_engine"].endswith(".piste-actor")  # exported to an options actor the engine played
-    t = json.loads(run_piste("tournament", final, "stationary", "lunge", "--episodes", "2", "--json", check=True).stdout)
+    t = json.loads(run_piste("tournament", final, "stationary", "lunge", "--episodes", "2", "--out", str(tmp_path / "t"),
+                             "--json", check=True).stdout)
     assert len(t["pairings"]) >= 3 and all(sum(p["counts"].values()) == 2 for p in t["pairings"])
+    assert (tmp_path / "t" / "tournament.json").exists()
 
 
 def test_dac_hyperparameters_are_checked_against_dacs_own(tmp_path: Path) -> None:
