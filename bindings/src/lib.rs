@@ -7,6 +7,7 @@ mod actor;
 mod arena;
 mod cli;
 mod engine;
+mod options_actor;
 mod errors;
 mod opponent;
 mod playback;
@@ -20,6 +21,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     cli::register(m)?;
     engine::register(m)?;
     opponent::register(m)?;
+    options_actor::register(m)?;
     playback::register(m)?;
     serve::register(m)?;
     shm::register(m)?;

@@ -64,6 +64,9 @@ pub fn resolve(name: &str) -> Result<std::sync::Arc<dyn Policy>, crate::SimError
         return Ok(p);
     }
     let path = std::path::Path::new(name);
+    if crate::options_actor::is_options_file(path) {
+        return Ok(std::sync::Arc::new(crate::options_actor::OptionsPolicy::load(path)?));
+    }
     if name.ends_with(actor::SUFFIX) || actor::has_magic(path) {
         return Ok(std::sync::Arc::new(actor::ActorPolicy::load(path)?));
     }

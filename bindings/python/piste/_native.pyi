@@ -113,6 +113,9 @@ def serve(
     record: str | None = None,
     record_count: int = 1,
 ) -> int: ...
+def options_actor_run(
+    path: str, obs: npt.NDArray[np.float32], episode_starts: npt.NDArray[np.bool_], seed: int = 0
+) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]: ...
 
 class ShmClient:
     """A learner attached to a `piste serve` engine through shared memory (piste.shm)."""

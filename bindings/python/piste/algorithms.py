@@ -11,7 +11,7 @@ class Algorithm(NamedTuple):
     """One learning algorithm, as piste uses it."""
 
     name: str
-    #: Trains from fresh rollouts (PPO, A2C) rather than a replay buffer.
+    #: Trains from fresh rollouts (PPO, A2C, DAC) rather than a replay buffer.
     on_policy: bool
     #: The default networks: hidden layers of the policy (actor) and of the value function (critic),
     #: the activation and the learning rate (the paper's Table 1 and SB3's defaults).
@@ -28,6 +28,8 @@ _TABLE = (
     Algorithm("TD3", False, [400, 300], [400, 300], "relu", 1e-3),
     # TD3's code without its target smoothing and delayed updates; SB3's defaults are TD3's.
     Algorithm("DDPG", False, [400, 300], [400, 300], "relu", 1e-3),
+    # piste's own (piste.dac): the DAC authors' bodies, each (64, 64) ReLU, and starting rate.
+    Algorithm("DAC", True, [64, 64], [64, 64], "relu", 3e-4),
 )
 
 #: Every algorithm by name, in the order the docs list them.

@@ -14,6 +14,7 @@ FlattenExtractor and Box actions; MLPs of Linear layers with Tanh, ReLU, LeakyRe
 ReLU6 or Hardtanh activations (whatever `net_arch` and `activation_fn` the model was built with). The
 deterministic action is what `model.predict(obs, deterministic=True)` returns. Observation
 normalisation done outside the policy (VecNormalize) is not part of the checkpoint and is not exported.
+DAC checkpoints (piste.dac) export to options actor files, format version 3 (`piste.dac.export`).
 """
 
 from __future__ import annotations
@@ -38,6 +39,8 @@ MAGIC = b"PISTEACT"
 # Version 2 has version 1's layout; the engine evaluates it in float32, version 1 in float64.
 FORMAT_VERSION = 2
 READ_VERSIONS = (1, 2)
+# Options (DAC) actors: piste.dac.export writes them, sim/src/options_actor.rs reads them.
+OPTIONS_FORMAT_VERSION = 3
 SUFFIX = ".piste-actor"
 MAX_METADATA_BYTES = 64 << 10
 
@@ -78,8 +81,8 @@ def read_actor_metadata(path: str | os.PathLike[str]) -> dict[str, Any]:
             if len(head) < 16 or head[:8] != MAGIC:
                 raise CheckpointError(f"{p}: not a piste actor file (it does not start with {MAGIC!r})")
             version, length = struct.unpack("<II", head[8:16])
-            if version not in READ_VERSIONS:
-                raise CheckpointError(f"{p}: actor format version {version}; this piste reads versions 1 and 2")
+            if version not in (*READ_VERSIONS, OPTIONS_FORMAT_VERSION):
+                raise CheckpointError(f"{p}: actor format version {version}; this piste reads versions 1 and 2 (and 3, options actors)")
             if length > MAX_METADATA_BYTES:
                 raise CheckpointError(f"{p}: metadata of {length} bytes; at most {MAX_METADATA_BYTES} are allowed")
             raw = f.read(length)
@@ -166,8 +169,14 @@ def export_actor(
         raise PisteIOError(f"{out}: refusing to overwrite it: it is not a piste actor file")
     if not out.parent.is_dir():
         raise PisteIOError(f"{out.parent}: no such folder")
-    if algorithm is not None and algorithm.upper() not in READERS:
-        raise CheckpointError(f"algorithm {algorithm!r} is not one of {', '.join(sorted(READERS))}")
+    if algorithm is not None and algorithm.upper() not in (*READERS, "DAC"):
+        raise CheckpointError(f"algorithm {algorithm!r} is not one of {', '.join(sorted((*READERS, 'DAC')))}")
+    from piste.dac.io import is_dac_checkpoint
+
+    if (algorithm or "").upper() == "DAC" or (algorithm is None and is_dac_checkpoint(src)):
+        from piste.dac.export import export_dac  # an options actor file (format version 3)
+
+        return export_dac(src, out)
     sha = _sha256(src)
     # Never SB3's `load`: it unpickles the checkpoint's data, which runs whatever code it holds.
     spec = read_checkpoint(src, algorithm)

@@ -31,6 +31,17 @@ from piste.algorithms import ALGORITHMS, NETWORKS, ON_POLICY
 from piste.errors import ConfigError
 from piste.opponents import BUILT_IN
 
+
+def algorithm_class(name: str) -> Any:
+    """The class of an algorithm named in [learner]: SB3's, or piste's own DAC."""
+    if name == "DAC":
+        from piste.dac import DAC
+
+        return DAC
+    import stable_baselines3 as sb3
+
+    return getattr(sb3, name)
+
 #: Hyperparameters that count steps: `--steps-scale` scales them with every other step count.
 SCALED_HYPERPARAMETERS = ("n_steps", "learning_starts")  # batch_size: clamped to the rollout
 
@@ -556,10 +567,8 @@ def _check_engine(ck: _Checker, env: dict[str, Any]) -> str | None:
 def _check_hyperparameters(ck: _Checker, learner: dict[str, Any]) -> None:
     import inspect
 
-    import stable_baselines3 as sb3
-
     algo = learner.get("algorithm", "PPO")
-    sig = inspect.signature(getattr(sb3, algo).__init__)
+    sig = inspect.signature(algorithm_class(algo).__init__)
     own = {"policy", "env", "learning_rate", "policy_kwargs", "seed", "device", "tensorboard_log", "verbose",
            "_init_setup_model"}
     known = [k for k in sig.parameters if k not in own and k not in ("self",)]
