@@ -219,6 +219,16 @@ def _probe_observations() -> np.ndarray:
     return np.concatenate(rows).astype(np.float32)
 
 
+def _format_version(path: str | os.PathLike[str]) -> int | None:
+    """The format version in an actor file's header, or None when it has none."""
+    try:
+        with open(path, "rb") as f:
+            head = f.read(12)
+    except OSError:
+        return None
+    return struct.unpack("<I", head[8:12])[0] if len(head) == 12 and head[:8] == MAGIC else None
+
+
 def probe_actor(path: str | os.PathLike[str], name: str | None = None) -> None:
     """Refuses an actor whose weights are finite but whose actions are not (NaN or infinite for a
     probe observation): in a match it would turn every episode into a physics fault, silently.
@@ -228,8 +238,13 @@ def probe_actor(path: str | os.PathLike[str], name: str | None = None) -> None:
     """
     from piste import _native
 
-    _native.actor_info(os.fspath(path))  # every check the engine makes, its message naming the file
-    acts = _native.actor_act(os.fspath(path), _probe_observations())
+    obs = _probe_observations()
+    if _format_version(path) == OPTIONS_FORMAT_VERSION:
+        # An options (DAC) actor: every check its reader makes, then each probe row as an episode's start.
+        acts, _ = _native.options_actor_run(os.fspath(path), obs, np.ones(len(obs), dtype=bool))
+    else:
+        _native.actor_info(os.fspath(path))  # every check the engine makes, its message naming the file
+        acts = _native.actor_act(os.fspath(path), obs)
     if not np.all(np.isfinite(acts)):
         row = int(np.flatnonzero(~np.all(np.isfinite(acts), axis=1))[0])
         raise CheckpointError(f"{name or path}: actor produced NaN or infinity for probe observation {row} "
