@@ -70,13 +70,45 @@ def _short(v: Any) -> str:
     return text if len(text) <= 60 else text[:57] + "..."
 
 
-def check_same_scenario(out: Path, now: dict[str, Any], then: dict[str, Any]) -> None:
-    """Refuses a resume whose scenario (with its --seed, --steps-scale, --cell) differs from the run's."""
+def _rules_hash(path: Path) -> str | None:
+    from piste import _native
+
+    try:
+        return _native.Engine(str(path), 1, 1, [], 0.0, "stationary", "stationary").rules_hash
+    except Exception:  # noqa: BLE001 (a file that does not compile is simply not the run's)
+        return None
+
+
+def recorded_rules(now_rules: str, then_rules: str, recorded: str) -> str | None:
+    """A rule file whose hash is the run's recorded one, for a resume after the sport was edited: the
+    file the run names, if it is still unchanged, else an earlier version piste ships of the sport now
+    named (`history/<version>/` beside the shipped sports), as replays use. None when neither is."""
+    candidates = [Path(then_rules)]
+    now_path = Path(now_rules)
+    candidates += sorted((now_path.parent / "history").glob(f"*/{now_path.name}"))
+    for c in candidates:
+        if c.is_file() and c.suffix == ".rules" and _rules_hash(c) == recorded:
+            return str(c)
+    return None
+
+
+def check_same_scenario(out: Path, now: dict[str, Any], then: dict[str, Any]) -> str | None:
+    """Refuses a resume whose scenario (with its --seed, --steps-scale, --cell) differs from the run's.
+    Returns the rule file the resumed run must read when it is not the recorded path (the run's rules
+    found at another place), else None."""
     # The same JSON round trip run.json went through (tuples become lists).
     now = json.loads(json.dumps(now))
-    if now.get("env", {}).get("rules_sha256") and now["env"].get("rules_sha256") == then.get("env", {}).get("rules_sha256"):
+    now_env, then_env = now.get("env", {}), then.get("env", {})
+    use = None
+    if now_env.get("rules_sha256") and now_env.get("rules_sha256") == then_env.get("rules_sha256"):
         # The same rule file's bytes at another path (a moved checkout) is the same run.
-        then = {**then, "env": {**then["env"], "rules": now["env"]["rules"]}}
+        use = now_env["rules"]
+    elif then_env.get("rules_sha256") and isinstance(now_env.get("rules"), str) and isinstance(then_env.get("rules"), str):
+        # The sport was edited since the run started: the run goes on with the rules it started with,
+        # where piste still has them (the recorded file unchanged, or an earlier shipped version).
+        use = recorded_rules(now_env["rules"], then_env["rules"], then_env["rules_sha256"])
+    if use is not None:
+        then = {**then, "env": {**then_env, "rules": now_env["rules"], "rules_sha256": now_env.get("rules_sha256")}}
     diffs = _differences(now, then)
     if diffs:
         listed = "; ".join(diffs[:8]) + (f"; and {len(diffs) - 8} more" if len(diffs) > 8 else "")
@@ -85,6 +117,7 @@ def check_same_scenario(out: Path, now: dict[str, Any], then: dict[str, Any]) ->
             f"({out / 'run.json'}): {listed}. Resume with the same scenario file, --seed and --steps-scale, "
             "or start a new run in another --out"
         )
+    return use
 
 
 def vouched_bytes(path: Path, sha256: str | None, what: str) -> bytes:

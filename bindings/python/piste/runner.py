@@ -134,10 +134,14 @@ class Runner:
 
             saved = read_run_json(self.out, RUN_FORMAT)
             # Refused unless the scenario given now means the same (seed, steps scale, every value).
-            check_same_scenario(self.out, self.data, saved["scenario"])
+            rules = check_same_scenario(self.out, self.data, saved["scenario"])
             self.data = saved["scenario"]
+            if rules is not None:
+                self.data["env"]["rules"] = rules  # the run's own rules, found at another place
             self.algo = self.data["learner"]["algorithm"]
-            for d in (self.out, self.ckdir, self.oppdir, self.out / "evaluation"):
+            for d in (self.out, self.ckdir, self.oppdir, self.out / "plots", self.out / "evaluation"):
+                # A folder copied without its empty subfolders (git, some sync tools) resumes too.
+                d.mkdir(parents=True, exist_ok=True)
                 remove_leftovers(d)
             entry = Manifest(self.ckdir).last_complete()
             self._resume_entry = entry
