@@ -126,6 +126,37 @@ def test_connected_vec_env_matches_the_in_process_vec_env(procs):
     env.close()
 
 
+def test_a_torch_policy_acts_on_connected_observations_as_on_in_process_ones(procs):
+    # SB3 hands the observation arrays to torch without a copy (th.as_tensor), and torch's CPU matmul
+    # rounds differently for an input that is not 16-byte aligned: a connected env whose views were
+    # 8-aligned gave a policy other actions than the in-process env, and training drifted apart.
+    import piste
+    import torch
+
+    name, n = _name("policy"), 2
+    procs.serve(name, "--n-envs", str(n))
+    env = connect(name, timeout=20)
+    local = piste.make_vec_env(n, 1, rules="foil", seed=9)
+    threads = torch.get_num_threads()
+    torch.set_num_threads(1)
+    try:
+        torch.manual_seed(0)
+        net = torch.nn.Sequential(torch.nn.Linear(60, 16), torch.nn.Tanh(), torch.nn.Linear(16, 10))
+        env.seed(9)
+        o1, o2 = env.reset(), local.reset()
+        for t in range(30):
+            assert o1.ctypes.data % 64 == 0, f"step {t}: observations at {o1.ctypes.data:#x}"
+            assert np.array_equal(o1, o2)
+            with torch.no_grad():
+                a1 = net(torch.as_tensor(o1)).numpy().copy()
+                a2 = net(torch.as_tensor(o2)).numpy().copy()
+            assert np.array_equal(a1, a2), f"step {t}: the same policy acted differently on the same observations"
+            o1, o2 = env.step(a1)[0], local.step(a2)[0]
+    finally:
+        torch.set_num_threads(threads)
+    env.close()
+
+
 def test_malformed_actions_are_refused_and_step_nothing(procs):
     name = _name("bad")
     procs.serve(name, "--n-envs", "2")

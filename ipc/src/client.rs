@@ -21,7 +21,7 @@ use iceoryx2::sample::Sample;
 use crate::error::{IceExt, IpcError};
 use crate::meta::Meta;
 use crate::names;
-use crate::protocol::{ErrorCode, MAGIC, PROTOCOL_VERSION, Reply, ReplyKind, Request, RequestKind, ResultLayout};
+use crate::protocol::{ErrorCode, MAGIC, PROTOCOL_VERSION, Reply, ReplyKind, Request, RequestKind, ResultLayout, SECTION_ALIGN};
 
 type Ipc = ipc::Service;
 
@@ -118,6 +118,7 @@ impl Client {
                     .service_builder(&names::service_name(&names::reply_service(label)).ok()?)
                     .publish_subscribe::<[u64]>()
                     .user_header::<Reply>()
+                    .payload_alignment(Alignment::new(SECTION_ALIGN)?)
                     .open()
                     .ok()?;
                 let req = node

@@ -1,5 +1,5 @@
 //! What travels through shared memory, declared once. Every sample carries a `#[repr(C)]` header
-//! (iceoryx2's user header) and a `u64` (replies: bytes, 8-aligned) or `f64` (actions) slice payload; the Python side reads the same
+//! (iceoryx2's user header) and a `u64` (replies: bytes, [`SECTION_ALIGN`]-aligned) or `f64` (actions) slice payload; the Python side reads the same
 //! offsets through the pyo3 module, never a restatement of them.
 //!
 //! Per engine and side (`left`, `right`) there are two publish-subscribe services and one event:
@@ -20,7 +20,7 @@ use piste_sim::{EnvInfo, NJ, OBS_SIZE};
 /// "PIST" in every header: a sample from a foreign publisher is refused.
 pub const MAGIC: u32 = 0x5453_4950;
 /// Bumped whenever a header or the payload layout changes.
-pub const PROTOCOL_VERSION: u32 = 2;
+pub const PROTOCOL_VERSION: u32 = 3;
 /// Room for an opponent name or path (requests) and an error message (replies).
 pub const TEXT_LEN: usize = 256;
 /// The smallest reply payload a publisher can loan: room for the JSON description of the engine.
@@ -282,9 +282,15 @@ pub struct ResultLayout {
     pub size: usize,
 }
 
+/// Where each section of a reply starts, and the reply payload's alignment: a cache line. The
+/// numpy views a learner gets are the sample itself, and torch's CPU matmul kernels round
+/// differently for an input that is not 16-byte aligned, so 8-aligned observations gave a policy
+/// other bits than the in-process engine's (malloc'd, 16-aligned) ones.
+pub const SECTION_ALIGN: usize = 64;
+
 impl ResultLayout {
     pub fn new(n_envs: usize, n_terms: usize) -> ResultLayout {
-        let up = |x: usize| x.div_ceil(8) * 8;
+        let up = |x: usize| x.div_ceil(SECTION_ALIGN) * SECTION_ALIGN;
         let n = n_envs;
         let info = 0;
         let obs = up(info + n * size_of::<EnvInfo>());
@@ -327,7 +333,7 @@ mod tests {
             let s = l.sections();
             let lens = [n * size_of::<EnvInfo>(), n * 240, n * 240, n * 4, n * t * 4, n, n];
             for (i, ((_, off), len)) in s.iter().zip(lens).enumerate() {
-                assert_eq!(off % 8, 0);
+                assert_eq!(off % SECTION_ALIGN, 0, "{n} {t} section {i}");
                 let end = off + len;
                 let next = s.get(i + 1).map_or(l.size, |x| x.1);
                 assert!(end <= next, "{n} {t} section {i}");

@@ -25,7 +25,7 @@ use crate::error::{IceExt, IpcError};
 use crate::meta::Meta;
 use crate::names;
 use crate::protocol::{
-    ErrorCode, MIN_REPLY_BYTES, PROTOCOL_VERSION, MAGIC, Reply, ReplyKind, Request, RequestKind, ResultLayout,
+    ErrorCode, MIN_REPLY_BYTES, PROTOCOL_VERSION, MAGIC, Reply, ReplyKind, Request, RequestKind, ResultLayout, SECTION_ALIGN,
 };
 
 /// How often the engine checks that its learners are alive (a SIGKILLed learner is noticed within
@@ -246,6 +246,7 @@ impl Server {
                 .service_builder(&names::service_name(&names::reply_service(label))?)
                 .publish_subscribe::<[u64]>()
                 .user_header::<Reply>()
+                .payload_alignment(Alignment::new(SECTION_ALIGN).expect("a power of two"))
                 .max_publishers(1)
                 .max_subscribers(4)
                 .subscriber_max_buffer_size(8)
