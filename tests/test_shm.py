@@ -126,6 +126,8 @@ def test_connected_vec_env_matches_the_in_process_vec_env(procs):
     env.close()
 
 
+# The views are read-only on purpose (the engine's memory); the policy only reads them.
+@pytest.mark.filterwarnings("ignore:The given NumPy array is not writable")
 def test_a_torch_policy_acts_on_connected_observations_as_on_in_process_ones(procs):
     # SB3 hands the observation arrays to torch without a copy (th.as_tensor), and torch's CPU matmul
     # rounds differently for an input that is not 16-byte aligned: a connected env whose views were
