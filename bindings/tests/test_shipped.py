@@ -91,7 +91,7 @@ def test_one_resolver_with_the_engines_message() -> None:
 def test_one_algorithm_list() -> None:
     assert scenario.ALGORITHMS is algorithms.ALGORITHMS is checkpoint.ALGORITHMS
     assert set(scenario.NETWORKS) == set(algorithms.ALGORITHMS) and "DDPG" in algorithms.ALGORITHMS
-    assert scenario.ON_POLICY == ("PPO", "A2C")
+    assert scenario.ON_POLICY == ("PPO", "A2C", "DAC")
 
 
 def test_one_file_digest(tmp_path: Path) -> None:

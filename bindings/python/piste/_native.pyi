@@ -8,6 +8,9 @@ import numpy.typing as npt
 OBS_SIZE: int
 ACTION_SIZE: int
 BUILT_IN_OPPONENTS: list[str]
+#: Outcome names from the left fencer's view (what `simulate` counts), and from one fencer's view (`info["outcome"]`).
+OUTCOMES: list[str]
+SIDE_OUTCOMES: list[str]
 MUJOCO_VERSION: str
 VERSION: str
 ACTOR_FORMAT_VERSION: int
