@@ -414,6 +414,20 @@ pub fn has_magic(path: &Path) -> bool {
     std::fs::File::open(path).and_then(|mut f| f.read_exact(&mut head)).is_ok() && &head == MAGIC
 }
 
+/// The name a network loaded from `path` plays under, once it is checked to fit a fencer: 60
+/// observations in, 10 controls out.
+pub(crate) fn fencer_policy_name(path: &Path, obs_dim: usize, act_dim: usize) -> Result<String, SimError> {
+    if obs_dim != OBS_SIZE || act_dim != NJ {
+        return Err(SimError::Actor {
+            path: path.display().to_string(),
+            message: format!(
+                "the network maps {obs_dim} observations to {act_dim} actions; a fencer has {OBS_SIZE} observations and {NJ} controls"
+            ),
+        });
+    }
+    Ok(path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| path.display().to_string()))
+}
+
 /// An actor file as an opponent: the engine's observation (60 values) to the fencer's controls (10).
 #[derive(Debug)]
 pub struct ActorPolicy {
@@ -425,16 +439,7 @@ impl ActorPolicy {
     /// Loads an actor file and checks it fits a fencer: 60 observations in, 10 controls out.
     pub fn load(path: &Path) -> Result<ActorPolicy, SimError> {
         let actor = Actor::load(path)?;
-        if actor.obs_dim != OBS_SIZE || actor.act_dim != NJ {
-            return Err(SimError::Actor {
-                path: path.display().to_string(),
-                message: format!(
-                    "the network maps {} observations to {} actions; a fencer has {OBS_SIZE} observations and {NJ} controls",
-                    actor.obs_dim, actor.act_dim
-                ),
-            });
-        }
-        let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| path.display().to_string());
+        let name = fencer_policy_name(path, actor.obs_dim, actor.act_dim)?;
         Ok(ActorPolicy { name, actor })
     }
 

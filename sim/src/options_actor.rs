@@ -221,16 +221,7 @@ pub struct OptionsPolicy {
 impl OptionsPolicy {
     pub fn load(path: &Path) -> Result<OptionsPolicy, SimError> {
         let actor = OptionsActor::load(path)?;
-        if actor.obs_dim != OBS_SIZE || actor.act_dim != NJ {
-            return Err(SimError::Actor {
-                path: path.display().to_string(),
-                message: format!(
-                    "the networks map {} observations to {} actions; a fencer has {OBS_SIZE} observations and {NJ} controls",
-                    actor.obs_dim, actor.act_dim
-                ),
-            });
-        }
-        let name = path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| path.display().to_string());
+        let name = crate::actor::fencer_policy_name(path, actor.obs_dim, actor.act_dim)?;
         Ok(OptionsPolicy { name, actor })
     }
 

@@ -29,7 +29,7 @@ from typing import Any
 
 import numpy as np
 
-from piste.algorithms import ALGORITHMS
+from piste.algorithms import ALGORITHMS  # noqa: F401 (the old import path of the list)
 from piste.checkpoint_reader import DENSE, READERS, read_checkpoint
 from piste.checkpoints import sha256_file as _sha256
 from piste.checkpoints import write_atomically
@@ -143,6 +143,20 @@ def _encode(ops: list[tuple[int, tuple[Any, ...]]], obs_dim: int, low: np.ndarra
     return body + hashlib.sha256(body).digest()
 
 
+def export_paths(zip_path: str | os.PathLike[str], out_path: str | os.PathLike[str] | None) -> tuple[Path, Path]:
+    """The checkpoint to read and the actor file to write, checked before anything is read: the
+    checkpoint exists, and the target is new or an actor file (never the checkpoint itself)."""
+    src = Path(zip_path)
+    if not src.is_file():
+        raise PisteIOError(f"{src}: no such checkpoint file")
+    out = Path(out_path) if out_path is not None else default_actor_path(src)
+    if out.exists() and (out.resolve() == src.resolve() or not is_actor_file(out)):
+        raise PisteIOError(f"{out}: refusing to overwrite it: it is not a piste actor file")
+    if not out.parent.is_dir():
+        raise PisteIOError(f"{out.parent}: no such folder")
+    return src, out
+
+
 def export_actor(
     zip_path: str | os.PathLike[str], out_path: str | os.PathLike[str] | None = None, *, algorithm: str | None = None
 ) -> Path:
@@ -161,14 +175,7 @@ def export_actor(
         CheckpointError: not an SB3 checkpoint, or a policy the format cannot represent.
         PisteIOError: the checkpoint cannot be read, or the target is not an actor file or the checkpoint.
     """
-    src = Path(zip_path)
-    if not src.is_file():
-        raise PisteIOError(f"{src}: no such checkpoint file")
-    out = Path(out_path) if out_path is not None else default_actor_path(src)
-    if out.exists() and (out.resolve() == src.resolve() or not is_actor_file(out)):
-        raise PisteIOError(f"{out}: refusing to overwrite it: it is not a piste actor file")
-    if not out.parent.is_dir():
-        raise PisteIOError(f"{out.parent}: no such folder")
+    src, out = export_paths(zip_path, out_path)
     if algorithm is not None and algorithm.upper() not in (*READERS, "DAC"):
         raise CheckpointError(f"algorithm {algorithm!r} is not one of {', '.join(sorted((*READERS, 'DAC')))}")
     from piste.dac.io import is_dac_checkpoint

@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 
 from piste import metrics as M
-from piste.checkpoints import Manifest, load_state, save_model, save_state, sha256_file, versions, write_atomically
+from piste.checkpoints import Manifest, load_state, save_model, save_state, versions, write_atomically
 from piste.errors import ConfigError, PisteError, PisteIOError
 from piste.runlock import LOCK_NAME, RunLock
 from piste.scenario import BUILT_IN, ON_POLICY, Scenario, algorithm_class, dumps

@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from piste.checkpoint import MAGIC, MAX_METADATA_BYTES, _encode, _sha256, default_actor_path, is_actor_file
+from piste.checkpoint import MAGIC, MAX_METADATA_BYTES, _encode, _sha256, export_paths
 from piste.checkpoint_reader import CLIP as _CLIP
 from piste.checkpoint_reader import DENSE, ELU, LEAKY_RELU, RELU, SIGMOID, SILU, TANH
 from piste.checkpoint_reader import UNSCALE as _UNSCALE
@@ -108,14 +108,7 @@ def export_dac(zip_path: str | os.PathLike[str], out_path: str | os.PathLike[str
     """
     from piste.dac.io import load_dac
 
-    src = Path(zip_path)
-    if not src.is_file():
-        raise PisteIOError(f"{src}: no such checkpoint file")
-    out = Path(out_path) if out_path is not None else default_actor_path(src)
-    if out.exists() and (out.resolve() == src.resolve() or not is_actor_file(out)):
-        raise PisteIOError(f"{out}: refusing to overwrite it: it is not a piste actor file")
-    if not out.parent.is_dir():
-        raise PisteIOError(f"{out.parent}: no such folder")
+    src, out = export_paths(zip_path, out_path)
     sha = _sha256(src)
     model = load_dac(src, device="cpu")
 
