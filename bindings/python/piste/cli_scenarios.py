@@ -147,7 +147,7 @@ def _run_cells(args: argparse.Namespace, sc, out: Path) -> int:  # noqa: ANN001 
         finals[c] = folder / "checkpoints" / last["file"]
     cross_evaluations(sc, out, finals)
     if len(sc.cells) > 1 and args.cell is None:
-        from piste.grid_report import write_grid_report
+        from piste.report.grid import write_grid_report
 
         print(f"grid report: {write_grid_report(out, sc.cells, sc.name)}", file=sys.stderr)
     print(f"run folder: {out}", file=sys.stderr)

@@ -25,7 +25,7 @@ from typing import Any
 
 from piste.distributed.cluster import check_fits, session
 from piste.errors import ConfigError, PisteError
-from piste.grid_report import cell_folder, write_grid_report
+from piste.report.grid import cell_folder, write_grid_report
 
 #: How often Ray re-runs a cell whose worker or node died (a bad value is never retried).
 MAX_RETRIES = 3

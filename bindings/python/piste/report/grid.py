@@ -1,0 +1,99 @@
+"""`report.html` of a grid: one page over the cells of a scenario grid (`OUT/cell_KKK/`).
+
+The paper's figures compare cells, so the page puts each final evaluation's outcome table of every
+cell side by side (one column per cell, the grid values heading it) and links each cell's own
+report. It reads only the cells' files (`run.json`, `evaluation/NAME.json`), opens from disk like a
+cell's report, and is deterministic: the same folders give the same bytes. A cell that has not
+finished (or failed) is shown as such, never an exception; so is a damaged file.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from piste.checkpoints import write_atomically
+from piste.errors import PisteIOError
+from piste.report.blocks import Block, Bold, Heading, Link, missing, note, table, what
+from piste.report.files import pct
+from piste.report.html import render_page
+from piste.report.sections import TABLE_COLUMNS
+
+REPORT = "report.html"
+
+
+def cell_folder(out: Path, cell: int, cells: int) -> Path:
+    """Where a cell's run folder is (as `piste run` lays it out): OUT itself for a one-cell scenario."""
+    return Path(out) if cells == 1 else Path(out) / f"cell_{cell:03d}"
+
+
+def _label(overrides: dict[str, Any]) -> str:
+    return ", ".join(f"{k} = {v!r}" for k, v in overrides.items()) or "(no overrides)"
+
+
+def _evaluations(folder: Path) -> dict[str, dict[str, Any] | str]:
+    """A cell's final evaluations by name, or why one cannot be read (a string)."""
+    out: dict[str, dict[str, Any] | str] = {}
+    for f in sorted((folder / "evaluation").glob("*.json")):
+        try:
+            r = json.loads(f.read_text(encoding="utf-8"))
+            int(r["episodes"]), r["counts"], r["foul_as_loss"], float(r["score"])
+            out[f.stem] = r
+        except (OSError, ValueError, KeyError, TypeError) as e:
+            out[f.stem] = f"{f.name} cannot be read: {e}"
+    return out
+
+
+def render_grid_report(out: Path, cells: list[dict[str, Any]], name: str,
+                       status: dict[int, str] | None = None) -> str:
+    """The page for the grid whose cell overrides are `cells` (in order), run into `out`."""
+    out = Path(out)
+    status = status or {}
+    blocks: list[Block] = [
+        Heading(1, f"piste grid: {name}"),
+        what(f"{len(cells)} cells, each a run folder with its own report; the final evaluations of every "
+             "cell side by side below (from A's view, a foul counted as a loss in the second table)."),
+    ]
+    rows, evals = [], []
+    for k, overrides in enumerate(cells):
+        folder = cell_folder(out, k, len(cells))
+        rel = folder.relative_to(out).as_posix() if folder != out else "."
+        done = (folder / REPORT).is_file()
+        state = status.get(k) or ("done" if done else "not finished")
+        rows.append([Link(f"{rel}/{REPORT}", f"cell {k}") if done else f"cell {k}", _label(overrides), state])
+        evals.append(_evaluations(folder) if done else {})
+    blocks += [Heading(2, "Cells"), table(["cell", "grid values", "outcome"], rows, left=3)]
+    names = sorted({n for e in evals for n in e})
+    for ev in names:
+        blocks.append(Heading(2, f"Final evaluation {ev}"))
+        first = next((e[ev] for e in evals if isinstance(e.get(ev), dict)), None)
+        if isinstance(first, dict):
+            blocks.append(what(f"A = {first.get('a')}, B = {first.get('b')}; {first.get('episodes')} episodes per cell"))
+        head = ["", *(f"cell {k}" for k in range(len(cells)))]
+        for title, key in (("normal scoring", "counts"), ("foul counts as loss", "foul_as_loss")):
+            body: list[list[Any]] = []
+            for col, field in TABLE_COLUMNS:
+                if key == "foul_as_loss" and field.startswith("foul_by"):
+                    continue
+                body.append([col, *(pct(float(r[key][field]), int(r["episodes"])) if isinstance(r := e.get(ev), dict)
+                                    else "-" for e in evals)])
+            if key == "foul_as_loss":
+                body.append([Bold("score of A"), *(Bold(f"{float(r['score']):.4f}") if isinstance(r := e.get(ev), dict)
+                                                   else "-" for e in evals)])
+            blocks += [Heading(3, title), table(head, body, left=1, cls="wide")]
+        blocks += [note(f"cell {k}: {e[ev]}") for k, e in enumerate(evals) if isinstance(e.get(ev), str)]
+    if not names:
+        blocks.append(missing("No cell has a final evaluation yet."))
+    return render_page(f"piste grid: {name}", blocks)
+
+
+def write_grid_report(out: Path, cells: list[dict[str, Any]], name: str,
+                      status: dict[int, str] | None = None) -> Path:
+    """Writes `out/report.html` for the grid (atomically) and returns its path."""
+    path = Path(out) / REPORT
+    try:
+        write_atomically(path, render_grid_report(out, cells, name, status).encode("utf-8"))
+    except OSError as e:
+        raise PisteIOError(f"{path}: cannot write the grid's report ({e.strerror or e})") from e
+    return path
