@@ -22,7 +22,7 @@ def _rate(step: Callable[[np.ndarray], None], actions: np.ndarray) -> float:
 
 
 def shm_table(rounds: int, steps: int) -> None:
-    """piste serve + piste.shm.connect against the in-process engine: the transport's round trip
+    """piste serve + piste.envs.shm.connect against the in-process engine: the transport's round trip
     (each step's time minus the engine's own step time, which the engine reports), VecEnv throughput,
     and two learner processes in lockstep against in-process self-play."""
     import subprocess
@@ -33,7 +33,7 @@ def shm_table(rounds: int, steps: int) -> None:
     import piste
     from piste import _native
     from piste.serve import engine_binary
-    from piste.shm import connect
+    from piste.envs.shm import connect
 
     foil = str(piste.sport_path("foil"))
     started: list[subprocess.Popen] = []
@@ -46,7 +46,7 @@ def shm_table(rounds: int, steps: int) -> None:
         return name
 
     try:
-        print(f"shared memory (piste serve + piste.shm.connect); medians of {rounds} interleaved rounds of {steps} steps")
+        print(f"shared memory (piste serve + piste.envs.shm.connect); medians of {rounds} interleaved rounds of {steps} steps")
         print(f"{'round trip, transport alone (engine step excluded)':<52} {'p50 us':>10} {'p99 us':>10}")
         for n in (1, 64):
             env = connect(serve(n, 1, "learner", "stationary"), timeout=30)
@@ -90,7 +90,7 @@ def shm_table(rounds: int, steps: int) -> None:
 
         learner = textwrap.dedent("""
             import sys, time, numpy as np
-            from piste.shm import connect
+            from piste.envs.shm import connect
             name, side, n, steps = sys.argv[1], sys.argv[2], int(sys.argv[3]), int(sys.argv[4])
             env = connect(name, side=side, timeout=30)
             env.reset()
@@ -131,7 +131,7 @@ def self_play_table(rounds: int, steps: int) -> None:
     from stable_baselines3 import PPO
 
     import piste
-    from piste.checkpoint import export_actor
+    from piste.players.actor import export_actor
 
     n, threads = 16, 2
     with tempfile.TemporaryDirectory() as tmp:
@@ -182,14 +182,14 @@ def render_table(rounds: int, frames: int) -> None:
     import tempfile
     from pathlib import Path
 
-    from piste import video
-    from piste.render import import_mujoco, offscreen_renderer
+    from piste.media import video
+    from piste.media.render import import_mujoco, offscreen_renderer
 
     tmp = Path(tempfile.mkdtemp(prefix="piste-bench-"))
     subprocess.run([sys.executable, "-m", "piste.cli", "simulate", "--left", "lunge", "--right", "random", "--episodes", "1",
                     "--seed", "3", "--set", "extra_steps=600", "--record", str(tmp)], check=True, capture_output=True)
     replay = tmp / "match_000000.replay"
-    from piste.clips import CLIP_SIZE as size
+    from piste.media.clips import CLIP_SIZE as size
     pb = video.load_playback(replay, max_frames=frames)
     n = pb.frames
     mujoco = import_mujoco()

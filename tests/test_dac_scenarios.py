@@ -59,7 +59,7 @@ def dac_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_a_dac_scenario_trains_plays_itself_in_the_engine_and_evaluates(dac_run: Path) -> None:
-    from piste.checkpoint import read_actor_metadata
+    from piste.players.actor import read_actor_metadata
     from piste.dac import DAC
 
     manifest = json.loads((dac_run / "checkpoints" / "manifest.json").read_text())["checkpoints"]

@@ -214,7 +214,7 @@ def test_a_scenario_run_keeps_replays_of_every_stage_and_final_evaluation(small_
     for f in sorted(rep.rglob("*.replay")):
         verify(f)
     seed = json.loads((small_run / "run.json").read_text())["scenario"]["scenario"]["seed"]
-    from piste.runner import derive_seed
+    from piste.training.runner import derive_seed
 
     idx = {s: json.loads((rep / s / "index.json").read_text()) for s in ("00_fixed", "01_self", "02_mix")}
     assert [idx[s]["seed"] for s in idx] == [derive_seed(seed, "replays", i) for i in range(3)]
@@ -256,7 +256,7 @@ def test_two_runs_of_a_scenario_write_the_same_replays(small: Path, small_run: P
     ("replay_per_stage = 2", "report.replay_per_stage", "did you mean `replays_per_stage`?"),
 ])
 def test_bad_report_keys_are_listed_with_file_line_and_key(tmp_path: Path, report: str, where: str, what: str) -> None:
-    from piste.scenario import ScenarioError, load
+    from piste.training.scenario import ScenarioError, load
 
     p = tmp_path / "s.toml"
     p.write_text(f'[report]\n{report}\n\n[[stage]]\nname = "a"\nsteps = 10\nopponent = "random"\n')
@@ -267,7 +267,7 @@ def test_bad_report_keys_are_listed_with_file_line_and_key(tmp_path: Path, repor
 
 
 def test_report_defaults() -> None:
-    from piste.scenario import load
+    from piste.training.scenario import load
 
     from conftest import ROOT
 

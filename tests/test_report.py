@@ -113,7 +113,7 @@ def test_the_report_of_a_real_run_opens_cleanly_in_a_browser(run_dir: Path, brow
     assert not re.search(r'(src|href)="(https?:|//|/)', page), "a link that is not relative"
     for text in ("evaluation_0: learner against stationary", "evaluation_1: learner against random",
                  "foul counts as loss", "foul by both", "Evaluations during training", "00_vs_stationary_000000000128.zip",
-                 "piste.tournament.elo", "Stage 0, vs_stationary", 'href="replays/00_vs_stationary/"',
+                 "piste.evaluation.tournament.elo", "Stage 0, vs_stationary", 'href="replays/00_vs_stationary/"',
                  'href="replays/final/evaluation_0/"', 'href="replays/final/evaluation_1/index.json"',
                  "Final evaluation evaluation_0",
                  "[[evaluation]]", 'width="', "Rates at the end of each stage"):

@@ -15,7 +15,7 @@ from pathlib import Path
 import pytest
 
 from conftest import ROOT
-from piste.runlock import LOCK_NAME, RunFolderLocked, RunLock, holder
+from piste.training.runlock import LOCK_NAME, RunFolderLocked, RunLock, holder
 
 SCENARIO = """
 [scenario]
@@ -65,7 +65,7 @@ def test_a_second_lock_on_a_folder_is_refused_naming_the_holder(tmp_path: Path) 
 
 
 def test_the_lock_dies_with_its_process(tmp_path: Path) -> None:
-    code = ("import sys, time; from piste.runlock import RunLock; RunLock(sys.argv[1]).acquire(); "
+    code = ("import sys, time; from piste.training.runlock import RunLock; RunLock(sys.argv[1]).acquire(); "
             "print('held', flush=True); time.sleep(600)")
     proc = subprocess.Popen([sys.executable, "-c", code, str(tmp_path)], stdout=subprocess.PIPE, text=True)
     try:

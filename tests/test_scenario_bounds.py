@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from piste.scenario import MAX_FILE_BYTES, ScenarioError, _Lines, load
+from piste.training.scenario import MAX_FILE_BYTES, ScenarioError, _Lines, load
 
 BASE = """
 [scenario]

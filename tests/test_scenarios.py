@@ -101,7 +101,7 @@ def tiny_run(tiny: Path) -> Path:
 
 
 def _tiny_scale(path: Path) -> float:
-    from piste.scenario import load
+    from piste.training.scenario import load
 
     sc = load(path)
     total = sum(s["steps"] for s in sc.stages)
@@ -210,7 +210,7 @@ def test_a_bad_scenario_lists_every_problem_and_writes_nothing(tmp_path: Path) -
 
 
 def test_a_stage_that_does_not_exist_gets_a_suggestion(tmp_path: Path) -> None:
-    from piste.scenario import ScenarioError, load
+    from piste.training.scenario import ScenarioError, load
 
     bad = tmp_path / "s.toml"
     bad.write_text('[[stage]]\nname = "warmup"\nsteps = 10\nopponent = "random"\n\n'
@@ -255,7 +255,7 @@ def test_tournament_writes_cross_table_ratings_and_png(tiny_run: Path, tmp_path:
 
 
 def test_outcomes_come_from_the_verdict() -> None:
-    from piste.metrics import classify
+    from piste.training.metrics import classify
 
     # The engine puts the outcome, from that fencer's view, in the info; metrics only renames the
     # fencer's own foul for its column and never reads the cause.
@@ -270,7 +270,7 @@ def test_outcomes_come_from_the_verdict() -> None:
 
 
 def test_elo_orders_players_by_score() -> None:
-    from piste.tournament import elo
+    from piste.evaluation.tournament import elo
 
     r = elo([[None, 0.9, 1.0], [0.1, None, 0.7], [0.0, 0.3, None]], [[0, 10, 10], [10, 0, 10], [10, 10, 0]])
     assert r[0] > r[1] > r[2] and abs(sum(r) / 3 - 1000) < 1e-9

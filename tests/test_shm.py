@@ -1,4 +1,4 @@
-"""The engine as its own process (`piste serve`) and `piste.shm.connect`, end to end. Every test has a
+"""The engine as its own process (`piste serve`) and `piste.envs.shm.connect`, end to end. Every test has a
 watchdog (pytest-timeout) and every engine or learner process is killed when its test ends."""
 
 from __future__ import annotations
@@ -17,7 +17,7 @@ import pytest
 
 from piste import _native
 from piste.errors import ActionError, EngineGone, PisteError
-from piste.shm import connect
+from piste.envs.shm import connect
 
 ROOT = Path(__file__).resolve().parent.parent
 FOIL = str(ROOT / "rules" / "sports" / "foil.rules")
@@ -73,7 +73,7 @@ def _actions(seed: int, step: int, n: int, side: int) -> np.ndarray:
 
 LEARNER = """
 import sys, time, numpy as np
-from piste.shm import connect
+from piste.envs.shm import connect
 name, side, n, steps, slow = sys.argv[1] if len(sys.argv) > 1 else {name!r}, {side!r}, {n}, {steps}, {slow}
 env = connect({name!r}, side={side!r}, timeout=20)
 env.seed(11)
@@ -186,7 +186,7 @@ def test_sigkill_of_a_learner_is_noticed_within_2_s(procs):
     engine = procs.serve(name, "--on-learner-death", "exit")
     learner = procs.python(f"""
         import time
-        from piste.shm import connect
+        from piste.envs.shm import connect
         env = connect({name!r}, timeout=20)
         env.reset()
         print("ready", flush=True)
@@ -206,7 +206,7 @@ def test_a_new_learner_resumes_a_running_batch_at_the_same_step(procs):
     procs.serve(name, "--n-envs", "2")
     learner = procs.python(f"""
         import numpy as np
-        from piste.shm import connect
+        from piste.envs.shm import connect
         env = connect({name!r}, timeout=20)
         env.reset()
         for _ in range(5):

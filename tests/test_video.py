@@ -1,4 +1,4 @@
-"""Videos of replays (`piste replay render`, `piste.video`): frame counts and sizes, frames that change
+"""Videos of replays (`piste replay render`, `piste.media.video`): frame counts and sizes, frames that change
 where the fencers move and nowhere else, the scoring box's lights, in-process and shared-memory
 replays rendering identically, and bad input refused with nothing left behind."""
 
@@ -16,7 +16,7 @@ import numpy as np
 import pytest
 
 import piste
-from piste import video
+from piste.media import video
 from piste.errors import ConfigError, PisteError, PisteIOError, ReplayError
 
 from conftest import run_piste

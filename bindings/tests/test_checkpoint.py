@@ -16,7 +16,7 @@ from torch import nn
 
 import piste
 from piste import _native
-from piste.checkpoint import SUFFIX, default_actor_path, export_actor, is_actor_file, read_actor_metadata, resolve_opponent
+from piste.players.actor import SUFFIX, default_actor_path, export_actor, is_actor_file, read_actor_metadata, resolve_opponent
 from piste.errors import CheckpointError, ConfigError, PisteError, PisteIOError
 
 stable_baselines3 = pytest.importorskip("stable_baselines3")
@@ -331,7 +331,7 @@ def test_atomic_writes_get_the_permissions_of_any_new_file(tmp_path) -> None:
     import os
     import stat
 
-    from piste.checkpoints import write_atomically
+    from piste.training.checkpoints import write_atomically
 
     old = os.umask(0o022)
     try:

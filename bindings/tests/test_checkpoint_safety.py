@@ -14,8 +14,8 @@ import numpy as np
 import pytest
 import torch
 
-from piste.checkpoint import export_actor, resolve_opponent
-from piste.checkpoint_reader import READERS, read_checkpoint, register_reader
+from piste.players.actor import export_actor, resolve_opponent
+from piste.players.checkpoint_reader import READERS, read_checkpoint, register_reader
 from piste.errors import CheckpointError, PisteError
 
 stable_baselines3 = pytest.importorskip("stable_baselines3")

@@ -17,7 +17,7 @@ from stable_baselines3.common.logger import configure
 
 import piste
 from piste import _native
-from piste.checkpoint import export_actor, read_actor_metadata, resolve_opponent
+from piste.players.actor import export_actor, read_actor_metadata, resolve_opponent
 from piste.dac import DAC, is_dac_checkpoint, read_dac
 from piste.dac.export import export_dac
 from piste.errors import CheckpointError, PisteError

@@ -54,7 +54,7 @@ def test_the_memory_estimate_refuses_what_will_not_fit_naming_the_figure() -> No
 
 def test_derived_seeds_wrap_and_keep_every_value_that_did_not_overflow() -> None:
     from piste.evaluation import half_seed
-    from piste.tournament import pairing_seed
+    from piste.evaluation.tournament import pairing_seed
 
     for seed in (0, 1, 12345, 2**63, 2**64 - 2):
         assert half_seed(seed, 0) == seed and half_seed(seed, 1) == seed + 1
@@ -143,7 +143,7 @@ def _actor_bytes(weight: float, big_layers: int = 8) -> bytes:
 
 
 def test_an_actor_whose_outputs_are_nan_is_refused_at_load(tmp_path: Path) -> None:
-    from piste.checkpoint import resolve_opponent
+    from piste.players.actor import resolve_opponent
 
     good = tmp_path / "good.piste-actor"
     good.write_bytes(_actor_bytes(0.01))
@@ -162,7 +162,7 @@ def test_a_damaged_cached_actor_beside_its_zip_is_exported_again(tmp_path: Path)
     import gymnasium as gym
     from stable_baselines3 import PPO
 
-    from piste.checkpoint import resolve_opponent
+    from piste.players.actor import resolve_opponent
 
     class Spaces(gym.Env):
         observation_space = gym.spaces.Box(-np.inf, np.inf, (60,), np.float32)
@@ -204,13 +204,13 @@ def scenario_file(tmp_path: Path) -> Path:
 
 
 def _prepare(sc, out: Path, resume: bool = False):  # noqa: ANN001, ANN202
-    from piste.runner import Runner
+    from piste.training.runner import Runner
 
     return Runner(sc, out, progress=False, resume=resume)._prepare_folder()
 
 
 def test_resume_refuses_a_different_seed_steps_scale_or_edited_scenario(scenario_file: Path, tmp_path: Path) -> None:
-    from piste.scenario import load
+    from piste.training.scenario import load
 
     out = tmp_path / "run"
     _prepare(load(scenario_file), out)
@@ -228,7 +228,7 @@ def test_resume_refuses_a_different_seed_steps_scale_or_edited_scenario(scenario
 
 
 def test_a_tampered_run_json_is_one_clear_error(scenario_file: Path, tmp_path: Path) -> None:
-    from piste.scenario import load
+    from piste.training.scenario import load
 
     out = tmp_path / "run"
     _prepare(load(scenario_file), out)
@@ -239,7 +239,7 @@ def test_a_tampered_run_json_is_one_clear_error(scenario_file: Path, tmp_path: P
 
 
 def test_resume_removes_the_temporary_files_a_kill_left(scenario_file: Path, tmp_path: Path) -> None:
-    from piste.scenario import load
+    from piste.training.scenario import load
 
     out = tmp_path / "run"
     _prepare(load(scenario_file), out)
@@ -252,7 +252,7 @@ def test_resume_removes_the_temporary_files_a_kill_left(scenario_file: Path, tmp
 
 
 def test_out_naming_a_file_or_an_unwritable_place_is_one_clear_error(scenario_file: Path, tmp_path: Path) -> None:
-    from piste.scenario import load
+    from piste.training.scenario import load
 
     f = tmp_path / "a_file"
     f.write_text("mine")
@@ -264,7 +264,7 @@ def test_out_naming_a_file_or_an_unwritable_place_is_one_clear_error(scenario_fi
 
 
 def test_resume_loads_only_files_the_manifest_vouches_for(tmp_path: Path) -> None:
-    from piste.checkpoints import load_state, save_state
+    from piste.training.checkpoints import load_state, save_state
 
     p = tmp_path / "x.state"
     sha = save_state({"step": 1}, p)

@@ -11,7 +11,12 @@ from pathlib import Path
 import pytest
 
 import piste
-from piste import _native, algorithms, checkpoint, checkpoints, cli, evaluation, extras, opponents, scenario, serve, shipped
+from piste import _native, cli, evaluation, extras, serve, shipped
+from piste.training import algorithms
+from piste.players import actor as checkpoint
+from piste.training import checkpoints
+from piste.players import resolve as opponents
+from piste.training import scenario
 from piste.errors import ConfigError, PisteError, PisteIOError
 
 ROOT = Path(__file__).resolve().parents[2]
@@ -58,7 +63,7 @@ def test_a_missing_extra_is_named_and_a_run_skips_its_clips_in_one_line(monkeypa
     if extras.missing("ray"):  # the distributed runner's extra is not in the repository's venv
         with pytest.raises(extras.MissingExtra, match=r"pip install 'piste\[ray\]'"):
             extras.require("ray")
-    from piste.clips import render_clips
+    from piste.media.clips import render_clips
 
     for stage in ("00_a", "01_b"):
         (tmp_path / "replays" / stage).mkdir(parents=True)

@@ -1,7 +1,7 @@
 //! Checkpoint opponents: the deterministic actor network of a stable-baselines3 checkpoint, exported
-//! once into a piste actor file (`piste.checkpoint.export_actor`) and evaluated here, in Rust, so
+//! once into a piste actor file (`piste.export_actor`) and evaluated here, in Rust, so
 //! self-play costs no Python per step. The file format is documented in docs/checkpoints.md; this
-//! module is its reader and must stay in step with `bindings/python/piste/checkpoint.py`, its writer.
+//! module is its reader and must stay in step with `bindings/python/piste/players/actor.py`, its writer.
 //!
 //! Weights are stored as float32 (exactly torch's parameters). Files of format version 2 (what the
 //! exporter writes) are evaluated in float32, all envs of a share at once, one matrix product per
@@ -117,7 +117,7 @@ impl Actor {
         }
         if bytes.len() < MAGIC.len() || &bytes[..MAGIC.len()] != MAGIC {
             return Err(format!(
-                "not a piste actor file (it does not start with {:?}); export an SB3 checkpoint with piste.checkpoint.export_actor",
+                "not a piste actor file (it does not start with {:?}); export an SB3 checkpoint with piste.export_actor",
                 std::str::from_utf8(MAGIC).unwrap_or("PISTEACT")
             ));
         }

@@ -73,7 +73,7 @@ pub fn resolve(name: &str) -> Result<std::sync::Arc<dyn Policy>, crate::SimError
     if name.ends_with(".zip") && path.is_file() {
         return Err(crate::SimError::Invalid(format!(
             "`{name}` is a stable-baselines3 checkpoint; export its actor first with \
-             piste.checkpoint.export_actor (the Python envs and `piste simulate` do this for you)"
+             piste.export_actor (the Python envs and `piste simulate` do this for you)"
         )));
     }
     Err(crate::SimError::Invalid(format!(

@@ -14,24 +14,27 @@ from typing import Any
 
 import gymnasium as _gym
 
+from piste import _aliases
 from piste._native import MUJOCO_VERSION, VERSION as __version__
 from piste.errors import ActionError, CheckpointError, ConfigError, EngineGone, PisteError, PisteIOError, ReplayError, RulesError
 from piste.sports import SPORTS, sport_path
 
+_aliases.install()  # the module paths of earlier versions (piste.vec_env, ...)
+
 # Bumped whenever a change could change learning results.
 ENV_ID = "piste/Foil-v0"
 if ENV_ID not in _gym.registry:
-    _gym.register(ENV_ID, entry_point="piste.env:FoilEnv")
+    _gym.register(ENV_ID, entry_point="piste.envs.single:FoilEnv")
 
 _LAZY = {
-    "Arena": "piste.arena",
-    "FoilEnv": "piste.env",
-    "PisteParallelEnv": "piste.parallel",
-    "parallel_env": "piste.parallel",
-    "PisteVecEnv": "piste.vec_env",
-    "make_vec_env": "piste.vec_env",
-    "export_actor": "piste.checkpoint",
-    "connect": "piste.shm",
+    "Arena": "piste.envs.arena",
+    "FoilEnv": "piste.envs.single",
+    "PisteParallelEnv": "piste.envs.parallel",
+    "parallel_env": "piste.envs.parallel",
+    "PisteVecEnv": "piste.envs.vector",
+    "make_vec_env": "piste.envs.vector",
+    "export_actor": "piste.players.actor",
+    "connect": "piste.envs.shm",
 }
 
 

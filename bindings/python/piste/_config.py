@@ -13,7 +13,7 @@ from gymnasium import spaces
 
 from piste import _native
 from piste.errors import ConfigError
-from piste.opponents import BUILT_IN
+from piste.players.resolve import BUILT_IN
 from piste.sports import sport_path
 
 OBS_SIZE: int = _native.OBS_SIZE
@@ -76,7 +76,7 @@ def engine_name(opponent: Opponent) -> str:
     """What the engine is told plays a side: "learner" for a Python callable, else the opponent's name."""
     if isinstance(opponent, (str, os.PathLike)):
         # An SB3 .zip becomes its exported actor file (exported once, again only when the zip changes).
-        from piste.opponents import resolve_opponent
+        from piste.players.resolve import resolve_opponent
 
         return resolve_opponent(opponent)
     if callable(opponent):

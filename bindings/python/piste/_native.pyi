@@ -121,7 +121,7 @@ def options_actor_run(
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.int64]]: ...
 
 class ShmClient:
-    """A learner attached to a `piste serve` engine through shared memory (piste.shm)."""
+    """A learner attached to a `piste serve` engine through shared memory (piste.envs.shm)."""
 
     def __init__(self, name: str, side: str, timeout: float = 10.0, ring: int = 3) -> None: ...
     @property

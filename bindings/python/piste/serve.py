@@ -15,7 +15,7 @@ import sys
 from pathlib import Path
 from typing import Any
 
-from piste import argtypes
+from piste.cli import argtypes
 from piste.errors import PisteError
 from piste.sports import SPORTS
 
@@ -93,7 +93,7 @@ def serve_and_connect(*, rules: str, n_envs: int, threads: int, seed: int, param
     import tempfile
     import uuid
 
-    from piste.shm import connect
+    from piste.envs.shm import connect
 
     name = f"run-{os.getpid()}-{uuid.uuid4().hex[:12]}"
     a = [*engine_command(), "--rules", str(rules), "--name", name, "--n-envs", str(n_envs), "--threads", str(threads),

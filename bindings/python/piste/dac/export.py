@@ -21,11 +21,11 @@ from typing import Any
 
 import numpy as np
 
-from piste.checkpoint import MAGIC, MAX_METADATA_BYTES, _encode, _sha256, export_paths
-from piste.checkpoint_reader import CLIP as _CLIP
-from piste.checkpoint_reader import DENSE, ELU, LEAKY_RELU, RELU, SIGMOID, SILU, TANH
-from piste.checkpoint_reader import UNSCALE as _UNSCALE
-from piste.checkpoints import write_atomically
+from piste.players.actor import MAGIC, MAX_METADATA_BYTES, _encode, _sha256, export_paths
+from piste.players.checkpoint_reader import CLIP as _CLIP
+from piste.players.checkpoint_reader import DENSE, ELU, LEAKY_RELU, RELU, SIGMOID, SILU, TANH
+from piste.players.checkpoint_reader import UNSCALE as _UNSCALE
+from piste.training.checkpoints import write_atomically
 from piste.errors import CheckpointError, PisteIOError
 
 OPTIONS_FORMAT_VERSION = 3

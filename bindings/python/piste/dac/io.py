@@ -21,7 +21,7 @@ from typing import Any
 
 import numpy as np
 
-from piste.checkpoints import _ZIP_TIME, deterministic_zip, write_atomically
+from piste.training.checkpoints import _ZIP_TIME, deterministic_zip, write_atomically
 from piste.errors import CheckpointError, PisteIOError
 
 MEMBER = "dac.json"

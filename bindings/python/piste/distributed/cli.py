@@ -11,11 +11,11 @@ from piste.errors import PisteError
 
 
 def run(args: argparse.Namespace) -> int:
-    from piste.cli_scenarios import cross_evaluations
+    from piste.cli.scenarios import cross_evaluations
     from piste.distributed.grid import run_grid
     from piste.evaluation import table
-    from piste.runner import default_out
-    from piste.scenario import load
+    from piste.training.runner import default_out
+    from piste.training.scenario import load
 
     if args.resume and args.out is None:
         print("error: --resume needs --out, the run folder to continue", file=sys.stderr)

@@ -7,7 +7,7 @@ outcomes from there. Each task asks Ray for `env.threads + 1` CPUs (the engine's
 learner), so Ray never places more cells on a node than it declares CPUs for.
 
 Faults: a task whose worker process or node dies is retried by Ray (`max_retries`); the retry takes
-the cell folder's lock (`piste.runlock`) and continues from the last committed checkpoint with the
+the cell folder's lock (`piste.training.runlock`) and continues from the last committed checkpoint with the
 `--resume` logic, so the folder ends byte-identical to an uninterrupted run. A cell that raises (a
 bad value of its own) is not retried: it fails once, with its error, and the other cells go on.
 """
@@ -103,9 +103,9 @@ def _clear_unstarted(folder: Path) -> None:
 def run_cell(scenario: str, seed: int | None, steps_scale: float, cell: int, folder: str, cwd: str,
              at_submit: int | None, argv: list[str]) -> dict[str, Any]:
     """One cell, in whatever process runs it (a Ray worker); the same work as `piste run --cell`."""
-    from piste.runlock import RunFolderLocked
-    from piste.runner import Runner
-    from piste.scenario import load
+    from piste.training.runlock import RunFolderLocked
+    from piste.training.runner import Runner
+    from piste.training.scenario import load
 
     t0 = time.monotonic()
     if os.path.isdir(cwd):
@@ -163,9 +163,9 @@ def run_grid(scenario: str | os.PathLike[str], out: str | os.PathLike[str], *, a
     Raises ConfigError before anything runs when a cell folder is in the way or a cell needs more
     CPUs than any node has; a cell that fails is reported in the result, not raised.
     """
-    from piste.runner import Runner
-    from piste.runlock import LOCK_NAME
-    from piste.scenario import load
+    from piste.training.runner import Runner
+    from piste.training.runlock import LOCK_NAME
+    from piste.training.scenario import load
 
     scenario, out = os.fspath(scenario), Path(out)
     sc = load(scenario, seed=seed, steps_scale=steps_scale)

@@ -56,8 +56,8 @@ def _prepared(players: list[str]) -> list[str]:
 def tournament(players: list[str], rules: str = "foil", episodes: int = 40, seed: int = 0,
                out: str | os.PathLike[str] = "tournament", *, address: str | None = None,
                record: str | os.PathLike[str] | None = None, record_count: int = 2) -> dict[str, Any]:
-    """`piste.tournament.run_tournament` with every pairing a Ray task (same files, same results)."""
-    from piste.tournament import run_tournament
+    """`piste.evaluation.tournament.run_tournament` with every pairing a Ray task (same files, same results)."""
+    from piste.evaluation.tournament import run_tournament
 
     with session(address) as ray:
         return run_tournament(_prepared(players), rules, episodes, seed, Path(out),

@@ -20,7 +20,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from piste.checkpoints import write_atomically
+from piste.training.checkpoints import write_atomically
 from piste.errors import ConfigError, PisteIOError
 from piste.report import sections
 from piste.report.blocks import Page, note

@@ -13,7 +13,7 @@ import json
 from pathlib import Path
 from typing import Any
 
-from piste.checkpoints import write_atomically
+from piste.training.checkpoints import write_atomically
 from piste.errors import PisteIOError
 from piste.report.blocks import Block, Bold, Heading, Link, missing, note, table, what
 from piste.report.files import pct

@@ -301,7 +301,7 @@ def evaluations(p: Page, evals: list[tuple[str, dict[str, Any]]], notes: list[st
 
 
 def ratings(p: Page, evals: list[tuple[str, dict[str, Any]]]) -> None:
-    from piste.tournament import elo
+    from piste.evaluation.tournament import elo
 
     p.section("ratings", "Ratings",
               "Elo ratings: a difference of 400 points means the stronger player's expected score is 10 times the "
@@ -359,7 +359,7 @@ def ratings(p: Page, evals: list[tuple[str, dict[str, Any]]]) -> None:
         played = sum(g[i])
         mean = sum(won.get((i, j), 0.0) for j in range(k)) / played if played else 0.0
         body.append([str(rank), players[i], f"{fitted[i]:.1f}", str(played), f"{mean:.3f}"])
-    p.add(what("Computed for this page from the final evaluations' scores with piste.tournament.elo "
+    p.add(what("Computed for this page from the final evaluations' scores with piste.evaluation.tournament.elo "
                "(maximum-likelihood Bradley-Terry strengths on the Elo scale, one virtual draw per player so that "
                "a perfect score stays finite). Each opponent played only the learner, never the other opponents, "
                "so an opponent's rating says only how it did against the learner; with few episodes these "

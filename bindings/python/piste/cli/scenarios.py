@@ -8,7 +8,7 @@ import json
 import sys
 from pathlib import Path
 
-from piste import argtypes
+from piste.cli import argtypes
 from piste.errors import ConfigError, PisteError
 
 COMMANDS = ("run", "eval", "tournament")
@@ -106,8 +106,8 @@ def main(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from piste.runner import Runner, default_out
-    from piste.scenario import load
+    from piste.training.runner import Runner, default_out
+    from piste.training.scenario import load
 
     if args.ray is not None:
         from piste.distributed.cli import run
@@ -128,8 +128,8 @@ def _run(args: argparse.Namespace) -> int:
 
 def _run_cells(args: argparse.Namespace, sc, out: Path) -> int:  # noqa: ANN001 (a Scenario)
     from piste.evaluation import table
-    from piste.runner import Runner
-    from piste.scenario import load
+    from piste.training.runner import Runner
+    from piste.training.scenario import load
 
     cells = [args.cell] if args.cell is not None or len(sc.cells) == 1 else list(range(len(sc.cells)))
     finals: dict[int, Path] = {}
@@ -160,7 +160,7 @@ def cross_evaluations(sc, out: Path, finals: dict[int, Path]) -> None:  # noqa: 
 
     for cx in sc.data.get("cross_evaluation", []):
         if cx["a"] in finals and cx["b"] in finals:
-            from piste.checkpoints import write_atomically
+            from piste.training.checkpoints import write_atomically
             from piste.evaluation import evaluate
 
             e = sc.data["env"]
@@ -194,7 +194,7 @@ def _eval(args: argparse.Namespace) -> int:
 
 
 def _tournament(args: argparse.Namespace) -> int:
-    from piste.tournament import run_tournament
+    from piste.evaluation.tournament import run_tournament
 
     anchors = [a for a in args.anchors.split(",") if a.strip()]
     players = list(dict.fromkeys([*args.players, *anchors]))

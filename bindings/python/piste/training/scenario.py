@@ -27,9 +27,9 @@ from pathlib import Path
 from typing import Any
 
 # The algorithm and opponent lists live in their own modules; the names stay here for old imports.
-from piste.algorithms import ALGORITHMS, NETWORKS, ON_POLICY
+from piste.training.algorithms import ALGORITHMS, NETWORKS, ON_POLICY
 from piste.errors import ConfigError
-from piste.opponents import BUILT_IN
+from piste.players.resolve import BUILT_IN
 
 
 def algorithm_class(name: str) -> Any:

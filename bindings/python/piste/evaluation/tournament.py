@@ -23,7 +23,7 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from piste.checkpoints import write_atomically
+from piste.training.checkpoints import write_atomically
 from piste.errors import ConfigError, PisteIOError
 from piste.evaluation import check_record_count, evaluate, make_folder
 
@@ -125,7 +125,7 @@ def run_tournament(players: list[str], rules: str, episodes: int, seed: int, out
     doc = {"players": players, "episodes_per_pairing": episodes, "seed": seed, "rules": rules, "rules_sha256": rules_hash,
            "scores": scores, "ratings": dict(zip(players, ratings)), "pairings": results}
     write_atomically(out / "tournament.json", (json.dumps(doc, indent=2) + "\n").encode())
-    from piste.plots import plot_cross_table
+    from piste.media.plots import plot_cross_table
 
     plot_cross_table(players, scores, ratings, out / "tournament.png")
     width = max(len(p) for p in players)

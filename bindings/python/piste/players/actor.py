@@ -2,7 +2,7 @@
 actor file that the Rust engine evaluates itself (no Python per step). The format is documented in
 docs/checkpoints.md; the reader is `sim/src/actor.rs`.
 
-    >>> from piste.checkpoint import export_actor, resolve_opponent
+    >>> from piste.players.actor import export_actor, resolve_opponent
     >>> export_actor("runs/ppo_foil.zip")                 # -> runs/ppo_foil.piste-actor
     >>> resolve_opponent("runs/ppo_foil.zip")             # exports only if the zip changed
     'runs/ppo_foil.piste-actor'
@@ -29,10 +29,10 @@ from typing import Any
 
 import numpy as np
 
-from piste.algorithms import ALGORITHMS  # noqa: F401 (the old import path of the list)
-from piste.checkpoint_reader import DENSE, READERS, read_checkpoint
-from piste.checkpoints import sha256_file as _sha256
-from piste.checkpoints import write_atomically
+from piste.training.algorithms import ALGORITHMS  # noqa: F401 (the old import path of the list)
+from piste.players.checkpoint_reader import DENSE, READERS, read_checkpoint
+from piste.training.checkpoints import sha256_file as _sha256
+from piste.training.checkpoints import write_atomically
 from piste.errors import CheckpointError, PisteError, PisteIOError
 
 MAGIC = b"PISTEACT"
@@ -275,7 +275,7 @@ def actor_for_checkpoint(zip_path: str | os.PathLike[str], *, cache_dir: str | o
     """The actor file of an SB3 `.zip` checkpoint, exported only when missing or stale: beside the
     checkpoint when that file's `source_sha256` matches the checkpoint's bytes, else exported there,
     falling back to `cache_dir` (default `$XDG_CACHE_HOME/piste/actors`) under a folder named by the
-    checkpoint's hash. `piste.opponents.resolve_opponent` (also importable from here) calls it.
+    checkpoint's hash. `piste.players.resolve.resolve_opponent` (also importable from here) calls it.
 
     Raises:
         CheckpointError, PisteIOError: as `export_actor`.
@@ -324,4 +324,4 @@ def _default_cache() -> Path:
     return Path(root) / "piste" / "actors"
 
 
-from piste.opponents import resolve_opponent  # noqa: E402 (the old import path; it calls back into this module lazily)
+from piste.players.resolve import resolve_opponent  # noqa: E402 (the old import path; it calls back into this module lazily)

@@ -42,11 +42,11 @@ from typing import Any
 
 import numpy as np
 
-from piste import metrics as M
-from piste.checkpoints import Manifest, load_state, save_model, save_state, versions, write_atomically
+from piste.training import metrics as M
+from piste.training.checkpoints import Manifest, load_state, save_model, save_state, versions, write_atomically
 from piste.errors import ConfigError, PisteError, PisteIOError
-from piste.runlock import LOCK_NAME, RunLock
-from piste.scenario import BUILT_IN, ON_POLICY, Scenario, algorithm_class, dumps
+from piste.training.runlock import LOCK_NAME, RunLock
+from piste.training.scenario import BUILT_IN, ON_POLICY, Scenario, algorithm_class, dumps
 
 RUN_FORMAT = 1
 
@@ -130,7 +130,7 @@ class Runner:
         if self.out.exists() and not self.out.is_dir():
             raise ConfigError(f"{self.out}: --out names a file, not a folder; choose a folder for the run")
         if self.resume:
-            from piste.resume import check_same_scenario, read_run_json, remove_leftovers
+            from piste.training.resume import check_same_scenario, read_run_json, remove_leftovers
 
             saved = read_run_json(self.out, RUN_FORMAT)
             # Refused unless the scenario given now means the same (seed, steps scale, every value).
@@ -243,7 +243,7 @@ class Runner:
             # DAC's own loader reads JSON and weights only (no unpickling).
             model = algorithm_class(self.algo).load(path, env=self.env, device=device, custom_objects=custom)
         else:
-            from piste.resume import vouched_stream
+            from piste.training.resume import vouched_stream
 
             # SB3's loader unpickles: it gets only the bytes whose sha256 the run's manifest recorded.
             sha = next((e.get("sha256") for e in reversed(self.manifest.entries) if e.get("file") == path.name), None)
@@ -317,7 +317,7 @@ class Runner:
             set_rng_state(saved)
 
     def _export(self, ref: str, current_zip: Path | None) -> str:
-        from piste.checkpoint import export_actor
+        from piste.players.actor import export_actor
 
         if ref == "learner":
             assert current_zip is not None
@@ -325,7 +325,7 @@ class Runner:
         elif ref.startswith("stage:"):
             src = self._stage_zip(ref[len("stage:"):])
         else:
-            from piste.checkpoint import resolve_opponent
+            from piste.players.actor import resolve_opponent
 
             return resolve_opponent(ref, cache_dir=self.oppdir)
         out = self.oppdir / (src.stem + ".piste-actor")
@@ -358,7 +358,7 @@ class Runner:
     # ---- the run -----------------------------------------------------------------------------------
 
     def execute(self) -> dict[str, Any]:
-        """Runs (or resumes) the cell, holding the run folder's lock throughout (`piste.runlock`)."""
+        """Runs (or resumes) the cell, holding the run folder's lock throughout (`piste.training.runlock`)."""
         if self.resume and not (self.out / "run.json").exists():
             raise ConfigError(f"{self.out}: nothing to resume (no run.json)")
         if not self.resume:
@@ -421,7 +421,7 @@ class Runner:
     def _report(self) -> str:
         """Renders the clips of the stages' replays (`[report] clips_per_stage`) and writes report.html.
         A clip that cannot be rendered is a warning, not a failed run: the report says it is missing."""
-        from piste.clips import render_clips
+        from piste.media.clips import render_clips
         from piste.report import write_report
 
         n = int(self.data.get("report", {}).get("clips_per_stage", 1))
@@ -438,7 +438,7 @@ class Runner:
             _truncate(p, 0)
 
     def _train(self, plan: list[dict[str, Any]], state: dict[str, Any]) -> None:
-        from piste.plots import plot_metrics
+        from piste.media.plots import plot_metrics
 
         n = self.data["env"]["n_envs"]
         seed = self.data["scenario"]["seed"]
@@ -548,7 +548,7 @@ class Runner:
 
     def _load_replay(self, state: dict[str, Any]) -> None:
         if state.get("replay"):
-            from piste.resume import vouched_stream
+            from piste.training.resume import vouched_stream
 
             entry = getattr(self, "_resume_entry", None) or {}
             self.model.load_replay_buffer(vouched_stream(self.ckdir / state["replay"], entry.get("replay_sha256"), "replay buffer"))

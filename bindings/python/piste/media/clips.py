@@ -54,7 +54,7 @@ def render_clips(run: str | Path, per_stage: int | None = None) -> list[str]:
     A replay or index that cannot be used (damaged, recorded with rules that changed since) is
     reported in its line and skipped, so one bad file does not cost the other clips.
     """
-    from piste.video import render_replay
+    from piste.media.video import render_replay
 
     run = Path(run)
     if not run.is_dir():

@@ -7,12 +7,15 @@ import argparse
 import sys
 from pathlib import Path
 
-from piste import _native, argtypes, cli_media, cli_scenarios
+from piste import _native
+from piste.cli import argtypes
+from piste.cli import media as cli_media
+from piste.cli import scenarios as cli_scenarios
 from piste.errors import PisteError
-from piste.opponents import BUILT_IN
+from piste.players.resolve import BUILT_IN
 from piste.sports import SPORTS, sport_path
 
-OPPONENTS = BUILT_IN  # the engine's list (piste.opponents)
+OPPONENTS = BUILT_IN  # the engine's list (piste.players.resolve)
 
 
 def _emit(result: tuple[str, str, int]) -> int:
@@ -35,7 +38,7 @@ def _checked_file(value: str) -> Path:
 
 def _opponent(value: str) -> str:
     """A built-in opponent's name, an actor file, or an SB3 `.zip` checkpoint (exported on first use)."""
-    from piste.opponents import resolve_opponent
+    from piste.players.resolve import resolve_opponent
 
     try:
         return resolve_opponent(value)
@@ -118,7 +121,7 @@ def main(argv: list[str] | None = None) -> int:
         if args.replay_command == "render":
             return cli_media.render(args)
         try:
-            from piste.video import rules_for
+            from piste.media.video import rules_for
 
             rules = rules_for(args.file, args.rules)
         except PisteError:

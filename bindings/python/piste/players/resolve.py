@@ -28,13 +28,13 @@ def resolve_opponent(spec: str | os.PathLike[str], *, cache_dir: str | os.PathLi
     Raises:
         ConfigError: an unknown name (the engine's message, listing the built-in opponents).
         CheckpointError, PisteIOError: a checkpoint or actor file that cannot be used, as
-            `piste.checkpoint.export_actor` and the engine say.
+            `piste.players.actor.export_actor` and the engine say.
     """
     s = os.fspath(spec)
     if s in BUILT_IN or s == LEARNER:
         return s
     p = Path(s)
-    from piste.checkpoint import actor_for_checkpoint, is_actor_file, probe_actor
+    from piste.players.actor import actor_for_checkpoint, is_actor_file, probe_actor
 
     if is_actor_file(p):
         probe_actor(p)  # refuses an actor whose outputs are NaN before it plays

@@ -25,9 +25,9 @@ from piste._config import (
     rules_path,
 )
 from piste.errors import ActionError, ConfigError
-from piste.python_opponent import OpponentTable
-from piste.render import RENDER_FPS, RENDER_MODES, EngineRenderer, check_mode
-from piste.ownership import thread_bound
+from piste.players.python import OpponentTable
+from piste.media.render import RENDER_FPS, RENDER_MODES, EngineRenderer, check_mode
+from piste.envs.ownership import thread_bound
 
 
 def check_action(action: Any, who: str = "action") -> np.ndarray:
@@ -105,7 +105,7 @@ class FoilEnv(gym.Env[np.ndarray, np.ndarray]):
         render_mode: None, "rgb_array" (frames for `RecordVideo`) or "human" (MuJoCo's viewer; without
             a display, `render()` warns once and returns None).
         width, height: the size of rgb_array frames.
-        camera: "side", "top" or "follow" (see `piste.render.MatchRenderer`).
+        camera: "side", "top" or "follow" (see `piste.media.render.MatchRenderer`).
 
     `reset(seed=s)` starts episode 0 of seed `s`; `reset()` starts the next episode of the same seed
     (the first `reset()` without any seed draws one from entropy, as Gymnasium does). Episode `i` of

@@ -9,7 +9,7 @@ import numpy as np
 
 from piste import _native
 from piste._config import rules_path
-from piste.ownership import thread_bound
+from piste.envs.ownership import thread_bound
 
 
 @thread_bound

@@ -7,7 +7,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from piste.metrics import OUTCOMES, read_rows
+from piste.training.metrics import OUTCOMES, read_rows
 
 _LABELS = {"win": "win", "lose": "lose", "draw": "draw", "foul_by_learner": "foul by learner",
            "foul_by_opponent": "foul by opponent", "foul_by_both": "foul by both", "timeout": "timeout"}

@@ -15,7 +15,7 @@ import os
 from pathlib import Path
 from typing import Any
 
-from piste.checkpoints import sha256_bytes
+from piste.training.checkpoints import sha256_bytes
 from piste.errors import ConfigError, PisteIOError
 
 # Where the scenario file was read from says nothing about what the run does.

@@ -35,8 +35,8 @@ from piste._config import (
     rules_path,
 )
 from piste.errors import ActionError, ConfigError
-from piste.python_opponent import OpponentTable
-from piste.ownership import thread_bound
+from piste.players.python import OpponentTable
+from piste.envs.ownership import thread_bound
 
 
 class _EnvHandle:

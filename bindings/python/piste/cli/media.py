@@ -7,12 +7,12 @@ import sys
 import time
 from pathlib import Path
 
-from piste import argtypes
+from piste.cli import argtypes
 from piste.errors import PisteError
 
 
 def _size(value: str) -> tuple[int, int]:
-    from piste.video import parse_size
+    from piste.media.video import parse_size
 
     try:
         return parse_size(value)
@@ -21,8 +21,8 @@ def _size(value: str) -> tuple[int, int]:
 
 
 def add_render_parser(rpsub: argparse._SubParsersAction) -> None:
-    from piste.render import CAMERAS
-    from piste.video import DEFAULT_FPS
+    from piste.media.render import CAMERAS
+    from piste.media.video import DEFAULT_FPS
 
     r = rpsub.add_parser(
         "render", help="re-simulate a replay (hashes checked) and write it as a GIF or MP4 video",
@@ -43,7 +43,7 @@ def add_render_parser(rpsub: argparse._SubParsersAction) -> None:
 
 
 def _fps(value: str) -> int:
-    from piste.video import check_fps
+    from piste.media.video import check_fps
 
     n = argtypes.positive_int(value)
     try:
@@ -81,7 +81,7 @@ def add_parsers(sub: argparse._SubParsersAction, rules_type) -> None:  # noqa: A
 
 
 def render(args: argparse.Namespace) -> int:
-    from piste.video import render_replay
+    from piste.media.video import render_replay
 
     try:
         r = render_replay(args.file, args.out, camera=args.camera, size=args.size, fps=args.fps, rules=args.rules,
@@ -96,7 +96,7 @@ def render(args: argparse.Namespace) -> int:
 
 
 def watch(args: argparse.Namespace) -> int:
-    from piste.render import has_display
+    from piste.media.render import has_display
 
     if not has_display():
         sys.stderr.write(
@@ -115,7 +115,7 @@ def watch(args: argparse.Namespace) -> int:
 def _watch(args: argparse.Namespace) -> int:
     from piste import _native
     from piste.evaluation import engine_player
-    from piste.render import RENDER_FPS, MatchRenderer
+    from piste.media.render import RENDER_FPS, MatchRenderer
 
     left, right = engine_player(args.a), engine_player(args.b)
     engine = _native.Engine(str(args.rules), 1, 1, [], args.random_init, left, right)
@@ -154,7 +154,7 @@ def report(args: argparse.Namespace) -> int:
 
     try:
         if (args.folder / "scenario.toml").is_file():
-            from piste.clips import render_clips
+            from piste.media.clips import render_clips
 
             for line in render_clips(args.folder, per_stage=args.clips):
                 print(line)

@@ -145,7 +145,7 @@ def save_state(state: dict[str, Any], path: Path) -> str:
 
 def load_state(path: Path, sha256: str | None) -> dict[str, Any]:
     """The resume state; unpickled only from bytes whose sha256 is the one the manifest recorded."""
-    from piste.resume import vouched_bytes
+    from piste.training.resume import vouched_bytes
 
     return pickle.loads(vouched_bytes(path, sha256, "state file"))
 

@@ -31,7 +31,7 @@ from typing import Any
 
 from piste import _native
 from piste.errors import ConfigError, PisteError, PisteIOError
-from piste.opponents import BUILT_IN, resolve_opponent
+from piste.players.resolve import BUILT_IN, resolve_opponent
 
 OUTCOMES = ("win", "lose", "draw", "foul_by_a", "foul_by_b", "foul_by_both", "timeout")
 #: The replay folders of the two halves, under `record`.
@@ -204,7 +204,7 @@ def evaluate(a: str, b: str, rules: str, episodes: int, seed: int, *, params: di
             "rules": rules, "rules_sha256": result["rules_sha256"], "params": params, "random_init": random_init,
             "episodes": episodes, "seed": seed, "record_count": record_count, "replays": replays,
         }
-        from piste.checkpoints import write_atomically
+        from piste.training.checkpoints import write_atomically
 
         try:
             write_atomically(record / "index.json", (json.dumps(index, indent=2) + "\n").encode())

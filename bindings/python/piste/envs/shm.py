@@ -23,7 +23,7 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices,
 from piste import _native
 from piste._config import action_space, check_seed, observation_space
 from piste.errors import ConfigError, EngineGone
-from piste.ownership import thread_bound
+from piste.envs.ownership import thread_bound
 
 __all__ = ["ShmVecEnv", "connect", "EngineGone"]
 

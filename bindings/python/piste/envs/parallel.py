@@ -22,10 +22,10 @@ from piste._config import (
     random_init_value,
     rules_path,
 )
-from piste.env import check_action
+from piste.envs.single import check_action
 from piste.errors import ActionError, ConfigError
-from piste.render import RENDER_FPS, RENDER_MODES, EngineRenderer, check_mode
-from piste.ownership import thread_bound
+from piste.media.render import RENDER_FPS, RENDER_MODES, EngineRenderer, check_mode
+from piste.envs.ownership import thread_bound
 
 
 @thread_bound
@@ -61,7 +61,7 @@ class PisteParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):
         max_episode_steps: a step limit from outside the rules (truncation).
         render_mode: None, "rgb_array" or "human".
         width, height: the size of rgb_array frames.
-        camera: "side", "top" or "follow" (see `piste.render.MatchRenderer`).
+        camera: "side", "top" or "follow" (see `piste.media.render.MatchRenderer`).
     """
 
     metadata = {"name": "piste_v0", "render_modes": list(RENDER_MODES), "render_fps": RENDER_FPS, "is_parallelizable": True}

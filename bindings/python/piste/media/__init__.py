@@ -1,0 +1,1 @@
+"""Pictures and videos of matches, and the plots of a run."""
