@@ -163,8 +163,10 @@ def test_checkpoint_py_never_calls_sb3_load() -> None:
     import piste
 
     root = Path(piste.__file__).parent
-    for name in ("checkpoint.py", "checkpoint_reader.py", "evaluation.py", "tournament.py", "cli.py", "cli_scenarios.py", "arena.py"):
+    loaders = ("players/actor.py", "players/checkpoint_reader.py", "evaluation/__init__.py", "evaluation/tournament.py",
+               "cli/__init__.py", "cli/scenarios.py", "envs/arena.py")
+    for name in loaders:
         text = (root / name).read_text()
         assert ".load(" not in text.replace("torch.load(", ""), name
-    reader = (root / "checkpoint_reader.py").read_text()
+    reader = (root / "players/checkpoint_reader.py").read_text()
     assert "import pickle" not in reader and "pickle.load" not in reader and "weights_only=True" in reader

@@ -141,6 +141,3 @@ def main(argv: list[str] | None = None) -> int:
         return cli_scenarios.main(args)
     return 2
 
-
-if __name__ == "__main__":
-    sys.exit(main())
