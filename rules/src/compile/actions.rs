@@ -1,0 +1,81 @@
+//! What a rule does when it fires: durations (steps or a step-counting parameter) and actions.
+
+use crate::ast::{self, Duration};
+use crate::diagnostics::Diagnostic;
+use crate::limits::MAX_STEPS;
+
+use super::*;
+
+impl<'a> Compiler<'a> {
+    pub(super) fn duration(&mut self, d: &Duration) -> Dur {
+        match d {
+            Duration::Steps(n, span) => {
+                if *n > u64::from(MAX_STEPS) {
+                    self.err(Diagnostic::error(
+                        format!("{n} steps is more than the {MAX_STEPS} a duration may have"),
+                        Some(span.clone()),
+                    ));
+                    return Dur::Steps(0);
+                }
+                Dur::Steps(*n as u32)
+            }
+            Duration::Param(id) => match self.param_index.get(&id.name).copied() {
+                Some(i) => {
+                    let p = &mut self.params[i];
+                    if !p.counts_steps {
+                        p.counts_steps = true;
+                        let v = p.default;
+                        if v < 0.0 || v.fract() != 0.0 || v > f64::from(MAX_STEPS) {
+                            let span = p.span.clone();
+                            let name = p.name.clone();
+                            self.err(
+                                Diagnostic::error(
+                                    format!(
+                                        "parameter `{name}` counts steps, so its default must be a whole number from 0 to {MAX_STEPS}, not {v}"
+                                    ),
+                                    Some(span),
+                                )
+                                .with_note(format!("it is used as a step count at {}", self.where_(&id.span))),
+                            );
+                        }
+                    }
+                    Dur::Param(i)
+                }
+                None => {
+                    self.unknown_param(id);
+                    Dur::Steps(0)
+                }
+            },
+        }
+    }
+
+    pub(super) fn actions(&mut self, actions: &[ast::Action], me_ok: bool, me_why: &str) -> Vec<CAction> {
+        let mut out = Vec::new();
+        for a in actions {
+            out.push(match a {
+                ast::Action::Start {
+                    timer, duration, ..
+                } => {
+                    let t = self.timer(timer);
+                    CAction::Start(t, self.duration(duration))
+                }
+                ast::Action::Stop { timer, .. } => CAction::Stop(self.timer(timer)),
+                ast::Action::Score { who, amount, span } => {
+                    if *amount > u64::from(u32::MAX) {
+                        self.err(Diagnostic::error(
+                            "a score step must fit in 32 bits",
+                            Some(span.clone()),
+                        ));
+                    }
+                    CAction::Score(
+                        self.who(who, me_ok, me_why),
+                        (*amount).min(u64::from(u32::MAX)) as u32,
+                    )
+                }
+                ast::Action::Record { who, .. } => CAction::Record(self.aref(who, me_ok, me_why)),
+                ast::Action::OnGuard(_) => CAction::OnGuard,
+            });
+        }
+        out
+    }
+}

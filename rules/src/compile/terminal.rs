@@ -1,0 +1,180 @@
+//! What a terminal state declares: its outcome (own, inherited from an include, or from its winner)
+//! and its match rewards.
+
+use crate::ast::{self, AgentRefKind, Item, Who};
+use crate::diagnostics::Diagnostic;
+use crate::expr::{ARef, Node, Ty};
+
+use super::*;
+
+impl<'a> Compiler<'a> {
+    /// A terminal state's outcome: its own `outcome` line; else that of the state of the same name in
+    /// an included file (a variant that redefines a shipped terminal state keeps its outcome); else
+    /// one derived from its winner (a winner: `win`; `winner none`: `draw`), with a warning.
+    pub(super) fn outcome(&mut self, s: &ast::StateDecl, file: usize, me_why: &'static str) -> Option<COutcome> {
+        if let Some((_, span)) = s.outcomes.get(1) {
+            self.err(Diagnostic::error("`outcome` is given twice", Some(span.clone())));
+        }
+        let winner = s.winners.first().map(|(w, _)| w.is_some());
+        let (kind, span) = match s.outcomes.first() {
+            Some((k, span)) => (k.clone(), span.clone()),
+            None => match self.included_outcome(&s.name.name, file) {
+                Some(k) => (k, s.name.span.clone()),
+                None => {
+                    let (k, word) = match winner {
+                        Some(true) => (ast::OutcomeKind::Win, "win"),
+                        _ => (ast::OutcomeKind::Draw, "draw"),
+                    };
+                    if winner.is_some() {
+                        self.warnings.push(
+                            Diagnostic::warning(
+                                format!("terminal state `{}` declares no outcome; it counts as `outcome {word}`, from its winner", s.name.name),
+                                Some(s.name.span.clone()),
+                            )
+                            .with_note("say it: `outcome win`, `outcome draw`, `outcome foul` or `outcome timeout`"),
+                        );
+                    }
+                    (k, s.name.span.clone())
+                }
+            },
+        };
+        match (&kind, winner) {
+            (ast::OutcomeKind::Win, Some(false)) => {
+                self.err(
+                    Diagnostic::error("`outcome win` needs a winner, but this state says `winner none`", Some(span)).with_note("name the winner (`winner self`), or declare `outcome draw`, `outcome foul` or `outcome timeout`"),
+                );
+                return None;
+            }
+            (ast::OutcomeKind::Draw | ast::OutcomeKind::Timeout | ast::OutcomeKind::Foul(_), Some(true)) => {
+                self.err(
+                    Diagnostic::error("only `outcome win` has a winner; this state names one", Some(span)).with_note("write `winner none`, or declare `outcome win`"),
+                );
+                return None;
+            }
+            _ => {}
+        }
+        Some(match kind {
+            ast::OutcomeKind::Win => COutcome::Win,
+            ast::OutcomeKind::Draw => COutcome::Draw,
+            ast::OutcomeKind::Timeout => COutcome::Timeout,
+            ast::OutcomeKind::Foul(None) if s.per_fencer => COutcome::Foul(WhoC::One(ARef::Me)),
+            ast::OutcomeKind::Foul(None) => COutcome::Foul(WhoC::Both),
+            ast::OutcomeKind::Foul(Some(w)) => COutcome::Foul(self.who(&w, s.per_fencer, me_why)),
+        })
+    }
+
+    /// The outcome declared by the latest other file's state named `name`, if any.
+    pub(super) fn included_outcome(&self, name: &str, file: usize) -> Option<ast::OutcomeKind> {
+        let mut found = None;
+        for &f in &self.loaded.order {
+            if f == file {
+                continue;
+            }
+            let Some(ast) = self.loaded.asts[f].as_ref() else { continue };
+            for item in &ast.items {
+                if let Item::State(st) = item
+                    && st.name.name == name
+                    && let Some((k, _)) = st.outcomes.first()
+                {
+                    found = Some(k.clone());
+                }
+            }
+        }
+        found
+    }
+
+    pub(super) fn rewards(&mut self, s: &ast::StateDecl, me_why: &'static str) -> Option<([Node; 2], bool)> {
+        if s.rewards.is_empty() {
+            self.err(
+                Diagnostic::error(format!("terminal state `{}` pays no match rewards", s.name.name), Some(s.name.span.clone()))
+                    .with_note("add a line such as `reward self win_reward, opponent lose_reward` or `reward both 0`"),
+            );
+            return None;
+        }
+        let mut slots: [Option<Node>; 2] = [None, None];
+        let mut complete = true;
+        for r in &s.rewards {
+            for (who, e) in &r.shares {
+                let env = ExprEnv {
+                    ctx: Ctx::Referee,
+                    me_ok: s.per_fencer,
+                    me_why,
+                };
+                let node = self.expr_of(e, &env, Ty::Num, "a match reward");
+                let span = match who {
+                    Who::Both(sp) => sp.clone(),
+                    Who::Agent(a) => a.span.clone(),
+                };
+                let targets: Vec<usize> = match self.who(who, s.per_fencer, me_why) {
+                    WhoC::Both => vec![0, 1],
+                    // Relative to the state's fencer: slot 0 = self, 1 = opponent for per-fencer
+                    // states; the referee maps them. For fixed agents the slot is the agent index.
+                    WhoC::One(ARef::Me) => vec![0],
+                    WhoC::One(ARef::Other) => vec![1],
+                    WhoC::One(ARef::Fixed(a)) => vec![a.index()],
+                };
+                for t in targets {
+                    if slots[t].is_some() {
+                        self.err(Diagnostic::error(
+                            "this fencer's reward is given twice",
+                            Some(span.clone()),
+                        ));
+                        complete = false;
+                    }
+                    slots[t] = node.clone();
+                }
+                if node.is_none() {
+                    complete = false;
+                }
+            }
+        }
+        // Mixing `self` with fixed names would make slot meaning ambiguous.
+        let relative = s.rewards.iter().flat_map(|r| &r.shares).any(|(w, _)| {
+            matches!(w, Who::Agent(a) if matches!(a.kind, AgentRefKind::SelfAgent | AgentRefKind::Opponent))
+        });
+        let fixed =
+            s.rewards.iter().flat_map(|r| &r.shares).any(
+                |(w, _)| matches!(w, Who::Agent(a) if matches!(a.kind, AgentRefKind::Named(_))),
+            );
+        if relative && fixed {
+            self.err(Diagnostic::error(
+                "name the fencers either as `self`/`opponent` or by name, not both",
+                Some(s.rewards[0].span.clone()),
+            ));
+            return None;
+        }
+        let [a, b] = slots;
+        match (a, b) {
+            (Some(a), Some(b)) if complete => Some(([a, b], relative)),
+            (a, _) => {
+                if complete {
+                    let missing = if a.is_none() {
+                        "the first fencer (`self`)"
+                    } else {
+                        "the second fencer (`opponent`)"
+                    };
+                    let missing = if relative || !fixed {
+                        missing.to_string()
+                    } else {
+                        format!(
+                            "`{}`",
+                            if a.is_none() {
+                                &self.agents[0]
+                            } else {
+                                &self.agents[1]
+                            }
+                        )
+                    };
+                    self.err(Diagnostic::error(
+                        format!(
+                            "terminal state `{}` gives no match reward to {missing}",
+                            s.name.name
+                        ),
+                        Some(s.rewards[0].span.clone()),
+                    ));
+                }
+                None
+            }
+        }
+    }
+}
