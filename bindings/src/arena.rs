@@ -43,7 +43,7 @@ impl Arena {
     /// The arena of the sport model a rule file names.
     #[new]
     fn new(rules: PathBuf) -> PyResult<Arena> {
-        let set = RuleSet::from_file(&rules).map_err(|d| raise("RulesError", d.to_string()))?;
+        let set = RuleSet::from_file_in(&rules, piste_sim::vocabulary()).map_err(|d| raise("RulesError", d.to_string()))?;
         let model = SportModel::load(set.model()).map_err(to_py)?;
         Ok(Arena { arena: piste_sim::Arena::new(model) })
     }

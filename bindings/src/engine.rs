@@ -165,7 +165,10 @@ impl Engine {
         if ring < 2 {
             return Err(raise("ConfigError", format!("the buffer ring needs at least 2 slots, not {ring}")));
         }
-        let set = RuleSet::from_file(&rules).map_err(|d| raise("RulesError", d.to_string()))?;
+        let set = RuleSet::from_file_in(&rules, piste_sim::vocabulary()).map_err(|d| raise("RulesError", d.to_string()))?;
+        // Every env, vector env and scenario builds its engine here: the one place that says which
+        // of the file's contacts the model never reports (they would play out as timeouts).
+        crate::errors::warn_rules(&set.contact_warnings())?;
         let p = set.resolve_params(&params).map_err(|e| raise("RulesError", e.to_string()))?;
         let set = Arc::new(set);
         let spec = MatchSpec::new(set.clone(), p, random_init).map_err(to_py)?;

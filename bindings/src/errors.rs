@@ -15,6 +15,18 @@ pub fn raise(kind: &str, message: String) -> PyErr {
     })
 }
 
+/// Issues a rule file's warnings, all in one `piste.RulesWarning` (nothing when there are none); an
+/// error only where the warnings filter turns warnings into errors.
+pub fn warn_rules(warnings: &piste_rules::Diagnostics) -> PyResult<()> {
+    if warnings.warnings.is_empty() {
+        return Ok(());
+    }
+    Python::attach(|py| {
+        let class = py.import("piste.errors")?.getattr("RulesWarning")?;
+        PyErr::warn(py, &class, &std::ffi::CString::new(warnings.to_string().replace('\0', " "))?, 1)
+    })
+}
+
 /// Maps an engine error to the Python exception of its kind.
 pub fn to_py(e: piste_sim::SimError) -> PyErr {
     use piste_sim::SimError as E;

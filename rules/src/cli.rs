@@ -14,6 +14,7 @@ use crate::params::parse_set;
 use crate::referee::{Event, Referee};
 use crate::ruleset::{EventKind, RuleSet};
 use crate::suggest::closest;
+use crate::vocabulary::Vocabulary;
 
 /// What a command printed and how it exited.
 #[derive(Debug, Clone, PartialEq, Eq)]
@@ -36,9 +37,10 @@ impl CliOutput {
     }
 }
 
-/// `piste rules check FILE`: the summary and exit 0, or every diagnostic and exit 1.
-pub fn check(path: &Path) -> CliOutput {
-    match RuleSet::from_file(path) {
+/// `piste rules check FILE`: the summary and exit 0, or every diagnostic and exit 1. With a
+/// vocabulary (the engine's), the model's part names and contacts are checked too.
+pub fn check(path: &Path, vocab: Option<&Vocabulary>) -> CliOutput {
+    match load(path, vocab) {
         Ok(rules) => {
             let warnings = rules.warnings();
             let stderr = if warnings.warnings.is_empty() {
@@ -56,6 +58,13 @@ pub fn check(path: &Path) -> CliOutput {
     }
 }
 
+fn load(path: &Path, vocab: Option<&Vocabulary>) -> Result<RuleSet, crate::Diagnostics> {
+    match vocab {
+        Some(v) => RuleSet::from_file_in(path, v),
+        None => RuleSet::from_file(path),
+    }
+}
+
 /// One scripted event.
 #[derive(Debug, Clone)]
 struct Scripted {
@@ -67,8 +76,14 @@ struct Scripted {
 
 /// `piste rules run FILE --events EVENTS.json [--set NAME=VALUE ...] [--json]`: runs the referee
 /// alone on the scripted events until the episode ends, and prints the outcome.
-pub fn run(path: &Path, events_json: &Path, sets: &[String], json: bool) -> CliOutput {
-    let rules = match RuleSet::from_file(path) {
+pub fn run(
+    path: &Path,
+    events_json: &Path,
+    sets: &[String],
+    json: bool,
+    vocab: Option<&Vocabulary>,
+) -> CliOutput {
+    let rules = match load(path, vocab) {
         Ok(r) => r,
         Err(d) => return CliOutput::fail(1, d.to_string()),
     };

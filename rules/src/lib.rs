@@ -24,9 +24,9 @@ mod source;
 mod suggest;
 mod summary;
 mod timer;
+mod vocabulary;
 
 pub use agent::Agent;
-pub use compile::{FENCER_GEOMS, KNOWN_MODELS};
 pub use diagnostics::{Diagnostic, Diagnostics, Severity, SourceFile, Span};
 pub use error::RulesError;
 pub use measure::Measure;
@@ -40,3 +40,4 @@ pub use ruleset::{
 pub use suggest::closest;
 pub use summary::describe_event;
 pub use timer::TimerState;
+pub use vocabulary::{ModelParts, Vocabulary};

@@ -11,6 +11,7 @@ use crate::expr::{ARef, Node};
 use crate::params::{ParamDecl, Params, check_value};
 use crate::source::{Root, load};
 use crate::suggest::closest;
+use crate::vocabulary::Vocabulary;
 
 /// Index into `RuleSet::points`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, PartialOrd, Ord, Hash)]
@@ -230,6 +231,8 @@ pub(crate) struct Compiled {
     pub initial: StateId,
     pub prev_exprs: Vec<Node>,
     pub warnings: Vec<crate::diagnostics::Diagnostic>,
+    /// The warnings about contacts the model never reports (also in `warnings`).
+    pub contact_warnings: Vec<crate::diagnostics::Diagnostic>,
 }
 
 /// A compiled rule file with its includes. Cheap to clone (shared).
@@ -240,19 +243,34 @@ pub struct RuleSet {
 
 impl RuleSet {
     /// Loads, parses, validates and compiles a rule file; includes resolve relative to the including
-    /// file. On failure, every problem found.
+    /// file. On failure, every problem found. Names of the model's parts are not checked here (no
+    /// model is known to this crate); `from_file_in` checks them.
     pub fn from_file(path: impl AsRef<Path>) -> Result<RuleSet, Diagnostics> {
-        crate::compile::compile(load(Root::File(path.as_ref())))
+        crate::compile::compile(load(Root::File(path.as_ref())), None)
+    }
+
+    /// `from_file`, checking every point, arena part and contact against the model the file names,
+    /// as the engine that builds it describes it (piste-sim's `vocabulary()`).
+    pub fn from_file_in(path: impl AsRef<Path>, vocab: &Vocabulary) -> Result<RuleSet, Diagnostics> {
+        crate::compile::compile(load(Root::File(path.as_ref())), Some(vocab))
+    }
+
+    /// `from_str`, checked against `vocab` as `from_file_in` is.
+    pub fn from_str_in(source: &str, file_name: &str, vocab: &Vocabulary) -> Result<RuleSet, Diagnostics> {
+        crate::compile::compile(load(Root::Text { text: source, name: file_name }), Some(vocab))
     }
 
     /// The same for text in memory; `file_name` is shown in diagnostics and is where includes resolve
     /// from (relative to its folder).
     #[allow(clippy::should_implement_trait)]
     pub fn from_str(source: &str, file_name: &str) -> Result<RuleSet, Diagnostics> {
-        crate::compile::compile(load(Root::Text {
-            text: source,
-            name: file_name,
-        }))
+        crate::compile::compile(
+            load(Root::Text {
+                text: source,
+                name: file_name,
+            }),
+            None,
+        )
     }
 
     /// The name of the rule file (the root of its includes), as it was loaded.
@@ -404,6 +422,16 @@ impl RuleSet {
         Diagnostics {
             errors: Vec::new(),
             warnings: self.c.warnings.clone(),
+            sources: self.c.sources.clone(),
+        }
+    }
+
+    /// The warnings about contacts the model can never produce (found only with a vocabulary): a rule
+    /// file with one plays, but that part of its event never fires. Every engine build reports them.
+    pub fn contact_warnings(&self) -> Diagnostics {
+        Diagnostics {
+            errors: Vec::new(),
+            warnings: self.c.contact_warnings.clone(),
             sources: self.c.sources.clone(),
         }
     }

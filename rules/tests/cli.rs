@@ -31,7 +31,7 @@ impl Drop for Tmp {
 fn run_json(tmp: &Tmp, sport: &str, events: &str, sets: &[&str]) -> (serde_json::Value, CliOutput) {
     let ev = tmp.file("events.json", events);
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
-    let out = cli::run(&sport_path(sport), &ev, &sets, true);
+    let out = cli::run(&sport_path(sport), &ev, &sets, true, Some(common::vocabulary()));
     assert_eq!(out.code, 0, "{}", out.stderr);
     (
         serde_json::from_str(&out.stdout).expect("one JSON object"),
@@ -55,7 +55,7 @@ fn run_prints_the_outcome_as_json() {
             "score": {"left": 1, "right": 0}, "recorded": null, "outcome": "win"})
     );
     let keys: Vec<&str> = {
-        let out = cli::run(&sport_path("foil"), &tmp.file("e.json", "[]"), &[], true).stdout;
+        let out = cli::run(&sport_path("foil"), &tmp.file("e.json", "[]"), &[], true, Some(common::vocabulary())).stdout;
         let order = [
             "\"state\"",
             "\"winner\"",
@@ -139,6 +139,7 @@ fn run_reports_null_winners_events_after_the_end_and_overrides() {
         ),
         &[],
         false,
+        Some(common::vocabulary()),
     );
     assert_eq!(out.code, 0);
     assert!(
@@ -211,7 +212,7 @@ fn run_rejects_bad_input_with_clear_errors() {
     for (events, sets, want) in cases {
         let ev = tmp.file("e.json", events);
         let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
-        let out = cli::run(&sport_path("foil"), &ev, &sets, true);
+        let out = cli::run(&sport_path("foil"), &ev, &sets, true, Some(common::vocabulary()));
         assert_eq!(out.code, 2, "{events} {sets:?}: {out:?}");
         assert!(
             out.stderr.contains(want),
@@ -225,6 +226,7 @@ fn run_rejects_bad_input_with_clear_errors() {
         Path::new("/no/such/events.json"),
         &[],
         true,
+        Some(common::vocabulary()),
     );
     assert_eq!(out.code, 2);
     let out = cli::run(
@@ -232,6 +234,7 @@ fn run_rejects_bad_input_with_clear_errors() {
         &tmp.file("e.json", "[]"),
         &[],
         true,
+        Some(common::vocabulary()),
     );
     assert_eq!(out.code, 1);
     assert!(out.stderr.contains("did you mean `pending`?"));
@@ -239,7 +242,7 @@ fn run_rejects_bad_input_with_clear_errors() {
 
 #[test]
 fn check_prints_a_summary_or_every_diagnostic() {
-    let out = cli::check(&sport_path("foil"));
+    let out = cli::check(&sport_path("foil"), Some(common::vocabulary()));
     assert_eq!(out.code, 0);
     for word in [
         "model: foil",
@@ -258,7 +261,7 @@ fn check_prints_a_summary_or_every_diagnostic() {
             out.stdout
         );
     }
-    let out = cli::check(Path::new("tests/fixtures/err/many_errors.rules"));
+    let out = cli::check(Path::new("tests/fixtures/err/many_errors.rules"), Some(common::vocabulary()));
     assert_eq!(out.code, 1);
     assert!(
         out.stderr.contains("the rule set has 14 errors"),
@@ -276,7 +279,7 @@ fn a_run_without_an_end_stops_instead_of_spinning() {
         "agents a, b\nmodel foil\nevent touch = contact self.sword_tip -> opponent.hat\ninitial state idle { on touch -> won(self) }\n\
          terminal state won(self) { winner self  cause touch  reward self 1, opponent 0 }\n",
     );
-    let out = cli::run(&rules, &tmp.file("e.json", "[]"), &[], true);
+    let out = cli::run(&rules, &tmp.file("e.json", "[]"), &[], true, Some(common::vocabulary()));
     assert_eq!(out.code, 0, "{}", out.stderr);
     let v: serde_json::Value = serde_json::from_str(&out.stdout).unwrap();
     assert_eq!(
@@ -288,6 +291,7 @@ fn a_run_without_an_end_stops_instead_of_spinning() {
         &tmp.file("e.json", r#"[{"step": 7, "event": "touch", "agent": "b"}]"#),
         &[],
         true,
+        Some(common::vocabulary()),
     );
     let v: serde_json::Value = serde_json::from_str(&out.stdout).unwrap();
     assert_eq!(

@@ -5,6 +5,8 @@
 
 use std::path::{Path, PathBuf};
 
+mod common;
+
 use piste_rules::RuleSet;
 
 fn cases(kind: &str) -> Vec<PathBuf> {
@@ -21,7 +23,7 @@ fn cases(kind: &str) -> Vec<PathBuf> {
 /// The text a case produces. Paths are relative to the crate (cargo runs tests there), so the
 /// expected files do not depend on where the repository lives.
 fn render(path: &Path) -> (bool, String) {
-    match RuleSet::from_file(path) {
+    match RuleSet::from_file_in(path, common::vocabulary()) {
         Ok(r) => {
             let w = r.warnings();
             let mut s = r.summary();

@@ -45,7 +45,7 @@ fn fail(message: impl std::fmt::Display, code: i32) -> CliOutput {
 
 /// Loads a rule file and applies `--set NAME=VALUE` overrides; every problem as printable text.
 pub fn load_rules(path: &Path, sets: &[String]) -> Result<(Arc<RuleSet>, piste_rules::Params), String> {
-    let rules = RuleSet::from_file(path).map_err(|d| d.to_string())?;
+    let rules = RuleSet::from_file_in(path, crate::vocabulary()).map_err(|d| d.to_string())?;
     let mut overrides = Vec::new();
     for s in sets {
         overrides.push(piste_rules::parse_set(s).map_err(|e| format!("--set {s}: {e}"))?);
@@ -84,7 +84,14 @@ fn run_simulation(a: &SimulateArgs) -> Result<(String, String), String> {
     let (rules, params) = load_rules(&a.rules, &a.sets)?;
     let controllers = [policy(&a.left, "left")?, policy(&a.right, "right")?];
     let spec = MatchSpec::new(rules.clone(), params, a.random_init).map_err(|e| e.to_string())?;
-    let warnings: String = spec.binding.warnings().iter().map(|w| format!("warning: {w}\n")).collect();
+    // Contacts the model never reports, with the rule file's lines (as `rules check` and every engine
+    // build say them); the binding's own list covers a model the vocabulary does not describe.
+    let contact = rules.contact_warnings();
+    let warnings: String = if contact.warnings.is_empty() {
+        spec.binding.warnings().iter().map(|w| format!("warning: {w}\n")).collect()
+    } else {
+        contact.to_string()
+    };
     let n_envs = a.n_envs.clamp(1, a.episodes as usize);
     let mut batch = Batch::new(BatchSpec { spec, n_envs, threads: a.threads, controllers, max_episode_steps: None, auto_reset: false })
         .map_err(|e| e.to_string())?;

@@ -173,7 +173,7 @@ fn closest<'a>(name: &str, known: &'a [String]) -> Option<&'a str> {
 
 /// Whether MuJoCo can report a contact between two geoms: an explicit pair, or compatible collision
 /// bits (contype of one against conaffinity of the other) on different bodies.
-fn can_collide(m: &MjModel, g1: usize, g2: usize) -> bool {
+pub(crate) fn can_collide(m: &MjModel, g1: usize, g2: usize) -> bool {
     let f = m.ffi();
     // SAFETY: g1, g2 and the pair indices are within this model's arrays.
     unsafe {

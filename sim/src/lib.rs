@@ -22,11 +22,13 @@ pub mod options_actor;
 pub mod rng;
 pub mod scoreboard;
 pub mod tally;
+pub mod vocabulary;
 
 pub use arena::{Arena, FRAME_SKIP};
 pub use error::SimError;
 pub use layout::{JOINTS, NJ};
 pub use model::SportModel;
+pub use vocabulary::vocabulary;
 pub use observation::OBS_SIZE;
 pub use r#match::{Fault, Match, MatchSpec, Outcome, STEP_CAP_FACTOR, Snapshot};
 pub use batch::{Batch, BatchSpec, Controller, EnvInfo, Outputs};

@@ -15,7 +15,7 @@ from typing import Any
 import gymnasium as _gym
 
 from piste._native import MUJOCO_VERSION, VERSION as __version__
-from piste.errors import ActionError, CheckpointError, ConfigError, EngineGone, PisteError, PisteIOError, ReplayError, RulesError
+from piste.errors import ActionError, CheckpointError, ConfigError, EngineGone, PisteError, PisteIOError, ReplayError, RulesError, RulesWarning
 from piste.sports import SPORTS, sport_path
 
 # Bumped whenever a change could change learning results.
@@ -63,6 +63,7 @@ __all__ = [
     "PisteVecEnv",
     "ReplayError",
     "RulesError",
+    "RulesWarning",
     "__version__",
     "export_actor",
     "make_vec_env",

@@ -35,3 +35,8 @@ class PisteIOError(PisteError, OSError):
 class EngineGone(PisteError, ConnectionError):
     """The `piste serve` engine a learner is attached to stopped or died (or never answered):
     raised within about a second instead of waiting forever."""
+
+
+class RulesWarning(UserWarning):
+    """A rule file that plays but may not mean what it says: a contact its model never reports, so
+    that part of its event never fires (the message holds the file, line and caret)."""

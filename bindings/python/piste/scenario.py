@@ -550,6 +550,13 @@ def _check_engine(ck: _Checker, env: dict[str, Any]) -> str | None:
 
     if not Path(env.get("rules", "")).is_file():
         return None
+    # The rule file's own problems first, shown whole (every diagnostic, caret and suggestion) under
+    # `env.rules`: only what is left after it compiles is about the parameter overrides.
+    _, diagnostics, code = _native.rules_check(env["rules"])
+    if code != 0:
+        shown = "\n".join("    " + line if line else "" for line in diagnostics.rstrip().splitlines())
+        ck.add(("env", "rules"), f"the rule file {env['rules']} has errors:\n{shown}")
+        return None
     try:
         e = _native.Engine(env["rules"], 1, 1, list(env.get("params", {}).items()), 0.0, "stationary", "stationary")
     except (PisteError, ValueError) as err:

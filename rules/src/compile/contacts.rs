@@ -3,7 +3,7 @@
 use std::collections::HashSet;
 
 use crate::ast::{self, AgentRefKind};
-use crate::diagnostics::Diagnostic;
+use crate::diagnostics::{Diagnostic, Span};
 use crate::suggest::closest;
 
 use super::*;
@@ -13,7 +13,9 @@ impl<'a> Compiler<'a> {
         if let Some(&p) = self.point_index.get(&id.name) {
             return p;
         }
-        if self.model_known && !FENCER_GEOMS.contains(&id.name.as_str()) {
+        if let Some(parts) = self.parts
+            && !parts.fencer.contains(&id.name)
+        {
             let mut d = Diagnostic::error(
                 format!(
                     "unknown point `{}`: the {} model has no such geom",
@@ -21,7 +23,7 @@ impl<'a> Compiler<'a> {
                 ),
                 Some(id.span.clone()),
             );
-            if let Some(s) = closest(&id.name, FENCER_GEOMS.iter().copied()) {
+            if let Some(s) = closest(&id.name, parts.fencer.iter().map(String::as_str)) {
                 d = d.with_label(format!("did you mean `{s}`?"));
             }
             self.err(d);
@@ -85,6 +87,7 @@ impl<'a> Compiler<'a> {
                         Some(lo.name.span.clone()),
                     ));
                 }
+                self.check_arena_parts(&alt.parts.names, names);
                 EventKind::ArenaContact {
                     parts,
                     arena: names.iter().map(|n| n.name.clone()).collect(),
@@ -94,6 +97,7 @@ impl<'a> Compiler<'a> {
                 self.owner(&g.owner, AgentRefKind::Opponent, "the targets of a contact");
                 dup_check(self, &g.names);
                 let targets = g.names.iter().map(|n| PointId(self.point(n))).collect();
+                self.check_touches(&alt.parts.names, &g.names);
                 let height_between = alt.height.as_ref().map(|(lo, hi)| {
                     self.owner(
                         &lo.owner,
@@ -114,5 +118,75 @@ impl<'a> Compiler<'a> {
                 }
             }
         }
+    }
+
+    /// Each arena part a contact names must be one of the model's, and some part must be able to
+    /// touch it.
+    fn check_arena_parts(&mut self, fencer: &[ast::Ident], arena: &[ast::Ident]) {
+        let Some(model) = self.parts else { return };
+        for a in arena {
+            if !model.arena.contains(&a.name) {
+                let list: Vec<String> = model.arena.iter().map(|n| format!("`{n}`")).collect();
+                let mut d = Diagnostic::error(
+                    format!("unknown arena part `{}`: the {} model's arena has {}", a.name, self.model, list.join(", ")),
+                    Some(a.span.clone()),
+                );
+                // `rail` is too far from `rail_left` for an edit-distance guess, but is what it starts.
+                let starting: Vec<String> =
+                    model.arena.iter().filter(|n| n.starts_with(&a.name)).map(|n| format!("`{n}`")).collect();
+                if let Some(s) = closest(&a.name, model.arena.iter().map(String::as_str)) {
+                    d = d.with_label(format!("did you mean `{s}`?"));
+                } else if !starting.is_empty() {
+                    d = d.with_label(format!("did you mean {}?", starting.join(" or ")));
+                }
+                self.err(d);
+                continue;
+            }
+            let known = fencer.iter().filter(|p| model.fencer.contains(&p.name));
+            if known.clone().next().is_some() && !known.clone().any(|p| model.can_touch_arena(&p.name, &a.name)) {
+                let names: Vec<&str> = known.map(|p| p.name.as_str()).collect();
+                let w = self.never_fires(&a.span, &names, &format!("arena.{}", a.name));
+                self.contact_warnings.push(w);
+            }
+        }
+    }
+
+    /// A target no listed part can touch in the model (no contact pair, no matching collision bits)
+    /// makes that part of the event one that never fires: say so, at the target.
+    fn check_touches(&mut self, parts: &[ast::Ident], targets: &[ast::Ident]) {
+        let Some(model) = self.parts else { return };
+        let parts: Vec<&str> =
+            parts.iter().map(|p| p.name.as_str()).filter(|p| model.fencer.iter().any(|f| f == p)).collect();
+        if parts.is_empty() {
+            return;
+        }
+        let never: Vec<&ast::Ident> = targets
+            .iter()
+            .filter(|t| model.fencer.contains(&t.name) && !parts.iter().any(|p| model.can_touch(p, &t.name)))
+            .collect();
+        if let Some(first) = never.first() {
+            let names: Vec<&str> = never.iter().map(|t| t.name.as_str()).collect();
+            let target = if names.len() == 1 {
+                format!("opponent.{}", names[0])
+            } else {
+                format!("opponent.{{{}}}", names.join(", "))
+            };
+            let w = self.never_fires(&first.span, &parts, &target);
+            self.contact_warnings.push(w);
+        }
+    }
+
+    fn never_fires(&self, at: &Span, parts: &[&str], target: &str) -> Diagnostic {
+        let parts = if parts.len() == 1 {
+            format!("self.{}", parts[0])
+        } else {
+            format!("self.{{{}}}", parts.join(", "))
+        };
+        Diagnostic::warning(
+            format!("the {} model never reports a contact between `{parts}` and `{target}`", self.model),
+            Some(at.clone()),
+        )
+        .with_label(if target.contains('{') { "these contacts never fire" } else { "this contact never fires" })
+        .with_note("the model has no contact pair or collision bits for them; an event made only of such contacts never happens")
     }
 }

@@ -73,6 +73,7 @@ impl<'a> Compiler<'a> {
             initial: initial?,
             prev_exprs: std::mem::take(&mut self.prev_exprs),
             warnings: Vec::new(),
+            contact_warnings: Vec::new(),
         })
     }
 
@@ -99,8 +100,11 @@ impl<'a> Compiler<'a> {
                 Item::Model(m) => {
                     have_model = true;
                     self.model = m.name.clone();
-                    self.model_known = KNOWN_MODELS.contains(&m.name.as_str());
-                    if !self.model_known {
+                    // Without a vocabulary (a caller that only parses and runs the referee), the
+                    // model's names are not checked and an unknown model is not worth a warning.
+                    let Some(vocab) = self.vocab else { continue };
+                    self.parts = vocab.model(&m.name);
+                    if self.parts.is_none() {
                         let mut d = Diagnostic::warning(
                             format!(
                                 "model `{}` is not one piste builds; point names are not checked",
@@ -108,7 +112,7 @@ impl<'a> Compiler<'a> {
                             ),
                             Some(m.span.clone()),
                         );
-                        if let Some(s) = closest(&m.name, KNOWN_MODELS.iter().copied()) {
+                        if let Some(s) = closest(&m.name, vocab.model_names()) {
                             d = d.with_label(format!("did you mean `{s}`?"));
                         }
                         self.warnings.push(d);

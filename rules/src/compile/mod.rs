@@ -11,6 +11,7 @@ use crate::expr::Node;
 use crate::params::ParamDecl;
 use crate::ruleset::*;
 use crate::source::Loaded;
+use crate::vocabulary::{ModelParts, Vocabulary};
 
 mod actions;
 mod builtins;
@@ -25,38 +26,11 @@ mod priority;
 mod terminal;
 mod types;
 
-/// Geoms of one fencer in the models piste builds (`foil`, `epee`, `sabre`), without the fencer prefix.
-pub const FENCER_GEOMS: &[&str] = &[
-    "x_slide",
-    "y_slide",
-    "shoulder_pan",
-    "shoulder_lift",
-    "shoulder_turn",
-    "upper_arm_roll",
-    "upper_arm",
-    "elbow_flex",
-    "forearm_roll",
-    "forearm",
-    "wrist_flex",
-    "sword_blade",
-    "sword_tip",
-    "sword_handle",
-    "hat",
-    "l_eye",
-    "r_eye",
-    "l_eye_pin",
-    "r_eye_pin",
-    "target0",
-    "target1",
-    "target2",
-];
-
-/// The sport models piste's engine builds; point names are checked against `FENCER_GEOMS` for these.
-pub const KNOWN_MODELS: &[&str] = &["foil", "epee", "sabre"];
-
 const MAX_COMPILED_DEPTH: usize = 512;
 
-pub fn compile(loaded: Loaded) -> Result<RuleSet, Diagnostics> {
+/// Compiles loaded files; with a vocabulary, every point, arena part and contact is checked against the
+/// model the file names.
+pub fn compile(loaded: Loaded, vocab: Option<&Vocabulary>) -> Result<RuleSet, Diagnostics> {
     let sources = Arc::new(loaded.sources.clone());
     let mut diags = Diagnostics {
         errors: loaded.errors.clone(),
@@ -66,9 +40,16 @@ pub fn compile(loaded: Loaded) -> Result<RuleSet, Diagnostics> {
     if diags.has_errors() {
         return Err(diags);
     }
-    let mut c = Compiler::new(&loaded, &mut diags);
+    let mut c = Compiler::new(&loaded, vocab, &mut diags);
     let result = c.run();
-    let Compiler { warnings, .. } = c;
+    let Compiler {
+        warnings,
+        contact_warnings,
+        ..
+    } = c;
+    for w in &contact_warnings {
+        diags.push(w.clone());
+    }
     for w in warnings {
         diags.push(w);
     }
@@ -80,6 +61,7 @@ pub fn compile(loaded: Loaded) -> Result<RuleSet, Diagnostics> {
             compiled.sources = sources;
             compiled.hash = loaded.hash();
             compiled.warnings = diags.warnings.clone();
+            compiled.contact_warnings = contact_warnings;
             Ok(RuleSet {
                 c: Arc::new(compiled),
             })
@@ -111,7 +93,12 @@ struct Compiler<'a> {
     warnings: Vec<Diagnostic>,
     agents: [String; 2],
     model: String,
-    model_known: bool,
+    /// The models an engine builds, if the caller gave them.
+    vocab: Option<&'a Vocabulary>,
+    /// Contacts the model never reports (kept apart so that engine builds can repeat them).
+    contact_warnings: Vec<Diagnostic>,
+    /// The parts of the model the file names, if the vocabulary has it.
+    parts: Option<&'a ModelParts>,
     params: Vec<ParamDecl>,
     param_index: HashMap<String, usize>,
     lets: Vec<(ast::Ident, &'a ast::Expr)>,
@@ -137,14 +124,20 @@ struct Merged<'a> {
 }
 
 impl<'a> Compiler<'a> {
-    pub(super) fn new(loaded: &'a Loaded, diags: &'a mut Diagnostics) -> Compiler<'a> {
+    pub(super) fn new(
+        loaded: &'a Loaded,
+        vocab: Option<&'a Vocabulary>,
+        diags: &'a mut Diagnostics,
+    ) -> Compiler<'a> {
         Compiler {
             loaded,
             diags,
             warnings: Vec::new(),
             agents: [String::new(), String::new()],
             model: String::new(),
-            model_known: false,
+            vocab,
+            parts: None,
+            contact_warnings: Vec::new(),
             params: Vec::new(),
             param_index: HashMap::new(),
             lets: Vec::new(),

@@ -3,12 +3,23 @@
 
 use std::path::PathBuf;
 
-use piste_rules::{Agent, Event, Measure, PointId, Referee, RuleSet, Verdict};
+use piste_rules::{Agent, Event, Measure, PointId, Referee, RuleSet, Verdict, Vocabulary};
 
 pub fn sport_path(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
         .join("sports")
         .join(format!("{name}.rules"))
+}
+
+/// The engine's vocabulary of its models, as piste-sim derives it from the MJCF (its test
+/// `vocabulary::the_rules_crate_s_snapshot_is_this_vocabulary` keeps this snapshot equal to it).
+pub fn vocabulary() -> &'static Vocabulary {
+    static V: std::sync::OnceLock<Vocabulary> = std::sync::OnceLock::new();
+    V.get_or_init(|| {
+        let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/models.json");
+        let text = std::fs::read_to_string(&path).unwrap_or_else(|e| panic!("{}: {e}", path.display()));
+        Vocabulary::from_json(&text).unwrap_or_else(|e| panic!("{}: {e}", path.display()))
+    })
 }
 
 pub fn sport(name: &str) -> RuleSet {

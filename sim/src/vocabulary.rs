@@ -1,0 +1,70 @@
+//! The rule language's vocabulary, read off the models this crate builds: one fencer's geoms, the
+//! arena's geoms, and which of them MuJoCo can report touching. `piste rules check` and every engine
+//! build check rule files against it, so the names live in the MJCF alone.
+
+use std::sync::OnceLock;
+
+use mujoco_rs::prelude::*;
+use piste_rules::{ModelParts, Vocabulary};
+
+use crate::events::can_collide;
+use crate::model::{PREFIXES, SPORT_MODELS, SportModel};
+
+/// The vocabulary of every model in `SPORT_MODELS`, built once per process (it compiles each model).
+/// A model that fails to build is left out, so a rule file naming it gets the "not one piste builds"
+/// warning; building the match then reports the model's own error.
+pub fn vocabulary() -> &'static Vocabulary {
+    static V: OnceLock<Vocabulary> = OnceLock::new();
+    V.get_or_init(|| {
+        let mut v = Vocabulary::new();
+        for sport in SPORT_MODELS {
+            if let Ok(model) = SportModel::load(sport) {
+                v = v.with_model(sport, parts(&model.mj));
+            }
+        }
+        v
+    })
+}
+
+/// One model's parts: the left fencer's geoms stand for either fencer's (the fencers are one
+/// definition placed twice), and a contact counts when either fencer's part can touch the other's
+/// target (a few of foil's pairs are one-sided).
+pub fn parts(m: &MjModel) -> ModelParts {
+    let ngeom = m.ffi().ngeom as usize;
+    let name = |g: usize| m.id_to_name(MjtObjBase::mjOBJ_GEOM, g).map(str::to_string);
+    let mut left = Vec::new();
+    let mut right = Vec::new();
+    let mut arena = Vec::new();
+    for g in 0..ngeom {
+        let Some(n) = name(g) else { continue };
+        if let Some(part) = n.strip_prefix(PREFIXES[0]) {
+            left.push((g, part.to_string()));
+        } else if let Some(part) = n.strip_prefix(PREFIXES[1]) {
+            right.push((g, part.to_string()));
+        } else if !n.contains('/') {
+            arena.push((g, n));
+        }
+    }
+    let mut fencer_contacts = Vec::new();
+    let mut arena_contacts = Vec::new();
+    let twin = |g: usize, of: &[(usize, String)], name: &str| of.iter().find(|(_, n)| n == name).map_or(g, |(h, _)| *h);
+    for (g1, part) in &left {
+        for (g2, target) in &right {
+            let (r1, l2) = (twin(*g1, &right, part), twin(*g2, &left, target));
+            if can_collide(m, *g1, *g2) || can_collide(m, r1, l2) {
+                fencer_contacts.push([part.clone(), target.clone()]);
+            }
+        }
+        for (g2, a) in &arena {
+            if can_collide(m, *g1, *g2) {
+                arena_contacts.push([part.clone(), a.clone()]);
+            }
+        }
+    }
+    ModelParts {
+        fencer: left.into_iter().map(|(_, n)| n).collect(),
+        arena: arena.into_iter().map(|(_, n)| n).collect(),
+        fencer_contacts,
+        arena_contacts,
+    }
+}
