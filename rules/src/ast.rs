@@ -252,8 +252,8 @@ pub enum Action {
     Stop { timer: Ident, span: Span },
     /// `score WHO [N]`.
     Score { who: Who, amount: u64, span: Span },
-    /// `record AGENT`.
-    Record { who: AgentRef, span: Span },
+    /// `record AGENT`, or `record none` (`who` None) to clear the record.
+    Record { who: Option<AgentRef>, span: Span },
     /// `on_guard`.
     OnGuard(Span),
 }

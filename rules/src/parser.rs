@@ -626,10 +626,13 @@ impl Builder {
                     };
                     Action::Score { who, amount, span }
                 }
-                Rule::act_record => Action::Record {
-                    who: self.agent_ref(it.next().expect("grammar: agent")),
-                    span,
-                },
+                Rule::act_record => {
+                    let who = it.next().expect("grammar: agent or none");
+                    Action::Record {
+                        who: (who.as_rule() != Rule::kw_none).then(|| self.agent_ref(who)),
+                        span,
+                    }
+                }
                 other => unreachable!("grammar: unexpected action {other:?}"),
             });
         }

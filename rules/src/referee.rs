@@ -541,7 +541,7 @@ impl Referee {
                     self.scores[i] = self.scores[i].saturating_add(n);
                 }
             },
-            CAction::Record(r) => self.recorded = Some(r.resolve(me)),
+            CAction::Record(r) => self.recorded = r.map(|r| r.resolve(me)),
             CAction::OnGuard => self.on_guard = true,
         }
     }

@@ -136,7 +136,8 @@ pub(crate) enum CAction {
     Start(usize, Dur),
     Stop(usize),
     Score(WhoC, u32),
-    Record(ARef),
+    /// `record WHO`; None: `record none`, which clears it.
+    Record(Option<ARef>),
     OnGuard,
 }
 

@@ -303,3 +303,31 @@ fn a_run_without_an_end_stops_instead_of_spinning() {
         (Some("b"), Some(7), Some(1.0))
     );
 }
+
+#[test]
+fn record_none_clears_the_record() {
+    let tmp = Tmp::new("record-none");
+    // foil_bout, where a double clears the record instead of giving it to the one who touched first.
+    let variant = format!(
+        "include \"{}\"\nstate pending(self) {{\n  on touch by opponent do stop window, score both, record none, on_guard -> fencing\n  on window do score self, record self, on_guard -> fencing\n}}\n",
+        sport_path("foil_bout").display()
+    );
+    let rules = tmp.file("v.rules", &variant);
+    let run = |events: &str| {
+        let out = cli::run(&rules, &tmp.file("e.json", events), &[], true, Some(common::vocabulary()));
+        assert_eq!(out.code, 0, "{}", out.stderr);
+        serde_json::from_str::<serde_json::Value>(&out.stdout).unwrap()
+    };
+    let single = r#"[{"step": 10, "event": "touch", "agent": "left"}]"#;
+    assert_eq!(run(single)["recorded"], "left");
+    // Then a double: right touches, left touches back within the window.
+    let double = r#"[{"step": 10, "event": "touch", "agent": "left"},
+        {"step": 60, "event": "touch", "agent": "right"}, {"step": 65, "event": "touch", "agent": "left"}]"#;
+    let v = run(double);
+    assert_eq!(v["recorded"], serde_json::Value::Null, "{v}");
+    assert_eq!(v["score"], serde_json::json!({"left": 2, "right": 1}), "{v}");
+    // Negative control: the shipped bout records the fencer who touched first on a double.
+    let out = cli::run(&sport_path("foil_bout"), &tmp.file("e.json", double), &[], true, Some(common::vocabulary()));
+    let v: serde_json::Value = serde_json::from_str(&out.stdout).unwrap();
+    assert_eq!(v["recorded"], "right", "{v}");
+}

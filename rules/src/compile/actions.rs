@@ -72,7 +72,9 @@ impl<'a> Compiler<'a> {
                         (*amount).min(u64::from(u32::MAX)) as u32,
                     )
                 }
-                ast::Action::Record { who, .. } => CAction::Record(self.aref(who, me_ok, me_why)),
+                ast::Action::Record { who, .. } => {
+                    CAction::Record(who.as_ref().map(|w| self.aref(w, me_ok, me_why)))
+                }
                 ast::Action::OnGuard(_) => CAction::OnGuard,
             });
         }
