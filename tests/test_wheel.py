@@ -91,7 +91,9 @@ def installed(wheel: Path, tmp_path_factory: pytest.TempPathFactory) -> Installe
 def test_the_wheel_carries_the_extension_the_engine_server_and_the_shipped_files(wheel: Path) -> None:
     names = set(zipfile.ZipFile(wheel).namelist())
     assert any(n.startswith("piste/_native") and n.endswith(".so") for n in names), sorted(names)[:20]
-    for sport in ("foil", "epee", "sabre", "foil_bout"):
+    shipped_sports = [p.stem for p in (ROOT / "rules" / "sports").glob("*.rules")]
+    assert "foil" in shipped_sports
+    for sport in shipped_sports:
         assert f"piste/data/sports/{sport}.rules" in names
     shipped = {p.relative_to(ROOT / "scenarios").as_posix() for p in (ROOT / "scenarios").rglob("*.toml")}
     assert shipped and {f"piste/data/scenarios/{s}" for s in shipped} <= names
