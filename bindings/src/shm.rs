@@ -3,11 +3,17 @@
 //! (read-only: the engine's memory), kept alive by the client's ring: the arrays of step t stay
 //! valid and unchanged until step t + ring is received. Actions are written straight into a loaned
 //! sample. The GIL is released while waiting.
+//!
+//! The views read the reply segment through the learner's own second mapping of it
+//! (`piste_ipc::pages`), which is their base object, not the client: `close()` releases every
+//! iceoryx2 resource at once, and arrays that outlive it keep the results they showed.
 
+use std::sync::Arc;
 use std::time::Duration;
 
 use numpy::ndarray::{ArrayView1, ArrayView2};
 use numpy::{PyArray1, PyArray2, PyReadonlyArray2};
+use piste_ipc::pages::SharedPages;
 use piste_ipc::{Client, ErrorCode, IpcError, Side};
 use piste_sim::{EnvInfo, NJ, OBS_SIZE};
 use pyo3::prelude::*;
@@ -19,6 +25,7 @@ use crate::errors::raise;
 pub(crate) fn to_py(e: IpcError) -> PyErr {
     let kind = match &e {
         IpcError::EngineGone { .. } | IpcError::NoEngine { .. } => "EngineGone",
+        IpcError::Refused { code: ErrorCode::PeerGone, .. } => "PeerGone",
         IpcError::Refused { code: ErrorCode::Action | ErrorCode::Malformed | ErrorCode::Sequence, .. } => "ActionError",
         IpcError::Refused { .. } | IpcError::Config(_) | IpcError::Name { .. } => "ConfigError",
         IpcError::Sim(_) => "RulesError",
@@ -41,9 +48,17 @@ fn secs(t: Option<f64>) -> PyResult<Option<Duration>> {
     }
 }
 
+/// The base object of result views: the learner's mapping of the reply segment, alive while a view is.
+#[pyclass(module = "piste._native", frozen)]
+pub struct ShmPages {
+    _pages: Arc<SharedPages>,
+}
+
 #[pyclass(module = "piste._native", unsendable)]
 pub struct ShmClient {
-    c: Client,
+    /// None once closed.
+    c: Option<Client>,
+    meta_json: String,
     n: usize,
     /// Whether the latest results are a step's (rewards, flags and infos meaningful).
     stepped: bool,
@@ -59,7 +74,8 @@ impl ShmClient {
         let name = name.to_string();
         let c = py.detach(move || Client::connect(&name, side, t, ring).map(OnThisThread)).map_err(to_py)?.0;
         let n = c.meta().n_envs;
-        Ok(ShmClient { c, n, stepped: false })
+        let meta_json = serde_json_string(c.meta());
+        Ok(ShmClient { c: Some(c), meta_json, n, stepped: false })
     }
 
     #[getter]
@@ -70,25 +86,25 @@ impl ShmClient {
     /// The engine's description as JSON (sizes, names, players, the payload layout).
     #[getter]
     fn meta_json(&self) -> String {
-        serde_json_string(self.c.meta())
+        self.meta_json.clone()
     }
 
     /// Nanoseconds the engine spent stepping the batch for the latest results (0 after a reset).
     #[getter]
     fn last_engine_ns(&self) -> u32 {
-        self.c.latest().map_or(0, |s| s.user_header().engine_ns)
+        self.c.as_ref().and_then(Client::latest).map_or(0, |s| s.user_header().engine_ns)
     }
 
     /// The engine's step counter as of the last reply.
     #[getter]
-    fn step_count(&self) -> u64 {
-        self.c.step()
+    fn step_count(&self) -> PyResult<u64> {
+        Ok(self.open()?.step())
     }
 
     #[pyo3(signature = (seed=None, timeout=None))]
     fn reset(&mut self, py: Python<'_>, seed: Option<u64>, timeout: Option<f64>) -> PyResult<()> {
         let t = secs(timeout)?;
-        let c = OnThisThread(&mut self.c);
+        let c = OnThisThread(self.open_mut()?);
         py.detach(move || {
             let c = c;
             c.0.reset(seed, t).map(|_| ())
@@ -108,14 +124,14 @@ impl ShmClient {
             if a.shape() != [n, NJ] {
                 return Err(shape_err(format!("shape {:?}", a.shape())));
             }
-            return self.c.send_step(|dst| fill(dst, &a)).map_err(to_py);
+            return self.open_mut()?.send_step(|dst| fill(dst, &a)).map_err(to_py);
         }
         if let Ok(a) = actions.extract::<PyReadonlyArray2<'_, f32>>() {
             let a = a.as_array();
             if a.shape() != [n, NJ] {
                 return Err(shape_err(format!("shape {:?}", a.shape())));
             }
-            return self.c.send_step(|dst| fill(dst, &a)).map_err(to_py);
+            return self.open_mut()?.send_step(|dst| fill(dst, &a)).map_err(to_py);
         }
         let dtype = actions.getattr("dtype").map(|d| d.to_string()).unwrap_or_else(|_| actions.get_type().to_string());
         let shape = actions.getattr("shape").map(|d| d.to_string()).unwrap_or_default();
@@ -125,7 +141,7 @@ impl ShmClient {
     #[pyo3(signature = (request, timeout=None))]
     fn step_recv(&mut self, py: Python<'_>, request: u64, timeout: Option<f64>) -> PyResult<()> {
         let t = secs(timeout)?;
-        let c = OnThisThread(&mut self.c);
+        let c = OnThisThread(self.open_mut()?);
         py.detach(move || {
             let c = c;
             c.0.wait_step(request, t).map(|_| ())
@@ -137,21 +153,20 @@ impl ShmClient {
 
     /// Read-only views of the latest results, in this learner's frame: obs (n, 60), final_obs
     /// (n, 60), rewards (n,), terms (n, n_terms) float32; terminated, truncated (n,) uint8.
-    fn views<'py>(slf: &Bound<'py, Self>) -> PyResult<Bound<'py, PyDict>> {
-        let py = slf.py();
-        let this = slf.borrow();
-        let l = *this.c.layout();
-        let bytes = this.c.latest_bytes().ok_or_else(|| raise("ConfigError", "call reset() first".into()))?;
-        let base = bytes.as_ptr();
+    fn views<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let c = self.open()?;
+        let l = *c.layout();
+        let (base, pages) = c.latest_view().ok_or_else(|| raise("ConfigError", "call reset() first".into()))?;
         let (n, t) = (l.n_envs, l.n_terms);
-        let owner = slf.clone().into_any();
+        let owner = Bound::new(py, ShmPages { _pages: pages })?.into_any();
         let d = PyDict::new(py);
         let kw = PyDict::new(py);
         kw.set_item("write", false)?;
         // SAFETY: the sample is `l.size` bytes (checked when received), 8-aligned, with 8-aligned
-        // sections (ResultLayout); it stays in the client's ring, and the client stays alive as each
-        // array's base object, so the memory outlives the arrays (its contents change only once
-        // `ring` further results have been received, as documented).
+        // sections (ResultLayout), seen through the learner's own mapping of the segment at the same
+        // page offset (so as aligned). That mapping is each array's base object and lives as long as
+        // they do; its contents change only once `ring` further results have been received, as
+        // documented, and never after the client is closed (`SharedPages::keep_private`).
         unsafe {
             let f2 = |off: usize, m: usize| ArrayView2::from_shape_ptr((n, m), base.add(off).cast::<f32>());
             let arrays: [(&str, Bound<'py, PyAny>); 6] = [
@@ -172,11 +187,12 @@ impl ShmClient {
 
     /// Per-env info dicts of the latest step, from this learner's view (as the in-process engine's).
     fn infos<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
-        let m = self.c.meta();
-        let l = *self.c.layout();
+        let c = self.open()?;
+        let m = c.meta();
+        let l = *c.layout();
         let list = PyList::empty(py);
-        let Some(bytes) = self.c.latest_bytes() else { return Ok(list) };
-        let me = self.c.side().index();
+        let Some(bytes) = c.latest_bytes() else { return Ok(list) };
+        let me = c.side().index();
         let f32_at = |off: usize| f32::from_ne_bytes(bytes[off..off + 4].try_into().expect("4 bytes"));
         for e in 0..self.n {
             // SAFETY: an EnvInfo is plain repr(C) data; read unaligned from inside the sample.
@@ -216,7 +232,7 @@ impl ShmClient {
     #[pyo3(signature = (timeout=None))]
     fn state_hashes(&mut self, py: Python<'_>, timeout: Option<f64>) -> PyResult<Vec<u64>> {
         let t = secs(timeout)?;
-        let c = OnThisThread(&mut self.c);
+        let c = OnThisThread(self.open_mut()?);
         py.detach(move || {
             let c = c;
             c.0.state_hashes(t)
@@ -228,13 +244,28 @@ impl ShmClient {
     #[pyo3(signature = (opponent, env=None, timeout=None))]
     fn set_opponent(&mut self, opponent: &str, env: Option<usize>, timeout: Option<f64>) -> PyResult<()> {
         let t = secs(timeout)?;
-        self.c.set_opponent(opponent, env, t).map_err(to_py)
+        self.open_mut()?.set_opponent(opponent, env, t).map_err(to_py)
     }
 
-    /// Leaves the engine: its side waits for a new learner.
+    /// Leaves the engine (its side waits for a new learner) and releases every shared-memory
+    /// resource of this learner; views still alive keep their results in private memory.
     fn close(&mut self) {
-        self.c.detach();
+        self.c = None;
     }
+}
+
+impl ShmClient {
+    fn open(&self) -> PyResult<&Client> {
+        self.c.as_ref().ok_or_else(closed)
+    }
+
+    fn open_mut(&mut self) -> PyResult<&mut Client> {
+        self.c.as_mut().ok_or_else(closed)
+    }
+}
+
+fn closed() -> PyErr {
+    raise("ConfigError", "this connection is closed".into())
 }
 
 fn fill<T: Copy + Into<f64>>(dst: &mut [f64], a: &numpy::ndarray::ArrayView2<'_, T>) {
@@ -249,5 +280,6 @@ fn serde_json_string(m: &piste_ipc::Meta) -> String {
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<ShmClient>()?;
+    m.add_class::<ShmPages>()?;
     Ok(())
 }

@@ -8,6 +8,7 @@
 
 use std::collections::VecDeque;
 use std::mem::ManuallyDrop;
+use std::sync::Arc;
 use std::time::{Duration, Instant};
 
 use iceoryx2::config::Config;
@@ -21,6 +22,7 @@ use iceoryx2::sample::Sample;
 use crate::error::{IceExt, IpcError};
 use crate::meta::Meta;
 use crate::names;
+use crate::pages::SharedPages;
 use crate::protocol::{ErrorCode, MAGIC, PROTOCOL_VERSION, Reply, ReplyKind, Request, RequestKind, ResultLayout, SECTION_ALIGN};
 
 type Ipc = ipc::Service;
@@ -79,6 +81,8 @@ pub struct Client {
     engine_node: u128,
     ring: VecDeque<ReplySample>,
     ring_cap: usize,
+    /// The reply segment mapped a second time: views read through it (see [`crate::pages`]).
+    pages: Vec<Arc<SharedPages>>,
     /// The engine's step counter as of the last reply.
     step: u64,
     request: u64,
@@ -99,8 +103,11 @@ impl Client {
         if !(1..=MAX_RING).contains(&ring) {
             return Err(IpcError::Config(format!("ring must be 1 to {MAX_RING}, not {ring}")));
         }
-        let config = names::config(name)?;
         let deadline = Instant::now() + timeout;
+        let mut config = names::config(name)?;
+        // iceoryx2 waits up to this long for a service or port that another process is creating;
+        // a learner's connect never waits past its own timeout for it.
+        config.global.creation_timeout = config.global.creation_timeout.min(timeout.max(Duration::from_millis(10)));
         let node = NodeBuilder::new()
             .name(&names::node_name(&names::learner_node(side.label()))?)
             .config(&config)
@@ -134,12 +141,13 @@ impl Client {
             if let Some(o) = opened {
                 break o;
             }
-            if Instant::now() >= deadline {
+            let left = deadline.saturating_duration_since(Instant::now());
+            if left.is_zero() {
                 drop(node);
                 names::remove_global_segment_if_unused(name);
                 return Err(no_engine());
             }
-            std::thread::sleep(Duration::from_millis(50));
+            std::thread::sleep(left.min(Duration::from_millis(50)));
         };
         let replies = rep.subscriber_builder().buffer_size(8).create().ice("creating the reply subscriber")?;
         let requests = req
@@ -187,6 +195,7 @@ impl Client {
             engine_node: 0,
             ring: VecDeque::new(),
             ring_cap: ring,
+            pages: Vec::new(),
             step: 0,
             request: 0,
             gone: None,
@@ -201,7 +210,8 @@ impl Client {
         // learner opened before it listened), and a request sent before its subscriber existed is lost.
         let s = loop {
             c.send(h, &[])?;
-            match c.wait_reply(want, Some(Duration::from_millis(250))) {
+            let left = deadline.saturating_duration_since(Instant::now());
+            match c.wait_reply(want, Some(left.min(Duration::from_millis(250)))) {
                 Ok(s) => break s,
                 Err(IpcError::Iceoryx { .. }) if Instant::now() < deadline => continue,
                 Err(IpcError::Iceoryx { .. }) => return Err(no_engine()),
@@ -257,6 +267,15 @@ impl Client {
     /// The latest results' payload bytes (`layout().size` of them).
     pub fn latest_bytes(&self) -> Option<&[u8]> {
         self.ring.back().map(payload_bytes)
+    }
+
+    /// Where the latest results' payload lies in the learner's own mapping of the reply segment, and
+    /// that mapping: a view that holds it stays readable after the client is dropped, and then reads
+    /// the results as they were (see [`crate::pages`]).
+    pub fn latest_view(&self) -> Option<(*const u8, Arc<SharedPages>)> {
+        let bytes = self.latest_bytes()?;
+        let pages = self.pages.iter().find(|p| p.holds(bytes.as_ptr(), bytes.len()))?;
+        Some((pages.translate(bytes.as_ptr()), Arc::clone(pages)))
     }
 
     /// Resets the batch (in lockstep with the other learner, if any) and waits for the first
@@ -426,6 +445,10 @@ impl Client {
         if (s.user_header().len as usize) < self.layout.size || payload_bytes(&s).len() < self.layout.size {
             return Err(IpcError::Protocol(format!("a result sample of {} bytes; {} expected", payload_bytes(&s).len(), self.layout.size)));
         }
+        let bytes = payload_bytes(&s);
+        if !self.pages.iter().any(|p| p.holds(bytes.as_ptr(), bytes.len())) {
+            self.pages.push(Arc::new(SharedPages::alias(bytes.as_ptr())?));
+        }
         if self.ring.len() == self.ring_cap {
             self.ring.pop_front();
         }
@@ -447,6 +470,15 @@ impl Client {
 impl Drop for Client {
     fn drop(&mut self) {
         self.detach();
+        // Views that outlive the client keep the results they show, in private memory, so that
+        // nothing of iceoryx2 (ports, node, files, descriptors) has to stay for them.
+        let kept: Vec<(*const u8, usize)> = self.ring.iter().map(payload_bytes).map(|b| (b.as_ptr(), b.len())).collect();
+        for p in self.pages.drain(..) {
+            if Arc::strong_count(&p) > 1 {
+                // On failure the views still read the engine's pages (mapped by them), only not frozen.
+                let _ = p.keep_private(&kept);
+            }
+        }
         self.ring.clear();
         // SAFETY: each field is dropped once, here, and never used after.
         unsafe {

@@ -7,6 +7,7 @@ pub mod client;
 pub mod error;
 pub mod meta;
 pub mod names;
+pub mod pages;
 pub mod protocol;
 pub mod server;
 

@@ -20,7 +20,7 @@ use piste_sim::{EnvInfo, NJ, OBS_SIZE};
 /// "PIST" in every header: a sample from a foreign publisher is refused.
 pub const MAGIC: u32 = 0x5453_4950;
 /// Bumped whenever a header or the payload layout changes.
-pub const PROTOCOL_VERSION: u32 = 3;
+pub const PROTOCOL_VERSION: u32 = 4;
 /// Room for an opponent name or path (requests) and an error message (replies).
 pub const TEXT_LEN: usize = 256;
 /// The smallest reply payload a publisher can loan: room for the JSON description of the engine.
@@ -111,6 +111,9 @@ pub enum ErrorCode {
     Config = 4,
     /// The two learners disagree (one resets while the other steps, different seeds).
     Lockstep = 5,
+    /// The other side's learner died or left while this one waited for it (or since its last
+    /// request); nothing was stepped, and the same request waits for a new learner on that side.
+    PeerGone = 6,
 }
 
 impl ErrorCode {
@@ -120,6 +123,7 @@ impl ErrorCode {
             3 => ErrorCode::Action,
             4 => ErrorCode::Config,
             5 => ErrorCode::Lockstep,
+            6 => ErrorCode::PeerGone,
             _ => ErrorCode::Malformed,
         }
     }

@@ -16,6 +16,7 @@ use iceoryx2::port::listener::Listener;
 use iceoryx2::port::notifier::Notifier;
 use iceoryx2::port::publisher::Publisher;
 use iceoryx2::port::subscriber::Subscriber;
+use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
 use piste_rules::Agent;
@@ -109,6 +110,9 @@ struct Side {
     fresh: bool,
     ever_attached: bool,
     pending: Option<Pending>,
+    /// Why the other side's learner went, until this side's learner has been told (by the error
+    /// reply to the request it waits on, or else to its next one).
+    peer_gone: Option<String>,
 }
 
 /// The batch and its buffers.
@@ -277,6 +281,7 @@ impl Server {
                 fresh: false,
                 ever_attached: false,
                 pending: None,
+                peer_gone: None,
             })
         };
         let sides = [
@@ -386,6 +391,12 @@ impl Server {
                 if let Some(stop) = self.check_learners() {
                     break stop;
                 }
+                // A learner that closed leaves its connections to the engine's ports behind until the
+                // engine drops its ends: within a tick, so /dev/shm holds no trace of it.
+                for s in &self.sides {
+                    let _ = s.replies.update_connections();
+                    let _ = s.requests.update_connections();
+                }
                 for s in &self.sides {
                     if s.learner_role && !s.ever_attached && start.elapsed() >= self.args.attach_timeout {
                         let why = format!(
@@ -459,14 +470,38 @@ impl Server {
                         return Some(Stop::LearnerDied(msg));
                     }
                     self.say(&format!("{msg}; waiting for a new {label} learner (the batch resumes at step {})", self.engine.step + 1));
+                    self.tell_peer(i, &format!("the {label} learner (pid {pid}) died"));
                 }
                 None => {
                     self.say(&format!("the {label} learner (pid {pid}) left; waiting for a new one"));
                     self.detach(i);
+                    self.tell_peer(i, &format!("the {label} learner (pid {pid}) left"));
                 }
             }
         }
         None
+    }
+
+    /// Tells the other side's learner that side `i`'s learner went (`why`): at once if it waits on a
+    /// request (a lockstep step or reset that can no longer run), else in reply to its next request.
+    fn tell_peer(&mut self, i: usize, why: &str) {
+        let j = 1 - i;
+        if !self.sides[j].learner_role || self.sides[j].learner.is_none() {
+            return;
+        }
+        let step = self.engine.step + 1;
+        let msg = format!(
+            "{why}; nothing was stepped (the next step is {step}); the same request waits for a new {} learner",
+            self.sides[i].label
+        );
+        match self.sides[j].pending.take() {
+            Some(Pending::Reset { request, .. } | Pending::Step { request }) => {
+                if let Err(e) = self.send_text(j, ReplyKind::Error, ErrorCode::PeerGone as u32, request, &msg) {
+                    self.say(&format!("telling the {} learner failed: {e}", self.sides[j].label));
+                }
+            }
+            None => self.sides[j].peer_gone = Some(msg),
+        }
     }
 
     fn detach(&mut self, i: usize) {
@@ -474,6 +509,7 @@ impl Server {
         s.learner = None;
         s.pending = None;
         s.fresh = false;
+        s.peer_gone = None;
     }
 
     fn serve_requests(&mut self) -> Result<(), IpcError> {
@@ -531,6 +567,7 @@ impl Server {
             let s = &mut self.sides[i];
             s.learner = Some((id, pid));
             s.fresh = true;
+            s.peer_gone = None;
             s.ever_attached = true;
             s.pending = None;
             self.say(&format!("{label} learner attached (pid {pid})"));
@@ -548,7 +585,9 @@ impl Server {
             RequestKind::Hello => unreachable!("handled above"),
             RequestKind::Detach => {
                 self.say(&format!("{label} learner detached"));
+                let pid = self.sides[i].learner.map_or(0, |l| l.1);
                 self.detach(i);
+                self.tell_peer(i, &format!("the {label} learner (pid {pid}) left"));
             }
             RequestKind::Hashes => {
                 let hashes = self.engine.batch.state_hashes();
@@ -576,6 +615,9 @@ impl Server {
                     self.engine.batch.set_controller(e, agent, c.clone()).map_err(|e| (ErrorCode::Config, e.to_string()))?;
                 }
                 self.send_text(i, ReplyKind::Ack, 0, h.request, "").map_err(|e| (ErrorCode::Config, e.to_string()))?;
+            }
+            RequestKind::Reset | RequestKind::Step if self.sides[i].peer_gone.is_some() => {
+                return Err((ErrorCode::PeerGone, self.sides[i].peer_gone.take().unwrap_or_default()));
             }
             RequestKind::Reset => {
                 if self.sides[i].pending.is_some() {

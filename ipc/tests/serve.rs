@@ -271,3 +271,29 @@ fn a_killed_engine_is_engine_gone_within_5_s() {
     let req = c.send_step(|a| a.fill(0.1)).unwrap();
     c.wait_step(req, Some(T)).unwrap();
 }
+
+#[test]
+fn a_learner_waiting_on_its_lockstep_peer_is_told_when_the_peer_leaves() {
+    let name = unique("peer");
+    let _e = Engine::start(&name, 1, "learner", "learner");
+    let (go, leave) = std::sync::mpsc::channel::<()>();
+    let n2 = name.clone();
+    let peer = std::thread::spawn(move || {
+        let mut c = Client::connect(&n2, Side::Right, T, 3).expect("connect");
+        c.reset(None, Some(T)).expect("reset");
+        leave.recv().unwrap();
+        // Dropping the client detaches it; a killed learner is tests/test_shm_lifetimes.py's case.
+    });
+    let mut c = Client::connect(&name, Side::Left, T, 3).unwrap();
+    c.reset(None, Some(T)).unwrap();
+    let req = c.send_step(|a| a.fill(0.0)).unwrap();
+    go.send(()).unwrap();
+    peer.join().unwrap();
+    match c.wait_step(req, Some(T)) {
+        Err(IpcError::Refused { code: ErrorCode::PeerGone, message }) => {
+            assert!(message.contains("the right learner") && message.contains("left"), "{message}");
+        }
+        other => panic!("expected PeerGone, got {:?}", other.map(|s| s.user_header().kind)),
+    }
+    assert_eq!(c.step(), 0, "nothing was stepped");
+}

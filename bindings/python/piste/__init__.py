@@ -15,7 +15,7 @@ from typing import Any
 import gymnasium as _gym
 
 from piste._native import MUJOCO_VERSION, VERSION as __version__
-from piste.errors import ActionError, CheckpointError, ConfigError, EngineGone, PisteError, PisteIOError, ReplayError, RulesError
+from piste.errors import ActionError, CheckpointError, ConfigError, EngineGone, PeerGone, PisteError, PisteIOError, ReplayError, RulesError
 from piste.sports import SPORTS, sport_path
 
 # Bumped whenever a change could change learning results.
@@ -56,7 +56,9 @@ __all__ = [
     "Arena",
     "CheckpointError",
     "ConfigError",
+    "EngineGone",
     "FoilEnv",
+    "PeerGone",
     "PisteError",
     "PisteIOError",
     "PisteParallelEnv",

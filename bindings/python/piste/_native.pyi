@@ -139,7 +139,12 @@ class ShmClient:
     def infos(self) -> list[dict[str, Any]]: ...
     def state_hashes(self, timeout: float | None = None) -> list[int]: ...
     def set_opponent(self, opponent: str, env: int | None = None, timeout: float | None = None) -> None: ...
-    def close(self) -> None: ...
+    def close(self) -> None:
+        """Leaves the engine and releases every shared-memory resource of this learner at once;
+        views still alive keep the results they showed, in private memory."""
+
+class ShmPages:
+    """The base object of `ShmClient.views()` arrays: the learner's own mapping of the reply segment."""
 
 MAX_ENVS: int
 MAX_THREADS: int

@@ -35,3 +35,9 @@ class PisteIOError(PisteError, OSError):
 class EngineGone(PisteError, ConnectionError):
     """The `piste serve` engine a learner is attached to stopped or died (or never answered):
     raised within about a second instead of waiting forever."""
+
+
+class PeerGone(PisteError, ConnectionError):
+    """With two learners in lockstep, the other side's learner died or left (the message names the
+    side and its pid): nothing was stepped, the engine keeps the batch and waits for a new learner on
+    that side, and the same call made again waits for it."""
