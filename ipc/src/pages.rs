@@ -82,11 +82,11 @@ impl SharedPages {
         let protected = unsafe { libc::mprotect(copy, self.len, libc::PROT_READ) };
         // SAFETY: moves `copy` over our own second mapping (same length), which the kernel unmaps in
         // the same step: an array reading meanwhile sees the same bytes before and after.
-        let moved = (protected == 0)
-            .then(|| unsafe {
-                libc::mremap(copy, self.len, self.len, libc::MREMAP_MAYMOVE | libc::MREMAP_FIXED, self.base as *mut libc::c_void)
-            })
-            .unwrap_or(libc::MAP_FAILED);
+        let moved = if protected == 0 {
+            unsafe { libc::mremap(copy, self.len, self.len, libc::MREMAP_MAYMOVE | libc::MREMAP_FIXED, self.base as *mut libc::c_void) }
+        } else {
+            libc::MAP_FAILED
+        };
         if moved == libc::MAP_FAILED {
             let e = io::Error::last_os_error();
             // SAFETY: `copy` is still ours when it was not moved.
