@@ -16,7 +16,7 @@ import gymnasium as _gym
 
 from piste import _aliases
 from piste._native import MUJOCO_VERSION, VERSION as __version__
-from piste.errors import ActionError, CheckpointError, ConfigError, EngineGone, PisteError, PisteIOError, ReplayError, RulesError, RulesWarning
+from piste.errors import ActionError, CheckpointError, ConfigError, EngineGone, PeerGone, PisteError, PisteIOError, ReplayError, RulesError, RulesWarning
 from piste.sports import SPORTS, sport_path
 
 _aliases.install()  # the module paths of earlier versions (piste.vec_env, ...)
@@ -59,7 +59,9 @@ __all__ = [
     "Arena",
     "CheckpointError",
     "ConfigError",
+    "EngineGone",
     "FoilEnv",
+    "PeerGone",
     "PisteError",
     "PisteIOError",
     "PisteParallelEnv",

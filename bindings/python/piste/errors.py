@@ -40,3 +40,9 @@ class EngineGone(PisteError, ConnectionError):
 class RulesWarning(UserWarning):
     """A rule file that plays but may not mean what it says: a contact its model never reports, so
     that part of its event never fires (the message holds the file, line and caret)."""
+
+
+class PeerGone(PisteError, ConnectionError):
+    """With two learners in lockstep, the other side's learner died or left (the message names the
+    side and its pid): nothing was stepped, the engine keeps the batch and waits for a new learner on
+    that side, and the same call made again waits for it."""
