@@ -24,10 +24,11 @@ fn rules_run(py: Python<'_>, path: PathBuf, events: PathBuf, sets: Vec<String>, 
 }
 
 /// `piste simulate ...`. `record_count` (keyword, default None = every match): only matches
-/// k < record_count are recorded into `record`.
+/// k < record_count are recorded into `record`. `sample` (keyword, (left, right)): which sides sample
+/// their controls from their policy's distribution.
 #[pyfunction]
 #[allow(clippy::too_many_arguments)]
-#[pyo3(signature = (rules, seed, episodes, n_envs, threads, left, right, sets, record, json, random_init, *, record_count=None))]
+#[pyo3(signature = (rules, seed, episodes, n_envs, threads, left, right, sets, record, json, random_init, *, record_count=None, sample=(false, false)))]
 fn simulate(
     py: Python<'_>,
     rules: PathBuf,
@@ -42,9 +43,24 @@ fn simulate(
     json: bool,
     random_init: f64,
     record_count: Option<u64>,
+    sample: (bool, bool),
 ) -> Out {
-    let args =
-        piste_sim::cli::SimulateArgs { rules, seed, episodes, n_envs, threads, left, right, sets, record, record_count, json, random_init };
+    let sample = [sample.0, sample.1];
+    let args = piste_sim::cli::SimulateArgs {
+        rules,
+        seed,
+        episodes,
+        n_envs,
+        threads,
+        left,
+        right,
+        sets,
+        record,
+        record_count,
+        json,
+        random_init,
+        sample,
+    };
     py.detach(|| out(piste_sim::cli::simulate(&args)))
 }
 

@@ -3,11 +3,13 @@
 //! self-play costs no Python per step. The file format is documented in docs/checkpoints.md; this
 //! module is its reader and must stay in step with `bindings/python/piste/checkpoint.py`, its writer.
 //!
-//! Weights are stored as float32 (exactly torch's parameters). Files of format version 2 (what the
-//! exporter writes) are evaluated in float32, all envs of a share at once, one matrix product per
-//! layer (`dense32`); files of version 1 keep the float64 evaluation they were recorded with, env by
-//! env, so a match against one plays the same controls as before. Either way the engine's actions
-//! equal SB3's float32 `predict` within 1e-5.
+//! Weights are stored as float32 (exactly torch's parameters). Files of format version 2 and 4 are
+//! evaluated in float32, all envs of a share at once, one matrix product per layer (`actor32`); files
+//! of version 1 keep the float64 evaluation they were recorded with, env by env, so a match against
+//! one plays the same controls as before. Either way the engine's actions equal SB3's float32
+//! `predict(deterministic=True)` within 1e-5. Version 4 (what the exporter writes) is version 2 plus
+//! the policy's action distribution, which a sampled player draws from (`distribution`); version 3
+//! is the options (DAC) file of `options_actor`.
 
 use std::cell::RefCell;
 use std::io::Read as _;
@@ -17,6 +19,7 @@ use nalgebra::{DMatrix, DVector};
 use sha2::{Digest, Sha256};
 
 use crate::actor32::Net32;
+use crate::distribution::{Distribution, Sampler};
 use crate::error::SimError;
 use crate::layout::NJ;
 use crate::observation::OBS_SIZE;
@@ -25,10 +28,10 @@ use crate::rng::Rng;
 
 /// The first 8 bytes of every actor file.
 pub const MAGIC: &[u8; 8] = b"PISTEACT";
-/// The format version the exporter writes; this reader also reads version 1 (see the module docs).
-pub const FORMAT_VERSION: u32 = 2;
+/// The format version the exporter writes; this reader also reads versions 1 and 2 (see the module docs).
+pub const FORMAT_VERSION: u32 = 4;
 /// The versions this reader reads.
-pub const READ_VERSIONS: [u32; 2] = [1, 2];
+pub const READ_VERSIONS: [u32; 3] = [1, 2, 4];
 /// The file name suffix the exporter writes (any file starting with `MAGIC` loads as well).
 pub const SUFFIX: &str = ".piste-actor";
 
@@ -82,6 +85,8 @@ pub struct Actor {
     pub high: Vec<f64>,
     /// The provenance block (algorithm, source checkpoint's sha256, versions), a JSON object.
     pub metadata: serde_json::Map<String, serde_json::Value>,
+    /// What a sampled player draws from (version 4; `Distribution::None` before).
+    pub distribution: Distribution,
     max_width: usize,
     /// The float32 layout of a version-2 network.
     net32: Option<Net32>,
@@ -124,7 +129,7 @@ impl Actor {
         let mut r = Reader { bytes, at: MAGIC.len() };
         let version = r.u32("the format version")?;
         if !READ_VERSIONS.contains(&version) {
-            return Err(format!("format version {version}; this piste reads versions 1 and 2 (re-export the checkpoint)"));
+            return Err(format!("format version {version}; this piste reads versions 1, 2 and 4 (re-export the checkpoint)"));
         }
         let meta_len = r.u32("the metadata length")? as usize;
         if meta_len > MAX_METADATA_BYTES {
@@ -198,6 +203,8 @@ impl Actor {
                 return Err(format!("action {j}'s bounds [{l}, {h}] are empty"));
             }
         }
+        let distribution =
+            if version >= 4 { crate::distribution::parse(&mut r, &ops, obs_dim, act_dim, output)? } else { Distribution::None };
         let body_end = r.at;
         let stored = r.take(CHECKSUM_BYTES, "the checksum")?;
         if r.at != bytes.len() {
@@ -207,7 +214,7 @@ impl Actor {
         if computed.as_slice() != stored {
             return Err("checksum mismatch: the file was altered or damaged after it was written (re-export it)".into());
         }
-        let mut a = Actor { version, obs_dim, act_dim, ops, output, low, high, metadata, max_width, net32: None };
+        let mut a = Actor { version, obs_dim, act_dim, ops, output, low, high, metadata, distribution, max_width, net32: None };
         if version >= 2 {
             a.net32 = Some(Net32::new(&a));
         }
@@ -344,13 +351,13 @@ fn sigmoid(v: f64) -> f64 {
 }
 
 /// Bounds-checked little-endian reads; every error names what was being read and where.
-struct Reader<'a> {
+pub(crate) struct Reader<'a> {
     bytes: &'a [u8],
     at: usize,
 }
 
 impl<'a> Reader<'a> {
-    fn take(&mut self, n: usize, what: &str) -> Result<&'a [u8], String> {
+    pub(crate) fn take(&mut self, n: usize, what: &str) -> Result<&'a [u8], String> {
         let end = self.at.checked_add(n).filter(|&e| e <= self.bytes.len()).ok_or_else(|| {
             format!(
                 "truncated: the file ends at byte {} while reading {what} ({n} bytes from byte {})",
@@ -362,15 +369,15 @@ impl<'a> Reader<'a> {
         self.at = end;
         Ok(s)
     }
-    fn u8(&mut self, what: &str) -> Result<u8, String> {
+    pub(crate) fn u8(&mut self, what: &str) -> Result<u8, String> {
         Ok(self.take(1, what)?[0])
     }
-    fn u32(&mut self, what: &str) -> Result<u32, String> {
+    pub(crate) fn u32(&mut self, what: &str) -> Result<u32, String> {
         let b = self.take(4, what)?;
         Ok(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
     }
     /// A layer or vector size: 1 to MAX_WIDTH.
-    fn dim(&mut self, what: &str) -> Result<usize, String> {
+    pub(crate) fn dim(&mut self, what: &str) -> Result<usize, String> {
         let at = self.at;
         let n = self.u32(what)? as usize;
         if n == 0 || n > MAX_WIDTH {
@@ -378,7 +385,7 @@ impl<'a> Reader<'a> {
         }
         Ok(n)
     }
-    fn f32(&mut self, what: &str) -> Result<f64, String> {
+    pub(crate) fn f32(&mut self, what: &str) -> Result<f64, String> {
         let at = self.at;
         let b = self.take(4, what)?;
         let v = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
@@ -387,10 +394,10 @@ impl<'a> Reader<'a> {
         }
         Ok(f64::from(v))
     }
-    fn f32s(&mut self, n: usize, what: &str) -> Result<Vec<f64>, String> {
+    pub(crate) fn f32s(&mut self, n: usize, what: &str) -> Result<Vec<f64>, String> {
         Ok(self.f32s_exact(n, what)?.into_iter().map(f64::from).collect())
     }
-    fn f32s_exact(&mut self, n: usize, what: &str) -> Result<Vec<f32>, String> {
+    pub(crate) fn f32s_exact(&mut self, n: usize, what: &str) -> Result<Vec<f32>, String> {
         let at = self.at;
         let bytes = self.take(n * 4, what)?;
         let mut v = Vec::with_capacity(n);
@@ -429,10 +436,12 @@ pub(crate) fn fencer_policy_name(path: &Path, obs_dim: usize, act_dim: usize) ->
 }
 
 /// An actor file as an opponent: the engine's observation (60 values) to the fencer's controls (10).
+/// A sampled player (`load_sampled`) draws its controls from the file's action distribution.
 #[derive(Debug)]
 pub struct ActorPolicy {
     name: String,
     actor: Actor,
+    sampler: Option<Sampler>,
 }
 
 impl ActorPolicy {
@@ -440,7 +449,20 @@ impl ActorPolicy {
     pub fn load(path: &Path) -> Result<ActorPolicy, SimError> {
         let actor = Actor::load(path)?;
         let name = fencer_policy_name(path, actor.obs_dim, actor.act_dim)?;
-        Ok(ActorPolicy { name, actor })
+        Ok(ActorPolicy { name, actor, sampler: None })
+    }
+
+    /// Loads an actor file to play sampled: its controls are drawn from its action distribution.
+    /// A file without one plays deterministically; the `String` says why (None: it samples).
+    pub fn load_sampled(path: &Path) -> Result<(ActorPolicy, Option<String>), SimError> {
+        let mut p = ActorPolicy::load(path)?;
+        let why = Sampler::new(&p.actor).map(|s| p.sampler = Some(s)).err();
+        Ok((p, why))
+    }
+
+    /// Whether the player draws its controls from its distribution.
+    pub fn is_sampled(&self) -> bool {
+        self.sampler.is_some()
     }
 
     pub fn actor(&self) -> &Actor {
@@ -452,11 +474,20 @@ impl Policy for ActorPolicy {
     fn name(&self) -> &str {
         &self.name
     }
-    fn act(&self, obs: &[f32; OBS_SIZE], _: &mut Rng, out: &mut [f64; NJ]) {
-        self.actor.forward(obs, out);
+    fn act(&self, obs: &[f32; OBS_SIZE], rng: &mut Rng, out: &mut [f64; NJ]) {
+        match &self.sampler {
+            Some(s) => s.sample_rows(obs, 1, out, |_, eps| crate::distribution::standard_normals(rng, eps)),
+            None => self.actor.forward(obs, out),
+        }
     }
-    fn act_batch(&self, obs: &[[f32; OBS_SIZE]], _: &mut [crate::opponent::PolicyState], out: &mut [[f64; NJ]]) {
-        self.actor.forward_rows(obs.as_flattened(), obs.len(), out.as_flattened_mut());
+    fn act_batch(&self, obs: &[[f32; OBS_SIZE]], states: &mut [crate::opponent::PolicyState], out: &mut [[f64; NJ]]) {
+        match &self.sampler {
+            // Each env draws from its own stream, so its controls do not depend on the batch.
+            Some(s) => s.sample_rows(obs.as_flattened(), obs.len(), out.as_flattened_mut(), |k, eps| {
+                crate::distribution::standard_normals(&mut states[k].rng, eps)
+            }),
+            None => self.actor.forward_rows(obs.as_flattened(), obs.len(), out.as_flattened_mut()),
+        }
     }
 }
 
@@ -474,6 +505,9 @@ mod tests {
         low: Vec<f32>,
         high: Vec<f32>,
         metadata: Vec<u8>,
+        /// 2 writes version 2's layout; 4 appends `dist` (the distribution section).
+        version: u32,
+        dist: Vec<u8>,
     }
 
     impl Builder {
@@ -487,6 +521,8 @@ mod tests {
                 low: vec![-2.0; act as usize],
                 high: vec![2.0; act as usize],
                 metadata: br#"{"algorithm":"test"}"#.to_vec(),
+                version: 2,
+                dist: vec![0],
             }
         }
         fn dense(mut self, n_in: u32, n_out: u32, f: impl Fn(usize, usize) -> f32, b: impl Fn(usize) -> f32) -> Builder {
@@ -514,7 +550,7 @@ mod tests {
         }
         fn body(&self) -> Vec<u8> {
             let mut v = MAGIC.to_vec();
-            v.extend(FORMAT_VERSION.to_le_bytes());
+            v.extend(self.version.to_le_bytes());
             v.extend((self.metadata.len() as u32).to_le_bytes());
             v.extend(&self.metadata);
             v.extend(self.obs.to_le_bytes());
@@ -524,6 +560,9 @@ mod tests {
             v.push(self.output);
             for x in self.low.iter().chain(&self.high) {
                 v.extend(x.to_le_bytes());
+            }
+            if self.version >= 4 {
+                v.extend(&self.dist);
             }
             v
         }
@@ -692,7 +731,7 @@ mod tests {
             assert_eq!(bits(&one2), bits(&a2[k * 10..(k + 1) * 10]), "v2 row {k} alone and in a run");
         }
         // Version 3 does not exist: refused, naming the versions read.
-        assert!(err(&version(wide.bytes(), 3)).contains("format version 3; this piste reads versions 1 and 2"));
+        assert!(err(&version(wide.bytes(), 3)).contains("format version 3; this piste reads versions 1, 2 and 4"));
     }
 
     #[test]

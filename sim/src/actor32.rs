@@ -48,11 +48,16 @@ thread_local! {
 
 impl Net32 {
     pub fn new(a: &Actor) -> Net32 {
+        Net32::of_ops(&a.ops, a.obs_dim, a.output, &a.low, &a.high)
+    }
+
+    /// A network of some of an actor's ops (`in_dim` values in); `output`, `low` and `high` serve
+    /// `forward` only (`forward_raw` leaves the values as the last op gives them).
+    pub fn of_ops(ops: &[Op], in_dim: usize, output: Output, low: &[f64], high: &[f64]) -> Net32 {
         let pad_of = |n: usize| n.div_ceil(LANES) * LANES;
-        let mut stride = pad_of(a.obs_dim);
+        let mut stride = pad_of(in_dim);
         // Parameters were float32 in the file: narrowing them back is exact.
-        let layers = a
-            .ops
+        let layers = ops
             .iter()
             .map(|op| match op {
                 Op::Dense { weights, bias } => {
@@ -76,15 +81,32 @@ impl Net32 {
                 Op::Clamp { min, max } => Layer::Clamp(*min as f32, *max as f32),
             })
             .collect();
-        Net32 { layers, obs_dim: a.obs_dim, output: a.output, low: a.low.clone(), high: a.high.clone(), stride }
+        Net32 { layers, obs_dim: in_dim, output, low: low.to_vec(), high: high.to_vec(), stride }
     }
 
     /// The actions for `rows` observations (row-major, `obs_dim` each) into `out` (row-major,
     /// `act_dim` each). No randomness is involved.
     pub fn forward(&self, obs: &[f32], rows: usize, out: &mut [f64]) {
         let act_dim = self.low.len();
-        debug_assert_eq!(obs.len(), rows * self.obs_dim);
         debug_assert_eq!(out.len(), rows * act_dim);
+        let mut outs = out.chunks_exact_mut(act_dim);
+        self.forward_raw(obs, rows, |row| {
+            let o = outs.next().expect("one output row per observation");
+            for (j, o) in o.iter_mut().enumerate() {
+                let (l, h, v) = (self.low[j], self.high[j], f64::from(row[j]));
+                *o = match self.output {
+                    Output::Clip => v.clamp(l, h),
+                    Output::Unscale => l + 0.5 * (v + 1.0) * (h - l),
+                };
+            }
+        });
+    }
+
+    /// The last op's values for each of `rows` observations, handed to `each` row by row in order
+    /// (the row's slice may be longer than the last op's width: padding follows). The same bits as
+    /// `forward` computes before mapping to the action bounds.
+    pub fn forward_raw(&self, obs: &[f32], rows: usize, mut each: impl FnMut(&[f32])) {
+        debug_assert_eq!(obs.len(), rows * self.obs_dim);
         let s = self.stride;
         SCRATCH.with(|cell| {
             let (a, b) = &mut *cell.borrow_mut();
@@ -118,15 +140,7 @@ impl Net32 {
                     Layer::Clamp(min, max) => act(cur, &|v| v.clamp(*min, *max)),
                 }
             }
-            for (row, o) in cur.chunks_exact(s).zip(out.chunks_exact_mut(act_dim)) {
-                for (j, o) in o.iter_mut().enumerate() {
-                    let (l, h, v) = (self.low[j], self.high[j], f64::from(row[j]));
-                    *o = match self.output {
-                        Output::Clip => v.clamp(l, h),
-                        Output::Unscale => l + 0.5 * (v + 1.0) * (h - l),
-                    };
-                }
-            }
+            cur.chunks_exact(s).take(rows).for_each(&mut each);
         })
     }
 }

@@ -34,6 +34,9 @@ pub struct SimulateArgs {
     pub record_count: Option<u64>,
     pub json: bool,
     pub random_init: f64,
+    /// Per side (left, right): the player samples its controls from its policy's distribution
+    /// (`opponent::resolve_mode`) instead of acting deterministically.
+    pub sample: [bool; 2],
 }
 
 fn fail(message: impl std::fmt::Display, code: i32) -> CliOutput {
@@ -54,8 +57,9 @@ pub fn load_rules(path: &Path, sets: &[String]) -> Result<(Arc<RuleSet>, piste_r
     Ok((Arc::new(rules), params))
 }
 
-fn policy(name: &str, side: &str) -> Result<Controller, String> {
-    opponent::resolve(name).map(Controller::Policy).map_err(|e| format!("--{side}: {e}"))
+/// A side's player, and why it plays deterministically though asked to sample (if it does).
+fn policy(name: &str, side: &str, sampled: bool) -> Result<(Controller, Option<String>), String> {
+    opponent::resolve_mode(name, sampled).map(|(p, why)| (Controller::Policy(p), why)).map_err(|e| format!("--{side}: {e}"))
 }
 
 /// Plays `episodes` seeded matches (match k seeded by (seed, k)) and prints the outcome table.
@@ -82,7 +86,12 @@ fn run_simulation(a: &SimulateArgs) -> Result<(String, String), String> {
     // Match k is recorded when this says so; it depends on k only.
     let keep = |k: u64| a.record.is_some() && a.record_count.is_none_or(|n| k < n);
     let (rules, params) = load_rules(&a.rules, &a.sets)?;
-    let controllers = [policy(&a.left, "left")?, policy(&a.right, "right")?];
+    let ((left, left_why), (right, right_why)) = (policy(&a.left, "left", a.sample[0])?, policy(&a.right, "right", a.sample[1])?);
+    let controllers = [left, right];
+    // What each side does: "sampled", or "deterministic" (asked for, or the reason it cannot sample).
+    let modes = [(a.sample[0], &left_why), (a.sample[1], &right_why)]
+        .map(|(asked, why)| if asked && why.is_none() { "sampled" } else { "deterministic" });
+    let notes: Vec<String> = [left_why, right_why].into_iter().flatten().collect();
     let spec = MatchSpec::new(rules.clone(), params, a.random_init).map_err(|e| e.to_string())?;
     let warnings: String = spec.binding.warnings().iter().map(|w| format!("warning: {w}\n")).collect();
     let n_envs = a.n_envs.clamp(1, a.episodes as usize);
@@ -153,6 +162,10 @@ fn run_simulation(a: &SimulateArgs) -> Result<(String, String), String> {
         std::hash::Hasher::write_u64(&mut digest, *hash);
     }
     let state_hash = std::hash::Hasher::finish(&digest);
+    // Matches that ended in the same state were the same match: deterministic players from a fixed
+    // start replay one match again and again.
+    let finals: Vec<String> = results.iter().flatten().map(|(_, _, h)| format!("{h:016x}")).collect();
+    let distinct = finals.iter().collect::<std::collections::BTreeSet<_>>().len();
     if a.json {
         let mut v = tally.to_json();
         v["episodes"] = a.episodes.into();
@@ -161,6 +174,10 @@ fn run_simulation(a: &SimulateArgs) -> Result<(String, String), String> {
         v["right"] = a.right.clone().into();
         v["rules_hash"] = replay::hex(&rules.source_hash()).into();
         v["state_hash"] = format!("{state_hash:016x}").into();
+        v["distinct_matches"] = distinct.into();
+        v["final_state_hashes"] = finals.into();
+        v["modes"] = serde_json::json!({ "left": modes[0], "right": modes[1] });
+        v["mode_notes"] = notes.clone().into();
         if a.record.is_some() {
             // The recorded matches, in match order: which file, and how each ended (left's view).
             let recorded: Vec<serde_json::Value> = results
@@ -185,6 +202,9 @@ fn run_simulation(a: &SimulateArgs) -> Result<(String, String), String> {
     let mut s = String::new();
     let _ = writeln!(s, "{} episodes of {} (seed {}), {} (left) against {} (right), from left's view:", a.episodes, a.rules.display(), a.seed, a.left, a.right);
     s.push_str(&tally.table());
+    let _ = writeln!(s, "distinct matches: {distinct} of {} episodes (distinct final state hashes)", a.episodes);
+    let _ = writeln!(s, "modes: left {}, right {}", modes[0], modes[1]);
+    let warnings = warnings + &notes.iter().map(|n| format!("note: {n}\n")).collect::<String>();
     Ok((s, warnings))
 }
 

@@ -8,6 +8,7 @@ pub mod actor32;
 pub mod arena;
 pub mod batch;
 pub mod cli;
+pub mod distribution;
 pub mod error;
 pub mod events;
 pub mod hash;

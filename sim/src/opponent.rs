@@ -83,6 +83,35 @@ pub fn resolve(name: &str) -> Result<std::sync::Arc<dyn Policy>, crate::SimError
     )))
 }
 
+/// An opponent as `resolve` gives it, playing sampled when `sampled`: an actor file's player draws
+/// its controls from its action distribution (`crate::distribution`), an options (DAC) file's player
+/// samples its options and terminations. The `String` says why a player asked to sample cannot (a
+/// built-in opponent, an actor without a distribution): it then plays as `resolve` gives it. With
+/// `sampled` false this is `resolve`.
+pub fn resolve_mode(name: &str, sampled: bool) -> Result<(std::sync::Arc<dyn Policy>, Option<String>), crate::SimError> {
+    if !sampled {
+        return resolve(name).map(|p| (p, None));
+    }
+    if let Some(p) = built_in(name) {
+        let why = format!("`{name}` is a built-in opponent with no action distribution: it plays as always");
+        return Ok((p, Some(why)));
+    }
+    let path = std::path::Path::new(name);
+    if crate::options_actor::is_options_file(path) {
+        let p = crate::options_actor::OptionsPolicy::load_sampled(path)?;
+        return Ok((std::sync::Arc::new(p), None));
+    }
+    if name.ends_with(actor::SUFFIX) || actor::has_magic(path) {
+        let (p, why) = actor::ActorPolicy::load_sampled(path)?;
+        return Ok((std::sync::Arc::new(p), why.map(|w| format!("{}: {w}; it plays deterministically", p_name(name)))));
+    }
+    resolve(name).map(|p| (p, None))
+}
+
+fn p_name(name: &str) -> String {
+    std::path::Path::new(name).file_name().map_or_else(|| name.to_string(), |f| f.to_string_lossy().into_owned())
+}
+
 /// A built-in opponent by name.
 pub fn built_in(name: &str) -> Option<std::sync::Arc<dyn Policy>> {
     Some(match name {

@@ -225,6 +225,15 @@ impl OptionsPolicy {
         Ok(OptionsPolicy { name, actor })
     }
 
+    /// Loads an options file to play sampled: options and terminations are drawn from the engine's
+    /// seeded policy stream whatever choice the file declares (each option's action stays its mean:
+    /// the file holds no intra-option standard deviation).
+    pub fn load_sampled(path: &Path) -> Result<OptionsPolicy, SimError> {
+        let mut p = OptionsPolicy::load(path)?;
+        p.actor.choice = Choice::Sampled;
+        Ok(p)
+    }
+
     pub fn actor(&self) -> &OptionsActor {
         &self.actor
     }

@@ -118,6 +118,7 @@ fn simulate_records_replays_that_verify() {
         record_count: None,
         json: true,
         random_init: 0.1,
+        sample: [false, false],
     };
     let out = piste_sim::cli::simulate(&args);
     assert_eq!(out.code, 0, "{}", out.stderr);
@@ -142,6 +143,7 @@ fn record_args(dir: &std::path::Path, episodes: u64, n_envs: usize, threads: usi
         record_count,
         json: true,
         random_init: 0.1,
+        sample: [false, false],
     }
 }
 
