@@ -118,6 +118,7 @@ fn run_simulation(a: &SimulateArgs) -> Result<(String, String), String> {
         }
     }
     let mut results: Vec<Option<(crate::tally::Category, u32, u64)>> = vec![None; a.episodes as usize];
+    let mut plays: Vec<u64> = vec![0; a.episodes as usize];
     while playing.iter().any(Option::is_some) {
         let mut out = Outputs {
             obs: &mut obs,
@@ -140,6 +141,7 @@ fn run_simulation(a: &SimulateArgs) -> Result<(String, String), String> {
             }
             let category = classify(m.outcome());
             results[k as usize] = Some((category, m.step_count(), m.state_hash()));
+            plays[k as usize] = m.play_hash();
             if let (Some(dir), Some(r)) = (&a.record, recorders[i].take()) {
                 r.finish().save(&dir.join(format!("match_{k:06}.replay"))).map_err(|e| e.to_string())?;
             }
@@ -162,10 +164,11 @@ fn run_simulation(a: &SimulateArgs) -> Result<(String, String), String> {
         std::hash::Hasher::write_u64(&mut digest, *hash);
     }
     let state_hash = std::hash::Hasher::finish(&digest);
-    // Matches that ended in the same state were the same match: deterministic players from a fixed
-    // start replay one match again and again.
-    let finals: Vec<String> = results.iter().flatten().map(|(_, _, h)| format!("{h:016x}")).collect();
+    // Matches that ended in the same state (the state hash less the match's seed and index) were the
+    // same match: deterministic players from a fixed start replay one match again and again.
+    let finals: Vec<String> = plays.iter().map(|h| format!("{h:016x}")).collect();
     let distinct = finals.iter().collect::<std::collections::BTreeSet<_>>().len();
+    let warnings = warnings + &notes.iter().map(|n| format!("note: {n}\n")).collect::<String>();
     if a.json {
         let mut v = tally.to_json();
         v["episodes"] = a.episodes.into();
@@ -204,7 +207,6 @@ fn run_simulation(a: &SimulateArgs) -> Result<(String, String), String> {
     s.push_str(&tally.table());
     let _ = writeln!(s, "distinct matches: {distinct} of {} episodes (distinct final state hashes)", a.episodes);
     let _ = writeln!(s, "modes: left {}, right {}", modes[0], modes[1]);
-    let warnings = warnings + &notes.iter().map(|n| format!("note: {n}\n")).collect::<String>();
     Ok((s, warnings))
 }
 

@@ -376,6 +376,25 @@ impl Match {
         h.finish()
     }
 
+    /// The state hash without the match's identity (seed, env index, episode, start-noise stream):
+    /// two matches that ended in the same state hash alike, so the count of distinct final play
+    /// hashes is the count of distinct matches an evaluation played.
+    pub fn play_hash(&self) -> u64 {
+        let mut h = StateHasher::default();
+        let d = self.arena.data();
+        h.f64s(d.qpos());
+        h.f64s(d.qvel());
+        h.f64s(d.act());
+        h.f64s(d.qacc_warmstart());
+        h.f64s(&[d.ffi().time]);
+        self.p.referee.hash_state(&mut h);
+        for (_, v) in self.spec.params.iter() {
+            h.f64s(&[v]);
+        }
+        h.write_u32(self.p.step);
+        h.finish()
+    }
+
     /// Drops the solver's warm start: the state stays, but the next step's solver starts cold. Tests
     /// use it as the negative control that shows the warm start is part of the state.
     pub fn clear_warm_start(&mut self) {
