@@ -36,6 +36,47 @@ fn actor_act<'py>(py: Python<'py>, path: PathBuf, obs: &Bound<'py, PyAny>) -> Py
     Ok(PyArray2::from_owned_array(py, arr))
 }
 
+/// Sampled actions for each row of `obs` (N, 60) float32, row k drawing from the stream a sampled
+/// player of match k has on the left in an evaluation of seed `seed` (episode 0): a pair of (N, 10)
+/// float64 arrays, the actions and the standard normal draws they used. Raises ConfigError naming why
+/// a file cannot sample (no action distribution).
+#[pyfunction]
+fn actor_sample<'py>(
+    py: Python<'py>,
+    path: PathBuf,
+    obs: &Bound<'py, PyAny>,
+    seed: u64,
+) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>)> {
+    use piste_sim::opponent::Policy as _;
+    use piste_sim::rng::{Stream, episode_rng};
+    let (policy, why) = ActorPolicy::load_sampled(&path).map_err(to_py)?;
+    if let Some(why) = why {
+        return Err(raise("ConfigError", format!("{}: {why}", path.display())));
+    }
+    let obs: PyReadonlyArray2<'py, f32> = obs.extract().map_err(|_| {
+        let dtype = obs.getattr("dtype").map(|d| d.to_string()).unwrap_or_else(|_| obs.get_type().to_string());
+        raise("ActionError", format!("observations must be a float32 array of shape (N, {OBS_SIZE}); got {dtype}"))
+    })?;
+    let view = obs.as_array();
+    if view.ncols() != OBS_SIZE {
+        return Err(raise("ActionError", format!("observations must have shape (N, {OBS_SIZE}); got {:?}", view.shape())));
+    }
+    let n = view.nrows();
+    let (mut out, mut eps) = (vec![0.0f64; n * NJ], vec![0.0f64; n * NJ]);
+    let mut row = [0.0f32; OBS_SIZE];
+    for (k, ((i, o), e)) in view.rows().into_iter().zip(out.chunks_exact_mut(NJ)).zip(eps.chunks_exact_mut(NJ)).enumerate() {
+        row.iter_mut().zip(i.iter()).for_each(|(r, v)| *r = *v);
+        // The draws are taken from a copy of the stream the policy is given, so they can be returned.
+        let mut rng = episode_rng(seed, k as u64, 0, Stream::LeftPolicy);
+        piste_sim::distribution::standard_normals(&mut rng.clone(), e);
+        let mut a = [0.0f64; NJ];
+        policy.act(&row, &mut rng, &mut a);
+        o.copy_from_slice(&a);
+    }
+    let arr = |v| numpy::ndarray::Array2::from_shape_vec((n, NJ), v).expect("sized n x NJ");
+    Ok((PyArray2::from_owned_array(py, arr(out)), PyArray2::from_owned_array(py, arr(eps))))
+}
+
 /// What an actor file declares: its name as an opponent, sizes, layer kinds, output mode and the
 /// provenance metadata (a dict parsed from its JSON block).
 #[pyfunction]
@@ -57,6 +98,8 @@ fn actor_info<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDict
         .collect();
     d.set_item("layers", layers)?;
     d.set_item("output", format!("{:?}", a.output).to_lowercase())?;
+    d.set_item("version", a.version)?;
+    d.set_item("distribution", a.distribution.name())?;
     d.set_item("low", a.low.clone())?;
     d.set_item("high", a.high.clone())?;
     let json = py.import("json")?;
@@ -67,6 +110,7 @@ fn actor_info<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDict
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(actor_act, m)?)?;
     m.add_function(wrap_pyfunction!(actor_info, m)?)?;
+    m.add_function(wrap_pyfunction!(actor_sample, m)?)?;
     m.add("ACTOR_SUFFIX", piste_sim::actor::SUFFIX)?;
     m.add("ACTOR_FORMAT_VERSION", piste_sim::actor::FORMAT_VERSION)?;
     Ok(())

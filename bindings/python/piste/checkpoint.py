@@ -36,9 +36,12 @@ from piste.checkpoints import write_atomically
 from piste.errors import CheckpointError, PisteError, PisteIOError
 
 MAGIC = b"PISTEACT"
-# Version 2 has version 1's layout; the engine evaluates it in float32, version 1 in float64.
-FORMAT_VERSION = 2
-READ_VERSIONS = (1, 2)
+# Version 2 has version 1's layout; the engine evaluates it in float32, version 1 in float64. Version
+# 4 is version 2 followed by the policy's action distribution (what a sampled player draws from).
+FORMAT_VERSION = 4
+READ_VERSIONS = (1, 2, 4)
+#: The layout of the networks inside an options (DAC) file: unchanged, so their bytes do not move.
+NETWORK_FORMAT_VERSION = 2
 # Options (DAC) actors: piste.dac.export writes them, sim/src/options_actor.rs reads them.
 OPTIONS_FORMAT_VERSION = 3
 SUFFIX = ".piste-actor"
@@ -82,7 +85,7 @@ def read_actor_metadata(path: str | os.PathLike[str]) -> dict[str, Any]:
                 raise CheckpointError(f"{p}: not a piste actor file (it does not start with {MAGIC!r})")
             version, length = struct.unpack("<II", head[8:16])
             if version not in (*READ_VERSIONS, OPTIONS_FORMAT_VERSION):
-                raise CheckpointError(f"{p}: actor format version {version}; this piste reads versions 1 and 2 (and 3, options actors)")
+                raise CheckpointError(f"{p}: actor format version {version}; this piste reads versions 1, 2 and 4 (and 3, options actors)")
             if length > MAX_METADATA_BYTES:
                 raise CheckpointError(f"{p}: metadata of {length} bytes; at most {MAX_METADATA_BYTES} are allowed")
             raw = f.read(length)
@@ -115,12 +118,29 @@ def _jsonable(v: Any) -> Any:
     return json.loads(json.dumps(v, default=str))
 
 
-def _encode(ops: list[tuple[int, tuple[Any, ...]]], obs_dim: int, low: np.ndarray, high: np.ndarray, output: int, meta: dict[str, Any]) -> bytes:
+def _distribution_bytes(distribution: tuple[Any, ...] | None, act_dim: int) -> bytes:
+    """Version 4's distribution section (its layout in sim/src/distribution.rs)."""
+    if distribution is None:
+        return struct.pack("<B", 0)
+    if distribution[0] == "gaussian":
+        log_std = np.asarray(distribution[1], dtype="<f4")
+        if log_std.shape != (act_dim,):
+            raise CheckpointError(f"log_std has shape {log_std.shape} for {act_dim} actions")
+        return struct.pack("<B", 1) + log_std.tobytes()
+    _, latent_ops, (w, b), (lo, hi) = distribution
+    if w.shape[0] != act_dim:
+        raise CheckpointError(f"the log_std head outputs {w.shape[0]} values for {act_dim} actions")
+    return (struct.pack("<BIII", 2, latent_ops, w.shape[1], w.shape[0]) + np.ascontiguousarray(w, dtype="<f4").tobytes()
+            + np.ascontiguousarray(b, dtype="<f4").tobytes() + struct.pack("<ff", lo, hi))
+
+
+def _encode(ops: list[tuple[int, tuple[Any, ...]]], obs_dim: int, low: np.ndarray, high: np.ndarray, output: int, meta: dict[str, Any],
+            *, version: int = NETWORK_FORMAT_VERSION, distribution: tuple[Any, ...] | None = None) -> bytes:
     meta_bytes = json.dumps(meta, sort_keys=True, separators=(",", ":")).encode("utf-8")
     if len(meta_bytes) > MAX_METADATA_BYTES:
         raise CheckpointError(f"the metadata is {len(meta_bytes)} bytes; at most {MAX_METADATA_BYTES} fit")
     act_dim = low.shape[0]
-    parts = [MAGIC, struct.pack("<II", FORMAT_VERSION, len(meta_bytes)), meta_bytes, struct.pack("<III", obs_dim, act_dim, len(ops))]
+    parts = [MAGIC, struct.pack("<II", version, len(meta_bytes)), meta_bytes, struct.pack("<III", obs_dim, act_dim, len(ops))]
     width = obs_dim
     for tag, args in ops:
         parts.append(struct.pack("<B", tag))
@@ -139,6 +159,8 @@ def _encode(ops: list[tuple[int, tuple[Any, ...]]], obs_dim: int, low: np.ndarra
     parts.append(struct.pack("<B", output))
     parts.append(np.ascontiguousarray(low, dtype="<f4").tobytes())
     parts.append(np.ascontiguousarray(high, dtype="<f4").tobytes())
+    if version >= 4:
+        parts.append(_distribution_bytes(distribution, act_dim))
     body = b"".join(parts)
     return body + hashlib.sha256(body).digest()
 
@@ -201,10 +223,11 @@ def export_actor(
         "observation_space": spec.observation_space,
         "action_space": spec.action_space,
         "deterministic": True,
+        "distribution": "none" if spec.distribution is None else spec.distribution[0],
         **_jsonable(spec.facts),
     }
     ops, obs_dim, low, high, output = spec.ops, spec.obs_dim, spec.low, spec.high, spec.output
-    data = _encode(ops, obs_dim, low, high, output, meta)
+    data = _encode(ops, obs_dim, low, high, output, meta, version=FORMAT_VERSION, distribution=spec.distribution)
     from piste import _native
 
     if (obs_dim, len(low)) == (_native.OBS_SIZE, _native.ACTION_SIZE):
@@ -271,11 +294,14 @@ def _probe_bytes(data: bytes, out: Path, src: Path) -> None:
             pass
 
 
-def actor_for_checkpoint(zip_path: str | os.PathLike[str], *, cache_dir: str | os.PathLike[str] | None = None) -> str:
+def actor_for_checkpoint(zip_path: str | os.PathLike[str], *, cache_dir: str | os.PathLike[str] | None = None,
+                         sampled: bool = False) -> str:
     """The actor file of an SB3 `.zip` checkpoint, exported only when missing or stale: beside the
     checkpoint when that file's `source_sha256` matches the checkpoint's bytes, else exported there,
     falling back to `cache_dir` (default `$XDG_CACHE_HOME/piste/actors`) under a folder named by the
-    checkpoint's hash. `piste.opponents.resolve_opponent` (also importable from here) calls it.
+    checkpoint's hash. With `sampled`, a file exported before actor files held the action
+    distribution (versions 1 and 2) is stale too (a deterministic player keeps it: its matches do not
+    move). `piste.opponents.resolve_opponent` (also importable from here) calls it.
 
     Raises:
         CheckpointError, PisteIOError: as `export_actor`.
@@ -290,7 +316,7 @@ def actor_for_checkpoint(zip_path: str | os.PathLike[str], *, cache_dir: str | o
     base = Path(cache_dir) if cache_dir is not None else _default_cache()
     candidates.append(base / sha[:16] / default_actor_path(p).name)
     for out in candidates:
-        if _fresh(out, sha):
+        if _fresh(out, sha) and not (sampled and _format_version(out) in (1, 2)):
             return str(out)
     last: Exception | None = None
     for out in candidates:

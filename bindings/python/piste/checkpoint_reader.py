@@ -61,6 +61,10 @@ class ActorSpec:
     observation_space: str
     action_space: str
     facts: dict[str, Any] = field(default_factory=dict)
+    #: The action distribution a sampled player draws from (sim/src/distribution.rs): None (TD3,
+    #: DDPG, gSDE), ("gaussian", log_std) for PPO and A2C, or ("squashed_gaussian", latent op count,
+    #: (log_std head's weight, bias), (min, max)) for SAC.
+    distribution: tuple[Any, ...] | None = None
 
 
 @dataclass
@@ -327,7 +331,12 @@ def _read_actor_critic(algo: str) -> Reader:
             ops.append((TANH, ()))
         facts = {"policy_class": "ActorCriticPolicy", "squash_output": squash, "net_arch": _hidden(ops),
                  "activation_fn": name, "use_sde": use_sde}
-        return _spec(ck, algo, ops, squash, facts)
+        spec = _spec(ck, algo, ops, squash, facts)
+        log_std = ck.weights.get("log_std")
+        # DiagGaussianDistribution: a state-independent log_std per action (gSDE's noise is not).
+        if not use_sde and not squash and log_std is not None and log_std.shape == (len(spec.low),):
+            spec.distribution = ("gaussian", log_std)
+        return spec
 
     return read
 
@@ -350,7 +359,12 @@ def _read_sac(ck: Checkpoint) -> ActorSpec:
     _unexpected(ck, ("actor.",), used)
     ops = latent + mu + [(TANH, ())]
     facts = {"policy_class": "SACPolicy", "squash_output": True, "net_arch": _hidden(latent + mu), "activation_fn": name, "use_sde": use_sde}
-    return _spec(ck, "SAC", ops, True, facts)
+    spec = _spec(ck, "SAC", ops, True, facts)
+    if not use_sde:
+        # SquashedDiagGaussianDistribution: log_std = clamp(log_std(latent), LOG_STD_MIN, LOG_STD_MAX).
+        _, (w, b) = _dense(ck, "actor.log_std")
+        spec.distribution = ("squashed_gaussian", len(latent), (w, b), (-20.0, 2.0))
+    return spec
 
 
 def _read_td3(algo: str) -> Reader:

@@ -71,6 +71,8 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--record", type=Path, metavar="DIR", help="write a replay of every match into DIR (DIR/match_KKKKKK.replay)")
     sim.add_argument("--record-count", type=argtypes.positive_int, metavar="N",
                      help="with --record: keep only matches 0 .. N-1 (which ones does not depend on --n-envs or --threads)")
+    sim.add_argument("--sample", choices=("none", "left", "right", "both"), default="none",
+                     help="which side samples its actions from its policy's distribution (default none: deterministic)")
     sim.add_argument("--json", action="store_true")
 
     replay = sub.add_parser("replay", help="work with replay files")
@@ -112,6 +114,7 @@ def main(argv: list[str] | None = None) -> int:
             _native.simulate(
                 str(args.rules), args.seed, args.episodes, args.n_envs, args.threads, args.left, args.right,
                 args.sets, record, args.json, args.random_init, record_count=args.record_count,
+                sample=(args.sample in ("left", "both"), args.sample in ("right", "both")),
             )
         )
     if args.command == "replay":

@@ -45,6 +45,9 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
                     help="keep replays of the first matches of each half: DIR/a_left/, DIR/a_right/, DIR/index.json")
     ev.add_argument("--record-count", type=argtypes.positive_int, metavar="N",
                     help="with --record: matches kept per half (default 2)")
+    ev.add_argument("--sample", choices=("none", "a", "b", "both"), default="none",
+                    help="which player samples its actions from its policy's distribution, seeded per match and side "
+                         "(default none: both deterministic; the paper's competition sampled the learner: a)")
     ev.add_argument("--json", action="store_true")
     ev.add_argument("--ray", nargs="?", const="", metavar="ADDRESS",
                     help="each half a Ray task: an embedded instance without ADDRESS, or join `auto` / HOST:PORT")
@@ -64,6 +67,9 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
                    help="keep replays of the first matches of each half of every pairing, in DIR/II_vs_JJ/")
     t.add_argument("--record-count", type=argtypes.positive_int, metavar="N",
                    help="with --record: matches kept per half of each pairing (default 2)")
+    t.add_argument("--sample", default="none", metavar="none|all|I,J,...",
+                   help="players that sample their actions from their policy's distribution: none (default), all, "
+                        "or their numbers in the cross table (players first, then anchors, from 1)")
     t.add_argument("--json", action="store_true")
     t.add_argument("--ray", nargs="?", const="", metavar="ADDRESS",
                    help="each pairing a Ray task: an embedded instance without ADDRESS, or join `auto` / HOST:PORT")
@@ -78,6 +84,23 @@ def _record(args: argparse.Namespace) -> tuple[Path | None, int]:
         raise ConfigError(f"--record {args.record}: it holds the replays of an earlier evaluation (index.json); "
                           "choose a new folder or remove that one")
     return args.record, 2 if args.record_count is None else args.record_count
+
+
+def sampled_players(text: str, players: list[str]) -> list[str]:
+    """`--sample` of a tournament: none, all, or player numbers (from 1, as in the cross table)."""
+    text = text.strip()
+    if text == "none":
+        return []
+    if text == "all":
+        return list(players)
+    chosen = []
+    for part in text.split(","):
+        k = part.strip()
+        if not k.isdigit() or not 1 <= int(k) <= len(players):
+            raise ConfigError(f"--sample {text}: {k!r} is not a player number 1 to {len(players)} "
+                              "(or give none or all)")
+        chosen.append(players[int(k) - 1])
+    return chosen
 
 
 def _params(sets: list[str]) -> dict[str, float]:
@@ -165,7 +188,8 @@ def cross_evaluations(sc, out: Path, finals: dict[int, Path]) -> None:  # noqa: 
 
             e = sc.data["env"]
             r = evaluate(str(finals[cx["a"]]), str(finals[cx["b"]]), e["rules"], cx["episodes"], sc.seed,
-                         params=e["params"], random_init=e["random_init"], n_envs=e["n_envs"], threads=e["threads"])
+                         params=e["params"], random_init=e["random_init"], n_envs=e["n_envs"], threads=e["threads"],
+                         **({"sample": cx["sample"]} if cx.get("sample", "none") != "none" else {}))
             write_atomically(out / f"{cx['name']}.json", (json.dumps(r, indent=2) + "\n").encode())
             write_atomically(out / f"{cx['name']}.txt", table(r).encode())
             print(f"## {cx['name']}: cell {cx['a']} against cell {cx['b']}\n")
@@ -183,7 +207,7 @@ def _eval(args: argparse.Namespace) -> int:
         run = functools.partial(on_ray, address=args.ray or None)
     r = run(args.a, args.b, args.rules, args.episodes, args.seed, params=_params(args.sets),
                  random_init=args.random_init, n_envs=max(1, args.n_envs), threads=max(1, args.threads),
-                 record=record, record_count=count)
+                 record=record, record_count=count, sample=args.sample)
     if args.json:
         print(json.dumps(r, indent=2, sort_keys=True))
     else:
@@ -204,7 +228,8 @@ def _tournament(args: argparse.Namespace) -> int:
         from piste.distributed import tournament  # the same round robin, its pairings as Ray tasks
 
         run = functools.partial(tournament, address=args.ray or None)
-    r = run(players, args.rules, args.episodes, args.seed, args.out, record=record, record_count=count)
+    r = run(players, args.rules, args.episodes, args.seed, args.out, record=record, record_count=count,
+            sampled=sampled_players(args.sample, players))
     from piste.report import write_report
 
     report = write_report(args.out)

@@ -20,6 +20,14 @@ PISTERPL files that `piste replay verify` re-simulates bit for bit:
 
 Which matches are kept depends on the match index only (match k of a half is seeded by (that half's
 seed, k)), never on `n_envs` or `threads`, so the same call writes the same bytes.
+
+Sampling (`sample`): "none" (the default) plays both players deterministically; "a", "b" or "both"
+make that player draw its actions from its policy's distribution inside the engine (SB3's
+`predict(deterministic=False)`), from a stream seeded per (half's seed, match, side), so the same
+call plays the same matches bit for bit. A player with no distribution (a built-in opponent, TD3,
+DDPG) plays as always; `modes` and `mode_notes` in the result say so. `distinct_matches` counts the
+episodes' distinct final states: deterministic players from a fixed start play one match per side
+again and again, and the count shows it.
 """
 
 from __future__ import annotations
@@ -34,14 +42,24 @@ from piste.errors import ConfigError, PisteError, PisteIOError
 from piste.opponents import BUILT_IN, resolve_opponent
 
 OUTCOMES = ("win", "lose", "draw", "foul_by_a", "foul_by_b", "foul_by_both", "timeout")
+#: Who samples its actions: neither player, A, B, or both.
+SAMPLE_MODES = ("none", "a", "b", "both")
 #: The replay folders of the two halves, under `record`.
 HALF_FOLDERS = ("a_left", "a_right")
 INDEX_FORMAT = 1
 
 
-def engine_player(ref: str | os.PathLike[str]) -> str:
-    """What the engine is given for a player: a built-in name, or an actor file's path."""
-    return resolve_opponent(ref)
+def engine_player(ref: str | os.PathLike[str], sampled: bool = False) -> str:
+    """What the engine is given for a player: a built-in name, or an actor file's path (for a sampled
+    player, one that holds the action distribution when the checkpoint has one)."""
+    return resolve_opponent(ref, sampled=sampled)
+
+
+def check_sample(sample: Any) -> str:
+    """A sampling mode (`SAMPLE_MODES`), or ConfigError naming the choices."""
+    if sample not in SAMPLE_MODES:
+        raise ConfigError(f"sample must be one of {', '.join(SAMPLE_MODES)} (who samples its actions), not {sample!r}")
+    return str(sample)
 
 
 def half_seed(seed: int, half: int) -> int:
@@ -52,11 +70,12 @@ def half_seed(seed: int, half: int) -> int:
 
 def _simulate(rules: str, seed: int, episodes: int, left: str, right: str, params: dict[str, float],
               random_init: float, n_envs: int, threads: int, record: Path | None = None,
-              record_count: int | None = None) -> dict[str, Any]:
+              record_count: int | None = None, sample: tuple[bool, bool] = (False, False)) -> dict[str, Any]:
     sets = [f"{k}={v!r}" for k, v in params.items()]
     out, err, code = _native.simulate(rules, seed, episodes, min(n_envs, episodes), threads, left, right, sets,
                                       None if record is None else str(record), True, random_init,
-                                      record_count=record_count if record is not None else None)
+                                      record_count=record_count if record is not None else None,
+                                      sample=(bool(sample[0]), bool(sample[1])))
     if code != 0:
         # The engine's message already starts with "error: "; the caller prints its own.
         detail = (err.strip() or out.strip()).removeprefix("error: ")
@@ -109,20 +128,22 @@ def _for_a(category: str, a_left: bool) -> str:
 def evaluate(a: str, b: str, rules: str, episodes: int, seed: int, *, params: dict[str, float] | None = None,
              random_init: float = 0.0, n_envs: int = 8, threads: int = 1, record: Path | None = None,
              record_count: int = 2, names: tuple[str, str] | None = None,
-             map_halves: Any = None) -> dict[str, Any]:
+             map_halves: Any = None, sample: str = "none") -> dict[str, Any]:
     """Counts of every outcome from A's view over `episodes` matches (A left in the first half).
 
     With `record`, replays of the first `record_count` matches of each half go to `record/a_left/`
     and `record/a_right/`, listed in `record/index.json` (see the module docstring); `names` is how
     A and B are named there and in the result (default: as given). `map_halves` runs the halves'
     engine calls (a list of `_simulate` keyword sets, in order; default: here, one after the other).
+    `sample` ("none", "a", "b", "both"): which players sample their actions (see the module docstring).
 
     Returns a JSON-able dict: counts, shares, foul_as_loss counts, episodes, mean_length, rules_sha256,
-    seed, the players as given and as the engine played them, and with `record` a `replays` entry
-    (the folder and its files).
+    seed, the players as given and as the engine played them, sample, modes (each player's: sampled
+    or deterministic), mode_notes, distinct_matches, and with `record` a `replays` entry (the folder
+    and its files).
 
     Raises:
-        ConfigError: episodes < 1, record_count < 1, or a player that does not exist.
+        ConfigError: episodes < 1, record_count < 1, an unknown sample mode, or a player that does not exist.
         PisteIOError: `record` cannot be created or written.
     """
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
@@ -141,7 +162,9 @@ def evaluate(a: str, b: str, rules: str, episodes: int, seed: int, *, params: di
     from piste.sports import sport_path
 
     rules = str(sport_path(rules))
-    pa, pb = engine_player(a), engine_player(b)
+    sample = check_sample(sample)
+    sa, sb = sample in ("a", "both"), sample in ("b", "both")
+    pa, pb = engine_player(a, sa), engine_player(b, sb)
     name_a, name_b = names if names is not None else (os.fspath(a), os.fspath(b))
     params = params or {}
     replays: list[dict[str, Any]] = []
@@ -155,10 +178,14 @@ def evaluate(a: str, b: str, rules: str, episodes: int, seed: int, *, params: di
     for half, (n, left, right, a_left) in enumerate(((first, pa, pb, True), (episodes - first, pb, pa, False))):
         if n:
             specs.append((half, n, left, right, a_left, None if record is None else make_folder(record / HALF_FOLDERS[half])))
+    finals: set[str] = set()
+    modes: dict[str, str] = {}
+    notes: list[str] = []
     # Each half is a seeded chunk of its own: where it runs cannot change which seed plays which match.
     jobs = [{"rules": rules, "seed": half_seed(seed, half), "episodes": n, "left": left, "right": right, "params": params,
              "random_init": random_init, "n_envs": n_envs, "threads": threads, "record": folder,
-             "record_count": record_count} for half, n, left, right, _, folder in specs]
+             "record_count": record_count, "sample": (sa, sb) if a_left else (sb, sa)}
+            for half, n, left, right, a_left, folder in specs]
     runs = [_simulate(**j) for j in jobs] if map_halves is None else map_halves(jobs)
     for (half, n, left, right, a_left, folder), r in zip(specs, runs):
         c = r["counts"]
@@ -173,7 +200,12 @@ def evaluate(a: str, b: str, rules: str, episodes: int, seed: int, *, params: di
         counts["timeout"] += c["timeout"]
         counts["physics_fault"] += c.get("physics_fault", 0)
         lengths += r["mean_length"] * n
-        halves.append({"a_side": me, "episodes": n, "seed": half_seed(seed, half), "state_hash": r["state_hash"]})
+        finals.update(r["final_state_hashes"])
+        modes.setdefault("a", r["modes"][me])
+        modes.setdefault("b", r["modes"][them])
+        notes += [x for x in r["mode_notes"] if x not in notes]
+        halves.append({"a_side": me, "episodes": n, "seed": half_seed(seed, half), "state_hash": r["state_hash"],
+                       "distinct_matches": r["distinct_matches"]})
         for m in r.get("recorded", []):
             replays.append({
                 "file": f"{HALF_FOLDERS[half]}/{m['file']}", "a_side": me,
@@ -196,6 +228,7 @@ def evaluate(a: str, b: str, rules: str, episodes: int, seed: int, *, params: di
         "counts": counts, "foul_as_loss": foul_as_loss,
         "score": score(counts, episodes),
         "mean_length": lengths / episodes, "halves": halves,
+        "sample": sample, "modes": modes, "mode_notes": notes, "distinct_matches": len(finals),
     }
     if record is not None:
         index = {
@@ -203,6 +236,7 @@ def evaluate(a: str, b: str, rules: str, episodes: int, seed: int, *, params: di
             "a_engine": _index_player(pa, record), "b_engine": _index_player(pb, record),
             "rules": rules, "rules_sha256": result["rules_sha256"], "params": params, "random_init": random_init,
             "episodes": episodes, "seed": seed, "record_count": record_count, "replays": replays,
+            "sample": sample, "modes": modes,
         }
         from piste.checkpoints import write_atomically
 
@@ -240,6 +274,19 @@ def table(r: dict[str, Any]) -> str:
     fl = [pct(f["win"]), pct(f["lose"]), pct(f["draw"]), "n/a", "n/a", "n/a", pct(f["timeout"])]
     row2 = f"{'foul counts as loss':<22}" + "".join(f"{v:>{x}}" for v, x in zip(fl, w)) + "\n"
     tail = f"\nscore of A (foul counts as loss; draw and timeout 1/2): {r['score']:.4f}\nmean length {r['mean_length']:.1f} steps\n"
+    tail += distinct_line(r)
     if c.get("physics_fault"):
         tail += f"physics faults: {c['physics_fault']}\n"
     return head + line + row1 + row2 + tail
+
+
+def distinct_line(r: dict[str, Any]) -> str:
+    """The table's lines on how many matches its episodes were, and who sampled (results written
+    before sampling existed have neither: nothing is printed for them)."""
+    if "distinct_matches" not in r:
+        return ""
+    n = r["episodes"]
+    modes = r.get("modes", {})
+    text = (f"distinct matches: {r['distinct_matches']} of {n} episodes (distinct final states)\n"
+            f"actions: A {modes.get('a', 'deterministic')}, B {modes.get('b', 'deterministic')}\n")
+    return text + "".join(f"note: {x}\n" for x in r.get("mode_notes", []))

@@ -17,13 +17,16 @@ BUILT_IN: tuple[str, ...] = tuple(_native.BUILT_IN_OPPONENTS)
 LEARNER = "learner"
 
 
-def resolve_opponent(spec: str | os.PathLike[str], *, cache_dir: str | os.PathLike[str] | None = None) -> str:
+def resolve_opponent(spec: str | os.PathLike[str], *, cache_dir: str | os.PathLike[str] | None = None,
+                     sampled: bool = False) -> str:
     """What the engine is given for a player named by a user.
 
     A built-in name and `"learner"` come back unchanged, as does an actor file's path. A `.zip`
     stable-baselines3 checkpoint is exported to its actor file (beside it, or under `cache_dir` when
     given or when its folder is not writable), only when that file is missing or was exported from
-    different checkpoint bytes; the actor file's path is returned.
+    different checkpoint bytes; the actor file's path is returned. With `sampled` (a player that
+    samples its actions) an actor file exported before files held the action distribution (format
+    version 1 or 2) is exported again.
 
     Raises:
         ConfigError: an unknown name (the engine's message, listing the built-in opponents).
@@ -40,6 +43,6 @@ def resolve_opponent(spec: str | os.PathLike[str], *, cache_dir: str | os.PathLi
         probe_actor(p)  # refuses an actor whose outputs are NaN before it plays
         return s
     if p.suffix == ".zip":
-        return actor_for_checkpoint(p, cache_dir=cache_dir)
+        return actor_for_checkpoint(p, cache_dir=cache_dir, sampled=sampled)
     _native.check_opponent(s)
     return s

@@ -305,18 +305,19 @@ class Runner:
             raise PisteError(f"stage `{name}` has no final checkpoint in {self.ckdir}")
         return self.ckdir / e["file"]
 
-    def _actor(self, ref: str, current_zip: Path | None = None) -> str:
-        """The engine name of a player reference (exporting checkpoints to actor files once)."""
+    def _actor(self, ref: str, current_zip: Path | None = None, sampled: bool = False) -> str:
+        """The engine name of a player reference (exporting checkpoints to actor files once; for a
+        sampled player, again when the file predates actor files with action distributions)."""
         if ref in BUILT_IN:
             return ref
         # Exporting loads the checkpoint with SB3, which reseeds the global generators: keep them.
         saved = rng_state()
         try:
-            return self._export(ref, current_zip)
+            return self._export(ref, current_zip, sampled)
         finally:
             set_rng_state(saved)
 
-    def _export(self, ref: str, current_zip: Path | None) -> str:
+    def _export(self, ref: str, current_zip: Path | None, sampled: bool = False) -> str:
         from piste.checkpoint import export_actor
 
         if ref == "learner":
@@ -327,9 +328,11 @@ class Runner:
         else:
             from piste.checkpoint import resolve_opponent
 
-            return resolve_opponent(ref, cache_dir=self.oppdir)
+            return resolve_opponent(ref, cache_dir=self.oppdir, sampled=sampled)
         out = self.oppdir / (src.stem + ".piste-actor")
-        if not out.exists():
+        from piste.checkpoint import _format_version
+
+        if not out.exists() or (sampled and _format_version(out) in (1, 2)):
             export_actor(src, out, algorithm=self.algo if src.parent == self.ckdir else None)
         return str(out)
 
@@ -679,13 +682,16 @@ class Runner:
         out = []
         texts = []
         for ev in self.data["evaluation"]:
-            a = self._actor(ev["a"], final_zip)
-            b = self._actor(ev["b"], final_zip)
+            sample = ev.get("sample", "none")
+            a = self._actor(ev["a"], final_zip, sample in ("a", "both"))
+            b = self._actor(ev["b"], final_zip, sample in ("b", "both"))
             n = self.replays_per_stage()
             record: dict[str, Any] = {}
             if n:
                 record = {"record": self.out / "replays" / "final" / ev["name"], "record_count": n,
                           "names": (ev["a"], ev["b"])}
+            if sample != "none":
+                record["sample"] = sample
             r = self._eval(a, b, ev["episodes"], ev["seed"], **record)
             r["a"], r["b"] = ev["a"], ev["b"]
             r["name"] = ev["name"]

@@ -123,12 +123,15 @@ SCHEMA: dict[str, dict[str, tuple[Any, Any]]] = {
         "b": ("str", "stationary"),
         "episodes": ("int", 200),
         "seed": ("int", None),  # default: the scenario's seed
+        # Who samples its actions from its policy's distribution (absent: "none", both deterministic).
+        "sample": (("none", "a", "b", "both"), None),
     },
     "cross_evaluation": {
         "name": ("str", None),
         "a": ("int", REQUIRED),
         "b": ("int", REQUIRED),
         "episodes": ("int", 200),
+        "sample": (("none", "a", "b", "both"), None),
     },
 }
 TOP = {"scenario": "table", "env": "table", "learner": "table", "metrics": "table", "report": "table", "stage": "list",

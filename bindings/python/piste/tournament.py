@@ -8,6 +8,10 @@ never from rewards. Ratings are the maximum-likelihood Bradley-Terry strengths o
 (400 * log10), with one virtual draw of each player against a player of the field's mean strength so
 that a perfect score stays finite, and shifted so the field's mean rating is 1000.
 
+With `sampled` (players as given), those players draw their actions from their policy's distribution
+in every pairing (`piste.evaluation.evaluate`'s sample modes); every pairing reports how many distinct
+matches its episodes were (`distinct_matches`).
+
 With `record=DIR`, pairing i against j (numbered from 1 as in the printed cross table) keeps the
 replays of its first `record_count` matches of each half in DIR/II_vs_JJ/ (as `piste eval --record`:
 a_left/, a_right/, index.json, with player i as A), and DIR/index.json lists every pairing's folder.
@@ -65,11 +69,21 @@ def pairing_seed(seed: int, i: int, j: int) -> int:
 
 def run_tournament(players: list[str], rules: str, episodes: int, seed: int, out: Path, *,
                    record: Path | None = None, record_count: int = 2,
-                   map_pairings: Callable[[list[dict[str, Any]]], list[dict[str, Any]]] | None = None) -> dict[str, Any]:
+                   map_pairings: Callable[[list[dict[str, Any]]], list[dict[str, Any]]] | None = None,
+                   sampled: list[str] | None = None) -> dict[str, Any]:
     """The round robin. `map_pairings` evaluates a list of `evaluate` keyword sets, one per pairing, in
-    order (default: one after the other here; `piste.distributed` runs them as Ray tasks)."""
+    order (default: one after the other here; `piste.distributed` runs them as Ray tasks). `sampled`:
+    the players (as given) that sample their actions (default none)."""
     if len(players) < 2:
         raise ConfigError("a tournament needs at least two players")
+    sampled = list(dict.fromkeys(sampled or []))
+    unknown = [p for p in sampled if p not in players]
+    if unknown:
+        raise ConfigError(f"sampled players {unknown} are not in the tournament ({', '.join(players)})")
+
+    def sample(i: int, j: int) -> str:
+        si, sj = players[i] in sampled, players[j] in sampled
+        return "both" if si and sj else "a" if si else "b" if sj else "none"
     n = len(players)
     if record is not None:
         # Checked before any match is played, so a bad folder fails at once.
@@ -82,7 +96,8 @@ def run_tournament(players: list[str], rules: str, episodes: int, seed: int, out
     rules_hash = None
     pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
     jobs = [{"a": players[i], "b": players[j], "rules": rules, "episodes": episodes, "seed": pairing_seed(seed, i, j),
-             "record": None if record is None else record / pairing_folder(i, j), "record_count": record_count}
+             "record": None if record is None else record / pairing_folder(i, j), "record_count": record_count,
+             **({"sample": sample(i, j)} if sampled else {})}
             for i, j in pairs]
     done = [evaluate(**k) for k in jobs] if map_pairings is None else map_pairings(jobs)
     for (i, j), job, r in zip(pairs, jobs, done):
@@ -94,7 +109,8 @@ def run_tournament(players: list[str], rules: str, episodes: int, seed: int, out
         scores[j][i] = 1.0 - r["score"]
         games[i][j] = games[j][i] = episodes
         results.append({"a": players[i], "b": players[j], "counts": r["counts"], "score": r["score"],
-                        "halves": r["halves"]})
+                        "halves": r["halves"], "distinct_matches": r["distinct_matches"], "modes": r["modes"],
+                        "mode_notes": r["mode_notes"]})
         if folder is not None:
             results[-1]["replays"] = str(folder)
             pairings_index.append({"folder": pairing_folder(i, j), "a": players[i], "b": players[j],
@@ -123,7 +139,7 @@ def run_tournament(players: list[str], rules: str, episodes: int, seed: int, out
         w.writerow([rank, players[i], f"{ratings[i]:.1f}", f"{mean:.4f}", rules_hash])
     write_atomically(out / "ratings.csv", buf.getvalue().encode())
     doc = {"players": players, "episodes_per_pairing": episodes, "seed": seed, "rules": rules, "rules_sha256": rules_hash,
-           "scores": scores, "ratings": dict(zip(players, ratings)), "pairings": results}
+           "scores": scores, "ratings": dict(zip(players, ratings)), "pairings": results, "sampled": sampled}
     write_atomically(out / "tournament.json", (json.dumps(doc, indent=2) + "\n").encode())
     from piste.plots import plot_cross_table
 
@@ -133,6 +149,11 @@ def run_tournament(players: list[str], rules: str, episodes: int, seed: int, out
     lines.append(f"{'':<{width}}  " + " ".join(f"{k:>6}" for k in range(1, n + 1)))
     for i, p in enumerate(players):
         lines.append(f"{p:<{width}}  " + " ".join("     -" if s is None else f"{s:6.2f}" for s in scores[i]) + f"   ({i + 1})")
+    lines += ["", f"distinct matches per pairing (of {episodes} episodes; distinct final states):"]
+    lines += ["  " + ", ".join(f"{i + 1} v {j + 1}: {r['distinct_matches']}" for (i, j), r in zip(pairs, results))]
+    lines += [f"sampling its actions: {', '.join(sampled) if sampled else 'no player (all deterministic)'}"]
+    notes = list(dict.fromkeys(x for r in results for x in r["mode_notes"]))
+    lines += [f"note: {x}" for x in notes]
     lines += ["", "rank  elo     player"]
     lines += [f"{k:>4}  {ratings[i]:6.1f}  {players[i]}" for k, i in enumerate(order, 1)]
     lines += ["", f"written: {out}/cross_table.csv, ratings.csv, tournament.json, tournament.png"]

@@ -44,25 +44,26 @@ def _mapper(ray: Any, fn: Any, cpus: int, label: str) -> Any:
     return run
 
 
-def _prepared(players: list[str]) -> list[str]:
+def _prepared(players: list[str], sampled: list[str] | None = None) -> list[str]:
     """Exports checkpoint players once, here, so the tasks do not race to write the same actor file."""
     from piste.evaluation import engine_player
 
     for p in players:
-        engine_player(p)
+        engine_player(p, p in (sampled or []))
     return players
 
 
 def tournament(players: list[str], rules: str = "foil", episodes: int = 40, seed: int = 0,
                out: str | os.PathLike[str] = "tournament", *, address: str | None = None,
-               record: str | os.PathLike[str] | None = None, record_count: int = 2) -> dict[str, Any]:
+               record: str | os.PathLike[str] | None = None, record_count: int = 2,
+               sampled: list[str] | None = None) -> dict[str, Any]:
     """`piste.tournament.run_tournament` with every pairing a Ray task (same files, same results)."""
     from piste.tournament import run_tournament
 
     with session(address) as ray:
-        return run_tournament(_prepared(players), rules, episodes, seed, Path(out),
+        return run_tournament(_prepared(players, sampled), rules, episodes, seed, Path(out),
                               record=None if record is None else Path(record), record_count=record_count,
-                              map_pairings=_mapper(ray, _pairing, 1, "a pairing"))
+                              map_pairings=_mapper(ray, _pairing, 1, "a pairing"), sampled=sampled)
 
 
 def evaluate(a: str, b: str, rules: str = "foil", episodes: int = 100, seed: int = 0, *,
