@@ -150,3 +150,88 @@ def test_a_tournament_samples_the_players_it_is_told_and_counts_matches(actors: 
     assert sampled_players("1,3", players) == [str(ppo), "stationary"]
     with pytest.raises(ConfigError, match="not a player number 1 to 3"):
         sampled_players("4", players)
+
+
+def test_an_older_export_is_kept_and_a_sampled_player_gets_a_new_one(actors: dict, tmp_path: Path,
+                                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+    import hashlib
+    import shutil
+
+    from piste.checkpoint import actor_for_checkpoint
+
+    _, ppo = actors["PPO"]
+    zip_path = tmp_path / "old.zip"
+    shutil.copy(ppo.with_suffix(".zip"), zip_path)
+    # The export as version 2 wrote it: the same bytes less the distribution (1 + 4 x 10), resealed.
+    body = bytearray(ppo.read_bytes()[:-32 - 41])
+    body[8:12] = (2).to_bytes(4, "little")
+    old = zip_path.with_suffix(".piste-actor")
+    old.write_bytes(bytes(body) + hashlib.sha256(bytes(body)).digest())
+    before = old.read_bytes()
+    assert _native.actor_info(str(old))["version"] == 2
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
+    assert actor_for_checkpoint(zip_path) == str(old)  # deterministic play keeps it
+    new = Path(actor_for_checkpoint(zip_path, sampled=True))
+    assert new != old and _native.actor_info(str(new))["version"] == 4 and (tmp_path / "cache") in new.parents
+    assert actor_for_checkpoint(zip_path, sampled=True) == str(new)  # exported once
+    assert old.read_bytes() == before, "the older export is never replaced"
+    obs = engine_observations(n_envs=1, steps=5)
+    assert np.array_equal(_native.actor_act(str(old), obs), _native.actor_act(str(new), obs))
+
+
+SCENARIO = """
+[scenario]
+name = "sampled"
+seed = 2
+
+[env]
+n_envs = 2
+params = { time_limit = 60, extra_steps = 5 }
+
+[learner]
+policy_net = [8]
+value_net = [8]
+hyperparameters = { n_steps = 32, batch_size = 64, n_epochs = 1 }
+
+[report]
+replays_per_stage = 0
+
+[[stage]]
+name = "only"
+steps = 64
+opponent = "stationary"
+
+[[evaluation]]
+name = "sampled"
+b = "lunge"
+episodes = 6
+sample = "a"
+
+[[evaluation]]
+name = "deterministic"
+b = "lunge"
+episodes = 6
+"""
+
+
+def test_a_scenario_evaluation_samples_as_its_table_says(tmp_path: Path) -> None:
+    import subprocess
+    import sys
+
+    def run_piste(*args: str, check: bool = False) -> subprocess.CompletedProcess[str]:
+        proc = subprocess.run([sys.executable, "-m", "piste.cli", *args], capture_output=True, text=True, timeout=300)
+        assert not check or proc.returncode == 0, proc.stdout + proc.stderr
+        return proc
+
+    path = tmp_path / "s.toml"
+    path.write_text(SCENARIO)
+    out = tmp_path / "run"
+    run_piste("run", str(path), "--out", str(out), "--no-progress", check=True)
+    sampled = json.loads((out / "evaluation" / "sampled.json").read_text())
+    det = json.loads((out / "evaluation" / "deterministic.json").read_text())
+    assert sampled["sample"] == "a" and sampled["modes"]["a"] == "sampled" and sampled["distinct_matches"] == 6
+    assert det["sample"] == "none" and det["distinct_matches"] <= 2
+    assert "distinct matches: 6 of 6 episodes" in (out / "evaluation.txt").read_text()
+    path.write_text(SCENARIO.replace('sample = "a"', 'sample = "learner"'))
+    proc = run_piste("run", str(path), "--out", str(tmp_path / "bad"), "--no-progress")
+    assert proc.returncode != 0 and "'learner' is not one of 'none', 'a', 'b', 'both'" in proc.stderr, proc.stderr

@@ -315,11 +315,17 @@ def actor_for_checkpoint(zip_path: str | os.PathLike[str], *, cache_dir: str | o
         candidates.append(default_actor_path(p))
     base = Path(cache_dir) if cache_dir is not None else _default_cache()
     candidates.append(base / sha[:16] / default_actor_path(p).name)
+    if sampled:
+        # An older export stays as it is (deterministic play keeps its exact matches); the export
+        # with the distribution goes beside it, in a folder named for the format version.
+        candidates.append(base / sha[:16] / f"v{FORMAT_VERSION}" / default_actor_path(p).name)
     for out in candidates:
         if _fresh(out, sha) and not (sampled and _format_version(out) in (1, 2)):
             return str(out)
     last: Exception | None = None
     for out in candidates:
+        if sampled and _fresh(out, sha):
+            continue  # a fresh older export: never replaced
         try:
             out.parent.mkdir(parents=True, exist_ok=True)
             if not os.access(out.parent, os.W_OK):

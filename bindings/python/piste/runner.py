@@ -330,9 +330,13 @@ class Runner:
 
             return resolve_opponent(ref, cache_dir=self.oppdir, sampled=sampled)
         out = self.oppdir / (src.stem + ".piste-actor")
-        from piste.checkpoint import _format_version
+        from piste.checkpoint import FORMAT_VERSION, _format_version
 
-        if not out.exists() or (sampled and _format_version(out) in (1, 2)):
+        if sampled and out.exists() and _format_version(out) in (1, 2):
+            # Exported before actor files held the distribution: kept for deterministic play.
+            out = self.oppdir / f"v{FORMAT_VERSION}" / out.name
+            out.parent.mkdir(exist_ok=True)
+        if not out.exists():
             export_actor(src, out, algorithm=self.algo if src.parent == self.ckdir else None)
         return str(out)
 
