@@ -36,6 +36,9 @@ fn actor_act<'py>(py: Python<'py>, path: PathBuf, obs: &Bound<'py, PyAny>) -> Py
     Ok(PyArray2::from_owned_array(py, arr))
 }
 
+/// Two (N, 10) arrays: the sampled actions and the draws they used.
+type ArrayPair<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>);
+
 /// Sampled actions for each row of `obs` (N, 60) float32, row k drawing from the stream a sampled
 /// player of match k has on the left in an evaluation of seed `seed` (episode 0): a pair of (N, 10)
 /// float64 arrays, the actions and the standard normal draws they used. Raises ConfigError naming why
@@ -46,7 +49,7 @@ fn actor_sample<'py>(
     path: PathBuf,
     obs: &Bound<'py, PyAny>,
     seed: u64,
-) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray2<f64>>)> {
+) -> PyResult<ArrayPair<'py>> {
     use piste_sim::opponent::Policy as _;
     use piste_sim::rng::{Stream, episode_rng};
     let (policy, why) = ActorPolicy::load_sampled(&path).map_err(to_py)?;

@@ -5,6 +5,8 @@ use crate::actor::MAGIC;
 use crate::rng::{Stream, episode_rng};
 
 /// A version-4 actor file: `ops` (raw op bytes, `n_ops` of them), then `dist` (the distribution section).
+/// Eight values, one per part of the file, read in file order.
+#[allow(clippy::too_many_arguments)]
 fn file(obs: u32, act: u32, n_ops: u32, ops: &[u8], output: u8, bounds: (f32, f32), dist: &[u8], version: u32) -> Vec<u8> {
     let meta = br#"{"algorithm":"TEST"}"#;
     let mut v = MAGIC.to_vec();
