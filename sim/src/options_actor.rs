@@ -160,6 +160,11 @@ impl OptionsActor {
         Ok(OptionsActor { obs_dim, act_dim, choice, normaliser, master, terminations, options, metadata })
     }
 
+    /// The same file choosing by draws (`Choice::Sampled`), whatever it declares.
+    pub fn sampled(self) -> OptionsActor {
+        OptionsActor { choice: Choice::Sampled, ..self }
+    }
+
     pub fn n_options(&self) -> usize {
         self.options.len()
     }
@@ -229,9 +234,8 @@ impl OptionsPolicy {
     /// seeded policy stream whatever choice the file declares (each option's action stays its mean:
     /// the file holds no intra-option standard deviation).
     pub fn load_sampled(path: &Path) -> Result<OptionsPolicy, SimError> {
-        let mut p = OptionsPolicy::load(path)?;
-        p.actor.choice = Choice::Sampled;
-        Ok(p)
+        let p = OptionsPolicy::load(path)?;
+        Ok(OptionsPolicy { actor: p.actor.sampled(), ..p })
     }
 
     pub fn actor(&self) -> &OptionsActor {

@@ -115,6 +115,22 @@ fn sampled_choices_follow_beta_and_the_master_and_repeat_with_the_seed() {
 }
 
 #[test]
+fn a_deterministic_file_played_sampled_draws_its_options() {
+    let t = (1.0f32 / 3.0).ln();
+    let det = OptionsActor::parse(&file(1, t)).unwrap();
+    let sampled = det.clone().sampled();
+    assert_eq!((det.choice, sampled.choice), (Choice::Deterministic, Choice::Sampled));
+    let x0 = 3.0f32.ln() / 2.0;
+    let share0 = |a: &OptionsActor| {
+        let mut r = rng();
+        (0..4000).filter(|_| run(a, [x0, 1.0], &mut None, &mut r) == 0.5).count() as f64 / 4000.0
+    };
+    // argmax always picks option 0; draws pick it with p = 0.75.
+    assert_eq!(share0(&det), 1.0);
+    assert!((share0(&sampled) - 0.75).abs() < 0.03, "{}", share0(&sampled));
+}
+
+#[test]
 fn damaged_and_foreign_files_are_refused_with_a_reason() {
     let bytes = file(1, 1.0);
     assert!(OptionsActor::parse(&bytes).is_ok());

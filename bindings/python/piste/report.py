@@ -432,6 +432,10 @@ def _evaluation_table(r: dict[str, Any]) -> str:
             f"Mean length: {length:.1f} steps."
     if isinstance(c, dict) and c.get("physics_fault"):
         extra += f" Physics faults: {_esc(c['physics_fault'])}."
+    if isinstance(r.get("distinct_matches"), int):
+        modes = r.get("modes") if isinstance(r.get("modes"), dict) else {}
+        extra += (f" Distinct matches: <b>{r['distinct_matches']}</b> of {n} episodes (distinct final states)."
+                  f" Actions: A {_esc(modes.get('a', 'deterministic'))}, B {_esc(modes.get('b', 'deterministic'))}.")
     out.append(f"<p>{extra}</p>")
     return "".join(out)
 
@@ -475,15 +479,19 @@ def _evaluations(p: _Page, evals: list[tuple[str, dict[str, Any]]], notes: list[
     else:
         try:
             rows = _read_csv(p.root / "evaluations.csv", EVAL_CSV_COLUMNS)
+            # Runs begun before the column existed have no distinct-match counts.
+            distinct = bool(rows) and "distinct_matches" in rows[0]
             table = []
             for r in rows:
                 n = _num(r, "episodes", int)
                 table.append([_esc(_num(r, "step", int)), _esc(r["stage"]), _esc(r["a"]), _esc(r["b"]), _esc(n),
                               *(_esc(_pct(_num(r, k), n)) for _, k in TABLE_COLUMNS),
-                              _esc(f"{_num(r, 'score'):.3f}")])
+                              _esc(f"{_num(r, 'score'):.3f}"),
+                              *([_esc(r["distinct_matches"] or "?")] if distinct else [])])
             if table:
                 p.add(_table(["step", "stage", "checkpoint (A)", "opponent (B)", "episodes",
-                              *(h for h, _ in TABLE_COLUMNS), "score"], table, left=4, cls="wide"))
+                              *(h for h, _ in TABLE_COLUMNS), "score", *(["distinct matches"] if distinct else [])],
+                             table, left=4, cls="wide"))
             else:
                 p.add(_missing("No periodic evaluations: no stage of this scenario sets eval_every."))
         except _Damaged as e:

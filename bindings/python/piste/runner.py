@@ -675,8 +675,17 @@ class Runner:
             rows.append({"step": step, "stage": stage["name"], "stage_step": pos, "a": zpath.name, "b": ref,
                          "episodes": r["episodes"], "seed": seed, **{k: r["counts"][k] for k in
                          ("win", "lose", "draw", "foul_by_a", "foul_by_b", "foul_by_both", "timeout")},
-                         "score": f"{r['score']:.6f}", "rules_sha256": r["rules_sha256"]})
-        M.append_rows(self.evals_csv, rows, self.EVAL_COLUMNS)
+                         "score": f"{r['score']:.6f}", "rules_sha256": r["rules_sha256"],
+                         "distinct_matches": r["distinct_matches"]})
+        columns = self.EVAL_COLUMNS
+        # A run begun before the column existed keeps its header (its CSV stays one table).
+        header = ""
+        if self.evals_csv.exists():
+            with self.evals_csv.open(encoding="utf-8") as f:
+                header = f.readline()
+        if not header or "distinct_matches" in header:
+            columns = (*columns, "distinct_matches")
+        M.append_rows(self.evals_csv, [{k: row[k] for k in columns} for row in rows], columns)
 
     def _final_evaluations(self) -> list[dict[str, Any]]:
         from piste.evaluation import table
