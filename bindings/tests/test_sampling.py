@@ -113,12 +113,11 @@ def test_a_sampled_evaluation_is_reproducible_and_counts_its_matches(actors: dic
         assert code == 0 and out.startswith("identical"), out + err
 
 
-def test_sampling_one_player_leaves_the_others_draws_alone(actors: dict) -> None:
+def test_each_player_samples_only_when_its_mode_says(actors: dict) -> None:
     _, ppo = actors["PPO"]
     _, sac = actors["SAC"]
-    # B (SAC) samples in both; A (PPO) is deterministic in one. B's draws come from its own stream,
-    # so B's mode alone decides B's controls: the evaluation with B alone sampled equals none only
-    # where B is deterministic, and sampling A as well changes A's matches, not B's stream.
+    # B (SAC) samples in both; A (PPO) samples in one only: the modes say so, and sampling A as well
+    # changes the matches (the engine's own test shows B's stream is its own whatever A does).
     only_b = evaluate(str(ppo), str(sac), FOIL, 4, 5, sample="b")
     both = evaluate(str(ppo), str(sac), FOIL, 4, 5, sample="both")
     assert only_b["modes"] == {"a": "deterministic", "b": "sampled"}

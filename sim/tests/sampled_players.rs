@@ -113,3 +113,25 @@ fn a_file_without_a_distribution_plays_deterministically_and_says_why() {
     assert_eq!(v["modes"]["left"], "deterministic");
     assert_eq!(v["state_hash"], det["state_hash"], "the same matches as deterministic play");
 }
+
+#[test]
+fn a_players_draws_are_its_own_whatever_the_other_player_does() {
+    // Both sides play the same sampled actor; left samples in one run and not in the other. At the
+    // first step right sees the same start either way, so its first controls are its own draws: the
+    // same in both runs only if right's stream does not depend on left's (a shared stream would hand
+    // right other values once left drew first).
+    let actor = sampled_actor(-0.5);
+    let p = actor.to_str().unwrap();
+    let first_controls = |left_samples: bool| {
+        let dir = std::env::temp_dir().join(format!("piste-sampled-own-{}-{left_samples}", std::process::id()));
+        let mut a = args(p, p, 13, [left_samples, true], 2, 1);
+        a.record = Some(dir.clone());
+        run(&a);
+        let r = piste_sim::replay::Replay::load(&dir.join("match_000000.replay")).unwrap();
+        std::fs::remove_dir_all(&dir).unwrap();
+        r.controls[0]
+    };
+    let (det, sampled) = (first_controls(false), first_controls(true));
+    assert_ne!(det[..10], sampled[..10], "left's own controls change with its mode");
+    assert_eq!(det[10..], sampled[10..], "right's draws do not");
+}
