@@ -160,6 +160,11 @@ impl OptionsActor {
         Ok(OptionsActor { obs_dim, act_dim, choice, normaliser, master, terminations, options, metadata })
     }
 
+    /// The same file choosing by draws (`Choice::Sampled`), whatever it declares.
+    pub fn sampled(self) -> OptionsActor {
+        OptionsActor { choice: Choice::Sampled, ..self }
+    }
+
     pub fn n_options(&self) -> usize {
         self.options.len()
     }
@@ -223,6 +228,14 @@ impl OptionsPolicy {
         let actor = OptionsActor::load(path)?;
         let name = crate::actor::fencer_policy_name(path, actor.obs_dim, actor.act_dim)?;
         Ok(OptionsPolicy { name, actor })
+    }
+
+    /// Loads an options file to play sampled: options and terminations are drawn from the engine's
+    /// seeded policy stream whatever choice the file declares (each option's action stays its mean:
+    /// the file holds no intra-option standard deviation).
+    pub fn load_sampled(path: &Path) -> Result<OptionsPolicy, SimError> {
+        let p = OptionsPolicy::load(path)?;
+        Ok(OptionsPolicy { actor: p.actor.sampled(), ..p })
     }
 
     pub fn actor(&self) -> &OptionsActor {

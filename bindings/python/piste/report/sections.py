@@ -239,6 +239,10 @@ def evaluation_table(r: Any) -> list[Any]:
                          f" (win 1, draw or timeout 1/2, loss 0; a foul counts as a loss). Mean length: {length:.1f} steps."]
     if isinstance(c, dict) and c.get("physics_fault"):
         extra.append(f" Physics faults: {c['physics_fault']}.")
+    if isinstance(r.get("distinct_matches"), int):
+        modes = r.get("modes") if isinstance(r.get("modes"), dict) else {}
+        extra += [" Distinct matches: ", Bold(str(r["distinct_matches"])), f" of {n} episodes (distinct final states).",
+                  f" Actions: A {modes.get('a', 'deterministic')}, B {modes.get('b', 'deterministic')}."]
     return [Heading(3, f"{r.get('name', '')}: {a} against {b}"),
             what(f"A = {a}, B = {b}; {n} episodes{sides}; seed {r.get('seed', '?')}"),
             table(["scoring", *(h for h, _ in TABLE_COLUMNS)], [["normal", *normal], ["foul counts as loss", *as_loss]],
@@ -285,14 +289,18 @@ def evaluations(p: Page, evals: list[tuple[str, dict[str, Any]]], notes: list[st
     else:
         try:
             rows = read_csv(p.root / "evaluations.csv", EVAL_CSV_COLUMNS)
+            # Runs begun before the column existed have no distinct-match counts.
+            distinct = bool(rows) and "distinct_matches" in rows[0]
             body = []
             for r in rows:
                 n = num(r, "episodes", int)
                 body.append([str(num(r, "step", int)), r["stage"], r["a"], r["b"], str(n),
-                             *(pct(num(r, k), n) for _, k in TABLE_COLUMNS), f"{num(r, 'score'):.3f}"])
+                             *(pct(num(r, k), n) for _, k in TABLE_COLUMNS), f"{num(r, 'score'):.3f}",
+                             *([r["distinct_matches"] or "?"] if distinct else [])])
             if body:
                 p.add(table(["step", "stage", "checkpoint (A)", "opponent (B)", "episodes",
-                             *(h for h, _ in TABLE_COLUMNS), "score"], body, left=4, cls="wide"))
+                             *(h for h, _ in TABLE_COLUMNS), "score", *(["distinct matches"] if distinct else [])],
+                            body, left=4, cls="wide"))
             else:
                 p.add(missing("No periodic evaluations: no stage of this scenario sets eval_every."))
         except Damaged as e:

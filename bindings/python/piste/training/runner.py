@@ -305,18 +305,19 @@ class Runner:
             raise PisteError(f"stage `{name}` has no final checkpoint in {self.ckdir}")
         return self.ckdir / e["file"]
 
-    def _actor(self, ref: str, current_zip: Path | None = None) -> str:
-        """The engine name of a player reference (exporting checkpoints to actor files once)."""
+    def _actor(self, ref: str, current_zip: Path | None = None, sampled: bool = False) -> str:
+        """The engine name of a player reference (exporting checkpoints to actor files once; for a
+        sampled player, again when the file predates actor files with action distributions)."""
         if ref in BUILT_IN:
             return ref
         # Exporting loads the checkpoint with SB3, which reseeds the global generators: keep them.
         saved = rng_state()
         try:
-            return self._export(ref, current_zip)
+            return self._export(ref, current_zip, sampled)
         finally:
             set_rng_state(saved)
 
-    def _export(self, ref: str, current_zip: Path | None) -> str:
+    def _export(self, ref: str, current_zip: Path | None, sampled: bool = False) -> str:
         from piste.players.actor import export_actor
 
         if ref == "learner":
@@ -327,8 +328,14 @@ class Runner:
         else:
             from piste.players.actor import resolve_opponent
 
-            return resolve_opponent(ref, cache_dir=self.oppdir)
+            return resolve_opponent(ref, cache_dir=self.oppdir, sampled=sampled)
         out = self.oppdir / (src.stem + ".piste-actor")
+        from piste.players.actor import FORMAT_VERSION, _format_version
+
+        if sampled and out.exists() and _format_version(out) in (1, 2):
+            # Exported before actor files held the distribution: kept for deterministic play.
+            out = self.oppdir / f"v{FORMAT_VERSION}" / out.name
+            out.parent.mkdir(exist_ok=True)
         if not out.exists():
             export_actor(src, out, algorithm=self.algo if src.parent == self.ckdir else None)
         return str(out)
@@ -668,8 +675,17 @@ class Runner:
             rows.append({"step": step, "stage": stage["name"], "stage_step": pos, "a": zpath.name, "b": ref,
                          "episodes": r["episodes"], "seed": seed, **{k: r["counts"][k] for k in
                          ("win", "lose", "draw", "foul_by_a", "foul_by_b", "foul_by_both", "timeout")},
-                         "score": f"{r['score']:.6f}", "rules_sha256": r["rules_sha256"]})
-        M.append_rows(self.evals_csv, rows, self.EVAL_COLUMNS)
+                         "score": f"{r['score']:.6f}", "rules_sha256": r["rules_sha256"],
+                         "distinct_matches": r["distinct_matches"]})
+        columns = self.EVAL_COLUMNS
+        # A run begun before the column existed keeps its header (its CSV stays one table).
+        header = ""
+        if self.evals_csv.exists():
+            with self.evals_csv.open(encoding="utf-8") as f:
+                header = f.readline()
+        if not header or "distinct_matches" in header:
+            columns = (*columns, "distinct_matches")
+        M.append_rows(self.evals_csv, [{k: row[k] for k in columns} for row in rows], columns)
 
     def _final_evaluations(self) -> list[dict[str, Any]]:
         from piste.evaluation import table
@@ -679,13 +695,16 @@ class Runner:
         out = []
         texts = []
         for ev in self.data["evaluation"]:
-            a = self._actor(ev["a"], final_zip)
-            b = self._actor(ev["b"], final_zip)
+            sample = ev.get("sample", "none")
+            a = self._actor(ev["a"], final_zip, sample in ("a", "both"))
+            b = self._actor(ev["b"], final_zip, sample in ("b", "both"))
             n = self.replays_per_stage()
             record: dict[str, Any] = {}
             if n:
                 record = {"record": self.out / "replays" / "final" / ev["name"], "record_count": n,
                           "names": (ev["a"], ev["b"])}
+            if sample != "none":
+                record["sample"] = sample
             r = self._eval(a, b, ev["episodes"], ev["seed"], **record)
             r["a"], r["b"] = ev["a"], ev["b"]
             r["name"] = ev["name"]
