@@ -202,3 +202,20 @@ class Manifest:
             if e["stage"] == stage and e["kind"] == "stage_end":
                 return e
         return None
+
+
+def source_commit() -> str | None:
+    """The git commit of the checkout piste runs from (with "-dirty" when it has uncommitted changes to
+    tracked files), or None when piste is not run from a git checkout (an installed wheel)."""
+    import subprocess
+
+    here = Path(__file__).resolve().parent
+    try:
+        head = subprocess.run(["git", "-C", str(here), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10)
+        if head.returncode != 0:
+            return None
+        dirty = subprocess.run(["git", "-C", str(here), "status", "--porcelain", "--untracked-files=no"],
+                               capture_output=True, text=True, timeout=30)
+    except (OSError, subprocess.SubprocessError):
+        return None
+    return head.stdout.strip() + ("-dirty" if dirty.returncode == 0 and dirty.stdout.strip() else "")

@@ -7,7 +7,7 @@ import argparse
 import sys
 from pathlib import Path
 
-from piste import _native, argtypes, cli_media, cli_scenarios
+from piste import _native, argtypes, cli_media, cli_results, cli_scenarios
 from piste.errors import PisteError
 from piste.opponents import BUILT_IN
 from piste.sports import SPORTS, sport_path
@@ -86,6 +86,7 @@ def _parser() -> argparse.ArgumentParser:
     serve.add_parser(sub)
     cli_scenarios.add_parsers(sub)
     cli_media.add_parsers(sub, _rules)
+    cli_results.add_parser(sub)
     return p
 
 
@@ -134,6 +135,8 @@ def main(argv: list[str] | None = None) -> int:
         return cli_media.watch(args)
     if args.command == "report":
         return cli_media.report(args)
+    if args.command == "results":
+        return cli_results.main(args)
     if args.command in cli_scenarios.COMMANDS:
         return cli_scenarios.main(args)
     return 2

@@ -85,3 +85,54 @@ def plot_cross_table(names: list[str], scores: list[list[float | None]], ratings
     fig.savefig(out)
     plt.close(fig)
     return out
+
+
+#: The paper's layout (Figs. 4-7): the five outcomes of the learner, the opponent's fouls thinner.
+PAPER_LINES = (("win", "win", "tab:green", 1.6), ("lose", "lose", "tab:red", 1.6), ("draw", "draw", "tab:blue", 1.6),
+               ("foul_by_learner", "foul", "tab:orange", 1.6), ("timeout", "timeout", "tab:grey", 1.6),
+               ("foul_by_opponent", "foul by opponent", "tab:purple", 0.8))
+
+
+def plot_outcome_panels(panels: list[tuple[str, list[dict[str, str]]]], png_path: str | os.PathLike[str],
+                        title: str = "") -> Path:
+    """The paper's figure layout: one panel per setting (its title, its metrics.csv rows), each with the
+    win / lose / draw / foul / timeout probabilities against training steps. A panel without rows says
+    so instead of a plot."""
+    plt = _pyplot()
+    n = max(1, len(panels))
+    cols = min(n, 3)
+    nrows = (n + cols - 1) // cols
+    fig, axes = plt.subplots(nrows, cols, figsize=(4.2 * cols, 3.2 * nrows + 0.6), dpi=100, squeeze=False)
+    for k, ax in enumerate(axes.flat):
+        if k >= len(panels):
+            ax.axis("off")
+            continue
+        name, rows = panels[k]
+        ax.set_title(name, fontsize=8)
+        ax.set_ylim(-0.02, 1.02)
+        ax.tick_params(labelsize=7)
+        if not rows:
+            ax.text(0.5, 0.5, "no curve (not run)", ha="center", va="center", fontsize=9, transform=ax.transAxes)
+            continue
+        steps = [int(r["step"]) for r in rows]
+        for prev, r in zip(rows, rows[1:]):
+            if r["stage"] != prev["stage"]:  # a stage starts: the opponent changes (self-play after 500k)
+                ax.axvline(int(r["step"]), color="grey", linestyle=":", linewidth=0.8)
+        for key, label, colour, width in PAPER_LINES:
+            ax.plot(steps, [float(r[key]) for r in rows], label=label, color=colour, linewidth=width,
+                    linestyle="--" if width < 1 else "-")
+        ax.set_xlabel("training steps", fontsize=8)
+        ax.set_ylabel("probability", fontsize=8)
+    handles, labels = next(((a.get_legend_handles_labels()) for a in axes.flat if a.lines), ([], []))
+    if handles:
+        fig.legend(handles, labels, loc="lower center", ncol=len(labels), fontsize=8, frameon=False)
+    if title:
+        fig.suptitle(title, fontsize=10)
+    fig.tight_layout(rect=(0, 0.06, 1, 0.95 if title else 1))
+    out = Path(png_path)
+    out.parent.mkdir(parents=True, exist_ok=True)
+    tmp = out.with_name(f".{out.name}.tmp.png")
+    fig.savefig(tmp, metadata={"Software": None})  # no version stamp: the same rows give the same bytes
+    plt.close(fig)
+    os.replace(tmp, out)
+    return out

@@ -43,7 +43,7 @@ from typing import Any
 import numpy as np
 
 from piste import metrics as M
-from piste.checkpoints import Manifest, load_state, save_model, save_state, versions, write_atomically
+from piste.checkpoints import Manifest, load_state, save_model, save_state, source_commit, versions, write_atomically
 from piste.errors import ConfigError, PisteError, PisteIOError
 from piste.runlock import LOCK_NAME, RunLock
 from piste.scenario import BUILT_IN, ON_POLICY, Scenario, algorithm_class, dumps
@@ -154,7 +154,8 @@ class Runner:
         except OSError as e:
             raise PisteIOError(f"{e.filename or self.out}: cannot create the run folder: {e.strerror or e}") from None
         write_atomically(self.out / "scenario.toml", dumps(self.data).encode())
-        run = {"format": RUN_FORMAT, "scenario": self.data, "versions": versions(), "argv": self.argv}
+        run = {"format": RUN_FORMAT, "scenario": self.data, "versions": versions(), "argv": self.argv,
+               "commit": source_commit()}
         write_atomically(self.out / "run.json", (json.dumps(run, indent=2) + "\n").encode())
         return None
 

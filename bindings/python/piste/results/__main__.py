@@ -1,0 +1,5 @@
+import sys
+
+from piste.cli_results import standalone
+
+sys.exit(standalone())

@@ -1,0 +1,193 @@
+"""`piste results`: run folders -> docs/results/ (artefacts, figures, clips) and docs/results.md.
+
+A claim is judged only from complete runs. A run that is missing or unfinished gives its claim an
+explicit "not run" line (never a verdict from missing data); a claim with some settings run is
+judged on the checks those settings allow and is at most partly reproduced.
+"""
+
+from __future__ import annotations
+
+import json
+import math
+from pathlib import Path
+from typing import Any
+
+from piste.checkpoints import write_atomically
+from piste.errors import PisteIOError
+from piste.results import claims as C
+from piste.results.collect import collect, collect_evaluation
+from piste.results.manifest import Entry, load_manifest
+from piste.results.runs import Run, read_run, sha256
+
+
+def _hours(s: float | None) -> str:
+    return "-" if s is None else f"{s / 3600:.2f} h"
+
+
+def _short(run: Run) -> str:
+    """A panel's note on a run that is not complete."""
+    if not run.data:
+        return run.status
+    return f"incomplete: {run.reached_steps / 1e6:.2f}M of {run.planned_steps / 1e6:.2f}M steps"
+
+
+def _provenance(run: Run, setting: str | None) -> dict[str, Any]:
+    wall = run.wall_seconds()
+    ckpts = [{"file": e["file"], "stage": e.get("stage"), "sha256": e.get("sha256", "not recorded")}
+             for e in run.final_checkpoints()]
+    return {"name": run.name, "setting": setting or "-", "status": run.status, "command": run.command,
+            "commit": run.commit, "scenario_sha256": run.scenario_sha256, "checkpoints": ckpts,
+            "steps": f"{run.reached_steps:,} of {run.planned_steps:,}" if run.data else "-", "wall": _hours(wall),
+            "steps_per_s": f"{run.reached_steps / wall:.0f}" if wall else "-",
+            "full_scale": run.full_scale, "folder": str(run.folder), "started": bool(run.data)}
+
+
+def _average(figs: list[dict[str, float]]) -> dict[str, float]:
+    return {k: sum(f[k] for f in figs) / len(figs) for k in figs[0]}
+
+
+def judge_curves(claim: C.CurveClaim, runs: list[Run]) -> dict[str, Any]:
+    """The claim's checks on its complete runs (each setting's figures averaged over its seeds)."""
+    by_setting: dict[str, list[Run]] = {}
+    for r in runs:
+        label = claim.label(r.overrides) if r.data else None
+        by_setting.setdefault(label or "?", []).append(r)
+    stats = {s: _average([r.figures() for r in rs if r.complete]) for s, rs in by_setting.items()
+             if any(r.complete for r in rs)}
+    missing = [s for s in claim.settings if s not in stats]
+    checks = []
+    for ch in claim.checks:
+        if any(s not in stats for s in ch.needs):
+            result, shown = "not run", "needs a complete run of " + ", ".join(s for s in ch.needs if s not in stats)
+        else:
+            ok, shown = ch.test(stats)
+            result = "cannot judge" if ok is None else ("pass" if ok else "fail")
+            if any(math.isnan(v) for s in ch.needs for v in stats[s].values()):
+                result, shown = "cannot judge", shown + " (a run has no metrics rows there)"
+        checks.append({"text": ch.text, "criterion": ch.criterion, "result": result, "piste": shown})
+    judged = [c for c in checks if c["result"] in ("pass", "fail")]
+    passed = sum(c["result"] == "pass" for c in judged)
+    if not judged:
+        verdict = None
+    elif passed == len(judged) and len(judged) == len(checks):
+        verdict = "reproduced"
+    else:
+        verdict = "partly reproduced" if passed else "not reproduced"
+    panels = []
+    for s in claim.settings:
+        for r in by_setting.get(s, []) or [None]:
+            title = s if r is None else f"{s}: {r.name}" + ("" if r.complete else f"\n{_short(r)}")
+            panels.append((title, r.rows if r is not None else []))
+    return {"checks": checks, "verdict": verdict, "missing": missing, "passed": passed, "judged": len(judged),
+            "panels": panels,
+            "runs": [_provenance(r, claim.label(r.overrides) if r.data else None) for r in runs]}
+
+
+def _eval_facts(r: dict[str, Any]) -> dict[str, Any]:
+    mode = r.get("mode") or "deterministic (every player acts on its policy's mean; the table records no sampling)"
+    distinct = r.get("distinct_matches")
+    return {"episodes": r["episodes"], "seed": r.get("seed"), "random_init": r.get("random_init", 0.0), "mode": mode,
+            "distinct": distinct if isinstance(distinct, int) else None, "a": r.get("a"), "b": r.get("b")}
+
+
+def judge_table(claim: C.TableClaim, sources: list[tuple[str, dict[str, Any] | None, str, dict[str, Any]]]) -> dict[str, Any]:
+    """sources: (name, evaluation JSON or None, status, provenance). The counts of every complete
+    source are pooled into one table for the verdict; each source's own table is shown too."""
+    shown, pooled = [], None
+    for name, r, status, prov in sources:
+        if r is None:
+            shown.append({"name": name, "status": status, "prov": prov, "rows": None, "facts": None})
+            continue
+        shown.append({"name": name, "status": status, "prov": prov, "rows": C.table_rows(claim, r), "facts": _eval_facts(r)})
+        if pooled is None:
+            pooled = json.loads(json.dumps(r))
+            pooled["distinct_matches"] = r.get("distinct_matches")
+        else:
+            pooled["episodes"] += r["episodes"]
+            for part in ("counts", "foul_as_loss"):
+                for k, v in r[part].items():
+                    pooled[part][k] = pooled[part].get(k, 0) + v
+            d = r.get("distinct_matches")
+            pooled["distinct_matches"] = pooled["distinct_matches"] + d if isinstance(d, int) and isinstance(
+                pooled["distinct_matches"], int) else None
+    verdict, reasons, rows = None, [], None
+    if pooled is not None:
+        rows = C.table_rows(claim, pooled)
+        distinct = pooled.get("distinct_matches")
+        verdict, reasons = C.table_verdict(claim, rows, distinct if isinstance(distinct, int) else None)
+        if not isinstance(distinct, int):
+            reasons.append("distinct matches: not recorded by the evaluation, so not checked")
+    return {"sources": shown, "verdict": verdict, "reasons": reasons, "pooled": rows,
+            "pooled_episodes": pooled["episodes"] if pooled else 0}
+
+
+def build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool = False) -> dict[str, Any]:
+    """Writes docs/results/<run>/ for every run of the manifest, the figures, docs/results.md;
+    returns what it did (lines to print and the claims' verdicts)."""
+    from piste.plots import plot_outcome_panels
+    from piste.results.document import render
+
+    entries = load_manifest(manifest, runs_root)
+    out = docs / "results"
+    lines: list[str] = []
+    runs: dict[str, Run] = {}
+    for e in entries:
+        if e.kind != "run":
+            continue
+        run = read_run(e.name, e.path, e.claim)
+        runs[e.name] = run
+        if run.data:
+            collect(run, out / e.name)
+            lines.append(f"{e.name}: {run.status}; artefacts in {out / e.name}")
+        else:
+            lines.append(f"{e.name}: {run.status} ({e.path})")
+        if clips and run.complete and e.claim == "table3":
+            from piste.results.gifs import render_characteristic_clips
+
+            lines += [f"{e.name}: {x}" for x in render_characteristic_clips(run.folder, out / e.name)]
+    context: dict[str, Any] = {"curves": [], "tables": [], "tolerance": C.TABLE_TOLERANCE_PP,
+                               "min_distinct": C.MIN_DISTINCT_MATCHES, "manifest": str(manifest)}
+    for claim in C.CURVES:
+        mine = [runs[e.name] for e in entries if e.kind == "run" and e.claim == claim.key]
+        j = judge_curves(claim, mine)
+        png = out / f"{claim.key}.png"
+        plot_outcome_panels(j["panels"], png, claim.title)
+        clip_files = sorted(p.relative_to(docs).as_posix() for r in mine for p in (out / r.name / "clips").glob("*.gif"))
+        context["curves"].append({"claim": claim, "figure": png.relative_to(docs).as_posix(), "clips": clip_files, **j})
+    for claim in C.TABLES:
+        sources = []
+        for e in (x for x in entries if x.claim == claim.key):
+            if e.kind == "evaluation":
+                if e.path.is_file():
+                    try:
+                        r = json.loads(e.path.read_text(encoding="utf-8"))
+                        r["counts"], r["foul_as_loss"], int(r["episodes"])  # noqa: B018
+                    except (OSError, ValueError, KeyError, TypeError) as err:
+                        sources.append((e.name, None, f"unreadable: {e.path} ({err})", {}))
+                        continue
+                    collect_evaluation(e.path, out / e.name)
+                    prov = {"command": e.command or "not stated in the manifest", "file": str(e.path),
+                            "sha256": sha256(e.path)}
+                    sources.append((e.name, r, "complete", prov))
+                else:
+                    sources.append((e.name, None, f"not run: {e.path} does not exist", {}))
+                continue
+            run = runs[e.name]
+            r = run.evaluations.get(e.evaluation or "") if run.complete else None
+            status = run.status if r is not None or not run.complete else f"incomplete: no evaluation {e.evaluation!r}"
+            sources.append((e.name, r, status, _provenance(run, None) if run.data else {}))
+        context["tables"].append({"claim": claim, "figure": None, **judge_table(claim, sources)})
+        if claim.key == "table3":
+            context["tables"][-1]["clips"] = sorted(
+                p.relative_to(docs).as_posix() for e in entries if e.claim == "table3"
+                for p in (out / e.name / "clips").glob("*.gif"))
+    text = render(context)
+    try:
+        write_atomically(docs / "results.md", text.encode("utf-8"))
+    except OSError as e:
+        raise PisteIOError(f"{docs / 'results.md'}: cannot write it ({e.strerror or e})") from None
+    verdicts = {c["claim"].key: c["verdict"] for c in context["curves"] + context["tables"]}
+    for k, v in verdicts.items():
+        lines.append(f"{k}: {'Verdict: ' + v if v else 'not run (no verdict)'}")
+    lines.append(f"wrote {docs / 'results.md'}")
+    return {"lines": lines, "verdicts": verdicts}

@@ -1,0 +1,73 @@
+"""Short GIFs of characteristic matches for docs/results/: picked by outcome from the replays a run
+kept (its final evaluations' `replays/final/NAME/index.json` and its stages' `replays/NN_STAGE/`), and
+rendered by piste.video. Optional: without the video extra, or where MuJoCo's renderer cannot start,
+the step is skipped with one line.
+"""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from piste.errors import PisteError
+
+CLIP_STEPS = 160  # 8 s at 20 frames per second
+CLIP_SIZE = (320, 240)
+
+#: (clip name, what it shows, where its replays are: "final" or "stage", outcome from A's view).
+KINDS = (
+    ("step2_attack", "a Step-2 attack: the Step-2 model touches the Step-1 model", "final", ("lose",)),
+    ("step1_foul", "a Step-1 retreat ending in its foul", "final", ("foul_by_a",)),
+    ("self_play_double", "a self-play double (both touch within the window)", "stage", ("draw",)),
+)
+
+
+def _indexes(run: Path, where: str) -> list[Path]:
+    root = run / "replays" / "final" if where == "final" else run / "replays"
+    if not root.is_dir():
+        return []
+    found = sorted(root.glob("*/index.json"))
+    if where == "stage":
+        found = [p for p in found if p.parent.name != "final" and "self_play" in p.parent.name]
+    return found
+
+
+def pick(run: Path, where: str, outcomes: tuple[str, ...]) -> tuple[Path, dict[str, Any]] | None:
+    """The first kept replay whose outcome (from A's view) is one of `outcomes`."""
+    for index in _indexes(run, where):
+        try:
+            entries = json.loads(index.read_text())["replays"]
+        except (OSError, ValueError, KeyError):
+            continue
+        for e in entries:
+            if isinstance(e, dict) and e.get("outcome_for_a") in outcomes and isinstance(e.get("file"), str):
+                return index.parent / e["file"], e
+    return None
+
+
+def render_characteristic_clips(run: Path, dest: Path) -> list[str]:
+    """Renders the clips of KINDS that the run's kept replays hold into `dest/clips/NAME.gif`;
+    returns one line per clip (written, none of that kind, or why not)."""
+    from piste.extras import missing
+
+    if (line := missing("video")) is not None:
+        return [f"clips skipped: {line}"]
+    from piste.video import render_replay
+
+    lines = []
+    for name, what, where, outcomes in KINDS:
+        found = pick(run, where, outcomes)
+        if found is None:
+            lines.append(f"no clip of {what}: none of the replays {run} kept ended that way")
+            continue
+        replay, entry = found
+        out = dest / "clips" / f"{name}.gif"
+        out.parent.mkdir(parents=True, exist_ok=True)
+        try:
+            r = render_replay(replay, out, size=CLIP_SIZE, max_steps=CLIP_STEPS, overwrite=True)
+        except PisteError as e:
+            lines.append(f"clips skipped: rendering {replay} failed ({e})")
+            break  # the renderer is unavailable for all of them, as a rule; one line says so
+        lines.append(f"wrote {out}: {what} ({r['frames']} frames of {replay.name}, {entry.get('length')} steps)")
+    return lines

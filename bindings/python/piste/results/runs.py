@@ -1,0 +1,182 @@
+"""One run folder as the results read it: what it planned and reached, its curves' summary figures,
+its final evaluations and where it came from (command, commit, scenario and checkpoint hashes).
+
+Nothing here writes; a run folder that is missing, unfinished or damaged is described (`status`),
+never raised on, so one bad folder does not cost the others their results.
+"""
+
+from __future__ import annotations
+
+import hashlib
+import json
+import shlex
+from dataclasses import dataclass, field
+from pathlib import Path
+from typing import Any
+
+from piste.metrics import OUTCOMES, read_rows
+
+#: Fractions of the planned training length the figures are taken over (piste.results.claims).
+FINAL, EARLY, MID = (0.9, 1.0), (0.0, 0.25), (0.25, 0.75)
+
+
+def sha256(path: Path) -> str:
+    h = hashlib.sha256()
+    with open(path, "rb") as f:
+        for chunk in iter(lambda: f.read(1 << 20), b""):
+            h.update(chunk)
+    return h.hexdigest()
+
+
+@dataclass
+class Run:
+    name: str
+    folder: Path
+    claim: str
+    status: str = "not run"  # "complete", "not run", "incomplete: ...", "unreadable: ..."
+    data: dict[str, Any] = field(default_factory=dict)  # run.json
+    rows: list[dict[str, str]] = field(default_factory=list)  # metrics.csv
+    manifest: list[dict[str, Any]] = field(default_factory=list)  # checkpoints/manifest.json entries
+    evaluations: dict[str, dict[str, Any]] = field(default_factory=dict)  # evaluation/NAME.json
+
+    @property
+    def complete(self) -> bool:
+        return self.status == "complete"
+
+    @property
+    def scenario(self) -> dict[str, Any]:
+        return self.data.get("scenario", {})
+
+    @property
+    def overrides(self) -> dict[str, Any]:
+        return self.scenario.get("run", {}).get("overrides", {})
+
+    @property
+    def planned_steps(self) -> int:
+        return sum(int(s["steps"]) for s in self.scenario.get("stage", []))
+
+    @property
+    def reached_steps(self) -> int:
+        return int(self.rows[-1]["step"]) if self.rows else 0
+
+    @property
+    def full_scale(self) -> bool:
+        return self.scenario.get("run", {}).get("steps_scale", 1.0) == 1.0
+
+    @property
+    def command(self) -> str:
+        argv = self.data.get("argv")
+        return "piste " + shlex.join(argv) if isinstance(argv, list) and argv else "not recorded in run.json"
+
+    @property
+    def commit(self) -> str:
+        return self.data.get("commit") or "not recorded in run.json (the run predates piste recording it)"
+
+    @property
+    def scenario_sha256(self) -> str:
+        return self.scenario.get("run", {}).get("source_sha256") or "not recorded"
+
+    def final_checkpoints(self) -> list[dict[str, Any]]:
+        """The models the results keep: the run's last checkpoint and the last of every stage a final
+        evaluation names (`stage:NAME`, e.g. the Step-1 and Step-2 models of Table 3)."""
+        if not self.manifest:
+            return []
+        named = {ref.removeprefix("stage:") for ev in self.scenario.get("evaluation", [])
+                 for ref in (ev.get("a"), ev.get("b")) if isinstance(ref, str) and ref.startswith("stage:")}
+        keep = [e for e in self.manifest if e.get("stage") in named and e is self._last_of(e.get("stage"))]
+        if self.manifest[-1] not in keep:
+            keep.append(self.manifest[-1])
+        return keep
+
+    def _last_of(self, stage: str | None) -> dict[str, Any] | None:
+        return next((e for e in reversed(self.manifest) if e.get("stage") == stage), None)
+
+    def wall_seconds(self) -> float | None:
+        """Training wall time from times.csv: each process's last elapsed time, summed over resumes
+        (elapsed starts again from zero in a resumed process)."""
+        try:
+            rows = read_rows(self.folder / "times.csv")
+        except (OSError, ValueError, KeyError):
+            return None
+        total, last = 0.0, 0.0
+        for r in rows:
+            t = float(r["elapsed_s"])
+            if t < last:
+                total += last
+            last = t
+        return total + last if rows else None
+
+    def figures(self) -> dict[str, float]:
+        """The summary figures of its curves that the claims' checks read (piste.results.claims)."""
+        total = max(1, self.planned_steps)
+        pts = [(int(r["step"]) / total, r) for r in self.rows]
+
+        def values(o: str, lo: float, hi: float) -> list[float]:
+            return [_outcome(r, o) for x, r in pts if lo < x <= hi or (lo == 0.0 and x == 0.0)]
+
+        def mean(o: str, span: tuple[float, float]) -> float:
+            v = values(o, *span)
+            return sum(v) / len(v) if v else float("nan")
+
+        out = {f"final {k}": mean(k, FINAL) for k in ("win", "lose", "draw", "foul", "foul by opponent", "timeout")}
+        out["early win"] = mean("win", EARLY)
+        out["mid lose+foul"] = mean("lose+foul", MID)
+        out["peak win first half"] = max(values("win", 0.0, 0.5), default=float("nan"))
+        peak, dd = 0.0, 0.0
+        for v in values("win", *MID):
+            peak = max(peak, v)
+            dd = max(dd, peak - v)
+        out["mid win drawdown"] = dd
+        out["reach win 0.5"] = next((x for x, r in pts if _outcome(r, "win") >= 0.5), 1.1)
+        return out
+
+
+def _outcome(r: dict[str, str], o: str) -> float:
+    if o == "foul":
+        return float(r["foul_by_learner"])
+    if o == "foul by opponent":
+        return float(r["foul_by_opponent"])
+    if o == "lose+foul":
+        return float(r["lose"]) + float(r["foul_by_learner"])
+    return float(r[o])
+
+
+def read_run(name: str, folder: Path, claim: str) -> Run:
+    """The run in `folder`, with its status: complete only when every stage has its stage-end
+    checkpoint and every final evaluation its table."""
+    run = Run(name, folder, claim)
+    if not (folder / "run.json").is_file():
+        run.status = "not run" if not folder.exists() else f"not run: {folder} has no run.json"
+        return run
+    try:
+        run.data = json.loads((folder / "run.json").read_text(encoding="utf-8"))
+        run.scenario["stage"]  # noqa: B018 (a run.json without stages is damaged)
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        run.status = f"unreadable: {folder / 'run.json'} ({e})"
+        return run
+    try:
+        run.rows = read_rows(folder / "metrics.csv") if (folder / "metrics.csv").exists() else []
+        if run.rows and None in run.rows[-1].values():
+            run.rows.pop()  # a line a live run is writing now
+        for r in run.rows:
+            int(r["step"]), [float(r[k]) for k in OUTCOMES]  # noqa: B018 (what the figures read)
+        mpath = folder / "checkpoints" / "manifest.json"
+        run.manifest = json.loads(mpath.read_text())["checkpoints"] if mpath.exists() else []
+        for f in sorted((folder / "evaluation").glob("*.json")):
+            r = json.loads(f.read_text(encoding="utf-8"))
+            int(r["episodes"]), r["counts"], r["foul_as_loss"]  # noqa: B018 (the fields the tables read)
+            run.evaluations[f.stem] = r
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        run.status = f"unreadable: {folder} ({e})"
+        return run
+    stages = run.scenario["stage"]
+    ended = {e.get("stage_index") for e in run.manifest if e.get("kind") == "stage_end"}
+    missing_evals = [ev["name"] for ev in run.scenario.get("evaluation", []) if ev["name"] not in run.evaluations]
+    if len(ended) < len(stages) or missing_evals:
+        what = f"training reached step {run.reached_steps:,} of {run.planned_steps:,}"
+        if len(ended) == len(stages):
+            what = f"training done, final evaluations missing: {', '.join(missing_evals)}"
+        run.status = f"incomplete: {what}"
+        return run
+    run.status = "complete"
+    return run

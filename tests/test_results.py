@@ -1,0 +1,219 @@
+"""`piste results` end to end at a tiny scale: shortened copies of every paper scenario are run, and
+the results command turns their folders into docs/results/ and results.md; a missing or unfinished
+run gives an explicit "not run" line, never a verdict. The verdict rules themselves are checked on
+made-up curves, with negative controls."""
+
+from __future__ import annotations
+
+import json
+import re
+import shutil
+import subprocess
+import sys
+from pathlib import Path
+
+import pytest
+
+from conftest import ROOT, run_piste
+
+# A shortened copy of each paper scenario: every step and episode count scaled down (--steps-scale),
+# no clips rendered during the runs (the results' own clip step is tested below).
+SHORT = {  # scenario -> (run folder, cell or None for every cell, total steps wanted)
+    "two_step.toml": ("two_step_s0", None, 1200),
+    "paper/step1_vs_step2.toml": ("step1_vs_step2", None, 1200),
+    "paper/algorithms.toml": ("algorithms_c0", 0, 600),
+    "paper/auxiliary_rewards.toml": ("auxiliary_rewards", None, 600),
+    "paper/match_rewards.toml": ("match_rewards", 0, 600),
+    "paper/random_init.toml": ("random_init", 0, 600),
+}
+NO_CLIPS = "\n[report]\nclips_per_stage = 0\nreplays_per_stage = 2\n"
+
+MANIFEST = """
+[[run]]
+name = "two_step_s0"
+folder = "two_step_s0"
+claim = "table3"
+evaluation = "step1_vs_step2"
+
+[[run]]
+name = "step1_vs_step2_s0"
+folder = "step1_vs_step2"
+claim = "table3"
+evaluation = "table3_step1_vs_step2"
+
+[[run]]
+name = "algorithms_ppo_s0"
+folder = "algorithms_c0/cell_000"
+claim = "fig4"
+
+[[run]]
+name = "algorithms_sac_s0"
+folder = "algorithms_c3/cell_003"
+claim = "fig4"
+{aux}
+[[evaluation]]
+name = "table2_s0"
+file = "{table2}"
+claim = "table2"
+
+[[run]]
+name = "match_reward_2_s0"
+folder = "match_rewards/cell_000"
+claim = "fig6"
+
+[[run]]
+name = "init_fixed_s0"
+folder = "random_init/cell_000"
+claim = "fig7"
+"""
+AUX = "".join(f'\n[[run]]\nname = "aux_{k}"\nfolder = "{{auxdir}}/cell_{k:03d}"\nclaim = "fig5"\n' for k in range(3))
+TABLE2 = "table2_without_against_with_opponent_penalty.json"
+CLAIMS = ("Fig. 4", "Fig. 5", "Fig. 6", "Fig. 7", "Table 2", "Table 3")
+VERDICT = re.compile(r"^Verdict: (reproduced|partly reproduced|not reproduced)$")
+
+
+def _scale(path: Path, total: int) -> float:
+    from piste.scenario import load
+
+    return min(1.0, total / sum(s["steps"] for s in load(path).stages))
+
+
+@pytest.fixture(scope="module")
+def runs(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """The tiny runs, in two interpreters (two cores), each importing torch once for its share."""
+    root = tmp_path_factory.mktemp("paper_runs")
+    jobs: list[list[list[str]]] = [[], []]
+    for k, (rel, (folder, cell, total)) in enumerate(SHORT.items()):
+        src = ROOT / "scenarios" / rel
+        copy = root / "scenarios" / rel
+        copy.parent.mkdir(parents=True, exist_ok=True)
+        copy.write_text(src.read_text() + NO_CLIPS)
+        jobs[k % 2].append(["run", str(copy), "--out", str(root / folder), "--no-progress", "--steps-scale",
+                            f"{_scale(src, total):.8f}", *(["--cell", str(cell)] if cell is not None else [])])
+    code = "import json, sys\nfrom piste.cli import main\nsys.exit(max(main(a) for a in json.loads(sys.argv[1])))"
+    procs = [subprocess.Popen([sys.executable, "-c", code, json.dumps(j)], cwd=ROOT, stdout=subprocess.PIPE,
+                              stderr=subprocess.PIPE, text=True) for j in jobs]
+    for p, j in zip(procs, jobs):
+        out, err = p.communicate(timeout=900)
+        assert p.returncode == 0, f"{j}:\n{out}\n{err[-4000:]}"
+    return root
+
+
+def _manifest(path: Path, auxdir: str = "auxiliary_rewards") -> Path:
+    path.write_text(MANIFEST.format(aux=AUX.format(auxdir=auxdir), table2=f"{auxdir}/{TABLE2}"))
+    return path
+
+
+def _sections(md: str) -> dict[str, str]:
+    parts = re.split(r"^## ", md, flags=re.M)
+    return {t: p for t in CLAIMS for p in parts if p.startswith(t)}
+
+
+@pytest.fixture(scope="module")
+def built(runs: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str, str]:
+    docs = tmp_path_factory.mktemp("docs")
+    proc = run_piste("results", "--manifest", str(_manifest(docs.parent / "runs.toml")), "--runs", str(runs),
+                     "--docs", str(docs), "--clips")
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    return docs, (docs / "results.md").read_text(), proc.stdout
+
+
+def test_every_claim_gets_a_verdict_or_an_explicit_not_run_line(built: tuple[Path, str, str]) -> None:
+    _, md, _ = built
+    sections = _sections(md)
+    assert set(sections) == set(CLAIMS)
+    for title, text in sections.items():
+        verdicts = [x for x in text.splitlines() if x.startswith("Verdict:")]
+        not_run = [x for x in text.splitlines() if x.startswith("Not run:")]
+        assert len(verdicts) + len(not_run) >= 1, title
+        assert all(VERDICT.match(v) for v in verdicts), (title, verdicts)
+        assert len(verdicts) <= 1, title
+    # Fig. 7 had only its fixed-start cell run: every check needs the random start, so no verdict.
+    assert "Verdict:" not in sections["Fig. 7"] and "Not run: no complete run of random U(-0.1, 0.1)" in sections["Fig. 7"]
+    # Fig. 4 had PPO but not SAC (its folder does not exist): judged on PPO, SAC's checks not run.
+    assert re.search(r"^Verdict: (partly|not) reproduced$", sections["Fig. 4"], re.M)
+    assert "| not run |" in sections["Fig. 4"] and "Not run: SAC, A2C, TD3, DAC" in sections["Fig. 4"]
+    # Every table claim whose runs finished is judged, with both of Table 3's rows.
+    assert VERDICT.match(next(x for x in sections["Table 3"].splitlines() if x.startswith("Verdict")))
+    assert "| Include foul in lose | piste (" in sections["Table 3"]
+    assert "| w/o opponent penalty | piste (" in sections["Table 2"]
+
+
+def test_each_run_folder_keeps_the_small_artefacts_and_hashes_the_rest(built: tuple[Path, str, str], runs: Path) -> None:
+    docs, md, _ = built
+    for name, folder in (("two_step_s0", runs / "two_step_s0"), ("aux_1", runs / "auxiliary_rewards" / "cell_001")):
+        d = docs / "results" / name
+        for f in ("metrics.csv", "times.csv", "scenario.toml", "run.json", "manifest.json", "artefacts.json"):
+            assert (d / f).is_file(), f
+        assert (d / "metrics.csv").read_bytes() == (folder / "metrics.csv").read_bytes()
+        evals = sorted((d / "evaluation").glob("*.json"))
+        assert evals and all(json.loads(e.read_text())["episodes"] >= 1 for e in evals)
+        listing = json.loads((d / "artefacts.json").read_text())
+        files = {x["file"]: x for x in listing["files"]}
+        zips = [f for f in files if f.startswith("checkpoints/") and f.endswith(".zip")]
+        # A shortened run is not full scale: its checkpoints are hashed, none copied; replays never are.
+        assert zips and all(files[z]["copied"] is None and len(files[z]["sha256"]) == 64 for z in zips)
+        assert not (d / "checkpoints").exists() and not (d / "replays").exists()
+        assert any(f.startswith("replays/") and files[f]["copied"] is None for f in files)
+        # results.md names the command, the commit, the scenario's and the final checkpoint's sha256.
+        run = json.loads((folder / "run.json").read_text())
+        final = json.loads((folder / "checkpoints" / "manifest.json").read_text())["checkpoints"][-1]
+        assert run["commit"] and re.fullmatch(r"[0-9a-f]{40}(-dirty)?", run["commit"])
+        assert run["commit"] in md and run["scenario"]["run"]["source_sha256"] in md and final["sha256"] in md
+        assert f"`piste run {run['argv'][1]}" in md
+
+
+def test_the_figures_are_pngs_in_the_paper_layout(built: tuple[Path, str, str]) -> None:
+    docs, md, _ = built
+    for key in ("fig4", "fig5", "fig6", "fig7"):
+        png = docs / "results" / f"{key}.png"
+        assert png.read_bytes()[:8] == b"\x89PNG\r\n\x1a\n"
+        assert f"](results/{key}.png)" in md
+
+
+def test_the_clip_step_writes_gifs_or_says_in_one_line_why_not(built: tuple[Path, str, str]) -> None:
+    docs, _, out = built
+    lines = [x for x in out.splitlines() if x.startswith("two_step_s0: ") and ("clip" in x)]
+    assert lines
+    for x in lines:
+        assert re.match(r"two_step_s0: (wrote .*\.gif: |no clip of |clips skipped: )", x), x
+        if " wrote " in x:
+            gif = Path(x.split("wrote ", 1)[1].split(":", 1)[0])
+            assert gif.read_bytes()[:6] == b"GIF89a"
+
+
+def test_an_unfinished_or_missing_run_gives_not_run_never_a_verdict(runs: Path, tmp_path: Path) -> None:
+    # Negative control: the same runs, but Table 2 and Fig. 5 point at a grid whose cells stopped
+    # before their final evaluations, and Table 3's runs lack their final evaluation.
+    broken = tmp_path / "runs"
+    for name in ("two_step_s0", "step1_vs_step2", "auxiliary_rewards"):
+        shutil.copytree(runs / name, broken / name)
+    shutil.copytree(runs / "auxiliary_rewards", broken / "aux_cut")
+    for cell in (broken / "aux_cut").glob("cell_*"):
+        shutil.rmtree(cell / "evaluation")
+        (cell / "evaluation").mkdir()
+    (broken / "aux_cut" / TABLE2).unlink()
+    for name in ("two_step_s0", "step1_vs_step2"):
+        for f in (broken / name / "evaluation").glob("*.json"):
+            f.unlink()
+    docs = tmp_path / "docs"
+    proc = run_piste("results", "--manifest", str(_manifest(tmp_path / "runs.toml", "aux_cut")), "--runs", str(broken),
+                     "--docs", str(docs))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    sections = _sections((docs / "results.md").read_text())
+    for title in ("Fig. 4", "Fig. 5", "Fig. 6", "Fig. 7", "Table 2", "Table 3"):
+        assert "Verdict:" not in sections[title], title
+        assert re.search(r"^Not run: ", sections[title], re.M), title
+    assert "incomplete: training done, final evaluations missing" in sections["Fig. 5"]
+    assert "does not exist" in sections["Table 2"] and "incomplete" in sections["Table 3"]
+
+
+def test_a_bad_manifest_is_one_error_naming_every_problem(tmp_path: Path) -> None:
+    m = tmp_path / "runs.toml"
+    m.write_text('[[run]]\nname = "a/b"\nfolder = "x"\nclaim = "fig9"\n\n[[run]]\nname = "t"\nfolder = "y"\n'
+                 'claim = "table3"\ncolour = 1\n')
+    proc = run_piste("results", "--manifest", str(m), "--runs", str(tmp_path), "--docs", str(tmp_path / "docs"))
+    assert proc.returncode == 1 and "Traceback" not in proc.stderr
+    for bit in ("runs.toml", "'a/b'", "'fig9'", "unknown key 'colour'", "needs evaluation"):
+        assert bit in proc.stderr, bit
+    assert not (tmp_path / "docs").exists()

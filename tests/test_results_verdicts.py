@@ -1,0 +1,98 @@
+"""The verdict rules of docs/results.md on made-up curves and tables, each with negative controls:
+a verdict follows the documented criteria, and missing data never gives one."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+from piste.metrics import OUTCOMES
+from piste.results import claims as C
+from piste.results.build import judge_curves, judge_table
+from piste.results.runs import Run, read_run
+
+FIG7 = next(c for c in C.CURVES if c.key == "fig7")
+
+
+def _rows(win: list[float], foul: float = 0.0) -> list[dict[str, str]]:
+    """metrics.csv rows at steps 100, 200, ... with the given win probabilities (the rest draws)."""
+    out = []
+    for k, w in enumerate(win):
+        r = {o: "0.0" for o in OUTCOMES}
+        r.update(step=str(100 * (k + 1)), stage="s", win=str(w), foul_by_learner=str(foul), draw=str(max(0.0, 1 - w - foul)))
+        out.append(r)
+    return out
+
+
+def _run(name: str, random_init: float, win: list[float], status: str = "complete") -> Run:
+    data = {"scenario": {"stage": [{"steps": 100 * len(win)}], "run": {"overrides": {"env.random_init": random_init}}}}
+    return Run(name, Path(name), "fig7", status=status, data=data, rows=_rows(win))
+
+
+FIXED = [0.2, 0.5, 0.8, 0.9, 0.9, 0.95, 0.95, 0.95, 0.95, 0.95]
+UNSTABLE = [0.2, 0.5, 0.8, 0.3, 0.8, 0.4, 0.7, 0.9, 0.95, 0.95]  # a drop of 0.5 mid-training, then high
+
+
+def test_curves_that_meet_every_check_are_reproduced_and_others_are_not() -> None:
+    j = judge_curves(FIG7, [_run("f", 0.0, FIXED), _run("r", 0.1, UNSTABLE)])
+    assert j["verdict"] == "reproduced", j["checks"]
+    # Negative controls: stable (no mid-training drop) gives a part; low at the end as well gives none.
+    j = judge_curves(FIG7, [_run("f", 0.0, FIXED), _run("r", 0.1, FIXED)])
+    assert j["verdict"] == "partly reproduced"
+    assert [c["result"] for c in j["checks"]] == ["fail", "pass", "pass"]
+    j = judge_curves(FIG7, [_run("f", 0.0, FIXED), _run("r", 0.1, [0.1] * 10)])
+    assert j["verdict"] == "not reproduced"
+
+
+def test_a_missing_or_unfinished_setting_gives_no_verdict_from_its_data() -> None:
+    j = judge_curves(FIG7, [_run("f", 0.0, FIXED)])
+    assert j["verdict"] is None and j["missing"] == ["random U(-0.1, 0.1)"]
+    assert {c["result"] for c in j["checks"]} == {"not run"}
+    # An unfinished run counts as not run, even when its curve so far would pass every check.
+    j = judge_curves(FIG7, [_run("f", 0.0, FIXED), _run("r", 0.1, UNSTABLE, status="incomplete: training reached step 9")])
+    assert j["verdict"] is None
+    # With part of a claim's settings run, the claim is at most partly reproduced.
+    fig4 = next(c for c in C.CURVES if c.key == "fig4")
+    ppo = Run("p", Path("p"), "fig4", data={"scenario": {"stage": [{"steps": 1000}], "run": {"overrides": {}}}},
+              rows=_rows([0.95] * 10), status="complete")
+    j = judge_curves(fig4, [ppo])
+    assert j["passed"] == j["judged"] == 1 and j["verdict"] == "partly reproduced"
+
+
+def _eval(rows: dict[str, float], n: int = 10000) -> dict:
+    c = {k: round(rows[k] * n / 100) for k in ("win", "lose", "draw", "foul_by_a", "foul_by_b", "foul_by_both", "timeout")}
+    f = {"win": c["win"] + c["foul_by_b"], "lose": c["lose"] + c["foul_by_a"], "draw": c["draw"] + c["foul_by_both"],
+         "timeout": c["timeout"]}
+    return {"episodes": n, "counts": c, "foul_as_loss": f, "seed": 0, "random_init": 0.0, "a": "A", "b": "B"}
+
+
+PAPER3 = {"win": 38.31, "lose": 36.15, "draw": 3.69, "foul_by_a": 21.81, "foul_by_b": 0.04, "foul_by_both": 0.0, "timeout": 0.0}
+
+
+def test_table_verdicts_follow_the_tolerance_and_the_qualitative_claim() -> None:
+    def verdict(rows: dict[str, float], **extra: int) -> str | None:
+        return judge_table(C.TABLE3, [("t", {**_eval(rows), **extra}, "complete", {})])["verdict"]
+
+    assert verdict(PAPER3) == "reproduced"
+    # 12 pp more touches against Step 1, 12 pp fewer of its fouls: the claim holds (fouls counted as
+    # losses, the same), the normal-scoring lose and foul cells are out of tolerance.
+    assert verdict({**PAPER3, "lose": 48.15, "foul_by_a": 9.81}) == "partly reproduced"
+    # Step 1 wins most matches and never fouls: the claim fails.
+    assert verdict({**PAPER3, "win": 80.0, "lose": 16.31, "foul_by_a": 0.0}) == "not reproduced"
+    # Paper-like counts from only two distinct matches cannot count as reproduced.
+    assert verdict(PAPER3, distinct_matches=2) == "partly reproduced"
+    assert judge_table(C.TABLE3, [("t", None, "not run", {})])["verdict"] is None
+
+
+def test_a_live_runs_half_written_line_is_left_out_and_resumes_sum_their_wall_time(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    (run / "evaluation").mkdir(parents=True)
+    (run / "run.json").write_text(json.dumps({"scenario": {"stage": [{"steps": 300}], "evaluation": []}, "argv": ["run", "x.toml"]}))
+    header = "step,stage,stage_step,episodes," + ",".join(OUTCOMES) + ",mean_length,mean_return\n"
+    full = "100,s,100,5," + ",".join(["0.2"] * len(OUTCOMES)) + ",50.0,1.0\n"
+    (run / "metrics.csv").write_text(header + full + "200,s,200,9,0.1")
+    (run / "times.csv").write_text("step,elapsed_s,steps_per_s\n100,10.0,10\n200,20.0,10\n300,5.0,60\n")
+    r = read_run("x", run, "fig7")
+    assert r.reached_steps == 100 and r.status.startswith("incomplete: training reached step 100 of 300")
+    assert r.wall_seconds() == 25.0 and r.command == "piste run x.toml"
+    assert read_run("y", tmp_path / "absent", "fig7").status == "not run"
