@@ -10,23 +10,54 @@ import re
 import shutil
 import subprocess
 import sys
+import tomllib
 from pathlib import Path
 
 import pytest
 
 from conftest import ROOT, run_piste
 
-# A shortened copy of each paper scenario: every step and episode count scaled down (--steps-scale),
-# no clips rendered during the runs (the results' own clip step is tested below).
-SHORT = {  # scenario -> (run folder, cell or None for every cell, total steps wanted)
-    "two_step.toml": ("two_step_s0", None, 1200),
-    "paper/step1_vs_step2.toml": ("step1_vs_step2", None, 1200),
-    "paper/algorithms.toml": ("algorithms_c0", 0, 600),
-    "paper/auxiliary_rewards.toml": ("auxiliary_rewards", None, 600),
-    "paper/match_rewards.toml": ("match_rewards", 0, 600),
-    "paper/random_init.toml": ("random_init", 0, 600),
+# A shortened copy of each paper scenario: the same file with every stage 256 steps long (two
+# rollouts of 8 envs x 16 steps), one checkpoint and one evaluation per stage, a few evaluation
+# episodes, small networks, no clips rendered during the runs (the results' own clip step is tested).
+SHORT = {  # scenario -> (run folder, cell or None for every cell)
+    "two_step.toml": ("two_step_s0", None),
+    "paper/step1_vs_step2.toml": ("step1_vs_step2", None),
+    "paper/algorithms.toml": ("algorithms_c0", 0),
+    "paper/auxiliary_rewards.toml": ("auxiliary_rewards", None),
+    "paper/match_rewards.toml": ("match_rewards", 0),
+    "paper/random_init.toml": ("random_init", 0),
 }
-NO_CLIPS = "\n[report]\nclips_per_stage = 0\nreplays_per_stage = 2\n"
+STAGE_STEPS = 256
+
+
+def _shorten(src: Path) -> str:
+    from piste.scenario import dumps
+
+    raw = tomllib.loads(src.read_text())
+    for st in raw["stage"]:
+        st["steps"] = st["checkpoint_every"] = STAGE_STEPS
+        if "eval_every" in st:
+            st["eval_every"], st["eval_episodes"] = STAGE_STEPS, 2
+        if isinstance(st["opponent"], dict) and st["opponent"].get("kind") == "self":
+            st["opponent"]["refresh_every"] = STAGE_STEPS // 2
+    for ev in raw.get("evaluation", []) + raw.get("cross_evaluation", []):
+        ev["episodes"] = 4
+    # Only algorithms.toml's cell 0 (PPO, seed 0) runs here; the hyperparameters below are PPO's.
+    if "learner.algorithm" in raw.get("grid", {}):
+        raw["grid"] = {"learner.algorithm": ["PPO"], "scenario.seed": [0, 1]}  # two cells: OUT/cell_000/
+    raw["learner"]["hyperparameters"] = {**raw["learner"].get("hyperparameters", {}), "n_steps": 16, "batch_size": 64,
+                                         "n_epochs": 2}
+    raw["learner"].update(policy_net=[16], value_net=[16])
+    # Short matches, so that episodes end within the few steps of training (the grids set env.params).
+    short = {"time_limit": 20, "extra_steps": 4}
+    raw["env"]["params"] = {**raw["env"].get("params", {}), **short}
+    if "env.params" in raw.get("grid", {}):
+        raw["grid"]["env.params"] = [{**p, **short} for p in raw["grid"]["env.params"]]
+    raw["metrics"] = {"every": 64, "window": 10}
+    raw["report"] = {"clips_per_stage": 0, "replays_per_stage": 2}
+    return dumps(raw)
+
 
 MANIFEST = """
 [[run]]
@@ -72,25 +103,20 @@ CLAIMS = ("Fig. 4", "Fig. 5", "Fig. 6", "Fig. 7", "Table 2", "Table 3")
 VERDICT = re.compile(r"^Verdict: (reproduced|partly reproduced|not reproduced)$")
 
 
-def _scale(path: Path, total: int) -> float:
-    from piste.scenario import load
-
-    return min(1.0, total / sum(s["steps"] for s in load(path).stages))
-
-
 @pytest.fixture(scope="module")
 def runs(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The tiny runs, in two interpreters (two cores), each importing torch once for its share."""
     root = tmp_path_factory.mktemp("paper_runs")
     jobs: list[list[list[str]]] = [[], []]
-    for k, (rel, (folder, cell, total)) in enumerate(SHORT.items()):
-        src = ROOT / "scenarios" / rel
+    for k, (rel, (folder, cell)) in enumerate(SHORT.items()):
         copy = root / "scenarios" / rel
         copy.parent.mkdir(parents=True, exist_ok=True)
-        copy.write_text(src.read_text() + NO_CLIPS)
-        jobs[k % 2].append(["run", str(copy), "--out", str(root / folder), "--no-progress", "--steps-scale",
-                            f"{_scale(src, total):.8f}", *(["--cell", str(cell)] if cell is not None else [])])
-    code = "import json, sys\nfrom piste.cli import main\nsys.exit(max(main(a) for a in json.loads(sys.argv[1])))"
+        copy.write_text(_shorten(ROOT / "scenarios" / rel))
+        jobs[k % 2].append(["run", str(copy), "--out", str(root / folder), "--no-progress",
+                            *(["--cell", str(cell)] if cell is not None else [])])
+    # run.json records sys.argv, so each run sets it as the command line would.
+    code = ("import json, sys\nfrom piste.cli import main\ncodes = []\nfor a in json.loads(sys.argv[1]):\n"
+            "    sys.argv = ['piste', *a]\n    codes.append(main(a))\nsys.exit(max(codes))")
     procs = [subprocess.Popen([sys.executable, "-c", code, json.dumps(j)], cwd=ROOT, stdout=subprocess.PIPE,
                               stderr=subprocess.PIPE, text=True) for j in jobs]
     for p, j in zip(procs, jobs):

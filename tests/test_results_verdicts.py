@@ -19,7 +19,7 @@ def _rows(win: list[float], foul: float = 0.0) -> list[dict[str, str]]:
     out = []
     for k, w in enumerate(win):
         r = {o: "0.0" for o in OUTCOMES}
-        r.update(step=str(100 * (k + 1)), stage="s", win=str(w), foul_by_learner=str(foul), draw=str(max(0.0, 1 - w - foul)))
+        r.update(step=str(100 * (k + 1)), stage="s", episodes="10", win=str(w), foul_by_learner=str(foul), draw=str(max(0.0, 1 - w - foul)))
         out.append(r)
     return out
 

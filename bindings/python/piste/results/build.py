@@ -39,7 +39,8 @@ def _provenance(run: Run, setting: str | None) -> dict[str, Any]:
             "commit": run.commit, "scenario_sha256": run.scenario_sha256, "checkpoints": ckpts,
             "steps": f"{run.reached_steps:,} of {run.planned_steps:,}" if run.data else "-", "wall": _hours(wall),
             "steps_per_s": f"{run.reached_steps / wall:.0f}" if wall else "-",
-            "full_scale": run.full_scale, "folder": str(run.folder), "started": bool(run.data)}
+            "full_scale": run.full_scale, "folder": run.shown or str(run.folder), "started": bool(run.data),
+            "wall_s": wall or 0.0}
 
 
 def _average(figs: list[dict[str, float]]) -> dict[str, float]:
@@ -62,8 +63,8 @@ def judge_curves(claim: C.CurveClaim, runs: list[Run]) -> dict[str, Any]:
         else:
             ok, shown = ch.test(stats)
             result = "cannot judge" if ok is None else ("pass" if ok else "fail")
-            if any(math.isnan(v) for s in ch.needs for v in stats[s].values()):
-                result, shown = "cannot judge", shown + " (a run has no metrics rows there)"
+            if any(math.isnan(stats[s].get(f, math.nan)) for s in ch.needs for f in ch.figures):
+                result, shown = "cannot judge", shown + " (no episode had finished in that part of training)"
         checks.append({"text": ch.text, "criterion": ch.criterion, "result": result, "piste": shown})
     judged = [c for c in checks if c["result"] in ("pass", "fail")]
     passed = sum(c["result"] == "pass" for c in judged)
@@ -84,7 +85,12 @@ def judge_curves(claim: C.CurveClaim, runs: list[Run]) -> dict[str, Any]:
 
 
 def _eval_facts(r: dict[str, Any]) -> dict[str, Any]:
-    mode = r.get("mode") or "deterministic (every player acts on its policy's mean; the table records no sampling)"
+    modes = r.get("modes")
+    if isinstance(modes, dict):  # `piste eval --sample`: who drew its actions from its policy's distribution
+        mode = f"A {modes.get('a', 'deterministic')}, B {modes.get('b', 'deterministic')}"
+        mode += "".join(f" ({x})" for x in r.get("mode_notes", []) if isinstance(x, str))
+    else:
+        mode = "deterministic (the evaluation predates sampled actions: both players act on their policy's mean)"
     distinct = r.get("distinct_matches")
     return {"episodes": r["episodes"], "seed": r.get("seed"), "random_init": r.get("random_init", 0.0), "mode": mode,
             "distinct": distinct if isinstance(distinct, int) else None, "a": r.get("a"), "b": r.get("b")}
@@ -135,6 +141,7 @@ def build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool = False) -
         if e.kind != "run":
             continue
         run = read_run(e.name, e.path, e.claim)
+        run.shown = e.shown
         runs[e.name] = run
         if run.data:
             collect(run, out / e.name)
@@ -144,7 +151,7 @@ def build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool = False) -
         if clips and run.complete and e.claim == "table3":
             from piste.results.gifs import render_characteristic_clips
 
-            lines += [f"{e.name}: {x}" for x in render_characteristic_clips(run.folder, out / e.name)]
+            lines += [f"{e.name}: {x}" for x in render_characteristic_clips(run.folder, out / e.name, e.evaluation or "")]
     context: dict[str, Any] = {"curves": [], "tables": [], "tolerance": C.TABLE_TOLERANCE_PP,
                                "min_distinct": C.MIN_DISTINCT_MATCHES, "manifest": str(manifest)}
     for claim in C.CURVES:
@@ -166,11 +173,11 @@ def build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool = False) -
                         sources.append((e.name, None, f"unreadable: {e.path} ({err})", {}))
                         continue
                     collect_evaluation(e.path, out / e.name)
-                    prov = {"command": e.command or "not stated in the manifest", "file": str(e.path),
+                    prov = {"command": e.command or "not stated in the manifest", "file": e.shown,
                             "sha256": sha256(e.path)}
                     sources.append((e.name, r, "complete", prov))
                 else:
-                    sources.append((e.name, None, f"not run: {e.path} does not exist", {}))
+                    sources.append((e.name, None, f"not run: {e.shown} does not exist", {}))
                 continue
             run = runs[e.name]
             r = run.evaluations.get(e.evaluation or "") if run.complete else None
@@ -181,6 +188,10 @@ def build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool = False) -
             context["tables"][-1]["clips"] = sorted(
                 p.relative_to(docs).as_posix() for e in entries if e.claim == "table3"
                 for p in (out / e.name / "clips").glob("*.gif"))
+    started = [r for r in runs.values() if r.data]
+    context["compute"] = {"runs": len(started), "complete": sum(r.complete for r in started),
+                          "hours": sum(r.wall_seconds() or 0.0 for r in started) / 3600,
+                          "steps": sum(r.reached_steps for r in started)}
     text = render(context)
     try:
         write_atomically(docs / "results.md", text.encode("utf-8"))

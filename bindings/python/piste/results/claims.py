@@ -37,6 +37,7 @@ class Check:
     criterion: str
     needs: tuple[str, ...]
     test: Callable[[Stats], tuple[bool | None, str]]
+    figures: tuple[str, ...] = ()  # the figures it reads (of every setting in `needs`)
 
 
 @dataclass(frozen=True)
@@ -56,17 +57,17 @@ def _f(x: float) -> str:
 
 def _ge(setting: str, fig: str, level: float, what: str) -> Check:
     return Check(f"{setting}: {what}", f"{fig} >= {level:.2f}", (setting,),
-                 lambda s: (s[setting][fig] >= level, f"{fig} = {_f(s[setting][fig])}"))
+                 lambda s: (s[setting][fig] >= level, f"{fig} = {_f(s[setting][fig])}"), (fig,))
 
 
 def _le(setting: str, fig: str, level: float, what: str) -> Check:
     return Check(f"{setting}: {what}", f"{fig} <= {level:.2f}", (setting,),
-                 lambda s: (s[setting][fig] <= level, f"{fig} = {_f(s[setting][fig])}"))
+                 lambda s: (s[setting][fig] <= level, f"{fig} = {_f(s[setting][fig])}"), (fig,))
 
 
 def _between(setting: str, fig: str, lo: float, hi: float, what: str) -> Check:
     return Check(f"{setting}: {what}", f"{lo:.2f} <= {fig} <= {hi:.2f}", (setting,),
-                 lambda s: (lo <= s[setting][fig] <= hi, f"{fig} = {_f(s[setting][fig])}"))
+                 lambda s: (lo <= s[setting][fig] <= hi, f"{fig} = {_f(s[setting][fig])}"), (fig,))
 
 
 def _lower_than_others(setting: str, fig: str, others: tuple[str, ...], what: str) -> Check:
@@ -77,7 +78,8 @@ def _lower_than_others(setting: str, fig: str, others: tuple[str, ...], what: st
 
     # Needs only `setting` and at least one rival; the rivals not run are left out of the comparison.
     return Check(f"{setting}: {what}", f"{fig} lower than every other algorithm's that ran", (setting,),
-                 lambda s: test(s) if any(o in s for o in others) else (None, "no other algorithm has a complete run"))
+                 lambda s: test(s) if any(o in s for o in others) else (None, "no other algorithm has a complete run"),
+                 (fig,))
 
 
 def _two(a: str, fa: str, op: str, b: str, fb: str, what: str, margin: float = 0.0) -> Check:
@@ -88,7 +90,8 @@ def _two(a: str, fa: str, op: str, b: str, fb: str, what: str, margin: float = 0
 
     whose = "" if a == b else f"{b}'s "
     rel = (f"> {whose}{fb}" + (f" + {margin:.2f}" if margin else "")) if op == ">" else f">= {whose}{fb} - {margin:.2f}"
-    return Check(what, f"{fa} {rel}" if a == b else f"{a}'s {fa} {rel}", tuple(dict.fromkeys((a, b))), test)
+    return Check(what, f"{fa} {rel}" if a == b else f"{a}'s {fa} {rel}", tuple(dict.fromkeys((a, b))), test,
+                 tuple(dict.fromkeys((fa, fb))))
 
 
 def _algorithm(o: dict[str, Any]) -> str | None:
@@ -183,6 +186,9 @@ class TableClaim:
     rows: tuple[tuple[str, dict[str, float | None]], ...]
     qualitative: str
     holds: Callable[[dict[str, dict[str, float]]], bool]  # piste's rows (percentages) -> the qualitative claim
+    protocol: str = ("As far as the paper and its authors' code tell: the model whose view the table takes samples "
+                     "its actions (SB3's default `predict`), its opponent acts deterministically, both from the "
+                     "fixed start; `piste eval A B --sample a` is that protocol.")
 
 
 TABLE2 = TableClaim(

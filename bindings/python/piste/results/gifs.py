@@ -12,10 +12,11 @@ from typing import Any
 
 from piste.errors import PisteError
 
-CLIP_STEPS = 160  # 8 s at 20 frames per second
+CLIP_STEPS = 300  # 15 s at 20 frames per second: a match longer than that is cut before its end
 CLIP_SIZE = (320, 240)
 
-#: (clip name, what it shows, where its replays are: "final" or "stage", outcome from A's view).
+#: (clip name, what it shows, where its replays are: "final" (the Step 1 against Step 2 evaluation) or
+#: "stage" (the self-play stages), outcome from A's view).
 KINDS = (
     ("step2_attack", "a Step-2 attack: the Step-2 model touches the Step-1 model", "final", ("lose",)),
     ("step1_foul", "a Step-1 retreat ending in its foul", "final", ("foul_by_a",)),
@@ -23,32 +24,34 @@ KINDS = (
 )
 
 
-def _indexes(run: Path, where: str) -> list[Path]:
-    root = run / "replays" / "final" if where == "final" else run / "replays"
-    if not root.is_dir():
-        return []
-    found = sorted(root.glob("*/index.json"))
-    if where == "stage":
-        found = [p for p in found if p.parent.name != "final" and "self_play" in p.parent.name]
-    return found
+def _indexes(run: Path, where: str, evaluation: str) -> list[Path]:
+    if where == "final":
+        return [p for p in [run / "replays" / "final" / evaluation / "index.json"] if p.is_file()]
+    root = run / "replays"
+    return sorted(p for p in root.glob("*/index.json") if "self_play" in p.parent.name) if root.is_dir() else []
 
 
-def pick(run: Path, where: str, outcomes: tuple[str, ...]) -> tuple[Path, dict[str, Any]] | None:
-    """The first kept replay whose outcome (from A's view) is one of `outcomes`."""
-    for index in _indexes(run, where):
+def pick(run: Path, where: str, evaluation: str, outcomes: tuple[str, ...]) -> tuple[Path, dict[str, Any]] | None:
+    """The shortest kept replay whose outcome (from A's view) is one of `outcomes`."""
+    found = []
+    for index in _indexes(run, where, evaluation):
         try:
             entries = json.loads(index.read_text())["replays"]
         except (OSError, ValueError, KeyError):
             continue
-        for e in entries:
-            if isinstance(e, dict) and e.get("outcome_for_a") in outcomes and isinstance(e.get("file"), str):
-                return index.parent / e["file"], e
-    return None
+        found += [(e.get("length") if isinstance(e.get("length"), int) else 1 << 30, str(index.parent / e["file"]), e)
+                  for e in entries if isinstance(e, dict) and e.get("outcome_for_a") in outcomes
+                  and isinstance(e.get("file"), str)]
+    if not found:
+        return None
+    _, path, entry = min(found, key=lambda x: (x[0], x[1]))
+    return Path(path), entry
 
 
-def render_characteristic_clips(run: Path, dest: Path) -> list[str]:
-    """Renders the clips of KINDS that the run's kept replays hold into `dest/clips/NAME.gif`;
-    returns one line per clip (written, none of that kind, or why not)."""
+def render_characteristic_clips(run: Path, dest: Path, evaluation: str) -> list[str]:
+    """Renders the clips of KINDS that the run's kept replays hold into `dest/clips/NAME.gif`, the
+    final ones from its evaluation `evaluation` (A the Step-1 model, B the Step-2 model); returns one
+    line per clip (written, none of that kind, or why not)."""
     from piste.extras import missing
 
     if (line := missing("video")) is not None:
@@ -57,7 +60,7 @@ def render_characteristic_clips(run: Path, dest: Path) -> list[str]:
 
     lines = []
     for name, what, where, outcomes in KINDS:
-        found = pick(run, where, outcomes)
+        found = pick(run, where, evaluation, outcomes)
         if found is None:
             lines.append(f"no clip of {what}: none of the replays {run} kept ended that way")
             continue

@@ -36,6 +36,7 @@ class Entry:
     claim: str
     evaluation: str | None = None
     command: str | None = None
+    shown: str = ""  # the path as the manifest gives it, under the runs root: RUNS/FOLDER
 
 
 def load_manifest(path: Path, runs_root: Path) -> list[Entry]:
@@ -78,7 +79,8 @@ def load_manifest(path: Path, runs_root: Path) -> list[Entry]:
             if kind == "run" and claim == "table3" and not isinstance(item.get("evaluation"), str):
                 problems.append(f"{where}: a table3 run needs evaluation = the name of its final evaluation")
             rel = item["folder" if kind == "run" else "file"]
-            entries.append(Entry(kind, name, runs_root / rel, claim, item.get("evaluation"), item.get("command")))
+            entries.append(Entry(kind, name, runs_root / rel, claim, item.get("evaluation"), item.get("command"),
+                                 f"RUNS/{rel}"))
     if problems:
         raise ConfigError(f"{path}: " + "; ".join(problems))
     return entries

@@ -18,6 +18,8 @@ from piste.metrics import OUTCOMES, read_rows
 
 #: Fractions of the planned training length the figures are taken over (piste.results.claims).
 FINAL, EARLY, MID = (0.9, 1.0), (0.0, 0.25), (0.25, 0.75)
+#: A run of at least this many planned steps, unscaled, is at the paper's scale: its final models are kept.
+FULL_SCALE_STEPS = 2_000_000
 
 
 def sha256(path: Path) -> str:
@@ -38,6 +40,7 @@ class Run:
     rows: list[dict[str, str]] = field(default_factory=list)  # metrics.csv
     manifest: list[dict[str, Any]] = field(default_factory=list)  # checkpoints/manifest.json entries
     evaluations: dict[str, dict[str, Any]] = field(default_factory=dict)  # evaluation/NAME.json
+    shown: str = ""  # how the results name its folder (as the manifest does, under the runs root)
 
     @property
     def complete(self) -> bool:
@@ -61,7 +64,8 @@ class Run:
 
     @property
     def full_scale(self) -> bool:
-        return self.scenario.get("run", {}).get("steps_scale", 1.0) == 1.0
+        """At the paper's scale: not scaled down, and 2M steps or more (every model of section 5)."""
+        return self.scenario.get("run", {}).get("steps_scale", 1.0) == 1.0 and self.planned_steps >= FULL_SCALE_STEPS
 
     @property
     def command(self) -> str:
@@ -108,8 +112,10 @@ class Run:
 
     def figures(self) -> dict[str, float]:
         """The summary figures of its curves that the claims' checks read (piste.results.claims)."""
-        total = max(1, self.planned_steps)
-        pts = [(int(r["step"]) / total, r) for r in self.rows]
+        # Stages end on whole rollouts, so a run can pass its planned length: fractions of what it ran.
+        total = max(1, self.planned_steps, self.reached_steps if self.complete else 0)
+        # A row before any episode of the run has finished has an empty window: no probabilities yet.
+        pts = [(int(r["step"]) / total, r) for r in self.rows if int(r["episodes"] or 0) > 0]
 
         def values(o: str, lo: float, hi: float) -> list[float]:
             return [_outcome(r, o) for x, r in pts if lo < x <= hi or (lo == 0.0 and x == 0.0)]
