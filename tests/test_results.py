@@ -243,3 +243,26 @@ def test_a_bad_manifest_is_one_error_naming_every_problem(tmp_path: Path) -> Non
     for bit in ("runs.toml", "'a/b'", "'fig9'", "unknown key 'colour'", "needs evaluation"):
         assert bit in proc.stderr, bit
     assert not (tmp_path / "docs").exists()
+
+
+def test_a_characteristic_match_becomes_a_gif(tmp_path: Path) -> None:
+    # The Table 3 evaluation's replays, stood in for by the stationary fencer (A) against the lunge
+    # (B): A loses, which is the "Step-2 attack" kind; no self-play stage, so no double.
+    run = tmp_path / "run"
+    run_piste("eval", "stationary", "lunge", "--episodes", "2", "--record", str(run / "replays" / "final" / "t3"),
+              "--record-count", "1", check=True)
+    code = ("import sys\nfrom pathlib import Path\nfrom piste.results.gifs import render_characteristic_clips\n"
+            "print('\\n'.join(render_characteristic_clips(Path(sys.argv[1]), Path(sys.argv[2]), 't3')))")
+    proc = subprocess.run([sys.executable, "-c", code, str(run), str(tmp_path / "dest")], capture_output=True, text=True,
+                          timeout=300, cwd=ROOT)
+    assert proc.returncode == 0, proc.stderr
+    lines = proc.stdout.splitlines()
+    from piste.extras import missing
+
+    if missing("video") is not None:  # without the extra: one line says so, nothing is written
+        assert len(lines) == 1 and lines[0].startswith("clips skipped: ") and not (tmp_path / "dest").exists()
+        return
+    assert lines[0].startswith("wrote ") and "a Step-2 attack" in lines[0], lines
+    assert (tmp_path / "dest" / "clips" / "step2_attack.gif").read_bytes()[:6] == b"GIF89a"
+    assert lines[1].startswith("no clip of a Step-1 retreat") and lines[2].startswith("no clip of a self-play double")
+    assert sorted(p.name for p in (tmp_path / "dest" / "clips").iterdir()) == ["step2_attack.gif"]
