@@ -10,6 +10,7 @@ from pathlib import Path
 from piste import _native
 from piste.cli import argtypes
 from piste.cli import media as cli_media
+from piste.cli import results as cli_results
 from piste.cli import scenarios as cli_scenarios
 from piste.errors import PisteError
 from piste.players.resolve import BUILT_IN
@@ -91,6 +92,7 @@ def _parser() -> argparse.ArgumentParser:
     serve.add_parser(sub)
     cli_scenarios.add_parsers(sub)
     cli_media.add_parsers(sub, _rules)
+    cli_results.add_parser(sub)
     return p
 
 
@@ -140,6 +142,8 @@ def main(argv: list[str] | None = None) -> int:
         return cli_media.watch(args)
     if args.command == "report":
         return cli_media.report(args)
+    if args.command == "results":
+        return cli_results.main(args)
     if args.command in cli_scenarios.COMMANDS:
         return cli_scenarios.main(args)
     return 2

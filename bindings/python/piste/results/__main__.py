@@ -1,0 +1,5 @@
+import sys
+
+from piste.cli.results import standalone
+
+sys.exit(standalone())
