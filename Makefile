@@ -15,11 +15,13 @@ MUJOCO_LINK := $(MUJOCO_DIR)/libmujoco.so
 APT_PACKAGES := libosmesa6 pkg-config patchelf chromium xvfb x11-utils libgl1-mesa-dri libglx-mesa0
 RUST_SOURCES := $(shell find Cargo.toml Cargo.lock .cargo rules sim ipc bindings -path '*/target' -prune -o -path 'rules/fuzz' -prune -o \( -name '*.rs' -o -name '*.toml' -o -name '*.pest' -o -name '*.xml' -o -name '*.py' -o -name '*.pyi' -o -name '*.rules' \) -print 2>/dev/null)
 
-.PHONY: help setup apt demo test test-rust test-python bench clean
+.PHONY: help setup apt demo test test-rust test-python lint format bench clean
 
 help:
 	@echo "make demo   set up, then run piste's main job"
-	@echo "make test   set up, then run every test (Rust, then Python)"
+	@echo "make test   set up, then run every check and test (lint, Rust, then Python)"
+	@echo "make lint   formatting, clippy, ruff and mypy (no test runs)"
+	@echo "make format rustfmt, ruff's import order and ruff format, applied to the tree"
 	@echo "make bench  benchmarks, each a table of ratios measured side by side"
 	@echo "make setup  install everything piste needs (idempotent)"
 
@@ -52,7 +54,24 @@ $(NATIVE_STAMP): $(PIP_STAMP) $(MUJOCO_LINK) $(RUST_SOURCES)
 demo: setup
 	$(VENV)/bin/piste run scenarios/quickstart.toml
 
-test: setup test-rust test-python
+test: setup lint test-rust test-python
+
+# The checks first: they take seconds to a minute, the tests many minutes. clippy runs in the dev profile
+# that `cargo test` builds next, so the build scripts and proc-macros (bindgen, pyo3, pest and serde
+# derives) are compiled once for both; what it adds is a metadata-only check of the dependencies.
+PY_LINT_PATHS := bindings tests bench
+lint: $(PIP_STAMP) $(MUJOCO_LINK)
+	cargo fmt --all --check
+	PYO3_PYTHON=$(CURDIR)/$(PY) cargo clippy --quiet --workspace --all-targets -- -D warnings
+	$(VENV)/bin/ruff format --check --quiet $(PY_LINT_PATHS)
+	$(VENV)/bin/ruff check --quiet $(PY_LINT_PATHS)
+	$(VENV)/bin/mypy
+
+# What `make lint` checks for layout, applied: run it before committing.
+format: $(PIP_STAMP)
+	cargo fmt --all
+	$(VENV)/bin/ruff check --quiet --select I --fix $(PY_LINT_PATHS)
+	$(VENV)/bin/ruff format --quiet $(PY_LINT_PATHS)
 
 test-rust:
 	cargo test --quiet
