@@ -13,7 +13,8 @@ from __future__ import annotations
 
 import statistics
 import time
-from typing import Any, Callable
+from typing import Any
+from collections.abc import Callable
 
 import numpy as np
 
@@ -122,13 +123,13 @@ class ZeroEnv:
                 self._rew = np.zeros(n, np.float32)
                 self._t = 0
 
-            def reset(self):  # noqa: ANN201
+            def reset(self):
                 return self._obs
 
-            def step_async(self, actions) -> None:  # noqa: ANN001
+            def step_async(self, actions) -> None:
                 self._t += 1
 
-            def step_wait(self):  # noqa: ANN201
+            def step_wait(self):
                 done = np.full(n, self._t % 300 == 0)
                 infos = [{"episode": {"r": 0.0, "l": 300}, "terminal_observation": self._obs[0]} if d else {} for d in done]
                 return self._obs, self._rew, done, infos
@@ -136,16 +137,16 @@ class ZeroEnv:
             def close(self) -> None:
                 pass
 
-            def get_attr(self, attr_name, indices=None):  # noqa: ANN001, ANN201
+            def get_attr(self, attr_name, indices=None):
                 return [None] * n
 
-            def set_attr(self, attr_name, value, indices=None) -> None:  # noqa: ANN001
+            def set_attr(self, attr_name, value, indices=None) -> None:
                 pass
 
-            def env_method(self, method_name, *a, indices=None, **k):  # noqa: ANN001, ANN201
+            def env_method(self, method_name, *a, indices=None, **k):
                 return [None] * n
 
-            def env_is_wrapped(self, wrapper_class, indices=None):  # noqa: ANN001, ANN201
+            def env_is_wrapped(self, wrapper_class, indices=None):
                 return [False] * n
 
         return _Zero()
@@ -166,10 +167,10 @@ def _ppo(env: Any, steps: int, phases: dict[str, float] | None = None) -> Callab
             super().__init__(venv)
             self.env_s = 0.0
 
-        def reset(self):  # noqa: ANN201
+        def reset(self):
             return self.venv.reset()
 
-        def step_wait(self):  # noqa: ANN201
+        def step_wait(self):
             t0 = time.perf_counter()
             r = self.venv.step_wait()
             self.env_s += time.perf_counter() - t0

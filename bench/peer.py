@@ -42,7 +42,8 @@ class PeerFoilEnv(MujocoEnv):
             os.unlink(path)
         self.action_space = spaces.Box(-2.0, 2.0, (10,), np.float32)
         m = self.model
-        gid = lambda n: mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, n)
+        def gid(n: str) -> int:
+            return mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, n)
         self._qadr = [np.array([m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"{p}/{j}")] for j in JOINTS]) for p in ("left", "right")]
         self._dadr = [np.array([m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"{p}/{j}")] for j in JOINTS]) for p in ("left", "right")]
         self._tip = [gid(f"{p}/sword_tip") for p in ("left", "right")]

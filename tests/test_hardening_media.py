@@ -85,6 +85,7 @@ def _wait_for_tmp(folder: Path, proc: subprocess.Popen) -> list[Path]:
         if tmp and tmp[0].stat().st_size > 0:
             return tmp
         if proc.poll() is not None:
+            assert proc.stderr is not None
             pytest.fail(f"the render ended before it wrote anything: {proc.stderr.read()[-500:]}")
         time.sleep(0.05)
     pytest.fail("no temporary video appeared")

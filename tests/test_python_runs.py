@@ -52,6 +52,7 @@ def test_verifying_under_other_rules_is_refused(tmp_path: Path) -> None:
 def test_the_python_interfaces_agree_step_by_step() -> None:
     seed, steps = 9, 60
     acts = np.random.default_rng(0).uniform(-2, 2, (steps, 2, 10)).astype(np.float32)
+    t = 0  # the step the opponents below read, set by the loop
     single = piste.FoilEnv(opponent=lambda o: acts[t, 1][None], random_init=0.1)
     par = piste.parallel_env(random_init=0.1)
     vec = piste.make_vec_env(1, 1, seed=seed, opponent=lambda o: acts[t, 1][None], random_init=0.1)

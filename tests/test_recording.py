@@ -71,7 +71,7 @@ def digest(folder: Path, pattern: str) -> dict[str, str]:
             for p in sorted(folder.glob(pattern)) if p.is_file()}
 
 
-def assert_clean_error(proc, *needles: str) -> None:  # noqa: ANN001 (a CompletedProcess)
+def assert_clean_error(proc, *needles: str) -> None:
     assert proc.returncode != 0, proc.stdout + proc.stderr
     assert "Traceback" not in proc.stderr, proc.stderr
     for n in needles:

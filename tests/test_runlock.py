@@ -68,6 +68,7 @@ def test_the_lock_dies_with_its_process(tmp_path: Path) -> None:
     code = ("import sys, time; from piste.runlock import RunLock; RunLock(sys.argv[1]).acquire(); "
             "print('held', flush=True); time.sleep(600)")
     proc = subprocess.Popen([sys.executable, "-c", code, str(tmp_path)], stdout=subprocess.PIPE, text=True)
+    assert proc.stdout is not None
     try:
         assert proc.stdout.readline().strip() == "held"
         with pytest.raises(RunFolderLocked, match=f"pid {proc.pid} "):
@@ -84,7 +85,7 @@ def _piste(*args: str) -> subprocess.Popen[str]:
                             stderr=subprocess.PIPE, text=True)
 
 
-def _wait_for(pred, proc: subprocess.Popen[str], what: str, limit: float = 240) -> None:  # noqa: ANN001
+def _wait_for(pred, proc: subprocess.Popen[str], what: str, limit: float = 240) -> None:
     deadline = time.monotonic() + limit
     while not pred():
         assert proc.poll() is None, f"the run ended before {what}: {proc.communicate()}"
@@ -119,7 +120,7 @@ def test_two_processes_on_one_run_folder_cannot_both_run(tmp_path: Path) -> None
     # Two resumes at once: one runs to the end, the other is refused naming the first's pid.
     a, b = _piste("run", str(sc), "--out", str(out), "--resume", "--no-progress"), \
         _piste("run", str(sc), "--out", str(out), "--resume", "--no-progress")
-    (ao, ae), (bo, be) = a.communicate(timeout=300), b.communicate(timeout=300)
+    (_, ae), (_, be) = a.communicate(timeout=300), b.communicate(timeout=300)
     codes = sorted([a.returncode, b.returncode])
     assert codes == [0, 1], (ae, be)
     winner, loser_err = (a, be) if a.returncode == 0 else (b, ae)

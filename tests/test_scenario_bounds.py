@@ -29,7 +29,7 @@ episodes = {episodes}
 GOOD = {"seed": 0, "n_envs": 2, "threads": 1, "random_init": 0.0, "steps": 16, "every": 0, "episodes": 2}
 
 
-def _load(tmp_path: Path, **kw: object):  # noqa: ANN202
+def _load(tmp_path: Path, **kw: object):
     p = tmp_path / "s.toml"
     p.write_text(BASE.format(**{**GOOD, **kw}))
     return load(p)

@@ -38,9 +38,9 @@ def test_same_controls_same_bits() -> None:
     a, b = piste.Arena(), piste.Arena()
     rng = np.random.default_rng(0)
     for _ in range(30):
-        l, r = rng.uniform(-2, 2, 10), rng.uniform(-2, 2, 10)
-        a.step_controls(l, r)
-        b.step_controls(l, r)
+        left, right = rng.uniform(-2, 2, 10), rng.uniform(-2, 2, 10)
+        a.step_controls(left, right)
+        b.step_controls(left, right)
     for side in ("left", "right"):
         assert a.joint_positions(side).tobytes() == b.joint_positions(side).tobytes()
 

@@ -4,7 +4,6 @@ SAC and TD3; bad actor files must give a clear piste error; exporting must never
 
 from __future__ import annotations
 
-import os
 from pathlib import Path
 from typing import Any
 

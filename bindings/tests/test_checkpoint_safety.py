@@ -82,7 +82,7 @@ def test_sb3_load_runs_the_payload_negative_control(genuine: Path, tmp_path: Pat
     evil = _evil(genuine, tmp_path, marker)
     try:
         PPO.load(evil, device="cpu")
-    except Exception:
+    except Exception:  # noqa: BLE001 (whatever SB3 raises after the payload ran)
         pass  # the payload's return value is not a space; the code ran before that
     assert marker.exists()
 

@@ -81,7 +81,7 @@ def test_the_largest_seed_evaluates_to_the_end() -> None:
 # ---- an env belongs to its thread; a closed env refuses ---------------------------------------
 
 
-def _in_thread(fn):  # noqa: ANN001, ANN202
+def _in_thread(fn):
     out: list[BaseException | None] = [None]
 
     def run() -> None:
@@ -203,7 +203,7 @@ def scenario_file(tmp_path: Path) -> Path:
     return p
 
 
-def _prepare(sc, out: Path, resume: bool = False):  # noqa: ANN001, ANN202
+def _prepare(sc, out: Path, resume: bool = False):
     from piste.runner import Runner
 
     return Runner(sc, out, progress=False, resume=resume)._prepare_folder()

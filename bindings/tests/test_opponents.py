@@ -56,7 +56,7 @@ def test_a_python_callable_is_called_per_step_with_the_batch() -> None:
         return lunge_like(obs)
 
     env = piste.make_vec_env(3, 1, seed=0, opponent=policy, params={"time_limit": 40})
-    obs = env.reset()
+    env.reset()
     for _ in range(5):
         _, _, _, infos = env.step(np.zeros((3, 10), np.float32))
     assert calls == [(3, 60)] * 5

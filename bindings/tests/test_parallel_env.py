@@ -28,7 +28,7 @@ def test_seed_test_catches_an_unseeded_env() -> None:
     # The seed test passes above because the episodes depend on the seed alone: an env that ignored
     # it (a fresh entropy seed per reset) fails.
     class Unseeded(piste.PisteParallelEnv):
-        def reset(self, seed=None, options=None):  # noqa: ANN001, ANN201
+        def reset(self, seed=None, options=None):
             return super().reset(seed=None if seed is None else int(np.random.SeedSequence().entropy % 2**63), options=options)
 
     with pytest.raises(AssertionError):

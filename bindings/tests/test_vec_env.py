@@ -149,7 +149,7 @@ def test_an_array_stays_unchanged_for_ring_minus_one_steps() -> None:
     assert not np.array_equal(held, snapshot)
 
 
-def numpy_bytes_during(steps, run) -> int:  # noqa: ANN001
+def numpy_bytes_during(steps, run) -> int:
     """Bytes of numpy array data allocated and still alive after `run(steps)`."""
     tracemalloc.start()
     try:
@@ -221,7 +221,7 @@ class Recorder(VecEnvWrapper):
         self.obs.append(obs.copy())
         return obs
 
-    def step_wait(self):  # noqa: ANN201
+    def step_wait(self):
         obs, rewards, dones, infos = self.venv.step_wait()
         self.obs.append(obs.copy())
         self.rewards.append(rewards.copy())
@@ -240,7 +240,7 @@ class OneBuffer(VecEnvWrapper):
         self.buf[...] = self.venv.reset()
         return self.buf
 
-    def step_wait(self):  # noqa: ANN201
+    def step_wait(self):
         obs, rewards, dones, infos = self.venv.step_wait()
         self.buf[...] = obs
         return self.buf, rewards, dones, infos
@@ -304,7 +304,7 @@ class Keys(KVWriter):
     def __init__(self) -> None:
         self.seen: dict[str, float] = {}
 
-    def write(self, key_values, key_excluded, step=0) -> None:  # noqa: ANN001
+    def write(self, key_values, key_excluded, step=0) -> None:
         self.seen.update({k: v for k, v in key_values.items() if isinstance(v, (int, float))})
 
 

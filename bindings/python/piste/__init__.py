@@ -56,6 +56,7 @@ __all__ = [
     "Arena",
     "CheckpointError",
     "ConfigError",
+    "EngineGone",
     "FoilEnv",
     "PisteError",
     "PisteIOError",

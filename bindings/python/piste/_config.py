@@ -25,7 +25,7 @@ BatchPolicy = Callable[[np.ndarray], np.ndarray]
 #: Who plays the other side: a built-in opponent's name (or whatever else the engine resolves from a
 #: string, such as a checkpoint's path), or a Python callable.
 Opponent = Union[str, "os.PathLike[str]", BatchPolicy]
-Params = Union[Mapping[str, float], Iterable[tuple[str, float]], None]
+Params = Mapping[str, float] | Iterable[tuple[str, float]] | None
 
 
 def action_space() -> spaces.Box:

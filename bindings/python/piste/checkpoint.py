@@ -324,4 +324,4 @@ def _default_cache() -> Path:
     return Path(root) / "piste" / "actors"
 
 
-from piste.opponents import resolve_opponent  # noqa: E402 (the old import path; it calls back into this module lazily)
+from piste.opponents import resolve_opponent  # noqa: E402, F401 (the old import path; it calls back into this module lazily)

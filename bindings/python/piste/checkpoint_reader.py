@@ -22,7 +22,8 @@ import re
 import zipfile
 from dataclasses import dataclass, field
 from pathlib import Path
-from typing import Any, Callable
+from typing import Any
+from collections.abc import Callable
 
 import numpy as np
 
@@ -134,7 +135,7 @@ def open_checkpoint(path: str | Path) -> Checkpoint:
 
     try:
         state = torch.load(io.BytesIO(pth), map_location="cpu", weights_only=True)
-    except Exception as e:  # torch raises UnpicklingError, RuntimeError, ... for anything but plain tensors
+    except Exception as e:  # noqa: BLE001 (torch raises UnpicklingError, RuntimeError, ... for anything but plain tensors)
         first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
         raise CheckpointError(f"{p}: policy.pth is not a plain state dict of tensors ({first})") from None
     if not isinstance(state, dict) or not all(isinstance(k, str) and isinstance(v, torch.Tensor) for k, v in state.items()):

@@ -53,7 +53,7 @@ def _fps(value: str) -> int:
     return n
 
 
-def add_parsers(sub: argparse._SubParsersAction, rules_type) -> None:  # noqa: ANN001 (an argparse type)
+def add_parsers(sub: argparse._SubParsersAction, rules_type) -> None:
     w = sub.add_parser(
         "watch", help="a live match in MuJoCo's viewer window (where there is a display)",
         description="Plays A (left) against B (right) in MuJoCo's interactive viewer, in real time, one episode "

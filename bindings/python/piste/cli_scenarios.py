@@ -106,7 +106,7 @@ def main(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from piste.runner import Runner, default_out
+    from piste.runner import default_out
     from piste.scenario import load
 
     if args.ray is not None:
@@ -126,7 +126,7 @@ def _run(args: argparse.Namespace) -> int:
     return _run_cells(args, sc, out)
 
 
-def _run_cells(args: argparse.Namespace, sc, out: Path) -> int:  # noqa: ANN001 (a Scenario)
+def _run_cells(args: argparse.Namespace, sc, out: Path) -> int:
     from piste.evaluation import table
     from piste.runner import Runner
     from piste.scenario import load
@@ -154,7 +154,7 @@ def _run_cells(args: argparse.Namespace, sc, out: Path) -> int:  # noqa: ANN001 
     return 0
 
 
-def cross_evaluations(sc, out: Path, finals: dict[int, Path]) -> None:  # noqa: ANN001 (a Scenario)
+def cross_evaluations(sc, out: Path, finals: dict[int, Path]) -> None:
     """The scenario's `[[cross_evaluation]]`s between cells whose final checkpoints are in `finals`."""
     from piste.evaluation import table
 

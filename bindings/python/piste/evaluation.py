@@ -160,7 +160,7 @@ def evaluate(a: str, b: str, rules: str, episodes: int, seed: int, *, params: di
              "random_init": random_init, "n_envs": n_envs, "threads": threads, "record": folder,
              "record_count": record_count} for half, n, left, right, _, folder in specs]
     runs = [_simulate(**j) for j in jobs] if map_halves is None else map_halves(jobs)
-    for (half, n, left, right, a_left, folder), r in zip(specs, runs):
+    for (half, n, left, right, a_left, _folder), r in zip(specs, runs):
         c = r["counts"]
         hashes.add(r["rules_hash"])
         me, them = ("left", "right") if a_left else ("right", "left")

@@ -48,7 +48,7 @@ def thread_bound(cls: type[T]) -> type[T]:
         self.__dict__.setdefault("_piste_owner", threading.get_ident())
         init(self, *args, **kwargs)
 
-    cls.__init__ = __init__  # type: ignore[misc]
+    cls.__init__ = __init__  # type: ignore[method-assign]
     for name, value in list(vars(cls).items()):
         if name in _FREE or (name.startswith("_") and not (name.startswith("__") and name.endswith("__"))):
             continue

@@ -13,6 +13,7 @@ import importlib.util
 import os
 import sys
 from types import ModuleType
+from typing import Any
 
 import numpy as np
 
@@ -56,13 +57,13 @@ def import_mujoco() -> ModuleType:
     return mujoco
 
 
-def offscreen_renderer(mujoco: ModuleType, model, width: int, height: int):  # noqa: ANN001, ANN201 (mujoco types)
+def offscreen_renderer(mujoco: ModuleType, model, width: int, height: int):
     """A `mujoco.Renderer` of that size; the model's offscreen buffer is grown to hold it."""
     model.vis.global_.offwidth = max(int(model.vis.global_.offwidth), width)
     model.vis.global_.offheight = max(int(model.vis.global_.offheight), height)
     try:
         return mujoco.Renderer(model, height=height, width=width)
-    except Exception as e:  # noqa: BLE001 (GL context failures come as several types)
+    except Exception as e:  # GL context failures come as several types
         raise ConfigError(
             f"MuJoCo could not open an offscreen GL context ({e}); on a machine without a display, "
             "set MUJOCO_GL=osmesa (or egl) before mujoco is imported, or import piste first, which "
@@ -114,7 +115,7 @@ class MatchRenderer:
         self.mode = mode
         self.model = mujoco.MjModel.from_xml_string(model_xml)
         self.data = mujoco.MjData(self.model)
-        self.camera: object = camera
+        self.camera: Any = camera  # a name, or a mujoco.MjvCamera (mujoco has no type stubs)
         if camera == "follow":
             cam = mujoco.MjvCamera()
             cam.type = mujoco.mjtCamera.mjCAMERA_FREE
@@ -123,7 +124,7 @@ class MatchRenderer:
             self.camera = cam
             self._torsos = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, f"{s}/torso") for s in ("left", "right")]
         self._renderer = None
-        self._viewer = None
+        self._viewer: Any = None
         self._viewer_threads: list = []
         if mode == "rgb_array":
             self._renderer = offscreen_renderer(mujoco, self.model, width, height)
@@ -188,7 +189,7 @@ class EngineRenderer:
         self._renderer: MatchRenderer | None = None
         self._warned = False
 
-    def frame(self, engine) -> np.ndarray | None:  # noqa: ANN001 (a piste._native.Engine)
+    def frame(self, engine) -> np.ndarray | None:
         if self.render_mode is None:
             return None
         if self.render_mode == "human" and self._renderer is None and not has_display():

@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import Any
 
 # The algorithm and opponent lists live in their own modules; the names stay here for old imports.
-from piste.algorithms import ALGORITHMS, NETWORKS, ON_POLICY
+from piste.algorithms import ALGORITHMS, NETWORKS, ON_POLICY  # noqa: F401 (old import paths)
 from piste.errors import ConfigError
 from piste.opponents import BUILT_IN
 
@@ -406,7 +406,7 @@ def _table(ck: _Checker, section: str, raw: Any, path: tuple) -> dict[str, Any]:
         got = ck.value(path + (k,), kind, v)
         if got is not None:
             out[k] = got
-    for k, (kind, default) in schema.items():
+    for k, (_kind, default) in schema.items():
         if k in out:
             continue
         if default is REQUIRED:
@@ -585,7 +585,7 @@ def _check_hyperparameters(ck: _Checker, learner: dict[str, Any]) -> None:
 def _fill(ck: _Checker, raw: dict[str, Any], path: Path, seed: int | None) -> dict[str, Any]:
     base = path.parent
     data: dict[str, Any] = {}
-    for k, v in raw.items():
+    for k in raw:
         if k not in TOP:
             ck.unknown((k,), list(TOP))
     for section, kind in TOP.items():

@@ -85,7 +85,7 @@ def engine_binary() -> str:
 
 def serve_and_connect(*, rules: str, n_envs: int, threads: int, seed: int, params: dict[str, float],
                       random_init: float, max_episode_steps: int | None, side: str = "left",
-                      opponent: str = "stationary", timeout: float = 60.0):  # noqa: ANN201 (a ShmVecEnv)
+                      opponent: str = "stationary", timeout: float = 60.0):
     """Starts a private engine process for one learner and connects to it: the `shm` backend of a
     scenario. Closing the returned VecEnv stops the engine. The engine exits by itself if this
     process dies (`--on-learner-death exit`), so nothing is left running."""

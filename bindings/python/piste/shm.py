@@ -113,7 +113,7 @@ class ShmVecEnv(VecEnv):
             infos[e]["TimeLimit.truncated"] = bool(v["truncated"][e]) and not bool(v["terminated"][e])
         return v["obs"], v["rewards"], dones, infos
 
-    def own_engine(self, process) -> None:  # noqa: ANN001 (a subprocess.Popen)
+    def own_engine(self, process) -> None:
         """Makes this VecEnv responsible for the engine process it is connected to: `close()` stops it."""
         self._engine_process = process
 

@@ -63,11 +63,11 @@ class _EnvHandle:
         return self._vec.rules
 
     @property
-    def observation_space(self):  # noqa: ANN201 (a gymnasium space)
+    def observation_space(self):
         return self._vec.observation_space
 
     @property
-    def action_space(self):  # noqa: ANN201
+    def action_space(self):
         return self._vec.action_space
 
     def set_opponent(self, opponent: Opponent) -> None:

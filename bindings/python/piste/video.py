@@ -127,7 +127,7 @@ def check_output(out: Path, size: Sequence[int], overwrite: bool) -> str:
     return suffix
 
 
-def _font(size: int):  # noqa: ANN202 (a PIL font)
+def _font(size: int):
     from PIL import ImageFont
 
     try:
@@ -181,18 +181,20 @@ def frames(playback: Playback, camera: str = "side", size: Sequence[int] = DEFAU
     try:
         n = playback.frames if max_frames is None else min(max_frames, playback.frames)
         for k in range(n):
-            yield draw_board(r.render(playback.qpos[k]), playback.boards[k], playback.agents)
+            frame = r.render(playback.qpos[k])
+            assert frame is not None  # rgb_array mode always draws one
+            yield draw_board(frame, playback.boards[k], playback.agents)
     finally:
         r.close()
 
 
-def _open_writer(out: Path, tmp: Path, suffix: str, fps: int):  # noqa: ANN202 (an imageio writer)
+def _open_writer(out: Path, tmp: Path, suffix: str, fps: int):
     from piste.extras import require
 
     require("video", "imageio.v2")  # MissingExtra, naming the extra, rather than an ImportError
     try:
         return _writer(tmp, suffix, fps)
-    except Exception as e:  # noqa: BLE001 (imageio and ffmpeg fail with several types)
+    except Exception as e:  # imageio and ffmpeg fail with several types
         raise PisteIOError(f"{out}: cannot start writing the video: {e}") from e
 
 
@@ -219,7 +221,7 @@ def _child_kwargs(prevent_sigint: bool = False) -> dict[str, Any]:
 _IMAGEIO_POPEN_KWARGS: Any = None
 
 
-def _writer(tmp: Path, suffix: str, fps: int):  # noqa: ANN202 (an imageio writer)
+def _writer(tmp: Path, suffix: str, fps: int):
     global _IMAGEIO_POPEN_KWARGS
     import imageio.v2 as iio
     import imageio_ffmpeg._io as ffmpeg_io
@@ -263,7 +265,7 @@ def write_video(images: Iterator[np.ndarray], out: Path, fps: int, *, overwrite:
             for image in images:
                 try:
                     w.append_data(image)
-                except Exception as e:  # noqa: BLE001 (imageio and ffmpeg fail with several types)
+                except Exception as e:  # imageio and ffmpeg fail with several types
                     raise PisteIOError(f"{out}: writing frame {n} failed: {e}") from e
                 n += 1
         except BaseException:
@@ -274,7 +276,7 @@ def write_video(images: Iterator[np.ndarray], out: Path, fps: int, *, overwrite:
             raise
         try:
             w.close()
-        except Exception as e:  # noqa: BLE001
+        except Exception as e:
             raise PisteIOError(f"{out}: finishing the video failed: {e}") from e
         os.replace(tmp, out)
     except PisteError:
@@ -307,7 +309,11 @@ def _terminate_as_exit() -> Callable[[], None]:
     if previous not in (signal.SIG_DFL, None):
         signal.signal(signal.SIGTERM, previous)  # someone else's handler: leave it in charge
         return lambda: None
-    return lambda: signal.signal(signal.SIGTERM, previous)
+
+    def restore() -> None:
+        signal.signal(signal.SIGTERM, previous)
+
+    return restore
 
 
 def render_replay(replay: str | os.PathLike[str], out: str | os.PathLike[str], *, camera: str = "side",

@@ -76,7 +76,7 @@ class DAC(OnPolicyAlgorithm):
     a readable `dac.json` beside `policy.pth`; `DAC.load` reads only those two (no unpickling).
     """
 
-    policy_aliases = {"MlpPolicy": DACPolicy}  # noqa: RUF012 (SB3's own class attribute)
+    policy_aliases = {"MlpPolicy": DACPolicy}
     policy: DACPolicy
     rollout_buffer: DACRolloutBuffer
 
@@ -253,7 +253,7 @@ class DAC(OnPolicyAlgorithm):
 
     @classmethod
     def load(cls, path: Any, env: Any = None, device: th.device | str = "auto", custom_objects: dict[str, Any] | None = None,
-             print_system_info: bool = False, force_reset: bool = True, **kwargs: Any) -> DAC:  # noqa: ARG003
+             print_system_info: bool = False, force_reset: bool = True, **kwargs: Any) -> DAC:
         """Loads a DAC checkpoint without unpickling anything (`piste.dac.io.load_dac`)."""
         from piste.dac.io import load_dac
 

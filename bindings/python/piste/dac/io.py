@@ -168,7 +168,7 @@ def read_dac(path: Any) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any] 
     try:
         weights = torch.load(io.BytesIO(pth), map_location="cpu", weights_only=True)
         optim = torch.load(io.BytesIO(opt), map_location="cpu", weights_only=True) if opt is not None else None
-    except Exception as e:  # torch raises many kinds (UnpicklingError, RuntimeError, EOFError) for bad bytes
+    except Exception as e:  # noqa: BLE001 (torch raises UnpicklingError, RuntimeError, EOFError, ... for bad bytes)
         raise CheckpointError(f"{where}: policy.pth cannot be read as weights only ({type(e).__name__}: {e})") from None
     _need(isinstance(weights, dict) and all(isinstance(v, torch.Tensor) for v in weights.values()), where,
           "policy.pth is not a dict of tensors")

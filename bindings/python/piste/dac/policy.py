@@ -47,6 +47,17 @@ class DACPolicy(BasePolicy):
     MeanStdNormalizer), updated by the algorithm on every collected step and frozen during updates.
     """
 
+    # The spaces are Boxes (checked by the algorithm); the buffers are registered in __init__.
+    observation_space: spaces.Box
+    action_space: spaces.Box
+    act_centre: th.Tensor
+    act_half: th.Tensor
+    obs_mean: th.Tensor
+    obs_var: th.Tensor
+    obs_count: th.Tensor
+    obs_scale: th.Tensor
+    obs_shift: th.Tensor
+
     def __init__(self, observation_space: spaces.Box, action_space: spaces.Box, lr_schedule: Any,
                  net_arch: list[int] | tuple[int, ...] = (64, 64), activation_fn: type[nn.Module] | str = "ReLU",
                  num_options: int = 4, obs_clip: float = 10.0, adam_eps: float = 1e-5, use_sde: bool = False,
@@ -119,10 +130,10 @@ class DACPolicy(BasePolicy):
             out["std"] = nn.functional.softplus(self.std_param)
         return out
 
-    def forward(self, obs: th.Tensor, deterministic: bool = False) -> th.Tensor:  # noqa: ARG002
+    def forward(self, obs: th.Tensor, deterministic: bool = False) -> th.Tensor:
         raise NotImplementedError("DAC's policy needs the previous option: call predict(obs, state, episode_start)")
 
-    def _predict(self, observation: th.Tensor, deterministic: bool = False) -> th.Tensor:  # noqa: ARG002
+    def _predict(self, observation: th.Tensor | dict[str, th.Tensor], deterministic: bool = False) -> th.Tensor:
         raise NotImplementedError("DAC's policy needs the previous option: call predict(obs, state, episode_start)")
 
     def step(self, obs: th.Tensor, prev_option: th.Tensor, episode_start: th.Tensor, deterministic: bool) -> tuple[th.Tensor, th.Tensor]:
@@ -137,7 +148,7 @@ class DACPolicy(BasePolicy):
         action = th.distributions.Normal(h["mean"][idx, option], h["std"][option]).sample()
         return option, action
 
-    def predict(self, observation: np.ndarray, state: tuple[np.ndarray, ...] | None = None,
+    def predict(self, observation: np.ndarray | dict[str, np.ndarray], state: tuple[np.ndarray, ...] | None = None,
                 episode_start: np.ndarray | None = None, deterministic: bool = False) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
         """SB3's recurrent-policy convention: `state` is what the previous call returned (here a 1-tuple
         holding each env's current option), `episode_start` marks envs whose episode begins now (their

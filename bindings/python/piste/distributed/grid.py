@@ -176,7 +176,7 @@ def run_grid(scenario: str | os.PathLike[str], out: str | os.PathLike[str], *, a
             raise ConfigError(f"{scenario}: grid cell {c} does not exist (the grid has {n} cells)")
     scs = {c: sc if c == sc.cell else load(scenario, seed=seed, steps_scale=steps_scale, cell=c) for c in todo}
     outcomes = {c: CellOutcome(c, cell_folder(out, c, n)) for c in todo}
-    for c, o in outcomes.items():
+    for o in outcomes.values():
         if not resume and o.folder.exists() and any(f.name != LOCK_NAME for f in o.folder.iterdir()):
             raise ConfigError(f"{o.folder}: the folder exists and is not empty; choose another --out, or --resume it")
     needs = {c: int(scs[c].data["env"]["threads"]) + 1 for c in todo}
