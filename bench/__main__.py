@@ -14,7 +14,7 @@ from collections.abc import Callable
 import numpy as np
 
 
-def _rate(step: Callable[[np.ndarray], None], actions: np.ndarray) -> float:
+def _rate(step: Callable[[np.ndarray], object], actions: np.ndarray) -> float:
     start = time.perf_counter()
     for a in actions:
         step(a)
@@ -108,10 +108,10 @@ def shm_table(rounds: int, steps: int) -> None:
         engine = _native.Engine(foil, n, threads, [], 0.0, "learner", "learner")
         engine.reset(0)
         z = np.zeros((n, 10), np.float32)
-        t0 = time.perf_counter()
+        t1 = time.perf_counter()
         for _ in range(total):
             engine.step(z, z)
-        selfplay = n * total / (time.perf_counter() - t0)
+        selfplay = n * total / (time.perf_counter() - t1)
         print(f"{f'self-play, {n} envs, {threads} threads':<52} {'steps/s':>10} {'ratio':>10}")
         print(f"{'in-process self-play (one process, both sides)':<52} {selfplay:>10.0f}")
         print(f"{'two learner processes in lockstep':<52} {lockstep:>10.0f} {lockstep / selfplay:>9.2f}x")
@@ -160,7 +160,7 @@ def self_play_table(rounds: int, steps: int) -> None:
             env.reset()
         for _ in range(rounds):
             for name, env in configs.items():
-                results[name].append(_rate(lambda a, env=env: env.step(a), acts[env.num_envs]))
+                results[name].append(_rate(env.step, acts[env.num_envs]))
         med = {k: statistics.median(v) for k, v in results.items()}
     names = list(configs)
     print(f"self-play against a PPO checkpoint (default MlpPolicy, {threads} threads for {n} envs, torch 1 thread); median of {rounds} interleaved rounds")

@@ -191,7 +191,7 @@ def _ppo(env: Any, steps: int, phases: dict[str, float] | None = None) -> Callab
             return True
 
     venv = Timed(env) if phases is not None else env
-    kwargs = dict(n_steps=256, batch_size=64, n_epochs=10, gamma=0.99, gae_lambda=0.95, seed=0, device="cpu", verbose=0,
+    kwargs: dict[str, Any] = dict(n_steps=256, batch_size=64, n_epochs=10, gamma=0.99, gae_lambda=0.95, seed=0, device="cpu", verbose=0,
                   policy_kwargs={"net_arch": {"pi": [128, 64], "vf": [128, 64]}, "activation_fn": torch.nn.Tanh})
 
     def run() -> float:

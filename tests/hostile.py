@@ -19,7 +19,9 @@ import sys
 import time
 import traceback
 import zipfile
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 CASE_SECONDS = 10
 
@@ -84,7 +86,7 @@ def _cli(argv: list[str]) -> int:
         return int(e.code) if isinstance(e.code, int) else 2
 
 
-def _entries() -> dict[str, object]:
+def _entries() -> dict[str, Callable[[str, Path], object]]:
     import piste
 
     return {
@@ -130,7 +132,7 @@ def run_all(corpus: dict[str, str], scratch_root: Path, only: str | None = None)
             scratch.mkdir(parents=True)
             before = _files(scratch)
             out, err = io.StringIO(), io.StringIO()
-            r = {"entry": entry, "case": case, "input": path}
+            r: dict[str, Any] = {"entry": entry, "case": case, "input": path}
             value = None
             cwd = os.getcwd()
             t0 = time.monotonic()

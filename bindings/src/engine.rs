@@ -318,7 +318,7 @@ impl Engine {
             d.set_item("obs", PyArray3::borrow_from_array(&v3(&s.obs, n, OBS_SIZE), owner.clone()))?;
             d.set_item("final_obs", PyArray3::borrow_from_array(&v3(&s.final_obs, n, OBS_SIZE), owner.clone()))?;
             d.set_item("terms", PyArray3::borrow_from_array(&v3(&s.terms, n, t), owner.clone()))?;
-            d.set_item("rewards", PyArray2::borrow_from_array(&ArrayView2::from_shape((n, 2), &*s.rewards).expect("sized"), owner.clone()))?;
+            d.set_item("rewards", PyArray2::borrow_from_array(&ArrayView2::from_shape((n, 2), &s.rewards).expect("sized"), owner.clone()))?;
             d.set_item("terminated", PyArray1::borrow_from_array(&ArrayView1::from(&*s.terminated), owner.clone()))?;
             d.set_item("truncated", PyArray1::borrow_from_array(&ArrayView1::from(&*s.truncated), owner))?;
         }

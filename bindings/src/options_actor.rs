@@ -11,6 +11,9 @@ use pyo3::prelude::*;
 
 use crate::errors::{raise, to_py};
 
+/// The actions (T, 10) and the option in force at each step (T,).
+type ActionsAndOptions<'py> = (Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<i64>>);
+
 /// Steps the options actor at `path` through `obs` (T, 60) float32, one env's consecutive steps;
 /// `episode_starts` (T,) bool clears the option before a step (as an episode start does in the engine).
 /// Sampling files draw from the policy stream of episode 0 of (`seed`, env 0). Returns the (T, 10)
@@ -23,7 +26,7 @@ fn options_actor_run<'py>(
     obs: &Bound<'py, PyAny>,
     episode_starts: &Bound<'py, PyAny>,
     seed: u64,
-) -> PyResult<(Bound<'py, PyArray2<f64>>, Bound<'py, PyArray1<i64>>)> {
+) -> PyResult<ActionsAndOptions<'py>> {
     let policy = OptionsPolicy::load(&path).map_err(to_py)?;
     let obs: PyReadonlyArray2<'py, f32> =
         obs.extract().map_err(|_| raise("ActionError", format!("observations must be a float32 array of shape (T, {OBS_SIZE})")))?;

@@ -33,12 +33,12 @@ class FencerSpaces(gym.Env):
         self.action_space = gym.spaces.Box(np.asarray(low, np.float32) * np.ones(10, np.float32), np.asarray(high, np.float32) * np.ones(10, np.float32))
         self._t = 0
 
-    def reset(self, *, seed: int | None = None, options: dict | None = None):  # type: ignore[override]
+    def reset(self, *, seed: int | None = None, options: dict | None = None):
         super().reset(seed=seed)
         self._t = 0
         return self.np_random.normal(size=60).astype(np.float32), {}
 
-    def step(self, action):  # type: ignore[override]
+    def step(self, action):
         self._t += 1
         obs = self.np_random.normal(size=60).astype(np.float32)
         return obs, float(-np.square(action).mean()), False, self._t >= 16, {}
@@ -88,7 +88,7 @@ def spread_outputs(model: Any, algo: str) -> None:
 
 # (algorithm, policy_kwargs / algorithm kwargs, action bounds): the four defaults, trained a few steps,
 # then variants that read other net_arch, activations, gSDE and bounds from the model.
-CASES = {
+CASES: dict[str, tuple[str, dict[str, Any], tuple[Any, Any], bool]] = {
     "PPO": ("PPO", {}, (-2.0, 2.0), True),
     "A2C": ("A2C", {}, (-2.0, 2.0), True),
     "SAC": ("SAC", {}, (-2.0, 2.0), True),

@@ -26,10 +26,10 @@ class _Spaces(gym.Env):
     observation_space = gym.spaces.Box(-np.inf, np.inf, (60,), np.float32)
     action_space = gym.spaces.Box(-1.0, 1.0, (10,), np.float32)
 
-    def reset(self, *, seed=None, options=None):  # type: ignore[override]
+    def reset(self, *, seed=None, options=None):
         return np.zeros(60, np.float32), {}
 
-    def step(self, action):  # type: ignore[override]
+    def step(self, action):
         return np.zeros(60, np.float32), 0.0, False, True, {}
 
 

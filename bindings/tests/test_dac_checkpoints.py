@@ -8,6 +8,7 @@ import io
 import json
 import pickle
 import zipfile
+from typing import Any
 from pathlib import Path
 
 import numpy as np
@@ -37,7 +38,9 @@ def trained(tmp_path_factory: pytest.TempPathFactory) -> tuple[DAC, Path]:
     g = th.Generator().manual_seed(0)
     with th.no_grad():
         for k in range(model.num_options):
-            for lin in (model.policy.option_pi[k][1], model.policy.option_beta[k][1], model.policy.master[1]):
+            # Each is an nn.Sequential (body, head), which torch's ModuleList and Sequential types do not say.
+            heads: list[Any] = [model.policy.option_pi[k], model.policy.option_beta[k], model.policy.master]
+            for lin in (h[1] for h in heads):
                 lin.weight.add_(th.randn(lin.weight.shape, generator=g) * 0.3)
     path = tmp_path_factory.mktemp("dac") / "dac_foil.zip"
     model.save(path)
@@ -80,6 +83,7 @@ def test_save_load_round_trip_without_unpickling(trained: tuple[DAC, Path], monk
     for o, st in zip(obs, starts):
         a1, s1 = model.predict(o[None], state=s1, episode_start=np.array([st]), deterministic=True)
         a2, s2 = loaded.predict(o[None], state=s2, episode_start=np.array([st]), deterministic=True)
+        assert s1 is not None and s2 is not None
         assert np.array_equal(a1, a2) and np.array_equal(s1[0], s2[0])
 
 
@@ -140,6 +144,7 @@ def test_export_matches_predict_step_by_step_with_options(trained: tuple[DAC, Pa
     state, worst = None, 0.0
     for t, (o, st) in enumerate(zip(obs, starts)):
         a, state = model.predict(o[None], state=state, episode_start=np.array([st]), deterministic=True)
+        assert state is not None
         assert engine_options[t] == state[0][0], f"step {t}: option {engine_options[t]} in the engine, {state[0][0]} in predict"
         worst = max(worst, float(np.abs(engine_actions[t] - a[0]).max()))
     assert worst < TOLERANCE, worst

@@ -46,6 +46,7 @@ def test_gymnasium_check_env_gives_only_the_space_advice() -> None:
         check_env(env.unwrapped, skip_render_check=True)
         env.unwrapped.reset(seed=0)
         frame = env_render_passive_checker(env.unwrapped)
+    assert isinstance(frame, np.ndarray)
     assert frame.shape == (480, 640, 3) and frame.dtype == np.uint8 and frame.std() > 0
     env.close()
 

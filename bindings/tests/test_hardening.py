@@ -6,6 +6,7 @@ from __future__ import annotations
 import json
 import struct
 import threading
+from collections.abc import Callable
 from pathlib import Path
 
 import numpy as np
@@ -81,7 +82,7 @@ def test_the_largest_seed_evaluates_to_the_end() -> None:
 # ---- an env belongs to its thread; a closed env refuses ---------------------------------------
 
 
-def _in_thread(fn):
+def _in_thread(fn: Callable[[], object]) -> BaseException | None:
     out: list[BaseException | None] = [None]
 
     def run() -> None:

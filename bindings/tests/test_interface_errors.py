@@ -68,7 +68,7 @@ def test_unknown_opponent() -> None:
     with pytest.raises(piste.ConfigError, match="grandmaster"):
         env.set_opponent("grandmaster")
     with pytest.raises(piste.ConfigError, match="callable"):
-        env.set_opponent(42)  # type: ignore[arg-type]
+        env.set_opponent(42)
 
 
 def test_bad_rule_file_holds_the_diagnostics(tmp_path: Path) -> None:

@@ -35,8 +35,10 @@ def test_is_an_sb3_vecenv_with_the_spaces() -> None:
     assert isinstance(env, VecEnv) and env.num_envs == 3
     assert env.observation_space.shape == (60,) and env.action_space.shape == (10,)
     obs = env.reset()
+    assert isinstance(obs, np.ndarray)
     assert obs.shape == (3, 60) and obs.dtype == np.float32
     obs, rewards, dones, infos = env.step(np.zeros((3, 10), np.float32))
+    assert isinstance(obs, np.ndarray)
     assert rewards.shape == (3,) and rewards.dtype == np.float32
     assert dones.shape == (3,) and dones.dtype == np.bool_
     assert len(infos) == 3 and all(i["opponent"] == "stationary" for i in infos)
@@ -45,9 +47,10 @@ def test_is_an_sb3_vecenv_with_the_spaces() -> None:
 def test_episode_ends_carry_terminal_observation_and_episode() -> None:
     env = piste.make_vec_env(2, 1, seed=0, params=SHORT, random_init=0.1)
     env.reset()
-    prev_obs = None
+    prev_obs = np.zeros(0)
     for t in range(1, 11):
         obs, rewards, dones, infos = env.step(np.full((2, 10), 0.3, np.float32))
+        assert isinstance(obs, np.ndarray)
         if t < 10:
             assert not dones.any()
             assert all("terminal_observation" not in i for i in infos)
@@ -115,7 +118,7 @@ def test_arrays_are_views_cycling_through_the_ring(ring: int) -> None:
     env = piste.make_vec_env(4, 1, seed=0, ring=ring, opponent="random")
     first = env.reset()
     acts = random_actions(4, 6 * ring)
-    obs_addr, rew_addr, done_addr, ids = [addr(first)], [], [], set()
+    obs_addr, rew_addr, done_addr, ids = [addr(first)], [], [], set[int]()
     for a in acts:
         obs, rewards, dones, _ = env.step(a)
         for x in (obs, rewards):
@@ -218,11 +221,13 @@ class Recorder(VecEnvWrapper):
 
     def reset(self) -> np.ndarray:
         obs = self.venv.reset()
+        assert isinstance(obs, np.ndarray)
         self.obs.append(obs.copy())
         return obs
 
     def step_wait(self):
         obs, rewards, dones, infos = self.venv.step_wait()
+        assert isinstance(obs, np.ndarray)
         self.obs.append(obs.copy())
         self.rewards.append(rewards.copy())
         self.dones.append(dones.copy())
@@ -237,7 +242,9 @@ class OneBuffer(VecEnvWrapper):
         self.buf = np.zeros((venv.num_envs, 60), np.float32)
 
     def reset(self) -> np.ndarray:
-        self.buf[...] = self.venv.reset()
+        obs = self.venv.reset()
+        assert isinstance(obs, np.ndarray)
+        self.buf[...] = obs
         return self.buf
 
     def step_wait(self):
@@ -257,7 +264,7 @@ class BufferAtRolloutEnd(BaseCallback):
         return True
 
     def _on_rollout_end(self) -> None:
-        b = self.model.rollout_buffer
+        b = self.model.rollout_buffer  # type: ignore[attr-defined]  # the model is PPO, an on-policy one
         self.buffers.append({k: getattr(b, k).copy() for k in ("observations", "rewards", "episode_starts")})
 
 

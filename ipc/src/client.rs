@@ -370,22 +370,20 @@ impl Client {
                 }
             }
             let now = Instant::now();
-            if let Some(d) = deadline {
-                if now >= d {
+            if let Some(d) = deadline
+                && now >= d {
                     return Err(IpcError::Iceoryx {
                         what: format!("waiting for the engine {:?}", self.name),
                         message: format!("no reply within {:.1} s", timeout.unwrap_or_default().as_secs_f64()),
                     });
                 }
-            }
             let slice = deadline.map_or(CHECK, |d| d.saturating_duration_since(now).min(CHECK));
             let mut woke = false;
             self.wake.timed_wait(|_| woke = true, slice).ice("waiting for the engine")?;
-            if !woke && self.engine_node != 0 {
-                if let Some(why) = self.engine_dead() {
+            if !woke && self.engine_node != 0
+                && let Some(why) = self.engine_dead() {
                     return Err(self.set_gone(why));
                 }
-            }
         }
     }
 

@@ -68,19 +68,6 @@ pub(crate) fn node_name(s: &str) -> Result<NodeName, IpcError> {
     NodeName::new(s).map_err(|e| IpcError::Iceoryx { what: format!("node name {s}"), message: format!("{e:?}") })
 }
 
-#[cfg(test)]
-mod tests {
-    use super::*;
-
-    #[test]
-    fn names_are_checked() {
-        assert!(check_name("a-b_9").is_ok());
-        for bad in ["", "a/b", "a b", "..", "é", &"x".repeat(65)] {
-            assert!(check_name(bad).is_err(), "{bad:?}");
-        }
-    }
-}
-
 /// Where iceoryx2 keeps shared-memory segments on Linux.
 pub const SHM_DIR: &str = "/dev/shm";
 
@@ -123,4 +110,17 @@ fn global_segments(name: &str) -> Vec<std::path::PathBuf> {
         })
         .map(|e| e.path())
         .collect()
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn names_are_checked() {
+        assert!(check_name("a-b_9").is_ok());
+        for bad in ["", "a/b", "a b", "..", "é", &"x".repeat(65)] {
+            assert!(check_name(bad).is_err(), "{bad:?}");
+        }
+    }
 }

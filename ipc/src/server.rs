@@ -197,11 +197,10 @@ impl Server {
         Node::<Ipc>::list(&config, |state| {
             match state {
                 NodeState::Alive(v) => {
-                    if let Some(d) = v.details() {
-                        if d.name().as_str() == names::ENGINE_NODE {
+                    if let Some(d) = v.details()
+                        && d.name().as_str() == names::ENGINE_NODE {
                             alive = Some(d.process_id().value());
                         }
-                    }
                 }
                 NodeState::Dead(v) => {
                     let _ = v.try_remove_stale_resources();
@@ -522,11 +521,10 @@ impl Server {
                     return Ok(());
                 }
             }
-            if let Some((other, pid)) = self.sides[i].learner {
-                if other != id {
+            if let Some((other, pid)) = self.sides[i].learner
+                && other != id {
                     return Err((ErrorCode::Config, format!("the {label} side already has a learner (pid {pid})")));
                 }
-            }
             let pid = h.seed as u32;
             let s = &mut self.sides[i];
             s.learner = Some((id, pid));

@@ -263,6 +263,8 @@ impl Batch {
             }
         }
         let (limit, auto_reset, c) = (self.max_episode_steps, self.auto_reset, self.share);
+        // One env's row of every buffer, as the parallel zip below hands it over.
+        #[allow(clippy::type_complexity)]
         let step = |(e, l, r, a, obs, fin, rew, te, tr, info): (
             &mut Env,
             &mut PolicyState,
@@ -452,11 +454,10 @@ impl Env {
         };
         if done || cut {
             self.write_obs(final_obs);
-            if let Some((rec, path)) = self.recording.take() {
-                if let Err(e) = rec.finish().save(&path) {
+            if let Some((rec, path)) = self.recording.take()
+                && let Err(e) = rec.finish().save(&path) {
                     self.record_error = Some(e);
                 }
-            }
             if auto_reset {
                 let (seed, env, episode) = (self.m.seed(), self.m.env_index(), self.m.episode() + 1);
                 self.start(states, seed, env, episode);

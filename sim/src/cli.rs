@@ -236,7 +236,7 @@ pub fn match_for(replay: &Replay, rules_override: Option<&Path>, path: &Path) ->
     // A shipped sport edited since the recording: re-simulate with the earlier version piste ships.
     let compiled = match RuleSet::from_file(&rules_path) {
         Ok(r) if replay::hex(&r.source_hash()) == h.rules_hash => Ok(r),
-        first => replay::earlier_version(&rules_path, &h.rules_hash).ok_or(()).or_else(|()| first),
+        first => replay::earlier_version(&rules_path, &h.rules_hash).ok_or(()).or(first),
     };
     let rules = compiled.map_err(|d| {
         if recorded {

@@ -89,10 +89,7 @@ impl EventBinding {
                     PointRef::Geom(g) => Ok(g),
                     _ => Err(unbound(&format!("event `{}` (a contact needs geoms)", decl.name), &rules.points()[p.0 as usize])),
                 };
-                let height = match height_between {
-                    Some((lo, hi)) => Some((points[lo.0 as usize][defender.index()], points[hi.0 as usize][defender.index()])),
-                    None => None,
-                };
+                let height = height_between.as_ref().map(|(lo, hi)| (points[lo.0 as usize][defender.index()], points[hi.0 as usize][defender.index()]));
                 for part in parts {
                     let g1 = geom(part, attacker)?;
                     for target in targets {

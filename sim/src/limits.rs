@@ -37,8 +37,8 @@ pub fn batch_bytes(n_envs: usize) -> u64 {
 /// Refuses a batch whose estimate exceeds the memory available (or the process's address-space limit).
 pub fn check_memory(n_envs: usize) -> Result<(), SimError> {
     let need = batch_bytes(n_envs);
-    if let Some((have, what)) = available_bytes() {
-        if need > have {
+    if let Some((have, what)) = available_bytes()
+        && need > have {
             return Err(SimError::Invalid(format!(
                 "n_envs = {n_envs} needs about {} of memory ({} per env); {what} is {}",
                 mb(need),
@@ -46,7 +46,6 @@ pub fn check_memory(n_envs: usize) -> Result<(), SimError> {
                 mb(have)
             )));
         }
-    }
     Ok(())
 }
 

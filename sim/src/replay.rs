@@ -98,7 +98,7 @@ impl Recorder {
         self.replay.controls.push(row);
         let step = m.step_count();
         let hash = m.state_hash();
-        if step % self.replay.header.hash_every == 0 {
+        if step.is_multiple_of(self.replay.header.hash_every) {
             self.replay.hashes.push((step, hash));
         }
         self.replay.final_hash = hash;

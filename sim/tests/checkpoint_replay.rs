@@ -54,7 +54,7 @@ fn a_version_1_actor_plays_the_recorded_controls_to_the_bit() {
         let mut actions = vec![0f64; n * 2 * NJ];
         b.reset(h.seed, &mut obs).unwrap();
         let mut played: Vec<Vec<[f64; 2 * NJ]>> = vec![Vec::new(); n];
-        while te.iter().any(|t| *t == 0) {
+        while te.contains(&0) {
             let mut out = Outputs { obs: &mut obs, rewards: &mut rew, terminated: &mut te, truncated: &mut tu, final_obs: &mut fin, terms: &mut tr, info: &mut info };
             let before: Vec<u32> = b.matches().map(|m| m.step_count()).collect();
             b.step(&mut actions, &mut out).unwrap();

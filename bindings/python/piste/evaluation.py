@@ -156,7 +156,7 @@ def evaluate(a: str, b: str, rules: str, episodes: int, seed: int, *, params: di
         if n:
             specs.append((half, n, left, right, a_left, None if record is None else make_folder(record / HALF_FOLDERS[half])))
     # Each half is a seeded chunk of its own: where it runs cannot change which seed plays which match.
-    jobs = [{"rules": rules, "seed": half_seed(seed, half), "episodes": n, "left": left, "right": right, "params": params,
+    jobs: list[dict[str, Any]] = [{"rules": rules, "seed": half_seed(seed, half), "episodes": n, "left": left, "right": right, "params": params,
              "random_init": random_init, "n_envs": n_envs, "threads": threads, "record": folder,
              "record_count": record_count} for half, n, left, right, _, folder in specs]
     runs = [_simulate(**j) for j in jobs] if map_halves is None else map_halves(jobs)
@@ -175,6 +175,7 @@ def evaluate(a: str, b: str, rules: str, episodes: int, seed: int, *, params: di
         lengths += r["mean_length"] * n
         halves.append({"a_side": me, "episodes": n, "seed": half_seed(seed, half), "state_hash": r["state_hash"]})
         for m in r.get("recorded", []):
+            assert record is not None  # matches are recorded only into a record folder
             replays.append({
                 "file": f"{HALF_FOLDERS[half]}/{m['file']}", "a_side": me,
                 "left": name_a if a_left else name_b, "right": name_b if a_left else name_a,

@@ -77,7 +77,7 @@ def render_grid_report(out: Path, cells: list[dict[str, Any]], name: str,
                     row.append(_esc(_pct(float(r[key][field]), int(r["episodes"]))) if isinstance(r, dict) else "-")
                 body.append(row)
             if key == "foul_as_loss":
-                body.append(["<b>score of A</b>", *(f"<b>{float(e[ev]['score']):.4f}</b>" if isinstance(e.get(ev), dict)
+                body.append(["<b>score of A</b>", *(f"<b>{float(r['score']):.4f}</b>" if isinstance(r := e.get(ev), dict)
                                                      else "-" for e in evals)])
             parts.append(f"<h3>{_esc(title)}</h3>")
             parts.append(_table(head, body, left=1, cls="wide"))

@@ -251,7 +251,7 @@ def _header(p: _Page, kind: str) -> dict[str, Any]:
             run = _read_json(p.root / "run.json")
             if not isinstance(run, dict):
                 raise _Damaged("not a JSON object")
-            scenario = run.get("scenario") if isinstance(run.get("scenario"), dict) else {}
+            scenario = sc if isinstance(sc := run.get("scenario"), dict) else {}
         except _Damaged as e:
             notes.append(f"run.json: {e}; the facts below come from scenario.toml alone")
             run = {}

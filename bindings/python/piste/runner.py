@@ -38,7 +38,7 @@ import random
 import sys
 import time
 from pathlib import Path
-from typing import Any
+from typing import Any, overload
 
 import numpy as np
 
@@ -117,9 +117,10 @@ class Runner:
         self.times_csv = self.out / "times.csv"
         self.algo = self.data["learner"]["algorithm"]
         self.side = "left"
-        self.env = None
-        self.model = None
-        self.bar = None
+        # Set when the run starts: a PisteVecEnv or a ShmVecEnv, and an SB3 algorithm of any kind.
+        self.env: Any = None
+        self.model: Any = None
+        self.bar: Any = None  # a tqdm bar while a run with progress shown trains
         self.t0 = time.monotonic()
         self.steps_this_process = 0
 
@@ -445,6 +446,7 @@ class Runner:
         latest_zip = Path(self._abs(state["latest_zip"])) if state["latest_zip"] else None
         resuming = state["rng"] is not None
         if resuming:
+            assert latest_zip is not None  # a resumed run has saved its model
             self.model = self._load_model(latest_zip)
             self._load_replay(state)
             set_rng_state(state["rng"])
@@ -543,6 +545,10 @@ class Runner:
         except ValueError:
             return p
 
+    @overload
+    def _abs(self, p: str) -> str: ...
+    @overload
+    def _abs(self, p: None) -> None: ...
     def _abs(self, p: str | None) -> str | None:
         return str(self.out / p[4:]) if p is not None and p.startswith("run:") else p
 

@@ -298,6 +298,7 @@ class _Lines:
             self._pos = t.index("'", self._pos + 1) + 1
         else:
             m = re.compile(r"[^,\]\}\n#]*").match(t, self._pos)
+            assert m is not None  # the pattern matches the empty string
             self._pos = m.end()
 
 
@@ -554,7 +555,7 @@ def _check_engine(ck: _Checker, env: dict[str, Any]) -> str | None:
         e = _native.Engine(env["rules"], 1, 1, list(env.get("params", {}).items()), 0.0, "stationary", "stationary")
     except (PisteError, ValueError) as err:
         msg = str(err).strip().splitlines()
-        path = ("env", "params")
+        path: tuple[str, ...] = ("env", "params")
         for name in env.get("params", {}):
             if f"`{name}`" in str(err) or f"'{name}'" in str(err) or f" {name}" in str(err):
                 path = ("env", "params", name)

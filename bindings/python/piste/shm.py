@@ -148,7 +148,10 @@ class ShmVecEnv(VecEnv):
 
     def env_method(self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any) -> list[Any]:
         if method_name == "set_opponent":
-            return [self.set_opponent(*method_args, env=e, **method_kwargs) for e in self._get_indices(indices)]
+            envs = list(self._get_indices(indices))
+            for e in envs:
+                self.set_opponent(*method_args, **{**method_kwargs, "env": e})
+            return [None] * len(envs)
         raise AttributeError(f"a connected env has no method `{method_name}`")
 
     def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:

@@ -39,7 +39,9 @@ def elo(scores: list[list[float | None]], games: list[list[int]], iterations: in
             denom = 1.0 / (gamma[i] + 1.0)
             for j in range(n):
                 if i != j and games[i][j]:
-                    wins += scores[i][j] * games[i][j]
+                    s = scores[i][j]
+                    assert s is not None  # a pairing that was played has a score
+                    wins += s * games[i][j]
                     denom += games[i][j] / (gamma[i] + gamma[j])
             new.append(wins / denom)
         g = math.exp(sum(math.log(x) for x in new) / n)
@@ -79,9 +81,9 @@ def run_tournament(players: list[str], rules: str, episodes: int, seed: int, out
     scores: list[list[float | None]] = [[None] * n for _ in range(n)]
     games = [[0] * n for _ in range(n)]
     results = []
-    rules_hash = None
+    rules_hash: str | None = None
     pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
-    jobs = [{"a": players[i], "b": players[j], "rules": rules, "episodes": episodes, "seed": pairing_seed(seed, i, j),
+    jobs: list[dict[str, Any]] = [{"a": players[i], "b": players[j], "rules": rules, "episodes": episodes, "seed": pairing_seed(seed, i, j),
              "record": None if record is None else record / pairing_folder(i, j), "record_count": record_count}
             for i, j in pairs]
     done = [evaluate(**k) for k in jobs] if map_pairings is None else map_pairings(jobs)
@@ -129,6 +131,7 @@ def run_tournament(players: list[str], rules: str, episodes: int, seed: int, out
 
     plot_cross_table(players, scores, ratings, out / "tournament.png")
     width = max(len(p) for p in players)
+    assert rules_hash is not None  # a round robin has at least one pairing
     lines = [f"round robin of {n} players, {episodes} episodes per pairing, rules sha256 {rules_hash[:16]}", ""]
     lines.append(f"{'':<{width}}  " + " ".join(f"{k:>6}" for k in range(1, n + 1)))
     for i, p in enumerate(players):

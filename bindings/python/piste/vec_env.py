@@ -152,7 +152,7 @@ class PisteVecEnv(VecEnv):
 
     def set_opponent(self, opponent: Opponent, env: int | Iterable[int] | None = None) -> None:
         """Who plays the other side, from each env's next reset on (never in mid-episode)."""
-        envs = self._get_indices(env)
+        envs = list(self._get_indices(env))
         for e in envs:
             if not 0 <= e < self.num_envs:
                 raise ConfigError(f"env {e} out of range (n_envs = {self.num_envs})")

@@ -42,7 +42,6 @@ import numpy as np
 import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
-from stable_baselines3.common.utils import obs_as_tensor
 
 from piste.dac.buffer import DACRolloutBuffer
 from piste.dac.equations import high_value, pi_hat, ppo_loss
@@ -77,7 +76,10 @@ class DAC(OnPolicyAlgorithm):
     """
 
     policy_aliases = {"MlpPolicy": DACPolicy}
-    policy: DACPolicy
+    # DAC's policy is a BasePolicy with options, not an ActorCriticPolicy: what OnPolicyAlgorithm does with
+    # one (collect_rollouts, train) is DAC's own below.
+    policy: DACPolicy  # type: ignore[assignment]
+    action_space: spaces.Box
     rollout_buffer: DACRolloutBuffer
 
     def __init__(self, policy: str | type[DACPolicy] = "MlpPolicy", env: Any = None, learning_rate: Any = None,
@@ -88,7 +90,7 @@ class DAC(OnPolicyAlgorithm):
                  seed: int | None = None, device: th.device | str = "auto", _init_setup_model: bool = True) -> None:
         pk = dict(policy_kwargs or {})
         pk.setdefault("num_options", num_options)
-        super().__init__(policy, env, learning_rate=TwoStageLR() if learning_rate is None else learning_rate,
+        super().__init__(policy, env, learning_rate=TwoStageLR() if learning_rate is None else learning_rate,  # type: ignore[arg-type]
                          n_steps=n_steps, gamma=gamma, gae_lambda=gae_lambda, ent_coef=ent_coef, vf_coef=vf_coef,
                          max_grad_norm=max_grad_norm, use_sde=False, sde_sample_freq=-1,
                          rollout_buffer_class=DACRolloutBuffer, stats_window_size=stats_window_size,
@@ -110,7 +112,8 @@ class DAC(OnPolicyAlgorithm):
 
     # ---- rollouts -----------------------------------------------------------------------------------
 
-    def collect_rollouts(self, env: Any, callback: Any, rollout_buffer: DACRolloutBuffer, n_rollout_steps: int) -> bool:
+    def collect_rollouts(  # type: ignore[override]  # DAC collects into its own buffer (_setup_model)
+            self, env: Any, callback: Any, rollout_buffer: DACRolloutBuffer, n_rollout_steps: int) -> bool:
         assert self._last_obs is not None
         self.policy.set_training_mode(False)
         rollout_buffer.reset()
@@ -120,10 +123,12 @@ class DAC(OnPolicyAlgorithm):
         pol, dev = self.policy, self.device
         rows = np.arange(env.num_envs)
         for _ in range(n_rollout_steps):
+            # A Box observation space (SB3 checks it), and the starts that the last step returned.
+            assert isinstance(self._last_obs, np.ndarray) and self._last_episode_starts is not None
             starts = np.asarray(self._last_episode_starts, bool)
             pol.update_normaliser(self._last_obs)
             with th.no_grad():
-                x = pol.normalise(obs_as_tensor(self._last_obs, dev))
+                x = pol.normalise(th.as_tensor(self._last_obs, device=dev))
                 h = pol.heads(x)
                 prev = th.as_tensor(self._last_options, device=dev)
                 ph = pi_hat(h["master"], h["beta"], prev, th.as_tensor(starts, device=dev))
@@ -161,7 +166,7 @@ class DAC(OnPolicyAlgorithm):
     def _v_hat(self, obs: np.ndarray, prev: np.ndarray, start: Any) -> np.ndarray:
         """v_hat(s, o_prev) of raw observations (normalised with the current statistics)."""
         with th.no_grad():
-            h = self.policy.heads(self.policy.normalise(obs_as_tensor(np.asarray(obs), self.device)), low=False)
+            h = self.policy.heads(self.policy.normalise(th.as_tensor(np.asarray(obs), device=self.device)), low=False)
             st = th.as_tensor(np.broadcast_to(np.asarray(start, bool), (len(prev),)).copy(), device=self.device)
             return high_value(pi_hat(h["master"], h["beta"], th.as_tensor(prev, device=self.device), st), h["q"]).cpu().numpy()
 
@@ -192,10 +197,10 @@ class DAC(OnPolicyAlgorithm):
                     for k, v in facts.items():
                         logs.setdefault(k, []).append(v)
         self._n_updates += 1
-        for k, v in logs.items():
-            self.logger.record(f"train/{k}", float(np.mean(v)))
-        for k, v in self._option_stats.items():
-            self.logger.record(k, v)
+        for k, vs in logs.items():
+            self.logger.record(f"train/{k}", float(np.mean(vs)))
+        for name, value in self._option_stats.items():
+            self.logger.record(name, value)
         b = self.rollout_buffer
         var = np.var(b.returns)
         self.logger.record("train/explained_variance", float(1 - np.var(b.returns - b.values) / var) if var > 0 else math.nan)

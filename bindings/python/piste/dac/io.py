@@ -111,7 +111,7 @@ def _need(cond: bool, where: str, what: str) -> None:
 
 
 def _number(d: dict[str, Any], key: str, where: str, kind: type = float) -> Any:
-    v = d.get(key)
+    v: Any = d.get(key)  # a JSON value
     ok = isinstance(v, (int, float)) and not isinstance(v, bool) and (kind is float or float(v).is_integer())
     _need(ok and np.isfinite(v), where, f"`{key}` must be a finite {'integer' if kind is int else 'number'}, not {v!r}")
     return kind(v)
@@ -209,8 +209,8 @@ def load_dac(path: Any, env: Any = None, device: Any = "auto", custom_objects: d
                 policy_kwargs={"net_arch": arch, "activation_fn": pk["activation_fn"], "obs_clip": _number(pk, "obs_clip", where),
                                "adam_eps": _number(pk, "adam_eps", where)}, **kwargs)
     model.observation_space = _box(meta.get("observation_space"), "observation_space", where)
-    model.action_space = _box(meta.get("action_space"), "action_space", where)
-    _need(bool(np.all(np.isfinite(model.action_space.low)) and np.all(np.isfinite(model.action_space.high))), where,
+    model.action_space = box = _box(meta.get("action_space"), "action_space", where)
+    _need(bool(np.all(np.isfinite(box.low)) and np.all(np.isfinite(box.high))), where,
           "`action_space` must be bounded")
     model.n_envs = env.num_envs if env is not None and hasattr(env, "num_envs") else max(1, int(meta.get("n_envs", 1) or 1))
     model._setup_model()
