@@ -90,7 +90,9 @@ class DAC(OnPolicyAlgorithm):
                  seed: int | None = None, device: th.device | str = "auto", _init_setup_model: bool = True) -> None:
         pk = dict(policy_kwargs or {})
         pk.setdefault("num_options", num_options)
-        super().__init__(policy, env, learning_rate=TwoStageLR() if learning_rate is None else learning_rate,  # type: ignore[arg-type]
+        # OnPolicyAlgorithm's signature asks for an ActorCriticPolicy; DAC's is its own (see `policy` above).
+        sb3_policy: Any = policy
+        super().__init__(sb3_policy, env, learning_rate=TwoStageLR() if learning_rate is None else learning_rate,
                          n_steps=n_steps, gamma=gamma, gae_lambda=gae_lambda, ent_coef=ent_coef, vf_coef=vf_coef,
                          max_grad_norm=max_grad_norm, use_sde=False, sde_sample_freq=-1,
                          rollout_buffer_class=DACRolloutBuffer, stats_window_size=stats_window_size,
