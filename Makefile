@@ -56,9 +56,10 @@ demo: setup
 
 test: setup lint test-rust test-python
 
-# The checks first: they take seconds to a minute, the tests many minutes. clippy runs in the dev profile
-# that `cargo test` builds next, so the build scripts and proc-macros (bindgen, pyo3, pest and serde
-# derives) are compiled once for both; what it adds is a metadata-only check of the dependencies.
+# The checks first: warm, they take under a minute; the tests take many. clippy runs in the dev profile
+# that `cargo test` builds next, so most build scripts and proc-macros are compiled once for both (not
+# all: the pyo3 crate that clippy also checks adds features to a few shared dependencies); what clippy
+# adds is a metadata-only check of the dependencies.
 PY_LINT_PATHS := bindings tests bench
 lint: $(PIP_STAMP) $(MUJOCO_LINK)
 	cargo fmt --all --check
