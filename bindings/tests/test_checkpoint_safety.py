@@ -26,10 +26,10 @@ class _Spaces(gym.Env):
     observation_space = gym.spaces.Box(-np.inf, np.inf, (60,), np.float32)
     action_space = gym.spaces.Box(-1.0, 1.0, (10,), np.float32)
 
-    def reset(self, *, seed=None, options=None):  # type: ignore[override]
+    def reset(self, *, seed=None, options=None):
         return np.zeros(60, np.float32), {}
 
-    def step(self, action):  # type: ignore[override]
+    def step(self, action):
         return np.zeros(60, np.float32), 0.0, False, True, {}
 
 
@@ -82,7 +82,7 @@ def test_sb3_load_runs_the_payload_negative_control(genuine: Path, tmp_path: Pat
     evil = _evil(genuine, tmp_path, marker)
     try:
         PPO.load(evil, device="cpu")
-    except Exception:
+    except Exception:  # noqa: BLE001 (whatever SB3 raises after the payload ran)
         pass  # the payload's return value is not a space; the code ran before that
     assert marker.exists()
 

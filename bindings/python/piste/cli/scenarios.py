@@ -129,7 +129,7 @@ def main(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from piste.training.runner import Runner, default_out
+    from piste.training.runner import default_out
     from piste.training.scenario import load
 
     if args.ray is not None:
@@ -149,7 +149,7 @@ def _run(args: argparse.Namespace) -> int:
     return _run_cells(args, sc, out)
 
 
-def _run_cells(args: argparse.Namespace, sc, out: Path) -> int:  # noqa: ANN001 (a Scenario)
+def _run_cells(args: argparse.Namespace, sc, out: Path) -> int:
     from piste.evaluation import table
     from piste.training.runner import Runner
     from piste.training.scenario import load
@@ -177,7 +177,7 @@ def _run_cells(args: argparse.Namespace, sc, out: Path) -> int:  # noqa: ANN001 
     return 0
 
 
-def cross_evaluations(sc, out: Path, finals: dict[int, Path]) -> None:  # noqa: ANN001 (a Scenario)
+def cross_evaluations(sc, out: Path, finals: dict[int, Path]) -> None:
     """The scenario's `[[cross_evaluation]]`s between cells whose final checkpoints are in `finals`."""
     from piste.evaluation import table
 

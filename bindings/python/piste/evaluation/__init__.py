@@ -182,12 +182,12 @@ def evaluate(a: str, b: str, rules: str, episodes: int, seed: int, *, params: di
     modes: dict[str, str] = {}
     notes: list[str] = []
     # Each half is a seeded chunk of its own: where it runs cannot change which seed plays which match.
-    jobs = [{"rules": rules, "seed": half_seed(seed, half), "episodes": n, "left": left, "right": right, "params": params,
+    jobs: list[dict[str, Any]] = [{"rules": rules, "seed": half_seed(seed, half), "episodes": n, "left": left, "right": right, "params": params,
              "random_init": random_init, "n_envs": n_envs, "threads": threads, "record": folder,
              "record_count": record_count, "sample": (sa, sb) if a_left else (sb, sa)}
             for half, n, left, right, a_left, folder in specs]
     runs = [_simulate(**j) for j in jobs] if map_halves is None else map_halves(jobs)
-    for (half, n, left, right, a_left, folder), r in zip(specs, runs):
+    for (half, n, left, right, a_left, _folder), r in zip(specs, runs):
         c = r["counts"]
         hashes.add(r["rules_hash"])
         me, them = ("left", "right") if a_left else ("right", "left")
@@ -207,6 +207,7 @@ def evaluate(a: str, b: str, rules: str, episodes: int, seed: int, *, params: di
         halves.append({"a_side": me, "episodes": n, "seed": half_seed(seed, half), "state_hash": r["state_hash"],
                        "distinct_matches": r["distinct_matches"]})
         for m in r.get("recorded", []):
+            assert record is not None  # matches are recorded only into a record folder
             replays.append({
                 "file": f"{HALF_FOLDERS[half]}/{m['file']}", "a_side": me,
                 "left": name_a if a_left else name_b, "right": name_b if a_left else name_a,

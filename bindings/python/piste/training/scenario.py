@@ -27,7 +27,7 @@ from pathlib import Path
 from typing import Any
 
 # The algorithm and opponent lists live in their own modules; the names stay here for old imports.
-from piste.training.algorithms import ALGORITHMS, NETWORKS, ON_POLICY
+from piste.training.algorithms import ALGORITHMS, NETWORKS, ON_POLICY  # noqa: F401 (old import paths)
 from piste.errors import ConfigError
 from piste.players.resolve import BUILT_IN
 
@@ -301,6 +301,7 @@ class _Lines:
             self._pos = t.index("'", self._pos + 1) + 1
         else:
             m = re.compile(r"[^,\]\}\n#]*").match(t, self._pos)
+            assert m is not None  # the pattern matches the empty string
             self._pos = m.end()
 
 
@@ -409,7 +410,7 @@ def _table(ck: _Checker, section: str, raw: Any, path: tuple) -> dict[str, Any]:
         got = ck.value(path + (k,), kind, v)
         if got is not None:
             out[k] = got
-    for k, (kind, default) in schema.items():
+    for k, (_kind, default) in schema.items():
         if k in out:
             continue
         if default is REQUIRED:
@@ -564,7 +565,7 @@ def _check_engine(ck: _Checker, env: dict[str, Any]) -> str | None:
         e = _native.Engine(env["rules"], 1, 1, list(env.get("params", {}).items()), 0.0, "stationary", "stationary")
     except (PisteError, ValueError) as err:
         msg = str(err).strip().splitlines()
-        path = ("env", "params")
+        path: tuple[str, ...] = ("env", "params")
         for name in env.get("params", {}):
             if f"`{name}`" in str(err) or f"'{name}'" in str(err) or f" {name}" in str(err):
                 path = ("env", "params", name)
@@ -595,7 +596,7 @@ def _check_hyperparameters(ck: _Checker, learner: dict[str, Any]) -> None:
 def _fill(ck: _Checker, raw: dict[str, Any], path: Path, seed: int | None) -> dict[str, Any]:
     base = path.parent
     data: dict[str, Any] = {}
-    for k, v in raw.items():
+    for k in raw:
         if k not in TOP:
             ck.unknown((k,), list(TOP))
     for section, kind in TOP.items():
