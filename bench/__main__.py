@@ -32,21 +32,42 @@ def shm_table(rounds: int, steps: int) -> None:
 
     import piste
     from piste import _native
-    from piste.serve import engine_binary
     from piste.envs.shm import connect
+    from piste.serve import engine_binary
 
     foil = str(piste.sport_path("foil"))
     started: list[subprocess.Popen] = []
 
     def serve(n: int, threads: int, left: str, right: str) -> str:
         name = f"bench-{uuid.uuid4().hex[:8]}"
-        started.append(subprocess.Popen(
-            [engine_binary(), "--rules", foil, "--name", name, "--n-envs", str(n), "--threads", str(threads),
-             "--left", left, "--right", right, "--attach-timeout", "60"], stderr=subprocess.DEVNULL))
+        started.append(
+            subprocess.Popen(
+                [
+                    engine_binary(),
+                    "--rules",
+                    foil,
+                    "--name",
+                    name,
+                    "--n-envs",
+                    str(n),
+                    "--threads",
+                    str(threads),
+                    "--left",
+                    left,
+                    "--right",
+                    right,
+                    "--attach-timeout",
+                    "60",
+                ],
+                stderr=subprocess.DEVNULL,
+            )
+        )
         return name
 
     try:
-        print(f"shared memory (piste serve + piste.envs.shm.connect); medians of {rounds} interleaved rounds of {steps} steps")
+        print(
+            f"shared memory (piste serve + piste.envs.shm.connect); medians of {rounds} interleaved rounds of {steps} steps"
+        )
         print(f"{'round trip, transport alone (engine step excluded)':<52} {'p50 us':>10} {'p99 us':>10}")
         for n in (1, 64):
             env = connect(serve(n, 1, "learner", "stationary"), timeout=30)
@@ -85,8 +106,12 @@ def shm_table(rounds: int, steps: int) -> None:
         m = {k: statistics.median(v) for k, v in res.items()}
         print(f"{f'VecEnv throughput, {n} envs, {threads} threads':<52} {'steps/s':>10} {'ratio':>10}  goal")
         print(f"{'in-process VecEnv':<52} {m['in-process VecEnv']:>10.0f}")
-        print(f"{'connect() VecEnv':<52} {m['connect() VecEnv']:>10.0f} {m['connect() VecEnv'] / m['in-process VecEnv']:>9.2f}x  >= 0.9x")
-        print(f"{'peer: MujocoEnv in SubprocVecEnv, 2 workers':<52} {m['peer']:>10.0f} {m['connect() VecEnv'] / m['peer']:>9.2f}x  (connect() is; goal >= 5x)")
+        print(
+            f"{'connect() VecEnv':<52} {m['connect() VecEnv']:>10.0f} {m['connect() VecEnv'] / m['in-process VecEnv']:>9.2f}x  >= 0.9x"
+        )
+        print(
+            f"{'peer: MujocoEnv in SubprocVecEnv, 2 workers':<52} {m['peer']:>10.0f} {m['connect() VecEnv'] / m['peer']:>9.2f}x  (connect() is; goal >= 5x)"
+        )
 
         learner = textwrap.dedent("""
             import sys, time, numpy as np
@@ -102,8 +127,12 @@ def shm_table(rounds: int, steps: int) -> None:
         """)
         total = rounds * steps
         name = serve(n, threads, "learner", "learner")
-        ps = [subprocess.Popen([sys.executable, "-c", learner, name, side, str(n), str(total)], stdout=subprocess.PIPE, text=True)
-              for side in ("left", "right")]
+        ps = [
+            subprocess.Popen(
+                [sys.executable, "-c", learner, name, side, str(n), str(total)], stdout=subprocess.PIPE, text=True
+            )
+            for side in ("left", "right")
+        ]
         lockstep = min(float(p.communicate(timeout=600)[0]) for p in ps)
         engine = _native.Engine(foil, n, threads, [], 0.0, "learner", "learner")
         engine.reset(0)
@@ -146,15 +175,30 @@ def self_play_table(rounds: int, steps: int) -> None:
             return model.predict(obs, deterministic=True)[0]
 
         configs = {
-            "1 env: opponent via SB3 predict per step": piste.make_vec_env(1, 1, rules="foil", opponent=predict, seed=0),
-            "1 env: opponent in the engine (exported actor)": piste.make_vec_env(1, 1, rules="foil", opponent=str(actor), seed=0),
-            "1 env: stationary opponent (no network: the bound)": piste.make_vec_env(1, 1, rules="foil", opponent="stationary", seed=0),
-            f"{n} envs: opponent via SB3 predict per step (batched)": piste.make_vec_env(n, threads, rules="foil", opponent=predict, seed=0),
-            f"{n} envs: opponent in the engine (exported actor)": piste.make_vec_env(n, threads, rules="foil", opponent=str(actor), seed=0),
-            f"{n} envs: stationary opponent (no network: the bound)": piste.make_vec_env(n, threads, rules="foil", opponent="stationary", seed=0),
+            "1 env: opponent via SB3 predict per step": piste.make_vec_env(
+                1, 1, rules="foil", opponent=predict, seed=0
+            ),
+            "1 env: opponent in the engine (exported actor)": piste.make_vec_env(
+                1, 1, rules="foil", opponent=str(actor), seed=0
+            ),
+            "1 env: stationary opponent (no network: the bound)": piste.make_vec_env(
+                1, 1, rules="foil", opponent="stationary", seed=0
+            ),
+            f"{n} envs: opponent via SB3 predict per step (batched)": piste.make_vec_env(
+                n, threads, rules="foil", opponent=predict, seed=0
+            ),
+            f"{n} envs: opponent in the engine (exported actor)": piste.make_vec_env(
+                n, threads, rules="foil", opponent=str(actor), seed=0
+            ),
+            f"{n} envs: stationary opponent (no network: the bound)": piste.make_vec_env(
+                n, threads, rules="foil", opponent="stationary", seed=0
+            ),
         }
         rng = np.random.default_rng(1)
-        acts = {1: rng.uniform(-2, 2, size=(steps * 4, 1, 10)).astype(np.float32), n: rng.uniform(-2, 2, size=(steps, n, 10)).astype(np.float32)}
+        acts = {
+            1: rng.uniform(-2, 2, size=(steps * 4, 1, 10)).astype(np.float32),
+            n: rng.uniform(-2, 2, size=(steps, n, 10)).astype(np.float32),
+        }
         results: dict[str, list[float]] = {k: [] for k in configs}
         for env in configs.values():
             env.reset()
@@ -163,7 +207,9 @@ def self_play_table(rounds: int, steps: int) -> None:
                 results[name].append(_rate(env.step, acts[env.num_envs]))
         med = {k: statistics.median(v) for k, v in results.items()}
     names = list(configs)
-    print(f"self-play against a PPO checkpoint (default MlpPolicy, {threads} threads for {n} envs, torch 1 thread); median of {rounds} interleaved rounds")
+    print(
+        f"self-play against a PPO checkpoint (default MlpPolicy, {threads} threads for {n} envs, torch 1 thread); median of {rounds} interleaved rounds"
+    )
     print(f"{'configuration':<60} {'env steps/s':>12} {'ratio':>8}  goal")
     # Each ratio is over the predict row of its size; the stationary row is what any opponent costing
     # nothing would reach, the most an in-engine network could give on this machine.
@@ -186,10 +232,31 @@ def render_table(rounds: int, frames: int) -> None:
     from piste.media.render import import_mujoco, offscreen_renderer
 
     tmp = Path(tempfile.mkdtemp(prefix="piste-bench-"))
-    subprocess.run([sys.executable, "-m", "piste.cli", "simulate", "--left", "lunge", "--right", "random", "--episodes", "1",
-                    "--seed", "3", "--set", "extra_steps=600", "--record", str(tmp)], check=True, capture_output=True)
+    subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "piste.cli",
+            "simulate",
+            "--left",
+            "lunge",
+            "--right",
+            "random",
+            "--episodes",
+            "1",
+            "--seed",
+            "3",
+            "--set",
+            "extra_steps=600",
+            "--record",
+            str(tmp),
+        ],
+        check=True,
+        capture_output=True,
+    )
     replay = tmp / "match_000000.replay"
     from piste.media.clips import CLIP_SIZE as size
+
     pb = video.load_playback(replay, max_frames=frames)
     n = pb.frames
     mujoco = import_mujoco()
@@ -211,8 +278,11 @@ def render_table(rounds: int, frames: int) -> None:
     def piste_mp4() -> None:
         video.render_replay(replay, tmp / "bench.mp4", size=size, max_steps=n - 1, overwrite=True)
 
-    configs = {"bare mujoco.Renderer loop (the ceiling)": bare, "piste video.frames (overlay drawn)": piste_frames,
-               "piste render_replay to MP4 (re-simulate, draw, encode)": piste_mp4}
+    configs = {
+        "bare mujoco.Renderer loop (the ceiling)": bare,
+        "piste video.frames (overlay drawn)": piste_frames,
+        "piste render_replay to MP4 (re-simulate, draw, encode)": piste_mp4,
+    }
     results: dict[str, list[float]] = {k: [] for k in configs}
     for _ in range(rounds):
         for name, run in configs.items():
@@ -222,8 +292,10 @@ def render_table(rounds: int, frames: int) -> None:
     bare_renderer.close()
     med = {k: statistics.median(v) for k, v in results.items()}
     ceiling = med[next(iter(configs))]
-    print(f"video rendering ({size[0]}x{size[1]}, side camera, {n} frames of one replay, MUJOCO_GL="
-          f"{__import__('os').environ.get('MUJOCO_GL')}); median of {rounds} interleaved rounds")
+    print(
+        f"video rendering ({size[0]}x{size[1]}, side camera, {n} frames of one replay, MUJOCO_GL="
+        f"{__import__('os').environ.get('MUJOCO_GL')}); median of {rounds} interleaved rounds"
+    )
     print(f"{'configuration':<60} {'frames/s':>10} {'ratio':>8}")
     for name in configs:
         print(f"{name:<60} {med[name]:>10.1f} {med[name] / ceiling:>7.2f}x")

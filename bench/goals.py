@@ -13,8 +13,8 @@ from __future__ import annotations
 
 import statistics
 import time
-from typing import Any
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -91,16 +91,26 @@ def physics_table(rounds: int, steps: int) -> None:
 
     configs = {
         "ceiling: bare mj_step loop (mujoco.rollout, 1 thread)": bare_loop(steps),
-        "make_vec_env 16 envs, 2 threads, random opponent": _vec_rate(piste.make_vec_env(16, 2, opponent="random", seed=0), steps // 16, 16),
+        "make_vec_env 16 envs, 2 threads, random opponent": _vec_rate(
+            piste.make_vec_env(16, 2, opponent="random", seed=0), steps // 16, 16
+        ),
         "make_vec_env 1 env, random opponent": _vec_rate(piste.make_vec_env(1, 1, opponent="random", seed=0), steps, 1),
         "Rust batch of 64, 1 thread (random play)": _engine_rate(64, 1, steps),
         "Rust batch of 64, 2 threads (random play)": _engine_rate(64, 2, steps),
     }
     m = _rounds(configs, rounds)
     n = list(configs)
-    print(f"physics rows (foil, {SUBSTEPS} physics steps per env step); median of {rounds} interleaved rounds of ~{steps} env steps")
+    print(
+        f"physics rows (foil, {SUBSTEPS} physics steps per env step); median of {rounds} interleaved rounds of ~{steps} env steps"
+    )
     print(f"{'configuration':<58} {'env steps/s':>12} {'ratio':>8}  {'of':<18} goal")
-    rows = [(0, None, "", ""), (1, 0, "the ceiling", ">= 1.6x"), (2, 0, "the ceiling", ">= 0.9x"), (3, None, "", ""), (4, 3, "1 thread", ">= 1.8x")]
+    rows = [
+        (0, None, "", ""),
+        (1, 0, "the ceiling", ">= 1.6x"),
+        (2, 0, "the ceiling", ">= 0.9x"),
+        (3, None, "", ""),
+        (4, 3, "1 thread", ">= 1.8x"),
+    ]
     for i, base, of, goal in rows:
         ratio = "" if base is None else f"{m[n[i]] / m[n[base]]:.2f}x"
         print(f"{n[i]:<58} {m[n[i]]:>12.0f} {ratio:>8}  {of:<18} {goal}")
@@ -131,7 +141,9 @@ class ZeroEnv:
 
             def step_wait(self):
                 done = np.full(n, self._t % 300 == 0)
-                infos = [{"episode": {"r": 0.0, "l": 300}, "terminal_observation": self._obs[0]} if d else {} for d in done]
+                infos = [
+                    {"episode": {"r": 0.0, "l": 300}, "terminal_observation": self._obs[0]} if d else {} for d in done
+                ]
                 return self._obs, self._rew, done, infos
 
             def close(self) -> None:
@@ -191,8 +203,17 @@ def _ppo(env: Any, steps: int, phases: dict[str, float] | None = None) -> Callab
             return True
 
     venv = Timed(env) if phases is not None else env
-    kwargs: dict[str, Any] = dict(n_steps=256, batch_size=64, n_epochs=10, gamma=0.99, gae_lambda=0.95, seed=0, device="cpu", verbose=0,
-                  policy_kwargs={"net_arch": {"pi": [128, 64], "vf": [128, 64]}, "activation_fn": torch.nn.Tanh})
+    kwargs: dict[str, Any] = dict(
+        n_steps=256,
+        batch_size=64,
+        n_epochs=10,
+        gamma=0.99,
+        gae_lambda=0.95,
+        seed=0,
+        device="cpu",
+        verbose=0,
+        policy_kwargs={"net_arch": {"pi": [128, 64], "vf": [128, 64]}, "activation_fn": torch.nn.Tanh},
+    )
 
     def run() -> float:
         model = PPO("MlpPolicy", venv, **kwargs)
@@ -202,8 +223,12 @@ def _ppo(env: Any, steps: int, phases: dict[str, float] | None = None) -> Callab
         total = time.perf_counter() - t0
         if phases is not None:
             env_s, venv.env_s = venv.env_s, 0.0
-            for k, v in (("env step", env_s), ("rest of collect_rollouts", clock.rollout_s - env_s),
-                         ("train", total - clock.rollout_s), ("total", total)):
+            for k, v in (
+                ("env step", env_s),
+                ("rest of collect_rollouts", clock.rollout_s - env_s),
+                ("train", total - clock.rollout_s),
+                ("total", total),
+            ):
                 phases[k] = phases.get(k, 0.0) + v
         return model.num_timesteps / total
 
@@ -222,8 +247,10 @@ def ppo_table(rounds: int, steps: int) -> None:
     }
     m = _rounds(configs, rounds)
     names = list(configs)
-    print(f"SB3 PPO end to end, the paper's hyperparameters (8 envs, n_steps 256, batch 64, 10 epochs, (128, 64) tanh, "
-          f"torch 1 thread), {steps} steps a run; median of {rounds} interleaved rounds")
+    print(
+        f"SB3 PPO end to end, the paper's hyperparameters (8 envs, n_steps 256, batch 64, 10 epochs, (128, 64) tanh, "
+        f"torch 1 thread), {steps} steps a run; median of {rounds} interleaved rounds"
+    )
     print(f"{'configuration':<58} {'steps/s':>12} {'ratio':>8}  goal")
     for i, name in enumerate(names):
         ratio = "" if i == 0 else f"{m[name] / m[names[0]]:.2f}x"

@@ -15,8 +15,18 @@ from gymnasium.envs.mujoco import MujocoEnv
 from piste import _native
 from piste.sports import sport_path
 
-JOINTS = ("x_slide", "y_slide", "shoulder_pan", "shoulder_lift", "shoulder_turn", "upper_arm_roll",
-          "elbow_flex", "forearm_roll", "wrist_flex", "wrist_roll")
+JOINTS = (
+    "x_slide",
+    "y_slide",
+    "shoulder_pan",
+    "shoulder_lift",
+    "shoulder_turn",
+    "upper_arm_roll",
+    "elbow_flex",
+    "forearm_roll",
+    "wrist_flex",
+    "wrist_roll",
+)
 COUNTER_WINDOW, TIME_LIMIT, EXTRA_STEPS = 30, 600, 30
 
 
@@ -36,16 +46,29 @@ class PeerFoilEnv(MujocoEnv):
     def __init__(self, **kwargs):
         path = _model_file()
         try:
-            super().__init__(path, 5, observation_space=spaces.Box(-np.inf, np.inf, (60,), np.float32),
-                             default_camera_config={}, **kwargs)
+            super().__init__(
+                path,
+                5,
+                observation_space=spaces.Box(-np.inf, np.inf, (60,), np.float32),
+                default_camera_config={},
+                **kwargs,
+            )
         finally:
             os.unlink(path)
         self.action_space = spaces.Box(-2.0, 2.0, (10,), np.float32)
         m = self.model
+
         def gid(n: str) -> int:
             return mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_GEOM, n)
-        self._qadr = [np.array([m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"{p}/{j}")] for j in JOINTS]) for p in ("left", "right")]
-        self._dadr = [np.array([m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"{p}/{j}")] for j in JOINTS]) for p in ("left", "right")]
+
+        self._qadr = [
+            np.array([m.jnt_qposadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"{p}/{j}")] for j in JOINTS])
+            for p in ("left", "right")
+        ]
+        self._dadr = [
+            np.array([m.jnt_dofadr[mujoco.mj_name2id(m, mujoco.mjtObj.mjOBJ_JOINT, f"{p}/{j}")] for j in JOINTS])
+            for p in ("left", "right")
+        ]
         self._tip = [gid(f"{p}/sword_tip") for p in ("left", "right")]
         self._torso = [gid(f"{p}/shoulder_pan") for p in ("left", "right")]
         self._targets = [[gid(f"{p}/target{k}") for k in (1, 2, 0)] for p in ("left", "right")]
@@ -71,8 +94,16 @@ class PeerFoilEnv(MujocoEnv):
         rate = np.zeros(18) if self._prev is None else (vec - self._prev) / self.dt
         self._prev = vec
         torso_tip = x[self._tip[me]] - x[self._torso[me]]
-        return np.concatenate([self.data.qpos[self._qadr[me]], self.data.qvel[self._dadr[me]],
-                               [self._t / TIME_LIMIT], torso_tip, vec, rate]).astype(np.float32)
+        return np.concatenate(
+            [
+                self.data.qpos[self._qadr[me]],
+                self.data.qvel[self._dadr[me]],
+                [self._t / TIME_LIMIT],
+                torso_tip,
+                vec,
+                rate,
+            ]
+        ).astype(np.float32)
 
     def _touch(self, attacker: int) -> bool:
         d = self.data
@@ -90,7 +121,11 @@ class PeerFoilEnv(MujocoEnv):
         x = self.data.geom_xpos
         d = np.mean([np.linalg.norm(x[self._tip[0]] - x[g]) for g in self._targets[1]])
         d2 = np.mean([np.linalg.norm(x[self._tip[1]] - x[g]) for g in self._targets[0]])
-        return (-max(0.0, 0.5 * (d - 0.1)) + 0.2) - 1.5 * min(1.0, np.exp(-5 * (d2 - 0.05))) - 0.02 * float(np.sum(action**2))
+        return (
+            (-max(0.0, 0.5 * (d - 0.1)) + 0.2)
+            - 1.5 * min(1.0, np.exp(-5 * (d2 - 0.05)))
+            - 0.02 * float(np.sum(action**2))
+        )
 
     def step(self, action):
         ctrl = np.concatenate([np.clip(action, -2, 2), np.zeros(10)])

@@ -8,8 +8,8 @@ from __future__ import annotations
 
 import statistics
 import time
-from typing import Any
 from collections.abc import Callable
+from typing import Any
 
 import numpy as np
 
@@ -110,7 +110,9 @@ def peers_table(rounds: int, steps: int) -> None:
     m = {k: statistics.median(v) for k, v in results.items()}
     names = list(configs)
     base = m[names[0]]
-    print(f"peers: foil, random actions, stationary opponent; median of {rounds} interleaved rounds of ~{steps} env steps")
+    print(
+        f"peers: foil, random actions, stationary opponent; median of {rounds} interleaved rounds of ~{steps} env steps"
+    )
     print(f"{'configuration':<58} {'env steps/s':>12} {'piste is':>9}")
     for name in names:
         ratio = "" if name == names[0] else f"{base / m[name]:.2f}x"

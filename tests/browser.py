@@ -30,8 +30,10 @@ from pathlib import Path
 from typing import Any
 
 CHROMIUM = "/usr/bin/chromium"
-MISSING = (f"chromium is not installed ({CHROMIUM} not found): `make setup` installs it (Debian package "
-           "`chromium`); set PISTE_NO_BROWSER=1 to skip the browser tests instead")
+MISSING = (
+    f"chromium is not installed ({CHROMIUM} not found): `make setup` installs it (Debian package "
+    "`chromium`); set PISTE_NO_BROWSER=1 to skip the browser tests instead"
+)
 
 #: The state of every <img> and <video> on the page, as JSON (evaluated in the page).
 _MEDIA_STATE = """JSON.stringify({
@@ -76,8 +78,11 @@ class PageReport:
 
     @property
     def failed_videos(self) -> list[str]:
-        return [f"{v['src']} (readyState {v['readyState']}, error {v['error']})" for v in self.videos
-                if v["error"] is not None or v["readyState"] < 2]
+        return [
+            f"{v['src']} (readyState {v['readyState']}, error {v['error']})"
+            for v in self.videos
+            if v["error"] is not None or v["readyState"] < 2
+        ]
 
     def problems(self) -> list[str]:
         out = [] if self.loaded else [f"{self.url}: the load event never fired"]
@@ -141,7 +146,7 @@ class _Pipe:
         data = json.dumps(msg).encode() + b"\0"
         try:
             while data:
-                data = data[os.write(self.w, data):]
+                data = data[os.write(self.w, data) :]
         except OSError as e:
             raise BrowserError(f"the browser stopped reading commands ({e})") from e
         while True:
@@ -182,11 +187,27 @@ class _Pipe:
 
 
 def _args(chromium: str, profile: str, width: int, height: int) -> list[str]:
-    args = [chromium, "--headless=new", "--disable-gpu", "--no-first-run", "--no-default-browser-check",
-            f"--user-data-dir={profile}", "--remote-debugging-pipe", "--autoplay-policy=no-user-gesture-required",
-            "--disable-dev-shm-usage", "--disable-extensions", "--disable-background-networking",
-            "--disable-component-update", "--disable-sync", "--mute-audio", "--hide-scrollbars",
-            "--password-store=basic", "--disable-crash-reporter", "--disable-breakpad", f"--window-size={width},{height}"]
+    args = [
+        chromium,
+        "--headless=new",
+        "--disable-gpu",
+        "--no-first-run",
+        "--no-default-browser-check",
+        f"--user-data-dir={profile}",
+        "--remote-debugging-pipe",
+        "--autoplay-policy=no-user-gesture-required",
+        "--disable-dev-shm-usage",
+        "--disable-extensions",
+        "--disable-background-networking",
+        "--disable-component-update",
+        "--disable-sync",
+        "--mute-audio",
+        "--hide-scrollbars",
+        "--password-store=basic",
+        "--disable-crash-reporter",
+        "--disable-breakpad",
+        f"--window-size={width},{height}",
+    ]
     if os.geteuid() == 0:
         args.append("--no-sandbox")  # chromium refuses to run as root with its sandbox
     return args
@@ -208,8 +229,14 @@ def _message(e: dict[str, Any]) -> str | None:
     return None
 
 
-def open_page(path: Path, timeout: float = 60.0, width: int = 1280, height: int = 2000,
-              full_page: bool = True, media_timeout: float = 20.0) -> PageReport:
+def open_page(
+    path: Path,
+    timeout: float = 60.0,
+    width: int = 1280,
+    height: int = 2000,
+    full_page: bool = True,
+    media_timeout: float = 20.0,
+) -> PageReport:
     """Opens `path` (a local file) in headless chromium and reports what happened.
 
     Waits for the load event, then (at most `media_timeout` seconds) until every <img> is complete
@@ -233,10 +260,20 @@ def open_page(path: Path, timeout: float = 60.0, width: int = 1280, height: int 
     try:
         # fd 3 and fd 4 of the browser are the pipe ends; bash puts them there (no preexec_fn; dash
         # takes no fd numbers above 9).
-        cmd = ["/bin/bash", "-c", f'exec "$0" "$@" 3<&{to_browser_r} 4>&{from_browser_w}',
-               *_args(chromium, profile, width, height)]
-        proc = subprocess.Popen(cmd, stdin=subprocess.DEVNULL, stdout=log, stderr=log,
-                                pass_fds=(to_browser_r, from_browser_w), start_new_session=True)
+        cmd = [
+            "/bin/bash",
+            "-c",
+            f'exec "$0" "$@" 3<&{to_browser_r} 4>&{from_browser_w}',
+            *_args(chromium, profile, width, height),
+        ]
+        proc = subprocess.Popen(
+            cmd,
+            stdin=subprocess.DEVNULL,
+            stdout=log,
+            stderr=log,
+            pass_fds=(to_browser_r, from_browser_w),
+            start_new_session=True,
+        )
         os.close(to_browser_r)
         os.close(from_browser_w)
         to_browser_r = from_browser_w = -1
@@ -294,8 +331,16 @@ def _kill(proc: subprocess.Popen[bytes]) -> None:
         proc.kill()
 
 
-def _drive(cdp: _Pipe, report: PageReport, url: str, deadline: float, width: int, height: int,
-           full_page: bool, media_timeout: float) -> None:
+def _drive(
+    cdp: _Pipe,
+    report: PageReport,
+    url: str,
+    deadline: float,
+    width: int,
+    height: int,
+    full_page: bool,
+    media_timeout: float,
+) -> None:
     target = cdp.call("Target.createTarget", deadline, url="about:blank")["targetId"]
     session = cdp.call("Target.attachToTarget", deadline, targetId=target, flatten=True)["sessionId"]
 
@@ -327,9 +372,11 @@ def _drive(cdp: _Pipe, report: PageReport, url: str, deadline: float, width: int
     while True:
         r = call("Runtime.evaluate", expression=_MEDIA_STATE, returnByValue=True)
         state = json.loads(r["result"]["value"])
-        settled = (state["readyState"] == "complete"
-                   and all(i["complete"] for i in state["images"])
-                   and all(v["error"] is not None or v["readyState"] >= 2 for v in state["videos"]))
+        settled = (
+            state["readyState"] == "complete"
+            and all(i["complete"] for i in state["images"])
+            and all(v["error"] is not None or v["readyState"] >= 2 for v in state["videos"])
+        )
         if settled or time.monotonic() > media_deadline:
             report.media_settled = settled
             break
@@ -344,13 +391,20 @@ def _drive(cdp: _Pipe, report: PageReport, url: str, deadline: float, width: int
         if full != height:
             call("Emulation.setDeviceMetricsOverride", width=width, height=full, deviceScaleFactor=1, mobile=False)
             height = full
-    shot = call("Page.captureScreenshot", format="png", captureBeyondViewport=False,
-                clip={"x": 0, "y": 0, "width": width, "height": height, "scale": 1})
+    shot = call(
+        "Page.captureScreenshot",
+        format="png",
+        captureBeyondViewport=False,
+        clip={"x": 0, "y": 0, "width": width, "height": height, "scale": 1},
+    )
     report.screenshot = base64.b64decode(shot["data"])
     cdp.pump(deadline)
 
-    urls = {e["params"]["requestId"]: e["params"]["request"]["url"] for e in cdp.events
-            if e["method"] == "Network.requestWillBeSent"}
+    urls = {
+        e["params"]["requestId"]: e["params"]["request"]["url"]
+        for e in cdp.events
+        if e["method"] == "Network.requestWillBeSent"
+    }
     report.requests = sorted(set(urls.values()))
     for e in cdp.events[start:]:
         p = e.get("params", {})

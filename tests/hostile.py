@@ -49,9 +49,9 @@ def write_corpus(folder: Path, marker: Path) -> dict[str, str]:
         "deep_nesting": b"x = " + b"[" * 5000 + b"]" * 5000 + b"\n",
         "replay_magic_only": b"PISTERPL\x01\x00\x00\x00",
         "actor_magic_garbage": b"PISTEACT" + bytes(rng.randrange(256) for _ in range(256)),
-        "huge_counts": b"[env]\nn_envs = 100000000000000000000000\nthreads = 100000\n[[stage]]\nname = \"a\"\n"
-                       b"steps = 100000000000000000000000000\nopponent = \"stationary\"\n",
-        "wrong_types": b"[env]\nn_envs = \"many\"\nrandom_init = 1e300\n[[evaluation]]\nepisodes = 0\n",
+        "huge_counts": b'[env]\nn_envs = 100000000000000000000000\nthreads = 100000\n[[stage]]\nname = "a"\n'
+        b'steps = 100000000000000000000000000\nopponent = "stationary"\n',
+        "wrong_types": b'[env]\nn_envs = "many"\nrandom_init = 1e300\n[[evaluation]]\nepisodes = 0\n',
         "json_garbage": b'[{"step": "x", "event": 5}]',
     }
     out = {}
@@ -62,8 +62,10 @@ def write_corpus(folder: Path, marker: Path) -> dict[str, str]:
     payload = base64.b64encode(pickle.dumps(_Payload(str(marker)))).decode()
     evil = folder / "pickle_payload.zip"
     with zipfile.ZipFile(evil, "w") as z:
-        data = {"policy_class": {":type:": "<class 'abc.ABCMeta'>", ":serialized:": payload},
-                "observation_space": {":type:": "<class 'gymnasium.spaces.box.Box'>", ":serialized:": payload}}
+        data = {
+            "policy_class": {":type:": "<class 'abc.ABCMeta'>", ":serialized:": payload},
+            "observation_space": {":type:": "<class 'gymnasium.spaces.box.Box'>", ":serialized:": payload},
+        }
         z.writestr("data", json.dumps(data))
         z.writestr("policy.pth", pickle.dumps(_Payload(str(marker))))
     out["pickle_payload_zip"] = str(evil)
@@ -76,6 +78,7 @@ def write_corpus(folder: Path, marker: Path) -> dict[str, str]:
 
 # Entry points: name -> a function of (input path, scratch folder) returning an exit code, or
 # raising. CLI ones go through `piste.cli.main` in this process.
+
 
 def _cli(argv: list[str]) -> int:
     from piste import cli

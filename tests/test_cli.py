@@ -19,8 +19,11 @@ def test_every_shipped_sport_checks(sport: str) -> None:
 
 def test_a_broken_rule_file_prints_every_diagnostic(tmp_path: Path) -> None:
     bad = tmp_path / "bad.rules"
-    text = (SPORTS / "foil.rules").read_text().replace("-> hit(self)", "-> hitt(self)").replace(
-        "priority touch > out > clock", "priority touch > outt > clock"
+    text = (
+        (SPORTS / "foil.rules")
+        .read_text()
+        .replace("-> hit(self)", "-> hitt(self)")
+        .replace("priority touch > out > clock", "priority touch > outt > clock")
     )
     bad.write_text(text)
     proc = run_piste("rules", "check", str(bad))
@@ -32,18 +35,36 @@ def test_a_broken_rule_file_prints_every_diagnostic(tmp_path: Path) -> None:
 
 def test_rules_run_decides_a_counter_touch(tmp_path: Path) -> None:
     events = tmp_path / "events.json"
-    events.write_text(json.dumps([{"step": 10, "event": "touch", "agent": "left"}, {"step": 40, "event": "touch", "agent": "right"}]))
+    events.write_text(
+        json.dumps([{"step": 10, "event": "touch", "agent": "left"}, {"step": 40, "event": "touch", "agent": "right"}])
+    )
     out = piste_json("rules", "run", str(SPORTS / "foil.rules"), "--events", str(events))
     assert out["winner"] is None and out["cause"] == "double", out
     assert out["decided_step"] == 10 and out["end_step"] == 40
     late = tmp_path / "late.json"
-    late.write_text(json.dumps([{"step": 10, "event": "touch", "agent": "left"}, {"step": 41, "event": "touch", "agent": "right"}]))
+    late.write_text(
+        json.dumps([{"step": 10, "event": "touch", "agent": "left"}, {"step": 41, "event": "touch", "agent": "right"}])
+    )
     out = piste_json("rules", "run", str(SPORTS / "foil.rules"), "--events", str(late))
     assert out["winner"] == "left" and out["rewards"] == {"left": 10.0, "right": -10.0}, out
 
 
 def test_simulate_does_not_depend_on_threads_or_envs() -> None:
-    base = ["simulate", "--rules", "foil", "--seed", "3", "--episodes", "6", "--left", "lunge", "--right", "random", "--random-init", "0.1"]
+    base = [
+        "simulate",
+        "--rules",
+        "foil",
+        "--seed",
+        "3",
+        "--episodes",
+        "6",
+        "--left",
+        "lunge",
+        "--right",
+        "random",
+        "--random-init",
+        "0.1",
+    ]
     a = piste_json(*base, "--n-envs", "1", "--threads", "1")
     b = piste_json(*base, "--n-envs", "3", "--threads", "2")
     assert a == b
@@ -53,14 +74,29 @@ def test_simulate_does_not_depend_on_threads_or_envs() -> None:
 
 
 def test_simulate_prints_the_outcome_table() -> None:
-    proc = run_piste("simulate", "--rules", "foil", "--episodes", "4", "--left", "lunge", "--right", "stationary", check=True)
+    proc = run_piste(
+        "simulate", "--rules", "foil", "--episodes", "4", "--left", "lunge", "--right", "stationary", check=True
+    )
     for row in ("win", "lose", "draw", "foul_by_left", "foul_by_right", "foul_by_both", "timeout", "mean length"):
         assert row in proc.stdout, proc.stdout
     assert "win                    4" in proc.stdout, proc.stdout
 
 
 def test_recorded_replays_verify_and_altered_ones_are_refused(tmp_path: Path) -> None:
-    run_piste("simulate", "--rules", "foil", "--episodes", "2", "--left", "lunge", "--right", "random", "--record", str(tmp_path), check=True)
+    run_piste(
+        "simulate",
+        "--rules",
+        "foil",
+        "--episodes",
+        "2",
+        "--left",
+        "lunge",
+        "--right",
+        "random",
+        "--record",
+        str(tmp_path),
+        check=True,
+    )
     replay = tmp_path / "match_000000.replay"
     proc = run_piste("replay", "verify", str(replay), check=True)
     assert proc.stdout.startswith("identical")

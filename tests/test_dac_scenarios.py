@@ -59,8 +59,8 @@ def dac_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_a_dac_scenario_trains_plays_itself_in_the_engine_and_evaluates(dac_run: Path) -> None:
-    from piste.players.actor import read_actor_metadata
     from piste.dac import DAC
+    from piste.players.actor import read_actor_metadata
 
     manifest = json.loads((dac_run / "checkpoints" / "manifest.json").read_text())["checkpoints"]
     assert [c["stage"] for c in manifest if c["kind"] == "stage_end"] == ["warmup", "selfplay"]
@@ -78,8 +78,20 @@ def test_eval_and_tournament_take_a_dac_checkpoint(dac_run: Path, tmp_path: Path
     ev = json.loads(run_piste("eval", final, "stationary", "--episodes", "4", "--json", check=True).stdout)
     assert ev["episodes"] == 4 and sum(ev["counts"].values()) == 4
     assert ev["a_engine"].endswith(".piste-actor")  # exported to an options actor the engine played
-    t = json.loads(run_piste("tournament", final, "stationary", "lunge", "--episodes", "2", "--out", str(tmp_path / "t"),
-                             "--json", check=True).stdout)
+    t = json.loads(
+        run_piste(
+            "tournament",
+            final,
+            "stationary",
+            "lunge",
+            "--episodes",
+            "2",
+            "--out",
+            str(tmp_path / "t"),
+            "--json",
+            check=True,
+        ).stdout
+    )
     assert len(t["pairings"]) >= 3 and all(sum(p["counts"].values()) == 2 for p in t["pairings"])
     assert (tmp_path / "t" / "tournament.json").exists()
 

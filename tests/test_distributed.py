@@ -65,8 +65,17 @@ episodes = 2
 CELLS = 4
 # Ray's outward defaults off, and every address on loopback (Ray's own switch for that).
 RAY_ENV = {"RAY_USAGE_STATS_ENABLED": "0", "RAY_ENABLE_WINDOWS_OR_OSX_CLUSTER": "0"}
-RAY_MARKERS = ("raylet", "gcs_server", "default_worker.py", "ray::", "log_monitor.py", "runtime_env_agent",
-               "dashboard_agent", "ray/autoscaler", "monitor.py --logs-dir")
+RAY_MARKERS = (
+    "raylet",
+    "gcs_server",
+    "default_worker.py",
+    "ray::",
+    "log_monitor.py",
+    "runtime_env_agent",
+    "dashboard_agent",
+    "ray/autoscaler",
+    "monitor.py --logs-dir",
+)
 
 
 @pytest.fixture(scope="module")
@@ -135,12 +144,31 @@ def test_a_grid_through_ray_gives_the_folders_of_cell_by_cell_runs(cluster: str,
     assert "Final evaluation evaluation_0" in page and page.count("<th>cell 3</th>") == 2
 
 
-def test_a_worker_killed_mid_cell_is_retried_and_resumes_to_the_same_bits(cluster: str, grid: Path, local: Path) -> None:
+def test_a_worker_killed_mid_cell_is_retried_and_resumes_to_the_same_bits(
+    cluster: str, grid: Path, local: Path
+) -> None:
     out = grid.parent / "killed"
     cell = _cell(out, 1)
-    proc = subprocess.Popen([sys.executable, "-m", "piste.cli", "run", str(grid), "--ray", cluster, "--cell", "1",
-                             "--out", str(out), "--no-progress"], cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "piste.cli",
+            "run",
+            str(grid),
+            "--ray",
+            cluster,
+            "--cell",
+            "1",
+            "--out",
+            str(out),
+            "--no-progress",
+        ],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     manifest = cell / "checkpoints" / "manifest.json"
     victim, at_kill = None, 0
     deadline = time.monotonic() + 240
@@ -199,8 +227,21 @@ def test_a_tournament_through_ray_equals_the_local_one(cluster: str, tmp_path: P
     hashes = [h["state_hash"] for p in doc["pairings"] for h in p["halves"]]
     assert len(hashes) == 6 and all(hashes)
     # Not vacuous: another seed plays other matches, and the state hashes say so.
-    run_piste("tournament", "stationary", "random", "lunge", "--anchors", "", "--episodes", "6", "--seed", "4",
-              "--out", str(tmp_path / "other"), check=True)
+    run_piste(
+        "tournament",
+        "stationary",
+        "random",
+        "lunge",
+        "--anchors",
+        "",
+        "--episodes",
+        "6",
+        "--seed",
+        "4",
+        "--out",
+        str(tmp_path / "other"),
+        check=True,
+    )
     other = json.loads((tmp_path / "other" / "tournament.json").read_text())
     assert [h["state_hash"] for p in other["pairings"] for h in p["halves"]] != hashes
 
@@ -236,11 +277,25 @@ def _ray_processes() -> dict[int, str]:
 
 def test_the_embedded_instance_starts_and_stops_with_the_run(cluster: str, grid: Path) -> None:
     one = grid.parent / "one.toml"
-    one.write_text(GRID.format(grid='"scenario.seed" = [1]').replace('steps = 512', 'steps = 128'))
+    one.write_text(GRID.format(grid='"scenario.seed" = [1]').replace("steps = 512", "steps = 128"))
     before = set(_ray_processes())
-    proc = subprocess.Popen([sys.executable, "-m", "piste.cli", "run", str(one), "--ray", "--out",
-                             str(grid.parent / "embedded"), "--no-progress"], cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    proc = subprocess.Popen(
+        [
+            sys.executable,
+            "-m",
+            "piste.cli",
+            "run",
+            str(one),
+            "--ray",
+            "--out",
+            str(grid.parent / "embedded"),
+            "--no-progress",
+        ],
+        cwd=ROOT,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     seen: set[int] = set()
     while proc.poll() is None:
         seen |= set(_ray_processes()) - before

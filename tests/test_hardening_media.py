@@ -47,10 +47,10 @@ def _forge(replay: Path, out: Path, rules_path: str) -> Path:
     """The replay with another `rules_path` in its header and a recomputed (valid) checksum."""
     b = replay.read_bytes()
     (n,) = struct.unpack("<I", b[12:16])
-    header = json.loads(b[16:16 + n])
+    header = json.loads(b[16 : 16 + n])
     header["rules_path"] = rules_path
     h = json.dumps(header).encode()
-    body = b[:12] + struct.pack("<I", len(h)) + h + b[16 + n:-8]
+    body = b[:12] + struct.pack("<I", len(h)) + h + b[16 + n : -8]
     out.write_bytes(body + struct.pack("<Q", _fnv(body)))
     return out
 
@@ -66,7 +66,10 @@ def test_a_forged_replay_never_quotes_the_file_it_names(replay: Path, tmp_path: 
     secret = tmp_path / target
     secret.write_text("TOP-SECRET-LINE: not a rule file\n")
     forged = _forge(replay, tmp_path / "forged.replay", str(secret))
-    for args in (["replay", "verify", str(forged)], ["replay", "render", str(forged), "--out", str(tmp_path / "o.gif")]):
+    for args in (
+        ["replay", "verify", str(forged)],
+        ["replay", "render", str(forged), "--out", str(tmp_path / "o.gif")],
+    ):
         p = run_piste(*args)
         assert p.returncode in (1, 2), p.stderr
         assert "TOP-SECRET" not in p.stdout + p.stderr
@@ -75,8 +78,12 @@ def test_a_forged_replay_never_quotes_the_file_it_names(replay: Path, tmp_path: 
 
 
 def _render(replay: Path, out: Path) -> subprocess.Popen:
-    return subprocess.Popen([sys.executable, "-m", "piste.cli", "replay", "render", str(replay), "--out", str(out),
-                             "--size", "640x480"], stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [sys.executable, "-m", "piste.cli", "replay", "render", str(replay), "--out", str(out), "--size", "640x480"],
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
 
 
 def _wait_for_tmp(folder: Path, proc: subprocess.Popen) -> list[Path]:
@@ -125,7 +132,12 @@ def test_a_render_killed_by_sigkill_takes_its_ffmpeg_child_with_it(replay: Path,
     proc.kill()
     proc.wait(30)
     for _ in range(100):
-        alive = [c for c in children if Path(f"/proc/{c}").exists() and "Z" not in Path(f"/proc/{c}/stat").read_text().rsplit(")", 1)[1].split()[0]]
+        alive = [
+            c
+            for c in children
+            if Path(f"/proc/{c}").exists()
+            and "Z" not in Path(f"/proc/{c}/stat").read_text().rsplit(")", 1)[1].split()[0]
+        ]
         if not alive:
             break
         time.sleep(0.05)
@@ -138,8 +150,15 @@ def test_a_render_killed_by_sigkill_takes_its_ffmpeg_child_with_it(replay: Path,
 # Where an `unwrap`/`expect` in the bindings is an invariant of piste's own making (a buffer it sized,
 # a header it serializes), not something a user's input can reach. Any other one fails this test:
 # user-reachable failures are errors (PyResult), never panics that reach Python as PanicException.
-INVARIANTS = {"sized n x NJ", "env index below n_envs", "buffer sized at construction", "sized",
-              "one qpos row per frame", "a replay header always serializes", "4 bytes"}
+INVARIANTS = {
+    "sized n x NJ",
+    "env index below n_envs",
+    "buffer sized at construction",
+    "sized",
+    "one qpos row per frame",
+    "a replay header always serializes",
+    "4 bytes",
+}
 
 
 def test_no_binding_can_panic_on_user_input() -> None:

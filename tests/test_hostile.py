@@ -23,11 +23,39 @@ sys.path.insert(0, str(HERE))
 import hostile  # noqa: E402
 
 LIMIT = 2 << 30
-CASES = ["empty", "binary", "not_utf8", "nul_bytes", "huge", "deep_nesting", "replay_magic_only", "actor_magic_garbage",
-         "huge_counts", "wrong_types", "json_garbage", "pickle_payload_zip", "folder", "missing"]
-ENTRIES = ["rules check", "rules run", "simulate --rules", "simulate --right", "run", "eval", "tournament",
-           "replay verify", "replay render", "make_vec_env", "FoilEnv rules", "FoilEnv opponent", "parallel_env",
-           "Arena", "connect"]
+CASES = [
+    "empty",
+    "binary",
+    "not_utf8",
+    "nul_bytes",
+    "huge",
+    "deep_nesting",
+    "replay_magic_only",
+    "actor_magic_garbage",
+    "huge_counts",
+    "wrong_types",
+    "json_garbage",
+    "pickle_payload_zip",
+    "folder",
+    "missing",
+]
+ENTRIES = [
+    "rules check",
+    "rules run",
+    "simulate --rules",
+    "simulate --right",
+    "run",
+    "eval",
+    "tournament",
+    "replay verify",
+    "replay render",
+    "make_vec_env",
+    "FoilEnv rules",
+    "FoilEnv opponent",
+    "parallel_env",
+    "Arena",
+    "connect",
+]
 
 
 def _limit() -> None:
@@ -44,8 +72,14 @@ def run(tmp_path_factory: pytest.TempPathFactory) -> dict:
     (root / "corpus.json").write_text(json.dumps(corpus))
     out = root / "results.json"
     env = {**os.environ, "PYTHONFAULTHANDLER": "1"}
-    p = subprocess.run([sys.executable, str(HERE / "hostile.py"), str(root / "corpus.json"), str(root / "scratch"), str(out)],
-                       capture_output=True, text=True, timeout=600, preexec_fn=_limit, env=env)
+    p = subprocess.run(
+        [sys.executable, str(HERE / "hostile.py"), str(root / "corpus.json"), str(root / "scratch"), str(out)],
+        capture_output=True,
+        text=True,
+        timeout=600,
+        preexec_fn=_limit,
+        env=env,
+    )
     assert p.returncode == 0, f"the worker died ({p.returncode}): {p.stderr[-3000:]}"
     doc = json.loads(out.read_text())
     doc["marker"] = marker
@@ -88,7 +122,9 @@ def test_every_entry_point_refuses_every_bad_input_cleanly(run: dict, entry: str
         if r["seconds"] > hostile.CASE_SECONDS:
             problems.append(f"took {r['seconds']} s")
         if "traceback" not in r:
-            lines = _one_line(said) if "piste_error" not in r else [said.strip().splitlines()[0]] if said.strip() else []
+            lines = (
+                _one_line(said) if "piste_error" not in r else [said.strip().splitlines()[0]] if said.strip() else []
+            )
             name = Path(r["input"]).name
             if not lines:
                 problems.append(f"no error message (stderr {r['stderr'][-300:]!r})")
@@ -115,8 +151,14 @@ def _engine_binary() -> str:
 @pytest.mark.parametrize("case", CASES)
 def test_serve_refuses_every_bad_rule_file(run: dict, case: str, tmp_path: Path) -> None:
     path = run["corpus"][case]
-    p = subprocess.run([_engine_binary(), "--rules", path, "--name", f"hostile-{os.getpid()}-{case}", "--attach-timeout", "1"],
-                       capture_output=True, text=True, timeout=hostile.CASE_SECONDS, preexec_fn=_limit, cwd=tmp_path)
+    p = subprocess.run(
+        [_engine_binary(), "--rules", path, "--name", f"hostile-{os.getpid()}-{case}", "--attach-timeout", "1"],
+        capture_output=True,
+        text=True,
+        timeout=hostile.CASE_SECONDS,
+        preexec_fn=_limit,
+        cwd=tmp_path,
+    )
     assert p.returncode in (1, 2), (p.returncode, p.stderr[-500:])
     assert "panicked" not in p.stderr and Path(path).name in p.stderr, p.stderr[-500:]
     assert not list(tmp_path.iterdir())

@@ -34,8 +34,14 @@ FILES = {
     # Accepted: a link that adds no level, however long the chain.
     "flat_chain": (chain(10_000, ""), True),
     # Accepted: one call over five thousand `let`s.
-    "wide": (HEAD + "".join(f"let w{i} = l0 * {i}\n" for i in range(5_000))
-             + "bonus s weight w = sum(" + ", ".join(f"w{i}" for i in range(5_000)) + ")\n", True),
+    "wide": (
+        HEAD
+        + "".join(f"let w{i} = l0 * {i}\n" for i in range(5_000))
+        + "bonus s weight w = sum("
+        + ", ".join(f"w{i}" for i in range(5_000))
+        + ")\n",
+        True,
+    ),
     # Refused: an operator chain deeper than the parser's cap.
     "long_sum": (HEAD + "bonus s weight w = " + " + ".join(["l0"] * 20_000) + "\n", False),
 }
@@ -76,9 +82,11 @@ def test_rules_check(files: dict[str, tuple[Path, bool]], name: str) -> None:
 @pytest.mark.parametrize("name", FILES)
 def test_foil_env(files: dict[str, tuple[Path, bool]], name: str) -> None:
     path, ok = files[name]
-    code = (f"import piste\ntry:\n    env = piste.FoilEnv(rules={str(path)!r})\n    env.reset(seed=1)\n"
-            "    env.step(env.action_space.sample())\n    print('accepted')\n"
-            "except piste.PisteError as e:\n    print('refused', type(e).__name__)\n")
+    code = (
+        f"import piste\ntry:\n    env = piste.FoilEnv(rules={str(path)!r})\n    env.reset(seed=1)\n"
+        "    env.step(env.action_space.sample())\n    print('accepted')\n"
+        "except piste.PisteError as e:\n    print('refused', type(e).__name__)\n"
+    )
     proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True, timeout=120, cwd=ROOT)
     clean(proc)
     assert proc.stdout.strip().startswith("accepted" if ok else "refused"), proc.stdout + proc.stderr[-2000:]
@@ -88,8 +96,10 @@ def test_foil_env(files: dict[str, tuple[Path, bool]], name: str) -> None:
 def test_scenario_check(files: dict[str, tuple[Path, bool]], name: str, tmp_path: Path) -> None:
     path, _ = files[name]
     scenario = tmp_path / "s.toml"
-    scenario.write_text(f'[scenario]\nname = "s"\n[env]\nrules = {str(path)!r}\n'
-                        '[[stage]]\nname = "a"\nsteps = 64\nopponent = "stationary"\n')
+    scenario.write_text(
+        f'[scenario]\nname = "s"\n[env]\nrules = {str(path)!r}\n'
+        '[[stage]]\nname = "a"\nsteps = 64\nopponent = "stationary"\n'
+    )
     proc = run_piste("run", str(scenario), "--out", str(tmp_path / "run"), "--no-progress")
     clean(proc)
     assert proc.returncode in (1, 2) and capped(proc.stderr), proc.stdout + proc.stderr[-2000:]
@@ -99,7 +109,23 @@ def test_scenario_check(files: dict[str, tuple[Path, bool]], name: str, tmp_path
 @pytest.mark.parametrize("name", [n for n, (_, ok) in FILES.items() if not ok])
 def test_serve(files: dict[str, tuple[Path, bool]], name: str) -> None:
     path, _ = files[name]
-    proc = subprocess.run([sys.executable, "-m", "piste.cli", "serve", "--rules", str(path), "--name", "hostile_rules",
-                           "--attach-timeout", "5"], capture_output=True, text=True, timeout=120, cwd=ROOT)
+    proc = subprocess.run(
+        [
+            sys.executable,
+            "-m",
+            "piste.cli",
+            "serve",
+            "--rules",
+            str(path),
+            "--name",
+            "hostile_rules",
+            "--attach-timeout",
+            "5",
+        ],
+        capture_output=True,
+        text=True,
+        timeout=120,
+        cwd=ROOT,
+    )
     clean(proc)
     assert proc.returncode in (1, 2) and capped(proc.stderr), proc.stdout + proc.stderr[-2000:]

@@ -29,8 +29,17 @@ def test_an_old_replay_still_verifies(replay: Path) -> None:
 
 def test_an_old_replay_still_renders(tmp_path: Path) -> None:
     out = tmp_path / "clip.gif"
-    proc = run_piste("replay", "render", str(LEGACY / "rep_sabre" / "match_000000.replay"), "--out", str(out),
-                     "--size", "64x48", "--max-steps", "20")
+    proc = run_piste(
+        "replay",
+        "render",
+        str(LEGACY / "rep_sabre" / "match_000000.replay"),
+        "--out",
+        str(out),
+        "--size",
+        "64x48",
+        "--max-steps",
+        "20",
+    )
     assert proc.returncode == 0 and out.stat().st_size > 0, proc.stdout + proc.stderr
 
 

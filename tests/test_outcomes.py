@@ -14,8 +14,23 @@ from conftest import SPORTS, run_piste
 
 
 def counts(rules: str) -> dict[str, int]:
-    proc = run_piste("simulate", "--rules", rules, "--episodes", "30", "--seed", "2", "--left", "lunge",
-                     "--right", "random", "--random-init", "0.1", "--json", check=True)
+    proc = run_piste(
+        "simulate",
+        "--rules",
+        rules,
+        "--episodes",
+        "30",
+        "--seed",
+        "2",
+        "--left",
+        "lunge",
+        "--right",
+        "random",
+        "--random-init",
+        "0.1",
+        "--json",
+        check=True,
+    )
     return json.loads(proc.stdout)["counts"]
 
 
@@ -27,23 +42,32 @@ def test_renaming_the_causes_changes_no_outcome(tmp_path: Path) -> None:
     (tmp_path / "renamed.rules").write_text(renamed)
     before, after = counts("foil"), counts(str(tmp_path / "renamed.rules"))
     assert before == after, (before, after)
-    assert before["foul_by_left"] + before["foul_by_right"] + before["timeout"] > 0, "the sample needs fouls or timeouts"
+    assert before["foul_by_left"] + before["foul_by_right"] + before["timeout"] > 0, (
+        "the sample needs fouls or timeouts"
+    )
 
 
 def test_a_variant_that_redefines_a_terminal_state_keeps_its_outcome(tmp_path: Path) -> None:
     # `foul(self)` redefined without an `outcome` line keeps foil's `outcome foul`, silently.
     v = tmp_path / "v.rules"
-    v.write_text(f'include "{SPORTS / "foil.rules"}"\n'
-                 "terminal state foul(self) { winner none  cause out_of_bounds  reward self -1, opponent 0 }\n")
+    v.write_text(
+        f'include "{SPORTS / "foil.rules"}"\n'
+        "terminal state foul(self) { winner none  cause out_of_bounds  reward self -1, opponent 0 }\n"
+    )
     proc = run_piste("rules", "check", str(v))
     assert proc.returncode == 0 and "declares no outcome" not in proc.stderr, proc.stderr
-    assert counts(str(v))["foul_by_left"] + counts(str(v))["foul_by_right"] == counts("foil")["foul_by_left"] + counts("foil")["foul_by_right"]
+    assert (
+        counts(str(v))["foul_by_left"] + counts(str(v))["foul_by_right"]
+        == counts("foil")["foul_by_left"] + counts("foil")["foul_by_right"]
+    )
 
 
 def test_a_state_without_an_outcome_gets_one_from_its_winner_with_a_warning(tmp_path: Path) -> None:
     v = tmp_path / "w.rules"
-    v.write_text(f'include "{SPORTS / "foil.rules"}"\nterminal state stalemate {{ winner none  cause stalemate  reward both 0 }}\n'
-                 "initial state idle { on touch do score self -> hit(self)  on out -> foul(self)  on clock -> stalemate }\n")
+    v.write_text(
+        f'include "{SPORTS / "foil.rules"}"\nterminal state stalemate {{ winner none  cause stalemate  reward both 0 }}\n'
+        "initial state idle { on touch do score self -> hit(self)  on out -> foul(self)  on clock -> stalemate }\n"
+    )
     proc = run_piste("rules", "check", str(v))
     assert proc.returncode == 0, proc.stderr
     assert "terminal state `stalemate` declares no outcome; it counts as `outcome draw`" in proc.stderr

@@ -16,7 +16,17 @@ BLOCKS = re.findall(r"```python\n(.*?)```", DOC.read_text(), re.S)
 
 def test_the_doc_has_an_example_for_each_interface() -> None:
     text = "\n".join(BLOCKS)
-    for needle in ("piste.FoilEnv(", "gym.make(\"piste/Foil-v0\"", "piste.parallel_env(", "piste.make_vec_env(", "PPO(", "opponent=charge", "piste.Arena(", "record_next_episode", "replay\", \"verify"):
+    for needle in (
+        "piste.FoilEnv(",
+        'gym.make("piste/Foil-v0"',
+        "piste.parallel_env(",
+        "piste.make_vec_env(",
+        "PPO(",
+        "opponent=charge",
+        "piste.Arena(",
+        "record_next_episode",
+        'replay", "verify',
+    ):
         assert needle in text, needle
 
 
@@ -24,5 +34,5 @@ def test_the_doc_has_an_example_for_each_interface() -> None:
 def test_example_runs(index: int) -> None:
     proc = subprocess.run([sys.executable, "-c", BLOCKS[index]], capture_output=True, text=True, timeout=300, cwd=ROOT)
     assert proc.returncode == 0, f"example {index}:\n{BLOCKS[index]}\n{proc.stdout}\n{proc.stderr[-3000:]}"
-    if "replay\", \"verify" in BLOCKS[index]:
+    if 'replay", "verify' in BLOCKS[index]:
         assert "identical" in proc.stdout, proc.stdout

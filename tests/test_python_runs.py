@@ -44,7 +44,9 @@ def test_verifying_under_other_rules_is_refused(tmp_path: Path) -> None:
     replay = tmp_path / "py.replay"
     play_recorded(replay, seed=6)
     other = tmp_path / "other.rules"
-    other.write_text((SPORTS / "foil.rules").read_text().replace("param extra_steps    = 30", "param extra_steps    = 29"))
+    other.write_text(
+        (SPORTS / "foil.rules").read_text().replace("param extra_steps    = 30", "param extra_steps    = 29")
+    )
     proc = run_piste("replay", "verify", str(replay), "--rules", str(other))
     assert proc.returncode == 2 and "recorded with rules of hash" in proc.stderr, proc.stdout + proc.stderr
 

@@ -67,8 +67,11 @@ def replay_files(folder: Path) -> list[str]:
 
 
 def digest(folder: Path, pattern: str) -> dict[str, str]:
-    return {p.relative_to(folder).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest()
-            for p in sorted(folder.glob(pattern)) if p.is_file()}
+    return {
+        p.relative_to(folder).as_posix(): hashlib.sha256(p.read_bytes()).hexdigest()
+        for p in sorted(folder.glob(pattern))
+        if p.is_file()
+    }
 
 
 def assert_clean_error(proc, *needles: str) -> None:
@@ -83,14 +86,33 @@ def assert_clean_error(proc, *needles: str) -> None:
 
 def test_eval_record_keeps_n_replays_per_half_that_verify(tmp_path: Path) -> None:
     rec = tmp_path / "rec"
-    proc = run_piste("eval", "lunge", "random", "--episodes", "7", "--seed", "4", "--record", str(rec),
-                     "--record-count", "3", "--json", check=True)
+    proc = run_piste(
+        "eval",
+        "lunge",
+        "random",
+        "--episodes",
+        "7",
+        "--seed",
+        "4",
+        "--record",
+        str(rec),
+        "--record-count",
+        "3",
+        "--json",
+        check=True,
+    )
     r = json.loads(proc.stdout)
     assert replay_files(rec) == [f"{h}/match_{k:06d}.replay" for h in ("a_left", "a_right") for k in range(3)]
     for f in replay_files(rec):
         verify(rec / f)
     index = json.loads((rec / "index.json").read_text())
-    assert (index["a"], index["b"], index["episodes"], index["seed"], index["record_count"]) == ("lunge", "random", 7, 4, 3)
+    assert (index["a"], index["b"], index["episodes"], index["seed"], index["record_count"]) == (
+        "lunge",
+        "random",
+        7,
+        4,
+        3,
+    )
     assert index["rules_sha256"] == r["rules_sha256"] and r["replays"]["files"] == [x["file"] for x in index["replays"]]
     for x in index["replays"]:
         left = x["a_side"] == "left"
@@ -110,7 +132,9 @@ def test_eval_record_defaults_to_two_per_half_and_does_not_depend_on_envs(tmp_pa
 
     a = evaluate("lunge", "retreat", "foil", 5, 9, record=tmp_path / "a", n_envs=1, threads=1)
     b = evaluate("lunge", "retreat", "foil", 5, 9, record=tmp_path / "b", n_envs=4, threads=2)
-    assert replay_files(tmp_path / "a") == [f"{h}/match_{k:06d}.replay" for h in ("a_left", "a_right") for k in range(2)]
+    assert replay_files(tmp_path / "a") == [
+        f"{h}/match_{k:06d}.replay" for h in ("a_left", "a_right") for k in range(2)
+    ]
     assert digest(tmp_path / "a", "**/*") == digest(tmp_path / "b", "**/*")  # index.json included
     assert a["counts"] == b["counts"]
     plain = evaluate("lunge", "retreat", "foil", 5, 9)
@@ -119,7 +143,9 @@ def test_eval_record_defaults_to_two_per_half_and_does_not_depend_on_envs(tmp_pa
 
 @pytest.mark.parametrize("count", ["0", "-1"])
 def test_eval_record_count_below_one_is_a_clear_error(tmp_path: Path, count: str) -> None:
-    proc = run_piste("eval", "lunge", "random", "--episodes", "2", "--record", str(tmp_path / "r"), "--record-count", count)
+    proc = run_piste(
+        "eval", "lunge", "random", "--episodes", "2", "--record", str(tmp_path / "r"), "--record-count", count
+    )
     assert_clean_error(proc, "--record-count", ">= 1")
     assert not (tmp_path / "r").exists()
 
@@ -157,12 +183,28 @@ def test_eval_record_into_a_path_under_a_file_is_a_clear_error(tmp_path: Path) -
 
 def test_tournament_record_keeps_replays_of_every_pairing(tmp_path: Path) -> None:
     rec = tmp_path / "rec"
-    run_piste("tournament", "lunge", "--anchors", "stationary,retreat", "--episodes", "3", "--out", str(tmp_path / "t"),
-              "--record", str(rec), "--record-count", "1", check=True)
+    run_piste(
+        "tournament",
+        "lunge",
+        "--anchors",
+        "stationary,retreat",
+        "--episodes",
+        "3",
+        "--out",
+        str(tmp_path / "t"),
+        "--record",
+        str(rec),
+        "--record-count",
+        "1",
+        check=True,
+    )
     index = json.loads((rec / "index.json").read_text())
     assert [p["folder"] for p in index["pairings"]] == ["01_vs_02", "01_vs_03", "02_vs_03"]
-    assert [(p["a"], p["b"]) for p in index["pairings"]] == [("lunge", "stationary"), ("lunge", "retreat"),
-                                                               ("stationary", "retreat")]
+    assert [(p["a"], p["b"]) for p in index["pairings"]] == [
+        ("lunge", "stationary"),
+        ("lunge", "retreat"),
+        ("stationary", "retreat"),
+    ]
     for p in index["pairings"]:
         assert replay_files(rec / p["folder"]) == ["a_left/match_000000.replay", "a_right/match_000000.replay"]
         assert p["files"] == replay_files(rec / p["folder"])
@@ -206,8 +248,11 @@ def test_a_scenario_run_keeps_replays_of_every_stage_and_final_evaluation(small_
     assert sorted(p.name for p in rep.iterdir()) == ["00_fixed", "01_self", "02_mix", "final"]
     # replays_per_stage = 3: the learner on the left in the first two, on the right in the third.
     for stage in ("00_fixed", "01_self", "02_mix"):
-        assert replay_files(rep / stage) == ["a_left/match_000000.replay", "a_left/match_000001.replay",
-                                             "a_right/match_000000.replay"], stage
+        assert replay_files(rep / stage) == [
+            "a_left/match_000000.replay",
+            "a_left/match_000001.replay",
+            "a_right/match_000000.replay",
+        ], stage
     # The final evaluation (4 episodes: 2 per half) keeps its first 3 per half, so all of them.
     final = rep / "final" / "final_vs_stationary"
     assert replay_files(final) == [f"{h}/match_{k:06d}.replay" for h in ("a_left", "a_right") for k in range(2)]
@@ -248,13 +293,16 @@ def test_two_runs_of_a_scenario_write_the_same_replays(small: Path, small_run: P
     assert len(digest(small_run, "replays/**/*")) == 3 * 4 + 5  # 3 stages x (3 replays + index), final 4 + index
 
 
-@pytest.mark.parametrize(("report", "where", "what"), [
-    ("replays_per_stage = -1", "report.replays_per_stage", "expected a number >= 0"),
-    ('replays_per_stage = "two"', "report.replays_per_stage", "expected a whole number"),
-    ("clips_per_stage = 1.5", "report.clips_per_stage", "expected a whole number"),
-    ("replays_per_stage = 1\nclips_per_stage = 2", "report.clips_per_stage", "only 1 replays per stage"),
-    ("replay_per_stage = 2", "report.replay_per_stage", "did you mean `replays_per_stage`?"),
-])
+@pytest.mark.parametrize(
+    ("report", "where", "what"),
+    [
+        ("replays_per_stage = -1", "report.replays_per_stage", "expected a number >= 0"),
+        ('replays_per_stage = "two"', "report.replays_per_stage", "expected a whole number"),
+        ("clips_per_stage = 1.5", "report.clips_per_stage", "expected a whole number"),
+        ("replays_per_stage = 1\nclips_per_stage = 2", "report.clips_per_stage", "only 1 replays per stage"),
+        ("replay_per_stage = 2", "report.replay_per_stage", "did you mean `replays_per_stage`?"),
+    ],
+)
 def test_bad_report_keys_are_listed_with_file_line_and_key(tmp_path: Path, report: str, where: str, what: str) -> None:
     from piste.training.scenario import ScenarioError, load
 
@@ -267,9 +315,8 @@ def test_bad_report_keys_are_listed_with_file_line_and_key(tmp_path: Path, repor
 
 
 def test_report_defaults() -> None:
-    from piste.training.scenario import load
-
     from conftest import ROOT
+    from piste.training.scenario import load
 
     sc = load(ROOT / "scenarios" / "quickstart.toml")
     assert sc.data["report"] == {"replays_per_stage": 2, "clips_per_stage": 1}

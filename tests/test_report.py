@@ -68,8 +68,18 @@ def _gif_clip(run: Path) -> None:
     """A GIF beside the runner's MP4 clips, rendered with `piste replay render` from a final
     evaluation's replay, so the page's <img> path for animations is covered by a real clip too."""
     replay = run / "replays" / "final" / "evaluation_0" / "a_left" / "match_000000.replay"
-    run_piste("replay", "render", str(replay), "--out", str(run / "clips" / "final_evaluation_0.gif"),
-              "--size", "160x120", "--max-steps", "20", check=True)
+    run_piste(
+        "replay",
+        "render",
+        str(replay),
+        "--out",
+        str(run / "clips" / "final_evaluation_0.gif"),
+        "--size",
+        "160x120",
+        "--max-steps",
+        "20",
+        check=True,
+    )
 
 
 @pytest.fixture(scope="module")
@@ -111,16 +121,27 @@ def test_the_report_of_a_real_run_opens_cleanly_in_a_browser(run_dir: Path, brow
     # What the page says, escaped, with its links relative and nothing fetched from outside.
     assert "&lt;b&gt;not bold&lt;/b&gt; &amp; escaped" in page and "<b>not bold</b>" not in page
     assert not re.search(r'(src|href)="(https?:|//|/)', page), "a link that is not relative"
-    for text in ("evaluation_0: learner against stationary", "evaluation_1: learner against random",
-                 "foul counts as loss", "foul by both", "Evaluations during training", "00_vs_stationary_000000000128.zip",
-                 "piste.evaluation.tournament.elo", "Stage 0, vs_stationary", 'href="replays/00_vs_stationary/"',
-                 'href="replays/final/evaluation_0/"', 'href="replays/final/evaluation_1/index.json"',
-                 "Final evaluation evaluation_0",
-                 "[[evaluation]]", 'width="', "Rates at the end of each stage"):
+    for text in (
+        "evaluation_0: learner against stationary",
+        "evaluation_1: learner against random",
+        "foul counts as loss",
+        "foul by both",
+        "Evaluations during training",
+        "00_vs_stationary_000000000128.zip",
+        "piste.evaluation.tournament.elo",
+        "Stage 0, vs_stationary",
+        'href="replays/00_vs_stationary/"',
+        'href="replays/final/evaluation_0/"',
+        'href="replays/final/evaluation_1/index.json"',
+        "Final evaluation evaluation_0",
+        "[[evaluation]]",
+        'width="',
+        "Rates at the end of each stage",
+    ):
         assert text in page, text
     assert '<video src="clips/00_vs_stationary.mp4" controls muted loop playsinline preload="auto"' in page
     # The ratings table names the learner and both opponents.
-    ratings = page[page.index('id="ratings"'):page.index('id="clips"')]
+    ratings = page[page.index('id="ratings"') : page.index('id="clips"')]
     assert all(f'<td class="l">{p}</td>' in ratings for p in ("learner", "stationary", "random")), ratings
 
 
@@ -128,13 +149,22 @@ def test_the_report_of_a_tournament_folder(tmp_path: Path, browser: None) -> Non
     from piste.report import write_report
 
     out = tmp_path / "tour"
-    proc = run_piste("tournament", "stationary", "lunge", "--anchors", "random", "--episodes", "2", "--out", str(out), check=True)
+    proc = run_piste(
+        "tournament", "stationary", "lunge", "--anchors", "random", "--episodes", "2", "--out", str(out), check=True
+    )
     assert f"report: {out / 'report.html'}" in proc.stdout
     written = (out / "report.html").read_bytes()
     path = write_report(out)
     assert path.read_bytes() == written, "piste tournament wrote the same page"
     page = path.read_text()
-    for text in ("piste tournament", "Cross table", "ratings.csv", 'src="tournament.png"', "lunge", "episodes per pairing"):
+    for text in (
+        "piste tournament",
+        "Cross table",
+        "ratings.csv",
+        'src="tournament.png"',
+        "lunge",
+        "episodes per pairing",
+    ):
         assert text in page, text
     assert "Final evaluations" not in page  # a tournament folder has none of a run's sections
     r = open_page(path)
@@ -143,6 +173,7 @@ def test_the_report_of_a_tournament_folder(tmp_path: Path, browser: None) -> Non
 
 
 # ---- the harness can fail ---------------------------------------------------------------------------
+
 
 def test_the_harness_reports_a_broken_image(tmp_path: Path, browser: None) -> None:
     (tmp_path / "p.html").write_text('<!DOCTYPE html><title>t</title><p>text</p><img src="missing.png" alt="x">')
@@ -161,7 +192,9 @@ def test_the_harness_reports_a_console_error(tmp_path: Path, browser: None) -> N
 
 def test_the_harness_reports_a_video_that_cannot_play(tmp_path: Path, browser: None) -> None:
     (tmp_path / "garbage.mp4").write_bytes(bytes(range(256)) * 40)
-    (tmp_path / "p.html").write_text('<!DOCTYPE html><title>t</title><video src="garbage.mp4" preload="auto" muted></video>')
+    (tmp_path / "p.html").write_text(
+        '<!DOCTYPE html><title>t</title><video src="garbage.mp4" preload="auto" muted></video>'
+    )
     r = open_page(tmp_path / "p.html")
     assert [Path(v.split(" ")[0]).name for v in r.failed_videos] == ["garbage.mp4"], r.videos
     assert r.problems()
@@ -183,6 +216,7 @@ def test_the_harness_gives_up_at_its_deadline(tmp_path: Path, browser: None) -> 
 
 
 # ---- determinism and bad input ----------------------------------------------------------------------
+
 
 def test_the_same_folder_gives_the_same_bytes(run_dir: Path) -> None:
     from piste.report import write_report

@@ -46,8 +46,12 @@ def _shorten(src: Path) -> str:
     # Only algorithms.toml's cell 0 (PPO, seed 0) runs here; the hyperparameters below are PPO's.
     if "learner.algorithm" in raw.get("grid", {}):
         raw["grid"] = {"learner.algorithm": ["PPO"], "scenario.seed": [0, 1]}  # two cells: OUT/cell_000/
-    raw["learner"]["hyperparameters"] = {**raw["learner"].get("hyperparameters", {}), "n_steps": 16, "batch_size": 64,
-                                         "n_epochs": 2}
+    raw["learner"]["hyperparameters"] = {
+        **raw["learner"].get("hyperparameters", {}),
+        "n_steps": 16,
+        "batch_size": 64,
+        "n_epochs": 2,
+    }
     raw["learner"].update(policy_net=[16], value_net=[16])
     # Short matches, so that episodes end within the few steps of training (the grids set env.params).
     short = {"time_limit": 20, "extra_steps": 4}
@@ -112,13 +116,31 @@ def runs(tmp_path_factory: pytest.TempPathFactory) -> Path:
         copy = root / "scenarios" / rel
         copy.parent.mkdir(parents=True, exist_ok=True)
         copy.write_text(_shorten(ROOT / "scenarios" / rel))
-        jobs[k % 2].append(["run", str(copy), "--out", str(root / folder), "--no-progress",
-                            *(["--cell", str(cell)] if cell is not None else [])])
+        jobs[k % 2].append(
+            [
+                "run",
+                str(copy),
+                "--out",
+                str(root / folder),
+                "--no-progress",
+                *(["--cell", str(cell)] if cell is not None else []),
+            ]
+        )
     # run.json records sys.argv, so each run sets it as the command line would.
-    code = ("import json, sys\nfrom piste.cli import main\ncodes = []\nfor a in json.loads(sys.argv[1]):\n"
-            "    sys.argv = ['piste', *a]\n    codes.append(main(a))\nsys.exit(max(codes))")
-    procs = [subprocess.Popen([sys.executable, "-c", code, json.dumps(j)], cwd=ROOT, stdout=subprocess.PIPE,
-                              stderr=subprocess.PIPE, text=True) for j in jobs]
+    code = (
+        "import json, sys\nfrom piste.cli import main\ncodes = []\nfor a in json.loads(sys.argv[1]):\n"
+        "    sys.argv = ['piste', *a]\n    codes.append(main(a))\nsys.exit(max(codes))"
+    )
+    procs = [
+        subprocess.Popen(
+            [sys.executable, "-c", code, json.dumps(j)],
+            cwd=ROOT,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
+        for j in jobs
+    ]
     for p, j in zip(procs, jobs):
         out, err = p.communicate(timeout=900)
         assert p.returncode == 0, f"{j}:\n{out}\n{err[-4000:]}"
@@ -138,8 +160,16 @@ def _sections(md: str) -> dict[str, str]:
 @pytest.fixture(scope="module")
 def built(runs: Path, tmp_path_factory: pytest.TempPathFactory) -> tuple[Path, str, str]:
     docs = tmp_path_factory.mktemp("docs")
-    proc = run_piste("results", "--manifest", str(_manifest(docs.parent / "runs.toml")), "--runs", str(runs),
-                     "--docs", str(docs), "--clips")
+    proc = run_piste(
+        "results",
+        "--manifest",
+        str(_manifest(docs.parent / "runs.toml")),
+        "--runs",
+        str(runs),
+        "--docs",
+        str(docs),
+        "--clips",
+    )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     return docs, (docs / "results.md").read_text(), proc.stdout
 
@@ -155,7 +185,9 @@ def test_every_claim_gets_a_verdict_or_an_explicit_not_run_line(built: tuple[Pat
         assert all(VERDICT.match(v) for v in verdicts), (title, verdicts)
         assert len(verdicts) <= 1, title
     # Fig. 7 had only its fixed-start cell run: every check needs the random start, so no verdict.
-    assert "Verdict:" not in sections["Fig. 7"] and "Not run: no complete run of random U(-0.1, 0.1)" in sections["Fig. 7"]
+    assert (
+        "Verdict:" not in sections["Fig. 7"] and "Not run: no complete run of random U(-0.1, 0.1)" in sections["Fig. 7"]
+    )
     # Fig. 4 had PPO but not SAC (its folder does not exist): judged on PPO, SAC's checks not run.
     assert re.search(r"^Verdict: (partly|not) reproduced$", sections["Fig. 4"], re.M)
     assert "| not run |" in sections["Fig. 4"] and "Not run: SAC, A2C, TD3, DAC" in sections["Fig. 4"]
@@ -165,7 +197,9 @@ def test_every_claim_gets_a_verdict_or_an_explicit_not_run_line(built: tuple[Pat
     assert "| w/o opponent penalty | piste (" in sections["Table 2"]
 
 
-def test_each_run_folder_keeps_the_small_artefacts_and_hashes_the_rest(built: tuple[Path, str, str], runs: Path) -> None:
+def test_each_run_folder_keeps_the_small_artefacts_and_hashes_the_rest(
+    built: tuple[Path, str, str], runs: Path
+) -> None:
     docs, md, _ = built
     for name, folder in (("two_step_s0", runs / "two_step_s0"), ("aux_1", runs / "auxiliary_rewards" / "cell_001")):
         d = docs / "results" / name
@@ -223,8 +257,15 @@ def test_an_unfinished_or_missing_run_gives_not_run_never_a_verdict(runs: Path, 
         for f in (broken / name / "evaluation").glob("*.json"):
             f.unlink()
     docs = tmp_path / "docs"
-    proc = run_piste("results", "--manifest", str(_manifest(tmp_path / "runs.toml", "aux_cut")), "--runs", str(broken),
-                     "--docs", str(docs))
+    proc = run_piste(
+        "results",
+        "--manifest",
+        str(_manifest(tmp_path / "runs.toml", "aux_cut")),
+        "--runs",
+        str(broken),
+        "--docs",
+        str(docs),
+    )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     sections = _sections((docs / "results.md").read_text())
     for title in ("Fig. 4", "Fig. 5", "Fig. 6", "Fig. 7", "Table 2", "Table 3"):
@@ -236,8 +277,10 @@ def test_an_unfinished_or_missing_run_gives_not_run_never_a_verdict(runs: Path, 
 
 def test_a_bad_manifest_is_one_error_naming_every_problem(tmp_path: Path) -> None:
     m = tmp_path / "runs.toml"
-    m.write_text('[[run]]\nname = "a/b"\nfolder = "x"\nclaim = "fig9"\n\n[[run]]\nname = "t"\nfolder = "y"\n'
-                 'claim = "table3"\ncolour = 1\n')
+    m.write_text(
+        '[[run]]\nname = "a/b"\nfolder = "x"\nclaim = "fig9"\n\n[[run]]\nname = "t"\nfolder = "y"\n'
+        'claim = "table3"\ncolour = 1\n'
+    )
     proc = run_piste("results", "--manifest", str(m), "--runs", str(tmp_path), "--docs", str(tmp_path / "docs"))
     assert proc.returncode == 1 and "Traceback" not in proc.stderr
     for bit in ("runs.toml", "'a/b'", "'fig9'", "unknown key 'colour'", "needs evaluation"):
@@ -249,12 +292,29 @@ def test_a_characteristic_match_becomes_a_gif(tmp_path: Path) -> None:
     # The Table 3 evaluation's replays, stood in for by the stationary fencer (A) against the lunge
     # (B): A loses, which is the "Step-2 attack" kind; no self-play stage, so no double.
     run = tmp_path / "run"
-    run_piste("eval", "stationary", "lunge", "--episodes", "2", "--record", str(run / "replays" / "final" / "t3"),
-              "--record-count", "1", check=True)
-    code = ("import sys\nfrom pathlib import Path\nfrom piste.results.gifs import render_characteristic_clips\n"
-            "print('\\n'.join(render_characteristic_clips(Path(sys.argv[1]), Path(sys.argv[2]), 't3')))")
-    proc = subprocess.run([sys.executable, "-c", code, str(run), str(tmp_path / "dest")], capture_output=True, text=True,
-                          timeout=300, cwd=ROOT)
+    run_piste(
+        "eval",
+        "stationary",
+        "lunge",
+        "--episodes",
+        "2",
+        "--record",
+        str(run / "replays" / "final" / "t3"),
+        "--record-count",
+        "1",
+        check=True,
+    )
+    code = (
+        "import sys\nfrom pathlib import Path\nfrom piste.results.gifs import render_characteristic_clips\n"
+        "print('\\n'.join(render_characteristic_clips(Path(sys.argv[1]), Path(sys.argv[2]), 't3')))"
+    )
+    proc = subprocess.run(
+        [sys.executable, "-c", code, str(run), str(tmp_path / "dest")],
+        capture_output=True,
+        text=True,
+        timeout=300,
+        cwd=ROOT,
+    )
     assert proc.returncode == 0, proc.stderr
     lines = proc.stdout.splitlines()
     from piste.extras import missing

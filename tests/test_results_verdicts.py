@@ -6,10 +6,10 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from piste.training.metrics import OUTCOMES
 from piste.results import claims as C
 from piste.results.build import judge_curves, judge_table
 from piste.results.runs import Run, read_run
+from piste.training.metrics import OUTCOMES
 
 FIG7 = next(c for c in C.CURVES if c.key == "fig7")
 
@@ -19,7 +19,14 @@ def _rows(win: list[float], foul: float = 0.0) -> list[dict[str, str]]:
     out = []
     for k, w in enumerate(win):
         r = {o: "0.0" for o in OUTCOMES}
-        r.update(step=str(100 * (k + 1)), stage="s", episodes="10", win=str(w), foul_by_learner=str(foul), draw=str(max(0.0, 1 - w - foul)))
+        r.update(
+            step=str(100 * (k + 1)),
+            stage="s",
+            episodes="10",
+            win=str(w),
+            foul_by_learner=str(foul),
+            draw=str(max(0.0, 1 - w - foul)),
+        )
         out.append(r)
     return out
 
@@ -49,24 +56,47 @@ def test_a_missing_or_unfinished_setting_gives_no_verdict_from_its_data() -> Non
     assert j["verdict"] is None and j["missing"] == ["random U(-0.1, 0.1)"]
     assert {c["result"] for c in j["checks"]} == {"not run"}
     # An unfinished run counts as not run, even when its curve so far would pass every check.
-    j = judge_curves(FIG7, [_run("f", 0.0, FIXED), _run("r", 0.1, UNSTABLE, status="incomplete: training reached step 9")])
+    j = judge_curves(
+        FIG7, [_run("f", 0.0, FIXED), _run("r", 0.1, UNSTABLE, status="incomplete: training reached step 9")]
+    )
     assert j["verdict"] is None
     # With part of a claim's settings run, the claim is at most partly reproduced.
     fig4 = next(c for c in C.CURVES if c.key == "fig4")
-    ppo = Run("p", Path("p"), "fig4", data={"scenario": {"stage": [{"steps": 1000}], "run": {"overrides": {}}}},
-              rows=_rows([0.95] * 10), status="complete")
+    ppo = Run(
+        "p",
+        Path("p"),
+        "fig4",
+        data={"scenario": {"stage": [{"steps": 1000}], "run": {"overrides": {}}}},
+        rows=_rows([0.95] * 10),
+        status="complete",
+    )
     j = judge_curves(fig4, [ppo])
     assert j["passed"] == j["judged"] == 1 and j["verdict"] == "partly reproduced"
 
 
 def _eval(rows: dict[str, float], n: int = 10000) -> dict:
-    c = {k: round(rows[k] * n / 100) for k in ("win", "lose", "draw", "foul_by_a", "foul_by_b", "foul_by_both", "timeout")}
-    f = {"win": c["win"] + c["foul_by_b"], "lose": c["lose"] + c["foul_by_a"], "draw": c["draw"] + c["foul_by_both"],
-         "timeout": c["timeout"]}
+    c = {
+        k: round(rows[k] * n / 100)
+        for k in ("win", "lose", "draw", "foul_by_a", "foul_by_b", "foul_by_both", "timeout")
+    }
+    f = {
+        "win": c["win"] + c["foul_by_b"],
+        "lose": c["lose"] + c["foul_by_a"],
+        "draw": c["draw"] + c["foul_by_both"],
+        "timeout": c["timeout"],
+    }
     return {"episodes": n, "counts": c, "foul_as_loss": f, "seed": 0, "random_init": 0.0, "a": "A", "b": "B"}
 
 
-PAPER3 = {"win": 38.31, "lose": 36.15, "draw": 3.69, "foul_by_a": 21.81, "foul_by_b": 0.04, "foul_by_both": 0.0, "timeout": 0.0}
+PAPER3 = {
+    "win": 38.31,
+    "lose": 36.15,
+    "draw": 3.69,
+    "foul_by_a": 21.81,
+    "foul_by_b": 0.04,
+    "foul_by_both": 0.0,
+    "timeout": 0.0,
+}
 
 
 def test_table_verdicts_follow_the_tolerance_and_the_qualitative_claim() -> None:
@@ -87,7 +117,9 @@ def test_table_verdicts_follow_the_tolerance_and_the_qualitative_claim() -> None
 def test_a_live_runs_half_written_line_is_left_out_and_resumes_sum_their_wall_time(tmp_path: Path) -> None:
     run = tmp_path / "run"
     (run / "evaluation").mkdir(parents=True)
-    (run / "run.json").write_text(json.dumps({"scenario": {"stage": [{"steps": 300}], "evaluation": []}, "argv": ["run", "x.toml"]}))
+    (run / "run.json").write_text(
+        json.dumps({"scenario": {"stage": [{"steps": 300}], "evaluation": []}, "argv": ["run", "x.toml"]})
+    )
     header = "step,stage,stage_step,episodes," + ",".join(OUTCOMES) + ",mean_length,mean_return\n"
     full = "100,s,100,5," + ",".join(["0.2"] * len(OUTCOMES)) + ",50.0,1.0\n"
     (run / "metrics.csv").write_text(header + full + "200,s,200,9,0.1")

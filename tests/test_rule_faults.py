@@ -36,8 +36,17 @@ def test_a_state_that_cannot_end_is_an_error_of_rules_check(tmp_path: Path) -> N
 
 
 def test_simulate_refuses_a_state_that_cannot_end_instead_of_hanging(tmp_path: Path) -> None:
-    proc = run_piste("simulate", "--rules", str(write(tmp_path, "limbo.rules", LIMBO)), "--episodes", "40",
-                     "--left", "lunge", "--right", "random")
+    proc = run_piste(
+        "simulate",
+        "--rules",
+        str(write(tmp_path, "limbo.rules", LIMBO)),
+        "--episodes",
+        "40",
+        "--left",
+        "lunge",
+        "--right",
+        "random",
+    )
     assert proc.returncode in (1, 2) and "can never end" in proc.stderr, proc.stdout + proc.stderr
 
 

@@ -74,7 +74,7 @@ def test_every_engine_build_warns(tmp_path: Path) -> None:
 
 
 def test_a_scenario_shows_the_rule_file_s_diagnostics_whole(tmp_path: Path) -> None:
-    from piste.scenario import ScenarioError, load
+    from piste.training.scenario import ScenarioError, load
 
     rules = write(tmp_path, "broken.rules", BROKEN)
     sc = tmp_path / "s.toml"

@@ -65,8 +65,10 @@ def test_a_second_lock_on_a_folder_is_refused_naming_the_holder(tmp_path: Path) 
 
 
 def test_the_lock_dies_with_its_process(tmp_path: Path) -> None:
-    code = ("import sys, time; from piste.training.runlock import RunLock; RunLock(sys.argv[1]).acquire(); "
-            "print('held', flush=True); time.sleep(600)")
+    code = (
+        "import sys, time; from piste.training.runlock import RunLock; RunLock(sys.argv[1]).acquire(); "
+        "print('held', flush=True); time.sleep(600)"
+    )
     proc = subprocess.Popen([sys.executable, "-c", code, str(tmp_path)], stdout=subprocess.PIPE, text=True)
     assert proc.stdout is not None
     try:
@@ -81,8 +83,9 @@ def test_the_lock_dies_with_its_process(tmp_path: Path) -> None:
 
 
 def _piste(*args: str) -> subprocess.Popen[str]:
-    return subprocess.Popen([sys.executable, "-m", "piste.cli", *args], cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [sys.executable, "-m", "piste.cli", *args], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
 
 
 def _wait_for(pred, proc: subprocess.Popen[str], what: str, limit: float = 240) -> None:
@@ -108,8 +111,13 @@ def test_two_processes_on_one_run_folder_cannot_both_run(tmp_path: Path) -> None
     try:
         _wait_for(lambda: (out / "run.json").exists(), first, "run.json was written")
         # A resume while the original run lives is refused, naming the original's pid.
-        second = subprocess.run([sys.executable, "-m", "piste.cli", "run", str(sc), "--out", str(out), "--resume",
-                                 "--no-progress"], cwd=ROOT, capture_output=True, text=True, timeout=300)
+        second = subprocess.run(
+            [sys.executable, "-m", "piste.cli", "run", str(sc), "--out", str(out), "--resume", "--no-progress"],
+            cwd=ROOT,
+            capture_output=True,
+            text=True,
+            timeout=300,
+        )
         assert second.returncode == 1, second.stdout + second.stderr
         assert f"in use by pid {first.pid} on host" in second.stderr
         assert "Traceback" not in second.stderr
@@ -118,8 +126,10 @@ def test_two_processes_on_one_run_folder_cannot_both_run(tmp_path: Path) -> None
         os.kill(first.pid, signal.SIGKILL)
         first.wait()
     # Two resumes at once: one runs to the end, the other is refused naming the first's pid.
-    a, b = _piste("run", str(sc), "--out", str(out), "--resume", "--no-progress"), \
-        _piste("run", str(sc), "--out", str(out), "--resume", "--no-progress")
+    a, b = (
+        _piste("run", str(sc), "--out", str(out), "--resume", "--no-progress"),
+        _piste("run", str(sc), "--out", str(out), "--resume", "--no-progress"),
+    )
     (_, ae), (_, be) = a.communicate(timeout=300), b.communicate(timeout=300)
     codes = sorted([a.returncode, b.returncode])
     assert codes == [0, 1], (ae, be)

@@ -39,17 +39,25 @@ def test_the_good_scenario_loads(tmp_path: Path) -> None:
     assert _load(tmp_path).data["env"]["n_envs"] == 2
 
 
-@pytest.mark.parametrize(("kw", "message"), [
-    ({"n_envs": 1_000_000}, r"s.toml:5: env.n_envs: 1000000 is above the limit of 65536 envs per batch"),
-    ({"n_envs": 10**23}, r"env.n_envs: 100000000000000000000000 is above the limit of 65536"),
-    ({"threads": 100_000}, r"env.threads: 100000 is above the limit of 1024 threads"),
-    ({"steps": 10**26}, r"stage\[0\].steps: 100000000000000000000000000 is above the limit of 1000000000000 steps"),
-    ({"steps": 10**9, "every": 1}, r"checkpoint_every: every 1 steps of 1000000000 is 1000000000 times; the limit is 100000"),
-    ({"seed": 2**64}, r"scenario.seed: a seed is a whole number in \[0, 2\*\*64\)"),
-    ({"episodes": 0}, r"evaluation\[0\].episodes: expected a number of episodes >= 1"),
-    ({"random_init": 1e300}, r"env.random_init: 1e\+300 is above the limit of 100.0"),
-])
-def test_values_that_failed_late_or_exhausted_the_machine_are_refused_first(tmp_path: Path, kw: dict, message: str) -> None:
+@pytest.mark.parametrize(
+    ("kw", "message"),
+    [
+        ({"n_envs": 1_000_000}, r"s.toml:5: env.n_envs: 1000000 is above the limit of 65536 envs per batch"),
+        ({"n_envs": 10**23}, r"env.n_envs: 100000000000000000000000 is above the limit of 65536"),
+        ({"threads": 100_000}, r"env.threads: 100000 is above the limit of 1024 threads"),
+        ({"steps": 10**26}, r"stage\[0\].steps: 100000000000000000000000000 is above the limit of 1000000000000 steps"),
+        (
+            {"steps": 10**9, "every": 1},
+            r"checkpoint_every: every 1 steps of 1000000000 is 1000000000 times; the limit is 100000",
+        ),
+        ({"seed": 2**64}, r"scenario.seed: a seed is a whole number in \[0, 2\*\*64\)"),
+        ({"episodes": 0}, r"evaluation\[0\].episodes: expected a number of episodes >= 1"),
+        ({"random_init": 1e300}, r"env.random_init: 1e\+300 is above the limit of 100.0"),
+    ],
+)
+def test_values_that_failed_late_or_exhausted_the_machine_are_refused_first(
+    tmp_path: Path, kw: dict, message: str
+) -> None:
     with pytest.raises(ScenarioError, match=message):
         _load(tmp_path, **kw)
 
@@ -62,7 +70,9 @@ def test_steps_scale_cannot_carry_a_count_past_its_bound(tmp_path: Path) -> None
     p = tmp_path / "s.toml"
     p.write_text(BASE.format(**{**GOOD, "steps": 10**11}))
     load(p)
-    with pytest.raises(ScenarioError, match=r"above the limit of 1000000000000 steps per stage \(with --steps-scale 100.0\)"):
+    with pytest.raises(
+        ScenarioError, match=r"above the limit of 1000000000000 steps per stage \(with --steps-scale 100.0\)"
+    ):
         load(p, steps_scale=100.0)
 
 

@@ -69,8 +69,9 @@ episodes = 4
 
 
 def piste_proc(*args: str) -> subprocess.Popen[str]:
-    return subprocess.Popen([sys.executable, "-m", "piste.cli", *args], cwd=ROOT, stdout=subprocess.PIPE,
-                            stderr=subprocess.PIPE, text=True)
+    return subprocess.Popen(
+        [sys.executable, "-m", "piste.cli", *args], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True
+    )
 
 
 def digests(run: Path) -> dict[str, str]:
@@ -111,20 +112,35 @@ def _tiny_scale(path: Path) -> float:
 @pytest.mark.parametrize("path", SCENARIOS, ids=[str(p.relative_to(ROOT / "scenarios")) for p in SCENARIOS])
 def test_every_shipped_scenario_runs_at_a_tiny_scale(path: Path, tmp_path: Path) -> None:
     out = tmp_path / "run"
-    proc = run_piste("run", str(path), "--out", str(out), "--steps-scale", f"{_tiny_scale(path):.8f}", "--cell", "0",
-                     "--no-progress")
+    proc = run_piste(
+        "run", str(path), "--out", str(out), "--steps-scale", f"{_tiny_scale(path):.8f}", "--cell", "0", "--no-progress"
+    )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     if (out / "cell_000").is_dir():
         out = out / "cell_000"
     manifest = json.loads((out / "checkpoints" / "manifest.json").read_text())
     assert manifest["checkpoints"] and all(c["rules_sha256"] for c in manifest["checkpoints"])
-    assert (out / "metrics.csv").exists() and (out / "scenario.toml").exists() and (out / "plots" / "metrics.png").exists()
+    assert (
+        (out / "metrics.csv").exists() and (out / "scenario.toml").exists() and (out / "plots" / "metrics.png").exists()
+    )
 
 
 def test_the_run_folder_holds_what_the_issue_lists(tiny_run: Path) -> None:
-    for name in ("scenario.toml", "run.json", "metrics.csv", "times.csv", "evaluations.csv", "evaluation.txt",
-                 "checkpoints/manifest.json", "plots/metrics.png", "plots/00_warmup.png", "tb",
-                 "replays/00_warmup/index.json", "replays/02_pool/a_right", "replays/final/evaluation_0/index.json"):
+    for name in (
+        "scenario.toml",
+        "run.json",
+        "metrics.csv",
+        "times.csv",
+        "evaluations.csv",
+        "evaluation.txt",
+        "checkpoints/manifest.json",
+        "plots/metrics.png",
+        "plots/00_warmup.png",
+        "tb",
+        "replays/00_warmup/index.json",
+        "replays/02_pool/a_right",
+        "replays/final/evaluation_0/index.json",
+    ):
         assert (tiny_run / name).exists(), name
     header = (tiny_run / "metrics.csv").read_text().splitlines()[0].split(",")
     assert "win" in header and "foul_by_opponent" in header and "timeout" in header
@@ -182,7 +198,7 @@ def test_a_run_killed_with_sigkill_resumes_to_the_same_bits(tiny: Path, tiny_run
 def test_a_bad_scenario_lists_every_problem_and_writes_nothing(tmp_path: Path) -> None:
     bad = tmp_path / "bad.toml"
     bad.write_text(
-        '[scenario]\nseed = 1\n\n'
+        "[scenario]\nseed = 1\n\n"
         '[env]\nrules = "nowhere.rules"\nn_envz = 4\n\n'
         '[learner]\nalgorithm = "PPO"\nhyperparameters = { n_stepz = 64 }\n\n'
         '[[stage]]\nname = "a"\nsteps = "many"\nopponnet = "stationary"\n\n'
@@ -213,13 +229,18 @@ def test_a_stage_that_does_not_exist_gets_a_suggestion(tmp_path: Path) -> None:
     from piste.training.scenario import ScenarioError, load
 
     bad = tmp_path / "s.toml"
-    bad.write_text('[[stage]]\nname = "warmup"\nsteps = 10\nopponent = "random"\n\n'
-                   '[[stage]]\nname = "next"\nsteps = 10\nopponent = { kind = "pool", members = [\n'
-                   '  { opponent = "stage:warmpu", weight = 1 },\n  { opponent = "lunge", weight = -1 },\n] }\n')
+    bad.write_text(
+        '[[stage]]\nname = "warmup"\nsteps = 10\nopponent = "random"\n\n'
+        '[[stage]]\nname = "next"\nsteps = 10\nopponent = { kind = "pool", members = [\n'
+        '  { opponent = "stage:warmpu", weight = 1 },\n  { opponent = "lunge", weight = -1 },\n] }\n'
+    )
     with pytest.raises(ScenarioError) as e:
         load(bad)
     text = str(e.value)
-    assert f"{bad}:10: stage[1].opponent.members[0].opponent: no stage named `warmpu`; did you mean `stage:warmup`?" in text, text
+    assert (
+        f"{bad}:10: stage[1].opponent.members[0].opponent: no stage named `warmpu`; did you mean `stage:warmup`?"
+        in text
+    ), text
     assert f"{bad}:11: stage[1].opponent.members[1].weight: expected a weight > 0" in text, text
 
 
@@ -246,7 +267,9 @@ def test_eval_json_counts_from_a_view_and_records_the_rules_hash() -> None:
 def test_tournament_writes_cross_table_ratings_and_png(tiny_run: Path, tmp_path: Path) -> None:
     last = sorted((tiny_run / "checkpoints").glob("*.zip"))[-1]
     out = tmp_path / "t"
-    proc = run_piste("tournament", str(last), "--anchors", "stationary,lunge", "--episodes", "4", "--out", str(out), check=True)
+    proc = run_piste(
+        "tournament", str(last), "--anchors", "stationary,lunge", "--episodes", "4", "--out", str(out), check=True
+    )
     assert "rank" in proc.stdout
     for name in ("cross_table.csv", "ratings.csv", "tournament.json", "tournament.png"):
         assert (out / name).exists(), name

@@ -16,8 +16,8 @@ import numpy as np
 import pytest
 
 from piste import _native
-from piste.errors import ActionError, EngineGone, PisteError
 from piste.envs.shm import connect
+from piste.errors import ActionError, EngineGone, PisteError
 
 ROOT = Path(__file__).resolve().parent.parent
 FOIL = str(ROOT / "rules" / "sports" / "foil.rules")
@@ -37,14 +37,35 @@ class Procs:
 
     def serve(self, name: str, *args: str) -> subprocess.Popen:
         p = subprocess.Popen(
-            [sys.executable, "-m", "piste.cli", "serve", "--rules", FOIL, "--name", name, "--attach-timeout", "30", *args],
-            cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True,
+            [
+                sys.executable,
+                "-m",
+                "piste.cli",
+                "serve",
+                "--rules",
+                FOIL,
+                "--name",
+                name,
+                "--attach-timeout",
+                "30",
+                *args,
+            ],
+            cwd=ROOT,
+            stdout=subprocess.DEVNULL,
+            stderr=subprocess.PIPE,
+            text=True,
         )
         self.procs.append(p)
         return p
 
     def python(self, code: str) -> subprocess.Popen:
-        p = subprocess.Popen([sys.executable, "-c", textwrap.dedent(code)], cwd=ROOT, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+        p = subprocess.Popen(
+            [sys.executable, "-c", textwrap.dedent(code)],
+            cwd=ROOT,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         self.procs.append(p)
         return p
 
@@ -132,8 +153,9 @@ def test_a_torch_policy_acts_on_connected_observations_as_on_in_process_ones(pro
     # SB3 hands the observation arrays to torch without a copy (th.as_tensor), and torch's CPU matmul
     # rounds differently for an input that is not 16-byte aligned: a connected env whose views were
     # 8-aligned gave a policy other actions than the in-process env, and training drifted apart.
-    import piste
     import torch
+
+    import piste
 
     name, n = _name("policy"), 2
     procs.serve(name, "--n-envs", str(n))

@@ -18,8 +18,8 @@ import pytest
 from test_shm import ROOT, Procs, _name
 
 import piste
-from piste.errors import EngineGone, PeerGone, PisteError
 from piste.envs.shm import connect
+from piste.errors import EngineGone, PeerGone, PisteError
 
 pytestmark = pytest.mark.timeout(120)
 
@@ -41,6 +41,7 @@ def _fds() -> int:
 
 def _wait_for_engine(engine: subprocess.Popen) -> None:
     """Returns once the engine has created its services and listens (its first line on stderr)."""
+    assert engine.stderr is not None
     for line in engine.stderr:
         if "waiting for the" in line:
             return
@@ -118,6 +119,7 @@ time.sleep(60)
 def _duel(procs: Procs, name: str, retry: bool) -> tuple[subprocess.Popen, subprocess.Popen]:
     left = procs.python(SURVIVOR.format(name=name, retry=retry))
     right = procs.python(PEER.format(name=name, steps=0))
+    assert left.stdout is not None and right.stdout is not None
     assert right.stdout.readline().strip() == "ready"
     assert left.stdout.readline().strip() == "ready"
     return left, right

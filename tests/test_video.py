@@ -16,10 +16,9 @@ import numpy as np
 import pytest
 
 import piste
-from piste.media import video
-from piste.errors import ConfigError, PisteError, PisteIOError, ReplayError
-
 from conftest import run_piste
+from piste.errors import ConfigError, PisteError, PisteIOError, ReplayError
+from piste.media import video
 
 ROOT = Path(__file__).resolve().parent.parent
 FOIL = str(ROOT / "rules" / "sports" / "foil.rules")
@@ -75,7 +74,7 @@ def test_a_60_step_replay_renders_to_a_gif_and_an_mp4(replays, tmp_path):
         assert (r["frames"], r["steps"]) == (61, 60)
         frames = iio.imread(tmp_path / name, index=None)
         assert frames.shape[:3] == (61, 120, 160), name
-        below = frames[:, _band(120):, :, :3].astype(int)
+        below = frames[:, _band(120) :, :, :3].astype(int)
         # The fencers move: the scene below the scoring box changes across the match.
         assert np.abs(below[0] - below[30]).mean() > 0.5, name
         assert np.abs(below[30] - below[60]).mean() > 0.5, name
@@ -83,8 +82,19 @@ def test_a_60_step_replay_renders_to_a_gif_and_an_mp4(replays, tmp_path):
     assert (r["frames"], r["steps"]) == (11, 60)
     assert iio.imread(tmp_path / "short.gif", index=None).shape[0] == 11
     assert _listing(tmp_path) == ["m.gif", "m.mp4", "short.gif"], "no temporary files left"
-    proc = run_piste("replay", "render", str(replays["moving"]), "--out", str(tmp_path / "cli.gif"), "--size", "160x120",
-                     "--camera", "top", "--fps", "10")
+    proc = run_piste(
+        "replay",
+        "render",
+        str(replays["moving"]),
+        "--out",
+        str(tmp_path / "cli.gif"),
+        "--size",
+        "160x120",
+        "--camera",
+        "top",
+        "--fps",
+        "10",
+    )
     assert proc.returncode == 0, proc.stderr
     assert "61 frames of 160x120 at 10 fps, camera top" in proc.stdout
     assert iio.imread(tmp_path / "cli.gif", index=None).shape[0] == 61
@@ -118,11 +128,19 @@ def _lamp(frame: np.ndarray, side: int, foul: bool) -> np.ndarray:
 
 
 def test_the_scoring_box_lights_the_touch_and_names_the_state(tmp_path):
-    proc = run_piste("simulate", "--left", "lunge", "--right", "stationary", "--episodes", "1", "--record", str(tmp_path))
+    proc = run_piste(
+        "simulate", "--left", "lunge", "--right", "stationary", "--episodes", "1", "--record", str(tmp_path)
+    )
     assert proc.returncode == 0, proc.stderr
     pb = video.load_playback(tmp_path / "match_000000.replay")
     last = pb.boards[-1]
-    assert (last["state"], last["touch"], last["foul"], last["score"], last["done"]) == ("hit(left)", [True, False], [False, False], [1, 0], True)
+    assert (last["state"], last["touch"], last["foul"], last["score"], last["done"]) == (
+        "hit(left)",
+        [True, False],
+        [False, False],
+        [1, 0],
+        True,
+    )
     assert pb.boards[0]["touch"] == [False, False] and pb.boards[0]["state"] == "idle"
     frames = list(video.frames(pb, "side", (320, 240)))
     assert tuple(_lamp(frames[0], 0, False)) == video.OFF_RGB
@@ -138,9 +156,30 @@ def test_in_process_and_shared_memory_replays_render_identically(tmp_path):
     rec = tmp_path / "shm"
     sets = [x for k, v in SIXTY.items() for x in ("--set", f"{k}={v}")]
     engine = subprocess.Popen(
-        [sys.executable, "-m", "piste.cli", "serve", "--rules", FOIL, "--name", name, "--right", "random",
-         "--attach-timeout", "30", "--record", str(rec), "--record-count", "1", *sets],
-        cwd=ROOT, stdout=subprocess.DEVNULL, stderr=subprocess.PIPE, text=True)
+        [
+            sys.executable,
+            "-m",
+            "piste.cli",
+            "serve",
+            "--rules",
+            FOIL,
+            "--name",
+            name,
+            "--right",
+            "random",
+            "--attach-timeout",
+            "30",
+            "--record",
+            str(rec),
+            "--record-count",
+            "1",
+            *sets,
+        ],
+        cwd=ROOT,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         env = piste.connect(name, timeout=20)
         env.seed(9)
@@ -254,13 +293,16 @@ def test_an_existing_video_is_kept_unless_forced(replays, tmp_path):
     assert iio.imread(target, index=None).shape[0] == 61
 
 
-@pytest.mark.parametrize("args, words", [
-    (["--camera", "behind"], "invalid choice: 'behind'"),
-    (["--size", "640by480"], "expected WIDTHxHEIGHT"),
-    (["--size", "0x480"], "from 16 to"),
-    (["--fps", "0"], "expected a number >= 1"),
-    (["--fps", "500"], "at most 50"),
-])
+@pytest.mark.parametrize(
+    "args, words",
+    [
+        (["--camera", "behind"], "invalid choice: 'behind'"),
+        (["--size", "640by480"], "expected WIDTHxHEIGHT"),
+        (["--size", "0x480"], "from 16 to"),
+        (["--fps", "0"], "expected a number >= 1"),
+        (["--fps", "500"], "at most 50"),
+    ],
+)
 def test_bad_command_line_values_are_refused(replays, tmp_path, args, words):
     proc = run_piste("replay", "render", str(replays["moving"]), "--out", str(tmp_path / "v.gif"), *args)
     assert proc.returncode == 2 and words in proc.stderr and "Traceback" not in proc.stderr
@@ -269,8 +311,14 @@ def test_bad_command_line_values_are_refused(replays, tmp_path, args, words):
 
 def test_watch_without_a_display_says_so_and_points_to_replay_render():
     env = {k: v for k, v in os.environ.items() if k not in ("DISPLAY", "WAYLAND_DISPLAY")}
-    proc = subprocess.run([sys.executable, "-m", "piste.cli", "watch", "lunge", "stationary"], capture_output=True,
-                          text=True, timeout=60, env=env, cwd=ROOT)
+    proc = subprocess.run(
+        [sys.executable, "-m", "piste.cli", "watch", "lunge", "stationary"],
+        capture_output=True,
+        text=True,
+        timeout=60,
+        env=env,
+        cwd=ROOT,
+    )
     assert proc.returncode == 2
     assert "no display" in proc.stderr and "piste replay render" in proc.stderr and "Traceback" not in proc.stderr
 
@@ -289,8 +337,11 @@ def test_watch_opens_the_viewer_window_on_a_display():
     if not (shutil.which("Xvfb") and shutil.which("xwininfo")):
         pytest.fail("Xvfb and xwininfo are missing: `make setup` installs them (xvfb, x11-utils)")
     n = _free_display()
-    xvfb = subprocess.Popen(["Xvfb", f":{n}", "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
-                            stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    xvfb = subprocess.Popen(
+        ["Xvfb", f":{n}", "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.DEVNULL,
+    )
     env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "WAYLAND_DISPLAY")}
     env["DISPLAY"] = f":{n}"
     watch = None
@@ -300,9 +351,25 @@ def test_watch_opens_the_viewer_window_on_a_display():
             assert time.monotonic() < deadline and xvfb.poll() is None, "Xvfb did not start"
             time.sleep(0.1)
         # One deterministic lunge episode (68 steps), in real time: about 3.4 s with the window open.
-        watch = subprocess.Popen([sys.executable, "-m", "piste.cli", "watch", "lunge", "stationary", "--episodes", "1",
-                                  "--random-init", "0"], cwd=ROOT, env=env, stdout=subprocess.PIPE,
-                                 stderr=subprocess.PIPE, text=True)
+        watch = subprocess.Popen(
+            [
+                sys.executable,
+                "-m",
+                "piste.cli",
+                "watch",
+                "lunge",
+                "stationary",
+                "--episodes",
+                "1",
+                "--random-init",
+                "0",
+            ],
+            cwd=ROOT,
+            env=env,
+            stdout=subprocess.PIPE,
+            stderr=subprocess.PIPE,
+            text=True,
+        )
         seen = False
         while watch.poll() is None and not seen:
             tree = subprocess.run(["xwininfo", "-root", "-tree"], capture_output=True, text=True, env=env).stdout
@@ -327,10 +394,24 @@ def test_a_replay_whose_rule_file_moved_falls_back_to_the_shipped_sport_by_hash(
     shutil.copy(FOIL, moved / "foil.rules")
     changed = tmp_path / "changed"
     changed.mkdir()
-    (changed / "foil.rules").write_text(Path(FOIL).read_text().replace("param counter_window = 30", "param counter_window = 31"))
+    (changed / "foil.rules").write_text(
+        Path(FOIL).read_text().replace("param counter_window = 30", "param counter_window = 31")
+    )
     for folder in (moved, changed):
-        run_piste("simulate", "--rules", str(folder / "foil.rules"), "--left", "lunge", "--right", "stationary",
-                  "--episodes", "1", "--record", str(folder / "r"), check=True)
+        run_piste(
+            "simulate",
+            "--rules",
+            str(folder / "foil.rules"),
+            "--left",
+            "lunge",
+            "--right",
+            "stationary",
+            "--episodes",
+            "1",
+            "--record",
+            str(folder / "r"),
+            check=True,
+        )
         (folder / "foil.rules").unlink()
     # The same text as the shipped foil: its hash matches, so the shipped file re-simulates it.
     ok = moved / "r" / "match_000000.replay"

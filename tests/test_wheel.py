@@ -38,8 +38,14 @@ def wheel(tmp_path_factory: pytest.TempPathFactory) -> Path:
     """The wheel, built once per session exactly as a user builds it."""
     out = tmp_path_factory.mktemp("wheelhouse")
     env = {**os.environ, "PATH": f"{Path(sys.executable).parent}{os.pathsep}{os.environ.get('PATH', '')}"}
-    proc = subprocess.run(["maturin", "build", "--release", "-o", str(out)], cwd=ROOT / "bindings", env=env,
-                          capture_output=True, text=True, timeout=1800)
+    proc = subprocess.run(
+        ["maturin", "build", "--release", "-o", str(out)],
+        cwd=ROOT / "bindings",
+        env=env,
+        capture_output=True,
+        text=True,
+        timeout=1800,
+    )
     assert proc.returncode == 0, proc.stderr[-4000:]
     wheels = list(out.glob("piste-*.whl"))
     assert len(wheels) == 1, wheels
@@ -54,18 +60,40 @@ class Installed:
         self.venv = root / "venv"
         subprocess.run([sys.executable, "-m", "venv", str(self.venv)], check=True, timeout=300)
         self.python = self.venv / "bin" / "python"
-        site = Path(subprocess.run([str(self.python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
-                                   capture_output=True, text=True, check=True).stdout.strip())
+        site = Path(
+            subprocess.run(
+                [str(self.python), "-c", "import sysconfig; print(sysconfig.get_paths()['purelib'])"],
+                capture_output=True,
+                text=True,
+                check=True,
+            ).stdout.strip()
+        )
         # The wheel first: pip must not see the project's own (editable) piste through the .pth file.
-        subprocess.run([str(self.python), "-m", "pip", "install", "-q", "--disable-pip-version-check", "--no-deps",
-                        "--no-index", str(wheel)], check=True, timeout=300)
+        subprocess.run(
+            [
+                str(self.python),
+                "-m",
+                "pip",
+                "install",
+                "-q",
+                "--disable-pip-version-check",
+                "--no-deps",
+                "--no-index",
+                str(wheel),
+            ],
+            check=True,
+            timeout=300,
+        )
         (site / "_piste_test_dependencies.pth").write_text(f"{SITE}\n")
         (site / "mujoco").symlink_to(SITE / "mujoco", target_is_directory=True)
         self.site = site
         self.work = root / "work"
         self.work.mkdir()
-        self.env = {k: v for k, v in os.environ.items()
-                    if k not in ("PYTHONPATH", "VIRTUAL_ENV", "DISPLAY", "WAYLAND_DISPLAY", "MUJOCO_GL", "PISTE_ENGINE")}
+        self.env = {
+            k: v
+            for k, v in os.environ.items()
+            if k not in ("PYTHONPATH", "VIRTUAL_ENV", "DISPLAY", "WAYLAND_DISPLAY", "MUJOCO_GL", "PISTE_ENGINE")
+        }
         self.env["PATH"] = f"{self.venv / 'bin'}{os.pathsep}/usr/bin:/bin"
         self.env["XDG_CACHE_HOME"] = str(root / "cache")
 
@@ -74,7 +102,9 @@ class Installed:
 
     def piste(self, *args: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
         proc = self.run(str(self.venv / "bin" / "piste"), *args, timeout=timeout)
-        assert proc.returncode == 0, f"piste {' '.join(args)} exited {proc.returncode}:\n{proc.stdout}\n{proc.stderr[-4000:]}"
+        assert proc.returncode == 0, (
+            f"piste {' '.join(args)} exited {proc.returncode}:\n{proc.stdout}\n{proc.stderr[-4000:]}"
+        )
         return proc
 
     def python_code(self, code: str, timeout: float = 300) -> subprocess.CompletedProcess[str]:
@@ -101,7 +131,9 @@ def test_the_wheel_carries_the_extension_the_engine_server_and_the_shipped_files
     z = zipfile.ZipFile(wheel)
     assert z.read("piste/data/sports/foil.rules") == (ROOT / "rules" / "sports" / "foil.rules").read_bytes()
     entry_points = next(z.read(n).decode() for n in names if n.endswith(".dist-info/entry_points.txt"))
-    assert {"piste=piste.cli:main", "piste-engine=piste.serve:engine_main"} <= set(entry_points.replace(" ", "").splitlines())
+    assert {"piste=piste.cli:main", "piste-engine=piste.serve:engine_main"} <= set(
+        entry_points.replace(" ", "").splitlines()
+    )
     # libmujoco is the mujoco wheel's, found by a relative rpath: no second copy, no absolute path.
     assert not [n for n in names if "libmujoco" in n]
 
@@ -123,11 +155,20 @@ def test_piste_comes_from_the_wheel_and_nothing_of_the_checkout_is_on_sys_path(i
 
 
 def test_the_extension_finds_libmujoco_beside_it_through_its_relative_rpath(installed: Installed) -> None:
-    proc = subprocess.run([str(installed.python), "-c", "import piste._native"], cwd=installed.work,
-                          env={**installed.env, "LD_DEBUG": "libs"}, capture_output=True, text=True, timeout=120)
+    proc = subprocess.run(
+        [str(installed.python), "-c", "import piste._native"],
+        cwd=installed.work,
+        env={**installed.env, "LD_DEBUG": "libs"},
+        capture_output=True,
+        text=True,
+        timeout=120,
+    )
     assert proc.returncode == 0, proc.stderr[-3000:]
-    loaded = [line.split("calling init:", 1)[1].strip() for line in proc.stderr.splitlines()
-              if "calling init:" in line and "libmujoco" in line]
+    loaded = [
+        line.split("calling init:", 1)[1].strip()
+        for line in proc.stderr.splitlines()
+        if "calling init:" in line and "libmujoco" in line
+    ]
     assert loaded == [str(installed.site / "piste" / ".." / "mujoco" / "libmujoco.so.3.17.0")], loaded
 
 
@@ -144,15 +185,33 @@ def test_rules_check_of_a_shipped_sport_by_name(installed: Installed) -> None:
 
 
 def test_simulate_plays_seeded_matches(installed: Installed) -> None:
-    r = json.loads(installed.piste("simulate", "--episodes", "2", "--left", "lunge", "--right", "stationary", "--json").stdout)
+    r = json.loads(
+        installed.piste("simulate", "--episodes", "2", "--left", "lunge", "--right", "stationary", "--json").stdout
+    )
     assert r["episodes"] == 2, r
 
 
 def test_serve_and_connect(installed: Installed) -> None:
     name = f"wheel-{os.getpid()}"
-    engine = subprocess.Popen([str(installed.venv / "bin" / "piste"), "serve", "--name", name, "--n-envs", "2",
-                               "--right", "lunge", "--attach-timeout", "60"],
-                              cwd=installed.work, env=installed.env, stdout=subprocess.PIPE, stderr=subprocess.PIPE, text=True)
+    engine = subprocess.Popen(
+        [
+            str(installed.venv / "bin" / "piste"),
+            "serve",
+            "--name",
+            name,
+            "--n-envs",
+            "2",
+            "--right",
+            "lunge",
+            "--attach-timeout",
+            "60",
+        ],
+        cwd=installed.work,
+        env=installed.env,
+        stdout=subprocess.PIPE,
+        stderr=subprocess.PIPE,
+        text=True,
+    )
     try:
         learner = installed.python_code(f"""
             import numpy as np, piste

@@ -15,15 +15,31 @@ use crate::errors::{raise, to_py};
 /// The actions the engine's opponent loaded from `path` takes for each row of `obs` (N, 60) float32:
 /// an (N, 10) float64 array. Loads the file afresh, with every check the engine makes.
 #[pyfunction]
-fn actor_act<'py>(py: Python<'py>, path: PathBuf, obs: &Bound<'py, PyAny>) -> PyResult<Bound<'py, PyArray2<f64>>> {
+fn actor_act<'py>(
+    py: Python<'py>,
+    path: PathBuf,
+    obs: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let policy = ActorPolicy::load(&path).map_err(to_py)?;
     let obs: PyReadonlyArray2<'py, f32> = obs.extract().map_err(|_| {
-        let dtype = obs.getattr("dtype").map(|d| d.to_string()).unwrap_or_else(|_| obs.get_type().to_string());
-        raise("ActionError", format!("observations must be a float32 array of shape (N, {OBS_SIZE}); got {dtype}"))
+        let dtype = obs
+            .getattr("dtype")
+            .map(|d| d.to_string())
+            .unwrap_or_else(|_| obs.get_type().to_string());
+        raise(
+            "ActionError",
+            format!("observations must be a float32 array of shape (N, {OBS_SIZE}); got {dtype}"),
+        )
     })?;
     let view = obs.as_array();
     if view.ncols() != OBS_SIZE {
-        return Err(raise("ActionError", format!("observations must have shape (N, {OBS_SIZE}); got {:?}", view.shape())));
+        return Err(raise(
+            "ActionError",
+            format!(
+                "observations must have shape (N, {OBS_SIZE}); got {:?}",
+                view.shape()
+            ),
+        ));
     }
     let n = view.nrows();
     let mut out = vec![0.0f64; n * NJ];
@@ -57,17 +73,35 @@ fn actor_sample<'py>(
         return Err(raise("ConfigError", format!("{}: {why}", path.display())));
     }
     let obs: PyReadonlyArray2<'py, f32> = obs.extract().map_err(|_| {
-        let dtype = obs.getattr("dtype").map(|d| d.to_string()).unwrap_or_else(|_| obs.get_type().to_string());
-        raise("ActionError", format!("observations must be a float32 array of shape (N, {OBS_SIZE}); got {dtype}"))
+        let dtype = obs
+            .getattr("dtype")
+            .map(|d| d.to_string())
+            .unwrap_or_else(|_| obs.get_type().to_string());
+        raise(
+            "ActionError",
+            format!("observations must be a float32 array of shape (N, {OBS_SIZE}); got {dtype}"),
+        )
     })?;
     let view = obs.as_array();
     if view.ncols() != OBS_SIZE {
-        return Err(raise("ActionError", format!("observations must have shape (N, {OBS_SIZE}); got {:?}", view.shape())));
+        return Err(raise(
+            "ActionError",
+            format!(
+                "observations must have shape (N, {OBS_SIZE}); got {:?}",
+                view.shape()
+            ),
+        ));
     }
     let n = view.nrows();
     let (mut out, mut eps) = (vec![0.0f64; n * NJ], vec![0.0f64; n * NJ]);
     let mut row = [0.0f32; OBS_SIZE];
-    for (k, ((i, o), e)) in view.rows().into_iter().zip(out.chunks_exact_mut(NJ)).zip(eps.chunks_exact_mut(NJ)).enumerate() {
+    for (k, ((i, o), e)) in view
+        .rows()
+        .into_iter()
+        .zip(out.chunks_exact_mut(NJ))
+        .zip(eps.chunks_exact_mut(NJ))
+        .enumerate()
+    {
         row.iter_mut().zip(i.iter()).for_each(|(r, v)| *r = *v);
         // The draws are taken from a copy of the stream the policy is given, so they can be returned.
         let mut rng = episode_rng(seed, k as u64, 0, Stream::LeftPolicy);
@@ -77,7 +111,10 @@ fn actor_sample<'py>(
         o.copy_from_slice(&a);
     }
     let arr = |v| numpy::ndarray::Array2::from_shape_vec((n, NJ), v).expect("sized n x NJ");
-    Ok((PyArray2::from_owned_array(py, arr(out)), PyArray2::from_owned_array(py, arr(eps))))
+    Ok((
+        PyArray2::from_owned_array(py, arr(out)),
+        PyArray2::from_owned_array(py, arr(eps)),
+    ))
 }
 
 /// What an actor file declares: its name as an opponent, sizes, layer kinds, output mode and the
@@ -95,7 +132,9 @@ fn actor_info<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDict
         .ops
         .iter()
         .map(|op| match op {
-            piste_sim::actor::Op::Dense { weights, .. } => format!("dense {}x{}", weights.ncols(), weights.nrows()),
+            piste_sim::actor::Op::Dense { weights, .. } => {
+                format!("dense {}x{}", weights.ncols(), weights.nrows())
+            }
             other => format!("{other:?}").to_lowercase(),
         })
         .collect();
@@ -106,7 +145,10 @@ fn actor_info<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDict
     d.set_item("low", a.low.clone())?;
     d.set_item("high", a.high.clone())?;
     let json = py.import("json")?;
-    d.set_item("metadata", json.call_method1("loads", (a.metadata_json(),))?)?;
+    d.set_item(
+        "metadata",
+        json.call_method1("loads", (a.metadata_json(),))?,
+    )?;
     Ok(d)
 }
 

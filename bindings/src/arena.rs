@@ -19,21 +19,40 @@ fn agent(name: &str) -> PyResult<usize> {
     match name {
         "left" => Ok(0),
         "right" => Ok(1),
-        other => Err(raise("ConfigError", format!("agent must be \"left\" or \"right\", not {other:?}"))),
+        other => Err(raise(
+            "ConfigError",
+            format!("agent must be \"left\" or \"right\", not {other:?}"),
+        )),
     }
 }
 
 fn ten(name: &str, a: &Bound<'_, PyAny>) -> PyResult<[f64; NJ]> {
     let arr: PyReadonlyArray1<'_, f64> = a
         .extract()
-        .or_else(|_| a.call_method1("astype", ("float64",)).and_then(|b| b.extract()))
-        .map_err(|_| raise("ActionError", format!("{name} must be an array of {NJ} numbers")))?;
-    let v = arr.as_slice().map_err(|_| raise("ActionError", format!("{name} must be contiguous")))?;
-    let out: [f64; NJ] = v
-        .try_into()
-        .map_err(|_| raise("ActionError", format!("{name} must hold {NJ} values, not {}", v.len())))?;
+        .or_else(|_| {
+            a.call_method1("astype", ("float64",))
+                .and_then(|b| b.extract())
+        })
+        .map_err(|_| {
+            raise(
+                "ActionError",
+                format!("{name} must be an array of {NJ} numbers"),
+            )
+        })?;
+    let v = arr
+        .as_slice()
+        .map_err(|_| raise("ActionError", format!("{name} must be contiguous")))?;
+    let out: [f64; NJ] = v.try_into().map_err(|_| {
+        raise(
+            "ActionError",
+            format!("{name} must hold {NJ} values, not {}", v.len()),
+        )
+    })?;
     if let Some((i, x)) = out.iter().enumerate().find(|(_, x)| !x.is_finite()) {
-        return Err(raise("ActionError", format!("{name}[{i}] is {x}; values must be finite")));
+        return Err(raise(
+            "ActionError",
+            format!("{name}[{i}] is {x}; values must be finite"),
+        ));
     }
     Ok(out)
 }
@@ -43,9 +62,12 @@ impl Arena {
     /// The arena of the sport model a rule file names.
     #[new]
     fn new(rules: PathBuf) -> PyResult<Arena> {
-        let set = RuleSet::from_file_in(&rules, piste_sim::vocabulary()).map_err(|d| raise("RulesError", d.to_string()))?;
+        let set = RuleSet::from_file_in(&rules, piste_sim::vocabulary())
+            .map_err(|d| raise("RulesError", d.to_string()))?;
         let model = SportModel::load(set.model()).map_err(to_py)?;
-        Ok(Arena { arena: piste_sim::Arena::new(model) })
+        Ok(Arena {
+            arena: piste_sim::Arena::new(model),
+        })
     }
 
     /// Back to the initial state (every joint at 0, at rest).
@@ -60,16 +82,35 @@ impl Arena {
         Ok(())
     }
 
-    fn joint_positions<'py>(&self, py: Python<'py>, agent_name: &str) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        Ok(PyArray1::from_slice(py, &self.arena.joint_positions(agent(agent_name)?)))
+    fn joint_positions<'py>(
+        &self,
+        py: Python<'py>,
+        agent_name: &str,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        Ok(PyArray1::from_slice(
+            py,
+            &self.arena.joint_positions(agent(agent_name)?),
+        ))
     }
 
-    fn joint_velocities<'py>(&self, py: Python<'py>, agent_name: &str) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        Ok(PyArray1::from_slice(py, &self.arena.joint_velocities(agent(agent_name)?)))
+    fn joint_velocities<'py>(
+        &self,
+        py: Python<'py>,
+        agent_name: &str,
+    ) -> PyResult<Bound<'py, PyArray1<f64>>> {
+        Ok(PyArray1::from_slice(
+            py,
+            &self.arena.joint_velocities(agent(agent_name)?),
+        ))
     }
 
     /// Sets a fencer's joint positions and velocities; the solver's warm start is kept.
-    fn set_joint_state(&mut self, agent_name: &str, positions: &Bound<'_, PyAny>, velocities: &Bound<'_, PyAny>) -> PyResult<()> {
+    fn set_joint_state(
+        &mut self,
+        agent_name: &str,
+        positions: &Bound<'_, PyAny>,
+        velocities: &Bound<'_, PyAny>,
+    ) -> PyResult<()> {
         let a = agent(agent_name)?;
         let (q, v) = (ten("positions", positions)?, ten("velocities", velocities)?);
         self.arena.set_joint_state(a, &q, &v);

@@ -13,14 +13,27 @@ fn out(o: piste_rules::cli::CliOutput) -> Out {
 /// `piste rules check FILE`.
 #[pyfunction]
 fn rules_check(py: Python<'_>, path: PathBuf) -> Out {
-    py.detach(|| out(piste_rules::cli::check(&path, Some(piste_sim::vocabulary()))))
+    py.detach(|| {
+        out(piste_rules::cli::check(
+            &path,
+            Some(piste_sim::vocabulary()),
+        ))
+    })
 }
 
 /// `piste rules run FILE --events EVENTS.json [--set N=V ...] [--json]`.
 #[pyfunction]
 #[pyo3(signature = (path, events, sets, json))]
 fn rules_run(py: Python<'_>, path: PathBuf, events: PathBuf, sets: Vec<String>, json: bool) -> Out {
-    py.detach(|| out(piste_rules::cli::run(&path, &events, &sets, json, Some(piste_sim::vocabulary()))))
+    py.detach(|| {
+        out(piste_rules::cli::run(
+            &path,
+            &events,
+            &sets,
+            json,
+            Some(piste_sim::vocabulary()),
+        ))
+    })
 }
 
 /// `piste simulate ...`. `record_count` (keyword, default None = every match): only matches

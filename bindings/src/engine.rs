@@ -11,7 +11,9 @@ use std::sync::Arc;
 use numpy::ndarray::{ArrayView1, ArrayView2, ArrayView3};
 use numpy::{PyArray1, PyArray2, PyArray3, PyReadonlyArray2};
 use piste_rules::{Agent, RuleSet};
-use piste_sim::{Batch, BatchSpec, Controller, EnvInfo, MatchSpec, NJ, OBS_SIZE, Outputs, opponent};
+use piste_sim::{
+    Batch, BatchSpec, Controller, EnvInfo, MatchSpec, NJ, OBS_SIZE, Outputs, opponent,
+};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyString};
 
@@ -79,11 +81,27 @@ struct Strings {
 impl Strings {
     fn new(py: Python<'_>, rules: &RuleSet) -> Strings {
         let s = |v: &str| PyString::new(py, v).unbind();
-        let keys = ["state", "winner", "cause", "decided_step", "end_step", "score", "opponent", "episode", "r", "l", "outcome"];
+        let keys = [
+            "state",
+            "winner",
+            "cause",
+            "decided_step",
+            "end_step",
+            "score",
+            "opponent",
+            "episode",
+            "r",
+            "l",
+            "outcome",
+        ];
         let [a, b] = rules.agent_names();
         Strings {
             keys: keys.iter().map(|k| s(k)).collect(),
-            terms: rules.reward_terms().iter().map(|t| s(&format!("reward_{}", t.name))).collect(),
+            terms: rules
+                .reward_terms()
+                .iter()
+                .map(|t| s(&format!("reward_{}", t.name)))
+                .collect(),
             agents: [s(a), s(b)],
             states: Vec::new(),
             causes: Vec::new(),
@@ -91,22 +109,40 @@ impl Strings {
         }
     }
 
-    fn cached<'py>(py: Python<'py>, v: &mut Vec<Option<Py<PyString>>>, i: usize, name: impl FnOnce() -> String) -> Bound<'py, PyString> {
+    fn cached<'py>(
+        py: Python<'py>,
+        v: &mut Vec<Option<Py<PyString>>>,
+        i: usize,
+        name: impl FnOnce() -> String,
+    ) -> Bound<'py, PyString> {
         if v.len() <= i {
             v.resize_with(i + 1, || None);
         }
-        v[i].get_or_insert_with(|| PyString::new(py, &name()).unbind()).bind(py).clone()
+        v[i].get_or_insert_with(|| PyString::new(py, &name()).unbind())
+            .bind(py)
+            .clone()
     }
 
     fn state<'py>(&mut self, py: Python<'py>, rules: &RuleSet, state: u32) -> Bound<'py, PyString> {
-        Self::cached(py, &mut self.states, state as usize, || rules.state_name(piste_rules::StateId(state as u16)).to_string())
+        Self::cached(py, &mut self.states, state as usize, || {
+            rules
+                .state_name(piste_rules::StateId(state as u16))
+                .to_string()
+        })
     }
 
-    fn cause<'py>(&mut self, py: Python<'py>, rules: &RuleSet, cause: i32) -> Option<Bound<'py, PyString>> {
+    fn cause<'py>(
+        &mut self,
+        py: Python<'py>,
+        rules: &RuleSet,
+        cause: i32,
+    ) -> Option<Bound<'py, PyString>> {
         match cause {
             -2 => Some(PyString::intern(py, "physics_divergence")),
             -3 => Some(PyString::intern(py, "step_cap")),
-            c if c >= 0 => Some(Self::cached(py, &mut self.causes, c as usize, || rules.cause_name(piste_rules::CauseId(c as u16)).to_string())),
+            c if c >= 0 => Some(Self::cached(py, &mut self.causes, c as usize, || {
+                rules.cause_name(piste_rules::CauseId(c as u16)).to_string()
+            })),
             _ => None,
         }
     }
@@ -134,14 +170,19 @@ fn controller(name: &str) -> PyResult<Controller> {
     if name == "learner" {
         return Ok(Controller::External);
     }
-    opponent::resolve(name).map(Controller::Policy).map_err(to_py)
+    opponent::resolve(name)
+        .map(Controller::Policy)
+        .map_err(to_py)
 }
 
 fn side(name: &str) -> PyResult<Agent> {
     match name {
         "left" => Ok(Agent::Left),
         "right" => Ok(Agent::Right),
-        other => Err(raise("ConfigError", format!("side must be \"left\" or \"right\", not {other:?}"))),
+        other => Err(raise(
+            "ConfigError",
+            format!("side must be \"left\" or \"right\", not {other:?}"),
+        )),
     }
 }
 
@@ -163,25 +204,40 @@ impl Engine {
         auto_reset: bool,
     ) -> PyResult<Engine> {
         if ring < 2 {
-            return Err(raise("ConfigError", format!("the buffer ring needs at least 2 slots, not {ring}")));
+            return Err(raise(
+                "ConfigError",
+                format!("the buffer ring needs at least 2 slots, not {ring}"),
+            ));
         }
-        let set = RuleSet::from_file_in(&rules, piste_sim::vocabulary()).map_err(|d| raise("RulesError", d.to_string()))?;
+        let set = RuleSet::from_file_in(&rules, piste_sim::vocabulary())
+            .map_err(|d| raise("RulesError", d.to_string()))?;
         // Every env, vector env and scenario builds its engine here: the one place that says which
         // of the file's contacts the model never reports (they would play out as timeouts).
         crate::errors::warn_rules(&set.contact_warnings())?;
-        let p = set.resolve_params(&params).map_err(|e| raise("RulesError", e.to_string()))?;
+        let p = set
+            .resolve_params(&params)
+            .map_err(|e| raise("RulesError", e.to_string()))?;
         let set = Arc::new(set);
         let spec = MatchSpec::new(set.clone(), p, random_init).map_err(to_py)?;
         let controllers = [controller(left)?, controller(right)?];
         let players = controllers.clone();
-        let batch = Batch::new(BatchSpec { spec, n_envs, threads, controllers, max_episode_steps, auto_reset })
-            .map_err(to_py)?;
+        let batch = Batch::new(BatchSpec {
+            spec,
+            n_envs,
+            threads,
+            controllers,
+            max_episode_steps,
+            auto_reset,
+        })
+        .map_err(to_py)?;
         let terms = batch.n_terms();
         Ok(Engine {
             batch,
             rules: set,
             rules_path: rules.display().to_string(),
-            slots: (0..ring).map(|_| Slot::new(n_envs, terms, players.clone())).collect(),
+            slots: (0..ring)
+                .map(|_| Slot::new(n_envs, terms, players.clone()))
+                .collect(),
             next: 0,
             actions: vec![0.0; n_envs * 2 * NJ],
             n: n_envs,
@@ -208,12 +264,20 @@ impl Engine {
 
     #[getter]
     fn term_names(&self) -> Vec<String> {
-        self.rules.reward_terms().iter().map(|t| t.name.clone()).collect()
+        self.rules
+            .reward_terms()
+            .iter()
+            .map(|t| t.name.clone())
+            .collect()
     }
 
     #[getter]
     fn agent_names(&self) -> Vec<String> {
-        self.rules.agent_names().iter().map(|s| s.to_string()).collect()
+        self.rules
+            .agent_names()
+            .iter()
+            .map(|s| s.to_string())
+            .collect()
     }
 
     #[getter]
@@ -223,7 +287,10 @@ impl Engine {
 
     #[getter]
     fn time_limit(&self) -> f64 {
-        self.batch.get(0).and_then(|m| m.spec().params.get("time_limit")).unwrap_or(600.0)
+        self.batch
+            .get(0)
+            .and_then(|m| m.spec().params.get("time_limit"))
+            .unwrap_or(600.0)
     }
 
     /// Resets every env into the next slot and returns the slot. With a seed, env i starts episode 0 of
@@ -236,13 +303,21 @@ impl Engine {
         let slot = &mut self.slots[k];
         let batch = &mut self.batch;
         match seed {
-            Some(seed) => py.detach(|| batch.reset(seed, &mut slot.obs)).map_err(to_py)?,
+            Some(seed) => py
+                .detach(|| batch.reset(seed, &mut slot.obs))
+                .map_err(to_py)?,
             None => {
                 for (e, obs) in slot.obs.chunks_mut(2 * OBS_SIZE).enumerate() {
                     let m = batch.get(e).expect("env index below n_envs");
-                    let episode = if m.step_count() == 0 { m.episode() } else { m.episode() + 1 };
+                    let episode = if m.step_count() == 0 {
+                        m.episode()
+                    } else {
+                        m.episode() + 1
+                    };
                     let (seed, index) = (m.seed(), m.env_index());
-                    batch.reset_env(e, seed, index, episode, obs).map_err(to_py)?;
+                    batch
+                        .reset_env(e, seed, index, episode, obs)
+                        .map_err(to_py)?;
                 }
             }
         }
@@ -252,7 +327,10 @@ impl Engine {
         slot.terms.fill(0.0);
         slot.info.fill(EnvInfo::default());
         for (e, p) in slot.players.iter_mut().enumerate() {
-            *p = [batch.controller(e, Agent::Left).clone(), batch.controller(e, Agent::Right).clone()];
+            *p = [
+                batch.controller(e, Agent::Left).clone(),
+                batch.controller(e, Agent::Right).clone(),
+            ];
         }
         Ok(k)
     }
@@ -260,13 +338,25 @@ impl Engine {
     /// One step of every env into the next slot; returns the slot. `left` / `right` are (n_envs, 10)
     /// float32 or float64 arrays for the sides played by learners (None for in-engine opponents).
     #[pyo3(signature = (left=None, right=None))]
-    fn step(&mut self, py: Python<'_>, left: Option<&Bound<'_, PyAny>>, right: Option<&Bound<'_, PyAny>>) -> PyResult<usize> {
+    fn step(
+        &mut self,
+        py: Python<'_>,
+        left: Option<&Bound<'_, PyAny>>,
+        right: Option<&Bound<'_, PyAny>>,
+    ) -> PyResult<usize> {
         for (s, given) in [(Agent::Left, left), (Agent::Right, right)] {
-            let external = (0..self.n).all(|e| matches!(self.batch.controller(e, s), Controller::External));
+            let external =
+                (0..self.n).all(|e| matches!(self.batch.controller(e, s), Controller::External));
             match given {
                 Some(a) => self.copy_actions(s, a)?,
                 None if external => {
-                    return Err(raise("ActionError", format!("the {} side is played by a learner: pass its actions", side_name(s))));
+                    return Err(raise(
+                        "ActionError",
+                        format!(
+                            "the {} side is played by a learner: pass its actions",
+                            side_name(s)
+                        ),
+                    ));
                 }
                 None => {}
             }
@@ -295,7 +385,12 @@ impl Engine {
         }
         result.map_err(to_py)?;
         let slot = &self.slots[k];
-        self.last_ended = slot.terminated.iter().zip(&slot.truncated).filter(|(a, b)| **a | **b != 0).count();
+        self.last_ended = slot
+            .terminated
+            .iter()
+            .zip(&slot.truncated)
+            .filter(|(a, b)| **a | **b != 0)
+            .count();
         if let Some(e) = self.batch.take_record_errors().into_iter().next() {
             return Err(to_py(e));
         }
@@ -307,7 +402,10 @@ impl Engine {
     fn views<'py>(slf: &Bound<'py, Self>, slot: usize) -> PyResult<Bound<'py, PyDict>> {
         let py = slf.py();
         let this = slf.borrow();
-        let s = this.slots.get(slot).ok_or_else(|| raise("ConfigError", format!("slot {slot} out of range")))?;
+        let s = this
+            .slots
+            .get(slot)
+            .ok_or_else(|| raise("ConfigError", format!("slot {slot} out of range")))?;
         let n = this.n;
         let t = this.batch.n_terms();
         let owner = slf.clone().into_any();
@@ -318,12 +416,33 @@ impl Engine {
             fn v3(b: &[f32], n: usize, m: usize) -> ArrayView3<'_, f32> {
                 ArrayView3::from_shape((n, 2, m), b).expect("buffer sized at construction")
             }
-            d.set_item("obs", PyArray3::borrow_from_array(&v3(&s.obs, n, OBS_SIZE), owner.clone()))?;
-            d.set_item("final_obs", PyArray3::borrow_from_array(&v3(&s.final_obs, n, OBS_SIZE), owner.clone()))?;
-            d.set_item("terms", PyArray3::borrow_from_array(&v3(&s.terms, n, t), owner.clone()))?;
-            d.set_item("rewards", PyArray2::borrow_from_array(&ArrayView2::from_shape((n, 2), &s.rewards).expect("sized"), owner.clone()))?;
-            d.set_item("terminated", PyArray1::borrow_from_array(&ArrayView1::from(&*s.terminated), owner.clone()))?;
-            d.set_item("truncated", PyArray1::borrow_from_array(&ArrayView1::from(&*s.truncated), owner))?;
+            d.set_item(
+                "obs",
+                PyArray3::borrow_from_array(&v3(&s.obs, n, OBS_SIZE), owner.clone()),
+            )?;
+            d.set_item(
+                "final_obs",
+                PyArray3::borrow_from_array(&v3(&s.final_obs, n, OBS_SIZE), owner.clone()),
+            )?;
+            d.set_item(
+                "terms",
+                PyArray3::borrow_from_array(&v3(&s.terms, n, t), owner.clone()),
+            )?;
+            d.set_item(
+                "rewards",
+                PyArray2::borrow_from_array(
+                    &ArrayView2::from_shape((n, 2), &s.rewards).expect("sized"),
+                    owner.clone(),
+                ),
+            )?;
+            d.set_item(
+                "terminated",
+                PyArray1::borrow_from_array(&ArrayView1::from(&*s.terminated), owner.clone()),
+            )?;
+            d.set_item(
+                "truncated",
+                PyArray1::borrow_from_array(&ArrayView1::from(&*s.truncated), owner),
+            )?;
         }
         Ok(d)
     }
@@ -332,28 +451,51 @@ impl Engine {
     /// and end step, score), the opponent's name, each reward term as `reward_<term>`, and at an
     /// episode's end `episode` = {"r": return, "l": length}. Every key and name is a string made once
     /// per engine, so a step builds only the dicts and their numbers.
-    fn infos<'py>(&mut self, py: Python<'py>, slot: usize, side_name: &str) -> PyResult<Bound<'py, PyList>> {
+    fn infos<'py>(
+        &mut self,
+        py: Python<'py>,
+        slot: usize,
+        side_name: &str,
+    ) -> PyResult<Bound<'py, PyList>> {
         let me = side(side_name)?;
         if slot >= self.slots.len() {
             return Err(raise("ConfigError", format!("slot {slot} out of range")));
         }
         let t = self.batch.n_terms();
-        let strings = self.strings.get_or_insert_with(|| Strings::new(py, &self.rules));
+        let strings = self
+            .strings
+            .get_or_insert_with(|| Strings::new(py, &self.rules));
         let s = &self.slots[slot];
-        let k: Vec<Bound<'py, PyString>> = strings.keys.iter().map(|x| x.bind(py).clone()).collect();
-        let terms: Vec<Bound<'py, PyString>> = strings.terms.iter().map(|x| x.bind(py).clone()).collect();
+        let k: Vec<Bound<'py, PyString>> =
+            strings.keys.iter().map(|x| x.bind(py).clone()).collect();
+        let terms: Vec<Bound<'py, PyString>> =
+            strings.terms.iter().map(|x| x.bind(py).clone()).collect();
         let list = PyList::empty(py);
         for e in 0..self.n {
             let i = &s.info[e];
             let d = PyDict::new(py);
             d.set_item(&k[0], strings.state(py, &self.rules, i.state))?;
-            d.set_item(&k[1], if i.winner < 0 { None } else { Some(strings.agents[i.winner as usize].bind(py)) })?;
+            d.set_item(
+                &k[1],
+                if i.winner < 0 {
+                    None
+                } else {
+                    Some(strings.agents[i.winner as usize].bind(py))
+                },
+            )?;
             d.set_item(&k[2], strings.cause(py, &self.rules, i.cause))?;
-            d.set_item(&k[10], piste_sim::tally::Category::from_code(i.outcome).map(|c| PyString::intern(py, c.side_name(me))))?;
+            d.set_item(
+                &k[10],
+                piste_sim::tally::Category::from_code(i.outcome)
+                    .map(|c| PyString::intern(py, c.side_name(me))),
+            )?;
             d.set_item(&k[3], (i.decided_step >= 0).then_some(i.decided_step))?;
             d.set_item(&k[4], (i.end_step >= 0).then_some(i.end_step))?;
             d.set_item(&k[5], (i.score[0], i.score[1]))?;
-            d.set_item(&k[6], strings.player(py, &s.players[e][me.opponent().index()]))?;
+            d.set_item(
+                &k[6],
+                strings.player(py, &s.players[e][me.opponent().index()]),
+            )?;
             for (j, key) in terms.iter().enumerate() {
                 d.set_item(key, s.terms[(e * 2 + me.index()) * t + j])?;
             }
@@ -370,7 +512,12 @@ impl Engine {
 
     /// Who plays `side` from each env's next reset on: "learner" or a built-in opponent's name.
     #[pyo3(signature = (side_name, opponent, env=None))]
-    fn set_opponent(&mut self, side_name: &str, opponent: &str, env: Option<usize>) -> PyResult<()> {
+    fn set_opponent(
+        &mut self,
+        side_name: &str,
+        opponent: &str,
+        env: Option<usize>,
+    ) -> PyResult<()> {
         let s = side(side_name)?;
         let c = controller(opponent)?;
         let envs: Vec<usize> = match env {
@@ -387,7 +534,10 @@ impl Engine {
     fn opponent_name(&self, side_name: &str, env: usize) -> PyResult<String> {
         let s = side(side_name)?;
         if env >= self.n {
-            return Err(raise("ConfigError", format!("env {env} out of range (n_envs = {})", self.n)));
+            return Err(raise(
+                "ConfigError",
+                format!("env {env} out of range (n_envs = {})", self.n),
+            ));
         }
         Ok(self.batch.controller(env, s).name().to_string())
     }
@@ -395,19 +545,29 @@ impl Engine {
     /// Records env `env`'s next episode into a replay file (written when the episode ends).
     fn record_next_episode(&mut self, env: usize, path: PathBuf) -> PyResult<()> {
         let rules = self.rules_path.clone();
-        self.batch.record_next_episode(env, &rules, path).map_err(to_py)
+        self.batch
+            .record_next_episode(env, &rules, path)
+            .map_err(to_py)
     }
 
     /// Env `env`'s joint positions of the whole model (qpos), for rendering.
     fn qpos<'py>(&self, py: Python<'py>, env: usize) -> PyResult<Bound<'py, PyArray1<f64>>> {
-        let m = self.batch.get(env).ok_or_else(|| raise("ConfigError", format!("env {env} out of range (n_envs = {})", self.n)))?;
+        let m = self.batch.get(env).ok_or_else(|| {
+            raise(
+                "ConfigError",
+                format!("env {env} out of range (n_envs = {})", self.n),
+            )
+        })?;
         Ok(PyArray1::from_slice(py, m.arena().data().qpos()))
     }
 
     /// The generated MJCF text of the sport's model (for rendering with MuJoCo's own Python package).
     #[getter]
     fn model_xml(&self) -> String {
-        self.batch.get(0).map(|m| m.spec().model.xml.clone()).unwrap_or_default()
+        self.batch
+            .get(0)
+            .map(|m| m.spec().model.xml.clone())
+            .unwrap_or_default()
     }
 
     /// Each env's state hash.
@@ -430,20 +590,39 @@ impl Engine {
             // float32 actions widen exactly to float64, element by element (no temporary array).
             self.write_actions(s, a.as_array())
         } else {
-            let dtype = given.getattr("dtype").map(|d| d.to_string()).unwrap_or_else(|_| given.get_type().to_string());
-            let shape = given.getattr("shape").map(|d| d.to_string()).unwrap_or_default();
+            let dtype = given
+                .getattr("dtype")
+                .map(|d| d.to_string())
+                .unwrap_or_else(|_| given.get_type().to_string());
+            let shape = given
+                .getattr("shape")
+                .map(|d| d.to_string())
+                .unwrap_or_default();
             Err(raise(
                 "ActionError",
-                format!("{} actions must be a float32 or float64 array of shape ({}, {NJ}); got {dtype} {shape}", side_name(s), self.n),
+                format!(
+                    "{} actions must be a float32 or float64 array of shape ({}, {NJ}); got {dtype} {shape}",
+                    side_name(s),
+                    self.n
+                ),
             ))
         }
     }
 
-    fn write_actions<T: Copy + Into<f64>>(&mut self, s: Agent, a: numpy::ndarray::ArrayView2<'_, T>) -> PyResult<()> {
+    fn write_actions<T: Copy + Into<f64>>(
+        &mut self,
+        s: Agent,
+        a: numpy::ndarray::ArrayView2<'_, T>,
+    ) -> PyResult<()> {
         if a.shape() != [self.n, NJ] {
             return Err(raise(
                 "ActionError",
-                format!("{} actions must have shape ({}, {NJ}); got {:?}", side_name(s), self.n, a.shape()),
+                format!(
+                    "{} actions must have shape ({}, {NJ}); got {:?}",
+                    side_name(s),
+                    self.n,
+                    a.shape()
+                ),
             ));
         }
         for e in 0..self.n {

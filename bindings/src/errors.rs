@@ -23,7 +23,12 @@ pub fn warn_rules(warnings: &piste_rules::Diagnostics) -> PyResult<()> {
     }
     Python::attach(|py| {
         let class = py.import("piste.errors")?.getattr("RulesWarning")?;
-        PyErr::warn(py, &class, &std::ffi::CString::new(warnings.to_string().replace('\0', " "))?, 1)
+        PyErr::warn(
+            py,
+            &class,
+            &std::ffi::CString::new(warnings.to_string().replace('\0', " "))?,
+            1,
+        )
     })
 }
 
@@ -36,7 +41,9 @@ pub fn to_py(e: piste_sim::SimError) -> PyErr {
         E::Replay { .. } => "ReplayError",
         E::Io { .. } => "PisteIOError",
         E::Actor { .. } => "CheckpointError",
-        E::UnknownModel { .. } | E::Model { .. } | E::MissingName { .. } | E::Invalid(_) => "ConfigError",
+        E::UnknownModel { .. } | E::Model { .. } | E::MissingName { .. } | E::Invalid(_) => {
+            "ConfigError"
+        }
     };
     raise(kind, e.to_string())
 }

@@ -7,9 +7,9 @@ mod actor;
 mod arena;
 mod cli;
 mod engine;
-mod options_actor;
 mod errors;
 mod opponent;
+mod options_actor;
 mod playback;
 mod serve;
 mod shm;
@@ -29,8 +29,14 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add("VERSION", env!("CARGO_PKG_VERSION"))?;
     // The outcome vocabulary, from the engine's one classifier: from the left fencer's view (what
     // `simulate` counts) and from one fencer's view (what each step's `info["outcome"]` holds).
-    m.add("OUTCOMES", piste_sim::tally::Category::ALL.map(|c| c.name()).to_vec())?;
-    m.add("SIDE_OUTCOMES", piste_sim::tally::Category::SIDE_NAMES.to_vec())?;
+    m.add(
+        "OUTCOMES",
+        piste_sim::tally::Category::ALL.map(|c| c.name()).to_vec(),
+    )?;
+    m.add(
+        "SIDE_OUTCOMES",
+        piste_sim::tally::Category::SIDE_NAMES.to_vec(),
+    )?;
     m.add("MAX_ENVS", piste_sim::limits::MAX_ENVS)?;
     m.add("MAX_THREADS", piste_sim::limits::MAX_THREADS)?;
     m.add("MAX_EPISODES", piste_sim::limits::MAX_EPISODES)?;

@@ -9,7 +9,8 @@ use crate::errors::to_py;
 /// checked); raises the engine's error (ConfigError, CheckpointError, PisteIOError) if it cannot.
 #[pyfunction]
 fn check_opponent(py: Python<'_>, name: String) -> PyResult<()> {
-    py.detach(|| piste_sim::opponent::resolve(&name).map(|_| ())).map_err(to_py)
+    py.detach(|| piste_sim::opponent::resolve(&name).map(|_| ()))
+        .map_err(to_py)
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

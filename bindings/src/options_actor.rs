@@ -28,15 +28,27 @@ fn options_actor_run<'py>(
     seed: u64,
 ) -> PyResult<ActionsAndOptions<'py>> {
     let policy = OptionsPolicy::load(&path).map_err(to_py)?;
-    let obs: PyReadonlyArray2<'py, f32> =
-        obs.extract().map_err(|_| raise("ActionError", format!("observations must be a float32 array of shape (T, {OBS_SIZE})")))?;
-    let starts: PyReadonlyArray1<'py, bool> =
-        episode_starts.extract().map_err(|_| raise("ActionError", "episode_starts must be a bool array of shape (T,)".to_string()))?;
+    let obs: PyReadonlyArray2<'py, f32> = obs.extract().map_err(|_| {
+        raise(
+            "ActionError",
+            format!("observations must be a float32 array of shape (T, {OBS_SIZE})"),
+        )
+    })?;
+    let starts: PyReadonlyArray1<'py, bool> = episode_starts.extract().map_err(|_| {
+        raise(
+            "ActionError",
+            "episode_starts must be a bool array of shape (T,)".to_string(),
+        )
+    })?;
     let (view, starts) = (obs.as_array(), starts.as_array());
     if view.ncols() != OBS_SIZE || starts.len() != view.nrows() {
         return Err(raise(
             "ActionError",
-            format!("observations must be (T, {OBS_SIZE}) and episode_starts (T,); got {:?} and {:?}", view.shape(), starts.shape()),
+            format!(
+                "observations must be (T, {OBS_SIZE}) and episode_starts (T,); got {:?} and {:?}",
+                view.shape(),
+                starts.shape()
+            ),
         ));
     }
     let n = view.nrows();
@@ -44,7 +56,12 @@ fn options_actor_run<'py>(
     let mut state = None;
     let (mut out, mut options) = (vec![0.0f64; n * NJ], vec![0i64; n]);
     let mut row = [0.0f32; OBS_SIZE];
-    for (t, (o, a)) in view.rows().into_iter().zip(out.chunks_exact_mut(NJ)).enumerate() {
+    for (t, (o, a)) in view
+        .rows()
+        .into_iter()
+        .zip(out.chunks_exact_mut(NJ))
+        .enumerate()
+    {
         if starts[t] {
             state = None;
         }
@@ -53,7 +70,10 @@ fn options_actor_run<'py>(
         options[t] = i64::from(state.unwrap_or(0));
     }
     let arr = numpy::ndarray::Array2::from_shape_vec((n, NJ), out).expect("sized n x NJ");
-    Ok((PyArray2::from_owned_array(py, arr), PyArray1::from_vec(py, options)))
+    Ok((
+        PyArray2::from_owned_array(py, arr),
+        PyArray1::from_vec(py, options),
+    ))
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {

@@ -41,25 +41,39 @@ fn replay_playback<'py>(
     rules: Option<PathBuf>,
     max_frames: Option<usize>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let (header, xml, agents, nq, qpos, boards, steps) = py.detach(|| play(&path, rules.as_deref(), max_frames.unwrap_or(usize::MAX)))?;
+    let (header, xml, agents, nq, qpos, boards, steps) =
+        py.detach(|| play(&path, rules.as_deref(), max_frames.unwrap_or(usize::MAX)))?;
     let d = PyDict::new(py);
     d.set_item("header", header)?;
     d.set_item("model_xml", xml)?;
     d.set_item("agents", agents.to_vec())?;
     let frames = boards.len();
-    let arr = numpy::ndarray::Array2::from_shape_vec((frames, nq), qpos).expect("one qpos row per frame");
+    let arr =
+        numpy::ndarray::Array2::from_shape_vec((frames, nq), qpos).expect("one qpos row per frame");
     d.set_item("qpos", PyArray2::from_owned_array(py, arr))?;
-    let list: Vec<Bound<'py, PyDict>> = boards.iter().map(|b| board_dict(py, b)).collect::<PyResult<_>>()?;
+    let list: Vec<Bound<'py, PyDict>> = boards
+        .iter()
+        .map(|b| board_dict(py, b))
+        .collect::<PyResult<_>>()?;
     d.set_item("boards", list)?;
     d.set_item("steps", steps)?;
     Ok(d)
 }
 
-type Played = (String, String, [String; 2], usize, Vec<f64>, Vec<Board>, usize);
+type Played = (
+    String,
+    String,
+    [String; 2],
+    usize,
+    Vec<f64>,
+    Vec<Board>,
+    usize,
+);
 
 fn play(path: &Path, rules: Option<&Path>, max_frames: usize) -> PyResult<Played> {
     let replay = Replay::load(path).map_err(to_py)?;
-    let mut m = piste_sim::cli::match_for(&replay, rules, path).map_err(|e| raise("ReplayError", e))?;
+    let mut m =
+        piste_sim::cli::match_for(&replay, rules, path).map_err(|e| raise("ReplayError", e))?;
     let nq = m.arena().data().qpos().len();
     let frames = (replay.controls.len() + 1).min(max_frames);
     let mut qpos = Vec::with_capacity(frames * nq);
@@ -72,7 +86,12 @@ fn play(path: &Path, rules: Option<&Path>, max_frames: usize) -> PyResult<Played
         }
     })
     .map_err(|e| raise("ReplayError", format!("{}: {e}", path.display())))?;
-    if let Verification::Differs { step, expected, got } = verdict {
+    if let Verification::Differs {
+        step,
+        expected,
+        got,
+    } = verdict
+    {
         return Err(raise(
             "ReplayError",
             format!(
@@ -84,7 +103,15 @@ fn play(path: &Path, rules: Option<&Path>, max_frames: usize) -> PyResult<Played
     }
     let header = serde_json::to_string(&replay.header).expect("a replay header always serializes");
     let agents = m.spec().rules.agent_names().map(str::to_string);
-    Ok((header, m.spec().model.xml.clone(), agents, nq, qpos, boards, replay.controls.len()))
+    Ok((
+        header,
+        m.spec().model.xml.clone(),
+        agents,
+        nq,
+        qpos,
+        boards,
+        replay.controls.len(),
+    ))
 }
 
 /// The header of the replay at `path`, as JSON text (the file is read and checked whole).

@@ -40,15 +40,26 @@ fn serve(
     record_count: usize,
 ) -> PyResult<i32> {
     if !(attach_timeout.is_finite() && attach_timeout >= 0.0) {
-        return Err(raise("ConfigError", format!("attach_timeout must be a finite number of seconds >= 0, not {attach_timeout}")));
+        return Err(raise(
+            "ConfigError",
+            format!("attach_timeout must be a finite number of seconds >= 0, not {attach_timeout}"),
+        ));
     }
     if !(random_init.is_finite() && random_init >= 0.0) {
-        return Err(raise("ConfigError", format!("random_init must be a finite number >= 0, not {random_init}")));
+        return Err(raise(
+            "ConfigError",
+            format!("random_init must be a finite number >= 0, not {random_init}"),
+        ));
     }
     let on_learner_death = match on_learner_death {
         "wait" => OnLearnerDeath::Wait,
         "exit" => OnLearnerDeath::Exit,
-        other => return Err(raise("ConfigError", format!("on_learner_death is \"wait\" or \"exit\", not {other:?}"))),
+        other => {
+            return Err(raise(
+                "ConfigError",
+                format!("on_learner_death is \"wait\" or \"exit\", not {other:?}"),
+            ));
+        }
     };
     let args = ServerArgs {
         rules,

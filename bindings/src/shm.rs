@@ -25,8 +25,14 @@ use crate::errors::raise;
 pub(crate) fn to_py(e: IpcError) -> PyErr {
     let kind = match &e {
         IpcError::EngineGone { .. } | IpcError::NoEngine { .. } => "EngineGone",
-        IpcError::Refused { code: ErrorCode::PeerGone, .. } => "PeerGone",
-        IpcError::Refused { code: ErrorCode::Action | ErrorCode::Malformed | ErrorCode::Sequence, .. } => "ActionError",
+        IpcError::Refused {
+            code: ErrorCode::PeerGone,
+            ..
+        } => "PeerGone",
+        IpcError::Refused {
+            code: ErrorCode::Action | ErrorCode::Malformed | ErrorCode::Sequence,
+            ..
+        } => "ActionError",
         IpcError::Refused { .. } | IpcError::Config(_) | IpcError::Name { .. } => "ConfigError",
         IpcError::Sim(_) => "RulesError",
         IpcError::Iceoryx { .. } | IpcError::Protocol(_) => "PisteError",
@@ -44,7 +50,10 @@ fn secs(t: Option<f64>) -> PyResult<Option<Duration>> {
     match t {
         None => Ok(None),
         Some(s) if s.is_finite() && s >= 0.0 => Ok(Some(Duration::from_secs_f64(s))),
-        Some(s) => Err(raise("ConfigError", format!("a timeout is a finite number of seconds >= 0, not {s}"))),
+        Some(s) => Err(raise(
+            "ConfigError",
+            format!("a timeout is a finite number of seconds >= 0, not {s}"),
+        )),
     }
 }
 
@@ -68,14 +77,28 @@ pub struct ShmClient {
 impl ShmClient {
     #[new]
     #[pyo3(signature = (name, side, timeout=10.0, ring=3))]
-    fn new(py: Python<'_>, name: &str, side: &str, timeout: f64, ring: usize) -> PyResult<ShmClient> {
+    fn new(
+        py: Python<'_>,
+        name: &str,
+        side: &str,
+        timeout: f64,
+        ring: usize,
+    ) -> PyResult<ShmClient> {
         let side = Side::parse(side).map_err(to_py)?;
         let t = secs(Some(timeout))?.unwrap_or_default();
         let name = name.to_string();
-        let c = py.detach(move || Client::connect(&name, side, t, ring).map(OnThisThread)).map_err(to_py)?.0;
+        let c = py
+            .detach(move || Client::connect(&name, side, t, ring).map(OnThisThread))
+            .map_err(to_py)?
+            .0;
         let n = c.meta().n_envs;
         let meta_json = serde_json_string(c.meta());
-        Ok(ShmClient { c: Some(c), meta_json, n, stepped: false })
+        Ok(ShmClient {
+            c: Some(c),
+            meta_json,
+            n,
+            stepped: false,
+        })
     }
 
     #[getter]
@@ -92,7 +115,10 @@ impl ShmClient {
     /// Nanoseconds the engine spent stepping the batch for the latest results (0 after a reset).
     #[getter]
     fn last_engine_ns(&self) -> u32 {
-        self.c.as_ref().and_then(Client::latest).map_or(0, |s| s.user_header().engine_ns)
+        self.c
+            .as_ref()
+            .and_then(Client::latest)
+            .map_or(0, |s| s.user_header().engine_ns)
     }
 
     /// The engine's step counter as of the last reply.
@@ -118,23 +144,42 @@ impl ShmClient {
     /// the request number to pass to `step_recv`.
     fn step_send(&mut self, actions: &Bound<'_, PyAny>) -> PyResult<u64> {
         let n = self.n;
-        let shape_err = |what: String| raise("ActionError", format!("actions must be a float32 or float64 array of shape ({n}, {NJ}); got {what}"));
+        let shape_err = |what: String| {
+            raise(
+                "ActionError",
+                format!(
+                    "actions must be a float32 or float64 array of shape ({n}, {NJ}); got {what}"
+                ),
+            )
+        };
         if let Ok(a) = actions.extract::<PyReadonlyArray2<'_, f64>>() {
             let a = a.as_array();
             if a.shape() != [n, NJ] {
                 return Err(shape_err(format!("shape {:?}", a.shape())));
             }
-            return self.open_mut()?.send_step(|dst| fill(dst, &a)).map_err(to_py);
+            return self
+                .open_mut()?
+                .send_step(|dst| fill(dst, &a))
+                .map_err(to_py);
         }
         if let Ok(a) = actions.extract::<PyReadonlyArray2<'_, f32>>() {
             let a = a.as_array();
             if a.shape() != [n, NJ] {
                 return Err(shape_err(format!("shape {:?}", a.shape())));
             }
-            return self.open_mut()?.send_step(|dst| fill(dst, &a)).map_err(to_py);
+            return self
+                .open_mut()?
+                .send_step(|dst| fill(dst, &a))
+                .map_err(to_py);
         }
-        let dtype = actions.getattr("dtype").map(|d| d.to_string()).unwrap_or_else(|_| actions.get_type().to_string());
-        let shape = actions.getattr("shape").map(|d| d.to_string()).unwrap_or_default();
+        let dtype = actions
+            .getattr("dtype")
+            .map(|d| d.to_string())
+            .unwrap_or_else(|_| actions.get_type().to_string());
+        let shape = actions
+            .getattr("shape")
+            .map(|d| d.to_string())
+            .unwrap_or_default();
         Err(shape_err(format!("{dtype} {shape}")))
     }
 
@@ -156,7 +201,9 @@ impl ShmClient {
     fn views<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let c = self.open()?;
         let l = *c.layout();
-        let (base, pages) = c.latest_view().ok_or_else(|| raise("ConfigError", "call reset() first".into()))?;
+        let (base, pages) = c
+            .latest_view()
+            .ok_or_else(|| raise("ConfigError", "call reset() first".into()))?;
         let (n, t) = (l.n_envs, l.n_terms);
         let owner = Bound::new(py, ShmPages { _pages: pages })?.into_any();
         let d = PyDict::new(py);
@@ -168,14 +215,47 @@ impl ShmClient {
         // they do; its contents change only once `ring` further results have been received, as
         // documented, and never after the client is closed (`SharedPages::keep_private`).
         unsafe {
-            let f2 = |off: usize, m: usize| ArrayView2::from_shape_ptr((n, m), base.add(off).cast::<f32>());
+            let f2 = |off: usize, m: usize| {
+                ArrayView2::from_shape_ptr((n, m), base.add(off).cast::<f32>())
+            };
             let arrays: [(&str, Bound<'py, PyAny>); 6] = [
-                ("obs", PyArray2::borrow_from_array(&f2(l.obs, OBS_SIZE), owner.clone()).into_any()),
-                ("final_obs", PyArray2::borrow_from_array(&f2(l.final_obs, OBS_SIZE), owner.clone()).into_any()),
-                ("terms", PyArray2::borrow_from_array(&f2(l.terms, t), owner.clone()).into_any()),
-                ("rewards", PyArray1::borrow_from_array(&ArrayView1::from_shape_ptr(n, base.add(l.rewards).cast::<f32>()), owner.clone()).into_any()),
-                ("terminated", PyArray1::borrow_from_array(&ArrayView1::from_shape_ptr(n, base.add(l.terminated)), owner.clone()).into_any()),
-                ("truncated", PyArray1::borrow_from_array(&ArrayView1::from_shape_ptr(n, base.add(l.truncated)), owner).into_any()),
+                (
+                    "obs",
+                    PyArray2::borrow_from_array(&f2(l.obs, OBS_SIZE), owner.clone()).into_any(),
+                ),
+                (
+                    "final_obs",
+                    PyArray2::borrow_from_array(&f2(l.final_obs, OBS_SIZE), owner.clone())
+                        .into_any(),
+                ),
+                (
+                    "terms",
+                    PyArray2::borrow_from_array(&f2(l.terms, t), owner.clone()).into_any(),
+                ),
+                (
+                    "rewards",
+                    PyArray1::borrow_from_array(
+                        &ArrayView1::from_shape_ptr(n, base.add(l.rewards).cast::<f32>()),
+                        owner.clone(),
+                    )
+                    .into_any(),
+                ),
+                (
+                    "terminated",
+                    PyArray1::borrow_from_array(
+                        &ArrayView1::from_shape_ptr(n, base.add(l.terminated)),
+                        owner.clone(),
+                    )
+                    .into_any(),
+                ),
+                (
+                    "truncated",
+                    PyArray1::borrow_from_array(
+                        &ArrayView1::from_shape_ptr(n, base.add(l.truncated)),
+                        owner,
+                    )
+                    .into_any(),
+                ),
             ];
             for (k, a) in arrays {
                 a.call_method("setflags", (), Some(&kw))?;
@@ -191,16 +271,28 @@ impl ShmClient {
         let m = c.meta();
         let l = *c.layout();
         let list = PyList::empty(py);
-        let Some(bytes) = c.latest_bytes() else { return Ok(list) };
+        let Some(bytes) = c.latest_bytes() else {
+            return Ok(list);
+        };
         let me = c.side().index();
-        let f32_at = |off: usize| f32::from_ne_bytes(bytes[off..off + 4].try_into().expect("4 bytes"));
+        let f32_at =
+            |off: usize| f32::from_ne_bytes(bytes[off..off + 4].try_into().expect("4 bytes"));
         for e in 0..self.n {
             // SAFETY: an EnvInfo is plain repr(C) data; read unaligned from inside the sample.
-            let i: EnvInfo = unsafe { std::ptr::read_unaligned(bytes.as_ptr().add(l.info + e * size_of::<EnvInfo>()).cast()) };
+            let i: EnvInfo = unsafe {
+                std::ptr::read_unaligned(
+                    bytes.as_ptr().add(l.info + e * size_of::<EnvInfo>()).cast(),
+                )
+            };
             let d = PyDict::new(py);
             if self.stepped {
                 d.set_item("state", m.state_names.get(i.state as usize))?;
-                d.set_item("winner", (i.winner >= 0).then(|| m.agent_names.get(i.winner as usize)).flatten())?;
+                d.set_item(
+                    "winner",
+                    (i.winner >= 0)
+                        .then(|| m.agent_names.get(i.winner as usize))
+                        .flatten(),
+                )?;
                 let cause = match i.cause {
                     -2 => Some("physics_divergence"),
                     -3 => Some("step_cap"),
@@ -208,13 +300,26 @@ impl ShmClient {
                     _ => None,
                 };
                 d.set_item("cause", cause)?;
-                let side = if me == 0 { piste_rules::Agent::Left } else { piste_rules::Agent::Right };
-                d.set_item("outcome", piste_sim::tally::Category::from_code(i.outcome).map(|c| c.side_name(side)))?;
-                d.set_item("decided_step", (i.decided_step >= 0).then_some(i.decided_step))?;
+                let side = if me == 0 {
+                    piste_rules::Agent::Left
+                } else {
+                    piste_rules::Agent::Right
+                };
+                d.set_item(
+                    "outcome",
+                    piste_sim::tally::Category::from_code(i.outcome).map(|c| c.side_name(side)),
+                )?;
+                d.set_item(
+                    "decided_step",
+                    (i.decided_step >= 0).then_some(i.decided_step),
+                )?;
                 d.set_item("end_step", (i.end_step >= 0).then_some(i.end_step))?;
                 d.set_item("score", (i.score[0], i.score[1]))?;
                 for (j, name) in m.term_names.iter().enumerate() {
-                    d.set_item(format!("reward_{name}"), f32_at(l.terms + (e * l.n_terms + j) * 4))?;
+                    d.set_item(
+                        format!("reward_{name}"),
+                        f32_at(l.terms + (e * l.n_terms + j) * 4),
+                    )?;
                 }
                 if bytes[l.terminated + e] != 0 || bytes[l.truncated + e] != 0 {
                     let ep = PyDict::new(py);
@@ -242,9 +347,16 @@ impl ShmClient {
 
     /// Who plays this learner's opponent from each env's (or env `env`'s) next reset on.
     #[pyo3(signature = (opponent, env=None, timeout=None))]
-    fn set_opponent(&mut self, opponent: &str, env: Option<usize>, timeout: Option<f64>) -> PyResult<()> {
+    fn set_opponent(
+        &mut self,
+        opponent: &str,
+        env: Option<usize>,
+        timeout: Option<f64>,
+    ) -> PyResult<()> {
         let t = secs(timeout)?;
-        self.open_mut()?.set_opponent(opponent, env, t).map_err(to_py)
+        self.open_mut()?
+            .set_opponent(opponent, env, t)
+            .map_err(to_py)
     }
 
     /// Leaves the engine (its side waits for a new learner) and releases every shared-memory

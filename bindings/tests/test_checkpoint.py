@@ -15,8 +15,15 @@ from torch import nn
 
 import piste
 from piste import _native
-from piste.players.actor import SUFFIX, default_actor_path, export_actor, is_actor_file, read_actor_metadata, resolve_opponent
 from piste.errors import CheckpointError, ConfigError, PisteError, PisteIOError
+from piste.players.actor import (
+    SUFFIX,
+    default_actor_path,
+    export_actor,
+    is_actor_file,
+    read_actor_metadata,
+    resolve_opponent,
+)
 
 stable_baselines3 = pytest.importorskip("stable_baselines3")
 from stable_baselines3 import A2C, PPO, SAC, TD3  # noqa: E402
@@ -30,7 +37,10 @@ class FencerSpaces(gym.Env):
 
     def __init__(self, low: Any = -2.0, high: Any = 2.0) -> None:
         self.observation_space = gym.spaces.Box(-np.inf, np.inf, (60,), np.float32)
-        self.action_space = gym.spaces.Box(np.asarray(low, np.float32) * np.ones(10, np.float32), np.asarray(high, np.float32) * np.ones(10, np.float32))
+        self.action_space = gym.spaces.Box(
+            np.asarray(low, np.float32) * np.ones(10, np.float32),
+            np.asarray(high, np.float32) * np.ones(10, np.float32),
+        )
         self._t = 0
 
     def reset(self, *, seed: int | None = None, options: dict | None = None):
@@ -93,11 +103,42 @@ CASES: dict[str, tuple[str, dict[str, Any], tuple[Any, Any], bool]] = {
     "A2C": ("A2C", {}, (-2.0, 2.0), True),
     "SAC": ("SAC", {}, (-2.0, 2.0), True),
     "TD3": ("TD3", {}, (-2.0, 2.0), True),
-    "PPO-relu-split": ("PPO", {"policy_kwargs": {"net_arch": {"pi": [32, 16], "vf": [8]}, "activation_fn": nn.ReLU, "share_features_extractor": False}}, (-2.0, 2.0), False),
-    "PPO-sde-squash": ("PPO", {"use_sde": True, "policy_kwargs": {"squash_output": True, "net_arch": [24]}}, (-1.0, 3.0), False),
-    "A2C-elu-bounds": ("A2C", {"policy_kwargs": {"net_arch": [16, 16, 16], "activation_fn": nn.ELU}}, ([-2.0] * 5 + [-0.5] * 5, [2.0] * 5 + [1.5] * 5), False),
-    "SAC-sde": ("SAC", {"use_sde": True, "policy_kwargs": {"net_arch": [32, 32], "activation_fn": nn.SiLU}}, (-2.0, 2.0), False),
-    "TD3-leaky-bounds": ("TD3", {"policy_kwargs": {"net_arch": [48], "activation_fn": nn.LeakyReLU}}, (0.0, 1.0), False),
+    "PPO-relu-split": (
+        "PPO",
+        {
+            "policy_kwargs": {
+                "net_arch": {"pi": [32, 16], "vf": [8]},
+                "activation_fn": nn.ReLU,
+                "share_features_extractor": False,
+            }
+        },
+        (-2.0, 2.0),
+        False,
+    ),
+    "PPO-sde-squash": (
+        "PPO",
+        {"use_sde": True, "policy_kwargs": {"squash_output": True, "net_arch": [24]}},
+        (-1.0, 3.0),
+        False,
+    ),
+    "A2C-elu-bounds": (
+        "A2C",
+        {"policy_kwargs": {"net_arch": [16, 16, 16], "activation_fn": nn.ELU}},
+        ([-2.0] * 5 + [-0.5] * 5, [2.0] * 5 + [1.5] * 5),
+        False,
+    ),
+    "SAC-sde": (
+        "SAC",
+        {"use_sde": True, "policy_kwargs": {"net_arch": [32, 32], "activation_fn": nn.SiLU}},
+        (-2.0, 2.0),
+        False,
+    ),
+    "TD3-leaky-bounds": (
+        "TD3",
+        {"policy_kwargs": {"net_arch": [48], "activation_fn": nn.LeakyReLU}},
+        (0.0, 1.0),
+        False,
+    ),
 }
 
 MAX_DIFF: dict[str, float] = {}
@@ -212,7 +253,9 @@ def test_resolve_opponent_exports_once_and_again_when_the_checkpoint_changes(exp
 
     assert meta["source_sha256"] == hashlib.sha256(zip_path.read_bytes()).hexdigest()
     obs = np.zeros((1, 60), np.float32)
-    np.testing.assert_allclose(_native.actor_act(str(actor), obs), model.predict(obs, deterministic=True)[0], atol=TOLERANCE)
+    np.testing.assert_allclose(
+        _native.actor_act(str(actor), obs), model.predict(obs, deterministic=True)[0], atol=TOLERANCE
+    )
     # Where the file beside the checkpoint is someone else's, the export goes to the cache instead.
     other = tmp_path / "mine.zip"
     model.save(other)
@@ -259,7 +302,12 @@ def damaged(actor: Path, tmp_path: Path) -> dict[str, Path]:
 
 @pytest.mark.parametrize(
     "kind, message",
-    [("truncated", "truncated"), ("altered", "checksum mismatch"), ("foreign", "not a piste actor file"), ("empty", "not a piste actor file")],
+    [
+        ("truncated", "truncated"),
+        ("altered", "checksum mismatch"),
+        ("foreign", "not a piste actor file"),
+        ("empty", "not a piste actor file"),
+    ],
 )
 def test_a_bad_actor_file_is_a_clear_piste_error(kind: str, message: str, exported: dict, tmp_path: Path) -> None:
     bad = damaged(exported["PPO"][2], tmp_path)[kind]
@@ -300,7 +348,9 @@ def test_unsupported_checkpoints_are_refused_clearly(tmp_path: Path) -> None:
         export_actor(tmp_path / "gelu.zip")
     assert not (tmp_path / "gelu.piste-actor").exists()
     # An actor for another observation size loads as an actor but not as a fencer's opponent.
-    small = PPO("MlpPolicy", gym.make("Pendulum-v1"), n_steps=8, batch_size=8, device="cpu", policy_kwargs={"net_arch": [4]})
+    small = PPO(
+        "MlpPolicy", gym.make("Pendulum-v1"), n_steps=8, batch_size=8, device="cpu", policy_kwargs={"net_arch": [4]}
+    )
     small.save(tmp_path / "pendulum.zip")
     actor = export_actor(tmp_path / "pendulum.zip")
     with pytest.raises(CheckpointError, match="3 observations to 1 actions"):

@@ -14,9 +14,9 @@ import numpy as np
 import pytest
 import torch
 
+from piste.errors import CheckpointError, PisteError
 from piste.players.actor import export_actor, resolve_opponent
 from piste.players.checkpoint_reader import READERS, read_checkpoint, register_reader
-from piste.errors import CheckpointError, PisteError
 
 stable_baselines3 = pytest.importorskip("stable_baselines3")
 from stable_baselines3 import PPO  # noqa: E402
@@ -112,13 +112,18 @@ def test_a_pickle_in_policy_pth_is_refused_clearly(genuine: Path, tmp_path: Path
     assert not marker.exists() and not (tmp_path / "x.piste-actor").exists()
 
 
-@pytest.mark.parametrize(("drop", "named"), [
-    (("observation_space", "_shape"), "observation_space._shape"),
-    (("action_space", "low"), "action_space.low"),
-    (("action_space", None), "action_space"),
-    (("policy_class", None), "policy_class"),
-])
-def test_a_checkpoint_missing_readable_parts_is_refused_naming_them(genuine: Path, tmp_path: Path, drop, named: str) -> None:
+@pytest.mark.parametrize(
+    ("drop", "named"),
+    [
+        (("observation_space", "_shape"), "observation_space._shape"),
+        (("action_space", "low"), "action_space.low"),
+        (("action_space", None), "action_space"),
+        (("policy_class", None), "policy_class"),
+    ],
+)
+def test_a_checkpoint_missing_readable_parts_is_refused_naming_them(
+    genuine: Path, tmp_path: Path, drop, named: str
+) -> None:
     key, sub = drop
 
     def edit(data: dict) -> None:
@@ -163,8 +168,15 @@ def test_checkpoint_py_never_calls_sb3_load() -> None:
     import piste
 
     root = Path(piste.__file__).parent
-    loaders = ("players/actor.py", "players/checkpoint_reader.py", "evaluation/__init__.py", "evaluation/tournament.py",
-               "cli/__init__.py", "cli/scenarios.py", "envs/arena.py")
+    loaders = (
+        "players/actor.py",
+        "players/checkpoint_reader.py",
+        "evaluation/__init__.py",
+        "evaluation/tournament.py",
+        "cli/__init__.py",
+        "cli/scenarios.py",
+        "envs/arena.py",
+    )
     for name in loaders:
         text = (root / name).read_text()
         assert ".load(" not in text.replace("torch.load(", ""), name

@@ -8,8 +8,8 @@ import io
 import json
 import pickle
 import zipfile
-from typing import Any
 from pathlib import Path
+from typing import Any
 
 import numpy as np
 import pytest
@@ -18,10 +18,10 @@ from stable_baselines3.common.logger import configure
 
 import piste
 from piste import _native
-from piste.players.actor import export_actor, read_actor_metadata, resolve_opponent
 from piste.dac import DAC, is_dac_checkpoint, read_dac
 from piste.dac.export import export_dac
 from piste.errors import CheckpointError, PisteError
+from piste.players.actor import export_actor, read_actor_metadata, resolve_opponent
 
 TOLERANCE = 1e-5
 
@@ -111,7 +111,11 @@ def test_corrupt_checkpoints_are_refused_cleanly(trained: tuple[DAC, Path], tmp_
         ("dac.json", None, "not a DAC checkpoint"),
         ("dac.json", json.dumps({**meta, "version": 9}).encode(), "version 9"),
         ("dac.json", json.dumps({**meta, "policy": {**meta["policy"], "net_arch": [32]}}).encode(), "do not fit"),
-        ("dac.json", json.dumps({**meta, "hyperparameters": {**meta["hyperparameters"], "n_steps": "x"}}).encode(), "n_steps"),
+        (
+            "dac.json",
+            json.dumps({**meta, "hyperparameters": {**meta["hyperparameters"], "n_steps": "x"}}).encode(),
+            "n_steps",
+        ),
         ("policy.pth", b"garbage", "weights only"),
         # A pickle that would run code: torch's weights-only loader refuses it.
         ("policy.pth", pickle.dumps(print), "weights only"),
@@ -145,7 +149,9 @@ def test_export_matches_predict_step_by_step_with_options(trained: tuple[DAC, Pa
     for t, (o, st) in enumerate(zip(obs, starts)):
         a, state = model.predict(o[None], state=state, episode_start=np.array([st]), deterministic=True)
         assert state is not None
-        assert engine_options[t] == state[0][0], f"step {t}: option {engine_options[t]} in the engine, {state[0][0]} in predict"
+        assert engine_options[t] == state[0][0], (
+            f"step {t}: option {engine_options[t]} in the engine, {state[0][0]} in predict"
+        )
         worst = max(worst, float(np.abs(engine_actions[t] - a[0]).max()))
     assert worst < TOLERANCE, worst
     # The options really change within episodes (so the test covers the carried option).
@@ -153,7 +159,9 @@ def test_export_matches_predict_step_by_step_with_options(trained: tuple[DAC, Pa
     assert changes > 0 and len(set(engine_options.tolist())) > 1, engine_options
 
 
-def test_the_engine_plays_a_dac_opponent_deterministically_and_sampled_from_its_seed(trained: tuple[DAC, Path], tmp_path: Path) -> None:
+def test_the_engine_plays_a_dac_opponent_deterministically_and_sampled_from_its_seed(
+    trained: tuple[DAC, Path], tmp_path: Path
+) -> None:
     _, path = trained
     det = export_dac(path, tmp_path / "det.piste-actor")
     sampled = export_dac(path, tmp_path / "sampled.piste-actor", deterministic=False)

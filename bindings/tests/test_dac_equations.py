@@ -41,7 +41,12 @@ def test_the_high_mdps_value_is_q_averaged_over_pi_hat() -> None:
 
 def test_gae_matches_a_hand_computation() -> None:
     # Two steps; the episode ends after the second (mask 0). gamma 0.9, lambda 0.8.
-    r, v, nv, m = th.tensor([[1.0], [2.0]]), th.tensor([[0.5], [1.0]]), th.tensor([[1.0], [3.0]]), th.tensor([[1.0], [0.0]])
+    r, v, nv, m = (
+        th.tensor([[1.0], [2.0]]),
+        th.tensor([[0.5], [1.0]]),
+        th.tensor([[1.0], [3.0]]),
+        th.tensor([[1.0], [0.0]]),
+    )
     adv, ret = gae(r, v, nv, m, 0.9, 0.8)
     # delta_1 = 2 - 1 = 1; delta_0 = 1 + 0.9 * 1 - 0.5 = 1.4; A_0 = 1.4 + 0.9 * 0.8 * 1.
     assert adv.flatten().tolist() == pytest.approx([2.12, 1.0])
@@ -56,10 +61,32 @@ def test_both_mdps_advantages_from_one_rollout() -> None:
     b.reset()
     z = np.zeros(1, np.float32)
     # Step 0: reward 1, q(s0, o0) = 2, v_hat(s0, .) = 1.5. Step 1: reward 0, q = 4, v_hat = 3.
-    b.add_dac(z[None], z[None], np.array([1.0]), np.array([1.0]), np.array([0]), np.array([0]), np.array([2.0]),
-              np.array([1.5]), z, z, z)
-    b.add_dac(z[None], z[None], np.array([0.0]), np.array([0.0]), np.array([1]), np.array([0]), np.array([4.0]),
-              np.array([3.0]), z, z, z)
+    b.add_dac(
+        z[None],
+        z[None],
+        np.array([1.0]),
+        np.array([1.0]),
+        np.array([0]),
+        np.array([0]),
+        np.array([2.0]),
+        np.array([1.5]),
+        z,
+        z,
+        z,
+    )
+    b.add_dac(
+        z[None],
+        z[None],
+        np.array([0.0]),
+        np.array([0.0]),
+        np.array([1]),
+        np.array([0]),
+        np.array([4.0]),
+        np.array([3.0]),
+        z,
+        z,
+        z,
+    )
     b.compute_dac_advantages(last_v_hat=np.array([10.0]), dones=np.array([False]))
     # Low: A_1 = 0 + 0.5 * 10 - 4 = 1; A_0 = (1 + 0.5 * 4 - 2) + 0.5 * A_1 = 1.5.
     assert b.advantages.flatten().tolist() == pytest.approx([1.5, 1.0])

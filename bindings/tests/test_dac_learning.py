@@ -68,8 +68,17 @@ def goals_per_episode(act, episodes: int = 20, seed: int = 123) -> float:
 def test_dac_learns_the_alternating_goals_far_beyond_a_random_policy() -> None:
     # The authors' 4 options and PPO settings, with smaller bodies and rollouts to fit a CI budget.
     vec = DummyVecEnv([AlternatingGoals for _ in range(4)])
-    model = DAC("MlpPolicy", vec, n_steps=128, batch_size=128, n_epochs=4, learning_rate=1e-3,
-                policy_kwargs={"net_arch": [32, 32]}, seed=0, device="cpu")
+    model = DAC(
+        "MlpPolicy",
+        vec,
+        n_steps=128,
+        batch_size=128,
+        n_epochs=4,
+        learning_rate=1e-3,
+        policy_kwargs={"net_arch": [32, 32]},
+        seed=0,
+        device="cpu",
+    )
     model.set_logger(configure(None, []))
     model.learn(10_240)
     rng = np.random.default_rng(0)
@@ -124,7 +133,17 @@ def test_tensorboard_gets_the_usual_keys_and_the_option_statistics(tmp_path) -> 
     finally:
         env.close()
     header = (tmp_path / "progress.csv").read_text().splitlines()[0].split(",")
-    for key in ("time/fps", "train/policy_loss_hat", "train/policy_loss_bar", "train/value_loss_hat", "train/entropy_bar",
-                "train/learning_rate", "options/usage_0", "options/usage_3", "options/mean_duration",
-                "options/termination_rate", "options/switch_rate"):
+    for key in (
+        "time/fps",
+        "train/policy_loss_hat",
+        "train/policy_loss_bar",
+        "train/value_loss_hat",
+        "train/entropy_bar",
+        "train/learning_rate",
+        "options/usage_0",
+        "options/usage_3",
+        "options/mean_duration",
+        "options/termination_rate",
+        "options/switch_rate",
+    ):
         assert key in header, (key, header)

@@ -64,7 +64,9 @@ def test_sb3_check_env_gives_only_the_normalisation_advice() -> None:
 
 
 def test_spaces_and_make_arguments() -> None:
-    env = gym.make("piste/Foil-v0", rules="epee", opponent="retreat", params={"time_limit": 50}, random_init=0.1, side="right")
+    env = gym.make(
+        "piste/Foil-v0", rules="epee", opponent="retreat", params={"time_limit": 50}, random_init=0.1, side="right"
+    )
     base = env.unwrapped
     assert isinstance(base, piste.FoilEnv)
     assert base.action_space == gym.spaces.Box(-2, 2, (10,), np.float32)
@@ -113,7 +115,15 @@ def test_unseeded_first_reset_draws_a_seed() -> None:
 
 # The match reward of the final state, from the left (learner) fencer's view; it is paid on the
 # episode's last step, once the counter-touch window has passed.
-FOIL_MATCH_REWARD = {"hit(left)": 10, "hit(right)": -10, "double": 0, "foul(left)": -5, "foul(right)": 5, "double_foul": -5, "timeout": -5}
+FOIL_MATCH_REWARD = {
+    "hit(left)": 10,
+    "hit(right)": -10,
+    "double": 0,
+    "foul(left)": -5,
+    "foul(right)": 5,
+    "double_foul": -5,
+    "timeout": -5,
+}
 
 
 @pytest.mark.parametrize("seed", [2, 3])
@@ -213,7 +223,9 @@ def _check_env_defaults(env: dict[str, str]) -> list[str]:
 def test_gymnasium_check_env_with_its_defaults_passes_headless() -> None:
     warned = _check_env_defaults(headless_env())
     assert sum("DISPLAY" in w for w in warned) == 1, warned  # the human mode's render(), once
-    assert not [w for w in warned if not any(a in w for a in (*GYM_ADVICE, "DISPLAY", "different from the unwrapped"))], warned
+    assert not [
+        w for w in warned if not any(a in w for a in (*GYM_ADVICE, "DISPLAY", "different from the unwrapped"))
+    ], warned
 
 
 def test_gymnasium_check_env_with_its_defaults_passes_on_a_display() -> None:

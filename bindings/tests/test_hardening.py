@@ -46,7 +46,10 @@ def test_the_memory_estimate_refuses_what_will_not_fit_naming_the_figure() -> No
     n = min(_native.MAX_ENVS, have // per_env + 16)
     if n * per_env <= have:
         pytest.skip("this machine has room for the largest batch piste allows")
-    with pytest.raises(ConfigError, match=rf"n_envs = {n} needs about .* of memory \(0.5 MB per env\); the (memory available|address-space limit)"):
+    with pytest.raises(
+        ConfigError,
+        match=rf"n_envs = {n} needs about .* of memory \(0.5 MB per env\); the (memory available|address-space limit)",
+    ):
         _native.check_batch(n, 1)
 
 
@@ -99,10 +102,18 @@ def _in_thread(fn: Callable[[], object]) -> BaseException | None:
 
 @pytest.mark.parametrize("make", ["FoilEnv", "make_vec_env", "parallel_env", "Arena"])
 def test_an_env_used_from_a_second_thread_raises_a_piste_error(make: str) -> None:
-    env = {"FoilEnv": lambda: piste.FoilEnv(), "make_vec_env": lambda: piste.make_vec_env(1),
-           "parallel_env": lambda: piste.parallel_env(), "Arena": lambda: piste.Arena("foil")}[make]()
-    call = {"FoilEnv": lambda: env.reset(seed=0), "make_vec_env": lambda: env.reset(),
-            "parallel_env": lambda: env.reset(seed=0), "Arena": lambda: env.xml}[make]
+    env = {
+        "FoilEnv": lambda: piste.FoilEnv(),
+        "make_vec_env": lambda: piste.make_vec_env(1),
+        "parallel_env": lambda: piste.parallel_env(),
+        "Arena": lambda: piste.Arena("foil"),
+    }[make]()
+    call = {
+        "FoilEnv": lambda: env.reset(seed=0),
+        "make_vec_env": lambda: env.reset(),
+        "parallel_env": lambda: env.reset(seed=0),
+        "Arena": lambda: env.xml,
+    }[make]
     err = _in_thread(call)
     assert isinstance(err, PisteError), repr(err)
     assert "belongs to the thread that made it" in str(err) and "second" in str(err)

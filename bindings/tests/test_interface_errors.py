@@ -74,7 +74,12 @@ def test_unknown_opponent() -> None:
 def test_bad_rule_file_holds_the_diagnostics(tmp_path: Path) -> None:
     bad = tmp_path / "bad.rules"
     bad.write_text(FOIL.read_text().replace("-> hit(self)", "-> hitt(self)"))
-    for make in (lambda: piste.FoilEnv(rules=bad), lambda: piste.make_vec_env(1, 1, rules=bad), lambda: piste.parallel_env(rules=bad), lambda: piste.Arena(bad)):
+    for make in (
+        lambda: piste.FoilEnv(rules=bad),
+        lambda: piste.make_vec_env(1, 1, rules=bad),
+        lambda: piste.parallel_env(rules=bad),
+        lambda: piste.Arena(bad),
+    ):
         with pytest.raises(piste.RulesError) as e:
             make()
         msg = str(e.value)

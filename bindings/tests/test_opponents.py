@@ -60,7 +60,9 @@ def test_a_python_callable_is_called_per_step_with_the_batch() -> None:
     for _ in range(5):
         _, _, _, infos = env.step(np.zeros((3, 10), np.float32))
     assert calls == [(3, 60)] * 5
-    assert {i["opponent"] for i in infos} == {"python:test_a_python_callable_is_called_per_step_with_the_batch.<locals>.policy"}
+    assert {i["opponent"] for i in infos} == {
+        "python:test_a_python_callable_is_called_per_step_with_the_batch.<locals>.policy"
+    }
 
 
 def test_a_python_opponent_plays_as_the_same_built_in_would() -> None:

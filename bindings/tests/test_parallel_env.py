@@ -29,7 +29,9 @@ def test_seed_test_catches_an_unseeded_env() -> None:
     # it (a fresh entropy seed per reset) fails.
     class Unseeded(piste.PisteParallelEnv):
         def reset(self, seed=None, options=None):
-            return super().reset(seed=None if seed is None else int(np.random.SeedSequence().entropy % 2**63), options=options)
+            return super().reset(
+                seed=None if seed is None else int(np.random.SeedSequence().entropy % 2**63), options=options
+            )
 
     with pytest.raises(AssertionError):
         parallel_seed_test(lambda: Unseeded(random_init=0.1), num_cycles=20)
@@ -41,7 +43,9 @@ def test_agents_end_together_and_each_has_its_own_reward() -> None:
     assert env.agents == ["left", "right"] and set(obs) == {"left", "right"}
     steps = 0
     while env.agents:
-        obs, rewards, term, trunc, infos = env.step({"left": np.full(10, 0.5, np.float32), "right": np.zeros(10, np.float32)})
+        obs, rewards, term, trunc, infos = env.step(
+            {"left": np.full(10, 0.5, np.float32), "right": np.zeros(10, np.float32)}
+        )
         steps += 1
         assert infos["left"]["opponent"] == "learner" and infos["right"]["opponent"] == "learner"
         for a in ("left", "right"):

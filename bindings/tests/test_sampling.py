@@ -14,12 +14,12 @@ import torch
 
 import piste
 from piste import _native
-from piste.players.actor import export_actor
 from piste.errors import ConfigError
 from piste.evaluation import evaluate, table
+from piste.players.actor import export_actor
 
 pytest.importorskip("stable_baselines3")
-from test_checkpoint import FencerSpaces, build, engine_observations, spread_outputs  # noqa: E402
+from test_checkpoint import FencerSpaces, build, engine_observations, spread_outputs
 
 FOIL = str(piste.sport_path("foil"))
 TOLERANCE = 1e-5
@@ -151,8 +151,9 @@ def test_a_tournament_samples_the_players_it_is_told_and_counts_matches(actors: 
         sampled_players("4", players)
 
 
-def test_an_older_export_is_kept_and_a_sampled_player_gets_a_new_one(actors: dict, tmp_path: Path,
-                                                                     monkeypatch: pytest.MonkeyPatch) -> None:
+def test_an_older_export_is_kept_and_a_sampled_player_gets_a_new_one(
+    actors: dict, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
     import hashlib
     import shutil
 
@@ -162,7 +163,7 @@ def test_an_older_export_is_kept_and_a_sampled_player_gets_a_new_one(actors: dic
     zip_path = tmp_path / "old.zip"
     shutil.copy(ppo.with_suffix(".zip"), zip_path)
     # The export as version 2 wrote it: the same bytes less the distribution (1 + 4 x 10), resealed.
-    body = bytearray(ppo.read_bytes()[:-32 - 41])
+    body = bytearray(ppo.read_bytes()[: -32 - 41])
     body[8:12] = (2).to_bytes(4, "little")
     old = zip_path.with_suffix(".piste-actor")
     old.write_bytes(bytes(body) + hashlib.sha256(bytes(body)).digest())

@@ -12,19 +12,19 @@ import pytest
 
 import piste
 from piste import _native, cli, evaluation, extras, serve, shipped
-from piste.training import algorithms
-from piste.players import actor as checkpoint
-from piste.training import checkpoints
-from piste.players import resolve as opponents
-from piste.training import scenario
 from piste.errors import ConfigError, PisteError, PisteIOError
+from piste.players import actor as checkpoint
+from piste.players import resolve as opponents
+from piste.training import algorithms, checkpoints, scenario
 
 ROOT = Path(__file__).resolve().parents[2]
 
 
 def test_shipped_scenarios_are_the_repository_files_by_name() -> None:
     names = shipped.scenarios()
-    on_disk = sorted(p.relative_to(ROOT / "scenarios").with_suffix("").as_posix() for p in (ROOT / "scenarios").rglob("*.toml"))
+    on_disk = sorted(
+        p.relative_to(ROOT / "scenarios").with_suffix("").as_posix() for p in (ROOT / "scenarios").rglob("*.toml")
+    )
     assert names == on_disk and "quickstart" in names and "paper/algorithms" in names
     for name in names:
         assert shipped.scenario_path(name).read_bytes() == (ROOT / "scenarios" / f"{name}.toml").read_bytes()
@@ -49,12 +49,16 @@ def test_rules_check_takes_a_shipped_sport_by_name(capsys: pytest.CaptureFixture
     assert "cannot read" in capsys.readouterr().err
 
 
-def test_a_missing_extra_is_named_and_a_run_skips_its_clips_in_one_line(monkeypatch: pytest.MonkeyPatch, tmp_path: Path) -> None:
+def test_a_missing_extra_is_named_and_a_run_skips_its_clips_in_one_line(
+    monkeypatch: pytest.MonkeyPatch, tmp_path: Path
+) -> None:
     assert extras.missing("video") is None  # the repository's venv has everything
     import importlib.util
 
     real = importlib.util.find_spec
-    monkeypatch.setattr(importlib.util, "find_spec", lambda name, *a: None if name.startswith("imageio") else real(name, *a))
+    monkeypatch.setattr(
+        importlib.util, "find_spec", lambda name, *a: None if name.startswith("imageio") else real(name, *a)
+    )
     line = extras.missing("video")
     assert line is not None and "`video` extra" in line and "pip install 'piste[video]'" in line
     with pytest.raises(extras.MissingExtra, match=r"piste\[video\]") as e:
@@ -83,8 +87,12 @@ def test_one_resolver_with_the_engines_message() -> None:
     for name in (*opponents.BUILT_IN, "learner"):
         assert opponents.resolve_opponent(name) == name
     messages = []
-    for attempt in (lambda: opponents.resolve_opponent("fencer"), lambda: evaluation.engine_player("fencer"),
-                    lambda: piste.FoilEnv(opponent="fencer"), lambda: _native.Engine(str(piste.sport_path("foil")), 1, 1, [], 0.0, "learner", "fencer")):
+    for attempt in (
+        lambda: opponents.resolve_opponent("fencer"),
+        lambda: evaluation.engine_player("fencer"),
+        lambda: piste.FoilEnv(opponent="fencer"),
+        lambda: _native.Engine(str(piste.sport_path("foil")), 1, 1, [], 0.0, "learner", "fencer"),
+    ):
         with pytest.raises(ConfigError) as e:
             attempt()
         messages.append(str(e.value))

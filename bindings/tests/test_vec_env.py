@@ -190,7 +190,9 @@ def test_the_step_path_allocates_no_arrays() -> None:
 
 
 def hashes_of_run(threads: int, seed: int = 3, n: int = 5, steps: int = 40) -> list[list[int]]:
-    env = piste.make_vec_env(n, threads, seed=seed, opponent="random", random_init=0.1, params={"time_limit": 15, "extra_steps": 2})
+    env = piste.make_vec_env(
+        n, threads, seed=seed, opponent="random", random_init=0.1, params={"time_limit": 15, "extra_steps": 2}
+    )
     env.reset()
     out = [env.state_hashes()]
     for a in random_actions(n, steps, seed=1):
@@ -316,7 +318,9 @@ class Keys(KVWriter):
 
 
 def test_ppo_learns_a_few_thousand_steps_and_logs_ep_rew_mean() -> None:
-    env = piste.make_vec_env(8, 2, seed=0, opponent="lunge", random_init=0.05, params={"time_limit": 60, "extra_steps": 5})
+    env = piste.make_vec_env(
+        8, 2, seed=0, opponent="lunge", random_init=0.05, params={"time_limit": 60, "extra_steps": 5}
+    )
     model = PPO("MlpPolicy", env, n_steps=64, batch_size=128, n_epochs=2, seed=0, device="cpu")
     keys = Keys()
     model.set_logger(Logger(folder=None, output_formats=[keys]))

@@ -23,7 +23,10 @@ use crate::error::{IceExt, IpcError};
 use crate::meta::Meta;
 use crate::names;
 use crate::pages::SharedPages;
-use crate::protocol::{ErrorCode, MAGIC, PROTOCOL_VERSION, Reply, ReplyKind, Request, RequestKind, ResultLayout, SECTION_ALIGN};
+use crate::protocol::{
+    ErrorCode, MAGIC, PROTOCOL_VERSION, Reply, ReplyKind, Request, RequestKind, ResultLayout,
+    SECTION_ALIGN,
+};
 
 type Ipc = ipc::Service;
 
@@ -43,7 +46,9 @@ impl Side {
         match s {
             "left" => Ok(Side::Left),
             "right" => Ok(Side::Right),
-            other => Err(IpcError::Config(format!("side must be \"left\" or \"right\", not {other:?}"))),
+            other => Err(IpcError::Config(format!(
+                "side must be \"left\" or \"right\", not {other:?}"
+            ))),
         }
     }
 
@@ -92,22 +97,35 @@ pub struct Client {
 
 impl std::fmt::Debug for Client {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Client").field("name", &self.name).field("side", &self.side).finish_non_exhaustive()
+        f.debug_struct("Client")
+            .field("name", &self.name)
+            .field("side", &self.side)
+            .finish_non_exhaustive()
     }
 }
 
 impl Client {
     /// Attaches to engine `name` as the learner of `side`, waiting up to `timeout` for the engine
     /// to appear and answer. `ring` (1 to 4) results are kept alive at once.
-    pub fn connect(name: &str, side: Side, timeout: Duration, ring: usize) -> Result<Client, IpcError> {
+    pub fn connect(
+        name: &str,
+        side: Side,
+        timeout: Duration,
+        ring: usize,
+    ) -> Result<Client, IpcError> {
         if !(1..=MAX_RING).contains(&ring) {
-            return Err(IpcError::Config(format!("ring must be 1 to {MAX_RING}, not {ring}")));
+            return Err(IpcError::Config(format!(
+                "ring must be 1 to {MAX_RING}, not {ring}"
+            )));
         }
         let deadline = Instant::now() + timeout;
         let mut config = names::config(name)?;
         // iceoryx2 waits up to this long for a service or port that another process is creating;
         // a learner's connect never waits past its own timeout for it.
-        config.global.creation_timeout = config.global.creation_timeout.min(timeout.max(Duration::from_millis(10)));
+        config.global.creation_timeout = config
+            .global
+            .creation_timeout
+            .min(timeout.max(Duration::from_millis(10)));
         let node = NodeBuilder::new()
             .name(&names::node_name(&names::learner_node(side.label()))?)
             .config(&config)
@@ -117,7 +135,10 @@ impl Client {
             .ice("creating the learner's node")?;
         names::restrict_global_segment(name);
         let label = side.label();
-        let no_engine = || IpcError::NoEngine { name: name.to_string(), secs: timeout.as_secs_f64() };
+        let no_engine = || IpcError::NoEngine {
+            name: name.to_string(),
+            secs: timeout.as_secs_f64(),
+        };
         // The engine creates its services before it listens; retry until they exist.
         let (rep, req, ev_engine, ev_side) = loop {
             let opened = (|| {
@@ -134,8 +155,16 @@ impl Client {
                     .user_header::<Request>()
                     .open()
                     .ok()?;
-                let e1 = node.service_builder(&names::service_name(names::ENGINE_WAKE).ok()?).event().open().ok()?;
-                let e2 = node.service_builder(&names::service_name(&names::wake_service(label)).ok()?).event().open().ok()?;
+                let e1 = node
+                    .service_builder(&names::service_name(names::ENGINE_WAKE).ok()?)
+                    .event()
+                    .open()
+                    .ok()?;
+                let e2 = node
+                    .service_builder(&names::service_name(&names::wake_service(label)).ok()?)
+                    .event()
+                    .open()
+                    .ok()?;
                 Some((rep, req, e1, e2))
             })();
             if let Some(o) = opened {
@@ -149,7 +178,11 @@ impl Client {
             }
             std::thread::sleep(left.min(Duration::from_millis(50)));
         };
-        let replies = rep.subscriber_builder().buffer_size(8).create().ice("creating the reply subscriber")?;
+        let replies = rep
+            .subscriber_builder()
+            .buffer_size(8)
+            .create()
+            .ice("creating the reply subscriber")?;
         let requests = req
             .publisher_builder()
             .initial_max_slice_len(64 * piste_sim::NJ)
@@ -158,8 +191,14 @@ impl Client {
             .max_loaned_samples(2)
             .create()
             .ice("creating the request publisher")?;
-        let engine_wake = ev_engine.notifier_builder().create().ice("creating the learner's notifier")?;
-        let wake = ev_side.listener_builder().create().ice("creating the learner's listener")?;
+        let engine_wake = ev_engine
+            .notifier_builder()
+            .create()
+            .ice("creating the learner's notifier")?;
+        let wake = ev_side
+            .listener_builder()
+            .create()
+            .ice("creating the learner's listener")?;
         let placeholder = ResultLayout::new(0, 0);
         let mut c = Client {
             name: name.to_string(),
@@ -219,15 +258,24 @@ impl Client {
             }
         };
         let bytes = payload_bytes(&s);
-        let meta: Meta = serde_json::from_slice(bytes).map_err(|e| IpcError::Protocol(format!("the engine's description: {e}")))?;
+        let meta: Meta = serde_json::from_slice(bytes)
+            .map_err(|e| IpcError::Protocol(format!("the engine's description: {e}")))?;
         if meta.protocol != PROTOCOL_VERSION {
-            return Err(IpcError::Protocol(format!("the engine speaks protocol {}, this learner {PROTOCOL_VERSION}", meta.protocol)));
+            return Err(IpcError::Protocol(format!(
+                "the engine speaks protocol {}, this learner {PROTOCOL_VERSION}",
+                meta.protocol
+            )));
         }
         c.layout = ResultLayout::new(meta.n_envs, meta.term_names.len());
         if c.layout.size != meta.layout.size || c.layout.obs != meta.layout.obs {
-            return Err(IpcError::Protocol("the engine's payload layout differs from this learner's".into()));
+            return Err(IpcError::Protocol(
+                "the engine's payload layout differs from this learner's".into(),
+            ));
         }
-        c.engine_node = meta.engine_node.parse().map_err(|_| IpcError::Protocol("the engine's node id".into()))?;
+        c.engine_node = meta
+            .engine_node
+            .parse()
+            .map_err(|_| IpcError::Protocol("the engine's node id".into()))?;
         c.step = meta.step;
         c.meta = meta;
         Ok(c)
@@ -274,13 +322,20 @@ impl Client {
     /// the results as they were (see [`crate::pages`]).
     pub fn latest_view(&self) -> Option<(*const u8, Arc<SharedPages>)> {
         let bytes = self.latest_bytes()?;
-        let pages = self.pages.iter().find(|p| p.holds(bytes.as_ptr(), bytes.len()))?;
+        let pages = self
+            .pages
+            .iter()
+            .find(|p| p.holds(bytes.as_ptr(), bytes.len()))?;
         Some((pages.translate(bytes.as_ptr()), Arc::clone(pages)))
     }
 
     /// Resets the batch (in lockstep with the other learner, if any) and waits for the first
     /// observations. A learner that re-attached to a running batch gets the current ones instead.
-    pub fn reset(&mut self, seed: Option<u64>, timeout: Option<Duration>) -> Result<&ReplySample, IpcError> {
+    pub fn reset(
+        &mut self,
+        seed: Option<u64>,
+        timeout: Option<Duration>,
+    ) -> Result<&ReplySample, IpcError> {
         let mut h = self.header(RequestKind::Reset);
         if let Some(s) = seed {
             h.has_seed = 1;
@@ -299,7 +354,10 @@ impl Client {
         let mut h = self.header(RequestKind::Step);
         h.step = self.step + 1;
         let n = self.layout.action_len();
-        let sample = self.requests.loan_slice_uninit(n).ice("loaning an action sample")?;
+        let sample = self
+            .requests
+            .loan_slice_uninit(n)
+            .ice("loaning an action sample")?;
         let mut sample = sample.write_from_fn(|_| 0.0);
         fill(sample.payload_mut());
         *sample.user_header_mut() = h;
@@ -309,7 +367,11 @@ impl Client {
     }
 
     /// Waits for the results of request `request` (from [`Client::send_step`]).
-    pub fn wait_step(&mut self, request: u64, timeout: Option<Duration>) -> Result<&ReplySample, IpcError> {
+    pub fn wait_step(
+        &mut self,
+        request: u64,
+        timeout: Option<Duration>,
+    ) -> Result<&ReplySample, IpcError> {
         let s = self.wait_reply(request, timeout)?;
         self.keep(s)
     }
@@ -321,14 +383,24 @@ impl Client {
         self.send(h, &[])?;
         let s = self.wait_reply(want, timeout)?;
         let b = payload_bytes(&s);
-        Ok(b.chunks_exact(8).map(|c| u64::from_ne_bytes(c.try_into().expect("8 bytes"))).collect())
+        Ok(b.chunks_exact(8)
+            .map(|c| u64::from_ne_bytes(c.try_into().expect("8 bytes")))
+            .collect())
     }
 
     /// Who plays this learner's opponent from each env's (or env `env`'s) next reset on.
-    pub fn set_opponent(&mut self, opponent: &str, env: Option<usize>, timeout: Option<Duration>) -> Result<(), IpcError> {
+    pub fn set_opponent(
+        &mut self,
+        opponent: &str,
+        env: Option<usize>,
+        timeout: Option<Duration>,
+    ) -> Result<(), IpcError> {
         let mut h = self.header(RequestKind::SetOpponent);
         if opponent.len() > crate::protocol::TEXT_LEN {
-            return Err(IpcError::Config(format!("an opponent name or path is at most {} bytes", crate::protocol::TEXT_LEN)));
+            return Err(IpcError::Config(format!(
+                "an opponent name or path is at most {} bytes",
+                crate::protocol::TEXT_LEN
+            )));
         }
         h.set_text(opponent);
         h.env = env.map_or(-1, |e| e as i64);
@@ -362,7 +434,11 @@ impl Client {
     }
 
     /// Waits for the reply to request `request`, or a refusal; other replies are dropped.
-    pub fn wait_reply(&mut self, request: u64, timeout: Option<Duration>) -> Result<ReplySample, IpcError> {
+    pub fn wait_reply(
+        &mut self,
+        request: u64,
+        timeout: Option<Duration>,
+    ) -> Result<ReplySample, IpcError> {
         self.check_gone()?;
         let deadline = timeout.map(|t| Instant::now() + t);
         loop {
@@ -377,7 +453,10 @@ impl Client {
                     }
                     _ if h.request != request => continue,
                     Some(ReplyKind::Error) => {
-                        return Err(IpcError::Refused { code: ErrorCode::from_u32(h.code), message: h.text() });
+                        return Err(IpcError::Refused {
+                            code: ErrorCode::from_u32(h.code),
+                            message: h.text(),
+                        });
                     }
                     Some(k) => {
                         if matches!(k, ReplyKind::Step | ReplyKind::Reset) {
@@ -390,19 +469,27 @@ impl Client {
             }
             let now = Instant::now();
             if let Some(d) = deadline
-                && now >= d {
-                    return Err(IpcError::Iceoryx {
-                        what: format!("waiting for the engine {:?}", self.name),
-                        message: format!("no reply within {:.1} s", timeout.unwrap_or_default().as_secs_f64()),
-                    });
-                }
+                && now >= d
+            {
+                return Err(IpcError::Iceoryx {
+                    what: format!("waiting for the engine {:?}", self.name),
+                    message: format!(
+                        "no reply within {:.1} s",
+                        timeout.unwrap_or_default().as_secs_f64()
+                    ),
+                });
+            }
             let slice = deadline.map_or(CHECK, |d| d.saturating_duration_since(now).min(CHECK));
             let mut woke = false;
-            self.wake.timed_wait(|_| woke = true, slice).ice("waiting for the engine")?;
-            if !woke && self.engine_node != 0
-                && let Some(why) = self.engine_dead() {
-                    return Err(self.set_gone(why));
-                }
+            self.wake
+                .timed_wait(|_| woke = true, slice)
+                .ice("waiting for the engine")?;
+            if !woke
+                && self.engine_node != 0
+                && let Some(why) = self.engine_dead()
+            {
+                return Err(self.set_gone(why));
+            }
         }
     }
 
@@ -422,30 +509,52 @@ impl Client {
         match (listed, found) {
             (Err(_), _) => None,
             (Ok(()), Some(false)) => None,
-            (Ok(()), Some(true)) => Some(format!("its process (pid {}) died", self.meta.engine_pid)),
-            (Ok(()), None) => Some(format!("its process (pid {}) is no longer there", self.meta.engine_pid)),
+            (Ok(()), Some(true)) => {
+                Some(format!("its process (pid {}) died", self.meta.engine_pid))
+            }
+            (Ok(()), None) => Some(format!(
+                "its process (pid {}) is no longer there",
+                self.meta.engine_pid
+            )),
         }
     }
 
     fn set_gone(&mut self, why: String) -> IpcError {
         self.gone = Some(why.clone());
-        IpcError::EngineGone { name: self.name.clone(), why }
+        IpcError::EngineGone {
+            name: self.name.clone(),
+            why,
+        }
     }
 
     fn check_gone(&self) -> Result<(), IpcError> {
         match &self.gone {
-            Some(why) => Err(IpcError::EngineGone { name: self.name.clone(), why: why.clone() }),
+            Some(why) => Err(IpcError::EngineGone {
+                name: self.name.clone(),
+                why: why.clone(),
+            }),
             None => Ok(()),
         }
     }
 
     fn keep(&mut self, s: ReplySample) -> Result<&ReplySample, IpcError> {
-        if (s.user_header().len as usize) < self.layout.size || payload_bytes(&s).len() < self.layout.size {
-            return Err(IpcError::Protocol(format!("a result sample of {} bytes; {} expected", payload_bytes(&s).len(), self.layout.size)));
+        if (s.user_header().len as usize) < self.layout.size
+            || payload_bytes(&s).len() < self.layout.size
+        {
+            return Err(IpcError::Protocol(format!(
+                "a result sample of {} bytes; {} expected",
+                payload_bytes(&s).len(),
+                self.layout.size
+            )));
         }
         let bytes = payload_bytes(&s);
-        if !self.pages.iter().any(|p| p.holds(bytes.as_ptr(), bytes.len())) {
-            self.pages.push(Arc::new(SharedPages::alias(bytes.as_ptr())?));
+        if !self
+            .pages
+            .iter()
+            .any(|p| p.holds(bytes.as_ptr(), bytes.len()))
+        {
+            self.pages
+                .push(Arc::new(SharedPages::alias(bytes.as_ptr())?));
         }
         if self.ring.len() == self.ring_cap {
             self.ring.pop_front();
@@ -456,7 +565,10 @@ impl Client {
 
     fn send(&mut self, h: Request, payload: &[f64]) -> Result<(), IpcError> {
         self.check_gone()?;
-        let sample = self.requests.loan_slice_uninit(payload.len()).ice("loaning a request sample")?;
+        let sample = self
+            .requests
+            .loan_slice_uninit(payload.len())
+            .ice("loaning a request sample")?;
         let mut sample = sample.write_from_fn(|k| payload[k]);
         *sample.user_header_mut() = h;
         sample.send().ice("sending a request")?;
@@ -470,7 +582,12 @@ impl Drop for Client {
         self.detach();
         // Views that outlive the client keep the results they show, in private memory, so that
         // nothing of iceoryx2 (ports, node, files, descriptors) has to stay for them.
-        let kept: Vec<(*const u8, usize)> = self.ring.iter().map(payload_bytes).map(|b| (b.as_ptr(), b.len())).collect();
+        let kept: Vec<(*const u8, usize)> = self
+            .ring
+            .iter()
+            .map(payload_bytes)
+            .map(|b| (b.as_ptr(), b.len()))
+            .collect();
         for p in self.pages.drain(..) {
             if Arc::strong_count(&p) > 1 {
                 // On failure the views still read the engine's pages (mapped by them), only not frozen.
@@ -494,7 +611,9 @@ impl Drop for Client {
 pub fn payload_bytes(s: &ReplySample) -> &[u8] {
     let words = s.payload();
     // SAFETY: a u64 slice viewed as its bytes: same memory, alignment 1 <= 8, length x 8.
-    let all = unsafe { std::slice::from_raw_parts(words.as_ptr().cast::<u8>(), std::mem::size_of_val(words)) };
+    let all = unsafe {
+        std::slice::from_raw_parts(words.as_ptr().cast::<u8>(), std::mem::size_of_val(words))
+    };
     let len = (s.user_header().len as usize).min(all.len());
     &all[..len]
 }

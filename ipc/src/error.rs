@@ -13,7 +13,9 @@ pub enum IpcError {
     #[error("{what}: {message}")]
     Iceoryx { what: String, message: String },
     /// No engine of that name answered in time.
-    #[error("no piste engine named {name:?} answered within {secs} s (is `piste serve --name {name}` running?)")]
+    #[error(
+        "no piste engine named {name:?} answered within {secs} s (is `piste serve --name {name}` running?)"
+    )]
     NoEngine { name: String, secs: f64 },
     /// The engine stopped or died while this learner was attached.
     #[error("the piste engine {name:?} is gone: {why}")]
@@ -34,7 +36,10 @@ pub enum IpcError {
 
 pub(crate) fn ice(what: impl Into<String>) -> impl FnOnce(&dyn std::fmt::Debug) -> IpcError {
     let what = what.into();
-    move |e| IpcError::Iceoryx { what, message: format!("{e:?}") }
+    move |e| IpcError::Iceoryx {
+        what,
+        message: format!("{e:?}"),
+    }
 }
 
 /// Shorthand: map any iceoryx2 error into [`IpcError::Iceoryx`] with a description of what failed.

@@ -16,7 +16,9 @@ pub const MAX_NAME_LEN: usize = 64;
 pub fn check_name(name: &str) -> Result<(), IpcError> {
     let ok = !name.is_empty()
         && name.len() <= MAX_NAME_LEN
-        && name.bytes().all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_');
+        && name
+            .bytes()
+            .all(|b| b.is_ascii_alphanumeric() || b == b'-' || b == b'_');
     if ok {
         Ok(())
     } else {
@@ -32,7 +34,10 @@ pub fn config(name: &str) -> Result<Config, IpcError> {
     check_name(name)?;
     let mut c = Config::default();
     let prefix = format!("piste_{name}_");
-    c.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| IpcError::Name { name: name.into(), why: format!("{e:?}") })?;
+    c.global.prefix = FileName::new(prefix.as_bytes()).map_err(|e| IpcError::Name {
+        name: name.into(),
+        why: format!("{e:?}"),
+    })?;
     Ok(c)
 }
 
@@ -61,11 +66,17 @@ pub fn wake_service(side: &str) -> String {
 }
 
 pub(crate) fn service_name(s: &str) -> Result<ServiceName, IpcError> {
-    ServiceName::new(s).map_err(|e| IpcError::Iceoryx { what: format!("service name {s}"), message: format!("{e:?}") })
+    ServiceName::new(s).map_err(|e| IpcError::Iceoryx {
+        what: format!("service name {s}"),
+        message: format!("{e:?}"),
+    })
 }
 
 pub(crate) fn node_name(s: &str) -> Result<NodeName, IpcError> {
-    NodeName::new(s).map_err(|e| IpcError::Iceoryx { what: format!("node name {s}"), message: format!("{e:?}") })
+    NodeName::new(s).map_err(|e| IpcError::Iceoryx {
+        what: format!("node name {s}"),
+        message: format!("{e:?}"),
+    })
 }
 
 /// Where iceoryx2 keeps shared-memory segments on Linux.
@@ -101,7 +112,9 @@ pub fn remove_global_segment_if_unused(name: &str) {
 
 fn global_segments(name: &str) -> Vec<std::path::PathBuf> {
     let prefix = file_prefix(name);
-    let Ok(dir) = std::fs::read_dir(SHM_DIR) else { return Vec::new() };
+    let Ok(dir) = std::fs::read_dir(SHM_DIR) else {
+        return Vec::new();
+    };
     dir.filter_map(|e| e.ok())
         .filter(|e| {
             let n = e.file_name();

@@ -30,14 +30,29 @@ impl SharedPages {
     /// Maps a second time the whole shared mapping that holds `ptr`.
     pub fn alias(ptr: *const u8) -> Result<SharedPages, IpcError> {
         let at = ptr as usize;
-        let (start, end) = shared_mapping_at(at).map_err(|e| pages_error("finding the reply segment's mapping", e))?;
+        let (start, end) = shared_mapping_at(at)
+            .map_err(|e| pages_error("finding the reply segment's mapping", e))?;
         // SAFETY: [start, end) is a shared mapping of this process (read from /proc/self/maps); an old
         // size of 0 asks the kernel for a new mapping of the same pages, leaving the old one as it is.
-        let base = unsafe { libc::mremap(start as *mut libc::c_void, 0, end - start, libc::MREMAP_MAYMOVE) };
+        let base = unsafe {
+            libc::mremap(
+                start as *mut libc::c_void,
+                0,
+                end - start,
+                libc::MREMAP_MAYMOVE,
+            )
+        };
         if base == libc::MAP_FAILED {
-            return Err(pages_error("mapping the reply segment a second time", io::Error::last_os_error()));
+            return Err(pages_error(
+                "mapping the reply segment a second time",
+                io::Error::last_os_error(),
+            ));
         }
-        Ok(SharedPages { source: start, base: base as usize, len: end - start })
+        Ok(SharedPages {
+            source: start,
+            base: base as usize,
+            len: end - start,
+        })
     }
 
     /// Whether `[ptr, ptr + len)` lies in the segment.
@@ -68,14 +83,23 @@ impl SharedPages {
             )
         };
         if copy == libc::MAP_FAILED {
-            return Err(pages_error("copying the last results", io::Error::last_os_error()));
+            return Err(pages_error(
+                "copying the last results",
+                io::Error::last_os_error(),
+            ));
         }
         for &(ptr, n) in keep {
             if self.holds(ptr, n) {
                 let off = ptr as usize - self.source;
                 // SAFETY: both ranges lie inside mappings of `len` bytes (checked by `holds`) and are
                 // distinct mappings, so they do not overlap.
-                unsafe { std::ptr::copy_nonoverlapping((self.base + off) as *const u8, copy.cast::<u8>().add(off), n) };
+                unsafe {
+                    std::ptr::copy_nonoverlapping(
+                        (self.base + off) as *const u8,
+                        copy.cast::<u8>().add(off),
+                        n,
+                    )
+                };
             }
         }
         // SAFETY: `copy` is ours; making it read-only matches the views, which never write.
@@ -83,7 +107,15 @@ impl SharedPages {
         // SAFETY: moves `copy` over our own second mapping (same length), which the kernel unmaps in
         // the same step: an array reading meanwhile sees the same bytes before and after.
         let moved = if protected == 0 {
-            unsafe { libc::mremap(copy, self.len, self.len, libc::MREMAP_MAYMOVE | libc::MREMAP_FIXED, self.base as *mut libc::c_void) }
+            unsafe {
+                libc::mremap(
+                    copy,
+                    self.len,
+                    self.len,
+                    libc::MREMAP_MAYMOVE | libc::MREMAP_FIXED,
+                    self.base as *mut libc::c_void,
+                )
+            }
         } else {
             libc::MAP_FAILED
         };
@@ -105,7 +137,10 @@ impl Drop for SharedPages {
 }
 
 fn pages_error(what: &str, e: io::Error) -> IpcError {
-    IpcError::Iceoryx { what: what.to_string(), message: e.to_string() }
+    IpcError::Iceoryx {
+        what: what.to_string(),
+        message: e.to_string(),
+    }
 }
 
 /// The bounds of the shared mapping of this process that holds address `at` (from /proc/self/maps).
@@ -113,17 +148,27 @@ fn shared_mapping_at(at: usize) -> io::Result<(usize, usize)> {
     let maps = std::fs::read_to_string("/proc/self/maps")?;
     for line in maps.lines() {
         let mut fields = line.split_whitespace();
-        let (Some(range), Some(perms)) = (fields.next(), fields.next()) else { continue };
-        let Some((a, b)) = range.split_once('-') else { continue };
-        let (Ok(a), Ok(b)) = (usize::from_str_radix(a, 16), usize::from_str_radix(b, 16)) else { continue };
+        let (Some(range), Some(perms)) = (fields.next(), fields.next()) else {
+            continue;
+        };
+        let Some((a, b)) = range.split_once('-') else {
+            continue;
+        };
+        let (Ok(a), Ok(b)) = (usize::from_str_radix(a, 16), usize::from_str_radix(b, 16)) else {
+            continue;
+        };
         if (a..b).contains(&at) {
             if perms.as_bytes().get(3) != Some(&b's') {
-                return Err(io::Error::other(format!("the mapping at {at:#x} is not shared ({perms})")));
+                return Err(io::Error::other(format!(
+                    "the mapping at {at:#x} is not shared ({perms})"
+                )));
             }
             return Ok((a, b));
         }
     }
-    Err(io::Error::other(format!("no mapping holds address {at:#x}")))
+    Err(io::Error::other(format!(
+        "no mapping holds address {at:#x}"
+    )))
 }
 
 #[cfg(test)]
@@ -133,7 +178,14 @@ mod tests {
     fn shared(len: usize) -> *mut u8 {
         // SAFETY: a fresh shared anonymous mapping, checked.
         let p = unsafe {
-            libc::mmap(std::ptr::null_mut(), len, libc::PROT_READ | libc::PROT_WRITE, libc::MAP_SHARED | libc::MAP_ANONYMOUS, -1, 0)
+            libc::mmap(
+                std::ptr::null_mut(),
+                len,
+                libc::PROT_READ | libc::PROT_WRITE,
+                libc::MAP_SHARED | libc::MAP_ANONYMOUS,
+                -1,
+                0,
+            )
         };
         assert_ne!(p, libc::MAP_FAILED);
         p.cast()
@@ -162,7 +214,11 @@ mod tests {
             *src.add(100) = 1;
             libc::munmap(src.cast(), len);
             assert_eq!(*seen, 8, "kept: the copy taken before the source changed");
-            assert_eq!(*pages.translate(src.wrapping_add(9000)), 0, "not kept: reads as zeros");
+            assert_eq!(
+                *pages.translate(src.wrapping_add(9000)),
+                0,
+                "not kept: reads as zeros"
+            );
         }
     }
 

@@ -304,7 +304,18 @@ impl ResultLayout {
         let terminated = up(terms + n * n_terms * 4);
         let truncated = up(terminated + n);
         let size = up(truncated + n);
-        ResultLayout { n_envs, n_terms, info, obs, final_obs, rewards, terms, terminated, truncated, size }
+        ResultLayout {
+            n_envs,
+            n_terms,
+            info,
+            obs,
+            final_obs,
+            rewards,
+            terms,
+            terminated,
+            truncated,
+            size,
+        }
     }
 
     /// Number of f64 values in a step request's payload.
@@ -335,7 +346,15 @@ mod tests {
         for (n, t) in [(1, 0), (1, 4), (3, 5), (64, 4)] {
             let l = ResultLayout::new(n, t);
             let s = l.sections();
-            let lens = [n * size_of::<EnvInfo>(), n * 240, n * 240, n * 4, n * t * 4, n, n];
+            let lens = [
+                n * size_of::<EnvInfo>(),
+                n * 240,
+                n * 240,
+                n * 4,
+                n * t * 4,
+                n,
+                n,
+            ];
             for (i, ((_, off), len)) in s.iter().zip(lens).enumerate() {
                 assert_eq!(off % SECTION_ALIGN, 0, "{n} {t} section {i}");
                 let end = off + len;

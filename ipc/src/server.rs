@@ -20,13 +20,16 @@ use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
 use piste_rules::Agent;
-use piste_sim::{Batch, BatchSpec, Controller, EnvInfo, MatchSpec, NJ, OBS_SIZE, Outputs, opponent};
+use piste_sim::{
+    Batch, BatchSpec, Controller, EnvInfo, MatchSpec, NJ, OBS_SIZE, Outputs, opponent,
+};
 
 use crate::error::{IceExt, IpcError};
 use crate::meta::Meta;
 use crate::names;
 use crate::protocol::{
-    ErrorCode, MIN_REPLY_BYTES, PROTOCOL_VERSION, MAGIC, Reply, ReplyKind, Request, RequestKind, ResultLayout, SECTION_ALIGN,
+    ErrorCode, MAGIC, MIN_REPLY_BYTES, PROTOCOL_VERSION, Reply, ReplyKind, Request, RequestKind,
+    ResultLayout, SECTION_ALIGN,
 };
 
 /// How often the engine checks that its learners are alive (a SIGKILLed learner is noticed within
@@ -154,7 +157,9 @@ pub struct Server {
 
 impl std::fmt::Debug for Server {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Server").field("name", &self.args.name).finish_non_exhaustive()
+        f.debug_struct("Server")
+            .field("name", &self.args.name)
+            .finish_non_exhaustive()
     }
 }
 
@@ -162,7 +167,9 @@ fn controller(name: &str, side: &str) -> Result<Controller, IpcError> {
     if name == "learner" {
         return Ok(Controller::External);
     }
-    opponent::resolve(name).map(Controller::Policy).map_err(|e| IpcError::Sim(format!("--{side}: {e}")))
+    opponent::resolve(name)
+        .map(Controller::Policy)
+        .map_err(|e| IpcError::Sim(format!("--{side}: {e}")))
 }
 
 impl Server {
@@ -170,17 +177,26 @@ impl Server {
     pub fn new(args: ServerArgs, log: Box<dyn FnMut(&str)>) -> Result<Server, IpcError> {
         let config = names::config(&args.name)?;
         if !args.players.iter().any(|p| p == "learner") {
-            return Err(IpcError::Config("at least one side must be played by a learner (--left learner or --right learner)".into()));
+            return Err(IpcError::Config(
+                "at least one side must be played by a learner (--left learner or --right learner)"
+                    .into(),
+            ));
         }
         if let Some((dir, count)) = &args.record {
             if *count == 0 {
                 return Err(IpcError::Config("--record-count must be at least 1".into()));
             }
-            std::fs::create_dir_all(dir).map_err(|e| IpcError::Config(format!("--record {}: {e}", dir.display())))?;
+            std::fs::create_dir_all(dir)
+                .map_err(|e| IpcError::Config(format!("--record {}: {e}", dir.display())))?;
         }
-        let (rules, params) = piste_sim::cli::load_rules(&args.rules, &args.sets).map_err(IpcError::Sim)?;
-        let spec = MatchSpec::new(rules.clone(), params, args.random_init).map_err(|e| IpcError::Sim(e.to_string()))?;
-        let controllers = [controller(&args.players[0], "left")?, controller(&args.players[1], "right")?];
+        let (rules, params) =
+            piste_sim::cli::load_rules(&args.rules, &args.sets).map_err(IpcError::Sim)?;
+        let spec = MatchSpec::new(rules.clone(), params, args.random_init)
+            .map_err(|e| IpcError::Sim(e.to_string()))?;
+        let controllers = [
+            controller(&args.players[0], "left")?,
+            controller(&args.players[1], "right")?,
+        ];
         let mut batch = Batch::new(BatchSpec {
             spec,
             n_envs: args.n_envs,
@@ -193,7 +209,9 @@ impl Server {
         let n = args.n_envs;
         let n_terms = batch.n_terms();
         let mut obs = vec![0f32; n * 2 * OBS_SIZE];
-        batch.reset(args.seed, &mut obs).map_err(|e| IpcError::Sim(e.to_string()))?;
+        batch
+            .reset(args.seed, &mut obs)
+            .map_err(|e| IpcError::Sim(e.to_string()))?;
         let layout = ResultLayout::new(n, n_terms);
 
         // An engine of this name that is alive owns the name; a dead one's files are removed.
@@ -202,9 +220,10 @@ impl Server {
             match state {
                 NodeState::Alive(v) => {
                     if let Some(d) = v.details()
-                        && d.name().as_str() == names::ENGINE_NODE {
-                            alive = Some(d.process_id().value());
-                        }
+                        && d.name().as_str() == names::ENGINE_NODE
+                    {
+                        alive = Some(d.process_id().value());
+                    }
                 }
                 NodeState::Dead(v) => {
                     let _ = v.try_remove_stale_resources();
@@ -215,7 +234,10 @@ impl Server {
         })
         .ice("listing the nodes of this engine name")?;
         if let Some(pid) = alive {
-            return Err(IpcError::Config(format!("an engine named {:?} is already running (pid {pid})", args.name)));
+            return Err(IpcError::Config(format!(
+                "an engine named {:?} is already running (pid {pid})",
+                args.name
+            )));
         }
 
         let node = NodeBuilder::new()
@@ -232,57 +254,68 @@ impl Server {
             .max_listeners(2)
             .open_or_create()
             .ice("creating the engine's wake-up event")?;
-        let listener = wake.listener_builder().create().ice("creating the engine's listener")?;
-        let make_side = |agent: Agent, label: &'static str, learner_role: bool| -> Result<Side, IpcError> {
-            let req = node
-                .service_builder(&names::service_name(&names::request_service(label))?)
-                .publish_subscribe::<[f64]>()
-                .user_header::<Request>()
-                .max_publishers(4)
-                .max_subscribers(1)
-                .subscriber_max_buffer_size(8)
-                .subscriber_max_borrowed_samples(2)
-                .history_size(0)
-                .open_or_create()
-                .ice("creating a request service")?;
-            let rep = node
-                .service_builder(&names::service_name(&names::reply_service(label))?)
-                .publish_subscribe::<[u64]>()
-                .user_header::<Reply>()
-                .payload_alignment(Alignment::new(SECTION_ALIGN).expect("a power of two"))
-                .max_publishers(1)
-                .max_subscribers(4)
-                .subscriber_max_buffer_size(8)
-                .subscriber_max_borrowed_samples(5)
-                .history_size(0)
-                .open_or_create()
-                .ice("creating a reply service")?;
-            let ev = node
-                .service_builder(&names::service_name(&names::wake_service(label))?)
-                .event()
-                .max_notifiers(2)
-                .max_listeners(4)
-                .open_or_create()
-                .ice("creating a side's wake-up event")?;
-            Ok(Side {
-                agent,
-                label,
-                learner_role,
-                requests: req.subscriber_builder().buffer_size(8).create().ice("creating a request subscriber")?,
-                replies: rep
-                    .publisher_builder()
-                    .initial_max_slice_len(layout.size.max(MIN_REPLY_BYTES).max(n * 8) / 8)
-                    .max_loaned_samples(2)
-                    .create()
-                    .ice("creating a reply publisher")?,
-                wake: ev.notifier_builder().create().ice("creating a side's notifier")?,
-                learner: None,
-                fresh: false,
-                ever_attached: false,
-                pending: None,
-                peer_gone: None,
-            })
-        };
+        let listener = wake
+            .listener_builder()
+            .create()
+            .ice("creating the engine's listener")?;
+        let make_side =
+            |agent: Agent, label: &'static str, learner_role: bool| -> Result<Side, IpcError> {
+                let req = node
+                    .service_builder(&names::service_name(&names::request_service(label))?)
+                    .publish_subscribe::<[f64]>()
+                    .user_header::<Request>()
+                    .max_publishers(4)
+                    .max_subscribers(1)
+                    .subscriber_max_buffer_size(8)
+                    .subscriber_max_borrowed_samples(2)
+                    .history_size(0)
+                    .open_or_create()
+                    .ice("creating a request service")?;
+                let rep = node
+                    .service_builder(&names::service_name(&names::reply_service(label))?)
+                    .publish_subscribe::<[u64]>()
+                    .user_header::<Reply>()
+                    .payload_alignment(Alignment::new(SECTION_ALIGN).expect("a power of two"))
+                    .max_publishers(1)
+                    .max_subscribers(4)
+                    .subscriber_max_buffer_size(8)
+                    .subscriber_max_borrowed_samples(5)
+                    .history_size(0)
+                    .open_or_create()
+                    .ice("creating a reply service")?;
+                let ev = node
+                    .service_builder(&names::service_name(&names::wake_service(label))?)
+                    .event()
+                    .max_notifiers(2)
+                    .max_listeners(4)
+                    .open_or_create()
+                    .ice("creating a side's wake-up event")?;
+                Ok(Side {
+                    agent,
+                    label,
+                    learner_role,
+                    requests: req
+                        .subscriber_builder()
+                        .buffer_size(8)
+                        .create()
+                        .ice("creating a request subscriber")?,
+                    replies: rep
+                        .publisher_builder()
+                        .initial_max_slice_len(layout.size.max(MIN_REPLY_BYTES).max(n * 8) / 8)
+                        .max_loaned_samples(2)
+                        .create()
+                        .ice("creating a reply publisher")?,
+                    wake: ev
+                        .notifier_builder()
+                        .create()
+                        .ice("creating a side's notifier")?,
+                    learner: None,
+                    fresh: false,
+                    ever_attached: false,
+                    pending: None,
+                    peer_gone: None,
+                })
+            };
         let sides = [
             make_side(Agent::Left, "left", args.players[0] == "learner")?,
             make_side(Agent::Right, "right", args.players[1] == "learner")?,
@@ -294,14 +327,23 @@ impl Server {
             threads: args.threads,
             obs_size: OBS_SIZE,
             action_size: NJ,
-            term_names: rules.reward_terms().iter().map(|t| t.name.clone()).collect(),
-            state_names: (0..rules.state_count()).map(|i| rules.state_name(piste_rules::StateId(i as u16)).to_string()).collect(),
+            term_names: rules
+                .reward_terms()
+                .iter()
+                .map(|t| t.name.clone())
+                .collect(),
+            state_names: (0..rules.state_count())
+                .map(|i| rules.state_name(piste_rules::StateId(i as u16)).to_string())
+                .collect(),
             cause_names: rules.causes().to_vec(),
             agent_names: rules.agent_names().iter().map(|s| s.to_string()).collect(),
             players: args.players.clone(),
             rules_path: args.rules.display().to_string(),
             rules_hash: piste_sim::replay::hex(&rules.source_hash()),
-            time_limit: batch.get(0).and_then(|m| m.spec().params.get("time_limit")).unwrap_or(600.0),
+            time_limit: batch
+                .get(0)
+                .and_then(|m| m.spec().params.get("time_limit"))
+                .unwrap_or(600.0),
             step: 0,
             started: false,
             engine_node: node.id().value().to_string(),
@@ -326,7 +368,18 @@ impl Server {
             step_ns: 0,
             recorded: 0,
         };
-        let mut server = Server { args, config, node, listener: Some(listener), sides, engine, layout, meta, log, stop: None };
+        let mut server = Server {
+            args,
+            config,
+            node,
+            listener: Some(listener),
+            sides,
+            engine,
+            layout,
+            meta,
+            log,
+            stop: None,
+        };
         server.arm_recordings();
         Ok(server)
     }
@@ -335,8 +388,16 @@ impl Server {
     /// been asked for, and logs the replay writes that failed.
     fn arm_recordings(&mut self) {
         // Without --record nothing records, so a step costs nothing here.
-        let Some((dir, count)) = &self.args.record else { return };
-        let errors: Vec<String> = self.engine.batch.take_record_errors().iter().map(|e| e.to_string()).collect();
+        let Some((dir, count)) = &self.args.record else {
+            return;
+        };
+        let errors: Vec<String> = self
+            .engine
+            .batch
+            .take_record_errors()
+            .iter()
+            .map(|e| e.to_string())
+            .collect();
         for e in errors {
             (self.log)(&format!("error: {e}"));
         }
@@ -347,7 +408,9 @@ impl Server {
             }
             if !e.batch.is_recording(i) {
                 let path = dir.join(format!("env{i:03}_{:03}.replay", e.recorded));
-                e.batch.record_next_episode(i, &e.rules_path, path).expect("env index below n_envs");
+                e.batch
+                    .record_next_episode(i, &e.rules_path, path)
+                    .expect("env index below n_envs");
                 e.recorded += 1;
             }
         }
@@ -359,11 +422,21 @@ impl Server {
             .signal_handling_mode(SignalHandlingMode::HandleTerminationRequests)
             .create::<Ipc>()
             .ice("creating the engine's wait set")?;
-        let listener = self.listener.take().ok_or_else(|| IpcError::Config("a server runs once".into()))?;
-        let _guard = waitset.attach_notification(&listener).ice("attaching the listener")?;
+        let listener = self
+            .listener
+            .take()
+            .ok_or_else(|| IpcError::Config("a server runs once".into()))?;
+        let _guard = waitset
+            .attach_notification(&listener)
+            .ice("attaching the listener")?;
         let start = Instant::now();
         let mut last_check = Instant::now();
-        let who: Vec<&str> = self.sides.iter().filter(|s| s.learner_role).map(|s| s.label).collect();
+        let who: Vec<&str> = self
+            .sides
+            .iter()
+            .filter(|s| s.learner_role)
+            .map(|s| s.label)
+            .collect();
         self.say(&format!(
             "piste engine {:?}: {} envs on {} threads, rules {}, waiting for the {} learner{}",
             self.args.name,
@@ -377,7 +450,10 @@ impl Server {
             let r = waitset
                 .wait_and_process_once_with_timeout(|_| CallbackProgression::Stop, TICK)
                 .ice("waiting for learners")?;
-            if matches!(r, WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt) {
+            if matches!(
+                r,
+                WaitSetRunResult::TerminationRequest | WaitSetRunResult::Interrupt
+            ) {
                 break Stop::Signal;
             }
             let _ = listener.try_wait(|_| {});
@@ -397,7 +473,10 @@ impl Server {
                     let _ = s.requests.update_connections();
                 }
                 for s in &self.sides {
-                    if s.learner_role && !s.ever_attached && start.elapsed() >= self.args.attach_timeout {
+                    if s.learner_role
+                        && !s.ever_attached
+                        && start.elapsed() >= self.args.attach_timeout
+                    {
                         let why = format!(
                             "no learner attached on the {} side within {:.1} s",
                             s.label,
@@ -421,7 +500,10 @@ impl Server {
                 let _ = self.send_text(i, ReplyKind::Shutdown, 0, 0, &why);
             }
         }
-        self.say(&format!("piste engine {:?} stopping: {why}", self.args.name));
+        self.say(&format!(
+            "piste engine {:?} stopping: {why}",
+            self.args.name
+        ));
         Ok(stop)
     }
 
@@ -431,8 +513,12 @@ impl Server {
 
     /// Dead learners are reported and their resources removed; gone ones are detached.
     fn check_learners(&mut self) -> Option<Stop> {
-        let watched: Vec<(usize, u128, u32)> =
-            self.sides.iter().enumerate().filter_map(|(i, s)| s.learner.map(|(id, pid)| (i, id, pid))).collect();
+        let watched: Vec<(usize, u128, u32)> = self
+            .sides
+            .iter()
+            .enumerate()
+            .filter_map(|(i, s)| s.learner.map(|(id, pid)| (i, id, pid)))
+            .collect();
         if watched.is_empty() {
             return None;
         }
@@ -442,7 +528,9 @@ impl Server {
             let id = n.node_id().value();
             if let Some(k) = watched.iter().position(|w| w.1 == id) {
                 match n {
-                    NodeState::Alive(_) | NodeState::Inaccessible(_) | NodeState::Undefined(_) => state[k] = Some(true),
+                    NodeState::Alive(_) | NodeState::Inaccessible(_) | NodeState::Undefined(_) => {
+                        state[k] = Some(true)
+                    }
                     NodeState::Dead(v) => {
                         state[k] = Some(false);
                         dead_views.push(v);
@@ -462,17 +550,24 @@ impl Server {
             match state[k] {
                 Some(true) => {}
                 Some(false) => {
-                    let msg = format!("the {label} learner (pid {pid}) died; its shared-memory resources were removed");
+                    let msg = format!(
+                        "the {label} learner (pid {pid}) died; its shared-memory resources were removed"
+                    );
                     self.detach(i);
                     if self.args.on_learner_death == OnLearnerDeath::Exit {
                         self.say(&msg);
                         return Some(Stop::LearnerDied(msg));
                     }
-                    self.say(&format!("{msg}; waiting for a new {label} learner (the batch resumes at step {})", self.engine.step + 1));
+                    self.say(&format!(
+                        "{msg}; waiting for a new {label} learner (the batch resumes at step {})",
+                        self.engine.step + 1
+                    ));
                     self.tell_peer(i, &format!("the {label} learner (pid {pid}) died"));
                 }
                 None => {
-                    self.say(&format!("the {label} learner (pid {pid}) left; waiting for a new one"));
+                    self.say(&format!(
+                        "the {label} learner (pid {pid}) left; waiting for a new one"
+                    ));
                     self.detach(i);
                     self.tell_peer(i, &format!("the {label} learner (pid {pid}) left"));
                 }
@@ -495,8 +590,17 @@ impl Server {
         );
         match self.sides[j].pending.take() {
             Some(Pending::Reset { request, .. } | Pending::Step { request }) => {
-                if let Err(e) = self.send_text(j, ReplyKind::Error, ErrorCode::PeerGone as u32, request, &msg) {
-                    self.say(&format!("telling the {} learner failed: {e}", self.sides[j].label));
+                if let Err(e) = self.send_text(
+                    j,
+                    ReplyKind::Error,
+                    ErrorCode::PeerGone as u32,
+                    request,
+                    &msg,
+                ) {
+                    self.say(&format!(
+                        "telling the {} learner failed: {e}",
+                        self.sides[j].label
+                    ));
                 }
             }
             None => self.sides[j].peer_gone = Some(msg),
@@ -518,7 +622,10 @@ impl Server {
                     Ok(Some(s)) => s,
                     Ok(None) => break,
                     Err(e) => {
-                        self.say(&format!("receiving a {} request failed: {e:?}", self.sides[i].label));
+                        self.say(&format!(
+                            "receiving a {} request failed: {e:?}",
+                            self.sides[i].label
+                        ));
                         break;
                     }
                 };
@@ -534,19 +641,36 @@ impl Server {
         self.advance()
     }
 
-    fn handle(&mut self, i: usize, h: &Request, payload: &[f64]) -> Result<(), (ErrorCode, String)> {
+    fn handle(
+        &mut self,
+        i: usize,
+        h: &Request,
+        payload: &[f64],
+    ) -> Result<(), (ErrorCode, String)> {
         let label = self.sides[i].label;
         if h.magic != MAGIC || h.version != PROTOCOL_VERSION {
             return Err((
                 ErrorCode::Malformed,
-                format!("a sample with magic {:#x} version {} (piste speaks {MAGIC:#x} version {PROTOCOL_VERSION})", h.magic, h.version),
+                format!(
+                    "a sample with magic {:#x} version {} (piste speaks {MAGIC:#x} version {PROTOCOL_VERSION})",
+                    h.magic, h.version
+                ),
             ));
         }
         let Some(kind) = RequestKind::from_u32(h.kind) else {
-            return Err((ErrorCode::Malformed, format!("unknown request kind {}", h.kind)));
+            return Err((
+                ErrorCode::Malformed,
+                format!("unknown request kind {}", h.kind),
+            ));
         };
         if !self.sides[i].learner_role {
-            return Err((ErrorCode::Config, format!("the {label} side is played by {}, not a learner", self.args.players[i])));
+            return Err((
+                ErrorCode::Config,
+                format!(
+                    "the {label} side is played by {}, not a learner",
+                    self.args.players[i]
+                ),
+            ));
         }
         let id = (u128::from(h.value2) << 64) | u128::from(h.value);
         if kind == RequestKind::Hello {
@@ -558,9 +682,13 @@ impl Server {
                 }
             }
             if let Some((other, pid)) = self.sides[i].learner
-                && other != id {
-                    return Err((ErrorCode::Config, format!("the {label} side already has a learner (pid {pid})")));
-                }
+                && other != id
+            {
+                return Err((
+                    ErrorCode::Config,
+                    format!("the {label} side already has a learner (pid {pid})"),
+                ));
+            }
             let pid = h.seed as u32;
             let s = &mut self.sides[i];
             s.learner = Some((id, pid));
@@ -573,11 +701,17 @@ impl Server {
             meta.step = self.engine.step;
             meta.started = self.engine.started;
             let json = serde_json::to_vec(&meta).expect("the description serializes");
-            self.send_bytes(i, ReplyKind::Hello, h.request, &json).map_err(|e| (ErrorCode::Config, e.to_string()))?;
+            self.send_bytes(i, ReplyKind::Hello, h.request, &json)
+                .map_err(|e| (ErrorCode::Config, e.to_string()))?;
             return Ok(());
         }
         if self.sides[i].learner.map(|l| l.0) != Some(id) {
-            return Err((ErrorCode::Config, format!("a {label} request from a learner that has not attached (send hello first)")));
+            return Err((
+                ErrorCode::Config,
+                format!(
+                    "a {label} request from a learner that has not attached (send hello first)"
+                ),
+            ));
         }
         match kind {
             RequestKind::Hello => unreachable!("handled above"),
@@ -590,72 +724,129 @@ impl Server {
             RequestKind::Hashes => {
                 let hashes = self.engine.batch.state_hashes();
                 let bytes: Vec<u8> = hashes.iter().flat_map(|h| h.to_ne_bytes()).collect();
-                self.send_bytes(i, ReplyKind::Hashes, h.request, &bytes).map_err(|e| (ErrorCode::Config, e.to_string()))?;
+                self.send_bytes(i, ReplyKind::Hashes, h.request, &bytes)
+                    .map_err(|e| (ErrorCode::Config, e.to_string()))?;
             }
             RequestKind::SetOpponent => {
                 let other = 1 - i;
                 if self.sides[other].learner_role {
-                    return Err((ErrorCode::Config, format!("the {} side is played by a learner; its opponent cannot be set", self.sides[other].label)));
+                    return Err((
+                        ErrorCode::Config,
+                        format!(
+                            "the {} side is played by a learner; its opponent cannot be set",
+                            self.sides[other].label
+                        ),
+                    ));
                 }
-                let name = h.text().ok_or((ErrorCode::Malformed, "the opponent name is not valid UTF-8 within 256 bytes".to_string()))?;
+                let name = h.text().ok_or((
+                    ErrorCode::Malformed,
+                    "the opponent name is not valid UTF-8 within 256 bytes".to_string(),
+                ))?;
                 if name == "learner" {
-                    return Err((ErrorCode::Config, "a side served by an engine cannot become a learner side".to_string()));
+                    return Err((
+                        ErrorCode::Config,
+                        "a side served by an engine cannot become a learner side".to_string(),
+                    ));
                 }
-                let c = opponent::resolve(name).map(Controller::Policy).map_err(|e| (ErrorCode::Config, e.to_string()))?;
+                let c = opponent::resolve(name)
+                    .map(Controller::Policy)
+                    .map_err(|e| (ErrorCode::Config, e.to_string()))?;
                 let n = self.engine.n;
                 let envs: Vec<usize> = match h.env {
                     -1 => (0..n).collect(),
                     e if e >= 0 && (e as usize) < n => vec![e as usize],
-                    e => return Err((ErrorCode::Config, format!("env {e} out of range (n_envs = {n})"))),
+                    e => {
+                        return Err((
+                            ErrorCode::Config,
+                            format!("env {e} out of range (n_envs = {n})"),
+                        ));
+                    }
                 };
                 for e in envs {
                     let agent = self.sides[other].agent;
-                    self.engine.batch.set_controller(e, agent, c.clone()).map_err(|e| (ErrorCode::Config, e.to_string()))?;
+                    self.engine
+                        .batch
+                        .set_controller(e, agent, c.clone())
+                        .map_err(|e| (ErrorCode::Config, e.to_string()))?;
                 }
-                self.send_text(i, ReplyKind::Ack, 0, h.request, "").map_err(|e| (ErrorCode::Config, e.to_string()))?;
+                self.send_text(i, ReplyKind::Ack, 0, h.request, "")
+                    .map_err(|e| (ErrorCode::Config, e.to_string()))?;
             }
             RequestKind::Reset | RequestKind::Step if self.sides[i].peer_gone.is_some() => {
-                return Err((ErrorCode::PeerGone, self.sides[i].peer_gone.take().unwrap_or_default()));
+                return Err((
+                    ErrorCode::PeerGone,
+                    self.sides[i].peer_gone.take().unwrap_or_default(),
+                ));
             }
             RequestKind::Reset => {
                 if self.sides[i].pending.is_some() {
-                    return Err((ErrorCode::Sequence, format!("the {label} learner sent a reset before its previous request was answered")));
+                    return Err((
+                        ErrorCode::Sequence,
+                        format!(
+                            "the {label} learner sent a reset before its previous request was answered"
+                        ),
+                    ));
                 }
                 let seed = (h.has_seed != 0).then_some(h.seed);
                 if self.sides[i].fresh && self.engine.started {
                     // A re-attached learner joins the running batch: the current observations, nothing reset.
                     self.sides[i].fresh = false;
-                    self.send_results(i, ReplyKind::Reset, h.request, true).map_err(|e| (ErrorCode::Config, e.to_string()))?;
-                    self.say(&format!("{label} learner rejoined at step {}", self.engine.step + 1));
+                    self.send_results(i, ReplyKind::Reset, h.request, true)
+                        .map_err(|e| (ErrorCode::Config, e.to_string()))?;
+                    self.say(&format!(
+                        "{label} learner rejoined at step {}",
+                        self.engine.step + 1
+                    ));
                     return Ok(());
                 }
                 self.sides[i].fresh = false;
-                self.sides[i].pending = Some(Pending::Reset { request: h.request, seed });
+                self.sides[i].pending = Some(Pending::Reset {
+                    request: h.request,
+                    seed,
+                });
             }
             RequestKind::Step => {
                 let expected = self.engine.step + 1;
                 if h.step != expected {
-                    return Err((ErrorCode::Sequence, format!("{label} actions for step {}, but the next step is {expected}", h.step)));
+                    return Err((
+                        ErrorCode::Sequence,
+                        format!(
+                            "{label} actions for step {}, but the next step is {expected}",
+                            h.step
+                        ),
+                    ));
                 }
                 if self.sides[i].pending.is_some() {
-                    return Err((ErrorCode::Sequence, format!("{label} actions for step {expected} arrived twice")));
+                    return Err((
+                        ErrorCode::Sequence,
+                        format!("{label} actions for step {expected} arrived twice"),
+                    ));
                 }
                 let want = self.engine.n * NJ;
                 if payload.len() != want {
                     return Err((
                         ErrorCode::Malformed,
-                        format!("{label} actions hold {} values; {} envs x {NJ} motors = {want} are needed", payload.len(), self.engine.n),
+                        format!(
+                            "{label} actions hold {} values; {} envs x {NJ} motors = {want} are needed",
+                            payload.len(),
+                            self.engine.n
+                        ),
                     ));
                 }
                 if let Some((k, v)) = payload.iter().enumerate().find(|(_, v)| !v.is_finite()) {
                     return Err((
                         ErrorCode::Action,
-                        format!("env {} {label}'s action value {} is {v}; actions must be finite", k / NJ, k % NJ),
+                        format!(
+                            "env {} {label}'s action value {} is {v}; actions must be finite",
+                            k / NJ,
+                            k % NJ
+                        ),
                     ));
                 }
                 let a = self.sides[i].agent.index();
                 for (e, row) in payload.chunks(NJ).enumerate() {
-                    self.engine.actions[e * 2 * NJ + a * NJ..e * 2 * NJ + (a + 1) * NJ].copy_from_slice(row);
+                    self.engine.actions[e * 2 * NJ + a * NJ..e * 2 * NJ + (a + 1) * NJ]
+                        .copy_from_slice(row);
                 }
                 self.sides[i].fresh = false;
                 self.sides[i].pending = Some(Pending::Step { request: h.request });
@@ -667,10 +858,16 @@ impl Server {
     /// Runs the step or reset every learner side asked for, once all have asked.
     fn advance(&mut self) -> Result<(), IpcError> {
         let learners: Vec<usize> = (0..2).filter(|&i| self.sides[i].learner_role).collect();
-        if learners.iter().any(|&i| self.sides[i].pending.is_none() || self.sides[i].learner.is_none()) {
+        if learners
+            .iter()
+            .any(|&i| self.sides[i].pending.is_none() || self.sides[i].learner.is_none())
+        {
             return Ok(());
         }
-        let steps = learners.iter().filter(|&&i| matches!(self.sides[i].pending, Some(Pending::Step { .. }))).count();
+        let steps = learners
+            .iter()
+            .filter(|&&i| matches!(self.sides[i].pending, Some(Pending::Step { .. })))
+            .count();
         if steps == learners.len() {
             let e = &mut self.engine;
             let mut out = Outputs {
@@ -704,10 +901,24 @@ impl Server {
                 self.send_results(i, ReplyKind::Step, request, false)?;
             }
         } else if steps == 0 {
-            let seeds: Vec<u64> =
-                learners.iter().filter_map(|&i| if let Some(Pending::Reset { seed, .. }) = self.sides[i].pending { seed } else { None }).collect();
+            let seeds: Vec<u64> = learners
+                .iter()
+                .filter_map(|&i| {
+                    if let Some(Pending::Reset { seed, .. }) = self.sides[i].pending {
+                        seed
+                    } else {
+                        None
+                    }
+                })
+                .collect();
             if seeds.windows(2).any(|w| w[0] != w[1]) {
-                return self.refuse_all(&learners, &format!("the learners asked for resets with different seeds ({} and {})", seeds[0], seeds[1]));
+                return self.refuse_all(
+                    &learners,
+                    &format!(
+                        "the learners asked for resets with different seeds ({} and {})",
+                        seeds[0], seeds[1]
+                    ),
+                );
             }
             self.reset(seeds.first().copied()).map_err(IpcError::Sim)?;
             self.arm_recordings();
@@ -731,7 +942,13 @@ impl Server {
         for &i in learners {
             let request = pending_request(&self.sides[i].pending);
             self.sides[i].pending = None;
-            self.send_text(i, ReplyKind::Error, ErrorCode::Lockstep as u32, request, msg)?;
+            self.send_text(
+                i,
+                ReplyKind::Error,
+                ErrorCode::Lockstep as u32,
+                request,
+                msg,
+            )?;
         }
         Ok(())
     }
@@ -745,9 +962,15 @@ impl Server {
             None => {
                 for (k, obs) in e.obs.chunks_mut(2 * OBS_SIZE).enumerate() {
                     let m = e.batch.get(k).expect("env index below n_envs");
-                    let episode = if m.step_count() == 0 { m.episode() } else { m.episode() + 1 };
+                    let episode = if m.step_count() == 0 {
+                        m.episode()
+                    } else {
+                        m.episode() + 1
+                    };
                     let (s, index) = (m.seed(), m.env_index());
-                    e.batch.reset_env(k, s, index, episode, obs).map_err(|x| x.to_string())?;
+                    e.batch
+                        .reset_env(k, s, index, episode, obs)
+                        .map_err(|x| x.to_string())?;
                 }
             }
         }
@@ -761,12 +984,21 @@ impl Server {
     }
 
     /// Loans a reply sample, writes side `i`'s results into it and sends it.
-    fn send_results(&mut self, i: usize, kind: ReplyKind, request: u64, zero_flags: bool) -> Result<(), IpcError> {
+    fn send_results(
+        &mut self,
+        i: usize,
+        kind: ReplyKind,
+        request: u64,
+        zero_flags: bool,
+    ) -> Result<(), IpcError> {
         let l = self.layout;
         let e = &self.engine;
         let side = &self.sides[i];
         let a = side.agent.index();
-        let sample = side.replies.loan_slice_uninit(l.size / 8).ice("loaning a reply sample")?;
+        let sample = side
+            .replies
+            .loan_slice_uninit(l.size / 8)
+            .ice("loaning a reply sample")?;
         let mut sample = sample.write_from_fn(|_| 0u64);
         {
             let h = sample.user_header_mut();
@@ -783,14 +1015,17 @@ impl Server {
         // (ResultLayout's test), and `buf` is borrowed mutably for the whole block.
         unsafe {
             let base = buf.as_mut_ptr().cast::<u8>();
-            let f32s = |off: usize, len: usize| std::slice::from_raw_parts_mut(base.add(off).cast::<f32>(), len);
+            let f32s = |off: usize, len: usize| {
+                std::slice::from_raw_parts_mut(base.add(off).cast::<f32>(), len)
+            };
             let obs = f32s(l.obs, n * OBS_SIZE);
             let final_obs = f32s(l.final_obs, n * OBS_SIZE);
             for k in 0..n {
                 let src = (k * 2 + a) * OBS_SIZE;
                 obs[k * OBS_SIZE..(k + 1) * OBS_SIZE].copy_from_slice(&e.obs[src..src + OBS_SIZE]);
                 if !zero_flags && (e.terminated[k] != 0 || e.truncated[k] != 0) {
-                    final_obs[k * OBS_SIZE..(k + 1) * OBS_SIZE].copy_from_slice(&e.final_obs[src..src + OBS_SIZE]);
+                    final_obs[k * OBS_SIZE..(k + 1) * OBS_SIZE]
+                        .copy_from_slice(&e.final_obs[src..src + OBS_SIZE]);
                 }
             }
             if !zero_flags {
@@ -803,13 +1038,25 @@ impl Server {
                 }
                 std::ptr::copy_nonoverlapping(e.terminated.as_ptr(), base.add(l.terminated), n);
                 std::ptr::copy_nonoverlapping(e.truncated.as_ptr(), base.add(l.truncated), n);
-                std::ptr::copy_nonoverlapping(e.info.as_ptr(), base.add(l.info).cast::<EnvInfo>(), n);
+                std::ptr::copy_nonoverlapping(
+                    e.info.as_ptr(),
+                    base.add(l.info).cast::<EnvInfo>(),
+                    n,
+                );
             } else {
                 // A reset's verdict: each env's current state, nothing decided.
                 let infos = std::slice::from_raw_parts_mut(base.add(l.info).cast::<EnvInfo>(), n);
                 for (k, info) in infos.iter_mut().enumerate() {
                     let m = e.batch.get(k).expect("env index below n_envs");
-                    *info = EnvInfo { cause: -1, winner: -1, decided_step: -1, end_step: -1, episode: m.episode(), outcome: -1, ..EnvInfo::default() };
+                    *info = EnvInfo {
+                        cause: -1,
+                        winner: -1,
+                        decided_step: -1,
+                        end_step: -1,
+                        episode: m.episode(),
+                        outcome: -1,
+                        ..EnvInfo::default()
+                    };
                 }
             }
         }
@@ -818,10 +1065,19 @@ impl Server {
         Ok(())
     }
 
-    fn send_bytes(&self, i: usize, kind: ReplyKind, request: u64, bytes: &[u8]) -> Result<(), IpcError> {
+    fn send_bytes(
+        &self,
+        i: usize,
+        kind: ReplyKind,
+        request: u64,
+        bytes: &[u8],
+    ) -> Result<(), IpcError> {
         let side = &self.sides[i];
         let words = bytes.len().div_ceil(8).max(1);
-        let sample = side.replies.loan_slice_uninit(words).ice("loaning a reply sample")?;
+        let sample = side
+            .replies
+            .loan_slice_uninit(words)
+            .ice("loaning a reply sample")?;
         let mut sample = sample.write_from_fn(|k| {
             let mut w = [0u8; 8];
             for (j, b) in w.iter_mut().enumerate() {
@@ -836,9 +1092,19 @@ impl Server {
         Ok(())
     }
 
-    fn send_text(&self, i: usize, kind: ReplyKind, code: u32, request: u64, text: &str) -> Result<(), IpcError> {
+    fn send_text(
+        &self,
+        i: usize,
+        kind: ReplyKind,
+        code: u32,
+        request: u64,
+        text: &str,
+    ) -> Result<(), IpcError> {
         let side = &self.sides[i];
-        let sample = side.replies.loan_slice_uninit(1).ice("loaning a reply sample")?;
+        let sample = side
+            .replies
+            .loan_slice_uninit(1)
+            .ice("loaning a reply sample")?;
         let mut sample = sample.write_from_fn(|_| 0);
         let mut h = Reply::new(kind, request, self.engine.step);
         h.code = code;

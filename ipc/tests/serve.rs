@@ -19,7 +19,11 @@ fn rules() -> PathBuf {
 
 fn unique(tag: &str) -> String {
     static N: AtomicU32 = AtomicU32::new(0);
-    format!("t{}-{tag}-{}", std::process::id(), N.fetch_add(1, Ordering::Relaxed))
+    format!(
+        "t{}-{tag}-{}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::Relaxed)
+    )
 }
 
 /// Kills the engine when dropped; aborts the test process if the test outlives `limit`.
@@ -33,7 +37,12 @@ impl Engine {
     /// library here; its command is the Python package's `piste serve` / `piste-engine`.
     fn start(name: &str, n: usize, left: &str, right: &str) -> Engine {
         let child = Command::new(std::env::current_exe().expect("the test binary's path"))
-            .args(["engine_process", "--exact", "--nocapture", "--test-threads=1"])
+            .args([
+                "engine_process",
+                "--exact",
+                "--nocapture",
+                "--test-threads=1",
+            ])
             .env(ENGINE_ENV, format!("{name} {n} {left} {right}"))
             .stdout(Stdio::null())
             .stderr(Stdio::null())
@@ -41,12 +50,17 @@ impl Engine {
             .expect("the engine starts");
         let (tx, rx) = std::sync::mpsc::channel::<()>();
         std::thread::spawn(move || {
-            if let Err(std::sync::mpsc::RecvTimeoutError::Timeout) = rx.recv_timeout(Duration::from_secs(120)) {
+            if let Err(std::sync::mpsc::RecvTimeoutError::Timeout) =
+                rx.recv_timeout(Duration::from_secs(120))
+            {
                 eprintln!("watchdog: test ran over 120 s");
                 std::process::abort();
             }
         });
-        Engine { child, _watchdog: tx }
+        Engine {
+            child,
+            _watchdog: tx,
+        }
     }
 }
 
@@ -57,7 +71,9 @@ const ENGINE_ENV: &str = "PISTE_TEST_ENGINE";
 /// runs it; a plain test run (no PISTE_TEST_ENGINE) passes at once.
 #[test]
 fn engine_process() {
-    let Ok(spec) = std::env::var(ENGINE_ENV) else { return };
+    let Ok(spec) = std::env::var(ENGINE_ENV) else {
+        return;
+    };
     let f: Vec<&str> = spec.split(' ').collect();
     let args = piste_ipc::ServerArgs {
         rules: rules(),
@@ -73,7 +89,9 @@ fn engine_process() {
         on_learner_death: piste_ipc::OnLearnerDeath::Wait,
         record: None,
     };
-    let code = match piste_ipc::Server::new(args, Box::new(|s| eprintln!("{s}"))).and_then(|mut s| s.run()) {
+    let code = match piste_ipc::Server::new(args, Box::new(|s| eprintln!("{s}")))
+        .and_then(|mut s| s.run())
+    {
         Ok(stop) => stop.exit_code(),
         Err(e) => {
             eprintln!("error: {e}");
@@ -105,7 +123,11 @@ unsafe extern "C" {
 }
 
 fn action(seed: u64, step: u64, env: usize, side: usize, j: usize) -> f64 {
-    let x = (seed ^ (step * 0x9E37_79B9) ^ ((env as u64) << 20) ^ ((side as u64) << 40) ^ ((j as u64) << 48))
+    let x = (seed
+        ^ (step * 0x9E37_79B9)
+        ^ ((env as u64) << 20)
+        ^ ((side as u64) << 40)
+        ^ ((j as u64) << 48))
         .wrapping_mul(0x2545_F491_4F6C_DD1D);
     ((x >> 11) as f64 / (1u64 << 53) as f64) * 5.0 - 2.5 // some beyond the ±2 range: clamped
 }
@@ -136,7 +158,15 @@ fn in_process_hashes(n: usize, steps: u64) -> Vec<u64> {
                 }
             }
         }
-        let mut out = Outputs { obs: &mut obs, rewards: &mut r, terminated: &mut te, truncated: &mut tr, final_obs: &mut fo, terms: &mut terms, info: &mut info };
+        let mut out = Outputs {
+            obs: &mut obs,
+            rewards: &mut r,
+            terminated: &mut te,
+            truncated: &mut tr,
+            final_obs: &mut fo,
+            terms: &mut terms,
+            info: &mut info,
+        };
         b.step(&mut a, &mut out).unwrap();
     }
     b.state_hashes()
@@ -185,15 +215,19 @@ fn malformed_requests_are_refused_and_step_nothing() {
     let mut c = Client::connect(&name, Side::Left, T, 3).unwrap();
     c.reset(Some(1), Some(T)).unwrap();
     let before = c.state_hashes(Some(T)).unwrap();
-    let refused = |c: &mut Client, mut h: piste_ipc::protocol::Request, payload: &[f64]| -> ErrorCode {
-        h.request += 1000;
-        let want = h.request;
-        c.send_raw(h, payload).unwrap();
-        match c.wait_reply(want, Some(T)) {
-            Err(IpcError::Refused { code, .. }) => code,
-            other => panic!("expected a refusal, got {:?}", other.map(|s| s.user_header().kind)),
-        }
-    };
+    let refused =
+        |c: &mut Client, mut h: piste_ipc::protocol::Request, payload: &[f64]| -> ErrorCode {
+            h.request += 1000;
+            let want = h.request;
+            c.send_raw(h, payload).unwrap();
+            match c.wait_reply(want, Some(T)) {
+                Err(IpcError::Refused { code, .. }) => code,
+                other => panic!(
+                    "expected a refusal, got {:?}",
+                    other.map(|s| s.user_header().kind)
+                ),
+            }
+        };
     let good = vec![0.5; 2 * NJ];
     let mut h = c.header(RequestKind::Step);
     h.step = 7; // the next step is 1
@@ -216,7 +250,11 @@ fn malformed_requests_are_refused_and_step_nothing() {
     let mut stranger = h;
     stranger.value ^= 1; // not the attached learner's node
     assert_eq!(refused(&mut c, stranger, &good), ErrorCode::Config);
-    assert_eq!(c.state_hashes(Some(T)).unwrap(), before, "nothing was stepped");
+    assert_eq!(
+        c.state_hashes(Some(T)).unwrap(),
+        before,
+        "nothing was stepped"
+    );
     let req = c.send_step(|a| a.fill(0.5)).unwrap();
     c.wait_step(req, Some(T)).unwrap();
     assert_eq!(c.step(), 1);
@@ -233,11 +271,17 @@ fn engines_with_different_names_never_see_each_other_and_files_are_private() {
     assert_eq!((ca.meta().n_envs, cb.meta().n_envs), (1, 2));
     assert_eq!(cb.meta().players[1], "lunge");
     // A third name has no engine.
-    let err = Client::connect(&unique("none"), Side::Left, Duration::from_millis(300), 3).unwrap_err();
+    let err =
+        Client::connect(&unique("none"), Side::Left, Duration::from_millis(300), 3).unwrap_err();
     assert!(matches!(err, IpcError::NoEngine { .. }), "{err}");
     use std::os::unix::fs::PermissionsExt;
     let mut seen = 0;
-    for dir in ["/dev/shm", "/tmp/iceoryx2", "/tmp/iceoryx2/services", "/tmp/iceoryx2/nodes"] {
+    for dir in [
+        "/dev/shm",
+        "/tmp/iceoryx2",
+        "/tmp/iceoryx2/services",
+        "/tmp/iceoryx2/nodes",
+    ] {
         for e in std::fs::read_dir(dir).unwrap().flatten() {
             let f = e.file_name().to_string_lossy().into_owned();
             if f.starts_with(&format!("piste_{a}_")) || f.starts_with(&format!("piste_{b}_")) {
@@ -262,7 +306,11 @@ fn a_killed_engine_is_engine_gone_within_5_s() {
     let req = c.send_step(|a| a.fill(0.0)).unwrap();
     let err = c.wait_step(req, None).map(|_| ()).unwrap_err();
     assert!(matches!(err, IpcError::EngineGone { .. }), "{err}");
-    assert!(start.elapsed() < Duration::from_secs(5), "{:?}", start.elapsed());
+    assert!(
+        start.elapsed() < Duration::from_secs(5),
+        "{:?}",
+        start.elapsed()
+    );
     drop(c);
     // A new engine of the same name starts with no manual cleanup and serves.
     let _e2 = Engine::start(&name, 1, "learner", "stationary");
@@ -290,10 +338,19 @@ fn a_learner_waiting_on_its_lockstep_peer_is_told_when_the_peer_leaves() {
     go.send(()).unwrap();
     peer.join().unwrap();
     match c.wait_step(req, Some(T)) {
-        Err(IpcError::Refused { code: ErrorCode::PeerGone, message }) => {
-            assert!(message.contains("the right learner") && message.contains("left"), "{message}");
+        Err(IpcError::Refused {
+            code: ErrorCode::PeerGone,
+            message,
+        }) => {
+            assert!(
+                message.contains("the right learner") && message.contains("left"),
+                "{message}"
+            );
         }
-        other => panic!("expected PeerGone, got {:?}", other.map(|s| s.user_header().kind)),
+        other => panic!(
+            "expected PeerGone, got {:?}",
+            other.map(|s| s.user_header().kind)
+        ),
     }
     assert_eq!(c.step(), 0, "nothing was stepped");
 }

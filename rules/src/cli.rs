@@ -150,13 +150,18 @@ pub fn run(
             rewards: Sides::new([left, right], verdict.match_reward.map(finite)),
             ignored: ignored
                 .iter()
-                .map(|e| Ignored { step: e.step, event: &e.event_name, agent: &e.agent_name })
+                .map(|e| Ignored {
+                    step: e.step,
+                    event: &e.event_name,
+                    agent: &e.agent_name,
+                })
                 .collect(),
             score: Sides::new([left, right], verdict.score),
             recorded: referee.recorded().map(|a| rules.agent_names()[a.index()]),
             outcome: verdict.ending.map(|e| e.kind()),
         };
-        let text = serde_json::to_string(&report).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"));
+        let text =
+            serde_json::to_string(&report).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"));
         let _ = writeln!(out, "{text}");
     } else {
         let _ = writeln!(out, "state: {state}");

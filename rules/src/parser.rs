@@ -186,7 +186,16 @@ fn parse_error(text: &str, file: usize, e: pest::error::Error<Rule>) -> Diagnost
             }
             // A literal `}` is no named rule, so pest leaves it out; where a state item may come, the
             // block's closing brace may too.
-            if positives.iter().any(|r| matches!(r, Rule::on_rule | Rule::when_rule | Rule::winner_decl | Rule::k_winner | Rule::k_on)) {
+            if positives.iter().any(|r| {
+                matches!(
+                    r,
+                    Rule::on_rule
+                        | Rule::when_rule
+                        | Rule::winner_decl
+                        | Rule::k_winner
+                        | Rule::k_on
+                )
+            }) {
                 names.push("`}`");
             }
             match names.len() {
@@ -521,7 +530,11 @@ impl Builder {
                         Rule::kw_win => OutcomeKind::Win,
                         Rule::kw_draw => OutcomeKind::Draw,
                         Rule::kw_timeout => OutcomeKind::Timeout,
-                        _ => OutcomeKind::Foul(inner(k).find(|x| x.as_rule() != Rule::kw_foul).map(|w| self.who(w))),
+                        _ => OutcomeKind::Foul(
+                            inner(k)
+                                .find(|x| x.as_rule() != Rule::kw_foul)
+                                .map(|w| self.who(w)),
+                        ),
                     };
                     decl.outcomes.push((kind, pspan));
                 }

@@ -18,8 +18,8 @@ use std::sync::Arc;
 
 use crate::agent::Agent;
 use crate::expr::{ARef, Cx};
-use crate::outcome::{Ending, Fouler};
 use crate::measure::Measure;
+use crate::outcome::{Ending, Fouler};
 use crate::params::{Params, steps_of};
 use crate::ruleset::{
     CAction, COutcome, CRule, CauseId, Compiled, Dur, EventId, EventKind, RuleSet, Src, StateId,
@@ -112,9 +112,17 @@ impl std::fmt::Display for NonFinite {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let side = &self.fencer;
         if self.what.starts_with("reward term") {
-            write!(f, "{} is {} for {side} at step {}; a reward must be finite (a division by zero, or the log or square root of a value out of range?)", self.what, self.value, self.step)
+            write!(
+                f,
+                "{} is {} for {side} at step {}; a reward must be finite (a division by zero, or the log or square root of a value out of range?)",
+                self.what, self.value, self.step
+            )
         } else {
-            write!(f, "{} compares a NaN or infinite value for {side} at step {}; a condition must compare finite values", self.what, self.step)
+            write!(
+                f,
+                "{} compares a NaN or infinite value for {side} at step {}; a condition must compare finite values",
+                self.what, self.step
+            )
         }
     }
 }
@@ -300,7 +308,9 @@ impl Referee {
                         let w = self.params.get(term.weight_index).copied().unwrap_or(0.0);
                         let sign = if term.penalty { -1.0 } else { 1.0 };
                         let x = term.expr.num(&cx);
-                        if !(x.is_finite() && (sign * w * x).is_finite()) && self.non_finite.is_none() {
+                        if !(x.is_finite() && (sign * w * x).is_finite())
+                            && self.non_finite.is_none()
+                        {
                             self.non_finite = Some(NonFinite {
                                 what: format!("reward term `{}`", term.name),
                                 agent: a,

@@ -252,13 +252,26 @@ impl RuleSet {
 
     /// `from_file`, checking every point, arena part and contact against the model the file names,
     /// as the engine that builds it describes it (piste-sim's `vocabulary()`).
-    pub fn from_file_in(path: impl AsRef<Path>, vocab: &Vocabulary) -> Result<RuleSet, Diagnostics> {
+    pub fn from_file_in(
+        path: impl AsRef<Path>,
+        vocab: &Vocabulary,
+    ) -> Result<RuleSet, Diagnostics> {
         crate::compile::compile(load(Root::File(path.as_ref())), Some(vocab))
     }
 
     /// `from_str`, checked against `vocab` as `from_file_in` is.
-    pub fn from_str_in(source: &str, file_name: &str, vocab: &Vocabulary) -> Result<RuleSet, Diagnostics> {
-        crate::compile::compile(load(Root::Text { text: source, name: file_name }), Some(vocab))
+    pub fn from_str_in(
+        source: &str,
+        file_name: &str,
+        vocab: &Vocabulary,
+    ) -> Result<RuleSet, Diagnostics> {
+        crate::compile::compile(
+            load(Root::Text {
+                text: source,
+                name: file_name,
+            }),
+            Some(vocab),
+        )
     }
 
     /// The same for text in memory; `file_name` is shown in diagnostics and is where includes resolve

@@ -110,7 +110,11 @@ pub fn summary(rules: &RuleSet) -> String {
     if unused == 0 {
         let _ = writeln!(s, "\nstates ({used}):");
     } else {
-        let _ = writeln!(s, "\nstates ({}: {used} used, {unused} unused):", c.states.len());
+        let _ = writeln!(
+            s,
+            "\nstates ({}: {used} used, {unused} unused):",
+            c.states.len()
+        );
     }
     let initial = &c.instances[usize::from(c.initial.0)];
     for (i, st) in c.states.iter().enumerate() {
@@ -140,7 +144,9 @@ pub fn summary(rules: &RuleSet) -> String {
                     crate::ruleset::COutcome::Win => "outcome win".to_string(),
                     crate::ruleset::COutcome::Draw => "outcome draw".to_string(),
                     crate::ruleset::COutcome::Timeout => "outcome timeout".to_string(),
-                    crate::ruleset::COutcome::Foul(crate::ruleset::WhoC::Both) => "outcome foul by both".to_string(),
+                    crate::ruleset::COutcome::Foul(crate::ruleset::WhoC::Both) => {
+                        "outcome foul by both".to_string()
+                    }
                     crate::ruleset::COutcome::Foul(crate::ruleset::WhoC::One(a)) => format!(
                         "outcome foul by {}",
                         match a {

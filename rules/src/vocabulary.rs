@@ -22,12 +22,16 @@ pub struct ModelParts {
 impl ModelParts {
     /// Whether the model can report a contact between `part` of one fencer and `target` of the other.
     pub fn can_touch(&self, part: &str, target: &str) -> bool {
-        self.fencer_contacts.iter().any(|[p, t]| p == part && t == target)
+        self.fencer_contacts
+            .iter()
+            .any(|[p, t]| p == part && t == target)
     }
 
     /// Whether the model can report a contact between `part` of a fencer and `arena` of the arena.
     pub fn can_touch_arena(&self, part: &str, arena: &str) -> bool {
-        self.arena_contacts.iter().any(|[p, a]| p == part && a == arena)
+        self.arena_contacts
+            .iter()
+            .any(|[p, a]| p == part && a == arena)
     }
 }
 

@@ -31,7 +31,13 @@ impl Drop for Tmp {
 fn run_json(tmp: &Tmp, sport: &str, events: &str, sets: &[&str]) -> (serde_json::Value, CliOutput) {
     let ev = tmp.file("events.json", events);
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
-    let out = cli::run(&sport_path(sport), &ev, &sets, true, Some(common::vocabulary()));
+    let out = cli::run(
+        &sport_path(sport),
+        &ev,
+        &sets,
+        true,
+        Some(common::vocabulary()),
+    );
     assert_eq!(out.code, 0, "{}", out.stderr);
     (
         serde_json::from_str(&out.stdout).expect("one JSON object"),
@@ -55,7 +61,14 @@ fn run_prints_the_outcome_as_json() {
             "score": {"left": 1, "right": 0}, "recorded": null, "outcome": "win"})
     );
     let keys: Vec<&str> = {
-        let out = cli::run(&sport_path("foil"), &tmp.file("e.json", "[]"), &[], true, Some(common::vocabulary())).stdout;
+        let out = cli::run(
+            &sport_path("foil"),
+            &tmp.file("e.json", "[]"),
+            &[],
+            true,
+            Some(common::vocabulary()),
+        )
+        .stdout;
         let order = [
             "\"state\"",
             "\"winner\"",
@@ -212,7 +225,13 @@ fn run_rejects_bad_input_with_clear_errors() {
     for (events, sets, want) in cases {
         let ev = tmp.file("e.json", events);
         let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
-        let out = cli::run(&sport_path("foil"), &ev, &sets, true, Some(common::vocabulary()));
+        let out = cli::run(
+            &sport_path("foil"),
+            &ev,
+            &sets,
+            true,
+            Some(common::vocabulary()),
+        );
         assert_eq!(out.code, 2, "{events} {sets:?}: {out:?}");
         assert!(
             out.stderr.contains(want),
@@ -261,7 +280,10 @@ fn check_prints_a_summary_or_every_diagnostic() {
             out.stdout
         );
     }
-    let out = cli::check(Path::new("tests/fixtures/err/many_errors.rules"), Some(common::vocabulary()));
+    let out = cli::check(
+        Path::new("tests/fixtures/err/many_errors.rules"),
+        Some(common::vocabulary()),
+    );
     assert_eq!(out.code, 1);
     assert!(
         out.stderr.contains("the rule set has 14 errors"),
@@ -279,7 +301,13 @@ fn a_run_without_an_end_stops_instead_of_spinning() {
         "agents a, b\nmodel foil\nevent touch = contact self.sword_tip -> opponent.hat\ninitial state idle { on touch -> won(self) }\n\
          terminal state won(self) { winner self  cause touch  reward self 1, opponent 0 }\n",
     );
-    let out = cli::run(&rules, &tmp.file("e.json", "[]"), &[], true, Some(common::vocabulary()));
+    let out = cli::run(
+        &rules,
+        &tmp.file("e.json", "[]"),
+        &[],
+        true,
+        Some(common::vocabulary()),
+    );
     assert_eq!(out.code, 0, "{}", out.stderr);
     let v: serde_json::Value = serde_json::from_str(&out.stdout).unwrap();
     assert_eq!(
@@ -314,7 +342,13 @@ fn record_none_clears_the_record() {
     );
     let rules = tmp.file("v.rules", &variant);
     let run = |events: &str| {
-        let out = cli::run(&rules, &tmp.file("e.json", events), &[], true, Some(common::vocabulary()));
+        let out = cli::run(
+            &rules,
+            &tmp.file("e.json", events),
+            &[],
+            true,
+            Some(common::vocabulary()),
+        );
         assert_eq!(out.code, 0, "{}", out.stderr);
         serde_json::from_str::<serde_json::Value>(&out.stdout).unwrap()
     };
@@ -325,9 +359,19 @@ fn record_none_clears_the_record() {
         {"step": 60, "event": "touch", "agent": "right"}, {"step": 65, "event": "touch", "agent": "left"}]"#;
     let v = run(double);
     assert_eq!(v["recorded"], serde_json::Value::Null, "{v}");
-    assert_eq!(v["score"], serde_json::json!({"left": 2, "right": 1}), "{v}");
+    assert_eq!(
+        v["score"],
+        serde_json::json!({"left": 2, "right": 1}),
+        "{v}"
+    );
     // Negative control: the shipped bout records the fencer who touched first on a double.
-    let out = cli::run(&sport_path("foil_bout"), &tmp.file("e.json", double), &[], true, Some(common::vocabulary()));
+    let out = cli::run(
+        &sport_path("foil_bout"),
+        &tmp.file("e.json", double),
+        &[],
+        true,
+        Some(common::vocabulary()),
+    );
     let v: serde_json::Value = serde_json::from_str(&out.stdout).unwrap();
     assert_eq!(v["recorded"], "right", "{v}");
 }

@@ -167,11 +167,14 @@ fn compiles(text: String) -> Result<(), String> {
     std::thread::Builder::new()
         .stack_size(2 << 20)
         .spawn(move || {
-            let r = RuleSet::from_str(&text, "hostile.rules").map(|_| ()).map_err(|d| d.to_string());
+            let r = RuleSet::from_str(&text, "hostile.rules")
+                .map(|_| ())
+                .map_err(|d| d.to_string());
             let _ = tx.send(r);
         })
         .unwrap();
-    rx.recv_timeout(Duration::from_secs(60)).expect("no answer (a panic, a crash or a hang)")
+    rx.recv_timeout(Duration::from_secs(60))
+        .expect("no answer (a panic, a crash or a hang)")
 }
 
 const SPORT: &str = "event e = contact self.sword_tip -> opponent.target0\n\
@@ -190,17 +193,29 @@ fn chain(n: usize, link: &str, last: &str) -> String {
 fn a_chain_of_six_thousand_lets_is_refused_at_the_depth_cap_not_by_a_crash() {
     // Each link adds a level: the chain is deeper than an expression may be once expanded.
     let d = compiles(chain(6_000, " + 0", "let torso_x = l5999\n")).unwrap_err();
-    assert!(d.contains("nests deeper than 512") || d.contains("nodes"), "{d}");
+    assert!(
+        d.contains("nests deeper than 512") || d.contains("nodes"),
+        "{d}"
+    );
     // Used from an event condition and a reward term (compiled before and after the `let`s).
     let d = compiles(chain(6_000, " + 0", "event far = when l5999 > 1\n")).unwrap_err();
     assert!(d.contains("deeper") || d.contains("nodes"), "{d}");
-    let d = compiles(chain(6_000, " + 0", "param w = 1\nbonus b weight w = l5999\n")).unwrap_err();
+    let d = compiles(chain(
+        6_000,
+        " + 0",
+        "param w = 1\nbonus b weight w = l5999\n",
+    ))
+    .unwrap_err();
     assert!(d.contains("deeper") || d.contains("nodes"), "{d}");
 }
 
 #[test]
 fn a_chain_of_lets_that_adds_no_depth_is_accepted_however_long() {
-    let text = chain(10_000, "", "param w = 1\nbonus b weight w = l9999\nevent far = when l9999 > 1\n");
+    let text = chain(
+        10_000,
+        "",
+        "param w = 1\nbonus b weight w = l9999\nevent far = when l9999 > 1\n",
+    );
     compiles(text.replace("priority e\n", "priority e > far\n")).unwrap();
 }
 
@@ -218,7 +233,10 @@ fn wide_fan_outs_are_accepted_or_capped() {
         t += &format!("let w{i} = x(left.sword_tip) * {i}\n");
     }
     let args: Vec<String> = (0..5_000).map(|i| format!("w{i}")).collect();
-    let wide = format!("{t}param k = 1\nbonus s weight k = sum({})\n", args.join(", "));
+    let wide = format!(
+        "{t}param k = 1\nbonus s weight k = sum({})\n",
+        args.join(", ")
+    );
     compiles(wide).unwrap();
     let long = format!("{t}param k = 1\nbonus s weight k = {}\n", args.join(" + "));
     assert!(compiles(long).unwrap_err().contains("nests deeper than"));

@@ -220,10 +220,16 @@ fn a_non_finite_term_or_condition_is_reported_with_its_name_and_step() {
     let mut r = Referee::new(&rules, &rules.default_params());
     r.step(&[], Some(&m));
     let nf = r.non_finite().expect("reported");
-    assert_eq!((nf.what.as_str(), nf.step, nf.agent), ("reward term `inv`", 1, Agent::Left));
+    assert_eq!(
+        (nf.what.as_str(), nf.step, nf.agent),
+        ("reward term `inv`", 1, Agent::Left)
+    );
     assert!(nf.value.is_infinite() || nf.value.is_nan());
     let msg = nf.to_string();
-    assert!(msg.contains("reward term `inv`") && msg.contains("at step 1"), "{msg}");
+    assert!(
+        msg.contains("reward term `inv`") && msg.contains("at step 1"),
+        "{msg}"
+    );
     // A reset clears it.
     r.reset();
     assert!(r.non_finite().is_none());
@@ -236,7 +242,10 @@ fn a_non_finite_term_or_condition_is_reported_with_its_name_and_step() {
     let m = foil_measure(&rules);
     let mut r = Referee::new(&rules, &rules.default_params());
     r.step(&[], Some(&m));
-    assert_eq!(r.non_finite().map(|n| n.what.as_str()), Some("the condition of event `out`"));
+    assert_eq!(
+        r.non_finite().map(|n| n.what.as_str()),
+        Some("the condition of event `out`")
+    );
     // The shipped sport itself stays finite: the same measure reports nothing (a negative control).
     let rules = sport("foil");
     let m = foil_measure(&rules);

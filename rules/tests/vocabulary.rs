@@ -16,8 +16,9 @@ fn a_contact_the_model_never_reports_is_a_warning_with_its_line() {
     let r = RuleSet::from_str_in(&text, "variant.rules", vocabulary()).unwrap();
     let w = r.contact_warnings().to_string();
     assert!(
-        w.contains("never reports a contact between `self.sword_tip` and `opponent.{x_slide, hat}`")
-            && w.contains("--> variant.rules:2:"),
+        w.contains(
+            "never reports a contact between `self.sword_tip` and `opponent.{x_slide, hat}`"
+        ) && w.contains("--> variant.rules:2:"),
         "{w}"
     );
     // Also among the warnings `rules check` prints.
@@ -37,12 +38,22 @@ fn an_arena_contact_the_model_never_reports_is_a_warning() {
         "event floored = contact self.hat -> arena.floor\npriority touch > out > clock > floored",
     );
     let r = RuleSet::from_str_in(&text, "variant.rules", vocabulary()).unwrap();
-    assert!(r.contact_warnings().to_string().contains("`self.hat` and `arena.floor`"), "{}", r.warnings());
+    assert!(
+        r.contact_warnings()
+            .to_string()
+            .contains("`self.hat` and `arena.floor`"),
+        "{}",
+        r.warnings()
+    );
     let text = foil_variant(
         "event floored = contact self.sword_tip -> arena.floor\npriority touch > out > clock > floored",
     );
     let r = RuleSet::from_str_in(&text, "variant.rules", vocabulary()).unwrap();
-    assert!(r.contact_warnings().warnings.is_empty(), "{}", r.contact_warnings());
+    assert!(
+        r.contact_warnings().warnings.is_empty(),
+        "{}",
+        r.contact_warnings()
+    );
 }
 
 #[test]
@@ -50,8 +61,15 @@ fn an_unknown_arena_part_is_an_error_with_a_suggestion_only_against_a_vocabulary
     let text = foil_variant(
         "event floored = contact self.sword_tip -> arena.rail\npriority touch > out > clock > floored",
     );
-    let d = RuleSet::from_str_in(&text, "variant.rules", vocabulary()).unwrap_err().to_string();
-    assert!(d.contains("unknown arena part `rail`") && d.contains("`rail_left`") && d.contains("variant.rules:2:"), "{d}");
+    let d = RuleSet::from_str_in(&text, "variant.rules", vocabulary())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        d.contains("unknown arena part `rail`")
+            && d.contains("`rail_left`")
+            && d.contains("variant.rules:2:"),
+        "{d}"
+    );
     assert!(RuleSet::from_str(&text, "variant.rules").is_ok());
 }
 
@@ -59,7 +77,11 @@ fn an_unknown_arena_part_is_an_error_with_a_suggestion_only_against_a_vocabulary
 fn a_model_the_vocabulary_lacks_is_a_warning_with_a_suggestion() {
     let text = "agents a, b\nmodel fiol\ninitial state s { on clock -> t }\nterminal state t { winner none  cause c  outcome draw  reward both 0 }\ntimer clock\nat start do start clock 5\n";
     match RuleSet::from_str_in(text, "m.rules", vocabulary()) {
-        Ok(r) => assert!(r.warnings().to_string().contains("did you mean `foil`?"), "{}", r.warnings()),
+        Ok(r) => assert!(
+            r.warnings().to_string().contains("did you mean `foil`?"),
+            "{}",
+            r.warnings()
+        ),
         Err(d) => assert!(d.to_string().contains("did you mean `foil`?"), "{d}"),
     }
 }

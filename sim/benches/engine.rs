@@ -10,7 +10,9 @@ use mujoco_rs::mujoco_c::{mj_resetData, mj_step};
 use mujoco_rs::prelude::*;
 use piste_rules::{Agent, RuleSet};
 use piste_sim::opponent;
-use piste_sim::{Batch, BatchSpec, Controller, EnvInfo, Match, MatchSpec, NJ, OBS_SIZE, Outputs, SportModel};
+use piste_sim::{
+    Batch, BatchSpec, Controller, EnvInfo, Match, MatchSpec, NJ, OBS_SIZE, Outputs, SportModel,
+};
 
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
@@ -35,13 +37,19 @@ struct Workload {
 fn workload(spec: &MatchSpec, steps: usize) -> Workload {
     let mut m = Match::new(spec.clone());
     let mut rng = Pcg64Mcg::seed_from_u64(1);
-    let mut w = Workload { actions: Vec::with_capacity(steps), ends: Vec::with_capacity(steps) };
+    let mut w = Workload {
+        actions: Vec::with_capacity(steps),
+        ends: Vec::with_capacity(steps),
+    };
     for _ in 0..steps {
         let mut a = [0.0; 2 * NJ];
         for v in a.iter_mut() {
             *v = rng.random_range(-2.0..=2.0);
         }
-        let done = m.step(&a[..NJ], &a[NJ..]).expect("valid actions").terminated();
+        let done = m
+            .step(&a[..NJ], &a[NJ..])
+            .expect("valid actions")
+            .terminated();
         if done {
             m.reset_next();
         }
@@ -94,7 +102,10 @@ fn one_match(spec: &MatchSpec, w: &Workload) -> f64 {
     let t = Instant::now();
     let mut sink = 0.0f64;
     for a in &w.actions {
-        let done = m.step(&a[..NJ], &a[NJ..]).expect("valid actions").terminated();
+        let done = m
+            .step(&a[..NJ], &a[NJ..])
+            .expect("valid actions")
+            .terminated();
         sink += m.reward(Agent::Left) + f64::from(m.observation(Agent::Right)[0]);
         if done {
             m.reset_next();
@@ -126,7 +137,15 @@ fn batch(spec: &MatchSpec, n: usize, threads: usize, steps: usize) -> f64 {
     let rounds = steps / n;
     let t = Instant::now();
     for _ in 0..rounds {
-        let mut out = Outputs { obs: &mut obs, rewards: &mut rew, terminated: &mut te, truncated: &mut tu, final_obs: &mut fin, terms: &mut tr, info: &mut info };
+        let mut out = Outputs {
+            obs: &mut obs,
+            rewards: &mut rew,
+            terminated: &mut te,
+            truncated: &mut tu,
+            final_obs: &mut fin,
+            terms: &mut tr,
+            info: &mut info,
+        };
         b.step(&mut actions, &mut out).expect("step");
     }
     (rounds * n) as f64 / t.elapsed().as_secs_f64()
@@ -159,9 +178,17 @@ fn main() {
     }
     let med: Vec<f64> = results.iter().map(|(_, v)| median(v.clone())).collect();
     println!("engine benchmark: foil, random controls on both sides, 5 physics steps per env step");
-    println!("median of {ROUNDS} interleaved rounds; ceiling and match replay one workload of {steps} env steps");
-    println!("(same controls, same resets, so the same states); each batch config runs {} env steps a round", 4 * steps);
-    println!("{:<40} {:>14} {:>10} {:>8}", "configuration", "env steps/s", "ratio", "goal");
+    println!(
+        "median of {ROUNDS} interleaved rounds; ceiling and match replay one workload of {steps} env steps"
+    );
+    println!(
+        "(same controls, same resets, so the same states); each batch config runs {} env steps a round",
+        4 * steps
+    );
+    println!(
+        "{:<40} {:>14} {:>10} {:>8}",
+        "configuration", "env steps/s", "ratio", "goal"
+    );
     // The batch rows play other episodes than the workload (64 envs from their own starts), so they
     // are compared with each other: both do exactly the same work, on one thread or two.
     let rows = [
@@ -173,6 +200,9 @@ fn main() {
     ];
     for (i, base, what, goal) in rows {
         let ratio = med[i] / med[base];
-        println!("{:<40} {:>14.0} {:>6.2} {:<11} {:>6}", results[i].0, med[i], ratio, what, goal);
+        println!(
+            "{:<40} {:>14.0} {:>6.2} {:<11} {:>6}",
+            results[i].0, med[i], ratio, what, goal
+        );
     }
 }

@@ -7,7 +7,9 @@ use std::sync::Arc;
 use std::time::Instant;
 
 use piste_rules::RuleSet;
-use piste_sim::{Batch, BatchSpec, Controller, EnvInfo, Match, MatchSpec, NJ, OBS_SIZE, Outputs, opponent};
+use piste_sim::{
+    Batch, BatchSpec, Controller, EnvInfo, Match, MatchSpec, NJ, OBS_SIZE, Outputs, opponent,
+};
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 
@@ -22,7 +24,11 @@ fn spec() -> MatchSpec {
 
 fn resident_bytes() -> u64 {
     let s = std::fs::read_to_string("/proc/self/statm").unwrap_or_default();
-    s.split_whitespace().nth(1).and_then(|v| v.parse::<u64>().ok()).unwrap_or(0) * 4096
+    s.split_whitespace()
+        .nth(1)
+        .and_then(|v| v.parse::<u64>().ok())
+        .unwrap_or(0)
+        * 4096
 }
 
 struct Bench {
@@ -40,8 +46,15 @@ struct Bench {
 impl Bench {
     fn new(spec: &MatchSpec, n: usize, threads: usize) -> Bench {
         let random = Controller::Policy(opponent::built_in("random").expect("built in"));
-        let b = Batch::new(BatchSpec { spec: spec.clone(), n_envs: n, threads, controllers: [random.clone(), random], max_episode_steps: None, auto_reset: true })
-            .expect("batch builds");
+        let b = Batch::new(BatchSpec {
+            spec: spec.clone(),
+            n_envs: n,
+            threads,
+            controllers: [random.clone(), random],
+            max_episode_steps: None,
+            auto_reset: true,
+        })
+        .expect("batch builds");
         let t = b.n_terms();
         let mut x = Bench {
             b,
@@ -62,7 +75,15 @@ impl Bench {
         let n = self.b.n_envs();
         let t = Instant::now();
         for _ in 0..k {
-            let mut out = Outputs { obs: &mut self.obs, rewards: &mut self.rew, terminated: &mut self.te, truncated: &mut self.tu, final_obs: &mut self.fin, terms: &mut self.terms, info: &mut self.info };
+            let mut out = Outputs {
+                obs: &mut self.obs,
+                rewards: &mut self.rew,
+                terminated: &mut self.te,
+                truncated: &mut self.tu,
+                final_obs: &mut self.fin,
+                terms: &mut self.terms,
+                info: &mut self.info,
+            };
             self.b.step(&mut self.actions, &mut out).expect("step");
         }
         (k * n) as f64 / t.elapsed().as_secs_f64()
@@ -100,14 +121,30 @@ fn main() {
         }
     }
     drop(benches);
-    println!("scaling: foil, random play on both sides; median of {rounds} interleaved rounds of ~{work} env steps per config");
-    println!("{:>8} {:>16} {:>16} {:>10} {:>18}", "n_envs", "1 thread steps/s", "2 threads", "2 / 1", "resident per env");
+    println!(
+        "scaling: foil, random play on both sides; median of {rounds} interleaved rounds of ~{work} env steps per config"
+    );
+    println!(
+        "{:>8} {:>16} {:>16} {:>10} {:>18}",
+        "n_envs", "1 thread steps/s", "2 threads", "2 / 1", "resident per env"
+    );
     for (i, n) in SIZES.iter().enumerate() {
-        let (one, two) = (median(rates[2 * i].clone()), median(rates[2 * i + 1].clone()));
-        println!("{n:>8} {one:>16.0} {two:>16.0} {:>9.2}x {:>15.0} kB", two / one, per_env[i] / 1024.0);
+        let (one, two) = (
+            median(rates[2 * i].clone()),
+            median(rates[2 * i + 1].clone()),
+        );
+        println!(
+            "{n:>8} {one:>16.0} {two:>16.0} {:>9.2}x {:>15.0} kB",
+            two / one,
+            per_env[i] / 1024.0
+        );
     }
     let big = per_env[SIZES.len() - 1];
-    println!("largest batch in 24 GB at {:.0} kB per env (measured at 1024 envs): {} envs", big / 1024.0, (24e9 / big) as u64);
+    println!(
+        "largest batch in 24 GB at {:.0} kB per env (measured at 1024 envs): {} envs",
+        big / 1024.0,
+        (24e9 / big) as u64
+    );
     println!();
 
     // Cost per env step against the contacts active after it, one match, random controls.
@@ -118,7 +155,10 @@ fn main() {
         let mut a = [0.0; 2 * NJ];
         a.iter_mut().for_each(|v| *v = rng.random_range(-2.0..=2.0));
         let t = Instant::now();
-        let done = m.step(&a[..NJ], &a[NJ..]).expect("valid actions").terminated();
+        let done = m
+            .step(&a[..NJ], &a[NJ..])
+            .expect("valid actions")
+            .terminated();
         let us = t.elapsed().as_secs_f64() * 1e6;
         let ncon = m.arena().data().ffi().ncon.max(0) as usize;
         buckets[ncon.min(8)].push(us);
@@ -126,11 +166,17 @@ fn main() {
             m.reset_next();
         }
     }
-    println!("cost of one env step (5 physics steps, rules included) by active contacts after it; one match, random controls");
+    println!(
+        "cost of one env step (5 physics steps, rules included) by active contacts after it; one match, random controls"
+    );
     println!("{:>10} {:>10} {:>14}", "contacts", "steps", "median us");
     for (c, v) in buckets.into_iter().enumerate() {
         if !v.is_empty() {
-            let label = if c == 8 { "8+".to_string() } else { c.to_string() };
+            let label = if c == 8 {
+                "8+".to_string()
+            } else {
+                c.to_string()
+            };
             println!("{label:>10} {:>10} {:>14.1}", v.len(), median(v));
         }
     }

@@ -49,18 +49,28 @@ const CHECKSUM_BYTES: usize = 32;
 pub enum Op {
     /// `y = W x + b`, W of shape (out, in). W stays float32 in memory (its exact stored values, which
     /// widen to float64 without rounding): half the memory traffic, which bounds a wide layer's cost.
-    Dense { weights: DMatrix<f32>, bias: DVector<f64> },
+    Dense {
+        weights: DMatrix<f32>,
+        bias: DVector<f64>,
+    },
     Tanh,
     Relu,
     /// `x` if positive, else `slope * x` (torch's LeakyReLU).
-    LeakyRelu { slope: f64 },
+    LeakyRelu {
+        slope: f64,
+    },
     /// `x` if positive, else `alpha * (exp(x) - 1)` (torch's ELU).
-    Elu { alpha: f64 },
+    Elu {
+        alpha: f64,
+    },
     Sigmoid,
     /// `x * sigmoid(x)` (torch's SiLU).
     Silu,
     /// Clamp each value to [min, max] (torch's Hardtanh, SAC's `clip_mean` under gSDE).
-    Clamp { min: f64, max: f64 },
+    Clamp {
+        min: f64,
+        max: f64,
+    },
 }
 
 /// How the network's output becomes an action, as SB3's `predict` does it.
@@ -100,25 +110,40 @@ thread_local! {
 impl Actor {
     /// Reads and checks an actor file: every problem is an `SimError::Actor` naming the file.
     pub fn load(path: &Path) -> Result<Actor, SimError> {
-        let err = |message: String| SimError::Actor { path: path.display().to_string(), message };
-        let meta = std::fs::metadata(path).map_err(|e| SimError::Io { path: path.display().to_string(), source: e })?;
+        let err = |message: String| SimError::Actor {
+            path: path.display().to_string(),
+            message,
+        };
+        let meta = std::fs::metadata(path).map_err(|e| SimError::Io {
+            path: path.display().to_string(),
+            source: e,
+        })?;
         if !meta.is_file() {
             return Err(err("not a regular file".into()));
         }
         if meta.len() > MAX_FILE_BYTES {
-            return Err(err(format!("{} bytes is more than an actor file may hold ({MAX_FILE_BYTES})", meta.len())));
+            return Err(err(format!(
+                "{} bytes is more than an actor file may hold ({MAX_FILE_BYTES})",
+                meta.len()
+            )));
         }
         let mut bytes = Vec::with_capacity(meta.len() as usize);
         std::fs::File::open(path)
             .and_then(|f| f.take(MAX_FILE_BYTES + 1).read_to_end(&mut bytes))
-            .map_err(|e| SimError::Io { path: path.display().to_string(), source: e })?;
+            .map_err(|e| SimError::Io {
+                path: path.display().to_string(),
+                source: e,
+            })?;
         Actor::parse(&bytes).map_err(err)
     }
 
     /// Parses an actor file's bytes; the error is a sentence about what is wrong and where.
     pub fn parse(bytes: &[u8]) -> Result<Actor, String> {
         if bytes.len() as u64 > MAX_FILE_BYTES {
-            return Err(format!("{} bytes is more than an actor file may hold ({MAX_FILE_BYTES})", bytes.len()));
+            return Err(format!(
+                "{} bytes is more than an actor file may hold ({MAX_FILE_BYTES})",
+                bytes.len()
+            ));
         }
         if bytes.len() < MAGIC.len() || &bytes[..MAGIC.len()] != MAGIC {
             return Err(format!(
@@ -126,14 +151,21 @@ impl Actor {
                 std::str::from_utf8(MAGIC).unwrap_or("PISTEACT")
             ));
         }
-        let mut r = Reader { bytes, at: MAGIC.len() };
+        let mut r = Reader {
+            bytes,
+            at: MAGIC.len(),
+        };
         let version = r.u32("the format version")?;
         if !READ_VERSIONS.contains(&version) {
-            return Err(format!("format version {version}; this piste reads versions 1, 2 and 4 (re-export the checkpoint)"));
+            return Err(format!(
+                "format version {version}; this piste reads versions 1, 2 and 4 (re-export the checkpoint)"
+            ));
         }
         let meta_len = r.u32("the metadata length")? as usize;
         if meta_len > MAX_METADATA_BYTES {
-            return Err(format!("metadata of {meta_len} bytes; at most {MAX_METADATA_BYTES} are allowed"));
+            return Err(format!(
+                "metadata of {meta_len} bytes; at most {MAX_METADATA_BYTES} are allowed"
+            ));
         }
         let meta_bytes = r.take(meta_len, "the metadata")?;
         let metadata = match serde_json::from_slice::<serde_json::Value>(meta_bytes) {
@@ -157,7 +189,9 @@ impl Actor {
                     let n_in = r.dim(&format!("layer {k}'s input size"))?;
                     let n_out = r.dim(&format!("layer {k}'s output size"))?;
                     if n_in != width {
-                        return Err(format!("layer {k} (dense, at byte {at}) takes {n_in} inputs but receives {width}"));
+                        return Err(format!(
+                            "layer {k} (dense, at byte {at}) takes {n_in} inputs but receives {width}"
+                        ));
                     }
                     parameters += n_in * n_out + n_out;
                     if parameters > MAX_PARAMETERS {
@@ -168,19 +202,28 @@ impl Actor {
                     width = n_out;
                     max_width = max_width.max(n_out);
                     // The file is row-major (out, in), as torch stores `Linear.weight`.
-                    Op::Dense { weights: DMatrix::from_row_slice(n_out, n_in, &w), bias: DVector::from_vec(b) }
+                    Op::Dense {
+                        weights: DMatrix::from_row_slice(n_out, n_in, &w),
+                        bias: DVector::from_vec(b),
+                    }
                 }
                 2 => Op::Tanh,
                 3 => Op::Relu,
-                4 => Op::LeakyRelu { slope: r.f32(&format!("layer {k}'s slope"))? },
-                5 => Op::Elu { alpha: r.f32(&format!("layer {k}'s alpha"))? },
+                4 => Op::LeakyRelu {
+                    slope: r.f32(&format!("layer {k}'s slope"))?,
+                },
+                5 => Op::Elu {
+                    alpha: r.f32(&format!("layer {k}'s alpha"))?,
+                },
                 6 => Op::Sigmoid,
                 7 => Op::Silu,
                 8 => {
                     let min = r.f32(&format!("layer {k}'s minimum"))?;
                     let max = r.f32(&format!("layer {k}'s maximum"))?;
                     if min > max {
-                        return Err(format!("layer {k} clamps to [{min}, {max}], an empty range"));
+                        return Err(format!(
+                            "layer {k} clamps to [{min}, {max}], an empty range"
+                        ));
                     }
                     Op::Clamp { min, max }
                 }
@@ -189,12 +232,18 @@ impl Actor {
             ops.push(op);
         }
         if width != act_dim {
-            return Err(format!("the network outputs {width} values but the action size is {act_dim}"));
+            return Err(format!(
+                "the network outputs {width} values but the action size is {act_dim}"
+            ));
         }
         let output = match r.u8("the output mode")? {
             1 => Output::Clip,
             2 => Output::Unscale,
-            other => return Err(format!("unknown output mode {other} (1 = clip, 2 = unscale)")),
+            other => {
+                return Err(format!(
+                    "unknown output mode {other} (1 = clip, 2 = unscale)"
+                ));
+            }
         };
         let low = r.f32s(act_dim, "the action lower bounds")?;
         let high = r.f32s(act_dim, "the action upper bounds")?;
@@ -203,18 +252,36 @@ impl Actor {
                 return Err(format!("action {j}'s bounds [{l}, {h}] are empty"));
             }
         }
-        let distribution =
-            if version >= 4 { crate::distribution::parse(&mut r, &ops, obs_dim, act_dim, output)? } else { Distribution::None };
+        let distribution = if version >= 4 {
+            crate::distribution::parse(&mut r, &ops, obs_dim, act_dim, output)?
+        } else {
+            Distribution::None
+        };
         let body_end = r.at;
         let stored = r.take(CHECKSUM_BYTES, "the checksum")?;
         if r.at != bytes.len() {
-            return Err(format!("{} unexpected bytes after the checksum", bytes.len() - r.at));
+            return Err(format!(
+                "{} unexpected bytes after the checksum",
+                bytes.len() - r.at
+            ));
         }
         let computed = Sha256::digest(&bytes[..body_end]);
         if computed.as_slice() != stored {
             return Err("checksum mismatch: the file was altered or damaged after it was written (re-export it)".into());
         }
-        let mut a = Actor { version, obs_dim, act_dim, ops, output, low, high, metadata, distribution, max_width, net32: None };
+        let mut a = Actor {
+            version,
+            obs_dim,
+            act_dim,
+            ops,
+            output,
+            low,
+            high,
+            metadata,
+            distribution,
+            max_width,
+            net32: None,
+        };
         if version >= 2 {
             a.net32 = Some(Net32::new(&a));
         }
@@ -232,7 +299,10 @@ impl Actor {
         match &self.net32 {
             Some(net) => net.forward(obs, rows, out),
             None => {
-                for (o, a) in obs.chunks_exact(self.obs_dim).zip(out.chunks_exact_mut(self.act_dim)) {
+                for (o, a) in obs
+                    .chunks_exact(self.obs_dim)
+                    .zip(out.chunks_exact_mut(self.act_dim))
+                {
                     self.forward64(o, a);
                 }
             }
@@ -286,7 +356,9 @@ impl Actor {
                     }),
                     Op::Sigmoid => cur[..width].iter_mut().for_each(|v| *v = sigmoid(*v)),
                     Op::Silu => cur[..width].iter_mut().for_each(|v| *v *= sigmoid(*v)),
-                    Op::Clamp { min, max } => cur[..width].iter_mut().for_each(|v| *v = v.clamp(*min, *max)),
+                    Op::Clamp { min, max } => cur[..width]
+                        .iter_mut()
+                        .for_each(|v| *v = v.clamp(*min, *max)),
                 }
             }
             for (j, o) in out.iter_mut().enumerate() {
@@ -381,7 +453,9 @@ impl<'a> Reader<'a> {
         let at = self.at;
         let n = self.u32(what)? as usize;
         if n == 0 || n > MAX_WIDTH {
-            return Err(format!("{what} is {n} (at byte {at}); it must be 1 to {MAX_WIDTH}"));
+            return Err(format!(
+                "{what} is {n} (at byte {at}); it must be 1 to {MAX_WIDTH}"
+            ));
         }
         Ok(n)
     }
@@ -390,12 +464,18 @@ impl<'a> Reader<'a> {
         let b = self.take(4, what)?;
         let v = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
         if !v.is_finite() {
-            return Err(format!("{what} is {v} (at byte {at}); values must be finite"));
+            return Err(format!(
+                "{what} is {v} (at byte {at}); values must be finite"
+            ));
         }
         Ok(f64::from(v))
     }
     pub(crate) fn f32s(&mut self, n: usize, what: &str) -> Result<Vec<f64>, String> {
-        Ok(self.f32s_exact(n, what)?.into_iter().map(f64::from).collect())
+        Ok(self
+            .f32s_exact(n, what)?
+            .into_iter()
+            .map(f64::from)
+            .collect())
     }
     pub(crate) fn f32s_exact(&mut self, n: usize, what: &str) -> Result<Vec<f32>, String> {
         let at = self.at;
@@ -404,7 +484,10 @@ impl<'a> Reader<'a> {
         for (i, c) in bytes.chunks_exact(4).enumerate() {
             let x = f32::from_le_bytes([c[0], c[1], c[2], c[3]]);
             if !x.is_finite() {
-                return Err(format!("{what}: value {i} is {x} (at byte {}); values must be finite", at + 4 * i));
+                return Err(format!(
+                    "{what}: value {i} is {x} (at byte {}); values must be finite",
+                    at + 4 * i
+                ));
             }
             v.push(x);
         }
@@ -418,12 +501,19 @@ pub fn has_magic(path: &Path) -> bool {
         return false;
     }
     let mut head = [0u8; 8];
-    std::fs::File::open(path).and_then(|mut f| f.read_exact(&mut head)).is_ok() && &head == MAGIC
+    std::fs::File::open(path)
+        .and_then(|mut f| f.read_exact(&mut head))
+        .is_ok()
+        && &head == MAGIC
 }
 
 /// The name a network loaded from `path` plays under, once it is checked to fit a fencer: 60
 /// observations in, 10 controls out.
-pub(crate) fn fencer_policy_name(path: &Path, obs_dim: usize, act_dim: usize) -> Result<String, SimError> {
+pub(crate) fn fencer_policy_name(
+    path: &Path,
+    obs_dim: usize,
+    act_dim: usize,
+) -> Result<String, SimError> {
     if obs_dim != OBS_SIZE || act_dim != NJ {
         return Err(SimError::Actor {
             path: path.display().to_string(),
@@ -432,7 +522,10 @@ pub(crate) fn fencer_policy_name(path: &Path, obs_dim: usize, act_dim: usize) ->
             ),
         });
     }
-    Ok(path.file_stem().map(|s| s.to_string_lossy().into_owned()).unwrap_or_else(|| path.display().to_string()))
+    Ok(path
+        .file_stem()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| path.display().to_string()))
 }
 
 /// An actor file as an opponent: the engine's observation (60 values) to the fencer's controls (10).
@@ -449,7 +542,11 @@ impl ActorPolicy {
     pub fn load(path: &Path) -> Result<ActorPolicy, SimError> {
         let actor = Actor::load(path)?;
         let name = fencer_policy_name(path, actor.obs_dim, actor.act_dim)?;
-        Ok(ActorPolicy { name, actor, sampler: None })
+        Ok(ActorPolicy {
+            name,
+            actor,
+            sampler: None,
+        })
     }
 
     /// Loads an actor file to play sampled: its controls are drawn from its action distribution.
@@ -476,17 +573,29 @@ impl Policy for ActorPolicy {
     }
     fn act(&self, obs: &[f32; OBS_SIZE], rng: &mut Rng, out: &mut [f64; NJ]) {
         match &self.sampler {
-            Some(s) => s.sample_rows(obs, 1, out, |_, eps| crate::distribution::standard_normals(rng, eps)),
+            Some(s) => s.sample_rows(obs, 1, out, |_, eps| {
+                crate::distribution::standard_normals(rng, eps)
+            }),
             None => self.actor.forward(obs, out),
         }
     }
-    fn act_batch(&self, obs: &[[f32; OBS_SIZE]], states: &mut [crate::opponent::PolicyState], out: &mut [[f64; NJ]]) {
+    fn act_batch(
+        &self,
+        obs: &[[f32; OBS_SIZE]],
+        states: &mut [crate::opponent::PolicyState],
+        out: &mut [[f64; NJ]],
+    ) {
         match &self.sampler {
             // Each env draws from its own stream, so its controls do not depend on the batch.
-            Some(s) => s.sample_rows(obs.as_flattened(), obs.len(), out.as_flattened_mut(), |k, eps| {
-                crate::distribution::standard_normals(&mut states[k].rng, eps)
-            }),
-            None => self.actor.forward_rows(obs.as_flattened(), obs.len(), out.as_flattened_mut()),
+            Some(s) => s.sample_rows(
+                obs.as_flattened(),
+                obs.len(),
+                out.as_flattened_mut(),
+                |k, eps| crate::distribution::standard_normals(&mut states[k].rng, eps),
+            ),
+            None => self
+                .actor
+                .forward_rows(obs.as_flattened(), obs.len(), out.as_flattened_mut()),
         }
     }
 }
@@ -525,7 +634,13 @@ mod tests {
                 dist: vec![0],
             }
         }
-        fn dense(mut self, n_in: u32, n_out: u32, f: impl Fn(usize, usize) -> f32, b: impl Fn(usize) -> f32) -> Builder {
+        fn dense(
+            mut self,
+            n_in: u32,
+            n_out: u32,
+            f: impl Fn(usize, usize) -> f32,
+            b: impl Fn(usize) -> f32,
+        ) -> Builder {
             self.ops.push(1);
             self.ops.extend(n_in.to_le_bytes());
             self.ops.extend(n_out.to_le_bytes());
@@ -579,7 +694,12 @@ mod tests {
 
     fn fencer() -> Builder {
         Builder::new(60, 10)
-            .dense(60, 8, |o, i| ((o * 7 + i * 3) % 11) as f32 * 0.05 - 0.25, |o| o as f32 * 0.1)
+            .dense(
+                60,
+                8,
+                |o, i| ((o * 7 + i * 3) % 11) as f32 * 0.05 - 0.25,
+                |o| o as f32 * 0.1,
+            )
             .op(2, &[])
             .dense(8, 10, |o, i| if o == i % 10 { 1.5 } else { -0.2 }, |_| 0.0)
     }
@@ -591,17 +711,37 @@ mod tests {
     #[test]
     fn a_small_network_matches_a_hand_computation() {
         let b = Builder::new(2, 2)
-            .dense(2, 3, |o, i| [[1.0, -1.0], [0.5, 0.5], [2.0, 0.0]][o][i], |o| [0.0, 0.1, -1.0][o])
+            .dense(
+                2,
+                3,
+                |o, i| [[1.0, -1.0], [0.5, 0.5], [2.0, 0.0]][o][i],
+                |o| [0.0, 0.1, -1.0][o],
+            )
             .op(3, &[]) // relu
-            .dense(3, 2, |o, i| [[1.0, 0.0, 1.0], [0.0, -1.0, 0.5]][o][i], |_| 0.25);
+            .dense(
+                3,
+                2,
+                |o, i| [[1.0, 0.0, 1.0], [0.0, -1.0, 0.5]][o][i],
+                |_| 0.25,
+            );
         let a = Actor::parse(&b.bytes()).unwrap();
         let x = [0.5f32, 1.0];
-        let h = [(0.5f64 - 1.0).max(0.0), (0.25 + 0.5 + 0.1f64).max(0.0), (1.0f64 - 1.0).max(0.0)];
-        let expected = [(h[0] + h[2] + 0.25).clamp(-2.0, 2.0), (-h[1] + 0.5 * h[2] + 0.25).clamp(-2.0, 2.0)];
+        let h = [
+            (0.5f64 - 1.0).max(0.0),
+            (0.25 + 0.5 + 0.1f64).max(0.0),
+            (1.0f64 - 1.0).max(0.0),
+        ];
+        let expected = [
+            (h[0] + h[2] + 0.25).clamp(-2.0, 2.0),
+            (-h[1] + 0.5 * h[2] + 0.25).clamp(-2.0, 2.0),
+        ];
         let mut out = [0.0; 2];
         a.forward(&x, &mut out);
         for j in 0..2 {
-            assert!((out[j] - expected[j]).abs() < 1e-6, "{out:?} vs {expected:?}");
+            assert!(
+                (out[j] - expected[j]).abs() < 1e-6,
+                "{out:?} vs {expected:?}"
+            );
         }
     }
 
@@ -657,18 +797,36 @@ mod tests {
         // A file without the suffix loads by its magic tag.
         let plain = dir.join("plain");
         std::fs::write(&plain, fencer().bytes()).unwrap();
-        assert_eq!(crate::opponent::resolve(plain.to_str().unwrap()).unwrap().name(), "plain");
+        assert_eq!(
+            crate::opponent::resolve(plain.to_str().unwrap())
+                .unwrap()
+                .name(),
+            "plain"
+        );
         // The wrong sizes for a fencer are refused.
         let small = dir.join("small.piste-actor");
-        std::fs::write(&small, Builder::new(2, 2).dense(2, 2, |_, _| 1.0, |_| 0.0).bytes()).unwrap();
-        let e = crate::opponent::resolve(small.to_str().unwrap()).unwrap_err().to_string();
-        assert!(e.contains("2 observations") && e.contains("small.piste-actor"), "{e}");
+        std::fs::write(
+            &small,
+            Builder::new(2, 2).dense(2, 2, |_, _| 1.0, |_| 0.0).bytes(),
+        )
+        .unwrap();
+        let e = crate::opponent::resolve(small.to_str().unwrap())
+            .unwrap_err()
+            .to_string();
+        assert!(
+            e.contains("2 observations") && e.contains("small.piste-actor"),
+            "{e}"
+        );
         // An SB3 checkpoint must be exported first.
         let zip = dir.join("model.zip");
         std::fs::write(&zip, b"PK\x03\x04").unwrap();
-        let e = crate::opponent::resolve(zip.to_str().unwrap()).unwrap_err().to_string();
+        let e = crate::opponent::resolve(zip.to_str().unwrap())
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("export"), "{e}");
-        let e = crate::opponent::resolve(dir.join("missing.piste-actor").to_str().unwrap()).unwrap_err().to_string();
+        let e = crate::opponent::resolve(dir.join("missing.piste-actor").to_str().unwrap())
+            .unwrap_err()
+            .to_string();
         assert!(e.contains("missing.piste-actor"), "{e}");
         std::fs::remove_dir_all(&dir).unwrap();
     }
@@ -678,7 +836,9 @@ mod tests {
         use rand::Rng as _;
         let mut rng = crate::rng::episode_rng(3, 0, 0, crate::rng::Stream::StartNoise);
         for (n_in, n_out) in [(60, 256), (7, 3), (1, 1), (13, 10), (256, 10)] {
-            let w: Vec<f32> = (0..n_in * n_out).map(|_| rng.random_range(-1.0f32..1.0)).collect();
+            let w: Vec<f32> = (0..n_in * n_out)
+                .map(|_| rng.random_range(-1.0f32..1.0))
+                .collect();
             let x: Vec<f64> = (0..n_in).map(|_| rng.random_range(-3.0..3.0)).collect();
             let b: Vec<f64> = (0..n_out).map(|_| rng.random_range(-1.0..1.0)).collect();
             let mut plain = b.clone();
@@ -706,32 +866,63 @@ mod tests {
     fn version_2_runs_in_float32_in_batches_and_version_1_in_float64() {
         use rand::Rng as _;
         let wide = Builder::new(60, 10)
-            .dense(60, 64, |o, i| (((o * 31 + i * 17) % 23) as f32 - 11.0) * 0.03, |o| o as f32 * 0.01)
+            .dense(
+                60,
+                64,
+                |o, i| (((o * 31 + i * 17) % 23) as f32 - 11.0) * 0.03,
+                |o| o as f32 * 0.01,
+            )
             .op(2, &[])
-            .dense(64, 64, |o, i| (((o * 13 + i * 7) % 19) as f32 - 9.0) * 0.04, |_| 0.05)
+            .dense(
+                64,
+                64,
+                |o, i| (((o * 13 + i * 7) % 19) as f32 - 9.0) * 0.04,
+                |_| 0.05,
+            )
             .op(2, &[])
-            .dense(64, 10, |o, i| (((o * 5 + i * 3) % 7) as f32 - 3.0) * 0.3, |_| 0.0);
+            .dense(
+                64,
+                10,
+                |o, i| (((o * 5 + i * 3) % 7) as f32 - 3.0) * 0.3,
+                |_| 0.0,
+            );
         let v2 = Actor::parse(&wide.bytes()).unwrap();
         let v1 = Actor::parse(&version(wide.bytes(), 1)).unwrap();
         assert_eq!((v1.version, v2.version), (1, 2));
         let mut rng = crate::rng::episode_rng(9, 0, 0, crate::rng::Stream::StartNoise);
         let rows = 19;
-        let obs: Vec<f32> = (0..rows * 60).map(|_| rng.random_range(-2.0f32..2.0)).collect();
+        let obs: Vec<f32> = (0..rows * 60)
+            .map(|_| rng.random_range(-2.0f32..2.0))
+            .collect();
         let (mut a1, mut a2) = (vec![0.0; rows * 10], vec![0.0; rows * 10]);
         v1.forward_rows(&obs, rows, &mut a1);
         v2.forward_rows(&obs, rows, &mut a2);
-        let worst = a1.iter().zip(&a2).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max);
-        assert!(worst < 1e-5 && worst > 0.0, "float32 against float64: {worst}");
+        let worst = a1
+            .iter()
+            .zip(&a2)
+            .map(|(x, y)| (x - y).abs())
+            .fold(0.0, f64::max);
+        assert!(
+            worst < 1e-5 && worst > 0.0,
+            "float32 against float64: {worst}"
+        );
         for k in 0..rows {
             let (mut one1, mut one2) = ([0.0; 10], [0.0; 10]);
             v1.forward(&obs[k * 60..(k + 1) * 60], &mut one1);
             v2.forward(&obs[k * 60..(k + 1) * 60], &mut one2);
             let bits = |v: &[f64]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
             assert_eq!(bits(&one1), bits(&a1[k * 10..(k + 1) * 10]), "v1 row {k}");
-            assert_eq!(bits(&one2), bits(&a2[k * 10..(k + 1) * 10]), "v2 row {k} alone and in a run");
+            assert_eq!(
+                bits(&one2),
+                bits(&a2[k * 10..(k + 1) * 10]),
+                "v2 row {k} alone and in a run"
+            );
         }
         // Version 3 does not exist: refused, naming the versions read.
-        assert!(err(&version(wide.bytes(), 3)).contains("format version 3; this piste reads versions 1, 2 and 4"));
+        assert!(
+            err(&version(wide.bytes(), 3))
+                .contains("format version 3; this piste reads versions 1, 2 and 4")
+        );
     }
 
     #[test]
@@ -740,7 +931,12 @@ mod tests {
         assert!(Actor::parse(&bytes).is_ok());
         for n in 0..bytes.len() {
             let e = err(&bytes[..n]);
-            assert!(e.contains("truncated") || e.contains("not a piste actor file") || e.contains("checksum"), "at {n}: {e}");
+            assert!(
+                e.contains("truncated")
+                    || e.contains("not a piste actor file")
+                    || e.contains("checksum"),
+                "at {n}: {e}"
+            );
         }
     }
 

@@ -20,7 +20,12 @@ const ROWS: usize = 4;
 enum Layer {
     /// `w` holds column j (input j's weights to every output) at `j * pad`, zero-padded to `pad`, a
     /// multiple of `LANES`; `bias` is padded alike.
-    Dense { n_in: usize, pad: usize, w: Vec<f32>, bias: Vec<f32> },
+    Dense {
+        n_in: usize,
+        pad: usize,
+        w: Vec<f32>,
+        bias: Vec<f32>,
+    },
     Tanh,
     Relu,
     LeakyRelu(f32),
@@ -69,8 +74,15 @@ impl Net32 {
                         w[j * pad..j * pad + n_out].copy_from_slice(col);
                     }
                     let mut b = vec![0.0f32; pad];
-                    b.iter_mut().zip(bias.iter()).for_each(|(d, s)| *d = *s as f32);
-                    Layer::Dense { n_in, pad, w, bias: b }
+                    b.iter_mut()
+                        .zip(bias.iter())
+                        .for_each(|(d, s)| *d = *s as f32);
+                    Layer::Dense {
+                        n_in,
+                        pad,
+                        w,
+                        bias: b,
+                    }
                 }
                 Op::Tanh => Layer::Tanh,
                 Op::Relu => Layer::Relu,
@@ -81,7 +93,14 @@ impl Net32 {
                 Op::Clamp { min, max } => Layer::Clamp(*min as f32, *max as f32),
             })
             .collect();
-        Net32 { layers, obs_dim: in_dim, output, low: low.to_vec(), high: high.to_vec(), stride }
+        Net32 {
+            layers,
+            obs_dim: in_dim,
+            output,
+            low: low.to_vec(),
+            high: high.to_vec(),
+            stride,
+        }
     }
 
     /// The actions for `rows` observations (row-major, `obs_dim` each) into `out` (row-major,
@@ -127,14 +146,24 @@ impl Net32 {
                 };
                 match layer {
                     Layer::Dense { n_in, pad, w, bias } => {
-                        dense(w, bias, *n_in, *pad, &cur[..rows * s], &mut next[..rows * s], s);
+                        dense(
+                            w,
+                            bias,
+                            *n_in,
+                            *pad,
+                            &cur[..rows * s],
+                            &mut next[..rows * s],
+                            s,
+                        );
                         std::mem::swap(&mut cur, &mut next);
                         width = *pad;
                     }
                     Layer::Tanh => act(cur, &f32::tanh),
                     Layer::Relu => act(cur, &|v| v.max(0.0)),
                     Layer::LeakyRelu(slope) => act(cur, &|v| if v < 0.0 { v * slope } else { v }),
-                    Layer::Elu(alpha) => act(cur, &|v| if v <= 0.0 { alpha * v.exp_m1() } else { v }),
+                    Layer::Elu(alpha) => {
+                        act(cur, &|v| if v <= 0.0 { alpha * v.exp_m1() } else { v })
+                    }
                     Layer::Sigmoid => act(cur, &sigmoid),
                     Layer::Silu => act(cur, &|v| v * sigmoid(v)),
                     Layer::Clamp(min, max) => act(cur, &|v| v.clamp(*min, *max)),
@@ -163,32 +192,74 @@ fn dense(w: &[f32], bias: &[f32], n_in: usize, pad: usize, x: &[f32], y: &mut [f
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2")]
-unsafe fn dense_avx2(w: &[f32], bias: &[f32], n_in: usize, pad: usize, x: &[f32], y: &mut [f32], s: usize) {
+unsafe fn dense_avx2(
+    w: &[f32],
+    bias: &[f32],
+    n_in: usize,
+    pad: usize,
+    x: &[f32],
+    y: &mut [f32],
+    s: usize,
+) {
     dense_portable(w, bias, n_in, pad, x, y, s)
 }
 
 #[inline(always)]
-fn dense_portable(w: &[f32], bias: &[f32], n_in: usize, pad: usize, x: &[f32], y: &mut [f32], s: usize) {
+fn dense_portable(
+    w: &[f32],
+    bias: &[f32],
+    n_in: usize,
+    pad: usize,
+    x: &[f32],
+    y: &mut [f32],
+    s: usize,
+) {
     let rows = x.len() / s;
     let mut r = 0;
     while r + ROWS <= rows {
-        block::<ROWS>(w, bias, n_in, pad, &x[r * s..(r + ROWS) * s], &mut y[r * s..(r + ROWS) * s], s);
+        block::<ROWS>(
+            w,
+            bias,
+            n_in,
+            pad,
+            &x[r * s..(r + ROWS) * s],
+            &mut y[r * s..(r + ROWS) * s],
+            s,
+        );
         r += ROWS;
     }
     while r < rows {
-        block::<1>(w, bias, n_in, pad, &x[r * s..(r + 1) * s], &mut y[r * s..(r + 1) * s], s);
+        block::<1>(
+            w,
+            bias,
+            n_in,
+            pad,
+            &x[r * s..(r + 1) * s],
+            &mut y[r * s..(r + 1) * s],
+            s,
+        );
         r += 1;
     }
 }
 
 /// `R` rows at once, `LANES` outputs at a time: `R` accumulators stay in registers over all inputs.
 #[inline(always)]
-fn block<const R: usize>(w: &[f32], bias: &[f32], n_in: usize, pad: usize, x: &[f32], y: &mut [f32], s: usize) {
+fn block<const R: usize>(
+    w: &[f32],
+    bias: &[f32],
+    n_in: usize,
+    pad: usize,
+    x: &[f32],
+    y: &mut [f32],
+    s: usize,
+) {
     for i in (0..pad).step_by(LANES) {
         let b: [f32; LANES] = bias[i..i + LANES].try_into().expect("padded bias");
         let mut acc = [b; R];
         for j in 0..n_in {
-            let c: &[f32; LANES] = w[j * pad + i..j * pad + i + LANES].try_into().expect("padded column");
+            let c: &[f32; LANES] = w[j * pad + i..j * pad + i + LANES]
+                .try_into()
+                .expect("padded column");
             for (k, a) in acc.iter_mut().enumerate() {
                 let xj = x[k * s + j];
                 for l in 0..LANES {
@@ -219,10 +290,20 @@ mod tests {
             }
         }
         let mut bias = vec![0.0f32; pad];
-        bias[..n_out].iter_mut().for_each(|b| *b = rng.random_range(-1.0f32..1.0));
+        bias[..n_out]
+            .iter_mut()
+            .for_each(|b| *b = rng.random_range(-1.0f32..1.0));
         let s = 16;
         let rows = 11;
-        let x: Vec<f32> = (0..rows * s).map(|k| if k % s < n_in { rng.random_range(-3.0f32..3.0) } else { 0.0 }).collect();
+        let x: Vec<f32> = (0..rows * s)
+            .map(|k| {
+                if k % s < n_in {
+                    rng.random_range(-3.0f32..3.0)
+                } else {
+                    0.0
+                }
+            })
+            .collect();
         let mut all = vec![0.0f32; rows * s];
         dense(&w, &bias, n_in, pad, &x, &mut all, s);
         let mut port = vec![0.0f32; rows * s];
@@ -238,7 +319,11 @@ mod tests {
                 }
             }
             let bits = |v: &[f32]| v[..n_out].iter().map(|f| f.to_bits()).collect::<Vec<_>>();
-            assert_eq!(bits(&all[r * s..]), bits(&one), "row {r} in a run of {rows}");
+            assert_eq!(
+                bits(&all[r * s..]),
+                bits(&one),
+                "row {r} in a run of {rows}"
+            );
             assert_eq!(bits(&one), bits(&plain), "row {r} against a plain loop");
             assert_eq!(bits(&port[r * s..]), bits(&plain), "row {r}, portable path");
         }

@@ -20,7 +20,9 @@ pub struct Arena {
 
 impl std::fmt::Debug for Arena {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Arena").field("sport", &self.model.sport).finish_non_exhaustive()
+        f.debug_struct("Arena")
+            .field("sport", &self.model.sport)
+            .finish_non_exhaustive()
     }
 }
 

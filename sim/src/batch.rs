@@ -10,9 +10,9 @@ use rayon::prelude::*;
 
 use crate::error::SimError;
 use crate::layout::NJ;
+use crate::r#match::{Match, MatchSpec};
 use crate::observation::OBS_SIZE;
 use crate::opponent::{Policy, PolicyState};
-use crate::r#match::{Match, MatchSpec};
 use crate::replay::Recorder;
 use crate::rng::{self, Stream};
 
@@ -132,33 +132,50 @@ pub struct Batch {
 
 impl std::fmt::Debug for Batch {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Batch").field("n_envs", &self.envs.len()).finish_non_exhaustive()
+        f.debug_struct("Batch")
+            .field("n_envs", &self.envs.len())
+            .finish_non_exhaustive()
     }
 }
 
 impl Batch {
     pub fn new(b: BatchSpec) -> Result<Batch, SimError> {
         if b.n_envs == 0 {
-            return Err(SimError::Invalid("a batch needs at least one env (n_envs >= 1)".into()));
+            return Err(SimError::Invalid(
+                "a batch needs at least one env (n_envs >= 1)".into(),
+            ));
         }
         if b.threads == 0 {
-            return Err(SimError::Invalid("a batch needs at least one thread (threads >= 1)".into()));
+            return Err(SimError::Invalid(
+                "a batch needs at least one thread (threads >= 1)".into(),
+            ));
         }
         // Bounds and the memory estimate come before any allocation (crate::limits).
-        let b = BatchSpec { threads: crate::limits::check_batch(b.n_envs, b.threads)?, ..b };
+        let b = BatchSpec {
+            threads: crate::limits::check_batch(b.n_envs, b.threads)?,
+            ..b
+        };
         let pool = if b.threads > 1 {
             Some(
                 rayon::ThreadPoolBuilder::new()
                     .num_threads(b.threads)
                     .build()
-                    .map_err(|e| SimError::Invalid(format!("could not start {} threads: {e}", b.threads)))?,
+                    .map_err(|e| {
+                        SimError::Invalid(format!("could not start {} threads: {e}", b.threads))
+                    })?,
             )
         } else {
             None
         };
         let n_terms = b.spec.rules.reward_terms().len();
-        let state = |s| PolicyState { rng: rng::episode_rng(0, 0, 0, s), slot: Vec::new() };
-        let mut states = [vec![state(Stream::LeftPolicy); b.n_envs], vec![state(Stream::RightPolicy); b.n_envs]];
+        let state = |s| PolicyState {
+            rng: rng::episode_rng(0, 0, 0, s),
+            slot: Vec::new(),
+        };
+        let mut states = [
+            vec![state(Stream::LeftPolicy); b.n_envs],
+            vec![state(Stream::RightPolicy); b.n_envs],
+        ];
         let envs = (0..b.n_envs)
             .map(|i| {
                 let m = Match::new(b.spec.clone());
@@ -183,9 +200,21 @@ impl Batch {
         // cost more than others (contacts, resets).
         let share = b.n_envs.div_ceil(b.threads);
         let scratch = (0..b.n_envs.div_ceil(share))
-            .map(|_| Scratch { obs: vec![[0.0; OBS_SIZE]; share], act: vec![[0.0; NJ]; share] })
+            .map(|_| Scratch {
+                obs: vec![[0.0; OBS_SIZE]; share],
+                act: vec![[0.0; NJ]; share],
+            })
             .collect();
-        Ok(Batch { envs, states, scratch, share, pool, n_terms, max_episode_steps: b.max_episode_steps, auto_reset: b.auto_reset })
+        Ok(Batch {
+            envs,
+            states,
+            scratch,
+            share,
+            pool,
+            n_terms,
+            max_episode_steps: b.max_episode_steps,
+            auto_reset: b.auto_reset,
+        })
     }
 
     pub fn n_envs(&self) -> usize {
@@ -210,9 +239,17 @@ impl Batch {
     }
 
     /// Changes who plays `side` in one env, from its next reset on (never in mid-episode).
-    pub fn set_controller(&mut self, env: usize, side: Agent, c: Controller) -> Result<(), SimError> {
+    pub fn set_controller(
+        &mut self,
+        env: usize,
+        side: Agent,
+        c: Controller,
+    ) -> Result<(), SimError> {
         let n = self.envs.len();
-        let e = self.envs.get_mut(env).ok_or_else(|| SimError::Invalid(format!("env {env} out of range (n_envs = {n})")))?;
+        let e = self
+            .envs
+            .get_mut(env)
+            .ok_or_else(|| SimError::Invalid(format!("env {env} out of range (n_envs = {n})")))?;
         e.pending[side.index()] = Some(c);
         Ok(())
     }
@@ -221,7 +258,12 @@ impl Batch {
     pub fn reset(&mut self, seed: u64, obs: &mut [f32]) -> Result<(), SimError> {
         check_len("obs", obs, self.envs.len() * 2 * OBS_SIZE)?;
         let [l, r] = &mut self.states;
-        for (i, (e, o)) in self.envs.iter_mut().zip(obs.chunks_mut(2 * OBS_SIZE)).enumerate() {
+        for (i, (e, o)) in self
+            .envs
+            .iter_mut()
+            .zip(obs.chunks_mut(2 * OBS_SIZE))
+            .enumerate()
+        {
             e.start([&mut l[i], &mut r[i]], seed, i as u64, 0);
             e.write_obs(o);
         }
@@ -229,7 +271,14 @@ impl Batch {
     }
 
     /// Resets one env to episode `episode` of (seed, env_index).
-    pub fn reset_env(&mut self, env: usize, seed: u64, env_index: u64, episode: u64, obs: &mut [f32]) -> Result<(), SimError> {
+    pub fn reset_env(
+        &mut self,
+        env: usize,
+        seed: u64,
+        env_index: u64,
+        episode: u64,
+        obs: &mut [f32],
+    ) -> Result<(), SimError> {
         check_len("obs", obs, 2 * OBS_SIZE)?;
         let e = &mut self.envs[env];
         let [l, r] = &mut self.states;
@@ -258,7 +307,11 @@ impl Batch {
                 }
                 let row = &a[side.index() * NJ..(side.index() + 1) * NJ];
                 if let Some((j, v)) = row.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-                    return Err(SimError::ActionNotFinite { who: format!("env {i} {}", side_name(side)), index: j, value: *v });
+                    return Err(SimError::ActionNotFinite {
+                        who: format!("env {i} {}", side_name(side)),
+                        index: j,
+                        value: *v,
+                    });
                 }
             }
         }
@@ -309,7 +362,10 @@ impl Batch {
             None => {
                 policies(&self.envs, [left, right], &mut self.scratch[0], actions);
                 for (k, e) in self.envs.iter_mut().enumerate() {
-                    let (o, a) = (k * 2 * OBS_SIZE..(k + 1) * 2 * OBS_SIZE, k * 2 * NJ..(k + 1) * 2 * NJ);
+                    let (o, a) = (
+                        k * 2 * OBS_SIZE..(k + 1) * 2 * OBS_SIZE,
+                        k * 2 * NJ..(k + 1) * 2 * NJ,
+                    );
                     step((
                         e,
                         &mut left[k],
@@ -325,9 +381,18 @@ impl Batch {
                 }
             }
         }
-        if let Some((i, nf)) = self.envs.iter_mut().enumerate().find_map(|(i, e)| e.rule_error.take().map(|nf| (i, nf))) {
+        if let Some((i, nf)) = self
+            .envs
+            .iter_mut()
+            .enumerate()
+            .find_map(|(i, e)| e.rule_error.take().map(|nf| (i, nf)))
+        {
             let rules = self.envs[i].m.spec().rules.clone();
-            return Err(SimError::NonFinite { rules: rules.root_name().to_string(), env: Some(i), detail: nf });
+            return Err(SimError::NonFinite {
+                rules: rules.root_name().to_string(),
+                env: Some(i),
+                detail: nf,
+            });
         }
         // Each env keeps its terms in its own row; they are gathered here, so a rule file without shaped
         // terms (an empty buffer) needs no special case in the parallel part.
@@ -342,21 +407,34 @@ impl Batch {
 
     /// Records env `env`'s next episode (from its next reset) into a replay file at `path`; the file is
     /// written atomically when the episode ends. `rules_path` is stored in the replay's header.
-    pub fn record_next_episode(&mut self, env: usize, rules_path: &str, path: PathBuf) -> Result<(), SimError> {
+    pub fn record_next_episode(
+        &mut self,
+        env: usize,
+        rules_path: &str,
+        path: PathBuf,
+    ) -> Result<(), SimError> {
         let n = self.envs.len();
-        let e = self.envs.get_mut(env).ok_or_else(|| SimError::Invalid(format!("env {env} out of range (n_envs = {n})")))?;
+        let e = self
+            .envs
+            .get_mut(env)
+            .ok_or_else(|| SimError::Invalid(format!("env {env} out of range (n_envs = {n})")))?;
         e.record_next = Some((rules_path.to_string(), path));
         Ok(())
     }
 
     /// Whether env `env` is recording its episode or will record its next one.
     pub fn is_recording(&self, env: usize) -> bool {
-        self.envs.get(env).is_some_and(|e| e.recording.is_some() || e.record_next.is_some())
+        self.envs
+            .get(env)
+            .is_some_and(|e| e.recording.is_some() || e.record_next.is_some())
     }
 
     /// Errors from writing replays since the last call.
     pub fn take_record_errors(&mut self) -> Vec<SimError> {
-        self.envs.iter_mut().filter_map(|e| e.record_error.take()).collect()
+        self.envs
+            .iter_mut()
+            .filter_map(|e| e.record_error.take())
+            .collect()
     }
 
     /// Each env's `state_hash()`.
@@ -373,7 +451,11 @@ impl Env {
             }
         }
         self.m.reset_episode(seed, env_index, episode);
-        for (side, (state, stream)) in Agent::BOTH.into_iter().zip(states.into_iter().zip([Stream::LeftPolicy, Stream::RightPolicy])) {
+        for (side, (state, stream)) in Agent::BOTH.into_iter().zip(
+            states
+                .into_iter()
+                .zip([Stream::LeftPolicy, Stream::RightPolicy]),
+        ) {
             state.rng = rng::episode_rng(seed, env_index, episode, stream);
             if let Controller::Policy(p) = &self.controllers[side.index()] {
                 state.slot.resize(p.state_size(), 0.0);
@@ -381,7 +463,10 @@ impl Env {
             }
         }
         self.episode_return = [0.0; 2];
-        self.recording = self.record_next.take().map(|(rules, path)| (Recorder::start(&self.m, &rules, 50), path));
+        self.recording = self
+            .record_next
+            .take()
+            .map(|(rules, path)| (Recorder::start(&self.m, &rules, 50), path));
     }
 
     fn write_obs(&self, obs: &mut [f32]) {
@@ -422,7 +507,10 @@ impl Env {
             self.episode_return[side.index()] += r;
             let t = self.m.term_values(side);
             let n = t.len();
-            for (dst, v) in self.terms[side.index() * n..(side.index() + 1) * n].iter_mut().zip(t) {
+            for (dst, v) in self.terms[side.index() * n..(side.index() + 1) * n]
+                .iter_mut()
+                .zip(t)
+            {
                 *dst = *v as f32;
             }
         }
@@ -449,17 +537,20 @@ impl Env {
             outcome: if outcome.terminated() {
                 crate::tally::classify(&outcome).code()
             } else {
-                v.ending.map_or(-1, |e| crate::tally::Category::of_ending(Some(e)).code())
+                v.ending
+                    .map_or(-1, |e| crate::tally::Category::of_ending(Some(e)).code())
             },
         };
         if done || cut {
             self.write_obs(final_obs);
             if let Some((rec, path)) = self.recording.take()
-                && let Err(e) = rec.finish().save(&path) {
-                    self.record_error = Some(e);
-                }
+                && let Err(e) = rec.finish().save(&path)
+            {
+                self.record_error = Some(e);
+            }
             if auto_reset {
-                let (seed, env, episode) = (self.m.seed(), self.m.env_index(), self.m.episode() + 1);
+                let (seed, env, episode) =
+                    (self.m.seed(), self.m.env_index(), self.m.episode() + 1);
                 self.start(states, seed, env, episode);
             }
         }
@@ -469,7 +560,12 @@ impl Env {
 
 /// Fills in the actions of every side played by an in-engine policy in a share of envs: each run of
 /// consecutive unfinished envs that one policy plays on one side is evaluated in one call.
-fn policies(envs: &[Env], states: [&mut [PolicyState]; 2], scratch: &mut Scratch, actions: &mut [f64]) {
+fn policies(
+    envs: &[Env],
+    states: [&mut [PolicyState]; 2],
+    scratch: &mut Scratch,
+    actions: &mut [f64],
+) {
     for side in Agent::BOTH {
         let s = side.index();
         fn playing(e: &Env, s: usize) -> Option<&Arc<dyn Policy>> {
@@ -485,14 +581,21 @@ fn policies(envs: &[Env], states: [&mut [PolicyState]; 2], scratch: &mut Scratch
                 continue;
             };
             let mut end = k + 1;
-            while end < envs.len() && playing(&envs[end], s).is_some_and(|q| std::ptr::addr_eq(Arc::as_ptr(p), Arc::as_ptr(q))) {
+            while end < envs.len()
+                && playing(&envs[end], s)
+                    .is_some_and(|q| std::ptr::addr_eq(Arc::as_ptr(p), Arc::as_ptr(q)))
+            {
                 end += 1;
             }
             let n = end - k;
             for (row, e) in scratch.obs.iter_mut().zip(&envs[k..end]) {
                 *row = *e.m.observation(side);
             }
-            p.act_batch(&scratch.obs[..n], &mut states[s][k..end], &mut scratch.act[..n]);
+            p.act_batch(
+                &scratch.obs[..n],
+                &mut states[s][k..end],
+                &mut scratch.act[..n],
+            );
             for (j, a) in scratch.act[..n].iter().enumerate() {
                 let at = (k + j) * 2 * NJ + s * NJ;
                 actions[at..at + NJ].copy_from_slice(a);
@@ -511,7 +614,11 @@ fn side_name(side: Agent) -> &'static str {
 
 fn check_len<T>(name: &'static str, buf: &[T], expected: usize) -> Result<(), SimError> {
     if buf.len() != expected {
-        return Err(SimError::Buffer { name, expected, got: buf.len() });
+        return Err(SimError::Buffer {
+            name,
+            expected,
+            got: buf.len(),
+        });
     }
     Ok(())
 }

@@ -32,7 +32,12 @@ pub enum Distribution {
     /// PPO, A2C: state-independent log standard deviations, one per action.
     Gaussian { log_std: Vec<f64> },
     /// SAC: the latent is `ops[..latent_ops]`; log_std = clamp(head(latent), min, max).
-    Squashed { latent_ops: usize, head: Op, min: f64, max: f64 },
+    Squashed {
+        latent_ops: usize,
+        head: Op,
+        min: f64,
+        max: f64,
+    },
 }
 
 impl Distribution {
@@ -46,40 +51,72 @@ impl Distribution {
 }
 
 /// Reads the distribution section of a version-4 file, checked against the network it follows.
-pub(crate) fn parse(r: &mut Reader<'_>, ops: &[Op], obs_dim: usize, act_dim: usize, output: Output) -> Result<Distribution, String> {
+pub(crate) fn parse(
+    r: &mut Reader<'_>,
+    ops: &[Op],
+    obs_dim: usize,
+    act_dim: usize,
+    output: Output,
+) -> Result<Distribution, String> {
     match r.u8("the distribution kind")? {
         0 => Ok(Distribution::None),
         1 => {
             if output != Output::Clip {
                 return Err("a Gaussian distribution needs the clip output mode (PPO, A2C)".into());
             }
-            Ok(Distribution::Gaussian { log_std: r.f32s(act_dim, "the log standard deviations")? })
+            Ok(Distribution::Gaussian {
+                log_std: r.f32s(act_dim, "the log standard deviations")?,
+            })
         }
         2 => {
             let k = r.u32("the latent's layer count")? as usize;
-            if output != Output::Unscale || k == 0 || k + 1 >= ops.len() || !matches!(ops.last(), Some(Op::Tanh)) {
+            if output != Output::Unscale
+                || k == 0
+                || k + 1 >= ops.len()
+                || !matches!(ops.last(), Some(Op::Tanh))
+            {
                 return Err(format!(
                     "a squashed Gaussian needs the unscale output mode, a final tanh and a latent of 1 to {} layers (got {k})",
                     ops.len().saturating_sub(2)
                 ));
             }
-            let width = ops[..k].iter().fold(obs_dim, |w, op| if let Op::Dense { bias, .. } = op { bias.len() } else { w });
+            let width = ops[..k].iter().fold(obs_dim, |w, op| {
+                if let Op::Dense { bias, .. } = op {
+                    bias.len()
+                } else {
+                    w
+                }
+            });
             let n_in = r.dim("the log_std head's input size")?;
             let n_out = r.dim("the log_std head's output size")?;
             if n_in != width || n_out != act_dim {
-                return Err(format!("the log_std head maps {n_in} values to {n_out}; it must map the latent's {width} to {act_dim}"));
+                return Err(format!(
+                    "the log_std head maps {n_in} values to {n_out}; it must map the latent's {width} to {act_dim}"
+                ));
             }
             let w = r.f32s_exact(n_in * n_out, "the log_std head's weights")?;
             let b = r.f32s(n_out, "the log_std head's biases")?;
-            let head = Op::Dense { weights: nalgebra::DMatrix::from_row_slice(n_out, n_in, &w), bias: nalgebra::DVector::from_vec(b) };
+            let head = Op::Dense {
+                weights: nalgebra::DMatrix::from_row_slice(n_out, n_in, &w),
+                bias: nalgebra::DVector::from_vec(b),
+            };
             let min = r.f32("log_std's minimum")?;
             let max = r.f32("log_std's maximum")?;
             if min > max {
-                return Err(format!("log_std is clamped to [{min}, {max}], an empty range"));
+                return Err(format!(
+                    "log_std is clamped to [{min}, {max}], an empty range"
+                ));
             }
-            Ok(Distribution::Squashed { latent_ops: k, head, min, max })
+            Ok(Distribution::Squashed {
+                latent_ops: k,
+                head,
+                min,
+                max,
+            })
         }
-        other => Err(format!("unknown distribution kind {other} (0 = none, 1 = Gaussian, 2 = squashed Gaussian)")),
+        other => Err(format!(
+            "unknown distribution kind {other} (0 = none, 1 = Gaussian, 2 = squashed Gaussian)"
+        )),
     }
 }
 
@@ -98,8 +135,18 @@ pub fn standard_normals(rng: &mut Rng, out: &mut [f64]) {
 
 #[derive(Debug, Clone)]
 enum Kind {
-    Gaussian { mean: Net32, std: Vec<f64> },
-    Squashed { latent: Net32, latent_width: usize, mu: Net32, head: Net32, min: f64, max: f64 },
+    Gaussian {
+        mean: Net32,
+        std: Vec<f64>,
+    },
+    Squashed {
+        latent: Net32,
+        latent_width: usize,
+        mu: Net32,
+        head: Net32,
+        min: f64,
+        max: f64,
+    },
 }
 
 /// An actor's distribution laid out for sampling runs of observations.
@@ -114,7 +161,12 @@ pub struct Sampler {
 impl Sampler {
     /// The sampler of an actor, or why it has none (a sentence naming the algorithm or the version).
     pub fn new(a: &Actor) -> Result<Sampler, String> {
-        let algorithm = a.metadata.get("algorithm").and_then(|v| v.as_str()).unwrap_or("this").to_string();
+        let algorithm = a
+            .metadata
+            .get("algorithm")
+            .and_then(|v| v.as_str())
+            .unwrap_or("this")
+            .to_string();
         let net = |ops: &[Op], n_in: usize| Net32::of_ops(ops, n_in, a.output, &a.low, &a.high);
         let kind = match &a.distribution {
             Distribution::None if a.version < 4 => {
@@ -125,15 +177,28 @@ impl Sampler {
                 ));
             }
             Distribution::None => {
-                return Err(format!("a {algorithm} actor has no action distribution (SB3's predict is deterministic for it too)"));
+                return Err(format!(
+                    "a {algorithm} actor has no action distribution (SB3's predict is deterministic for it too)"
+                ));
             }
-            Distribution::Gaussian { log_std } => {
-                Kind::Gaussian { mean: net(&a.ops, a.obs_dim), std: log_std.iter().map(|v| v.exp()).collect() }
-            }
-            Distribution::Squashed { latent_ops, head, min, max } => {
+            Distribution::Gaussian { log_std } => Kind::Gaussian {
+                mean: net(&a.ops, a.obs_dim),
+                std: log_std.iter().map(|v| v.exp()).collect(),
+            },
+            Distribution::Squashed {
+                latent_ops,
+                head,
+                min,
+                max,
+            } => {
                 let k = *latent_ops;
-                let latent_width =
-                    a.ops[..k].iter().fold(a.obs_dim, |w, op| if let Op::Dense { bias, .. } = op { bias.len() } else { w });
+                let latent_width = a.ops[..k].iter().fold(a.obs_dim, |w, op| {
+                    if let Op::Dense { bias, .. } = op {
+                        bias.len()
+                    } else {
+                        w
+                    }
+                });
                 Kind::Squashed {
                     latent: net(&a.ops[..k], a.obs_dim),
                     latent_width,
@@ -145,12 +210,23 @@ impl Sampler {
                 }
             }
         };
-        Ok(Sampler { kind, act_dim: a.act_dim, low: a.low.clone(), high: a.high.clone() })
+        Ok(Sampler {
+            kind,
+            act_dim: a.act_dim,
+            low: a.low.clone(),
+            high: a.high.clone(),
+        })
     }
 
     /// Sampled actions for `rows` observations into `out` (`act_dim` per row); `draw(k, eps)` fills
     /// row k's standard normal values (`act_dim` of them).
-    pub fn sample_rows(&self, obs: &[f32], rows: usize, out: &mut [f64], mut draw: impl FnMut(usize, &mut [f64])) {
+    pub fn sample_rows(
+        &self,
+        obs: &[f32],
+        rows: usize,
+        out: &mut [f64],
+        mut draw: impl FnMut(usize, &mut [f64]),
+    ) {
         let n = self.act_dim;
         debug_assert_eq!(out.len(), rows * n);
         let mut eps = vec![0.0f64; n];
@@ -164,16 +240,31 @@ impl Sampler {
                     }
                 }
             }
-            Kind::Squashed { latent, latent_width, mu, head, min, max } => {
+            Kind::Squashed {
+                latent,
+                latent_width,
+                mu,
+                head,
+                min,
+                max,
+            } => {
                 let w = *latent_width;
                 // Each network's run ends before the next starts (they share the float32 scratch).
                 let mut lat = vec![0.0f32; rows * w];
                 let mut at = lat.chunks_exact_mut(w);
-                latent.forward_raw(obs, rows, |r| at.next().expect("a latent row per observation").copy_from_slice(&r[..w]));
+                latent.forward_raw(obs, rows, |r| {
+                    at.next()
+                        .expect("a latent row per observation")
+                        .copy_from_slice(&r[..w])
+                });
                 let mut log_std = vec![0.0f64; rows * n];
                 raw_into(mu, &lat, rows, n, out);
                 raw_into(head, &lat, rows, n, &mut log_std);
-                for (k, (row, ls)) in out.chunks_exact_mut(n).zip(log_std.chunks_exact(n)).enumerate() {
+                for (k, (row, ls)) in out
+                    .chunks_exact_mut(n)
+                    .zip(log_std.chunks_exact(n))
+                    .enumerate()
+                {
                     draw(k, &mut eps);
                     for (j, v) in row.iter_mut().enumerate() {
                         let a = (*v + ls[j].clamp(*min, *max).exp() * eps[j]).tanh();
@@ -189,7 +280,12 @@ impl Sampler {
 fn raw_into(net: &Net32, x: &[f32], rows: usize, n: usize, out: &mut [f64]) {
     let mut at = out.chunks_exact_mut(n);
     net.forward_raw(x, rows, |r| {
-        for (o, v) in at.next().expect("an output row per observation").iter_mut().zip(r) {
+        for (o, v) in at
+            .next()
+            .expect("an output row per observation")
+            .iter_mut()
+            .zip(r)
+        {
             *o = f64::from(*v);
         }
     });

@@ -7,7 +7,16 @@ use crate::rng::{Stream, episode_rng};
 /// A version-4 actor file: `ops` (raw op bytes, `n_ops` of them), then `dist` (the distribution section).
 /// Eight values, one per part of the file, read in file order.
 #[allow(clippy::too_many_arguments)]
-fn file(obs: u32, act: u32, n_ops: u32, ops: &[u8], output: u8, bounds: (f32, f32), dist: &[u8], version: u32) -> Vec<u8> {
+fn file(
+    obs: u32,
+    act: u32,
+    n_ops: u32,
+    ops: &[u8],
+    output: u8,
+    bounds: (f32, f32),
+    dist: &[u8],
+    version: u32,
+) -> Vec<u8> {
     let meta = br#"{"algorithm":"TEST"}"#;
     let mut v = MAGIC.to_vec();
     v.extend(version.to_le_bytes());
@@ -56,7 +65,12 @@ fn gaussian() -> Vec<u8> {
 fn squashed(min: f32, max: f32) -> Vec<u8> {
     let mut ops = dense(2, 3, &[1.0, 0.0, 0.0, 1.0, 0.5, -0.5], &[0.0, 0.1, 0.2]);
     ops.push(3);
-    ops.extend(dense(3, 2, &[0.3, -0.2, 0.1, 0.0, 0.4, -0.6], &[0.05, -0.05]));
+    ops.extend(dense(
+        3,
+        2,
+        &[0.3, -0.2, 0.1, 0.0, 0.4, -0.6],
+        &[0.05, -0.05],
+    ));
     ops.push(2);
     let mut dist = vec![2u8];
     dist.extend(2u32.to_le_bytes());
@@ -74,7 +88,10 @@ fn the_gaussian_is_the_deterministic_mean_plus_std_times_the_draw_clipped() {
     let mean = [1.0 * 0.4 + 0.5 * -0.3 + 0.1, -0.25 * 0.4 + 2.0 * -0.3 - 0.2];
     let mut det = [0.0; 2];
     a.forward(&x, &mut det);
-    assert!((det[0] - mean[0]).abs() < 1e-6 && (det[1] - mean[1]).abs() < 1e-6, "{det:?}");
+    assert!(
+        (det[0] - mean[0]).abs() < 1e-6 && (det[1] - mean[1]).abs() < 1e-6,
+        "{det:?}"
+    );
     for eps in [[0.0, 0.0], [1.5, -0.3], [-4.0, 4.0]] {
         let mut out = [0.0; 2];
         s.sample_rows(&x, 1, &mut out, |k, e| {
@@ -84,7 +101,10 @@ fn the_gaussian_is_the_deterministic_mean_plus_std_times_the_draw_clipped() {
         for j in 0..2 {
             let std = [(-1.0f64).exp(), 0.5f64.exp()][j];
             let want = (f64::from(mean[j] as f32) + std * eps[j]).clamp(-1.0, 1.0);
-            assert!((out[j] - want).abs() < 1e-6, "eps {eps:?}: {out:?} against {want}");
+            assert!(
+                (out[j] - want).abs() < 1e-6,
+                "eps {eps:?}: {out:?} against {want}"
+            );
         }
     }
 }
@@ -94,8 +114,15 @@ fn the_squashed_gaussian_follows_sac() {
     let a = Actor::parse(&squashed(-20.0, 2.0)).unwrap();
     let s = Sampler::new(&a).unwrap();
     let x = [0.7f32, -0.2];
-    let lat = [0.7f64.max(0.0), (-0.2f64 + 0.1).max(0.0), (0.35f64 + 0.1 + 0.2).max(0.0)];
-    let mu = [0.3 * lat[0] - 0.2 * lat[1] + 0.1 * lat[2] + 0.05, 0.4 * lat[1] - 0.6 * lat[2] - 0.05];
+    let lat = [
+        0.7f64.max(0.0),
+        (-0.2f64 + 0.1).max(0.0),
+        (0.35f64 + 0.1 + 0.2).max(0.0),
+    ];
+    let mu = [
+        0.3 * lat[0] - 0.2 * lat[1] + 0.1 * lat[2] + 0.05,
+        0.4 * lat[1] - 0.6 * lat[2] - 0.05,
+    ];
     let ls = [0.5 * lat[0] + 0.5 * lat[1] - 0.5, -lat[0] + 2.0 * lat[2]];
     let eps = [0.8, -1.1];
     let mut out = [0.0; 2];
@@ -121,13 +148,19 @@ fn a_run_of_rows_samples_each_row_as_alone() {
     let s = Sampler::new(&Actor::parse(&squashed(-20.0, 2.0)).unwrap()).unwrap();
     let obs: Vec<f32> = (0..14).map(|k| (k as f32 * 0.37).sin()).collect();
     let mut all = vec![0.0; 14];
-    s.sample_rows(&obs, 7, &mut all, |k, e| standard_normals(&mut episode_rng(3, k as u64, 0, Stream::LeftPolicy), e));
+    s.sample_rows(&obs, 7, &mut all, |k, e| {
+        standard_normals(&mut episode_rng(3, k as u64, 0, Stream::LeftPolicy), e)
+    });
     for k in 0..7 {
         let mut one = [0.0; 2];
         s.sample_rows(&obs[2 * k..2 * k + 2], 1, &mut one, |_, e| {
             standard_normals(&mut episode_rng(3, k as u64, 0, Stream::LeftPolicy), e)
         });
-        assert_eq!(one.map(f64::to_bits), [all[2 * k].to_bits(), all[2 * k + 1].to_bits()], "row {k}");
+        assert_eq!(
+            one.map(f64::to_bits),
+            [all[2 * k].to_bits(), all[2 * k + 1].to_bits()],
+            "row {k}"
+        );
     }
 }
 
@@ -141,7 +174,10 @@ fn the_draws_are_standard_normal_and_seeded() {
     let var = z.iter().map(|v| (v - mean) * (v - mean)).sum::<f64>() / n;
     let within1 = z.iter().filter(|v| v.abs() < 1.0).count() as f64 / n;
     // 5 standard errors: mean 0 (se 0.0022), variance 1 (se 0.0032), P(|z| < 1) = 0.6827 (se 0.001).
-    assert!(mean.abs() < 0.011 && (var - 1.0).abs() < 0.016 && (within1 - 0.6827).abs() < 0.005, "{mean} {var} {within1}");
+    assert!(
+        mean.abs() < 0.011 && (var - 1.0).abs() < 0.016 && (within1 - 0.6827).abs() < 0.005,
+        "{mean} {var} {within1}"
+    );
     let draw = |seed| {
         let mut v = [0.0; 10];
         standard_normals(&mut episode_rng(seed, 0, 0, Stream::LeftPolicy), &mut v);
@@ -155,20 +191,33 @@ fn the_draws_are_standard_normal_and_seeded() {
 fn files_without_a_distribution_say_why_they_cannot_sample() {
     let ops = dense(2, 2, &[1.0, 0.0, 0.0, 1.0], &[0.0, 0.0]);
     let none = Actor::parse(&file(2, 2, 1, &ops, 2, (-1.0, 1.0), &[0], 4)).unwrap();
-    assert!(Sampler::new(&none).unwrap_err().contains("a TEST actor has no action distribution"));
+    assert!(
+        Sampler::new(&none)
+            .unwrap_err()
+            .contains("a TEST actor has no action distribution")
+    );
     let v2 = Actor::parse(&file(2, 2, 1, &ops, 1, (-1.0, 1.0), &[], 2)).unwrap();
     assert!(matches!(v2.distribution, Distribution::None));
-    assert!(Sampler::new(&v2).unwrap_err().contains("format version 2) holds no action distribution; re-export"));
+    assert!(
+        Sampler::new(&v2)
+            .unwrap_err()
+            .contains("format version 2) holds no action distribution; re-export")
+    );
 }
 
 #[test]
 fn malformed_distributions_are_refused_with_a_reason() {
     let ops = dense(2, 2, &[1.0, 0.0, 0.0, 1.0], &[0.0, 0.0]);
     let err = |b: Vec<u8>| Actor::parse(&b).expect_err("should be refused");
-    assert!(err(file(2, 2, 1, &ops, 1, (-1.0, 1.0), &[7], 4)).contains("unknown distribution kind 7"));
+    assert!(
+        err(file(2, 2, 1, &ops, 1, (-1.0, 1.0), &[7], 4)).contains("unknown distribution kind 7")
+    );
     // With no section the kind is read from the checksum's bytes: the checksum then cannot match.
     let e = err(file(2, 2, 1, &ops, 1, (-1.0, 1.0), &[], 4));
-    assert!(e.contains("truncated") || e.contains("checksum") || e.contains("distribution kind"), "{e}");
+    assert!(
+        e.contains("truncated") || e.contains("checksum") || e.contains("distribution kind"),
+        "{e}"
+    );
     let mut g = vec![1u8];
     g.extend(f32s(&[0.0, f32::NAN]));
     assert!(err(file(2, 2, 1, &ops, 1, (-1.0, 1.0), &g, 4)).contains("finite"));

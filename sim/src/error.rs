@@ -16,17 +16,35 @@ pub enum SimError {
     MissingName { kind: String, name: String },
     /// A rule file refers to a point or geom the sport's model lacks.
     #[error("{place} refers to `{name}`, which the `{sport}` model does not have{hint}")]
-    UnboundName { place: String, name: String, sport: String, hint: String },
+    UnboundName {
+        place: String,
+        name: String,
+        sport: String,
+        hint: String,
+    },
     /// An action array of the wrong length.
     #[error("{who}'s action has {got} values; the {sport} fencer has {expected} motors")]
-    ActionShape { who: String, expected: usize, got: usize, sport: String },
+    ActionShape {
+        who: String,
+        expected: usize,
+        got: usize,
+        sport: String,
+    },
     /// An action holding NaN or infinity.
     #[error("{who}'s action value {index} is {value}; actions must be finite")]
-    ActionNotFinite { who: String, index: usize, value: f64 },
+    ActionNotFinite {
+        who: String,
+        index: usize,
+        value: f64,
+    },
     /// A value of the rule file (a shaped term, a `let` it uses, an event condition) came out NaN or
     /// infinite on a step.
     #[error("{rules}{}: {detail}", env.map(|e| format!(" (env {e})")).unwrap_or_default())]
-    NonFinite { rules: String, env: Option<usize>, detail: piste_rules::NonFinite },
+    NonFinite {
+        rules: String,
+        env: Option<usize>,
+        detail: piste_rules::NonFinite,
+    },
     /// The rule file could not be read or compiled.
     #[error("{0}")]
     Rules(String),
@@ -35,7 +53,11 @@ pub enum SimError {
     Params(String),
     /// A caller-provided buffer has the wrong size.
     #[error("buffer `{name}` holds {got} values; {expected} are needed")]
-    Buffer { name: &'static str, expected: usize, got: usize },
+    Buffer {
+        name: &'static str,
+        expected: usize,
+        got: usize,
+    },
     /// A bad argument (an unknown opponent, a zero-sized batch, ...).
     #[error("{0}")]
     Invalid(String),
@@ -48,5 +70,9 @@ pub enum SimError {
     Actor { path: String, message: String },
     /// Reading or writing a file failed.
     #[error("{path}: {source}")]
-    Io { path: String, #[source] source: std::io::Error },
+    Io {
+        path: String,
+        #[source]
+        source: std::io::Error,
+    },
 }

@@ -8,7 +8,7 @@ use mujoco_rs::prelude::*;
 use piste_rules::{Agent, Event, EventId, EventKind, Measure, PointId, RuleSet};
 
 use crate::error::SimError;
-use crate::layout::{Layout, PointRef, NJ};
+use crate::layout::{Layout, NJ, PointRef};
 use crate::model::SportModel;
 
 /// Which events fired this step, per fencer (bit i: event i).
@@ -42,11 +42,16 @@ impl EventBinding {
         let m = &model.mj;
         let events = rules.events();
         if events.len() > 64 {
-            return Err(SimError::Rules(format!("{} events declared; the engine handles at most 64", events.len())));
+            return Err(SimError::Rules(format!(
+                "{} events declared; the engine handles at most 64",
+                events.len()
+            )));
         }
         let unbound = |place: &str, name: &str| {
             let known = geom_names(m);
-            let hint = closest(name, &known).map(|s| format!("; did you mean `{s}`?")).unwrap_or_default();
+            let hint = closest(name, &known)
+                .map(|s| format!("; did you mean `{s}`?"))
+                .unwrap_or_default();
             SimError::UnboundName {
                 place: place.to_string(),
                 name: name.to_string(),
@@ -56,7 +61,8 @@ impl EventBinding {
         };
         let mut points = Vec::with_capacity(rules.points().len());
         for name in rules.points() {
-            let resolve = |agent| Layout::point(m, agent, name).ok_or_else(|| unbound("the rule file", name));
+            let resolve =
+                |agent| Layout::point(m, agent, name).ok_or_else(|| unbound("the rule file", name));
             points.push([resolve(0)?, resolve(1)?]);
         }
         let ngeom = m.ffi().ngeom as usize;
@@ -71,10 +77,18 @@ impl EventBinding {
                             .name_to_id(MjtObjBase::mjOBJ_GEOM, name)
                             .ok_or_else(|| unbound(&format!("event `{}`", decl.name), name))?;
                         for part in parts {
-                            let PointRef::Geom(g1) = points[part.0 as usize][attacker.index()] else {
-                                return Err(unbound(&format!("event `{}` (a contact needs geoms)", decl.name), &rules.points()[part.0 as usize]));
+                            let PointRef::Geom(g1) = points[part.0 as usize][attacker.index()]
+                            else {
+                                return Err(unbound(
+                                    &format!("event `{}` (a contact needs geoms)", decl.name),
+                                    &rules.points()[part.0 as usize],
+                                ));
                             };
-                            let c = Candidate { event: e as u16, attacker, height: None };
+                            let c = Candidate {
+                                event: e as u16,
+                                attacker,
+                                height: None,
+                            };
                             per_pair[g1 * ngeom + g2].push(c.clone());
                             per_pair[g2 * ngeom + g1].push(c);
                         }
@@ -82,23 +96,45 @@ impl EventBinding {
                 }
                 continue;
             }
-            let EventKind::Contact { parts, targets, height_between } = &decl.kind else { continue };
+            let EventKind::Contact {
+                parts,
+                targets,
+                height_between,
+            } = &decl.kind
+            else {
+                continue;
+            };
             for attacker in Agent::BOTH {
                 let defender = attacker.opponent();
                 let geom = |p: &PointId, owner: Agent| match points[p.0 as usize][owner.index()] {
                     PointRef::Geom(g) => Ok(g),
-                    _ => Err(unbound(&format!("event `{}` (a contact needs geoms)", decl.name), &rules.points()[p.0 as usize])),
+                    _ => Err(unbound(
+                        &format!("event `{}` (a contact needs geoms)", decl.name),
+                        &rules.points()[p.0 as usize],
+                    )),
                 };
-                let height = height_between.as_ref().map(|(lo, hi)| (points[lo.0 as usize][defender.index()], points[hi.0 as usize][defender.index()]));
+                let height = height_between.as_ref().map(|(lo, hi)| {
+                    (
+                        points[lo.0 as usize][defender.index()],
+                        points[hi.0 as usize][defender.index()],
+                    )
+                });
                 for part in parts {
                     let g1 = geom(part, attacker)?;
                     for target in targets {
                         let g2 = geom(target, defender)?;
                         if attacker == Agent::Left && !can_collide(m, g1, g2) {
-                            let (p, t) = (&rules.points()[part.0 as usize], &rules.points()[target.0 as usize]);
+                            let (p, t) = (
+                                &rules.points()[part.0 as usize],
+                                &rules.points()[target.0 as usize],
+                            );
                             never.push(format!("event `{}`: the `{}` model has no contact between `{p}` and `{t}`, so that contact never fires", decl.name, model.sport));
                         }
-                        let c = Candidate { event: e as u16, attacker, height };
+                        let c = Candidate {
+                            event: e as u16,
+                            attacker,
+                            height,
+                        };
                         per_pair[g1 * ngeom + g2].push(c.clone());
                         per_pair[g2 * ngeom + g1].push(c);
                     }
@@ -112,7 +148,15 @@ impl EventBinding {
             candidates.extend(list);
             pair_index.push((start, candidates.len() as u32));
         }
-        Ok(EventBinding { n_events: events.len(), points, ngeom, pair_index, candidates, model: m.clone(), warnings: never })
+        Ok(EventBinding {
+            n_events: events.len(),
+            points,
+            ngeom,
+            pair_index,
+            candidates,
+            model: m.clone(),
+            warnings: never,
+        })
     }
 
     /// Contacts the rules count that the model can never produce (no contact pair, no matching
@@ -151,7 +195,10 @@ impl EventBinding {
         for e in 0..self.n_events {
             for agent in Agent::BOTH {
                 if seen[agent.index()] & (1 << e) != 0 {
-                    out.push(Event { event: EventId(e as u16), agent });
+                    out.push(Event {
+                        event: EventId(e as u16),
+                        agent,
+                    });
                 }
             }
         }
@@ -180,7 +227,8 @@ pub(crate) fn can_collide(m: &MjModel, g1: usize, g2: usize) -> bool {
                 return true;
             }
         }
-        let bits = (*f.geom_contype.add(g1) & *f.geom_conaffinity.add(g2)) | (*f.geom_contype.add(g2) & *f.geom_conaffinity.add(g1));
+        let bits = (*f.geom_contype.add(g1) & *f.geom_conaffinity.add(g2))
+            | (*f.geom_contype.add(g2) & *f.geom_conaffinity.add(g1));
         bits != 0 && *f.geom_bodyid.add(g1) != *f.geom_bodyid.add(g2)
     }
 }
@@ -212,8 +260,16 @@ pub struct Measurements<'a> {
 }
 
 impl<'a> Measurements<'a> {
-    pub fn new(binding: &'a EventBinding, data: &'a MjData<Arc<MjModel>>, controls: &'a [[f64; NJ]; 2]) -> Self {
-        Measurements { binding, data, controls }
+    pub fn new(
+        binding: &'a EventBinding,
+        data: &'a MjData<Arc<MjModel>>,
+        controls: &'a [[f64; NJ]; 2],
+    ) -> Self {
+        Measurements {
+            binding,
+            data,
+            controls,
+        }
     }
 }
 

@@ -8,8 +8,16 @@ use crate::model::PREFIXES;
 
 /// Each fencer's joints (and its motors, one per joint) in the canonical order.
 pub const JOINTS: [&str; 10] = [
-    "x_slide", "y_slide", "shoulder_pan", "shoulder_lift", "shoulder_turn", "upper_arm_roll", "elbow_flex",
-    "forearm_roll", "wrist_flex", "wrist_roll",
+    "x_slide",
+    "y_slide",
+    "shoulder_pan",
+    "shoulder_lift",
+    "shoulder_turn",
+    "upper_arm_roll",
+    "elbow_flex",
+    "forearm_roll",
+    "wrist_flex",
+    "wrist_roll",
 ];
 /// Joints (and actions) per fencer.
 pub const NJ: usize = JOINTS.len();
@@ -71,7 +79,10 @@ impl Layout {
                 unsafe {
                     ids.qpos[i] = *ffi.jnt_qposadr.add(j) as usize;
                     ids.dof[i] = *ffi.jnt_dofadr.add(j) as usize;
-                    ids.ctrl_range[i] = [*ffi.actuator_ctrlrange.add(2 * a), *ffi.actuator_ctrlrange.add(2 * a + 1)];
+                    ids.ctrl_range[i] = [
+                        *ffi.actuator_ctrlrange.add(2 * a),
+                        *ffi.actuator_ctrlrange.add(2 * a + 1),
+                    ];
                 }
                 ids.motor[i] = a;
             }
@@ -82,7 +93,9 @@ impl Layout {
             ids.target_geoms = [geom("target1")?, geom("target2")?, geom("target0")?];
             Ok(ids)
         };
-        Ok(Layout { fencers: [fencer(PREFIXES[0])?, fencer(PREFIXES[1])?] })
+        Ok(Layout {
+            fencers: [fencer(PREFIXES[0])?, fencer(PREFIXES[1])?],
+        })
     }
 
     /// Resolves a fencer's point by its unprefixed name: a geom, else a site, else a body.
@@ -94,10 +107,15 @@ impl Layout {
         if let Some(s) = m.name_to_id(MjtObjBase::mjOBJ_SITE, &full) {
             return Some(PointRef::Site(s));
         }
-        m.name_to_id(MjtObjBase::mjOBJ_BODY, &full).map(PointRef::Body)
+        m.name_to_id(MjtObjBase::mjOBJ_BODY, &full)
+            .map(PointRef::Body)
     }
 }
 
 fn id(m: &MjModel, kind: MjtObjBase, name: &str) -> Result<usize, SimError> {
-    m.name_to_id(kind, name).ok_or_else(|| SimError::MissingName { kind: format!("{kind:?}"), name: name.to_string() })
+    m.name_to_id(kind, name)
+        .ok_or_else(|| SimError::MissingName {
+            kind: format!("{kind:?}"),
+            name: name.to_string(),
+        })
 }

@@ -15,24 +15,24 @@ pub mod hash;
 pub mod layout;
 pub mod limits;
 pub mod r#match;
-pub mod replay;
 pub mod model;
 pub mod observation;
 pub mod opponent;
 pub mod options_actor;
+pub mod replay;
 pub mod rng;
 pub mod scoreboard;
 pub mod tally;
 pub mod vocabulary;
 
 pub use arena::{Arena, FRAME_SKIP};
+pub use batch::{Batch, BatchSpec, Controller, EnvInfo, Outputs};
 pub use error::SimError;
 pub use layout::{JOINTS, NJ};
-pub use model::SportModel;
-pub use vocabulary::vocabulary;
-pub use observation::OBS_SIZE;
 pub use r#match::{Fault, Match, MatchSpec, Outcome, STEP_CAP_FACTOR, Snapshot};
-pub use batch::{Batch, BatchSpec, Controller, EnvInfo, Outputs};
+pub use model::SportModel;
+pub use observation::OBS_SIZE;
+pub use vocabulary::vocabulary;
 
 /// The MuJoCo version piste links (the PyPI wheel's library).
 pub const MUJOCO_VERSION: &str = "3.17.0";

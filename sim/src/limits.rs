@@ -20,10 +20,14 @@ pub const BASE_BYTES: u64 = 64 << 20;
 /// estimated memory checked against what the process may still use.
 pub fn check_batch(n_envs: usize, threads: usize) -> Result<usize, SimError> {
     if n_envs > MAX_ENVS {
-        return Err(SimError::Invalid(format!("n_envs = {n_envs} is above the limit of {MAX_ENVS} envs per batch")));
+        return Err(SimError::Invalid(format!(
+            "n_envs = {n_envs} is above the limit of {MAX_ENVS} envs per batch"
+        )));
     }
     if threads > MAX_THREADS {
-        return Err(SimError::Invalid(format!("threads = {threads} is above the limit of {MAX_THREADS} threads")));
+        return Err(SimError::Invalid(format!(
+            "threads = {threads} is above the limit of {MAX_THREADS} threads"
+        )));
     }
     check_memory(n_envs)?;
     Ok(threads.min(n_envs.max(1)))
@@ -38,14 +42,15 @@ pub fn batch_bytes(n_envs: usize) -> u64 {
 pub fn check_memory(n_envs: usize) -> Result<(), SimError> {
     let need = batch_bytes(n_envs);
     if let Some((have, what)) = available_bytes()
-        && need > have {
-            return Err(SimError::Invalid(format!(
-                "n_envs = {n_envs} needs about {} of memory ({} per env); {what} is {}",
-                mb(need),
-                mb(ENV_BYTES),
-                mb(have)
-            )));
-        }
+        && need > have
+    {
+        return Err(SimError::Invalid(format!(
+            "n_envs = {n_envs} needs about {} of memory ({} per env); {what} is {}",
+            mb(need),
+            mb(ENV_BYTES),
+            mb(have)
+        )));
+    }
     Ok(())
 }
 
@@ -60,23 +65,39 @@ fn mb(b: u64) -> String {
 /// The smaller of the memory the system has available and the process's address-space limit, with
 /// which it is; None where neither can be read (then nothing is refused on memory).
 pub fn available_bytes() -> Option<(u64, &'static str)> {
-    let mem = std::fs::read_to_string("/proc/meminfo").ok().and_then(|t| kb_field(&t, "MemAvailable:")).map(|b| (b, "the memory available"));
+    let mem = std::fs::read_to_string("/proc/meminfo")
+        .ok()
+        .and_then(|t| kb_field(&t, "MemAvailable:"))
+        .map(|b| (b, "the memory available"));
     let limits = std::fs::read_to_string("/proc/self/limits").ok();
     let limits = limits.as_deref().unwrap_or("");
-    let address = limit_line(limits, "Max address space").map(|b| (b, "the address-space limit (ulimit -v)"));
+    let address =
+        limit_line(limits, "Max address space").map(|b| (b, "the address-space limit (ulimit -v)"));
     let data = limit_line(limits, "Max data size").map(|b| (b, "the data-size limit (ulimit -d)"));
-    [mem, address, data].into_iter().flatten().min_by_key(|(b, _)| *b)
+    [mem, address, data]
+        .into_iter()
+        .flatten()
+        .min_by_key(|(b, _)| *b)
 }
 
 fn kb_field(text: &str, key: &str) -> Option<u64> {
     let line = text.lines().find(|l| l.starts_with(key))?;
-    line[key.len()..].split_whitespace().next()?.parse::<u64>().ok().map(|kb| kb * 1024)
+    line[key.len()..]
+        .split_whitespace()
+        .next()?
+        .parse::<u64>()
+        .ok()
+        .map(|kb| kb * 1024)
 }
 
 fn limit_line(text: &str, key: &str) -> Option<u64> {
     let line = text.lines().find(|l| l.starts_with(key))?;
     // "Max address space  <soft> <hard> bytes"; "unlimited" parses to None.
-    line[key.len()..].split_whitespace().next()?.parse::<u64>().ok()
+    line[key.len()..]
+        .split_whitespace()
+        .next()?
+        .parse::<u64>()
+        .ok()
 }
 
 #[cfg(test)]
@@ -101,9 +122,27 @@ mod tests {
     fn limits_are_parsed_from_proc() {
         let limits = "Limit                     Soft Limit           Hard Limit           Units\nMax address space         2147483648           unlimited            bytes\n";
         assert_eq!(limit_line(limits, "Max address space"), Some(2 << 30));
-        assert_eq!(limit_line("Max address space         unlimited            unlimited            bytes", "Max address space"), None);
-        assert_eq!(limit_line("Max data size             1048576              unlimited            bytes", "Max data size"), Some(1 << 20));
-        assert_eq!(kb_field("MemTotal: 10 kB\nMemAvailable:   2048 kB\n", "MemAvailable:"), Some(2 << 20));
+        assert_eq!(
+            limit_line(
+                "Max address space         unlimited            unlimited            bytes",
+                "Max address space"
+            ),
+            None
+        );
+        assert_eq!(
+            limit_line(
+                "Max data size             1048576              unlimited            bytes",
+                "Max data size"
+            ),
+            Some(1 << 20)
+        );
+        assert_eq!(
+            kb_field(
+                "MemTotal: 10 kB\nMemAvailable:   2048 kB\n",
+                "MemAvailable:"
+            ),
+            Some(2 << 20)
+        );
     }
 
     #[test]

@@ -38,14 +38,28 @@ pub const STEP_CAP_FACTOR: u32 = 100;
 impl MatchSpec {
     /// Loads the sport model the rules name and binds the rules' events to it; a name the model lacks
     /// is an error now, not in the step loop.
-    pub fn new(rules: Arc<RuleSet>, params: Params, random_init: f64) -> Result<MatchSpec, SimError> {
+    pub fn new(
+        rules: Arc<RuleSet>,
+        params: Params,
+        random_init: f64,
+    ) -> Result<MatchSpec, SimError> {
         if !(random_init.is_finite() && random_init >= 0.0) {
-            return Err(SimError::Invalid(format!("random_init must be a finite value >= 0, not {random_init}")));
+            return Err(SimError::Invalid(format!(
+                "random_init must be a finite value >= 0, not {random_init}"
+            )));
         }
         let model = SportModel::load(rules.model())?;
         let binding = Arc::new(EventBinding::bind(&rules, &model)?);
-        let mut spec = MatchSpec { rules, params, model, binding, random_init, step_cap: 0 };
-        spec.step_cap = (spec.time_limit() * f64::from(STEP_CAP_FACTOR)).min(f64::from(u32::MAX)) as u32;
+        let mut spec = MatchSpec {
+            rules,
+            params,
+            model,
+            binding,
+            random_init,
+            step_cap: 0,
+        };
+        spec.step_cap =
+            (spec.time_limit() * f64::from(STEP_CAP_FACTOR)).min(f64::from(u32::MAX)) as u32;
         Ok(spec)
     }
 
@@ -57,7 +71,10 @@ impl MatchSpec {
 
     /// The time limit the observation's time feature divides by (the rules' `time_limit`, else 600).
     fn time_limit(&self) -> f64 {
-        self.params.get("time_limit").filter(|t| *t > 0.0).unwrap_or(600.0)
+        self.params
+            .get("time_limit")
+            .filter(|t| *t > 0.0)
+            .unwrap_or(600.0)
     }
 }
 
@@ -125,7 +142,10 @@ struct Progress {
 
 impl std::fmt::Debug for Match {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        f.debug_struct("Match").field("sport", &self.spec.model.sport).field("step", &self.p.step).finish_non_exhaustive()
+        f.debug_struct("Match")
+            .field("sport", &self.spec.model.sport)
+            .field("step", &self.p.step)
+            .finish_non_exhaustive()
     }
 }
 
@@ -158,7 +178,10 @@ impl Match {
                 step: 0,
                 controls: [[0.0; NJ]; 2],
                 obs: [[0.0; OBS_SIZE]; 2],
-                outcome: Outcome { verdict, fault: None },
+                outcome: Outcome {
+                    verdict,
+                    fault: None,
+                },
             },
             events: Vec::with_capacity(16),
             spec,
@@ -183,7 +206,10 @@ impl Match {
         self.p.referee.reset();
         self.p.step = 0;
         self.p.controls = [[0.0; NJ]; 2];
-        self.p.outcome = Outcome { verdict: self.p.referee.verdict(), fault: None };
+        self.p.outcome = Outcome {
+            verdict: self.p.referee.verdict(),
+            fault: None,
+        };
         self.write_observations();
     }
 
@@ -214,11 +240,17 @@ impl Match {
         self.check_action("left", left)?;
         self.check_action("right", right)?;
         if self.p.outcome.terminated() {
-            return Err(SimError::Invalid("the episode is over; reset the match before stepping it".into()));
+            return Err(SimError::Invalid(
+                "the episode is over; reset the match before stepping it".into(),
+            ));
         }
         self.step_unchecked([left, right]);
         if let Some(nf) = self.non_finite() {
-            return Err(SimError::NonFinite { rules: self.spec.rules.root_name().to_string(), env: None, detail: nf.clone() });
+            return Err(SimError::NonFinite {
+                rules: self.spec.rules.root_name().to_string(),
+                env: None,
+                detail: nf.clone(),
+            });
         }
         Ok(&self.p.outcome)
     }
@@ -233,7 +265,11 @@ impl Match {
             });
         }
         if let Some((index, value)) = action.iter().enumerate().find(|(_, v)| !v.is_finite()) {
-            return Err(SimError::ActionNotFinite { who: who.to_string(), index, value: *value });
+            return Err(SimError::ActionNotFinite {
+                who: who.to_string(),
+                index,
+                value: *value,
+            });
         }
         Ok(())
     }
@@ -247,14 +283,17 @@ impl Match {
                 self.p.controls[agent][i] = action[i].clamp(lo, hi);
             }
         }
-        self.arena.set_controls([&self.p.controls[0], &self.p.controls[1]]);
+        self.arena
+            .set_controls([&self.p.controls[0], &self.p.controls[1]]);
         let warnings_before = self.warning_count();
         let mut seen = self.spec.binding.empty_seen();
         let mut fault = None;
         for _ in 0..FRAME_SKIP {
             self.arena.physics_step();
             // Contacts are examined after every substep, so a touch shorter than one step still counts.
-            self.spec.binding.scan_contacts(self.arena.data(), &mut seen);
+            self.spec
+                .binding
+                .scan_contacts(self.arena.data(), &mut seen);
             if self.warning_count() != warnings_before || !self.state_finite() {
                 fault = Some(Fault::PhysicsDivergence);
                 break;
@@ -264,7 +303,11 @@ impl Match {
         self.events.clear();
         self.spec.binding.events_into(&seen, &mut self.events);
         let verdict = {
-            let measure = crate::events::Measurements::new(&self.spec.binding, self.arena.data(), &self.p.controls);
+            let measure = crate::events::Measurements::new(
+                &self.spec.binding,
+                self.arena.data(),
+                &self.p.controls,
+            );
             self.p.referee.step(&self.events, Some(&measure))
         };
         if fault.is_none() && !verdict.done && self.p.step >= self.spec.step_cap {
@@ -284,21 +327,35 @@ impl Match {
 
     fn warning_count(&self) -> i64 {
         let w = &self.arena.data().ffi().warning;
-        [mjtWarning::mjWARN_BADQACC, mjtWarning::mjWARN_BADQVEL, mjtWarning::mjWARN_BADQPOS, mjtWarning::mjWARN_BADCTRL]
-            .iter()
-            .map(|k| i64::from(w[*k as usize].number))
-            .sum()
+        [
+            mjtWarning::mjWARN_BADQACC,
+            mjtWarning::mjWARN_BADQVEL,
+            mjtWarning::mjWARN_BADQPOS,
+            mjtWarning::mjWARN_BADCTRL,
+        ]
+        .iter()
+        .map(|k| i64::from(w[*k as usize].number))
+        .sum()
     }
 
     fn state_finite(&self) -> bool {
         let d = self.arena.data();
-        d.qpos().iter().chain(d.qvel().iter()).all(|x| x.is_finite())
+        d.qpos()
+            .iter()
+            .chain(d.qvel().iter())
+            .all(|x| x.is_finite())
     }
 
     fn write_observations(&mut self) {
         let time = f64::from(self.p.step) / self.spec.time_limit();
         let [a, b] = &mut self.p.obs;
-        observation::write(&self.spec.model.mj, self.arena.data(), &self.spec.model.layout, time, [a, b]);
+        observation::write(
+            &self.spec.model.mj,
+            self.arena.data(),
+            &self.spec.model.layout,
+            time,
+            [a, b],
+        );
     }
 
     /// A fencer's observation (60 values, its own frame).
@@ -348,7 +405,8 @@ impl Match {
 
     /// Mutable physics access (tests and tools that pose the fencers); observations are rewritten.
     pub fn set_joint_state(&mut self, agent: Agent, positions: &[f64; NJ], velocities: &[f64; NJ]) {
-        self.arena.set_joint_state(agent.index(), positions, velocities);
+        self.arena
+            .set_joint_state(agent.index(), positions, velocities);
         self.write_observations();
     }
 

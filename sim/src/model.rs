@@ -23,13 +23,39 @@ pub const SPORT_MODELS: [&str; 3] = ["foil", "epee", "sabre"];
 
 /// Geoms of a fencer that an épée tip can touch: the whole body (the guard, `sword_handle`, is not target).
 const EPEE_TARGETS: [&str; 16] = [
-    "x_slide", "y_slide", "shoulder_pan", "shoulder_lift", "shoulder_turn", "upper_arm_roll", "upper_arm",
-    "elbow_flex", "forearm_roll", "forearm", "wrist_flex", "hat", "l_eye", "r_eye", "l_eye_pin", "r_eye_pin",
+    "x_slide",
+    "y_slide",
+    "shoulder_pan",
+    "shoulder_lift",
+    "shoulder_turn",
+    "upper_arm_roll",
+    "upper_arm",
+    "elbow_flex",
+    "forearm_roll",
+    "forearm",
+    "wrist_flex",
+    "hat",
+    "l_eye",
+    "r_eye",
+    "l_eye_pin",
+    "r_eye_pin",
 ];
 /// Geoms above a sabreur's waist: torso, arms and head.
 const SABRE_TARGETS: [&str; 14] = [
-    "shoulder_pan", "shoulder_lift", "shoulder_turn", "upper_arm_roll", "upper_arm", "elbow_flex",
-    "forearm_roll", "forearm", "wrist_flex", "hat", "l_eye", "r_eye", "l_eye_pin", "r_eye_pin",
+    "shoulder_pan",
+    "shoulder_lift",
+    "shoulder_turn",
+    "upper_arm_roll",
+    "upper_arm",
+    "elbow_flex",
+    "forearm_roll",
+    "forearm",
+    "wrist_flex",
+    "hat",
+    "l_eye",
+    "r_eye",
+    "l_eye_pin",
+    "r_eye_pin",
 ];
 
 /// A compiled sport model, shared by every match that plays it.
@@ -57,11 +83,19 @@ impl SportModel {
     /// trying a variant, and for the tests that show the physics oracle catches one.
     pub fn from_xml(sport: &str, xml: String) -> Result<Arc<SportModel>, SimError> {
         quiet_mujoco_log();
-        let mj = MjModel::from_xml_string(&xml)
-            .map_err(|e| SimError::Model { sport: sport.to_string(), message: e.to_string() })?;
+        let mj = MjModel::from_xml_string(&xml).map_err(|e| SimError::Model {
+            sport: sport.to_string(),
+            message: e.to_string(),
+        })?;
         let layout = Layout::resolve(&mj)?;
         let hash = Sha256::digest(xml.as_bytes()).into();
-        Ok(Arc::new(SportModel { sport: sport.to_string(), xml, hash, mj: Arc::new(mj), layout }))
+        Ok(Arc::new(SportModel {
+            sport: sport.to_string(),
+            xml,
+            hash,
+            mj: Arc::new(mj),
+            layout,
+        }))
     }
 }
 
@@ -90,7 +124,10 @@ pub fn mjcf(sport: &str) -> Result<String, SimError> {
             });
         }
     };
-    let placements = [("0 -1 0", "1 0 0 0", "0 0 1 1", "blade_left"), ("0 1 0", "0 0 0 1", "1 1 0 1", "blade_right")];
+    let placements = [
+        ("0 -1 0", "1 0 0 0", "0 0 1 1", "blade_left"),
+        ("0 1 0", "0 0 0 1", "1 1 0 1", "blade_right"),
+    ];
     let mut fencers = String::new();
     let mut motors = String::new();
     for (prefix, (pos, quat, hat, blade)) in PREFIXES.iter().zip(placements) {
@@ -128,7 +165,10 @@ fn tip_pairs(targets: &[&str], parts: &[&str]) -> String {
             for target in targets {
                 let g1 = format!("{}{part}", PREFIXES[attacker]);
                 let g2 = format!("{}{target}", PREFIXES[defender]);
-                if !foil.iter().any(|(a, b)| (a == &g1 && b == &g2) || (a == &g2 && b == &g1)) {
+                if !foil
+                    .iter()
+                    .any(|(a, b)| (a == &g1 && b == &g2) || (a == &g2 && b == &g1))
+                {
                     out.push_str(&format!("  <pair geom1=\"{g1}\" geom2=\"{g2}\"/>\n"));
                 }
             }

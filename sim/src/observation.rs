@@ -2,7 +2,7 @@
 //! (x and y negated, a rotation by pi about the vertical), so one policy can play either side.
 //! The layout is documented in docs/observation.md.
 
-use mujoco_rs::mujoco_c::{mjtObj, mj_objectVelocity};
+use mujoco_rs::mujoco_c::{mj_objectVelocity, mjtObj};
 use mujoco_rs::prelude::*;
 
 use crate::layout::{Layout, NJ};
@@ -21,12 +21,27 @@ const _: () = assert!(RATES + 18 == OBS_SIZE);
 
 /// Writes both fencers' observations. The data's kinematics and body velocities must be current
 /// (`mj_kinematics`, `mj_comPos`, `mj_comVel` after the last substep).
-pub fn write(m: &MjModel, d: &MjData<std::sync::Arc<MjModel>>, layout: &Layout, time: f64, out: [&mut [f32]; 2]) {
+pub fn write(
+    m: &MjModel,
+    d: &MjData<std::sync::Arc<MjModel>>,
+    layout: &Layout,
+    time: f64,
+    out: [&mut [f32]; 2],
+) {
     let pos = |g: usize| -> [f64; 3] { d.geom_xpos()[g] };
     let vel = |g: usize| -> [f64; 3] {
         let mut res = [0.0f64; 6];
         // SAFETY: g is a geom id of this model; res holds the 6 values mj_objectVelocity writes.
-        unsafe { mj_objectVelocity(m.ffi(), d.ffi(), mjtObj::mjOBJ_GEOM as i32, g as i32, &mut res, 0) };
+        unsafe {
+            mj_objectVelocity(
+                m.ffi(),
+                d.ffi(),
+                mjtObj::mjOBJ_GEOM as i32,
+                g as i32,
+                &mut res,
+                0,
+            )
+        };
         [res[3], res[4], res[5]]
     };
     let qpos = d.qpos();

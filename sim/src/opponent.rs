@@ -36,7 +36,12 @@ pub trait Policy: Send + Sync + std::fmt::Debug {
     }
     /// One step for a run of envs: row k of `obs`, `states` and `out` belong to the same env. Each row
     /// must come out exactly as `act_one` would give it.
-    fn act_batch(&self, obs: &[[f32; OBS_SIZE]], states: &mut [PolicyState], out: &mut [[f64; NJ]]) {
+    fn act_batch(
+        &self,
+        obs: &[[f32; OBS_SIZE]],
+        states: &mut [PolicyState],
+        out: &mut [[f64; NJ]],
+    ) {
         for ((o, s), a) in obs.iter().zip(states.iter_mut()).zip(out.iter_mut()) {
             self.act_one(o, s, a);
         }
@@ -65,7 +70,9 @@ pub fn resolve(name: &str) -> Result<std::sync::Arc<dyn Policy>, crate::SimError
     }
     let path = std::path::Path::new(name);
     if crate::options_actor::is_options_file(path) {
-        return Ok(std::sync::Arc::new(crate::options_actor::OptionsPolicy::load(path)?));
+        return Ok(std::sync::Arc::new(
+            crate::options_actor::OptionsPolicy::load(path)?,
+        ));
     }
     if name.ends_with(actor::SUFFIX) || actor::has_magic(path) {
         return Ok(std::sync::Arc::new(actor::ActorPolicy::load(path)?));
@@ -88,12 +95,17 @@ pub fn resolve(name: &str) -> Result<std::sync::Arc<dyn Policy>, crate::SimError
 /// samples its options and terminations. The `String` says why a player asked to sample cannot (a
 /// built-in opponent, an actor without a distribution): it then plays as `resolve` gives it. With
 /// `sampled` false this is `resolve`.
-pub fn resolve_mode(name: &str, sampled: bool) -> Result<(std::sync::Arc<dyn Policy>, Option<String>), crate::SimError> {
+pub fn resolve_mode(
+    name: &str,
+    sampled: bool,
+) -> Result<(std::sync::Arc<dyn Policy>, Option<String>), crate::SimError> {
     if !sampled {
         return resolve(name).map(|p| (p, None));
     }
     if let Some(p) = built_in(name) {
-        let why = format!("`{name}` is a built-in opponent with no action distribution: it plays as always");
+        let why = format!(
+            "`{name}` is a built-in opponent with no action distribution: it plays as always"
+        );
         return Ok((p, Some(why)));
     }
     let path = std::path::Path::new(name);
@@ -103,13 +115,18 @@ pub fn resolve_mode(name: &str, sampled: bool) -> Result<(std::sync::Arc<dyn Pol
     }
     if name.ends_with(actor::SUFFIX) || actor::has_magic(path) {
         let (p, why) = actor::ActorPolicy::load_sampled(path)?;
-        return Ok((std::sync::Arc::new(p), why.map(|w| format!("{}: {w}; it plays deterministically", p_name(name)))));
+        return Ok((
+            std::sync::Arc::new(p),
+            why.map(|w| format!("{}: {w}; it plays deterministically", p_name(name))),
+        ));
     }
     resolve(name).map(|p| (p, None))
 }
 
 fn p_name(name: &str) -> String {
-    std::path::Path::new(name).file_name().map_or_else(|| name.to_string(), |f| f.to_string_lossy().into_owned())
+    std::path::Path::new(name)
+        .file_name()
+        .map_or_else(|| name.to_string(), |f| f.to_string_lossy().into_owned())
 }
 
 /// A built-in opponent by name.

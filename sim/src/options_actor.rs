@@ -61,7 +61,9 @@ pub struct OptionsActor {
 pub fn is_options_file(path: &Path) -> bool {
     let mut head = [0u8; 12];
     path.is_file()
-        && std::fs::File::open(path).and_then(|mut f| f.read_exact(&mut head)).is_ok()
+        && std::fs::File::open(path)
+            .and_then(|mut f| f.read_exact(&mut head))
+            .is_ok()
         && &head[..8] == MAGIC
         && u32::from_le_bytes([head[8], head[9], head[10], head[11]]) == FORMAT_VERSION
 }
@@ -88,9 +90,13 @@ impl<'a> Reader<'a> {
     fn network(&mut self, what: &str, n_in: usize, n_out: usize) -> Result<Actor, String> {
         let len = self.u32(&format!("{what}'s length"))? as usize;
         let at = self.at;
-        let a = Actor::parse(self.take(len, what)?).map_err(|e| format!("{what} (at byte {at}): {e}"))?;
+        let a = Actor::parse(self.take(len, what)?)
+            .map_err(|e| format!("{what} (at byte {at}): {e}"))?;
         if a.obs_dim != n_in || a.act_dim != n_out {
-            return Err(format!("{what} maps {} values to {}; it must map {n_in} to {n_out}", a.obs_dim, a.act_dim));
+            return Err(format!(
+                "{what} maps {} values to {}; it must map {n_in} to {n_out}",
+                a.obs_dim, a.act_dim
+            ));
         }
         Ok(a)
     }
@@ -99,14 +105,24 @@ impl<'a> Reader<'a> {
 impl OptionsActor {
     /// Reads and checks an options file: every problem is an `SimError::Actor` naming the file.
     pub fn load(path: &Path) -> Result<OptionsActor, SimError> {
-        let err = |message: String| SimError::Actor { path: path.display().to_string(), message };
-        let io = |e: std::io::Error| SimError::Io { path: path.display().to_string(), source: e };
+        let err = |message: String| SimError::Actor {
+            path: path.display().to_string(),
+            message,
+        };
+        let io = |e: std::io::Error| SimError::Io {
+            path: path.display().to_string(),
+            source: e,
+        };
         let len = std::fs::metadata(path).map_err(io)?.len();
         if len > MAX_FILE_BYTES {
-            return Err(err(format!("{len} bytes is more than an actor file may hold ({MAX_FILE_BYTES})")));
+            return Err(err(format!(
+                "{len} bytes is more than an actor file may hold ({MAX_FILE_BYTES})"
+            )));
         }
         let mut bytes = Vec::new();
-        std::fs::File::open(path).and_then(|f| f.take(MAX_FILE_BYTES + 1).read_to_end(&mut bytes)).map_err(io)?;
+        std::fs::File::open(path)
+            .and_then(|f| f.take(MAX_FILE_BYTES + 1).read_to_end(&mut bytes))
+            .map_err(io)?;
         OptionsActor::parse(&bytes).map_err(err)
     }
 
@@ -115,29 +131,43 @@ impl OptionsActor {
         if bytes.len() < MAGIC.len() || &bytes[..MAGIC.len()] != MAGIC {
             return Err("not a piste actor file (it does not start with \"PISTEACT\"); export a DAC checkpoint with piste.dac.export_dac".into());
         }
-        let mut r = Reader { bytes, at: MAGIC.len() };
+        let mut r = Reader {
+            bytes,
+            at: MAGIC.len(),
+        };
         let version = r.u32("the format version")?;
         if version != FORMAT_VERSION {
-            return Err(format!("format version {version}; an options (DAC) actor file is version {FORMAT_VERSION}"));
+            return Err(format!(
+                "format version {version}; an options (DAC) actor file is version {FORMAT_VERSION}"
+            ));
         }
         // The checksum first: a damaged file is reported as damaged, whatever byte was hit.
         if bytes.len() < r.at + CHECKSUM_BYTES {
-            return Err(format!("truncated: the file ends at byte {} before its checksum", bytes.len()));
+            return Err(format!(
+                "truncated: the file ends at byte {} before its checksum",
+                bytes.len()
+            ));
         }
         let body_end = bytes.len() - CHECKSUM_BYTES;
         if Sha256::digest(&bytes[..body_end]).as_slice() != &bytes[body_end..] {
             return Err("checksum mismatch: the file was altered or damaged after it was written (re-export it)".into());
         }
-        let mut r = Reader { bytes: &bytes[..body_end], at: r.at };
+        let mut r = Reader {
+            bytes: &bytes[..body_end],
+            at: r.at,
+        };
         let meta_len = r.u32("the metadata length")? as usize;
         if meta_len > MAX_METADATA_BYTES {
-            return Err(format!("metadata of {meta_len} bytes; at most {MAX_METADATA_BYTES} are allowed"));
+            return Err(format!(
+                "metadata of {meta_len} bytes; at most {MAX_METADATA_BYTES} are allowed"
+            ));
         }
-        let metadata = match serde_json::from_slice::<serde_json::Value>(r.take(meta_len, "the metadata")?) {
-            Ok(serde_json::Value::Object(m)) => m,
-            Ok(_) => return Err("the metadata is not a JSON object".into()),
-            Err(e) => return Err(format!("the metadata is not valid JSON: {e}")),
-        };
+        let metadata =
+            match serde_json::from_slice::<serde_json::Value>(r.take(meta_len, "the metadata")?) {
+                Ok(serde_json::Value::Object(m)) => m,
+                Ok(_) => return Err("the metadata is not a JSON object".into()),
+                Err(e) => return Err(format!("the metadata is not valid JSON: {e}")),
+            };
         let obs_dim = r.u32("the observation size")? as usize;
         let act_dim = r.u32("the action size")? as usize;
         let k = r.u32("the option count")? as usize;
@@ -147,22 +177,44 @@ impl OptionsActor {
         let choice = match r.take(1, "the option choice")?[0] {
             1 => Choice::Deterministic,
             2 => Choice::Sampled,
-            other => return Err(format!("unknown option choice {other} (1 = deterministic, 2 = sampled)")),
+            other => {
+                return Err(format!(
+                    "unknown option choice {other} (1 = deterministic, 2 = sampled)"
+                ));
+            }
         };
         let normaliser = r.network("the observation normaliser", obs_dim, obs_dim)?;
         let master = r.network("the master policy", obs_dim, k)?;
-        let terminations =
-            (0..k).map(|o| r.network(&format!("option {o}'s termination"), obs_dim, 1)).collect::<Result<Vec<_>, _>>()?;
-        let options = (0..k).map(|o| r.network(&format!("option {o}'s policy"), obs_dim, act_dim)).collect::<Result<Vec<_>, _>>()?;
+        let terminations = (0..k)
+            .map(|o| r.network(&format!("option {o}'s termination"), obs_dim, 1))
+            .collect::<Result<Vec<_>, _>>()?;
+        let options = (0..k)
+            .map(|o| r.network(&format!("option {o}'s policy"), obs_dim, act_dim))
+            .collect::<Result<Vec<_>, _>>()?;
         if r.at != r.bytes.len() {
-            return Err(format!("{} unexpected bytes before the checksum", r.bytes.len() - r.at));
+            return Err(format!(
+                "{} unexpected bytes before the checksum",
+                r.bytes.len() - r.at
+            ));
         }
-        Ok(OptionsActor { obs_dim, act_dim, choice, normaliser, master, terminations, options, metadata })
+        Ok(OptionsActor {
+            obs_dim,
+            act_dim,
+            choice,
+            normaliser,
+            master,
+            terminations,
+            options,
+            metadata,
+        })
     }
 
     /// The same file choosing by draws (`Choice::Sampled`), whatever it declares.
     pub fn sampled(self) -> OptionsActor {
-        OptionsActor { choice: Choice::Sampled, ..self }
+        OptionsActor {
+            choice: Choice::Sampled,
+            ..self
+        }
     }
 
     pub fn n_options(&self) -> usize {
@@ -200,7 +252,10 @@ impl OptionsActor {
         let mut logits = vec![0.0f64; self.n_options()];
         self.master.forward(x, &mut logits);
         // First maximum on ties, as torch's argmax.
-        let best = logits.iter().enumerate().fold(0, |b, (i, v)| if *v > logits[b] { i } else { b });
+        let best = logits
+            .iter()
+            .enumerate()
+            .fold(0, |b, (i, v)| if *v > logits[b] { i } else { b });
         if self.choice == Choice::Deterministic {
             return best;
         }
@@ -235,7 +290,10 @@ impl OptionsPolicy {
     /// the file holds no intra-option standard deviation).
     pub fn load_sampled(path: &Path) -> Result<OptionsPolicy, SimError> {
         let p = OptionsPolicy::load(path)?;
-        Ok(OptionsPolicy { actor: p.actor.sampled(), ..p })
+        Ok(OptionsPolicy {
+            actor: p.actor.sampled(),
+            ..p
+        })
     }
 
     pub fn actor(&self) -> &OptionsActor {

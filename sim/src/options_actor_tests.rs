@@ -110,7 +110,11 @@ fn sampled_choices_follow_beta_and_the_master_and_repeat_with_the_seed() {
     assert!((p0 - 0.75).abs() < 0.015, "master draws option 0 with {p0}");
     assert!((sw - 0.0625).abs() < 0.01, "switch rate {sw}");
     // The same stream gives the same choices.
-    let seq = |mut r: Rng| (0..50).map(|_| run(&a, [x0, 1.0], &mut None, &mut r)).collect::<Vec<_>>();
+    let seq = |mut r: Rng| {
+        (0..50)
+            .map(|_| run(&a, [x0, 1.0], &mut None, &mut r))
+            .collect::<Vec<_>>()
+    };
     assert_eq!(seq(rng()), seq(rng()));
 }
 
@@ -119,15 +123,25 @@ fn a_deterministic_file_played_sampled_draws_its_options() {
     let t = (1.0f32 / 3.0).ln();
     let det = OptionsActor::parse(&file(1, t)).unwrap();
     let sampled = det.clone().sampled();
-    assert_eq!((det.choice, sampled.choice), (Choice::Deterministic, Choice::Sampled));
+    assert_eq!(
+        (det.choice, sampled.choice),
+        (Choice::Deterministic, Choice::Sampled)
+    );
     let x0 = 3.0f32.ln() / 2.0;
     let share0 = |a: &OptionsActor| {
         let mut r = rng();
-        (0..4000).filter(|_| run(a, [x0, 1.0], &mut None, &mut r) == 0.5).count() as f64 / 4000.0
+        (0..4000)
+            .filter(|_| run(a, [x0, 1.0], &mut None, &mut r) == 0.5)
+            .count() as f64
+            / 4000.0
     };
     // argmax always picks option 0; draws pick it with p = 0.75.
     assert_eq!(share0(&det), 1.0);
-    assert!((share0(&sampled) - 0.75).abs() < 0.03, "{}", share0(&sampled));
+    assert!(
+        (share0(&sampled) - 0.75).abs() < 0.03,
+        "{}",
+        share0(&sampled)
+    );
 }
 
 #[test]
@@ -136,16 +150,31 @@ fn damaged_and_foreign_files_are_refused_with_a_reason() {
     assert!(OptionsActor::parse(&bytes).is_ok());
     for n in 0..bytes.len() {
         let e = OptionsActor::parse(&bytes[..n]).unwrap_err();
-        assert!(e.contains("truncated") || e.contains("checksum") || e.contains("not a piste actor file"), "at {n}: {e}");
+        assert!(
+            e.contains("truncated")
+                || e.contains("checksum")
+                || e.contains("not a piste actor file"),
+            "at {n}: {e}"
+        );
     }
     for i in (0..bytes.len()).step_by(7) {
         let mut b = bytes.clone();
         b[i] ^= 0x10;
-        assert!(OptionsActor::parse(&b).is_err(), "byte {i} flipped was accepted");
+        assert!(
+            OptionsActor::parse(&b).is_err(),
+            "byte {i} flipped was accepted"
+        );
     }
     let one = v1(2, &[1.0, 0.0], &[0.0], &[], 1, -1.0, 1.0);
-    assert!(OptionsActor::parse(&one).unwrap_err().contains("format version 1"));
-    assert!(Actor::parse(&one).is_ok(), "version-1 files still parse as plain actors");
+    assert!(
+        OptionsActor::parse(&one)
+            .unwrap_err()
+            .contains("format version 1")
+    );
+    assert!(
+        Actor::parse(&one).is_ok(),
+        "version-1 files still parse as plain actors"
+    );
 }
 
 #[test]
@@ -155,8 +184,13 @@ fn an_options_file_resolves_as_an_opponent_by_its_version_and_must_fit_a_fencer(
     let small = dir.join("small.piste-actor");
     std::fs::write(&small, file(1, 1.0)).unwrap();
     assert!(is_options_file(&small));
-    let e = crate::opponent::resolve(small.to_str().unwrap()).unwrap_err().to_string();
-    assert!(e.contains("2 observations") && e.contains("small.piste-actor"), "{e}");
+    let e = crate::opponent::resolve(small.to_str().unwrap())
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("2 observations") && e.contains("small.piste-actor"),
+        "{e}"
+    );
     let plain = dir.join("plain.piste-actor");
     std::fs::write(&plain, v1(2, &[1.0, 0.0], &[0.0], &[], 1, -1.0, 1.0)).unwrap();
     assert!(!is_options_file(&plain));

@@ -79,14 +79,25 @@ impl Recorder {
             rules_hash: hex(&spec.rules.source_hash()),
             model_hash: hex(&spec.model.hash),
             sport: spec.model.sport.clone(),
-            params: spec.params.iter().map(|(k, v)| (k.to_string(), v)).collect(),
+            params: spec
+                .params
+                .iter()
+                .map(|(k, v)| (k.to_string(), v))
+                .collect(),
             seed: m.seed(),
             env_index: m.env_index(),
             episode: m.episode(),
             random_init: spec.random_init,
             hash_every: hash_every.max(1),
         };
-        Recorder { replay: Replay { header, controls: Vec::new(), hashes: Vec::new(), final_hash: m.state_hash() } }
+        Recorder {
+            replay: Replay {
+                header,
+                controls: Vec::new(),
+                hashes: Vec::new(),
+                final_hash: m.state_hash(),
+            },
+        }
     }
 
     /// Records the step the match has just taken.
@@ -143,12 +154,17 @@ impl Replay {
             return Err("not a piste replay (the file does not start with PISTERPL)".into());
         }
         if bytes.len() < MAGIC.len() + 4 + 4 + 8 {
-            return Err(format!("truncated: {} bytes, too short for a replay's header and checksum", bytes.len()));
+            return Err(format!(
+                "truncated: {} bytes, too short for a replay's header and checksum",
+                bytes.len()
+            ));
         }
         r.take(MAGIC.len()).map_err(|_| truncated("magic"))?;
         let version = r.u32("format version")?;
         if version != FORMAT_VERSION {
-            return Err(format!("replay format version {version}; this piste reads version {FORMAT_VERSION}"));
+            return Err(format!(
+                "replay format version {version}; this piste reads version {FORMAT_VERSION}"
+            ));
         }
         if bytes.len() < 8 {
             return Err("truncated: the file ends before its checksum".into());
@@ -156,14 +172,20 @@ impl Replay {
         let (body, tail) = bytes.split_at(bytes.len() - 8);
         let stored = u64::from_le_bytes(tail.try_into().expect("8 bytes"));
         let header_len = r.len("header", MAX_HEADER, 1)?;
-        let header: ReplayHeader = serde_json::from_slice(r.take(header_len).map_err(|_| truncated("header"))?)
-            .map_err(|e| format!("bad header: {e}"))?;
+        let header: ReplayHeader =
+            serde_json::from_slice(r.take(header_len).map_err(|_| truncated("header"))?)
+                .map_err(|e| format!("bad header: {e}"))?;
         let steps = r.len("step count", MAX_STEPS, 2 * NJ * 8)?;
         let mut controls = Vec::with_capacity(steps);
         for _ in 0..steps {
             let mut row = [0.0; 2 * NJ];
             for v in row.iter_mut() {
-                *v = f64::from_le_bytes(r.take(8).map_err(|_| truncated("controls"))?.try_into().expect("8 bytes"));
+                *v = f64::from_le_bytes(
+                    r.take(8)
+                        .map_err(|_| truncated("controls"))?
+                        .try_into()
+                        .expect("8 bytes"),
+                );
             }
             controls.push(row);
         }
@@ -176,12 +198,20 @@ impl Replay {
         }
         let final_hash = r.u64("final hash")?;
         if r.at != body.len() {
-            return Err(format!("{} unexpected bytes after the final hash", body.len().saturating_sub(r.at)));
+            return Err(format!(
+                "{} unexpected bytes after the final hash",
+                body.len().saturating_sub(r.at)
+            ));
         }
         if checksum(body) != stored {
             return Err("checksum mismatch: the file was altered or damaged".into());
         }
-        Ok(Replay { header, controls, hashes, final_hash })
+        Ok(Replay {
+            header,
+            controls,
+            hashes,
+            final_hash,
+        })
     }
 
     /// Writes atomically: a temporary file in the same folder, flushed, then renamed.
@@ -190,14 +220,23 @@ impl Replay {
     }
 
     pub fn load(path: &Path) -> Result<Replay, SimError> {
-        let io = |source| SimError::Io { path: path.display().to_string(), source };
+        let io = |source| SimError::Io {
+            path: path.display().to_string(),
+            source,
+        };
         let meta = std::fs::metadata(path).map_err(io)?;
         let cap = (MAX_HEADER + MAX_STEPS * (2 * NJ * 8 + 12) + 64) as u64;
         if meta.len() > cap {
-            return Err(SimError::Replay { path: path.display().to_string(), message: format!("{} bytes is more than any replay holds", meta.len()) });
+            return Err(SimError::Replay {
+                path: path.display().to_string(),
+                message: format!("{} bytes is more than any replay holds", meta.len()),
+            });
         }
         let bytes = std::fs::read(path).map_err(io)?;
-        Replay::from_bytes(&bytes).map_err(|message| SimError::Replay { path: path.display().to_string(), message })
+        Replay::from_bytes(&bytes).map_err(|message| SimError::Replay {
+            path: path.display().to_string(),
+            message,
+        })
     }
 }
 
@@ -228,10 +267,20 @@ impl<'a> Reader<'a> {
         Ok(s)
     }
     fn u32(&mut self, what: &str) -> Result<u32, String> {
-        Ok(u32::from_le_bytes(self.take(4).map_err(|_| truncated(what))?.try_into().expect("4 bytes")))
+        Ok(u32::from_le_bytes(
+            self.take(4)
+                .map_err(|_| truncated(what))?
+                .try_into()
+                .expect("4 bytes"),
+        ))
     }
     fn u64(&mut self, what: &str) -> Result<u64, String> {
-        Ok(u64::from_le_bytes(self.take(8).map_err(|_| truncated(what))?.try_into().expect("8 bytes")))
+        Ok(u64::from_le_bytes(
+            self.take(8)
+                .map_err(|_| truncated(what))?
+                .try_into()
+                .expect("8 bytes"),
+        ))
     }
     /// A count, capped, and checked against the bytes left so nothing is allocated for a lie.
     fn len(&mut self, what: &str, cap: usize, item_size: usize) -> Result<usize, String> {
@@ -249,10 +298,22 @@ impl<'a> Reader<'a> {
 /// Writes a file atomically: a temporary file in the same folder, flushed to disk, then renamed over
 /// the target, so a reader never sees half a file and an interrupted write loses nothing.
 pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SimError> {
-    let io = |source| SimError::Io { path: path.display().to_string(), source };
-    let dir = path.parent().filter(|p| !p.as_os_str().is_empty()).unwrap_or(Path::new("."));
-    let name = path.file_name().ok_or_else(|| SimError::Invalid(format!("{} is not a file path", path.display())))?;
-    let tmp = dir.join(format!(".{}.tmp{}", name.to_string_lossy(), std::process::id()));
+    let io = |source| SimError::Io {
+        path: path.display().to_string(),
+        source,
+    };
+    let dir = path
+        .parent()
+        .filter(|p| !p.as_os_str().is_empty())
+        .unwrap_or(Path::new("."));
+    let name = path
+        .file_name()
+        .ok_or_else(|| SimError::Invalid(format!("{} is not a file path", path.display())))?;
+    let tmp = dir.join(format!(
+        ".{}.tmp{}",
+        name.to_string_lossy(),
+        std::process::id()
+    ));
     let result = (|| {
         let mut f = std::fs::File::create(&tmp)?;
         f.write_all(bytes)?;
@@ -268,9 +329,15 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SimError> {
 /// What re-simulating a replay found.
 #[derive(Debug, Clone, PartialEq, Eq)]
 pub enum Verification {
-    Identical { steps: usize },
+    Identical {
+        steps: usize,
+    },
     /// The first stored hash that differs, at this step.
-    Differs { step: u32, expected: u64, got: u64 },
+    Differs {
+        step: u32,
+        expected: u64,
+        got: u64,
+    },
 }
 
 /// Re-simulates a replay in `m` (built from the replay's rules and parameters) and compares hashes.
@@ -281,14 +348,20 @@ pub fn verify(replay: &Replay, m: &mut Match) -> Result<Verification, SimError> 
 /// Re-simulates a replay like [`verify`], handing `frame` the match after the reset and after every
 /// step (so `frame` is called once more than there are steps). It stops at the first stored hash
 /// that differs: `frame` has then seen the steps up to that one.
-pub fn play(replay: &Replay, m: &mut Match, mut frame: impl FnMut(&Match)) -> Result<Verification, SimError> {
+pub fn play(
+    replay: &Replay,
+    m: &mut Match,
+    mut frame: impl FnMut(&Match),
+) -> Result<Verification, SimError> {
     let h = &replay.header;
     m.reset_episode(h.seed, h.env_index, h.episode);
     frame(m);
     let mut next = replay.hashes.iter().peekable();
     for (t, row) in replay.controls.iter().enumerate() {
         if m.outcome().terminated() {
-            return Err(SimError::Invalid(format!("the replay goes on after its episode ended at step {t}")));
+            return Err(SimError::Invalid(format!(
+                "the replay goes on after its episode ended at step {t}"
+            )));
         }
         m.step(&row[..NJ], &row[NJ..])?;
         frame(m);
@@ -299,16 +372,26 @@ pub fn play(replay: &Replay, m: &mut Match, mut frame: impl FnMut(&Match)) -> Re
             }
             let got = m.state_hash();
             if *s == step && got != *expected {
-                return Ok(Verification::Differs { step, expected: *expected, got });
+                return Ok(Verification::Differs {
+                    step,
+                    expected: *expected,
+                    got,
+                });
             }
             next.next();
         }
     }
     let got = m.state_hash();
     if got != replay.final_hash {
-        return Ok(Verification::Differs { step: m.step_count(), expected: replay.final_hash, got });
+        return Ok(Verification::Differs {
+            step: m.step_count(),
+            expected: replay.final_hash,
+            got,
+        });
     }
-    Ok(Verification::Identical { steps: replay.controls.len() })
+    Ok(Verification::Identical {
+        steps: replay.controls.len(),
+    })
 }
 
 /// The earlier version of a shipped sport a replay was recorded with, if piste still ships it: a
@@ -319,11 +402,19 @@ pub fn play(replay: &Replay, m: &mut Match, mut frame: impl FnMut(&Match)) -> Re
 pub fn earlier_version(path: &std::path::Path, hash: &str) -> Option<piste_rules::RuleSet> {
     let name = path.file_name()?;
     let history = path.parent()?.join("history");
-    let mut dirs: Vec<_> = std::fs::read_dir(&history).ok()?.filter_map(|e| e.ok().map(|e| e.path())).collect();
+    let mut dirs: Vec<_> = std::fs::read_dir(&history)
+        .ok()?
+        .filter_map(|e| e.ok().map(|e| e.path()))
+        .collect();
     dirs.sort();
-    dirs.into_iter().map(|d| d.join(name)).filter(|p| p.is_file()).find_map(|p| {
-        piste_rules::RuleSet::from_file(&p).ok().filter(|r| hex(&r.source_hash()) == hash)
-    })
+    dirs.into_iter()
+        .map(|d| d.join(name))
+        .filter(|p| p.is_file())
+        .find_map(|p| {
+            piste_rules::RuleSet::from_file(&p)
+                .ok()
+                .filter(|r| hex(&r.source_hash()) == hash)
+        })
 }
 
 #[cfg(test)]
@@ -338,7 +429,15 @@ mod tests {
             let e = Replay::from_bytes(&b).unwrap_err();
             assert!(!e.contains("does not start with"), "{n} bytes: {e}");
         }
-        assert!(Replay::from_bytes(b"PISTERP").unwrap_err().contains("does not start with"));
-        assert!(Replay::from_bytes(b"PISTERPL\x01\x00\x00\x00").unwrap_err().starts_with("truncated: 12 bytes"));
+        assert!(
+            Replay::from_bytes(b"PISTERP")
+                .unwrap_err()
+                .contains("does not start with")
+        );
+        assert!(
+            Replay::from_bytes(b"PISTERPL\x01\x00\x00\x00")
+                .unwrap_err()
+                .starts_with("truncated: 12 bytes")
+        );
     }
 }

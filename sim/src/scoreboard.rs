@@ -58,7 +58,10 @@ impl Scoreboard {
         let v = m.outcome().verdict;
         let step = v.step;
         if step == 0 {
-            *self = Scoreboard { last_score: v.score, ..Scoreboard::default() };
+            *self = Scoreboard {
+                last_score: v.score,
+                ..Scoreboard::default()
+            };
         }
         for a in Agent::BOTH {
             let i = a.index();
@@ -78,7 +81,8 @@ impl Scoreboard {
                 self.foul_at[a.index()].get_or_insert(step);
             }
         }
-        let lit = |at: Option<u32>| at.is_some_and(|s| v.decided || step.saturating_sub(s) < HOLD_STEPS);
+        let lit =
+            |at: Option<u32>| at.is_some_and(|s| v.decided || step.saturating_sub(s) < HOLD_STEPS);
         let timestep = m.arena().model().mj.opt().timestep;
         Board {
             step,

@@ -74,8 +74,16 @@ impl Category {
 
     /// The names of `ALL` from one fencer's view rather than the left's: what Python's `info["outcome"]`
     /// holds (a foul by that fencer is `foul_by_self`).
-    pub const SIDE_NAMES: [&'static str; 8] =
-        ["win", "lose", "draw", "foul_by_self", "foul_by_opponent", "foul_by_both", "timeout", "physics_fault"];
+    pub const SIDE_NAMES: [&'static str; 8] = [
+        "win",
+        "lose",
+        "draw",
+        "foul_by_self",
+        "foul_by_opponent",
+        "foul_by_both",
+        "timeout",
+        "physics_fault",
+    ];
 
     /// The category with the fencers swapped: the right fencer's view of a left-view category.
     pub fn swapped(self) -> Category {
@@ -90,18 +98,27 @@ impl Category {
 
     /// The category of an `EnvInfo::outcome` code (`None` for -1, undecided).
     pub fn from_code(code: i32) -> Option<Category> {
-        usize::try_from(code).ok().and_then(|i| Category::ALL.get(i).copied())
+        usize::try_from(code)
+            .ok()
+            .and_then(|i| Category::ALL.get(i).copied())
     }
 
     /// This (left-view) category's name from `side`'s view, one of `SIDE_NAMES`.
     pub fn side_name(self, side: Agent) -> &'static str {
-        let c = if side == Agent::Left { self } else { self.swapped() };
+        let c = if side == Agent::Left {
+            self
+        } else {
+            self.swapped()
+        };
         Category::SIDE_NAMES[c.code() as usize]
     }
 
     /// This category's index in `ALL`: the code `EnvInfo::outcome` carries to Python.
     pub fn code(self) -> i32 {
-        Category::ALL.iter().position(|x| *x == self).expect("listed") as i32
+        Category::ALL
+            .iter()
+            .position(|x| *x == self)
+            .expect("listed") as i32
     }
 }
 
@@ -138,9 +155,18 @@ impl Tally {
             if c == Category::Fault && self.count(c) == 0 {
                 continue;
             }
-            s.push_str(&format!("{:<15} {:>8} {:>7.1}%\n", c.name(), self.count(c), 100.0 * self.count(c) as f64 / n));
+            s.push_str(&format!(
+                "{:<15} {:>8} {:>7.1}%\n",
+                c.name(),
+                self.count(c),
+                100.0 * self.count(c) as f64 / n
+            ));
         }
-        s.push_str(&format!("{:<15} {:>8.1} steps\n", "mean length", self.mean_length()));
+        s.push_str(&format!(
+            "{:<15} {:>8.1} steps\n",
+            "mean length",
+            self.mean_length()
+        ));
         s
     }
 

@@ -47,7 +47,9 @@ pub fn parts(m: &MjModel) -> ModelParts {
     }
     let mut fencer_contacts = Vec::new();
     let mut arena_contacts = Vec::new();
-    let twin = |g: usize, of: &[(usize, String)], name: &str| of.iter().find(|(_, n)| n == name).map_or(g, |(h, _)| *h);
+    let twin = |g: usize, of: &[(usize, String)], name: &str| {
+        of.iter().find(|(_, n)| n == name).map_or(g, |(h, _)| *h)
+    };
     for (g1, part) in &left {
         for (g2, target) in &right {
             let (r1, l2) = (twin(*g1, &right, part), twin(*g2, &left, target));

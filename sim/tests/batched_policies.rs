@@ -14,7 +14,8 @@ use rand::Rng as _;
 use sha2::{Digest, Sha256};
 
 fn actor_file(version: u32) -> PathBuf {
-    let v1 = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/checkpoint_v1/sparring_v1.piste-actor");
+    let v1 = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures/checkpoint_v1/sparring_v1.piste-actor");
     if version == 1 {
         return v1;
     }
@@ -24,7 +25,10 @@ fn actor_file(version: u32) -> PathBuf {
     bytes[8..12].copy_from_slice(&version.to_le_bytes());
     let sum = Sha256::digest(&bytes);
     bytes.extend(sum);
-    let path = std::env::temp_dir().join(format!("piste-batched-{}-v{version}.piste-actor", std::process::id()));
+    let path = std::env::temp_dir().join(format!(
+        "piste-batched-{}-v{version}.piste-actor",
+        std::process::id()
+    ));
     std::fs::write(&path, bytes).unwrap();
     path
 }
@@ -54,7 +58,13 @@ impl Policy for Sticky {
     }
 }
 
-fn run(left: &Controller, right: &Controller, n: usize, threads: usize, steps: usize) -> (Vec<u64>, u64) {
+fn run(
+    left: &Controller,
+    right: &Controller,
+    n: usize,
+    threads: usize,
+    steps: usize,
+) -> (Vec<u64>, u64) {
     let mut b = Batch::new(BatchSpec {
         spec: common::spec_with("foil", &[], 0.1),
         n_envs: n,
@@ -76,7 +86,15 @@ fn run(left: &Controller, right: &Controller, n: usize, threads: usize, steps: u
     // one running at the end.
     let mut digests = vec![0xcbf2_9ce4_8422_2325_u64; n];
     for _ in 0..steps {
-        let mut out = Outputs { obs: &mut obs, rewards: &mut rew, terminated: &mut te, truncated: &mut tu, final_obs: &mut fin, terms: &mut tr, info: &mut info };
+        let mut out = Outputs {
+            obs: &mut obs,
+            rewards: &mut rew,
+            terminated: &mut te,
+            truncated: &mut tu,
+            final_obs: &mut fin,
+            terms: &mut tr,
+            info: &mut info,
+        };
         b.step(&mut actions, &mut out).unwrap();
         episodes += te.iter().zip(&tu).filter(|(a, b)| **a + **b > 0).count() as u64;
         for (d, h) in digests.iter_mut().zip(b.state_hashes()) {
@@ -105,7 +123,8 @@ fn check(left: Controller, right: Controller) {
 fn checkpoint_actors_of_both_versions_do_not_depend_on_threads_or_batch_size() {
     let random = Controller::Policy(opponent::built_in("random").unwrap());
     for version in [1, 2] {
-        let actor = Controller::Policy(opponent::resolve(actor_file(version).to_str().unwrap()).unwrap());
+        let actor =
+            Controller::Policy(opponent::resolve(actor_file(version).to_str().unwrap()).unwrap());
         check(actor.clone(), random.clone());
     }
     // The same actor on both sides: two runs per share.
@@ -116,7 +135,10 @@ fn checkpoint_actors_of_both_versions_do_not_depend_on_threads_or_batch_size() {
 #[test]
 fn a_policy_with_per_env_state_does_not_depend_on_threads_or_batch_size() {
     let sticky = Controller::Policy(Arc::new(Sticky));
-    check(sticky, Controller::Policy(opponent::built_in("lunge").unwrap()));
+    check(
+        sticky,
+        Controller::Policy(opponent::built_in("lunge").unwrap()),
+    );
 }
 
 #[test]
@@ -125,5 +147,8 @@ fn the_two_actor_versions_play_different_bits_of_the_same_network() {
     let random = Controller::Policy(opponent::built_in("random").unwrap());
     let v1 = Controller::Policy(opponent::resolve(actor_file(1).to_str().unwrap()).unwrap());
     let v2 = Controller::Policy(opponent::resolve(actor_file(2).to_str().unwrap()).unwrap());
-    assert_ne!(run(&v1, &random, 4, 1, 100).0, run(&v2, &random, 4, 1, 100).0);
+    assert_ne!(
+        run(&v1, &random, 4, 1, 100).0,
+        run(&v2, &random, 4, 1, 100).0
+    );
 }

@@ -9,21 +9,36 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use piste_sim::replay::{self, Replay, Verification};
-use piste_sim::{Batch, BatchSpec, Controller, EnvInfo, Match, NJ, OBS_SIZE, Outputs, actor, opponent};
+use piste_sim::{
+    Batch, BatchSpec, Controller, EnvInfo, Match, NJ, OBS_SIZE, Outputs, actor, opponent,
+};
 
 fn fixture(name: &str) -> PathBuf {
-    PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/checkpoint_v1").join(name)
+    PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures/checkpoint_v1")
+        .join(name)
 }
 
 fn replays() -> Vec<Replay> {
-    (0..2).map(|k| Replay::load(&fixture(&format!("match_{k:06}.replay"))).expect("fixture replay loads")).collect()
+    (0..2)
+        .map(|k| {
+            Replay::load(&fixture(&format!("match_{k:06}.replay"))).expect("fixture replay loads")
+        })
+        .collect()
 }
 
 #[test]
 fn replays_recorded_against_a_version_1_actor_still_verify() {
     for r in replays() {
         let mut m = Match::new(common::spec_with("foil", &[], r.header.random_init));
-        assert!(matches!(replay::verify(&r, &mut m).unwrap(), Verification::Identical { .. }), "{:?}", r.header);
+        assert!(
+            matches!(
+                replay::verify(&r, &mut m).unwrap(),
+                Verification::Identical { .. }
+            ),
+            "{:?}",
+            r.header
+        );
     }
 }
 
@@ -41,7 +56,10 @@ fn a_version_1_actor_plays_the_recorded_controls_to_the_bit() {
             spec: common::spec_with("foil", &[], h.random_init),
             n_envs: n,
             threads,
-            controllers: [Controller::Policy(policy), Controller::Policy(Arc::clone(&random))],
+            controllers: [
+                Controller::Policy(policy),
+                Controller::Policy(Arc::clone(&random)),
+            ],
             max_episode_steps: None,
             auto_reset: false,
         })
@@ -55,7 +73,15 @@ fn a_version_1_actor_plays_the_recorded_controls_to_the_bit() {
         b.reset(h.seed, &mut obs).unwrap();
         let mut played: Vec<Vec<[f64; 2 * NJ]>> = vec![Vec::new(); n];
         while te.contains(&0) {
-            let mut out = Outputs { obs: &mut obs, rewards: &mut rew, terminated: &mut te, truncated: &mut tu, final_obs: &mut fin, terms: &mut tr, info: &mut info };
+            let mut out = Outputs {
+                obs: &mut obs,
+                rewards: &mut rew,
+                terminated: &mut te,
+                truncated: &mut tu,
+                final_obs: &mut fin,
+                terms: &mut tr,
+                info: &mut info,
+            };
             let before: Vec<u32> = b.matches().map(|m| m.step_count()).collect();
             b.step(&mut actions, &mut out).unwrap();
             for (e, m) in b.matches().enumerate() {
@@ -70,8 +96,14 @@ fn a_version_1_actor_plays_the_recorded_controls_to_the_bit() {
         }
         for r in &recorded {
             let got = &played[r.header.env_index as usize];
-            let bits = |v: &[[f64; 2 * NJ]]| v.iter().flatten().map(|x| x.to_bits()).collect::<Vec<_>>();
-            assert_eq!(bits(got), bits(&r.controls), "env {} on {threads} threads", r.header.env_index);
+            let bits =
+                |v: &[[f64; 2 * NJ]]| v.iter().flatten().map(|x| x.to_bits()).collect::<Vec<_>>();
+            assert_eq!(
+                bits(got),
+                bits(&r.controls),
+                "env {} on {threads} threads",
+                r.header.env_index
+            );
         }
     }
 }

@@ -34,8 +34,15 @@ fn different_seeds_give_different_hashes() {
     let mut b = Match::new(spec_with("foil", &[], 0.1));
     a.reset_episode(1, 0, 0);
     b.reset_episode(2, 0, 0);
-    assert_ne!(a.state_hash(), b.state_hash(), "start noise must depend on the seed");
-    assert_ne!(play(&mut a, &mut Actions::new(7), 100), play(&mut b, &mut Actions::new(7), 100));
+    assert_ne!(
+        a.state_hash(),
+        b.state_hash(),
+        "start noise must depend on the seed"
+    );
+    assert_ne!(
+        play(&mut a, &mut Actions::new(7), 100),
+        play(&mut b, &mut Actions::new(7), 100)
+    );
 }
 
 #[test]
@@ -47,9 +54,15 @@ fn reset_after_steps_equals_a_fresh_reset() {
     let mut fresh = Match::new(spec_with("foil", &[], 0.1));
     fresh.reset_episode(5, 3, 2);
     assert_eq!(used.state_hash(), fresh.state_hash());
-    assert_eq!(used.observation(Agent::Left), fresh.observation(Agent::Left));
+    assert_eq!(
+        used.observation(Agent::Left),
+        fresh.observation(Agent::Left)
+    );
     // And they continue alike: nothing of the earlier episode leaks into the new one.
-    assert_eq!(play(&mut used, &mut Actions::new(9), 200), play(&mut fresh, &mut Actions::new(9), 200));
+    assert_eq!(
+        play(&mut used, &mut Actions::new(9), 200),
+        play(&mut fresh, &mut Actions::new(9), 200)
+    );
 }
 
 #[test]
@@ -61,7 +74,11 @@ fn start_noise_does_not_accumulate_across_resets() {
         m.reset_episode(5, 0, 0);
     }
     assert_eq!(&first, m.observation(Agent::Left));
-    assert!(first[..NJ].iter().all(|q| q.abs() <= 0.1 + 1e-6), "noise stays within U(-0.1, 0.1): {:?}", &first[..NJ]);
+    assert!(
+        first[..NJ].iter().all(|q| q.abs() <= 0.1 + 1e-6),
+        "noise stays within U(-0.1, 0.1): {:?}",
+        &first[..NJ]
+    );
 }
 
 #[test]
@@ -77,9 +94,27 @@ fn snapshot_and_restore_continue_bit_identically() {
 
 /// The controls of the reference's contact-rich "duel" trajectory (the physics oracle's fixture).
 fn duel_actions() -> Vec<Vec<f64>> {
-    let v: serde_json::Value = serde_json::from_str(include_str!("fixtures/reference_trajectories.json")).unwrap();
-    let case = v["cases"].as_array().unwrap().iter().find(|c| c["kind"] == "duel").expect("a duel case").clone();
-    case["actions"].as_array().unwrap().iter().map(|r| r.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect()).collect()
+    let v: serde_json::Value =
+        serde_json::from_str(include_str!("fixtures/reference_trajectories.json")).unwrap();
+    let case = v["cases"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .find(|c| c["kind"] == "duel")
+        .expect("a duel case")
+        .clone();
+    case["actions"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|r| {
+            r.as_array()
+                .unwrap()
+                .iter()
+                .map(|x| x.as_f64().unwrap())
+                .collect()
+        })
+        .collect()
 }
 
 #[test]
@@ -107,12 +142,20 @@ fn restoring_is_exact_and_dropping_the_warm_start_diverges() {
         original.step(&b[..NJ], &b[NJ..]).unwrap();
         warm.step(&b[..NJ], &b[NJ..]).unwrap();
         cold.step(&b[..NJ], &b[NJ..]).unwrap();
-        assert_eq!(warm.state_hash(), original.state_hash(), "restored copy differs after step {}", t + 2);
+        assert_eq!(
+            warm.state_hash(),
+            original.state_hash(),
+            "restored copy differs after step {}",
+            t + 2
+        );
         if cold.state_hash() != original.state_hash() {
             cold_differs += 1;
         }
     }
-    assert!(cold_differs > 0, "dropping the warm start never changed a step: the hash would not catch it");
+    assert!(
+        cold_differs > 0,
+        "dropping the warm start never changed a step: the hash would not catch it"
+    );
 }
 
 #[test]
@@ -120,12 +163,18 @@ fn changing_one_parameter_diverges() {
     // A shorter time limit ends the episode earlier: the same actions lead to other states.
     let mut a = Match::new(spec("foil"));
     let mut b = Match::new(spec_with("foil", &[("time_limit", 50.0)], 0.0));
-    assert_ne!(play(&mut a, &mut Actions::new(2), 120), play(&mut b, &mut Actions::new(2), 120));
+    assert_ne!(
+        play(&mut a, &mut Actions::new(2), 120),
+        play(&mut b, &mut Actions::new(2), 120)
+    );
     // And a parameter that changes no state still changes the digest: it is part of the match.
     let mut c = Match::new(spec_with("foil", &[("w_energy", 0.03)], 0.0));
     let mut d = Match::new(spec("foil"));
     assert_ne!(c.state_hash(), d.state_hash());
-    assert_ne!(play(&mut c, &mut Actions::new(2), 10), play(&mut d, &mut Actions::new(2), 10));
+    assert_ne!(
+        play(&mut c, &mut Actions::new(2), 10),
+        play(&mut d, &mut Actions::new(2), 10)
+    );
 }
 
 fn batch_hashes(n_envs: usize, threads: usize, steps: usize) -> Vec<u64> {
@@ -139,7 +188,10 @@ fn batch_hashes(n_envs: usize, threads: usize, steps: usize) -> Vec<u64> {
     })
     .unwrap();
     let terms = b.n_terms();
-    let (mut obs, mut fin) = (vec![0f32; n_envs * 2 * OBS_SIZE], vec![0f32; n_envs * 2 * OBS_SIZE]);
+    let (mut obs, mut fin) = (
+        vec![0f32; n_envs * 2 * OBS_SIZE],
+        vec![0f32; n_envs * 2 * OBS_SIZE],
+    );
     let (mut rew, mut tr) = (vec![0f32; n_envs * 2], vec![0f32; n_envs * 2 * terms]);
     let (mut te, mut tu) = (vec![0u8; n_envs], vec![0u8; n_envs]);
     let mut info = vec![EnvInfo::default(); n_envs];
@@ -153,7 +205,15 @@ fn batch_hashes(n_envs: usize, threads: usize, steps: usize) -> Vec<u64> {
             actions[i * 2 * NJ..i * 2 * NJ + NJ].copy_from_slice(&l);
             actions[i * 2 * NJ + NJ..(i + 1) * 2 * NJ].copy_from_slice(&r);
         }
-        let mut out = Outputs { obs: &mut obs, rewards: &mut rew, terminated: &mut te, truncated: &mut tu, final_obs: &mut fin, terms: &mut tr, info: &mut info };
+        let mut out = Outputs {
+            obs: &mut obs,
+            rewards: &mut rew,
+            terminated: &mut te,
+            truncated: &mut tu,
+            final_obs: &mut fin,
+            terms: &mut tr,
+            info: &mut info,
+        };
         b.step(&mut actions, &mut out).unwrap();
     }
     b.state_hashes()
@@ -165,7 +225,10 @@ fn batch_results_do_not_depend_on_threads_or_batch_size() {
     let two_threads = batch_hashes(16, 2, 1000);
     assert_eq!(one_thread, two_threads);
     let single = batch_hashes(1, 1, 1000);
-    assert_eq!(single[0], one_thread[0], "env 0 alone equals env 0 of a batch of 16");
+    assert_eq!(
+        single[0], one_thread[0],
+        "env 0 alone equals env 0 of a batch of 16"
+    );
     // And a batch env equals a plain match driven with the same seed and actions.
     let mut m = Match::new(spec_with("foil", &[], 0.1));
     m.reset_episode(99, 0, 0);
@@ -192,22 +255,43 @@ fn a_batch_of_rules_without_shaped_terms_steps_every_env() {
         .filter(|l| !l.starts_with("bonus") && !l.starts_with("penalty"))
         .map(|l| format!("{l}\n"))
         .collect();
-    let rules = std::sync::Arc::new(piste_rules::RuleSet::from_str(&text, "no_terms.rules").unwrap_or_else(|d| panic!("{d}")));
+    let rules = std::sync::Arc::new(
+        piste_rules::RuleSet::from_str(&text, "no_terms.rules").unwrap_or_else(|d| panic!("{d}")),
+    );
     assert!(rules.reward_terms().is_empty());
     let params = rules.default_params();
     let spec = piste_sim::MatchSpec::new(rules, params, 0.0).unwrap();
     for threads in [1, 2] {
         let n = 4;
-        let mut b = Batch::new(BatchSpec { spec: spec.clone(), n_envs: n, threads, controllers: [Controller::External, Controller::External], max_episode_steps: None, auto_reset: true }).unwrap();
+        let mut b = Batch::new(BatchSpec {
+            spec: spec.clone(),
+            n_envs: n,
+            threads,
+            controllers: [Controller::External, Controller::External],
+            max_episode_steps: None,
+            auto_reset: true,
+        })
+        .unwrap();
         let (mut obs, mut fin) = (vec![0f32; n * 2 * OBS_SIZE], vec![0f32; n * 2 * OBS_SIZE]);
         let (mut rew, mut tr) = (vec![0f32; n * 2], Vec::<f32>::new());
         let (mut te, mut tu) = (vec![0u8; n], vec![0u8; n]);
         let mut info = vec![EnvInfo::default(); n];
         let mut actions = vec![0.5f64; n * 2 * NJ];
         for _ in 0..3 {
-            let mut out = Outputs { obs: &mut obs, rewards: &mut rew, terminated: &mut te, truncated: &mut tu, final_obs: &mut fin, terms: &mut tr, info: &mut info };
+            let mut out = Outputs {
+                obs: &mut obs,
+                rewards: &mut rew,
+                terminated: &mut te,
+                truncated: &mut tu,
+                final_obs: &mut fin,
+                terms: &mut tr,
+                info: &mut info,
+            };
             b.step(&mut actions, &mut out).unwrap();
         }
-        assert!(b.matches().all(|m| m.step_count() == 3), "threads {threads}");
+        assert!(
+            b.matches().all(|m| m.step_count() == 3),
+            "threads {threads}"
+        );
     }
 }

@@ -41,10 +41,27 @@ fn a_state_and_its_mirror_image_give_the_fencers_identical_observations() {
         let mut mirror = Match::new(spec("foil"));
         mirror.set_joint_state(Agent::Left, &state[1].0, &state[1].1);
         mirror.set_joint_state(Agent::Right, &state[0].0, &state[0].1);
-        close(m.observation(Agent::Left), mirror.observation(Agent::Right), 1e-5).unwrap();
-        close(m.observation(Agent::Right), mirror.observation(Agent::Left), 1e-5).unwrap();
+        close(
+            m.observation(Agent::Left),
+            mirror.observation(Agent::Right),
+            1e-5,
+        )
+        .unwrap();
+        close(
+            m.observation(Agent::Right),
+            mirror.observation(Agent::Left),
+            1e-5,
+        )
+        .unwrap();
         // Not trivially equal: the two fencers of one state see different things.
-        assert!(close(m.observation(Agent::Left), m.observation(Agent::Right), 1e-5).is_err());
+        assert!(
+            close(
+                m.observation(Agent::Left),
+                m.observation(Agent::Right),
+                1e-5
+            )
+            .is_err()
+        );
     }
 }
 
@@ -62,7 +79,12 @@ fn mirror_symmetry_holds_after_stepping_with_mirrored_actions() {
         let (l, r) = actions.next();
         m.step(&l, &r).unwrap();
         mirror.step(&r, &l).unwrap();
-        close(m.observation(Agent::Left), mirror.observation(Agent::Right), 1e-4).unwrap();
+        close(
+            m.observation(Agent::Left),
+            mirror.observation(Agent::Right),
+            1e-4,
+        )
+        .unwrap();
     }
 }
 
@@ -77,7 +99,11 @@ fn velocity_features_have_no_spike_after_a_reset() {
     m.reset_next();
     // At rest in the on-guard pose every rate is exactly zero.
     let obs = m.observation(Agent::Left);
-    assert!(obs[RATES..].iter().all(|v| *v == 0.0), "rates after reset: {:?}", &obs[RATES..]);
+    assert!(
+        obs[RATES..].iter().all(|v| *v == 0.0),
+        "rates after reset: {:?}",
+        &obs[RATES..]
+    );
     assert_eq!(obs[TIME], 0.0);
 }
 
@@ -97,7 +123,10 @@ fn velocity_features_are_time_derivatives_of_the_vectors() {
     for i in 0..18 {
         let fd = (f64::from(ob[24 + i]) - f64::from(oa[24 + i])) / dt;
         let analytic = f64::from(oa[RATES + i]);
-        assert!((fd - analytic).abs() < 2e-2 * (1.0 + analytic.abs()), "rate {i}: finite difference {fd} vs {analytic}");
+        assert!(
+            (fd - analytic).abs() < 2e-2 * (1.0 + analytic.abs()),
+            "rate {i}: finite difference {fd} vs {analytic}"
+        );
     }
 }
 
@@ -118,7 +147,10 @@ fn rewards_are_the_match_reward_plus_the_terms_exactly() {
         let (l, r) = actions.next();
         let o = *m.step(&l, &r).unwrap();
         for agent in Agent::BOTH {
-            let sum = m.term_values(agent).iter().fold(o.verdict.match_reward[agent.index()], |acc, t| acc + t);
+            let sum = m
+                .term_values(agent)
+                .iter()
+                .fold(o.verdict.match_reward[agent.index()], |acc, t| acc + t);
             assert_eq!(m.reward(agent).to_bits(), sum.to_bits());
         }
         if o.terminated() {
@@ -132,10 +164,20 @@ fn bad_actions_are_refused_and_nothing_is_stepped() {
     let mut m = Match::new(spec("foil"));
     let before = m.state_hash();
     let short = [0.0; 9];
-    assert!(matches!(m.step(&short, &[0.0; NJ]), Err(SimError::ActionShape { expected: 10, got: 9, .. })));
+    assert!(matches!(
+        m.step(&short, &[0.0; NJ]),
+        Err(SimError::ActionShape {
+            expected: 10,
+            got: 9,
+            ..
+        })
+    ));
     let mut nan = [0.0; NJ];
     nan[3] = f64::NAN;
-    assert!(matches!(m.step(&[0.0; NJ], &nan), Err(SimError::ActionNotFinite { index: 3, .. })));
+    assert!(matches!(
+        m.step(&[0.0; NJ], &nan),
+        Err(SimError::ActionNotFinite { index: 3, .. })
+    ));
     let mut inf = [0.0; NJ];
     inf[0] = f64::INFINITY;
     let err = m.step(&inf, &[0.0; NJ]).unwrap_err();
@@ -168,13 +210,20 @@ fn a_physics_divergence_ends_the_episode_and_says_so() {
     let o = *m.step(&[0.0; NJ], &[0.0; NJ]).unwrap();
     assert_eq!(o.fault, Some(Fault::PhysicsDivergence));
     assert!(o.terminated());
-    assert!(m.step(&[0.0; NJ], &[0.0; NJ]).is_err(), "a finished episode is not stepped further");
+    assert!(
+        m.step(&[0.0; NJ], &[0.0; NJ]).is_err(),
+        "a finished episode is not stepped further"
+    );
 }
 
 #[test]
 fn the_stationary_start_pose_is_every_joint_at_zero() {
     let m = Match::new(spec("foil"));
     for agent in Agent::BOTH {
-        assert!(m.observation(agent)[QPOS..QPOS + 2 * NJ].iter().all(|x| *x == 0.0));
+        assert!(
+            m.observation(agent)[QPOS..QPOS + 2 * NJ]
+                .iter()
+                .all(|x| *x == 0.0)
+        );
     }
 }

@@ -19,14 +19,33 @@ struct Case {
 fn cases() -> Vec<Case> {
     let text = include_str!("fixtures/reference_trajectories.json");
     let v: Value = serde_json::from_str(text).unwrap();
-    let order: Vec<&str> = v["joint_order"].as_array().unwrap().iter().map(|s| s.as_str().unwrap()).collect();
+    let order: Vec<&str> = v["joint_order"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|s| s.as_str().unwrap())
+        .collect();
     // The fixture lists left's joints (0_) then right's (1_), each in piste's canonical order.
     for (i, name) in order.iter().enumerate() {
         let (prefix, joint) = (if i < NJ { "0_" } else { "1_" }, piste_sim::JOINTS[i % NJ]);
-        assert!(name.starts_with(prefix) && name.contains(joint), "fixture joint {i} is {name}, expected {joint}");
+        assert!(
+            name.starts_with(prefix) && name.contains(joint),
+            "fixture joint {i} is {name}, expected {joint}"
+        );
     }
     let rows = |c: &Value, key: &str| -> Vec<Vec<f64>> {
-        c[key].as_array().unwrap().iter().map(|r| r.as_array().unwrap().iter().map(|x| x.as_f64().unwrap()).collect()).collect()
+        c[key]
+            .as_array()
+            .unwrap()
+            .iter()
+            .map(|r| {
+                r.as_array()
+                    .unwrap()
+                    .iter()
+                    .map(|x| x.as_f64().unwrap())
+                    .collect()
+            })
+            .collect()
     };
     v["cases"]
         .as_array()
@@ -48,7 +67,10 @@ fn both(arena: &Arena, f: impl Fn(&Arena, usize) -> [f64; NJ]) -> Vec<f64> {
 }
 
 fn max_err(a: &[f64], b: &[f64]) -> f64 {
-    a.iter().zip(b).map(|(x, y)| (x - y).abs()).fold(0.0, f64::max)
+    a.iter()
+        .zip(b)
+        .map(|(x, y)| (x - y).abs())
+        .fold(0.0, f64::max)
 }
 
 /// The worst joint-position error of each step, free-running over the first 50 steps.
@@ -70,8 +92,12 @@ fn restarts(model: &Arc<SportModel>, case: &Case) -> Vec<f64> {
         .map(|t| {
             if t > 0 {
                 for agent in 0..2 {
-                    let q: [f64; NJ] = case.qpos[t - 1][agent * NJ..(agent + 1) * NJ].try_into().unwrap();
-                    let v: [f64; NJ] = case.qvel[t - 1][agent * NJ..(agent + 1) * NJ].try_into().unwrap();
+                    let q: [f64; NJ] = case.qpos[t - 1][agent * NJ..(agent + 1) * NJ]
+                        .try_into()
+                        .unwrap();
+                    let v: [f64; NJ] = case.qvel[t - 1][agent * NJ..(agent + 1) * NJ]
+                        .try_into()
+                        .unwrap();
                     arena.set_joint_state(agent, &q, &v);
                 }
             }
@@ -92,9 +118,18 @@ fn free_running_matches_reference_over_50_steps() {
     for case in cases() {
         let errors = free_running(&model, &case);
         for (t, err) in errors.iter().enumerate() {
-            assert!(*err <= 1e-4, "{}: step {}: joint positions differ by {err:e}", case.name, t + 1);
+            assert!(
+                *err <= 1e-4,
+                "{}: step {}: joint positions differ by {err:e}",
+                case.name,
+                t + 1
+            );
         }
-        eprintln!("{}: free-running worst joint error over 50 steps {:.2e}", case.name, worst(&errors));
+        eprintln!(
+            "{}: free-running worst joint error over 50 steps {:.2e}",
+            case.name,
+            worst(&errors)
+        );
     }
 }
 
@@ -104,9 +139,18 @@ fn one_step_restarts_match_reference_over_200_steps() {
     for case in cases() {
         let errors = restarts(&model, &case);
         for (t, err) in errors.iter().enumerate() {
-            assert!(*err <= 1e-6, "{}: step {}: joint positions differ by {err:e} after one step", case.name, t + 1);
+            assert!(
+                *err <= 1e-6,
+                "{}: step {}: joint positions differ by {err:e} after one step",
+                case.name,
+                t + 1
+            );
         }
-        eprintln!("{}: restart worst joint error {:.2e}", case.name, worst(&errors));
+        eprintln!(
+            "{}: restart worst joint error {:.2e}",
+            case.name,
+            worst(&errors)
+        );
     }
 }
 
@@ -119,7 +163,10 @@ fn assert_caught(what: &str, xml: String) {
         restart = restart.max(worst(&restarts(&model, &case)));
     }
     eprintln!("{what}: free-running {free:.2e}, restart {restart:.2e}");
-    assert!(free > 1e-4 || restart > 1e-6, "{what} passed the oracle (free {free:e}, restart {restart:e})");
+    assert!(
+        free > 1e-4 || restart > 1e-6,
+        "{what} passed the oracle (free {free:e}, restart {restart:e})"
+    );
 }
 
 fn foil_xml() -> String {
@@ -133,21 +180,41 @@ fn replace_once(xml: &str, from: &str, to: &str) -> String {
 
 #[test]
 fn oracle_catches_one_percent_more_damping() {
-    assert_caught("damping +1%", replace_once(&foil_xml(), r#"damping="1" limited"#, r#"damping="1.01" limited"#));
+    assert_caught(
+        "damping +1%",
+        replace_once(
+            &foil_xml(),
+            r#"damping="1" limited"#,
+            r#"damping="1.01" limited"#,
+        ),
+    );
 }
 
 #[test]
 fn oracle_catches_one_percent_more_density() {
-    assert_caught("density +1%", replace_once(&foil_xml(), r#"density="300""#, r#"density="303""#));
+    assert_caught(
+        "density +1%",
+        replace_once(&foil_xml(), r#"density="300""#, r#"density="303""#),
+    );
 }
 
 #[test]
 fn oracle_catches_a_missing_contact_pair() {
     let pair = r#"<pair geom1="left/sword_blade" geom2="right/sword_blade"/>"#;
-    assert_caught("no blade-on-blade pair", replace_once(&foil_xml(), pair, ""));
+    assert_caught(
+        "no blade-on-blade pair",
+        replace_once(&foil_xml(), pair, ""),
+    );
 }
 
 #[test]
 fn oracle_catches_another_joint_range() {
-    assert_caught("elbow range", replace_once(&foil_xml(), r#"range="-0.6713 1.65""#, r#"range="-0.6 1.65""#));
+    assert_caught(
+        "elbow range",
+        replace_once(
+            &foil_xml(),
+            r#"range="-0.6713 1.65""#,
+            r#"range="-0.6 1.65""#,
+        ),
+    );
 }

@@ -2,7 +2,7 @@
 
 mod common;
 
-use common::{Actions, sport_file, spec_with};
+use common::{Actions, spec_with, sport_file};
 use piste_sim::replay::{Recorder, Replay, Verification, verify};
 use piste_sim::{Match, NJ};
 
@@ -31,7 +31,12 @@ fn a_replay_re_simulates_identically_through_a_file() {
     let loaded = Replay::load(&path).unwrap();
     assert_eq!(loaded, replay);
     let mut fresh = piste_sim::cli::match_for(&loaded, None, &path).unwrap();
-    assert_eq!(verify(&loaded, &mut fresh).unwrap(), Verification::Identical { steps: replay.controls.len() });
+    assert_eq!(
+        verify(&loaded, &mut fresh).unwrap(),
+        Verification::Identical {
+            steps: replay.controls.len()
+        }
+    );
     assert_eq!(fresh.state_hash(), m.state_hash());
     let out = piste_sim::cli::replay_verify(&path, None);
     assert_eq!(out.code, 0, "{}", out.stderr);
@@ -71,17 +76,30 @@ fn truncated_altered_and_foreign_files_are_refused_clearly() {
     let dir = tempdir();
     for cut in [0, 4, 8, 20, bytes.len() / 2, bytes.len() - 1] {
         let err = Replay::from_bytes(&bytes[..cut]).unwrap_err();
-        assert!(err.contains("truncated") || err.contains("not a piste replay") || err.contains("checksum"), "cut at {cut}: {err}");
+        assert!(
+            err.contains("truncated")
+                || err.contains("not a piste replay")
+                || err.contains("checksum"),
+            "cut at {cut}: {err}"
+        );
     }
     let mut altered = bytes.clone();
     let at = altered.len() - 100;
     altered[at] ^= 0x40;
-    assert!(Replay::from_bytes(&altered).unwrap_err().contains("checksum"));
+    assert!(
+        Replay::from_bytes(&altered)
+            .unwrap_err()
+            .contains("checksum")
+    );
     let mut huge = bytes.clone();
     // A step count claiming more than the file holds is refused before anything is allocated.
     let header_len = u32::from_le_bytes(huge[12..16].try_into().unwrap()) as usize;
     huge[16 + header_len..20 + header_len].copy_from_slice(&u32::MAX.to_le_bytes());
-    assert!(Replay::from_bytes(&huge).unwrap_err().contains("exceeds the limit"));
+    assert!(
+        Replay::from_bytes(&huge)
+            .unwrap_err()
+            .contains("exceeds the limit")
+    );
     let foreign = dir.join("foreign.replay");
     std::fs::write(&foreign, b"GIF89a not a replay at all").unwrap();
     let out = piste_sim::cli::replay_verify(&foreign, None);
@@ -89,7 +107,11 @@ fn truncated_altered_and_foreign_files_are_refused_clearly() {
     assert!(out.stderr.contains("not a piste replay"), "{}", out.stderr);
     let missing = piste_sim::cli::replay_verify(&dir.join("missing.replay"), None);
     assert_eq!(missing.code, 2);
-    assert!(missing.stderr.contains("missing.replay"), "{}", missing.stderr);
+    assert!(
+        missing.stderr.contains("missing.replay"),
+        "{}",
+        missing.stderr
+    );
 }
 
 #[test]
@@ -129,7 +151,13 @@ fn simulate_records_replays_that_verify() {
     let _ = NJ;
 }
 
-fn record_args(dir: &std::path::Path, episodes: u64, n_envs: usize, threads: usize, record_count: Option<u64>) -> piste_sim::cli::SimulateArgs {
+fn record_args(
+    dir: &std::path::Path,
+    episodes: u64,
+    n_envs: usize,
+    threads: usize,
+    record_count: Option<u64>,
+) -> piste_sim::cli::SimulateArgs {
     piste_sim::cli::SimulateArgs {
         rules: sport_file("foil").into(),
         seed: 11,
@@ -148,7 +176,10 @@ fn record_args(dir: &std::path::Path, episodes: u64, n_envs: usize, threads: usi
 }
 
 fn files(dir: &std::path::Path) -> Vec<String> {
-    let mut names: Vec<String> = std::fs::read_dir(dir).unwrap().map(|e| e.unwrap().file_name().to_string_lossy().into_owned()).collect();
+    let mut names: Vec<String> = std::fs::read_dir(dir)
+        .unwrap()
+        .map(|e| e.unwrap().file_name().to_string_lossy().into_owned())
+        .collect();
     names.sort();
     names
 }
@@ -172,20 +203,40 @@ fn simulate_record_count_keeps_only_the_first_matches() {
         assert_eq!(r["match"], k as u64);
         assert_eq!(r["file"], format!("match_{k:06}.replay"));
         assert!(r["length"].as_u64().unwrap() > 0);
-        assert!(json["counts"][r["category"].as_str().unwrap()].as_u64().unwrap() >= 1);
+        assert!(
+            json["counts"][r["category"].as_str().unwrap()]
+                .as_u64()
+                .unwrap()
+                >= 1
+        );
     }
-    assert_eq!(json["counts"].as_object().unwrap().values().map(|v| v.as_u64().unwrap()).sum::<u64>(), 5);
+    assert_eq!(
+        json["counts"]
+            .as_object()
+            .unwrap()
+            .values()
+            .map(|v| v.as_u64().unwrap())
+            .sum::<u64>(),
+        5
+    );
 }
 
 #[test]
 fn simulate_records_the_same_matches_with_any_envs_or_threads() {
     let (one, many) = (tempdir(), tempdir());
-    assert_eq!(piste_sim::cli::simulate(&record_args(&one, 5, 1, 1, Some(3))).code, 0);
+    assert_eq!(
+        piste_sim::cli::simulate(&record_args(&one, 5, 1, 1, Some(3))).code,
+        0
+    );
     let out = piste_sim::cli::simulate(&record_args(&many, 5, 4, 3, Some(3)));
     assert_eq!(out.code, 0, "{}", out.stderr);
     assert_eq!(files(&one), files(&many));
     for name in files(&one) {
-        assert_eq!(std::fs::read(one.join(&name)).unwrap(), std::fs::read(many.join(&name)).unwrap(), "{name}");
+        assert_eq!(
+            std::fs::read(one.join(&name)).unwrap(),
+            std::fs::read(many.join(&name)).unwrap(),
+            "{name}"
+        );
     }
 }
 
@@ -194,7 +245,11 @@ fn simulate_refuses_a_record_count_of_zero_or_without_a_folder() {
     let dir = tempdir();
     let out = piste_sim::cli::simulate(&record_args(&dir, 3, 1, 1, Some(0)));
     assert_eq!(out.code, 1);
-    assert!(out.stderr.contains("--record-count must be at least 1"), "{}", out.stderr);
+    assert!(
+        out.stderr.contains("--record-count must be at least 1"),
+        "{}",
+        out.stderr
+    );
     assert!(files(&dir).is_empty());
     let mut args = record_args(&dir, 3, 1, 1, Some(2));
     args.record = None;
@@ -206,7 +261,11 @@ fn simulate_refuses_a_record_count_of_zero_or_without_a_folder() {
 fn tempdir() -> std::path::PathBuf {
     use std::sync::atomic::{AtomicU32, Ordering};
     static N: AtomicU32 = AtomicU32::new(0);
-    let d = std::env::temp_dir().join(format!("piste-replay-test-{}-{}", std::process::id(), N.fetch_add(1, Ordering::SeqCst)));
+    let d = std::env::temp_dir().join(format!(
+        "piste-replay-test-{}-{}",
+        std::process::id(),
+        N.fetch_add(1, Ordering::SeqCst)
+    ));
     std::fs::create_dir_all(&d).unwrap();
     d
 }

@@ -9,7 +9,9 @@ use std::sync::Arc;
 
 use common::spec;
 use piste_rules::RuleSet;
-use piste_sim::{Batch, BatchSpec, Controller, EnvInfo, Fault, Match, MatchSpec, NJ, Outputs, STEP_CAP_FACTOR};
+use piste_sim::{
+    Batch, BatchSpec, Controller, EnvInfo, Fault, Match, MatchSpec, NJ, Outputs, STEP_CAP_FACTOR,
+};
 
 fn never_ends() -> MatchSpec {
     let text = "agents left, right\nmodel foil\n\
@@ -24,7 +26,11 @@ fn never_ends() -> MatchSpec {
 #[test]
 fn the_default_cap_is_a_hundred_time_limits() {
     assert_eq!(spec("foil").step_cap, 600 * STEP_CAP_FACTOR);
-    assert_eq!(never_ends().step_cap, 600 * STEP_CAP_FACTOR, "600 steps where the rules name no time_limit");
+    assert_eq!(
+        never_ends().step_cap,
+        600 * STEP_CAP_FACTOR,
+        "600 steps where the rules name no time_limit"
+    );
 }
 
 #[test]
@@ -45,11 +51,20 @@ fn an_episode_the_rules_never_end_is_cut_at_the_cap() {
 fn a_batch_reports_the_cap_as_truncated_with_cause_step_cap() {
     let spec = never_ends().with_step_cap(25);
     let controllers = [Controller::External, Controller::External];
-    let mut batch =
-        Batch::new(BatchSpec { spec, n_envs: 1, threads: 1, controllers, max_episode_steps: None, auto_reset: true })
-            .unwrap();
+    let mut batch = Batch::new(BatchSpec {
+        spec,
+        n_envs: 1,
+        threads: 1,
+        controllers,
+        max_episode_steps: None,
+        auto_reset: true,
+    })
+    .unwrap();
     let n = 1;
-    let (mut obs, mut final_obs) = (vec![0f32; n * 2 * piste_sim::OBS_SIZE], vec![0f32; n * 2 * piste_sim::OBS_SIZE]);
+    let (mut obs, mut final_obs) = (
+        vec![0f32; n * 2 * piste_sim::OBS_SIZE],
+        vec![0f32; n * 2 * piste_sim::OBS_SIZE],
+    );
     let (mut rewards, mut terms) = (vec![0f32; n * 2], vec![0f32; 0]);
     let (mut terminated, mut truncated) = (vec![0u8; n], vec![0u8; n]);
     let mut info = vec![EnvInfo::default(); n];
@@ -66,7 +81,11 @@ fn a_batch_reports_the_cap_as_truncated_with_cause_step_cap() {
             info: &mut info,
         };
         batch.step(&mut actions, &mut out).unwrap();
-        assert_eq!((terminated[0], truncated[0]), (0, u8::from(step == 25)), "step {step}");
+        assert_eq!(
+            (terminated[0], truncated[0]),
+            (0, u8::from(step == 25)),
+            "step {step}"
+        );
     }
     assert_eq!(info[0].cause, -3);
 }
@@ -86,7 +105,10 @@ fn an_infinite_term_is_an_error_naming_it_and_its_step() {
     let mut m = Match::new(infinite_bonus());
     let zero = [0.0; NJ];
     let e = m.step(&zero, &zero).unwrap_err().to_string();
-    assert!(e.contains("inv.rules") && e.contains("reward term `inv`") && e.contains("at step 1"), "{e}");
+    assert!(
+        e.contains("inv.rules") && e.contains("reward term `inv`") && e.contains("at step 1"),
+        "{e}"
+    );
     // The same actions under the shipped sport step fine (a negative control).
     let mut m = Match::new(spec("foil"));
     m.step(&zero, &zero).unwrap();
@@ -105,7 +127,10 @@ fn a_batch_reports_an_infinite_term_as_an_error() {
     })
     .unwrap();
     let n = 2;
-    let (mut obs, mut final_obs) = (vec![0f32; n * 2 * piste_sim::OBS_SIZE], vec![0f32; n * 2 * piste_sim::OBS_SIZE]);
+    let (mut obs, mut final_obs) = (
+        vec![0f32; n * 2 * piste_sim::OBS_SIZE],
+        vec![0f32; n * 2 * piste_sim::OBS_SIZE],
+    );
     let (mut rewards, mut terms) = (vec![0f32; n * 2], vec![0f32; n * 2 * batch.n_terms()]);
     let (mut terminated, mut truncated) = (vec![0u8; n], vec![0u8; n]);
     let mut info = vec![EnvInfo::default(); n];
@@ -121,5 +146,8 @@ fn a_batch_reports_an_infinite_term_as_an_error() {
         info: &mut info,
     };
     let e = batch.step(&mut actions, &mut out).unwrap_err().to_string();
-    assert!(e.contains("(env 0)") && e.contains("reward term `inv`") && e.contains("at step 1"), "{e}");
+    assert!(
+        e.contains("(env 0)") && e.contains("reward term `inv`") && e.contains("at step 1"),
+        "{e}"
+    );
 }

@@ -13,7 +13,8 @@ use sha2::{Digest, Sha256};
 
 /// The version-1 fixture's network as a version-4 file with a Gaussian of std exp(log_std) per control.
 fn sampled_actor(log_std: f32) -> PathBuf {
-    let v1 = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/checkpoint_v1/sparring_v1.piste-actor");
+    let v1 = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures/checkpoint_v1/sparring_v1.piste-actor");
     let mut bytes = std::fs::read(&v1).unwrap();
     bytes.truncate(bytes.len() - 32);
     bytes[8..12].copy_from_slice(&4u32.to_le_bytes());
@@ -23,12 +24,22 @@ fn sampled_actor(log_std: f32) -> PathBuf {
     }
     let sum = Sha256::digest(&bytes);
     bytes.extend(sum);
-    let path = std::env::temp_dir().join(format!("piste-sampled-{}-{log_std}.piste-actor", std::process::id()));
+    let path = std::env::temp_dir().join(format!(
+        "piste-sampled-{}-{log_std}.piste-actor",
+        std::process::id()
+    ));
     std::fs::write(&path, bytes).unwrap();
     path
 }
 
-fn args(left: &str, right: &str, seed: u64, sample: [bool; 2], n_envs: usize, threads: usize) -> SimulateArgs {
+fn args(
+    left: &str,
+    right: &str,
+    seed: u64,
+    sample: [bool; 2],
+    n_envs: usize,
+    threads: usize,
+) -> SimulateArgs {
     SimulateArgs {
         rules: sport_file("foil").into(),
         seed,
@@ -68,7 +79,10 @@ fn a_sampled_player_is_reproducible_per_seed_and_differs_across_seeds() {
     assert_eq!(a["state_hash"], b["state_hash"]);
     assert_eq!(a["final_state_hashes"], b["final_state_hashes"]);
     let c = run(&args(p, "lunge", 4, [true, false], 2, 1));
-    assert_ne!(a["state_hash"], c["state_hash"], "another seed, other matches");
+    assert_ne!(
+        a["state_hash"], c["state_hash"],
+        "another seed, other matches"
+    );
     assert_ne!(a["state_hash"], det["state_hash"]);
 }
 
@@ -83,14 +97,27 @@ fn one_sides_draws_do_not_depend_on_the_other_sides_mode() {
     let y = run(&args("lunge", p, 9, [true, true], 3, 1));
     assert_eq!(x["final_state_hashes"], y["final_state_hashes"]);
     assert_eq!(y["modes"]["left"], "deterministic");
-    assert!(y["mode_notes"][0].as_str().unwrap().contains("built-in opponent"), "{y}");
+    assert!(
+        y["mode_notes"][0]
+            .as_str()
+            .unwrap()
+            .contains("built-in opponent"),
+        "{y}"
+    );
 }
 
 #[test]
 fn a_sampled_match_replays_exactly() {
     let actor = sampled_actor(-0.5);
     let dir = std::env::temp_dir().join(format!("piste-sampled-replays-{}", std::process::id()));
-    let mut a = args(actor.to_str().unwrap(), actor.to_str().unwrap(), 21, [true, true], 2, 2);
+    let mut a = args(
+        actor.to_str().unwrap(),
+        actor.to_str().unwrap(),
+        21,
+        [true, true],
+        2,
+        2,
+    );
     a.record = Some(dir.clone());
     let r = run(&a);
     assert_eq!(r["modes"]["right"], "sampled");
@@ -103,15 +130,24 @@ fn a_sampled_match_replays_exactly() {
 
 #[test]
 fn a_file_without_a_distribution_plays_deterministically_and_says_why() {
-    let v1 = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("tests/fixtures/checkpoint_v1/sparring_v1.piste-actor");
+    let v1 = PathBuf::from(env!("CARGO_MANIFEST_DIR"))
+        .join("tests/fixtures/checkpoint_v1/sparring_v1.piste-actor");
     let p = v1.to_str().unwrap();
     let det = run(&args(p, "lunge", 3, [false, false], 2, 1));
     let out = simulate(&args(p, "lunge", 3, [true, false], 2, 1));
     assert_eq!(out.code, 0, "{}", out.stderr);
-    assert!(out.stderr.contains("holds no action distribution; re-export"), "{}", out.stderr);
+    assert!(
+        out.stderr
+            .contains("holds no action distribution; re-export"),
+        "{}",
+        out.stderr
+    );
     let v: serde_json::Value = serde_json::from_str(&out.stdout).unwrap();
     assert_eq!(v["modes"]["left"], "deterministic");
-    assert_eq!(v["state_hash"], det["state_hash"], "the same matches as deterministic play");
+    assert_eq!(
+        v["state_hash"], det["state_hash"],
+        "the same matches as deterministic play"
+    );
 }
 
 #[test]
@@ -123,7 +159,10 @@ fn a_players_draws_are_its_own_whatever_the_other_player_does() {
     let actor = sampled_actor(-0.5);
     let p = actor.to_str().unwrap();
     let first_controls = |left_samples: bool| {
-        let dir = std::env::temp_dir().join(format!("piste-sampled-own-{}-{left_samples}", std::process::id()));
+        let dir = std::env::temp_dir().join(format!(
+            "piste-sampled-own-{}-{left_samples}",
+            std::process::id()
+        ));
         let mut a = args(p, p, 13, [left_samples, true], 2, 1);
         a.record = Some(dir.clone());
         run(&a);
@@ -132,6 +171,10 @@ fn a_players_draws_are_its_own_whatever_the_other_player_does() {
         r.controls[0]
     };
     let (det, sampled) = (first_controls(false), first_controls(true));
-    assert_ne!(det[..10], sampled[..10], "left's own controls change with its mode");
+    assert_ne!(
+        det[..10],
+        sampled[..10],
+        "left's own controls change with its mode"
+    );
     assert_eq!(det[10..], sampled[10..], "right's draws do not");
 }

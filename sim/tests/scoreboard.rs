@@ -5,7 +5,7 @@ mod common;
 
 use std::sync::Arc;
 
-use common::{sport_file, spec};
+use common::{spec, sport_file};
 use piste_rules::{Agent, RuleSet};
 use piste_sim::scoreboard::{Board, HOLD_STEPS, Scoreboard};
 use piste_sim::{Match, MatchSpec, NJ, opponent};
@@ -35,21 +35,42 @@ fn a_foil_touch_lights_the_scorer_and_holds_to_the_end() {
     let boards = lunge_boards(&mut m, 1000);
     let last = boards.last().unwrap();
     assert!(last.done);
-    let touched = boards.iter().position(|b| b.touch[0]).expect("left's light came on");
+    let touched = boards
+        .iter()
+        .position(|b| b.touch[0])
+        .expect("left's light came on");
     assert!(touched > 0);
     assert_eq!(boards[touched].score, [1, 0]);
     assert_eq!(boards[touched].state, "hit(left)");
     for b in &boards[..touched] {
-        assert_eq!((b.touch, b.foul, b.decided, b.state.as_str()), ([false; 2], [false; 2], false, "idle"));
+        assert_eq!(
+            (b.touch, b.foul, b.decided, b.state.as_str()),
+            ([false; 2], [false; 2], false, "idle")
+        );
         assert_eq!(b.cause, None);
     }
     for b in &boards[touched..] {
-        assert_eq!((b.touch, b.foul), ([true, false], [false; 2]), "the light holds while decided, at step {}", b.step);
-        assert_eq!((b.winner, b.cause.as_deref()), (Some(Agent::Left), Some("touch")));
+        assert_eq!(
+            (b.touch, b.foul),
+            ([true, false], [false; 2]),
+            "the light holds while decided, at step {}",
+            b.step
+        );
+        assert_eq!(
+            (b.winner, b.cause.as_deref()),
+            (Some(Agent::Left), Some("touch"))
+        );
     }
     assert_eq!(last.step as usize, boards.len() - 1);
-    assert_eq!(last.step, boards[touched].step + 30, "foil's 30 extra steps");
-    assert!((last.seconds - 0.05 * f64::from(last.step)).abs() < 1e-12, "0.05 s a step");
+    assert_eq!(
+        last.step,
+        boards[touched].step + 30,
+        "foil's 30 extra steps"
+    );
+    assert!(
+        (last.seconds - 0.05 * f64::from(last.step)).abs() < 1e-12,
+        "0.05 s a step"
+    );
 }
 
 /// Foil with `out` redefined so that only the left fencer (on the negative side) is ever out.
@@ -71,11 +92,25 @@ fn left_goes_out() -> MatchSpec {
 fn a_foul_lights_the_fouler_only() {
     let mut m = Match::new(left_goes_out());
     let boards = lunge_boards(&mut m, 100);
-    let d = boards.iter().position(|b| b.decided).expect("left goes out");
-    assert!(boards[..d].iter().all(|b| b.foul == [false; 2] && b.touch == [false; 2]));
+    let d = boards
+        .iter()
+        .position(|b| b.decided)
+        .expect("left goes out");
+    assert!(
+        boards[..d]
+            .iter()
+            .all(|b| b.foul == [false; 2] && b.touch == [false; 2])
+    );
     let b = &boards[d];
-    assert_eq!((b.state.as_str(), b.cause.as_deref(), b.winner), ("foul(left)", Some("foul"), None));
-    assert!(boards[d..].iter().all(|b| b.foul == [true, false] && b.touch == [false; 2]));
+    assert_eq!(
+        (b.state.as_str(), b.cause.as_deref(), b.winner),
+        ("foul(left)", Some("foul"), None)
+    );
+    assert!(
+        boards[d..]
+            .iter()
+            .all(|b| b.foul == [true, false] && b.touch == [false; 2])
+    );
     assert!(boards.last().unwrap().done);
 }
 
@@ -86,10 +121,21 @@ fn a_bout_touch_holds_its_light_then_clears_while_fencing_goes_on() {
     let first = boards.iter().position(|b| b.touch[0]).expect("left scores");
     let scored = boards[first].score;
     assert_eq!(scored, [1, 0]);
-    assert_eq!(boards[first].state, "fencing", "scored and back on guard in one step");
+    assert_eq!(
+        boards[first].state, "fencing",
+        "scored and back on guard in one step"
+    );
     let hold = HOLD_STEPS as usize;
-    assert!(boards[first..=first + hold].iter().all(|b| b.score == scored), "the next touch comes later");
-    assert!(boards[first..first + hold].iter().all(|b| b.touch[0]), "held for {HOLD_STEPS} steps");
+    assert!(
+        boards[first..=first + hold]
+            .iter()
+            .all(|b| b.score == scored),
+        "the next touch comes later"
+    );
+    assert!(
+        boards[first..first + hold].iter().all(|b| b.touch[0]),
+        "held for {HOLD_STEPS} steps"
+    );
     assert!(!boards[first + hold].touch[0], "then off");
     assert_eq!(boards.last().unwrap().score, [5, 0]);
     assert!(boards.last().unwrap().touch[0]);
@@ -112,5 +158,8 @@ fn a_new_episode_puts_every_light_out() {
     assert_eq!(sb.read(&m).touch, [true, false]);
     m.reset_episode(0, 0, 1);
     let b = sb.read(&m);
-    assert_eq!((b.step, b.touch, b.foul, b.score, b.state.as_str()), (0, [false; 2], [false; 2], [0, 0], "idle"));
+    assert_eq!(
+        (b.step, b.touch, b.foul, b.score, b.state.as_str()),
+        (0, [false; 2], [false; 2], [0, 0], "idle")
+    );
 }

@@ -10,7 +10,15 @@ use piste_sim::vocabulary;
 fn geom_names(xml: &str) -> Vec<String> {
     xml.split("<geom")
         .skip(1)
-        .filter_map(|g| g.split('>').next()?.split("name=\"").nth(1)?.split('"').next().map(|n| n.replace("{p}", "")))
+        .filter_map(|g| {
+            g.split('>')
+                .next()?
+                .split("name=\"")
+                .nth(1)?
+                .split('"')
+                .next()
+                .map(|n| n.replace("{p}", ""))
+        })
         .collect()
 }
 
@@ -24,7 +32,10 @@ fn the_fencer_and_arena_parts_are_the_mjcf_geoms() {
     let arena = geom_names(&std::fs::read_to_string(models_dir().join("arena.xml")).unwrap());
     assert!(fencer.contains(&"sword_tip".to_string()) && arena.contains(&"floor".to_string()));
     let v = vocabulary();
-    assert_eq!(v.model_names().collect::<Vec<_>>(), ["epee", "foil", "sabre"]);
+    assert_eq!(
+        v.model_names().collect::<Vec<_>>(),
+        ["epee", "foil", "sabre"]
+    );
     for name in ["foil", "epee", "sabre"] {
         let parts = v.model(name).unwrap();
         let (mut got, mut want) = (parts.fencer.clone(), fencer.clone());
@@ -41,7 +52,11 @@ fn the_fencer_and_arena_parts_are_the_mjcf_geoms() {
 #[test]
 fn contacts_follow_each_sport_s_pairs() {
     let v = vocabulary();
-    let (foil, epee, sabre) = (v.model("foil").unwrap(), v.model("epee").unwrap(), v.model("sabre").unwrap());
+    let (foil, epee, sabre) = (
+        v.model("foil").unwrap(),
+        v.model("epee").unwrap(),
+        v.model("sabre").unwrap(),
+    );
     // Foil's tip reaches the torso only; épée's the whole body; sabre's edge cuts too.
     assert!(foil.can_touch("sword_tip", "shoulder_pan") && !foil.can_touch("sword_tip", "hat"));
     assert!(!foil.can_touch("sword_tip", "x_slide") && epee.can_touch("sword_tip", "x_slide"));
@@ -53,11 +68,16 @@ fn contacts_follow_each_sport_s_pairs() {
 
 #[test]
 fn the_rules_crate_s_snapshot_is_this_vocabulary() {
-    let path = PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../rules/tests/fixtures/models.json");
+    let path =
+        PathBuf::from(env!("CARGO_MANIFEST_DIR")).join("../rules/tests/fixtures/models.json");
     let got = vocabulary().to_json();
     if std::env::var_os("UPDATE_EXPECT").is_some() {
         std::fs::write(&path, &got).unwrap();
     }
     let want = std::fs::read_to_string(&path).unwrap_or_default();
-    assert!(want == got, "{} differs from the models' vocabulary; run with UPDATE_EXPECT=1", path.display());
+    assert!(
+        want == got,
+        "{} differs from the models' vocabulary; run with UPDATE_EXPECT=1",
+        path.display()
+    );
 }

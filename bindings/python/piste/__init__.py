@@ -15,8 +15,20 @@ from typing import Any
 import gymnasium as _gym
 
 from piste import _aliases
-from piste._native import MUJOCO_VERSION, VERSION as __version__
-from piste.errors import ActionError, CheckpointError, ConfigError, EngineGone, PeerGone, PisteError, PisteIOError, ReplayError, RulesError, RulesWarning
+from piste._native import MUJOCO_VERSION
+from piste._native import VERSION as __version__
+from piste.errors import (
+    ActionError,
+    CheckpointError,
+    ConfigError,
+    EngineGone,
+    PeerGone,
+    PisteError,
+    PisteIOError,
+    ReplayError,
+    RulesError,
+    RulesWarning,
+)
 from piste.sports import SPORTS, sport_path
 
 _aliases.install()  # the module paths of earlier versions (piste.vec_env, ...)

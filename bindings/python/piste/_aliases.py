@@ -42,7 +42,9 @@ OLD_PATHS = {
 
 
 class _OldPathFinder(importlib.abc.MetaPathFinder, importlib.abc.Loader):
-    def find_spec(self, fullname: str, path: object = None, target: object = None) -> importlib.machinery.ModuleSpec | None:
+    def find_spec(
+        self, fullname: str, path: object = None, target: object = None
+    ) -> importlib.machinery.ModuleSpec | None:
         if fullname not in OLD_PATHS:
             return None
         return importlib.machinery.ModuleSpec(fullname, self)

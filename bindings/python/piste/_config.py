@@ -52,7 +52,9 @@ def params_list(params: Params) -> list[tuple[str, float]]:
         try:
             name, value = item
         except (TypeError, ValueError):
-            raise ConfigError(f"params must be a mapping of name to number or (name, value) pairs, not {item!r}") from None
+            raise ConfigError(
+                f"params must be a mapping of name to number or (name, value) pairs, not {item!r}"
+            ) from None
         if not isinstance(name, str):
             raise ConfigError(f"a parameter's name is a string, not {name!r}")
         try:

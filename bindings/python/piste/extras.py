@@ -26,8 +26,10 @@ def missing(extra: str) -> str | None:
     absent = [m for m in modules if importlib.util.find_spec(m) is None]
     if not absent:
         return None
-    return (f"{what} need piste's `{extra}` extra, which is not installed (no module {absent[0]!r}): "
-            f"pip install 'piste[{extra}]'")
+    return (
+        f"{what} need piste's `{extra}` extra, which is not installed (no module {absent[0]!r}): "
+        f"pip install 'piste[{extra}]'"
+    )
 
 
 def require(extra: str, module: str | None = None) -> ModuleType:
@@ -39,5 +41,7 @@ def require(extra: str, module: str | None = None) -> ModuleType:
     try:
         return importlib.import_module(name)
     except ImportError as e:
-        raise MissingExtra(f"{EXTRAS[extra][0]} need piste's `{extra}` extra, and importing {name} failed ({e}): "
-                           f"pip install 'piste[{extra}]'") from e
+        raise MissingExtra(
+            f"{EXTRAS[extra][0]} need piste's `{extra}` extra, and importing {name} failed ({e}): "
+            f"pip install 'piste[{extra}]'"
+        ) from e

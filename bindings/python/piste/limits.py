@@ -88,7 +88,10 @@ def check_scenario(data: dict[str, Any], add: Callable[[tuple, str], None], cell
         for k, every in intervals:
             if isinstance(every, int) and every > 0 and isinstance(steps, int) and steps // every > MAX_SEGMENTS:
                 path = sp + (("opponent", k) if k == "refresh_every" else (k,))
-                add(path, f"every {every} steps of {steps} is {steps // every} times; the limit is {MAX_SEGMENTS} per stage")
+                add(
+                    path,
+                    f"every {every} steps of {steps} is {steps // every} times; the limit is {MAX_SEGMENTS} per stage",
+                )
         if s.get("eval_every") and s.get("eval_against"):
             if s.get("eval_episodes") == 0:
                 add(sp + ("eval_episodes",), "expected a number >= 1 (this stage evaluates every eval_every steps)")
@@ -112,7 +115,10 @@ def _check_buffers(data: dict[str, Any], n_envs: Any, add: Callable[[tuple, str]
         return
     hp = data["learner"].get("hyperparameters", {})
     algo = data["learner"].get("algorithm", "PPO")
-    for key, default, per in (("n_steps", 2048 if algo == "PPO" else 5, ROLLOUT_BYTES), ("buffer_size", 1_000_000, REPLAY_BYTES)):
+    for key, default, per in (
+        ("n_steps", 2048 if algo == "PPO" else 5, ROLLOUT_BYTES),
+        ("buffer_size", 1_000_000, REPLAY_BYTES),
+    ):
         if (key == "n_steps") != (algo in ("PPO", "A2C")):
             continue
         v = hp.get(key, default)
@@ -126,5 +132,8 @@ def _check_buffers(data: dict[str, Any], n_envs: Any, add: Callable[[tuple, str]
         need = rows * n_envs * per
         have = _native.available_bytes()
         if have is not None and need > have:
-            add(("learner", "hyperparameters", key), f"{key} = {v} with n_envs = {n_envs} needs about {_mb(need)} "
-                f"for the learner's buffer; {_mb(have)} is available")
+            add(
+                ("learner", "hyperparameters", key),
+                f"{key} = {v} with n_envs = {n_envs} needs about {_mb(need)} "
+                f"for the learner's buffer; {_mb(have)} is available",
+            )

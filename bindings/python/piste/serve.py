@@ -24,7 +24,9 @@ DESCRIPTION = "serve a batch to learners in other processes through shared memor
 
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """The engine server's options: the one place they are declared."""
-    p.add_argument("--rules", type=argtypes.rules_file, default="foil", help=f"a rule file or one of {', '.join(SPORTS)}")
+    p.add_argument(
+        "--rules", type=argtypes.rules_file, default="foil", help=f"a rule file or one of {', '.join(SPORTS)}"
+    )
     p.add_argument("--n-envs", type=argtypes.positive_int, default=1)
     p.add_argument("--threads", type=argtypes.positive_int, default=1)
     p.add_argument("--name", required=True, help="the name learners connect to: piste.connect(NAME)")
@@ -34,12 +36,26 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE")
     p.add_argument("--random-init", type=argtypes.non_negative_float, default=0.0)
     p.add_argument("--max-episode-steps", type=argtypes.positive_int)
-    p.add_argument("--attach-timeout", type=argtypes.non_negative_float, default=60.0, help="seconds to wait for each learner side's first learner")
+    p.add_argument(
+        "--attach-timeout",
+        type=argtypes.non_negative_float,
+        default=60.0,
+        help="seconds to wait for each learner side's first learner",
+    )
     p.add_argument("--on-learner-death", choices=("wait", "exit"), default="wait")
-    p.add_argument("--record", type=Path, metavar="DIR",
-                   help="keep replays of the first episodes in DIR (env{i}_{k}.replay; each env's next episode, in turn)")
-    p.add_argument("--record-count", type=argtypes.positive_int, default=1, metavar="N",
-                   help="how many episodes to record with --record (default 1)")
+    p.add_argument(
+        "--record",
+        type=Path,
+        metavar="DIR",
+        help="keep replays of the first episodes in DIR (env{i}_{k}.replay; each env's next episode, in turn)",
+    )
+    p.add_argument(
+        "--record-count",
+        type=argtypes.positive_int,
+        default=1,
+        metavar="N",
+        help="how many episodes to record with --record (default 1)",
+    )
 
 
 def add_parser(sub: argparse._SubParsersAction, rules_type: object = None, sports: str | None = None) -> None:
@@ -51,11 +67,20 @@ def add_parser(sub: argparse._SubParsersAction, rules_type: object = None, sport
 def engine_kwargs(args: argparse.Namespace) -> dict[str, Any]:
     """The parsed options as `_native.serve` takes them."""
     return {
-        "rules": str(args.rules), "name": args.name, "n_envs": args.n_envs, "threads": args.threads, "seed": args.seed,
-        "left": args.left, "right": args.right, "sets": list(args.sets), "random_init": args.random_init,
-        "max_episode_steps": args.max_episode_steps, "attach_timeout": args.attach_timeout,
+        "rules": str(args.rules),
+        "name": args.name,
+        "n_envs": args.n_envs,
+        "threads": args.threads,
+        "seed": args.seed,
+        "left": args.left,
+        "right": args.right,
+        "sets": list(args.sets),
+        "random_init": args.random_init,
+        "max_episode_steps": args.max_episode_steps,
+        "attach_timeout": args.attach_timeout,
         "on_learner_death": args.on_learner_death,
-        "record": None if args.record is None else str(args.record), "record_count": args.record_count,
+        "record": None if args.record is None else str(args.record),
+        "record_count": args.record_count,
     }
 
 
@@ -83,9 +108,19 @@ def engine_binary() -> str:
     raise PisteError("the piste-engine command was not found beside this Python; use piste.serve.engine_command()")
 
 
-def serve_and_connect(*, rules: str, n_envs: int, threads: int, seed: int, params: dict[str, float],
-                      random_init: float, max_episode_steps: int | None, side: str = "left",
-                      opponent: str = "stationary", timeout: float = 60.0):
+def serve_and_connect(
+    *,
+    rules: str,
+    n_envs: int,
+    threads: int,
+    seed: int,
+    params: dict[str, float],
+    random_init: float,
+    max_episode_steps: int | None,
+    side: str = "left",
+    opponent: str = "stationary",
+    timeout: float = 60.0,
+):
     """Starts a private engine process for one learner and connects to it: the `shm` backend of a
     scenario. Closing the returned VecEnv stops the engine. The engine exits by itself if this
     process dies (`--on-learner-death exit`), so nothing is left running."""
@@ -96,10 +131,29 @@ def serve_and_connect(*, rules: str, n_envs: int, threads: int, seed: int, param
     from piste.envs.shm import connect
 
     name = f"run-{os.getpid()}-{uuid.uuid4().hex[:12]}"
-    a = [*engine_command(), "--rules", str(rules), "--name", name, "--n-envs", str(n_envs), "--threads", str(threads),
-         "--seed", str(seed), "--left", "learner" if side == "left" else opponent,
-         "--right", "learner" if side == "right" else opponent, "--random-init", repr(float(random_init)),
-         "--attach-timeout", str(timeout), "--on-learner-death", "exit"]
+    a = [
+        *engine_command(),
+        "--rules",
+        str(rules),
+        "--name",
+        name,
+        "--n-envs",
+        str(n_envs),
+        "--threads",
+        str(threads),
+        "--seed",
+        str(seed),
+        "--left",
+        "learner" if side == "left" else opponent,
+        "--right",
+        "learner" if side == "right" else opponent,
+        "--random-init",
+        repr(float(random_init)),
+        "--attach-timeout",
+        str(timeout),
+        "--on-learner-death",
+        "exit",
+    ]
     for k, v in params.items():
         a += ["--set", f"{k}={float(v)!r}"]
     if max_episode_steps:

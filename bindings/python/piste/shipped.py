@@ -15,6 +15,7 @@ from piste.errors import ConfigError
 
 SPORTS = ("foil", "epee", "sabre", "foil_bout", "foil_right_of_way")
 
+
 def _folder(name: str) -> Path:
     return Path(__file__).parent / "data" / name
 
@@ -30,7 +31,9 @@ def sport_path(rules: str | os.PathLike[str]) -> Path:
     if name in SPORTS:
         found = _folder("sports") / f"{name}.rules"
         if not found.is_file():
-            raise ConfigError(f"piste's rule files were not found beside the package ({found.parent}); pass a rule file's path instead")
+            raise ConfigError(
+                f"piste's rule files were not found beside the package ({found.parent}); pass a rule file's path instead"
+            )
         return found
     if p.suffix == ".rules" or os.sep in name:
         raise ConfigError(f"rule file {name} does not exist")
@@ -58,5 +61,7 @@ def scenario_path(scenario: str | os.PathLike[str]) -> Path:
 
     near = difflib.get_close_matches(name, shipped, n=1, cutoff=0.6)
     hint = f"; did you mean `{near[0]}`?" if near else ""
-    raise ConfigError(f"no scenario file {str(scenario)!r} and no shipped scenario of that name{hint} "
-                      f"(piste ships {', '.join(shipped)}; a file's name ends in .toml)")
+    raise ConfigError(
+        f"no scenario file {str(scenario)!r} and no shipped scenario of that name{hint} "
+        f"(piste ships {', '.join(shipped)}; a file's name ends in .toml)"
+    )

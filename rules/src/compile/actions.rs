@@ -49,7 +49,12 @@ impl<'a> Compiler<'a> {
         }
     }
 
-    pub(super) fn actions(&mut self, actions: &[ast::Action], me_ok: bool, me_why: &str) -> Vec<CAction> {
+    pub(super) fn actions(
+        &mut self,
+        actions: &[ast::Action],
+        me_ok: bool,
+        me_why: &str,
+    ) -> Vec<CAction> {
         let mut out = Vec::new();
         for a in actions {
             out.push(match a {

@@ -55,7 +55,12 @@ pub(super) struct Builtin {
 }
 
 const fn f(name: &'static str, fun: Fun, arity: (usize, usize), reads: Reads) -> Builtin {
-    Builtin { name, fun, arity, reads }
+    Builtin {
+        name,
+        fun,
+        arity,
+        reads,
+    }
 }
 
 const ANY: usize = usize::MAX;

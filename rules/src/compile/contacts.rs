@@ -128,12 +128,21 @@ impl<'a> Compiler<'a> {
             if !model.arena.contains(&a.name) {
                 let list: Vec<String> = model.arena.iter().map(|n| format!("`{n}`")).collect();
                 let mut d = Diagnostic::error(
-                    format!("unknown arena part `{}`: the {} model's arena has {}", a.name, self.model, list.join(", ")),
+                    format!(
+                        "unknown arena part `{}`: the {} model's arena has {}",
+                        a.name,
+                        self.model,
+                        list.join(", ")
+                    ),
                     Some(a.span.clone()),
                 );
                 // `rail` is too far from `rail_left` for an edit-distance guess, but is what it starts.
-                let starting: Vec<String> =
-                    model.arena.iter().filter(|n| n.starts_with(&a.name)).map(|n| format!("`{n}`")).collect();
+                let starting: Vec<String> = model
+                    .arena
+                    .iter()
+                    .filter(|n| n.starts_with(&a.name))
+                    .map(|n| format!("`{n}`"))
+                    .collect();
                 if let Some(s) = closest(&a.name, model.arena.iter().map(String::as_str)) {
                     d = d.with_label(format!("did you mean `{s}`?"));
                 } else if !starting.is_empty() {
@@ -143,7 +152,11 @@ impl<'a> Compiler<'a> {
                 continue;
             }
             let known = fencer.iter().filter(|p| model.fencer.contains(&p.name));
-            if known.clone().next().is_some() && !known.clone().any(|p| model.can_touch_arena(&p.name, &a.name)) {
+            if known.clone().next().is_some()
+                && !known
+                    .clone()
+                    .any(|p| model.can_touch_arena(&p.name, &a.name))
+            {
                 let names: Vec<&str> = known.map(|p| p.name.as_str()).collect();
                 let w = self.never_fires(&a.span, &names, &format!("arena.{}", a.name));
                 self.contact_warnings.push(w);
@@ -155,14 +168,19 @@ impl<'a> Compiler<'a> {
     /// makes that part of the event one that never fires: say so, at the target.
     fn check_touches(&mut self, parts: &[ast::Ident], targets: &[ast::Ident]) {
         let Some(model) = self.parts else { return };
-        let parts: Vec<&str> =
-            parts.iter().map(|p| p.name.as_str()).filter(|p| model.fencer.iter().any(|f| f == p)).collect();
+        let parts: Vec<&str> = parts
+            .iter()
+            .map(|p| p.name.as_str())
+            .filter(|p| model.fencer.iter().any(|f| f == p))
+            .collect();
         if parts.is_empty() {
             return;
         }
         let never: Vec<&ast::Ident> = targets
             .iter()
-            .filter(|t| model.fencer.contains(&t.name) && !parts.iter().any(|p| model.can_touch(p, &t.name)))
+            .filter(|t| {
+                model.fencer.contains(&t.name) && !parts.iter().any(|p| model.can_touch(p, &t.name))
+            })
             .collect();
         if let Some(first) = never.first() {
             let names: Vec<&str> = never.iter().map(|t| t.name.as_str()).collect();

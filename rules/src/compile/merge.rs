@@ -112,24 +112,56 @@ impl<'a> Compiler<'a> {
                 continue;
             }
             let span = item.key().map(|(_, id)| id.span.clone());
-            let file_name = |f: usize| self.loaded.sources.get(f).map(|s| s.name.clone()).unwrap_or_default();
+            let file_name = |f: usize| {
+                self.loaded
+                    .sources
+                    .get(f)
+                    .map(|s| s.name.clone())
+                    .unwrap_or_default()
+            };
             self.warnings.push(
                 Diagnostic::warning(
-                    format!("{ns} `{name}` is defined by two included files, and the later one's counts"),
+                    format!(
+                        "{ns} `{name}` is defined by two included files, and the later one's counts"
+                    ),
                     span,
                 )
                 .with_label(format!("this one, from {}", file_name(won)))
-                .with_note(format!("{} defines it too; neither file includes the other", file_name(lost)))
-                .with_note(format!("declare `{name}` in the including file to settle it")),
+                .with_note(format!(
+                    "{} defines it too; neither file includes the other",
+                    file_name(lost)
+                ))
+                .with_note(format!(
+                    "declare `{name}` in the including file to settle it"
+                )),
             );
         }
         for (single, span, lost, won) in single_clashes {
-            if singles.get(single).is_some_and(|(last, _)| *last == won && won != root) {
-                let file_name = |f: usize| self.loaded.sources.get(f).map(|s| s.name.clone()).unwrap_or_default();
+            if singles
+                .get(single)
+                .is_some_and(|(last, _)| *last == won && won != root)
+            {
+                let file_name = |f: usize| {
+                    self.loaded
+                        .sources
+                        .get(f)
+                        .map(|s| s.name.clone())
+                        .unwrap_or_default()
+                };
                 self.warnings.push(
-                    Diagnostic::warning(format!("`{single}` is given by two included files, and the later one's counts"), Some(span))
-                        .with_note(format!("{} gives it too; neither file includes the other", file_name(lost)))
-                        .with_note(format!("give `{single}` in the including file to settle it")),
+                    Diagnostic::warning(
+                        format!(
+                            "`{single}` is given by two included files, and the later one's counts"
+                        ),
+                        Some(span),
+                    )
+                    .with_note(format!(
+                        "{} gives it too; neither file includes the other",
+                        file_name(lost)
+                    ))
+                    .with_note(format!(
+                        "give `{single}` in the including file to settle it"
+                    )),
                 );
             }
         }

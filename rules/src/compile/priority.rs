@@ -77,7 +77,10 @@ impl<'a> Compiler<'a> {
         // An event a file adds to an included sport whose `priority` it does not restate: the mistake
         // is in that file, so point at the event's declaration, with a note at the included line.
         let mut elsewhere = Vec::new();
-        for e in events.iter().filter(|e| e.parent.is_none() && !seen.contains(&e.name)) {
+        for e in events
+            .iter()
+            .filter(|e| e.parent.is_none() && !seen.contains(&e.name))
+        {
             if let Some(at) = &e.span
                 && at.file != span.file
             {
@@ -87,14 +90,26 @@ impl<'a> Compiler<'a> {
         for (name, at) in &elsewhere {
             let note = format!("the `priority` in effect is at {}", self.where_(span));
             self.err(
-                Diagnostic::error(format!("event `{name}` has no place in `priority`"), Some(at.clone()))
-                    .with_label("declared here")
-                    .with_note(note)
-                    .with_note(format!("restate it in this file with `{name}` in it, e.g. `priority {} > {name}`", names.iter().map(|n| n.name.as_str()).collect::<Vec<_>>().join(" > "))),
+                Diagnostic::error(
+                    format!("event `{name}` has no place in `priority`"),
+                    Some(at.clone()),
+                )
+                .with_label("declared here")
+                .with_note(note)
+                .with_note(format!(
+                    "restate it in this file with `{name}` in it, e.g. `priority {} > {name}`",
+                    names
+                        .iter()
+                        .map(|n| n.name.as_str())
+                        .collect::<Vec<_>>()
+                        .join(" > ")
+                )),
             );
         }
-        let missing: Vec<String> =
-            missing.into_iter().filter(|m| !elsewhere.iter().any(|(n, _)| format!("`{n}`") == *m)).collect();
+        let missing: Vec<String> = missing
+            .into_iter()
+            .filter(|m| !elsewhere.iter().any(|(n, _)| format!("`{n}`") == *m))
+            .collect();
         if !missing.is_empty() {
             self.err(
                 Diagnostic::error(

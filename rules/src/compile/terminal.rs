@@ -11,9 +11,17 @@ impl<'a> Compiler<'a> {
     /// A terminal state's outcome: its own `outcome` line; else that of the state of the same name in
     /// an included file (a variant that redefines a shipped terminal state keeps its outcome); else
     /// one derived from its winner (a winner: `win`; `winner none`: `draw`), with a warning.
-    pub(super) fn outcome(&mut self, s: &ast::StateDecl, file: usize, me_why: &'static str) -> Option<COutcome> {
+    pub(super) fn outcome(
+        &mut self,
+        s: &ast::StateDecl,
+        file: usize,
+        me_why: &'static str,
+    ) -> Option<COutcome> {
         if let Some((_, span)) = s.outcomes.get(1) {
-            self.err(Diagnostic::error("`outcome` is given twice", Some(span.clone())));
+            self.err(Diagnostic::error(
+                "`outcome` is given twice",
+                Some(span.clone()),
+            ));
         }
         let winner = s.winners.first().map(|(w, _)| w.is_some());
         let (kind, span) = match s.outcomes.first() {
@@ -45,9 +53,16 @@ impl<'a> Compiler<'a> {
                 );
                 return None;
             }
-            (ast::OutcomeKind::Draw | ast::OutcomeKind::Timeout | ast::OutcomeKind::Foul(_), Some(true)) => {
+            (
+                ast::OutcomeKind::Draw | ast::OutcomeKind::Timeout | ast::OutcomeKind::Foul(_),
+                Some(true),
+            ) => {
                 self.err(
-                    Diagnostic::error("only `outcome win` has a winner; this state names one", Some(span)).with_note("write `winner none`, or declare `outcome win`"),
+                    Diagnostic::error(
+                        "only `outcome win` has a winner; this state names one",
+                        Some(span),
+                    )
+                    .with_note("write `winner none`, or declare `outcome win`"),
                 );
                 return None;
             }
@@ -70,7 +85,9 @@ impl<'a> Compiler<'a> {
             if f == file {
                 continue;
             }
-            let Some(ast) = self.loaded.asts[f].as_ref() else { continue };
+            let Some(ast) = self.loaded.asts[f].as_ref() else {
+                continue;
+            };
             for item in &ast.items {
                 if let Item::State(st) = item
                     && st.name.name == name
@@ -83,7 +100,11 @@ impl<'a> Compiler<'a> {
         found
     }
 
-    pub(super) fn rewards(&mut self, s: &ast::StateDecl, me_why: &'static str) -> Option<([Node; 2], bool)> {
+    pub(super) fn rewards(
+        &mut self,
+        s: &ast::StateDecl,
+        me_why: &'static str,
+    ) -> Option<([Node; 2], bool)> {
         if s.rewards.is_empty() {
             self.err(
                 Diagnostic::error(format!("terminal state `{}` pays no match rewards", s.name.name), Some(s.name.span.clone()))

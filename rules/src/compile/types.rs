@@ -11,7 +11,13 @@ use super::builtins::*;
 use super::*;
 
 impl<'a> Compiler<'a> {
-    pub(super) fn expr_of(&mut self, e: &ast::Expr, env: &ExprEnv, want: Ty, what: &str) -> Option<Node> {
+    pub(super) fn expr_of(
+        &mut self,
+        e: &ast::Expr,
+        env: &ExprEnv,
+        want: Ty,
+        what: &str,
+    ) -> Option<Node> {
         let n = self.expr(e, env)?;
         if n.ty != want {
             self.err(

@@ -10,7 +10,10 @@ use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 
 pub fn sport_file(name: &str) -> String {
-    format!("{}/../rules/sports/{name}.rules", env!("CARGO_MANIFEST_DIR"))
+    format!(
+        "{}/../rules/sports/{name}.rules",
+        env!("CARGO_MANIFEST_DIR")
+    )
 }
 
 pub fn rules(name: &str) -> Arc<RuleSet> {

@@ -57,7 +57,9 @@ def _parser() -> argparse.ArgumentParser:
     check.add_argument("file", type=_checked_file, help=f"a rule file or one of {', '.join(SPORTS)}")
     run = rsub.add_parser("run", help="run the referee alone on an event list")
     run.add_argument("file", type=_checked_file)
-    run.add_argument("--events", type=Path, required=True, help='JSON list: [{"step": 12, "event": "touch", "agent": "left"}, ...]')
+    run.add_argument(
+        "--events", type=Path, required=True, help='JSON list: [{"step": 12, "event": "touch", "agent": "left"}, ...]'
+    )
     run.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE")
     run.add_argument("--json", action="store_true")
 
@@ -71,12 +73,24 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--left", type=_opponent, default="random", help=who)
     sim.add_argument("--right", type=_opponent, default="random", help=who)
     sim.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE")
-    sim.add_argument("--random-init", type=argtypes.non_negative_float, default=0.0, help="start noise U(-r, r) on joint states")
-    sim.add_argument("--record", type=Path, metavar="DIR", help="write a replay of every match into DIR (DIR/match_KKKKKK.replay)")
-    sim.add_argument("--record-count", type=argtypes.positive_int, metavar="N",
-                     help="with --record: keep only matches 0 .. N-1 (which ones does not depend on --n-envs or --threads)")
-    sim.add_argument("--sample", choices=("none", "left", "right", "both"), default="none",
-                     help="which side samples its actions from its policy's distribution (default none: deterministic)")
+    sim.add_argument(
+        "--random-init", type=argtypes.non_negative_float, default=0.0, help="start noise U(-r, r) on joint states"
+    )
+    sim.add_argument(
+        "--record", type=Path, metavar="DIR", help="write a replay of every match into DIR (DIR/match_KKKKKK.replay)"
+    )
+    sim.add_argument(
+        "--record-count",
+        type=argtypes.positive_int,
+        metavar="N",
+        help="with --record: keep only matches 0 .. N-1 (which ones does not depend on --n-envs or --threads)",
+    )
+    sim.add_argument(
+        "--sample",
+        choices=("none", "left", "right", "both"),
+        default="none",
+        help="which side samples its actions from its policy's distribution (default none: deterministic)",
+    )
     sim.add_argument("--json", action="store_true")
 
     replay = sub.add_parser("replay", help="work with replay files")
@@ -117,8 +131,18 @@ def main(argv: list[str] | None = None) -> int:
         record = str(args.record) if args.record else None
         return _emit(
             _native.simulate(
-                str(args.rules), args.seed, args.episodes, args.n_envs, args.threads, args.left, args.right,
-                args.sets, record, args.json, args.random_init, record_count=args.record_count,
+                str(args.rules),
+                args.seed,
+                args.episodes,
+                args.n_envs,
+                args.threads,
+                args.left,
+                args.right,
+                args.sets,
+                record,
+                args.json,
+                args.random_init,
+                record_count=args.record_count,
                 sample=(args.sample in ("left", "both"), args.sample in ("right", "both")),
             )
         )
@@ -147,4 +171,3 @@ def main(argv: list[str] | None = None) -> int:
     if args.command in cli_scenarios.COMMANDS:
         return cli_scenarios.main(args)
     return 2
-

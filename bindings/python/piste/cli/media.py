@@ -25,18 +25,28 @@ def add_render_parser(rpsub: argparse._SubParsersAction) -> None:
     from piste.media.video import DEFAULT_FPS
 
     r = rpsub.add_parser(
-        "render", help="re-simulate a replay (hashes checked) and write it as a GIF or MP4 video",
+        "render",
+        help="re-simulate a replay (hashes checked) and write it as a GIF or MP4 video",
         description="Re-simulates the replay, checking its state hashes on the way, and writes one frame per step "
-                    "(plus the start pose) with a scoring-box overlay: each fencer's touch light (left red, right "
-                    "green) and foul light (yellow), the referee's state, the clock and the score. Headless: "
-                    "rendering goes through OSMesa where there is no display. Nothing is written unless the "
-                    "replay re-simulates identically; an existing file is kept unless --force is given.")
+        "(plus the start pose) with a scoring-box overlay: each fencer's touch light (left red, right "
+        "green) and foul light (yellow), the referee's state, the clock and the score. Headless: "
+        "rendering goes through OSMesa where there is no display. Nothing is written unless the "
+        "replay re-simulates identically; an existing file is kept unless --force is given.",
+    )
     r.add_argument("file", type=Path, help="a replay file (.replay)")
     r.add_argument("--out", type=Path, required=True, help="the video: FILE.gif or FILE.mp4")
-    r.add_argument("--camera", choices=CAMERAS, default="side",
-                   help="side (along the piste), top (from above) or follow (a side view tracking both fencers)")
-    r.add_argument("--size", type=_size, default=(640, 480), metavar="WxH", help="frame size in pixels (default 640x480)")
-    r.add_argument("--fps", type=_fps, default=DEFAULT_FPS, help=f"frames per second (default {DEFAULT_FPS}: real time)")
+    r.add_argument(
+        "--camera",
+        choices=CAMERAS,
+        default="side",
+        help="side (along the piste), top (from above) or follow (a side view tracking both fencers)",
+    )
+    r.add_argument(
+        "--size", type=_size, default=(640, 480), metavar="WxH", help="frame size in pixels (default 640x480)"
+    )
+    r.add_argument(
+        "--fps", type=_fps, default=DEFAULT_FPS, help=f"frames per second (default {DEFAULT_FPS}: real time)"
+    )
     r.add_argument("--max-steps", type=argtypes.non_negative_int, metavar="N", help="stop the video after N steps")
     r.add_argument("--rules", type=Path, help="the rule file (default: the path the replay recorded)")
     r.add_argument("--force", action="store_true", help="replace --out if it exists")
@@ -55,43 +65,65 @@ def _fps(value: str) -> int:
 
 def add_parsers(sub: argparse._SubParsersAction, rules_type) -> None:
     w = sub.add_parser(
-        "watch", help="a live match in MuJoCo's viewer window (where there is a display)",
+        "watch",
+        help="a live match in MuJoCo's viewer window (where there is a display)",
         description="Plays A (left) against B (right) in MuJoCo's interactive viewer, in real time, one episode "
-                    "after another until the window is closed or --episodes are played. A and B are built-in "
-                    "opponents or checkpoints (SB3 .zip or actor files). Without a display it says so: record "
-                    "matches with `piste simulate --record DIR` or `piste eval --record DIR` and render them "
-                    "with `piste replay render`.")
+        "after another until the window is closed or --episodes are played. A and B are built-in "
+        "opponents or checkpoints (SB3 .zip or actor files). Without a display it says so: record "
+        "matches with `piste simulate --record DIR` or `piste eval --record DIR` and render them "
+        "with `piste replay render`.",
+    )
     w.add_argument("a", help="left: a built-in opponent or a checkpoint")
     w.add_argument("b", nargs="?", default="stationary", help="right (default stationary)")
     w.add_argument("--rules", type=rules_type, default="foil", help="a rule file or a sport's name")
     w.add_argument("--seed", type=argtypes.seed, default=0)
     w.add_argument("--episodes", type=argtypes.positive_int, metavar="N", help="stop after N episodes")
     w.add_argument("--speed", type=argtypes.positive_float, default=1.0, help="playback speed (1 = real time)")
-    w.add_argument("--random-init", type=argtypes.non_negative_float, default=0.1,
-                   help="start noise U(-r, r) on joint states, so episodes differ (default 0.1)")
+    w.add_argument(
+        "--random-init",
+        type=argtypes.non_negative_float,
+        default=0.1,
+        help="start noise U(-r, r) on joint states, so episodes differ (default 0.1)",
+    )
 
     rep = sub.add_parser(
-        "report", help="write report.html in a run or tournament folder",
+        "report",
+        help="write report.html in a run or tournament folder",
         description="Writes RUN/report.html: the scenario, the outcome curves, the evaluation tables, the ratings and "
-                    "the rendered clips, as one static page that opens from disk. Clips missing for the replays of "
-                    "a scenario run are rendered first (at most --clips per stage).")
+        "the rendered clips, as one static page that opens from disk. Clips missing for the replays of "
+        "a scenario run are rendered first (at most --clips per stage).",
+    )
     rep.add_argument("folder", type=Path, help="a run folder (from piste run) or a tournament folder")
-    rep.add_argument("--clips", type=argtypes.non_negative_int, metavar="N",
-                     help="clips per stage (default: the scenario's [report] clips_per_stage)")
+    rep.add_argument(
+        "--clips",
+        type=argtypes.non_negative_int,
+        metavar="N",
+        help="clips per stage (default: the scenario's [report] clips_per_stage)",
+    )
 
 
 def render(args: argparse.Namespace) -> int:
     from piste.media.video import render_replay
 
     try:
-        r = render_replay(args.file, args.out, camera=args.camera, size=args.size, fps=args.fps, rules=args.rules,
-                          overwrite=args.force, max_steps=args.max_steps)
+        r = render_replay(
+            args.file,
+            args.out,
+            camera=args.camera,
+            size=args.size,
+            fps=args.fps,
+            rules=args.rules,
+            overwrite=args.force,
+            max_steps=args.max_steps,
+        )
     except PisteError as e:
         sys.stderr.write(f"error: {e}\n")
         return 2
     w, h = r["size"]
-    print(f"wrote {r['path']}: {r['frames']} frames of {w}x{h} at {r['fps']} fps, camera {r['camera']} "
-          f"(the replay's {r['steps']} steps re-simulated, hashes identical)")
+    print(
+        f"wrote {r['path']}: {r['frames']} frames of {w}x{h} at {r['fps']} fps, camera {r['camera']} "
+        f"(the replay's {r['steps']} steps re-simulated, hashes identical)"
+    )
     return 0
 
 
@@ -103,7 +135,8 @@ def watch(args: argparse.Namespace) -> int:
             "error: piste watch opens MuJoCo's viewer window, and there is no display here (DISPLAY and "
             "WAYLAND_DISPLAY are unset).\nOn a headless machine, record matches and render them to video:\n"
             f"  piste simulate --left {args.a} --right {args.b} --episodes 1 --record matches/\n"
-            "  piste replay render matches/match_000000.replay --out match.mp4\n")
+            "  piste replay render matches/match_000000.replay --out match.mp4\n"
+        )
         return 2
     try:
         return _watch(args)
@@ -137,8 +170,11 @@ def _watch(args: argparse.Namespace) -> int:
             if engine.views(slot)["terminated"][0]:
                 episodes += 1
                 winner = info["winner"] or "nobody"
-                print(f"episode {episodes}: {info['state']} ({info['cause']}), won by {winner}, score "
-                      f"{score[0]}-{score[1]}, {step} steps", flush=True)
+                print(
+                    f"episode {episodes}: {info['state']} ({info['cause']}), won by {winner}, score "
+                    f"{score[0]}-{score[1]}, {step} steps",
+                    flush=True,
+                )
                 step = 0
                 if args.episodes and episodes >= args.episodes:
                     break

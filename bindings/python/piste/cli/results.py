@@ -13,21 +13,32 @@ DEFAULT_MANIFEST = Path("docs/results/runs.toml")
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p = sub.add_parser(
-        "results", help="the paper's figures, tables and verdicts from finished runs (docs/results.md)",
+        "results",
+        help="the paper's figures, tables and verdicts from finished runs (docs/results.md)",
         description="Reads the run folders the manifest names, copies their small artefacts into DOCS/results/<run>/, "
-                    "draws the curves, formats Tables 2 and 3 and writes DOCS/results.md with a verdict per claim "
-                    "(or a line saying that its runs are missing or unfinished).")
+        "draws the curves, formats Tables 2 and 3 and writes DOCS/results.md with a verdict per claim "
+        "(or a line saying that its runs are missing or unfinished).",
+    )
     _arguments(p)
     return p
 
 
 def _arguments(p: argparse.ArgumentParser) -> None:
-    p.add_argument("--manifest", type=Path, default=DEFAULT_MANIFEST,
-                   help=f"which run folder produces which claim (default {DEFAULT_MANIFEST})")
-    p.add_argument("--runs", type=Path, default=Path("runs"), help="the folder the manifest's run folders are relative to")
+    p.add_argument(
+        "--manifest",
+        type=Path,
+        default=DEFAULT_MANIFEST,
+        help=f"which run folder produces which claim (default {DEFAULT_MANIFEST})",
+    )
+    p.add_argument(
+        "--runs", type=Path, default=Path("runs"), help="the folder the manifest's run folders are relative to"
+    )
     p.add_argument("--docs", type=Path, default=Path("docs"), help="where results.md and results/ are written")
-    p.add_argument("--clips", action="store_true",
-                   help="also render GIFs of characteristic matches (skipped with one line if rendering is unavailable)")
+    p.add_argument(
+        "--clips",
+        action="store_true",
+        help="also render GIFs of characteristic matches (skipped with one line if rendering is unavailable)",
+    )
 
 
 def main(args: argparse.Namespace) -> int:

@@ -16,22 +16,37 @@ COMMANDS = ("run", "eval", "tournament")
 
 def add_parsers(sub: argparse._SubParsersAction) -> None:
     run = sub.add_parser("run", help="train and evaluate as a scenario file says (reproducibly)")
-    run.add_argument("scenario", type=argtypes.scenario_file, help="a scenario file, or a shipped scenario's name (quickstart, ...)")
+    run.add_argument(
+        "scenario", type=argtypes.scenario_file, help="a scenario file, or a shipped scenario's name (quickstart, ...)"
+    )
     run.add_argument("--out", type=Path, help="the run folder (default: a new one under runs/)")
     run.add_argument("--seed", type=argtypes.seed, help="overrides the scenario's seed")
-    run.add_argument("--steps-scale", type=argtypes.positive_float, default=1.0, help="multiplies every step and episode count")
-    run.add_argument("--resume", action="store_true", help="continue the run in --out from its last complete checkpoint")
-    run.add_argument("--cell", type=argtypes.non_negative_int, help="run only this cell of the scenario's grid (default: every cell)")
+    run.add_argument(
+        "--steps-scale", type=argtypes.positive_float, default=1.0, help="multiplies every step and episode count"
+    )
+    run.add_argument(
+        "--resume", action="store_true", help="continue the run in --out from its last complete checkpoint"
+    )
+    run.add_argument(
+        "--cell", type=argtypes.non_negative_int, help="run only this cell of the scenario's grid (default: every cell)"
+    )
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
-    run.add_argument("--ray", nargs="?", const="", metavar="ADDRESS",
-                     help="each grid cell a Ray task: an embedded instance without ADDRESS, or join `auto` / HOST:PORT")
+    run.add_argument(
+        "--ray",
+        nargs="?",
+        const="",
+        metavar="ADDRESS",
+        help="each grid cell a Ray task: an embedded instance without ADDRESS, or join `auto` / HOST:PORT",
+    )
 
     ev = sub.add_parser(
-        "eval", help="seeded matches between two players, from A's view (Tables 2 and 3)",
+        "eval",
+        help="seeded matches between two players, from A's view (Tables 2 and 3)",
         description="Seeded matches between A and B, A on the left in the first half and on the right in the second; "
-                    "the outcome table from A's view. With --record DIR, replays of the first N matches of each half "
-                    "go to DIR/a_left/ and DIR/a_right/ (match_KKKKKK.replay, checked by `piste replay verify`), "
-                    "listed with players, seeds, outcomes and lengths in DIR/index.json.")
+        "the outcome table from A's view. With --record DIR, replays of the first N matches of each half "
+        "go to DIR/a_left/ and DIR/a_right/ (match_KKKKKK.replay, checked by `piste replay verify`), "
+        "listed with players, seeds, outcomes and lengths in DIR/index.json.",
+    )
     ev.add_argument("a", help="a checkpoint (.zip or actor file) or a built-in opponent")
     ev.add_argument("b")
     ev.add_argument("--rules", default="foil", help="a rule file or a sport's name")
@@ -41,38 +56,80 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     ev.add_argument("--random-init", type=float, default=0.0)
     ev.add_argument("--n-envs", type=argtypes.non_negative_int, default=8)
     ev.add_argument("--threads", type=argtypes.non_negative_int, default=1)
-    ev.add_argument("--record", type=Path, metavar="DIR",
-                    help="keep replays of the first matches of each half: DIR/a_left/, DIR/a_right/, DIR/index.json")
-    ev.add_argument("--record-count", type=argtypes.positive_int, metavar="N",
-                    help="with --record: matches kept per half (default 2)")
-    ev.add_argument("--sample", choices=("none", "a", "b", "both"), default="none",
-                    help="which player samples its actions from its policy's distribution, seeded per match and side "
-                         "(default none: both deterministic; the paper's competition sampled the learner: a)")
+    ev.add_argument(
+        "--record",
+        type=Path,
+        metavar="DIR",
+        help="keep replays of the first matches of each half: DIR/a_left/, DIR/a_right/, DIR/index.json",
+    )
+    ev.add_argument(
+        "--record-count",
+        type=argtypes.positive_int,
+        metavar="N",
+        help="with --record: matches kept per half (default 2)",
+    )
+    ev.add_argument(
+        "--sample",
+        choices=("none", "a", "b", "both"),
+        default="none",
+        help="which player samples its actions from its policy's distribution, seeded per match and side "
+        "(default none: both deterministic; the paper's competition sampled the learner: a)",
+    )
     ev.add_argument("--json", action="store_true")
-    ev.add_argument("--ray", nargs="?", const="", metavar="ADDRESS",
-                    help="each half a Ray task: an embedded instance without ADDRESS, or join `auto` / HOST:PORT")
+    ev.add_argument(
+        "--ray",
+        nargs="?",
+        const="",
+        metavar="ADDRESS",
+        help="each half a Ray task: an embedded instance without ADDRESS, or join `auto` / HOST:PORT",
+    )
 
     t = sub.add_parser(
-        "tournament", help="a round robin between checkpoints and anchors: cross table and Elo",
+        "tournament",
+        help="a round robin between checkpoints and anchors: cross table and Elo",
         description="Every pairing plays --episodes matches, half with each player on the left. With --record DIR, "
-                    "pairing I against J (numbered as in the printed cross table, from 1) keeps replays as "
-                    "`piste eval --record` does, in DIR/II_vs_JJ/; DIR/index.json lists the pairings' folders.")
+        "pairing I against J (numbered as in the printed cross table, from 1) keeps replays as "
+        "`piste eval --record` does, in DIR/II_vs_JJ/; DIR/index.json lists the pairings' folders.",
+    )
     t.add_argument("players", nargs="+", help="checkpoints (.zip or actor files) or built-in opponents")
-    t.add_argument("--anchors", default="stationary,random,lunge", help="built-in opponents added to the field ('' for none)")
+    t.add_argument(
+        "--anchors", default="stationary,random,lunge", help="built-in opponents added to the field ('' for none)"
+    )
     t.add_argument("--rules", default="foil")
-    t.add_argument("--episodes", type=argtypes.non_negative_int, default=40, help="episodes per pairing (half on each side)")
+    t.add_argument(
+        "--episodes", type=argtypes.non_negative_int, default=40, help="episodes per pairing (half on each side)"
+    )
     t.add_argument("--seed", type=argtypes.seed, default=0)
-    t.add_argument("--out", type=Path, default=Path("tournament"), help="folder for cross_table.csv, ratings.csv, tournament.png")
-    t.add_argument("--record", type=Path, metavar="DIR",
-                   help="keep replays of the first matches of each half of every pairing, in DIR/II_vs_JJ/")
-    t.add_argument("--record-count", type=argtypes.positive_int, metavar="N",
-                   help="with --record: matches kept per half of each pairing (default 2)")
-    t.add_argument("--sample", default="none", metavar="none|all|I,J,...",
-                   help="players that sample their actions from their policy's distribution: none (default), all, "
-                        "or their numbers in the cross table (players first, then anchors, from 1)")
+    t.add_argument(
+        "--out", type=Path, default=Path("tournament"), help="folder for cross_table.csv, ratings.csv, tournament.png"
+    )
+    t.add_argument(
+        "--record",
+        type=Path,
+        metavar="DIR",
+        help="keep replays of the first matches of each half of every pairing, in DIR/II_vs_JJ/",
+    )
+    t.add_argument(
+        "--record-count",
+        type=argtypes.positive_int,
+        metavar="N",
+        help="with --record: matches kept per half of each pairing (default 2)",
+    )
+    t.add_argument(
+        "--sample",
+        default="none",
+        metavar="none|all|I,J,...",
+        help="players that sample their actions from their policy's distribution: none (default), all, "
+        "or their numbers in the cross table (players first, then anchors, from 1)",
+    )
     t.add_argument("--json", action="store_true")
-    t.add_argument("--ray", nargs="?", const="", metavar="ADDRESS",
-                   help="each pairing a Ray task: an embedded instance without ADDRESS, or join `auto` / HOST:PORT")
+    t.add_argument(
+        "--ray",
+        nargs="?",
+        const="",
+        metavar="ADDRESS",
+        help="each pairing a Ray task: an embedded instance without ADDRESS, or join `auto` / HOST:PORT",
+    )
 
 
 def _record(args: argparse.Namespace) -> tuple[Path | None, int]:
@@ -81,8 +138,10 @@ def _record(args: argparse.Namespace) -> tuple[Path | None, int]:
         raise ConfigError("--record-count needs --record DIR")
     if args.record is not None and (args.record / "index.json").exists():
         # The replays of an earlier evaluation are the user's; a new one would overwrite them.
-        raise ConfigError(f"--record {args.record}: it holds the replays of an earlier evaluation (index.json); "
-                          "choose a new folder or remove that one")
+        raise ConfigError(
+            f"--record {args.record}: it holds the replays of an earlier evaluation (index.json); "
+            "choose a new folder or remove that one"
+        )
     return args.record, 2 if args.record_count is None else args.record_count
 
 
@@ -97,8 +156,9 @@ def sampled_players(text: str, players: list[str]) -> list[str]:
     for part in text.split(","):
         k = part.strip()
         if not k.isdigit() or not 1 <= int(k) <= len(players):
-            raise ConfigError(f"--sample {text}: {k!r} is not a player number 1 to {len(players)} "
-                              "(or give none or all)")
+            raise ConfigError(
+                f"--sample {text}: {k!r} is not a player number 1 to {len(players)} (or give none or all)"
+            )
         chosen.append(players[int(k) - 1])
     return chosen
 
@@ -183,13 +243,22 @@ def cross_evaluations(sc, out: Path, finals: dict[int, Path]) -> None:
 
     for cx in sc.data.get("cross_evaluation", []):
         if cx["a"] in finals and cx["b"] in finals:
-            from piste.training.checkpoints import write_atomically
             from piste.evaluation import evaluate
+            from piste.training.checkpoints import write_atomically
 
             e = sc.data["env"]
-            r = evaluate(str(finals[cx["a"]]), str(finals[cx["b"]]), e["rules"], cx["episodes"], sc.seed,
-                         params=e["params"], random_init=e["random_init"], n_envs=e["n_envs"], threads=e["threads"],
-                         **({"sample": cx["sample"]} if cx.get("sample", "none") != "none" else {}))
+            r = evaluate(
+                str(finals[cx["a"]]),
+                str(finals[cx["b"]]),
+                e["rules"],
+                cx["episodes"],
+                sc.seed,
+                params=e["params"],
+                random_init=e["random_init"],
+                n_envs=e["n_envs"],
+                threads=e["threads"],
+                **({"sample": cx["sample"]} if cx.get("sample", "none") != "none" else {}),
+            )
             write_atomically(out / f"{cx['name']}.json", (json.dumps(r, indent=2) + "\n").encode())
             write_atomically(out / f"{cx['name']}.txt", table(r).encode())
             print(f"## {cx['name']}: cell {cx['a']} against cell {cx['b']}\n")
@@ -205,9 +274,20 @@ def _eval(args: argparse.Namespace) -> int:
         from piste.distributed import evaluate as on_ray  # the same call, its halves as Ray tasks
 
         run = functools.partial(on_ray, address=args.ray or None)
-    r = run(args.a, args.b, args.rules, args.episodes, args.seed, params=_params(args.sets),
-                 random_init=args.random_init, n_envs=max(1, args.n_envs), threads=max(1, args.threads),
-                 record=record, record_count=count, sample=args.sample)
+    r = run(
+        args.a,
+        args.b,
+        args.rules,
+        args.episodes,
+        args.seed,
+        params=_params(args.sets),
+        random_init=args.random_init,
+        n_envs=max(1, args.n_envs),
+        threads=max(1, args.threads),
+        record=record,
+        record_count=count,
+        sample=args.sample,
+    )
     if args.json:
         print(json.dumps(r, indent=2, sort_keys=True))
     else:
@@ -228,8 +308,16 @@ def _tournament(args: argparse.Namespace) -> int:
         from piste.distributed import tournament  # the same round robin, its pairings as Ray tasks
 
         run = functools.partial(tournament, address=args.ray or None)
-    r = run(players, args.rules, args.episodes, args.seed, args.out, record=record, record_count=count,
-            sampled=sampled_players(args.sample, players))
+    r = run(
+        players,
+        args.rules,
+        args.episodes,
+        args.seed,
+        args.out,
+        record=record,
+        record_count=count,
+        sampled=sampled_players(args.sample, players),
+    )
     from piste.report import write_report
 
     report = write_report(args.out)

@@ -53,7 +53,9 @@ class TwoStageLR:
     training, then exponential from `peak` to `end`. Progress comes from SB3's `progress_remaining`,
     or from `driver.fraction` when a driver is given (piste's runner trains in segments)."""
 
-    def __init__(self, start: float = 3e-4, peak: float = 1e-3, end: float = 5e-5, warmup: float = 0.25, driver: Any = None) -> None:
+    def __init__(
+        self, start: float = 3e-4, peak: float = 1e-3, end: float = 5e-5, warmup: float = 0.25, driver: Any = None
+    ) -> None:
         self.start, self.peak, self.end, self.warmup, self.driver = start, peak, end, warmup, driver
 
     def __call__(self, progress_remaining: float) -> float:
@@ -82,22 +84,55 @@ class DAC(OnPolicyAlgorithm):
     action_space: spaces.Box
     rollout_buffer: DACRolloutBuffer
 
-    def __init__(self, policy: str | type[DACPolicy] = "MlpPolicy", env: Any = None, learning_rate: Any = None,
-                 n_steps: int = 2048, batch_size: int = 64, n_epochs: int = 5, gamma: float = 0.99,
-                 gae_lambda: float = 0.95, clip_range: float = 0.2, ent_coef: float = 0.01, vf_coef: float = 0.5,
-                 max_grad_norm: float = 0.5, num_options: int = 4, stats_window_size: int = 100,
-                 tensorboard_log: str | None = None, policy_kwargs: dict[str, Any] | None = None, verbose: int = 0,
-                 seed: int | None = None, device: th.device | str = "auto", _init_setup_model: bool = True) -> None:
+    def __init__(
+        self,
+        policy: str | type[DACPolicy] = "MlpPolicy",
+        env: Any = None,
+        learning_rate: Any = None,
+        n_steps: int = 2048,
+        batch_size: int = 64,
+        n_epochs: int = 5,
+        gamma: float = 0.99,
+        gae_lambda: float = 0.95,
+        clip_range: float = 0.2,
+        ent_coef: float = 0.01,
+        vf_coef: float = 0.5,
+        max_grad_norm: float = 0.5,
+        num_options: int = 4,
+        stats_window_size: int = 100,
+        tensorboard_log: str | None = None,
+        policy_kwargs: dict[str, Any] | None = None,
+        verbose: int = 0,
+        seed: int | None = None,
+        device: th.device | str = "auto",
+        _init_setup_model: bool = True,
+    ) -> None:
         pk = dict(policy_kwargs or {})
         pk.setdefault("num_options", num_options)
         # OnPolicyAlgorithm's signature asks for an ActorCriticPolicy; DAC's is its own (see `policy` above).
         sb3_policy: Any = policy
-        super().__init__(sb3_policy, env, learning_rate=TwoStageLR() if learning_rate is None else learning_rate,
-                         n_steps=n_steps, gamma=gamma, gae_lambda=gae_lambda, ent_coef=ent_coef, vf_coef=vf_coef,
-                         max_grad_norm=max_grad_norm, use_sde=False, sde_sample_freq=-1,
-                         rollout_buffer_class=DACRolloutBuffer, stats_window_size=stats_window_size,
-                         tensorboard_log=tensorboard_log, policy_kwargs=pk, verbose=verbose, seed=seed, device=device,
-                         _init_setup_model=False, supported_action_spaces=(spaces.Box,))
+        super().__init__(
+            sb3_policy,
+            env,
+            learning_rate=TwoStageLR() if learning_rate is None else learning_rate,
+            n_steps=n_steps,
+            gamma=gamma,
+            gae_lambda=gae_lambda,
+            ent_coef=ent_coef,
+            vf_coef=vf_coef,
+            max_grad_norm=max_grad_norm,
+            use_sde=False,
+            sde_sample_freq=-1,
+            rollout_buffer_class=DACRolloutBuffer,
+            stats_window_size=stats_window_size,
+            tensorboard_log=tensorboard_log,
+            policy_kwargs=pk,
+            verbose=verbose,
+            seed=seed,
+            device=device,
+            _init_setup_model=False,
+            supported_action_spaces=(spaces.Box,),
+        )
         self.batch_size, self.n_epochs, self.clip_range = int(batch_size), int(n_epochs), float(clip_range)
         self.num_options = int(pk["num_options"])
         self._last_options: np.ndarray | None = None
@@ -115,7 +150,8 @@ class DAC(OnPolicyAlgorithm):
     # ---- rollouts -----------------------------------------------------------------------------------
 
     def collect_rollouts(  # type: ignore[override]  # DAC collects into its own buffer (_setup_model)
-            self, env: Any, callback: Any, rollout_buffer: DACRolloutBuffer, n_rollout_steps: int) -> bool:
+        self, env: Any, callback: Any, rollout_buffer: DACRolloutBuffer, n_rollout_steps: int
+    ) -> bool:
         assert self._last_obs is not None
         self.policy.set_training_mode(False)
         rollout_buffer.reset()
@@ -152,11 +188,27 @@ class DAC(OnPolicyAlgorithm):
             self._update_info_buffer(infos, dones)
             opt = option.cpu().numpy()
             for i, done in enumerate(dones):
-                if done and infos[i].get("terminal_observation") is not None and infos[i].get("TimeLimit.truncated", False):
-                    rewards[i] += self.gamma * self._v_hat(infos[i]["terminal_observation"][None], opt[i:i + 1], False)[0]
-            rollout_buffer.add_dac(x.cpu().numpy(), actions, rewards, self._last_episode_starts, opt,
-                                   self._last_options.copy(), q.cpu().numpy(), v_hat.cpu().numpy(),
-                                   log_bar.cpu().numpy(), log_hat.cpu().numpy(), beta_prev.cpu().numpy())
+                if (
+                    done
+                    and infos[i].get("terminal_observation") is not None
+                    and infos[i].get("TimeLimit.truncated", False)
+                ):
+                    rewards[i] += (
+                        self.gamma * self._v_hat(infos[i]["terminal_observation"][None], opt[i : i + 1], False)[0]
+                    )
+            rollout_buffer.add_dac(
+                x.cpu().numpy(),
+                actions,
+                rewards,
+                self._last_episode_starts,
+                opt,
+                self._last_options.copy(),
+                q.cpu().numpy(),
+                v_hat.cpu().numpy(),
+                log_bar.cpu().numpy(),
+                log_hat.cpu().numpy(),
+                beta_prev.cpu().numpy(),
+            )
             self._last_obs, self._last_episode_starts, self._last_options = new_obs, dones, opt
         last = self._v_hat(new_obs, self._last_options, np.asarray(dones, bool))
         rollout_buffer.compute_dac_advantages(last, dones)
@@ -170,7 +222,11 @@ class DAC(OnPolicyAlgorithm):
         with th.no_grad():
             h = self.policy.heads(self.policy.normalise(th.as_tensor(np.asarray(obs), device=self.device)), low=False)
             st = th.as_tensor(np.broadcast_to(np.asarray(start, bool), (len(prev),)).copy(), device=self.device)
-            return high_value(pi_hat(h["master"], h["beta"], th.as_tensor(prev, device=self.device), st), h["q"]).cpu().numpy()
+            return (
+                high_value(pi_hat(h["master"], h["beta"], th.as_tensor(prev, device=self.device), st), h["q"])
+                .cpu()
+                .numpy()
+            )
 
     def _rollout_option_stats(self, b: DACRolloutBuffer) -> dict[str, float]:
         starts = b.episode_starts.astype(bool)
@@ -205,7 +261,9 @@ class DAC(OnPolicyAlgorithm):
             self.logger.record(name, value)
         b = self.rollout_buffer
         var = np.var(b.returns)
-        self.logger.record("train/explained_variance", float(1 - np.var(b.returns - b.values) / var) if var > 0 else math.nan)
+        self.logger.record(
+            "train/explained_variance", float(1 - np.var(b.returns - b.values) / var) if var > 0 else math.nan
+        )
         self.logger.record("train/std", float(th.nn.functional.softplus(self.policy.std_param.detach()).mean()))
         self.logger.record("train/n_updates", self._n_updates)
         self.logger.record("train/clip_range", self.clip_range)
@@ -233,14 +291,32 @@ class DAC(OnPolicyAlgorithm):
             kl = float(((ratio - 1) - (logp - old)).mean())
             clipped = float((th.abs(ratio - 1) > self.clip_range).float().mean())
         f = lambda t: float(t.detach())  # noqa: E731
-        return loss, {f"policy_loss_{mdp}": f(policy_loss), f"value_loss_{mdp}": f(value_loss),
-                      f"entropy_{mdp}": f(entropy.mean()), f"approx_kl_{mdp}": kl, f"clip_fraction_{mdp}": clipped,
-                      "loss": f(loss)}
+        return loss, {
+            f"policy_loss_{mdp}": f(policy_loss),
+            f"value_loss_{mdp}": f(value_loss),
+            f"entropy_{mdp}": f(entropy.mean()),
+            f"approx_kl_{mdp}": kl,
+            f"clip_fraction_{mdp}": clipped,
+            "loss": f(loss),
+        }
 
-    def learn(self, total_timesteps: int, callback: Any = None, log_interval: int = 1, tb_log_name: str = "DAC",
-              reset_num_timesteps: bool = True, progress_bar: bool = False) -> DAC:
-        return super().learn(total_timesteps=total_timesteps, callback=callback, log_interval=log_interval,
-                             tb_log_name=tb_log_name, reset_num_timesteps=reset_num_timesteps, progress_bar=progress_bar)
+    def learn(
+        self,
+        total_timesteps: int,
+        callback: Any = None,
+        log_interval: int = 1,
+        tb_log_name: str = "DAC",
+        reset_num_timesteps: bool = True,
+        progress_bar: bool = False,
+    ) -> DAC:
+        return super().learn(
+            total_timesteps=total_timesteps,
+            callback=callback,
+            log_interval=log_interval,
+            tb_log_name=tb_log_name,
+            reset_num_timesteps=reset_num_timesteps,
+            progress_bar=progress_bar,
+        )
 
     def _setup_learn(self, *args: Any, **kwargs: Any) -> Any:
         out = super()._setup_learn(*args, **kwargs)
@@ -259,8 +335,16 @@ class DAC(OnPolicyAlgorithm):
         super().save(path, exclude=exclude, include=include)
 
     @classmethod
-    def load(cls, path: Any, env: Any = None, device: th.device | str = "auto", custom_objects: dict[str, Any] | None = None,
-             print_system_info: bool = False, force_reset: bool = True, **kwargs: Any) -> DAC:
+    def load(
+        cls,
+        path: Any,
+        env: Any = None,
+        device: th.device | str = "auto",
+        custom_objects: dict[str, Any] | None = None,
+        print_system_info: bool = False,
+        force_reset: bool = True,
+        **kwargs: Any,
+    ) -> DAC:
         """Loads a DAC checkpoint without unpickling anything (`piste.dac.io.load_dac`)."""
         from piste.dac.io import load_dac
 

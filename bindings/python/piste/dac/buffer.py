@@ -41,9 +41,20 @@ class DACRolloutBuffer(RolloutBuffer):
         self.ret_hat = np.zeros(shape, np.float32)
         self.betas_prev = np.zeros(shape, np.float32)
 
-    def add_dac(self, obs: np.ndarray, action: np.ndarray, reward: np.ndarray, episode_start: np.ndarray,
-                option: np.ndarray, prev_option: np.ndarray, q: np.ndarray, v_hat: np.ndarray,
-                log_pi_bar: np.ndarray, log_pi_hat: np.ndarray, beta_prev: np.ndarray) -> None:
+    def add_dac(
+        self,
+        obs: np.ndarray,
+        action: np.ndarray,
+        reward: np.ndarray,
+        episode_start: np.ndarray,
+        option: np.ndarray,
+        prev_option: np.ndarray,
+        q: np.ndarray,
+        v_hat: np.ndarray,
+        log_pi_bar: np.ndarray,
+        log_pi_hat: np.ndarray,
+        beta_prev: np.ndarray,
+    ) -> None:
         p = self.pos
         self.options[p], self.prev_options[p] = option, prev_option
         self.log_pi_hat[p], self.v_hat[p], self.betas_prev[p] = log_pi_hat, v_hat, beta_prev
@@ -68,10 +79,20 @@ class DACRolloutBuffer(RolloutBuffer):
         n = self.buffer_size * self.n_envs
         flat = lambda a: a.reshape(n, *a.shape[2:])  # noqa: E731 (step-major, then env: SB3's swap_and_flatten order aside)
         norm = lambda a: (a - a.mean()) / (a.std() + 1e-8)  # noqa: E731
-        arrays = [flat(self.observations), flat(self.actions), flat(self.options), flat(self.prev_options),
-                  flat(self.episode_starts), flat(self.log_pi_hat), flat(self.log_probs), norm(flat(self.adv_hat)),
-                  flat(self.ret_hat), norm(flat(self.advantages)), flat(self.returns)]
+        arrays = [
+            flat(self.observations),
+            flat(self.actions),
+            flat(self.options),
+            flat(self.prev_options),
+            flat(self.episode_starts),
+            flat(self.log_pi_hat),
+            flat(self.log_probs),
+            norm(flat(self.adv_hat)),
+            flat(self.ret_hat),
+            norm(flat(self.advantages)),
+            flat(self.returns),
+        ]
         order = np.random.permutation(n)
         for start in range(0, n, batch_size):
-            idx = order[start:start + batch_size]
+            idx = order[start : start + batch_size]
             yield DACSamples(*(th.as_tensor(a[idx], device=self.device) for a in arrays))

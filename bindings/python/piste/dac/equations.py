@@ -32,8 +32,14 @@ def high_value(pi_h: th.Tensor, q: th.Tensor) -> th.Tensor:
     return (pi_h * q).sum(dim=1)
 
 
-def gae(rewards: th.Tensor, values: th.Tensor, next_values: th.Tensor, next_non_terminal: th.Tensor,
-        gamma: float, lam: float) -> tuple[th.Tensor, th.Tensor]:
+def gae(
+    rewards: th.Tensor,
+    values: th.Tensor,
+    next_values: th.Tensor,
+    next_non_terminal: th.Tensor,
+    gamma: float,
+    lam: float,
+) -> tuple[th.Tensor, th.Tensor]:
     """Generalised advantage estimates over a rollout (T, N) and the returns (advantage + value).
 
     delta_t = r_t + gamma m_{t+1} V_{t+1} - V_t;  A_t = delta_t + gamma lam m_{t+1} A_{t+1}, where m is
@@ -55,7 +61,9 @@ def ppo_loss(log_prob: th.Tensor, old_log_prob: th.Tensor, advantage: th.Tensor,
     return -th.min(ratio * advantage, th.clamp(ratio, 1.0 - clip, 1.0 + clip) * advantage).mean()
 
 
-def deterministic_option(master: th.Tensor, beta: th.Tensor, prev_option: th.Tensor, episode_start: th.Tensor) -> th.Tensor:
+def deterministic_option(
+    master: th.Tensor, beta: th.Tensor, prev_option: th.Tensor, episode_start: th.Tensor
+) -> th.Tensor:
     """The option `predict(deterministic=True)` plays: the argmax of pi_hat with the termination decided
     as beta_{o_prev}(s) >= 0.5, i.e. the carried option unless it terminates, then argmax pi(.|s)."""
     prev = prev_option.long().clamp(0, master.shape[1] - 1)

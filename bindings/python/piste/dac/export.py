@@ -21,12 +21,12 @@ from typing import Any
 
 import numpy as np
 
+from piste.errors import CheckpointError, PisteIOError
 from piste.players.actor import MAGIC, MAX_METADATA_BYTES, _encode, _sha256, export_paths
 from piste.players.checkpoint_reader import CLIP as _CLIP
 from piste.players.checkpoint_reader import DENSE, ELU, LEAKY_RELU, RELU, SIGMOID, SILU, TANH
 from piste.players.checkpoint_reader import UNSCALE as _UNSCALE
 from piste.training.checkpoints import write_atomically
-from piste.errors import CheckpointError, PisteIOError
 
 OPTIONS_FORMAT_VERSION = 3
 _DETERMINISTIC, _SAMPLED = 1, 2
@@ -54,10 +54,14 @@ def _layers(module: Any, where: str) -> list[tuple[int, tuple[Any, ...]]]:
         return [(ELU, (module.alpha,))]
     if kind in (nn.Identity, nn.Flatten):
         return []
-    raise CheckpointError(f"{where} is a {kind.__module__}.{kind.__name__}, which the piste actor format cannot represent")
+    raise CheckpointError(
+        f"{where} is a {kind.__module__}.{kind.__name__}, which the piste actor format cannot represent"
+    )
 
 
-def _network(ops: list[tuple[int, tuple[Any, ...]]], n_in: int, low: np.ndarray, high: np.ndarray, output: int, name: str) -> bytes:
+def _network(
+    ops: list[tuple[int, tuple[Any, ...]]], n_in: int, low: np.ndarray, high: np.ndarray, output: int, name: str
+) -> bytes:
     return _encode(ops, n_in, np.asarray(low, np.float32), np.asarray(high, np.float32), output, {"network": name})
 
 
@@ -83,15 +87,21 @@ def options_actor_bytes(model: Any, meta: dict[str, Any], *, deterministic: bool
     meta_bytes = json.dumps(meta, sort_keys=True, separators=(",", ":")).encode("utf-8")
     if len(meta_bytes) > MAX_METADATA_BYTES:
         raise CheckpointError(f"the metadata is {len(meta_bytes)} bytes; at most {MAX_METADATA_BYTES} fit")
-    parts = [MAGIC, struct.pack("<II", OPTIONS_FORMAT_VERSION, len(meta_bytes)), meta_bytes,
-             struct.pack("<IIIB", n_obs, n_act, k, _DETERMINISTIC if deterministic else _SAMPLED)]
+    parts = [
+        MAGIC,
+        struct.pack("<II", OPTIONS_FORMAT_VERSION, len(meta_bytes)),
+        meta_bytes,
+        struct.pack("<IIIB", n_obs, n_act, k, _DETERMINISTIC if deterministic else _SAMPLED),
+    ]
     for n in nets:
         parts += [struct.pack("<I", len(n)), n]
     body = b"".join(parts)
     return body + hashlib.sha256(body).digest()
 
 
-def export_dac(zip_path: str | os.PathLike[str], out_path: str | os.PathLike[str] | None = None, *, deterministic: bool = True) -> Path:
+def export_dac(
+    zip_path: str | os.PathLike[str], out_path: str | os.PathLike[str] | None = None, *, deterministic: bool = True
+) -> Path:
     """Exports a DAC checkpoint into an options actor file.
 
     Arguments:
@@ -119,11 +129,22 @@ def export_dac(zip_path: str | os.PathLike[str], out_path: str | os.PathLike[str
 
     pol = model.policy
     meta = {
-        "format": "piste-actor", "algorithm": "DAC", "source": src.name, "source_sha256": sha,
-        "sb3_version": stable_baselines3.__version__, "torch_version": torch.__version__, "piste_version": piste.__version__,
-        "policy_class": type(pol).__name__, "net_arch": list(pol.net_arch), "activation_fn": pol.activation_fn.__name__,
-        "num_options": pol.num_options, "observation_space": str(pol.observation_space), "action_space": str(pol.action_space),
-        "deterministic": bool(deterministic), "squash_output": False, "use_sde": False,
+        "format": "piste-actor",
+        "algorithm": "DAC",
+        "source": src.name,
+        "source_sha256": sha,
+        "sb3_version": stable_baselines3.__version__,
+        "torch_version": torch.__version__,
+        "piste_version": piste.__version__,
+        "policy_class": type(pol).__name__,
+        "net_arch": list(pol.net_arch),
+        "activation_fn": pol.activation_fn.__name__,
+        "num_options": pol.num_options,
+        "observation_space": str(pol.observation_space),
+        "action_space": str(pol.action_space),
+        "deterministic": bool(deterministic),
+        "squash_output": False,
+        "use_sde": False,
     }
     data = options_actor_bytes(model, meta, deterministic=deterministic)
     try:

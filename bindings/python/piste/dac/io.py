@@ -21,19 +21,34 @@ from typing import Any
 
 import numpy as np
 
-from piste.training.checkpoints import _ZIP_TIME, deterministic_zip, write_atomically
 from piste.errors import CheckpointError, PisteIOError
+from piste.training.checkpoints import _ZIP_TIME, deterministic_zip, write_atomically
 
 MEMBER = "dac.json"
 FORMAT, VERSION = "piste-dac", 1
 MAX_CHECKPOINT_BYTES = 1 << 30
-HYPERPARAMETERS = ("n_steps", "batch_size", "n_epochs", "gamma", "gae_lambda", "clip_range", "ent_coef", "vf_coef",
-                   "max_grad_norm", "num_options", "seed")
+HYPERPARAMETERS = (
+    "n_steps",
+    "batch_size",
+    "n_epochs",
+    "gamma",
+    "gae_lambda",
+    "clip_range",
+    "ent_coef",
+    "vf_coef",
+    "max_grad_norm",
+    "num_options",
+    "seed",
+)
 
 
 def _space(s: Any) -> dict[str, Any]:
-    return {"shape": [int(v) for v in s.shape], "dtype": str(s.dtype), "low": np.asarray(s.low, np.float64).ravel().tolist(),
-            "high": np.asarray(s.high, np.float64).ravel().tolist()}
+    return {
+        "shape": [int(v) for v in s.shape],
+        "dtype": str(s.dtype),
+        "low": np.asarray(s.low, np.float64).ravel().tolist(),
+        "high": np.asarray(s.high, np.float64).ravel().tolist(),
+    }
 
 
 def _lr(model: Any) -> dict[str, Any]:
@@ -42,19 +57,33 @@ def _lr(model: Any) -> dict[str, Any]:
         return lr.describe()
     if isinstance(lr, (int, float)):
         return {"kind": "constant", "value": float(lr)}
-    return {"kind": "constant", "value": float(model.lr_schedule(1.0)), "note": "a callable schedule, saved as its first value"}
+    return {
+        "kind": "constant",
+        "value": float(model.lr_schedule(1.0)),
+        "note": "a callable schedule, saved as its first value",
+    }
 
 
 def describe(model: Any) -> dict[str, Any]:
     pol = model.policy
     return {
-        "format": FORMAT, "version": VERSION, "algorithm": "DAC",
+        "format": FORMAT,
+        "version": VERSION,
+        "algorithm": "DAC",
         "hyperparameters": {k: getattr(model, k) for k in HYPERPARAMETERS},
         "learning_rate": _lr(model),
-        "policy": {"net_arch": list(pol.net_arch), "activation_fn": pol.activation_fn.__name__, "num_options": pol.num_options,
-                   "obs_clip": pol.obs_clip, "adam_eps": pol.adam_eps},
-        "observation_space": _space(model.observation_space), "action_space": _space(model.action_space),
-        "num_timesteps": int(model.num_timesteps), "n_updates": int(model._n_updates), "n_envs": int(model.n_envs),
+        "policy": {
+            "net_arch": list(pol.net_arch),
+            "activation_fn": pol.activation_fn.__name__,
+            "num_options": pol.num_options,
+            "obs_clip": pol.obs_clip,
+            "adam_eps": pol.adam_eps,
+        },
+        "observation_space": _space(model.observation_space),
+        "action_space": _space(model.action_space),
+        "num_timesteps": int(model.num_timesteps),
+        "n_updates": int(model._n_updates),
+        "n_envs": int(model.n_envs),
     }
 
 
@@ -68,7 +97,9 @@ def save_dac(model: Any, path: Any, exclude: Any = None, include: Any = None) ->
     with zipfile.ZipFile(io.BytesIO(buf.getvalue())) as src, zipfile.ZipFile(out, "w") as dst:
         for info in src.infolist():
             dst.writestr(info.filename, src.read(info.filename))
-        dst.writestr(zipfile.ZipInfo(MEMBER, date_time=_ZIP_TIME), json.dumps(describe(model), indent=2, sort_keys=True))
+        dst.writestr(
+            zipfile.ZipInfo(MEMBER, date_time=_ZIP_TIME), json.dumps(describe(model), indent=2, sort_keys=True)
+        )
     data = deterministic_zip(out.getvalue())
     if hasattr(path, "write"):
         path.write(data)
@@ -122,14 +153,26 @@ def _box(d: Any, key: str, where: str) -> Any:
 
     _need(isinstance(d, dict), where, f"`{key}` must be an object")
     shape = d.get("shape")
-    _need(isinstance(shape, list) and len(shape) == 1 and isinstance(shape[0], int) and 1 <= shape[0] <= 8192, where,
-          f"`{key}.shape` must be [n] with 1 <= n <= 8192, not {shape!r}")
+    _need(
+        isinstance(shape, list) and len(shape) == 1 and isinstance(shape[0], int) and 1 <= shape[0] <= 8192,
+        where,
+        f"`{key}.shape` must be [n] with 1 <= n <= 8192, not {shape!r}",
+    )
     low, high = d.get("low"), d.get("high")
-    ok = all(isinstance(v, list) and len(v) == shape[0] and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v) for v in (low, high))
+    ok = all(
+        isinstance(v, list)
+        and len(v) == shape[0]
+        and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v)
+        for v in (low, high)
+    )
     _need(ok, where, f"`{key}.low` and `.high` must be lists of {shape[0]} numbers")
     _need(d.get("dtype") == "float32", where, f"`{key}.dtype` must be float32, not {d.get('dtype')!r}")
     lo, hi = np.asarray(low, np.float32), np.asarray(high, np.float32)
-    _need(not (np.isnan(lo).any() or np.isnan(hi).any()) and bool(np.all(lo <= hi)), where, f"`{key}` has empty or NaN bounds")
+    _need(
+        not (np.isnan(lo).any() or np.isnan(hi).any()) and bool(np.all(lo <= hi)),
+        where,
+        f"`{key}` has empty or NaN bounds",
+    )
     return spaces.Box(lo, hi, (shape[0],), np.float32)
 
 
@@ -170,12 +213,17 @@ def read_dac(path: Any) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any] 
         optim = torch.load(io.BytesIO(opt), map_location="cpu", weights_only=True) if opt is not None else None
     except Exception as e:  # noqa: BLE001 (torch raises UnpicklingError, RuntimeError, EOFError, ... for bad bytes)
         raise CheckpointError(f"{where}: policy.pth cannot be read as weights only ({type(e).__name__}: {e})") from None
-    _need(isinstance(weights, dict) and all(isinstance(v, torch.Tensor) for v in weights.values()), where,
-          "policy.pth is not a dict of tensors")
+    _need(
+        isinstance(weights, dict) and all(isinstance(v, torch.Tensor) for v in weights.values()),
+        where,
+        "policy.pth is not a dict of tensors",
+    )
     return meta, weights, optim
 
 
-def load_dac(path: Any, env: Any = None, device: Any = "auto", custom_objects: dict[str, Any] | None = None, **_: Any) -> Any:
+def load_dac(
+    path: Any, env: Any = None, device: Any = "auto", custom_objects: dict[str, Any] | None = None, **_: Any
+) -> Any:
     """A `DAC` model from a checkpoint, built from `dac.json` and loaded with its weights (no
     unpickling). `env`, when given, must have the checkpoint's spaces; `custom_objects` may replace
     `learning_rate` (as SB3's `load` allows).
@@ -192,27 +240,53 @@ def load_dac(path: Any, env: Any = None, device: Any = "auto", custom_objects: d
     ints = ("n_steps", "batch_size", "n_epochs", "num_options")
     kwargs = {k: _number(hp, k, where, int if k in ints else float) for k in HYPERPARAMETERS if k != "seed"}
     seed = hp.get("seed")
-    _need(seed is None or (isinstance(seed, int) and not isinstance(seed, bool)), where, "`seed` must be an integer or null")
+    _need(
+        seed is None or (isinstance(seed, int) and not isinstance(seed, bool)),
+        where,
+        "`seed` must be an integer or null",
+    )
     arch = pk.get("net_arch")
-    _need(isinstance(arch, list) and 0 < len(arch) <= 16 and all(isinstance(w, int) and 0 < w <= 8192 for w in arch), where,
-          f"`policy.net_arch` must be a list of layer widths, not {arch!r}")
-    _need(pk.get("activation_fn") in ACTIVATIONS, where, f"`policy.activation_fn` must be one of {', '.join(ACTIVATIONS)}")
+    _need(
+        isinstance(arch, list) and 0 < len(arch) <= 16 and all(isinstance(w, int) and 0 < w <= 8192 for w in arch),
+        where,
+        f"`policy.net_arch` must be a list of layer widths, not {arch!r}",
+    )
+    _need(
+        pk.get("activation_fn") in ACTIVATIONS, where, f"`policy.activation_fn` must be one of {', '.join(ACTIVATIONS)}"
+    )
     _need(1 <= kwargs["num_options"] <= 64, where, "`num_options` must be 1 to 64")
     if lr.get("kind") == "two_stage":
         rate: Any = TwoStageLR(*(_number(lr, k, where) for k in ("start", "peak", "end", "warmup")))
     else:
-        _need(lr.get("kind") == "constant", where, f"`learning_rate.kind` must be two_stage or constant, not {lr.get('kind')!r}")
+        _need(
+            lr.get("kind") == "constant",
+            where,
+            f"`learning_rate.kind` must be two_stage or constant, not {lr.get('kind')!r}",
+        )
         rate = _number(lr, "value", where)
     if custom_objects and "learning_rate" in custom_objects:
         rate = custom_objects["learning_rate"]
-    model = DAC("MlpPolicy", None, learning_rate=rate, seed=seed, device=device, _init_setup_model=False,
-                policy_kwargs={"net_arch": arch, "activation_fn": pk["activation_fn"], "obs_clip": _number(pk, "obs_clip", where),
-                               "adam_eps": _number(pk, "adam_eps", where)}, **kwargs)
+    model = DAC(
+        "MlpPolicy",
+        None,
+        learning_rate=rate,
+        seed=seed,
+        device=device,
+        _init_setup_model=False,
+        policy_kwargs={
+            "net_arch": arch,
+            "activation_fn": pk["activation_fn"],
+            "obs_clip": _number(pk, "obs_clip", where),
+            "adam_eps": _number(pk, "adam_eps", where),
+        },
+        **kwargs,
+    )
     model.observation_space = _box(meta.get("observation_space"), "observation_space", where)
     model.action_space = box = _box(meta.get("action_space"), "action_space", where)
-    _need(bool(np.all(np.isfinite(box.low)) and np.all(np.isfinite(box.high))), where,
-          "`action_space` must be bounded")
-    model.n_envs = env.num_envs if env is not None and hasattr(env, "num_envs") else max(1, int(meta.get("n_envs", 1) or 1))
+    _need(bool(np.all(np.isfinite(box.low)) and np.all(np.isfinite(box.high))), where, "`action_space` must be bounded")
+    model.n_envs = (
+        env.num_envs if env is not None and hasattr(env, "num_envs") else max(1, int(meta.get("n_envs", 1) or 1))
+    )
     model._setup_model()
     try:
         model.policy.load_state_dict(weights, strict=True)

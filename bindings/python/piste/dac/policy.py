@@ -58,10 +58,19 @@ class DACPolicy(BasePolicy):
     obs_scale: th.Tensor
     obs_shift: th.Tensor
 
-    def __init__(self, observation_space: spaces.Box, action_space: spaces.Box, lr_schedule: Any,
-                 net_arch: list[int] | tuple[int, ...] = (64, 64), activation_fn: type[nn.Module] | str = "ReLU",
-                 num_options: int = 4, obs_clip: float = 10.0, adam_eps: float = 1e-5, use_sde: bool = False,
-                 **_: Any) -> None:
+    def __init__(
+        self,
+        observation_space: spaces.Box,
+        action_space: spaces.Box,
+        lr_schedule: Any,
+        net_arch: list[int] | tuple[int, ...] = (64, 64),
+        activation_fn: type[nn.Module] | str = "ReLU",
+        num_options: int = 4,
+        obs_clip: float = 10.0,
+        adam_eps: float = 1e-5,
+        use_sde: bool = False,
+        **_: Any,
+    ) -> None:
         super().__init__(observation_space, action_space, squash_output=False)
         if use_sde:
             raise ValueError("DAC has no state-dependent exploration (use_sde)")
@@ -76,7 +85,9 @@ class DACPolicy(BasePolicy):
         k, h = self.num_options, (self.net_arch[-1] if self.net_arch else n_obs)
         self.master = nn.Sequential(_body(n_obs, self.net_arch, act), _head(h, k))
         self.critic = nn.Sequential(_body(n_obs, self.net_arch, act), _head(h, k))
-        self.option_pi = nn.ModuleList(nn.Sequential(_body(n_obs, self.net_arch, act), _head(h, n_act)) for _ in range(k))
+        self.option_pi = nn.ModuleList(
+            nn.Sequential(_body(n_obs, self.net_arch, act), _head(h, n_act)) for _ in range(k)
+        )
         self.option_beta = nn.ModuleList(nn.Sequential(_body(n_obs, self.net_arch, act), _head(h, 1)) for _ in range(k))
         self.std_param = nn.Parameter(th.zeros(k, n_act))
         low, high = np.asarray(action_space.low, np.float32), np.asarray(action_space.high, np.float32)
@@ -92,8 +103,13 @@ class DACPolicy(BasePolicy):
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
-        data.update(net_arch=self.net_arch, activation_fn=self.activation_fn, num_options=self.num_options,
-                    obs_clip=self.obs_clip, adam_eps=self.adam_eps)
+        data.update(
+            net_arch=self.net_arch,
+            activation_fn=self.activation_fn,
+            num_options=self.num_options,
+            obs_clip=self.obs_clip,
+            adam_eps=self.adam_eps,
+        )
         return data
 
     # ---- the normaliser ----------------------------------------------------------------------------
@@ -136,7 +152,9 @@ class DACPolicy(BasePolicy):
     def _predict(self, observation: th.Tensor | dict[str, th.Tensor], deterministic: bool = False) -> th.Tensor:
         raise NotImplementedError("DAC's policy needs the previous option: call predict(obs, state, episode_start)")
 
-    def step(self, obs: th.Tensor, prev_option: th.Tensor, episode_start: th.Tensor, deterministic: bool) -> tuple[th.Tensor, th.Tensor]:
+    def step(
+        self, obs: th.Tensor, prev_option: th.Tensor, episode_start: th.Tensor, deterministic: bool
+    ) -> tuple[th.Tensor, th.Tensor]:
         """One call-and-return step: the option (pi_hat, or its deterministic argmax) and the action
         (a draw from that option's Gaussian, or its mean). Returns (option (B,), action (B, A))."""
         h = self.heads(self.normalise(obs))
@@ -148,8 +166,13 @@ class DACPolicy(BasePolicy):
         action = th.distributions.Normal(h["mean"][idx, option], h["std"][option]).sample()
         return option, action
 
-    def predict(self, observation: np.ndarray | dict[str, np.ndarray], state: tuple[np.ndarray, ...] | None = None,
-                episode_start: np.ndarray | None = None, deterministic: bool = False) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
+    def predict(
+        self,
+        observation: np.ndarray | dict[str, np.ndarray],
+        state: tuple[np.ndarray, ...] | None = None,
+        episode_start: np.ndarray | None = None,
+        deterministic: bool = False,
+    ) -> tuple[np.ndarray, tuple[np.ndarray, ...]]:
         """SB3's recurrent-policy convention: `state` is what the previous call returned (here a 1-tuple
         holding each env's current option), `episode_start` marks envs whose episode begins now (their
         option is drawn afresh from the master policy). Actions are clipped to the action space."""
@@ -164,11 +187,15 @@ class DACPolicy(BasePolicy):
             prev = np.asarray(state[0], np.int64).reshape(n)
             start = np.zeros(n, bool) if episode_start is None else np.asarray(episode_start, bool).reshape(n)
         if state is not None and (prev.min() < 0 or prev.max() >= self.num_options):
-            raise ValueError(f"state holds option {int(prev.max())}; this policy has options 0 to {self.num_options - 1}")
+            raise ValueError(
+                f"state holds option {int(prev.max())}; this policy has options 0 to {self.num_options - 1}"
+            )
         with th.no_grad():
             t = lambda a: th.as_tensor(a, device=self.device)  # noqa: E731
             option, action = self.step(t(obs).reshape(n, -1), t(prev), t(start), deterministic)
-        actions = np.clip(action.cpu().numpy().reshape(n, *self.action_space.shape), self.action_space.low, self.action_space.high)
+        actions = np.clip(
+            action.cpu().numpy().reshape(n, *self.action_space.shape), self.action_space.low, self.action_space.high
+        )
         options = option.cpu().numpy().astype(np.int64)
         if single:
             return actions[0], (options,)

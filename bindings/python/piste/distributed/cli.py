@@ -22,9 +22,16 @@ def run(args: argparse.Namespace) -> int:
         return 2
     sc = load(args.scenario, seed=args.seed, steps_scale=args.steps_scale, cell=args.cell)
     out = args.out or default_out(sc)
-    res = run_grid(args.scenario, out, address=args.ray or None, seed=args.seed, steps_scale=args.steps_scale,
-                   cells=None if args.cell is None else [args.cell], resume=args.resume,
-                   progress=not args.no_progress)
+    res = run_grid(
+        args.scenario,
+        out,
+        address=args.ray or None,
+        seed=args.seed,
+        steps_scale=args.steps_scale,
+        cells=None if args.cell is None else [args.cell],
+        resume=args.resume,
+        progress=not args.no_progress,
+    )
     finals = {}
     for c in res.cells:
         if c.status != "done":

@@ -27,8 +27,10 @@ def import_ray() -> Any:
     try:
         import ray
     except ImportError:
-        raise DistributedError("--ray needs Ray: install piste with the `ray` extra (pip install 'piste[ray]'), "
-                               "or the pinned requirements.txt") from None
+        raise DistributedError(
+            "--ray needs Ray: install piste with the `ray` extra (pip install 'piste[ray]'), "
+            "or the pinned requirements.txt"
+        ) from None
     return ray
 
 
@@ -64,9 +66,14 @@ def session(address: str | None = None, *, num_cpus: int | None = None) -> Itera
         ray.init(**kwargs)
     except (ConnectionError, RuntimeError, ValueError) as e:
         where = "an embedded Ray instance" if address is None else f"the Ray cluster at {address}"
-        raise DistributedError(f"cannot start or join {where}: {str(e).splitlines()[0] if str(e) else type(e).__name__}"
-                               + ("" if address is None else
-                                  " (start one with `ray start --head --disable-usage-stats`; see docs/distributed.md)")) from None
+        raise DistributedError(
+            f"cannot start or join {where}: {str(e).splitlines()[0] if str(e) else type(e).__name__}"
+            + (
+                ""
+                if address is None
+                else " (start one with `ray start --head --disable-usage-stats`; see docs/distributed.md)"
+            )
+        ) from None
     try:
         yield ray
     finally:
@@ -86,6 +93,8 @@ def check_fits(ray: Any, needs: dict[str, int]) -> None:
     too_big = {k: v for k, v in needs.items() if v > biggest}
     if too_big:
         listed = "; ".join(f"{k} needs {v}" for k, v in too_big.items())
-        raise ConfigError(f"{listed} CPUs, more than any node of the cluster has (the largest declares "
-                          f"{biggest:g}, over {len(cpus)} node(s)); lower `env.threads` or add a larger node "
-                          "(`ray start --num-cpus N`)")
+        raise ConfigError(
+            f"{listed} CPUs, more than any node of the cluster has (the largest declares "
+            f"{biggest:g}, over {len(cpus)} node(s)); lower `env.threads` or add a larger node "
+            "(`ray start --num-cpus N`)"
+        )

@@ -50,6 +50,7 @@ class CellOutcome:
 @dataclass
 class GridResult:
     """What `run_grid` did: one `CellOutcome` per cell run, and the grid's report (if any)."""
+
     out: Path
     cells: list[CellOutcome]
     report: Path | None = None
@@ -100,8 +101,16 @@ def _clear_unstarted(folder: Path) -> None:
             e.rmdir() if e.is_dir() else e.unlink()
 
 
-def run_cell(scenario: str, seed: int | None, steps_scale: float, cell: int, folder: str, cwd: str,
-             at_submit: int | None, argv: list[str]) -> dict[str, Any]:
+def run_cell(
+    scenario: str,
+    seed: int | None,
+    steps_scale: float,
+    cell: int,
+    folder: str,
+    cwd: str,
+    at_submit: int | None,
+    argv: list[str],
+) -> dict[str, Any]:
     """One cell, in whatever process runs it (a Ray worker); the same work as `piste run --cell`."""
     from piste.training.runlock import RunFolderLocked
     from piste.training.runner import Runner
@@ -111,8 +120,10 @@ def run_cell(scenario: str, seed: int | None, steps_scale: float, cell: int, fol
     if os.path.isdir(cwd):
         os.chdir(cwd)  # relative paths mean what they meant to the driver (a shared file system)
     if not os.path.exists(scenario):
-        raise ConfigError(f"{scenario}: not found on node {socket.gethostname()}; --ray needs the scenario and "
-                          "--out on a path every node shares (docs/distributed.md)")
+        raise ConfigError(
+            f"{scenario}: not found on node {socket.gethostname()}; --ray needs the scenario and "
+            "--out on a path every node shares (docs/distributed.md)"
+        )
     out = Path(folder)
     sc = load(scenario, seed=seed, steps_scale=steps_scale, cell=cell)
     deadline = time.monotonic() + LOCK_WAIT_S
@@ -127,9 +138,16 @@ def run_cell(scenario: str, seed: int | None, steps_scale: float, cell: int, fol
             if time.monotonic() > deadline:
                 raise
             time.sleep(1.0)
-    return {"cell": cell, "host": socket.gethostname(), "pid": os.getpid(), "seconds": time.monotonic() - t0,
-            "retried": now != at_submit, "resumed_from": now, "evaluations": result["evaluations"],
-            "report": result["report"]}
+    return {
+        "cell": cell,
+        "host": socket.gethostname(),
+        "pid": os.getpid(),
+        "seconds": time.monotonic() - t0,
+        "retried": now != at_submit,
+        "resumed_from": now,
+        "evaluations": result["evaluations"],
+        "report": result["report"],
+    }
 
 
 def _error_text(e: BaseException) -> str:
@@ -153,9 +171,18 @@ def _steps_done(folder: Path) -> int:
         return 0
 
 
-def run_grid(scenario: str | os.PathLike[str], out: str | os.PathLike[str], *, address: str | None = None,
-             seed: int | None = None, steps_scale: float = 1.0, cells: list[int] | None = None,
-             resume: bool = False, progress: bool = True, argv: list[str] | None = None) -> GridResult:
+def run_grid(
+    scenario: str | os.PathLike[str],
+    out: str | os.PathLike[str],
+    *,
+    address: str | None = None,
+    seed: int | None = None,
+    steps_scale: float = 1.0,
+    cells: list[int] | None = None,
+    resume: bool = False,
+    progress: bool = True,
+    argv: list[str] | None = None,
+) -> GridResult:
     """Runs the grid's cells (default: all) as Ray tasks into `out` (see the module docstring).
 
     `address`: None starts and stops an embedded Ray instance; "auto" or "HOST:PORT" joins a cluster.
@@ -163,8 +190,8 @@ def run_grid(scenario: str | os.PathLike[str], out: str | os.PathLike[str], *, a
     Raises ConfigError before anything runs when a cell folder is in the way or a cell needs more
     CPUs than any node has; a cell that fails is reported in the result, not raised.
     """
-    from piste.training.runner import Runner
     from piste.training.runlock import LOCK_NAME
+    from piste.training.runner import Runner
     from piste.training.scenario import load
 
     scenario, out = os.fspath(scenario), Path(out)
@@ -188,28 +215,40 @@ def run_grid(scenario: str | os.PathLike[str], out: str | os.PathLike[str], *, a
         refs = {}
         for c in todo:
             o = outcomes[c]
-            refs[task.options(num_cpus=needs[c], max_retries=MAX_RETRIES, retry_exceptions=False,
-                              name=f"piste cell {c}").remote(scenario, seed, steps_scale, c, str(o.folder), os.getcwd(),
-                                                             _last_step(o.folder), argv)] = c
+            refs[
+                task.options(
+                    num_cpus=needs[c], max_retries=MAX_RETRIES, retry_exceptions=False, name=f"piste cell {c}"
+                ).remote(scenario, seed, steps_scale, c, str(o.folder), os.getcwd(), _last_step(o.folder), argv)
+            ] = c
         _collect(ray, refs, outcomes, totals, progress)
     result = GridResult(out, [outcomes[c] for c in todo])
     if n > 1 and cells is None:
-        status = {c.cell: c.status + (" (retried)" if c.retried else "") + (f": {c.error}" if c.error else "")
-                  for c in result.cells}
+        status = {
+            c.cell: c.status + (" (retried)" if c.retried else "") + (f": {c.error}" if c.error else "")
+            for c in result.cells
+        }
         result.report = write_grid_report(out, sc.cells, sc.name, status)
     return result
 
 
-def _collect(ray: Any, refs: dict[Any, int], outcomes: dict[int, CellOutcome], totals: dict[int, int],
-             progress: bool) -> None:
+def _collect(
+    ray: Any, refs: dict[Any, int], outcomes: dict[int, CellOutcome], totals: dict[int, int], progress: bool
+) -> None:
     """Waits for every cell, with one progress display for the grid (cells done, steps per second
     over the cluster, time left), read from the cells' folders."""
     bar = None
     if progress:
         from tqdm import tqdm
 
-        bar = tqdm(total=sum(totals.values()), unit="step", unit_scale=True, dynamic_ncols=True, file=sys.stderr,
-                   smoothing=0.1, desc=f"grid 0/{len(refs)} cells")
+        bar = tqdm(
+            total=sum(totals.values()),
+            unit="step",
+            unit_scale=True,
+            dynamic_ncols=True,
+            file=sys.stderr,
+            smoothing=0.1,
+            desc=f"grid 0/{len(refs)} cells",
+        )
     pending = list(refs)
     finished = 0
     shown = 0
@@ -226,11 +265,15 @@ def _collect(ray: Any, refs: dict[Any, int], outcomes: dict[int, CellOutcome], t
                     o.status, o.error = "failed", _error_text(e)
                 finished += 1
             if bar is not None:
-                now = sum(totals[c] if outcomes[c].status == "done" else min(totals[c], _steps_done(outcomes[c].folder))
-                          for c in outcomes)
+                now = sum(
+                    totals[c] if outcomes[c].status == "done" else min(totals[c], _steps_done(outcomes[c].folder))
+                    for c in outcomes
+                )
                 failed = sum(o.status == "failed" for o in outcomes.values())
-                bar.set_description(f"grid {finished - failed}/{len(refs)} cells" + (f", {failed} failed" if failed else ""),
-                                    refresh=False)
+                bar.set_description(
+                    f"grid {finished - failed}/{len(refs)} cells" + (f", {failed} failed" if failed else ""),
+                    refresh=False,
+                )
                 bar.update(max(0, now - shown))
                 shown = max(shown, now)
     finally:

@@ -41,6 +41,7 @@ def _mapper(ray: Any, fn: Any, cpus: int, label: str) -> Any:
             from piste.errors import PisteError
 
             raise PisteError(f"a chunk of matches failed: {_error_text(e)}") from None
+
     return run
 
 
@@ -53,24 +54,57 @@ def _prepared(players: list[str], sampled: list[str] | None = None) -> list[str]
     return players
 
 
-def tournament(players: list[str], rules: str = "foil", episodes: int = 40, seed: int = 0,
-               out: str | os.PathLike[str] = "tournament", *, address: str | None = None,
-               record: str | os.PathLike[str] | None = None, record_count: int = 2,
-               sampled: list[str] | None = None) -> dict[str, Any]:
+def tournament(
+    players: list[str],
+    rules: str = "foil",
+    episodes: int = 40,
+    seed: int = 0,
+    out: str | os.PathLike[str] = "tournament",
+    *,
+    address: str | None = None,
+    record: str | os.PathLike[str] | None = None,
+    record_count: int = 2,
+    sampled: list[str] | None = None,
+) -> dict[str, Any]:
     """`piste.evaluation.tournament.run_tournament` with every pairing a Ray task (same files, same results)."""
     from piste.evaluation.tournament import run_tournament
 
     with session(address) as ray:
-        return run_tournament(_prepared(players, sampled), rules, episodes, seed, Path(out),
-                              record=None if record is None else Path(record), record_count=record_count,
-                              map_pairings=_mapper(ray, _pairing, 1, "a pairing"), sampled=sampled)
+        return run_tournament(
+            _prepared(players, sampled),
+            rules,
+            episodes,
+            seed,
+            Path(out),
+            record=None if record is None else Path(record),
+            record_count=record_count,
+            map_pairings=_mapper(ray, _pairing, 1, "a pairing"),
+            sampled=sampled,
+        )
 
 
-def evaluate(a: str, b: str, rules: str = "foil", episodes: int = 100, seed: int = 0, *,
-             address: str | None = None, threads: int = 1, **kwargs: Any) -> dict[str, Any]:
+def evaluate(
+    a: str,
+    b: str,
+    rules: str = "foil",
+    episodes: int = 100,
+    seed: int = 0,
+    *,
+    address: str | None = None,
+    threads: int = 1,
+    **kwargs: Any,
+) -> dict[str, Any]:
     """`piste.evaluation.evaluate` with each half a Ray task (the same result)."""
     from piste.evaluation import evaluate as local
 
     with session(address) as ray:
-        return local(a, b, rules, episodes, seed, threads=threads,
-                     map_halves=_mapper(ray, _half, max(1, threads), "a half of the evaluation"), **kwargs)
+        return local(
+            a,
+            b,
+            rules,
+            episodes,
+            seed,
+            threads=threads,
+            map_halves=_mapper(ray, _half, max(1, threads), "a half of the evaluation"),
+            **kwargs,
+        )

@@ -15,8 +15,19 @@ from piste.errors import PisteError
 T = TypeVar("T")
 
 # Methods a second thread may call: reading plain Python attributes, and the finaliser.
-_FREE = frozenset({"__init__", "__del__", "__repr__", "__getattr__", "__getattribute__", "__setattr__",
-                   "__init_subclass__", "__class_getitem__", "__new__"})
+_FREE = frozenset(
+    {
+        "__init__",
+        "__del__",
+        "__repr__",
+        "__getattr__",
+        "__getattribute__",
+        "__setattr__",
+        "__init_subclass__",
+        "__class_getitem__",
+        "__new__",
+    }
+)
 
 
 class ThreadError(PisteError, RuntimeError):
@@ -53,11 +64,16 @@ def thread_bound(cls: type[T]) -> type[T]:
         if name in _FREE or (name.startswith("_") and not (name.startswith("__") and name.endswith("__"))):
             continue
         if isinstance(value, property):
-            setattr(cls, name, property(
-                _owner_check(name, value.fget) if value.fget else None,
-                _owner_check(name, value.fset) if value.fset else None,
-                value.fdel, value.__doc__,
-            ))
+            setattr(
+                cls,
+                name,
+                property(
+                    _owner_check(name, value.fget) if value.fget else None,
+                    _owner_check(name, value.fset) if value.fset else None,
+                    value.fdel,
+                    value.__doc__,
+                ),
+            )
         elif callable(value) and not isinstance(value, (staticmethod, classmethod, type)):
             setattr(cls, name, _owner_check(name, value))
     return cls

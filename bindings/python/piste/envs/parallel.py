@@ -22,10 +22,10 @@ from piste._config import (
     random_init_value,
     rules_path,
 )
+from piste.envs.ownership import thread_bound
 from piste.envs.single import check_action
 from piste.errors import ActionError, ConfigError
 from piste.media.render import RENDER_FPS, RENDER_MODES, EngineRenderer, check_mode
-from piste.envs.ownership import thread_bound
 
 
 @thread_bound
@@ -64,7 +64,12 @@ class PisteParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):
         camera: "side", "top" or "follow" (see `piste.media.render.MatchRenderer`).
     """
 
-    metadata = {"name": "piste_v0", "render_modes": list(RENDER_MODES), "render_fps": RENDER_FPS, "is_parallelizable": True}
+    metadata = {
+        "name": "piste_v0",
+        "render_modes": list(RENDER_MODES),
+        "render_fps": RENDER_FPS,
+        "is_parallelizable": True,
+    }
 
     def __init__(
         self,
@@ -80,8 +85,15 @@ class PisteParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):
         check_mode(render_mode)
         self.rules = rules_path(rules)
         self._engine = _native.Engine(
-            self.rules, 1, 1, params_list(params), random_init_value(random_init), "learner", "learner",
-            optional_steps(max_episode_steps), auto_reset=False,
+            self.rules,
+            1,
+            1,
+            params_list(params),
+            random_init_value(random_init),
+            "learner",
+            "learner",
+            optional_steps(max_episode_steps),
+            auto_reset=False,
         )
         self._views = [self._engine.views(k) for k in range(self._engine.ring)]
         self.possible_agents = list(SIDES)
@@ -105,7 +117,9 @@ class PisteParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):
     def engine(self) -> _native.Engine:
         return self._engine
 
-    def reset(self, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
+    def reset(
+        self, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[dict[str, np.ndarray], dict[str, dict]]:
         """`seed` starts episode 0 of that seed; no seed, the next episode (the first time, a seed
         from entropy)."""
         if seed is None and not self._seeded:
@@ -123,7 +137,7 @@ class PisteParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):
             raise ConfigError("the episode has ended (no agents are live): call reset()")
         unknown = set(actions) - set(SIDES)
         if unknown:
-            raise ConfigError(f"the agents are \"left\" and \"right\"; got actions for {sorted(unknown)}")
+            raise ConfigError(f'the agents are "left" and "right"; got actions for {sorted(unknown)}')
         missing = [a for a in SIDES if a not in actions]
         if missing:
             raise ActionError(f"every step takes both fencers' actions (lockstep); missing {missing}")

@@ -28,7 +28,9 @@ def __getattr__(name: str) -> Any:
     raise AttributeError(f"module 'piste.envs.shm' has no attribute {name!r}")
 
 
-def connect(name: str, side: str = "left", timeout: float = 10.0, ring: int = 3, step_timeout: float | None = None) -> ShmVecEnv:
+def connect(
+    name: str, side: str = "left", timeout: float = 10.0, ring: int = 3, step_timeout: float | None = None
+) -> ShmVecEnv:
     """Attaches to the `piste serve --name NAME` engine as the learner of `side`.
 
     Args:

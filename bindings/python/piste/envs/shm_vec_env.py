@@ -24,8 +24,8 @@ from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices,
 
 from piste import _native
 from piste._config import action_space, check_seed, observation_space
-from piste.errors import ConfigError
 from piste.envs.ownership import thread_bound
+from piste.errors import ConfigError
 
 __all__ = ["ShmVecEnv"]
 
@@ -40,8 +40,15 @@ class ShmVecEnv(VecEnv):
     Build it with `piste.connect`.
     """
 
-    def __init__(self, name: str, side: str = "left", timeout: float = 10.0, ring: int = 3, step_timeout: float | None = None,
-                 client: _native.ShmClient | None = None) -> None:
+    def __init__(
+        self,
+        name: str,
+        side: str = "left",
+        timeout: float = 10.0,
+        ring: int = 3,
+        step_timeout: float | None = None,
+        client: _native.ShmClient | None = None,
+    ) -> None:
         if side not in ("left", "right"):
             raise ConfigError(f'side must be "left" or "right", not {side!r}')
         self._client = client if client is not None else _native.ShmClient(name, side, timeout, ring)
@@ -138,7 +145,12 @@ class ShmVecEnv(VecEnv):
             raise ConfigError("this VecEnv is closed")
 
     def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
-        values = {"render_mode": None, "side": self.side, "observation_space": self.observation_space, "action_space": self.action_space}
+        values = {
+            "render_mode": None,
+            "side": self.side,
+            "observation_space": self.observation_space,
+            "action_space": self.action_space,
+        }
         if attr_name not in values:
             raise AttributeError(f"a connected env has no attribute `{attr_name}`")
         return [values[attr_name] for _ in self._get_indices(indices)]
@@ -149,7 +161,9 @@ class ShmVecEnv(VecEnv):
         for e in self._get_indices(indices):
             self.set_opponent(value, env=e)
 
-    def env_method(self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any) -> list[Any]:
+    def env_method(
+        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
+    ) -> list[Any]:
         if method_name == "set_opponent":
             envs = list(self._get_indices(indices))
             for e in envs:

@@ -24,10 +24,10 @@ from piste._config import (
     random_init_value,
     rules_path,
 )
-from piste.errors import ActionError, ConfigError
-from piste.players.python import OpponentTable
-from piste.media.render import RENDER_FPS, RENDER_MODES, EngineRenderer, check_mode
 from piste.envs.ownership import thread_bound
+from piste.errors import ActionError, ConfigError
+from piste.media.render import RENDER_FPS, RENDER_MODES, EngineRenderer, check_mode
+from piste.players.python import OpponentTable
 
 
 def check_action(action: Any, who: str = "action") -> np.ndarray:
@@ -37,7 +37,9 @@ def check_action(action: Any, who: str = "action") -> np.ndarray:
     if a.dtype not in (np.float32, np.float64):
         if np.issubdtype(a.dtype, np.integer) or a.dtype == np.bool_:
             raise ActionError(f"{who} must be a float32 or float64 array of shape ({ACTION_SIZE},); got {a.dtype}")
-        raise ActionError(f"{who} must be a float32 or float64 array of shape ({ACTION_SIZE},); got {a.dtype} {a.shape}")
+        raise ActionError(
+            f"{who} must be a float32 or float64 array of shape ({ACTION_SIZE},); got {a.dtype} {a.shape}"
+        )
     if a.shape != (ACTION_SIZE,):
         raise ActionError(f"{who} must have shape ({ACTION_SIZE},); got {a.shape}")
     return a.reshape(1, ACTION_SIZE)
@@ -136,8 +138,15 @@ class FoilEnv(gym.Env[np.ndarray, np.ndarray]):
         names = {side: "learner", self.opponent_side: opp_name}
         self.rules = rules_path(rules)
         self._engine = _native.Engine(
-            self.rules, 1, 1, params_list(params), random_init_value(random_init), names["left"], names["right"],
-            optional_steps(max_episode_steps), auto_reset=False,
+            self.rules,
+            1,
+            1,
+            params_list(params),
+            random_init_value(random_init),
+            names["left"],
+            names["right"],
+            optional_steps(max_episode_steps),
+            auto_reset=False,
         )
         self._views = [self._engine.views(k) for k in range(self._engine.ring)]
         self._opponents = OpponentTable(self._engine, self.opponent_side, opponent)
@@ -168,7 +177,9 @@ class FoilEnv(gym.Env[np.ndarray, np.ndarray]):
         """The name of who plays the other side in the current episode."""
         return self._opponents.name(0)
 
-    def reset(self, *, seed: int | None = None, options: dict[str, Any] | None = None) -> tuple[np.ndarray, dict[str, Any]]:
+    def reset(
+        self, *, seed: int | None = None, options: dict[str, Any] | None = None
+    ) -> tuple[np.ndarray, dict[str, Any]]:
         self._check_open()
         seed = check_seed(seed)
         super().reset(seed=seed)

@@ -34,9 +34,9 @@ from piste._config import (
     random_init_value,
     rules_path,
 )
+from piste.envs.ownership import thread_bound
 from piste.errors import ActionError, ConfigError
 from piste.players.python import OpponentTable
-from piste.envs.ownership import thread_bound
 
 
 class _EnvHandle:
@@ -115,8 +115,15 @@ class PisteVecEnv(VecEnv):
         names = {side: "learner", self.opponent_side: engine_name(opponent)}
         self.rules = rules_path(rules)
         self._engine = _native.Engine(
-            self.rules, n_envs, threads, params_list(params), random_init_value(random_init), names["left"],
-            names["right"], optional_steps(max_episode_steps), positive_int("ring", ring),
+            self.rules,
+            n_envs,
+            threads,
+            params_list(params),
+            random_init_value(random_init),
+            names["left"],
+            names["right"],
+            optional_steps(max_episode_steps),
+            positive_int("ring", ring),
         )
         self._opponents = OpponentTable(self._engine, self.opponent_side, opponent)
         s = self._side
@@ -199,7 +206,9 @@ class PisteVecEnv(VecEnv):
             raise ConfigError("step_wait() needs a step_async(actions) first")
         mine = self._actions
         if not isinstance(mine, np.ndarray):
-            raise ActionError(f"actions must be a numpy array of shape ({self.num_envs}, 10), not {type(mine).__name__}")
+            raise ActionError(
+                f"actions must be a numpy array of shape ({self.num_envs}, 10), not {type(mine).__name__}"
+            )
         self._actions = None
         theirs = self._opponents.actions(self._views[self._slot]["obs"])
         pair = (mine, theirs) if self._side == 0 else (theirs, mine)
@@ -235,8 +244,12 @@ class PisteVecEnv(VecEnv):
             raise AttributeError(f"piste's envs have one settable attribute, `opponent`; not `{attr_name}`")
         self.set_opponent(value, env=list(self._get_indices(indices)))
 
-    def env_method(self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any) -> list[Any]:
-        return [getattr(_EnvHandle(self, e), method_name)(*method_args, **method_kwargs) for e in self._get_indices(indices)]
+    def env_method(
+        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
+    ) -> list[Any]:
+        return [
+            getattr(_EnvHandle(self, e), method_name)(*method_args, **method_kwargs) for e in self._get_indices(indices)
+        ]
 
     def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
         # The engine reports `episode` in the infos as SB3's Monitor does (evaluate_policy relies on

@@ -68,14 +68,36 @@ def half_seed(seed: int, half: int) -> int:
     return (seed + half) % 2**64
 
 
-def _simulate(rules: str, seed: int, episodes: int, left: str, right: str, params: dict[str, float],
-              random_init: float, n_envs: int, threads: int, record: Path | None = None,
-              record_count: int | None = None, sample: tuple[bool, bool] = (False, False)) -> dict[str, Any]:
+def _simulate(
+    rules: str,
+    seed: int,
+    episodes: int,
+    left: str,
+    right: str,
+    params: dict[str, float],
+    random_init: float,
+    n_envs: int,
+    threads: int,
+    record: Path | None = None,
+    record_count: int | None = None,
+    sample: tuple[bool, bool] = (False, False),
+) -> dict[str, Any]:
     sets = [f"{k}={v!r}" for k, v in params.items()]
-    out, err, code = _native.simulate(rules, seed, episodes, min(n_envs, episodes), threads, left, right, sets,
-                                      None if record is None else str(record), True, random_init,
-                                      record_count=record_count if record is not None else None,
-                                      sample=(bool(sample[0]), bool(sample[1])))
+    out, err, code = _native.simulate(
+        rules,
+        seed,
+        episodes,
+        min(n_envs, episodes),
+        threads,
+        left,
+        right,
+        sets,
+        None if record is None else str(record),
+        True,
+        random_init,
+        record_count=record_count if record is not None else None,
+        sample=(bool(sample[0]), bool(sample[1])),
+    )
     if code != 0:
         # The engine's message already starts with "error: "; the caller prints its own.
         detail = (err.strip() or out.strip()).removeprefix("error: ")
@@ -92,8 +114,11 @@ def make_folder(path: Path, what: str = "replays") -> Path:
         raise PisteIOError(f"{path}: cannot write {what} there: it exists and is not a folder") from None
     except OSError as e:
         blocker = next((p for p in path.parents if p.exists()), None)
-        why = (f"{blocker} is a file, not a folder" if blocker is not None and not blocker.is_dir()
-               else e.strerror or str(e))
+        why = (
+            f"{blocker} is a file, not a folder"
+            if blocker is not None and not blocker.is_dir()
+            else e.strerror or str(e)
+        )
         raise PisteIOError(f"{path}: cannot create the folder for {what}: {why}") from None
     if not os.access(path, os.W_OK | os.X_OK):
         raise PisteIOError(f"{path}: cannot write {what} there: the folder is not writable")
@@ -125,10 +150,23 @@ def _for_a(category: str, a_left: bool) -> str:
     return category
 
 
-def evaluate(a: str, b: str, rules: str, episodes: int, seed: int, *, params: dict[str, float] | None = None,
-             random_init: float = 0.0, n_envs: int = 8, threads: int = 1, record: Path | None = None,
-             record_count: int = 2, names: tuple[str, str] | None = None,
-             map_halves: Any = None, sample: str = "none") -> dict[str, Any]:
+def evaluate(
+    a: str,
+    b: str,
+    rules: str,
+    episodes: int,
+    seed: int,
+    *,
+    params: dict[str, float] | None = None,
+    random_init: float = 0.0,
+    n_envs: int = 8,
+    threads: int = 1,
+    record: Path | None = None,
+    record_count: int = 2,
+    names: tuple[str, str] | None = None,
+    map_halves: Any = None,
+    sample: str = "none",
+) -> dict[str, Any]:
     """Counts of every outcome from A's view over `episodes` matches (A left in the first half).
 
     With `record`, replays of the first `record_count` matches of each half go to `record/a_left/`
@@ -177,15 +215,30 @@ def evaluate(a: str, b: str, rules: str, episodes: int, seed: int, *, params: di
     specs = []
     for half, (n, left, right, a_left) in enumerate(((first, pa, pb, True), (episodes - first, pb, pa, False))):
         if n:
-            specs.append((half, n, left, right, a_left, None if record is None else make_folder(record / HALF_FOLDERS[half])))
+            specs.append(
+                (half, n, left, right, a_left, None if record is None else make_folder(record / HALF_FOLDERS[half]))
+            )
     finals: set[str] = set()
     modes: dict[str, str] = {}
     notes: list[str] = []
     # Each half is a seeded chunk of its own: where it runs cannot change which seed plays which match.
-    jobs: list[dict[str, Any]] = [{"rules": rules, "seed": half_seed(seed, half), "episodes": n, "left": left, "right": right, "params": params,
-             "random_init": random_init, "n_envs": n_envs, "threads": threads, "record": folder,
-             "record_count": record_count, "sample": (sa, sb) if a_left else (sb, sa)}
-            for half, n, left, right, a_left, folder in specs]
+    jobs: list[dict[str, Any]] = [
+        {
+            "rules": rules,
+            "seed": half_seed(seed, half),
+            "episodes": n,
+            "left": left,
+            "right": right,
+            "params": params,
+            "random_init": random_init,
+            "n_envs": n_envs,
+            "threads": threads,
+            "record": folder,
+            "record_count": record_count,
+            "sample": (sa, sb) if a_left else (sb, sa),
+        }
+        for half, n, left, right, a_left, folder in specs
+    ]
     runs = [_simulate(**j) for j in jobs] if map_halves is None else map_halves(jobs)
     for (half, n, left, right, a_left, _folder), r in zip(specs, runs):
         c = r["counts"]
@@ -204,17 +257,33 @@ def evaluate(a: str, b: str, rules: str, episodes: int, seed: int, *, params: di
         modes.setdefault("a", r["modes"][me])
         modes.setdefault("b", r["modes"][them])
         notes += [x for x in r["mode_notes"] if x not in notes]
-        halves.append({"a_side": me, "episodes": n, "seed": half_seed(seed, half), "state_hash": r["state_hash"],
-                       "distinct_matches": r["distinct_matches"]})
+        halves.append(
+            {
+                "a_side": me,
+                "episodes": n,
+                "seed": half_seed(seed, half),
+                "state_hash": r["state_hash"],
+                "distinct_matches": r["distinct_matches"],
+            }
+        )
         for m in r.get("recorded", []):
             assert record is not None  # matches are recorded only into a record folder
-            replays.append({
-                "file": f"{HALF_FOLDERS[half]}/{m['file']}", "a_side": me,
-                "left": name_a if a_left else name_b, "right": name_b if a_left else name_a,
-                "left_engine": _index_player(left, record), "right_engine": _index_player(right, record),
-                "seed": half_seed(seed, half), "match": m["match"], "outcome": m["category"],
-                "outcome_for_a": _for_a(m["category"], a_left), "length": m["length"], "state_hash": m["state_hash"],
-            })
+            replays.append(
+                {
+                    "file": f"{HALF_FOLDERS[half]}/{m['file']}",
+                    "a_side": me,
+                    "left": name_a if a_left else name_b,
+                    "right": name_b if a_left else name_a,
+                    "left_engine": _index_player(left, record),
+                    "right_engine": _index_player(right, record),
+                    "seed": half_seed(seed, half),
+                    "match": m["match"],
+                    "outcome": m["category"],
+                    "outcome_for_a": _for_a(m["category"], a_left),
+                    "length": m["length"],
+                    "state_hash": m["state_hash"],
+                }
+            )
     assert len(hashes) == 1
     foul_as_loss = {
         "win": counts["win"] + counts["foul_by_b"],
@@ -223,21 +292,43 @@ def evaluate(a: str, b: str, rules: str, episodes: int, seed: int, *, params: di
         "timeout": counts["timeout"],
     }
     result = {
-        "a": name_a, "b": name_b, "a_engine": pa, "b_engine": pb,
-        "episodes": episodes, "seed": seed, "rules": rules, "rules_sha256": hashes.pop(),
-        "params": params, "random_init": random_init,
-        "counts": counts, "foul_as_loss": foul_as_loss,
+        "a": name_a,
+        "b": name_b,
+        "a_engine": pa,
+        "b_engine": pb,
+        "episodes": episodes,
+        "seed": seed,
+        "rules": rules,
+        "rules_sha256": hashes.pop(),
+        "params": params,
+        "random_init": random_init,
+        "counts": counts,
+        "foul_as_loss": foul_as_loss,
         "score": score(counts, episodes),
-        "mean_length": lengths / episodes, "halves": halves,
-        "sample": sample, "modes": modes, "mode_notes": notes, "distinct_matches": len(finals),
+        "mean_length": lengths / episodes,
+        "halves": halves,
+        "sample": sample,
+        "modes": modes,
+        "mode_notes": notes,
+        "distinct_matches": len(finals),
     }
     if record is not None:
         index = {
-            "format": INDEX_FORMAT, "a": name_a, "b": name_b,
-            "a_engine": _index_player(pa, record), "b_engine": _index_player(pb, record),
-            "rules": rules, "rules_sha256": result["rules_sha256"], "params": params, "random_init": random_init,
-            "episodes": episodes, "seed": seed, "record_count": record_count, "replays": replays,
-            "sample": sample, "modes": modes,
+            "format": INDEX_FORMAT,
+            "a": name_a,
+            "b": name_b,
+            "a_engine": _index_player(pa, record),
+            "b_engine": _index_player(pb, record),
+            "rules": rules,
+            "rules_sha256": result["rules_sha256"],
+            "params": params,
+            "random_init": random_init,
+            "episodes": episodes,
+            "seed": seed,
+            "record_count": record_count,
+            "replays": replays,
+            "sample": sample,
+            "modes": modes,
         }
         from piste.training.checkpoints import write_atomically
 
@@ -264,9 +355,11 @@ def table(r: dict[str, Any]) -> str:
     def pct(x: int) -> str:
         return f"{100.0 * x / n:6.2f}%"
 
-    head = (f"{n} episodes of {r['rules']} (rules sha256 {r['rules_sha256'][:16]}), seed {r['seed']}, from A's view\n"
-            f"A = {r['a']}\nB = {r['b']}\n"
-            f"(A left in {r['halves'][0]['episodes']} episodes, right in {n - r['halves'][0]['episodes']})\n\n")
+    head = (
+        f"{n} episodes of {r['rules']} (rules sha256 {r['rules_sha256'][:16]}), seed {r['seed']}, from A's view\n"
+        f"A = {r['a']}\nB = {r['b']}\n"
+        f"(A left in {r['halves'][0]['episodes']} episodes, right in {n - r['halves'][0]['episodes']})\n\n"
+    )
     cols = ["win", "lose", "draw", "foul by A", "foul by B", "foul by both", "timeout"]
     w = [8, 8, 8, 10, 10, 13, 8]
     line = f"{'scoring':<22}" + "".join(f"{h:>{x}}" for h, x in zip(cols, w)) + "\n"
@@ -288,6 +381,8 @@ def distinct_line(r: dict[str, Any]) -> str:
         return ""
     n = r["episodes"]
     modes = r.get("modes", {})
-    text = (f"distinct matches: {r['distinct_matches']} of {n} episodes (distinct final states)\n"
-            f"actions: A {modes.get('a', 'deterministic')}, B {modes.get('b', 'deterministic')}\n")
+    text = (
+        f"distinct matches: {r['distinct_matches']} of {n} episodes (distinct final states)\n"
+        f"actions: A {modes.get('a', 'deterministic')}, B {modes.get('b', 'deterministic')}\n"
+    )
     return text + "".join(f"note: {x}\n" for x in r.get("mode_notes", []))

@@ -27,9 +27,9 @@ from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from piste.training.checkpoints import write_atomically
 from piste.errors import ConfigError, PisteIOError
 from piste.evaluation import check_record_count, evaluate, make_folder
+from piste.training.checkpoints import write_atomically
 
 
 def elo(scores: list[list[float | None]], games: list[list[int]], iterations: int = 2000) -> list[float]:
@@ -69,10 +69,18 @@ def pairing_seed(seed: int, i: int, j: int) -> int:
     return (seed + 1000 * i + j) % 2**64
 
 
-def run_tournament(players: list[str], rules: str, episodes: int, seed: int, out: Path, *,
-                   record: Path | None = None, record_count: int = 2,
-                   map_pairings: Callable[[list[dict[str, Any]]], list[dict[str, Any]]] | None = None,
-                   sampled: list[str] | None = None) -> dict[str, Any]:
+def run_tournament(
+    players: list[str],
+    rules: str,
+    episodes: int,
+    seed: int,
+    out: Path,
+    *,
+    record: Path | None = None,
+    record_count: int = 2,
+    map_pairings: Callable[[list[dict[str, Any]]], list[dict[str, Any]]] | None = None,
+    sampled: list[str] | None = None,
+) -> dict[str, Any]:
     """The round robin. `map_pairings` evaluates a list of `evaluate` keyword sets, one per pairing, in
     order (default: one after the other here; `piste.distributed` runs them as Ray tasks). `sampled`:
     the players (as given) that sample their actions (default none)."""
@@ -86,6 +94,7 @@ def run_tournament(players: list[str], rules: str, episodes: int, seed: int, out
     def sample(i: int, j: int) -> str:
         si, sj = players[i] in sampled, players[j] in sampled
         return "both" if si and sj else "a" if si else "b" if sj else "none"
+
     n = len(players)
     if record is not None:
         # Checked before any match is played, so a bad folder fails at once.
@@ -97,10 +106,19 @@ def run_tournament(players: list[str], rules: str, episodes: int, seed: int, out
     results = []
     rules_hash: str | None = None
     pairs = [(i, j) for i in range(n) for j in range(i + 1, n)]
-    jobs: list[dict[str, Any]] = [{"a": players[i], "b": players[j], "rules": rules, "episodes": episodes, "seed": pairing_seed(seed, i, j),
-             "record": None if record is None else record / pairing_folder(i, j), "record_count": record_count,
-             **({"sample": sample(i, j)} if sampled else {})}
-            for i, j in pairs]
+    jobs: list[dict[str, Any]] = [
+        {
+            "a": players[i],
+            "b": players[j],
+            "rules": rules,
+            "episodes": episodes,
+            "seed": pairing_seed(seed, i, j),
+            "record": None if record is None else record / pairing_folder(i, j),
+            "record_count": record_count,
+            **({"sample": sample(i, j)} if sampled else {}),
+        }
+        for i, j in pairs
+    ]
     done = [evaluate(**k) for k in jobs] if map_pairings is None else map_pairings(jobs)
     for (i, j), job, r in zip(pairs, jobs, done):
         folder = job["record"]
@@ -110,16 +128,38 @@ def run_tournament(players: list[str], rules: str, episodes: int, seed: int, out
         scores[i][j] = r["score"]
         scores[j][i] = 1.0 - r["score"]
         games[i][j] = games[j][i] = episodes
-        results.append({"a": players[i], "b": players[j], "counts": r["counts"], "score": r["score"],
-                        "halves": r["halves"], "distinct_matches": r["distinct_matches"], "modes": r["modes"],
-                        "mode_notes": r["mode_notes"]})
+        results.append(
+            {
+                "a": players[i],
+                "b": players[j],
+                "counts": r["counts"],
+                "score": r["score"],
+                "halves": r["halves"],
+                "distinct_matches": r["distinct_matches"],
+                "modes": r["modes"],
+                "mode_notes": r["mode_notes"],
+            }
+        )
         if folder is not None:
             results[-1]["replays"] = str(folder)
-            pairings_index.append({"folder": pairing_folder(i, j), "a": players[i], "b": players[j],
-                                   "seed": pairing_seed(seed, i, j), "files": r["replays"]["files"]})
+            pairings_index.append(
+                {
+                    "folder": pairing_folder(i, j),
+                    "a": players[i],
+                    "b": players[j],
+                    "seed": pairing_seed(seed, i, j),
+                    "files": r["replays"]["files"],
+                }
+            )
     if record is not None:
-        doc = {"players": players, "episodes_per_pairing": episodes, "seed": seed, "rules": rules,
-               "record_count": record_count, "pairings": pairings_index}
+        doc = {
+            "players": players,
+            "episodes_per_pairing": episodes,
+            "seed": seed,
+            "rules": rules,
+            "record_count": record_count,
+            "pairings": pairings_index,
+        }
         try:
             write_atomically(record / "index.json", (json.dumps(doc, indent=2) + "\n").encode())
         except OSError as e:
@@ -140,8 +180,17 @@ def run_tournament(players: list[str], rules: str, episodes: int, seed: int, out
         mean = sum(s for s in scores[i] if s is not None) / (n - 1)
         w.writerow([rank, players[i], f"{ratings[i]:.1f}", f"{mean:.4f}", rules_hash])
     write_atomically(out / "ratings.csv", buf.getvalue().encode())
-    doc = {"players": players, "episodes_per_pairing": episodes, "seed": seed, "rules": rules, "rules_sha256": rules_hash,
-           "scores": scores, "ratings": dict(zip(players, ratings)), "pairings": results, "sampled": sampled}
+    doc = {
+        "players": players,
+        "episodes_per_pairing": episodes,
+        "seed": seed,
+        "rules": rules,
+        "rules_sha256": rules_hash,
+        "scores": scores,
+        "ratings": dict(zip(players, ratings)),
+        "pairings": results,
+        "sampled": sampled,
+    }
     write_atomically(out / "tournament.json", (json.dumps(doc, indent=2) + "\n").encode())
     from piste.media.plots import plot_cross_table
 
@@ -151,7 +200,9 @@ def run_tournament(players: list[str], rules: str, episodes: int, seed: int, out
     lines = [f"round robin of {n} players, {episodes} episodes per pairing, rules sha256 {rules_hash[:16]}", ""]
     lines.append(f"{'':<{width}}  " + " ".join(f"{k:>6}" for k in range(1, n + 1)))
     for i, p in enumerate(players):
-        lines.append(f"{p:<{width}}  " + " ".join("     -" if s is None else f"{s:6.2f}" for s in scores[i]) + f"   ({i + 1})")
+        lines.append(
+            f"{p:<{width}}  " + " ".join("     -" if s is None else f"{s:6.2f}" for s in scores[i]) + f"   ({i + 1})"
+        )
     lines += ["", f"distinct matches per pairing (of {episodes} episodes; distinct final states):"]
     lines += ["  " + ", ".join(f"{i + 1} v {j + 1}: {r['distinct_matches']}" for (i, j), r in zip(pairs, results))]
     lines += [f"sampling its actions: {', '.join(sampled) if sampled else 'no player (all deterministic)'}"]

@@ -9,8 +9,15 @@ from typing import Any
 
 from piste.training.metrics import OUTCOMES, read_rows
 
-_LABELS = {"win": "win", "lose": "lose", "draw": "draw", "foul_by_learner": "foul by learner",
-           "foul_by_opponent": "foul by opponent", "foul_by_both": "foul by both", "timeout": "timeout"}
+_LABELS = {
+    "win": "win",
+    "lose": "lose",
+    "draw": "draw",
+    "foul_by_learner": "foul by learner",
+    "foul_by_opponent": "foul by opponent",
+    "foul_by_both": "foul by both",
+    "timeout": "timeout",
+}
 
 
 def _pyplot() -> Any:
@@ -57,15 +64,18 @@ def plot_metrics(csv_path: str | os.PathLike[str], png_path: str | os.PathLike[s
     return out
 
 
-def plot_cross_table(names: list[str], scores: list[list[float | None]], ratings: list[float], png_path: str | os.PathLike[str]) -> Path:
+def plot_cross_table(
+    names: list[str], scores: list[list[float | None]], ratings: list[float], png_path: str | os.PathLike[str]
+) -> Path:
     """A heat map of row-against-column scores beside a bar chart of ratings."""
     import numpy as np
 
     plt = _pyplot()
     n = len(names)
     m = np.array([[np.nan if v is None else v for v in row] for row in scores], dtype=float)
-    fig, (ax, bx) = plt.subplots(1, 2, figsize=(6 + 0.6 * n, 1.5 + 0.5 * n), dpi=100,
-                                 gridspec_kw={"width_ratios": [max(n, 2), 2]})
+    fig, (ax, bx) = plt.subplots(
+        1, 2, figsize=(6 + 0.6 * n, 1.5 + 0.5 * n), dpi=100, gridspec_kw={"width_ratios": [max(n, 2), 2]}
+    )
     im = ax.imshow(m, vmin=0, vmax=1, cmap="RdYlGn")
     short = [Path(x).stem if len(x) > 18 else x for x in names]
     ax.set_xticks(range(n), short, rotation=45, ha="right", fontsize=7)
@@ -88,13 +98,19 @@ def plot_cross_table(names: list[str], scores: list[list[float | None]], ratings
 
 
 #: The paper's layout (Figs. 4-7): the five outcomes of the learner, the opponent's fouls thinner.
-PAPER_LINES = (("win", "win", "tab:green", 1.6), ("lose", "lose", "tab:red", 1.6), ("draw", "draw", "tab:blue", 1.6),
-               ("foul_by_learner", "foul", "tab:orange", 1.6), ("timeout", "timeout", "tab:grey", 1.6),
-               ("foul_by_opponent", "foul by opponent", "tab:purple", 0.8))
+PAPER_LINES = (
+    ("win", "win", "tab:green", 1.6),
+    ("lose", "lose", "tab:red", 1.6),
+    ("draw", "draw", "tab:blue", 1.6),
+    ("foul_by_learner", "foul", "tab:orange", 1.6),
+    ("timeout", "timeout", "tab:grey", 1.6),
+    ("foul_by_opponent", "foul by opponent", "tab:purple", 0.8),
+)
 
 
-def plot_outcome_panels(panels: list[tuple[str, list[dict[str, str]]]], png_path: str | os.PathLike[str],
-                        title: str = "") -> Path:
+def plot_outcome_panels(
+    panels: list[tuple[str, list[dict[str, str]]]], png_path: str | os.PathLike[str], title: str = ""
+) -> Path:
     """The paper's figure layout: one panel per setting (its title, its metrics.csv rows), each with the
     win / lose / draw / foul / timeout probabilities against training steps. A panel without rows says
     so instead of a plot."""
@@ -119,8 +135,14 @@ def plot_outcome_panels(panels: list[tuple[str, list[dict[str, str]]]], png_path
             if r["stage"] != prev["stage"]:  # a stage starts: the opponent changes (self-play after 500k)
                 ax.axvline(int(r["step"]), color="grey", linestyle=":", linewidth=0.8)
         for key, label, colour, width in PAPER_LINES:
-            ax.plot(steps, [float(r[key]) for r in rows], label=label, color=colour, linewidth=width,
-                    linestyle="--" if width < 1 else "-")
+            ax.plot(
+                steps,
+                [float(r[key]) for r in rows],
+                label=label,
+                color=colour,
+                linewidth=width,
+                linestyle="--" if width < 1 else "-",
+            )
         ax.set_xlabel("training steps", fontsize=8)
         ax.set_ylabel("probability", fontsize=8)
     handles, labels = next(((a.get_legend_handles_labels()) for a in axes.flat if a.lines), ([], []))

@@ -81,11 +81,13 @@ def check_mode(render_mode: str | None) -> None:
     too (Gymnasium's `check_env` makes every declared mode, and headless servers run it): such an
     env's `render()` warns once and returns None."""
     if render_mode is not None and render_mode not in RENDER_MODES:
-        raise ConfigError(f"render_mode must be None, \"human\" or \"rgb_array\", not {render_mode!r}")
+        raise ConfigError(f'render_mode must be None, "human" or "rgb_array", not {render_mode!r}')
 
 
-NO_DISPLAY = ('render_mode="human" opens MuJoCo\'s viewer window, and there is no display here (DISPLAY and '
-              'WAYLAND_DISPLAY are unset); use render_mode="rgb_array" for frames on a headless machine')
+NO_DISPLAY = (
+    'render_mode="human" opens MuJoCo\'s viewer window, and there is no display here (DISPLAY and '
+    'WAYLAND_DISPLAY are unset); use render_mode="rgb_array" for frames on a headless machine'
+)
 
 
 def check_display(mode: str) -> None:
@@ -122,7 +124,9 @@ class MatchRenderer:
             # From +x, as the model's side camera: the left fencer on the left of the picture.
             cam.azimuth, cam.elevation = 180.0, -12.0
             self.camera = cam
-            self._torsos = [mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, f"{s}/torso") for s in ("left", "right")]
+            self._torsos = [
+                mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, f"{s}/torso") for s in ("left", "right")
+            ]
         self._renderer = None
         self._viewer: Any = None
         self._viewer_threads: list = []

@@ -28,8 +28,8 @@ import numpy as np
 
 from piste import _native
 from piste.errors import ConfigError, PisteError, PisteIOError, ReplayError
-
 from piste.media.render import MatchRenderer, check_camera
+
 FORMATS = (".gif", ".mp4")
 DEFAULT_SIZE = (640, 480)
 MAX_SIDE = 4096
@@ -76,8 +76,9 @@ def rules_for(path: str | os.PathLike[str], rules: str | os.PathLike[str] | None
     return None
 
 
-def load_playback(path: str | os.PathLike[str], rules: str | os.PathLike[str] | None = None,
-                  max_frames: int | None = None) -> Playback:
+def load_playback(
+    path: str | os.PathLike[str], rules: str | os.PathLike[str] | None = None, max_frames: int | None = None
+) -> Playback:
     """Re-simulates the replay at `path`, keeping the first `max_frames` frames (all by default);
     raises ReplayError (or PisteIOError) when it cannot be read or does not re-simulate identically,
     to its last step."""
@@ -112,9 +113,13 @@ def check_output(out: Path, size: Sequence[int], overwrite: bool) -> str:
     """The output's format (".gif" or ".mp4"), after checking that it can be written."""
     suffix = out.suffix.lower()
     if suffix not in FORMATS:
-        raise ConfigError(f"{out}: the video format comes from the file name; use .gif or .mp4, not {out.suffix or 'no suffix'!r}")
+        raise ConfigError(
+            f"{out}: the video format comes from the file name; use .gif or .mp4, not {out.suffix or 'no suffix'!r}"
+        )
     if suffix == ".mp4" and (size[0] % 2 or size[1] % 2):
-        raise ConfigError(f"{out}: an MP4 (H.264, 4:2:0 colour) needs an even width and height, not {size[0]}x{size[1]}")
+        raise ConfigError(
+            f"{out}: an MP4 (H.264, 4:2:0 colour) needs an even width and height, not {size[0]}x{size[1]}"
+        )
     if out.is_dir():
         raise ConfigError(f"{out} is a folder; give a file name ending in .gif or .mp4")
     if out.exists() and not overwrite:
@@ -161,7 +166,9 @@ def draw_board(frame: np.ndarray, board: dict[str, Any], agents: Sequence[str]) 
         d.text((tx, band / 2), label, fill=(240, 240, 240), font=font, anchor="lm")
         inner[side] = tx + tw + 2 * pad if side == 0 else tx - 2 * pad
     # The middle says as much as fits: state, clock, step, end.
-    parts = [board["state"], f"{board['seconds']:.2f} s", f"step {board['step']}"] + (["end"] if board.get("done") else [])
+    parts = [board["state"], f"{board['seconds']:.2f} s", f"step {board['step']}"] + (
+        ["end"] if board.get("done") else []
+    )
     while parts:
         middle = "  ".join(parts)
         if d.textlength(middle, font=font) <= inner[1] - inner[0] or len(parts) == 1:
@@ -173,8 +180,9 @@ def draw_board(frame: np.ndarray, board: dict[str, Any], agents: Sequence[str]) 
     return out
 
 
-def frames(playback: Playback, camera: str = "side", size: Sequence[int] = DEFAULT_SIZE,
-           max_frames: int | None = None) -> Iterator[np.ndarray]:
+def frames(
+    playback: Playback, camera: str = "side", size: Sequence[int] = DEFAULT_SIZE, max_frames: int | None = None
+) -> Iterator[np.ndarray]:
     """The video's frames, (height, width, 3) uint8, overlay included."""
     check_size(size)
     r = MatchRenderer(playback.model_xml, "rgb_array", size[0], size[1], camera)
@@ -235,19 +243,27 @@ def _writer(tmp: Path, suffix: str, fps: int):
         # GIF delays are whole hundredths of a second; loop forever.
         return iio.get_writer(tmp, format="GIF", mode="I", duration=round(1000 / fps), loop=0)
     return iio.get_writer(
-        tmp, format="FFMPEG", fps=fps, codec="libx264", pixelformat="yuv420p", macro_block_size=1,
-        ffmpeg_log_level="error", output_params=["-movflags", "+faststart"],
+        tmp,
+        format="FFMPEG",
+        fps=fps,
+        codec="libx264",
+        pixelformat="yuv420p",
+        macro_block_size=1,
+        ffmpeg_log_level="error",
+        output_params=["-movflags", "+faststart"],
     )
 
 
 def check_fps(fps: int) -> None:
     if not (isinstance(fps, int) and 1 <= fps <= 50):
-        raise ConfigError(f"fps {fps!r}: at least 1 and at most 50 frames per second (GIF delays are hundredths "
-                          "of a second)")
+        raise ConfigError(
+            f"fps {fps!r}: at least 1 and at most 50 frames per second (GIF delays are hundredths of a second)"
+        )
 
 
-def write_video(images: Iterator[np.ndarray], out: Path, fps: int, *, overwrite: bool = False,
-                size: Sequence[int] = DEFAULT_SIZE) -> int:
+def write_video(
+    images: Iterator[np.ndarray], out: Path, fps: int, *, overwrite: bool = False, size: Sequence[int] = DEFAULT_SIZE
+) -> int:
     """Writes the frames to `out` (.gif or .mp4) atomically; returns the number of frames."""
     check_fps(fps)
     suffix = check_output(out, size, overwrite)
@@ -316,9 +332,17 @@ def _terminate_as_exit() -> Callable[[], None]:
     return restore
 
 
-def render_replay(replay: str | os.PathLike[str], out: str | os.PathLike[str], *, camera: str = "side",
-                  size: Sequence[int] = DEFAULT_SIZE, fps: int = DEFAULT_FPS, rules: str | os.PathLike[str] | None = None,
-                  overwrite: bool = False, max_steps: int | None = None) -> dict[str, Any]:
+def render_replay(
+    replay: str | os.PathLike[str],
+    out: str | os.PathLike[str],
+    *,
+    camera: str = "side",
+    size: Sequence[int] = DEFAULT_SIZE,
+    fps: int = DEFAULT_FPS,
+    rules: str | os.PathLike[str] | None = None,
+    overwrite: bool = False,
+    max_steps: int | None = None,
+) -> dict[str, Any]:
     """Re-simulates `replay` and writes its video to `out` (.gif or .mp4).
 
     `max_steps` cuts the video after that many steps (a short clip). Returns what was written: the

@@ -29,11 +29,11 @@ from typing import Any
 
 import numpy as np
 
-from piste.training.algorithms import ALGORITHMS  # noqa: F401 (the old import path of the list)
+from piste.errors import CheckpointError, PisteError, PisteIOError
 from piste.players.checkpoint_reader import DENSE, READERS, read_checkpoint
+from piste.training.algorithms import ALGORITHMS  # noqa: F401 (the old import path of the list)
 from piste.training.checkpoints import sha256_file as _sha256
 from piste.training.checkpoints import write_atomically
-from piste.errors import CheckpointError, PisteError, PisteIOError
 
 MAGIC = b"PISTEACT"
 # Version 2 has version 1's layout; the engine evaluates it in float32, version 1 in float64. Version
@@ -46,7 +46,6 @@ NETWORK_FORMAT_VERSION = 2
 OPTIONS_FORMAT_VERSION = 3
 SUFFIX = ".piste-actor"
 MAX_METADATA_BYTES = 64 << 10
-
 
 
 def _sb3_version(_src: Path) -> str:
@@ -85,7 +84,9 @@ def read_actor_metadata(path: str | os.PathLike[str]) -> dict[str, Any]:
                 raise CheckpointError(f"{p}: not a piste actor file (it does not start with {MAGIC!r})")
             version, length = struct.unpack("<II", head[8:16])
             if version not in (*READ_VERSIONS, OPTIONS_FORMAT_VERSION):
-                raise CheckpointError(f"{p}: actor format version {version}; this piste reads versions 1, 2 and 4 (and 3, options actors)")
+                raise CheckpointError(
+                    f"{p}: actor format version {version}; this piste reads versions 1, 2 and 4 (and 3, options actors)"
+                )
             if length > MAX_METADATA_BYTES:
                 raise CheckpointError(f"{p}: metadata of {length} bytes; at most {MAX_METADATA_BYTES} are allowed")
             raw = f.read(length)
@@ -130,17 +131,35 @@ def _distribution_bytes(distribution: tuple[Any, ...] | None, act_dim: int) -> b
     _, latent_ops, (w, b), (lo, hi) = distribution
     if w.shape[0] != act_dim:
         raise CheckpointError(f"the log_std head outputs {w.shape[0]} values for {act_dim} actions")
-    return (struct.pack("<BIII", 2, latent_ops, w.shape[1], w.shape[0]) + np.ascontiguousarray(w, dtype="<f4").tobytes()
-            + np.ascontiguousarray(b, dtype="<f4").tobytes() + struct.pack("<ff", lo, hi))
+    return (
+        struct.pack("<BIII", 2, latent_ops, w.shape[1], w.shape[0])
+        + np.ascontiguousarray(w, dtype="<f4").tobytes()
+        + np.ascontiguousarray(b, dtype="<f4").tobytes()
+        + struct.pack("<ff", lo, hi)
+    )
 
 
-def _encode(ops: list[tuple[int, tuple[Any, ...]]], obs_dim: int, low: np.ndarray, high: np.ndarray, output: int, meta: dict[str, Any],
-            *, version: int = NETWORK_FORMAT_VERSION, distribution: tuple[Any, ...] | None = None) -> bytes:
+def _encode(
+    ops: list[tuple[int, tuple[Any, ...]]],
+    obs_dim: int,
+    low: np.ndarray,
+    high: np.ndarray,
+    output: int,
+    meta: dict[str, Any],
+    *,
+    version: int = NETWORK_FORMAT_VERSION,
+    distribution: tuple[Any, ...] | None = None,
+) -> bytes:
     meta_bytes = json.dumps(meta, sort_keys=True, separators=(",", ":")).encode("utf-8")
     if len(meta_bytes) > MAX_METADATA_BYTES:
         raise CheckpointError(f"the metadata is {len(meta_bytes)} bytes; at most {MAX_METADATA_BYTES} fit")
     act_dim = low.shape[0]
-    parts = [MAGIC, struct.pack("<II", version, len(meta_bytes)), meta_bytes, struct.pack("<III", obs_dim, act_dim, len(ops))]
+    parts = [
+        MAGIC,
+        struct.pack("<II", version, len(meta_bytes)),
+        meta_bytes,
+        struct.pack("<III", obs_dim, act_dim, len(ops)),
+    ]
     width = obs_dim
     for tag, args in ops:
         parts.append(struct.pack("<B", tag))
@@ -277,8 +296,10 @@ def probe_actor(path: str | os.PathLike[str], name: str | None = None) -> None:
         acts = _native.actor_act(os.fspath(path), obs)
     if not np.all(np.isfinite(acts)):
         row = int(np.flatnonzero(~np.all(np.isfinite(acts), axis=1))[0])
-        raise CheckpointError(f"{name or path}: actor produced NaN or infinity for probe observation {row} "
-                              "(its weights are finite but its outputs overflow); it cannot play")
+        raise CheckpointError(
+            f"{name or path}: actor produced NaN or infinity for probe observation {row} "
+            "(its weights are finite but its outputs overflow); it cannot play"
+        )
 
 
 def _probe_bytes(data: bytes, out: Path, src: Path) -> None:
@@ -294,8 +315,9 @@ def _probe_bytes(data: bytes, out: Path, src: Path) -> None:
             pass
 
 
-def actor_for_checkpoint(zip_path: str | os.PathLike[str], *, cache_dir: str | os.PathLike[str] | None = None,
-                         sampled: bool = False) -> str:
+def actor_for_checkpoint(
+    zip_path: str | os.PathLike[str], *, cache_dir: str | os.PathLike[str] | None = None, sampled: bool = False
+) -> str:
     """The actor file of an SB3 `.zip` checkpoint, exported only when missing or stale: beside the
     checkpoint when that file's `source_sha256` matches the checkpoint's bytes, else exported there,
     falling back to `cache_dir` (default `$XDG_CACHE_HOME/piste/actors`) under a folder named by the

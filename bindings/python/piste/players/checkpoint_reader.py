@@ -20,10 +20,10 @@ import io
 import json
 import re
 import zipfile
+from collections.abc import Callable
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
-from collections.abc import Callable
 
 import numpy as np
 
@@ -41,8 +41,14 @@ MAX_POLICY_BYTES = 1 << 30
 ACTIVATIONS: dict[str, tuple[str, tuple[int, tuple[float, ...]]]] = {
     f"<class 'torch.nn.modules.activation.{name}'>": (name, op)
     for name, op in (
-        ("Tanh", (TANH, ())), ("ReLU", (RELU, ())), ("LeakyReLU", (LEAKY_RELU, (0.01,))), ("ELU", (ELU, (1.0,))),
-        ("Sigmoid", (SIGMOID, ())), ("SiLU", (SILU, ())), ("ReLU6", (CLAMP, (0.0, 6.0))), ("Hardtanh", (CLAMP, (-1.0, 1.0))),
+        ("Tanh", (TANH, ())),
+        ("ReLU", (RELU, ())),
+        ("LeakyReLU", (LEAKY_RELU, (0.01,))),
+        ("ELU", (ELU, (1.0,))),
+        ("Sigmoid", (SIGMOID, ())),
+        ("SiLU", (SILU, ())),
+        ("ReLU6", (CLAMP, (0.0, 6.0))),
+        ("Hardtanh", (CLAMP, (-1.0, 1.0))),
     )
 }
 _FLATTEN = "<class 'stable_baselines3.common.torch_layers.FlattenExtractor'>"
@@ -83,7 +89,9 @@ class Checkpoint:
         if not isinstance(where, dict) or key not in where:
             if default is not ...:
                 return default
-            raise CheckpointError(f"{self.path}: the checkpoint's data has no readable `{name}`; piste reads only the readable parts of a checkpoint, never its pickled values")
+            raise CheckpointError(
+                f"{self.path}: the checkpoint's data has no readable `{name}`; piste reads only the readable parts of a checkpoint, never its pickled values"
+            )
         return where[key]
 
 
@@ -142,9 +150,13 @@ def open_checkpoint(path: str | Path) -> Checkpoint:
     except Exception as e:  # noqa: BLE001 (torch raises UnpicklingError, RuntimeError, ... for anything but plain tensors)
         first = str(e).strip().splitlines()[0] if str(e).strip() else type(e).__name__
         raise CheckpointError(f"{p}: policy.pth is not a plain state dict of tensors ({first})") from None
-    if not isinstance(state, dict) or not all(isinstance(k, str) and isinstance(v, torch.Tensor) for k, v in state.items()):
+    if not isinstance(state, dict) or not all(
+        isinstance(k, str) and isinstance(v, torch.Tensor) for k, v in state.items()
+    ):
         raise CheckpointError(f"{p}: policy.pth is not a state dict of tensors")
-    weights = {k: v.detach().to(torch.float64).numpy() if v.is_floating_point() else v.numpy() for k, v in state.items()}
+    weights = {
+        k: v.detach().to(torch.float64).numpy() if v.is_floating_point() else v.numpy() for k, v in state.items()
+    }
     return Checkpoint(p, data, weights)
 
 
@@ -210,7 +222,9 @@ def _box(ck: Checkpoint, key: str) -> tuple[tuple[int, ...], str, dict[str, Any]
         raise CheckpointError(f"{ck.path}: the checkpoint's data has no readable `{key}`")
     kind = space.get(":type:")
     if kind != _BOX:
-        raise CheckpointError(f"{ck.path}: {key} is {kind or 'of an unreadable type'}; the piste actor format needs a gymnasium Box")
+        raise CheckpointError(
+            f"{ck.path}: {key} is {kind or 'of an unreadable type'}; the piste actor format needs a gymnasium Box"
+        )
     shape = ck.readable("_shape", inside=key)
     dtype = ck.readable("dtype", inside=key)
     if not (isinstance(shape, list) and shape and all(isinstance(d, int) and 0 < d <= 1 << 20 for d in shape)):
@@ -222,6 +236,7 @@ def _box(ck: Checkpoint, key: str) -> tuple[tuple[int, ...], str, dict[str, Any]
 
 def _space_repr(shape: tuple[int, ...], dtype: str, low: np.ndarray, high: np.ndarray, space: dict[str, Any]) -> str:
     """As gymnasium prints a Box (`Box(-1.0, 1.0, (10,), float32)`), from the readable parts."""
+
     def one(v: np.ndarray, stored: Any) -> str:
         if isinstance(stored, str):
             return stored
@@ -249,7 +264,9 @@ def _activation(ck: Checkpoint, kw: dict[str, Any], default: str) -> tuple[str, 
     text = kw.get("activation_fn", f"<class 'torch.nn.modules.activation.{default}'>")
     if text not in ACTIVATIONS:
         names = ", ".join(name for name, _ in ACTIVATIONS.values())
-        raise CheckpointError(f"{ck.path}: the activation {text} is not one the piste actor format can represent (supported: {names})")
+        raise CheckpointError(
+            f"{ck.path}: the activation {text} is not one the piste actor format can represent (supported: {names})"
+        )
     return ACTIVATIONS[text]
 
 
@@ -264,7 +281,9 @@ def _dense(ck: Checkpoint, prefix: str) -> tuple[int, tuple[Any, ...]]:
     return DENSE, (w, b)
 
 
-def _mlp(ck: Checkpoint, prefix: str, act: tuple[int, tuple[float, ...]], *, last_linear: bool = False) -> list[tuple[int, tuple[Any, ...]]]:
+def _mlp(
+    ck: Checkpoint, prefix: str, act: tuple[int, tuple[float, ...]], *, last_linear: bool = False
+) -> list[tuple[int, tuple[Any, ...]]]:
     """SB3's `create_mlp` Sequential under `prefix`: Linear layers at even indices, each followed by the
     activation (the last followed by nothing when `last_linear`, by the caller's op otherwise)."""
     pattern = re.compile(re.escape(prefix) + r"\.(\d+)\.(weight|bias)$")
@@ -300,10 +319,18 @@ def _spaces(ck: Checkpoint) -> tuple[int, np.ndarray, np.ndarray, str, str]:
         raise CheckpointError(f"{ck.path}: the action space is unbounded; SB3's clip and scale need finite bounds")
     olow = _array(ck, ck.readable("low", inside="observation_space"), "observation_space.low", obs_dim)
     ohigh = _array(ck, ck.readable("high", inside="observation_space"), "observation_space.high", obs_dim)
-    return obs_dim, low, high, _space_repr(oshape, odtype, olow, ohigh, ospace), _space_repr(ashape, adtype, low, high, aspace)
+    return (
+        obs_dim,
+        low,
+        high,
+        _space_repr(oshape, odtype, olow, ohigh, ospace),
+        _space_repr(ashape, adtype, low, high, aspace),
+    )
 
 
-def _spec(ck: Checkpoint, algo: str, ops: list[tuple[int, tuple[Any, ...]]], squash: bool, facts: dict[str, Any]) -> ActorSpec:
+def _spec(
+    ck: Checkpoint, algo: str, ops: list[tuple[int, tuple[Any, ...]]], squash: bool, facts: dict[str, Any]
+) -> ActorSpec:
     obs_dim, low, high, obs_repr, act_repr = _spaces(ck)
     return ActorSpec(algo, ops, obs_dim, low, high, UNSCALE if squash else CLIP, obs_repr, act_repr, facts)
 
@@ -326,12 +353,20 @@ def _read_actor_critic(algo: str) -> Reader:
         squash = _flag(ck, kw.get("squash_output", False), "policy_kwargs.squash_output")
         # predict: mean of the Gaussian = action_net(policy_net(obs)); gSDE with squash_output adds tanh.
         ops = _mlp(ck, "mlp_extractor.policy_net", act) + [_dense(ck, "action_net")]
-        _unexpected(ck, ("mlp_extractor.policy_net", "action_net", "features_extractor", "pi_features_extractor"),
-                    ("mlp_extractor.policy_net", "action_net"))
+        _unexpected(
+            ck,
+            ("mlp_extractor.policy_net", "action_net", "features_extractor", "pi_features_extractor"),
+            ("mlp_extractor.policy_net", "action_net"),
+        )
         if use_sde and squash:
             ops.append((TANH, ()))
-        facts = {"policy_class": "ActorCriticPolicy", "squash_output": squash, "net_arch": _hidden(ops),
-                 "activation_fn": name, "use_sde": use_sde}
+        facts = {
+            "policy_class": "ActorCriticPolicy",
+            "squash_output": squash,
+            "net_arch": _hidden(ops),
+            "activation_fn": name,
+            "use_sde": use_sde,
+        }
         spec = _spec(ck, algo, ops, squash, facts)
         log_std = ck.weights.get("log_std")
         # DiagGaussianDistribution: a state-independent log_std per action (gSDE's noise is not).
@@ -359,7 +394,13 @@ def _read_sac(ck: Checkpoint) -> ActorSpec:
         used = ("actor.latent_pi", "actor.mu.weight", "actor.mu.bias", "actor.log_std")
     _unexpected(ck, ("actor.",), used)
     ops = latent + mu + [(TANH, ())]
-    facts = {"policy_class": "SACPolicy", "squash_output": True, "net_arch": _hidden(latent + mu), "activation_fn": name, "use_sde": use_sde}
+    facts = {
+        "policy_class": "SACPolicy",
+        "squash_output": True,
+        "net_arch": _hidden(latent + mu),
+        "activation_fn": name,
+        "use_sde": use_sde,
+    }
     spec = _spec(ck, "SAC", ops, True, facts)
     if not use_sde:
         # SquashedDiagGaussianDistribution: log_std = clamp(log_std(latent), LOG_STD_MIN, LOG_STD_MAX).

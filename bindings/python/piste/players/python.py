@@ -91,7 +91,9 @@ class OpponentTable:
                     f"({len(envs)}, {ACTION_SIZE}) for observations {batch.shape}; it returned {a.shape}"
                 )
             if not np.issubdtype(a.dtype, np.floating) and not np.issubdtype(a.dtype, np.integer):
-                raise ActionError(f"the Python opponent {callable_name(policy)} returned {a.dtype} actions, not numbers")
+                raise ActionError(
+                    f"the Python opponent {callable_name(policy)} returned {a.dtype} actions, not numbers"
+                )
             if len(envs) == n:
                 self._actions[...] = a
             else:

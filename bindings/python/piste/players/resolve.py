@@ -17,8 +17,9 @@ BUILT_IN: tuple[str, ...] = tuple(_native.BUILT_IN_OPPONENTS)
 LEARNER = "learner"
 
 
-def resolve_opponent(spec: str | os.PathLike[str], *, cache_dir: str | os.PathLike[str] | None = None,
-                     sampled: bool = False) -> str:
+def resolve_opponent(
+    spec: str | os.PathLike[str], *, cache_dir: str | os.PathLike[str] | None = None, sampled: bool = False
+) -> str:
     """What the engine is given for a player named by a user.
 
     A built-in name and `"learner"` come back unchanged, as does an actor file's path. A `.zip`

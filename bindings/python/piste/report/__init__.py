@@ -20,12 +20,12 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from piste.training.checkpoints import write_atomically
 from piste.errors import ConfigError, PisteIOError
 from piste.report import sections
 from piste.report.blocks import Page, note
 from piste.report.html import render_page
 from piste.report.sections import EVAL_CSV_COLUMNS, METRIC_COLUMNS, TABLE_COLUMNS
+from piste.training.checkpoints import write_atomically
 
 REPORT = "report.html"
 
@@ -44,8 +44,12 @@ def render_report(run_dir: Path) -> str:
     name = meta.get("name") if isinstance(meta, dict) else None
     if kind == "run":
         if not is_run:
-            p.add(note(f"{p.name} holds none of the files of a piste run (run.json, scenario.toml, metrics.csv) "
-                       "or of a piste tournament (ratings.csv, cross_table.csv, tournament.json)."))
+            p.add(
+                note(
+                    f"{p.name} holds none of the files of a piste run (run.json, scenario.toml, metrics.csv) "
+                    "or of a piste tournament (ratings.csv, cross_table.csv, tournament.json)."
+                )
+            )
         evals, notes = p.guarded("the final evaluations", sections.load_evaluations, p) or ([], [])
         p.guarded("the outcome curves", sections.curves, p)
         p.guarded("the evaluations", sections.evaluations, p, evals, notes)

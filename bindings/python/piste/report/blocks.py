@@ -16,6 +16,7 @@ from typing import Any
 @dataclass(frozen=True)
 class Link:
     """A link relative to the folder (URL-quoted by the template); shows `rel` unless `text` is given."""
+
     rel: str
     text: str | None = None
 
@@ -104,6 +105,7 @@ class Details:
 class Open:
     """Opens a `<section id=...>` (with its heading and what-it-shows line), a `<header>`, or a grid
     of figures (`<div class="grid">`); `Close` ends the innermost."""
+
     tag: str
     anchor: str = ""
     kind: str = "open"
@@ -131,13 +133,18 @@ def what(*text: Span) -> Para:
 
 
 def table(head: Iterable[Any] | None, rows: Iterable[Iterable[Any]], left: int = 0, cls: str = "") -> Table:
-    return Table(None if head is None else tuple(spans(h) for h in head),
-                 tuple(tuple(spans(c) for c in r) for r in rows), left, cls)
+    return Table(
+        None if head is None else tuple(spans(h) for h in head),
+        tuple(tuple(spans(c) for c in r) for r in rows),
+        left,
+        cls,
+    )
 
 
 @dataclass
 class Page:
     """The blocks of one page, and the section guard that keeps a page whole when one section fails."""
+
     root: Path
     blocks: list[Block] = field(default_factory=list)
 

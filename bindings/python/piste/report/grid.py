@@ -13,12 +13,12 @@ import json
 from pathlib import Path
 from typing import Any
 
-from piste.training.checkpoints import write_atomically
 from piste.errors import PisteIOError
 from piste.report.blocks import Block, Bold, Heading, Link, missing, note, table, what
 from piste.report.files import pct
 from piste.report.html import render_page
 from piste.report.sections import TABLE_COLUMNS
+from piste.training.checkpoints import write_atomically
 
 REPORT = "report.html"
 
@@ -45,15 +45,16 @@ def _evaluations(folder: Path) -> dict[str, dict[str, Any] | str]:
     return out
 
 
-def render_grid_report(out: Path, cells: list[dict[str, Any]], name: str,
-                       status: dict[int, str] | None = None) -> str:
+def render_grid_report(out: Path, cells: list[dict[str, Any]], name: str, status: dict[int, str] | None = None) -> str:
     """The page for the grid whose cell overrides are `cells` (in order), run into `out`."""
     out = Path(out)
     status = status or {}
     blocks: list[Block] = [
         Heading(1, f"piste grid: {name}"),
-        what(f"{len(cells)} cells, each a run folder with its own report; the final evaluations of every "
-             "cell side by side below (from A's view, a foul counted as a loss in the second table)."),
+        what(
+            f"{len(cells)} cells, each a run folder with its own report; the final evaluations of every "
+            "cell side by side below (from A's view, a foul counted as a loss in the second table)."
+        ),
     ]
     rows, evals = [], []
     for k, overrides in enumerate(cells):
@@ -69,18 +70,31 @@ def render_grid_report(out: Path, cells: list[dict[str, Any]], name: str,
         blocks.append(Heading(2, f"Final evaluation {ev}"))
         first = next((e[ev] for e in evals if isinstance(e.get(ev), dict)), None)
         if isinstance(first, dict):
-            blocks.append(what(f"A = {first.get('a')}, B = {first.get('b')}; {first.get('episodes')} episodes per cell"))
+            blocks.append(
+                what(f"A = {first.get('a')}, B = {first.get('b')}; {first.get('episodes')} episodes per cell")
+            )
         head = ["", *(f"cell {k}" for k in range(len(cells)))]
         for title, key in (("normal scoring", "counts"), ("foul counts as loss", "foul_as_loss")):
             body: list[list[Any]] = []
             for col, field in TABLE_COLUMNS:
                 if key == "foul_as_loss" and field.startswith("foul_by"):
                     continue
-                body.append([col, *(pct(float(r[key][field]), int(r["episodes"])) if isinstance(r := e.get(ev), dict)
-                                    else "-" for e in evals)])
+                body.append(
+                    [
+                        col,
+                        *(
+                            pct(float(r[key][field]), int(r["episodes"])) if isinstance(r := e.get(ev), dict) else "-"
+                            for e in evals
+                        ),
+                    ]
+                )
             if key == "foul_as_loss":
-                body.append([Bold("score of A"), *(Bold(f"{float(r['score']):.4f}") if isinstance(r := e.get(ev), dict)
-                                                   else "-" for e in evals)])
+                body.append(
+                    [
+                        Bold("score of A"),
+                        *(Bold(f"{float(r['score']):.4f}") if isinstance(r := e.get(ev), dict) else "-" for e in evals),
+                    ]
+                )
             blocks += [Heading(3, title), table(head, body, left=1, cls="wide")]
         blocks += [note(f"cell {k}: {e[ev]}") for k, e in enumerate(evals) if isinstance(e.get(ev), str)]
     if not names:
@@ -88,8 +102,7 @@ def render_grid_report(out: Path, cells: list[dict[str, Any]], name: str,
     return render_page(f"piste grid: {name}", blocks)
 
 
-def write_grid_report(out: Path, cells: list[dict[str, Any]], name: str,
-                      status: dict[int, str] | None = None) -> Path:
+def write_grid_report(out: Path, cells: list[dict[str, Any]], name: str, status: dict[int, str] | None = None) -> Path:
     """Writes `out/report.html` for the grid (atomically) and returns its path."""
     path = Path(out) / REPORT
     try:

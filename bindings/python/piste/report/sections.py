@@ -16,7 +16,22 @@ from pathlib import Path
 from typing import Any
 
 from piste.report.blocks import (
-    Bold, Bullets, Close, Code, Details, Heading, Image, Link, Open, Page, Para, Span, Video, missing, note, table,
+    Bold,
+    Bullets,
+    Close,
+    Code,
+    Details,
+    Heading,
+    Image,
+    Link,
+    Open,
+    Page,
+    Para,
+    Span,
+    Video,
+    missing,
+    note,
+    table,
     what,
 )
 from piste.report.files import Damaged, files, image_size, num, pct, read_csv, read_json, read_text
@@ -24,13 +39,43 @@ from piste.report.files import Damaged, files, image_size, num, pct, read_csv, r
 VIDEO = (".mp4", ".webm")
 IMAGE = (".gif", ".png", ".apng", ".webp")
 #: The paper's columns (Tables 2 and 3), and their keys in `counts` and `foul_as_loss`.
-TABLE_COLUMNS = (("win", "win"), ("lose", "lose"), ("draw", "draw"), ("foul by A", "foul_by_a"),
-                 ("foul by B", "foul_by_b"), ("foul by both", "foul_by_both"), ("timeout", "timeout"))
-EVAL_CSV_COLUMNS = ("step", "stage", "a", "b", "episodes", "win", "lose", "draw", "foul_by_a", "foul_by_b",
-                    "foul_by_both", "timeout", "score")
+TABLE_COLUMNS = (
+    ("win", "win"),
+    ("lose", "lose"),
+    ("draw", "draw"),
+    ("foul by A", "foul_by_a"),
+    ("foul by B", "foul_by_b"),
+    ("foul by both", "foul_by_both"),
+    ("timeout", "timeout"),
+)
+EVAL_CSV_COLUMNS = (
+    "step",
+    "stage",
+    "a",
+    "b",
+    "episodes",
+    "win",
+    "lose",
+    "draw",
+    "foul_by_a",
+    "foul_by_b",
+    "foul_by_both",
+    "timeout",
+    "score",
+)
 METRIC_COLUMNS = ("win", "lose", "draw", "foul_by_learner", "foul_by_opponent", "foul_by_both", "timeout")
-RUN_FILES = ("scenario.toml", "run.json", "metrics.csv", "evaluations.csv", "evaluation.txt", "times.csv",
-             "checkpoints/manifest.json", "cross_table.csv", "ratings.csv", "tournament.json")
+RUN_FILES = (
+    "scenario.toml",
+    "run.json",
+    "metrics.csv",
+    "evaluations.csv",
+    "evaluation.txt",
+    "times.csv",
+    "checkpoints/manifest.json",
+    "cross_table.csv",
+    "ratings.csv",
+    "tournament.json",
+)
 
 
 def figure(root: Path, rel: str, alt: str, caption: str) -> Image | Para:
@@ -50,7 +95,7 @@ def stage_label(stem: str) -> str:
     if m:
         return f"stage {int(m.group(1))}, {m.group(2)}" + (f", match {m.group(3)}" if m.group(3) else "")
     if stem.startswith("final_") and len(stem) > len("final_"):
-        return f"final evaluation {stem[len('final_'):]}"
+        return f"final evaluation {stem[len('final_') :]}"
     return stem
 
 
@@ -105,8 +150,12 @@ def header(p: Page, kind: str) -> dict[str, Any]:
     p.add(Open("header"), Heading(1, title))
     if lede:
         p.add(Para("lede", (lede,)))
-    p.add(what("This page shows what is in this folder; every file it names is linked relative to the folder, "
-               "and it needs no server or network."))
+    p.add(
+        what(
+            "This page shows what is in this folder; every file it names is linked relative to the folder, "
+            "and it needs no server or network."
+        )
+    )
     p.add(*(note(n) for n in notes))
 
     facts: list[tuple[str, Span]] = []
@@ -130,8 +179,12 @@ def header(p: Page, kind: str) -> dict[str, Any]:
         if rs.get("steps_scale") not in (None, 1, 1.0):
             facts.append(("steps scale", str(rs["steps_scale"])))
     elif tour is not None:
-        for key, label in (("episodes_per_pairing", "episodes per pairing"), ("seed", "seed"), ("rules", "rules"),
-                           ("rules_sha256", "rules sha256")):
+        for key, label in (
+            ("episodes_per_pairing", "episodes per pairing"),
+            ("seed", "seed"),
+            ("rules", "rules"),
+            ("rules_sha256", "rules sha256"),
+        ):
             if key in tour:
                 facts.append((label, Code(str(tour[key])) if key.startswith("rules") else str(tour[key])))
         if isinstance(tour.get("players"), list):
@@ -153,8 +206,11 @@ def header(p: Page, kind: str) -> dict[str, Any]:
             opp = s.get("opponent")
             opp = opp if isinstance(opp, str) else json.dumps(opp, sort_keys=True)
             rows.append([str(k), str(s.get("name", "")), str(s.get("steps", "")), opp])
-        p.add(Heading(3, "Stages"), what("The training stages in order: the learner's steps in each, and whom it fenced."),
-              table(["#", "stage", "steps", "opponent"], rows, left=4))
+        p.add(
+            Heading(3, "Stages"),
+            what("The training stages in order: the learner's steps in each, and whom it fenced."),
+            table(["#", "stage", "steps", "opponent"], rows, left=4),
+        )
 
     links = [rel for rel in RUN_FILES if p.exists(rel)]
     if (p.root / "tb").is_dir():
@@ -172,24 +228,36 @@ def header(p: Page, kind: str) -> dict[str, Any]:
 
 
 def curves(p: Page) -> None:
-    p.section("curves", "Outcomes during training",
-              "How often the learner won, lost, drew, fouled, was fouled or timed out, over a rolling window of its "
-              "most recent training episodes, against training steps (as in the paper's Figs. 4-7).")
+    p.section(
+        "curves",
+        "Outcomes during training",
+        "How often the learner won, lost, drew, fouled, was fouled or timed out, over a rolling window of its "
+        "most recent training episodes, against training steps (as in the paper's Figs. 4-7).",
+    )
     plots = [f for f in files(p.root / "plots") if f.suffix.lower() == ".png"]
     if not plots:
         p.add(missing("No plots were drawn (plots/ holds no PNG files); they are drawn at the end of each stage."))
     else:
         for f in plots:
             if f.name == "metrics.png":
-                p.add(figure(p.root, f"plots/{f.name}", "outcome probabilities against training steps, the whole run",
-                             "The whole run"))
+                p.add(
+                    figure(
+                        p.root,
+                        f"plots/{f.name}",
+                        "outcome probabilities against training steps, the whole run",
+                        "The whole run",
+                    )
+                )
         rest = [f for f in plots if f.name != "metrics.png"]
         if rest:
             p.add(Heading(3, "At the end of each stage"), Open("grid"))
             for f in rest:
                 label = stage_label(f.stem)
-                p.add(figure(p.root, f"plots/{f.name}", f"outcome probabilities up to the end of {label}",
-                             f"After {label}"))
+                p.add(
+                    figure(
+                        p.root, f"plots/{f.name}", f"outcome probabilities up to the end of {label}", f"After {label}"
+                    )
+                )
             p.add(Close("grid"))
     if not p.exists("metrics.csv"):
         p.add(missing("metrics.csv is missing."))
@@ -198,13 +266,38 @@ def curves(p: Page) -> None:
             rows = read_csv(p.root / "metrics.csv", ("step", "stage", "episodes", *METRIC_COLUMNS))
             last = {r["stage"]: r for r in rows}
             if last:
-                body = [[stage, str(num(r, "step", int)), str(num(r, "episodes", int)),
-                         *(pct(num(r, c), 1) for c in METRIC_COLUMNS)] for stage, r in last.items()]
-                p.add(Heading(3, "Rates at the end of each stage"),
-                      what("The last row of metrics.csv in each stage: the rates over the window of most recent "
-                           "episodes (episodes is how many finished episodes that window held)."),
-                      table(["stage", "step", "episodes", "win", "lose", "draw", "foul by learner",
-                             "foul by opponent", "foul by both", "timeout"], body, left=1))
+                body = [
+                    [
+                        stage,
+                        str(num(r, "step", int)),
+                        str(num(r, "episodes", int)),
+                        *(pct(num(r, c), 1) for c in METRIC_COLUMNS),
+                    ]
+                    for stage, r in last.items()
+                ]
+                p.add(
+                    Heading(3, "Rates at the end of each stage"),
+                    what(
+                        "The last row of metrics.csv in each stage: the rates over the window of most recent "
+                        "episodes (episodes is how many finished episodes that window held)."
+                    ),
+                    table(
+                        [
+                            "stage",
+                            "step",
+                            "episodes",
+                            "win",
+                            "lose",
+                            "draw",
+                            "foul by learner",
+                            "foul by opponent",
+                            "foul by both",
+                            "timeout",
+                        ],
+                        body,
+                        left=1,
+                    ),
+                )
             else:
                 p.add(missing("metrics.csv has no rows yet."))
         except Damaged as e:
@@ -233,21 +326,38 @@ def evaluation_table(r: Any) -> list[Any]:
         raise Damaged(f"score = {score}, outside [0, 1]")
     sides = ""
     halves = r.get("halves")
-    if isinstance(halves, list) and halves and isinstance(halves[0], dict) and isinstance(halves[0].get("episodes"), int):
+    if (
+        isinstance(halves, list)
+        and halves
+        and isinstance(halves[0], dict)
+        and isinstance(halves[0].get("episodes"), int)
+    ):
         sides = f", A on the left in {halves[0]['episodes']} and on the right in {n - halves[0]['episodes']}"
-    extra: list[Span] = ["Score of A: ", Bold(f"{score:.4f}"),
-                         f" (win 1, draw or timeout 1/2, loss 0; a foul counts as a loss). Mean length: {length:.1f} steps."]
+    extra: list[Span] = [
+        "Score of A: ",
+        Bold(f"{score:.4f}"),
+        f" (win 1, draw or timeout 1/2, loss 0; a foul counts as a loss). Mean length: {length:.1f} steps.",
+    ]
     if isinstance(c, dict) and c.get("physics_fault"):
         extra.append(f" Physics faults: {c['physics_fault']}.")
     if isinstance(r.get("distinct_matches"), int):
-        modes = r.get("modes") if isinstance(r.get("modes"), dict) else {}
-        extra += [" Distinct matches: ", Bold(str(r["distinct_matches"])), f" of {n} episodes (distinct final states).",
-                  f" Actions: A {modes.get('a', 'deterministic')}, B {modes.get('b', 'deterministic')}."]
-    return [Heading(3, f"{r.get('name', '')}: {a} against {b}"),
-            what(f"A = {a}, B = {b}; {n} episodes{sides}; seed {r.get('seed', '?')}"),
-            table(["scoring", *(h for h, _ in TABLE_COLUMNS)], [["normal", *normal], ["foul counts as loss", *as_loss]],
-                  left=1),
-            Para("", tuple(extra))]
+        modes: dict[str, Any] = r["modes"] if isinstance(r.get("modes"), dict) else {}
+        extra += [
+            " Distinct matches: ",
+            Bold(str(r["distinct_matches"])),
+            f" of {n} episodes (distinct final states).",
+            f" Actions: A {modes.get('a', 'deterministic')}, B {modes.get('b', 'deterministic')}.",
+        ]
+    return [
+        Heading(3, f"{r.get('name', '')}: {a} against {b}"),
+        what(f"A = {a}, B = {b}; {n} episodes{sides}; seed {r.get('seed', '?')}"),
+        table(
+            ["scoring", *(h for h, _ in TABLE_COLUMNS)],
+            [["normal", *normal], ["foul counts as loss", *as_loss]],
+            left=1,
+        ),
+        Para("", tuple(extra)),
+    ]
 
 
 def load_evaluations(p: Page) -> tuple[list[tuple[str, dict[str, Any]]], list[str]]:
@@ -267,23 +377,33 @@ def load_evaluations(p: Page) -> tuple[list[tuple[str, dict[str, Any]]], list[st
 
 
 def evaluations(p: Page, evals: list[tuple[str, dict[str, Any]]], notes: list[str]) -> None:
-    p.section("evaluation", "Final evaluations",
-              "At the end of the run, player A (the final model, \"learner\") fenced each opponent B of the "
-              "scenario's [[evaluation]] list for a fixed number of seeded matches, half on each side; the shares "
-              "of each outcome are from A's view, first by the rules' own verdicts, then with a foul counted as a "
-              "loss for whoever committed it (the paper's Tables 2 and 3).")
+    p.section(
+        "evaluation",
+        "Final evaluations",
+        'At the end of the run, player A (the final model, "learner") fenced each opponent B of the '
+        "scenario's [[evaluation]] list for a fixed number of seeded matches, half on each side; the shares "
+        "of each outcome are from A's view, first by the rules' own verdicts, then with a foul counted as a "
+        "loss for whoever committed it (the paper's Tables 2 and 3).",
+    )
     p.add(*(note(n) for n in notes))
     if evals:
         for rel, r in evals:
             p.add(*evaluation_table(r), what("From ", Link(rel), "."))
     elif not notes:
-        p.add(missing("No final evaluations were written (evaluation/ holds no JSON files): the run may not "
-                      "have finished, or its scenario has no [[evaluation]]."))
+        p.add(
+            missing(
+                "No final evaluations were written (evaluation/ holds no JSON files): the run may not "
+                "have finished, or its scenario has no [[evaluation]]."
+            )
+        )
     p.end()
 
-    p.section("periodic", "Evaluations during training",
-              "Every eval_every steps of a stage, the checkpoint of that moment fenced the stage's eval_against "
-              "opponents; shares are from the checkpoint's view (A), score as above.")
+    p.section(
+        "periodic",
+        "Evaluations during training",
+        "Every eval_every steps of a stage, the checkpoint of that moment fenced the stage's eval_against "
+        "opponents; shares are from the checkpoint's view (A), score as above.",
+    )
     if not p.exists("evaluations.csv"):
         p.add(missing("evaluations.csv is missing."))
     else:
@@ -294,13 +414,36 @@ def evaluations(p: Page, evals: list[tuple[str, dict[str, Any]]], notes: list[st
             body = []
             for r in rows:
                 n = num(r, "episodes", int)
-                body.append([str(num(r, "step", int)), r["stage"], r["a"], r["b"], str(n),
-                             *(pct(num(r, k), n) for _, k in TABLE_COLUMNS), f"{num(r, 'score'):.3f}",
-                             *([r["distinct_matches"] or "?"] if distinct else [])])
+                body.append(
+                    [
+                        str(num(r, "step", int)),
+                        r["stage"],
+                        r["a"],
+                        r["b"],
+                        str(n),
+                        *(pct(num(r, k), n) for _, k in TABLE_COLUMNS),
+                        f"{num(r, 'score'):.3f}",
+                        *([r["distinct_matches"] or "?"] if distinct else []),
+                    ]
+                )
             if body:
-                p.add(table(["step", "stage", "checkpoint (A)", "opponent (B)", "episodes",
-                             *(h for h, _ in TABLE_COLUMNS), "score", *(["distinct matches"] if distinct else [])],
-                            body, left=4, cls="wide"))
+                p.add(
+                    table(
+                        [
+                            "step",
+                            "stage",
+                            "checkpoint (A)",
+                            "opponent (B)",
+                            "episodes",
+                            *(h for h, _ in TABLE_COLUMNS),
+                            "score",
+                            *(["distinct matches"] if distinct else []),
+                        ],
+                        body,
+                        left=4,
+                        cls="wide",
+                    )
+                )
             else:
                 p.add(missing("No periodic evaluations: no stage of this scenario sets eval_every."))
         except Damaged as e:
@@ -311,29 +454,44 @@ def evaluations(p: Page, evals: list[tuple[str, dict[str, Any]]], notes: list[st
 def ratings(p: Page, evals: list[tuple[str, dict[str, Any]]]) -> None:
     from piste.evaluation.tournament import elo
 
-    p.section("ratings", "Ratings",
-              "Elo ratings: a difference of 400 points means the stronger player's expected score is 10 times the "
-              "weaker's; the field's mean is 1000.")
+    p.section(
+        "ratings",
+        "Ratings",
+        "Elo ratings: a difference of 400 points means the stronger player's expected score is 10 times the "
+        "weaker's; the field's mean is 1000.",
+    )
     if p.exists("ratings.csv"):
         try:
             rows = read_csv(p.root / "ratings.csv", ("rank", "player", "elo", "mean_score"))
-            body = [[str(num(r, "rank", int)), r["player"], f"{num(r, 'elo'):.1f}", f"{num(r, 'mean_score'):.3f}"]
-                    for r in rows]
-            p.add(what("From ratings.csv: fitted by piste tournament to every pairing of the round robin "
-                       "(maximum-likelihood Bradley-Terry strengths on the Elo scale, with one virtual draw "
-                       "per player so that a perfect score stays finite)."),
-                  table(["rank", "player", "Elo", "mean score"], body, left=2))
+            body = [
+                [str(num(r, "rank", int)), r["player"], f"{num(r, 'elo'):.1f}", f"{num(r, 'mean_score'):.3f}"]
+                for r in rows
+            ]
+            p.add(
+                what(
+                    "From ratings.csv: fitted by piste tournament to every pairing of the round robin "
+                    "(maximum-likelihood Bradley-Terry strengths on the Elo scale, with one virtual draw "
+                    "per player so that a perfect score stays finite)."
+                ),
+                table(["rank", "player", "Elo", "mean score"], body, left=2),
+            )
         except Damaged as e:
             p.add(note(f"ratings.csv: {e}; the ratings are not shown"))
         if p.exists("cross_table.csv"):
             cross_table(p)
         if p.exists("tournament.png"):
-            p.add(figure(p.root, "tournament.png", "cross table of scores and Elo ratings", "The cross table and ratings"))
+            p.add(
+                figure(p.root, "tournament.png", "cross table of scores and Elo ratings", "The cross table and ratings")
+            )
         p.end()
         return
     if not evals:
-        p.add(missing("No ratings: there is no ratings.csv (from piste tournament) and no final evaluation to "
-                      "compute them from."))
+        p.add(
+            missing(
+                "No ratings: there is no ratings.csv (from piste tournament) and no final evaluation to "
+                "compute them from."
+            )
+        )
         p.end()
         return
     players: list[str] = []
@@ -367,12 +525,16 @@ def ratings(p: Page, evals: list[tuple[str, dict[str, Any]]]) -> None:
         played = sum(g[i])
         mean = sum(won.get((i, j), 0.0) for j in range(k)) / played if played else 0.0
         body.append([str(rank), players[i], f"{fitted[i]:.1f}", str(played), f"{mean:.3f}"])
-    p.add(what("Computed for this page from the final evaluations' scores with piste.evaluation.tournament.elo "
-               "(maximum-likelihood Bradley-Terry strengths on the Elo scale, one virtual draw per player so that "
-               "a perfect score stays finite). Each opponent played only the learner, never the other opponents, "
-               "so an opponent's rating says only how it did against the learner; with few episodes these "
-               "numbers are rough. piste tournament gives a full round robin."),
-          table(["rank", "player", "Elo", "episodes", "mean score"], body, left=2))
+    p.add(
+        what(
+            "Computed for this page from the final evaluations' scores with piste.evaluation.tournament.elo "
+            "(maximum-likelihood Bradley-Terry strengths on the Elo scale, one virtual draw per player so that "
+            "a perfect score stays finite). Each opponent played only the learner, never the other opponents, "
+            "so an opponent's rating says only how it did against the learner; with few episodes these "
+            "numbers are rough. piste tournament gives a full round robin."
+        ),
+        table(["rank", "player", "Elo", "episodes", "mean score"], body, left=2),
+    )
     p.end()
 
 
@@ -391,17 +553,22 @@ def cross_table(p: Page) -> None:
                         float(v)
                     except ValueError:
                         raise Damaged(f"line {k}: {v!r} is not a number") from None
-        p.add(Heading(3, "Cross table"),
-              what("The score of the row's player against the column's player (1 = won every match)."),
-              table(["player", *head[1:]], [[r[0], *(v or "\u2013" for v in r[1:])] for r in rows[1:]], left=1))
+        p.add(
+            Heading(3, "Cross table"),
+            what("The score of the row's player against the column's player (1 = won every match)."),
+            table(["player", *head[1:]], [[r[0], *(v or "\u2013" for v in r[1:])] for r in rows[1:]], left=1),
+        )
     except (Damaged, csv.Error) as e:
         p.add(note(f"cross_table.csv: {e}; the cross table is not shown"))
 
 
 def clips(p: Page) -> None:
-    p.section("clips", "Clips",
-              "Matches recorded during the run and rendered to video, one per stage (the learner against that stage's "
-              "opponent); the replay files re-simulate them exactly.")
+    p.section(
+        "clips",
+        "Clips",
+        "Matches recorded during the run and rendered to video, one per stage (the learner against that stage's "
+        "opponent); the replay files re-simulate them exactly.",
+    )
     folder = p.root / "clips"
     if not folder.is_dir():
         p.add(missing("No clips were rendered for this run (there is no clips/ folder)."))
@@ -441,7 +608,7 @@ def replay_folder(root: Path, stem: str) -> str | None:
     """The replay folder of a clip: replays/<stem>/, or replays/final/<name>/ for a clip named final_<name>."""
     cands = [f"replays/{stem}", f"replays/{re.sub(r'-[0-9]+$', '', stem)}"]
     if stem.startswith("final_"):
-        cands.append(f"replays/final/{stem[len('final_'):]}")
+        cands.append(f"replays/final/{stem[len('final_') :]}")
     return next((c + "/" for c in cands if (root / c).is_dir()), None)
 
 
@@ -467,8 +634,16 @@ def replays(p: Page) -> None:
                     o = str(m.get("outcome_for_a", "?")) if isinstance(m, dict) else "?"
                     outcomes[o] = outcomes.get(o, 0) + 1
                 text = ", ".join(f"{k} {v}" for k, v in sorted(outcomes.items()))
-                rows.append([Link(rel), str(index.get("a", "")), str(index.get("b", "")), text,
-                             Link(rel + "index.json", "index.json"), str(len(index["replays"]))])
+                rows.append(
+                    [
+                        Link(rel),
+                        str(index.get("a", "")),
+                        str(index.get("b", "")),
+                        text,
+                        Link(rel + "index.json", "index.json"),
+                        str(len(index["replays"])),
+                    ]
+                )
             except Damaged as e:
                 notes.append(f"{rel}index.json: {e}")
                 rows.append([Link(rel), "", "", "", "", str(len(list(d.rglob("*.replay"))))])
@@ -476,9 +651,13 @@ def replays(p: Page) -> None:
             here = [f for f in files(d) if f.suffix == ".replay"]
             if here:
                 rows.append([Link(rel), "", "", "", "", str(len(here))])
-    p.add(Heading(3, "Recorded matches"),
-          what("Replay files: the seed, the rules and every action of a match, so that piste re-simulates it bit for "
-               "bit (piste replay verify FILE checks one). A is the first player named, as in the tables above."))
+    p.add(
+        Heading(3, "Recorded matches"),
+        what(
+            "Replay files: the seed, the rules and every action of a match, so that piste re-simulates it bit for "
+            "bit (piste replay verify FILE checks one). A is the first player named, as in the tables above."
+        ),
+    )
     p.add(*(note(n) for n in notes))
     if rows:
         p.add(table(["folder", "A", "B", "outcomes for A", "index", "replays"], rows, left=5))

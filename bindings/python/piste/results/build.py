@@ -12,12 +12,12 @@ import math
 from pathlib import Path
 from typing import Any
 
-from piste.training.checkpoints import write_atomically
 from piste.errors import PisteIOError
 from piste.results import claims as C
 from piste.results.collect import collect, collect_evaluation
-from piste.results.manifest import Entry, load_manifest
+from piste.results.manifest import load_manifest
 from piste.results.runs import Run, read_run, sha256
+from piste.training.checkpoints import write_atomically
 
 
 def _hours(s: float | None) -> str:
@@ -33,14 +33,26 @@ def _short(run: Run) -> str:
 
 def _provenance(run: Run, setting: str | None) -> dict[str, Any]:
     wall = run.wall_seconds()
-    ckpts = [{"file": e["file"], "stage": e.get("stage"), "sha256": e.get("sha256", "not recorded")}
-             for e in run.final_checkpoints()]
-    return {"name": run.name, "setting": setting or "-", "status": run.status, "command": run.command,
-            "commit": run.commit, "scenario_sha256": run.scenario_sha256, "checkpoints": ckpts,
-            "steps": f"{run.reached_steps:,} of {run.planned_steps:,}" if run.data else "-", "wall": _hours(wall),
-            "steps_per_s": f"{run.reached_steps / wall:.0f}" if wall else "-",
-            "full_scale": run.full_scale, "folder": run.shown or str(run.folder), "started": bool(run.data),
-            "wall_s": wall or 0.0}
+    ckpts = [
+        {"file": e["file"], "stage": e.get("stage"), "sha256": e.get("sha256", "not recorded")}
+        for e in run.final_checkpoints()
+    ]
+    return {
+        "name": run.name,
+        "setting": setting or "-",
+        "status": run.status,
+        "command": run.command,
+        "commit": run.commit,
+        "scenario_sha256": run.scenario_sha256,
+        "checkpoints": ckpts,
+        "steps": f"{run.reached_steps:,} of {run.planned_steps:,}" if run.data else "-",
+        "wall": _hours(wall),
+        "steps_per_s": f"{run.reached_steps / wall:.0f}" if wall else "-",
+        "full_scale": run.full_scale,
+        "folder": run.shown or str(run.folder),
+        "started": bool(run.data),
+        "wall_s": wall or 0.0,
+    }
 
 
 def _average(figs: list[dict[str, float]]) -> dict[str, float]:
@@ -53,8 +65,11 @@ def judge_curves(claim: C.CurveClaim, runs: list[Run]) -> dict[str, Any]:
     for r in runs:
         label = claim.label(r.overrides) if r.data else None
         by_setting.setdefault(label or "?", []).append(r)
-    stats = {s: _average([r.figures() for r in rs if r.complete]) for s, rs in by_setting.items()
-             if any(r.complete for r in rs)}
+    stats = {
+        s: _average([r.figures() for r in rs if r.complete])
+        for s, rs in by_setting.items()
+        if any(r.complete for r in rs)
+    }
     missing = [s for s in claim.settings if s not in stats]
     checks = []
     for ch in claim.checks:
@@ -76,12 +91,19 @@ def judge_curves(claim: C.CurveClaim, runs: list[Run]) -> dict[str, Any]:
         verdict = "partly reproduced" if passed else "not reproduced"
     panels = []
     for s in claim.settings:
-        for r in by_setting.get(s, []) or [None]:
-            title = s if r is None else f"{s}: {r.name}" + ("" if r.complete else f"\n{_short(r)}")
-            panels.append((title, r.rows if r is not None else []))
-    return {"checks": checks, "verdict": verdict, "missing": missing, "passed": passed, "judged": len(judged),
-            "panels": panels,
-            "runs": [_provenance(r, claim.label(r.overrides) if r.data else None) for r in runs]}
+        runs_of: list[Run | None] = list(by_setting.get(s, [])) or [None]
+        for one in runs_of:
+            title = s if one is None else f"{s}: {one.name}" + ("" if one.complete else f"\n{_short(one)}")
+            panels.append((title, one.rows if one is not None else []))
+    return {
+        "checks": checks,
+        "verdict": verdict,
+        "missing": missing,
+        "passed": passed,
+        "judged": len(judged),
+        "panels": panels,
+        "runs": [_provenance(r, claim.label(r.overrides) if r.data else None) for r in runs],
+    }
 
 
 def _eval_facts(r: dict[str, Any]) -> dict[str, Any]:
@@ -92,11 +114,20 @@ def _eval_facts(r: dict[str, Any]) -> dict[str, Any]:
     else:
         mode = "deterministic (the evaluation predates sampled actions: both players act on their policy's mean)"
     distinct = r.get("distinct_matches")
-    return {"episodes": r["episodes"], "seed": r.get("seed"), "random_init": r.get("random_init", 0.0), "mode": mode,
-            "distinct": distinct if isinstance(distinct, int) else None, "a": r.get("a"), "b": r.get("b")}
+    return {
+        "episodes": r["episodes"],
+        "seed": r.get("seed"),
+        "random_init": r.get("random_init", 0.0),
+        "mode": mode,
+        "distinct": distinct if isinstance(distinct, int) else None,
+        "a": r.get("a"),
+        "b": r.get("b"),
+    }
 
 
-def judge_table(claim: C.TableClaim, sources: list[tuple[str, dict[str, Any] | None, str, dict[str, Any]]]) -> dict[str, Any]:
+def judge_table(
+    claim: C.TableClaim, sources: list[tuple[str, dict[str, Any] | None, str, dict[str, Any]]]
+) -> dict[str, Any]:
     """sources: (name, evaluation JSON or None, status, provenance). The counts of every complete
     source are pooled into one table for the verdict; each source's own table is shown too."""
     shown, pooled = [], None
@@ -104,7 +135,9 @@ def judge_table(claim: C.TableClaim, sources: list[tuple[str, dict[str, Any] | N
         if r is None:
             shown.append({"name": name, "status": status, "prov": prov, "rows": None, "facts": None})
             continue
-        shown.append({"name": name, "status": status, "prov": prov, "rows": C.table_rows(claim, r), "facts": _eval_facts(r)})
+        shown.append(
+            {"name": name, "status": status, "prov": prov, "rows": C.table_rows(claim, r), "facts": _eval_facts(r)}
+        )
         if pooled is None:
             pooled = json.loads(json.dumps(r))
             pooled["distinct_matches"] = r.get("distinct_matches")
@@ -114,17 +147,27 @@ def judge_table(claim: C.TableClaim, sources: list[tuple[str, dict[str, Any] | N
                 for k, v in r[part].items():
                     pooled[part][k] = pooled[part].get(k, 0) + v
             d = r.get("distinct_matches")
-            pooled["distinct_matches"] = pooled["distinct_matches"] + d if isinstance(d, int) and isinstance(
-                pooled["distinct_matches"], int) else None
-    verdict, reasons, rows = None, [], None
+            pooled["distinct_matches"] = (
+                pooled["distinct_matches"] + d
+                if isinstance(d, int) and isinstance(pooled["distinct_matches"], int)
+                else None
+            )
+    verdict: str | None = None
+    reasons: list[str] = []
+    rows = None
     if pooled is not None:
         rows = C.table_rows(claim, pooled)
         distinct = pooled.get("distinct_matches")
         verdict, reasons = C.table_verdict(claim, rows, distinct if isinstance(distinct, int) else None)
         if not isinstance(distinct, int):
             reasons.append("distinct matches: not recorded by the evaluation, so not checked")
-    return {"sources": shown, "verdict": verdict, "reasons": reasons, "pooled": rows,
-            "pooled_episodes": pooled["episodes"] if pooled else 0}
+    return {
+        "sources": shown,
+        "verdict": verdict,
+        "reasons": reasons,
+        "pooled": rows,
+        "pooled_episodes": pooled["episodes"] if pooled else 0,
+    }
 
 
 def build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool = False) -> dict[str, Any]:
@@ -151,30 +194,42 @@ def build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool = False) -
         if clips and run.complete and e.claim == "table3":
             from piste.results.gifs import render_characteristic_clips
 
-            lines += [f"{e.name}: {x}" for x in render_characteristic_clips(run.folder, out / e.name, e.evaluation or "")]
-    context: dict[str, Any] = {"curves": [], "tables": [], "tolerance": C.TABLE_TOLERANCE_PP,
-                               "min_distinct": C.MIN_DISTINCT_MATCHES, "manifest": str(manifest)}
+            lines += [
+                f"{e.name}: {x}" for x in render_characteristic_clips(run.folder, out / e.name, e.evaluation or "")
+            ]
+    context: dict[str, Any] = {
+        "curves": [],
+        "tables": [],
+        "tolerance": C.TABLE_TOLERANCE_PP,
+        "min_distinct": C.MIN_DISTINCT_MATCHES,
+        "manifest": str(manifest),
+    }
     for claim in C.CURVES:
         mine = [runs[e.name] for e in entries if e.kind == "run" and e.claim == claim.key]
         j = judge_curves(claim, mine)
         png = out / f"{claim.key}.png"
         plot_outcome_panels(j["panels"], png, claim.title)
-        clip_files = sorted(p.relative_to(docs).as_posix() for r in mine for p in (out / r.name / "clips").glob("*.gif"))
+        clip_files = sorted(
+            p.relative_to(docs).as_posix() for r in mine for p in (out / r.name / "clips").glob("*.gif")
+        )
         context["curves"].append({"claim": claim, "figure": png.relative_to(docs).as_posix(), "clips": clip_files, **j})
-    for claim in C.TABLES:
-        sources = []
-        for e in (x for x in entries if x.claim == claim.key):
+    for table_claim in C.TABLES:
+        sources: list[tuple[str, dict[str, Any] | None, str, dict[str, Any]]] = []
+        for e in (x for x in entries if x.claim == table_claim.key):
             if e.kind == "evaluation":
                 if e.path.is_file():
                     try:
                         r = json.loads(e.path.read_text(encoding="utf-8"))
-                        r["counts"], r["foul_as_loss"], int(r["episodes"])  # noqa: B018
+                        r["counts"], r["foul_as_loss"], int(r["episodes"])
                     except (OSError, ValueError, KeyError, TypeError) as err:
                         sources.append((e.name, None, f"unreadable: {e.path} ({err})", {}))
                         continue
                     collect_evaluation(e.path, out / e.name)
-                    prov = {"command": e.command or "not stated in the manifest", "file": e.shown,
-                            "sha256": sha256(e.path)}
+                    prov = {
+                        "command": e.command or "not stated in the manifest",
+                        "file": e.shown,
+                        "sha256": sha256(e.path),
+                    }
                     sources.append((e.name, r, "complete", prov))
                 else:
                     sources.append((e.name, None, f"not run: {e.shown} does not exist", {}))
@@ -183,21 +238,27 @@ def build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool = False) -
             r = run.evaluations.get(e.evaluation or "") if run.complete else None
             status = run.status if r is not None or not run.complete else f"incomplete: no evaluation {e.evaluation!r}"
             sources.append((e.name, r, status, _provenance(run, None) if run.data else {}))
-        context["tables"].append({"claim": claim, "figure": None, **judge_table(claim, sources)})
-        if claim.key == "table3":
+        context["tables"].append({"claim": table_claim, "figure": None, **judge_table(table_claim, sources)})
+        if table_claim.key == "table3":
             context["tables"][-1]["clips"] = sorted(
-                p.relative_to(docs).as_posix() for e in entries if e.claim == "table3"
-                for p in (out / e.name / "clips").glob("*.gif"))
+                p.relative_to(docs).as_posix()
+                for e in entries
+                if e.claim == "table3"
+                for p in (out / e.name / "clips").glob("*.gif")
+            )
     started = [r for r in runs.values() if r.data]
-    context["compute"] = {"runs": len(started), "complete": sum(r.complete for r in started),
-                          "hours": sum(r.wall_seconds() or 0.0 for r in started) / 3600,
-                          "steps": sum(r.reached_steps for r in started)}
+    context["compute"] = {
+        "runs": len(started),
+        "complete": sum(r.complete for r in started),
+        "hours": sum(r.wall_seconds() or 0.0 for r in started) / 3600,
+        "steps": sum(r.reached_steps for r in started),
+    }
     text = render(context)
     try:
         write_atomically(docs / "results.md", text.encode("utf-8"))
     except OSError as e:
         raise PisteIOError(f"{docs / 'results.md'}: cannot write it ({e.strerror or e})") from None
-    verdicts = {c["claim"].key: c["verdict"] for c in context["curves"] + context["tables"]}
+    verdicts = {c["table_claim"].key: c["verdict"] for c in context["curves"] + context["tables"]}
     for k, v in verdicts.items():
         lines.append(f"{k}: {'Verdict: ' + v if v else 'not run (no verdict)'}")
     lines.append(f"wrote {docs / 'results.md'}")

@@ -56,18 +56,33 @@ def _f(x: float) -> str:
 
 
 def _ge(setting: str, fig: str, level: float, what: str) -> Check:
-    return Check(f"{setting}: {what}", f"{fig} >= {level:.2f}", (setting,),
-                 lambda s: (s[setting][fig] >= level, f"{fig} = {_f(s[setting][fig])}"), (fig,))
+    return Check(
+        f"{setting}: {what}",
+        f"{fig} >= {level:.2f}",
+        (setting,),
+        lambda s: (s[setting][fig] >= level, f"{fig} = {_f(s[setting][fig])}"),
+        (fig,),
+    )
 
 
 def _le(setting: str, fig: str, level: float, what: str) -> Check:
-    return Check(f"{setting}: {what}", f"{fig} <= {level:.2f}", (setting,),
-                 lambda s: (s[setting][fig] <= level, f"{fig} = {_f(s[setting][fig])}"), (fig,))
+    return Check(
+        f"{setting}: {what}",
+        f"{fig} <= {level:.2f}",
+        (setting,),
+        lambda s: (s[setting][fig] <= level, f"{fig} = {_f(s[setting][fig])}"),
+        (fig,),
+    )
 
 
 def _between(setting: str, fig: str, lo: float, hi: float, what: str) -> Check:
-    return Check(f"{setting}: {what}", f"{lo:.2f} <= {fig} <= {hi:.2f}", (setting,),
-                 lambda s: (lo <= s[setting][fig] <= hi, f"{fig} = {_f(s[setting][fig])}"), (fig,))
+    return Check(
+        f"{setting}: {what}",
+        f"{lo:.2f} <= {fig} <= {hi:.2f}",
+        (setting,),
+        lambda s: (lo <= s[setting][fig] <= hi, f"{fig} = {_f(s[setting][fig])}"),
+        (fig,),
+    )
 
 
 def _lower_than_others(setting: str, fig: str, others: tuple[str, ...], what: str) -> Check:
@@ -77,9 +92,13 @@ def _lower_than_others(setting: str, fig: str, others: tuple[str, ...], what: st
         return all(s[setting][fig] < v for v in rivals.values()), f"{fig}: {shown}"
 
     # Needs only `setting` and at least one rival; the rivals not run are left out of the comparison.
-    return Check(f"{setting}: {what}", f"{fig} lower than every other algorithm's that ran", (setting,),
-                 lambda s: test(s) if any(o in s for o in others) else (None, "no other algorithm has a complete run"),
-                 (fig,))
+    return Check(
+        f"{setting}: {what}",
+        f"{fig} lower than every other algorithm's that ran",
+        (setting,),
+        lambda s: test(s) if any(o in s for o in others) else (None, "no other algorithm has a complete run"),
+        (fig,),
+    )
 
 
 def _two(a: str, fa: str, op: str, b: str, fb: str, what: str, margin: float = 0.0) -> Check:
@@ -90,8 +109,13 @@ def _two(a: str, fa: str, op: str, b: str, fb: str, what: str, margin: float = 0
 
     whose = "" if a == b else f"{b}'s "
     rel = (f"> {whose}{fb}" + (f" + {margin:.2f}" if margin else "")) if op == ">" else f">= {whose}{fb} - {margin:.2f}"
-    return Check(what, f"{fa} {rel}" if a == b else f"{a}'s {fa} {rel}", tuple(dict.fromkeys((a, b))), test,
-                 tuple(dict.fromkeys((fa, fb))))
+    return Check(
+        what,
+        f"{fa} {rel}" if a == b else f"{a}'s {fa} {rel}",
+        tuple(dict.fromkeys((a, b))),
+        test,
+        tuple(dict.fromkeys((fa, fb))),
+    )
 
 
 def _algorithm(o: dict[str, Any]) -> str | None:
@@ -121,11 +145,15 @@ BAD = "lose+foul"  # the figure lose + foul_by_learner
 
 CURVES: tuple[CurveClaim, ...] = (
     CurveClaim(
-        "fig4", "Fig. 4: algorithms", "scenarios/paper/algorithms.toml",
+        "fig4",
+        "Fig. 4: algorithms",
+        "scenarios/paper/algorithms.toml",
         "PPO reaches a win probability near 100% against the opponents of training and is the most stable; "
         "TD3 also converges to about 100% but is unstable mid-training; SAC and DAC keep a foul probability "
         "around 20%; A2C keeps fouling and rarely touches.",
-        ALGOS, _algorithm, (
+        ALGOS,
+        _algorithm,
+        (
             _ge("PPO", "final win", 0.90, "win probability near 100%"),
             _lower_than_others("PPO", f"mid {BAD}", ("SAC", "A2C", "TD3", "DAC"), "the most stable mid-training"),
             _ge("TD3", "final win", 0.90, "converges to about 100%"),
@@ -134,27 +162,50 @@ CURVES: tuple[CurveClaim, ...] = (
             _between("DAC", "final foul", 0.10, 0.30, "foul probability around 20%, not zero"),
             _ge("A2C", "final foul", 0.50, "keeps fouling"),
             _le("A2C", "final win", 0.20, "rarely touches"),
-        )),
+        ),
+    ),
     CurveClaim(
-        "fig5", "Fig. 5: auxiliary rewards", "scenarios/paper/auxiliary_rewards.toml",
+        "fig5",
+        "Fig. 5: auxiliary rewards",
+        "scenarios/paper/auxiliary_rewards.toml",
         "With the match reward only, the agent pushes its opponent out rather than stabbing; without the "
         "opponent-near penalty it wins consistently late in training; with all rewards the win probability "
         "rises fast, then declines as draws approach 100%.",
-        ("match reward only", "w/o opponent penalty", "all rewards"), _aux, (
-            _two("match reward only", "final foul by opponent", ">", "match reward only", "final win",
-                 "match reward only: pushes the opponent out (opponent fouls) more often than it touches"),
+        ("match reward only", "w/o opponent penalty", "all rewards"),
+        _aux,
+        (
+            _two(
+                "match reward only",
+                "final foul by opponent",
+                ">",
+                "match reward only",
+                "final win",
+                "match reward only: pushes the opponent out (opponent fouls) more often than it touches",
+            ),
             _ge("w/o opponent penalty", "final win", 0.80, "wins consistently late in training"),
             _ge("all rewards", "peak win first half", 0.50, "win probability rises fast"),
             _ge("all rewards", "final draw", 0.80, "draws approach 100%"),
-            _two("all rewards", "peak win first half", ">", "all rewards", "final win",
-                 "all rewards: the win probability declines from its peak", margin=0.30),
-        )),
+            _two(
+                "all rewards",
+                "peak win first half",
+                ">",
+                "all rewards",
+                "final win",
+                "all rewards: the win probability declines from its peak",
+                margin=0.30,
+            ),
+        ),
+    ),
     CurveClaim(
-        "fig6", "Fig. 6: match-reward values", "scenarios/paper/match_rewards.toml",
+        "fig6",
+        "Fig. 6: match-reward values",
+        "scenarios/paper/match_rewards.toml",
         "±5 and ±20 rise more slowly than ±10 but reach a high win rate; ±2 starts high in the first 500k "
         "steps, then the foul probability goes to about 100%; none of these three variations draws "
         "consistently, unlike ±10.",
-        ("±2", "±5", "±10", "±20"), _match_reward, (
+        ("±2", "±5", "±10", "±20"),
+        _match_reward,
+        (
             _ge("±5", "final win", 0.80, "reaches a high win rate"),
             _ge("±20", "final win", 0.80, "reaches a high win rate"),
             _two("±5", "reach win 0.5", ">", "±10", "reach win 0.5", "±5 rises more slowly than ±10"),
@@ -162,17 +213,30 @@ CURVES: tuple[CurveClaim, ...] = (
             _ge("±2", "early win", 0.50, "win probability high in the first 500k steps"),
             _ge("±2", "final foul", 0.80, "then the foul probability goes to about 100%"),
             *(_le(s, "final draw", 0.50, "does not draw consistently") for s in ("±2", "±5", "±20")),
-        )),
+        ),
+    ),
     CurveClaim(
-        "fig7", "Fig. 7: random initialisation", "scenarios/paper/random_init.toml",
+        "fig7",
+        "Fig. 7: random initialisation",
+        "scenarios/paper/random_init.toml",
         "With U(-0.1, 0.1) on joint positions and velocities, training is unstable mid-training, then reaches "
         "a win probability as high as the fixed start.",
-        ("fixed start", "random U(-0.1, 0.1)"), _init, (
+        ("fixed start", "random U(-0.1, 0.1)"),
+        _init,
+        (
             _ge("random U(-0.1, 0.1)", "mid win drawdown", 0.30, "unstable mid-training"),
             _ge("random U(-0.1, 0.1)", "final win", 0.80, "reaches a high win probability"),
-            _two("random U(-0.1, 0.1)", "final win", ">=", "fixed start", "final win",
-                 "random start: as high as the fixed start", margin=0.10),
-        )),
+            _two(
+                "random U(-0.1, 0.1)",
+                "final win",
+                ">=",
+                "fixed start",
+                "final win",
+                "random start: as high as the fixed start",
+                margin=0.10,
+            ),
+        ),
+    ),
 )
 
 
@@ -185,29 +249,51 @@ class TableClaim:
     #: (row label, {column: paper's percentage}) in the paper's layout.
     rows: tuple[tuple[str, dict[str, float | None]], ...]
     qualitative: str
-    holds: Callable[[dict[str, dict[str, float]]], bool]  # piste's rows (percentages) -> the qualitative claim
-    protocol: str = ("As far as the paper and its authors' code tell: the model whose view the table takes samples "
-                     "its actions (SB3's default `predict`), its opponent acts deterministically, both from the "
-                     "fixed start; `piste eval A B --sample a` is that protocol.")
+    holds: Callable[[dict[str, dict[str, Any]]], bool]  # piste's rows (percentages) -> the qualitative claim
+    protocol: str = (
+        "As far as the paper and its authors' code tell: the model whose view the table takes samples "
+        "its actions (SB3's default `predict`), its opponent acts deterministically, both from the "
+        "fixed start; `piste eval A B --sample a` is that protocol."
+    )
 
 
 TABLE2 = TableClaim(
-    "table2", "Table 2: w/o (1) against w/ (2) opponent penalty", "scenarios/paper/auxiliary_rewards.toml",
+    "table2",
+    "Table 2: w/o (1) against w/ (2) opponent penalty",
+    "scenarios/paper/auxiliary_rewards.toml",
     "The model trained without the opponent-near penalty (1) against the one with all rewards (2), from (1)'s "
     "view: the model with the opponent penalty performs worse.",
-    (("w/o opponent penalty", {"win": 45.26, "lose": 17.08, "draw": 10.71, "foul by (1)": 2.17,
-                               "foul by (2)": 20.86, "foul by both": 2.65, "timeout": 1.27}),),
+    (
+        (
+            "w/o opponent penalty",
+            {
+                "win": 45.26,
+                "lose": 17.08,
+                "draw": 10.71,
+                "foul by (1)": 2.17,
+                "foul by (2)": 20.86,
+                "foul by both": 2.65,
+                "timeout": 1.27,
+            },
+        ),
+    ),
     "(1) scores better than (2): (1)'s win + foul by (2) exceeds its lose + foul by (1)",
-    lambda r: (r["w/o opponent penalty"]["win"] + r["w/o opponent penalty"]["foul by (2)"]
-               > r["w/o opponent penalty"]["lose"] + r["w/o opponent penalty"]["foul by (1)"]),
+    lambda r: (
+        r["w/o opponent penalty"]["win"] + r["w/o opponent penalty"]["foul by (2)"]
+        > r["w/o opponent penalty"]["lose"] + r["w/o opponent penalty"]["foul by (1)"]
+    ),
 )
 
 TABLE3 = TableClaim(
-    "table3", "Table 3: Step 1 against Step 2", "scenarios/two_step.toml",
+    "table3",
+    "Table 3: Step 1 against Step 2",
+    "scenarios/two_step.toml",
     "A Step-1 model against a Step-2 model, from Step 1's view: no clear difference with the normal scoring; "
     "counting a foul as a loss for the fouler, the Step-2 model is better.",
-    (("Normal", {"win": 38.31, "lose": 36.15, "draw": 3.69, "foul": 21.85, "timeout": 0.0}),
-     ("Include foul in lose", {"win": 38.35, "lose": 57.96, "draw": 3.69, "foul": None, "timeout": 0.0})),
+    (
+        ("Normal", {"win": 38.31, "lose": 36.15, "draw": 3.69, "foul": 21.85, "timeout": 0.0}),
+        ("Include foul in lose", {"win": 38.35, "lose": 57.96, "draw": 3.69, "foul": None, "timeout": 0.0}),
+    ),
     "with a foul counted as a loss, Step 1 loses more often than it wins",
     lambda r: r["Include foul in lose"]["lose"] > r["Include foul in lose"]["win"],
 )
@@ -216,7 +302,7 @@ TABLES = (TABLE2, TABLE3)
 CLAIM_KEYS = tuple(c.key for c in CURVES) + tuple(t.key for t in TABLES)
 
 
-def table_rows(claim: TableClaim, r: dict[str, Any]) -> dict[str, dict[str, float]]:
+def table_rows(claim: TableClaim, r: dict[str, Any]) -> dict[str, dict[str, float | None]]:
     """piste's evaluation JSON (`piste eval --json`, `evaluation/NAME.json`) in the claim's layout, as
     percentages of its episodes."""
     n = max(1, int(r["episodes"]))
@@ -226,16 +312,38 @@ def table_rows(claim: TableClaim, r: dict[str, Any]) -> dict[str, dict[str, floa
         return 100.0 * x / n
 
     if claim.key == "table2":
-        return {"w/o opponent penalty": {"win": p(c["win"]), "lose": p(c["lose"]), "draw": p(c["draw"]),
-                                         "foul by (1)": p(c["foul_by_a"]), "foul by (2)": p(c["foul_by_b"]),
-                                         "foul by both": p(c["foul_by_both"]), "timeout": p(c["timeout"])}}
-    return {"Normal": {"win": p(c["win"]), "lose": p(c["lose"]), "draw": p(c["draw"]),
-                       "foul": p(c["foul_by_a"] + c["foul_by_b"] + c["foul_by_both"]), "timeout": p(c["timeout"])},
-            "Include foul in lose": {"win": p(f["win"]), "lose": p(f["lose"]), "draw": p(f["draw"]), "foul": None,
-                                     "timeout": p(f["timeout"])}}
+        return {
+            "w/o opponent penalty": {
+                "win": p(c["win"]),
+                "lose": p(c["lose"]),
+                "draw": p(c["draw"]),
+                "foul by (1)": p(c["foul_by_a"]),
+                "foul by (2)": p(c["foul_by_b"]),
+                "foul by both": p(c["foul_by_both"]),
+                "timeout": p(c["timeout"]),
+            }
+        }
+    return {
+        "Normal": {
+            "win": p(c["win"]),
+            "lose": p(c["lose"]),
+            "draw": p(c["draw"]),
+            "foul": p(c["foul_by_a"] + c["foul_by_b"] + c["foul_by_both"]),
+            "timeout": p(c["timeout"]),
+        },
+        "Include foul in lose": {
+            "win": p(f["win"]),
+            "lose": p(f["lose"]),
+            "draw": p(f["draw"]),
+            "foul": None,
+            "timeout": p(f["timeout"]),
+        },
+    }
 
 
-def table_verdict(claim: TableClaim, rows: dict[str, dict[str, float]], distinct: int | None) -> tuple[str, list[str]]:
+def table_verdict(
+    claim: TableClaim, rows: dict[str, dict[str, float | None]], distinct: int | None
+) -> tuple[str, list[str]]:
     """(verdict, reasons): reproduced when the qualitative claim holds and every cell is within the
     tolerance; partly when the claim holds but a cell is further off (or too few distinct matches
     were measured); not reproduced when the claim fails."""
@@ -248,7 +356,9 @@ def table_verdict(claim: TableClaim, rows: dict[str, dict[str, float]], distinct
                 far.append(f"{label} {col}: {mine:.2f}% against {v:.2f}%")
     holds = claim.holds(rows)
     reasons.append(f"qualitative claim ({claim.qualitative}): {'holds' if holds else 'fails'}")
-    reasons.append(f"cells further than {TABLE_TOLERANCE_PP:g} pp from the paper: " + ("; ".join(far) if far else "none"))
+    reasons.append(
+        f"cells further than {TABLE_TOLERANCE_PP:g} pp from the paper: " + ("; ".join(far) if far else "none")
+    )
     if not holds:
         return "not reproduced", reasons
     if distinct is not None and distinct < MIN_DISTINCT_MATCHES:

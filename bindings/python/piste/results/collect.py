@@ -15,13 +15,18 @@ import shutil
 from pathlib import Path
 from typing import Any
 
-from piste.training.checkpoints import write_atomically
 from piste.errors import PisteIOError
 from piste.results.runs import Run, sha256
+from piste.training.checkpoints import write_atomically
 
 #: Files copied as they are, run folder path -> path under docs/results/<run>/.
-SMALL = {"metrics.csv": "metrics.csv", "times.csv": "times.csv", "scenario.toml": "scenario.toml",
-         "run.json": "run.json", "checkpoints/manifest.json": "manifest.json"}
+SMALL = {
+    "metrics.csv": "metrics.csv",
+    "times.csv": "times.csv",
+    "scenario.toml": "scenario.toml",
+    "run.json": "run.json",
+    "checkpoints/manifest.json": "manifest.json",
+}
 
 
 def _copy(src: Path, dst: Path) -> None:

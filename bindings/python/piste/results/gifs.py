@@ -39,9 +39,11 @@ def pick(run: Path, where: str, evaluation: str, outcomes: tuple[str, ...]) -> t
             entries = json.loads(index.read_text())["replays"]
         except (OSError, ValueError, KeyError):
             continue
-        found += [(e.get("length") if isinstance(e.get("length"), int) else 1 << 30, str(index.parent / e["file"]), e)
-                  for e in entries if isinstance(e, dict) and e.get("outcome_for_a") in outcomes
-                  and isinstance(e.get("file"), str)]
+        found += [
+            (e.get("length") if isinstance(e.get("length"), int) else 1 << 30, str(index.parent / e["file"]), e)
+            for e in entries
+            if isinstance(e, dict) and e.get("outcome_for_a") in outcomes and isinstance(e.get("file"), str)
+        ]
     if not found:
         return None
     _, path, entry = min(found, key=lambda x: (x[0], x[1]))

@@ -1,16 +1,16 @@
 """The results manifest (docs/results/runs.toml): which run folder produces which claim.
 
-    [[run]]                         # one per run folder (a grid cell's folder is its cell_KKK/)
-    name = "two_step_s0"            # its folder under docs/results/
-    folder = "two_step_s0"          # relative to the runs root (`piste results --runs DIR`)
-    claim = "table3"                # fig4, fig5, fig6, fig7 or table3
-    evaluation = "step1_vs_step2"   # table3 only: which of its final evaluations is the table
+[[run]]                         # one per run folder (a grid cell's folder is its cell_KKK/)
+name = "two_step_s0"            # its folder under docs/results/
+folder = "two_step_s0"          # relative to the runs root (`piste results --runs DIR`)
+claim = "table3"                # fig4, fig5, fig6, fig7 or table3
+evaluation = "step1_vs_step2"   # table3 only: which of its final evaluations is the table
 
-    [[evaluation]]                  # a table that is not inside one run folder (Table 2's cross evaluation)
-    name = "table2_s0"
-    file = "auxiliary_rewards/table2_without_against_with_opponent_penalty.json"
-    claim = "table2"
-    command = "piste run scenarios/paper/auxiliary_rewards.toml --out runs/auxiliary_rewards"
+[[evaluation]]                  # a table that is not inside one run folder (Table 2's cross evaluation)
+name = "table2_s0"
+file = "auxiliary_rewards/table2_without_against_with_opponent_penalty.json"
+claim = "table2"
+command = "piste run scenarios/paper/auxiliary_rewards.toml --out runs/auxiliary_rewards"
 """
 
 from __future__ import annotations
@@ -79,8 +79,9 @@ def load_manifest(path: Path, runs_root: Path) -> list[Entry]:
             if kind == "run" and claim == "table3" and not isinstance(item.get("evaluation"), str):
                 problems.append(f"{where}: a table3 run needs evaluation = the name of its final evaluation")
             rel = item["folder" if kind == "run" else "file"]
-            entries.append(Entry(kind, name, runs_root / rel, claim, item.get("evaluation"), item.get("command"),
-                                 f"RUNS/{rel}"))
+            entries.append(
+                Entry(kind, name, runs_root / rel, claim, item.get("evaluation"), item.get("command"), f"RUNS/{rel}")
+            )
     if problems:
         raise ConfigError(f"{path}: " + "; ".join(problems))
     return entries

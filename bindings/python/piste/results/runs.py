@@ -85,8 +85,12 @@ class Run:
         evaluation names (`stage:NAME`, e.g. the Step-1 and Step-2 models of Table 3)."""
         if not self.manifest:
             return []
-        named = {ref.removeprefix("stage:") for ev in self.scenario.get("evaluation", [])
-                 for ref in (ev.get("a"), ev.get("b")) if isinstance(ref, str) and ref.startswith("stage:")}
+        named = {
+            ref.removeprefix("stage:")
+            for ev in self.scenario.get("evaluation", [])
+            for ref in (ev.get("a"), ev.get("b"))
+            if isinstance(ref, str) and ref.startswith("stage:")
+        }
         keep = [e for e in self.manifest if e.get("stage") in named and e is self._last_of(e.get("stage"))]
         if self.manifest[-1] not in keep:
             keep.append(self.manifest[-1])
@@ -156,7 +160,7 @@ def read_run(name: str, folder: Path, claim: str) -> Run:
         return run
     try:
         run.data = json.loads((folder / "run.json").read_text(encoding="utf-8"))
-        run.scenario["stage"]  # noqa: B018 (a run.json without stages is damaged)
+        run.scenario["stage"]
     except (OSError, ValueError, KeyError, TypeError) as e:
         run.status = f"unreadable: {folder / 'run.json'} ({e})"
         return run
@@ -165,12 +169,12 @@ def read_run(name: str, folder: Path, claim: str) -> Run:
         if run.rows and None in run.rows[-1].values():
             run.rows.pop()  # a line a live run is writing now
         for r in run.rows:
-            int(r["step"]), [float(r[k]) for k in OUTCOMES]  # noqa: B018 (what the figures read)
+            int(r["step"]), [float(r[k]) for k in OUTCOMES]
         mpath = folder / "checkpoints" / "manifest.json"
         run.manifest = json.loads(mpath.read_text())["checkpoints"] if mpath.exists() else []
         for f in sorted((folder / "evaluation").glob("*.json")):
             r = json.loads(f.read_text(encoding="utf-8"))
-            int(r["episodes"]), r["counts"], r["foul_as_loss"]  # noqa: B018 (the fields the tables read)
+            int(r["episodes"]), r["counts"], r["foul_as_loss"]
             run.evaluations[f.stem] = r
     except (OSError, ValueError, KeyError, TypeError) as e:
         run.status = f"unreadable: {folder} ({e})"

@@ -160,8 +160,13 @@ def versions() -> dict[str, str]:
 
     import piste
 
-    return {"piste": piste.__version__, "mujoco": version("mujoco"), "mujoco_engine": piste.MUJOCO_VERSION,
-            "stable_baselines3": stable_baselines3.__version__, "torch": torch.__version__}
+    return {
+        "piste": piste.__version__,
+        "mujoco": version("mujoco"),
+        "mujoco_engine": piste.MUJOCO_VERSION,
+        "stable_baselines3": stable_baselines3.__version__,
+        "torch": torch.__version__,
+    }
 
 
 class Manifest:
@@ -214,8 +219,12 @@ def source_commit() -> str | None:
         head = subprocess.run(["git", "-C", str(here), "rev-parse", "HEAD"], capture_output=True, text=True, timeout=10)
         if head.returncode != 0:
             return None
-        dirty = subprocess.run(["git", "-C", str(here), "status", "--porcelain", "--untracked-files=no"],
-                               capture_output=True, text=True, timeout=30)
+        dirty = subprocess.run(
+            ["git", "-C", str(here), "status", "--porcelain", "--untracked-files=no"],
+            capture_output=True,
+            text=True,
+            timeout=30,
+        )
     except (OSError, subprocess.SubprocessError):
         return None
     return head.stdout.strip() + ("-dirty" if dirty.returncode == 0 and dirty.stdout.strip() else "")

@@ -61,7 +61,10 @@ class Window:
         n = len(self.episodes)
         rates = self.rates()
         return {
-            "step": step, "stage": stage, "stage_step": stage_step, "episodes": self.total,
+            "step": step,
+            "stage": stage,
+            "stage_step": stage_step,
+            "episodes": self.total,
             **{k: f"{rates[k]:.6f}" for k in OUTCOMES},
             "mean_length": f"{sum(e[1] for e in self.episodes) / n:.3f}" if n else "",
             "mean_return": f"{sum(e[2] for e in self.episodes) / n:.6f}" if n else "",
@@ -78,7 +81,9 @@ class Window:
         return w
 
 
-def append_rows(path: str | os.PathLike[str], rows: Iterable[Mapping[str, Any]], columns: tuple[str, ...] = COLUMNS) -> None:
+def append_rows(
+    path: str | os.PathLike[str], rows: Iterable[Mapping[str, Any]], columns: tuple[str, ...] = COLUMNS
+) -> None:
     """Appends rows to a CSV file (writing the header first if the file is new), flushed and synced."""
     new = not os.path.exists(path) or os.path.getsize(path) == 0
     buf = io.StringIO()

@@ -15,8 +15,8 @@ import os
 from pathlib import Path
 from typing import Any
 
-from piste.training.checkpoints import sha256_bytes
 from piste.errors import ConfigError, PisteIOError
+from piste.training.checkpoints import sha256_bytes
 
 # Where the scenario file was read from says nothing about what the run does.
 _IGNORED = {("run", "source"), ("run", "source_sha256")}
@@ -103,7 +103,11 @@ def check_same_scenario(out: Path, now: dict[str, Any], then: dict[str, Any]) ->
     if now_env.get("rules_sha256") and now_env.get("rules_sha256") == then_env.get("rules_sha256"):
         # The same rule file's bytes at another path (a moved checkout) is the same run.
         use = now_env["rules"]
-    elif then_env.get("rules_sha256") and isinstance(now_env.get("rules"), str) and isinstance(then_env.get("rules"), str):
+    elif (
+        then_env.get("rules_sha256")
+        and isinstance(now_env.get("rules"), str)
+        and isinstance(then_env.get("rules"), str)
+    ):
         # The sport was edited since the run started: the run goes on with the rules it started with,
         # where piste still has them (the recorded file unchanged, or an earlier shipped version).
         use = recorded_rules(now_env["rules"], then_env["rules"], then_env["rules_sha256"])
@@ -124,14 +128,18 @@ def vouched_bytes(path: Path, sha256: str | None, what: str) -> bytes:
     """The bytes of `path` when their sha256 is the one recorded for it; else PisteIOError. Loaders
     that unpickle (SB3's, the state file's) read only these bytes, never the path again."""
     if not sha256:
-        raise PisteIOError(f"{path}: no sha256 is recorded for this {what}; piste loads it only when its run's manifest vouches for it")
+        raise PisteIOError(
+            f"{path}: no sha256 is recorded for this {what}; piste loads it only when its run's manifest vouches for it"
+        )
     try:
         data = path.read_bytes()
     except OSError as e:
         raise PisteIOError(f"{path}: {e.strerror or e}") from None
     if sha256_bytes(data) != sha256:
-        raise PisteIOError(f"{path}: this {what} is not the file the run's manifest recorded (its sha256 differs); "
-                           "piste will not load it")
+        raise PisteIOError(
+            f"{path}: this {what} is not the file the run's manifest recorded (its sha256 differs); "
+            "piste will not load it"
+        )
     return data
 
 

@@ -32,11 +32,16 @@ class RunFolderLocked(PisteError, BlockingIOError):
 
     def __init__(self, folder: Path, holder: dict[str, Any]) -> None:
         self.folder, self.holder = folder, holder
-        who = (f"pid {holder['pid']} on host {holder.get('host', '?')}" if "pid" in holder
-               else "another process (it has not written its pid yet)")
+        who = (
+            f"pid {holder['pid']} on host {holder.get('host', '?')}"
+            if "pid" in holder
+            else "another process (it has not written its pid yet)"
+        )
         since = f" since {holder['since']}" if "since" in holder else ""
-        super().__init__(f"{folder}: the run folder is in use by {who}{since}; wait for it to end or stop "
-                         "that process (the lock goes with it), then --resume")
+        super().__init__(
+            f"{folder}: the run folder is in use by {who}{since}; wait for it to end or stop "
+            "that process (the lock goes with it), then --resume"
+        )
 
 
 def holder(folder: Path) -> dict[str, Any]:
@@ -76,9 +81,14 @@ class RunLock:
             raise RunFolderLocked(self.folder, h) from None
         except OSError as e:
             os.close(fd)
-            raise PisteIOError(f"{self.path}: cannot lock the run folder ({e.strerror or e}); "
-                               "its file system does not support locks") from None
-        doc = {"host": socket.gethostname(), "pid": os.getpid(), "since": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime())}
+            raise PisteIOError(
+                f"{self.path}: cannot lock the run folder ({e.strerror or e}); its file system does not support locks"
+            ) from None
+        doc = {
+            "host": socket.gethostname(),
+            "pid": os.getpid(),
+            "since": time.strftime("%Y-%m-%dT%H:%M:%SZ", time.gmtime()),
+        }
         os.ftruncate(fd, 0)
         os.pwrite(fd, (json.dumps(doc) + "\n").encode(), 0)
         self.fd = fd

@@ -42,9 +42,17 @@ from typing import Any, overload
 
 import numpy as np
 
-from piste.training import metrics as M
-from piste.training.checkpoints import Manifest, load_state, save_model, save_state, source_commit, versions, write_atomically
 from piste.errors import ConfigError, PisteError, PisteIOError
+from piste.training import metrics as M
+from piste.training.checkpoints import (
+    Manifest,
+    load_state,
+    save_model,
+    save_state,
+    source_commit,
+    versions,
+    write_atomically,
+)
 from piste.training.runlock import LOCK_NAME, RunLock
 from piste.training.scenario import BUILT_IN, ON_POLICY, Scenario, algorithm_class, dumps
 
@@ -75,7 +83,11 @@ class LRSchedule:
 def rng_state() -> dict[str, Any]:
     import torch
 
-    return {"torch": torch.get_rng_state().numpy().tobytes(), "numpy": np.random.get_state(), "random": random.getstate()}
+    return {
+        "torch": torch.get_rng_state().numpy().tobytes(),
+        "numpy": np.random.get_state(),
+        "random": random.getstate(),
+    }
 
 
 def set_rng_state(s: dict[str, Any]) -> None:
@@ -101,8 +113,15 @@ def _truncate(p: Path, n: int) -> None:
 class Runner:
     """One scenario run (one grid cell) in folder `out`."""
 
-    def __init__(self, scenario: Scenario, out: Path, *, progress: bool = True, resume: bool = False,
-                 argv: list[str] | None = None) -> None:
+    def __init__(
+        self,
+        scenario: Scenario,
+        out: Path,
+        *,
+        progress: bool = True,
+        resume: bool = False,
+        argv: list[str] | None = None,
+    ) -> None:
         self.sc = scenario
         # The command line run.json records (a cell run elsewhere, as a Ray task, records its driver's).
         self.argv = sys.argv[1:] if argv is None else list(argv)
@@ -149,14 +168,21 @@ class Runner:
             return entry
         try:
             if self.out.exists() and any(f.name != LOCK_NAME for f in self.out.iterdir()):
-                raise ConfigError(f"{self.out}: the folder exists and is not empty; choose another --out, or --resume it")
+                raise ConfigError(
+                    f"{self.out}: the folder exists and is not empty; choose another --out, or --resume it"
+                )
             for d in (self.out, self.ckdir, self.oppdir, self.out / "plots", self.out / "evaluation"):
                 d.mkdir(parents=True, exist_ok=True)
         except OSError as e:
             raise PisteIOError(f"{e.filename or self.out}: cannot create the run folder: {e.strerror or e}") from None
         write_atomically(self.out / "scenario.toml", dumps(self.data).encode())
-        run = {"format": RUN_FORMAT, "scenario": self.data, "versions": versions(), "argv": self.argv,
-               "commit": source_commit()}
+        run = {
+            "format": RUN_FORMAT,
+            "scenario": self.data,
+            "versions": versions(),
+            "argv": self.argv,
+            "commit": source_commit(),
+        }
         write_atomically(self.out / "run.json", (json.dumps(run, indent=2) + "\n").encode())
         return None
 
@@ -168,13 +194,25 @@ class Runner:
             from piste.serve import serve_and_connect
 
             return serve_and_connect(
-                rules=e["rules"], n_envs=e["n_envs"], threads=e["threads"], seed=derive_seed(self.data["scenario"]["seed"], "env"),
-                params=e["params"], random_init=e["random_init"], max_episode_steps=e["max_episode_steps"] or None,
-                side=self.side, opponent="stationary",
+                rules=e["rules"],
+                n_envs=e["n_envs"],
+                threads=e["threads"],
+                seed=derive_seed(self.data["scenario"]["seed"], "env"),
+                params=e["params"],
+                random_init=e["random_init"],
+                max_episode_steps=e["max_episode_steps"] or None,
+                side=self.side,
+                opponent="stationary",
             )
         return piste.make_vec_env(
-            e["n_envs"], e["threads"], rules=e["rules"], side=self.side, opponent="stationary",
-            seed=derive_seed(self.data["scenario"]["seed"], "env"), params=e["params"], random_init=e["random_init"],
+            e["n_envs"],
+            e["threads"],
+            rules=e["rules"],
+            side=self.side,
+            opponent="stationary",
+            seed=derive_seed(self.data["scenario"]["seed"], "env"),
+            params=e["params"],
+            random_init=e["random_init"],
             max_episode_steps=e["max_episode_steps"] or None,
         )
 
@@ -198,7 +236,7 @@ class Runner:
         tf = hp.get("train_freq", 1)
         if isinstance(tf, (list, tuple)):
             if len(tf) != 2 or tf[1] != "step":
-                raise ConfigError("train_freq must count steps ([n, \"step\"]) so checkpoints fall on rollout boundaries")
+                raise ConfigError('train_freq must count steps ([n, "step"]) so checkpoints fall on rollout boundaries')
             tf = tf[0]
         return int(tf) * n
 
@@ -214,8 +252,13 @@ class Runner:
         if self.algo == "DAC":
             arch = list(L["policy_net"])  # every DAC body (master, critic, options) has this shape
         model = algorithm_class(self.algo)(
-            "MlpPolicy", self.env, learning_rate=self._rate(), policy_kwargs={"net_arch": arch, "activation_fn": act},
-            seed=derive_seed(self.data["scenario"]["seed"], "learner", stage_index), device=L["device"], verbose=0,
+            "MlpPolicy",
+            self.env,
+            learning_rate=self._rate(),
+            policy_kwargs={"net_arch": arch, "activation_fn": act},
+            seed=derive_seed(self.data["scenario"]["seed"], "learner", stage_index),
+            device=L["device"],
+            verbose=0,
             **self._hyperparameters(),
         )
         self._set_logger(model)
@@ -249,8 +292,9 @@ class Runner:
 
             # SB3's loader unpickles: it gets only the bytes whose sha256 the run's manifest recorded.
             sha = next((e.get("sha256") for e in reversed(self.manifest.entries) if e.get("file") == path.name), None)
-            model = algorithm_class(self.algo).load(vouched_stream(path, sha, "checkpoint"), env=self.env, device=device,
-                                                    custom_objects=custom)
+            model = algorithm_class(self.algo).load(
+                vouched_stream(path, sha, "checkpoint"), env=self.env, device=device, custom_objects=custom
+            )
         # SB3 rebuilds the schedule from learning_rate; keep ours so the runner drives it.
         from stable_baselines3.common.utils import FloatSchedule
 
@@ -288,8 +332,15 @@ class Runner:
             evals: set[int] = set()
             if s["eval_every"]:
                 evals = {up(k * s["eval_every"]) for k in range(1, math.ceil(length / s["eval_every"]) + 1)} | {length}
-            out.append({"name": s["name"], "length": length, "ends": sorted(e for e in ends if e <= length),
-                        "refresh": refresh, "evals": {e for e in evals if e <= length}})
+            out.append(
+                {
+                    "name": s["name"],
+                    "length": length,
+                    "ends": sorted(e for e in ends if e <= length),
+                    "refresh": refresh,
+                    "evals": {e for e in evals if e <= length},
+                }
+            )
         # The learner's lifetime (for a linear schedule): from a fresh stage to the next fresh one.
         life = 0
         for i in range(len(out) - 1, -1, -1):
@@ -326,7 +377,7 @@ class Runner:
             assert current_zip is not None
             src = current_zip
         elif ref.startswith("stage:"):
-            src = self._stage_zip(ref[len("stage:"):])
+            src = self._stage_zip(ref[len("stage:") :])
         else:
             from piste.players.actor import resolve_opponent
 
@@ -342,7 +393,9 @@ class Runner:
             export_actor(src, out, algorithm=self.algo if src.parent == self.ckdir else None)
         return str(out)
 
-    def _stage_opponents(self, stage: dict[str, Any], latest_zip: Path | None, self_actor: str | None) -> tuple[list[str], str | None]:
+    def _stage_opponents(
+        self, stage: dict[str, Any], latest_zip: Path | None, self_actor: str | None
+    ) -> tuple[list[str], str | None]:
         """Who plays each env at the start of a stage (and the `self` opponent's actor, if any)."""
         n = self.data["env"]["n_envs"]
         opp = stage["opponent"]
@@ -356,7 +409,9 @@ class Runner:
             else:
                 actor = self._actor(opp["start"])
             return [actor] * n, actor
-        return self._pool_draw(stage, np.random.default_rng(derive_seed(self.data["scenario"]["seed"], "pool", stage["name"]))), None
+        return self._pool_draw(
+            stage, np.random.default_rng(derive_seed(self.data["scenario"]["seed"], "pool", stage["name"]))
+        ), None
 
     def _pool_draw(self, stage: dict[str, Any], rng: np.random.Generator) -> list[str]:
         members = stage["opponent"]["members"]
@@ -374,7 +429,9 @@ class Runner:
             from piste.evaluation import make_folder
 
             if self.out.exists() and any(f.name != LOCK_NAME for f in self.out.iterdir()):
-                raise ConfigError(f"{self.out}: the folder exists and is not empty; choose another --out, or --resume it")
+                raise ConfigError(
+                    f"{self.out}: the folder exists and is not empty; choose another --out, or --resume it"
+                )
             make_folder(self.out, "the run")
         with RunLock(self.out):
             return self._execute()
@@ -404,9 +461,19 @@ class Runner:
             if self.resume:
                 print(f"{self.out}: no complete checkpoint yet; starting from the beginning", file=sys.stderr)
                 self._reset_outputs()
-            state = {"step": 0, "stage_index": 0, "stage_pos": 0, "segment": 0, "learner_steps": 0,
-                     "window": M.Window(self.data["metrics"]["window"]).state(), "opponents": None,
-                     "self_actor": None, "latest_zip": None, "rng": None, "next_row": self.data["metrics"]["every"]}
+            state = {
+                "step": 0,
+                "stage_index": 0,
+                "stage_pos": 0,
+                "segment": 0,
+                "learner_steps": 0,
+                "window": M.Window(self.data["metrics"]["window"]).state(),
+                "opponents": None,
+                "self_actor": None,
+                "latest_zip": None,
+                "rng": None,
+                "next_row": self.data["metrics"]["every"],
+            }
         else:
             state = load_state(self.ckdir / entry["state_file"], entry.get("state_sha256"))
             _truncate(self.metrics_csv, state["metrics_bytes"])
@@ -415,8 +482,15 @@ class Runner:
         if self.progress:
             from tqdm import tqdm
 
-            self.bar = tqdm(total=total, initial=state["step"], unit="step", unit_scale=True, dynamic_ncols=True,
-                            file=sys.stderr, smoothing=0.1)
+            self.bar = tqdm(
+                total=total,
+                initial=state["step"],
+                unit="step",
+                unit_scale=True,
+                dynamic_ncols=True,
+                file=sys.stderr,
+                smoothing=0.1,
+            )
         try:
             self._train(plan, state)
         finally:
@@ -486,8 +560,9 @@ class Runner:
                 if hasattr(self.model, "_last_original_obs"):
                     self.model._last_original_obs = None
                 cb = self._callback(stage, si, pos, state, np.random.default_rng(derive_seed(seed, "pool", segment)))
-                self.model.learn(end - pos, reset_num_timesteps=False, callback=cb, progress_bar=False,
-                                 tb_log_name=stage["name"])
+                self.model.learn(
+                    end - pos, reset_num_timesteps=False, callback=cb, progress_bar=False, tb_log_name=stage["name"]
+                )
                 state["learner_steps"] += end - pos
                 state["step"] += end - pos
                 pos = end
@@ -514,11 +589,19 @@ class Runner:
                 set_rng_state(rng)
                 nxt_stage, nxt_pos = (si, pos) if end < p["length"] else (si + 1, 0)
                 st = {
-                    "step": state["step"], "stage_index": nxt_stage, "stage_pos": nxt_pos, "segment": state["segment"],
-                    "learner_steps": state["learner_steps"], "window": self.window.state(),
+                    "step": state["step"],
+                    "stage_index": nxt_stage,
+                    "stage_pos": nxt_pos,
+                    "segment": state["segment"],
+                    "learner_steps": state["learner_steps"],
+                    "window": self.window.state(),
                     "opponents": [self._rel(o) for o in opponents] if end < p["length"] else None,
-                    "self_actor": self._rel(self_actor), "latest_zip": self._rel(str(zpath)), "rng": rng, "next_row": state["next_row"],
-                    "metrics_bytes": _file_len(self.metrics_csv), "evals_bytes": _file_len(self.evals_csv),
+                    "self_actor": self._rel(self_actor),
+                    "latest_zip": self._rel(str(zpath)),
+                    "rng": rng,
+                    "next_row": state["next_row"],
+                    "metrics_bytes": _file_len(self.metrics_csv),
+                    "evals_bytes": _file_len(self.evals_csv),
                 }
                 replay = None
                 if self.algo not in ON_POLICY:
@@ -530,18 +613,34 @@ class Runner:
                     replay_sha = hashlib.sha256(buf.getvalue()).hexdigest()
                 spath = self.ckdir / f"{name}.state"
                 ssha = save_state(st, spath)
-                self.manifest.add({
-                    "file": zpath.name, "sha256": sha, "state_file": spath.name, "state_sha256": ssha,
-                    "step": state["step"], "stage": stage["name"], "stage_index": si, "stage_step": pos, "kind": kind,
-                    "algorithm": self.algo, "rules_sha256": self.rules_hash, "model_sha256": self.model_hash,
-                    "versions": versions(), **({"replay_sha256": replay_sha} if replay is not None else {}),
-                })
+                self.manifest.add(
+                    {
+                        "file": zpath.name,
+                        "sha256": sha,
+                        "state_file": spath.name,
+                        "state_sha256": ssha,
+                        "step": state["step"],
+                        "stage": stage["name"],
+                        "stage_index": si,
+                        "stage_step": pos,
+                        "kind": kind,
+                        "algorithm": self.algo,
+                        "rules_sha256": self.rules_hash,
+                        "model_sha256": self.model_hash,
+                        "versions": versions(),
+                        **({"replay_sha256": replay_sha} if replay is not None else {}),
+                    }
+                )
                 if replay is not None:
                     for old in self.ckdir.glob("*.replay.pkl"):
                         if old != replay:
                             old.unlink()
                 state.update(st)
-            plot_metrics(self.metrics_csv, self.out / "plots" / f"{si:02d}_{stage['name']}.png", title=f"{self.data['scenario']['name']} after stage {stage['name']}")
+            plot_metrics(
+                self.metrics_csv,
+                self.out / "plots" / f"{si:02d}_{stage['name']}.png",
+                title=f"{self.data['scenario']['name']} after stage {stage['name']}",
+            )
             plot_metrics(self.metrics_csv, self.out / "plots" / "metrics.png", title=self.data["scenario"]["name"])
 
     def _rel(self, p: str | None) -> str | None:
@@ -565,11 +664,15 @@ class Runner:
             from piste.training.resume import vouched_stream
 
             entry = getattr(self, "_resume_entry", None) or {}
-            self.model.load_replay_buffer(vouched_stream(self.ckdir / state["replay"], entry.get("replay_sha256"), "replay buffer"))
+            self.model.load_replay_buffer(
+                vouched_stream(self.ckdir / state["replay"], entry.get("replay_sha256"), "replay buffer")
+            )
 
     # ---- metrics --------------------------------------------------------------------------------
 
-    def _callback(self, stage: dict[str, Any], si: int, pos: int, state: dict[str, Any], pool_rng: np.random.Generator) -> Any:
+    def _callback(
+        self, stage: dict[str, Any], si: int, pos: int, state: dict[str, Any], pool_rng: np.random.Generator
+    ) -> Any:
         from stable_baselines3.common.callbacks import BaseCallback
 
         runner = self
@@ -598,7 +701,9 @@ class Runner:
                 self.last = self.model.num_timesteps
                 stage_pos = pos + (self.model.num_timesteps - self.start)
                 state["step_live"] = state["step"] + (self.model.num_timesteps - self.start)
-                runner.schedule.fraction = (state["learner_steps"] + self.model.num_timesteps - self.start) / max(1, runner.learner_life)
+                runner.schedule.fraction = (state["learner_steps"] + self.model.num_timesteps - self.start) / max(
+                    1, runner.learner_life
+                )
                 runner._row(state, stage_pos)
                 rates = runner.window.rates()
                 for k, v in rates.items():
@@ -609,7 +714,9 @@ class Runner:
                     runner.bar.set_postfix_str(
                         f"win {rates['win']:.2f} lose {rates['lose']:.2f} draw {rates['draw']:.2f} "
                         f"foul {rates['foul_by_learner']:.2f}/{rates['foul_by_opponent']:.2f}/{rates['foul_by_both']:.2f} "
-                        f"timeout {rates['timeout']:.2f}", refresh=False)
+                        f"timeout {rates['timeout']:.2f}",
+                        refresh=False,
+                    )
                     runner.bar.update(done)
                 opp = stage["opponent"]
                 if isinstance(opp, dict) and opp["kind"] == "pool":
@@ -626,9 +733,17 @@ class Runner:
             self._pending_rows.append(self.window.row(step, self.stage_name, stage_pos))
             state["next_row"] += self.data["metrics"]["every"]
             elapsed = time.monotonic() - self.t0
-            M.append_rows(self.times_csv, [{"step": step, "elapsed_s": f"{elapsed:.3f}",
-                                            "steps_per_s": f"{self.steps_this_process / max(elapsed, 1e-9):.1f}"}],
-                          ("step", "elapsed_s", "steps_per_s"))
+            M.append_rows(
+                self.times_csv,
+                [
+                    {
+                        "step": step,
+                        "elapsed_s": f"{elapsed:.3f}",
+                        "steps_per_s": f"{self.steps_this_process / max(elapsed, 1e-9):.1f}",
+                    }
+                ],
+                ("step", "elapsed_s", "steps_per_s"),
+            )
 
     def _flush_rows(self, state: dict[str, Any], force: bool = False) -> None:
         if self._pending_rows:
@@ -641,8 +756,18 @@ class Runner:
         from piste.evaluation import evaluate
 
         e = self.data["env"]
-        return evaluate(a, b, e["rules"], episodes, seed, params=e["params"], random_init=e["random_init"],
-                        n_envs=e["n_envs"], threads=e["threads"], **record)
+        return evaluate(
+            a,
+            b,
+            e["rules"],
+            episodes,
+            seed,
+            params=e["params"],
+            random_init=e["random_init"],
+            n_envs=e["n_envs"],
+            threads=e["threads"],
+            **record,
+        )
 
     def replays_per_stage(self) -> int:
         # Runs resumed from a run.json written before [report] existed record the default.
@@ -666,11 +791,28 @@ class Runner:
         a = self._actor("learner", zpath)
         folder = self.out / "replays" / f"{si:02d}_{stage['name']}"
         # Half the matches with the learner on the left (the first, for an odd count), half on the right.
-        self._eval(a, b, n, derive_seed(self.data["scenario"]["seed"], "replays", si), record=folder,
-                   record_count=n - n // 2, names=(f"learner ({zpath.name})", label))
+        self._eval(
+            a,
+            b,
+            n,
+            derive_seed(self.data["scenario"]["seed"], "replays", si),
+            record=folder,
+            record_count=n - n // 2,
+            names=(f"learner ({zpath.name})", label),
+        )
 
-    EVAL_COLUMNS = ("step", "stage", "stage_step", "a", "b", "episodes", "seed", *(
-        "win", "lose", "draw", "foul_by_a", "foul_by_b", "foul_by_both", "timeout"), "score", "rules_sha256")
+    EVAL_COLUMNS = (
+        "step",
+        "stage",
+        "stage_step",
+        "a",
+        "b",
+        "episodes",
+        "seed",
+        *("win", "lose", "draw", "foul_by_a", "foul_by_b", "foul_by_both", "timeout"),
+        "score",
+        "rules_sha256",
+    )
 
     def _periodic_eval(self, stage: dict[str, Any], zpath: Path, step: int, pos: int) -> None:
         a = self._actor("learner", zpath)
@@ -679,12 +821,25 @@ class Runner:
             b = self._actor(ref, zpath)
             seed = derive_seed(self.data["scenario"]["seed"], "eval", step, ref)
             r = self._eval(a, b, stage["eval_episodes"], seed)
-            rows.append({"step": step, "stage": stage["name"], "stage_step": pos, "a": zpath.name, "b": ref,
-                         "episodes": r["episodes"], "seed": seed, **{k: r["counts"][k] for k in
-                         ("win", "lose", "draw", "foul_by_a", "foul_by_b", "foul_by_both", "timeout")},
-                         "score": f"{r['score']:.6f}", "rules_sha256": r["rules_sha256"],
-                         "distinct_matches": r["distinct_matches"]})
-        columns = self.EVAL_COLUMNS
+            rows.append(
+                {
+                    "step": step,
+                    "stage": stage["name"],
+                    "stage_step": pos,
+                    "a": zpath.name,
+                    "b": ref,
+                    "episodes": r["episodes"],
+                    "seed": seed,
+                    **{
+                        k: r["counts"][k]
+                        for k in ("win", "lose", "draw", "foul_by_a", "foul_by_b", "foul_by_both", "timeout")
+                    },
+                    "score": f"{r['score']:.6f}",
+                    "rules_sha256": r["rules_sha256"],
+                    "distinct_matches": r["distinct_matches"],
+                }
+            )
+        columns: tuple[str, ...] = self.EVAL_COLUMNS
         # A run begun before the column existed keeps its header (its CSV stays one table).
         header = ""
         if self.evals_csv.exists():
@@ -708,8 +863,11 @@ class Runner:
             n = self.replays_per_stage()
             record: dict[str, Any] = {}
             if n:
-                record = {"record": self.out / "replays" / "final" / ev["name"], "record_count": n,
-                          "names": (ev["a"], ev["b"])}
+                record = {
+                    "record": self.out / "replays" / "final" / ev["name"],
+                    "record_count": n,
+                    "names": (ev["a"], ev["b"]),
+                }
             if sample != "none":
                 record["sample"] = sample
             r = self._eval(a, b, ev["episodes"], ev["seed"], **record)

@@ -26,10 +26,11 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
-# The algorithm and opponent lists live in their own modules; the names stay here for old imports.
-from piste.training.algorithms import ALGORITHMS, NETWORKS, ON_POLICY  # noqa: F401 (old import paths)
 from piste.errors import ConfigError
 from piste.players.resolve import BUILT_IN
+
+# The algorithm and opponent lists live in their own modules; the names stay here for old imports.
+from piste.training.algorithms import ALGORITHMS, NETWORKS, ON_POLICY  # noqa: F401 (old import paths)
 
 
 def algorithm_class(name: str) -> Any:
@@ -41,6 +42,7 @@ def algorithm_class(name: str) -> Any:
     import stable_baselines3 as sb3
 
     return getattr(sb3, name)
+
 
 #: Hyperparameters that count steps: `--steps-scale` scales them with every other step count.
 SCALED_HYPERPARAMETERS = ("n_steps", "learning_starts")  # batch_size: clamped to the rollout
@@ -134,13 +136,26 @@ SCHEMA: dict[str, dict[str, tuple[Any, Any]]] = {
         "sample": (("none", "a", "b", "both"), None),
     },
 }
-TOP = {"scenario": "table", "env": "table", "learner": "table", "metrics": "table", "report": "table", "stage": "list",
-       "evaluation": "list", "cross_evaluation": "list", "grid": "grid"}
+TOP = {
+    "scenario": "table",
+    "env": "table",
+    "learner": "table",
+    "metrics": "table",
+    "report": "table",
+    "stage": "list",
+    "evaluation": "list",
+    "cross_evaluation": "list",
+    "grid": "grid",
+}
 OPPONENT_KEYS = {"kind": None, "refresh_every": 100_000, "start": "learner", "members": None}
 MEMBER_KEYS = ("opponent", "weight")
 #: Step counts that `--steps-scale` multiplies (episode counts too).
-SCALED = {"stage": ("steps", "checkpoint_every", "eval_every", "eval_episodes"), "evaluation": ("episodes",),
-          "cross_evaluation": ("episodes",), "metrics": ("every", "window")}
+SCALED = {
+    "stage": ("steps", "checkpoint_every", "eval_every", "eval_episodes"),
+    "evaluation": ("episodes",),
+    "cross_evaluation": ("episodes",),
+    "metrics": ("every", "window"),
+}
 
 
 @dataclass
@@ -174,7 +189,9 @@ class _Lines:
     Paths are tuples: ("stage", 1, "opponent", "members", 0, "weight"). A path it did not record
     resolves to its nearest recorded ancestor."""
 
-    _KEY = re.compile(r'\s*((?:[A-Za-z0-9_-]+|"[^"]*"|\'[^\']*\')(?:\s*\.\s*(?:[A-Za-z0-9_-]+|"[^"]*"|\'[^\']*\'))*)\s*=')
+    _KEY = re.compile(
+        r'\s*((?:[A-Za-z0-9_-]+|"[^"]*"|\'[^\']*\')(?:\s*\.\s*(?:[A-Za-z0-9_-]+|"[^"]*"|\'[^\']*\'))*)\s*='
+    )
 
     def __init__(self, text: str) -> None:
         self.text = text
@@ -217,7 +234,7 @@ class _Lines:
                 self._skip_comment()
             elif t.startswith("[[", self._pos):
                 end = t.index("]]", self._pos)
-                key = self._split_key(t[self._pos + 2:end])
+                key = self._split_key(t[self._pos + 2 : end])
                 i = self._counts.get(key, 0)
                 self._counts[key] = i + 1
                 table = key + (i,)
@@ -226,7 +243,7 @@ class _Lines:
                 self._pos = end + 2
             elif c == "[":
                 end = t.index("]", self._pos)
-                table = self._split_key(t[self._pos + 1:end])
+                table = self._split_key(t[self._pos + 1 : end])
                 self.lines[table] = self._lineno(self._pos)
                 self._pos = end + 1
             else:
@@ -288,7 +305,7 @@ class _Lines:
                 if t[self._pos] == ",":
                     self._pos += 1
         elif t.startswith('"""', self._pos) or t.startswith("'''", self._pos):
-            q = t[self._pos:self._pos + 3]
+            q = t[self._pos : self._pos + 3]
             self._pos = t.index(q, self._pos + 3) + 3
             while self._pos < len(t) and t[self._pos] == q[0]:
                 self._pos += 1
@@ -334,6 +351,7 @@ class _Checker:
 
     def value(self, key_path: tuple, kind: Any, v: Any) -> Any:
         """`v` checked against `kind`; returns it (converted) or None after recording a problem."""
+
         def bad(expected: str) -> None:
             self.add(key_path, f"expected {expected}, not {_describe(v)}")
 
@@ -387,8 +405,14 @@ class _Checker:
 
 
 def _describe(v: Any) -> str:
-    kind = {bool: "a boolean", int: "a whole number", float: "a number", str: "a string", list: "a list",
-            dict: "a table"}.get(type(v), type(v).__name__)
+    kind = {
+        bool: "a boolean",
+        int: "a whole number",
+        float: "a number",
+        str: "a string",
+        list: "a list",
+        dict: "a table",
+    }.get(type(v), type(v).__name__)
     text = repr(v)
     return f"{kind} ({text if len(text) < 40 else text[:37] + '...'})"
 
@@ -432,7 +456,7 @@ def _list(ck: _Checker, section: str, raw: Any, path: tuple) -> list[dict[str, A
 
 def _find_file(ref: str, base: Path) -> Path | None:
     p = Path(ref).expanduser()
-    for cand in ([p] if p.is_absolute() else [base / p, Path.cwd() / p]):
+    for cand in [p] if p.is_absolute() else [base / p, Path.cwd() / p]:
         if cand.is_file():
             return cand.resolve()
     return None
@@ -442,8 +466,9 @@ def _looks_like_path(ref: str) -> bool:
     return "/" in ref or ref.endswith((".zip", ".piste-actor"))
 
 
-def check_reference(ck: _Checker, ref: Any, path: tuple, earlier: list[str], later: list[str], base: Path,
-                    allow_self: bool) -> Any:
+def check_reference(
+    ck: _Checker, ref: Any, path: tuple, earlier: list[str], later: list[str], base: Path, allow_self: bool
+) -> Any:
     """A reference to a player: a built-in opponent, `stage:NAME` (that stage's final checkpoint),
     `learner` (the learner now), `self`, or a checkpoint file. Returns it resolved, or None."""
     if not isinstance(ref, str):
@@ -452,15 +477,18 @@ def check_reference(ck: _Checker, ref: Any, path: tuple, earlier: list[str], lat
     if ref in BUILT_IN or ref == "learner" or (allow_self and ref == "self"):
         return ref
     if ref.startswith("stage:"):
-        name = ref[len("stage:"):]
+        name = ref[len("stage:") :]
         if name in earlier:
             return ref
         if name in later:
             ck.add(path, f"stage `{name}` has not run yet at this point; a stage can only use stages before it")
         else:
             near = difflib.get_close_matches(name, earlier + later, n=1, cutoff=0.5)
-            hint = f"; did you mean `stage:{near[0]}`?" if near else (
-                f" (stages: {', '.join(earlier + later)})" if earlier + later else "")
+            hint = (
+                f"; did you mean `stage:{near[0]}`?"
+                if near
+                else (f" (stages: {', '.join(earlier + later)})" if earlier + later else "")
+            )
             ck.add(path, f"no stage named `{name}`{hint}")
         return None
     if _looks_like_path(ref):
@@ -472,8 +500,11 @@ def check_reference(ck: _Checker, ref: Any, path: tuple, earlier: list[str], lat
     known = list(BUILT_IN) + ["learner"] + (["self"] if allow_self else [])
     near = difflib.get_close_matches(ref, known, n=1, cutoff=0.5)
     hint = f"; did you mean {near[0]!r}?" if near else ""
-    ck.add(path, f"unknown player {ref!r}{hint} (a built-in opponent {', '.join(BUILT_IN)}, `stage:NAME`, "
-           f"`learner`, `self`, or a checkpoint file)")
+    ck.add(
+        path,
+        f"unknown player {ref!r}{hint} (a built-in opponent {', '.join(BUILT_IN)}, `stage:NAME`, "
+        f"`learner`, `self`, or a checkpoint file)",
+    )
     return None
 
 
@@ -494,12 +525,12 @@ def _opponent(ck: _Checker, raw: Any, path: tuple, earlier: list[str], later: li
             ck.unknown(path + (k,), list(OPPONENT_KEYS))
     kind = raw.get("kind")
     if kind not in ("self", "pool"):
-        ck.add(path + ("kind",), f"expected `kind = \"self\"` or `kind = \"pool\"`, not {_describe(kind)}")
+        ck.add(path + ("kind",), f'expected `kind = "self"` or `kind = "pool"`, not {_describe(kind)}')
         return None
     if kind == "self":
         for k in ("members",):
             if k in raw:
-                ck.add(path + (k,), "`members` belongs to `kind = \"pool\"`")
+                ck.add(path + (k,), '`members` belongs to `kind = "pool"`')
         every = ck.value(path + ("refresh_every",), "int", raw.get("refresh_every", OPPONENT_KEYS["refresh_every"]))
         if every == 0:
             ck.add(path + ("refresh_every",), "expected a number of steps >= 1")
@@ -507,10 +538,10 @@ def _opponent(ck: _Checker, raw: Any, path: tuple, earlier: list[str], later: li
         return {"kind": "self", "refresh_every": every, "start": start}
     for k in ("refresh_every", "start"):
         if k in raw:
-            ck.add(path + (k,), f"`{k}` belongs to `kind = \"self\"`")
+            ck.add(path + (k,), f'`{k}` belongs to `kind = "self"`')
     members = raw.get("members")
     if not isinstance(members, list) or not members:
-        ck.add(path + ("members",), "a pool needs `members = [{ opponent = \"...\", weight = 1.0 }, ...]`")
+        ck.add(path + ("members",), 'a pool needs `members = [{ opponent = "...", weight = 1.0 }, ...]`')
         return None
     out = []
     for i, m in enumerate(members):
@@ -580,8 +611,17 @@ def _check_hyperparameters(ck: _Checker, learner: dict[str, Any]) -> None:
 
     algo = learner.get("algorithm", "PPO")
     sig = inspect.signature(algorithm_class(algo).__init__)
-    own = {"policy", "env", "learning_rate", "policy_kwargs", "seed", "device", "tensorboard_log", "verbose",
-           "_init_setup_model"}
+    own = {
+        "policy",
+        "env",
+        "learning_rate",
+        "policy_kwargs",
+        "seed",
+        "device",
+        "tensorboard_log",
+        "verbose",
+        "_init_setup_model",
+    }
     known = [k for k in sig.parameters if k not in own and k not in ("self",)]
     for k, v in learner.get("hyperparameters", {}).items():
         if k not in known:
@@ -620,8 +660,11 @@ def _fill(ck: _Checker, raw: dict[str, Any], path: Path, seed: int | None) -> di
     replays, clips = report.get("replays_per_stage"), report.get("clips_per_stage")
     if isinstance(replays, int) and isinstance(clips, int) and clips > replays:
         if "clips_per_stage" in raw_report:
-            ck.add(("report", "clips_per_stage"), f"{clips} clips per stage, but only {replays} replays per stage to "
-                   "render them from (report.replays_per_stage)")
+            ck.add(
+                ("report", "clips_per_stage"),
+                f"{clips} clips per stage, but only {replays} replays per stage to "
+                "render them from (report.replays_per_stage)",
+            )
         else:
             report["clips_per_stage"] = replays  # the default follows replays_per_stage down to 0
     env = data["env"]
@@ -651,8 +694,11 @@ def _fill(ck: _Checker, raw: dict[str, Any], path: Path, seed: int | None) -> di
         later = [n for n in names[i:] if isinstance(n, str)]
         if "opponent" in s:
             s["opponent"] = _opponent(ck, s["opponent"], sp + ("opponent",), earlier, later, base)
-        s["eval_against"] = [r for j, a in enumerate(s.get("eval_against", []))
-                             if (r := check_reference(ck, a, sp + ("eval_against", j), earlier, later, base, False))]
+        s["eval_against"] = [
+            r
+            for j, a in enumerate(s.get("eval_against", []))
+            if (r := check_reference(ck, a, sp + ("eval_against", j), earlier, later, base, False))
+        ]
     all_stages = [n for n in names if isinstance(n, str)]
     for i, ev in enumerate(data["evaluation"]):
         ev.setdefault("name", f"evaluation_{i}")
@@ -713,8 +759,9 @@ def _grid_cells(ck: _Checker, grid: Any) -> list[dict[str, Any]]:
     return [dict(c) for c in itertools.product(*axes)] if axes else [{}]
 
 
-def load(path: str | os.PathLike[str], *, seed: int | None = None, steps_scale: float = 1.0,
-         cell: int | None = None) -> Scenario:
+def load(
+    path: str | os.PathLike[str], *, seed: int | None = None, steps_scale: float = 1.0, cell: int | None = None
+) -> Scenario:
     """Reads and checks a scenario file; raises `ScenarioError` listing every problem.
 
     Args:
@@ -781,7 +828,9 @@ def _check(p: Path, text: str, raw: dict[str, Any], seed: int | None, steps_scal
         for line, msg in cck.problems:
             if overrides:
                 msg += f" (grid cell {i})"
-            if (line, msg.replace(f" (grid cell {i})", "")) not in [(a, b.split(" (grid cell")[0]) for a, b in problems]:
+            if (line, msg.replace(f" (grid cell {i})", "")) not in [
+                (a, b.split(" (grid cell")[0]) for a, b in problems
+            ]:
                 problems.append((line, msg))
         if i == index:
             data = d
@@ -790,7 +839,9 @@ def _check(p: Path, text: str, raw: dict[str, Any], seed: int | None, steps_scal
     for i, cx in enumerate(cross):
         for side in ("a", "b"):
             if side in cx and cx[side] >= len(cells):
-                ck.add(("cross_evaluation", i, side), f"grid cell {cx[side]} does not exist (the grid has {len(cells)})")
+                ck.add(
+                    ("cross_evaluation", i, side), f"grid cell {cx[side]} does not exist (the grid has {len(cells)})"
+                )
         cx.setdefault("name", f"cross_{i}")
     problems += [x for x in ck.problems if x not in problems]
     if problems:
@@ -806,9 +857,14 @@ def _check(p: Path, text: str, raw: dict[str, Any], seed: int | None, steps_scal
     if bck.problems:
         suffix = f" (with --steps-scale {steps_scale})" if steps_scale != 1.0 else ""
         raise ScenarioError(p, [m + suffix for _, m in sorted(bck.problems, key=lambda x: x[0])])
-    data["run"] = {"steps_scale": steps_scale, "cell": index, "cells": len(cells),
-                   "overrides": {k: v for k, v in cells[index].items()},
-                   "source": str(p.resolve()), "source_sha256": hashlib.sha256(text.encode()).hexdigest()}
+    data["run"] = {
+        "steps_scale": steps_scale,
+        "cell": index,
+        "cells": len(cells),
+        "overrides": {k: v for k, v in cells[index].items()},
+        "source": str(p.resolve()),
+        "source_sha256": hashlib.sha256(text.encode()).hexdigest(),
+    }
     return Scenario(path=p, data=data, cells=cells, cell=index)
 
 
