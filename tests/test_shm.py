@@ -147,6 +147,36 @@ def test_connected_vec_env_matches_the_in_process_vec_env(procs):
     env.close()
 
 
+def test_both_vec_envs_answer_sb3s_per_env_calls_alike(procs):
+    """get_attr, set_attr, env_method and env_is_wrapped go through one base for both VecEnvs."""
+    from stable_baselines3.common.monitor import Monitor
+
+    import piste
+
+    name, n = _name("attrs"), 2
+    procs.serve(name, "--n-envs", str(n), "--right", "lunge")
+    envs = [connect(name, timeout=20), piste.make_vec_env(n, 1, rules="foil", opponent="lunge", seed=1)]
+    for env in envs:
+        env.reset()
+        assert env.get_attr("opponent") == ["lunge"] * n and env.get_attr("side") == ["left"] * n
+        assert env.get_attr("render_mode", indices=[1]) == [None]
+        assert env.env_method("state_hash", indices=1) == [env.state_hashes()[1]]
+        env.set_attr("opponent", "retreat", indices=[0])
+        env.env_method("set_opponent", "random", indices=1)
+        assert env.get_attr("opponent") == ["lunge"] * n  # from each env's next reset on
+        env.reset()
+        assert env.get_attr("opponent") == ["retreat", "random"]
+        assert env.env_is_wrapped(Monitor) == [True] * n
+        with pytest.raises(AttributeError, match="no attribute or method `speed`"):
+            env.get_attr("speed")
+        with pytest.raises(AttributeError, match="one settable attribute"):
+            env.set_attr("side", "right")
+    with pytest.raises(PisteError, match="--record"):
+        envs[0].env_method("record_next_episode", "x.replay", indices=0)
+    for env in envs:
+        env.close()
+
+
 # The views are read-only on purpose (the engine's memory); the policy only reads them.
 @pytest.mark.filterwarnings("ignore:The given NumPy array is not writable")
 def test_a_torch_policy_acts_on_connected_observations_as_on_in_process_ones(procs):

@@ -15,15 +15,14 @@ other learner's death raises `piste.PeerGone`; nothing waits forever.
 from __future__ import annotations
 
 import json
-from collections.abc import Iterable, Sequence
+from collections.abc import Iterable
 from typing import Any
 
 import numpy as np
-from stable_baselines3.common.monitor import Monitor
-from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
 from piste import _native
-from piste._config import action_space, check_seed, observation_space
+from piste.envs.batch import BatchVecEnv
 from piste.envs.ownership import thread_bound
 from piste.errors import ConfigError
 
@@ -31,7 +30,7 @@ __all__ = ["ShmVecEnv"]
 
 
 @thread_bound
-class ShmVecEnv(VecEnv):
+class ShmVecEnv(BatchVecEnv):
     """One side of every match of a `piste serve` engine, played by this process.
 
     Spaces, rewards, episode ends and infos are those of `piste.make_vec_env`; with two learners
@@ -54,14 +53,13 @@ class ShmVecEnv(VecEnv):
         self._client = client if client is not None else _native.ShmClient(name, side, timeout, ring)
         self.meta: dict[str, Any] = json.loads(self._client.meta_json)
         self.name = name
-        self.side = side
-        self._side = 0 if side == "left" else 1
         self.step_timeout = step_timeout
         self._request: int | None = None
-        self._next_seed: int | None = None
         self._reset_done = False
-        self._closed = False
-        super().__init__(self.meta["n_envs"], observation_space(), action_space())
+        super().__init__(self.meta["n_envs"], side)
+        # who plays the other side, as this learner last set it (the engine applies it at each reset)
+        self._opponent_names = [self.players[1 - self._side]] * self.num_envs
+        self._pending: dict[int, str] = {}  # set, and played from the env's next reset on
 
     @property
     def term_names(self) -> list[str]:
@@ -77,17 +75,29 @@ class ShmVecEnv(VecEnv):
         self._check_open()
         return self._client.state_hashes(self.step_timeout)
 
-    def set_opponent(self, opponent: str, env: int | None = None) -> None:
+    def set_opponent(self, opponent: str, env: int | Iterable[int] | None = None) -> None:
         """Who plays the other side (a built-in opponent's name or an actor file), from each env's next
         reset on; only where the other side is not a learner."""
         self._check_open()
-        self._client.set_opponent(str(opponent), env, self.step_timeout)
+        envs = [env] if env is None or isinstance(env, int) else list(env)
+        for e in envs:
+            self._client.set_opponent(str(opponent), e, self.step_timeout)
+            for k in range(self.num_envs) if e is None else [e]:
+                self._pending[k] = str(opponent)
+
+    def opponent_of(self, env: int) -> str:
+        return self._opponent_names[env]
+
+    def _started(self, envs: Iterable[int]) -> None:
+        """These envs began an episode: a newly set opponent plays from now on."""
+        for e in envs:
+            if int(e) in self._pending:
+                self._opponent_names[int(e)] = self._pending.pop(int(e))
+
+    def record_next_episode(self, env: int, path: object) -> None:
+        raise ConfigError("a connected env does not record: the engine does (`piste serve --record FOLDER`)")
 
     # ---- VecEnv ----------------------------------------------------------------------------------
-
-    def seed(self, seed: int | None = None) -> Sequence[int | None]:
-        self._next_seed = seed = check_seed(seed)
-        return [seed] * self.num_envs
 
     def reset(self) -> np.ndarray:
         """Every env starts episode 0 of the seed given to `seed()` (once), else its next episode; with
@@ -98,7 +108,8 @@ class ShmVecEnv(VecEnv):
         self._client.reset(seed, self.step_timeout)
         self._reset_done = True
         self._request = None
-        self.reset_infos = [{"opponent": self.players[1 - self._side]} for _ in range(self.num_envs)]
+        self._started(range(self.num_envs))
+        self.reset_infos = [{"opponent": self.opponent_of(e)} for e in range(self.num_envs)]
         self._reset_seeds()
         self._reset_options()
         return self._client.views()["obs"]
@@ -118,9 +129,9 @@ class ShmVecEnv(VecEnv):
         v = self._client.views()
         dones = np.logical_or(v["terminated"], v["truncated"])
         infos = self._client.infos()
-        for e in np.flatnonzero(dones):
-            infos[e]["terminal_observation"] = v["final_obs"][e].copy()
-            infos[e]["TimeLimit.truncated"] = bool(v["truncated"][e]) and not bool(v["terminated"][e])
+        ended = np.flatnonzero(dones)
+        self._mark_ended(infos, ended, v["final_obs"], v["truncated"], v["terminated"])
+        self._started(ended)
         return v["obs"], v["rewards"], dones, infos
 
     def own_engine(self, process) -> None:
@@ -139,45 +150,3 @@ class ShmVecEnv(VecEnv):
                 except Exception:  # noqa: BLE001 (a stuck engine is killed rather than left behind)
                     proc.kill()
                     proc.wait(10)
-
-    def _check_open(self) -> None:
-        if self._closed:
-            raise ConfigError("this VecEnv is closed")
-
-    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
-        values = {
-            "render_mode": None,
-            "side": self.side,
-            "observation_space": self.observation_space,
-            "action_space": self.action_space,
-        }
-        if attr_name not in values:
-            raise AttributeError(f"a connected env has no attribute `{attr_name}`")
-        return [values[attr_name] for _ in self._get_indices(indices)]
-
-    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
-        if attr_name != "opponent":
-            raise AttributeError(f"a connected env has one settable attribute, `opponent`; not `{attr_name}`")
-        for e in self._get_indices(indices):
-            self.set_opponent(value, env=e)
-
-    def env_method(
-        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
-    ) -> list[Any]:
-        if method_name == "set_opponent":
-            envs = list(self._get_indices(indices))
-            for e in envs:
-                self.set_opponent(*method_args, **{**method_kwargs, "env": e})
-            return [None] * len(envs)
-        raise AttributeError(f"a connected env has no method `{method_name}`")
-
-    def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
-        # The engine reports `episode` in the infos as SB3's Monitor does.
-        return [wrapper_class is Monitor for _ in self._get_indices(indices)]
-
-    def _get_indices(self, indices: VecEnvIndices) -> Iterable[int]:
-        if indices is None:
-            return range(self.num_envs)
-        if isinstance(indices, int):
-            return [indices]
-        return indices

@@ -12,76 +12,30 @@ step returns, which any ring of 2 or more keeps intact. Copy an array (`np.copy`
 from __future__ import annotations
 
 import os
-from collections.abc import Iterable, Sequence
-from typing import Any
+from collections.abc import Iterable
 
 import numpy as np
-from stable_baselines3.common.monitor import Monitor
-from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices, VecEnvStepReturn
+from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
 from piste import _native
 from piste._config import (
     Opponent,
     Params,
-    action_space,
-    check_seed,
-    check_side,
     engine_name,
-    observation_space,
     optional_steps,
     params_list,
     positive_int,
     random_init_value,
     rules_path,
 )
+from piste.envs.batch import BatchVecEnv
 from piste.envs.ownership import thread_bound
 from piste.errors import ActionError, ConfigError
 from piste.players.python import OpponentTable
 
 
-class _EnvHandle:
-    """What `get_attr`, `set_attr` and `env_method` reach for one env of the batch."""
-
-    def __init__(self, vec: PisteVecEnv, env: int) -> None:
-        self._vec = vec
-        self._env = env
-
-    @property
-    def opponent(self) -> str:
-        return self._vec._opponents.name(self._env)
-
-    @property
-    def render_mode(self) -> None:
-        return None
-
-    @property
-    def side(self) -> str:
-        return self._vec.side
-
-    @property
-    def rules(self) -> str:
-        return self._vec.rules
-
-    @property
-    def observation_space(self):
-        return self._vec.observation_space
-
-    @property
-    def action_space(self):
-        return self._vec.action_space
-
-    def set_opponent(self, opponent: Opponent) -> None:
-        self._vec.set_opponent(opponent, env=self._env)
-
-    def state_hash(self) -> int:
-        return self._vec._engine.state_hashes()[self._env]
-
-    def record_next_episode(self, path: str | os.PathLike[str]) -> None:
-        self._vec.record_next_episode(self._env, path)
-
-
 @thread_bound
-class PisteVecEnv(VecEnv):
+class PisteVecEnv(BatchVecEnv):
     """`n_envs` matches stepped together by the Rust engine, one fencer of each played by the learner.
 
     Observations `(n_envs, 60)` float32, rewards `(n_envs,)` float32 and dones `(n_envs,)` bool are
@@ -109,8 +63,7 @@ class PisteVecEnv(VecEnv):
     ) -> None:
         n_envs = positive_int("n_envs", n_envs)
         threads = positive_int("threads", threads)
-        self._side = check_side(side)
-        self.side = side
+        super().__init__(n_envs, side)
         self.opponent_side = "right" if side == "left" else "left"
         names = {side: "learner", self.opponent_side: engine_name(opponent)}
         self.rules = rules_path(rules)
@@ -135,8 +88,6 @@ class PisteVecEnv(VecEnv):
         self._slot: int | None = None
         self._actions: np.ndarray | None = None
         self._next_seed = seed
-        self._closed = False
-        super().__init__(n_envs, observation_space(), action_space())
 
     # ---- the engine ------------------------------------------------------------------------------
 
@@ -165,6 +116,9 @@ class PisteVecEnv(VecEnv):
                 raise ConfigError(f"env {e} out of range (n_envs = {self.num_envs})")
         self._opponents.set(opponent, envs)
 
+    def opponent_of(self, env: int) -> str:
+        return self._opponents.name(env)
+
     def opponents(self) -> list[str]:
         """The name of who plays the other side in each env now."""
         return [self._opponents.name(e) for e in range(self.num_envs)]
@@ -174,11 +128,6 @@ class PisteVecEnv(VecEnv):
         self._engine.record_next_episode(env, os.fspath(path))
 
     # ---- VecEnv ----------------------------------------------------------------------------------
-
-    def seed(self, seed: int | None = None) -> Sequence[int | None]:
-        """The seed of the next `reset()`: env k's episode i is then seeded by (seed, k, i)."""
-        self._next_seed = seed = check_seed(seed)
-        return [seed] * self.num_envs
 
     def reset(self) -> np.ndarray:
         """Every env starts episode 0 of the seed given to `seed()` or `make_vec_env` (once); without
@@ -223,38 +172,12 @@ class PisteVecEnv(VecEnv):
             ended = np.flatnonzero(dones)
             final = v["final_obs"]
             trunc, term = v["truncated"], v["terminated"]
-            for e in ended:
-                infos[e]["terminal_observation"] = final[e, self._side].copy()
-                infos[e]["TimeLimit.truncated"] = bool(trunc[e]) and not bool(term[e])
+            self._mark_ended(infos, ended, final[:, self._side], trunc, term)
             self._opponents.started(ended)
         return self._obs[k], self._rewards[k], dones, infos
 
     def close(self) -> None:
         self._closed = True
-
-    def _check_open(self) -> None:
-        if self._closed:
-            raise ConfigError("this VecEnv is closed")
-
-    def get_attr(self, attr_name: str, indices: VecEnvIndices = None) -> list[Any]:
-        return [getattr(_EnvHandle(self, e), attr_name) for e in self._get_indices(indices)]
-
-    def set_attr(self, attr_name: str, value: Any, indices: VecEnvIndices = None) -> None:
-        if attr_name != "opponent":
-            raise AttributeError(f"piste's envs have one settable attribute, `opponent`; not `{attr_name}`")
-        self.set_opponent(value, env=list(self._get_indices(indices)))
-
-    def env_method(
-        self, method_name: str, *method_args: Any, indices: VecEnvIndices = None, **method_kwargs: Any
-    ) -> list[Any]:
-        return [
-            getattr(_EnvHandle(self, e), method_name)(*method_args, **method_kwargs) for e in self._get_indices(indices)
-        ]
-
-    def env_is_wrapped(self, wrapper_class: type, indices: VecEnvIndices = None) -> list[bool]:
-        # The engine reports `episode` in the infos as SB3's Monitor does (evaluate_policy relies on
-        # it); there is no other wrapper.
-        return [wrapper_class is Monitor for _ in self._get_indices(indices)]
 
 
 def make_vec_env(
