@@ -34,8 +34,13 @@ pub fn warn_rules(warnings: &piste_rules::Diagnostics) -> PyResult<()> {
 
 /// Maps an engine error to the Python exception of its kind.
 pub fn to_py(e: piste_sim::SimError) -> PyErr {
+    raise(kind(&e), e.to_string())
+}
+
+/// The name of the `piste.errors` class an engine error raises.
+pub fn kind(e: &piste_sim::SimError) -> &'static str {
     use piste_sim::SimError as E;
-    let kind = match &e {
+    match e {
         E::Rules(_) | E::Params(_) | E::UnboundName { .. } | E::NonFinite { .. } => "RulesError",
         E::ActionShape { .. } | E::ActionNotFinite { .. } | E::Buffer { .. } => "ActionError",
         E::Replay { .. } => "ReplayError",
@@ -44,6 +49,5 @@ pub fn to_py(e: piste_sim::SimError) -> PyErr {
         E::UnknownModel { .. } | E::Model { .. } | E::MissingName { .. } | E::Invalid(_) => {
             "ConfigError"
         }
-    };
-    raise(kind, e.to_string())
+    }
 }

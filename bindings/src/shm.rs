@@ -21,9 +21,11 @@ use pyo3::types::{PyDict, PyList};
 
 use crate::errors::raise;
 
-/// Maps a transport error to the Python exception of its kind (the server's setup errors too).
+/// Maps a transport error to the Python exception of its kind (the server's setup errors too): an
+/// engine error, an opponent's included, raises what it raises in process.
 pub(crate) fn to_py(e: IpcError) -> PyErr {
     let kind = match &e {
+        IpcError::Sim(source) | IpcError::Opponent { source, .. } => crate::errors::kind(source),
         IpcError::EngineGone { .. } | IpcError::NoEngine { .. } => "EngineGone",
         IpcError::Refused {
             code: ErrorCode::PeerGone,
@@ -34,8 +36,13 @@ pub(crate) fn to_py(e: IpcError) -> PyErr {
             ..
         } => "ActionError",
         IpcError::Refused { .. } | IpcError::Config(_) | IpcError::Name { .. } => "ConfigError",
-        IpcError::Sim(_) => "RulesError",
-        IpcError::Iceoryx { .. } | IpcError::Protocol(_) => "PisteError",
+        IpcError::Rules(_) => "RulesError",
+        IpcError::Iceoryx { .. }
+        | IpcError::Meta(_)
+        | IpcError::Version { .. }
+        | IpcError::Layout { .. }
+        | IpcError::NodeId(_)
+        | IpcError::ShortSample { .. } => "PisteError",
     };
     raise(kind, e.to_string())
 }

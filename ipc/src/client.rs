@@ -258,24 +258,30 @@ impl Client {
             }
         };
         let bytes = payload_bytes(&s);
-        let meta: Meta = serde_json::from_slice(bytes)
-            .map_err(|e| IpcError::Protocol(format!("the engine's description: {e}")))?;
+        let meta: Meta = serde_json::from_slice(bytes)?;
         if meta.protocol != PROTOCOL_VERSION {
-            return Err(IpcError::Protocol(format!(
-                "the engine speaks protocol {}, this learner {PROTOCOL_VERSION}",
-                meta.protocol
-            )));
+            return Err(IpcError::Version {
+                engine: meta.protocol,
+                learner: PROTOCOL_VERSION,
+            });
         }
         c.layout = ResultLayout::new(meta.n_envs, meta.term_names.len());
-        if c.layout.size != meta.layout.size || c.layout.obs != meta.layout.obs {
-            return Err(IpcError::Protocol(
-                "the engine's payload layout differs from this learner's".into(),
-            ));
+        for (section, engine, learner) in [
+            ("total size", meta.layout.size, c.layout.size),
+            ("observations' offset", meta.layout.obs, c.layout.obs),
+        ] {
+            if engine != learner {
+                return Err(IpcError::Layout {
+                    section,
+                    engine,
+                    learner,
+                });
+            }
         }
         c.engine_node = meta
             .engine_node
             .parse()
-            .map_err(|_| IpcError::Protocol("the engine's node id".into()))?;
+            .map_err(|_| IpcError::NodeId(meta.engine_node.clone()))?;
         c.step = meta.step;
         c.meta = meta;
         Ok(c)
@@ -541,11 +547,10 @@ impl Client {
         if (s.user_header().len as usize) < self.layout.size
             || payload_bytes(&s).len() < self.layout.size
         {
-            return Err(IpcError::Protocol(format!(
-                "a result sample of {} bytes; {} expected",
-                payload_bytes(&s).len(),
-                self.layout.size
-            )));
+            return Err(IpcError::ShortSample {
+                got: payload_bytes(&s).len(),
+                expected: self.layout.size,
+            });
         }
         let bytes = payload_bytes(&s);
         if !self

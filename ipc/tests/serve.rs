@@ -75,20 +75,7 @@ fn engine_process() {
         return;
     };
     let f: Vec<&str> = spec.split(' ').collect();
-    let args = piste_ipc::ServerArgs {
-        rules: rules(),
-        n_envs: f[1].parse().unwrap(),
-        threads: 2,
-        name: f[0].to_string(),
-        seed: 5,
-        players: [f[2].to_string(), f[3].to_string()],
-        sets: Vec::new(),
-        random_init: 0.0,
-        max_episode_steps: None,
-        attach_timeout: Duration::from_secs(30),
-        on_learner_death: piste_ipc::OnLearnerDeath::Wait,
-        record: None,
-    };
+    let args = server_args(f[0], f[1].parse().unwrap(), f[2], f[3]);
     let code = match piste_ipc::Server::new(args, Box::new(|s| eprintln!("{s}")))
         .and_then(|mut s| s.run())
     {
@@ -100,6 +87,63 @@ fn engine_process() {
     };
     piste_ipc::names::remove_global_segment_if_unused(f[0]);
     std::process::exit(code);
+}
+
+fn server_args(name: &str, n_envs: usize, left: &str, right: &str) -> piste_ipc::ServerArgs {
+    piste_ipc::ServerArgs {
+        rules: rules(),
+        n_envs,
+        threads: 2,
+        name: name.to_string(),
+        seed: 5,
+        players: [left.to_string(), right.to_string()],
+        sets: Vec::new(),
+        random_init: 0.0,
+        max_episode_steps: None,
+        attach_timeout: Duration::from_secs(30),
+        on_learner_death: piste_ipc::OnLearnerDeath::Wait,
+        record: None,
+    }
+}
+
+/// A server that cannot be built says which input is wrong, as a value a caller can match: the
+/// opponent's side with the engine's own error, the rules' diagnostics, the engine's error.
+#[test]
+fn setup_errors_keep_their_types_and_say_what_is_wrong() {
+    let build = |a| piste_ipc::Server::new(a, Box::new(|_: &str| {})).unwrap_err();
+    let err = build(server_args(&unique("opp"), 1, "learner", "grandmaster"));
+    assert!(
+        matches!(
+            &err,
+            IpcError::Opponent {
+                side: "right",
+                source: piste_sim::SimError::Invalid(_)
+            }
+        ),
+        "{err:?}"
+    );
+    let msg = err.to_string();
+    assert!(
+        msg.starts_with("--right: unknown opponent `grandmaster`") && msg.contains("stationary"),
+        "{msg}"
+    );
+
+    let mut a = server_args(&unique("set"), 1, "learner", "stationary");
+    a.sets = vec!["no_such_param=1".into()];
+    let err = build(a);
+    assert!(
+        matches!(&err, IpcError::Rules(m) if m.contains("no_such_param")),
+        "{err:?}"
+    );
+
+    let mut a = server_args(&unique("init"), 1, "learner", "stationary");
+    a.random_init = -1.0;
+    let err = build(a);
+    assert!(
+        matches!(&err, IpcError::Sim(piste_sim::SimError::Invalid(_))),
+        "{err:?}"
+    );
+    assert!(err.to_string().contains("random_init"), "{err}");
 }
 
 impl Drop for Engine {
