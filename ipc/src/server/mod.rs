@@ -20,9 +20,7 @@ use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
 use piste_rules::Agent;
-use piste_sim::{
-    Batch, BatchSpec, Controller, EnvInfo, MatchSpec, NJ, OBS_SIZE, Outputs, opponent,
-};
+use piste_sim::{Batch, BatchSpec, Controller, EnvInfo, MatchSpec, NJ, OBS_SIZE, opponent};
 
 use crate::error::{IceExt, IpcError};
 use crate::meta::Meta;
@@ -31,6 +29,9 @@ use crate::protocol::{
     ErrorCode, MAGIC, MIN_REPLY_BYTES, PROTOCOL_VERSION, Reply, ReplyKind, Request, RequestKind,
     ResultLayout, SECTION_ALIGN,
 };
+
+mod lockstep;
+mod replies;
 
 /// How often the engine checks that its learners are alive (a SIGKILLed learner is noticed within
 /// about this long, well inside 2 s).
@@ -163,13 +164,13 @@ impl std::fmt::Debug for Server {
     }
 }
 
-fn controller(name: &str, side: &str) -> Result<Controller, IpcError> {
+fn controller(name: &str, side: &'static str) -> Result<Controller, IpcError> {
     if name == "learner" {
         return Ok(Controller::External);
     }
     opponent::resolve(name)
         .map(Controller::Policy)
-        .map_err(|e| IpcError::Sim(format!("--{side}: {e}")))
+        .map_err(|source| IpcError::Opponent { side, source })
 }
 
 impl Server {
@@ -190,9 +191,8 @@ impl Server {
                 .map_err(|e| IpcError::Config(format!("--record {}: {e}", dir.display())))?;
         }
         let (rules, params) =
-            piste_sim::cli::load_rules(&args.rules, &args.sets).map_err(IpcError::Sim)?;
-        let spec = MatchSpec::new(rules.clone(), params, args.random_init)
-            .map_err(|e| IpcError::Sim(e.to_string()))?;
+            piste_sim::cli::load_rules(&args.rules, &args.sets).map_err(IpcError::Rules)?;
+        let spec = MatchSpec::new(rules.clone(), params, args.random_init)?;
         let controllers = [
             controller(&args.players[0], "left")?,
             controller(&args.players[1], "right")?,
@@ -204,14 +204,11 @@ impl Server {
             controllers,
             max_episode_steps: args.max_episode_steps,
             auto_reset: true,
-        })
-        .map_err(|e| IpcError::Sim(e.to_string()))?;
+        })?;
         let n = args.n_envs;
         let n_terms = batch.n_terms();
         let mut obs = vec![0f32; n * 2 * OBS_SIZE];
-        batch
-            .reset(args.seed, &mut obs)
-            .map_err(|e| IpcError::Sim(e.to_string()))?;
+        batch.reset(args.seed, &mut obs)?;
         let layout = ResultLayout::new(n, n_terms);
 
         // An engine of this name that is alive owns the name; a dead one's files are removed.
@@ -852,266 +849,6 @@ impl Server {
                 self.sides[i].pending = Some(Pending::Step { request: h.request });
             }
         }
-        Ok(())
-    }
-
-    /// Runs the step or reset every learner side asked for, once all have asked.
-    fn advance(&mut self) -> Result<(), IpcError> {
-        let learners: Vec<usize> = (0..2).filter(|&i| self.sides[i].learner_role).collect();
-        if learners
-            .iter()
-            .any(|&i| self.sides[i].pending.is_none() || self.sides[i].learner.is_none())
-        {
-            return Ok(());
-        }
-        let steps = learners
-            .iter()
-            .filter(|&&i| matches!(self.sides[i].pending, Some(Pending::Step { .. })))
-            .count();
-        if steps == learners.len() {
-            let e = &mut self.engine;
-            let mut out = Outputs {
-                obs: &mut e.obs,
-                rewards: &mut e.rewards,
-                terminated: &mut e.terminated,
-                truncated: &mut e.truncated,
-                final_obs: &mut e.final_obs,
-                terms: &mut e.terms,
-                info: &mut e.info,
-            };
-            let t0 = Instant::now();
-            let stepped = e.batch.step(&mut e.actions, &mut out);
-            e.step_ns = u32::try_from(t0.elapsed().as_nanos()).unwrap_or(u32::MAX);
-            if let Err(err) = stepped {
-                // Every row was checked on arrival; an error here steps nothing all the same.
-                let msg = err.to_string();
-                for &i in &learners {
-                    let request = pending_request(&self.sides[i].pending);
-                    self.sides[i].pending = None;
-                    self.send_text(i, ReplyKind::Error, ErrorCode::Action as u32, request, &msg)?;
-                }
-                return Ok(());
-            }
-            e.step += 1;
-            e.started = true;
-            self.arm_recordings();
-            for &i in &learners {
-                let request = pending_request(&self.sides[i].pending);
-                self.sides[i].pending = None;
-                self.send_results(i, ReplyKind::Step, request, false)?;
-            }
-        } else if steps == 0 {
-            let seeds: Vec<u64> = learners
-                .iter()
-                .filter_map(|&i| {
-                    if let Some(Pending::Reset { seed, .. }) = self.sides[i].pending {
-                        seed
-                    } else {
-                        None
-                    }
-                })
-                .collect();
-            if seeds.windows(2).any(|w| w[0] != w[1]) {
-                return self.refuse_all(
-                    &learners,
-                    &format!(
-                        "the learners asked for resets with different seeds ({} and {})",
-                        seeds[0], seeds[1]
-                    ),
-                );
-            }
-            self.reset(seeds.first().copied()).map_err(IpcError::Sim)?;
-            self.arm_recordings();
-            for &i in &learners {
-                let request = pending_request(&self.sides[i].pending);
-                self.sides[i].pending = None;
-                self.send_results(i, ReplyKind::Reset, request, true)?;
-            }
-        } else {
-            let msg = format!(
-                "lockstep broken: one learner asked for a reset while the other sent actions for step {}; both must reset together",
-                self.engine.step + 1
-            );
-            return self.refuse_all(&learners, &msg);
-        }
-        Ok(())
-    }
-
-    fn refuse_all(&mut self, learners: &[usize], msg: &str) -> Result<(), IpcError> {
-        self.say(&format!("refused: {msg}"));
-        for &i in learners {
-            let request = pending_request(&self.sides[i].pending);
-            self.sides[i].pending = None;
-            self.send_text(
-                i,
-                ReplyKind::Error,
-                ErrorCode::Lockstep as u32,
-                request,
-                msg,
-            )?;
-        }
-        Ok(())
-    }
-
-    /// With a seed, env i starts episode 0 of (seed, i); without, each env starts its next episode
-    /// (as the in-process engine does).
-    fn reset(&mut self, seed: Option<u64>) -> Result<(), String> {
-        let e = &mut self.engine;
-        match seed {
-            Some(seed) => e.batch.reset(seed, &mut e.obs).map_err(|x| x.to_string())?,
-            None => {
-                for (k, obs) in e.obs.chunks_mut(2 * OBS_SIZE).enumerate() {
-                    let m = e.batch.get(k).expect("env index below n_envs");
-                    let episode = if m.step_count() == 0 {
-                        m.episode()
-                    } else {
-                        m.episode() + 1
-                    };
-                    let (s, index) = (m.seed(), m.env_index());
-                    e.batch
-                        .reset_env(k, s, index, episode, obs)
-                        .map_err(|x| x.to_string())?;
-                }
-            }
-        }
-        e.rewards.fill(0.0);
-        e.terminated.fill(0);
-        e.truncated.fill(0);
-        e.terms.fill(0.0);
-        e.info.fill(EnvInfo::default());
-        e.started = true;
-        Ok(())
-    }
-
-    /// Loans a reply sample, writes side `i`'s results into it and sends it.
-    fn send_results(
-        &mut self,
-        i: usize,
-        kind: ReplyKind,
-        request: u64,
-        zero_flags: bool,
-    ) -> Result<(), IpcError> {
-        let l = self.layout;
-        let e = &self.engine;
-        let side = &self.sides[i];
-        let a = side.agent.index();
-        let sample = side
-            .replies
-            .loan_slice_uninit(l.size / 8)
-            .ice("loaning a reply sample")?;
-        let mut sample = sample.write_from_fn(|_| 0u64);
-        {
-            let h = sample.user_header_mut();
-            *h = Reply::new(kind, request, e.step);
-            h.len = l.size as u64;
-            if kind == ReplyKind::Step {
-                h.engine_ns = e.step_ns;
-            }
-        }
-        let buf = sample.payload_mut();
-        let (n, t) = (e.n, e.n_terms);
-        // SAFETY: the payload is u64 elements (8-byte aligned) and every section offset is a multiple of 8, so each
-        // typed view is aligned; the sections lie inside `l.size` bytes and do not overlap
-        // (ResultLayout's test), and `buf` is borrowed mutably for the whole block.
-        unsafe {
-            let base = buf.as_mut_ptr().cast::<u8>();
-            let f32s = |off: usize, len: usize| {
-                std::slice::from_raw_parts_mut(base.add(off).cast::<f32>(), len)
-            };
-            let obs = f32s(l.obs, n * OBS_SIZE);
-            let final_obs = f32s(l.final_obs, n * OBS_SIZE);
-            for k in 0..n {
-                let src = (k * 2 + a) * OBS_SIZE;
-                obs[k * OBS_SIZE..(k + 1) * OBS_SIZE].copy_from_slice(&e.obs[src..src + OBS_SIZE]);
-                if !zero_flags && (e.terminated[k] != 0 || e.truncated[k] != 0) {
-                    final_obs[k * OBS_SIZE..(k + 1) * OBS_SIZE]
-                        .copy_from_slice(&e.final_obs[src..src + OBS_SIZE]);
-                }
-            }
-            if !zero_flags {
-                let rewards = f32s(l.rewards, n);
-                let terms = f32s(l.terms, n * t);
-                for k in 0..n {
-                    rewards[k] = e.rewards[k * 2 + a];
-                    let src = (k * 2 + a) * t;
-                    terms[k * t..(k + 1) * t].copy_from_slice(&e.terms[src..src + t]);
-                }
-                std::ptr::copy_nonoverlapping(e.terminated.as_ptr(), base.add(l.terminated), n);
-                std::ptr::copy_nonoverlapping(e.truncated.as_ptr(), base.add(l.truncated), n);
-                std::ptr::copy_nonoverlapping(
-                    e.info.as_ptr(),
-                    base.add(l.info).cast::<EnvInfo>(),
-                    n,
-                );
-            } else {
-                // A reset's verdict: each env's current state, nothing decided.
-                let infos = std::slice::from_raw_parts_mut(base.add(l.info).cast::<EnvInfo>(), n);
-                for (k, info) in infos.iter_mut().enumerate() {
-                    let m = e.batch.get(k).expect("env index below n_envs");
-                    *info = EnvInfo {
-                        cause: -1,
-                        winner: -1,
-                        decided_step: -1,
-                        end_step: -1,
-                        episode: m.episode(),
-                        outcome: -1,
-                        ..EnvInfo::default()
-                    };
-                }
-            }
-        }
-        sample.send().ice("sending a reply")?;
-        side.wake.notify().ice("waking a learner")?;
-        Ok(())
-    }
-
-    fn send_bytes(
-        &self,
-        i: usize,
-        kind: ReplyKind,
-        request: u64,
-        bytes: &[u8],
-    ) -> Result<(), IpcError> {
-        let side = &self.sides[i];
-        let words = bytes.len().div_ceil(8).max(1);
-        let sample = side
-            .replies
-            .loan_slice_uninit(words)
-            .ice("loaning a reply sample")?;
-        let mut sample = sample.write_from_fn(|k| {
-            let mut w = [0u8; 8];
-            for (j, b) in w.iter_mut().enumerate() {
-                *b = bytes.get(k * 8 + j).copied().unwrap_or(0);
-            }
-            u64::from_ne_bytes(w)
-        });
-        *sample.user_header_mut() = Reply::new(kind, request, self.engine.step);
-        sample.user_header_mut().len = bytes.len() as u64;
-        sample.send().ice("sending a reply")?;
-        side.wake.notify().ice("waking a learner")?;
-        Ok(())
-    }
-
-    fn send_text(
-        &self,
-        i: usize,
-        kind: ReplyKind,
-        code: u32,
-        request: u64,
-        text: &str,
-    ) -> Result<(), IpcError> {
-        let side = &self.sides[i];
-        let sample = side
-            .replies
-            .loan_slice_uninit(1)
-            .ice("loaning a reply sample")?;
-        let mut sample = sample.write_from_fn(|_| 0);
-        let mut h = Reply::new(kind, request, self.engine.step);
-        h.code = code;
-        h.set_text(text);
-        *sample.user_header_mut() = h;
-        sample.send().ice("sending a reply")?;
-        side.wake.notify().ice("waking a learner")?;
         Ok(())
     }
 
