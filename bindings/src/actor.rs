@@ -12,16 +12,9 @@ use pyo3::types::PyDict;
 
 use crate::errors::{raise, to_py};
 
-/// The actions the engine's opponent loaded from `path` takes for each row of `obs` (N, 60) float32:
-/// an (N, 10) float64 array. Loads the file afresh, with every check the engine makes.
-#[pyfunction]
-fn actor_act<'py>(
-    py: Python<'py>,
-    path: PathBuf,
-    obs: &Bound<'py, PyAny>,
-) -> PyResult<Bound<'py, PyArray2<f64>>> {
-    let policy = ActorPolicy::load(&path).map_err(to_py)?;
-    let obs: PyReadonlyArray2<'py, f32> = obs.extract().map_err(|_| {
+/// `obs` as a read-only (N, 60) float32 array, or an ActionError saying what it is instead.
+fn observations<'py>(obs: &Bound<'py, PyAny>) -> PyResult<PyReadonlyArray2<'py, f32>> {
+    let arr: PyReadonlyArray2<'py, f32> = obs.extract().map_err(|_| {
         let dtype = obs
             .getattr("dtype")
             .map(|d| d.to_string())
@@ -31,16 +24,27 @@ fn actor_act<'py>(
             format!("observations must be a float32 array of shape (N, {OBS_SIZE}); got {dtype}"),
         )
     })?;
-    let view = obs.as_array();
-    if view.ncols() != OBS_SIZE {
+    let shape = arr.as_array().shape().to_vec();
+    if shape[1] != OBS_SIZE {
         return Err(raise(
             "ActionError",
-            format!(
-                "observations must have shape (N, {OBS_SIZE}); got {:?}",
-                view.shape()
-            ),
+            format!("observations must have shape (N, {OBS_SIZE}); got {shape:?}"),
         ));
     }
+    Ok(arr)
+}
+
+/// The actions the engine's opponent loaded from `path` takes for each row of `obs` (N, 60) float32:
+/// an (N, 10) float64 array. Loads the file afresh, with every check the engine makes.
+#[pyfunction]
+fn actor_act<'py>(
+    py: Python<'py>,
+    path: PathBuf,
+    obs: &Bound<'py, PyAny>,
+) -> PyResult<Bound<'py, PyArray2<f64>>> {
+    let policy = ActorPolicy::load(&path).map_err(to_py)?;
+    let obs = observations(obs)?;
+    let view = obs.as_array();
     let n = view.nrows();
     let mut out = vec![0.0f64; n * NJ];
     let mut row = [0.0f32; OBS_SIZE];
@@ -72,26 +76,8 @@ fn actor_sample<'py>(
     if let Some(why) = why {
         return Err(raise("ConfigError", format!("{}: {why}", path.display())));
     }
-    let obs: PyReadonlyArray2<'py, f32> = obs.extract().map_err(|_| {
-        let dtype = obs
-            .getattr("dtype")
-            .map(|d| d.to_string())
-            .unwrap_or_else(|_| obs.get_type().to_string());
-        raise(
-            "ActionError",
-            format!("observations must be a float32 array of shape (N, {OBS_SIZE}); got {dtype}"),
-        )
-    })?;
+    let obs = observations(obs)?;
     let view = obs.as_array();
-    if view.ncols() != OBS_SIZE {
-        return Err(raise(
-            "ActionError",
-            format!(
-                "observations must have shape (N, {OBS_SIZE}); got {:?}",
-                view.shape()
-            ),
-        ));
-    }
     let n = view.nrows();
     let (mut out, mut eps) = (vec![0.0f64; n * NJ], vec![0.0f64; n * NJ]);
     let mut row = [0.0f32; OBS_SIZE];
