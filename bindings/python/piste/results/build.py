@@ -258,7 +258,7 @@ def build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool = False) -
         write_atomically(docs / "results.md", text.encode("utf-8"))
     except OSError as e:
         raise PisteIOError(f"{docs / 'results.md'}: cannot write it ({e.strerror or e})") from None
-    verdicts = {c["table_claim"].key: c["verdict"] for c in context["curves"] + context["tables"]}
+    verdicts = {c["claim"].key: c["verdict"] for c in context["curves"] + context["tables"]}
     for k, v in verdicts.items():
         lines.append(f"{k}: {'Verdict: ' + v if v else 'not run (no verdict)'}")
     lines.append(f"wrote {docs / 'results.md'}")
