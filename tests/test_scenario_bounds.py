@@ -7,7 +7,7 @@ from pathlib import Path
 
 import pytest
 
-from piste.training.scenario import MAX_FILE_BYTES, ScenarioError, _Lines, load
+from piste.training.scenario import MAX_FILE_BYTES, KeyLines, ScenarioError, load
 
 BASE = """
 [scenario]
@@ -107,11 +107,27 @@ def test_a_file_past_the_size_or_key_caps_is_refused_before_parsing(tmp_path: Pa
 def test_key_positions_are_right_on_a_large_file() -> None:
     n = 100_000
     text = "[env]\n" + "".join(f"k{i} = {i}\n" for i in range(n))
-    lines = _Lines(text)
+    lines = KeyLines(text)
     assert lines.line(("env", "k0")) == 2 and lines.line(("env", f"k{n - 1}")) == n + 1
     assert lines.line(("env", "k5000", "deeper")) == 5002
-    # The line lookup is a binary search over line starts, not a count from the file's start.
-    assert len(lines._starts) == n + 2
+    assert len(lines.lines) == n + 1  # the table and each of its keys
+
+
+def test_key_positions_follow_toml_not_line_shapes() -> None:
+    # Keys inside multi-line strings, inline tables spread over lines, dotted and quoted keys, and
+    # arrays of tables: positions come from a TOML parser, so none of them confuses the lines.
+    text = (
+        '[scenario]\ndescription = """\nfake = 1\n[[stage]]\n"""\n'
+        '[[stage]]\nname = "a"\nopponent = { kind = "self",\n  refresh_every = 5 }\n'
+        '[[stage]]\n"odd key".x = 1\nsteps = [1,\n 2]\n'
+    )
+    lines = KeyLines(text)
+    assert ("scenario", "fake") not in lines.lines and ("stage", 2) not in lines.lines
+    assert lines.line(("stage", 0)) == 6 and lines.line(("stage", 0, "name")) == 7
+    assert lines.line(("stage", 0, "opponent", "refresh_every")) == 9
+    assert lines.line(("stage", 1, "odd key", "x")) == 11
+    assert lines.line(("stage", 1, "steps", 1)) == 13
+    assert KeyLines("not = = toml").lines == {}
 
 
 def test_a_folder_is_not_a_scenario_file(tmp_path: Path) -> None:

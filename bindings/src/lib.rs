@@ -13,6 +13,7 @@ mod options_actor;
 mod playback;
 mod serve;
 mod shm;
+mod toml_lines;
 
 #[pymodule]
 fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
@@ -25,6 +26,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     playback::register(m)?;
     serve::register(m)?;
     shm::register(m)?;
+    toml_lines::register(m)?;
     m.add("MUJOCO_VERSION", piste_sim::MUJOCO_VERSION)?;
     m.add("VERSION", env!("CARGO_PKG_VERSION"))?;
     // The outcome vocabulary, from the engine's one classifier: from the left fencer's view (what
