@@ -218,7 +218,7 @@ def scenario_file(tmp_path: Path) -> Path:
 def _prepare(sc, out: Path, resume: bool = False):
     from piste.training.runner import Runner
 
-    return Runner(sc, out, progress=False, resume=resume)._prepare_folder()
+    return Runner(sc, out, progress=False, resume=resume)._open_folder()
 
 
 def test_resume_refuses_a_different_seed_steps_scale_or_edited_scenario(scenario_file: Path, tmp_path: Path) -> None:

@@ -207,7 +207,7 @@ def run_grid(
         if not resume and o.folder.exists() and any(f.name != LOCK_NAME for f in o.folder.iterdir()):
             raise ConfigError(f"{o.folder}: the folder exists and is not empty; choose another --out, or --resume it")
     needs = {c: int(scs[c].data["env"]["threads"]) + 1 for c in todo}
-    totals = {c: sum(p["length"] for p in Runner(scs[c], outcomes[c].folder).plan()) for c in todo}
+    totals = {c: sum(p.length for p in Runner(scs[c], outcomes[c].folder).plan()) for c in todo}
     argv = sys.argv[1:] if argv is None else argv
     with session(address) as ray:
         check_fits(ray, {f"cell {c}": k for c, k in needs.items()})

@@ -1,0 +1,97 @@
+"""The learner of a run: an SB3 algorithm (or piste's DAC) made from [learner] as Table 1 and the
+scenario say, or loaded from a checkpoint, with the runner's learning-rate schedule and logger."""
+
+from __future__ import annotations
+
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+from piste.training.scenario import ON_POLICY, algorithm_class
+from piste.training.seeds import derive_seed
+
+if TYPE_CHECKING:
+    from piste.training.runner import LRSchedule
+
+
+class Learners:
+    """Makes and loads the learners of one run."""
+
+    def __init__(self, data: dict[str, Any], out: Path, schedule: LRSchedule) -> None:
+        self.data = data
+        self.algo: str = data["learner"]["algorithm"]
+        self.tb = out / "tb"
+        self.schedule = schedule
+
+    def hyperparameters(self) -> dict[str, Any]:
+        hp = dict(self.data["learner"]["hyperparameters"])
+        n = self.data["env"]["n_envs"]
+        if self.algo in ("PPO", "DAC"):
+            steps = hp.get("n_steps", 2048)
+            hp["batch_size"] = min(hp.get("batch_size", 64), steps * n)
+        if isinstance(hp.get("train_freq"), list):
+            hp["train_freq"] = tuple(hp["train_freq"])
+        return hp
+
+    def new(self, env: Any, stage_index: int) -> Any:
+        """A fresh learner for the stage, seeded by (scenario seed, "learner", stage index)."""
+        from torch import nn
+
+        L = self.data["learner"]
+        act = {"tanh": nn.Tanh, "relu": nn.ReLU}[L["activation"]]
+        if self.algo in ON_POLICY:
+            arch: Any = {"pi": list(L["policy_net"]), "vf": list(L["value_net"])}
+        else:
+            arch = {"pi": list(L["policy_net"]), "qf": list(L["value_net"])}
+        if self.algo == "DAC":
+            arch = list(L["policy_net"])  # every DAC body (master, critic, options) has this shape
+        model = algorithm_class(self.algo)(
+            "MlpPolicy",
+            env,
+            learning_rate=self.rate(),
+            policy_kwargs={"net_arch": arch, "activation_fn": act},
+            seed=derive_seed(self.data["scenario"]["seed"], "learner", stage_index),
+            device=L["device"],
+            verbose=0,
+            **self.hyperparameters(),
+        )
+        self._set_logger(model)
+        return model
+
+    def _set_logger(self, model: Any) -> None:
+        from stable_baselines3.common.logger import configure
+
+        model.set_logger(configure(str(self.tb), ["tensorboard"]))
+
+    def rate(self) -> Any:
+        """The learning rate handed to the algorithm: the runner's schedule, or for DAC with a constant
+        schedule the DAC authors' two-stage one scaled to start at `learning_rate`, driven by the same progress."""
+        L = self.data["learner"]
+        if self.algo == "DAC" and L["lr_schedule"] == "constant":
+            from piste.dac import TwoStageLR
+
+            lr = self.schedule.start
+            return TwoStageLR(lr, lr * 1e-3 / 3e-4, lr * 5e-5 / 3e-4, driver=self.schedule)
+        return self.schedule
+
+    def load(self, path: Path, env: Any, sha256: str | None) -> Any:
+        """The learner saved at `path`, read only if its bytes have the sha256 the manifest recorded."""
+        rate = self.rate()
+        custom = {"learning_rate": rate, "lr_schedule": rate}
+        device = self.data["learner"]["device"]
+        if self.algo == "DAC":
+            # DAC's own loader reads JSON and weights only (no unpickling).
+            model = algorithm_class(self.algo).load(path, env=env, device=device, custom_objects=custom)
+        else:
+            from piste.training.resume import vouched_stream
+
+            # SB3's loader unpickles: it gets only the bytes whose sha256 the run's manifest recorded.
+            model = algorithm_class(self.algo).load(
+                vouched_stream(path, sha256, "checkpoint"), env=env, device=device, custom_objects=custom
+            )
+        # SB3 rebuilds the schedule from learning_rate; keep ours so the runner drives it.
+        from stable_baselines3.common.utils import FloatSchedule
+
+        model.learning_rate = rate
+        model.lr_schedule = FloatSchedule(rate)
+        self._set_logger(model)
+        return model

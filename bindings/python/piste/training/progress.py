@@ -1,0 +1,109 @@
+"""What a run reports while it trains: the outcomes of finished episodes into the metrics window, a
+metrics.csv row every `[metrics] every` steps (and times.csv beside it), TensorBoard scalars, the
+progress bar, and for a pool opponent a new draw at every rollout end."""
+
+from __future__ import annotations
+
+import time
+from pathlib import Path
+from typing import TYPE_CHECKING, Any
+
+import numpy as np
+
+from piste.training import metrics as M
+
+if TYPE_CHECKING:
+    from piste.training.run_state import RunState
+    from piste.training.runner import Runner
+
+
+class MetricRows:
+    """metrics.csv rows, written at each checkpoint (so the file's length is part of its state), and
+    times.csv, the wall time at each row (the only file with a clock in it)."""
+
+    def __init__(self, out: Path, window: M.Window, every: int) -> None:
+        self.metrics_csv = out / "metrics.csv"
+        self.times_csv = out / "times.csv"
+        self.window = window
+        self.every = every
+        self.pending: list[dict[str, Any]] = []
+        self.t0 = time.monotonic()
+        self.steps_this_process = 0
+
+    def due(self, state: RunState, step: int, stage: str, stage_pos: int) -> None:
+        """Rows for every multiple of `every` that training has passed."""
+        while step >= state.next_row:
+            self.pending.append(self.window.row(step, stage, stage_pos))
+            state.next_row += self.every
+            elapsed = time.monotonic() - self.t0
+            M.append_rows(
+                self.times_csv,
+                [
+                    {
+                        "step": step,
+                        "elapsed_s": f"{elapsed:.3f}",
+                        "steps_per_s": f"{self.steps_this_process / max(elapsed, 1e-9):.1f}",
+                    }
+                ],
+                ("step", "elapsed_s", "steps_per_s"),
+            )
+
+    def flush(self) -> None:
+        if self.pending:
+            M.append_rows(self.metrics_csv, self.pending)
+            self.pending = []
+
+
+def rollout_callback(
+    runner: Runner, stage: dict[str, Any], pos: int, state: RunState, pool_rng: np.random.Generator
+) -> Any:
+    """The SB3 callback of one segment that starts at stage step `pos`."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    rows = runner.rows
+
+    class _Cb(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.start = self.last = 0
+            self.opponents: list[str] | None = None
+
+        def _on_training_start(self) -> None:
+            self.start = self.last = self.model.num_timesteps
+
+        def _on_step(self) -> bool:
+            dones = self.locals["dones"]
+            if dones.any():
+                infos = self.locals["infos"]
+                for e in np.flatnonzero(dones):
+                    info = infos[e]
+                    ep = info.get("episode", {})
+                    rows.window.add(M.classify(info, runner.side), int(ep.get("l", 0)), float(ep.get("r", 0.0)))
+            return True
+
+        def _on_rollout_end(self) -> None:
+            done = self.model.num_timesteps - self.last
+            self.last = self.model.num_timesteps
+            trained = self.model.num_timesteps - self.start
+            runner.learners.schedule.fraction = (state.learner_steps + trained) / max(1, runner.learner_life)
+            rows.due(state, state.step + trained, stage["name"], pos + trained)
+            rates = rows.window.rates()
+            for k, v in rates.items():
+                self.logger.record(f"piste/{k}", v)
+            rows.steps_this_process += done
+            if runner.bar is not None:
+                runner.bar.set_description(f"{stage['name']}", refresh=False)
+                runner.bar.set_postfix_str(
+                    f"win {rates['win']:.2f} lose {rates['lose']:.2f} draw {rates['draw']:.2f} "
+                    f"foul {rates['foul_by_learner']:.2f}/{rates['foul_by_opponent']:.2f}/{rates['foul_by_both']:.2f} "
+                    f"timeout {rates['timeout']:.2f}",
+                    refresh=False,
+                )
+                runner.bar.update(done)
+            opp = stage["opponent"]
+            if isinstance(opp, dict) and opp["kind"] == "pool":
+                self.opponents = runner.players.pool_draw(stage, pool_rng)
+                for e, name in enumerate(self.opponents):
+                    runner.env.set_opponent(name, env=e)
+
+    return _Cb()

@@ -1,0 +1,140 @@
+"""A run's matches outside training: the periodic evaluations of a stage (rows of evaluations.csv), the
+replays recorded at each stage's end, and the final evaluations (evaluation/NAME.json)."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+from typing import Any
+
+from piste.players.resolve import BUILT_IN
+from piste.training import metrics as M
+from piste.training.checkpoints import Manifest, write_atomically
+from piste.training.seeds import derive_seed
+from piste.training.stage_players import StagePlayers
+
+OUTCOME_COLUMNS = ("win", "lose", "draw", "foul_by_a", "foul_by_b", "foul_by_both", "timeout")
+EVAL_COLUMNS = ("step", "stage", "stage_step", "a", "b", "episodes", "seed", *OUTCOME_COLUMNS, "score", "rules_sha256")
+
+
+def replays_per_stage(data: dict[str, Any]) -> int:
+    # Runs resumed from a run.json written before [report] existed record the default.
+    return int(data.get("report", {}).get("replays_per_stage", 2))
+
+
+class RunEvaluations:
+    def __init__(self, data: dict[str, Any], out: Path, players: StagePlayers) -> None:
+        self.data, self.out, self.players = data, out, players
+        self.evals_csv = out / "evaluations.csv"
+
+    def play(self, a: str, b: str, episodes: int, seed: int, **record: Any) -> dict[str, Any]:
+        from piste.evaluation import evaluate
+
+        e = self.data["env"]
+        return evaluate(
+            a,
+            b,
+            e["rules"],
+            episodes,
+            seed,
+            params=e["params"],
+            random_init=e["random_init"],
+            n_envs=e["n_envs"],
+            threads=e["threads"],
+            **record,
+        )
+
+    def stage_replays(self, si: int, stage: dict[str, Any], zpath: Path, opponents: list[str]) -> None:
+        """Records the stage's final model against the stage's opponent into replays/NN_STAGE/."""
+        n = replays_per_stage(self.data)
+        if n == 0:
+            return
+        opp = stage["opponent"]
+        actor = self.players.actor
+        if isinstance(opp, dict) and opp["kind"] == "pool":
+            best = max(m["weight"] for m in opp["members"])
+            ref = next(m["opponent"] for m in opp["members"] if m["weight"] == best)
+            b, label = actor(ref, zpath), ref
+        elif isinstance(opp, dict):
+            b = opponents[0]  # the self opponent now: the last refresh, or what the stage started with
+            label = f"self ({b if b in BUILT_IN else Path(b).stem})"
+        else:
+            b, label = opponents[0], opp
+        a = actor("learner", zpath)
+        folder = self.out / "replays" / f"{si:02d}_{stage['name']}"
+        # Half the matches with the learner on the left (the first, for an odd count), half on the right.
+        self.play(
+            a,
+            b,
+            n,
+            derive_seed(self.data["scenario"]["seed"], "replays", si),
+            record=folder,
+            record_count=n - n // 2,
+            names=(f"learner ({zpath.name})", label),
+        )
+
+    def periodic(self, stage: dict[str, Any], zpath: Path, step: int, pos: int) -> None:
+        """The stage's checkpoint `zpath` against each of `eval_against`: rows of evaluations.csv."""
+        a = self.players.actor("learner", zpath)
+        rows = []
+        for ref in stage["eval_against"]:
+            b = self.players.actor(ref, zpath)
+            seed = derive_seed(self.data["scenario"]["seed"], "eval", step, ref)
+            r = self.play(a, b, stage["eval_episodes"], seed)
+            rows.append(
+                {
+                    "step": step,
+                    "stage": stage["name"],
+                    "stage_step": pos,
+                    "a": zpath.name,
+                    "b": ref,
+                    "episodes": r["episodes"],
+                    "seed": seed,
+                    **{k: r["counts"][k] for k in OUTCOME_COLUMNS},
+                    "score": f"{r['score']:.6f}",
+                    "rules_sha256": r["rules_sha256"],
+                    "distinct_matches": r["distinct_matches"],
+                }
+            )
+        columns: tuple[str, ...] = EVAL_COLUMNS
+        # A run begun before the column existed keeps its header (its CSV stays one table).
+        header = ""
+        if self.evals_csv.exists():
+            with self.evals_csv.open(encoding="utf-8") as f:
+                header = f.readline()
+        if not header or "distinct_matches" in header:
+            columns = (*columns, "distinct_matches")
+        M.append_rows(self.evals_csv, [{k: row[k] for k in columns} for row in rows], columns)
+
+    def final(self, manifest: Manifest, ckdir: Path) -> list[dict[str, Any]]:
+        """The scenario's [[evaluation]]s with the run's last checkpoint as `learner`."""
+        from piste.evaluation import table
+
+        final_zip = ckdir / manifest.entries[-1]["file"]
+        out = []
+        texts = []
+        for ev in self.data["evaluation"]:
+            sample = ev.get("sample", "none")
+            a = self.players.actor(ev["a"], final_zip, sample in ("a", "both"))
+            b = self.players.actor(ev["b"], final_zip, sample in ("b", "both"))
+            n = replays_per_stage(self.data)
+            record: dict[str, Any] = {}
+            if n:
+                record = {
+                    "record": self.out / "replays" / "final" / ev["name"],
+                    "record_count": n,
+                    "names": (ev["a"], ev["b"]),
+                }
+            if sample != "none":
+                record["sample"] = sample
+            r = self.play(a, b, ev["episodes"], ev["seed"], **record)
+            r["a"], r["b"] = ev["a"], ev["b"]
+            r["name"] = ev["name"]
+            if n:
+                r["replays"]["folder"] = f"replays/final/{ev['name']}"  # relative to the run folder
+            write_atomically(self.out / "evaluation" / f"{ev['name']}.json", (json.dumps(r, indent=2) + "\n").encode())
+            texts.append(f"## {ev['name']}\n\n{table(r)}")
+            out.append(r)
+        if texts:
+            write_atomically(self.out / "evaluation.txt", ("\n".join(texts)).encode())
+        return out

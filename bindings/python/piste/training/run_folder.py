@@ -1,0 +1,84 @@
+"""A run's folder: made new (refused when it holds anything), or checked and tidied for `--resume`,
+with the resolved scenario (scenario.toml) and the facts of the run (run.json) written once."""
+
+from __future__ import annotations
+
+import json
+import os
+import time
+from pathlib import Path
+from typing import Any
+
+from piste.errors import ConfigError, PisteIOError
+from piste.training.checkpoints import Manifest, source_commit, versions, write_atomically
+from piste.training.runlock import LOCK_NAME
+from piste.training.scenario import Scenario, dumps
+
+RUN_FORMAT = 1
+
+
+def subfolders(out: Path) -> tuple[Path, ...]:
+    return (out, out / "checkpoints", out / "opponents", out / "plots", out / "evaluation")
+
+
+def refuse_nonempty(out: Path) -> None:
+    if out.exists() and any(f.name != LOCK_NAME for f in out.iterdir()):
+        raise ConfigError(f"{out}: the folder exists and is not empty; choose another --out, or --resume it")
+
+
+def open_for_resume(out: Path, data: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any] | None]:
+    """The run's own scenario (refused unless the one given now means the same) and the checkpoint to
+    continue from (None: none is complete yet)."""
+    from piste.training.resume import check_same_scenario, read_run_json, remove_leftovers
+
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"{out}: --out names a file, not a folder; choose a folder for the run")
+    saved = read_run_json(out, RUN_FORMAT)
+    # Refused unless the scenario given now means the same (seed, steps scale, every value).
+    rules = check_same_scenario(out, data, saved["scenario"])
+    data = saved["scenario"]
+    if rules is not None:
+        data["env"]["rules"] = rules  # the run's own rules, found at another place
+    for d in subfolders(out):
+        # A folder copied without its empty subfolders (git, some sync tools) resumes too.
+        d.mkdir(parents=True, exist_ok=True)
+        remove_leftovers(d)
+    return data, Manifest(out / "checkpoints").last_complete()
+
+
+def create(out: Path, data: dict[str, Any], argv: list[str]) -> None:
+    """The folder of a new run, with scenario.toml and run.json."""
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"{out}: --out names a file, not a folder; choose a folder for the run")
+    try:
+        refuse_nonempty(out)
+        for d in subfolders(out):
+            d.mkdir(parents=True, exist_ok=True)
+    except OSError as e:
+        raise PisteIOError(f"{e.filename or out}: cannot create the run folder: {e.strerror or e}") from None
+    write_atomically(out / "scenario.toml", dumps(data).encode())
+    run = {"format": RUN_FORMAT, "scenario": data, "versions": versions(), "argv": argv, "commit": source_commit()}
+    write_atomically(out / "run.json", (json.dumps(run, indent=2) + "\n").encode())
+
+
+def file_len(p: Path) -> int:
+    return p.stat().st_size if p.exists() else 0
+
+
+def truncate(p: Path, n: int) -> None:
+    """Cuts a CSV back to its length at a checkpoint (rows written after it are written again)."""
+    if p.exists():
+        with open(p, "r+b") as f:
+            f.truncate(n)
+            f.flush()
+            os.fsync(f.fileno())
+
+
+def default_out(scenario: Scenario) -> Path:
+    stamp = time.strftime("%Y%m%d-%H%M%S")
+    base = Path("runs") / f"{scenario.name}-{stamp}"
+    out, k = base, 1
+    while out.exists():
+        out = Path(f"{base}-{k}")
+        k += 1
+    return out
