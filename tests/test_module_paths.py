@@ -44,3 +44,19 @@ def test_a_pickle_naming_an_old_path_loads() -> None:
 def test_a_name_that_never_existed_is_still_an_import_error() -> None:
     with pytest.raises(ModuleNotFoundError):
         importlib.import_module("piste.no_such_module")
+
+
+def test_the_envs_first_names_make_the_same_env() -> None:
+    import gymnasium as gym
+
+    import piste
+
+    assert piste.FoilEnv is piste.PisteEnv
+    made = [gym.make(i, rules="epee", opponent="stationary") for i in (piste.ENV_ID, piste.FOIL_ENV_ID)]
+    try:
+        assert [type(e.unwrapped) for e in made] == [piste.PisteEnv, piste.PisteEnv]
+        obs = [e.reset(seed=3)[0] for e in made]
+        assert (obs[0] == obs[1]).all()
+    finally:
+        for e in made:
+            e.close()

@@ -33,14 +33,18 @@ from piste.sports import SPORTS, sport_path
 
 _aliases.install()  # the module paths of earlier versions (piste.vec_env, ...)
 
-# Bumped whenever a change could change learning results.
-ENV_ID = "piste/Foil-v0"
-if ENV_ID not in _gym.registry:
-    _gym.register(ENV_ID, entry_point="piste.envs.single:FoilEnv")
+# Bumped whenever a change could change learning results. The env plays whatever sport its rules
+# say; its first id, from when foil was the only sport, stays registered as a second name.
+ENV_ID = "piste/Match-v0"
+FOIL_ENV_ID = "piste/Foil-v0"
+for _id in (ENV_ID, FOIL_ENV_ID):
+    if _id not in _gym.registry:
+        _gym.register(_id, entry_point="piste.envs.single:PisteEnv")
 
 _LAZY = {
     "Arena": "piste.envs.arena",
-    "FoilEnv": "piste.envs.single",
+    "PisteEnv": "piste.envs.single",
+    "FoilEnv": "piste.envs.single",  # PisteEnv's first name
     "PisteParallelEnv": "piste.envs.parallel",
     "parallel_env": "piste.envs.parallel",
     "PisteVecEnv": "piste.envs.vector",
@@ -65,6 +69,7 @@ def __dir__() -> list[str]:
 
 __all__ = [
     "ENV_ID",
+    "FOIL_ENV_ID",
     "MUJOCO_VERSION",
     "SPORTS",
     "ActionError",
@@ -73,6 +78,7 @@ __all__ = [
     "ConfigError",
     "EngineGone",
     "FoilEnv",
+    "PisteEnv",
     "PeerGone",
     "PisteError",
     "PisteIOError",

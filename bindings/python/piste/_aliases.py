@@ -12,6 +12,7 @@ from types import ModuleType
 
 #: old path -> where the module lives now
 OLD_PATHS = {
+    "piste._config": "piste.arguments",
     "piste.env": "piste.envs.single",
     "piste.vec_env": "piste.envs.vector",
     "piste.shm": "piste.envs.shm",

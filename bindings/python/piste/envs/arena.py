@@ -8,7 +8,7 @@ import os
 import numpy as np
 
 from piste import _native
-from piste._config import rules_path
+from piste.arguments import rules_path
 from piste.envs.ownership import thread_bound
 
 
@@ -19,7 +19,7 @@ class Arena:
     Joint arrays hold 10 values in the canonical order `x_slide`, `y_slide`, `shoulder_pan`,
     `shoulder_lift`, `shoulder_turn`, `upper_arm_roll`, `elbow_flex`, `forearm_roll`, `wrist_flex`,
     `wrist_roll`, each fencer in its own joint frame. Nothing here is mirrored or observed: see
-    `piste.FoilEnv` for observations.
+    `piste.PisteEnv` for observations.
 
     Args:
         rules: a shipped sport's name or a rule file's path; the arena is the model it names.

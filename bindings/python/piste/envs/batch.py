@@ -17,7 +17,7 @@ import numpy as np
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
-from piste._config import action_space, check_seed, check_side, observation_space
+from piste.arguments import action_space, check_seed, check_side, observation_space
 from piste.errors import ConfigError
 
 

@@ -11,7 +11,7 @@ from gymnasium import spaces
 from pettingzoo import ParallelEnv
 
 from piste import _native
-from piste._config import (
+from piste.arguments import (
     SIDES,
     Params,
     action_space,
@@ -35,7 +35,7 @@ class PisteParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):
     ## Observation Space
 
     Per agent `Box(-inf, inf, (60,), float32)`, each in the fencer's own frame (the right fencer's
-    mirrored): see `piste.FoilEnv` and docs/observation.md.
+    mirrored): see `piste.PisteEnv` and docs/observation.md.
 
     ## Action Space
 

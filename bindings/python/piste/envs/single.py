@@ -1,5 +1,5 @@
-"""`FoilEnv`: one fencer against an opponent, as a single-agent Gymnasium environment
-(`gymnasium.make("piste/Foil-v0", ...)`)."""
+"""`PisteEnv`: one fencer against an opponent, as a single-agent Gymnasium environment
+(`gymnasium.make("piste/Match-v0", ...)`)."""
 
 from __future__ import annotations
 
@@ -10,7 +10,7 @@ import gymnasium as gym
 import numpy as np
 
 from piste import _native
-from piste._config import (
+from piste.arguments import (
     ACTION_SIZE,
     Opponent,
     Params,
@@ -46,7 +46,7 @@ def check_action(action: Any, who: str = "action") -> np.ndarray:
 
 
 @thread_bound
-class FoilEnv(gym.Env[np.ndarray, np.ndarray]):
+class PisteEnv(gym.Env[np.ndarray, np.ndarray]):
     """One fencer (the learner) against an opponent, under a sport's rule file.
 
     The engine is piste's Rust engine, in this process: a lockstep match of two one-armed fencers in
@@ -234,4 +234,8 @@ class FoilEnv(gym.Env[np.ndarray, np.ndarray]):
 
     def _check_open(self) -> None:
         if self.__dict__.get("_closed"):
-            raise ConfigError("this FoilEnv is closed: make a new one")
+            raise ConfigError("this PisteEnv is closed: make a new one")
+
+
+#: The first name of PisteEnv, from when foil was the only sport.
+FoilEnv = PisteEnv

@@ -18,7 +18,7 @@ import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
 from piste import _native
-from piste._config import (
+from piste.arguments import (
     Opponent,
     Params,
     engine_name,
@@ -43,7 +43,7 @@ class PisteVecEnv(BatchVecEnv):
     reset automatically within the step, with `terminal_observation` (a copy of the episode's last
     observation) and `TimeLimit.truncated` in their info, and `episode` = {"r", "l"} so SB3 logs
     `ep_rew_mean`. Env `k`'s episode `i` under seed `s` is seeded by (s, k, i): results do not depend
-    on `threads`. Spaces, rewards and episode ends are those of `piste.FoilEnv`.
+    on `threads`. Spaces, rewards and episode ends are those of `piste.PisteEnv`.
 
     Build it with `piste.make_vec_env`.
     """

@@ -190,7 +190,7 @@ def evaluate(
 
     if episodes > MAX_EPISODES:
         raise ConfigError(f"episodes = {episodes} is above the limit of {MAX_EPISODES}")
-    from piste._config import check_seed
+    from piste.arguments import check_seed
 
     if seed is None or check_seed(seed) is None:
         raise ConfigError("an evaluation needs a seed, a whole number in [0, 2**64)")

@@ -13,7 +13,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from piste import _native
-from piste._config import ACTION_SIZE, BatchPolicy, Opponent, engine_name
+from piste.arguments import ACTION_SIZE, BatchPolicy, Opponent, engine_name
 from piste.errors import ActionError
 
 
