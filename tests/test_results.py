@@ -326,3 +326,22 @@ def test_a_characteristic_match_becomes_a_gif(tmp_path: Path) -> None:
     assert (tmp_path / "dest" / "clips" / "step2_attack.gif").read_bytes()[:6] == b"GIF89a"
     assert lines[1].startswith("no clip of a Step-1 retreat") and lines[2].startswith("no clip of a self-play double")
     assert sorted(p.name for p in (tmp_path / "dest" / "clips").iterdir()) == ["step2_attack.gif"]
+
+
+def test_the_notes_beside_the_manifest_explain_their_claim_only(runs: Path, tmp_path: Path) -> None:
+    manifest = _manifest(tmp_path / "runs.toml")
+    (tmp_path / "notes").mkdir()
+    (tmp_path / "notes" / "fig4.md").write_text("Both copies lunge at once: a double touch.\n")
+    docs = tmp_path / "docs"
+    args = ("results", "--manifest", str(manifest), "--runs", str(runs), "--docs", str(docs))
+    proc = run_piste(*args)
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    sections = _sections((docs / "results.md").read_text())
+    assert "Both copies lunge at once" in sections["Fig. 4"] and "notes/fig4.md" in sections["Fig. 4"]
+    assert all("Both copies lunge" not in text for title, text in sections.items() if title != "Fig. 4")
+    # A notes file that is not text is one clear error naming it, and results.md is left as it was.
+    before = (docs / "results.md").read_bytes()
+    (tmp_path / "notes" / "table3.md").write_bytes(b"\xff\xfe not utf-8")
+    proc = run_piste(*args)
+    assert proc.returncode == 1 and "Traceback" not in proc.stderr and "table3.md" in proc.stderr
+    assert (docs / "results.md").read_bytes() == before

@@ -12,7 +12,7 @@ import math
 from pathlib import Path
 from typing import Any
 
-from piste.errors import PisteIOError
+from piste.errors import ConfigError, PisteIOError
 from piste.results import claims as C
 from piste.results.collect import collect, collect_evaluation
 from piste.results.manifest import load_manifest
@@ -170,6 +170,20 @@ def judge_table(
     }
 
 
+def _notes(folder: Path) -> dict[str, str]:
+    """The researchers' explanations of each claim's differences (`notes/KEY.md` beside the manifest),
+    written by hand: the verdicts are computed, the reasons for a difference are not."""
+    out = {}
+    for key in C.CLAIM_KEYS:
+        f = folder / f"{key}.md"
+        if f.is_file():
+            try:
+                out[key] = f.read_text(encoding="utf-8").strip()
+            except (OSError, UnicodeDecodeError) as e:
+                raise ConfigError(f"{f}: cannot read the notes ({e})") from None
+    return out
+
+
 def build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool = False) -> dict[str, Any]:
     """Writes docs/results/<run>/ for every run of the manifest, the figures, docs/results.md;
     returns what it did (lines to print and the claims' verdicts)."""
@@ -177,6 +191,7 @@ def build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool = False) -
     from piste.results.document import render
 
     entries = load_manifest(manifest, runs_root)
+    notes = _notes(manifest.parent / "notes")  # read before anything is written
     out = docs / "results"
     lines: list[str] = []
     runs: dict[str, Run] = {}
@@ -212,7 +227,15 @@ def build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool = False) -
         clip_files = sorted(
             p.relative_to(docs).as_posix() for r in mine for p in (out / r.name / "clips").glob("*.gif")
         )
-        context["curves"].append({"claim": claim, "figure": png.relative_to(docs).as_posix(), "clips": clip_files, **j})
+        context["curves"].append(
+            {
+                "claim": claim,
+                "figure": png.relative_to(docs).as_posix(),
+                "clips": clip_files,
+                "notes": notes.get(claim.key),
+                **j,
+            }
+        )
     for table_claim in C.TABLES:
         sources: list[tuple[str, dict[str, Any] | None, str, dict[str, Any]]] = []
         for e in (x for x in entries if x.claim == table_claim.key):
@@ -238,7 +261,14 @@ def build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool = False) -
             r = run.evaluations.get(e.evaluation or "") if run.complete else None
             status = run.status if r is not None or not run.complete else f"incomplete: no evaluation {e.evaluation!r}"
             sources.append((e.name, r, status, _provenance(run, None) if run.data else {}))
-        context["tables"].append({"claim": table_claim, "figure": None, **judge_table(table_claim, sources)})
+        context["tables"].append(
+            {
+                "claim": table_claim,
+                "figure": None,
+                "notes": notes.get(table_claim.key),
+                **judge_table(table_claim, sources),
+            }
+        )
         if table_claim.key == "table3":
             context["tables"][-1]["clips"] = sorted(
                 p.relative_to(docs).as_posix()
