@@ -36,14 +36,27 @@ pub fn warn_rules(warnings: &piste_rules::Diagnostics) -> PyResult<()> {
 pub fn to_py(e: piste_sim::SimError) -> PyErr {
     use piste_sim::SimError as E;
     let kind = match &e {
-        E::Rules(_) | E::Params(_) | E::UnboundName { .. } | E::NonFinite { .. } => "RulesError",
+        E::TooManyEvents { .. } | E::UnboundName { .. } | E::NonFinite { .. } => "RulesError",
         E::ActionShape { .. } | E::ActionNotFinite { .. } | E::Buffer { .. } => "ActionError",
         E::Replay { .. } => "ReplayError",
         E::Io { .. } => "PisteIOError",
         E::Actor { .. } => "CheckpointError",
-        E::UnknownModel { .. } | E::Model { .. } | E::MissingName { .. } | E::Invalid(_) => {
-            "ConfigError"
-        }
+        E::UnknownModel { .. }
+        | E::Model { .. }
+        | E::MissingName { .. }
+        | E::RandomInit { .. }
+        | E::EpisodeOver
+        | E::NoEnvs
+        | E::NoThreads
+        | E::TooManyEnvs { .. }
+        | E::TooManyThreads { .. }
+        | E::Memory { .. }
+        | E::ThreadPool { .. }
+        | E::EnvOutOfRange { .. }
+        | E::UnknownOpponent { .. }
+        | E::Sb3Checkpoint { .. }
+        | E::NotAFilePath { .. }
+        | E::ReplayPastEnd { .. } => "ConfigError",
     };
     raise(kind, e.to_string())
 }

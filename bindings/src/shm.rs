@@ -34,7 +34,7 @@ pub(crate) fn to_py(e: IpcError) -> PyErr {
             ..
         } => "ActionError",
         IpcError::Refused { .. } | IpcError::Config(_) | IpcError::Name { .. } => "ConfigError",
-        IpcError::Sim(_) => "RulesError",
+        IpcError::Sim(_) | IpcError::Rules(_) | IpcError::Opponent { .. } => "RulesError",
         IpcError::Iceoryx { .. } | IpcError::Protocol(_) => "PisteError",
     };
     raise(kind, e.to_string())

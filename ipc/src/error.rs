@@ -29,9 +29,19 @@ pub enum IpcError {
     /// A bad argument or setting.
     #[error("{0}")]
     Config(String),
-    /// The engine could not be built (rules, parameters, opponents).
-    #[error("{0}")]
-    Sim(String),
+    /// The rule file or its `--set` overrides could not be loaded.
+    #[error(transparent)]
+    Rules(#[from] piste_sim::LoadRulesError),
+    /// An opponent (`--left`/`--right`) that cannot be resolved.
+    #[error("--{side}: {source}")]
+    Opponent {
+        side: &'static str,
+        #[source]
+        source: piste_sim::SimError,
+    },
+    /// The engine could not be built or reset (the match, the batch).
+    #[error(transparent)]
+    Sim(#[from] piste_sim::SimError),
 }
 
 pub(crate) fn ice(what: impl Into<String>) -> impl FnOnce(&dyn std::fmt::Debug) -> IpcError {

@@ -163,13 +163,13 @@ impl std::fmt::Debug for Server {
     }
 }
 
-fn controller(name: &str, side: &str) -> Result<Controller, IpcError> {
+fn controller(name: &str, side: &'static str) -> Result<Controller, IpcError> {
     if name == "learner" {
         return Ok(Controller::External);
     }
     opponent::resolve(name)
         .map(Controller::Policy)
-        .map_err(|e| IpcError::Sim(format!("--{side}: {e}")))
+        .map_err(|source| IpcError::Opponent { side, source })
 }
 
 impl Server {
@@ -189,10 +189,8 @@ impl Server {
             std::fs::create_dir_all(dir)
                 .map_err(|e| IpcError::Config(format!("--record {}: {e}", dir.display())))?;
         }
-        let (rules, params) =
-            piste_sim::cli::load_rules(&args.rules, &args.sets).map_err(IpcError::Sim)?;
-        let spec = MatchSpec::new(rules.clone(), params, args.random_init)
-            .map_err(|e| IpcError::Sim(e.to_string()))?;
+        let (rules, params) = piste_sim::cli::load_rules(&args.rules, &args.sets)?;
+        let spec = MatchSpec::new(rules.clone(), params, args.random_init)?;
         let controllers = [
             controller(&args.players[0], "left")?,
             controller(&args.players[1], "right")?,
@@ -204,14 +202,11 @@ impl Server {
             controllers,
             max_episode_steps: args.max_episode_steps,
             auto_reset: true,
-        })
-        .map_err(|e| IpcError::Sim(e.to_string()))?;
+        })?;
         let n = args.n_envs;
         let n_terms = batch.n_terms();
         let mut obs = vec![0f32; n * 2 * OBS_SIZE];
-        batch
-            .reset(args.seed, &mut obs)
-            .map_err(|e| IpcError::Sim(e.to_string()))?;
+        batch.reset(args.seed, &mut obs)?;
         let layout = ResultLayout::new(n, n_terms);
 
         // An engine of this name that is alive owns the name; a dead one's files are removed.
@@ -920,7 +915,7 @@ impl Server {
                     ),
                 );
             }
-            self.reset(seeds.first().copied()).map_err(IpcError::Sim)?;
+            self.reset(seeds.first().copied())?;
             self.arm_recordings();
             for &i in &learners {
                 let request = pending_request(&self.sides[i].pending);
@@ -955,10 +950,10 @@ impl Server {
 
     /// With a seed, env i starts episode 0 of (seed, i); without, each env starts its next episode
     /// (as the in-process engine does).
-    fn reset(&mut self, seed: Option<u64>) -> Result<(), String> {
+    fn reset(&mut self, seed: Option<u64>) -> Result<(), piste_sim::SimError> {
         let e = &mut self.engine;
         match seed {
-            Some(seed) => e.batch.reset(seed, &mut e.obs).map_err(|x| x.to_string())?,
+            Some(seed) => e.batch.reset(seed, &mut e.obs)?,
             None => {
                 for (k, obs) in e.obs.chunks_mut(2 * OBS_SIZE).enumerate() {
                     let m = e.batch.get(k).expect("env index below n_envs");
@@ -968,9 +963,7 @@ impl Server {
                         m.episode() + 1
                     };
                     let (s, index) = (m.seed(), m.env_index());
-                    e.batch
-                        .reset_env(k, s, index, episode, obs)
-                        .map_err(|x| x.to_string())?;
+                    e.batch.reset_env(k, s, index, episode, obs)?;
                 }
             }
         }

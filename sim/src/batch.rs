@@ -141,14 +141,10 @@ impl std::fmt::Debug for Batch {
 impl Batch {
     pub fn new(b: BatchSpec) -> Result<Batch, SimError> {
         if b.n_envs == 0 {
-            return Err(SimError::Invalid(
-                "a batch needs at least one env (n_envs >= 1)".into(),
-            ));
+            return Err(SimError::NoEnvs);
         }
         if b.threads == 0 {
-            return Err(SimError::Invalid(
-                "a batch needs at least one thread (threads >= 1)".into(),
-            ));
+            return Err(SimError::NoThreads);
         }
         // Bounds and the memory estimate come before any allocation (crate::limits).
         let b = BatchSpec {
@@ -160,8 +156,9 @@ impl Batch {
                 rayon::ThreadPoolBuilder::new()
                     .num_threads(b.threads)
                     .build()
-                    .map_err(|e| {
-                        SimError::Invalid(format!("could not start {} threads: {e}", b.threads))
+                    .map_err(|source| SimError::ThreadPool {
+                        threads: b.threads,
+                        source,
                     })?,
             )
         } else {
@@ -249,7 +246,7 @@ impl Batch {
         let e = self
             .envs
             .get_mut(env)
-            .ok_or_else(|| SimError::Invalid(format!("env {env} out of range (n_envs = {n})")))?;
+            .ok_or(SimError::EnvOutOfRange { env, n_envs: n })?;
         e.pending[side.index()] = Some(c);
         Ok(())
     }
@@ -417,7 +414,7 @@ impl Batch {
         let e = self
             .envs
             .get_mut(env)
-            .ok_or_else(|| SimError::Invalid(format!("env {env} out of range (n_envs = {n})")))?;
+            .ok_or(SimError::EnvOutOfRange { env, n_envs: n })?;
         e.record_next = Some((rules_path.to_string(), path));
         Ok(())
     }

@@ -9,6 +9,7 @@ use piste_rules::RuleSet;
 use piste_rules::cli::CliOutput;
 
 use crate::batch::{Batch, BatchSpec, Controller, EnvInfo, Outputs};
+use crate::error::LoadRulesError;
 use crate::hash::StateHasher;
 use crate::layout::NJ;
 use crate::r#match::{Match, MatchSpec};
@@ -53,19 +54,24 @@ fn fail(message: impl std::fmt::Display, code: i32) -> CliOutput {
     }
 }
 
-/// Loads a rule file and applies `--set NAME=VALUE` overrides; every problem as printable text.
+/// Loads a rule file and applies `--set NAME=VALUE` overrides.
 pub fn load_rules(
     path: &Path,
     sets: &[String],
-) -> Result<(Arc<RuleSet>, piste_rules::Params), String> {
-    let rules = RuleSet::from_file_in(path, crate::vocabulary()).map_err(|d| d.to_string())?;
+) -> Result<(Arc<RuleSet>, piste_rules::Params), LoadRulesError> {
+    let rules = RuleSet::from_file_in(path, crate::vocabulary())?;
     let mut overrides = Vec::new();
     for s in sets {
-        overrides.push(piste_rules::parse_set(s).map_err(|e| format!("--set {s}: {e}"))?);
+        overrides.push(
+            piste_rules::parse_set(s).map_err(|source| LoadRulesError::Set {
+                arg: s.clone(),
+                source,
+            })?,
+        );
     }
     let params = rules
         .resolve_params(&overrides)
-        .map_err(|e| e.to_string())?;
+        .map_err(LoadRulesError::Params)?;
     Ok((Arc::new(rules), params))
 }
 
@@ -107,7 +113,7 @@ fn run_simulation(a: &SimulateArgs) -> Result<(String, String), String> {
     }
     // Match k is recorded when this says so; it depends on k only.
     let keep = |k: u64| a.record.is_some() && a.record_count.is_none_or(|n| k < n);
-    let (rules, params) = load_rules(&a.rules, &a.sets)?;
+    let (rules, params) = load_rules(&a.rules, &a.sets).map_err(|e| e.to_string())?;
     let ((left, left_why), (right, right_why)) = (
         policy(&a.left, "left", a.sample[0])?,
         policy(&a.right, "right", a.sample[1])?,

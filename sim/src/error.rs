@@ -45,12 +45,9 @@ pub enum SimError {
         env: Option<usize>,
         detail: piste_rules::NonFinite,
     },
-    /// The rule file could not be read or compiled.
-    #[error("{0}")]
-    Rules(String),
-    /// A parameter override the rules reject.
-    #[error("{0}")]
-    Params(String),
+    /// The rule file declares more events than the engine's 64-bit event mask holds.
+    #[error("{declared} events declared; the engine handles at most {max}")]
+    TooManyEvents { declared: usize, max: usize },
     /// A caller-provided buffer has the wrong size.
     #[error("buffer `{name}` holds {got} values; {expected} are needed")]
     Buffer {
@@ -58,9 +55,70 @@ pub enum SimError {
         expected: usize,
         got: usize,
     },
-    /// A bad argument (an unknown opponent, a zero-sized batch, ...).
-    #[error("{0}")]
-    Invalid(String),
+    /// A `random_init` that is negative, NaN or infinite.
+    #[error("random_init must be a finite value >= 0, not {value}")]
+    RandomInit { value: f64 },
+    /// A step asked of a match whose episode has ended.
+    #[error("the episode is over; reset the match before stepping it")]
+    EpisodeOver,
+    /// A batch of zero envs.
+    #[error("a batch needs at least one env (n_envs >= 1)")]
+    NoEnvs,
+    /// A batch of zero threads.
+    #[error("a batch needs at least one thread (threads >= 1)")]
+    NoThreads,
+    /// More envs than one batch may hold.
+    #[error("n_envs = {got} is above the limit of {limit} envs per batch")]
+    TooManyEnvs { got: usize, limit: usize },
+    /// More threads than one batch may run on.
+    #[error("threads = {got} is above the limit of {limit} threads")]
+    TooManyThreads { got: usize, limit: usize },
+    /// A batch whose estimated memory exceeds what the process may still use (`have`, from `what`).
+    #[error(
+        "n_envs = {n_envs} needs about {} of memory ({} per env); {what} is {}",
+        crate::limits::mb(*need),
+        crate::limits::mb(*per_env),
+        crate::limits::mb(*have)
+    )]
+    Memory {
+        n_envs: usize,
+        need: u64,
+        per_env: u64,
+        have: u64,
+        what: &'static str,
+    },
+    /// The batch's thread pool could not be started.
+    #[error("could not start {threads} threads: {source}")]
+    ThreadPool {
+        threads: usize,
+        #[source]
+        source: rayon::ThreadPoolBuildError,
+    },
+    /// An env index outside the batch.
+    #[error("env {env} out of range (n_envs = {n_envs})")]
+    EnvOutOfRange { env: usize, n_envs: usize },
+    /// An opponent name that is neither built in nor an actor file.
+    #[error(
+        "unknown opponent `{name}`; the built-in opponents are {}, or give the path of an actor file (*{suffix})",
+        known.join(", ")
+    )]
+    UnknownOpponent {
+        name: String,
+        known: &'static [&'static str],
+        suffix: &'static str,
+    },
+    /// A stable-baselines3 checkpoint given where an actor file is needed.
+    #[error(
+        "`{name}` is a stable-baselines3 checkpoint; export its actor first with \
+         piste.export_actor (the Python envs and `piste simulate` do this for you)"
+    )]
+    Sb3Checkpoint { name: String },
+    /// A path with no file name, where a file is to be written.
+    #[error("{} is not a file path", path.display())]
+    NotAFilePath { path: std::path::PathBuf },
+    /// A replay whose controls go on after its episode ended.
+    #[error("the replay goes on after its episode ended at step {step}")]
+    ReplayPastEnd { step: usize },
     /// A replay file that cannot be read or does not belong to these rules.
     #[error("replay {path}: {message}")]
     Replay { path: String, message: String },
@@ -75,4 +133,22 @@ pub enum SimError {
         #[source]
         source: std::io::Error,
     },
+}
+
+/// Why a rule file and its `--set NAME=VALUE` overrides could not be loaded (`cli::load_rules`).
+#[derive(Debug, Error)]
+pub enum LoadRulesError {
+    /// The rule file could not be read or compiled: its diagnostics, compiler-style.
+    #[error(transparent)]
+    Rules(#[from] piste_rules::Diagnostics),
+    /// A `--set` argument that is not `NAME=VALUE` with a number.
+    #[error("--set {arg}: {source}")]
+    Set {
+        arg: String,
+        #[source]
+        source: piste_rules::RulesError,
+    },
+    /// An override the rules reject (an unknown parameter, a value out of its range).
+    #[error(transparent)]
+    Params(piste_rules::RulesError),
 }

@@ -42,10 +42,10 @@ impl EventBinding {
         let m = &model.mj;
         let events = rules.events();
         if events.len() > 64 {
-            return Err(SimError::Rules(format!(
-                "{} events declared; the engine handles at most 64",
-                events.len()
-            )));
+            return Err(SimError::TooManyEvents {
+                declared: events.len(),
+                max: 64,
+            });
         }
         let unbound = |place: &str, name: &str| {
             let known = geom_names(m);

@@ -20,14 +20,16 @@ pub const BASE_BYTES: u64 = 64 << 20;
 /// estimated memory checked against what the process may still use.
 pub fn check_batch(n_envs: usize, threads: usize) -> Result<usize, SimError> {
     if n_envs > MAX_ENVS {
-        return Err(SimError::Invalid(format!(
-            "n_envs = {n_envs} is above the limit of {MAX_ENVS} envs per batch"
-        )));
+        return Err(SimError::TooManyEnvs {
+            got: n_envs,
+            limit: MAX_ENVS,
+        });
     }
     if threads > MAX_THREADS {
-        return Err(SimError::Invalid(format!(
-            "threads = {threads} is above the limit of {MAX_THREADS} threads"
-        )));
+        return Err(SimError::TooManyThreads {
+            got: threads,
+            limit: MAX_THREADS,
+        });
     }
     check_memory(n_envs)?;
     Ok(threads.min(n_envs.max(1)))
@@ -44,17 +46,18 @@ pub fn check_memory(n_envs: usize) -> Result<(), SimError> {
     if let Some((have, what)) = available_bytes()
         && need > have
     {
-        return Err(SimError::Invalid(format!(
-            "n_envs = {n_envs} needs about {} of memory ({} per env); {what} is {}",
-            mb(need),
-            mb(ENV_BYTES),
-            mb(have)
-        )));
+        return Err(SimError::Memory {
+            n_envs,
+            need,
+            per_env: ENV_BYTES,
+            have,
+            what,
+        });
     }
     Ok(())
 }
 
-fn mb(b: u64) -> String {
+pub(crate) fn mb(b: u64) -> String {
     if b >= 10 << 30 {
         format!("{:.0} GB", b as f64 / (1u64 << 30) as f64)
     } else {

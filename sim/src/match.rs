@@ -44,9 +44,7 @@ impl MatchSpec {
         random_init: f64,
     ) -> Result<MatchSpec, SimError> {
         if !(random_init.is_finite() && random_init >= 0.0) {
-            return Err(SimError::Invalid(format!(
-                "random_init must be a finite value >= 0, not {random_init}"
-            )));
+            return Err(SimError::RandomInit { value: random_init });
         }
         let model = SportModel::load(rules.model())?;
         let binding = Arc::new(EventBinding::bind(&rules, &model)?);
@@ -240,9 +238,7 @@ impl Match {
         self.check_action("left", left)?;
         self.check_action("right", right)?;
         if self.p.outcome.terminated() {
-            return Err(SimError::Invalid(
-                "the episode is over; reset the match before stepping it".into(),
-            ));
+            return Err(SimError::EpisodeOver);
         }
         self.step_unchecked([left, right]);
         if let Some(nf) = self.non_finite() {

@@ -78,16 +78,13 @@ pub fn resolve(name: &str) -> Result<std::sync::Arc<dyn Policy>, crate::SimError
         return Ok(std::sync::Arc::new(actor::ActorPolicy::load(path)?));
     }
     if name.ends_with(".zip") && path.is_file() {
-        return Err(crate::SimError::Invalid(format!(
-            "`{name}` is a stable-baselines3 checkpoint; export its actor first with \
-             piste.export_actor (the Python envs and `piste simulate` do this for you)"
-        )));
+        return Err(crate::SimError::Sb3Checkpoint { name: name.into() });
     }
-    Err(crate::SimError::Invalid(format!(
-        "unknown opponent `{name}`; the built-in opponents are {}, or give the path of an actor file (*{})",
-        BUILT_IN.join(", "),
-        actor::SUFFIX
-    )))
+    Err(crate::SimError::UnknownOpponent {
+        name: name.into(),
+        known: &BUILT_IN,
+        suffix: actor::SUFFIX,
+    })
 }
 
 /// An opponent as `resolve` gives it, playing sampled when `sampled`: an actor file's player draws

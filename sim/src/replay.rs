@@ -306,9 +306,9 @@ pub fn write_atomic(path: &Path, bytes: &[u8]) -> Result<(), SimError> {
         .parent()
         .filter(|p| !p.as_os_str().is_empty())
         .unwrap_or(Path::new("."));
-    let name = path
-        .file_name()
-        .ok_or_else(|| SimError::Invalid(format!("{} is not a file path", path.display())))?;
+    let name = path.file_name().ok_or_else(|| SimError::NotAFilePath {
+        path: path.to_path_buf(),
+    })?;
     let tmp = dir.join(format!(
         ".{}.tmp{}",
         name.to_string_lossy(),
@@ -359,9 +359,7 @@ pub fn play(
     let mut next = replay.hashes.iter().peekable();
     for (t, row) in replay.controls.iter().enumerate() {
         if m.outcome().terminated() {
-            return Err(SimError::Invalid(format!(
-                "the replay goes on after its episode ended at step {t}"
-            )));
+            return Err(SimError::ReplayPastEnd { step: t });
         }
         m.step(&row[..NJ], &row[NJ..])?;
         frame(m);
