@@ -19,7 +19,7 @@ use nalgebra::{DMatrix, DVector};
 use sha2::{Digest, Sha256};
 
 use crate::actor32::Net32;
-use crate::distribution::{Distribution, Sampler};
+use crate::distribution::{Distribution, NoDistribution, Sampler};
 use crate::error::SimError;
 use crate::layout::NJ;
 use crate::observation::OBS_SIZE;
@@ -550,8 +550,8 @@ impl ActorPolicy {
     }
 
     /// Loads an actor file to play sampled: its controls are drawn from its action distribution.
-    /// A file without one plays deterministically; the `String` says why (None: it samples).
-    pub fn load_sampled(path: &Path) -> Result<(ActorPolicy, Option<String>), SimError> {
+    /// A file without one plays deterministically, and the second value says why (None: it samples).
+    pub fn load_sampled(path: &Path) -> Result<(ActorPolicy, Option<NoDistribution>), SimError> {
         let mut p = ActorPolicy::load(path)?;
         let why = Sampler::new(&p.actor).map(|s| p.sampler = Some(s)).err();
         Ok((p, why))

@@ -158,9 +158,25 @@ pub struct Sampler {
     high: Vec<f64>,
 }
 
+/// Why an actor has no sampler: it then plays deterministically.
+#[derive(Debug, Clone, PartialEq, Eq, thiserror::Error)]
+pub enum NoDistribution {
+    /// A file of a format version before distributions were exported.
+    #[error(
+        "its actor file (format version {version}) holds no action distribution; re-export the checkpoint \
+         (piste.checkpoint.export_actor) to sample it"
+    )]
+    OldFormat { version: u32 },
+    /// An algorithm whose actor is deterministic (SB3's `predict` is too).
+    #[error(
+        "a {algorithm} actor has no action distribution (SB3's predict is deterministic for it too)"
+    )]
+    Deterministic { algorithm: String },
+}
+
 impl Sampler {
-    /// The sampler of an actor, or why it has none (a sentence naming the algorithm or the version).
-    pub fn new(a: &Actor) -> Result<Sampler, String> {
+    /// The sampler of an actor, or why it has none (naming the algorithm or the version).
+    pub fn new(a: &Actor) -> Result<Sampler, NoDistribution> {
         let algorithm = a
             .metadata
             .get("algorithm")
@@ -170,16 +186,10 @@ impl Sampler {
         let net = |ops: &[Op], n_in: usize| Net32::of_ops(ops, n_in, a.output, &a.low, &a.high);
         let kind = match &a.distribution {
             Distribution::None if a.version < 4 => {
-                return Err(format!(
-                    "its actor file (format version {}) holds no action distribution; re-export the checkpoint \
-                     (piste.checkpoint.export_actor) to sample it",
-                    a.version
-                ));
+                return Err(NoDistribution::OldFormat { version: a.version });
             }
             Distribution::None => {
-                return Err(format!(
-                    "a {algorithm} actor has no action distribution (SB3's predict is deterministic for it too)"
-                ));
+                return Err(NoDistribution::Deterministic { algorithm });
             }
             Distribution::Gaussian { log_std } => Kind::Gaussian {
                 mean: net(&a.ops, a.obs_dim),

@@ -194,6 +194,7 @@ fn files_without_a_distribution_say_why_they_cannot_sample() {
     assert!(
         Sampler::new(&none)
             .unwrap_err()
+            .to_string()
             .contains("a TEST actor has no action distribution")
     );
     let v2 = Actor::parse(&file(2, 2, 1, &ops, 1, (-1.0, 1.0), &[], 2)).unwrap();
@@ -201,6 +202,7 @@ fn files_without_a_distribution_say_why_they_cannot_sample() {
     assert!(
         Sampler::new(&v2)
             .unwrap_err()
+            .to_string()
             .contains("format version 2) holds no action distribution; re-export")
     );
 }
