@@ -119,9 +119,13 @@ pub enum SimError {
     /// A replay whose controls go on after its episode ended.
     #[error("the replay goes on after its episode ended at step {step}")]
     ReplayPastEnd { step: usize },
-    /// A replay file that cannot be read or does not belong to these rules.
-    #[error("replay {path}: {message}")]
-    Replay { path: String, message: String },
+    /// A replay file that cannot be read: truncated, altered, foreign or too large.
+    #[error("replay {path}: {source}")]
+    Replay {
+        path: String,
+        #[source]
+        source: ReplayFormatError,
+    },
     /// An actor file (an exported checkpoint opponent) that is truncated, altered, foreign or does
     /// not fit a fencer.
     #[error("actor file {path}: {message}")]
@@ -151,4 +155,37 @@ pub enum LoadRulesError {
     /// An override the rules reject (an unknown parameter, a value out of its range).
     #[error(transparent)]
     Params(piste_rules::RulesError),
+}
+
+/// What is wrong with a replay's bytes (`Replay::from_bytes`).
+#[derive(Debug, Error)]
+pub enum ReplayFormatError {
+    #[error("not a piste replay (the file does not start with PISTERPL)")]
+    NotAReplay,
+    /// Fewer bytes than the magic, version, header length and checksum take.
+    #[error("truncated: {len} bytes, too short for a replay's header and checksum")]
+    TooShort { len: usize },
+    #[error("replay format version {version}; this piste reads version {reads}")]
+    Version { version: u32, reads: u32 },
+    #[error("truncated: the file ends before its checksum")]
+    NoChecksum,
+    /// The file ends inside the part named `what`.
+    #[error("truncated: the file ends inside the {what}")]
+    Truncated { what: &'static str },
+    #[error("bad header: {0}")]
+    Header(#[source] serde_json::Error),
+    /// A count above what any replay holds.
+    #[error("{what} {n} exceeds the limit of {cap}")]
+    OverLimit {
+        what: &'static str,
+        n: usize,
+        cap: usize,
+    },
+    #[error("{count} unexpected bytes after the final hash")]
+    TrailingBytes { count: usize },
+    #[error("checksum mismatch: the file was altered or damaged")]
+    Checksum,
+    /// A file larger than any replay (refused before it is read).
+    #[error("{len} bytes is more than any replay holds")]
+    TooLarge { len: u64 },
 }

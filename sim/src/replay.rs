@@ -13,7 +13,7 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
-use crate::error::SimError;
+use crate::error::{ReplayFormatError, SimError};
 use crate::hash::StateHasher;
 use crate::layout::NJ;
 use crate::r#match::Match;
@@ -146,35 +146,33 @@ impl Replay {
     }
 
     /// Parses a replay; every problem is an error naming what is wrong.
-    pub fn from_bytes(bytes: &[u8]) -> Result<Replay, String> {
+    pub fn from_bytes(bytes: &[u8]) -> Result<Replay, ReplayFormatError> {
         let mut r = Reader { bytes, at: 0 };
         // The magic is checked on the raw bytes: `take` keeps the checksum's 8 bytes out of reach,
         // which would call a short file that does start with the magic "not a replay".
         if !bytes.starts_with(MAGIC) {
-            return Err("not a piste replay (the file does not start with PISTERPL)".into());
+            return Err(ReplayFormatError::NotAReplay);
         }
         if bytes.len() < MAGIC.len() + 4 + 4 + 8 {
-            return Err(format!(
-                "truncated: {} bytes, too short for a replay's header and checksum",
-                bytes.len()
-            ));
+            return Err(ReplayFormatError::TooShort { len: bytes.len() });
         }
         r.take(MAGIC.len()).map_err(|_| truncated("magic"))?;
         let version = r.u32("format version")?;
         if version != FORMAT_VERSION {
-            return Err(format!(
-                "replay format version {version}; this piste reads version {FORMAT_VERSION}"
-            ));
+            return Err(ReplayFormatError::Version {
+                version,
+                reads: FORMAT_VERSION,
+            });
         }
         if bytes.len() < 8 {
-            return Err("truncated: the file ends before its checksum".into());
+            return Err(ReplayFormatError::NoChecksum);
         }
         let (body, tail) = bytes.split_at(bytes.len() - 8);
         let stored = u64::from_le_bytes(tail.try_into().expect("8 bytes"));
         let header_len = r.len("header", MAX_HEADER, 1)?;
         let header: ReplayHeader =
             serde_json::from_slice(r.take(header_len).map_err(|_| truncated("header"))?)
-                .map_err(|e| format!("bad header: {e}"))?;
+                .map_err(ReplayFormatError::Header)?;
         let steps = r.len("step count", MAX_STEPS, 2 * NJ * 8)?;
         let mut controls = Vec::with_capacity(steps);
         for _ in 0..steps {
@@ -198,13 +196,12 @@ impl Replay {
         }
         let final_hash = r.u64("final hash")?;
         if r.at != body.len() {
-            return Err(format!(
-                "{} unexpected bytes after the final hash",
-                body.len().saturating_sub(r.at)
-            ));
+            return Err(ReplayFormatError::TrailingBytes {
+                count: body.len().saturating_sub(r.at),
+            });
         }
         if checksum(body) != stored {
-            return Err("checksum mismatch: the file was altered or damaged".into());
+            return Err(ReplayFormatError::Checksum);
         }
         Ok(Replay {
             header,
@@ -229,19 +226,19 @@ impl Replay {
         if meta.len() > cap {
             return Err(SimError::Replay {
                 path: path.display().to_string(),
-                message: format!("{} bytes is more than any replay holds", meta.len()),
+                source: ReplayFormatError::TooLarge { len: meta.len() },
             });
         }
         let bytes = std::fs::read(path).map_err(io)?;
-        Replay::from_bytes(&bytes).map_err(|message| SimError::Replay {
+        Replay::from_bytes(&bytes).map_err(|source| SimError::Replay {
             path: path.display().to_string(),
-            message,
+            source,
         })
     }
 }
 
-fn truncated(what: &str) -> String {
-    format!("truncated: the file ends inside the {what}")
+fn truncated(what: &'static str) -> ReplayFormatError {
+    ReplayFormatError::Truncated { what }
 }
 
 fn checksum(bytes: &[u8]) -> u64 {
@@ -266,7 +263,7 @@ impl<'a> Reader<'a> {
         self.at = end;
         Ok(s)
     }
-    fn u32(&mut self, what: &str) -> Result<u32, String> {
+    fn u32(&mut self, what: &'static str) -> Result<u32, ReplayFormatError> {
         Ok(u32::from_le_bytes(
             self.take(4)
                 .map_err(|_| truncated(what))?
@@ -274,7 +271,7 @@ impl<'a> Reader<'a> {
                 .expect("4 bytes"),
         ))
     }
-    fn u64(&mut self, what: &str) -> Result<u64, String> {
+    fn u64(&mut self, what: &'static str) -> Result<u64, ReplayFormatError> {
         Ok(u64::from_le_bytes(
             self.take(8)
                 .map_err(|_| truncated(what))?
@@ -283,10 +280,15 @@ impl<'a> Reader<'a> {
         ))
     }
     /// A count, capped, and checked against the bytes left so nothing is allocated for a lie.
-    fn len(&mut self, what: &str, cap: usize, item_size: usize) -> Result<usize, String> {
+    fn len(
+        &mut self,
+        what: &'static str,
+        cap: usize,
+        item_size: usize,
+    ) -> Result<usize, ReplayFormatError> {
         let n = self.u32(what)? as usize;
         if n > cap {
-            return Err(format!("{what} {n} exceeds the limit of {cap}"));
+            return Err(ReplayFormatError::OverLimit { what, n, cap });
         }
         if n.saturating_mul(item_size) > self.bytes.len().saturating_sub(8 + self.at) {
             return Err(truncated(what));
@@ -424,17 +426,19 @@ mod tests {
         for n in 8..40 {
             let mut b = MAGIC.to_vec();
             b.extend(std::iter::repeat_n(1u8, n - 8));
-            let e = Replay::from_bytes(&b).unwrap_err();
+            let e = Replay::from_bytes(&b).unwrap_err().to_string();
             assert!(!e.contains("does not start with"), "{n} bytes: {e}");
         }
         assert!(
             Replay::from_bytes(b"PISTERP")
                 .unwrap_err()
+                .to_string()
                 .contains("does not start with")
         );
         assert!(
             Replay::from_bytes(b"PISTERPL\x01\x00\x00\x00")
                 .unwrap_err()
+                .to_string()
                 .starts_with("truncated: 12 bytes")
         );
     }

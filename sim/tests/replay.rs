@@ -75,7 +75,7 @@ fn truncated_altered_and_foreign_files_are_refused_clearly() {
     let bytes = replay.to_bytes();
     let dir = tempdir();
     for cut in [0, 4, 8, 20, bytes.len() / 2, bytes.len() - 1] {
-        let err = Replay::from_bytes(&bytes[..cut]).unwrap_err();
+        let err = Replay::from_bytes(&bytes[..cut]).unwrap_err().to_string();
         assert!(
             err.contains("truncated")
                 || err.contains("not a piste replay")
@@ -89,6 +89,7 @@ fn truncated_altered_and_foreign_files_are_refused_clearly() {
     assert!(
         Replay::from_bytes(&altered)
             .unwrap_err()
+            .to_string()
             .contains("checksum")
     );
     let mut huge = bytes.clone();
@@ -98,6 +99,7 @@ fn truncated_altered_and_foreign_files_are_refused_clearly() {
     assert!(
         Replay::from_bytes(&huge)
             .unwrap_err()
+            .to_string()
             .contains("exceeds the limit")
     );
     let foreign = dir.join("foreign.replay");
