@@ -189,3 +189,60 @@ pub enum ReplayFormatError {
     #[error("{len} bytes is more than any replay holds")]
     TooLarge { len: u64 },
 }
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    // The variants replaced strings the tests and users already read: their text must not move.
+    #[test]
+    fn typed_errors_print_the_sentences_they_replaced() {
+        let e = SimError::UnknownOpponent {
+            name: "lungee".into(),
+            known: &crate::opponent::BUILT_IN,
+            suffix: crate::actor::SUFFIX,
+        };
+        assert_eq!(
+            e.to_string(),
+            "unknown opponent `lungee`; the built-in opponents are stationary, random, lunge, \
+             retreat, or give the path of an actor file (*.piste-actor)"
+        );
+        let e = SimError::Sb3Checkpoint {
+            name: "m.zip".into(),
+        };
+        assert_eq!(
+            e.to_string(),
+            "`m.zip` is a stable-baselines3 checkpoint; export its actor first with \
+             piste.export_actor (the Python envs and `piste simulate` do this for you)"
+        );
+        let e = SimError::Memory {
+            n_envs: 4,
+            need: 3 << 20,
+            per_env: 512 << 10,
+            have: 1 << 20,
+            what: "the memory available",
+        };
+        assert_eq!(
+            e.to_string(),
+            "n_envs = 4 needs about 3 MB of memory (0.5 MB per env); the memory available is 1 MB"
+        );
+        let e = SimError::TooManyEvents {
+            declared: 65,
+            max: 64,
+        };
+        assert_eq!(
+            e.to_string(),
+            "65 events declared; the engine handles at most 64"
+        );
+        let e = SimError::EnvOutOfRange { env: 3, n_envs: 2 };
+        assert_eq!(e.to_string(), "env 3 out of range (n_envs = 2)");
+        let e = SimError::Replay {
+            path: "r.replay".into(),
+            source: ReplayFormatError::Truncated { what: "header" },
+        };
+        assert_eq!(
+            e.to_string(),
+            "replay r.replay: truncated: the file ends inside the header"
+        );
+    }
+}
