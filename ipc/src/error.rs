@@ -49,17 +49,17 @@ pub enum IpcError {
     /// A bad argument or setting.
     #[error("{0}")]
     Config(String),
-    /// The rule file or a `--set` value, rendered as piste's rule diagnostics (the loader hands
-    /// them over as text).
-    #[error("{0}")]
-    Rules(String),
-    /// An opponent (`--left`/`--right`) that cannot be played.
+    /// The rule file or its `--set` overrides could not be loaded.
+    #[error(transparent)]
+    Rules(#[from] piste_sim::LoadRulesError),
+    /// An opponent (`--left`/`--right`) that cannot be resolved.
     #[error("--{side}: {source}")]
     Opponent {
         side: &'static str,
+        #[source]
         source: piste_sim::SimError,
     },
-    /// The batch could not be built or reset.
+    /// The engine could not be built or reset (the match, the batch).
     #[error(transparent)]
     Sim(#[from] piste_sim::SimError),
 }

@@ -117,7 +117,7 @@ fn setup_errors_keep_their_types_and_say_what_is_wrong() {
             &err,
             IpcError::Opponent {
                 side: "right",
-                source: piste_sim::SimError::Invalid(_)
+                source: piste_sim::SimError::UnknownOpponent { .. }
             }
         ),
         "{err:?}"
@@ -132,15 +132,19 @@ fn setup_errors_keep_their_types_and_say_what_is_wrong() {
     a.sets = vec!["no_such_param=1".into()];
     let err = build(a);
     assert!(
-        matches!(&err, IpcError::Rules(m) if m.contains("no_such_param")),
+        matches!(&err, IpcError::Rules(piste_sim::LoadRulesError::Params(_))),
         "{err:?}"
     );
+    assert!(err.to_string().contains("no_such_param"), "{err}");
 
     let mut a = server_args(&unique("init"), 1, "learner", "stationary");
     a.random_init = -1.0;
     let err = build(a);
     assert!(
-        matches!(&err, IpcError::Sim(piste_sim::SimError::Invalid(_))),
+        matches!(
+            &err,
+            IpcError::Sim(piste_sim::SimError::RandomInit { .. })
+        ),
         "{err:?}"
     );
     assert!(err.to_string().contains("random_init"), "{err}");
