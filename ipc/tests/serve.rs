@@ -141,10 +141,7 @@ fn setup_errors_keep_their_types_and_say_what_is_wrong() {
     a.random_init = -1.0;
     let err = build(a);
     assert!(
-        matches!(
-            &err,
-            IpcError::Sim(piste_sim::SimError::RandomInit { .. })
-        ),
+        matches!(&err, IpcError::Sim(piste_sim::SimError::RandomInit { .. })),
         "{err:?}"
     );
     assert!(err.to_string().contains("random_init"), "{err}");

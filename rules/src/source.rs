@@ -101,32 +101,45 @@ fn too_big(name: &str, len: u64) -> Diagnostic {
     )
 }
 
+/// Why a rule file could not be read (the sentence ends "cannot read `x`: ..." in a diagnostic).
+#[derive(Debug, thiserror::Error)]
+enum ReadError {
+    #[error("{0}")]
+    Io(#[from] std::io::Error),
+    #[error("it is a directory")]
+    Directory,
+    /// A device or a pipe (`/dev/stdin`, a FIFO), which could block or never end.
+    #[error("it is not a regular file")]
+    NotRegular,
+    #[error("it is {len} bytes, more than the {max} a rule file may have")]
+    TooLarge { len: u64, max: usize },
+    /// `at` is the offset of the first byte that is not UTF-8.
+    #[error("it is not valid UTF-8 (the first bad byte is at offset {at})")]
+    NotUtf8 { at: usize },
+}
+
 /// Reads a file with the size cap checked before reading, and UTF-8 checked after.
-fn read_file(path: &Path) -> Result<String, String> {
+fn read_file(path: &Path) -> Result<String, ReadError> {
     use std::io::Read;
-    let meta = std::fs::metadata(path).map_err(|e| e.to_string())?;
+    let meta = std::fs::metadata(path)?;
     if meta.is_dir() {
-        return Err("it is a directory".into());
+        return Err(ReadError::Directory);
     }
-    // Devices and pipes (`/dev/stdin`, a FIFO) could block or never end.
     if !meta.is_file() {
-        return Err("it is not a regular file".into());
+        return Err(ReadError::NotRegular);
     }
-    let f = std::fs::File::open(path).map_err(|e| e.to_string())?;
+    let f = std::fs::File::open(path)?;
     // Read at most one byte past the cap: the metadata length of a pipe or a growing file can lie.
     let mut bytes = Vec::new();
-    f.take(MAX_FILE_BYTES as u64 + 1)
-        .read_to_end(&mut bytes)
-        .map_err(|e| e.to_string())?;
+    f.take(MAX_FILE_BYTES as u64 + 1).read_to_end(&mut bytes)?;
     if bytes.len() > MAX_FILE_BYTES {
-        return Err(format!(
-            "it is {} bytes, more than the {MAX_FILE_BYTES} a rule file may have",
-            meta.len().max(bytes.len() as u64)
-        ));
+        return Err(ReadError::TooLarge {
+            len: meta.len().max(bytes.len() as u64),
+            max: MAX_FILE_BYTES,
+        });
     }
-    String::from_utf8(bytes).map_err(|e| {
-        let at = e.utf8_error().valid_up_to();
-        format!("it is not valid UTF-8 (the first bad byte is at offset {at})")
+    String::from_utf8(bytes).map_err(|e| ReadError::NotUtf8 {
+        at: e.utf8_error().valid_up_to(),
     })
 }
 

@@ -20,7 +20,7 @@ use sha2::{Digest, Sha256};
 
 use crate::actor32::Net32;
 use crate::distribution::{Distribution, NoDistribution, Sampler};
-use crate::error::SimError;
+use crate::error::{ActorFormatError, ActorFormatError as F, SimError};
 use crate::layout::NJ;
 use crate::observation::OBS_SIZE;
 use crate::opponent::Policy;
@@ -110,22 +110,22 @@ thread_local! {
 impl Actor {
     /// Reads and checks an actor file: every problem is an `SimError::Actor` naming the file.
     pub fn load(path: &Path) -> Result<Actor, SimError> {
-        let err = |message: String| SimError::Actor {
+        let err = |source: F| SimError::Actor {
             path: path.display().to_string(),
-            message,
+            source,
         };
         let meta = std::fs::metadata(path).map_err(|e| SimError::Io {
             path: path.display().to_string(),
             source: e,
         })?;
         if !meta.is_file() {
-            return Err(err("not a regular file".into()));
+            return Err(err(F::NotAFile));
         }
         if meta.len() > MAX_FILE_BYTES {
-            return Err(err(format!(
-                "{} bytes is more than an actor file may hold ({MAX_FILE_BYTES})",
-                meta.len()
-            )));
+            return Err(err(F::TooLarge {
+                len: meta.len(),
+                max: MAX_FILE_BYTES,
+            }));
         }
         let mut bytes = Vec::with_capacity(meta.len() as usize);
         std::fs::File::open(path)
@@ -137,19 +137,18 @@ impl Actor {
         Actor::parse(&bytes).map_err(err)
     }
 
-    /// Parses an actor file's bytes; the error is a sentence about what is wrong and where.
-    pub fn parse(bytes: &[u8]) -> Result<Actor, String> {
+    /// Parses an actor file's bytes; the error says what is wrong and where.
+    pub fn parse(bytes: &[u8]) -> Result<Actor, ActorFormatError> {
         if bytes.len() as u64 > MAX_FILE_BYTES {
-            return Err(format!(
-                "{} bytes is more than an actor file may hold ({MAX_FILE_BYTES})",
-                bytes.len()
-            ));
+            return Err(F::TooLarge {
+                len: bytes.len() as u64,
+                max: MAX_FILE_BYTES,
+            });
         }
         if bytes.len() < MAGIC.len() || &bytes[..MAGIC.len()] != MAGIC {
-            return Err(format!(
-                "not a piste actor file (it does not start with {:?}); export an SB3 checkpoint with piste.export_actor",
-                std::str::from_utf8(MAGIC).unwrap_or("PISTEACT")
-            ));
+            return Err(F::NotAnActor {
+                hint: "export an SB3 checkpoint with piste.export_actor",
+            });
         }
         let mut r = Reader {
             bytes,
@@ -157,27 +156,29 @@ impl Actor {
         };
         let version = r.u32("the format version")?;
         if !READ_VERSIONS.contains(&version) {
-            return Err(format!(
-                "format version {version}; this piste reads versions 1, 2 and 4 (re-export the checkpoint)"
-            ));
+            return Err(F::Version { version });
         }
         let meta_len = r.u32("the metadata length")? as usize;
         if meta_len > MAX_METADATA_BYTES {
-            return Err(format!(
-                "metadata of {meta_len} bytes; at most {MAX_METADATA_BYTES} are allowed"
-            ));
+            return Err(F::MetadataTooLarge {
+                len: meta_len,
+                max: MAX_METADATA_BYTES,
+            });
         }
         let meta_bytes = r.take(meta_len, "the metadata")?;
         let metadata = match serde_json::from_slice::<serde_json::Value>(meta_bytes) {
             Ok(serde_json::Value::Object(m)) => m,
-            Ok(_) => return Err("the metadata is not a JSON object".into()),
-            Err(e) => return Err(format!("the metadata is not valid JSON: {e}")),
+            Ok(_) => return Err(F::MetadataNotObject),
+            Err(e) => return Err(F::MetadataJson(e)),
         };
         let obs_dim = r.dim("the observation size")?;
         let act_dim = r.dim("the action size")?;
         let n_ops = r.u32("the layer count")? as usize;
         if n_ops > MAX_OPS {
-            return Err(format!("{n_ops} layers; at most {MAX_OPS} are allowed"));
+            return Err(F::TooManyLayers {
+                found: n_ops,
+                max: MAX_OPS,
+            });
         }
         let mut ops = Vec::with_capacity(n_ops);
         let (mut width, mut max_width, mut parameters) = (obs_dim, obs_dim, 0usize);
@@ -189,13 +190,18 @@ impl Actor {
                     let n_in = r.dim(&format!("layer {k}'s input size"))?;
                     let n_out = r.dim(&format!("layer {k}'s output size"))?;
                     if n_in != width {
-                        return Err(format!(
-                            "layer {k} (dense, at byte {at}) takes {n_in} inputs but receives {width}"
-                        ));
+                        return Err(F::LayerInputs {
+                            layer: k,
+                            at,
+                            expected: width,
+                            found: n_in,
+                        });
                     }
                     parameters += n_in * n_out + n_out;
                     if parameters > MAX_PARAMETERS {
-                        return Err(format!("more than {MAX_PARAMETERS} parameters"));
+                        return Err(F::TooManyParameters {
+                            max: MAX_PARAMETERS,
+                        });
                     }
                     let w = r.f32s_exact(n_in * n_out, &format!("layer {k}'s weights"))?;
                     let b = r.f32s(n_out, &format!("layer {k}'s biases"))?;
@@ -221,35 +227,40 @@ impl Actor {
                     let min = r.f32(&format!("layer {k}'s minimum"))?;
                     let max = r.f32(&format!("layer {k}'s maximum"))?;
                     if min > max {
-                        return Err(format!(
-                            "layer {k} clamps to [{min}, {max}], an empty range"
-                        ));
+                        return Err(F::EmptyClamp { layer: k, min, max });
                     }
                     Op::Clamp { min, max }
                 }
-                other => return Err(format!("layer {k} (at byte {at}) has unknown kind {other}")),
+                found => {
+                    return Err(F::UnknownLayer {
+                        layer: k,
+                        at,
+                        found,
+                    });
+                }
             };
             ops.push(op);
         }
         if width != act_dim {
-            return Err(format!(
-                "the network outputs {width} values but the action size is {act_dim}"
-            ));
+            return Err(F::OutputSize {
+                expected: act_dim,
+                found: width,
+            });
         }
         let output = match r.u8("the output mode")? {
             1 => Output::Clip,
             2 => Output::Unscale,
-            other => {
-                return Err(format!(
-                    "unknown output mode {other} (1 = clip, 2 = unscale)"
-                ));
-            }
+            found => return Err(F::UnknownOutputMode { found }),
         };
         let low = r.f32s(act_dim, "the action lower bounds")?;
         let high = r.f32s(act_dim, "the action upper bounds")?;
         for (j, (l, h)) in low.iter().zip(&high).enumerate() {
             if l > h {
-                return Err(format!("action {j}'s bounds [{l}, {h}] are empty"));
+                return Err(F::EmptyBounds {
+                    action: j,
+                    low: *l,
+                    high: *h,
+                });
             }
         }
         let distribution = if version >= 4 {
@@ -260,14 +271,14 @@ impl Actor {
         let body_end = r.at;
         let stored = r.take(CHECKSUM_BYTES, "the checksum")?;
         if r.at != bytes.len() {
-            return Err(format!(
-                "{} unexpected bytes after the checksum",
-                bytes.len() - r.at
-            ));
+            return Err(F::TrailingBytes {
+                count: bytes.len() - r.at,
+                place: "after",
+            });
         }
         let computed = Sha256::digest(&bytes[..body_end]);
         if computed.as_slice() != stored {
-            return Err("checksum mismatch: the file was altered or damaged after it was written (re-export it)".into());
+            return Err(F::Checksum);
         }
         let mut a = Actor {
             version,
@@ -429,65 +440,79 @@ pub(crate) struct Reader<'a> {
 }
 
 impl<'a> Reader<'a> {
-    pub(crate) fn take(&mut self, n: usize, what: &str) -> Result<&'a [u8], String> {
-        let end = self.at.checked_add(n).filter(|&e| e <= self.bytes.len()).ok_or_else(|| {
-            format!(
-                "truncated: the file ends at byte {} while reading {what} ({n} bytes from byte {})",
-                self.bytes.len(),
-                self.at
-            )
-        })?;
+    pub(crate) fn take(&mut self, n: usize, what: &str) -> Result<&'a [u8], ActorFormatError> {
+        let end = self
+            .at
+            .checked_add(n)
+            .filter(|&e| e <= self.bytes.len())
+            .ok_or_else(|| F::Truncated {
+                field: what.to_string(),
+                len: self.bytes.len(),
+                n,
+                at: self.at,
+            })?;
         let s = &self.bytes[self.at..end];
         self.at = end;
         Ok(s)
     }
-    pub(crate) fn u8(&mut self, what: &str) -> Result<u8, String> {
+    pub(crate) fn u8(&mut self, what: &str) -> Result<u8, ActorFormatError> {
         Ok(self.take(1, what)?[0])
     }
-    pub(crate) fn u32(&mut self, what: &str) -> Result<u32, String> {
+    pub(crate) fn u32(&mut self, what: &str) -> Result<u32, ActorFormatError> {
         let b = self.take(4, what)?;
         Ok(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
     }
     /// A layer or vector size: 1 to MAX_WIDTH.
-    pub(crate) fn dim(&mut self, what: &str) -> Result<usize, String> {
+    pub(crate) fn dim(&mut self, what: &str) -> Result<usize, ActorFormatError> {
         let at = self.at;
         let n = self.u32(what)? as usize;
         if n == 0 || n > MAX_WIDTH {
-            return Err(format!(
-                "{what} is {n} (at byte {at}); it must be 1 to {MAX_WIDTH}"
-            ));
+            return Err(F::OutOfRange {
+                field: what.to_string(),
+                found: n,
+                at,
+                max: MAX_WIDTH,
+            });
         }
         Ok(n)
     }
-    pub(crate) fn f32(&mut self, what: &str) -> Result<f64, String> {
+    pub(crate) fn f32(&mut self, what: &str) -> Result<f64, ActorFormatError> {
         let at = self.at;
         let b = self.take(4, what)?;
         let v = f32::from_le_bytes([b[0], b[1], b[2], b[3]]);
         if !v.is_finite() {
-            return Err(format!(
-                "{what} is {v} (at byte {at}); values must be finite"
-            ));
+            return Err(F::NotFinite {
+                field: what.to_string(),
+                found: v,
+                at,
+            });
         }
         Ok(f64::from(v))
     }
-    pub(crate) fn f32s(&mut self, n: usize, what: &str) -> Result<Vec<f64>, String> {
+    pub(crate) fn f32s(&mut self, n: usize, what: &str) -> Result<Vec<f64>, ActorFormatError> {
         Ok(self
             .f32s_exact(n, what)?
             .into_iter()
             .map(f64::from)
             .collect())
     }
-    pub(crate) fn f32s_exact(&mut self, n: usize, what: &str) -> Result<Vec<f32>, String> {
+    pub(crate) fn f32s_exact(
+        &mut self,
+        n: usize,
+        what: &str,
+    ) -> Result<Vec<f32>, ActorFormatError> {
         let at = self.at;
         let bytes = self.take(n * 4, what)?;
         let mut v = Vec::with_capacity(n);
         for (i, c) in bytes.chunks_exact(4).enumerate() {
             let x = f32::from_le_bytes([c[0], c[1], c[2], c[3]]);
             if !x.is_finite() {
-                return Err(format!(
-                    "{what}: value {i} is {x} (at byte {}); values must be finite",
-                    at + 4 * i
-                ));
+                return Err(F::NotFiniteValue {
+                    field: what.to_string(),
+                    index: i,
+                    found: x,
+                    at: at + 4 * i,
+                });
             }
             v.push(x);
         }
@@ -517,9 +542,12 @@ pub(crate) fn fencer_policy_name(
     if obs_dim != OBS_SIZE || act_dim != NJ {
         return Err(SimError::Actor {
             path: path.display().to_string(),
-            message: format!(
-                "the network maps {obs_dim} observations to {act_dim} actions; a fencer has {OBS_SIZE} observations and {NJ} controls"
-            ),
+            source: F::NotAFencer {
+                obs: obs_dim,
+                act: act_dim,
+                fencer_obs: OBS_SIZE,
+                fencer_act: NJ,
+            },
         });
     }
     Ok(path

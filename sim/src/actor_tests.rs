@@ -103,7 +103,9 @@ fn fencer() -> Builder {
 }
 
 fn err(bytes: &[u8]) -> String {
-    Actor::parse(bytes).expect_err("should be refused")
+    Actor::parse(bytes)
+        .expect_err("should be refused")
+        .to_string()
 }
 
 #[test]
@@ -417,4 +419,27 @@ fn inconsistent_networks_are_refused() {
     assert!(err(&b.bytes()).contains("not a JSON object"));
     b.metadata = vec![0xff, 0xfe];
     assert!(err(&b.bytes()).contains("not valid JSON"));
+}
+
+/// A refusal is a value with its facts (which field, where, what was found), and its sentence is
+/// the one users read.
+#[test]
+fn refusals_carry_the_field_and_the_offset() {
+    let e = Actor::parse(b"PISTEACT").unwrap_err();
+    assert!(
+        matches!(&e, crate::ActorFormatError::Truncated { field, len: 8, n: 4, at: 8 }
+            if field == "the format version"),
+        "{e:?}"
+    );
+    assert_eq!(
+        e.to_string(),
+        "truncated: the file ends at byte 8 while reading the format version (4 bytes from byte 8)"
+    );
+    let mut b = b"PISTEACT".to_vec();
+    b.extend(3u32.to_le_bytes());
+    let e = Actor::parse(&b).unwrap_err();
+    assert!(
+        matches!(e, crate::ActorFormatError::Version { version: 3 }),
+        "{e:?}"
+    );
 }

@@ -22,6 +22,7 @@ use rand::Rng as _;
 
 use crate::actor::{Actor, Op, Output, Reader};
 use crate::actor32::Net32;
+use crate::error::ActorFormatError;
 use crate::rng::Rng;
 
 /// What an actor file says its policy's action distribution is.
@@ -57,12 +58,12 @@ pub(crate) fn parse(
     obs_dim: usize,
     act_dim: usize,
     output: Output,
-) -> Result<Distribution, String> {
+) -> Result<Distribution, ActorFormatError> {
     match r.u8("the distribution kind")? {
         0 => Ok(Distribution::None),
         1 => {
             if output != Output::Clip {
-                return Err("a Gaussian distribution needs the clip output mode (PPO, A2C)".into());
+                return Err(ActorFormatError::GaussianOutput);
             }
             Ok(Distribution::Gaussian {
                 log_std: r.f32s(act_dim, "the log standard deviations")?,
@@ -75,10 +76,10 @@ pub(crate) fn parse(
                 || k + 1 >= ops.len()
                 || !matches!(ops.last(), Some(Op::Tanh))
             {
-                return Err(format!(
-                    "a squashed Gaussian needs the unscale output mode, a final tanh and a latent of 1 to {} layers (got {k})",
-                    ops.len().saturating_sub(2)
-                ));
+                return Err(ActorFormatError::SquashedShape {
+                    latent: k,
+                    max_latent: ops.len().saturating_sub(2),
+                });
             }
             let width = ops[..k].iter().fold(obs_dim, |w, op| {
                 if let Op::Dense { bias, .. } = op {
@@ -90,9 +91,12 @@ pub(crate) fn parse(
             let n_in = r.dim("the log_std head's input size")?;
             let n_out = r.dim("the log_std head's output size")?;
             if n_in != width || n_out != act_dim {
-                return Err(format!(
-                    "the log_std head maps {n_in} values to {n_out}; it must map the latent's {width} to {act_dim}"
-                ));
+                return Err(ActorFormatError::LogStdHead {
+                    found_in: n_in,
+                    found_out: n_out,
+                    expected_in: width,
+                    expected_out: act_dim,
+                });
             }
             let w = r.f32s_exact(n_in * n_out, "the log_std head's weights")?;
             let b = r.f32s(n_out, "the log_std head's biases")?;
@@ -103,9 +107,7 @@ pub(crate) fn parse(
             let min = r.f32("log_std's minimum")?;
             let max = r.f32("log_std's maximum")?;
             if min > max {
-                return Err(format!(
-                    "log_std is clamped to [{min}, {max}], an empty range"
-                ));
+                return Err(ActorFormatError::EmptyLogStd { min, max });
             }
             Ok(Distribution::Squashed {
                 latent_ops: k,
@@ -114,9 +116,7 @@ pub(crate) fn parse(
                 max,
             })
         }
-        other => Err(format!(
-            "unknown distribution kind {other} (0 = none, 1 = Gaussian, 2 = squashed Gaussian)"
-        )),
+        found => Err(ActorFormatError::UnknownDistribution { found }),
     }
 }
 

@@ -210,7 +210,7 @@ fn files_without_a_distribution_say_why_they_cannot_sample() {
 #[test]
 fn malformed_distributions_are_refused_with_a_reason() {
     let ops = dense(2, 2, &[1.0, 0.0, 0.0, 1.0], &[0.0, 0.0]);
-    let err = |b: Vec<u8>| Actor::parse(&b).expect_err("should be refused");
+    let err = |b: Vec<u8>| Actor::parse(&b).expect_err("should be refused").to_string();
     assert!(
         err(file(2, 2, 1, &ops, 1, (-1.0, 1.0), &[7], 4)).contains("unknown distribution kind 7")
     );

@@ -128,8 +128,12 @@ pub enum SimError {
     },
     /// An actor file (an exported checkpoint opponent) that is truncated, altered, foreign or does
     /// not fit a fencer.
-    #[error("actor file {path}: {message}")]
-    Actor { path: String, message: String },
+    #[error("actor file {path}: {source}")]
+    Actor {
+        path: String,
+        #[source]
+        source: ActorFormatError,
+    },
     /// Reading or writing a file failed.
     #[error("{path}: {source}")]
     Io {
@@ -155,6 +159,170 @@ pub enum LoadRulesError {
     /// An override the rules reject (an unknown parameter, a value out of its range).
     #[error(transparent)]
     Params(piste_rules::RulesError),
+}
+
+/// What is wrong with an actor file (`Actor::parse`, `OptionsActor::parse`): each variant names the
+/// field being read (`field`), where it lies (`at`, a byte offset) and what was expected and found.
+#[derive(Debug, Error)]
+pub enum ActorFormatError {
+    /// The path is not a regular file.
+    #[error("not a regular file")]
+    NotAFile,
+    /// A file larger than any actor file (refused before it is read).
+    #[error("{len} bytes is more than an actor file may hold ({max})")]
+    TooLarge { len: u64, max: u64 },
+    /// The file does not start with the magic tag; `hint` says how to make one.
+    #[error("not a piste actor file (it does not start with \"PISTEACT\"); {hint}")]
+    NotAnActor { hint: &'static str },
+    /// A network file of a format version this piste does not read.
+    #[error(
+        "format version {version}; this piste reads versions 1, 2 and 4 (re-export the checkpoint)"
+    )]
+    Version { version: u32 },
+    /// An options (DAC) file of another format version than `expected`.
+    #[error("format version {version}; an options (DAC) actor file is version {expected}")]
+    OptionsVersion { version: u32, expected: u32 },
+    /// The file ends (at byte `len`) inside `field`, `n` bytes read from byte `at`.
+    #[error(
+        "truncated: the file ends at byte {len} while reading {field} ({n} bytes from byte {at})"
+    )]
+    Truncated {
+        field: String,
+        len: usize,
+        n: usize,
+        at: usize,
+    },
+    /// The file ends (at byte `len`) before its checksum.
+    #[error("truncated: the file ends at byte {len} before its checksum")]
+    NoChecksum { len: usize },
+    /// A size outside 1 to `max`.
+    #[error("{field} is {found} (at byte {at}); it must be 1 to {max}")]
+    OutOfRange {
+        field: String,
+        found: usize,
+        at: usize,
+        max: usize,
+    },
+    /// A single value that is NaN or infinite.
+    #[error("{field} is {found} (at byte {at}); values must be finite")]
+    NotFinite {
+        field: String,
+        found: f32,
+        at: usize,
+    },
+    /// Value `index` of an array that is NaN or infinite.
+    #[error("{field}: value {index} is {found} (at byte {at}); values must be finite")]
+    NotFiniteValue {
+        field: String,
+        index: usize,
+        found: f32,
+        at: usize,
+    },
+    /// A metadata block larger than `max` bytes.
+    #[error("metadata of {len} bytes; at most {max} are allowed")]
+    MetadataTooLarge { len: usize, max: usize },
+    /// Metadata that is JSON but not an object.
+    #[error("the metadata is not a JSON object")]
+    MetadataNotObject,
+    /// Metadata that is not JSON.
+    #[error("the metadata is not valid JSON: {0}")]
+    MetadataJson(#[source] serde_json::Error),
+    /// More layers than a network may have.
+    #[error("{found} layers; at most {max} are allowed")]
+    TooManyLayers { found: usize, max: usize },
+    /// A dense layer whose input size is not the width of the layer before it.
+    #[error("layer {layer} (dense, at byte {at}) takes {found} inputs but receives {expected}")]
+    LayerInputs {
+        layer: usize,
+        at: usize,
+        expected: usize,
+        found: usize,
+    },
+    /// A network with more than `max` parameters.
+    #[error("more than {max} parameters")]
+    TooManyParameters { max: usize },
+    /// A layer kind this piste does not know.
+    #[error("layer {layer} (at byte {at}) has unknown kind {found}")]
+    UnknownLayer { layer: usize, at: usize, found: u8 },
+    /// A clamp layer whose minimum is above its maximum.
+    #[error("layer {layer} clamps to [{min}, {max}], an empty range")]
+    EmptyClamp { layer: usize, min: f64, max: f64 },
+    /// The last layer's width is not the action size.
+    #[error("the network outputs {found} values but the action size is {expected}")]
+    OutputSize { expected: usize, found: usize },
+    /// An output mode this piste does not know.
+    #[error("unknown output mode {found} (1 = clip, 2 = unscale)")]
+    UnknownOutputMode { found: u8 },
+    /// An action whose lower bound is above its upper bound.
+    #[error("action {action}'s bounds [{low}, {high}] are empty")]
+    EmptyBounds { action: usize, low: f64, high: f64 },
+    /// A distribution kind this piste does not know.
+    #[error("unknown distribution kind {found} (0 = none, 1 = Gaussian, 2 = squashed Gaussian)")]
+    UnknownDistribution { found: u8 },
+    /// A Gaussian distribution after a network whose output mode is not clip.
+    #[error("a Gaussian distribution needs the clip output mode (PPO, A2C)")]
+    GaussianOutput,
+    /// A squashed Gaussian that does not fit its network (`latent` layers; at most `max_latent`).
+    #[error(
+        "a squashed Gaussian needs the unscale output mode, a final tanh and a latent of 1 to {max_latent} layers (got {latent})"
+    )]
+    SquashedShape { latent: usize, max_latent: usize },
+    /// A log_std head that does not map the latent's width to the action size.
+    #[error(
+        "the log_std head maps {found_in} values to {found_out}; it must map the latent's {expected_in} to {expected_out}"
+    )]
+    LogStdHead {
+        found_in: usize,
+        found_out: usize,
+        expected_in: usize,
+        expected_out: usize,
+    },
+    /// log_std's clamp whose minimum is above its maximum.
+    #[error("log_std is clamped to [{min}, {max}], an empty range")]
+    EmptyLogStd { min: f64, max: f64 },
+    /// An options file with no options or more than `max`.
+    #[error("{found} options; there must be 1 to {max}")]
+    OptionCount { found: usize, max: usize },
+    /// An option choice this piste does not know.
+    #[error("unknown option choice {found} (1 = deterministic, 2 = sampled)")]
+    UnknownChoice { found: u8 },
+    /// A network embedded in an options file (`field`, at byte `at`) that is itself bad.
+    #[error("{field} (at byte {at}): {source}")]
+    Network {
+        field: String,
+        at: usize,
+        #[source]
+        source: Box<ActorFormatError>,
+    },
+    /// A network embedded in an options file that maps the wrong sizes.
+    #[error(
+        "{field} maps {found_in} values to {found_out}; it must map {expected_in} to {expected_out}"
+    )]
+    NetworkShape {
+        field: String,
+        found_in: usize,
+        found_out: usize,
+        expected_in: usize,
+        expected_out: usize,
+    },
+    /// A network that does not fit a fencer (`fencer_obs` observations in, `fencer_act` controls out).
+    #[error(
+        "the network maps {obs} observations to {act} actions; a fencer has {fencer_obs} observations and {fencer_act} controls"
+    )]
+    NotAFencer {
+        obs: usize,
+        act: usize,
+        fencer_obs: usize,
+        fencer_act: usize,
+    },
+    /// Bytes left over around the checksum (`place`: "after" or "before").
+    #[error("{count} unexpected bytes {place} the checksum")]
+    TrailingBytes { count: usize, place: &'static str },
+    /// The checksum does not match the bytes.
+    #[error(
+        "checksum mismatch: the file was altered or damaged after it was written (re-export it)"
+    )]
+    Checksum,
 }
 
 /// What is wrong with a replay's bytes (`Replay::from_bytes`).

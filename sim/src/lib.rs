@@ -27,7 +27,7 @@ pub mod vocabulary;
 
 pub use arena::{Arena, FRAME_SKIP};
 pub use batch::{Batch, BatchSpec, Controller, EnvInfo, Outputs};
-pub use error::{LoadRulesError, ReplayFormatError, SimError};
+pub use error::{ActorFormatError, LoadRulesError, ReplayFormatError, SimError};
 pub use layout::{JOINTS, NJ};
 pub use r#match::{Fault, Match, MatchSpec, Outcome, STEP_CAP_FACTOR, Snapshot};
 pub use model::SportModel;

@@ -17,7 +17,7 @@ use rand::Rng as _;
 use sha2::{Digest, Sha256};
 
 use crate::actor::{Actor, MAGIC, MAX_FILE_BYTES, MAX_METADATA_BYTES};
-use crate::error::SimError;
+use crate::error::{ActorFormatError as F, SimError};
 use crate::layout::NJ;
 use crate::observation::OBS_SIZE;
 use crate::opponent::{Policy, PolicyState};
@@ -74,29 +74,42 @@ struct Reader<'a> {
 }
 
 impl<'a> Reader<'a> {
-    fn take(&mut self, n: usize, what: &str) -> Result<&'a [u8], String> {
-        let end = self.at.checked_add(n).filter(|&e| e <= self.bytes.len()).ok_or_else(|| {
-            format!("truncated: the file ends at byte {} while reading {what} ({n} bytes from byte {})", self.bytes.len(), self.at)
-        })?;
+    fn take(&mut self, n: usize, what: &str) -> Result<&'a [u8], F> {
+        let end = self
+            .at
+            .checked_add(n)
+            .filter(|&e| e <= self.bytes.len())
+            .ok_or_else(|| F::Truncated {
+                field: what.to_string(),
+                len: self.bytes.len(),
+                n,
+                at: self.at,
+            })?;
         let s = &self.bytes[self.at..end];
         self.at = end;
         Ok(s)
     }
-    fn u32(&mut self, what: &str) -> Result<u32, String> {
+    fn u32(&mut self, what: &str) -> Result<u32, F> {
         let b = self.take(4, what)?;
         Ok(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
     }
     /// One embedded version-1 actor file, checked to map `n_in` values to `n_out`.
-    fn network(&mut self, what: &str, n_in: usize, n_out: usize) -> Result<Actor, String> {
+    fn network(&mut self, what: &str, n_in: usize, n_out: usize) -> Result<Actor, F> {
         let len = self.u32(&format!("{what}'s length"))? as usize;
         let at = self.at;
-        let a = Actor::parse(self.take(len, what)?)
-            .map_err(|e| format!("{what} (at byte {at}): {e}"))?;
+        let a = Actor::parse(self.take(len, what)?).map_err(|e| F::Network {
+            field: what.to_string(),
+            at,
+            source: Box::new(e),
+        })?;
         if a.obs_dim != n_in || a.act_dim != n_out {
-            return Err(format!(
-                "{what} maps {} values to {}; it must map {n_in} to {n_out}",
-                a.obs_dim, a.act_dim
-            ));
+            return Err(F::NetworkShape {
+                field: what.to_string(),
+                found_in: a.obs_dim,
+                found_out: a.act_dim,
+                expected_in: n_in,
+                expected_out: n_out,
+            });
         }
         Ok(a)
     }
@@ -105,9 +118,9 @@ impl<'a> Reader<'a> {
 impl OptionsActor {
     /// Reads and checks an options file: every problem is an `SimError::Actor` naming the file.
     pub fn load(path: &Path) -> Result<OptionsActor, SimError> {
-        let err = |message: String| SimError::Actor {
+        let err = |source: F| SimError::Actor {
             path: path.display().to_string(),
-            message,
+            source,
         };
         let io = |e: std::io::Error| SimError::Io {
             path: path.display().to_string(),
@@ -115,9 +128,10 @@ impl OptionsActor {
         };
         let len = std::fs::metadata(path).map_err(io)?.len();
         if len > MAX_FILE_BYTES {
-            return Err(err(format!(
-                "{len} bytes is more than an actor file may hold ({MAX_FILE_BYTES})"
-            )));
+            return Err(err(F::TooLarge {
+                len,
+                max: MAX_FILE_BYTES,
+            }));
         }
         let mut bytes = Vec::new();
         std::fs::File::open(path)
@@ -126,10 +140,12 @@ impl OptionsActor {
         OptionsActor::parse(&bytes).map_err(err)
     }
 
-    /// Parses an options file's bytes; the error is a sentence about what is wrong and where.
-    pub fn parse(bytes: &[u8]) -> Result<OptionsActor, String> {
+    /// Parses an options file's bytes; the error says what is wrong and where.
+    pub fn parse(bytes: &[u8]) -> Result<OptionsActor, F> {
         if bytes.len() < MAGIC.len() || &bytes[..MAGIC.len()] != MAGIC {
-            return Err("not a piste actor file (it does not start with \"PISTEACT\"); export a DAC checkpoint with piste.dac.export_dac".into());
+            return Err(F::NotAnActor {
+                hint: "export a DAC checkpoint with piste.dac.export_dac",
+            });
         }
         let mut r = Reader {
             bytes,
@@ -137,20 +153,18 @@ impl OptionsActor {
         };
         let version = r.u32("the format version")?;
         if version != FORMAT_VERSION {
-            return Err(format!(
-                "format version {version}; an options (DAC) actor file is version {FORMAT_VERSION}"
-            ));
+            return Err(F::OptionsVersion {
+                version,
+                expected: FORMAT_VERSION,
+            });
         }
         // The checksum first: a damaged file is reported as damaged, whatever byte was hit.
         if bytes.len() < r.at + CHECKSUM_BYTES {
-            return Err(format!(
-                "truncated: the file ends at byte {} before its checksum",
-                bytes.len()
-            ));
+            return Err(F::NoChecksum { len: bytes.len() });
         }
         let body_end = bytes.len() - CHECKSUM_BYTES;
         if Sha256::digest(&bytes[..body_end]).as_slice() != &bytes[body_end..] {
-            return Err("checksum mismatch: the file was altered or damaged after it was written (re-export it)".into());
+            return Err(F::Checksum);
         }
         let mut r = Reader {
             bytes: &bytes[..body_end],
@@ -158,30 +172,30 @@ impl OptionsActor {
         };
         let meta_len = r.u32("the metadata length")? as usize;
         if meta_len > MAX_METADATA_BYTES {
-            return Err(format!(
-                "metadata of {meta_len} bytes; at most {MAX_METADATA_BYTES} are allowed"
-            ));
+            return Err(F::MetadataTooLarge {
+                len: meta_len,
+                max: MAX_METADATA_BYTES,
+            });
         }
         let metadata =
             match serde_json::from_slice::<serde_json::Value>(r.take(meta_len, "the metadata")?) {
                 Ok(serde_json::Value::Object(m)) => m,
-                Ok(_) => return Err("the metadata is not a JSON object".into()),
-                Err(e) => return Err(format!("the metadata is not valid JSON: {e}")),
+                Ok(_) => return Err(F::MetadataNotObject),
+                Err(e) => return Err(F::MetadataJson(e)),
             };
         let obs_dim = r.u32("the observation size")? as usize;
         let act_dim = r.u32("the action size")? as usize;
         let k = r.u32("the option count")? as usize;
         if k == 0 || k > MAX_OPTIONS {
-            return Err(format!("{k} options; there must be 1 to {MAX_OPTIONS}"));
+            return Err(F::OptionCount {
+                found: k,
+                max: MAX_OPTIONS,
+            });
         }
         let choice = match r.take(1, "the option choice")?[0] {
             1 => Choice::Deterministic,
             2 => Choice::Sampled,
-            other => {
-                return Err(format!(
-                    "unknown option choice {other} (1 = deterministic, 2 = sampled)"
-                ));
-            }
+            found => return Err(F::UnknownChoice { found }),
         };
         let normaliser = r.network("the observation normaliser", obs_dim, obs_dim)?;
         let master = r.network("the master policy", obs_dim, k)?;
@@ -192,10 +206,10 @@ impl OptionsActor {
             .map(|o| r.network(&format!("option {o}'s policy"), obs_dim, act_dim))
             .collect::<Result<Vec<_>, _>>()?;
         if r.at != r.bytes.len() {
-            return Err(format!(
-                "{} unexpected bytes before the checksum",
-                r.bytes.len() - r.at
-            ));
+            return Err(F::TrailingBytes {
+                count: r.bytes.len() - r.at,
+                place: "before",
+            });
         }
         Ok(OptionsActor {
             obs_dim,

@@ -149,7 +149,7 @@ fn damaged_and_foreign_files_are_refused_with_a_reason() {
     let bytes = file(1, 1.0);
     assert!(OptionsActor::parse(&bytes).is_ok());
     for n in 0..bytes.len() {
-        let e = OptionsActor::parse(&bytes[..n]).unwrap_err();
+        let e = OptionsActor::parse(&bytes[..n]).unwrap_err().to_string();
         assert!(
             e.contains("truncated")
                 || e.contains("checksum")
@@ -169,6 +169,7 @@ fn damaged_and_foreign_files_are_refused_with_a_reason() {
     assert!(
         OptionsActor::parse(&one)
             .unwrap_err()
+            .to_string()
             .contains("format version 1")
     );
     assert!(
