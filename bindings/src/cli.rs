@@ -1,8 +1,11 @@
 //! The command-line subcommands that run in Rust; `piste.cli` parses the arguments and prints.
 
+use std::fmt::Write as _;
 use std::path::PathBuf;
 
 use pyo3::prelude::*;
+
+use crate::errors::raise;
 
 type Out = (String, String, i32);
 
@@ -36,6 +39,86 @@ fn rules_run(py: Python<'_>, path: PathBuf, events: PathBuf, sets: Vec<String>, 
     })
 }
 
+/// A failed command's text: one `error: ` prefix (rule-file diagnostics already begin with one).
+fn fail(message: impl std::fmt::Display, code: i32) -> Out {
+    let message = message.to_string();
+    let body = message
+        .strip_prefix("error: ")
+        .unwrap_or(&message)
+        .trim_end();
+    (String::new(), format!("error: {body}\n"), code)
+}
+
+#[allow(clippy::too_many_arguments)]
+fn simulate_args(
+    rules: PathBuf,
+    seed: u64,
+    episodes: u64,
+    n_envs: usize,
+    threads: usize,
+    left: String,
+    right: String,
+    sets: Vec<String>,
+    record: Option<PathBuf>,
+    random_init: f64,
+    record_count: Option<u64>,
+    sample: (bool, bool),
+) -> piste_sim::SimulateArgs {
+    piste_sim::SimulateArgs {
+        rules,
+        seed,
+        episodes,
+        n_envs,
+        threads,
+        left,
+        right,
+        sets,
+        record,
+        record_count,
+        random_init,
+        sample: [sample.0, sample.1],
+    }
+}
+
+/// `piste simulate`'s standard error: the rule file's contact warnings with their lines (as `rules
+/// check` says them), else the model binding's own, then why a side asked to sample does not.
+fn simulation_warnings(s: &piste_sim::Simulation) -> String {
+    let mut out = if s.rule_warnings.warnings.is_empty() {
+        s.binding_warnings
+            .iter()
+            .map(|w| format!("warning: {w}\n"))
+            .collect()
+    } else {
+        s.rule_warnings.to_string()
+    };
+    for n in &s.mode_notes {
+        let _ = writeln!(out, "note: {n}");
+    }
+    out
+}
+
+/// `piste simulate`'s table: the outcomes from left's view.
+fn simulation_table(s: &piste_sim::Simulation) -> String {
+    let mut out = String::new();
+    let _ = writeln!(
+        out,
+        "{} episodes of {} (seed {}), {} (left) against {} (right), from left's view:",
+        s.episodes,
+        s.rules.display(),
+        s.seed,
+        s.left,
+        s.right
+    );
+    out.push_str(&s.tally.table());
+    let _ = writeln!(
+        out,
+        "distinct matches: {} of {} episodes (distinct final state hashes)",
+        s.distinct_matches, s.episodes
+    );
+    let _ = writeln!(out, "modes: left {}, right {}", s.modes.left, s.modes.right);
+    out
+}
+
 /// `piste simulate ...`. `record_count` (keyword, default None = every match): only matches
 /// k < record_count are recorded into `record`. `sample` (keyword, (left, right)): which sides sample
 /// their controls from their policy's distribution.
@@ -58,8 +141,7 @@ fn simulate(
     record_count: Option<u64>,
     sample: (bool, bool),
 ) -> Out {
-    let sample = [sample.0, sample.1];
-    let args = piste_sim::cli::SimulateArgs {
+    let args = simulate_args(
         rules,
         seed,
         episodes,
@@ -69,25 +151,117 @@ fn simulate(
         right,
         sets,
         record,
-        record_count,
-        json,
         random_init,
+        record_count,
         sample,
-    };
-    py.detach(|| out(piste_sim::cli::simulate(&args)))
+    );
+    py.detach(|| match piste_sim::simulate(&args) {
+        Ok(s) => {
+            let stdout = if json {
+                match serde_json::to_string(&s) {
+                    Ok(text) => text + "\n",
+                    Err(e) => return fail(e, 1),
+                }
+            } else {
+                simulation_table(&s)
+            };
+            (stdout, simulation_warnings(&s), 0)
+        }
+        Err(e) => fail(e, 1),
+    })
 }
 
-/// `piste replay verify FILE [--rules RULES]`.
+/// Seeded matches as the Python library asks for them (keywords in, `piste simulate --json`'s
+/// object out as a dict); what goes wrong raises the `piste.errors` class of its kind.
+#[pyfunction]
+#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (*, rules, seed, episodes, n_envs, threads, left, right, sets, random_init, record=None, record_count=None, sample=(false, false)))]
+fn simulate_matches<'py>(
+    py: Python<'py>,
+    rules: PathBuf,
+    seed: u64,
+    episodes: u64,
+    n_envs: usize,
+    threads: usize,
+    left: String,
+    right: String,
+    sets: Vec<String>,
+    random_init: f64,
+    record: Option<PathBuf>,
+    record_count: Option<u64>,
+    sample: (bool, bool),
+) -> PyResult<Bound<'py, PyAny>> {
+    let args = simulate_args(
+        rules,
+        seed,
+        episodes,
+        n_envs,
+        threads,
+        left,
+        right,
+        sets,
+        record,
+        random_init,
+        record_count,
+        sample,
+    );
+    let text = py
+        .detach(|| piste_sim::simulate(&args).map(|s| serde_json::to_string(&s)))
+        .map_err(simulate_error)?
+        .map_err(|e| raise("PisteError", e.to_string()))?;
+    py.import("json")?.call_method1("loads", (text,))
+}
+
+/// The `piste.errors` class a failed simulation raises: an engine error raises what it raises
+/// anywhere, a bad rule file `RulesError`, an argument `ConfigError`.
+fn simulate_error(e: piste_sim::SimulateError) -> PyErr {
+    use piste_sim::SimulateError as E;
+    let kind = match &e {
+        E::Sim(s) | E::Player { source: s, .. } => crate::errors::kind(s),
+        E::Rules(_) => "RulesError",
+        E::RecordFolder { .. } => "PisteIOError",
+        E::NoEpisodes
+        | E::TooManyEpisodes { .. }
+        | E::NoRecordCount
+        | E::RecordCountWithoutFolder => "ConfigError",
+    };
+    raise(kind, e.to_string())
+}
+
+/// `piste replay verify FILE [--rules RULES]`: exit 0 identical, 1 differs, 2 cannot verify.
 #[pyfunction]
 #[pyo3(signature = (path, rules=None))]
 fn replay_verify(py: Python<'_>, path: PathBuf, rules: Option<PathBuf>) -> Out {
-    py.detach(|| out(piste_sim::cli::replay_verify(&path, rules.as_deref())))
+    use piste_sim::replay::Verification;
+    py.detach(|| match piste_sim::verify_file(&path, rules.as_deref()) {
+        Ok((Verification::Identical { steps }, _)) => (
+            format!("identical ({steps} steps re-simulated)\n"),
+            String::new(),
+            0,
+        ),
+        Ok((
+            Verification::Differs {
+                step,
+                expected,
+                got,
+            },
+            _,
+        )) => (
+            format!(
+                "differs at step {step}: recorded state hash {expected:016x}, re-simulated {got:016x}\n"
+            ),
+            String::new(),
+            1,
+        ),
+        Err(e) => fail(e, 2),
+    })
 }
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(rules_check, m)?)?;
     m.add_function(wrap_pyfunction!(rules_run, m)?)?;
     m.add_function(wrap_pyfunction!(simulate, m)?)?;
+    m.add_function(wrap_pyfunction!(simulate_matches, m)?)?;
     m.add_function(wrap_pyfunction!(replay_verify, m)?)?;
     Ok(())
 }

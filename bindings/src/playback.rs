@@ -72,8 +72,8 @@ type Played = (
 
 fn play(path: &Path, rules: Option<&Path>, max_frames: usize) -> PyResult<Played> {
     let replay = Replay::load(path).map_err(to_py)?;
-    let mut m =
-        piste_sim::cli::match_for(&replay, rules, path).map_err(|e| raise("ReplayError", e))?;
+    let mut m = piste_sim::match_for(&replay, rules, path)
+        .map_err(|e| raise("ReplayError", e.to_string()))?;
     let nq = m.arena().data().qpos().len();
     let frames = (replay.controls.len() + 1).min(max_frames);
     let mut qpos = Vec::with_capacity(frames * nq);

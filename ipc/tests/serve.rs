@@ -178,7 +178,7 @@ fn action(seed: u64, step: u64, env: usize, side: usize, j: usize) -> f64 {
 }
 
 fn in_process_hashes(n: usize, steps: u64) -> Vec<u64> {
-    let (rules, params) = piste_sim::cli::load_rules(&rules(), &[]).unwrap();
+    let (rules, params) = piste_sim::load_rules(&rules(), &[]).unwrap();
     let spec = MatchSpec::new(rules, params, 0.0).unwrap();
     let mut b = Batch::new(BatchSpec {
         spec,

@@ -7,7 +7,6 @@ pub mod actor;
 pub mod actor32;
 pub mod arena;
 pub mod batch;
-pub mod cli;
 pub mod distribution;
 pub mod error;
 pub mod events;
@@ -22,6 +21,7 @@ pub mod options_actor;
 pub mod replay;
 pub mod rng;
 pub mod scoreboard;
+pub mod simulate;
 pub mod tally;
 pub mod vocabulary;
 
@@ -32,6 +32,10 @@ pub use layout::{JOINTS, NJ};
 pub use r#match::{Fault, Match, MatchSpec, Outcome, STEP_CAP_FACTOR, Snapshot};
 pub use model::SportModel;
 pub use observation::OBS_SIZE;
+pub use simulate::{
+    Modes, RecordedMatch, ReplayMatchError, SimulateArgs, SimulateError, Simulation, load_rules,
+    match_for, simulate, verify_file,
+};
 pub use vocabulary::vocabulary;
 
 /// The MuJoCo version piste links (the PyPI wheel's library).

@@ -30,7 +30,7 @@ fn a_replay_re_simulates_identically_through_a_file() {
     replay.save(&path).unwrap();
     let loaded = Replay::load(&path).unwrap();
     assert_eq!(loaded, replay);
-    let mut fresh = piste_sim::cli::match_for(&loaded, None, &path).unwrap();
+    let mut fresh = piste_sim::match_for(&loaded, None, &path).unwrap();
     assert_eq!(
         verify(&loaded, &mut fresh).unwrap(),
         Verification::Identical {
@@ -38,9 +38,8 @@ fn a_replay_re_simulates_identically_through_a_file() {
         }
     );
     assert_eq!(fresh.state_hash(), m.state_hash());
-    let out = piste_sim::cli::replay_verify(&path, None);
-    assert_eq!(out.code, 0, "{}", out.stderr);
-    assert!(out.stdout.starts_with("identical"), "{}", out.stdout);
+    let (v, _) = piste_sim::verify_file(&path, None).unwrap();
+    assert!(matches!(v, Verification::Identical { .. }), "{v:?}");
 }
 
 #[test]
@@ -49,10 +48,9 @@ fn a_changed_action_is_reported_at_the_first_differing_step() {
     replay.controls[42][3] += 0.25;
     let path = tempdir().join("changed.replay");
     replay.save(&path).unwrap();
-    let out = piste_sim::cli::replay_verify(&path, None);
-    assert_eq!(out.code, 1);
+    let (v, _) = piste_sim::verify_file(&path, None).unwrap();
     // Hashes are stored every 10 steps: the change at step 43 shows at step 50.
-    assert!(out.stdout.contains("differs at step 50"), "{}", out.stdout);
+    assert!(matches!(v, Verification::Differs { step: 50, .. }), "{v:?}");
 }
 
 #[test]
@@ -65,8 +63,8 @@ fn a_changed_parameter_is_caught() {
     }
     let path = tempdir().join("param.replay");
     replay.save(&path).unwrap();
-    let out = piste_sim::cli::replay_verify(&path, None);
-    assert_eq!(out.code, 1, "{}{}", out.stdout, out.stderr);
+    let (v, _) = piste_sim::verify_file(&path, None).unwrap();
+    assert!(matches!(v, Verification::Differs { .. }), "{v:?}");
 }
 
 #[test]
@@ -104,16 +102,10 @@ fn truncated_altered_and_foreign_files_are_refused_clearly() {
     );
     let foreign = dir.join("foreign.replay");
     std::fs::write(&foreign, b"GIF89a not a replay at all").unwrap();
-    let out = piste_sim::cli::replay_verify(&foreign, None);
-    assert_eq!(out.code, 2);
-    assert!(out.stderr.contains("not a piste replay"), "{}", out.stderr);
-    let missing = piste_sim::cli::replay_verify(&dir.join("missing.replay"), None);
-    assert_eq!(missing.code, 2);
-    assert!(
-        missing.stderr.contains("missing.replay"),
-        "{}",
-        missing.stderr
-    );
+    let e = piste_sim::verify_file(&foreign, None).unwrap_err();
+    assert!(e.to_string().contains("not a piste replay"), "{e}");
+    let e = piste_sim::verify_file(&dir.join("missing.replay"), None).unwrap_err();
+    assert!(e.to_string().contains("missing.replay"), "{e}");
 }
 
 #[test]
@@ -121,15 +113,19 @@ fn a_replay_of_other_rules_is_refused() {
     let (replay, _) = recorded(30);
     let path = tempdir().join("r.replay");
     replay.save(&path).unwrap();
-    let out = piste_sim::cli::replay_verify(&path, Some(std::path::Path::new(&sport_file("epee"))));
-    assert_eq!(out.code, 2);
-    assert!(out.stderr.contains("hash"), "{}", out.stderr);
+    let e =
+        piste_sim::verify_file(&path, Some(std::path::Path::new(&sport_file("epee")))).unwrap_err();
+    assert!(
+        matches!(&e, piste_sim::ReplayMatchError::RulesHash { .. }),
+        "{e:?}"
+    );
+    assert!(e.to_string().contains("hash"), "{e}");
 }
 
 #[test]
 fn simulate_records_replays_that_verify() {
     let dir = tempdir();
-    let args = piste_sim::cli::SimulateArgs {
+    let args = piste_sim::SimulateArgs {
         rules: sport_file("foil").into(),
         seed: 4,
         episodes: 3,
@@ -140,15 +136,17 @@ fn simulate_records_replays_that_verify() {
         sets: vec![],
         record: Some(dir.clone()),
         record_count: None,
-        json: true,
         random_init: 0.1,
         sample: [false, false],
     };
-    let out = piste_sim::cli::simulate(&args);
-    assert_eq!(out.code, 0, "{}", out.stderr);
+    piste_sim::simulate(&args).unwrap();
     for k in 0..3 {
-        let v = piste_sim::cli::replay_verify(&dir.join(format!("match_{k:06}.replay")), None);
-        assert_eq!(v.code, 0, "match {k}: {}{}", v.stdout, v.stderr);
+        let (v, _) =
+            piste_sim::verify_file(&dir.join(format!("match_{k:06}.replay")), None).unwrap();
+        assert!(
+            matches!(v, Verification::Identical { .. }),
+            "match {k}: {v:?}"
+        );
     }
     let _ = NJ;
 }
@@ -159,8 +157,8 @@ fn record_args(
     n_envs: usize,
     threads: usize,
     record_count: Option<u64>,
-) -> piste_sim::cli::SimulateArgs {
-    piste_sim::cli::SimulateArgs {
+) -> piste_sim::SimulateArgs {
+    piste_sim::SimulateArgs {
         rules: sport_file("foil").into(),
         seed: 11,
         episodes,
@@ -171,7 +169,6 @@ fn record_args(
         sets: vec![],
         record: Some(dir.to_path_buf()),
         record_count,
-        json: true,
         random_init: 0.1,
         sample: [false, false],
     }
@@ -189,16 +186,18 @@ fn files(dir: &std::path::Path) -> Vec<String> {
 #[test]
 fn simulate_record_count_keeps_only_the_first_matches() {
     let dir = tempdir();
-    let out = piste_sim::cli::simulate(&record_args(&dir, 5, 2, 2, Some(2)));
-    assert_eq!(out.code, 0, "{}", out.stderr);
+    let sim = piste_sim::simulate(&record_args(&dir, 5, 2, 2, Some(2))).unwrap();
     assert_eq!(files(&dir), ["match_000000.replay", "match_000001.replay"]);
     for k in 0..2 {
-        let v = piste_sim::cli::replay_verify(&dir.join(format!("match_{k:06}.replay")), None);
-        assert_eq!(v.code, 0, "match {k}: {}{}", v.stdout, v.stderr);
-        assert!(v.stdout.starts_with("identical"), "{}", v.stdout);
+        let (v, _) =
+            piste_sim::verify_file(&dir.join(format!("match_{k:06}.replay")), None).unwrap();
+        assert!(
+            matches!(v, Verification::Identical { .. }),
+            "match {k}: {v:?}"
+        );
     }
     // The JSON lists the recorded matches, in order, with how each ended.
-    let json: serde_json::Value = serde_json::from_str(&out.stdout).unwrap();
+    let json = serde_json::to_value(&sim).unwrap();
     let recorded = json["recorded"].as_array().unwrap();
     assert_eq!(recorded.len(), 2);
     for (k, r) in recorded.iter().enumerate() {
@@ -226,12 +225,8 @@ fn simulate_record_count_keeps_only_the_first_matches() {
 #[test]
 fn simulate_records_the_same_matches_with_any_envs_or_threads() {
     let (one, many) = (tempdir(), tempdir());
-    assert_eq!(
-        piste_sim::cli::simulate(&record_args(&one, 5, 1, 1, Some(3))).code,
-        0
-    );
-    let out = piste_sim::cli::simulate(&record_args(&many, 5, 4, 3, Some(3)));
-    assert_eq!(out.code, 0, "{}", out.stderr);
+    piste_sim::simulate(&record_args(&one, 5, 1, 1, Some(3))).unwrap();
+    piste_sim::simulate(&record_args(&many, 5, 4, 3, Some(3))).unwrap();
     assert_eq!(files(&one), files(&many));
     for name in files(&one) {
         assert_eq!(
@@ -245,19 +240,17 @@ fn simulate_records_the_same_matches_with_any_envs_or_threads() {
 #[test]
 fn simulate_refuses_a_record_count_of_zero_or_without_a_folder() {
     let dir = tempdir();
-    let out = piste_sim::cli::simulate(&record_args(&dir, 3, 1, 1, Some(0)));
-    assert_eq!(out.code, 1);
+    let e = piste_sim::simulate(&record_args(&dir, 3, 1, 1, Some(0))).unwrap_err();
     assert!(
-        out.stderr.contains("--record-count must be at least 1"),
-        "{}",
-        out.stderr
+        matches!(e, piste_sim::SimulateError::NoRecordCount),
+        "{e:?}"
     );
+    assert_eq!(e.to_string(), "--record-count must be at least 1");
     assert!(files(&dir).is_empty());
     let mut args = record_args(&dir, 3, 1, 1, Some(2));
     args.record = None;
-    let out = piste_sim::cli::simulate(&args);
-    assert_eq!(out.code, 1);
-    assert!(out.stderr.contains("needs --record"), "{}", out.stderr);
+    let e = piste_sim::simulate(&args).unwrap_err();
+    assert_eq!(e.to_string(), "--record-count needs --record DIR");
 }
 
 fn tempdir() -> std::path::PathBuf {

@@ -8,7 +8,8 @@ mod common;
 use std::path::PathBuf;
 
 use common::sport_file;
-use piste_sim::cli::{SimulateArgs, simulate};
+use piste_sim::replay::Verification;
+use piste_sim::{SimulateArgs, simulate};
 use sha2::{Digest, Sha256};
 
 /// The version-1 fixture's network as a version-4 file with a Gaussian of std exp(log_std) per control.
@@ -51,16 +52,14 @@ fn args(
         sets: vec![],
         record: None,
         record_count: None,
-        json: true,
         random_init: 0.0,
         sample,
     }
 }
 
+/// The matches' results as `piste simulate --json` prints them.
 fn run(a: &SimulateArgs) -> serde_json::Value {
-    let out = simulate(a);
-    assert_eq!(out.code, 0, "{}", out.stderr);
-    serde_json::from_str(&out.stdout).unwrap()
+    serde_json::to_value(simulate(a).unwrap()).unwrap()
 }
 
 #[test]
@@ -122,8 +121,12 @@ fn a_sampled_match_replays_exactly() {
     let r = run(&a);
     assert_eq!(r["modes"]["right"], "sampled");
     for k in 0..6 {
-        let v = piste_sim::cli::replay_verify(&dir.join(format!("match_{k:06}.replay")), None);
-        assert_eq!(v.code, 0, "match {k}: {}{}", v.stdout, v.stderr);
+        let (v, _) =
+            piste_sim::verify_file(&dir.join(format!("match_{k:06}.replay")), None).unwrap();
+        assert!(
+            matches!(v, Verification::Identical { .. }),
+            "match {k}: {v:?}"
+        );
     }
     std::fs::remove_dir_all(&dir).unwrap();
 }
@@ -134,15 +137,13 @@ fn a_file_without_a_distribution_plays_deterministically_and_says_why() {
         .join("tests/fixtures/checkpoint_v1/sparring_v1.piste-actor");
     let p = v1.to_str().unwrap();
     let det = run(&args(p, "lunge", 3, [false, false], 2, 1));
-    let out = simulate(&args(p, "lunge", 3, [true, false], 2, 1));
-    assert_eq!(out.code, 0, "{}", out.stderr);
+    let sim = simulate(&args(p, "lunge", 3, [true, false], 2, 1)).unwrap();
     assert!(
-        out.stderr
-            .contains("holds no action distribution; re-export"),
-        "{}",
-        out.stderr
+        sim.mode_notes[0].contains("holds no action distribution; re-export"),
+        "{:?}",
+        sim.mode_notes
     );
-    let v: serde_json::Value = serde_json::from_str(&out.stdout).unwrap();
+    let v = serde_json::to_value(&sim).unwrap();
     assert_eq!(v["modes"]["left"], "deterministic");
     assert_eq!(
         v["state_hash"], det["state_hash"],

@@ -94,6 +94,21 @@ def simulate(
     record_count: int | None = None,
     sample: tuple[bool, bool] = (False, False),
 ) -> tuple[str, str, int]: ...
+def simulate_matches(
+    *,
+    rules: str,
+    seed: int,
+    episodes: int,
+    n_envs: int,
+    threads: int,
+    left: str,
+    right: str,
+    sets: list[str],
+    random_init: float,
+    record: str | None = None,
+    record_count: int | None = None,
+    sample: tuple[bool, bool] = (False, False),
+) -> dict[str, Any]: ...
 def replay_verify(path: str, rules: str | None = None) -> tuple[str, str, int]: ...
 def replay_header(path: str) -> str: ...
 def replay_playback(path: str, rules: str | None = None, max_frames: int | None = None) -> dict[str, Any]: ...

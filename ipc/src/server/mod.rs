@@ -190,7 +190,7 @@ impl Server {
             std::fs::create_dir_all(dir)
                 .map_err(|e| IpcError::Config(format!("--record {}: {e}", dir.display())))?;
         }
-        let (rules, params) = piste_sim::cli::load_rules(&args.rules, &args.sets)?;
+        let (rules, params) = piste_sim::load_rules(&args.rules, &args.sets)?;
         let spec = MatchSpec::new(rules.clone(), params, args.random_init)?;
         let controllers = [
             controller(&args.players[0], "left")?,

@@ -83,26 +83,25 @@ def _simulate(
     sample: tuple[bool, bool] = (False, False),
 ) -> dict[str, Any]:
     sets = [f"{k}={v!r}" for k, v in params.items()]
-    out, err, code = _native.simulate(
-        rules,
-        seed,
-        episodes,
-        min(n_envs, episodes),
-        threads,
-        left,
-        right,
-        sets,
-        None if record is None else str(record),
-        True,
-        random_init,
-        record_count=record_count if record is not None else None,
-        sample=(bool(sample[0]), bool(sample[1])),
-    )
-    if code != 0:
-        # The engine's message already starts with "error: "; the caller prints its own.
-        detail = (err.strip() or out.strip()).removeprefix("error: ")
-        raise PisteError(f"evaluating {left} against {right} failed: {detail}")
-    return json.loads(out)
+    try:
+        return _native.simulate_matches(
+            rules=rules,
+            seed=seed,
+            episodes=episodes,
+            n_envs=min(n_envs, episodes),
+            threads=threads,
+            left=left,
+            right=right,
+            sets=sets,
+            random_init=random_init,
+            record=None if record is None else str(record),
+            record_count=record_count if record is not None else None,
+            sample=(bool(sample[0]), bool(sample[1])),
+        )
+    except PisteError as e:
+        # The caller prints its own "error: "; the engine's message says what went wrong.
+        detail = str(e).strip().removeprefix("error: ")
+        raise PisteError(f"evaluating {left} against {right} failed: {detail}") from None
 
 
 def make_folder(path: Path, what: str = "replays") -> Path:
