@@ -221,14 +221,13 @@ impl Engine {
         let spec = MatchSpec::new(set.clone(), p, random_init).map_err(to_py)?;
         let controllers = [controller(left)?, controller(right)?];
         let players = controllers.clone();
-        let batch = Batch::new(BatchSpec {
-            spec,
-            n_envs,
-            threads,
-            controllers,
-            max_episode_steps,
-            auto_reset,
-        })
+        let batch = Batch::new(
+            BatchSpec::new(spec, controllers)
+                .n_envs(n_envs)
+                .threads(threads)
+                .max_episode_steps(max_episode_steps)
+                .auto_reset(auto_reset),
+        )
         .map_err(to_py)?;
         let terms = batch.n_terms();
         Ok(Engine {
@@ -289,8 +288,7 @@ impl Engine {
     fn time_limit(&self) -> f64 {
         self.batch
             .get(0)
-            .and_then(|m| m.spec().params.get("time_limit"))
-            .unwrap_or(600.0)
+            .map_or(piste_sim::DEFAULT_TIME_LIMIT, |m| m.spec().time_limit())
     }
 
     /// Resets every env into the next slot and returns the slot. With a seed, env i starts episode 0 of
@@ -566,7 +564,7 @@ impl Engine {
     fn model_xml(&self) -> String {
         self.batch
             .get(0)
-            .map(|m| m.spec().model.xml.clone())
+            .map(|m| m.spec().model().xml.clone())
             .unwrap_or_default()
     }
 

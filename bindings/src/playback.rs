@@ -102,10 +102,10 @@ fn play(path: &Path, rules: Option<&Path>, max_frames: usize) -> PyResult<Played
         ));
     }
     let header = serde_json::to_string(&replay.header).expect("a replay header always serializes");
-    let agents = m.spec().rules.agent_names().map(str::to_string);
+    let agents = m.spec().rules().agent_names().map(str::to_string);
     Ok((
         header,
-        m.spec().model.xml.clone(),
+        m.spec().model().xml.clone(),
         agents,
         nq,
         qpos,

@@ -180,14 +180,11 @@ fn action(seed: u64, step: u64, env: usize, side: usize, j: usize) -> f64 {
 fn in_process_hashes(n: usize, steps: u64) -> Vec<u64> {
     let (rules, params) = piste_sim::load_rules(&rules(), &[]).unwrap();
     let spec = MatchSpec::new(rules, params, 0.0).unwrap();
-    let mut b = Batch::new(BatchSpec {
-        spec,
-        n_envs: n,
-        threads: 1,
-        controllers: [Controller::External, Controller::External],
-        max_episode_steps: None,
-        auto_reset: true,
-    })
+    let mut b = Batch::new(
+        BatchSpec::new(spec, [Controller::External, Controller::External])
+            .n_envs(n)
+            .auto_reset(true),
+    )
     .unwrap();
     let t = b.n_terms();
     let (mut obs, mut fo) = (vec![0f32; n * 2 * OBS_SIZE], vec![0f32; n * 2 * OBS_SIZE]);

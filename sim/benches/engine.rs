@@ -118,14 +118,12 @@ fn one_match(spec: &MatchSpec, w: &Workload) -> f64 {
 /// Env steps per second (summed over envs) of a batch with random play on both sides.
 fn batch(spec: &MatchSpec, n: usize, threads: usize, steps: usize) -> f64 {
     let random = Controller::Policy(opponent::built_in("random").expect("built in"));
-    let mut b = Batch::new(BatchSpec {
-        spec: spec.clone(),
-        n_envs: n,
-        threads,
-        controllers: [random.clone(), random],
-        max_episode_steps: None,
-        auto_reset: true,
-    })
+    let mut b = Batch::new(
+        BatchSpec::new(spec.clone(), [random.clone(), random])
+            .n_envs(n)
+            .threads(threads)
+            .auto_reset(true),
+    )
     .expect("batch builds");
     let terms = b.n_terms();
     let (mut obs, mut fin) = (vec![0f32; n * 2 * OBS_SIZE], vec![0f32; n * 2 * OBS_SIZE]);
@@ -160,7 +158,7 @@ fn main() {
     let quick = std::env::args().any(|a| a == "--quick");
     let steps = if quick { 2_000 } else { 20_000 };
     let spec = spec();
-    let model = spec.model.clone();
+    let model = spec.model().clone();
     let w = workload(&spec, steps);
     let mut results: Vec<(&str, Vec<f64>)> = vec![
         ("ceiling: bare mj_step loop, 1 thread", vec![]),

@@ -46,14 +46,12 @@ struct Bench {
 impl Bench {
     fn new(spec: &MatchSpec, n: usize, threads: usize) -> Bench {
         let random = Controller::Policy(opponent::built_in("random").expect("built in"));
-        let b = Batch::new(BatchSpec {
-            spec: spec.clone(),
-            n_envs: n,
-            threads,
-            controllers: [random.clone(), random],
-            max_episode_steps: None,
-            auto_reset: true,
-        })
+        let b = Batch::new(
+            BatchSpec::new(spec.clone(), [random.clone(), random])
+                .n_envs(n)
+                .threads(threads)
+                .auto_reset(true),
+        )
         .expect("batch builds");
         let t = b.n_terms();
         let mut x = Bench {

@@ -8,9 +8,9 @@ use std::sync::Arc;
 use piste_rules::Agent;
 use rayon::prelude::*;
 
+use crate::contest::{Match, MatchSpec};
 use crate::error::SimError;
 use crate::layout::NJ;
-use crate::r#match::{Match, MatchSpec};
 use crate::observation::OBS_SIZE;
 use crate::opponent::{Policy, PolicyState};
 use crate::replay::Recorder;
@@ -98,17 +98,55 @@ struct Env {
     rule_error: Option<piste_rules::NonFinite>,
 }
 
-/// What a batch is built from.
+/// What a batch is built from: [`BatchSpec::new`] with the match spec and both sides' players,
+/// then the settings that differ from their defaults. `Batch::new` checks them.
 #[derive(Debug, Clone)]
 pub struct BatchSpec {
-    pub spec: MatchSpec,
-    pub n_envs: usize,
-    pub threads: usize,
-    pub controllers: [Controller; 2],
-    /// A step limit from outside the rules: an episode reaching it is truncated.
-    pub max_episode_steps: Option<u32>,
-    /// Reset finished envs within the step (what a VecEnv does); off, they wait for `reset_env`.
-    pub auto_reset: bool,
+    spec: MatchSpec,
+    controllers: [Controller; 2],
+    n_envs: usize,
+    threads: usize,
+    max_episode_steps: Option<u32>,
+    auto_reset: bool,
+}
+
+impl BatchSpec {
+    /// One env on one thread, no step limit beyond the rules', no auto-reset.
+    pub fn new(spec: MatchSpec, controllers: [Controller; 2]) -> BatchSpec {
+        BatchSpec {
+            spec,
+            controllers,
+            n_envs: 1,
+            threads: 1,
+            max_episode_steps: None,
+            auto_reset: false,
+        }
+    }
+
+    /// How many matches the batch steps together (default 1).
+    pub fn n_envs(mut self, n: usize) -> BatchSpec {
+        self.n_envs = n;
+        self
+    }
+
+    /// How many threads step them (default 1; the results do not depend on it).
+    pub fn threads(mut self, n: usize) -> BatchSpec {
+        self.threads = n;
+        self
+    }
+
+    /// A step limit from outside the rules: an episode reaching it is truncated (default None).
+    pub fn max_episode_steps(mut self, steps: Option<u32>) -> BatchSpec {
+        self.max_episode_steps = steps;
+        self
+    }
+
+    /// Reset finished envs within the step (what a VecEnv does); off (the default), they wait for
+    /// `reset_env`.
+    pub fn auto_reset(mut self, on: bool) -> BatchSpec {
+        self.auto_reset = on;
+        self
+    }
 }
 
 /// A share's scratch rows for its in-engine policies, allocated once.
@@ -164,7 +202,7 @@ impl Batch {
         } else {
             None
         };
-        let n_terms = b.spec.rules.reward_terms().len();
+        let n_terms = b.spec.rules().reward_terms().len();
         let state = |s| PolicyState {
             rng: rng::episode_rng(0, 0, 0, s),
             slot: Vec::new(),
@@ -384,7 +422,7 @@ impl Batch {
             .enumerate()
             .find_map(|(i, e)| e.rule_error.take().map(|nf| (i, nf)))
         {
-            let rules = self.envs[i].m.spec().rules.clone();
+            let rules = self.envs[i].m.spec().rules().clone();
             return Err(SimError::NonFinite {
                 rules: rules.root_name().to_string(),
                 env: Some(i),
@@ -519,7 +557,7 @@ impl Env {
         *info = EnvInfo {
             state: u32::from(v.state.0),
             cause: match (outcome.fault, v.cause) {
-                (Some(crate::r#match::Fault::StepCap), _) => -3,
+                (Some(crate::contest::Fault::StepCap), _) => -3,
                 (Some(_), _) => -2,
                 (None, Some(c)) => i32::from(c.0),
                 (None, None) => -1,

@@ -4,16 +4,16 @@
 //! a match to the bit.
 
 pub mod actor;
-pub mod actor32;
-pub mod arena;
-pub mod batch;
+mod actor32;
+mod arena;
+mod batch;
+mod contest;
 pub mod distribution;
-pub mod error;
-pub mod events;
-pub mod hash;
-pub mod layout;
+mod error;
+mod events;
+mod hash;
+mod layout;
 pub mod limits;
-pub mod r#match;
 pub mod model;
 pub mod observation;
 pub mod opponent;
@@ -21,15 +21,19 @@ pub mod options_actor;
 pub mod replay;
 pub mod rng;
 pub mod scoreboard;
-pub mod simulate;
+mod simulate;
 pub mod tally;
-pub mod vocabulary;
+mod vocabulary;
 
 pub use arena::{Arena, FRAME_SKIP};
 pub use batch::{Batch, BatchSpec, Controller, EnvInfo, Outputs};
+pub use contest::{
+    DEFAULT_TIME_LIMIT, Fault, Match, MatchSpec, MatchSpecBuilder, Outcome, STEP_CAP_FACTOR,
+    Snapshot,
+};
 pub use error::{ActorFormatError, LoadRulesError, ReplayFormatError, SimError};
+pub use events::EventBinding;
 pub use layout::{JOINTS, NJ};
-pub use r#match::{Fault, Match, MatchSpec, Outcome, STEP_CAP_FACTOR, Snapshot};
 pub use model::SportModel;
 pub use observation::OBS_SIZE;
 pub use simulate::{

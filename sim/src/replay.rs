@@ -13,10 +13,10 @@ use std::path::Path;
 
 use serde::{Deserialize, Serialize};
 
+use crate::contest::Match;
 use crate::error::{ReplayFormatError, SimError};
 use crate::hash::StateHasher;
 use crate::layout::NJ;
-use crate::r#match::Match;
 
 pub const MAGIC: &[u8; 8] = b"PISTERPL";
 pub const FORMAT_VERSION: u32 = 1;
@@ -76,18 +76,18 @@ impl Recorder {
             piste_version: env!("CARGO_PKG_VERSION").to_string(),
             mujoco_version: crate::MUJOCO_VERSION.to_string(),
             rules_path: rules_path.to_string(),
-            rules_hash: hex(&spec.rules.source_hash()),
-            model_hash: hex(&spec.model.hash),
-            sport: spec.model.sport.clone(),
+            rules_hash: hex(&spec.rules().source_hash()),
+            model_hash: hex(&spec.model().hash),
+            sport: spec.model().sport.clone(),
             params: spec
-                .params
+                .params()
                 .iter()
                 .map(|(k, v)| (k.to_string(), v))
                 .collect(),
             seed: m.seed(),
             env_index: m.env_index(),
             episode: m.episode(),
-            random_init: spec.random_init,
+            random_init: spec.random_init(),
             hash_every: hash_every.max(1),
         };
         Recorder {

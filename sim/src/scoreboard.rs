@@ -12,7 +12,7 @@
 use piste_rules::{Agent, Ending, Fouler};
 
 use crate::arena::FRAME_SKIP;
-use crate::r#match::Match;
+use crate::contest::Match;
 
 /// How long a light stays on in an undecided match: 1 s at 20 steps per second.
 pub const HOLD_STEPS: u32 = 20;
@@ -54,7 +54,7 @@ pub struct Scoreboard {
 impl Scoreboard {
     /// The board after the step `m` has just taken (or after its reset).
     pub fn read(&mut self, m: &Match) -> Board {
-        let rules = &m.spec().rules;
+        let rules = &m.spec().rules();
         let v = m.outcome().verdict;
         let step = v.step;
         if step == 0 {

@@ -11,10 +11,10 @@ use serde::Serialize;
 use thiserror::Error;
 
 use crate::batch::{Batch, BatchSpec, Controller, EnvInfo, Outputs};
+use crate::contest::{Match, MatchSpec};
 use crate::error::{LoadRulesError, SimError};
 use crate::hash::StateHasher;
 use crate::layout::NJ;
-use crate::r#match::{Match, MatchSpec};
 use crate::observation::OBS_SIZE;
 use crate::opponent;
 use crate::replay::{self, Recorder, Replay, Verification};
@@ -201,20 +201,17 @@ pub fn simulate(a: &SimulateArgs) -> Result<Simulation, SimulateError> {
     let spec = MatchSpec::new(rules.clone(), params, a.random_init)?;
     let rule_warnings = rules.contact_warnings();
     let binding_warnings: Vec<String> = spec
-        .binding
+        .binding()
         .warnings()
         .iter()
         .map(|w| w.to_string())
         .collect();
     let n_envs = a.n_envs.clamp(1, a.episodes as usize);
-    let mut batch = Batch::new(BatchSpec {
-        spec,
-        n_envs,
-        threads: a.threads,
-        controllers,
-        max_episode_steps: None,
-        auto_reset: false,
-    })?;
+    let mut batch = Batch::new(
+        BatchSpec::new(spec, controllers)
+            .n_envs(n_envs)
+            .threads(a.threads),
+    )?;
     if let Some(dir) = &a.record {
         std::fs::create_dir_all(dir).map_err(|source| SimulateError::RecordFolder {
             dir: dir.clone(),
@@ -495,12 +492,12 @@ pub fn match_for(
             source,
         })?;
     let spec = MatchSpec::new(Arc::new(rules), params, h.random_init)?;
-    if replay::hex(&spec.model.hash) != h.model_hash {
+    if replay::hex(&spec.model().hash) != h.model_hash {
         return Err(ReplayMatchError::ModelHash {
             replay: path.to_path_buf(),
             sport: h.sport.clone(),
             recorded: h.model_hash.clone(),
-            built: replay::hex(&spec.model.hash),
+            built: replay::hex(&spec.model().hash),
         });
     }
     Ok(Match::new(spec))

@@ -3,7 +3,7 @@
 
 use piste_rules::{Agent, Ending, Fouler};
 
-use crate::r#match::Outcome;
+use crate::contest::Outcome;
 
 /// How one episode ended, from left's view.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Hash)]

@@ -65,14 +65,16 @@ fn run(
     threads: usize,
     steps: usize,
 ) -> (Vec<u64>, u64) {
-    let mut b = Batch::new(BatchSpec {
-        spec: common::spec_with("foil", &[], 0.1),
-        n_envs: n,
-        threads,
-        controllers: [left.clone(), right.clone()],
-        max_episode_steps: Some(50),
-        auto_reset: true,
-    })
+    let mut b = Batch::new(
+        BatchSpec::new(
+            common::spec_with("foil", &[], 0.1),
+            [left.clone(), right.clone()],
+        )
+        .n_envs(n)
+        .threads(threads)
+        .max_episode_steps(Some(50))
+        .auto_reset(true),
+    )
     .unwrap();
     let terms = b.n_terms();
     let (mut obs, mut fin) = (vec![0f32; n * 2 * OBS_SIZE], vec![0f32; n * 2 * OBS_SIZE]);

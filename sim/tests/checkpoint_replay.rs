@@ -52,17 +52,17 @@ fn a_version_1_actor_plays_the_recorded_controls_to_the_bit() {
         let random = opponent::built_in("random").unwrap();
         let h = &recorded[0].header;
         let n = recorded.len();
-        let mut b = Batch::new(BatchSpec {
-            spec: common::spec_with("foil", &[], h.random_init),
-            n_envs: n,
-            threads,
-            controllers: [
-                Controller::Policy(policy),
-                Controller::Policy(Arc::clone(&random)),
-            ],
-            max_episode_steps: None,
-            auto_reset: false,
-        })
+        let mut b = Batch::new(
+            BatchSpec::new(
+                common::spec_with("foil", &[], h.random_init),
+                [
+                    Controller::Policy(policy),
+                    Controller::Policy(Arc::clone(&random)),
+                ],
+            )
+            .n_envs(n)
+            .threads(threads),
+        )
         .unwrap();
         let terms = b.n_terms();
         let (mut obs, mut fin) = (vec![0f32; n * 2 * OBS_SIZE], vec![0f32; n * 2 * OBS_SIZE]);

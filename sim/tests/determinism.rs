@@ -178,14 +178,15 @@ fn changing_one_parameter_diverges() {
 }
 
 fn batch_hashes(n_envs: usize, threads: usize, steps: usize) -> Vec<u64> {
-    let mut b = Batch::new(BatchSpec {
-        spec: spec_with("foil", &[], 0.1),
-        n_envs,
-        threads,
-        controllers: [Controller::External, Controller::External],
-        max_episode_steps: None,
-        auto_reset: true,
-    })
+    let mut b = Batch::new(
+        BatchSpec::new(
+            spec_with("foil", &[], 0.1),
+            [Controller::External, Controller::External],
+        )
+        .n_envs(n_envs)
+        .threads(threads)
+        .auto_reset(true),
+    )
     .unwrap();
     let terms = b.n_terms();
     let (mut obs, mut fin) = (
@@ -263,14 +264,12 @@ fn a_batch_of_rules_without_shaped_terms_steps_every_env() {
     let spec = piste_sim::MatchSpec::new(rules, params, 0.0).unwrap();
     for threads in [1, 2] {
         let n = 4;
-        let mut b = Batch::new(BatchSpec {
-            spec: spec.clone(),
-            n_envs: n,
-            threads,
-            controllers: [Controller::External, Controller::External],
-            max_episode_steps: None,
-            auto_reset: true,
-        })
+        let mut b = Batch::new(
+            BatchSpec::new(spec.clone(), [Controller::External, Controller::External])
+                .n_envs(n)
+                .threads(threads)
+                .auto_reset(true),
+        )
         .unwrap();
         let (mut obs, mut fin) = (vec![0f32; n * 2 * OBS_SIZE], vec![0f32; n * 2 * OBS_SIZE]);
         let (mut rew, mut tr) = (vec![0f32; n * 2], Vec::<f32>::new());

@@ -25,11 +25,40 @@ fn never_ends() -> MatchSpec {
 
 #[test]
 fn the_default_cap_is_a_hundred_time_limits() {
-    assert_eq!(spec("foil").step_cap, 600 * STEP_CAP_FACTOR);
+    assert_eq!(spec("foil").step_cap(), 600 * STEP_CAP_FACTOR);
     assert_eq!(
-        never_ends().step_cap,
+        never_ends().step_cap(),
         600 * STEP_CAP_FACTOR,
         "600 steps where the rules name no time_limit"
+    );
+    assert_eq!(never_ends().time_limit(), piste_sim::DEFAULT_TIME_LIMIT);
+}
+
+/// A spec is only made through its checks: the builder refuses a `random_init` that `new` refuses,
+/// and its defaults are the documented ones (foil's `time_limit` is 600 steps, the 15-touch bout's 3600).
+#[test]
+fn the_builder_checks_random_init_and_has_the_documented_defaults() {
+    let foil = spec("foil");
+    let b = MatchSpec::builder(foil.rules().clone(), foil.params().clone());
+    for bad in [-1.0, f64::NAN, f64::INFINITY] {
+        assert!(
+            matches!(
+                b.clone().random_init(bad).build(),
+                Err(piste_sim::SimError::RandomInit { .. })
+            ),
+            "random_init {bad} was accepted"
+        );
+    }
+    let d = b.clone().build().unwrap();
+    assert_eq!(d.random_init(), 0.0);
+    assert_eq!(d.time_limit(), 600.0);
+    assert_eq!(d.step_cap(), 600 * STEP_CAP_FACTOR);
+    assert_eq!(b.clone().step_cap(0).build().unwrap().step_cap(), 1);
+    let bout = spec("foil_bout");
+    assert_eq!(
+        bout.time_limit(),
+        3600.0,
+        "the time limit is the rules' own"
     );
 }
 
@@ -51,15 +80,7 @@ fn an_episode_the_rules_never_end_is_cut_at_the_cap() {
 fn a_batch_reports_the_cap_as_truncated_with_cause_step_cap() {
     let spec = never_ends().with_step_cap(25);
     let controllers = [Controller::External, Controller::External];
-    let mut batch = Batch::new(BatchSpec {
-        spec,
-        n_envs: 1,
-        threads: 1,
-        controllers,
-        max_episode_steps: None,
-        auto_reset: true,
-    })
-    .unwrap();
+    let mut batch = Batch::new(BatchSpec::new(spec, controllers).auto_reset(true)).unwrap();
     let n = 1;
     let (mut obs, mut final_obs) = (
         vec![0f32; n * 2 * piste_sim::OBS_SIZE],
@@ -117,14 +138,11 @@ fn an_infinite_term_is_an_error_naming_it_and_its_step() {
 #[test]
 fn a_batch_reports_an_infinite_term_as_an_error() {
     let controllers = [Controller::External, Controller::External];
-    let mut batch = Batch::new(BatchSpec {
-        spec: infinite_bonus(),
-        n_envs: 2,
-        threads: 1,
-        controllers,
-        max_episode_steps: None,
-        auto_reset: true,
-    })
+    let mut batch = Batch::new(
+        BatchSpec::new(infinite_bonus(), controllers)
+            .n_envs(2)
+            .auto_reset(true),
+    )
     .unwrap();
     let n = 2;
     let (mut obs, mut final_obs) = (

@@ -83,7 +83,7 @@ fn touch_with_pose(sport: &str, q: &[f64; NJ]) -> (Option<Agent>, Option<String>
     let v = m.step(&[0.0; NJ], &[0.0; NJ]).unwrap().verdict;
     (
         v.winner,
-        v.cause.map(|c| m.spec().rules.cause_name(c).to_string()),
+        v.cause.map(|c| m.spec().rules().cause_name(c).to_string()),
     )
 }
 
@@ -99,7 +99,10 @@ fn foil_lunge_scores_against_a_stationary_opponent() {
         let o = *m.step(&a, &[0.0; NJ]).unwrap();
         if o.terminated() {
             assert_eq!(o.verdict.winner, Some(Agent::Left));
-            assert_eq!(m.spec().rules.cause_name(o.verdict.cause.unwrap()), "touch");
+            assert_eq!(
+                m.spec().rules().cause_name(o.verdict.cause.unwrap()),
+                "touch"
+            );
             assert_eq!(
                 o.verdict.end_step,
                 Some(o.verdict.decided_step.unwrap() + 30)
@@ -189,9 +192,9 @@ fn every_contact_the_shipped_sports_count_can_happen_in_their_models() {
     for sport in ["foil", "epee", "sabre", "foil_bout"] {
         let spec = spec(sport);
         assert!(
-            spec.binding.warnings().is_empty(),
+            spec.binding().warnings().is_empty(),
             "{sport}: {:?}",
-            spec.binding.warnings()
+            spec.binding().warnings()
         );
     }
 }
@@ -212,7 +215,7 @@ fn a_contact_the_model_cannot_produce_is_reported() {
     );
     let params = rules.default_params();
     let spec = piste_sim::MatchSpec::new(rules, params, 0.0).unwrap();
-    let w = spec.binding.warnings();
+    let w = spec.binding().warnings();
     assert!(
         w.iter().any(|w| w.contains("`sword_tip` and `forearm`")),
         "{w:?}"

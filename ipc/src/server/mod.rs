@@ -196,14 +196,13 @@ impl Server {
             controller(&args.players[0], "left")?,
             controller(&args.players[1], "right")?,
         ];
-        let mut batch = Batch::new(BatchSpec {
-            spec,
-            n_envs: args.n_envs,
-            threads: args.threads,
-            controllers,
-            max_episode_steps: args.max_episode_steps,
-            auto_reset: true,
-        })?;
+        let mut batch = Batch::new(
+            BatchSpec::new(spec, controllers)
+                .n_envs(args.n_envs)
+                .threads(args.threads)
+                .max_episode_steps(args.max_episode_steps)
+                .auto_reset(true),
+        )?;
         let n = args.n_envs;
         let n_terms = batch.n_terms();
         let mut obs = vec![0f32; n * 2 * OBS_SIZE];
@@ -338,8 +337,7 @@ impl Server {
             rules_hash: piste_sim::replay::hex(&rules.source_hash()),
             time_limit: batch
                 .get(0)
-                .and_then(|m| m.spec().params.get("time_limit"))
-                .unwrap_or(600.0),
+                .map_or(piste_sim::DEFAULT_TIME_LIMIT, |m| m.spec().time_limit()),
             step: 0,
             started: false,
             engine_node: node.id().value().to_string(),

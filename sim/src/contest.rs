@@ -18,47 +18,99 @@ use crate::observation::{self, OBS_SIZE};
 use crate::rng::{self, Rng, Stream};
 
 /// Everything a match is built from. One rule set and model are shared by every match of a batch.
+/// Built by [`MatchSpec::new`] or [`MatchSpec::builder`], which check every value; the fields are
+/// read through accessors, so a built spec stays valid.
 #[derive(Debug, Clone)]
 pub struct MatchSpec {
-    pub rules: Arc<RuleSet>,
-    pub params: Params,
-    pub model: Arc<SportModel>,
-    pub binding: Arc<EventBinding>,
-    /// Half-width r of the uniform start noise U(-r, r) on joint positions and velocities (0: none).
-    pub random_init: f64,
-    /// The hard episode cap, in steps: an episode the rules have not ended by then ends as truncated,
-    /// with cause `step_cap`, so no rule file can run an episode forever. Default: `STEP_CAP_FACTOR`
-    /// times the rules' `time_limit` (600 steps where the rules have none).
-    pub step_cap: u32,
+    rules: Arc<RuleSet>,
+    params: Params,
+    model: Arc<SportModel>,
+    binding: Arc<EventBinding>,
+    random_init: f64,
+    time_limit: f64,
+    step_cap: u32,
 }
 
 /// The default episode cap is this many times the rules' time limit.
 pub const STEP_CAP_FACTOR: u32 = 100;
 
+/// The time limit, in steps, of rules that declare no `time_limit` parameter (a sport's rules
+/// declare one: foil's is 600 steps, 30 s). The observation's time feature divides by it.
+pub const DEFAULT_TIME_LIMIT: f64 = 600.0;
+
+/// A [`MatchSpec`] under construction; `build` checks it. Defaults: `random_init` 0 (every episode
+/// starts from the same pose), `step_cap` `STEP_CAP_FACTOR` times the time limit.
+#[derive(Debug, Clone)]
+pub struct MatchSpecBuilder {
+    rules: Arc<RuleSet>,
+    params: Params,
+    random_init: f64,
+    step_cap: Option<u32>,
+}
+
+impl MatchSpecBuilder {
+    /// Half-width r of the uniform start noise U(-r, r) on joint positions and velocities: finite
+    /// and >= 0 (default 0: none).
+    pub fn random_init(mut self, r: f64) -> MatchSpecBuilder {
+        self.random_init = r;
+        self
+    }
+
+    /// The hard episode cap, in steps (at least 1; default `STEP_CAP_FACTOR` times the time limit).
+    pub fn step_cap(mut self, steps: u32) -> MatchSpecBuilder {
+        self.step_cap = Some(steps.max(1));
+        self
+    }
+
+    /// Checks the values, loads the sport model the rules name and binds the rules' events to it; a
+    /// name the model lacks is an error now, not in the step loop.
+    pub fn build(self) -> Result<MatchSpec, SimError> {
+        let random_init = self.random_init;
+        if !(random_init.is_finite() && random_init >= 0.0) {
+            return Err(SimError::RandomInit { value: random_init });
+        }
+        let model = SportModel::load(self.rules.model())?;
+        let binding = Arc::new(EventBinding::bind(&self.rules, &model)?);
+        let time_limit = self
+            .params
+            .get("time_limit")
+            .filter(|t| *t > 0.0)
+            .unwrap_or(DEFAULT_TIME_LIMIT);
+        let step_cap = self.step_cap.unwrap_or_else(|| {
+            (time_limit * f64::from(STEP_CAP_FACTOR)).min(f64::from(u32::MAX)) as u32
+        });
+        Ok(MatchSpec {
+            rules: self.rules,
+            params: self.params,
+            model,
+            binding,
+            random_init,
+            time_limit,
+            step_cap,
+        })
+    }
+}
+
 impl MatchSpec {
-    /// Loads the sport model the rules name and binds the rules' events to it; a name the model lacks
-    /// is an error now, not in the step loop.
+    /// A spec to build from the rules and their resolved parameters, with the documented defaults.
+    pub fn builder(rules: Arc<RuleSet>, params: Params) -> MatchSpecBuilder {
+        MatchSpecBuilder {
+            rules,
+            params,
+            random_init: 0.0,
+            step_cap: None,
+        }
+    }
+
+    /// `builder(rules, params).random_init(random_init).build()`.
     pub fn new(
         rules: Arc<RuleSet>,
         params: Params,
         random_init: f64,
     ) -> Result<MatchSpec, SimError> {
-        if !(random_init.is_finite() && random_init >= 0.0) {
-            return Err(SimError::RandomInit { value: random_init });
-        }
-        let model = SportModel::load(rules.model())?;
-        let binding = Arc::new(EventBinding::bind(&rules, &model)?);
-        let mut spec = MatchSpec {
-            rules,
-            params,
-            model,
-            binding,
-            random_init,
-            step_cap: 0,
-        };
-        spec.step_cap =
-            (spec.time_limit() * f64::from(STEP_CAP_FACTOR)).min(f64::from(u32::MAX)) as u32;
-        Ok(spec)
+        MatchSpec::builder(rules, params)
+            .random_init(random_init)
+            .build()
     }
 
     /// The same spec with another episode cap (at least 1 step).
@@ -67,12 +119,41 @@ impl MatchSpec {
         self
     }
 
-    /// The time limit the observation's time feature divides by (the rules' `time_limit`, else 600).
-    fn time_limit(&self) -> f64 {
-        self.params
-            .get("time_limit")
-            .filter(|t| *t > 0.0)
-            .unwrap_or(600.0)
+    /// The compiled rules.
+    pub fn rules(&self) -> &Arc<RuleSet> {
+        &self.rules
+    }
+
+    /// The rules' parameters, overrides applied.
+    pub fn params(&self) -> &Params {
+        &self.params
+    }
+
+    /// The sport's MuJoCo model, shared by every match built from this spec.
+    pub fn model(&self) -> &Arc<SportModel> {
+        &self.model
+    }
+
+    /// The rules' events bound to the model's ids.
+    pub fn binding(&self) -> &Arc<EventBinding> {
+        &self.binding
+    }
+
+    /// Half-width r of the uniform start noise U(-r, r) on joint positions and velocities (0: none).
+    pub fn random_init(&self) -> f64 {
+        self.random_init
+    }
+
+    /// The hard episode cap, in steps: an episode the rules have not ended by then ends as truncated,
+    /// with cause `step_cap`, so no rule file can run an episode forever.
+    pub fn step_cap(&self) -> u32 {
+        self.step_cap
+    }
+
+    /// The rules' `time_limit` parameter, in steps (`DEFAULT_TIME_LIMIT` where they declare none):
+    /// what the observation's time feature divides by.
+    pub fn time_limit(&self) -> f64 {
+        self.time_limit
     }
 }
 
