@@ -277,107 +277,149 @@ fn quiescent(rules: &RuleSet, referee: &Referee) -> bool {
     !referee.timers_running() && st.rules.iter().all(|r| r.when.is_none())
 }
 
+/// What is wrong with an events file (`piste rules run --events`).
+#[derive(Debug, thiserror::Error)]
+pub enum EventsError {
+    #[error("cannot read it: {0}")]
+    Read(#[from] std::io::Error),
+    #[error("it is larger than the {max} bytes an events file may have")]
+    TooLarge { max: u64 },
+    #[error("not valid JSON: {0}")]
+    Json(#[source] serde_json::Error),
+    #[error(
+        "expected a JSON array of events, e.g. [{{\"step\": 12, \"event\": \"touch\", \"agent\": \"left\"}}]"
+    )]
+    NotAnArray,
+    /// The event at `index` (from 0) of the array.
+    #[error("event {} (index {index}): {problem}", index + 1)]
+    Event { index: usize, problem: EventProblem },
+}
+
+/// What is wrong with one scripted event.
+#[derive(Debug, thiserror::Error)]
+pub enum EventProblem {
+    #[error("expected an object with \"step\", \"event\" and \"agent\"")]
+    NotAnObject,
+    #[error("unknown field `{field}` (the fields are \"step\", \"event\", \"agent\")")]
+    UnknownField { field: String },
+    #[error("step 0 does not exist; the first step after a reset is step 1")]
+    StepZero,
+    #[error("step {step} is beyond the longest run, {max} steps")]
+    StepBeyond { step: u64, max: u32 },
+    /// `found` is the JSON value given, as written.
+    #[error("\"step\" must be a whole number from 1, got {found}")]
+    StepNotWhole { found: String },
+    #[error("missing \"{field}\"")]
+    Missing { field: &'static str },
+    /// `field` holds a JSON value (`found`, as written) where a name is needed.
+    #[error("\"{field}\" must be {expected}, got {found}")]
+    NotAName {
+        field: &'static str,
+        expected: &'static str,
+        found: String,
+    },
+    /// An event the rules do not declare; `known` lists those they do.
+    #[error("unknown event `{name}`{}", suggestion.as_ref().map(|s| format!("; did you mean `{s}`?")).unwrap_or_else(|| format!("; the events are {}", known.join(", "))))]
+    UnknownEvent {
+        name: String,
+        suggestion: Option<String>,
+        known: Vec<String>,
+    },
+    #[error("unknown agent `{name}` (the agents are `{}` and `{}`){}", agents[0], agents[1], suggestion.as_ref().map(|s| format!("; did you mean `{s}`?")).unwrap_or_default())]
+    UnknownAgent {
+        name: String,
+        agents: [String; 2],
+        suggestion: Option<String>,
+    },
+    #[error("step {step} comes after step {previous}; list events in step order")]
+    OutOfOrder { step: u32, previous: u32 },
+}
+
 /// Reads and checks EVENTS.json: an array of `{"step": N, "event": NAME, "agent": NAME}`, steps from
 /// 1 and never decreasing.
-fn read_events(rules: &RuleSet, path: &Path) -> Result<Vec<Scripted>, String> {
+fn read_events(rules: &RuleSet, path: &Path) -> Result<Vec<Scripted>, EventsError> {
+    use EventProblem as P;
     use std::io::Read;
-    let f = std::fs::File::open(path).map_err(|e| format!("cannot read it: {e}"))?;
+    let f = std::fs::File::open(path)?;
     let mut bytes = Vec::new();
-    f.take(MAX_EVENTS_FILE_BYTES + 1)
-        .read_to_end(&mut bytes)
-        .map_err(|e| format!("cannot read it: {e}"))?;
+    f.take(MAX_EVENTS_FILE_BYTES + 1).read_to_end(&mut bytes)?;
     if bytes.len() as u64 > MAX_EVENTS_FILE_BYTES {
-        return Err(format!(
-            "it is larger than the {MAX_EVENTS_FILE_BYTES} bytes an events file may have"
-        ));
+        return Err(EventsError::TooLarge {
+            max: MAX_EVENTS_FILE_BYTES,
+        });
     }
-    let value: Value =
-        serde_json::from_slice(&bytes).map_err(|e| format!("not valid JSON: {e}"))?;
+    let value: Value = serde_json::from_slice(&bytes).map_err(EventsError::Json)?;
     let Value::Array(items) = value else {
-        return Err("expected a JSON array of events, e.g. [{\"step\": 12, \"event\": \"touch\", \"agent\": \"left\"}]".into());
+        return Err(EventsError::NotAnArray);
     };
     let event_names: Vec<&str> = rules.events().iter().map(|e| e.name.as_str()).collect();
     let mut out: Vec<Scripted> = Vec::with_capacity(items.len());
-    for (i, item) in items.iter().enumerate() {
-        let at = format!("event {} (index {i})", i + 1);
+    for (index, item) in items.iter().enumerate() {
+        let err = |problem| EventsError::Event { index, problem };
         let Value::Object(obj) = item else {
-            return Err(format!(
-                "{at}: expected an object with \"step\", \"event\" and \"agent\""
-            ));
+            return Err(err(P::NotAnObject));
         };
         for k in obj.keys() {
             if !matches!(k.as_str(), "step" | "event" | "agent") {
-                return Err(format!(
-                    "{at}: unknown field `{k}` (the fields are \"step\", \"event\", \"agent\")"
-                ));
+                return Err(err(P::UnknownField { field: k.clone() }));
             }
         }
         let step = match obj.get("step") {
             Some(Value::Number(n)) => match n.as_u64() {
-                Some(0) => {
-                    return Err(format!(
-                        "{at}: step 0 does not exist; the first step after a reset is step 1"
-                    ));
-                }
+                Some(0) => return Err(err(P::StepZero)),
                 Some(s) if s <= u64::from(MAX_RUN_STEPS) => s as u32,
                 Some(s) => {
-                    return Err(format!(
-                        "{at}: step {s} is beyond the longest run, {MAX_RUN_STEPS} steps"
-                    ));
+                    return Err(err(P::StepBeyond {
+                        step: s,
+                        max: MAX_RUN_STEPS,
+                    }));
                 }
                 None => {
-                    return Err(format!(
-                        "{at}: \"step\" must be a whole number from 1, got {n}"
-                    ));
+                    return Err(err(P::StepNotWhole {
+                        found: n.to_string(),
+                    }));
                 }
             },
             Some(other) => {
-                return Err(format!(
-                    "{at}: \"step\" must be a whole number from 1, got {other}"
-                ));
+                return Err(err(P::StepNotWhole {
+                    found: other.to_string(),
+                }));
             }
-            None => return Err(format!("{at}: missing \"step\"")),
+            None => return Err(err(P::Missing { field: "step" })),
         };
-        let event_name = match obj.get("event") {
-            Some(Value::String(s)) => s.clone(),
-            Some(other) => {
-                return Err(format!(
-                    "{at}: \"event\" must be an event's name, got {other}"
-                ));
-            }
-            None => return Err(format!("{at}: missing \"event\"")),
+        let name = |field: &'static str, expected: &'static str| match obj.get(field) {
+            Some(Value::String(s)) => Ok(s.clone()),
+            Some(other) => Err(err(P::NotAName {
+                field,
+                expected,
+                found: other.to_string(),
+            })),
+            None => Err(err(P::Missing { field })),
         };
-        let agent_name = match obj.get("agent") {
-            Some(Value::String(s)) => s.clone(),
-            Some(other) => {
-                return Err(format!(
-                    "{at}: \"agent\" must be a fencer's name, got {other}"
-                ));
-            }
-            None => return Err(format!("{at}: missing \"agent\"")),
-        };
+        let event_name = name("event", "an event's name")?;
+        let agent_name = name("agent", "a fencer's name")?;
         let Some(event) = rules.event_by_name(&event_name) else {
-            let hint = closest(&event_name, event_names.iter().copied())
-                .map(|s| format!("; did you mean `{s}`?"))
-                .unwrap_or_else(|| format!("; the events are {}", event_names.join(", ")));
-            return Err(format!("{at}: unknown event `{event_name}`{hint}"));
+            return Err(err(P::UnknownEvent {
+                suggestion: closest(&event_name, event_names.iter().copied()).map(str::to_string),
+                name: event_name,
+                known: event_names.iter().map(|s| s.to_string()).collect(),
+            }));
         };
         let Some(agent) = rules.agent_by_name(&agent_name) else {
             let [l, r] = rules.agent_names();
-            let hint = closest(&agent_name, [l, r])
-                .map(|s| format!("; did you mean `{s}`?"))
-                .unwrap_or_default();
-            return Err(format!(
-                "{at}: unknown agent `{agent_name}` (the agents are `{l}` and `{r}`){hint}"
-            ));
+            return Err(err(P::UnknownAgent {
+                suggestion: closest(&agent_name, [l, r]).map(str::to_string),
+                name: agent_name,
+                agents: [l.to_string(), r.to_string()],
+            }));
         };
         if let Some(prev) = out.last()
             && step < prev.step
         {
-            return Err(format!(
-                "{at}: step {step} comes after step {}; list events in step order",
-                prev.step
-            ));
+            return Err(err(P::OutOfOrder {
+                step,
+                previous: prev.step,
+            }));
         }
         out.push(Scripted {
             step,
@@ -387,4 +429,74 @@ fn read_events(rules: &RuleSet, path: &Path) -> Result<Vec<Scripted>, String> {
         });
     }
     Ok(out)
+}
+
+#[cfg(test)]
+mod tests {
+    use super::{EventProblem as P, EventsError};
+
+    // The variants replaced sentences users and the tests read: their text must not move.
+    #[test]
+    fn events_errors_print_the_sentences_they_replaced() {
+        let cases = [
+            (
+                EventsError::Event {
+                    index: 2,
+                    problem: P::Missing { field: "agent" },
+                },
+                "event 3 (index 2): missing \"agent\"",
+            ),
+            (
+                EventsError::Event {
+                    index: 0,
+                    problem: P::UnknownEvent {
+                        name: "tuch".into(),
+                        suggestion: Some("touch".into()),
+                        known: vec!["touch".into()],
+                    },
+                },
+                "event 1 (index 0): unknown event `tuch`; did you mean `touch`?",
+            ),
+            (
+                EventsError::Event {
+                    index: 0,
+                    problem: P::UnknownEvent {
+                        name: "zzz".into(),
+                        suggestion: None,
+                        known: vec!["touch".into(), "parry".into()],
+                    },
+                },
+                "event 1 (index 0): unknown event `zzz`; the events are touch, parry",
+            ),
+            (
+                EventsError::Event {
+                    index: 1,
+                    problem: P::UnknownAgent {
+                        name: "lft".into(),
+                        agents: ["left".into(), "right".into()],
+                        suggestion: Some("left".into()),
+                    },
+                },
+                "event 2 (index 1): unknown agent `lft` (the agents are `left` and `right`); did you mean `left`?",
+            ),
+            (
+                EventsError::Event {
+                    index: 0,
+                    problem: P::NotAName {
+                        field: "event",
+                        expected: "an event's name",
+                        found: "3".into(),
+                    },
+                },
+                "event 1 (index 0): \"event\" must be an event's name, got 3",
+            ),
+            (
+                EventsError::NotAnArray,
+                "expected a JSON array of events, e.g. [{\"step\": 12, \"event\": \"touch\", \"agent\": \"left\"}]",
+            ),
+        ];
+        for (e, text) in cases {
+            assert_eq!(e.to_string(), text);
+        }
+    }
 }
