@@ -72,8 +72,8 @@ type Played = (
 
 fn play(path: &Path, rules: Option<&Path>, max_frames: usize) -> PyResult<Played> {
     let replay = Replay::load(path).map_err(to_py)?;
-    let mut m =
-        piste_sim::cli::match_for(&replay, rules, path).map_err(|e| raise("ReplayError", e))?;
+    let mut m = piste_sim::match_for(&replay, rules, path)
+        .map_err(|e| raise("ReplayError", e.to_string()))?;
     let nq = m.arena().data().qpos().len();
     let frames = (replay.controls.len() + 1).min(max_frames);
     let mut qpos = Vec::with_capacity(frames * nq);
@@ -102,10 +102,10 @@ fn play(path: &Path, rules: Option<&Path>, max_frames: usize) -> PyResult<Played
         ));
     }
     let header = serde_json::to_string(&replay.header).expect("a replay header always serializes");
-    let agents = m.spec().rules.agent_names().map(str::to_string);
+    let agents = m.spec().rules().agent_names().map(str::to_string);
     Ok((
         header,
-        m.spec().model.xml.clone(),
+        m.spec().model().xml.clone(),
         agents,
         nq,
         qpos,

@@ -117,7 +117,7 @@ fn setup_errors_keep_their_types_and_say_what_is_wrong() {
             &err,
             IpcError::Opponent {
                 side: "right",
-                source: piste_sim::SimError::Invalid(_)
+                source: piste_sim::SimError::UnknownOpponent { .. }
             }
         ),
         "{err:?}"
@@ -132,15 +132,16 @@ fn setup_errors_keep_their_types_and_say_what_is_wrong() {
     a.sets = vec!["no_such_param=1".into()];
     let err = build(a);
     assert!(
-        matches!(&err, IpcError::Rules(m) if m.contains("no_such_param")),
+        matches!(&err, IpcError::Rules(piste_sim::LoadRulesError::Params(_))),
         "{err:?}"
     );
+    assert!(err.to_string().contains("no_such_param"), "{err}");
 
     let mut a = server_args(&unique("init"), 1, "learner", "stationary");
     a.random_init = -1.0;
     let err = build(a);
     assert!(
-        matches!(&err, IpcError::Sim(piste_sim::SimError::Invalid(_))),
+        matches!(&err, IpcError::Sim(piste_sim::SimError::RandomInit { .. })),
         "{err:?}"
     );
     assert!(err.to_string().contains("random_init"), "{err}");
@@ -177,16 +178,13 @@ fn action(seed: u64, step: u64, env: usize, side: usize, j: usize) -> f64 {
 }
 
 fn in_process_hashes(n: usize, steps: u64) -> Vec<u64> {
-    let (rules, params) = piste_sim::cli::load_rules(&rules(), &[]).unwrap();
+    let (rules, params) = piste_sim::load_rules(&rules(), &[]).unwrap();
     let spec = MatchSpec::new(rules, params, 0.0).unwrap();
-    let mut b = Batch::new(BatchSpec {
-        spec,
-        n_envs: n,
-        threads: 1,
-        controllers: [Controller::External, Controller::External],
-        max_episode_steps: None,
-        auto_reset: true,
-    })
+    let mut b = Batch::new(
+        BatchSpec::new(spec, [Controller::External, Controller::External])
+            .n_envs(n)
+            .auto_reset(true),
+    )
     .unwrap();
     let t = b.n_terms();
     let (mut obs, mut fo) = (vec![0f32; n * 2 * OBS_SIZE], vec![0f32; n * 2 * OBS_SIZE]);
