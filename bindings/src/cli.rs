@@ -23,15 +23,23 @@ fn rules_check(py: Python<'_>, path: PathBuf) -> Out {
 
 /// `piste rules run FILE --events EVENTS.json [--set N=V ...] [--json]`.
 #[pyfunction]
-#[pyo3(signature = (path, events, sets, json))]
-fn rules_run(py: Python<'_>, path: PathBuf, events: PathBuf, sets: Vec<String>, json: bool) -> Out {
+#[pyo3(signature = (path, events, sets, json, seed = 0))]
+fn rules_run(
+    py: Python<'_>,
+    path: PathBuf,
+    events: PathBuf,
+    sets: Vec<String>,
+    json: bool,
+    seed: u64,
+) -> Out {
     py.detach(|| {
-        out(piste_rules::cli::run(
+        out(piste_rules::cli::run_seeded(
             &path,
             &events,
             &sets,
             json,
             Some(piste_sim::vocabulary()),
+            seed,
         ))
     })
 }

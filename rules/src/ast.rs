@@ -87,6 +87,13 @@ pub enum Item {
     },
     /// `[initial] [terminal] state name[(self)] { ... }`.
     State(StateDecl),
+    /// `var name(self) = value` (a counter) or `flag name(self)` (a truth value, false at first).
+    Var {
+        name: Ident,
+        flag: bool,
+        init: f64,
+        span: Span,
+    },
 }
 
 impl Item {
@@ -99,6 +106,7 @@ impl Item {
             Item::Let { name, .. } => Some(("let", name)),
             Item::Term { name, .. } => Some(("reward term", name)),
             Item::State(s) => Some(("state", &s.name)),
+            Item::Var { name, .. } => Some(("variable", name)),
             _ => None,
         }
     }
@@ -256,6 +264,39 @@ pub enum Action {
     Record { who: Option<AgentRef>, span: Span },
     /// `on_guard`.
     OnGuard(Span),
+    /// `add VAR(WHO) EXPR`, `set VAR(WHO) EXPR`, `raise VAR(WHO)`, `lower VAR(WHO)`.
+    Var {
+        op: VarOp,
+        var: Ident,
+        who: Who,
+        value: Option<Expr>,
+        span: Span,
+    },
+}
+
+/// What an action does to a per-fencer variable.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum VarOp {
+    /// `add`: a counter plus a number.
+    Add,
+    /// `set`: a counter to a number.
+    Set,
+    /// `raise`: a flag to true.
+    Raise,
+    /// `lower`: a flag to false.
+    Lower,
+}
+
+impl VarOp {
+    /// The action's word.
+    pub fn word(self) -> &'static str {
+        match self {
+            VarOp::Add => "add",
+            VarOp::Set => "set",
+            VarOp::Raise => "raise",
+            VarOp::Lower => "lower",
+        }
+    }
 }
 
 /// Unary operators.

@@ -9,6 +9,7 @@ use std::path::Path;
 
 use serde_json::Value;
 
+use crate::agent::Agent;
 use crate::limits::{MAX_EVENTS_FILE_BYTES, MAX_RUN_STEPS};
 use crate::params::parse_set;
 use crate::referee::{Event, Referee};
@@ -83,6 +84,19 @@ pub fn run(
     json: bool,
     vocab: Option<&Vocabulary>,
 ) -> CliOutput {
+    run_seeded(path, events_json, sets, json, vocab, 0)
+}
+
+/// `run` with `--seed SEED`: the referee's draws (`random()`, `coin()`) are those of episode 0 of
+/// env 0 of a match under that seed (`piste simulate --seed SEED` draws the same).
+pub fn run_seeded(
+    path: &Path,
+    events_json: &Path,
+    sets: &[String],
+    json: bool,
+    vocab: Option<&Vocabulary>,
+    seed: u64,
+) -> CliOutput {
     let rules = match load(path, vocab) {
         Ok(r) => r,
         Err(d) => return CliOutput::fail(1, d.to_string()),
@@ -106,6 +120,8 @@ pub fn run(
     };
 
     let mut referee = Referee::new(&rules, &params);
+    referee.seed_draws(crate::draw_key(seed, 0, 0));
+    referee.reset();
     // Without events, only timers, `when` rules and conditions on the clock can still change the
     // match; when none of them can, the run stops instead of stepping to the cap.
     let clock_conditions = rules
@@ -159,6 +175,11 @@ pub fn run(
             score: Sides::new([left, right], verdict.score),
             recorded: referee.recorded().map(|a| rules.agent_names()[a.index()]),
             outcome: verdict.ending.map(|e| e.kind()),
+            vars: (!rules.vars().is_empty()).then(|| VarReport {
+                names: [left, right],
+                rules: &rules,
+                referee: &referee,
+            }),
         };
         let text =
             serde_json::to_string(&report).unwrap_or_else(|e| format!("{{\"error\": \"{e}\"}}"));
@@ -186,6 +207,23 @@ pub fn run(
             "score: {} {}, {} {}",
             left, verdict.score[0], right, verdict.score[1]
         );
+        for (i, v) in rules.vars().iter().enumerate() {
+            let show = |a: Agent| {
+                let x = referee.var(a, i);
+                if v.flag {
+                    (x != 0.0).to_string()
+                } else {
+                    x.to_string()
+                }
+            };
+            let _ = writeln!(
+                out,
+                "{}: {left} {}, {right} {}",
+                v.name,
+                show(Agent::Left),
+                show(Agent::Right)
+            );
+        }
         let _ = writeln!(
             out,
             "rewards: {left} {}, {right} {}",
@@ -231,6 +269,41 @@ pub struct RunReport<'a> {
     pub recorded: Option<&'a str>,
     /// The declared outcome's kind (`win`, `draw`, `foul`, `timeout`), once decided.
     pub outcome: Option<&'static str>,
+    /// The per-fencer variables (`var`, `flag`): `{"cards": {"left": 1, "right": 0}}`; left out
+    /// for a file that declares none.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub vars: Option<VarReport<'a>>,
+}
+
+/// The per-fencer variables at the end of a run, by name: counters as numbers, flags as truth
+/// values.
+pub struct VarReport<'a> {
+    names: [&'a str; 2],
+    rules: &'a RuleSet,
+    referee: &'a Referee,
+}
+
+impl std::fmt::Debug for VarReport<'_> {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        f.debug_struct("VarReport").finish_non_exhaustive()
+    }
+}
+
+impl serde::Serialize for VarReport<'_> {
+    fn serialize<S: serde::Serializer>(&self, s: S) -> Result<S::Ok, S::Error> {
+        use serde::ser::SerializeMap;
+        let vars = self.rules.vars();
+        let mut m = s.serialize_map(Some(vars.len()))?;
+        for (i, v) in vars.iter().enumerate() {
+            let x = [Agent::Left, Agent::Right].map(|a| self.referee.var(a, i));
+            if v.flag {
+                m.serialize_entry(&v.name, &Sides::new(self.names, x.map(|x| x != 0.0)))?;
+            } else {
+                m.serialize_entry(&v.name, &Sides::new(self.names, x.map(counter_json)))?;
+            }
+        }
+        m.end()
+    }
 }
 
 /// One value per fencer, keyed by the fencers' names (left's first).
@@ -263,6 +336,15 @@ pub struct Ignored<'a> {
     pub step: u32,
     pub event: &'a str,
     pub agent: &'a str,
+}
+
+/// A counter's value: a whole number as an integer (`2`, not `2.0`), `null` where not finite.
+fn counter_json(v: f64) -> Value {
+    if v.fract() == 0.0 && v.abs() < 9.0e15 {
+        Value::from(v as i64)
+    } else {
+        finite(v).map_or(Value::Null, Value::from)
+    }
 }
 
 fn finite(v: f64) -> Option<f64> {

@@ -130,7 +130,14 @@ pub enum Op {
     Coord(Axis, Box<Node>),
     Action(ARef),
     ActionAt(ARef, usize),
+    /// `prev(X)`: X's value at the previous step, by slot (a list's element-wise).
     Prev(usize),
+    /// A per-fencer variable (by index) of a fencer.
+    Var(usize, ARef),
+    /// `random()`: the next draw of the episode's stream, uniform in [0, 1).
+    Random,
+    /// `coin()`: the next draw is below one half.
+    Coin,
 }
 
 /// Everything an expression may read.
@@ -157,6 +164,14 @@ pub struct Cx<'a> {
     pub prev_valid: bool,
     /// The expressions inside each `prev(...)`, by slot.
     pub prev_exprs: &'a [Node],
+    /// Where each slot's values start in `prev`.
+    pub prev_offsets: &'a [usize],
+    /// The per-fencer variables, by agent index then variable index.
+    pub vars: [&'a [f64]; 2],
+    /// The key of this episode's draw stream and the number of draws made so far in it; the
+    /// referee reads the count back after an evaluation that may have drawn.
+    pub draw_key: u64,
+    pub draws: std::cell::Cell<u64>,
     /// Set when a comparison met a non-finite operand (NaN or infinity): a condition over such a
     /// value is an error of the rule file, not a silent `false`.
     pub non_finite: std::cell::Cell<bool>,
@@ -166,6 +181,29 @@ impl Cx<'_> {
     fn agent(&self, a: ARef) -> Agent {
         a.resolve(self.me)
     }
+
+    /// The next draw of the episode's stream, uniform in [0, 1). Draw `n` of the stream keyed `k`
+    /// is a hash of (k, n) (a counter-based generator), so the referee's whole random state is the
+    /// count of draws: a snapshot, a hash or a replay holds it exactly.
+    fn draw(&self) -> f64 {
+        let n = self.draws.get();
+        self.draws.set(n.wrapping_add(1));
+        let u = mix64(self.draw_key ^ mix64(n));
+        // The top 53 bits: every double in [0, 1) a multiple of 2^-53, equally likely.
+        (u >> 11) as f64 * (1.0 / (1u64 << 53) as f64)
+    }
+
+    fn prev_slot(&self, slot: usize) -> Option<(usize, &Node)> {
+        Some((*self.prev_offsets.get(slot)?, self.prev_exprs.get(slot)?))
+    }
+}
+
+/// splitmix64's finaliser: a bijection of u64 that spreads nearby inputs over the whole range.
+pub(crate) fn mix64(mut z: u64) -> u64 {
+    z = z.wrapping_add(0x9e37_79b9_7f4a_7c15);
+    z = (z ^ (z >> 30)).wrapping_mul(0xbf58_476d_1ce4_e5b9);
+    z = (z ^ (z >> 27)).wrapping_mul(0x94d0_49bb_1331_11eb);
+    z ^ (z >> 31)
 }
 
 fn arith(op: BinOp, a: f64, b: f64) -> f64 {
@@ -214,14 +252,17 @@ impl Node {
                 .measure
                 .and_then(|m| m.action(cx.agent(*a)).get(*i).copied())
                 .unwrap_or(0.0),
-            Op::Prev(slot) => {
-                if cx.prev_valid {
-                    cx.prev.get(*slot).copied().unwrap_or(0.0)
-                } else {
-                    // No previous step: the quantity's current value, so differences start at 0.
-                    cx.prev_exprs.get(*slot).map_or(0.0, |e| e.num(cx))
-                }
-            }
+            Op::Prev(slot) => match cx.prev_slot(*slot) {
+                Some((off, _)) if cx.prev_valid => cx.prev.get(off).copied().unwrap_or(0.0),
+                // No previous step: the quantity's current value, so differences start at 0.
+                Some((_, e)) => e.num(cx),
+                None => 0.0,
+            },
+            Op::Var(i, a) => cx.vars[cx.agent(*a).index()]
+                .get(*i)
+                .copied()
+                .unwrap_or(0.0),
+            Op::Random => cx.draw(),
             _ if self.ty == Ty::Bool => f64::from(u8::from(self.truth(cx))),
             _ => f64::NAN,
         }
@@ -235,6 +276,10 @@ impl Node {
             Op::Running(t) => cx.timers.get(*t).is_some_and(TimerState::running),
             Op::Expired(t) => cx.timers.get(*t).is_some_and(|s| s.expired),
             Op::Recorded(a) => cx.recorded == Some(cx.agent(*a)),
+            Op::Var(i, a) => cx.vars[cx.agent(*a).index()]
+                .get(*i)
+                .is_some_and(|v| *v != 0.0),
+            Op::Coin => cx.draw() < 0.5,
             Op::Bin(op, l, r) => match op {
                 BinOp::And => {
                     let (a, b) = (l.truth(cx), r.truth(cx));
@@ -320,6 +365,7 @@ impl Node {
             Op::Action(a) => cx.measure.map_or(0, |m| m.action(cx.agent(*a)).len()),
             Op::Neg(x) | Op::F1(_, x) | Op::Coord(_, x) => x.len(cx),
             Op::Clip(x, _, _) => x.len(cx),
+            Op::Prev(slot) => cx.prev_slot(*slot).map_or(0, |(_, e)| e.len(cx)),
             Op::Bin(_, l, r) => {
                 if matches!(l.ty, Ty::Nums(Len::Dynamic)) {
                     l.len(cx)
@@ -346,6 +392,14 @@ impl Node {
                 .and_then(|m| m.action(cx.agent(*a)).get(i).copied())
                 .unwrap_or(0.0),
             Op::Coord(axis, p) => p.point_at(i, cx)[*axis],
+            Op::Prev(slot) => match cx.prev_slot(*slot) {
+                Some((off, e)) if cx.prev_valid && i < prev_width(e.ty) => {
+                    cx.prev.get(off + i).copied().unwrap_or(0.0)
+                }
+                // No previous step (or an element past the memory's capacity): the current value.
+                Some((_, e)) => e.elem(i, cx),
+                None => 0.0,
+            },
             Op::Dist(a, b) => {
                 let pa = if a.ty == Ty::Point {
                     a.point(cx)
@@ -361,6 +415,15 @@ impl Node {
             }
             _ => f64::NAN,
         }
+    }
+}
+
+/// How many values `prev` keeps of an expression of this type.
+pub(crate) fn prev_width(ty: Ty) -> usize {
+    match ty {
+        Ty::Nums(Len::Fixed(n)) => n,
+        Ty::Nums(Len::Dynamic) => crate::limits::MAX_PREV_LIST,
+        _ => 1,
     }
 }
 

@@ -35,8 +35,19 @@ pub use params::{ParamDecl, Params, parse_set};
 pub use referee::{Event, NonFinite, Referee, Verdict};
 pub use ruleset::{
     CauseId, Condition, EventDecl, EventId, EventKind, PointId, RewardTermDecl, RuleSet, StateId,
-    TermId,
+    TermId, VarDecl,
 };
+
+/// The key of the draw stream (`random()`, `coin()`) of one episode of one env under a match's
+/// seed (`Referee::seed_draws`). A stream of its own: the engine's other generators never see it,
+/// so a rule file that draws changes no other random number, and one that does not draw is
+/// unaffected.
+pub fn draw_key(seed: u64, env_index: u64, episode: u64) -> u64 {
+    use expr::mix64;
+    // The tag keeps this stream apart from any other derived from the same triple.
+    const TAG: u64 = 0x7275_6c65_5f64_7261; // "rule_dra"
+    mix64(seed ^ mix64(env_index ^ mix64(episode ^ mix64(TAG))))
+}
 pub use suggest::closest;
 pub use summary::describe_event;
 pub use timer::TimerState;

@@ -34,3 +34,7 @@ pub const MAX_RUN_STEPS: u32 = 10_000_000;
 
 /// Largest events file `piste rules run` reads, in bytes.
 pub const MAX_EVENTS_FILE_BYTES: u64 = 64 << 20;
+
+/// The most elements `prev` remembers of a list whose length only the engine knows (a fencer's
+/// actions, 10 in the shipped models); elements past it read their current value.
+pub const MAX_PREV_LIST: usize = 64;

@@ -123,6 +123,13 @@ fn describe(rule: Rule) -> Option<&'static str> {
         R::act_score | R::k_score => "`score`",
         R::act_record | R::k_record => "`record`",
         R::act_on_guard => "`on_guard`",
+        R::act_add | R::k_add => "`add`",
+        R::act_set | R::k_set => "`set`",
+        R::act_raise | R::k_raise => "`raise`",
+        R::act_lower | R::k_lower => "`lower`",
+        R::var_decl | R::k_var => "`var`",
+        R::flag_decl | R::k_flag => "`flag`",
+        R::var_ref => "a variable of a fencer (`cards(self)`)",
         R::action_list => "an action",
         R::ident | R::fname => "a name",
         R::agent_ref | R::agent_atom | R::kw_self | R::kw_opponent => {
@@ -268,6 +275,12 @@ fn is_syntax(rule: Rule) -> bool {
             | R::k_score
             | R::k_record
             | R::k_and
+            | R::k_var
+            | R::k_flag
+            | R::k_add
+            | R::k_set
+            | R::k_raise
+            | R::k_lower
             | R::kw_and
             | R::kw_or
     )
@@ -377,6 +390,25 @@ impl Builder {
                 }
             }
             Rule::state_decl => Item::State(self.state(span, it)?),
+            Rule::var_decl => {
+                let name = self.ident(it.next().expect("grammar: ident"));
+                let v = it
+                    .find(|p| p.as_rule() == Rule::signed_number)
+                    .expect("grammar: number");
+                let init = self.number(v.as_str(), &self.span(&v))?;
+                Item::Var {
+                    name,
+                    flag: false,
+                    init,
+                    span,
+                }
+            }
+            Rule::flag_decl => Item::Var {
+                name: self.ident(it.next().expect("grammar: ident")),
+                flag: true,
+                init: 0.0,
+                span,
+            },
             other => unreachable!("grammar: unexpected item {other:?}"),
         })
     }
@@ -643,6 +675,28 @@ impl Builder {
                     let who = it.next().expect("grammar: agent or none");
                     Action::Record {
                         who: (who.as_rule() != Rule::kw_none).then(|| self.agent_ref(who)),
+                        span,
+                    }
+                }
+                Rule::act_add | Rule::act_set | Rule::act_raise | Rule::act_lower => {
+                    let op = match rule {
+                        Rule::act_add => VarOp::Add,
+                        Rule::act_set => VarOp::Set,
+                        Rule::act_raise => VarOp::Raise,
+                        _ => VarOp::Lower,
+                    };
+                    let mut r = inner(it.next().expect("grammar: variable"));
+                    let var = self.ident(r.next().expect("grammar: name"));
+                    let who = self.who(r.next().expect("grammar: who"));
+                    let value = match it.next() {
+                        Some(e) => Some(self.expr(e)?),
+                        None => None,
+                    };
+                    Action::Var {
+                        op,
+                        var,
+                        who,
+                        value,
                         span,
                     }
                 }

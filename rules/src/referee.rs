@@ -17,6 +17,7 @@ use std::hash::Hasher;
 use std::sync::Arc;
 
 use crate::agent::Agent;
+use crate::ast::VarOp;
 use crate::expr::{ARef, Cx};
 use crate::measure::Measure;
 use crate::outcome::{Ending, Fouler};
@@ -90,6 +91,11 @@ pub struct Referee {
     reward: [f64; 2],
     verdict: Verdict,
     non_finite: Option<NonFinite>,
+    /// The per-fencer variables, by agent index then variable index.
+    vars: [Vec<f64>; 2],
+    /// The key of this episode's draw stream (`seed_draws`) and the draws made in it.
+    draw_key: u64,
+    draws: u64,
 }
 
 /// A value of the rule file that came out NaN or infinite on a step: a shaped term (or a `let` it
@@ -154,7 +160,8 @@ impl Referee {
                 .map(|p| params.get(&p.name).unwrap_or(p.default))
                 .collect()
         };
-        let slots = c.prev_exprs.len();
+        let slots = c.prev_len;
+        let n_vars = c.vars.len();
         let n_terms = c.terms.len();
         let mut r = Referee {
             params: values,
@@ -190,6 +197,9 @@ impl Referee {
                 on_guard: false,
             },
             non_finite: None,
+            vars: [vec![0.0; n_vars], vec![0.0; n_vars]],
+            draw_key: 0,
+            draws: 0,
             c,
         };
         r.reset();
@@ -207,6 +217,12 @@ impl Referee {
             .for_each(|t| *t = TimerState::default());
         self.scores = [0; 2];
         self.recorded = None;
+        for vars in &mut self.vars {
+            for (v, d) in vars.iter_mut().zip(&self.c.vars) {
+                *v = d.init;
+            }
+        }
+        self.draws = 0;
         self.decided_step = None;
         self.end_step = None;
         self.done = false;
@@ -327,14 +343,23 @@ impl Referee {
             }
         }
         if measure.is_some() && !c.prev_exprs.is_empty() {
+            // Moved out while the expressions read `self` (no allocation: an empty Vec takes its place).
+            let mut scratch = std::mem::take(&mut self.prev_scratch);
             for a in Agent::BOTH {
-                for (slot, e) in c.prev_exprs.iter().enumerate() {
-                    let v = e.num(&self.cx(Some(a), measure));
-                    self.prev_scratch[slot] = v;
+                for (e, &off) in c.prev_exprs.iter().zip(&c.prev_offsets) {
+                    let cx = self.cx(Some(a), measure);
+                    if matches!(e.ty, crate::expr::Ty::Nums(_)) {
+                        let n = e.len(&cx).min(crate::expr::prev_width(e.ty));
+                        for (i, v) in scratch[off..off + n].iter_mut().enumerate() {
+                            *v = e.elem(i, &cx);
+                        }
+                    } else {
+                        scratch[off] = e.num(&cx);
+                    }
                 }
-                let (mem, scratch) = (&mut self.prev_mem[a.index()], &self.prev_scratch);
-                mem.copy_from_slice(scratch);
+                self.prev_mem[a.index()].copy_from_slice(&scratch);
             }
+            self.prev_scratch = scratch;
             self.prev_step = Some(now);
         }
 
@@ -364,6 +389,25 @@ impl Referee {
     /// engine turns it into an error (see `NonFinite`).
     pub fn non_finite(&self) -> Option<&NonFinite> {
         self.non_finite.as_ref()
+    }
+
+    /// Keys the stream `random()` and `coin()` draw from, and starts it afresh. The engine calls it
+    /// before each episode's reset with a key derived from the match's seed, env and episode, so
+    /// that a replay draws the same; `reset` keeps the key and restarts its stream. A rule set that
+    /// never draws is unaffected.
+    pub fn seed_draws(&mut self, key: u64) {
+        self.draw_key = key;
+        self.draws = 0;
+    }
+
+    /// How many draws this episode has made.
+    pub fn draw_count(&self) -> u64 {
+        self.draws
+    }
+
+    /// A per-fencer variable's value by its index in `RuleSet::vars` (a flag: 1 or 0).
+    pub fn var(&self, agent: Agent, index: usize) -> f64 {
+        self.vars[agent.index()].get(index).copied().unwrap_or(0.0)
     }
 
     /// The fencer last recorded by a `record` action, if any.
@@ -425,6 +469,16 @@ impl Referee {
                 h.write_u64(v.to_bits());
             }
         }
+        // Only what the rule file uses, so that a file without variables or draws hashes as before.
+        for vars in &self.vars {
+            for v in vars {
+                h.write_u64(v.to_bits());
+            }
+        }
+        if self.c.draws {
+            h.write_u64(self.draw_key);
+            h.write_u64(self.draws);
+        }
     }
 
     /// Whether any timer runs.
@@ -446,6 +500,10 @@ impl Referee {
             prev: &self.prev_mem[who],
             prev_valid: self.prev_step.is_some() && self.prev_step == self.step.checked_sub(1),
             prev_exprs: &self.c.prev_exprs,
+            prev_offsets: &self.c.prev_offsets,
+            vars: [&self.vars[0], &self.vars[1]],
+            draw_key: self.draw_key,
+            draws: std::cell::Cell::new(self.draws),
             non_finite: std::cell::Cell::new(false),
         }
     }
@@ -474,10 +532,13 @@ impl Referee {
             {
                 continue;
             }
-            if let Some(g) = &rule.guard
-                && !g.truth(&self.cx(me, measure))
-            {
-                continue;
+            if let Some(g) = &rule.guard {
+                let cx = self.cx(me, measure);
+                let holds = g.truth(&cx);
+                self.draws = cx.draws.get();
+                if !holds {
+                    continue;
+                }
             }
             self.take(c, rule, me);
             return;
@@ -499,7 +560,9 @@ impl Referee {
             let tries = if rule.for_each { 2 } else { 1 };
             for me in candidates.iter().take(tries).copied() {
                 let cx = self.cx(me, measure);
+                // The guard only once the condition holds: a draw in it is made only then.
                 let holds = when.truth(&cx) && rule.guard.as_ref().is_none_or(|g| g.truth(&cx));
+                self.draws = cx.draws.get();
                 if holds {
                     self.take(c, rule, me);
                     return;
@@ -553,10 +616,31 @@ impl Referee {
             },
             CAction::Record(r) => self.recorded = r.map(|r| r.resolve(me)),
             CAction::OnGuard => self.on_guard = true,
+            CAction::Var(op, i, who, ref value) => {
+                let v = value.as_ref().map_or(0.0, |e| {
+                    let cx = self.cx(me, None);
+                    let v = e.num(&cx);
+                    self.draws = cx.draws.get();
+                    v
+                });
+                let (agents, n) = match who {
+                    WhoC::Both => (Agent::BOTH, 2),
+                    WhoC::One(r) => ([r.resolve(me); 2], 1),
+                };
+                for a in &agents[..n] {
+                    let slot = &mut self.vars[a.index()][i];
+                    *slot = match op {
+                        VarOp::Add => *slot + v,
+                        VarOp::Set => v,
+                        VarOp::Raise => 1.0,
+                        VarOp::Lower => 0.0,
+                    };
+                }
+            }
         }
     }
 
-    fn match_rewards(&self, c: &Compiled) -> [f64; 2] {
+    fn match_rewards(&mut self, c: &Compiled) -> [f64; 2] {
         let inst = &c.instances[usize::from(self.state.0)];
         let decl = &c.states[inst.decl];
         let Some(rewards) = &decl.rewards else {
@@ -565,6 +649,7 @@ impl Referee {
         let me = inst.owner;
         let cx = self.cx(me, None);
         let (a, b) = (rewards[0].num(&cx), rewards[1].num(&cx));
+        self.draws = cx.draws.get();
         match (decl.rewards_relative, me) {
             (true, Some(Agent::Right)) => [b, a],
             _ => [a, b],

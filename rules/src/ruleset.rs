@@ -139,6 +139,24 @@ pub(crate) enum CAction {
     /// `record WHO`; None: `record none`, which clears it.
     Record(Option<ARef>),
     OnGuard,
+    /// `add`, `set`, `raise` or `lower` a per-fencer variable (by index), with `add`'s and `set`'s
+    /// value (evaluated for the rule's fencer when the action runs).
+    Var(crate::ast::VarOp, usize, WhoC, Option<Node>),
+}
+
+/// A per-fencer match variable: a counter (`var cards(self) = 0`) or a flag (`flag warned(self)`).
+/// Each fencer has its own; both start at `init` at every reset and keep their values across the
+/// touches of a bout (an `on_guard` does not reset them), as the score does.
+#[derive(Debug, Clone, PartialEq)]
+pub struct VarDecl {
+    /// Its name (`cards`).
+    pub name: String,
+    /// A flag (a truth value) rather than a counter.
+    pub flag: bool,
+    /// The value at the episode's start (a flag's is 0: false).
+    pub init: f64,
+    /// Where it was declared.
+    pub span: Span,
 }
 
 /// What a step applies, in priority order.
@@ -231,6 +249,14 @@ pub(crate) struct Compiled {
     pub end_after: Dur,
     pub initial: StateId,
     pub prev_exprs: Vec<Node>,
+    /// Where each `prev` slot's memory starts (a list keeps one value per element).
+    pub prev_offsets: Vec<usize>,
+    /// The `prev` memory's size in values.
+    pub prev_len: usize,
+    pub vars: Vec<VarDecl>,
+    /// Whether any expression draws (`random()`, `coin()`): only then is the draw stream part of
+    /// the referee's state hash, so that files without draws keep their digests.
+    pub draws: bool,
     pub warnings: Vec<crate::diagnostics::Diagnostic>,
     /// The warnings about contacts the model never reports (also in `warnings`).
     pub contact_warnings: Vec<crate::diagnostics::Diagnostic>,
@@ -371,6 +397,17 @@ impl RuleSet {
     /// The shaped reward terms, in file order; `TermId` indexes this list.
     pub fn reward_terms(&self) -> &[RewardTermDecl] {
         &self.c.terms
+    }
+
+    /// The per-fencer variables (`var`, `flag`), in file order.
+    pub fn vars(&self) -> &[VarDecl] {
+        &self.c.vars
+    }
+
+    /// Whether the rules draw random numbers (`random()`, `coin()`); the engine then seeds the
+    /// referee's stream (`Referee::seed_draws`) per episode.
+    pub fn draws(&self) -> bool {
+        self.c.draws
     }
 
     /// The timers' names, in file order.

@@ -104,6 +104,27 @@ pub fn summary(rules: &RuleSet) -> String {
         .collect();
     let _ = writeln!(s, "\npriority on one step: {}", order.join(" > "));
 
+    if !c.vars.is_empty() {
+        let _ = writeln!(
+            s,
+            "\nvariables of each fencer ({}), reset at every episode's start:",
+            c.vars.len()
+        );
+        for v in &c.vars {
+            if v.flag {
+                let _ = writeln!(s, "  flag {}(self)", v.name);
+            } else {
+                let _ = writeln!(s, "  var {}(self) = {}", v.name, fmt_num(v.init));
+            }
+        }
+    }
+    if c.draws {
+        let _ = writeln!(
+            s,
+            "\ndraws: random()/coin() from the episode's own stream (seeded by the match's seed)"
+        );
+    }
+
     // The count is of the lines listed below; unused states of an included file say so.
     let used = c.states.iter().filter(|st| st.reachable).count();
     let unused = c.states.len() - used;

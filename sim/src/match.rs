@@ -203,6 +203,10 @@ impl Match {
         self.p.noise_rng = rng::episode_rng(seed, env_index, episode, Stream::StartNoise);
         self.arena.reset();
         self.on_guard();
+        // The rules' draws (`random()`, `coin()`) have their own stream per episode.
+        self.p
+            .referee
+            .seed_draws(piste_rules::draw_key(seed, env_index, episode));
         self.p.referee.reset();
         self.p.step = 0;
         self.p.controls = [[0.0; NJ]; 2];

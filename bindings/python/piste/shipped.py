@@ -13,7 +13,7 @@ from pathlib import Path
 
 from piste.errors import ConfigError
 
-SPORTS = ("foil", "epee", "sabre", "foil_bout", "foil_right_of_way")
+SPORTS = ("foil", "epee", "sabre", "foil_bout", "foil_right_of_way", "foil_cards")
 
 
 def _folder(name: str) -> Path:

@@ -53,7 +53,7 @@ impl<'a> Compiler<'a> {
         &mut self,
         actions: &[ast::Action],
         me_ok: bool,
-        me_why: &str,
+        me_why: &'static str,
     ) -> Vec<CAction> {
         let mut out = Vec::new();
         for a in actions {
@@ -81,6 +81,16 @@ impl<'a> Compiler<'a> {
                     CAction::Record(who.as_ref().map(|w| self.aref(w, me_ok, me_why)))
                 }
                 ast::Action::OnGuard(_) => CAction::OnGuard,
+                ast::Action::Var {
+                    op,
+                    var,
+                    who,
+                    value,
+                    span,
+                } => match self.var_action(*op, var, who, value.as_ref(), span, me_ok, me_why) {
+                    Some(a) => a,
+                    None => continue,
+                },
             });
         }
         out

@@ -4,6 +4,7 @@
 use crate::ast::{self, ExprKind};
 use crate::diagnostics::{Diagnostic, Span};
 use crate::expr::{F1, Len, Node, Op, Red, Ty};
+use crate::limits::MAX_PREV_LIST;
 use crate::suggest::closest;
 
 use super::*;
@@ -42,6 +43,8 @@ pub(super) enum Fun {
     Expired,
     Remaining,
     Recorded,
+    Random,
+    Coin,
 }
 
 /// A built-in function: its name, its fewest and most arguments (`usize::MAX`: any number), and what
@@ -87,6 +90,8 @@ pub(super) const FUNCTIONS: &[Builtin] = &[
     f("expired", Fun::Expired, (1, 1), Reads::Match),
     f("remaining", Fun::Remaining, (1, 1), Reads::Match),
     f("recorded", Fun::Recorded, (1, 1), Reads::Match),
+    f("random", Fun::Random, (0, 0), Reads::Match),
+    f("coin", Fun::Coin, (0, 0), Reads::Match),
 ];
 
 /// The built-in function of that name.
@@ -110,11 +115,14 @@ impl<'a> Compiler<'a> {
         span: &Span,
         env: &ExprEnv,
     ) -> Option<Node> {
+        if let Some(read) = self.var_read(name, args, span, env) {
+            return read;
+        }
         let f = name.name.as_str();
         let Some(b) = function(f) else {
             let mut d =
                 Diagnostic::error(format!("unknown function `{f}`"), Some(name.span.clone()));
-            if let Some(s) = closest(f, FUNCTIONS.iter().map(|b| b.name)) {
+            if let Some(s) = closest(f, self.callables().into_iter()) {
                 d = d.with_label(format!("did you mean `{s}`?"));
             }
             self.err(d);
@@ -138,7 +146,9 @@ impl<'a> Compiler<'a> {
         }
         let (lo, hi) = b.arity;
         if args.len() < lo || args.len() > hi {
-            let want = if lo == hi {
+            let want = if lo == 0 && hi == 0 {
+                "no".to_string()
+            } else if lo == hi {
                 format!("{lo}")
             } else if hi == usize::MAX {
                 format!("at least {lo}")
@@ -148,7 +158,7 @@ impl<'a> Compiler<'a> {
             self.err(Diagnostic::error(
                 format!(
                     "`{f}` takes {want} argument{}, found {}",
-                    if hi == 1 { "" } else { "s" },
+                    if hi == 1 && lo == 1 { "" } else { "s" },
                     args.len()
                 ),
                 Some(span.clone()),
@@ -314,17 +324,44 @@ impl<'a> Compiler<'a> {
             }
             Fun::Prev => {
                 let x = self.expr(&args[0], env)?;
-                if x.ty != Ty::Num {
-                    return self.type_err(
-                        &args[0].span,
-                        format!("`prev` remembers a number, found {}", x.ty.describe()),
-                    );
-                }
+                // A list keeps one value per element: as many as a point set has, or, for a list
+                // only the engine knows the length of (a fencer's actions), up to a fixed capacity.
+                let width = match x.ty {
+                    Ty::Num => 1,
+                    Ty::Nums(Len::Fixed(n)) => n,
+                    Ty::Nums(Len::Dynamic) => MAX_PREV_LIST,
+                    t => {
+                        return self.type_err(
+                            &args[0].span,
+                            format!(
+                                "`prev` remembers a number or a list of numbers, found {}",
+                                t.describe()
+                            ),
+                        );
+                    }
+                };
+                let ty = x.ty;
                 let slot = self.prev_exprs.len();
                 self.prev_exprs.push(x);
+                self.prev_offsets.push(self.prev_len);
+                self.prev_len += width;
                 Some(Node {
-                    ty: Ty::Num,
+                    ty,
                     op: Op::Prev(slot),
+                })
+            }
+            Fun::Random | Fun::Coin => {
+                self.draws = true;
+                Some(if b.fun == Fun::Random {
+                    Node {
+                        ty: Ty::Num,
+                        op: Op::Random,
+                    }
+                } else {
+                    Node {
+                        ty: Ty::Bool,
+                        op: Op::Coin,
+                    }
                 })
             }
             Fun::Score | Fun::Recorded => {

@@ -72,6 +72,10 @@ impl<'a> Compiler<'a> {
             end_after,
             initial: initial?,
             prev_exprs: std::mem::take(&mut self.prev_exprs),
+            prev_offsets: std::mem::take(&mut self.prev_offsets),
+            prev_len: self.prev_len,
+            vars: self.vars.clone(),
+            draws: self.draws,
             warnings: Vec::new(),
             contact_warnings: Vec::new(),
         })
@@ -150,6 +154,17 @@ impl<'a> Compiler<'a> {
                 Item::Event { name, .. } => {
                     self.event_index
                         .insert(name.name.clone(), self.event_index.len());
+                }
+                Item::Var {
+                    name, flag, init, ..
+                } => {
+                    self.var_index.insert(name.name.clone(), self.vars.len());
+                    self.vars.push(VarDecl {
+                        name: name.name.clone(),
+                        flag: *flag,
+                        init: *init,
+                        span: name.span.clone(),
+                    });
                 }
                 _ => {}
             }

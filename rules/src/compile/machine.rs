@@ -372,6 +372,9 @@ impl<'a> Compiler<'a> {
             }
         }
         cr.for_each = matches!(r.trigger, Trigger::When(_)) && !s.per_fencer && self.me_used;
+        if cr.for_each {
+            self.check_when_order(r, s);
+        }
         Some(cr)
     }
 

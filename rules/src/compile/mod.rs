@@ -14,6 +14,7 @@ use crate::source::Loaded;
 use crate::vocabulary::{ModelParts, Vocabulary};
 
 mod actions;
+mod asymmetry;
 mod builtins;
 mod contacts;
 mod diag;
@@ -25,6 +26,7 @@ mod names;
 mod priority;
 mod terminal;
 mod types;
+mod vars;
 
 const MAX_COMPILED_DEPTH: usize = 512;
 
@@ -111,6 +113,11 @@ struct Compiler<'a> {
     points: Vec<String>,
     point_index: HashMap<String, u16>,
     prev_exprs: Vec<Node>,
+    prev_offsets: Vec<usize>,
+    prev_len: usize,
+    vars: Vec<VarDecl>,
+    var_index: HashMap<String, usize>,
+    draws: bool,
     nodes: usize,
     node_budget_reported: bool,
     me_used: bool,
@@ -150,6 +157,11 @@ impl<'a> Compiler<'a> {
             points: Vec::new(),
             point_index: HashMap::new(),
             prev_exprs: Vec::new(),
+            prev_offsets: Vec::new(),
+            prev_len: 0,
+            vars: Vec::new(),
+            var_index: HashMap::new(),
+            draws: false,
             nodes: 0,
             node_budget_reported: false,
             me_used: false,

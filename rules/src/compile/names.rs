@@ -36,8 +36,17 @@ impl<'a> Compiler<'a> {
                 Item::Let { name, .. } => ("let", name),
                 Item::Timer(name) => ("timer", name),
                 Item::Event { name, .. } => ("event", name),
+                Item::Var { name, .. } => ("variable", name),
                 _ => continue,
             };
+            // A variable is read as `NAME(WHO)`, the form of a function call.
+            if kind == "variable" && function(&id.name).is_some() {
+                self.err(Diagnostic::error(
+                    format!("`{}` is a built-in function and cannot be a variable", id.name),
+                    Some(id.span.clone()),
+                ));
+                continue;
+            }
             if is_builtin_name(&id.name) && kind != "event" {
                 self.err(Diagnostic::error(
                     format!("`{}` is a built-in name and cannot be a {kind}", id.name),

@@ -62,6 +62,9 @@ def _parser() -> argparse.ArgumentParser:
     )
     run.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE")
     run.add_argument("--json", action="store_true")
+    run.add_argument(
+        "--seed", type=argtypes.seed, default=0, help="the seed of the rules' draws (random(), coin())"
+    )
 
     sim = sub.add_parser("simulate", help="play seeded matches between built-in or checkpoint opponents")
     sim.add_argument("--rules", type=_rules, default="foil", help=f"a rule file or one of {', '.join(SPORTS)}")
@@ -126,7 +129,7 @@ def main(argv: list[str] | None = None) -> int:
     if args.command == "rules":
         if args.rules_command == "check":
             return _emit(_native.rules_check(str(args.file)))
-        return _emit(_native.rules_run(str(args.file), str(args.events), args.sets, args.json))
+        return _emit(_native.rules_run(str(args.file), str(args.events), args.sets, args.json, args.seed))
     if args.command == "simulate":
         record = str(args.record) if args.record else None
         return _emit(
