@@ -233,6 +233,9 @@ impl<'a> Compiler<'a> {
                     (Ty::Nums(Len::Fixed(a)), Ty::Nums(Len::Fixed(b))) if a == b => {
                         Ty::Nums(Len::Fixed(a))
                     }
+                    // Every list whose length only the engine knows is a fencer's actions (or
+                    // their `prev`), and both fencers have the same controls: the lengths agree.
+                    (Ty::Nums(Len::Dynamic), Ty::Nums(Len::Dynamic)) => Ty::Nums(Len::Dynamic),
                     (Ty::Nums(_), Ty::Nums(_)) => {
                         return self.type_err(
                             span,

@@ -59,7 +59,11 @@ impl<'a> Compiler<'a> {
             let note = format!("`{}` is declared at {}", var.name, self.where_(&self.vars[i].span));
             self.err(
                 Diagnostic::error(
-                    format!("type error: `{}` cannot {} `{}`", op.word(), is, var.name),
+                    format!(
+                        "type error: `{}` is {is}, which `{}` cannot change",
+                        var.name,
+                        op.word()
+                    ),
                     Some(span.clone()),
                 )
                 .with_label(format!("`{}` is {is}: {verbs}", var.name))
