@@ -1,7 +1,10 @@
 """The shipped variants built on the newer constructs score in simulation, not only on scripted
-events (their boundary cases run through `piste rules run` in rules/tests/right_of_way.rs)."""
+events (their boundary cases run through `piste rules run` in rules/tests/right_of_way.rs and
+rules/tests/cards.rs)."""
 
 from __future__ import annotations
+
+from pathlib import Path
 
 from conftest import piste_json
 
@@ -18,3 +21,25 @@ def test_right_of_way_scores_in_simulation() -> None:
         "simulate", "--rules", "foil_right_of_way", "--episodes", "1", "--left", "stationary", "--right", "stationary"
     )
     assert out["counts"]["win"] == 0, out
+
+
+def test_cards_scores_in_simulation() -> None:
+    # The bout with cards and a sudden-death minute: a lunging fencer wins it against a still one.
+    out = piste_json("simulate", "--rules", "foil_cards", "--episodes", "2", "--left", "lunge", "--right", "stationary")
+    assert out["counts"]["win"] == 2, out
+
+
+def test_rules_run_seeds_the_coin(tmp_path: Path) -> None:
+    # Level at a short time limit: the overtime's coin toss decides, by the seed alone.
+    events = tmp_path / "none.json"
+    events.write_text("[]")
+    sets = ["--set", "time_limit=20", "--set", "overtime_steps=10"]
+    holders = [
+        piste_json("rules", "run", "foil_cards", "--events", str(events), *sets, "--seed", str(s))["recorded"]
+        for s in range(12)
+    ]
+    assert set(holders) == {"left", "right"}, holders
+    again = piste_json("rules", "run", "foil_cards", "--events", str(events), *sets, "--seed", "5")["recorded"]
+    assert again == holders[5]
+    out = piste_json("rules", "run", "foil_cards", "--events", str(events), *sets)
+    assert out["vars"] == {"cards": {"left": 0, "right": 0}}, out

@@ -117,7 +117,13 @@ pub struct NonFinite {
 impl std::fmt::Display for NonFinite {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
         let side = &self.fencer;
-        if self.what.starts_with("reward term") {
+        if self.what.starts_with("variable") {
+            write!(
+                f,
+                "{} became {} for {side} at step {}; a variable must stay finite",
+                self.what, self.value, self.step
+            )
+        } else if self.what.starts_with("reward term") {
             write!(
                 f,
                 "{} is {} for {side} at step {}; a reward must be finite (a division by zero, or the log or square root of a value out of range?)",
@@ -635,6 +641,17 @@ impl Referee {
                         VarOp::Raise => 1.0,
                         VarOp::Lower => 0.0,
                     };
+                    // A counter pushed to infinity (or NaN) is an error of the rule file, as a
+                    // non-finite reward term is, not a value to compare or pay.
+                    if !slot.is_finite() && self.non_finite.is_none() {
+                        self.non_finite = Some(NonFinite {
+                            what: format!("variable `{}`", self.c.vars[i].name),
+                            agent: *a,
+                            fencer: self.c.agents[a.index()].clone(),
+                            step: self.step,
+                            value: *slot,
+                        });
+                    }
                 }
             }
         }

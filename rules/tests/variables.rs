@@ -247,3 +247,23 @@ fn write_tmp(name: &str, text: &str) -> std::path::PathBuf {
     std::fs::write(&p, text).unwrap();
     p
 }
+
+#[test]
+fn a_counter_pushed_past_the_finite_is_an_error_naming_it_and_its_step() {
+    let rules = compile(
+        "agents left, right\nmodel foil\nvar big(self) = 0\n\
+         event tick = when step >= 1\npriority tick\n\
+         initial state play { on tick by right do add big(self) 1e308  when step >= 10 -> over }\n\
+         terminal state over { winner none cause c outcome draw reward both 0 }\n",
+    );
+    let mut r = Referee::new(&rules, &rules.default_params());
+    r.step(&[], None);
+    assert!(r.non_finite().is_none(), "1e308 is finite");
+    r.step(&[], None);
+    let nf = r.non_finite().expect("inf is not");
+    assert_eq!((nf.step, nf.agent), (2, Agent::Right));
+    assert_eq!(
+        nf.to_string(),
+        "variable `big` became inf for right at step 2; a variable must stay finite"
+    );
+}
