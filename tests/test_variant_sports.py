@@ -6,7 +6,7 @@ from __future__ import annotations
 
 from pathlib import Path
 
-from conftest import piste_json
+from conftest import piste_json, run_piste
 
 
 def test_right_of_way_scores_in_simulation() -> None:
@@ -43,3 +43,20 @@ def test_rules_run_seeds_the_coin(tmp_path: Path) -> None:
     assert again == holders[5]
     out = piste_json("rules", "run", "foil_cards", "--events", str(events), *sets)
     assert out["vars"] == {"cards": {"left": 0, "right": 0}}, out
+
+
+def test_a_replay_of_a_coin_toss_verifies(tmp_path: Path) -> None:
+    # Two still fencers reach the overtime, where the seeded coin decides: the replays re-simulate
+    # the draws and verify bit for bit.
+    sets = ["--set", "time_limit=20", "--set", "overtime_steps=10"]
+    out = piste_json(
+        "simulate", "--rules", "foil_cards", "--episodes", "4", "--seed", "3", *sets,
+        "--left", "stationary", "--right", "stationary", "--record", str(tmp_path),
+    )  # fmt: skip
+    # Counted from left's view: every match is decided, by the toss, and the toss goes both ways.
+    assert out["counts"]["win"] + out["counts"]["lose"] == 4 and out["counts"]["win"] > 0, out
+    replays = sorted(tmp_path.glob("match_*.replay"))
+    assert len(replays) == 4
+    for r in replays:
+        proc = run_piste("replay", "verify", str(r))
+        assert proc.returncode == 0 and proc.stdout.startswith("identical"), proc.stdout + proc.stderr

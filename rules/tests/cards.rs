@@ -17,7 +17,10 @@ fn run(events: &[(u32, &str, &str)], sets: &[&str], seed: u64) -> serde_json::Va
     let dir = std::env::temp_dir().join(format!(
         "piste-cards-{}-{}",
         std::process::id(),
-        std::thread::current().name().unwrap_or("t").replace(':', "_")
+        std::thread::current()
+            .name()
+            .unwrap_or("t")
+            .replace(':', "_")
     ));
     std::fs::create_dir_all(&dir).unwrap();
     let ev = dir.join("e.json");
@@ -58,27 +61,55 @@ fn the_sport_checks_clean() {
 #[test]
 fn a_first_card_warns_and_every_later_one_gives_the_opponent_a_touch() {
     let v = run(&[(10, "out", "left")], SHORT, 0);
-    assert_eq!((pair(&v, "cards"), pair(&v, "score")), ((1, 0), (0, 0)), "{v}");
-    let outs = [(10, "out", "left"), (20, "out", "left"), (30, "out", "left")];
+    assert_eq!(
+        (pair(&v, "cards"), pair(&v, "score")),
+        ((1, 0), (0, 0)),
+        "{v}"
+    );
+    let outs = [
+        (10, "out", "left"),
+        (20, "out", "left"),
+        (30, "out", "left"),
+    ];
     let v = run(&outs[..2], SHORT, 0);
-    assert_eq!((pair(&v, "cards"), pair(&v, "score")), ((2, 0), (0, 1)), "{v}");
+    assert_eq!(
+        (pair(&v, "cards"), pair(&v, "score")),
+        ((2, 0), (0, 1)),
+        "{v}"
+    );
     let v = run(&outs, SHORT, 0);
-    assert_eq!((pair(&v, "cards"), pair(&v, "score")), ((3, 0), (0, 2)), "{v}");
+    assert_eq!(
+        (pair(&v, "cards"), pair(&v, "score")),
+        ((3, 0), (0, 2)),
+        "{v}"
+    );
     // Right won on time by its two penalty touches; the cards are each fencer's own.
     assert_eq!(v["state"], "won_on_time(right)", "{v}");
     let v = run(&[(10, "out", "left"), (20, "out", "right")], SHORT, 0);
-    assert_eq!((pair(&v, "cards"), pair(&v, "score")), ((1, 1), (0, 0)), "{v}");
+    assert_eq!(
+        (pair(&v, "cards"), pair(&v, "score")),
+        ((1, 1), (0, 0)),
+        "{v}"
+    );
 }
 
 #[test]
 fn cards_persist_across_touches() {
     // A touch at 5 scores at 35 (on guard); a card before it and one after it make two cards.
     let v = run(
-        &[(2, "out", "right"), (5, "touch", "left"), (50, "out", "right")],
+        &[
+            (2, "out", "right"),
+            (5, "touch", "left"),
+            (50, "out", "right"),
+        ],
         SHORT,
         0,
     );
-    assert_eq!((pair(&v, "cards"), pair(&v, "score")), ((0, 2), (2, 0)), "{v}");
+    assert_eq!(
+        (pair(&v, "cards"), pair(&v, "score")),
+        ((0, 2), (2, 0)),
+        "{v}"
+    );
 }
 
 #[test]
@@ -87,7 +118,10 @@ fn level_at_the_time_limit_goes_to_sudden_death_and_priority_wins_it_at_the_end(
     let holder = v["recorded"].as_str().unwrap().to_string();
     assert_eq!(v["state"], format!("won_on_priority({holder})"), "{v}");
     assert_eq!(v["winner"], holder.as_str(), "{v}");
-    assert_eq!((v["decided_step"].as_u64(), v["outcome"].as_str()), (Some(150), Some("win")));
+    assert_eq!(
+        (v["decided_step"].as_u64(), v["outcome"].as_str()),
+        (Some(150), Some("win"))
+    );
 }
 
 #[test]
@@ -95,10 +129,16 @@ fn a_touch_that_scores_alone_in_the_overtime_wins_and_a_double_decides_nothing()
     // Right touches at 120; the window runs out at 150, the overtime's last step: right wins there.
     let v = run(&[(120, "touch", "right")], SHORT, 0);
     assert_eq!(v["state"], "won_in_overtime(right)", "{v}");
-    assert_eq!((v["decided_step"].as_u64(), pair(&v, "score")), (Some(150), (0, 1)));
+    assert_eq!(
+        (v["decided_step"].as_u64(), pair(&v, "score")),
+        (Some(150), (0, 1))
+    );
     // A touch on the overtime's last step still counts (touches come before the timer) ...
     let v = run(&[(150, "touch", "left")], SHORT, 0);
-    assert_eq!((v["state"].as_str(), v["decided_step"].as_u64()), (Some("won_in_overtime(left)"), Some(180)));
+    assert_eq!(
+        (v["state"].as_str(), v["decided_step"].as_u64()),
+        (Some("won_in_overtime(left)"), Some(180))
+    );
     // ... one a step later comes after the end.
     let v = run(&[(151, "touch", "left")], SHORT, 0);
     assert_eq!(v["ignored"].as_array().unwrap().len(), 1, "{v}");
@@ -113,10 +153,16 @@ fn a_touch_that_scores_alone_in_the_overtime_wins_and_a_double_decides_nothing()
 fn a_penalty_touch_in_the_overtime_wins_for_the_opponent() {
     let v = run(&[(10, "out", "left"), (110, "out", "left")], SHORT, 0);
     assert_eq!(v["state"], "won_in_overtime(right)", "{v}");
-    assert_eq!((pair(&v, "cards"), v["decided_step"].as_u64()), ((2, 0), Some(110)));
+    assert_eq!(
+        (pair(&v, "cards"), v["decided_step"].as_u64()),
+        ((2, 0), Some(110))
+    );
     // The first card of the overtime only warns.
     let v = run(&[(110, "out", "left")], SHORT, 0);
-    assert_eq!((pair(&v, "cards"), v["decided_step"].as_u64()), ((1, 0), Some(150)));
+    assert_eq!(
+        (pair(&v, "cards"), v["decided_step"].as_u64()),
+        ((1, 0), Some(150))
+    );
 }
 
 #[test]
@@ -130,11 +176,19 @@ fn a_touch_pending_at_the_time_limit_resolves_before_any_overtime() {
 #[test]
 fn the_coin_follows_the_seed() {
     let holders: Vec<String> = (0..24)
-        .map(|seed| run(&[], SHORT, seed)["recorded"].as_str().unwrap().to_string())
+        .map(|seed| {
+            run(&[], SHORT, seed)["recorded"]
+                .as_str()
+                .unwrap()
+                .to_string()
+        })
         .collect();
     // The same seed tosses the same, and over many seeds both fencers win the toss.
     for seed in [0, 5, 17] {
-        assert_eq!(run(&[], SHORT, seed)["recorded"], holders[seed as usize].as_str());
+        assert_eq!(
+            run(&[], SHORT, seed)["recorded"],
+            holders[seed as usize].as_str()
+        );
     }
     assert!(holders.iter().any(|h| h == "left"), "{holders:?}");
     assert!(holders.iter().any(|h| h == "right"), "{holders:?}");

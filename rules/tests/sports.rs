@@ -44,7 +44,14 @@ fn contact_targets(
 
 #[test]
 fn every_sport_passes_check() {
-    for name in ["foil", "epee", "sabre", "foil_bout", "foil_right_of_way", "foil_cards"] {
+    for name in [
+        "foil",
+        "epee",
+        "sabre",
+        "foil_bout",
+        "foil_right_of_way",
+        "foil_cards",
+    ] {
         let out = cli::check(&sport_path(name), Some(common::vocabulary()));
         assert_eq!(out.code, 0, "{name}: {}", out.stderr);
         assert!(out.stderr.is_empty(), "{name} has warnings: {}", out.stderr);

@@ -106,15 +106,30 @@ fn draws_follow_the_key_and_a_file_without_draws_ignores_it() {
     assert!(rules.draws());
     let key = piste_rules::draw_key(7, 0, 0);
     let a = draws_under(&rules, Some(key));
-    assert_eq!(a, draws_under(&rules, Some(key)), "the same key draws the same");
+    assert_eq!(
+        a,
+        draws_under(&rules, Some(key)),
+        "the same key draws the same"
+    );
     let b = draws_under(&rules, Some(piste_rules::draw_key(8, 0, 0)));
-    assert_ne!((a.0, a.1, a.4), (b.0, b.1, b.4), "another seed draws otherwise");
+    assert_ne!(
+        (a.0, a.1, a.4),
+        (b.0, b.1, b.4),
+        "another seed draws otherwise"
+    );
     assert_ne!(a.3, b.3, "the stream is part of the state hash");
-    assert_ne!(a, draws_under(&rules, Some(piste_rules::draw_key(7, 0, 1))), "another episode");
+    assert_ne!(
+        a,
+        draws_under(&rules, Some(piste_rules::draw_key(7, 0, 1))),
+        "another episode"
+    );
     // 200 steps: a coin (left) about half the time, a quarter for right; 2 draws a step (a rule
     // whose `by` does not match draws nothing), and two for the match rewards (`both` pays each
     // fencer a draw of its own), in [0, 1).
-    assert!((70.0..130.0).contains(&a.0) && (25.0..75.0).contains(&a.1), "{a:?}");
+    assert!(
+        (70.0..130.0).contains(&a.0) && (25.0..75.0).contains(&a.1),
+        "{a:?}"
+    );
     assert_eq!(a.2, 200 * 2 + 2);
     assert!((0.0..1.0).contains(&a.4));
     // A rule set without draws: its hash does not depend on the key (its digests stay as they were).
@@ -180,7 +195,13 @@ fn prev_of_a_list_is_element_wise_and_starts_afresh_after_a_pose_reset() {
     // 7.5^2 + 11^2); step 5: 1. Rise: 0, 1 + 2, 1 + 2, 0 after the reset, 1 + 2.
     assert_eq!(
         got,
-        [(-0.0, 0.0), (-5.0, 3.0), (-0.25, 3.0), (-0.0, 0.0), (-1.0, 3.0)]
+        [
+            (-0.0, 0.0),
+            (-5.0, 3.0),
+            (-0.25, 3.0),
+            (-0.0, 0.0),
+            (-1.0, 3.0)
+        ]
     );
 }
 
@@ -213,10 +234,16 @@ fn a_when_rule_whose_agent_order_can_decide_the_outcome_is_warned_about_with_its
     // A warning: the file compiles (`rules check` exits 0).
     let out = piste_rules::cli::check(&write_tmp("order.rules", &text), None);
     assert_eq!(out.code, 0, "{}", out.stderr);
-    assert!(out.stderr.contains("tried for `left` before `right`") || out.stdout.contains("tried for"));
+    assert!(
+        out.stderr.contains("tried for `left` before `right`") || out.stdout.contains("tried for")
+    );
     // An action that depends on the fencer also decides (who scores).
     let text = bout("  on touch do score both\n  when score(self) == 2 do score self");
-    assert!(warnings(&text).contains("`score` depends on which"), "{}", warnings(&text));
+    assert!(
+        warnings(&text).contains("`score` depends on which"),
+        "{}",
+        warnings(&text)
+    );
 }
 
 #[test]
@@ -234,7 +261,14 @@ fn a_when_rule_whose_order_cannot_decide_is_not_warned_about() {
         assert_eq!(warnings(&text), "", "{rule}");
     }
     // The shipped sports have none.
-    for name in ["foil", "epee", "sabre", "foil_bout", "foil_right_of_way", "foil_cards"] {
+    for name in [
+        "foil",
+        "epee",
+        "sabre",
+        "foil_bout",
+        "foil_right_of_way",
+        "foil_cards",
+    ] {
         let w = sport(name).warnings().to_string();
         assert!(!w.contains("tried for"), "{name}: {w}");
     }

@@ -70,7 +70,11 @@ fn the_overtime_coin_follows_the_seed_and_replays_exactly() {
             seed as u64,
         );
         let v: serde_json::Value = serde_json::from_str(&out.stdout).unwrap();
-        let name = if *winner == Some(Agent::Left) { "left" } else { "right" };
+        let name = if *winner == Some(Agent::Left) {
+            "left"
+        } else {
+            "right"
+        };
         assert_eq!(v["winner"], name, "seed {seed}: {v}");
     }
     std::fs::remove_dir_all(&dir).ok();

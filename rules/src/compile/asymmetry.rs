@@ -53,10 +53,10 @@ fn fencer_effect(r: &ast::Rule) -> Option<String> {
     for a in &r.actions {
         let (word, depends) = match a {
             Action::Score { who, .. } => ("score", who_relative(who)),
-            Action::Record { who, .. } => ("record", who.as_ref().is_some_and(|w| relative(&w.kind))),
-            Action::Var {
-                op, who, value, ..
-            } => (
+            Action::Record { who, .. } => {
+                ("record", who.as_ref().is_some_and(|w| relative(&w.kind)))
+            }
+            Action::Var { op, who, value, .. } => (
                 op.word(),
                 who_relative(who) || value.as_ref().is_some_and(mentions_self),
             ),

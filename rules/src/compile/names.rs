@@ -42,7 +42,10 @@ impl<'a> Compiler<'a> {
             // A variable is read as `NAME(WHO)`, the form of a function call.
             if kind == "variable" && function(&id.name).is_some() {
                 self.err(Diagnostic::error(
-                    format!("`{}` is a built-in function and cannot be a variable", id.name),
+                    format!(
+                        "`{}` is a built-in function and cannot be a variable",
+                        id.name
+                    ),
                     Some(id.span.clone()),
                 ));
                 continue;

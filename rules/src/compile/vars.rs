@@ -56,7 +56,11 @@ impl<'a> Compiler<'a> {
             } else {
                 ("a counter", "`add` to it or `set` it to a number")
             };
-            let note = format!("`{}` is declared at {}", var.name, self.where_(&self.vars[i].span));
+            let note = format!(
+                "`{}` is declared at {}",
+                var.name,
+                self.where_(&self.vars[i].span)
+            );
             self.err(
                 Diagnostic::error(
                     format!(
@@ -78,7 +82,12 @@ impl<'a> Compiler<'a> {
                     me_ok,
                     me_why,
                 };
-                Some(self.expr_of(e, &env, Ty::Num, &format!("the value `{}` takes", op.word()))?)
+                Some(self.expr_of(
+                    e,
+                    &env,
+                    Ty::Num,
+                    &format!("the value `{}` takes", op.word()),
+                )?)
             }
             None => None,
         };
