@@ -175,7 +175,7 @@ pub fn run_seeded(
             score: Sides::new([left, right], verdict.score),
             recorded: referee.recorded().map(|a| rules.agent_names()[a.index()]),
             outcome: verdict.ending.map(|e| e.kind()),
-            vars: (!rules.vars().is_empty()).then(|| VarReport {
+            vars: (!rules.vars().is_empty()).then_some(VarReport {
                 names: [left, right],
                 rules: &rules,
                 referee: &referee,

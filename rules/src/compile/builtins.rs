@@ -122,7 +122,7 @@ impl<'a> Compiler<'a> {
         let Some(b) = function(f) else {
             let mut d =
                 Diagnostic::error(format!("unknown function `{f}`"), Some(name.span.clone()));
-            if let Some(s) = closest(f, self.callables().into_iter()) {
+            if let Some(s) = closest(f, self.callables()) {
                 d = d.with_label(format!("did you mean `{s}`?"));
             }
             self.err(d);

@@ -62,9 +62,7 @@ def _parser() -> argparse.ArgumentParser:
     )
     run.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE")
     run.add_argument("--json", action="store_true")
-    run.add_argument(
-        "--seed", type=argtypes.seed, default=0, help="the seed of the rules' draws (random(), coin())"
-    )
+    run.add_argument("--seed", type=argtypes.seed, default=0, help="the seed of the rules' draws (random(), coin())")
 
     sim = sub.add_parser("simulate", help="play seeded matches between built-in or checkpoint opponents")
     sim.add_argument("--rules", type=_rules, default="foil", help=f"a rule file or one of {', '.join(SPORTS)}")
