@@ -130,6 +130,7 @@ fn describe(rule: Rule) -> Option<&'static str> {
         R::var_decl | R::k_var => "`var`",
         R::flag_decl | R::k_flag => "`flag`",
         R::var_ref => "a variable of a fencer (`cards(self)`)",
+        R::var_arg => "a fencer in brackets after the variable's name (`cards(self)`)",
         R::action_list => "an action",
         R::ident | R::fname => "a name",
         R::agent_ref | R::agent_atom | R::kw_self | R::kw_opponent => {
@@ -687,7 +688,10 @@ impl Builder {
                     };
                     let mut r = inner(it.next().expect("grammar: variable"));
                     let var = self.ident(r.next().expect("grammar: name"));
-                    let who = self.who(r.next().expect("grammar: who"));
+                    let arg = inner(r.next().expect("grammar: (who)"))
+                        .next()
+                        .expect("grammar: who");
+                    let who = self.who(arg);
                     let value = match it.next() {
                         Some(e) => Some(self.expr(e)?),
                         None => None,
