@@ -54,7 +54,7 @@ impl Ty {
 
 /// A fencer as an expression names it: relative to the fencer the rule is about, or by name.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum ARef {
+pub enum FencerRef {
     /// `self`.
     Me,
     /// `opponent`.
@@ -63,21 +63,21 @@ pub enum ARef {
     Fixed(Agent),
 }
 
-impl ARef {
+impl FencerRef {
     /// The fencer meant when the rule is about `me` (`Left` where a rule is about no fencer; the
     /// validator rejects `self` there, so that default is never observed).
     pub fn resolve(self, me: Option<Agent>) -> Agent {
         match self {
-            ARef::Me => me.unwrap_or(Agent::Left),
-            ARef::Other => me.unwrap_or(Agent::Left).opponent(),
-            ARef::Fixed(a) => a,
+            FencerRef::Me => me.unwrap_or(Agent::Left),
+            FencerRef::Other => me.unwrap_or(Agent::Left).opponent(),
+            FencerRef::Fixed(a) => a,
         }
     }
 }
 
 /// One-argument numeric functions (applied element-wise to lists).
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub enum F1 {
+pub enum MathFn {
     Exp,
     Abs,
     Sqrt,
@@ -112,28 +112,28 @@ pub enum Op {
     Param(usize),
     Step,
     SinceEntry,
-    Score(ARef),
+    Score(FencerRef),
     Running(usize),
     Expired(usize),
     Remaining(usize),
-    Recorded(ARef),
+    Recorded(FencerRef),
     Neg(Box<Node>),
     Not(Box<Node>),
     Bin(BinOp, Box<Node>, Box<Node>),
-    F1(F1, Box<Node>),
+    MathFn(MathFn, Box<Node>),
     Clip(Box<Node>, Box<Node>, Box<Node>),
     Reduce(Red, Vec<Node>),
     Centroid(Vec<Node>),
-    Point(ARef, u16),
-    PointSet(ARef, Vec<u16>),
+    Point(FencerRef, u16),
+    PointSet(FencerRef, Vec<u16>),
     Dist(Box<Node>, Box<Node>),
     Coord(Axis, Box<Node>),
-    Action(ARef),
-    ActionAt(ARef, usize),
+    Action(FencerRef),
+    ActionAt(FencerRef, usize),
     /// `prev(X)`: X's value at the previous step, by slot (a list's element-wise).
     Prev(usize),
     /// A per-fencer variable (by index) of a fencer.
-    Var(usize, ARef),
+    Var(usize, FencerRef),
     /// `random()`: the next draw of the episode's stream, uniform in [0, 1).
     Random,
     /// `coin()`: the next draw is below one half.
@@ -141,7 +141,7 @@ pub enum Op {
 }
 
 /// Everything an expression may read.
-pub struct Cx<'a> {
+pub struct EvalContext<'a> {
     /// Parameter values, by index.
     pub params: &'a [f64],
     /// The step being processed (from 1).
@@ -177,8 +177,8 @@ pub struct Cx<'a> {
     pub non_finite: std::cell::Cell<bool>,
 }
 
-impl Cx<'_> {
-    fn agent(&self, a: ARef) -> Agent {
+impl EvalContext<'_> {
+    fn agent(&self, a: FencerRef) -> Agent {
         a.resolve(self.me)
     }
 
@@ -217,12 +217,12 @@ fn arith(op: BinOp, a: f64, b: f64) -> f64 {
     }
 }
 
-fn f1(f: F1, x: f64) -> f64 {
+fn f1(f: MathFn, x: f64) -> f64 {
     match f {
-        F1::Exp => x.exp(),
-        F1::Abs => x.abs(),
-        F1::Sqrt => x.sqrt(),
-        F1::Log => x.ln(),
+        MathFn::Exp => x.exp(),
+        MathFn::Abs => x.abs(),
+        MathFn::Sqrt => x.sqrt(),
+        MathFn::Log => x.ln(),
     }
 }
 
@@ -233,7 +233,7 @@ fn clip(x: f64, lo: f64, hi: f64) -> f64 {
 
 impl Node {
     /// The value of a `Num` (or `Bool`, as 1 or 0) node.
-    pub fn num(&self, cx: &Cx<'_>) -> f64 {
+    pub fn num(&self, cx: &EvalContext<'_>) -> f64 {
         match &self.op {
             Op::Const(v) => *v,
             Op::Param(i) => cx.params.get(*i).copied().unwrap_or(0.0),
@@ -243,7 +243,7 @@ impl Node {
             Op::Remaining(t) => f64::from(cx.timers.get(*t).map_or(0, |s| s.remaining(cx.step))),
             Op::Neg(x) => -x.num(cx),
             Op::Bin(op, l, r) if self.ty == Ty::Num => arith(*op, l.num(cx), r.num(cx)),
-            Op::F1(f, x) => f1(*f, x.num(cx)),
+            Op::MathFn(f, x) => f1(*f, x.num(cx)),
             Op::Clip(x, lo, hi) => clip(x.num(cx), lo.num(cx), hi.num(cx)),
             Op::Reduce(red, args) => reduce(*red, args, cx),
             Op::Dist(a, b) => dist(a.point(cx), b.point(cx)),
@@ -270,7 +270,7 @@ impl Node {
 
     /// The value of a `Bool` node. Both sides of `and`/`or` are evaluated (no short cut), so that
     /// every evaluation costs the same and reads the same memory.
-    pub fn truth(&self, cx: &Cx<'_>) -> bool {
+    pub fn truth(&self, cx: &EvalContext<'_>) -> bool {
         match &self.op {
             Op::Not(x) => !x.truth(cx),
             Op::Running(t) => cx.timers.get(*t).is_some_and(TimerState::running),
@@ -310,7 +310,7 @@ impl Node {
     }
 
     /// The value of a `Point` node.
-    pub fn point(&self, cx: &Cx<'_>) -> [f64; 3] {
+    pub fn point(&self, cx: &EvalContext<'_>) -> [f64; 3] {
         match &self.op {
             Op::Point(a, p) => cx
                 .measure
@@ -341,7 +341,7 @@ impl Node {
     }
 
     /// Element `i` of a `Points` node.
-    pub fn point_at(&self, i: usize, cx: &Cx<'_>) -> [f64; 3] {
+    pub fn point_at(&self, i: usize, cx: &EvalContext<'_>) -> [f64; 3] {
         match &self.op {
             Op::PointSet(a, ps) => match (cx.measure, ps.get(i)) {
                 (Some(m), Some(p)) => m.point(cx.agent(*a), crate::PointId(*p)),
@@ -352,7 +352,7 @@ impl Node {
     }
 
     /// Length of a list node (1 for a scalar).
-    pub fn len(&self, cx: &Cx<'_>) -> usize {
+    pub fn len(&self, cx: &EvalContext<'_>) -> usize {
         match self.ty {
             Ty::Nums(Len::Fixed(n)) | Ty::Points(n) => n,
             Ty::Nums(Len::Dynamic) => self.dynamic_len(cx),
@@ -360,10 +360,10 @@ impl Node {
         }
     }
 
-    fn dynamic_len(&self, cx: &Cx<'_>) -> usize {
+    fn dynamic_len(&self, cx: &EvalContext<'_>) -> usize {
         match &self.op {
             Op::Action(a) => cx.measure.map_or(0, |m| m.action(cx.agent(*a)).len()),
-            Op::Neg(x) | Op::F1(_, x) | Op::Coord(_, x) => x.len(cx),
+            Op::Neg(x) | Op::MathFn(_, x) | Op::Coord(_, x) => x.len(cx),
             Op::Clip(x, _, _) => x.len(cx),
             Op::Prev(slot) => cx.prev_slot(*slot).map_or(0, |(_, e)| e.len(cx)),
             Op::Bin(_, l, r) => {
@@ -378,14 +378,14 @@ impl Node {
     }
 
     /// Element `i` of a `Nums` node; a scalar node gives its value for every `i` (broadcasting).
-    pub fn elem(&self, i: usize, cx: &Cx<'_>) -> f64 {
+    pub fn elem(&self, i: usize, cx: &EvalContext<'_>) -> f64 {
         if !matches!(self.ty, Ty::Nums(_)) {
             return self.num(cx);
         }
         match &self.op {
             Op::Neg(x) => -x.elem(i, cx),
             Op::Bin(op, l, r) => arith(*op, l.elem(i, cx), r.elem(i, cx)),
-            Op::F1(f, x) => f1(*f, x.elem(i, cx)),
+            Op::MathFn(f, x) => f1(*f, x.elem(i, cx)),
             Op::Clip(x, lo, hi) => clip(x.elem(i, cx), lo.num(cx), hi.num(cx)),
             Op::Action(a) => cx
                 .measure
@@ -440,7 +440,7 @@ fn dist(a: [f64; 3], b: [f64; 3]) -> f64 {
 
 /// A reduction over all elements of all arguments, in order. `min`/`max` propagate NaN (a NaN
 /// anywhere is a bug in the measurement and should show), `mean` of nothing is NaN.
-fn reduce(red: Red, args: &[Node], cx: &Cx<'_>) -> f64 {
+fn reduce(red: Red, args: &[Node], cx: &EvalContext<'_>) -> f64 {
     let mut acc = match red {
         Red::Sum | Red::Mean => 0.0,
         Red::Min => f64::INFINITY,
@@ -507,7 +507,7 @@ impl Node {
     fn visit(&self, f: &mut dyn FnMut(&Node)) {
         f(self);
         match &self.op {
-            Op::Neg(x) | Op::Not(x) | Op::F1(_, x) | Op::Coord(_, x) => x.visit(f),
+            Op::Neg(x) | Op::Not(x) | Op::MathFn(_, x) | Op::Coord(_, x) => x.visit(f),
             Op::Bin(_, a, b) | Op::Dist(a, b) => {
                 a.visit(f);
                 b.visit(f);

@@ -18,13 +18,13 @@ use std::sync::Arc;
 
 use crate::agent::Agent;
 use crate::ast::VarOp;
-use crate::expr::{ARef, Cx};
+use crate::expr::{EvalContext, FencerRef};
 use crate::measure::Measure;
 use crate::outcome::{Ending, Fouler};
 use crate::params::{Params, steps_of};
 use crate::ruleset::{
-    CAction, COutcome, CRule, CauseId, Compiled, Dur, EventId, EventKind, RuleSet, Src, StateId,
-    WhoC,
+    COutcome, CauseId, Compiled, Effect, EventId, EventKind, RuleSet, Source, StateId, StepLength,
+    Transition, Whom,
 };
 use crate::timer::TimerState;
 
@@ -303,14 +303,14 @@ impl Referee {
         // 2. In priority order.
         for src in &c.priority {
             match *src {
-                Src::Event(e) => {
+                Source::Event(e) => {
                     for a in Agent::BOTH {
                         if self.fired[usize::from(e.0)][a.index()] {
                             self.offer(&c, *src, Some(a), measure);
                         }
                     }
                 }
-                Src::Timer(t) => {
+                Source::Timer(t) => {
                     if self.timers[t].take_expiry(now) {
                         self.offer(&c, *src, None, measure);
                     }
@@ -492,9 +492,9 @@ impl Referee {
         self.timers.iter().any(TimerState::running)
     }
 
-    fn cx<'a>(&'a self, me: Option<Agent>, measure: Option<&'a dyn Measure>) -> Cx<'a> {
+    fn cx<'a>(&'a self, me: Option<Agent>, measure: Option<&'a dyn Measure>) -> EvalContext<'a> {
         let who = me.unwrap_or(Agent::Left).index();
-        Cx {
+        EvalContext {
             params: &self.params,
             step: self.step,
             since_entry: self.step.saturating_sub(self.entered),
@@ -522,7 +522,7 @@ impl Referee {
     fn offer(
         &mut self,
         c: &Compiled,
-        src: Src,
+        src: Source,
         agent: Option<Agent>,
         measure: Option<&dyn Measure>,
     ) {
@@ -577,7 +577,7 @@ impl Referee {
         }
     }
 
-    fn take(&mut self, c: &Compiled, rule: &CRule, me: Option<Agent>) {
+    fn take(&mut self, c: &Compiled, rule: &Transition, me: Option<Agent>) {
         for a in &rule.actions {
             self.act(a, me);
         }
@@ -592,37 +592,37 @@ impl Referee {
             if decl.terminal && self.decided_step.is_none() {
                 self.decided_step = Some(self.step);
                 let extra = match c.end_after {
-                    Dur::Steps(n) => n,
-                    Dur::Param(p) => steps_of(self.params.get(p).copied().unwrap_or(0.0)),
+                    StepLength::Steps(n) => n,
+                    StepLength::Param(p) => steps_of(self.params.get(p).copied().unwrap_or(0.0)),
                 };
                 self.end_step = Some(self.step.saturating_add(extra));
             }
         }
     }
 
-    fn act(&mut self, a: &CAction, me: Option<Agent>) {
+    fn act(&mut self, a: &Effect, me: Option<Agent>) {
         match *a {
-            CAction::Start(t, d) => {
+            Effect::Start(t, d) => {
                 let steps = match d {
-                    Dur::Steps(n) => n,
-                    Dur::Param(p) => steps_of(self.params.get(p).copied().unwrap_or(0.0)),
+                    StepLength::Steps(n) => n,
+                    StepLength::Param(p) => steps_of(self.params.get(p).copied().unwrap_or(0.0)),
                 };
                 self.timers[t].start(self.step, steps);
             }
-            CAction::Stop(t) => self.timers[t].stop(),
-            CAction::Score(who, n) => match who {
-                WhoC::Both => {
+            Effect::Stop(t) => self.timers[t].stop(),
+            Effect::Score(who, n) => match who {
+                Whom::Both => {
                     self.scores[0] = self.scores[0].saturating_add(n);
                     self.scores[1] = self.scores[1].saturating_add(n);
                 }
-                WhoC::One(r) => {
+                Whom::One(r) => {
                     let i = r.resolve(me).index();
                     self.scores[i] = self.scores[i].saturating_add(n);
                 }
             },
-            CAction::Record(r) => self.recorded = r.map(|r| r.resolve(me)),
-            CAction::OnGuard => self.on_guard = true,
-            CAction::Var(op, i, who, ref value) => {
+            Effect::Record(r) => self.recorded = r.map(|r| r.resolve(me)),
+            Effect::OnGuard => self.on_guard = true,
+            Effect::Var(op, i, who, ref value) => {
                 let v = value.as_ref().map_or(0.0, |e| {
                     let cx = self.cx(me, None);
                     let v = e.num(&cx);
@@ -630,8 +630,8 @@ impl Referee {
                     v
                 });
                 let (agents, n) = match who {
-                    WhoC::Both => (Agent::BOTH, 2),
-                    WhoC::One(r) => ([r.resolve(me); 2], 1),
+                    Whom::Both => (Agent::BOTH, 2),
+                    Whom::One(r) => ([r.resolve(me); 2], 1),
                 };
                 for a in &agents[..n] {
                     let slot = &mut self.vars[a.index()][i];
@@ -677,7 +677,10 @@ impl Referee {
         let inst = &self.c.instances[usize::from(self.state.0)];
         let decl = &self.c.states[inst.decl];
         let (winner, cause) = if decl.terminal {
-            (decl.winner.map(|w: ARef| w.resolve(inst.owner)), decl.cause)
+            (
+                decl.winner.map(|w: FencerRef| w.resolve(inst.owner)),
+                decl.cause,
+            )
         } else {
             (None, None)
         };
@@ -685,8 +688,8 @@ impl Referee {
             COutcome::Win => winner.map_or(Ending::Draw, Ending::Win),
             COutcome::Draw => Ending::Draw,
             COutcome::Timeout => Ending::Timeout,
-            COutcome::Foul(WhoC::Both) => Ending::Foul(Fouler::Both),
-            COutcome::Foul(WhoC::One(a)) => Ending::Foul(Fouler::One(a.resolve(inst.owner))),
+            COutcome::Foul(Whom::Both) => Ending::Foul(Fouler::Both),
+            COutcome::Foul(Whom::One(a)) => Ending::Foul(Fouler::One(a.resolve(inst.owner))),
         });
         Verdict {
             step: self.step,

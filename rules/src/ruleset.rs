@@ -7,7 +7,7 @@ use std::sync::Arc;
 use crate::agent::Agent;
 use crate::diagnostics::{Diagnostics, SourceFile, Span};
 use crate::error::RulesError;
-use crate::expr::{ARef, Node};
+use crate::expr::{FencerRef, Node};
 use crate::params::{ParamDecl, Params, check_value};
 use crate::source::{Root, load};
 use crate::suggest::closest;
@@ -118,30 +118,30 @@ pub struct RewardTermDecl {
 
 /// A step count in an action or in `end after`.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum Dur {
+pub(crate) enum StepLength {
     Steps(u32),
     Param(usize),
 }
 
 /// Who an action or a reward speaks of.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum WhoC {
+pub(crate) enum Whom {
     Both,
-    One(ARef),
+    One(FencerRef),
 }
 
 /// An action, compiled.
 #[derive(Debug, Clone)]
-pub(crate) enum CAction {
-    Start(usize, Dur),
+pub(crate) enum Effect {
+    Start(usize, StepLength),
     Stop(usize),
-    Score(WhoC, u32),
+    Score(Whom, u32),
     /// `record WHO`; None: `record none`, which clears it.
-    Record(Option<ARef>),
+    Record(Option<FencerRef>),
     OnGuard,
     /// `add`, `set`, `raise` or `lower` a per-fencer variable (by index), with `add`'s and `set`'s
     /// value (evaluated for the rule's fencer when the action runs).
-    Var(crate::ast::VarOp, usize, WhoC, Option<Node>),
+    Var(crate::ast::VarOp, usize, Whom, Option<Node>),
 }
 
 /// A per-fencer match variable: a counter (`var cards(self) = 0`) or a flag (`flag warned(self)`).
@@ -161,29 +161,29 @@ pub struct VarDecl {
 
 /// What a step applies, in priority order.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
-pub(crate) enum Src {
+pub(crate) enum Source {
     Event(EventId),
     Timer(usize),
 }
 
 /// The state a transition enters.
 #[derive(Debug, Clone, Copy)]
-pub(crate) struct CTarget {
+pub(crate) struct TargetState {
     pub decl: usize,
-    pub arg: Option<ARef>,
+    pub arg: Option<FencerRef>,
 }
 
 /// A transition, compiled.
 #[derive(Debug, Clone)]
-pub(crate) struct CRule {
+pub(crate) struct Transition {
     /// `on SOURCE [by WHO]`; `None` for `when`.
-    pub source: Option<Src>,
-    pub by: Option<ARef>,
+    pub source: Option<Source>,
+    pub by: Option<FencerRef>,
     /// The `when` condition.
     pub when: Option<Node>,
     pub guard: Option<Node>,
-    pub actions: Vec<CAction>,
-    pub target: Option<CTarget>,
+    pub actions: Vec<Effect>,
+    pub target: Option<TargetState>,
     /// For a `when` rule of a plain state that mentions `self`: tried for each fencer in turn.
     pub for_each: bool,
 }
@@ -198,7 +198,7 @@ pub(crate) struct CState {
     pub from_include: bool,
     /// The first `StateId` of this block (the `Left` instance of a per-fencer block).
     pub base: u16,
-    pub winner: Option<ARef>,
+    pub winner: Option<FencerRef>,
     pub cause: Option<CauseId>,
     /// The declared (or inherited, or derived) outcome of a terminal state.
     pub outcome: Option<COutcome>,
@@ -206,7 +206,7 @@ pub(crate) struct CState {
     pub rewards: Option<[Node; 2]>,
     /// Whether `rewards` are [self, opponent] (written with `self`/`opponent`) rather than by agent index.
     pub rewards_relative: bool,
-    pub rules: Vec<CRule>,
+    pub rules: Vec<Transition>,
     pub span: Span,
 }
 
@@ -216,7 +216,7 @@ pub(crate) enum COutcome {
     Win,
     Draw,
     Timeout,
-    Foul(WhoC),
+    Foul(Whom),
 }
 
 /// One state instance.
@@ -244,9 +244,9 @@ pub(crate) struct Compiled {
     pub states: Vec<CState>,
     pub instances: Vec<StateInst>,
     pub causes: Vec<String>,
-    pub priority: Vec<Src>,
-    pub start_actions: Vec<CAction>,
-    pub end_after: Dur,
+    pub priority: Vec<Source>,
+    pub start_actions: Vec<Effect>,
+    pub end_after: StepLength,
     pub initial: StateId,
     pub prev_exprs: Vec<Node>,
     /// Where each `prev` slot's memory starts (a list keeps one value per element).

@@ -2,7 +2,7 @@
 
 use std::fmt::Write as _;
 
-use crate::ruleset::{Dur, EventKind, RuleSet, Src};
+use crate::ruleset::{EventKind, RuleSet, Source, StepLength};
 
 fn fmt_num(v: f64) -> String {
     format!("{v}")
@@ -98,8 +98,8 @@ pub fn summary(rules: &RuleSet) -> String {
         .priority
         .iter()
         .map(|p| match p {
-            Src::Event(e) => c.events[usize::from(e.0)].name.clone(),
-            Src::Timer(t) => format!("{} (timer)", c.timers[*t]),
+            Source::Event(e) => c.events[usize::from(e.0)].name.clone(),
+            Source::Timer(t) => format!("{} (timer)", c.timers[*t]),
         })
         .collect();
     let _ = writeln!(s, "\npriority on one step: {}", order.join(" > "));
@@ -152,9 +152,9 @@ pub fn summary(rules: &RuleSet) -> String {
             tags.push("terminal".to_string());
             let w = match st.winner {
                 None => "none".to_string(),
-                Some(crate::expr::ARef::Me) => "self".to_string(),
-                Some(crate::expr::ARef::Other) => "opponent".to_string(),
-                Some(crate::expr::ARef::Fixed(a)) => c.agents[a.index()].clone(),
+                Some(crate::expr::FencerRef::Me) => "self".to_string(),
+                Some(crate::expr::FencerRef::Other) => "opponent".to_string(),
+                Some(crate::expr::FencerRef::Fixed(a)) => c.agents[a.index()].clone(),
             };
             tags.push(format!("winner {w}"));
             if let Some(cause) = st.cause {
@@ -165,15 +165,15 @@ pub fn summary(rules: &RuleSet) -> String {
                     crate::ruleset::COutcome::Win => "outcome win".to_string(),
                     crate::ruleset::COutcome::Draw => "outcome draw".to_string(),
                     crate::ruleset::COutcome::Timeout => "outcome timeout".to_string(),
-                    crate::ruleset::COutcome::Foul(crate::ruleset::WhoC::Both) => {
+                    crate::ruleset::COutcome::Foul(crate::ruleset::Whom::Both) => {
                         "outcome foul by both".to_string()
                     }
-                    crate::ruleset::COutcome::Foul(crate::ruleset::WhoC::One(a)) => format!(
+                    crate::ruleset::COutcome::Foul(crate::ruleset::Whom::One(a)) => format!(
                         "outcome foul by {}",
                         match a {
-                            crate::expr::ARef::Me => "self",
-                            crate::expr::ARef::Other => "opponent",
-                            crate::expr::ARef::Fixed(f) => c.agents[f.index()].as_str(),
+                            crate::expr::FencerRef::Me => "self",
+                            crate::expr::FencerRef::Other => "opponent",
+                            crate::expr::FencerRef::Fixed(f) => c.agents[f.index()].as_str(),
                         }
                     ),
                 });
@@ -185,8 +185,8 @@ pub fn summary(rules: &RuleSet) -> String {
         let _ = writeln!(s, "  {name:20} {}", tags.join(", "));
     }
     let end = match c.end_after {
-        Dur::Steps(n) => format!("{n}"),
-        Dur::Param(p) => format!("{} = {}", c.params[p].name, fmt_num(c.params[p].default)),
+        StepLength::Steps(n) => format!("{n}"),
+        StepLength::Param(p) => format!("{} = {}", c.params[p].name, fmt_num(c.params[p].default)),
     };
     let _ = writeln!(s, "episode end: the first decisive step + {end} steps");
 

@@ -7,7 +7,7 @@ use crate::limits::MAX_STEPS;
 use super::*;
 
 impl<'a> Compiler<'a> {
-    pub(super) fn duration(&mut self, d: &Duration) -> Dur {
+    pub(super) fn duration(&mut self, d: &Duration) -> StepLength {
         match d {
             Duration::Steps(n, span) => {
                 if *n > u64::from(MAX_STEPS) {
@@ -15,9 +15,9 @@ impl<'a> Compiler<'a> {
                         format!("{n} steps is more than the {MAX_STEPS} a duration may have"),
                         Some(span.clone()),
                     ));
-                    return Dur::Steps(0);
+                    return StepLength::Steps(0);
                 }
-                Dur::Steps(*n as u32)
+                StepLength::Steps(*n as u32)
             }
             Duration::Param(id) => match self.param_index.get(&id.name).copied() {
                 Some(i) => {
@@ -39,11 +39,11 @@ impl<'a> Compiler<'a> {
                             );
                         }
                     }
-                    Dur::Param(i)
+                    StepLength::Param(i)
                 }
                 None => {
                     self.unknown_param(id);
-                    Dur::Steps(0)
+                    StepLength::Steps(0)
                 }
             },
         }
@@ -54,7 +54,7 @@ impl<'a> Compiler<'a> {
         actions: &[ast::Action],
         me_ok: bool,
         me_why: &'static str,
-    ) -> Vec<CAction> {
+    ) -> Vec<Effect> {
         let mut out = Vec::new();
         for a in actions {
             out.push(match a {
@@ -62,9 +62,9 @@ impl<'a> Compiler<'a> {
                     timer, duration, ..
                 } => {
                     let t = self.timer(timer);
-                    CAction::Start(t, self.duration(duration))
+                    Effect::Start(t, self.duration(duration))
                 }
-                ast::Action::Stop { timer, .. } => CAction::Stop(self.timer(timer)),
+                ast::Action::Stop { timer, .. } => Effect::Stop(self.timer(timer)),
                 ast::Action::Score { who, amount, span } => {
                     if *amount > u64::from(u32::MAX) {
                         self.err(Diagnostic::error(
@@ -72,15 +72,15 @@ impl<'a> Compiler<'a> {
                             Some(span.clone()),
                         ));
                     }
-                    CAction::Score(
+                    Effect::Score(
                         self.who(who, me_ok, me_why),
                         (*amount).min(u64::from(u32::MAX)) as u32,
                     )
                 }
                 ast::Action::Record { who, .. } => {
-                    CAction::Record(who.as_ref().map(|w| self.aref(w, me_ok, me_why)))
+                    Effect::Record(who.as_ref().map(|w| self.aref(w, me_ok, me_why)))
                 }
-                ast::Action::OnGuard(_) => CAction::OnGuard,
+                ast::Action::OnGuard(_) => Effect::OnGuard,
                 ast::Action::Var {
                     op,
                     var,

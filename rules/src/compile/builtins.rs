@@ -3,7 +3,7 @@
 
 use crate::ast::{self, ExprKind};
 use crate::diagnostics::{Diagnostic, Span};
-use crate::expr::{F1, Len, Node, Op, Red, Ty};
+use crate::expr::{Len, MathFn, Node, Op, Red, Ty};
 use crate::limits::MAX_PREV_LIST;
 use crate::suggest::closest;
 
@@ -169,15 +169,15 @@ impl<'a> Compiler<'a> {
             Fun::Exp | Fun::Abs | Fun::Sqrt | Fun::Log => {
                 let x = self.expr(&args[0], env)?;
                 let g = match b.fun {
-                    Fun::Exp => F1::Exp,
-                    Fun::Abs => F1::Abs,
-                    Fun::Sqrt => F1::Sqrt,
-                    _ => F1::Log,
+                    Fun::Exp => MathFn::Exp,
+                    Fun::Abs => MathFn::Abs,
+                    Fun::Sqrt => MathFn::Sqrt,
+                    _ => MathFn::Log,
                 };
                 match x.ty {
                     Ty::Num | Ty::Nums(_) => Some(Node {
                         ty: x.ty,
-                        op: Op::F1(g, Box::new(x)),
+                        op: Op::MathFn(g, Box::new(x)),
                     }),
                     t => self.type_err(
                         &args[0].span,

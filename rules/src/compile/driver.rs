@@ -284,9 +284,9 @@ impl<'a> Compiler<'a> {
         items: &[(usize, &'a Item)],
         events: &[EventDecl],
         root_span: &Option<Span>,
-    ) -> (Vec<CAction>, Dur, Vec<Src>) {
+    ) -> (Vec<Effect>, StepLength, Vec<Source>) {
         let mut start_actions = Vec::new();
-        let mut end_after = Dur::Steps(0);
+        let mut end_after = StepLength::Steps(0);
         let mut priority_item = None;
         for (_, item) in items {
             match item {

@@ -233,8 +233,8 @@ impl<'a> Compiler<'a> {
         by_name: &HashMap<&str, usize>,
         decls: &[(usize, &ast::StateDecl)],
         events: &[EventDecl],
-    ) -> Option<CRule> {
-        let mut cr = CRule {
+    ) -> Option<Transition> {
+        let mut cr = Transition {
             source: None,
             by: None,
             when: None,
@@ -246,9 +246,9 @@ impl<'a> Compiler<'a> {
         let (me_ok, me_why): (bool, &'static str) = match &r.trigger {
             Trigger::On { source, by } => {
                 let src = if let Some(&e) = self.event_index.get(&source.name) {
-                    Some(Src::Event(EventId(e as u16)))
+                    Some(Source::Event(EventId(e as u16)))
                 } else if let Some(&t) = self.timer_index.get(&source.name) {
-                    Some(Src::Timer(t))
+                    Some(Source::Timer(t))
                 } else {
                     let names = events
                         .iter()
@@ -266,7 +266,7 @@ impl<'a> Compiler<'a> {
                     None
                 };
                 cr.source = src;
-                let is_timer = matches!(src, Some(Src::Timer(_)));
+                let is_timer = matches!(src, Some(Source::Timer(_)));
                 if let Some(b) = by {
                     if is_timer {
                         self.err(Diagnostic::error(
@@ -367,7 +367,7 @@ impl<'a> Compiler<'a> {
                             .with_note("once decided, a match stays decided; only its outcome may still change"),
                         );
                     }
-                    cr.target = Some(CTarget { decl, arg });
+                    cr.target = Some(TargetState { decl, arg });
                 }
             }
         }

@@ -6,7 +6,7 @@ use std::collections::HashMap;
 use crate::agent::Agent;
 use crate::ast::{self, AgentRefKind, Item, Who};
 use crate::diagnostics::{Diagnostic, Span};
-use crate::expr::ARef;
+use crate::expr::FencerRef;
 use crate::suggest::closest;
 
 use super::builtins::*;
@@ -107,7 +107,7 @@ impl<'a> Compiler<'a> {
         }
     }
 
-    pub(super) fn aref(&mut self, r: &ast::AgentRef, me_ok: bool, me_why: &str) -> ARef {
+    pub(super) fn aref(&mut self, r: &ast::AgentRef, me_ok: bool, me_why: &str) -> FencerRef {
         match &r.kind {
             AgentRefKind::SelfAgent | AgentRefKind::Opponent => {
                 if !me_ok {
@@ -130,13 +130,13 @@ impl<'a> Compiler<'a> {
                 }
                 self.me_used = true;
                 if r.kind == AgentRefKind::SelfAgent {
-                    ARef::Me
+                    FencerRef::Me
                 } else {
-                    ARef::Other
+                    FencerRef::Other
                 }
             }
             AgentRefKind::Named(n) => match self.agents.iter().position(|a| a == n) {
-                Some(i) => ARef::Fixed(Agent::from_index(i).expect("two agents")),
+                Some(i) => FencerRef::Fixed(Agent::from_index(i).expect("two agents")),
                 None => {
                     let mut d =
                         Diagnostic::error(format!("unknown fencer `{n}`"), Some(r.span.clone()));
@@ -149,16 +149,16 @@ impl<'a> Compiler<'a> {
                         ));
                     }
                     self.err(d);
-                    ARef::Fixed(Agent::Left)
+                    FencerRef::Fixed(Agent::Left)
                 }
             },
         }
     }
 
-    pub(super) fn who(&mut self, w: &Who, me_ok: bool, me_why: &str) -> WhoC {
+    pub(super) fn who(&mut self, w: &Who, me_ok: bool, me_why: &str) -> Whom {
         match w {
-            Who::Both(_) => WhoC::Both,
-            Who::Agent(r) => WhoC::One(self.aref(r, me_ok, me_why)),
+            Who::Both(_) => Whom::Both,
+            Who::Agent(r) => Whom::One(self.aref(r, me_ok, me_why)),
         }
     }
 }

@@ -14,18 +14,18 @@ impl<'a> Compiler<'a> {
         item: Option<(&Vec<ast::Ident>, &Span)>,
         events: &[EventDecl],
         root_span: Option<Span>,
-    ) -> Vec<Src> {
-        let mut all: Vec<(String, Src)> = events
+    ) -> Vec<Source> {
+        let mut all: Vec<(String, Source)> = events
             .iter()
             .enumerate()
             .filter(|(_, e)| e.parent.is_none())
-            .map(|(i, e)| (e.name.clone(), Src::Event(EventId(i as u16))))
+            .map(|(i, e)| (e.name.clone(), Source::Event(EventId(i as u16))))
             .collect();
         all.extend(
             self.timers
                 .iter()
                 .enumerate()
-                .map(|(i, t)| (t.clone(), Src::Timer(i))),
+                .map(|(i, t)| (t.clone(), Source::Timer(i))),
         );
         let Some((names, span)) = item else {
             if all.len() > 1 {

@@ -3,7 +3,7 @@
 
 use crate::ast::{self, AgentRefKind, Item, Who};
 use crate::diagnostics::Diagnostic;
-use crate::expr::{ARef, Node, Ty};
+use crate::expr::{FencerRef, Node, Ty};
 
 use super::*;
 
@@ -72,8 +72,10 @@ impl<'a> Compiler<'a> {
             ast::OutcomeKind::Win => COutcome::Win,
             ast::OutcomeKind::Draw => COutcome::Draw,
             ast::OutcomeKind::Timeout => COutcome::Timeout,
-            ast::OutcomeKind::Foul(None) if s.per_fencer => COutcome::Foul(WhoC::One(ARef::Me)),
-            ast::OutcomeKind::Foul(None) => COutcome::Foul(WhoC::Both),
+            ast::OutcomeKind::Foul(None) if s.per_fencer => {
+                COutcome::Foul(Whom::One(FencerRef::Me))
+            }
+            ast::OutcomeKind::Foul(None) => COutcome::Foul(Whom::Both),
             ast::OutcomeKind::Foul(Some(w)) => COutcome::Foul(self.who(&w, s.per_fencer, me_why)),
         })
     }
@@ -127,12 +129,12 @@ impl<'a> Compiler<'a> {
                     Who::Agent(a) => a.span.clone(),
                 };
                 let targets: Vec<usize> = match self.who(who, s.per_fencer, me_why) {
-                    WhoC::Both => vec![0, 1],
+                    Whom::Both => vec![0, 1],
                     // Relative to the state's fencer: slot 0 = self, 1 = opponent for per-fencer
                     // states; the referee maps them. For fixed agents the slot is the agent index.
-                    WhoC::One(ARef::Me) => vec![0],
-                    WhoC::One(ARef::Other) => vec![1],
-                    WhoC::One(ARef::Fixed(a)) => vec![a.index()],
+                    Whom::One(FencerRef::Me) => vec![0],
+                    Whom::One(FencerRef::Other) => vec![1],
+                    Whom::One(FencerRef::Fixed(a)) => vec![a.index()],
                 };
                 for t in targets {
                     if slots[t].is_some() {

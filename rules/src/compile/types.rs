@@ -3,7 +3,7 @@
 use crate::agent::Agent;
 use crate::ast::{self, BinOp, ExprKind, UnOp};
 use crate::diagnostics::{Diagnostic, Span};
-use crate::expr::{ARef, Len, Node, Op, Ty};
+use crate::expr::{FencerRef, Len, Node, Op, Ty};
 use crate::limits::MAX_EXPR_NODES;
 use crate::suggest::closest;
 
@@ -181,7 +181,7 @@ impl<'a> Compiler<'a> {
         if let Some(i) = self.agents.iter().position(|a| a == n) {
             return Some(Node {
                 ty: Ty::Agent,
-                op: agent_marker(ARef::Fixed(Agent::from_index(i).expect("two agents"))),
+                op: agent_marker(FencerRef::Fixed(Agent::from_index(i).expect("two agents"))),
             });
         }
         let mut candidates: Vec<&str> = self.param_index.keys().map(String::as_str).collect();
@@ -270,7 +270,7 @@ impl<'a> Compiler<'a> {
         }
     }
 
-    pub(super) fn agent_arg(&mut self, e: &ast::Expr, env: &ExprEnv) -> Option<ARef> {
+    pub(super) fn agent_arg(&mut self, e: &ast::Expr, env: &ExprEnv) -> Option<FencerRef> {
         let n = self.expr(e, env)?;
         match (n.ty, &n.op) {
             (Ty::Agent, Op::Score(a)) => Some(*a),
@@ -282,19 +282,19 @@ impl<'a> Compiler<'a> {
                         t.describe()
                     ),
                 )
-                .map(|_| ARef::Me),
+                .map(|_| FencerRef::Me),
         }
     }
 }
 
 /// A fencer as an argument: carried in a `Score` op, read back by `agent_arg`.
-pub(super) fn agent_marker(a: ARef) -> Op {
+pub(super) fn agent_marker(a: FencerRef) -> Op {
     Op::Score(a)
 }
 
 pub(super) fn children(n: &Node) -> Vec<&Node> {
     match &n.op {
-        Op::Neg(x) | Op::Not(x) | Op::F1(_, x) | Op::Coord(_, x) => vec![x],
+        Op::Neg(x) | Op::Not(x) | Op::MathFn(_, x) | Op::Coord(_, x) => vec![x],
         Op::Bin(_, a, b) | Op::Dist(a, b) => vec![a, b],
         Op::Clip(a, b, c) => vec![a, b, c],
         Op::Reduce(_, v) | Op::Centroid(v) => v.iter().collect(),

@@ -45,7 +45,7 @@ impl<'a> Compiler<'a> {
         span: &Span,
         me_ok: bool,
         me_why: &'static str,
-    ) -> Option<CAction> {
+    ) -> Option<Effect> {
         let whoc = self.who(who, me_ok, me_why);
         let i = self.var(var)?;
         let flag = self.vars[i].flag;
@@ -91,7 +91,7 @@ impl<'a> Compiler<'a> {
             }
             None => None,
         };
-        Some(CAction::Var(op, i, whoc, value))
+        Some(Effect::Var(op, i, whoc, value))
     }
 
     /// A read `NAME(WHO)` of a variable, where `NAME` is one (variables are checked before the
