@@ -199,12 +199,21 @@ def self_play_table(rounds: int, steps: int) -> None:
             1: rng.uniform(-2, 2, size=(steps * 4, 1, 10)).astype(np.float32),
             n: rng.uniform(-2, 2, size=(steps, n, 10)).astype(np.float32),
         }
-        results: dict[str, list[float]] = {k: [] for k in configs}
+        from bench.goals import bare_loop, two_bare_loops
+
+        # The physics alone, with no rules and no network: no opponent in any engine can beat these.
+        bounds = {
+            "1 env: bare mj_step loop, 1 thread (the physics alone)": bare_loop(steps * 4),
+            f"{n} envs: 2 bare loops at once (the physics alone, 2 cores)": two_bare_loops(steps * n // 2),
+        }
+        results: dict[str, list[float]] = {k: [] for k in [*configs, *bounds]}
         for env in configs.values():
             env.reset()
         for _ in range(rounds):
             for name, env in configs.items():
                 results[name].append(_rate(env.step, acts[env.num_envs]))
+            for name, run in bounds.items():
+                results[name].append(run())
         med = {k: statistics.median(v) for k, v in results.items()}
     names = list(configs)
     print(
@@ -216,6 +225,8 @@ def self_play_table(rounds: int, steps: int) -> None:
     for i, name in enumerate(names):
         ratio = "" if i % 3 == 0 else f"{med[name] / med[names[i - i % 3]]:.2f}x"
         print(f"{name:<60} {med[name]:>12.0f} {ratio:>8}  {['', '>= 10x', '', '', '>= 5x', ''][i]}")
+    for name, base in zip(bounds, (names[0], names[3])):
+        print(f"{name:<60} {med[name]:>12.0f} {med[name] / med[base]:>7.2f}x  (the most any opponent can reach)")
     print()
 
 
@@ -325,9 +336,9 @@ def main() -> None:
     if "goals" in only:
         physics_table(3 if args.quick else 7, 400 if args.quick else 3200)
     if "self_play" in only:
-        self_play_table(rounds if args.quick else 3, steps if args.quick else 100)
+        self_play_table(rounds if args.quick else 5, steps if args.quick else 100)
     if "ppo" in only:
-        ppo_table(1 if args.quick else 3, 2048)
+        ppo_table(1 if args.quick else 5, 2048)
     if "peers" in only:
         peers_table(2 if args.quick else 3, 320 if args.quick else 1600)
     if "shm" in only:

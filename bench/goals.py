@@ -56,6 +56,33 @@ def bare_loop(steps: int) -> Callable[[], float]:
     return run
 
 
+def two_bare_loops(steps: int) -> Callable[[], float]:
+    """Env steps/s (summed) of two bare loops at once, one per core (`mujoco.rollout` on 2 threads,
+    each thread its own data and trajectory): what this machine's cores give two independent physics
+    loops at this moment, the bound for any 2-thread row."""
+    import mujoco
+    from mujoco import rollout
+
+    import piste
+    from piste import _native
+
+    model = mujoco.MjModel.from_xml_string(_native.Arena(str(piste.sport_path("foil"))).xml)
+    datas = [mujoco.MjData(model) for _ in range(2)]
+    size = mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    state = np.zeros((2, size))
+    for s in state:
+        mujoco.mj_getState(model, datas[0], s, mujoco.mjtState.mjSTATE_FULLPHYSICS)
+    rng = np.random.default_rng(0)
+    ctrl = np.stack([np.repeat(rng.uniform(-2, 2, (steps, model.nu)), SUBSTEPS, axis=0) for _ in range(2)])
+
+    def run() -> float:
+        t0 = time.perf_counter()
+        rollout.rollout(model, datas, state, ctrl, chunk_size=1)
+        return 2 * steps / (time.perf_counter() - t0)
+
+    return run
+
+
 def _vec_rate(env: Any, steps: int, n: int) -> Callable[[], float]:
     acts = np.random.default_rng(1).uniform(-2, 2, (steps, n, 10)).astype(np.float32)
     env.reset()
@@ -97,6 +124,7 @@ def physics_table(rounds: int, steps: int) -> None:
         "make_vec_env 1 env, random opponent": _vec_rate(piste.make_vec_env(1, 1, opponent="random", seed=0), steps, 1),
         "Rust batch of 64, 1 thread (random play)": _engine_rate(64, 1, steps),
         "Rust batch of 64, 2 threads (random play)": _engine_rate(64, 2, steps),
+        "machine: 2 bare loops at once (mujoco.rollout, 2 threads)": two_bare_loops(steps),
     }
     m = _rounds(configs, rounds)
     n = list(configs)
@@ -110,6 +138,8 @@ def physics_table(rounds: int, steps: int) -> None:
         (2, 0, "the ceiling", ">= 0.9x"),
         (3, None, "", ""),
         (4, 3, "1 thread", ">= 1.8x"),
+        # The bound of both 2-thread rows as the cores are now (other work on the machine included).
+        (5, 0, "the ceiling", "(the 2-thread bound)"),
     ]
     for i, base, of, goal in rows:
         ratio = "" if base is None else f"{m[n[i]] / m[n[base]]:.2f}x"
@@ -239,9 +269,9 @@ def ppo_table(rounds: int, steps: int) -> None:
     import piste
 
     n = 8
-    phases: dict[str, dict[str, float]] = {"threads 1": {}, "threads 2": {}}
+    phases: dict[str, dict[str, float]] = {"zero-cost env": {}, "threads 1": {}, "threads 2": {}}
     configs = {
-        "PPO on a zero-cost env (same spaces)": _ppo(ZeroEnv(n), steps),
+        "PPO on a zero-cost env (same spaces)": _ppo(ZeroEnv(n), steps, phases["zero-cost env"]),
         "PPO on make_vec_env 8 envs, threads 1": _ppo(piste.make_vec_env(n, 1, seed=0), steps, phases["threads 1"]),
         "PPO on make_vec_env 8 envs, threads 2": _ppo(piste.make_vec_env(n, 2, seed=0), steps, phases["threads 2"]),
     }
@@ -255,8 +285,20 @@ def ppo_table(rounds: int, steps: int) -> None:
     for i, name in enumerate(names):
         ratio = "" if i == 0 else f"{m[name] / m[names[0]]:.2f}x"
         print(f"{name:<58} {m[name]:>12.0f} {ratio:>8}  {'>= 0.93x (the better)' if i else ''}")
-    for t, ph in phases.items():
-        total_steps = rounds * (steps // (n * 256) + (steps % (n * 256) > 0)) * n * 256
-        per = "  ".join(f"{k} {v / total_steps * 1e6:.1f}" for k, v in ph.items())
-        print(f"  us per env step, {t}: {per}")
+    total_steps = rounds * (steps // (n * 256) + (steps % (n * 256) > 0)) * n * 256
+    us = {t: {k: v / total_steps * 1e6 for k, v in ph.items()} for t, ph in phases.items()}
+    for t, ph in us.items():
+        print(f"  us per env step, {t}: " + "  ".join(f"{k} {v:.1f}" for k, v in ph.items()))
+    # A synchronous loop waits for the env: with the env's step on the learner's core, the best ratio
+    # is the zero-cost loop's time over that time plus the env step (what piste adds beyond the step
+    # is the difference of the other phases).
+    zero = us["zero-cost env"]
+    for t in ("threads 1", "threads 2"):
+        bound = zero["total"] / (zero["total"] + us[t]["env step"])
+        extra = us[t]["rest of collect_rollouts"] - zero["rest of collect_rollouts"]
+        print(
+            f"  {t}: env step {us[t]['env step']:.1f} us = {us[t]['env step'] / us[t]['total']:.1%} of the loop; "
+            f"zero-cost loop + this env step = {bound:.2f}x; piste's extra in the rest of the rollout {extra:+.1f} us; "
+            f"train (torch) {us[t]['train'] / us[t]['total']:.0%} of the loop"
+        )
     print()
