@@ -124,7 +124,7 @@ pub struct Batch {
     states: [Vec<PolicyState>; 2],
     scratch: Vec<Scratch>,
     share: usize,
-    pool: Option<rayon::ThreadPool>,
+    pool: Option<crate::pool::Pool>,
     n_terms: usize,
     max_episode_steps: Option<u32>,
     auto_reset: bool,
@@ -156,14 +156,7 @@ impl Batch {
             ..b
         };
         let pool = if b.threads > 1 {
-            Some(
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(b.threads)
-                    .build()
-                    .map_err(|e| {
-                        SimError::Invalid(format!("could not start {} threads: {e}", b.threads))
-                    })?,
-            )
+            Some(crate::pool::Pool::new(b.threads)?)
         } else {
             None
         };
@@ -330,8 +323,12 @@ impl Batch {
             &mut u8,
             &mut EnvInfo,
         )| e.step([l, r], a, limit, auto_reset, obs, fin, rew, te, tr, info);
+        let pool = match &mut self.pool {
+            Some(p) => Some(p.get()?),
+            None => None,
+        };
         let [left, right] = &mut self.states;
-        match &self.pool {
+        match pool {
             Some(pool) => pool.install(|| {
                 (
                     self.envs.par_chunks(c),

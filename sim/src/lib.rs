@@ -19,6 +19,7 @@ pub mod model;
 pub mod observation;
 pub mod opponent;
 pub mod options_actor;
+mod pool;
 pub mod replay;
 pub mod rng;
 pub mod scoreboard;

@@ -178,7 +178,11 @@ fn changing_one_parameter_diverges() {
 }
 
 fn batch_hashes(n_envs: usize, threads: usize, steps: usize) -> Vec<u64> {
-    let mut b = Batch::new(BatchSpec {
+    run_batch(build_batch(n_envs, threads), steps)
+}
+
+fn build_batch(n_envs: usize, threads: usize) -> Batch {
+    Batch::new(BatchSpec {
         spec: spec_with("foil", &[], 0.1),
         n_envs,
         threads,
@@ -186,7 +190,11 @@ fn batch_hashes(n_envs: usize, threads: usize, steps: usize) -> Vec<u64> {
         max_episode_steps: None,
         auto_reset: true,
     })
-    .unwrap();
+    .unwrap()
+}
+
+fn run_batch(mut b: Batch, steps: usize) -> Vec<u64> {
+    let n_envs = b.n_envs();
     let terms = b.n_terms();
     let (mut obs, mut fin) = (
         vec![0f32; n_envs * 2 * OBS_SIZE],
@@ -233,6 +241,30 @@ fn batch_results_do_not_depend_on_threads_or_batch_size() {
     let mut m = Match::new(spec_with("foil", &[], 0.1));
     m.reset_episode(99, 0, 0);
     assert_eq!(play(&mut m, &mut Actions::new(1000), 1000), single[0]);
+}
+
+#[test]
+fn batch_results_do_not_depend_on_which_thread_steps_it() {
+    // The thread that builds a batch works in its pool; a batch built on a thread already working in
+    // a pool of another size, or stepped from another thread, runs on a plain pool. All give the same
+    // bits as one thread.
+    let one_thread = batch_hashes(16, 1, 300);
+    let joined = std::thread::spawn(|| batch_hashes(16, 2, 300))
+        .join()
+        .unwrap();
+    let beside_another_pool = std::thread::spawn(|| {
+        let _three = build_batch(2, 3);
+        batch_hashes(16, 2, 300)
+    })
+    .join()
+    .unwrap();
+    let built = build_batch(16, 2);
+    let elsewhere = std::thread::spawn(move || run_batch(built, 300))
+        .join()
+        .unwrap();
+    assert_eq!(joined, one_thread);
+    assert_eq!(beside_another_pool, one_thread);
+    assert_eq!(elsewhere, one_thread);
 }
 
 /// A golden digest: seed 1, 200 steps of seeded random actions on foil with start noise 0.1. It changes
