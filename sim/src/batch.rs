@@ -352,6 +352,10 @@ impl Batch {
                     out.info.par_iter_mut(),
                 )
                     .into_par_iter()
+                    // One env a task: a thread that finishes early takes single envs from the other's
+                    // share, so a step ends at most one env step after the first thread is done
+                    // (rayon's default leaves runs of several envs that cannot be split once started).
+                    .with_max_len(1)
                     .for_each(step)
             }),
             // One thread: a plain loop on the calling thread (a parallel iterator outside the pool would
