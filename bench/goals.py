@@ -302,3 +302,29 @@ def ppo_table(rounds: int, steps: int) -> None:
             f"train (torch) {us[t]['train'] / us[t]['total']:.0%} of the loop"
         )
     print()
+
+
+def sizes_table(rounds: int, steps: int) -> None:
+    """Where the second core goes with the batch size: the engine alone (random play on both sides, no
+    Python between steps) on 1 and 2 threads, against one bare loop and two bare loops at once."""
+    configs: dict[str, Callable[[], float]] = {
+        "bare mj_step loop, 1 thread": bare_loop(steps),
+        "2 bare loops at once": two_bare_loops(steps),
+    }
+    sizes = (4, 16, 64, 1024)
+    for n in sizes:
+        for t in (1, 2):
+            configs[f"engine, {n} envs, {t} thread{'s' if t > 1 else ''}"] = _engine_rate(n, t, max(2 * steps, 8 * n))
+    m = _rounds(configs, rounds)
+    bare, two = m["bare mj_step loop, 1 thread"], m["2 bare loops at once"]
+    print(f"the engine alone by batch size (random play); median of {rounds} interleaved rounds")
+    print(f"{'configuration':<40} {'env steps/s':>12} {'of 1 bare':>10} {'2T / 1T':>8} {'of 2 bare':>10}")
+    print(f"{'bare mj_step loop, 1 thread':<40} {bare:>12.0f}")
+    print(f"{'2 bare loops at once':<40} {two:>12.0f} {two / bare:>9.2f}x")
+    for n in sizes:
+        one, both = m[f"engine, {n} envs, 1 thread"], m[f"engine, {n} envs, 2 threads"]
+        print(f"{f'engine, {n} envs, 1 thread':<40} {one:>12.0f} {one / bare:>9.2f}x")
+        print(
+            f"{f'engine, {n} envs, 2 threads':<40} {both:>12.0f} {both / bare:>9.2f}x {both / one:>7.2f}x {both / two:>9.2f}x"
+        )
+    print()
