@@ -14,8 +14,9 @@ use rayon::{ThreadPool, ThreadPoolBuilder};
 use crate::error::SimError;
 
 thread_local! {
-    /// This thread's pools by thread count, each with this thread as its worker 0.
-    static JOINED: RefCell<Vec<(usize, Arc<ThreadPool>)>> = const { RefCell::new(Vec::new()) };
+    /// This thread's pools by process and thread count, each with this thread as its worker 0. The
+    /// process id keeps a forked child (which has none of the parent's workers) off the parent's pools.
+    static JOINED: RefCell<Vec<(u32, usize, Arc<ThreadPool>)>> = const { RefCell::new(Vec::new()) };
 }
 
 pub(crate) struct Pool {
@@ -37,18 +38,19 @@ impl Pool {
     pub(crate) fn new(threads: usize) -> Result<Pool, SimError> {
         let joined = JOINED.with(|j| {
             let mut j = j.borrow_mut();
-            if let Some((_, p)) = j.iter().find(|(t, _)| *t == threads) {
+            let pid = std::process::id();
+            if let Some((_, _, p)) = j.iter().find(|(id, t, _)| *id == pid && *t == threads) {
                 return Some(p.clone());
             }
-            // Fails when this thread already works in a pool (of another thread count, or as a rayon
-            // worker): then this batch uses a plain pool.
+            // Fails when this thread already works in a pool (of another thread count, of the parent
+            // process, or as a rayon worker): then this batch uses a plain pool.
             let p = ThreadPoolBuilder::new()
                 .num_threads(threads)
                 .use_current_thread()
                 .build()
                 .ok()
                 .map(Arc::new)?;
-            j.push((threads, p.clone()));
+            j.push((pid, threads, p.clone()));
             Some(p)
         });
         let me = std::thread::current().id();
