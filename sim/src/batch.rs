@@ -162,7 +162,7 @@ pub struct Batch {
     states: [Vec<PolicyState>; 2],
     scratch: Vec<Scratch>,
     share: usize,
-    pool: Option<rayon::ThreadPool>,
+    pool: Option<crate::pool::Pool>,
     n_terms: usize,
     max_episode_steps: Option<u32>,
     auto_reset: bool,
@@ -190,15 +190,7 @@ impl Batch {
             ..b
         };
         let pool = if b.threads > 1 {
-            Some(
-                rayon::ThreadPoolBuilder::new()
-                    .num_threads(b.threads)
-                    .build()
-                    .map_err(|source| SimError::ThreadPool {
-                        threads: b.threads,
-                        source,
-                    })?,
-            )
+            Some(crate::pool::Pool::new(b.threads)?)
         } else {
             None
         };
@@ -365,8 +357,12 @@ impl Batch {
             &mut u8,
             &mut EnvInfo,
         )| e.step([l, r], a, limit, auto_reset, obs, fin, rew, te, tr, info);
+        let pool = match &mut self.pool {
+            Some(p) => Some(p.get()?),
+            None => None,
+        };
         let [left, right] = &mut self.states;
-        match &self.pool {
+        match pool {
             Some(pool) => pool.install(|| {
                 (
                     self.envs.par_chunks(c),
@@ -390,6 +386,10 @@ impl Batch {
                     out.info.par_iter_mut(),
                 )
                     .into_par_iter()
+                    // One env a task: a thread that finishes early takes single envs from the other's
+                    // share, so a step ends at most one env step after the first thread is done
+                    // (rayon's default leaves runs of several envs that cannot be split once started).
+                    .with_max_len(1)
                     .for_each(step)
             }),
             // One thread: a plain loop on the calling thread (a parallel iterator outside the pool would
