@@ -435,8 +435,8 @@ fn sigmoid(v: f64) -> f64 {
 
 /// Bounds-checked little-endian reads; every error names what was being read and where.
 pub(crate) struct Reader<'a> {
-    bytes: &'a [u8],
-    at: usize,
+    pub(crate) bytes: &'a [u8],
+    pub(crate) at: usize,
 }
 
 impl<'a> Reader<'a> {

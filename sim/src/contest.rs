@@ -496,14 +496,7 @@ impl Match {
     /// runs under. (An in-engine opponent's generator belongs to the opponent, not to the match, so a
     /// replay of its recorded controls re-simulates to the same hash.)
     pub fn state_hash(&self) -> u64 {
-        let mut h = StateHasher::default();
-        let d = self.arena.data();
-        h.f64s(d.qpos());
-        h.f64s(d.qvel());
-        h.f64s(d.act());
-        h.f64s(d.qacc_warmstart());
-        h.f64s(&[d.ffi().time]);
-        self.p.referee.hash_state(&mut h);
+        let mut h = self.physics_and_referee_hash();
         h.write_u128(rng::rng_state(&self.p.noise_rng));
         for (_, v) in self.spec.params.iter() {
             h.f64s(&[v]);
@@ -515,10 +508,8 @@ impl Match {
         h.finish()
     }
 
-    /// The state hash without the match's identity (seed, env index, episode, start-noise stream):
-    /// two matches that ended in the same state hash alike, so the count of distinct final play
-    /// hashes is the count of distinct matches an evaluation played.
-    pub fn play_hash(&self) -> u64 {
+    /// The hasher fed with what both hashes begin with: the physics state and the referee's.
+    fn physics_and_referee_hash(&self) -> StateHasher {
         let mut h = StateHasher::default();
         let d = self.arena.data();
         h.f64s(d.qpos());
@@ -527,6 +518,14 @@ impl Match {
         h.f64s(d.qacc_warmstart());
         h.f64s(&[d.ffi().time]);
         self.p.referee.hash_state(&mut h);
+        h
+    }
+
+    /// The state hash without the match's identity (seed, env index, episode, start-noise stream):
+    /// two matches that ended in the same state hash alike, so the count of distinct final play
+    /// hashes is the count of distinct matches an evaluation played.
+    pub fn play_hash(&self) -> u64 {
+        let mut h = self.physics_and_referee_hash();
         for (_, v) in self.spec.params.iter() {
             h.f64s(&[v]);
         }

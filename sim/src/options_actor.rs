@@ -16,7 +16,7 @@ use std::path::Path;
 use rand::Rng as _;
 use sha2::{Digest, Sha256};
 
-use crate::actor::{Actor, MAGIC, MAX_FILE_BYTES, MAX_METADATA_BYTES};
+use crate::actor::{Actor, MAGIC, MAX_FILE_BYTES, MAX_METADATA_BYTES, Reader};
 use crate::error::{ActorFormatError as F, SimError};
 use crate::layout::NJ;
 use crate::observation::OBS_SIZE;
@@ -68,31 +68,8 @@ pub fn is_options_file(path: &Path) -> bool {
         && u32::from_le_bytes([head[8], head[9], head[10], head[11]]) == FORMAT_VERSION
 }
 
-struct Reader<'a> {
-    bytes: &'a [u8],
-    at: usize,
-}
-
-impl<'a> Reader<'a> {
-    fn take(&mut self, n: usize, what: &str) -> Result<&'a [u8], F> {
-        let end = self
-            .at
-            .checked_add(n)
-            .filter(|&e| e <= self.bytes.len())
-            .ok_or_else(|| F::Truncated {
-                field: what.to_string(),
-                len: self.bytes.len(),
-                n,
-                at: self.at,
-            })?;
-        let s = &self.bytes[self.at..end];
-        self.at = end;
-        Ok(s)
-    }
-    fn u32(&mut self, what: &str) -> Result<u32, F> {
-        let b = self.take(4, what)?;
-        Ok(u32::from_le_bytes([b[0], b[1], b[2], b[3]]))
-    }
+// The actor file's byte reader, with the one read an options file adds.
+impl Reader<'_> {
     /// One embedded version-1 actor file, checked to map `n_in` values to `n_out`.
     fn network(&mut self, what: &str, n_in: usize, n_out: usize) -> Result<Actor, F> {
         let len = self.u32(&format!("{what}'s length"))? as usize;
