@@ -154,7 +154,7 @@ class ZeroEnv:
     def __new__(cls, n: int) -> Any:
         from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
-        from piste._config import action_space, observation_space
+        from piste.arguments import action_space, observation_space
 
         class _Zero(VecEnv):
             def __init__(self) -> None:
