@@ -105,6 +105,27 @@ fn simulation_warnings(s: &piste_sim::Simulation) -> String {
     out
 }
 
+/// The outcome counts, one row per category with count and share, then the mean episode length.
+fn tally_table(t: &piste_sim::tally::Tally) -> String {
+    use piste_sim::tally::Category;
+    let n = t.episodes().max(1) as f64;
+    let mut s = format!("{:<15} {:>8} {:>8}\n", "outcome", "count", "share");
+    for c in Category::ALL {
+        if c == Category::Fault && t.count(c) == 0 {
+            continue;
+        }
+        let _ = writeln!(
+            s,
+            "{:<15} {:>8} {:>7.1}%",
+            c.name(),
+            t.count(c),
+            100.0 * t.count(c) as f64 / n
+        );
+    }
+    let _ = writeln!(s, "{:<15} {:>8.1} steps", "mean length", t.mean_length());
+    s
+}
+
 /// `piste simulate`'s table: the outcomes from left's view.
 fn simulation_table(s: &piste_sim::Simulation) -> String {
     let mut out = String::new();
@@ -117,7 +138,7 @@ fn simulation_table(s: &piste_sim::Simulation) -> String {
         s.left,
         s.right
     );
-    out.push_str(&s.tally.table());
+    out.push_str(&tally_table(&s.tally));
     let _ = writeln!(
         out,
         "distinct matches: {} of {} episodes (distinct final state hashes)",

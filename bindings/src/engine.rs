@@ -11,9 +11,7 @@ use std::sync::Arc;
 use numpy::ndarray::{ArrayView1, ArrayView2, ArrayView3};
 use numpy::{PyArray1, PyArray2, PyArray3, PyReadonlyArray2};
 use piste_rules::{Agent, RuleSet};
-use piste_sim::{
-    Batch, BatchSpec, Controller, EnvInfo, MatchSpec, NJ, OBS_SIZE, Outputs, opponent,
-};
+use piste_sim::{Batch, BatchSpec, EnvInfo, MatchSpec, NJ, OBS_SIZE, Outputs, Player, opponent};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyString};
 
@@ -29,12 +27,12 @@ struct Slot {
     terms: Box<[f32]>,
     info: Box<[EnvInfo]>,
     /// Who played each side of each env in the step this slot holds: an automatic reset may already
-    /// have switched the controllers, and the step's info must name the ones that played it.
-    players: Box<[[Controller; 2]]>,
+    /// have switched the players, and the step's info must name the ones that played it.
+    players: Box<[[Player; 2]]>,
 }
 
 impl Slot {
-    fn new(n: usize, terms: usize, players: [Controller; 2]) -> Slot {
+    fn new(n: usize, terms: usize, players: [Player; 2]) -> Slot {
         Slot {
             obs: vec![0.0; n * 2 * OBS_SIZE].into(),
             final_obs: vec![0.0; n * 2 * OBS_SIZE].into(),
@@ -75,7 +73,7 @@ struct Strings {
     causes: Vec<Option<Py<PyString>>>,
     /// Players' names by the address of their policy (0 for the learner); each entry holds its policy,
     /// so the address cannot be reused by another while cached.
-    players: Vec<(usize, Controller, Py<PyString>)>,
+    players: Vec<(usize, Player, Py<PyString>)>,
 }
 
 impl Strings {
@@ -147,10 +145,10 @@ impl Strings {
         }
     }
 
-    fn player<'py>(&mut self, py: Python<'py>, c: &Controller) -> Bound<'py, PyString> {
+    fn player<'py>(&mut self, py: Python<'py>, c: &Player) -> Bound<'py, PyString> {
         let at = match c {
-            Controller::External => 0,
-            Controller::Policy(p) => Arc::as_ptr(p) as *const () as usize,
+            Player::External => 0,
+            Player::Policy(p) => Arc::as_ptr(p) as *const () as usize,
         };
         if let Some((_, _, s)) = self.players.iter().find(|(a, _, _)| *a == at) {
             return s.bind(py).clone();
@@ -166,13 +164,11 @@ impl Strings {
     }
 }
 
-fn controller(name: &str) -> PyResult<Controller> {
+fn player_named(name: &str) -> PyResult<Player> {
     if name == "learner" {
-        return Ok(Controller::External);
+        return Ok(Player::External);
     }
-    opponent::resolve(name)
-        .map(Controller::Policy)
-        .map_err(to_py)
+    opponent::resolve(name).map(Player::Policy).map_err(to_py)
 }
 
 fn side(name: &str) -> PyResult<Agent> {
@@ -219,10 +215,9 @@ impl Engine {
             .map_err(|e| raise("RulesError", e.to_string()))?;
         let set = Arc::new(set);
         let spec = MatchSpec::new(set.clone(), p, random_init).map_err(to_py)?;
-        let controllers = [controller(left)?, controller(right)?];
-        let players = controllers.clone();
+        let players = [player_named(left)?, player_named(right)?];
         let batch = Batch::new(
-            BatchSpec::new(spec, controllers)
+            BatchSpec::new(spec, players.clone())
                 .n_envs(n_envs)
                 .threads(threads)
                 .max_episode_steps(max_episode_steps)
@@ -326,8 +321,8 @@ impl Engine {
         slot.info.fill(EnvInfo::default());
         for (e, p) in slot.players.iter_mut().enumerate() {
             *p = [
-                batch.controller(e, Agent::Left).clone(),
-                batch.controller(e, Agent::Right).clone(),
+                batch.player(e, Agent::Left).clone(),
+                batch.player(e, Agent::Right).clone(),
             ];
         }
         Ok(k)
@@ -343,8 +338,7 @@ impl Engine {
         right: Option<&Bound<'_, PyAny>>,
     ) -> PyResult<usize> {
         for (s, given) in [(Agent::Left, left), (Agent::Right, right)] {
-            let external =
-                (0..self.n).all(|e| matches!(self.batch.controller(e, s), Controller::External));
+            let external = (0..self.n).all(|e| matches!(self.batch.player(e, s), Player::External));
             match given {
                 Some(a) => self.copy_actions(s, a)?,
                 None if external => {
@@ -363,8 +357,8 @@ impl Engine {
         let slot = &mut self.slots[k];
         for (e, p) in slot.players.iter_mut().enumerate() {
             // Arc clones: no allocation.
-            p[0].clone_from(self.batch.controller(e, Agent::Left));
-            p[1].clone_from(self.batch.controller(e, Agent::Right));
+            p[0].clone_from(self.batch.player(e, Agent::Left));
+            p[1].clone_from(self.batch.player(e, Agent::Right));
         }
         let mut out = Outputs {
             obs: &mut slot.obs,
@@ -517,13 +511,13 @@ impl Engine {
         env: Option<usize>,
     ) -> PyResult<()> {
         let s = side(side_name)?;
-        let c = controller(opponent)?;
+        let c = player_named(opponent)?;
         let envs: Vec<usize> = match env {
             Some(e) => vec![e],
             None => (0..self.n).collect(),
         };
         for e in envs {
-            self.batch.set_controller(e, s, c.clone()).map_err(to_py)?;
+            self.batch.set_player(e, s, c.clone()).map_err(to_py)?;
         }
         Ok(())
     }
@@ -537,7 +531,7 @@ impl Engine {
                 format!("env {env} out of range (n_envs = {})", self.n),
             ));
         }
-        Ok(self.batch.controller(env, s).name().to_string())
+        Ok(self.batch.player(env, s).name().to_string())
     }
 
     /// Records env `env`'s next episode into a replay file (written when the episode ends).

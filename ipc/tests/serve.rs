@@ -9,7 +9,7 @@ use std::time::{Duration, Instant};
 
 use piste_ipc::protocol::RequestKind;
 use piste_ipc::{Client, ErrorCode, IpcError, Side};
-use piste_sim::{Batch, BatchSpec, Controller, EnvInfo, MatchSpec, NJ, OBS_SIZE, Outputs};
+use piste_sim::{Batch, BatchSpec, EnvInfo, MatchSpec, NJ, OBS_SIZE, Outputs, Player};
 
 const T: Duration = Duration::from_secs(20);
 
@@ -181,7 +181,7 @@ fn in_process_hashes(n: usize, steps: u64) -> Vec<u64> {
     let (rules, params) = piste_sim::load_rules(&rules(), &[]).unwrap();
     let spec = MatchSpec::new(rules, params, 0.0).unwrap();
     let mut b = Batch::new(
-        BatchSpec::new(spec, [Controller::External, Controller::External])
+        BatchSpec::new(spec, [Player::External, Player::External])
             .n_envs(n)
             .auto_reset(true),
     )

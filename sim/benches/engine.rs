@@ -11,7 +11,7 @@ use mujoco_rs::prelude::*;
 use piste_rules::{Agent, RuleSet};
 use piste_sim::opponent;
 use piste_sim::{
-    Batch, BatchSpec, Controller, EnvInfo, Match, MatchSpec, NJ, OBS_SIZE, Outputs, SportModel,
+    Batch, BatchSpec, EnvInfo, Match, MatchSpec, NJ, OBS_SIZE, Outputs, Player, SportModel,
 };
 
 use rand::{Rng, SeedableRng};
@@ -117,7 +117,7 @@ fn one_match(spec: &MatchSpec, w: &Workload) -> f64 {
 
 /// Env steps per second (summed over envs) of a batch with random play on both sides.
 fn batch(spec: &MatchSpec, n: usize, threads: usize, steps: usize) -> f64 {
-    let random = Controller::Policy(opponent::built_in("random").expect("built in"));
+    let random = Player::Policy(opponent::built_in("random").expect("built in"));
     let mut b = Batch::new(
         BatchSpec::new(spec.clone(), [random.clone(), random])
             .n_envs(n)

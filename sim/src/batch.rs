@@ -18,18 +18,18 @@ use crate::rng::{self, Stream};
 
 /// Who plays a side of every match in the batch.
 #[derive(Debug, Clone)]
-pub enum Controller {
+pub enum Player {
     /// The caller's actions (a learner).
     External,
     /// A policy run inside the engine.
     Policy(Arc<dyn Policy>),
 }
 
-impl Controller {
+impl Player {
     pub fn name(&self) -> &str {
         match self {
-            Controller::External => "learner",
-            Controller::Policy(p) => p.name(),
+            Player::External => "learner",
+            Player::Policy(p) => p.name(),
         }
     }
 }
@@ -85,8 +85,8 @@ struct Env {
     m: Match,
     /// This step's weighted shaped terms, left's then right's (2 x terms).
     terms: Vec<f32>,
-    controllers: [Controller; 2],
-    pending: [Option<Controller>; 2],
+    players: [Player; 2],
+    pending: [Option<Player>; 2],
     episode_return: [f64; 2],
     /// A replay being recorded, written to its path when the episode ends.
     recording: Option<(Recorder, PathBuf)>,
@@ -103,7 +103,7 @@ struct Env {
 #[derive(Debug, Clone)]
 pub struct BatchSpec {
     spec: MatchSpec,
-    controllers: [Controller; 2],
+    players: [Player; 2],
     n_envs: usize,
     threads: usize,
     max_episode_steps: Option<u32>,
@@ -112,10 +112,10 @@ pub struct BatchSpec {
 
 impl BatchSpec {
     /// One env on one thread, no step limit beyond the rules', no auto-reset.
-    pub fn new(spec: MatchSpec, controllers: [Controller; 2]) -> BatchSpec {
+    pub fn new(spec: MatchSpec, players: [Player; 2]) -> BatchSpec {
         BatchSpec {
             spec,
-            controllers,
+            players,
             n_envs: 1,
             threads: 1,
             max_episode_steps: None,
@@ -209,7 +209,7 @@ impl Batch {
                 let mut e = Env {
                     terms: vec![0.0; 2 * n_terms],
                     m,
-                    controllers: b.controllers.clone(),
+                    players: b.players.clone(),
                     pending: [None, None],
                     episode_return: [0.0; 2],
                     recording: None,
@@ -261,17 +261,12 @@ impl Batch {
     }
 
     /// Who plays `side` in `env` now.
-    pub fn controller(&self, env: usize, side: Agent) -> &Controller {
-        &self.envs[env].controllers[side.index()]
+    pub fn player(&self, env: usize, side: Agent) -> &Player {
+        &self.envs[env].players[side.index()]
     }
 
     /// Changes who plays `side` in one env, from its next reset on (never in mid-episode).
-    pub fn set_controller(
-        &mut self,
-        env: usize,
-        side: Agent,
-        c: Controller,
-    ) -> Result<(), SimError> {
+    pub fn set_player(&mut self, env: usize, side: Agent, c: Player) -> Result<(), SimError> {
         let n = self.envs.len();
         let e = self
             .envs
@@ -329,7 +324,7 @@ impl Batch {
         check_len("info", out.info, n)?;
         for (i, (e, a)) in self.envs.iter().zip(actions.chunks(2 * NJ)).enumerate() {
             for side in Agent::BOTH {
-                if !matches!(e.controllers[side.index()], Controller::External) {
+                if !matches!(e.players[side.index()], Player::External) {
                     continue;
                 }
                 let row = &a[side.index() * NJ..(side.index() + 1) * NJ];
@@ -482,7 +477,7 @@ impl Env {
     fn start(&mut self, states: [&mut PolicyState; 2], seed: u64, env_index: u64, episode: u64) {
         for side in 0..2 {
             if let Some(c) = self.pending[side].take() {
-                self.controllers[side] = c;
+                self.players[side] = c;
             }
         }
         self.m.reset_episode(seed, env_index, episode);
@@ -492,7 +487,7 @@ impl Env {
                 .zip([Stream::LeftPolicy, Stream::RightPolicy]),
         ) {
             state.rng = rng::episode_rng(seed, env_index, episode, stream);
-            if let Controller::Policy(p) = &self.controllers[side.index()] {
+            if let Player::Policy(p) = &self.players[side.index()] {
                 state.slot.resize(p.state_size(), 0.0);
                 p.reset(self.m.observation(side), state);
             }
@@ -604,8 +599,8 @@ fn policies(
     for side in Agent::BOTH {
         let s = side.index();
         fn playing(e: &Env, s: usize) -> Option<&Arc<dyn Policy>> {
-            match &e.controllers[s] {
-                Controller::Policy(p) if !e.m.outcome().terminated() => Some(p),
+            match &e.players[s] {
+                Player::Policy(p) if !e.m.outcome().terminated() => Some(p),
                 _ => None,
             }
         }

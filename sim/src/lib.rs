@@ -27,7 +27,7 @@ pub mod tally;
 mod vocabulary;
 
 pub use arena::{Arena, FRAME_SKIP};
-pub use batch::{Batch, BatchSpec, Controller, EnvInfo, Outputs};
+pub use batch::{Batch, BatchSpec, EnvInfo, Outputs, Player};
 pub use contest::{
     DEFAULT_TIME_LIMIT, Fault, Match, MatchSpec, MatchSpecBuilder, Outcome, STEP_CAP_FACTOR,
     Snapshot,

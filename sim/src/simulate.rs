@@ -10,7 +10,7 @@ use piste_rules::RuleSet;
 use serde::Serialize;
 use thiserror::Error;
 
-use crate::batch::{Batch, BatchSpec, Controller, EnvInfo, Outputs};
+use crate::batch::{Batch, BatchSpec, EnvInfo, Outputs, Player};
 use crate::contest::{Match, MatchSpec};
 use crate::error::{LoadRulesError, SimError};
 use crate::hash::StateHasher;
@@ -158,9 +158,9 @@ fn policy(
     name: &str,
     side: &'static str,
     sampled: bool,
-) -> Result<(Controller, Option<String>), SimulateError> {
+) -> Result<(Player, Option<String>), SimulateError> {
     opponent::resolve_mode(name, sampled)
-        .map(|(p, why)| (Controller::Policy(p), why))
+        .map(|(p, why)| (Player::Policy(p), why))
         .map_err(|source| SimulateError::Player { side, source })
 }
 
@@ -188,7 +188,7 @@ pub fn simulate(a: &SimulateArgs) -> Result<Simulation, SimulateError> {
         policy(&a.left, "left", a.sample[0])?,
         policy(&a.right, "right", a.sample[1])?,
     );
-    let controllers = [left, right];
+    let players = [left, right];
     // What each side does: "sampled", or "deterministic" (asked for, or the reason it cannot sample).
     let modes = [(a.sample[0], &left_why), (a.sample[1], &right_why)].map(|(asked, why)| {
         if asked && why.is_none() {
@@ -208,7 +208,7 @@ pub fn simulate(a: &SimulateArgs) -> Result<Simulation, SimulateError> {
         .collect();
     let n_envs = a.n_envs.clamp(1, a.episodes as usize);
     let mut batch = Batch::new(
-        BatchSpec::new(spec, controllers)
+        BatchSpec::new(spec, players)
             .n_envs(n_envs)
             .threads(a.threads),
     )?;

@@ -147,29 +147,6 @@ impl Tally {
         self.total_steps as f64 / self.episodes().max(1) as f64
     }
 
-    /// The table, one row per category with count and share, then the mean episode length.
-    pub fn table(&self) -> String {
-        let n = self.episodes().max(1) as f64;
-        let mut s = format!("{:<15} {:>8} {:>8}\n", "outcome", "count", "share");
-        for c in Category::ALL {
-            if c == Category::Fault && self.count(c) == 0 {
-                continue;
-            }
-            s.push_str(&format!(
-                "{:<15} {:>8} {:>7.1}%\n",
-                c.name(),
-                self.count(c),
-                100.0 * self.count(c) as f64 / n
-            ));
-        }
-        s.push_str(&format!(
-            "{:<15} {:>8.1} steps\n",
-            "mean length",
-            self.mean_length()
-        ));
-        s
-    }
-
     pub fn to_json(&self) -> serde_json::Value {
         let mut counts = serde_json::Map::new();
         for c in Category::ALL {

@@ -9,7 +9,7 @@ use std::sync::Arc;
 
 use piste_sim::opponent::{Policy, PolicyState};
 use piste_sim::rng::Rng;
-use piste_sim::{Batch, BatchSpec, Controller, EnvInfo, NJ, OBS_SIZE, Outputs, opponent};
+use piste_sim::{Batch, BatchSpec, EnvInfo, NJ, OBS_SIZE, Outputs, Player, opponent};
 use rand::Rng as _;
 use sha2::{Digest, Sha256};
 
@@ -58,13 +58,7 @@ impl Policy for Sticky {
     }
 }
 
-fn run(
-    left: &Controller,
-    right: &Controller,
-    n: usize,
-    threads: usize,
-    steps: usize,
-) -> (Vec<u64>, u64) {
+fn run(left: &Player, right: &Player, n: usize, threads: usize, steps: usize) -> (Vec<u64>, u64) {
     let mut b = Batch::new(
         BatchSpec::new(
             common::spec_with("foil", &[], 0.1),
@@ -106,7 +100,7 @@ fn run(
     (digests, episodes)
 }
 
-fn check(left: Controller, right: Controller) {
+fn check(left: Player, right: Player) {
     let steps = 120;
     let (reference, episodes) = run(&left, &right, 64, 1, steps);
     assert!(episodes >= 64, "episodes ended and restarted: {episodes}");
@@ -123,32 +117,29 @@ fn check(left: Controller, right: Controller) {
 
 #[test]
 fn checkpoint_actors_of_both_versions_do_not_depend_on_threads_or_batch_size() {
-    let random = Controller::Policy(opponent::built_in("random").unwrap());
+    let random = Player::Policy(opponent::built_in("random").unwrap());
     for version in [1, 2] {
         let actor =
-            Controller::Policy(opponent::resolve(actor_file(version).to_str().unwrap()).unwrap());
+            Player::Policy(opponent::resolve(actor_file(version).to_str().unwrap()).unwrap());
         check(actor.clone(), random.clone());
     }
     // The same actor on both sides: two runs per share.
-    let actor = Controller::Policy(opponent::resolve(actor_file(2).to_str().unwrap()).unwrap());
+    let actor = Player::Policy(opponent::resolve(actor_file(2).to_str().unwrap()).unwrap());
     check(actor.clone(), actor);
 }
 
 #[test]
 fn a_policy_with_per_env_state_does_not_depend_on_threads_or_batch_size() {
-    let sticky = Controller::Policy(Arc::new(Sticky));
-    check(
-        sticky,
-        Controller::Policy(opponent::built_in("lunge").unwrap()),
-    );
+    let sticky = Player::Policy(Arc::new(Sticky));
+    check(sticky, Player::Policy(opponent::built_in("lunge").unwrap()));
 }
 
 #[test]
 fn the_two_actor_versions_play_different_bits_of_the_same_network() {
     // A negative control: the hashes above would catch a change of arithmetic.
-    let random = Controller::Policy(opponent::built_in("random").unwrap());
-    let v1 = Controller::Policy(opponent::resolve(actor_file(1).to_str().unwrap()).unwrap());
-    let v2 = Controller::Policy(opponent::resolve(actor_file(2).to_str().unwrap()).unwrap());
+    let random = Player::Policy(opponent::built_in("random").unwrap());
+    let v1 = Player::Policy(opponent::resolve(actor_file(1).to_str().unwrap()).unwrap());
+    let v2 = Player::Policy(opponent::resolve(actor_file(2).to_str().unwrap()).unwrap());
     assert_ne!(
         run(&v1, &random, 4, 1, 100).0,
         run(&v2, &random, 4, 1, 100).0

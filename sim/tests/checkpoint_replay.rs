@@ -9,9 +9,7 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use piste_sim::replay::{self, Replay, Verification};
-use piste_sim::{
-    Batch, BatchSpec, Controller, EnvInfo, Match, NJ, OBS_SIZE, Outputs, actor, opponent,
-};
+use piste_sim::{Batch, BatchSpec, EnvInfo, Match, NJ, OBS_SIZE, Outputs, Player, actor, opponent};
 
 fn fixture(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -55,10 +53,7 @@ fn a_version_1_actor_plays_the_recorded_controls_to_the_bit() {
         let mut b = Batch::new(
             BatchSpec::new(
                 common::spec_with("foil", &[], h.random_init),
-                [
-                    Controller::Policy(policy),
-                    Controller::Policy(Arc::clone(&random)),
-                ],
+                [Player::Policy(policy), Player::Policy(Arc::clone(&random))],
             )
             .n_envs(n)
             .threads(threads),

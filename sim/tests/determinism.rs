@@ -5,7 +5,7 @@ mod common;
 
 use common::{Actions, spec, spec_with};
 use piste_rules::Agent;
-use piste_sim::{Batch, BatchSpec, Controller, EnvInfo, Match, NJ, OBS_SIZE, Outputs};
+use piste_sim::{Batch, BatchSpec, EnvInfo, Match, NJ, OBS_SIZE, Outputs, Player};
 
 /// Plays `steps` steps of random actions (resetting finished episodes) and returns the final hash.
 fn play(m: &mut Match, actions: &mut Actions, steps: usize) -> u64 {
@@ -185,7 +185,7 @@ fn build_batch(n_envs: usize, threads: usize) -> Batch {
     Batch::new(
         BatchSpec::new(
             spec_with("foil", &[], 0.1),
-            [Controller::External, Controller::External],
+            [Player::External, Player::External],
         )
         .n_envs(n_envs)
         .threads(threads)
@@ -297,7 +297,7 @@ fn a_batch_of_rules_without_shaped_terms_steps_every_env() {
     for threads in [1, 2] {
         let n = 4;
         let mut b = Batch::new(
-            BatchSpec::new(spec.clone(), [Controller::External, Controller::External])
+            BatchSpec::new(spec.clone(), [Player::External, Player::External])
                 .n_envs(n)
                 .threads(threads)
                 .auto_reset(true),

@@ -10,7 +10,7 @@ use std::sync::Arc;
 use common::spec;
 use piste_rules::RuleSet;
 use piste_sim::{
-    Batch, BatchSpec, Controller, EnvInfo, Fault, Match, MatchSpec, NJ, Outputs, STEP_CAP_FACTOR,
+    Batch, BatchSpec, EnvInfo, Fault, Match, MatchSpec, NJ, Outputs, Player, STEP_CAP_FACTOR,
 };
 
 fn never_ends() -> MatchSpec {
@@ -79,8 +79,8 @@ fn an_episode_the_rules_never_end_is_cut_at_the_cap() {
 #[test]
 fn a_batch_reports_the_cap_as_truncated_with_cause_step_cap() {
     let spec = never_ends().with_step_cap(25);
-    let controllers = [Controller::External, Controller::External];
-    let mut batch = Batch::new(BatchSpec::new(spec, controllers).auto_reset(true)).unwrap();
+    let players = [Player::External, Player::External];
+    let mut batch = Batch::new(BatchSpec::new(spec, players).auto_reset(true)).unwrap();
     let n = 1;
     let (mut obs, mut final_obs) = (
         vec![0f32; n * 2 * piste_sim::OBS_SIZE],
@@ -137,9 +137,9 @@ fn an_infinite_term_is_an_error_naming_it_and_its_step() {
 
 #[test]
 fn a_batch_reports_an_infinite_term_as_an_error() {
-    let controllers = [Controller::External, Controller::External];
+    let players = [Player::External, Player::External];
     let mut batch = Batch::new(
-        BatchSpec::new(infinite_bonus(), controllers)
+        BatchSpec::new(infinite_bonus(), players)
             .n_envs(2)
             .auto_reset(true),
     )

@@ -20,7 +20,7 @@ use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
 use piste_rules::Agent;
-use piste_sim::{Batch, BatchSpec, Controller, EnvInfo, MatchSpec, NJ, OBS_SIZE, opponent};
+use piste_sim::{Batch, BatchSpec, EnvInfo, MatchSpec, NJ, OBS_SIZE, Player, opponent};
 
 use crate::error::{IceExt, IpcError};
 use crate::meta::Meta;
@@ -164,12 +164,12 @@ impl std::fmt::Debug for Server {
     }
 }
 
-fn controller(name: &str, side: &'static str) -> Result<Controller, IpcError> {
+fn player_named(name: &str, side: &'static str) -> Result<Player, IpcError> {
     if name == "learner" {
-        return Ok(Controller::External);
+        return Ok(Player::External);
     }
     opponent::resolve(name)
-        .map(Controller::Policy)
+        .map(Player::Policy)
         .map_err(|source| IpcError::Opponent { side, source })
 }
 
@@ -192,12 +192,12 @@ impl Server {
         }
         let (rules, params) = piste_sim::load_rules(&args.rules, &args.sets)?;
         let spec = MatchSpec::new(rules.clone(), params, args.random_init)?;
-        let controllers = [
-            controller(&args.players[0], "left")?,
-            controller(&args.players[1], "right")?,
+        let players = [
+            player_named(&args.players[0], "left")?,
+            player_named(&args.players[1], "right")?,
         ];
         let mut batch = Batch::new(
-            BatchSpec::new(spec, controllers)
+            BatchSpec::new(spec, players)
                 .n_envs(args.n_envs)
                 .threads(args.threads)
                 .max_episode_steps(args.max_episode_steps)
@@ -743,7 +743,7 @@ impl Server {
                     ));
                 }
                 let c = opponent::resolve(name)
-                    .map(Controller::Policy)
+                    .map(Player::Policy)
                     .map_err(|e| (ErrorCode::Config, e.to_string()))?;
                 let n = self.engine.n;
                 let envs: Vec<usize> = match h.env {
@@ -760,7 +760,7 @@ impl Server {
                     let agent = self.sides[other].agent;
                     self.engine
                         .batch
-                        .set_controller(e, agent, c.clone())
+                        .set_player(e, agent, c.clone())
                         .map_err(|e| (ErrorCode::Config, e.to_string()))?;
                 }
                 self.send_text(i, ReplyKind::Ack, 0, h.request, "")
