@@ -17,8 +17,8 @@ BLOCKS = re.findall(r"```python\n(.*?)```", DOC.read_text(), re.S)
 def test_the_doc_has_an_example_for_each_interface() -> None:
     text = "\n".join(BLOCKS)
     for needle in (
-        "piste.FoilEnv(",
-        'gym.make("piste/Foil-v0"',
+        "piste.PisteEnv(",
+        'gym.make("piste/Match-v0"',
         "piste.parallel_env(",
         "piste.make_vec_env(",
         "PPO(",
