@@ -206,12 +206,14 @@ def build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool = False) -
             lines.append(f"{e.name}: {run.status}; artefacts in {out / e.name}")
         else:
             lines.append(f"{e.name}: {run.status} ({e.path})")
-        if clips and run.complete and e.claim == "table3":
+        if clips and run.complete and e.claim in ("table3", "fig4"):
             from piste.results.gifs import render_characteristic_clips
 
-            lines += [
-                f"{e.name}: {x}" for x in render_characteristic_clips(run.folder, out / e.name, e.evaluation or "")
-            ]
+            # Fig. 4's runs have no Step 1 against Step 2 evaluation: their self-play stage's doubles only.
+            made = render_characteristic_clips(
+                run.folder, out / e.name, e.evaluation or "", stages_only=e.claim != "table3"
+            )
+            lines += [f"{e.name}: {x}" for x in made]
     context: dict[str, Any] = {
         "curves": [],
         "tables": [],

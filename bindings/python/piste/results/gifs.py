@@ -50,10 +50,11 @@ def pick(run: Path, where: str, evaluation: str, outcomes: tuple[str, ...]) -> t
     return Path(path), entry
 
 
-def render_characteristic_clips(run: Path, dest: Path, evaluation: str) -> list[str]:
+def render_characteristic_clips(run: Path, dest: Path, evaluation: str, *, stages_only: bool = False) -> list[str]:
     """Renders the clips of KINDS that the run's kept replays hold into `dest/clips/NAME.gif`, the
-    final ones from its evaluation `evaluation` (A the Step-1 model, B the Step-2 model); returns one
-    line per clip (written, none of that kind, or why not)."""
+    final ones from its evaluation `evaluation` (A the Step-1 model, B the Step-2 model; none with
+    `stages_only`, for a run with no such evaluation); returns one line per clip (written, none of
+    that kind, or why not)."""
     from piste.extras import missing
 
     if (line := missing("video")) is not None:
@@ -62,6 +63,8 @@ def render_characteristic_clips(run: Path, dest: Path, evaluation: str) -> list[
 
     lines = []
     for name, what, where, outcomes in KINDS:
+        if stages_only and where != "stage":
+            continue
         found = pick(run, where, evaluation, outcomes)
         if found is None:
             lines.append(f"no clip of {what}: none of the replays {run} kept ended that way")

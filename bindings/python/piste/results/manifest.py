@@ -73,7 +73,7 @@ def load_manifest(path: Path, runs_root: Path) -> list[Entry]:
             if name in names:
                 problems.append(f"{where}: name {name!r} is used twice")
             names.add(name)
-            allowed = ("table2",) if kind == "evaluation" else tuple(k for k in CLAIM_KEYS if k != "table2")
+            allowed = ("table2", "table3") if kind == "evaluation" else tuple(k for k in CLAIM_KEYS if k != "table2")
             if claim not in allowed:
                 problems.append(f"{where}: claim {claim!r} is not one of {', '.join(allowed)}")
             if kind == "run" and claim == "table3" and not isinstance(item.get("evaluation"), str):
