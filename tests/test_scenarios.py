@@ -309,3 +309,44 @@ def test_the_shm_backend_gives_the_same_bits_as_in_process(tiny: Path, tiny_run:
     a, b = digests(out), digests(tiny_run)
     assert a["metrics.csv"] == b["metrics.csv"]
     assert a == b
+
+
+GRID = """
+[scenario]
+name = "grid"
+seed = 2
+[env]
+n_envs = 2
+params = { time_limit = 60, extra_steps = 5 }
+[learner]
+policy_net = [8]
+value_net = [8]
+hyperparameters = { n_steps = 32, batch_size = 32, n_epochs = 1 }
+[report]
+replays_per_stage = 0
+clips_per_stage = 0
+[[stage]]
+name = "only"
+steps = 64
+opponent = "stationary"
+[[evaluation]]
+episodes = 2
+[grid]
+"env.random_init" = [0.0, 0.05]
+"""
+
+
+def test_a_grid_resumed_before_its_later_cells_began_starts_them(tmp_path: Path) -> None:
+    sc = tmp_path / "grid.toml"
+    sc.write_text(GRID)
+    out = tmp_path / "run"
+    first = run_piste("run", str(sc), "--cell", "0", "--out", str(out), "--no-progress")
+    assert first.returncode == 0, first.stderr[-3000:]
+    assert (out / "cell_000" / "run.json").is_file() and not (out / "cell_001").exists()
+    resumed = run_piste("run", str(sc), "--out", str(out), "--resume", "--no-progress")
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    assert (out / "cell_001" / "evaluation" / "evaluation_0.json").is_file()
+    # One cell, or a grid none of whose cells began, still needs a run to continue.
+    for extra in (["--cell", "1"], []):
+        alone = run_piste("run", str(sc), *extra, "--out", str(tmp_path / "none"), "--resume", "--no-progress")
+        assert alone.returncode != 0 and "nothing to resume" in alone.stderr, alone.stderr

@@ -216,12 +216,17 @@ def _run_cells(args: argparse.Namespace, sc, out: Path) -> int:
 
     cells = [args.cell] if args.cell is not None or len(sc.cells) == 1 else list(range(len(sc.cells)))
     finals: dict[int, Path] = {}
+    if args.resume and len(cells) > 1 and not any((out / f"cell_{c:03d}" / "run.json").exists() for c in cells):
+        print(f"error: {out}: nothing to resume (no cell of the grid has a run.json)", file=sys.stderr)
+        return 2
     for c in cells:
         cell_sc = sc if c == sc.cell else load(args.scenario, seed=args.seed, steps_scale=args.steps_scale, cell=c)
         folder = out if len(sc.cells) == 1 else out / f"cell_{c:03d}"
         if len(sc.cells) > 1:
             print(f"grid cell {c} of {len(sc.cells)}: {cell_sc.cells[c]}", file=sys.stderr)
-        result = Runner(cell_sc, folder, progress=not args.no_progress, resume=args.resume).execute()
+        # A whole grid resumed before all its cells ran: the cells it never began start now.
+        resume = args.resume and (len(cells) == 1 or (folder / "run.json").exists())
+        result = Runner(cell_sc, folder, progress=not args.no_progress, resume=resume).execute()
         for r in result["evaluations"]:
             print(f"## {r['name']} ({folder})\n")
             print(table(r))
