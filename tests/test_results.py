@@ -345,3 +345,70 @@ def test_the_notes_beside_the_manifest_explain_their_claim_only(runs: Path, tmp_
     proc = run_piste(*args)
     assert proc.returncode == 1 and "Traceback" not in proc.stderr and "table3.md" in proc.stderr
     assert (docs / "results.md").read_bytes() == before
+
+
+def test_a_run_stands_for_another_files_cell_only_when_their_training_is_the_same(runs: Path, tmp_path: Path) -> None:
+    # The premise, measured: random_init's cell 0 and auxiliary_rewards' cell 2 are the default
+    # setting at seed 0 in two files, and their runs wrote the same checkpoints, byte for byte.
+    a, b = runs / "auxiliary_rewards" / "cell_002" / "checkpoints", runs / "random_init" / "cell_000" / "checkpoints"
+    zips = sorted(p.name for p in a.glob("*.zip"))
+    assert zips and zips == sorted(p.name for p in b.glob("*.zip"))
+    assert all((a / z).read_bytes() == (b / z).read_bytes() for z in zips)
+    scen = runs / "scenarios" / "paper"
+    manifest = tmp_path / "runs.toml"
+    manifest.write_text(
+        AUX.format(auxdir="auxiliary_rewards")
+        + f'\n[[run]]\nname = "init_fixed_s0"\nfolder = "auxiliary_rewards/cell_002"\nclaim = "fig7"\n'
+        f'stands_for = "{scen / "random_init.toml"}"\ncell = 0\n'
+        # A negative control: cell 0 of match_rewards pays +-2, not the default +-10.
+        f'\n[[run]]\nname = "match_reward_2_s0"\nfolder = "auxiliary_rewards/cell_002"\nclaim = "fig6"\n'
+        f'stands_for = "{scen / "match_rewards.toml"}"\ncell = 0\n'
+    )
+    docs = tmp_path / "docs"
+    proc = run_piste("results", "--manifest", str(manifest), "--runs", str(runs), "--docs", str(docs))
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    md = (docs / "results.md").read_text()
+    sections = _sections(md)
+    assert f"`init_fixed_s0`: stands for `{scen / 'random_init.toml'} cell 0`" in sections["Fig. 7"]
+    assert "| `init_fixed_s0` | fixed start | complete |" in sections["Fig. 7"]
+    refused = next(x for x in sections["Fig. 6"].splitlines() if x.startswith("| `match_reward_2_s0`"))
+    assert "cannot stand for" in refused and "win_reward" in refused and "lose_reward" in refused, refused
+    # One run, one artefact folder, under the first name that uses it; its compute counted once.
+    assert (docs / "results" / "aux_2").is_dir()
+    assert not (docs / "results" / "init_fixed_s0").exists() and not (docs / "results" / "match_reward_2_s0").exists()
+    assert "the run of aux_2" in proc.stdout
+    assert re.search(r"^3 run folders found \(3 complete\)", md, re.M), re.findall(r"^.*run folders found.*$", md, re.M)
+
+
+def test_a_manifest_stand_in_needs_both_its_scenario_and_its_cell(tmp_path: Path) -> None:
+    from piste.errors import ConfigError
+    from piste.results.manifest import load_manifest
+
+    bad = tmp_path / "runs.toml"
+    bad.write_text(
+        '[[run]]\nname = "a"\nfolder = "x"\nclaim = "fig6"\nstands_for = "paper/match_rewards"\n'
+        '\n[[run]]\nname = "b"\nfolder = "y"\nclaim = "fig6"\nstands_for = "paper/match_rewards"\ncell = -1\n'
+    )
+    with pytest.raises(ConfigError) as e:
+        load_manifest(bad, tmp_path)
+    assert "[[run]] #1: stands_for and cell go together" in str(e.value)
+    assert (
+        "[[run]] #2: stands_for must be a shipped scenario's name (or a scenario file) and cell a whole number >= 0"
+        in str(e.value)
+    )
+
+
+def test_the_differences_of_two_configurations_name_each_key_path_and_both_values() -> None:
+    from piste.training.resume import differences
+
+    now = {"env": {"params": {"win_reward": 2.0}, "n_envs": 8}, "stage": [{"steps": 5}], "extra": 1}
+    then = {"env": {"params": {"win_reward": 10.0}, "n_envs": 8}, "stage": [{"steps": 5}], "gone": True}
+    assert differences(now, then) == [
+        "env.params.win_reward is 2.0 now, 10.0 in the run",
+        "extra is 1 now and absent in the run",
+        "gone is absent now and true in the run",
+    ]
+    assert differences(now, then, ignored={("extra",), ("gone",)}, labels=("in A", "in B")) == [
+        "env.params.win_reward is 2.0 in A, 10.0 in B"
+    ]
+    assert differences(then, then) == []

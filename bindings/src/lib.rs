@@ -10,6 +10,7 @@ mod engine;
 mod errors;
 mod opponent;
 mod options_actor;
+mod params;
 mod playback;
 mod serve;
 mod shm;
@@ -23,6 +24,7 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     engine::register(m)?;
     opponent::register(m)?;
     options_actor::register(m)?;
+    params::register(m)?;
     playback::register(m)?;
     serve::register(m)?;
     shm::register(m)?;

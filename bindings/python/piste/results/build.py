@@ -17,6 +17,7 @@ from piste.results import claims as C
 from piste.results.collect import collect, collect_evaluation
 from piste.results.manifest import load_manifest
 from piste.results.runs import Run, read_run, sha256
+from piste.results.stand_in import stand_in_problem
 from piste.training.checkpoints import write_atomically
 
 
@@ -52,6 +53,7 @@ def _provenance(run: Run, setting: str | None) -> dict[str, Any]:
         "folder": run.shown or str(run.folder),
         "started": bool(run.data),
         "wall_s": wall or 0.0,
+        "stands_for": run.stands_for,
     }
 
 
@@ -195,18 +197,29 @@ def build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool = False) -
     out = docs / "results"
     lines: list[str] = []
     runs: dict[str, Run] = {}
+    collected: dict[Path, str] = {}  # run folder -> the entry whose name its artefacts are under
     for e in entries:
         if e.kind != "run":
             continue
         run = read_run(e.name, e.path, e.claim)
         run.shown = e.shown
         runs[e.name] = run
-        if run.data:
+        if run.data and e.stands_for is not None and e.cell is not None:
+            problem, run.setting_overrides = stand_in_problem(run.scenario, e.stands_for, e.cell)
+            if problem:
+                run.status = f"cannot stand for {e.stands_for} cell {e.cell}: {problem}"
+            else:
+                run.stands_for = f"{e.stands_for} cell {e.cell}"
+        first = collected.setdefault(e.path, e.name)
+        if run.data and first != e.name:
+            # One run serving several claims keeps one artefact folder, under its first name.
+            lines.append(f"{e.name}: {run.status}; the run of {first} (artefacts in {out / first})")
+        elif run.data:
             collect(run, out / e.name)
             lines.append(f"{e.name}: {run.status}; artefacts in {out / e.name}")
         else:
             lines.append(f"{e.name}: {run.status} ({e.path})")
-        if clips and run.complete and e.claim in ("table3", "fig4"):
+        if clips and run.complete and first == e.name and e.claim in ("table3", "fig4"):
             from piste.results.gifs import render_characteristic_clips
 
             # Fig. 4's runs have no Step 1 against Step 2 evaluation: their self-play stage's doubles only.
@@ -278,7 +291,7 @@ def build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool = False) -
                 if e.claim == "table3"
                 for p in (out / e.name / "clips").glob("*.gif")
             )
-    started = [r for r in runs.values() if r.data]
+    started = [runs[name] for name in collected.values() if runs[name].data]  # a run serving two claims counts once
     context["compute"] = {
         "runs": len(started),
         "complete": sum(r.complete for r in started),

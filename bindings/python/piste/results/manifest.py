@@ -5,6 +5,8 @@ name = "two_step_s0"            # its folder under docs/results/
 folder = "two_step_s0"          # relative to the runs root (`piste results --runs DIR`)
 claim = "table3"                # fig4, fig5, fig6, fig7 or table3
 evaluation = "step1_vs_step2"   # table3 only: which of its final evaluations is the table
+stands_for = "paper/match_rewards"  # optional, with cell: the run is also that scenario's cell
+cell = 2                        # (piste.results.stand_in checks that their training is the same)
 
 [[evaluation]]                  # a table that is not inside one run folder (Table 2's cross evaluation)
 name = "table2_s0"
@@ -24,7 +26,10 @@ from piste.errors import ConfigError
 from piste.results.claims import CLAIM_KEYS
 
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
-_KEYS = {"run": {"name", "folder", "claim", "evaluation"}, "evaluation": {"name", "file", "claim", "command"}}
+_KEYS = {
+    "run": {"name", "folder", "claim", "evaluation", "stands_for", "cell"},
+    "evaluation": {"name", "file", "claim", "command"},
+}
 _NEEDED = {"run": ("name", "folder", "claim"), "evaluation": ("name", "file", "claim")}
 
 
@@ -37,6 +42,8 @@ class Entry:
     evaluation: str | None = None
     command: str | None = None
     shown: str = ""  # the path as the manifest gives it, under the runs root: RUNS/FOLDER
+    stands_for: str | None = None  # a shipped scenario whose grid cell `cell` trains what this run trained
+    cell: int | None = None
 
 
 def load_manifest(path: Path, runs_root: Path) -> list[Entry]:
@@ -78,9 +85,28 @@ def load_manifest(path: Path, runs_root: Path) -> list[Entry]:
                 problems.append(f"{where}: claim {claim!r} is not one of {', '.join(allowed)}")
             if kind == "run" and claim == "table3" and not isinstance(item.get("evaluation"), str):
                 problems.append(f"{where}: a table3 run needs evaluation = the name of its final evaluation")
+            stands_for, cell = item.get("stands_for"), item.get("cell")
+            if (stands_for is None) != (cell is None):
+                problems.append(f"{where}: stands_for and cell go together (a shipped scenario and its grid cell)")
+            elif stands_for is not None and (
+                not isinstance(stands_for, str) or not isinstance(cell, int) or isinstance(cell, bool) or cell < 0
+            ):
+                problems.append(
+                    f"{where}: stands_for must be a shipped scenario's name (or a scenario file) and cell a whole number >= 0"
+                )
             rel = item["folder" if kind == "run" else "file"]
             entries.append(
-                Entry(kind, name, runs_root / rel, claim, item.get("evaluation"), item.get("command"), f"RUNS/{rel}")
+                Entry(
+                    kind,
+                    name,
+                    runs_root / rel,
+                    claim,
+                    item.get("evaluation"),
+                    item.get("command"),
+                    f"RUNS/{rel}",
+                    stands_for if isinstance(stands_for, str) else None,
+                    cell if isinstance(cell, int) else None,
+                )
             )
     if problems:
         raise ConfigError(f"{path}: " + "; ".join(problems))

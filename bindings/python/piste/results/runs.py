@@ -41,6 +41,10 @@ class Run:
     manifest: list[dict[str, Any]] = field(default_factory=list)  # checkpoints/manifest.json entries
     evaluations: dict[str, dict[str, Any]] = field(default_factory=dict)  # evaluation/NAME.json
     shown: str = ""  # how the results name its folder (as the manifest does, under the runs root)
+    #: Set when the run stands for another scenario's grid cell (piste.results.stand_in): that cell's
+    #: overrides name its setting, and `stands_for` says which cell it is.
+    setting_overrides: dict[str, Any] | None = None
+    stands_for: str = ""
 
     @property
     def complete(self) -> bool:
@@ -52,6 +56,8 @@ class Run:
 
     @property
     def overrides(self) -> dict[str, Any]:
+        if self.setting_overrides is not None:
+            return self.setting_overrides
         return self.scenario.get("run", {}).get("overrides", {})
 
     @property

@@ -38,23 +38,38 @@ def read_run_json(out: Path, run_format: int) -> dict[str, Any]:
     return saved
 
 
-def _differences(now: Any, then: Any, path: tuple = ()) -> list[str]:
-    if path in _IGNORED:
+def differences(
+    now: Any,
+    then: Any,
+    *,
+    ignored: frozenset[tuple] | set[tuple] = frozenset(),
+    labels: tuple[str, str] = ("now", "in the run"),
+    path: tuple = (),
+) -> list[str]:
+    """Every key path where `now` and `then` (JSON-like values) differ, as lines naming both values."""
+    if path in ignored:
         return []
+    a, b = labels
     if isinstance(now, dict) and isinstance(then, dict):
         out = []
         for k in list(now) + [k for k in then if k not in now]:
+            if path + (k,) in ignored:
+                continue
             if k not in then:
-                out.append(f"{_fmt(path + (k,))} is {_short(now[k])} now and absent in the run")
+                out.append(f"{_fmt(path + (k,))} is {_short(now[k])} {a} and absent {b}")
             elif k not in now:
-                out.append(f"{_fmt(path + (k,))} is absent now and {_short(then[k])} in the run")
+                out.append(f"{_fmt(path + (k,))} is absent {a} and {_short(then[k])} {b}")
             else:
-                out += _differences(now[k], then[k], path + (k,))
+                out += differences(now[k], then[k], ignored=ignored, labels=labels, path=path + (k,))
         return out
     if isinstance(now, list) and isinstance(then, list) and len(now) == len(then):
-        return [d for i, (a, b) in enumerate(zip(now, then)) for d in _differences(a, b, path + (i,))]
+        return [
+            d
+            for i, (x, y) in enumerate(zip(now, then))
+            for d in differences(x, y, ignored=ignored, labels=labels, path=path + (i,))
+        ]
     if now != then or type(now) is not type(then):
-        return [f"{_fmt(path)} is {_short(now)} now, {_short(then)} in the run"]
+        return [f"{_fmt(path)} is {_short(now)} {a}, {_short(then)} {b}"]
     return []
 
 
@@ -113,7 +128,7 @@ def check_same_scenario(out: Path, now: dict[str, Any], then: dict[str, Any]) ->
         use = recorded_rules(now_env["rules"], then_env["rules"], then_env["rules_sha256"])
     if use is not None:
         then = {**then, "env": {**then_env, "rules": now_env["rules"], "rules_sha256": now_env.get("rules_sha256")}}
-    diffs = _differences(now, then)
+    diffs = differences(now, then, ignored=_IGNORED)
     if diffs:
         listed = "; ".join(diffs[:8]) + (f"; and {len(diffs) - 8} more" if len(diffs) > 8 else "")
         raise ConfigError(
