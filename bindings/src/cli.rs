@@ -7,24 +7,31 @@ use pyo3::prelude::*;
 
 use crate::errors::raise;
 
+/// What a command prints on standard output and standard error, and its exit code.
 type Out = (String, String, i32);
 
-fn out(o: piste_rules::cli::CliOutput) -> Out {
-    (o.stdout, o.stderr, o.code)
-}
-
-/// `piste rules check FILE`.
+/// `piste rules check FILE`: the summary (and any warnings on standard error), exit 0; or every
+/// diagnostic, exit 1.
 #[pyfunction]
 fn rules_check(py: Python<'_>, path: PathBuf) -> Out {
-    py.detach(|| {
-        out(piste_rules::cli::check(
-            &path,
-            Some(piste_sim::vocabulary()),
-        ))
-    })
+    py.detach(
+        || match piste_rules::check(&path, Some(piste_sim::vocabulary())) {
+            Ok(report) => {
+                let warnings = if report.warnings.warnings.is_empty() {
+                    String::new()
+                } else {
+                    report.warnings.to_string()
+                };
+                (report.summary(), warnings, 0)
+            }
+            Err(diagnostics) => (String::new(), diagnostics.to_string(), 1),
+        },
+    )
 }
 
-/// `piste rules run FILE --events EVENTS.json [--set N=V ...] [--json]`.
+/// `piste rules run FILE --events EVENTS.json [--set N=V ...] [--json] [--seed SEED]`: the end of
+/// the run as text or one JSON object, exit 0; exit 1 when the rule file has errors, 2 for a bad
+/// `--set`, an unknown parameter, or an unreadable or malformed events file.
 #[pyfunction]
 #[pyo3(signature = (path, events, sets, json, seed = 0))]
 fn rules_run(
@@ -35,16 +42,19 @@ fn rules_run(
     json: bool,
     seed: u64,
 ) -> Out {
-    py.detach(|| {
-        out(piste_rules::cli::run_seeded(
-            &path,
-            &events,
-            &sets,
-            json,
-            Some(piste_sim::vocabulary()),
-            seed,
-        ))
-    })
+    use piste_rules::ScriptError;
+    let vocab = piste_sim::vocabulary();
+    py.detach(
+        || match piste_rules::run_script_file(&path, &events, &sets, Some(vocab), seed) {
+            Ok(run) if json => match serde_json::to_string(&run) {
+                Ok(text) => (text + "\n", String::new(), 0),
+                Err(e) => fail(e, 1),
+            },
+            Ok(run) => (run.to_string(), String::new(), 0),
+            Err(ScriptError::Rules(diagnostics)) => (String::new(), diagnostics.to_string(), 1),
+            Err(e) => (String::new(), format!("error: {e}\n"), 2),
+        },
+    )
 }
 
 /// A failed command's text: one `error: ` prefix (rule-file diagnostics already begin with one).

@@ -4,11 +4,12 @@
 //! terminal states with their outcomes and match rewards, shaped reward terms and named parameters.
 //! This crate parses it with pest (`grammar.pest`), validates it (every problem in one pass, as
 //! compiler-style `Diagnostics`), compiles it into a `RuleSet`, and runs it as a `Referee`, one call
-//! per step.
+//! per step. `check` and `run_script` are what `piste rules check` and `piste rules run` compute; the
+//! command line prints them.
 
 mod agent;
 mod ast;
-pub mod cli;
+mod check;
 mod compile;
 mod diagnostics;
 mod error;
@@ -20,6 +21,7 @@ mod params;
 mod parser;
 mod referee;
 mod ruleset;
+mod script;
 mod source;
 mod suggest;
 mod summary;
@@ -27,6 +29,7 @@ mod timer;
 mod vocabulary;
 
 pub use agent::Agent;
+pub use check::{CheckReport, check};
 pub use diagnostics::{Diagnostic, Diagnostics, Severity, SourceFile, Span};
 pub use error::RulesError;
 pub use measure::Measure;
@@ -48,6 +51,10 @@ pub fn draw_key(seed: u64, env_index: u64, episode: u64) -> u64 {
     const TAG: u64 = 0x7275_6c65_5f64_7261; // "rule_dra"
     mix64(seed ^ mix64(env_index ^ mix64(episode ^ mix64(TAG))))
 }
+pub use script::{
+    EventProblem, EventsError, Script, ScriptError, ScriptRun, ScriptedEvent, VarValues,
+    run_script, run_script_file,
+};
 pub use suggest::closest;
 pub use summary::describe_event;
 pub use timer::TimerState;

@@ -4,48 +4,30 @@
 mod common;
 use common::*;
 
-use piste_rules::cli;
+use piste_rules::{Agent, ScriptRun};
 
-fn run(events: &str) -> serde_json::Value {
+fn run(events: &str) -> ScriptRun {
     run_with(events, &[])
 }
 
 /// `sets`: `--set` overrides (a short `time_limit` ends the bout while priority is still held).
-fn run_with(events: &str, sets: &[&str]) -> serde_json::Value {
-    let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
-    let dir =
-        std::env::temp_dir().join(format!("piste-row-{}-{}", std::process::id(), events.len()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let ev = dir.join("e.json");
-    std::fs::write(&ev, events).unwrap();
-    let out = cli::run(
-        &sport_path("foil_right_of_way"),
-        &ev,
-        &sets,
-        true,
-        Some(vocabulary()),
-    );
-    std::fs::remove_dir_all(&dir).ok();
-    assert_eq!(out.code, 0, "{}", out.stderr);
-    serde_json::from_str(&out.stdout).unwrap()
+fn run_with(events: &str, sets: &[&str]) -> ScriptRun {
+    run_script_json(&sport_in_vocabulary("foil_right_of_way"), events, sets, 0)
 }
 
 fn touch(step: u32, who: &str) -> String {
     format!(r#"{{"step": {step}, "event": "touch", "agent": "{who}"}}"#)
 }
 
-fn score(v: &serde_json::Value) -> (u64, u64) {
-    (
-        v["score"]["left"].as_u64().unwrap(),
-        v["score"]["right"].as_u64().unwrap(),
-    )
+fn score(v: &ScriptRun) -> (u32, u32) {
+    (v.verdict.score[0], v.verdict.score[1])
 }
 
 #[test]
 fn the_sport_checks_clean() {
-    let out = cli::check(&sport_path("foil_right_of_way"), Some(vocabulary()));
-    assert_eq!(out.code, 0, "{}", out.stderr);
-    assert!(out.stderr.is_empty(), "{}", out.stderr);
+    let report = piste_rules::check(&sport_path("foil_right_of_way"), Some(vocabulary()))
+        .unwrap_or_else(|d| panic!("{d}"));
+    assert!(report.warnings.warnings.is_empty(), "{}", report.warnings);
 }
 
 #[test]
@@ -54,9 +36,9 @@ fn an_unanswered_touch_scores_and_wins_priority() {
     // when the bout ends at 60; by 3600 it has lapsed.
     let v = run_with(&format!("[{}]", touch(10, "left")), &["time_limit=60"]);
     assert_eq!(score(&v), (1, 0), "{v}");
-    assert_eq!(v["recorded"], "left", "{v}");
+    assert_eq!(v.recorded, Some(Agent::Left), "{v}");
     let v = run(&format!("[{}]", touch(10, "left")));
-    assert_eq!(v["recorded"], serde_json::Value::Null, "{v}");
+    assert_eq!(v.recorded, None, "{v}");
 }
 
 #[test]
@@ -98,11 +80,7 @@ fn a_double_goes_to_the_holder_until_priority_lapses() {
             touch(at, "left")
         ));
         assert_eq!(score(&v), (2, 1), "answer at {at}: {v}");
-        assert_eq!(
-            v["recorded"],
-            serde_json::Value::Null,
-            "answer at {at}: {v}"
-        );
+        assert_eq!(v.recorded, None, "answer at {at}: {v}");
     }
 }
 
@@ -110,10 +88,10 @@ fn a_double_goes_to_the_holder_until_priority_lapses() {
 fn without_priority_a_double_scores_for_both_and_going_out_loses_it() {
     let v = run(&format!("[{}, {}]", touch(10, "right"), touch(20, "left")));
     assert_eq!(score(&v), (1, 1), "{v}");
-    assert_eq!(v["recorded"], serde_json::Value::Null, "{v}");
+    assert_eq!(v.recorded, None, "{v}");
     // Left wins priority at 40, then goes out at 50: right scores and nobody holds priority.
     let out = r#"{"step": 50, "event": "out", "agent": "left"}"#;
     let v = run(&format!("[{}, {out}]", touch(10, "left")));
     assert_eq!(score(&v), (1, 1), "{v}");
-    assert_eq!(v["recorded"], serde_json::Value::Null, "{v}");
+    assert_eq!(v.recorded, None, "{v}");
 }

@@ -3,7 +3,7 @@
 mod common;
 use common::*;
 
-use piste_rules::{Agent, Event, EventKind, Referee, cli};
+use piste_rules::{Agent, Event, EventKind, Referee};
 
 #[allow(clippy::type_complexity)]
 fn contact_targets(
@@ -52,13 +52,18 @@ fn every_sport_passes_check() {
         "foil_right_of_way",
         "foil_cards",
     ] {
-        let out = cli::check(&sport_path(name), Some(common::vocabulary()));
-        assert_eq!(out.code, 0, "{name}: {}", out.stderr);
-        assert!(out.stderr.is_empty(), "{name} has warnings: {}", out.stderr);
+        let report = piste_rules::check(&sport_path(name), Some(common::vocabulary()))
+            .unwrap_or_else(|d| panic!("{name}: {d}"));
         assert!(
-            out.stdout.contains("events")
-                && out.stdout.contains("parameters")
-                && out.stdout.contains("reward terms")
+            report.warnings.warnings.is_empty(),
+            "{name} has warnings: {}",
+            report.warnings
+        );
+        let summary = report.summary();
+        assert!(
+            summary.contains("events")
+                && summary.contains("parameters")
+                && summary.contains("reward terms")
         );
     }
 }

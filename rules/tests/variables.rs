@@ -231,11 +231,17 @@ fn a_when_rule_whose_agent_order_can_decide_the_outcome_is_warned_about_with_its
             && w.contains("`-> won(self)` depends on which"),
         "{w}"
     );
-    // A warning: the file compiles (`rules check` exits 0).
-    let out = piste_rules::cli::check(&write_tmp("order.rules", &text), None);
-    assert_eq!(out.code, 0, "{}", out.stderr);
+    // A warning: the file compiles (`rules check` exits 0), and checking it reports the warning.
+    let report = piste_rules::check(&write_tmp("order.rules", &text), None)
+        .unwrap_or_else(|d| panic!("{d}"));
+    assert!(!report.warnings.has_errors());
     assert!(
-        out.stderr.contains("tried for `left` before `right`") || out.stdout.contains("tried for")
+        report
+            .warnings
+            .to_string()
+            .contains("tried for `left` before `right`"),
+        "{}",
+        report.warnings
     );
     // An action that depends on the fencer also decides (who scores).
     let text = bout("  on touch do score both\n  when score(self) == 2 do score self");

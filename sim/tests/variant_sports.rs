@@ -5,7 +5,7 @@
 mod common;
 
 use common::{spec, spec_with};
-use piste_rules::Agent;
+use piste_rules::{Agent, Script};
 use piste_sim::{Match, NJ, opponent};
 
 #[test]
@@ -55,29 +55,18 @@ fn the_overtime_coin_follows_the_seed_and_replays_exactly() {
     assert!(runs.iter().any(|r| r.0 == Some(Agent::Right)), "{runs:?}");
     assert!(runs.iter().all(|r| r.0.is_some()));
     // `piste rules run --seed S` draws what episode 0 of env 0 under S draws: the same holder.
-    let dir = std::env::temp_dir().join(format!("piste-cards-sim-{}", std::process::id()));
-    std::fs::create_dir_all(&dir).unwrap();
-    let events = dir.join("none.json");
-    std::fs::write(&events, "[]").unwrap();
-    let sets = ["time_limit=20".to_string(), "overtime_steps=10".to_string()];
+    let rules = piste_rules::RuleSet::from_file_in(
+        common::sport_file("foil_cards"),
+        piste_sim::vocabulary(),
+    )
+    .unwrap();
+    let params = rules
+        .resolve_params(&[("time_limit".into(), 20.0), ("overtime_steps".into(), 10.0)])
+        .unwrap();
     for (seed, (winner, _)) in runs.iter().enumerate() {
-        let out = piste_rules::cli::run_seeded(
-            std::path::Path::new(&common::sport_file("foil_cards")),
-            &events,
-            &sets,
-            true,
-            Some(piste_sim::vocabulary()),
-            seed as u64,
-        );
-        let v: serde_json::Value = serde_json::from_str(&out.stdout).unwrap();
-        let name = if *winner == Some(Agent::Left) {
-            "left"
-        } else {
-            "right"
-        };
-        assert_eq!(v["winner"], name, "seed {seed}: {v}");
+        let run = piste_rules::run_script(&rules, &params, &Script::default(), seed as u64);
+        assert_eq!(run.verdict.winner, *winner, "seed {seed}: {run}");
     }
-    std::fs::remove_dir_all(&dir).ok();
     // Another episode of the same seed tosses from a stream of its own.
     let episodes: Vec<Option<Agent>> = (0..12).map(|e| overtime_winner(3, e).0).collect();
     assert!(episodes.iter().any(|w| *w != episodes[0]), "{episodes:?}");

@@ -3,7 +3,9 @@
 
 use std::path::PathBuf;
 
-use piste_rules::{Agent, Event, Measure, PointId, Referee, RuleSet, Verdict, Vocabulary};
+use piste_rules::{
+    Agent, Event, Measure, PointId, Referee, RuleSet, Script, ScriptRun, Verdict, Vocabulary,
+};
 
 pub fn sport_path(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -26,6 +28,27 @@ pub fn vocabulary() -> &'static Vocabulary {
 pub fn sport(name: &str) -> RuleSet {
     RuleSet::from_file(sport_path(name))
         .unwrap_or_else(|d| panic!("{name}.rules does not compile:\n{d}"))
+}
+
+/// A shipped sport, checked against the engine's vocabulary as `piste rules run` loads it.
+pub fn sport_in_vocabulary(name: &str) -> RuleSet {
+    RuleSet::from_file_in(sport_path(name), vocabulary())
+        .unwrap_or_else(|d| panic!("{name}.rules does not compile:\n{d}"))
+}
+
+/// Runs an events file's JSON on `rules` with `--set NAME=VALUE` overrides under `seed`, as `piste
+/// rules run` does.
+pub fn run_script_json(rules: &RuleSet, events: &str, sets: &[&str], seed: u64) -> ScriptRun {
+    let overrides: Vec<(String, f64)> = sets
+        .iter()
+        .map(|s| piste_rules::parse_set(s).unwrap_or_else(|e| panic!("{e}")))
+        .collect();
+    let params = rules
+        .resolve_params(&overrides)
+        .unwrap_or_else(|e| panic!("{e}"));
+    let script =
+        Script::from_json(rules, events.as_bytes()).unwrap_or_else(|e| panic!("{events}: {e}"));
+    piste_rules::run_script(rules, &params, &script, seed)
 }
 
 /// The outcome of a scripted run.

@@ -1,11 +1,12 @@
-//! `piste rules check` and `piste rules run` as the Python command calls them.
+//! `check` and `run_script_file`: what `piste rules check` and `piste rules run` compute, read as
+//! typed values, and the `--json` object they print as serde writes it.
 
 mod common;
 use common::*;
 
 use std::path::{Path, PathBuf};
 
-use piste_rules::cli::{self, CliOutput};
+use piste_rules::{Agent, Ending, EventProblem, EventsError, RulesError, ScriptError, ScriptRun};
 
 struct Tmp(PathBuf);
 
@@ -28,27 +29,29 @@ impl Drop for Tmp {
     }
 }
 
-fn run_json(tmp: &Tmp, sport: &str, events: &str, sets: &[&str]) -> (serde_json::Value, CliOutput) {
-    let ev = tmp.file("events.json", events);
+fn run_file(rules: &Path, events: &Path, sets: &[&str]) -> Result<ScriptRun, ScriptError> {
     let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
-    let out = cli::run(
-        &sport_path(sport),
-        &ev,
-        &sets,
-        true,
-        Some(common::vocabulary()),
-    );
-    assert_eq!(out.code, 0, "{}", out.stderr);
-    (
-        serde_json::from_str(&out.stdout).expect("one JSON object"),
-        out,
-    )
+    piste_rules::run_script_file(rules, events, &sets, Some(common::vocabulary()), 0)
+}
+
+fn run_ok(rules: &Path, events: &Path, sets: &[&str]) -> ScriptRun {
+    run_file(rules, events, sets).unwrap_or_else(|e| panic!("{e}"))
+}
+
+/// The run's `--json` object, as `piste rules run --json` prints it.
+fn json(run: &ScriptRun) -> serde_json::Value {
+    serde_json::from_str(&serde_json::to_string(run).unwrap()).expect("one JSON object")
+}
+
+fn run_json(tmp: &Tmp, sport: &str, events: &str, sets: &[&str]) -> (serde_json::Value, ScriptRun) {
+    let run = run_ok(&sport_path(sport), &tmp.file("events.json", events), sets);
+    (json(&run), run)
 }
 
 #[test]
 fn run_prints_the_outcome_as_json() {
     let tmp = Tmp::new("json");
-    let (v, _) = run_json(
+    let (v, run) = run_json(
         &tmp,
         "foil",
         r#"[{"step": 10, "event": "touch", "agent": "left"}]"#,
@@ -60,15 +63,15 @@ fn run_prints_the_outcome_as_json() {
             "end_step": 40, "rewards": {"left": 10.0, "right": -10.0}, "ignored": [],
             "score": {"left": 1, "right": 0}, "recorded": null, "outcome": "win"})
     );
+    // The typed values the object is written from.
+    assert_eq!(
+        (run.winner_name(), run.verdict.ending, run.verdict.score),
+        (Some("left"), Some(Ending::Win(Agent::Left)), [1, 0])
+    );
     let keys: Vec<&str> = {
-        let out = cli::run(
-            &sport_path("foil"),
-            &tmp.file("e.json", "[]"),
-            &[],
-            true,
-            Some(common::vocabulary()),
-        )
-        .stdout;
+        let out =
+            serde_json::to_string(&run_ok(&sport_path("foil"), &tmp.file("e.json", "[]"), &[]))
+                .unwrap();
         let order = [
             "\"state\"",
             "\"winner\"",
@@ -143,22 +146,20 @@ fn run_reports_null_winners_events_after_the_end_and_overrides() {
         v["rewards"],
         serde_json::json!({"left": -5.0, "right": 5.0})
     );
-    // Text output.
-    let out = cli::run(
+    // Text output: the lines `piste rules run` prints.
+    let run = run_ok(
         &sport_path("foil"),
         &tmp.file(
             "t.json",
-            r#"[{"step": 5, "event": "touch", "agent": "right"}]"#,
+            r#"[{"step": 5, "event": "touch", "agent": "right"}, {"step": 90, "event": "out", "agent": "left"}]"#,
         ),
         &[],
-        false,
-        Some(common::vocabulary()),
     );
-    assert_eq!(out.code, 0);
-    assert!(
-        out.stdout.contains("state: hit(right)") && out.stdout.contains("end_step: 35"),
-        "{}",
-        out.stdout
+    assert_eq!(
+        run.to_string(),
+        "state: hit(right)\nwinner: right\ncause: touch\ndecided_step: 5\nend_step: 35\n\
+         score: left 0, right 1\nrewards: left -10, right 10\n\
+         ignored (after the episode's end): step 90 out left\n"
     );
 }
 
@@ -224,45 +225,65 @@ fn run_rejects_bad_input_with_clear_errors() {
     ];
     for (events, sets, want) in cases {
         let ev = tmp.file("e.json", events);
-        let sets: Vec<String> = sets.iter().map(|s| s.to_string()).collect();
-        let out = cli::run(
-            &sport_path("foil"),
-            &ev,
-            &sets,
-            true,
-            Some(common::vocabulary()),
-        );
-        assert_eq!(out.code, 2, "{events} {sets:?}: {out:?}");
+        let e = run_file(&sport_path("foil"), &ev, sets).expect_err(events);
+        // A bad `--set` is a parameter error; anything else here, the events file's.
+        match &e {
+            ScriptError::Params(_) => assert!(!sets.is_empty(), "{events} {sets:?}: {e:?}"),
+            ScriptError::Events { path, .. } => {
+                assert!(sets.is_empty(), "{events} {sets:?}: {e:?}");
+                assert_eq!(path, &ev);
+            }
+            ScriptError::Rules(_) => panic!("{events} {sets:?}: {e:?}"),
+        }
         assert!(
-            out.stderr.contains(want),
-            "{events} {sets:?}: want {want:?}, got {}",
-            out.stderr
+            e.to_string().contains(want),
+            "{events} {sets:?}: want {want:?}, got {e}"
         );
-        assert!(out.stdout.is_empty());
     }
-    let out = cli::run(
+    // The facts, not only the sentence.
+    let e = run_file(
         &sport_path("foil"),
-        Path::new("/no/such/events.json"),
-        &[],
-        true,
-        Some(common::vocabulary()),
+        &tmp.file("e.json", "[]"),
+        &["time_limt=5"],
     );
-    assert_eq!(out.code, 2);
-    let out = cli::run(
+    assert!(
+        matches!(&e, Err(ScriptError::Params(RulesError::UnknownParam { name, suggestion }))
+            if name == "time_limt" && suggestion.as_deref() == Some("time_limit")),
+        "{e:?}"
+    );
+    let e = run_file(
+        &sport_path("foil"),
+        &tmp.file("e.json", r#"[{"step": 1, "event": "touch"}]"#),
+        &[],
+    );
+    assert!(
+        matches!(&e, Err(ScriptError::Events { source, .. }) if matches!(**source,
+            EventsError::Event { index: 0, problem: EventProblem::Missing { field: "agent" } })),
+        "{e:?}"
+    );
+    let e = run_file(&sport_path("foil"), Path::new("/no/such/events.json"), &[]);
+    assert!(
+        matches!(&e, Err(ScriptError::Events { source, .. }) if matches!(**source, EventsError::Read(_))),
+        "{e:?}"
+    );
+    let e = run_file(
         Path::new("tests/fixtures/err/unknown_state.rules"),
         &tmp.file("e.json", "[]"),
         &[],
-        true,
-        Some(common::vocabulary()),
     );
-    assert_eq!(out.code, 1);
-    assert!(out.stderr.contains("did you mean `pending`?"));
+    let Err(ScriptError::Rules(d)) = e else {
+        panic!("{e:?}")
+    };
+    assert!(d.has_errors());
+    assert!(d.to_string().contains("did you mean `pending`?"), "{d}");
 }
 
 #[test]
-fn check_prints_a_summary_or_every_diagnostic() {
-    let out = cli::check(&sport_path("foil"), Some(common::vocabulary()));
-    assert_eq!(out.code, 0);
+fn check_reports_a_summary_or_every_diagnostic() {
+    let report = piste_rules::check(&sport_path("foil"), Some(common::vocabulary())).unwrap();
+    assert!(report.warnings.warnings.is_empty(), "{}", report.warnings);
+    assert_eq!(report.rules.model(), "foil");
+    let summary = report.summary();
     for word in [
         "model: foil",
         "agents: left, right",
@@ -274,23 +295,15 @@ fn check_prints_a_summary_or_every_diagnostic() {
         "agent_near",
         "priority",
     ] {
-        assert!(
-            out.stdout.contains(word),
-            "{word} missing from:\n{}",
-            out.stdout
-        );
+        assert!(summary.contains(word), "{word} missing from:\n{summary}");
     }
-    let out = cli::check(
+    let d = piste_rules::check(
         Path::new("tests/fixtures/err/many_errors.rules"),
         Some(common::vocabulary()),
-    );
-    assert_eq!(out.code, 1);
-    assert!(
-        out.stderr.contains("the rule set has 14 errors"),
-        "{}",
-        out.stderr
-    );
-    assert!(out.stdout.is_empty());
+    )
+    .unwrap_err();
+    assert_eq!(d.errors.len(), 14);
+    assert!(d.to_string().contains("the rule set has 14 errors"), "{d}");
 }
 
 #[test]
@@ -301,35 +314,42 @@ fn a_run_without_an_end_stops_instead_of_spinning() {
         "agents a, b\nmodel foil\nevent touch = contact self.sword_tip -> opponent.hat\ninitial state idle { on touch -> won(self) }\n\
          terminal state won(self) { winner self  cause touch  reward self 1, opponent 0 }\n",
     );
-    let out = cli::run(
-        &rules,
-        &tmp.file("e.json", "[]"),
-        &[],
-        true,
-        Some(common::vocabulary()),
+    let run = run_ok(&rules, &tmp.file("e.json", "[]"), &[]);
+    assert_eq!(
+        (run.state.as_str(), run.verdict.end_step, run.verdict.done),
+        ("idle", None, false)
     );
-    assert_eq!(out.code, 0, "{}", out.stderr);
-    let v: serde_json::Value = serde_json::from_str(&out.stdout).unwrap();
+    assert!(
+        run.verdict.step < 10,
+        "stopped at step {}",
+        run.verdict.step
+    );
+    assert!(
+        run.to_string().ends_with(&format!(
+            "the episode did not end (stopped at step {})\n",
+            run.verdict.step
+        )),
+        "{run}"
+    );
+    let v = json(&run);
     assert_eq!(
         (v["state"].as_str(), v["end_step"].is_null()),
         (Some("idle"), true)
     );
-    let out = cli::run(
+    let run = run_ok(
         &rules,
         &tmp.file("e.json", r#"[{"step": 7, "event": "touch", "agent": "b"}]"#),
         &[],
-        true,
-        Some(common::vocabulary()),
     );
-    let v: serde_json::Value = serde_json::from_str(&out.stdout).unwrap();
     assert_eq!(
         (
-            v["winner"].as_str(),
-            v["end_step"].as_u64(),
-            v["rewards"]["b"].as_f64()
+            run.winner_name(),
+            run.verdict.end_step,
+            run.verdict.match_reward
         ),
-        (Some("b"), Some(7), Some(1.0))
+        (Some("b"), Some(7), [0.0, 1.0])
     );
+    assert_eq!(json(&run)["rewards"]["b"].as_f64(), Some(1.0));
 }
 
 #[test]
@@ -341,37 +361,17 @@ fn record_none_clears_the_record() {
         sport_path("foil_bout").display()
     );
     let rules = tmp.file("v.rules", &variant);
-    let run = |events: &str| {
-        let out = cli::run(
-            &rules,
-            &tmp.file("e.json", events),
-            &[],
-            true,
-            Some(common::vocabulary()),
-        );
-        assert_eq!(out.code, 0, "{}", out.stderr);
-        serde_json::from_str::<serde_json::Value>(&out.stdout).unwrap()
-    };
+    let run = |events: &str| run_ok(&rules, &tmp.file("e.json", events), &[]);
     let single = r#"[{"step": 10, "event": "touch", "agent": "left"}]"#;
-    assert_eq!(run(single)["recorded"], "left");
+    assert_eq!(run(single).recorded, Some(Agent::Left));
+    assert_eq!(json(&run(single))["recorded"], "left");
     // Then a double: right touches, left touches back within the window.
     let double = r#"[{"step": 10, "event": "touch", "agent": "left"},
         {"step": 60, "event": "touch", "agent": "right"}, {"step": 65, "event": "touch", "agent": "left"}]"#;
-    let v = run(double);
-    assert_eq!(v["recorded"], serde_json::Value::Null, "{v}");
-    assert_eq!(
-        v["score"],
-        serde_json::json!({"left": 2, "right": 1}),
-        "{v}"
-    );
+    let r = run(double);
+    assert_eq!((r.recorded, r.verdict.score), (None, [2, 1]), "{r}");
+    assert_eq!(json(&r)["recorded"], serde_json::Value::Null);
     // Negative control: the shipped bout records the fencer who touched first on a double.
-    let out = cli::run(
-        &sport_path("foil_bout"),
-        &tmp.file("e.json", double),
-        &[],
-        true,
-        Some(common::vocabulary()),
-    );
-    let v: serde_json::Value = serde_json::from_str(&out.stdout).unwrap();
-    assert_eq!(v["recorded"], "right", "{v}");
+    let r = run_ok(&sport_path("foil_bout"), &tmp.file("e.json", double), &[]);
+    assert_eq!(r.recorded, Some(Agent::Right), "{r}");
 }
