@@ -5,8 +5,7 @@
 use std::path::PathBuf;
 
 use numpy::{PyArray2, PyReadonlyArray2};
-use piste_sim::actor::ActorPolicy;
-use piste_sim::{NJ, OBS_SIZE};
+use piste_sim::{ActorPolicy, NJ, OBS_SIZE};
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
@@ -70,8 +69,8 @@ fn actor_sample<'py>(
     obs: &Bound<'py, PyAny>,
     seed: u64,
 ) -> PyResult<ArrayPair<'py>> {
-    use piste_sim::opponent::Policy as _;
-    use piste_sim::rng::{Stream, episode_rng};
+    use piste_sim::Policy as _;
+    use piste_sim::{RngStream, episode_rng};
     let (policy, why) = ActorPolicy::load_sampled(&path).map_err(to_py)?;
     if let Some(why) = why {
         return Err(raise("ConfigError", format!("{}: {why}", path.display())));
@@ -90,8 +89,8 @@ fn actor_sample<'py>(
     {
         row.iter_mut().zip(i.iter()).for_each(|(r, v)| *r = *v);
         // The draws are taken from a copy of the stream the policy is given, so they can be returned.
-        let mut rng = episode_rng(seed, k as u64, 0, Stream::LeftPolicy);
-        piste_sim::distribution::standard_normals(&mut rng.clone(), e);
+        let mut rng = episode_rng(seed, k as u64, 0, RngStream::LeftPolicy);
+        piste_sim::standard_normals(&mut rng.clone(), e);
         let mut a = [0.0f64; NJ];
         policy.act(&row, &mut rng, &mut a);
         o.copy_from_slice(&a);
@@ -107,7 +106,7 @@ fn actor_sample<'py>(
 /// provenance metadata (a dict parsed from its JSON block).
 #[pyfunction]
 fn actor_info<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDict>> {
-    use piste_sim::opponent::Policy as _;
+    use piste_sim::Policy as _;
     let policy = ActorPolicy::load(&path).map_err(to_py)?;
     let a = policy.actor();
     let d = PyDict::new(py);
@@ -118,7 +117,7 @@ fn actor_info<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDict
         .ops
         .iter()
         .map(|op| match op {
-            piste_sim::actor::Op::Dense { weights, .. } => {
+            piste_sim::Op::Dense { weights, .. } => {
                 format!("dense {}x{}", weights.ncols(), weights.nrows())
             }
             other => format!("{other:?}").to_lowercase(),
@@ -142,7 +141,7 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(actor_act, m)?)?;
     m.add_function(wrap_pyfunction!(actor_info, m)?)?;
     m.add_function(wrap_pyfunction!(actor_sample, m)?)?;
-    m.add("ACTOR_SUFFIX", piste_sim::actor::SUFFIX)?;
-    m.add("ACTOR_FORMAT_VERSION", piste_sim::actor::FORMAT_VERSION)?;
+    m.add("ACTOR_SUFFIX", piste_sim::ACTOR_SUFFIX)?;
+    m.add("ACTOR_FORMAT_VERSION", piste_sim::ACTOR_FORMAT_VERSION)?;
     Ok(())
 }

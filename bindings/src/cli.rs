@@ -116,8 +116,8 @@ fn simulation_warnings(s: &piste_sim::Simulation) -> String {
 }
 
 /// The outcome counts, one row per category with count and share, then the mean episode length.
-fn tally_table(t: &piste_sim::tally::Tally) -> String {
-    use piste_sim::tally::Category;
+fn tally_table(t: &piste_sim::Tally) -> String {
+    use piste_sim::Category;
     let n = t.episodes().max(1) as f64;
     let mut s = format!("{:<15} {:>8} {:>8}\n", "outcome", "count", "share");
     for c in Category::ALL {
@@ -271,7 +271,7 @@ fn simulate_error(e: piste_sim::SimulateError) -> PyErr {
 #[pyfunction]
 #[pyo3(signature = (path, rules=None))]
 fn replay_verify(py: Python<'_>, path: PathBuf, rules: Option<PathBuf>) -> Out {
-    use piste_sim::replay::Verification;
+    use piste_sim::Verification;
     py.detach(|| match piste_sim::verify_file(&path, rules.as_deref()) {
         Ok((Verification::Identical { steps }, _)) => (
             format!("identical ({steps} steps re-simulated)\n"),

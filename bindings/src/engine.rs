@@ -11,7 +11,10 @@ use std::sync::Arc;
 use numpy::ndarray::{ArrayView1, ArrayView2, ArrayView3};
 use numpy::{PyArray1, PyArray2, PyArray3, PyReadonlyArray2};
 use piste_rules::{Agent, RuleSet};
-use piste_sim::{Batch, BatchSpec, EnvInfo, MatchSpec, NJ, OBS_SIZE, Outputs, Player, opponent};
+use piste_sim::{
+    BUILT_IN_POLICIES, Batch, BatchSpec, EnvInfo, MatchSpec, NJ, OBS_SIZE, Outputs, Player,
+    resolve_policy,
+};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList, PyString};
 
@@ -168,7 +171,7 @@ fn player_named(name: &str) -> PyResult<Player> {
     if name == "learner" {
         return Ok(Player::External);
     }
-    opponent::resolve(name).map(Player::Policy).map_err(to_py)
+    resolve_policy(name).map(Player::Policy).map_err(to_py)
 }
 
 fn side(name: &str) -> PyResult<Agent> {
@@ -276,7 +279,7 @@ impl Engine {
 
     #[getter]
     fn rules_hash(&self) -> String {
-        piste_sim::replay::hex(&self.rules.source_hash())
+        piste_sim::to_hex(&self.rules.source_hash())
     }
 
     #[getter]
@@ -478,7 +481,7 @@ impl Engine {
             d.set_item(&k[2], strings.cause(py, &self.rules, i.cause))?;
             d.set_item(
                 &k[10],
-                piste_sim::tally::Category::from_code(i.outcome)
+                piste_sim::Category::from_code(i.outcome)
                     .map(|c| PyString::intern(py, c.side_name(me))),
             )?;
             d.set_item(&k[3], (i.decided_step >= 0).then_some(i.decided_step))?;
@@ -637,6 +640,6 @@ pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Engine>()?;
     m.add("OBS_SIZE", OBS_SIZE)?;
     m.add("ACTION_SIZE", NJ)?;
-    m.add("BUILT_IN_OPPONENTS", opponent::BUILT_IN.to_vec())?;
+    m.add("BUILT_IN_OPPONENTS", BUILT_IN_POLICIES.to_vec())?;
     Ok(())
 }

@@ -33,15 +33,12 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
     // `simulate` counts) and from one fencer's view (what each step's `info["outcome"]` holds).
     m.add(
         "OUTCOMES",
-        piste_sim::tally::Category::ALL.map(|c| c.name()).to_vec(),
+        piste_sim::Category::ALL.map(|c| c.name()).to_vec(),
     )?;
-    m.add(
-        "SIDE_OUTCOMES",
-        piste_sim::tally::Category::SIDE_NAMES.to_vec(),
-    )?;
-    m.add("MAX_ENVS", piste_sim::limits::MAX_ENVS)?;
-    m.add("MAX_THREADS", piste_sim::limits::MAX_THREADS)?;
-    m.add("MAX_EPISODES", piste_sim::limits::MAX_EPISODES)?;
+    m.add("SIDE_OUTCOMES", piste_sim::Category::SIDE_NAMES.to_vec())?;
+    m.add("MAX_ENVS", piste_sim::MAX_ENVS)?;
+    m.add("MAX_THREADS", piste_sim::MAX_THREADS)?;
+    m.add("MAX_EPISODES", piste_sim::MAX_EPISODES)?;
     m.add_function(wrap_pyfunction!(check_batch, m)?)?;
     m.add_function(wrap_pyfunction!(available_bytes, m)?)?;
     Ok(())
@@ -51,11 +48,11 @@ fn _native(m: &Bound<'_, PyModule>) -> PyResult<()> {
 /// the memory estimate), checked before anything is built.
 #[pyfunction]
 fn check_batch(n_envs: usize, threads: usize) -> PyResult<usize> {
-    piste_sim::limits::check_batch(n_envs, threads).map_err(errors::to_py)
+    piste_sim::check_batch(n_envs, threads).map_err(errors::to_py)
 }
 
 /// The bytes the engine considers available to a batch (memory or address-space limit), if known.
 #[pyfunction]
 fn available_bytes() -> Option<u64> {
-    piste_sim::limits::available_bytes().map(|(b, _)| b)
+    piste_sim::available_bytes().map(|(b, _)| b)
 }

@@ -9,7 +9,7 @@ use crate::errors::to_py;
 /// checked); raises the engine's error (ConfigError, CheckpointError, PisteIOError) if it cannot.
 #[pyfunction]
 fn check_opponent(py: Python<'_>, name: String) -> PyResult<()> {
-    py.detach(|| piste_sim::opponent::resolve(&name).map(|_| ()))
+    py.detach(|| piste_sim::resolve_policy(&name).map(|_| ()))
         .map_err(to_py)
 }
 

@@ -5,8 +5,7 @@
 use std::path::PathBuf;
 
 use numpy::{PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
-use piste_sim::options_actor::OptionsPolicy;
-use piste_sim::{NJ, OBS_SIZE};
+use piste_sim::{NJ, OBS_SIZE, OptionsPolicy};
 use pyo3::prelude::*;
 
 use crate::errors::{raise, to_py};
@@ -52,7 +51,7 @@ fn options_actor_run<'py>(
         ));
     }
     let n = view.nrows();
-    let mut rng = piste_sim::rng::episode_rng(seed, 0, 0, piste_sim::rng::Stream::RightPolicy);
+    let mut rng = piste_sim::episode_rng(seed, 0, 0, piste_sim::RngStream::RightPolicy);
     let mut state = None;
     let (mut out, mut options) = (vec![0.0f64; n * NJ], vec![0i64; n]);
     let mut row = [0.0f32; OBS_SIZE];

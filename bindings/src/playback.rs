@@ -7,8 +7,7 @@ use numpy::PyArray2;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
-use piste_sim::replay::{self, Replay, Verification};
-use piste_sim::scoreboard::{Board, Scoreboard};
+use piste_sim::{Board, Replay, Scoreboard, Verification, play_replay};
 
 use crate::errors::{raise, to_py};
 
@@ -79,7 +78,7 @@ fn play(path: &Path, rules: Option<&Path>, max_frames: usize) -> PyResult<Played
     let mut qpos = Vec::with_capacity(frames * nq);
     let mut boards = Vec::with_capacity(frames);
     let mut board = Scoreboard::default();
-    let verdict = replay::play(&replay, &mut m, |m| {
+    let verdict = play_replay(&replay, &mut m, |m| {
         if boards.len() < frames {
             qpos.extend_from_slice(m.arena().data().qpos());
             boards.push(board.read(m));

@@ -314,7 +314,7 @@ impl ShmClient {
                 };
                 d.set_item(
                     "outcome",
-                    piste_sim::tally::Category::from_code(i.outcome).map(|c| c.side_name(side)),
+                    piste_sim::Category::from_code(i.outcome).map(|c| c.side_name(side)),
                 )?;
                 d.set_item(
                     "decided_step",

@@ -8,7 +8,7 @@ use std::path::PathBuf;
 use std::time::Instant;
 
 use nalgebra::DMatrix;
-use piste_sim::actor::{Actor, Op};
+use piste_sim::{Actor, Op};
 use sha2::{Digest, Sha256};
 
 fn actor(version: u32) -> Actor {

@@ -9,9 +9,9 @@ use std::time::Instant;
 use mujoco_rs::mujoco_c::{mj_resetData, mj_step};
 use mujoco_rs::prelude::*;
 use piste_rules::{Agent, RuleSet};
-use piste_sim::opponent;
 use piste_sim::{
     Batch, BatchSpec, EnvInfo, Match, MatchSpec, NJ, OBS_SIZE, Outputs, Player, SportModel,
+    built_in_policy,
 };
 
 use rand::{Rng, SeedableRng};
@@ -117,7 +117,7 @@ fn one_match(spec: &MatchSpec, w: &Workload) -> f64 {
 
 /// Env steps per second (summed over envs) of a batch with random play on both sides.
 fn batch(spec: &MatchSpec, n: usize, threads: usize, steps: usize) -> f64 {
-    let random = Player::Policy(opponent::built_in("random").expect("built in"));
+    let random = Player::Policy(built_in_policy("random").expect("built in"));
     let mut b = Batch::new(
         BatchSpec::new(spec.clone(), [random.clone(), random])
             .n_envs(n)

@@ -8,7 +8,7 @@ use std::time::Instant;
 
 use piste_rules::RuleSet;
 use piste_sim::{
-    Batch, BatchSpec, EnvInfo, Match, MatchSpec, NJ, OBS_SIZE, Outputs, Player, opponent,
+    Batch, BatchSpec, EnvInfo, Match, MatchSpec, NJ, OBS_SIZE, Outputs, Player, built_in_policy,
 };
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
@@ -45,7 +45,7 @@ struct Bench {
 
 impl Bench {
     fn new(spec: &MatchSpec, n: usize, threads: usize) -> Bench {
-        let random = Player::Policy(opponent::built_in("random").expect("built in"));
+        let random = Player::Policy(built_in_policy("random").expect("built in"));
         let b = Batch::new(
             BatchSpec::new(spec.clone(), [random.clone(), random])
                 .n_envs(n)

@@ -143,7 +143,7 @@ pub enum SimError {
     },
 }
 
-/// Why a rule file and its `--set NAME=VALUE` overrides could not be loaded (`cli::load_rules`).
+/// Why a rule file and its `--set NAME=VALUE` overrides could not be loaded (`load_rules`).
 #[derive(Debug, Error)]
 pub enum LoadRulesError {
     /// The rule file could not be read or compiled: its diagnostics, compiler-style.

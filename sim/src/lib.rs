@@ -3,29 +3,33 @@
 //! writes observations and rewards; a `Batch` steps many matches on a thread pool; replays re-simulate
 //! a match to the bit.
 
-pub mod actor;
+mod actor;
 mod actor32;
 mod arena;
 mod batch;
 mod contest;
-pub mod distribution;
+mod distribution;
 mod error;
 mod events;
 mod hash;
 mod layout;
-pub mod limits;
-pub mod model;
-pub mod observation;
-pub mod opponent;
-pub mod options_actor;
+mod limits;
+mod model;
+mod observation;
+mod opponent;
+mod options_actor;
 mod pool;
-pub mod replay;
-pub mod rng;
-pub mod scoreboard;
+mod replay;
+mod rng;
+mod scoreboard;
 mod simulate;
-pub mod tally;
+mod tally;
 mod vocabulary;
 
+// The public surface, curated: what the bindings, the engine server and the tests need. The
+// modules stay private, so a path such as `piste_sim::replay::hex` is not part of the API.
+
+// A match, a batch of matches, and what they report.
 pub use arena::{Arena, FRAME_SKIP};
 pub use batch::{Batch, BatchSpec, EnvInfo, Outputs, Player};
 pub use contest::{
@@ -35,13 +39,50 @@ pub use contest::{
 pub use error::{ActorFormatError, LoadRulesError, ReplayFormatError, SimError};
 pub use events::EventBinding;
 pub use layout::{JOINTS, NJ};
-pub use model::SportModel;
-pub use observation::OBS_SIZE;
+pub use model::{SportModel, mjcf};
+pub use vocabulary::vocabulary;
+
+// What a fencer observes: the size of one observation and where each part of it begins (the
+// table in docs/observation.md).
+pub use observation::{
+    OBS_SIZE, OPPONENT_TIP_TO_OWN as OBS_OPPONENT_TIP_TO_OWN, QPOS as OBS_QPOS, QVEL as OBS_QVEL,
+    RATES as OBS_RATES, TIME as OBS_TIME, TIP_TO_OPPONENT as OBS_TIP_TO_OPPONENT,
+    TORSO_TO_TIP as OBS_TORSO_TO_TIP,
+};
+
+// Policies that play a side inside the engine: built-in, an exported actor, an options actor.
+pub use actor::{
+    Actor, ActorPolicy, FORMAT_VERSION as ACTOR_FORMAT_VERSION, Op, Output as ActorOutput,
+    SUFFIX as ACTOR_SUFFIX,
+};
+pub use distribution::{Distribution, NoDistribution, standard_normals};
+pub use opponent::{
+    BUILT_IN as BUILT_IN_POLICIES, Policy, PolicyState, built_in as built_in_policy,
+    resolve as resolve_policy,
+};
+pub use options_actor::{Choice as OptionChoice, OptionsActor, OptionsPolicy};
+
+// Seeded generators.
+pub use rng::{Rng, Stream as RngStream, episode_rng};
+
+// Replays: recording a match, re-simulating it to the bit.
+pub use replay::{
+    Recorder, Replay, ReplayHeader, Verification, hex as to_hex, play as play_replay,
+    verify as verify_replay,
+};
+
+// Outcome counts and the scoreboard a viewer shows.
+pub use scoreboard::{Board, HOLD_STEPS as SCOREBOARD_HOLD_STEPS, Scoreboard};
+pub use tally::{Category, Tally};
+
+// Caps on a batch's size and the memory it may take.
+pub use limits::{MAX_ENVS, MAX_EPISODES, MAX_THREADS, available_bytes, check_batch};
+
+// `piste simulate` and `piste replay verify`, as values the command line prints.
 pub use simulate::{
     Modes, RecordedMatch, ReplayMatchError, SimulateArgs, SimulateError, Simulation, load_rules,
     match_for, simulate, verify_file,
 };
-pub use vocabulary::vocabulary;
 
 /// The MuJoCo version piste links (the PyPI wheel's library).
 pub const MUJOCO_VERSION: &str = "3.17.0";

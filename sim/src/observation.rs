@@ -9,13 +9,20 @@ use crate::layout::{Layout, NJ};
 
 /// Values per fencer.
 pub const OBS_SIZE: usize = 60;
-/// Offsets of the blocks, in order.
+// Offsets of the blocks, in order.
+/// Where the own joint positions begin (10 values, the canonical joint order).
 pub const QPOS: usize = 0;
+/// Where the own joint velocities begin (10 values, the same order).
 pub const QVEL: usize = QPOS + NJ;
+/// The time feature: steps taken divided by the rules' `time_limit`.
 pub const TIME: usize = QVEL + NJ;
+/// Where the vector from the own torso centre to the own sword tip begins (3 values).
 pub const TORSO_TO_TIP: usize = TIME + 1;
+/// Where the vectors from the own tip to the opponent's three targets begin (9 values).
 pub const TIP_TO_OPPONENT: usize = TORSO_TO_TIP + 3;
+/// Where the vectors from the opponent's tip to the own three targets begin (9 values).
 pub const OPPONENT_TIP_TO_OWN: usize = TIP_TO_OPPONENT + 9;
+/// Where the rates of change (per second) of the 18 target vectors begin (18 values).
 pub const RATES: usize = OPPONENT_TIP_TO_OWN + 9;
 const _: () = assert!(RATES + 18 == OBS_SIZE);
 

@@ -58,6 +58,7 @@ pub struct Replay {
     pub final_hash: u64,
 }
 
+/// Bytes as lowercase hexadecimal: a rules or model hash as replays and `info` carry it.
 pub fn hex(bytes: &[u8]) -> String {
     bytes.iter().map(|b| format!("{b:02x}")).collect()
 }

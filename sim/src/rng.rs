@@ -39,6 +39,7 @@ pub fn rng_state(rng: &Pcg64Mcg) -> u128 {
     (u128::from(copy.next_u64()) << 64) | u128::from(copy.next_u64())
 }
 
+/// The generator of every random stream in a match (`episode_rng`).
 pub type Rng = Pcg64Mcg;
 
 #[cfg(test)]

@@ -7,9 +7,10 @@ mod common;
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use piste_sim::opponent::{Policy, PolicyState};
-use piste_sim::rng::Rng;
-use piste_sim::{Batch, BatchSpec, EnvInfo, NJ, OBS_SIZE, Outputs, Player, opponent};
+use piste_sim::{
+    Batch, BatchSpec, EnvInfo, NJ, OBS_SIZE, Outputs, Player, Policy, PolicyState, Rng,
+    built_in_policy, resolve_policy,
+};
 use rand::Rng as _;
 use sha2::{Digest, Sha256};
 
@@ -117,29 +118,28 @@ fn check(left: Player, right: Player) {
 
 #[test]
 fn checkpoint_actors_of_both_versions_do_not_depend_on_threads_or_batch_size() {
-    let random = Player::Policy(opponent::built_in("random").unwrap());
+    let random = Player::Policy(built_in_policy("random").unwrap());
     for version in [1, 2] {
-        let actor =
-            Player::Policy(opponent::resolve(actor_file(version).to_str().unwrap()).unwrap());
+        let actor = Player::Policy(resolve_policy(actor_file(version).to_str().unwrap()).unwrap());
         check(actor.clone(), random.clone());
     }
     // The same actor on both sides: two runs per share.
-    let actor = Player::Policy(opponent::resolve(actor_file(2).to_str().unwrap()).unwrap());
+    let actor = Player::Policy(resolve_policy(actor_file(2).to_str().unwrap()).unwrap());
     check(actor.clone(), actor);
 }
 
 #[test]
 fn a_policy_with_per_env_state_does_not_depend_on_threads_or_batch_size() {
     let sticky = Player::Policy(Arc::new(Sticky));
-    check(sticky, Player::Policy(opponent::built_in("lunge").unwrap()));
+    check(sticky, Player::Policy(built_in_policy("lunge").unwrap()));
 }
 
 #[test]
 fn the_two_actor_versions_play_different_bits_of_the_same_network() {
     // A negative control: the hashes above would catch a change of arithmetic.
-    let random = Player::Policy(opponent::built_in("random").unwrap());
-    let v1 = Player::Policy(opponent::resolve(actor_file(1).to_str().unwrap()).unwrap());
-    let v2 = Player::Policy(opponent::resolve(actor_file(2).to_str().unwrap()).unwrap());
+    let random = Player::Policy(built_in_policy("random").unwrap());
+    let v1 = Player::Policy(resolve_policy(actor_file(1).to_str().unwrap()).unwrap());
+    let v2 = Player::Policy(resolve_policy(actor_file(2).to_str().unwrap()).unwrap());
     assert_ne!(
         run(&v1, &random, 4, 1, 100).0,
         run(&v2, &random, 4, 1, 100).0

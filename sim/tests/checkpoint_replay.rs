@@ -8,8 +8,10 @@ mod common;
 use std::path::PathBuf;
 use std::sync::Arc;
 
-use piste_sim::replay::{self, Replay, Verification};
-use piste_sim::{Batch, BatchSpec, EnvInfo, Match, NJ, OBS_SIZE, Outputs, Player, actor, opponent};
+use piste_sim::{
+    Actor, Batch, BatchSpec, EnvInfo, Match, NJ, OBS_SIZE, Outputs, Player, Replay, Verification,
+    built_in_policy, resolve_policy, verify_replay,
+};
 
 fn fixture(name: &str) -> PathBuf {
     PathBuf::from(env!("CARGO_MANIFEST_DIR"))
@@ -31,7 +33,7 @@ fn replays_recorded_against_a_version_1_actor_still_verify() {
         let mut m = Match::new(common::spec_with("foil", &[], r.header.random_init));
         assert!(
             matches!(
-                replay::verify(&r, &mut m).unwrap(),
+                verify_replay(&r, &mut m).unwrap(),
                 Verification::Identical { .. }
             ),
             "{:?}",
@@ -43,11 +45,11 @@ fn replays_recorded_against_a_version_1_actor_still_verify() {
 #[test]
 fn a_version_1_actor_plays_the_recorded_controls_to_the_bit() {
     let path = fixture("sparring_v1.piste-actor");
-    assert_eq!(actor::Actor::load(&path).unwrap().version, 1);
+    assert_eq!(Actor::load(&path).unwrap().version, 1);
     let recorded = replays();
     for threads in [1, 2] {
-        let policy = opponent::resolve(path.to_str().unwrap()).unwrap();
-        let random = opponent::built_in("random").unwrap();
+        let policy = resolve_policy(path.to_str().unwrap()).unwrap();
+        let random = built_in_policy("random").unwrap();
         let h = &recorded[0].header;
         let n = recorded.len();
         let mut b = Batch::new(

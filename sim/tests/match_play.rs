@@ -5,8 +5,7 @@ mod common;
 
 use common::{Actions, spec, spec_with};
 use piste_rules::Agent;
-use piste_sim::observation::{QPOS, RATES, TIME};
-use piste_sim::{Fault, Match, NJ, SimError};
+use piste_sim::{Fault, Match, NJ, OBS_QPOS, OBS_RATES, OBS_TIME, SimError};
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 
@@ -100,11 +99,11 @@ fn velocity_features_have_no_spike_after_a_reset() {
     // At rest in the on-guard pose every rate is exactly zero.
     let obs = m.observation(Agent::Left);
     assert!(
-        obs[RATES..].iter().all(|v| *v == 0.0),
+        obs[OBS_RATES..].iter().all(|v| *v == 0.0),
         "rates after reset: {:?}",
-        &obs[RATES..]
+        &obs[OBS_RATES..]
     );
-    assert_eq!(obs[TIME], 0.0);
+    assert_eq!(obs[OBS_TIME], 0.0);
 }
 
 #[test]
@@ -122,7 +121,7 @@ fn velocity_features_are_time_derivatives_of_the_vectors() {
     let (oa, ob) = (a.observation(Agent::Left), b.observation(Agent::Left));
     for i in 0..18 {
         let fd = (f64::from(ob[24 + i]) - f64::from(oa[24 + i])) / dt;
-        let analytic = f64::from(oa[RATES + i]);
+        let analytic = f64::from(oa[OBS_RATES + i]);
         assert!(
             (fd - analytic).abs() < 2e-2 * (1.0 + analytic.abs()),
             "rate {i}: finite difference {fd} vs {analytic}"
@@ -136,7 +135,7 @@ fn time_feature_counts_steps_over_the_time_limit() {
     for _ in 0..10 {
         m.step(&[0.0; NJ], &[0.0; NJ]).unwrap();
     }
-    assert!((m.observation(Agent::Right)[TIME] - 10.0 / 200.0).abs() < 1e-7);
+    assert!((m.observation(Agent::Right)[OBS_TIME] - 10.0 / 200.0).abs() < 1e-7);
 }
 
 #[test]
@@ -221,7 +220,7 @@ fn the_stationary_start_pose_is_every_joint_at_zero() {
     let m = Match::new(spec("foil"));
     for agent in Agent::BOTH {
         assert!(
-            m.observation(agent)[QPOS..QPOS + 2 * NJ]
+            m.observation(agent)[OBS_QPOS..OBS_QPOS + 2 * NJ]
                 .iter()
                 .all(|x| *x == 0.0)
         );

@@ -170,7 +170,7 @@ fn assert_caught(what: &str, xml: String) {
 }
 
 fn foil_xml() -> String {
-    piste_sim::model::mjcf("foil").unwrap()
+    piste_sim::mjcf("foil").unwrap()
 }
 
 fn replace_once(xml: &str, from: &str, to: &str) -> String {

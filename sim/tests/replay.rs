@@ -3,8 +3,7 @@
 mod common;
 
 use common::{Actions, spec_with, sport_file};
-use piste_sim::replay::{Recorder, Replay, Verification, verify};
-use piste_sim::{Match, NJ};
+use piste_sim::{Match, NJ, Recorder, Replay, Verification, verify_replay};
 
 fn recorded(steps: usize) -> (Replay, Match) {
     let mut m = Match::new(spec_with("foil", &[("w_energy", 0.05)], 0.1));
@@ -32,7 +31,7 @@ fn a_replay_re_simulates_identically_through_a_file() {
     assert_eq!(loaded, replay);
     let mut fresh = piste_sim::match_for(&loaded, None, &path).unwrap();
     assert_eq!(
-        verify(&loaded, &mut fresh).unwrap(),
+        verify_replay(&loaded, &mut fresh).unwrap(),
         Verification::Identical {
             steps: replay.controls.len()
         }

@@ -8,8 +8,7 @@ mod common;
 use std::path::PathBuf;
 
 use common::sport_file;
-use piste_sim::replay::Verification;
-use piste_sim::{SimulateArgs, simulate};
+use piste_sim::{SimulateArgs, Verification, simulate};
 use sha2::{Digest, Sha256};
 
 /// The version-1 fixture's network as a version-4 file with a Gaussian of std exp(log_std) per control.
@@ -167,7 +166,7 @@ fn a_players_draws_are_its_own_whatever_the_other_player_does() {
         let mut a = args(p, p, 13, [left_samples, true], 2, 1);
         a.record = Some(dir.clone());
         run(&a);
-        let r = piste_sim::replay::Replay::load(&dir.join("match_000000.replay")).unwrap();
+        let r = piste_sim::Replay::load(&dir.join("match_000000.replay")).unwrap();
         std::fs::remove_dir_all(&dir).unwrap();
         r.controls[0]
     };

@@ -7,13 +7,12 @@ use std::sync::Arc;
 
 use common::{spec, sport_file};
 use piste_rules::{Agent, RuleSet};
-use piste_sim::scoreboard::{Board, HOLD_STEPS, Scoreboard};
-use piste_sim::{Match, MatchSpec, NJ, opponent};
+use piste_sim::{Board, Match, MatchSpec, NJ, SCOREBOARD_HOLD_STEPS, Scoreboard, built_in_policy};
 
 /// Plays left's lunge against a stationary right fencer; the board after the reset and every step.
 fn lunge_boards(m: &mut Match, max_steps: usize) -> Vec<Board> {
-    let mut rng = piste_sim::rng::episode_rng(0, 0, 0, piste_sim::rng::Stream::LeftPolicy);
-    let lunge = opponent::built_in("lunge").unwrap();
+    let mut rng = piste_sim::episode_rng(0, 0, 0, piste_sim::RngStream::LeftPolicy);
+    let lunge = built_in_policy("lunge").unwrap();
     let mut sb = Scoreboard::default();
     let mut boards = vec![sb.read(m)];
     let mut a = [0.0; NJ];
@@ -125,7 +124,7 @@ fn a_bout_touch_holds_its_light_then_clears_while_fencing_goes_on() {
         boards[first].state, "fencing",
         "scored and back on guard in one step"
     );
-    let hold = HOLD_STEPS as usize;
+    let hold = SCOREBOARD_HOLD_STEPS as usize;
     assert!(
         boards[first..=first + hold]
             .iter()
@@ -134,7 +133,7 @@ fn a_bout_touch_holds_its_light_then_clears_while_fencing_goes_on() {
     );
     assert!(
         boards[first..first + hold].iter().all(|b| b.touch[0]),
-        "held for {HOLD_STEPS} steps"
+        "held for {SCOREBOARD_HOLD_STEPS} steps"
     );
     assert!(!boards[first + hold].touch[0], "then off");
     assert_eq!(boards.last().unwrap().score, [5, 0]);
@@ -146,8 +145,8 @@ fn a_new_episode_puts_every_light_out() {
     let mut m = Match::new(spec("foil"));
     let mut sb = Scoreboard::default();
     sb.read(&m);
-    let mut rng = piste_sim::rng::episode_rng(0, 0, 0, piste_sim::rng::Stream::LeftPolicy);
-    let lunge = opponent::built_in("lunge").unwrap();
+    let mut rng = piste_sim::episode_rng(0, 0, 0, piste_sim::RngStream::LeftPolicy);
+    let lunge = built_in_policy("lunge").unwrap();
     let mut a = [0.0; NJ];
     while !m.outcome().terminated() {
         let obs = *m.observation(Agent::Left);

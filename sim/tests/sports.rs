@@ -8,8 +8,7 @@ use std::sync::Arc;
 use common::spec;
 use mujoco_rs::prelude::*;
 use piste_rules::Agent;
-use piste_sim::opponent;
-use piste_sim::{Arena, Match, NJ, SportModel};
+use piste_sim::{Arena, Match, NJ, SportModel, built_in_policy};
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 
@@ -90,8 +89,8 @@ fn touch_with_pose(sport: &str, q: &[f64; NJ]) -> (Option<Agent>, Option<String>
 #[test]
 fn foil_lunge_scores_against_a_stationary_opponent() {
     let mut m = Match::new(spec("foil"));
-    let mut rng = piste_sim::rng::episode_rng(0, 0, 0, piste_sim::rng::Stream::LeftPolicy);
-    let lunge = opponent::built_in("lunge").unwrap();
+    let mut rng = piste_sim::episode_rng(0, 0, 0, piste_sim::RngStream::LeftPolicy);
+    let lunge = built_in_policy("lunge").unwrap();
     let mut a = [0.0; NJ];
     loop {
         let obs = *m.observation(Agent::Left);
@@ -153,8 +152,8 @@ fn sabre_counts_a_cut_with_the_blade_side() {
 #[test]
 fn a_bout_reaches_five_touches_with_on_guard_resets_in_between() {
     let mut m = Match::new(spec("foil_bout"));
-    let mut rng = piste_sim::rng::episode_rng(0, 0, 0, piste_sim::rng::Stream::LeftPolicy);
-    let lunge = opponent::built_in("lunge").unwrap();
+    let mut rng = piste_sim::episode_rng(0, 0, 0, piste_sim::RngStream::LeftPolicy);
+    let lunge = built_in_policy("lunge").unwrap();
     let mut a = [0.0; NJ];
     let mut resets = 0;
     let mut last_score = [0, 0];

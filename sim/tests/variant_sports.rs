@@ -6,13 +6,13 @@ mod common;
 
 use common::{spec, spec_with};
 use piste_rules::{Agent, Script};
-use piste_sim::{Match, NJ, opponent};
+use piste_sim::{Match, NJ, built_in_policy};
 
 #[test]
 fn foil_cards_scores_a_bout_in_simulation() {
     let mut m = Match::new(spec("foil_cards"));
-    let mut rng = piste_sim::rng::episode_rng(0, 0, 0, piste_sim::rng::Stream::LeftPolicy);
-    let lunge = opponent::built_in("lunge").unwrap();
+    let mut rng = piste_sim::episode_rng(0, 0, 0, piste_sim::RngStream::LeftPolicy);
+    let lunge = built_in_policy("lunge").unwrap();
     let mut a = [0.0; NJ];
     for _ in 0..5000 {
         let obs = *m.observation(Agent::Left);

@@ -3,7 +3,8 @@ and every value that would fail only after the training (a seed above 2**64 - 1,
 start noise that overflows) is refused by the one-pass check before anything runs.
 
 The engine's own ceilings (envs per batch, threads, the memory a batch needs) live in the Rust
-`piste_sim::limits` and are read from there, so the Python check and `Batch::new` agree.
+`piste_sim` (`MAX_ENVS`, `MAX_THREADS`, `check_batch`, in `sim/src/limits.rs`) and are read from
+there, so the Python check and `Batch::new` agree.
 """
 
 from __future__ import annotations

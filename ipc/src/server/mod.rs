@@ -20,7 +20,7 @@ use iceoryx2::port::update_connections::UpdateConnections;
 use iceoryx2::prelude::*;
 use iceoryx2::waitset::WaitSetRunResult;
 use piste_rules::Agent;
-use piste_sim::{Batch, BatchSpec, EnvInfo, MatchSpec, NJ, OBS_SIZE, Player, opponent};
+use piste_sim::{Batch, BatchSpec, EnvInfo, MatchSpec, NJ, OBS_SIZE, Player, resolve_policy};
 
 use crate::error::{IceExt, IpcError};
 use crate::meta::Meta;
@@ -168,7 +168,7 @@ fn player_named(name: &str, side: &'static str) -> Result<Player, IpcError> {
     if name == "learner" {
         return Ok(Player::External);
     }
-    opponent::resolve(name)
+    resolve_policy(name)
         .map(Player::Policy)
         .map_err(|source| IpcError::Opponent { side, source })
 }
@@ -334,7 +334,7 @@ impl Server {
             agent_names: rules.agent_names().iter().map(|s| s.to_string()).collect(),
             players: args.players.clone(),
             rules_path: args.rules.display().to_string(),
-            rules_hash: piste_sim::replay::hex(&rules.source_hash()),
+            rules_hash: piste_sim::to_hex(&rules.source_hash()),
             time_limit: batch
                 .get(0)
                 .map_or(piste_sim::DEFAULT_TIME_LIMIT, |m| m.spec().time_limit()),
@@ -742,7 +742,7 @@ impl Server {
                         "a side served by an engine cannot become a learner side".to_string(),
                     ));
                 }
-                let c = opponent::resolve(name)
+                let c = resolve_policy(name)
                     .map(Player::Policy)
                     .map_err(|e| (ErrorCode::Config, e.to_string()))?;
                 let n = self.engine.n;

@@ -1,6 +1,6 @@
 """Who plays a side, as a user names it: the one place a name becomes what the engine plays.
 
-The built-in opponents are the engine's own list (Rust `piste_sim::opponent::BUILT_IN`), read from
+The built-in opponents are the engine's own list (Rust `piste_sim::BUILT_IN_POLICIES`), read from
 the native module; unknown names are refused with the engine's own message.
 """
 
