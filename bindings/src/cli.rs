@@ -7,24 +7,31 @@ use pyo3::prelude::*;
 
 use crate::errors::raise;
 
+/// What a command prints on standard output and standard error, and its exit code.
 type Out = (String, String, i32);
 
-fn out(o: piste_rules::cli::CliOutput) -> Out {
-    (o.stdout, o.stderr, o.code)
-}
-
-/// `piste rules check FILE`.
+/// `piste rules check FILE`: the summary (and any warnings on standard error), exit 0; or every
+/// diagnostic, exit 1.
 #[pyfunction]
 fn rules_check(py: Python<'_>, path: PathBuf) -> Out {
-    py.detach(|| {
-        out(piste_rules::cli::check(
-            &path,
-            Some(piste_sim::vocabulary()),
-        ))
-    })
+    py.detach(
+        || match piste_rules::check(&path, Some(piste_sim::vocabulary())) {
+            Ok(report) => {
+                let warnings = if report.warnings.warnings.is_empty() {
+                    String::new()
+                } else {
+                    report.warnings.to_string()
+                };
+                (report.summary(), warnings, 0)
+            }
+            Err(diagnostics) => (String::new(), diagnostics.to_string(), 1),
+        },
+    )
 }
 
-/// `piste rules run FILE --events EVENTS.json [--set N=V ...] [--json]`.
+/// `piste rules run FILE --events EVENTS.json [--set N=V ...] [--json] [--seed SEED]`: the end of
+/// the run as text or one JSON object, exit 0; exit 1 when the rule file has errors, 2 for a bad
+/// `--set`, an unknown parameter, or an unreadable or malformed events file.
 #[pyfunction]
 #[pyo3(signature = (path, events, sets, json, seed = 0))]
 fn rules_run(
@@ -35,16 +42,19 @@ fn rules_run(
     json: bool,
     seed: u64,
 ) -> Out {
-    py.detach(|| {
-        out(piste_rules::cli::run_seeded(
-            &path,
-            &events,
-            &sets,
-            json,
-            Some(piste_sim::vocabulary()),
-            seed,
-        ))
-    })
+    use piste_rules::ScriptError;
+    let vocab = piste_sim::vocabulary();
+    py.detach(
+        || match piste_rules::run_script_file(&path, &events, &sets, Some(vocab), seed) {
+            Ok(run) if json => match serde_json::to_string(&run) {
+                Ok(text) => (text + "\n", String::new(), 0),
+                Err(e) => fail(e, 1),
+            },
+            Ok(run) => (run.to_string(), String::new(), 0),
+            Err(ScriptError::Rules(diagnostics)) => (String::new(), diagnostics.to_string(), 1),
+            Err(e) => (String::new(), format!("error: {e}\n"), 2),
+        },
+    )
 }
 
 /// A failed command's text: one `error: ` prefix (rule-file diagnostics already begin with one).
@@ -106,8 +116,8 @@ fn simulation_warnings(s: &piste_sim::Simulation) -> String {
 }
 
 /// The outcome counts, one row per category with count and share, then the mean episode length.
-fn tally_table(t: &piste_sim::tally::Tally) -> String {
-    use piste_sim::tally::Category;
+fn tally_table(t: &piste_sim::Tally) -> String {
+    use piste_sim::Category;
     let n = t.episodes().max(1) as f64;
     let mut s = format!("{:<15} {:>8} {:>8}\n", "outcome", "count", "share");
     for c in Category::ALL {
@@ -261,7 +271,7 @@ fn simulate_error(e: piste_sim::SimulateError) -> PyErr {
 #[pyfunction]
 #[pyo3(signature = (path, rules=None))]
 fn replay_verify(py: Python<'_>, path: PathBuf, rules: Option<PathBuf>) -> Out {
-    use piste_sim::replay::Verification;
+    use piste_sim::Verification;
     py.detach(|| match piste_sim::verify_file(&path, rules.as_deref()) {
         Ok((Verification::Identical { steps }, _)) => (
             format!("identical ({steps} steps re-simulated)\n"),
