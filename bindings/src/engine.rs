@@ -9,11 +9,11 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use numpy::ndarray::{ArrayView1, ArrayView2, ArrayView3};
-use numpy::{PyArray1, PyArray2, PyArray3, PyReadonlyArray2};
+use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods};
 use piste_rules::{Agent, RuleSet};
 use piste_sim::{Batch, BatchSpec, EnvInfo, MatchSpec, NJ, OBS_SIZE, Outputs, Player, opponent};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList, PyString};
+use pyo3::types::{PyDict, PyList, PyString, PyTuple};
 
 use crate::errors::{raise, to_py};
 
@@ -24,6 +24,8 @@ struct Slot {
     rewards: Box<[f32]>,
     terminated: Box<[u8]>,
     truncated: Box<[u8]>,
+    /// terminated or truncated, as SB3's `dones` (written by the step, so Python computes nothing).
+    dones: Box<[bool]>,
     terms: Box<[f32]>,
     info: Box<[EnvInfo]>,
     /// Who played each side of each env in the step this slot holds: an automatic reset may already
@@ -39,6 +41,7 @@ impl Slot {
             rewards: vec![0.0; n * 2].into(),
             terminated: vec![0; n].into(),
             truncated: vec![0; n].into(),
+            dones: vec![false; n].into(),
             terms: vec![0.0; n * 2 * terms].into(),
             info: vec![EnvInfo::default(); n].into(),
             players: vec![players; n].into(),
@@ -62,6 +65,9 @@ pub struct Engine {
     last_ended: usize,
 }
 
+/// Scores below this have one cached `score` tuple each.
+const SCORES: usize = 16;
+
 /// Python strings the info dicts reuse on every step.
 struct Strings {
     /// state, winner, cause, decided_step, end_step, score, opponent, episode, r, l.
@@ -69,6 +75,11 @@ struct Strings {
     /// `reward_<term>` per reward term.
     terms: Vec<Py<PyString>>,
     agents: [Py<PyString>; 2],
+    /// An info dict with every key a step sets, in order (values None): each step's dicts are copies
+    /// of it (a copy takes the key table whole; setting an existing key neither grows nor rehashes).
+    template: Py<PyDict>,
+    /// `score` tuples by score, for scores below `SCORES` (tuples are immutable: one serves every dict).
+    scores: Vec<Option<Py<PyTuple>>>,
     states: Vec<Option<Py<PyString>>>,
     causes: Vec<Option<Py<PyString>>>,
     /// Players' names by the address of their policy (0 for the learner); each entry holds its policy,
@@ -93,14 +104,31 @@ impl Strings {
             "outcome",
         ];
         let [a, b] = rules.agent_names();
+        let keys: Vec<Py<PyString>> = keys.iter().map(|k| s(k)).collect();
+        let terms: Vec<Py<PyString>> = rules
+            .reward_terms()
+            .iter()
+            .map(|t| s(&format!("reward_{}", t.name)))
+            .collect();
+        // The order the infos have always had: state, winner, cause, outcome, decided_step, end_step,
+        // score, opponent, then the reward terms (`episode` is added at an episode's end).
+        let template = PyDict::new(py);
+        for i in [0, 1, 2, 10, 3, 4, 5, 6] {
+            template
+                .set_item(&keys[i], py.None())
+                .expect("a dict takes str keys");
+        }
+        for t in &terms {
+            template
+                .set_item(t, py.None())
+                .expect("a dict takes str keys");
+        }
         Strings {
-            keys: keys.iter().map(|k| s(k)).collect(),
-            terms: rules
-                .reward_terms()
-                .iter()
-                .map(|t| s(&format!("reward_{}", t.name)))
-                .collect(),
+            keys,
+            terms,
             agents: [s(a), s(b)],
+            template: template.unbind(),
+            scores: Vec::new(),
             states: Vec::new(),
             causes: Vec::new(),
             players: Vec::new(),
@@ -119,6 +147,21 @@ impl Strings {
         v[i].get_or_insert_with(|| PyString::new(py, &name()).unbind())
             .bind(py)
             .clone()
+    }
+
+    fn score<'py>(&mut self, py: Python<'py>, score: [u32; 2]) -> PyResult<Bound<'py, PyTuple>> {
+        let [a, b] = score.map(|x| x as usize);
+        if a >= SCORES || b >= SCORES {
+            return PyTuple::new(py, score);
+        }
+        if self.scores.is_empty() {
+            self.scores.resize_with(SCORES * SCORES, || None);
+        }
+        let t = &mut self.scores[a * SCORES + b];
+        if t.is_none() {
+            *t = Some(PyTuple::new(py, score)?.unbind());
+        }
+        Ok(t.as_ref().expect("just set").bind(py).clone())
     }
 
     fn state<'py>(&mut self, py: Python<'py>, rules: &RuleSet, state: u32) -> Bound<'py, PyString> {
@@ -317,6 +360,7 @@ impl Engine {
         slot.rewards.fill(0.0);
         slot.terminated.fill(0);
         slot.truncated.fill(0);
+        slot.dones.fill(false);
         slot.terms.fill(0.0);
         slot.info.fill(EnvInfo::default());
         for (e, p) in slot.players.iter_mut().enumerate() {
@@ -356,9 +400,13 @@ impl Engine {
         let k = self.advance();
         let slot = &mut self.slots[k];
         for (e, p) in slot.players.iter_mut().enumerate() {
-            // Arc clones: no allocation.
-            p[0].clone_from(self.batch.player(e, Agent::Left));
-            p[1].clone_from(self.batch.player(e, Agent::Right));
+            // Arc clones (no allocation), and only where the player changed since this slot's last use.
+            for (q, s) in p.iter_mut().zip([Agent::Left, Agent::Right]) {
+                let now = self.batch.player(e, s);
+                if !same_player(q, now) {
+                    q.clone_from(now);
+                }
+            }
         }
         let mut out = Outputs {
             obs: &mut slot.obs,
@@ -376,13 +424,18 @@ impl Engine {
             self.next = (self.next + self.slots.len() - 1) % self.slots.len();
         }
         result.map_err(to_py)?;
-        let slot = &self.slots[k];
-        self.last_ended = slot
-            .terminated
-            .iter()
+        let slot = &mut self.slots[k];
+        let mut ended = 0;
+        for ((d, a), b) in slot
+            .dones
+            .iter_mut()
+            .zip(&slot.terminated)
             .zip(&slot.truncated)
-            .filter(|(a, b)| **a | **b != 0)
-            .count();
+        {
+            *d = *a | *b != 0;
+            ended += *d as usize;
+        }
+        self.last_ended = ended;
         if let Some(e) = self.batch.take_record_errors().into_iter().next() {
             return Err(to_py(e));
         }
@@ -390,7 +443,8 @@ impl Engine {
     }
 
     /// Views (no copies) of a slot's buffers: obs (n, 2, 60), rewards (n, 2), terminated (n,) and
-    /// truncated (n,) as uint8, final_obs (n, 2, 60), terms (n, 2, n_terms).
+    /// truncated (n,) as uint8, dones (n,) bool (terminated or truncated), final_obs (n, 2, 60), terms
+    /// (n, 2, n_terms).
     fn views<'py>(slf: &Bound<'py, Self>, slot: usize) -> PyResult<Bound<'py, PyDict>> {
         let py = slf.py();
         let this = slf.borrow();
@@ -433,7 +487,11 @@ impl Engine {
             )?;
             d.set_item(
                 "truncated",
-                PyArray1::borrow_from_array(&ArrayView1::from(&*s.truncated), owner),
+                PyArray1::borrow_from_array(&ArrayView1::from(&*s.truncated), owner.clone()),
+            )?;
+            d.set_item(
+                "dones",
+                PyArray1::borrow_from_array(&ArrayView1::from(&*s.dones), owner),
             )?;
         }
         Ok(d)
@@ -462,10 +520,15 @@ impl Engine {
             strings.keys.iter().map(|x| x.bind(py).clone()).collect();
         let terms: Vec<Bound<'py, PyString>> =
             strings.terms.iter().map(|x| x.bind(py).clone()).collect();
+        let template = strings.template.bind(py).clone();
+        let outcome = |code| {
+            piste_sim::tally::Category::from_code(code)
+                .map(|c| PyString::intern(py, c.side_name(me)))
+        };
         let list = PyList::empty(py);
         for e in 0..self.n {
             let i = &s.info[e];
-            let d = PyDict::new(py);
+            let d = template.copy()?;
             d.set_item(&k[0], strings.state(py, &self.rules, i.state))?;
             d.set_item(
                 &k[1],
@@ -476,14 +539,10 @@ impl Engine {
                 },
             )?;
             d.set_item(&k[2], strings.cause(py, &self.rules, i.cause))?;
-            d.set_item(
-                &k[10],
-                piste_sim::tally::Category::from_code(i.outcome)
-                    .map(|c| PyString::intern(py, c.side_name(me))),
-            )?;
+            d.set_item(&k[10], outcome(i.outcome))?;
             d.set_item(&k[3], (i.decided_step >= 0).then_some(i.decided_step))?;
             d.set_item(&k[4], (i.end_step >= 0).then_some(i.end_step))?;
-            d.set_item(&k[5], (i.score[0], i.score[1]))?;
+            d.set_item(&k[5], strings.score(py, i.score)?)?;
             d.set_item(
                 &k[6],
                 strings.player(py, &s.players[e][me.opponent().index()]),
@@ -576,11 +635,12 @@ impl Engine {
     }
 
     fn copy_actions(&mut self, s: Agent, given: &Bound<'_, PyAny>) -> PyResult<()> {
-        if let Ok(a) = given.extract::<PyReadonlyArray2<'_, f64>>() {
-            self.write_actions(s, a.as_array())
-        } else if let Ok(a) = given.extract::<PyReadonlyArray2<'_, f32>>() {
+        // A downcast that fails builds no Python exception (an extract would, for every float32 step).
+        if let Ok(a) = given.cast::<PyArray2<f32>>() {
             // float32 actions widen exactly to float64, element by element (no temporary array).
-            self.write_actions(s, a.as_array())
+            self.write_actions(s, a.try_readonly()?.as_array())
+        } else if let Ok(a) = given.cast::<PyArray2<f64>>() {
+            self.write_actions(s, a.try_readonly()?.as_array())
         } else {
             let dtype = given
                 .getattr("dtype")
@@ -623,6 +683,15 @@ impl Engine {
             }
         }
         Ok(())
+    }
+}
+
+/// Whether two players are the same one (the same policy object, or both the learner).
+fn same_player(a: &Player, b: &Player) -> bool {
+    match (a, b) {
+        (Player::External, Player::External) => true,
+        (Player::Policy(x), Player::Policy(y)) => Arc::ptr_eq(x, y),
+        _ => false,
     }
 }
 

@@ -56,7 +56,8 @@ class Engine:
         """One step of every env into the next slot; returns the slot."""
     def views(self, slot: int) -> dict[str, np.ndarray]:
         """obs (n, 2, 60) f32, final_obs (n, 2, 60) f32, rewards (n, 2) f32, terminated (n,) u8,
-        truncated (n,) u8, terms (n, 2, n_terms) f32: views of the slot's buffers, no copies."""
+        truncated (n,) u8, dones (n,) bool (terminated or truncated), terms (n, 2, n_terms) f32: views
+        of the slot's buffers, no copies."""
     def infos(self, slot: int, side_name: str) -> list[dict[str, Any]]: ...
     def set_opponent(self, side_name: str, opponent: str, env: int | None = None) -> None: ...
     def opponent_name(self, side_name: str, env: int) -> str: ...

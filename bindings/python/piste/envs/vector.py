@@ -84,7 +84,10 @@ class PisteVecEnv(BatchVecEnv):
         self._views = [self._engine.views(k) for k in range(self._engine.ring)]
         self._obs = [v["obs"][:, s] for v in self._views]
         self._rewards = [v["rewards"][:, s] for v in self._views]
-        self._dones = [np.zeros(n_envs, dtype=bool) for _ in self._views]
+        # (the engine writes dones with the step: no numpy call per step makes them)
+        self._dones = [v["dones"] for v in self._views]
+        self._ends = [(v["final_obs"][:, s], v["truncated"], v["terminated"]) for v in self._views]
+        self._both_obs = [v["obs"] for v in self._views]
         self._slot: int | None = None
         self._actions: np.ndarray | None = None
         self._next_seed = seed
@@ -159,21 +162,17 @@ class PisteVecEnv(BatchVecEnv):
                 f"actions must be a numpy array of shape ({self.num_envs}, 10), not {type(mine).__name__}"
             )
         self._actions = None
-        theirs = self._opponents.actions(self._views[self._slot]["obs"])
-        pair = (mine, theirs) if self._side == 0 else (theirs, mine)
-        k = self._engine.step(*pair)
+        opponents, engine = self._opponents, self._engine
+        theirs = opponents.actions(self._both_obs[self._slot])
+        k = engine.step(mine, theirs) if self._side == 0 else engine.step(theirs, mine)
         self._slot = k
-        v = self._views[k]
         dones = self._dones[k]
-        np.logical_or(v["terminated"], v["truncated"], out=dones)
-        infos = self._engine.infos(k, self.side)
-        self._opponents.label_infos(infos)
-        if self._engine.last_ended:
+        infos = engine.infos(k, self.side)
+        opponents.label_infos(infos)
+        if engine.last_ended:
             ended = np.flatnonzero(dones)
-            final = v["final_obs"]
-            trunc, term = v["truncated"], v["terminated"]
-            self._mark_ended(infos, ended, final[:, self._side], trunc, term)
-            self._opponents.started(ended)
+            self._mark_ended(infos, ended, *self._ends[k])
+            opponents.started(ended)
         return self._obs[k], self._rewards[k], dones, infos
 
     def close(self) -> None:

@@ -42,6 +42,8 @@ class OpponentTable:
         first = opponent if callable(opponent) and not isinstance(opponent, str) else None
         self._current: list[BatchPolicy | None] = [first] * n
         self._pending: dict[int, BatchPolicy | None] = {}
+        # How many envs a Python callable plays now: a step with none skips the per-env work.
+        self._n_python = n if first is not None else 0
         # Rows of envs the engine plays are ignored by it; one buffer serves every step.
         self._actions = np.zeros((n, ACTION_SIZE), np.float64)
 
@@ -60,11 +62,13 @@ class OpponentTable:
         for e in envs:
             e = int(e)
             if e in self._pending:
-                self._current[e] = self._pending.pop(e)
+                new = self._pending.pop(e)
+                self._n_python += (new is not None) - (self._current[e] is not None)
+                self._current[e] = new
 
     @property
     def any_python(self) -> bool:
-        return any(p is not None for p in self._current)
+        return self._n_python > 0
 
     def name(self, env: int) -> str:
         p = self._current[env]
@@ -73,7 +77,7 @@ class OpponentTable:
     def actions(self, obs: np.ndarray) -> np.ndarray | None:
         """This step's actions for the Python-played envs, from `obs` (n, 2, 60) of the last step or
         reset; None when the engine plays every env."""
-        if not self.any_python:
+        if not self._n_python:
             return None
         mine = obs[:, self._index]
         groups: dict[int, tuple[BatchPolicy, list[int]]] = {}
@@ -102,6 +106,8 @@ class OpponentTable:
 
     def label_infos(self, infos: list[dict]) -> None:
         """Writes the Python opponents' names into the step's infos (the engine calls them "learner")."""
+        if not self._n_python:
+            return
         for e, p in enumerate(self._current):
             if p is not None:
                 infos[e]["opponent"] = callable_name(p)
