@@ -13,9 +13,10 @@ use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods};
 use piste_rules::{Agent, RuleSet};
 use piste_sim::{Batch, BatchSpec, EnvInfo, MatchSpec, NJ, OBS_SIZE, Outputs, Player, opponent};
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList, PyString, PyTuple};
+use pyo3::types::{PyDict, PyList};
 
 use crate::errors::{raise, to_py};
+use crate::infos::{InfoDicts, StepData};
 
 /// One slot of the ring.
 struct Slot {
@@ -59,152 +60,10 @@ pub struct Engine {
     next: usize,
     actions: Vec<f64>,
     n: usize,
-    /// The info dicts' keys and names as Python strings, made on first use.
-    strings: Option<Strings>,
+    /// The info dicts' builder, made on first use.
+    infos: Option<InfoDicts>,
     /// Envs whose episode ended in the last step.
     last_ended: usize,
-}
-
-/// Scores below this have one cached `score` tuple each.
-const SCORES: usize = 16;
-
-/// Python strings the info dicts reuse on every step.
-struct Strings {
-    /// state, winner, cause, decided_step, end_step, score, opponent, episode, r, l.
-    keys: Vec<Py<PyString>>,
-    /// `reward_<term>` per reward term.
-    terms: Vec<Py<PyString>>,
-    agents: [Py<PyString>; 2],
-    /// An info dict with every key a step sets, in order (values None): each step's dicts are copies
-    /// of it (a copy takes the key table whole; setting an existing key neither grows nor rehashes).
-    template: Py<PyDict>,
-    /// `score` tuples by score, for scores below `SCORES` (tuples are immutable: one serves every dict).
-    scores: Vec<Option<Py<PyTuple>>>,
-    states: Vec<Option<Py<PyString>>>,
-    causes: Vec<Option<Py<PyString>>>,
-    /// Players' names by the address of their policy (0 for the learner); each entry holds its policy,
-    /// so the address cannot be reused by another while cached.
-    players: Vec<(usize, Player, Py<PyString>)>,
-}
-
-impl Strings {
-    fn new(py: Python<'_>, rules: &RuleSet) -> Strings {
-        let s = |v: &str| PyString::new(py, v).unbind();
-        let keys = [
-            "state",
-            "winner",
-            "cause",
-            "decided_step",
-            "end_step",
-            "score",
-            "opponent",
-            "episode",
-            "r",
-            "l",
-            "outcome",
-        ];
-        let [a, b] = rules.agent_names();
-        let keys: Vec<Py<PyString>> = keys.iter().map(|k| s(k)).collect();
-        let terms: Vec<Py<PyString>> = rules
-            .reward_terms()
-            .iter()
-            .map(|t| s(&format!("reward_{}", t.name)))
-            .collect();
-        // The order the infos have always had: state, winner, cause, outcome, decided_step, end_step,
-        // score, opponent, then the reward terms (`episode` is added at an episode's end).
-        let template = PyDict::new(py);
-        for i in [0, 1, 2, 10, 3, 4, 5, 6] {
-            template
-                .set_item(&keys[i], py.None())
-                .expect("a dict takes str keys");
-        }
-        for t in &terms {
-            template
-                .set_item(t, py.None())
-                .expect("a dict takes str keys");
-        }
-        Strings {
-            keys,
-            terms,
-            agents: [s(a), s(b)],
-            template: template.unbind(),
-            scores: Vec::new(),
-            states: Vec::new(),
-            causes: Vec::new(),
-            players: Vec::new(),
-        }
-    }
-
-    fn cached<'py>(
-        py: Python<'py>,
-        v: &mut Vec<Option<Py<PyString>>>,
-        i: usize,
-        name: impl FnOnce() -> String,
-    ) -> Bound<'py, PyString> {
-        if v.len() <= i {
-            v.resize_with(i + 1, || None);
-        }
-        v[i].get_or_insert_with(|| PyString::new(py, &name()).unbind())
-            .bind(py)
-            .clone()
-    }
-
-    fn score<'py>(&mut self, py: Python<'py>, score: [u32; 2]) -> PyResult<Bound<'py, PyTuple>> {
-        let [a, b] = score.map(|x| x as usize);
-        if a >= SCORES || b >= SCORES {
-            return PyTuple::new(py, score);
-        }
-        if self.scores.is_empty() {
-            self.scores.resize_with(SCORES * SCORES, || None);
-        }
-        let t = &mut self.scores[a * SCORES + b];
-        if t.is_none() {
-            *t = Some(PyTuple::new(py, score)?.unbind());
-        }
-        Ok(t.as_ref().expect("just set").bind(py).clone())
-    }
-
-    fn state<'py>(&mut self, py: Python<'py>, rules: &RuleSet, state: u32) -> Bound<'py, PyString> {
-        Self::cached(py, &mut self.states, state as usize, || {
-            rules
-                .state_name(piste_rules::StateId(state as u16))
-                .to_string()
-        })
-    }
-
-    fn cause<'py>(
-        &mut self,
-        py: Python<'py>,
-        rules: &RuleSet,
-        cause: i32,
-    ) -> Option<Bound<'py, PyString>> {
-        match cause {
-            -2 => Some(PyString::intern(py, "physics_divergence")),
-            -3 => Some(PyString::intern(py, "step_cap")),
-            c if c >= 0 => Some(Self::cached(py, &mut self.causes, c as usize, || {
-                rules.cause_name(piste_rules::CauseId(c as u16)).to_string()
-            })),
-            _ => None,
-        }
-    }
-
-    fn player<'py>(&mut self, py: Python<'py>, c: &Player) -> Bound<'py, PyString> {
-        let at = match c {
-            Player::External => 0,
-            Player::Policy(p) => Arc::as_ptr(p) as *const () as usize,
-        };
-        if let Some((_, _, s)) = self.players.iter().find(|(a, _, _)| *a == at) {
-            return s.bind(py).clone();
-        }
-        let s = PyString::new(py, c.name()).unbind();
-        let b = s.bind(py).clone();
-        // A long league run swaps opponents many times: keep the cache small.
-        if self.players.len() >= 64 {
-            self.players.clear();
-        }
-        self.players.push((at, c.clone(), s));
-        b
-    }
 }
 
 fn player_named(name: &str) -> PyResult<Player> {
@@ -278,7 +137,7 @@ impl Engine {
             next: 0,
             actions: vec![0.0; n_envs * 2 * NJ],
             n: n_envs,
-            strings: None,
+            infos: None,
             last_ended: 0,
         })
     }
@@ -511,54 +370,19 @@ impl Engine {
         if slot >= self.slots.len() {
             return Err(raise("ConfigError", format!("slot {slot} out of range")));
         }
-        let t = self.batch.n_terms();
-        let strings = self
-            .strings
-            .get_or_insert_with(|| Strings::new(py, &self.rules));
+        let dicts = self
+            .infos
+            .get_or_insert_with(|| InfoDicts::new(py, &self.rules));
         let s = &self.slots[slot];
-        let k: Vec<Bound<'py, PyString>> =
-            strings.keys.iter().map(|x| x.bind(py).clone()).collect();
-        let terms: Vec<Bound<'py, PyString>> =
-            strings.terms.iter().map(|x| x.bind(py).clone()).collect();
-        let template = strings.template.bind(py).clone();
-        let outcome = |code| {
-            piste_sim::tally::Category::from_code(code)
-                .map(|c| PyString::intern(py, c.side_name(me)))
+        let data = StepData {
+            info: &s.info,
+            terms: &s.terms,
+            n_terms: self.batch.n_terms(),
+            players: &s.players,
+            terminated: &s.terminated,
+            truncated: &s.truncated,
         };
-        let list = PyList::empty(py);
-        for e in 0..self.n {
-            let i = &s.info[e];
-            let d = template.copy()?;
-            d.set_item(&k[0], strings.state(py, &self.rules, i.state))?;
-            d.set_item(
-                &k[1],
-                if i.winner < 0 {
-                    None
-                } else {
-                    Some(strings.agents[i.winner as usize].bind(py))
-                },
-            )?;
-            d.set_item(&k[2], strings.cause(py, &self.rules, i.cause))?;
-            d.set_item(&k[10], outcome(i.outcome))?;
-            d.set_item(&k[3], (i.decided_step >= 0).then_some(i.decided_step))?;
-            d.set_item(&k[4], (i.end_step >= 0).then_some(i.end_step))?;
-            d.set_item(&k[5], strings.score(py, i.score)?)?;
-            d.set_item(
-                &k[6],
-                strings.player(py, &s.players[e][me.opponent().index()]),
-            )?;
-            for (j, key) in terms.iter().enumerate() {
-                d.set_item(key, s.terms[(e * 2 + me.index()) * t + j])?;
-            }
-            if s.terminated[e] != 0 || s.truncated[e] != 0 {
-                let ep = PyDict::new(py);
-                ep.set_item(&k[8], i.episode_return[me.index()])?;
-                ep.set_item(&k[9], i.episode_length)?;
-                d.set_item(&k[7], ep)?;
-            }
-            list.append(d)?;
-        }
-        Ok(list)
+        dicts.build(py, &self.rules, me, &data)
     }
 
     /// Who plays `side` from each env's next reset on: "learner" or a built-in opponent's name.
@@ -687,7 +511,7 @@ impl Engine {
 }
 
 /// Whether two players are the same one (the same policy object, or both the learner).
-fn same_player(a: &Player, b: &Player) -> bool {
+pub(crate) fn same_player(a: &Player, b: &Player) -> bool {
     match (a, b) {
         (Player::External, Player::External) => true,
         (Player::Policy(x), Player::Policy(y)) => Arc::ptr_eq(x, y),

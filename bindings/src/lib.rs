@@ -8,6 +8,7 @@ mod arena;
 mod cli;
 mod engine;
 mod errors;
+mod infos;
 mod opponent;
 mod options_actor;
 mod playback;

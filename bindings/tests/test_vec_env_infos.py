@@ -116,11 +116,13 @@ def test_the_comparison_catches_one_changed_value(recording: dict[str, list[Any]
 
     def altered(change: str) -> Iterator[Any]:
         env = piste.make_vec_env(**case["make"])
-        real_step = env.step_wait
+        real_step = env.step
+        count = [0]
 
-        def step_wait() -> Any:
-            obs, rew, dones, infos = real_step()
-            if env._slot is not None and env.step_count == 150:
+        def step(actions: np.ndarray) -> Any:
+            obs, rew, dones, infos = real_step(actions)
+            count[0] += 1
+            if count[0] == 150:
                 i = infos[1]
                 if change == "bit":
                     k = next(k for k in i if k.startswith("reward_"))
@@ -131,15 +133,7 @@ def test_the_comparison_catches_one_changed_value(recording: dict[str, list[Any]
                     i["state"] = i.pop("state")
             return obs, rew, dones, infos
 
-        env.step_wait = step_wait  # type: ignore[method-assign]
-        env.step_count = 0  # type: ignore[attr-defined]
-        real_async = env.step_async
-
-        def step_async(a: np.ndarray) -> None:
-            env.step_count += 1  # type: ignore[attr-defined]
-            real_async(a)
-
-        env.step_async = step_async  # type: ignore[method-assign]
+        env.step = step  # type: ignore[method-assign]
         return step_infos(env, case)
 
     for change in ("bit", "name", "order"):

@@ -150,7 +150,15 @@ class PisteVecEnv(BatchVecEnv):
     def step_async(self, actions: np.ndarray) -> None:
         self._actions = actions
 
+    def step(self, actions: np.ndarray) -> VecEnvStepReturn:
+        """`step_async(actions)` then `step_wait()`, in one call (one thread check, not two)."""
+        self._actions = actions
+        return self._step()
+
     def step_wait(self) -> VecEnvStepReturn:
+        return self._step()
+
+    def _step(self) -> VecEnvStepReturn:
         self._check_open()
         if self._slot is None:
             raise ConfigError("call reset() before step()")
