@@ -14,6 +14,7 @@ mod options_actor;
 mod playback;
 mod serve;
 mod shm;
+mod shm_infos;
 mod toml_lines;
 
 #[pymodule]

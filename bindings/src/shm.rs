@@ -20,6 +20,7 @@ use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
 use crate::errors::raise;
+use crate::shm_infos::{ShmInfoDicts, ShmStep};
 
 /// Maps a transport error to the Python exception of its kind (the server's setup errors too): an
 /// engine error, an opponent's included, raises what it raises in process.
@@ -78,6 +79,8 @@ pub struct ShmClient {
     n: usize,
     /// Whether the latest results are a step's (rewards, flags and infos meaningful).
     stepped: bool,
+    /// The infos' strings and template, made on first use.
+    dicts: Option<ShmInfoDicts>,
 }
 
 #[pymethods]
@@ -105,6 +108,7 @@ impl ShmClient {
             meta_json,
             n,
             stepped: false,
+            dicts: None,
         })
     }
 
@@ -273,72 +277,43 @@ impl ShmClient {
     }
 
     /// Per-env info dicts of the latest step, from this learner's view (as the in-process engine's).
-    fn infos<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
-        let c = self.open()?;
+    fn infos<'py>(&mut self, py: Python<'py>) -> PyResult<Bound<'py, PyList>> {
+        let n = self.n;
+        let stepped = self.stepped;
+        let c = self.c.as_ref().ok_or_else(closed)?;
         let m = c.meta();
         let l = *c.layout();
-        let list = PyList::empty(py);
         let Some(bytes) = c.latest_bytes() else {
-            return Ok(list);
+            return Ok(PyList::empty(py));
         };
-        let me = c.side().index();
-        let f32_at =
-            |off: usize| f32::from_ne_bytes(bytes[off..off + 4].try_into().expect("4 bytes"));
-        for e in 0..self.n {
-            // SAFETY: an EnvInfo is plain repr(C) data; read unaligned from inside the sample.
-            let i: EnvInfo = unsafe {
+        let me = match c.side().index() {
+            0 => piste_rules::Agent::Left,
+            _ => piste_rules::Agent::Right,
+        };
+        // SAFETY: an EnvInfo is plain repr(C) data; read unaligned from inside the sample.
+        let info: Vec<EnvInfo> = (0..n)
+            .map(|e| unsafe {
                 std::ptr::read_unaligned(
                     bytes.as_ptr().add(l.info + e * size_of::<EnvInfo>()).cast(),
                 )
-            };
-            let d = PyDict::new(py);
-            if self.stepped {
-                d.set_item("state", m.state_names.get(i.state as usize))?;
-                d.set_item(
-                    "winner",
-                    (i.winner >= 0)
-                        .then(|| m.agent_names.get(i.winner as usize))
-                        .flatten(),
-                )?;
-                let cause = match i.cause {
-                    -2 => Some("physics_divergence"),
-                    -3 => Some("step_cap"),
-                    c if c >= 0 => m.cause_names.get(c as usize).map(String::as_str),
-                    _ => None,
-                };
-                d.set_item("cause", cause)?;
-                let side = if me == 0 {
-                    piste_rules::Agent::Left
-                } else {
-                    piste_rules::Agent::Right
-                };
-                d.set_item(
-                    "outcome",
-                    piste_sim::tally::Category::from_code(i.outcome).map(|c| c.side_name(side)),
-                )?;
-                d.set_item(
-                    "decided_step",
-                    (i.decided_step >= 0).then_some(i.decided_step),
-                )?;
-                d.set_item("end_step", (i.end_step >= 0).then_some(i.end_step))?;
-                d.set_item("score", (i.score[0], i.score[1]))?;
-                for (j, name) in m.term_names.iter().enumerate() {
-                    d.set_item(
-                        format!("reward_{name}"),
-                        f32_at(l.terms + (e * l.n_terms + j) * 4),
-                    )?;
-                }
-                if bytes[l.terminated + e] != 0 || bytes[l.truncated + e] != 0 {
-                    let ep = PyDict::new(py);
-                    ep.set_item("r", i.episode_return[me])?;
-                    ep.set_item("l", i.episode_length)?;
-                    d.set_item("episode", ep)?;
-                }
-            }
-            d.set_item("opponent", &m.players[1 - me])?;
-            list.append(d)?;
+            })
+            .collect();
+        let terms: Vec<f32> = bytes[l.terms..l.terms + n * l.n_terms * 4]
+            .chunks_exact(4)
+            .map(|b| f32::from_ne_bytes(b.try_into().expect("4 bytes")))
+            .collect();
+        let step = ShmStep {
+            info: &info,
+            terms: &terms,
+            stride: l.n_terms,
+            terminated: &bytes[l.terminated..l.terminated + n],
+            truncated: &bytes[l.truncated..l.truncated + n],
+        };
+        if self.dicts.is_none() {
+            self.dicts = Some(ShmInfoDicts::new(py, m)?);
         }
-        Ok(list)
+        let dicts = self.dicts.as_ref().expect("made above");
+        dicts.build(py, me, stepped, &step)
     }
 
     #[pyo3(signature = (timeout=None))]

@@ -12,7 +12,9 @@ from __future__ import annotations
 
 import gzip
 import json
+import subprocess
 import sys
+import uuid
 from collections.abc import Iterator
 from pathlib import Path
 from typing import Any
@@ -76,8 +78,35 @@ def step_infos(env: Any, case: dict[str, Any]) -> Iterator[Any]:
         yield exact([dones.tolist(), list(infos)])
 
 
+#: A `piste serve` engine's infos through `piste.connect`, as the "lunge" case's engine (their keys are
+#: in an order of their own: `opponent` last).
+SHM: dict[str, Any] = {
+    "serve": ["--n-envs", "3", "--threads", "1", "--right", "lunge", "--max-episode-steps", "90"],
+    "steps": 300,
+}
+
+
+def shm_infos() -> list[Any]:
+    from piste.envs.shm import connect
+
+    name = f"py-infos-{uuid.uuid4().hex[:8]}"
+    rules = str(piste.sport_path("foil"))
+    cmd = [sys.executable, "-m", "piste.cli", "serve", "--rules", rules, "--name", name, "--attach-timeout", "30"]
+    proc = subprocess.Popen([*cmd, *SHM["serve"]], stdout=subprocess.DEVNULL, stderr=subprocess.DEVNULL)
+    try:
+        env = connect(name, timeout=30)
+        try:
+            return list(step_infos(env, SHM))
+        finally:
+            env.close()
+    finally:
+        proc.terminate()
+        proc.wait(10)
+
+
 def record() -> None:
     out = {name: list(step_infos(piste.make_vec_env(**c["make"]), c)) for name, c in CASES.items()}
+    out["shm"] = shm_infos()
     RECORDING.parent.mkdir(exist_ok=True)
     with gzip.open(RECORDING, "wt") as f:
         json.dump(out, f, separators=(",", ":"))
@@ -109,6 +138,11 @@ def test_vec_env_infos_are_the_recorded_ones(recording: dict[str, list[Any]], na
     assert first_difference(step_infos(piste.make_vec_env(**case["make"]), case), want) is None
 
 
+@pytest.mark.timeout(120)
+def test_connected_vec_env_infos_are_the_recorded_ones(recording: dict[str, list[Any]]) -> None:
+    assert first_difference(iter(shm_infos()), recording["shm"]) is None
+
+
 def test_the_comparison_catches_one_changed_value(recording: dict[str, list[Any]]) -> None:
     """Negative control: the live infos with one reward term's last bit flipped, or an env's opponent
     renamed, or one key moved, no longer match the recording."""
@@ -133,7 +167,7 @@ def test_the_comparison_catches_one_changed_value(recording: dict[str, list[Any]
                     i["state"] = i.pop("state")
             return obs, rew, dones, infos
 
-        env.step = step  # type: ignore[method-assign]
+        env.step = step
         return step_infos(env, case)
 
     for change in ("bit", "name", "order"):
