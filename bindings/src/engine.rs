@@ -9,16 +9,17 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use numpy::ndarray::{ArrayView1, ArrayView2, ArrayView3};
-use numpy::{PyArray1, PyArray2, PyArray3, PyReadonlyArray2};
+use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods};
 use piste_rules::{Agent, RuleSet};
 use piste_sim::{
     BUILT_IN_POLICIES, Batch, BatchSpec, EnvInfo, MatchSpec, NJ, OBS_SIZE, Outputs, Player,
     resolve_policy,
 };
 use pyo3::prelude::*;
-use pyo3::types::{PyDict, PyList, PyString};
+use pyo3::types::{PyDict, PyList};
 
 use crate::errors::{raise, to_py};
+use crate::infos::{InfoDicts, StepData};
 
 /// One slot of the ring.
 struct Slot {
@@ -27,6 +28,8 @@ struct Slot {
     rewards: Box<[f32]>,
     terminated: Box<[u8]>,
     truncated: Box<[u8]>,
+    /// terminated or truncated, as SB3's `dones` (written by the step, so Python computes nothing).
+    dones: Box<[bool]>,
     terms: Box<[f32]>,
     info: Box<[EnvInfo]>,
     /// Who played each side of each env in the step this slot holds: an automatic reset may already
@@ -42,6 +45,7 @@ impl Slot {
             rewards: vec![0.0; n * 2].into(),
             terminated: vec![0; n].into(),
             truncated: vec![0; n].into(),
+            dones: vec![false; n].into(),
             terms: vec![0.0; n * 2 * terms].into(),
             info: vec![EnvInfo::default(); n].into(),
             players: vec![players; n].into(),
@@ -59,112 +63,10 @@ pub struct Engine {
     next: usize,
     actions: Vec<f64>,
     n: usize,
-    /// The info dicts' keys and names as Python strings, made on first use.
-    strings: Option<Strings>,
+    /// The info dicts' builder, made on first use.
+    infos: Option<InfoDicts>,
     /// Envs whose episode ended in the last step.
     last_ended: usize,
-}
-
-/// Python strings the info dicts reuse on every step.
-struct Strings {
-    /// state, winner, cause, decided_step, end_step, score, opponent, episode, r, l.
-    keys: Vec<Py<PyString>>,
-    /// `reward_<term>` per reward term.
-    terms: Vec<Py<PyString>>,
-    agents: [Py<PyString>; 2],
-    states: Vec<Option<Py<PyString>>>,
-    causes: Vec<Option<Py<PyString>>>,
-    /// Players' names by the address of their policy (0 for the learner); each entry holds its policy,
-    /// so the address cannot be reused by another while cached.
-    players: Vec<(usize, Player, Py<PyString>)>,
-}
-
-impl Strings {
-    fn new(py: Python<'_>, rules: &RuleSet) -> Strings {
-        let s = |v: &str| PyString::new(py, v).unbind();
-        let keys = [
-            "state",
-            "winner",
-            "cause",
-            "decided_step",
-            "end_step",
-            "score",
-            "opponent",
-            "episode",
-            "r",
-            "l",
-            "outcome",
-        ];
-        let [a, b] = rules.agent_names();
-        Strings {
-            keys: keys.iter().map(|k| s(k)).collect(),
-            terms: rules
-                .reward_terms()
-                .iter()
-                .map(|t| s(&format!("reward_{}", t.name)))
-                .collect(),
-            agents: [s(a), s(b)],
-            states: Vec::new(),
-            causes: Vec::new(),
-            players: Vec::new(),
-        }
-    }
-
-    fn cached<'py>(
-        py: Python<'py>,
-        v: &mut Vec<Option<Py<PyString>>>,
-        i: usize,
-        name: impl FnOnce() -> String,
-    ) -> Bound<'py, PyString> {
-        if v.len() <= i {
-            v.resize_with(i + 1, || None);
-        }
-        v[i].get_or_insert_with(|| PyString::new(py, &name()).unbind())
-            .bind(py)
-            .clone()
-    }
-
-    fn state<'py>(&mut self, py: Python<'py>, rules: &RuleSet, state: u32) -> Bound<'py, PyString> {
-        Self::cached(py, &mut self.states, state as usize, || {
-            rules
-                .state_name(piste_rules::StateId(state as u16))
-                .to_string()
-        })
-    }
-
-    fn cause<'py>(
-        &mut self,
-        py: Python<'py>,
-        rules: &RuleSet,
-        cause: i32,
-    ) -> Option<Bound<'py, PyString>> {
-        match cause {
-            -2 => Some(PyString::intern(py, "physics_divergence")),
-            -3 => Some(PyString::intern(py, "step_cap")),
-            c if c >= 0 => Some(Self::cached(py, &mut self.causes, c as usize, || {
-                rules.cause_name(piste_rules::CauseId(c as u16)).to_string()
-            })),
-            _ => None,
-        }
-    }
-
-    fn player<'py>(&mut self, py: Python<'py>, c: &Player) -> Bound<'py, PyString> {
-        let at = match c {
-            Player::External => 0,
-            Player::Policy(p) => Arc::as_ptr(p) as *const () as usize,
-        };
-        if let Some((_, _, s)) = self.players.iter().find(|(a, _, _)| *a == at) {
-            return s.bind(py).clone();
-        }
-        let s = PyString::new(py, c.name()).unbind();
-        let b = s.bind(py).clone();
-        // A long league run swaps opponents many times: keep the cache small.
-        if self.players.len() >= 64 {
-            self.players.clear();
-        }
-        self.players.push((at, c.clone(), s));
-        b
-    }
 }
 
 fn player_named(name: &str) -> PyResult<Player> {
@@ -238,7 +140,7 @@ impl Engine {
             next: 0,
             actions: vec![0.0; n_envs * 2 * NJ],
             n: n_envs,
-            strings: None,
+            infos: None,
             last_ended: 0,
         })
     }
@@ -320,6 +222,7 @@ impl Engine {
         slot.rewards.fill(0.0);
         slot.terminated.fill(0);
         slot.truncated.fill(0);
+        slot.dones.fill(false);
         slot.terms.fill(0.0);
         slot.info.fill(EnvInfo::default());
         for (e, p) in slot.players.iter_mut().enumerate() {
@@ -359,9 +262,13 @@ impl Engine {
         let k = self.advance();
         let slot = &mut self.slots[k];
         for (e, p) in slot.players.iter_mut().enumerate() {
-            // Arc clones: no allocation.
-            p[0].clone_from(self.batch.player(e, Agent::Left));
-            p[1].clone_from(self.batch.player(e, Agent::Right));
+            // Arc clones (no allocation), and only where the player changed since this slot's last use.
+            for (q, s) in p.iter_mut().zip([Agent::Left, Agent::Right]) {
+                let now = self.batch.player(e, s);
+                if !same_player(q, now) {
+                    q.clone_from(now);
+                }
+            }
         }
         let mut out = Outputs {
             obs: &mut slot.obs,
@@ -379,13 +286,18 @@ impl Engine {
             self.next = (self.next + self.slots.len() - 1) % self.slots.len();
         }
         result.map_err(to_py)?;
-        let slot = &self.slots[k];
-        self.last_ended = slot
-            .terminated
-            .iter()
+        let slot = &mut self.slots[k];
+        let mut ended = 0;
+        for ((d, a), b) in slot
+            .dones
+            .iter_mut()
+            .zip(&slot.terminated)
             .zip(&slot.truncated)
-            .filter(|(a, b)| **a | **b != 0)
-            .count();
+        {
+            *d = *a | *b != 0;
+            ended += *d as usize;
+        }
+        self.last_ended = ended;
         if let Some(e) = self.batch.take_record_errors().into_iter().next() {
             return Err(to_py(e));
         }
@@ -393,7 +305,8 @@ impl Engine {
     }
 
     /// Views (no copies) of a slot's buffers: obs (n, 2, 60), rewards (n, 2), terminated (n,) and
-    /// truncated (n,) as uint8, final_obs (n, 2, 60), terms (n, 2, n_terms).
+    /// truncated (n,) as uint8, dones (n,) bool (terminated or truncated), final_obs (n, 2, 60), terms
+    /// (n, 2, n_terms).
     fn views<'py>(slf: &Bound<'py, Self>, slot: usize) -> PyResult<Bound<'py, PyDict>> {
         let py = slf.py();
         let this = slf.borrow();
@@ -436,7 +349,11 @@ impl Engine {
             )?;
             d.set_item(
                 "truncated",
-                PyArray1::borrow_from_array(&ArrayView1::from(&*s.truncated), owner),
+                PyArray1::borrow_from_array(&ArrayView1::from(&*s.truncated), owner.clone()),
+            )?;
+            d.set_item(
+                "dones",
+                PyArray1::borrow_from_array(&ArrayView1::from(&*s.dones), owner),
             )?;
         }
         Ok(d)
@@ -456,53 +373,19 @@ impl Engine {
         if slot >= self.slots.len() {
             return Err(raise("ConfigError", format!("slot {slot} out of range")));
         }
-        let t = self.batch.n_terms();
-        let strings = self
-            .strings
-            .get_or_insert_with(|| Strings::new(py, &self.rules));
+        let dicts = self
+            .infos
+            .get_or_insert_with(|| InfoDicts::new(py, &self.rules));
         let s = &self.slots[slot];
-        let k: Vec<Bound<'py, PyString>> =
-            strings.keys.iter().map(|x| x.bind(py).clone()).collect();
-        let terms: Vec<Bound<'py, PyString>> =
-            strings.terms.iter().map(|x| x.bind(py).clone()).collect();
-        let list = PyList::empty(py);
-        for e in 0..self.n {
-            let i = &s.info[e];
-            let d = PyDict::new(py);
-            d.set_item(&k[0], strings.state(py, &self.rules, i.state))?;
-            d.set_item(
-                &k[1],
-                if i.winner < 0 {
-                    None
-                } else {
-                    Some(strings.agents[i.winner as usize].bind(py))
-                },
-            )?;
-            d.set_item(&k[2], strings.cause(py, &self.rules, i.cause))?;
-            d.set_item(
-                &k[10],
-                piste_sim::Category::from_code(i.outcome)
-                    .map(|c| PyString::intern(py, c.side_name(me))),
-            )?;
-            d.set_item(&k[3], (i.decided_step >= 0).then_some(i.decided_step))?;
-            d.set_item(&k[4], (i.end_step >= 0).then_some(i.end_step))?;
-            d.set_item(&k[5], (i.score[0], i.score[1]))?;
-            d.set_item(
-                &k[6],
-                strings.player(py, &s.players[e][me.opponent().index()]),
-            )?;
-            for (j, key) in terms.iter().enumerate() {
-                d.set_item(key, s.terms[(e * 2 + me.index()) * t + j])?;
-            }
-            if s.terminated[e] != 0 || s.truncated[e] != 0 {
-                let ep = PyDict::new(py);
-                ep.set_item(&k[8], i.episode_return[me.index()])?;
-                ep.set_item(&k[9], i.episode_length)?;
-                d.set_item(&k[7], ep)?;
-            }
-            list.append(d)?;
-        }
-        Ok(list)
+        let data = StepData {
+            info: &s.info,
+            terms: &s.terms,
+            n_terms: self.batch.n_terms(),
+            players: &s.players,
+            terminated: &s.terminated,
+            truncated: &s.truncated,
+        };
+        dicts.build(py, &self.rules, me, &data)
     }
 
     /// Who plays `side` from each env's next reset on: "learner" or a built-in opponent's name.
@@ -579,11 +462,12 @@ impl Engine {
     }
 
     fn copy_actions(&mut self, s: Agent, given: &Bound<'_, PyAny>) -> PyResult<()> {
-        if let Ok(a) = given.extract::<PyReadonlyArray2<'_, f64>>() {
-            self.write_actions(s, a.as_array())
-        } else if let Ok(a) = given.extract::<PyReadonlyArray2<'_, f32>>() {
+        // A downcast that fails builds no Python exception (an extract would, for every float32 step).
+        if let Ok(a) = given.cast::<PyArray2<f32>>() {
             // float32 actions widen exactly to float64, element by element (no temporary array).
-            self.write_actions(s, a.as_array())
+            self.write_actions(s, a.try_readonly()?.as_array())
+        } else if let Ok(a) = given.cast::<PyArray2<f64>>() {
+            self.write_actions(s, a.try_readonly()?.as_array())
         } else {
             let dtype = given
                 .getattr("dtype")
@@ -626,6 +510,15 @@ impl Engine {
             }
         }
         Ok(())
+    }
+}
+
+/// Whether two players are the same one (the same policy object, or both the learner).
+pub(crate) fn same_player(a: &Player, b: &Player) -> bool {
+    match (a, b) {
+        (Player::External, Player::External) => true,
+        (Player::Policy(x), Player::Policy(y)) => Arc::ptr_eq(x, y),
+        _ => false,
     }
 }
 

@@ -8,12 +8,14 @@ mod arena;
 mod cli;
 mod engine;
 mod errors;
+mod infos;
 mod opponent;
 mod options_actor;
 mod params;
 mod playback;
 mod serve;
 mod shm;
+mod shm_infos;
 mod toml_lines;
 
 #[pymodule]
