@@ -370,9 +370,10 @@ impl Engine {
         if slot >= self.slots.len() {
             return Err(raise("ConfigError", format!("slot {slot} out of range")));
         }
-        let dicts = self
-            .infos
-            .get_or_insert_with(|| InfoDicts::new(py, &self.rules));
+        let dicts = match &mut self.infos {
+            Some(d) => d,
+            none => none.insert(InfoDicts::new(py, &self.rules)?),
+        };
         let s = &self.slots[slot];
         let data = StepData {
             info: &s.info,

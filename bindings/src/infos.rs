@@ -36,7 +36,7 @@ pub(crate) struct Strings {
 }
 
 impl Strings {
-    pub(crate) fn new(py: Python<'_>, rules: &RuleSet) -> Strings {
+    pub(crate) fn new(py: Python<'_>, rules: &RuleSet) -> PyResult<Strings> {
         let s = |v: &str| PyString::new(py, v).unbind();
         let keys = [
             "state",
@@ -62,16 +62,12 @@ impl Strings {
         // score, opponent, then the reward terms (`episode` is added at an episode's end).
         let template = PyDict::new(py);
         for i in [0, 1, 2, 10, 3, 4, 5, 6] {
-            template
-                .set_item(&keys[i], py.None())
-                .expect("a dict takes str keys");
+            template.set_item(&keys[i], py.None())?;
         }
         for t in &terms {
-            template
-                .set_item(t, py.None())
-                .expect("a dict takes str keys");
+            template.set_item(t, py.None())?;
         }
-        Strings {
+        Ok(Strings {
             keys,
             terms,
             agents: [s(a), s(b)],
@@ -80,7 +76,7 @@ impl Strings {
             states: Vec::new(),
             causes: Vec::new(),
             players: Vec::new(),
-        }
+        })
     }
 
     /// A dict of every key but `episode`, holding `i`'s verdict and the opponent's name (the reward
@@ -136,10 +132,14 @@ impl Strings {
             self.scores.resize_with(SCORES * SCORES, || None);
         }
         let t = &mut self.scores[a * SCORES + b];
-        if t.is_none() {
-            *t = Some(PyTuple::new(py, score)?.unbind());
+        match t {
+            Some(t) => Ok(t.bind(py).clone()),
+            None => {
+                let made = PyTuple::new(py, score)?;
+                *t = Some(made.clone().unbind());
+                Ok(made)
+            }
         }
-        Ok(t.as_ref().expect("just set").bind(py).clone())
     }
 
     fn state<'py>(&mut self, py: Python<'py>, rules: &RuleSet, state: u32) -> Bound<'py, PyString> {
@@ -238,11 +238,11 @@ pub(crate) struct InfoDicts {
 }
 
 impl InfoDicts {
-    pub(crate) fn new(py: Python<'_>, rules: &RuleSet) -> InfoDicts {
-        InfoDicts {
-            strings: Strings::new(py, rules),
+    pub(crate) fn new(py: Python<'_>, rules: &RuleSet) -> PyResult<InfoDicts> {
+        Ok(InfoDicts {
+            strings: Strings::new(py, rules)?,
             bases: [Vec::new(), Vec::new()],
-        }
+        })
     }
 
     /// The info dicts of a step from `me`'s view: the verdict (state, winner, cause, outcome, decided
@@ -271,14 +271,19 @@ impl InfoDicts {
             let fresh = base
                 .as_ref()
                 .is_some_and(|b| b.verdict == verdict && same_player(&b.opponent, opponent));
-            if !fresh {
-                *base = Some(Base {
-                    verdict,
-                    opponent: opponent.clone(),
-                    dict: strings.verdict_dict(py, rules, me, i, opponent)?.unbind(),
-                });
-            }
-            let d = base.as_ref().expect("set above").dict.bind(py).copy()?;
+            let d = match base {
+                Some(b) if fresh => b.dict.bind(py).copy()?,
+                _ => {
+                    let dict = strings.verdict_dict(py, rules, me, i, opponent)?;
+                    let d = dict.copy()?;
+                    *base = Some(Base {
+                        verdict,
+                        opponent: opponent.clone(),
+                        dict: dict.unbind(),
+                    });
+                    d
+                }
+            };
             let row = (e * 2 + me.index()) * s.n_terms;
             for (key, v) in terms.iter().zip(&s.terms[row..row + s.n_terms]) {
                 d.set_item(key, *v)?;

@@ -309,10 +309,10 @@ impl ShmClient {
             terminated: &bytes[l.terminated..l.terminated + n],
             truncated: &bytes[l.truncated..l.truncated + n],
         };
-        if self.dicts.is_none() {
-            self.dicts = Some(ShmInfoDicts::new(py, m)?);
-        }
-        let dicts = self.dicts.as_ref().expect("made above");
+        let dicts = match &mut self.dicts {
+            Some(d) => d,
+            none => none.insert(ShmInfoDicts::new(py, m)?),
+        };
         dicts.build(py, me, stepped, &step)
     }
 
