@@ -16,8 +16,9 @@ from piste.errors import ConfigError, PisteIOError
 from piste.results import claims as C
 from piste.results.collect import collect, collect_evaluation
 from piste.results.manifest import load_manifest
-from piste.results.runs import Run, read_run, sha256
+from piste.results.runs import Run, read_run
 from piste.results.stand_in import stand_in_problem
+from piste.training.checkpoints import sha256_file as sha256
 from piste.training.checkpoints import write_atomically
 
 

@@ -16,7 +16,8 @@ from pathlib import Path
 from typing import Any
 
 from piste.errors import PisteIOError
-from piste.results.runs import Run, sha256
+from piste.results.runs import Run
+from piste.training.checkpoints import sha256_file as sha256
 from piste.training.checkpoints import write_atomically
 
 #: Files copied as they are, run folder path -> path under docs/results/<run>/.

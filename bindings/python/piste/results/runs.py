@@ -7,7 +7,6 @@ never raised on, so one bad folder does not cost the others their results.
 
 from __future__ import annotations
 
-import hashlib
 import json
 import shlex
 from dataclasses import dataclass, field
@@ -20,14 +19,6 @@ from piste.training.metrics import OUTCOMES, read_rows
 FINAL, EARLY, MID = (0.9, 1.0), (0.0, 0.25), (0.25, 0.75)
 #: A run of at least this many planned steps, unscaled, is at the paper's scale: its final models are kept.
 FULL_SCALE_STEPS = 2_000_000
-
-
-def sha256(path: Path) -> str:
-    h = hashlib.sha256()
-    with open(path, "rb") as f:
-        for chunk in iter(lambda: f.read(1 << 20), b""):
-            h.update(chunk)
-    return h.hexdigest()
 
 
 @dataclass
