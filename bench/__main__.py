@@ -313,7 +313,7 @@ def render_table(rounds: int, frames: int) -> None:
     print()
 
 
-TABLES = ("goals", "sizes", "self_play", "ppo", "peers", "shm", "render")
+TABLES = ("goals", "sizes", "pauses", "self_play", "ppo", "peers", "shm", "render")
 
 
 def main() -> None:
@@ -330,13 +330,15 @@ def main() -> None:
     if only - set(TABLES):
         p.error(f"unknown tables {sorted(only - set(TABLES))}; the tables are {', '.join(TABLES)}")
     rounds, steps = (2, 50) if args.quick else (5, 400)
-    from bench.goals import physics_table, ppo_table, sizes_table
+    from bench.goals import pauses_table, physics_table, ppo_table, sizes_table
     from bench.peers import peers_table
 
     if "goals" in only:
         physics_table(3 if args.quick else 7, 400 if args.quick else 3200)
     if "sizes" in only:
         sizes_table(3 if args.quick else 5, 400 if args.quick else 3200)
+    if "pauses" in only:
+        pauses_table(3 if args.quick else 5, 60 if args.quick else 600)
     if "self_play" in only:
         self_play_table(rounds if args.quick else 5, steps if args.quick else 100)
     if "ppo" in only:

@@ -328,3 +328,44 @@ def sizes_table(rounds: int, steps: int) -> None:
             f"{f'engine, {n} envs, 2 threads':<40} {both:>12.0f} {both / bare:>9.2f}x {both / one:>7.2f}x {both / two:>9.2f}x"
         )
     print()
+
+
+def pauses_table(rounds: int, steps: int) -> None:
+    """A learner that computes between steps (as SB3's rollout does, about 1 ms for 8 envs): the time of
+    the step alone, on 1 and 2 threads, after a pause of 0, 1 and 3 ms of busy work on the calling
+    thread. The longer the pause, the longer the engine's second worker has been asleep when the step
+    begins, and the less of the step it takes: where a synchronous learner's second core goes."""
+    import piste
+
+    n = 8
+    acts = np.random.default_rng(1).uniform(-2, 2, (steps, n, 10)).astype(np.float32)
+    envs = {t: piste.make_vec_env(n, t, opponent="random", seed=0) for t in (1, 2)}
+
+    def timed(t: int, pause_us: int) -> Callable[[], float]:
+        env = envs[t]
+
+        def run() -> float:
+            env.seed(0)
+            env.reset()
+            in_step = 0
+            for a in acts:
+                t0 = time.perf_counter_ns()
+                while time.perf_counter_ns() - t0 < pause_us * 1000:
+                    pass
+                t1 = time.perf_counter_ns()
+                env.step(a)
+                in_step += time.perf_counter_ns() - t1
+            # (a rate, so that _rounds' medians compare like the other tables')
+            return steps * 1e9 / in_step
+
+        return run
+
+    pauses = (0, 1000, 3000)
+    configs = {f"{t} {p}": timed(t, p) for p in pauses for t in (1, 2)}
+    m = _rounds(configs, rounds)
+    print(f"a learner's pause between steps, {n} envs, random opponent; median of {rounds} interleaved rounds")
+    print(f"{'pause before each step':<28} {'us a step, 1 thread':>20} {'2 threads':>10} {'2T / 1T':>8}")
+    for p in pauses:
+        one, two = m[f"1 {p}"], m[f"2 {p}"]
+        print(f"{f'{p} us':<28} {1e6 / one:>20.0f} {1e6 / two:>10.0f} {two / one:>7.2f}x")
+    print()
