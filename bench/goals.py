@@ -149,12 +149,16 @@ def physics_table(rounds: int, steps: int) -> None:
 
 class ZeroEnv:
     """A VecEnv with piste's spaces that costs nothing: constant arrays, an episode end every 300 steps
-    (so SB3's episode bookkeeping runs as it does on piste)."""
+    (so SB3's episode bookkeeping runs as it does on piste). With `work_us`, each step instead sweeps
+    a buffer of the size of 8 envs' physics data (1.2 MB) for that long: the control for what any env
+    that does real work on the learner's core costs the rest of SB3's loop."""
 
-    def __new__(cls, n: int) -> Any:
+    def __new__(cls, n: int, work_us: int = 0) -> Any:
         from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
         from piste.arguments import action_space, observation_space
+
+        sweep = np.zeros(150_000)
 
         class _Zero(VecEnv):
             def __init__(self) -> None:
@@ -170,6 +174,9 @@ class ZeroEnv:
                 self._t += 1
 
             def step_wait(self):
+                t0 = time.perf_counter_ns()
+                while time.perf_counter_ns() - t0 < work_us * 1000:
+                    np.add(sweep, 1.0, out=sweep)
                 done = np.full(n, self._t % 300 == 0)
                 infos = [
                     {"episode": {"r": 0.0, "l": 300}, "terminal_observation": self._obs[0]} if d else {} for d in done
@@ -269,9 +276,10 @@ def ppo_table(rounds: int, steps: int) -> None:
     import piste
 
     n = 8
-    phases: dict[str, dict[str, float]] = {"zero-cost env": {}, "threads 1": {}, "threads 2": {}}
+    phases: dict[str, dict[str, float]] = {"zero-cost env": {}, "threads 1": {}, "threads 2": {}, "control": {}}
     configs = {
         "PPO on a zero-cost env (same spaces)": _ppo(ZeroEnv(n), steps, phases["zero-cost env"]),
+        "control: the zero-cost env sweeping memory 700 us a step": _ppo(ZeroEnv(n, 700), steps, phases["control"]),
         "PPO on make_vec_env 8 envs, threads 1": _ppo(piste.make_vec_env(n, 1, seed=0), steps, phases["threads 1"]),
         "PPO on make_vec_env 8 envs, threads 2": _ppo(piste.make_vec_env(n, 2, seed=0), steps, phases["threads 2"]),
     }
@@ -284,21 +292,22 @@ def ppo_table(rounds: int, steps: int) -> None:
     print(f"{'configuration':<58} {'steps/s':>12} {'ratio':>8}  goal")
     for i, name in enumerate(names):
         ratio = "" if i == 0 else f"{m[name] / m[names[0]]:.2f}x"
-        print(f"{name:<58} {m[name]:>12.0f} {ratio:>8}  {'>= 0.93x (the better)' if i else ''}")
+        print(f"{name:<58} {m[name]:>12.0f} {ratio:>8}  {'>= 0.93x (the better)' if i > 1 else ''}")
     total_steps = rounds * (steps // (n * 256) + (steps % (n * 256) > 0)) * n * 256
     us = {t: {k: v / total_steps * 1e6 for k, v in ph.items()} for t, ph in phases.items()}
     for t, ph in us.items():
         print(f"  us per env step, {t}: " + "  ".join(f"{k} {v:.1f}" for k, v in ph.items()))
     # A synchronous loop waits for the env: with the env's step on the learner's core, the best ratio
-    # is the zero-cost loop's time over that time plus the env step (what piste adds beyond the step
-    # is the difference of the other phases).
+    # is the zero-cost loop's time over that time plus the env step. What an env adds beyond its step is
+    # the difference of the other phases; the control shows what any env whose step does real work on
+    # the learner's core adds to them (its caches are the learner's).
     zero = us["zero-cost env"]
-    for t in ("threads 1", "threads 2"):
+    for t in ("control", "threads 1", "threads 2"):
         bound = zero["total"] / (zero["total"] + us[t]["env step"])
         extra = us[t]["rest of collect_rollouts"] - zero["rest of collect_rollouts"]
         print(
             f"  {t}: env step {us[t]['env step']:.1f} us = {us[t]['env step'] / us[t]['total']:.1%} of the loop; "
-            f"zero-cost loop + this env step = {bound:.2f}x; piste's extra in the rest of the rollout {extra:+.1f} us; "
+            f"zero-cost loop + this env step = {bound:.2f}x; extra in the rest of the rollout {extra:+.1f} us; "
             f"train (torch) {us[t]['train'] / us[t]['total']:.0%} of the loop"
         )
     print()
