@@ -221,6 +221,8 @@ def test_each_run_folder_keeps_the_small_artefacts_and_hashes_the_rest(
         assert run["commit"] and re.fullmatch(r"[0-9a-f]{40}(-dirty)?", run["commit"])
         assert run["commit"] in md and run["scenario"]["run"]["source_sha256"] in md and final["sha256"] in md
         assert f"`piste run {run['argv'][1]}" in md
+    # A figure's runs table says of a shortened run that it is one, beside the steps it had.
+    assert re.search(r"^\| `aux_1` \| [^|]+ \| complete, shortened \| 512 of 512 \|", md, re.M)
 
 
 def test_the_figures_are_pngs_in_the_paper_layout(built: tuple[Path, str, str]) -> None:
@@ -370,7 +372,7 @@ def test_a_run_stands_for_another_files_cell_only_when_their_training_is_the_sam
     md = (docs / "results.md").read_text()
     sections = _sections(md)
     assert f"`init_fixed_s0`: stands for `{scen / 'random_init.toml'} cell 0`" in sections["Fig. 7"]
-    assert "| `init_fixed_s0` | fixed start | complete |" in sections["Fig. 7"]
+    assert "| `init_fixed_s0` | fixed start | complete, shortened |" in sections["Fig. 7"]
     refused = next(x for x in sections["Fig. 6"].splitlines() if x.startswith("| `match_reward_2_s0`"))
     assert "cannot stand for" in refused and "win_reward" in refused and "lose_reward" in refused, refused
     # One run, one artefact folder, under the first name that uses it; its compute counted once.
