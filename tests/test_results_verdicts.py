@@ -74,6 +74,15 @@ def test_a_missing_or_unfinished_setting_gives_no_verdict_from_its_data() -> Non
     assert j["passed"] == j["judged"] == 1 and j["verdict"] == "partly reproduced"
 
 
+def test_a_comparison_prints_its_two_figures_apart_when_they_differ() -> None:
+    fig6 = next(c for c in C.CURVES if c.key == "fig6")
+    slower = next(c for c in fig6.checks if c.text == "±20 rises more slowly than ±10")
+    ok, shown = slower.test({"±20": {"reach win 0.5": 0.0307}, "±10": {"reach win 0.5": 0.0256}})
+    assert ok and shown == "±20 reach win 0.5 = 0.031, ±10 reach win 0.5 = 0.026"
+    ok, shown = slower.test({"±20": {"reach win 0.5": 0.5}, "±10": {"reach win 0.5": 0.5}})
+    assert not ok and shown == "±20 reach win 0.5 = 0.50, ±10 reach win 0.5 = 0.50"
+
+
 def _eval(rows: dict[str, float], n: int = 10000) -> dict:
     c = {
         k: round(rows[k] * n / 100)

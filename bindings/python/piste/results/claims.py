@@ -55,6 +55,16 @@ def _f(x: float) -> str:
     return f"{x:.2f}"
 
 
+def _apart(x: float, y: float) -> tuple[str, str]:
+    """x and y with two decimals, or as many more (up to four) as it takes to show that they differ:
+    a comparison that passes must not print two equal numbers."""
+    for d in (2, 3, 4):
+        a, b = f"{x:.{d}f}", f"{y:.{d}f}"
+        if a != b or x == y:
+            break
+    return a, b
+
+
 def _ge(setting: str, fig: str, level: float, what: str) -> Check:
     return Check(
         f"{setting}: {what}",
@@ -105,7 +115,8 @@ def _two(a: str, fa: str, op: str, b: str, fb: str, what: str, margin: float = 0
     def test(s: Stats) -> tuple[bool, str]:
         x, y = s[a][fa], s[b][fb]
         ok = x > y + margin if op == ">" else x >= y - margin
-        return ok, f"{a} {fa} = {_f(x)}, {b} {fb} = {_f(y)}"
+        shown_x, shown_y = _apart(x, y)
+        return ok, f"{a} {fa} = {shown_x}, {b} {fb} = {shown_y}"
 
     whose = "" if a == b else f"{b}'s "
     rel = (f"> {whose}{fb}" + (f" + {margin:.2f}" if margin else "")) if op == ">" else f">= {whose}{fb} - {margin:.2f}"
