@@ -137,3 +137,14 @@ def test_a_live_runs_half_written_line_is_left_out_and_resumes_sum_their_wall_ti
     assert r.reached_steps == 100 and r.status.startswith("incomplete: training reached step 100 of 300")
     assert r.wall_seconds() == 25.0 and r.command == "piste run x.toml"
     assert read_run("y", tmp_path / "absent", "fig7").status == "not run"
+
+
+def test_the_copies_of_a_row_that_older_runs_wrote_count_once(tmp_path: Path) -> None:
+    run = tmp_path / "run"
+    run.mkdir()
+    (run / "run.json").write_text(json.dumps({"scenario": {"stage": [{"steps": 300}], "evaluation": []}}))
+    header = "step,stage,stage_step,episodes," + ",".join(OUTCOMES) + ",mean_length,mean_return\n"
+    a = "100,s,100,5," + ",".join(["0.2"] * len(OUTCOMES)) + ",50.0,1.0\n"
+    b = "200,s,200,9," + ",".join(["0.1"] * len(OUTCOMES)) + ",50.0,1.0\n"
+    (run / "metrics.csv").write_text(header + a * 3 + b * 2 + a)
+    assert [r["step"] for r in read_run("x", run, "fig7").rows] == ["100", "200", "100"]

@@ -350,3 +350,22 @@ def test_a_grid_resumed_before_its_later_cells_began_starts_them(tmp_path: Path)
     for extra in (["--cell", "1"], []):
         alone = run_piste("run", str(sc), *extra, "--out", str(tmp_path / "none"), "--resume", "--no-progress")
         assert alone.returncode != 0 and "nothing to resume" in alone.stderr, alone.stderr
+
+
+def test_a_rollout_longer_than_the_metrics_period_writes_one_row_not_copies(tmp_path: Path) -> None:
+    # Rows are due at rollout ends: a rollout of 16,384 steps with `every = 2500` passes six multiples
+    # at once, and the window is the same for all of them, so one row is written and the next is due at
+    # the first multiple after it.
+    from piste.training.metrics import Window, read_rows
+    from piste.training.progress import MetricRows
+    from piste.training.run_state import RunState
+
+    w = Window(10)
+    rows = MetricRows(tmp_path, w, 2500)
+    state = RunState.start(w.state(), 2500)
+    for step in (16_384, 32_768, 34_000, 35_500):
+        rows.due(state, step, "s", step)
+    rows.flush()
+    assert [int(r["step"]) for r in read_rows(tmp_path / "metrics.csv")] == [16_384, 32_768, 35_500]
+    assert state.next_row == 37_500
+    assert [int(r["step"]) for r in read_rows(tmp_path / "times.csv")] == [16_384, 32_768, 35_500]

@@ -167,6 +167,9 @@ def read_run(name: str, folder: Path, claim: str) -> Run:
             run.rows.pop()  # a line a live run is writing now
         for r in run.rows:
             int(r["step"]), [float(r[k]) for k in OUTCOMES]
+        # Runs before one row per rollout end repeated a row for each multiple of `every` the rollout
+        # passed: the copies would weigh that rollout more in every figure.
+        run.rows = [r for i, r in enumerate(run.rows) if i == 0 or r != run.rows[i - 1]]
         mpath = folder / "checkpoints" / "manifest.json"
         run.manifest = json.loads(mpath.read_text())["checkpoints"] if mpath.exists() else []
         for f in sorted((folder / "evaluation").glob("*.json")):

@@ -31,10 +31,12 @@ class MetricRows:
         self.steps_this_process = 0
 
     def due(self, state: RunState, step: int, stage: str, stage_pos: int) -> None:
-        """Rows for every multiple of `every` that training has passed."""
-        while step >= state.next_row:
+        """A row when training has passed the next multiple of `every`. One row, however many multiples
+        a rollout passed (`every` below the rollout's size): the window is only known at its end, so
+        further rows would repeat it."""
+        if step >= state.next_row:
             self.pending.append(self.window.row(step, stage, stage_pos))
-            state.next_row += self.every
+            state.next_row += self.every * ((step - state.next_row) // self.every + 1)
             elapsed = time.monotonic() - self.t0
             M.append_rows(
                 self.times_csv,
