@@ -51,7 +51,7 @@ def _provenance(run: Run, setting: str | None) -> dict[str, Any]:
         "wall": _hours(wall),
         "steps_per_s": f"{run.reached_steps / wall:.0f}" if wall else "-",
         "full_scale": run.full_scale,
-        "steps_scale": run.scenario.get("run", {}).get("steps_scale", 1.0),
+        "steps_scale": run.steps_scale,
         "folder": run.shown or str(run.folder),
         "started": bool(run.data),
         "wall_s": wall or 0.0,

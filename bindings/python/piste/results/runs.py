@@ -60,9 +60,14 @@ class Run:
         return int(self.rows[-1]["step"]) if self.rows else 0
 
     @property
+    def steps_scale(self) -> float:
+        """The run's `--steps-scale`."""
+        return float(self.scenario.get("run", {}).get("steps_scale", 1.0))
+
+    @property
     def full_scale(self) -> bool:
         """At the paper's scale: not scaled down, and 2M steps or more (every model of section 5)."""
-        return self.scenario.get("run", {}).get("steps_scale", 1.0) == 1.0 and self.planned_steps >= FULL_SCALE_STEPS
+        return self.steps_scale == 1.0 and self.planned_steps >= FULL_SCALE_STEPS
 
     @property
     def command(self) -> str:
