@@ -75,6 +75,8 @@ pub enum Item {
     Start { actions: Vec<Action>, span: Span },
     /// `end after N`.
     End { after: Duration, span: Span },
+    /// `contacts per step` (`true`) or `contacts per substep`.
+    Contacts { per_step: bool, span: Span },
     /// `let name = expr`.
     Let { name: Ident, expr: Expr },
     /// `bonus|penalty name weight w = expr`.
@@ -375,6 +377,12 @@ pub enum ExprKind {
     Unary(UnOp, Box<Expr>),
     /// `a op b`.
     Binary(BinOp, Box<Expr>, Box<Expr>),
+    /// `if cond then then else other`.
+    Cond {
+        cond: Box<Expr>,
+        then: Box<Expr>,
+        other: Box<Expr>,
+    },
 }
 
 /// One parsed file.

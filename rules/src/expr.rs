@@ -138,6 +138,9 @@ pub enum Op {
     Random,
     /// `coin()`: the next draw is below one half.
     Coin,
+    /// `if C then A else B`: only the branch taken is evaluated (its draws made, its comparisons
+    /// checked), so `if d > 0 then 1 / d else 0` never divides by zero.
+    Cond(Box<Node>, Box<Node>, Box<Node>),
 }
 
 /// Everything an expression may read.
@@ -231,6 +234,11 @@ fn clip(x: f64, lo: f64, hi: f64) -> f64 {
     if x.is_nan() { x } else { x.max(lo).min(hi) }
 }
 
+/// The branch of a conditional that its condition picks.
+fn branch<'n>(c: &Node, a: &'n Node, b: &'n Node, cx: &EvalContext<'_>) -> &'n Node {
+    if c.truth(cx) { a } else { b }
+}
+
 impl Node {
     /// The value of a `Num` (or `Bool`, as 1 or 0) node.
     pub fn num(&self, cx: &EvalContext<'_>) -> f64 {
@@ -263,6 +271,7 @@ impl Node {
                 .copied()
                 .unwrap_or(0.0),
             Op::Random => cx.draw(),
+            Op::Cond(c, a, b) => branch(c, a, b, cx).num(cx),
             _ if self.ty == Ty::Bool => f64::from(u8::from(self.truth(cx))),
             _ => f64::NAN,
         }
@@ -280,6 +289,7 @@ impl Node {
                 .get(*i)
                 .is_some_and(|v| *v != 0.0),
             Op::Coin => cx.draw() < 0.5,
+            Op::Cond(c, a, b) => branch(c, a, b, cx).truth(cx),
             Op::Bin(op, l, r) => match op {
                 BinOp::And => {
                     let (a, b) = (l.truth(cx), r.truth(cx));
@@ -336,6 +346,7 @@ impl Node {
                 let n = n.max(1) as f64;
                 [sum[0] / n, sum[1] / n, sum[2] / n]
             }
+            Op::Cond(c, a, b) => branch(c, a, b, cx).point(cx),
             _ => [0.0; 3],
         }
     }
@@ -347,6 +358,7 @@ impl Node {
                 (Some(m), Some(p)) => m.point(cx.agent(*a), crate::PointId(*p)),
                 _ => [0.0; 3],
             },
+            Op::Cond(c, a, b) => branch(c, a, b, cx).point_at(i, cx),
             _ => [0.0; 3],
         }
     }
@@ -366,7 +378,9 @@ impl Node {
             Op::Neg(x) | Op::MathFn(_, x) | Op::Coord(_, x) => x.len(cx),
             Op::Clip(x, _, _) => x.len(cx),
             Op::Prev(slot) => cx.prev_slot(*slot).map_or(0, |(_, e)| e.len(cx)),
-            Op::Bin(_, l, r) => {
+            // Both branches' lists are a fencer's controls (or a number, broadcast): one length,
+            // whichever branch is taken.
+            Op::Bin(_, l, r) | Op::Cond(_, l, r) => {
                 if matches!(l.ty, Ty::Nums(Len::Dynamic)) {
                     l.len(cx)
                 } else {
@@ -392,6 +406,7 @@ impl Node {
                 .and_then(|m| m.action(cx.agent(*a)).get(i).copied())
                 .unwrap_or(0.0),
             Op::Coord(axis, p) => p.point_at(i, cx)[*axis],
+            Op::Cond(c, a, b) => branch(c, a, b, cx).elem(i, cx),
             Op::Prev(slot) => match cx.prev_slot(*slot) {
                 Some((off, e)) if cx.prev_valid && i < prev_width(e.ty) => {
                     cx.prev.get(off + i).copied().unwrap_or(0.0)
@@ -512,7 +527,7 @@ impl Node {
                 a.visit(f);
                 b.visit(f);
             }
-            Op::Clip(a, b, c) => {
+            Op::Clip(a, b, c) | Op::Cond(a, b, c) => {
                 a.visit(f);
                 b.visit(f);
                 c.visit(f);

@@ -71,7 +71,7 @@ fn check_nesting(text: &str, file: usize) -> Result<(), Diagnostic> {
 
 /// The reserved words (the grammar's `keyword` rule), named in parse errors.
 const KEYWORDS: &[&str] = &[
-    "self", "opponent", "both", "none", "and", "or", "not", "arena",
+    "self", "opponent", "both", "none", "and", "or", "not", "arena", "if", "then", "else",
 ];
 
 /// A grammar rule in the user's words (tera's `renamed_rules`).
@@ -116,6 +116,11 @@ fn describe(rule: Rule) -> Option<&'static str> {
         R::when_rule => "`when`",
         R::by_clause | R::k_by => "`by`",
         R::guard | R::k_if => "`if`",
+        R::contacts_decl | R::k_contacts => "`contacts`",
+        R::k_per => "`per`",
+        R::kw_step | R::kw_substep => "`step` or `substep`",
+        R::k_then => "`then`",
+        R::k_else => "`else`",
         R::do_clause | R::k_do => "`do`",
         R::target => "`->`",
         R::act_start => "`start`",
@@ -147,6 +152,7 @@ fn describe(rule: Rule) -> Option<&'static str> {
         R::number | R::signed_number => "a number",
         R::string => "a quoted path",
         R::expr
+        | R::cond_expr
         | R::or_expr
         | R::and_expr
         | R::not_expr
@@ -217,10 +223,26 @@ fn parse_error(text: &str, file: usize, e: pest::error::Error<Rule>) -> Diagnost
         }
         ErrorVariant::CustomError { message } => message.clone(),
     };
-    Diagnostic::error(
+    let d = Diagnostic::error(
         format!("syntax error: {message}"),
         Some(Span::new(file, pos..found_end.max(pos))),
-    )
+    );
+    // An `if` where an operand was expected: a conditional inside another expression.
+    let wanted_operand = matches!(&e.variant, ErrorVariant::ParsingError { positives, .. }
+        if positives.iter().any(|r| describe(*r) == Some("an expression")));
+    if word == "if" && wanted_operand {
+        return d.with_note(
+            "a conditional inside a condition, a branch or an operand goes in brackets: \
+             `(if C then A else B)`",
+        );
+    }
+    if word != "else"
+        && matches!(&e.variant, ErrorVariant::ParsingError { positives, .. }
+            if positives.contains(&Rule::k_else))
+    {
+        return d.with_note("every `if C then A` needs its `else B`: a value on every step");
+    }
+    d
 }
 
 /// End of the token starting at `pos`: a whole word, or one character.
@@ -271,6 +293,10 @@ fn is_syntax(rule: Rule) -> bool {
             | R::k_on
             | R::k_by
             | R::k_if
+            | R::k_then
+            | R::k_contacts
+            | R::k_per
+            | R::k_else
             | R::k_do
             | R::k_stop
             | R::k_score
@@ -367,6 +393,10 @@ impl Builder {
                 let actions = self.actions(it.next().expect("grammar: actions"))?;
                 Item::Start { actions, span }
             }
+            Rule::contacts_decl => Item::Contacts {
+                per_step: it.next().expect("grammar: step or substep").as_rule() == Rule::kw_step,
+                span,
+            },
             Rule::end_decl => Item::End {
                 after: self.duration(it.next().expect("grammar: duration"))?,
                 span,
@@ -751,6 +781,33 @@ impl Builder {
                 let mut e = self.expr(inner(pair).next().expect("grammar: expr"))?;
                 e.span = span;
                 Ok(e)
+            }
+            Rule::cond_expr => {
+                // `if c1 then v1 else if c2 then v2 ... else w`, folded from the right into nested
+                // conditionals; each link's span runs from its `if` to the end.
+                let parts: Vec<Pair<'_, Rule>> = inner(pair).collect();
+                let (links, last) = parts.split_at(parts.len() - 1);
+                let mut acc = self.expr(last[0].clone())?;
+                // pest's span of the rule may hold the whitespace after it; the last branch's does not.
+                let end = acc.span.range.end;
+                for link in links.chunks(2).rev() {
+                    let cond = self.expr(link[0].clone())?;
+                    let then = self.expr(link[1].clone())?;
+                    let at = Span::new(self.file, cond.span.range.start..end);
+                    let depth = 1 + cond.depth.max(then.depth).max(acc.depth);
+                    acc = self.node(
+                        ExprKind::Cond {
+                            cond: Box::new(cond),
+                            then: Box::new(then),
+                            other: Box::new(acc),
+                        },
+                        at,
+                        depth,
+                    )?;
+                }
+                // The outermost link's span starts at its `if`, not at its condition.
+                acc.span = Span::new(self.file, span.range.start..end);
+                Ok(acc)
             }
             Rule::or_expr | Rule::and_expr => {
                 let op = if pair.as_rule() == Rule::or_expr {

@@ -247,6 +247,8 @@ pub(crate) struct Compiled {
     pub priority: Vec<Source>,
     pub start_actions: Vec<Effect>,
     pub end_after: StepLength,
+    /// `contacts per step`: the engine reads contacts once per step, after its last substep.
+    pub contacts_per_step: bool,
     pub initial: StateId,
     pub prev_exprs: Vec<Node>,
     /// Where each `prev` slot's memory starts (a list keeps one value per element).
@@ -335,6 +337,12 @@ impl RuleSet {
     /// The sport model the file names (`foil`, `epee`, `sabre`).
     pub fn model(&self) -> &str {
         &self.c.model
+    }
+
+    /// Whether the engine reads contacts once per step, after its last physics substep
+    /// (`contacts per step`), rather than after every substep (the default).
+    pub fn contacts_per_step(&self) -> bool {
+        self.c.contacts_per_step
     }
 
     /// SHA-256 over the file and all its includes, in load order (see `source::Loaded::hash`).

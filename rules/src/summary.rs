@@ -69,6 +69,9 @@ pub fn summary(rules: &RuleSet) -> String {
     let hash: String = c.hash.iter().map(|b| format!("{b:02x}")).collect();
     let _ = writeln!(s, "{}: ok", c.root_name);
     let _ = writeln!(s, "model: {}", c.model);
+    if c.contacts_per_step {
+        let _ = writeln!(s, "contacts: read once per step, after its last substep");
+    }
     let _ = writeln!(s, "agents: {}, {}", c.agents[0], c.agents[1]);
     let files: Vec<&str> = c.sources.iter().map(|f| f.name.as_str()).collect();
     let _ = writeln!(s, "files: {}", files.join(", "));

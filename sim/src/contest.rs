@@ -369,12 +369,16 @@ impl Match {
         let warnings_before = self.warning_count();
         let mut seen = self.spec.binding.empty_seen();
         let mut fault = None;
-        for _ in 0..FRAME_SKIP {
+        let per_step = self.spec.rules.contacts_per_step();
+        for sub in 0..FRAME_SKIP {
             self.arena.physics_step();
-            // Contacts are examined after every substep, so a touch shorter than one step still counts.
-            self.spec
-                .binding
-                .scan_contacts(self.arena.data(), &mut seen);
+            // Contacts are examined after every substep, so a touch shorter than one step still
+            // counts; rules that say `contacts per step` see only the last substep's.
+            if !per_step || sub + 1 == FRAME_SKIP {
+                self.spec
+                    .binding
+                    .scan_contacts(self.arena.data(), &mut seen);
+            }
             if self.warning_count() != warnings_before || !self.state_finite() {
                 fault = Some(Fault::PhysicsDivergence);
                 break;

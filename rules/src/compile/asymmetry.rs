@@ -84,6 +84,9 @@ fn mentions_self(e: &Expr) -> bool {
         ExprKind::Call { args, .. } => args.iter().any(mentions_self),
         ExprKind::Unary(_, x) => mentions_self(x),
         ExprKind::Binary(_, a, b) => mentions_self(a) || mentions_self(b),
+        ExprKind::Cond { cond, then, other } => {
+            mentions_self(cond) || mentions_self(then) || mentions_self(other)
+        }
         ExprKind::Number(_) | ExprKind::Name(_) => false,
     }
 }
@@ -128,6 +131,18 @@ fn mirrored(a: &Expr, b: &Expr) -> bool {
         (ExprKind::Binary(o, x1, x2), ExprKind::Binary(p, y1, y2)) => {
             o == p && mirrored(x1, y1) && mirrored(x2, y2)
         }
+        (
+            ExprKind::Cond {
+                cond: c1,
+                then: t1,
+                other: o1,
+            },
+            ExprKind::Cond {
+                cond: c2,
+                then: t2,
+                other: o2,
+            },
+        ) => mirrored(c1, c2) && mirrored(t1, t2) && mirrored(o1, o2),
         _ => false,
     }
 }

@@ -70,6 +70,9 @@ impl<'a> Compiler<'a> {
             priority,
             start_actions,
             end_after,
+            contacts_per_step: items
+                .iter()
+                .any(|(_, i)| matches!(i, Item::Contacts { per_step: true, .. })),
             initial: initial?,
             prev_exprs: std::mem::take(&mut self.prev_exprs),
             prev_offsets: std::mem::take(&mut self.prev_offsets),

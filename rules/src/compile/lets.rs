@@ -103,6 +103,11 @@ impl<'a> Compiler<'a> {
                     walk(c, r, out);
                 }
                 ExprKind::Call { args, .. } => args.iter().for_each(|a| walk(c, a, out)),
+                ExprKind::Cond { cond, then, other } => {
+                    walk(c, cond, out);
+                    walk(c, then, out);
+                    walk(c, other, out);
+                }
                 ExprKind::Number(_) | ExprKind::Agent(_) | ExprKind::Point(_) => {}
             }
         }

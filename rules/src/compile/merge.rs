@@ -79,6 +79,7 @@ impl<'a> Compiler<'a> {
                     Item::Model(_) => "model",
                     Item::Priority { .. } => "priority",
                     Item::End { .. } => "end after",
+                    Item::Contacts { .. } => "contacts",
                     Item::Start { .. } => "at start",
                     _ => continue,
                 };
@@ -180,6 +181,7 @@ pub(super) fn single_span(item: &Item) -> Span {
         Item::Agents { span, .. }
         | Item::Priority { span, .. }
         | Item::End { span, .. }
+        | Item::Contacts { span, .. }
         | Item::Start { span, .. } => span.clone(),
         Item::Model(m) => m.span.clone(),
         _ => Span::new(0, 0..0),

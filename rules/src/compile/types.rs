@@ -128,7 +128,51 @@ impl<'a> Compiler<'a> {
                 self.binary(*op, l, r, span)
             }
             ExprKind::Call { name, args } => self.call(name, args, span, env),
+            ExprKind::Cond { cond, then, other } => self.conditional(cond, then, other, env),
         }
+    }
+
+    /// `if C then A else B`: C a truth value; A and B of one type (numbers, lists of one length,
+    /// truth values or points), or a number beside a list, broadcast as in arithmetic.
+    fn conditional(
+        &mut self,
+        cond: &ast::Expr,
+        then: &ast::Expr,
+        other: &ast::Expr,
+        env: &ExprEnv,
+    ) -> Option<Node> {
+        let c = self.expr(cond, env);
+        let a = self.expr(then, env);
+        let b = self.expr(other, env);
+        let (c, a, b) = (c?, a?, b?);
+        if c.ty != Ty::Bool {
+            return self.type_err(
+                &cond.span,
+                format!(
+                    "the condition after `if` must be a truth value, but this is {}",
+                    c.ty.describe()
+                ),
+            );
+        }
+        let ty = match (a.ty, b.ty) {
+            (x, y) if x == y && !matches!(x, Ty::Agent | Ty::Timer) => x,
+            (Ty::Nums(n), Ty::Num) | (Ty::Num, Ty::Nums(n)) => Ty::Nums(n),
+            (x, y) => {
+                let span = Span::new(then.span.file, then.span.range.start..other.span.range.end);
+                return self.type_err(
+                    &span,
+                    format!(
+                        "the branches of `if ... then ... else` must have one type, but `then` gives {} and `else` gives {}",
+                        x.describe(),
+                        y.describe()
+                    ),
+                );
+            }
+        };
+        Some(Node {
+            ty,
+            op: Op::Cond(Box::new(c), Box::new(a), Box::new(b)),
+        })
     }
 
     pub(super) fn name(&mut self, n: &str, span: &Span, env: &ExprEnv) -> Option<Node> {
@@ -296,7 +340,7 @@ pub(super) fn children(n: &Node) -> Vec<&Node> {
     match &n.op {
         Op::Neg(x) | Op::Not(x) | Op::MathFn(_, x) | Op::Coord(_, x) => vec![x],
         Op::Bin(_, a, b) | Op::Dist(a, b) => vec![a, b],
-        Op::Clip(a, b, c) => vec![a, b, c],
+        Op::Clip(a, b, c) | Op::Cond(a, b, c) => vec![a, b, c],
         Op::Reduce(_, v) | Op::Centroid(v) => v.iter().collect(),
         _ => Vec::new(),
     }
