@@ -10,7 +10,9 @@ import pytest
 from conftest import ROOT, SPORTS, piste_json, run_piste
 
 
-@pytest.mark.parametrize("sport", ["foil", "epee", "sabre", "foil_bout", "foil_right_of_way", "foil_cards"])
+@pytest.mark.parametrize(
+    "sport", ["foil", "epee", "sabre", "foil_bout", "foil_right_of_way", "foil_cards", "foil_authors"]
+)
 def test_every_shipped_sport_checks(sport: str) -> None:
     proc = run_piste("rules", "check", str(SPORTS / f"{sport}.rules"))
     assert proc.returncode == 0, proc.stdout + proc.stderr

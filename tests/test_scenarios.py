@@ -123,6 +123,22 @@ def test_every_shipped_scenario_runs_at_a_tiny_scale(path: Path, tmp_path: Path)
     assert (
         (out / "metrics.csv").exists() and (out / "scenario.toml").exists() and (out / "plots" / "metrics.png").exists()
     )
+    learner = json.loads((out / "run.json").read_text())["scenario"]["learner"]
+    if learner["lr_schedule"] == "piecewise":
+        # Shrunk, the learner trains past its schedule's horizon: its optimizer ends at the last rate.
+        last = sorted((out / "checkpoints").glob("*.zip"))[-1]
+        assert _optimizer_rate(last) == pytest.approx(learner["lr_points"][-1][1])
+
+
+def _optimizer_rate(checkpoint: Path) -> float:
+    import io
+    import zipfile
+
+    import torch
+
+    with zipfile.ZipFile(checkpoint) as z:
+        state = torch.load(io.BytesIO(z.read("policy.optimizer.pth")), weights_only=True)
+    return float(state["param_groups"][0]["lr"])
 
 
 def test_the_run_folder_holds_what_the_issue_lists(tiny_run: Path) -> None:

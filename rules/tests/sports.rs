@@ -51,6 +51,7 @@ fn every_sport_passes_check() {
         "foil_bout",
         "foil_right_of_way",
         "foil_cards",
+        "foil_authors",
     ] {
         let report = piste_rules::check(&sport_path(name), Some(common::vocabulary()))
             .unwrap_or_else(|d| panic!("{name}: {d}"));

@@ -274,6 +274,7 @@ fn a_when_rule_whose_order_cannot_decide_is_not_warned_about() {
         "foil_bout",
         "foil_right_of_way",
         "foil_cards",
+        "foil_authors",
     ] {
         let w = sport(name).warnings().to_string();
         assert!(!w.contains("tried for"), "{name}: {w}");

@@ -13,11 +13,19 @@ from pathlib import Path
 
 from piste.errors import ConfigError
 
-SPORTS = ("foil", "epee", "sabre", "foil_bout", "foil_right_of_way", "foil_cards")
-
 
 def _folder(name: str) -> Path:
     return Path(__file__).parent / "data" / name
+
+
+def _shipped_sports() -> tuple[str, ...]:
+    """The rule files beside the package, by name: foil (the default) first, then the others sorted."""
+    folder = _folder("sports")
+    names = [p.stem for p in folder.glob("*.rules")] if folder.is_dir() else []
+    return tuple(sorted(names, key=lambda n: (n != "foil", n)))
+
+
+SPORTS = _shipped_sports()
 
 
 def sport_path(rules: str | os.PathLike[str]) -> Path:

@@ -87,7 +87,7 @@ def rollout_callback(
             done = self.model.num_timesteps - self.last
             self.last = self.model.num_timesteps
             trained = self.model.num_timesteps - self.start
-            runner.learners.schedule.fraction = (state.learner_steps + trained) / max(1, runner.learner_life)
+            runner.learners.schedule.advance(state.learner_steps + trained, runner.learner_life)
             rows.due(state, state.step + trained, stage["name"], pos + trained)
             rates = rows.window.rates()
             for k, v in rates.items():

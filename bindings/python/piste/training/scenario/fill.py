@@ -96,6 +96,20 @@ def _check_hyperparameters(ck: Checker, learner: dict[str, Any]) -> None:
             ck.add(("learner", "hyperparameters", k), f"expected a number, string or list, not {describe(v)}")
 
 
+def _check_schedule(ck: Checker, learner: dict[str, Any]) -> None:
+    """`piecewise` needs its points; the piecewise keys mean nothing with another schedule."""
+    piecewise = ("lr_points", "lr_interpolation", "lr_every", "lr_horizon")
+    if learner.get("lr_schedule") == "piecewise":
+        if "lr_points" not in learner:
+            ck.add(("learner", "lr_schedule"), "`piecewise` needs `lr_points = [[fraction, rate], ...]`")
+        if learner.get("algorithm") == "DAC":
+            ck.add(("learner", "lr_schedule"), "DAC's schedule is `constant` (its own two stages) or `linear`")
+        return
+    for k in piecewise:
+        if k in learner:
+            ck.add(("learner", k), f'`{k}` is read only with lr_schedule = "piecewise"')
+
+
 def fill(ck: Checker, raw: dict[str, Any], path: Path, seed: int | None) -> dict[str, Any]:
     base = path.parent
     data: dict[str, Any] = {}
@@ -118,6 +132,7 @@ def fill(ck: Checker, raw: dict[str, Any], path: Path, seed: int | None) -> dict
     learner.setdefault("activation", act)
     learner.setdefault("learning_rate", lr)
     _check_hyperparameters(ck, learner)
+    _check_schedule(ck, learner)
     report = data["report"]
     raw_report = raw.get("report", {}) if isinstance(raw.get("report", {}), dict) else {}
     replays, clips = report.get("replays_per_stage"), report.get("clips_per_stage")

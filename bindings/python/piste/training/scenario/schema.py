@@ -128,6 +128,33 @@ class Choice:
         return v
 
 
+class _RatePoints:
+    """A learning-rate schedule's points: [[fraction, rate], ...], fractions from 0 to 1 in increasing
+    order, rates finite and > 0."""
+
+    def check(self, ck: Checker, path: tuple, v: Any) -> Any:
+        if not isinstance(v, list) or not v or len(v) > 1000:
+            ck.add(path, f"expected a list of 1 to 1000 [fraction, rate] pairs, not {describe(v)}")
+            return None
+        out: list[list[float]] = []
+        for i, pair in enumerate(v):
+            if not (isinstance(pair, list) and len(pair) == 2 and all(_finite_number(x) for x in pair)):
+                ck.add(path + (i,), f"expected a [fraction, rate] pair of numbers, not {describe(pair)}")
+                return None
+            f, r = float(pair[0]), float(pair[1])
+            if not 0.0 <= f <= 1.0:
+                ck.add(path + (i,), f"the fraction of training {f} is not between 0 and 1")
+                return None
+            if out and f <= out[-1][0]:
+                ck.add(path + (i,), f"the fractions must increase: {f} comes after {out[-1][0]}")
+                return None
+            if r <= 0.0:
+                ck.add(path + (i,), f"a learning rate must be > 0, not {r}")
+                return None
+            out.append([f, r])
+        return out
+
+
 class Opponent:
     """A stage's opponent: checked in `fill` once every stage's name is known."""
 
@@ -145,6 +172,7 @@ COUNT: Kind = _Count()
 NUMBER: Kind = _Number()
 NAMES: Kind = _Names()
 PARAMS: Kind = _Params()
+RATE_POINTS: Kind = _RatePoints()
 OPPONENT: Kind = Opponent()
 SAMPLE = Choice(("none", "a", "b", "both"))
 
@@ -179,8 +207,15 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "value_net": Key(WIDTHS, None),
         "activation": Key(Choice(("tanh", "relu")), None),
         "learning_rate": Key(NUMBER, None),
-        "lr_schedule": Key(Choice(("constant", "linear")), "constant"),
+        "lr_schedule": Key(Choice(("constant", "linear", "piecewise")), "constant"),
         "lr_final": Key(NUMBER, 0.0),
+        # `piecewise`: the rate through these [fraction, rate] points (absent unless given).
+        "lr_points": Key(RATE_POINTS, None),
+        "lr_interpolation": Key(Choice(("linear", "exponential")), None),
+        # Held for blocks of this many learner steps (0 or absent: updated at every rollout end).
+        "lr_every": Key(COUNT, None),
+        # The learner steps that fraction 1 stands for (0 or absent: the learner's life).
+        "lr_horizon": Key(COUNT, None),
         "hyperparameters": Key(TABLE, {}),
     },
     "metrics": {
@@ -242,6 +277,7 @@ SCALED = {
     "evaluation": ("episodes",),
     "cross_evaluation": ("episodes",),
     "metrics": ("every", "window"),
+    "learner": ("lr_every", "lr_horizon"),
 }
 #: Hyperparameters that count steps: `--steps-scale` scales them with every other step count.
 SCALED_HYPERPARAMETERS = ("n_steps", "learning_starts")  # batch_size: clamped to the rollout
