@@ -15,6 +15,21 @@ pub fn raise(kind: &str, message: String) -> PyErr {
     })
 }
 
+/// The longest timeout piste accepts, in seconds (about 11.6 days): past it a wait is a mistake, and
+/// far past it a number of seconds is no `Duration` at all.
+pub const MAX_TIMEOUT_S: f64 = 1e6;
+
+/// A timeout in seconds as a `Duration`, or a `ConfigError` naming `what` and the bounds.
+pub fn timeout(what: &str, s: f64) -> PyResult<std::time::Duration> {
+    if s.is_finite() && (0.0..=MAX_TIMEOUT_S).contains(&s) {
+        return Ok(std::time::Duration::from_secs_f64(s));
+    }
+    Err(raise(
+        "ConfigError",
+        format!("{what} is a number of seconds from 0 to {MAX_TIMEOUT_S:e}, not {s}"),
+    ))
+}
+
 /// Issues a rule file's warnings, all in one `piste.RulesWarning` (nothing when there are none); an
 /// error only where the warnings filter turns warnings into errors.
 pub fn warn_rules(warnings: &piste_rules::Diagnostics) -> PyResult<()> {
@@ -45,7 +60,7 @@ pub fn kind(e: &piste_sim::SimError) -> &'static str {
         E::ActionShape { .. } | E::ActionNotFinite { .. } | E::Buffer { .. } => "ActionError",
         E::Replay { .. } => "ReplayError",
         E::Io { .. } => "PisteIOError",
-        E::Actor { .. } => "CheckpointError",
+        E::Actor { .. } | E::PlayerActionNotFinite { .. } => "CheckpointError",
         E::UnknownModel { .. }
         | E::Model { .. }
         | E::MissingName { .. }

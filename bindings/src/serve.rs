@@ -5,7 +5,6 @@
 
 use std::io::Write as _;
 use std::path::PathBuf;
-use std::time::Duration;
 
 use piste_ipc::{OnLearnerDeath, Server, ServerArgs};
 use pyo3::prelude::*;
@@ -39,16 +38,14 @@ fn serve(
     record: Option<PathBuf>,
     record_count: usize,
 ) -> PyResult<i32> {
-    if !(attach_timeout.is_finite() && attach_timeout >= 0.0) {
+    let attach_timeout = crate::errors::timeout("attach_timeout", attach_timeout)?;
+    if !(random_init.is_finite() && (0.0..=piste_sim::MAX_RANDOM_INIT).contains(&random_init)) {
         return Err(raise(
             "ConfigError",
-            format!("attach_timeout must be a finite number of seconds >= 0, not {attach_timeout}"),
-        ));
-    }
-    if !(random_init.is_finite() && random_init >= 0.0) {
-        return Err(raise(
-            "ConfigError",
-            format!("random_init must be a finite number >= 0, not {random_init}"),
+            format!(
+                "random_init must be a number from 0 to {}, not {random_init}",
+                piste_sim::MAX_RANDOM_INIT
+            ),
         ));
     }
     let on_learner_death = match on_learner_death {
@@ -71,7 +68,7 @@ fn serve(
         sets,
         random_init,
         max_episode_steps,
-        attach_timeout: Duration::from_secs_f64(attach_timeout),
+        attach_timeout,
         on_learner_death,
         record: record.map(|dir| (dir, record_count)),
     };

@@ -55,14 +55,8 @@ struct OnThisThread<T>(T);
 unsafe impl<T> Send for OnThisThread<T> {}
 
 fn secs(t: Option<f64>) -> PyResult<Option<Duration>> {
-    match t {
-        None => Ok(None),
-        Some(s) if s.is_finite() && s >= 0.0 => Ok(Some(Duration::from_secs_f64(s))),
-        Some(s) => Err(raise(
-            "ConfigError",
-            format!("a timeout is a finite number of seconds >= 0, not {s}"),
-        )),
-    }
+    t.map(|s| crate::errors::timeout("a timeout", s))
+        .transpose()
 }
 
 /// The base object of result views: the learner's mapping of the reply segment, alive while a view is.

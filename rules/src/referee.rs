@@ -99,7 +99,7 @@ pub struct Referee {
 }
 
 /// A value of the rule file that came out NaN or infinite on a step: a shaped term (or a `let` it
-/// uses) or an event condition. It is an error of the rule file; the engine stops with it rather
+/// uses), an event condition, a per-fencer variable or a match reward. It is an error of the rule file; the engine stops with it rather
 /// than paying an infinite reward or reading a condition as false.
 #[derive(Debug, Clone, PartialEq)]
 pub struct NonFinite {
@@ -121,6 +121,12 @@ impl std::fmt::Display for NonFinite {
             write!(
                 f,
                 "{} became {} for {side} at step {}; a variable must stay finite",
+                self.what, self.value, self.step
+            )
+        } else if self.what.starts_with("the match reward") {
+            write!(
+                f,
+                "{} is {} for {side} at step {}; a match reward must be finite",
                 self.what, self.value, self.step
             )
         } else if self.what.starts_with("reward term") {
@@ -379,6 +385,19 @@ impl Referee {
         if self.end_step.is_some_and(|end| now >= end) {
             self.done = true;
             self.match_reward = self.match_rewards(&c);
+            for a in Agent::BOTH {
+                let v = self.match_reward[a.index()];
+                if !v.is_finite() && self.non_finite.is_none() {
+                    let inst = &c.instances[usize::from(self.state.0)];
+                    self.non_finite = Some(NonFinite {
+                        what: format!("the match reward of state `{}`", inst.name),
+                        agent: a,
+                        fencer: c.agents[a.index()].clone(),
+                        step: now,
+                        value: v,
+                    });
+                }
+            }
         }
         for a in Agent::BOTH {
             let mut r = self.match_reward[a.index()];

@@ -233,7 +233,9 @@ fn run_rejects_bad_input_with_clear_errors() {
                 assert!(sets.is_empty(), "{events} {sets:?}: {e:?}");
                 assert_eq!(path, &ev);
             }
-            ScriptError::Rules(_) => panic!("{events} {sets:?}: {e:?}"),
+            ScriptError::Rules(_) | ScriptError::NonFinite(_) => {
+                panic!("{events} {sets:?}: {e:?}")
+            }
         }
         assert!(
             e.to_string().contains(want),
@@ -374,4 +376,45 @@ fn record_none_clears_the_record() {
     // Negative control: the shipped bout records the fencer who touched first on a double.
     let r = run_ok(&sport_path("foil_bout"), &tmp.file("e.json", double), &[]);
     assert_eq!(r.recorded, Some(Agent::Right), "{r}");
+}
+
+/// A match reward or a variable that becomes infinite stops `piste rules run` with the error the
+/// engine gives, never a printed `inf` or `null` and a success.
+#[test]
+fn a_non_finite_match_reward_or_variable_fails_the_run() {
+    let tmp = Tmp::new("nonfinite");
+    let head = "agents left, right\nmodel foil\nparam big = 1e308\nevent ev = when step >= 3\npriority ev\n";
+    let reward = tmp.file(
+        "reward.rules",
+        &format!(
+            "{head}initial state idle {{ on ev -> done }}\n\
+             terminal state done {{ winner none  cause c  outcome draw  reward both big * big }}\n"
+        ),
+    );
+    let events = tmp.file("none.json", "[]");
+    let e = run_file(&reward, &events, &[]).expect_err("an infinite match reward");
+    let msg = e.to_string();
+    assert!(matches!(e, ScriptError::NonFinite(_)), "{msg}");
+    assert!(
+        msg.contains("the match reward of state `done` is inf for left at step 3"),
+        "{msg}"
+    );
+    // Finite, the same file runs.
+    let run = run_ok(&reward, &events, &["big=2"]);
+    assert_eq!(run.verdict.match_reward, [4.0, 4.0]);
+
+    let counter = tmp.file(
+        "counter.rules",
+        &format!(
+            "{head}var c(self) = 0\n\
+             initial state idle {{ on ev -> done  when step >= 1 do add c(both) big * 10 }}\n\
+             terminal state done {{ winner none  cause c  outcome draw  reward both 0 }}\n"
+        ),
+    );
+    let e = run_file(&counter, &events, &[]).expect_err("a counter pushed to infinity");
+    assert!(
+        e.to_string()
+            .contains("variable `c` became inf for left at step 1"),
+        "{e}"
+    );
 }

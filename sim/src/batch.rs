@@ -96,6 +96,8 @@ struct Env {
     record_error: Option<SimError>,
     /// A rule value that came out NaN or infinite this step (kept past an automatic reset).
     rule_error: Option<piste_rules::NonFinite>,
+    /// An in-engine player's non-finite action this step: (side, action index, value, step).
+    player_error: Option<(Agent, usize, f64, u32)>,
 }
 
 /// What a batch is built from: [`BatchSpec::new`] with the match spec and both sides' players,
@@ -216,6 +218,7 @@ impl Batch {
                     record_next: None,
                     record_error: None,
                     rule_error: None,
+                    player_error: None,
                 };
                 let [l, r] = &mut states;
                 e.start([&mut l[i], &mut r[i]], 0, i as u64, 0);
@@ -411,6 +414,21 @@ impl Batch {
                 }
             }
         }
+        if let Some((i, (side, index, value, step))) = self
+            .envs
+            .iter_mut()
+            .enumerate()
+            .find_map(|(i, e)| e.player_error.take().map(|p| (i, p)))
+        {
+            return Err(SimError::PlayerActionNotFinite {
+                player: self.envs[i].players[side.index()].name().to_string(),
+                side: side_name(side).to_string(),
+                env: i,
+                index,
+                value,
+                step,
+            });
+        }
         if let Some((i, nf)) = self
             .envs
             .iter_mut()
@@ -522,6 +540,19 @@ impl Env {
             // A finished env that waits for `reset_env` repeats its last results and steps nothing.
             *terminated = 1;
             return;
+        }
+        // An in-engine player (an actor file) may output NaN in some region of play: that is the
+        // player's fault, named as such, and nothing is stepped (the physics would blame the rules).
+        for side in Agent::BOTH {
+            if matches!(self.players[side.index()], Player::External) {
+                continue;
+            }
+            let row = &actions[side.index() * NJ..(side.index() + 1) * NJ];
+            if let Some((j, v)) = row.iter().enumerate().find(|(_, v)| !v.is_finite()) {
+                self.player_error = Some((side, j, *v, self.m.step_count() + 1));
+                *terminated = 1;
+                return;
+            }
         }
         self.m.step_unchecked([&actions[..NJ], &actions[NJ..]]);
         if let Some(nf) = self.m.non_finite() {

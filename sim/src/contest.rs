@@ -66,7 +66,9 @@ impl MatchSpecBuilder {
     /// name the model lacks is an error now, not in the step loop.
     pub fn build(self) -> Result<MatchSpec, SimError> {
         let random_init = self.random_init;
-        if !(random_init.is_finite() && random_init >= 0.0) {
+        if !(random_init.is_finite()
+            && (0.0..=crate::limits::MAX_RANDOM_INIT).contains(&random_init))
+        {
             return Err(SimError::RandomInit { value: random_init });
         }
         let model = SportModel::load(self.rules.model())?;

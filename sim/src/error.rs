@@ -37,6 +37,18 @@ pub enum SimError {
         index: usize,
         value: f64,
     },
+    /// An in-engine player's action holding NaN or infinity: the player's fault, not the rules'.
+    #[error(
+        "the in-engine player {player} ({side}, env {env}) output {value} for its action value {index} at step {step}; a player's actions must be finite, so this player cannot play this match"
+    )]
+    PlayerActionNotFinite {
+        player: String,
+        side: String,
+        env: usize,
+        index: usize,
+        value: f64,
+        step: u32,
+    },
     /// A value of the rule file (a shaped term, a `let` it uses, an event condition) came out NaN or
     /// infinite on a step.
     #[error("{rules}{}: {detail}", env.map(|e| format!(" (env {e})")).unwrap_or_default())]
@@ -55,8 +67,11 @@ pub enum SimError {
         expected: usize,
         got: usize,
     },
-    /// A `random_init` that is negative, NaN or infinite.
-    #[error("random_init must be a finite value >= 0, not {value}")]
+    /// A `random_init` that is negative, NaN, infinite or above `limits::MAX_RANDOM_INIT`.
+    #[error(
+        "random_init must be a number from 0 to {}, not {value}",
+        crate::limits::MAX_RANDOM_INIT
+    )]
     RandomInit { value: f64 },
     /// A step asked of a match whose episode has ended.
     #[error("the episode is over; reset the match before stepping it")]

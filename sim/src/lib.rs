@@ -76,7 +76,9 @@ pub use scoreboard::{Board, HOLD_STEPS as SCOREBOARD_HOLD_STEPS, Scoreboard};
 pub use tally::{Category, Tally};
 
 // Caps on a batch's size and the memory it may take.
-pub use limits::{MAX_ENVS, MAX_EPISODES, MAX_THREADS, available_bytes, check_batch};
+pub use limits::{
+    MAX_ENVS, MAX_EPISODES, MAX_RANDOM_INIT, MAX_THREADS, available_bytes, check_batch,
+};
 
 // `piste simulate` and `piste replay verify`, as values the command line prints.
 pub use simulate::{

@@ -8,6 +8,10 @@ use crate::error::SimError;
 pub const MAX_ENVS: usize = 65_536;
 /// Engine threads: more than any machine's cores; more than the envs only idle.
 pub const MAX_THREADS: usize = 1_024;
+/// The widest start noise, U(-r, r) on every joint position and velocity: far past any pose a match
+/// starts from (joint ranges are a few units), and far below the range where the noise's width is no
+/// finite number (1e308).
+pub const MAX_RANDOM_INIT: f64 = 100.0;
 /// Episodes one `simulate` plays.
 pub const MAX_EPISODES: u64 = 1_000_000_000;
 /// Memory per env, measured on the foil batch (MuJoCo's data and arena, the match, the batch's

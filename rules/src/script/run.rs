@@ -8,7 +8,7 @@ use crate::diagnostics::Diagnostics;
 use crate::error::RulesError;
 use crate::limits::MAX_RUN_STEPS;
 use crate::params::{Params, parse_set};
-use crate::referee::{Event, Referee, Verdict};
+use crate::referee::{Event, NonFinite, Referee, Verdict};
 use crate::ruleset::{EventKind, RuleSet};
 use crate::vocabulary::Vocabulary;
 
@@ -33,6 +33,8 @@ pub struct ScriptRun {
     pub vars: Vec<VarValues>,
     /// Scripted events after the episode's end, which the referee never saw.
     pub ignored: Vec<ScriptedEvent>,
+    /// The value that came out NaN or infinite, where the run stopped (the engine stops there too).
+    pub non_finite: Option<NonFinite>,
 }
 
 /// One per-fencer variable's values at the end of a run.
@@ -81,6 +83,9 @@ pub enum ScriptError {
         #[source]
         source: Box<EventsError>,
     },
+    /// A value of the rule file came out NaN or infinite on a step, as the engine would report it.
+    #[error("{0}")]
+    NonFinite(Box<NonFinite>),
 }
 
 /// Loads the rule file at `rules` (checked against `vocab` when given), applies the `--set
@@ -102,7 +107,11 @@ pub fn run_script_file(
         path: events.to_path_buf(),
         source: Box::new(source),
     })?;
-    Ok(run_script(&rules, &params, &script, seed))
+    let run = run_script(&rules, &params, &script, seed);
+    match run.non_finite {
+        Some(nf) => Err(ScriptError::NonFinite(Box::new(nf))),
+        None => Ok(run),
+    }
 }
 
 /// Runs the referee alone on `script` until the episode ends, or until nothing but an event could
@@ -133,6 +142,9 @@ pub fn run_script(rules: &RuleSet, params: &Params, script: &Script, seed: u64) 
             next += 1;
         }
         verdict = referee.step(&buf, None);
+        if referee.non_finite().is_some() {
+            break;
+        }
         if !verdict.decided
             && next >= script.len()
             && !clock_conditions
@@ -159,6 +171,7 @@ pub fn run_script(rules: &RuleSet, params: &Params, script: &Script, seed: u64) 
         recorded: referee.recorded(),
         vars,
         ignored: script[next..].to_vec(),
+        non_finite: referee.non_finite().cloned(),
     }
 }
 
