@@ -61,7 +61,7 @@ fn run_prints_the_outcome_as_json() {
         v,
         serde_json::json!({"state": "hit(left)", "winner": "left", "cause": "touch", "decided_step": 10,
             "end_step": 40, "rewards": {"left": 10.0, "right": -10.0}, "ignored": [],
-            "score": {"left": 1, "right": 0}, "recorded": null, "outcome": "win"})
+            "score": {"left": 1, "right": 0}, "recorded": null, "outcome": "win", "by": "left"})
     );
     // The typed values the object is written from.
     assert_eq!(
@@ -83,6 +83,7 @@ fn run_prints_the_outcome_as_json() {
             "\"score\"",
             "\"recorded\"",
             "\"outcome\"",
+            "\"by\"",
         ];
         let pos: Vec<usize> = order.iter().map(|k| out.find(k).unwrap()).collect();
         assert!(
@@ -91,7 +92,7 @@ fn run_prints_the_outcome_as_json() {
         );
         order.to_vec()
     };
-    assert_eq!(keys.len(), 10);
+    assert_eq!(keys.len(), 11);
 }
 
 #[test]
@@ -143,6 +144,10 @@ fn run_reports_null_winners_events_after_the_end_and_overrides() {
         (Some("foul(left)"), Some("foul"), true)
     );
     assert_eq!(
+        (v["outcome"].as_str(), v["by"].as_str()),
+        (Some("foul"), Some("left"))
+    );
+    assert_eq!(
         v["rewards"],
         serde_json::json!({"left": -5.0, "right": 5.0})
     );
@@ -157,7 +162,7 @@ fn run_reports_null_winners_events_after_the_end_and_overrides() {
     );
     assert_eq!(
         run.to_string(),
-        "state: hit(right)\nwinner: right\ncause: touch\ndecided_step: 5\nend_step: 35\n\
+        "state: hit(right)\noutcome: win by right\nwinner: right\ncause: touch\ndecided_step: 5\nend_step: 35\n\
          score: left 0, right 1\nrewards: left -10, right 10\n\
          ignored (after the episode's end): step 90 out left\n"
     );

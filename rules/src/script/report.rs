@@ -8,6 +8,19 @@ use serde::ser::{SerializeMap, Serializer};
 use serde_json::Value;
 
 use super::run::ScriptRun;
+use crate::outcome::{Ending, Fouler};
+
+impl ScriptRun {
+    /// Who the outcome is by: the winner of a win, the fouler of a foul (`both` for both); none for
+    /// a draw, a timeout or an undecided match.
+    pub fn outcome_by(&self) -> Option<&str> {
+        match self.verdict.ending? {
+            Ending::Win(a) | Ending::Foul(Fouler::One(a)) => Some(self.name(a)),
+            Ending::Foul(Fouler::Both) => Some("both"),
+            Ending::Draw | Ending::Timeout => None,
+        }
+    }
+}
 
 impl fmt::Display for ScriptRun {
     fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
@@ -15,6 +28,11 @@ impl fmt::Display for ScriptRun {
         let [left, right] = &self.agents;
         let or_none = |s: Option<u32>| s.map_or("none".to_string(), |s| s.to_string());
         writeln!(f, "state: {}", self.state)?;
+        match (self.verdict.ending.map(|e| e.kind()), self.outcome_by()) {
+            (Some(kind), Some(by)) => writeln!(f, "outcome: {kind} by {by}")?,
+            (Some(kind), None) => writeln!(f, "outcome: {kind}")?,
+            (None, _) => writeln!(f, "outcome: none (undecided)")?,
+        }
         writeln!(f, "winner: {}", self.winner_name().unwrap_or("none"))?;
         writeln!(f, "cause: {}", self.cause.as_deref().unwrap_or("none"))?;
         writeln!(f, "decided_step: {}", or_none(v.decided_step))?;
@@ -74,6 +92,8 @@ struct Json<'a> {
     recorded: Option<&'a str>,
     /// The declared outcome's kind (`win`, `draw`, `foul`, `timeout`), once decided.
     outcome: Option<&'static str>,
+    /// Who the outcome is by: the winner of a win, the fouler (or `both`) of a foul; else null.
+    by: Option<&'a str>,
     /// The per-fencer variables: `{"cards": {"left": 1, "right": 0}}`; left out for a file that
     /// declares none.
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -111,6 +131,7 @@ impl Serialize for ScriptRun {
             score: Sides(names, v.score),
             recorded: self.recorded.map(|a| self.name(a)),
             outcome: v.ending.map(|e| e.kind()),
+            by: self.outcome_by(),
             vars: (!self.vars.is_empty()).then_some(Vars(self)),
         }
         .serialize(s)
