@@ -95,6 +95,8 @@ fn simulate_args(
         record_count,
         random_init,
         sample: [sample.0, sample.1],
+        drift: None,
+        episode_cap: None,
     }
 }
 
@@ -214,7 +216,7 @@ fn simulate(
 /// object out as a dict); what goes wrong raises the `piste.errors` class of its kind.
 #[pyfunction]
 #[allow(clippy::too_many_arguments)]
-#[pyo3(signature = (*, rules, seed, episodes, n_envs, threads, left, right, sets, random_init, record=None, record_count=None, sample=(false, false)))]
+#[pyo3(signature = (*, rules, seed, episodes, n_envs, threads, left, right, sets, random_init, record=None, record_count=None, sample=(false, false), drift=None, episode_cap=None))]
 fn simulate_matches<'py>(
     py: Python<'py>,
     rules: PathBuf,
@@ -229,8 +231,10 @@ fn simulate_matches<'py>(
     record: Option<PathBuf>,
     record_count: Option<u64>,
     sample: (bool, bool),
+    drift: Option<(f64, f64, u64)>,
+    episode_cap: Option<u32>,
 ) -> PyResult<Bound<'py, PyAny>> {
-    let args = simulate_args(
+    let mut args = simulate_args(
         rules,
         seed,
         episodes,
@@ -244,6 +248,12 @@ fn simulate_matches<'py>(
         record_count,
         sample,
     );
+    args.drift = drift.map(|(qpos, qvel, after_steps)| piste_sim::Drift {
+        qpos,
+        qvel,
+        after_steps,
+    });
+    args.episode_cap = episode_cap;
     let text = py
         .detach(|| piste_sim::simulate(&args).map(|s| serde_json::to_string(&s)))
         .map_err(simulate_error)?
@@ -262,7 +272,8 @@ fn simulate_error(e: piste_sim::SimulateError) -> PyErr {
         E::NoEpisodes
         | E::TooManyEpisodes { .. }
         | E::NoRecordCount
-        | E::RecordCountWithoutFolder => "ConfigError",
+        | E::RecordCountWithoutFolder
+        | E::RecordWithDrift => "ConfigError",
     };
     raise(kind, e.to_string())
 }

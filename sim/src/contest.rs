@@ -27,8 +27,22 @@ pub struct MatchSpec {
     model: Arc<SportModel>,
     binding: Arc<EventBinding>,
     random_init: f64,
+    drift: Option<Drift>,
     time_limit: f64,
     step_cap: u32,
+}
+
+/// Start noise that accumulates: once a match has taken more than `after_steps` steps in all, every
+/// episode start adds U(-qpos, qpos) to each joint position and U(-qvel, qvel) to each joint
+/// velocity of the start state kept from the episode before, so the start drifts as a random walk
+/// over the episodes. Off by default; what a test loop that adds noise to its initial state in place
+/// does. The draws come from each episode's own start-noise stream, so the walk is the same for the
+/// same seeds and the same episode lengths.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Drift {
+    pub qpos: f64,
+    pub qvel: f64,
+    pub after_steps: u64,
 }
 
 /// The default episode cap is this many times the rules' time limit.
@@ -45,10 +59,18 @@ pub struct MatchSpecBuilder {
     rules: Arc<RuleSet>,
     params: Params,
     random_init: f64,
+    drift: Option<Drift>,
     step_cap: Option<u32>,
 }
 
 impl MatchSpecBuilder {
+    /// Accumulating start noise (see [`Drift`]); each half-width finite, from 0 to
+    /// `limits::MAX_RANDOM_INIT` (default: none).
+    pub fn drift(mut self, drift: Option<Drift>) -> MatchSpecBuilder {
+        self.drift = drift;
+        self
+    }
+
     /// Half-width r of the uniform start noise U(-r, r) on joint positions and velocities: finite
     /// and >= 0 (default 0: none).
     pub fn random_init(mut self, r: f64) -> MatchSpecBuilder {
@@ -71,6 +93,11 @@ impl MatchSpecBuilder {
         {
             return Err(SimError::RandomInit { value: random_init });
         }
+        for value in self.drift.iter().flat_map(|d| [d.qpos, d.qvel]) {
+            if !(value.is_finite() && (0.0..=crate::limits::MAX_RANDOM_INIT).contains(&value)) {
+                return Err(SimError::RandomInit { value });
+            }
+        }
         let model = SportModel::load(self.rules.model())?;
         let binding = Arc::new(EventBinding::bind(&self.rules, &model)?);
         let time_limit = self
@@ -87,6 +114,7 @@ impl MatchSpecBuilder {
             model,
             binding,
             random_init,
+            drift: self.drift,
             time_limit,
             step_cap,
         })
@@ -100,6 +128,7 @@ impl MatchSpec {
             rules,
             params,
             random_init: 0.0,
+            drift: None,
             step_cap: None,
         }
     }
@@ -144,6 +173,11 @@ impl MatchSpec {
     /// Half-width r of the uniform start noise U(-r, r) on joint positions and velocities (0: none).
     pub fn random_init(&self) -> f64 {
         self.random_init
+    }
+
+    /// The accumulating start noise, if any.
+    pub fn drift(&self) -> Option<Drift> {
+        self.drift
     }
 
     /// The hard episode cap, in steps: an episode the rules have not ended by then ends as truncated,
@@ -216,6 +250,10 @@ struct Progress {
     episode: u64,
     noise_rng: Rng,
     step: u32,
+    /// Steps taken over every episode of this match (what `Drift::after_steps` counts).
+    total_steps: u64,
+    /// The accumulated start offsets of `Drift`: per fencer, joint positions then velocities.
+    drift: [[f64; 2 * NJ]; 2],
     controls: [[f64; NJ]; 2],
     obs: [[f32; OBS_SIZE]; 2],
     outcome: Outcome,
@@ -257,6 +295,8 @@ impl Match {
                 episode: 0,
                 noise_rng: rng::episode_rng(0, 0, 0, Stream::StartNoise),
                 step: 0,
+                total_steps: 0,
+                drift: [[0.0; 2 * NJ]; 2],
                 controls: [[0.0; NJ]; 2],
                 obs: [[0.0; OBS_SIZE]; 2],
                 outcome: Outcome {
@@ -282,6 +322,19 @@ impl Match {
         self.p.env_index = env_index;
         self.p.episode = episode;
         self.p.noise_rng = rng::episode_rng(seed, env_index, episode, Stream::StartNoise);
+        if let Some(d) = self.spec.drift
+            && self.p.total_steps > d.after_steps
+        {
+            for offsets in &mut self.p.drift {
+                let (q, v) = offsets.split_at_mut(NJ);
+                for x in q.iter_mut() {
+                    *x += self.p.noise_rng.random_range(-d.qpos..=d.qpos);
+                }
+                for x in v.iter_mut() {
+                    *x += self.p.noise_rng.random_range(-d.qvel..=d.qvel);
+                }
+            }
+        }
         self.arena.reset();
         self.on_guard();
         // The rules' draws (`random()`, `coin()`) have their own stream per episode.
@@ -307,11 +360,15 @@ impl Match {
     fn on_guard(&mut self) {
         let r = self.spec.random_init;
         for agent in 0..2 {
-            let mut q = [0.0; NJ];
-            let mut v = [0.0; NJ];
+            let (q0, v0) = self.p.drift[agent].split_at(NJ);
+            let mut q: [f64; NJ] = q0.try_into().expect("NJ positions");
+            let mut v: [f64; NJ] = v0.try_into().expect("NJ velocities");
             if r > 0.0 {
+                // Without drift the offsets are 0 and the noise is assigned as it always was.
+                let drifts = self.spec.drift.is_some();
                 for x in q.iter_mut().chain(v.iter_mut()) {
-                    *x = self.p.noise_rng.random_range(-r..=r);
+                    let u = self.p.noise_rng.random_range(-r..=r);
+                    *x = if drifts { *x + u } else { u };
                 }
             }
             self.arena.set_joint_state(agent, &q, &v);
@@ -387,6 +444,7 @@ impl Match {
             }
         }
         self.p.step += 1;
+        self.p.total_steps += 1;
         self.events.clear();
         self.spec.binding.events_into(&seen, &mut self.events);
         let verdict = {

@@ -33,7 +33,7 @@ mod vocabulary;
 pub use arena::{Arena, FRAME_SKIP};
 pub use batch::{Batch, BatchSpec, EnvInfo, Outputs, Player};
 pub use contest::{
-    DEFAULT_TIME_LIMIT, Fault, Match, MatchSpec, MatchSpecBuilder, Outcome, STEP_CAP_FACTOR,
+    DEFAULT_TIME_LIMIT, Drift, Fault, Match, MatchSpec, MatchSpecBuilder, Outcome, STEP_CAP_FACTOR,
     Snapshot,
 };
 pub use error::{ActorFormatError, LoadRulesError, ReplayFormatError, SimError};

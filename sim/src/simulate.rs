@@ -11,7 +11,7 @@ use serde::Serialize;
 use thiserror::Error;
 
 use crate::batch::{Batch, BatchSpec, EnvInfo, Outputs, Player};
-use crate::contest::{Match, MatchSpec};
+use crate::contest::{Drift, Match, MatchSpec};
 use crate::error::{LoadRulesError, SimError};
 use crate::hash::StateHasher;
 use crate::layout::NJ;
@@ -39,6 +39,12 @@ pub struct SimulateArgs {
     /// Per side (left, right): the player samples its controls from its policy's distribution
     /// (`opponent::resolve_mode`) instead of acting deterministically.
     pub sample: [bool; 2],
+    /// Accumulating start noise per env (off: `None`); matches then depend on the episodes each env
+    /// played before, so they cannot be recorded as replays.
+    pub drift: Option<Drift>,
+    /// Cut every episode after this many steps: a cut match counts by its decided outcome if it was
+    /// decided before the cut, else as a timeout (`None`: the rules end every episode).
+    pub episode_cap: Option<u32>,
 }
 
 /// Why seeded matches could not be played.
@@ -52,6 +58,10 @@ pub enum SimulateError {
     NoRecordCount,
     #[error("--record-count needs --record DIR")]
     RecordCountWithoutFolder,
+    #[error(
+        "matches with accumulating start noise cannot be recorded: a replay starts from its seed, not from the episodes before it"
+    )]
+    RecordWithDrift,
     /// The rule file or a `--set` override.
     #[error(transparent)]
     Rules(#[from] LoadRulesError),
@@ -91,6 +101,10 @@ pub struct Simulation {
     /// Why a side asked to sample plays deterministically.
     pub mode_notes: Vec<String>,
     pub modes: Modes,
+    /// Each match's category (left's view), in match order, when the matches depend on their order
+    /// (accumulating start noise); left out otherwise.
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    pub outcomes: Vec<&'static str>,
     /// The recorded matches, in match order (only when replays were recorded).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub recorded: Option<Vec<RecordedMatch>>,
@@ -181,6 +195,9 @@ pub fn simulate(a: &SimulateArgs) -> Result<Simulation, SimulateError> {
     if a.record_count.is_some() && a.record.is_none() {
         return Err(SimulateError::RecordCountWithoutFolder);
     }
+    if a.drift.is_some() && a.record.is_some() {
+        return Err(SimulateError::RecordWithDrift);
+    }
     // Match k is recorded when this says so; it depends on k only.
     let keep = |k: u64| a.record.is_some() && a.record_count.is_none_or(|n| k < n);
     let (rules, params) = load_rules(&a.rules, &a.sets)?;
@@ -198,7 +215,13 @@ pub fn simulate(a: &SimulateArgs) -> Result<Simulation, SimulateError> {
         }
     });
     let notes: Vec<String> = [left_why, right_why].into_iter().flatten().collect();
-    let spec = MatchSpec::new(rules.clone(), params, a.random_init)?;
+    let mut builder = MatchSpec::builder(rules.clone(), params)
+        .random_init(a.random_init)
+        .drift(a.drift);
+    if let Some(cap) = a.episode_cap {
+        builder = builder.step_cap(cap);
+    }
+    let spec = builder.build()?;
     let rule_warnings = rules.contact_warnings();
     let binding_warnings: Vec<String> = spec
         .binding()
@@ -270,7 +293,13 @@ pub fn simulate(a: &SimulateArgs) -> Result<Simulation, SimulateError> {
             if terminated[i] == 0 {
                 continue;
             }
-            let category = classify(m.outcome());
+            let o = m.outcome();
+            let category = if a.episode_cap.is_some() && o.truncated() && o.verdict.decided {
+                // Cut after its decisive step, before its extra steps ended: as decided.
+                Category::of_ending(o.verdict.ending)
+            } else {
+                classify(o)
+            };
             results[k as usize] = Some((category, m.step_count(), m.state_hash()));
             plays[k as usize] = m.play_hash();
             if let (Some(dir), Some(r)) = (&a.record, recorders[i].take()) {
@@ -342,6 +371,14 @@ pub fn simulate(a: &SimulateArgs) -> Result<Simulation, SimulateError> {
         modes: Modes {
             left: modes[0],
             right: modes[1],
+        },
+        outcomes: if a.drift.is_some() {
+            results
+                .iter()
+                .map(|r| r.map_or("none", |(c, _, _)| c.name()))
+                .collect()
+        } else {
+            Vec::new()
         },
         recorded,
         right: a.right.clone(),

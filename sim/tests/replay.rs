@@ -137,6 +137,8 @@ fn simulate_records_replays_that_verify() {
         record_count: None,
         random_init: 0.1,
         sample: [false, false],
+        drift: None,
+        episode_cap: None,
     };
     piste_sim::simulate(&args).unwrap();
     for k in 0..3 {
@@ -170,6 +172,8 @@ fn record_args(
         record_count,
         random_init: 0.1,
         sample: [false, false],
+        drift: None,
+        episode_cap: None,
     }
 }
 

@@ -53,6 +53,8 @@ fn args(
         record_count: None,
         random_init: 0.0,
         sample,
+        drift: None,
+        episode_cap: None,
     }
 }
 
