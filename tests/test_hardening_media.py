@@ -43,12 +43,14 @@ def replay(tmp_path_factory: pytest.TempPathFactory) -> Path:
     return path
 
 
-def _forge(replay: Path, out: Path, rules_path: str) -> Path:
-    """The replay with another `rules_path` in its header and a recomputed (valid) checksum."""
+def _forge(replay: Path, out: Path, rules_path: str | None = None, **header_values: object) -> Path:
+    """The replay with another `rules_path` (or other header values) and a recomputed (valid) checksum."""
     b = replay.read_bytes()
     (n,) = struct.unpack("<I", b[12:16])
     header = json.loads(b[16 : 16 + n])
-    header["rules_path"] = rules_path
+    if rules_path is not None:
+        header["rules_path"] = rules_path
+    header.update(header_values)
     h = json.dumps(header).encode()
     body = b[:12] + struct.pack("<I", len(h)) + h + b[16 + n : -8]
     out.write_bytes(body + struct.pack("<Q", _fnv(body)))
@@ -75,6 +77,35 @@ def test_a_forged_replay_never_quotes_the_file_it_names(replay: Path, tmp_path: 
         assert "TOP-SECRET" not in p.stdout + p.stderr
         assert "forged.replay" in p.stderr and "--rules" in p.stderr
     assert not (tmp_path / "o.gif").exists()
+
+
+def test_a_replay_whose_start_noise_is_past_the_limit_is_refused(replay: Path, tmp_path: Path) -> None:
+    # 1e308 made the noise's width infinite: a panic in the engine's reset, before the bound.
+    forged = _forge(replay, tmp_path / "wide.replay", random_init=1e308)
+    for args in (
+        ["replay", "verify", str(forged)],
+        ["replay", "render", str(forged), "--out", str(tmp_path / "o.gif")],
+    ):
+        p = run_piste(*args)
+        assert p.returncode in (1, 2), p.stderr
+        assert "random_init must be a number from 0 to 100" in p.stderr, p.stderr
+        assert "panic" not in (p.stdout + p.stderr).lower()
+
+
+def test_rules_run_fails_on_an_infinite_match_reward(tmp_path: Path) -> None:
+    rules = tmp_path / "inf.rules"
+    rules.write_text(
+        "agents left, right\nmodel foil\nparam big = 1e308\nevent ev = when step >= 3\npriority ev\n"
+        "initial state idle { on ev -> done }\n"
+        "terminal state done { winner none  cause c  outcome draw  reward both big * big }\n"
+    )
+    events = tmp_path / "none.json"
+    events.write_text("[]")
+    for extra in ([], ["--json"]):
+        p = run_piste("rules", "run", str(rules), "--events", str(events), *extra)
+        assert p.returncode == 2, p.stdout + p.stderr
+        assert "the match reward of state `done` is inf for left at step 3" in p.stderr
+        assert "null" not in p.stdout and "inf" not in p.stdout
 
 
 def _render(replay: Path, out: Path) -> subprocess.Popen:
