@@ -317,6 +317,10 @@ pub enum BinOp {
     Sub,
     Mul,
     Div,
+    /// `a // b`: the floor of a / b.
+    IntDiv,
+    /// `a % b`: the remainder of `//`, with the divisor's sign.
+    Mod,
     Pow,
     Lt,
     Le,
@@ -336,6 +340,8 @@ impl BinOp {
             BinOp::Sub => "-",
             BinOp::Mul => "*",
             BinOp::Div => "/",
+            BinOp::IntDiv => "//",
+            BinOp::Mod => "%",
             BinOp::Pow => "^",
             BinOp::Lt => "<",
             BinOp::Le => "<=",

@@ -209,15 +209,44 @@ pub(crate) fn mix64(mut z: u64) -> u64 {
     z ^ (z >> 31)
 }
 
-fn arith(op: BinOp, a: f64, b: f64) -> f64 {
+pub(crate) fn arith(op: BinOp, a: f64, b: f64) -> f64 {
     match op {
         BinOp::Add => a + b,
         BinOp::Sub => a - b,
         BinOp::Mul => a * b,
         BinOp::Div => a / b,
+        BinOp::IntDiv => floor_div_mod(a, b).0,
+        BinOp::Mod => floor_div_mod(a, b).1,
         BinOp::Pow => a.powf(b),
         _ => f64::NAN,
     }
+}
+
+/// `a // b` and `a % b` as Python computes them for floats: the quotient rounded down and the
+/// remainder with the divisor's sign, consistent with each other (`a == (a // b) * b + a % b` up to
+/// rounding), both from the exact `fmod`. A divisor of 0 gives NaN for both, which the referee
+/// reports as a value that is not finite, as it does for `1 / 0`.
+pub(crate) fn floor_div_mod(a: f64, b: f64) -> (f64, f64) {
+    if b == 0.0 {
+        return (f64::NAN, f64::NAN);
+    }
+    let mut m = a % b;
+    let mut div = (a - m) / b;
+    if m != 0.0 {
+        if (b < 0.0) != (m < 0.0) {
+            m += b;
+            div -= 1.0;
+        }
+    } else {
+        m = 0.0f64.copysign(b);
+    }
+    let q = if div != 0.0 {
+        let f = div.floor();
+        if div - f > 0.5 { f + 1.0 } else { f }
+    } else {
+        0.0f64.copysign(a / b)
+    };
+    (q, m)
 }
 
 fn f1(f: MathFn, x: f64) -> f64 {

@@ -35,7 +35,7 @@ pub use error::RulesError;
 pub use measure::Measure;
 pub use outcome::{Ending, Fouler};
 pub use params::{ParamDecl, Params, parse_set};
-pub use referee::{Event, NonFinite, Referee, Verdict};
+pub use referee::{Event, NonFinite, NonFiniteKind, Referee, Verdict};
 pub use ruleset::{
     CauseId, Condition, EventDecl, EventId, EventKind, PointId, RewardTermDecl, RuleSet, StateId,
     TermId, VarDecl,

@@ -864,6 +864,8 @@ impl Builder {
                         "+" => BinOp::Add,
                         "-" => BinOp::Sub,
                         "*" => BinOp::Mul,
+                        "//" => BinOp::IntDiv,
+                        "%" => BinOp::Mod,
                         _ => BinOp::Div,
                     };
                     let r = self.expr(it.next().expect("grammar: operand"))?;

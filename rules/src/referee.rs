@@ -98,49 +98,70 @@ pub struct Referee {
     draws: u64,
 }
 
-/// A value of the rule file that came out NaN or infinite on a step: a shaped term (or a `let` it
-/// uses), an event condition, a per-fencer variable or a match reward. It is an error of the rule file; the engine stops with it rather
-/// than paying an infinite reward or reading a condition as false.
+/// A value of the rule file that came out NaN or infinite on a step (a shaped term or a `let` it
+/// uses, an event condition, a guard, a `when` condition, a match reward, a variable), or a timer's
+/// duration out of range. It is an error of the rule file; the engine stops with it rather than
+/// paying an infinite reward, reading a condition as false or running a timer for no steps.
 #[derive(Debug, Clone, PartialEq)]
 pub struct NonFinite {
-    /// What: "reward term `NAME`" or "the condition of event `NAME`".
+    /// What: "reward term `NAME`", "the condition of event `NAME`", "the duration of timer `NAME`", ...
     pub what: String,
-    /// The fencer it was evaluated for, and that fencer's name in the rules.
-    pub agent: Agent,
-    pub fencer: String,
-    /// The step (from 1).
+    /// Which kind of value it is, which decides the message.
+    pub kind: NonFiniteKind,
+    /// The fencer it was evaluated for, and that fencer's name in the rules (`None` for a value of
+    /// no fencer: a timer's rule in a plain state, `at start`).
+    pub agent: Option<Agent>,
+    pub fencer: Option<String>,
+    /// The step (from 1; 0 for `at start`).
     pub step: u32,
     /// The value (for a condition, 0: the operand of a comparison was NaN or infinite).
     pub value: f64,
 }
 
+/// The kinds of value a `NonFinite` reports.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum NonFiniteKind {
+    /// A comparison of an event condition, a guard or a `when` condition met NaN or infinity.
+    Condition,
+    /// A shaped reward term.
+    Term,
+    /// A terminal state's match reward.
+    MatchReward,
+    /// A per-fencer variable.
+    Variable,
+    /// The duration a `start` action computed: NaN, infinite, negative or above `MAX_STEPS`.
+    Duration,
+}
+
 impl std::fmt::Display for NonFinite {
     fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-        let side = &self.fencer;
-        if self.what.starts_with("variable") {
-            write!(
+        let side = self
+            .fencer
+            .as_ref()
+            .map_or(String::new(), |n| format!(" for {n}"));
+        let (what, v, step) = (&self.what, self.value, self.step);
+        match self.kind {
+            NonFiniteKind::Variable => write!(
                 f,
-                "{} became {} for {side} at step {}; a variable must stay finite",
-                self.what, self.value, self.step
-            )
-        } else if self.what.starts_with("the match reward") {
-            write!(
+                "{what} became {v}{side} at step {step}; a variable must stay finite"
+            ),
+            NonFiniteKind::Term => write!(
                 f,
-                "{} is {} for {side} at step {}; a match reward must be finite",
-                self.what, self.value, self.step
-            )
-        } else if self.what.starts_with("reward term") {
-            write!(
+                "{what} is {v}{side} at step {step}; a reward must be finite (a division by zero, or the log or square root of a value out of range?)"
+            ),
+            NonFiniteKind::MatchReward => write!(
                 f,
-                "{} is {} for {side} at step {}; a reward must be finite (a division by zero, or the log or square root of a value out of range?)",
-                self.what, self.value, self.step
-            )
-        } else {
-            write!(
+                "{what} is {v}{side} at step {step}; a match reward must be finite"
+            ),
+            NonFiniteKind::Duration => write!(
                 f,
-                "{} compares a NaN or infinite value for {side} at step {}; a condition must compare finite values",
-                self.what, self.step
-            )
+                "{what} is {v} steps{side} at step {step}; a timer's duration must be a finite number of steps from 0 to {}",
+                crate::limits::MAX_STEPS
+            ),
+            NonFiniteKind::Condition => write!(
+                f,
+                "{what} compares a NaN or infinite value{side} at step {step}; a condition must compare finite values (a division by zero?)"
+            ),
         }
     }
 }
@@ -290,14 +311,13 @@ impl Referee {
                 for a in Agent::BOTH {
                     let cx = self.cx(Some(a), measure);
                     let fired = cond.node.truth(&cx);
-                    if cx.non_finite.get() && self.non_finite.is_none() {
-                        self.non_finite = Some(NonFinite {
-                            what: format!("the condition of event `{}`", decl.name),
-                            agent: a,
-                            fencer: c.agents[a.index()].clone(),
-                            step: now,
-                            value: 0.0,
-                        });
+                    if cx.non_finite.get() {
+                        self.fault(
+                            || format!("the condition of event `{}`", decl.name),
+                            NonFiniteKind::Condition,
+                            Some(a),
+                            0.0,
+                        );
                     }
                     if fired {
                         self.fired[i][a.index()] = true;
@@ -336,16 +356,13 @@ impl Referee {
                         let w = self.params.get(term.weight_index).copied().unwrap_or(0.0);
                         let sign = if term.penalty { -1.0 } else { 1.0 };
                         let x = term.expr.num(&cx);
-                        if !(x.is_finite() && (sign * w * x).is_finite())
-                            && self.non_finite.is_none()
-                        {
-                            self.non_finite = Some(NonFinite {
-                                what: format!("reward term `{}`", term.name),
-                                agent: a,
-                                fencer: c.agents[a.index()].clone(),
-                                step: now,
-                                value: x,
-                            });
+                        if !(x.is_finite() && (sign * w * x).is_finite()) {
+                            self.fault(
+                                || format!("reward term `{}`", term.name),
+                                NonFiniteKind::Term,
+                                Some(a),
+                                x,
+                            );
                         }
                         sign * w * x
                     }
@@ -385,19 +402,6 @@ impl Referee {
         if self.end_step.is_some_and(|end| now >= end) {
             self.done = true;
             self.match_reward = self.match_rewards(&c);
-            for a in Agent::BOTH {
-                let v = self.match_reward[a.index()];
-                if !v.is_finite() && self.non_finite.is_none() {
-                    let inst = &c.instances[usize::from(self.state.0)];
-                    self.non_finite = Some(NonFinite {
-                        what: format!("the match reward of state `{}`", inst.name),
-                        agent: a,
-                        fencer: c.agents[a.index()].clone(),
-                        step: now,
-                        value: v,
-                    });
-                }
-            }
         }
         for a in Agent::BOTH {
             let mut r = self.match_reward[a.index()];
@@ -414,6 +418,26 @@ impl Referee {
     /// engine turns it into an error (see `NonFinite`).
     pub fn non_finite(&self) -> Option<&NonFinite> {
         self.non_finite.as_ref()
+    }
+
+    /// Keeps the episode's first fault of the rule file (`what` is built only then).
+    fn fault(
+        &mut self,
+        what: impl FnOnce() -> String,
+        kind: NonFiniteKind,
+        agent: Option<Agent>,
+        value: f64,
+    ) {
+        if self.non_finite.is_none() {
+            self.non_finite = Some(NonFinite {
+                what: what(),
+                kind,
+                agent,
+                fencer: agent.map(|a| self.c.agents[a.index()].clone()),
+                step: self.step,
+                value,
+            });
+        }
     }
 
     /// Keys the stream `random()` and `coin()` draw from, and starts it afresh. The engine calls it
@@ -560,7 +584,16 @@ impl Referee {
             if let Some(g) = &rule.guard {
                 let cx = self.cx(me, measure);
                 let holds = g.truth(&cx);
+                let bad = cx.non_finite.get();
                 self.draws = cx.draws.get();
+                if bad {
+                    self.fault(
+                        || format!("the guard `{}` in state `{}`", rule.guard_text, inst.name),
+                        NonFiniteKind::Condition,
+                        me,
+                        0.0,
+                    );
+                }
                 if !holds {
                     continue;
                 }
@@ -585,9 +618,25 @@ impl Referee {
             let tries = if rule.for_each { 2 } else { 1 };
             for me in candidates.iter().take(tries).copied() {
                 let cx = self.cx(me, measure);
+                let cond = when.truth(&cx);
+                let bad_when = cx.non_finite.replace(false);
                 // The guard only once the condition holds: a draw in it is made only then.
-                let holds = when.truth(&cx) && rule.guard.as_ref().is_none_or(|g| g.truth(&cx));
+                let holds = cond && rule.guard.as_ref().is_none_or(|g| g.truth(&cx));
+                let bad_guard = cx.non_finite.get();
                 self.draws = cx.draws.get();
+                if bad_when || bad_guard {
+                    let (part, text) = if bad_when {
+                        ("`when` condition", &rule.when_text)
+                    } else {
+                        ("guard", &rule.guard_text)
+                    };
+                    self.fault(
+                        || format!("the {part} `{text}` in state `{}`", inst.name),
+                        NonFiniteKind::Condition,
+                        me,
+                        0.0,
+                    );
+                }
                 if holds {
                     self.take(c, rule, me);
                     return;
@@ -662,14 +711,15 @@ impl Referee {
                     };
                     // A counter pushed to infinity (or NaN) is an error of the rule file, as a
                     // non-finite reward term is, not a value to compare or pay.
-                    if !slot.is_finite() && self.non_finite.is_none() {
-                        self.non_finite = Some(NonFinite {
-                            what: format!("variable `{}`", self.c.vars[i].name),
-                            agent: *a,
-                            fencer: self.c.agents[a.index()].clone(),
-                            step: self.step,
-                            value: *slot,
-                        });
+                    let value = *slot;
+                    if !value.is_finite() {
+                        let c = self.c.clone();
+                        self.fault(
+                            || format!("variable `{}`", c.vars[i].name),
+                            NonFiniteKind::Variable,
+                            Some(*a),
+                            value,
+                        );
                     }
                 }
             }
@@ -686,10 +736,22 @@ impl Referee {
         let cx = self.cx(me, None);
         let (a, b) = (rewards[0].num(&cx), rewards[1].num(&cx));
         self.draws = cx.draws.get();
-        match (decl.rewards_relative, me) {
+        let paid = match (decl.rewards_relative, me) {
             (true, Some(Agent::Right)) => [b, a],
             _ => [a, b],
+        };
+        for agent in Agent::BOTH {
+            let v = paid[agent.index()];
+            if !v.is_finite() {
+                self.fault(
+                    || format!("the match reward of state `{}`", inst.name),
+                    NonFiniteKind::MatchReward,
+                    Some(agent),
+                    v,
+                );
+            }
         }
+        paid
     }
 
     fn make_verdict(&self) -> Verdict {

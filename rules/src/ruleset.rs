@@ -186,6 +186,9 @@ pub(crate) struct Transition {
     pub target: Option<TargetState>,
     /// For a `when` rule of a plain state that mentions `self`: tried for each fencer in turn.
     pub for_each: bool,
+    /// The `when` condition and the guard as written, for the message of a fault in them.
+    pub when_text: String,
+    pub guard_text: String,
 }
 
 /// A state block, compiled (a per-fencer block stands for two states).

@@ -241,3 +241,13 @@ fn wide_fan_outs_are_accepted_or_capped() {
     let long = format!("{t}param k = 1\nbonus s weight k = {}\n", args.join(" + "));
     assert!(compiles(long).unwrap_err().contains("nests deeper than"));
 }
+
+#[test]
+fn long_chains_of_remainders_and_floor_divisions() {
+    // One repetition in the grammar, as `*` and `/` are: the tree's depth cap stops them.
+    for op in ["%", "//"] {
+        let chain = vec!["7"; 100_000].join(op);
+        let d = rejects(format!("{HEAD}event e = when {chain} > 0\n"));
+        assert!(d.contains("nests deeper"), "{op}: {d}");
+    }
+}

@@ -222,7 +222,7 @@ fn a_non_finite_term_or_condition_is_reported_with_its_name_and_step() {
     let nf = r.non_finite().expect("reported");
     assert_eq!(
         (nf.what.as_str(), nf.step, nf.agent),
-        ("reward term `inv`", 1, Agent::Left)
+        ("reward term `inv`", 1, Some(Agent::Left))
     );
     assert!(nf.value.is_infinite() || nf.value.is_nan());
     let msg = nf.to_string();

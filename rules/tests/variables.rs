@@ -302,7 +302,7 @@ fn a_counter_pushed_past_the_finite_is_an_error_naming_it_and_its_step() {
     assert!(r.non_finite().is_none(), "1e308 is finite");
     r.step(&[], None);
     let nf = r.non_finite().expect("inf is not");
-    assert_eq!((nf.step, nf.agent), (2, Agent::Right));
+    assert_eq!((nf.step, nf.agent), (2, Some(Agent::Right)));
     assert_eq!(
         nf.to_string(),
         "variable `big` became inf for right at step 2; a variable must stay finite"

@@ -242,6 +242,8 @@ impl<'a> Compiler<'a> {
             actions: Vec::new(),
             target: None,
             for_each: false,
+            when_text: String::new(),
+            guard_text: String::new(),
         };
         let (me_ok, me_why): (bool, &'static str) = match &r.trigger {
             Trigger::On { source, by } => {
@@ -303,6 +305,7 @@ impl<'a> Compiler<'a> {
                 me_why,
             };
             cr.when = self.expr_of(e, &env, Ty::Bool, "a `when` condition");
+            cr.when_text = self.text_of(&e.span);
         }
         if let Some(g) = &r.guard {
             let env = ExprEnv {
@@ -311,6 +314,7 @@ impl<'a> Compiler<'a> {
                 me_why,
             };
             cr.guard = self.expr_of(g, &env, Ty::Bool, "a guard");
+            cr.guard_text = self.text_of(&g.span);
         }
         cr.actions = self.actions(&r.actions, me_ok, me_why);
         if let Some(t) = &r.target {

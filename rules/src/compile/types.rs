@@ -122,6 +122,20 @@ impl<'a> Compiler<'a> {
                 }
             }
             ExprKind::Binary(op, l, r) => {
+                if matches!(op, BinOp::Div | BinOp::IntDiv | BinOp::Mod) && constant(r) == Some(0.0)
+                {
+                    // Caught here rather than as a value that is not finite on the first step
+                    // that evaluates it, which may come late in an episode or never in a test.
+                    self.err(
+                        Diagnostic::error(
+                            format!("division by zero: the divisor of `{}` is always 0", op.symbol()),
+                            Some(r.span.clone()),
+                        )
+                        .with_label("this is 0")
+                        .with_note("nothing divided by 0 has a value; where a divisor may be 0 on some steps, guard it: `if k != 0 then n % k else 0`"),
+                    );
+                    return None;
+                }
                 let l = self.expr(l, env);
                 let r = self.expr(r, env);
                 let (l, r) = (l?, r?);
@@ -328,6 +342,30 @@ impl<'a> Compiler<'a> {
                 )
                 .map(|_| FencerRef::Me),
         }
+    }
+}
+
+/// The value of an expression made of numbers and arithmetic alone (no names, no calls), which is
+/// the same on every step; `None` for any other.
+pub(super) fn constant(e: &ast::Expr) -> Option<f64> {
+    match &e.kind {
+        ExprKind::Number(v) => Some(*v),
+        ExprKind::Unary(UnOp::Neg, x) => Some(-constant(x)?),
+        ExprKind::Binary(
+            op @ (BinOp::Add
+            | BinOp::Sub
+            | BinOp::Mul
+            | BinOp::Div
+            | BinOp::IntDiv
+            | BinOp::Mod
+            | BinOp::Pow),
+            a,
+            b,
+        ) => {
+            let (a, b) = (constant(a)?, constant(b)?);
+            Some(crate::expr::arith(*op, a, b))
+        }
+        _ => None,
     }
 }
 
