@@ -41,13 +41,15 @@ pub enum Who {
     Agent(AgentRef),
 }
 
-/// A step count: a literal or a parameter's name.
+/// A step count: a literal, a parameter's name, or (for a timer's `start`) an expression.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Duration {
     /// A whole number of steps as written.
     Steps(u64, Span),
     /// A parameter whose value is the step count.
     Param(Ident),
+    /// Any other expression, evaluated when the action runs.
+    Expr(Expr),
 }
 
 /// A top-level declaration.

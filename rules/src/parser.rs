@@ -463,6 +463,22 @@ impl Builder {
         })
     }
 
+    /// A `start` action's duration: a whole number and a bare name stay the step count and the
+    /// parameter they always were; anything else is an expression.
+    fn timer_duration(&self, pair: Pair<'_, Rule>) -> Res<Duration> {
+        let e = self.expr(pair)?;
+        Ok(match &e.kind {
+            ExprKind::Number(v) if *v >= 0.0 && v.fract() == 0.0 && *v <= 1e18 => {
+                Duration::Steps(*v as u64, e.span.clone())
+            }
+            ExprKind::Name(n) => Duration::Param(Ident {
+                name: n.clone(),
+                span: e.span.clone(),
+            }),
+            _ => Duration::Expr(e),
+        })
+    }
+
     fn integer(&self, text: &str, span: &Span) -> Res<u64> {
         text.parse::<u64>().map_err(|_| {
             Diagnostic::error(
@@ -683,7 +699,7 @@ impl Builder {
             out.push(match rule {
                 Rule::act_start => {
                     let timer = self.ident(it.next().expect("grammar: timer"));
-                    let duration = self.duration(it.next().expect("grammar: duration"))?;
+                    let duration = self.timer_duration(it.next().expect("grammar: expr"))?;
                     Action::Start {
                         timer,
                         duration,

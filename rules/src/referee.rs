@@ -677,6 +677,29 @@ impl Referee {
                 };
                 self.timers[t].start(self.step, steps);
             }
+            Effect::StartAfter(t, ref e) => {
+                let cx = self.cx(me, None);
+                let v = e.num(&cx);
+                let compared_non_finite = cx.non_finite.get();
+                self.draws = cx.draws.get();
+                if compared_non_finite || !crate::compile::steps_in_range(v) {
+                    let c = self.c.clone();
+                    self.fault(
+                        || format!("the duration of timer `{}`", c.timers[t]),
+                        NonFiniteKind::Duration,
+                        me,
+                        v,
+                    );
+                }
+                // Out of range it still starts, clamped, so the state stays well defined; the
+                // engine stops at the fault.
+                let steps = if v.is_finite() {
+                    v.round().clamp(0.0, f64::from(crate::limits::MAX_STEPS)) as u32
+                } else {
+                    0
+                };
+                self.timers[t].start(self.step, steps);
+            }
             Effect::Stop(t) => self.timers[t].stop(),
             Effect::Score(who, n) => match who {
                 Whom::Both => {

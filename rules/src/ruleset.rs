@@ -134,6 +134,9 @@ pub(crate) enum Whom {
 #[derive(Debug, Clone)]
 pub(crate) enum Effect {
     Start(usize, StepLength),
+    /// `start TIMER EXPR`: the expression is evaluated once, when the action runs, and rounded to
+    /// whole steps (checked finite, not negative, at most `MAX_STEPS`).
+    StartAfter(usize, Node),
     Stop(usize),
     Score(Whom, u32),
     /// `record WHO`; None: `record none`, which clears it.

@@ -2,9 +2,18 @@
 
 use crate::ast::{self, Duration};
 use crate::diagnostics::Diagnostic;
+use crate::expr::Ty;
 use crate::limits::MAX_STEPS;
 
+use super::builtins::is_builtin_name;
+use super::types::constant;
 use super::*;
+
+/// Whether a computed duration rounds to a step count a timer may have: finite, not negative, at
+/// most `MAX_STEPS` (the referee checks the same when it evaluates one).
+pub(crate) fn steps_in_range(v: f64) -> bool {
+    v.is_finite() && v >= 0.0 && v.round() <= f64::from(MAX_STEPS)
+}
 
 impl<'a> Compiler<'a> {
     pub(super) fn duration(&mut self, d: &Duration) -> StepLength {
@@ -46,6 +55,86 @@ impl<'a> Compiler<'a> {
                     StepLength::Steps(0)
                 }
             },
+            // A step count that must stay constant (`end after`): only a `start` computes one.
+            Duration::Expr(e) => {
+                self.err(
+                    Diagnostic::error(
+                        "a step count here is a number or a parameter",
+                        Some(e.span.clone()),
+                    )
+                    .with_label("an expression")
+                    .with_note(
+                        "the episode's end is fixed when the match is decided; give the value a `param`, or compute a timer's duration in `start TIMER EXPR`",
+                    ),
+                );
+                StepLength::Steps(0)
+            }
+        }
+    }
+
+    /// A `start` action's duration: a step count as `duration` reads it, or an expression of the
+    /// match state, evaluated when the timer starts (see `Effect::StartAfter`). A constant one is
+    /// checked now.
+    fn start_effect(
+        &mut self,
+        t: usize,
+        d: &Duration,
+        me_ok: bool,
+        me_why: &'static str,
+    ) -> Effect {
+        let e = match d {
+            Duration::Param(id)
+                if !self.param_index.contains_key(&id.name) && is_builtin_name(&id.name) =>
+            {
+                let e = ast::Expr {
+                    kind: ast::ExprKind::Name(id.name.clone()),
+                    span: id.span.clone(),
+                    depth: 1,
+                };
+                return self.start_expr(t, &e, me_ok, me_why);
+            }
+            Duration::Expr(e) => e,
+            _ => return Effect::Start(t, self.duration(d)),
+        };
+        if let ast::ExprKind::Number(v) = e.kind
+            && v.fract() != 0.0
+        {
+            // A number written out counts whole steps, as it always did; only a computed value is
+            // rounded.
+            self.err(
+                Diagnostic::error(
+                    format!("a timer's duration written as a number must be a whole number of steps from 0 to {MAX_STEPS}, not {v}"),
+                    Some(e.span.clone()),
+                )
+                .with_label("not a whole number of steps")
+                .with_note("a computed duration is rounded to whole steps; a number written out is not"),
+            );
+            return Effect::Start(t, StepLength::Steps(0));
+        }
+        self.start_expr(t, e, me_ok, me_why)
+    }
+
+    fn start_expr(&mut self, t: usize, e: &ast::Expr, me_ok: bool, me_why: &'static str) -> Effect {
+        if let Some(v) = constant(e)
+            && !steps_in_range(v)
+        {
+            self.err(
+                Diagnostic::error(
+                    format!("this timer's duration is out of range: always {v} steps, where a duration is from 0 to {MAX_STEPS}"),
+                    Some(e.span.clone()),
+                )
+                .with_label(format!("always {v}")),
+            );
+            return Effect::Start(t, StepLength::Steps(0));
+        }
+        let env = ExprEnv {
+            ctx: Ctx::Referee,
+            me_ok,
+            me_why,
+        };
+        match self.expr_of(e, &env, Ty::Num, "a timer's duration") {
+            Some(node) => Effect::StartAfter(t, node),
+            None => Effect::Start(t, StepLength::Steps(0)),
         }
     }
 
@@ -62,7 +151,7 @@ impl<'a> Compiler<'a> {
                     timer, duration, ..
                 } => {
                     let t = self.timer(timer);
-                    Effect::Start(t, self.duration(duration))
+                    self.start_effect(t, duration, me_ok, me_why)
                 }
                 ast::Action::Stop { timer, .. } => Effect::Stop(self.timer(timer)),
                 ast::Action::Score { who, amount, span } => {

@@ -60,6 +60,10 @@ fn fencer_effect(r: &ast::Rule) -> Option<String> {
                 op.word(),
                 who_relative(who) || value.as_ref().is_some_and(mentions_self),
             ),
+            Action::Start {
+                duration: ast::Duration::Expr(e),
+                ..
+            } => ("start", mentions_self(e)),
             Action::Start { .. } | Action::Stop { .. } | Action::OnGuard(_) => continue,
         };
         if depends {

@@ -28,6 +28,8 @@ mod terminal;
 mod types;
 mod vars;
 
+pub(crate) use actions::steps_in_range;
+
 const MAX_COMPILED_DEPTH: usize = 512;
 
 /// Compiles loaded files; with a vocabulary, every point, arena part and contact is checked against the
