@@ -148,7 +148,7 @@ fn describe(rule: Rule) -> Option<&'static str> {
         R::name_set => "a set of names in braces",
         R::state_param => "`(self)`",
         R::reward_share => "a fencer and its reward",
-        R::duration | R::integer => "a whole number",
+        R::integer => "a whole number",
         R::number | R::signed_number => "a number",
         R::string => "a quoted path",
         R::expr
@@ -398,7 +398,7 @@ impl Builder {
                 span,
             },
             Rule::end_decl => Item::End {
-                after: self.duration(it.next().expect("grammar: duration"))?,
+                after: self.step_count(it.next().expect("grammar: expr"))?,
                 span,
             },
             Rule::let_decl => {
@@ -454,18 +454,10 @@ impl Builder {
         }
     }
 
-    fn duration(&self, pair: Pair<'_, Rule>) -> Res<Duration> {
-        let p = inner(pair).next().expect("grammar: duration");
-        let span = self.span(&p);
-        Ok(match p.as_rule() {
-            Rule::integer => Duration::Steps(self.integer(p.as_str(), &span)?, span),
-            _ => Duration::Param(self.ident(p)),
-        })
-    }
-
-    /// A `start` action's duration: a whole number and a bare name stay the step count and the
-    /// parameter they always were; anything else is an expression.
-    fn timer_duration(&self, pair: Pair<'_, Rule>) -> Res<Duration> {
+    /// A step count (`start`'s duration, `end after`): a whole number and a bare name stay the step
+    /// count and the parameter they always were; anything else is an expression, which `start`
+    /// evaluates and `end after` refuses.
+    fn step_count(&self, pair: Pair<'_, Rule>) -> Res<Duration> {
         let e = self.expr(pair)?;
         Ok(match &e.kind {
             ExprKind::Number(v) if *v >= 0.0 && v.fract() == 0.0 && *v <= 1e18 => {
@@ -699,7 +691,7 @@ impl Builder {
             out.push(match rule {
                 Rule::act_start => {
                     let timer = self.ident(it.next().expect("grammar: timer"));
-                    let duration = self.timer_duration(it.next().expect("grammar: expr"))?;
+                    let duration = self.step_count(it.next().expect("grammar: expr"))?;
                     Action::Start {
                         timer,
                         duration,

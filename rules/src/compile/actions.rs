@@ -55,6 +55,20 @@ impl<'a> Compiler<'a> {
                     StepLength::Steps(0)
                 }
             },
+            // A number the parser did not take as a step count: a fraction, or too large.
+            Duration::Expr(ast::Expr {
+                kind: ast::ExprKind::Number(v),
+                span,
+                ..
+            }) => {
+                let message = if v.fract() == 0.0 {
+                    format!("{v} steps is more than the {MAX_STEPS} a duration may have")
+                } else {
+                    format!("a step count is a whole number of steps, not {v}")
+                };
+                self.err(Diagnostic::error(message, Some(span.clone())));
+                StepLength::Steps(0)
+            }
             // A step count that must stay constant (`end after`): only a `start` computes one.
             Duration::Expr(e) => {
                 self.err(

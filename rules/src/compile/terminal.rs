@@ -2,7 +2,7 @@
 //! and its match rewards.
 
 use crate::ast::{self, AgentRefKind, Item, Who};
-use crate::diagnostics::Diagnostic;
+use crate::diagnostics::{Diagnostic, Span};
 use crate::expr::{FencerRef, Node, Ty};
 
 use super::*;
@@ -24,10 +24,16 @@ impl<'a> Compiler<'a> {
             ));
         }
         let winner = s.winners.first().map(|(w, _)| w.is_some());
+        // Where an inherited outcome was declared, so that a conflict with this state's winner
+        // points at the included file the outcome came from.
+        let mut inherited: Option<Span> = None;
         let (kind, span) = match s.outcomes.first() {
             Some((k, span)) => (k.clone(), span.clone()),
             None => match self.included_outcome(&s.name.name, file) {
-                Some(k) => (k, s.name.span.clone()),
+                Some((k, from)) => {
+                    inherited = Some(from);
+                    (k, s.name.span.clone())
+                }
                 None => {
                     let (k, word) = match winner {
                         Some(true) => (ast::OutcomeKind::Win, "win"),
@@ -46,27 +52,39 @@ impl<'a> Compiler<'a> {
                 }
             },
         };
-        match (&kind, winner) {
-            (ast::OutcomeKind::Win, Some(false)) => {
-                self.err(
-                    Diagnostic::error("`outcome win` needs a winner, but this state says `winner none`", Some(span)).with_note("name the winner (`winner self`), or declare `outcome draw`, `outcome foul` or `outcome timeout`"),
-                );
-                return None;
-            }
+        let conflict = match (&kind, winner) {
+            (ast::OutcomeKind::Win, Some(false)) => Some((
+                "`outcome win` needs a winner, but this state says `winner none`",
+                "name the winner (`winner self`), or declare `outcome draw`, `outcome foul` or `outcome timeout`",
+            )),
             (
                 ast::OutcomeKind::Draw | ast::OutcomeKind::Timeout | ast::OutcomeKind::Foul(_),
                 Some(true),
-            ) => {
-                self.err(
-                    Diagnostic::error(
-                        "only `outcome win` has a winner; this state names one",
-                        Some(span),
-                    )
-                    .with_note("write `winner none`, or declare `outcome win`"),
-                );
-                return None;
+            ) => Some((
+                "only `outcome win` has a winner; this state names one",
+                "write `winner none`, or declare `outcome win`",
+            )),
+            _ => None,
+        };
+        if let Some((message, fix)) = conflict {
+            let mut d = Diagnostic::error(message, Some(span));
+            if let Some(from) = &inherited {
+                let file = self
+                    .loaded
+                    .sources
+                    .get(from.file)
+                    .map_or("an included file", |f| f.name.as_str());
+                let text = self.text_of(from);
+                d = d
+                    .with_label(format!("`{}`, inherited from {file}", text.trim_end()))
+                    .with_note(format!(
+                        "this state declares no `outcome`, so it keeps the one `{}` declares at {}",
+                        s.name.name,
+                        self.where_(from)
+                    ));
             }
-            _ => {}
+            self.err(d.with_note(fix));
+            return None;
         }
         Some(match kind {
             ast::OutcomeKind::Win => COutcome::Win,
@@ -80,8 +98,12 @@ impl<'a> Compiler<'a> {
         })
     }
 
-    /// The outcome declared by the latest other file's state named `name`, if any.
-    pub(super) fn included_outcome(&self, name: &str, file: usize) -> Option<ast::OutcomeKind> {
+    /// The outcome declared by the latest other file's state named `name`, if any, and where.
+    pub(super) fn included_outcome(
+        &self,
+        name: &str,
+        file: usize,
+    ) -> Option<(ast::OutcomeKind, Span)> {
         let mut found = None;
         for &f in &self.loaded.order {
             if f == file {
@@ -93,9 +115,9 @@ impl<'a> Compiler<'a> {
             for item in &ast.items {
                 if let Item::State(st) = item
                     && st.name.name == name
-                    && let Some((k, _)) = st.outcomes.first()
+                    && let Some((k, span)) = st.outcomes.first()
                 {
-                    found = Some(k.clone());
+                    found = Some((k.clone(), span.clone()));
                 }
             }
         }
