@@ -219,8 +219,8 @@ pub struct RewardDecl {
 /// What starts a transition.
 #[derive(Debug, Clone, PartialEq)]
 pub enum Trigger {
-    /// `on NAME [by AGENT]`: an event or a timer's expiry.
-    On { source: Ident, by: Option<AgentRef> },
+    /// `on NAME [by AGENT|both]`: an event or a timer's expiry.
+    On { source: Ident, by: Option<Who> },
     /// `when expr`: checked once at the end of each step.
     When(Expr),
 }

@@ -640,7 +640,7 @@ impl Builder {
             let by = match it.peek() {
                 Some(p) if p.as_rule() == Rule::by_clause => {
                     let p = it.next().expect("peeked");
-                    Some(self.agent_ref(inner(p).next().expect("grammar: agent")))
+                    Some(self.who(inner(p).next().expect("grammar: agent or both")))
                 }
                 _ => None,
             };

@@ -3,9 +3,10 @@
 //! One step, in this order:
 //! 1. the step's events: those handed in (engine contacts or scripted events of any kind) and the
 //!    `when` events the referee evaluates for both fencers;
-//! 2. in the order of the file's `priority`: for each event, the left fencer's then the right's; for
-//!    each timer, its expiry if due. Each is offered to the current state, whose first matching rule
-//!    (file order, `by` filter, guard) is taken;
+//! 2. in the order of the file's `priority`: for each event, the left fencer's then the right's
+//!    (where both had it, first once to the state's `by both` rules; if one is taken, neither
+//!    fencer's is offered alone); for each timer, its expiry if due. Each is offered to the current
+//!    state, whose first matching rule (file order, `by` filter, guard) is taken;
 //! 3. the current state's `when` rules (at most one is taken per step);
 //! 4. the shaped reward terms of both fencers (when the bodies are measured), then `prev` memory;
 //! 5. if this is the episode's last step (the first decisive step plus `end after`), the match
@@ -65,6 +66,17 @@ pub struct Event {
     pub event: EventId,
     /// The fencer it fired for.
     pub agent: Agent,
+}
+
+/// What a step offers to the current state's `on` rules.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+enum Offer {
+    /// One fencer's event.
+    One(Agent),
+    /// An event both fencers had on this step, to the `by both` rules only.
+    Both,
+    /// A timer's expiry.
+    Timer,
 }
 
 /// Runs one match of a rule set.
@@ -330,15 +342,21 @@ impl Referee {
         for src in &c.priority {
             match *src {
                 Source::Event(e) => {
+                    let fired = self.fired[usize::from(e.0)];
+                    // Both fencers' events first as one, to the state's `by both` rules; one taken
+                    // is the event's whole effect this step.
+                    if fired == [true; 2] && self.offer(&c, *src, Offer::Both, measure) {
+                        continue;
+                    }
                     for a in Agent::BOTH {
-                        if self.fired[usize::from(e.0)][a.index()] {
-                            self.offer(&c, *src, Some(a), measure);
+                        if fired[a.index()] {
+                            self.offer(&c, *src, Offer::One(a), measure);
                         }
                     }
                 }
                 Source::Timer(t) => {
                     if self.timers[t].take_expiry(now) {
-                        self.offer(&c, *src, None, measure);
+                        self.offer(&c, *src, Offer::Timer, measure);
                     }
                 }
             }
@@ -561,19 +579,23 @@ impl Referee {
         self.c.instances[usize::from(self.state.0)].owner
     }
 
-    /// Offers an event (for `agent`) or a timer expiry (`agent` None) to the current state.
+    /// Offers an event or a timer expiry to the current state; whether a rule took it.
     fn offer(
         &mut self,
         c: &Compiled,
         src: Source,
-        agent: Option<Agent>,
+        offer: Offer,
         measure: Option<&dyn Measure>,
-    ) {
+    ) -> bool {
         let inst = &c.instances[usize::from(self.state.0)];
         let decl = &c.states[inst.decl];
+        let agent = match offer {
+            Offer::One(a) => Some(a),
+            Offer::Both | Offer::Timer => None,
+        };
         let me = if decl.per_fencer { inst.owner } else { agent };
         for rule in &decl.rules {
-            if rule.source != Some(src) {
+            if rule.source != Some(src) || rule.both != (offer == Offer::Both) {
                 continue;
             }
             if let (Some(by), Some(a)) = (rule.by, agent)
@@ -599,8 +621,9 @@ impl Referee {
                 }
             }
             self.take(c, rule, me);
-            return;
+            return true;
         }
+        false
     }
 
     /// The first `when` rule of the current state that holds, if any, is taken.

@@ -182,6 +182,8 @@ pub(crate) struct Transition {
     /// `on SOURCE [by WHO]`; `None` for `when`.
     pub source: Option<Source>,
     pub by: Option<FencerRef>,
+    /// `by both`: only for a step on which the event fired for both fencers, offered once.
+    pub both: bool,
     /// The `when` condition.
     pub when: Option<Node>,
     pub guard: Option<Node>,

@@ -38,10 +38,20 @@ fn recorded(v: &ScriptRun) -> String {
 const SHORT: &[&str] = &["time_limit=100", "overtime_steps=50"];
 
 #[test]
-fn the_sport_checks_clean() {
+fn the_sport_checks_with_one_warning_about_both_fencers_out_in_the_overtime() {
     let report = piste_rules::check(&sport_path("foil_cards"), Some(vocabulary()))
         .unwrap_or_else(|d| panic!("{d}"));
-    assert!(report.warnings.warnings.is_empty(), "{}", report.warnings);
+    // In the sudden death, both out on one step with a card each: the left fencer's `out` is taken
+    // first and gives the right one the bout. The warning says so; the sport keeps its rules.
+    assert_eq!(report.warnings.warnings.len(), 1, "{}", report.warnings);
+    assert!(
+        report
+            .warnings
+            .to_string()
+            .contains("`right`'s meets no rule in `won_in_overtime`"),
+        "{}",
+        report.warnings
+    );
     let summary = report.summary();
     assert!(summary.contains("var cards(self) = 0"), "{summary}");
 }
@@ -151,6 +161,24 @@ fn a_penalty_touch_in_the_overtime_wins_for_the_opponent() {
         (pair(&v, "cards"), v.verdict.decided_step),
         ((1, 0), Some(150))
     );
+}
+
+/// What the check's warning says, played: both fencers out with a card each on one step of the
+/// overtime, and the agent order gives the right one the bout.
+#[test]
+fn both_out_with_cards_in_the_overtime_is_decided_by_the_agent_order() {
+    let v = run(
+        &[
+            (10, "out", "left"),
+            (20, "out", "right"),
+            (110, "out", "left"),
+            (110, "out", "right"),
+        ],
+        SHORT,
+        0,
+    );
+    assert_eq!(v.state, "won_in_overtime(right)", "{v}");
+    assert_eq!(v.verdict.decided_step, Some(110), "{v}");
 }
 
 #[test]

@@ -1,7 +1,10 @@
-//! The agent order of `when` rules: in a plain state, a `when` rule that mentions `self` is tried
-//! for the left fencer, then for the right, and the first that satisfies it is taken. Where both
-//! could satisfy it on one step and what it does depends on the fencer, the order decides; `rules
-//! check` warns there (a warning: the file is valid, and its exit code stays 0).
+//! The agent order of plain states' rules: a `when` rule that mentions `self` is tried for the left
+//! fencer, then for the right, and the first that satisfies it is taken; an event both fencers have
+//! on one step is offered for the left one first. Where both could match on one step and what the
+//! rule does depends on the fencer, the order decides; `rules check` warns there (a warning: the
+//! file is valid, and its exit code stays 0).
+
+use std::collections::HashMap;
 
 use crate::ast::{self, Action, AgentRefKind, BinOp, Expr, ExprKind, Who};
 use crate::diagnostics::Diagnostic;
@@ -35,6 +38,84 @@ impl<'a> Compiler<'a> {
             ),
         );
     }
+}
+
+impl<'a> Compiler<'a> {
+    /// Called for each `on EVENT` rule of a plain state without `by`. On a step where both fencers
+    /// have the event, the left one's is offered first; where the rule then leaves the state and
+    /// what it does depends on the fencer, the right one's meets the state it entered. If no rule
+    /// there takes it (and no `by both` rule here decides such a step), the left fencer is always
+    /// the one the rule is about: warn.
+    pub(super) fn check_event_order(
+        &mut self,
+        r: &ast::Rule,
+        s: &ast::StateDecl,
+        by_name: &HashMap<&str, usize>,
+        decls: &[(usize, &ast::StateDecl)],
+    ) {
+        let ast::Trigger::On { source, by: None } = &r.trigger else {
+            return;
+        };
+        let Some(effect) = fencer_effect(r) else {
+            return;
+        };
+        if r.guard.as_ref().is_some_and(exclusive) {
+            return;
+        }
+        let settled_here = s.rules.iter().any(|x| {
+            x.guard.is_none()
+                && matches!(&x.trigger, ast::Trigger::On { source: e, by: Some(Who::Both(_)) } if e.name == source.name)
+        });
+        // Without a target the state stays, and the same rule meets the other fencer's event.
+        let Some(target) = &r.target else { return };
+        let Some(&next) = by_name.get(target.state.name.as_str()) else {
+            return; // an unknown state, reported already
+        };
+        let next = decls[next].1;
+        if settled_here || takes_the_other(next, &source.name, target.arg.as_ref()) {
+            return;
+        }
+        let [left, right] = self.agents.clone();
+        let ev = &source.name;
+        self.warnings.push(
+            Diagnostic::warning(
+                format!(
+                    "this `on {ev}` rule of state `{}` takes `{left}`'s `{ev}` before `{right}`'s: on a step where both have it, `{right}`'s meets no rule in `{}`",
+                    s.name.name, next.name.name
+                ),
+                Some(source.span.clone()),
+            )
+            .with_label(format!("both fencers may have this, and `{effect}` depends on which"))
+            .with_note(format!(
+                "decide such a step first, with a rule `on {ev} by both ...` in this state, or take the other fencer's `{ev}` in `{}`",
+                next.name.name
+            )),
+        );
+    }
+}
+
+/// Whether `next`, entered for `arg` by an event's fencer, has a rule that can take the same event
+/// of the other fencer.
+fn takes_the_other(next: &ast::StateDecl, event: &str, arg: Option<&ast::AgentRef>) -> bool {
+    next.rules.iter().any(|x| {
+        let ast::Trigger::On { source, by } = &x.trigger else {
+            return false;
+        };
+        if source.name != event {
+            return false;
+        }
+        match by {
+            None => true,
+            Some(Who::Both(_)) => false,
+            Some(Who::Agent(b)) => match (&b.kind, arg.map(|a| &a.kind)) {
+                // Entered for the event's fencer: the other one is the state's opponent.
+                (AgentRefKind::Opponent, Some(AgentRefKind::SelfAgent))
+                | (AgentRefKind::SelfAgent, Some(AgentRefKind::Opponent)) => true,
+                (AgentRefKind::SelfAgent | AgentRefKind::Opponent, _) => false,
+                (AgentRefKind::Named(_), _) => true,
+            },
+        }
+    })
 }
 
 /// The first part of the rule whose effect depends on which fencer is `self`, as written.

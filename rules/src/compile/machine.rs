@@ -237,6 +237,7 @@ impl<'a> Compiler<'a> {
         let mut cr = Transition {
             source: None,
             by: None,
+            both: false,
             when: None,
             guard: None,
             actions: Vec::new(),
@@ -269,23 +270,34 @@ impl<'a> Compiler<'a> {
                 };
                 cr.source = src;
                 let is_timer = matches!(src, Some(Source::Timer(_)));
-                if let Some(b) = by {
-                    if is_timer {
-                        self.err(Diagnostic::error(
-                            "a timer's expiry belongs to no fencer; drop `by`",
-                            Some(b.span.clone()),
-                        ));
-                    } else if !s.per_fencer && !matches!(b.kind, AgentRefKind::Named(_)) {
+                let by_span = by.as_ref().map(|w| match w {
+                    ast::Who::Both(sp) => sp.clone(),
+                    ast::Who::Agent(a) => a.span.clone(),
+                });
+                match by {
+                    Some(_) if is_timer => self.err(Diagnostic::error(
+                        "a timer's expiry belongs to no fencer; drop `by`",
+                        by_span,
+                    )),
+                    Some(ast::Who::Both(_)) => cr.both = true,
+                    Some(ast::Who::Agent(b))
+                        if !s.per_fencer && !matches!(b.kind, AgentRefKind::Named(_)) =>
+                    {
                         self.err(
                             Diagnostic::error("`by self` or `by opponent` needs a per-fencer state", Some(b.span.clone()))
-                                .with_note("in a plain state `self` already is the fencer of the event; name a fencer to filter"),
+                                .with_note("in a plain state `self` already is the fencer of the event; name a fencer to filter, or say `by both`"),
                         );
-                    } else {
-                        cr.by = Some(self.aref(b, true, ""));
                     }
+                    Some(ast::Who::Agent(b)) => cr.by = Some(self.aref(b, true, "")),
+                    None => {}
                 }
                 if s.per_fencer {
                     (true, "")
+                } else if cr.both {
+                    (
+                        false,
+                        "an event `by both` belongs to both fencers, and this state is not a per-fencer state",
+                    )
                 } else if is_timer {
                     (
                         false,
@@ -378,6 +390,9 @@ impl<'a> Compiler<'a> {
         cr.for_each = matches!(r.trigger, Trigger::When(_)) && !s.per_fencer && self.me_used;
         if cr.for_each {
             self.check_when_order(r, s);
+        }
+        if !s.per_fencer && matches!(cr.source, Some(Source::Event(_))) {
+            self.check_event_order(r, s, by_name, decls);
         }
         Some(cr)
     }
