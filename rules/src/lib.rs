@@ -44,7 +44,8 @@ pub use ruleset::{
 /// The key of the draw stream (`random()`, `coin()`) of one episode of one env under a match's
 /// seed (`Referee::seed_draws`). A stream of its own: the engine's other generators never see it,
 /// so a rule file that draws changes no other random number, and one that does not draw is
-/// unaffected.
+/// unaffected. An engine that seeds the rules apart from the match (a rules seed) passes that seed
+/// here instead of the match's: the draws of rules seed R are those of match seed R.
 pub fn draw_key(seed: u64, env_index: u64, episode: u64) -> u64 {
     use expr::mix64;
     // The tag keeps this stream apart from any other derived from the same triple.

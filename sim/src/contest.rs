@@ -30,6 +30,7 @@ pub struct MatchSpec {
     drift: Option<Drift>,
     time_limit: f64,
     step_cap: u32,
+    rules_seed: Option<u64>,
 }
 
 /// Start noise that accumulates: once a match has taken more than `after_steps` steps in all, every
@@ -61,6 +62,7 @@ pub struct MatchSpecBuilder {
     random_init: f64,
     drift: Option<Drift>,
     step_cap: Option<u32>,
+    rules_seed: Option<u64>,
 }
 
 impl MatchSpecBuilder {
@@ -81,6 +83,15 @@ impl MatchSpecBuilder {
     /// The hard episode cap, in steps (at least 1; default `STEP_CAP_FACTOR` times the time limit).
     pub fn step_cap(mut self, steps: u32) -> MatchSpecBuilder {
         self.step_cap = Some(steps.max(1));
+        self
+    }
+
+    /// Seeds the rule file's draws (`random()`, `coin()`) apart from the match: an episode draws
+    /// what the same episode under match seed `seed` would, while the physics, the start noise and
+    /// the built-in players keep following the match's own seed. Default: the match's seed (see
+    /// [`MatchSpec::rules_seed`]).
+    pub fn rules_seed(mut self, seed: u64) -> MatchSpecBuilder {
+        self.rules_seed = Some(seed);
         self
     }
 
@@ -117,6 +128,7 @@ impl MatchSpecBuilder {
             drift: self.drift,
             time_limit,
             step_cap,
+            rules_seed: self.rules_seed,
         })
     }
 }
@@ -130,6 +142,7 @@ impl MatchSpec {
             random_init: 0.0,
             drift: None,
             step_cap: None,
+            rules_seed: None,
         }
     }
 
@@ -178,6 +191,20 @@ impl MatchSpec {
     /// The accumulating start noise, if any.
     pub fn drift(&self) -> Option<Drift> {
         self.drift
+    }
+
+    /// The seed of the rule file's draws, where it is not the match's own: episode `e` of env `i`
+    /// draws from `piste_rules::draw_key(rules_seed, i, e)` instead of `draw_key(seed, i, e)`, so
+    /// varying it varies only what `random()` and `coin()` give (`piste rules run --seed R` draws
+    /// what episode 0 of env 0 draws under rules seed R). `None`, the default, keeps every digest.
+    pub fn rules_seed(&self) -> Option<u64> {
+        self.rules_seed
+    }
+
+    /// The same spec with the rule file's draws seeded by `seed` (or, with `None`, by the match's).
+    pub fn with_rules_seed(mut self, seed: Option<u64>) -> MatchSpec {
+        self.rules_seed = seed;
+        self
     }
 
     /// The hard episode cap, in steps: an episode the rules have not ended by then ends as truncated,
@@ -315,6 +342,12 @@ impl Match {
         &self.spec
     }
 
+    /// Seeds the rule file's draws from the next reset on (a replay re-simulates with the rules
+    /// seed it recorded).
+    pub(crate) fn set_rules_seed(&mut self, seed: Option<u64>) {
+        self.spec.rules_seed = seed;
+    }
+
     /// Starts episode `episode` of env `env_index` under `seed`: the start pose, fresh noise from that
     /// episode's own generator (never accumulated across resets), the referee back to its initial state.
     pub fn reset_episode(&mut self, seed: u64, env_index: u64, episode: u64) {
@@ -337,10 +370,12 @@ impl Match {
         }
         self.arena.reset();
         self.on_guard();
-        // The rules' draws (`random()`, `coin()`) have their own stream per episode.
+        // The rules' draws (`random()`, `coin()`) have their own stream per episode, keyed by the
+        // rules seed where one is set.
+        let rules_seed = self.spec.rules_seed.unwrap_or(seed);
         self.p
             .referee
-            .seed_draws(piste_rules::draw_key(seed, env_index, episode));
+            .seed_draws(piste_rules::draw_key(rules_seed, env_index, episode));
         self.p.referee.reset();
         self.p.step = 0;
         self.p.controls = [[0.0; NJ]; 2];

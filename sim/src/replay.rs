@@ -1,6 +1,7 @@
 //! Replays: a versioned binary file holding what a match needs to be re-simulated to the bit: the
-//! rule file's and model's hashes, the parameters, the seed, env and episode index, the start-noise
-//! setting, both fencers' controls per step and a state hash every N steps.
+//! rule file's and model's hashes, the parameters, the seed, env and episode index (and the rules
+//! seed, where one was set), the start-noise setting, both fencers' controls per step and a state
+//! hash every N steps.
 //!
 //! Layout (little-endian): magic `PISTERPL`, format version (u32), header length (u32) and header
 //! (JSON), step count (u32), 20 f64 controls per step, hash count (u32), (step u32, hash u64) pairs,
@@ -44,6 +45,10 @@ pub struct ReplayHeader {
     pub random_init: f64,
     /// A state hash is stored every this many steps.
     pub hash_every: u32,
+    /// The seed of the rule file's draws where it is not `seed` (`MatchSpec::rules_seed`); absent
+    /// from the file otherwise, so a replay without one reads and writes as before.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub rules_seed: Option<u64>,
 }
 
 /// A recorded match.
@@ -90,6 +95,7 @@ impl Recorder {
             episode: m.episode(),
             random_init: spec.random_init(),
             hash_every: hash_every.max(1),
+            rules_seed: spec.rules_seed(),
         };
         Recorder {
             replay: Replay {
@@ -343,7 +349,8 @@ pub enum Verification {
     },
 }
 
-/// Re-simulates a replay in `m` (built from the replay's rules and parameters) and compares hashes.
+/// Re-simulates a replay in `m` (built from the replay's rules and parameters; it takes the replay's
+/// rules seed) and compares hashes.
 pub fn verify(replay: &Replay, m: &mut Match) -> Result<Verification, SimError> {
     play(replay, m, |_| {})
 }
@@ -357,6 +364,7 @@ pub fn play(
     mut frame: impl FnMut(&Match),
 ) -> Result<Verification, SimError> {
     let h = &replay.header;
+    m.set_rules_seed(h.rules_seed);
     m.reset_episode(h.seed, h.env_index, h.episode);
     frame(m);
     let mut next = replay.hashes.iter().peekable();

@@ -528,7 +528,8 @@ pub fn match_for(
             replay: path.to_path_buf(),
             source,
         })?;
-    let spec = MatchSpec::new(Arc::new(rules), params, h.random_init)?;
+    let spec =
+        MatchSpec::new(Arc::new(rules), params, h.random_init)?.with_rules_seed(h.rules_seed);
     if replay::hex(&spec.model().hash) != h.model_hash {
         return Err(ReplayMatchError::ModelHash {
             replay: path.to_path_buf(),
