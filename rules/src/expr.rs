@@ -138,6 +138,9 @@ pub enum Op {
     Random,
     /// `coin()`: the next draw is below one half.
     Coin,
+    /// `first(WHO)`: WHO's instance of the rule's event happened earlier in the step than the
+    /// other fencer's (or the other had none); level times are neither's.
+    First(FencerRef),
     /// `if C then A else B`: only the branch taken is evaluated (its draws made, its comparisons
     /// checked), so `if d > 0 then 1 / d else 0` never divides by zero.
     Cond(Box<Node>, Box<Node>, Box<Node>),
@@ -175,6 +178,9 @@ pub struct EvalContext<'a> {
     /// referee reads the count back after an evaluation that may have drawn.
     pub draw_key: u64,
     pub draws: std::cell::Cell<u64>,
+    /// When, within the step, each fencer's instance of the event being offered happened
+    /// (`Event::substep`; 255: it did not), for `first(...)`.
+    pub offered: [u8; 2],
     /// Set when a comparison met a non-finite operand (NaN or infinity): a condition over such a
     /// value is an error of the rule file, not a silent `false`.
     pub non_finite: std::cell::Cell<bool>,
@@ -318,6 +324,10 @@ impl Node {
                 .get(*i)
                 .is_some_and(|v| *v != 0.0),
             Op::Coin => cx.draw() < 0.5,
+            Op::First(a) => {
+                let i = cx.agent(*a).index();
+                cx.offered[i] < cx.offered[1 - i]
+            }
             Op::Cond(c, a, b) => branch(c, a, b, cx).truth(cx),
             Op::Bin(op, l, r) => match op {
                 BinOp::And => {

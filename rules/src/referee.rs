@@ -59,13 +59,33 @@ pub struct Verdict {
     pub on_guard: bool,
 }
 
-/// An event of one step: which event, for which fencer.
+/// An event of one step: which event, for which fencer, and when within the step.
 #[derive(Clone, Copy, Debug, PartialEq, Eq, Hash)]
 pub struct Event {
     /// The event.
     pub event: EventId,
     /// The fencer it fired for.
     pub agent: Agent,
+    /// The physics substep of the step (from 0) in which it first happened, which orders a step's
+    /// events of both fencers for `first(...)`; `END_OF_STEP` for an event of the whole step.
+    pub substep: u8,
+}
+
+impl Event {
+    /// The time of an event of the whole step (a condition, a scripted event given no substep):
+    /// after every substep, and level with any other such event.
+    pub const END_OF_STEP: u8 = 254;
+    /// No such event this step.
+    const NONE: u8 = u8::MAX;
+
+    /// An event of the whole step.
+    pub fn new(event: EventId, agent: Agent) -> Event {
+        Event {
+            event,
+            agent,
+            substep: Event::END_OF_STEP,
+        }
+    }
 }
 
 /// What a step offers to the current state's `on` rules.
@@ -99,6 +119,10 @@ pub struct Referee {
     prev_step: Option<u32>,
     prev_scratch: Vec<f64>,
     fired: Vec<[bool; 2]>,
+    /// When in this step each event first happened, per fencer (`Event::substep`; `Event::NONE`).
+    arrival: Vec<[u8; 2]>,
+    /// The arrivals of the event being offered to the state, which `first(...)` compares.
+    offered: [u8; 2],
     terms: [Vec<f64>; 2],
     reward: [f64; 2],
     verdict: Verdict,
@@ -225,6 +249,8 @@ impl Referee {
             prev_step: None,
             prev_scratch: vec![0.0; slots],
             fired: vec![[false; 2]; c.events.len()],
+            arrival: vec![[Event::NONE; 2]; c.events.len()],
+            offered: [Event::NONE; 2],
             terms: [vec![0.0; n_terms], vec![0.0; n_terms]],
             reward: [0.0; 2],
             verdict: Verdict {
@@ -306,13 +332,19 @@ impl Referee {
         for f in &mut self.fired {
             *f = [false; 2];
         }
+        for a in &mut self.arrival {
+            *a = [Event::NONE; 2];
+        }
 
-        // 1. The step's events.
+        // 1. The step's events; an event's time is its earliest (an alternative's for its parent).
         for e in events {
             let i = usize::from(e.event.0);
             if let Some(decl) = c.events.get(i) {
                 let target = decl.parent.map_or(i, |p| usize::from(p.0));
-                self.fired[target][e.agent.index()] = true;
+                let k = e.agent.index();
+                self.fired[target][k] = true;
+                let at = &mut self.arrival[target][k];
+                *at = (*at).min(e.substep.min(Event::END_OF_STEP));
             }
         }
         for (i, decl) in c.events.iter().enumerate() {
@@ -333,6 +365,8 @@ impl Referee {
                     }
                     if fired {
                         self.fired[i][a.index()] = true;
+                        let at = &mut self.arrival[i][a.index()];
+                        *at = (*at).min(Event::END_OF_STEP);
                     }
                 }
             }
@@ -505,7 +539,8 @@ impl Referee {
 
     /// Feeds every dynamic bit to `h`: step, state, entry step, timers, scores, the recorded fencer,
     /// decision and end steps, the last verdict's rewards and flags, the shaped terms and the `prev`
-    /// memory (floats by their bits).
+    /// memory (floats by their bits); the variables, the draw stream and the step's event times only
+    /// where the rule file has variables, draws or reads the times (`first(...)`).
     pub fn hash_state<H: Hasher>(&self, h: &mut H) {
         h.write_u32(self.step);
         h.write_u16(self.state.0);
@@ -546,6 +581,12 @@ impl Referee {
             h.write_u64(self.draw_key);
             h.write_u64(self.draws);
         }
+        if self.c.reads_order {
+            for a in &self.arrival {
+                h.write_u8(a[0]);
+                h.write_u8(a[1]);
+            }
+        }
     }
 
     /// Whether any timer runs.
@@ -571,6 +612,7 @@ impl Referee {
             vars: [&self.vars[0], &self.vars[1]],
             draw_key: self.draw_key,
             draws: std::cell::Cell::new(self.draws),
+            offered: self.offered,
             non_finite: std::cell::Cell::new(false),
         }
     }
@@ -594,6 +636,10 @@ impl Referee {
             Offer::Both | Offer::Timer => None,
         };
         let me = if decl.per_fencer { inst.owner } else { agent };
+        self.offered = match src {
+            Source::Event(e) => self.arrival[usize::from(e.0)],
+            Source::Timer(_) => [Event::NONE; 2],
+        };
         for rule in &decl.rules {
             if rule.source != Some(src) || rule.both != (offer == Offer::Both) {
                 continue;
@@ -621,8 +667,10 @@ impl Referee {
                 }
             }
             self.take(c, rule, me);
+            self.offered = [Event::NONE; 2];
             return true;
         }
+        self.offered = [Event::NONE; 2];
         false
     }
 

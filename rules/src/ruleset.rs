@@ -267,6 +267,9 @@ pub(crate) struct Compiled {
     /// Whether any expression draws (`random()`, `coin()`): only then is the draw stream part of
     /// the referee's state hash, so that files without draws keep their digests.
     pub draws: bool,
+    /// Whether any expression reads the order of a step's events (`first(...)`): only then are the
+    /// step's event times part of the referee's state hash.
+    pub reads_order: bool,
     pub warnings: Vec<crate::diagnostics::Diagnostic>,
     /// The warnings about contacts the model never reports (also in `warnings`).
     pub contact_warnings: Vec<crate::diagnostics::Diagnostic>,

@@ -60,6 +60,7 @@ fn a_step_allocates_nothing() {
         let touch = Event {
             event: rules.event_by_name("touch").unwrap(),
             agent: Agent::Left,
+            substep: Event::END_OF_STEP,
         };
         let events = [touch];
         ALLOCS.store(0, Ordering::Relaxed);
@@ -142,10 +143,12 @@ fn unknown_event_ids_and_repeated_events_are_harmless() {
     let bogus = Event {
         event: EventId(999),
         agent: Agent::Right,
+        substep: Event::END_OF_STEP,
     };
     let touch = Event {
         event: EventId(0),
         agent: Agent::Left,
+        substep: Event::END_OF_STEP,
     };
     let v = r.step(&[bogus, touch, touch, touch], None);
     assert_eq!(rules.state_name(v.state), "hit(left)");

@@ -87,6 +87,7 @@ fn a_divisor_that_comes_out_0_on_a_step_is_a_fault_naming_the_guard_and_the_step
     let out = piste_rules::Event {
         event: rules.event_by_name("out").unwrap(),
         agent: Agent::Right,
+        substep: piste_rules::Event::END_OF_STEP,
     };
     r.step(&[], None);
     assert!(r.non_finite().is_none(), "nothing divided yet");

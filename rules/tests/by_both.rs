@@ -164,8 +164,9 @@ fn an_event_rule_whose_order_cannot_decide_is_not_warned_about() {
         // The same effect for either fencer; a fixed fencer.
         "  on out if cards(self) >= 2 -> over",
         "  on out by left if cards(left) >= 2 -> red_card(left)",
-        // Exclusive: at most one fencer is recorded.
+        // Exclusive: at most one fencer is recorded, at most one had its `out` first.
         "  on out if recorded(self) -> red_card(self)",
+        "  on out if first(self) -> red_card(self)",
     ] {
         // The rule that warns, made to name a fixed fencer; a state for the first case.
         let mut text = cards(extra).replace(

@@ -276,6 +276,7 @@ fn stepping_after_the_end_changes_nothing_and_reset_starts_over() {
     let touch = Event {
         event: rules.event_by_name("touch").unwrap(),
         agent: Agent::Left,
+        substep: Event::END_OF_STEP,
     };
     let mut v = r.step(&[touch], None);
     assert!(v.decided && !v.done);

@@ -162,6 +162,7 @@ fn sabre_above_the_waist_cuts_count_and_a_three_step_window() {
         &[Event {
             event: alt2,
             agent: Agent::Right,
+            substep: Event::END_OF_STEP,
         }],
         None,
     );

@@ -101,6 +101,7 @@ fn terms_are_paid_every_step_including_the_extra_steps_and_the_match_reward_once
     let touch = Event {
         event: rules.event_by_name("touch").unwrap(),
         agent: Agent::Left,
+        substep: Event::END_OF_STEP,
     };
     let mut v = r.step(&[touch], Some(&m));
     let mut steps = 1;

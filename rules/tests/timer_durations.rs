@@ -67,6 +67,7 @@ fn a_drawn_duration_is_drawn_once_and_stays_inside_its_range() {
     let go = Event {
         event: rules.event_by_name("go").unwrap(),
         agent: Agent::Left,
+        substep: Event::END_OF_STEP,
     };
     let mut seen = Vec::new();
     for seed in 0..40 {
@@ -102,6 +103,7 @@ fn a_duration_out_of_range_on_a_step_is_a_fault_naming_the_timer_and_the_step() 
         let go = Event {
             event: rules.event_by_name("go").unwrap(),
             agent: Agent::Right,
+            substep: Event::END_OF_STEP,
         };
         r.step(&[], None);
         assert!(r.non_finite().is_none());
@@ -127,6 +129,7 @@ fn a_duration_out_of_range_on_a_step_is_a_fault_naming_the_timer_and_the_step() 
     let go = Event {
         event: rules.event_by_name("go").unwrap(),
         agent: Agent::Left,
+        substep: Event::END_OF_STEP,
     };
     r.step(&[go], None);
     let nf = r.non_finite().expect("inf");

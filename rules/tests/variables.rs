@@ -16,6 +16,7 @@ fn ev(rules: &RuleSet, name: &str, agent: Agent) -> Event {
     Event {
         event: rules.event_by_name(name).unwrap(),
         agent,
+        substep: Event::END_OF_STEP,
     }
 }
 

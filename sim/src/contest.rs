@@ -471,7 +471,7 @@ impl Match {
             if !per_step || sub + 1 == FRAME_SKIP {
                 self.spec
                     .binding
-                    .scan_contacts(self.arena.data(), &mut seen);
+                    .scan_contacts(self.arena.data(), sub as u8, &mut seen);
             }
             if self.warning_count() != warnings_before || !self.state_finite() {
                 fault = Some(Fault::PhysicsDivergence);
@@ -498,6 +498,12 @@ impl Match {
         }
         self.p.outcome = Outcome { verdict, fault };
         self.write_observations();
+    }
+
+    /// The events the engine reported to the referee on the last step (contacts, in event order),
+    /// each with the substep of its first contact; the referee adds its conditions itself.
+    pub fn events(&self) -> &[Event] {
+        &self.events
     }
 
     /// The first rule value of this episode that came out NaN or infinite (see `SimError::NonFinite`).

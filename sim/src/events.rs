@@ -11,8 +11,13 @@ use crate::error::SimError;
 use crate::layout::{Layout, NJ, PointRef};
 use crate::model::SportModel;
 
-/// Which events fired this step, per fencer (bit i: event i).
-pub type Seen = [u64; 2];
+/// Which events fired this step, per fencer (bit i: event i), and the substep in which each first
+/// did (what `first(...)` in a rule file compares).
+#[derive(Debug, Clone, Copy)]
+pub struct Seen {
+    bits: [u64; 2],
+    first: [[u8; 64]; 2],
+}
 
 #[derive(Debug, Clone)]
 struct Candidate {
@@ -166,11 +171,15 @@ impl EventBinding {
     }
 
     pub fn empty_seen(&self) -> Seen {
-        [0; 2]
+        Seen {
+            bits: [0; 2],
+            first: [[Event::END_OF_STEP; 64]; 2],
+        }
     }
 
-    /// Marks the contact events of the contacts MuJoCo found in the last substep.
-    pub fn scan_contacts(&self, d: &MjData<Arc<MjModel>>, seen: &mut Seen) {
+    /// Marks the contact events of the contacts MuJoCo found in the last substep, `substep` (from
+    /// 0) of the step, keeping the substep of each event's first contact.
+    pub fn scan_contacts(&self, d: &MjData<Arc<MjModel>>, substep: u8, seen: &mut Seen) {
         for c in d.contact() {
             let (g1, g2) = (c.geom1 as usize, c.geom2 as usize);
             if g1 >= self.ngeom || g2 >= self.ngeom {
@@ -185,19 +194,25 @@ impl EventBinding {
                         continue;
                     }
                 }
-                seen[cand.attacker.index()] |= 1 << cand.event;
+                let k = cand.attacker.index();
+                if seen.bits[k] & (1 << cand.event) == 0 {
+                    seen.bits[k] |= 1 << cand.event;
+                    seen.first[k][usize::from(cand.event)] = substep;
+                }
             }
         }
     }
 
-    /// The step's events in a fixed order (event id, then fencer); the referee orders them by priority.
+    /// The step's events in a fixed order (event id, then fencer), each with the substep of its first
+    /// contact; the referee orders them by priority.
     pub fn events_into(&self, seen: &Seen, out: &mut Vec<Event>) {
         for e in 0..self.n_events {
             for agent in Agent::BOTH {
-                if seen[agent.index()] & (1 << e) != 0 {
+                if seen.bits[agent.index()] & (1 << e) != 0 {
                     out.push(Event {
                         event: EventId(e as u16),
                         agent,
+                        substep: seen.first[agent.index()][e],
                     });
                 }
             }

@@ -17,9 +17,11 @@ fuzz_target!(|data: &[u8]| {
             let mut r = Referee::new(&rules, &rules.default_params());
             let all: Vec<Event> = (0..rules.events().len())
                 .flat_map(|i| {
+                    // Times that differ by event and fencer, so that `first(...)` sees both answers.
                     Agent::BOTH.map(|agent| Event {
                         event: EventId(i as u16),
                         agent,
+                        substep: ((i + agent.index()) % 5) as u8,
                     })
                 })
                 .collect();

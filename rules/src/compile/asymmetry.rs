@@ -177,13 +177,15 @@ fn mentions_self(e: &Expr) -> bool {
 }
 
 /// Whether at most one fencer can satisfy the condition on a step: one of its conjuncts is
-/// `recorded(self)` (one fencer at most is recorded) or a strict comparison of a quantity with its
-/// mirror image (`score(self) > score(opponent)`).
+/// `recorded(self)` (one fencer at most is recorded), `first(self)` (one at most had the event
+/// first) or a strict comparison of a quantity with its mirror image (`score(self) >
+/// score(opponent)`).
 fn exclusive(e: &Expr) -> bool {
     match &e.kind {
         ExprKind::Binary(BinOp::And, a, b) => exclusive(a) || exclusive(b),
         ExprKind::Binary(BinOp::Lt | BinOp::Gt, a, b) => mirrored(a, b),
-        ExprKind::Call { name, args } if name.name == "recorded" => {
+        // One fencer at most is recorded, and one at most had the event first.
+        ExprKind::Call { name, args } if name.name == "recorded" || name.name == "first" => {
             args.len() == 1 && matches!(&args[0].kind, ExprKind::Agent(k) if relative(k))
         }
         _ => false,

@@ -45,6 +45,7 @@ pub(super) enum Fun {
     Recorded,
     Random,
     Coin,
+    First,
 }
 
 /// A built-in function: its name, its fewest and most arguments (`usize::MAX`: any number), and what
@@ -92,6 +93,7 @@ pub(super) const FUNCTIONS: &[Builtin] = &[
     f("recorded", Fun::Recorded, (1, 1), Reads::Match),
     f("random", Fun::Random, (0, 0), Reads::Match),
     f("coin", Fun::Coin, (0, 0), Reads::Match),
+    f("first", Fun::First, (1, 1), Reads::Match),
 ];
 
 /// The built-in function of that name.
@@ -362,6 +364,24 @@ impl<'a> Compiler<'a> {
                         ty: Ty::Bool,
                         op: Op::Coin,
                     }
+                })
+            }
+            Fun::First => {
+                let a = self.agent_arg(&args[0], env)?;
+                if !self.order_ok {
+                    self.err(
+                        Diagnostic::error(
+                            "`first` compares when the two fencers' instances of the rule's event happened, so only an `on EVENT` rule can read it",
+                            Some(span.clone()),
+                        )
+                        .with_note("use it in the guard or the actions of a rule such as `on touch by opponent if first(self) ...`"),
+                    );
+                    return None;
+                }
+                self.reads_order = true;
+                Some(Node {
+                    ty: Ty::Bool,
+                    op: Op::First(a),
                 })
             }
             Fun::Score | Fun::Recorded => {

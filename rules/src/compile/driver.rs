@@ -79,6 +79,7 @@ impl<'a> Compiler<'a> {
             prev_len: self.prev_len,
             vars: self.vars.clone(),
             draws: self.draws,
+            reads_order: self.reads_order,
             warnings: Vec::new(),
             contact_warnings: Vec::new(),
         })

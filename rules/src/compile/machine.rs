@@ -310,6 +310,8 @@ impl<'a> Compiler<'a> {
             Trigger::When(_) => (true, ""),
         };
         self.me_used = false;
+        // `first(...)` reads the times of the rule's event: only an event's rule has one.
+        self.order_ok = matches!(cr.source, Some(Source::Event(_)));
         if let Trigger::When(e) = &r.trigger {
             let env = ExprEnv {
                 ctx: Ctx::Referee,
@@ -329,6 +331,7 @@ impl<'a> Compiler<'a> {
             cr.guard_text = self.text_of(&g.span);
         }
         cr.actions = self.actions(&r.actions, me_ok, me_why);
+        self.order_ok = false;
         if let Some(t) = &r.target {
             match by_name.get(t.state.name.as_str()) {
                 None => {

@@ -120,6 +120,10 @@ struct Compiler<'a> {
     vars: Vec<VarDecl>,
     var_index: HashMap<String, usize>,
     draws: bool,
+    /// Whether an expression reads the order of a step's events (`first`), and whether the rule
+    /// being compiled has an event whose order it could read.
+    reads_order: bool,
+    order_ok: bool,
     nodes: usize,
     node_budget_reported: bool,
     me_used: bool,
@@ -164,6 +168,8 @@ impl<'a> Compiler<'a> {
             vars: Vec::new(),
             var_index: HashMap::new(),
             draws: false,
+            reads_order: false,
+            order_ok: false,
             nodes: 0,
             node_budget_reported: false,
             me_used: false,

@@ -30,8 +30,9 @@ pub struct Script {
 }
 
 impl Script {
-    /// Reads and checks an events file: a JSON array of `{"step": N, "event": NAME, "agent": NAME}`,
-    /// steps from 1 and never decreasing, of at most `MAX_EVENTS_FILE_BYTES` bytes.
+    /// Reads and checks an events file: a JSON array of `{"step": N, "event": NAME, "agent": NAME}`
+    /// (with `"substep": K` where it matters when within the step the event happened), steps from 1
+    /// and never decreasing, of at most `MAX_EVENTS_FILE_BYTES` bytes.
     pub fn read(rules: &RuleSet, path: &Path) -> Result<Script, EventsError> {
         use std::io::Read;
         let f = std::fs::File::open(path)?;
@@ -80,8 +81,13 @@ pub enum EventsError {
 pub enum EventProblem {
     #[error("expected an object with \"step\", \"event\" and \"agent\"")]
     NotAnObject,
-    #[error("unknown field `{field}` (the fields are \"step\", \"event\", \"agent\")")]
+    #[error(
+        "unknown field `{field}` (the fields are \"step\", \"event\", \"agent\" and \"substep\")"
+    )]
     UnknownField { field: String },
+    /// `"substep"`, when within its step the event happened, must be a whole number below 254.
+    #[error("\"substep\" must be a whole number from 0 to {max}, got {found}")]
+    SubstepNotWhole { found: String, max: u8 },
     #[error("step 0 does not exist; the first step after a reset is step 1")]
     StepZero,
     #[error("step {step} is beyond the longest run, {max} steps")]
@@ -129,7 +135,7 @@ fn parse(rules: &RuleSet, value: Value) -> Result<Vec<ScriptedEvent>, EventsErro
             return Err(err(P::NotAnObject));
         };
         for k in obj.keys() {
-            if !matches!(k.as_str(), "step" | "event" | "agent") {
+            if !matches!(k.as_str(), "step" | "event" | "agent" | "substep") {
                 return Err(err(P::UnknownField { field: k.clone() }));
             }
         }
@@ -182,6 +188,23 @@ fn parse(rules: &RuleSet, value: Value) -> Result<Vec<ScriptedEvent>, EventsErro
                 agents: [l.to_string(), r.to_string()],
             }));
         };
+        // When within its step it happened (a physics substep, from 0), for `first(...)`; without
+        // it, the event belongs to the whole step and ties with any other such.
+        let substep = match obj.get("substep") {
+            None => Event::END_OF_STEP,
+            Some(Value::Number(n))
+                if n.as_u64()
+                    .is_some_and(|k| k < u64::from(Event::END_OF_STEP)) =>
+            {
+                n.as_u64().unwrap_or(0) as u8
+            }
+            Some(other) => {
+                return Err(err(P::SubstepNotWhole {
+                    found: other.to_string(),
+                    max: Event::END_OF_STEP - 1,
+                }));
+            }
+        };
         if let Some(prev) = out.last()
             && step < prev.step
         {
@@ -194,7 +217,11 @@ fn parse(rules: &RuleSet, value: Value) -> Result<Vec<ScriptedEvent>, EventsErro
             step,
             event_name,
             agent_name,
-            event: Event { event, agent },
+            event: Event {
+                event,
+                agent,
+                substep,
+            },
         });
     }
     Ok(out)

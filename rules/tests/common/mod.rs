@@ -91,6 +91,7 @@ pub fn run(rules: &RuleSet, sets: &[(&str, f64)], events: &[(u32, &str, &str)]) 
             .map(|(_, e, a)| Event {
                 event: rules.event_by_name(e).expect("event"),
                 agent: agent(a),
+                substep: Event::END_OF_STEP,
             })
             .collect();
         v = r.step(&evs, None);
