@@ -14,7 +14,9 @@ import os
 import resource
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -162,3 +164,201 @@ def test_serve_refuses_every_bad_rule_file(run: dict, case: str, tmp_path: Path)
     assert p.returncode in (1, 2), (p.returncode, p.stderr[-500:])
     assert "panicked" not in p.stderr and Path(path).name in p.stderr, p.stderr[-500:]
     assert not list(tmp_path.iterdir())
+
+
+# ---- each way in that once broke, a test of its own: one clean line, or correct behaviour ----------
+
+
+def _cli(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
+    """`piste ARGV` in this process: its exit code and what it wrote to stderr."""
+    from piste import cli
+
+    capsys.readouterr()
+    try:
+        code = cli.main(argv)
+    except SystemExit as e:  # argparse
+        code = e.code if isinstance(e.code, int) else 2
+    return code, capsys.readouterr().err
+
+
+def _error_line(stderr: str) -> str:
+    """The one line of an error; argparse prints its usage above it."""
+    lines = [x for x in stderr.strip().splitlines() if "error" in x]
+    assert len(lines) == 1, stderr
+    assert "Traceback" not in stderr and "panicked" not in stderr, stderr
+    return lines[0]
+
+
+def _typed_options() -> list[tuple[list[str], str, Any]]:
+    """(subcommand words, option, type) for every option of every `piste` subcommand that has a type."""
+    import argparse
+
+    from piste import cli
+
+    found: list[tuple[list[str], str, Any]] = []
+
+    def walk(parser: argparse.ArgumentParser, words: list[str]) -> None:
+        for a in parser._actions:
+            if isinstance(a, argparse._SubParsersAction):
+                for name, sub in a.choices.items():
+                    walk(sub, [*words, name])
+            elif a.type is not None:
+                assert a.type not in (int, float), f"piste {' '.join(words)} {a.dest}: an unbounded {a.type}"
+                if a.option_strings:
+                    found.append((words, a.option_strings[-1], a.type))
+
+    walk(cli._parser(), [])
+    return found
+
+
+HUGE = ["18446744073709551616", "1" + "0" * 26, "9" * 5000]
+
+
+def test_every_integer_option_refuses_every_size_past_its_limit_with_one_message(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    counted = [(w, o, t) for w, o, t in _typed_options() if getattr(t, "limit", None) is not None]
+    assert len(counted) >= 25, counted  # every whole-number option of every subcommand has a stated limit
+    for words, option, kind in counted:
+        limit = kind.limit
+        assert kind(str(limit)) == limit
+        for value in [str(limit + 1), *HUGE]:
+            code, err = _cli([*words, option, value], capsys)
+            line = _error_line(err)
+            assert code == 2 and f"argument {option}: " in line, (words, option, line)
+            said = line.split(f"argument {option}: ", 1)[1]
+            assert len(said) < 200, said
+            if option == "--seed":
+                assert said.startswith("a seed is below 2**64, not "), said
+            else:
+                assert said.startswith(value[:20]) and f"is above the limit of {limit} " in said, said
+    # No other option turns a number of 27 digits into a whole number for the engine.
+    for words, option, kind in _typed_options():
+        if getattr(kind, "limit", None) is None:
+            try:
+                value = kind(HUGE[1])
+            except Exception:  # noqa: BLE001 (argparse's ArgumentTypeError: refused, as it should be)
+                continue
+            assert not isinstance(value, int), (words, option, value)
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["simulate", "--episodes", "100000000000000000000000000"],
+        ["simulate", "--episodes", "18446744073709551616"],
+        ["simulate", "--record", "r", "--record-count", "100000000000000000000000"],
+        ["serve", "--name", "hostile-huge", "--n-envs", "100000000000000000000000"],
+        ["serve", "--name", "hostile-huge", "--max-episode-steps", "100000000000000000000000"],
+    ],
+)
+def test_integers_past_64_bits_get_the_limit_error(
+    argv: list[str], capsys: pytest.CaptureFixture[str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    code, err = _cli(argv, capsys)
+    assert code == 2 and "is above the limit of" in _error_line(err)
+    assert not list(tmp_path.iterdir())
+
+
+def test_timeouts_past_the_maximum_are_refused_in_python(capsys: pytest.CaptureFixture[str]) -> None:
+    import piste
+    from piste.cli import argtypes
+
+    with pytest.raises(piste.ConfigError, match=r"timeout = 1e\+300 is above the limit of 1e\+06 seconds"):
+        piste.connect("hostile-timeout", timeout=1e300)
+    with pytest.raises(piste.ConfigError, match=r"step_timeout = 1e\+32 is above the limit of 1e\+06 seconds"):
+        piste.connect("hostile-timeout", timeout=0.1, step_timeout=1e32)
+    with pytest.raises(piste.ConfigError, match=r"timeout must be a finite number of seconds >= 0, not nan"):
+        piste.connect("hostile-timeout", timeout=float("nan"))
+    code, err = _cli(["serve", "--name", "hostile-timeout", "--attach-timeout", "1e32"], capsys)
+    assert code == 2 and "--attach-timeout: 1e32 is above the limit of 1e+06 seconds" in _error_line(err)
+    assert argtypes.seconds("1e6") == 1e6
+
+
+def _random_init_entries() -> dict[str, Callable[[float], Any]]:
+    import gymnasium as gym
+
+    import piste
+    from piste.evaluation import evaluate
+
+    return {
+        "gym.make": lambda r: gym.make("piste/Match-v0", random_init=r),
+        "FoilEnv": lambda r: piste.FoilEnv(random_init=r),
+        "make_vec_env": lambda r: piste.make_vec_env(2, random_init=r),
+        "parallel_env": lambda r: piste.parallel_env(random_init=r),
+        "evaluate": lambda r: evaluate("lunge", "stationary", "foil", 2, 0, n_envs=1, random_init=r),
+    }
+
+
+@pytest.mark.parametrize("entry", ["gym.make", "FoilEnv", "make_vec_env", "parallel_env", "evaluate"])
+def test_start_noise_is_bounded_in_every_python_interface(entry: str) -> None:
+    import piste
+
+    make = _random_init_entries()[entry]
+    with pytest.raises(piste.ConfigError, match=r"random_init = 1e\+308 is above the limit of 100.0"):
+        make(1e308)
+    with pytest.raises(piste.ConfigError, match=r"random_init = 100.5 is above the limit of 100.0"):
+        make(100.5)
+    made = make(100.0)
+    getattr(made, "close", lambda: None)()
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["simulate", "--random-init", "1e308"],
+        ["eval", "lunge", "stationary", "--random-init", "1e308"],
+        ["eval", "lunge", "stationary", "--random-init", "nan"],
+        ["serve", "--name", "hostile-noise", "--random-init", "1e308"],
+        ["watch", "lunge", "--random-init", "1e308"],
+    ],
+)
+def test_start_noise_is_bounded_on_the_command_line(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
+    code, err = _cli(argv, capsys)
+    line = _error_line(err)
+    assert code == 2 and "--random-init: " in line
+    assert "is above the limit of 100.0" in line or "expected a finite number >= 0, not nan" in line
+
+
+@pytest.mark.parametrize("seed", [2**64, -1, 1.5, True, "7"])
+def test_make_vec_env_refuses_a_bad_seed_when_it_is_made(seed: object) -> None:
+    import piste
+
+    with pytest.raises(piste.ConfigError, match=r"a seed is a whole number in \[0, 2\*\*64\)"):
+        piste.make_vec_env(2, seed=seed)
+
+
+@pytest.mark.timeout(120)
+def test_a_second_step_async_is_refused_and_the_connected_env_stays_usable(tmp_path: Path) -> None:
+    import uuid
+
+    import numpy as np
+
+    import piste
+
+    name = f"hostile-async-{uuid.uuid4().hex[:8]}"
+    engine = subprocess.Popen(
+        [sys.executable, "-m", "piste.cli", "serve", "--name", name, "--n-envs", "2", "--attach-timeout", "60"],
+        cwd=tmp_path,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
+    try:
+        env = piste.connect(name, timeout=60)
+        try:
+            env.reset()
+            a = np.zeros((2, 10), np.float32)
+            env.step_async(a)
+            with pytest.raises(piste.ConfigError, match=r"step_async\(\) was already called; call step_wait\(\)"):
+                env.step_async(a)
+            obs, rewards, dones, infos = env.step_wait()
+            assert obs.shape == (2, 60) and len(infos) == 2
+            for _ in range(5):
+                obs, rewards, dones, infos = env.step(a)
+            assert np.all(np.isfinite(rewards))
+        finally:
+            env.close()
+    finally:
+        engine.terminate()
+        engine.wait(10)

@@ -13,6 +13,7 @@ from gymnasium import spaces
 
 from piste import _native
 from piste.errors import ConfigError
+from piste.limits import MAX_RANDOM_INIT, MAX_TIMEOUT_S
 from piste.players.resolve import BUILT_IN
 from piste.sports import sport_path
 
@@ -96,7 +97,29 @@ def random_init_value(random_init: float) -> float:
         raise ConfigError(f"random_init must be a number, not {random_init!r}") from None
     if not (r >= 0.0 and math.isfinite(r)):
         raise ConfigError(f"random_init must be a finite number >= 0, not {random_init!r}")
+    if r > MAX_RANDOM_INIT:
+        raise ConfigError(
+            f"random_init = {random_init!r} is above the limit of {MAX_RANDOM_INIT} (start noise on joint states)"
+        )
     return r
+
+
+def check_timeout(name: str, seconds: Any) -> float:
+    """A wait in seconds as the engine takes it: finite, >= 0 and at most MAX_TIMEOUT_S."""
+    try:
+        t = float(seconds)
+    except (TypeError, ValueError):
+        raise ConfigError(f"{name} must be a number of seconds, not {seconds!r}") from None
+    if not (t >= 0.0 and math.isfinite(t)):
+        raise ConfigError(f"{name} must be a finite number of seconds >= 0, not {seconds!r}")
+    if t > MAX_TIMEOUT_S:
+        raise ConfigError(f"{name} = {seconds!r} is above the limit of {MAX_TIMEOUT_S:g} seconds")
+    return t
+
+
+def optional_timeout(name: str, seconds: Any) -> float | None:
+    """As `check_timeout`; None waits as long as the engine lives."""
+    return None if seconds is None else check_timeout(name, seconds)
 
 
 def check_seed(seed: Any) -> int | None:

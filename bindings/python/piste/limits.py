@@ -28,6 +28,11 @@ MAX_CELLS = 1_000
 MAX_EPISODE_STEPS = 10**9
 #: Start noise U(-r, r) on joint states: beyond a few radians it is no longer a start position.
 MAX_RANDOM_INIT = 100.0
+#: Replays recorded (and clips rendered) per stage: each is a match played and a file kept.
+MAX_REPLAYS = 1_000
+#: The longest wait piste accepts, in seconds (about 11.6 days): the engine counts waits in a
+#: `Duration`, which a float of seconds past about 1.8e19 overflows.
+MAX_TIMEOUT_S = 1e6
 #: Bytes of one env-step in SB3's buffers (float32 observations of 60, actions of 10, six scalars; a
 #: replay buffer holds the next observation too).
 ROLLOUT_BYTES = (60 + 10 + 6) * 4

@@ -27,20 +27,20 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument(
         "--rules", type=argtypes.rules_file, default="foil", help=f"a rule file or one of {', '.join(SPORTS)}"
     )
-    p.add_argument("--n-envs", type=argtypes.positive_int, default=1)
-    p.add_argument("--threads", type=argtypes.positive_int, default=1)
+    p.add_argument("--n-envs", type=argtypes.n_envs, default=1)
+    p.add_argument("--threads", type=argtypes.threads, default=1)
     p.add_argument("--name", required=True, help="the name learners connect to: piste.connect(NAME)")
     p.add_argument("--seed", type=argtypes.seed, default=0)
     p.add_argument("--left", default="learner", help="learner, a built-in opponent or an actor file")
     p.add_argument("--right", default="stationary", help="learner, a built-in opponent or an actor file")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE")
-    p.add_argument("--random-init", type=argtypes.non_negative_float, default=0.0)
-    p.add_argument("--max-episode-steps", type=argtypes.positive_int)
+    p.add_argument("--random-init", type=argtypes.random_init, default=0.0)
+    p.add_argument("--max-episode-steps", type=argtypes.max_episode_steps)
     p.add_argument(
         "--attach-timeout",
-        type=argtypes.non_negative_float,
+        type=argtypes.seconds,
         default=60.0,
-        help="seconds to wait for each learner side's first learner",
+        help="seconds to wait for each learner side's first learner (at most 1e6)",
     )
     p.add_argument("--on-learner-death", choices=("wait", "exit"), default="wait")
     p.add_argument(
@@ -51,7 +51,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     )
     p.add_argument(
         "--record-count",
-        type=argtypes.positive_int,
+        type=argtypes.record_count,
         default=1,
         metavar="N",
         help="how many episodes to record with --record (default 1)",

@@ -67,22 +67,22 @@ def _parser() -> argparse.ArgumentParser:
     sim = sub.add_parser("simulate", help="play seeded matches between built-in or checkpoint opponents")
     sim.add_argument("--rules", type=_rules, default="foil", help=f"a rule file or one of {', '.join(SPORTS)}")
     sim.add_argument("--seed", type=argtypes.seed, default=0)
-    sim.add_argument("--episodes", type=argtypes.positive_int, default=10)
-    sim.add_argument("--n-envs", type=argtypes.positive_int, default=1)
-    sim.add_argument("--threads", type=argtypes.positive_int, default=1)
+    sim.add_argument("--episodes", type=argtypes.episodes, default=10)
+    sim.add_argument("--n-envs", type=argtypes.n_envs, default=1)
+    sim.add_argument("--threads", type=argtypes.threads, default=1)
     who = f"one of {', '.join(OPPONENTS)}, an actor file, or an SB3 .zip checkpoint"
     sim.add_argument("--left", type=_opponent, default="random", help=who)
     sim.add_argument("--right", type=_opponent, default="random", help=who)
     sim.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE")
     sim.add_argument(
-        "--random-init", type=argtypes.non_negative_float, default=0.0, help="start noise U(-r, r) on joint states"
+        "--random-init", type=argtypes.random_init, default=0.0, help="start noise U(-r, r) on joint states"
     )
     sim.add_argument(
         "--record", type=Path, metavar="DIR", help="write a replay of every match into DIR (DIR/match_KKKKKK.replay)"
     )
     sim.add_argument(
         "--record-count",
-        type=argtypes.positive_int,
+        type=argtypes.record_count,
         metavar="N",
         help="with --record: keep only matches 0 .. N-1 (which ones does not depend on --n-envs or --threads)",
     )

@@ -1,60 +1,128 @@
 """Argument types shared by the `piste` subcommands: each turns a command-line value into a checked
-number or says, in argparse's words, what is wrong with it."""
+number or says, in argparse's words, what is wrong with it.
+
+Every whole-number option has a ceiling, said in its error: the engine takes 64-bit counts, and a
+value past them would otherwise fail inside the native call instead of here, with one message for
+any size."""
 
 from __future__ import annotations
 
 import argparse
 import math
+import re
+from collections.abc import Callable
 from pathlib import Path
 
+from piste import limits
 
-def non_negative_int(value: str) -> int:
-    n = _whole(value)
-    if n < 0:
-        raise argparse.ArgumentTypeError(f"expected a number >= 0, not {n}")
-    return n
+_DIGITS = re.compile(r"\s*[+-]?\d+\s*")
 
 
-def _whole(value: str) -> int:
+def _shown(value: str) -> str:
+    """The value as an error message shows it: a number of thousands of digits is shortened."""
+    v = value.strip()
+    return v if len(v) <= 40 else f"{v[:20]}...({len(v)} digits)"
+
+
+def _whole(value: str) -> int | None:
+    """The whole number `value` says, or None when it has more digits than Python converts (far past
+    any ceiling)."""
     try:
         return int(value)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a whole number, not {value!r}") from None
+        if _DIGITS.fullmatch(value):
+            return None
+        raise argparse.ArgumentTypeError(f"expected a whole number, not {_shown(value)!r}") from None
 
 
-def positive_int(value: str) -> int:
-    n = _whole(value)
-    if n < 1:
-        raise argparse.ArgumentTypeError(f"expected a number >= 1, not {n}")
-    return n
+def _below(value: str, n: int | None, minimum: int) -> bool:
+    """Whether `value` is below `minimum` (one too long to convert is, when it is negative)."""
+    return value.strip().startswith("-") if n is None else n < minimum
+
+
+def count(minimum: int, limit: int, what: str) -> Callable[[str], int]:
+    """A type for whole numbers in [minimum, limit]; `what` names what the limit counts."""
+
+    def parse(value: str) -> int:
+        n = _whole(value)
+        if _below(value, n, minimum):
+            raise argparse.ArgumentTypeError(f"expected a number >= {minimum}, not {_shown(value)}")
+        if n is None or n > limit:
+            raise argparse.ArgumentTypeError(f"{_shown(value)} is above the limit of {limit} {what}")
+        return n
+
+    parse.__name__ = f"whole number in [{minimum}, {limit}]"
+    parse.limit = limit  # type: ignore[attr-defined]  # read by the tests that check every option
+    return parse
+
+
+#: A count of something unbounded in itself (a step, an index): the largest the engine's 64-bit
+#: counts hold.
+WHOLE_LIMIT = 2**63 - 1
+non_negative_int = count(0, WHOLE_LIMIT, "(a 64-bit count)")
+positive_int = count(1, WHOLE_LIMIT, "(a 64-bit count)")
+episodes = count(1, limits.MAX_EPISODES, "episodes")
+n_envs = count(1, limits.MAX_ENVS, "envs per batch")
+threads = count(1, limits.MAX_THREADS, "threads")
+max_episode_steps = count(1, limits.MAX_EPISODE_STEPS, "steps")
+#: Replays kept: no more than the matches played.
+record_count = count(1, limits.MAX_EPISODES, "matches")
+#: A grid cell's index: the grid has at most MAX_CELLS cells.
+cell = count(0, limits.MAX_CELLS - 1, "(a grid has at most 1000 cells)")
+#: Video frames: no replay is longer than the engine's step limit.
+video_steps = count(0, limits.MAX_EPISODE_STEPS, "steps")
+clips = count(0, limits.MAX_REPLAYS, "clips per stage")
 
 
 def seed(value: str) -> int:
-    n = non_negative_int(value)
-    if n >= 2**64:
-        raise argparse.ArgumentTypeError(f"a seed is below 2**64, not {n}")
+    n = _whole(value)
+    if _below(value, n, 0):
+        raise argparse.ArgumentTypeError(f"expected a number >= 0, not {_shown(value)}")
+    if n is None or n >= 2**64:
+        raise argparse.ArgumentTypeError(f"a seed is below 2**64, not {_shown(value)}")
     return n
+
+
+seed.limit = 2**64 - 1  # type: ignore[attr-defined]
 
 
 def _finite(value: str) -> float:
     try:
         f = float(value)
     except ValueError:
-        raise argparse.ArgumentTypeError(f"expected a number, not {value!r}") from None
+        raise argparse.ArgumentTypeError(f"expected a number, not {_shown(value)!r}") from None
     return f
 
 
 def non_negative_float(value: str) -> float:
     f = _finite(value)
     if not (f >= 0.0 and math.isfinite(f)):
-        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, not {value}")
+        raise argparse.ArgumentTypeError(f"expected a finite number >= 0, not {_shown(value)}")
     return f
 
 
 def positive_float(value: str) -> float:
     f = _finite(value)
     if not (f > 0.0 and math.isfinite(f)):
-        raise argparse.ArgumentTypeError(f"expected a finite number > 0, not {value}")
+        raise argparse.ArgumentTypeError(f"expected a finite number > 0, not {_shown(value)}")
+    return f
+
+
+def random_init(value: str) -> float:
+    """Start noise U(-r, r) on joint states, at most the scenario check's bound."""
+    f = non_negative_float(value)
+    if f > limits.MAX_RANDOM_INIT:
+        raise argparse.ArgumentTypeError(
+            f"{_shown(value)} is above the limit of {limits.MAX_RANDOM_INIT} (start noise on joint states)"
+        )
+    return f
+
+
+def seconds(value: str) -> float:
+    """A wait in seconds, at most limits.MAX_TIMEOUT_S (beyond it the engine cannot count it)."""
+    f = non_negative_float(value)
+    if f > limits.MAX_TIMEOUT_S:
+        raise argparse.ArgumentTypeError(f"{_shown(value)} is above the limit of {limits.MAX_TIMEOUT_S:g} seconds")
     return f
 
 

@@ -28,7 +28,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         "--resume", action="store_true", help="continue the run in --out from its last complete checkpoint"
     )
     run.add_argument(
-        "--cell", type=argtypes.non_negative_int, help="run only this cell of the scenario's grid (default: every cell)"
+        "--cell", type=argtypes.cell, help="run only this cell of the scenario's grid (default: every cell)"
     )
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.add_argument(
@@ -50,12 +50,12 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     ev.add_argument("a", help="a checkpoint (.zip or actor file) or a built-in opponent")
     ev.add_argument("b")
     ev.add_argument("--rules", default="foil", help="a rule file or a sport's name")
-    ev.add_argument("--episodes", type=argtypes.non_negative_int, default=100)
+    ev.add_argument("--episodes", type=argtypes.episodes, default=100)
     ev.add_argument("--seed", type=argtypes.seed, default=0)
     ev.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE")
-    ev.add_argument("--random-init", type=float, default=0.0)
-    ev.add_argument("--n-envs", type=argtypes.non_negative_int, default=8)
-    ev.add_argument("--threads", type=argtypes.non_negative_int, default=1)
+    ev.add_argument("--random-init", type=argtypes.random_init, default=0.0)
+    ev.add_argument("--n-envs", type=argtypes.n_envs, default=8)
+    ev.add_argument("--threads", type=argtypes.threads, default=1)
     ev.add_argument(
         "--record",
         type=Path,
@@ -64,7 +64,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     )
     ev.add_argument(
         "--record-count",
-        type=argtypes.positive_int,
+        type=argtypes.record_count,
         metavar="N",
         help="with --record: matches kept per half (default 2)",
     )
@@ -96,9 +96,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         "--anchors", default="stationary,random,lunge", help="built-in opponents added to the field ('' for none)"
     )
     t.add_argument("--rules", default="foil")
-    t.add_argument(
-        "--episodes", type=argtypes.non_negative_int, default=40, help="episodes per pairing (half on each side)"
-    )
+    t.add_argument("--episodes", type=argtypes.episodes, default=40, help="episodes per pairing (half on each side)")
     t.add_argument("--seed", type=argtypes.seed, default=0)
     t.add_argument(
         "--out", type=Path, default=Path("tournament"), help="folder for cross_table.csv, ratings.csv, tournament.png"
@@ -111,7 +109,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     )
     t.add_argument(
         "--record-count",
-        type=argtypes.positive_int,
+        type=argtypes.record_count,
         metavar="N",
         help="with --record: matches kept per half of each pairing (default 2)",
     )

@@ -36,17 +36,22 @@ def connect(
     Args:
         name: the engine's name (`--name`).
         side: "left" or "right"; the engine must have been started with that side played by a learner.
-        timeout: seconds to wait for the engine to answer (it may still be starting). Once it has, the
-            first `connect` of a process also imports stable-baselines3, which is not counted.
+        timeout: seconds to wait for the engine to answer (it may still be starting), at most 1e6. Once
+            it has, the first `connect` of a process also imports stable-baselines3, which is not counted.
         ring: results kept alive at once (1 to 4): an array returned by step t is valid until step t + ring.
-        step_timeout: seconds a reset or step may wait for the engine (None: as long as the engine lives;
-            with two learners, that includes waiting for the other one).
+        step_timeout: seconds a reset or step may wait for the engine, at most 1e6 (None: as long as the
+            engine lives; with two learners, that includes waiting for the other one).
 
     Raises:
+        ConfigError: a bad side or timeout.
         EngineGone: no engine of that name answered, or it stopped or died later.
     """
     if side not in ("left", "right"):
         raise ConfigError(f'side must be "left" or "right", not {side!r}')
+    from piste.arguments import check_timeout, optional_timeout
+
+    timeout = check_timeout("timeout", timeout)
+    step_timeout = optional_timeout("step_timeout", step_timeout)
     client = _native.ShmClient(name, side, timeout, ring)
     try:
         from piste.envs.shm_vec_env import ShmVecEnv

@@ -22,6 +22,7 @@ import numpy as np
 from stable_baselines3.common.vec_env.base_vec_env import VecEnvStepReturn
 
 from piste import _native
+from piste.arguments import check_timeout, optional_timeout
 from piste.envs.batch import BatchVecEnv
 from piste.envs.ownership import thread_bound
 from piste.errors import ConfigError
@@ -50,7 +51,10 @@ class ShmVecEnv(BatchVecEnv):
     ) -> None:
         if side not in ("left", "right"):
             raise ConfigError(f'side must be "left" or "right", not {side!r}')
-        self._client = client if client is not None else _native.ShmClient(name, side, timeout, ring)
+        step_timeout = optional_timeout("step_timeout", step_timeout)
+        if client is None:
+            client = _native.ShmClient(name, side, check_timeout("timeout", timeout), ring)
+        self._client = client
         self.meta: dict[str, Any] = json.loads(self._client.meta_json)
         self.name = name
         self.step_timeout = step_timeout
@@ -118,6 +122,10 @@ class ShmVecEnv(BatchVecEnv):
         self._check_open()
         if not self._reset_done:
             raise ConfigError("call reset() before step()")
+        if self._request is not None:
+            # Refused before anything is sent: the engine still counts one step in flight, so the
+            # env stays usable (step_wait() receives the step already sent).
+            raise ConfigError("step_async() was already called; call step_wait() before the next step_async()")
         self._request = self._client.step_send(np.asarray(actions))
 
     def step_wait(self) -> VecEnvStepReturn:

@@ -101,7 +101,7 @@ class PisteEnv(gym.Env[np.ndarray, np.ndarray]):
             actions (N, 10), called here with N = 1 and the opponent's own observation of the
             previous step. `set_opponent` changes it from the next reset on.
         params: overrides of the rule file's parameters, e.g. `{"time_limit": 300}`.
-        random_init: start noise: every joint position and velocity starts at U(-r, r).
+        random_init: start noise: every joint position and velocity starts at U(-r, r) (0 <= r <= 100).
         side: the side the learner plays, "left" or "right".
         max_episode_steps: a step limit from outside the rules; reaching it truncates the episode.
         render_mode: None, "rgb_array" (frames for `RecordVideo`) or "human" (MuJoCo's viewer; without

@@ -21,6 +21,7 @@ from piste import _native
 from piste.arguments import (
     Opponent,
     Params,
+    check_seed,
     engine_name,
     optional_steps,
     params_list,
@@ -63,6 +64,7 @@ class PisteVecEnv(BatchVecEnv):
     ) -> None:
         n_envs = positive_int("n_envs", n_envs)
         threads = positive_int("threads", threads)
+        seed = check_seed(seed)  # refused now, not at the first reset()
         super().__init__(n_envs, side)
         self.opponent_side = "right" if side == "left" else "left"
         names = {side: "learner", self.opponent_side: engine_name(opponent)}
@@ -212,7 +214,7 @@ def make_vec_env(
             the returned observations are).
         seed: the seed of the first `reset()` (SB3's `seed()` sets the next one).
         params: overrides of the rule file's parameters, e.g. `{"time_limit": 300}`.
-        random_init: start noise U(-r, r) on every joint position and velocity.
+        random_init: start noise U(-r, r) on every joint position and velocity (0 <= r <= 100).
         max_episode_steps: a step limit from outside the rules; reaching it truncates.
         ring: buffer sets in the ring (at least 2): an array returned by step t is rewritten by step
             t + ring.

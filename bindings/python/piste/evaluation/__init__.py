@@ -180,7 +180,8 @@ def evaluate(
     and its files).
 
     Raises:
-        ConfigError: episodes < 1, record_count < 1, an unknown sample mode, or a player that does not exist.
+        ConfigError: episodes < 1, record_count < 1, random_init outside [0, 100], an unknown sample mode,
+            or a player that does not exist.
         PisteIOError: `record` cannot be created or written.
     """
     if isinstance(episodes, bool) or not isinstance(episodes, int) or episodes < 1:
@@ -189,10 +190,11 @@ def evaluate(
 
     if episodes > MAX_EPISODES:
         raise ConfigError(f"episodes = {episodes} is above the limit of {MAX_EPISODES}")
-    from piste.arguments import check_seed
+    from piste.arguments import check_seed, random_init_value
 
     if seed is None or check_seed(seed) is None:
         raise ConfigError("an evaluation needs a seed, a whole number in [0, 2**64)")
+    random_init_value(random_init)  # checked here; the result records it as given
     if record is not None:
         record_count = check_record_count(record_count)
         record = make_folder(Path(record))
