@@ -329,6 +329,120 @@ def test_make_vec_env_refuses_a_bad_seed_when_it_is_made(seed: object) -> None:
         piste.make_vec_env(2, seed=seed)
 
 
+TINY = """
+[scenario]
+{name}
+[env]
+n_envs = 1
+[learner]
+hyperparameters = {{ n_steps = 8, batch_size = 8 }}
+[report]
+{report}
+[[stage]]
+name = "one"
+steps = 8
+opponent = "stationary"
+{stage}
+[[evaluation]]
+episodes = 2
+{evaluation}
+"""
+
+
+def _tiny(
+    folder: Path, file: str = "tiny.toml", name: str = "", report: str = "", stage: str = "", ev: str = ""
+) -> Path:
+    p = folder / file
+    p.write_text(TINY.format(name=name, report=report, stage=stage, evaluation=ev))
+    return p
+
+
+@pytest.mark.parametrize(
+    ("name", "shown"),
+    [
+        ('"../../../../escaped"', "'../../../../escaped'"),
+        ('"/tmp/absolute"', "'/tmp/absolute'"),
+        ('"a\\u202e/b"', "'a\\u202e/b'"),
+        ('"a\\u001b[31m"', "'a\\x1b[31m'"),
+        ('".."', "'..'"),
+        ('"' + "n" * 101 + '"', "characters)"),
+    ],
+)
+def test_a_scenario_name_that_would_leave_runs_is_refused(
+    name: str, shown: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from piste.training.scenario import ScenarioError, load
+
+    work = tmp_path / "work"
+    work.mkdir()
+    p = _tiny(tmp_path, name=f"name = {name}")
+    with pytest.raises(ScenarioError, match=r"tiny.toml:3: scenario.name: a scenario name .* is ") as e:
+        load(p)
+    assert shown in str(e.value)
+    monkeypatch.chdir(work)
+    code, err = _cli(["run", str(p), "--no-progress"], capsys)
+    assert code == 1 and "scenario.name" in err and "Traceback" not in err
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["tiny.toml", "work"] and not list(work.iterdir())
+
+
+def test_evaluation_names_and_a_file_named_oddly_are_checked_as_stage_names(tmp_path: Path) -> None:
+    from piste.training.scenario import ScenarioError, load
+
+    with pytest.raises(ScenarioError, match=r"evaluation\[0\].name: an evaluation's name is letters"):
+        load(_tiny(tmp_path, ev='name = "../../x"'))
+    dots = tmp_path / "dots.toml"
+    dots.write_text(TINY.format(name="", report="", stage="", evaluation="").replace('"one"', '".."'))
+    with pytest.raises(ScenarioError, match=r"stage\[0\].name: a stage name is not only dots; not '..'"):
+        load(dots)
+    with pytest.raises(ScenarioError, match=r"scenario.name: the scenario is named by its file, 'my run'"):
+        load(_tiny(tmp_path, file="my run.toml"))
+    assert load(_tiny(tmp_path, name='name = "fine-name_1.0"')).name == "fine-name_1.0"
+
+
+@pytest.mark.parametrize(
+    ("report", "stage", "message"),
+    [
+        ("replays_per_stage = 1000000000", "", r"report.replays_per_stage: 1000000000 is above the limit of 1000"),
+        (
+            "replays_per_stage = 5000\nclips_per_stage = 5000",
+            "",
+            r"report.clips_per_stage: 5000 is above the limit of 1000 clips per stage",
+        ),
+        (
+            "",
+            "checkpoint_every = 10000000000000000000000000",
+            r"checkpoint_every: 1000.* is above the limit of 10+ steps",
+        ),
+        ("", "eval_every = 10000000000000000000000000", r"eval_every: 1000.* is above the limit of 10+ steps"),
+        (
+            "",
+            'opponent = { kind = "self", refresh_every = 10000000000000000000000000 }',
+            r"opponent.refresh_every: 1000.* is above the limit of 10+ steps",
+        ),
+    ],
+)
+def test_every_count_of_a_scenario_is_bounded_before_anything_is_written(
+    report: str,
+    stage: str,
+    message: str,
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    from piste.training.scenario import ScenarioError, load
+
+    p = _tiny(tmp_path, report=report, stage=stage)
+    if "opponent = " in stage:
+        p.write_text(p.read_text().replace('opponent = "stationary"\n', ""))
+    with pytest.raises(ScenarioError, match=message):
+        load(p)
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    code, err = _cli(["run", str(p), "--out", str(work / "out"), "--no-progress"], capsys)
+    assert code == 1 and "nothing was written" in err and not list(work.iterdir())
+
+
 @pytest.mark.timeout(120)
 def test_a_second_step_async_is_refused_and_the_connected_env_stays_usable(tmp_path: Path) -> None:
     import uuid

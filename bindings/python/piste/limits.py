@@ -78,6 +78,8 @@ def check_scenario(data: dict[str, Any], add: Callable[[tuple, str], None], cell
     if env.get("random_init", 0) < 0:
         add(("env", "random_init"), f"expected a number >= 0, not {env['random_init']}")
     n_envs = env.get("n_envs", 1)
+    for k in ("replays_per_stage", "clips_per_stage"):
+        at_most(("report", k), data["report"].get(k), MAX_REPLAYS, k.replace("_", " "))
     m = data["metrics"]
     for k in ("every", "window"):
         if m.get(k) == 0:
@@ -92,6 +94,7 @@ def check_scenario(data: dict[str, Any], add: Callable[[tuple, str], None], cell
         if isinstance(opp, dict) and opp.get("kind") == "self":
             intervals.append(("refresh_every", opp.get("refresh_every")))
         for k, every in intervals:
+            at_most(sp + (("opponent", k) if k == "refresh_every" else (k,)), every, MAX_STEPS, "steps")
             if isinstance(every, int) and every > 0 and isinstance(steps, int) and steps // every > MAX_SEGMENTS:
                 path = sp + (("opponent", k) if k == "refresh_every" else (k,))
                 add(

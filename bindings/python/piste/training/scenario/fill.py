@@ -110,6 +110,32 @@ def _check_schedule(ck: Checker, learner: dict[str, Any]) -> None:
             ck.add(("learner", k), f'`{k}` is read only with lr_schedule = "piecewise"')
 
 
+#: The longest name a run folder's files are named by (a file name holds 255 bytes, and piste adds to it).
+MAX_NAME = 100
+
+
+def _name_problem(name: str) -> str | None:
+    """The rule `name` breaks as a name of files and folders inside a run folder (None: it keeps
+    them all): it stays one plain folder name, with no separator, `..`, control or bidi character."""
+    if not re.fullmatch(r"[A-Za-z0-9_.-]+", name):
+        return "letters, digits, `_`, `-` and `.`"
+    if set(name) == {"."}:
+        return "not only dots"
+    if len(name) > MAX_NAME:
+        return f"at most {MAX_NAME} characters long"
+    return None
+
+
+def _shown(name: str) -> str:
+    return repr(name) if len(name) <= 40 else repr(name[:40]) + f"... ({len(name)} characters)"
+
+
+def check_name(ck: Checker, path: tuple, name: str, what: str) -> None:
+    why = _name_problem(name)
+    if why is not None:
+        ck.add(path, f"{what} is {why}; not {_shown(name)}")
+
+
 def fill(ck: Checker, raw: dict[str, Any], path: Path, seed: int | None) -> dict[str, Any]:
     base = path.parent
     data: dict[str, Any] = {}
@@ -122,6 +148,16 @@ def fill(ck: Checker, raw: dict[str, Any], path: Path, seed: int | None) -> dict
         elif kind == "list":
             data[section] = tables(ck, section, raw.get(section, []), (section,))
     sc = data["scenario"]
+    if "name" in sc:
+        check_name(ck, ("scenario", "name"), sc["name"], "a scenario name (it names the run folder)")
+    elif _name_problem(path.stem):
+        why = _name_problem(path.stem)
+        ck.add(
+            ("scenario", "name"),
+            f"the scenario is named by its file, {_shown(path.stem)}, and a scenario name (it names the "
+            f'run folder) is {why}: give one with [scenario] name = "..."',
+            (),
+        )
     sc.setdefault("name", path.stem)
     if seed is not None:
         sc["seed"] = seed
@@ -160,8 +196,8 @@ def fill(ck: Checker, raw: dict[str, Any], path: Path, seed: int | None) -> dict
     for i, s in enumerate(stages):
         sp = ("stage", i)
         name = s.get("name")
-        if name is not None and not re.fullmatch(r"[A-Za-z0-9_.-]+", name):
-            ck.add(sp + ("name",), f"a stage name is letters, digits, `_`, `-` and `.`; not {name!r}")
+        if name is not None:
+            check_name(ck, sp + ("name",), name, "a stage name")
         if name is not None and names.index(name) != i:
             ck.add(sp + ("name",), f"two stages are named `{name}`")
         if s.get("steps") == 0:
@@ -179,6 +215,8 @@ def fill(ck: Checker, raw: dict[str, Any], path: Path, seed: int | None) -> dict
         ]
     all_stages = [n for n in names if isinstance(n, str)]
     for i, ev in enumerate(data["evaluation"]):
+        if "name" in ev:
+            check_name(ck, ("evaluation", i, "name"), ev["name"], "an evaluation's name")
         ev.setdefault("name", f"evaluation_{i}")
         ev.setdefault("seed", sc["seed"])
         for side in ("a", "b"):

@@ -16,7 +16,7 @@ from typing import Any
 from piste.training.scenario import grid
 from piste.training.scenario.checker import Checker, tables
 from piste.training.scenario.error import ScenarioError
-from piste.training.scenario.fill import fill
+from piste.training.scenario.fill import check_name, fill
 from piste.training.scenario.positions import KeyLines
 from piste.training.scenario.schema import MAX_FILE_BYTES, MAX_KEYS, SCALED, SCALED_HYPERPARAMETERS
 
@@ -126,6 +126,8 @@ def _check(p: Path, text: str, raw: dict[str, Any], seed: int | None, steps_scal
                 ck.add(
                     ("cross_evaluation", i, side), f"grid cell {cx[side]} does not exist (the grid has {len(cells)})"
                 )
+        if "name" in cx:
+            check_name(ck, ("cross_evaluation", i, "name"), cx["name"], "a cross evaluation's name")
         cx.setdefault("name", f"cross_{i}")
     problems += [x for x in ck.problems if x not in problems]
     if problems:
