@@ -443,6 +443,25 @@ def test_every_count_of_a_scenario_is_bounded_before_anything_is_written(
     assert code == 1 and "nothing was written" in err and not list(work.iterdir())
 
 
+@pytest.mark.parametrize("target", ["file", "/dev/null"])
+def test_out_that_is_not_a_folder_is_refused_and_nothing_is_written(
+    target: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    p = _tiny(tmp_path)
+    out = Path(target) if target.startswith("/") else tmp_path / "results.txt"
+    if not target.startswith("/"):
+        out.write_text("mine\n")
+    monkeypatch.chdir(tmp_path)
+    for extra in ([], ["--resume"]):
+        code, err = _cli(["run", str(p), "--out", str(out), "--no-progress", *extra], capsys)
+        assert code in (1, 2) and f"{out}: --out names a file, not a folder" in _error_line(err)
+    assert sorted(x.name for x in tmp_path.iterdir()) == sorted({"tiny.toml", out.name} - {"null"})
+    if target == "file":
+        assert out.read_text() == "mine\n"
+    else:
+        assert out.is_char_device()
+
+
 @pytest.mark.timeout(120)
 def test_a_second_step_async_is_refused_and_the_connected_env_stays_usable(tmp_path: Path) -> None:
     import uuid

@@ -187,9 +187,12 @@ def main(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from piste.training.run_folder import refuse_not_folder
     from piste.training.runner import default_out
     from piste.training.scenario import load
 
+    if args.out is not None:
+        refuse_not_folder(args.out)  # before a grid's cell folders are made inside it
     if args.ray is not None:
         from piste.distributed.cli import run
 

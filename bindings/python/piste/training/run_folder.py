@@ -21,7 +21,14 @@ def subfolders(out: Path) -> tuple[Path, ...]:
     return (out, out / "checkpoints", out / "opponents", out / "plots", out / "evaluation")
 
 
+def refuse_not_folder(out: Path) -> None:
+    """A run folder's path that names a file (or a device, /dev/null) is refused before anything is written."""
+    if out.exists() and not out.is_dir():
+        raise ConfigError(f"{out}: --out names a file, not a folder; choose a folder for the run")
+
+
 def refuse_nonempty(out: Path) -> None:
+    refuse_not_folder(out)
     if out.exists() and any(f.name != LOCK_NAME for f in out.iterdir()):
         raise ConfigError(f"{out}: the folder exists and is not empty; choose another --out, or --resume it")
 
@@ -31,8 +38,7 @@ def open_for_resume(out: Path, data: dict[str, Any]) -> tuple[dict[str, Any], di
     continue from (None: none is complete yet)."""
     from piste.training.resume import check_same_scenario, read_run_json, remove_leftovers
 
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"{out}: --out names a file, not a folder; choose a folder for the run")
+    refuse_not_folder(out)
     saved = read_run_json(out, RUN_FORMAT)
     # Refused unless the scenario given now means the same (seed, steps scale, every value).
     rules = check_same_scenario(out, data, saved["scenario"])
@@ -48,8 +54,7 @@ def open_for_resume(out: Path, data: dict[str, Any]) -> tuple[dict[str, Any], di
 
 def create(out: Path, data: dict[str, Any], argv: list[str]) -> None:
     """The folder of a new run, with scenario.toml and run.json."""
-    if out.exists() and not out.is_dir():
-        raise ConfigError(f"{out}: --out names a file, not a folder; choose a folder for the run")
+    refuse_not_folder(out)
     try:
         refuse_nonempty(out)
         for d in subfolders(out):

@@ -170,6 +170,7 @@ class Runner:
 
     def execute(self) -> dict[str, Any]:
         """Runs (or resumes) the cell, holding the run folder's lock throughout (`piste.training.runlock`)."""
+        run_folder.refuse_not_folder(self.out)
         if self.resume and not (self.out / "run.json").exists():
             raise ConfigError(f"{self.out}: nothing to resume (no run.json)")
         if not self.resume:
