@@ -94,7 +94,11 @@ def load_manifest(path: Path, runs_root: Path) -> list[Entry]:
                 problems.append(
                     f"{where}: stands_for must be a shipped scenario's name (or a scenario file) and cell a whole number >= 0"
                 )
-            rel = item["folder" if kind == "run" else "file"]
+            key = "folder" if kind == "run" else "file"
+            rel = item[key]
+            if Path(rel).is_absolute() or ".." in Path(rel).parts:
+                problems.append(f"{where}: {key} {rel!r} leaves the runs root (give a path inside it, without `..`)")
+                continue
             entries.append(
                 Entry(
                     kind,

@@ -8,11 +8,13 @@ never raised on, so one bad folder does not cost the others their results.
 from __future__ import annotations
 
 import json
+import math
 import shlex
 from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from piste.limits import MAX_STEPS
 from piste.training.metrics import OUTCOMES, read_rows
 
 #: Fractions of the planned training length the figures are taken over (piste.results.claims).
@@ -103,17 +105,19 @@ class Run:
 
     def wall_seconds(self) -> float | None:
         """Training wall time from times.csv: each process's last elapsed time, summed over resumes
-        (elapsed starts again from zero in a resumed process)."""
+        (elapsed starts again from zero in a resumed process); None where it is missing or damaged."""
         try:
             rows = read_rows(self.folder / "times.csv")
-        except (OSError, ValueError, KeyError):
+            total, last = 0.0, 0.0
+            for r in rows:
+                t = float(r["elapsed_s"])
+                if not (math.isfinite(t) and t >= 0.0):
+                    return None
+                if t < last:
+                    total += last
+                last = t
+        except (OSError, ValueError, KeyError, TypeError):
             return None
-        total, last = 0.0, 0.0
-        for r in rows:
-            t = float(r["elapsed_s"])
-            if t < last:
-                total += last
-            last = t
         return total + last if rows else None
 
     def figures(self) -> dict[str, float]:
@@ -153,36 +157,118 @@ def _outcome(r: dict[str, str], o: str) -> float:
     return float(r[o])
 
 
+class _Damaged(ValueError):
+    """A file of a run folder that reads but does not hold what piste writes there."""
+
+
+def _whole(v: Any) -> bool:
+    return isinstance(v, int) and not isinstance(v, bool)
+
+
+def _check_run_json(data: Any) -> None:
+    """Refuses a run.json whose parts the results read are not what piste writes."""
+    if not isinstance(data, dict):
+        raise _Damaged(f"expected a JSON object, not {type(data).__name__}")
+    sc = data.get("scenario")
+    if not isinstance(sc, dict):
+        raise _Damaged("`scenario` is not a table")
+    stages = sc.get("stage")
+    if not isinstance(stages, list) or not stages:
+        raise _Damaged("`scenario.stage` is not a list of stages")
+    for i, st in enumerate(stages):
+        if not isinstance(st, dict) or not _whole(st.get("steps")) or not 0 <= st["steps"] <= MAX_STEPS:
+            raise _Damaged(f"`scenario.stage[{i}]` has no whole number of steps in [0, {MAX_STEPS}]")
+    evals = sc.get("evaluation", [])
+    if not isinstance(evals, list) or not all(isinstance(ev, dict) and isinstance(ev.get("name"), str) for ev in evals):
+        raise _Damaged("`scenario.evaluation` is not a list of evaluations, each with a name")
+    env = sc.get("env", {})
+    params = env.get("params", {}) if isinstance(env, dict) else None
+    if not isinstance(params, dict) or not all(
+        isinstance(v, (int, float)) and not isinstance(v, bool) and math.isfinite(v) for v in params.values()
+    ):
+        raise _Damaged("`scenario.env` is not a table with a table of numbers as its params")
+    run = sc.get("run", {})
+    if not isinstance(run, dict) or not isinstance(run.get("overrides", {}), dict):
+        raise _Damaged("`scenario.run` is not a table with a table of overrides")
+    scale = run.get("steps_scale", 1.0)
+    if isinstance(scale, bool) or not isinstance(scale, (int, float)) or not (math.isfinite(scale) and scale > 0):
+        raise _Damaged("`scenario.run.steps_scale` is not a finite number > 0")
+    argv = data.get("argv")
+    if argv is not None and not (isinstance(argv, list) and all(isinstance(a, str) for a in argv)):
+        raise _Damaged("`argv` is not a list of strings")
+    if data.get("commit") is not None and not isinstance(data["commit"], str):
+        raise _Damaged("`commit` is not a string")
+    if run.get("source_sha256") is not None and not isinstance(run["source_sha256"], str):
+        raise _Damaged("`scenario.run.source_sha256` is not a string")
+
+
+def _check_rows(rows: list[dict[str, str]], stages: int) -> None:
+    """Refuses metrics.csv rows whose step is past what any scenario may plan or whose outcome rates
+    are not rates (a share of the window's episodes, in [0, 1])."""
+    for n, r in enumerate(rows, start=2):
+        step = int(r["step"])
+        if not 0 <= step <= MAX_STEPS * stages:
+            raise _Damaged(f"metrics.csv line {n}: step {r['step'][:30]} is outside [0, {MAX_STEPS * stages}]")
+        int(r["episodes"] or 0)
+        for k in OUTCOMES:
+            v = float(r[k])
+            if not 0.0 <= v <= 1.0:  # NaN fails this too
+                raise _Damaged(f"metrics.csv line {n}: {k} = {r[k][:30]} is not a rate in [0, 1]")
+
+
+def _check_manifest(doc: Any) -> list[dict[str, Any]]:
+    entries = doc.get("checkpoints") if isinstance(doc, dict) else None
+    if not isinstance(entries, list):
+        raise _Damaged("checkpoints/manifest.json: `checkpoints` is not a list")
+    for i, e in enumerate(entries):
+        if (
+            not isinstance(e, dict)
+            or not isinstance(e.get("file"), str)
+            or not (e.get("stage_index") is None or _whole(e["stage_index"]))
+            or not all(e.get(k) is None or isinstance(e[k], str) for k in ("kind", "stage", "sha256"))
+        ):
+            raise _Damaged(f"checkpoints/manifest.json: checkpoint {i} is not an entry piste writes")
+    return entries
+
+
 def read_run(name: str, folder: Path, claim: str) -> Run:
     """The run in `folder`, with its status: complete only when every stage has its stage-end
-    checkpoint and every final evaluation its table."""
+    checkpoint and every final evaluation its table. A damaged folder is described in the status
+    (`unreadable: ...`), never raised on, and none of its contents are kept."""
     run = Run(name, folder, claim)
     if not (folder / "run.json").is_file():
         run.status = "not run" if not folder.exists() else f"not run: {folder} has no run.json"
         return run
     try:
-        run.data = json.loads((folder / "run.json").read_text(encoding="utf-8"))
-        run.scenario["stage"]
+        data = json.loads((folder / "run.json").read_text(encoding="utf-8"))
+        _check_run_json(data)
+    except RecursionError:
+        run.status = f"unreadable: {folder / 'run.json'} (nested too deeply to read)"
+        return run
     except (OSError, ValueError, KeyError, TypeError) as e:
         run.status = f"unreadable: {folder / 'run.json'} ({e})"
         return run
+    run.data = data
     try:
         run.rows = read_rows(folder / "metrics.csv") if (folder / "metrics.csv").exists() else []
         if run.rows and None in run.rows[-1].values():
             run.rows.pop()  # a line a live run is writing now
-        for r in run.rows:
-            int(r["step"]), [float(r[k]) for k in OUTCOMES]
+        _check_rows(run.rows, len(run.scenario["stage"]))
         # Runs before one row per rollout end repeated a row for each multiple of `every` the rollout
         # passed: the copies would weigh that rollout more in every figure.
         run.rows = [r for i, r in enumerate(run.rows) if i == 0 or r != run.rows[i - 1]]
         mpath = folder / "checkpoints" / "manifest.json"
-        run.manifest = json.loads(mpath.read_text())["checkpoints"] if mpath.exists() else []
+        run.manifest = _check_manifest(json.loads(mpath.read_text())) if mpath.exists() else []
         for f in sorted((folder / "evaluation").glob("*.json")):
             r = json.loads(f.read_text(encoding="utf-8"))
+            if not isinstance(r, dict):
+                raise _Damaged(f"{f.name}: expected a JSON object")
             int(r["episodes"]), r["counts"], r["foul_as_loss"]
             run.evaluations[f.stem] = r
-    except (OSError, ValueError, KeyError, TypeError) as e:
-        run.status = f"unreadable: {folder} ({e})"
+    except (OSError, ValueError, KeyError, TypeError, RecursionError) as e:
+        what = "nested too deeply to read" if isinstance(e, RecursionError) else str(e)
+        run.status = f"unreadable: {folder} ({what})"
+        run.data, run.rows, run.manifest, run.evaluations = {}, [], [], {}
         return run
     stages = run.scenario["stage"]
     ended = {e.get("stage_index") for e in run.manifest if e.get("kind") == "stage_end"}
