@@ -610,3 +610,70 @@ def test_a_results_manifest_folder_may_not_leave_the_runs_root(folder: str, tmp_
         load_manifest(m, tmp_path / "runs")
     m.write_text('[[run]]\nname = "r"\nfolder = "a/cell_000"\nclaim = "fig4"\n')
     assert load_manifest(m, tmp_path / "runs")[0].path == tmp_path / "runs" / "a" / "cell_000"
+
+
+@pytest.fixture(scope="module")
+def published_zip(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """An SB3 checkpoint in a folder piste did not make (a published model's, a share, a checkout)."""
+    from stable_baselines3 import PPO
+
+    import piste
+
+    folder = tmp_path_factory.mktemp("published")
+    model = PPO(
+        "MlpPolicy",
+        piste.make_vec_env(1),
+        n_steps=8,
+        batch_size=8,
+        policy_kwargs={"net_arch": [8]},
+        seed=0,
+        device="cpu",
+    )
+    model.save(folder / "model.zip")
+    return folder / "model.zip"
+
+
+def test_checkpoint_exports_go_to_the_cache_never_beside_the_checkpoint(
+    published_zip: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import hashlib
+
+    from piste.errors import PisteIOError
+    from piste.players.actor import FORMAT_VERSION, is_actor_file
+    from piste.players.resolve import resolve_opponent
+
+    folder, sha = published_zip.parent, hashlib.sha256(published_zip.read_bytes()).hexdigest()
+    before = sorted(p.name for p in folder.iterdir())
+    monkeypatch.setenv("PISTE_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.chdir(tmp_path)
+    code, err = _cli(["eval", str(published_zip), "stationary", "--episodes", "2", "--n-envs", "1"], capsys)
+    assert code == 0, err
+    actor = tmp_path / "cache" / "actors" / sha / f"v{FORMAT_VERSION}" / "model.piste-actor"
+    assert is_actor_file(actor) and sorted(p.name for p in folder.iterdir()) == before
+    stamp = actor.stat().st_mtime_ns, actor.stat().st_ino
+    argv = ["tournament", str(published_zip), "--anchors", "stationary", "--episodes", "2", "--out", "t"]
+    code, err = _cli(argv, capsys)
+    assert code == 0, err
+    assert (actor.stat().st_mtime_ns, actor.stat().st_ino) == stamp, "exported again"
+    assert sorted(p.name for p in folder.iterdir()) == before
+    # Without the variable, XDG's cache folder; a cache that cannot be made says which variable moves it.
+    monkeypatch.delenv("PISTE_CACHE_DIR")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert resolve_opponent(published_zip) == str(
+        tmp_path / "xdg" / "piste" / "actors" / sha / f"v{FORMAT_VERSION}" / "model.piste-actor"
+    )
+    monkeypatch.setenv("PISTE_CACHE_DIR", str(published_zip))  # a file: no folder can be made in it
+    with pytest.raises(PisteIOError, match=r"cannot create it: Not a directory \(.* set PISTE_CACHE_DIR"):
+        resolve_opponent(published_zip)
+    assert sorted(p.name for p in folder.iterdir()) == before
+
+
+@pytest.mark.parametrize("command", ["eval", "tournament", "simulate"])
+def test_the_help_says_where_checkpoint_exports_go(command: str, capsys: pytest.CaptureFixture[str]) -> None:
+    from piste import cli
+
+    with pytest.raises(SystemExit):
+        cli.main([command, "--help"])
+    said = " ".join(capsys.readouterr().out.split())
+    assert "piste's cache ($PISTE_CACHE_DIR, else $XDG_CACHE_HOME/piste or ~/.cache/piste" in said
+    assert "never beside the checkpoint" in said

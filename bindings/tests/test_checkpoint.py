@@ -232,14 +232,23 @@ def test_an_engine_plays_an_exported_checkpoint(exported: dict) -> None:
     assert e.infos(e.step(left=np.zeros((2, 10))), "left")[0]["opponent"] == "td3"
 
 
-def test_resolve_opponent_exports_once_and_again_when_the_checkpoint_changes(exported: dict, tmp_path: Path) -> None:
+def test_resolve_opponent_exports_once_and_again_when_the_checkpoint_changes(
+    exported: dict, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    import hashlib
+
+    from piste.players.actor import FORMAT_VERSION
+
     for name in ("stationary", "random", "lunge", "retreat", "learner"):
         assert resolve_opponent(name) == name
+    monkeypatch.setenv("PISTE_CACHE_DIR", str(tmp_path / "cache"))
     model, _, _ = exported["A2C"]
     zip_path = tmp_path / "run.zip"
     model.save(zip_path)
     actor = Path(resolve_opponent(zip_path))
-    assert actor == tmp_path / "run.piste-actor" and is_actor_file(actor)
+    sha = hashlib.sha256(zip_path.read_bytes()).hexdigest()
+    assert actor == tmp_path / "cache" / "actors" / sha / f"v{FORMAT_VERSION}" / "run.piste-actor"
+    assert is_actor_file(actor) and not (tmp_path / "run.piste-actor").exists()  # never beside the checkpoint
     stamp = actor.stat().st_mtime_ns, actor.stat().st_ino
     assert resolve_opponent(str(zip_path)) == str(actor)
     assert (actor.stat().st_mtime_ns, actor.stat().st_ino) == stamp, "re-exported an unchanged checkpoint"
@@ -247,10 +256,10 @@ def test_resolve_opponent_exports_once_and_again_when_the_checkpoint_changes(exp
     with torch.no_grad():
         model.policy.action_net.bias.add_(0.25)
     model.save(zip_path)
-    assert resolve_opponent(zip_path) == str(actor)
+    changed = Path(resolve_opponent(zip_path))
+    assert changed != actor and (actor.stat().st_mtime_ns, actor.stat().st_ino) == stamp
+    actor = changed
     meta = read_actor_metadata(actor)
-    import hashlib
-
     assert meta["source_sha256"] == hashlib.sha256(zip_path.read_bytes()).hexdigest()
     obs = np.zeros((1, 60), np.float32)
     np.testing.assert_allclose(

@@ -151,7 +151,7 @@ def test_a_tournament_samples_the_players_it_is_told_and_counts_matches(actors: 
         sampled_players("4", players)
 
 
-def test_an_older_export_is_kept_and_a_sampled_player_gets_a_new_one(
+def test_an_older_export_beside_the_checkpoint_is_left_alone_and_both_modes_play_the_cached_one(
     actors: dict, tmp_path: Path, monkeypatch: pytest.MonkeyPatch
 ) -> None:
     import hashlib
@@ -162,19 +162,20 @@ def test_an_older_export_is_kept_and_a_sampled_player_gets_a_new_one(
     _, ppo = actors["PPO"]
     zip_path = tmp_path / "old.zip"
     shutil.copy(ppo.with_suffix(".zip"), zip_path)
-    # The export as version 2 wrote it: the same bytes less the distribution (1 + 4 x 10), resealed.
+    # The export as version 2 wrote it beside the checkpoint: the same bytes less the distribution
+    # (1 + 4 x 10), resealed.
     body = bytearray(ppo.read_bytes()[: -32 - 41])
     body[8:12] = (2).to_bytes(4, "little")
     old = zip_path.with_suffix(".piste-actor")
     old.write_bytes(bytes(body) + hashlib.sha256(bytes(body)).digest())
     before = old.read_bytes()
     assert _native.actor_info(str(old))["version"] == 2
-    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "cache"))
-    assert actor_for_checkpoint(zip_path) == str(old)  # deterministic play keeps it
+    monkeypatch.setenv("PISTE_CACHE_DIR", str(tmp_path / "cache"))
     new = Path(actor_for_checkpoint(zip_path, sampled=True))
     assert new != old and _native.actor_info(str(new))["version"] == 4 and (tmp_path / "cache") in new.parents
+    assert actor_for_checkpoint(zip_path) == str(new)  # one export serves deterministic play too
     assert actor_for_checkpoint(zip_path, sampled=True) == str(new)  # exported once
-    assert old.read_bytes() == before, "the older export is never replaced"
+    assert old.read_bytes() == before, "a file beside the checkpoint is never replaced"
     obs = engine_observations(n_envs=1, steps=5)
     assert np.array_equal(_native.actor_act(str(old), obs), _native.actor_act(str(new), obs))
 

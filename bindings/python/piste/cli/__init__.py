@@ -64,7 +64,11 @@ def _parser() -> argparse.ArgumentParser:
     run.add_argument("--json", action="store_true")
     run.add_argument("--seed", type=argtypes.seed, default=0, help="the seed of the rules' draws (random(), coin())")
 
-    sim = sub.add_parser("simulate", help="play seeded matches between built-in or checkpoint opponents")
+    sim = sub.add_parser(
+        "simulate",
+        help="play seeded matches between built-in or checkpoint opponents",
+        description="Seeded matches between two built-in or checkpoint opponents. " + cli_scenarios.EXPORTS,
+    )
     sim.add_argument("--rules", type=_rules, default="foil", help=f"a rule file or one of {', '.join(SPORTS)}")
     sim.add_argument("--seed", type=argtypes.seed, default=0)
     sim.add_argument("--episodes", type=argtypes.episodes, default=10)

@@ -12,6 +12,12 @@ from piste.cli import argtypes
 from piste.errors import ConfigError, PisteError
 
 COMMANDS = ("run", "eval", "tournament")
+#: Where a .zip checkpoint's export goes: said in the help of every command that takes one.
+EXPORTS = (
+    "An SB3 .zip checkpoint is exported once to an actor file in piste's cache ($PISTE_CACHE_DIR, else "
+    "$XDG_CACHE_HOME/piste or ~/.cache/piste; keyed by the checkpoint's sha256 and the actor format "
+    "version), never beside the checkpoint."
+)
 
 
 def add_parsers(sub: argparse._SubParsersAction) -> None:
@@ -45,7 +51,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         description="Seeded matches between A and B, A on the left in the first half and on the right in the second; "
         "the outcome table from A's view. With --record DIR, replays of the first N matches of each half "
         "go to DIR/a_left/ and DIR/a_right/ (match_KKKKKK.replay, checked by `piste replay verify`), "
-        "listed with players, seeds, outcomes and lengths in DIR/index.json.",
+        "listed with players, seeds, outcomes and lengths in DIR/index.json. " + EXPORTS,
     )
     ev.add_argument("a", help="a checkpoint (.zip or actor file) or a built-in opponent")
     ev.add_argument("b")
@@ -89,7 +95,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         help="a round robin between checkpoints and anchors: cross table and Elo",
         description="Every pairing plays --episodes matches, half with each player on the left. With --record DIR, "
         "pairing I against J (numbered as in the printed cross table, from 1) keeps replays as "
-        "`piste eval --record` does, in DIR/II_vs_JJ/; DIR/index.json lists the pairings' folders.",
+        "`piste eval --record` does, in DIR/II_vs_JJ/; DIR/index.json lists the pairings' folders. " + EXPORTS,
     )
     t.add_argument("players", nargs="+", help="checkpoints (.zip or actor files) or built-in opponents")
     t.add_argument(

@@ -5,7 +5,8 @@ seed + 1000 i + j) and, inside `piste eval`, each half (seeded by seed + half; m
 seeded by (that seed, k) in the engine). The chunks run the same engine calls with the same seeds,
 and the driver puts their results together in the same order, so the cross table, the ratings and
 every state hash equal the local run's, wherever each chunk ran. Players that are checkpoints are
-exported to actor files on the driver first, beside the checkpoint (a path every node shares).
+exported to actor files on the driver first, into piste's cache ($PISTE_CACHE_DIR: a path every node
+must share on a cluster of several machines).
 """
 
 from __future__ import annotations

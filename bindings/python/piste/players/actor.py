@@ -4,8 +4,8 @@ docs/checkpoints.md; the reader is `sim/src/actor.rs`.
 
     >>> from piste.players.actor import export_actor, resolve_opponent
     >>> export_actor("runs/ppo_foil.zip")                 # -> runs/ppo_foil.piste-actor
-    >>> resolve_opponent("runs/ppo_foil.zip")             # exports only if the zip changed
-    'runs/ppo_foil.piste-actor'
+    >>> resolve_opponent("runs/ppo_foil.zip")             # exported into the cache once per zip
+    '/home/me/.cache/piste/actors/<sha256>/v4/ppo_foil.piste-actor'
     >>> resolve_opponent("lunge")                         # built-in names pass through
     'lunge'
 
@@ -318,15 +318,19 @@ def _probe_bytes(data: bytes, out: Path, src: Path) -> None:
 def actor_for_checkpoint(
     zip_path: str | os.PathLike[str], *, cache_dir: str | os.PathLike[str] | None = None, sampled: bool = False
 ) -> str:
-    """The actor file of an SB3 `.zip` checkpoint, exported only when missing or stale: beside the
-    checkpoint when that file's `source_sha256` matches the checkpoint's bytes, else exported there,
-    falling back to `cache_dir` (default `$XDG_CACHE_HOME/piste/actors`) under a folder named by the
-    checkpoint's hash. With `sampled`, a file exported before actor files held the action
-    distribution (versions 1 and 2) is stale too (a deterministic player keeps it: its matches do not
-    move). `piste.players.resolve.resolve_opponent` (also importable from here) calls it.
+    """The actor file of an SB3 `.zip` checkpoint, exported only when missing or stale.
+
+    Without `cache_dir`, the export lives in piste's cache (`cached_actor_path`: keyed by the
+    checkpoint's sha256 and the actor format version), never beside the checkpoint: its folder may be
+    someone else's (a published model, a read-only share, a git checkout). With `cache_dir` (a run
+    folder's opponents/), under a folder there named by the checkpoint's hash. With `sampled`, a file
+    exported before actor files held the action distribution (versions 1 and 2) is stale too (a
+    deterministic player keeps it: its matches do not move). `piste.players.resolve.resolve_opponent`
+    (also importable from here) calls it.
 
     Raises:
-        CheckpointError, PisteIOError: as `export_actor`.
+        CheckpointError, PisteIOError: as `export_actor`; PisteIOError also for a cache folder that
+            cannot be created or written.
     """
     p = Path(zip_path)
     if not p.is_file():
@@ -334,13 +338,14 @@ def actor_for_checkpoint(
     sha = _sha256(p)
     candidates = []
     if cache_dir is None:
-        candidates.append(default_actor_path(p))
-    base = Path(cache_dir) if cache_dir is not None else _default_cache()
-    candidates.append(base / sha[:16] / default_actor_path(p).name)
-    if sampled:
-        # An older export stays as it is (deterministic play keeps its exact matches); the export
-        # with the distribution goes beside it, in a folder named for the format version.
-        candidates.append(base / sha[:16] / f"v{FORMAT_VERSION}" / default_actor_path(p).name)
+        candidates.append(cached_actor_path(p, sha))
+    else:
+        base = Path(cache_dir)
+        candidates.append(base / sha[:16] / default_actor_path(p).name)
+        if sampled:
+            # An older export stays as it is (deterministic play keeps its exact matches); the export
+            # with the distribution goes beside it, in a folder named for the format version.
+            candidates.append(base / sha[:16] / f"v{FORMAT_VERSION}" / default_actor_path(p).name)
     for out in candidates:
         if _fresh(out, sha) and not (sampled and _format_version(out) in (1, 2)):
             return str(out)
@@ -349,14 +354,38 @@ def actor_for_checkpoint(
         if sampled and _fresh(out, sha):
             continue  # a fresh older export: never replaced
         try:
-            out.parent.mkdir(parents=True, exist_ok=True)
+            try:
+                out.parent.mkdir(parents=True, exist_ok=True)
+            except OSError as e:
+                raise PisteIOError(
+                    f"{out.parent}: cannot create it: {e.strerror or e}{_cache_hint(cache_dir)}"
+                ) from None
             if not os.access(out.parent, os.W_OK):
-                raise PisteIOError(f"{out.parent}: not writable")
-            return str(export_actor(p, out))
+                raise PisteIOError(f"{out.parent}: not writable{_cache_hint(cache_dir)}")
+            try:
+                return str(export_actor(p, out))
+            except PisteError:
+                # A refused checkpoint leaves no folders of its own behind.
+                _remove_empty(out.parent, Path(cache_dir) if cache_dir is not None else cache_root() / "actors")
+                raise
         except PisteIOError as e:
             last = e
     assert last is not None
     raise last
+
+
+def _remove_empty(folder: Path, stop: Path) -> None:
+    """Removes `folder` and its parents below `stop` while they are empty."""
+    while folder != stop and stop in folder.parents:
+        try:
+            folder.rmdir()
+        except OSError:  # not empty (or gone): what is left there is not ours to remove
+            return
+        folder = folder.parent
+
+
+def _cache_hint(cache_dir: str | os.PathLike[str] | None) -> str:
+    return f" (piste's cache of exported actors: set {CACHE_ENV} to a writable folder)" if cache_dir is None else ""
 
 
 def _fresh(out: Path, sha: str) -> bool:
@@ -373,9 +402,26 @@ def _fresh(out: Path, sha: str) -> bool:
     return isinstance(meta, dict) and meta.get("source_sha256") == sha
 
 
-def _default_cache() -> Path:
-    root = os.environ.get("XDG_CACHE_HOME") or os.path.join(os.path.expanduser("~"), ".cache")
-    return Path(root) / "piste" / "actors"
+#: The environment variable that moves piste's cache (default `$XDG_CACHE_HOME/piste`, else `~/.cache/piste`).
+CACHE_ENV = "PISTE_CACHE_DIR"
+
+
+def cache_root() -> Path:
+    """The folder piste keeps what it derives from a user's files in: $PISTE_CACHE_DIR, else
+    $XDG_CACHE_HOME/piste (an absolute one, as the XDG spec says), else ~/.cache/piste."""
+    own = os.environ.get(CACHE_ENV)
+    if own:
+        return Path(own)
+    xdg = os.environ.get("XDG_CACHE_HOME", "")
+    root = xdg if os.path.isabs(xdg) else os.path.join(os.path.expanduser("~"), ".cache")
+    return Path(root) / "piste"
+
+
+def cached_actor_path(zip_path: str | os.PathLike[str], sha: str) -> Path:
+    """Where the export of a checkpoint whose bytes hash to `sha` lives in the cache:
+    `CACHE/actors/SHA256/vN/NAME.piste-actor` (N: the actor format version piste writes), so a
+    changed checkpoint or a new format never reuses an old file."""
+    return cache_root() / "actors" / sha / f"v{FORMAT_VERSION}" / default_actor_path(zip_path).name
 
 
 from piste.players.resolve import resolve_opponent  # noqa: E402, F401 (the old import path; it calls back into this module lazily)

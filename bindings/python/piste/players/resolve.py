@@ -23,11 +23,12 @@ def resolve_opponent(
     """What the engine is given for a player named by a user.
 
     A built-in name and `"learner"` come back unchanged, as does an actor file's path. A `.zip`
-    stable-baselines3 checkpoint is exported to its actor file (beside it, or under `cache_dir` when
-    given or when its folder is not writable), only when that file is missing or was exported from
-    different checkpoint bytes; the actor file's path is returned. With `sampled` (a player that
-    samples its actions) an actor file exported before files held the action distribution (format
-    version 1 or 2) is exported again.
+    stable-baselines3 checkpoint is exported to its actor file in piste's cache (keyed by the
+    checkpoint's sha256 and the actor format version; `$PISTE_CACHE_DIR`, else
+    `$XDG_CACHE_HOME/piste` or `~/.cache/piste`), or under `cache_dir` when given, never beside the
+    checkpoint, only when that file is missing or was exported from different checkpoint bytes; the
+    actor file's path is returned. With `sampled` (a player that samples its actions) an actor file
+    exported before files held the action distribution (format version 1 or 2) is exported again.
 
     Raises:
         ConfigError: an unknown name (the engine's message, listing the built-in opponents).
