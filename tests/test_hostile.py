@@ -14,7 +14,9 @@ import os
 import resource
 import subprocess
 import sys
+from collections.abc import Callable
 from pathlib import Path
+from typing import Any
 
 import pytest
 
@@ -162,3 +164,516 @@ def test_serve_refuses_every_bad_rule_file(run: dict, case: str, tmp_path: Path)
     assert p.returncode in (1, 2), (p.returncode, p.stderr[-500:])
     assert "panicked" not in p.stderr and Path(path).name in p.stderr, p.stderr[-500:]
     assert not list(tmp_path.iterdir())
+
+
+# ---- each way in that once broke, a test of its own: one clean line, or correct behaviour ----------
+
+
+def _cli(argv: list[str], capsys: pytest.CaptureFixture[str]) -> tuple[int, str]:
+    """`piste ARGV` in this process: its exit code and what it wrote to stderr."""
+    from piste import cli
+
+    capsys.readouterr()
+    try:
+        code = cli.main(argv)
+    except SystemExit as e:  # argparse
+        code = e.code if isinstance(e.code, int) else 2
+    return code, capsys.readouterr().err
+
+
+def _error_line(stderr: str) -> str:
+    """The one line of an error; argparse prints its usage above it."""
+    lines = [x for x in stderr.strip().splitlines() if "error" in x]
+    assert len(lines) == 1, stderr
+    assert "Traceback" not in stderr and "panicked" not in stderr, stderr
+    return lines[0]
+
+
+def _typed_options() -> list[tuple[list[str], str, Any]]:
+    """(subcommand words, option, type) for every option of every `piste` subcommand that has a type."""
+    import argparse
+
+    from piste import cli
+
+    found: list[tuple[list[str], str, Any]] = []
+
+    def walk(parser: argparse.ArgumentParser, words: list[str]) -> None:
+        for a in parser._actions:
+            if isinstance(a, argparse._SubParsersAction):
+                for name, sub in a.choices.items():
+                    walk(sub, [*words, name])
+            elif a.type is not None:
+                assert a.type not in (int, float), f"piste {' '.join(words)} {a.dest}: an unbounded {a.type}"
+                if a.option_strings:
+                    found.append((words, a.option_strings[-1], a.type))
+
+    walk(cli._parser(), [])
+    return found
+
+
+HUGE = ["18446744073709551616", "1" + "0" * 26, "9" * 5000]
+
+
+def test_every_integer_option_refuses_every_size_past_its_limit_with_one_message(
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    counted = [(w, o, t) for w, o, t in _typed_options() if getattr(t, "limit", None) is not None]
+    assert len(counted) >= 25, counted  # every whole-number option of every subcommand has a stated limit
+    for words, option, kind in counted:
+        limit = kind.limit
+        assert kind(str(limit)) == limit
+        for value in [str(limit + 1), *HUGE]:
+            code, err = _cli([*words, option, value], capsys)
+            line = _error_line(err)
+            assert code == 2 and f"argument {option}: " in line, (words, option, line)
+            said = line.split(f"argument {option}: ", 1)[1]
+            assert len(said) < 200, said
+            if option == "--seed":
+                assert said.startswith("a seed is below 2**64, not "), said
+            else:
+                assert said.startswith(value[:20]) and f"is above the limit of {limit} " in said, said
+    # No other option turns a number of 27 digits into a whole number for the engine.
+    for words, option, kind in _typed_options():
+        if getattr(kind, "limit", None) is None:
+            try:
+                value = kind(HUGE[1])
+            except Exception:  # noqa: BLE001 (argparse's ArgumentTypeError: refused, as it should be)
+                continue
+            assert not isinstance(value, int), (words, option, value)
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["simulate", "--episodes", "100000000000000000000000000"],
+        ["simulate", "--episodes", "18446744073709551616"],
+        ["simulate", "--record", "r", "--record-count", "100000000000000000000000"],
+        ["serve", "--name", "hostile-huge", "--n-envs", "100000000000000000000000"],
+        ["serve", "--name", "hostile-huge", "--max-episode-steps", "100000000000000000000000"],
+    ],
+)
+def test_integers_past_64_bits_get_the_limit_error(
+    argv: list[str], capsys: pytest.CaptureFixture[str], tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    monkeypatch.chdir(tmp_path)
+    code, err = _cli(argv, capsys)
+    assert code == 2 and "is above the limit of" in _error_line(err)
+    assert not list(tmp_path.iterdir())
+
+
+def test_timeouts_past_the_maximum_are_refused_in_python(capsys: pytest.CaptureFixture[str]) -> None:
+    import piste
+    from piste.cli import argtypes
+
+    with pytest.raises(piste.ConfigError, match=r"timeout = 1e\+300 is above the limit of 1e\+06 seconds"):
+        piste.connect("hostile-timeout", timeout=1e300)
+    with pytest.raises(piste.ConfigError, match=r"step_timeout = 1e\+32 is above the limit of 1e\+06 seconds"):
+        piste.connect("hostile-timeout", timeout=0.1, step_timeout=1e32)
+    with pytest.raises(piste.ConfigError, match=r"timeout must be a finite number of seconds >= 0, not nan"):
+        piste.connect("hostile-timeout", timeout=float("nan"))
+    code, err = _cli(["serve", "--name", "hostile-timeout", "--attach-timeout", "1e32"], capsys)
+    assert code == 2 and "--attach-timeout: 1e32 is above the limit of 1e+06 seconds" in _error_line(err)
+    assert argtypes.seconds("1e6") == 1e6
+
+
+def _random_init_entries() -> dict[str, Callable[[float], Any]]:
+    import gymnasium as gym
+
+    import piste
+    from piste.evaluation import evaluate
+
+    return {
+        "gym.make": lambda r: gym.make("piste/Match-v0", random_init=r),
+        "FoilEnv": lambda r: piste.FoilEnv(random_init=r),
+        "make_vec_env": lambda r: piste.make_vec_env(2, random_init=r),
+        "parallel_env": lambda r: piste.parallel_env(random_init=r),
+        "evaluate": lambda r: evaluate("lunge", "stationary", "foil", 2, 0, n_envs=1, random_init=r),
+    }
+
+
+@pytest.mark.parametrize("entry", ["gym.make", "FoilEnv", "make_vec_env", "parallel_env", "evaluate"])
+def test_start_noise_is_bounded_in_every_python_interface(entry: str) -> None:
+    import piste
+
+    make = _random_init_entries()[entry]
+    with pytest.raises(piste.ConfigError, match=r"random_init = 1e\+308 is above the limit of 100.0"):
+        make(1e308)
+    with pytest.raises(piste.ConfigError, match=r"random_init = 100.5 is above the limit of 100.0"):
+        make(100.5)
+    made = make(100.0)
+    getattr(made, "close", lambda: None)()
+
+
+@pytest.mark.parametrize(
+    "argv",
+    [
+        ["simulate", "--random-init", "1e308"],
+        ["eval", "lunge", "stationary", "--random-init", "1e308"],
+        ["eval", "lunge", "stationary", "--random-init", "nan"],
+        ["serve", "--name", "hostile-noise", "--random-init", "1e308"],
+        ["watch", "lunge", "--random-init", "1e308"],
+    ],
+)
+def test_start_noise_is_bounded_on_the_command_line(argv: list[str], capsys: pytest.CaptureFixture[str]) -> None:
+    code, err = _cli(argv, capsys)
+    line = _error_line(err)
+    assert code == 2 and "--random-init: " in line
+    assert "is above the limit of 100.0" in line or "expected a finite number >= 0, not nan" in line
+
+
+@pytest.mark.parametrize("seed", [2**64, -1, 1.5, True, "7"])
+def test_make_vec_env_refuses_a_bad_seed_when_it_is_made(seed: object) -> None:
+    import piste
+
+    with pytest.raises(piste.ConfigError, match=r"a seed is a whole number in \[0, 2\*\*64\)"):
+        piste.make_vec_env(2, seed=seed)
+
+
+TINY = """
+[scenario]
+{name}
+[env]
+n_envs = 1
+[learner]
+hyperparameters = {{ n_steps = 8, batch_size = 8 }}
+[report]
+{report}
+[[stage]]
+name = "one"
+steps = 8
+opponent = "stationary"
+{stage}
+[[evaluation]]
+episodes = 2
+{evaluation}
+"""
+
+
+def _tiny(
+    folder: Path, file: str = "tiny.toml", name: str = "", report: str = "", stage: str = "", ev: str = ""
+) -> Path:
+    p = folder / file
+    p.write_text(TINY.format(name=name, report=report, stage=stage, evaluation=ev))
+    return p
+
+
+@pytest.mark.parametrize(
+    ("name", "shown"),
+    [
+        ('"../../../../escaped"', "'../../../../escaped'"),
+        ('"/tmp/absolute"', "'/tmp/absolute'"),
+        ('"a\\u202e/b"', "'a\\u202e/b'"),
+        ('"a\\u001b[31m"', "'a\\x1b[31m'"),
+        ('".."', "'..'"),
+        ('"' + "n" * 101 + '"', "characters)"),
+    ],
+)
+def test_a_scenario_name_that_would_leave_runs_is_refused(
+    name: str, shown: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    from piste.training.scenario import ScenarioError, load
+
+    work = tmp_path / "work"
+    work.mkdir()
+    p = _tiny(tmp_path, name=f"name = {name}")
+    with pytest.raises(ScenarioError, match=r"tiny.toml:3: scenario.name: a scenario name .* is ") as e:
+        load(p)
+    assert shown in str(e.value)
+    monkeypatch.chdir(work)
+    code, err = _cli(["run", str(p), "--no-progress"], capsys)
+    assert code == 1 and "scenario.name" in err and "Traceback" not in err
+    assert sorted(x.name for x in tmp_path.iterdir()) == ["tiny.toml", "work"] and not list(work.iterdir())
+
+
+def test_evaluation_names_and_a_file_named_oddly_are_checked_as_stage_names(tmp_path: Path) -> None:
+    from piste.training.scenario import ScenarioError, load
+
+    with pytest.raises(ScenarioError, match=r"evaluation\[0\].name: an evaluation's name is letters"):
+        load(_tiny(tmp_path, ev='name = "../../x"'))
+    dots = tmp_path / "dots.toml"
+    dots.write_text(TINY.format(name="", report="", stage="", evaluation="").replace('"one"', '".."'))
+    with pytest.raises(ScenarioError, match=r"stage\[0\].name: a stage name is not only dots; not '..'"):
+        load(dots)
+    with pytest.raises(ScenarioError, match=r"scenario.name: the scenario is named by its file, 'my run'"):
+        load(_tiny(tmp_path, file="my run.toml"))
+    assert load(_tiny(tmp_path, name='name = "fine-name_1.0"')).name == "fine-name_1.0"
+
+
+@pytest.mark.parametrize(
+    ("report", "stage", "message"),
+    [
+        ("replays_per_stage = 1000000000", "", r"report.replays_per_stage: 1000000000 is above the limit of 1000"),
+        (
+            "replays_per_stage = 5000\nclips_per_stage = 5000",
+            "",
+            r"report.clips_per_stage: 5000 is above the limit of 1000 clips per stage",
+        ),
+        (
+            "",
+            "checkpoint_every = 10000000000000000000000000",
+            r"checkpoint_every: 1000.* is above the limit of 10+ steps",
+        ),
+        ("", "eval_every = 10000000000000000000000000", r"eval_every: 1000.* is above the limit of 10+ steps"),
+        (
+            "",
+            'opponent = { kind = "self", refresh_every = 10000000000000000000000000 }',
+            r"opponent.refresh_every: 1000.* is above the limit of 10+ steps",
+        ),
+    ],
+)
+def test_every_count_of_a_scenario_is_bounded_before_anything_is_written(
+    report: str,
+    stage: str,
+    message: str,
+    tmp_path: Path,
+    monkeypatch: pytest.MonkeyPatch,
+    capsys: pytest.CaptureFixture[str],
+) -> None:
+    from piste.training.scenario import ScenarioError, load
+
+    p = _tiny(tmp_path, report=report, stage=stage)
+    if "opponent = " in stage:
+        p.write_text(p.read_text().replace('opponent = "stationary"\n', ""))
+    with pytest.raises(ScenarioError, match=message):
+        load(p)
+    work = tmp_path / "work"
+    work.mkdir()
+    monkeypatch.chdir(work)
+    code, err = _cli(["run", str(p), "--out", str(work / "out"), "--no-progress"], capsys)
+    assert code == 1 and "nothing was written" in err and not list(work.iterdir())
+
+
+@pytest.mark.parametrize("target", ["file", "/dev/null"])
+def test_out_that_is_not_a_folder_is_refused_and_nothing_is_written(
+    target: str, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    p = _tiny(tmp_path)
+    out = Path(target) if target.startswith("/") else tmp_path / "results.txt"
+    if not target.startswith("/"):
+        out.write_text("mine\n")
+    monkeypatch.chdir(tmp_path)
+    for extra in ([], ["--resume"]):
+        code, err = _cli(["run", str(p), "--out", str(out), "--no-progress", *extra], capsys)
+        assert code in (1, 2) and f"{out}: --out names a file, not a folder" in _error_line(err)
+    assert sorted(x.name for x in tmp_path.iterdir()) == sorted({"tiny.toml", out.name} - {"null"})
+    if target == "file":
+        assert out.read_text() == "mine\n"
+    else:
+        assert out.is_char_device()
+
+
+@pytest.mark.timeout(120)
+def test_a_second_step_async_is_refused_and_the_connected_env_stays_usable(tmp_path: Path) -> None:
+    import uuid
+
+    import numpy as np
+
+    import piste
+
+    name = f"hostile-async-{uuid.uuid4().hex[:8]}"
+    engine = subprocess.Popen(
+        [sys.executable, "-m", "piste.cli", "serve", "--name", name, "--n-envs", "2", "--attach-timeout", "60"],
+        cwd=tmp_path,
+        stdout=subprocess.DEVNULL,
+        stderr=subprocess.PIPE,
+    )
+    try:
+        env = piste.connect(name, timeout=60)
+        try:
+            env.reset()
+            a = np.zeros((2, 10), np.float32)
+            env.step_async(a)
+            with pytest.raises(piste.ConfigError, match=r"step_async\(\) was already called; call step_wait\(\)"):
+                env.step_async(a)
+            obs, rewards, dones, infos = env.step_wait()
+            assert obs.shape == (2, 60) and len(infos) == 2
+            for _ in range(5):
+                obs, rewards, dones, infos = env.step(a)
+            assert np.all(np.isfinite(rewards))
+        finally:
+            env.close()
+    finally:
+        engine.terminate()
+        engine.wait(10)
+
+
+# A run folder as `piste results` reads it: the smallest that is complete.
+RUN_JSON = {
+    "format": 1,
+    "argv": ["run", "s.toml"],
+    "commit": "abc",
+    "scenario": {
+        "scenario": {"name": "s", "seed": 0},
+        "env": {"params": {}},
+        "stage": [{"name": "one", "steps": 100}],
+        "evaluation": [{"name": "final", "a": "learner", "b": "stationary"}],
+        "run": {"steps_scale": 1.0, "overrides": {}},
+    },
+}
+METRICS_HEAD = "step,stage,stage_step,episodes,win,lose,draw,foul_by_learner,foul_by_opponent,foul_by_both,timeout"
+EVAL_JSON = {"episodes": 2, "counts": {}, "foul_as_loss": {}}
+MANIFEST_JSON = {"checkpoints": [{"file": "00_one_100.zip", "kind": "stage_end", "stage": "one", "stage_index": 0}]}
+
+
+def _run_folder(root: Path, damage: str) -> Path:
+    import copy
+
+    folder = root / "run"
+    for d in ("checkpoints", "evaluation"):
+        (folder / d).mkdir(parents=True)
+    run = copy.deepcopy(RUN_JSON)
+    manifest: object = copy.deepcopy(MANIFEST_JSON)
+    ev: dict[str, object] = dict(EVAL_JSON)
+    row = {"step": "100", "episodes": "3", "win": "0.5", "lose": "0.5", "elapsed_s": "12.5"}
+    text = None
+    if damage == "run.json = []":
+        text = "[]"
+    elif damage == "nested 100000 deep":
+        text = "[" * 100_000 + "]" * 100_000
+    elif damage == "stage = abc":
+        run["scenario"]["stage"] = "abc"  # type: ignore[index]
+    elif damage == "steps = lots":
+        run["scenario"]["stage"][0]["steps"] = "lots"  # type: ignore[index]
+    elif damage == "evaluation without name":
+        del run["scenario"]["evaluation"][0]["name"]  # type: ignore[index]
+    elif damage == "checkpoints = x":
+        manifest = {"checkpoints": "x"}
+    elif damage == "checkpoints = [1, 2, 3]":
+        manifest = {"checkpoints": [1, 2, 3]}
+    elif damage == "elapsed_s = abc":
+        row["elapsed_s"] = "abc"
+    elif damage == "win = inf":
+        row["win"] = "inf"
+    elif damage == "step 10**26":
+        row["step"] = str(10**26)
+    (folder / "run.json").write_text(text if text is not None else json.dumps(run))
+    (folder / "checkpoints" / "manifest.json").write_text(json.dumps(manifest))
+    (folder / "evaluation" / "final.json").write_text(json.dumps(ev))
+    values = [row.get(k, "0") for k in METRICS_HEAD.split(",")]
+    values[1] = "one"
+    (folder / "metrics.csv").write_text(METRICS_HEAD + "\n" + ",".join(values) + "\n")
+    (folder / "times.csv").write_text(f"step,elapsed_s\n100,{row['elapsed_s']}\n")
+    return folder
+
+
+DAMAGES = [
+    "run.json = []",
+    "nested 100000 deep",
+    "stage = abc",
+    "steps = lots",
+    "evaluation without name",
+    "checkpoints = x",
+    "checkpoints = [1, 2, 3]",
+    "win = inf",
+    "step 10**26",
+]
+
+
+def _described(folder: Path) -> Any:
+    """What `piste results` reads of a run folder, through every part of a run it shows."""
+    from piste.results.runs import read_run
+
+    run = read_run("r", folder, "fig4")
+    shown = [run.planned_steps, run.reached_steps, run.steps_scale, run.overrides, run.command, run.commit]
+    shown += [run.wall_seconds(), run.final_checkpoints(), run.scenario_sha256, run.full_scale]
+    if run.complete:
+        shown.append(run.figures())
+    return run
+
+
+def test_the_damage_free_run_folder_is_complete(tmp_path: Path) -> None:
+    run = _described(_run_folder(tmp_path, "none"))
+    assert run.status == "complete" and run.wall_seconds() == 12.5 and run.reached_steps == 100
+
+
+@pytest.mark.parametrize("damage", DAMAGES)
+def test_a_damaged_run_folder_is_described_never_raised_on(damage: str, tmp_path: Path) -> None:
+    run = _described(_run_folder(tmp_path, damage))
+    assert run.status.startswith("unreadable: "), run.status
+    assert "\n" not in run.status and len(run.status) < 400, run.status
+    assert not run.data and not run.rows and not run.manifest
+
+
+def test_damaged_wall_times_are_not_recorded_rather_than_raised_on(tmp_path: Path) -> None:
+    run = _described(_run_folder(tmp_path, "elapsed_s = abc"))
+    assert run.status == "complete" and run.wall_seconds() is None
+
+
+@pytest.mark.parametrize("folder", ["../outside", "/abs/run", "a/../../b"])
+def test_a_results_manifest_folder_may_not_leave_the_runs_root(folder: str, tmp_path: Path) -> None:
+    from piste.errors import ConfigError
+    from piste.results.manifest import load_manifest
+
+    m = tmp_path / "runs.toml"
+    m.write_text(f'[[run]]\nname = "r"\nfolder = "{folder}"\nclaim = "fig4"\n')
+    with pytest.raises(ConfigError, match=rf"folder '{folder}' leaves the runs root"):
+        load_manifest(m, tmp_path / "runs")
+    m.write_text('[[run]]\nname = "r"\nfolder = "a/cell_000"\nclaim = "fig4"\n')
+    assert load_manifest(m, tmp_path / "runs")[0].path == tmp_path / "runs" / "a" / "cell_000"
+
+
+@pytest.fixture(scope="module")
+def published_zip(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    """An SB3 checkpoint in a folder piste did not make (a published model's, a share, a checkout)."""
+    from stable_baselines3 import PPO
+
+    import piste
+
+    folder = tmp_path_factory.mktemp("published")
+    model = PPO(
+        "MlpPolicy",
+        piste.make_vec_env(1),
+        n_steps=8,
+        batch_size=8,
+        policy_kwargs={"net_arch": [8]},
+        seed=0,
+        device="cpu",
+    )
+    model.save(folder / "model.zip")
+    return folder / "model.zip"
+
+
+def test_checkpoint_exports_go_to_the_cache_never_beside_the_checkpoint(
+    published_zip: Path, tmp_path: Path, monkeypatch: pytest.MonkeyPatch, capsys: pytest.CaptureFixture[str]
+) -> None:
+    import hashlib
+
+    from piste.errors import PisteIOError
+    from piste.players.actor import FORMAT_VERSION, is_actor_file
+    from piste.players.resolve import resolve_opponent
+
+    folder, sha = published_zip.parent, hashlib.sha256(published_zip.read_bytes()).hexdigest()
+    before = sorted(p.name for p in folder.iterdir())
+    monkeypatch.setenv("PISTE_CACHE_DIR", str(tmp_path / "cache"))
+    monkeypatch.chdir(tmp_path)
+    code, err = _cli(["eval", str(published_zip), "stationary", "--episodes", "2", "--n-envs", "1"], capsys)
+    assert code == 0, err
+    actor = tmp_path / "cache" / "actors" / sha / f"v{FORMAT_VERSION}" / "model.piste-actor"
+    assert is_actor_file(actor) and sorted(p.name for p in folder.iterdir()) == before
+    stamp = actor.stat().st_mtime_ns, actor.stat().st_ino
+    argv = ["tournament", str(published_zip), "--anchors", "stationary", "--episodes", "2", "--out", "t"]
+    code, err = _cli(argv, capsys)
+    assert code == 0, err
+    assert (actor.stat().st_mtime_ns, actor.stat().st_ino) == stamp, "exported again"
+    assert sorted(p.name for p in folder.iterdir()) == before
+    # Without the variable, XDG's cache folder; a cache that cannot be made says which variable moves it.
+    monkeypatch.delenv("PISTE_CACHE_DIR")
+    monkeypatch.setenv("XDG_CACHE_HOME", str(tmp_path / "xdg"))
+    assert resolve_opponent(published_zip) == str(
+        tmp_path / "xdg" / "piste" / "actors" / sha / f"v{FORMAT_VERSION}" / "model.piste-actor"
+    )
+    monkeypatch.setenv("PISTE_CACHE_DIR", str(published_zip))  # a file: no folder can be made in it
+    with pytest.raises(PisteIOError, match=r"cannot create it: Not a directory \(.* set PISTE_CACHE_DIR"):
+        resolve_opponent(published_zip)
+    assert sorted(p.name for p in folder.iterdir()) == before
+
+
+@pytest.mark.parametrize("command", ["eval", "tournament", "simulate"])
+def test_the_help_says_where_checkpoint_exports_go(command: str, capsys: pytest.CaptureFixture[str]) -> None:
+    from piste import cli
+
+    with pytest.raises(SystemExit):
+        cli.main([command, "--help"])
+    said = " ".join(capsys.readouterr().out.split())
+    assert "piste's cache ($PISTE_CACHE_DIR, else $XDG_CACHE_HOME/piste or ~/.cache/piste" in said
+    assert "never beside the checkpoint" in said

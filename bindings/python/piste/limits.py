@@ -28,6 +28,11 @@ MAX_CELLS = 1_000
 MAX_EPISODE_STEPS = 10**9
 #: Start noise U(-r, r) on joint states: beyond a few radians it is no longer a start position.
 MAX_RANDOM_INIT = 100.0
+#: Replays recorded (and clips rendered) per stage: each is a match played and a file kept.
+MAX_REPLAYS = 1_000
+#: The longest wait piste accepts, in seconds (about 11.6 days): the engine counts waits in a
+#: `Duration`, which a float of seconds past about 1.8e19 overflows.
+MAX_TIMEOUT_S = 1e6
 #: Bytes of one env-step in SB3's buffers (float32 observations of 60, actions of 10, six scalars; a
 #: replay buffer holds the next observation too).
 ROLLOUT_BYTES = (60 + 10 + 6) * 4
@@ -73,6 +78,8 @@ def check_scenario(data: dict[str, Any], add: Callable[[tuple, str], None], cell
     if env.get("random_init", 0) < 0:
         add(("env", "random_init"), f"expected a number >= 0, not {env['random_init']}")
     n_envs = env.get("n_envs", 1)
+    for k in ("replays_per_stage", "clips_per_stage"):
+        at_most(("report", k), data["report"].get(k), MAX_REPLAYS, k.replace("_", " "))
     m = data["metrics"]
     for k in ("every", "window"):
         if m.get(k) == 0:
@@ -87,6 +94,7 @@ def check_scenario(data: dict[str, Any], add: Callable[[tuple, str], None], cell
         if isinstance(opp, dict) and opp.get("kind") == "self":
             intervals.append(("refresh_every", opp.get("refresh_every")))
         for k, every in intervals:
+            at_most(sp + (("opponent", k) if k == "refresh_every" else (k,)), every, MAX_STEPS, "steps")
             if isinstance(every, int) and every > 0 and isinstance(steps, int) and steps // every > MAX_SEGMENTS:
                 path = sp + (("opponent", k) if k == "refresh_every" else (k,))
                 add(

@@ -12,6 +12,12 @@ from piste.cli import argtypes
 from piste.errors import ConfigError, PisteError
 
 COMMANDS = ("run", "eval", "tournament")
+#: Where a .zip checkpoint's export goes: said in the help of every command that takes one.
+EXPORTS = (
+    "An SB3 .zip checkpoint is exported once to an actor file in piste's cache ($PISTE_CACHE_DIR, else "
+    "$XDG_CACHE_HOME/piste or ~/.cache/piste; keyed by the checkpoint's sha256 and the actor format "
+    "version), never beside the checkpoint."
+)
 
 
 def add_parsers(sub: argparse._SubParsersAction) -> None:
@@ -28,7 +34,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         "--resume", action="store_true", help="continue the run in --out from its last complete checkpoint"
     )
     run.add_argument(
-        "--cell", type=argtypes.non_negative_int, help="run only this cell of the scenario's grid (default: every cell)"
+        "--cell", type=argtypes.cell, help="run only this cell of the scenario's grid (default: every cell)"
     )
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
     run.add_argument(
@@ -45,17 +51,17 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         description="Seeded matches between A and B, A on the left in the first half and on the right in the second; "
         "the outcome table from A's view. With --record DIR, replays of the first N matches of each half "
         "go to DIR/a_left/ and DIR/a_right/ (match_KKKKKK.replay, checked by `piste replay verify`), "
-        "listed with players, seeds, outcomes and lengths in DIR/index.json.",
+        "listed with players, seeds, outcomes and lengths in DIR/index.json. " + EXPORTS,
     )
     ev.add_argument("a", help="a checkpoint (.zip or actor file) or a built-in opponent")
     ev.add_argument("b")
     ev.add_argument("--rules", default="foil", help="a rule file or a sport's name")
-    ev.add_argument("--episodes", type=argtypes.non_negative_int, default=100)
+    ev.add_argument("--episodes", type=argtypes.episodes, default=100)
     ev.add_argument("--seed", type=argtypes.seed, default=0)
     ev.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE")
-    ev.add_argument("--random-init", type=float, default=0.0)
-    ev.add_argument("--n-envs", type=argtypes.non_negative_int, default=8)
-    ev.add_argument("--threads", type=argtypes.non_negative_int, default=1)
+    ev.add_argument("--random-init", type=argtypes.random_init, default=0.0)
+    ev.add_argument("--n-envs", type=argtypes.n_envs, default=8)
+    ev.add_argument("--threads", type=argtypes.threads, default=1)
     ev.add_argument(
         "--record",
         type=Path,
@@ -64,7 +70,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     )
     ev.add_argument(
         "--record-count",
-        type=argtypes.positive_int,
+        type=argtypes.record_count,
         metavar="N",
         help="with --record: matches kept per half (default 2)",
     )
@@ -89,16 +95,14 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         help="a round robin between checkpoints and anchors: cross table and Elo",
         description="Every pairing plays --episodes matches, half with each player on the left. With --record DIR, "
         "pairing I against J (numbered as in the printed cross table, from 1) keeps replays as "
-        "`piste eval --record` does, in DIR/II_vs_JJ/; DIR/index.json lists the pairings' folders.",
+        "`piste eval --record` does, in DIR/II_vs_JJ/; DIR/index.json lists the pairings' folders. " + EXPORTS,
     )
     t.add_argument("players", nargs="+", help="checkpoints (.zip or actor files) or built-in opponents")
     t.add_argument(
         "--anchors", default="stationary,random,lunge", help="built-in opponents added to the field ('' for none)"
     )
     t.add_argument("--rules", default="foil")
-    t.add_argument(
-        "--episodes", type=argtypes.non_negative_int, default=40, help="episodes per pairing (half on each side)"
-    )
+    t.add_argument("--episodes", type=argtypes.episodes, default=40, help="episodes per pairing (half on each side)")
     t.add_argument("--seed", type=argtypes.seed, default=0)
     t.add_argument(
         "--out", type=Path, default=Path("tournament"), help="folder for cross_table.csv, ratings.csv, tournament.png"
@@ -111,7 +115,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     )
     t.add_argument(
         "--record-count",
-        type=argtypes.positive_int,
+        type=argtypes.record_count,
         metavar="N",
         help="with --record: matches kept per half of each pairing (default 2)",
     )
@@ -189,9 +193,12 @@ def main(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
+    from piste.training.run_folder import refuse_not_folder
     from piste.training.runner import default_out
     from piste.training.scenario import load
 
+    if args.out is not None:
+        refuse_not_folder(args.out)  # before a grid's cell folders are made inside it
     if args.ray is not None:
         from piste.distributed.cli import run
 
