@@ -309,3 +309,20 @@ def test_the_embedded_instance_starts_and_stops_with_the_run(cluster: str, grid:
         time.sleep(0.5)
         left = {p: c for p, c in _ray_processes().items() if p not in before}
     assert not left, f"Ray processes left behind: {left}"
+
+
+def test_the_embedded_instance_runs_a_cell_that_needs_more_cpus_than_the_machine_has_cores(grid: Path) -> None:
+    # As the quickstart on a 2-core machine: env.threads as many as the cores, and the learner beside them.
+    cores = os.cpu_count() or 1
+    wide = grid.parent / "wide.toml"
+    wide.write_text(
+        GRID.format(grid='"scenario.seed" = [1]')
+        .replace("n_envs = 2", f"n_envs = {cores}\nthreads = {cores}")
+        .replace("steps = 512", "steps = 128")
+    )
+    res = run_piste("run", str(wide), "--ray", "--out", str(grid.parent / "wide"), "--no-progress")
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert f"note: the embedded Ray instance declares {cores + 1} CPUs on this {cores}-core machine" in res.stderr, (
+        res.stderr
+    )
+    assert "cell 0: done" in res.stderr, res.stderr

@@ -1,7 +1,10 @@
 """Joining or starting the Ray instance piste's work runs on, and what its nodes can hold.
 
 Without an address, an embedded instance is started for the call and stopped after it, with
-`ray.init(address="local")` so it never joins a cluster left over on the machine; `auto` joins the
+`ray.init(address="local")` so it never joins a cluster left over on the machine. It declares the
+machine's cores as its CPUs, or the CPUs of the call's largest task where that is more: a cell that
+runs on this machine without Ray (its engine threads and its learner sharing fewer cores) runs with
+the embedded instance too, one such task at a time, and a line on stderr says so. `auto` joins the
 cluster `ray start` started on this machine, and HOST:PORT the head node at that address. Usage
 statistics are off unless the user set `RAY_USAGE_STATS_ENABLED` themselves.
 """
@@ -10,6 +13,7 @@ from __future__ import annotations
 
 import contextlib
 import os
+import sys
 from collections.abc import Iterator
 from typing import Any
 
@@ -42,12 +46,28 @@ def _loopback(address: str | None) -> bool:
     return host in ("127.0.0.1", "localhost")
 
 
+def embedded_cpus(largest_task: int) -> int:
+    """The CPUs an embedded instance declares: the machine's cores, or `largest_task` where that is
+    more (saying so on stderr), so that work which runs here without Ray is never refused with it."""
+    cores = os.cpu_count() or 1
+    if largest_task <= cores:
+        return cores
+    print(
+        f"note: the embedded Ray instance declares {largest_task} CPUs on this {cores}-core machine, as many "
+        f"as the largest task asks for, so that it runs as it does without --ray; such tasks run one at a time",
+        file=sys.stderr,
+    )
+    return largest_task
+
+
 @contextlib.contextmanager
-def session(address: str | None = None, *, num_cpus: int | None = None) -> Iterator[Any]:
+def session(address: str | None = None, *, num_cpus: int | None = None, largest_task: int = 1) -> Iterator[Any]:
     """Ray, connected to `address` (None: an embedded instance for the duration of the block).
 
-    A Ray that this process had already initialised (a notebook's `ray.init`) is used as it is and
-    left running."""
+    An embedded instance declares `num_cpus` CPUs, by default `embedded_cpus(largest_task)` (the
+    most CPUs one task of the block asks for). A cluster declares its own, and work larger than its
+    largest node is refused (`check_fits`). A Ray that this process had already initialised (a
+    notebook's `ray.init`) is used as it is and left running."""
     if _loopback(address):
         # Ray otherwise swaps 127.0.0.1 for the machine's public address (where a loopback cluster
         # does not listen), and would bind an embedded instance there too; this switch (read when
@@ -59,7 +79,7 @@ def session(address: str | None = None, *, num_cpus: int | None = None) -> Itera
         return
     kwargs: dict[str, Any] = {"include_dashboard": False, "log_to_driver": False, "configure_logging": False}
     if address is None:
-        kwargs.update(address="local", num_cpus=num_cpus or os.cpu_count() or 1)
+        kwargs.update(address="local", num_cpus=num_cpus or embedded_cpus(largest_task))
     else:
         kwargs["address"] = address
     try:

@@ -4,7 +4,8 @@
 Folders land on a path every node shares (the driver's working directory and `--out` must mean the
 same folder on every node: an NFS or similar mount); the driver reads the cells' progress and
 outcomes from there. Each task asks Ray for `env.threads + 1` CPUs (the engine's threads and the
-learner), so Ray never places more cells on a node than it declares CPUs for.
+learner), so Ray never places more cells on a node than it declares CPUs for (an embedded instance
+declares at least the largest cell's, `piste.distributed.cluster.embedded_cpus`).
 
 Faults: a task whose worker process or node dies is retried by Ray (`max_retries`); the retry takes
 the cell folder's lock (`piste.training.runlock`) and continues from the last committed checkpoint with the
@@ -209,7 +210,7 @@ def run_grid(
     needs = {c: int(scs[c].data["env"]["threads"]) + 1 for c in todo}
     totals = {c: sum(p.length for p in Runner(scs[c], outcomes[c].folder).plan()) for c in todo}
     argv = sys.argv[1:] if argv is None else argv
-    with session(address) as ray:
+    with session(address, largest_task=max(needs.values(), default=1)) as ray:
         check_fits(ray, {f"cell {c}": k for c, k in needs.items()})
         task = ray.remote(run_cell)
         refs = {}

@@ -97,7 +97,7 @@ def evaluate(
     """`piste.evaluation.evaluate` with each half a Ray task (the same result)."""
     from piste.evaluation import evaluate as local
 
-    with session(address) as ray:
+    with session(address, largest_task=max(1, threads)) as ray:
         return local(
             a,
             b,
