@@ -293,6 +293,45 @@ def test_tournament_writes_cross_table_ratings_and_png(tiny_run: Path, tmp_path:
     assert abs(sum(doc["ratings"].values()) / 3 - 1000) < 1e-6
 
 
+def test_tournament_players_whose_files_share_a_name_get_unique_labels(tiny_run: Path, tmp_path: Path) -> None:
+    last = sorted((tiny_run / "checkpoints").glob("*.zip"))[-1]
+    players = []
+    for seed in ("s0", "s1"):  # two seeds' runs: the same checkpoint file name in each
+        (tmp_path / seed / "checkpoints").mkdir(parents=True)
+        players.append(tmp_path / seed / "checkpoints" / last.name)
+        players[-1].write_bytes(last.read_bytes())
+    out = tmp_path / "t"
+    args = ("tournament", *map(str, players), "--anchors", "stationary", "--episodes", "2", "--out", str(out))
+    text = run_piste(*args, check=True).stdout
+    a, b = f"s0/{last.stem}", f"s1/{last.stem}"
+    assert "score of the row's player against the column's" in text, text
+    rows = [line for line in text.splitlines() if line.endswith(("(1)", "(2)", "(3)"))]
+    assert [r.split()[0] for r in rows] == [a, b, "stationary"], text
+    assert f"(1) {a}  {players[0]}" in text and f"(2) {b}  {players[1]}" in text, text
+    assert str(players[0]) not in "\n".join(rows), "the table shows labels, the full paths are in the legend"
+    page = (out / "report.html").read_text()
+    cross = page[page.index("Cross table") :]
+    assert f"(1) {a}" in cross and f"(2) {b}" in cross and str(players[1]) in cross, cross
+    ratings = page[page.index('id="ratings"') : page.index("Cross table")]
+    assert a in ratings and b in ratings and str(players[0]) not in ratings, ratings
+
+
+def test_short_labels_tell_players_apart_with_as_few_folders_as_it_takes() -> None:
+    from piste.evaluation.tournament import short_labels
+
+    assert short_labels(["runs/a/checkpoints/x.zip", "runs/b/checkpoints/x.zip", "stationary"]) == [
+        "a/x",
+        "b/x",
+        "stationary",
+    ]
+    assert short_labels(["g1/cell_000/x.zip", "g2/cell_000/x.zip", "y.zip"]) == [
+        "g1/cell_000/x",
+        "g2/cell_000/x",
+        "y",
+    ]
+    assert short_labels(["lunge", "lunge"]) == ["lunge (1)", "lunge (2)"]
+
+
 def test_outcomes_come_from_the_verdict() -> None:
     from piste.training.metrics import classify
 

@@ -24,7 +24,7 @@ import io
 import json
 import math
 from collections.abc import Callable
-from pathlib import Path
+from pathlib import Path, PurePath
 from typing import Any
 
 from piste.errors import ConfigError, PisteIOError
@@ -57,6 +57,28 @@ def elo(scores: list[list[float | None]], games: list[list[int]], iterations: in
     r = [400.0 * math.log10(x) for x in gamma]
     mean = sum(r) / n
     return [1000.0 + x - mean for x in r]
+
+
+def short_labels(players: list[str]) -> list[str]:
+    """One short, unique label per player, for tables and figures (the full names go in a legend).
+
+    A file is named by its stem; where stems collide (three seeds' `01_self_play_000002015232.zip`),
+    by as many of its folders as tell them apart, a run's `checkpoints/` folder left out
+    (`quickstart_s0/01_self_play_000002015232`). A built-in player keeps its name; a name given twice
+    is numbered, so no two labels are ever equal."""
+    paths = [PurePath(p) for p in players]
+    parts = [
+        [*(x for x in q.parent.parts if x not in ("checkpoints", ".")), q.stem or p] for q, p in zip(paths, players)
+    ]
+    depth = [1] * len(players)
+    while True:
+        labels = ["/".join(c[-d:]) for c, d in zip(parts, depth)]
+        seen = [i for i, lab in enumerate(labels) if labels.count(lab) > 1 and depth[i] < len(parts[i])]
+        if not seen:
+            break
+        for i in seen:
+            depth[i] += 1
+    return [lab if labels.count(lab) == 1 else f"{lab} ({i + 1})" for i, lab in enumerate(labels)]
 
 
 def pairing_folder(i: int, j: int) -> str:
@@ -194,22 +216,27 @@ def run_tournament(
     write_atomically(out / "tournament.json", (json.dumps(doc, indent=2) + "\n").encode())
     from piste.media.plots import plot_cross_table
 
-    plot_cross_table(players, scores, ratings, out / "tournament.png")
-    width = max(len(p) for p in players)
+    labels = short_labels(players)
+    plot_cross_table(labels, scores, ratings, out / "tournament.png", full=players)
+    width = max(len(x) for x in labels)
     assert rules_hash is not None  # a round robin has at least one pairing
     lines = [f"round robin of {n} players, {episodes} episodes per pairing, rules sha256 {rules_hash[:16]}", ""]
+    lines.append("score of the row's player against the column's (1 = won every match, 0 = lost every one):")
     lines.append(f"{'':<{width}}  " + " ".join(f"{k:>6}" for k in range(1, n + 1)))
-    for i, p in enumerate(players):
+    for i, x in enumerate(labels):
         lines.append(
-            f"{p:<{width}}  " + " ".join("     -" if s is None else f"{s:6.2f}" for s in scores[i]) + f"   ({i + 1})"
+            f"{x:<{width}}  " + " ".join("     -" if s is None else f"{s:6.2f}" for s in scores[i]) + f"   ({i + 1})"
         )
+    if labels != players:
+        lines += ["", "players:"]
+        lines += [f"  ({i + 1}) {x:<{width}}  {p}" for i, (x, p) in enumerate(zip(labels, players))]
     lines += ["", f"distinct matches per pairing (of {episodes} episodes; distinct final states):"]
     lines += ["  " + ", ".join(f"{i + 1} v {j + 1}: {r['distinct_matches']}" for (i, j), r in zip(pairs, results))]
     lines += [f"sampling its actions: {', '.join(sampled) if sampled else 'no player (all deterministic)'}"]
     notes = list(dict.fromkeys(x for r in results for x in r["mode_notes"]))
     lines += [f"note: {x}" for x in notes]
     lines += ["", "rank  elo     player"]
-    lines += [f"{k:>4}  {ratings[i]:6.1f}  {players[i]}" for k, i in enumerate(order, 1)]
+    lines += [f"{k:>4}  {ratings[i]:6.1f}  {labels[i]}" for k, i in enumerate(order, 1)]
     lines += ["", f"written: {out}/cross_table.csv, ratings.csv, tournament.json, tournament.png"]
     if record is not None:
         lines += [f"replays: {record}/II_vs_JJ/ for each pairing, listed in {record}/index.json"]

@@ -65,21 +65,31 @@ def plot_metrics(csv_path: str | os.PathLike[str], png_path: str | os.PathLike[s
 
 
 def plot_cross_table(
-    names: list[str], scores: list[list[float | None]], ratings: list[float], png_path: str | os.PathLike[str]
+    names: list[str],
+    scores: list[list[float | None]],
+    ratings: list[float],
+    png_path: str | os.PathLike[str],
+    full: list[str] | None = None,
 ) -> Path:
-    """A heat map of row-against-column scores beside a bar chart of ratings."""
+    """A heat map of row-against-column scores beside a bar chart of ratings. `names` label the players
+    (unique: equal names would merge into one bar); `full`, their full names, are listed beneath
+    wherever they differ from the label."""
     import numpy as np
 
     plt = _pyplot()
     n = len(names)
+    legend = [f"{x} = {f}" for x, f in zip(names, full or names) if x != f]
     m = np.array([[np.nan if v is None else v for v in row] for row in scores], dtype=float)
     fig, (ax, bx) = plt.subplots(
-        1, 2, figsize=(6 + 0.6 * n, 1.5 + 0.5 * n), dpi=100, gridspec_kw={"width_ratios": [max(n, 2), 2]}
+        1,
+        2,
+        figsize=(6 + 0.6 * n, 1.5 + 0.5 * n + 0.16 * len(legend)),
+        dpi=100,
+        gridspec_kw={"width_ratios": [max(n, 2), 2]},
     )
     im = ax.imshow(m, vmin=0, vmax=1, cmap="RdYlGn")
-    short = [Path(x).stem if len(x) > 18 else x for x in names]
-    ax.set_xticks(range(n), short, rotation=45, ha="right", fontsize=7)
-    ax.set_yticks(range(n), short, fontsize=7)
+    ax.set_xticks(range(n), names, rotation=45, ha="right", fontsize=7)
+    ax.set_yticks(range(n), names, fontsize=7)
     for i in range(n):
         for j in range(n):
             if not np.isnan(m[i, j]):
@@ -87,10 +97,14 @@ def plot_cross_table(
     ax.set_title("score of row against column", fontsize=9)
     fig.colorbar(im, ax=ax, fraction=0.046)
     order = np.argsort(ratings)
-    bx.barh([short[i] for i in order], [ratings[i] for i in order], color="steelblue")
+    bx.barh([names[i] for i in order], [ratings[i] for i in order], color="steelblue")
     bx.set_title("Elo", fontsize=9)
     bx.tick_params(labelsize=7)
-    fig.tight_layout()
+    # The legend (one line per player whose label is not its full name) in a band beneath the axes.
+    band = (0.16 * len(legend) + 0.1) / fig.get_size_inches()[1] if legend else 0.0
+    fig.tight_layout(rect=(0, band, 1, 1))
+    if legend:
+        fig.text(0.01, 0.02, "\n".join(legend), fontsize=6, family="monospace", va="bottom")
     out = Path(png_path)
     fig.savefig(out)
     plt.close(fig)

@@ -452,7 +452,7 @@ def evaluations(p: Page, evals: list[tuple[str, dict[str, Any]]], notes: list[st
 
 
 def ratings(p: Page, evals: list[tuple[str, dict[str, Any]]]) -> None:
-    from piste.evaluation.tournament import elo
+    from piste.evaluation.tournament import elo, short_labels
 
     p.section(
         "ratings",
@@ -463,9 +463,10 @@ def ratings(p: Page, evals: list[tuple[str, dict[str, Any]]]) -> None:
     if p.exists("ratings.csv"):
         try:
             rows = read_csv(p.root / "ratings.csv", ("rank", "player", "elo", "mean_score"))
+            labels = short_labels([r["player"] for r in rows])
             body = [
-                [str(num(r, "rank", int)), r["player"], f"{num(r, 'elo'):.1f}", f"{num(r, 'mean_score'):.3f}"]
-                for r in rows
+                [str(num(r, "rank", int)), x, f"{num(r, 'elo'):.1f}", f"{num(r, 'mean_score'):.3f}"]
+                for r, x in zip(rows, labels)
             ]
             p.add(
                 what(
@@ -553,11 +554,31 @@ def cross_table(p: Page) -> None:
                         float(v)
                     except ValueError:
                         raise Damaged(f"line {k}: {v!r} is not a number") from None
+        from piste.evaluation.tournament import short_labels
+
+        players = [r[0] for r in rows[1:]]
+        labels = short_labels(players)
         p.add(
             Heading(3, "Cross table"),
-            what("The score of the row's player against the column's player (1 = won every match)."),
-            table(["player", *head[1:]], [[r[0], *(v or "\u2013" for v in r[1:])] for r in rows[1:]], left=1),
+            what(
+                "The score of the row's player against the column's player (1 = won every match, 0 = lost "
+                "every one); the columns are numbered as the rows."
+            ),
+            table(
+                ["player", *(str(k) for k in range(1, len(head)))],
+                [[f"({k}) {x}", *(v or "\u2013" for v in r[1:])] for k, (x, r) in enumerate(zip(labels, rows[1:]), 1)],
+                left=1,
+            ),
         )
+        if labels != players:
+            p.add(
+                what("The players' full names (files as given to piste tournament):"),
+                table(
+                    ["#", "player", "full name"],
+                    [[str(k), x, f] for k, (x, f) in enumerate(zip(labels, players), 1)],
+                    left=2,
+                ),
+            )
     except (Damaged, csv.Error) as e:
         p.add(note(f"cross_table.csv: {e}; the cross table is not shown"))
 
