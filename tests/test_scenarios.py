@@ -407,6 +407,20 @@ def test_a_grid_resumed_before_its_later_cells_began_starts_them(tmp_path: Path)
         assert alone.returncode != 0 and "nothing to resume" in alone.stderr, alone.stderr
 
 
+def test_a_grid_report_shows_its_cross_evaluations(tmp_path: Path) -> None:
+    sc = tmp_path / "grid.toml"
+    sc.write_text(GRID + '\n[[cross_evaluation]]\nname = "cross_0"\na = 0\nb = 1\nepisodes = 2\n')
+    out = tmp_path / "run"
+    proc = run_piste("run", str(sc), "--out", str(out), "--no-progress")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    r = json.loads((out / "cross_0.json").read_text())
+    page = (out / "report.html").read_text()
+    assert "Cross evaluation cross_0" in page, page
+    cross = page[page.index("Cross evaluation cross_0") :]
+    assert "The final checkpoint of cell 0 (A) against that of cell 1 (B), 2 episodes" in cross, cross
+    assert "cell 0 against cell 1" in cross and f"<b>{r['score']:.4f}</b>" in cross, cross
+
+
 def test_a_rollout_longer_than_the_metrics_period_writes_one_row_not_copies(tmp_path: Path) -> None:
     # Rows are due at rollout ends: a rollout of 16,384 steps with `every = 2500` passes six multiples
     # at once, and the window is the same for all of them, so one row is written and the next is due at

@@ -237,7 +237,8 @@ def _run_cells(args: argparse.Namespace, sc, out: Path) -> int:
     if len(sc.cells) > 1 and args.cell is None:
         from piste.report.grid import write_grid_report
 
-        print(f"grid report: {write_grid_report(out, sc.cells, sc.name)}", file=sys.stderr)
+        report = write_grid_report(out, sc.cells, sc.name, cross=sc.data.get("cross_evaluation", []))
+        print(f"grid report: {report}", file=sys.stderr)
     print(f"run folder: {out}", file=sys.stderr)
     return 0
 

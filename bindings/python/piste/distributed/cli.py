@@ -46,6 +46,10 @@ def run(args: argparse.Namespace) -> int:
             raise PisteError(f"{c.folder}: the cell is done but its manifest cannot be read ({e})") from None
         finals[c.cell] = c.folder / "checkpoints" / last["file"]
     cross_evaluations(sc, out, finals)
+    if res.report is not None and sc.data.get("cross_evaluation"):
+        from piste.report.grid import write_grid_report
+
+        res.report = write_grid_report(out, sc.cells, sc.name, res.status, cross=sc.data["cross_evaluation"])
     print(res.summary(), file=sys.stderr)
     if res.report is not None:
         print(f"grid report: {res.report}", file=sys.stderr)

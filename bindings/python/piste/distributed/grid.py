@@ -58,6 +58,14 @@ class GridResult:
     cross: list[dict[str, Any]] = field(default_factory=list)
 
     @property
+    def status(self) -> dict[int, str]:
+        """Each cell's outcome as the grid's report shows it."""
+        return {
+            c.cell: c.status + (" (retried)" if c.retried else "") + (f": {c.error}" if c.error else "")
+            for c in self.cells
+        }
+
+    @property
     def ok(self) -> bool:
         return all(c.status == "done" for c in self.cells)
 
@@ -224,11 +232,8 @@ def run_grid(
         _collect(ray, refs, outcomes, totals, progress)
     result = GridResult(out, [outcomes[c] for c in todo])
     if n > 1 and cells is None:
-        status = {
-            c.cell: c.status + (" (retried)" if c.retried else "") + (f": {c.error}" if c.error else "")
-            for c in result.cells
-        }
-        result.report = write_grid_report(out, sc.cells, sc.name, status)
+        # `piste run --ray` writes it again once the grid's cross evaluations have run.
+        result.report = write_grid_report(out, sc.cells, sc.name, result.status)
     return result
 
 

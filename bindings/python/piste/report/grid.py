@@ -1,9 +1,10 @@
 """`report.html` of a grid: one page over the cells of a scenario grid (`OUT/cell_KKK/`).
 
 The paper's figures compare cells, so the page puts each final evaluation's outcome table of every
-cell side by side (one column per cell, the grid values heading it) and links each cell's own
-report. It reads only the cells' files (`run.json`, `evaluation/NAME.json`), opens from disk like a
-cell's report, and is deterministic: the same folders give the same bytes. A cell that has not
+cell side by side (one column per cell, the grid values heading it), then the grid's
+`[[cross_evaluation]]`s (one cell's final checkpoint against another's), and links each cell's own
+report. It reads only the files (`run.json`, `evaluation/NAME.json`, the grid's `NAME.json` of each
+cross evaluation), opens from disk like a cell's report, and is deterministic: the same folders give the same bytes. A cell that has not
 finished (or failed) is shown as such, never an exception; so is a damaged file.
 """
 
@@ -32,21 +33,53 @@ def _label(overrides: dict[str, Any]) -> str:
     return ", ".join(f"{k} = {v!r}" for k, v in overrides.items()) or "(no overrides)"
 
 
+def _evaluation(f: Path) -> dict[str, Any] | str:
+    """An evaluation's JSON, or why it cannot be read (a string)."""
+    try:
+        r = json.loads(f.read_text(encoding="utf-8"))
+        int(r["episodes"]), r["counts"], r["foul_as_loss"], float(r["score"])
+        return r
+    except (OSError, ValueError, KeyError, TypeError) as e:
+        return f"{f.name} cannot be read: {e}"
+
+
 def _evaluations(folder: Path) -> dict[str, dict[str, Any] | str]:
     """A cell's final evaluations by name, or why one cannot be read (a string)."""
-    out: dict[str, dict[str, Any] | str] = {}
-    for f in sorted((folder / "evaluation").glob("*.json")):
-        try:
-            r = json.loads(f.read_text(encoding="utf-8"))
-            int(r["episodes"]), r["counts"], r["foul_as_loss"], float(r["score"])
-            out[f.stem] = r
-        except (OSError, ValueError, KeyError, TypeError) as e:
-            out[f.stem] = f"{f.name} cannot be read: {e}"
-    return out
+    return {f.stem: _evaluation(f) for f in sorted((folder / "evaluation").glob("*.json"))}
 
 
-def render_grid_report(out: Path, cells: list[dict[str, Any]], name: str, status: dict[int, str] | None = None) -> str:
-    """The page for the grid whose cell overrides are `cells` (in order), run into `out`."""
+def _outcomes(head: list[str], results: list[dict[str, Any] | str]) -> list[Block]:
+    """The two outcome tables (normal scoring, a foul as a loss) with one column per result ("-" for
+    one that is missing or damaged)."""
+    blocks: list[Block] = []
+    for title, key in (("normal scoring", "counts"), ("foul counts as loss", "foul_as_loss")):
+        body: list[list[Any]] = []
+        for col, field in TABLE_COLUMNS:
+            if key == "foul_as_loss" and field.startswith("foul_by"):
+                continue
+            body.append(
+                [col, *(pct(float(r[key][field]), int(r["episodes"])) if isinstance(r, dict) else "-" for r in results)]
+            )
+        if key == "foul_as_loss":
+            body.append(
+                [
+                    Bold("score of A"),
+                    *(Bold(f"{float(r['score']):.4f}") if isinstance(r, dict) else "-" for r in results),
+                ]
+            )
+        blocks += [Heading(3, title), table(["", *head], body, left=1, cls="wide")]
+    return blocks
+
+
+def render_grid_report(
+    out: Path,
+    cells: list[dict[str, Any]],
+    name: str,
+    status: dict[int, str] | None = None,
+    cross: list[dict[str, Any]] | None = None,
+) -> str:
+    """The page for the grid whose cell overrides are `cells` (in order), run into `out`; `cross`, the
+    scenario's `[[cross_evaluation]]` tables (name, a, b, episodes, sample)."""
     out = Path(out)
     status = status or {}
     blocks: list[Block] = [
@@ -73,40 +106,44 @@ def render_grid_report(out: Path, cells: list[dict[str, Any]], name: str, status
             blocks.append(
                 what(f"A = {first.get('a')}, B = {first.get('b')}; {first.get('episodes')} episodes per cell")
             )
-        head = ["", *(f"cell {k}" for k in range(len(cells)))]
-        for title, key in (("normal scoring", "counts"), ("foul counts as loss", "foul_as_loss")):
-            body: list[list[Any]] = []
-            for col, field in TABLE_COLUMNS:
-                if key == "foul_as_loss" and field.startswith("foul_by"):
-                    continue
-                body.append(
-                    [
-                        col,
-                        *(
-                            pct(float(r[key][field]), int(r["episodes"])) if isinstance(r := e.get(ev), dict) else "-"
-                            for e in evals
-                        ),
-                    ]
-                )
-            if key == "foul_as_loss":
-                body.append(
-                    [
-                        Bold("score of A"),
-                        *(Bold(f"{float(r['score']):.4f}") if isinstance(r := e.get(ev), dict) else "-" for e in evals),
-                    ]
-                )
-            blocks += [Heading(3, title), table(head, body, left=1, cls="wide")]
+        blocks += _outcomes([f"cell {k}" for k in range(len(cells))], [e.get(ev, "") for e in evals])
         blocks += [note(f"cell {k}: {e[ev]}") for k, e in enumerate(evals) if isinstance(e.get(ev), str)]
     if not names:
         blocks.append(missing("No cell has a final evaluation yet."))
+    for cx in cross or []:
+        blocks += [
+            Heading(2, f"Cross evaluation {cx['name']}"),
+            what(
+                f"The final checkpoint of cell {cx['a']} (A) against that of cell {cx['b']} (B), {cx['episodes']} "
+                f"episodes, half with each on the left ([[cross_evaluation]], written to {cx['name']}.json)"
+                + (f"; sampling: {cx['sample']}" if cx.get("sample", "none") != "none" else "")
+                + "."
+            ),
+        ]
+        f = out / f"{cx['name']}.json"
+        if not f.is_file():
+            blocks.append(
+                missing(f"Not run: `piste run` of the whole grid runs it once cells {cx['a']} and {cx['b']} are done.")
+            )
+            continue
+        r = _evaluation(f)
+        blocks += _outcomes([f"cell {cx['a']} against cell {cx['b']}"], [r])
+        if isinstance(r, str):
+            blocks.append(note(r))
     return render_page(f"piste grid: {name}", blocks)
 
 
-def write_grid_report(out: Path, cells: list[dict[str, Any]], name: str, status: dict[int, str] | None = None) -> Path:
+def write_grid_report(
+    out: Path,
+    cells: list[dict[str, Any]],
+    name: str,
+    status: dict[int, str] | None = None,
+    cross: list[dict[str, Any]] | None = None,
+) -> Path:
     """Writes `out/report.html` for the grid (atomically) and returns its path."""
     path = Path(out) / REPORT
     try:
-        write_atomically(path, render_grid_report(out, cells, name, status).encode("utf-8"))
+        write_atomically(path, render_grid_report(out, cells, name, status, cross).encode("utf-8"))
     except OSError as e:
         raise PisteIOError(f"{path}: cannot write the grid's report ({e.strerror or e})") from e
     return path
