@@ -421,6 +421,34 @@ def test_a_grid_report_shows_its_cross_evaluations(tmp_path: Path) -> None:
     assert "cell 0 against cell 1" in cross and f"<b>{r['score']:.4f}</b>" in cross, cross
 
 
+def test_steps_scale_keeps_ten_episodes_in_the_metrics_window(tmp_path: Path) -> None:
+    from piste.training.scenario import load
+
+    assert load(ROOT / "scenarios" / "quickstart.toml", steps_scale=0.005).data["metrics"]["window"] == 10
+    assert load(ROOT / "scenarios" / "quickstart.toml", steps_scale=0.5).data["metrics"]["window"] == 50
+    small = tmp_path / "small.toml"
+    small.write_text(GRID + "[metrics]\nwindow = 4\n")
+    assert load(small, steps_scale=0.01).data["metrics"]["window"] == 4  # a window already small stays
+
+
+def test_a_scaled_run_says_what_it_changed_at_its_start_and_in_help(tmp_path: Path) -> None:
+    sc = tmp_path / "grid.toml"
+    sc.write_text(GRID)
+    proc = run_piste(
+        "run", str(sc), "--cell", "0", "--steps-scale", "0.5", "--out", str(tmp_path / "r"), "--no-progress"
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    lines = proc.stderr.splitlines()
+    assert lines[0].startswith("--steps-scale 0.5: a shortened run"), proc.stderr
+    assert "  stage[0].steps: 64 -> 32" in lines and "  metrics.window: 100 -> 50" in lines, proc.stderr
+    assert "  learner.hyperparameters.n_steps: 32 -> 16" in lines, proc.stderr
+    unscaled = run_piste("run", str(sc), "--cell", "0", "--out", str(tmp_path / "u"), "--no-progress")
+    assert "--steps-scale" not in unscaled.stderr, unscaled.stderr
+    help_text = " ".join(run_piste("run", "--help", check=True).stdout.split())
+    assert "metrics.window kept at 10 episodes or more" in help_text, help_text
+    assert "the run starts by listing what it changed" in help_text, help_text
+
+
 def test_a_rollout_longer_than_the_metrics_period_writes_one_row_not_copies(tmp_path: Path) -> None:
     # Rows are due at rollout ends: a rollout of 16,384 steps with `every = 2500` passes six multiples
     # at once, and the window is the same for all of them, so one row is written and the next is due at

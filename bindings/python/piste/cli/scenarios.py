@@ -15,6 +15,8 @@ COMMANDS = ("run", "eval", "tournament")
 
 
 def add_parsers(sub: argparse._SubParsersAction) -> None:
+    from piste.training.scenario.schema import MIN_SCALED_WINDOW
+
     run = sub.add_parser("run", help="train and evaluate as a scenario file says (reproducibly)")
     run.add_argument(
         "scenario", type=argtypes.scenario_file, help="a scenario file, or a shipped scenario's name (quickstart, ...)"
@@ -22,7 +24,13 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     run.add_argument("--out", type=Path, help="the run folder (default: a new one under runs/)")
     run.add_argument("--seed", type=argtypes.seed, help="overrides the scenario's seed")
     run.add_argument(
-        "--steps-scale", type=argtypes.positive_float, default=1.0, help="multiplies every step and episode count"
+        "--steps-scale",
+        type=argtypes.positive_float,
+        default=1.0,
+        help="multiplies every step and episode count (stage steps, checkpoint, evaluation and refresh periods, "
+        "evaluation episodes, metrics.every and metrics.window, n_steps, learning_starts, lr_every, lr_horizon), "
+        f"never below 1, metrics.window kept at {MIN_SCALED_WINDOW} episodes or more: 0.01 for a quick try, whose results are not "
+        "the scenario's; the run starts by listing what it changed (default 1)",
     )
     run.add_argument(
         "--resume", action="store_true", help="continue the run in --out from its last complete checkpoint"
@@ -191,22 +199,21 @@ def main(args: argparse.Namespace) -> int:
 def _run(args: argparse.Namespace) -> int:
     from piste.training.runner import default_out
     from piste.training.scenario import load
+    from piste.training.scenario.reader import scaled_summary
 
     if args.ray is not None:
         from piste.distributed.cli import run
 
         return run(args)
 
-    if args.resume:
-        if args.out is None:
-            print("error: --resume needs --out, the run folder to continue", file=sys.stderr)
-            return 2
-        # A resumed run reads its own resolved scenario (run.json), not the file again.
-        sc = load(args.scenario, seed=args.seed, steps_scale=args.steps_scale, cell=args.cell)
-        return _run_cells(args, sc, args.out)
+    if args.resume and args.out is None:
+        print("error: --resume needs --out, the run folder to continue", file=sys.stderr)
+        return 2
+    # A resumed run reads its own resolved scenario (run.json), not the file again.
     sc = load(args.scenario, seed=args.seed, steps_scale=args.steps_scale, cell=args.cell)
-    out = args.out or default_out(sc)
-    return _run_cells(args, sc, out)
+    if (scaled := scaled_summary(sc)) is not None:
+        print(scaled, file=sys.stderr)
+    return _run_cells(args, sc, args.out if args.resume else args.out or default_out(sc))
 
 
 def _run_cells(args: argparse.Namespace, sc, out: Path) -> int:

@@ -16,11 +16,14 @@ def run(args: argparse.Namespace) -> int:
     from piste.evaluation import table
     from piste.training.runner import default_out
     from piste.training.scenario import load
+    from piste.training.scenario.reader import scaled_summary
 
     if args.resume and args.out is None:
         print("error: --resume needs --out, the run folder to continue", file=sys.stderr)
         return 2
     sc = load(args.scenario, seed=args.seed, steps_scale=args.steps_scale, cell=args.cell)
+    if (scaled := scaled_summary(sc)) is not None:
+        print(scaled, file=sys.stderr)
     out = args.out or default_out(sc)
     res = run_grid(
         args.scenario,

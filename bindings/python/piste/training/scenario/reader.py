@@ -18,7 +18,13 @@ from piste.training.scenario.checker import Checker, tables
 from piste.training.scenario.error import ScenarioError
 from piste.training.scenario.fill import fill
 from piste.training.scenario.positions import KeyLines
-from piste.training.scenario.schema import MAX_FILE_BYTES, MAX_KEYS, SCALED, SCALED_HYPERPARAMETERS
+from piste.training.scenario.schema import (
+    MAX_FILE_BYTES,
+    MAX_KEYS,
+    MIN_SCALED_WINDOW,
+    SCALED,
+    SCALED_HYPERPARAMETERS,
+)
 
 
 @dataclass
@@ -29,6 +35,8 @@ class Scenario:
     data: dict[str, Any]
     cells: list[dict[str, Any]] = field(default_factory=list)  # the grid's overrides, one per cell
     cell: int | None = None
+    #: What --steps-scale changed: (key path, before, after) for each count.
+    scaled: list[tuple[str, int, int]] = field(default_factory=list)
 
     @property
     def name(self) -> str:
@@ -132,7 +140,7 @@ def _check(p: Path, text: str, raw: dict[str, Any], seed: int | None, steps_scal
         raise ScenarioError(p, [m for _, m in sorted(problems, key=lambda x: x[0])])
     assert data is not None
     data["cross_evaluation"] = cross
-    _scale(data, steps_scale)
+    scaled = _scale(data, steps_scale)
     # Bounds after scaling: --steps-scale can carry a count past its ceiling.
     from piste.limits import check_scenario
 
@@ -149,27 +157,51 @@ def _check(p: Path, text: str, raw: dict[str, Any], seed: int | None, steps_scal
         "source": str(p.resolve()),
         "source_sha256": hashlib.sha256(text.encode()).hexdigest(),
     }
-    return Scenario(path=p, data=data, cells=cells, cell=index)
+    return Scenario(path=p, data=data, cells=cells, cell=index, scaled=scaled)
 
 
-def _scale(data: dict[str, Any], f: float) -> None:
+def _scale(data: dict[str, Any], f: float) -> list[tuple[str, int, int]]:
+    """Applies --steps-scale `f`; returns each count it changed as (where, before, after)."""
+    changed: list[tuple[str, int, int]] = []
     if f == 1.0:
-        return
+        return changed
 
     def s(v: int) -> int:
         return 0 if v == 0 else max(1, round(v * f))
 
+    def put(where: str, table: dict[str, Any], k: str, v: int) -> None:
+        if v != table[k]:
+            changed.append((f"{where}{k}", table[k], v))
+            table[k] = v
+
     for section, keys in SCALED.items():
         items = data[section] if isinstance(data[section], list) else [data[section]]
-        for item in items:
+        for i, item in enumerate(items):
+            where = f"{section}[{i}]." if isinstance(data[section], list) else f"{section}."  # as errors name keys
             for k in keys:
                 if k in item:
-                    item[k] = s(item[k])
-        for item in items if section == "stage" else []:
-            opp = item.get("opponent")
+                    v = s(item[k])
+                    if section == "metrics" and k == "window":
+                        v = max(v, min(item[k], MIN_SCALED_WINDOW))
+                    put(where, item, k, v)
+            opp = item.get("opponent") if section == "stage" else None
             if isinstance(opp, dict) and opp.get("kind") == "self":
-                opp["refresh_every"] = s(opp["refresh_every"])
+                put(f"{where}opponent.", opp, "refresh_every", s(opp["refresh_every"]))
     hp = data["learner"]["hyperparameters"]
     for k in SCALED_HYPERPARAMETERS:
         if isinstance(hp.get(k), int) and not isinstance(hp.get(k), bool):
-            hp[k] = max(2 if k != "learning_starts" else 0, round(hp[k] * f))
+            put("learner.hyperparameters.", hp, k, max(2 if k != "learning_starts" else 0, round(hp[k] * f)))
+    return changed
+
+
+def scaled_summary(sc: Scenario) -> str | None:
+    """What --steps-scale changed in `sc`, for the start of a run (None at scale 1)."""
+    f = sc.data["run"]["steps_scale"]
+    if f == 1.0:
+        return None
+    head = (
+        f"--steps-scale {f:g}: a shortened run, for trying things out (its curves and tables are not the "
+        f"scenario's); every step and episode count is scaled, never below 1, and metrics.window keeps at "
+        f"least {MIN_SCALED_WINDOW} episodes:"
+    )
+    return "\n".join([head, *(f"  {k}: {a:,} -> {b:,}" for k, a, b in sc.scaled)])

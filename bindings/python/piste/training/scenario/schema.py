@@ -279,5 +279,8 @@ SCALED = {
     "metrics": ("every", "window"),
     "learner": ("lr_every", "lr_horizon"),
 }
+#: The fewest episodes `--steps-scale` leaves in `metrics.window` (a scenario's own smaller window
+#: stays): a window of 2 episodes makes the outcome curves square waves between 0, 0.5 and 1.
+MIN_SCALED_WINDOW = 10
 #: Hyperparameters that count steps: `--steps-scale` scales them with every other step count.
 SCALED_HYPERPARAMETERS = ("n_steps", "learning_starts")  # batch_size: clamped to the rollout
