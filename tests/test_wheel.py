@@ -1,14 +1,14 @@
-"""The package installs anywhere: the wheel a bare `maturin build --release` makes is installed into a
-fresh virtual environment outside the checkout, and there every interface runs with no path into the
-repository's sources (the working folder is outside it, no PYTHONPATH, and no folder of the
-repository's code, rule files or scenarios on sys.path).
+"""The package installs anywhere: the wheel a bare `maturin build --release` makes is installed, with
+its `ray` extra, into a fresh virtual environment outside the checkout, as a user installs it, and
+there every interface runs with no path into the repository (the working folder is outside it, no
+PYTHONPATH, nothing of the checkout or of the project's .venv on sys.path).
 
-The dependencies (torch and the rest, gigabytes) are not installed again: a `.pth` file in the fresh
-environment adds the project's .venv site-packages as a plain folder on sys.path (a folder added that
-way has its own `.pth` files ignored, so the editable install's link to bindings/python is not
-followed). piste itself comes only from the wheel, which pip installs with --no-deps --no-index. The
-mujoco package is linked into the fresh site-packages where pip would put it, so the extension finds
-libmujoco through its rpath `$ORIGIN/../mujoco` exactly as in a plain `pip install`.
+pip resolves the dependencies from what the wheel declares, so a module piste uses but does not
+declare is missing there as it would be for a user. The repository's pinned requirements.txt is given
+as constraints, so pip picks the versions the project tests with. `pip download` keeps their wheels
+in WHEELHOUSE between runs and fetches from PyPI only what is not there yet (the registry's answers
+carry no caching headers here, so pip's own cache keeps nothing); pip then installs from that
+folder alone.
 """
 
 from __future__ import annotations
@@ -28,7 +28,10 @@ import pytest
 
 from conftest import ROOT
 
-SITE = Path(sysconfig.get_paths()["purelib"])  # the project's .venv site-packages: the dependencies
+SITE = Path(sysconfig.get_paths()["purelib"])  # the project's .venv site-packages
+WHEELHOUSE = Path(os.environ.get("XDG_CACHE_HOME") or Path.home() / ".cache") / "piste" / "test-wheelhouse"
+# The first test to need the fresh environment also waits for pip (gigabytes: torch and CUDA's libraries).
+pytestmark = pytest.mark.timeout(1800)
 #: Gymnasium's check with its defaults; its text is run there with `python -c`, not its path.
 CHECK_ENV = ROOT / "bindings" / "tests" / "check_env_defaults.py"
 
@@ -68,24 +71,15 @@ class Installed:
                 check=True,
             ).stdout.strip()
         )
-        # The wheel first: pip must not see the project's own (editable) piste through the .pth file.
+        pip = [str(self.python), "-m", "pip", "--disable-pip-version-check", "-q"]
+        wanted = ["-c", str(ROOT / "requirements.txt"), f"{wheel}[ray]"]
+        env = {k: v for k, v in os.environ.items() if k not in ("PYTHONPATH", "VIRTUAL_ENV")}
+        subprocess.run([*pip, "download", "-d", str(WHEELHOUSE), *wanted], env=env, check=True, timeout=1800)
+        for old in WHEELHOUSE.glob("piste-*.whl"):
+            old.unlink()  # the wheel under test is installed from its own path, never a copy kept from a run before
         subprocess.run(
-            [
-                str(self.python),
-                "-m",
-                "pip",
-                "install",
-                "-q",
-                "--disable-pip-version-check",
-                "--no-deps",
-                "--no-index",
-                str(wheel),
-            ],
-            check=True,
-            timeout=300,
+            [*pip, "install", "--no-index", "--find-links", str(WHEELHOUSE), *wanted], env=env, check=True, timeout=1800
         )
-        (site / "_piste_test_dependencies.pth").write_text(f"{SITE}\n")
-        (site / "mujoco").symlink_to(SITE / "mujoco", target_is_directory=True)
         self.site = site
         self.work = root / "work"
         self.work.mkdir()
@@ -149,9 +143,13 @@ def test_piste_comes_from_the_wheel_and_nothing_of_the_checkout_is_on_sys_path(i
     seen = json.loads(proc.stdout)
     assert Path(seen["piste"]).is_relative_to(installed.site) and Path(seen["native"]).is_relative_to(installed.site)
     assert all(Path(m).is_relative_to(installed.site) for m in seen["modules"]), seen["modules"]
-    # The dependencies' folder (the project's .venv site-packages) is the only path under the checkout.
-    inside = [p for p in seen["path"] if p and Path(p).resolve().is_relative_to(ROOT.resolve())]
-    assert inside == [str(SITE)], inside
+    # Nothing of the checkout, nor of the project's .venv (wherever it is), is on the path.
+    theirs = [
+        p
+        for p in seen["path"]
+        if p and any(Path(p).resolve().is_relative_to(r) for r in (ROOT.resolve(), SITE.resolve()))
+    ]
+    assert not theirs, theirs
 
 
 def test_the_extension_finds_libmujoco_beside_it_through_its_relative_rpath(installed: Installed) -> None:
@@ -235,5 +233,7 @@ def test_run_of_a_shipped_scenario_by_name(installed: Installed) -> None:
     proc = installed.piste("run", "quickstart", "--out", "run", "--steps-scale", "0.0005", "--no-progress", timeout=600)
     run = installed.work / "run"
     assert (run / "report.html").is_file() and (run / "checkpoints" / "manifest.json").is_file(), proc.stderr
+    # SB3's TensorBoard logger, which a run always uses, came with the wheel's dependencies.
+    assert list((run / "tb").rglob("events.out.tfevents.*")), sorted(p.name for p in run.rglob("*"))
     assert "final_vs_stationary" in proc.stdout
     assert shutil.which("piste", path=installed.env["PATH"]) == str(installed.venv / "bin" / "piste")
