@@ -293,6 +293,45 @@ def test_tournament_writes_cross_table_ratings_and_png(tiny_run: Path, tmp_path:
     assert abs(sum(doc["ratings"].values()) / 3 - 1000) < 1e-6
 
 
+def test_tournament_players_whose_files_share_a_name_get_unique_labels(tiny_run: Path, tmp_path: Path) -> None:
+    last = sorted((tiny_run / "checkpoints").glob("*.zip"))[-1]
+    players = []
+    for seed in ("s0", "s1"):  # two seeds' runs: the same checkpoint file name in each
+        (tmp_path / seed / "checkpoints").mkdir(parents=True)
+        players.append(tmp_path / seed / "checkpoints" / last.name)
+        players[-1].write_bytes(last.read_bytes())
+    out = tmp_path / "t"
+    args = ("tournament", *map(str, players), "--anchors", "stationary", "--episodes", "2", "--out", str(out))
+    text = run_piste(*args, check=True).stdout
+    a, b = f"s0/{last.stem}", f"s1/{last.stem}"
+    assert "score of the row's player against the column's" in text, text
+    rows = [line for line in text.splitlines() if line.endswith(("(1)", "(2)", "(3)"))]
+    assert [r.split()[0] for r in rows] == [a, b, "stationary"], text
+    assert f"(1) {a}  {players[0]}" in text and f"(2) {b}  {players[1]}" in text, text
+    assert str(players[0]) not in "\n".join(rows), "the table shows labels, the full paths are in the legend"
+    page = (out / "report.html").read_text()
+    cross = page[page.index("Cross table") :]
+    assert f"(1) {a}" in cross and f"(2) {b}" in cross and str(players[1]) in cross, cross
+    ratings = page[page.index('id="ratings"') : page.index("Cross table")]
+    assert a in ratings and b in ratings and str(players[0]) not in ratings, ratings
+
+
+def test_short_labels_tell_players_apart_with_as_few_folders_as_it_takes() -> None:
+    from piste.evaluation.tournament import short_labels
+
+    assert short_labels(["runs/a/checkpoints/x.zip", "runs/b/checkpoints/x.zip", "stationary"]) == [
+        "a/x",
+        "b/x",
+        "stationary",
+    ]
+    assert short_labels(["g1/cell_000/x.zip", "g2/cell_000/x.zip", "y.zip"]) == [
+        "g1/cell_000/x",
+        "g2/cell_000/x",
+        "y",
+    ]
+    assert short_labels(["lunge", "lunge"]) == ["lunge (1)", "lunge (2)"]
+
+
 def test_outcomes_come_from_the_verdict() -> None:
     from piste.training.metrics import classify
 
@@ -366,6 +405,48 @@ def test_a_grid_resumed_before_its_later_cells_began_starts_them(tmp_path: Path)
     for extra in (["--cell", "1"], []):
         alone = run_piste("run", str(sc), *extra, "--out", str(tmp_path / "none"), "--resume", "--no-progress")
         assert alone.returncode != 0 and "nothing to resume" in alone.stderr, alone.stderr
+
+
+def test_a_grid_report_shows_its_cross_evaluations(tmp_path: Path) -> None:
+    sc = tmp_path / "grid.toml"
+    sc.write_text(GRID + '\n[[cross_evaluation]]\nname = "cross_0"\na = 0\nb = 1\nepisodes = 2\n')
+    out = tmp_path / "run"
+    proc = run_piste("run", str(sc), "--out", str(out), "--no-progress")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    r = json.loads((out / "cross_0.json").read_text())
+    page = (out / "report.html").read_text()
+    assert "Cross evaluation cross_0" in page, page
+    cross = page[page.index("Cross evaluation cross_0") :]
+    assert "The final checkpoint of cell 0 (A) against that of cell 1 (B), 2 episodes" in cross, cross
+    assert "cell 0 against cell 1" in cross and f"<b>{r['score']:.4f}</b>" in cross, cross
+
+
+def test_steps_scale_keeps_ten_episodes_in_the_metrics_window(tmp_path: Path) -> None:
+    from piste.training.scenario import load
+
+    assert load(ROOT / "scenarios" / "quickstart.toml", steps_scale=0.005).data["metrics"]["window"] == 10
+    assert load(ROOT / "scenarios" / "quickstart.toml", steps_scale=0.5).data["metrics"]["window"] == 50
+    small = tmp_path / "small.toml"
+    small.write_text(GRID + "[metrics]\nwindow = 4\n")
+    assert load(small, steps_scale=0.01).data["metrics"]["window"] == 4  # a window already small stays
+
+
+def test_a_scaled_run_says_what_it_changed_at_its_start_and_in_help(tmp_path: Path) -> None:
+    sc = tmp_path / "grid.toml"
+    sc.write_text(GRID)
+    proc = run_piste(
+        "run", str(sc), "--cell", "0", "--steps-scale", "0.5", "--out", str(tmp_path / "r"), "--no-progress"
+    )
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    lines = proc.stderr.splitlines()
+    assert lines[0].startswith("--steps-scale 0.5: a shortened run"), proc.stderr
+    assert "  stage[0].steps: 64 -> 32" in lines and "  metrics.window: 100 -> 50" in lines, proc.stderr
+    assert "  learner.hyperparameters.n_steps: 32 -> 16" in lines, proc.stderr
+    unscaled = run_piste("run", str(sc), "--cell", "0", "--out", str(tmp_path / "u"), "--no-progress")
+    assert "--steps-scale" not in unscaled.stderr, unscaled.stderr
+    help_text = " ".join(run_piste("run", "--help", check=True).stdout.split())
+    assert "metrics.window kept at 10 episodes or more" in help_text, help_text
+    assert "the run starts by listing what it changed" in help_text, help_text
 
 
 def test_a_rollout_longer_than_the_metrics_period_writes_one_row_not_copies(tmp_path: Path) -> None:

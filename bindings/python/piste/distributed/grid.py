@@ -4,7 +4,8 @@
 Folders land on a path every node shares (the driver's working directory and `--out` must mean the
 same folder on every node: an NFS or similar mount); the driver reads the cells' progress and
 outcomes from there. Each task asks Ray for `env.threads + 1` CPUs (the engine's threads and the
-learner), so Ray never places more cells on a node than it declares CPUs for.
+learner), so Ray never places more cells on a node than it declares CPUs for (an embedded instance
+declares at least the largest cell's, `piste.distributed.cluster.embedded_cpus`).
 
 Faults: a task whose worker process or node dies is retried by Ray (`max_retries`); the retry takes
 the cell folder's lock (`piste.training.runlock`) and continues from the last committed checkpoint with the
@@ -55,6 +56,14 @@ class GridResult:
     cells: list[CellOutcome]
     report: Path | None = None
     cross: list[dict[str, Any]] = field(default_factory=list)
+
+    @property
+    def status(self) -> dict[int, str]:
+        """Each cell's outcome as the grid's report shows it."""
+        return {
+            c.cell: c.status + (" (retried)" if c.retried else "") + (f": {c.error}" if c.error else "")
+            for c in self.cells
+        }
 
     @property
     def ok(self) -> bool:
@@ -209,7 +218,7 @@ def run_grid(
     needs = {c: int(scs[c].data["env"]["threads"]) + 1 for c in todo}
     totals = {c: sum(p.length for p in Runner(scs[c], outcomes[c].folder).plan()) for c in todo}
     argv = sys.argv[1:] if argv is None else argv
-    with session(address) as ray:
+    with session(address, largest_task=max(needs.values(), default=1)) as ray:
         check_fits(ray, {f"cell {c}": k for c, k in needs.items()})
         task = ray.remote(run_cell)
         refs = {}
@@ -223,11 +232,8 @@ def run_grid(
         _collect(ray, refs, outcomes, totals, progress)
     result = GridResult(out, [outcomes[c] for c in todo])
     if n > 1 and cells is None:
-        status = {
-            c.cell: c.status + (" (retried)" if c.retried else "") + (f": {c.error}" if c.error else "")
-            for c in result.cells
-        }
-        result.report = write_grid_report(out, sc.cells, sc.name, status)
+        # `piste run --ray` writes it again once the grid's cross evaluations have run.
+        result.report = write_grid_report(out, sc.cells, sc.name, result.status)
     return result
 
 
