@@ -18,7 +18,7 @@ from conftest import run_piste
 
 TINY = """
 [scenario]
-name = "tiny report"
+name = "tiny_report"
 description = "A tiny run for the report test: <b>not bold</b> & escaped"
 seed = 5
 
@@ -116,7 +116,7 @@ def test_the_report_of_a_real_run_opens_cleanly_in_a_browser(run_dir: Path, brow
     assert {"metrics.png", "00_vs_stationary.png", "final_evaluation_0.gif"} <= set(srcs), srcs
     assert "00_vs_stationary.mp4" in [Path(v["src"]).name for v in r.videos], r.videos
     assert all(v["videoWidth"] > 0 and v["readyState"] >= 2 for v in r.videos), r.videos
-    assert r.title == "piste run: tiny report"
+    assert r.title == "piste run: tiny_report"
 
     # What the page says, escaped, with its links relative and nothing fetched from outside.
     assert "&lt;b&gt;not bold&lt;/b&gt; &amp; escaped" in page and "<b>not bold</b>" not in page
