@@ -453,7 +453,8 @@ def test_a_rollout_longer_than_the_metrics_period_writes_one_row_not_copies(tmp_
     # Rows are due at rollout ends: a rollout of 16,384 steps with `every = 2500` passes six multiples
     # at once, and the window is the same for all of them, so one row is written and the next is due at
     # the first multiple after it.
-    from piste.training.metrics import Window, read_rows
+    from piste.files import read_rows
+    from piste.training.metrics import Window
     from piste.training.progress import MetricRows
     from piste.training.run_state import RunState
 

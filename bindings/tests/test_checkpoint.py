@@ -389,7 +389,7 @@ def test_atomic_writes_get_the_permissions_of_any_new_file(tmp_path) -> None:
     import os
     import stat
 
-    from piste.training.checkpoints import write_atomically
+    from piste.files import write_atomically
 
     old = os.umask(0o022)
     try:

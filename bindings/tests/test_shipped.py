@@ -11,11 +11,11 @@ from pathlib import Path
 import pytest
 
 import piste
-from piste import _native, cli, evaluation, extras, serve, shipped
+from piste import _native, cli, evaluation, extras, files, serve, shipped
 from piste.errors import ConfigError, PisteError, PisteIOError
 from piste.players import actor as checkpoint
 from piste.players import resolve as opponents
-from piste.training import algorithms, checkpoints, scenario
+from piste.training import algorithms, scenario
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -110,10 +110,9 @@ def test_one_algorithm_list() -> None:
 def test_one_file_digest(tmp_path: Path) -> None:
     f = tmp_path / "f"
     f.write_bytes(b"piste")
-    assert checkpoint._sha256 is checkpoints.sha256_file
-    assert checkpoints.sha256_file(f) == checkpoints.sha256_bytes(b"piste")
+    assert files.sha256_file(f) == files.sha256_bytes(b"piste")
     with pytest.raises(PisteIOError, match="gone"):
-        checkpoints.sha256_file(tmp_path / "gone")
+        files.sha256_file(tmp_path / "gone")
 
 
 def _options(p: argparse.ArgumentParser) -> dict[str, object]:

@@ -264,7 +264,7 @@ def cross_evaluations(sc, out: Path, finals: dict[int, Path]) -> None:
     for cx in sc.data.get("cross_evaluation", []):
         if cx["a"] in finals and cx["b"] in finals:
             from piste.evaluation import evaluate
-            from piste.training.checkpoints import write_atomically
+            from piste.files import write_atomically
 
             e = sc.data["env"]
             r = evaluate(

@@ -22,11 +22,11 @@ from typing import Any
 import numpy as np
 
 from piste.errors import CheckpointError, PisteIOError
+from piste.files import write_atomically
 from piste.players.actor import MAGIC, MAX_METADATA_BYTES, _encode, _sha256, export_paths
 from piste.players.checkpoint_reader import CLIP as _CLIP
 from piste.players.checkpoint_reader import DENSE, ELU, LEAKY_RELU, RELU, SIGMOID, SILU, TANH
 from piste.players.checkpoint_reader import UNSCALE as _UNSCALE
-from piste.training.checkpoints import write_atomically
 
 OPTIONS_FORMAT_VERSION = 3
 _DETERMINISTIC, _SAMPLED = 1, 2

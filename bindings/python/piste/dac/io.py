@@ -22,7 +22,7 @@ from typing import Any
 import numpy as np
 
 from piste.errors import CheckpointError, PisteIOError
-from piste.training.checkpoints import _ZIP_TIME, deterministic_zip, write_atomically
+from piste.files import ZIP_TIME, deterministic_zip, write_atomically
 
 MEMBER = "dac.json"
 FORMAT, VERSION = "piste-dac", 1
@@ -88,7 +88,7 @@ def describe(model: Any) -> dict[str, Any]:
 
 
 def save_dac(model: Any, path: Any, exclude: Any = None, include: Any = None) -> None:
-    """SB3's zip with `dac.json` added, re-packed deterministically (`checkpoints.deterministic_zip`):
+    """SB3's zip with `dac.json` added, re-packed deterministically (`piste.files.deterministic_zip`):
     the same weights and state give the same bytes. `path`: a file name (".zip" added when missing, as
     SB3 does) or a writable binary file object."""
     buf = io.BytesIO()
@@ -97,9 +97,7 @@ def save_dac(model: Any, path: Any, exclude: Any = None, include: Any = None) ->
     with zipfile.ZipFile(io.BytesIO(buf.getvalue())) as src, zipfile.ZipFile(out, "w") as dst:
         for info in src.infolist():
             dst.writestr(info.filename, src.read(info.filename))
-        dst.writestr(
-            zipfile.ZipInfo(MEMBER, date_time=_ZIP_TIME), json.dumps(describe(model), indent=2, sort_keys=True)
-        )
+        dst.writestr(zipfile.ZipInfo(MEMBER, date_time=ZIP_TIME), json.dumps(describe(model), indent=2, sort_keys=True))
     data = deterministic_zip(out.getvalue())
     if hasattr(path, "write"):
         path.write(data)

@@ -331,7 +331,7 @@ def evaluate(
             "sample": sample,
             "modes": modes,
         }
-        from piste.training.checkpoints import write_atomically
+        from piste.files import write_atomically
 
         try:
             write_atomically(record / "index.json", (json.dumps(index, indent=2) + "\n").encode())

@@ -29,7 +29,7 @@ from typing import Any
 
 from piste.errors import ConfigError, PisteIOError
 from piste.evaluation import check_record_count, evaluate, make_folder
-from piste.training.checkpoints import write_atomically
+from piste.files import write_atomically
 
 
 def elo(scores: list[list[float | None]], games: list[list[int]], iterations: int = 2000) -> list[float]:

@@ -7,7 +7,8 @@ import os
 from pathlib import Path
 from typing import Any
 
-from piste.training.metrics import OUTCOMES, read_rows
+from piste.files import read_rows
+from piste.training.metrics import OUTCOMES
 
 _LABELS = {
     "win": "win",

@@ -21,11 +21,11 @@ from __future__ import annotations
 from pathlib import Path
 
 from piste.errors import ConfigError, PisteIOError
+from piste.files import write_atomically
 from piste.report import sections
 from piste.report.blocks import Page, note
 from piste.report.html import render_page
 from piste.report.sections import EVAL_CSV_COLUMNS, METRIC_COLUMNS, TABLE_COLUMNS
-from piste.training.checkpoints import write_atomically
 
 REPORT = "report.html"
 

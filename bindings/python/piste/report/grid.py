@@ -15,11 +15,11 @@ from pathlib import Path
 from typing import Any
 
 from piste.errors import PisteIOError
+from piste.files import write_atomically
 from piste.report.blocks import Block, Bold, Heading, Link, missing, note, table, what
 from piste.report.files import pct
 from piste.report.html import render_page
 from piste.report.sections import TABLE_COLUMNS
-from piste.training.checkpoints import write_atomically
 
 REPORT = "report.html"
 

@@ -13,13 +13,12 @@ from pathlib import Path
 from typing import Any
 
 from piste.errors import ConfigError, PisteIOError
+from piste.files import sha256_file, write_atomically
 from piste.results import claims as C
 from piste.results.collect import collect, collect_evaluation
 from piste.results.manifest import load_manifest
 from piste.results.runs import Run, read_run
 from piste.results.stand_in import stand_in_problem
-from piste.training.checkpoints import sha256_file as sha256
-from piste.training.checkpoints import write_atomically
 
 
 def _hours(s: float | None) -> str:
@@ -268,7 +267,7 @@ def build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool = False) -
                     prov = {
                         "command": e.command or "not stated in the manifest",
                         "file": e.shown,
-                        "sha256": sha256(e.path),
+                        "sha256": sha256_file(e.path),
                     }
                     sources.append((e.name, r, "complete", prov))
                 else:

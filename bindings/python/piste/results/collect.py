@@ -16,9 +16,8 @@ from pathlib import Path
 from typing import Any
 
 from piste.errors import PisteIOError
+from piste.files import sha256_file, write_atomically
 from piste.results.runs import Run
-from piste.training.checkpoints import sha256_file as sha256
-from piste.training.checkpoints import write_atomically
 
 #: Files copied as they are, run folder path -> path under docs/results/<run>/.
 SMALL = {
@@ -56,7 +55,7 @@ def collect(run: Run, dest: Path) -> dict[str, Any]:
         rel = f.relative_to(run.folder).as_posix()
         if rel in copied:
             _copy(f, dest / copied[rel])
-        files.append({"file": rel, "bytes": f.stat().st_size, "sha256": sha256(f), "copied": copied.get(rel)})
+        files.append({"file": rel, "bytes": f.stat().st_size, "sha256": sha256_file(f), "copied": copied.get(rel)})
     listing = {"run": run.name, "folder": str(run.folder), "status": run.status, "files": files}
     write_atomically(dest / "artefacts.json", (json.dumps(listing, indent=2) + "\n").encode())
     return listing

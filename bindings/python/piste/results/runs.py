@@ -14,8 +14,9 @@ from dataclasses import dataclass, field
 from pathlib import Path
 from typing import Any
 
+from piste.files import read_rows
 from piste.limits import MAX_STEPS
-from piste.training.metrics import OUTCOMES, read_rows
+from piste.training.metrics import OUTCOMES
 
 #: Fractions of the planned training length the figures are taken over (piste.results.claims).
 FINAL, EARLY, MID = (0.9, 1.0), (0.0, 0.25), (0.25, 0.75)

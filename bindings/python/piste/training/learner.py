@@ -82,7 +82,7 @@ class Learners:
             # DAC's own loader reads JSON and weights only (no unpickling).
             model = algorithm_class(self.algo).load(path, env=env, device=device, custom_objects=custom)
         else:
-            from piste.training.resume import vouched_stream
+            from piste.files import vouched_stream
 
             # SB3's loader unpickles: it gets only the bytes whose sha256 the run's manifest recorded.
             model = algorithm_class(self.algo).load(

@@ -9,11 +9,8 @@ by a step limit from outside the rules (no verdict) counts as a timeout.
 
 from __future__ import annotations
 
-import csv
-import io
-import os
 from collections import deque
-from collections.abc import Iterable, Mapping
+from collections.abc import Mapping
 from typing import Any
 
 from piste import _native
@@ -79,25 +76,3 @@ class Window:
         w.episodes.extend(tuple(e) for e in s["episodes"])
         w.total = s["total"]
         return w
-
-
-def append_rows(
-    path: str | os.PathLike[str], rows: Iterable[Mapping[str, Any]], columns: tuple[str, ...] = COLUMNS
-) -> None:
-    """Appends rows to a CSV file (writing the header first if the file is new), flushed and synced."""
-    new = not os.path.exists(path) or os.path.getsize(path) == 0
-    buf = io.StringIO()
-    w = csv.DictWriter(buf, fieldnames=list(columns), lineterminator="\n")
-    if new:
-        w.writeheader()
-    for r in rows:
-        w.writerow(r)
-    with open(path, "a", encoding="utf-8") as f:
-        f.write(buf.getvalue())
-        f.flush()
-        os.fsync(f.fileno())
-
-
-def read_rows(path: str | os.PathLike[str]) -> list[dict[str, str]]:
-    with open(path, encoding="utf-8", newline="") as f:
-        return list(csv.DictReader(f))

@@ -10,6 +10,7 @@ from typing import TYPE_CHECKING, Any
 
 import numpy as np
 
+from piste.files import append_rows
 from piste.training import metrics as M
 
 if TYPE_CHECKING:
@@ -38,7 +39,7 @@ class MetricRows:
             self.pending.append(self.window.row(step, stage, stage_pos))
             state.next_row += self.every * ((step - state.next_row) // self.every + 1)
             elapsed = time.monotonic() - self.t0
-            M.append_rows(
+            append_rows(
                 self.times_csv,
                 [
                     {
@@ -52,7 +53,7 @@ class MetricRows:
 
     def flush(self) -> None:
         if self.pending:
-            M.append_rows(self.metrics_csv, self.pending)
+            append_rows(self.metrics_csv, self.pending, M.COLUMNS)
             self.pending = []
 
 

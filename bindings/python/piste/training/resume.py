@@ -1,22 +1,17 @@
 """What `piste run --resume` checks before it continues a run folder: the folder is one piste wrote
 (run.json readable, of this format), the scenario given now means the same as the one the folder was
 started with (compared key by key after every default is filled in, so `--seed`, `--steps-scale` or
-an edited file are refused, naming each difference, while a moved file or a new comment is not), and
-the files it will unpickle are the ones its manifest vouches for (sha256 checked on the very bytes
-that are loaded).
+an edited file are refused, naming each difference, while a moved file or a new comment is not). The
+files a resume unpickles are read as the bytes its manifest vouches for (`piste.files.vouched_bytes`).
 """
 
 from __future__ import annotations
 
-import glob
-import io
 import json
-import os
 from pathlib import Path
 from typing import Any
 
-from piste.errors import ConfigError, PisteIOError
-from piste.training.checkpoints import sha256_bytes
+from piste.errors import ConfigError
 
 # Where the scenario file was read from says nothing about what the run does.
 _IGNORED = {("run", "source"), ("run", "source_sha256")}
@@ -137,39 +132,3 @@ def check_same_scenario(out: Path, now: dict[str, Any], then: dict[str, Any]) ->
             "or start a new run in another --out"
         )
     return use
-
-
-def vouched_bytes(path: Path, sha256: str | None, what: str) -> bytes:
-    """The bytes of `path` when their sha256 is the one recorded for it; else PisteIOError. Loaders
-    that unpickle (SB3's, the state file's) read only these bytes, never the path again."""
-    if not sha256:
-        raise PisteIOError(
-            f"{path}: no sha256 is recorded for this {what}; piste loads it only when its run's manifest vouches for it"
-        )
-    try:
-        data = path.read_bytes()
-    except OSError as e:
-        raise PisteIOError(f"{path}: {e.strerror or e}") from None
-    if sha256_bytes(data) != sha256:
-        raise PisteIOError(
-            f"{path}: this {what} is not the file the run's manifest recorded (its sha256 differs); "
-            "piste will not load it"
-        )
-    return data
-
-
-def vouched_stream(path: Path, sha256: str | None, what: str) -> io.BytesIO:
-    return io.BytesIO(vouched_bytes(path, sha256, what))
-
-
-def remove_leftovers(folder: Path) -> list[str]:
-    """Removes the temporary files an atomic write killed mid-way leaves (`.NAME.*.tmp`); a resume
-    starts by clearing them. Returns what it removed."""
-    removed = []
-    for p in glob.glob(str(folder / ".*.tmp")):
-        try:
-            os.unlink(p)
-            removed.append(p)
-        except OSError:
-            pass
-    return removed

@@ -7,9 +7,9 @@ import json
 from pathlib import Path
 from typing import Any
 
+from piste.files import append_rows, write_atomically
 from piste.players.resolve import BUILT_IN
-from piste.training import metrics as M
-from piste.training.checkpoints import Manifest, write_atomically
+from piste.training.checkpoints import Manifest
 from piste.training.seeds import derive_seed
 from piste.training.stage_players import StagePlayers
 
@@ -104,7 +104,7 @@ class RunEvaluations:
                 header = f.readline()
         if not header or "distinct_matches" in header:
             columns = (*columns, "distinct_matches")
-        M.append_rows(self.evals_csv, [{k: row[k] for k in columns} for row in rows], columns)
+        append_rows(self.evals_csv, [{k: row[k] for k in columns} for row in rows], columns)
 
     def final(self, manifest: Manifest, ckdir: Path) -> list[dict[str, Any]]:
         """The scenario's [[evaluation]]s with the run's last checkpoint as `learner`."""

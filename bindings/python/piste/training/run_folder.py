@@ -10,7 +10,8 @@ from pathlib import Path
 from typing import Any
 
 from piste.errors import ConfigError, PisteIOError
-from piste.training.checkpoints import Manifest, source_commit, versions, write_atomically
+from piste.files import remove_leftovers, write_atomically
+from piste.training.checkpoints import Manifest, source_commit, versions
 from piste.training.runlock import LOCK_NAME
 from piste.training.scenario import Scenario, dumps
 
@@ -36,7 +37,7 @@ def refuse_nonempty(out: Path) -> None:
 def open_for_resume(out: Path, data: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any] | None]:
     """The run's own scenario (refused unless the one given now means the same) and the checkpoint to
     continue from (None: none is complete yet)."""
-    from piste.training.resume import check_same_scenario, read_run_json, remove_leftovers
+    from piste.training.resume import check_same_scenario, read_run_json
 
     refuse_not_folder(out)
     saved = read_run_json(out, RUN_FORMAT)

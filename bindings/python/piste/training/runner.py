@@ -38,10 +38,11 @@ from typing import Any, overload
 import numpy as np
 
 from piste.errors import ConfigError
+from piste.files import vouched_stream, write_atomically
 from piste.players.resolve import BUILT_IN
 from piste.training import metrics as M
 from piste.training import run_folder
-from piste.training.checkpoints import Manifest, load_state, save_model, save_state, versions, write_atomically
+from piste.training.checkpoints import Manifest, load_state, save_model, save_state, versions
 from piste.training.learner import Learners
 from piste.training.plan import StagePlan, make_plan, rollout_size
 from piste.training.progress import MetricRows, rollout_callback
@@ -436,8 +437,6 @@ class Runner:
 
     def _load_replay(self, state: RunState) -> None:
         if state.replay:
-            from piste.training.resume import vouched_stream
-
             entry = self._resume_entry or {}
             self.model.load_replay_buffer(
                 vouched_stream(self.ckdir / state.replay, entry.get("replay_sha256"), "replay buffer")
