@@ -239,8 +239,8 @@ def render_table(rounds: int, frames: int) -> None:
     import tempfile
     from pathlib import Path
 
+    from piste.envs.render import import_mujoco, offscreen_renderer
     from piste.media import video
-    from piste.media.render import import_mujoco, offscreen_renderer
 
     tmp = Path(tempfile.mkdtemp(prefix="piste-bench-"))
     subprocess.run(

@@ -6,7 +6,7 @@ import numpy as np
 import pytest
 
 import piste
-from piste.media.render import import_mujoco
+from piste.envs.render import import_mujoco
 
 
 def test_reset_step_and_joint_states() -> None:

@@ -31,7 +31,7 @@ OLD_PATHS = {
     "piste.algorithms": "piste.training.algorithms",
     "piste.metrics": "piste.training.metrics",
     "piste.tournament": "piste.evaluation.tournament",
-    "piste.render": "piste.media.render",
+    "piste.render": "piste.envs.render",
     "piste.video": "piste.media.video",
     "piste.clips": "piste.media.clips",
     "piste.plots": "piste.media.plots",

@@ -21,7 +21,7 @@ def _size(value: str) -> tuple[int, int]:
 
 
 def add_render_parser(rpsub: argparse._SubParsersAction) -> None:
-    from piste.media.render import CAMERAS
+    from piste.envs.render import CAMERAS
     from piste.media.video import DEFAULT_FPS
 
     r = rpsub.add_parser(
@@ -128,7 +128,7 @@ def render(args: argparse.Namespace) -> int:
 
 
 def watch(args: argparse.Namespace) -> int:
-    from piste.media.render import has_display
+    from piste.envs.render import has_display
 
     if not has_display():
         sys.stderr.write(
@@ -147,8 +147,8 @@ def watch(args: argparse.Namespace) -> int:
 
 def _watch(args: argparse.Namespace) -> int:
     from piste import _native
+    from piste.envs.render import RENDER_FPS, MatchRenderer
     from piste.evaluation import engine_player
-    from piste.media.render import RENDER_FPS, MatchRenderer
 
     left, right = engine_player(args.a), engine_player(args.b)
     engine = _native.Engine(str(args.rules), 1, 1, [], args.random_init, left, right)

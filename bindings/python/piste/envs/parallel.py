@@ -23,9 +23,9 @@ from piste.arguments import (
     rules_path,
 )
 from piste.envs.ownership import thread_bound
+from piste.envs.render import RENDER_FPS, RENDER_MODES, EngineRenderer, check_mode
 from piste.envs.single import check_action
 from piste.errors import ActionError, ConfigError
-from piste.media.render import RENDER_FPS, RENDER_MODES, EngineRenderer, check_mode
 
 
 @thread_bound
@@ -61,7 +61,7 @@ class PisteParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):
         max_episode_steps: a step limit from outside the rules (truncation).
         render_mode: None, "rgb_array" or "human".
         width, height: the size of rgb_array frames.
-        camera: "side", "top" or "follow" (see `piste.media.render.MatchRenderer`).
+        camera: "side", "top" or "follow" (see `piste.envs.render.MatchRenderer`).
     """
 
     metadata = {

@@ -25,8 +25,8 @@ from piste.arguments import (
     rules_path,
 )
 from piste.envs.ownership import thread_bound
+from piste.envs.render import RENDER_FPS, RENDER_MODES, EngineRenderer, check_mode
 from piste.errors import ActionError, ConfigError
-from piste.media.render import RENDER_FPS, RENDER_MODES, EngineRenderer, check_mode
 from piste.players.python import OpponentTable
 
 
@@ -107,7 +107,7 @@ class PisteEnv(gym.Env[np.ndarray, np.ndarray]):
         render_mode: None, "rgb_array" (frames for `RecordVideo`) or "human" (MuJoCo's viewer; without
             a display, `render()` warns once and returns None).
         width, height: the size of rgb_array frames.
-        camera: "side", "top" or "follow" (see `piste.media.render.MatchRenderer`).
+        camera: "side", "top" or "follow" (see `piste.envs.render.MatchRenderer`).
 
     `reset(seed=s)` starts episode 0 of seed `s`; `reset()` starts the next episode of the same seed
     (the first `reset()` without any seed draws one from entropy, as Gymnasium does). Episode `i` of

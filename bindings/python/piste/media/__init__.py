@@ -1,1 +1,2 @@
-"""Pictures and videos of matches, and the plots of a run."""
+"""Videos of matches (replays re-simulated and drawn by `piste.envs.render`), their clips, and the plots of a
+run."""

@@ -1,6 +1,6 @@
 """Videos of replays (`piste replay render`): a replay is re-simulated in the engine with every stored
 state hash checked, each frame is drawn with MuJoCo's renderer (headless through OSMesa, see
-`piste.media.render`), a scoring-box overlay is painted on it, and the frames are written as a GIF or an
+`piste.envs.render`), a scoring-box overlay is painted on it, and the frames are written as a GIF or an
 H.264 MP4.
 
 A video has one frame per engine step plus the start pose: a replay of T steps gives T + 1 frames,
@@ -27,8 +27,8 @@ from typing import Any
 import numpy as np
 
 from piste import _native
+from piste.envs.render import MatchRenderer, check_camera
 from piste.errors import ConfigError, PisteError, PisteIOError, ReplayError
-from piste.media.render import MatchRenderer, check_camera
 
 FORMATS = (".gif", ".mp4")
 DEFAULT_SIZE = (640, 480)
