@@ -8,8 +8,8 @@ section 5.2, as a stable-baselines3 algorithm in piste's own torch code.
     >>> action, state = model.predict(obs, state=None, episode_start=None, deterministic=True)
 """
 
-from piste.dac.algorithm import DAC, TwoStageLR
-from piste.dac.io import is_dac_checkpoint, load_dac, read_dac
+from piste.dac.algorithm import DAC, TwoStageLR, load_dac
+from piste.dac.io import is_dac_checkpoint, read_dac
 from piste.dac.policy import DACPolicy
 
 __all__ = ["DAC", "DACPolicy", "TwoStageLR", "is_dac_checkpoint", "load_dac", "read_dac"]

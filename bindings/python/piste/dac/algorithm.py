@@ -45,7 +45,9 @@ from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 
 from piste.dac.buffer import DACRolloutBuffer
 from piste.dac.equations import high_value, pi_hat, ppo_loss
+from piste.dac.io import MEMBER, read_dac_file, save_dac
 from piste.dac.policy import DACPolicy
+from piste.errors import CheckpointError
 
 
 class TwoStageLR:
@@ -327,8 +329,6 @@ class DAC(OnPolicyAlgorithm):
     # ---- checkpoints ------------------------------------------------------------------------------------
 
     def save(self, path: Any, exclude: Any = None, include: Any = None) -> None:
-        from piste.dac.io import save_dac
-
         save_dac(self, path, exclude=exclude, include=include)
 
     def _sb3_save(self, path: Any, exclude: Any = None, include: Any = None) -> None:
@@ -345,7 +345,55 @@ class DAC(OnPolicyAlgorithm):
         force_reset: bool = True,
         **kwargs: Any,
     ) -> DAC:
-        """Loads a DAC checkpoint without unpickling anything (`piste.dac.io.load_dac`)."""
-        from piste.dac.io import load_dac
-
+        """Loads a DAC checkpoint without unpickling anything (`load_dac`)."""
         return load_dac(path, env=env, device=device, custom_objects=custom_objects, **kwargs)
+
+
+def load_dac(
+    path: Any, env: Any = None, device: Any = "auto", custom_objects: dict[str, Any] | None = None, **_: Any
+) -> DAC:
+    """A `DAC` model from a checkpoint, built from `dac.json` and loaded with its weights (no
+    unpickling). `env`, when given, must have the checkpoint's spaces; `custom_objects` may replace
+    `learning_rate` (as SB3's `load` allows).
+
+    Raises:
+        CheckpointError, PisteIOError: as `piste.dac.io.read_dac_file`, and weights that do not fit the network.
+    """
+    f = read_dac_file(path)
+    lr = f.learning_rate
+    rate: Any = (
+        TwoStageLR(lr["start"], lr["peak"], lr["end"], lr["warmup"]) if lr["kind"] == "two_stage" else lr["value"]
+    )
+    if custom_objects and "learning_rate" in custom_objects:
+        rate = custom_objects["learning_rate"]
+    model = DAC(
+        "MlpPolicy",
+        None,
+        learning_rate=rate,
+        seed=f.seed,
+        device=device,
+        _init_setup_model=False,
+        policy_kwargs=dict(f.policy_kwargs),
+        **f.hyperparameters,
+    )
+    model.observation_space = f.observation_space
+    model.action_space = f.action_space
+    model.n_envs = env.num_envs if env is not None and hasattr(env, "num_envs") else max(1, int(f.n_envs or 1))
+    model._setup_model()
+    try:
+        model.policy.load_state_dict(f.weights, strict=True)
+        if f.optimizer is not None:
+            model.policy.optimizer.load_state_dict(f.optimizer)
+    except (RuntimeError, ValueError, KeyError) as e:
+        raise CheckpointError(f"{f.where}: the weights do not fit the network {MEMBER} describes: {e}") from None
+    for name, value in model.policy.state_dict().items():
+        if value.is_floating_point() and not bool(value.isfinite().all()):
+            raise CheckpointError(f"{f.where}: policy.pth holds non-finite values in {name}")
+    model.num_timesteps = f.num_timesteps
+    model._n_updates = f.n_updates
+    if env is not None:
+        try:
+            model.set_env(env)
+        except (ValueError, AssertionError) as e:
+            raise CheckpointError(f"{f.where}: the env does not fit the checkpoint: {e}") from None
+    return model

@@ -116,7 +116,7 @@ def export_dac(
         CheckpointError: not a readable DAC checkpoint. PisteIOError: unreadable, or a target that is
         not an actor file.
     """
-    from piste.dac.io import load_dac
+    from piste.dac.algorithm import load_dac
 
     src, out = export_paths(zip_path, out_path)
     sha = _sha256(src)

@@ -1,7 +1,8 @@
 """DAC checkpoints: an SB3-style zip (SB3's own members, so SB3 tools list and inspect it) plus
 `dac.json`, a readable description of everything a load needs besides the weights. Loading reads only
 `dac.json` (JSON) and `policy.pth` / `policy.optimizer.pth` (`torch.load(weights_only=True)`): nothing is
-unpickled, so a checkpoint from elsewhere cannot run code.
+unpickled, so a checkpoint from elsewhere cannot run code. This module reads and writes the files;
+`piste.dac.DAC.load` builds the model from what `read_dac_file` read, as SB3's `load` does.
 
 `dac.json` (keys): `format` ("piste-dac"), `version` (1), `algorithm` ("DAC"), `hyperparameters`
 (the constructor's numbers), `learning_rate` (`{"kind": "two_stage", ...}` or `{"kind": "constant",
@@ -16,6 +17,7 @@ import io
 import json
 import os
 import zipfile
+from dataclasses import dataclass
 from pathlib import Path
 from typing import Any
 
@@ -219,17 +221,34 @@ def read_dac(path: Any) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any] 
     return meta, weights, optim
 
 
-def load_dac(
-    path: Any, env: Any = None, device: Any = "auto", custom_objects: dict[str, Any] | None = None, **_: Any
-) -> Any:
-    """A `DAC` model from a checkpoint, built from `dac.json` and loaded with its weights (no
-    unpickling). `env`, when given, must have the checkpoint's spaces; `custom_objects` may replace
-    `learning_rate` (as SB3's `load` allows).
+@dataclass
+class DACFile:
+    """A DAC checkpoint as read and checked: everything `piste.dac.DAC.load` builds a model from."""
+
+    where: str
+    #: The constructor's numbers (`HYPERPARAMETERS` but the seed) and the seed.
+    hyperparameters: dict[str, Any]
+    seed: int | None
+    #: {"kind": "two_stage", "start", "peak", "end", "warmup"} or {"kind": "constant", "value"}, numbers checked.
+    learning_rate: dict[str, Any]
+    #: net_arch, activation_fn, obs_clip, adam_eps.
+    policy_kwargs: dict[str, Any]
+    observation_space: Any
+    action_space: Any
+    #: As the file says (`DAC.load` uses the env's count when it is given one).
+    n_envs: Any
+    num_timesteps: int
+    n_updates: int
+    weights: dict[str, Any]
+    optimizer: dict[str, Any] | None
+
+
+def read_dac_file(path: Any) -> DACFile:
+    """`read_dac`, with every value a model is built from checked (`DAC.load` builds it).
 
     Raises:
-        CheckpointError, PisteIOError: as `read_dac`, and weights that do not fit the network.
+        CheckpointError, PisteIOError: as `read_dac`, and values out of their ranges.
     """
-    from piste.dac.algorithm import DAC, TwoStageLR
     from piste.dac.policy import ACTIVATIONS
 
     meta, weights, optim = read_dac(path)
@@ -254,52 +273,33 @@ def load_dac(
     )
     _need(1 <= kwargs["num_options"] <= 64, where, "`num_options` must be 1 to 64")
     if lr.get("kind") == "two_stage":
-        rate: Any = TwoStageLR(*(_number(lr, k, where) for k in ("start", "peak", "end", "warmup")))
+        rate = {"kind": "two_stage", **{k: _number(lr, k, where) for k in ("start", "peak", "end", "warmup")}}
     else:
         _need(
             lr.get("kind") == "constant",
             where,
             f"`learning_rate.kind` must be two_stage or constant, not {lr.get('kind')!r}",
         )
-        rate = _number(lr, "value", where)
-    if custom_objects and "learning_rate" in custom_objects:
-        rate = custom_objects["learning_rate"]
-    model = DAC(
-        "MlpPolicy",
-        None,
-        learning_rate=rate,
+        rate = {"kind": "constant", "value": _number(lr, "value", where)}
+    obs_space = _box(meta.get("observation_space"), "observation_space", where)
+    box = _box(meta.get("action_space"), "action_space", where)
+    _need(bool(np.all(np.isfinite(box.low)) and np.all(np.isfinite(box.high))), where, "`action_space` must be bounded")
+    return DACFile(
+        where=where,
+        hyperparameters=kwargs,
         seed=seed,
-        device=device,
-        _init_setup_model=False,
+        learning_rate=rate,
         policy_kwargs={
             "net_arch": arch,
             "activation_fn": pk["activation_fn"],
             "obs_clip": _number(pk, "obs_clip", where),
             "adam_eps": _number(pk, "adam_eps", where),
         },
-        **kwargs,
+        observation_space=obs_space,
+        action_space=box,
+        n_envs=meta.get("n_envs", 1),
+        num_timesteps=_number(meta, "num_timesteps", where, int),
+        n_updates=_number(meta, "n_updates", where, int),
+        weights=weights,
+        optimizer=optim,
     )
-    model.observation_space = _box(meta.get("observation_space"), "observation_space", where)
-    model.action_space = box = _box(meta.get("action_space"), "action_space", where)
-    _need(bool(np.all(np.isfinite(box.low)) and np.all(np.isfinite(box.high))), where, "`action_space` must be bounded")
-    model.n_envs = (
-        env.num_envs if env is not None and hasattr(env, "num_envs") else max(1, int(meta.get("n_envs", 1) or 1))
-    )
-    model._setup_model()
-    try:
-        model.policy.load_state_dict(weights, strict=True)
-        if optim is not None:
-            model.policy.optimizer.load_state_dict(optim)
-    except (RuntimeError, ValueError, KeyError) as e:
-        raise CheckpointError(f"{where}: the weights do not fit the network {MEMBER} describes: {e}") from None
-    for name, value in model.policy.state_dict().items():
-        if value.is_floating_point() and not bool(value.isfinite().all()):
-            raise CheckpointError(f"{where}: policy.pth holds non-finite values in {name}")
-    model.num_timesteps = _number(meta, "num_timesteps", where, int)
-    model._n_updates = _number(meta, "n_updates", where, int)
-    if env is not None:
-        try:
-            model.set_env(env)
-        except (ValueError, AssertionError) as e:
-            raise CheckpointError(f"{where}: the env does not fit the checkpoint: {e}") from None
-    return model
