@@ -59,8 +59,8 @@ def dac_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
 
 
 def test_a_dac_scenario_trains_plays_itself_in_the_engine_and_evaluates(dac_run: Path) -> None:
+    from piste.actor_file import read_actor_metadata
     from piste.dac import DAC
-    from piste.players.actor import read_actor_metadata
 
     manifest = json.loads((dac_run / "checkpoints" / "manifest.json").read_text())["checkpoints"]
     assert [c["stage"] for c in manifest if c["kind"] == "stage_end"] == ["warmup", "selfplay"]

@@ -638,8 +638,8 @@ def test_checkpoint_exports_go_to_the_cache_never_beside_the_checkpoint(
 ) -> None:
     import hashlib
 
+    from piste.actor_file import FORMAT_VERSION, is_actor_file
     from piste.errors import PisteIOError
-    from piste.players.actor import FORMAT_VERSION, is_actor_file
     from piste.players.resolve import resolve_opponent
 
     folder, sha = published_zip.parent, hashlib.sha256(published_zip.read_bytes()).hexdigest()

@@ -259,7 +259,7 @@ def test_a_scenario_run_keeps_replays_of_every_stage_and_final_evaluation(small_
     for f in sorted(rep.rglob("*.replay")):
         verify(f)
     seed = json.loads((small_run / "run.json").read_text())["scenario"]["scenario"]["seed"]
-    from piste.training.runner import derive_seed
+    from piste.seeds import derive_seed
 
     idx = {s: json.loads((rep / s / "index.json").read_text()) for s in ("00_fixed", "01_self", "02_mix")}
     assert [idx[s]["seed"] for s in idx] == [derive_seed(seed, "replays", i) for i in range(3)]

@@ -9,7 +9,7 @@ from pathlib import Path
 from piste.results import claims as C
 from piste.results.build import judge_curves, judge_table
 from piste.results.runs import Run, read_run
-from piste.training.metrics import OUTCOMES
+from piste.run_folder import LEARNER_OUTCOMES
 
 FIG7 = next(c for c in C.CURVES if c.key == "fig7")
 
@@ -18,7 +18,7 @@ def _rows(win: list[float], foul: float = 0.0) -> list[dict[str, str]]:
     """metrics.csv rows at steps 100, 200, ... with the given win probabilities (the rest draws)."""
     out = []
     for k, w in enumerate(win):
-        r = {o: "0.0" for o in OUTCOMES}
+        r = {o: "0.0" for o in LEARNER_OUTCOMES}
         r.update(
             step=str(100 * (k + 1)),
             stage="s",
@@ -129,8 +129,8 @@ def test_a_live_runs_half_written_line_is_left_out_and_resumes_sum_their_wall_ti
     (run / "run.json").write_text(
         json.dumps({"scenario": {"stage": [{"steps": 300}], "evaluation": []}, "argv": ["run", "x.toml"]})
     )
-    header = "step,stage,stage_step,episodes," + ",".join(OUTCOMES) + ",mean_length,mean_return\n"
-    full = "100,s,100,5," + ",".join(["0.2"] * len(OUTCOMES)) + ",50.0,1.0\n"
+    header = "step,stage,stage_step,episodes," + ",".join(LEARNER_OUTCOMES) + ",mean_length,mean_return\n"
+    full = "100,s,100,5," + ",".join(["0.2"] * len(LEARNER_OUTCOMES)) + ",50.0,1.0\n"
     (run / "metrics.csv").write_text(header + full + "200,s,200,9,0.1")
     (run / "times.csv").write_text("step,elapsed_s,steps_per_s\n100,10.0,10\n200,20.0,10\n300,5.0,60\n")
     r = read_run("x", run, "fig7")
@@ -143,8 +143,8 @@ def test_the_copies_of_a_row_that_older_runs_wrote_count_once(tmp_path: Path) ->
     run = tmp_path / "run"
     run.mkdir()
     (run / "run.json").write_text(json.dumps({"scenario": {"stage": [{"steps": 300}], "evaluation": []}}))
-    header = "step,stage,stage_step,episodes," + ",".join(OUTCOMES) + ",mean_length,mean_return\n"
-    a = "100,s,100,5," + ",".join(["0.2"] * len(OUTCOMES)) + ",50.0,1.0\n"
-    b = "200,s,200,9," + ",".join(["0.1"] * len(OUTCOMES)) + ",50.0,1.0\n"
+    header = "step,stage,stage_step,episodes," + ",".join(LEARNER_OUTCOMES) + ",mean_length,mean_return\n"
+    a = "100,s,100,5," + ",".join(["0.2"] * len(LEARNER_OUTCOMES)) + ",50.0,1.0\n"
+    b = "200,s,200,9," + ",".join(["0.1"] * len(LEARNER_OUTCOMES)) + ",50.0,1.0\n"
     (run / "metrics.csv").write_text(header + a * 3 + b * 2 + a)
     assert [r["step"] for r in read_run("x", run, "fig7").rows] == ["100", "200", "100"]

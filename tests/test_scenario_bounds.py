@@ -133,3 +133,53 @@ def test_key_positions_follow_toml_not_line_shapes() -> None:
 def test_a_folder_is_not_a_scenario_file(tmp_path: Path) -> None:
     with pytest.raises(ScenarioError, match="a folder, not a scenario file"):
         load(tmp_path)
+
+
+# ---- the learner's buffer: sized by the algorithm's own kind of buffer ------------------------------
+
+LEARNER = """
+[env]
+n_envs = 4
+[learner]
+algorithm = "{algorithm}"
+hyperparameters = {{ {hyperparameters} }}
+[[stage]]
+name = "one"
+steps = 16
+opponent = "stationary"
+"""
+
+
+def _learner(tmp_path: Path, algorithm: str, hyperparameters: str = ""):
+    p = tmp_path / "s.toml"
+    p.write_text(LEARNER.format(algorithm=algorithm, hyperparameters=hyperparameters))
+    return load(p)
+
+
+def test_a_rollout_larger_than_the_memory_is_refused_for_every_rollout_algorithm(tmp_path: Path) -> None:
+    for algorithm in ("PPO", "A2C", "DAC"):
+        with pytest.raises(ScenarioError, match=r"n_steps = 10000000000000 with n_envs = 4 needs about .* GB"):
+            _learner(tmp_path, algorithm, "n_steps = 10_000_000_000_000")
+
+
+def test_an_algorithm_without_a_replay_buffer_is_not_judged_by_one(tmp_path: Path, monkeypatch) -> None:
+    from piste import _native
+
+    # 64 MB: room for DAC's default rollout (2048 steps of 4 envs), none for SAC's default replay
+    # buffer (1,000,000 steps), which DAC does not have.
+    monkeypatch.setattr(_native, "available_bytes", lambda: 64 << 20)
+    assert _learner(tmp_path, "DAC").data["learner"]["algorithm"] == "DAC"
+    with pytest.raises(ScenarioError, match=r"learner.hyperparameters.buffer_size: buffer_size = 1000000 with"):
+        _learner(tmp_path, "SAC")
+
+
+def test_each_algorithms_row_agrees_with_its_class() -> None:
+    from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
+
+    from piste.training.algorithms import BY_NAME
+
+    for name, a in BY_NAME.items():
+        cls = a.cls()
+        assert cls.__name__ == name and issubclass(cls, OnPolicyAlgorithm) == a.on_policy, name
+        # The hyperparameters that size its rollout and its buffer are its class's own.
+        assert {a.rollout, "n_steps" if a.buffer == "rollout" else "buffer_size"} <= set(a.parameters()), name

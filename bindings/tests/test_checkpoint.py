@@ -15,15 +15,10 @@ from torch import nn
 
 import piste
 from piste import _native
+from piste.actor_file import SUFFIX, default_actor_path, is_actor_file, read_actor_metadata
 from piste.errors import CheckpointError, ConfigError, PisteError, PisteIOError
-from piste.players.actor import (
-    SUFFIX,
-    default_actor_path,
-    export_actor,
-    is_actor_file,
-    read_actor_metadata,
-    resolve_opponent,
-)
+from piste.players.actor import export_actor
+from piste.players.resolve import resolve_opponent
 
 stable_baselines3 = pytest.importorskip("stable_baselines3")
 from stable_baselines3 import A2C, PPO, SAC, TD3  # noqa: E402
@@ -237,7 +232,7 @@ def test_resolve_opponent_exports_once_and_again_when_the_checkpoint_changes(
 ) -> None:
     import hashlib
 
-    from piste.players.actor import FORMAT_VERSION
+    from piste.actor_file import FORMAT_VERSION
 
     for name in ("stationary", "random", "lunge", "retreat", "learner"):
         assert resolve_opponent(name) == name

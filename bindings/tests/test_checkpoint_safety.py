@@ -15,8 +15,9 @@ import pytest
 import torch
 
 from piste.errors import CheckpointError, PisteError
-from piste.players.actor import export_actor, resolve_opponent
+from piste.players.actor import export_actor
 from piste.players.checkpoint_reader import READERS, read_checkpoint, register_reader
+from piste.players.resolve import resolve_opponent
 
 stable_baselines3 = pytest.importorskip("stable_baselines3")
 from stable_baselines3 import PPO  # noqa: E402

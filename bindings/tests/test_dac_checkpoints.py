@@ -18,10 +18,11 @@ from stable_baselines3.common.logger import configure
 
 import piste
 from piste import _native
+from piste.actor_file import read_actor_metadata
 from piste.dac import DAC, is_dac_checkpoint, read_dac
-from piste.dac.export import export_dac
 from piste.errors import CheckpointError, PisteError
-from piste.players.actor import export_actor, read_actor_metadata, resolve_opponent
+from piste.players.actor import export_actor
+from piste.players.resolve import resolve_opponent
 
 TOLERANCE = 1e-5
 
@@ -163,8 +164,8 @@ def test_the_engine_plays_a_dac_opponent_deterministically_and_sampled_from_its_
     trained: tuple[DAC, Path], tmp_path: Path
 ) -> None:
     _, path = trained
-    det = export_dac(path, tmp_path / "det.piste-actor")
-    sampled = export_dac(path, tmp_path / "sampled.piste-actor", deterministic=False)
+    det = export_actor(path, tmp_path / "det.piste-actor")
+    sampled = export_actor(path, tmp_path / "sampled.piste-actor", sampled_options=True)
 
     def play(opponent: str, seed: int) -> list[float]:
         env = piste.FoilEnv(opponent=opponent)

@@ -57,14 +57,24 @@ def test_the_memory_estimate_refuses_what_will_not_fit_naming_the_figure() -> No
 
 
 def test_derived_seeds_wrap_and_keep_every_value_that_did_not_overflow() -> None:
-    from piste.evaluation import half_seed
-    from piste.evaluation.tournament import pairing_seed
+    from piste.seeds import half_seed, pairing_seed
 
     for seed in (0, 1, 12345, 2**63, 2**64 - 2):
         assert half_seed(seed, 0) == seed and half_seed(seed, 1) == seed + 1
         assert pairing_seed(seed % 2**32, 2, 3) == seed % 2**32 + 2003
     assert half_seed(2**64 - 1, 1) == 0
     assert pairing_seed(2**64 - 1, 0, 1) == 0
+
+
+def test_every_pairing_of_a_field_past_1000_players_has_its_own_seed() -> None:
+    from piste.seeds import pairing_seed
+
+    n = 1002
+    seeds = [pairing_seed(7, i, j) for i in range(n) for j in range(i + 1, n)]
+    assert len(set(seeds)) == len(seeds) == n * (n - 1) // 2
+    # Where seed + 1000 i + j repeats no other pairing's seed it is still the seed; (0, 1002) no longer
+    # takes (1, 2)'s.
+    assert pairing_seed(7, 3, 999) == 7 + 3999 and pairing_seed(7, 1, 2) == 7 + 1002 != pairing_seed(7, 0, 1002)
 
 
 def test_the_largest_seed_evaluates_to_the_end() -> None:
@@ -155,7 +165,7 @@ def _actor_bytes(weight: float, big_layers: int = 8) -> bytes:
 
 
 def test_an_actor_whose_outputs_are_nan_is_refused_at_load(tmp_path: Path) -> None:
-    from piste.players.actor import resolve_opponent
+    from piste.players.resolve import resolve_opponent
 
     good = tmp_path / "good.piste-actor"
     good.write_bytes(_actor_bytes(0.01))
@@ -174,7 +184,7 @@ def test_a_damaged_cached_actor_beside_its_zip_is_exported_again(tmp_path: Path)
     import gymnasium as gym
     from stable_baselines3 import PPO
 
-    from piste.players.actor import resolve_opponent
+    from piste.players.resolve import resolve_opponent
 
     class Spaces(gym.Env):
         observation_space = gym.spaces.Box(-np.inf, np.inf, (60,), np.float32)

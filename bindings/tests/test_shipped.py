@@ -83,7 +83,6 @@ def test_the_built_in_opponents_are_the_engines_list_everywhere() -> None:
 
 
 def test_one_resolver_with_the_engines_message() -> None:
-    assert checkpoint.resolve_opponent is opponents.resolve_opponent
     for name in (*opponents.BUILT_IN, "learner"):
         assert opponents.resolve_opponent(name) == name
     messages = []

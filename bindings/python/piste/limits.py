@@ -14,6 +14,7 @@ from typing import Any
 
 from piste import _native
 from piste.errors import ConfigError
+from piste.training.algorithms import BY_NAME
 
 MAX_ENVS: int = _native.MAX_ENVS
 MAX_THREADS: int = _native.MAX_THREADS
@@ -123,26 +124,23 @@ def _check_buffers(data: dict[str, Any], n_envs: Any, add: Callable[[tuple, str]
     if not isinstance(n_envs, int) or n_envs > MAX_ENVS:
         return
     hp = data["learner"].get("hyperparameters", {})
-    algo = data["learner"].get("algorithm", "PPO")
-    for key, default, per in (
-        ("n_steps", 2048 if algo == "PPO" else 5, ROLLOUT_BYTES),
-        ("buffer_size", 1_000_000, REPLAY_BYTES),
-    ):
-        if (key == "n_steps") != (algo in ("PPO", "A2C")):
-            continue
-        v = hp.get(key, default)
-        if isinstance(v, bool) or not isinstance(v, int):
-            continue
-        if v < 1:
-            add(("learner", "hyperparameters", key), f"expected a number >= 1, not {v}")
-            continue
-        # SB3 sizes a replay buffer by buffer_size // n_envs rows of n_envs; a rollout buffer n_steps rows.
-        rows = v if key == "n_steps" else max(1, v // n_envs)
-        need = rows * n_envs * per
-        have = _native.available_bytes()
-        if have is not None and need > have:
-            add(
-                ("learner", "hyperparameters", key),
-                f"{key} = {v} with n_envs = {n_envs} needs about {_mb(need)} "
-                f"for the learner's buffer; {_mb(have)} is available",
-            )
+    algorithm = BY_NAME.get(data["learner"].get("algorithm", "PPO"))
+    if algorithm is None:
+        return  # an unknown algorithm, reported by the scenario check
+    key, per = ("n_steps", ROLLOUT_BYTES) if algorithm.buffer == "rollout" else ("buffer_size", REPLAY_BYTES)
+    v = hp.get(key, algorithm.default(key))
+    if isinstance(v, bool) or not isinstance(v, int):
+        return
+    if v < 1:
+        add(("learner", "hyperparameters", key), f"expected a number >= 1, not {v}")
+        return
+    # SB3 sizes a replay buffer by buffer_size // n_envs rows of n_envs; a rollout buffer n_steps rows.
+    rows = v if key == "n_steps" else max(1, v // n_envs)
+    need = rows * n_envs * per
+    have = _native.available_bytes()
+    if have is not None and need > have:
+        add(
+            ("learner", "hyperparameters", key),
+            f"{key} = {v} with n_envs = {n_envs} needs about {_mb(need)} "
+            f"for the learner's buffer; {_mb(have)} is available",
+        )

@@ -84,16 +84,9 @@ def engine_kwargs(args: argparse.Namespace) -> dict[str, Any]:
     }
 
 
-def engine_command() -> list[str]:
-    """How to start an engine process: $PISTE_ENGINE when set (an engine command of your own), else
-    this interpreter running `piste.serve`, which is what the installed `piste-engine` runs."""
-    env = os.environ.get("PISTE_ENGINE")
-    return [env] if env else [sys.executable, "-m", "piste.serve"]
-
-
 def engine_binary() -> str:
     """An executable that takes the engine's options: $PISTE_ENGINE, else the `piste-engine` command
-    installed beside this interpreter, else `piste-engine` on PATH (prefer `engine_command`)."""
+    installed beside this interpreter, else `piste-engine` on PATH (prefer `piste.envs.shm.engine_command`)."""
     import shutil
 
     env = os.environ.get("PISTE_ENGINE")
@@ -105,77 +98,7 @@ def engine_binary() -> str:
     found = shutil.which("piste-engine")
     if found:
         return found
-    raise PisteError("the piste-engine command was not found beside this Python; use piste.serve.engine_command()")
-
-
-def serve_and_connect(
-    *,
-    rules: str,
-    n_envs: int,
-    threads: int,
-    seed: int,
-    params: dict[str, float],
-    random_init: float,
-    max_episode_steps: int | None,
-    side: str = "left",
-    opponent: str = "stationary",
-    timeout: float = 60.0,
-):
-    """Starts a private engine process for one learner and connects to it: the `shm` backend of a
-    scenario. Closing the returned VecEnv stops the engine. The engine exits by itself if this
-    process dies (`--on-learner-death exit`), so nothing is left running."""
-    import subprocess
-    import tempfile
-    import uuid
-
-    from piste.envs.shm import connect
-
-    name = f"run-{os.getpid()}-{uuid.uuid4().hex[:12]}"
-    a = [
-        *engine_command(),
-        "--rules",
-        str(rules),
-        "--name",
-        name,
-        "--n-envs",
-        str(n_envs),
-        "--threads",
-        str(threads),
-        "--seed",
-        str(seed),
-        "--left",
-        "learner" if side == "left" else opponent,
-        "--right",
-        "learner" if side == "right" else opponent,
-        "--random-init",
-        repr(float(random_init)),
-        "--attach-timeout",
-        str(timeout),
-        "--on-learner-death",
-        "exit",
-    ]
-    for k, v in params.items():
-        a += ["--set", f"{k}={float(v)!r}"]
-    if max_episode_steps:
-        a += ["--max-episode-steps", str(max_episode_steps)]
-    # The engine's own messages (attach, detach) are not the run's output; they are kept aside and
-    # shown only if the engine fails to come up.
-    log = tempfile.TemporaryFile()
-    proc = subprocess.Popen(a, stdin=subprocess.DEVNULL, stdout=subprocess.DEVNULL, stderr=log)
-    try:
-        env = connect(name, side=side, timeout=timeout)
-    except BaseException as e:
-        proc.terminate()
-        proc.wait(10)
-        log.seek(0)
-        said = log.read().decode(errors="replace").strip()
-        if said and isinstance(e, PisteError):
-            raise type(e)(f"{e}\nthe engine said:\n{said}") from None
-        raise
-    finally:
-        log.close()
-    env.own_engine(proc)
-    return env
+    raise PisteError("the piste-engine command was not found beside this Python; use piste.envs.shm.engine_command()")
 
 
 def main(args: argparse.Namespace) -> int:

@@ -9,6 +9,7 @@ from pathlib import Path
 
 from piste.cli import argtypes
 from piste.errors import PisteError
+from piste.run_folder import RunFolder
 
 
 def _size(value: str) -> tuple[int, int]:
@@ -189,7 +190,7 @@ def report(args: argparse.Namespace) -> int:
     from piste.report import write_report
 
     try:
-        if (args.folder / "scenario.toml").is_file():
+        if RunFolder(args.folder).scenario.is_file():
             from piste.media.clips import render_clips
 
             for line in render_clips(args.folder, per_stage=args.clips):

@@ -10,6 +10,7 @@ from pathlib import Path
 
 from piste.cli import argtypes
 from piste.errors import ConfigError, PisteError
+from piste.run_folder import RunFolder
 
 COMMANDS = ("run", "eval", "tournament")
 #: Where a .zip checkpoint's export goes: said in the help of every command that takes one.
@@ -201,18 +202,13 @@ def main(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from piste.training.run_folder import refuse_not_folder
+    from piste.training.run_setup import refuse_not_folder
     from piste.training.runner import default_out
     from piste.training.scenario import load
     from piste.training.scenario.reader import scaled_summary
 
     if args.out is not None:
         refuse_not_folder(args.out)  # before a grid's cell folders are made inside it
-    if args.ray is not None:
-        from piste.distributed.cli import run
-
-        return run(args)
-
     if args.resume and args.out is None:
         print("error: --resume needs --out, the run folder to continue", file=sys.stderr)
         return 2
@@ -220,34 +216,48 @@ def _run(args: argparse.Namespace) -> int:
     sc = load(args.scenario, seed=args.seed, steps_scale=args.steps_scale, cell=args.cell)
     if (scaled := scaled_summary(sc)) is not None:
         print(scaled, file=sys.stderr)
-    return _run_cells(args, sc, args.out if args.resume else args.out or default_out(sc))
+    out = args.out or default_out(sc)
+    if args.ray is not None:
+        return _run_on_ray(args, sc, out)
+    return _run_cells(args, sc, out)
+
+
+def _print_cell(folder: Path, evaluations: list[dict], report: str | None) -> None:
+    from piste.evaluation import table
+
+    for r in evaluations:
+        print(f"## {r['name']} ({folder})\n")
+        print(table(r))
+    print(f"report: {report} (opens in a browser, from disk)\n")
+
+
+def _print_cross_evaluations(sc, out: Path, finals: dict[int, Path]) -> None:
+    """The scenario's `[[cross_evaluation]]`s between the cells in `finals`, run and printed."""
+    from piste.evaluation import table
+    from piste.training.cells import cross_evaluations
+
+    for cx, r in cross_evaluations(sc, out, finals):
+        print(f"## {cx['name']}: cell {cx['a']} against cell {cx['b']}\n")
+        print(table(r))
 
 
 def _run_cells(args: argparse.Namespace, sc, out: Path) -> int:
-    from piste.evaluation import table
-    from piste.training.runner import Runner
-    from piste.training.scenario import load
+    from piste.training.cells import cells, nothing_to_resume
 
-    cells = [args.cell] if args.cell is not None or len(sc.cells) == 1 else list(range(len(sc.cells)))
-    finals: dict[int, Path] = {}
-    if args.resume and len(cells) > 1 and not any((out / f"cell_{c:03d}" / "run.json").exists() for c in cells):
+    grid = cells(
+        args.scenario, sc, out, seed=args.seed, steps_scale=args.steps_scale, only=args.cell, resume=args.resume
+    )
+    if args.resume and nothing_to_resume(grid):
         print(f"error: {out}: nothing to resume (no cell of the grid has a run.json)", file=sys.stderr)
         return 2
-    for c in cells:
-        cell_sc = sc if c == sc.cell else load(args.scenario, seed=args.seed, steps_scale=args.steps_scale, cell=c)
-        folder = out if len(sc.cells) == 1 else out / f"cell_{c:03d}"
+    finals: dict[int, Path] = {}
+    for cell in grid:
         if len(sc.cells) > 1:
-            print(f"grid cell {c} of {len(sc.cells)}: {cell_sc.cells[c]}", file=sys.stderr)
-        # A whole grid resumed before all its cells ran: the cells it never began start now.
-        resume = args.resume and (len(cells) == 1 or (folder / "run.json").exists())
-        result = Runner(cell_sc, folder, progress=not args.no_progress, resume=resume).execute()
-        for r in result["evaluations"]:
-            print(f"## {r['name']} ({folder})\n")
-            print(table(r))
-        print(f"report: {result['report']} (opens in a browser, from disk)\n")
-        last = json.loads((folder / "checkpoints" / "manifest.json").read_text())["checkpoints"][-1]
-        finals[c] = folder / "checkpoints" / last["file"]
-    cross_evaluations(sc, out, finals)
+            print(f"grid cell {cell.index} of {len(sc.cells)}: {cell.overrides}", file=sys.stderr)
+        result = cell.run(progress=not args.no_progress)
+        _print_cell(cell.folder, result["evaluations"], result["report"])
+        finals[cell.index] = RunFolder(cell.folder).final_checkpoint()
+    _print_cross_evaluations(sc, out, finals)
     if len(sc.cells) > 1 and args.cell is None:
         from piste.report.grid import write_grid_report
 
@@ -257,32 +267,41 @@ def _run_cells(args: argparse.Namespace, sc, out: Path) -> int:
     return 0
 
 
-def cross_evaluations(sc, out: Path, finals: dict[int, Path]) -> None:
-    """The scenario's `[[cross_evaluation]]`s between cells whose final checkpoints are in `finals`."""
-    from piste.evaluation import table
+def _run_on_ray(args: argparse.Namespace, sc, out: Path) -> int:
+    """`piste run SCENARIO --ray [ADDRESS]`: the grid's cells as Ray tasks (`piste.distributed.run_grid`),
+    printed as `piste run` prints them, then a summary of cells done / failed / retried. Exit 0 when
+    every cell is done, 1 otherwise."""
+    from piste.distributed.grid import run_grid
 
-    for cx in sc.data.get("cross_evaluation", []):
-        if cx["a"] in finals and cx["b"] in finals:
-            from piste.evaluation import evaluate
-            from piste.files import write_atomically
+    res = run_grid(
+        args.scenario,
+        out,
+        address=args.ray or None,
+        seed=args.seed,
+        steps_scale=args.steps_scale,
+        cells=None if args.cell is None else [args.cell],
+        resume=args.resume,
+        progress=not args.no_progress,
+    )
+    finals = {}
+    for c in res.cells:
+        if c.status != "done":
+            continue
+        _print_cell(c.folder, c.evaluations, c.report)
+        try:
+            finals[c.cell] = RunFolder(c.folder).final_checkpoint()
+        except PisteError as e:
+            raise PisteError(f"{c.folder}: the cell is done but its manifest cannot be read ({e})") from None
+    _print_cross_evaluations(sc, out, finals)
+    if res.report is not None and sc.data.get("cross_evaluation"):
+        from piste.report.grid import write_grid_report
 
-            e = sc.data["env"]
-            r = evaluate(
-                str(finals[cx["a"]]),
-                str(finals[cx["b"]]),
-                e["rules"],
-                cx["episodes"],
-                sc.seed,
-                params=e["params"],
-                random_init=e["random_init"],
-                n_envs=e["n_envs"],
-                threads=e["threads"],
-                **({"sample": cx["sample"]} if cx.get("sample", "none") != "none" else {}),
-            )
-            write_atomically(out / f"{cx['name']}.json", (json.dumps(r, indent=2) + "\n").encode())
-            write_atomically(out / f"{cx['name']}.txt", table(r).encode())
-            print(f"## {cx['name']}: cell {cx['a']} against cell {cx['b']}\n")
-            print(table(r))
+        res.report = write_grid_report(out, sc.cells, sc.name, res.status, cross=sc.data["cross_evaluation"])
+    print(res.summary(), file=sys.stderr)
+    if res.report is not None:
+        print(f"grid report: {res.report}", file=sys.stderr)
+    print(f"run folder: {out}", file=sys.stderr)
+    return 0 if res.ok else 1
 
 
 def _eval(args: argparse.Namespace) -> int:

@@ -15,7 +15,6 @@ bad value of its own) is not retried: it fails once, with its error, and the oth
 
 from __future__ import annotations
 
-import json
 import os
 import socket
 import sys
@@ -26,7 +25,9 @@ from typing import Any
 
 from piste.distributed.cluster import check_fits, session
 from piste.errors import ConfigError, PisteError
-from piste.report.grid import cell_folder, write_grid_report
+from piste.report.grid import write_grid_report
+from piste.run_folder import RunFolder, cell_folder
+from piste.training.runlock import LOCK_NAME
 
 #: How often Ray re-runs a cell whose worker or node died (a bad value is never retried).
 MAX_RETRIES = 3
@@ -86,27 +87,30 @@ class GridResult:
 
 def _last_step(folder: Path) -> int | None:
     """The step of the folder's last complete checkpoint; None without run.json (nothing started)."""
-    if not (folder / "run.json").exists():
+    run = RunFolder(folder)
+    if not run.run_json.exists():
         return None
     try:
-        entries = json.loads((folder / "checkpoints" / "manifest.json").read_text())["checkpoints"]
+        entries = run.manifest().entries
         return int(entries[-1]["step"]) if entries else 0
     except (OSError, ValueError, KeyError, IndexError, TypeError):
         return 0
 
 
-# What `Runner` lays down before run.json: a retry of an attempt that died in between may clear them.
-_UNSTARTED = {".lock", "scenario.toml", "checkpoints", "opponents", "plots", "evaluation"}
+def _unstarted(folder: Path) -> set[str]:
+    """What `Runner` lays down before run.json: a retry of an attempt that died in between may clear them."""
+    run = RunFolder(folder)
+    return {LOCK_NAME, run.scenario.name, *(d.name for d in run.subfolders()[1:])}
 
 
 def _clear_unstarted(folder: Path) -> None:
-    if not folder.is_dir() or (folder / "run.json").exists():
+    if not folder.is_dir() or RunFolder(folder).run_json.exists():
         return
     entries = list(folder.iterdir())
-    if any(e.name not in _UNSTARTED or (e.is_dir() and any(e.iterdir())) for e in entries):
+    if any(e.name not in _unstarted(folder) or (e.is_dir() and any(e.iterdir())) for e in entries):
         return  # something else is there: the Runner refuses it, naming the folder
     for e in entries:
-        if e.name != ".lock":
+        if e.name != LOCK_NAME:
             e.rmdir() if e.is_dir() else e.unlink()
 
 
@@ -172,7 +176,7 @@ def _error_text(e: BaseException) -> str:
 def _steps_done(folder: Path) -> int:
     """The cell's step from the last row of times.csv (written as the cell trains)."""
     try:
-        with open(folder / "times.csv", "rb") as f:
+        with open(RunFolder(folder).times, "rb") as f:
             f.seek(max(0, os.fstat(f.fileno()).st_size - 200))
             last = f.read().decode(errors="replace").strip().splitlines()[-1]
         return int(last.split(",")[0])
@@ -199,7 +203,6 @@ def run_grid(
     Raises ConfigError before anything runs when a cell folder is in the way or a cell needs more
     CPUs than any node has; a cell that fails is reported in the result, not raised.
     """
-    from piste.training.runlock import LOCK_NAME
     from piste.training.runner import Runner
     from piste.training.scenario import load
 

@@ -40,8 +40,9 @@ from typing import Any
 from piste import _native
 from piste.errors import ConfigError, PisteError, PisteIOError
 from piste.players.resolve import BUILT_IN, resolve_opponent
+from piste.run_folder import A_OUTCOMES
+from piste.seeds import half_seed
 
-OUTCOMES = ("win", "lose", "draw", "foul_by_a", "foul_by_b", "foul_by_both", "timeout")
 #: Who samples its actions: neither player, A, B, or both.
 SAMPLE_MODES = ("none", "a", "b", "both")
 #: The replay folders of the two halves, under `record`.
@@ -60,12 +61,6 @@ def check_sample(sample: Any) -> str:
     if sample not in SAMPLE_MODES:
         raise ConfigError(f"sample must be one of {', '.join(SAMPLE_MODES)} (who samples its actions), not {sample!r}")
     return str(sample)
-
-
-def half_seed(seed: int, half: int) -> int:
-    """The seed of an evaluation's second half: seed + 1, wrapping at 2**64 (so every seed is valid,
-    and every seed below 2**64 - 1 gets the value it always had)."""
-    return (seed + half) % 2**64
 
 
 def _simulate(
@@ -208,7 +203,7 @@ def evaluate(
     params = params or {}
     replays: list[dict[str, Any]] = []
     first = episodes - episodes // 2
-    counts = dict.fromkeys(OUTCOMES, 0)
+    counts = dict.fromkeys(A_OUTCOMES, 0)
     counts["physics_fault"] = 0
     lengths = 0.0
     hashes = set()

@@ -22,7 +22,8 @@ from typing import Any
 
 from piste import _native
 from piste.errors import ConfigError, PisteError
-from piste.evaluation import OUTCOMES, _for_a, engine_player, score
+from piste.evaluation import _for_a, engine_player, score
+from piste.run_folder import A_OUTCOMES
 
 #: The reference test loop's noise half-widths and episode cut.
 QPOS_NOISE = 0.5
@@ -83,9 +84,9 @@ def evaluate_reference(
     blocks = []
     for start in range(0, episodes, block):
         part = per_episode[start : start + block]
-        counts = {k: part.count(k) for k in OUTCOMES}
+        counts = {k: part.count(k) for k in A_OUTCOMES}
         blocks.append({"first": start, "episodes": len(part), "counts": counts, "score": score(counts, len(part))})
-    counts = {k: per_episode.count(k) for k in OUTCOMES}
+    counts = {k: per_episode.count(k) for k in A_OUTCOMES}
     counts["physics_fault"] = per_episode.count("physics_fault")
     return {
         "protocol": "reference",

@@ -30,6 +30,8 @@ from typing import Any
 from piste.errors import ConfigError, PisteIOError
 from piste.evaluation import check_record_count, evaluate, make_folder
 from piste.files import write_atomically
+from piste.run_folder import CHECKPOINTS
+from piste.seeds import pairing_seed
 
 
 def elo(scores: list[list[float | None]], games: list[list[int]], iterations: int = 2000) -> list[float]:
@@ -67,9 +69,7 @@ def short_labels(players: list[str]) -> list[str]:
     (`quickstart_s0/01_self_play_000002015232`). A built-in player keeps its name; a name given twice
     is numbered, so no two labels are ever equal."""
     paths = [PurePath(p) for p in players]
-    parts = [
-        [*(x for x in q.parent.parts if x not in ("checkpoints", ".")), q.stem or p] for q, p in zip(paths, players)
-    ]
+    parts = [[*(x for x in q.parent.parts if x not in (CHECKPOINTS, ".")), q.stem or p] for q, p in zip(paths, players)]
     depth = [1] * len(players)
     while True:
         labels = ["/".join(c[-d:]) for c, d in zip(parts, depth)]
@@ -84,11 +84,6 @@ def short_labels(players: list[str]) -> list[str]:
 def pairing_folder(i: int, j: int) -> str:
     """The replay folder of pairing i against j (0-based indices; named from 1, as the cross table)."""
     return f"{i + 1:02d}_vs_{j + 1:02d}"
-
-
-def pairing_seed(seed: int, i: int, j: int) -> int:
-    """Pairing (i, j)'s seed: seed + 1000 i + j, wrapping at 2**64 (unchanged wherever it did not overflow)."""
-    return (seed + 1000 * i + j) % 2**64
 
 
 def run_tournament(

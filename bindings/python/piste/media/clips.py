@@ -13,6 +13,7 @@ from pathlib import Path
 from typing import Any
 
 from piste.errors import ConfigError, PisteError
+from piste.run_folder import RunFolder
 
 CLIP_STEPS = 200
 CLIP_SIZE = (480, 360)
@@ -20,7 +21,7 @@ CLIP_SIZE = (480, 360)
 
 def stage_folders(run: Path) -> list[Path]:
     """The stages' replay folders, in stage order (final evaluations are not stages)."""
-    root = run / "replays"
+    root = RunFolder(run).replays
     if not root.is_dir():
         return []
     return sorted(p for p in root.iterdir() if p.is_dir() and p.name != "final" and (p / "index.json").is_file())
@@ -31,7 +32,7 @@ def clips_per_stage(run: Path) -> int:
     import tomllib
 
     try:
-        data = tomllib.loads((run / "scenario.toml").read_text())
+        data = tomllib.loads(RunFolder(run).scenario.read_text())
     except (OSError, tomllib.TOMLDecodeError):
         return 1
     n = data.get("report", {}).get("clips_per_stage", 1)
@@ -72,7 +73,7 @@ def render_clips(run: str | Path, per_stage: int | None = None) -> list[str]:
             lines.append(f"could not render the clips of {folder}: {e}")
             continue
         for k, entry in enumerate(entries[:n]):
-            out = run / "clips" / (f"{folder.name}.mp4" if k == 0 else f"{folder.name}-{k + 1}.mp4")
+            out = RunFolder(run).clips / (f"{folder.name}.mp4" if k == 0 else f"{folder.name}-{k + 1}.mp4")
             if out.exists():
                 lines.append(f"kept {out}")
                 continue

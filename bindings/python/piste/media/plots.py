@@ -8,7 +8,7 @@ from pathlib import Path
 from typing import Any
 
 from piste.files import read_rows
-from piste.training.metrics import OUTCOMES
+from piste.run_folder import LEARNER_OUTCOMES
 
 _LABELS = {
     "win": "win",
@@ -40,7 +40,7 @@ def plot_metrics(csv_path: str | os.PathLike[str], png_path: str | os.PathLike[s
     plt = _pyplot()
     steps = [int(r["step"]) for r in rows]
     fig, ax = plt.subplots(figsize=(9, 4.5), dpi=100)
-    for k in OUTCOMES:
+    for k in LEARNER_OUTCOMES:
         ax.plot(steps, [float(r[k]) for r in rows], label=_LABELS[k], linewidth=1.4)
     prev = None
     for r in rows:

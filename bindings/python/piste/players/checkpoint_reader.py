@@ -27,11 +27,8 @@ from typing import Any
 
 import numpy as np
 
+from piste.actor_file import CLAMP, CLIP, DENSE, ELU, LEAKY_RELU, RELU, SIGMOID, SILU, TANH, UNSCALE
 from piste.errors import CheckpointError, PisteIOError
-
-# Layer tags and output modes, as sim/src/actor.rs reads them.
-DENSE, TANH, RELU, LEAKY_RELU, ELU, SIGMOID, SILU, CLAMP = range(1, 9)
-CLIP, UNSCALE = 1, 2
 
 # Far above any real checkpoint's size; a zip member claiming more is refused before it is read.
 MAX_DATA_BYTES = 64 << 20

@@ -10,6 +10,8 @@ import os
 from pathlib import Path
 
 from piste import _native
+from piste.actor_file import is_actor_file
+from piste.players.actor import actor_for_checkpoint, probe_actor
 
 #: The built-in opponents, as the engine names them: stationary, random, lunge, retreat.
 BUILT_IN: tuple[str, ...] = tuple(_native.BUILT_IN_OPPONENTS)
@@ -39,8 +41,6 @@ def resolve_opponent(
     if s in BUILT_IN or s == LEARNER:
         return s
     p = Path(s)
-    from piste.players.actor import actor_for_checkpoint, is_actor_file, probe_actor
-
     if is_actor_file(p):
         probe_actor(p)  # refuses an actor whose outputs are NaN before it plays
         return s

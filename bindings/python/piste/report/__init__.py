@@ -26,8 +26,7 @@ from piste.report import sections
 from piste.report.blocks import Page, note
 from piste.report.html import render_page
 from piste.report.sections import EVAL_CSV_COLUMNS, METRIC_COLUMNS, TABLE_COLUMNS
-
-REPORT = "report.html"
+from piste.run_folder import METRICS, REPORT, RUN_JSON, SCENARIO
 
 __all__ = ["EVAL_CSV_COLUMNS", "METRIC_COLUMNS", "REPORT", "TABLE_COLUMNS", "render_report", "write_report"]
 
@@ -35,7 +34,7 @@ __all__ = ["EVAL_CSV_COLUMNS", "METRIC_COLUMNS", "REPORT", "TABLE_COLUMNS", "ren
 def render_report(run_dir: Path) -> str:
     """The HTML of `run_dir`'s report (what `write_report` writes)."""
     root = _check_dir(run_dir)
-    is_run = any((root / f).is_file() for f in ("run.json", "scenario.toml", "metrics.csv"))
+    is_run = any((root / f).is_file() for f in (RUN_JSON, SCENARIO, METRICS))
     is_tournament = any((root / f).is_file() for f in ("ratings.csv", "cross_table.csv", "tournament.json"))
     kind = "run" if is_run or not is_tournament else "tournament"
     p = Page(root)

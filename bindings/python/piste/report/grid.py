@@ -20,13 +20,7 @@ from piste.report.blocks import Block, Bold, Heading, Link, missing, note, table
 from piste.report.files import pct
 from piste.report.html import render_page
 from piste.report.sections import TABLE_COLUMNS
-
-REPORT = "report.html"
-
-
-def cell_folder(out: Path, cell: int, cells: int) -> Path:
-    """Where a cell's run folder is (as `piste run` lays it out): OUT itself for a one-cell scenario."""
-    return Path(out) if cells == 1 else Path(out) / f"cell_{cell:03d}"
+from piste.run_folder import REPORT, RunFolder, cell_folder
 
 
 def _label(overrides: dict[str, Any]) -> str:
@@ -45,7 +39,7 @@ def _evaluation(f: Path) -> dict[str, Any] | str:
 
 def _evaluations(folder: Path) -> dict[str, dict[str, Any] | str]:
     """A cell's final evaluations by name, or why one cannot be read (a string)."""
-    return {f.stem: _evaluation(f) for f in sorted((folder / "evaluation").glob("*.json"))}
+    return {f.stem: _evaluation(f) for f in sorted(RunFolder(folder).evaluation.glob("*.json"))}
 
 
 def _outcomes(head: list[str], results: list[dict[str, Any] | str]) -> list[Block]:

@@ -35,43 +35,43 @@ from piste.report.blocks import (
     what,
 )
 from piste.report.files import Damaged, files, image_size, num, pct, read_csv, read_json, read_text
+from piste.run_folder import (
+    A_OUTCOMES,
+    CHECKPOINTS,
+    CLIPS,
+    EVALUATION,
+    EVALUATION_TEXT,
+    EVALUATIONS,
+    LEARNER_OUTCOMES,
+    MANIFEST,
+    METRICS,
+    PLOTS,
+    REPLAYS,
+    RUN_JSON,
+    SCENARIO,
+    TENSORBOARD,
+    TIMES,
+)
 
 VIDEO = (".mp4", ".webm")
 IMAGE = (".gif", ".png", ".apng", ".webp")
-#: The paper's columns (Tables 2 and 3), and their keys in `counts` and `foul_as_loss`.
-TABLE_COLUMNS = (
-    ("win", "win"),
-    ("lose", "lose"),
-    ("draw", "draw"),
-    ("foul by A", "foul_by_a"),
-    ("foul by B", "foul_by_b"),
-    ("foul by both", "foul_by_both"),
-    ("timeout", "timeout"),
+#: The paper's columns (Tables 2 and 3), and their keys in `counts` and `foul_as_loss` (A's outcomes).
+TABLE_COLUMNS = tuple(
+    zip(("win", "lose", "draw", "foul by A", "foul by B", "foul by both", "timeout"), A_OUTCOMES, strict=True)
 )
-EVAL_CSV_COLUMNS = (
-    "step",
-    "stage",
-    "a",
-    "b",
-    "episodes",
-    "win",
-    "lose",
-    "draw",
-    "foul_by_a",
-    "foul_by_b",
-    "foul_by_both",
-    "timeout",
-    "score",
-)
-METRIC_COLUMNS = ("win", "lose", "draw", "foul_by_learner", "foul_by_opponent", "foul_by_both", "timeout")
+#: The columns of evaluations.csv the report reads.
+EVAL_CSV_COLUMNS = ("step", "stage", "a", "b", "episodes", *A_OUTCOMES, "score")
+#: The outcome columns of metrics.csv.
+METRIC_COLUMNS = LEARNER_OUTCOMES
+#: The files a run (or tournament) folder links to, when there.
 RUN_FILES = (
-    "scenario.toml",
-    "run.json",
-    "metrics.csv",
-    "evaluations.csv",
-    "evaluation.txt",
-    "times.csv",
-    "checkpoints/manifest.json",
+    SCENARIO,
+    RUN_JSON,
+    METRICS,
+    EVALUATIONS,
+    EVALUATION_TEXT,
+    TIMES,
+    f"{CHECKPOINTS}/{MANIFEST}",
     "cross_table.csv",
     "ratings.csv",
     "tournament.json",
@@ -116,17 +116,17 @@ def header(p: Page, kind: str) -> dict[str, Any]:
     run: dict[str, Any] = {}
     notes = []
     scenario: dict[str, Any] = {}
-    if p.exists("run.json"):
+    if p.exists(RUN_JSON):
         try:
-            run = _json_object(p, "run.json")
+            run = _json_object(p, RUN_JSON)
             scenario = _sub(run, "scenario")
         except Damaged as e:
-            notes.append(f"run.json: {e}; the facts below come from scenario.toml alone")
+            notes.append(f"{RUN_JSON}: {e}; the facts below come from {SCENARIO} alone")
             run = {}
     toml_text = None
-    if p.exists("scenario.toml"):
+    if p.exists(SCENARIO):
         try:
-            toml_text = read_text(p.root / "scenario.toml")
+            toml_text = read_text(p.root / SCENARIO)
             if not scenario:
                 scenario = tomllib.loads(toml_text)
         except Damaged as e:
@@ -213,7 +213,7 @@ def header(p: Page, kind: str) -> dict[str, Any]:
         )
 
     links = [rel for rel in RUN_FILES if p.exists(rel)]
-    if (p.root / "tb").is_dir():
+    if (p.root / TENSORBOARD).is_dir():
         links.append("tb/")
     if links:
         p.add(Heading(3, "Files"), Bullets(tuple((Link(r),) for r in links), cls="files"))
@@ -234,7 +234,7 @@ def curves(p: Page) -> None:
         "How often the learner won, lost, drew, fouled, was fouled or timed out, over a rolling window of its "
         "most recent training episodes, against training steps (as in the paper's Figs. 4-7).",
     )
-    plots = [f for f in files(p.root / "plots") if f.suffix.lower() == ".png"]
+    plots = [f for f in files(p.root / PLOTS) if f.suffix.lower() == ".png"]
     if not plots:
         p.add(missing("No plots were drawn (plots/ holds no PNG files); they are drawn at the end of each stage."))
     else:
@@ -259,11 +259,11 @@ def curves(p: Page) -> None:
                     )
                 )
             p.add(Close("grid"))
-    if not p.exists("metrics.csv"):
+    if not p.exists(METRICS):
         p.add(missing("metrics.csv is missing."))
     else:
         try:
-            rows = read_csv(p.root / "metrics.csv", ("step", "stage", "episodes", *METRIC_COLUMNS))
+            rows = read_csv(p.root / METRICS, ("step", "stage", "episodes", *METRIC_COLUMNS))
             last = {r["stage"]: r for r in rows}
             if last:
                 body = [
@@ -363,7 +363,7 @@ def evaluation_table(r: Any) -> list[Any]:
 def load_evaluations(p: Page) -> tuple[list[tuple[str, dict[str, Any]]], list[str]]:
     """The final evaluations that parse (by file name), and a note for each that does not."""
     good, notes = [], []
-    for f in files(p.root / "evaluation"):
+    for f in files(p.root / EVALUATION):
         if f.suffix != ".json":
             continue
         rel = f"evaluation/{f.name}"
@@ -404,11 +404,11 @@ def evaluations(p: Page, evals: list[tuple[str, dict[str, Any]]], notes: list[st
         "Every eval_every steps of a stage, the checkpoint of that moment fenced the stage's eval_against "
         "opponents; shares are from the checkpoint's view (A), score as above.",
     )
-    if not p.exists("evaluations.csv"):
+    if not p.exists(EVALUATIONS):
         p.add(missing("evaluations.csv is missing."))
     else:
         try:
-            rows = read_csv(p.root / "evaluations.csv", EVAL_CSV_COLUMNS)
+            rows = read_csv(p.root / EVALUATIONS, EVAL_CSV_COLUMNS)
             # Runs begun before the column existed have no distinct-match counts.
             distinct = bool(rows) and "distinct_matches" in rows[0]
             body = []
@@ -590,7 +590,7 @@ def clips(p: Page) -> None:
         "Matches recorded during the run and rendered to video, one per stage (the learner against that stage's "
         "opponent); the replay files re-simulate them exactly.",
     )
-    folder = p.root / "clips"
+    folder = p.root / CLIPS
     if not folder.is_dir():
         p.add(missing("No clips were rendered for this run (there is no clips/ folder)."))
     else:
@@ -636,7 +636,7 @@ def replay_folder(root: Path, stem: str) -> str | None:
 def replays(p: Page) -> None:
     """The recorded matches: one row per replay folder (a folder with an index.json, or else any
     folder holding .replay files), with its players and the outcomes from A's view."""
-    folder = p.root / "replays"
+    folder = p.root / REPLAYS
     if not folder.is_dir():
         return
     dirs = sorted((x for x in folder.rglob("*") if x.is_dir()), key=lambda x: x.as_posix())

@@ -16,7 +16,7 @@ from typing import Any
 
 from piste.files import read_rows
 from piste.limits import MAX_STEPS
-from piste.training.metrics import OUTCOMES
+from piste.run_folder import LEARNER_OUTCOMES, RunFolder
 
 #: Fractions of the planned training length the figures are taken over (piste.results.claims).
 FINAL, EARLY, MID = (0.9, 1.0), (0.0, 0.25), (0.25, 0.75)
@@ -211,25 +211,10 @@ def _check_rows(rows: list[dict[str, str]], stages: int) -> None:
         if not 0 <= step <= MAX_STEPS * stages:
             raise _Damaged(f"metrics.csv line {n}: step {r['step'][:30]} is outside [0, {MAX_STEPS * stages}]")
         int(r["episodes"] or 0)
-        for k in OUTCOMES:
+        for k in LEARNER_OUTCOMES:
             v = float(r[k])
             if not 0.0 <= v <= 1.0:  # NaN fails this too
                 raise _Damaged(f"metrics.csv line {n}: {k} = {r[k][:30]} is not a rate in [0, 1]")
-
-
-def _check_manifest(doc: Any) -> list[dict[str, Any]]:
-    entries = doc.get("checkpoints") if isinstance(doc, dict) else None
-    if not isinstance(entries, list):
-        raise _Damaged("checkpoints/manifest.json: `checkpoints` is not a list")
-    for i, e in enumerate(entries):
-        if (
-            not isinstance(e, dict)
-            or not isinstance(e.get("file"), str)
-            or not (e.get("stage_index") is None or _whole(e["stage_index"]))
-            or not all(e.get(k) is None or isinstance(e[k], str) for k in ("kind", "stage", "sha256"))
-        ):
-            raise _Damaged(f"checkpoints/manifest.json: checkpoint {i} is not an entry piste writes")
-    return entries
 
 
 def read_run(name: str, folder: Path, claim: str) -> Run:
@@ -258,8 +243,7 @@ def read_run(name: str, folder: Path, claim: str) -> Run:
         # Runs before one row per rollout end repeated a row for each multiple of `every` the rollout
         # passed: the copies would weigh that rollout more in every figure.
         run.rows = [r for i, r in enumerate(run.rows) if i == 0 or r != run.rows[i - 1]]
-        mpath = folder / "checkpoints" / "manifest.json"
-        run.manifest = _check_manifest(json.loads(mpath.read_text())) if mpath.exists() else []
+        run.manifest = RunFolder(folder).manifest().entries
         for f in sorted((folder / "evaluation").glob("*.json")):
             r = json.loads(f.read_text(encoding="utf-8"))
             if not isinstance(r, dict):

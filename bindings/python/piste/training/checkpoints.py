@@ -1,21 +1,16 @@
 """A run's checkpoints: SB3 `.zip` files written deterministically and atomically (`piste.files`), the
-state a resumed run needs beside each, and the versions a checkpoint records.
+state a resumed run needs beside each, and the versions a checkpoint records. The manifest that lists
+them is `piste.run_folder.Manifest`.
 """
 
 from __future__ import annotations
 
 import io
-import json
 import pickle
 from pathlib import Path
 from typing import Any
 
-from piste.errors import PisteIOError
-from piste.files import deterministic_zip, sha256_bytes, sha256_file, vouched_bytes, write_atomically
-
-MANIFEST = "manifest.json"
-MANIFEST_FORMAT = "piste-run-manifest"
-MANIFEST_VERSION = 1
+from piste.files import deterministic_zip, sha256_bytes, vouched_bytes, write_atomically
 
 
 def save_model(model: Any, path: Path) -> str:
@@ -71,46 +66,6 @@ def versions() -> dict[str, str]:
         "stable_baselines3": stable_baselines3.__version__,
         "torch": torch.__version__,
     }
-
-
-class Manifest:
-    """`checkpoints/manifest.json`: every complete checkpoint, in order."""
-
-    def __init__(self, folder: Path) -> None:
-        self.folder = Path(folder)
-        self.path = self.folder / MANIFEST
-        self.entries: list[dict[str, Any]] = []
-        if self.path.exists():
-            try:
-                doc = json.loads(self.path.read_text())
-            except (OSError, json.JSONDecodeError) as e:
-                raise PisteIOError(f"{self.path}: unreadable manifest: {e}") from e
-            self.entries = list(doc.get("checkpoints", []))
-
-    def add(self, entry: dict[str, Any]) -> None:
-        self.entries.append(entry)
-        doc = {"format": MANIFEST_FORMAT, "version": MANIFEST_VERSION, "checkpoints": self.entries}
-        write_atomically(self.path, (json.dumps(doc, indent=2, sort_keys=True) + "\n").encode())
-
-    def last_complete(self) -> dict[str, Any] | None:
-        """The newest entry whose files exist with the recorded sha256 (a kill -9 cannot leave a
-        half-written file under its name, but a file could still be lost or altered)."""
-        for e in reversed(self.entries):
-            model = self.folder / e["file"]
-            state = self.folder / e["state_file"]
-            try:
-                if sha256_file(model) == e["sha256"] and sha256_file(state) == e["state_sha256"]:
-                    return e
-            except OSError:
-                continue
-        return None
-
-    def find(self, stage: str) -> dict[str, Any] | None:
-        """The stage's final checkpoint."""
-        for e in self.entries:
-            if e["stage"] == stage and e["kind"] == "stage_end":
-                return e
-        return None
 
 
 def source_commit() -> str | None:

@@ -6,8 +6,8 @@ from __future__ import annotations
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
-from piste.training.scenario import ON_POLICY, algorithm_class
-from piste.training.seeds import derive_seed
+from piste.seeds import derive_seed
+from piste.training.algorithms import BY_NAME
 
 if TYPE_CHECKING:
     from piste.training.runner import LRSchedule
@@ -19,15 +19,18 @@ class Learners:
     def __init__(self, data: dict[str, Any], out: Path, schedule: LRSchedule) -> None:
         self.data = data
         self.algo: str = data["learner"]["algorithm"]
+        self.row = BY_NAME[self.algo]
         self.tb = out / "tb"
         self.schedule = schedule
 
     def hyperparameters(self) -> dict[str, Any]:
         hp = dict(self.data["learner"]["hyperparameters"])
         n = self.data["env"]["n_envs"]
-        if self.algo in ("PPO", "DAC"):
-            steps = hp.get("n_steps", 2048)
-            hp["batch_size"] = min(hp.get("batch_size", 64), steps * n)
+        a = self.row
+        if a.rollout == "n_steps" and "batch_size" in a.parameters():
+            # A minibatch is at most one rollout of every env.
+            steps = hp.get("n_steps", a.default("n_steps"))
+            hp["batch_size"] = min(hp.get("batch_size", a.default("batch_size")), steps * n)
         if isinstance(hp.get("train_freq"), list):
             hp["train_freq"] = tuple(hp["train_freq"])
         return hp
@@ -38,13 +41,13 @@ class Learners:
 
         L = self.data["learner"]
         act = {"tanh": nn.Tanh, "relu": nn.ReLU}[L["activation"]]
-        if self.algo in ON_POLICY:
+        if self.row.on_policy:
             arch: Any = {"pi": list(L["policy_net"]), "vf": list(L["value_net"])}
         else:
             arch = {"pi": list(L["policy_net"]), "qf": list(L["value_net"])}
         if self.algo == "DAC":
             arch = list(L["policy_net"])  # every DAC body (master, critic, options) has this shape
-        model = algorithm_class(self.algo)(
+        model = self.row.cls()(
             "MlpPolicy",
             env,
             learning_rate=self.rate(),
@@ -80,12 +83,12 @@ class Learners:
         device = self.data["learner"]["device"]
         if self.algo == "DAC":
             # DAC's own loader reads JSON and weights only (no unpickling).
-            model = algorithm_class(self.algo).load(path, env=env, device=device, custom_objects=custom)
+            model = self.row.cls().load(path, env=env, device=device, custom_objects=custom)
         else:
             from piste.files import vouched_stream
 
             # SB3's loader unpickles: it gets only the bytes whose sha256 the run's manifest recorded.
-            model = algorithm_class(self.algo).load(
+            model = self.row.cls().load(
                 vouched_stream(path, sha256, "checkpoint"), env=env, device=device, custom_objects=custom
             )
         # SB3 rebuilds the schedule from learning_rate; keep ours so the runner drives it.

@@ -4,7 +4,8 @@ Outcomes come from the engine's one classifier: each terminal state of a rule fi
 outcome (`outcome win`, `outcome draw`, `outcome foul`, `outcome timeout`; see docs/rules.md), and
 every finished episode's info carries it as `info["outcome"]`, from that fencer's view (one of
 `piste._native.SIDE_OUTCOMES`). Nothing here reads reward signs or cause names. An episode cut short
-by a step limit from outside the rules (no verdict) counts as a timeout.
+by a step limit from outside the rules (no verdict) counts as a timeout. The outcomes' names, as
+metrics.csv's columns, are `piste.run_folder.LEARNER_OUTCOMES`.
 """
 
 from __future__ import annotations
@@ -14,13 +15,10 @@ from collections.abc import Mapping
 from typing import Any
 
 from piste import _native
+from piste.run_folder import LEARNER_OUTCOMES
 
-#: Outcome names from the learner's (or player A's) view, in table order: the engine's
-#: `SIDE_OUTCOMES` with `foul_by_self` named for the learner, as `metrics.csv`'s columns are.
-OUTCOMES = tuple("foul_by_learner" if o == "foul_by_self" else o for o in _native.SIDE_OUTCOMES[:-1])
 FAULT = _native.SIDE_OUTCOMES[-1]
-COLUMNS = ("step", "stage", "stage_step", "episodes", *OUTCOMES, "mean_length", "mean_return")
-_BY_ENGINE_NAME = dict(zip(_native.SIDE_OUTCOMES, (*OUTCOMES, FAULT)))
+_BY_ENGINE_NAME = dict(zip(_native.SIDE_OUTCOMES, (*LEARNER_OUTCOMES, FAULT)))
 
 
 def classify(info: Mapping[str, Any], side: str) -> str:
@@ -46,7 +44,7 @@ class Window:
 
     def rates(self) -> dict[str, float]:
         n = len(self.episodes)
-        out = {k: 0.0 for k in OUTCOMES}
+        out = {k: 0.0 for k in LEARNER_OUTCOMES}
         if n == 0:
             return out
         for o, _, _ in self.episodes:
@@ -62,7 +60,7 @@ class Window:
             "stage": stage,
             "stage_step": stage_step,
             "episodes": self.total,
-            **{k: f"{rates[k]:.6f}" for k in OUTCOMES},
+            **{k: f"{rates[k]:.6f}" for k in LEARNER_OUTCOMES},
             "mean_length": f"{sum(e[1] for e in self.episodes) / n:.3f}" if n else "",
             "mean_return": f"{sum(e[2] for e in self.episodes) / n:.6f}" if n else "",
         }

@@ -8,6 +8,7 @@ from dataclasses import dataclass
 from typing import Any
 
 from piste.errors import ConfigError
+from piste.training.algorithms import BY_NAME
 
 
 @dataclass
@@ -22,17 +23,13 @@ class StagePlan:
 
 def rollout_size(algorithm: str, n_envs: int, hyperparameters: dict[str, Any]) -> int:
     """Steps per rollout (every env's share): checkpoints fall on rollout boundaries."""
-    hp = hyperparameters
-    if algorithm in ("PPO", "DAC"):
-        return hp.get("n_steps", 2048) * n_envs
-    if algorithm == "A2C":
-        return hp.get("n_steps", 5) * n_envs
-    tf = hp.get("train_freq", 1)
-    if isinstance(tf, (list, tuple)):
-        if len(tf) != 2 or tf[1] != "step":
+    a = BY_NAME[algorithm]
+    steps = hyperparameters.get(a.rollout, a.default(a.rollout))
+    if isinstance(steps, (list, tuple)):  # train_freq as [n, "step"] or [n, "episode"]
+        if len(steps) != 2 or steps[1] != "step":
             raise ConfigError('train_freq must count steps ([n, "step"]) so checkpoints fall on rollout boundaries')
-        tf = tf[0]
-    return int(tf) * n_envs
+        steps = steps[0]
+    return int(steps) * n_envs
 
 
 def _self_play(stage: dict[str, Any]) -> bool:

@@ -11,6 +11,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from piste.files import append_rows
+from piste.run_folder import METRICS_COLUMNS, TIMES_COLUMNS, RunFolder
 from piste.training import metrics as M
 
 if TYPE_CHECKING:
@@ -23,8 +24,9 @@ class MetricRows:
     times.csv, the wall time at each row (the only file with a clock in it)."""
 
     def __init__(self, out: Path, window: M.Window, every: int) -> None:
-        self.metrics_csv = out / "metrics.csv"
-        self.times_csv = out / "times.csv"
+        folder = RunFolder(out)
+        self.metrics_csv = folder.metrics
+        self.times_csv = folder.times
         self.window = window
         self.every = every
         self.pending: list[dict[str, Any]] = []
@@ -48,12 +50,12 @@ class MetricRows:
                         "steps_per_s": f"{self.steps_this_process / max(elapsed, 1e-9):.1f}",
                     }
                 ],
-                ("step", "elapsed_s", "steps_per_s"),
+                TIMES_COLUMNS,
             )
 
     def flush(self) -> None:
         if self.pending:
-            append_rows(self.metrics_csv, self.pending, M.COLUMNS)
+            append_rows(self.metrics_csv, self.pending, METRICS_COLUMNS)
             self.pending = []
 
 

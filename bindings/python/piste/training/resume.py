@@ -12,6 +12,7 @@ from pathlib import Path
 from typing import Any
 
 from piste.errors import ConfigError
+from piste.run_folder import RunFolder
 
 # Where the scenario file was read from says nothing about what the run does.
 _IGNORED = {("run", "source"), ("run", "source_sha256")}
@@ -19,7 +20,7 @@ _IGNORED = {("run", "source"), ("run", "source_sha256")}
 
 def read_run_json(out: Path, run_format: int) -> dict[str, Any]:
     """run.json of a run folder, checked for the keys a resume reads."""
-    run_json = out / "run.json"
+    run_json = RunFolder(out).run_json
     if not run_json.exists():
         raise ConfigError(f"{out}: nothing to resume (no run.json)")
     try:
@@ -128,7 +129,7 @@ def check_same_scenario(out: Path, now: dict[str, Any], then: dict[str, Any]) ->
         listed = "; ".join(diffs[:8]) + (f"; and {len(diffs) - 8} more" if len(diffs) > 8 else "")
         raise ConfigError(
             f"{out}: --resume refused: the scenario given now differs from the one this run was started with "
-            f"({out / 'run.json'}): {listed}. Resume with the same scenario file, --seed and --steps-scale, "
+            f"({RunFolder(out).run_json}): {listed}. Resume with the same scenario file, --seed and --steps-scale, "
             "or start a new run in another --out"
         )
     return use

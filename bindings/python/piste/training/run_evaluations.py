@@ -9,12 +9,9 @@ from typing import Any
 
 from piste.files import append_rows, write_atomically
 from piste.players.resolve import BUILT_IN
-from piste.training.checkpoints import Manifest
-from piste.training.seeds import derive_seed
+from piste.run_folder import A_OUTCOMES, DISTINCT_MATCHES, EVALUATIONS_COLUMNS, Manifest, RunFolder
+from piste.seeds import derive_seed
 from piste.training.stage_players import StagePlayers
-
-OUTCOME_COLUMNS = ("win", "lose", "draw", "foul_by_a", "foul_by_b", "foul_by_both", "timeout")
-EVAL_COLUMNS = ("step", "stage", "stage_step", "a", "b", "episodes", "seed", *OUTCOME_COLUMNS, "score", "rules_sha256")
 
 
 def replays_per_stage(data: dict[str, Any]) -> int:
@@ -25,7 +22,7 @@ def replays_per_stage(data: dict[str, Any]) -> int:
 class RunEvaluations:
     def __init__(self, data: dict[str, Any], out: Path, players: StagePlayers) -> None:
         self.data, self.out, self.players = data, out, players
-        self.evals_csv = out / "evaluations.csv"
+        self.folder = RunFolder(out)
 
     def play(self, a: str, b: str, episodes: int, seed: int, **record: Any) -> dict[str, Any]:
         from piste.evaluation import evaluate
@@ -61,7 +58,7 @@ class RunEvaluations:
         else:
             b, label = opponents[0], opp
         a = actor("learner", zpath)
-        folder = self.out / "replays" / f"{si:02d}_{stage['name']}"
+        folder = self.folder.stage_replays(si, stage["name"])
         # Half the matches with the learner on the left (the first, for an odd count), half on the right.
         self.play(
             a,
@@ -90,21 +87,22 @@ class RunEvaluations:
                     "b": ref,
                     "episodes": r["episodes"],
                     "seed": seed,
-                    **{k: r["counts"][k] for k in OUTCOME_COLUMNS},
+                    **{k: r["counts"][k] for k in A_OUTCOMES},
                     "score": f"{r['score']:.6f}",
                     "rules_sha256": r["rules_sha256"],
-                    "distinct_matches": r["distinct_matches"],
+                    DISTINCT_MATCHES: r["distinct_matches"],
                 }
             )
-        columns: tuple[str, ...] = EVAL_COLUMNS
+        columns: tuple[str, ...] = EVALUATIONS_COLUMNS
         # A run begun before the column existed keeps its header (its CSV stays one table).
+        csv = self.folder.evaluations
         header = ""
-        if self.evals_csv.exists():
-            with self.evals_csv.open(encoding="utf-8") as f:
+        if csv.exists():
+            with csv.open(encoding="utf-8") as f:
                 header = f.readline()
-        if not header or "distinct_matches" in header:
-            columns = (*columns, "distinct_matches")
-        append_rows(self.evals_csv, [{k: row[k] for k in columns} for row in rows], columns)
+        if not header or DISTINCT_MATCHES in header:
+            columns = (*columns, DISTINCT_MATCHES)
+        append_rows(csv, [{k: row[k] for k in columns} for row in rows], columns)
 
     def final(self, manifest: Manifest, ckdir: Path) -> list[dict[str, Any]]:
         """The scenario's [[evaluation]]s with the run's last checkpoint as `learner`."""
@@ -121,7 +119,7 @@ class RunEvaluations:
             record: dict[str, Any] = {}
             if n:
                 record = {
-                    "record": self.out / "replays" / "final" / ev["name"],
+                    "record": self.folder.final_replays(ev["name"]),
                     "record_count": n,
                     "names": (ev["a"], ev["b"]),
                 }
@@ -131,10 +129,11 @@ class RunEvaluations:
             r["a"], r["b"] = ev["a"], ev["b"]
             r["name"] = ev["name"]
             if n:
-                r["replays"]["folder"] = f"replays/final/{ev['name']}"  # relative to the run folder
-            write_atomically(self.out / "evaluation" / f"{ev['name']}.json", (json.dumps(r, indent=2) + "\n").encode())
+                # relative to the run folder
+                r["replays"]["folder"] = self.folder.final_replays(ev["name"]).relative_to(self.out).as_posix()
+            write_atomically(self.folder.evaluation_json(ev["name"]), (json.dumps(r, indent=2) + "\n").encode())
             texts.append(f"## {ev['name']}\n\n{table(r)}")
             out.append(r)
         if texts:
-            write_atomically(self.out / "evaluation.txt", ("\n".join(texts)).encode())
+            write_atomically(self.folder.evaluation_text, ("\n".join(texts)).encode())
         return out

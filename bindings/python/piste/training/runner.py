@@ -40,21 +40,24 @@ import numpy as np
 from piste.errors import ConfigError
 from piste.files import vouched_stream, write_atomically
 from piste.players.resolve import BUILT_IN
+from piste.run_folder import RunFolder
+from piste.seeds import derive_seed
 from piste.training import metrics as M
-from piste.training import run_folder
-from piste.training.checkpoints import Manifest, load_state, save_model, save_state, versions
+from piste.training import run_setup
+from piste.training.algorithms import BY_NAME
+from piste.training.checkpoints import load_state, save_model, save_state, versions
+from piste.training.generators import rng_state, set_rng_state
 from piste.training.learner import Learners
 from piste.training.plan import StagePlan, make_plan, rollout_size
 from piste.training.progress import MetricRows, rollout_callback
-from piste.training.run_evaluations import EVAL_COLUMNS, RunEvaluations
-from piste.training.run_folder import RUN_FORMAT, default_out, file_len, truncate
+from piste.training.run_evaluations import RunEvaluations
+from piste.training.run_setup import default_out, file_len, truncate
 from piste.training.run_state import RunState
 from piste.training.runlock import RunLock
-from piste.training.scenario import ON_POLICY, Scenario
-from piste.training.seeds import derive_seed, rng_state, set_rng_state
+from piste.training.scenario import Scenario
 from piste.training.stage_players import StagePlayers
 
-__all__ = ["EVAL_COLUMNS", "RUN_FORMAT", "LRSchedule", "Runner", "default_out", "derive_seed"]
+__all__ = ["LRSchedule", "Runner", "default_out", "derive_seed"]
 
 
 # LRSchedule lives here, not in `learner`: every checkpoint pickles it by its module path, so moving it
@@ -149,10 +152,11 @@ class Runner:
         self.out = Path(out)
         self.progress = progress
         self.resume = resume
-        self.ckdir = self.out / "checkpoints"
-        self.oppdir = self.out / "opponents"
-        self.metrics_csv = self.out / "metrics.csv"
-        self.evals_csv = self.out / "evaluations.csv"
+        self.folder = RunFolder(self.out)
+        self.ckdir = self.folder.checkpoints
+        self.oppdir = self.folder.opponents
+        self.metrics_csv = self.folder.metrics
+        self.evals_csv = self.folder.evaluations
         self.algo = self.data["learner"]["algorithm"]
         self.side = "left"
         # Set when the run starts: a PisteVecEnv or a ShmVecEnv, and an SB3 algorithm of any kind.
@@ -171,13 +175,13 @@ class Runner:
 
     def execute(self) -> dict[str, Any]:
         """Runs (or resumes) the cell, holding the run folder's lock throughout (`piste.training.runlock`)."""
-        run_folder.refuse_not_folder(self.out)
-        if self.resume and not (self.out / "run.json").exists():
+        run_setup.refuse_not_folder(self.out)
+        if self.resume and not self.folder.run_json.exists():
             raise ConfigError(f"{self.out}: nothing to resume (no run.json)")
         if not self.resume:
             from piste.evaluation import make_folder
 
-            run_folder.refuse_nonempty(self.out)
+            run_setup.refuse_nonempty(self.out)
             make_folder(self.out, "the run")
         with RunLock(self.out):
             return self._execute()
@@ -187,16 +191,14 @@ class Runner:
     def _open_folder(self) -> dict[str, Any] | None:
         """Creates the run folder (or, resuming, checks it); returns the checkpoint to resume from."""
         if not self.resume:
-            run_folder.create(self.out, self.data, self.argv)
+            run_setup.create(self.out, self.data, self.argv)
             return None
-        self.data, entry = run_folder.open_for_resume(self.out, self.data)
+        self.data, entry = run_setup.open_for_resume(self.out, self.data)
         self.algo = self.data["learner"]["algorithm"]
         self._resume_entry = entry
         return entry
 
     def _make_env(self) -> Any:
-        import piste
-
         e = self.data["env"]
         common = {
             "rules": e["rules"],
@@ -208,10 +210,12 @@ class Runner:
             "max_episode_steps": e["max_episode_steps"] or None,
         }
         if e["backend"] == "shm":
-            from piste.serve import serve_and_connect
+            from piste.envs.shm import serve_and_connect
 
             return serve_and_connect(n_envs=e["n_envs"], threads=e["threads"], **common)
-        return piste.make_vec_env(e["n_envs"], e["threads"], **common)
+        from piste.envs.vector import make_vec_env
+
+        return make_vec_env(e["n_envs"], e["threads"], **common)
 
     def _execute(self) -> dict[str, Any]:
         import torch
@@ -220,7 +224,7 @@ class Runner:
         # reductions (and so the checkpoints) the same from run to run.
         torch.set_num_threads(1)
         entry = self._open_folder()
-        self.manifest = Manifest(self.ckdir)
+        self.manifest = self.folder.manifest()
         L = self.data["learner"]
         schedule = LRSchedule(
             L["learning_rate"],
@@ -286,7 +290,7 @@ class Runner:
         n = int(self.data.get("report", {}).get("clips_per_stage", 1))
         if n:
             if self.progress:
-                print(f"rendering up to {n} clip(s) per stage into {self.out / 'clips'}", file=sys.stderr)
+                print(f"rendering up to {n} clip(s) per stage into {self.folder.clips}", file=sys.stderr)
             for line in render_clips(self.out, per_stage=n):
                 if line.startswith("could not"):
                     print(f"warning: {line}", file=sys.stderr)
@@ -380,7 +384,7 @@ class Runner:
                     evals_bytes=file_len(self.evals_csv),
                 )
                 replay = None
-                if self.algo not in ON_POLICY:
+                if BY_NAME[self.algo].buffer == "replay":
                     replay = self.ckdir / f"{name}.replay.pkl"
                     buf = io.BytesIO()
                     self.model.save_replay_buffer(buf)
@@ -414,10 +418,10 @@ class Runner:
                 state = st
             plot_metrics(
                 self.metrics_csv,
-                self.out / "plots" / f"{si:02d}_{stage['name']}.png",
+                self.folder.stage_plot(si, stage["name"]),
                 title=f"{self.data['scenario']['name']} after stage {stage['name']}",
             )
-            plot_metrics(self.metrics_csv, self.out / "plots" / "metrics.png", title=self.data["scenario"]["name"])
+            plot_metrics(self.metrics_csv, self.folder.metrics_plot, title=self.data["scenario"]["name"])
 
     def _rel(self, p: str | None) -> str | None:
         """A path inside the run folder as `run:RELATIVE` (state files do not depend on where the run is)."""

@@ -9,10 +9,13 @@ from typing import Any
 
 import numpy as np
 
+from piste.actor_file import FORMAT_VERSION, default_actor_path, format_version
 from piste.errors import PisteError
-from piste.players.resolve import BUILT_IN
-from piste.training.checkpoints import Manifest
-from piste.training.seeds import derive_seed, generators_kept
+from piste.players.actor import export_actor
+from piste.players.resolve import BUILT_IN, resolve_opponent
+from piste.run_folder import Manifest
+from piste.seeds import derive_seed
+from piste.training.generators import generators_kept
 
 
 class StagePlayers:
@@ -38,21 +41,15 @@ class StagePlayers:
             return self._export(ref, current_zip, sampled)
 
     def _export(self, ref: str, current_zip: Path | None, sampled: bool) -> str:
-        from piste.players.actor import export_actor
-
         if ref == "learner":
             assert current_zip is not None
             src = current_zip
         elif ref.startswith("stage:"):
             src = self.stage_zip(ref[len("stage:") :])
         else:
-            from piste.players.actor import resolve_opponent
-
             return resolve_opponent(ref, cache_dir=self.oppdir, sampled=sampled)
-        out = self.oppdir / (src.stem + ".piste-actor")
-        from piste.players.actor import FORMAT_VERSION, _format_version
-
-        if sampled and out.exists() and _format_version(out) in (1, 2):
+        out = self.oppdir / default_actor_path(src).name
+        if sampled and out.exists() and format_version(out) in (1, 2):
             # Exported before actor files held the distribution: kept for deterministic play.
             out = self.oppdir / f"v{FORMAT_VERSION}" / out.name
             out.parent.mkdir(exist_ok=True)

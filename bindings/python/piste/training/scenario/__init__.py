@@ -14,9 +14,8 @@ scaling) and `write` (the resolved scenario as TOML).
 """
 
 from piste.players.resolve import BUILT_IN
-from piste.training.algorithms import ALGORITHMS, NETWORKS, ON_POLICY
+from piste.training.algorithms import ALGORITHMS, NETWORKS, ON_POLICY, algorithm_class
 from piste.training.scenario.error import ScenarioError
-from piste.training.scenario.fill import algorithm_class
 from piste.training.scenario.players import check_reference
 from piste.training.scenario.positions import KeyLines
 from piste.training.scenario.reader import Scenario, load

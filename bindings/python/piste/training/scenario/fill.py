@@ -8,21 +8,10 @@ import re
 from pathlib import Path
 from typing import Any
 
-from piste.training.algorithms import NETWORKS
+from piste.training.algorithms import BY_NAME, NETWORKS
 from piste.training.scenario.checker import Checker, table, tables
 from piste.training.scenario.players import check_reference, find_file, opponent
 from piste.training.scenario.schema import TOP, describe
-
-
-def algorithm_class(name: str) -> Any:
-    """The class of an algorithm named in [learner]: SB3's, or piste's own DAC."""
-    if name == "DAC":
-        from piste.dac import DAC
-
-        return DAC
-    import stable_baselines3 as sb3
-
-    return getattr(sb3, name)
 
 
 def _resolve_rules(ck: Checker, env: dict[str, Any], base: Path) -> None:
@@ -70,10 +59,7 @@ def _check_engine(ck: Checker, env: dict[str, Any]) -> str | None:
 
 
 def _check_hyperparameters(ck: Checker, learner: dict[str, Any]) -> None:
-    import inspect
-
     algo = learner.get("algorithm", "PPO")
-    sig = inspect.signature(algorithm_class(algo).__init__)
     own = {
         "policy",
         "env",
@@ -85,7 +71,7 @@ def _check_hyperparameters(ck: Checker, learner: dict[str, Any]) -> None:
         "verbose",
         "_init_setup_model",
     }
-    known = [k for k in sig.parameters if k not in own and k not in ("self",)]
+    known = [k for k in BY_NAME[algo].parameters() if k not in own]
     for k, v in learner.get("hyperparameters", {}).items():
         if k not in known:
             if k in own:

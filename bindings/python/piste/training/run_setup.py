@@ -1,5 +1,6 @@
-"""A run's folder: made new (refused when it holds anything), or checked and tidied for `--resume`,
-with the resolved scenario (scenario.toml) and the facts of the run (run.json) written once."""
+"""A run's folder set up: made new (refused when it holds anything), or checked and tidied for `--resume`,
+with the resolved scenario (scenario.toml) and the facts of the run (run.json) written once. What the
+folder holds is `piste.run_folder`'s."""
 
 from __future__ import annotations
 
@@ -11,15 +12,11 @@ from typing import Any
 
 from piste.errors import ConfigError, PisteIOError
 from piste.files import remove_leftovers, write_atomically
-from piste.training.checkpoints import Manifest, source_commit, versions
+from piste.run_folder import RUN_FORMAT, RunFolder
+from piste.training.checkpoints import source_commit, versions
+from piste.training.resume import check_same_scenario, read_run_json
 from piste.training.runlock import LOCK_NAME
 from piste.training.scenario import Scenario, dumps
-
-RUN_FORMAT = 1
-
-
-def subfolders(out: Path) -> tuple[Path, ...]:
-    return (out, out / "checkpoints", out / "opponents", out / "plots", out / "evaluation")
 
 
 def refuse_not_folder(out: Path) -> None:
@@ -37,8 +34,6 @@ def refuse_nonempty(out: Path) -> None:
 def open_for_resume(out: Path, data: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any] | None]:
     """The run's own scenario (refused unless the one given now means the same) and the checkpoint to
     continue from (None: none is complete yet)."""
-    from piste.training.resume import check_same_scenario, read_run_json
-
     refuse_not_folder(out)
     saved = read_run_json(out, RUN_FORMAT)
     # Refused unless the scenario given now means the same (seed, steps scale, every value).
@@ -46,25 +41,27 @@ def open_for_resume(out: Path, data: dict[str, Any]) -> tuple[dict[str, Any], di
     data = saved["scenario"]
     if rules is not None:
         data["env"]["rules"] = rules  # the run's own rules, found at another place
-    for d in subfolders(out):
+    folder = RunFolder(out)
+    for d in folder.subfolders():
         # A folder copied without its empty subfolders (git, some sync tools) resumes too.
         d.mkdir(parents=True, exist_ok=True)
         remove_leftovers(d)
-    return data, Manifest(out / "checkpoints").last_complete()
+    return data, folder.manifest().last_complete()
 
 
 def create(out: Path, data: dict[str, Any], argv: list[str]) -> None:
     """The folder of a new run, with scenario.toml and run.json."""
     refuse_not_folder(out)
+    folder = RunFolder(out)
     try:
         refuse_nonempty(out)
-        for d in subfolders(out):
+        for d in folder.subfolders():
             d.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise PisteIOError(f"{e.filename or out}: cannot create the run folder: {e.strerror or e}") from None
-    write_atomically(out / "scenario.toml", dumps(data).encode())
+    write_atomically(folder.scenario, dumps(data).encode())
     run = {"format": RUN_FORMAT, "scenario": data, "versions": versions(), "argv": argv, "commit": source_commit()}
-    write_atomically(out / "run.json", (json.dumps(run, indent=2) + "\n").encode())
+    write_atomically(folder.run_json, (json.dumps(run, indent=2) + "\n").encode())
 
 
 def file_len(p: Path) -> int:

@@ -1,22 +1,14 @@
-"""Where a run's randomness comes from: seeds derived from the scenario's seed and a label, and the
-global generators (torch, numpy, Python) saved into checkpoints and restored around work that must
-not draw from them."""
+"""The global generators (torch, numpy, Python) of a run: saved into checkpoints and restored around work
+that must not draw from them. (The seeds a run derives are `piste.seeds`'.)"""
 
 from __future__ import annotations
 
-import hashlib
 import random
 from collections.abc import Iterator
 from contextlib import contextmanager
 from typing import Any
 
 import numpy as np
-
-
-def derive_seed(seed: int, *parts: Any) -> int:
-    """A 32-bit seed from the scenario seed and labels (stable across processes and machines)."""
-    h = hashlib.sha256(repr((seed, *parts)).encode()).digest()
-    return int.from_bytes(h[:4], "little")
 
 
 def rng_state() -> dict[str, Any]:
