@@ -60,7 +60,7 @@ test: setup lint test-rust test-python
 # that `cargo test` builds next, so most build scripts and proc-macros are compiled once for both (not
 # all: the pyo3 crate that clippy also checks adds features to a few shared dependencies); what clippy
 # adds is a metadata-only check of the dependencies.
-PY_LINT_PATHS := bindings tests bench
+PY_LINT_PATHS := bindings tests bench studies
 lint: $(PIP_STAMP) $(MUJOCO_LINK)
 	cargo fmt --all --check
 	PYO3_PYTHON=$(CURDIR)/$(PY) cargo clippy --quiet --workspace --all-targets -- -D warnings

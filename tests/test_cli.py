@@ -143,3 +143,23 @@ def test_demo_prints_outcome_tables() -> None:
     proc = run_piste("demo", check=True)
     assert proc.stdout.count("mean length") == 3, proc.stdout
     assert str(ROOT) not in proc.stdout or "foil.rules" in proc.stdout
+
+
+def test_results_loads_the_study_from_the_checkout_and_says_so_in_one_line_elsewhere(
+    tmp_path: Path, monkeypatch, capsys
+) -> None:
+    import argparse
+    import sys
+
+    from piste.cli import results
+
+    found = results.study()
+    assert found is not None and found.__name__ == "studies.paper.build"
+    # Where piste runs from something that is not its checkout (an installed wheel), there is no study.
+    monkeypatch.delitem(sys.modules, "studies")
+    monkeypatch.setattr(results, "CHECKOUT", tmp_path)
+    args = argparse.Namespace(manifest=tmp_path / "runs.toml", runs=tmp_path, docs=tmp_path / "docs", clips=False)
+    assert results.main(args) == 1
+    err = capsys.readouterr().err
+    assert err.count("\n") == 1 and "not available from the wheel" in err, err
+    assert not (tmp_path / "docs").exists()

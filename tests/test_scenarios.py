@@ -467,3 +467,19 @@ def test_a_rollout_longer_than_the_metrics_period_writes_one_row_not_copies(tmp_
     assert [int(r["step"]) for r in read_rows(tmp_path / "metrics.csv")] == [16_384, 32_768, 35_500]
     assert state.next_row == 37_500
     assert [int(r["step"]) for r in read_rows(tmp_path / "times.csv")] == [16_384, 32_768, 35_500]
+
+
+def test_the_differences_of_two_configurations_name_each_key_path_and_both_values() -> None:
+    from piste.training.resume import differences
+
+    now = {"env": {"params": {"win_reward": 2.0}, "n_envs": 8}, "stage": [{"steps": 5}], "extra": 1}
+    then = {"env": {"params": {"win_reward": 10.0}, "n_envs": 8}, "stage": [{"steps": 5}], "gone": True}
+    assert differences(now, then) == [
+        "env.params.win_reward is 2.0 now, 10.0 in the run",
+        "extra is 1 now and absent in the run",
+        "gone is absent now and true in the run",
+    ]
+    assert differences(now, then, ignored={("extra",), ("gone",)}, labels=("in A", "in B")) == [
+        "env.params.win_reward is 2.0 in A, 10.0 in B"
+    ]
+    assert differences(then, then) == []

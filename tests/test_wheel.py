@@ -130,6 +130,8 @@ def test_the_wheel_carries_the_extension_the_engine_server_and_the_shipped_files
     )
     # libmujoco is the mujoco wheel's, found by a relative rpath: no second copy, no absolute path.
     assert not [n for n in names if "libmujoco" in n]
+    # The project's studies stay in the repository.
+    assert not [n for n in names if n.startswith(("piste/results/", "studies/"))]
 
 
 def test_piste_comes_from_the_wheel_and_nothing_of_the_checkout_is_on_sys_path(installed: Installed) -> None:
@@ -175,6 +177,12 @@ def test_gymnasium_check_env_with_defaults_passes_headless(installed: Installed)
     assert proc.returncode == 0, proc.stderr[-3000:]
     lines = proc.stdout.splitlines()
     assert lines[0] == "ok" and sum("DISPLAY" in w for w in lines[1:]) == 1, proc.stdout
+
+
+def test_results_says_in_one_line_that_the_wheel_does_not_carry_the_study(installed: Installed) -> None:
+    proc = installed.run(str(installed.venv / "bin" / "piste"), "results")
+    assert proc.returncode == 1 and proc.stderr.count("\n") == 1, proc.stdout + proc.stderr
+    assert "not available from the wheel" in proc.stderr and "run it from a checkout" in proc.stderr
 
 
 def test_rules_check_of_a_shipped_sport_by_name(installed: Installed) -> None:

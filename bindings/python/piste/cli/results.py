@@ -1,23 +1,38 @@
-"""`piste results`: docs/results.md and docs/results/ from the run folders a results manifest names."""
+"""`piste results`: docs/results.md and docs/results/ from the run folders a results manifest names.
+
+The work is the paper's study, `studies/paper` in piste's repository: it is the project's, not the
+library's, so the wheel does not carry it. Run from a checkout, the command loads it from there; from an
+installed wheel it says so in one line.
+"""
 
 from __future__ import annotations
 
 import argparse
+import importlib
+import importlib.util
 import sys
 from pathlib import Path
+from types import ModuleType
 
 from piste.errors import PisteError
 
 DEFAULT_MANIFEST = Path("docs/results/runs.toml")
+#: The checkout this piste runs from, when it runs from one (bindings/python/piste/cli/results.py).
+CHECKOUT = Path(__file__).resolve().parents[4]
+NOT_IN_THE_WHEEL = (
+    "piste results is not available from the wheel: it is the paper's study (studies/paper in piste's "
+    "repository); run it from a checkout"
+)
 
 
 def add_parser(sub: argparse._SubParsersAction) -> argparse.ArgumentParser:
     p = sub.add_parser(
         "results",
-        help="the paper's figures, tables and verdicts from finished runs (docs/results.md)",
+        help="the paper's figures, tables and verdicts from finished runs (docs/results.md; from a checkout)",
         description="Reads the run folders the manifest names, copies their small artefacts into DOCS/results/<run>/, "
         "draws the curves, formats Tables 2 and 3 and writes DOCS/results.md with a verdict per claim "
-        "(or a line saying that its runs are missing or unfinished).",
+        "(or a line saying that its runs are missing or unfinished). The study lives in piste's repository "
+        "(studies/paper): run it from a checkout.",
     )
     _arguments(p)
     return p
@@ -41,11 +56,29 @@ def _arguments(p: argparse.ArgumentParser) -> None:
     )
 
 
-def main(args: argparse.Namespace) -> int:
-    from piste.results import build
+def study(checkout: Path | None = None) -> ModuleType | None:
+    """The paper's study (`studies.paper.build`) of the checkout piste runs from; None from a wheel."""
+    checkout = CHECKOUT if checkout is None else checkout
+    if "studies" not in sys.modules:
+        init = checkout / "studies" / "__init__.py"
+        # A checkout: this very package is its bindings/python/piste.
+        if not init.is_file() or Path(__file__).resolve().parents[1] != checkout / "bindings" / "python" / "piste":
+            return None
+        spec = importlib.util.spec_from_file_location("studies", init, submodule_search_locations=[str(init.parent)])
+        assert spec is not None and spec.loader is not None
+        module = importlib.util.module_from_spec(spec)
+        sys.modules["studies"] = module
+        spec.loader.exec_module(module)
+    return importlib.import_module("studies.paper.build")
 
+
+def main(args: argparse.Namespace) -> int:
+    build = study()
+    if build is None:
+        print(f"error: {NOT_IN_THE_WHEEL}", file=sys.stderr)
+        return 1
     try:
-        done = build(args.manifest, args.runs, args.docs, clips=args.clips)
+        done = build.build(args.manifest, args.runs, args.docs, clips=args.clips)
     except PisteError as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
@@ -55,7 +88,7 @@ def main(args: argparse.Namespace) -> int:
 
 
 def standalone(argv: list[str] | None = None) -> int:
-    """`python -m piste.results`: the same command without the `piste` front."""
-    p = argparse.ArgumentParser(prog="python -m piste.results", description="docs/results.md from the run folders")
+    """`python -m studies.paper` (from the checkout): the same command without the `piste` front."""
+    p = argparse.ArgumentParser(prog="python -m studies.paper", description="docs/results.md from the run folders")
     _arguments(p)
     return main(p.parse_args(argv))

@@ -16,9 +16,9 @@ from typing import Any
 
 from piste.files import read_rows
 from piste.limits import MAX_STEPS
-from piste.run_folder import LEARNER_OUTCOMES, RunFolder
+from piste.run_folder import LEARNER_OUTCOMES, RUN_JSON, RunFolder
 
-#: Fractions of the planned training length the figures are taken over (piste.results.claims).
+#: Fractions of the planned training length the figures are taken over (studies.paper.claims).
 FINAL, EARLY, MID = (0.9, 1.0), (0.0, 0.25), (0.25, 0.75)
 #: A run of at least this many planned steps, unscaled, is at the paper's scale: its final models are kept.
 FULL_SCALE_STEPS = 2_000_000
@@ -35,7 +35,7 @@ class Run:
     manifest: list[dict[str, Any]] = field(default_factory=list)  # checkpoints/manifest.json entries
     evaluations: dict[str, dict[str, Any]] = field(default_factory=dict)  # evaluation/NAME.json
     shown: str = ""  # how the results name its folder (as the manifest does, under the runs root)
-    #: Set when the run stands for another scenario's grid cell (piste.results.stand_in): that cell's
+    #: Set when the run stands for another scenario's grid cell (studies.paper.stand_in): that cell's
     #: overrides name its setting, and `stands_for` says which cell it is.
     setting_overrides: dict[str, Any] | None = None
     stands_for: str = ""
@@ -108,7 +108,7 @@ class Run:
         """Training wall time from times.csv: each process's last elapsed time, summed over resumes
         (elapsed starts again from zero in a resumed process); None where it is missing or damaged."""
         try:
-            rows = read_rows(self.folder / "times.csv")
+            rows = read_rows(RunFolder(self.folder).times)
             total, last = 0.0, 0.0
             for r in rows:
                 t = float(r["elapsed_s"])
@@ -122,7 +122,7 @@ class Run:
         return total + last if rows else None
 
     def figures(self) -> dict[str, float]:
-        """The summary figures of its curves that the claims' checks read (piste.results.claims)."""
+        """The summary figures of its curves that the claims' checks read (studies.paper.claims)."""
         # Stages end on whole rollouts, so a run can pass its planned length: fractions of what it ran.
         total = max(1, self.planned_steps, self.reached_steps if self.complete else 0)
         # A row before any episode of the run has finished has an empty window: no probabilities yet.
@@ -222,29 +222,30 @@ def read_run(name: str, folder: Path, claim: str) -> Run:
     checkpoint and every final evaluation its table. A damaged folder is described in the status
     (`unreadable: ...`), never raised on, and none of its contents are kept."""
     run = Run(name, folder, claim)
-    if not (folder / "run.json").is_file():
-        run.status = "not run" if not folder.exists() else f"not run: {folder} has no run.json"
+    files = RunFolder(folder)
+    if not files.run_json.is_file():
+        run.status = "not run" if not folder.exists() else f"not run: {folder} has no {RUN_JSON}"
         return run
     try:
-        data = json.loads((folder / "run.json").read_text(encoding="utf-8"))
+        data = json.loads(files.run_json.read_text(encoding="utf-8"))
         _check_run_json(data)
     except RecursionError:
-        run.status = f"unreadable: {folder / 'run.json'} (nested too deeply to read)"
+        run.status = f"unreadable: {files.run_json} (nested too deeply to read)"
         return run
     except (OSError, ValueError, KeyError, TypeError) as e:
-        run.status = f"unreadable: {folder / 'run.json'} ({e})"
+        run.status = f"unreadable: {files.run_json} ({e})"
         return run
     run.data = data
     try:
-        run.rows = read_rows(folder / "metrics.csv") if (folder / "metrics.csv").exists() else []
+        run.rows = read_rows(files.metrics) if files.metrics.exists() else []
         if run.rows and None in run.rows[-1].values():
             run.rows.pop()  # a line a live run is writing now
         _check_rows(run.rows, len(run.scenario["stage"]))
         # Runs before one row per rollout end repeated a row for each multiple of `every` the rollout
         # passed: the copies would weigh that rollout more in every figure.
         run.rows = [r for i, r in enumerate(run.rows) if i == 0 or r != run.rows[i - 1]]
-        run.manifest = RunFolder(folder).manifest().entries
-        for f in sorted((folder / "evaluation").glob("*.json")):
+        run.manifest = files.manifest().entries
+        for f in sorted(files.evaluation.glob("*.json")):
             r = json.loads(f.read_text(encoding="utf-8"))
             if not isinstance(r, dict):
                 raise _Damaged(f"{f.name}: expected a JSON object")

@@ -6,7 +6,7 @@ folder = "two_step_s0"          # relative to the runs root (`piste results --ru
 claim = "table3"                # fig4, fig5, fig6, fig7 or table3
 evaluation = "step1_vs_step2"   # table3 only: which of its final evaluations is the table
 stands_for = "paper/match_rewards"  # optional, with cell: the run is also that scenario's cell
-cell = 2                        # (piste.results.stand_in checks that their training is the same)
+cell = 2                        # (studies.paper.stand_in checks that their training is the same)
 
 [[evaluation]]                  # a table that is not inside one run folder (Table 2's cross evaluation)
 name = "table2_s0"
@@ -23,7 +23,7 @@ from dataclasses import dataclass
 from pathlib import Path
 
 from piste.errors import ConfigError
-from piste.results.claims import CLAIM_KEYS
+from studies.paper.claims import CLAIM_KEYS
 
 _NAME = re.compile(r"^[A-Za-z0-9][A-Za-z0-9_.-]*$")
 _KEYS = {

@@ -6,10 +6,10 @@ from __future__ import annotations
 import json
 from pathlib import Path
 
-from piste.results import claims as C
-from piste.results.build import judge_curves, judge_table
-from piste.results.runs import Run, read_run
 from piste.run_folder import LEARNER_OUTCOMES
+from studies.paper import claims as C
+from studies.paper.build import judge_curves, judge_table
+from studies.paper.runs import Run, read_run
 
 FIG7 = next(c for c in C.CURVES if c.key == "fig7")
 

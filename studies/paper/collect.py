@@ -3,7 +3,7 @@ everything else (intermediate checkpoints, actor files, replays, TensorBoard log
 
 Kept: metrics.csv, times.csv (the wall times), the resolved scenario.toml, run.json and the checkpoint
 manifest (manifest.json), the final evaluations (evaluation/NAME.json, episode counts inside) and,
-for a complete full-scale run only, its final models (piste.results.runs.Run.final_checkpoints) under
+for a complete full-scale run only, its final models (studies.paper.runs.Run.final_checkpoints) under
 checkpoints/. `artefacts.json` lists every file of the run folder with its size and sha256, and
 whether it was copied.
 """
@@ -17,15 +17,16 @@ from typing import Any
 
 from piste.errors import PisteIOError
 from piste.files import sha256_file, write_atomically
-from piste.results.runs import Run
+from piste.run_folder import CHECKPOINTS, EVALUATION, MANIFEST, METRICS, RUN_JSON, SCENARIO, TIMES
+from studies.paper.runs import Run
 
 #: Files copied as they are, run folder path -> path under docs/results/<run>/.
 SMALL = {
-    "metrics.csv": "metrics.csv",
-    "times.csv": "times.csv",
-    "scenario.toml": "scenario.toml",
-    "run.json": "run.json",
-    "checkpoints/manifest.json": "manifest.json",
+    METRICS: METRICS,
+    TIMES: TIMES,
+    SCENARIO: SCENARIO,
+    RUN_JSON: RUN_JSON,
+    f"{CHECKPOINTS}/{MANIFEST}": MANIFEST,
 }
 
 
@@ -46,10 +47,10 @@ def collect(run: Run, dest: Path) -> dict[str, Any]:
         if (run.folder / rel).is_file():
             copied[rel] = target
     for name in run.evaluations:
-        copied[f"evaluation/{name}.json"] = f"evaluation/{name}.json"
+        copied[f"{EVALUATION}/{name}.json"] = f"{EVALUATION}/{name}.json"
     if run.full_scale and run.complete:  # an unfinished run's last checkpoint is an intermediate one
         for e in run.final_checkpoints():
-            copied[f"checkpoints/{e['file']}"] = f"checkpoints/{e['file']}"
+            copied[f"{CHECKPOINTS}/{e['file']}"] = f"{CHECKPOINTS}/{e['file']}"
     files = []
     for f in sorted(p for p in run.folder.rglob("*") if p.is_file() and not p.name.startswith(".")):
         rel = f.relative_to(run.folder).as_posix()

@@ -11,6 +11,7 @@ from pathlib import Path
 from typing import Any
 
 from piste.errors import PisteError
+from piste.run_folder import RunFolder
 
 CLIP_STEPS = 300  # 15 s at 20 frames per second: a match longer than that is cut before its end
 CLIP_SIZE = (320, 240)
@@ -26,8 +27,8 @@ KINDS = (
 
 def _indexes(run: Path, where: str, evaluation: str) -> list[Path]:
     if where == "final":
-        return [p for p in [run / "replays" / "final" / evaluation / "index.json"] if p.is_file()]
-    root = run / "replays"
+        return [p for p in [RunFolder(run).final_replays(evaluation) / "index.json"] if p.is_file()]
+    root = RunFolder(run).replays
     return sorted(p for p in root.glob("*/index.json") if "self_play" in p.parent.name) if root.is_dir() else []
 
 

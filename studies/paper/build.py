@@ -14,11 +14,11 @@ from typing import Any
 
 from piste.errors import ConfigError, PisteIOError
 from piste.files import sha256_file, write_atomically
-from piste.results import claims as C
-from piste.results.collect import collect, collect_evaluation
-from piste.results.manifest import load_manifest
-from piste.results.runs import Run, read_run
-from piste.results.stand_in import stand_in_problem
+from studies.paper import claims as C
+from studies.paper.collect import collect, collect_evaluation
+from studies.paper.manifest import load_manifest
+from studies.paper.runs import Run, read_run
+from studies.paper.stand_in import stand_in_problem
 
 
 def _hours(s: float | None) -> str:
@@ -191,7 +191,7 @@ def build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool = False) -
     """Writes docs/results/<run>/ for every run of the manifest, the figures, docs/results.md;
     returns what it did (lines to print and the claims' verdicts)."""
     from piste.media.plots import plot_outcome_panels
-    from piste.results.document import render
+    from studies.paper.document import render
 
     entries = load_manifest(manifest, runs_root)
     notes = _notes(manifest.parent / "notes")  # read before anything is written
@@ -221,7 +221,7 @@ def build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool = False) -
         else:
             lines.append(f"{e.name}: {run.status} ({e.path})")
         if clips and run.complete and first == e.name and e.claim in ("table3", "fig4"):
-            from piste.results.gifs import render_characteristic_clips
+            from studies.paper.gifs import render_characteristic_clips
 
             # Fig. 4's runs have no Step 1 against Step 2 evaluation: their self-play stage's doubles only.
             made = render_characteristic_clips(

@@ -1,4 +1,4 @@
-"""The paper's results from piste's run folders: `piste results` (or `python -m piste.results`) copies
+"""The paper's results from piste's run folders: `piste results` (or `python -m studies.paper`) copies
 each run's small artefacts into docs/results/, draws the curves in the paper's layout, formats Tables
 2 and 3, and writes docs/results.md with a verdict per claim computed from documented criteria.
 
@@ -7,6 +7,6 @@ run folder), manifest (which run produces which claim), collect (what is copied,
 gifs (clips of characteristic matches), document (the markdown), build (all of it in order).
 """
 
-from piste.results.build import build
+from studies.paper.build import build
 
 __all__ = ["build"]

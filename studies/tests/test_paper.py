@@ -15,7 +15,7 @@ from pathlib import Path
 
 import pytest
 
-from conftest import ROOT, run_piste
+from studies.tests import ROOT, run_piste
 
 # A shortened copy of each paper scenario: the same file with every stage 256 steps long (two
 # rollouts of 8 envs x 16 steps), one checkpoint and one evaluation per stage, a few evaluation
@@ -307,7 +307,7 @@ def test_a_characteristic_match_becomes_a_gif(tmp_path: Path) -> None:
         check=True,
     )
     code = (
-        "import sys\nfrom pathlib import Path\nfrom piste.results.gifs import render_characteristic_clips\n"
+        "import sys\nfrom pathlib import Path\nfrom studies.paper.gifs import render_characteristic_clips\n"
         "print('\\n'.join(render_characteristic_clips(Path(sys.argv[1]), Path(sys.argv[2]), 't3')))"
     )
     proc = subprocess.run(
@@ -384,7 +384,7 @@ def test_a_run_stands_for_another_files_cell_only_when_their_training_is_the_sam
 
 def test_a_manifest_stand_in_needs_both_its_scenario_and_its_cell(tmp_path: Path) -> None:
     from piste.errors import ConfigError
-    from piste.results.manifest import load_manifest
+    from studies.paper.manifest import load_manifest
 
     bad = tmp_path / "runs.toml"
     bad.write_text(
@@ -398,19 +398,3 @@ def test_a_manifest_stand_in_needs_both_its_scenario_and_its_cell(tmp_path: Path
         "[[run]] #2: stands_for must be a shipped scenario's name (or a scenario file) and cell a whole number >= 0"
         in str(e.value)
     )
-
-
-def test_the_differences_of_two_configurations_name_each_key_path_and_both_values() -> None:
-    from piste.training.resume import differences
-
-    now = {"env": {"params": {"win_reward": 2.0}, "n_envs": 8}, "stage": [{"steps": 5}], "extra": 1}
-    then = {"env": {"params": {"win_reward": 10.0}, "n_envs": 8}, "stage": [{"steps": 5}], "gone": True}
-    assert differences(now, then) == [
-        "env.params.win_reward is 2.0 now, 10.0 in the run",
-        "extra is 1 now and absent in the run",
-        "gone is absent now and true in the run",
-    ]
-    assert differences(now, then, ignored={("extra",), ("gone",)}, labels=("in A", "in B")) == [
-        "env.params.win_reward is 2.0 in A, 10.0 in B"
-    ]
-    assert differences(then, then) == []
