@@ -34,5 +34,7 @@ def test_the_drift_changes_the_matches_only_after_its_start() -> None:
 def test_bad_counts_are_refused() -> None:
     with pytest.raises(ConfigError, match="block must be a whole number >= 1"):
         evaluate_reference("lunge", "stationary", episodes=2, block=0)
+    with pytest.raises(ConfigError, match="drift_after = 100000000000000000000 is above the limit"):
+        evaluate_reference("lunge", "stationary", episodes=2, drift_after=10**20)
     with pytest.raises(ConfigError, match="episodes must be"):
         evaluate_reference("lunge", "stationary", episodes=0)

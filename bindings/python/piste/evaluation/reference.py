@@ -31,6 +31,8 @@ QVEL_NOISE = 0.1
 EPISODE_STEPS = 501
 #: Steps the env takes before the drift starts, in the reference's test of one model against another.
 DRIFT_AFTER = 50_000
+#: Far above any evaluation's steps, far below the engine's 64-bit step counter.
+MAX_DRIFT_AFTER = 10**12
 BLOCK = 100
 
 
@@ -48,9 +50,15 @@ def evaluate_reference(
     """A against B under the reference test protocol (module docstring): counts from A's view in
     all and per block of `block` episodes, with the protocol's facts. Raises ConfigError for a count
     out of range or a player that does not exist."""
-    for name, v, lo in (("episodes", episodes, 1), ("block", block, 1), ("drift_after", drift_after, 0)):
+    for name, v, lo, hi in (
+        ("episodes", episodes, 1, None),
+        ("block", block, 1, None),
+        ("drift_after", drift_after, 0, MAX_DRIFT_AFTER),
+    ):
         if isinstance(v, bool) or not isinstance(v, int) or v < lo:
             raise ConfigError(f"{name} must be a whole number >= {lo}, not {v!r}")
+        if hi is not None and v > hi:
+            raise ConfigError(f"{name} = {v} is above the limit of {hi} steps")
     from piste.arguments import check_seed
     from piste.limits import MAX_EPISODES
     from piste.shipped import sport_path
