@@ -97,6 +97,7 @@ fn simulate_args(
         sample: [sample.0, sample.1],
         drift: None,
         episode_cap: None,
+        rules_seed: None,
     }
 }
 
@@ -165,7 +166,7 @@ fn simulation_table(s: &piste_sim::Simulation) -> String {
 /// their controls from their policy's distribution.
 #[pyfunction]
 #[allow(clippy::too_many_arguments)]
-#[pyo3(signature = (rules, seed, episodes, n_envs, threads, left, right, sets, record, json, random_init, *, record_count=None, sample=(false, false)))]
+#[pyo3(signature = (rules, seed, episodes, n_envs, threads, left, right, sets, record, json, random_init, *, record_count=None, sample=(false, false), rules_seed=None))]
 fn simulate(
     py: Python<'_>,
     rules: PathBuf,
@@ -181,8 +182,9 @@ fn simulate(
     random_init: f64,
     record_count: Option<u64>,
     sample: (bool, bool),
+    rules_seed: Option<u64>,
 ) -> Out {
-    let args = simulate_args(
+    let mut args = simulate_args(
         rules,
         seed,
         episodes,
@@ -196,6 +198,7 @@ fn simulate(
         record_count,
         sample,
     );
+    args.rules_seed = rules_seed;
     py.detach(|| match piste_sim::simulate(&args) {
         Ok(s) => {
             let stdout = if json {
@@ -216,7 +219,7 @@ fn simulate(
 /// object out as a dict); what goes wrong raises the `piste.errors` class of its kind.
 #[pyfunction]
 #[allow(clippy::too_many_arguments)]
-#[pyo3(signature = (*, rules, seed, episodes, n_envs, threads, left, right, sets, random_init, record=None, record_count=None, sample=(false, false), drift=None, episode_cap=None))]
+#[pyo3(signature = (*, rules, seed, episodes, n_envs, threads, left, right, sets, random_init, record=None, record_count=None, sample=(false, false), drift=None, episode_cap=None, rules_seed=None))]
 fn simulate_matches<'py>(
     py: Python<'py>,
     rules: PathBuf,
@@ -233,6 +236,7 @@ fn simulate_matches<'py>(
     sample: (bool, bool),
     drift: Option<(f64, f64, u64)>,
     episode_cap: Option<u32>,
+    rules_seed: Option<u64>,
 ) -> PyResult<Bound<'py, PyAny>> {
     let mut args = simulate_args(
         rules,
@@ -254,6 +258,7 @@ fn simulate_matches<'py>(
         after_steps,
     });
     args.episode_cap = episode_cap;
+    args.rules_seed = rules_seed;
     let text = py
         .detach(|| piste_sim::simulate(&args).map(|s| serde_json::to_string(&s)))
         .map_err(simulate_error)?

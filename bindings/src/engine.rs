@@ -90,7 +90,7 @@ fn side(name: &str) -> PyResult<Agent> {
 #[pymethods]
 impl Engine {
     #[new]
-    #[pyo3(signature = (rules, n_envs, threads, params, random_init, left, right, max_episode_steps=None, ring=3, auto_reset=true))]
+    #[pyo3(signature = (rules, n_envs, threads, params, random_init, left, right, max_episode_steps=None, ring=3, auto_reset=true, rules_seed=None))]
     #[allow(clippy::too_many_arguments)]
     fn new(
         rules: PathBuf,
@@ -103,6 +103,7 @@ impl Engine {
         max_episode_steps: Option<u32>,
         ring: usize,
         auto_reset: bool,
+        rules_seed: Option<u64>,
     ) -> PyResult<Engine> {
         if ring < 2 {
             return Err(raise(
@@ -119,7 +120,9 @@ impl Engine {
             .resolve_params(&params)
             .map_err(|e| raise("RulesError", e.to_string()))?;
         let set = Arc::new(set);
-        let spec = MatchSpec::new(set.clone(), p, random_init).map_err(to_py)?;
+        let spec = MatchSpec::new(set.clone(), p, random_init)
+            .map_err(to_py)?
+            .with_rules_seed(rules_seed);
         let players = [player_named(left)?, player_named(right)?];
         let batch = Batch::new(
             BatchSpec::new(spec, players.clone())

@@ -20,7 +20,7 @@ use crate::errors::raise;
 #[pyo3(signature = (*, rules, name, n_envs=1, threads=1, seed=0, left="learner".to_string(),
                     right="stationary".to_string(), sets=Vec::new(), random_init=0.0,
                     max_episode_steps=None, attach_timeout=60.0, on_learner_death="wait",
-                    record=None, record_count=1))]
+                    record=None, record_count=1, rules_seed=None))]
 fn serve(
     py: Python<'_>,
     rules: PathBuf,
@@ -37,6 +37,7 @@ fn serve(
     on_learner_death: &str,
     record: Option<PathBuf>,
     record_count: usize,
+    rules_seed: Option<u64>,
 ) -> PyResult<i32> {
     let attach_timeout = crate::errors::timeout("attach_timeout", attach_timeout)?;
     if !(random_init.is_finite() && (0.0..=piste_sim::MAX_RANDOM_INIT).contains(&random_init)) {
@@ -71,6 +72,7 @@ fn serve(
         attach_timeout,
         on_learner_death,
         record: record.map(|dir| (dir, record_count)),
+        rules_seed,
     };
     let outcome = py.detach(move || {
         let log = Box::new(|s: &str| {

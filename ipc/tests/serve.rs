@@ -103,6 +103,7 @@ fn server_args(name: &str, n_envs: usize, left: &str, right: &str) -> piste_ipc:
         attach_timeout: Duration::from_secs(30),
         on_learner_death: piste_ipc::OnLearnerDeath::Wait,
         record: None,
+        rules_seed: None,
     }
 }
 

@@ -45,6 +45,9 @@ pub struct SimulateArgs {
     /// Cut every episode after this many steps: a cut match counts by its decided outcome if it was
     /// decided before the cut, else as a timeout (`None`: the rules end every episode).
     pub episode_cap: Option<u32>,
+    /// The seed of the rule file's draws (`random()` in guards, rewards, timers), apart from `seed`,
+    /// which keeps the start noise and sampled players (`None`: the rule file draws from `seed`).
+    pub rules_seed: Option<u64>,
 }
 
 /// Why seeded matches could not be played.
@@ -218,6 +221,9 @@ pub fn simulate(a: &SimulateArgs) -> Result<Simulation, SimulateError> {
     let mut builder = MatchSpec::builder(rules.clone(), params)
         .random_init(a.random_init)
         .drift(a.drift);
+    if let Some(r) = a.rules_seed {
+        builder = builder.rules_seed(r);
+    }
     if let Some(cap) = a.episode_cap {
         builder = builder.step_cap(cap);
     }

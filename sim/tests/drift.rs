@@ -79,6 +79,7 @@ fn drifting_matches_are_not_recorded_and_cut_matches_count_by_their_decision() {
             after_steps: 0,
         }),
         episode_cap: None,
+        rules_seed: None,
     };
     assert!(matches!(simulate(&a), Err(SimulateError::RecordWithDrift)));
     a.record = None;

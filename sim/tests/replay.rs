@@ -139,6 +139,7 @@ fn simulate_records_replays_that_verify() {
         sample: [false, false],
         drift: None,
         episode_cap: None,
+        rules_seed: None,
     };
     piste_sim::simulate(&args).unwrap();
     for k in 0..3 {
@@ -174,6 +175,7 @@ fn record_args(
         sample: [false, false],
         drift: None,
         episode_cap: None,
+        rules_seed: None,
     }
 }
 

@@ -55,6 +55,7 @@ fn args(
         sample,
         drift: None,
         episode_cap: None,
+        rules_seed: None,
     }
 }
 

@@ -33,6 +33,7 @@ class Engine:
         max_episode_steps: int | None = None,
         ring: int = 3,
         auto_reset: bool = True,
+        rules_seed: int | None = None,
     ) -> None: ...
     @property
     def n_envs(self) -> int: ...
@@ -95,6 +96,7 @@ def simulate(
     *,
     record_count: int | None = None,
     sample: tuple[bool, bool] = (False, False),
+    rules_seed: int | None = None,
 ) -> tuple[str, str, int]: ...
 def simulate_matches(
     *,
@@ -112,6 +114,7 @@ def simulate_matches(
     sample: tuple[bool, bool] = (False, False),
     drift: tuple[float, float, int] | None = None,
     episode_cap: int | None = None,
+    rules_seed: int | None = None,
 ) -> dict[str, Any]: ...
 def replay_verify(path: str, rules: str | None = None) -> tuple[str, str, int]: ...
 def replay_header(path: str) -> str: ...
@@ -138,6 +141,7 @@ def serve(
     on_learner_death: str = "wait",
     record: str | None = None,
     record_count: int = 1,
+    rules_seed: int | None = None,
 ) -> int: ...
 def options_actor_run(
     path: str, obs: npt.NDArray[np.float32], episode_starts: npt.NDArray[np.bool_], seed: int = 0

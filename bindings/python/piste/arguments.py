@@ -122,12 +122,12 @@ def optional_timeout(name: str, seconds: Any) -> float | None:
     return None if seconds is None else check_timeout(name, seconds)
 
 
-def check_seed(seed: Any) -> int | None:
+def check_seed(seed: Any, what: str = "a seed") -> int | None:
     """A seed as the engine takes it: None, or a whole number in [0, 2**64)."""
     if seed is None:
         return None
     if isinstance(seed, bool) or not isinstance(seed, (int, np.integer)) or not 0 <= seed < 2**64:
-        raise ConfigError(f"a seed is a whole number in [0, 2**64), not {seed!r}")
+        raise ConfigError(f"{what} is a whole number in [0, 2**64), not {seed!r}")
     return int(seed)
 
 

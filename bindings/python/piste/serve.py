@@ -31,6 +31,7 @@ def add_arguments(p: argparse.ArgumentParser) -> None:
     p.add_argument("--threads", type=argtypes.threads, default=1)
     p.add_argument("--name", required=True, help="the name learners connect to: piste.connect(NAME)")
     p.add_argument("--seed", type=argtypes.seed, default=0)
+    p.add_argument("--rules-seed", type=argtypes.seed, metavar="SEED", help=argtypes.RULES_SEED_HELP)
     p.add_argument("--left", default="learner", help="learner, a built-in opponent or an actor file")
     p.add_argument("--right", default="stationary", help="learner, a built-in opponent or an actor file")
     p.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE")
@@ -81,6 +82,7 @@ def engine_kwargs(args: argparse.Namespace) -> dict[str, Any]:
         "on_learner_death": args.on_learner_death,
         "record": None if args.record is None else str(args.record),
         "record_count": args.record_count,
+        "rules_seed": args.rules_seed,
     }
 
 

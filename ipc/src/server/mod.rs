@@ -71,6 +71,8 @@ pub struct ServerArgs {
     /// k-th replay recorded). Each env records its episodes from the learners' first reset on, in
     /// turn, until the count is reached.
     pub record: Option<(PathBuf, usize)>,
+    /// The seed of the rule file's draws apart from `seed` (`MatchSpec::rules_seed`; `None`: `seed`).
+    pub rules_seed: Option<u64>,
 }
 
 /// Why the server stopped.
@@ -191,7 +193,8 @@ impl Server {
                 .map_err(|e| IpcError::Config(format!("--record {}: {e}", dir.display())))?;
         }
         let (rules, params) = piste_sim::load_rules(&args.rules, &args.sets)?;
-        let spec = MatchSpec::new(rules.clone(), params, args.random_init)?;
+        let spec = MatchSpec::new(rules.clone(), params, args.random_init)?
+            .with_rules_seed(args.rules_seed);
         let players = [
             player_named(&args.players[0], "left")?,
             player_named(&args.players[1], "right")?,

@@ -71,6 +71,12 @@ def _parser() -> argparse.ArgumentParser:
     )
     sim.add_argument("--rules", type=_rules, default="foil", help=f"a rule file or one of {', '.join(SPORTS)}")
     sim.add_argument("--seed", type=argtypes.seed, default=0)
+    sim.add_argument(
+        "--rules-seed",
+        type=argtypes.seed,
+        metavar="SEED",
+        help=argtypes.RULES_SEED_HELP,
+    )
     sim.add_argument("--episodes", type=argtypes.episodes, default=10)
     sim.add_argument("--n-envs", type=argtypes.n_envs, default=1)
     sim.add_argument("--threads", type=argtypes.threads, default=1)
@@ -149,6 +155,7 @@ def main(argv: list[str] | None = None) -> int:
                 args.random_init,
                 record_count=args.record_count,
                 sample=(args.sample in ("left", "both"), args.sample in ("right", "both")),
+                rules_seed=args.rules_seed,
             )
         )
     if args.command == "replay":

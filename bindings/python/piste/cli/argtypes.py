@@ -85,6 +85,12 @@ def seed(value: str) -> int:
 
 seed.limit = 2**64 - 1  # type: ignore[attr-defined]
 
+#: `--rules-seed`'s help, the same in `simulate` and `serve`.
+RULES_SEED_HELP = (
+    "seed the rule file's own draws (random() in guards, rewards, timers) apart from --seed, which keeps "
+    "the start noise and sampled players (default: the rules draw from --seed)"
+)
+
 
 def _finite(value: str) -> float:
     try:

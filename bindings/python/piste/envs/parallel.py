@@ -62,6 +62,9 @@ class PisteParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):
         render_mode: None, "rgb_array" or "human".
         width, height: the size of rgb_array frames.
         camera: "side", "top" or "follow" (see `piste.envs.render.MatchRenderer`).
+        rules_seed: the seed of the rule file's own draws (`random()` in its guards, rewards and
+            timers), apart from the match seed, which keeps the start noise and the players' randomness:
+            episode i of env k draws from (rules_seed, k, i). None: the rule file draws from the match seed.
     """
 
     metadata = {
@@ -81,6 +84,7 @@ class PisteParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):
         width: int = 640,
         height: int = 480,
         camera: str = "side",
+        rules_seed: int | None = None,
     ) -> None:
         check_mode(render_mode)
         self.rules = rules_path(rules)
@@ -94,6 +98,7 @@ class PisteParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):
             "learner",
             optional_steps(max_episode_steps),
             auto_reset=False,
+            rules_seed=check_seed(rules_seed, "rules_seed"),
         )
         self._views = [self._engine.views(k) for k in range(self._engine.ring)]
         self.possible_agents = list(SIDES)

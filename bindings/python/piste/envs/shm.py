@@ -85,6 +85,7 @@ def serve_and_connect(
     side: str = "left",
     opponent: str = "stationary",
     timeout: float = 60.0,
+    rules_seed: int | None = None,
 ):
     """Starts a private engine process for one learner and connects to it: the `shm` backend of a
     scenario. Closing the returned VecEnv stops the engine. The engine exits by itself if this
@@ -121,6 +122,8 @@ def serve_and_connect(
         a += ["--set", f"{k}={float(v)!r}"]
     if max_episode_steps:
         a += ["--max-episode-steps", str(max_episode_steps)]
+    if rules_seed is not None:
+        a += ["--rules-seed", str(rules_seed)]
     # The engine's own messages (attach, detach) are not the run's output; they are kept aside and
     # shown only if the engine fails to come up.
     log = tempfile.TemporaryFile()

@@ -108,6 +108,9 @@ class PisteEnv(gym.Env[np.ndarray, np.ndarray]):
             a display, `render()` warns once and returns None).
         width, height: the size of rgb_array frames.
         camera: "side", "top" or "follow" (see `piste.envs.render.MatchRenderer`).
+        rules_seed: the seed of the rule file's own draws (`random()` in its guards, rewards and
+            timers), apart from the match seed, which keeps the start noise and the players' randomness:
+            episode i of env k draws from (rules_seed, k, i). None: the rule file draws from the match seed.
 
     `reset(seed=s)` starts episode 0 of seed `s`; `reset()` starts the next episode of the same seed
     (the first `reset()` without any seed draws one from entropy, as Gymnasium does). Episode `i` of
@@ -129,6 +132,7 @@ class PisteEnv(gym.Env[np.ndarray, np.ndarray]):
         width: int = 640,
         height: int = 480,
         camera: str = "side",
+        rules_seed: int | None = None,
     ) -> None:
         self._side = check_side(side)
         self.side = side
@@ -147,6 +151,7 @@ class PisteEnv(gym.Env[np.ndarray, np.ndarray]):
             names["right"],
             optional_steps(max_episode_steps),
             auto_reset=False,
+            rules_seed=check_seed(rules_seed, "rules_seed"),
         )
         self._views = [self._engine.views(k) for k in range(self._engine.ring)]
         self._opponents = OpponentTable(self._engine, self.opponent_side, opponent)

@@ -61,6 +61,7 @@ class PisteVecEnv(BatchVecEnv):
         random_init: float = 0.0,
         max_episode_steps: int | None = None,
         ring: int = 3,
+        rules_seed: int | None = None,
     ) -> None:
         n_envs = positive_int("n_envs", n_envs)
         threads = positive_int("threads", threads)
@@ -79,6 +80,7 @@ class PisteVecEnv(BatchVecEnv):
             names["right"],
             optional_steps(max_episode_steps),
             positive_int("ring", ring),
+            rules_seed=check_seed(rules_seed, "rules_seed"),
         )
         self._opponents = OpponentTable(self._engine, self.opponent_side, opponent)
         s = self._side
@@ -200,6 +202,7 @@ def make_vec_env(
     random_init: float = 0.0,
     max_episode_steps: int | None = None,
     ring: int = 3,
+    rules_seed: int | None = None,
 ) -> PisteVecEnv:
     """A stable-baselines3 VecEnv of `n_envs` matches stepped by the Rust engine on `threads` threads.
 
@@ -218,5 +221,10 @@ def make_vec_env(
         max_episode_steps: a step limit from outside the rules; reaching it truncates.
         ring: buffer sets in the ring (at least 2): an array returned by step t is rewritten by step
             t + ring.
+        rules_seed: the seed of the rule file's own draws (`random()` in its guards, rewards and
+            timers), apart from the match seed, which keeps the start noise and the players' randomness:
+            episode i of env k draws from (rules_seed, k, i). None: the rule file draws from the match seed.
     """
-    return PisteVecEnv(n_envs, threads, rules, side, opponent, seed, params, random_init, max_episode_steps, ring)
+    return PisteVecEnv(
+        n_envs, threads, rules, side, opponent, seed, params, random_init, max_episode_steps, ring, rules_seed
+    )

@@ -209,6 +209,8 @@ class Runner:
             "random_init": e["random_init"],
             "max_episode_steps": e["max_episode_steps"] or None,
         }
+        if e.get("rules_seed") is not None:
+            common["rules_seed"] = e["rules_seed"]
         if e["backend"] == "shm":
             from piste.envs.shm import serve_and_connect
 

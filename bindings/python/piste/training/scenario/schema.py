@@ -199,6 +199,8 @@ SCHEMA: dict[str, dict[str, Key]] = {
         "backend": Key(Choice(("inproc", "shm")), "inproc"),
         "random_init": Key(NUMBER, 0.0),
         "max_episode_steps": Key(COUNT, 0),
+        # The seed of the rule file's own draws, apart from the scenario's (absent unless given).
+        "rules_seed": Key(COUNT, None),
     },
     "learner": {
         "algorithm": Key(Choice(ALGORITHMS), "PPO"),
