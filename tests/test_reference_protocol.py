@@ -4,6 +4,10 @@ counts in all and by blocks; the same call gives the same counts."""
 
 from __future__ import annotations
 
+import json
+import subprocess
+import sys
+
 import pytest
 
 from piste.errors import ConfigError
@@ -14,8 +18,7 @@ def test_blocks_add_up_to_the_whole_and_the_call_is_deterministic() -> None:
     r = evaluate_reference("lunge", "stationary", rules="foil", episodes=12, seed=4, drift_after=300, block=5)
     assert [b["episodes"] for b in r["blocks"]] == [5, 5, 2]
     for k, n in r["counts"].items():
-        if k != "physics_fault":
-            assert sum(b["counts"][k] for b in r["blocks"]) == n, k
+        assert sum(b["counts"][k] for b in r["blocks"]) == n, k
     assert sum(r["counts"].values()) == 12
     assert r["episode_steps"] == EPISODE_STEPS and r["drift"]["after_steps"] == 300
     assert r == evaluate_reference("lunge", "stationary", rules="foil", episodes=12, seed=4, drift_after=300, block=5)
@@ -38,3 +41,31 @@ def test_bad_counts_are_refused() -> None:
         evaluate_reference("lunge", "stationary", episodes=2, drift_after=10**20)
     with pytest.raises(ConfigError, match="episodes must be"):
         evaluate_reference("lunge", "stationary", episodes=0)
+
+
+def _eval(*args: str) -> subprocess.CompletedProcess[str]:
+    return subprocess.run([sys.executable, "-m", "piste.cli", "eval", *args], capture_output=True, text=True)
+
+
+def test_piste_eval_runs_the_reference_protocol() -> None:
+    args = ["lunge", "stationary", "--protocol", "reference", "--rules", "foil", "--episodes", "12", "--seed", "4"]
+    args += ["--drift-after", "300", "--block", "5"]
+    out = _eval(*args, "--json")
+    assert out.returncode == 0, out.stderr
+    r = json.loads(out.stdout)
+    assert r == evaluate_reference("lunge", "stationary", rules="foil", episodes=12, seed=4, drift_after=300, block=5)
+    text = _eval(*args).stdout
+    # One row in all, then one per block, each with A's score.
+    rows = [line.split() for line in text.splitlines() if line.startswith(("all ", "0-4", "5-9", "10-11"))]
+    assert [row[0] for row in rows] == ["all", "0-4", "5-9", "10-11"]
+    assert [float(row[-1]) for row in rows[1:]] == [round(b["score"], 3) for b in r["blocks"]]
+    assert "accumulating across resets after 300 env steps" in text
+
+
+def test_the_reference_protocol_defaults_to_the_authors_rules_and_refuses_what_it_fixes() -> None:
+    r = json.loads(_eval("lunge", "stationary", "--protocol", "reference", "--episodes", "2", "--json").stdout)
+    assert r["rules"].endswith("foil_authors.rules") and r["drift"]["after_steps"] == 50_000
+    for extra in (["--sample", "a"], ["--random-init", "0.1"], ["--record", "x"]):
+        out = _eval("lunge", "stationary", "--protocol", "reference", "--episodes", "2", *extra)
+        assert out.returncode == 1 and out.stderr.startswith("error: --protocol reference fixes what " + extra[0])
+        assert "Traceback" not in out.stderr

@@ -72,6 +72,9 @@ cell = count(0, limits.MAX_CELLS - 1, "(a grid has at most 1000 cells)")
 #: Video frames: no replay is longer than the engine's step limit.
 video_steps = count(0, limits.MAX_EPISODE_STEPS, "steps")
 clips = count(0, limits.MAX_REPLAYS, "clips per stage")
+#: `piste eval --protocol reference`: steps before its start noise begins, episodes per block.
+drift_after = count(0, 10**12, "steps")
+block = count(1, limits.MAX_EPISODES, "episodes")
 
 
 def seed(value: str) -> int:

@@ -64,7 +64,31 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     )
     ev.add_argument("a", help="a checkpoint (.zip or actor file) or a built-in opponent")
     ev.add_argument("b")
-    ev.add_argument("--rules", default="foil", help="a rule file or a sport's name")
+    ev.add_argument(
+        "--rules", help="a rule file or a sport's name (default: foil; foil_authors with --protocol reference)"
+    )
+    ev.add_argument(
+        "--protocol",
+        choices=("piste", "reference"),
+        default="piste",
+        help="piste (default): the halves above, both deterministic unless --sample; reference: the paper's reference "
+        "test loop (one env, A on the left sampling, B deterministic, start noise that accumulates across resets after "
+        "--drift-after steps, episodes cut at 501 steps), counted in all and by blocks of --block episodes",
+    )
+    ev.add_argument(
+        "--drift-after",
+        type=argtypes.drift_after,
+        default=50_000,
+        metavar="STEPS",
+        help="with --protocol reference: env steps before the start noise begins (default 50000)",
+    )
+    ev.add_argument(
+        "--block",
+        type=argtypes.block,
+        default=100,
+        metavar="N",
+        help="with --protocol reference: episodes per block of the report (default 100)",
+    )
     ev.add_argument("--episodes", type=argtypes.episodes, default=100)
     ev.add_argument("--seed", type=argtypes.seed, default=0)
     ev.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE")
@@ -307,6 +331,8 @@ def _run_on_ray(args: argparse.Namespace, sc, out: Path) -> int:
 def _eval(args: argparse.Namespace) -> int:
     from piste.evaluation import evaluate, table
 
+    if args.protocol == "reference":
+        return _eval_reference(args)
     record, count = _record(args)
     run = evaluate
     if args.ray is not None:
@@ -316,7 +342,7 @@ def _eval(args: argparse.Namespace) -> int:
     r = run(
         args.a,
         args.b,
-        args.rules,
+        args.rules or "foil",
         args.episodes,
         args.seed,
         params=_params(args.sets),
@@ -333,6 +359,36 @@ def _eval(args: argparse.Namespace) -> int:
         print(table(r), end="")
         if record is not None:
             print(f"\nreplays: {len(r['replays']['files'])} in {record} (listed in {record / 'index.json'})")
+    return 0
+
+
+def _eval_reference(args: argparse.Namespace) -> int:
+    from piste.evaluation.reference import evaluate_reference, reference_table
+
+    # The protocol fixes these: a value given for one would be silently ignored.
+    fixed = {
+        "--record": args.record is not None,
+        "--ray": args.ray is not None,
+        "--sample": args.sample != "none",
+        "--random-init": args.random_init != 0.0,
+    }
+    given = [k for k, v in fixed.items() if v]
+    if given:
+        raise PisteError(
+            f"--protocol reference fixes what {', '.join(given)} would set (one env, A sampling, its own start noise): "
+            "drop it, or use --protocol piste"
+        )
+    r = evaluate_reference(
+        args.a,
+        args.b,
+        rules=args.rules or "foil_authors",
+        episodes=args.episodes,
+        seed=args.seed,
+        params=_params(args.sets),
+        drift_after=args.drift_after,
+        block=args.block,
+    )
+    print(json.dumps(r, indent=2, sort_keys=True) if args.json else reference_table(r), end="\n" if args.json else "")
     return 0
 
 

@@ -92,7 +92,7 @@ def evaluate_reference(
     blocks = []
     for start in range(0, episodes, block):
         part = per_episode[start : start + block]
-        counts = {k: part.count(k) for k in A_OUTCOMES}
+        counts = {k: part.count(k) for k in (*A_OUTCOMES, "physics_fault")}
         blocks.append({"first": start, "episodes": len(part), "counts": counts, "score": score(counts, len(part))})
     counts = {k: per_episode.count(k) for k in A_OUTCOMES}
     counts["physics_fault"] = per_episode.count("physics_fault")
@@ -117,3 +117,32 @@ def evaluate_reference(
         "drift": {"qpos": QPOS_NOISE, "qvel": QVEL_NOISE, "after_steps": drift_after},
         "episode_steps": EPISODE_STEPS,
     }
+
+
+def reference_table(r: dict[str, Any]) -> str:
+    """`evaluate_reference`'s result as `piste eval --protocol reference` prints it: A's outcome shares
+    in all, then one row per block (the drift grows from block to block)."""
+    from piste.evaluation import distinct_line
+
+    d = r["drift"]
+    head = (
+        f"{r['episodes']} episodes of {r['rules']} (rules sha256 {r['rules_sha256'][:16]}), seed {r['seed']}, "
+        "by the reference test protocol, from A's view\n"
+        f"A = {r['a']} (left, sampling)\nB = {r['b']} (right, deterministic)\n"
+        f"one env; start noise U(+-{d['qpos']}) on positions, U(+-{d['qvel']}) on velocities, accumulating across "
+        f"resets after {d['after_steps']} env steps; episodes cut after {r['episode_steps']} steps\n\n"
+    )
+    cols = ("win", "lose", "draw", "foul_by_a", "foul_by_b", "foul_by_both", "timeout", "physics_fault")
+    names = ("win", "lose", "draw", "foul by A", "foul by B", "foul by both", "timeout", "fault")
+    widths = [8, 8, 8, 10, 10, 13, 8, 8, 8]
+
+    def row(label: str, counts: dict[str, int], n: int, s: float) -> str:
+        cells = [f"{100.0 * counts.get(k, 0) / max(1, n):6.2f}%" for k in cols] + [f"{s:.3f}"]
+        return f"{label:<18}" + "".join(f"{c:>{w}}" for c, w in zip(cells, widths)) + "\n"
+
+    text = head + f"{'episodes':<18}" + "".join(f"{h:>{w}}" for h, w in zip((*names, "score"), widths)) + "\n"
+    text += row(f"all {r['episodes']}", r["counts"], r["episodes"], r["score"])
+    for b in r["blocks"]:
+        text += row(f"{b['first']}-{b['first'] + b['episodes'] - 1}", b["counts"], b["episodes"], b["score"])
+    tail = "\nscore of A (foul counts as loss; draw, timeout and a physics fault 1/2)\n"
+    return text + tail + f"mean length {r['mean_length']:.1f} steps\n" + distinct_line(r)
