@@ -18,7 +18,7 @@ REPLAYS = sorted(LEGACY.glob("rep_*/match_000000.replay"))
 
 def test_the_fixtures_are_there() -> None:
     names = {p.parent.name for p in REPLAYS}
-    assert names == {"rep_foil", "rep_epee", "rep_sabre", "rep_foil_bout", "rep_checkpoint"}, names
+    assert names == {"rep_foil", "rep_epee", "rep_sabre", "rep_foil_bout", "rep_checkpoint", "rep_foil_cards"}, names
 
 
 @pytest.mark.parametrize("replay", REPLAYS, ids=lambda p: p.parent.name)

@@ -38,20 +38,12 @@ fn recorded(v: &ScriptRun) -> String {
 const SHORT: &[&str] = &["time_limit=100", "overtime_steps=50"];
 
 #[test]
-fn the_sport_checks_with_one_warning_about_both_fencers_out_in_the_overtime() {
+fn the_sport_checks_without_warnings() {
     let report = piste_rules::check(&sport_path("foil_cards"), Some(vocabulary()))
         .unwrap_or_else(|d| panic!("{d}"));
-    // In the sudden death, both out on one step with a card each: the left fencer's `out` is taken
-    // first and gives the right one the bout. The warning says so; the sport keeps its rules.
-    assert_eq!(report.warnings.warnings.len(), 1, "{}", report.warnings);
-    assert!(
-        report
-            .warnings
-            .to_string()
-            .contains("`right`'s meets no rule in `won_in_overtime`"),
-        "{}",
-        report.warnings
-    );
+    // Both fencers out on one step of the sudden death is decided by its `by both` rules, not by
+    // the agent order: nothing is left for the check to warn about.
+    assert!(report.warnings.warnings.is_empty(), "{}", report.warnings);
     let summary = report.summary();
     assert!(summary.contains("var cards(self) = 0"), "{summary}");
 }
@@ -163,22 +155,41 @@ fn a_penalty_touch_in_the_overtime_wins_for_the_opponent() {
     );
 }
 
-/// What the check's warning says, played: both fencers out with a card each on one step of the
-/// overtime, and the agent order gives the right one the bout.
+/// Both fencers out on one step of the overtime: each is shown the card it would have been shown
+/// alone, whichever fencer the engine lists first. Two penalty touches cancel, one wins for the other.
 #[test]
-fn both_out_with_cards_in_the_overtime_is_decided_by_the_agent_order() {
-    let v = run(
-        &[
-            (10, "out", "left"),
-            (20, "out", "right"),
-            (110, "out", "left"),
-            (110, "out", "right"),
-        ],
-        SHORT,
-        0,
+fn both_out_in_the_overtime_is_decided_for_both_not_by_the_agent_order() {
+    let out_both = |step| [(step, "out", "left"), (step, "out", "right")];
+    // A card each before: both penalty touches cancel and the sudden death goes on.
+    let both_carded = [
+        [(10, "out", "left"), (20, "out", "right")].as_slice(),
+        &out_both(110),
+    ]
+    .concat();
+    let v = run(&both_carded, SHORT, 0);
+    assert!(v.verdict.decided_step != Some(110), "{v}");
+    assert_eq!(
+        (pair(&v, "cards"), pair(&v, "score")),
+        ((2, 2), (0, 0)),
+        "{v}"
     );
-    assert_eq!(v.state, "won_in_overtime(right)", "{v}");
-    assert_eq!(v.verdict.decided_step, Some(110), "{v}");
+    // Only one carded before: the other fencer wins the bout, on either side.
+    for (carded, winner) in [("left", "right"), ("right", "left")] {
+        let v = run(
+            &[[(10, "out", carded)].as_slice(), &out_both(110)].concat(),
+            SHORT,
+            0,
+        );
+        assert_eq!(v.state, format!("won_in_overtime({winner})"), "{v}");
+        assert_eq!(v.verdict.decided_step, Some(110), "{v}");
+    }
+    // Neither carded: a first card each, and play goes on.
+    let v = run(&out_both(110), SHORT, 0);
+    assert_eq!(
+        (pair(&v, "cards"), v.verdict.decided_step),
+        ((1, 1), Some(150)),
+        "{v}"
+    );
 }
 
 #[test]

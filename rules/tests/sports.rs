@@ -55,23 +55,11 @@ fn every_sport_passes_check() {
     ] {
         let report = piste_rules::check(&sport_path(name), Some(common::vocabulary()))
             .unwrap_or_else(|d| panic!("{name}: {d}"));
-        // foil_cards' sudden death leaves a step where both fencers go out with a card to the
-        // agent order (the right one wins); `rules check` says so, and nothing else.
-        let known = usize::from(name == "foil_cards");
-        assert_eq!(
-            report.warnings.warnings.len(),
-            known,
+        assert!(
+            report.warnings.warnings.is_empty(),
             "{name} has warnings: {}",
             report.warnings
         );
-        if known == 1 {
-            let w = report.warnings.to_string();
-            assert!(
-                w.contains("this `on out` rule of state `sudden_death` takes `left`'s `out` before `right`'s")
-                    && w.contains("foil_cards.rules:45:6"),
-                "{w}"
-            );
-        }
         let summary = report.summary();
         assert!(
             summary.contains("events")
