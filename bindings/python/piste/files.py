@@ -1,5 +1,5 @@
 """Files piste writes and reads back: atomic writes, the one file digest, reads of bytes a manifest vouches
-for, SB3 zips made deterministic, and the append-only CSV tables of a run.
+for, SB3 zips made deterministic, bounded reads of zip members, and the append-only CSV tables of a run.
 
 Atomicity: a file is written to a temporary file in its own folder, flushed, fsynced, then renamed over its
 name (`write_atomically`), so a kill -9 at any point leaves either the old file or the new one; what such a
@@ -27,7 +27,7 @@ from collections.abc import Iterable, Mapping
 from pathlib import Path
 from typing import Any
 
-from piste.errors import PisteIOError
+from piste.errors import CheckpointError, PisteIOError
 
 #: The time of every entry of a zip piste writes (the earliest a zip can hold).
 ZIP_TIME = (1980, 1, 1, 0, 0, 0)
@@ -148,6 +148,28 @@ def deterministic_zip(sb3_zip: bytes) -> bytes:
             zi.create_system = 3
             dst.writestr(zi, body, compress_type=zipfile.ZIP_DEFLATED, compresslevel=6)
     return out.getvalue()
+
+
+def read_member(z: zipfile.ZipFile, name: str, cap: int, where: str) -> bytes:
+    """The unpacked bytes of the zip member `name`, at most `cap` of them: refused when its header says
+    more (before anything is unpacked), and when it unpacks to more all the same (a header can lie), so a
+    small zip that inflates to gigabytes costs `cap` bytes of memory at most.
+
+    Raises:
+        KeyError: no member `name` (the caller says what that means).
+        CheckpointError: larger than `cap`, or it cannot be unpacked (CRC, truncation, an unknown method).
+    """
+    info = z.getinfo(name)
+    if info.file_size > cap:
+        raise CheckpointError(f"{where}: `{name}` is {info.file_size} bytes unpacked; at most {cap} are read")
+    try:
+        with z.open(info) as f:
+            body = f.read(cap + 1)
+    except (zipfile.BadZipFile, OSError, EOFError, NotImplementedError, RuntimeError, ValueError) as e:
+        raise CheckpointError(f"{where}: `{name}` cannot be unpacked: {e}") from None
+    if len(body) > cap:
+        raise CheckpointError(f"{where}: `{name}` unpacks to more than {cap} bytes")
+    return body
 
 
 def append_rows(path: str | os.PathLike[str], rows: Iterable[Mapping[str, Any]], columns: tuple[str, ...]) -> None:

@@ -39,6 +39,9 @@ MAX_TIMEOUT_S = 1e6
 ROLLOUT_BYTES = (60 + 10 + 6) * 4
 REPLAY_BYTES = (2 * 60 + 10 + 4) * 4
 SEED_LIMIT = 2**64
+#: Weights of the network one checkpoint describes (a DAC policy: 2 + 2K bodies and their heads), checked
+#: before any torch module is built: 200 MB of float32, hundreds of times the DAC authors' (64, 64) bodies.
+MAX_PARAMETERS = 50_000_000
 
 
 def check_batch(n_envs: int, threads: int) -> int:
@@ -56,6 +59,15 @@ def check_batch(n_envs: int, threads: int) -> int:
 
 def _mb(b: float) -> str:
     return f"{b / 2**30:.1f} GB" if b >= 2**30 else f"{b / 2**20:.0f} MB"
+
+
+def memory_problem(need: int, what: str) -> str | None:
+    """`what needs about X; Y is available` when `need` bytes exceed the memory the engine's check sees
+    available (the system's, or the process's address-space limit), else None."""
+    have = _native.available_bytes()
+    if have is not None and need > have:
+        return f"{what} needs about {_mb(need)}; {_mb(have)} is available"
+    return None
 
 
 def check_scenario(data: dict[str, Any], add: Callable[[tuple, str], None], cells: int = 1) -> None:

@@ -43,11 +43,12 @@ import torch as th
 from gymnasium import spaces
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 
-from piste.dac.buffer import DACRolloutBuffer
+from piste.dac.buffer import DACRolloutBuffer, rollout_bytes
 from piste.dac.equations import high_value, pi_hat, ppo_loss
-from piste.dac.io import MEMBER, read_dac_file, save_dac
+from piste.dac.io import MEMBER, DACFile, read_dac_file, save_dac
 from piste.dac.policy import DACPolicy
 from piste.errors import CheckpointError
+from piste.limits import memory_problem
 
 
 class TwoStageLR:
@@ -349,12 +350,47 @@ class DAC(OnPolicyAlgorithm):
         return load_dac(path, env=env, device=device, custom_objects=custom_objects, **kwargs)
 
 
+def _fill(policy: DACPolicy, f: DACFile, optimizer: bool) -> None:
+    """Loads the checked weights (and the optimizer's state) into a policy built to `f`'s sizes."""
+    try:
+        policy.load_state_dict(f.weights, strict=True)
+        if optimizer and f.optimizer is not None:
+            policy.optimizer.load_state_dict(f.optimizer)
+    except (RuntimeError, ValueError, KeyError, TypeError, IndexError) as e:
+        raise CheckpointError(f"{f.where}: the weights do not fit the network {MEMBER} describes: {e}") from None
+    for name, value in policy.state_dict().items():
+        if value.is_floating_point() and not bool(value.isfinite().all()):
+            raise CheckpointError(f"{f.where}: policy.pth holds non-finite values in {name}")
+
+
+def load_dac_policy(path: Any, device: Any = "cpu") -> DACPolicy:
+    """The policy of a DAC checkpoint with its weights, and no algorithm around it: what an export to
+    an actor file (an opponent, an evaluation) needs. No rollout buffer is built, whatever `n_steps`
+    and `n_envs` the file says.
+
+    Raises:
+        CheckpointError, PisteIOError: as `piste.dac.io.read_dac_file`.
+    """
+    f = read_dac_file(path)
+    policy = DACPolicy(
+        f.observation_space,
+        f.action_space,
+        lambda _: 0.0,  # its optimizer never steps
+        num_options=f.hyperparameters["num_options"],
+        **f.policy_kwargs,
+    ).to(device)
+    _fill(policy, f, optimizer=False)
+    policy.set_training_mode(False)
+    return policy
+
+
 def load_dac(
     path: Any, env: Any = None, device: Any = "auto", custom_objects: dict[str, Any] | None = None, **_: Any
 ) -> DAC:
-    """A `DAC` model from a checkpoint, built from `dac.json` and loaded with its weights (no
+    """A trainable `DAC` model from a checkpoint, built from `dac.json` and loaded with its weights (no
     unpickling). `env`, when given, must have the checkpoint's spaces; `custom_objects` may replace
-    `learning_rate` (as SB3's `load` allows).
+    `learning_rate` (as SB3's `load` allows). Its rollout buffer (`n_steps` x the env's count, or the
+    file's `n_envs`) is refused before it is built when it needs more memory than is available.
 
     Raises:
         CheckpointError, PisteIOError: as `piste.dac.io.read_dac_file`, and weights that do not fit the network.
@@ -366,6 +402,12 @@ def load_dac(
     )
     if custom_objects and "learning_rate" in custom_objects:
         rate = custom_objects["learning_rate"]
+    n_envs = env.num_envs if env is not None and hasattr(env, "num_envs") else f.n_envs
+    n_steps = f.hyperparameters["n_steps"]
+    need = n_steps * n_envs * rollout_bytes(f.observation_space.shape[0], f.action_space.shape[0])
+    problem = memory_problem(need, f"n_steps = {n_steps} with n_envs = {n_envs}: the rollout buffer")
+    if problem is not None:
+        raise CheckpointError(f"{f.where}: {MEMBER}: {problem}")
     model = DAC(
         "MlpPolicy",
         None,
@@ -378,17 +420,9 @@ def load_dac(
     )
     model.observation_space = f.observation_space
     model.action_space = f.action_space
-    model.n_envs = env.num_envs if env is not None and hasattr(env, "num_envs") else max(1, int(f.n_envs or 1))
+    model.n_envs = n_envs
     model._setup_model()
-    try:
-        model.policy.load_state_dict(f.weights, strict=True)
-        if f.optimizer is not None:
-            model.policy.optimizer.load_state_dict(f.optimizer)
-    except (RuntimeError, ValueError, KeyError) as e:
-        raise CheckpointError(f"{f.where}: the weights do not fit the network {MEMBER} describes: {e}") from None
-    for name, value in model.policy.state_dict().items():
-        if value.is_floating_point() and not bool(value.isfinite().all()):
-            raise CheckpointError(f"{f.where}: policy.pth holds non-finite values in {name}")
+    _fill(model.policy, f, optimizer=True)
     model.num_timesteps = f.num_timesteps
     model._n_updates = f.n_updates
     if env is not None:

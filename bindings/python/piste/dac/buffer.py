@@ -29,6 +29,13 @@ class DACSamples(NamedTuple):
     ret_bar: th.Tensor
 
 
+def rollout_bytes(n_obs: int, n_act: int) -> int:
+    """Bytes of one env-step in `DACRolloutBuffer`: SB3's float32 observation, action and six numbers
+    (reward, return, start, value, log-probability, advantage), and DAC's two int64 options and five
+    float32 numbers (`reset`)."""
+    return 4 * (n_obs + n_act) + 6 * 4 + 2 * 8 + 5 * 4
+
+
 class DACRolloutBuffer(RolloutBuffer):
     def reset(self) -> None:
         super().reset()

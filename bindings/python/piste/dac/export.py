@@ -68,9 +68,9 @@ def _network(ops: Ops, n_in: int, low: np.ndarray, high: np.ndarray, output: int
     )
 
 
-def options_spec(model: Any) -> OptionsSpec:
-    """The networks and facts of a loaded DAC model."""
-    pol = model.policy
+def options_spec(pol: Any) -> OptionsSpec:
+    """The networks and facts of a loaded DAC policy (`piste.dac.algorithm.load_dac_policy`, or a
+    model's `.policy`)."""
     n_obs = int(np.prod(pol.observation_space.shape))
     n_act = int(np.prod(pol.action_space.shape))
     k = pol.num_options

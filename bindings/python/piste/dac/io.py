@@ -15,7 +15,9 @@ from __future__ import annotations
 
 import io
 import json
+import math
 import os
+import sys
 import zipfile
 from dataclasses import dataclass
 from pathlib import Path
@@ -24,11 +26,25 @@ from typing import Any
 import numpy as np
 
 from piste.errors import CheckpointError, PisteIOError
-from piste.files import ZIP_TIME, deterministic_zip, write_atomically
+from piste.files import ZIP_TIME, deterministic_zip, read_member, write_atomically
+from piste.limits import MAX_ENVS, MAX_PARAMETERS, MAX_STEPS
 
 MEMBER = "dac.json"
 FORMAT, VERSION = "piste-dac", 1
 MAX_CHECKPOINT_BYTES = 1 << 30
+#: `dac.json` unpacked: piste writes about 3 KB (an observation of MAX_SPACE bounds takes under 1 MB).
+MAX_JSON_BYTES = 4 << 20
+#: A space's size, a body's depth and width, the options: far past the authors' (60, 10, (64, 64), 4).
+MAX_SPACE, MAX_LAYERS, MAX_WIDTH, MAX_OPTIONS = 8192, 16, 8192, 64
+#: Passes over each rollout (the authors make 5; each pass is a full one).
+MAX_EPOCHS = 10_000
+#: SB3 seeds numpy with the model's seed, and numpy takes [0, 2**32).
+SEED_LIMIT = 2**32
+#: The step and update counters: 64-bit, as SB3's logger and piste's run files count them.
+MAX_COUNT = 2**63 - 1
+F32_MAX = float(np.finfo(np.float32).max)
+#: The least positive learning rate (float32's smallest normal number): a schedule divides by its rates.
+F32_TINY = float(np.finfo(np.float32).tiny)
 HYPERPARAMETERS = (
     "n_steps",
     "batch_size",
@@ -122,18 +138,33 @@ def is_dac_checkpoint(path: str | os.PathLike[str]) -> bool:
         return False
 
 
-def _read_bytes(path: Any) -> tuple[bytes, str]:
+def _open(path: Any) -> tuple[zipfile.ZipFile, str]:
+    """The checkpoint as an open zip (its members unread), and the name errors give it."""
     if hasattr(path, "read"):
-        return path.read(), "<file object>"
-    p = Path(path)
-    if not p.exists() and p.suffix != ".zip" and p.with_suffix(".zip").exists():
-        p = p.with_suffix(".zip")
+        where = "<file object>"
+        raw = path.read(MAX_CHECKPOINT_BYTES + 1)
+        if len(raw) > MAX_CHECKPOINT_BYTES:
+            raise CheckpointError(
+                f"{where}: more than {MAX_CHECKPOINT_BYTES} bytes, more than a DAC checkpoint may hold"
+            )
+        source: Any = io.BytesIO(raw)
+    else:
+        p = Path(path)
+        if not p.exists() and p.suffix != ".zip" and p.with_suffix(".zip").exists():
+            p = p.with_suffix(".zip")
+        where = source = str(p)
+        try:
+            size = p.stat().st_size
+        except OSError as e:
+            raise PisteIOError(f"{p}: {e.strerror or e}") from e
+        if size > MAX_CHECKPOINT_BYTES:
+            raise CheckpointError(f"{p}: {size} bytes is more than a DAC checkpoint may hold ({MAX_CHECKPOINT_BYTES})")
     try:
-        if p.stat().st_size > MAX_CHECKPOINT_BYTES:
-            raise CheckpointError(f"{p}: {p.stat().st_size} bytes is more than a DAC checkpoint may hold")
-        return p.read_bytes(), str(p)
+        return zipfile.ZipFile(source), where
+    except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, ValueError) as e:
+        raise CheckpointError(f"{where}: not a readable zip checkpoint ({e})") from None
     except OSError as e:
-        raise PisteIOError(f"{p}: {e.strerror or e}") from e
+        raise PisteIOError(f"{where}: {e.strerror or e}") from e
 
 
 def _need(cond: bool, where: str, what: str) -> None:
@@ -141,11 +172,49 @@ def _need(cond: bool, where: str, what: str) -> None:
         raise CheckpointError(f"{where}: {MEMBER}: {what}")
 
 
-def _number(d: dict[str, Any], key: str, where: str, kind: type = float) -> Any:
+def _shown(v: Any) -> str:
+    """A JSON value as an error shows it: a number of hundreds of digits is shortened."""
+    r = repr(v)
+    return r if len(r) <= 40 else f"{r[:20]}...({len(r)} characters)"
+
+
+def _is_number(v: Any) -> bool:
+    return isinstance(v, (int, float)) and not isinstance(v, bool)
+
+
+def _number(
+    d: dict[str, Any],
+    key: str,
+    where: str,
+    kind: type = float,
+    low: float | None = None,
+    high: float | None = None,
+    what: str = "",
+) -> Any:
+    """`d[key]`, a finite number (a whole one for `kind` int) in [low, high]. Compared before any
+    conversion: JSON's integers have no size, and 10**400 overflows a float."""
     v: Any = d.get(key)  # a JSON value
-    ok = isinstance(v, (int, float)) and not isinstance(v, bool) and (kind is float or float(v).is_integer())
-    _need(ok and np.isfinite(v), where, f"`{key}` must be a finite {'integer' if kind is int else 'number'}, not {v!r}")
+    ok = _is_number(v) and (isinstance(v, int) or math.isfinite(v))
+    if kind is int:
+        ok = ok and (isinstance(v, int) or float(v).is_integer())
+    else:
+        ok = ok and abs(v) <= sys.float_info.max
+    _need(ok, where, f"`{key}` must be a finite {'integer' if kind is int else 'number'}, not {_shown(v)}")
+    if low is not None:
+        _need(v >= low, where, f"`{key}` = {_shown(v)} is below its least value, {low}")
+    if high is not None:
+        _need(v <= high, where, f"`{key}` = {_shown(v)} is above the limit of {high}{what}")
     return kind(v)
+
+
+def _bound(x: Any) -> bool:
+    """A space's bound: a number within float32's range (a larger one would silently become
+    infinite), or an infinity."""
+    if not _is_number(x):
+        return False
+    if isinstance(x, float) and math.isinf(x):
+        return True
+    return abs(x) <= F32_MAX  # False for NaN; exact for integers of any size
 
 
 def _box(d: Any, key: str, where: str) -> Any:
@@ -154,71 +223,90 @@ def _box(d: Any, key: str, where: str) -> Any:
     _need(isinstance(d, dict), where, f"`{key}` must be an object")
     shape = d.get("shape")
     _need(
-        isinstance(shape, list) and len(shape) == 1 and isinstance(shape[0], int) and 1 <= shape[0] <= 8192,
+        isinstance(shape, list) and len(shape) == 1 and isinstance(shape[0], int) and 1 <= shape[0] <= MAX_SPACE,
         where,
-        f"`{key}.shape` must be [n] with 1 <= n <= 8192, not {shape!r}",
+        f"`{key}.shape` must be [n] with 1 <= n <= {MAX_SPACE}, not {_shown(shape)}",
     )
     low, high = d.get("low"), d.get("high")
-    ok = all(
-        isinstance(v, list)
-        and len(v) == shape[0]
-        and all(isinstance(x, (int, float)) and not isinstance(x, bool) for x in v)
-        for v in (low, high)
-    )
-    _need(ok, where, f"`{key}.low` and `.high` must be lists of {shape[0]} numbers")
-    _need(d.get("dtype") == "float32", where, f"`{key}.dtype` must be float32, not {d.get('dtype')!r}")
-    lo, hi = np.asarray(low, np.float32), np.asarray(high, np.float32)
+    ok = all(isinstance(v, list) and len(v) == shape[0] and all(_bound(x) for x in v) for v in (low, high))
     _need(
-        not (np.isnan(lo).any() or np.isnan(hi).any()) and bool(np.all(lo <= hi)),
+        ok,
         where,
-        f"`{key}` has empty or NaN bounds",
+        f"`{key}.low` and `.high` must be lists of {shape[0]} numbers, each an infinity or within "
+        f"float32's range (at most {F32_MAX:.4g} in size)",
     )
+    _need(d.get("dtype") == "float32", where, f"`{key}.dtype` must be float32, not {_shown(d.get('dtype'))}")
+    lo, hi = np.asarray(low, np.float64).astype(np.float32), np.asarray(high, np.float64).astype(np.float32)
+    _need(bool(np.all(lo <= hi)), where, f"`{key}` has empty bounds (a low above its high)")
     return spaces.Box(lo, hi, (shape[0],), np.float32)
 
 
-def read_dac(path: Any) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any] | None]:
-    """The checkpoint's `dac.json` (checked), its policy weights and its optimizer state, read without
-    unpickling. The function piste's checkpoint loader dispatches DAC checkpoints to.
-
-    Raises:
-        CheckpointError: not a DAC checkpoint, or a damaged or inconsistent one.
-        PisteIOError: the file cannot be read.
-    """
-    import torch
-
-    raw, where = _read_bytes(path)
+def _json(raw: bytes, where: str) -> dict[str, Any]:
     try:
-        z = zipfile.ZipFile(io.BytesIO(raw))
-        names = set(z.namelist())
-        _need(MEMBER in names, where, "missing: not a DAC checkpoint (saved by piste.dac.DAC.save)")
-        _need("policy.pth" in names, where, "the checkpoint has no policy.pth (its weights)")
-        meta_raw = z.read(MEMBER)
-        pth = z.read("policy.pth")
-        opt = z.read("policy.optimizer.pth") if "policy.optimizer.pth" in names else None
-    except (zipfile.BadZipFile, zipfile.LargeZipFile, EOFError, ValueError, KeyError) as e:
-        raise CheckpointError(f"{where}: not a readable zip checkpoint ({e})") from None
-    except OSError as e:  # a CRC or decompression failure inside the zip
-        raise CheckpointError(f"{where}: a damaged zip checkpoint ({e})") from None
-    try:
-        meta = json.loads(meta_raw.decode("utf-8"))
-    except (UnicodeDecodeError, json.JSONDecodeError) as e:
+        meta = json.loads(raw.decode("utf-8"))
+    except RecursionError:
+        raise CheckpointError(
+            f"{where}: {MEMBER} nests deeper than Python's JSON reader goes (about {sys.getrecursionlimit()} "
+            "levels; piste's nests 3)"
+        ) from None
+    except (UnicodeDecodeError, ValueError) as e:  # ValueError: JSONDecodeError, and integers past 4300 digits
         raise CheckpointError(f"{where}: {MEMBER} is not valid JSON: {e}") from None
     _need(isinstance(meta, dict), where, "not a JSON object")
-    _need(meta.get("format") == FORMAT, where, f"`format` is {meta.get('format')!r}, not {FORMAT!r}")
-    _need(meta.get("version") == VERSION, where, f"version {meta.get('version')!r}; this piste reads version {VERSION}")
+    _need(meta.get("format") == FORMAT, where, f"`format` is {_shown(meta.get('format'))}, not {FORMAT!r}")
+    _need(
+        meta.get("version") == VERSION,
+        where,
+        f"version {_shown(meta.get('version'))}; this piste reads version {VERSION}",
+    )
     for section in ("hyperparameters", "policy", "learning_rate"):
         _need(isinstance(meta.get(section), dict), where, f"`{section}` must be an object")
+    return meta
+
+
+def _weights(z: zipfile.ZipFile, member: str, cap: int, where: str) -> Any:
+    """A `.pth` member through `torch.load(weights_only=True)`, at most `cap` bytes of it unpacked."""
+    import torch
+
+    raw = read_member(z, member, cap, where)
     try:
-        weights = torch.load(io.BytesIO(pth), map_location="cpu", weights_only=True)
-        optim = torch.load(io.BytesIO(opt), map_location="cpu", weights_only=True) if opt is not None else None
+        return torch.load(io.BytesIO(raw), map_location="cpu", weights_only=True)
     except Exception as e:  # noqa: BLE001 (torch raises UnpicklingError, RuntimeError, EOFError, ... for bad bytes)
-        raise CheckpointError(f"{where}: policy.pth cannot be read as weights only ({type(e).__name__}: {e})") from None
+        raise CheckpointError(f"{where}: {member} cannot be read as weights only ({type(e).__name__}: {e})") from None
+
+
+def _fit(weights: Any, shapes: dict[str, tuple[int, ...]], where: str) -> None:
+    """The weights name every entry of the network `dac.json` describes, each with its shape."""
+    import torch
+
     _need(
         isinstance(weights, dict) and all(isinstance(v, torch.Tensor) for v in weights.values()),
         where,
         "policy.pth is not a dict of tensors",
     )
-    return meta, weights, optim
+    missing, extra = [k for k in shapes if k not in weights], [k for k in weights if k not in shapes]
+    if missing or extra:
+        raise CheckpointError(
+            f"{where}: the weights do not fit the network {MEMBER} describes: policy.pth lacks "
+            f"{_shown(missing[:3])} and has {_shown(extra[:3])} besides"
+        )
+    for name, shape in shapes.items():
+        if tuple(weights[name].shape) != shape:
+            raise CheckpointError(
+                f"{where}: the weights do not fit the network {MEMBER} describes: policy.pth's `{name}` is "
+                f"{tuple(weights[name].shape)}, the network's is {shape}"
+            )
+
+
+def read_dac(path: Any) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any] | None]:
+    """The checkpoint's `dac.json`, its policy weights and its optimizer state, read without unpickling
+    and checked as `read_dac_file` checks them.
+
+    Raises:
+        CheckpointError: not a DAC checkpoint, or a damaged or inconsistent one.
+        PisteIOError: the file cannot be read.
+    """
+    f = read_dac_file(path)
+    return f.meta, f.weights, f.optimizer
 
 
 @dataclass
@@ -226,6 +314,7 @@ class DACFile:
     """A DAC checkpoint as read and checked: everything `piste.dac.DAC.load` builds a model from."""
 
     where: str
+    meta: dict[str, Any]
     #: The constructor's numbers (`HYPERPARAMETERS` but the seed) and the seed.
     hyperparameters: dict[str, Any]
     seed: int | None
@@ -236,70 +325,124 @@ class DACFile:
     observation_space: Any
     action_space: Any
     #: As the file says (`DAC.load` uses the env's count when it is given one).
-    n_envs: Any
+    n_envs: int
     num_timesteps: int
     n_updates: int
     weights: dict[str, Any]
     optimizer: dict[str, Any] | None
 
 
+def _hyperparameters(hp: dict[str, Any], where: str) -> dict[str, Any]:
+    ranges: dict[str, tuple[type, float | None, float | None, str]] = {
+        "n_steps": (int, 1, MAX_STEPS, " steps"),
+        "batch_size": (int, 1, MAX_STEPS, " steps"),
+        "n_epochs": (int, 1, MAX_EPOCHS, " epochs"),
+        "num_options": (int, 1, MAX_OPTIONS, " options"),
+    }
+    return {k: _number(hp, k, where, *ranges.get(k, (float, None, None, ""))) for k in HYPERPARAMETERS if k != "seed"}
+
+
+def _learning_rate(lr: dict[str, Any], where: str) -> dict[str, Any]:
+    """The schedule's numbers, each where `TwoStageLR` and Adam take it (positive rates, a warm-up
+    fraction below 1: the second stage divides by what is left of it)."""
+    if lr.get("kind") == "two_stage":
+        rates = {k: _number(lr, k, where, float, F32_TINY) for k in ("start", "peak", "end")}
+        warmup = _number(lr, "warmup", where, float, 0.0)
+        _need(warmup < 1.0, where, f"`warmup` = {warmup} must be below 1 (a fraction of the training)")
+        return {"kind": "two_stage", **rates, "warmup": warmup}
+    _need(
+        lr.get("kind") == "constant",
+        where,
+        f"`learning_rate.kind` must be two_stage or constant, not {_shown(lr.get('kind'))}",
+    )
+    return {"kind": "constant", "value": _number(lr, "value", where, float, 0.0)}
+
+
 def read_dac_file(path: Any) -> DACFile:
-    """`read_dac`, with every value a model is built from checked (`DAC.load` builds it).
+    """A DAC checkpoint read and checked before anything is built from it: `dac.json` (at most
+    `MAX_JSON_BYTES` unpacked) and every value in it within its range, the network it describes within
+    `piste.limits.MAX_PARAMETERS` weights, and `policy.pth` (at most the bytes those weights take)
+    holding exactly that network's entries and shapes. `DAC.load` builds the model from it.
 
     Raises:
-        CheckpointError, PisteIOError: as `read_dac`, and values out of their ranges.
+        CheckpointError: not a DAC checkpoint, a damaged or inconsistent one, or values out of their ranges.
+        PisteIOError: the file cannot be read.
     """
-    from piste.dac.policy import ACTIVATIONS
+    from piste.dac.policy import ACTIVATIONS, state_shapes
 
-    meta, weights, optim = read_dac(path)
-    where = str(path) if not hasattr(path, "read") else "<file object>"
-    hp, pk, lr = meta["hyperparameters"], meta["policy"], meta["learning_rate"]
-    ints = ("n_steps", "batch_size", "n_epochs", "num_options")
-    kwargs = {k: _number(hp, k, where, int if k in ints else float) for k in HYPERPARAMETERS if k != "seed"}
-    seed = hp.get("seed")
-    _need(
-        seed is None or (isinstance(seed, int) and not isinstance(seed, bool)),
-        where,
-        "`seed` must be an integer or null",
-    )
-    arch = pk.get("net_arch")
-    _need(
-        isinstance(arch, list) and 0 < len(arch) <= 16 and all(isinstance(w, int) and 0 < w <= 8192 for w in arch),
-        where,
-        f"`policy.net_arch` must be a list of layer widths, not {arch!r}",
-    )
-    _need(
-        pk.get("activation_fn") in ACTIVATIONS, where, f"`policy.activation_fn` must be one of {', '.join(ACTIVATIONS)}"
-    )
-    _need(1 <= kwargs["num_options"] <= 64, where, "`num_options` must be 1 to 64")
-    if lr.get("kind") == "two_stage":
-        rate = {"kind": "two_stage", **{k: _number(lr, k, where) for k in ("start", "peak", "end", "warmup")}}
-    else:
+    z, where = _open(path)
+    with z:
+        names = set(z.namelist())
+        _need(MEMBER in names, where, "missing: not a DAC checkpoint (saved by piste.dac.DAC.save)")
+        _need("policy.pth" in names, where, "the checkpoint has no policy.pth (its weights)")
+        meta = _json(read_member(z, MEMBER, MAX_JSON_BYTES, where), where)
+        hp, pk = meta["hyperparameters"], meta["policy"]
+        kwargs = _hyperparameters(hp, where)
+        seed = hp.get("seed")
         _need(
-            lr.get("kind") == "constant",
+            seed is None or (isinstance(seed, int) and not isinstance(seed, bool) and 0 <= seed < SEED_LIMIT),
             where,
-            f"`learning_rate.kind` must be two_stage or constant, not {lr.get('kind')!r}",
+            f"`seed` must be null or an integer in [0, 2**32) (what SB3 seeds numpy with), not {_shown(seed)}",
         )
-        rate = {"kind": "constant", "value": _number(lr, "value", where)}
-    obs_space = _box(meta.get("observation_space"), "observation_space", where)
-    box = _box(meta.get("action_space"), "action_space", where)
-    _need(bool(np.all(np.isfinite(box.low)) and np.all(np.isfinite(box.high))), where, "`action_space` must be bounded")
+        arch = pk.get("net_arch")
+        _need(
+            isinstance(arch, list)
+            and 0 < len(arch) <= MAX_LAYERS
+            and all(isinstance(w, int) and not isinstance(w, bool) and 0 < w <= MAX_WIDTH for w in arch),
+            where,
+            f"`policy.net_arch` must be a list of 1 to {MAX_LAYERS} layer widths of 1 to {MAX_WIDTH}, "
+            f"not {_shown(arch)}",
+        )
+        _need(
+            pk.get("activation_fn") in ACTIVATIONS,
+            where,
+            f"`policy.activation_fn` must be one of {', '.join(ACTIVATIONS)}",
+        )
+        rate = _learning_rate(meta["learning_rate"], where)
+        obs_space = _box(meta.get("observation_space"), "observation_space", where)
+        box = _box(meta.get("action_space"), "action_space", where)
+        _need(
+            bool(np.all(np.isfinite(box.low)) and np.all(np.isfinite(box.high))),
+            where,
+            "`action_space` must be bounded",
+        )
+        policy_kwargs = {
+            "net_arch": arch,
+            "activation_fn": pk["activation_fn"],
+            "obs_clip": _number(pk, "obs_clip", where, float, 0.0),
+            "adam_eps": _number(pk, "adam_eps", where, float, 0.0),
+        }
+        n_envs = _number({"n_envs": 1, **meta}, "n_envs", where, int, 1, MAX_ENVS, " envs per batch")
+        counters = {k: _number(meta, k, where, int, 0, MAX_COUNT) for k in ("num_timesteps", "n_updates")}
+        # The network's size from dac.json alone, before policy.pth is unpacked or any module is built.
+        n_obs, n_act, k = obs_space.shape[0], box.shape[0], kwargs["num_options"]
+        shapes = state_shapes(n_obs, n_act, arch, k)
+        n_weights = sum(math.prod(s) for s in shapes.values())
+        _need(
+            n_weights <= MAX_PARAMETERS,
+            where,
+            f"`policy` (net_arch {_shown(arch)}, {k} options, {n_obs} observations, {n_act} actions) has "
+            f"{n_weights} weights; the limit is {MAX_PARAMETERS}",
+        )
+        # torch.save's zip: each tensor's bytes (float64 at most) and a few hundred bytes of names and headers.
+        cap = 8 * n_weights + 4096 * len(shapes) + (1 << 20)
+        weights = _weights(z, "policy.pth", cap, where)
+        _fit(weights, shapes, where)
+        # Adam's state: two moments per weight and a step count per tensor.
+        optim = _weights(z, "policy.optimizer.pth", 3 * cap, where) if "policy.optimizer.pth" in names else None
+        _need(optim is None or isinstance(optim, dict), where, "policy.optimizer.pth is not an optimizer's state dict")
     return DACFile(
         where=where,
+        meta=meta,
         hyperparameters=kwargs,
         seed=seed,
         learning_rate=rate,
-        policy_kwargs={
-            "net_arch": arch,
-            "activation_fn": pk["activation_fn"],
-            "obs_clip": _number(pk, "obs_clip", where),
-            "adam_eps": _number(pk, "adam_eps", where),
-        },
+        policy_kwargs=policy_kwargs,
         observation_space=obs_space,
         action_space=box,
-        n_envs=meta.get("n_envs", 1),
-        num_timesteps=_number(meta, "num_timesteps", where, int),
-        n_updates=_number(meta, "n_updates", where, int),
+        n_envs=n_envs,
+        num_timesteps=counters["num_timesteps"],
+        n_updates=counters["n_updates"],
         weights=weights,
         optimizer=optim,
     )

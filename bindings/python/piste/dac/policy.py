@@ -35,6 +35,32 @@ def _head(n_in: int, n_out: int) -> nn.Linear:
     return lin
 
 
+def state_shapes(n_obs: int, n_act: int, net_arch: list[int], num_options: int) -> dict[str, tuple[int, ...]]:
+    """The shape of every entry of the state dict `DACPolicy` has for these sizes, by name, computed
+    without building a module: a checkpoint's weights are checked against it (and its parameter count
+    against `piste.limits.MAX_PARAMETERS`) before any torch memory is taken."""
+    k, h = num_options, (net_arch[-1] if net_arch else n_obs)
+    out: dict[str, tuple[int, ...]] = {"std_param": (k, n_act), "act_centre": (n_act,), "act_half": (n_act,)}
+    out.update({f"obs_{b}": (n_obs,) for b in ("mean", "var")})
+    out["obs_count"] = ()
+    out.update({f"obs_{b}": (n_obs,) for b in ("scale", "shift")})
+
+    def net(prefix: str, n_out: int) -> None:
+        n_in = n_obs
+        for i, width in enumerate(net_arch):  # (Linear, activation) pairs: the Linears are at even indices
+            out[f"{prefix}.0.{2 * i}.weight"], out[f"{prefix}.0.{2 * i}.bias"] = (width, n_in), (width,)
+            n_in = width
+        out[f"{prefix}.1.weight"], out[f"{prefix}.1.bias"] = (n_out, h), (n_out,)
+
+    net("master", k)
+    net("critic", k)
+    for o in range(k):
+        net(f"option_pi.{o}", n_act)
+    for o in range(k):
+        net(f"option_beta.{o}", 1)
+    return out
+
+
 class DACPolicy(BasePolicy):
     """pi(o|s) (master), beta_o(s) (terminations), pi_o(a|s) (Gaussian intra-option policies) and
     q(s, o) (the shared critic), each on its own (64, 64) ReLU body as the authors build them (actor

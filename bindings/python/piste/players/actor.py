@@ -111,10 +111,11 @@ def _network_actor(src: Path, sha: str, algorithm: str | None) -> tuple[bytes, i
 
 def _options_actor(src: Path, sha: str, sampled_options: bool) -> bytes:
     """A DAC checkpoint's options actor file (format version 3)."""
-    from piste.dac.algorithm import load_dac
+    from piste.dac.algorithm import load_dac_policy
     from piste.dac.export import options_spec
 
-    spec = options_spec(load_dac(src, device="cpu"))
+    # The policy alone: an export builds no algorithm and no rollout buffer (which the file sizes).
+    spec = options_spec(load_dac_policy(src, device="cpu"))
     meta = {
         **_provenance("DAC", src, sha),
         **spec.facts,

@@ -29,6 +29,7 @@ import numpy as np
 
 from piste.actor_file import CLAMP, CLIP, DENSE, ELU, LEAKY_RELU, RELU, SIGMOID, SILU, TANH, UNSCALE
 from piste.errors import CheckpointError, PisteIOError
+from piste.files import read_member
 
 # Far above any real checkpoint's size; a zip member claiming more is refused before it is read.
 MAX_DATA_BYTES = 64 << 20
@@ -103,19 +104,9 @@ def register_reader(algorithm: str, reader: Reader) -> None:
 
 def _member(z: zipfile.ZipFile, name: str, cap: int, path: Path) -> bytes:
     try:
-        info = z.getinfo(name)
+        return read_member(z, name, cap, str(path))
     except KeyError:
         raise CheckpointError(f"{path}: not a stable-baselines3 checkpoint (no `{name}` in the zip)") from None
-    if info.file_size > cap:
-        raise CheckpointError(f"{path}: `{name}` is {info.file_size} bytes unpacked; at most {cap} are read")
-    try:
-        with z.open(info) as f:
-            body = f.read(cap + 1)
-    except (zipfile.BadZipFile, OSError, EOFError, NotImplementedError, RuntimeError) as e:
-        raise CheckpointError(f"{path}: `{name}` cannot be unpacked: {e}") from None
-    if len(body) > cap:
-        raise CheckpointError(f"{path}: `{name}` unpacks to more than {cap} bytes")
-    return body
 
 
 def open_checkpoint(path: str | Path) -> Checkpoint:

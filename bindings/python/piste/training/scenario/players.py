@@ -23,6 +23,22 @@ def _looks_like_path(ref: str) -> bool:
     return "/" in ref or ref.endswith((".zip", ".piste-actor"))
 
 
+def _dac_problem(path: Path) -> str | None:
+    """What is wrong with a DAC checkpoint, read and checked as its export will read it (every value,
+    the sizes, the weights' shapes; nothing built), so a bad one stops the run before anything is
+    written; None for a good one or another kind of file."""
+    from piste.dac.io import is_dac_checkpoint, read_dac_file
+    from piste.errors import PisteError
+
+    if not is_dac_checkpoint(path):
+        return None
+    try:
+        read_dac_file(path)
+    except PisteError as e:
+        return str(e)
+    return None
+
+
 def check_reference(
     ck: Checker, ref: Any, path: tuple, earlier: list[str], later: list[str], base: Path, allow_self: bool
 ) -> Any:
@@ -52,6 +68,10 @@ def check_reference(
         found = find_file(ref, base)
         if found is None:
             ck.add(path, f"checkpoint file {ref!r} not found (looked beside the scenario file and in {Path.cwd()})")
+            return None
+        problem = _dac_problem(found)
+        if problem is not None:
+            ck.add(path, problem)
             return None
         return str(found)
     known = list(BUILT_IN) + ["learner"] + (["self"] if allow_self else [])
