@@ -321,6 +321,22 @@ def test_start_noise_is_bounded_on_the_command_line(argv: list[str], capsys: pyt
     assert "is above the limit of 100.0" in line or "expected a finite number >= 0, not nan" in line
 
 
+@pytest.mark.parametrize("speed", ["1e-300", "0", "-1", "nan", "inf", "1e300", "0.009", "100.5"])
+def test_watch_refuses_a_speed_out_of_its_range_when_parsing(
+    speed: str, capsys: pytest.CaptureFixture[str], monkeypatch: pytest.MonkeyPatch
+) -> None:
+    from piste.cli import argtypes, media
+
+    def watched(_args: object) -> int:
+        raise AssertionError(f"--speed {speed} was accepted and the match started")
+
+    monkeypatch.setattr(media, "_watch", watched)
+    code, err = _cli(["watch", "lunge", "--speed", speed], capsys)
+    line = _error_line(err)
+    assert code == 2 and f"--speed: expected a playback speed in [0.01, 100.0] (1 is real time), not {speed}" in line
+    assert argtypes.speed("0.01") == 0.01 and argtypes.speed("100") == 100.0
+
+
 @pytest.mark.parametrize("seed", [2**64, -1, 1.5, True, "7"])
 def test_make_vec_env_refuses_a_bad_seed_when_it_is_made(seed: object) -> None:
     import piste

@@ -118,6 +118,21 @@ def random_init(value: str) -> float:
     return f
 
 
+#: The playback speeds `piste watch` takes: a hundred times slower than real time (a frame every 1.7 s)
+#: to a hundred times faster (past what a viewer draws); beyond, a frame waits for years or never.
+MIN_SPEED, MAX_SPEED = 0.01, 100.0
+
+
+def speed(value: str) -> float:
+    """A playback speed in [MIN_SPEED, MAX_SPEED], 1 being real time."""
+    f = _finite(value)
+    if not MIN_SPEED <= f <= MAX_SPEED:  # NaN is refused too
+        raise argparse.ArgumentTypeError(
+            f"expected a playback speed in [{MIN_SPEED}, {MAX_SPEED}] (1 is real time), not {_shown(value)}"
+        )
+    return f
+
+
 def seconds(value: str) -> float:
     """A wait in seconds, at most limits.MAX_TIMEOUT_S (beyond it the engine cannot count it)."""
     f = non_negative_float(value)

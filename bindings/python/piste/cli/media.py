@@ -79,7 +79,12 @@ def add_parsers(sub: argparse._SubParsersAction, rules_type) -> None:
     w.add_argument("--rules", type=rules_type, default="foil", help="a rule file or a sport's name")
     w.add_argument("--seed", type=argtypes.seed, default=0)
     w.add_argument("--episodes", type=argtypes.episodes, metavar="N", help="stop after N episodes")
-    w.add_argument("--speed", type=argtypes.positive_float, default=1.0, help="playback speed (1 = real time)")
+    w.add_argument(
+        "--speed",
+        type=argtypes.speed,
+        default=1.0,
+        help=f"playback speed, {argtypes.MIN_SPEED} to {argtypes.MAX_SPEED} (1 = real time)",
+    )
     w.add_argument(
         "--random-init",
         type=argtypes.random_init,
