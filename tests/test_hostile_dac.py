@@ -69,7 +69,7 @@ def _blanks(n: int, head: bytes = b"") -> Callable[[Any], None]:
     return write
 
 
-def _lie_about_size(path: Path, member: str, size: int) -> None:
+def _lie_about_size(path: Path, member: str, size: int) -> Path:
     """Rewrites the central directory's unpacked size of `member` (what zipfile reads) to `size`."""
     data = bytearray(path.read_bytes())
     at = data.find(b"PK\x01\x02")
@@ -79,6 +79,7 @@ def _lie_about_size(path: Path, member: str, size: int) -> None:
             struct.pack_into("<I", data, at + 24, size)
         at = data.find(b"PK\x01\x02", at + 4)
     path.write_bytes(bytes(data))
+    return path
 
 
 def _with(section: str | None, key: str, value: Any) -> Callable[[dict[str, Any]], dict[str, Any]]:
@@ -130,10 +131,9 @@ CASES: dict[str, tuple[Any, str]] = {
         "`policy.pth` is 67108864 bytes unpacked; at most 1",
     ),
     "K: a dac.json of 16 MiB whose header says 1000 bytes": (
-        lambda src, dst: (
-            _copy(src, dst, {"dac.json": _blanks(16 * MB, json.dumps(_meta(src)).encode())}),
-            _lie_about_size(dst, "dac.json", 1000),
-        )[0],
+        lambda src, dst: _lie_about_size(
+            _copy(src, dst, {"dac.json": _blanks(16 * MB, json.dumps(_meta(src)).encode())}), "dac.json", 1000
+        ),
         "`dac.json` cannot be unpacked",
     ),
 }
@@ -165,6 +165,7 @@ def _entry(entry: str, path: Path, folder: Path, capsys: pytest.CaptureFixture[s
         said = str(e.value)
     elif entry == "eval":
         capsys.readouterr()
+        code: Any
         try:
             code = cli.main(["eval", str(path), "stationary", "--episodes", "1"])
         except SystemExit as ex:  # argparse
@@ -255,9 +256,8 @@ def test_the_small_checkpoint_and_its_shapes_are_what_the_checks_expect(small: P
     model = DAC.load(small, device="cpu")
     for arch, k in (([8], 4), ([5, 7, 3], 1)):
         shapes = state_shapes(60, 10, arch, k)
-        built = type(model.policy)(
-            model.observation_space, model.action_space, lambda _: 1e-3, net_arch=arch, num_options=k
-        )
+        pol = model.policy
+        built = type(pol)(pol.observation_space, pol.action_space, lambda _: 1e-3, net_arch=arch, num_options=k)
         assert {n: tuple(t.shape) for n, t in built.state_dict().items()} == shapes
     assert sum(math.prod(s) for s in state_shapes(60, 10, [8], 4).values()) == 5649
     assert options_spec(model.policy).num_options == 4
