@@ -114,6 +114,7 @@ CASES: dict[str, tuple[Any, str]] = {
     ),
     "I: gamma = 10**400": (_with("hyperparameters", "gamma", 10**400), "`gamma` must be a finite number, not 1000"),
     "I: learning_rate.start = 0": (_with("learning_rate", "start", 0), "`start` = 0 is below its least value"),
+    "also: activation_fn = [1]": (_with("policy", "activation_fn", [1]), "`policy.activation_fn` must be one of ReLU"),
     "J: net_arch = [8192] * 16": (
         _with("policy", "net_arch", [8192] * 16),
         "has 10072981857 weights; the limit is 50000000",

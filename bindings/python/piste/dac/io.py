@@ -394,7 +394,7 @@ def read_dac_file(path: Any) -> DACFile:
             f"not {_shown(arch)}",
         )
         _need(
-            pk.get("activation_fn") in ACTIVATIONS,
+            isinstance(pk.get("activation_fn"), str) and pk["activation_fn"] in ACTIVATIONS,  # a list is unhashable
             where,
             f"`policy.activation_fn` must be one of {', '.join(ACTIVATIONS)}",
         )
