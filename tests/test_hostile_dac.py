@@ -90,6 +90,15 @@ def _with(section: str | None, key: str, value: Any) -> Callable[[dict[str, Any]
     return change
 
 
+def _adam_state(moments: dict[str, tuple[int, ...]]) -> Callable[[Any], None]:
+    """An Adam state dict for the small checkpoint's 41 parameters, parameter 0 with `moments` of these shapes."""
+    import torch
+
+    state = {0: {"step": torch.tensor(1.0), **{k: torch.zeros(s) for k, s in moments.items()}}}
+    groups = [{"lr": 1e-3, "betas": (0.9, 0.999), "eps": 1e-5, "weight_decay": 0, "params": list(range(41))}]
+    return lambda f: torch.save({"state": state, "param_groups": groups}, f)
+
+
 MB = 1 << 20
 # name -> (what to change, words the error must say); a change is a dict -> dict on dac.json, or a
 # function (small checkpoint, destination) -> crafted checkpoint.
@@ -122,6 +131,10 @@ CASES: dict[str, tuple[Any, str]] = {
     "J: net_arch = [16] for weights of [8]": (
         _with("policy", "net_arch", [16]),
         "do not fit the network dac.json describes: policy.pth's `master.0.0.weight` is (8, 60), the network's is (16, 60)",
+    ),
+    "J: an optimizer state of another shape": (
+        lambda src, dst: _copy(src, dst, {"policy.optimizer.pth": _adam_state({"exp_avg": (3, 3)})}),
+        "the optimizer's state does not fit the network dac.json describes: its `exp_avg` for `std_param` is (3, 3)",
     ),
     "K: dac.json of 64 MiB": (
         lambda src, dst: _copy(src, dst, {"dac.json": _blanks(64 * MB)}),

@@ -297,6 +297,33 @@ def _fit(weights: Any, shapes: dict[str, tuple[int, ...]], where: str) -> None:
             )
 
 
+def _fit_optimizer(optim: Any, shapes: dict[str, tuple[int, ...]], where: str) -> None:
+    """Adam's state names parameters by their index in the policy's order (the state dict's, buffers
+    left out); each moment it holds has its parameter's shape, or the first step after loading fails."""
+    import torch
+
+    params = [(n, s) for n, s in shapes.items() if not n.startswith(("act_", "obs_"))]
+    state: Any = optim.get("state") if isinstance(optim, dict) else None
+    _need(
+        isinstance(state, dict) and isinstance(optim.get("param_groups"), list),
+        where,
+        "policy.optimizer.pth is not an optimizer's state dict (no `state` and `param_groups`)",
+    )
+    for i, moments in state.items():
+        _need(
+            isinstance(i, int) and 0 <= i < len(params) and isinstance(moments, dict),
+            where,
+            f"policy.optimizer.pth holds a state for parameter {_shown(i)}; the network has {len(params)}",
+        )
+        name, shape = params[i]
+        for k, v in moments.items():
+            if isinstance(v, torch.Tensor) and v.dim() > 0 and tuple(v.shape) != shape:
+                raise CheckpointError(
+                    f"{where}: the optimizer's state does not fit the network {MEMBER} describes: its `{k}` "
+                    f"for `{name}` is {tuple(v.shape)}, the parameter's is {shape}"
+                )
+
+
 def read_dac(path: Any) -> tuple[dict[str, Any], dict[str, Any], dict[str, Any] | None]:
     """The checkpoint's `dac.json`, its policy weights and its optimizer state, read without unpickling
     and checked as `read_dac_file` checks them.
@@ -430,7 +457,8 @@ def read_dac_file(path: Any) -> DACFile:
         _fit(weights, shapes, where)
         # Adam's state: two moments per weight and a step count per tensor.
         optim = _weights(z, "policy.optimizer.pth", 3 * cap, where) if "policy.optimizer.pth" in names else None
-        _need(optim is None or isinstance(optim, dict), where, "policy.optimizer.pth is not an optimizer's state dict")
+        if optim is not None:
+            _fit_optimizer(optim, shapes, where)
     return DACFile(
         where=where,
         meta=meta,
