@@ -187,9 +187,25 @@ def _notes(folder: Path) -> dict[str, str]:
     return out
 
 
-def build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool = False) -> dict[str, Any]:
+def build(
+    manifest: Path, runs_root: Path, docs: Path, *, clips: bool = False, from_docs: bool = False
+) -> dict[str, Any]:
     """Writes docs/results/<run>/ for every run of the manifest, the figures, docs/results.md;
-    returns what it did (lines to print and the claims' verdicts)."""
+    returns what it did (lines to print and the claims' verdicts). With `from_docs`, the runs are
+    what docs/results/ keeps of them (studies.paper.committed) and the artefact folders are left as
+    they are: only the figures and the page are written."""
+    if from_docs:
+        import tempfile
+
+        from studies.paper.committed import runs_from_docs
+
+        with tempfile.TemporaryDirectory(prefix="piste-results-") as tmp:
+            runs_from_docs(manifest, docs / "results", Path(tmp))
+            return _build(manifest, Path(tmp), docs, clips=False, keep=True)
+    return _build(manifest, runs_root, docs, clips=clips, keep=False)
+
+
+def _build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool, keep: bool) -> dict[str, Any]:
     from piste.media.plots import plot_outcome_panels
     from studies.paper.document import render
 
@@ -216,7 +232,8 @@ def build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool = False) -
             # One run serving several claims keeps one artefact folder, under its first name.
             lines.append(f"{e.name}: {run.status}; the run of {first} (artefacts in {out / first})")
         elif run.data:
-            collect(run, out / e.name)
+            if not keep:
+                collect(run, out / e.name)
             lines.append(f"{e.name}: {run.status}; artefacts in {out / e.name}")
         else:
             lines.append(f"{e.name}: {run.status} ({e.path})")
@@ -263,7 +280,8 @@ def build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool = False) -
                     except (OSError, ValueError, KeyError, TypeError) as err:
                         sources.append((e.name, None, f"unreadable: {e.path} ({err})", {}))
                         continue
-                    collect_evaluation(e.path, out / e.name)
+                    if not keep:
+                        collect_evaluation(e.path, out / e.name)
                     prov = {
                         "command": e.command or "not stated in the manifest",
                         "file": e.shown,

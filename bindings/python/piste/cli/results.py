@@ -54,6 +54,12 @@ def _arguments(p: argparse.ArgumentParser) -> None:
         action="store_true",
         help="also render GIFs of characteristic matches (skipped with one line if rendering is unavailable)",
     )
+    p.add_argument(
+        "--from-docs",
+        action="store_true",
+        help="rebuild the page and figures from what DOCS/results/ keeps of each run (no run folder needed; "
+        "the artefact folders are left as they are)",
+    )
 
 
 def study(checkout: Path | None = None) -> ModuleType | None:
@@ -78,7 +84,7 @@ def main(args: argparse.Namespace) -> int:
         print(f"error: {NOT_IN_THE_WHEEL}", file=sys.stderr)
         return 1
     try:
-        done = build.build(args.manifest, args.runs, args.docs, clips=args.clips)
+        done = build.build(args.manifest, args.runs, args.docs, clips=args.clips, from_docs=args.from_docs)
     except PisteError as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
