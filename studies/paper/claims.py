@@ -19,6 +19,8 @@ from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
 
+from studies.paper.runs import EITHER_FOUL
+
 #: Tables 2 and 3: each cell of piste's table within this many percentage points of the paper's.
 TABLE_TOLERANCE_PP = 10.0
 #: A table whose episodes were fewer distinct matches than this cannot count as reproduced.
@@ -153,6 +155,9 @@ def _init(o: dict[str, Any]) -> str | None:
 
 ALGOS = ("PPO", "SAC", "A2C", "TD3", "DAC")
 BAD = "lose+foul"  # the figure lose + foul_by_learner
+#: The paper's curves count a foul by either fencer (studies.paper.runs.EITHER_FOUL); its foul claims are read so.
+FOUL = f"final {EITHER_FOUL}"
+AS_PAPER = "(a foul by either fencer, as the paper's curve counts it)"
 
 CURVES: tuple[CurveClaim, ...] = (
     CurveClaim(
@@ -169,9 +174,9 @@ CURVES: tuple[CurveClaim, ...] = (
             _lower_than_others("PPO", f"mid {BAD}", ("SAC", "A2C", "TD3", "DAC"), "the most stable mid-training"),
             _ge("TD3", "final win", 0.90, "converges to about 100%"),
             _two("TD3", f"mid {BAD}", ">", "PPO", f"mid {BAD}", "TD3: less stable than PPO mid-training"),
-            _between("SAC", "final foul", 0.10, 0.30, "foul probability around 20%, not zero"),
-            _between("DAC", "final foul", 0.10, 0.30, "foul probability around 20%, not zero"),
-            _ge("A2C", "final foul", 0.50, "keeps fouling"),
+            _between("SAC", FOUL, 0.10, 0.30, f"foul probability around 20%, not zero {AS_PAPER}"),
+            _between("DAC", FOUL, 0.10, 0.30, f"foul probability around 20%, not zero {AS_PAPER}"),
+            _ge("A2C", FOUL, 0.50, f"keeps fouling {AS_PAPER}"),
             _le("A2C", "final win", 0.20, "rarely touches"),
         ),
     ),
@@ -222,7 +227,7 @@ CURVES: tuple[CurveClaim, ...] = (
             _two("±5", "reach win 0.5", ">", "±10", "reach win 0.5", "±5 rises more slowly than ±10"),
             _two("±20", "reach win 0.5", ">", "±10", "reach win 0.5", "±20 rises more slowly than ±10"),
             _ge("±2", "early win", 0.50, "win probability high in the first 500k steps"),
-            _ge("±2", "final foul", 0.80, "then the foul probability goes to about 100%"),
+            _ge("±2", FOUL, 0.80, f"then the foul probability goes to about 100% {AS_PAPER}"),
             *(_le(s, "final draw", 0.50, "does not draw consistently") for s in ("±2", "±5", "±20")),
         ),
     ),

@@ -135,7 +135,8 @@ class Run:
             v = values(o, *span)
             return sum(v) / len(v) if v else float("nan")
 
-        out = {f"final {k}": mean(k, FINAL) for k in ("win", "lose", "draw", "foul", "foul by opponent", "timeout")}
+        kinds = ("win", "lose", "draw", "foul", "foul by opponent", EITHER_FOUL, "timeout")
+        out = {f"final {k}": mean(k, FINAL) for k in kinds}
         out["early win"] = mean("win", EARLY)
         out["mid lose+foul"] = mean("lose+foul", MID)
         out["peak win first half"] = max(values("win", 0.0, 0.5), default=float("nan"))
@@ -148,7 +149,14 @@ class Run:
         return out
 
 
+#: A foul by either fencer (the learner's, the opponent's or both at once): what the paper's curves call
+#: "foul" (the authors' fencer.py 588 counts any foul outcome), where piste's own `foul` is the learner's.
+EITHER_FOUL = "foul (either fencer)"
+
+
 def _outcome(r: dict[str, str], o: str) -> float:
+    if o == EITHER_FOUL:
+        return float(r["foul_by_learner"]) + float(r["foul_by_opponent"]) + float(r["foul_by_both"])
     if o == "foul":
         return float(r["foul_by_learner"])
     if o == "foul by opponent":

@@ -148,3 +148,37 @@ def test_the_copies_of_a_row_that_older_runs_wrote_count_once(tmp_path: Path) ->
     b = "200,s,200,9," + ",".join(["0.1"] * len(LEARNER_OUTCOMES)) + ",50.0,1.0\n"
     (run / "metrics.csv").write_text(header + a * 3 + b * 2 + a)
     assert [r["step"] for r in read_run("x", run, "fig7").rows] == ["100", "200", "100"]
+
+
+def _fouls(learner: float, opponent: float, both: float, n: int = 10) -> list[dict[str, str]]:
+    """metrics.csv rows whose window holds fouls by each side in the given shares (the rest draws)."""
+    rows = _rows([0.0] * n)
+    for r in rows:
+        r.update(
+            foul_by_learner=str(learner),
+            foul_by_opponent=str(opponent),
+            foul_by_both=str(both),
+            draw=str(1 - learner - opponent - both),
+        )
+    return rows
+
+
+def test_fig4s_foul_checks_count_a_foul_by_either_fencer_as_the_papers_curve_does() -> None:
+    fig4 = next(c for c in C.CURVES if c.key == "fig4")
+    fouling = next(c for c in fig4.checks if c.text.startswith("A2C: keeps fouling"))
+    assert "either fencer" in fouling.text and "either fencer" in fouling.criterion
+
+    def judged(rows: list[dict[str, str]]) -> bool | None:
+        run = Run("a", Path("a"), "fig4", status="complete", rows=rows)
+        run.data = {
+            "scenario": {"stage": [{"steps": 100 * len(rows)}], "run": {"overrides": {"learner.algorithm": "A2C"}}}
+        }
+        return fouling.test({"A2C": run.figures()})[0]
+
+    # The learner fouls 0.2, its opponent 0.2, both at once 0.2: 0.6 fouls in the paper's sense, though
+    # the learner's own 0.2 alone would miss the 0.5.
+    assert judged(_fouls(0.2, 0.2, 0.2)) is True
+    assert judged(_fouls(0.0, 0.0, 0.6)) is True
+    # Negative control: 0.4 fouls in all fails, whoever committed them.
+    assert judged(_fouls(0.2, 0.1, 0.1)) is False
+    assert judged(_fouls(0.0, 0.0, 0.0)) is False
