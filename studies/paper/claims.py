@@ -9,7 +9,7 @@ fractions of the planned training length so that a shortened run is judged on th
 - early(o): the mean of o over the first 25% (the first 500k steps, the stage against the stationary opponent);
 - mid(o): the mean of o over 25%-75% of training (mid-training);
 - peak(o, a, b): the largest value of o between fractions a and b;
-- drawdown(o): the largest drop of o below its running maximum within 25%-75%;
+- swing(o): the mean absolute change of o from one metrics row to the next within 25%-75%;
 - reach(o, x): the first fraction of training at which o reaches x (1.1 when it never does).
 """
 
@@ -199,7 +199,16 @@ CURVES: tuple[CurveClaim, ...] = (
                 "match reward only: pushes the opponent out (opponent fouls) more often than it touches",
             ),
             _ge("w/o opponent penalty", "final win", 0.80, "wins consistently late in training"),
-            _ge("all rewards", "peak win first half", 0.50, "win probability rises fast"),
+            # Every run's win probability peaks near 1 against the stationary opponent, so "rises fast"
+            # is read against Fig. 5's own baseline: sooner than with the match reward alone.
+            _two(
+                "match reward only",
+                "reach win 0.5",
+                ">",
+                "all rewards",
+                "reach win 0.5",
+                "all rewards: the win probability rises fast (reaches 0.5 sooner than with the match reward only)",
+            ),
             _ge("all rewards", "final draw", 0.80, "draws approach 100%"),
             _two(
                 "all rewards",
@@ -240,7 +249,16 @@ CURVES: tuple[CurveClaim, ...] = (
         ("fixed start", "random U(-0.1, 0.1)"),
         _init,
         (
-            _ge("random U(-0.1, 0.1)", "mid win drawdown", 0.30, "unstable mid-training"),
+            # Mid-training starts with the switch to self-play, where every run's win probability drops:
+            # "unstable" is read against the fixed start's own curve.
+            _two(
+                "random U(-0.1, 0.1)",
+                "mid win swing",
+                ">",
+                "fixed start",
+                "mid win swing",
+                "random start: unstable mid-training (its win probability swings more than the fixed start's)",
+            ),
             _ge("random U(-0.1, 0.1)", "final win", 0.80, "reaches a high win probability"),
             _two(
                 "random U(-0.1, 0.1)",

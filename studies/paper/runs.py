@@ -140,11 +140,12 @@ class Run:
         out["early win"] = mean("win", EARLY)
         out["mid lose+foul"] = mean("lose+foul", MID)
         out["peak win first half"] = max(values("win", 0.0, 0.5), default=float("nan"))
-        peak, dd = 0.0, 0.0
-        for v in values("win", *MID):
-            peak = max(peak, v)
-            dd = max(dd, peak - v)
-        out["mid win drawdown"] = dd
+        mid = values("win", *MID)
+        # How much the win probability moves from one metrics row to the next mid-training, on average: a
+        # jump at a stage switch counts once, where a running maximum's drawdown is set by it alone.
+        out["mid win swing"] = (
+            sum(abs(b - a) for a, b in zip(mid, mid[1:])) / (len(mid) - 1) if len(mid) > 1 else float("nan")
+        )
         out["reach win 0.5"] = next((x for x, r in pts if _outcome(r, "win") >= 0.5), 1.1)
         return out
 

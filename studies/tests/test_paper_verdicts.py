@@ -182,3 +182,57 @@ def test_fig4s_foul_checks_count_a_foul_by_either_fencer_as_the_papers_curve_doe
     # Negative control: 0.4 fouls in all fails, whoever committed them.
     assert judged(_fouls(0.2, 0.1, 0.1)) is False
     assert judged(_fouls(0.0, 0.0, 0.0)) is False
+
+
+def _check(claim: str, starts: str) -> C.Check:
+    return next(c for c in next(x for x in C.CURVES if x.key == claim).checks if c.text.startswith(starts))
+
+
+def _figures(win: list[float]) -> dict[str, float]:
+    run = Run("x", Path("x"), "fig", status="complete", rows=_rows(win))
+    run.data = {"scenario": {"stage": [{"steps": 100 * len(win)}], "run": {"overrides": {}}}}
+    return run.figures()
+
+
+# Both stages as every run has them: near 1 against the stationary opponent and into the first rows of
+# self-play (the opponent is the learner's copy from 25% of training on), then a drop to 0 as the copy
+# catches up, then what self-play makes of it. Each value is two rows: 20 rows, steps 100..2000.
+SWITCH = [0.6, 0.99, 0.99, 0.0]
+STEADY = SWITCH + [0.3, 0.35, 0.4, 0.45, 0.5, 0.5]
+SWINGING = SWITCH + [0.9, 0.1, 0.8, 0.2, 0.5, 0.5]
+
+
+def _stretch(win: list[float]) -> list[float]:
+    return [w for w in win for _ in (0, 1)]
+
+
+def _drawdown(win: list[float]) -> float:
+    """The largest drop below the running maximum within 25-75% of training: what the old check read."""
+    peak, dd = 0.0, 0.0
+    for k, w in enumerate(win):
+        if 0.25 < (k + 1) / len(win) <= 0.75:
+            peak, dd = max(peak, w), max(dd, peak - w)
+    return dd
+
+
+def test_fig7s_unstable_mid_training_can_fail_where_every_run_drops_at_the_switch() -> None:
+    unstable = _check("fig7", "random start: unstable mid-training")
+    steady, swinging = _figures(_stretch(STEADY)), _figures(_stretch(SWINGING))
+    # The old check (drawdown >= 0.30) holds for both: the drop after the switch sets it alone.
+    assert _drawdown(_stretch(STEADY)) == _drawdown(_stretch(SWINGING)) == 0.99
+    # A random start that swings mid-training, beside a fixed start that climbs steadily: it holds.
+    assert unstable.test({"random U(-0.1, 0.1)": swinging, "fixed start": steady})[0] is True
+    # Negative control: the random start climbs steadily and the fixed start swings: it fails.
+    assert unstable.test({"random U(-0.1, 0.1)": steady, "fixed start": swinging})[0] is False
+    assert unstable.test({"random U(-0.1, 0.1)": steady, "fixed start": steady})[0] is False
+
+
+def test_fig5s_rises_fast_can_fail_where_every_run_peaks_near_1_against_the_stationary_opponent() -> None:
+    fast = _check("fig5", "all rewards: the win probability rises fast")
+    early = _figures([0.2, 0.6, 0.99, 0.1, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5])  # reaches 0.5 at 20% of training
+    late = _figures([0.0, 0.1, 0.2, 0.99, 0.5, 0.5, 0.5, 0.5, 0.5, 0.5])  # ... at 40%
+    assert early["peak win first half"] == late["peak win first half"] == 0.99
+    assert fast.test({"all rewards": early, "match reward only": late})[0] is True
+    # Negative controls: slower than the match reward alone, or as fast, fails.
+    assert fast.test({"all rewards": late, "match reward only": early})[0] is False
+    assert fast.test({"all rewards": early, "match reward only": early})[0] is False
