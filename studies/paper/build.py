@@ -68,21 +68,36 @@ def judge_curves(claim: C.CurveClaim, runs: list[Run]) -> dict[str, Any]:
     for r in runs:
         label = claim.label(r.overrides) if r.data else None
         by_setting.setdefault(label or "?", []).append(r)
-    stats = {
-        s: _average([r.figures() for r in rs if r.complete])
-        for s, rs in by_setting.items()
-        if any(r.complete for r in rs)
-    }
+    done = {s: [r for r in rs if r.complete] for s, rs in by_setting.items() if any(r.complete for r in rs)}
+    stats = {s: _average([r.figures() for r in rs]) for s, rs in done.items()}
+    # Rows behind each figure, over the setting's seeds; a setting is at full scale when all its runs are.
+    behind = {s: {k: sum(r.figure_rows()[k] for r in rs) for k in stats[s]} for s, rs in done.items()}
+    full = {s: all(r.full_scale for r in rs) for s, rs in done.items()}
     missing = [s for s in claim.settings if s not in stats]
     checks = []
     for ch in claim.checks:
+        short = [s for s in ch.needs if s in full and not full[s]]
         if any(s not in stats for s in ch.needs):
             result, shown = "not run", "needs a complete run of " + ", ".join(s for s in ch.needs if s not in stats)
+        elif short and any(f.startswith("final ") for f in ch.figures):
+            result = "not judged"
+            shown = f"{', '.join(short)}: shortened; where a shortened run's training ends is not where a full-scale one's would"
+        elif short and len(short) < len(ch.needs):
+            result = "not judged"
+            shown = f"{', '.join(short)}: shortened, {', '.join(s for s in ch.needs if full[s])}: full scale; a shortened run is not a comparator for a full-scale one"
         else:
-            ok, shown = ch.test(stats)
+            # A check's optional rivals (PPO against every other algorithm) are only those of the same scale.
+            scale = full[ch.needs[0]]
+            ok, shown = ch.test({s: v for s, v in stats.items() if full[s] == scale})
+            left_out = [s for s in claim.settings if s in full and full[s] != scale and s not in ch.needs]
+            if ch.open_rivals and left_out:
+                shown += f" ({', '.join(left_out)} left out: {'shortened' if scale else 'full scale'})"
             result = "cannot judge" if ok is None else ("pass" if ok else "fail")
             if any(math.isnan(stats[s].get(f, math.nan)) for s in ch.needs for f in ch.figures):
                 result, shown = "cannot judge", shown + " (no episode had finished in that part of training)"
+            single = [f"{s} {f}" for s in ch.needs for f in ch.figures if behind[s].get(f) == 1]
+            if result in ("pass", "fail") and single:
+                shown += f" (rests on a single metrics row: {', '.join(single)})"
         checks.append({"text": ch.text, "criterion": ch.criterion, "result": result, "piste": shown})
     judged = [c for c in checks if c["result"] in ("pass", "fail")]
     passed = sum(c["result"] == "pass" for c in judged)
@@ -104,6 +119,7 @@ def judge_curves(claim: C.CurveClaim, runs: list[Run]) -> dict[str, Any]:
         "missing": missing,
         "passed": passed,
         "judged": len(judged),
+        "not_judged": sum(c["result"] == "not judged" for c in checks),
         "panels": panels,
         "runs": [_provenance(r, claim.label(r.overrides) if r.data else None) for r in runs],
     }

@@ -40,6 +40,7 @@ class Check:
     needs: tuple[str, ...]
     test: Callable[[Stats], tuple[bool | None, str]]
     figures: tuple[str, ...] = ()  # the figures it reads (of every setting in `needs`)
+    open_rivals: bool = False  # it also reads every other setting that ran (at the same scale as `needs`)
 
 
 @dataclass(frozen=True)
@@ -106,10 +107,11 @@ def _lower_than_others(setting: str, fig: str, others: tuple[str, ...], what: st
     # Needs only `setting` and at least one rival; the rivals not run are left out of the comparison.
     return Check(
         f"{setting}: {what}",
-        f"{fig} lower than every other algorithm's that ran",
+        f"{fig} lower than every other algorithm's that ran at the same scale",
         (setting,),
         lambda s: test(s) if any(o in s for o in others) else (None, "no other algorithm has a complete run"),
         (fig,),
+        open_rivals=True,
     )
 
 

@@ -123,31 +123,45 @@ class Run:
 
     def figures(self) -> dict[str, float]:
         """The summary figures of its curves that the claims' checks read (studies.paper.claims)."""
+        return self._summary()[0]
+
+    def figure_rows(self) -> dict[str, int]:
+        """How many metrics rows each of `figures()` rests on (a peak or a first reach: one row, the one
+        it is read from)."""
+        return self._summary()[1]
+
+    def _summary(self) -> tuple[dict[str, float], dict[str, int]]:
         # Stages end on whole rollouts, so a run can pass its planned length: fractions of what it ran.
         total = max(1, self.planned_steps, self.reached_steps if self.complete else 0)
         # A row before any episode of the run has finished has an empty window: no probabilities yet.
         pts = [(int(r["step"]) / total, r) for r in self.rows if int(r["episodes"] or 0) > 0]
+        out: dict[str, float] = {}
+        rows: dict[str, int] = {}
 
         def values(o: str, lo: float, hi: float) -> list[float]:
             return [_outcome(r, o) for x, r in pts if lo < x <= hi or (lo == 0.0 and x == 0.0)]
 
-        def mean(o: str, span: tuple[float, float]) -> float:
+        def mean(name: str, o: str, span: tuple[float, float]) -> None:
             v = values(o, *span)
-            return sum(v) / len(v) if v else float("nan")
+            out[name], rows[name] = (sum(v) / len(v) if v else float("nan")), len(v)
 
-        kinds = ("win", "lose", "draw", "foul", "foul by opponent", EITHER_FOUL, "timeout")
-        out = {f"final {k}": mean(k, FINAL) for k in kinds}
-        out["early win"] = mean("win", EARLY)
-        out["mid lose+foul"] = mean("lose+foul", MID)
-        out["peak win first half"] = max(values("win", 0.0, 0.5), default=float("nan"))
+        for k in ("win", "lose", "draw", "foul", "foul by opponent", EITHER_FOUL, "timeout"):
+            mean(f"final {k}", k, FINAL)
+        mean("early win", "win", EARLY)
+        mean("mid lose+foul", "lose+foul", MID)
+        first_half = values("win", 0.0, 0.5)
+        out["peak win first half"], rows["peak win first half"] = max(first_half, default=float("nan")), 1
         mid = values("win", *MID)
         # How much the win probability moves from one metrics row to the next mid-training, on average: a
         # jump at a stage switch counts once, where a running maximum's drawdown is set by it alone.
         out["mid win swing"] = (
             sum(abs(b - a) for a, b in zip(mid, mid[1:])) / (len(mid) - 1) if len(mid) > 1 else float("nan")
         )
-        out["reach win 0.5"] = next((x for x, r in pts if _outcome(r, "win") >= 0.5), 1.1)
-        return out
+        rows["mid win swing"] = len(mid)
+        reached = next((x for x, r in pts if _outcome(r, "win") >= 0.5), None)
+        # Never reached: every row says so.
+        out["reach win 0.5"], rows["reach win 0.5"] = (1.1, len(pts)) if reached is None else (reached, 1)
+        return out, rows
 
 
 #: A foul by either fencer (the learner's, the opponent's or both at once): what the paper's curves call

@@ -188,9 +188,11 @@ def test_every_claim_gets_a_verdict_or_an_explicit_not_run_line(built: tuple[Pat
     assert (
         "Verdict:" not in sections["Fig. 7"] and "Not run: no complete run of random U(-0.1, 0.1)" in sections["Fig. 7"]
     )
-    # Fig. 4 had PPO but not SAC (its folder does not exist): judged on PPO, SAC's checks not run.
-    assert re.search(r"^Verdict: (partly|not) reproduced$", sections["Fig. 4"], re.M)
-    assert "| not run |" in sections["Fig. 4"] and "Not run: SAC, A2C, TD3, DAC" in sections["Fig. 4"]
+    # Fig. 4 had PPO, shortened, but not SAC (its folder does not exist): PPO's final win is not judged
+    # on a shortened run, PPO's "most stable" has no rival, SAC's checks are not run: no verdict.
+    assert "Verdict:" not in sections["Fig. 4"] and "| not judged |" in sections["Fig. 4"]
+    assert "| not run |" in sections["Fig. 4"]
+    assert "Not run: no complete run of SAC, A2C, TD3, DAC; no verdict." in sections["Fig. 4"]
     # Every table claim whose runs finished is judged, with both of Table 3's rows.
     assert VERDICT.match(next(x for x in sections["Table 3"].splitlines() if x.startswith("Verdict")))
     assert "| Include foul in lose | piste (" in sections["Table 3"]

@@ -14,13 +14,17 @@ from studies.paper.runs import Run, read_run
 FIG7 = next(c for c in C.CURVES if c.key == "fig7")
 
 
+#: The steps between two made-up metrics rows: ten rows are 2M steps, a full-scale run.
+STEP = 200_000
+
+
 def _rows(win: list[float], foul: float = 0.0) -> list[dict[str, str]]:
-    """metrics.csv rows at steps 100, 200, ... with the given win probabilities (the rest draws)."""
+    """metrics.csv rows at steps STEP, 2 STEP, ... with the given win probabilities (the rest draws)."""
     out = []
     for k, w in enumerate(win):
         r = {o: "0.0" for o in LEARNER_OUTCOMES}
         r.update(
-            step=str(100 * (k + 1)),
+            step=str(STEP * (k + 1)),
             stage="s",
             episodes="10",
             win=str(w),
@@ -32,7 +36,7 @@ def _rows(win: list[float], foul: float = 0.0) -> list[dict[str, str]]:
 
 
 def _run(name: str, random_init: float, win: list[float], status: str = "complete") -> Run:
-    data = {"scenario": {"stage": [{"steps": 100 * len(win)}], "run": {"overrides": {"env.random_init": random_init}}}}
+    data = {"scenario": {"stage": [{"steps": STEP * len(win)}], "run": {"overrides": {"env.random_init": random_init}}}}
     return Run(name, Path(name), "fig7", status=status, data=data, rows=_rows(win))
 
 
@@ -66,7 +70,7 @@ def test_a_missing_or_unfinished_setting_gives_no_verdict_from_its_data() -> Non
         "p",
         Path("p"),
         "fig4",
-        data={"scenario": {"stage": [{"steps": 1000}], "run": {"overrides": {}}}},
+        data={"scenario": {"stage": [{"steps": 10 * STEP}], "run": {"overrides": {}}}},
         rows=_rows([0.95] * 10),
         status="complete",
     )
@@ -171,7 +175,7 @@ def test_fig4s_foul_checks_count_a_foul_by_either_fencer_as_the_papers_curve_doe
     def judged(rows: list[dict[str, str]]) -> bool | None:
         run = Run("a", Path("a"), "fig4", status="complete", rows=rows)
         run.data = {
-            "scenario": {"stage": [{"steps": 100 * len(rows)}], "run": {"overrides": {"learner.algorithm": "A2C"}}}
+            "scenario": {"stage": [{"steps": STEP * len(rows)}], "run": {"overrides": {"learner.algorithm": "A2C"}}}
         }
         return fouling.test({"A2C": run.figures()})[0]
 
@@ -190,13 +194,13 @@ def _check(claim: str, starts: str) -> C.Check:
 
 def _figures(win: list[float]) -> dict[str, float]:
     run = Run("x", Path("x"), "fig", status="complete", rows=_rows(win))
-    run.data = {"scenario": {"stage": [{"steps": 100 * len(win)}], "run": {"overrides": {}}}}
+    run.data = {"scenario": {"stage": [{"steps": STEP * len(win)}], "run": {"overrides": {}}}}
     return run.figures()
 
 
 # Both stages as every run has them: near 1 against the stationary opponent and into the first rows of
 # self-play (the opponent is the learner's copy from 25% of training on), then a drop to 0 as the copy
-# catches up, then what self-play makes of it. Each value is two rows: 20 rows, steps 100..2000.
+# catches up, then what self-play makes of it. Each value is two rows: 20 rows.
 SWITCH = [0.6, 0.99, 0.99, 0.0]
 STEADY = SWITCH + [0.3, 0.35, 0.4, 0.45, 0.5, 0.5]
 SWINGING = SWITCH + [0.9, 0.1, 0.8, 0.2, 0.5, 0.5]
@@ -236,3 +240,47 @@ def test_fig5s_rises_fast_can_fail_where_every_run_peaks_near_1_against_the_stat
     # Negative controls: slower than the match reward alone, or as fast, fails.
     assert fast.test({"all rewards": late, "match reward only": early})[0] is False
     assert fast.test({"all rewards": early, "match reward only": early})[0] is False
+
+
+def _algo(name: str, win: list[float], scale: float = 1.0) -> Run:
+    """A Fig. 4 run of `name`: 2M steps (full scale), or scaled down by `scale`, one row per tenth."""
+    steps = int(2_000_000 * scale)
+    rows = _rows(win)
+    for k, r in enumerate(rows):
+        r["step"] = str(steps * (k + 1) // len(rows))
+    overrides = {"learner.algorithm": name}
+    data = {"scenario": {"stage": [{"steps": steps}], "run": {"overrides": overrides, "steps_scale": scale}}}
+    return Run(name, Path(name), "fig4", status="complete", data=data, rows=rows)
+
+
+def test_a_shortened_run_is_not_judged_on_where_training_ends_nor_compared_with_a_full_scale_one() -> None:
+    fig4 = next(c for c in C.CURVES if c.key == "fig4")
+
+    def results(*runs: Run) -> dict[str, tuple[str, str]]:
+        return {c["text"]: (c["result"], c["piste"]) for c in judge_curves(fig4, list(runs))["checks"]}
+
+    ppo, td3 = [0.5] * 10, [0.95] * 10
+    short = results(_algo("PPO", ppo), _algo("TD3", td3, scale=0.25))
+    assert short["TD3: converges to about 100%"][0] == "not judged"
+    assert short["TD3: less stable than PPO mid-training"][0] == "not judged"
+    assert "not a comparator" in short["TD3: less stable than PPO mid-training"][1]
+    # PPO's rivals are those of its scale: with only a shortened one, there is none to compare with.
+    assert short["PPO: the most stable mid-training"][0] == "cannot judge"
+    # Negative control: the same curves at full scale are judged (and TD3's final win of 0.95 passes).
+    full = results(_algo("PPO", ppo), _algo("TD3", td3))
+    assert full["TD3: converges to about 100%"][0] == "pass"
+    assert full["TD3: less stable than PPO mid-training"][0] in ("pass", "fail")
+    assert full["PPO: the most stable mid-training"][0] in ("pass", "fail")
+    # Two runs of one scale are compared with each other, a third of the other scale left out, by name.
+    three = results(_algo("PPO", ppo), _algo("A2C", td3), _algo("TD3", td3, scale=0.25))
+    assert three["PPO: the most stable mid-training"][1].endswith("(TD3 left out: shortened)")
+
+
+def test_a_check_resting_on_a_single_metrics_row_says_so() -> None:
+    fig4 = next(c for c in C.CURVES if c.key == "fig4")
+    # Ten rows: the final 10% of training is one row, the last; twenty rows: two.
+    one = judge_curves(fig4, [_algo("PPO", [0.95] * 10)])["checks"][0]
+    two = judge_curves(fig4, [_algo("PPO", [0.95] * 20)])["checks"][0]
+    assert one["result"] == two["result"] == "pass"
+    assert one["piste"].endswith("(rests on a single metrics row: PPO final win)")
+    assert "single metrics row" not in two["piste"]
