@@ -286,11 +286,7 @@ class TableClaim:
     rows: tuple[tuple[str, dict[str, float | None]], ...]
     qualitative: str
     holds: Callable[[dict[str, dict[str, Any]]], bool]  # piste's rows (percentages) -> the qualitative claim
-    protocol: str = (
-        "As far as the paper and its authors' code tell: the model whose view the table takes samples "
-        "its actions (SB3's default `predict`), its opponent acts deterministically, both from the "
-        "fixed start; `piste eval A B --sample a` is that protocol."
-    )
+    protocol: str = ""  # how the paper's authors made the table, as far as their paper and code tell
 
 
 TABLE2 = TableClaim(
@@ -318,6 +314,10 @@ TABLE2 = TableClaim(
         r["w/o opponent penalty"]["win"] + r["w/o opponent penalty"]["foul by (2)"]
         > r["w/o opponent penalty"]["lose"] + r["w/o opponent penalty"]["foul by (1)"]
     ),
+    protocol="The paper does not say how Table 2 was made, and its 1.27% timeouts do not fit the authors' "
+    "test mode, whose episodes are cut after 500 steps (none can time out; see Table 3). piste's table takes "
+    "the protocol closest to the paper's text: model (1) samples its actions (SB3's default `predict`), model "
+    "(2) acts deterministically, both from the fixed start (`piste eval A B --sample a`).",
 )
 
 TABLE3 = TableClaim(
@@ -332,6 +332,14 @@ TABLE3 = TableClaim(
     ),
     "with a foul counted as a loss, Step 1 loses more often than it wins",
     lambda r: r["Include foul in lose"]["lose"] > r["Include foul in lose"]["win"],
+    protocol="The authors' test mode (their main.py 271-274 and 367-394, fencer.py 613-617): one env; the "
+    "Step-1 model samples its actions (SB3's default `predict`), the Step-2 model acts deterministically; "
+    "their start noise is switched on (`enable_random=True`, with `-s2` from the env's 50k-th step): U(-0.5, "
+    "0.5) on joint positions and U(-0.1, 0.1) on velocities added to the initial state in place at every "
+    "reset, so the start drifts as a random walk across resets; episodes are cut after 500 steps, so none "
+    "can time out (the table's 0.00%); the published code counts no outcomes, so how its counts were tallied "
+    "is not known. `piste eval A B --sample a` samples as they do, but starts every episode from the fixed "
+    "start: it does not follow their accumulating start noise.",
 )
 
 TABLES = (TABLE2, TABLE3)

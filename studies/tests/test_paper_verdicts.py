@@ -284,3 +284,11 @@ def test_a_check_resting_on_a_single_metrics_row_says_so() -> None:
     assert one["result"] == two["result"] == "pass"
     assert one["piste"].endswith("(rests on a single metrics row: PPO final win)")
     assert "single metrics row" not in two["piste"]
+
+
+def test_table_3s_protocol_is_the_authors_test_mode_with_its_accumulating_start_noise() -> None:
+    # Their test mode sets enable_random=True (main.py 367-394): not "both from the fixed start".
+    p = C.TABLE3.protocol
+    assert "both from the fixed start" not in p and "enable_random=True" in p and "in place" in p
+    assert "does not follow their accumulating start noise" in p
+    assert C.TABLE2.protocol and "does not say" in C.TABLE2.protocol
