@@ -16,6 +16,7 @@ from piste.errors import ConfigError, PisteIOError
 from piste.files import sha256_file, write_atomically
 from studies.paper import claims as C
 from studies.paper.collect import collect, collect_evaluation
+from studies.paper.learners import trained_differently
 from studies.paper.manifest import load_manifest
 from studies.paper.runs import Run, read_run
 from studies.paper.stand_in import stand_in_problem
@@ -189,11 +190,15 @@ def judge_table(
     }
 
 
+#: The notes on the authors' code as a whole (notes/authors.md): one section before the claims.
+AUTHORS = "authors"
+
+
 def _notes(folder: Path) -> dict[str, str]:
     """The researchers' explanations of each claim's differences (`notes/KEY.md` beside the manifest),
     written by hand: the verdicts are computed, the reasons for a difference are not."""
     out = {}
-    for key in C.CLAIM_KEYS:
+    for key in (*C.CLAIM_KEYS, AUTHORS):
         f = folder / f"{key}.md"
         if f.is_file():
             try:
@@ -267,6 +272,7 @@ def _build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool, keep: bo
         "tolerance": C.TABLE_TOLERANCE_PP,
         "min_distinct": C.MIN_DISTINCT_MATCHES,
         "manifest": str(manifest),
+        "authors": notes.get(AUTHORS),
     }
     for claim in C.CURVES:
         mine = [runs[e.name] for e in entries if e.kind == "run" and e.claim == claim.key]
@@ -278,6 +284,7 @@ def _build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool, keep: bo
         )
         context["curves"].append(
             {
+                "learners": trained_differently(mine, list({r.folder: r for r in runs.values()}.values())),
                 "claim": claim,
                 "figure": png.relative_to(docs).as_posix(),
                 "clips": clip_files,

@@ -292,3 +292,23 @@ def test_table_3s_protocol_is_the_authors_test_mode_with_its_accumulating_start_
     assert "both from the fixed start" not in p and "enable_random=True" in p and "in place" in p
     assert "does not follow their accumulating start noise" in p
     assert C.TABLE2.protocol and "does not say" in C.TABLE2.protocol
+
+
+def _ppo(name: str, hp: dict[str, float]) -> Run:
+    learner = {"algorithm": "PPO", "device": "cpu", "learning_rate": 0.0003, "hyperparameters": hp}
+    return Run(name, Path(name), "fig", status="complete", data={"scenario": {"stage": [], "learner": learner}})
+
+
+def test_a_figure_whose_runs_train_an_algorithm_unlike_every_other_run_of_it_is_flagged() -> None:
+    from studies.paper.learners import trained_differently
+
+    fig4 = [_ppo("f0", {}), _ppo("f1", {})]
+    flagged = trained_differently(fig4, [*fig4, _ppo("a", {"n_steps": 256}), _ppo("b", {"n_steps": 256})])
+    assert flagged == [
+        "PPO: this figure's runs (`f0`, `f1`) train with `n_steps = 2048`, every other PPO run on this page (2) "
+        "with `n_steps = 256`: its curves are not PPO as the other figures train it."
+    ]
+    # Negative controls: SB3's default written out is no difference; one other run trained alike is enough.
+    assert trained_differently(fig4, [*fig4, _ppo("a", {"n_steps": 2048, "gamma": 0.99})]) == []
+    assert trained_differently(fig4, [*fig4, _ppo("a", {"n_steps": 256}), _ppo("b", {})]) == []
+    assert trained_differently(fig4, fig4) == []  # no other run of PPO to compare with

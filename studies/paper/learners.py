@@ -1,0 +1,69 @@
+"""Runs of one algorithm that a figure trains with other learner settings than every other run of that
+algorithm on the page (Fig. 4's grid gives each algorithm SB3's defaults, the other figures set PPO's
+rollout length): computed from the runs' resolved scenarios, so the page flags it where it holds and
+nowhere else.
+"""
+
+from __future__ import annotations
+
+import inspect
+from typing import Any
+
+from studies.paper.runs import Run
+
+
+def _defaults(algorithm: str) -> dict[str, Any]:
+    """SB3's defaults for `algorithm`'s constructor (none for an algorithm SB3 does not have)."""
+    import stable_baselines3
+
+    cls = getattr(stable_baselines3, algorithm, None)
+    if cls is None:
+        return {}
+    return {k: p.default for k, p in inspect.signature(cls.__init__).parameters.items() if p.default is not p.empty}
+
+
+def settings(run: Run, defaults: dict[str, Any], keys: set[str]) -> dict[str, Any]:
+    """The learner as it trains: its table without the device, with each hyperparameter in `keys` that
+    the run does not set taken at SB3's default (an explicit default is no difference)."""
+    learner = dict(run.scenario.get("learner", {}))
+    learner.pop("device", None)
+    hp = {k: defaults.get(k) for k in keys} | dict(learner.pop("hyperparameters", None) or {})
+    return learner | {f"hyperparameters.{k}": v for k, v in hp.items()}
+
+
+def _shown(values: dict[str, Any]) -> str:
+    return ", ".join(f"`{k.removeprefix('hyperparameters.')} = {v}`" for k, v in sorted(values.items()))
+
+
+def trained_differently(mine: list[Run], everyone: list[Run]) -> list[str]:
+    """For each algorithm of `mine` (one claim's started runs): a line when every run of it elsewhere on
+    the page (`everyone`, each folder once) trains with other learner settings than all of `mine`."""
+    lines = []
+    folders = {r.folder for r in mine}
+    by_algo: dict[str, list[Run]] = {}
+    for r in mine:
+        if r.data:
+            by_algo.setdefault(str(r.scenario.get("learner", {}).get("algorithm")), []).append(r)
+    for algo, runs in by_algo.items():
+        others = [
+            r
+            for r in everyone
+            if r.data and r.folder not in folders and str(r.scenario.get("learner", {}).get("algorithm")) == algo
+        ]
+        if not others:
+            continue
+        keys = {k for r in runs + others for k in r.scenario.get("learner", {}).get("hyperparameters", {}) or {}}
+        d = _defaults(algo)
+        here = [settings(r, d, keys) for r in runs]
+        there = [settings(r, d, keys) for r in others]
+        if any(h == t for h in here for t in there):
+            continue
+        differ = {k for h in here for t in there for k in set(h) | set(t) if h.get(k) != t.get(k)}
+        lines.append(
+            f"{algo}: this figure's runs ({', '.join(f'`{r.name}`' for r in runs)}) train with "
+            f"{_shown({k: here[0].get(k) for k in differ})}, every other {algo} run on this page "
+            f"({len(others)}) with {_shown({k: there[0].get(k) for k in differ})}"
+            + ("" if all(t == there[0] for t in there) else " (or other values)")
+            + f": its curves are not {algo} as the other figures train it."
+        )
+    return lines
