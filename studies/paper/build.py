@@ -14,6 +14,7 @@ from typing import Any
 
 from piste.errors import ConfigError, PisteIOError
 from piste.files import sha256_file, write_atomically
+from piste.run_folder import EVALUATIONS
 from studies.paper import claims as C
 from studies.paper.collect import collect, collect_evaluation
 from studies.paper.learners import trained_differently
@@ -56,7 +57,23 @@ def _provenance(run: Run, setting: str | None) -> dict[str, Any]:
         "started": bool(run.data),
         "wall_s": wall or 0.0,
         "stands_for": run.stands_for,
+        "periodic": run.periodic_note,
     }
+
+
+def _periodic(kept: Path) -> str | None:
+    """What the page says of a run's periodic evaluations when docs/results/<run>/ (`kept`) lacks the
+    evaluations.csv that its artefacts.json lists; None when it has it or the run had none."""
+    if (kept / EVALUATIONS).is_file():
+        return None
+    try:
+        files = json.loads((kept / "artefacts.json").read_text(encoding="utf-8")).get("files", [])
+    except (OSError, ValueError, AttributeError):
+        return None
+    if any(isinstance(f, dict) and f.get("file") == EVALUATIONS for f in files):
+        # Only a page rebuilt from docs/results/ gets here: collect copies the file from a run folder.
+        return f"`{EVALUATIONS}` (its periodic evaluations) not in the repository: its run folder is gone (artefacts.json keeps the sha256)"
+    return None
 
 
 def _average(figs: list[dict[str, float]]) -> dict[str, float]:
@@ -241,6 +258,7 @@ def _build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool, keep: bo
             continue
         run = read_run(e.name, e.path, e.claim)
         run.shown = e.shown
+        run.runs_root = str(runs_root.resolve())
         runs[e.name] = run
         if run.data and e.stands_for is not None and e.cell is not None:
             problem, run.setting_overrides = stand_in_problem(run.scenario, e.stands_for, e.cell)
@@ -249,12 +267,13 @@ def _build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool, keep: bo
             else:
                 run.stands_for = f"{e.stands_for} cell {e.cell}"
         first = collected.setdefault(e.path, e.name)
+        kept = out / first
         if run.data and first != e.name:
             # One run serving several claims keeps one artefact folder, under its first name.
             lines.append(f"{e.name}: {run.status}; the run of {first} (artefacts in {out / first})")
         elif run.data:
             if not keep:
-                collect(run, out / e.name)
+                collect(run, out / e.name, runs_root)
             lines.append(f"{e.name}: {run.status}; artefacts in {out / e.name}")
         else:
             lines.append(f"{e.name}: {run.status} ({e.path})")
@@ -266,6 +285,7 @@ def _build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool, keep: bo
                 run.folder, out / e.name, e.evaluation or "", stages_only=e.claim != "table3"
             )
             lines += [f"{e.name}: {x}" for x in made]
+        run.periodic_note = _periodic(kept) if run.data else None
     context: dict[str, Any] = {
         "curves": [],
         "tables": [],
@@ -303,12 +323,16 @@ def _build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool, keep: bo
                     except (OSError, ValueError, KeyError, TypeError) as err:
                         sources.append((e.name, None, f"unreadable: {e.path} ({err})", {}))
                         continue
+                    # The committed copy is the one a reader can hash: its sha256, not the run folder's.
+                    copy = out / e.name / e.path.name
                     if not keep:
-                        collect_evaluation(e.path, out / e.name)
+                        copy = collect_evaluation(e.path, out / e.name, runs_root)
+                    commit = r.get("commit")
                     prov = {
                         "command": e.command or "not stated in the manifest",
                         "file": e.shown,
-                        "sha256": sha256_file(e.path),
+                        "sha256": sha256_file(copy),
+                        "eval_commit": commit if isinstance(commit, str) else "not recorded in the evaluation",
                     }
                     sources.append((e.name, r, "complete", prov))
                 else:

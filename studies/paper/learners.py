@@ -62,7 +62,7 @@ def trained_differently(mine: list[Run], everyone: list[Run]) -> list[str]:
         lines.append(
             f"{algo}: this figure's runs ({', '.join(f'`{r.name}`' for r in runs)}) train with "
             f"{_shown({k: here[0].get(k) for k in differ})}, every other {algo} run on this page "
-            f"({len(others)}) with {_shown({k: there[0].get(k) for k in differ})}"
+            f"({len(others)} runs) with {_shown({k: there[0].get(k) for k in differ})}"
             + ("" if all(t == there[0] for t in there) else " (or other values)")
             + f": its curves are not {algo} as the other figures train it."
         )

@@ -17,6 +17,7 @@ from typing import Any
 from piste.files import read_rows
 from piste.limits import MAX_STEPS
 from piste.run_folder import LEARNER_OUTCOMES, RUN_JSON, RunFolder
+from studies.paper.paths import relative_path
 
 #: Fractions of the planned training length the figures are taken over (studies.paper.claims).
 FINAL, EARLY, MID = (0.9, 1.0), (0.0, 0.25), (0.25, 0.75)
@@ -39,6 +40,8 @@ class Run:
     #: overrides name its setting, and `stands_for` says which cell it is.
     setting_overrides: dict[str, Any] | None = None
     stands_for: str = ""
+    periodic_note: str | None = None  # set by the page: its evaluations.csv missing from docs/results/
+    runs_root: str | None = None  # the absolute runs root its command's paths are shown relative to
 
     @property
     def complete(self) -> bool:
@@ -75,11 +78,27 @@ class Run:
     @property
     def command(self) -> str:
         argv = self.data.get("argv")
-        return "piste " + shlex.join(argv) if isinstance(argv, list) and argv else "not recorded in run.json"
+        if not (isinstance(argv, list) and argv):
+            return "not recorded in run.json"
+        if self.runs_root is not None:  # no path of the machine that ran it (studies.paper.paths)
+            argv = [relative_path(a, self.runs_root) if isinstance(a, str) else a for a in argv]
+        return "piste " + shlex.join(argv)
 
     @property
     def commit(self) -> str:
-        return self.data.get("commit") or "not recorded in run.json (the run predates piste recording it)"
+        """piste's commit as run.json records it, and what it leaves unknown."""
+        c = self.data.get("commit")
+        if "commit" not in self.data:
+            # run.json has carried the key (null outside a git checkout) since piste began recording it.
+            return "not recorded: its run.json has no `commit`, so a piste from before runs recorded one started it"
+        if not isinstance(c, str) or not c:
+            return "not recorded: piste ran from outside a git checkout"
+        if c.endswith("-dirty"):
+            return (
+                f"`{c}`: {c.removesuffix('-dirty')} with uncommitted changes to tracked files, so the exact "
+                "source is not known"
+            )
+        return f"`{c}`"
 
     @property
     def scenario_sha256(self) -> str:

@@ -222,7 +222,12 @@ def test_each_run_folder_keeps_the_small_artefacts_and_hashes_the_rest(
         final = json.loads((folder / "checkpoints" / "manifest.json").read_text())["checkpoints"][-1]
         assert run["commit"] and re.fullmatch(r"[0-9a-f]{40}(-dirty)?", run["commit"])
         assert run["commit"] in md and run["scenario"]["run"]["source_sha256"] in md and final["sha256"] in md
-        assert f"`piste run {run['argv'][1]}" in md
+        # ... with the run's paths relative to the runs root, here and in the copies: no machine path.
+        assert run["argv"][1].startswith(str(runs)) and "`piste run runs/scenarios/" in md
+        for copy in ("run.json", "scenario.toml", *(f"evaluation/{e.name}" for e in evals)):
+            assert str(runs) not in (d / copy).read_text(), copy
+            assert files[copy.replace("manifest.json", "checkpoints/manifest.json")]["copy_sha256"]
+        assert listing["folder"].startswith("runs/")
     # A figure's runs table says of a shortened run that it is one, beside the steps it had.
     assert re.search(r"^\| `aux_1` \| [^|]+ \| complete, shortened \| 512 of 512 \|", md, re.M)
 

@@ -4,6 +4,8 @@ changed without regenerating the page, fails here."""
 
 from __future__ import annotations
 
+import json
+import re
 import shutil
 from collections.abc import Callable
 from pathlib import Path
@@ -64,3 +66,60 @@ def test_a_change_to_the_committed_data_shows_on_the_rebuilt_page(
         return md.split("## Fig. 4")[1].split("## Fig. 5")[0]
 
     assert fig4(rebuilt) != fig4(committed)  # the change lands where the run is judged
+
+
+# The committed files that name paths: none may be a path of the machine that ran the run.
+NAMED = ("*/run.json", "*/scenario.toml", "*/evaluation/*.json", "*/artefacts.json", "table2_s0/*.json")
+ABSOLUTE = re.compile(r'"(/[^"]*)"')
+
+
+def test_no_committed_run_file_names_a_path_of_the_machine_that_ran_it() -> None:
+    files = [f for pattern in NAMED for f in (ROOT / "docs" / "results").glob(pattern)]
+    files += list((ROOT / "docs" / "results" / "two_step_s0_sampled").glob("*.json"))
+    assert len(files) > 40
+    found = {f.relative_to(ROOT).as_posix(): m for f in files if (m := ABSOLUTE.findall(f.read_text()))}
+    assert not found, found
+    assert not ABSOLUTE.search((ROOT / "docs" / "results.md").read_text().replace("`", '"'))
+
+
+def test_paths_are_made_relative_to_the_runs_root_or_the_checkout_and_nothing_else_is_guessed() -> None:
+    from studies.paper.paths import relative_path, relative_paths
+
+    assert relative_path("/work/runs/two_step_s0/opponents/x.piste-actor", "/work/runs") == (
+        "runs/two_step_s0/opponents/x.piste-actor"
+    )
+    assert relative_path("/work/wt/train6/scenarios/paper/algorithms.toml", "/work/runs") == (
+        "scenarios/paper/algorithms.toml"
+    )
+    # Negative controls: a path that is neither stays as it was (and the test above would catch it), and
+    # a name that only ends like a checkout's file outside its folders is not taken for one.
+    assert relative_path("/elsewhere/model.zip", "/work/runs") == "/elsewhere/model.zip"
+    assert relative_path("/work/runsx/a", "/work/runs") == "/work/runsx/a"
+    assert ABSOLUTE.search(relative_paths('{"a": "/elsewhere/model.zip"}', "/work/runs"))
+    assert relative_paths('x = "/work/runs/a"\ny = "rel/b"\n', "/work/runs") == 'x = "runs/a"\ny = "rel/b"\n'
+
+
+def test_artefacts_json_gives_each_rewritten_copy_its_own_sha256() -> None:
+    from piste.files import sha256_file
+
+    rewritten = 0
+    for listing in (ROOT / "docs" / "results").glob("*/artefacts.json"):
+        for f in json.loads(listing.read_text())["files"]:
+            if "copy_sha256" in f:
+                copy = listing.parent / f["copied"]
+                assert sha256_file(copy) == f["copy_sha256"], copy
+                assert f["sha256"] != f["copy_sha256"]  # the run folder's file, before its paths were rewritten
+                rewritten += 1
+    assert rewritten >= 40
+
+
+def test_a_runs_commit_is_named_as_recorded_and_what_it_leaves_unknown_is_said() -> None:
+    from studies.paper.runs import Run
+
+    def commit(data: dict[str, object]) -> str:
+        return Run("r", Path("r"), "fig4", data=data).commit
+
+    assert commit({"commit": "a" * 40}) == f"`{'a' * 40}`"
+    assert "uncommitted changes" in commit({"commit": "b" * 40 + "-dirty"})
+    assert commit({}).startswith("not recorded: its run.json has no `commit`")
+    assert commit({"commit": None}) == "not recorded: piste ran from outside a git checkout"

@@ -305,7 +305,7 @@ def test_a_figure_whose_runs_train_an_algorithm_unlike_every_other_run_of_it_is_
     fig4 = [_ppo("f0", {}), _ppo("f1", {})]
     flagged = trained_differently(fig4, [*fig4, _ppo("a", {"n_steps": 256}), _ppo("b", {"n_steps": 256})])
     assert flagged == [
-        "PPO: this figure's runs (`f0`, `f1`) train with `n_steps = 2048`, every other PPO run on this page (2) "
+        "PPO: this figure's runs (`f0`, `f1`) train with `n_steps = 2048`, every other PPO run on this page (2 runs) "
         "with `n_steps = 256`: its curves are not PPO as the other figures train it."
     ]
     # Negative controls: SB3's default written out is no difference; one other run trained alike is enough.
