@@ -14,8 +14,10 @@ from typing import Any
 
 from piste.errors import ConfigError, PisteIOError
 from piste.files import sha256_file, write_atomically
+from piste.run_folder import EVALUATIONS
 from studies.paper import claims as C
 from studies.paper.collect import collect, collect_evaluation
+from studies.paper.learners import trained_differently
 from studies.paper.manifest import load_manifest
 from studies.paper.runs import Run, read_run
 from studies.paper.stand_in import stand_in_problem
@@ -55,7 +57,23 @@ def _provenance(run: Run, setting: str | None) -> dict[str, Any]:
         "started": bool(run.data),
         "wall_s": wall or 0.0,
         "stands_for": run.stands_for,
+        "periodic": run.periodic_note,
     }
+
+
+def _periodic(kept: Path) -> str | None:
+    """What the page says of a run's periodic evaluations when docs/results/<run>/ (`kept`) lacks the
+    evaluations.csv that its artefacts.json lists; None when it has it or the run had none."""
+    if (kept / EVALUATIONS).is_file():
+        return None
+    try:
+        files = json.loads((kept / "artefacts.json").read_text(encoding="utf-8")).get("files", [])
+    except (OSError, ValueError, AttributeError):
+        return None
+    if any(isinstance(f, dict) and f.get("file") == EVALUATIONS for f in files):
+        # Only a page rebuilt from docs/results/ gets here: collect copies the file from a run folder.
+        return f"`{EVALUATIONS}` (its periodic evaluations) not in the repository: its run folder is gone (artefacts.json keeps the sha256)"
+    return None
 
 
 def _average(figs: list[dict[str, float]]) -> dict[str, float]:
@@ -68,21 +86,36 @@ def judge_curves(claim: C.CurveClaim, runs: list[Run]) -> dict[str, Any]:
     for r in runs:
         label = claim.label(r.overrides) if r.data else None
         by_setting.setdefault(label or "?", []).append(r)
-    stats = {
-        s: _average([r.figures() for r in rs if r.complete])
-        for s, rs in by_setting.items()
-        if any(r.complete for r in rs)
-    }
+    done = {s: [r for r in rs if r.complete] for s, rs in by_setting.items() if any(r.complete for r in rs)}
+    stats = {s: _average([r.figures() for r in rs]) for s, rs in done.items()}
+    # Rows behind each figure, over the setting's seeds; a setting is at full scale when all its runs are.
+    behind = {s: {k: sum(r.figure_rows()[k] for r in rs) for k in stats[s]} for s, rs in done.items()}
+    full = {s: all(r.full_scale for r in rs) for s, rs in done.items()}
     missing = [s for s in claim.settings if s not in stats]
     checks = []
     for ch in claim.checks:
+        short = [s for s in ch.needs if s in full and not full[s]]
         if any(s not in stats for s in ch.needs):
             result, shown = "not run", "needs a complete run of " + ", ".join(s for s in ch.needs if s not in stats)
+        elif short and any(f.startswith("final ") for f in ch.figures):
+            result = "not judged"
+            shown = f"{', '.join(short)}: shortened; where a shortened run's training ends is not where a full-scale one's would"
+        elif short and len(short) < len(ch.needs):
+            result = "not judged"
+            shown = f"{', '.join(short)}: shortened, {', '.join(s for s in ch.needs if full[s])}: full scale; a shortened run is not a comparator for a full-scale one"
         else:
-            ok, shown = ch.test(stats)
+            # A check's optional rivals (PPO against every other algorithm) are only those of the same scale.
+            scale = full[ch.needs[0]]
+            ok, shown = ch.test({s: v for s, v in stats.items() if full[s] == scale})
+            left_out = [s for s in claim.settings if s in full and full[s] != scale and s not in ch.needs]
+            if ch.open_rivals and left_out:
+                shown += f" ({', '.join(left_out)} left out: {'shortened' if scale else 'full scale'})"
             result = "cannot judge" if ok is None else ("pass" if ok else "fail")
             if any(math.isnan(stats[s].get(f, math.nan)) for s in ch.needs for f in ch.figures):
                 result, shown = "cannot judge", shown + " (no episode had finished in that part of training)"
+            single = [f"{s} {f}" for s in ch.needs for f in ch.figures if behind[s].get(f) == 1]
+            if result in ("pass", "fail") and single:
+                shown += f" (rests on a single metrics row: {', '.join(single)})"
         checks.append({"text": ch.text, "criterion": ch.criterion, "result": result, "piste": shown})
     judged = [c for c in checks if c["result"] in ("pass", "fail")]
     passed = sum(c["result"] == "pass" for c in judged)
@@ -104,6 +137,7 @@ def judge_curves(claim: C.CurveClaim, runs: list[Run]) -> dict[str, Any]:
         "missing": missing,
         "passed": passed,
         "judged": len(judged),
+        "not_judged": sum(c["result"] == "not judged" for c in checks),
         "panels": panels,
         "runs": [_provenance(r, claim.label(r.overrides) if r.data else None) for r in runs],
     }
@@ -173,11 +207,15 @@ def judge_table(
     }
 
 
+#: The notes on the authors' code as a whole (notes/authors.md): one section before the claims.
+AUTHORS = "authors"
+
+
 def _notes(folder: Path) -> dict[str, str]:
     """The researchers' explanations of each claim's differences (`notes/KEY.md` beside the manifest),
     written by hand: the verdicts are computed, the reasons for a difference are not."""
     out = {}
-    for key in C.CLAIM_KEYS:
+    for key in (*C.CLAIM_KEYS, AUTHORS):
         f = folder / f"{key}.md"
         if f.is_file():
             try:
@@ -187,9 +225,25 @@ def _notes(folder: Path) -> dict[str, str]:
     return out
 
 
-def build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool = False) -> dict[str, Any]:
+def build(
+    manifest: Path, runs_root: Path, docs: Path, *, clips: bool = False, from_docs: bool = False
+) -> dict[str, Any]:
     """Writes docs/results/<run>/ for every run of the manifest, the figures, docs/results.md;
-    returns what it did (lines to print and the claims' verdicts)."""
+    returns what it did (lines to print and the claims' verdicts). With `from_docs`, the runs are
+    what docs/results/ keeps of them (studies.paper.committed) and the artefact folders are left as
+    they are: only the figures and the page are written."""
+    if from_docs:
+        import tempfile
+
+        from studies.paper.committed import runs_from_docs
+
+        with tempfile.TemporaryDirectory(prefix="piste-results-") as tmp:
+            runs_from_docs(manifest, docs / "results", Path(tmp))
+            return _build(manifest, Path(tmp), docs, clips=False, keep=True)
+    return _build(manifest, runs_root, docs, clips=clips, keep=False)
+
+
+def _build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool, keep: bool) -> dict[str, Any]:
     from piste.media.plots import plot_outcome_panels
     from studies.paper.document import render
 
@@ -204,6 +258,7 @@ def build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool = False) -
             continue
         run = read_run(e.name, e.path, e.claim)
         run.shown = e.shown
+        run.runs_root = str(runs_root.resolve())
         runs[e.name] = run
         if run.data and e.stands_for is not None and e.cell is not None:
             problem, run.setting_overrides = stand_in_problem(run.scenario, e.stands_for, e.cell)
@@ -212,11 +267,13 @@ def build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool = False) -
             else:
                 run.stands_for = f"{e.stands_for} cell {e.cell}"
         first = collected.setdefault(e.path, e.name)
+        kept = out / first
         if run.data and first != e.name:
             # One run serving several claims keeps one artefact folder, under its first name.
             lines.append(f"{e.name}: {run.status}; the run of {first} (artefacts in {out / first})")
         elif run.data:
-            collect(run, out / e.name)
+            if not keep:
+                collect(run, out / e.name, runs_root)
             lines.append(f"{e.name}: {run.status}; artefacts in {out / e.name}")
         else:
             lines.append(f"{e.name}: {run.status} ({e.path})")
@@ -228,12 +285,14 @@ def build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool = False) -
                 run.folder, out / e.name, e.evaluation or "", stages_only=e.claim != "table3"
             )
             lines += [f"{e.name}: {x}" for x in made]
+        run.periodic_note = _periodic(kept) if run.data else None
     context: dict[str, Any] = {
         "curves": [],
         "tables": [],
         "tolerance": C.TABLE_TOLERANCE_PP,
         "min_distinct": C.MIN_DISTINCT_MATCHES,
         "manifest": str(manifest),
+        "authors": notes.get(AUTHORS),
     }
     for claim in C.CURVES:
         mine = [runs[e.name] for e in entries if e.kind == "run" and e.claim == claim.key]
@@ -245,6 +304,7 @@ def build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool = False) -
         )
         context["curves"].append(
             {
+                "learners": trained_differently(mine, list({r.folder: r for r in runs.values()}.values())),
                 "claim": claim,
                 "figure": png.relative_to(docs).as_posix(),
                 "clips": clip_files,
@@ -263,11 +323,16 @@ def build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool = False) -
                     except (OSError, ValueError, KeyError, TypeError) as err:
                         sources.append((e.name, None, f"unreadable: {e.path} ({err})", {}))
                         continue
-                    collect_evaluation(e.path, out / e.name)
+                    # The committed copy is the one a reader can hash: its sha256, not the run folder's.
+                    copy = out / e.name / e.path.name
+                    if not keep:
+                        copy = collect_evaluation(e.path, out / e.name, runs_root)
+                    commit = r.get("commit")
                     prov = {
                         "command": e.command or "not stated in the manifest",
                         "file": e.shown,
-                        "sha256": sha256_file(e.path),
+                        "sha256": sha256_file(copy),
+                        "eval_commit": commit if isinstance(commit, str) else "not recorded in the evaluation",
                     }
                     sources.append((e.name, r, "complete", prov))
                 else:

@@ -9,7 +9,7 @@ fractions of the planned training length so that a shortened run is judged on th
 - early(o): the mean of o over the first 25% (the first 500k steps, the stage against the stationary opponent);
 - mid(o): the mean of o over 25%-75% of training (mid-training);
 - peak(o, a, b): the largest value of o between fractions a and b;
-- drawdown(o): the largest drop of o below its running maximum within 25%-75%;
+- swing(o): the mean absolute change of o from one metrics row to the next within 25%-75%;
 - reach(o, x): the first fraction of training at which o reaches x (1.1 when it never does).
 """
 
@@ -18,6 +18,8 @@ from __future__ import annotations
 from collections.abc import Callable
 from dataclasses import dataclass, field
 from typing import Any
+
+from studies.paper.runs import EITHER_FOUL
 
 #: Tables 2 and 3: each cell of piste's table within this many percentage points of the paper's.
 TABLE_TOLERANCE_PP = 10.0
@@ -38,6 +40,7 @@ class Check:
     needs: tuple[str, ...]
     test: Callable[[Stats], tuple[bool | None, str]]
     figures: tuple[str, ...] = ()  # the figures it reads (of every setting in `needs`)
+    open_rivals: bool = False  # it also reads every other setting that ran (at the same scale as `needs`)
 
 
 @dataclass(frozen=True)
@@ -104,10 +107,11 @@ def _lower_than_others(setting: str, fig: str, others: tuple[str, ...], what: st
     # Needs only `setting` and at least one rival; the rivals not run are left out of the comparison.
     return Check(
         f"{setting}: {what}",
-        f"{fig} lower than every other algorithm's that ran",
+        f"{fig} lower than every other algorithm's that ran at the same scale",
         (setting,),
         lambda s: test(s) if any(o in s for o in others) else (None, "no other algorithm has a complete run"),
         (fig,),
+        open_rivals=True,
     )
 
 
@@ -153,6 +157,9 @@ def _init(o: dict[str, Any]) -> str | None:
 
 ALGOS = ("PPO", "SAC", "A2C", "TD3", "DAC")
 BAD = "lose+foul"  # the figure lose + foul_by_learner
+#: The paper's curves count a foul by either fencer (studies.paper.runs.EITHER_FOUL); its foul claims are read so.
+FOUL = f"final {EITHER_FOUL}"
+AS_PAPER = "(a foul by either fencer, as the paper's curve counts it)"
 
 CURVES: tuple[CurveClaim, ...] = (
     CurveClaim(
@@ -169,9 +176,9 @@ CURVES: tuple[CurveClaim, ...] = (
             _lower_than_others("PPO", f"mid {BAD}", ("SAC", "A2C", "TD3", "DAC"), "the most stable mid-training"),
             _ge("TD3", "final win", 0.90, "converges to about 100%"),
             _two("TD3", f"mid {BAD}", ">", "PPO", f"mid {BAD}", "TD3: less stable than PPO mid-training"),
-            _between("SAC", "final foul", 0.10, 0.30, "foul probability around 20%, not zero"),
-            _between("DAC", "final foul", 0.10, 0.30, "foul probability around 20%, not zero"),
-            _ge("A2C", "final foul", 0.50, "keeps fouling"),
+            _between("SAC", FOUL, 0.10, 0.30, f"foul probability around 20%, not zero {AS_PAPER}"),
+            _between("DAC", FOUL, 0.10, 0.30, f"foul probability around 20%, not zero {AS_PAPER}"),
+            _ge("A2C", FOUL, 0.50, f"keeps fouling {AS_PAPER}"),
             _le("A2C", "final win", 0.20, "rarely touches"),
         ),
     ),
@@ -194,7 +201,16 @@ CURVES: tuple[CurveClaim, ...] = (
                 "match reward only: pushes the opponent out (opponent fouls) more often than it touches",
             ),
             _ge("w/o opponent penalty", "final win", 0.80, "wins consistently late in training"),
-            _ge("all rewards", "peak win first half", 0.50, "win probability rises fast"),
+            # Every run's win probability peaks near 1 against the stationary opponent, so "rises fast"
+            # is read against Fig. 5's own baseline: sooner than with the match reward alone.
+            _two(
+                "match reward only",
+                "reach win 0.5",
+                ">",
+                "all rewards",
+                "reach win 0.5",
+                "all rewards: the win probability rises fast (reaches 0.5 sooner than with the match reward only)",
+            ),
             _ge("all rewards", "final draw", 0.80, "draws approach 100%"),
             _two(
                 "all rewards",
@@ -222,7 +238,7 @@ CURVES: tuple[CurveClaim, ...] = (
             _two("±5", "reach win 0.5", ">", "±10", "reach win 0.5", "±5 rises more slowly than ±10"),
             _two("±20", "reach win 0.5", ">", "±10", "reach win 0.5", "±20 rises more slowly than ±10"),
             _ge("±2", "early win", 0.50, "win probability high in the first 500k steps"),
-            _ge("±2", "final foul", 0.80, "then the foul probability goes to about 100%"),
+            _ge("±2", FOUL, 0.80, f"then the foul probability goes to about 100% {AS_PAPER}"),
             *(_le(s, "final draw", 0.50, "does not draw consistently") for s in ("±2", "±5", "±20")),
         ),
     ),
@@ -235,7 +251,16 @@ CURVES: tuple[CurveClaim, ...] = (
         ("fixed start", "random U(-0.1, 0.1)"),
         _init,
         (
-            _ge("random U(-0.1, 0.1)", "mid win drawdown", 0.30, "unstable mid-training"),
+            # Mid-training starts with the switch to self-play, where every run's win probability drops:
+            # "unstable" is read against the fixed start's own curve.
+            _two(
+                "random U(-0.1, 0.1)",
+                "mid win swing",
+                ">",
+                "fixed start",
+                "mid win swing",
+                "random start: unstable mid-training (its win probability swings more than the fixed start's)",
+            ),
             _ge("random U(-0.1, 0.1)", "final win", 0.80, "reaches a high win probability"),
             _two(
                 "random U(-0.1, 0.1)",
@@ -261,11 +286,7 @@ class TableClaim:
     rows: tuple[tuple[str, dict[str, float | None]], ...]
     qualitative: str
     holds: Callable[[dict[str, dict[str, Any]]], bool]  # piste's rows (percentages) -> the qualitative claim
-    protocol: str = (
-        "As far as the paper and its authors' code tell: the model whose view the table takes samples "
-        "its actions (SB3's default `predict`), its opponent acts deterministically, both from the "
-        "fixed start; `piste eval A B --sample a` is that protocol."
-    )
+    protocol: str = ""  # how the paper's authors made the table, as far as their paper and code tell
 
 
 TABLE2 = TableClaim(
@@ -293,6 +314,10 @@ TABLE2 = TableClaim(
         r["w/o opponent penalty"]["win"] + r["w/o opponent penalty"]["foul by (2)"]
         > r["w/o opponent penalty"]["lose"] + r["w/o opponent penalty"]["foul by (1)"]
     ),
+    protocol="The paper does not say how Table 2 was made, and its 1.27% timeouts do not fit the authors' "
+    "test mode, whose episodes are cut after 500 steps (none can time out; see Table 3). piste's table takes "
+    "the protocol closest to the paper's text: model (1) samples its actions (SB3's default `predict`), model "
+    "(2) acts deterministically, both from the fixed start (`piste eval A B --sample a`).",
 )
 
 TABLE3 = TableClaim(
@@ -307,6 +332,14 @@ TABLE3 = TableClaim(
     ),
     "with a foul counted as a loss, Step 1 loses more often than it wins",
     lambda r: r["Include foul in lose"]["lose"] > r["Include foul in lose"]["win"],
+    protocol="The authors' test mode (their main.py 271-274 and 367-394, fencer.py 613-617): one env; the "
+    "Step-1 model samples its actions (SB3's default `predict`), the Step-2 model acts deterministically; "
+    "their start noise is switched on (`enable_random=True`, with `-s2` from the env's 50k-th step): U(-0.5, "
+    "0.5) on joint positions and U(-0.1, 0.1) on velocities added to the initial state in place at every "
+    "reset, so the start drifts as a random walk across resets; episodes are cut after 500 steps, so none "
+    "can time out (the table's 0.00%); the published code counts no outcomes, so how its counts were tallied "
+    "is not known. `piste eval A B --sample a` samples as they do, but starts every episode from the fixed "
+    "start: it does not follow their accumulating start noise.",
 )
 
 TABLES = (TABLE2, TABLE3)

@@ -17,6 +17,7 @@ from typing import Any
 from piste.files import read_rows
 from piste.limits import MAX_STEPS
 from piste.run_folder import LEARNER_OUTCOMES, RUN_JSON, RunFolder
+from studies.paper.paths import relative_path
 
 #: Fractions of the planned training length the figures are taken over (studies.paper.claims).
 FINAL, EARLY, MID = (0.9, 1.0), (0.0, 0.25), (0.25, 0.75)
@@ -39,6 +40,8 @@ class Run:
     #: overrides name its setting, and `stands_for` says which cell it is.
     setting_overrides: dict[str, Any] | None = None
     stands_for: str = ""
+    periodic_note: str | None = None  # set by the page: its evaluations.csv missing from docs/results/
+    runs_root: str | None = None  # the absolute runs root its command's paths are shown relative to
 
     @property
     def complete(self) -> bool:
@@ -75,11 +78,27 @@ class Run:
     @property
     def command(self) -> str:
         argv = self.data.get("argv")
-        return "piste " + shlex.join(argv) if isinstance(argv, list) and argv else "not recorded in run.json"
+        if not (isinstance(argv, list) and argv):
+            return "not recorded in run.json"
+        if self.runs_root is not None:  # no path of the machine that ran it (studies.paper.paths)
+            argv = [relative_path(a, self.runs_root) if isinstance(a, str) else a for a in argv]
+        return "piste " + shlex.join(argv)
 
     @property
     def commit(self) -> str:
-        return self.data.get("commit") or "not recorded in run.json (the run predates piste recording it)"
+        """piste's commit as run.json records it, and what it leaves unknown."""
+        c = self.data.get("commit")
+        if "commit" not in self.data:
+            # run.json has carried the key (null outside a git checkout) since piste began recording it.
+            return "not recorded: its run.json has no `commit`, so a piste from before runs recorded one started it"
+        if not isinstance(c, str) or not c:
+            return "not recorded: piste ran from outside a git checkout"
+        if c.endswith("-dirty"):
+            return (
+                f"`{c}`: {c.removesuffix('-dirty')} with uncommitted changes to tracked files, so the exact "
+                "source is not known"
+            )
+        return f"`{c}`"
 
     @property
     def scenario_sha256(self) -> str:
@@ -123,32 +142,55 @@ class Run:
 
     def figures(self) -> dict[str, float]:
         """The summary figures of its curves that the claims' checks read (studies.paper.claims)."""
+        return self._summary()[0]
+
+    def figure_rows(self) -> dict[str, int]:
+        """How many metrics rows each of `figures()` rests on (a peak or a first reach: one row, the one
+        it is read from)."""
+        return self._summary()[1]
+
+    def _summary(self) -> tuple[dict[str, float], dict[str, int]]:
         # Stages end on whole rollouts, so a run can pass its planned length: fractions of what it ran.
         total = max(1, self.planned_steps, self.reached_steps if self.complete else 0)
         # A row before any episode of the run has finished has an empty window: no probabilities yet.
         pts = [(int(r["step"]) / total, r) for r in self.rows if int(r["episodes"] or 0) > 0]
+        out: dict[str, float] = {}
+        rows: dict[str, int] = {}
 
         def values(o: str, lo: float, hi: float) -> list[float]:
             return [_outcome(r, o) for x, r in pts if lo < x <= hi or (lo == 0.0 and x == 0.0)]
 
-        def mean(o: str, span: tuple[float, float]) -> float:
+        def mean(name: str, o: str, span: tuple[float, float]) -> None:
             v = values(o, *span)
-            return sum(v) / len(v) if v else float("nan")
+            out[name], rows[name] = (sum(v) / len(v) if v else float("nan")), len(v)
 
-        out = {f"final {k}": mean(k, FINAL) for k in ("win", "lose", "draw", "foul", "foul by opponent", "timeout")}
-        out["early win"] = mean("win", EARLY)
-        out["mid lose+foul"] = mean("lose+foul", MID)
-        out["peak win first half"] = max(values("win", 0.0, 0.5), default=float("nan"))
-        peak, dd = 0.0, 0.0
-        for v in values("win", *MID):
-            peak = max(peak, v)
-            dd = max(dd, peak - v)
-        out["mid win drawdown"] = dd
-        out["reach win 0.5"] = next((x for x, r in pts if _outcome(r, "win") >= 0.5), 1.1)
-        return out
+        for k in ("win", "lose", "draw", "foul", "foul by opponent", EITHER_FOUL, "timeout"):
+            mean(f"final {k}", k, FINAL)
+        mean("early win", "win", EARLY)
+        mean("mid lose+foul", "lose+foul", MID)
+        first_half = values("win", 0.0, 0.5)
+        out["peak win first half"], rows["peak win first half"] = max(first_half, default=float("nan")), 1
+        mid = values("win", *MID)
+        # How much the win probability moves from one metrics row to the next mid-training, on average: a
+        # jump at a stage switch counts once, where a running maximum's drawdown is set by it alone.
+        out["mid win swing"] = (
+            sum(abs(b - a) for a, b in zip(mid, mid[1:])) / (len(mid) - 1) if len(mid) > 1 else float("nan")
+        )
+        rows["mid win swing"] = len(mid)
+        reached = next((x for x, r in pts if _outcome(r, "win") >= 0.5), None)
+        # Never reached: every row says so.
+        out["reach win 0.5"], rows["reach win 0.5"] = (1.1, len(pts)) if reached is None else (reached, 1)
+        return out, rows
+
+
+#: A foul by either fencer (the learner's, the opponent's or both at once): what the paper's curves call
+#: "foul" (the authors' fencer.py 588 counts any foul outcome), where piste's own `foul` is the learner's.
+EITHER_FOUL = "foul (either fencer)"
 
 
 def _outcome(r: dict[str, str], o: str) -> float:
+    if o == EITHER_FOUL:
+        return float(r["foul_by_learner"]) + float(r["foul_by_opponent"]) + float(r["foul_by_both"])
     if o == "foul":
         return float(r["foul_by_learner"])
     if o == "foul by opponent":

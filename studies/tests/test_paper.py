@@ -188,9 +188,11 @@ def test_every_claim_gets_a_verdict_or_an_explicit_not_run_line(built: tuple[Pat
     assert (
         "Verdict:" not in sections["Fig. 7"] and "Not run: no complete run of random U(-0.1, 0.1)" in sections["Fig. 7"]
     )
-    # Fig. 4 had PPO but not SAC (its folder does not exist): judged on PPO, SAC's checks not run.
-    assert re.search(r"^Verdict: (partly|not) reproduced$", sections["Fig. 4"], re.M)
-    assert "| not run |" in sections["Fig. 4"] and "Not run: SAC, A2C, TD3, DAC" in sections["Fig. 4"]
+    # Fig. 4 had PPO, shortened, but not SAC (its folder does not exist): PPO's final win is not judged
+    # on a shortened run, PPO's "most stable" has no rival, SAC's checks are not run: no verdict.
+    assert "Verdict:" not in sections["Fig. 4"] and "| not judged |" in sections["Fig. 4"]
+    assert "| not run |" in sections["Fig. 4"]
+    assert "Not run: no complete run of SAC, A2C, TD3, DAC; no verdict." in sections["Fig. 4"]
     # Every table claim whose runs finished is judged, with both of Table 3's rows.
     assert VERDICT.match(next(x for x in sections["Table 3"].splitlines() if x.startswith("Verdict")))
     assert "| Include foul in lose | piste (" in sections["Table 3"]
@@ -220,7 +222,12 @@ def test_each_run_folder_keeps_the_small_artefacts_and_hashes_the_rest(
         final = json.loads((folder / "checkpoints" / "manifest.json").read_text())["checkpoints"][-1]
         assert run["commit"] and re.fullmatch(r"[0-9a-f]{40}(-dirty)?", run["commit"])
         assert run["commit"] in md and run["scenario"]["run"]["source_sha256"] in md and final["sha256"] in md
-        assert f"`piste run {run['argv'][1]}" in md
+        # ... with the run's paths relative to the runs root, here and in the copies: no machine path.
+        assert run["argv"][1].startswith(str(runs)) and "`piste run runs/scenarios/" in md
+        for copy in ("run.json", "scenario.toml", *(f"evaluation/{e.name}" for e in evals)):
+            assert str(runs) not in (d / copy).read_text(), copy
+            assert files[copy.replace("manifest.json", "checkpoints/manifest.json")]["copy_sha256"]
+        assert listing["folder"].startswith("runs/")
     # A figure's runs table says of a shortened run that it is one, beside the steps it had.
     assert re.search(r"^\| `aux_1` \| [^|]+ \| complete, shortened \| 512 of 512 \|", md, re.M)
 
