@@ -4,11 +4,9 @@
 //! a match to the bit.
 
 mod actor;
-mod actor32;
 mod arena;
 mod batch;
 mod contest;
-mod distribution;
 mod error;
 mod events;
 mod hash;
@@ -17,7 +15,6 @@ mod limits;
 mod model;
 mod observation;
 mod opponent;
-mod options_actor;
 mod pool;
 mod replay;
 mod rng;
@@ -52,15 +49,14 @@ pub use observation::{
 
 // Policies that play a side inside the engine: built-in, an exported actor, an options actor.
 pub use actor::{
-    Actor, ActorPolicy, FORMAT_VERSION as ACTOR_FORMAT_VERSION, Op, Output as ActorOutput,
-    SUFFIX as ACTOR_SUFFIX,
+    Actor, ActorPolicy, Choice as OptionChoice, Distribution,
+    FORMAT_VERSION as ACTOR_FORMAT_VERSION, NoDistribution, Op, OptionsActor, OptionsPolicy,
+    Output as ActorOutput, SUFFIX as ACTOR_SUFFIX, standard_normals,
 };
-pub use distribution::{Distribution, NoDistribution, standard_normals};
 pub use opponent::{
     BUILT_IN as BUILT_IN_POLICIES, Policy, PolicyState, built_in as built_in_policy,
     resolve as resolve_policy,
 };
-pub use options_actor::{Choice as OptionChoice, OptionsActor, OptionsPolicy};
 
 // Seeded generators.
 pub use rng::{Rng, Stream as RngStream, episode_rng};

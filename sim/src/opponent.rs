@@ -69,10 +69,8 @@ pub fn resolve(name: &str) -> Result<std::sync::Arc<dyn Policy>, crate::SimError
         return Ok(p);
     }
     let path = std::path::Path::new(name);
-    if crate::options_actor::is_options_file(path) {
-        return Ok(std::sync::Arc::new(
-            crate::options_actor::OptionsPolicy::load(path)?,
-        ));
+    if actor::is_options_file(path) {
+        return Ok(std::sync::Arc::new(actor::OptionsPolicy::load(path)?));
     }
     if name.ends_with(actor::SUFFIX) || actor::has_magic(path) {
         return Ok(std::sync::Arc::new(actor::ActorPolicy::load(path)?));
@@ -88,7 +86,7 @@ pub fn resolve(name: &str) -> Result<std::sync::Arc<dyn Policy>, crate::SimError
 }
 
 /// An opponent as `resolve` gives it, playing sampled when `sampled`: an actor file's player draws
-/// its controls from its action distribution (`crate::distribution`), an options (DAC) file's player
+/// its controls from its action distribution (`crate::actor::Distribution`), an options (DAC) file's player
 /// samples its options and terminations. The `String` says why a player asked to sample cannot (a
 /// built-in opponent, an actor without a distribution): it then plays as `resolve` gives it. With
 /// `sampled` false this is `resolve`.
@@ -106,8 +104,8 @@ pub fn resolve_mode(
         return Ok((p, Some(why)));
     }
     let path = std::path::Path::new(name);
-    if crate::options_actor::is_options_file(path) {
-        let p = crate::options_actor::OptionsPolicy::load_sampled(path)?;
+    if actor::is_options_file(path) {
+        let p = actor::OptionsPolicy::load_sampled(path)?;
         return Ok((std::sync::Arc::new(p), None));
     }
     if name.ends_with(actor::SUFFIX) || actor::has_magic(path) {

@@ -1,6 +1,6 @@
 """The piste actor file: a checkpoint's policy as the engine evaluates it, with no Python per step. The
-format is documented in docs/checkpoints.md; its readers are `sim/src/actor.rs` (versions 1, 2 and 4) and
-`sim/src/options_actor.rs` (version 3, options actors). This module is the format's one Python side: its
+format is documented in docs/checkpoints.md; its reader is `sim/src/actor/` (`network.rs`: versions 1, 2
+and 4; `options.rs`: version 3, options actors). This module is the format's one Python side: its
 constants, the bytes of a file, and the header a file is recognised by. What goes into a file comes from
 `piste.players.checkpoint_reader` (an SB3 checkpoint) or `piste.dac.export` (a DAC one), put together by
 `piste.players.actor.export_actor`.
@@ -36,16 +36,16 @@ FORMAT_VERSION: int = _native.ACTOR_FORMAT_VERSION
 READ_VERSIONS = (1, 2, 4)
 #: The layout of the networks inside an options (DAC) file: unchanged, so their bytes do not move.
 NETWORK_FORMAT_VERSION = 2
-#: Options (DAC) actors, read by sim/src/options_actor.rs.
+#: Options (DAC) actors, read by sim/src/actor/options.rs.
 OPTIONS_FORMAT_VERSION = 3
 #: An actor file's name ending (`name.zip` -> `name.piste-actor`): the engine's.
 SUFFIX: str = _native.ACTOR_SUFFIX
 MAX_METADATA_BYTES = 64 << 10
 
-# Layer tags and output modes, as sim/src/actor.rs reads them.
+# Layer tags and output modes, as sim/src/actor/network.rs reads them.
 DENSE, TANH, RELU, LEAKY_RELU, ELU, SIGMOID, SILU, CLAMP = range(1, 9)
 CLIP, UNSCALE = 1, 2
-# How an options actor chooses its option, as sim/src/options_actor.rs reads it.
+# How an options actor chooses its option, as sim/src/actor/options.rs reads it.
 OPTIONS_DETERMINISTIC, OPTIONS_SAMPLED = 1, 2
 
 #: A network's layers in order: (tag, (weights, bias)) for a dense layer, (tag, arguments) otherwise.
@@ -124,7 +124,7 @@ def _header(version: int, meta: dict[str, Any]) -> list[bytes]:
 
 
 def _distribution_bytes(distribution: tuple[Any, ...] | None, act_dim: int) -> bytes:
-    """Version 4's distribution section (its layout in sim/src/distribution.rs)."""
+    """Version 4's distribution section (its layout in sim/src/actor/distribution.rs)."""
     if distribution is None:
         return struct.pack("<B", 0)
     if distribution[0] == "gaussian":

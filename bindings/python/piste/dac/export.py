@@ -1,5 +1,5 @@
 """A DAC model's networks as an options actor file holds them (version 3 of the actor format,
-`piste.actor_file`; the reader is `sim/src/options_actor.rs`): the engine then plays it as an opponent,
+`piste.actor_file`; the reader is `sim/src/actor/options.rs`): the engine then plays it as an opponent,
 keeping each env's option and drawing it afresh at every episode start. `piste.players.actor.export_actor`
 writes the file; this module builds what only DAC knows.
 

@@ -1,6 +1,6 @@
 """Checkpoint opponents: a checkpoint's actor exported once into a piste actor file (`piste.actor_file`)
 that the Rust engine evaluates itself (no Python per step). The format is documented in
-docs/checkpoints.md; its readers are `sim/src/actor.rs` and `sim/src/options_actor.rs`.
+docs/checkpoints.md; its reader is `sim/src/actor/`.
 
     >>> from piste.players.actor import export_actor
     >>> from piste.players.resolve import resolve_opponent

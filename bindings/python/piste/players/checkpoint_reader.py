@@ -65,7 +65,7 @@ class ActorSpec:
     observation_space: str
     action_space: str
     facts: dict[str, Any] = field(default_factory=dict)
-    #: The action distribution a sampled player draws from (sim/src/distribution.rs): None (TD3,
+    #: The action distribution a sampled player draws from (sim/src/actor/distribution.rs): None (TD3,
     #: DDPG, gSDE), ("gaussian", log_std) for PPO and A2C, or ("squashed_gaussian", latent op count,
     #: (log_std head's weight, bias), (min, max)) for SAC.
     distribution: tuple[Any, ...] | None = None

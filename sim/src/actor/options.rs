@@ -1,8 +1,8 @@
-//! Options opponents: an exported DAC checkpoint (`piste.dac.export_dac`) played by the engine. The
-//! file is version 3 of the actor format (docs/checkpoints.md): a header naming the option count and
-//! how options are chosen, then its networks, each a complete version-1 actor file that `actor.rs`
-//! parses and evaluates (the observation normaliser, the master policy's logits, one termination and
-//! one intra-option mean per option). Version-1 files load as before through `actor::ActorPolicy`.
+//! Options files: an exported DAC checkpoint (`piste.dac.export_dac`) played by the engine. The file
+//! is version 3 of the actor format (docs/checkpoints.md): a header naming the option count and how
+//! options are chosen, then its networks, each a complete network file that `network` parses and
+//! evaluates (the exporter writes version 2): the observation normaliser, the master policy's logits,
+//! one termination and one intra-option mean per option.
 //!
 //! Each step, per env: at an episode start (no option yet) the option is the master policy's
 //! choice; afterwards the option carried in terminates with probability beta_o(s) and a terminated
@@ -10,26 +10,17 @@
 //! beta >= 0.5, as `DAC.predict(deterministic=True)`; sampling files draw both from the engine's seeded
 //! per-episode policy stream. The action is the chosen option's mean action.
 
-use std::io::Read as _;
 use std::path::Path;
 
 use rand::Rng as _;
 use sha2::{Digest, Sha256};
 
-use crate::actor::{Actor, MAGIC, MAX_FILE_BYTES, MAX_METADATA_BYTES, Reader};
+use super::format::{
+    CHECKSUM_BYTES, MAX_OPTIONS, OPTIONS_FORMAT_VERSION as FORMAT_VERSION, Reader, read_file,
+};
+use super::network::Actor;
 use crate::error::{ActorFormatError as F, SimError};
-use crate::layout::NJ;
-use crate::observation::OBS_SIZE;
-use crate::opponent::{Policy, PolicyState};
 use crate::rng::Rng;
-
-/// The actor format version of options files.
-pub const FORMAT_VERSION: u32 = 3;
-/// At most this many options.
-pub const MAX_OPTIONS: usize = 64;
-const CHECKSUM_BYTES: usize = 32;
-/// The state slot's value before an episode's first option is drawn.
-const NO_OPTION: f64 = -1.0;
 
 /// How an options file chooses options.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
@@ -57,20 +48,9 @@ pub struct OptionsActor {
     pub metadata: serde_json::Map<String, serde_json::Value>,
 }
 
-/// Whether `path` is a regular file starting with the actor magic tag and version 2 (reads 12 bytes).
-pub fn is_options_file(path: &Path) -> bool {
-    let mut head = [0u8; 12];
-    path.is_file()
-        && std::fs::File::open(path)
-            .and_then(|mut f| f.read_exact(&mut head))
-            .is_ok()
-        && &head[..8] == MAGIC
-        && u32::from_le_bytes([head[8], head[9], head[10], head[11]]) == FORMAT_VERSION
-}
-
 // The actor file's byte reader, with the one read an options file adds.
 impl Reader<'_> {
-    /// One embedded version-1 actor file, checked to map `n_in` values to `n_out`.
+    /// One embedded network file, checked to map `n_in` values to `n_out`.
     fn network(&mut self, what: &str, n_in: usize, n_out: usize) -> Result<Actor, F> {
         let len = self.u32(&format!("{what}'s length"))? as usize;
         let at = self.at;
@@ -95,40 +75,16 @@ impl Reader<'_> {
 impl OptionsActor {
     /// Reads and checks an options file: every problem is an `SimError::Actor` naming the file.
     pub fn load(path: &Path) -> Result<OptionsActor, SimError> {
-        let err = |source: F| SimError::Actor {
+        OptionsActor::parse(&read_file(path)?).map_err(|source| SimError::Actor {
             path: path.display().to_string(),
             source,
-        };
-        let io = |e: std::io::Error| SimError::Io {
-            path: path.display().to_string(),
-            source: e,
-        };
-        let len = std::fs::metadata(path).map_err(io)?.len();
-        if len > MAX_FILE_BYTES {
-            return Err(err(F::TooLarge {
-                len,
-                max: MAX_FILE_BYTES,
-            }));
-        }
-        let mut bytes = Vec::new();
-        std::fs::File::open(path)
-            .and_then(|f| f.take(MAX_FILE_BYTES + 1).read_to_end(&mut bytes))
-            .map_err(io)?;
-        OptionsActor::parse(&bytes).map_err(err)
+        })
     }
 
     /// Parses an options file's bytes; the error says what is wrong and where.
     pub fn parse(bytes: &[u8]) -> Result<OptionsActor, F> {
-        if bytes.len() < MAGIC.len() || &bytes[..MAGIC.len()] != MAGIC {
-            return Err(F::NotAnActor {
-                hint: "export a DAC checkpoint with piste.dac.export_dac",
-            });
-        }
-        let mut r = Reader {
-            bytes,
-            at: MAGIC.len(),
-        };
-        let version = r.u32("the format version")?;
+        let (r, version) =
+            Reader::after_magic(bytes, "export a DAC checkpoint with piste.dac.export_dac")?;
         if version != FORMAT_VERSION {
             return Err(F::OptionsVersion {
                 version,
@@ -147,19 +103,7 @@ impl OptionsActor {
             bytes: &bytes[..body_end],
             at: r.at,
         };
-        let meta_len = r.u32("the metadata length")? as usize;
-        if meta_len > MAX_METADATA_BYTES {
-            return Err(F::MetadataTooLarge {
-                len: meta_len,
-                max: MAX_METADATA_BYTES,
-            });
-        }
-        let metadata =
-            match serde_json::from_slice::<serde_json::Value>(r.take(meta_len, "the metadata")?) {
-                Ok(serde_json::Value::Object(m)) => m,
-                Ok(_) => return Err(F::MetadataNotObject),
-                Err(e) => return Err(F::MetadataJson(e)),
-            };
+        let metadata = r.metadata()?;
         let obs_dim = r.u32("the observation size")? as usize;
         let act_dim = r.u32("the action size")? as usize;
         let k = r.u32("the option count")? as usize;
@@ -169,7 +113,7 @@ impl OptionsActor {
                 max: MAX_OPTIONS,
             });
         }
-        let choice = match r.take(1, "the option choice")?[0] {
+        let choice = match r.u8("the option choice")? {
             1 => Choice::Deterministic,
             2 => Choice::Sampled,
             found => return Err(F::UnknownChoice { found }),
@@ -262,58 +206,6 @@ impl OptionsActor {
     }
 }
 
-/// An options file as an opponent: 60 observations in, 10 controls out, the option kept per env.
-#[derive(Debug)]
-pub struct OptionsPolicy {
-    name: String,
-    actor: OptionsActor,
-}
-
-impl OptionsPolicy {
-    pub fn load(path: &Path) -> Result<OptionsPolicy, SimError> {
-        let actor = OptionsActor::load(path)?;
-        let name = crate::actor::fencer_policy_name(path, actor.obs_dim, actor.act_dim)?;
-        Ok(OptionsPolicy { name, actor })
-    }
-
-    /// Loads an options file to play sampled: options and terminations are drawn from the engine's
-    /// seeded policy stream whatever choice the file declares (each option's action stays its mean:
-    /// the file holds no intra-option standard deviation).
-    pub fn load_sampled(path: &Path) -> Result<OptionsPolicy, SimError> {
-        let p = OptionsPolicy::load(path)?;
-        Ok(OptionsPolicy {
-            actor: p.actor.sampled(),
-            ..p
-        })
-    }
-
-    pub fn actor(&self) -> &OptionsActor {
-        &self.actor
-    }
-}
-
-impl Policy for OptionsPolicy {
-    fn name(&self) -> &str {
-        &self.name
-    }
-    /// Without a state slot every step is an episode's first (the master policy's choice).
-    fn act(&self, obs: &[f32; OBS_SIZE], rng: &mut Rng, out: &mut [f64; NJ]) {
-        self.actor.step(obs, rng, &mut None, out);
-    }
-    /// One slot: the current option, or a negative value before the episode's first step.
-    fn state_size(&self) -> usize {
-        1
-    }
-    fn reset(&self, _obs: &[f32; OBS_SIZE], state: &mut PolicyState) {
-        state.slot[0] = NO_OPTION;
-    }
-    fn act_one(&self, obs: &[f32; OBS_SIZE], state: &mut PolicyState, out: &mut [f64; NJ]) {
-        let mut option = (state.slot[0] >= 0.0).then_some(state.slot[0] as u32);
-        self.actor.step(obs, &mut state.rng, &mut option, out);
-        state.slot[0] = option.map_or(NO_OPTION, f64::from);
-    }
-}
-
 #[cfg(test)]
-#[path = "options_actor_tests.rs"]
+#[path = "options_tests.rs"]
 mod tests;

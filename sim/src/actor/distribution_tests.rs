@@ -1,7 +1,7 @@
 use sha2::{Digest, Sha256};
 
 use super::*;
-use crate::actor::MAGIC;
+use crate::actor::format::MAGIC;
 use crate::rng::{Stream, episode_rng};
 
 /// A version-4 actor file: `ops` (raw op bytes, `n_ops` of them), then `dist` (the distribution section).

@@ -1,6 +1,9 @@
 //! Tests of the actor file reader and its networks.
 
 use super::*;
+use crate::actor::format::{FORMAT_VERSION, MAGIC, MAX_WIDTH};
+use crate::layout::NJ;
+use crate::observation::OBS_SIZE;
 
 /// Writes an actor file the way the Python exporter does (kept in step with checkpoint.py).
 struct Builder {
@@ -229,31 +232,6 @@ fn a_fencer_policy_loads_from_a_file_and_is_named_by_its_stem() {
         .to_string();
     assert!(e.contains("missing.piste-actor"), "{e}");
     std::fs::remove_dir_all(&dir).unwrap();
-}
-
-#[test]
-fn the_vector_paths_give_the_same_bits_as_a_plain_loop() {
-    use rand::Rng as _;
-    let mut rng = crate::rng::episode_rng(3, 0, 0, crate::rng::Stream::StartNoise);
-    for (n_in, n_out) in [(60, 256), (7, 3), (1, 1), (13, 10), (256, 10)] {
-        let w: Vec<f32> = (0..n_in * n_out)
-            .map(|_| rng.random_range(-1.0f32..1.0))
-            .collect();
-        let x: Vec<f64> = (0..n_in).map(|_| rng.random_range(-3.0..3.0)).collect();
-        let b: Vec<f64> = (0..n_out).map(|_| rng.random_range(-1.0..1.0)).collect();
-        let mut plain = b.clone();
-        for (j, xj) in x.iter().enumerate() {
-            for (i, yi) in plain.iter_mut().enumerate() {
-                *yi += f64::from(w[j * n_out + i]) * xj;
-            }
-        }
-        let (mut fast, mut portable) = (b.clone(), b.clone());
-        dense(&w, &x, &mut fast);
-        dense_portable(&w, &x, &mut portable);
-        let bits = |v: &[f64]| v.iter().map(|f| f.to_bits()).collect::<Vec<_>>();
-        assert_eq!(bits(&fast), bits(&plain), "{n_in}x{n_out}");
-        assert_eq!(bits(&portable), bits(&plain), "{n_in}x{n_out}");
-    }
 }
 
 fn version(mut bytes: Vec<u8>, v: u32) -> Vec<u8> {

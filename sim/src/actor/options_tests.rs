@@ -1,6 +1,7 @@
 use sha2::{Digest, Sha256};
 
 use super::*;
+use crate::actor::format::{MAGIC, is_options_file};
 
 /// A version-1 actor file: one dense layer (weights row-major), optional extra ops, an output mode.
 fn v1(n_in: usize, w: &[f32], b: &[f32], extra: &[u8], output: u8, low: f32, high: f32) -> Vec<u8> {

@@ -20,8 +20,9 @@
 
 use rand::Rng as _;
 
-use crate::actor::{Actor, Op, Output, Reader};
-use crate::actor32::Net32;
+use super::eval::Net;
+use super::format::Reader;
+use super::network::{Actor, Op, Output};
 use crate::error::ActorFormatError;
 use crate::rng::Rng;
 
@@ -136,14 +137,14 @@ pub fn standard_normals(rng: &mut Rng, out: &mut [f64]) {
 #[derive(Debug, Clone)]
 enum Kind {
     Gaussian {
-        mean: Net32,
+        mean: Net<f32>,
         std: Vec<f64>,
     },
     Squashed {
-        latent: Net32,
+        latent: Net<f32>,
         latent_width: usize,
-        mu: Net32,
-        head: Net32,
+        mu: Net<f32>,
+        head: Net<f32>,
         min: f64,
         max: f64,
     },
@@ -183,7 +184,7 @@ impl Sampler {
             .and_then(|v| v.as_str())
             .unwrap_or("this")
             .to_string();
-        let net = |ops: &[Op], n_in: usize| Net32::of_ops(ops, n_in, a.output, &a.low, &a.high);
+        let net = |ops: &[Op], n_in: usize| Net::of_ops(ops, n_in, a.output, &a.low, &a.high);
         let kind = match &a.distribution {
             Distribution::None if a.version < 4 => {
                 return Err(NoDistribution::OldFormat { version: a.version });
@@ -287,7 +288,7 @@ impl Sampler {
 }
 
 /// A network's raw outputs (`n` per row), widened to float64.
-fn raw_into(net: &Net32, x: &[f32], rows: usize, n: usize, out: &mut [f64]) {
+fn raw_into(net: &Net<f32>, x: &[f32], rows: usize, n: usize, out: &mut [f64]) {
     let mut at = out.chunks_exact_mut(n);
     net.forward_raw(x, rows, |r| {
         for (o, v) in at
