@@ -26,8 +26,9 @@ from piste import _native
 from piste.errors import PisteIOError
 from piste.files import sha256_file, write_atomically
 
-#: run.json's `format`: what a resume accepts.
-RUN_FORMAT = 1
+#: run.json's `format`: what a resume accepts. 2: the resume state is data only (JSON, .npy); 1 kept it
+#: as pickles, and only `--trust-folder` resumes it (`piste.training.trusted`).
+RUN_FORMAT = 2
 RUN_JSON = "run.json"
 SCENARIO = "scenario.toml"
 METRICS = "metrics.csv"

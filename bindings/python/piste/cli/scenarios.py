@@ -43,6 +43,13 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         "--resume", action="store_true", help="continue the run in --out from its last complete checkpoint"
     )
     run.add_argument(
+        "--trust-folder",
+        action="store_true",
+        help="with --resume: also resume a run folder of format 1, whose state an older piste kept as pickles "
+        "(reading them runs any code they hold: only for a folder whose writer you trust); it is rewritten "
+        "into the current, data-only format first. Without it such a folder is refused",
+    )
+    run.add_argument(
         "--cell", type=argtypes.cell, help="run only this cell of the scenario's grid (default: every cell)"
     )
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -245,7 +252,14 @@ def _run_cells(args: argparse.Namespace, sc, out: Path) -> int:
     from piste.training.cells import cells, nothing_to_resume
 
     grid = cells(
-        args.scenario, sc, out, seed=args.seed, steps_scale=args.steps_scale, only=args.cell, resume=args.resume
+        args.scenario,
+        sc,
+        out,
+        seed=args.seed,
+        steps_scale=args.steps_scale,
+        only=args.cell,
+        resume=args.resume,
+        trust_folder=args.trust_folder,
     )
     if args.resume and nothing_to_resume(grid):
         print(f"error: {out}: nothing to resume (no cell of the grid has a run.json)", file=sys.stderr)

@@ -134,12 +134,7 @@ def open_checkpoint(path: str | Path) -> Checkpoint:
         raise CheckpointError(f"{p}: not a stable-baselines3 checkpoint ({e})") from None
     except OSError as e:
         raise PisteIOError(f"{p}: {e.strerror or e}") from e
-    try:
-        data = json.loads(raw)
-    except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as e:
-        raise CheckpointError(f"{p}: not a stable-baselines3 checkpoint (its data is not JSON: {e})") from None
-    if not isinstance(data, dict):
-        raise CheckpointError(f"{p}: not a stable-baselines3 checkpoint (its data is not a JSON object)")
+    data = _data_json(raw, p)
     import torch
 
     try:
@@ -155,6 +150,28 @@ def open_checkpoint(path: str | Path) -> Checkpoint:
         k: v.detach().to(torch.float64).numpy() if v.is_floating_point() else v.numpy() for k, v in state.items()
     }
     return Checkpoint(p, data, weights)
+
+
+def _data_json(raw: bytes, p: Path) -> dict[str, Any]:
+    try:
+        data = json.loads(raw)
+    except (json.JSONDecodeError, UnicodeDecodeError, RecursionError) as e:
+        raise CheckpointError(f"{p}: not a stable-baselines3 checkpoint (its data is not JSON: {e})") from None
+    if not isinstance(data, dict):
+        raise CheckpointError(f"{p}: not a stable-baselines3 checkpoint (its data is not a JSON object)")
+    return data
+
+
+def read_data(body: bytes, path: str | Path) -> dict[str, Any]:
+    """The `data` member of an SB3 checkpoint's bytes as JSON, its size capped; nothing is decoded (a
+    `:serialized:` value stays the text SB3 wrote). `path` only names the file in errors."""
+    p = Path(path)
+    try:
+        with zipfile.ZipFile(io.BytesIO(body)) as z:
+            raw = _member(z, "data", MAX_DATA_BYTES, p)
+    except zipfile.BadZipFile as e:
+        raise CheckpointError(f"{p}: not a stable-baselines3 checkpoint ({e})") from None
+    return _data_json(raw, p)
 
 
 def detect_algorithm(ck: Checkpoint) -> str:

@@ -31,6 +31,8 @@ class Cell:
     seed: int | None
     steps_scale: float
     loaded: Scenario | None = None
+    #: --trust-folder: a run folder of the pickled format 1 may be resumed (`piste.training.trusted`)
+    trust_folder: bool = False
 
     def scenario(self) -> Scenario:
         if self.loaded is None or self.loaded.cell != self.index:
@@ -39,7 +41,9 @@ class Cell:
 
     def run(self, *, progress: bool) -> dict[str, Any]:
         """Trains and evaluates the cell (`piste.training.runner.Runner.execute`)."""
-        return Runner(self.scenario(), self.folder, progress=progress, resume=self.resume).execute()
+        return Runner(
+            self.scenario(), self.folder, progress=progress, resume=self.resume, trust_folder=self.trust_folder
+        ).execute()
 
 
 def cells(
@@ -51,6 +55,7 @@ def cells(
     steps_scale: float,
     only: int | None,
     resume: bool,
+    trust_folder: bool = False,
 ) -> list[Cell]:
     """The cells `piste run` runs into `out`: `only` (`--cell`), or every cell of the grid. `sc` is the
     scenario loaded for `only` (or its first cell). Resuming a grid, a cell that never began starts now."""
@@ -70,6 +75,7 @@ def cells(
                 seed,
                 steps_scale,
                 sc if c == sc.cell else None,
+                trust_folder,
             )
         )
     return found

@@ -10,7 +10,7 @@ from piste.seeds import derive_seed
 from piste.training.algorithms import BY_NAME
 
 if TYPE_CHECKING:
-    from piste.training.runner import LRSchedule
+    from piste.training.lr_schedule import LRSchedule
 
 
 class Learners:
@@ -37,6 +37,12 @@ class Learners:
 
     def new(self, env: Any, stage_index: int) -> Any:
         """A fresh learner for the stage, seeded by (scenario seed, "learner", stage index)."""
+        model = self._build(env, derive_seed(self.data["scenario"]["seed"], "learner", stage_index))
+        self._set_logger(model)
+        return model
+
+    def _build(self, env: Any, seed: int | None) -> Any:
+        """The learner the scenario describes (seed None: no generator is seeded, none of the env's)."""
         from torch import nn
 
         L = self.data["learner"]
@@ -47,18 +53,16 @@ class Learners:
             arch = {"pi": list(L["policy_net"]), "qf": list(L["value_net"])}
         if self.algo == "DAC":
             arch = list(L["policy_net"])  # every DAC body (master, critic, options) has this shape
-        model = self.row.cls()(
+        return self.row.cls()(
             "MlpPolicy",
             env,
             learning_rate=self.rate(),
             policy_kwargs={"net_arch": arch, "activation_fn": act},
-            seed=derive_seed(self.data["scenario"]["seed"], "learner", stage_index),
+            seed=seed,
             device=L["device"],
             verbose=0,
             **self.hyperparameters(),
         )
-        self._set_logger(model)
-        return model
 
     def _set_logger(self, model: Any) -> None:
         from stable_baselines3.common.logger import configure
@@ -76,20 +80,27 @@ class Learners:
             return TwoStageLR(lr, lr * 1e-3 / 3e-4, lr * 5e-5 / 3e-4, driver=self.schedule)
         return self.schedule
 
-    def load(self, path: Path, env: Any, sha256: str | None) -> Any:
-        """The learner saved at `path`, read only if its bytes have the sha256 the manifest recorded."""
+    def load(self, path: Path, env: Any, sha256: str | None, buffers: dict[str, Any] | None = None) -> Any:
+        """The learner saved at `path`, read only if its bytes have the sha256 the manifest recorded,
+        and with nothing in it unpickled (`buffers`: the episode buffers the resume state kept)."""
         rate = self.rate()
-        custom = {"learning_rate": rate, "lr_schedule": rate}
         device = self.data["learner"]["device"]
         if self.algo == "DAC":
             # DAC's own loader reads JSON and weights only (no unpickling).
-            model = self.row.cls().load(path, env=env, device=device, custom_objects=custom)
+            model = self.row.cls().load(path, env=env, device=device, custom_objects={"learning_rate": rate})
         else:
-            from piste.files import vouched_stream
+            from piste.files import vouched_bytes
+            from piste.training.safe_load import load_sb3
 
-            # SB3's loader unpickles: it gets only the bytes whose sha256 the run's manifest recorded.
-            model = self.row.cls().load(
-                vouched_stream(path, sha256, "checkpoint"), env=env, device=device, custom_objects=custom
+            model = load_sb3(
+                self.row.cls(),
+                vouched_bytes(path, sha256, "checkpoint"),
+                path,
+                env=env,
+                device=device,
+                reference=lambda: self._build(env, None),
+                rate=rate,
+                buffers=buffers,
             )
         # SB3 rebuilds the schedule from learning_rate; keep ours so the runner drives it.
         from stable_baselines3.common.utils import FloatSchedule

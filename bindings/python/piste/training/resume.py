@@ -2,7 +2,8 @@
 (run.json readable, of this format), the scenario given now means the same as the one the folder was
 started with (compared key by key after every default is filled in, so `--seed`, `--steps-scale` or
 an edited file are refused, naming each difference, while a moved file or a new comment is not). The
-files a resume unpickles are read as the bytes its manifest vouches for (`piste.files.vouched_bytes`).
+files a resume reads are the bytes its manifest vouches for (`piste.files.vouched_bytes`), and all of
+them are read as data: nothing is unpickled (docs/checkpoints.md).
 """
 
 from __future__ import annotations
@@ -18,8 +19,9 @@ from piste.run_folder import RunFolder
 _IGNORED = {("run", "source"), ("run", "source_sha256")}
 
 
-def read_run_json(out: Path, run_format: int) -> dict[str, Any]:
-    """run.json of a run folder, checked for the keys a resume reads."""
+def read_run_json(out: Path, run_format: int, *older: int) -> dict[str, Any]:
+    """run.json of a run folder, checked for the keys a resume reads (its format `run_format` or one of
+    the `older` ones the caller handles)."""
     run_json = RunFolder(out).run_json
     if not run_json.exists():
         raise ConfigError(f"{out}: nothing to resume (no run.json)")
@@ -29,7 +31,7 @@ def read_run_json(out: Path, run_format: int) -> dict[str, Any]:
         raise ConfigError(f"{run_json}: not a run.json piste wrote ({e})") from None
     if not isinstance(saved, dict) or not isinstance(saved.get("scenario"), dict):
         raise ConfigError(f"{run_json}: not a run.json piste wrote (no `scenario` table)")
-    if saved.get("format") != run_format:
+    if saved.get("format") != run_format and saved.get("format") not in older:
         raise ConfigError(f"{run_json}: run format {saved.get('format')!r}; this piste resumes format {run_format}")
     return saved
 

@@ -13,6 +13,7 @@ from typing import Any
 from piste.errors import ConfigError, PisteIOError
 from piste.files import remove_leftovers, write_atomically
 from piste.run_folder import RUN_FORMAT, RunFolder
+from piste.training import trusted
 from piste.training.checkpoints import source_commit, versions
 from piste.training.resume import check_same_scenario, read_run_json
 from piste.training.runlock import LOCK_NAME
@@ -31,13 +32,20 @@ def refuse_nonempty(out: Path) -> None:
         raise ConfigError(f"{out}: the folder exists and is not empty; choose another --out, or --resume it")
 
 
-def open_for_resume(out: Path, data: dict[str, Any]) -> tuple[dict[str, Any], dict[str, Any] | None]:
+def open_for_resume(
+    out: Path, data: dict[str, Any], *, trust_folder: bool = False
+) -> tuple[dict[str, Any], dict[str, Any] | None]:
     """The run's own scenario (refused unless the one given now means the same) and the checkpoint to
-    continue from (None: none is complete yet)."""
+    continue from (None: none is complete yet). A folder of the pickled format 1 is refused unless
+    `trust_folder`, and then rewritten into the current format (`piste.training.trusted`)."""
     refuse_not_folder(out)
-    saved = read_run_json(out, RUN_FORMAT)
+    saved = read_run_json(out, RUN_FORMAT, trusted.PICKLED_FORMAT)
+    if saved["format"] == trusted.PICKLED_FORMAT and not trust_folder:
+        trusted.refuse_untrusted(out)
     # Refused unless the scenario given now means the same (seed, steps scale, every value).
     rules = check_same_scenario(out, data, saved["scenario"])
+    if saved["format"] == trusted.PICKLED_FORMAT:
+        trusted.convert(out)
     data = saved["scenario"]
     if rules is not None:
         data["env"]["rules"] = rules  # the run's own rules, found at another place

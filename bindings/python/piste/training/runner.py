@@ -7,10 +7,11 @@ does depends only on the checkpoint before it: that is how `--resume` continues 
 a snapshot of the engine's in-flight episodes (the engine has none yet from Python). The price: the
 episodes in progress at a checkpoint are abandoned there (not counted in the metrics).
 
-A checkpoint holds the SB3 `.zip` (deterministic, loadable by `PPO.load` etc.) and a state file with
-everything else continuing needs: the torch, numpy and Python RNG states, the runner's position,
-the metrics window, who plays the other side next, the lengths of the CSV files written so far, and
-for off-policy learners the replay buffer (kept for the latest checkpoint only).
+A checkpoint holds the SB3 `.zip` (deterministic, loadable by `PPO.load` etc.) and a state file (JSON)
+with everything else continuing needs: the torch, numpy and Python RNG states, the runner's position,
+the metrics window, who plays the other side next, the lengths of the CSV files written so far, SB3's
+episode-info buffers, and for off-policy learners the replay buffer (.npy arrays, kept for the latest
+checkpoint only). A resume reads these as data and the zip without unpickling (`safe_load`).
 
 Run folder: scenario.toml (resolved), run.json, metrics.csv (no wall-clock column), times.csv,
 evaluations.csv, checkpoints/ (zips, state files, manifest.json), opponents/ (actor files),
@@ -30,7 +31,6 @@ from, and the RNG states are restored after the checkpoint work in any case.
 from __future__ import annotations
 
 import hashlib
-import io
 import sys
 from pathlib import Path
 from typing import Any, overload
@@ -38,98 +38,37 @@ from typing import Any, overload
 import numpy as np
 
 from piste.errors import ConfigError
-from piste.files import vouched_stream, write_atomically
+from piste.files import vouched_bytes, write_atomically
 from piste.players.resolve import BUILT_IN
 from piste.run_folder import RunFolder
 from piste.seeds import derive_seed
 from piste.training import metrics as M
 from piste.training import run_setup
 from piste.training.algorithms import BY_NAME
-from piste.training.checkpoints import load_state, save_model, save_state, versions
+from piste.training.checkpoints import (
+    REPLAY_SUFFIX,
+    STATE_SUFFIX,
+    load_replay,
+    load_state,
+    replay_bytes,
+    save_model,
+    save_state,
+    versions,
+)
 from piste.training.generators import rng_state, set_rng_state
 from piste.training.learner import Learners
+from piste.training.lr_schedule import LRSchedule
 from piste.training.plan import StagePlan, make_plan, rollout_size
 from piste.training.progress import MetricRows, rollout_callback
 from piste.training.run_evaluations import RunEvaluations
 from piste.training.run_setup import default_out, file_len, truncate
 from piste.training.run_state import RunState
 from piste.training.runlock import RunLock
+from piste.training.safe_load import episode_buffers
 from piste.training.scenario import Scenario
 from piste.training.stage_players import StagePlayers
 
-__all__ = ["LRSchedule", "Runner", "default_out", "derive_seed"]
-
-
-# LRSchedule lives here, not in `learner`: every checkpoint pickles it by its module path, so moving it
-# would change the bytes of every checkpoint and leave older ones naming a class that is gone.
-class LRSchedule:
-    """The learning rate from the learner's own progress (steps done / steps it will train), set by
-    the runner at every rollout end; SB3's progress argument is ignored since SB3 only sees one
-    segment at a time.
-
-    `piecewise` runs through `points` ([fraction, rate] pairs; before the first and after the last,
-    their rates), linearly or exponentially (geometrically) between two points. With `every`, the rate
-    is held for blocks of that many learner steps, each at the fraction of the block's end, as a
-    training loop that sets the rate once per `learn` call of `every` steps does; `horizon` is the
-    number of learner steps that fraction 1 stands for (default: the learner's life)."""
-
-    def __init__(
-        self,
-        start: float,
-        end: float,
-        kind: str,
-        points: list[list[float]] | None = None,
-        interpolation: str | None = None,
-        every: int | None = None,
-        horizon: int | None = None,
-    ) -> None:
-        self.start, self.end, self.kind = start, end, kind
-        self.fraction = 0.0
-        # Only a piecewise schedule carries these, so the pickled bytes of the other kinds (in every
-        # checkpoint) stay what they were.
-        if kind == "piecewise":
-            self.points = points or [[0.0, start]]
-            self.interpolation = interpolation or "linear"
-            self.every = every or 0
-            self.horizon = horizon or 0
-            self.steps = 0
-            self.life = 0
-
-    def __call__(self, _progress_remaining: float) -> float:
-        if self.kind == "constant":
-            return self.start
-        if self.kind == "piecewise":
-            return self._piecewise()
-        return self.start + (self.end - self.start) * min(1.0, max(0.0, self.fraction))
-
-    def advance(self, steps: int, life: int) -> None:
-        """Called at every rollout end with the learner's steps so far and its life."""
-        self.fraction = steps / max(1, life)
-        if self.kind == "piecewise":
-            self.steps, self.life = steps, life
-
-    def _piecewise(self) -> float:
-        horizon = self.horizon or self.life
-        if self.every:
-            # The block holding the rollout just collected (its last step), at the block's end.
-            block = max(0, self.steps - 1) // self.every
-            f = (block + 1) * self.every / max(1, horizon)
-        else:
-            f = self.steps / max(1, horizon)
-        return rate_at(self.points, self.interpolation, f)
-
-
-def rate_at(points: list[list[float]], interpolation: str, f: float) -> float:
-    """The rate at fraction `f` of `points`, held flat outside them."""
-    if f <= points[0][0]:
-        return points[0][1]
-    for (f0, r0), (f1, r1) in zip(points, points[1:]):
-        if f <= f1:
-            t = (f - f0) / (f1 - f0)
-            if interpolation == "exponential":
-                return float(r0 * (r1 / r0) ** t)
-            return r0 + (r1 - r0) * t
-    return points[-1][1]
+__all__ = ["Runner", "default_out", "derive_seed"]
 
 
 class Runner:
@@ -144,6 +83,7 @@ class Runner:
         progress: bool = True,
         resume: bool = False,
         argv: list[str] | None = None,
+        trust_folder: bool = False,
     ) -> None:
         self.sc = scenario
         # The command line run.json records (a cell run elsewhere, as a Ray task, records its driver's).
@@ -152,6 +92,7 @@ class Runner:
         self.out = Path(out)
         self.progress = progress
         self.resume = resume
+        self.trust_folder = trust_folder
         self.folder = RunFolder(self.out)
         self.ckdir = self.folder.checkpoints
         self.oppdir = self.folder.opponents
@@ -193,7 +134,7 @@ class Runner:
         if not self.resume:
             run_setup.create(self.out, self.data, self.argv)
             return None
-        self.data, entry = run_setup.open_for_resume(self.out, self.data)
+        self.data, entry = run_setup.open_for_resume(self.out, self.data, trust_folder=self.trust_folder)
         self.algo = self.data["learner"]["algorithm"]
         self._resume_entry = entry
         return entry
@@ -255,7 +196,8 @@ class Runner:
                     truncate(p, 0)
             state = RunState.start(M.Window(self.data["metrics"]["window"]).state(), every)
         else:
-            state = RunState.from_file(load_state(self.ckdir / entry["state_file"], entry.get("state_sha256")))
+            spath = self.ckdir / entry["state_file"]
+            state = RunState.from_file(load_state(spath, entry.get("state_sha256")), spath)
             truncate(self.metrics_csv, state.metrics_bytes)
             truncate(self.evals_csv, state.evals_bytes)
         self.rows = MetricRows(self.out, M.Window.from_state(state.window), every)
@@ -298,9 +240,9 @@ class Runner:
 
     # ---- the run -----------------------------------------------------------------------------------
 
-    def _load_learner(self, path: Path) -> Any:
+    def _load_learner(self, path: Path, buffers: dict[str, Any] | None) -> Any:
         sha = next((e.get("sha256") for e in reversed(self.manifest.entries) if e.get("file") == path.name), None)
-        return self.learners.load(path, self.env, sha)
+        return self.learners.load(path, self.env, sha, buffers)
 
     def _train(self, plan: list[StagePlan], state: RunState) -> None:
         from piste.media.plots import plot_metrics
@@ -309,7 +251,7 @@ class Runner:
         latest_zip = Path(self._abs(state.latest_zip)) if state.latest_zip else None
         if state.rng is not None:  # resuming
             assert latest_zip is not None  # a resumed run has saved its model
-            self.model = self._load_learner(latest_zip)
+            self.model = self._load_learner(latest_zip, state.buffers)
             self._load_replay(state)
             set_rng_state(state.rng)
         for si in range(state.stage_index, len(plan)):
@@ -382,16 +324,16 @@ class Runner:
                     next_row=state.next_row,
                     metrics_bytes=file_len(self.metrics_csv),
                     evals_bytes=file_len(self.evals_csv),
+                    buffers=None if self.algo == "DAC" else episode_buffers(self.model),
                 )
                 replay = None
                 if BY_NAME[self.algo].buffer == "replay":
-                    replay = self.ckdir / f"{name}.replay.pkl"
-                    buf = io.BytesIO()
-                    self.model.save_replay_buffer(buf)
-                    write_atomically(replay, buf.getvalue())
+                    replay = self.ckdir / f"{name}{REPLAY_SUFFIX}"
+                    body = replay_bytes(self.model.replay_buffer)
+                    write_atomically(replay, body)
                     st.replay = replay.name
-                    replay_sha = hashlib.sha256(buf.getvalue()).hexdigest()
-                spath = self.ckdir / f"{name}.state"
+                    replay_sha = hashlib.sha256(body).hexdigest()
+                spath = self.ckdir / f"{name}{STATE_SUFFIX}"
                 ssha = save_state(st.to_file(), spath)
                 self.manifest.add(
                     {
@@ -412,7 +354,7 @@ class Runner:
                     }
                 )
                 if replay is not None:
-                    for old in self.ckdir.glob("*.replay.pkl"):
+                    for old in self.ckdir.glob(f"*{REPLAY_SUFFIX}"):
                         if old != replay:
                             old.unlink()
                 state = st
@@ -442,6 +384,7 @@ class Runner:
     def _load_replay(self, state: RunState) -> None:
         if state.replay:
             entry = self._resume_entry or {}
-            self.model.load_replay_buffer(
-                vouched_stream(self.ckdir / state.replay, entry.get("replay_sha256"), "replay buffer")
+            path = self.ckdir / state.replay
+            load_replay(
+                self.model.replay_buffer, vouched_bytes(path, entry.get("replay_sha256"), "replay buffer"), path
             )
