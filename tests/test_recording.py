@@ -279,7 +279,7 @@ def test_recording_changes_no_training_result(small: Path, small_run: Path) -> N
     out = small / "run_0"
     run_piste("run", str(small / "small_0.toml"), "--out", str(out), "--no-progress", check=True)
     assert not (out / "replays").exists()
-    for pattern in ("checkpoints/*.zip", "checkpoints/*.state", "metrics.csv", "evaluations.csv"):
+    for pattern in ("checkpoints/*.zip", "checkpoints/*.state.json", "metrics.csv", "evaluations.csv"):
         assert digest(out, pattern) == digest(small_run, pattern), pattern
     a = json.loads((out / "evaluation" / "final_vs_stationary.json").read_text())
     b = json.loads((small_run / "evaluation" / "final_vs_stationary.json").read_text())

@@ -75,7 +75,7 @@ def piste_proc(*args: str) -> subprocess.Popen[str]:
 
 
 def digests(run: Path) -> dict[str, str]:
-    files = sorted((run / "checkpoints").glob("*.zip")) + sorted((run / "checkpoints").glob("*.state"))
+    files = sorted((run / "checkpoints").glob("*.zip")) + sorted((run / "checkpoints").glob("*.state.json"))
     out = {f.name: hashlib.sha256(f.read_bytes()).hexdigest() for f in files}
     out["metrics.csv"] = hashlib.sha256((run / "metrics.csv").read_bytes()).hexdigest()
     out["evaluations.csv"] = hashlib.sha256((run / "evaluations.csv").read_bytes()).hexdigest()
