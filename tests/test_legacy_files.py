@@ -58,6 +58,7 @@ def _legacy_run(tmp_path: Path) -> Path:
 def test_an_old_run_folder_is_refused_without_trust(tmp_path: Path) -> None:
     # Its state files are pickles: reading them would run whatever code they hold.
     run = _legacy_run(tmp_path)
+
     def files() -> dict[Path, bytes]:
         # The run lock's file is the one thing a refused resume leaves (empty, as after any run).
         return {p.relative_to(run): p.read_bytes() for p in run.rglob("*") if p.is_file() and p.name != ".lock"}

@@ -101,7 +101,7 @@ def replay_bytes(buffer: Any) -> bytes:
     with zipfile.ZipFile(out, "w", zipfile.ZIP_STORED, allowZip64=True) as z:
         for name, a in arrays.items():
             member = io.BytesIO()
-            np.lib.format.write_array(member, np.ascontiguousarray(a), allow_pickle=False)
+            np.lib.format.write_array(member, np.asarray(a, order="C"), allow_pickle=False)
             z.writestr(zipfile.ZipInfo(f"{name}.npy", date_time=ZIP_TIME), member.getvalue())
     return out.getvalue()
 
