@@ -13,7 +13,7 @@ from gymnasium import spaces
 from gymnasium.envs.mujoco import MujocoEnv
 
 from piste import _native
-from piste.sports import sport_path
+from piste.shipped import sport_path
 
 JOINTS = (
     "x_slide",

@@ -52,8 +52,8 @@ ENTRIES = [
     "replay verify",
     "replay render",
     "make_vec_env",
-    "FoilEnv rules",
-    "FoilEnv opponent",
+    "PisteEnv rules",
+    "PisteEnv opponent",
     "parallel_env",
     "Arena",
     "connect",
@@ -284,14 +284,14 @@ def _random_init_entries() -> dict[str, Callable[[float], Any]]:
 
     return {
         "gym.make": lambda r: gym.make("piste/Match-v0", random_init=r),
-        "FoilEnv": lambda r: piste.FoilEnv(random_init=r),
+        "PisteEnv": lambda r: piste.PisteEnv(random_init=r),
         "make_vec_env": lambda r: piste.make_vec_env(2, random_init=r),
         "parallel_env": lambda r: piste.parallel_env(random_init=r),
         "evaluate": lambda r: evaluate("lunge", "stationary", "foil", 2, 0, n_envs=1, random_init=r),
     }
 
 
-@pytest.mark.parametrize("entry", ["gym.make", "FoilEnv", "make_vec_env", "parallel_env", "evaluate"])
+@pytest.mark.parametrize("entry", ["gym.make", "PisteEnv", "make_vec_env", "parallel_env", "evaluate"])
 def test_start_noise_is_bounded_in_every_python_interface(entry: str) -> None:
     import piste
 

@@ -1,6 +1,6 @@
 """Rule files built to exhaust a recursive walk (a chain of thousands of `let`s, wide fan-outs, deep
 expressions) get a clear answer from every entry point that compiles rules: `piste rules check`,
-`piste.FoilEnv(rules=...)`, the scenario check of `piste run` and `piste serve`. Each is run in its own
+`piste.PisteEnv(rules=...)`, the scenario check of `piste run` and `piste serve`. Each is run in its own
 process, so a crash shows as a signal rather than taking the test runner down."""
 
 from __future__ import annotations
@@ -83,7 +83,7 @@ def test_rules_check(files: dict[str, tuple[Path, bool]], name: str) -> None:
 def test_foil_env(files: dict[str, tuple[Path, bool]], name: str) -> None:
     path, ok = files[name]
     code = (
-        f"import piste\ntry:\n    env = piste.FoilEnv(rules={str(path)!r})\n    env.reset(seed=1)\n"
+        f"import piste\ntry:\n    env = piste.PisteEnv(rules={str(path)!r})\n    env.reset(seed=1)\n"
         "    env.step(env.action_space.sample())\n    print('accepted')\n"
         "except piste.PisteError as e:\n    print('refused', type(e).__name__)\n"
     )

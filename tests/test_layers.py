@@ -17,12 +17,10 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
         "base",
         (
             "piste._native",
-            "piste._aliases",
             "piste.errors",
             "piste.limits",
             "piste.extras",
             "piste.shipped",
-            "piste.sports",
             "piste.files",
             "piste.seeds",
             "piste.run_folder",

@@ -9,7 +9,7 @@ from pathlib import Path
 
 import pytest
 
-from piste.training.runner import LRSchedule, rate_at
+from piste.training.lr_schedule import LRSchedule, rate_at
 from piste.training.scenario import ScenarioError, load
 
 POINTS = [[0.0, 3e-4], [0.25, 1e-3], [1.0, 5e-5]]
@@ -38,11 +38,6 @@ def test_a_blocked_schedule_holds_each_block_at_its_end() -> None:
     s = LRSchedule(3e-4, 0.0, "piecewise", POINTS, "linear")
     s.advance(1_050_000, life)
     assert s(1.0) == pytest.approx(rate_at(POINTS, "linear", 0.5))
-
-
-def test_the_other_schedules_pickle_as_before() -> None:
-    # Checkpoints pickle the schedule: a constant or linear one carries no new attributes.
-    assert set(vars(LRSchedule(1e-3, 0.0, "linear"))) == {"start", "end", "kind", "fraction"}
 
 
 SCENARIO = """

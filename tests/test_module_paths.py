@@ -1,62 +1,47 @@
-"""The module paths of earlier versions import as the very modules they moved to."""
+"""The module paths of earlier versions are gone from the package; their one table serves only the
+pickles of an old run folder resumed with --trust-folder (piste.training.trusted)."""
 
 from __future__ import annotations
 
 import importlib
 import pickle
-import subprocess
-import sys
 
 import pytest
 
-from piste._aliases import OLD_PATHS
+from piste.training.trusted import OLD_NAMES, OLD_PATHS, _unpickle
 
 
 @pytest.mark.parametrize("old", sorted(OLD_PATHS))
-def test_an_old_module_path_is_the_moved_module(old: str) -> None:
-    assert importlib.import_module(old) is importlib.import_module(OLD_PATHS[old])
+def test_an_old_module_path_no_longer_imports(old: str) -> None:
+    with pytest.raises(ModuleNotFoundError):
+        importlib.import_module(old)
 
 
-def test_old_paths_work_in_a_fresh_interpreter_in_every_import_form() -> None:
-    code = (
-        "from piste import vec_env, argtypes\n"
-        "import piste.scenario as s\n"
-        "from piste.runner import Runner\n"
-        "import piste.envs.vector, piste.training.scenario, piste.training.runner\n"
-        "assert vec_env is piste.envs.vector and s is piste.training.scenario\n"
-        "assert Runner is piste.training.runner.Runner\n"
-    )
-    proc = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
-    assert proc.returncode == 0, proc.stderr
-
-
-def test_a_pickle_naming_an_old_path_loads() -> None:
-    from piste.errors import PisteError
+def test_a_trusted_pickle_naming_an_old_path_loads_and_a_plain_one_does_not() -> None:
     from piste.training.runlock import RunFolderLocked
 
-    # what a pickle written before the move holds: the class under its old module path (protocol 0
-    # is text, so the path can be swapped in place)
+    # What a pickle written before the move holds: the class under its old module path (protocol 0
+    # is text, so the path can be swapped in place).
     blob = pickle.dumps(RunFolderLocked, protocol=0).replace(b"piste.training.runlock", b"piste.runlock")
     assert b"piste.runlock" in blob
-    assert pickle.loads(blob) is RunFolderLocked and issubclass(RunFolderLocked, PisteError)
-
-
-def test_a_name_that_never_existed_is_still_an_import_error() -> None:
+    assert _unpickle(blob) is RunFolderLocked
     with pytest.raises(ModuleNotFoundError):
-        importlib.import_module("piste.no_such_module")
+        pickle.loads(blob)
 
 
-def test_the_envs_first_names_make_the_same_env() -> None:
+@pytest.mark.parametrize(("module", "name"), sorted(OLD_NAMES))
+def test_a_class_that_left_its_module_is_found_by_the_table(module: str, name: str) -> None:
+    from piste.training.lr_schedule import LRSchedule
+
+    blob = pickle.dumps(LRSchedule, protocol=0).replace(b"piste.training.lr_schedule", module.encode())
+    assert _unpickle(blob) is LRSchedule
+
+
+def test_the_envs_first_names_are_gone() -> None:
     import gymnasium as gym
 
     import piste
 
-    assert piste.FoilEnv is piste.PisteEnv
-    made = [gym.make(i, rules="epee", opponent="stationary") for i in (piste.ENV_ID, piste.FOIL_ENV_ID)]
-    try:
-        assert [type(e.unwrapped) for e in made] == [piste.PisteEnv, piste.PisteEnv]
-        obs = [e.reset(seed=3)[0] for e in made]
-        assert (obs[0] == obs[1]).all()
-    finally:
-        for e in made:
-            e.close()
+    assert not hasattr(piste, "FoilEnv") and "piste/Foil-v0" not in gym.registry
+    with pytest.raises(ModuleNotFoundError):
+        importlib.import_module("piste.sports")

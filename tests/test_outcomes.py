@@ -75,7 +75,7 @@ def test_a_state_without_an_outcome_gets_one_from_its_winner_with_a_warning(tmp_
 
 def test_the_info_carries_the_outcome_from_each_fencers_view() -> None:
     assert piste._native.SIDE_OUTCOMES[:3] == ["win", "lose", "draw"]
-    env = piste.FoilEnv(opponent="lunge")
+    env = piste.PisteEnv(opponent="lunge")
     env.reset(seed=1)
     while True:
         _, _, term, trunc, info = env.step(np.zeros(10, dtype=np.float32))

@@ -17,7 +17,7 @@ def python_opponent(obs: np.ndarray) -> np.ndarray:
 
 
 def play_recorded(path: Path, seed: int) -> tuple[int, int]:
-    env = piste.FoilEnv(opponent=python_opponent, random_init=0.1, params={"time_limit": 120})
+    env = piste.PisteEnv(opponent=python_opponent, random_init=0.1, params={"time_limit": 120})
     env.record_next_episode(path)
     env.reset(seed=seed)
     rng = np.random.default_rng(seed)
@@ -55,7 +55,7 @@ def test_the_python_interfaces_agree_step_by_step() -> None:
     seed, steps = 9, 60
     acts = np.random.default_rng(0).uniform(-2, 2, (steps, 2, 10)).astype(np.float32)
     t = 0  # the step the opponents below read, set by the loop
-    single = piste.FoilEnv(opponent=lambda o: acts[t, 1][None], random_init=0.1)
+    single = piste.PisteEnv(opponent=lambda o: acts[t, 1][None], random_init=0.1)
     par = piste.parallel_env(random_init=0.1)
     vec = piste.make_vec_env(1, 1, seed=seed, opponent=lambda o: acts[t, 1][None], random_init=0.1)
     engine = piste._native.Engine(str(piste.sport_path("foil")), 1, 1, [], 0.1, "learner", "learner")

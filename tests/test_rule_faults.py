@@ -58,12 +58,12 @@ def test_an_infinite_term_stops_simulate_with_its_name_and_step(tmp_path: Path) 
 
 
 def test_an_infinite_term_is_a_piste_error_in_python(tmp_path: Path) -> None:
-    env = piste.FoilEnv(rules=str(write(tmp_path, "inf.rules", INF)))
+    env = piste.PisteEnv(rules=str(write(tmp_path, "inf.rules", INF)))
     env.reset(seed=0)
     with pytest.raises(piste.PisteError, match=r"reward term `inv`.*at step 1"):
         env.step(np.zeros(10, dtype=np.float32))
     # The shipped sport with the same actions pays a finite reward (a negative control).
-    env = piste.FoilEnv(rules="foil")
+    env = piste.PisteEnv(rules="foil")
     env.reset(seed=0)
     _, r, *_ = env.step(np.zeros(10, dtype=np.float32))
     assert np.isfinite(r)

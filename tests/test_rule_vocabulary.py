@@ -61,7 +61,7 @@ def test_simulate_says_it_with_the_line(tmp_path: Path) -> None:
 def test_every_engine_build_warns(tmp_path: Path) -> None:
     path = write(tmp_path, "never.rules", NEVER)
     with pytest.warns(piste.RulesWarning, match=r"never reports a contact") as got:
-        env = piste.FoilEnv(rules=str(path))
+        env = piste.PisteEnv(rules=str(path))
     env.close()
     assert "never.rules:2:" in str(got[0].message)
     with pytest.warns(piste.RulesWarning):
@@ -70,7 +70,7 @@ def test_every_engine_build_warns(tmp_path: Path) -> None:
     # Negative control: a shipped sport builds without a warning.
     with warnings.catch_warnings():
         warnings.simplefilter("error", piste.RulesWarning)
-        piste.FoilEnv(rules="foil").close()
+        piste.PisteEnv(rules="foil").close()
 
 
 def test_a_scenario_shows_the_rule_file_s_diagnostics_whole(tmp_path: Path) -> None:

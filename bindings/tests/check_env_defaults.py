@@ -7,11 +7,11 @@ import warnings
 import gymnasium as gym
 from gymnasium.utils.env_checker import check_env
 
-import piste  # noqa: F401 (registers piste/Foil-v0)
+import piste  # noqa: F401 (registers piste/Match-v0)
 
 with warnings.catch_warnings(record=True) as caught:
     warnings.simplefilter("always")
-    env = gym.make("piste/Foil-v0")
+    env = gym.make("piste/Match-v0")
     check_env(env)
     env.close()
 print("ok")

@@ -50,7 +50,7 @@ def trained(tmp_path_factory: pytest.TempPathFactory) -> tuple[DAC, Path]:
 
 def _episodes(seed: int = 0, n: int = 300) -> tuple[np.ndarray, np.ndarray]:
     """Observations of real foil play (the lunge opponent against random controls), episode starts marked."""
-    env = piste.FoilEnv(opponent="lunge")
+    env = piste.PisteEnv(opponent="lunge")
     rng = np.random.default_rng(seed)
     obs, _ = env.reset(seed=seed)
     rows, starts, start = [], [], True
@@ -168,7 +168,7 @@ def test_the_engine_plays_a_dac_opponent_deterministically_and_sampled_from_its_
     sampled = export_actor(path, tmp_path / "sampled.piste-actor", sampled_options=True)
 
     def play(opponent: str, seed: int) -> list[float]:
-        env = piste.FoilEnv(opponent=opponent)
+        env = piste.PisteEnv(opponent=opponent)
         env.reset(seed=seed)
         out = []
         for _ in range(120):

@@ -1,4 +1,4 @@
-"""piste.FoilEnv and gymnasium.make("piste/Foil-v0"): the checkers, seeding, infos, sides, rendering."""
+"""piste.PisteEnv and gymnasium.make("piste/Match-v0"): the checkers, seeding, infos, sides, rendering."""
 
 from __future__ import annotations
 
@@ -39,7 +39,7 @@ def run_episode(env: gym.Env, seed: int | None, actions_seed: int = 0) -> tuple[
 
 
 def test_gymnasium_check_env_gives_only_the_space_advice() -> None:
-    env = gym.make("piste/Foil-v0", opponent="random", random_init=0.05, render_mode="rgb_array")
+    env = gym.make("piste/Match-v0", opponent="random", random_init=0.05, render_mode="rgb_array")
     with only_warnings(*GYM_ADVICE):
         # The "human" mode needs a display, so the loop over every declared mode is replaced by a check
         # of the mode in use.
@@ -60,15 +60,15 @@ def test_the_warning_filter_fails_on_other_warnings() -> None:
 
 def test_sb3_check_env_gives_only_the_normalisation_advice() -> None:
     with only_warnings("symmetric and normalized Box action space"):
-        sb3_check_env(piste.FoilEnv(opponent="lunge"), warn=True)
+        sb3_check_env(piste.PisteEnv(opponent="lunge"), warn=True)
 
 
 def test_spaces_and_make_arguments() -> None:
     env = gym.make(
-        "piste/Foil-v0", rules="epee", opponent="retreat", params={"time_limit": 50}, random_init=0.1, side="right"
+        "piste/Match-v0", rules="epee", opponent="retreat", params={"time_limit": 50}, random_init=0.1, side="right"
     )
     base = env.unwrapped
-    assert isinstance(base, piste.FoilEnv)
+    assert isinstance(base, piste.PisteEnv)
     assert base.action_space == gym.spaces.Box(-2, 2, (10,), np.float32)
     assert base.observation_space == gym.spaces.Box(-np.inf, np.inf, (60,), np.float32)
     assert base.rules.endswith("epee.rules") and base.side == "right"
@@ -81,7 +81,7 @@ def test_spaces_and_make_arguments() -> None:
 
 @pytest.mark.parametrize("sport", ["foil", "epee", "sabre", "foil_bout"])
 def test_every_shipped_sport_plays_through_the_same_entry_point(sport: str) -> None:
-    env = gym.make("piste/Foil-v0", rules=sport, opponent="lunge", params={"time_limit": 40})
+    env = gym.make("piste/Match-v0", rules=sport, opponent="lunge", params={"time_limit": 40})
     _, rewards, infos = run_episode(env, seed=1)
     assert infos[-1]["cause"] is not None and "episode" in infos[-1]
     assert infos[-1]["episode"]["l"] == len(rewards)
@@ -89,7 +89,7 @@ def test_every_shipped_sport_plays_through_the_same_entry_point(sport: str) -> N
 
 
 def test_reset_seed_repeats_and_reset_without_seed_moves_on() -> None:
-    env = piste.FoilEnv(random_init=0.1, params=SHORT)
+    env = piste.PisteEnv(random_init=0.1, params=SHORT)
     a = run_episode(env, seed=7)
     b = run_episode(env, seed=7)
     np.testing.assert_array_equal(np.array(a[0]), np.array(b[0]))
@@ -108,8 +108,8 @@ def test_reset_seed_repeats_and_reset_without_seed_moves_on() -> None:
 
 
 def test_unseeded_first_reset_draws_a_seed() -> None:
-    a, _ = piste.FoilEnv(random_init=0.1).reset()
-    b, _ = piste.FoilEnv(random_init=0.1).reset()
+    a, _ = piste.PisteEnv(random_init=0.1).reset()
+    b, _ = piste.PisteEnv(random_init=0.1).reset()
     assert not np.array_equal(a, b)
 
 
@@ -128,7 +128,7 @@ FOIL_MATCH_REWARD = {
 
 @pytest.mark.parametrize("seed", [2, 3])
 def test_info_holds_verdict_opponent_and_terms_that_add_up(seed: int) -> None:
-    env = piste.FoilEnv(opponent="lunge", random_init=0.05)
+    env = piste.PisteEnv(opponent="lunge", random_init=0.05)
     names = env.term_names
     assert names == ["agent_near", "opponent_near", "energy"]
     _, rewards, infos = run_episode(env, seed=seed)
@@ -146,8 +146,8 @@ def test_info_holds_verdict_opponent_and_terms_that_add_up(seed: int) -> None:
 
 
 def test_right_side_sees_the_mirror_of_left() -> None:
-    left = piste.FoilEnv(side="left", opponent="stationary")
-    right = piste.FoilEnv(side="right", opponent="stationary")
+    left = piste.PisteEnv(side="left", opponent="stationary")
+    right = piste.PisteEnv(side="right", opponent="stationary")
     ol, _ = left.reset(seed=0)
     orr, _ = right.reset(seed=0)
     # No start noise: the two fencers' positions are mirror images, so their observations match.
@@ -160,7 +160,7 @@ def test_right_side_sees_the_mirror_of_left() -> None:
 
 
 def test_step_returns_copies() -> None:
-    env = piste.FoilEnv()
+    env = piste.PisteEnv()
     o0, _ = env.reset(seed=0)
     o1, *_ = env.step(np.ones(10, np.float32))
     o2, *_ = env.step(np.ones(10, np.float32))
@@ -171,7 +171,7 @@ def test_step_returns_copies() -> None:
 
 
 def test_max_episode_steps_truncates() -> None:
-    env = piste.FoilEnv(max_episode_steps=5)
+    env = piste.PisteEnv(max_episode_steps=5)
     env.reset(seed=0)
     for _ in range(4):
         _, _, term, trunc, info = env.step(np.zeros(10, np.float32))
@@ -183,7 +183,7 @@ def test_max_episode_steps_truncates() -> None:
 
 
 def test_rgb_array_shows_the_last_step_of_an_episode() -> None:
-    env = piste.FoilEnv(opponent="lunge", render_mode="rgb_array", width=160, height=120, params={"time_limit": 30})
+    env = piste.PisteEnv(opponent="lunge", render_mode="rgb_array", width=160, height=120, params={"time_limit": 30})
     env.reset(seed=0)
     first = env.render()
     while True:
@@ -200,7 +200,7 @@ def test_rgb_array_shows_the_last_step_of_an_episode() -> None:
 def test_human_mode_without_a_display_constructs_and_render_warns_once(monkeypatch: pytest.MonkeyPatch) -> None:
     monkeypatch.delenv("DISPLAY", raising=False)
     monkeypatch.delenv("WAYLAND_DISPLAY", raising=False)
-    for env in (piste.FoilEnv(render_mode="human"), piste.parallel_env(render_mode="human")):
+    for env in (piste.PisteEnv(render_mode="human"), piste.parallel_env(render_mode="human")):
         env.reset(seed=0)
         with only_warnings("DISPLAY") as seen:
             assert env.render() is None
@@ -208,7 +208,7 @@ def test_human_mode_without_a_display_constructs_and_render_warns_once(monkeypat
         assert len(seen) == 1, seen
         env.close()
     with pytest.raises(piste.ConfigError, match="render_mode"):
-        piste.FoilEnv(render_mode="video")
+        piste.PisteEnv(render_mode="video")
 
 
 def _check_env_defaults(env: dict[str, str]) -> list[str]:
@@ -243,7 +243,7 @@ def test_rendering_then_training_in_one_process_does_not_crash() -> None:
     script = (
         "import piste\n"
         "from stable_baselines3 import PPO\n"
-        "env = piste.FoilEnv(render_mode='rgb_array', width=64, height=48)\n"
+        "env = piste.PisteEnv(render_mode='rgb_array', width=64, height=48)\n"
         "env.reset(seed=0)\n"
         "assert env.render().shape == (48, 64, 3)\n"
         "PPO('MlpPolicy', env, n_steps=32, batch_size=16, n_epochs=1, seed=0, device='cpu').learn(32)\n"
@@ -259,7 +259,7 @@ def test_every_camera_renders_and_an_unknown_one_is_refused_at_once() -> None:
 
     frames = {}
     for camera in ("side", "top", "follow"):
-        env = piste.FoilEnv(opponent="lunge", render_mode="rgb_array", width=64, height=48, camera=camera)
+        env = piste.PisteEnv(opponent="lunge", render_mode="rgb_array", width=64, height=48, camera=camera)
         env.reset(seed=0)
         first = env.render()
         for _ in range(20):
@@ -272,4 +272,4 @@ def test_every_camera_renders_and_an_unknown_one_is_refused_at_once() -> None:
     assert not np.array_equal(frames["side"], frames["top"])
     assert not np.array_equal(frames["side"], frames["follow"])
     with pytest.raises(ConfigError, match="unknown camera 'behind'"):
-        piste.FoilEnv(render_mode="rgb_array", camera="behind")
+        piste.PisteEnv(render_mode="rgb_array", camera="behind")

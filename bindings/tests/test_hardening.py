@@ -110,16 +110,16 @@ def _in_thread(fn: Callable[[], object]) -> BaseException | None:
     return out[0]
 
 
-@pytest.mark.parametrize("make", ["FoilEnv", "make_vec_env", "parallel_env", "Arena"])
+@pytest.mark.parametrize("make", ["PisteEnv", "make_vec_env", "parallel_env", "Arena"])
 def test_an_env_used_from_a_second_thread_raises_a_piste_error(make: str) -> None:
     env = {
-        "FoilEnv": lambda: piste.FoilEnv(),
+        "PisteEnv": lambda: piste.PisteEnv(),
         "make_vec_env": lambda: piste.make_vec_env(1),
         "parallel_env": lambda: piste.parallel_env(),
         "Arena": lambda: piste.Arena("foil"),
     }[make]()
     call = {
-        "FoilEnv": lambda: env.reset(seed=0),
+        "PisteEnv": lambda: env.reset(seed=0),
         "make_vec_env": lambda: env.reset(),
         "parallel_env": lambda: env.reset(seed=0),
         "Arena": lambda: env.xml,
@@ -131,7 +131,7 @@ def test_an_env_used_from_a_second_thread_raises_a_piste_error(make: str) -> Non
 
 
 def test_a_closed_foil_env_refuses_to_step() -> None:
-    env = piste.FoilEnv()
+    env = piste.PisteEnv()
     env.reset(seed=0)
     env.close()
     with pytest.raises(ConfigError, match="closed"):
@@ -176,7 +176,7 @@ def test_an_actor_whose_outputs_are_nan_is_refused_at_load(tmp_path: Path) -> No
     with pytest.raises(CheckpointError, match="actor produced NaN"):
         resolve_opponent(bad)
     with pytest.raises(CheckpointError, match="actor produced NaN"):
-        piste.FoilEnv(opponent=str(bad))
+        piste.PisteEnv(opponent=str(bad))
 
 
 def test_a_damaged_cached_actor_beside_its_zip_is_exported_again(tmp_path: Path) -> None:

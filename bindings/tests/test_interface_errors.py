@@ -29,7 +29,7 @@ FOIL = Path(piste.sport_path("foil"))
     ],
 )
 def test_bad_actions_in_foil_env(action: np.ndarray, match: str) -> None:
-    env = piste.FoilEnv()
+    env = piste.PisteEnv()
     env.reset(seed=0)
     with pytest.raises(piste.ActionError, match=match) as e:
         env.step(action)
@@ -58,9 +58,9 @@ def test_bad_actions_in_the_vec_env(action: np.ndarray, match: str) -> None:
 
 def test_unknown_opponent() -> None:
     for make in (
-        lambda: piste.FoilEnv(opponent="grandmaster"),
+        lambda: piste.PisteEnv(opponent="grandmaster"),
         lambda: piste.make_vec_env(2, 1, opponent="grandmaster"),
-        lambda: gym.make("piste/Foil-v0", opponent="grandmaster"),
+        lambda: gym.make("piste/Match-v0", opponent="grandmaster"),
     ):
         with pytest.raises(piste.ConfigError, match="grandmaster.*stationary"):
             make()
@@ -75,7 +75,7 @@ def test_bad_rule_file_holds_the_diagnostics(tmp_path: Path) -> None:
     bad = tmp_path / "bad.rules"
     bad.write_text(FOIL.read_text().replace("-> hit(self)", "-> hitt(self)"))
     for make in (
-        lambda: piste.FoilEnv(rules=bad),
+        lambda: piste.PisteEnv(rules=bad),
         lambda: piste.make_vec_env(1, 1, rules=bad),
         lambda: piste.parallel_env(rules=bad),
         lambda: piste.Arena(bad),
@@ -85,26 +85,26 @@ def test_bad_rule_file_holds_the_diagnostics(tmp_path: Path) -> None:
         msg = str(e.value)
         assert f"{bad}:" in msg and "hitt" in msg and "^" in msg, msg
     with pytest.raises(piste.ConfigError, match="does not exist"):
-        piste.FoilEnv(rules=tmp_path / "missing.rules")
+        piste.PisteEnv(rules=tmp_path / "missing.rules")
     with pytest.raises(piste.RulesError, match="no_such_param"):
-        piste.FoilEnv(params={"no_such_param": 1})
+        piste.PisteEnv(params={"no_such_param": 1})
     with pytest.raises(piste.ConfigError, match="finite"):
-        piste.FoilEnv(params={"time_limit": float("nan")})
+        piste.PisteEnv(params={"time_limit": float("nan")})
 
 
 def test_unknown_side_and_bad_settings() -> None:
-    for make in (lambda: piste.FoilEnv(side="centre"), lambda: piste.make_vec_env(2, 1, side="centre")):
+    for make in (lambda: piste.PisteEnv(side="centre"), lambda: piste.make_vec_env(2, 1, side="centre")):
         with pytest.raises(piste.ConfigError, match="left.*right"):
             make()
     for bad in (dict(n_envs=0, threads=1), dict(n_envs=2, threads=0), dict(n_envs=2, threads=1, ring=1)):
         with pytest.raises(piste.ConfigError):
             piste.make_vec_env(**bad)
     with pytest.raises(piste.ConfigError, match="random_init"):
-        piste.FoilEnv(random_init=-1)
+        piste.PisteEnv(random_init=-1)
     with pytest.raises(piste.ConfigError, match="seed"):
-        piste.FoilEnv().reset(seed=-1)
+        piste.PisteEnv().reset(seed=-1)
     with pytest.raises(piste.ConfigError, match="reset"):
-        piste.FoilEnv().step(np.zeros(10, np.float32))
+        piste.PisteEnv().step(np.zeros(10, np.float32))
     with pytest.raises(piste.ConfigError, match="out of range"):
         piste.make_vec_env(2, 1).set_opponent("lunge", env=5)
 
@@ -116,13 +116,13 @@ def test_nothing_crashes_the_interpreter() -> None:
         f"""
         import numpy as np, piste
         bad = [
-            lambda: piste.FoilEnv(rules={str(FOIL)!r} + ".nope"),
-            lambda: piste.FoilEnv(opponent="nobody"),
-            lambda: piste.FoilEnv(side=None),
+            lambda: piste.PisteEnv(rules={str(FOIL)!r} + ".nope"),
+            lambda: piste.PisteEnv(opponent="nobody"),
+            lambda: piste.PisteEnv(side=None),
             lambda: piste.make_vec_env(3, 1, seed=0).step(np.zeros((3, 10))),
             lambda: (lambda e: (e.reset(), e.step(np.zeros((2, 10, 1)))))(piste.make_vec_env(2, 1)),
             lambda: (lambda e: (e.reset(), e.step(np.zeros((2, 10), np.float16))))(piste.make_vec_env(2, 1)),
-            lambda: (lambda e: (e.reset(seed=0), e.step(np.full(10, np.nan))))(piste.FoilEnv()),
+            lambda: (lambda e: (e.reset(seed=0), e.step(np.full(10, np.nan))))(piste.PisteEnv()),
             lambda: piste.Arena("foil").step_controls(np.zeros(3), np.zeros(10)),
             lambda: piste.Arena("foil").set_joint_state("middle", np.zeros(10), np.zeros(10)),
             lambda: piste.make_vec_env(2, 1).engine.views(99),

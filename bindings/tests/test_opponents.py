@@ -86,7 +86,7 @@ def test_the_callable_sees_the_opponents_own_frame() -> None:
         seen.append(obs.copy())
         return np.zeros((len(obs), 10))
 
-    env = piste.FoilEnv(opponent=spy, side="left", random_init=0.1)
+    env = piste.PisteEnv(opponent=spy, side="left", random_init=0.1)
     env.reset(seed=2)
     env.step(np.zeros(10, np.float32))
     env.step(np.zeros(10, np.float32))
@@ -98,7 +98,7 @@ def test_the_callable_sees_the_opponents_own_frame() -> None:
 
 
 def test_switching_between_python_and_built_in_opponents_at_resets() -> None:
-    env = piste.FoilEnv(opponent="stationary", params=SHORT)
+    env = piste.PisteEnv(opponent="stationary", params=SHORT)
     env.reset(seed=0)
     env.set_opponent(lunge_like)
     _, _, _, _, info = env.step(np.zeros(10, np.float32))

@@ -89,7 +89,7 @@ def test_one_resolver_with_the_engines_message() -> None:
     for attempt in (
         lambda: opponents.resolve_opponent("fencer"),
         lambda: evaluation.engine_player("fencer"),
-        lambda: piste.FoilEnv(opponent="fencer"),
+        lambda: piste.PisteEnv(opponent="fencer"),
         lambda: _native.Engine(str(piste.sport_path("foil")), 1, 1, [], 0.0, "learner", "fencer"),
     ):
         with pytest.raises(ConfigError) as e:

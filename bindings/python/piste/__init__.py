@@ -14,7 +14,6 @@ from typing import Any
 
 import gymnasium as _gym
 
-from piste import _aliases
 from piste._native import MUJOCO_VERSION
 from piste._native import VERSION as __version__
 from piste.errors import (
@@ -29,22 +28,16 @@ from piste.errors import (
     RulesError,
     RulesWarning,
 )
-from piste.sports import SPORTS, sport_path
+from piste.shipped import SPORTS, sport_path
 
-_aliases.install()  # the module paths of earlier versions (piste.vec_env, ...)
-
-# Bumped whenever a change could change learning results. The env plays whatever sport its rules
-# say; its first id, from when foil was the only sport, stays registered as a second name.
+# Bumped whenever a change could change learning results. The env plays whatever sport its rules say.
 ENV_ID = "piste/Match-v0"
-FOIL_ENV_ID = "piste/Foil-v0"
-for _id in (ENV_ID, FOIL_ENV_ID):
-    if _id not in _gym.registry:
-        _gym.register(_id, entry_point="piste.envs.single:PisteEnv")
+if ENV_ID not in _gym.registry:
+    _gym.register(ENV_ID, entry_point="piste.envs.single:PisteEnv")
 
 _LAZY = {
     "Arena": "piste.envs.arena",
     "PisteEnv": "piste.envs.single",
-    "FoilEnv": "piste.envs.single",  # PisteEnv's first name
     "PisteParallelEnv": "piste.envs.parallel",
     "parallel_env": "piste.envs.parallel",
     "PisteVecEnv": "piste.envs.vector",
@@ -69,7 +62,6 @@ def __dir__() -> list[str]:
 
 __all__ = [
     "ENV_ID",
-    "FOIL_ENV_ID",
     "MUJOCO_VERSION",
     "SPORTS",
     "ActionError",
@@ -77,7 +69,6 @@ __all__ = [
     "CheckpointError",
     "ConfigError",
     "EngineGone",
-    "FoilEnv",
     "PisteEnv",
     "PeerGone",
     "PisteError",

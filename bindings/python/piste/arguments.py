@@ -15,7 +15,7 @@ from piste import _native
 from piste.errors import ConfigError
 from piste.limits import MAX_RANDOM_INIT, MAX_TIMEOUT_S
 from piste.players.resolve import BUILT_IN
-from piste.sports import sport_path
+from piste.shipped import sport_path
 
 OBS_SIZE: int = _native.OBS_SIZE
 ACTION_SIZE: int = _native.ACTION_SIZE

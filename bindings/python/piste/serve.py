@@ -17,7 +17,7 @@ from typing import Any
 
 from piste.cli import argtypes
 from piste.errors import PisteError
-from piste.sports import SPORTS
+from piste.shipped import SPORTS
 
 DESCRIPTION = "serve a batch to learners in other processes through shared memory (docs/shm.md)"
 

@@ -14,7 +14,7 @@ from piste.cli import results as cli_results
 from piste.cli import scenarios as cli_scenarios
 from piste.errors import PisteError
 from piste.players.resolve import BUILT_IN
-from piste.sports import SPORTS, sport_path
+from piste.shipped import SPORTS, sport_path
 
 OPPONENTS = BUILT_IN  # the engine's list (piste.players.resolve)
 

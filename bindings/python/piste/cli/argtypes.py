@@ -129,7 +129,7 @@ def seconds(value: str) -> float:
 def rules_file(value: str) -> Path:
     """A rule file's path, or the name of a shipped sport (its file in the package)."""
     from piste.errors import PisteError
-    from piste.sports import sport_path
+    from piste.shipped import sport_path
 
     try:
         return sport_path(value)

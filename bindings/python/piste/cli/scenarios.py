@@ -209,8 +209,7 @@ def main(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from piste.training.run_setup import refuse_not_folder
-    from piste.training.runner import default_out
+    from piste.training.run_setup import default_out, refuse_not_folder
     from piste.training.scenario import load
     from piste.training.scenario.reader import scaled_summary
 

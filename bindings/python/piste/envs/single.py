@@ -235,7 +235,3 @@ class PisteEnv(gym.Env[np.ndarray, np.ndarray]):
     def _check_open(self) -> None:
         if self.__dict__.get("_closed"):
             raise ConfigError("this PisteEnv is closed: make a new one")
-
-
-#: The first name of PisteEnv, from when foil was the only sport.
-FoilEnv = PisteEnv

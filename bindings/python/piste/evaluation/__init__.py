@@ -193,7 +193,7 @@ def evaluate(
     if record is not None:
         record_count = check_record_count(record_count)
         record = make_folder(Path(record))
-    from piste.sports import sport_path
+    from piste.shipped import sport_path
 
     rules = str(sport_path(rules))
     sample = check_sample(sample)

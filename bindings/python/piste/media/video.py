@@ -68,7 +68,7 @@ def rules_for(path: str | os.PathLike[str], rules: str | os.PathLike[str] | None
     either way, so a fallback can never re-simulate with other rules."""
     if rules is not None:
         return os.fspath(rules)
-    from piste.sports import SPORTS, sport_path
+    from piste.shipped import SPORTS, sport_path
 
     recorded = Path(json.loads(_native.replay_header(os.fspath(path)))["rules_path"])
     if not recorded.is_file() and recorded.suffix == ".rules" and recorded.stem in SPORTS:

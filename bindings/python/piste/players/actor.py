@@ -42,10 +42,7 @@ from piste.actor_file import (
 from piste.errors import CheckpointError, PisteError, PisteIOError
 from piste.files import sha256_file, write_atomically
 from piste.players.checkpoint_reader import READERS, read_checkpoint
-from piste.training.algorithms import (
-    ALGORITHMS,  # noqa: F401 (the old import path of the list)
-    BY_NAME,
-)
+from piste.training.algorithms import BY_NAME
 
 
 def _sb3_version() -> str:

@@ -61,14 +61,14 @@ from piste.training.lr_schedule import LRSchedule
 from piste.training.plan import StagePlan, make_plan, rollout_size
 from piste.training.progress import MetricRows, rollout_callback
 from piste.training.run_evaluations import RunEvaluations
-from piste.training.run_setup import default_out, file_len, truncate
+from piste.training.run_setup import file_len, truncate
 from piste.training.run_state import RunState
 from piste.training.runlock import RunLock
 from piste.training.safe_load import episode_buffers
 from piste.training.scenario import Scenario
 from piste.training.stage_players import StagePlayers
 
-__all__ = ["Runner", "default_out", "derive_seed"]
+__all__ = ["Runner"]
 
 
 class Runner:

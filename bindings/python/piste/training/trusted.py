@@ -40,8 +40,7 @@ OLD_PATHS = {
     "piste.opponents": "piste.players.resolve",
     "piste.checkpoint": "piste.players.actor",
     "piste.checkpoint_reader": "piste.players.checkpoint_reader",
-    "piste.runner": "piste.training.lr_schedule",
-    "piste.training.runner": "piste.training.lr_schedule",
+    "piste.runner": "piste.training.runner",
     "piste.scenario": "piste.training.scenario",
     "piste.checkpoints": "piste.training.checkpoints",
     "piste.resume": "piste.training.resume",
@@ -58,6 +57,11 @@ OLD_PATHS = {
     "piste.argtypes": "piste.cli.argtypes",
     "piste.grid_report": "piste.report.grid",
 }
+#: (module, name) -> the module a class is in now, where it left its module.
+OLD_NAMES = {
+    ("piste.runner", "LRSchedule"): "piste.training.lr_schedule",
+    ("piste.training.runner", "LRSchedule"): "piste.training.lr_schedule",
+}
 
 
 def refuse_untrusted(out: Path) -> None:
@@ -70,7 +74,7 @@ def refuse_untrusted(out: Path) -> None:
 
 class _OldPaths(pickle.Unpickler):
     def find_class(self, module: str, name: str) -> Any:
-        module = OLD_PATHS.get(module, module)
+        module = OLD_NAMES.get((module, name)) or OLD_PATHS.get(module, module)
         return getattr(importlib.import_module(module), name)
 
 

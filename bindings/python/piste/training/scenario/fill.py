@@ -15,7 +15,7 @@ from piste.training.scenario.schema import TOP, describe
 
 
 def _resolve_rules(ck: Checker, env: dict[str, Any], base: Path) -> None:
-    from piste.sports import SPORTS, sport_path
+    from piste.shipped import SPORTS, sport_path
 
     rules = env.get("rules", "foil")
     if rules in SPORTS:
