@@ -88,6 +88,14 @@ class Learners:
         if self.algo == "DAC":
             # DAC's own loader reads JSON and weights only (no unpickling).
             model = self.row.cls().load(path, env=env, device=device, custom_objects={"learning_rate": rate})
+            # The zip's SB3 `data` (written in attribute order) records the learner as it was made: its
+            # keyword arguments (dac.json names the activation instead) and its spaces early (a model
+            # built from dac.json gets them last). As made, so later checkpoints are the same bytes.
+            made = self._build(env, None)
+            model.policy_kwargs = made.policy_kwargs
+            now = model.__dict__
+            order = [k for k in made.__dict__ if k in now] + [k for k in now if k not in made.__dict__]
+            model.__dict__ = {k: now[k] for k in order}
         else:
             from piste.files import vouched_bytes
             from piste.training.safe_load import load_sb3

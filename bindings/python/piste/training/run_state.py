@@ -29,6 +29,9 @@ class RunState:
     replay: str | None = None  # an off-policy learner's replay buffer file
     #: SB3's episode-info buffers (`piste.training.safe_load.STATE_KEYS`), which its zip holds only pickled
     buffers: dict[str, Any] | None = None
+    #: the learner's action space's generator (SB3 samples it before `learning_starts`), a numpy
+    #: bit generator's `state` table
+    action_rng: dict[str, Any] | None = None
 
     @classmethod
     def start(cls, window: dict[str, Any], every: int) -> RunState:
@@ -67,15 +70,16 @@ class RunState:
             )
         ):
             raise CheckpointError(f"{path}: the resume state's `window` is not a metrics window")
-        if d.get("buffers") is not None and not isinstance(d["buffers"], dict):
-            raise CheckpointError(f"{path}: the resume state's `buffers` is not a table")
+        for k in ("buffers", "action_rng"):
+            if d.get(k) is not None and not isinstance(d[k], dict):
+                raise CheckpointError(f"{path}: the resume state's `{k}` is not a table")
         values = {k: d[k] for k in cls.__dataclass_fields__ if k in d}
         values["rng"] = None if d["rng"] is None else rng_from_json(d["rng"], path)
         return cls(**values)
 
     def to_file(self) -> dict[str, Any]:
         d = {k: getattr(self, k) for k in self.__dataclass_fields__}
-        for k in ("replay", "buffers"):
+        for k in ("replay", "buffers", "action_rng"):
             if d[k] is None:
                 del d[k]  # on-policy learners' state files have no replay, DAC's no buffers
         d["rng"] = None if self.rng is None else rng_to_json(self.rng)

@@ -64,7 +64,7 @@ from piste.training.run_evaluations import RunEvaluations
 from piste.training.run_setup import file_len, truncate
 from piste.training.run_state import RunState
 from piste.training.runlock import RunLock
-from piste.training.safe_load import episode_buffers
+from piste.training.safe_load import action_rng, episode_buffers, set_action_rng
 from piste.training.scenario import Scenario
 from piste.training.stage_players import StagePlayers
 
@@ -252,6 +252,7 @@ class Runner:
         if state.rng is not None:  # resuming
             assert latest_zip is not None  # a resumed run has saved its model
             self.model = self._load_learner(latest_zip, state.buffers)
+            set_action_rng(self.model, state.action_rng, self.ckdir / self._resume_entry_state())
             self._load_replay(state)
             set_rng_state(state.rng)
         for si in range(state.stage_index, len(plan)):
@@ -325,6 +326,7 @@ class Runner:
                     metrics_bytes=file_len(self.metrics_csv),
                     evals_bytes=file_len(self.evals_csv),
                     buffers=None if self.algo == "DAC" else episode_buffers(self.model),
+                    action_rng=action_rng(self.model),
                 )
                 replay = None
                 if BY_NAME[self.algo].buffer == "replay":
@@ -380,6 +382,9 @@ class Runner:
     def _abs(self, p: None) -> None: ...
     def _abs(self, p: str | None) -> str | None:
         return str(self.out / p[4:]) if p is not None and p.startswith("run:") else p
+
+    def _resume_entry_state(self) -> str:
+        return str((self._resume_entry or {}).get("state_file", "state file"))
 
     def _load_replay(self, state: RunState) -> None:
         if state.replay:

@@ -73,6 +73,23 @@ def episode_buffers(model: Any) -> dict[str, list[dict[str, Any]]]:
     return out
 
 
+def action_rng(model: Any) -> dict[str, Any] | None:
+    """The state of the model's action space's generator (None: never seeded), for the state file:
+    SB3 pickles the space with it, and samples it before `learning_starts`."""
+    rng = getattr(model.action_space, "_np_random", None)
+    return None if rng is None else rng.bit_generator.state
+
+
+def set_action_rng(model: Any, state: dict[str, Any] | None, path: Path) -> None:
+    """Puts back what `action_rng` saved (SB3's load reseeded the space from the model's seed)."""
+    if state is None:
+        return
+    try:
+        model.action_space.np_random.bit_generator.state = state
+    except (TypeError, ValueError, KeyError) as e:
+        raise CheckpointError(f"{path}: the resume state's `action_rng` is not a generator state ({e})") from None
+
+
 def _buffer(path: Path, key: str, entries: Any, maxlen: int) -> deque[Any]:
     """A buffer from the state file, checked to hold what SB3 puts there (dicts of numbers, or flags)."""
 
