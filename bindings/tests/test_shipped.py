@@ -13,7 +13,6 @@ import pytest
 import piste
 from piste import _native, cli, evaluation, extras, files, serve, shipped
 from piste.errors import ConfigError, PisteError, PisteIOError
-from piste.players import actor as checkpoint
 from piste.players import resolve as opponents
 from piste.training import algorithms, scenario
 
@@ -78,7 +77,7 @@ def test_a_missing_extra_is_named_and_a_run_skips_its_clips_in_one_line(
 
 def test_the_built_in_opponents_are_the_engines_list_everywhere() -> None:
     assert opponents.BUILT_IN == tuple(_native.BUILT_IN_OPPONENTS)
-    assert scenario.BUILT_IN is opponents.BUILT_IN and evaluation.BUILT_IN is opponents.BUILT_IN
+    assert evaluation.BUILT_IN is opponents.BUILT_IN
     assert cli.OPPONENTS is opponents.BUILT_IN
 
 
@@ -101,9 +100,10 @@ def test_one_resolver_with_the_engines_message() -> None:
 
 
 def test_one_algorithm_list() -> None:
-    assert scenario.ALGORITHMS is algorithms.ALGORITHMS is checkpoint.ALGORITHMS
-    assert set(scenario.NETWORKS) == set(algorithms.ALGORITHMS) and "DDPG" in algorithms.ALGORITHMS
-    assert scenario.ON_POLICY == ("PPO", "A2C", "DAC")
+    # The one table: every algorithm has its networks, and the scenario schema offers exactly these.
+    assert set(algorithms.NETWORKS) == set(algorithms.ALGORITHMS) and "DDPG" in algorithms.ALGORITHMS
+    assert algorithms.ON_POLICY == ("PPO", "A2C", "DAC")
+    assert scenario.SCHEMA["learner"]["algorithm"].kind.names == algorithms.ALGORITHMS
 
 
 def test_one_file_digest(tmp_path: Path) -> None:

@@ -13,8 +13,6 @@ rule file checked by a one-env engine), `grid` (the cells of a grid), `reader` (
 scaling) and `write` (the resolved scenario as TOML).
 """
 
-from piste.players.resolve import BUILT_IN
-from piste.training.algorithms import ALGORITHMS, NETWORKS, ON_POLICY, algorithm_class
 from piste.training.scenario.error import ScenarioError
 from piste.training.scenario.players import check_reference
 from piste.training.scenario.positions import KeyLines
@@ -30,12 +28,8 @@ from piste.training.scenario.schema import (
 from piste.training.scenario.write import dumps
 
 __all__ = [
-    "ALGORITHMS",
-    "BUILT_IN",
     "MAX_FILE_BYTES",
     "MAX_KEYS",
-    "NETWORKS",
-    "ON_POLICY",
     "REQUIRED",
     "SCALED_HYPERPARAMETERS",
     "SCHEMA",
@@ -43,7 +37,6 @@ __all__ = [
     "KeyLines",
     "Scenario",
     "ScenarioError",
-    "algorithm_class",
     "check_reference",
     "dumps",
     "load",
