@@ -15,6 +15,7 @@ from piste import _native, cli, evaluation, extras, files, serve, shipped
 from piste.errors import ConfigError, PisteError, PisteIOError
 from piste.players import resolve as opponents
 from piste.training import algorithms, scenario
+from piste.training.scenario.schema import Choice
 
 ROOT = Path(__file__).resolve().parents[2]
 
@@ -103,7 +104,8 @@ def test_one_algorithm_list() -> None:
     # The one table: every algorithm has its networks, and the scenario schema offers exactly these.
     assert set(algorithms.NETWORKS) == set(algorithms.ALGORITHMS) and "DDPG" in algorithms.ALGORITHMS
     assert algorithms.ON_POLICY == ("PPO", "A2C", "DAC")
-    assert scenario.SCHEMA["learner"]["algorithm"].kind.names == algorithms.ALGORITHMS
+    kind = scenario.SCHEMA["learner"]["algorithm"].kind
+    assert isinstance(kind, Choice) and kind.names == algorithms.ALGORITHMS
 
 
 def test_one_file_digest(tmp_path: Path) -> None:
