@@ -5,6 +5,7 @@ progress bar, and for a pool opponent a new draw at every rollout end."""
 from __future__ import annotations
 
 import time
+from collections.abc import Callable
 from pathlib import Path
 from typing import TYPE_CHECKING, Any
 
@@ -15,8 +16,8 @@ from piste.run_folder import METRICS_COLUMNS, TIMES_COLUMNS, RunFolder
 from piste.training import metrics as M
 
 if TYPE_CHECKING:
+    from piste.training.lr_schedule import LRSchedule
     from piste.training.run_state import RunState
-    from piste.training.runner import Runner
 
 
 class MetricRows:
@@ -60,12 +61,23 @@ class MetricRows:
 
 
 def rollout_callback(
-    runner: Runner, stage: dict[str, Any], pos: int, state: RunState, pool_rng: np.random.Generator
+    stage: dict[str, Any],
+    pos: int,
+    state: RunState,
+    pool_rng: np.random.Generator,
+    *,
+    rows: MetricRows,
+    side: str,
+    schedule: LRSchedule,
+    life: int,
+    bar: Any,
+    pool_draw: Callable[[dict[str, Any], np.random.Generator], list[str]],
+    env: Any,
 ) -> Any:
-    """The SB3 callback of one segment that starts at stage step `pos`."""
+    """The SB3 callback of one segment that starts at stage step `pos`: the learner's outcomes go into
+    `rows` (from the view of `side`), `schedule` advances over the learner's `life`, `bar` (a tqdm bar
+    or None) shows progress, and for a pool opponent `pool_draw` picks who plays each env of `env` next."""
     from stable_baselines3.common.callbacks import BaseCallback
-
-    rows = runner.rows
 
     class _Cb(BaseCallback):
         def __init__(self) -> None:
@@ -83,32 +95,32 @@ def rollout_callback(
                 for e in np.flatnonzero(dones):
                     info = infos[e]
                     ep = info.get("episode", {})
-                    rows.window.add(M.classify(info, runner.side), int(ep.get("l", 0)), float(ep.get("r", 0.0)))
+                    rows.window.add(M.classify(info, side), int(ep.get("l", 0)), float(ep.get("r", 0.0)))
             return True
 
         def _on_rollout_end(self) -> None:
             done = self.model.num_timesteps - self.last
             self.last = self.model.num_timesteps
             trained = self.model.num_timesteps - self.start
-            runner.learners.schedule.advance(state.learner_steps + trained, runner.learner_life)
+            schedule.advance(state.learner_steps + trained, life)
             rows.due(state, state.step + trained, stage["name"], pos + trained)
             rates = rows.window.rates()
             for k, v in rates.items():
                 self.logger.record(f"piste/{k}", v)
             rows.steps_this_process += done
-            if runner.bar is not None:
-                runner.bar.set_description(f"{stage['name']}", refresh=False)
-                runner.bar.set_postfix_str(
+            if bar is not None:
+                bar.set_description(f"{stage['name']}", refresh=False)
+                bar.set_postfix_str(
                     f"win {rates['win']:.2f} lose {rates['lose']:.2f} draw {rates['draw']:.2f} "
                     f"foul {rates['foul_by_learner']:.2f}/{rates['foul_by_opponent']:.2f}/{rates['foul_by_both']:.2f} "
                     f"timeout {rates['timeout']:.2f}",
                     refresh=False,
                 )
-                runner.bar.update(done)
+                bar.update(done)
             opp = stage["opponent"]
             if isinstance(opp, dict) and opp["kind"] == "pool":
-                self.opponents = runner.players.pool_draw(stage, pool_rng)
+                self.opponents = pool_draw(stage, pool_rng)
                 for e, name in enumerate(self.opponents):
-                    runner.env.set_opponent(name, env=e)
+                    env.set_opponent(name, env=e)
 
     return _Cb()

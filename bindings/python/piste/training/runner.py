@@ -104,7 +104,6 @@ class Runner:
         self.env: Any = None
         self.model: Any = None
         self.bar: Any = None  # a tqdm bar while a run with progress shown trains
-        self.learner_life = 0
         self._resume_entry: dict[str, Any] | None = None
 
     def rollout_size(self) -> int:
@@ -268,7 +267,8 @@ class Runner:
                 assert state.opponents is not None  # saved for every mid-stage checkpoint
                 opponents = [self._abs(o) for o in state.opponents]
                 self_actor = self._abs(state.self_actor)
-            self.learner_life = state.learner_steps + p.life_left - start_pos
+            # The steps the learner trains in all (its learning-rate schedule's horizon).
+            life = state.learner_steps + p.life_left - start_pos
             pos = start_pos
             for end in p.ends:
                 if end <= pos:
@@ -281,7 +281,19 @@ class Runner:
                 # with the segment's seed: a segment depends only on the checkpoint before it.
                 self.model.set_env(self.env, force_reset=True)
                 pool_rng = np.random.default_rng(derive_seed(seed, "pool", segment))
-                cb = rollout_callback(self, stage, pos, state, pool_rng)
+                cb = rollout_callback(
+                    stage,
+                    pos,
+                    state,
+                    pool_rng,
+                    rows=self.rows,
+                    side=self.side,
+                    schedule=self.learners.schedule,
+                    life=life,
+                    bar=self.bar,
+                    pool_draw=self.players.pool_draw,
+                    env=self.env,
+                )
                 self.model.learn(
                     end - pos, reset_num_timesteps=False, callback=cb, progress_bar=False, tb_log_name=stage["name"]
                 )
