@@ -229,3 +229,11 @@ def test_piste_checkpoints_name_no_piste_class_and_load_with_sb3s_own_loader(
             assert b"piste" not in base64.b64decode(v[":serialized:"]), k
     model = PPO.load(zip_path, device="cpu")
     assert model.num_timesteps == entries[-1]["step"]
+
+
+def test_trust_folder_goes_only_with_a_local_resume(tmp_path: Path) -> None:
+    for extra in ([], ["--resume", "--ray", "auto"]):
+        proc = run_piste("run", "scenarios/two_step.toml", "--out", str(tmp_path / "x"), "--trust-folder", *extra)
+        lines = _one_line(proc.stderr)
+        assert proc.returncode == 2 and len(lines) == 1 and "--trust-folder goes with --resume" in lines[0], proc.stderr
+    assert not (tmp_path / "x").exists()

@@ -218,6 +218,14 @@ def _run(args: argparse.Namespace) -> int:
     if args.resume and args.out is None:
         print("error: --resume needs --out, the run folder to continue", file=sys.stderr)
         return 2
+    if args.trust_folder and (not args.resume or args.ray is not None):
+        # Only a local resume reads (and rewrites) an old folder's pickles, once, where the user sees it.
+        print(
+            "error: --trust-folder goes with --resume and without --ray (resume an old grid's cells "
+            "locally once, with --cell K, then on Ray)",
+            file=sys.stderr,
+        )
+        return 2
     # A resumed run reads its own resolved scenario (run.json), not the file again.
     sc = load(args.scenario, seed=args.seed, steps_scale=args.steps_scale, cell=args.cell)
     if (scaled := scaled_summary(sc)) is not None:
