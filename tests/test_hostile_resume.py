@@ -237,3 +237,15 @@ def test_trust_folder_goes_only_with_a_local_resume(tmp_path: Path) -> None:
         lines = _one_line(proc.stderr)
         assert proc.returncode == 2 and len(lines) == 1 and "--trust-folder goes with --resume" in lines[0], proc.stderr
     assert not (tmp_path / "x").exists()
+
+
+def test_a_readable_entry_of_the_wrong_kind_is_one_line(finished: tuple[Path, Path], tmp_path: Path) -> None:
+    sc, run, entries = _copy(finished, tmp_path)
+    if entries[-1]["algorithm"] == "DAC":
+        pytest.skip("a DAC checkpoint's SB3 `data` member is never read (DAC loads dac.json)")
+    for e in entries:
+        _with_data(run / "checkpoints" / e["file"], {"policy_class": "NoSuchPolicy"})
+    _vouch(run, entries)
+    proc = _resume(sc, run)
+    lines = _one_line(proc.stderr)
+    assert proc.returncode != 0 and len(lines) == 1 and "cannot rebuild the learner" in lines[0], proc.stderr

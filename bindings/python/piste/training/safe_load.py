@@ -160,4 +160,11 @@ def load_sb3(
             window = data.get("_stats_window_size")
             maxlen = window if isinstance(window, int) and not isinstance(window, bool) and window > 0 else 100
             custom[k] = None if entries is None else _buffer(path, k, entries, maxlen)
-    return cls.load(io.BytesIO(_without_pickles(body, data, path)), env=env, device=device, custom_objects=custom)
+    try:
+        return cls.load(io.BytesIO(_without_pickles(body, data, path)), env=env, device=device, custom_objects=custom)
+    except (ValueError, TypeError, KeyError, AttributeError, AssertionError, RuntimeError, zipfile.BadZipFile) as e:
+        # Readable entries of the wrong kind (a checkpoint altered by hand): the learner cannot be rebuilt.
+        first = str(e).strip().splitlines()[0][:200] if str(e).strip() else type(e).__name__
+        raise CheckpointError(
+            f"{path}: stable-baselines3 cannot rebuild the learner from this checkpoint ({first})"
+        ) from None
