@@ -43,6 +43,13 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         "--resume", action="store_true", help="continue the run in --out from its last complete checkpoint"
     )
     run.add_argument(
+        "--trust-folder",
+        action="store_true",
+        help="with --resume: also resume a run folder of format 1, whose state an older piste kept as pickles "
+        "(reading them runs any code they hold: only for a folder whose writer you trust); it is rewritten "
+        "into the current, data-only format first. Without it such a folder is refused",
+    )
+    run.add_argument(
         "--cell", type=argtypes.cell, help="run only this cell of the scenario's grid (default: every cell)"
     )
     run.add_argument("--no-progress", action="store_true", help="no progress bar")
@@ -226,8 +233,7 @@ def main(args: argparse.Namespace) -> int:
 
 
 def _run(args: argparse.Namespace) -> int:
-    from piste.training.run_setup import refuse_not_folder
-    from piste.training.runner import default_out
+    from piste.training.run_setup import default_out, refuse_not_folder
     from piste.training.scenario import load
     from piste.training.scenario.reader import scaled_summary
 
@@ -235,6 +241,14 @@ def _run(args: argparse.Namespace) -> int:
         refuse_not_folder(args.out)  # before a grid's cell folders are made inside it
     if args.resume and args.out is None:
         print("error: --resume needs --out, the run folder to continue", file=sys.stderr)
+        return 2
+    if args.trust_folder and (not args.resume or args.ray is not None):
+        # Only a local resume reads (and rewrites) an old folder's pickles, once, where the user sees it.
+        print(
+            "error: --trust-folder goes with --resume and without --ray (resume an old grid's cells "
+            "locally once, with --cell K, then on Ray)",
+            file=sys.stderr,
+        )
         return 2
     # A resumed run reads its own resolved scenario (run.json), not the file again.
     sc = load(args.scenario, seed=args.seed, steps_scale=args.steps_scale, cell=args.cell)
@@ -269,7 +283,14 @@ def _run_cells(args: argparse.Namespace, sc, out: Path) -> int:
     from piste.training.cells import cells, nothing_to_resume
 
     grid = cells(
-        args.scenario, sc, out, seed=args.seed, steps_scale=args.steps_scale, only=args.cell, resume=args.resume
+        args.scenario,
+        sc,
+        out,
+        seed=args.seed,
+        steps_scale=args.steps_scale,
+        only=args.cell,
+        resume=args.resume,
+        trust_folder=args.trust_folder,
     )
     if args.resume and nothing_to_resume(grid):
         print(f"error: {out}: nothing to resume (no cell of the grid has a run.json)", file=sys.stderr)
