@@ -120,7 +120,15 @@ fn replay_header(py: Python<'_>, path: PathBuf) -> PyResult<String> {
     Ok(serde_json::to_string(&replay.header).expect("a replay header always serializes"))
 }
 
+/// The earlier version piste ships of the sport at `path` whose hash is `rules_hash`
+/// (`history/<version>/` beside it), as replays find theirs; None when no version matches.
+#[pyfunction]
+fn earlier_rules(path: PathBuf, rules_hash: &str) -> Option<String> {
+    piste_sim::earlier_version_file(&path, rules_hash).map(|p| p.to_string_lossy().into_owned())
+}
+
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
+    m.add_function(wrap_pyfunction!(earlier_rules, m)?)?;
     m.add_function(wrap_pyfunction!(replay_playback, m)?)?;
     m.add_function(wrap_pyfunction!(replay_header, m)?)?;
     Ok(())

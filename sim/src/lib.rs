@@ -63,8 +63,8 @@ pub use rng::{Rng, Stream as RngStream, episode_rng};
 
 // Replays: recording a match, re-simulating it to the bit.
 pub use replay::{
-    Recorder, Replay, ReplayHeader, Verification, hex as to_hex, play as play_replay,
-    verify as verify_replay,
+    Recorder, Replay, ReplayHeader, Verification, earlier_version_file, hex as to_hex,
+    play as play_replay, verify as verify_replay,
 };
 
 // Outcome counts and the scoreboard a viewer shows.

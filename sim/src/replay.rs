@@ -10,7 +10,7 @@
 
 use std::hash::Hasher;
 use std::io::Write;
-use std::path::Path;
+use std::path::{Path, PathBuf};
 
 use serde::{Deserialize, Serialize};
 
@@ -408,22 +408,39 @@ pub fn play(
 /// whose hash is `hash` (the replay's `rules_hash`) is the one. `path` is the rule file the replay
 /// names (or a file of the same name in the sport's folder); `None` when no version matches, so the
 /// caller's own hash check reports the mismatch.
-pub fn earlier_version(path: &std::path::Path, hash: &str) -> Option<piste_rules::RuleSet> {
-    let name = path.file_name()?;
-    let history = path.parent()?.join("history");
-    let mut dirs: Vec<_> = std::fs::read_dir(&history)
-        .ok()?
-        .filter_map(|e| e.ok().map(|e| e.path()))
-        .collect();
-    dirs.sort();
-    dirs.into_iter()
-        .map(|d| d.join(name))
+pub fn earlier_version(path: &Path, hash: &str) -> Option<piste_rules::RuleSet> {
+    earlier_versions(path)
+        .into_iter()
+        .find_map(|p| compiled_with_hash(&p, hash))
+}
+
+/// The file of [`earlier_version`]: the one lookup replays and resumed runs share.
+pub fn earlier_version_file(path: &Path, hash: &str) -> Option<PathBuf> {
+    earlier_versions(path)
+        .into_iter()
+        .find(|p| compiled_with_hash(p, hash).is_some())
+}
+
+/// Every `history/<version>/NAME` beside `path`, in version order.
+fn earlier_versions(path: &Path) -> Vec<PathBuf> {
+    let (Some(name), Some(parent)) = (path.file_name(), path.parent()) else {
+        return Vec::new();
+    };
+    let Ok(entries) = std::fs::read_dir(parent.join("history")) else {
+        return Vec::new();
+    };
+    let mut files: Vec<PathBuf> = entries
+        .filter_map(|e| e.ok().map(|e| e.path().join(name)))
         .filter(|p| p.is_file())
-        .find_map(|p| {
-            piste_rules::RuleSet::from_file(&p)
-                .ok()
-                .filter(|r| hex(&r.source_hash()) == hash)
-        })
+        .collect();
+    files.sort();
+    files
+}
+
+fn compiled_with_hash(path: &Path, hash: &str) -> Option<piste_rules::RuleSet> {
+    piste_rules::RuleSet::from_file(path)
+        .ok()
+        .filter(|r| hex(&r.source_hash()) == hash)
 }
 
 #[cfg(test)]

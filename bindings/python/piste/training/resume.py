@@ -96,13 +96,12 @@ def recorded_rules(now_rules: str, then_rules: str, recorded: str) -> str | None
     """A rule file whose hash is the run's recorded one, for a resume after the sport was edited: the
     file the run names, if it is still unchanged, else an earlier version piste ships of the sport now
     named (`history/<version>/` beside the shipped sports), as replays use. None when neither is."""
-    candidates = [Path(then_rules)]
-    now_path = Path(now_rules)
-    candidates += sorted((now_path.parent / "history").glob(f"*/{now_path.name}"))
-    for c in candidates:
-        if c.is_file() and c.suffix == ".rules" and _rules_hash(c) == recorded:
-            return str(c)
-    return None
+    from piste import _native
+
+    then = Path(then_rules)
+    if then.is_file() and then.suffix == ".rules" and _rules_hash(then) == recorded:
+        return str(then)
+    return _native.earlier_rules(now_rules, recorded)
 
 
 def check_same_scenario(out: Path, now: dict[str, Any], then: dict[str, Any]) -> str | None:
