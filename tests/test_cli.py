@@ -79,9 +79,22 @@ def test_simulate_prints_the_outcome_table() -> None:
     proc = run_piste(
         "simulate", "--rules", "foil", "--episodes", "4", "--left", "lunge", "--right", "stationary", check=True
     )
-    for row in ("win", "lose", "draw", "foul_by_left", "foul_by_right", "foul_by_both", "timeout", "mean length"):
+    for row in ("win", "lose", "draw", "foul by left", "foul by right", "foul by both", "timeout", "mean length"):
         assert row in proc.stdout, proc.stdout
     assert "win                    4" in proc.stdout, proc.stdout
+    # One vocabulary with `piste eval`'s table: the same words for the same lines.
+    assert (
+        "(distinct final states)" in proc.stdout and "actions: left deterministic, right deterministic" in proc.stdout
+    )
+
+
+def test_a_random_player_is_not_called_deterministic(capsys: pytest.CaptureFixture[str]) -> None:
+    from piste import cli
+
+    assert cli.main(["simulate", "--episodes", "2", "--left", "lunge", "--right", "random"]) == 0
+    assert "actions: left deterministic, right random (seeded)" in capsys.readouterr().out
+    assert cli.main(["eval", "random", "lunge", "--episodes", "2", "--n-envs", "1"]) == 0
+    assert "actions: A random (seeded), B deterministic" in capsys.readouterr().out
 
 
 def test_recorded_replays_verify_and_altered_ones_are_refused(tmp_path: Path) -> None:
@@ -119,7 +132,7 @@ def test_recorded_replays_verify_and_altered_ones_are_refused(tmp_path: Path) ->
     [
         (["simulate", "--rules", "curling"], "unknown sport"),
         (["simulate", "--rules", "nope.rules"], "does not exist"),
-        (["simulate", "--left", "fencer"], "invalid choice"),
+        (["simulate", "--left", "fencer"], "unknown opponent `fencer`"),
         (["simulate", "--episodes", "0"], ">= 1"),
         (["simulate", "--seed", "-1"], ">= 0"),
         (["simulate", "--random-init", "nan"], "finite"),
@@ -163,3 +176,41 @@ def test_results_loads_the_study_from_the_checkout_and_says_so_in_one_line_elsew
     err = capsys.readouterr().err
     assert err.count("\n") == 1 and "not available from the wheel" in err, err
     assert not (tmp_path / "docs").exists()
+
+
+def _options(parser, words: list[str]):
+    """(subcommand words, action) for every argument of every `piste` subcommand, walked from the top."""
+    import argparse
+
+    for action in parser._actions:
+        if isinstance(action, argparse._SubParsersAction):
+            for name, sub in action.choices.items():
+                yield from _options(sub, [*words, name])
+        elif not isinstance(action, argparse._HelpAction):
+            yield words, action
+
+
+def test_every_option_has_a_help_line_that_states_its_default() -> None:
+    """A flag (on or off) and a required argument have no default to state; every other option's
+    help says its default, in argparse's value or in words."""
+    import argparse
+
+    from piste import cli
+    from piste.cli.argtypes import DefaultsFormatter
+
+    missing = []
+    for words, action in _options(cli._parser(), ["piste"]):
+        shown = DefaultsFormatter("piste")._get_help_string(action)
+        name = " ".join([*words, *(action.option_strings[:1] or [action.dest])])
+        if not (action.help or "").strip():
+            missing.append(f"{name}: no help line")
+        flag = isinstance(action, (argparse._StoreTrueAction, argparse._StoreFalseAction))
+        positional = not action.option_strings and action.nargs not in ("?", "*")
+        if not (flag or action.required or positional) and "default" not in shown:
+            missing.append(f"{name}: its help does not state its default")
+    assert not missing, "\n".join(missing)
+
+
+def test_the_help_shows_the_defaults() -> None:
+    proc = run_piste("simulate", "--help", check=True)
+    assert "matches to play (default: 10)" in " ".join(proc.stdout.split()), proc.stdout

@@ -126,10 +126,11 @@ fn tally_table(t: &piste_sim::Tally) -> String {
         if c == Category::Fault && t.count(c) == 0 {
             continue;
         }
+        // The text table reads as `piste eval`'s does (`foul by left`); the JSON keeps the names.
         let _ = writeln!(
             s,
             "{:<15} {:>8} {:>7.1}%",
-            c.name(),
+            c.name().replace('_', " "),
             t.count(c),
             100.0 * t.count(c) as f64 / n
         );
@@ -153,11 +154,27 @@ fn simulation_table(s: &piste_sim::Simulation) -> String {
     out.push_str(&tally_table(&s.tally));
     let _ = writeln!(
         out,
-        "distinct matches: {} of {} episodes (distinct final state hashes)",
+        "distinct matches: {} of {} episodes (distinct final states)",
         s.distinct_matches, s.episodes
     );
-    let _ = writeln!(out, "modes: left {}, right {}", s.modes.left, s.modes.right);
+    let _ = writeln!(
+        out,
+        "actions: left {}, right {}",
+        shown_mode(&s.left, s.modes.left),
+        shown_mode(&s.right, s.modes.right)
+    );
     out
+}
+
+/// A side's mode as the table says it: the built-in `random` player draws its actions (seeded), so it
+/// is not called deterministic, whatever its mode (it has no policy to sample from). As Python's
+/// `piste.evaluation.shown_mode`.
+fn shown_mode(player: &str, mode: &str) -> String {
+    if player == "random" {
+        "random (seeded)".into()
+    } else {
+        mode.into()
+    }
 }
 
 /// `piste simulate ...`. `record_count` (keyword, default None = every match): only matches

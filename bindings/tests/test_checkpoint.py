@@ -370,7 +370,7 @@ def test_the_command_line_plays_checkpoints(exported: dict, capsys: pytest.Captu
     assert cli.main(["simulate", "--episodes", "1", "--left", str(zip_path), "--right", "stationary", "--json"]) == 0
     with pytest.raises(SystemExit):
         cli.main(["simulate", "--left", "fencer"])
-    assert "invalid choice" in capsys.readouterr().err
+    assert "unknown opponent `fencer`" in capsys.readouterr().err
 
 
 def test_max_differences_are_reported() -> None:

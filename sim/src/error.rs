@@ -112,13 +112,17 @@ pub enum SimError {
     /// An env index outside the batch.
     #[error("env {env} out of range (n_envs = {n_envs})")]
     EnvOutOfRange { env: usize, n_envs: usize },
-    /// An opponent name that is neither built in nor an actor file.
+    /// An opponent name that is neither built in nor an actor file, with the built-in name it is
+    /// closest to when it looks like a typo of one.
     #[error(
-        "unknown opponent `{name}`; the built-in opponents are {}, or give the path of an actor file (*{suffix})",
+        "unknown opponent `{name}`; {} built-in opponents are {}, or give the path of an actor file \
+         (*{suffix}) or, from Python and the piste command, of an SB3 checkpoint (*.zip)",
+        suggestion.as_ref().map_or("the".into(), |s| format!("did you mean `{s}`? The")),
         known.join(", ")
     )]
     UnknownOpponent {
         name: String,
+        suggestion: Option<String>,
         known: &'static [&'static str],
         suffix: &'static str,
     },
@@ -382,14 +386,25 @@ mod tests {
     fn typed_errors_print_the_sentences_they_replaced() {
         let e = SimError::UnknownOpponent {
             name: "lungee".into(),
+            suggestion: Some("lunge".into()),
             known: &crate::opponent::BUILT_IN,
             suffix: crate::actor::SUFFIX,
         };
         assert_eq!(
             e.to_string(),
-            "unknown opponent `lungee`; the built-in opponents are stationary, random, lunge, \
-             retreat, or give the path of an actor file (*.piste-actor)"
+            "unknown opponent `lungee`; did you mean `lunge`? The built-in opponents are stationary, \
+             random, lunge, retreat, or give the path of an actor file (*.piste-actor) or, from Python \
+             and the piste command, of an SB3 checkpoint (*.zip)"
         );
+        // A name close to a built-in one is taken for its typo; one far from all is not.
+        let typo = crate::opponent::resolve("retraet")
+            .err()
+            .map(|e| e.to_string());
+        assert!(typo.is_some_and(|m| m.contains("did you mean `retreat`?")));
+        let far = crate::opponent::resolve("fencer")
+            .err()
+            .map(|e| e.to_string());
+        assert!(far.is_some_and(|m| !m.contains("did you mean")));
         let e = SimError::Sb3Checkpoint {
             name: "m.zip".into(),
         };

@@ -82,6 +82,7 @@ pub fn resolve(name: &str) -> Result<std::sync::Arc<dyn Policy>, crate::SimError
     }
     Err(crate::SimError::UnknownOpponent {
         name: name.into(),
+        suggestion: piste_rules::closest(name, BUILT_IN.iter().copied()).map(String::from),
         known: &BUILT_IN,
         suffix: actor::SUFFIX,
     })

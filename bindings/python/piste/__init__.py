@@ -39,7 +39,7 @@ ENV_ID = "piste/Match-v0"
 FOIL_ENV_ID = "piste/Foil-v0"
 for _id in (ENV_ID, FOIL_ENV_ID):
     if _id not in _gym.registry:
-        _gym.register(_id, entry_point="piste.envs.single:PisteEnv")
+        _gym.register(_id, entry_point="piste.envs.single:from_gym")
 
 _LAZY = {
     "Arena": "piste.envs.arena",

@@ -2,6 +2,10 @@
 the built-in exception a Python user would catch for it (ValueError for bad input, OSError for files),
 so `except ValueError` keeps working in code that does not know piste."""
 
+from __future__ import annotations
+
+from collections.abc import Iterable
+
 
 class PisteError(Exception):
     """The root of every error piste raises."""
@@ -46,3 +50,14 @@ class PeerGone(PisteError, ConnectionError):
     """With two learners in lockstep, the other side's learner died or left (the message names the
     side and its pid): nothing was stepped, the engine keeps the batch and waits for a new learner on
     that side, and the same call made again waits for it."""
+
+
+def did_you_mean(name: str, known: Iterable[str], cutoff: float = 0.6) -> str:
+    """`; did you mean `X`?` for the known name closest to a misspelt `name`, or "" when none is close.
+
+    The one spelling of the suggestion every interface gives (the command line, the envs, the scenario
+    checker), so a typo reads the same wherever it is made; closeness is difflib's ratio, at least `cutoff`."""
+    import difflib
+
+    near = difflib.get_close_matches(name, list(known), n=1, cutoff=cutoff)
+    return f"; did you mean `{near[0]}`?" if near else ""

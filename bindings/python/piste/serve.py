@@ -22,32 +22,53 @@ from piste.sports import SPORTS
 DESCRIPTION = "serve a batch to learners in other processes through shared memory (docs/shm.md)"
 
 
+def _player(value: str) -> str:
+    """Who plays a side, checked (with a "did you mean") before the engine starts; a .zip is exported."""
+    from piste.players.resolve import resolve_opponent
+
+    try:
+        return resolve_opponent(value)
+    except PisteError as e:
+        raise argparse.ArgumentTypeError(str(e)) from None
+
+
 def add_arguments(p: argparse.ArgumentParser) -> None:
     """The engine server's options: the one place they are declared."""
     p.add_argument(
         "--rules", type=argtypes.rules_file, default="foil", help=f"a rule file or one of {', '.join(SPORTS)}"
     )
-    p.add_argument("--n-envs", type=argtypes.n_envs, default=1)
-    p.add_argument("--threads", type=argtypes.threads, default=1)
+    p.add_argument("--n-envs", type=argtypes.n_envs, default=1, help="matches in the served batch")
+    p.add_argument("--threads", type=argtypes.threads, default=1, help=argtypes.THREADS)
     p.add_argument("--name", required=True, help="the name learners connect to: piste.connect(NAME)")
-    p.add_argument("--seed", type=argtypes.seed, default=0)
-    p.add_argument("--left", default="learner", help="learner, a built-in opponent or an actor file")
-    p.add_argument("--right", default="stationary", help="learner, a built-in opponent or an actor file")
-    p.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE")
-    p.add_argument("--random-init", type=argtypes.random_init, default=0.0)
-    p.add_argument("--max-episode-steps", type=argtypes.max_episode_steps)
+    p.add_argument("--seed", type=argtypes.seed, default=0, help="the batch's seed (env i's episodes from (seed, i))")
+    who = "learner, a built-in opponent, an actor file or an SB3 .zip checkpoint"
+    p.add_argument("--left", type=_player, default="learner", help=who)
+    p.add_argument("--right", type=_player, default="stationary", help=who)
+    p.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE", help=argtypes.SET)
+    p.add_argument("--random-init", type=argtypes.random_init, default=0.0, help=argtypes.RANDOM_INIT)
+    p.add_argument(
+        "--max-episode-steps",
+        type=argtypes.max_episode_steps,
+        help="truncate an episode after N steps (default: only the rules end it)",
+    )
     p.add_argument(
         "--attach-timeout",
         type=argtypes.seconds,
         default=60.0,
         help="seconds to wait for each learner side's first learner (at most 1e6)",
     )
-    p.add_argument("--on-learner-death", choices=("wait", "exit"), default="wait")
+    p.add_argument(
+        "--on-learner-death",
+        choices=("wait", "exit"),
+        default="wait",
+        help="when a learner dies: wait for a new one, or stop the server",
+    )
     p.add_argument(
         "--record",
         type=Path,
         metavar="DIR",
-        help="keep replays of the first episodes in DIR (env{i}_{k}.replay; each env's next episode, in turn)",
+        help="keep replays of the first episodes in DIR (env{i}_{k}.replay; each env's next episode, in turn; "
+        "default: no replays)",
     )
     p.add_argument(
         "--record-count",
@@ -117,7 +138,7 @@ def main(args: argparse.Namespace) -> int:
 
 def engine_main(argv: list[str] | None = None) -> int:
     """The `piste-engine` command (and `python -m piste.serve`): `piste serve` by another name."""
-    p = argparse.ArgumentParser(prog="piste-engine", description=DESCRIPTION[0].upper() + DESCRIPTION[1:])
+    p = argtypes.Parser(prog="piste-engine", description=DESCRIPTION[0].upper() + DESCRIPTION[1:])
     add_arguments(p)
     return main(p.parse_args(argv))
 

@@ -11,7 +11,7 @@ from __future__ import annotations
 import os
 from pathlib import Path
 
-from piste.errors import ConfigError
+from piste.errors import ConfigError, did_you_mean
 
 
 def _folder(name: str) -> Path:
@@ -45,7 +45,9 @@ def sport_path(rules: str | os.PathLike[str]) -> Path:
         return found
     if p.suffix == ".rules" or os.sep in name:
         raise ConfigError(f"rule file {name} does not exist")
-    raise ConfigError(f"unknown sport `{name}`; piste ships {', '.join(SPORTS)}, or pass a rule file's path")
+    raise ConfigError(
+        f"unknown sport `{name}`{did_you_mean(name, SPORTS)} (piste ships {', '.join(SPORTS)}, or pass a rule file's path)"
+    )
 
 
 def scenarios() -> list[str]:
@@ -65,11 +67,7 @@ def scenario_path(scenario: str | os.PathLike[str]) -> Path:
     name = p.as_posix()
     if name in shipped:
         return _folder("scenarios") / f"{name}.toml"
-    import difflib
-
-    near = difflib.get_close_matches(name, shipped, n=1, cutoff=0.6)
-    hint = f"; did you mean `{near[0]}`?" if near else ""
     raise ConfigError(
-        f"no scenario file {str(scenario)!r} and no shipped scenario of that name{hint} "
+        f"no scenario file {str(scenario)!r} and no shipped scenario of that name{did_you_mean(name, shipped)} "
         f"(piste ships {', '.join(shipped)}; a file's name ends in .toml)"
     )

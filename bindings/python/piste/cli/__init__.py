@@ -44,11 +44,11 @@ def _opponent(value: str) -> str:
     try:
         return resolve_opponent(value)
     except PisteError as e:
-        raise argparse.ArgumentTypeError(f"invalid choice: {e}") from None
+        raise argparse.ArgumentTypeError(str(e)) from None
 
 
 def _parser() -> argparse.ArgumentParser:
-    p = argparse.ArgumentParser(prog="piste", description="A deterministic physics arena for two-player sports.")
+    p = argtypes.Parser(prog="piste", description="A deterministic physics arena for two-player sports.")
     sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
 
     rules = sub.add_parser("rules", help="check a rule file, or run its referee on scripted events")
@@ -56,12 +56,19 @@ def _parser() -> argparse.ArgumentParser:
     check = rsub.add_parser("check", help="print a rule file's summary, or every diagnostic")
     check.add_argument("file", type=_checked_file, help=f"a rule file or one of {', '.join(SPORTS)}")
     run = rsub.add_parser("run", help="run the referee alone on an event list")
-    run.add_argument("file", type=_checked_file)
+    run.add_argument("file", type=_checked_file, help=f"a rule file or one of {', '.join(SPORTS)}")
     run.add_argument(
         "--events", type=Path, required=True, help='JSON list: [{"step": 12, "event": "touch", "agent": "left"}, ...]'
     )
-    run.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE")
-    run.add_argument("--json", action="store_true")
+    run.add_argument(
+        "--set",
+        dest="sets",
+        action="append",
+        default=[],
+        metavar="NAME=VALUE",
+        help="overrides a rule parameter, as often as needed (`--set time_limit=500`)",
+    )
+    run.add_argument("--json", action="store_true", help="print the referee's trace as JSON instead of text")
     run.add_argument("--seed", type=argtypes.seed, default=0, help="the seed of the rules' draws (random(), coin())")
 
     sim = sub.add_parser(
@@ -70,25 +77,27 @@ def _parser() -> argparse.ArgumentParser:
         description="Seeded matches between two built-in or checkpoint opponents. " + cli_scenarios.EXPORTS,
     )
     sim.add_argument("--rules", type=_rules, default="foil", help=f"a rule file or one of {', '.join(SPORTS)}")
-    sim.add_argument("--seed", type=argtypes.seed, default=0)
-    sim.add_argument("--episodes", type=argtypes.episodes, default=10)
-    sim.add_argument("--n-envs", type=argtypes.n_envs, default=1)
-    sim.add_argument("--threads", type=argtypes.threads, default=1)
+    sim.add_argument("--seed", type=argtypes.seed, default=0, help="match k is seeded by (seed, k)")
+    sim.add_argument("--episodes", type=argtypes.episodes, default=10, help="matches to play")
+    sim.add_argument("--n-envs", type=argtypes.n_envs, default=1, help=argtypes.BATCH)
+    sim.add_argument("--threads", type=argtypes.threads, default=1, help=argtypes.THREADS)
     who = f"one of {', '.join(OPPONENTS)}, an actor file, or an SB3 .zip checkpoint"
     sim.add_argument("--left", type=_opponent, default="random", help=who)
     sim.add_argument("--right", type=_opponent, default="random", help=who)
-    sim.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE")
+    sim.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE", help=argtypes.SET)
+    sim.add_argument("--random-init", type=argtypes.random_init, default=0.0, help=argtypes.RANDOM_INIT)
     sim.add_argument(
-        "--random-init", type=argtypes.random_init, default=0.0, help="start noise U(-r, r) on joint states"
-    )
-    sim.add_argument(
-        "--record", type=Path, metavar="DIR", help="write a replay of every match into DIR (DIR/match_KKKKKK.replay)"
+        "--record",
+        type=Path,
+        metavar="DIR",
+        help="write a replay of every match into DIR (DIR/match_KKKKKK.replay; default: no replays)",
     )
     sim.add_argument(
         "--record-count",
         type=argtypes.record_count,
         metavar="N",
-        help="with --record: keep only matches 0 .. N-1 (which ones does not depend on --n-envs or --threads)",
+        help="with --record: keep only matches 0 .. N-1 (which ones does not depend on --n-envs or --threads; "
+        "default: every match)",
     )
     sim.add_argument(
         "--sample",
@@ -96,16 +105,19 @@ def _parser() -> argparse.ArgumentParser:
         default="none",
         help="which side samples its actions from its policy's distribution (default none: deterministic)",
     )
-    sim.add_argument("--json", action="store_true")
+    sim.add_argument("--json", action="store_true", help="print the counts as JSON instead of the table")
 
     replay = sub.add_parser("replay", help="work with replay files")
     rpsub = replay.add_subparsers(dest="replay_command", required=True, metavar="ACTION")
     verify = rpsub.add_parser("verify", help="re-simulate a replay and compare its state hashes")
-    verify.add_argument("file", type=Path)
+    verify.add_argument("file", type=Path, help="a replay file (.replay)")
     verify.add_argument("--rules", type=Path, help="the rule file (default: the path the replay recorded)")
     cli_media.add_render_parser(rpsub)
 
-    sub.add_parser("demo", help="piste's main job as it stands: seeded matches and their outcome tables")
+    sub.add_parser(
+        "demo",
+        help="three seeded foil matchups of the built-in opponents and their outcome tables (no training: `piste run quickstart` trains)",
+    )
     from piste import serve
 
     serve.add_parser(sub)

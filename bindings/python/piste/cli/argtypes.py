@@ -12,8 +12,16 @@ import math
 import re
 from collections.abc import Callable
 from pathlib import Path
+from typing import Any, NoReturn
 
 from piste import limits
+from piste.errors import did_you_mean
+
+#: The help of the options every command that plays matches shares, in one wording.
+SET = "overrides a rule parameter, as often as needed (`--set time_limit=500`)"
+BATCH = "matches played at once in one batch (the results do not depend on it)"
+THREADS = "threads stepping the batch (the results do not depend on it)"
+RANDOM_INIT = "start noise U(-r, r) on joint states"
 
 _DIGITS = re.compile(r"\s*[+-]?\d+\s*")
 
@@ -146,3 +154,40 @@ def scenario_file(value: str) -> Path:
         return scenario_path(value)
     except PisteError as e:
         raise argparse.ArgumentTypeError(str(e)) from None
+
+
+class DefaultsFormatter(argparse.HelpFormatter):
+    """Every option's help line ends with its default: a value argparse holds is appended, as
+    `(default: 10)`, unless the help already says what happens by default (an option whose default is
+    "not given", None, must say it in words: `(default: a new folder under runs/)`)."""
+
+    def _get_help_string(self, action: argparse.Action) -> str:
+        text = action.help or ""
+        if "default" in text or action.default in (None, argparse.SUPPRESS) or isinstance(action.default, bool):
+            return text
+        if not action.option_strings and action.nargs not in ("?", "*"):
+            return text  # a required positional has no default
+        shown = ", ".join(map(str, action.default)) if isinstance(action.default, list) else action.default
+        shown = str(shown).replace("%", "%%") or "none"
+        return f"{text} (default: {shown})".lstrip()
+
+
+class Parser(argparse.ArgumentParser):
+    """argparse's parser, with piste's errors: a misspelt choice (a subcommand, `--sample lef`) gets a
+    "did you mean", and a bad value prints one line and where the options are listed, not the usage
+    block (which repeats every option and hides the line that matters). Its help states each
+    option's default (`DefaultsFormatter`)."""
+
+    def __init__(self, *args: Any, **kwargs: Any) -> None:
+        kwargs.setdefault("formatter_class", DefaultsFormatter)
+        super().__init__(*args, **kwargs)
+
+    def _check_value(self, action: argparse.Action, value: object) -> None:
+        choices = action.choices
+        if choices is not None and value not in choices:
+            names = [str(c) for c in choices]
+            hint = did_you_mean(str(value), names, cutoff=0.5)
+            raise argparse.ArgumentError(action, f"invalid choice: {value!r}{hint} (choose from {', '.join(names)})")
+
+    def error(self, message: str) -> NoReturn:
+        self.exit(2, f"{self.prog}: error: {message}\n(`{self.prog} --help` lists the options and their defaults)\n")

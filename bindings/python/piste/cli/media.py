@@ -48,7 +48,12 @@ def add_render_parser(rpsub: argparse._SubParsersAction) -> None:
     r.add_argument(
         "--fps", type=_fps, default=DEFAULT_FPS, help=f"frames per second (default {DEFAULT_FPS}: real time)"
     )
-    r.add_argument("--max-steps", type=argtypes.video_steps, metavar="N", help="stop the video after N steps")
+    r.add_argument(
+        "--max-steps",
+        type=argtypes.video_steps,
+        metavar="N",
+        help="stop the video after N steps (default: the whole replay)",
+    )
     r.add_argument("--rules", type=Path, help="the rule file (default: the path the replay recorded)")
     r.add_argument("--force", action="store_true", help="replace --out if it exists")
 
@@ -77,8 +82,13 @@ def add_parsers(sub: argparse._SubParsersAction, rules_type) -> None:
     w.add_argument("a", help="left: a built-in opponent or a checkpoint")
     w.add_argument("b", nargs="?", default="stationary", help="right (default stationary)")
     w.add_argument("--rules", type=rules_type, default="foil", help="a rule file or a sport's name")
-    w.add_argument("--seed", type=argtypes.seed, default=0)
-    w.add_argument("--episodes", type=argtypes.episodes, metavar="N", help="stop after N episodes")
+    w.add_argument("--seed", type=argtypes.seed, default=0, help="match k is seeded by (seed, k)")
+    w.add_argument(
+        "--episodes",
+        type=argtypes.episodes,
+        metavar="N",
+        help="stop after N episodes (default: play until the window closes)",
+    )
     w.add_argument("--speed", type=argtypes.positive_float, default=1.0, help="playback speed (1 = real time)")
     w.add_argument(
         "--random-init",

@@ -29,7 +29,9 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         "scenario", type=argtypes.scenario_file, help="a scenario file, or a shipped scenario's name (quickstart, ...)"
     )
     run.add_argument("--out", type=Path, help="the run folder (default: a new one under runs/)")
-    run.add_argument("--seed", type=argtypes.seed, help="overrides the scenario's seed")
+    run.add_argument(
+        "--seed", type=argtypes.seed, help="overrides the scenario's seed (default: the scenario's [scenario] seed)"
+    )
     run.add_argument(
         "--steps-scale",
         type=argtypes.positive_float,
@@ -51,7 +53,8 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         nargs="?",
         const="",
         metavar="ADDRESS",
-        help="each grid cell a Ray task: an embedded instance without ADDRESS, or join `auto` / HOST:PORT",
+        help="each grid cell a Ray task: an embedded instance without ADDRESS, or join `auto` / HOST:PORT "
+        "(default: no Ray, the cells one after another here)",
     )
 
     ev = sub.add_parser(
@@ -63,19 +66,20 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         "listed with players, seeds, outcomes and lengths in DIR/index.json. " + EXPORTS,
     )
     ev.add_argument("a", help="a checkpoint (.zip or actor file) or a built-in opponent")
-    ev.add_argument("b")
+    ev.add_argument("b", help="the other player, as A")
     ev.add_argument("--rules", default="foil", help="a rule file or a sport's name")
-    ev.add_argument("--episodes", type=argtypes.episodes, default=100)
-    ev.add_argument("--seed", type=argtypes.seed, default=0)
-    ev.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE")
-    ev.add_argument("--random-init", type=argtypes.random_init, default=0.0)
-    ev.add_argument("--n-envs", type=argtypes.n_envs, default=8)
-    ev.add_argument("--threads", type=argtypes.threads, default=1)
+    ev.add_argument("--episodes", type=argtypes.episodes, default=100, help="matches to play, half with A on each side")
+    ev.add_argument("--seed", type=argtypes.seed, default=0, help="each half's match k is seeded from (seed, half, k)")
+    ev.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE", help=argtypes.SET)
+    ev.add_argument("--random-init", type=argtypes.random_init, default=0.0, help=argtypes.RANDOM_INIT)
+    ev.add_argument("--n-envs", type=argtypes.n_envs, default=8, help=argtypes.BATCH)
+    ev.add_argument("--threads", type=argtypes.threads, default=1, help=argtypes.THREADS)
     ev.add_argument(
         "--record",
         type=Path,
         metavar="DIR",
-        help="keep replays of the first matches of each half: DIR/a_left/, DIR/a_right/, DIR/index.json",
+        help="keep replays of the first matches of each half: DIR/a_left/, DIR/a_right/, DIR/index.json "
+        "(default: no replays)",
     )
     ev.add_argument(
         "--record-count",
@@ -90,13 +94,14 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         help="which player samples its actions from its policy's distribution, seeded per match and side "
         "(default none: both deterministic; the paper's competition sampled the learner: a)",
     )
-    ev.add_argument("--json", action="store_true")
+    ev.add_argument("--json", action="store_true", help="print the result as JSON instead of the table")
     ev.add_argument(
         "--ray",
         nargs="?",
         const="",
         metavar="ADDRESS",
-        help="each half a Ray task: an embedded instance without ADDRESS, or join `auto` / HOST:PORT",
+        help="each half a Ray task: an embedded instance without ADDRESS, or join `auto` / HOST:PORT "
+        "(default: no Ray, both halves here)",
     )
 
     t = sub.add_parser(
@@ -108,11 +113,13 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
     )
     t.add_argument("players", nargs="+", help="checkpoints (.zip or actor files) or built-in opponents")
     t.add_argument(
-        "--anchors", default="stationary,random,lunge", help="built-in opponents added to the field ('' for none)"
+        "--anchors",
+        default="stationary,random,lunge",
+        help="built-in opponents added to the field, comma-separated ('' for none)",
     )
-    t.add_argument("--rules", default="foil")
+    t.add_argument("--rules", default="foil", help="a rule file or a sport's name")
     t.add_argument("--episodes", type=argtypes.episodes, default=40, help="episodes per pairing (half on each side)")
-    t.add_argument("--seed", type=argtypes.seed, default=0)
+    t.add_argument("--seed", type=argtypes.seed, default=0, help="pairing I-J's matches are seeded from it")
     t.add_argument(
         "--out", type=Path, default=Path("tournament"), help="folder for cross_table.csv, ratings.csv, tournament.png"
     )
@@ -120,7 +127,7 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         "--record",
         type=Path,
         metavar="DIR",
-        help="keep replays of the first matches of each half of every pairing, in DIR/II_vs_JJ/",
+        help="keep replays of the first matches of each half of every pairing, in DIR/II_vs_JJ/ (default: no replays)",
     )
     t.add_argument(
         "--record-count",
@@ -135,13 +142,14 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         help="players that sample their actions from their policy's distribution: none (default), all, "
         "or their numbers in the cross table (players first, then anchors, from 1)",
     )
-    t.add_argument("--json", action="store_true")
+    t.add_argument("--json", action="store_true", help="print the result as JSON instead of the tables")
     t.add_argument(
         "--ray",
         nargs="?",
         const="",
         metavar="ADDRESS",
-        help="each pairing a Ray task: an embedded instance without ADDRESS, or join `auto` / HOST:PORT",
+        help="each pairing a Ray task: an embedded instance without ADDRESS, or join `auto` / HOST:PORT "
+        "(default: no Ray, the pairings here)",
     )
 
 

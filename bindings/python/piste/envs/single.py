@@ -3,6 +3,7 @@
 
 from __future__ import annotations
 
+import inspect
 import os
 from typing import Any
 
@@ -26,7 +27,7 @@ from piste.arguments import (
 )
 from piste.envs.ownership import thread_bound
 from piste.envs.render import RENDER_FPS, RENDER_MODES, EngineRenderer, check_mode
-from piste.errors import ActionError, ConfigError
+from piste.errors import ActionError, ConfigError, did_you_mean
 from piste.players.python import OpponentTable
 
 
@@ -239,3 +240,18 @@ class PisteEnv(gym.Env[np.ndarray, np.ndarray]):
 
 #: The first name of PisteEnv, from when foil was the only sport.
 FoilEnv = PisteEnv
+
+
+def from_gym(**kwargs: Any) -> PisteEnv:
+    """`gym.make("piste/Match-v0", ...)`'s entry point: a PisteEnv, and a misspelt keyword refused with
+    the argument it was meant to be (Python's TypeError names the typo, not the fix)."""
+    known = [name for name in inspect.signature(PisteEnv.__init__).parameters if name != "self"]
+    for name in kwargs:
+        if name not in known:
+            raise ConfigError(
+                f"PisteEnv has no argument `{name}`{did_you_mean(name, known)} (its arguments: {', '.join(known)})"
+            )
+    return PisteEnv(**kwargs)
+
+
+from_gym.metadata = PisteEnv.metadata  # type: ignore[attr-defined]  # gym.make reads the render modes here

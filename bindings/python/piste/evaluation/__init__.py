@@ -370,6 +370,13 @@ def table(r: dict[str, Any]) -> str:
     return head + line + row1 + row2 + tail
 
 
+def shown_mode(player: Any, mode: Any) -> str:
+    """A player's mode as a table says it: the built-in `random` draws its actions (seeded), so it is
+    not called deterministic; results written before modes existed were deterministic. As the
+    engine's `piste simulate` table."""
+    return "random (seeded)" if player == "random" else str(mode or "deterministic")
+
+
 def distinct_line(r: dict[str, Any]) -> str:
     """The table's lines on how many matches its episodes were, and who sampled (results written
     before sampling existed have neither: nothing is printed for them)."""
@@ -379,6 +386,6 @@ def distinct_line(r: dict[str, Any]) -> str:
     modes = r.get("modes", {})
     text = (
         f"distinct matches: {r['distinct_matches']} of {n} episodes (distinct final states)\n"
-        f"actions: A {modes.get('a', 'deterministic')}, B {modes.get('b', 'deterministic')}\n"
+        f"actions: A {shown_mode(r['a'], modes.get('a'))}, B {shown_mode(r['b'], modes.get('b'))}\n"
     )
     return text + "".join(f"note: {x}\n" for x in r.get("mode_notes", []))

@@ -15,6 +15,7 @@ import tomllib
 from pathlib import Path
 from typing import Any
 
+from piste.evaluation import shown_mode
 from piste.report.blocks import (
     Bold,
     Bullets,
@@ -346,7 +347,7 @@ def evaluation_table(r: Any) -> list[Any]:
             " Distinct matches: ",
             Bold(str(r["distinct_matches"])),
             f" of {n} episodes (distinct final states).",
-            f" Actions: A {modes.get('a', 'deterministic')}, B {modes.get('b', 'deterministic')}.",
+            f" Actions: A {shown_mode(r.get('a'), modes.get('a'))}, B {shown_mode(r.get('b'), modes.get('b'))}.",
         ]
     return [
         Heading(3, f"{r.get('name', '')}: {a} against {b}"),

@@ -4,10 +4,10 @@ keys against the schema."""
 from __future__ import annotations
 
 import copy
-import difflib
 from pathlib import Path
 from typing import Any
 
+from piste.errors import did_you_mean
 from piste.training.scenario.positions import KeyLines, key_path
 from piste.training.scenario.schema import REQUIRED, SCHEMA, Kind, describe
 
@@ -25,8 +25,7 @@ class Checker:
 
     def unknown(self, path: tuple, known: list[str]) -> None:
         key = str(path[-1])
-        near = difflib.get_close_matches(key, known, n=1, cutoff=0.6)
-        hint = f"; did you mean `{near[0]}`?" if near else f" (known keys: {', '.join(sorted(known))})"
+        hint = did_you_mean(key, known) or f" (known keys: {', '.join(sorted(known))})"
         self.add(path, f"unknown key `{key}`{hint}")
 
     def value(self, path: tuple, kind: Kind, v: Any) -> Any:

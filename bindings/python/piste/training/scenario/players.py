@@ -2,10 +2,10 @@
 
 from __future__ import annotations
 
-import difflib
 from pathlib import Path
 from typing import Any
 
+from piste.errors import did_you_mean
 from piste.players.resolve import BUILT_IN
 from piste.training.scenario.checker import Checker
 from piste.training.scenario.schema import COUNT, MEMBER_KEYS, NUMBER, OPPONENT_KEYS, describe
@@ -40,12 +40,10 @@ def check_reference(
         if name in later:
             ck.add(path, f"stage `{name}` has not run yet at this point; a stage can only use stages before it")
         else:
-            near = difflib.get_close_matches(name, earlier + later, n=1, cutoff=0.5)
-            hint = (
-                f"; did you mean `stage:{near[0]}`?"
-                if near
-                else (f" (stages: {', '.join(earlier + later)})" if earlier + later else "")
-            )
+            stages = earlier + later
+            # The suggestion names the reference as written, `stage:NAME`, closeness judged on the names.
+            hint = did_you_mean(name, stages, cutoff=0.5).replace("`", "`stage:", 1)
+            hint = hint or (f" (stages: {', '.join(stages)})" if stages else "")
             ck.add(path, f"no stage named `{name}`{hint}")
         return None
     if _looks_like_path(ref):
@@ -55,11 +53,9 @@ def check_reference(
             return None
         return str(found)
     known = list(BUILT_IN) + ["learner"] + (["self"] if allow_self else [])
-    near = difflib.get_close_matches(ref, known, n=1, cutoff=0.5)
-    hint = f"; did you mean {near[0]!r}?" if near else ""
     ck.add(
         path,
-        f"unknown player {ref!r}{hint} (a built-in opponent {', '.join(BUILT_IN)}, `stage:NAME`, "
+        f"unknown player {ref!r}{did_you_mean(ref, known, cutoff=0.5)} (a built-in opponent {', '.join(BUILT_IN)}, `stage:NAME`, "
         f"`learner`, `self`, or a checkpoint file)",
     )
     return None

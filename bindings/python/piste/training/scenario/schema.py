@@ -6,11 +6,11 @@ every one. A kind checks a value and returns it (converted) or records a problem
 
 from __future__ import annotations
 
-import difflib
 import math
 from dataclasses import dataclass
 from typing import TYPE_CHECKING, Any, Protocol
 
+from piste.errors import did_you_mean
 from piste.training.algorithms import ALGORITHMS
 
 if TYPE_CHECKING:
@@ -121,9 +121,7 @@ class Choice:
             ck.add(path, f"expected one of {listed}, not {describe(v)}")
             return None
         if v not in self.names:
-            near = difflib.get_close_matches(v, self.names, n=1, cutoff=0.5)
-            hint = f"; did you mean {near[0]!r}?" if near else ""
-            ck.add(path, f"{v!r} is not one of {listed}{hint}")
+            ck.add(path, f"{v!r} is not one of {listed}{did_you_mean(v, self.names, cutoff=0.5)}")
             return None
         return v
 
