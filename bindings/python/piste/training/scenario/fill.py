@@ -3,11 +3,11 @@ a one-env engine), the learner's hyperparameters, the stages and their players, 
 
 from __future__ import annotations
 
-import difflib
 import re
 from pathlib import Path
 from typing import Any
 
+from piste.errors import did_you_mean
 from piste.training.algorithms import BY_NAME, NETWORKS
 from piste.training.scenario.checker import Checker, table, tables
 from piste.training.scenario.players import check_reference, find_file, opponent
@@ -23,9 +23,16 @@ def _resolve_rules(ck: Checker, env: dict[str, Any], base: Path) -> None:
         return
     found = find_file(rules, base)
     if found is None:
-        near = difflib.get_close_matches(rules, list(SPORTS), n=1, cutoff=0.5)
-        hint = f"; did you mean {near[0]!r}?" if near else f" (or a sport: {', '.join(SPORTS)})"
-        ck.add(("env", "rules"), f"rule file {rules!r} not found{hint}")
+        looked = f"looked in the scenario's folder {base} and in {Path.cwd()}"
+        if Path(rules).suffix == ".rules" or "/" in rules:
+            # A path is not a misspelt sport (`my_foil.rules` is nothing like `foil_cards`): say where it was sought.
+            ck.add(("env", "rules"), f"rule file {rules!r} not found ({looked})")
+        else:
+            hint = did_you_mean(rules, SPORTS, cutoff=0.5)
+            ck.add(
+                ("env", "rules"),
+                f"no sport {rules!r}{hint} (piste ships {', '.join(SPORTS)}); no rule file of that name either ({looked})",
+            )
         return
     env["rules"] = str(found)
 
@@ -43,6 +50,17 @@ def _check_engine(ck: Checker, env: dict[str, Any]) -> str | None:
     if code != 0:
         shown = "\n".join("    " + line if line else "" for line in diagnostics.rstrip().splitlines())
         ck.add(("env", "rules"), f"the rule file {env['rules']} has errors:\n{shown}")
+        return None
+    # Each override checked alone first, so every bad one is listed (a misspelt name does not hide a
+    # non-whole `time_limit` until it is fixed), each under its own key.
+    bad = False
+    for name, value in env.get("params", {}).items():
+        try:
+            _native.rules_params(env["rules"], [(name, value)])
+        except (PisteError, ValueError, TypeError) as err:
+            ck.add(("env", "params", name), " ".join(m.strip() for m in str(err).strip().splitlines()[:3]))
+            bad = True
+    if bad:
         return None
     try:
         e = _native.Engine(env["rules"], 1, 1, list(env.get("params", {}).items()), 0.0, "stationary", "stationary")
