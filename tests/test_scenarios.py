@@ -483,3 +483,64 @@ def test_the_differences_of_two_configurations_name_each_key_path_and_both_value
         "env.params.win_reward is 2.0 in A, 10.0 in B"
     ]
     assert differences(then, then) == []
+
+
+def _absolute_paths(value, where: str = "") -> list[str]:
+    """Every string in a JSON value that is an absolute path, with where it is."""
+    if isinstance(value, dict):
+        return [p for k, v in value.items() for p in _absolute_paths(v, f"{where}.{k}")]
+    if isinstance(value, list):
+        return [p for i, v in enumerate(value) for p in _absolute_paths(v, f"{where}[{i}]")]
+    return [f"{where}: {value}"] if isinstance(value, str) and os.path.isabs(value) else []
+
+
+def test_a_run_folder_names_no_path_of_the_machine_that_ran_it(tiny: Path, tiny_run: Path, tmp_path: Path) -> None:
+    """run.json and scenario.toml keep a shipped sport by name and every other file relative to the run
+    folder, so a folder moved (or committed) elsewhere is read, reported and resumed there."""
+    import shutil
+
+    run = json.loads((tiny_run / "run.json").read_text())
+    assert not _absolute_paths(run), _absolute_paths(run)
+    assert run["scenario"]["env"]["rules"] == "foil" and len(run["scenario"]["env"]["rules_sha256"]) == 64
+    assert (tiny_run / run["scenario"]["run"]["source"]).resolve() == tiny.resolve()
+    assert str(tiny.parent) not in (tiny_run / "scenario.toml").read_text()
+    moved = tmp_path / "elsewhere" / "run"
+    shutil.copytree(tiny_run, moved)
+    res = run_piste("run", str(tiny), "--out", str(moved), "--resume", "--no-progress")
+    assert res.returncode == 0, res.stdout + res.stderr
+    assert run_piste("report", str(moved)).returncode == 0
+
+
+def test_portable_paths_read_back_where_the_files_are(tmp_path: Path) -> None:
+    from piste.sports import sport_path
+    from piste.training.run_setup import located, portable
+
+    out = tmp_path / "runs" / "a"
+    model = tmp_path / "models" / "m.zip"
+    data = {
+        "env": {"rules": str(sport_path("epee")), "n_envs": 2},
+        "stage": [{"opponent": str(model), "eval_against": ["stationary", str(model), "stage:x"]}],
+        "scenario": {"description": "see /abs/notes.toml"},
+    }
+    kept = portable(data, out)
+    assert kept["env"]["rules"] == "epee"
+    assert kept["stage"][0]["opponent"] == "../../models/m.zip"
+    assert kept["stage"][0]["eval_against"] == ["stationary", "../../models/m.zip", "stage:x"]
+    assert kept["scenario"]["description"] == "see /abs/notes.toml"
+    assert located(kept, out) == data
+
+
+def test_every_bad_parameter_override_is_listed_at_once(tmp_path: Path) -> None:
+    """A misspelt parameter does not hide a non-whole `time_limit` in the same table until it is fixed."""
+    from piste.training.scenario import ScenarioError, load
+
+    bad = tmp_path / "s.toml"
+    bad.write_text(
+        "[env]\nparams = { w_enrgy = 1.0, time_limit = 3.5 }\n\n"
+        '[[stage]]\nname = "a"\nsteps = 10\nopponent = "random"\n'
+    )
+    with pytest.raises(ScenarioError) as e:
+        load(bad)
+    text = str(e.value)
+    assert "env.params.w_enrgy: unknown parameter `w_enrgy`; did you mean `w_energy`?" in text, text
+    assert "env.params.time_limit: parameter `time_limit` counts steps, so it must be a whole number" in text, text

@@ -10,9 +10,11 @@ import time
 from pathlib import Path
 from typing import Any
 
+from piste.actor_file import SUFFIX as ACTOR_SUFFIX
 from piste.errors import ConfigError, PisteIOError
 from piste.files import remove_leftovers, write_atomically
 from piste.run_folder import RUN_FORMAT, RunFolder
+from piste.shipped import SPORTS, sport_path
 from piste.training.checkpoints import source_commit, versions
 from piste.training.resume import check_same_scenario, read_run_json
 from piste.training.runlock import LOCK_NAME
@@ -36,6 +38,7 @@ def open_for_resume(out: Path, data: dict[str, Any]) -> tuple[dict[str, Any], di
     continue from (None: none is complete yet)."""
     refuse_not_folder(out)
     saved = read_run_json(out, RUN_FORMAT)
+    saved["scenario"] = located(saved["scenario"], out)
     # Refused unless the scenario given now means the same (seed, steps scale, every value).
     rules = check_same_scenario(out, data, saved["scenario"])
     data = saved["scenario"]
@@ -49,6 +52,55 @@ def open_for_resume(out: Path, data: dict[str, Any]) -> tuple[dict[str, Any], di
     return data, folder.manifest().last_complete()
 
 
+#: The files a scenario names, by how their names end: kept relative to the run folder.
+_FILES = (".rules", ".zip", ACTOR_SUFFIX, ".toml")
+#: Keys whose strings are words, never files, whatever they end with.
+_TEXT = {"name", "description", "reproduces"}
+
+
+def _shipped_sport(path: str) -> str | None:
+    """The name of the shipped sport whose file `path` is, if it is one."""
+    p = Path(path)
+    if p.stem in SPORTS and p.resolve() == sport_path(p.stem).resolve():
+        return p.stem
+    return None
+
+
+def portable(value: Any, out: Path, key: Any = None) -> Any:
+    """A scenario (or command line) as run.json and scenario.toml keep it: no absolute path of the
+    machine that ran it, so the folder can be moved, committed and read elsewhere. A shipped sport is
+    kept by name (its sha256 beside it, `rules_sha256`), every other file relative to the run folder.
+    `located` is its inverse."""
+    if isinstance(value, dict):
+        return {k: portable(v, out, k) for k, v in value.items()}
+    if isinstance(value, list):
+        return [portable(v, out, key) for v in value]
+    if (
+        isinstance(value, str)
+        and key not in _TEXT
+        and os.path.isabs(value)
+        and (value.endswith(_FILES) or Path(value).is_dir())
+    ):
+        sport = _shipped_sport(value) if key == "rules" else None
+        return sport or os.path.relpath(value, out.resolve())
+    return value
+
+
+def located(value: Any, out: Path, key: Any = None) -> Any:
+    """A scenario read back from run.json with its files where they are now: a sport's name is its
+    shipped file, a relative file is read from the run folder (a run.json with absolute paths, as
+    written before, is read as it is)."""
+    if isinstance(value, dict):
+        return {k: located(v, out, k) for k, v in value.items()}
+    if isinstance(value, list):
+        return [located(v, out, key) for v in value]
+    if isinstance(value, str) and key == "rules" and value in SPORTS:
+        return str(sport_path(value))
+    if isinstance(value, str) and key not in _TEXT and value.endswith(_FILES) and not os.path.isabs(value):
+        return os.path.normpath(out.resolve() / value)
+    return value
+
+
 def create(out: Path, data: dict[str, Any], argv: list[str]) -> None:
     """The folder of a new run, with scenario.toml and run.json."""
     refuse_not_folder(out)
@@ -59,8 +111,15 @@ def create(out: Path, data: dict[str, Any], argv: list[str]) -> None:
             d.mkdir(parents=True, exist_ok=True)
     except OSError as e:
         raise PisteIOError(f"{e.filename or out}: cannot create the run folder: {e.strerror or e}") from None
-    write_atomically(folder.scenario, dumps(data).encode())
-    run = {"format": RUN_FORMAT, "scenario": data, "versions": versions(), "argv": argv, "commit": source_commit()}
+    kept = portable(data, out)
+    write_atomically(folder.scenario, dumps(kept).encode())
+    run = {
+        "format": RUN_FORMAT,
+        "scenario": kept,
+        "versions": versions(),
+        "argv": portable(argv, out),
+        "commit": source_commit(),
+    }
     write_atomically(folder.run_json, (json.dumps(run, indent=2) + "\n").encode())
 
 
