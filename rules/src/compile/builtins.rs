@@ -20,6 +20,11 @@ pub(super) enum Reads {
     Match,
 }
 
+/// The expressions that may read the match state (and draw `random()`, `coin()`), as the
+/// diagnostics list them: every expression compiled in `Ctx::Referee`.
+pub(super) const MATCH_READERS: &str =
+    "guards, `when` conditions, the values of `add` and `set`, timer durations and match rewards";
+
 /// Which built-in function.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub(super) enum Fun {
@@ -137,9 +142,7 @@ impl<'a> Compiler<'a> {
             }
             (Reads::Match, Ctx::Measured) => {
                 self.err(Diagnostic::error(
-                    format!(
-                        "`{f}` reads the match state, which only guards and match rewards can read"
-                    ),
+                    format!("`{f}` reads the match state, which only {MATCH_READERS} can read"),
                     Some(span.clone()),
                 ));
                 return None;

@@ -140,7 +140,10 @@ impl<'a> Compiler<'a> {
                 None => {
                     let mut d =
                         Diagnostic::error(format!("unknown fencer `{n}`"), Some(r.span.clone()));
-                    if let Some(s) = closest(n, self.agents.iter().map(String::as_str)) {
+                    // `slef` is as likely a typo of the keyword as `lefft` is of a fencer's name.
+                    let words = ["self", "opponent"].into_iter();
+                    if let Some(s) = closest(n, words.chain(self.agents.iter().map(String::as_str)))
+                    {
                         d = d.with_label(format!("did you mean `{s}`?"));
                     } else {
                         d = d.with_note(format!(

@@ -107,8 +107,9 @@ impl<'a> Compiler<'a> {
         if env.ctx == Ctx::Measured {
             self.err(Diagnostic::error(
                 format!(
-                    "`{}` is a variable of the match state, which only guards, `when` rules and match rewards can read",
-                    name.name
+                    "`{}` is a variable of the match state, which only {} can read",
+                    name.name,
+                    super::builtins::MATCH_READERS
                 ),
                 Some(span.clone()),
             ));
