@@ -33,7 +33,7 @@ from piste.shipped import SPORTS, sport_path
 # Bumped whenever a change could change learning results. The env plays whatever sport its rules say.
 ENV_ID = "piste/Match-v0"
 if ENV_ID not in _gym.registry:
-    _gym.register(ENV_ID, entry_point="piste.envs.single:PisteEnv")
+    _gym.register(ENV_ID, entry_point="piste.envs.single:from_gym")
 
 _LAZY = {
     "Arena": "piste.envs.arena",
