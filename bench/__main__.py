@@ -313,7 +313,7 @@ def render_table(rounds: int, frames: int) -> None:
     print()
 
 
-TABLES = ("goals", "sizes", "pauses", "self_play", "ppo", "peers", "shm", "render")
+TABLES = ("goals", "sizes", "pauses", "self_play", "ppo", "dac", "peers", "shm", "render")
 
 
 def main() -> None:
@@ -330,7 +330,7 @@ def main() -> None:
     if only - set(TABLES):
         p.error(f"unknown tables {sorted(only - set(TABLES))}; the tables are {', '.join(TABLES)}")
     rounds, steps = (2, 50) if args.quick else (5, 400)
-    from bench.goals import pauses_table, physics_table, ppo_table, sizes_table
+    from bench.goals import dac_table, pauses_table, physics_table, ppo_table, sizes_table
     from bench.peers import peers_table
 
     if "goals" in only:
@@ -343,6 +343,8 @@ def main() -> None:
         self_play_table(rounds if args.quick else 5, steps if args.quick else 100)
     if "ppo" in only:
         ppo_table(1 if args.quick else 5, 2048)
+    if "dac" in only:
+        dac_table(1 if args.quick else 3, 16 if args.quick else 128)
     if "peers" in only:
         peers_table(2 if args.quick else 3, 320 if args.quick else 1600)
     if "shm" in only:

@@ -6,7 +6,8 @@ this run (interleaved rounds, medians), against a baseline of the same run.
 - piste's VecEnv on 16 envs and 2 threads, and on 1 env, against a random opponent;
 - the Rust batch of 64 (random play on both sides) on 2 threads against 1 thread;
 - a checkpoint opponent in the engine against the same checkpoint through SB3's `predict`;
-- SB3 PPO end to end with the paper's hyperparameters against the same PPO on a zero-cost env.
+- SB3 PPO end to end with the paper's hyperparameters against the same PPO on a zero-cost env;
+- piste's DAC against SB3's PPO, each training on the same env with the same rollout.
 """
 
 from __future__ import annotations
@@ -201,12 +202,33 @@ class ZeroEnv:
         return _Zero()
 
 
+def _rollout_clock() -> Any:
+    """An SB3 callback summing the seconds spent collecting rollouts (`rollout_s`); the rest of a
+    `learn` is the updates."""
+    from stable_baselines3.common.callbacks import BaseCallback
+
+    class Clock(BaseCallback):
+        def __init__(self) -> None:
+            super().__init__()
+            self.rollout_s, self._t0 = 0.0, 0.0
+
+        def _on_rollout_start(self) -> None:
+            self._t0 = time.perf_counter()
+
+        def _on_rollout_end(self) -> None:
+            self.rollout_s += time.perf_counter() - self._t0
+
+        def _on_step(self) -> bool:
+            return True
+
+    return Clock()
+
+
 def _ppo(env: Any, steps: int, phases: dict[str, float] | None = None) -> Callable[[], float]:
     """Env steps/s of PPO with the paper's hyperparameters (n_steps 256, batch 64, 10 epochs,
     networks (128, 64) tanh) learning `steps` steps; `phases` receives seconds per phase."""
     import torch
     from stable_baselines3 import PPO
-    from stable_baselines3.common.callbacks import BaseCallback
     from stable_baselines3.common.vec_env import VecEnvWrapper
 
     torch.set_num_threads(1)
@@ -225,20 +247,6 @@ def _ppo(env: Any, steps: int, phases: dict[str, float] | None = None) -> Callab
             self.env_s += time.perf_counter() - t0
             return r
 
-    class Clock(BaseCallback):
-        def __init__(self) -> None:
-            super().__init__()
-            self.rollout_s, self._t0 = 0.0, 0.0
-
-        def _on_rollout_start(self) -> None:
-            self._t0 = time.perf_counter()
-
-        def _on_rollout_end(self) -> None:
-            self.rollout_s += time.perf_counter() - self._t0
-
-        def _on_step(self) -> bool:
-            return True
-
     venv = Timed(env) if phases is not None else env
     kwargs: dict[str, Any] = dict(
         n_steps=256,
@@ -254,7 +262,7 @@ def _ppo(env: Any, steps: int, phases: dict[str, float] | None = None) -> Callab
 
     def run() -> float:
         model = PPO("MlpPolicy", venv, **kwargs)
-        clock = Clock()
+        clock = _rollout_clock()
         t0 = time.perf_counter()
         model.learn(total_timesteps=steps, callback=clock)
         total = time.perf_counter() - t0
@@ -377,4 +385,67 @@ def pauses_table(rounds: int, steps: int) -> None:
     for p in pauses:
         one, two = m[f"1 {p}"], m[f"2 {p}"]
         print(f"{f'{p} us':<28} {1e6 / one:>20.0f} {1e6 / two:>10.0f} {two / one:>7.2f}x")
+    print()
+
+
+def dac_table(rounds: int, n_steps: int) -> None:
+    """piste's DAC (the authors' configuration: 4 options, (64, 64) ReLU bodies, 5 epochs on each of its
+    two MDPs) against SB3's PPO (the paper's hyperparameters: (128, 64) tanh, 10 epochs) training on the
+    same env with the same rollout (8 envs x `n_steps`, minibatches of 64, torch on one thread): each
+    run is one `learn` of one rollout and its update, timed from `learn`'s call to its return. Both
+    take the same number of gradient steps per rollout (PPO 10 epochs, DAC 2 x 5)."""
+    import torch
+    from stable_baselines3 import PPO
+    from stable_baselines3.common.logger import configure
+
+    import piste
+    from piste.dac import DAC
+
+    torch.set_num_threads(1)
+    n = 8
+    env = piste.make_vec_env(n, 1, seed=0)
+    ppo_kwargs: dict[str, Any] = dict(
+        n_steps=n_steps,
+        batch_size=64,
+        n_epochs=10,
+        seed=0,
+        device="cpu",
+        policy_kwargs={"net_arch": {"pi": [128, 64], "vf": [128, 64]}, "activation_fn": torch.nn.Tanh},
+    )
+    phases: dict[str, list[tuple[float, float]]] = {"PPO": [], "DAC": []}
+
+    def timed(name: str, make: Callable[[], Any]) -> Callable[[], float]:
+        def run() -> float:
+            model = make()
+            model.set_logger(configure(None, []))
+            clock = _rollout_clock()
+            t0 = time.perf_counter()
+            model.learn(n * n_steps, callback=clock)
+            total = time.perf_counter() - t0
+            phases[name].append((clock.rollout_s, total - clock.rollout_s))
+            return model.num_timesteps / total
+
+        return run
+
+    configs = {
+        "PPO": timed("PPO", lambda: PPO("MlpPolicy", env, **ppo_kwargs)),
+        "DAC": timed("DAC", lambda: DAC("MlpPolicy", env, n_steps=n_steps, batch_size=64, seed=0, device="cpu")),
+    }
+    m = _rounds(configs, rounds)
+    env.close()
+    print(
+        f"DAC against PPO, same env (foil, make_vec_env 8 envs, threads 1) and rollout ({n} envs x n_steps {n_steps}, "
+        f"batch 64), torch 1 thread, one rollout and its update a run; median of {rounds} interleaved rounds"
+    )
+    print(f"{'configuration':<58} {'steps/s':>12} {'ratio':>8}  goal")
+    rows = {
+        "PPO": "SB3 PPO, (128, 64) tanh, 10 epochs",
+        "DAC": "piste DAC, 4 options, (64, 64) ReLU, 5 epochs x 2 MDPs",
+    }
+    for name, label in rows.items():
+        ratio = "" if name == "PPO" else f"{m[name] / m['PPO']:.2f}x"
+        print(f"{label:<58} {m[name]:>12.0f} {ratio:>8}  {'>= 0.8x' if name == 'DAC' else ''}")
+    for name, ph in phases.items():
+        rollout, update = (statistics.median(p[i] for p in ph) * 1e6 / (n * n_steps) for i in (0, 1))
+        print(f"  us per env step, {name}: rollout {rollout:.0f} (env step included), update {update:.0f}")
     print()
