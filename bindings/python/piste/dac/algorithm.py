@@ -35,7 +35,9 @@ from v_hat (the expected q of the next option) rather than a drawn next option.
 
 from __future__ import annotations
 
+import contextlib
 import math
+from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -69,6 +71,22 @@ class TwoStageLR:
 
     def describe(self) -> dict[str, Any]:
         return {"kind": "two_stage", "start": self.start, "peak": self.peak, "end": self.end, "warmup": self.warmup}
+
+
+@contextlib.contextmanager
+def _multi_tensor(optimizer: th.optim.Optimizer) -> Iterator[None]:
+    """Adam's multi-tensor (`foreach`) step while training: on each parameter the same arithmetic as
+    its default per-tensor loop on CPU (so the same bits), in a few calls over all the parameters (61
+    tensors for 4 options) instead of several for each. The groups' own setting is restored after, so a checkpoint's optimizer
+    state reads as it did."""
+    saved = [g.get("foreach") for g in optimizer.param_groups]
+    for g in optimizer.param_groups:
+        g["foreach"] = True
+    try:
+        yield
+    finally:
+        for g, f in zip(optimizer.param_groups, saved):
+            g["foreach"] = f
 
 
 class DAC(OnPolicyAlgorithm):
@@ -161,7 +179,7 @@ class DAC(OnPolicyAlgorithm):
         if self._last_options is None or len(self._last_options) != env.num_envs:
             self._last_options = np.zeros(env.num_envs, np.int64)
         pol, dev = self.policy, self.device
-        rows = np.arange(env.num_envs)
+        idx = th.arange(env.num_envs, device=dev)
         for _ in range(n_rollout_steps):
             # A Box observation space (SB3 checks it), and the starts that the last step returned.
             assert isinstance(self._last_obs, np.ndarray) and self._last_episode_starts is not None
@@ -172,9 +190,10 @@ class DAC(OnPolicyAlgorithm):
                 h = pol.heads(x)
                 prev = th.as_tensor(self._last_options, device=dev)
                 ph = pi_hat(h["master"], h["beta"], prev, th.as_tensor(starts, device=dev))
-                option = th.distributions.Categorical(probs=ph).sample()
-                idx = th.arange(len(rows), device=dev)
-                dist = th.distributions.Normal(h["mean"][idx, option], h["std"][option])
+                # (validate_args=False: the same numbers, without checking every step that ph is a
+                # distribution and the std positive, which they are by construction.)
+                option = th.distributions.Categorical(probs=ph, validate_args=False).sample()
+                dist = th.distributions.Normal(h["mean"][idx, option], h["std"][option], validate_args=False)
                 action = dist.sample()
                 log_bar = dist.log_prob(action).sum(-1)
                 log_hat = th.log(ph[idx, option].clamp_min(1e-12))
@@ -189,12 +208,8 @@ class DAC(OnPolicyAlgorithm):
                 return False
             self._update_info_buffer(infos, dones)
             opt = option.cpu().numpy()
-            for i, done in enumerate(dones):
-                if (
-                    done
-                    and infos[i].get("terminal_observation") is not None
-                    and infos[i].get("TimeLimit.truncated", False)
-                ):
+            for i in np.flatnonzero(dones):
+                if infos[i].get("terminal_observation") is not None and infos[i].get("TimeLimit.truncated", False):
                     rewards[i] += (
                         self.gamma * self._v_hat(infos[i]["terminal_observation"][None], opt[i : i + 1], False)[0]
                     )
@@ -246,16 +261,19 @@ class DAC(OnPolicyAlgorithm):
         self.policy.set_training_mode(True)
         self._update_learning_rate(self.policy.optimizer)
         logs: dict[str, list[float]] = {}
-        for mdp in np.random.permutation(["hat", "bar"]):
-            for _ in range(self.n_epochs):
-                for s in self.rollout_buffer.dac_batches(self.batch_size):
-                    loss, facts = self._loss(str(mdp), s)
-                    self.policy.optimizer.zero_grad()
-                    loss.backward()
-                    th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
-                    self.policy.optimizer.step()
-                    for k, v in facts.items():
-                        logs.setdefault(k, []).append(v)
+        optimizer, params = self.policy.optimizer, list(self.policy.parameters())
+        with _multi_tensor(optimizer):
+            for mdp in np.random.permutation(["hat", "bar"]):
+                for _ in range(self.n_epochs):
+                    for s in self.rollout_buffer.dac_batches(self.batch_size):
+                        loss, facts = self._loss(str(mdp), s)
+                        for p in params:  # optimizer.zero_grad(), without its per-call overhead
+                            p.grad = None
+                        loss.backward()
+                        th.nn.utils.clip_grad_norm_(params, self.max_grad_norm)
+                        optimizer.step()
+                        for k, v in facts.items():
+                            logs.setdefault(k, []).append(v)
         self._n_updates += 1
         for k, vs in logs.items():
             self.logger.record(f"train/{k}", float(np.mean(vs)))
@@ -280,7 +298,7 @@ class DAC(OnPolicyAlgorithm):
             entropy = -(ph * th.log(ph.clamp_min(1e-12))).sum(-1)
             value = high_value(ph, h["q"])
         else:  # the low MDP: the option's Gaussian, value q(s, o)
-            dist = th.distributions.Normal(h["mean"][idx, s.options], h["std"][s.options])
+            dist = th.distributions.Normal(h["mean"][idx, s.options], h["std"][s.options], validate_args=False)
             logp = dist.log_prob(s.actions).sum(-1)
             old, adv, ret = s.log_pi_bar, s.adv_bar, s.ret_bar
             entropy = dist.entropy().sum(-1)

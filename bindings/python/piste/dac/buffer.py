@@ -79,20 +79,24 @@ class DACRolloutBuffer(RolloutBuffer):
         n = self.buffer_size * self.n_envs
         flat = lambda a: a.reshape(n, *a.shape[2:])  # noqa: E731 (step-major, then env: SB3's swap_and_flatten order aside)
         norm = lambda a: (a - a.mean()) / (a.std() + 1e-8)  # noqa: E731
+        # As tensors once (zero-copy views), each minibatch gathered from them.
         arrays = [
-            flat(self.observations),
-            flat(self.actions),
-            flat(self.options),
-            flat(self.prev_options),
-            flat(self.episode_starts),
-            flat(self.log_pi_hat),
-            flat(self.log_probs),
-            norm(flat(self.adv_hat)),
-            flat(self.ret_hat),
-            norm(flat(self.advantages)),
-            flat(self.returns),
+            th.as_tensor(a, device=self.device)
+            for a in (
+                flat(self.observations),
+                flat(self.actions),
+                flat(self.options),
+                flat(self.prev_options),
+                flat(self.episode_starts),
+                flat(self.log_pi_hat),
+                flat(self.log_probs),
+                norm(flat(self.adv_hat)),
+                flat(self.ret_hat),
+                norm(flat(self.advantages)),
+                flat(self.returns),
+            )
         ]
-        order = np.random.permutation(n)
+        order = th.as_tensor(np.random.permutation(n), device=self.device)
         for start in range(0, n, batch_size):
             idx = order[start : start + batch_size]
-            yield DACSamples(*(th.as_tensor(a[idx], device=self.device) for a in arrays))
+            yield DACSamples(*(a[idx] for a in arrays))

@@ -4,7 +4,7 @@ weights and the engine sees what `predict` sees)."""
 
 from __future__ import annotations
 
-from typing import Any
+from typing import Any, cast
 
 import numpy as np
 import torch as th
@@ -33,6 +33,27 @@ def _head(n_in: int, n_out: int) -> nn.Linear:
     nn.init.orthogonal_(lin.weight, 1e-3)  # the authors' heads start near zero (layer_init(..., 1e-3))
     nn.init.zeros_(lin.bias)
     return lin
+
+
+def _run(chains: list[list[nn.Linear]], x: th.Tensor, activation: type[nn.Module]) -> list[th.Tensor]:
+    """Each network's output on x: the very tensor operations its modules make, in the same order and
+    on the same shapes (so the same bits, gradients included), without the modules' calls. (Fusing the
+    networks' products would change the bits: a product's summation order depends on its shape.)
+
+    A function, not a method: SB3 writes the names of the policy class's methods into a checkpoint."""
+    act: Any = th.relu if activation is nn.ReLU else th.tanh if activation is nn.Tanh else activation()
+    linear = nn.functional.linear
+    outs = []
+    for chain in chains:
+        y = x
+        for lin in chain:
+            # (The module's own dict: `lin.weight` goes through Module.__getattr__, slow this often.)
+            p = lin._parameters
+            y = linear(y, cast(th.Tensor, p["weight"]), p["bias"])
+            if lin is not chain[-1]:
+                y = act(y)
+        outs.append(y)
+    return outs
 
 
 class DACPolicy(BasePolicy):
@@ -100,6 +121,14 @@ class DACPolicy(BasePolicy):
         self.register_buffer("obs_scale", th.ones(n_obs))
         self.register_buffer("obs_shift", th.zeros(n_obs))
         self.optimizer = th.optim.Adam(self.parameters(), lr=lr_schedule(1), eps=self.adam_eps)
+        # Each network's Linear layers in order (`heads` runs them as tensors, not as modules).
+        chain = lambda net: [m for m in net.modules() if isinstance(m, nn.Linear)]  # noqa: E731
+        self._chains: dict[str, list[list[nn.Linear]]] = {
+            "critic": [chain(self.critic)],
+            "master": [chain(self.master)],
+            "beta": [chain(b) for b in self.option_beta],
+            "pi": [chain(p) for p in self.option_pi],
+        }
 
     def _get_constructor_parameters(self) -> dict[str, Any]:
         data = super()._get_constructor_parameters()
@@ -116,17 +145,20 @@ class DACPolicy(BasePolicy):
 
     def update_normaliser(self, obs: np.ndarray) -> None:
         """Welford's parallel update of the running mean/variance with a batch (N, obs) of raw observations."""
-        x = th.as_tensor(np.asarray(obs, np.float64).reshape(len(obs), -1), device=self.obs_mean.device)
+        b = self._buffers  # (read once: each `self.obs_...` goes through Module.__getattr__, every step)
+        obs_mean, obs_var, obs_count = b["obs_mean"], b["obs_var"], b["obs_count"]
+        assert obs_mean is not None and obs_var is not None and obs_count is not None
+        x = th.as_tensor(np.asarray(obs, np.float64).reshape(len(obs), -1), device=obs_mean.device)
         n = float(x.shape[0])
         mean, var = x.mean(0), x.var(0, unbiased=False)
-        total = self.obs_count + n
-        delta = mean - self.obs_mean
-        self.obs_mean += delta * n / total
-        self.obs_var.copy_((self.obs_var * self.obs_count + var * n + delta**2 * self.obs_count * n / total) / total)
-        self.obs_count.copy_(total)
-        scale = 1.0 / th.sqrt(self.obs_var + 1e-8)
+        total = obs_count + n
+        delta = mean - obs_mean
+        obs_mean += delta * n / total
+        obs_var.copy_((obs_var * obs_count + var * n + delta**2 * obs_count * n / total) / total)
+        obs_count.copy_(total)
+        scale = 1.0 / th.sqrt(obs_var + 1e-8)
         self.obs_scale.copy_(scale.float())
-        self.obs_shift.copy_((-self.obs_mean * scale).float())
+        self.obs_shift.copy_((-obs_mean * scale).float())
 
     def normalise(self, obs: th.Tensor) -> th.Tensor:
         return th.clamp(obs.float() * self.obs_scale + self.obs_shift, -self.obs_clip, self.obs_clip)
@@ -137,12 +169,16 @@ class DACPolicy(BasePolicy):
         """The heads on normalised observations x (B, obs): q (B, K) always; with `high` the master
         (B, K) = pi(.|s) and beta (B, K); with `low` mean (B, K, A) and std (K, A). (An update of one
         MDP evaluates only what its loss reads.)"""
-        out = {"q": self.critic(x)}
+        c = self._chains
+        names = ["critic", *(["master", "beta"] if high else []), *(["pi"] if low else [])]
+        outs = _run([chain for n in names for chain in c[n]], x, self.activation_fn)
+        k = self.num_options
+        out = {"q": outs[0]}
         if high:
-            out["master"] = th.softmax(self.master(x), dim=-1)
-            out["beta"] = th.cat([th.sigmoid(b(x)) for b in self.option_beta], dim=1)
+            out["master"] = th.softmax(outs[1], dim=-1)
+            out["beta"] = th.cat([th.sigmoid(b) for b in outs[2 : 2 + k]], dim=1)
         if low:
-            out["mean"] = th.stack([self.act_centre + self.act_half * th.tanh(p(x)) for p in self.option_pi], dim=1)
+            out["mean"] = th.stack([self.act_centre + self.act_half * th.tanh(p) for p in outs[-k:]], dim=1)
             out["std"] = nn.functional.softplus(self.std_param)
         return out
 
