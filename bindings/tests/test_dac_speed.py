@@ -1,6 +1,6 @@
 """What DAC does to train faster changes no number: the heads computed without the modules' calls are
-the modules' own outputs bit for bit (gradients included), and the multi-tensor Adam step used while
-training leaves the optimizer's saved settings as they were. (Seeded checkpoints, which depend on every
+the modules' own outputs bit for bit (gradients included), and its Adam step and gradient clipping are
+torch's bit for bit. (Seeded checkpoints, which depend on every
 bit, are compared in test_dac_learning.)"""
 
 from __future__ import annotations
@@ -11,11 +11,10 @@ import numpy as np
 import pytest
 import torch as th
 from gymnasium import spaces
-from stable_baselines3.common.logger import configure
 from torch import nn
 
-import piste
-from piste.dac import DAC, DACPolicy
+from piste.dac import DACPolicy
+from piste.dac.optim import adam_step, clip_grad_norm
 
 th.set_num_threads(1)
 
@@ -61,24 +60,47 @@ def test_the_heads_are_the_modules_outputs_bit_for_bit_with_their_gradients(
                 assert th.equal(got[k], want[k]), (k, batch, high, low)
             weights = {k: th.randn(v.shape, generator=g) for k, v in want.items()}
             grads = [
-                th.autograd.grad(sum((h[k] * weights[k]).sum() for k in h), params, allow_unused=True)
+                th.autograd.grad(th.stack([(h[k] * weights[k]).sum() for k in h]).sum(), params, allow_unused=True)
                 for h in (got, want)
             ]
             for (name, _), a, b in zip(pol.named_parameters(), *grads):
                 assert (a is None) == (b is None) and (a is None or th.equal(a, b)), (name, batch, high, low)
 
 
-def test_training_leaves_the_optimizers_saved_settings_as_they_were() -> None:
-    env = piste.make_vec_env(2, 1, rules="foil", opponent="stationary", seed=0)
-    try:
-        model = DAC("MlpPolicy", env, n_steps=16, n_epochs=1, batch_size=32, seed=0, device="cpu")
-        model.set_logger(configure(None, []))
-        before = model.policy.optimizer.state_dict()["param_groups"]
-        model.learn(32)
-    finally:
-        env.close()
-    after = model.policy.optimizer.state_dict()["param_groups"]
-    assert model._n_updates == 1
-    assert [{k: v for k, v in g.items() if k != "lr"} for g in after] == [
-        {k: v for k, v in g.items() if k != "lr"} for g in before
-    ]
+def test_dacs_adam_step_is_torchs_bit_for_bit() -> None:
+    """Over steps where some parameters have no gradient (as each MDP's update leaves the other's
+    networks) and the learning rate changes, as DAC's update does."""
+    shapes = [(64, 60), (64,), (64, 64), (4, 64), (1,), (4, 10)] * 3
+
+    def run(step: Any) -> list[th.Tensor]:
+        params = [nn.Parameter(th.randn(s, generator=th.Generator().manual_seed(i))) for i, s in enumerate(shapes)]
+        opt = th.optim.Adam(params, lr=3e-4, eps=1e-5)
+        grads = th.Generator().manual_seed(1)
+        for i in range(60):
+            for j, p in enumerate(params):
+                p.grad = None if (i // 3 + j) % 4 == 0 else th.randn(p.shape, generator=grads)
+            opt.param_groups[0]["lr"] = 3e-4 * (1 + i / 10)
+            step(opt)
+        return [*params, *(t for s in opt.state.values() for t in s.values())]
+
+    want, got = run(lambda opt: opt.step()), run(adam_step)
+    assert len(got) == len(want) == 4 * len(shapes)
+    assert all(th.equal(a, b) for a, b in zip(got, want))
+
+
+def test_dacs_gradient_clipping_is_torchs_bit_for_bit() -> None:
+    for scale in (1e-3, 1.0, 30.0):  # below the limit (left as they are) and above it (scaled)
+        grads = [
+            th.randn(s, generator=th.Generator().manual_seed(i)) * scale
+            for i, s in enumerate([(64, 60), (64,), (4, 10)])
+        ]
+        clipped: list[list[Any]] = []
+        for clip in (lambda ps: th.nn.utils.clip_grad_norm_(ps, 0.5), lambda ps: clip_grad_norm(ps, 0.5)):
+            params = [nn.Parameter(th.zeros(g.shape)) for g in grads]
+            for p, g in zip(params, grads):
+                p.grad = g.clone()
+            params.append(nn.Parameter(th.zeros(3)))  # without a gradient: left out of the norm
+            clip(params)
+            clipped.append([p.grad for p in params[:-1]])
+        assert all(th.equal(a, b) for a, b in zip(*clipped)), scale
+        assert scale < 1 or not th.equal(clipped[1][0], grads[0]), scale

@@ -35,9 +35,7 @@ from v_hat (the expected q of the next option) rather than a drawn next option.
 
 from __future__ import annotations
 
-import contextlib
 import math
-from collections.abc import Iterator
 from typing import Any
 
 import numpy as np
@@ -48,6 +46,7 @@ from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 from piste.dac.buffer import DACRolloutBuffer
 from piste.dac.equations import high_value, pi_hat, ppo_loss
 from piste.dac.io import MEMBER, read_dac_file, save_dac
+from piste.dac.optim import adam_step, clip_grad_norm
 from piste.dac.policy import DACPolicy
 from piste.errors import CheckpointError
 
@@ -71,22 +70,6 @@ class TwoStageLR:
 
     def describe(self) -> dict[str, Any]:
         return {"kind": "two_stage", "start": self.start, "peak": self.peak, "end": self.end, "warmup": self.warmup}
-
-
-@contextlib.contextmanager
-def _multi_tensor(optimizer: th.optim.Optimizer) -> Iterator[None]:
-    """Adam's multi-tensor (`foreach`) step while training: on each parameter the same arithmetic as
-    its default per-tensor loop on CPU (so the same bits), in a few calls over all the parameters (61
-    tensors for 4 options) instead of several for each. The groups' own setting is restored after, so a checkpoint's optimizer
-    state reads as it did."""
-    saved = [g.get("foreach") for g in optimizer.param_groups]
-    for g in optimizer.param_groups:
-        g["foreach"] = True
-    try:
-        yield
-    finally:
-        for g, f in zip(optimizer.param_groups, saved):
-            g["foreach"] = f
 
 
 class DAC(OnPolicyAlgorithm):
@@ -262,18 +245,17 @@ class DAC(OnPolicyAlgorithm):
         self._update_learning_rate(self.policy.optimizer)
         logs: dict[str, list[float]] = {}
         optimizer, params = self.policy.optimizer, list(self.policy.parameters())
-        with _multi_tensor(optimizer):
-            for mdp in np.random.permutation(["hat", "bar"]):
-                for _ in range(self.n_epochs):
-                    for s in self.rollout_buffer.dac_batches(self.batch_size):
-                        loss, facts = self._loss(str(mdp), s)
-                        for p in params:  # optimizer.zero_grad(), without its per-call overhead
-                            p.grad = None
-                        loss.backward()
-                        th.nn.utils.clip_grad_norm_(params, self.max_grad_norm)
-                        optimizer.step()
-                        for k, v in facts.items():
-                            logs.setdefault(k, []).append(v)
+        for mdp in np.random.permutation(["hat", "bar"]):
+            for _ in range(self.n_epochs):
+                for s in self.rollout_buffer.dac_batches(self.batch_size):
+                    loss, facts = self._loss(str(mdp), s)
+                    for p in params:  # optimizer.zero_grad(), without its per-call overhead
+                        p.grad = None
+                    loss.backward()
+                    clip_grad_norm(params, self.max_grad_norm)
+                    adam_step(optimizer)
+                    for k, v in facts.items():
+                        logs.setdefault(k, []).append(v)
         self._n_updates += 1
         for k, vs in logs.items():
             self.logger.record(f"train/{k}", float(np.mean(vs)))
