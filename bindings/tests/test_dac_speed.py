@@ -1,6 +1,6 @@
 """What DAC does to train faster changes no number: the heads computed without the modules' calls are
-the modules' own outputs bit for bit (gradients included), and its Adam step and gradient clipping are
-torch's bit for bit. (Seeded checkpoints, which depend on every
+the modules' own outputs bit for bit (gradients included), and its Adam step, gradient clipping,
+Gaussian and option draw are torch's bit for bit. (Seeded checkpoints, which depend on every
 bit, are compared in test_dac_learning.)"""
 
 from __future__ import annotations
@@ -14,6 +14,7 @@ from gymnasium import spaces
 from torch import nn
 
 from piste.dac import DACPolicy
+from piste.dac.equations import gaussian_entropy, gaussian_log_prob, sample_option
 from piste.dac.optim import adam_step, clip_grad_norm
 
 th.set_num_threads(1)
@@ -104,3 +105,21 @@ def test_dacs_gradient_clipping_is_torchs_bit_for_bit() -> None:
             clipped.append([p.grad for p in params[:-1]])
         assert all(th.equal(a, b) for a, b in zip(*clipped)), scale
         assert scale < 1 or not th.equal(clipped[1][0], grads[0]), scale
+
+
+def test_the_gaussian_and_the_option_draw_are_torchs_distributions_bit_for_bit() -> None:
+    g = th.Generator().manual_seed(0)
+    mean, std = th.randn(64, 10, generator=g), th.rand(64, 10, generator=g) + 0.05
+    x = mean + std * th.randn(64, 10, generator=g) * 3
+    normal = th.distributions.Normal(mean, std)
+    assert th.equal(gaussian_log_prob(x, mean, std), normal.log_prob(x))
+    assert th.equal(gaussian_entropy(std), normal.entropy())
+    probs = th.softmax(th.randn(64, 4, generator=g), -1) * 0.999  # not quite normalised, as pi_hat may be
+    th.manual_seed(5)
+    want = th.distributions.Categorical(probs=probs).sample()
+    th.manual_seed(5)
+    assert th.equal(sample_option(probs), want)
+    th.manual_seed(6)
+    want = normal.sample()
+    th.manual_seed(6)
+    assert th.equal(th.normal(mean, std), want)  # the rollout's draw of the action

@@ -44,7 +44,7 @@ from gymnasium import spaces
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 
 from piste.dac.buffer import DACRolloutBuffer
-from piste.dac.equations import high_value, pi_hat, ppo_loss
+from piste.dac.equations import gaussian_entropy, gaussian_log_prob, high_value, pi_hat, ppo_loss, sample_option
 from piste.dac.io import MEMBER, read_dac_file, save_dac
 from piste.dac.optim import adam_step, clip_grad_norm
 from piste.dac.policy import DACPolicy
@@ -167,18 +167,17 @@ class DAC(OnPolicyAlgorithm):
             # A Box observation space (SB3 checks it), and the starts that the last step returned.
             assert isinstance(self._last_obs, np.ndarray) and self._last_episode_starts is not None
             starts = np.asarray(self._last_episode_starts, bool)
-            pol.update_normaliser(self._last_obs)
-            with th.no_grad():
+            # (inference_mode: no_grad without autograd's bookkeeping; every tensor made here ends as numpy.)
+            with th.inference_mode():
+                pol.update_normaliser(self._last_obs)
                 x = pol.normalise(th.as_tensor(self._last_obs, device=dev))
                 h = pol.heads(x)
                 prev = th.as_tensor(self._last_options, device=dev)
                 ph = pi_hat(h["master"], h["beta"], prev, th.as_tensor(starts, device=dev))
-                # (validate_args=False: the same numbers, without checking every step that ph is a
-                # distribution and the std positive, which they are by construction.)
-                option = th.distributions.Categorical(probs=ph, validate_args=False).sample()
-                dist = th.distributions.Normal(h["mean"][idx, option], h["std"][option], validate_args=False)
-                action = dist.sample()
-                log_bar = dist.log_prob(action).sum(-1)
+                option = sample_option(ph)
+                mean, std = h["mean"][idx, option], h["std"][option]
+                action = th.normal(mean, std)  # Normal(mean, std).sample()
+                log_bar = gaussian_log_prob(action, mean, std).sum(-1)
                 log_hat = th.log(ph[idx, option].clamp_min(1e-12))
                 q = h["q"][idx, option]
                 v_hat = high_value(ph, h["q"])
@@ -280,10 +279,10 @@ class DAC(OnPolicyAlgorithm):
             entropy = -(ph * th.log(ph.clamp_min(1e-12))).sum(-1)
             value = high_value(ph, h["q"])
         else:  # the low MDP: the option's Gaussian, value q(s, o)
-            dist = th.distributions.Normal(h["mean"][idx, s.options], h["std"][s.options], validate_args=False)
-            logp = dist.log_prob(s.actions).sum(-1)
+            std = h["std"][s.options]
+            logp = gaussian_log_prob(s.actions, h["mean"][idx, s.options], std).sum(-1)
             old, adv, ret = s.log_pi_bar, s.adv_bar, s.ret_bar
-            entropy = dist.entropy().sum(-1)
+            entropy = gaussian_entropy(std).sum(-1)
             value = h["q"][idx, s.options]
         policy_loss = ppo_loss(logp, old, adv, self.clip_range)
         value_loss = ((ret - value) ** 2).mean()

@@ -7,7 +7,12 @@ policy pi_o(a|s); option-value critic q(s, o).
 
 from __future__ import annotations
 
+import math
+
 import torch as th
+
+_LOG_SQRT_2PI = math.log(math.sqrt(2 * math.pi))
+_GAUSSIAN_ENTROPY = 0.5 + 0.5 * math.log(2 * math.pi)
 
 
 def pi_hat(master: th.Tensor, beta: th.Tensor, prev_option: th.Tensor, episode_start: th.Tensor) -> th.Tensor:
@@ -70,3 +75,21 @@ def deterministic_option(
     b_prev = beta.gather(1, prev.unsqueeze(1)).squeeze(1)
     switch = episode_start.bool() | (b_prev >= 0.5)
     return th.where(switch, master.argmax(dim=1), prev)
+
+
+def gaussian_log_prob(x: th.Tensor, mean: th.Tensor, std: th.Tensor) -> th.Tensor:
+    """log N(x; mean, std^2) per coordinate, x, mean and std of one shape: the expression of
+    `torch.distributions.Normal(mean, std).log_prob(x)` (so the same bits), without building a
+    distribution at every step and minibatch."""
+    return -((x - mean) ** 2) / (2 * std**2) - std.log() - _LOG_SQRT_2PI
+
+
+def gaussian_entropy(std: th.Tensor) -> th.Tensor:
+    """The entropy of N(., std^2) per coordinate, as `torch.distributions.Normal.entropy` computes it."""
+    return _GAUSSIAN_ENTROPY + th.log(std)
+
+
+def sample_option(probs: th.Tensor) -> th.Tensor:
+    """One option per row drawn from probs (B, K): `Categorical(probs=probs).sample()`'s own draw (the
+    same random numbers and result), without building a distribution at every step."""
+    return th.multinomial(probs / probs.sum(-1, keepdim=True), 1, True)[:, 0]

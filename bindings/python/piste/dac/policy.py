@@ -4,7 +4,7 @@ weights and the engine sees what `predict` sees)."""
 
 from __future__ import annotations
 
-from typing import Any, cast
+from typing import Any
 
 import numpy as np
 import torch as th
@@ -49,7 +49,7 @@ def _run(chains: list[list[nn.Linear]], x: th.Tensor, activation: type[nn.Module
         for lin in chain:
             # (The module's own dict: `lin.weight` goes through Module.__getattr__, slow this often.)
             p = lin._parameters
-            y = linear(y, cast(th.Tensor, p["weight"]), p["bias"])
+            y = linear(y, p["weight"], p["bias"])  # type: ignore[arg-type]  # (a Linear's weight is set)
             if lin is not chain[-1]:
                 y = act(y)
         outs.append(y)
