@@ -286,20 +286,17 @@ class DAC(OnPolicyAlgorithm):
             value = h["q"][idx, s.options]
         policy_loss = ppo_loss(logp, old, adv, self.clip_range)
         value_loss = ((ret - value) ** 2).mean()
-        loss = policy_loss - self.ent_coef * entropy.mean() + self.vf_coef * value_loss
+        ent = entropy.mean()
+        loss = policy_loss - self.ent_coef * ent + self.vf_coef * value_loss
         with th.no_grad():
-            ratio = th.exp(logp - old)
-            kl = float(((ratio - 1) - (logp - old)).mean())
-            clipped = float((th.abs(ratio - 1) > self.clip_range).float().mean())
-        f = lambda t: float(t.detach())  # noqa: E731
-        return loss, {
-            f"policy_loss_{mdp}": f(policy_loss),
-            f"value_loss_{mdp}": f(value_loss),
-            f"entropy_{mdp}": f(entropy.mean()),
-            f"approx_kl_{mdp}": kl,
-            f"clip_fraction_{mdp}": clipped,
-            "loss": f(loss),
-        }
+            diff = logp - old
+            ratio = th.exp(diff)
+            kl = ((ratio - 1) - diff).mean()
+            clipped = (th.abs(ratio - 1) > self.clip_range).float().mean()
+            # One read of all six (a float() of each is a call and a tensor each, every minibatch).
+            facts = th.stack([policy_loss, value_loss, ent, kl, clipped, loss]).tolist()
+        keys = ("policy_loss", "value_loss", "entropy", "approx_kl", "clip_fraction")
+        return loss, {**{f"{k}_{mdp}": v for k, v in zip(keys, facts)}, "loss": facts[-1]}
 
     def learn(
         self,

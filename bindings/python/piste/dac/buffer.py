@@ -79,7 +79,7 @@ class DACRolloutBuffer(RolloutBuffer):
         n = self.buffer_size * self.n_envs
         flat = lambda a: a.reshape(n, *a.shape[2:])  # noqa: E731 (step-major, then env: SB3's swap_and_flatten order aside)
         norm = lambda a: (a - a.mean()) / (a.std() + 1e-8)  # noqa: E731
-        # As tensors once (zero-copy views), each minibatch gathered from them.
+        # As tensors (zero-copy views), shuffled once an epoch.
         arrays = [
             th.as_tensor(a, device=self.device)
             for a in (
@@ -97,6 +97,6 @@ class DACRolloutBuffer(RolloutBuffer):
             )
         ]
         order = th.as_tensor(np.random.permutation(n), device=self.device)
+        shuffled = [a[order] for a in arrays]  # (one gather each, the minibatches slices of it)
         for start in range(0, n, batch_size):
-            idx = order[start : start + batch_size]
-            yield DACSamples(*(a[idx] for a in arrays))
+            yield DACSamples(*(a[start : start + batch_size] for a in shuffled))
