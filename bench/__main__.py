@@ -344,7 +344,7 @@ def main() -> None:
     if "ppo" in only:
         ppo_table(1 if args.quick else 5, 2048)
     if "dac" in only:
-        dac_table(1 if args.quick else 3, 16 if args.quick else 128)
+        dac_table(1 if args.quick else 5, 16 if args.quick else 128)
     if "peers" in only:
         peers_table(2 if args.quick else 3, 320 if args.quick else 1600)
     if "shm" in only:
