@@ -228,7 +228,7 @@ def test_every_integer_option_refuses_every_size_past_its_limit_with_one_message
             assert code == 2 and f"argument {option}: " in line, (words, option, line)
             said = line.split(f"argument {option}: ", 1)[1]
             assert len(said) < 200, said
-            if option == "--seed":
+            if option in ("--seed", "--rules-seed"):  # a seed is not a count: its bound is 2**64
                 assert said.startswith("a seed is below 2**64, not "), said
             else:
                 assert said.startswith(value[:20]) and f"is above the limit of {limit} " in said, said

@@ -44,8 +44,9 @@ from gymnasium import spaces
 from stable_baselines3.common.on_policy_algorithm import OnPolicyAlgorithm
 
 from piste.dac.buffer import DACRolloutBuffer, rollout_bytes
-from piste.dac.equations import high_value, pi_hat, ppo_loss
+from piste.dac.equations import gaussian_entropy, gaussian_log_prob, high_value, pi_hat, ppo_loss, sample_option
 from piste.dac.io import MEMBER, DACFile, read_dac_file, save_dac
+from piste.dac.optim import adam_step, clip_grad_norm
 from piste.dac.policy import DACPolicy
 from piste.errors import CheckpointError
 from piste.limits import memory_problem
@@ -162,22 +163,22 @@ class DAC(OnPolicyAlgorithm):
         if self._last_options is None or len(self._last_options) != env.num_envs:
             self._last_options = np.zeros(env.num_envs, np.int64)
         pol, dev = self.policy, self.device
-        rows = np.arange(env.num_envs)
+        idx = th.arange(env.num_envs, device=dev)
         for _ in range(n_rollout_steps):
             # A Box observation space (SB3 checks it), and the starts that the last step returned.
             assert isinstance(self._last_obs, np.ndarray) and self._last_episode_starts is not None
             starts = np.asarray(self._last_episode_starts, bool)
-            pol.update_normaliser(self._last_obs)
-            with th.no_grad():
+            # (inference_mode: no_grad without autograd's bookkeeping; every tensor made here ends as numpy.)
+            with th.inference_mode():
+                pol.update_normaliser(self._last_obs)
                 x = pol.normalise(th.as_tensor(self._last_obs, device=dev))
                 h = pol.heads(x)
                 prev = th.as_tensor(self._last_options, device=dev)
                 ph = pi_hat(h["master"], h["beta"], prev, th.as_tensor(starts, device=dev))
-                option = th.distributions.Categorical(probs=ph).sample()
-                idx = th.arange(len(rows), device=dev)
-                dist = th.distributions.Normal(h["mean"][idx, option], h["std"][option])
-                action = dist.sample()
-                log_bar = dist.log_prob(action).sum(-1)
+                option = sample_option(ph)
+                mean, std = h["mean"][idx, option], h["std"][option]
+                action = th.normal(mean, std)  # Normal(mean, std).sample()
+                log_bar = gaussian_log_prob(action, mean, std).sum(-1)
                 log_hat = th.log(ph[idx, option].clamp_min(1e-12))
                 q = h["q"][idx, option]
                 v_hat = high_value(ph, h["q"])
@@ -190,12 +191,8 @@ class DAC(OnPolicyAlgorithm):
                 return False
             self._update_info_buffer(infos, dones)
             opt = option.cpu().numpy()
-            for i, done in enumerate(dones):
-                if (
-                    done
-                    and infos[i].get("terminal_observation") is not None
-                    and infos[i].get("TimeLimit.truncated", False)
-                ):
+            for i in np.flatnonzero(dones):
+                if infos[i].get("terminal_observation") is not None and infos[i].get("TimeLimit.truncated", False):
                     rewards[i] += (
                         self.gamma * self._v_hat(infos[i]["terminal_observation"][None], opt[i : i + 1], False)[0]
                     )
@@ -247,14 +244,16 @@ class DAC(OnPolicyAlgorithm):
         self.policy.set_training_mode(True)
         self._update_learning_rate(self.policy.optimizer)
         logs: dict[str, list[float]] = {}
+        optimizer, params = self.policy.optimizer, list(self.policy.parameters())
         for mdp in np.random.permutation(["hat", "bar"]):
             for _ in range(self.n_epochs):
                 for s in self.rollout_buffer.dac_batches(self.batch_size):
                     loss, facts = self._loss(str(mdp), s)
-                    self.policy.optimizer.zero_grad()
+                    for p in params:  # optimizer.zero_grad(), without its per-call overhead
+                        p.grad = None
                     loss.backward()
-                    th.nn.utils.clip_grad_norm_(self.policy.parameters(), self.max_grad_norm)
-                    self.policy.optimizer.step()
+                    clip_grad_norm(params, self.max_grad_norm)
+                    adam_step(optimizer)
                     for k, v in facts.items():
                         logs.setdefault(k, []).append(v)
         self._n_updates += 1
@@ -281,27 +280,24 @@ class DAC(OnPolicyAlgorithm):
             entropy = -(ph * th.log(ph.clamp_min(1e-12))).sum(-1)
             value = high_value(ph, h["q"])
         else:  # the low MDP: the option's Gaussian, value q(s, o)
-            dist = th.distributions.Normal(h["mean"][idx, s.options], h["std"][s.options])
-            logp = dist.log_prob(s.actions).sum(-1)
+            std = h["std"][s.options]
+            logp = gaussian_log_prob(s.actions, h["mean"][idx, s.options], std).sum(-1)
             old, adv, ret = s.log_pi_bar, s.adv_bar, s.ret_bar
-            entropy = dist.entropy().sum(-1)
+            entropy = gaussian_entropy(std).sum(-1)
             value = h["q"][idx, s.options]
         policy_loss = ppo_loss(logp, old, adv, self.clip_range)
         value_loss = ((ret - value) ** 2).mean()
-        loss = policy_loss - self.ent_coef * entropy.mean() + self.vf_coef * value_loss
+        ent = entropy.mean()
+        loss = policy_loss - self.ent_coef * ent + self.vf_coef * value_loss
         with th.no_grad():
-            ratio = th.exp(logp - old)
-            kl = float(((ratio - 1) - (logp - old)).mean())
-            clipped = float((th.abs(ratio - 1) > self.clip_range).float().mean())
-        f = lambda t: float(t.detach())  # noqa: E731
-        return loss, {
-            f"policy_loss_{mdp}": f(policy_loss),
-            f"value_loss_{mdp}": f(value_loss),
-            f"entropy_{mdp}": f(entropy.mean()),
-            f"approx_kl_{mdp}": kl,
-            f"clip_fraction_{mdp}": clipped,
-            "loss": f(loss),
-        }
+            diff = logp - old
+            ratio = th.exp(diff)
+            kl = ((ratio - 1) - diff).mean()
+            clipped = (th.abs(ratio - 1) > self.clip_range).float().mean()
+            # One read of all six (a float() of each is a call and a tensor each, every minibatch).
+            facts = th.stack([policy_loss, value_loss, ent, kl, clipped, loss]).tolist()
+        keys = ("policy_loss", "value_loss", "entropy", "approx_kl", "clip_fraction")
+        return loss, {**{f"{k}_{mdp}": v for k, v in zip(keys, facts)}, "loss": facts[-1]}
 
     def learn(
         self,
