@@ -53,6 +53,8 @@ def test_piste_eval_runs_the_reference_protocol() -> None:
     out = _eval(*args, "--json")
     assert out.returncode == 0, out.stderr
     r = json.loads(out.stdout)
+    assert "commit" in r  # the piste that played it (None outside a git checkout)
+    r.pop("commit")
     assert r == evaluate_reference("lunge", "stationary", rules="foil", episodes=12, seed=4, drift_after=300, block=5)
     text = _eval(*args).stdout
     # One row in all, then one per block, each with A's score.

@@ -414,6 +414,7 @@ def test_a_grid_report_shows_its_cross_evaluations(tmp_path: Path) -> None:
     proc = run_piste("run", str(sc), "--out", str(out), "--no-progress")
     assert proc.returncode == 0, proc.stderr[-3000:]
     r = json.loads((out / "cross_0.json").read_text())
+    assert not _absolute_paths(r) and "commit" in r  # a grid folder is portable too
     page = (out / "report.html").read_text()
     assert "Cross evaluation cross_0" in page, page
     cross = page[page.index("Cross evaluation cross_0") :]
@@ -504,6 +505,12 @@ def test_a_run_folder_names_no_path_of_the_machine_that_ran_it(tiny: Path, tiny_
     assert run["scenario"]["env"]["rules"] == "foil" and len(run["scenario"]["env"]["rules_sha256"]) == 64
     assert (tiny_run / run["scenario"]["run"]["source"]).resolve() == tiny.resolve()
     assert str(tiny.parent) not in (tiny_run / "scenario.toml").read_text()
+    # The final evaluations too, each with the commit that played it.
+    evaluations = sorted((tiny_run / "evaluation").glob("*.json"))
+    assert evaluations
+    for f in evaluations:
+        ev = json.loads(f.read_text())
+        assert not _absolute_paths(ev) and ev["rules"] == "foil" and "commit" in ev, f
     moved = tmp_path / "elsewhere" / "run"
     shutil.copytree(tiny_run, moved)
     res = run_piste("run", str(tiny), "--out", str(moved), "--resume", "--no-progress")

@@ -7,6 +7,7 @@ import functools
 import json
 import sys
 from pathlib import Path
+from typing import Any
 
 from piste.cli import argtypes
 from piste.errors import ConfigError, PisteError
@@ -383,12 +384,20 @@ def _eval(args: argparse.Namespace) -> int:
         sample=args.sample,
     )
     if args.json:
-        print(json.dumps(r, indent=2, sort_keys=True))
+        print(_with_commit(r))
     else:
         print(table(r), end="")
         if record is not None:
             print(f"\nreplays: {len(r['replays']['files'])} in {record} (listed in {record / 'index.json'})")
     return 0
+
+
+def _with_commit(r: dict[str, Any]) -> str:
+    """An evaluation as `--json` prints it, with the commit of the piste that played it (None from a
+    wheel), so a saved result says where it came from."""
+    from piste.training.checkpoints import source_commit
+
+    return json.dumps({**r, "commit": source_commit()}, indent=2, sort_keys=True)
 
 
 def _eval_reference(args: argparse.Namespace) -> int:
@@ -417,7 +426,7 @@ def _eval_reference(args: argparse.Namespace) -> int:
         drift_after=args.drift_after,
         block=args.block,
     )
-    print(json.dumps(r, indent=2, sort_keys=True) if args.json else reference_table(r), end="\n" if args.json else "")
+    print(_with_commit(r) if args.json else reference_table(r), end="\n" if args.json else "")
     return 0
 
 

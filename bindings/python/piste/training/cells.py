@@ -15,6 +15,7 @@ from typing import Any
 from piste.evaluation import evaluate, table
 from piste.files import write_atomically
 from piste.run_folder import RunFolder, cell_folder
+from piste.training.run_evaluations import evaluation_record
 from piste.training.runner import Runner
 from piste.training.scenario import Scenario, load
 
@@ -105,7 +106,8 @@ def cross_evaluations(sc: Scenario, out: Path, finals: dict[int, Path]) -> list[
                 threads=e["threads"],
                 **({"sample": cx["sample"]} if cx.get("sample", "none") != "none" else {}),
             )
-            write_atomically(Path(out) / f"{cx['name']}.json", (json.dumps(r, indent=2) + "\n").encode())
+            kept = evaluation_record(r, Path(out))
+            write_atomically(Path(out) / f"{cx['name']}.json", (json.dumps(kept, indent=2) + "\n").encode())
             write_atomically(Path(out) / f"{cx['name']}.txt", table(r).encode())
             done.append((cx, r))
     return done

@@ -14,6 +14,15 @@ from piste.seeds import derive_seed
 from piste.training.stage_players import StagePlayers
 
 
+def evaluation_record(r: dict[str, Any], folder: Path) -> dict[str, Any]:
+    """An evaluation's result as a run or grid folder keeps it: the commit that played it, and no
+    absolute path of the machine (a shipped sport by name, every file relative to `folder`)."""
+    from piste.training.checkpoints import source_commit
+    from piste.training.run_setup import portable
+
+    return {**portable(r, folder), "commit": source_commit()}
+
+
 def replays_per_stage(data: dict[str, Any]) -> int:
     # Runs resumed from a run.json written before [report] existed record the default.
     return int(data.get("report", {}).get("replays_per_stage", 2))
@@ -131,7 +140,8 @@ class RunEvaluations:
             if n:
                 # relative to the run folder
                 r["replays"]["folder"] = self.folder.final_replays(ev["name"]).relative_to(self.out).as_posix()
-            write_atomically(self.folder.evaluation_json(ev["name"]), (json.dumps(r, indent=2) + "\n").encode())
+            kept = evaluation_record(r, self.out)
+            write_atomically(self.folder.evaluation_json(ev["name"]), (json.dumps(kept, indent=2) + "\n").encode())
             texts.append(f"## {ev['name']}\n\n{table(r)}")
             out.append(r)
         if texts:
