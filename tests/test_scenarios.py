@@ -97,7 +97,9 @@ def tiny(tmp_path_factory: pytest.TempPathFactory) -> Path:
 @pytest.fixture(scope="module")
 def tiny_run(tiny: Path) -> Path:
     out = tiny.parent / "run_a"
-    run_piste("run", str(tiny), "--out", str(out), "--no-progress", check=True)
+    proc = run_piste("run", str(tiny), "--out", str(out), "--no-progress", check=True)
+    # Kept beside the folder (not in it) for the test of what the run prints last.
+    (tiny.parent / "run_a.stdout").write_text(proc.stdout)
     return out
 
 
@@ -170,6 +172,26 @@ def test_the_run_folder_holds_what_the_issue_lists(tiny_run: Path) -> None:
         assert len(c["sha256"]) == 64 and len(c["model_sha256"]) == 64 and len(c["rules_sha256"]) == 64
     # The self-play opponent took checkpoints as actor files.
     assert list((tiny_run / "opponents").glob("*.piste-actor"))
+
+
+def test_a_run_ends_with_a_line_per_final_table_and_what_to_open_next(tiny_run: Path) -> None:
+    last = (tiny_run.parent / "run_a.stdout").read_text().rstrip("\n").splitlines()[-6:]
+    r = json.loads((tiny_run / "evaluation" / "evaluation_0.json").read_text())
+    assert last[0] == f"final evaluations of {tiny_run}:", last
+    assert last[1].startswith(f"  evaluation_0: score of A {r['score']:.4f} "), last
+    assert f"A wins {100.0 * r['counts']['win'] / r['episodes']:.1f}% of {r['episodes']} episodes" in last[1], last
+    assert last[2] == "open next:", last
+    opened = [Path(line.split()[0]) for line in last[3:]]
+    assert opened == [tiny_run / "report.html", tiny_run / "evaluation.txt", tiny_run], last
+    assert all(p.exists() for p in opened), last
+
+
+def test_the_progress_bar_names_who_each_foul_figure_is_by() -> None:
+    from piste.training.progress import bar_postfix
+
+    rates = {"win": 0.1, "lose": 0.2, "draw": 0.0, "foul_by_learner": 0.3, "foul_by_opponent": 0.25}
+    text = bar_postfix({**rates, "foul_by_both": 0.05, "timeout": 0.1})
+    assert "foul by learner 0.30 by opponent 0.25 by both 0.05" in text, text
 
 
 def test_checkpoints_load_with_sb3(tiny_run: Path) -> None:

@@ -10,7 +10,7 @@ from pathlib import Path
 
 from piste.cli import argtypes
 from piste.errors import ConfigError, PisteError
-from piste.run_folder import RunFolder
+from piste.run_folder import EVALUATION_TEXT, RunFolder
 
 COMMANDS = ("run", "eval", "tournament")
 #: Where a .zip checkpoint's export goes: said in the help of every command that takes one.
@@ -274,7 +274,29 @@ def _print_cell(folder: Path, evaluations: list[dict], report: str | None) -> No
     for r in evaluations:
         print(f"## {r['name']} ({folder})\n")
         print(table(r))
-    print(f"report: {report} (opens in a browser, from disk)\n")
+    print("\n".join(closing_lines(folder, evaluations, report)) + "\n")
+
+
+def closing_lines(folder: Path, evaluations: list[dict], report: str | None) -> list[str]:
+    """A cell's last lines: one per final evaluation table (its name, A's score and win share, so the
+    outcome is read without scrolling back), then what to open next, each by its path."""
+    lines = [f"final evaluations of {folder}:"]
+    for r in evaluations:
+        win = 100.0 * r["counts"]["win"] / r["episodes"] if r["episodes"] else 0.0
+        lines.append(
+            f"  {r['name']}: score of A {r['score']:.4f} (foul counts as loss; draw and timeout 1/2), "
+            f"A wins {win:.1f}% of {r['episodes']} episodes against {r['b']}"
+        )
+    if not evaluations:
+        lines.append("  none (the scenario has no [[evaluation]])")
+    lines.append("open next:")
+    if report:
+        lines.append(f"  {report}  the report: plots, clips and tables (opens in a browser, from disk)")
+    text = folder / EVALUATION_TEXT
+    if text.is_file():
+        lines.append(f"  {text}  the final evaluation tables above, as text")
+    lines.append(f"  {folder}  the run folder (checkpoints/, metrics.csv, replays/)")
+    return lines
 
 
 def _print_cross_evaluations(sc, out: Path, finals: dict[int, Path]) -> None:

@@ -60,6 +60,16 @@ class MetricRows:
             self.pending = []
 
 
+def bar_postfix(rates: dict[str, float]) -> str:
+    """The progress bar's outcome shares over the metrics window, from the learner's view; each foul
+    figure is named by who fouled, as the metrics.csv columns are."""
+    return (
+        f"win {rates['win']:.2f} lose {rates['lose']:.2f} draw {rates['draw']:.2f} "
+        f"foul by learner {rates['foul_by_learner']:.2f} by opponent {rates['foul_by_opponent']:.2f} "
+        f"by both {rates['foul_by_both']:.2f} timeout {rates['timeout']:.2f}"
+    )
+
+
 def rollout_callback(
     stage: dict[str, Any],
     pos: int,
@@ -110,12 +120,7 @@ def rollout_callback(
             rows.steps_this_process += done
             if bar is not None:
                 bar.set_description(f"{stage['name']}", refresh=False)
-                bar.set_postfix_str(
-                    f"win {rates['win']:.2f} lose {rates['lose']:.2f} draw {rates['draw']:.2f} "
-                    f"foul {rates['foul_by_learner']:.2f}/{rates['foul_by_opponent']:.2f}/{rates['foul_by_both']:.2f} "
-                    f"timeout {rates['timeout']:.2f}",
-                    refresh=False,
-                )
+                bar.set_postfix_str(bar_postfix(rates), refresh=False)
                 bar.update(done)
             opp = stage["opponent"]
             if isinstance(opp, dict) and opp["kind"] == "pool":
