@@ -100,6 +100,7 @@ def tiny_run(tiny: Path) -> Path:
     proc = run_piste("run", str(tiny), "--out", str(out), "--no-progress", check=True)
     # Kept beside the folder (not in it) for the test of what the run prints last.
     (tiny.parent / "run_a.stdout").write_text(proc.stdout)
+    (tiny.parent / "run_a.stderr").write_text(proc.stderr)
     return out
 
 
@@ -184,6 +185,12 @@ def test_a_run_ends_with_a_line_per_final_table_and_what_to_open_next(tiny_run: 
     opened = [Path(line.split()[0]) for line in last[3:]]
     assert opened == [tiny_run / "report.html", tiny_run / "evaluation.txt", tiny_run], last
     assert all(p.exists() for p in opened), last
+
+
+def test_a_run_prints_no_library_deprecation_warning(tiny_run: Path) -> None:
+    # SB3 warns once per call of its deprecated schedule functions: once per checkpoint of a run.
+    err = (tiny_run.parent / "run_a.stderr").read_text()
+    assert "deprecated" not in err and "Warning" not in err, err[-3000:]
 
 
 def test_the_progress_bar_names_who_each_foul_figure_is_by() -> None:

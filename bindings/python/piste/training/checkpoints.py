@@ -56,10 +56,11 @@ def _plain_rate(model: Any) -> Iterator[None]:
     if type(model).__module__.startswith("piste.") or not callable(rate) or schedule is None:
         yield
         return
-    from stable_baselines3.common.utils import get_schedule_fn
+    # SB3's class, not its deprecated get_schedule_fn, which warns at every checkpoint.
+    from stable_baselines3.common.utils import FloatSchedule
 
     now = float(schedule(model._current_progress_remaining))
-    model.learning_rate, model.lr_schedule = now, get_schedule_fn(now)
+    model.learning_rate, model.lr_schedule = now, FloatSchedule(now)
     try:
         yield
     finally:
