@@ -295,5 +295,5 @@ def test_a_damaged_replay_index_costs_only_its_own_clips(run_dir: Path, tmp_path
     (copy / "replays" / "00_vs_stationary" / "index.json").write_text("{ not json")
     proc = run_piste("report", str(copy))
     assert proc.returncode == 0, proc.stderr
-    assert "could not render the clips of" in proc.stdout and "not a replay index" in proc.stdout
+    assert "warning: could not render the clips of" in proc.stderr and "not a replay index" in proc.stderr
     assert (copy / "report.html").is_file()

@@ -182,9 +182,13 @@ def test_a_run_ends_with_a_line_per_final_table_and_what_to_open_next(tiny_run: 
     assert last[1].startswith(f"  evaluation_0: score of A {r['score']:.4f} "), last
     assert f"A wins {100.0 * r['counts']['win'] / r['episodes']:.1f}% of {r['episodes']} episodes" in last[1], last
     assert last[2] == "open next:", last
-    opened = [Path(line.split()[0]) for line in last[3:]]
-    assert opened == [tiny_run / "report.html", tiny_run / "evaluation.txt", tiny_run], last
-    assert all(p.exists() for p in opened), last
+    opened = [line.split()[:2] for line in last[3:]]
+    assert opened == [
+        ["report:", str(tiny_run / "report.html")],
+        ["tables:", str(tiny_run / "evaluation.txt")],
+        ["folder:", str(tiny_run)],
+    ], last
+    assert all(Path(path).exists() for _, path in opened), last
 
 
 def test_a_run_prints_no_library_deprecation_warning(tiny_run: Path) -> None:

@@ -209,7 +209,11 @@ def report(args: argparse.Namespace) -> int:
             from piste.media.clips import render_clips
 
             for line in render_clips(args.folder, per_stage=args.clips):
-                print(line)
+                # As `piste run` tells them: a clip that cannot be rendered is a warning, on stderr.
+                if line.startswith("could not"):
+                    print(f"warning: {line}", file=sys.stderr)
+                else:
+                    print(line)
         path = write_report(args.folder)
     except PisteError as e:
         sys.stderr.write(f"error: {e}\n")

@@ -291,11 +291,11 @@ def closing_lines(folder: Path, evaluations: list[dict], report: str | None) -> 
         lines.append("  none (the scenario has no [[evaluation]])")
     lines.append("open next:")
     if report:
-        lines.append(f"  {report}  the report: plots, clips and tables (opens in a browser, from disk)")
+        lines.append(f"  report: {report} (plots, clips and tables; opens in a browser, from disk)")
     text = folder / EVALUATION_TEXT
     if text.is_file():
-        lines.append(f"  {text}  the final evaluation tables above, as text")
-    lines.append(f"  {folder}  the run folder (checkpoints/, metrics.csv, replays/)")
+        lines.append(f"  tables: {text} (the final evaluation tables above, as text)")
+    lines.append(f"  folder: {folder} (checkpoints/, metrics.csv, replays/)")
     return lines
 
 
