@@ -237,11 +237,41 @@ def test_serve_and_connect(installed: Installed) -> None:
     assert "stopped by a signal" in err, err
 
 
-def test_run_of_a_shipped_scenario_by_name(installed: Installed) -> None:
-    proc = installed.piste("run", "quickstart", "--out", "run", "--steps-scale", "0.0005", "--no-progress", timeout=600)
+@pytest.fixture(scope="module")
+def quickstart(installed: Installed) -> subprocess.CompletedProcess[str]:
+    """`piste run quickstart`, shortened, once for the tests that read its folder `run`."""
+    return installed.piste("run", "quickstart", "--out", "run", "--steps-scale", "0.0005", "--no-progress", timeout=600)
+
+
+def test_run_of_a_shipped_scenario_by_name(installed: Installed, quickstart: subprocess.CompletedProcess[str]) -> None:
+    proc = quickstart
     run = installed.work / "run"
     assert (run / "report.html").is_file() and (run / "checkpoints" / "manifest.json").is_file(), proc.stderr
     # SB3's TensorBoard logger, which a run always uses, came with the wheel's dependencies.
     assert list((run / "tb").rglob("events.out.tfevents.*")), sorted(p.name for p in run.rglob("*"))
     assert "final_vs_stationary" in proc.stdout
     assert shutil.which("piste", path=installed.env["PATH"]) == str(installed.venv / "bin" / "piste")
+    # Its last lines say what to open next, by paths that are there.
+    assert f"  report: {Path('run') / 'report.html'} " in proc.stdout, proc.stdout[-2000:]
+
+
+def test_eval_tournament_and_report_of_the_run(
+    installed: Installed, quickstart: subprocess.CompletedProcess[str]
+) -> None:
+    final = sorted((installed.work / "run" / "checkpoints").glob("01_self_play_*.zip"))[-1]
+    ev = installed.piste("eval", str(final), "lunge", "--episodes", "2")
+    assert "score of A" in ev.stdout, ev.stdout
+    t = installed.piste("tournament", str(final), "--anchors", "stationary", "--episodes", "2", "--out", "tour")
+    assert (installed.work / "tour" / "tournament.png").is_file(), t.stdout
+    for folder in ("run", "tour"):
+        installed.piste("report", folder)
+        assert (installed.work / folder / "report.html").is_file()
+
+
+def test_embedded_ray_runs_the_shipped_quickstart(installed: Installed) -> None:
+    # On a 2-core machine too: the embedded instance declares what the cell asks for, with a note.
+    proc = installed.piste(
+        "run", "quickstart", "--ray", "--out", "run-ray", "--steps-scale", "0.0005", "--no-progress", timeout=600
+    )
+    assert "grid: 1 done, 0 failed" in proc.stderr, proc.stderr[-3000:]
+    assert (installed.work / "run-ray" / "report.html").is_file()
