@@ -201,8 +201,12 @@ def test_the_progress_bar_names_who_each_foul_figure_is_by() -> None:
     from piste.training.progress import bar_postfix
 
     rates = {"win": 0.1, "lose": 0.2, "draw": 0.0, "foul_by_learner": 0.3, "foul_by_opponent": 0.25}
-    text = bar_postfix({**rates, "foul_by_both": 0.05, "timeout": 0.1})
+    text = bar_postfix({**rates, "foul_by_both": 0.05, "timeout": 0.1}, 20)
     assert "foul by learner 0.30 by opponent 0.25 by both 0.05" in text, text
+    # Before the first episode ends the window is empty: said so, not shown as shares of zero.
+    assert (
+        bar_postfix(dict.fromkeys(rates, 0.0) | {"foul_by_both": 0.0, "timeout": 0.0}, 0) == "no episode has ended yet"
+    )
 
 
 def test_checkpoints_load_with_sb3(tiny_run: Path) -> None:

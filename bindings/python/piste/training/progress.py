@@ -60,9 +60,12 @@ class MetricRows:
             self.pending = []
 
 
-def bar_postfix(rates: dict[str, float]) -> str:
-    """The progress bar's outcome shares over the metrics window, from the learner's view; each foul
-    figure is named by who fouled, as the metrics.csv columns are."""
+def bar_postfix(rates: dict[str, float], episodes: int) -> str:
+    """The progress bar's outcome shares over the metrics window (`episodes` in it), from the
+    learner's view; each foul figure is named by who fouled, as the metrics.csv columns are. An empty
+    window says so rather than showing shares of nothing as zeros."""
+    if not episodes:
+        return "no episode has ended yet"
     return (
         f"win {rates['win']:.2f} lose {rates['lose']:.2f} draw {rates['draw']:.2f} "
         f"foul by learner {rates['foul_by_learner']:.2f} by opponent {rates['foul_by_opponent']:.2f} "
@@ -120,7 +123,7 @@ def rollout_callback(
             rows.steps_this_process += done
             if bar is not None:
                 bar.set_description(f"{stage['name']}", refresh=False)
-                bar.set_postfix_str(bar_postfix(rates), refresh=False)
+                bar.set_postfix_str(bar_postfix(rates, len(rows.window.episodes)), refresh=False)
                 bar.update(done)
             opp = stage["opponent"]
             if isinstance(opp, dict) and opp["kind"] == "pool":
