@@ -9,6 +9,7 @@ from __future__ import annotations
 
 import json
 import math
+import os
 import shlex
 from dataclasses import dataclass, field
 from pathlib import Path
@@ -81,8 +82,15 @@ class Run:
         if not (isinstance(argv, list) and argv):
             return "not recorded in run.json"
         if self.runs_root is not None:  # no path of the machine that ran it (studies.paper.paths)
-            argv = [relative_path(a, self.runs_root) if isinstance(a, str) else a for a in argv]
+            argv = [relative_path(self._absolute(a), self.runs_root) if isinstance(a, str) else a for a in argv]
         return "piste " + shlex.join(argv)
+
+    def _absolute(self, arg: str) -> str:
+        """A command-line path as the run meant it: a run.json written by a portable piste keeps paths
+        relative to the run folder (`.`, `../scenarios/x.toml`); older ones kept them absolute."""
+        if arg == "." or arg.startswith(("./", "../")):
+            return os.path.normpath(os.path.join(os.path.abspath(self.folder), arg))
+        return arg
 
     @property
     def commit(self) -> str:

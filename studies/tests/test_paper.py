@@ -6,6 +6,7 @@ made-up curves, with negative controls."""
 from __future__ import annotations
 
 import json
+import os
 import re
 import shutil
 import subprocess
@@ -223,7 +224,8 @@ def test_each_run_folder_keeps_the_small_artefacts_and_hashes_the_rest(
         assert run["commit"] and re.fullmatch(r"[0-9a-f]{40}(-dirty)?", run["commit"])
         assert run["commit"] in md and run["scenario"]["run"]["source_sha256"] in md and final["sha256"] in md
         # ... with the run's paths relative to the runs root, here and in the copies: no machine path.
-        assert run["argv"][1].startswith(str(runs)) and "`piste run runs/scenarios/" in md
+        # (run.json keeps the scenario relative to the run folder; the page shows it under the runs root.)
+        assert not os.path.isabs(run["argv"][1]) and "`piste run runs/scenarios/" in md
         for copy in ("run.json", "scenario.toml", *(f"evaluation/{e.name}" for e in evals)):
             assert str(runs) not in (d / copy).read_text(), copy
             assert files[copy.replace("manifest.json", "checkpoints/manifest.json")]["copy_sha256"]
