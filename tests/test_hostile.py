@@ -217,6 +217,8 @@ HUGE = ["18446744073709551616", "1" + "0" * 26, "9" * 5000]
 def test_every_integer_option_refuses_every_size_past_its_limit_with_one_message(
     capsys: pytest.CaptureFixture[str],
 ) -> None:
+    from piste.cli import argtypes
+
     counted = [(w, o, t) for w, o, t in _typed_options() if getattr(t, "limit", None) is not None]
     assert len(counted) >= 25, counted  # every whole-number option of every subcommand has a stated limit
     for words, option, kind in counted:
@@ -228,7 +230,7 @@ def test_every_integer_option_refuses_every_size_past_its_limit_with_one_message
             assert code == 2 and f"argument {option}: " in line, (words, option, line)
             said = line.split(f"argument {option}: ", 1)[1]
             assert len(said) < 200, said
-            if option in ("--seed", "--rules-seed"):  # a seed is not a count: its bound is 2**64
+            if kind is argtypes.seed:  # a seed is not a count: its bound is 2**64
                 assert said.startswith("a seed is below 2**64, not "), said
             else:
                 assert said.startswith(value[:20]) and f"is above the limit of {limit} " in said, said
