@@ -32,6 +32,11 @@ class CheckpointError(ConfigError):
     actor file at all, or an SB3 checkpoint whose policy the exporter cannot represent."""
 
 
+class ModelError(PisteError, ValueError):
+    """A sport's model file that MuJoCo cannot load or that breaks the model-file contract
+    (`piste.model_file`); the message names every element at fault."""
+
+
 class PisteIOError(PisteError, OSError):
     """Reading or writing a file failed."""
 
