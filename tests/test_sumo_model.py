@@ -1,8 +1,9 @@
 """piste's sumo model, sim/models/sumo.xml (docs/sumo_model.md): it loads and follows the model-file contract
 (`piste.model_file`); its trajectories under seeded controls match those of the independent MjSpec build in
 tests/oracle/sumo.py, and a model with one number changed does not; a stationary ant settles and stays
-standing; random controls stay finite; an ant pushed off the tatami is seen as out and then as fallen; and a
-model that breaks the contract is told which element does."""
+standing; random controls stay finite; an ant pushed off the tatami is seen as out and then as fallen; the
+scripted pusher wins against a stationary ant from either side, the two sides mirror images of each other;
+and a model that breaks the contract is told which element does."""
 
 from __future__ import annotations
 
@@ -15,6 +16,7 @@ import pytest
 
 from conftest import ROOT
 from oracle import sumo as oracle
+from oracle.sumo_pusher import Pusher, bout, play
 from piste.errors import ModelError, PisteError, PisteIOError
 from piste.model_file import contract_violations, load_model_file, players
 
@@ -165,6 +167,30 @@ def test_an_ant_pushed_off_the_edge_is_out_then_fallen(model: mujoco.MjModel) ->
         assert not oracle.is_out(other) and not oracle.has_fallen(other), f"step {t + 1}: the right ant at {other}"
     assert out_at is not None and fallen_at is not None, f"the pushed ant ended at {xyz}"
     assert out_at < fallen_at, f"out at step {out_at + 1}, fallen at step {fallen_at + 1}"
+
+
+def test_the_pusher_pushes_a_stationary_ant_out_from_either_side(model: mujoco.MjModel) -> None:
+    assert bout(model, left=True, right=False, seed=None)[0] == "left"
+    assert bout(model, left=False, right=True, seed=None)[0] == "right"
+    assert bout(model, left=False, right=False, seed=None) == ("draw", 500)
+
+
+def _mirror_error(model: mujoco.MjModel, steps: int) -> float:
+    """How far the pusher's bout as right strays from the mirror image of its bout as left."""
+    as_left = np.array(play(model, mujoco.MjData(model), Pusher(model, "left"), None, steps))
+    as_right = np.array(play(model, mujoco.MjData(model), None, Pusher(model, "right"), steps))
+    mirrored = as_right[:, ::-1, :] * np.array([-1.0, -1.0, 1.0])
+    return float(np.abs(as_left - mirrored).max())
+
+
+def test_the_right_player_is_the_mirror_of_the_left(model: mujoco.MjModel) -> None:
+    """The same player on either side gives the mirrored bout (through the push, 120 env steps); a right ant
+    with one gear changed does not."""
+    assert _mirror_error(model, 120) <= TOLERANCE
+    changed = _edited(
+        ('class="ant" joint="right/front_left_hip"', 'class="ant" joint="right/front_left_hip" gear="140"')
+    )
+    assert _mirror_error(mujoco.MjModel.from_xml_string(changed), 120) > 1e-3
 
 
 # ---- models that break the contract -------------------------------------------------------------------------

@@ -193,6 +193,22 @@ def start(model: mujoco.MjModel, data: mujoco.MjData, case: Case) -> None:
     mujoco.mj_forward(model, data)
 
 
+def start_of_bout(model: mujoco.MjModel, data: mujoco.MjData, seed: int) -> None:
+    """RoboSumo's random start, in piste's convention: the torsos at radius START_X and height START_Z on a
+    line through the centre at an angle phi ~ U(0, 2 pi) (right at phi, left at phi + pi), both turned by phi
+    so they still face each other; then U(-0.1, 0.1) on every qpos and N(0, 0.1) on every qvel."""
+    rng = np.random.default_rng(seed)
+    phi = rng.uniform(0.0, 2 * math.pi)
+    mujoco.mj_resetData(model, data)
+    for prefix, angle in (("right", phi), ("left", phi + math.pi)):
+        adr = model.jnt_qposadr[model.joint(f"{prefix}/root").id]
+        data.qpos[adr : adr + 3] = [START_X * math.cos(angle), START_X * math.sin(angle), START_Z]
+        data.qpos[adr + 3 : adr + 7] = [math.cos(angle / 2), 0.0, 0.0, math.sin(angle / 2)]
+    data.qpos[:] += rng.uniform(-0.1, 0.1, model.nq)
+    data.qvel[:] = rng.normal(0.0, 0.1, model.nv)
+    mujoco.mj_forward(model, data)
+
+
 def rollout(model: mujoco.MjModel, case: Case) -> tuple[np.ndarray, np.ndarray, int]:
     """qpos and qvel after each env step (FRAME_SKIP physics steps, controls held), and the number of
     physics steps that had a contact between the two ants."""
