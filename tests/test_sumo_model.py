@@ -245,6 +245,14 @@ def test_the_right_player_is_the_mirror_of_the_left(model: mujoco.MjModel) -> No
             "actuator `left/back_right_ankle` drives `right/back_right_shin`, not a part of left",
         ),
         (
+            [('class="ant" joint="right/front_left_hip"', 'class="ant" joint="right/front_left_ankle"')],
+            "actuator `right/front_left_hip` drives `right/front_left_ankle`, its counterpart `left/front_left_hip` drives `left/front_left_hip`",
+        ),
+        (
+            [('name="right/root" type="free" armature="0"', 'name="right/root" type="free" armature="0.5"')],
+            "joint `right/root` differs from `left/root` in armature: 0.5 0.5 0.5 0.5 0.5 0.5 against 0 0 0 0 0 0",
+        ),
+        (
             [
                 (
                     'name="right/front_left_hip" class="ant"',
@@ -278,6 +286,8 @@ def test_the_right_player_is_the_mirror_of_the_left(model: mujoco.MjModel) -> No
         "not-turned",
         "not-mirrored",
         "drives-the-other",
+        "drives-another-joint",
+        "free-joint-armature",
         "no-ctrlrange",
         "order",
     ],

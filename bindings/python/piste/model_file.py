@@ -87,8 +87,22 @@ _SAME: dict[str, tuple[str, ...]] = {
         "forcerange",
     ),
 }
-# Per-dof numbers of a joint, compared through its dofs.
+# Per-dof numbers of a joint, compared through its dofs, and the number of dofs of each joint type.
 _DOF_SAME = ("armature", "damping", "frictionloss")
+_DOFS = {
+    int(mujoco.mjtJoint.mjJNT_FREE): 6,
+    int(mujoco.mjtJoint.mjJNT_BALL): 3,
+    int(mujoco.mjtJoint.mjJNT_SLIDE): 1,
+    int(mujoco.mjtJoint.mjJNT_HINGE): 1,
+}
+# The kind of object an actuator's transmission names.
+_TRN_OBJ = {
+    int(mujoco.mjtTrn.mjTRN_JOINT): mujoco.mjtObj.mjOBJ_JOINT,
+    int(mujoco.mjtTrn.mjTRN_JOINTINPARENT): mujoco.mjtObj.mjOBJ_JOINT,
+    int(mujoco.mjtTrn.mjTRN_SITE): mujoco.mjtObj.mjOBJ_SITE,
+    int(mujoco.mjtTrn.mjTRN_BODY): mujoco.mjtObj.mjOBJ_BODY,
+    int(mujoco.mjtTrn.mjTRN_TENDON): mujoco.mjtObj.mjOBJ_TENDON,
+}
 
 
 @dataclass(frozen=True)
@@ -285,17 +299,28 @@ def _same_numbers(model: mujoco.MjModel, kind: str, left: str, i: int, right: st
         if not np.allclose(x, y, rtol=0, atol=TOLERANCE):
             problems.append(f"{kind} `{right}` differs from `{left}` in {attr}: {_fmt(y)} against {_fmt(x)}")
     if kind == "joint":
+        dofs = _DOFS[int(model.jnt_type[i])]
         for attr in _DOF_SAME:
-            dofs = getattr(model, f"dof_{attr}")
-            x, y = dofs[model.jnt_dofadr[i]], dofs[model.jnt_dofadr[j]]
-            if abs(x - y) > TOLERANCE:
-                problems.append(f"joint `{right}` differs from `{left}` in {attr}: {y:g} against {x:g}")
-    parents = {"body": model.body_parentid, "joint": model.jnt_bodyid, "geom": model.geom_bodyid}
-    parent = parents.get(kind, model.site_bodyid if kind == "site" else None)
+            values = getattr(model, f"dof_{attr}")
+            x, y = (values[model.jnt_dofadr[k] : model.jnt_dofadr[k] + dofs] for k in (i, j))
+            if not np.allclose(x, y, rtol=0, atol=TOLERANCE):
+                problems.append(f"joint `{right}` differs from `{left}` in {attr}: {_fmt(y)} against {_fmt(x)}")
+    parent = {
+        "body": model.body_parentid,
+        "joint": model.jnt_bodyid,
+        "geom": model.geom_bodyid,
+        "site": model.site_bodyid,
+    }.get(kind)
     if parent is not None and not root:
         pa, pb = (mujoco.mj_id2name(model, mujoco.mjtObj.mjOBJ_BODY, parent[k]) or "" for k in (i, j))
         if pa.partition("/")[2] != pb.partition("/")[2]:
             problems.append(f"{kind} `{right}` is in body `{pb}`, its counterpart `{left}` in `{pa}`")
+    if kind == "actuator" and int(model.actuator_trntype[i]) == int(model.actuator_trntype[j]):
+        obj = _TRN_OBJ.get(int(model.actuator_trntype[i]))
+        if obj is not None:
+            ta, tb = (mujoco.mj_id2name(model, obj, int(model.actuator_trnid[k][0])) or "" for k in (i, j))
+            if ta.partition("/")[2] != tb.partition("/")[2]:
+                problems.append(f"actuator `{right}` drives `{tb}`, its counterpart `{left}` drives `{ta}`")
     return problems
 
 
