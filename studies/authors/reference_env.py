@@ -27,8 +27,10 @@ episodes, logged every 1,000 steps) goes to `curve.jsonl`, the evaluation after 
 The test mode plays `--episodes` episodes in one env with the start noise on (after the env's first
 50k steps, added in place at every reset), the agent sampling and the opponent deterministic, an
 episode cut once more than 500 steps have run; it counts each episode's outcome from the env's game
-status (the reference counts none): an episode cut while undecided counts as `undecided`. Counts go
-to `--out` as JSON, in all and by blocks of 100 episodes.
+status (the reference counts none), in piste's evaluation layout (`piste eval --json`: win, lose,
+draw, foul_by_a, foul_by_b, foul_by_both, timeout, and foul_as_loss) from the agent's view: an episode
+cut while undecided counts as a timeout, and `undecided_at_cut` says how many did. Counts go to
+`--out` as JSON, in all and by blocks of 100 episodes.
 
 Seeds: the reference seeds nothing; here PPO and the env take `--seed`, so a run can be repeated.
 """
@@ -81,6 +83,31 @@ def load_reference(folder: Path, curve: Path | None = None) -> types.ModuleType:
 
     setattr(sys.modules["wandb"], "log", log)  # noqa: B010 (a stub module, typed without it)
     return module
+
+
+#: The counts in piste's evaluation layout (`piste eval --json`), from the agent's (A's) view: the
+#: reference's own outcome names mapped onto it, an episode undecided at the cut counted as a timeout
+#: (as piste's reference protocol counts it; `undecided_at_cut` says how many).
+COUNT_NAMES = ("win", "lose", "draw", "foul_by_a", "foul_by_b", "foul_by_both", "timeout")
+AS_PISTE = {"foul_by_agent": "foul_by_a", "foul_by_opponent": "foul_by_b", "undecided": "timeout"}
+BLOCK_EPISODES = 100
+
+
+def counts(outcomes: list[str]) -> dict[str, int]:
+    c = dict.fromkeys(COUNT_NAMES, 0)
+    for o in outcomes:
+        c[AS_PISTE.get(o, o)] += 1
+    return c
+
+
+def foul_as_loss(c: dict[str, int]) -> dict[str, int]:
+    """A foul counted as a loss for the fouler, as piste's evaluations count it."""
+    return {
+        "win": c["win"] + c["foul_by_b"],
+        "lose": c["lose"] + c["foul_by_a"],
+        "draw": c["draw"] + c["foul_by_both"],
+        "timeout": c["timeout"],
+    }
 
 
 def _outcome(env: Any) -> str:
@@ -196,17 +223,21 @@ def test(args: argparse.Namespace) -> None:
             outcomes.append(_outcome(env))
             steps = 0
             obs = env.reset()[0]
-    names = sorted(set(OUTCOMES.values()) - {"foul"} | {"foul_by_agent", "foul_by_opponent", "foul_by_both"})
     blocks = [
-        {"first": i, "counts": {k: outcomes[i : i + 100].count(k) for k in names}} for i in range(0, len(outcomes), 100)
+        {"first": i, "counts": counts(outcomes[i : i + BLOCK_EPISODES])}
+        for i in range(0, len(outcomes), BLOCK_EPISODES)
     ]
+    total = counts(outcomes)
     result = {
         "protocol": "the reference env's test mode",
-        "model": args.model,
-        "second_model": args.second_model,
+        "a": args.model,
+        "b": args.second_model,
+        "modes": {"a": "sampled", "b": "deterministic"},
         "episodes": len(outcomes),
         "seed": args.seed,
-        "counts": {k: outcomes.count(k) for k in names},
+        "counts": total,
+        "foul_as_loss": foul_as_loss(total),
+        "undecided_at_cut": outcomes.count("undecided"),
         "blocks": blocks,
     }
     Path(args.out).write_text(json.dumps(result, indent=2) + "\n")

@@ -18,7 +18,7 @@ from piste.run_folder import EVALUATIONS
 from studies.paper import claims as C
 from studies.paper.collect import collect, collect_evaluation
 from studies.paper.learners import trained_differently
-from studies.paper.manifest import load_manifest
+from studies.paper.manifest import Entry, first_names, load_manifest
 from studies.paper.runs import Run, read_run
 from studies.paper.stand_in import stand_in_problem
 
@@ -207,6 +207,93 @@ def judge_table(
     }
 
 
+Source = tuple[str, dict[str, Any] | None, str, dict[str, Any]]
+
+
+def _table_sources(
+    entries: list[Entry], runs: dict[str, Run], out: Path, runs_root: Path, keep: bool, kept_as: dict[Path, str]
+) -> list[Source]:
+    """(name, evaluation JSON or None, status, provenance) of each entry: an evaluation file, or a
+    complete run's final evaluation; read from B's view where the entry says `view = "b"`. An
+    evaluation file that several entries name is copied once, under the first one's name (`kept_as`)."""
+    sources: list[Source] = []
+    for e in entries:
+        if e.kind == "evaluation":
+            if not e.path.is_file():
+                sources.append((e.name, None, f"not run: {e.shown} does not exist", {}))
+                continue
+            try:
+                r = json.loads(e.path.read_text(encoding="utf-8"))
+                r["counts"], r["foul_as_loss"], int(r["episodes"])
+            except (OSError, ValueError, KeyError, TypeError) as err:
+                sources.append((e.name, None, f"unreadable: {e.path} ({err})", {}))
+                continue
+            # The committed copy is the one a reader can hash: its sha256, not the run folder's.
+            first = kept_as.get(e.path, e.name)
+            copy = out / first / e.path.name
+            if not keep:
+                copy = collect_evaluation(e.path, out / first, runs_root)
+            commit = r.get("commit")
+            prov = {
+                "command": e.command or "not stated in the manifest",
+                "file": e.shown,
+                "sha256": sha256_file(copy),
+                "eval_commit": commit if isinstance(commit, str) else "not recorded in the evaluation",
+            }
+            sources.append((e.name, C.swapped(r) if e.view == "b" else r, "complete", prov))
+            continue
+        run = runs[e.name]
+        r = run.evaluations.get(e.evaluation or "") if run.complete else None
+        status = run.status if r is not None or not run.complete else f"incomplete: no evaluation {e.evaluation!r}"
+        if r is not None and e.view == "b":
+            r = C.swapped(r)
+        sources.append((e.name, r, status, _provenance(run, None) if run.data else {}))
+    return sources
+
+
+def judge_attribution(claim: C.AttributionClaim, sources: dict[int, Source]) -> dict[str, Any]:
+    """Each row's Table 3 (from its source, `sources[row]`) and whether the table's qualitative claim
+    holds there; the verdict names the rows where it changes from the row before."""
+    rows = []
+    for i, (label, trained_by) in enumerate(claim.rows):
+        src = sources.get(i)
+        r = src[1] if src is not None else None
+        table = C.table_rows(claim.table, r) if r is not None else None
+        rows.append(
+            {
+                "label": label,
+                "trained_by": trained_by,
+                "name": src[0] if src is not None else None,
+                "status": src[2] if src is not None else "not run: the manifest names no source for this row",
+                "prov": src[3] if src is not None else {},
+                "facts": _eval_facts(r) if r is not None else None,
+                "table": table,
+                "holds": claim.table.holds(table) if table is not None else None,
+            }
+        )
+    done = [x for x in rows if x["holds"] is not None]
+    changes = [
+        f"{b['label']} (the claim {'holds' if b['holds'] else 'fails'} there and {'held' if a['holds'] else 'failed'} on the row before)"
+        for a, b in zip(rows, rows[1:])
+        if a["holds"] is not None and b["holds"] is not None and a["holds"] != b["holds"]
+    ]
+    verdict = None
+    if done:
+        held = [str(x["label"]) for x in done if x["holds"]]
+        verdict = (
+            f"the claim holds on {len(held)} of {len(done)} rows run"
+            + (f" ({', '.join(held)})" if held else "")
+            + (
+                "; it changes at " + "; ".join(changes)
+                if changes
+                else "; no difference run changes it"
+                if len(done) > 1
+                else "; no other row has run, so no difference is measured yet"
+            )
+        )
+    return {"rows": rows, "verdict": verdict, "run": len(done)}
+
+
 #: The notes on the authors' code as a whole (notes/authors.md): one section before the claims.
 AUTHORS = "authors"
 
@@ -257,6 +344,8 @@ def _build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool, keep: bo
         if e.kind != "run":
             continue
         run = read_run(e.name, e.path, e.claim)
+        if e.stages is not None:
+            run.restrict(e.stages)
         run.shown = e.shown
         run.runs_root = str(runs_root.resolve())
         runs[e.name] = run
@@ -312,36 +401,11 @@ def _build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool, keep: bo
                 **j,
             }
         )
+    kept_as = first_names(entries)
     for table_claim in C.TABLES:
-        sources: list[tuple[str, dict[str, Any] | None, str, dict[str, Any]]] = []
-        for e in (x for x in entries if x.claim == table_claim.key):
-            if e.kind == "evaluation":
-                if e.path.is_file():
-                    try:
-                        r = json.loads(e.path.read_text(encoding="utf-8"))
-                        r["counts"], r["foul_as_loss"], int(r["episodes"])
-                    except (OSError, ValueError, KeyError, TypeError) as err:
-                        sources.append((e.name, None, f"unreadable: {e.path} ({err})", {}))
-                        continue
-                    # The committed copy is the one a reader can hash: its sha256, not the run folder's.
-                    copy = out / e.name / e.path.name
-                    if not keep:
-                        copy = collect_evaluation(e.path, out / e.name, runs_root)
-                    commit = r.get("commit")
-                    prov = {
-                        "command": e.command or "not stated in the manifest",
-                        "file": e.shown,
-                        "sha256": sha256_file(copy),
-                        "eval_commit": commit if isinstance(commit, str) else "not recorded in the evaluation",
-                    }
-                    sources.append((e.name, r, "complete", prov))
-                else:
-                    sources.append((e.name, None, f"not run: {e.shown} does not exist", {}))
-                continue
-            run = runs[e.name]
-            r = run.evaluations.get(e.evaluation or "") if run.complete else None
-            status = run.status if r is not None or not run.complete else f"incomplete: no evaluation {e.evaluation!r}"
-            sources.append((e.name, r, status, _provenance(run, None) if run.data else {}))
+        sources = _table_sources(
+            [e for e in entries if e.claim == table_claim.key], runs, out, runs_root, keep, kept_as
+        )
         context["tables"].append(
             {
                 "claim": table_claim,
@@ -357,6 +421,12 @@ def _build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool, keep: bo
                 if e.claim == "table3"
                 for p in (out / e.name / "clips").glob("*.gif")
             )
+    context["attributions"] = []
+    for att in C.ATTRIBUTIONS:
+        rows_of = [e for e in entries if e.claim == att.key]
+        found = _table_sources(rows_of, runs, out, runs_root, keep, kept_as)
+        j = judge_attribution(att, {e.row: src for e, src in zip(rows_of, found) if e.row is not None})
+        context["attributions"].append({"claim": att, "notes": notes.get(att.key), **j})
     started = [runs[name] for name in collected.values() if runs[name].data]  # a run serving two claims counts once
     context["compute"] = {
         "runs": len(started),
@@ -369,7 +439,7 @@ def _build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool, keep: bo
         write_atomically(docs / "results.md", text.encode("utf-8"))
     except OSError as e:
         raise PisteIOError(f"{docs / 'results.md'}: cannot write it ({e.strerror or e})") from None
-    verdicts = {c["claim"].key: c["verdict"] for c in context["curves"] + context["tables"]}
+    verdicts = {c["claim"].key: c["verdict"] for c in context["curves"] + context["tables"] + context["attributions"]}
     for k, v in verdicts.items():
         lines.append(f"{k}: {'Verdict: ' + v if v else 'not run (no verdict)'}")
     lines.append(f"wrote {docs / 'results.md'}")

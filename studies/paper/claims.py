@@ -15,11 +15,17 @@ fractions of the planned training length so that a shortened run is judged on th
 
 from __future__ import annotations
 
+import json
 from collections.abc import Callable
-from dataclasses import dataclass, field
+from dataclasses import dataclass, field, replace
 from typing import Any
 
 from studies.paper.runs import EITHER_FOUL
+
+#: The page's two parts: the paper's text as piste's scenarios write it, then the reference code's
+#: protocol (scenarios/authors/, studies/authors/), each claim judged by the same rules.
+PAPER, AUTHORS = "paper", "authors"
+SECTIONS = (PAPER, AUTHORS)
 
 #: Tables 2 and 3: each cell of piste's table within this many percentage points of the paper's.
 TABLE_TOLERANCE_PP = 10.0
@@ -52,6 +58,7 @@ class CurveClaim:
     settings: tuple[str, ...]
     label: Callable[[dict[str, Any]], str | None]  # a run's grid overrides -> its setting (None: not this claim's)
     checks: tuple[Check, ...] = field(default_factory=tuple)
+    section: str = "paper"  # PAPER or AUTHORS (SECTIONS)
 
 
 def _f(x: float) -> str:
@@ -287,6 +294,12 @@ class TableClaim:
     qualitative: str
     holds: Callable[[dict[str, dict[str, Any]]], bool]  # piste's rows (percentages) -> the qualitative claim
     protocol: str = ""  # how the paper's authors made the table, as far as their paper and code tell
+    section: str = "paper"  # PAPER or AUTHORS (SECTIONS)
+    layout: str = ""  # "table2" or "table3": which of the paper's tables its rows are (default: its key)
+
+    @property
+    def table(self) -> str:
+        return self.layout or self.key
 
 
 TABLE2 = TableClaim(
@@ -342,8 +355,128 @@ TABLE3 = TableClaim(
     "start: it does not follow their accumulating start noise.",
 )
 
-TABLES = (TABLE2, TABLE3)
-CLAIM_KEYS = tuple(c.key for c in CURVES) + tuple(t.key for t in TABLES)
+# The reference code's protocol (docs/results.md, "The authors' protocol"): the same claims, on
+# scenarios/authors/ and on the reference env itself (studies/authors/reference_env.py).
+AUTHORS_FIG4 = CurveClaim(
+    "authors_fig4",
+    "Fig. 4's PPO",
+    "scenarios/authors/two_step.toml, its Step 1 (the stages step1_vs_stationary and step1_self_play)",
+    "PPO reaches a win probability near 100% against the opponents of training.",
+    ("PPO",),
+    _algorithm,
+    (_ge("PPO", "final win", 0.90, "win probability near 100%"),),
+    section=AUTHORS,
+)
+CURVES = (*CURVES, AUTHORS_FIG4)
+
+_REFERENCE_TEST = (
+    "the reference's test mode as `piste eval STEP2 STEP1 --protocol reference` plays it "
+    "(piste.evaluation.reference): one env; the Step-2 model, the agent, samples its actions and the Step-1 "
+    "model acts deterministically; from the env's 50,000th step on, every episode start adds U(-0.5, 0.5) "
+    "to the joint positions and U(-0.1, 0.1) to the velocities of the start before it, so the start drifts "
+    "across resets; an episode is cut after 501 steps. The counts are read from the Step-1 model's view, "
+    "as the paper's table is. Guesses, since the published code counts no outcome: an episode decided "
+    "before the cut counts as decided, one undecided at the cut as a timeout; the Step-1 model is the final one."
+)
+AUTHORS_TABLE3 = replace(
+    TABLE3,
+    key="authors_table3",
+    title="Table 3, by the reference's test protocol",
+    scenario="scenarios/authors/two_step.toml",
+    protocol="The paper's Table 3 came from the reference's test mode. piste's table here follows it: "
+    + _REFERENCE_TEST,
+    section=AUTHORS,
+    layout="table3",
+)
+AUTHORS_TABLE3_SAMPLED = replace(
+    AUTHORS_TABLE3,
+    key="authors_table3_sampled",
+    title="Table 3, by piste's sampled protocol",
+    protocol="piste's sampled protocol on the reference code's training, to set beside the paper-text runs' "
+    "Table 3: the Step-1 model samples its actions, the Step-2 model acts deterministically, every episode "
+    "from the fixed start (`piste eval STEP1 STEP2 --sample a`: the run's evaluation step1_vs_step2_sampled).",
+)
+AUTHORS_ENV_TABLE3 = replace(
+    AUTHORS_TABLE3,
+    key="authors_env_table3",
+    title="Table 3 on the reference env itself",
+    scenario="studies/authors/reference_env.py (train twice, then test; the reference's files from a folder given to it)",
+    protocol="The reference env's own train and test modes (studies/authors/reference_env.py loads its "
+    "FencerEnv from a folder given on the command line; piste holds no copy): Step 1, then Step 2 against "
+    "the final Step-1 model, then the test mode, the Step-2 model sampling against the deterministic Step-1 "
+    "model with the env's own accumulating start noise, episodes cut after 501 steps. Outcomes are read from "
+    "the env's game status (the reference counts none) and shown from the Step-1 model's view; an episode "
+    "undecided at the cut counts as a timeout.",
+)
+AUTHORS_TABLE2 = replace(
+    TABLE2,
+    key="authors_table2",
+    title="Table 2",
+    scenario="scenarios/authors/auxiliary_rewards.toml",
+    protocol=TABLE2.protocol.replace("piste's table takes", "piste's table on the reference code's training takes"),
+    section=AUTHORS,
+    layout="table2",
+)
+TABLES = (TABLE2, TABLE3, AUTHORS_TABLE3, AUTHORS_TABLE3_SAMPLED, AUTHORS_ENV_TABLE3, AUTHORS_TABLE2)
+
+
+@dataclass(frozen=True)
+class AttributionClaim:
+    """Table 3 row by row, from the paper's text to the reference code's protocol one difference at a
+    time: each row is the whole two-step pipeline with the differences above it and its own, and says
+    whether Table 3's qualitative claim holds there (`table`'s `holds`)."""
+
+    key: str
+    title: str
+    statement: str
+    table: TableClaim
+    rows: tuple[tuple[str, str], ...]  # (what the row adds, the file that trains it)
+    section: str = AUTHORS
+
+
+ATTRIBUTION = AttributionClaim(
+    "authors_attribution",
+    "Table 3, one difference at a time",
+    "From the paper's text (scenarios/two_step.toml) to the reference code's protocol "
+    "(scenarios/authors/two_step.toml), one difference at a time, each row the whole two-step pipeline at "
+    "seed 0, Table 3 played by piste's sampled protocol (the Step-1 model samples, the Step-2 model acts "
+    "deterministically, from the fixed start), from the Step-1 model's view.",
+    TABLE3,
+    (
+        ("the paper's text", "scenarios/two_step.toml"),
+        ("+ gated nearness terms", "studies/authors/attribution.toml, cell 0"),
+        ("+ a foul or the time limit overriding a pending touch", "studies/authors/attribution.toml, cell 1"),
+        ("+ Step 2 against the frozen Step-1 model", "studies/authors/attribution_frozen_step2.toml"),
+        (
+            "+ one env, the reference's networks, schedule and 2.1M steps",
+            "studies/authors/attribution_one_env.toml",
+        ),
+        ("+ contacts read once per step (the reference code's protocol)", "scenarios/authors/two_step.toml"),
+    ),
+)
+ATTRIBUTIONS = (ATTRIBUTION,)
+CLAIM_KEYS = tuple(c.key for c in CURVES) + tuple(t.key for t in TABLES) + tuple(a.key for a in ATTRIBUTIONS)
+#: Which claims a manifest entry may feed: a run's curves or one of its final evaluations, or an
+#: evaluation file (a table made outside a run folder).
+RUN_CLAIMS = (*(c.key for c in CURVES), "table3", "authors_table3_sampled", "authors_attribution")
+EVALUATION_CLAIMS = tuple(t.key for t in TABLES) + ("authors_attribution",)
+
+
+def swapped(r: dict[str, Any]) -> dict[str, Any]:
+    """An evaluation JSON read from B's view: A and B, their wins and losses, their fouls exchanged
+    (the reference's test mode plays the Step-2 model as its agent; Table 3 is from Step 1's view)."""
+    out = json.loads(json.dumps(r))
+    pairs = {"win": "lose", "lose": "win", "foul_by_a": "foul_by_b", "foul_by_b": "foul_by_a"}
+    for part in ("counts", "foul_as_loss"):
+        out[part] = {pairs.get(k, k): v for k, v in r[part].items()}
+    for x, y in (("a", "b"), ("a_engine", "b_engine")):
+        if x in r or y in r:
+            out[x], out[y] = r.get(y), r.get(x)
+    modes = r.get("modes")
+    if isinstance(modes, dict):
+        out["modes"] = {"a": modes.get("b"), "b": modes.get("a")}
+    out["view"] = "b"
+    return out
 
 
 def table_rows(claim: TableClaim, r: dict[str, Any]) -> dict[str, dict[str, float | None]]:
@@ -355,7 +488,7 @@ def table_rows(claim: TableClaim, r: dict[str, Any]) -> dict[str, dict[str, floa
     def p(x: int) -> float:
         return 100.0 * x / n
 
-    if claim.key == "table2":
+    if claim.table == "table2":
         return {
             "w/o opponent penalty": {
                 "win": p(c["win"]),

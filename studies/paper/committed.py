@@ -13,7 +13,7 @@ from pathlib import Path
 
 from piste.errors import PisteIOError
 from piste.run_folder import CHECKPOINTS, EVALUATION, MANIFEST, METRICS, RUN_JSON, SCENARIO, TIMES
-from studies.paper.manifest import load_manifest
+from studies.paper.manifest import first_names, load_manifest
 
 #: docs/results/<run>/ path -> the path in the run folder (collect.SMALL, read the other way).
 _KEPT = {METRICS: METRICS, TIMES: TIMES, SCENARIO: SCENARIO, RUN_JSON: RUN_JSON, MANIFEST: f"{CHECKPOINTS}/{MANIFEST}"}
@@ -31,9 +31,11 @@ def runs_from_docs(manifest: Path, results: Path, root: Path) -> None:
     """Writes under `root` each run folder (and evaluation table) that `manifest` names, from what
     `results` (docs/results/) keeps of it; an entry with nothing kept is left absent (it reads "not run")."""
     first: dict[Path, str] = {}  # a run serving several claims is kept under its first name (build.build)
-    for e in load_manifest(manifest, root):
+    entries = load_manifest(manifest, root)
+    kept_as = first_names(entries)
+    for e in entries:
         if e.kind == "evaluation":
-            src = results / e.name / e.path.name
+            src = results / kept_as[e.path] / e.path.name
             if src.is_file():
                 _copy(src, e.path)
             continue

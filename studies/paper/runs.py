@@ -43,6 +43,7 @@ class Run:
     stands_for: str = ""
     periodic_note: str | None = None  # set by the page: its evaluations.csv missing from docs/results/
     runs_root: str | None = None  # the absolute runs root its command's paths are shown relative to
+    stages: tuple[str, ...] | None = None  # set by `restrict`: the consecutive stages its curves are read from
 
     @property
     def complete(self) -> bool:
@@ -60,7 +61,39 @@ class Run:
 
     @property
     def planned_steps(self) -> int:
-        return sum(int(s["steps"]) for s in self.scenario.get("stage", []))
+        return sum(int(s["steps"]) for s in self.scenario.get("stage", []) if self._kept(s.get("name")))
+
+    def _kept(self, stage: Any) -> bool:
+        return self.stages is None or stage in self.stages
+
+    def restrict(self, stages: tuple[str, ...]) -> None:
+        """Reads the run as if it were these consecutive stages alone (Fig. 4's PPO is the Step 1 of a
+        two-step run): their planned steps, their metrics rows with steps counted from the first one's
+        start, and complete once each of them has its stage-end checkpoint."""
+        if not self.data:
+            return
+        names = [st.get("name") for st in self.scenario["stage"]]
+        unknown = [x for x in stages if x not in names]
+        at = [names.index(x) for x in stages if x in names]
+        if unknown or at != list(range(at[0], at[0] + len(at))):
+            self.status = (
+                f"cannot read stages {', '.join(stages)}: "
+                + (f"no stage {unknown[0]!r} in its scenario" if unknown else "they are not consecutive")
+                + f" (its stages: {', '.join(map(str, names))})"
+            )
+            self.data, self.rows = {}, []
+            return
+        self.stages = stages
+        rows = [r for r in self.rows if r.get("stage") in stages]
+        offset = int(rows[0]["step"]) - int(rows[0]["stage_step"]) if rows else 0
+        self.rows = [{**r, "step": str(int(r["step"]) - offset)} for r in rows]
+        ended = {e.get("stage") for e in self.manifest if e.get("kind") == "stage_end"}
+        # Complete once its own stages ended: the final evaluations belong to the whole run.
+        self.status = (
+            "complete"
+            if all(x in ended for x in stages)
+            else f"incomplete: training reached step {self.reached_steps:,} of {self.planned_steps:,} of its stages {', '.join(stages)}"
+        )
 
     @property
     def reached_steps(self) -> int:
@@ -117,6 +150,9 @@ class Run:
         evaluation names (`stage:NAME`, e.g. the Step-1 and Step-2 models of Table 3)."""
         if not self.manifest:
             return []
+        if self.stages is not None:  # read as its stages alone: their last checkpoint is its final model
+            last = self._last_of(self.stages[-1])
+            return [last] if last is not None else []
         named = {
             ref.removeprefix("stage:")
             for ev in self.scenario.get("evaluation", [])
