@@ -9,6 +9,8 @@ from __future__ import annotations
 
 import json
 import math
+from collections.abc import Callable
+from dataclasses import replace
 from pathlib import Path
 from typing import Any
 
@@ -211,11 +213,16 @@ Source = tuple[str, dict[str, Any] | None, str, dict[str, Any]]
 
 
 def _table_sources(
-    entries: list[Entry], runs: dict[str, Run], out: Path, runs_root: Path, keep: bool, kept_as: dict[Path, str]
+    entries: list[Entry],
+    runs: dict[str, Run],
+    out: Path,
+    collect_from: Callable[[Entry], Path | None],
+    kept_as: dict[Path, str],
 ) -> list[Source]:
     """(name, evaluation JSON or None, status, provenance) of each entry: an evaluation file, or a
     complete run's final evaluation; read from B's view where the entry says `view = "b"`. An
-    evaluation file that several entries name is copied once, under the first one's name (`kept_as`)."""
+    evaluation file is copied into docs/results/ from the runs root `collect_from` gives (None: the copy
+    there is kept as it is), once, under the first entry's name that names it (`kept_as`)."""
     sources: list[Source] = []
     for e in entries:
         if e.kind == "evaluation":
@@ -231,8 +238,9 @@ def _table_sources(
             # The committed copy is the one a reader can hash: its sha256, not the run folder's.
             first = kept_as.get(e.path, e.name)
             copy = out / first / e.path.name
-            if not keep:
-                copy = collect_evaluation(e.path, out / first, runs_root)
+            root = collect_from(e)
+            if root is not None:
+                copy = collect_evaluation(e.path, out / first, root)
             commit = r.get("commit")
             prov = {
                 "command": e.command or "not stated in the manifest",
@@ -313,28 +321,59 @@ def _notes(folder: Path) -> dict[str, str]:
 
 
 def build(
-    manifest: Path, runs_root: Path, docs: Path, *, clips: bool = False, from_docs: bool = False
+    manifest: Path,
+    runs_root: Path,
+    docs: Path,
+    *,
+    clips: bool = False,
+    from_docs: bool = False,
+    missing_from_docs: bool = False,
 ) -> dict[str, Any]:
     """Writes docs/results/<run>/ for every run of the manifest, the figures, docs/results.md;
     returns what it did (lines to print and the claims' verdicts). With `from_docs`, the runs are
     what docs/results/ keeps of them (studies.paper.committed) and the artefact folders are left as
-    they are: only the figures and the page are written."""
-    if from_docs:
+    they are: only the figures and the page are written. With `missing_from_docs`, only the entries
+    whose run folder (or evaluation file) is missing under `runs_root` are read so, and their artefact
+    folders left as they are: a new run joins the page without the folders of the runs before it."""
+    if from_docs or missing_from_docs:
         import tempfile
 
         from studies.paper.committed import runs_from_docs
 
         with tempfile.TemporaryDirectory(prefix="piste-results-") as tmp:
-            runs_from_docs(manifest, docs / "results", Path(tmp))
-            return _build(manifest, Path(tmp), docs, clips=False, keep=True)
+            if from_docs:
+                runs_from_docs(manifest, docs / "results", Path(tmp))
+                return _build(manifest, Path(tmp), docs, clips=False, keep=True)
+            absent = {e.name for e in load_manifest(manifest, runs_root) if not e.path.exists()}
+            runs_from_docs(manifest, docs / "results", Path(tmp), only=absent)
+            return _build(manifest, runs_root, docs, clips=clips, keep=False, from_docs=(Path(tmp), absent))
     return _build(manifest, runs_root, docs, clips=clips, keep=False)
 
 
-def _build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool, keep: bool) -> dict[str, Any]:
+def _build(
+    manifest: Path,
+    live_root: Path,
+    docs: Path,
+    *,
+    clips: bool,
+    keep: bool,
+    from_docs: tuple[Path, set[str]] | None = None,
+) -> dict[str, Any]:
+    """`from_docs`: (a runs root laid out from docs/results/, the entries read from it, whose artefact
+    folders are kept as they are); every other entry is read under `live_root` (kept when `keep`)."""
     from piste.media.plots import plot_outcome_panels
     from studies.paper.document import render
 
-    entries = load_manifest(manifest, runs_root)
+    docs_root, docs_names = from_docs if from_docs is not None else (live_root, set())
+    entries = [
+        replace(e, path=docs_root / e.path.relative_to(live_root)) if e.name in docs_names else e
+        for e in load_manifest(manifest, live_root)
+    ]
+
+    def collect_from(e: Entry) -> Path | None:
+        """The runs root to copy an entry's artefacts from; None when docs/results/ keeps them as they are."""
+        return None if keep or e.name in docs_names else live_root
+
     notes = _notes(manifest.parent / "notes")  # read before anything is written
     out = docs / "results"
     lines: list[str] = []
@@ -347,7 +386,7 @@ def _build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool, keep: bo
         if e.stages is not None:
             run.restrict(e.stages)
         run.shown = e.shown
-        run.runs_root = str(runs_root.resolve())
+        run.runs_root = str((docs_root if e.name in docs_names else live_root).resolve())
         runs[e.name] = run
         if run.data and e.stands_for is not None and e.cell is not None:
             problem, run.setting_overrides = stand_in_problem(run.scenario, e.stands_for, e.cell)
@@ -361,12 +400,13 @@ def _build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool, keep: bo
             # One run serving several claims keeps one artefact folder, under its first name.
             lines.append(f"{e.name}: {run.status}; the run of {first} (artefacts in {out / first})")
         elif run.data:
-            if not keep:
-                collect(run, out / e.name, runs_root)
+            root = collect_from(e)
+            if root is not None:
+                collect(run, out / e.name, root)
             lines.append(f"{e.name}: {run.status}; artefacts in {out / e.name}")
         else:
             lines.append(f"{e.name}: {run.status} ({e.path})")
-        if clips and run.complete and first == e.name and e.claim in ("table3", "fig4"):
+        if clips and run.complete and first == e.name and e.claim in ("table3", "fig4") and collect_from(e):
             from studies.paper.gifs import render_characteristic_clips
 
             # Fig. 4's runs have no Step 1 against Step 2 evaluation: their self-play stage's doubles only.
@@ -403,9 +443,7 @@ def _build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool, keep: bo
         )
     kept_as = first_names(entries)
     for table_claim in C.TABLES:
-        sources = _table_sources(
-            [e for e in entries if e.claim == table_claim.key], runs, out, runs_root, keep, kept_as
-        )
+        sources = _table_sources([e for e in entries if e.claim == table_claim.key], runs, out, collect_from, kept_as)
         context["tables"].append(
             {
                 "claim": table_claim,
@@ -424,7 +462,7 @@ def _build(manifest: Path, runs_root: Path, docs: Path, *, clips: bool, keep: bo
     context["attributions"] = []
     for att in C.ATTRIBUTIONS:
         rows_of = [e for e in entries if e.claim == att.key]
-        found = _table_sources(rows_of, runs, out, runs_root, keep, kept_as)
+        found = _table_sources(rows_of, runs, out, collect_from, kept_as)
         j = judge_attribution(att, {e.row: src for e, src in zip(rows_of, found) if e.row is not None})
         context["attributions"].append({"claim": att, "notes": notes.get(att.key), **j})
     started = [runs[name] for name in collected.values() if runs[name].data]  # a run serving two claims counts once

@@ -27,13 +27,17 @@ def _copy(src: Path, dst: Path) -> None:
         raise PisteIOError(f"{dst}: cannot copy {src} there ({e.strerror or e})") from None
 
 
-def runs_from_docs(manifest: Path, results: Path, root: Path) -> None:
-    """Writes under `root` each run folder (and evaluation table) that `manifest` names, from what
-    `results` (docs/results/) keeps of it; an entry with nothing kept is left absent (it reads "not run")."""
+def runs_from_docs(manifest: Path, results: Path, root: Path, only: set[str] | None = None) -> None:
+    """Writes under `root` each run folder (and evaluation table) that `manifest` names (or those of
+    the entries named in `only`), from what `results` (docs/results/) keeps of it; an entry with nothing
+    kept is left absent (it reads "not run")."""
     first: dict[Path, str] = {}  # a run serving several claims is kept under its first name (build.build)
     entries = load_manifest(manifest, root)
     kept_as = first_names(entries)
     for e in entries:
+        if only is not None and e.name not in only:
+            first.setdefault(e.path, e.name)
+            continue
         if e.kind == "evaluation":
             src = results / kept_as[e.path] / e.path.name
             if src.is_file():

@@ -123,3 +123,31 @@ def test_a_runs_commit_is_named_as_recorded_and_what_it_leaves_unknown_is_said()
     assert "uncommitted changes" in commit({"commit": "b" * 40 + "-dirty"})
     assert commit({}).startswith("not recorded: its run.json has no `commit`")
     assert commit({"commit": None}) == "not recorded: piste ran from outside a git checkout"
+
+
+def test_a_run_folder_joins_the_page_with_the_others_taken_from_docs(
+    tmp_path: Path, monkeypatch: pytest.MonkeyPatch
+) -> None:
+    """`piste results --runs RUNS --missing-from-docs`: the one run folder under RUNS is read and collected,
+    every other run comes from docs/results/ with its artefact folder left byte for byte."""
+    from studies.paper.build import build
+    from studies.paper.committed import runs_from_docs
+
+    shutil.copytree(ROOT / "docs", tmp_path / "docs")
+    monkeypatch.chdir(tmp_path)
+    # two_step_s1's copy in docs/results/ keeps every file a run folder's collection copies, so collecting
+    # the folder laid out from it gives the committed page back.
+    runs_from_docs(MANIFEST, Path("docs/results"), tmp_path / "runs", only={"two_step_s1"})
+    others = sorted(p for p in Path("docs/results").rglob("*") if p.is_file() and "two_step_s1" not in p.parts)
+    before = {p: p.read_bytes() for p in others if p.suffix != ".png"}
+    build(MANIFEST, Path("runs"), Path("docs"), missing_from_docs=True)
+    committed = (ROOT / "docs" / "results.md").read_text(encoding="utf-8")
+    assert (tmp_path / "docs" / "results.md").read_text(encoding="utf-8") == committed
+    assert {p: p.read_bytes() for p in before} == before, "a run taken from docs/results/ was rewritten"
+    # The run folder was read, not its docs copy: its Table 3 changed changes the page (negative control).
+    table = tmp_path / "runs" / "two_step_s1" / "evaluation" / "step1_vs_step2_sampled.json"
+    r = json.loads(table.read_text())
+    r["counts"]["win"], r["counts"]["lose"] = r["counts"]["lose"], r["counts"]["win"]
+    table.write_text(json.dumps(r))
+    build(MANIFEST, Path("runs"), Path("docs"), missing_from_docs=True)
+    assert (tmp_path / "docs" / "results.md").read_text(encoding="utf-8") != committed

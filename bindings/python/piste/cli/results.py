@@ -14,7 +14,7 @@ import sys
 from pathlib import Path
 from types import ModuleType
 
-from piste.errors import PisteError
+from piste.errors import ConfigError, PisteError
 
 DEFAULT_MANIFEST = Path("docs/results/runs.toml")
 #: The checkout this piste runs from, when it runs from one (bindings/python/piste/cli/results.py).
@@ -60,6 +60,13 @@ def _arguments(p: argparse.ArgumentParser) -> None:
         help="rebuild the page and figures from what DOCS/results/ keeps of each run (no run folder needed; "
         "the artefact folders are left as they are)",
     )
+    p.add_argument(
+        "--missing-from-docs",
+        action="store_true",
+        help="read the runs found under RUNS as usual and take each run the manifest names but RUNS lacks "
+        "from what DOCS/results/ keeps of it (its artefact folder left as it is): new runs join the page "
+        "without the folders of the runs before them",
+    )
 
 
 def study(checkout: Path | None = None) -> ModuleType | None:
@@ -84,7 +91,18 @@ def main(args: argparse.Namespace) -> int:
         print(f"error: {NOT_IN_THE_WHEEL}", file=sys.stderr)
         return 1
     try:
-        done = build.build(args.manifest, args.runs, args.docs, clips=args.clips, from_docs=args.from_docs)
+        if args.from_docs and args.missing_from_docs:
+            raise ConfigError(
+                "--from-docs reads every run from DOCS/results/; --missing-from-docs only the absent ones: give one"
+            )
+        done = build.build(
+            args.manifest,
+            args.runs,
+            args.docs,
+            clips=args.clips,
+            from_docs=args.from_docs,
+            missing_from_docs=args.missing_from_docs,
+        )
     except PisteError as e:
         print(f"error: {e}", file=sys.stderr)
         return 1
