@@ -162,3 +162,11 @@ def test_the_reference_envs_counts_are_in_pistes_layout() -> None:
     r = _evaluation(**{"win": 1, "lose": 1, "draw": 0, "foul_a": 1, "foul_b": 1, "both": 1})
     j = judge_table(C.AUTHORS_ENV_TABLE3, [("env", C.swapped(r), "complete", {})])
     assert j["pooled_episodes"] == 5 and j["verdict"] is not None
+
+
+def test_results_refuses_both_ways_of_reading_docs_at_once(tmp_path: Path) -> None:
+    from studies.tests import run_piste
+
+    proc = run_piste("results", "--from-docs", "--missing-from-docs", "--docs", str(tmp_path / "docs"))
+    assert proc.returncode == 1 and "give one" in proc.stderr and "Traceback" not in proc.stderr
+    assert not (tmp_path / "docs").exists()
