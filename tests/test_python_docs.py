@@ -111,7 +111,8 @@ def as_run(line: str, cwd: Path, run: dict[str, str]) -> list[str]:
         _drop(words, "--steps-scale")
         if "--out" not in words:
             words += ["--out", "runs/doc_run"]
-        words += ["--steps-scale", f"{_tiny_scale(scenario, cwd):.6g}", "--no-progress"]
+        # --no-floor: the few hundred steps alone, not the floor a user's scaled run keeps.
+        words += ["--steps-scale", f"{_tiny_scale(scenario, cwd):.6g}", "--no-floor", "--no-progress"]
         run["folder"] = str(cwd / words[words.index("--out") + 1])
         run["checkpoint"] = ""  # known once the run has written it
     if words[3:5] == ["replay", "render"]:

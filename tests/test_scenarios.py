@@ -116,7 +116,16 @@ def _tiny_scale(path: Path) -> float:
 def test_every_shipped_scenario_runs_at_a_tiny_scale(path: Path, tmp_path: Path) -> None:
     out = tmp_path / "run"
     proc = run_piste(
-        "run", str(path), "--out", str(out), "--steps-scale", f"{_tiny_scale(path):.8f}", "--cell", "0", "--no-progress"
+        "run",
+        str(path),
+        "--out",
+        str(out),
+        "--steps-scale",
+        f"{_tiny_scale(path):.8f}",
+        "--no-floor",
+        "--cell",
+        "0",
+        "--no-progress",
     )
     assert proc.returncode == 0, proc.stdout + proc.stderr
     if (out / "cell_000").is_dir():
@@ -478,13 +487,31 @@ def test_a_scaled_run_says_what_it_changed_at_its_start_and_in_help(tmp_path: Pa
     assert proc.returncode == 0, proc.stderr[-3000:]
     lines = proc.stderr.splitlines()
     assert lines[0].startswith("--steps-scale 0.5: a shortened run"), proc.stderr
-    assert "  stage[0].steps: 64 -> 32" in lines and "  metrics.window: 100 -> 50" in lines, proc.stderr
+    assert "  metrics.window: 100 -> 50" in lines, proc.stderr
     assert "  learner.hyperparameters.n_steps: 32 -> 16" in lines, proc.stderr
+    # The stage of 64 steps is shorter than the floor, so it keeps its own count, and says so.
+    assert not any(x.startswith("  stage[0].steps") for x in lines), proc.stderr
+    assert "stage[0] (only) keeps 64 steps: the metrics window's 10 episodes" in proc.stderr, proc.stderr
+    alone = run_piste(
+        "run",
+        str(sc),
+        "--cell",
+        "0",
+        "--steps-scale",
+        "0.5",
+        "--no-floor",
+        "--out",
+        str(tmp_path / "a"),
+        "--no-progress",
+    )
+    assert "  stage[0].steps: 64 -> 32" in alone.stderr.splitlines() and "episodes end in it" not in alone.stderr
     unscaled = run_piste("run", str(sc), "--cell", "0", "--out", str(tmp_path / "u"), "--no-progress")
     assert "--steps-scale" not in unscaled.stderr, unscaled.stderr
     help_text = " ".join(run_piste("run", "--help", check=True).stdout.split())
     assert "metrics.window kept at 10 episodes or more" in help_text, help_text
     assert "the run starts by listing what it changed" in help_text, help_text
+    assert "each stage keeps enough steps for the metrics window's episodes (10 at most) to end" in help_text, help_text
+    assert "--no-floor with --steps-scale, no stage floor" in help_text, help_text
 
 
 def test_a_rollout_longer_than_the_metrics_period_writes_one_row_not_copies(tmp_path: Path) -> None:
@@ -588,3 +615,92 @@ def test_every_bad_parameter_override_is_listed_at_once(tmp_path: Path) -> None:
     text = str(e.value)
     assert "env.params.w_enrgy: unknown parameter `w_enrgy`; did you mean `w_energy`?" in text, text
     assert "env.params.time_limit: parameter `time_limit` counts steps, so it must be a whole number" in text, text
+
+
+FLOORED = """
+[scenario]
+name = "floored"
+seed = 3
+[env]
+n_envs = 2
+params = { time_limit = 40, extra_steps = 5 }
+[learner]
+policy_net = [8]
+value_net = [8]
+hyperparameters = { n_steps = 200, batch_size = 32, n_epochs = 1 }
+[metrics]
+every = 2_000
+[report]
+replays_per_stage = 0
+clips_per_stage = 0
+[[stage]]
+name = "first"
+steps = 4_000
+opponent = "stationary"
+checkpoint_every = 2_000
+[[stage]]
+name = "second"
+steps = 2_000
+opponent = { kind = "self", refresh_every = 1_000 }
+[[evaluation]]
+episodes = 2
+"""
+
+
+def _episodes_per_stage(folder: Path) -> dict[str, int]:
+    """Episodes that ended in each stage, from metrics.csv's running total."""
+    import csv
+
+    last: dict[str, int] = {}
+    for row in csv.DictReader((folder / "metrics.csv").open()):
+        last[row["stage"]] = int(row["episodes"])
+    ends = list(last.values())
+    return {s: n - (ends[i - 1] if i else 0) for i, (s, n) in enumerate(last.items())}
+
+
+def test_a_scaled_stage_keeps_the_steps_for_a_window_of_episodes_to_end(tmp_path: Path) -> None:
+    """At --steps-scale 0.01 the first stage of 4,000 steps would keep 40 (20 per env) in 2 segments
+    (every segment starts each env on a new episode): no episode of 45 steps would end, and the curves
+    and report would be empty. The floor keeps each period to a whole episode in every env (2 x 45,
+    92 in rollouts of 4) and each stage to the steps in which 10 episodes end (5 segments of 92)."""
+    from piste.training.scenario import load
+    from piste.training.scenario.reader import scaled_summary
+
+    p = tmp_path / "floored.toml"
+    p.write_text(FLOORED)
+    sc = load(p, steps_scale=0.01)
+    assert [s["steps"] for s in sc.stages] == [460, 460]
+    assert sc.stages[0]["checkpoint_every"] == 92 and sc.stages[1]["opponent"]["refresh_every"] == 92
+    assert [(fl.index, fl.window, fl.episode_steps, fl.segments) for fl in sc.floors] == [
+        (0, 10, 45, 5),
+        (1, 10, 45, 5),
+    ]
+    summary = scaled_summary(sc)
+    assert summary is not None and "  stage[0].steps: 4,000 -> 460" in summary.splitlines(), summary
+    assert (
+        "stage[0] (first) keeps 460 steps: the metrics window's 10 episodes end in it even if each lasts 45" in summary
+    )
+    # At 0.1 (rollouts of 40 steps), 5 episodes in each of 2 envs, in whole rollouts: 600 steps.
+    assert [s["steps"] for s in load(p, steps_scale=0.1).stages] == [600, 600]
+    # --no-floor scales alone; nothing changes unscaled, nor where the scaled counts are enough.
+    alone = load(p, steps_scale=0.01, steps_floor=False)
+    assert [s["steps"] for s in alone.stages] == [40, 20] and alone.floors == []
+    assert "episodes end in it" not in (scaled_summary(alone) or "")
+    assert load(p).scaled == [] and load(p).floors == []
+    half = load(p, steps_scale=0.5)
+    assert [s["steps"] for s in half.stages] == [2_000, 1_000] and half.floors == []
+    # max_episode_steps, shorter than the time limit, is the longest an episode lasts.
+    short = tmp_path / "short.toml"
+    short.write_text(FLOORED.replace("n_envs = 2\n", "n_envs = 2\nmax_episode_steps = 10\n"))
+    assert [fl.episode_steps for fl in load(short, steps_scale=0.01).floors] == [10, 10]
+
+    floored, unfloored = tmp_path / "floored_run", tmp_path / "alone_run"
+    proc = run_piste("run", str(p), "--steps-scale", "0.01", "--out", str(floored), "--no-progress")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "stage[0] (first) keeps 460 steps" in proc.stderr, proc.stderr
+    assert all(n >= 10 for n in _episodes_per_stage(floored).values()), _episodes_per_stage(floored)
+    # The negative control: without the floor, no episode ends in either stage.
+    proc = run_piste("run", str(p), "--steps-scale", "0.01", "--no-floor", "--out", str(unfloored), "--no-progress")
+    assert proc.returncode == 0, proc.stderr[-3000:]
+    assert "episodes end in it" not in proc.stderr, proc.stderr
+    assert set(_episodes_per_stage(unfloored).values()) == {0}, _episodes_per_stage(unfloored)

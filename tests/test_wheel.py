@@ -240,7 +240,9 @@ def test_serve_and_connect(installed: Installed) -> None:
 @pytest.fixture(scope="module")
 def quickstart(installed: Installed) -> subprocess.CompletedProcess[str]:
     """`piste run quickstart`, shortened, once for the tests that read its folder `run`."""
-    return installed.piste("run", "quickstart", "--out", "run", "--steps-scale", "0.0005", "--no-progress", timeout=600)
+    return installed.piste(
+        "run", "quickstart", "--out", "run", "--steps-scale", "0.0005", "--no-floor", "--no-progress", timeout=600
+    )
 
 
 def test_run_of_a_shipped_scenario_by_name(installed: Installed, quickstart: subprocess.CompletedProcess[str]) -> None:
@@ -271,7 +273,16 @@ def test_eval_tournament_and_report_of_the_run(
 def test_embedded_ray_runs_the_shipped_quickstart(installed: Installed) -> None:
     # On a 2-core machine too: the embedded instance declares what the cell asks for, with a note.
     proc = installed.piste(
-        "run", "quickstart", "--ray", "--out", "run-ray", "--steps-scale", "0.0005", "--no-progress", timeout=600
+        "run",
+        "quickstart",
+        "--ray",
+        "--out",
+        "run-ray",
+        "--steps-scale",
+        "0.0005",
+        "--no-floor",
+        "--no-progress",
+        timeout=600,
     )
     assert "grid: 1 done, 0 failed" in proc.stderr, proc.stderr[-3000:]
     assert (installed.work / "run-ray" / "report.html").is_file()

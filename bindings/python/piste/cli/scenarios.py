@@ -39,8 +39,18 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         default=1.0,
         help="multiplies every step and episode count (stage steps, checkpoint, evaluation and refresh periods, "
         "evaluation episodes, metrics.every and metrics.window, n_steps, learning_starts, lr_every, lr_horizon), "
-        f"never below 1, metrics.window kept at {MIN_SCALED_WINDOW} episodes or more: 0.01 for a quick try, whose results are not "
-        "the scenario's; the run starts by listing what it changed (default 1)",
+        f"never below 1, metrics.window kept at {MIN_SCALED_WINDOW} episodes or more; below 1, each stage keeps "
+        f"enough steps for the metrics window's episodes ({MIN_SCALED_WINDOW} at most) to end even at their time "
+        "limit (n_envs x time_limit x (ceil(window / n_envs) + 1), never more than its own), its periods scaled "
+        "with it: 0.01 "
+        "for a quick try (a few minutes), whose results are not the scenario's; the run starts by listing what "
+        "it changed (default 1)",
+    )
+    run.add_argument(
+        "--no-floor",
+        action="store_true",
+        help="with --steps-scale, no stage floor: every count scaled alone, for a smoke test whose curves and "
+        "report may stay empty (no episode need end)",
     )
     run.add_argument(
         "--resume", action="store_true", help="continue the run in --out from its last complete checkpoint"
@@ -260,7 +270,9 @@ def _run(args: argparse.Namespace) -> int:
         )
         return 2
     # A resumed run reads its own resolved scenario (run.json), not the file again.
-    sc = load(args.scenario, seed=args.seed, steps_scale=args.steps_scale, cell=args.cell)
+    sc = load(
+        args.scenario, seed=args.seed, steps_scale=args.steps_scale, cell=args.cell, steps_floor=not args.no_floor
+    )
     if (scaled := scaled_summary(sc)) is not None:
         print(scaled, file=sys.stderr)
     out = args.out or default_out(sc)
@@ -322,6 +334,7 @@ def _run_cells(args: argparse.Namespace, sc, out: Path) -> int:
         only=args.cell,
         resume=args.resume,
         trust_folder=args.trust_folder,
+        steps_floor=not args.no_floor,
     )
     if args.resume and nothing_to_resume(grid):
         print(f"error: {out}: nothing to resume (no cell of the grid has a run.json)", file=sys.stderr)
@@ -358,6 +371,7 @@ def _run_on_ray(args: argparse.Namespace, sc, out: Path) -> int:
         cells=None if args.cell is None else [args.cell],
         resume=args.resume,
         progress=not args.no_progress,
+        steps_floor=not args.no_floor,
     )
     finals = {}
     for c in res.cells:

@@ -123,6 +123,7 @@ def run_cell(
     cwd: str,
     at_submit: int | None,
     argv: list[str],
+    steps_floor: bool = True,
 ) -> dict[str, Any]:
     """One cell, in whatever process runs it (a Ray worker); the same work as `piste run --cell`."""
     from piste.training.runlock import RunFolderLocked
@@ -138,7 +139,7 @@ def run_cell(
             "--out on a path every node shares (docs/distributed.md)"
         )
     out = Path(folder)
-    sc = load(scenario, seed=seed, steps_scale=steps_scale, cell=cell)
+    sc = load(scenario, seed=seed, steps_scale=steps_scale, cell=cell, steps_floor=steps_floor)
     deadline = time.monotonic() + LOCK_WAIT_S
     while True:
         _clear_unstarted(out)
@@ -195,11 +196,13 @@ def run_grid(
     resume: bool = False,
     progress: bool = True,
     argv: list[str] | None = None,
+    steps_floor: bool = True,
 ) -> GridResult:
     """Runs the grid's cells (default: all) as Ray tasks into `out` (see the module docstring).
 
     `address`: None starts and stops an embedded Ray instance; "auto" or "HOST:PORT" joins a cluster.
     `resume`: continue every cell folder from its last checkpoint (a cell never started starts).
+    `steps_floor`: False drops a scaled stage's floor of steps, as `piste run --no-floor` does.
     Raises ConfigError before anything runs when a cell folder is in the way or a cell needs more
     CPUs than any node has; a cell that fails is reported in the result, not raised.
     """
@@ -207,13 +210,16 @@ def run_grid(
     from piste.training.scenario import load
 
     scenario, out = os.fspath(scenario), Path(out)
-    sc = load(scenario, seed=seed, steps_scale=steps_scale)
+    sc = load(scenario, seed=seed, steps_scale=steps_scale, steps_floor=steps_floor)
     n = len(sc.cells)
     todo = list(range(n)) if cells is None else list(cells)
     for c in todo:
         if not 0 <= c < n:
             raise ConfigError(f"{scenario}: grid cell {c} does not exist (the grid has {n} cells)")
-    scs = {c: sc if c == sc.cell else load(scenario, seed=seed, steps_scale=steps_scale, cell=c) for c in todo}
+    scs = {
+        c: sc if c == sc.cell else load(scenario, seed=seed, steps_scale=steps_scale, cell=c, steps_floor=steps_floor)
+        for c in todo
+    }
     outcomes = {c: CellOutcome(c, cell_folder(out, c, n)) for c in todo}
     for o in outcomes.values():
         if not resume and o.folder.exists() and any(f.name != LOCK_NAME for f in o.folder.iterdir()):
@@ -230,7 +236,9 @@ def run_grid(
             refs[
                 task.options(
                     num_cpus=needs[c], max_retries=MAX_RETRIES, retry_exceptions=False, name=f"piste cell {c}"
-                ).remote(scenario, seed, steps_scale, c, str(o.folder), os.getcwd(), _last_step(o.folder), argv)
+                ).remote(
+                    scenario, seed, steps_scale, c, str(o.folder), os.getcwd(), _last_step(o.folder), argv, steps_floor
+                )
             ] = c
         _collect(ray, refs, outcomes, totals, progress)
     result = GridResult(out, [outcomes[c] for c in todo])

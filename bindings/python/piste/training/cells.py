@@ -34,10 +34,14 @@ class Cell:
     loaded: Scenario | None = None
     #: --trust-folder: a run folder of the pickled format 1 may be resumed (`piste.training.trusted`)
     trust_folder: bool = False
+    #: False under --no-floor: a scaled stage keeps no floor of steps (`scenario.load`)
+    steps_floor: bool = True
 
     def scenario(self) -> Scenario:
         if self.loaded is None or self.loaded.cell != self.index:
-            self.loaded = load(self.source, seed=self.seed, steps_scale=self.steps_scale, cell=self.index)
+            self.loaded = load(
+                self.source, seed=self.seed, steps_scale=self.steps_scale, cell=self.index, steps_floor=self.steps_floor
+            )
         return self.loaded
 
     def run(self, *, progress: bool) -> dict[str, Any]:
@@ -57,6 +61,7 @@ def cells(
     only: int | None,
     resume: bool,
     trust_folder: bool = False,
+    steps_floor: bool = True,
 ) -> list[Cell]:
     """The cells `piste run` runs into `out`: `only` (`--cell`), or every cell of the grid. `sc` is the
     scenario loaded for `only` (or its first cell). Resuming a grid, a cell that never began starts now."""
@@ -77,6 +82,7 @@ def cells(
                 steps_scale,
                 sc if c == sc.cell else None,
                 trust_folder,
+                steps_floor,
             )
         )
     return found

@@ -130,7 +130,7 @@ def check_same_scenario(out: Path, now: dict[str, Any], then: dict[str, Any]) ->
         listed = "; ".join(diffs[:8]) + (f"; and {len(diffs) - 8} more" if len(diffs) > 8 else "")
         raise ConfigError(
             f"{out}: --resume refused: the scenario given now differs from the one this run was started with "
-            f"({RunFolder(out).run_json}): {listed}. Resume with the same scenario file, --seed and --steps-scale, "
-            "or start a new run in another --out"
+            f"({RunFolder(out).run_json}): {listed}. Resume with the same scenario file, --seed, --steps-scale "
+            "and --no-floor (or none), or start a new run in another --out"
         )
     return use

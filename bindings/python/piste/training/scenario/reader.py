@@ -1,5 +1,5 @@
 """Reading a scenario file: bounded, parsed by `tomllib`, checked in one pass over every grid cell, and
-scaled by `--steps-scale`; every problem is collected and reported together."""
+scaled by `--steps-scale` (`scale.py`); every problem is collected and reported together."""
 
 from __future__ import annotations
 
@@ -18,13 +18,8 @@ from piste.training.scenario.checker import Checker, tables
 from piste.training.scenario.error import ScenarioError
 from piste.training.scenario.fill import check_name, fill
 from piste.training.scenario.positions import KeyLines
-from piste.training.scenario.schema import (
-    MAX_FILE_BYTES,
-    MAX_KEYS,
-    MIN_SCALED_WINDOW,
-    SCALED,
-    SCALED_HYPERPARAMETERS,
-)
+from piste.training.scenario.scale import StageFloor, scale, summary
+from piste.training.scenario.schema import MAX_FILE_BYTES, MAX_KEYS
 
 
 @dataclass
@@ -37,6 +32,10 @@ class Scenario:
     cell: int | None = None
     #: What --steps-scale changed: (key path, before, after) for each count.
     scaled: list[tuple[str, int, int]] = field(default_factory=list)
+    #: The stages the floor of a scaled run kept longer than --steps-scale alone would (`scale.py`).
+    floors: list[StageFloor] = field(default_factory=list)
+    #: False: loaded with `steps_floor=False` (`--no-floor`).
+    steps_floor: bool = True
 
     @property
     def name(self) -> str:
@@ -52,15 +51,24 @@ class Scenario:
 
 
 def load(
-    path: str | os.PathLike[str], *, seed: int | None = None, steps_scale: float = 1.0, cell: int | None = None
+    path: str | os.PathLike[str],
+    *,
+    seed: int | None = None,
+    steps_scale: float = 1.0,
+    cell: int | None = None,
+    steps_floor: bool = True,
 ) -> Scenario:
     """Reads and checks a scenario file; raises `ScenarioError` listing every problem.
 
     Args:
         path: the TOML file.
         seed: overrides `scenario.seed`.
-        steps_scale: multiplies every step and episode count (never below 1).
+        steps_scale: multiplies every step and episode count (never below 1); below 1, a stage keeps
+            at least the steps for the metrics window's episodes to end (the stage floor,
+            `piste.training.scenario.scale`), its periods scaled with it.
         cell: which grid cell (default the first; `Scenario.cells` lists them all).
+        steps_floor: False drops the stage floor (`piste run --no-floor`: a smoke test, whose curves
+            may stay empty).
     """
     p = Path(path)
     if p.is_dir():
@@ -89,13 +97,15 @@ def load(
     if not (steps_scale > 0 and math.isfinite(steps_scale)):
         raise ScenarioError(p, [f"--steps-scale must be a finite number > 0, not {steps_scale}"])
     try:
-        return _check(p, text, raw, seed, steps_scale, cell)
+        return _check(p, text, raw, seed, steps_scale, cell, steps_floor)
     except RecursionError:
         # Values nested deeper than Python's stack (tomllib itself reads a few hundred levels).
         raise ScenarioError(p, [f"{p}: tables or arrays nested too deeply to check"]) from None
 
 
-def _check(p: Path, text: str, raw: dict[str, Any], seed: int | None, steps_scale: float, cell: int | None) -> Scenario:
+def _check(
+    p: Path, text: str, raw: dict[str, Any], seed: int | None, steps_scale: float, cell: int | None, steps_floor: bool
+) -> Scenario:
     lines = KeyLines(text)
     ck = Checker(p, lines)
     cells = grid.cells(ck, raw.get("grid"))
@@ -142,7 +152,7 @@ def _check(p: Path, text: str, raw: dict[str, Any], seed: int | None, steps_scal
         raise ScenarioError(p, [m for _, m in sorted(problems, key=lambda x: x[0])])
     assert data is not None
     data["cross_evaluation"] = cross
-    scaled = _scale(data, steps_scale)
+    scaled, floors = scale(data, steps_scale, steps_floor)
     # Bounds after scaling: --steps-scale can carry a count past its ceiling.
     from piste.limits import check_scenario
 
@@ -159,51 +169,9 @@ def _check(p: Path, text: str, raw: dict[str, Any], seed: int | None, steps_scal
         "source": str(p.resolve()),
         "source_sha256": hashlib.sha256(text.encode()).hexdigest(),
     }
-    return Scenario(path=p, data=data, cells=cells, cell=index, scaled=scaled)
-
-
-def _scale(data: dict[str, Any], f: float) -> list[tuple[str, int, int]]:
-    """Applies --steps-scale `f`; returns each count it changed as (where, before, after)."""
-    changed: list[tuple[str, int, int]] = []
-    if f == 1.0:
-        return changed
-
-    def s(v: int) -> int:
-        return 0 if v == 0 else max(1, round(v * f))
-
-    def put(where: str, table: dict[str, Any], k: str, v: int) -> None:
-        if v != table[k]:
-            changed.append((f"{where}{k}", table[k], v))
-            table[k] = v
-
-    for section, keys in SCALED.items():
-        items = data[section] if isinstance(data[section], list) else [data[section]]
-        for i, item in enumerate(items):
-            where = f"{section}[{i}]." if isinstance(data[section], list) else f"{section}."  # as errors name keys
-            for k in keys:
-                if k in item:
-                    v = s(item[k])
-                    if section == "metrics" and k == "window":
-                        v = max(v, min(item[k], MIN_SCALED_WINDOW))
-                    put(where, item, k, v)
-            opp = item.get("opponent") if section == "stage" else None
-            if isinstance(opp, dict) and opp.get("kind") == "self":
-                put(f"{where}opponent.", opp, "refresh_every", s(opp["refresh_every"]))
-    hp = data["learner"]["hyperparameters"]
-    for k in SCALED_HYPERPARAMETERS:
-        if isinstance(hp.get(k), int) and not isinstance(hp.get(k), bool):
-            put("learner.hyperparameters.", hp, k, max(2 if k != "learning_starts" else 0, round(hp[k] * f)))
-    return changed
+    return Scenario(path=p, data=data, cells=cells, cell=index, scaled=scaled, floors=floors, steps_floor=steps_floor)
 
 
 def scaled_summary(sc: Scenario) -> str | None:
     """What --steps-scale changed in `sc`, for the start of a run (None at scale 1)."""
-    f = sc.data["run"]["steps_scale"]
-    if f == 1.0:
-        return None
-    head = (
-        f"--steps-scale {f:g}: a shortened run, for trying things out (its curves and tables are not the "
-        f"scenario's); every step and episode count is scaled, never below 1, and metrics.window keeps at "
-        f"least {MIN_SCALED_WINDOW} episodes:"
-    )
-    return "\n".join([head, *(f"  {k}: {a:,} -> {b:,}" for k, a, b in sc.scaled)])
+    return summary(sc.data["run"]["steps_scale"], sc.scaled, sc.floors, sc.steps_floor)
