@@ -326,3 +326,27 @@ def test_the_embedded_instance_runs_a_cell_that_needs_more_cpus_than_the_machine
         res.stderr
     )
     assert "cell 0: done" in res.stderr, res.stderr
+
+
+def test_the_embedded_instance_keeps_token_authentication_without_rays_notice(grid: Path, tmp_path: Path) -> None:
+    """Ray 2.60 turns token authentication on for a new local instance and says so in a WARNING on
+    stderr ("Token authentication is enabled for this Ray cluster. Set RAY_AUTH_MODE=disabled to opt
+    out"), at every `--ray` run. The embedded instance chooses that mode itself: authentication stays
+    on (the token Ray makes in ~/.ray/auth_token on first use), and nothing is printed about it."""
+    one = grid.parent / "auth.toml"
+    one.write_text(GRID.format(grid='"scenario.seed" = [1]').replace("steps = 512", "steps = 64"))
+    home = tmp_path / "home"  # a user who never ran Ray: no token yet
+    home.mkdir()
+    env = {k: v for k, v in os.environ.items() if k != "RAY_AUTH_MODE"}
+    proc = subprocess.run(
+        [sys.executable, "-m", "piste.cli", "run", str(one), "--ray", "--out", str(tmp_path / "r"), "--no-progress"],
+        cwd=ROOT,
+        env={**env, "HOME": str(home)},
+        capture_output=True,
+        text=True,
+        timeout=600,
+    )
+    assert proc.returncode == 0, proc.stdout + proc.stderr
+    assert "cell 0: done" in proc.stderr, proc.stderr
+    assert "Token authentication" not in proc.stderr and "RAY_AUTH_MODE" not in proc.stderr, proc.stderr
+    assert (home / ".ray" / "auth_token").is_file()  # authentication on, with Ray's own token

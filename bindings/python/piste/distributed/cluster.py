@@ -7,6 +7,12 @@ runs on this machine without Ray (its engine threads and its learner sharing few
 the embedded instance too, one such task at a time, and a line on stderr says so. `auto` joins the
 cluster `ray start` started on this machine, and HOST:PORT the head node at that address. Usage
 statistics are off unless the user set `RAY_USAGE_STATS_ENABLED` themselves.
+
+An embedded instance keeps Ray's default of token authentication (the token Ray writes to
+~/.ray/auth_token on first use), but chooses it by `RAY_AUTH_MODE=token` before Ray is imported:
+left to its default, Ray prints a warning at every run that it turned authentication on and how to
+turn it off. A `RAY_AUTH_MODE` the user set is kept, and joining a cluster leaves the mode to Ray
+(the cluster's nodes decide it). Ray's errors, an authentication failure among them, are not hidden.
 """
 
 from __future__ import annotations
@@ -68,6 +74,9 @@ def session(address: str | None = None, *, num_cpus: int | None = None, largest_
     most CPUs one task of the block asks for). A cluster declares its own, and work larger than its
     largest node is refused (`check_fits`). A Ray that this process had already initialised (a
     notebook's `ray.init`) is used as it is and left running."""
+    if address is None and "ray" not in sys.modules:
+        # Read by Ray when it is imported; once imported, its own default (and notice) applies.
+        os.environ.setdefault("RAY_AUTH_MODE", "token")
     if _loopback(address):
         # Ray otherwise swaps 127.0.0.1 for the machine's public address (where a loopback cluster
         # does not listen), and would bind an embedded instance there too; this switch (read when
