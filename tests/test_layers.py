@@ -25,6 +25,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
             "piste.seeds",
             "piste.run_folder",
             "piste.actor_file",
+            "piste.words",
             "piste.training.algorithms",
         ),
     ),

@@ -140,13 +140,19 @@ fn tally_table(t: &piste_sim::Tally) -> String {
     s
 }
 
+/// "s" after a noun counted `n` times, unless `n` is 1 ("1 episode", "2 episodes").
+fn plural_s(n: u64) -> &'static str {
+    if n == 1 { "" } else { "s" }
+}
+
 /// `piste simulate`'s table: the outcomes from left's view.
 fn simulation_table(s: &piste_sim::Simulation) -> String {
     let mut out = String::new();
     let _ = writeln!(
         out,
-        "{} episodes of {} (seed {}), {} (left) against {} (right), from left's view:",
+        "{} episode{} of {} (seed {}), {} (left) against {} (right), from left's view:",
         s.episodes,
+        plural_s(s.episodes),
         s.rules.display(),
         s.seed,
         s.left,
@@ -155,8 +161,10 @@ fn simulation_table(s: &piste_sim::Simulation) -> String {
     out.push_str(&tally_table(&s.tally));
     let _ = writeln!(
         out,
-        "distinct matches: {} of {} episodes (distinct final states)",
-        s.distinct_matches, s.episodes
+        "distinct matches: {} of {} episode{} (distinct final states)",
+        s.distinct_matches,
+        s.episodes,
+        plural_s(s.episodes)
     );
     let _ = writeln!(
         out,
@@ -307,7 +315,10 @@ fn replay_verify(py: Python<'_>, path: PathBuf, rules: Option<PathBuf>) -> Out {
     use piste_sim::Verification;
     py.detach(|| match piste_sim::verify_file(&path, rules.as_deref()) {
         Ok((Verification::Identical { steps }, _)) => (
-            format!("identical ({steps} steps re-simulated)\n"),
+            format!(
+                "identical ({steps} step{} re-simulated)\n",
+                plural_s(steps as u64)
+            ),
             String::new(),
             0,
         ),

@@ -188,10 +188,15 @@ pub fn summary(rules: &RuleSet) -> String {
         let _ = writeln!(s, "  {name:20} {}", tags.join(", "));
     }
     let end = match c.end_after {
-        StepLength::Steps(n) => format!("{n}"),
-        StepLength::Param(p) => format!("{} = {}", c.params[p].name, fmt_num(c.params[p].default)),
+        StepLength::Steps(n) => format!("{n} step{}", if n == 1 { "" } else { "s" }),
+        StepLength::Param(p) => format!(
+            "{} = {} step{}",
+            c.params[p].name,
+            fmt_num(c.params[p].default),
+            if c.params[p].default == 1.0 { "" } else { "s" }
+        ),
     };
-    let _ = writeln!(s, "episode end: the first decisive step + {end} steps");
+    let _ = writeln!(s, "episode end: the first decisive step + {end}");
 
     let _ = writeln!(s, "\nparameters ({}):", c.params.len());
     let width = c.params.iter().map(|p| p.name.len()).max().unwrap_or(0);

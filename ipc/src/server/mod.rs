@@ -265,10 +265,12 @@ impl Server {
             .map(|s| s.label)
             .collect();
         self.say(&format!(
-            "piste engine {:?}: {} envs on {} threads, rules {}, waiting for the {} learner{}",
+            "piste engine {:?}: {} env{} on {} thread{}, rules {}, waiting for the {} learner{}",
             self.args.name,
             self.engine.n,
+            if self.engine.n == 1 { "" } else { "s" },
             self.args.threads,
+            if self.args.threads == 1 { "" } else { "s" },
             self.engine.rules_path,
             who.join(" and "),
             if who.len() > 1 { "s" } else { "" }

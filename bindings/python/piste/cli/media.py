@@ -10,6 +10,7 @@ from pathlib import Path
 from piste.cli import argtypes
 from piste.errors import PisteError
 from piste.run_folder import RunFolder
+from piste.words import plural
 
 
 def _size(value: str) -> tuple[int, int]:
@@ -137,8 +138,8 @@ def render(args: argparse.Namespace) -> int:
         return 2
     w, h = r["size"]
     print(
-        f"wrote {r['path']}: {r['frames']} frames of {w}x{h} at {r['fps']} fps, camera {r['camera']} "
-        f"(the replay's {r['steps']} steps re-simulated, hashes identical)"
+        f"wrote {r['path']}: {plural(r['frames'], 'frame')} of {w}x{h} at {r['fps']} fps, camera {r['camera']} "
+        f"(the replay's {plural(r['steps'], 'step')} re-simulated, hashes identical)"
     )
     return 0
 
@@ -188,7 +189,7 @@ def _watch(args: argparse.Namespace) -> int:
                 winner = info["winner"] or "nobody"
                 print(
                     f"episode {episodes}: {info['state']} ({info['cause']}), won by {winner}, score "
-                    f"{score[0]}-{score[1]}, {step} steps",
+                    f"{score[0]}-{score[1]}, {plural(step, 'step')}",
                     flush=True,
                 )
                 step = 0

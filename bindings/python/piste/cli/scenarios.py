@@ -12,6 +12,7 @@ from typing import Any
 from piste.cli import argtypes
 from piste.errors import ConfigError, PisteError
 from piste.run_folder import EVALUATION_TEXT, RunFolder
+from piste.words import plural
 
 COMMANDS = ("run", "eval", "tournament")
 #: Where a .zip checkpoint's export goes: said in the help of every command that takes one.
@@ -298,7 +299,7 @@ def closing_lines(folder: Path, evaluations: list[dict], report: str | None) -> 
         win = 100.0 * r["counts"]["win"] / r["episodes"] if r["episodes"] else 0.0
         lines.append(
             f"  {r['name']}: score of A {r['score']:.4f} (foul counts as loss; draw and timeout 1/2), "
-            f"A wins {win:.1f}% of {r['episodes']} episodes against {r['b']}"
+            f"A wins {win:.1f}% of {plural(r['episodes'], 'episode')} against {r['b']}"
         )
     if not evaluations:
         lines.append("  none (the scenario has no [[evaluation]])")

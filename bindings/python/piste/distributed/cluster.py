@@ -24,6 +24,7 @@ from collections.abc import Iterator
 from typing import Any
 
 from piste.errors import ConfigError, PisteError
+from piste.words import plural
 
 # Before Ray is imported anywhere: Ray reads it when it starts or joins a cluster.
 os.environ.setdefault("RAY_USAGE_STATS_ENABLED", "0")
@@ -124,6 +125,6 @@ def check_fits(ray: Any, needs: dict[str, int]) -> None:
         listed = "; ".join(f"{k} needs {v}" for k, v in too_big.items())
         raise ConfigError(
             f"{listed} CPUs, more than any node of the cluster has (the largest declares "
-            f"{biggest:g}, over {len(cpus)} node(s)); lower `env.threads` or add a larger node "
+            f"{biggest:g}, over {plural(len(cpus), 'node')}); lower `env.threads` or add a larger node "
             "(`ray start --num-cpus N`)"
         )

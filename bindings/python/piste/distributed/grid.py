@@ -28,6 +28,7 @@ from piste.errors import ConfigError, PisteError
 from piste.report.grid import write_grid_report
 from piste.run_folder import RunFolder, cell_folder
 from piste.training.runlock import LOCK_NAME
+from piste.words import plural
 
 #: How often Ray re-runs a cell whose worker or node died (a bad value is never retried).
 MAX_RETRIES = 3
@@ -74,7 +75,9 @@ class GridResult:
         done = sum(c.status == "done" for c in self.cells)
         failed = [c for c in self.cells if c.status == "failed"]
         retried = [c for c in self.cells if c.retried]
-        lines = [f"grid: {done} done, {len(failed)} failed, {len(retried)} retried, of {len(self.cells)} cells"]
+        lines = [
+            f"grid: {done} done, {len(failed)} failed, {len(retried)} retried, of {plural(len(self.cells), 'cell')}"
+        ]
         for c in self.cells:
             extra = ""
             if c.retried:
@@ -215,7 +218,7 @@ def run_grid(
     todo = list(range(n)) if cells is None else list(cells)
     for c in todo:
         if not 0 <= c < n:
-            raise ConfigError(f"{scenario}: grid cell {c} does not exist (the grid has {n} cells)")
+            raise ConfigError(f"{scenario}: grid cell {c} does not exist (the grid has {plural(n, 'cell')})")
     scs = {
         c: sc if c == sc.cell else load(scenario, seed=seed, steps_scale=steps_scale, cell=c, steps_floor=steps_floor)
         for c in todo

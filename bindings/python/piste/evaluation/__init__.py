@@ -42,6 +42,7 @@ from piste.errors import ConfigError, PisteError, PisteIOError
 from piste.players.resolve import BUILT_IN, resolve_opponent
 from piste.run_folder import A_OUTCOMES
 from piste.seeds import half_seed
+from piste.words import plural
 
 #: Who samples its actions: neither player, A, B, or both.
 SAMPLE_MODES = ("none", "a", "b", "both")
@@ -352,9 +353,9 @@ def table(r: dict[str, Any]) -> str:
         return f"{100.0 * x / n:6.2f}%"
 
     head = (
-        f"{n} episodes of {r['rules']} (rules sha256 {r['rules_sha256'][:16]}), seed {r['seed']}, from A's view\n"
+        f"{plural(n, 'episode')} of {r['rules']} (rules sha256 {r['rules_sha256'][:16]}), seed {r['seed']}, from A's view\n"
         f"A = {r['a']}\nB = {r['b']}\n"
-        f"(A left in {r['halves'][0]['episodes']} episodes, right in {n - r['halves'][0]['episodes']})\n\n"
+        f"(A left in {plural(r['halves'][0]['episodes'], 'episode')}, right in {n - r['halves'][0]['episodes']})\n\n"
     )
     cols = ["win", "lose", "draw", "foul by A", "foul by B", "foul by both", "timeout"]
     w = [8, 8, 8, 10, 10, 13, 8]
@@ -385,7 +386,7 @@ def distinct_line(r: dict[str, Any]) -> str:
     n = r["episodes"]
     modes = r.get("modes", {})
     text = (
-        f"distinct matches: {r['distinct_matches']} of {n} episodes (distinct final states)\n"
+        f"distinct matches: {r['distinct_matches']} of {plural(n, 'episode')} (distinct final states)\n"
         f"actions: A {shown_mode(r['a'], modes.get('a'))}, B {shown_mode(r['b'], modes.get('b'))}\n"
     )
     return text + "".join(f"note: {x}\n" for x in r.get("mode_notes", []))

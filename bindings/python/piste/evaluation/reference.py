@@ -24,6 +24,7 @@ from piste import _native
 from piste.errors import ConfigError, PisteError
 from piste.evaluation import _for_a, engine_player, score
 from piste.run_folder import A_OUTCOMES
+from piste.words import plural
 
 #: The reference test loop's noise half-widths and episode cut.
 QPOS_NOISE = 0.5
@@ -126,7 +127,7 @@ def reference_table(r: dict[str, Any]) -> str:
 
     d = r["drift"]
     head = (
-        f"{r['episodes']} episodes of {r['rules']} (rules sha256 {r['rules_sha256'][:16]}), seed {r['seed']}, "
+        f"{plural(r['episodes'], 'episode')} of {r['rules']} (rules sha256 {r['rules_sha256'][:16]}), seed {r['seed']}, "
         "by the reference test protocol, from A's view\n"
         f"A = {r['a']} (left, sampling)\nB = {r['b']} (right, deterministic)\n"
         f"one env; start noise U(+-{d['qpos']}) on positions, U(+-{d['qvel']}) on velocities, accumulating across "

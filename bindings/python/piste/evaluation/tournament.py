@@ -32,6 +32,7 @@ from piste.evaluation import check_record_count, evaluate, make_folder
 from piste.files import write_atomically
 from piste.run_folder import CHECKPOINTS
 from piste.seeds import pairing_seed
+from piste.words import plural
 
 
 def elo(scores: list[list[float | None]], games: list[list[int]], iterations: int = 2000) -> list[float]:
@@ -215,7 +216,10 @@ def run_tournament(
     plot_cross_table(labels, scores, ratings, out / "tournament.png", full=players)
     width = max(len(x) for x in labels)
     assert rules_hash is not None  # a round robin has at least one pairing
-    lines = [f"round robin of {n} players, {episodes} episodes per pairing, rules sha256 {rules_hash[:16]}", ""]
+    lines = [
+        f"round robin of {plural(n, 'player')}, {plural(episodes, 'episode')} per pairing, rules sha256 {rules_hash[:16]}",
+        "",
+    ]
     lines.append("score of the row's player against the column's (1 = won every match, 0 = lost every one):")
     lines.append(f"{'':<{width}}  " + " ".join(f"{k:>6}" for k in range(1, n + 1)))
     for i, x in enumerate(labels):
@@ -225,7 +229,7 @@ def run_tournament(
     if labels != players:
         lines += ["", "players:"]
         lines += [f"  ({i + 1}) {x:<{width}}  {p}" for i, (x, p) in enumerate(zip(labels, players))]
-    lines += ["", f"distinct matches per pairing (of {episodes} episodes; distinct final states):"]
+    lines += ["", f"distinct matches per pairing (of {plural(episodes, 'episode')}; distinct final states):"]
     lines += ["  " + ", ".join(f"{i + 1} v {j + 1}: {r['distinct_matches']}" for (i, j), r in zip(pairs, results))]
     lines += [f"sampling its actions: {', '.join(sampled) if sampled else 'no player (all deterministic)'}"]
     notes = list(dict.fromkeys(x for r in results for x in r["mode_notes"]))

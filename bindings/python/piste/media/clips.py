@@ -14,6 +14,7 @@ from typing import Any
 
 from piste.errors import ConfigError, PisteError
 from piste.run_folder import RunFolder
+from piste.words import plural
 
 CLIP_STEPS = 200
 CLIP_SIZE = (480, 360)
@@ -83,5 +84,7 @@ def render_clips(run: str | Path, per_stage: int | None = None) -> list[str]:
             except PisteError as e:
                 lines.append(f"could not render a clip of {folder / entry['file']}: {e}")
                 continue
-            lines.append(f"wrote {out} ({r['frames']} frames of {entry['file']}, {r['steps']} steps)")
+            lines.append(
+                f"wrote {out} ({plural(r['frames'], 'frame')} of {entry['file']}, {plural(r['steps'], 'step')})"
+            )
     return lines

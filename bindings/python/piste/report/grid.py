@@ -21,6 +21,7 @@ from piste.report.files import pct
 from piste.report.html import render_page
 from piste.report.sections import TABLE_COLUMNS
 from piste.run_folder import REPORT, RunFolder, cell_folder
+from piste.words import plural
 
 
 def _label(overrides: dict[str, Any]) -> str:
@@ -79,7 +80,7 @@ def render_grid_report(
     blocks: list[Block] = [
         Heading(1, f"piste grid: {name}"),
         what(
-            f"{len(cells)} cells, each a run folder with its own report; the final evaluations of every "
+            f"{plural(len(cells), 'cell')}, each a run folder with its own report; the final evaluations of every "
             "cell side by side below (from A's view, a foul counted as a loss in the second table)."
         ),
     ]
@@ -98,7 +99,9 @@ def render_grid_report(
         first = next((e[ev] for e in evals if isinstance(e.get(ev), dict)), None)
         if isinstance(first, dict):
             blocks.append(
-                what(f"A = {first.get('a')}, B = {first.get('b')}; {first.get('episodes')} episodes per cell")
+                what(
+                    f"A = {first.get('a')}, B = {first.get('b')}; {plural(int(first.get('episodes') or 0), 'episode')} per cell"
+                )
             )
         blocks += _outcomes([f"cell {k}" for k in range(len(cells))], [e.get(ev, "") for e in evals])
         blocks += [note(f"cell {k}: {e[ev]}") for k, e in enumerate(evals) if isinstance(e.get(ev), str)]

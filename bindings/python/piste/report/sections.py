@@ -53,6 +53,7 @@ from piste.run_folder import (
     TENSORBOARD,
     TIMES,
 )
+from piste.words import plural
 
 VIDEO = (".mp4", ".webm")
 IMAGE = (".gif", ".png", ".apng", ".webp")
@@ -346,12 +347,12 @@ def evaluation_table(r: Any) -> list[Any]:
         extra += [
             " Distinct matches: ",
             Bold(str(r["distinct_matches"])),
-            f" of {n} episodes (distinct final states).",
+            f" of {plural(n, 'episode')} (distinct final states).",
             f" Actions: A {shown_mode(r.get('a'), modes.get('a'))}, B {shown_mode(r.get('b'), modes.get('b'))}.",
         ]
     return [
         Heading(3, f"{r.get('name', '')}: {a} against {b}"),
-        what(f"A = {a}, B = {b}; {n} episodes{sides}; seed {r.get('seed', '?')}"),
+        what(f"A = {a}, B = {b}; {plural(n, 'episode')}{sides}; seed {r.get('seed', '?')}"),
         table(
             ["scoring", *(h for h, _ in TABLE_COLUMNS)],
             [["normal", *normal], ["foul counts as loss", *as_loss]],

@@ -20,6 +20,7 @@ from piste.training.scenario.fill import check_name, fill
 from piste.training.scenario.positions import KeyLines
 from piste.training.scenario.scale import StageFloor, scale, summary
 from piste.training.scenario.schema import MAX_FILE_BYTES, MAX_KEYS
+from piste.words import plural
 
 
 @dataclass
@@ -113,7 +114,7 @@ def _check(
         raise ScenarioError(p, [m for _, m in sorted(ck.problems, key=lambda x: x[0])])
     index = 0 if cell is None else cell
     if not 0 <= index < len(cells):
-        raise ScenarioError(p, [f"{p}: grid cell {index} does not exist (the grid has {len(cells)} cells)"])
+        raise ScenarioError(p, [f"{p}: grid cell {index} does not exist (the grid has {plural(len(cells), 'cell')})"])
     problems: list[tuple[int, str]] = []
     data = None
     # Every cell is checked, so a value that is wrong in one cell only is found too.
