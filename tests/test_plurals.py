@@ -72,3 +72,15 @@ def test_a_missing_grid_cell_of_a_one_cell_scenario(tmp_path: Path) -> None:
     p.write_text('[scenario]\nname = "one"\n[[stage]]\nname = "s"\nsteps = 64\nopponent = "stationary"\n')
     with pytest.raises(ScenarioError, match=r"grid cell 3 does not exist \(the grid has 1 cell\)"):
         load(p, cell=3)
+
+
+def test_no_message_of_the_package_writes_a_plural_as_s_in_brackets() -> None:
+    """ "1 clip(s)", "1 node(s)": a count is known when the message is made, so it says which."""
+    root = Path(__file__).resolve().parents[1] / "bindings" / "python" / "piste"
+    found = [
+        f"{f.relative_to(root)}:{i}: {line.strip()}"
+        for f in sorted(root.rglob("*.py"))
+        for i, line in enumerate(f.read_text().splitlines(), 1)
+        if re.search(r"\{[^{}]*\}[^\"'{}]*?\b[a-z]+\(s\)", line)  # "{n} clip(s)": a count, then a noun
+    ]
+    assert not found, "\n".join(found)

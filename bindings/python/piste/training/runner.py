@@ -67,6 +67,7 @@ from piste.training.runlock import RunLock
 from piste.training.safe_load import action_rng, episode_buffers, set_action_rng
 from piste.training.scenario import Scenario
 from piste.training.stage_players import StagePlayers
+from piste.words import plural
 
 __all__ = ["Runner"]
 
@@ -233,7 +234,7 @@ class Runner:
         n = int(self.data.get("report", {}).get("clips_per_stage", 1))
         if n:
             if self.progress:
-                print(f"rendering up to {n} clip(s) per stage into {self.folder.clips}", file=sys.stderr)
+                print(f"rendering up to {plural(n, 'clip')} per stage into {self.folder.clips}", file=sys.stderr)
             for line in render_clips(self.out, per_stage=n):
                 if line.startswith("could not"):
                     print(f"warning: {line}", file=sys.stderr)
