@@ -26,6 +26,7 @@ LAYERS: tuple[tuple[str, tuple[str, ...]], ...] = (
             "piste.run_folder",
             "piste.actor_file",
             "piste.model_file",
+            "piste.words",
             "piste.training.algorithms",
         ),
     ),
