@@ -9,6 +9,13 @@ from pathlib import Path
 
 import pytest
 
+from piste.envs.render import import_mujoco
+
+# MuJoCo reads its GL backend once, at import, and must be loaded after triton (import_mujoco says
+# why): imported here, before any test module, a test that imports mujoco itself (the oracles) does
+# not leave the tests after it in this process unable to render headless.
+import_mujoco()
+
 ROOT = Path(__file__).resolve().parent.parent
 SPORTS = ROOT / "rules" / "sports"
 
