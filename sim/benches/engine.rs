@@ -10,8 +10,8 @@ use mujoco_rs::mujoco_c::{mj_resetData, mj_step};
 use mujoco_rs::prelude::*;
 use piste_rules::{Agent, RuleSet};
 use piste_sim::{
-    Batch, BatchSpec, EnvInfo, Match, MatchSpec, NJ, OBS_SIZE, Outputs, Player, SportModel,
-    built_in_policy,
+    Batch, BatchSpec, EnvInfo, FENCING_ACTION_SIZE, FENCING_OBS_SIZE, Match, MatchSpec, Outputs,
+    Player, SportModel, built_in_policy,
 };
 
 use rand::{Rng, SeedableRng};
@@ -30,7 +30,7 @@ fn spec() -> MatchSpec {
 /// (a touch, an out, the time limit). The ceiling and the match both play exactly this, so they
 /// simulate the same states and the difference between them is what piste adds to the physics.
 struct Workload {
-    actions: Vec<[f64; 2 * NJ]>,
+    actions: Vec<[f64; 2 * FENCING_ACTION_SIZE]>,
     ends: Vec<bool>,
 }
 
@@ -42,12 +42,12 @@ fn workload(spec: &MatchSpec, steps: usize) -> Workload {
         ends: Vec::with_capacity(steps),
     };
     for _ in 0..steps {
-        let mut a = [0.0; 2 * NJ];
+        let mut a = [0.0; 2 * FENCING_ACTION_SIZE];
         for v in a.iter_mut() {
             *v = rng.random_range(-2.0..=2.0);
         }
         let done = m
-            .step(&a[..NJ], &a[NJ..])
+            .step(&a[..FENCING_ACTION_SIZE], &a[FENCING_ACTION_SIZE..])
             .expect("valid actions")
             .terminated();
         if done {
@@ -67,8 +67,8 @@ fn ceiling(model: &Arc<SportModel>, w: &Workload) -> f64 {
     for (a, end) in w.actions.iter().zip(&w.ends) {
         let ctrl = d.ctrl_mut();
         for agent in 0..2 {
-            for i in 0..NJ {
-                ctrl[layout.fencers[agent].motor[i]] = a[agent * NJ + i];
+            for i in 0..FENCING_ACTION_SIZE {
+                ctrl[layout.players[agent].motor[i]] = a[agent * FENCING_ACTION_SIZE + i];
             }
         }
         for _ in 0..5 {
@@ -103,7 +103,7 @@ fn one_match(spec: &MatchSpec, w: &Workload) -> f64 {
     let mut sink = 0.0f64;
     for a in &w.actions {
         let done = m
-            .step(&a[..NJ], &a[NJ..])
+            .step(&a[..FENCING_ACTION_SIZE], &a[FENCING_ACTION_SIZE..])
             .expect("valid actions")
             .terminated();
         sink += m.reward(Agent::Left) + f64::from(m.observation(Agent::Right)[0]);
@@ -126,11 +126,14 @@ fn batch(spec: &MatchSpec, n: usize, threads: usize, steps: usize) -> f64 {
     )
     .expect("batch builds");
     let terms = b.n_terms();
-    let (mut obs, mut fin) = (vec![0f32; n * 2 * OBS_SIZE], vec![0f32; n * 2 * OBS_SIZE]);
+    let (mut obs, mut fin) = (
+        vec![0f32; n * 2 * FENCING_OBS_SIZE],
+        vec![0f32; n * 2 * FENCING_OBS_SIZE],
+    );
     let (mut rew, mut tr) = (vec![0f32; n * 2], vec![0f32; n * 2 * terms]);
     let (mut te, mut tu) = (vec![0u8; n], vec![0u8; n]);
     let mut info = vec![EnvInfo::default(); n];
-    let mut actions = vec![0f64; n * 2 * NJ];
+    let mut actions = vec![0f64; n * 2 * FENCING_ACTION_SIZE];
     b.reset(1, &mut obs).expect("reset");
     let rounds = steps / n;
     let t = Instant::now();

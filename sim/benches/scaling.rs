@@ -8,7 +8,8 @@ use std::time::Instant;
 
 use piste_rules::RuleSet;
 use piste_sim::{
-    Batch, BatchSpec, EnvInfo, Match, MatchSpec, NJ, OBS_SIZE, Outputs, Player, built_in_policy,
+    Batch, BatchSpec, EnvInfo, FENCING_ACTION_SIZE, FENCING_OBS_SIZE, Match, MatchSpec, Outputs,
+    Player, built_in_policy,
 };
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
@@ -56,14 +57,14 @@ impl Bench {
         let t = b.n_terms();
         let mut x = Bench {
             b,
-            obs: vec![0.0; n * 2 * OBS_SIZE],
-            fin: vec![0.0; n * 2 * OBS_SIZE],
+            obs: vec![0.0; n * 2 * FENCING_OBS_SIZE],
+            fin: vec![0.0; n * 2 * FENCING_OBS_SIZE],
             rew: vec![0.0; n * 2],
             terms: vec![0.0; n * 2 * t],
             te: vec![0; n],
             tu: vec![0; n],
             info: vec![EnvInfo::default(); n],
-            actions: vec![0.0; n * 2 * NJ],
+            actions: vec![0.0; n * 2 * FENCING_ACTION_SIZE],
         };
         x.b.reset(1, &mut x.obs).expect("reset");
         x
@@ -150,11 +151,11 @@ fn main() {
     let mut rng = Pcg64Mcg::seed_from_u64(3);
     let mut buckets: Vec<Vec<f64>> = vec![Vec::new(); 9];
     for _ in 0..if quick { 3_000 } else { 20_000 } {
-        let mut a = [0.0; 2 * NJ];
+        let mut a = [0.0; 2 * FENCING_ACTION_SIZE];
         a.iter_mut().for_each(|v| *v = rng.random_range(-2.0..=2.0));
         let t = Instant::now();
         let done = m
-            .step(&a[..NJ], &a[NJ..])
+            .step(&a[..FENCING_ACTION_SIZE], &a[FENCING_ACTION_SIZE..])
             .expect("valid actions")
             .terminated();
         let us = t.elapsed().as_secs_f64() * 1e6;

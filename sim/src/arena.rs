@@ -6,7 +6,6 @@ use std::sync::Arc;
 use mujoco_rs::mujoco_c::{mj_forward, mj_resetData, mj_step1, mj_step2};
 use mujoco_rs::prelude::*;
 
-use crate::layout::NJ;
 use crate::model::SportModel;
 
 /// Physics steps per env step: one env step is 5 x 0.01 s = 0.05 s.
@@ -48,15 +47,15 @@ impl Arena {
         }
     }
 
-    /// Sets both fencers' controls (clamped to each motor's range, as MuJoCo does) and runs one physics step.
-    /// The caller has checked that the values are finite.
+    /// Sets both players' controls (clamped to each motor's range, as MuJoCo does), one value per
+    /// motor (`SportModel::action_size`; a longer slice's extra values are not read, a shorter one
+    /// sets only its own). The caller has checked that the values are finite.
     pub fn set_controls(&mut self, controls: [&[f64]; 2]) {
         let ctrl = self.data.ctrl_mut();
         for (agent, values) in controls.iter().enumerate() {
-            let ids = &self.model.layout.fencers[agent];
-            for i in 0..NJ {
-                let [lo, hi] = ids.ctrl_range[i];
-                ctrl[ids.motor[i]] = values[i].clamp(lo, hi);
+            let ids = &self.model.layout.players[agent];
+            for ((motor, [lo, hi]), v) in ids.motor.iter().zip(&ids.ctrl_range).zip(*values) {
+                ctrl[*motor] = v.clamp(*lo, *hi);
             }
         }
     }
@@ -75,7 +74,7 @@ impl Arena {
         }
     }
 
-    /// One env step: the controls held for `FRAME_SKIP` physics steps. Panics if a slice is shorter than 10.
+    /// One env step: the controls held for `FRAME_SKIP` physics steps.
     pub fn step_controls(&mut self, left: &[f64], right: &[f64]) {
         self.set_controls([left, right]);
         for _ in 0..FRAME_SKIP {
@@ -83,29 +82,38 @@ impl Arena {
         }
     }
 
-    /// A fencer's joint positions in the canonical order.
-    pub fn joint_positions(&self, agent: usize) -> [f64; NJ] {
+    /// A player's joint positions in the canonical order.
+    pub fn joint_positions(&self, agent: usize) -> Vec<f64> {
         let q = self.data.qpos();
-        self.model.layout.fencers[agent].qpos.map(|a| q[a])
+        self.model.layout.players[agent]
+            .qpos
+            .iter()
+            .map(|a| q[*a])
+            .collect()
     }
 
-    /// A fencer's joint velocities in the canonical order.
-    pub fn joint_velocities(&self, agent: usize) -> [f64; NJ] {
+    /// A player's joint velocities in the canonical order.
+    pub fn joint_velocities(&self, agent: usize) -> Vec<f64> {
         let v = self.data.qvel();
-        self.model.layout.fencers[agent].dof.map(|a| v[a])
+        self.model.layout.players[agent]
+            .dof
+            .iter()
+            .map(|a| v[*a])
+            .collect()
     }
 
-    /// Sets a fencer's joint positions and velocities (canonical order). The solver's warm start is kept,
-    /// so restarting from a recorded state continues as the engine's own previous step would.
-    pub fn set_joint_state(&mut self, agent: usize, positions: &[f64; NJ], velocities: &[f64; NJ]) {
-        let ids = self.model.layout.fencers[agent].clone();
+    /// Sets a player's joint positions and velocities (canonical order, one value per joint: a
+    /// longer slice's extra values are not read). The solver's warm start is kept, so restarting from
+    /// a recorded state continues as the engine's own previous step would.
+    pub fn set_joint_state(&mut self, agent: usize, positions: &[f64], velocities: &[f64]) {
+        let ids = &self.model.layout.players[agent];
         let q = self.data.qpos_mut();
-        for i in 0..NJ {
-            q[ids.qpos[i]] = positions[i];
+        for (a, x) in ids.qpos.iter().zip(positions) {
+            q[*a] = *x;
         }
         let v = self.data.qvel_mut();
-        for i in 0..NJ {
-            v[ids.dof[i]] = velocities[i];
+        for (a, x) in ids.dof.iter().zip(velocities) {
+            v[*a] = *x;
         }
         // SAFETY: model and data belong together. mj_forward leaves qacc_warmstart untouched.
         unsafe { mj_forward(self.model.mj.ffi(), self.data.ffi_mut()) }

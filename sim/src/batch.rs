@@ -10,8 +10,7 @@ use rayon::prelude::*;
 
 use crate::contest::{Match, MatchSpec};
 use crate::error::SimError;
-use crate::layout::NJ;
-use crate::observation::OBS_SIZE;
+use crate::model::SportModel;
 use crate::opponent::{Policy, PolicyState};
 use crate::replay::Recorder;
 use crate::rng::{self, Stream};
@@ -30,6 +29,15 @@ impl Player {
         match self {
             Player::External => "learner",
             Player::Policy(p) => p.name(),
+        }
+    }
+
+    /// Whether this player can play a side of `model` (a learner plays any: its actions are
+    /// checked each step).
+    pub fn check_fits(&self, model: &SportModel) -> Result<(), SimError> {
+        match self {
+            Player::External => Ok(()),
+            Player::Policy(p) => p.check_fits(model),
         }
     }
 }
@@ -62,10 +70,11 @@ pub struct EnvInfo {
     pub outcome: i32,
 }
 
-/// Buffers a batch step writes into: `n` envs, two fencers each.
+/// Buffers a batch step writes into: `n` envs, two players each; `obs` is the sport model's
+/// observation size (`Batch::obs_size`; fencing: 60).
 #[derive(Debug)]
 pub struct Outputs<'a> {
-    /// n x 2 x 60: each fencer's observation (after an automatic reset, the new episode's first).
+    /// n x 2 x obs: each player's observation (after an automatic reset, the new episode's first).
     pub obs: &'a mut [f32],
     /// n x 2.
     pub rewards: &'a mut [f32],
@@ -73,7 +82,7 @@ pub struct Outputs<'a> {
     pub terminated: &'a mut [u8],
     /// n: the episode was cut by the step limit from outside the rules.
     pub truncated: &'a mut [u8],
-    /// n x 2 x 60: the last observation of an episode that ended this step (other rows untouched).
+    /// n x 2 x obs: the last observation of an episode that ended this step (other rows untouched).
     pub final_obs: &'a mut [f32],
     /// n x 2 x terms: each fencer's weighted shaped terms this step.
     pub terms: &'a mut [f32],
@@ -151,10 +160,11 @@ impl BatchSpec {
     }
 }
 
-/// A share's scratch rows for its in-engine policies, allocated once.
+/// A share's scratch rows for its in-engine policies, allocated once: `share` rows of the
+/// observation size and of the action size.
 struct Scratch {
-    obs: Vec<[f32; OBS_SIZE]>,
-    act: Vec<[f64; NJ]>,
+    obs: Vec<f32>,
+    act: Vec<f64>,
 }
 
 /// N matches stepped together.
@@ -166,6 +176,9 @@ pub struct Batch {
     share: usize,
     pool: Option<crate::pool::Pool>,
     n_terms: usize,
+    /// The sport model's observation and action sizes, per player.
+    obs_size: usize,
+    action_size: usize,
     max_episode_steps: Option<u32>,
     auto_reset: bool,
 }
@@ -196,7 +209,11 @@ impl Batch {
         } else {
             None
         };
+        for p in &b.players {
+            p.check_fits(b.spec.model())?;
+        }
         let n_terms = b.spec.rules().reward_terms().len();
+        let (obs_size, action_size) = (b.spec.model().obs_size(), b.spec.model().action_size());
         let state = |s| PolicyState {
             rng: rng::episode_rng(0, 0, 0, s),
             slot: Vec::new(),
@@ -231,8 +248,8 @@ impl Batch {
         let share = b.n_envs.div_ceil(b.threads);
         let scratch = (0..b.n_envs.div_ceil(share))
             .map(|_| Scratch {
-                obs: vec![[0.0; OBS_SIZE]; share],
-                act: vec![[0.0; NJ]; share],
+                obs: vec![0.0; share * obs_size],
+                act: vec![0.0; share * action_size],
             })
             .collect();
         Ok(Batch {
@@ -242,6 +259,8 @@ impl Batch {
             share,
             pool,
             n_terms,
+            obs_size,
+            action_size,
             max_episode_steps: b.max_episode_steps,
             auto_reset: b.auto_reset,
         })
@@ -253,6 +272,16 @@ impl Batch {
 
     pub fn n_terms(&self) -> usize {
         self.n_terms
+    }
+
+    /// Values in one player's observation: the sport model's (fencing: 60).
+    pub fn obs_size(&self) -> usize {
+        self.obs_size
+    }
+
+    /// Values in one player's action: the sport model's motors per player (fencing: 10).
+    pub fn action_size(&self) -> usize {
+        self.action_size
     }
 
     pub fn matches(&self) -> impl Iterator<Item = &Match> {
@@ -268,25 +297,27 @@ impl Batch {
         &self.envs[env].players[side.index()]
     }
 
-    /// Changes who plays `side` in one env, from its next reset on (never in mid-episode).
+    /// Changes who plays `side` in one env, from its next reset on (never in mid-episode). A player
+    /// made for another layout is refused (`Player::check_fits`).
     pub fn set_player(&mut self, env: usize, side: Agent, c: Player) -> Result<(), SimError> {
         let n = self.envs.len();
         let e = self
             .envs
             .get_mut(env)
             .ok_or(SimError::EnvOutOfRange { env, n_envs: n })?;
+        c.check_fits(e.m.spec().model())?;
         e.pending[side.index()] = Some(c);
         Ok(())
     }
 
     /// Resets every env: env i starts episode 0 of (seed, i). Writes the first observations.
     pub fn reset(&mut self, seed: u64, obs: &mut [f32]) -> Result<(), SimError> {
-        check_len("obs", obs, self.envs.len() * 2 * OBS_SIZE)?;
+        check_len("obs", obs, self.envs.len() * 2 * self.obs_size)?;
         let [l, r] = &mut self.states;
         for (i, (e, o)) in self
             .envs
             .iter_mut()
-            .zip(obs.chunks_mut(2 * OBS_SIZE))
+            .zip(obs.chunks_mut(2 * self.obs_size))
             .enumerate()
         {
             e.start([&mut l[i], &mut r[i]], seed, i as u64, 0);
@@ -304,33 +335,38 @@ impl Batch {
         episode: u64,
         obs: &mut [f32],
     ) -> Result<(), SimError> {
-        check_len("obs", obs, 2 * OBS_SIZE)?;
-        let e = &mut self.envs[env];
+        check_len("obs", obs, 2 * self.obs_size)?;
+        let n = self.envs.len();
+        let e = self
+            .envs
+            .get_mut(env)
+            .ok_or(SimError::EnvOutOfRange { env, n_envs: n })?;
         let [l, r] = &mut self.states;
         e.start([&mut l[env], &mut r[env]], seed, env_index, episode);
         e.write_obs(obs);
         Ok(())
     }
 
-    /// One step of every env. `actions` is n x 2 x 10: the rows of externally controlled sides are used,
+    /// One step of every env. `actions` is n x 2 x the action size: the rows of externally controlled sides are used,
     /// the others are filled in by their in-engine policies. Actions are checked for every env before
     /// any is stepped: a non-finite value steps nothing.
     pub fn step(&mut self, actions: &mut [f64], out: &mut Outputs<'_>) -> Result<(), SimError> {
         let n = self.envs.len();
-        check_len("actions", actions, n * 2 * NJ)?;
-        check_len("obs", out.obs, n * 2 * OBS_SIZE)?;
-        check_len("final_obs", out.final_obs, n * 2 * OBS_SIZE)?;
+        let (no, na) = (self.obs_size, self.action_size);
+        check_len("actions", actions, n * 2 * na)?;
+        check_len("obs", out.obs, n * 2 * no)?;
+        check_len("final_obs", out.final_obs, n * 2 * no)?;
         check_len("rewards", out.rewards, n * 2)?;
         check_len("terminated", out.terminated, n)?;
         check_len("truncated", out.truncated, n)?;
         check_len("terms", out.terms, n * 2 * self.n_terms)?;
         check_len("info", out.info, n)?;
-        for (i, (e, a)) in self.envs.iter().zip(actions.chunks(2 * NJ)).enumerate() {
+        for (i, (e, a)) in self.envs.iter().zip(actions.chunks(2 * na)).enumerate() {
             for side in Agent::BOTH {
                 if !matches!(e.players[side.index()], Player::External) {
                     continue;
                 }
-                let row = &a[side.index() * NJ..(side.index() + 1) * NJ];
+                let row = &a[side.index() * na..(side.index() + 1) * na];
                 if let Some((j, v)) = row.iter().enumerate().find(|(_, v)| !v.is_finite()) {
                     return Err(SimError::ActionNotFinite {
                         who: format!("env {i} {}", side_name(side)),
@@ -367,7 +403,7 @@ impl Batch {
                     left.par_chunks_mut(c),
                     right.par_chunks_mut(c),
                     self.scratch.par_iter_mut(),
-                    actions.par_chunks_mut(c * 2 * NJ),
+                    actions.par_chunks_mut(c * 2 * na),
                 )
                     .into_par_iter()
                     .for_each(|(envs, l, r, scratch, a)| policies(envs, [l, r], scratch, a));
@@ -375,9 +411,9 @@ impl Batch {
                     self.envs.par_iter_mut(),
                     left.par_iter_mut(),
                     right.par_iter_mut(),
-                    actions.par_chunks(2 * NJ),
-                    out.obs.par_chunks_mut(2 * OBS_SIZE),
-                    out.final_obs.par_chunks_mut(2 * OBS_SIZE),
+                    actions.par_chunks(2 * na),
+                    out.obs.par_chunks_mut(2 * no),
+                    out.final_obs.par_chunks_mut(2 * no),
                     out.rewards.par_chunks_mut(2),
                     out.terminated.par_iter_mut(),
                     out.truncated.par_iter_mut(),
@@ -395,10 +431,7 @@ impl Batch {
             None => {
                 policies(&self.envs, [left, right], &mut self.scratch[0], actions);
                 for (k, e) in self.envs.iter_mut().enumerate() {
-                    let (o, a) = (
-                        k * 2 * OBS_SIZE..(k + 1) * 2 * OBS_SIZE,
-                        k * 2 * NJ..(k + 1) * 2 * NJ,
-                    );
+                    let (o, a) = (k * 2 * no..(k + 1) * 2 * no, k * 2 * na..(k + 1) * 2 * na);
                     step((
                         e,
                         &mut left[k],
@@ -517,9 +550,11 @@ impl Env {
             .map(|(rules, path)| (Recorder::start(&self.m, &rules, 50), path));
     }
 
+    /// Both players' observations into a row of 2 x the observation size.
     fn write_obs(&self, obs: &mut [f32]) {
-        obs[..OBS_SIZE].copy_from_slice(self.m.observation(Agent::Left));
-        obs[OBS_SIZE..].copy_from_slice(self.m.observation(Agent::Right));
+        let (left, right) = obs.split_at_mut(obs.len() / 2);
+        left.copy_from_slice(self.m.observation(Agent::Left));
+        right.copy_from_slice(self.m.observation(Agent::Right));
     }
 
     #[allow(clippy::too_many_arguments)]
@@ -547,14 +582,16 @@ impl Env {
             if matches!(self.players[side.index()], Player::External) {
                 continue;
             }
-            let row = &actions[side.index() * NJ..(side.index() + 1) * NJ];
+            let na = actions.len() / 2;
+            let row = &actions[side.index() * na..(side.index() + 1) * na];
             if let Some((j, v)) = row.iter().enumerate().find(|(_, v)| !v.is_finite()) {
                 self.player_error = Some((side, j, *v, self.m.step_count() + 1));
                 *terminated = 1;
                 return;
             }
         }
-        self.m.step_unchecked([&actions[..NJ], &actions[NJ..]]);
+        let (left, right) = actions.split_at(actions.len() / 2);
+        self.m.step_unchecked([left, right]);
         if let Some(nf) = self.m.non_finite() {
             self.rule_error = Some(nf.clone());
         }
@@ -627,6 +664,13 @@ fn policies(
     scratch: &mut Scratch,
     actions: &mut [f64],
 ) {
+    let Some(first) = envs.first() else {
+        return;
+    };
+    let (no, na) = (
+        first.m.spec().model().obs_size(),
+        first.m.spec().model().action_size(),
+    );
     for side in Agent::BOTH {
         let s = side.index();
         fn playing(e: &Env, s: usize) -> Option<&Arc<dyn Policy>> {
@@ -649,17 +693,17 @@ fn policies(
                 end += 1;
             }
             let n = end - k;
-            for (row, e) in scratch.obs.iter_mut().zip(&envs[k..end]) {
-                *row = *e.m.observation(side);
+            for (row, e) in scratch.obs.chunks_exact_mut(no).zip(&envs[k..end]) {
+                row.copy_from_slice(e.m.observation(side));
             }
             p.act_batch(
-                &scratch.obs[..n],
+                &scratch.obs[..n * no],
                 &mut states[s][k..end],
-                &mut scratch.act[..n],
+                &mut scratch.act[..n * na],
             );
-            for (j, a) in scratch.act[..n].iter().enumerate() {
-                let at = (k + j) * 2 * NJ + s * NJ;
-                actions[at..at + NJ].copy_from_slice(a);
+            for (j, a) in scratch.act[..n * na].chunks_exact(na).enumerate() {
+                let at = (k + j) * 2 * na + s * na;
+                actions[at..at + na].copy_from_slice(a);
             }
             k = end;
         }

@@ -12,9 +12,8 @@ use crate::arena::{Arena, FRAME_SKIP};
 use crate::error::SimError;
 use crate::events::EventBinding;
 use crate::hash::StateHasher;
-use crate::layout::NJ;
 use crate::model::SportModel;
-use crate::observation::{self, OBS_SIZE};
+use crate::observation;
 use crate::rng::{self, Rng, Stream};
 
 /// Everything a match is built from. One rule set and model are shared by every match of a batch.
@@ -266,6 +265,8 @@ pub struct Match {
     /// Everything dynamic besides the physics; a snapshot copies it whole.
     p: Progress,
     events: Vec<Event>,
+    /// Scratch for a start pose (joint positions then velocities), so a reset allocates nothing.
+    pose: Vec<f64>,
 }
 
 /// A match's dynamic state outside MuJoCo's data.
@@ -279,10 +280,13 @@ struct Progress {
     step: u32,
     /// Steps taken over every episode of this match (what `Drift::after_steps` counts).
     total_steps: u64,
-    /// The accumulated start offsets of `Drift`: per fencer, joint positions then velocities.
-    drift: [[f64; 2 * NJ]; 2],
-    controls: [[f64; NJ]; 2],
-    obs: [[f32; OBS_SIZE]; 2],
+    /// The accumulated start offsets of `Drift`: per player, joint positions then velocities
+    /// (2 x the action size).
+    drift: [Vec<f64>; 2],
+    /// Per player, the controls of the last step (the action size).
+    controls: [Vec<f64>; 2],
+    /// Per player, the observation (the observation size).
+    obs: [Vec<f32>; 2],
     outcome: Outcome,
 }
 
@@ -313,6 +317,7 @@ impl Match {
         let referee = Referee::new(&spec.rules, &spec.params);
         let verdict = referee.verdict();
         let arena = Arena::new(spec.model.clone());
+        let (nj, no) = (spec.model.action_size(), spec.model.obs_size());
         let mut m = Match {
             arena,
             p: Progress {
@@ -323,15 +328,16 @@ impl Match {
                 noise_rng: rng::episode_rng(0, 0, 0, Stream::StartNoise),
                 step: 0,
                 total_steps: 0,
-                drift: [[0.0; 2 * NJ]; 2],
-                controls: [[0.0; NJ]; 2],
-                obs: [[0.0; OBS_SIZE]; 2],
+                drift: [vec![0.0; 2 * nj], vec![0.0; 2 * nj]],
+                controls: [vec![0.0; nj], vec![0.0; nj]],
+                obs: [vec![0.0; no], vec![0.0; no]],
                 outcome: Outcome {
                     verdict,
                     fault: None,
                 },
             },
             events: Vec::with_capacity(16),
+            pose: vec![0.0; 2 * nj],
             spec,
         };
         m.reset_episode(0, 0, 0);
@@ -359,7 +365,8 @@ impl Match {
             && self.p.total_steps > d.after_steps
         {
             for offsets in &mut self.p.drift {
-                let (q, v) = offsets.split_at_mut(NJ);
+                let half = offsets.len() / 2;
+                let (q, v) = offsets.split_at_mut(half);
                 for x in q.iter_mut() {
                     *x += self.p.noise_rng.random_range(-d.qpos..=d.qpos);
                 }
@@ -378,7 +385,9 @@ impl Match {
             .seed_draws(piste_rules::draw_key(rules_seed, env_index, episode));
         self.p.referee.reset();
         self.p.step = 0;
-        self.p.controls = [[0.0; NJ]; 2];
+        for c in &mut self.p.controls {
+            c.fill(0.0);
+        }
         self.p.outcome = Outcome {
             verdict: self.p.referee.verdict(),
             fault: None,
@@ -395,23 +404,23 @@ impl Match {
     fn on_guard(&mut self) {
         let r = self.spec.random_init;
         for agent in 0..2 {
-            let (q0, v0) = self.p.drift[agent].split_at(NJ);
-            let mut q: [f64; NJ] = q0.try_into().expect("NJ positions");
-            let mut v: [f64; NJ] = v0.try_into().expect("NJ velocities");
+            // Positions then velocities, drawn in that order.
+            self.pose.copy_from_slice(&self.p.drift[agent]);
             if r > 0.0 {
                 // Without drift the offsets are 0 and the noise is assigned as it always was.
                 let drifts = self.spec.drift.is_some();
-                for x in q.iter_mut().chain(v.iter_mut()) {
+                for x in self.pose.iter_mut() {
                     let u = self.p.noise_rng.random_range(-r..=r);
                     *x = if drifts { *x + u } else { u };
                 }
             }
-            self.arena.set_joint_state(agent, &q, &v);
+            let (q, v) = self.pose.split_at(self.pose.len() / 2);
+            self.arena.set_joint_state(agent, q, v);
         }
         self.arena.data_mut().qacc_warmstart_mut().fill(0.0);
     }
 
-    /// One step. Actions are the fencers' controls (10 each): a wrong length or a non-finite value is
+    /// One step. Actions are the players' controls (`SportModel::action_size` each; fencing: 10): a wrong length or a non-finite value is
     /// refused and nothing is stepped; values outside the control range are clamped to it.
     pub fn step(&mut self, left: &[f64], right: &[f64]) -> Result<&Outcome, SimError> {
         self.check_action("left", left)?;
@@ -431,10 +440,11 @@ impl Match {
     }
 
     fn check_action(&self, who: &str, action: &[f64]) -> Result<(), SimError> {
-        if action.len() != NJ {
+        let expected = self.spec.model.action_size();
+        if action.len() != expected {
             return Err(SimError::ActionShape {
                 who: who.to_string(),
-                expected: NJ,
+                expected,
                 got: action.len(),
                 sport: self.spec.model.sport.clone(),
             });
@@ -452,10 +462,13 @@ impl Match {
     /// The step itself, for callers that validated the actions (a batch validates all envs first).
     pub(crate) fn step_unchecked(&mut self, actions: [&[f64]; 2]) {
         for (agent, action) in actions.iter().enumerate() {
-            let ids = &self.spec.model.layout.fencers[agent];
-            for i in 0..NJ {
-                let [lo, hi] = ids.ctrl_range[i];
-                self.p.controls[agent][i] = action[i].clamp(lo, hi);
+            let ids = &self.spec.model.layout.players[agent];
+            for ((c, [lo, hi]), a) in self.p.controls[agent]
+                .iter_mut()
+                .zip(&ids.ctrl_range)
+                .zip(*action)
+            {
+                *c = a.clamp(*lo, *hi);
             }
         }
         self.arena
@@ -540,12 +553,12 @@ impl Match {
             self.arena.data(),
             &self.spec.model.layout,
             time,
-            [a, b],
+            [a.as_mut_slice(), b.as_mut_slice()],
         );
     }
 
-    /// A fencer's observation (60 values, its own frame).
-    pub fn observation(&self, agent: Agent) -> &[f32; OBS_SIZE] {
+    /// A player's observation (`SportModel::obs_size` values, its own frame; fencing: 60).
+    pub fn observation(&self, agent: Agent) -> &[f32] {
         &self.p.obs[agent.index()]
     }
 
@@ -581,7 +594,7 @@ impl Match {
     }
 
     /// The controls applied in the last step, after clamping.
-    pub fn controls(&self) -> &[[f64; NJ]; 2] {
+    pub fn controls(&self) -> &[Vec<f64>; 2] {
         &self.p.controls
     }
 
@@ -590,7 +603,8 @@ impl Match {
     }
 
     /// Mutable physics access (tests and tools that pose the fencers); observations are rewritten.
-    pub fn set_joint_state(&mut self, agent: Agent, positions: &[f64; NJ], velocities: &[f64; NJ]) {
+    /// One value per joint each (`SportModel::action_size`), as `Arena::set_joint_state` takes them.
+    pub fn set_joint_state(&mut self, agent: Agent, positions: &[f64], velocities: &[f64]) {
         self.arena
             .set_joint_state(agent.index(), positions, velocities);
         self.write_observations();

@@ -22,6 +22,18 @@ pub enum SimError {
         sport: String,
         hint: String,
     },
+    /// A built-in policy written for one layout, asked to play a sport of another.
+    #[error(
+        "the built-in opponent `{policy}` plays {obs} observations and {act} controls; a {sport} player has {sport_obs} observations and {sport_act} controls"
+    )]
+    PolicySizes {
+        policy: String,
+        obs: usize,
+        act: usize,
+        sport: String,
+        sport_obs: usize,
+        sport_act: usize,
+    },
     /// An action array of the wrong length.
     #[error("{who}'s action has {got} values; the {sport} fencer has {expected} motors")]
     ActionShape {
@@ -324,15 +336,17 @@ pub enum ActorFormatError {
         expected_in: usize,
         expected_out: usize,
     },
-    /// A network that does not fit a fencer (`fencer_obs` observations in, `fencer_act` controls out).
+    /// A network that does not fit the players of the sport it was asked to play (`sport_obs`
+    /// observations in, `sport_act` controls out).
     #[error(
-        "the network maps {obs} observations to {act} actions; a fencer has {fencer_obs} observations and {fencer_act} controls"
+        "the network maps {obs} observations to {act} actions; a {sport} player has {sport_obs} observations and {sport_act} controls"
     )]
-    NotAFencer {
+    WrongSizes {
         obs: usize,
         act: usize,
-        fencer_obs: usize,
-        fencer_act: usize,
+        sport: String,
+        sport_obs: usize,
+        sport_act: usize,
     },
     /// Bytes left over around the checksum (`place`: "after" or "before").
     #[error("{count} unexpected bytes {place} the checksum")]
@@ -361,6 +375,9 @@ pub enum ReplayFormatError {
     Truncated { what: &'static str },
     #[error("bad header: {0}")]
     Header(#[source] serde_json::Error),
+    /// A header whose action size is 0 or above what any model has.
+    #[error("the header's action size {n} is outside 1 to {cap}")]
+    ActionSize { n: usize, cap: usize },
     /// A count above what any replay holds.
     #[error("{what} {n} exceeds the limit of {cap}")]
     OverLimit {

@@ -8,7 +8,7 @@ use mujoco_rs::prelude::*;
 use piste_rules::{Agent, Event, EventId, EventKind, Measure, PointId, RuleSet};
 
 use crate::error::SimError;
-use crate::layout::{Layout, NJ, PointRef};
+use crate::layout::{Layout, PointRef};
 use crate::model::SportModel;
 
 /// Which events fired this step, per fencer (bit i: event i), and the substep in which each first
@@ -271,14 +271,14 @@ pub fn point_pos(d: &MjData<Arc<MjModel>>, p: PointRef) -> [f64; 3] {
 pub struct Measurements<'a> {
     binding: &'a EventBinding,
     data: &'a MjData<Arc<MjModel>>,
-    controls: &'a [[f64; NJ]; 2],
+    controls: &'a [Vec<f64>; 2],
 }
 
 impl<'a> Measurements<'a> {
     pub fn new(
         binding: &'a EventBinding,
         data: &'a MjData<Arc<MjModel>>,
-        controls: &'a [[f64; NJ]; 2],
+        controls: &'a [Vec<f64>; 2],
     ) -> Self {
         Measurements {
             binding,

@@ -1,5 +1,11 @@
-//! Names resolved to ids once, when a model is loaded: the joints, motors and bodies of each fencer in
+//! Names resolved to ids once, when a model is loaded: the joints, motors and bodies of each player in
 //! the canonical order, so the step loop indexes arrays and never looks a name up.
+//!
+//! A model's layout is what its players see and do: the observation's size and what it holds (its
+//! [`ObservationKind`]) and the action's size (one control per motor). Every buffer of a match, a
+//! batch, the engine server and the bindings is sized from it when it is built. Fencing's layout is
+//! the 60-value observation of `crate::observation` and the 10 joints of [`JOINTS`]; a model whose
+//! players are other bodies gets a kind of its own here, its sizes derived from its model.
 
 use mujoco_rs::prelude::*;
 
@@ -19,20 +25,26 @@ pub const JOINTS: [&str; 10] = [
     "wrist_flex",
     "wrist_roll",
 ];
-/// Joints (and actions) per fencer.
-pub const NJ: usize = JOINTS.len();
+/// Joints (and actions) per fencer: fencing's action size.
+pub const FENCER_NJ: usize = JOINTS.len();
 
-/// One fencer's ids.
+/// One player's joints and motors, in the model's canonical order: one motor per joint, so the
+/// action size is the joint count.
 #[derive(Debug, Clone)]
-pub struct FencerIds {
+pub struct PlayerIds {
     /// qpos address of each joint, canonical order.
-    pub qpos: [usize; NJ],
+    pub qpos: Vec<usize>,
     /// qvel (dof) address of each joint, canonical order.
-    pub dof: [usize; NJ],
+    pub dof: Vec<usize>,
     /// Actuator id of each motor, canonical order.
-    pub motor: [usize; NJ],
+    pub motor: Vec<usize>,
     /// Lower and upper control limits of each motor.
-    pub ctrl_range: [[f64; 2]; NJ],
+    pub ctrl_range: Vec<[f64; 2]>,
+}
+
+/// The points of a fencer that fencing's observation measures.
+#[derive(Debug, Clone)]
+pub struct FencerPoints {
     /// The body that carries the torso geom (and the reference points).
     pub torso_body: usize,
     /// The torso geom, whose centre the observation measures from.
@@ -43,7 +55,15 @@ pub struct FencerIds {
     pub target_geoms: [usize; 3],
 }
 
-/// A point of a fencer the rules or the observation measure: a geom, a site or a body.
+/// What a model's observation holds, with the ids it reads.
+#[derive(Debug, Clone)]
+pub enum ObservationKind {
+    /// Fencing's 60 values (docs/observation.md): own joints, the time feature, and the vectors
+    /// between the swords' tips and the targets, per fencer.
+    Fencing { points: [FencerPoints; 2] },
+}
+
+/// A point of a player the rules or the observation measure: a geom, a site or a body.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum PointRef {
     Geom(usize),
@@ -51,54 +71,74 @@ pub enum PointRef {
     Body(usize),
 }
 
-/// The ids of both fencers.
+/// The ids of both players and the sizes of what each observes and does.
 #[derive(Debug, Clone)]
 pub struct Layout {
-    pub fencers: [FencerIds; 2],
+    /// Each player's joints and motors, in agent order.
+    pub players: [PlayerIds; 2],
+    /// What the observation holds.
+    pub observation: ObservationKind,
+    obs_size: usize,
 }
 
 impl Layout {
+    /// Resolves the fencer model's layout: both fencers' [`JOINTS`] and motors, and the points
+    /// fencing's observation measures.
     pub fn resolve(m: &MjModel) -> Result<Layout, SimError> {
-        let fencer = |prefix: &str| -> Result<FencerIds, SimError> {
-            let mut ids = FencerIds {
-                qpos: [0; NJ],
-                dof: [0; NJ],
-                motor: [0; NJ],
-                ctrl_range: [[0.0; 2]; NJ],
-                torso_body: 0,
-                torso_geom: 0,
-                tip_geom: 0,
-                target_geoms: [0; 3],
+        let player = |prefix: &str| -> Result<PlayerIds, SimError> {
+            let mut ids = PlayerIds {
+                qpos: Vec::with_capacity(JOINTS.len()),
+                dof: Vec::with_capacity(JOINTS.len()),
+                motor: Vec::with_capacity(JOINTS.len()),
+                ctrl_range: Vec::with_capacity(JOINTS.len()),
             };
             let ffi = m.ffi();
-            for (i, joint) in JOINTS.iter().enumerate() {
+            for joint in JOINTS {
                 let name = format!("{prefix}{joint}");
                 let j = id(m, MjtObjBase::mjOBJ_JOINT, &name)?;
                 let a = id(m, MjtObjBase::mjOBJ_ACTUATOR, &name)?;
                 // SAFETY: ids come from mj_name2id on this model, so they index its arrays.
                 unsafe {
-                    ids.qpos[i] = *ffi.jnt_qposadr.add(j) as usize;
-                    ids.dof[i] = *ffi.jnt_dofadr.add(j) as usize;
-                    ids.ctrl_range[i] = [
+                    ids.qpos.push(*ffi.jnt_qposadr.add(j) as usize);
+                    ids.dof.push(*ffi.jnt_dofadr.add(j) as usize);
+                    ids.ctrl_range.push([
                         *ffi.actuator_ctrlrange.add(2 * a),
                         *ffi.actuator_ctrlrange.add(2 * a + 1),
-                    ];
+                    ]);
                 }
-                ids.motor[i] = a;
+                ids.motor.push(a);
             }
-            ids.torso_body = id(m, MjtObjBase::mjOBJ_BODY, &format!("{prefix}torso"))?;
-            let geom = |name: &str| id(m, MjtObjBase::mjOBJ_GEOM, &format!("{prefix}{name}"));
-            ids.torso_geom = geom("shoulder_pan")?;
-            ids.tip_geom = geom("sword_tip")?;
-            ids.target_geoms = [geom("target1")?, geom("target2")?, geom("target0")?];
             Ok(ids)
         };
+        let points = |prefix: &str| -> Result<FencerPoints, SimError> {
+            let geom = |name: &str| id(m, MjtObjBase::mjOBJ_GEOM, &format!("{prefix}{name}"));
+            Ok(FencerPoints {
+                torso_body: id(m, MjtObjBase::mjOBJ_BODY, &format!("{prefix}torso"))?,
+                torso_geom: geom("shoulder_pan")?,
+                tip_geom: geom("sword_tip")?,
+                target_geoms: [geom("target1")?, geom("target2")?, geom("target0")?],
+            })
+        };
         Ok(Layout {
-            fencers: [fencer(PREFIXES[0])?, fencer(PREFIXES[1])?],
+            players: [player(PREFIXES[0])?, player(PREFIXES[1])?],
+            observation: ObservationKind::Fencing {
+                points: [points(PREFIXES[0])?, points(PREFIXES[1])?],
+            },
+            obs_size: crate::observation::FENCING_OBS_SIZE,
         })
     }
 
-    /// Resolves a fencer's point by its unprefixed name: a geom, else a site, else a body.
+    /// Values in one player's observation.
+    pub fn obs_size(&self) -> usize {
+        self.obs_size
+    }
+
+    /// Values in one player's action: its motor count.
+    pub fn action_size(&self) -> usize {
+        self.players[0].motor.len()
+    }
+
+    /// Resolves a player's point by its unprefixed name: a geom, else a site, else a body.
     pub fn point(m: &MjModel, agent: usize, name: &str) -> Option<PointRef> {
         let full = format!("{}{name}", PREFIXES[agent]);
         if let Some(g) = m.name_to_id(MjtObjBase::mjOBJ_GEOM, &full) {

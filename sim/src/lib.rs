@@ -35,15 +35,18 @@ pub use contest::{
 };
 pub use error::{ActorFormatError, LoadRulesError, ReplayFormatError, SimError};
 pub use events::EventBinding;
-pub use layout::{JOINTS, NJ};
+pub use layout::{
+    FENCER_NJ as FENCING_ACTION_SIZE, FencerPoints, JOINTS, Layout, ObservationKind, PlayerIds,
+};
 pub use model::{SportModel, mjcf};
 pub use vocabulary::vocabulary;
 
-// What a fencer observes: the size of one observation and where each part of it begins (the
-// table in docs/observation.md).
+// What a fencer observes: the size of fencing's observation and where each part of it begins
+// (the table in docs/observation.md). A sport's sizes are its model's (`SportModel::obs_size`,
+// `SportModel::action_size`).
 pub use observation::{
-    OBS_SIZE, OPPONENT_TIP_TO_OWN as OBS_OPPONENT_TIP_TO_OWN, QPOS as OBS_QPOS, QVEL as OBS_QVEL,
-    RATES as OBS_RATES, TIME as OBS_TIME, TIP_TO_OPPONENT as OBS_TIP_TO_OPPONENT,
+    FENCING_OBS_SIZE, OPPONENT_TIP_TO_OWN as OBS_OPPONENT_TIP_TO_OWN, QPOS as OBS_QPOS,
+    QVEL as OBS_QVEL, RATES as OBS_RATES, TIME as OBS_TIME, TIP_TO_OPPONENT as OBS_TIP_TO_OPPONENT,
     TORSO_TO_TIP as OBS_TORSO_TO_TIP,
 };
 
@@ -63,8 +66,8 @@ pub use rng::{Rng, Stream as RngStream, episode_rng};
 
 // Replays: recording a match, re-simulating it to the bit.
 pub use replay::{
-    Recorder, Replay, ReplayHeader, Verification, earlier_version_file, hex as to_hex,
-    play as play_replay, verify as verify_replay,
+    MAX_ACTION_SIZE as MAX_REPLAY_ACTION_SIZE, Recorder, Replay, ReplayHeader, Verification,
+    earlier_version_file, hex as to_hex, play as play_replay, verify as verify_replay,
 };
 
 // Outcome counts and the scoreboard a viewer shows.

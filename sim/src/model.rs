@@ -74,6 +74,16 @@ pub struct SportModel {
 }
 
 impl SportModel {
+    /// Values in one player's observation (fencing: 60).
+    pub fn obs_size(&self) -> usize {
+        self.layout.obs_size()
+    }
+
+    /// Values in one player's action, one per motor (fencing: 10).
+    pub fn action_size(&self) -> usize {
+        self.layout.action_size()
+    }
+
     /// Builds the named sport's model.
     pub fn load(sport: &str) -> Result<Arc<SportModel>, SimError> {
         Self::from_xml(sport, mjcf(sport)?)

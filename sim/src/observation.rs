@@ -1,14 +1,15 @@
 //! Each fencer's 60 observation values, in its own frame: the right fencer's world vectors are mirrored
 //! (x and y negated, a rotation by pi about the vertical), so one policy can play either side.
-//! The layout is documented in docs/observation.md.
+//! The layout is documented in docs/observation.md. [`write`] writes the observation a model's
+//! [`ObservationKind`] names, into rows of the model's `Layout::obs_size`.
 
 use mujoco_rs::mujoco_c::{mj_objectVelocity, mjtObj};
 use mujoco_rs::prelude::*;
 
-use crate::layout::{Layout, NJ};
+use crate::layout::{FENCER_NJ as NJ, FencerPoints, Layout, ObservationKind, PlayerIds};
 
-/// Values per fencer.
-pub const OBS_SIZE: usize = 60;
+/// Values per fencer: fencing's observation size.
+pub const FENCING_OBS_SIZE: usize = 60;
 // Offsets of the blocks, in order.
 /// Where the own joint positions begin (10 values, the canonical joint order).
 pub const QPOS: usize = 0;
@@ -24,14 +25,28 @@ pub const TIP_TO_OPPONENT: usize = TORSO_TO_TIP + 3;
 pub const OPPONENT_TIP_TO_OWN: usize = TIP_TO_OPPONENT + 9;
 /// Where the rates of change (per second) of the 18 target vectors begin (18 values).
 pub const RATES: usize = OPPONENT_TIP_TO_OWN + 9;
-const _: () = assert!(RATES + 18 == OBS_SIZE);
+const _: () = assert!(RATES + 18 == FENCING_OBS_SIZE);
 
-/// Writes both fencers' observations. The data's kinematics and body velocities must be current
-/// (`mj_kinematics`, `mj_comPos`, `mj_comVel` after the last substep).
+/// Writes both players' observations, each `layout.obs_size()` values. The data's kinematics and
+/// body velocities must be current (`mj_kinematics`, `mj_comPos`, `mj_comVel` after the last substep).
 pub fn write(
     m: &MjModel,
     d: &MjData<std::sync::Arc<MjModel>>,
     layout: &Layout,
+    time: f64,
+    out: [&mut [f32]; 2],
+) {
+    match &layout.observation {
+        ObservationKind::Fencing { points } => fencing(m, d, &layout.players, points, time, out),
+    }
+}
+
+/// Fencing's 60 values per fencer.
+fn fencing(
+    m: &MjModel,
+    d: &MjData<std::sync::Arc<MjModel>>,
+    players: &[PlayerIds; 2],
+    points: &[FencerPoints; 2],
     time: f64,
     out: [&mut [f32]; 2],
 ) {
@@ -54,8 +69,8 @@ pub fn write(
     let qpos = d.qpos();
     let qvel = d.qvel();
     for (agent, obs) in out.into_iter().enumerate() {
-        let me = &layout.fencers[agent];
-        let them = &layout.fencers[1 - agent];
+        let (me, them) = (&points[agent], &points[1 - agent]);
+        let joints = &players[agent];
         // The right fencer stands rotated by pi about z: its frame maps world (x, y, z) to (-x, -y, z).
         let s = if agent == 0 { 1.0 } else { -1.0 };
         let mut put = |at: usize, v: [f64; 3]| {
@@ -76,8 +91,8 @@ pub fn write(
             put(RATES + 9 + 3 * k, sub(vel(mine), opp_tip_v));
         }
         for i in 0..NJ {
-            obs[QPOS + i] = qpos[me.qpos[i]] as f32;
-            obs[QVEL + i] = qvel[me.dof[i]] as f32;
+            obs[QPOS + i] = qpos[joints.qpos[i]] as f32;
+            obs[QVEL + i] = qvel[joints.dof[i]] as f32;
         }
         obs[TIME] = time as f32;
     }

@@ -5,8 +5,9 @@
 use rand::Rng as _;
 
 use crate::actor;
-use crate::layout::NJ;
-use crate::observation::{OBS_SIZE, QPOS};
+use crate::layout::{FENCER_NJ, ObservationKind};
+use crate::model::SportModel;
+use crate::observation::{FENCING_OBS_SIZE, QPOS};
 use crate::rng::Rng;
 
 /// Something that picks a fencer's controls from its observation.
@@ -17,32 +18,46 @@ use crate::rng::Rng;
 /// keeps it in each env's `PolicyState::slot`, sized by `state_size`, and sets it in `reset`.
 /// Results must depend only on each env's own observation and state: never on the run's length or
 /// the env's place in it (so they do not depend on the number of threads or the batch size).
+///
+/// An observation holds the sport model's `obs_size` values and an action its `action_size`; a batch
+/// asks `check_fits` once, when a policy is given a side, so the step loop never meets a row of
+/// another size.
 pub trait Policy: Send + Sync + std::fmt::Debug {
     /// The name reported in every step's info.
     fn name(&self) -> &str;
+    /// Whether the policy can play a player of `model`: an error naming both layouts where it was
+    /// made for another (a network of other sizes, a built-in written for fencers). The default
+    /// plays any layout.
+    fn check_fits(&self, _model: &SportModel) -> Result<(), crate::SimError> {
+        Ok(())
+    }
     /// One step's controls without memory between steps. `rng` is the policy's own stream, seeded per
     /// env and episode.
-    fn act(&self, obs: &[f32; OBS_SIZE], rng: &mut Rng, out: &mut [f64; NJ]);
+    fn act(&self, obs: &[f32], rng: &mut Rng, out: &mut [f64]);
     /// How many values of per-env state (`PolicyState::slot`) the policy keeps; 0 for none.
     fn state_size(&self) -> usize {
         0
     }
     /// Called at every episode start, after `state.rng` is seeded for the episode and before its first
     /// step, with the fencer's first observation: sets `state.slot` (drawing from `state.rng` if need be).
-    fn reset(&self, _obs: &[f32; OBS_SIZE], _state: &mut PolicyState) {}
+    fn reset(&self, _obs: &[f32], _state: &mut PolicyState) {}
     /// One step's controls for one env, with its state.
-    fn act_one(&self, obs: &[f32; OBS_SIZE], state: &mut PolicyState, out: &mut [f64; NJ]) {
+    fn act_one(&self, obs: &[f32], state: &mut PolicyState, out: &mut [f64]) {
         self.act(obs, &mut state.rng, out);
     }
-    /// One step for a run of envs: row k of `obs`, `states` and `out` belong to the same env. Each row
-    /// must come out exactly as `act_one` would give it.
-    fn act_batch(
-        &self,
-        obs: &[[f32; OBS_SIZE]],
-        states: &mut [PolicyState],
-        out: &mut [[f64; NJ]],
-    ) {
-        for ((o, s), a) in obs.iter().zip(states.iter_mut()).zip(out.iter_mut()) {
+    /// One step for a run of envs: `obs` and `out` hold one row per state, row k of each belonging
+    /// to the same env. Each row must come out exactly as `act_one` would give it.
+    fn act_batch(&self, obs: &[f32], states: &mut [PolicyState], out: &mut [f64]) {
+        let n = states.len();
+        if n == 0 {
+            return;
+        }
+        let (o, a) = (obs.len() / n, out.len() / n);
+        for ((o, s), a) in obs
+            .chunks_exact(o)
+            .zip(states.iter_mut())
+            .zip(out.chunks_exact_mut(a))
+        {
             self.act_one(o, s, a);
         }
     }
@@ -144,8 +159,8 @@ impl Policy for Stationary {
     fn name(&self) -> &str {
         "stationary"
     }
-    fn act(&self, _: &[f32; OBS_SIZE], _: &mut Rng, out: &mut [f64; NJ]) {
-        *out = [0.0; NJ];
+    fn act(&self, _: &[f32], _: &mut Rng, out: &mut [f64]) {
+        out.fill(0.0);
     }
 }
 
@@ -157,7 +172,7 @@ impl Policy for Random {
     fn name(&self) -> &str {
         "random"
     }
-    fn act(&self, _: &[f32; OBS_SIZE], rng: &mut Rng, out: &mut [f64; NJ]) {
+    fn act(&self, _: &[f32], rng: &mut Rng, out: &mut [f64]) {
         for v in out.iter_mut() {
             *v = rng.random_range(-2.0..=2.0);
         }
@@ -174,8 +189,11 @@ impl Policy for Lunge {
     fn name(&self) -> &str {
         "lunge"
     }
-    fn act(&self, obs: &[f32; OBS_SIZE], _: &mut Rng, out: &mut [f64; NJ]) {
-        *out = [0.0; NJ];
+    fn check_fits(&self, model: &SportModel) -> Result<(), crate::SimError> {
+        fencers_only(self.name(), model)
+    }
+    fn act(&self, obs: &[f32], _: &mut Rng, out: &mut [f64]) {
+        out.fill(0.0);
         out[0] = (-4.0 * f64::from(obs[QPOS])).clamp(-2.0, 2.0); // back to the middle of the piste
         out[1] = 2.0; // advance
         out[4] = 1.0; // shoulder turn
@@ -193,8 +211,26 @@ impl Policy for Retreat {
     fn name(&self) -> &str {
         "retreat"
     }
-    fn act(&self, _: &[f32; OBS_SIZE], _: &mut Rng, out: &mut [f64; NJ]) {
-        *out = [0.0; NJ];
+    fn check_fits(&self, model: &SportModel) -> Result<(), crate::SimError> {
+        fencers_only(self.name(), model)
+    }
+    fn act(&self, _: &[f32], _: &mut Rng, out: &mut [f64]) {
+        out.fill(0.0);
         out[1] = -2.0;
     }
+}
+
+/// `lunge` and `retreat` move a fencer's joints by their place in fencing's layout.
+fn fencers_only(policy: &str, model: &SportModel) -> Result<(), crate::SimError> {
+    if matches!(model.layout.observation, ObservationKind::Fencing { .. }) {
+        return Ok(());
+    }
+    Err(crate::SimError::PolicySizes {
+        policy: policy.to_string(),
+        obs: FENCING_OBS_SIZE,
+        act: FENCER_NJ,
+        sport: model.sport.clone(),
+        sport_obs: model.obs_size(),
+        sport_act: model.action_size(),
+    })
 }

@@ -4,7 +4,8 @@
 //! hash every N steps.
 //!
 //! Layout (little-endian): magic `PISTERPL`, format version (u32), header length (u32) and header
-//! (JSON), step count (u32), 20 f64 controls per step, hash count (u32), (step u32, hash u64) pairs,
+//! (JSON), step count (u32), 2 x the action size f64 controls per step (the header's
+//! `action_size`, absent for fencing's 10: 20 per step), hash count (u32), (step u32, hash u64) pairs,
 //! the final state hash (u64), and an FNV-1a checksum (u64) of every byte before it. Every length is
 //! capped before anything is allocated, so a hostile file cannot make the reader allocate gigabytes.
 
@@ -17,13 +18,15 @@ use serde::{Deserialize, Serialize};
 use crate::contest::Match;
 use crate::error::{ReplayFormatError, SimError};
 use crate::hash::StateHasher;
-use crate::layout::NJ;
+use crate::layout::FENCER_NJ;
 
 pub const MAGIC: &[u8; 8] = b"PISTERPL";
 pub const FORMAT_VERSION: u32 = 1;
 const MAX_HEADER: usize = 1 << 20;
 /// More steps than any rule file's episode could take (a 10-hour bout at 20 steps per second).
 pub const MAX_STEPS: usize = 720_000;
+/// More motors per player than any model piste reads.
+pub const MAX_ACTION_SIZE: usize = 64;
 
 /// What a replay depends on.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -49,14 +52,30 @@ pub struct ReplayHeader {
     /// from the file otherwise, so a replay without one reads and writes as before.
     #[serde(default, skip_serializing_if = "Option::is_none")]
     pub rules_seed: Option<u64>,
+    /// Controls per player per step: the model's action size. Absent from the file for fencing's
+    /// 10, so a fencing replay reads and writes as before.
+    #[serde(
+        default = "fencer_action_size",
+        skip_serializing_if = "is_fencer_action_size"
+    )]
+    pub action_size: usize,
+}
+
+fn fencer_action_size() -> usize {
+    FENCER_NJ
+}
+
+fn is_fencer_action_size(n: &usize) -> bool {
+    *n == FENCER_NJ
 }
 
 /// A recorded match.
 #[derive(Debug, Clone, PartialEq)]
 pub struct Replay {
     pub header: ReplayHeader,
-    /// Both fencers' controls per step (left's 10, then right's).
-    pub controls: Vec<[f64; 2 * NJ]>,
+    /// Both players' controls, step after step: per step left's `header.action_size`, then right's
+    /// (see [`Replay::row`]).
+    pub controls: Vec<f64>,
     /// (step, state hash) every `hash_every` steps.
     pub hashes: Vec<(u32, u64)>,
     /// The state hash after the last step.
@@ -96,6 +115,7 @@ impl Recorder {
             random_init: spec.random_init(),
             hash_every: hash_every.max(1),
             rules_seed: spec.rules_seed(),
+            action_size: spec.model().action_size(),
         };
         Recorder {
             replay: Replay {
@@ -110,10 +130,8 @@ impl Recorder {
     /// Records the step the match has just taken.
     pub fn record(&mut self, m: &Match) {
         let c = m.controls();
-        let mut row = [0.0; 2 * NJ];
-        row[..NJ].copy_from_slice(&c[0]);
-        row[NJ..].copy_from_slice(&c[1]);
-        self.replay.controls.push(row);
+        self.replay.controls.extend_from_slice(&c[0]);
+        self.replay.controls.extend_from_slice(&c[1]);
         let step = m.step_count();
         let hash = m.state_hash();
         if step.is_multiple_of(self.replay.header.hash_every) {
@@ -128,18 +146,27 @@ impl Recorder {
 }
 
 impl Replay {
+    /// Steps recorded.
+    pub fn steps(&self) -> usize {
+        self.controls.len() / (2 * self.header.action_size).max(1)
+    }
+
+    /// Step `t`'s controls (0-based): left's `header.action_size`, then right's.
+    pub fn row(&self, t: usize) -> &[f64] {
+        let w = 2 * self.header.action_size;
+        &self.controls[t * w..(t + 1) * w]
+    }
+
     pub fn to_bytes(&self) -> Vec<u8> {
         let header = serde_json::to_vec(&self.header).expect("a replay header always serializes");
-        let mut out = Vec::with_capacity(32 + header.len() + self.controls.len() * 2 * NJ * 8);
+        let mut out = Vec::with_capacity(32 + header.len() + self.controls.len() * 8);
         out.extend_from_slice(MAGIC);
         out.extend_from_slice(&FORMAT_VERSION.to_le_bytes());
         out.extend_from_slice(&(header.len() as u32).to_le_bytes());
         out.extend_from_slice(&header);
-        out.extend_from_slice(&(self.controls.len() as u32).to_le_bytes());
-        for row in &self.controls {
-            for v in row {
-                out.extend_from_slice(&v.to_le_bytes());
-            }
+        out.extend_from_slice(&(self.steps() as u32).to_le_bytes());
+        for v in &self.controls {
+            out.extend_from_slice(&v.to_le_bytes());
         }
         out.extend_from_slice(&(self.hashes.len() as u32).to_le_bytes());
         for (step, hash) in &self.hashes {
@@ -180,19 +207,22 @@ impl Replay {
         let header: ReplayHeader =
             serde_json::from_slice(r.take(header_len).map_err(|_| truncated("header"))?)
                 .map_err(ReplayFormatError::Header)?;
-        let steps = r.len("step count", MAX_STEPS, 2 * NJ * 8)?;
-        let mut controls = Vec::with_capacity(steps);
-        for _ in 0..steps {
-            let mut row = [0.0; 2 * NJ];
-            for v in row.iter_mut() {
-                *v = f64::from_le_bytes(
-                    r.take(8)
-                        .map_err(|_| truncated("controls"))?
-                        .try_into()
-                        .expect("8 bytes"),
-                );
-            }
-            controls.push(row);
+        let width = header.action_size;
+        if !(1..=MAX_ACTION_SIZE).contains(&width) {
+            return Err(ReplayFormatError::ActionSize {
+                n: width,
+                cap: MAX_ACTION_SIZE,
+            });
+        }
+        let steps = r.len("step count", MAX_STEPS, 2 * width * 8)?;
+        let mut controls = Vec::with_capacity(steps * 2 * width);
+        for _ in 0..steps * 2 * width {
+            controls.push(f64::from_le_bytes(
+                r.take(8)
+                    .map_err(|_| truncated("controls"))?
+                    .try_into()
+                    .expect("8 bytes"),
+            ));
         }
         let n_hashes = r.len("hash count", MAX_STEPS, 12)?;
         let mut hashes = Vec::with_capacity(n_hashes);
@@ -229,7 +259,7 @@ impl Replay {
             source,
         };
         let meta = std::fs::metadata(path).map_err(io)?;
-        let cap = (MAX_HEADER + MAX_STEPS * (2 * NJ * 8 + 12) + 64) as u64;
+        let cap = (MAX_HEADER + MAX_STEPS * (2 * MAX_ACTION_SIZE * 8 + 12) + 64) as u64;
         if meta.len() > cap {
             return Err(SimError::Replay {
                 path: path.display().to_string(),
@@ -368,11 +398,12 @@ pub fn play(
     m.reset_episode(h.seed, h.env_index, h.episode);
     frame(m);
     let mut next = replay.hashes.iter().peekable();
-    for (t, row) in replay.controls.iter().enumerate() {
+    for t in 0..replay.steps() {
         if m.outcome().terminated() {
             return Err(SimError::ReplayPastEnd { step: t });
         }
-        m.step(&row[..NJ], &row[NJ..])?;
+        let (left, right) = replay.row(t).split_at(replay.header.action_size);
+        m.step(left, right)?;
         frame(m);
         let step = m.step_count();
         while let Some((s, expected)) = next.peek() {
@@ -399,7 +430,7 @@ pub fn play(
         });
     }
     Ok(Verification::Identical {
-        steps: replay.controls.len(),
+        steps: replay.steps(),
     })
 }
 

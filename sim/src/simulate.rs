@@ -14,8 +14,6 @@ use crate::batch::{Batch, BatchSpec, EnvInfo, Outputs, Player};
 use crate::contest::{Drift, Match, MatchSpec};
 use crate::error::{LoadRulesError, SimError};
 use crate::hash::StateHasher;
-use crate::layout::NJ;
-use crate::observation::OBS_SIZE;
 use crate::opponent;
 use crate::replay::{self, Recorder, Replay, Verification};
 use crate::tally::{Category, Tally, classify};
@@ -248,27 +246,19 @@ pub fn simulate(a: &SimulateArgs) -> Result<Simulation, SimulateError> {
         })?;
     }
     let n_terms = batch.n_terms();
-    let (mut obs, mut final_obs) = (
-        vec![0f32; n_envs * 2 * OBS_SIZE],
-        vec![0f32; n_envs * 2 * OBS_SIZE],
-    );
+    let (no, na) = (batch.obs_size(), batch.action_size());
+    let (mut obs, mut final_obs) = (vec![0f32; n_envs * 2 * no], vec![0f32; n_envs * 2 * no]);
     let (mut rewards, mut terms) = (vec![0f32; n_envs * 2], vec![0f32; n_envs * 2 * n_terms]);
     let (mut terminated, mut truncated) = (vec![0u8; n_envs], vec![0u8; n_envs]);
     let mut info = vec![EnvInfo::default(); n_envs];
-    let mut actions = vec![0f64; n_envs * 2 * NJ];
+    let mut actions = vec![0f64; n_envs * 2 * na];
     // Env i plays matches i, i + n, i + 2n, ...; match k always starts from (seed, k, episode 0).
     let mut playing: Vec<Option<u64>> = (0..n_envs as u64).map(Some).collect();
     let mut next = n_envs as u64;
     let mut recorders: Vec<Option<Recorder>> = vec![None; n_envs];
     for (i, k) in playing.iter().enumerate() {
         let k = k.expect("every env starts a match");
-        batch.reset_env(
-            i,
-            a.seed,
-            k,
-            0,
-            &mut obs[i * 2 * OBS_SIZE..(i + 1) * 2 * OBS_SIZE],
-        )?;
+        batch.reset_env(i, a.seed, k, 0, &mut obs[i * 2 * no..(i + 1) * 2 * no])?;
         if keep(k) {
             recorders[i] = Some(Recorder::start(
                 batch.get(i).expect("env exists"),
@@ -313,13 +303,7 @@ pub fn simulate(a: &SimulateArgs) -> Result<Simulation, SimulateError> {
             }
             if next < a.episodes {
                 playing[i] = Some(next);
-                batch.reset_env(
-                    i,
-                    a.seed,
-                    next,
-                    0,
-                    &mut obs[i * 2 * OBS_SIZE..(i + 1) * 2 * OBS_SIZE],
-                )?;
+                batch.reset_env(i, a.seed, next, 0, &mut obs[i * 2 * no..(i + 1) * 2 * no])?;
                 if keep(next) {
                     recorders[i] = Some(Recorder::start(
                         batch.get(i).expect("env exists"),

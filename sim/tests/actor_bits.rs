@@ -7,8 +7,8 @@
 use std::path::PathBuf;
 
 use piste_sim::{
-    Actor, ActorPolicy, NJ, OBS_SIZE, OptionsActor, OptionsPolicy, Policy, PolicyState, RngStream,
-    episode_rng, resolve_policy,
+    Actor, ActorPolicy, FENCING_ACTION_SIZE, FENCING_OBS_SIZE, OptionsActor, OptionsPolicy, Policy,
+    PolicyState, RngStream, episode_rng, resolve_policy,
 };
 use rand::Rng as _;
 use sha2::{Digest, Sha256};
@@ -150,27 +150,28 @@ fn temp_file(name: &str, bytes: &[u8]) -> PathBuf {
 /// plays it: each env of a run from its own stream.
 fn sampled_digest() -> String {
     let mut h = Sha256::new();
-    let net = Net::new(&[OBS_SIZE, 48, 40, NJ], &ACTS, 77);
+    let net = Net::new(&[FENCING_OBS_SIZE, 48, 40, FENCING_ACTION_SIZE], &ACTS, 77);
     let mut gauss = vec![1u8];
-    (0..NJ).for_each(|j| gauss.extend((-1.0f32 + 0.1 * j as f32).to_le_bytes()));
+    (0..FENCING_ACTION_SIZE).for_each(|j| gauss.extend((-1.0f32 + 0.1 * j as f32).to_le_bytes()));
     // The squashed Gaussian: the latent is the first two ops (48 wide), then a final tanh.
-    let mut sq = Net::new(&[OBS_SIZE, 48, 40, NJ], &ACTS, 78);
+    let mut sq = Net::new(&[FENCING_OBS_SIZE, 48, 40, FENCING_ACTION_SIZE], &ACTS, 78);
     sq.op(2, &[]);
     let mut squashed = vec![2u8];
     squashed.extend(2u32.to_le_bytes());
     squashed.extend(48u32.to_le_bytes());
-    squashed.extend((NJ as u32).to_le_bytes());
+    squashed.extend((FENCING_ACTION_SIZE as u32).to_le_bytes());
     let mut rng = episode_rng(79, 0, 0, RngStream::StartNoise);
-    (0..48 * NJ + NJ).for_each(|_| squashed.extend(rng.random_range(-0.3f32..0.3).to_le_bytes()));
+    (0..48 * FENCING_ACTION_SIZE + FENCING_ACTION_SIZE)
+        .for_each(|_| squashed.extend(rng.random_range(-0.3f32..0.3).to_le_bytes()));
     squashed.extend((-3.0f32).to_le_bytes());
     squashed.extend(0.5f32.to_le_bytes());
     let files = [
         temp_file("gauss.piste-actor", &net.file(4, 1, 0.7, &gauss)),
         temp_file("squashed.piste-actor", &sq.file(4, 2, 0.7, &squashed)),
     ];
-    let obs = observations(45, OBS_SIZE, 5);
-    let obs: Vec<[f32; OBS_SIZE]> = obs
-        .chunks_exact(OBS_SIZE)
+    let obs = observations(45, FENCING_OBS_SIZE, 5);
+    let obs: Vec<[f32; FENCING_OBS_SIZE]> = obs
+        .chunks_exact(FENCING_OBS_SIZE)
         .map(|o| o.try_into().unwrap())
         .collect();
     for f in &files {
@@ -185,9 +186,9 @@ fn sampled_digest() -> String {
                 })
                 .collect();
             for _ in 0..3 {
-                let mut out = vec![[0.0; NJ]; rows];
-                p.act_batch(&obs[at..at + rows], &mut states, &mut out);
-                bits(&mut h, out.as_flattened());
+                let mut out = vec![0.0; rows * FENCING_ACTION_SIZE];
+                p.act_batch(obs[at..at + rows].as_flattened(), &mut states, &mut out);
+                bits(&mut h, &out);
             }
             at += rows;
         }
@@ -202,21 +203,28 @@ fn options_file(k: usize, choice: u8) -> Vec<u8> {
     v.extend(3u32.to_le_bytes());
     v.extend(2u32.to_le_bytes());
     v.extend(b"{}");
-    v.extend((OBS_SIZE as u32).to_le_bytes());
-    v.extend((NJ as u32).to_le_bytes());
+    v.extend((FENCING_OBS_SIZE as u32).to_le_bytes());
+    v.extend((FENCING_ACTION_SIZE as u32).to_le_bytes());
     v.extend((k as u32).to_le_bytes());
     v.push(choice);
     let mut nets = vec![
-        Net::new(&[OBS_SIZE, OBS_SIZE], &ACTS, 90).file(1, 1, 5.0, &[]),
-        Net::new(&[OBS_SIZE, 24, k], &ACTS, 91).file(1, 1, 1e30, &[]),
+        Net::new(&[FENCING_OBS_SIZE, FENCING_OBS_SIZE], &ACTS, 90).file(1, 1, 5.0, &[]),
+        Net::new(&[FENCING_OBS_SIZE, 24, k], &ACTS, 91).file(1, 1, 1e30, &[]),
     ];
     for o in 0..k {
-        let mut t = Net::new(&[OBS_SIZE, 16, 1], &ACTS[1..], 92 + o as u64);
+        let mut t = Net::new(&[FENCING_OBS_SIZE, 16, 1], &ACTS[1..], 92 + o as u64);
         t.op(6, &[]);
         nets.push(t.file(1, 1, 1.0, &[]));
     }
     for o in 0..k {
-        nets.push(Net::new(&[OBS_SIZE, 32, NJ], &ACTS[2..], 100 + o as u64).file(1, 2, 0.7, &[]));
+        nets.push(
+            Net::new(
+                &[FENCING_OBS_SIZE, 32, FENCING_ACTION_SIZE],
+                &ACTS[2..],
+                100 + o as u64,
+            )
+            .file(1, 2, 0.7, &[]),
+        );
     }
     for n in nets {
         v.extend((n.len() as u32).to_le_bytes());
@@ -230,17 +238,17 @@ fn options_file(k: usize, choice: u8) -> Vec<u8> {
 /// Options files stepped over episodes of 20 steps, the option carried in each env's state.
 fn options_digest() -> String {
     let mut h = Sha256::new();
-    let obs = observations(40, OBS_SIZE, 6);
+    let obs = observations(40, FENCING_OBS_SIZE, 6);
     for choice in [1, 2] {
         let bytes = options_file(4, choice);
         let a = OptionsActor::parse(&bytes).unwrap();
         let mut rng = episode_rng(11, 0, 0, RngStream::RightPolicy);
         let mut option = None;
-        for (t, o) in obs.chunks_exact(OBS_SIZE).enumerate() {
+        for (t, o) in obs.chunks_exact(FENCING_OBS_SIZE).enumerate() {
             if t % 20 == 0 {
                 option = None;
             }
-            let mut out = [0.0; NJ];
+            let mut out = [0.0; FENCING_ACTION_SIZE];
             a.step(o, &mut rng, &mut option, &mut out);
             bits(&mut h, &out);
             h.update(option.unwrap().to_le_bytes());
@@ -256,11 +264,10 @@ fn options_digest() -> String {
                 rng: episode_rng(12, 0, 0, RngStream::LeftPolicy),
                 slot: vec![0.0; p.state_size()],
             };
-            let first: [f32; OBS_SIZE] = obs[..OBS_SIZE].try_into().unwrap();
-            p.reset(&first, &mut s);
-            for o in obs.chunks_exact(OBS_SIZE) {
-                let mut out = [0.0; NJ];
-                p.act_one(o.try_into().unwrap(), &mut s, &mut out);
+            p.reset(&obs[..FENCING_OBS_SIZE], &mut s);
+            for o in obs.chunks_exact(FENCING_OBS_SIZE) {
+                let mut out = [0.0; FENCING_ACTION_SIZE];
+                p.act_one(o, &mut s, &mut out);
                 bits(&mut h, &out);
                 bits(&mut h, &s.slot);
             }

@@ -8,8 +8,8 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use piste_sim::{
-    Batch, BatchSpec, EnvInfo, NJ, OBS_SIZE, Outputs, Player, Policy, PolicyState, Rng,
-    built_in_policy, resolve_policy,
+    Batch, BatchSpec, EnvInfo, FENCING_ACTION_SIZE, FENCING_OBS_SIZE, Outputs, Player, Policy,
+    PolicyState, Rng, built_in_policy, resolve_policy,
 };
 use rand::Rng as _;
 use sha2::{Digest, Sha256};
@@ -43,17 +43,17 @@ impl Policy for Sticky {
     fn name(&self) -> &str {
         "sticky"
     }
-    fn act(&self, _: &[f32; OBS_SIZE], _: &mut Rng, out: &mut [f64; NJ]) {
-        *out = [0.0; NJ];
+    fn act(&self, _: &[f32], _: &mut Rng, out: &mut [f64]) {
+        out.fill(0.0);
     }
     fn state_size(&self) -> usize {
         1
     }
-    fn reset(&self, _: &[f32; OBS_SIZE], state: &mut PolicyState) {
+    fn reset(&self, _: &[f32], state: &mut PolicyState) {
         state.slot[0] = state.rng.random_range(-2.0..=2.0);
     }
-    fn act_one(&self, _: &[f32; OBS_SIZE], state: &mut PolicyState, out: &mut [f64; NJ]) {
-        *out = [state.slot[0]; NJ];
+    fn act_one(&self, _: &[f32], state: &mut PolicyState, out: &mut [f64]) {
+        out.fill(state.slot[0]);
         out[1] = 2.0;
         state.slot[0] = -state.slot[0];
     }
@@ -72,11 +72,14 @@ fn run(left: &Player, right: &Player, n: usize, threads: usize, steps: usize) ->
     )
     .unwrap();
     let terms = b.n_terms();
-    let (mut obs, mut fin) = (vec![0f32; n * 2 * OBS_SIZE], vec![0f32; n * 2 * OBS_SIZE]);
+    let (mut obs, mut fin) = (
+        vec![0f32; n * 2 * FENCING_OBS_SIZE],
+        vec![0f32; n * 2 * FENCING_OBS_SIZE],
+    );
     let (mut rew, mut tr) = (vec![0f32; n * 2], vec![0f32; n * 2 * terms]);
     let (mut te, mut tu) = (vec![0u8; n], vec![0u8; n]);
     let mut info = vec![EnvInfo::default(); n];
-    let mut actions = vec![0f64; n * 2 * NJ];
+    let mut actions = vec![0f64; n * 2 * FENCING_ACTION_SIZE];
     b.reset(41, &mut obs).unwrap();
     let mut episodes = 0;
     // Every step's state hash of each env, folded: a difference in any episode shows, not only in the

@@ -9,8 +9,8 @@ use std::path::PathBuf;
 use std::sync::Arc;
 
 use piste_sim::{
-    Actor, Batch, BatchSpec, EnvInfo, Match, NJ, OBS_SIZE, Outputs, Player, Replay, Verification,
-    built_in_policy, resolve_policy, verify_replay,
+    Actor, Batch, BatchSpec, EnvInfo, FENCING_ACTION_SIZE, FENCING_OBS_SIZE, Match, Outputs,
+    Player, Replay, Verification, built_in_policy, resolve_policy, verify_replay,
 };
 
 fn fixture(name: &str) -> PathBuf {
@@ -62,13 +62,16 @@ fn a_version_1_actor_plays_the_recorded_controls_to_the_bit() {
         )
         .unwrap();
         let terms = b.n_terms();
-        let (mut obs, mut fin) = (vec![0f32; n * 2 * OBS_SIZE], vec![0f32; n * 2 * OBS_SIZE]);
+        let (mut obs, mut fin) = (
+            vec![0f32; n * 2 * FENCING_OBS_SIZE],
+            vec![0f32; n * 2 * FENCING_OBS_SIZE],
+        );
         let (mut rew, mut tr) = (vec![0f32; n * 2], vec![0f32; n * 2 * terms]);
         let (mut te, mut tu) = (vec![0u8; n], vec![0u8; n]);
         let mut info = vec![EnvInfo::default(); n];
-        let mut actions = vec![0f64; n * 2 * NJ];
+        let mut actions = vec![0f64; n * 2 * FENCING_ACTION_SIZE];
         b.reset(h.seed, &mut obs).unwrap();
-        let mut played: Vec<Vec<[f64; 2 * NJ]>> = vec![Vec::new(); n];
+        let mut played: Vec<Vec<f64>> = vec![Vec::new(); n];
         while te.contains(&0) {
             let mut out = Outputs {
                 obs: &mut obs,
@@ -84,17 +87,14 @@ fn a_version_1_actor_plays_the_recorded_controls_to_the_bit() {
             for (e, m) in b.matches().enumerate() {
                 if m.step_count() > before[e] {
                     let c = m.controls();
-                    let mut row = [0.0; 2 * NJ];
-                    row[..NJ].copy_from_slice(&c[0]);
-                    row[NJ..].copy_from_slice(&c[1]);
-                    played[e].push(row);
+                    played[e].extend_from_slice(&c[0]);
+                    played[e].extend_from_slice(&c[1]);
                 }
             }
         }
         for r in &recorded {
             let got = &played[r.header.env_index as usize];
-            let bits =
-                |v: &[[f64; 2 * NJ]]| v.iter().flatten().map(|x| x.to_bits()).collect::<Vec<_>>();
+            let bits = |v: &[f64]| v.iter().map(|x| x.to_bits()).collect::<Vec<_>>();
             assert_eq!(
                 bits(got),
                 bits(&r.controls),

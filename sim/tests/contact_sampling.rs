@@ -9,7 +9,7 @@ use std::sync::Arc;
 
 use common::{Actions, rules, sport_file};
 use piste_rules::{Agent, RuleSet};
-use piste_sim::{Match, MatchSpec, NJ, built_in_policy};
+use piste_sim::{FENCING_ACTION_SIZE, Match, MatchSpec, built_in_policy};
 
 fn per_step_foil() -> Arc<RuleSet> {
     let text = format!("include \"{}\"\ncontacts per step\n", sport_file("foil"));
@@ -28,9 +28,9 @@ fn decided(rules: &Arc<RuleSet>, seed: u64) -> (Option<u32>, String) {
     let mut rng = piste_sim::episode_rng(seed, 0, 0, piste_sim::RngStream::LeftPolicy);
     let lunge = built_in_policy("lunge").unwrap();
     let mut actions = Actions::new(seed);
-    let mut a = [0.0; NJ];
+    let mut a = [0.0; FENCING_ACTION_SIZE];
     for _ in 0..700 {
-        let obs = *m.observation(Agent::Left);
+        let obs = m.observation(Agent::Left).to_vec();
         lunge.act(&obs, &mut rng, &mut a);
         let (_, right) = actions.next();
         let o = *m.step(&a, &right).unwrap();

@@ -5,7 +5,9 @@ mod common;
 
 use common::{Actions, spec, spec_with};
 use piste_rules::Agent;
-use piste_sim::{Batch, BatchSpec, EnvInfo, Match, NJ, OBS_SIZE, Outputs, Player};
+use piste_sim::{
+    Batch, BatchSpec, EnvInfo, FENCING_ACTION_SIZE, FENCING_OBS_SIZE, Match, Outputs, Player,
+};
 
 /// Plays `steps` steps of random actions (resetting finished episodes) and returns the final hash.
 fn play(m: &mut Match, actions: &mut Actions, steps: usize) -> u64 {
@@ -69,15 +71,17 @@ fn reset_after_steps_equals_a_fresh_reset() {
 fn start_noise_does_not_accumulate_across_resets() {
     let mut m = Match::new(spec_with("foil", &[], 0.1));
     m.reset_episode(5, 0, 0);
-    let first = *m.observation(Agent::Left);
+    let first = m.observation(Agent::Left).to_vec();
     for _ in 0..5 {
         m.reset_episode(5, 0, 0);
     }
     assert_eq!(&first, m.observation(Agent::Left));
     assert!(
-        first[..NJ].iter().all(|q| q.abs() <= 0.1 + 1e-6),
+        first[..FENCING_ACTION_SIZE]
+            .iter()
+            .all(|q| q.abs() <= 0.1 + 1e-6),
         "noise stays within U(-0.1, 0.1): {:?}",
-        &first[..NJ]
+        &first[..FENCING_ACTION_SIZE]
     );
 }
 
@@ -127,7 +131,10 @@ fn restoring_is_exact_and_dropping_the_warm_start_diverges() {
     let mut cold_differs = 0;
     for t in 0..actions.len() - 1 {
         let a = &actions[t];
-        if m.step(&a[..NJ], &a[NJ..]).unwrap().terminated() {
+        if m.step(&a[..FENCING_ACTION_SIZE], &a[FENCING_ACTION_SIZE..])
+            .unwrap()
+            .terminated()
+        {
             break;
         }
         let snap = m.snapshot();
@@ -139,9 +146,13 @@ fn restoring_is_exact_and_dropping_the_warm_start_diverges() {
         let b = &actions[t + 1];
         let mut original = Match::new(spec("foil"));
         original.restore(&snap);
-        original.step(&b[..NJ], &b[NJ..]).unwrap();
-        warm.step(&b[..NJ], &b[NJ..]).unwrap();
-        cold.step(&b[..NJ], &b[NJ..]).unwrap();
+        original
+            .step(&b[..FENCING_ACTION_SIZE], &b[FENCING_ACTION_SIZE..])
+            .unwrap();
+        warm.step(&b[..FENCING_ACTION_SIZE], &b[FENCING_ACTION_SIZE..])
+            .unwrap();
+        cold.step(&b[..FENCING_ACTION_SIZE], &b[FENCING_ACTION_SIZE..])
+            .unwrap();
         assert_eq!(
             warm.state_hash(),
             original.state_hash(),
@@ -198,8 +209,8 @@ fn run_batch(mut b: Batch, steps: usize) -> Vec<u64> {
     let n_envs = b.n_envs();
     let terms = b.n_terms();
     let (mut obs, mut fin) = (
-        vec![0f32; n_envs * 2 * OBS_SIZE],
-        vec![0f32; n_envs * 2 * OBS_SIZE],
+        vec![0f32; n_envs * 2 * FENCING_OBS_SIZE],
+        vec![0f32; n_envs * 2 * FENCING_OBS_SIZE],
     );
     let (mut rew, mut tr) = (vec![0f32; n_envs * 2], vec![0f32; n_envs * 2 * terms]);
     let (mut te, mut tu) = (vec![0u8; n_envs], vec![0u8; n_envs]);
@@ -207,12 +218,15 @@ fn run_batch(mut b: Batch, steps: usize) -> Vec<u64> {
     b.reset(99, &mut obs).unwrap();
     // Env i's actions come from its own stream, so env 0 sees the same actions in every batch size.
     let mut streams: Vec<Actions> = (0..n_envs as u64).map(|i| Actions::new(1000 + i)).collect();
-    let mut actions = vec![0f64; n_envs * 2 * NJ];
+    let mut actions = vec![0f64; n_envs * 2 * FENCING_ACTION_SIZE];
     for _ in 0..steps {
         for (i, s) in streams.iter_mut().enumerate() {
             let (l, r) = s.next();
-            actions[i * 2 * NJ..i * 2 * NJ + NJ].copy_from_slice(&l);
-            actions[i * 2 * NJ + NJ..(i + 1) * 2 * NJ].copy_from_slice(&r);
+            actions[i * 2 * FENCING_ACTION_SIZE..i * 2 * FENCING_ACTION_SIZE + FENCING_ACTION_SIZE]
+                .copy_from_slice(&l);
+            actions[i * 2 * FENCING_ACTION_SIZE + FENCING_ACTION_SIZE
+                ..(i + 1) * 2 * FENCING_ACTION_SIZE]
+                .copy_from_slice(&r);
         }
         let mut out = Outputs {
             obs: &mut obs,
@@ -303,11 +317,14 @@ fn a_batch_of_rules_without_shaped_terms_steps_every_env() {
                 .auto_reset(true),
         )
         .unwrap();
-        let (mut obs, mut fin) = (vec![0f32; n * 2 * OBS_SIZE], vec![0f32; n * 2 * OBS_SIZE]);
+        let (mut obs, mut fin) = (
+            vec![0f32; n * 2 * FENCING_OBS_SIZE],
+            vec![0f32; n * 2 * FENCING_OBS_SIZE],
+        );
         let (mut rew, mut tr) = (vec![0f32; n * 2], Vec::<f32>::new());
         let (mut te, mut tu) = (vec![0u8; n], vec![0u8; n]);
         let mut info = vec![EnvInfo::default(); n];
-        let mut actions = vec![0.5f64; n * 2 * NJ];
+        let mut actions = vec![0.5f64; n * 2 * FENCING_ACTION_SIZE];
         for _ in 0..3 {
             let mut out = Outputs {
                 obs: &mut obs,

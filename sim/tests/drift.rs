@@ -4,7 +4,9 @@
 
 mod common;
 
-use piste_sim::{Drift, Match, MatchSpec, NJ, SimulateArgs, SimulateError, simulate};
+use piste_sim::{
+    Drift, FENCING_ACTION_SIZE, Match, MatchSpec, SimulateArgs, SimulateError, simulate,
+};
 
 fn start_qpos(m: &Match) -> Vec<f64> {
     m.arena().data().qpos().to_vec()
@@ -26,7 +28,8 @@ fn starts(drift: Option<Drift>, episodes: u64, steps_each: usize) -> Vec<Vec<f64
             if m.outcome().terminated() {
                 break;
             }
-            m.step(&[0.0; NJ], &[0.0; NJ]).unwrap();
+            m.step(&[0.0; FENCING_ACTION_SIZE], &[0.0; FENCING_ACTION_SIZE])
+                .unwrap();
         }
     }
     out

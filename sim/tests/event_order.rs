@@ -8,7 +8,7 @@ use std::sync::Arc;
 
 use common::{Actions, sport_file};
 use piste_rules::{Agent, RuleSet};
-use piste_sim::{FRAME_SKIP, Match, MatchSpec, NJ, built_in_policy};
+use piste_sim::{FENCING_ACTION_SIZE, FRAME_SKIP, Match, MatchSpec, built_in_policy};
 
 fn foil(extra: &str) -> Arc<RuleSet> {
     let text = format!("include \"{}\"\n{extra}\n", sport_file("foil"));
@@ -28,10 +28,10 @@ fn touch_substeps(rules: &Arc<RuleSet>, seed: u64) -> Vec<u8> {
     let mut rng = piste_sim::episode_rng(seed, 0, 0, piste_sim::RngStream::LeftPolicy);
     let lunge = built_in_policy("lunge").unwrap();
     let mut actions = Actions::new(seed);
-    let mut a = [0.0; NJ];
+    let mut a = [0.0; FENCING_ACTION_SIZE];
     let mut out = Vec::new();
     for _ in 0..700 {
-        let obs = *m.observation(Agent::Left);
+        let obs = m.observation(Agent::Left).to_vec();
         lunge.act(&obs, &mut rng, &mut a);
         let (_, right) = actions.next();
         let o = *m.step(&a, &right).unwrap();

@@ -7,8 +7,8 @@ mod common;
 use std::sync::Arc;
 
 use piste_sim::{
-    Batch, BatchSpec, EnvInfo, MAX_RANDOM_INIT, MatchSpec, NJ, OBS_SIZE, Outputs, Player, Policy,
-    PolicyState, Rng, SimError,
+    Batch, BatchSpec, EnvInfo, FENCING_ACTION_SIZE, FENCING_OBS_SIZE, MAX_RANDOM_INIT, MatchSpec,
+    Outputs, Player, Policy, PolicyState, Rng, SimError,
 };
 
 #[test]
@@ -24,7 +24,8 @@ fn start_noise_past_the_limit_is_refused_not_a_panic() {
     let spec = MatchSpec::new(rules, params, MAX_RANDOM_INIT).unwrap();
     let mut m = piste_sim::Match::new(spec);
     m.reset_episode(1, 0, 0);
-    m.step(&[0.0; NJ], &[0.0; NJ]).unwrap();
+    m.step(&[0.0; FENCING_ACTION_SIZE], &[0.0; FENCING_ACTION_SIZE])
+        .unwrap();
 }
 
 /// A player that plays still, then outputs NaN from step `from` on.
@@ -37,18 +38,18 @@ impl Policy for NanAfter {
     fn name(&self) -> &str {
         "nan_after.piste-actor"
     }
-    fn act(&self, _: &[f32; OBS_SIZE], _: &mut Rng, out: &mut [f64; NJ]) {
-        *out = [0.0; NJ];
+    fn act(&self, _: &[f32], _: &mut Rng, out: &mut [f64]) {
+        out.fill(0.0);
     }
     fn state_size(&self) -> usize {
         1
     }
-    fn reset(&self, _: &[f32; OBS_SIZE], state: &mut PolicyState) {
+    fn reset(&self, _: &[f32], state: &mut PolicyState) {
         state.slot[0] = 0.0;
     }
-    fn act_one(&self, _: &[f32; OBS_SIZE], state: &mut PolicyState, out: &mut [f64; NJ]) {
+    fn act_one(&self, _: &[f32], state: &mut PolicyState, out: &mut [f64]) {
         state.slot[0] += 1.0;
-        *out = [0.0; NJ];
+        out.fill(0.0);
         if state.slot[0] as usize >= self.from {
             out[3] = f64::NAN;
         }
@@ -72,11 +73,14 @@ fn a_nan_action_of_an_in_engine_player_names_the_player() {
         )
         .unwrap();
         let terms = b.n_terms();
-        let (mut obs, mut fin) = (vec![0f32; n * 2 * OBS_SIZE], vec![0f32; n * 2 * OBS_SIZE]);
+        let (mut obs, mut fin) = (
+            vec![0f32; n * 2 * FENCING_OBS_SIZE],
+            vec![0f32; n * 2 * FENCING_OBS_SIZE],
+        );
         let (mut rew, mut tr) = (vec![0f32; n * 2], vec![0f32; n * 2 * terms]);
         let (mut te, mut tu) = (vec![0u8; n], vec![0u8; n]);
         let mut info = vec![EnvInfo::default(); n];
-        let mut actions = vec![0f64; n * 2 * NJ];
+        let mut actions = vec![0f64; n * 2 * FENCING_ACTION_SIZE];
         b.reset(3, &mut obs).unwrap();
         let mut result = Ok(());
         let mut steps = 0;

@@ -5,15 +5,15 @@ mod common;
 
 use common::{Actions, spec, spec_with};
 use piste_rules::Agent;
-use piste_sim::{Fault, Match, NJ, OBS_QPOS, OBS_RATES, OBS_TIME, SimError};
+use piste_sim::{FENCING_ACTION_SIZE, Fault, Match, OBS_QPOS, OBS_RATES, OBS_TIME, SimError};
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 
-fn random_state(seed: u64) -> [([f64; NJ], [f64; NJ]); 2] {
+fn random_state(seed: u64) -> [([f64; FENCING_ACTION_SIZE], [f64; FENCING_ACTION_SIZE]); 2] {
     let mut rng = Pcg64Mcg::seed_from_u64(seed);
-    let mut s = [([0.0; NJ], [0.0; NJ]); 2];
+    let mut s = [([0.0; FENCING_ACTION_SIZE], [0.0; FENCING_ACTION_SIZE]); 2];
     for (q, v) in s.iter_mut() {
-        for i in 0..NJ {
+        for i in 0..FENCING_ACTION_SIZE {
             q[i] = rng.random_range(-0.3..0.3);
             v[i] = rng.random_range(-1.0..1.0);
         }
@@ -115,7 +115,7 @@ fn velocity_features_are_time_derivatives_of_the_vectors() {
     let mut b = Match::new(spec("foil"));
     for (agent, (q, v)) in [Agent::Left, Agent::Right].into_iter().zip(state) {
         a.set_joint_state(agent, &q, &v);
-        let moved: [f64; NJ] = std::array::from_fn(|i| q[i] + v[i] * dt);
+        let moved: [f64; FENCING_ACTION_SIZE] = std::array::from_fn(|i| q[i] + v[i] * dt);
         b.set_joint_state(agent, &moved, &v);
     }
     let (oa, ob) = (a.observation(Agent::Left), b.observation(Agent::Left));
@@ -133,7 +133,8 @@ fn velocity_features_are_time_derivatives_of_the_vectors() {
 fn time_feature_counts_steps_over_the_time_limit() {
     let mut m = Match::new(spec_with("foil", &[("time_limit", 200.0)], 0.0));
     for _ in 0..10 {
-        m.step(&[0.0; NJ], &[0.0; NJ]).unwrap();
+        m.step(&[0.0; FENCING_ACTION_SIZE], &[0.0; FENCING_ACTION_SIZE])
+            .unwrap();
     }
     assert!((m.observation(Agent::Right)[OBS_TIME] - 10.0 / 200.0).abs() < 1e-7);
 }
@@ -164,22 +165,22 @@ fn bad_actions_are_refused_and_nothing_is_stepped() {
     let before = m.state_hash();
     let short = [0.0; 9];
     assert!(matches!(
-        m.step(&short, &[0.0; NJ]),
+        m.step(&short, &[0.0; FENCING_ACTION_SIZE]),
         Err(SimError::ActionShape {
             expected: 10,
             got: 9,
             ..
         })
     ));
-    let mut nan = [0.0; NJ];
+    let mut nan = [0.0; FENCING_ACTION_SIZE];
     nan[3] = f64::NAN;
     assert!(matches!(
-        m.step(&[0.0; NJ], &nan),
+        m.step(&[0.0; FENCING_ACTION_SIZE], &nan),
         Err(SimError::ActionNotFinite { index: 3, .. })
     ));
-    let mut inf = [0.0; NJ];
+    let mut inf = [0.0; FENCING_ACTION_SIZE];
     inf[0] = f64::INFINITY;
-    let err = m.step(&inf, &[0.0; NJ]).unwrap_err();
+    let err = m.step(&inf, &[0.0; FENCING_ACTION_SIZE]).unwrap_err();
     assert!(err.to_string().contains("left"), "{err}");
     assert_eq!(m.state_hash(), before);
     assert_eq!(m.step_count(), 0);
@@ -192,8 +193,8 @@ fn out_of_range_controls_are_clamped() {
     let big = [5.0, -7.0, 2.5, -2.0, 1.0, 100.0, -100.0, 0.5, 3.0, -3.0];
     let clamped = big.map(|v: f64| v.clamp(-2.0, 2.0));
     for _ in 0..10 {
-        a.step(&big, &[0.0; NJ]).unwrap();
-        b.step(&clamped, &[0.0; NJ]).unwrap();
+        a.step(&big, &[0.0; FENCING_ACTION_SIZE]).unwrap();
+        b.step(&clamped, &[0.0; FENCING_ACTION_SIZE]).unwrap();
     }
     assert_eq!(a.state_hash(), b.state_hash());
     assert_eq!(a.controls()[0], clamped);
@@ -202,15 +203,18 @@ fn out_of_range_controls_are_clamped() {
 #[test]
 fn a_physics_divergence_ends_the_episode_and_says_so() {
     let mut m = Match::new(spec("foil"));
-    let q = [0.0; NJ];
-    let mut v = [0.0; NJ];
+    let q = [0.0; FENCING_ACTION_SIZE];
+    let mut v = [0.0; FENCING_ACTION_SIZE];
     v[2] = 1e300;
     m.set_joint_state(Agent::Left, &q, &v);
-    let o = *m.step(&[0.0; NJ], &[0.0; NJ]).unwrap();
+    let o = *m
+        .step(&[0.0; FENCING_ACTION_SIZE], &[0.0; FENCING_ACTION_SIZE])
+        .unwrap();
     assert_eq!(o.fault, Some(Fault::PhysicsDivergence));
     assert!(o.terminated());
     assert!(
-        m.step(&[0.0; NJ], &[0.0; NJ]).is_err(),
+        m.step(&[0.0; FENCING_ACTION_SIZE], &[0.0; FENCING_ACTION_SIZE])
+            .is_err(),
         "a finished episode is not stepped further"
     );
 }
@@ -220,7 +224,7 @@ fn the_stationary_start_pose_is_every_joint_at_zero() {
     let m = Match::new(spec("foil"));
     for agent in Agent::BOTH {
         assert!(
-            m.observation(agent)[OBS_QPOS..OBS_QPOS + 2 * NJ]
+            m.observation(agent)[OBS_QPOS..OBS_QPOS + 2 * FENCING_ACTION_SIZE]
                 .iter()
                 .all(|x| *x == 0.0)
         );

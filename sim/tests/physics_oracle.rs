@@ -6,7 +6,7 @@
 
 use std::sync::Arc;
 
-use piste_sim::{Arena, NJ, SportModel};
+use piste_sim::{Arena, FENCING_ACTION_SIZE, SportModel};
 use serde_json::Value;
 
 struct Case {
@@ -27,7 +27,10 @@ fn cases() -> Vec<Case> {
         .collect();
     // The fixture lists left's joints (0_) then right's (1_), each in piste's canonical order.
     for (i, name) in order.iter().enumerate() {
-        let (prefix, joint) = (if i < NJ { "0_" } else { "1_" }, piste_sim::JOINTS[i % NJ]);
+        let (prefix, joint) = (
+            if i < FENCING_ACTION_SIZE { "0_" } else { "1_" },
+            piste_sim::JOINTS[i % FENCING_ACTION_SIZE],
+        );
         assert!(
             name.starts_with(prefix) && name.contains(joint),
             "fixture joint {i} is {name}, expected {joint}"
@@ -60,8 +63,8 @@ fn cases() -> Vec<Case> {
         .collect()
 }
 
-fn both(arena: &Arena, f: impl Fn(&Arena, usize) -> [f64; NJ]) -> Vec<f64> {
-    let mut out = f(arena, 0).to_vec();
+fn both(arena: &Arena, f: impl Fn(&Arena, usize) -> Vec<f64>) -> Vec<f64> {
+    let mut out = f(arena, 0);
     out.extend(f(arena, 1));
     out
 }
@@ -79,7 +82,7 @@ fn free_running(model: &Arc<SportModel>, case: &Case) -> Vec<f64> {
     (0..50)
         .map(|t| {
             let a = &case.actions[t];
-            arena.step_controls(&a[..NJ], &a[NJ..]);
+            arena.step_controls(&a[..FENCING_ACTION_SIZE], &a[FENCING_ACTION_SIZE..]);
             max_err(&both(&arena, Arena::joint_positions), &case.qpos[t])
         })
         .collect()
@@ -92,17 +95,19 @@ fn restarts(model: &Arc<SportModel>, case: &Case) -> Vec<f64> {
         .map(|t| {
             if t > 0 {
                 for agent in 0..2 {
-                    let q: [f64; NJ] = case.qpos[t - 1][agent * NJ..(agent + 1) * NJ]
+                    let q: [f64; FENCING_ACTION_SIZE] = case.qpos[t - 1]
+                        [agent * FENCING_ACTION_SIZE..(agent + 1) * FENCING_ACTION_SIZE]
                         .try_into()
                         .unwrap();
-                    let v: [f64; NJ] = case.qvel[t - 1][agent * NJ..(agent + 1) * NJ]
+                    let v: [f64; FENCING_ACTION_SIZE] = case.qvel[t - 1]
+                        [agent * FENCING_ACTION_SIZE..(agent + 1) * FENCING_ACTION_SIZE]
                         .try_into()
                         .unwrap();
                     arena.set_joint_state(agent, &q, &v);
                 }
             }
             let a = &case.actions[t];
-            arena.step_controls(&a[..NJ], &a[NJ..]);
+            arena.step_controls(&a[..FENCING_ACTION_SIZE], &a[FENCING_ACTION_SIZE..]);
             max_err(&both(&arena, Arena::joint_positions), &case.qpos[t])
         })
         .collect()

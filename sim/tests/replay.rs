@@ -3,7 +3,7 @@
 mod common;
 
 use common::{Actions, spec_with, sport_file};
-use piste_sim::{Match, NJ, Recorder, Replay, Verification, verify_replay};
+use piste_sim::{FENCING_ACTION_SIZE, Match, Recorder, Replay, Verification, verify_replay};
 
 fn recorded(steps: usize) -> (Replay, Match) {
     let mut m = Match::new(spec_with("foil", &[("w_energy", 0.05)], 0.1));
@@ -33,7 +33,7 @@ fn a_replay_re_simulates_identically_through_a_file() {
     assert_eq!(
         verify_replay(&loaded, &mut fresh).unwrap(),
         Verification::Identical {
-            steps: replay.controls.len()
+            steps: replay.steps()
         }
     );
     assert_eq!(fresh.state_hash(), m.state_hash());
@@ -44,7 +44,7 @@ fn a_replay_re_simulates_identically_through_a_file() {
 #[test]
 fn a_changed_action_is_reported_at_the_first_differing_step() {
     let (mut replay, _) = recorded(120);
-    replay.controls[42][3] += 0.25;
+    replay.controls[42 * 2 * FENCING_ACTION_SIZE + 3] += 0.25;
     let path = tempdir().join("changed.replay");
     replay.save(&path).unwrap();
     let (v, _) = piste_sim::verify_file(&path, None).unwrap();
@@ -150,7 +150,7 @@ fn simulate_records_replays_that_verify() {
             "match {k}: {v:?}"
         );
     }
-    let _ = NJ;
+    let _ = FENCING_ACTION_SIZE;
 }
 
 fn record_args(

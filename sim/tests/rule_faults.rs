@@ -10,7 +10,8 @@ use std::sync::Arc;
 use common::spec;
 use piste_rules::RuleSet;
 use piste_sim::{
-    Batch, BatchSpec, EnvInfo, Fault, Match, MatchSpec, NJ, Outputs, Player, STEP_CAP_FACTOR,
+    Batch, BatchSpec, EnvInfo, FENCING_ACTION_SIZE, Fault, Match, MatchSpec, Outputs, Player,
+    STEP_CAP_FACTOR,
 };
 
 fn never_ends() -> MatchSpec {
@@ -65,7 +66,7 @@ fn the_builder_checks_random_init_and_has_the_documented_defaults() {
 #[test]
 fn an_episode_the_rules_never_end_is_cut_at_the_cap() {
     let mut m = Match::new(never_ends().with_step_cap(40));
-    let zero = [0.0; NJ];
+    let zero = [0.0; FENCING_ACTION_SIZE];
     for step in 1..=40 {
         let o = *m.step(&zero, &zero).unwrap();
         assert_eq!(o.truncated(), step == 40, "step {step}");
@@ -83,14 +84,14 @@ fn a_batch_reports_the_cap_as_truncated_with_cause_step_cap() {
     let mut batch = Batch::new(BatchSpec::new(spec, players).auto_reset(true)).unwrap();
     let n = 1;
     let (mut obs, mut final_obs) = (
-        vec![0f32; n * 2 * piste_sim::OBS_SIZE],
-        vec![0f32; n * 2 * piste_sim::OBS_SIZE],
+        vec![0f32; n * 2 * piste_sim::FENCING_OBS_SIZE],
+        vec![0f32; n * 2 * piste_sim::FENCING_OBS_SIZE],
     );
     let (mut rewards, mut terms) = (vec![0f32; n * 2], vec![0f32; 0]);
     let (mut terminated, mut truncated) = (vec![0u8; n], vec![0u8; n]);
     let mut info = vec![EnvInfo::default(); n];
     batch.reset(3, &mut obs).unwrap();
-    let mut actions = vec![0.0; n * 2 * NJ];
+    let mut actions = vec![0.0; n * 2 * FENCING_ACTION_SIZE];
     for step in 1..=25 {
         let mut out = Outputs {
             obs: &mut obs,
@@ -124,7 +125,7 @@ fn infinite_bonus() -> MatchSpec {
 #[test]
 fn an_infinite_term_is_an_error_naming_it_and_its_step() {
     let mut m = Match::new(infinite_bonus());
-    let zero = [0.0; NJ];
+    let zero = [0.0; FENCING_ACTION_SIZE];
     let e = m.step(&zero, &zero).unwrap_err().to_string();
     assert!(
         e.contains("inv.rules") && e.contains("reward term `inv`") && e.contains("at step 1"),
@@ -146,14 +147,14 @@ fn a_batch_reports_an_infinite_term_as_an_error() {
     .unwrap();
     let n = 2;
     let (mut obs, mut final_obs) = (
-        vec![0f32; n * 2 * piste_sim::OBS_SIZE],
-        vec![0f32; n * 2 * piste_sim::OBS_SIZE],
+        vec![0f32; n * 2 * piste_sim::FENCING_OBS_SIZE],
+        vec![0f32; n * 2 * piste_sim::FENCING_OBS_SIZE],
     );
     let (mut rewards, mut terms) = (vec![0f32; n * 2], vec![0f32; n * 2 * batch.n_terms()]);
     let (mut terminated, mut truncated) = (vec![0u8; n], vec![0u8; n]);
     let mut info = vec![EnvInfo::default(); n];
     batch.reset(3, &mut obs).unwrap();
-    let mut actions = vec![0.0; n * 2 * NJ];
+    let mut actions = vec![0.0; n * 2 * FENCING_ACTION_SIZE];
     let mut out = Outputs {
         obs: &mut obs,
         final_obs: &mut final_obs,

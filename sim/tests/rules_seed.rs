@@ -9,8 +9,8 @@ use std::sync::Arc;
 use common::{Actions, sport_file};
 use piste_rules::RuleSet;
 use piste_sim::{
-    Batch, BatchSpec, EnvInfo, Match, MatchSpec, NJ, OBS_SIZE, Outputs, Player, Recorder,
-    Verification, built_in_policy as built_in, verify_replay,
+    Batch, BatchSpec, EnvInfo, FENCING_ACTION_SIZE, FENCING_OBS_SIZE, Match, MatchSpec, Outputs,
+    Player, Recorder, Verification, built_in_policy as built_in, verify_replay,
 };
 
 /// Foil whose time limit is drawn at every reset: the episode's length shows the rules' draw.
@@ -90,7 +90,7 @@ fn the_built_in_players_and_the_start_noise_keep_the_match_seed() {
         let mut b =
             Batch::new(BatchSpec::new(spec(rules_seed), [random(), random()]).n_envs(2)).unwrap();
         let n = b.n_envs();
-        let mut obs = vec![0f32; n * 2 * OBS_SIZE];
+        let mut obs = vec![0f32; n * 2 * FENCING_OBS_SIZE];
         let mut fin = obs.clone();
         b.reset(3, &mut obs).unwrap();
         let mut seen = vec![obs.clone()];
@@ -98,7 +98,7 @@ fn the_built_in_players_and_the_start_noise_keep_the_match_seed() {
         let (mut rew, mut tr) = (vec![0f32; n * 2], vec![0f32; n * 2 * terms]);
         let (mut te, mut tu) = (vec![0u8; n], vec![0u8; n]);
         let mut info = vec![EnvInfo::default(); n];
-        let mut actions = vec![0f64; n * 2 * NJ];
+        let mut actions = vec![0f64; n * 2 * FENCING_ACTION_SIZE];
         // The drawn time limits are at least 20 steps: every env still plays at step 19.
         for _ in 0..19 {
             let mut out = Outputs {

@@ -171,7 +171,7 @@ fn a_players_draws_are_its_own_whatever_the_other_player_does() {
         run(&a);
         let r = piste_sim::Replay::load(&dir.join("match_000000.replay")).unwrap();
         std::fs::remove_dir_all(&dir).unwrap();
-        r.controls[0]
+        r.row(0).to_vec()
     };
     let (det, sampled) = (first_controls(false), first_controls(true));
     assert_ne!(

@@ -7,7 +7,10 @@ use std::sync::Arc;
 
 use common::{spec, sport_file};
 use piste_rules::{Agent, RuleSet};
-use piste_sim::{Board, Match, MatchSpec, NJ, SCOREBOARD_HOLD_STEPS, Scoreboard, built_in_policy};
+use piste_sim::{
+    Board, FENCING_ACTION_SIZE, Match, MatchSpec, SCOREBOARD_HOLD_STEPS, Scoreboard,
+    built_in_policy,
+};
 
 /// Plays left's lunge against a stationary right fencer; the board after the reset and every step.
 fn lunge_boards(m: &mut Match, max_steps: usize) -> Vec<Board> {
@@ -15,11 +18,11 @@ fn lunge_boards(m: &mut Match, max_steps: usize) -> Vec<Board> {
     let lunge = built_in_policy("lunge").unwrap();
     let mut sb = Scoreboard::default();
     let mut boards = vec![sb.read(m)];
-    let mut a = [0.0; NJ];
+    let mut a = [0.0; FENCING_ACTION_SIZE];
     for _ in 0..max_steps {
-        let obs = *m.observation(Agent::Left);
+        let obs = m.observation(Agent::Left).to_vec();
         lunge.act(&obs, &mut rng, &mut a);
-        let o = *m.step(&a, &[0.0; NJ]).unwrap();
+        let o = *m.step(&a, &[0.0; FENCING_ACTION_SIZE]).unwrap();
         boards.push(sb.read(m));
         if o.terminated() {
             break;
@@ -147,11 +150,11 @@ fn a_new_episode_puts_every_light_out() {
     sb.read(&m);
     let mut rng = piste_sim::episode_rng(0, 0, 0, piste_sim::RngStream::LeftPolicy);
     let lunge = built_in_policy("lunge").unwrap();
-    let mut a = [0.0; NJ];
+    let mut a = [0.0; FENCING_ACTION_SIZE];
     while !m.outcome().terminated() {
-        let obs = *m.observation(Agent::Left);
+        let obs = m.observation(Agent::Left).to_vec();
         lunge.act(&obs, &mut rng, &mut a);
-        m.step(&a, &[0.0; NJ]).unwrap();
+        m.step(&a, &[0.0; FENCING_ACTION_SIZE]).unwrap();
         sb.read(&m);
     }
     assert_eq!(sb.read(&m).touch, [true, false]);

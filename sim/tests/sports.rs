@@ -8,7 +8,7 @@ use std::sync::Arc;
 use common::spec;
 use mujoco_rs::prelude::*;
 use piste_rules::Agent;
-use piste_sim::{Arena, Match, NJ, SportModel, built_in_policy};
+use piste_sim::{Arena, FENCING_ACTION_SIZE, Match, SportModel, built_in_policy};
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 
@@ -29,13 +29,13 @@ fn geom_name(m: &MjModel, g: i32) -> String {
 
 /// Searches (seeded) for a pose of the left fencer, the right one on guard, in which left's `part`
 /// touches one of right's `targets` and touches nothing else (for the tip: not the torso, foil's target).
-fn find_pose(model: &Arc<SportModel>, part: &str, targets: &[&str]) -> [f64; NJ] {
+fn find_pose(model: &Arc<SportModel>, part: &str, targets: &[&str]) -> [f64; FENCING_ACTION_SIZE] {
     let mut arena = Arena::new(model.clone());
     let mut rng = Pcg64Mcg::seed_from_u64(17);
     let m = model.mj.clone();
     let weapon = [format!("left/{part}")];
     for _ in 0..200_000 {
-        let mut q = [0.0; NJ];
+        let mut q = [0.0; FENCING_ACTION_SIZE];
         for (i, joint) in piste_sim::JOINTS.iter().enumerate() {
             let j = m
                 .name_to_id(MjtObjBase::mjOBJ_JOINT, &format!("left/{joint}"))
@@ -50,7 +50,7 @@ fn find_pose(model: &Arc<SportModel>, part: &str, targets: &[&str]) -> [f64; NJ]
             q[i] = rng.random_range(lo..=hi);
         }
         q[1] = rng.random_range(0.0..=1.0);
-        arena.set_joint_state(0, &q, &[0.0; NJ]);
+        arena.set_joint_state(0, &q, &[0.0; FENCING_ACTION_SIZE]);
         let contacts: Vec<(String, String)> = arena
             .data()
             .contact()
@@ -76,10 +76,13 @@ fn find_pose(model: &Arc<SportModel>, part: &str, targets: &[&str]) -> [f64; NJ]
 }
 
 /// Poses left, then steps once with zero controls; the verdict of that step.
-fn touch_with_pose(sport: &str, q: &[f64; NJ]) -> (Option<Agent>, Option<String>) {
+fn touch_with_pose(sport: &str, q: &[f64; FENCING_ACTION_SIZE]) -> (Option<Agent>, Option<String>) {
     let mut m = Match::new(spec(sport));
-    m.set_joint_state(Agent::Left, q, &[0.0; NJ]);
-    let v = m.step(&[0.0; NJ], &[0.0; NJ]).unwrap().verdict;
+    m.set_joint_state(Agent::Left, q, &[0.0; FENCING_ACTION_SIZE]);
+    let v = m
+        .step(&[0.0; FENCING_ACTION_SIZE], &[0.0; FENCING_ACTION_SIZE])
+        .unwrap()
+        .verdict;
     (
         v.winner,
         v.cause.map(|c| m.spec().rules().cause_name(c).to_string()),
@@ -91,11 +94,11 @@ fn foil_lunge_scores_against_a_stationary_opponent() {
     let mut m = Match::new(spec("foil"));
     let mut rng = piste_sim::episode_rng(0, 0, 0, piste_sim::RngStream::LeftPolicy);
     let lunge = built_in_policy("lunge").unwrap();
-    let mut a = [0.0; NJ];
+    let mut a = [0.0; FENCING_ACTION_SIZE];
     loop {
-        let obs = *m.observation(Agent::Left);
+        let obs = m.observation(Agent::Left).to_vec();
         lunge.act(&obs, &mut rng, &mut a);
-        let o = *m.step(&a, &[0.0; NJ]).unwrap();
+        let o = *m.step(&a, &[0.0; FENCING_ACTION_SIZE]).unwrap();
         if o.terminated() {
             assert_eq!(o.verdict.winner, Some(Agent::Left));
             assert_eq!(
@@ -154,13 +157,13 @@ fn a_bout_reaches_five_touches_with_on_guard_resets_in_between() {
     let mut m = Match::new(spec("foil_bout"));
     let mut rng = piste_sim::episode_rng(0, 0, 0, piste_sim::RngStream::LeftPolicy);
     let lunge = built_in_policy("lunge").unwrap();
-    let mut a = [0.0; NJ];
+    let mut a = [0.0; FENCING_ACTION_SIZE];
     let mut resets = 0;
     let mut last_score = [0, 0];
     for _ in 0..5000 {
-        let obs = *m.observation(Agent::Left);
+        let obs = m.observation(Agent::Left).to_vec();
         lunge.act(&obs, &mut rng, &mut a);
-        let o = *m.step(&a, &[0.0; NJ]).unwrap();
+        let o = *m.step(&a, &[0.0; FENCING_ACTION_SIZE]).unwrap();
         if o.verdict.on_guard && !o.terminated() {
             resets += 1;
             // The engine put both fencers back on guard: every joint at 0 again.

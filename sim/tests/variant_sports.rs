@@ -6,18 +6,18 @@ mod common;
 
 use common::{spec, spec_with};
 use piste_rules::{Agent, Script};
-use piste_sim::{Match, NJ, built_in_policy};
+use piste_sim::{FENCING_ACTION_SIZE, Match, built_in_policy};
 
 #[test]
 fn foil_cards_scores_a_bout_in_simulation() {
     let mut m = Match::new(spec("foil_cards"));
     let mut rng = piste_sim::episode_rng(0, 0, 0, piste_sim::RngStream::LeftPolicy);
     let lunge = built_in_policy("lunge").unwrap();
-    let mut a = [0.0; NJ];
+    let mut a = [0.0; FENCING_ACTION_SIZE];
     for _ in 0..5000 {
-        let obs = *m.observation(Agent::Left);
+        let obs = m.observation(Agent::Left).to_vec();
         lunge.act(&obs, &mut rng, &mut a);
-        let o = *m.step(&a, &[0.0; NJ]).unwrap();
+        let o = *m.step(&a, &[0.0; FENCING_ACTION_SIZE]).unwrap();
         if o.terminated() {
             assert_eq!(o.verdict.winner, Some(Agent::Left));
             assert_eq!(o.verdict.score, [5, 0]);
@@ -36,7 +36,9 @@ fn overtime_winner(seed: u64, episode: u64) -> (Option<Agent>, u64) {
     ));
     m.reset_episode(seed, 0, episode);
     loop {
-        let o = *m.step(&[0.0; NJ], &[0.0; NJ]).unwrap();
+        let o = *m
+            .step(&[0.0; FENCING_ACTION_SIZE], &[0.0; FENCING_ACTION_SIZE])
+            .unwrap();
         if o.terminated() {
             return (o.verdict.winner, m.state_hash());
         }

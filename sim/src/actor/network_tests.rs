@@ -2,8 +2,8 @@
 
 use super::*;
 use crate::actor::format::{FORMAT_VERSION, MAGIC, MAX_WIDTH};
-use crate::layout::NJ;
-use crate::observation::OBS_SIZE;
+use crate::layout::FENCER_NJ as NJ;
+use crate::observation::FENCING_OBS_SIZE as OBS_SIZE;
 
 /// Writes an actor file the way the Python exporter does (kept in step with checkpoint.py).
 struct Builder {
@@ -206,20 +206,31 @@ fn a_fencer_policy_loads_from_a_file_and_is_named_by_its_stem() {
             .name(),
         "plain"
     );
-    // The wrong sizes for a fencer are refused.
+    // The wrong sizes for a fencer are refused when it is asked to play one.
     let small = dir.join("small.piste-actor");
     std::fs::write(
         &small,
         Builder::new(2, 2).dense(2, 2, |_, _| 1.0, |_| 0.0).bytes(),
     )
     .unwrap();
+    // It loads (a file does not know its sport) but is refused as a foil player, with both
+    // layouts named; a fencer's file fits.
+    let foil = crate::model::SportModel::load("foil").unwrap();
     let e = crate::opponent::resolve(small.to_str().unwrap())
+        .unwrap()
+        .check_fits(&foil)
         .unwrap_err()
         .to_string();
     assert!(
-        e.contains("2 observations") && e.contains("small.piste-actor"),
+        e.contains("2 observations")
+            && e.contains("small.piste-actor")
+            && e.contains("a foil player has 60 observations and 10 controls"),
         "{e}"
     );
+    crate::opponent::resolve(plain.to_str().unwrap())
+        .unwrap()
+        .check_fits(&foil)
+        .unwrap();
     // An SB3 checkpoint must be exported first.
     let zip = dir.join("model.zip");
     std::fs::write(&zip, b"PK\x03\x04").unwrap();

@@ -186,11 +186,18 @@ fn an_options_file_resolves_as_an_opponent_by_its_version_and_must_fit_a_fencer(
     let small = dir.join("small.piste-actor");
     std::fs::write(&small, file(1, 1.0)).unwrap();
     assert!(is_options_file(&small));
+    // It loads (a file does not know its sport) but is refused as a foil player, with both
+    // layouts named; a fencer's file fits.
+    let foil = crate::model::SportModel::load("foil").unwrap();
     let e = crate::opponent::resolve(small.to_str().unwrap())
+        .unwrap()
+        .check_fits(&foil)
         .unwrap_err()
         .to_string();
     assert!(
-        e.contains("2 observations") && e.contains("small.piste-actor"),
+        e.contains("2 observations")
+            && e.contains("small.piste-actor")
+            && e.contains("a foil player has 60 observations and 10 controls"),
         "{e}"
     );
     let plain = dir.join("plain.piste-actor");

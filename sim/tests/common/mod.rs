@@ -5,7 +5,7 @@
 use std::sync::Arc;
 
 use piste_rules::RuleSet;
-use piste_sim::{MatchSpec, NJ};
+use piste_sim::{FENCING_ACTION_SIZE, MatchSpec};
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 
@@ -38,9 +38,9 @@ impl Actions {
     pub fn new(seed: u64) -> Actions {
         Actions(Pcg64Mcg::seed_from_u64(seed))
     }
-    pub fn next(&mut self) -> ([f64; NJ], [f64; NJ]) {
-        let mut l = [0.0; NJ];
-        let mut r = [0.0; NJ];
+    pub fn next(&mut self) -> ([f64; FENCING_ACTION_SIZE], [f64; FENCING_ACTION_SIZE]) {
+        let mut l = [0.0; FENCING_ACTION_SIZE];
+        let mut r = [0.0; FENCING_ACTION_SIZE];
         for v in l.iter_mut().chain(r.iter_mut()) {
             *v = self.0.random_range(-2.0..=2.0);
         }
