@@ -185,7 +185,8 @@ impl Client {
             .ice("creating the reply subscriber")?;
         let requests = req
             .publisher_builder()
-            .initial_max_slice_len(64 * piste_sim::NJ)
+            // 64 envs of fencing's 10 controls to start with.
+            .initial_max_slice_len(64 * piste_sim::FENCING_ACTION_SIZE)
             // Grows (once) to the batch's size, which is only known after the hello.
             .allocation_strategy(AllocationStrategy::PowerOfTwo)
             .max_loaned_samples(2)
@@ -199,7 +200,7 @@ impl Client {
             .listener_builder()
             .create()
             .ice("creating the learner's listener")?;
-        let placeholder = ResultLayout::new(0, 0);
+        let placeholder = ResultLayout::new(0, 0, 0, 0);
         let mut c = Client {
             name: name.to_string(),
             side,
@@ -265,10 +266,34 @@ impl Client {
                 learner: PROTOCOL_VERSION,
             });
         }
-        c.layout = ResultLayout::new(meta.n_envs, meta.term_names.len());
+        // The sizes come from the served sport, through the meta; the layout the learner computes
+        // from them must be the engine's, section by section.
+        c.layout = ResultLayout::new(
+            meta.n_envs,
+            meta.term_names.len(),
+            meta.obs_size,
+            meta.action_size,
+        );
         for (section, engine, learner) in [
             ("total size", meta.layout.size, c.layout.size),
             ("observations' offset", meta.layout.obs, c.layout.obs),
+            (
+                "final observations' offset",
+                meta.layout.final_obs,
+                c.layout.final_obs,
+            ),
+            ("rewards' offset", meta.layout.rewards, c.layout.rewards),
+            ("terms' offset", meta.layout.terms, c.layout.terms),
+            (
+                "terminated's offset",
+                meta.layout.terminated,
+                c.layout.terminated,
+            ),
+            (
+                "truncated's offset",
+                meta.layout.truncated,
+                c.layout.truncated,
+            ),
         ] {
             if engine != learner {
                 return Err(IpcError::Layout {

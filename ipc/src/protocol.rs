@@ -15,12 +15,12 @@
 //! prefix, derived from the engine's name (see [`crate::names`]).
 
 use iceoryx2::prelude::ZeroCopySend;
-use piste_sim::{EnvInfo, NJ, OBS_SIZE};
+use piste_sim::EnvInfo;
 
 /// "PIST" in every header: a sample from a foreign publisher is refused.
 pub const MAGIC: u32 = 0x5453_4950;
 /// Bumped whenever a header or the payload layout changes.
-pub const PROTOCOL_VERSION: u32 = 4;
+pub const PROTOCOL_VERSION: u32 = 5;
 /// Room for an opponent name or path (requests) and an error message (replies).
 pub const TEXT_LEN: usize = 256;
 /// The smallest reply payload a publisher can loan: room for the JSON description of the engine.
@@ -262,17 +262,22 @@ fn fit(s: &str, cap: usize) -> usize {
     n
 }
 
-/// Byte offsets of one side's results inside a reply payload, for `n` envs and `terms` reward terms.
+/// Byte offsets of one side's results inside a reply payload, for `n` envs, `terms` reward terms
+/// and the served sport's observation and action sizes (the learner checks them against the meta).
 /// Every section starts on an 8-byte boundary, and so does the payload (a slice of u64).
 #[derive(Debug, Clone, Copy, PartialEq, Eq, serde::Serialize, serde::Deserialize)]
 pub struct ResultLayout {
     pub n_envs: usize,
     pub n_terms: usize,
+    /// f32 values in one observation: the served sport's (fencing: 60).
+    pub obs_size: usize,
+    /// f64 values in one env's action: the served sport's (fencing: 10).
+    pub action_size: usize,
     /// n x [`EnvInfo`] (the verdict, shared by both sides).
     pub info: usize,
-    /// n x 60 f32: this side's observations (after an automatic reset, the new episode's first).
+    /// n x obs_size f32: this side's observations (after an automatic reset, the new episode's first).
     pub obs: usize,
-    /// n x 60 f32: the last observation of an episode that ended this step (other rows unspecified).
+    /// n x obs_size f32: the last observation of an episode that ended this step (other rows unspecified).
     pub final_obs: usize,
     /// n f32: this side's rewards.
     pub rewards: usize,
@@ -293,13 +298,13 @@ pub struct ResultLayout {
 pub const SECTION_ALIGN: usize = 64;
 
 impl ResultLayout {
-    pub fn new(n_envs: usize, n_terms: usize) -> ResultLayout {
+    pub fn new(n_envs: usize, n_terms: usize, obs_size: usize, action_size: usize) -> ResultLayout {
         let up = |x: usize| x.div_ceil(SECTION_ALIGN) * SECTION_ALIGN;
         let n = n_envs;
         let info = 0;
         let obs = up(info + n * size_of::<EnvInfo>());
-        let final_obs = up(obs + n * OBS_SIZE * 4);
-        let rewards = up(final_obs + n * OBS_SIZE * 4);
+        let final_obs = up(obs + n * obs_size * 4);
+        let rewards = up(final_obs + n * obs_size * 4);
         let terms = up(rewards + n * 4);
         let terminated = up(terms + n * n_terms * 4);
         let truncated = up(terminated + n);
@@ -307,6 +312,8 @@ impl ResultLayout {
         ResultLayout {
             n_envs,
             n_terms,
+            obs_size,
+            action_size,
             info,
             obs,
             final_obs,
@@ -320,7 +327,7 @@ impl ResultLayout {
 
     /// Number of f64 values in a step request's payload.
     pub fn action_len(&self) -> usize {
-        self.n_envs * NJ
+        self.n_envs * self.action_size
     }
 
     /// (name, offset) of every section, for the Python mirror.
@@ -343,13 +350,14 @@ mod tests {
 
     #[test]
     fn sections_do_not_overlap_and_are_aligned() {
-        for (n, t) in [(1, 0), (1, 4), (3, 5), (64, 4)] {
-            let l = ResultLayout::new(n, t);
+        for (n, t, o) in [(1, 0, 60), (1, 4, 60), (3, 5, 60), (64, 4, 60), (3, 2, 37)] {
+            let l = ResultLayout::new(n, t, o, 8);
+            assert_eq!(l.action_len(), n * 8);
             let s = l.sections();
             let lens = [
                 n * size_of::<EnvInfo>(),
-                n * 240,
-                n * 240,
+                n * o * 4,
+                n * o * 4,
                 n * 4,
                 n * t * 4,
                 n,

@@ -9,7 +9,9 @@ use std::time::{Duration, Instant};
 
 use piste_ipc::protocol::RequestKind;
 use piste_ipc::{Client, ErrorCode, IpcError, Side};
-use piste_sim::{Batch, BatchSpec, EnvInfo, MatchSpec, NJ, OBS_SIZE, Outputs, Player};
+use piste_sim::{
+    Batch, BatchSpec, EnvInfo, FENCING_ACTION_SIZE, FENCING_OBS_SIZE, MatchSpec, Outputs, Player,
+};
 
 const T: Duration = Duration::from_secs(20);
 
@@ -188,16 +190,20 @@ fn in_process_hashes(n: usize, steps: u64) -> Vec<u64> {
     )
     .unwrap();
     let t = b.n_terms();
-    let (mut obs, mut fo) = (vec![0f32; n * 2 * OBS_SIZE], vec![0f32; n * 2 * OBS_SIZE]);
+    let (mut obs, mut fo) = (
+        vec![0f32; n * 2 * FENCING_OBS_SIZE],
+        vec![0f32; n * 2 * FENCING_OBS_SIZE],
+    );
     let (mut r, mut terms) = (vec![0f32; n * 2], vec![0f32; n * 2 * t]);
     let (mut te, mut tr, mut info) = (vec![0u8; n], vec![0u8; n], vec![EnvInfo::default(); n]);
     b.reset(11, &mut obs).unwrap();
-    let mut a = vec![0f64; n * 2 * NJ];
+    let mut a = vec![0f64; n * 2 * FENCING_ACTION_SIZE];
     for s in 1..=steps {
         for e in 0..n {
             for side in 0..2 {
-                for j in 0..NJ {
-                    a[e * 2 * NJ + side * NJ + j] = action(11, s, e, side, j);
+                for j in 0..FENCING_ACTION_SIZE {
+                    a[e * 2 * FENCING_ACTION_SIZE + side * FENCING_ACTION_SIZE + j] =
+                        action(11, s, e, side, j);
                 }
             }
         }
@@ -226,8 +232,8 @@ fn learner(name: String, side: Side, n: usize, steps: u64, slow: bool) -> Vec<u6
         let req = c
             .send_step(|a| {
                 for e in 0..n {
-                    for j in 0..NJ {
-                        a[e * NJ + j] = action(11, s, e, si, j);
+                    for j in 0..FENCING_ACTION_SIZE {
+                        a[e * FENCING_ACTION_SIZE + j] = action(11, s, e, si, j);
                     }
                 }
             })
@@ -257,6 +263,12 @@ fn malformed_requests_are_refused_and_step_nothing() {
     let _e = Engine::start(&name, 2, "learner", "stationary");
     let mut c = Client::connect(&name, Side::Left, T, 3).unwrap();
     c.reset(Some(1), Some(T)).unwrap();
+    // The sizes come from the served sport (fencing's), in the meta and in the layout built from it.
+    let (m, l) = (c.meta(), c.layout());
+    assert_eq!((m.obs_size, m.action_size), (60, 10));
+    assert_eq!((l.obs_size, l.action_size, l.action_len()), (60, 10, 20));
+    // 2 envs' observations, rounded up to the section alignment.
+    assert_eq!(l.final_obs - l.obs, (2 * 60 * 4_usize).div_ceil(64) * 64);
     let before = c.state_hashes(Some(T)).unwrap();
     let refused =
         |c: &mut Client, mut h: piste_ipc::protocol::Request, payload: &[f64]| -> ErrorCode {
@@ -271,7 +283,7 @@ fn malformed_requests_are_refused_and_step_nothing() {
                 ),
             }
         };
-    let good = vec![0.5; 2 * NJ];
+    let good = vec![0.5; 2 * FENCING_ACTION_SIZE];
     let mut h = c.header(RequestKind::Step);
     h.step = 7; // the next step is 1
     assert_eq!(refused(&mut c, h, &good), ErrorCode::Sequence);
@@ -283,7 +295,10 @@ fn malformed_requests_are_refused_and_step_nothing() {
     let mut inf = good.clone();
     inf[0] = f64::INFINITY;
     assert_eq!(refused(&mut c, h, &inf), ErrorCode::Action);
-    assert_eq!(refused(&mut c, h, &good[..NJ]), ErrorCode::Malformed);
+    assert_eq!(
+        refused(&mut c, h, &good[..FENCING_ACTION_SIZE]),
+        ErrorCode::Malformed
+    );
     let mut foreign = h;
     foreign.magic = 0xdead_beef;
     assert_eq!(refused(&mut c, foreign, &good), ErrorCode::Malformed);

@@ -3,7 +3,7 @@
 
 use std::time::Instant;
 
-use piste_sim::{EnvInfo, OBS_SIZE, Outputs};
+use piste_sim::{EnvInfo, Outputs};
 
 use super::{Pending, Server, pending_request};
 use crate::error::IpcError;
@@ -115,7 +115,8 @@ impl Server {
         match seed {
             Some(seed) => e.batch.reset(seed, &mut e.obs)?,
             None => {
-                for (k, obs) in e.obs.chunks_mut(2 * OBS_SIZE).enumerate() {
+                let no = e.batch.obs_size();
+                for (k, obs) in e.obs.chunks_mut(2 * no).enumerate() {
                     let m = e.batch.get(k).expect("env index below n_envs");
                     let episode = if m.step_count() == 0 {
                         m.episode()

@@ -174,7 +174,12 @@ impl Server {
         let config = names::config(&args.name)?;
         setup::check_args(&args)?;
         let (engine, rules) = Engine::new(&args)?;
-        let layout = ResultLayout::new(engine.n, engine.n_terms);
+        let layout = ResultLayout::new(
+            engine.n,
+            engine.n_terms,
+            engine.batch.obs_size(),
+            engine.batch.action_size(),
+        );
         setup::claim_name(&config, &args.name)?;
         let (node, listener) = setup::engine_node(&config, &args.name)?;
         let words = setup::reply_words(&layout, engine.n);

@@ -1,7 +1,7 @@
 //! The engine's replies: a side's results written straight into a loaned sample, or a text reply
 //! (an error, the description), and the wake-up that tells the learner.
 
-use piste_sim::{EnvInfo, OBS_SIZE};
+use piste_sim::EnvInfo;
 
 use super::Server;
 use crate::error::{IceExt, IpcError};
@@ -43,14 +43,14 @@ impl Server {
             let f32s = |off: usize, len: usize| {
                 std::slice::from_raw_parts_mut(base.add(off).cast::<f32>(), len)
             };
-            let obs = f32s(l.obs, n * OBS_SIZE);
-            let final_obs = f32s(l.final_obs, n * OBS_SIZE);
+            let no = l.obs_size;
+            let obs = f32s(l.obs, n * no);
+            let final_obs = f32s(l.final_obs, n * no);
             for k in 0..n {
-                let src = (k * 2 + a) * OBS_SIZE;
-                obs[k * OBS_SIZE..(k + 1) * OBS_SIZE].copy_from_slice(&e.obs[src..src + OBS_SIZE]);
+                let src = (k * 2 + a) * no;
+                obs[k * no..(k + 1) * no].copy_from_slice(&e.obs[src..src + no]);
                 if !zero_flags && (e.terminated[k] != 0 || e.truncated[k] != 0) {
-                    final_obs[k * OBS_SIZE..(k + 1) * OBS_SIZE]
-                        .copy_from_slice(&e.final_obs[src..src + OBS_SIZE]);
+                    final_obs[k * no..(k + 1) * no].copy_from_slice(&e.final_obs[src..src + no]);
                 }
             }
             if !zero_flags {

@@ -2,7 +2,7 @@
 //! requests answered at once (detach, hashes, set opponent), and the resets and steps queued for
 //! the lockstep (`lockstep.rs`), each refused with the reason its sender is told.
 
-use piste_sim::{NJ, Player, resolve_policy};
+use piste_sim::{Player, resolve_policy};
 
 use super::{Pending, Server};
 use crate::error::IpcError;
@@ -250,12 +250,13 @@ impl Server {
                 format!("{label} actions for step {expected} arrived twice"),
             ));
         }
-        let want = self.engine.n * NJ;
+        let na = self.engine.batch.action_size();
+        let want = self.engine.n * na;
         if payload.len() != want {
             return Err((
                 ErrorCode::Malformed,
                 format!(
-                    "{label} actions hold {} values; {} envs x {NJ} motors = {want} are needed",
+                    "{label} actions hold {} values; {} envs x {na} motors = {want} are needed",
                     payload.len(),
                     self.engine.n
                 ),
@@ -266,14 +267,14 @@ impl Server {
                 ErrorCode::Action,
                 format!(
                     "env {} {label}'s action value {} is {v}; actions must be finite",
-                    k / NJ,
-                    k % NJ
+                    k / na,
+                    k % na
                 ),
             ));
         }
         let a = self.sides[i].agent.index();
-        for (e, row) in payload.chunks(NJ).enumerate() {
-            self.engine.actions[e * 2 * NJ + a * NJ..e * 2 * NJ + (a + 1) * NJ]
+        for (e, row) in payload.chunks(na).enumerate() {
+            self.engine.actions[e * 2 * na + a * na..e * 2 * na + (a + 1) * na]
                 .copy_from_slice(row);
         }
         self.sides[i].fresh = false;

@@ -9,7 +9,7 @@ use iceoryx2::node::NodeView;
 use iceoryx2::port::listener::Listener;
 use iceoryx2::prelude::*;
 use piste_rules::{Agent, RuleSet};
-use piste_sim::{Batch, BatchSpec, EnvInfo, MatchSpec, NJ, OBS_SIZE, Player, resolve_policy};
+use piste_sim::{Batch, BatchSpec, EnvInfo, MatchSpec, Player, resolve_policy};
 
 use super::{Engine, Ipc, ServerArgs, Side};
 use crate::error::{IceExt, IpcError};
@@ -67,7 +67,8 @@ impl Engine {
         )?;
         let n = args.n_envs;
         let n_terms = batch.n_terms();
-        let mut obs = vec![0f32; n * 2 * OBS_SIZE];
+        let (no, na) = (batch.obs_size(), batch.action_size());
+        let mut obs = vec![0f32; n * 2 * no];
         batch.reset(args.seed, &mut obs)?;
         let engine = Engine {
             batch,
@@ -75,13 +76,13 @@ impl Engine {
             n,
             n_terms,
             obs,
-            final_obs: vec![0.0; n * 2 * OBS_SIZE],
+            final_obs: vec![0.0; n * 2 * no],
             rewards: vec![0.0; n * 2],
             terms: vec![0.0; n * 2 * n_terms],
             terminated: vec![0; n],
             truncated: vec![0; n],
             info: vec![EnvInfo::default(); n],
-            actions: vec![0.0; n * 2 * NJ],
+            actions: vec![0.0; n * 2 * na],
             step: 0,
             started: false,
             step_ns: 0,
@@ -233,8 +234,8 @@ pub(super) fn describe(
         name: args.name.clone(),
         n_envs: args.n_envs,
         threads: args.threads,
-        obs_size: OBS_SIZE,
-        action_size: NJ,
+        obs_size: batch.obs_size(),
+        action_size: batch.action_size(),
         term_names: rules
             .reward_terms()
             .iter()
