@@ -157,14 +157,19 @@ class ZeroEnv:
     def __new__(cls, n: int, work_us: int = 0) -> Any:
         from stable_baselines3.common.vec_env.base_vec_env import VecEnv
 
+        from piste import _native
         from piste.arguments import action_space, observation_space
+        from piste.shipped import sport_path
 
         sweep = np.zeros(150_000)
+        # Foil's sizes, as its engine reports them.
+        foil = _native.Engine(str(sport_path("foil")), 1, 1, [], 0.0, "learner", "learner")
+        obs_size, action_size = foil.obs_size, foil.action_size
 
         class _Zero(VecEnv):
             def __init__(self) -> None:
-                super().__init__(n, observation_space(), action_space())
-                self._obs = np.zeros((n, 60), np.float32)
+                super().__init__(n, observation_space(obs_size), action_space(action_size))
+                self._obs = np.zeros((n, obs_size), np.float32)
                 self._rew = np.zeros(n, np.float32)
                 self._t = 0
 

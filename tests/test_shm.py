@@ -134,6 +134,10 @@ def test_connected_vec_env_matches_the_in_process_vec_env(procs):
     procs.serve(name, "--n-envs", str(n), "--threads", "2", "--right", "lunge")
     env = connect(name, timeout=20)
     local = piste.make_vec_env(n, 1, rules="foil", opponent="lunge", seed=4)
+    # The sizes come from the served sport through the engine's meta, as the in-process engine's do.
+    assert (env._client.obs_size, env._client.action_size) == (local.engine.obs_size, local.engine.action_size)
+    assert (env._client.obs_size, env._client.action_size) == (60, 10)
+    assert env.observation_space == local.observation_space and env.action_space == local.action_space
     env.seed(4)
     assert np.array_equal(env.reset(), local.reset())
     for t in range(40):

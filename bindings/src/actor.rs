@@ -5,14 +5,15 @@
 use std::path::PathBuf;
 
 use numpy::{PyArray2, PyReadonlyArray2};
-use piste_sim::{ActorPolicy, NJ, OBS_SIZE};
+use piste_sim::ActorPolicy;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 
 use crate::errors::{raise, to_py};
 
-/// `obs` as a read-only (N, 60) float32 array, or an ActionError saying what it is instead.
-fn observations<'py>(obs: &Bound<'py, PyAny>) -> PyResult<PyReadonlyArray2<'py, f32>> {
+/// `obs` as a read-only (N, size) float32 array (size: the actor's observation size), or an
+/// ActionError saying what it is instead.
+fn observations<'py>(obs: &Bound<'py, PyAny>, size: usize) -> PyResult<PyReadonlyArray2<'py, f32>> {
     let arr: PyReadonlyArray2<'py, f32> = obs.extract().map_err(|_| {
         let dtype = obs
             .getattr("dtype")
@@ -20,21 +21,22 @@ fn observations<'py>(obs: &Bound<'py, PyAny>) -> PyResult<PyReadonlyArray2<'py, 
             .unwrap_or_else(|_| obs.get_type().to_string());
         raise(
             "ActionError",
-            format!("observations must be a float32 array of shape (N, {OBS_SIZE}); got {dtype}"),
+            format!("observations must be a float32 array of shape (N, {size}); got {dtype}"),
         )
     })?;
     let shape = arr.as_array().shape().to_vec();
-    if shape[1] != OBS_SIZE {
+    if shape[1] != size {
         return Err(raise(
             "ActionError",
-            format!("observations must have shape (N, {OBS_SIZE}); got {shape:?}"),
+            format!("observations must have shape (N, {size}); got {shape:?}"),
         ));
     }
     Ok(arr)
 }
 
-/// The actions the engine's opponent loaded from `path` takes for each row of `obs` (N, 60) float32:
-/// an (N, 10) float64 array. Loads the file afresh, with every check the engine makes.
+/// The actions the engine's opponent loaded from `path` takes for each row of `obs` (N, obs_dim)
+/// float32: an (N, act_dim) float64 array, the file's own sizes (fencing's: 60 and 10). Loads the
+/// file afresh, with every check the engine makes.
 #[pyfunction]
 fn actor_act<'py>(
     py: Python<'py>,
@@ -42,16 +44,17 @@ fn actor_act<'py>(
     obs: &Bound<'py, PyAny>,
 ) -> PyResult<Bound<'py, PyArray2<f64>>> {
     let policy = ActorPolicy::load(&path).map_err(to_py)?;
-    let obs = observations(obs)?;
+    let (no, na) = (policy.actor().obs_dim, policy.actor().act_dim);
+    let obs = observations(obs, no)?;
     let view = obs.as_array();
     let n = view.nrows();
-    let mut out = vec![0.0f64; n * NJ];
-    let mut row = [0.0f32; OBS_SIZE];
-    for (i, o) in view.rows().into_iter().zip(out.chunks_exact_mut(NJ)) {
+    let mut out = vec![0.0f64; n * na];
+    let mut row = vec![0.0f32; no];
+    for (i, o) in view.rows().into_iter().zip(out.chunks_exact_mut(na)) {
         row.iter_mut().zip(i.iter()).for_each(|(r, v)| *r = *v);
         policy.actor().forward(&row, o);
     }
-    let arr = numpy::ndarray::Array2::from_shape_vec((n, NJ), out).expect("sized n x NJ");
+    let arr = numpy::ndarray::Array2::from_shape_vec((n, na), out).expect("sized n x act_dim");
     Ok(PyArray2::from_owned_array(py, arr))
 }
 
@@ -75,31 +78,48 @@ fn actor_sample<'py>(
     if let Some(why) = why {
         return Err(raise("ConfigError", format!("{}: {why}", path.display())));
     }
-    let obs = observations(obs)?;
+    let (no, na) = (policy.actor().obs_dim, policy.actor().act_dim);
+    let obs = observations(obs, no)?;
     let view = obs.as_array();
     let n = view.nrows();
-    let (mut out, mut eps) = (vec![0.0f64; n * NJ], vec![0.0f64; n * NJ]);
-    let mut row = [0.0f32; OBS_SIZE];
+    let (mut out, mut eps) = (vec![0.0f64; n * na], vec![0.0f64; n * na]);
+    let mut row = vec![0.0f32; no];
     for (k, ((i, o), e)) in view
         .rows()
         .into_iter()
-        .zip(out.chunks_exact_mut(NJ))
-        .zip(eps.chunks_exact_mut(NJ))
+        .zip(out.chunks_exact_mut(na))
+        .zip(eps.chunks_exact_mut(na))
         .enumerate()
     {
         row.iter_mut().zip(i.iter()).for_each(|(r, v)| *r = *v);
         // The draws are taken from a copy of the stream the policy is given, so they can be returned.
         let mut rng = episode_rng(seed, k as u64, 0, RngStream::LeftPolicy);
         piste_sim::standard_normals(&mut rng.clone(), e);
-        let mut a = [0.0f64; NJ];
-        policy.act(&row, &mut rng, &mut a);
-        o.copy_from_slice(&a);
+        policy.act(&row, &mut rng, o);
     }
-    let arr = |v| numpy::ndarray::Array2::from_shape_vec((n, NJ), v).expect("sized n x NJ");
+    let arr = |v| numpy::ndarray::Array2::from_shape_vec((n, na), v).expect("sized n x act_dim");
     Ok((
         PyArray2::from_owned_array(py, arr(out)),
         PyArray2::from_owned_array(py, arr(eps)),
     ))
+}
+
+/// An actor file's (network or options file) observation and action sizes, with every check the
+/// engine makes when it loads one.
+#[pyfunction]
+fn actor_sizes(path: PathBuf) -> PyResult<(usize, usize)> {
+    let name = path.to_string_lossy().into_owned();
+    let not_a_file = || {
+        raise(
+            "CheckpointError",
+            format!("{name}: not an actor file (it names a built-in opponent)"),
+        )
+    };
+    if piste_sim::built_in_policy(&name).is_some() {
+        return Err(not_a_file());
+    }
+    let policy = piste_sim::resolve_policy(&name).map_err(to_py)?;
+    policy.sizes().ok_or_else(not_a_file)
 }
 
 /// What an actor file declares: its name as an opponent, sizes, layer kinds, output mode and the
@@ -140,6 +160,7 @@ fn actor_info<'py>(py: Python<'py>, path: PathBuf) -> PyResult<Bound<'py, PyDict
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_function(wrap_pyfunction!(actor_act, m)?)?;
     m.add_function(wrap_pyfunction!(actor_info, m)?)?;
+    m.add_function(wrap_pyfunction!(actor_sizes, m)?)?;
     m.add_function(wrap_pyfunction!(actor_sample, m)?)?;
     m.add("ACTOR_SUFFIX", piste_sim::ACTOR_SUFFIX)?;
     m.add("ACTOR_FORMAT_VERSION", piste_sim::ACTOR_FORMAT_VERSION)?;

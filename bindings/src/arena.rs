@@ -5,7 +5,7 @@ use std::path::PathBuf;
 
 use numpy::{PyArray1, PyReadonlyArray1};
 use piste_rules::RuleSet;
-use piste_sim::{NJ, SportModel};
+use piste_sim::SportModel;
 use pyo3::prelude::*;
 
 use crate::errors::{raise, to_py};
@@ -26,7 +26,8 @@ fn agent(name: &str) -> PyResult<usize> {
     }
 }
 
-fn ten(name: &str, a: &Bound<'_, PyAny>) -> PyResult<[f64; NJ]> {
+/// `a` as `size` finite float64 values (one per joint of a player), or an ActionError naming both sizes.
+fn values(name: &str, a: &Bound<'_, PyAny>, size: usize) -> PyResult<Vec<f64>> {
     let arr: PyReadonlyArray1<'_, f64> = a
         .extract()
         .or_else(|_| {
@@ -36,18 +37,19 @@ fn ten(name: &str, a: &Bound<'_, PyAny>) -> PyResult<[f64; NJ]> {
         .map_err(|_| {
             raise(
                 "ActionError",
-                format!("{name} must be an array of {NJ} numbers"),
+                format!("{name} must be an array of {size} numbers"),
             )
         })?;
     let v = arr
         .as_slice()
         .map_err(|_| raise("ActionError", format!("{name} must be contiguous")))?;
-    let out: [f64; NJ] = v.try_into().map_err(|_| {
-        raise(
+    if v.len() != size {
+        return Err(raise(
             "ActionError",
-            format!("{name} must hold {NJ} values, not {}", v.len()),
-        )
-    })?;
+            format!("{name} must hold {size} values, not {}", v.len()),
+        ));
+    }
+    let out = v.to_vec();
     if let Some((i, x)) = out.iter().enumerate().find(|(_, x)| !x.is_finite()) {
         return Err(raise(
             "ActionError",
@@ -75,9 +77,17 @@ impl Arena {
         self.arena.reset();
     }
 
-    /// One env step: both fencers' 10 controls, clamped to the motors' range, held for 5 physics steps.
+    /// Values in one player's action: its motors (fencing: 10).
+    #[getter]
+    fn action_size(&self) -> usize {
+        self.arena.model().action_size()
+    }
+
+    /// One env step: both players' controls (`action_size` each), clamped to the motors' range,
+    /// held for 5 physics steps.
     fn step_controls(&mut self, left: &Bound<'_, PyAny>, right: &Bound<'_, PyAny>) -> PyResult<()> {
-        let (l, r) = (ten("left", left)?, ten("right", right)?);
+        let n = self.action_size();
+        let (l, r) = (values("left", left, n)?, values("right", right, n)?);
         self.arena.step_controls(&l, &r);
         Ok(())
     }
@@ -112,7 +122,11 @@ impl Arena {
         velocities: &Bound<'_, PyAny>,
     ) -> PyResult<()> {
         let a = agent(agent_name)?;
-        let (q, v) = (ten("positions", positions)?, ten("velocities", velocities)?);
+        let n = self.action_size();
+        let (q, v) = (
+            values("positions", positions, n)?,
+            values("velocities", velocities, n)?,
+        );
         self.arena.set_joint_state(a, &q, &v);
         Ok(())
     }

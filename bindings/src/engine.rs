@@ -12,8 +12,7 @@ use numpy::ndarray::{ArrayView1, ArrayView2, ArrayView3};
 use numpy::{PyArray1, PyArray2, PyArray3, PyArrayMethods};
 use piste_rules::{Agent, RuleSet};
 use piste_sim::{
-    BUILT_IN_POLICIES, Batch, BatchSpec, EnvInfo, MatchSpec, NJ, OBS_SIZE, Outputs, Player,
-    resolve_policy,
+    BUILT_IN_POLICIES, Batch, BatchSpec, EnvInfo, MatchSpec, Outputs, Player, resolve_policy,
 };
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
@@ -38,10 +37,10 @@ struct Slot {
 }
 
 impl Slot {
-    fn new(n: usize, terms: usize, players: [Player; 2]) -> Slot {
+    fn new(n: usize, terms: usize, obs_size: usize, players: [Player; 2]) -> Slot {
         Slot {
-            obs: vec![0.0; n * 2 * OBS_SIZE].into(),
-            final_obs: vec![0.0; n * 2 * OBS_SIZE].into(),
+            obs: vec![0.0; n * 2 * obs_size].into(),
+            final_obs: vec![0.0; n * 2 * obs_size].into(),
             rewards: vec![0.0; n * 2].into(),
             terminated: vec![0; n].into(),
             truncated: vec![0; n].into(),
@@ -133,15 +132,16 @@ impl Engine {
         )
         .map_err(to_py)?;
         let terms = batch.n_terms();
+        let (obs_size, action_size) = (batch.obs_size(), batch.action_size());
         Ok(Engine {
             batch,
             rules: set,
             rules_path: rules.display().to_string(),
             slots: (0..ring)
-                .map(|_| Slot::new(n_envs, terms, players.clone()))
+                .map(|_| Slot::new(n_envs, terms, obs_size, players.clone()))
                 .collect(),
             next: 0,
-            actions: vec![0.0; n_envs * 2 * NJ],
+            actions: vec![0.0; n_envs * 2 * action_size],
             n: n_envs,
             infos: None,
             last_ended: 0,
@@ -151,6 +151,18 @@ impl Engine {
     #[getter]
     fn n_envs(&self) -> usize {
         self.n
+    }
+
+    /// Values in one player's observation: the sport model's (fencing: 60).
+    #[getter]
+    fn obs_size(&self) -> usize {
+        self.batch.obs_size()
+    }
+
+    /// Values in one player's action, one per motor: the sport model's (fencing: 10).
+    #[getter]
+    fn action_size(&self) -> usize {
+        self.batch.action_size()
     }
 
     /// How many envs' episodes ended in the last step (0 lets a caller skip looking for them).
@@ -208,7 +220,8 @@ impl Engine {
                 .detach(|| batch.reset(seed, &mut slot.obs))
                 .map_err(to_py)?,
             None => {
-                for (e, obs) in slot.obs.chunks_mut(2 * OBS_SIZE).enumerate() {
+                let no = batch.obs_size();
+                for (e, obs) in slot.obs.chunks_mut(2 * no).enumerate() {
                     let m = batch.get(e).expect("env index below n_envs");
                     let episode = if m.step_count() == 0 {
                         m.episode()
@@ -319,6 +332,7 @@ impl Engine {
             .ok_or_else(|| raise("ConfigError", format!("slot {slot} out of range")))?;
         let n = this.n;
         let t = this.batch.n_terms();
+        let no = this.batch.obs_size();
         let owner = slf.clone().into_any();
         let d = PyDict::new(py);
         // SAFETY: every buffer is a boxed slice the Engine owns and never reallocates; each view keeps
@@ -329,11 +343,11 @@ impl Engine {
             }
             d.set_item(
                 "obs",
-                PyArray3::borrow_from_array(&v3(&s.obs, n, OBS_SIZE), owner.clone()),
+                PyArray3::borrow_from_array(&v3(&s.obs, n, no), owner.clone()),
             )?;
             d.set_item(
                 "final_obs",
-                PyArray3::borrow_from_array(&v3(&s.final_obs, n, OBS_SIZE), owner.clone()),
+                PyArray3::borrow_from_array(&v3(&s.final_obs, n, no), owner.clone()),
             )?;
             d.set_item(
                 "terms",
@@ -484,9 +498,10 @@ impl Engine {
             Err(raise(
                 "ActionError",
                 format!(
-                    "{} actions must be a float32 or float64 array of shape ({}, {NJ}); got {dtype} {shape}",
+                    "{} actions must be a float32 or float64 array of shape ({}, {}); got {dtype} {shape}",
                     side_name(s),
-                    self.n
+                    self.n,
+                    self.batch.action_size()
                 ),
             ))
         }
@@ -497,11 +512,12 @@ impl Engine {
         s: Agent,
         a: numpy::ndarray::ArrayView2<'_, T>,
     ) -> PyResult<()> {
-        if a.shape() != [self.n, NJ] {
+        let na = self.batch.action_size();
+        if a.shape() != [self.n, na] {
             return Err(raise(
                 "ActionError",
                 format!(
-                    "{} actions must have shape ({}, {NJ}); got {:?}",
+                    "{} actions must have shape ({}, {na}); got {:?}",
                     side_name(s),
                     self.n,
                     a.shape()
@@ -509,8 +525,8 @@ impl Engine {
             ));
         }
         for e in 0..self.n {
-            for j in 0..NJ {
-                self.actions[e * 2 * NJ + s.index() * NJ + j] = a[[e, j]].into();
+            for j in 0..na {
+                self.actions[e * 2 * na + s.index() * na + j] = a[[e, j]].into();
             }
         }
         Ok(())
@@ -535,8 +551,6 @@ fn side_name(s: Agent) -> &'static str {
 
 pub fn register(m: &Bound<'_, PyModule>) -> PyResult<()> {
     m.add_class::<Engine>()?;
-    m.add("OBS_SIZE", OBS_SIZE)?;
-    m.add("ACTION_SIZE", NJ)?;
     m.add("BUILT_IN_OPPONENTS", BUILT_IN_POLICIES.to_vec())?;
     Ok(())
 }

@@ -74,6 +74,7 @@ pub fn kind(e: &piste_sim::SimError) -> &'static str {
         | E::ThreadPool { .. }
         | E::EnvOutOfRange { .. }
         | E::UnknownOpponent { .. }
+        | E::PolicySizes { .. }
         | E::Sb3Checkpoint { .. }
         | E::NotAFilePath { .. }
         | E::ReplayPastEnd { .. } => "ConfigError",

@@ -74,7 +74,7 @@ fn play(path: &Path, rules: Option<&Path>, max_frames: usize) -> PyResult<Played
     let mut m = piste_sim::match_for(&replay, rules, path)
         .map_err(|e| raise("ReplayError", e.to_string()))?;
     let nq = m.arena().data().qpos().len();
-    let frames = (replay.controls.len() + 1).min(max_frames);
+    let frames = (replay.steps() + 1).min(max_frames);
     let mut qpos = Vec::with_capacity(frames * nq);
     let mut boards = Vec::with_capacity(frames);
     let mut board = Scoreboard::default();
@@ -109,7 +109,7 @@ fn play(path: &Path, rules: Option<&Path>, max_frames: usize) -> PyResult<Played
         nq,
         qpos,
         boards,
-        replay.controls.len(),
+        replay.steps(),
     ))
 }
 

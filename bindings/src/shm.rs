@@ -15,7 +15,7 @@ use numpy::ndarray::{ArrayView1, ArrayView2};
 use numpy::{PyArray1, PyArray2, PyReadonlyArray2};
 use piste_ipc::pages::SharedPages;
 use piste_ipc::{Client, ErrorCode, IpcError, Side};
-use piste_sim::{EnvInfo, NJ, OBS_SIZE};
+use piste_sim::EnvInfo;
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyList};
 
@@ -71,6 +71,9 @@ pub struct ShmClient {
     c: Option<Client>,
     meta_json: String,
     n: usize,
+    /// The served sport's observation and action sizes, from the meta (kept past `close`).
+    obs_size: usize,
+    action_size: usize,
     /// Whether the latest results are a step's (rewards, flags and infos meaningful).
     stepped: bool,
     /// The infos' strings and template, made on first use.
@@ -96,11 +99,14 @@ impl ShmClient {
             .map_err(to_py)?
             .0;
         let n = c.meta().n_envs;
+        let (obs_size, action_size) = (c.layout().obs_size, c.layout().action_size);
         let meta_json = serde_json_string(c.meta());
         Ok(ShmClient {
             c: Some(c),
             meta_json,
             n,
+            obs_size,
+            action_size,
             stepped: false,
             dicts: None,
         })
@@ -109,6 +115,18 @@ impl ShmClient {
     #[getter]
     fn n_envs(&self) -> usize {
         self.n
+    }
+
+    /// Values in one observation: the served sport's (fencing: 60), from the engine's meta.
+    #[getter]
+    fn obs_size(&self) -> usize {
+        self.obs_size
+    }
+
+    /// Values in one action: the served sport's (fencing: 10), from the engine's meta.
+    #[getter]
+    fn action_size(&self) -> usize {
+        self.action_size
     }
 
     /// The engine's description as JSON (sizes, names, players, the payload layout).
@@ -145,21 +163,22 @@ impl ShmClient {
         Ok(())
     }
 
-    /// Writes (n_envs, 10) float32 or float64 actions into a loaned sample and sends it; returns
+    /// Writes (n_envs, action_size) float32 or float64 actions into a loaned sample and sends it; returns
     /// the request number to pass to `step_recv`.
     fn step_send(&mut self, actions: &Bound<'_, PyAny>) -> PyResult<u64> {
         let n = self.n;
+        let na = self.action_size;
         let shape_err = |what: String| {
             raise(
                 "ActionError",
                 format!(
-                    "actions must be a float32 or float64 array of shape ({n}, {NJ}); got {what}"
+                    "actions must be a float32 or float64 array of shape ({n}, {na}); got {what}"
                 ),
             )
         };
         if let Ok(a) = actions.extract::<PyReadonlyArray2<'_, f64>>() {
             let a = a.as_array();
-            if a.shape() != [n, NJ] {
+            if a.shape() != [n, na] {
                 return Err(shape_err(format!("shape {:?}", a.shape())));
             }
             return self
@@ -169,7 +188,7 @@ impl ShmClient {
         }
         if let Ok(a) = actions.extract::<PyReadonlyArray2<'_, f32>>() {
             let a = a.as_array();
-            if a.shape() != [n, NJ] {
+            if a.shape() != [n, na] {
                 return Err(shape_err(format!("shape {:?}", a.shape())));
             }
             return self
@@ -201,8 +220,8 @@ impl ShmClient {
         Ok(())
     }
 
-    /// Read-only views of the latest results, in this learner's frame: obs (n, 60), final_obs
-    /// (n, 60), rewards (n,), terms (n, n_terms) float32; terminated, truncated (n,) uint8.
+    /// Read-only views of the latest results, in this learner's frame: obs (n, obs_size),
+    /// final_obs (n, obs_size), rewards (n,), terms (n, n_terms) float32; terminated, truncated (n,) uint8.
     fn views<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
         let c = self.open()?;
         let l = *c.layout();
@@ -226,11 +245,11 @@ impl ShmClient {
             let arrays: [(&str, Bound<'py, PyAny>); 6] = [
                 (
                     "obs",
-                    PyArray2::borrow_from_array(&f2(l.obs, OBS_SIZE), owner.clone()).into_any(),
+                    PyArray2::borrow_from_array(&f2(l.obs, l.obs_size), owner.clone()).into_any(),
                 ),
                 (
                     "final_obs",
-                    PyArray2::borrow_from_array(&f2(l.final_obs, OBS_SIZE), owner.clone())
+                    PyArray2::borrow_from_array(&f2(l.final_obs, l.obs_size), owner.clone())
                         .into_any(),
                 ),
                 (

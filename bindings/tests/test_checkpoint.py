@@ -357,8 +357,11 @@ def test_unsupported_checkpoints_are_refused_clearly(tmp_path: Path) -> None:
     )
     small.save(tmp_path / "pendulum.zip")
     actor = export_actor(tmp_path / "pendulum.zip")
-    with pytest.raises(CheckpointError, match="3 observations to 1 actions"):
+    assert _native.actor_sizes(str(actor)) == (3, 1)
+    with pytest.raises(CheckpointError, match="3 observations to 1 actions; a foil player has 60 observations and 10"):
         _native.Engine(FOIL, 1, 1, [], 0.0, "learner", str(actor))
+    with pytest.raises(CheckpointError, match="3 observations to 1 actions; a foil player has 60"):
+        piste.PisteEnv(rules="foil", opponent=str(actor))
 
 
 def test_the_command_line_plays_checkpoints(exported: dict, capsys: pytest.CaptureFixture[str]) -> None:

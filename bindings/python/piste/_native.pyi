@@ -5,8 +5,6 @@ from typing import Any
 import numpy as np
 import numpy.typing as npt
 
-OBS_SIZE: int
-ACTION_SIZE: int
 BUILT_IN_OPPONENTS: list[str]
 #: Outcome names from the left fencer's view (what `simulate` counts), and from one fencer's view (`info["outcome"]`).
 OUTCOMES: list[str]
@@ -38,6 +36,12 @@ class Engine:
     @property
     def n_envs(self) -> int: ...
     @property
+    def obs_size(self) -> int:
+        """Values in one player's observation: the sport model's (fencing: 60)."""
+    @property
+    def action_size(self) -> int:
+        """Values in one player's action: the sport model's (fencing: 10)."""
+    @property
     def ring(self) -> int: ...
     @property
     def last_ended(self) -> int: ...
@@ -56,7 +60,7 @@ class Engine:
     def step(self, left: _Actions | None = None, right: _Actions | None = None) -> int:
         """One step of every env into the next slot; returns the slot."""
     def views(self, slot: int) -> dict[str, np.ndarray]:
-        """obs (n, 2, 60) f32, final_obs (n, 2, 60) f32, rewards (n, 2) f32, terminated (n,) u8,
+        """obs (n, 2, obs_size) f32, final_obs (n, 2, obs_size) f32, rewards (n, 2) f32, terminated (n,) u8,
         truncated (n,) u8, dones (n,) bool (terminated or truncated), terms (n, 2, n_terms) f32: views
         of the slot's buffers, no copies."""
     def infos(self, slot: int, side_name: str) -> list[dict[str, Any]]: ...
@@ -71,6 +75,8 @@ class Arena:
 
     def __init__(self, rules: str) -> None: ...
     def reset(self) -> None: ...
+    @property
+    def action_size(self) -> int: ...
     def step_controls(self, left: npt.ArrayLike, right: npt.ArrayLike) -> None: ...
     def joint_positions(self, agent_name: str) -> npt.NDArray[np.float64]: ...
     def joint_velocities(self, agent_name: str) -> npt.NDArray[np.float64]: ...
@@ -122,6 +128,9 @@ def earlier_rules(path: str, rules_hash: str) -> str | None: ...
 def replay_playback(path: str, rules: str | None = None, max_frames: int | None = None) -> dict[str, Any]: ...
 def actor_act(path: str, obs: npt.NDArray[np.float32]) -> npt.NDArray[np.float64]: ...
 def actor_info(path: str) -> dict[str, Any]: ...
+def actor_sizes(path: str) -> tuple[int, int]:
+    """An actor or options file's (observation size, action size), with every check the engine makes."""
+
 def actor_sample(
     path: str, obs: npt.NDArray[np.float32], seed: int
 ) -> tuple[npt.NDArray[np.float64], npt.NDArray[np.float64]]: ...
@@ -154,6 +163,12 @@ class ShmClient:
     def __init__(self, name: str, side: str, timeout: float = 10.0, ring: int = 3) -> None: ...
     @property
     def n_envs(self) -> int: ...
+    @property
+    def obs_size(self) -> int:
+        """Values in one observation: the served sport's, from the engine's meta."""
+    @property
+    def action_size(self) -> int:
+        """Values in one action: the served sport's, from the engine's meta."""
     @property
     def meta_json(self) -> str: ...
     @property

@@ -17,11 +17,10 @@ from piste.limits import MAX_RANDOM_INIT, MAX_TIMEOUT_S
 from piste.players.resolve import BUILT_IN
 from piste.shipped import sport_path
 
-OBS_SIZE: int = _native.OBS_SIZE
-ACTION_SIZE: int = _native.ACTION_SIZE
 SIDES = ("left", "right")
 
-#: A batch policy: observations (N, 60) float32 -> actions (N, 10).
+#: A batch policy: observations (N, obs_size) float32 -> actions (N, action_size), the sport's sizes
+#: (fencing's: 60 and 10).
 BatchPolicy = Callable[[np.ndarray], np.ndarray]
 #: Who plays the other side: a built-in opponent's name (or whatever else the engine resolves from a
 #: string, such as a checkpoint's path), or a Python callable.
@@ -29,14 +28,16 @@ Opponent = Union[str, "os.PathLike[str]", BatchPolicy]
 Params = Mapping[str, float] | Iterable[tuple[str, float]] | None
 
 
-def action_space() -> spaces.Box:
-    """Ten motor controls, each in [-2, 2] (values outside are clamped by the engine)."""
-    return spaces.Box(-2.0, 2.0, (ACTION_SIZE,), np.float32)
+def action_space(size: int) -> spaces.Box:
+    """`size` motor controls (the sport's `Engine.action_size`; fencing: 10), each in [-2, 2] (values
+    outside are clamped by the engine)."""
+    return spaces.Box(-2.0, 2.0, (size,), np.float32)
 
 
-def observation_space() -> spaces.Box:
-    """Sixty unbounded float32 features, in the fencer's own frame (docs/observation.md)."""
-    return spaces.Box(-np.inf, np.inf, (OBS_SIZE,), np.float32)
+def observation_space(size: int) -> spaces.Box:
+    """`size` unbounded float32 features (the sport's `Engine.obs_size`; fencing: 60), in the
+    player's own frame (docs/observation.md)."""
+    return spaces.Box(-np.inf, np.inf, (size,), np.float32)
 
 
 def rules_path(rules: str | os.PathLike[str]) -> str:
@@ -86,7 +87,7 @@ def engine_name(opponent: Opponent) -> str:
         return "learner"
     raise ConfigError(
         f"an opponent is a built-in opponent's name ({', '.join(BUILT_IN)}), a checkpoint's "
-        f"path, or a callable from observations (N, {OBS_SIZE}) to actions (N, {ACTION_SIZE}); not {opponent!r}"
+        f"path, or a callable from observations (N, obs_size) to actions (N, action_size); not {opponent!r}"
     )
 
 

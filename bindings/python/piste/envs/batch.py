@@ -71,12 +71,13 @@ class BatchVecEnv(VecEnv):
     #: the rule file the engine plays, where this process knows it
     rules: str | None = None
 
-    def __init__(self, n_envs: int, side: str) -> None:
+    def __init__(self, n_envs: int, side: str, obs_size: int, action_size: int) -> None:
+        """`obs_size` and `action_size` are the sport's, as its engine reports them."""
         self._side = check_side(side)
         self.side = side
         self._next_seed: int | None = None
         self._closed = False
-        super().__init__(n_envs, observation_space(), action_space())
+        super().__init__(n_envs, observation_space(obs_size), action_space(action_size))
 
     # ---- what a subclass provides ----------------------------------------------------------------
 

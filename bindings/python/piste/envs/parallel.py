@@ -103,8 +103,8 @@ class PisteParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):
         self._views = [self._engine.views(k) for k in range(self._engine.ring)]
         self.possible_agents = list(SIDES)
         self.agents: list[str] = []
-        self._obs_spaces = {a: observation_space() for a in SIDES}
-        self._act_spaces = {a: action_space() for a in SIDES}
+        self._obs_spaces = {a: observation_space(self._engine.obs_size) for a in SIDES}
+        self._act_spaces = {a: action_space(self._engine.action_size) for a in SIDES}
         self.observation_spaces = self._obs_spaces
         self.action_spaces = self._act_spaces
         self.render_mode = render_mode
@@ -146,7 +146,7 @@ class PisteParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):
         missing = [a for a in SIDES if a not in actions]
         if missing:
             raise ActionError(f"every step takes both fencers' actions (lockstep); missing {missing}")
-        left, right = (check_action(actions[a], f"{a}'s action") for a in SIDES)
+        left, right = (check_action(actions[a], self._engine.action_size, f"{a}'s action") for a in SIDES)
         k = self._engine.step(left, right)
         v = self._views[k]
         term, trunc = bool(v["terminated"][0]), bool(v["truncated"][0])

@@ -12,7 +12,6 @@ import numpy as np
 
 from piste import _native
 from piste.arguments import (
-    ACTION_SIZE,
     Opponent,
     Params,
     action_space,
@@ -31,19 +30,17 @@ from piste.errors import ActionError, ConfigError, did_you_mean
 from piste.players.python import OpponentTable
 
 
-def check_action(action: Any, who: str = "action") -> np.ndarray:
-    """One fencer's 10 controls as a float array; a wrong shape or dtype is an ActionError (NaN and
-    infinity are refused by the engine)."""
+def check_action(action: Any, size: int, who: str = "action") -> np.ndarray:
+    """One player's `size` controls (the engine's `action_size`; fencing: 10) as a float array; a
+    wrong shape or dtype is an ActionError (NaN and infinity are refused by the engine)."""
     a = np.asarray(action)
     if a.dtype not in (np.float32, np.float64):
         if np.issubdtype(a.dtype, np.integer) or a.dtype == np.bool_:
-            raise ActionError(f"{who} must be a float32 or float64 array of shape ({ACTION_SIZE},); got {a.dtype}")
-        raise ActionError(
-            f"{who} must be a float32 or float64 array of shape ({ACTION_SIZE},); got {a.dtype} {a.shape}"
-        )
-    if a.shape != (ACTION_SIZE,):
-        raise ActionError(f"{who} must have shape ({ACTION_SIZE},); got {a.shape}")
-    return a.reshape(1, ACTION_SIZE)
+            raise ActionError(f"{who} must be a float32 or float64 array of shape ({size},); got {a.dtype}")
+        raise ActionError(f"{who} must be a float32 or float64 array of shape ({size},); got {a.dtype} {a.shape}")
+    if a.shape != (size,):
+        raise ActionError(f"{who} must have shape ({size},); got {a.shape}")
+    return a.reshape(1, size)
 
 
 @thread_bound
@@ -159,8 +156,8 @@ class PisteEnv(gym.Env[np.ndarray, np.ndarray]):
         self._slot: int | None = None
         self._done = False
         self._seeded = False
-        self.action_space = action_space()
-        self.observation_space = observation_space()
+        self.action_space = action_space(self._engine.action_size)
+        self.observation_space = observation_space(self._engine.obs_size)
         self.render_mode = render_mode
         self._view = EngineRenderer(render_mode, width, height, camera)
 
@@ -206,7 +203,7 @@ class PisteEnv(gym.Env[np.ndarray, np.ndarray]):
             raise ConfigError("call reset() before step()")
         if self._done:
             raise ConfigError("the episode has ended: call reset() before the next step()")
-        mine = check_action(action)
+        mine = check_action(action, self._engine.action_size)
         theirs = self._opponents.actions(self._views[self._slot]["obs"])
         acts = {self.side: mine, self.opponent_side: theirs}
         self._slot = self._engine.step(acts["left"], acts["right"])

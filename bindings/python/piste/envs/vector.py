@@ -22,6 +22,7 @@ from piste.arguments import (
     Opponent,
     Params,
     check_seed,
+    check_side,
     engine_name,
     optional_steps,
     params_list,
@@ -39,7 +40,7 @@ from piste.players.python import OpponentTable
 class PisteVecEnv(BatchVecEnv):
     """`n_envs` matches stepped together by the Rust engine, one fencer of each played by the learner.
 
-    Observations `(n_envs, 60)` float32, rewards `(n_envs,)` float32 and dones `(n_envs,)` bool are
+    Observations `(n_envs, obs_size)` float32 (the sport's `engine.obs_size`; fencing: 60), rewards `(n_envs,)` float32 and dones `(n_envs,)` bool are
     views of engine-owned buffers (see the module docs for how long they stay valid); finished envs
     reset automatically within the step, with `terminal_observation` (a copy of the episode's last
     observation) and `TimeLimit.truncated` in their info, and `episode` = {"r", "l"} so SB3 logs
@@ -66,7 +67,7 @@ class PisteVecEnv(BatchVecEnv):
         n_envs = positive_int("n_envs", n_envs)
         threads = positive_int("threads", threads)
         seed = check_seed(seed)  # refused now, not at the first reset()
-        super().__init__(n_envs, side)
+        check_side(side)
         self.opponent_side = "right" if side == "left" else "left"
         names = {side: "learner", self.opponent_side: engine_name(opponent)}
         self.rules = rules_path(rules)
@@ -82,6 +83,7 @@ class PisteVecEnv(BatchVecEnv):
             positive_int("ring", ring),
             rules_seed=check_seed(rules_seed, "rules_seed"),
         )
+        super().__init__(n_envs, side, self._engine.obs_size, self._engine.action_size)
         self._opponents = OpponentTable(self._engine, self.opponent_side, opponent)
         s = self._side
         # Every array handed out is made here, once per slot; a step only picks the slot's arrays.
@@ -171,7 +173,8 @@ class PisteVecEnv(BatchVecEnv):
         mine = self._actions
         if not isinstance(mine, np.ndarray):
             raise ActionError(
-                f"actions must be a numpy array of shape ({self.num_envs}, 10), not {type(mine).__name__}"
+                f"actions must be a numpy array of shape ({self.num_envs}, {self._engine.action_size}), "
+                f"not {type(mine).__name__}"
             )
         self._actions = None
         opponents, engine = self._opponents, self._engine
@@ -212,7 +215,8 @@ def make_vec_env(
         rules: a shipped sport's name or a rule file's path.
         side: the learner's side in every env, "left" or "right".
         opponent: who plays the other side: a built-in opponent's name, a checkpoint's path, or a
-            Python callable from observations (n, 60) float32 to actions (n, 10), called once per step
+            Python callable from observations (n, obs_size) float32 to actions (n, action_size) (fencing:
+            60 and 10), called once per step
             with the opponent side's observations of the previous step (an engine-owned view, valid as
             the returned observations are).
         seed: the seed of the first `reset()` (SB3's `seed()` sets the next one).

@@ -163,9 +163,9 @@ def export_actor(
     if name in options or (name is None and is_dac_checkpoint(src)):
         data = _options_actor(src, sha, sampled_options)
     else:
-        data, obs_dim, act_dim = _network_actor(src, sha, algorithm)
-        if (obs_dim, act_dim) == (_native.OBS_SIZE, _native.ACTION_SIZE):
-            _probe_bytes(data, out, src)  # another shape is no fencer's: the engine refuses it as an opponent
+        data, _, _ = _network_actor(src, sha, algorithm)
+        # Probed on observations of its own size: which sport it fits is checked when it is given a side.
+        _probe_bytes(data, out, src)
     try:
         write_atomically(out, data)
     except OSError as e:
@@ -173,11 +173,11 @@ def export_actor(
     return out
 
 
-def _probe_observations() -> np.ndarray:
-    """Fixed observations an actor is tried on before it plays: zeros, and seeded normal draws at the
-    scales piste's observations take."""
+def _probe_observations(size: int) -> np.ndarray:
+    """Fixed observations of `size` values (the actor's observation size) an actor is tried on
+    before it plays: zeros, and seeded normal draws at the scales piste's observations take."""
     rng = np.random.default_rng(0)
-    rows = [np.zeros((1, _native.OBS_SIZE))] + [rng.normal(0.0, s, (8, _native.OBS_SIZE)) for s in (1.0, 5.0)]
+    rows = [np.zeros((1, size))] + [rng.normal(0.0, s, (8, size)) for s in (1.0, 5.0)]
     return np.concatenate(rows).astype(np.float32)
 
 
@@ -188,7 +188,8 @@ def probe_actor(path: str | os.PathLike[str], name: str | None = None) -> None:
     Raises:
         CheckpointError: the actor produced NaN (or infinity), or the file is not a valid actor file.
     """
-    obs = _probe_observations()
+    obs_size, _ = _native.actor_sizes(os.fspath(path))
+    obs = _probe_observations(obs_size)
     if format_version(path) == OPTIONS_FORMAT_VERSION:
         # An options (DAC) actor: every check its reader makes, then each probe row as an episode's start.
         acts, _ = _native.options_actor_run(os.fspath(path), obs, np.ones(len(obs), dtype=bool))

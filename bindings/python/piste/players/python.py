@@ -1,4 +1,5 @@
-"""Opponents written in Python: a callable from a batch of observations (N, 60) to actions (N, 10).
+"""Opponents written in Python: a callable from a batch of observations (N, obs_size) to actions
+(N, action_size), the sport's sizes as its engine reports them (fencing: 60 and 10).
 
 The engine runs such a side as a learner; before each step the interface calls the callable once per
 distinct callable with the observations of the envs it plays (the opponent side's observations from
@@ -13,7 +14,7 @@ from collections.abc import Sequence
 import numpy as np
 
 from piste import _native
-from piste.arguments import ACTION_SIZE, BatchPolicy, Opponent, engine_name
+from piste.arguments import BatchPolicy, Opponent, engine_name
 from piste.errors import ActionError
 
 
@@ -45,7 +46,8 @@ class OpponentTable:
         # How many envs a Python callable plays now: a step with none skips the per-env work.
         self._n_python = n if first is not None else 0
         # Rows of envs the engine plays are ignored by it; one buffer serves every step.
-        self._actions = np.zeros((n, ACTION_SIZE), np.float64)
+        self._size = engine.action_size
+        self._actions = np.zeros((n, self._size), np.float64)
 
     def set(self, opponent: Opponent, envs: Sequence[int]) -> None:
         """Who plays from each of `envs`' next reset on."""
@@ -75,7 +77,7 @@ class OpponentTable:
         return self._engine.opponent_name(self._side, env) if p is None else callable_name(p)
 
     def actions(self, obs: np.ndarray) -> np.ndarray | None:
-        """This step's actions for the Python-played envs, from `obs` (n, 2, 60) of the last step or
+        """This step's actions for the Python-played envs, from `obs` (n, 2, obs_size) of the last step or
         reset; None when the engine plays every env."""
         if not self._n_python:
             return None
@@ -89,10 +91,10 @@ class OpponentTable:
             # The whole batch is passed as the engine's own view (no copy) when one callable plays it all.
             batch = mine if len(envs) == n else mine[envs]
             a = np.asarray(policy(batch))
-            if a.shape != (len(envs), ACTION_SIZE):
+            if a.shape != (len(envs), self._size):
                 raise ActionError(
                     f"the Python opponent {callable_name(policy)} must return actions of shape "
-                    f"({len(envs)}, {ACTION_SIZE}) for observations {batch.shape}; it returned {a.shape}"
+                    f"({len(envs)}, {self._size}) for observations {batch.shape}; it returned {a.shape}"
                 )
             if not np.issubdtype(a.dtype, np.floating) and not np.issubdtype(a.dtype, np.integer):
                 raise ActionError(
