@@ -31,6 +31,11 @@ pub trait Policy: Send + Sync + std::fmt::Debug {
     fn check_fits(&self, _model: &SportModel) -> Result<(), crate::SimError> {
         Ok(())
     }
+    /// The observation and action sizes the policy was made for, where it has its own (a network's
+    /// input and output); `None` for one that plays whatever sizes it is given.
+    fn sizes(&self) -> Option<(usize, usize)> {
+        None
+    }
     /// One step's controls without memory between steps. `rng` is the policy's own stream, seeded per
     /// env and episode.
     fn act(&self, obs: &[f32], rng: &mut Rng, out: &mut [f64]);

@@ -15,11 +15,7 @@ use piste_sim::{
 fn every_fencing_model_has_fencings_sizes() {
     for sport in ["foil", "epee", "sabre"] {
         let model = SportModel::load(sport).unwrap();
-        assert_eq!(
-            (model.obs_size(), model.action_size()),
-            (60, 10),
-            "{sport}"
-        );
+        assert_eq!((model.obs_size(), model.action_size()), (60, 10), "{sport}");
         assert_eq!(
             (model.obs_size(), model.action_size()),
             (FENCING_OBS_SIZE, FENCING_ACTION_SIZE)
@@ -103,7 +99,10 @@ fn a_fencing_replay_records_no_action_size_and_reads_as_fencings() {
     assert_eq!((replay.steps(), replay.row(4).len()), (5, 20));
     let bytes = replay.to_bytes();
     let text = String::from_utf8_lossy(&bytes);
-    assert!(!text.contains("action_size"), "fencing's header is as before");
+    assert!(
+        !text.contains("action_size"),
+        "fencing's header is as before"
+    );
     assert_eq!(Replay::from_bytes(&bytes).unwrap(), replay);
     // A header that names an action size outside what any model has is refused before reading.
     let mut bad = replay.clone();

@@ -86,6 +86,9 @@ impl Policy for ActorPolicy {
     fn check_fits(&self, model: &SportModel) -> Result<(), SimError> {
         check_sizes(&self.path, self.actor.obs_dim, self.actor.act_dim, model)
     }
+    fn sizes(&self) -> Option<(usize, usize)> {
+        Some((self.actor.obs_dim, self.actor.act_dim))
+    }
     fn act(&self, obs: &[f32], rng: &mut Rng, out: &mut [f64]) {
         match &self.sampler {
             Some(s) => s.sample_rows(obs, 1, out, |_, eps| standard_normals(rng, eps)),
@@ -148,6 +151,9 @@ impl Policy for OptionsPolicy {
     }
     fn check_fits(&self, model: &SportModel) -> Result<(), SimError> {
         check_sizes(&self.path, self.actor.obs_dim, self.actor.act_dim, model)
+    }
+    fn sizes(&self) -> Option<(usize, usize)> {
+        Some((self.actor.obs_dim, self.actor.act_dim))
     }
     /// Without a state slot every step is an episode's first (the master policy's choice).
     fn act(&self, obs: &[f32], rng: &mut Rng, out: &mut [f64]) {
