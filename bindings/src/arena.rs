@@ -7,6 +7,7 @@ use numpy::{PyArray1, PyReadonlyArray1};
 use piste_rules::RuleSet;
 use piste_sim::SportModel;
 use pyo3::prelude::*;
+use pyo3::types::PyDict;
 
 use crate::errors::{raise, to_py};
 
@@ -81,6 +82,19 @@ impl Arena {
     #[getter]
     fn action_size(&self) -> usize {
         self.arena.model().action_size()
+    }
+
+    /// The player record an actor file trained on this sport carries (docs/checkpoints.md): the
+    /// model the players' bodies are, its sha256, and one player's observation and action sizes.
+    #[getter]
+    fn player<'py>(&self, py: Python<'py>) -> PyResult<Bound<'py, PyDict>> {
+        let model = self.arena.model();
+        let d = PyDict::new(py);
+        d.set_item("model", &model.player.name)?;
+        d.set_item("model_sha256", &model.player.sha256)?;
+        d.set_item("obs_size", model.obs_size())?;
+        d.set_item("action_size", model.action_size())?;
+        Ok(d)
     }
 
     /// One env step: both players' controls (`action_size` each), clamped to the motors' range,

@@ -202,6 +202,55 @@ def test_export_is_deterministic_and_records_the_checkpoint_hash(exported: dict,
     assert read_actor_metadata(actor)["source_sha256"] == hashlib.sha256(zip_path.read_bytes()).hexdigest()
 
 
+def test_an_export_records_its_player_and_a_player_of_another_model_is_refused(exported: dict, tmp_path: Path) -> None:
+    from piste.actor_file import CLIP, DENSE, network_bytes
+
+    record = read_actor_metadata(exported["PPO"][2])["player"]
+    assert record == _native.Arena(FOIL).player
+    assert record["model"] == "fencer" and (record["obs_size"], record["action_size"]) == (60, 10)
+    # Every shipped fencing sport's players are the fencer: one export plays all of them.
+    for sport in ("epee", "sabre", "foil_bout"):
+        assert _native.Arena(str(piste.sport_path(sport))).player == record
+        _native.Engine(str(piste.sport_path(sport)), 1, 1, [], 0.0, "learner", str(exported["PPO"][2]))
+    ops = [(DENSE, (np.ones((10, 60), np.float32), np.zeros(10, np.float32)))]
+    bounds = (-np.ones(10), np.ones(10))
+    ant = tmp_path / "ant.piste-actor"
+    other = {"model": "ant", "model_sha256": "ab12", "obs_size": 60, "action_size": 10}
+    ant.write_bytes(network_bytes(ops, 60, *bounds, CLIP, {"format": "piste-actor", "player": other}))
+    message = (
+        r"ant.piste-actor: its player was trained on the `ant` model \(sha256 ab12\); a foil player is the `fencer`"
+    )
+    with pytest.raises(CheckpointError, match=message):
+        _native.Engine(FOIL, 1, 1, [], 0.0, "learner", str(ant))
+    engine = _native.Engine(FOIL, 1, 1, [], 0.0, "learner", "stationary")
+    with pytest.raises(CheckpointError, match=message):
+        engine.set_opponent("right", str(ant))
+    # A file written before the record existed plays as a fencer's, in every fencing sport.
+    old = Path(__file__).parents[2] / "tests" / "fixtures" / "legacy" / "checkpoint.piste-actor"
+    assert "player" not in read_actor_metadata(old)
+    for sport in ("foil", "epee"):
+        _native.Engine(str(piste.sport_path(sport)), 1, 1, [], 0.0, "learner", str(old))
+    # A checkpoint of other sizes is not exported as a foil player's; unnamed, it records no player.
+    torch.manual_seed(0)
+    small = PPO("MlpPolicy", SmallSpaces(), n_steps=8, batch_size=8, seed=0, device="cpu")
+    small.save(tmp_path / "small.zip")
+    with pytest.raises(CheckpointError, match="maps 8 observations to 10 actions; a foil player .* has 60 obs"):
+        export_actor(tmp_path / "small.zip", sport="foil")
+    assert not (tmp_path / "small.piste-actor").exists()
+    assert "player" not in read_actor_metadata(export_actor(tmp_path / "small.zip"))
+    assert (
+        read_actor_metadata(export_actor(exported["PPO"][1], tmp_path / "named.piste-actor", sport="sabre"))["player"]
+        == record
+    )
+
+
+class SmallSpaces(gym.Env):
+    """Spaces a fencer's network does not have: 8 observations."""
+
+    observation_space = gym.spaces.Box(-np.inf, np.inf, (8,), np.float32)
+    action_space = gym.spaces.Box(-1.0, 1.0, (10,), np.float32)
+
+
 def test_an_engine_plays_an_exported_checkpoint(exported: dict) -> None:
     """The engine with the actor in the right corner steps exactly as one whose right fencer is fed
     actor_act of its own observations: the opponent runs in Rust, on the observations it is given."""

@@ -2,6 +2,8 @@
 
 use thiserror::Error;
 
+use crate::model::PlayerModel;
+
 /// Everything that can go wrong building or stepping a match.
 #[derive(Debug, Error)]
 pub enum SimError {
@@ -348,6 +350,21 @@ pub enum ActorFormatError {
         sport_obs: usize,
         sport_act: usize,
     },
+    /// A file whose player record (the model its player was trained on) names another model than
+    /// the sport's players are. The records are boxed: this error travels inside every `SimError`.
+    #[error(
+        "its player was trained on the `{}` model (sha256 {}); a {sport} player is the `{}` model (sha256 {}): re-train or export it for that sport",
+        .file.name, .file.sha256, .sport_player.name, .sport_player.sha256
+    )]
+    OtherModel {
+        file: Box<PlayerModel>,
+        sport: String,
+        sport_player: Box<PlayerModel>,
+    },
+    /// A player record that is not `{"model": name, "model_sha256": hex, "obs_size": n,
+    /// "action_size": n}` with the network's own sizes.
+    #[error("its player record {detail}")]
+    PlayerRecord { detail: String },
     /// Bytes left over around the checksum (`place`: "after" or "before").
     #[error("{count} unexpected bytes {place} the checksum")]
     TrailingBytes { count: usize, place: &'static str },

@@ -58,6 +58,30 @@ const SABRE_TARGETS: [&str; 14] = [
     "r_eye_pin",
 ];
 
+/// The model a player's bodies are: what a policy trained on one sport needs to play another. Rule
+/// files whose arenas place the same bodies (foil, épée, sabre and their variants all place the
+/// fencer) share it, so their players accept each other; an actor file records it (docs/checkpoints.md).
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct PlayerModel {
+    /// The bodies' model name (`fencer`).
+    pub name: String,
+    /// sha256 of the bodies' definition (the fencer's templates), hex.
+    pub sha256: String,
+}
+
+impl PlayerModel {
+    /// The fencer's: every shipped sport's players.
+    pub fn fencer() -> PlayerModel {
+        let mut h = Sha256::new();
+        h.update(FENCER.as_bytes());
+        h.update(MOTORS.as_bytes());
+        PlayerModel {
+            name: "fencer".to_string(),
+            sha256: crate::replay::hex(&h.finalize()),
+        }
+    }
+}
+
 /// A compiled sport model, shared by every match that plays it.
 #[derive(Debug)]
 pub struct SportModel {
@@ -71,6 +95,8 @@ pub struct SportModel {
     pub mj: Arc<MjModel>,
     /// Ids and addresses resolved once from the model's names.
     pub layout: Layout,
+    /// The model the players' bodies are.
+    pub player: PlayerModel,
 }
 
 impl SportModel {
@@ -105,6 +131,7 @@ impl SportModel {
             hash,
             mj: Arc::new(mj),
             layout,
+            player: PlayerModel::fencer(),
         }))
     }
 }

@@ -245,6 +245,81 @@ fn a_fencer_policy_loads_from_a_file_and_is_named_by_its_stem() {
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
+/// `fencer()`'s network with `record` as its metadata's player record.
+fn fencer_with_player(record: &str) -> Vec<u8> {
+    let mut b = fencer();
+    b.metadata = format!(r#"{{"algorithm":"test","player":{record}}}"#).into_bytes();
+    b.bytes()
+}
+
+#[test]
+fn a_player_record_of_another_model_is_refused_and_a_file_without_one_plays_as_a_fencer() {
+    let dir = std::env::temp_dir().join(format!("piste-player-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let foil = crate::model::SportModel::load("foil").unwrap();
+    let fits = |name: &str, bytes: Vec<u8>| {
+        let path = dir.join(name);
+        std::fs::write(&path, bytes).unwrap();
+        crate::opponent::resolve(path.to_str().unwrap()).and_then(|p| p.check_fits(&foil))
+    };
+    // The fencer's own record, as the exporter writes it, fits every fencing sport.
+    let fencer_model = crate::model::PlayerModel::fencer();
+    assert_eq!(foil.player, fencer_model);
+    let own = format!(
+        r#"{{"model":"fencer","model_sha256":"{}","obs_size":60,"action_size":10}}"#,
+        fencer_model.sha256
+    );
+    fits("own.piste-actor", fencer_with_player(&own)).unwrap();
+    for sport in ["epee", "sabre"] {
+        let model = crate::model::SportModel::load(sport).unwrap();
+        let path = dir.join("own.piste-actor");
+        let p = crate::opponent::resolve(path.to_str().unwrap()).unwrap();
+        p.check_fits(&model).unwrap();
+    }
+    // A file written before the record existed plays as a fencer's.
+    fits("old.piste-actor", fencer().bytes()).unwrap();
+    // Another model's player, of the fencer's sizes, is refused naming both models.
+    let ant = r#"{"model":"ant","model_sha256":"ab12","obs_size":60,"action_size":10}"#;
+    let e = fits("ant.piste-actor", fencer_with_player(ant))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("ant.piste-actor")
+            && e.contains("its player was trained on the `ant` model (sha256 ab12)")
+            && e.contains(&format!(
+                "a foil player is the `fencer` model (sha256 {})",
+                fencer_model.sha256
+            )),
+        "{e}"
+    );
+    // The fencer's name with other bodies (another sha256) is another model too.
+    let changed = r#"{"model":"fencer","model_sha256":"00","obs_size":60,"action_size":10}"#;
+    let e = fits("changed.piste-actor", fencer_with_player(changed))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("`fencer` model (sha256 00)"), "{e}");
+    // A record that disagrees with its own network, or lacks a field, is refused when loaded.
+    let sizes = r#"{"model":"fencer","model_sha256":"00","obs_size":61,"action_size":10}"#;
+    let e = fits("sizes.piste-actor", fencer_with_player(sizes))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("says 61 observations and 10 controls; the network maps 60 to 10"),
+        "{e}"
+    );
+    let e = fits(
+        "bare.piste-actor",
+        fencer_with_player(r#"{"model":"fencer"}"#),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("player record has no text `model_sha256`"),
+        "{e}"
+    );
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
 fn version(mut bytes: Vec<u8>, v: u32) -> Vec<u8> {
     bytes.truncate(bytes.len() - CHECKSUM_BYTES);
     bytes[8..12].copy_from_slice(&v.to_le_bytes());

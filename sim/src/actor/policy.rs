@@ -9,7 +9,7 @@ use super::distribution::{NoDistribution, Sampler, standard_normals};
 use super::network::Actor;
 use super::options::OptionsActor;
 use crate::error::{ActorFormatError as F, SimError};
-use crate::model::SportModel;
+use crate::model::{PlayerModel, SportModel};
 use crate::opponent::{Policy, PolicyState};
 use crate::rng::Rng;
 
@@ -20,22 +20,89 @@ fn policy_name(path: &Path) -> String {
         .unwrap_or_else(|| path.display().to_string())
 }
 
-/// Whether a network of `obs` observations in and `act` controls out, loaded from `path`, fits a
-/// player of `model`: an error naming the file and both layouts where it does not.
-fn check_sizes(path: &str, obs: usize, act: usize, model: &SportModel) -> Result<(), SimError> {
-    if (obs, act) == (model.obs_size(), model.action_size()) {
-        return Ok(());
+/// The player record of a file's metadata (`"player": {"model", "model_sha256", "obs_size",
+/// "action_size"}`), checked against the network's sizes; `None` for a file written before piste
+/// recorded it, which plays as a fencer's.
+fn player_record(
+    path: &Path,
+    metadata: &serde_json::Map<String, serde_json::Value>,
+    obs: usize,
+    act: usize,
+) -> Result<Option<PlayerModel>, SimError> {
+    let Some(record) = metadata.get("player") else {
+        return Ok(None);
+    };
+    let bad = |detail: String| SimError::Actor {
+        path: path.display().to_string(),
+        source: F::PlayerRecord { detail },
+    };
+    let text = |key: &str| {
+        record
+            .get(key)
+            .and_then(|v| v.as_str())
+            .map(str::to_string)
+            .ok_or_else(|| bad(format!("has no text `{key}`")))
+    };
+    let size = |key: &str| {
+        record
+            .get(key)
+            .and_then(|v| v.as_u64())
+            .ok_or_else(|| bad(format!("has no whole number `{key}`")))
+    };
+    let (name, sha256) = (text("model")?, text("model_sha256")?);
+    let (o, a) = (size("obs_size")?, size("action_size")?);
+    if (o, a) != (obs as u64, act as u64) {
+        return Err(bad(format!(
+            "says {o} observations and {a} controls; the network maps {obs} to {act}"
+        )));
     }
-    Err(SimError::Actor {
-        path: path.to_string(),
-        source: F::WrongSizes {
+    Ok(Some(PlayerModel { name, sha256 }))
+}
+
+/// Whether a network of `obs` observations in and `act` controls out, loaded from `path`, whose
+/// player was trained on `player` (`None`: a file without the record, a fencer's), fits a player of
+/// `model`: an error naming the file and both layouts, or both models, where it does not.
+fn check_sizes(
+    path: &str,
+    obs: usize,
+    act: usize,
+    player: Option<&PlayerModel>,
+    model: &SportModel,
+) -> Result<(), SimError> {
+    let err = |source| {
+        Err(SimError::Actor {
+            path: path.to_string(),
+            source,
+        })
+    };
+    if (obs, act) != (model.obs_size(), model.action_size()) {
+        return err(F::WrongSizes {
             obs,
             act,
             sport: model.sport.clone(),
             sport_obs: model.obs_size(),
             sport_act: model.action_size(),
-        },
-    })
+        });
+    }
+    let fencer;
+    let player = match player {
+        Some(p) => p,
+        None => {
+            fencer = PlayerModel::fencer();
+            if model.player.name == fencer.name {
+                return Ok(()); // an unrecorded file is a fencer's, whichever version of it
+            }
+            &fencer
+        }
+    };
+    if *player != model.player {
+        return err(F::OtherModel {
+            file: Box::new(player.clone()),
+            sport: model.sport.clone(),
+            sport_player: Box::new(model.player.clone()),
+        });
+    }
+    Ok(())
 }
 
 /// An actor file as an opponent: the engine's observation to the player's controls (fencing: 60
@@ -45,6 +112,7 @@ fn check_sizes(path: &str, obs: usize, act: usize, model: &SportModel) -> Result
 pub struct ActorPolicy {
     name: String,
     path: String,
+    player: Option<PlayerModel>,
     actor: Actor,
     sampler: Option<Sampler>,
 }
@@ -53,9 +121,11 @@ impl ActorPolicy {
     /// Loads an actor file; whether it fits a sport's players is `Policy::check_fits`.
     pub fn load(path: &Path) -> Result<ActorPolicy, SimError> {
         let actor = Actor::load(path)?;
+        let player = player_record(path, &actor.metadata, actor.obs_dim, actor.act_dim)?;
         Ok(ActorPolicy {
             name: policy_name(path),
             path: path.display().to_string(),
+            player,
             actor,
             sampler: None,
         })
@@ -84,7 +154,13 @@ impl Policy for ActorPolicy {
         &self.name
     }
     fn check_fits(&self, model: &SportModel) -> Result<(), SimError> {
-        check_sizes(&self.path, self.actor.obs_dim, self.actor.act_dim, model)
+        check_sizes(
+            &self.path,
+            self.actor.obs_dim,
+            self.actor.act_dim,
+            self.player.as_ref(),
+            model,
+        )
     }
     fn sizes(&self) -> Option<(usize, usize)> {
         Some((self.actor.obs_dim, self.actor.act_dim))
@@ -115,6 +191,7 @@ const NO_OPTION: f64 = -1.0;
 pub struct OptionsPolicy {
     name: String,
     path: String,
+    player: Option<PlayerModel>,
     actor: OptionsActor,
 }
 
@@ -122,9 +199,11 @@ impl OptionsPolicy {
     /// Loads an options file; whether it fits a sport's players is `Policy::check_fits`.
     pub fn load(path: &Path) -> Result<OptionsPolicy, SimError> {
         let actor = OptionsActor::load(path)?;
+        let player = player_record(path, &actor.metadata, actor.obs_dim, actor.act_dim)?;
         Ok(OptionsPolicy {
             name: policy_name(path),
             path: path.display().to_string(),
+            player,
             actor,
         })
     }
@@ -150,7 +229,13 @@ impl Policy for OptionsPolicy {
         &self.name
     }
     fn check_fits(&self, model: &SportModel) -> Result<(), SimError> {
-        check_sizes(&self.path, self.actor.obs_dim, self.actor.act_dim, model)
+        check_sizes(
+            &self.path,
+            self.actor.obs_dim,
+            self.actor.act_dim,
+            self.player.as_ref(),
+            model,
+        )
     }
     fn sizes(&self) -> Option<(usize, usize)> {
         Some((self.actor.obs_dim, self.actor.act_dim))

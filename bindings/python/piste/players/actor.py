@@ -89,12 +89,38 @@ def _provenance(algorithm: str, src: Path, sha: str) -> dict[str, Any]:
     }
 
 
-def _network_actor(src: Path, sha: str, algorithm: str | None) -> tuple[bytes, int, int]:
+def player_record(sport: str) -> dict[str, Any]:
+    """The player record of `sport` (a shipped sport's name or a rule file) an actor file carries: the
+    model its players' bodies are, that model's sha256, and one player's observation and action sizes.
+    The engine refuses a file whose record names another model than the sport it is asked to play."""
+    from piste.shipped import sport_path
+
+    return dict(_native.Arena(str(sport_path(sport))).player)
+
+
+def _player_entry(src: Path, sport: str | None, obs: int, act: int) -> dict[str, Any]:
+    """The metadata's `player` entry for a network of `obs` observations and `act` actions: the record
+    of `sport`, which must have those sizes. Without `sport`, a fencer's record where the sizes are a
+    fencer's, and none otherwise (such a file is refused by its sizes wherever it is given a side)."""
+    player = player_record(sport or "foil")
+    if (obs, act) == (player["obs_size"], player["action_size"]):
+        return {"player": player}
+    if sport is None:
+        return {}
+    raise CheckpointError(
+        f"{src}: the network maps {obs} observations to {act} actions; a {sport} player "
+        f"(the {player['model']} model) has {player['obs_size']} observations and {player['action_size']} "
+        "controls: pass sport= the sport it was trained for"
+    )
+
+
+def _network_actor(src: Path, sha: str, algorithm: str | None, sport: str | None) -> tuple[bytes, int, int]:
     """An SB3 checkpoint's actor file (the engine's format version), with its observation and action sizes."""
     # Never SB3's `load`: it unpickles the checkpoint's data, which runs whatever code it holds.
     spec = read_checkpoint(src, algorithm)
     meta = {
         **_provenance(spec.algorithm, src, sha),
+        **_player_entry(src, sport, spec.obs_dim, len(spec.low)),
         "observation_space": spec.observation_space,
         "action_space": spec.action_space,
         "deterministic": True,
@@ -106,7 +132,7 @@ def _network_actor(src: Path, sha: str, algorithm: str | None) -> tuple[bytes, i
     return data, obs_dim, len(low)
 
 
-def _options_actor(src: Path, sha: str, sampled_options: bool) -> bytes:
+def _options_actor(src: Path, sha: str, sampled_options: bool, sport: str | None) -> bytes:
     """A DAC checkpoint's options actor file (format version 3)."""
     from piste.dac.algorithm import load_dac_policy
     from piste.dac.export import options_spec
@@ -115,6 +141,7 @@ def _options_actor(src: Path, sha: str, sampled_options: bool) -> bytes:
     spec = options_spec(load_dac_policy(src, device="cpu"))
     meta = {
         **_provenance("DAC", src, sha),
+        **_player_entry(src, sport, spec.obs_dim, spec.act_dim),
         **spec.facts,
         "observation_space": spec.observation_space,
         "action_space": spec.action_space,
@@ -131,6 +158,7 @@ def export_actor(
     *,
     algorithm: str | None = None,
     sampled_options: bool = False,
+    sport: str | None = None,
 ) -> Path:
     """Exports the actor of a checkpoint into a piste actor file: an SB3 checkpoint's deterministic
     actor (with its action distribution, for sampled play), or a DAC checkpoint's options actor.
@@ -144,12 +172,19 @@ def export_actor(
             `predict(deterministic=True)` (argmax option, termination where beta >= 0.5); True: it draws
             the terminations and the master's choices from its seeded per-episode policy stream. Either
             way the action is the option's mean.
+        sport: the sport the checkpoint was trained to play (a shipped sport's name or a rule file);
+            the file records its player model (`player`, docs/checkpoints.md), so the engine refuses it
+            for a sport of other players, and a network of other sizes than that sport's is refused
+            here. Default: a network of a fencer's sizes records the fencer (every shipped fencing
+            sport's players: foil, épée, sabre and their variants alike); one of other sizes records
+            no player, and is refused by its sizes wherever it is given a side.
 
     Returns:
         The path written.
 
     Raises:
-        CheckpointError: not a checkpoint piste reads, or a policy the format cannot represent.
+        CheckpointError: not a checkpoint piste reads, a policy the format cannot represent, or a
+            network whose sizes are not a player's of the `sport` named.
         PisteIOError: the checkpoint cannot be read, or the target is not an actor file or the checkpoint.
     """
     src, out = export_paths(zip_path, out_path)
@@ -161,9 +196,9 @@ def export_actor(
 
     sha = sha256_file(src)
     if name in options or (name is None and is_dac_checkpoint(src)):
-        data = _options_actor(src, sha, sampled_options)
+        data = _options_actor(src, sha, sampled_options, sport)
     else:
-        data, _, _ = _network_actor(src, sha, algorithm)
+        data, _, _ = _network_actor(src, sha, algorithm, sport)
         # Probed on observations of its own size: which sport it fits is checked when it is given a side.
         _probe_bytes(data, out, src)
     try:
