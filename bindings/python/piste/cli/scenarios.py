@@ -12,6 +12,7 @@ from typing import Any
 from piste.cli import argtypes
 from piste.errors import ConfigError, PisteError
 from piste.run_folder import EVALUATION_TEXT, RunFolder
+from piste.words import plural
 
 COMMANDS = ("run", "eval", "tournament")
 #: Where a .zip checkpoint's export goes: said in the help of every command that takes one.
@@ -39,8 +40,18 @@ def add_parsers(sub: argparse._SubParsersAction) -> None:
         default=1.0,
         help="multiplies every step and episode count (stage steps, checkpoint, evaluation and refresh periods, "
         "evaluation episodes, metrics.every and metrics.window, n_steps, learning_starts, lr_every, lr_horizon), "
-        f"never below 1, metrics.window kept at {MIN_SCALED_WINDOW} episodes or more: 0.01 for a quick try, whose results are not "
-        "the scenario's; the run starts by listing what it changed (default 1)",
+        f"never below 1, metrics.window kept at {MIN_SCALED_WINDOW} episodes or more; below 1, each stage keeps "
+        f"enough steps for the metrics window's episodes ({MIN_SCALED_WINDOW} at most) to end even at their time "
+        "limit (n_envs x time_limit x (ceil(window / n_envs) + 1), never more than its own), its periods scaled "
+        "with it: 0.01 "
+        "for a quick try (a few minutes), whose results are not the scenario's; the run starts by listing what "
+        "it changed (default 1)",
+    )
+    run.add_argument(
+        "--no-floor",
+        action="store_true",
+        help="with --steps-scale, no stage floor: every count scaled alone, for a smoke test whose curves and "
+        "report may stay empty (no episode need end)",
     )
     run.add_argument(
         "--resume", action="store_true", help="continue the run in --out from its last complete checkpoint"
@@ -260,7 +271,9 @@ def _run(args: argparse.Namespace) -> int:
         )
         return 2
     # A resumed run reads its own resolved scenario (run.json), not the file again.
-    sc = load(args.scenario, seed=args.seed, steps_scale=args.steps_scale, cell=args.cell)
+    sc = load(
+        args.scenario, seed=args.seed, steps_scale=args.steps_scale, cell=args.cell, steps_floor=not args.no_floor
+    )
     if (scaled := scaled_summary(sc)) is not None:
         print(scaled, file=sys.stderr)
     out = args.out or default_out(sc)
@@ -286,7 +299,7 @@ def closing_lines(folder: Path, evaluations: list[dict], report: str | None) -> 
         win = 100.0 * r["counts"]["win"] / r["episodes"] if r["episodes"] else 0.0
         lines.append(
             f"  {r['name']}: score of A {r['score']:.4f} (foul counts as loss; draw and timeout 1/2), "
-            f"A wins {win:.1f}% of {r['episodes']} episodes against {r['b']}"
+            f"A wins {win:.1f}% of {plural(r['episodes'], 'episode')} against {r['b']}"
         )
     if not evaluations:
         lines.append("  none (the scenario has no [[evaluation]])")
@@ -322,6 +335,7 @@ def _run_cells(args: argparse.Namespace, sc, out: Path) -> int:
         only=args.cell,
         resume=args.resume,
         trust_folder=args.trust_folder,
+        steps_floor=not args.no_floor,
     )
     if args.resume and nothing_to_resume(grid):
         print(f"error: {out}: nothing to resume (no cell of the grid has a run.json)", file=sys.stderr)
@@ -358,6 +372,7 @@ def _run_on_ray(args: argparse.Namespace, sc, out: Path) -> int:
         cells=None if args.cell is None else [args.cell],
         resume=args.resume,
         progress=not args.no_progress,
+        steps_floor=not args.no_floor,
     )
     finals = {}
     for c in res.cells:
