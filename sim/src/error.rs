@@ -2,6 +2,8 @@
 
 use thiserror::Error;
 
+use crate::model::PlayerModel;
+
 /// Everything that can go wrong building or stepping a match.
 #[derive(Debug, Error)]
 pub enum SimError {
@@ -21,6 +23,18 @@ pub enum SimError {
         name: String,
         sport: String,
         hint: String,
+    },
+    /// A built-in policy written for one layout, asked to play a sport of another.
+    #[error(
+        "the built-in opponent `{policy}` plays {obs} observations and {act} controls; a {sport} player has {sport_obs} observations and {sport_act} controls"
+    )]
+    PolicySizes {
+        policy: String,
+        obs: usize,
+        act: usize,
+        sport: String,
+        sport_obs: usize,
+        sport_act: usize,
     },
     /// An action array of the wrong length.
     #[error("{who}'s action has {got} values; the {sport} fencer has {expected} motors")]
@@ -324,16 +338,33 @@ pub enum ActorFormatError {
         expected_in: usize,
         expected_out: usize,
     },
-    /// A network that does not fit a fencer (`fencer_obs` observations in, `fencer_act` controls out).
+    /// A network that does not fit the players of the sport it was asked to play (`sport_obs`
+    /// observations in, `sport_act` controls out).
     #[error(
-        "the network maps {obs} observations to {act} actions; a fencer has {fencer_obs} observations and {fencer_act} controls"
+        "the network maps {obs} observations to {act} actions; a {sport} player has {sport_obs} observations and {sport_act} controls"
     )]
-    NotAFencer {
+    WrongSizes {
         obs: usize,
         act: usize,
-        fencer_obs: usize,
-        fencer_act: usize,
+        sport: String,
+        sport_obs: usize,
+        sport_act: usize,
     },
+    /// A file whose player record (the model its player was trained on) names another model than
+    /// the sport's players are. The records are boxed: this error travels inside every `SimError`.
+    #[error(
+        "its player was trained on the `{}` model (sha256 {}); a {sport} player is the `{}` model (sha256 {}): re-train or export it for that sport",
+        .file.name, .file.sha256, .sport_player.name, .sport_player.sha256
+    )]
+    OtherModel {
+        file: Box<PlayerModel>,
+        sport: String,
+        sport_player: Box<PlayerModel>,
+    },
+    /// A player record that is not `{"model": name, "model_sha256": hex, "obs_size": n,
+    /// "action_size": n}` with the network's own sizes.
+    #[error("its player record {detail}")]
+    PlayerRecord { detail: String },
     /// Bytes left over around the checksum (`place`: "after" or "before").
     #[error("{count} unexpected bytes {place} the checksum")]
     TrailingBytes { count: usize, place: &'static str },
@@ -361,6 +392,9 @@ pub enum ReplayFormatError {
     Truncated { what: &'static str },
     #[error("bad header: {0}")]
     Header(#[source] serde_json::Error),
+    /// A header whose action size is 0 or above what any model has.
+    #[error("the header's action size {n} is outside 1 to {cap}")]
+    ActionSize { n: usize, cap: usize },
     /// A count above what any replay holds.
     #[error("{what} {n} exceeds the limit of {cap}")]
     OverLimit {

@@ -2,8 +2,8 @@
 
 use super::*;
 use crate::actor::format::{FORMAT_VERSION, MAGIC, MAX_WIDTH};
-use crate::layout::NJ;
-use crate::observation::OBS_SIZE;
+use crate::layout::FENCER_NJ as NJ;
+use crate::observation::FENCING_OBS_SIZE as OBS_SIZE;
 
 /// Writes an actor file the way the Python exporter does (kept in step with checkpoint.py).
 struct Builder {
@@ -206,20 +206,31 @@ fn a_fencer_policy_loads_from_a_file_and_is_named_by_its_stem() {
             .name(),
         "plain"
     );
-    // The wrong sizes for a fencer are refused.
+    // The wrong sizes for a fencer are refused when it is asked to play one.
     let small = dir.join("small.piste-actor");
     std::fs::write(
         &small,
         Builder::new(2, 2).dense(2, 2, |_, _| 1.0, |_| 0.0).bytes(),
     )
     .unwrap();
+    // It loads (a file does not know its sport) but is refused as a foil player, with both
+    // layouts named; a fencer's file fits.
+    let foil = crate::model::SportModel::load("foil").unwrap();
     let e = crate::opponent::resolve(small.to_str().unwrap())
+        .unwrap()
+        .check_fits(&foil)
         .unwrap_err()
         .to_string();
     assert!(
-        e.contains("2 observations") && e.contains("small.piste-actor"),
+        e.contains("2 observations")
+            && e.contains("small.piste-actor")
+            && e.contains("a foil player has 60 observations and 10 controls"),
         "{e}"
     );
+    crate::opponent::resolve(plain.to_str().unwrap())
+        .unwrap()
+        .check_fits(&foil)
+        .unwrap();
     // An SB3 checkpoint must be exported first.
     let zip = dir.join("model.zip");
     std::fs::write(&zip, b"PK\x03\x04").unwrap();
@@ -231,6 +242,81 @@ fn a_fencer_policy_loads_from_a_file_and_is_named_by_its_stem() {
         .unwrap_err()
         .to_string();
     assert!(e.contains("missing.piste-actor"), "{e}");
+    std::fs::remove_dir_all(&dir).unwrap();
+}
+
+/// `fencer()`'s network with `record` as its metadata's player record.
+fn fencer_with_player(record: &str) -> Vec<u8> {
+    let mut b = fencer();
+    b.metadata = format!(r#"{{"algorithm":"test","player":{record}}}"#).into_bytes();
+    b.bytes()
+}
+
+#[test]
+fn a_player_record_of_another_model_is_refused_and_a_file_without_one_plays_as_a_fencer() {
+    let dir = std::env::temp_dir().join(format!("piste-player-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let foil = crate::model::SportModel::load("foil").unwrap();
+    let fits = |name: &str, bytes: Vec<u8>| {
+        let path = dir.join(name);
+        std::fs::write(&path, bytes).unwrap();
+        crate::opponent::resolve(path.to_str().unwrap()).and_then(|p| p.check_fits(&foil))
+    };
+    // The fencer's own record, as the exporter writes it, fits every fencing sport.
+    let fencer_model = crate::model::PlayerModel::fencer();
+    assert_eq!(foil.player, fencer_model);
+    let own = format!(
+        r#"{{"model":"fencer","model_sha256":"{}","obs_size":60,"action_size":10}}"#,
+        fencer_model.sha256
+    );
+    fits("own.piste-actor", fencer_with_player(&own)).unwrap();
+    for sport in ["epee", "sabre"] {
+        let model = crate::model::SportModel::load(sport).unwrap();
+        let path = dir.join("own.piste-actor");
+        let p = crate::opponent::resolve(path.to_str().unwrap()).unwrap();
+        p.check_fits(&model).unwrap();
+    }
+    // A file written before the record existed plays as a fencer's.
+    fits("old.piste-actor", fencer().bytes()).unwrap();
+    // Another model's player, of the fencer's sizes, is refused naming both models.
+    let ant = r#"{"model":"ant","model_sha256":"ab12","obs_size":60,"action_size":10}"#;
+    let e = fits("ant.piste-actor", fencer_with_player(ant))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("ant.piste-actor")
+            && e.contains("its player was trained on the `ant` model (sha256 ab12)")
+            && e.contains(&format!(
+                "a foil player is the `fencer` model (sha256 {})",
+                fencer_model.sha256
+            )),
+        "{e}"
+    );
+    // The fencer's name with other bodies (another sha256) is another model too.
+    let changed = r#"{"model":"fencer","model_sha256":"00","obs_size":60,"action_size":10}"#;
+    let e = fits("changed.piste-actor", fencer_with_player(changed))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("`fencer` model (sha256 00)"), "{e}");
+    // A record that disagrees with its own network, or lacks a field, is refused when loaded.
+    let sizes = r#"{"model":"fencer","model_sha256":"00","obs_size":61,"action_size":10}"#;
+    let e = fits("sizes.piste-actor", fencer_with_player(sizes))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("says 61 observations and 10 controls; the network maps 60 to 10"),
+        "{e}"
+    );
+    let e = fits(
+        "bare.piste-actor",
+        fencer_with_player(r#"{"model":"fencer"}"#),
+    )
+    .unwrap_err()
+    .to_string();
+    assert!(
+        e.contains("player record has no text `model_sha256`"),
+        "{e}"
+    );
     std::fs::remove_dir_all(&dir).unwrap();
 }
 
