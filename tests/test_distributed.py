@@ -196,7 +196,7 @@ def test_a_worker_killed_mid_cell_is_retried_and_resumes_to_the_same_bits(
     total = len(json.loads((_cell(local, 1) / "checkpoints" / "manifest.json").read_text())["checkpoints"])
     assert at_kill < total, "the worker was killed after its cell had finished"
     assert proc.returncode == 0, stdout + stderr
-    assert "grid: 1 done, 0 failed, 1 retried, of 1 cells" in stderr
+    assert "grid: 1 done, 0 failed, 1 retried, of 1 cell" in stderr
     assert "cell 1: done" in stderr and "retried (resumed from step" in stderr
     assert digests(cell) == digests(_cell(local, 1))
 
