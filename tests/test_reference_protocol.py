@@ -11,6 +11,7 @@ import sys
 import pytest
 
 from piste.errors import ConfigError
+from piste.evaluation import evaluate, foul_as_loss
 from piste.evaluation.reference import EPISODE_STEPS, evaluate_reference
 
 
@@ -22,6 +23,17 @@ def test_blocks_add_up_to_the_whole_and_the_call_is_deterministic() -> None:
     assert sum(r["counts"].values()) == 12
     assert r["episode_steps"] == EPISODE_STEPS and r["drift"]["after_steps"] == 300
     assert r == evaluate_reference("lunge", "stationary", rules="foil", episodes=12, seed=4, drift_after=300, block=5)
+
+
+def test_its_json_has_the_evaluation_layout_that_reports_and_the_results_page_read() -> None:
+    # Both scorings, in all and by blocks, as `piste eval --json` writes them: a table made by this
+    # protocol is read where any evaluation is (the results page refused one without `foul_as_loss`).
+    r = evaluate_reference("lunge", "random", rules="foil", episodes=8, seed=2, drift_after=0, block=3)
+    assert r["foul_as_loss"] == foul_as_loss(r["counts"])
+    assert [b["foul_as_loss"] for b in r["blocks"]] == [foul_as_loss(b["counts"]) for b in r["blocks"]]
+    assert sum(r["foul_as_loss"].values()) + r["counts"]["physics_fault"] == 8
+    plain = evaluate("lunge", "random", "foil", episodes=2, seed=2, n_envs=1)
+    assert set(plain["foul_as_loss"]) == set(r["foul_as_loss"])
 
 
 def test_the_drift_changes_the_matches_only_after_its_start() -> None:

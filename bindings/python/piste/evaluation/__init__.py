@@ -282,12 +282,6 @@ def evaluate(
                 }
             )
     assert len(hashes) == 1
-    foul_as_loss = {
-        "win": counts["win"] + counts["foul_by_b"],
-        "lose": counts["lose"] + counts["foul_by_a"],
-        "draw": counts["draw"] + counts["foul_by_both"],
-        "timeout": counts["timeout"],
-    }
     result = {
         "a": name_a,
         "b": name_b,
@@ -300,7 +294,7 @@ def evaluate(
         "params": params,
         "random_init": random_init,
         "counts": counts,
-        "foul_as_loss": foul_as_loss,
+        "foul_as_loss": foul_as_loss(counts),
         "score": score(counts, episodes),
         "mean_length": lengths / episodes,
         "halves": halves,
@@ -335,6 +329,17 @@ def evaluate(
             raise PisteIOError(f"{record / 'index.json'}: cannot write it: {e.strerror or e}") from None
         result["replays"] = {"folder": str(record), "index": "index.json", "files": [x["file"] for x in replays]}
     return result
+
+
+def foul_as_loss(counts: dict[str, int]) -> dict[str, int]:
+    """A's counts with a foul scored as a loss for its fencer (a foul by both as a draw): the second
+    scoring of the paper's tables."""
+    return {
+        "win": counts["win"] + counts["foul_by_b"],
+        "lose": counts["lose"] + counts["foul_by_a"],
+        "draw": counts["draw"] + counts["foul_by_both"],
+        "timeout": counts["timeout"],
+    }
 
 
 def score(counts: dict[str, int], episodes: int) -> float:

@@ -22,7 +22,7 @@ from typing import Any
 
 from piste import _native
 from piste.errors import ConfigError, PisteError
-from piste.evaluation import _for_a, engine_player, score
+from piste.evaluation import _for_a, engine_player, foul_as_loss, score
 from piste.run_folder import A_OUTCOMES
 from piste.words import plural
 
@@ -94,7 +94,15 @@ def evaluate_reference(
     for start in range(0, episodes, block):
         part = per_episode[start : start + block]
         counts = {k: part.count(k) for k in (*A_OUTCOMES, "physics_fault")}
-        blocks.append({"first": start, "episodes": len(part), "counts": counts, "score": score(counts, len(part))})
+        blocks.append(
+            {
+                "first": start,
+                "episodes": len(part),
+                "counts": counts,
+                "foul_as_loss": foul_as_loss(counts),
+                "score": score(counts, len(part)),
+            }
+        )
     counts = {k: per_episode.count(k) for k in A_OUTCOMES}
     counts["physics_fault"] = per_episode.count("physics_fault")
     return {
@@ -109,6 +117,7 @@ def evaluate_reference(
         "rules_sha256": r["rules_hash"],
         "params": params,
         "counts": counts,
+        "foul_as_loss": foul_as_loss(counts),
         "score": score(counts, episodes),
         "mean_length": r["mean_length"],
         "blocks": blocks,
