@@ -32,7 +32,23 @@ def settings(run: Run, defaults: dict[str, Any], keys: set[str]) -> dict[str, An
 
 
 def _shown(values: dict[str, Any]) -> str:
-    return ", ".join(f"`{k.removeprefix('hyperparameters.')} = {v}`" for k, v in sorted(values.items()))
+    def value(v: Any) -> str:
+        return "not set" if v is None else str(v)
+
+    return ", ".join(f"`{k.removeprefix('hyperparameters.')} = {value(v)}`" for k, v in sorted(values.items()))
+
+
+def _most_common(settings: list[dict[str, Any]]) -> tuple[dict[str, Any], int]:
+    """The settings most of `settings` share (the first such on a tie), and how many share them."""
+    groups: list[tuple[dict[str, Any], int]] = []
+    for s in settings:
+        for i, (g, n) in enumerate(groups):
+            if g == s:
+                groups[i] = (g, n + 1)
+                break
+        else:
+            groups.append((s, 1))
+    return max(groups, key=lambda gn: gn[1])
 
 
 def trained_differently(mine: list[Run], everyone: list[Run]) -> list[str]:
@@ -58,12 +74,15 @@ def trained_differently(mine: list[Run], everyone: list[Run]) -> list[str]:
         there = [settings(r, d, keys) for r in others]
         if any(h == t for h in here for t in there):
             continue
-        differ = {k for h in here for t in there for k in set(h) | set(t) if h.get(k) != t.get(k)}
+        # Against the settings most other runs share: the keys where a run trained unlike the most
+        # common setting (a few runs of yet other settings do not widen the line).
+        common, sharing = _most_common(there)
+        differ = {k for k in set(here[0]) | set(common) if here[0].get(k) != common.get(k)}
         lines.append(
             f"{algo}: this figure's runs ({', '.join(f'`{r.name}`' for r in runs)}) train with "
             f"{_shown({k: here[0].get(k) for k in differ})}, every other {algo} run on this page "
-            f"({len(others)} runs) with {_shown({k: there[0].get(k) for k in differ})}"
-            + ("" if all(t == there[0] for t in there) else " (or other values)")
+            f"({len(others)} runs) with {_shown({k: common.get(k) for k in differ})}"
+            + ("" if sharing == len(there) else f" ({sharing} of them; the others with other values)")
             + f": its curves are not {algo} as the other figures train it."
         )
     return lines

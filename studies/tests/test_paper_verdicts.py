@@ -312,3 +312,13 @@ def test_a_figure_whose_runs_train_an_algorithm_unlike_every_other_run_of_it_is_
     assert trained_differently(fig4, [*fig4, _ppo("a", {"n_steps": 2048, "gamma": 0.99})]) == []
     assert trained_differently(fig4, [*fig4, _ppo("a", {"n_steps": 256}), _ppo("b", {})]) == []
     assert trained_differently(fig4, fig4) == []  # no other run of PPO to compare with
+    # A run of yet other settings among the others: the line names what sets the figure apart from
+    # the settings most of them share, and only that.
+    relu = _ppo("r", {"n_steps": 2048})
+    relu.data["scenario"]["learner"]["activation"] = "relu"
+    mixed = trained_differently(fig4, [*fig4, _ppo("a", {"n_steps": 256}), _ppo("b", {"n_steps": 256}), relu])
+    assert mixed == [
+        "PPO: this figure's runs (`f0`, `f1`) train with `n_steps = 2048`, every other PPO run on this page (3 runs) "
+        "with `n_steps = 256` (2 of them; the others with other values): its curves are not PPO as the other "
+        "figures train it."
+    ]
