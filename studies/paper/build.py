@@ -241,6 +241,7 @@ def _table_sources(
             root = collect_from(e)
             if root is not None:
                 copy = collect_evaluation(e.path, out / first, root)
+                r = json.loads(copy.read_text(encoding="utf-8"))  # the page names what the copy does
             commit = r.get("commit")
             prov = {
                 "command": e.command or "not stated in the manifest",

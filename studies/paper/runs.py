@@ -120,8 +120,9 @@ class Run:
 
     def _absolute(self, arg: str) -> str:
         """A command-line path as the run meant it: a run.json written by a portable piste keeps paths
-        relative to the run folder (`.`, `../scenarios/x.toml`); older ones kept them absolute."""
-        if arg == "." or arg.startswith(("./", "../")):
+        relative to the run folder (`.`, `..` for a grid cell's `--out`, `../scenarios/x.toml`); older
+        ones kept them absolute."""
+        if arg in (".", "..") or arg.startswith(("./", "../")):
             return os.path.normpath(os.path.join(os.path.abspath(self.folder), arg))
         return arg
 

@@ -69,7 +69,7 @@ def test_a_change_to_the_committed_data_shows_on_the_rebuilt_page(
 
 
 # The committed files that name paths: none may be a path of the machine that ran the run.
-NAMED = ("*/run.json", "*/scenario.toml", "*/evaluation/*.json", "*/artefacts.json", "table2_s0/*.json")
+NAMED = ("*/*.json", "*/scenario.toml", "*/evaluation/*.json")
 ABSOLUTE = re.compile(r'"(/[^"]*)"')
 
 
@@ -93,6 +93,10 @@ def test_paths_are_made_relative_to_the_runs_root_or_the_checkout_and_nothing_el
     )
     # Negative controls: a path that is neither stays as it was (and the test above would catch it), and
     # a name that only ends like a checkout's file outside its folders is not taken for one.
+    sha = "7b" * 32
+    assert relative_path(f"/root/.cache/piste/actors/{sha}/v4/m.piste-actor", "/work/runs") == (
+        f"<piste cache>/actors/{sha}/v4/m.piste-actor"
+    )
     assert relative_path("/elsewhere/model.zip", "/work/runs") == "/elsewhere/model.zip"
     assert relative_path("/work/runsx/a", "/work/runs") == "/work/runsx/a"
     assert ABSOLUTE.search(relative_paths('{"a": "/elsewhere/model.zip"}', "/work/runs"))

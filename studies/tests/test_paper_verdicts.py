@@ -143,6 +143,15 @@ def test_a_live_runs_half_written_line_is_left_out_and_resumes_sum_their_wall_ti
     assert read_run("y", tmp_path / "absent", "fig7").status == "not run"
 
 
+def test_a_grid_cells_command_names_its_grid_folder_under_the_runs_root(tmp_path: Path) -> None:
+    # A portable run.json keeps --out relative to the run folder: `..` from a grid's cell folder.
+    cell = tmp_path / "algorithms_c12" / "cell_012"
+    cell.mkdir(parents=True)
+    argv = ["run", "scenarios/paper/algorithms.toml", "--cell", "12", "--out", ".."]
+    r = Run("c", cell, "fig4", status="complete", data={"argv": argv}, runs_root=str(tmp_path))
+    assert r.command == "piste run scenarios/paper/algorithms.toml --cell 12 --out runs/algorithms_c12"
+
+
 def test_the_copies_of_a_row_that_older_runs_wrote_count_once(tmp_path: Path) -> None:
     run = tmp_path / "run"
     run.mkdir()
