@@ -10,7 +10,8 @@ run folder with its size and sha256, and whether it was copied.
 The copies of run.json, scenario.toml and the evaluation JSONs name no path of the machine that ran
 them: a path under the runs root is written `runs/...`, a path into a checkout of piste as the
 checkout's own path (`scenarios/...`, `bindings/python/...`). Such a copy's bytes differ from the run
-folder's file, so artefacts.json gives its own sha256 beside the original's (`copy_sha256`). A final
+folder's file, so artefacts.json gives its own sha256 beside the original's (`copy_sha256`; absent
+where the copy is the file, byte for byte). A final
 evaluation that does not record piste's commit gets the run's (`commit_from`: the final evaluations
 run in the process that last wrote run.json).
 """
@@ -87,7 +88,9 @@ def collect(run: Run, dest: Path, runs_root: Path) -> dict[str, Any]:
             if rel.startswith(f"{EVALUATION}/"):
                 text = with_commit(text, run.data.get("commit"))
             _write(text, dest / copied[rel])
-            entry["copy_sha256"] = sha256_file(dest / copied[rel])
+            copy_sha = sha256_file(dest / copied[rel])
+            if copy_sha != entry["sha256"]:  # a portable run's files often need no rewriting
+                entry["copy_sha256"] = copy_sha
         elif rel in copied:
             _copy(f, dest / copied[rel])
         files.append(entry)
