@@ -16,6 +16,7 @@ from pathlib import Path
 
 import pytest
 
+from piste.files import sha256_file
 from studies.tests import ROOT, run_piste
 
 # A shortened copy of each paper scenario: the same file with every stage 256 steps long (two
@@ -228,7 +229,9 @@ def test_each_run_folder_keeps_the_small_artefacts_and_hashes_the_rest(
         assert not os.path.isabs(run["argv"][1]) and "`piste run runs/scenarios/" in md
         for copy in ("run.json", "scenario.toml", *(f"evaluation/{e.name}" for e in evals)):
             assert str(runs) not in (d / copy).read_text(), copy
-            assert files[copy.replace("manifest.json", "checkpoints/manifest.json")]["copy_sha256"]
+            # Its own sha256 where rewriting changed it; the run folder's where the copy is the file.
+            entry = files[copy.replace("manifest.json", "checkpoints/manifest.json")]
+            assert sha256_file(d / copy) == entry.get("copy_sha256", entry["sha256"]), copy
         assert listing["folder"].startswith("runs/")
     # A figure's runs table says of a shortened run that it is one, beside the steps it had.
     assert re.search(r"^\| `aux_1` \| [^|]+ \| complete, shortened \| 512 of 512 \|", md, re.M)
