@@ -403,7 +403,10 @@ def _build(
         elif run.data:
             root = collect_from(e)
             if root is not None:
-                collect(run, out / e.name, root)
+                # The artefact folder is the whole run's, whichever entry names it first: read as some
+                # of its stages (Fig. 4's PPO, a two-step run's Step 1), it would keep only their model.
+                whole = run if run.stages is None else read_run(e.name, e.path, e.claim)
+                collect(whole, out / e.name, root)
             lines.append(f"{e.name}: {run.status}; artefacts in {out / e.name}")
         else:
             lines.append(f"{e.name}: {run.status} ({e.path})")
