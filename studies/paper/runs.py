@@ -44,6 +44,7 @@ class Run:
     periodic_note: str | None = None  # set by the page: its evaluations.csv missing from docs/results/
     runs_root: str | None = None  # the absolute runs root its command's paths are shown relative to
     stages: tuple[str, ...] | None = None  # set by `restrict`: the consecutive stages its curves are read from
+    span: tuple[int, int] | None = None  # set by `restrict`: the run's steps (start, end] those stages took
 
     @property
     def complete(self) -> bool:
@@ -87,6 +88,7 @@ class Run:
         rows = [r for r in self.rows if r.get("stage") in stages]
         offset = int(rows[0]["step"]) - int(rows[0]["stage_step"]) if rows else 0
         self.rows = [{**r, "step": str(int(r["step"]) - offset)} for r in rows]
+        self.span = (offset, int(rows[-1]["step"]) if rows else offset)  # in the whole run's steps
         ended = {e.get("stage") for e in self.manifest if e.get("kind") == "stage_end"}
         # Complete once its own stages ended: the final evaluations belong to the whole run.
         self.status = (
@@ -170,7 +172,8 @@ class Run:
 
     def wall_seconds(self) -> float | None:
         """Training wall time from times.csv: each process's last elapsed time, summed over resumes
-        (elapsed starts again from zero in a resumed process); None where it is missing or damaged."""
+        (elapsed starts again from zero in a resumed process), counted over its `span` alone where
+        it is read as some of its stages; None where it is missing or damaged."""
         try:
             rows = read_rows(RunFolder(self.folder).times)
             total, last = 0.0, 0.0
@@ -178,12 +181,13 @@ class Run:
                 t = float(r["elapsed_s"])
                 if not (math.isfinite(t) and t >= 0.0):
                     return None
-                if t < last:
-                    total += last
+                took = t - last if t >= last else t  # a resumed process counts from zero again
                 last = t
+                if self.span is None or self.span[0] < int(r["step"]) <= self.span[1]:
+                    total += took
         except (OSError, ValueError, KeyError, TypeError):
             return None
-        return total + last if rows else None
+        return total if rows else None
 
     def figures(self) -> dict[str, float]:
         """The summary figures of its curves that the claims' checks read (studies.paper.claims)."""

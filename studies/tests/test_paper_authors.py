@@ -126,6 +126,19 @@ def test_a_run_read_as_its_first_stages_is_judged_on_them_alone() -> None:
     assert judge_curves_of(fig4, unfinished)["verdict"] is None
 
 
+def test_a_run_read_as_some_of_its_stages_counts_their_wall_time_alone(tmp_path: Path) -> None:
+    # Steps 100-200 in one process, 300-400 after a resume: Step 1 is (0, 200], Step 2 (200, 400].
+    (tmp_path / "times.csv").write_text(
+        "step,elapsed_s,steps_per_s\n100,10.0,10\n200,30.0,5\n300,7.0,14\n400,11.0,25\n"
+    )
+    run = Run("r", tmp_path, "authors_fig4", status="complete", data={"scenario": {"stage": []}})
+    assert run.wall_seconds() == 41.0
+    run.span = (0, 200)
+    assert run.wall_seconds() == 30.0
+    run.span = (200, 400)
+    assert run.wall_seconds() == 11.0
+
+
 def test_stages_that_are_not_the_runs_or_not_consecutive_are_described_not_read() -> None:
     for stages, says in ((("s1", "s3"), "not consecutive"), (("s1", "step9"), "no stage 'step9'")):
         run = _two_step_run(["s1", "s2", "s3"])
