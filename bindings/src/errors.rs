@@ -64,6 +64,7 @@ pub fn kind(e: &piste_sim::SimError) -> &'static str {
         E::UnknownModel { .. }
         | E::Model { .. }
         | E::MissingName { .. }
+        | E::UnevenPlayers { .. }
         | E::RandomInit { .. }
         | E::EpisodeOver
         | E::NoEnvs

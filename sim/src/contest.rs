@@ -281,7 +281,7 @@ struct Progress {
     /// Steps taken over every episode of this match (what `Drift::after_steps` counts).
     total_steps: u64,
     /// The accumulated start offsets of `Drift`: per player, joint positions then velocities
-    /// (2 x the action size).
+    /// (`Layout::joint_sizes`; fencing: 2 x the action size).
     drift: [Vec<f64>; 2],
     /// Per player, the controls of the last step (the action size).
     controls: [Vec<f64>; 2],
@@ -318,6 +318,8 @@ impl Match {
         let verdict = referee.verdict();
         let arena = Arena::new(spec.model.clone());
         let (nj, no) = (spec.model.action_size(), spec.model.obs_size());
+        // A player's pose: its position coordinates then its velocity coordinates (fencing: 10 + 10).
+        let (nq, nv) = spec.model.layout.joint_sizes();
         let mut m = Match {
             arena,
             p: Progress {
@@ -328,7 +330,7 @@ impl Match {
                 noise_rng: rng::episode_rng(0, 0, 0, Stream::StartNoise),
                 step: 0,
                 total_steps: 0,
-                drift: [vec![0.0; 2 * nj], vec![0.0; 2 * nj]],
+                drift: [vec![0.0; nq + nv], vec![0.0; nq + nv]],
                 controls: [vec![0.0; nj], vec![0.0; nj]],
                 obs: [vec![0.0; no], vec![0.0; no]],
                 outcome: Outcome {
@@ -337,7 +339,7 @@ impl Match {
                 },
             },
             events: Vec::with_capacity(16),
-            pose: vec![0.0; 2 * nj],
+            pose: vec![0.0; nq + nv],
             spec,
         };
         m.reset_episode(0, 0, 0);
@@ -364,9 +366,9 @@ impl Match {
         if let Some(d) = self.spec.drift
             && self.p.total_steps > d.after_steps
         {
+            let nq = self.spec.model.layout.joint_sizes().0;
             for offsets in &mut self.p.drift {
-                let half = offsets.len() / 2;
-                let (q, v) = offsets.split_at_mut(half);
+                let (q, v) = offsets.split_at_mut(nq);
                 for x in q.iter_mut() {
                     *x += self.p.noise_rng.random_range(-d.qpos..=d.qpos);
                 }
@@ -400,9 +402,12 @@ impl Match {
         self.reset_episode(self.p.seed, self.p.env_index, self.p.episode + 1);
     }
 
-    /// Both fencers to the on-guard pose (every joint at 0, at rest) plus the start noise.
+    /// Both players to the start pose plus the start noise: a fencer's on-guard pose (every joint at
+    /// 0, at rest), or a model file's own start (`Layout::home`: the bodies where the file places
+    /// them, at rest).
     fn on_guard(&mut self) {
         let r = self.spec.random_init;
+        let nq = self.spec.model.layout.joint_sizes().0;
         for agent in 0..2 {
             // Positions then velocities, drawn in that order.
             self.pose.copy_from_slice(&self.p.drift[agent]);
@@ -414,7 +419,12 @@ impl Match {
                     *x = if drifts { *x + u } else { u };
                 }
             }
-            let (q, v) = self.pose.split_at(self.pose.len() / 2);
+            if let Some(home) = &self.spec.model.layout.home {
+                for (x, h) in self.pose[..nq].iter_mut().zip(&home[agent]) {
+                    *x += h;
+                }
+            }
+            let (q, v) = self.pose.split_at(nq);
             self.arena.set_joint_state(agent, q, v);
         }
         self.arena.data_mut().qacc_warmstart_mut().fill(0.0);
@@ -603,7 +613,8 @@ impl Match {
     }
 
     /// Mutable physics access (tests and tools that pose the fencers); observations are rewritten.
-    /// One value per joint each (`SportModel::action_size`), as `Arena::set_joint_state` takes them.
+    /// One value per position and velocity coordinate each (`Layout::joint_sizes`; fencing: 10 and
+    /// 10), as `Arena::set_joint_state` takes them.
     pub fn set_joint_state(&mut self, agent: Agent, positions: &[f64], velocities: &[f64]) {
         self.arena
             .set_joint_state(agent.index(), positions, velocities);

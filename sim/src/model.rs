@@ -1,6 +1,8 @@
-//! The sports' MuJoCo models: one fencer definition placed twice in one arena, with the contact pairs
-//! each sport's targets need. The MJCF is generated from the templates in `sim/models/` so the fencer
-//! exists once in the source; the generated text is what the model hash covers.
+//! The sports' MuJoCo models. Fencing's: one fencer definition placed twice in one arena, with the
+//! contact pairs each sport's targets need, generated from the templates in `sim/models/` so the
+//! fencer exists once in the source. Sumo's: a model file (`sim/models/sumo.xml`) that follows the
+//! model-file contract (docs/sumo_model.md), embedded as it is. The MJCF text is what the model hash
+//! covers.
 
 use std::sync::Arc;
 
@@ -14,12 +16,17 @@ const ARENA: &str = include_str!("../models/arena.xml");
 const FENCER: &str = include_str!("../models/fencer.xml");
 const MOTORS: &str = include_str!("../models/fencer_motors.xml");
 const FOIL_PAIRS: &str = include_str!("../models/foil_pairs.xml");
+const SUMO: &str = include_str!("../models/sumo.xml");
 
 /// The fencers' name prefixes in the model, in agent order (left = agent 0, right = agent 1).
 pub const PREFIXES: [&str; 2] = ["left/", "right/"];
 
 /// The models piste ships, by the name a rule file gives.
-pub const SPORT_MODELS: [&str; 3] = ["foil", "epee", "sabre"];
+pub const SPORT_MODELS: [&str; 4] = ["foil", "epee", "sabre", "sumo"];
+
+/// The shipped models that are model files (the contract of docs/sumo_model.md), with the name of
+/// their players' bodies: their layout is read from the file by the naming scheme.
+const MODEL_FILES: [(&str, &str, &str); 1] = [("sumo", SUMO, "ant")];
 
 /// Geoms of a fencer that an épée tip can touch: the whole body (the guard, `sword_handle`, is not target).
 const EPEE_TARGETS: [&str; 16] = [
@@ -80,12 +87,21 @@ impl PlayerModel {
             sha256: crate::replay::hex(&h.finalize()),
         }
     }
+
+    /// A model file's players: named for their bodies (`ant`), identified by the file's sha256, since
+    /// the file holds both the bodies and the arena they were trained in.
+    pub fn model_file(bodies: &str, xml: &str) -> PlayerModel {
+        PlayerModel {
+            name: bodies.to_string(),
+            sha256: crate::replay::hex(&Sha256::digest(xml.as_bytes())),
+        }
+    }
 }
 
 /// A compiled sport model, shared by every match that plays it.
 #[derive(Debug)]
 pub struct SportModel {
-    /// The name the rule file gives (`foil`, `epee`, `sabre`).
+    /// The name the rule file gives (`foil`, `epee`, `sabre`, `sumo`).
     pub sport: String,
     /// The generated MJCF text.
     pub xml: String,
@@ -115,15 +131,22 @@ impl SportModel {
         Self::from_xml(sport, mjcf(sport)?)
     }
 
-    /// Compiles a model text of the arena's shape (both fencers with piste's names): for model authors
-    /// trying a variant, and for the tests that show the physics oracle catches one.
+    /// Compiles a model text of the sport's shape (for fencing, both fencers with piste's names; for a
+    /// model-file sport, a file that follows the contract): for model authors trying a variant, and
+    /// for the tests that show the physics oracle catches one.
     pub fn from_xml(sport: &str, xml: String) -> Result<Arc<SportModel>, SimError> {
         quiet_mujoco_log();
         let mj = MjModel::from_xml_string(&xml).map_err(|e| SimError::Model {
             sport: sport.to_string(),
             message: e.to_string(),
         })?;
-        let layout = Layout::resolve(&mj)?;
+        let (layout, player) = match MODEL_FILES.iter().find(|(name, ..)| *name == sport) {
+            Some((_, _, bodies)) => (
+                Layout::from_model_file(&mj)?,
+                PlayerModel::model_file(bodies, &xml),
+            ),
+            None => (Layout::resolve(&mj)?, PlayerModel::fencer()),
+        };
         let hash = Sha256::digest(xml.as_bytes()).into();
         Ok(Arc::new(SportModel {
             sport: sport.to_string(),
@@ -131,7 +154,7 @@ impl SportModel {
             hash,
             mj: Arc::new(mj),
             layout,
-            player: PlayerModel::fencer(),
+            player,
         }))
     }
 }
@@ -148,6 +171,9 @@ fn quiet_mujoco_log() {
 
 /// The MJCF text of a sport's arena.
 pub fn mjcf(sport: &str) -> Result<String, SimError> {
+    if let Some((_, xml, _)) = MODEL_FILES.iter().find(|(name, ..)| *name == sport) {
+        return Ok(xml.to_string());
+    }
     let extra = match sport {
         "foil" => String::new(),
         // Épée: the tip reaches the whole body, so every body geom gets a pair with the opponent's tip.

@@ -1,12 +1,14 @@
 //! Each fencer's 60 observation values, in its own frame: the right fencer's world vectors are mirrored
-//! (x and y negated, a rotation by pi about the vertical), so one policy can play either side.
-//! The layout is documented in docs/observation.md. [`write`] writes the observation a model's
+//! (x and y negated, a rotation by pi about the vertical), so one policy can play either side; and a
+//! model-file player's values, mirrored the same way. The layouts are documented in docs/observation.md. [`write`] writes the observation a model's
 //! [`ObservationKind`] names, into rows of the model's `Layout::obs_size`.
 
 use mujoco_rs::mujoco_c::{mj_objectVelocity, mjtObj};
 use mujoco_rs::prelude::*;
 
-use crate::layout::{FENCER_NJ as NJ, FencerPoints, Layout, ObservationKind, PlayerIds};
+use crate::layout::{
+    FENCER_NJ as NJ, FencerPoints, Layout, ObservationKind, PlayerIds, RootPoints,
+};
 
 /// Values per fencer: fencing's observation size.
 pub const FENCING_OBS_SIZE: usize = 60;
@@ -38,7 +40,55 @@ pub fn write(
 ) {
     match &layout.observation {
         ObservationKind::Fencing { points } => fencing(m, d, &layout.players, points, time, out),
+        ObservationKind::ModelFile { roots } => model_file(d, &layout.players, roots, out),
     }
+}
+
+/// A model-file player's values: its joint positions, its joint velocities (both in the layout's
+/// order), then the vector from its root to the opponent's root. The right player's world-axis values
+/// (its root's position and linear velocity, the vector to the opponent) are mirrored (x and y
+/// negated) and its root's orientation is given relative to the turned frame, so a player and its
+/// mirror image observe the same values; everything else is in the bodies' own frames already.
+fn model_file(
+    d: &MjData<std::sync::Arc<MjModel>>,
+    players: &[PlayerIds; 2],
+    roots: &[RootPoints; 2],
+    out: [&mut [f32]; 2],
+) {
+    let (qpos, qvel, xpos) = (d.qpos(), d.qvel(), d.xpos());
+    for (agent, obs) in out.into_iter().enumerate() {
+        let ids = &players[agent];
+        let (nq, nv) = (ids.qpos.len(), ids.dof.len());
+        for (o, a) in obs[..nq].iter_mut().zip(&ids.qpos) {
+            *o = qpos[*a] as f32;
+        }
+        for (o, a) in obs[nq..nq + nv].iter_mut().zip(&ids.dof) {
+            *o = qvel[*a] as f32;
+        }
+        let (me, them) = (xpos[roots[agent].body], xpos[roots[1 - agent].body]);
+        for k in 0..3 {
+            obs[nq + nv + k] = (them[k] - me[k]) as f32;
+        }
+        if agent == 1 {
+            mirror(obs, roots[1].free, nq, nv);
+        }
+    }
+}
+
+/// Turns the right player's world-axis values into its frame, rotated by pi about the vertical.
+fn mirror(obs: &mut [f32], free: Option<(usize, usize)>, nq: usize, nv: usize) {
+    if let Some((q, v)) = free {
+        for k in [q, q + 1, nq + v, nq + v + 1] {
+            obs[k] = -obs[k];
+        }
+        // The orientation seen from the turned frame: conj(r) * q with r = (0, 0, 0, 1), the turn by
+        // pi about z, which maps (w, x, y, z) to (z, y, -x, -w).
+        let [w, x, y, z] = [obs[q + 3], obs[q + 4], obs[q + 5], obs[q + 6]];
+        obs[q + 3..q + 7].copy_from_slice(&[z, y, -x, -w]);
+    }
+    let rel = nq + nv;
+    obs[rel] = -obs[rel];
+    obs[rel + 1] = -obs[rel + 1];
 }
 
 /// Fencing's 60 values per fencer.

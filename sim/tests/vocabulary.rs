@@ -34,7 +34,7 @@ fn the_fencer_and_arena_parts_are_the_mjcf_geoms() {
     let v = vocabulary();
     assert_eq!(
         v.model_names().collect::<Vec<_>>(),
-        ["epee", "foil", "sabre"]
+        ["epee", "foil", "sabre", "sumo"]
     );
     for name in ["foil", "epee", "sabre"] {
         let parts = v.model(name).unwrap();
