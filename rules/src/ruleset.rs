@@ -345,7 +345,7 @@ impl RuleSet {
             .and_then(Agent::from_index)
     }
 
-    /// The sport model the file names (`foil`, `epee`, `sabre`).
+    /// The sport model the file names (`foil`, `epee`, `sabre`, `sumo`).
     pub fn model(&self) -> &str {
         &self.c.model
     }

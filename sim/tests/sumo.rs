@@ -1,7 +1,11 @@
 //! Sumo, the first sport whose model is a model file: the engine loads `sim/models/sumo.xml` as it
 //! is and derives its layout from the naming scheme (each ant's 15 positions, 14 velocities and 8
-//! motors, the 32-value mirrored observation of docs/observation.md).
+//! motors, the 32-value mirrored observation of docs/observation.md), and `rules/sports/sumo.rules`
+//! checks clean against the model's vocabulary.
 
+mod common;
+
+use piste_rules::RuleSet;
 use piste_sim::{ObservationKind, SportModel, mjcf, vocabulary};
 use sha2::{Digest, Sha256};
 
@@ -36,6 +40,26 @@ fn the_sumo_model_is_the_model_file_with_its_layout_read_from_the_names() {
             assert_eq!(ids.ctrl_range[k], [-1.0, 1.0]);
         }
     }
+}
+
+#[test]
+fn sumo_rules_check_clean_against_the_models_vocabulary() {
+    let rules = RuleSet::from_file_in(common::sport_file("sumo"), vocabulary())
+        .unwrap_or_else(|d| panic!("{d}"));
+    assert_eq!(rules.model(), "sumo");
+    let warnings = rules.warnings();
+    assert!(warnings.warnings.is_empty(), "{warnings}");
+    // A name of the fencer's is not sumo's, and the checker says which model refused it.
+    let typo = "agents left, right\nmodel sumo\nevent e = when z(self.sword_tip) < 0\n";
+    let dir = std::env::temp_dir().join(format!("piste-sumo-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("typo.rules");
+    std::fs::write(&file, typo).unwrap();
+    let err = RuleSet::from_file_in(&file, vocabulary()).unwrap_err();
+    assert!(
+        err.to_string().contains("sumo model has no such geom"),
+        "{err}"
+    );
 }
 
 #[test]
