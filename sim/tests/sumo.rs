@@ -1,15 +1,25 @@
 //! Sumo, the first sport whose model is a model file: the engine loads `sim/models/sumo.xml` as it
 //! is and derives its layout from the naming scheme (each ant's 15 positions, 14 velocities and 8
-//! motors, the 32-value mirrored observation of docs/observation.md), and `rules/sports/sumo.rules`
-//! checks clean against the model's vocabulary.
+//! motors, the 32-value mirrored observation of docs/observation.md), `rules/sports/sumo.rules`
+//! checks clean against the model's vocabulary, and a bout plays to an outcome: a draw at the time
+//! limit, a loss for an ant out of the ring, the same bits for the same seed.
 
 mod common;
 
-use piste_rules::RuleSet;
-use piste_sim::{ObservationKind, SportModel, mjcf, vocabulary};
+use std::sync::Arc;
+
+use piste_rules::{Agent, RuleSet};
+use piste_sim::{
+    Match, MatchSpec, ObservationKind, SimulateArgs, SportModel, built_in_policy, mjcf, simulate,
+    vocabulary,
+};
 use sha2::{Digest, Sha256};
 
 const ACT: usize = 8;
+
+fn sumo(random_init: f64) -> MatchSpec {
+    common::spec_with("sumo", &[], random_init)
+}
 
 #[test]
 fn the_sumo_model_is_the_model_file_with_its_layout_read_from_the_names() {
@@ -70,4 +80,207 @@ fn the_vocabulary_holds_an_ants_parts_and_the_tatami() {
     assert!(parts.arena.iter().any(|p| p == "tatami"));
     assert!(parts.can_touch("front_left_shin", "torso"));
     assert!(parts.can_touch_arena("back_right_shin", "tatami"));
+}
+
+#[test]
+fn both_ants_observe_the_same_values_at_the_mirrored_start() {
+    let m = Match::new(sumo(0.0));
+    let (l, r) = (m.observation(Agent::Left), m.observation(Agent::Right));
+    assert_eq!(l.len(), 32);
+    // Own torso at (-1.15, 0, 1.25), unrotated, every hinge at 0, at rest; the opponent 2.3 ahead.
+    assert_eq!(&l[..7], &[-1.15, 0.0, 1.25, 1.0, 0.0, 0.0, 0.0]);
+    assert_eq!(&l[29..], &[2.3, 0.0, 0.0]);
+    assert_eq!(l, r);
+}
+
+#[test]
+fn mirrored_controls_give_mirrored_observations() {
+    let mut m = Match::new(sumo(0.0));
+    let policy = built_in_policy("random").unwrap();
+    let mut rng = piste_sim::episode_rng(3, 0, 0, piste_sim::RngStream::StartNoise);
+    let mut a = [0.0; ACT];
+    let mut worst = 0.0f32;
+    for _ in 0..40 {
+        policy.act(m.observation(Agent::Left), &mut rng, &mut a);
+        m.step(&a, &a).unwrap();
+        let (l, r) = (m.observation(Agent::Left), m.observation(Agent::Right));
+        for (x, y) in l.iter().zip(r) {
+            worst = worst.max((x - y).abs());
+        }
+    }
+    // The right ant is the left one turned by pi, so only rounding tells the two apart (about
+    // 2e-12 over these 40 steps; an unmirrored orientation would differ by 1).
+    assert!(
+        worst < 1e-6,
+        "left and right observations differ by {worst}"
+    );
+}
+
+/// Plays a match of random players from `seed` to its end; the state hash after every step.
+fn random_bout(seed: u64) -> (Vec<u64>, Match) {
+    let mut m = Match::new(sumo(0.1));
+    m.reset_episode(seed, 0, 0);
+    let policy = built_in_policy("random").unwrap();
+    let mut rngs = [Agent::Left, Agent::Right].map(|a| {
+        piste_sim::episode_rng(seed, 0, a.index() as u64, piste_sim::RngStream::LeftPolicy)
+    });
+    let (mut left, mut right) = ([0.0; ACT], [0.0; ACT]);
+    let mut hashes = Vec::new();
+    while !m.outcome().terminated() {
+        policy.act(m.observation(Agent::Left), &mut rngs[0], &mut left);
+        policy.act(m.observation(Agent::Right), &mut rngs[1], &mut right);
+        m.step(&left, &right).unwrap();
+        hashes.push(m.state_hash());
+    }
+    (hashes, m)
+}
+
+#[test]
+fn a_sumo_bout_is_the_same_bits_for_the_same_seed() {
+    let (a, end_a) = random_bout(7);
+    let (b, end_b) = random_bout(7);
+    assert_eq!(a, b);
+    assert_eq!(end_a.arena().data().qpos(), end_b.arena().data().qpos());
+    assert_eq!(
+        end_a.observation(Agent::Right),
+        end_b.observation(Agent::Right)
+    );
+    // Another seed starts elsewhere: the hashes are not a constant.
+    let (c, _) = random_bout(8);
+    assert_ne!(a[0], c[0]);
+}
+
+#[test]
+fn two_stationary_ants_draw_at_the_time_limit() {
+    let mut m = Match::new(sumo(0.0));
+    let zero = [0.0; ACT];
+    let mut steps = 0;
+    while !m.outcome().terminated() {
+        m.step(&zero, &zero).unwrap();
+        steps += 1;
+    }
+    let o = *m.outcome();
+    assert_eq!(steps, 500);
+    assert_eq!(o.fault, None);
+    assert_eq!(o.verdict.winner, None);
+    let rules = m.spec().rules().clone();
+    assert_eq!(rules.cause_name(o.verdict.cause.unwrap()), "time_limit");
+    assert_eq!(o.verdict.match_reward, [-1000.0, -1000.0]);
+    // Both still stand on the tatami, inside the ring.
+    for agent in [Agent::Left, Agent::Right] {
+        let q = m.arena().joint_positions(agent.index());
+        assert!(q[0].abs().max(q[1].abs()) < 2.0 && q[2] > 0.75, "{q:?}");
+    }
+}
+
+/// A match with the left ant's torso placed at `x` (on the x axis, at the start's height and
+/// orientation, at rest), stepped with zero controls until it ends or `steps` pass.
+fn left_placed_at(x: f64, steps: u32) -> Match {
+    let mut m = Match::new(sumo(0.0));
+    let mut q = m.arena().joint_positions(0);
+    q[0] = x;
+    m.set_joint_state(Agent::Left, &q, &[0.0; 14]);
+    let zero = [0.0; ACT];
+    for _ in 0..steps {
+        if m.step(&zero, &zero).unwrap().terminated() {
+            break;
+        }
+    }
+    m
+}
+
+#[test]
+fn an_ant_out_of_the_ring_loses() {
+    // Beyond the ring's 2.1, still above the tatami (its half-width is 2.3): out, not fallen.
+    let m = left_placed_at(-2.15, 500);
+    let o = *m.outcome();
+    assert_eq!(m.step_count(), 1);
+    assert_eq!(o.verdict.winner, Some(Agent::Right));
+    let rules = m.spec().rules().clone();
+    assert_eq!(rules.cause_name(o.verdict.cause.unwrap()), "ring_out");
+    assert_eq!(o.verdict.match_reward, [-2000.0, 2000.0]);
+    // Just inside the ring's 2.1 the first step is no ring-out (the ant tips off later).
+    let inside = left_placed_at(-2.08, 1);
+    assert!(!inside.outcome().terminated());
+}
+
+#[test]
+fn an_ant_pushed_off_the_tatami_loses() {
+    // The left ant thrown west at 3 m/s from its start slides and tumbles out of the ring.
+    let mut m = Match::new(sumo(0.0));
+    let q = m.arena().joint_positions(0);
+    let mut v = [0.0; 14];
+    v[0] = -3.0;
+    m.set_joint_state(Agent::Left, &q, &v);
+    let zero = [0.0; ACT];
+    while !m.step(&zero, &zero).unwrap().terminated() {}
+    let o = *m.outcome();
+    assert!(m.step_count() < 100, "ended at step {}", m.step_count());
+    assert_eq!(o.verdict.winner, Some(Agent::Right));
+    assert_eq!(o.verdict.match_reward, [-2000.0, 2000.0]);
+}
+
+#[test]
+fn at_rest_the_shaped_terms_are_the_push_penalty_alone() {
+    let m = Match::new(sumo(0.0));
+    let spec = Arc::clone(m.spec().rules());
+    assert_eq!(spec.reward_terms().len(), 3);
+    let mut m = m;
+    let zero = [0.0; ACT];
+    m.step(&zero, &zero).unwrap();
+    let terms = m.term_values(Agent::Left).to_vec();
+    assert!(terms.iter().all(|t| t.is_finite()), "{terms:?}");
+    // At rest, zero controls: no control cost, no move bonus; the push penalty is 10 exp(-1.15).
+    assert_eq!(terms[0], 0.0);
+    assert!(terms[1].abs() < 1e-9, "{terms:?}");
+    let push = terms[2];
+    assert!((push + 10.0 * (-1.15f64).exp()).abs() < 0.05, "{push}");
+}
+
+fn simulate_sumo(left: &str, right: &str, seed: u64) -> piste_sim::Simulation {
+    simulate_threads(left, right, seed, 1)
+}
+
+fn simulate_threads(left: &str, right: &str, seed: u64, threads: usize) -> piste_sim::Simulation {
+    simulate(&SimulateArgs {
+        rules: common::sport_file("sumo").into(),
+        seed,
+        episodes: 4,
+        n_envs: 2,
+        threads,
+        left: left.into(),
+        right: right.into(),
+        sets: vec![],
+        record: None,
+        record_count: None,
+        random_init: 0.1,
+        sample: [false, false],
+        drift: None,
+        episode_cap: None,
+        rules_seed: None,
+    })
+    .unwrap()
+}
+
+#[test]
+fn simulate_plays_sumo_with_the_built_in_players_to_outcomes() {
+    // Stationary ants, even from a noisy start, stand their ground until the time limit.
+    let still = simulate_sumo("stationary", "stationary", 0);
+    assert_eq!(still.counts["draw"], 4, "{:?}", still.counts);
+    assert_eq!(still.mean_length, 500.0);
+    // Random controls throw an ant about: every bout is decided before the time limit, and the
+    // same seed gives the same matches.
+    let random = simulate_sumo("stationary", "random", 0);
+    assert_eq!(random.counts["draw"], 0, "{:?}", random.counts);
+    assert!(random.mean_length < 500.0);
+    assert_eq!(
+        simulate_sumo("stationary", "random", 0).state_hash,
+        random.state_hash
+    );
+    let two = simulate_threads("stationary", "random", 0, 2);
+    assert_eq!(two.state_hash, random.state_hash, "2 threads");
+    assert_ne!(
+        simulate_sumo("stationary", "random", 1).state_hash,
+        random.state_hash
+    );
 }
