@@ -242,7 +242,11 @@ fn simulate_sumo(left: &str, right: &str, seed: u64) -> piste_sim::Simulation {
 }
 
 fn simulate_threads(left: &str, right: &str, seed: u64, threads: usize) -> piste_sim::Simulation {
-    simulate(&SimulateArgs {
+    simulate(&simulate_args(left, right, seed, threads)).unwrap()
+}
+
+fn simulate_args(left: &str, right: &str, seed: u64, threads: usize) -> SimulateArgs {
+    SimulateArgs {
         rules: common::sport_file("sumo").into(),
         seed,
         episodes: 4,
@@ -258,8 +262,7 @@ fn simulate_threads(left: &str, right: &str, seed: u64, threads: usize) -> piste
         drift: None,
         episode_cap: None,
         rules_seed: None,
-    })
-    .unwrap()
+    }
 }
 
 #[test]
@@ -283,4 +286,39 @@ fn simulate_plays_sumo_with_the_built_in_players_to_outcomes() {
         simulate_sumo("stationary", "random", 1).state_hash,
         random.state_hash
     );
+}
+
+#[test]
+fn a_recorded_sumo_bout_re_simulates_to_the_bit() {
+    let dir = std::env::temp_dir().join(format!("piste-sumo-replay-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let mut args = simulate_args("random", "random", 5, 1);
+    args.record = Some(dir.clone());
+    args.record_count = Some(2);
+    simulate(&args).unwrap();
+    for k in 0..2 {
+        let path = dir.join(format!("match_{k:06}.replay"));
+        let replay = piste_sim::Replay::load(&path).unwrap();
+        // Sumo's replays hold 8 controls per player per step.
+        assert_eq!(replay.header.action_size, ACT);
+        let (v, _) = piste_sim::verify_file(&path, None).unwrap();
+        assert!(
+            matches!(v, piste_sim::Verification::Identical { .. }),
+            "match {k}: {v:?}"
+        );
+    }
+    // One left control of step 3 turned the other way (a step holds left's 8, then right's 8) is
+    // caught.
+    let path = dir.join("match_000000.replay");
+    let mut replay = piste_sim::Replay::load(&path).unwrap();
+    let c = &mut replay.controls[2 * 2 * ACT + 1];
+    *c = if *c > 0.0 { -0.5 } else { 0.5 };
+    let changed = dir.join("changed.replay");
+    replay.save(&changed).unwrap();
+    let (v, _) = piste_sim::verify_file(&changed, None).unwrap();
+    assert!(
+        matches!(v, piste_sim::Verification::Differs { .. }),
+        "{v:?}"
+    );
+    let _ = std::fs::remove_dir_all(&dir);
 }
