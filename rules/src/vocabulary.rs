@@ -17,9 +17,33 @@ pub struct ModelParts {
     pub fencer_contacts: Vec<[String; 2]>,
     /// `[part, arena part]`: a part of a fencer that the model lets touch a geom of the arena.
     pub arena_contacts: Vec<[String; 2]>,
+    /// The bodies of one player, without its prefix, in the model's order: points a rule file may
+    /// measure (`z(self.torso)`) but not contacts, which are between geoms. A model file's, read by
+    /// its naming scheme; empty for fencing, whose points are its geoms.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub bodies: Vec<String>,
+    /// The sites of one player, without its prefix, as `bodies` are.
+    #[serde(default, skip_serializing_if = "Vec::is_empty")]
+    pub sites: Vec<String>,
 }
 
 impl ModelParts {
+    /// Whether a rule file may name `name` as a player's point: one of its geoms, sites or bodies.
+    pub fn is_point(&self, name: &str) -> bool {
+        [&self.fencer, &self.sites, &self.bodies]
+            .iter()
+            .any(|names| names.iter().any(|n| n == name))
+    }
+
+    /// Every name `is_point` accepts, geoms first (a suggestion's candidates).
+    pub fn point_names(&self) -> impl Iterator<Item = &str> {
+        self.fencer
+            .iter()
+            .chain(&self.sites)
+            .chain(&self.bodies)
+            .map(String::as_str)
+    }
+
     /// Whether the model can report a contact between `part` of one fencer and `target` of the other.
     pub fn can_touch(&self, part: &str, target: &str) -> bool {
         self.fencer_contacts

@@ -85,3 +85,57 @@ fn a_model_the_vocabulary_lacks_is_a_warning_with_a_suggestion() {
         Err(d) => assert!(d.to_string().contains("did you mean `foil`?"), "{d}"),
     }
 }
+
+/// A model whose players have a body and a site besides their geoms, as a model file may.
+fn ants() -> piste_rules::Vocabulary {
+    let s = |v: &[&str]| v.iter().map(|n| n.to_string()).collect::<Vec<_>>();
+    piste_rules::Vocabulary::new().with_model(
+        "ants",
+        piste_rules::ModelParts {
+            fencer: s(&["torso", "shin"]),
+            arena: s(&["floor"]),
+            fencer_contacts: vec![["shin".into(), "torso".into()]],
+            arena_contacts: vec![],
+            bodies: s(&["torso", "hip"]),
+            sites: s(&["nose"]),
+        },
+    )
+}
+
+fn ants_file(event: &str) -> String {
+    format!(
+        "agents left, right\nmodel ants\n{event}\ninitial state idle {{ on e -> won(self) }}\n\
+         terminal state won(self) {{ winner self cause e outcome win reward self 1, opponent -1 }}\n"
+    )
+}
+
+#[test]
+fn a_model_s_bodies_and_sites_are_points_but_not_contacts() {
+    let v = ants();
+    let ok = ants_file("event e = when z(self.hip) > z(opponent.nose)");
+    RuleSet::from_str_in(&ok, "ants.rules", &v).unwrap_or_else(|d| panic!("{d}"));
+    let body_contact = ants_file("event e = contact self.hip -> opponent.torso");
+    let err = RuleSet::from_str_in(&body_contact, "ants.rules", &v)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("`hip` is a body of the ants model, not a geom"),
+        "{err}"
+    );
+    let site_contact = ants_file("event e = contact self.shin -> opponent.nose");
+    let err = RuleSet::from_str_in(&site_contact, "ants.rules", &v)
+        .unwrap_err()
+        .to_string();
+    assert!(err.contains("`nose` is a site of the ants model"), "{err}");
+    // A geom named in a contact is fine; a name of none of the three is unknown, with a guess.
+    let geoms = ants_file("event e = contact self.shin -> opponent.torso");
+    RuleSet::from_str_in(&geoms, "ants.rules", &v).unwrap_or_else(|d| panic!("{d}"));
+    let typo = ants_file("event e = when z(self.hp) > 0");
+    let err = RuleSet::from_str_in(&typo, "ants.rules", &v)
+        .unwrap_err()
+        .to_string();
+    assert!(
+        err.contains("the ants model has no such geom, site or body") && err.contains("`hip`"),
+        "{err}"
+    );
+}

@@ -1,5 +1,5 @@
-//! The rule language's vocabulary, read off the models this crate builds: one fencer's geoms, the
-//! arena's geoms, and which of them MuJoCo can report touching. `piste rules check` and every engine
+//! The rule language's vocabulary, read off the models this crate builds: one player's geoms (and a
+//! model file's bodies and sites), the arena's geoms, and which of them MuJoCo can report touching. `piste rules check` and every engine
 //! build check rule files against it, so the names live in the MJCF alone.
 
 use std::sync::OnceLock;
@@ -8,6 +8,7 @@ use mujoco_rs::prelude::*;
 use piste_rules::{ModelParts, Vocabulary};
 
 use crate::events::can_collide;
+use crate::layout::ObservationKind;
 use crate::model::{PREFIXES, SPORT_MODELS, SportModel};
 
 /// The vocabulary of every model in `SPORT_MODELS`, built once per process (it compiles each model).
@@ -19,17 +20,20 @@ pub fn vocabulary() -> &'static Vocabulary {
         let mut v = Vocabulary::new();
         for sport in SPORT_MODELS {
             if let Ok(model) = SportModel::load(sport) {
-                v = v.with_model(sport, parts(&model.mj));
+                v = v.with_model(sport, parts(&model));
             }
         }
         v
     })
 }
 
-/// One model's parts: the left fencer's geoms stand for either fencer's (the fencers are one
-/// definition placed twice), and a contact counts when either fencer's part can touch the other's
-/// target (a few of foil's pairs are one-sided).
-pub fn parts(m: &MjModel) -> ModelParts {
+/// One model's parts: the left player's geoms stand for either player's (the players are one
+/// definition placed twice, or a model file's two players with the same parts), and a contact counts
+/// when either player's part can touch the other's target (a few of foil's pairs are one-sided). A
+/// model file's bodies and sites are points too, read by the same naming scheme; fencing's points
+/// stay its geoms.
+pub fn parts(model: &SportModel) -> ModelParts {
+    let m = &*model.mj;
     let ngeom = m.ffi().ngeom as usize;
     let name = |g: usize| m.id_to_name(MjtObjBase::mjOBJ_GEOM, g).map(str::to_string);
     let mut left = Vec::new();
@@ -63,10 +67,22 @@ pub fn parts(m: &MjModel) -> ModelParts {
             }
         }
     }
+    let model_file = matches!(model.layout.observation, ObservationKind::ModelFile { .. });
+    let player_names = |kind: MjtObjBase, count: i64| -> Vec<String> {
+        if !model_file {
+            return Vec::new();
+        }
+        (0..count as usize)
+            .filter_map(|i| m.id_to_name(kind, i))
+            .filter_map(|n| n.strip_prefix(PREFIXES[0]).map(str::to_string))
+            .collect()
+    };
     ModelParts {
         fencer: left.into_iter().map(|(_, n)| n).collect(),
         arena: arena.into_iter().map(|(_, n)| n).collect(),
         fencer_contacts,
         arena_contacts,
+        bodies: player_names(MjtObjBase::mjOBJ_BODY, m.ffi().nbody),
+        sites: player_names(MjtObjBase::mjOBJ_SITE, m.ffi().nsite),
     }
 }

@@ -80,6 +80,10 @@ fn the_vocabulary_holds_an_ants_parts_and_the_tatami() {
     assert!(parts.arena.iter().any(|p| p == "tatami"));
     assert!(parts.can_touch("front_left_shin", "torso"));
     assert!(parts.can_touch_arena("back_right_shin", "tatami"));
+    // Its bodies are points too (a fencer's are not: fencing's points are its geoms).
+    assert_eq!(parts.bodies.len(), 9);
+    assert!(parts.is_point("front_left_thigh") && parts.sites.is_empty());
+    assert!(vocabulary().model("foil").unwrap().bodies.is_empty());
 }
 
 #[test]

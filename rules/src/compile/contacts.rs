@@ -14,16 +14,22 @@ impl<'a> Compiler<'a> {
             return p;
         }
         if let Some(parts) = self.parts
-            && !parts.fencer.contains(&id.name)
+            && !parts.is_point(&id.name)
         {
+            // A model that offers only geoms (fencing's) says so in those words.
+            let kinds = if parts.bodies.is_empty() && parts.sites.is_empty() {
+                "geom"
+            } else {
+                "geom, site or body"
+            };
             let mut d = Diagnostic::error(
                 format!(
-                    "unknown point `{}`: the {} model has no such geom",
+                    "unknown point `{}`: the {} model has no such {kinds}",
                     id.name, self.model
                 ),
                 Some(id.span.clone()),
             );
-            if let Some(s) = closest(&id.name, parts.fencer.iter().map(String::as_str)) {
+            if let Some(s) = closest(&id.name, parts.point_names()) {
                 d = d.with_label(format!("did you mean `{s}`?"));
             }
             self.err(d);
@@ -64,7 +70,7 @@ impl<'a> Compiler<'a> {
             .parts
             .names
             .iter()
-            .map(|n| PointId(self.point(n)))
+            .map(|n| self.contact_point(n))
             .collect();
         let dup_check = |c: &mut Self, names: &[ast::Ident]| {
             let mut seen = HashSet::new();
@@ -96,7 +102,7 @@ impl<'a> Compiler<'a> {
             ast::ContactTarget::Points(g) => {
                 self.owner(&g.owner, AgentRefKind::Opponent, "the targets of a contact");
                 dup_check(self, &g.names);
-                let targets = g.names.iter().map(|n| PointId(self.point(n))).collect();
+                let targets = g.names.iter().map(|n| self.contact_point(n)).collect();
                 self.check_touches(&alt.parts.names, &g.names);
                 let height_between = alt.height.as_ref().map(|(lo, hi)| {
                     self.owner(
@@ -118,6 +124,32 @@ impl<'a> Compiler<'a> {
                 }
             }
         }
+    }
+
+    /// A point a contact names: MuJoCo reports contacts between geoms, so a body or site of the
+    /// model is refused here, in words, rather than when the engine binds the event.
+    fn contact_point(&mut self, id: &ast::Ident) -> PointId {
+        if let Some(parts) = self.parts
+            && !parts.fencer.contains(&id.name)
+            && parts.is_point(&id.name)
+        {
+            let kind = if parts.sites.contains(&id.name) {
+                "site"
+            } else {
+                "body"
+            };
+            self.err(
+                Diagnostic::error(
+                    format!(
+                        "`{}` is a {kind} of the {} model, not a geom: a contact is between geoms",
+                        id.name, self.model
+                    ),
+                    Some(id.span.clone()),
+                )
+                .with_note("a body or site can be measured (`z(self.NAME)`), not touched"),
+            );
+        }
+        PointId(self.point(id))
     }
 
     /// Each arena part a contact names must be one of the model's, and some part must be able to
