@@ -128,7 +128,9 @@ impl Arena {
         ))
     }
 
-    /// Sets a fencer's joint positions and velocities; the solver's warm start is kept.
+    /// Sets a player's joint positions and velocities (as many as `joint_positions` and
+    /// `joint_velocities` give: a fencer's 10 and 10, an ant's 15 and 14); the solver's warm start is
+    /// kept.
     fn set_joint_state(
         &mut self,
         agent_name: &str,
@@ -136,10 +138,10 @@ impl Arena {
         velocities: &Bound<'_, PyAny>,
     ) -> PyResult<()> {
         let a = agent(agent_name)?;
-        let n = self.action_size();
+        let (nq, nv) = self.arena.model().layout.joint_sizes();
         let (q, v) = (
-            values("positions", positions, n)?,
-            values("velocities", velocities, n)?,
+            values("positions", positions, nq)?,
+            values("velocities", velocities, nv)?,
         );
         self.arena.set_joint_state(a, &q, &v);
         Ok(())

@@ -38,15 +38,17 @@ class Arena:
         self._arena.step_controls(left, right)
 
     def joint_positions(self, agent: str) -> np.ndarray:
-        """`agent`'s ("left" or "right") 10 joint positions (a new float64 array)."""
+        """`agent`'s ("left" or "right") joint positions (a new float64 array): a fencer's 10; a model
+        file's player every coordinate of its joints (sumo's ant: 15, its free root's 7 and 8 hinges)."""
         return self._arena.joint_positions(agent)
 
     def joint_velocities(self, agent: str) -> np.ndarray:
-        """`agent`'s 10 joint velocities (a new float64 array)."""
+        """`agent`'s joint velocities (a new float64 array): a fencer's 10, sumo's ant's 14."""
         return self._arena.joint_velocities(agent)
 
     def set_joint_state(self, agent: str, positions: np.ndarray, velocities: np.ndarray) -> None:
-        """Sets `agent`'s 10 joint positions and velocities; the solver's warm start is kept."""
+        """Sets `agent`'s joint positions and velocities, as many as `joint_positions` and
+        `joint_velocities` give; the solver's warm start is kept."""
         self._arena.set_joint_state(agent, positions, velocities)
 
     @property
