@@ -84,6 +84,13 @@ impl Arena {
         self.arena.model().action_size()
     }
 
+    /// One player's control limits, per motor in action order: (lows, highs) (fencing: -2 and 2
+    /// each); `step_controls` clamps to them.
+    #[getter]
+    fn action_bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        crate::split_bounds(self.arena.model().action_bounds())
+    }
+
     /// The player record an actor file trained on this sport carries (docs/checkpoints.md): the
     /// model the players' bodies are, its sha256, and one player's observation and action sizes.
     #[getter]

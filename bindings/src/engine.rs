@@ -165,6 +165,13 @@ impl Engine {
         self.batch.action_size()
     }
 
+    /// One player's control limits, per motor in action order: (lows, highs), the bounds of its
+    /// action space (fencing: -2 and 2 each, sumo: -1 and 1); the engine clamps a control to them.
+    #[getter]
+    fn action_bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        crate::split_bounds(self.batch.action_bounds())
+    }
+
     /// How many envs' episodes ended in the last step (0 lets a caller skip looking for them).
     #[getter]
     fn last_ended(&self) -> usize {

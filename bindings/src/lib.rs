@@ -60,3 +60,8 @@ fn check_batch(n_envs: usize, threads: usize) -> PyResult<usize> {
 fn available_bytes() -> Option<u64> {
     piste_sim::available_bytes().map(|(b, _)| b)
 }
+
+/// Per-motor (low, high) control limits as the two lists a Python action space is built from.
+fn split_bounds(bounds: &[[f64; 2]]) -> (Vec<f64>, Vec<f64>) {
+    bounds.iter().map(|&[lo, hi]| (lo, hi)).unzip()
+}

@@ -74,6 +74,8 @@ pub struct ShmClient {
     /// The served sport's observation and action sizes, from the meta (kept past `close`).
     obs_size: usize,
     action_size: usize,
+    /// The served sport's control limits per motor, (lows, highs), from the meta.
+    action_bounds: (Vec<f64>, Vec<f64>),
     /// Whether the latest results are a step's (rewards, flags and infos meaningful).
     stepped: bool,
     /// The infos' strings and template, made on first use.
@@ -100,6 +102,7 @@ impl ShmClient {
             .0;
         let n = c.meta().n_envs;
         let (obs_size, action_size) = (c.layout().obs_size, c.layout().action_size);
+        let action_bounds = (c.meta().action_low.clone(), c.meta().action_high.clone());
         let meta_json = serde_json_string(c.meta());
         Ok(ShmClient {
             c: Some(c),
@@ -107,6 +110,7 @@ impl ShmClient {
             n,
             obs_size,
             action_size,
+            action_bounds,
             stepped: false,
             dicts: None,
         })
@@ -127,6 +131,13 @@ impl ShmClient {
     #[getter]
     fn action_size(&self) -> usize {
         self.action_size
+    }
+
+    /// One action's control limits per motor, (lows, highs): the served sport's (fencing: -2 and 2
+    /// each), from the engine's meta.
+    #[getter]
+    fn action_bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        self.action_bounds.clone()
     }
 
     /// The engine's description as JSON (sizes, names, players, the payload layout).

@@ -217,6 +217,8 @@ impl Client {
                 threads: 0,
                 obs_size: 0,
                 action_size: 0,
+                action_low: vec![],
+                action_high: vec![],
                 term_names: vec![],
                 state_names: vec![],
                 cause_names: vec![],

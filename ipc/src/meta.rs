@@ -13,6 +13,13 @@ pub struct Meta {
     pub threads: usize,
     pub obs_size: usize,
     pub action_size: usize,
+    /// Each motor's lower and upper control limits, in action order (the learner's action space).
+    /// Defaulted when absent so that an older engine's meta is read far enough to be refused by its
+    /// protocol number rather than by a missing field.
+    #[serde(default)]
+    pub action_low: Vec<f64>,
+    #[serde(default)]
+    pub action_high: Vec<f64>,
     pub term_names: Vec<String>,
     pub state_names: Vec<String>,
     pub cause_names: Vec<String>,

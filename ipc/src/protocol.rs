@@ -19,8 +19,9 @@ use piste_sim::EnvInfo;
 
 /// "PIST" in every header: a sample from a foreign publisher is refused.
 pub const MAGIC: u32 = 0x5453_4950;
-/// Bumped whenever a header or the payload layout changes.
-pub const PROTOCOL_VERSION: u32 = 5;
+/// Bumped whenever a header, the payload layout or what a learner reads of the engine's description
+/// changes (6: the description carries the action bounds).
+pub const PROTOCOL_VERSION: u32 = 6;
 /// Room for an opponent name or path (requests) and an error message (replies).
 pub const TEXT_LEN: usize = 256;
 /// The smallest reply payload a publisher can loan: room for the JSON description of the engine.

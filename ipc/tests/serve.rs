@@ -266,6 +266,10 @@ fn malformed_requests_are_refused_and_step_nothing() {
     // The sizes come from the served sport (fencing's), in the meta and in the layout built from it.
     let (m, l) = (c.meta(), c.layout());
     assert_eq!((m.obs_size, m.action_size), (60, 10));
+    assert_eq!(
+        (m.action_low.as_slice(), m.action_high.as_slice()),
+        ([-2.0; 10].as_slice(), [2.0; 10].as_slice())
+    );
     assert_eq!((l.obs_size, l.action_size, l.action_len()), (60, 10, 20));
     // 2 envs' observations, rounded up to the section alignment.
     assert_eq!(l.final_obs - l.obs, (2 * 60 * 4_usize).div_ceil(64) * 64);

@@ -284,6 +284,12 @@ impl Batch {
         self.action_size
     }
 
+    /// Each motor's lower and upper control limits, in action order: the sport model's (fencing:
+    /// [-2, 2] each).
+    pub fn action_bounds(&self) -> &[[f64; 2]] {
+        self.envs[0].m.spec().model().action_bounds()
+    }
+
     pub fn matches(&self) -> impl Iterator<Item = &Match> {
         self.envs.iter().map(|e| &e.m)
     }

@@ -251,6 +251,13 @@ impl Layout {
         self.players[0].motor.len()
     }
 
+    /// Each of one player's motors' lower and upper control limits, in action order: the range the
+    /// engine clamps a control to, and the bounds of a learner's action space (fencing: [-2, 2]
+    /// each; sumo: [-1, 1]). The players are the same parts, so the left player's stand for both.
+    pub fn action_bounds(&self) -> &[[f64; 2]] {
+        &self.players[0].ctrl_range
+    }
+
     /// Resolves a player's point by its unprefixed name: a geom, else a site, else a body.
     pub fn point(m: &MjModel, agent: usize, name: &str) -> Option<PointRef> {
         let full = format!("{}{name}", PREFIXES[agent]);

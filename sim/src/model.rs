@@ -126,6 +126,11 @@ impl SportModel {
         self.layout.action_size()
     }
 
+    /// Each motor's lower and upper control limits, in action order (fencing: [-2, 2] each).
+    pub fn action_bounds(&self) -> &[[f64; 2]] {
+        self.layout.action_bounds()
+    }
+
     /// Builds the named sport's model.
     pub fn load(sport: &str) -> Result<Arc<SportModel>, SimError> {
         Self::from_xml(sport, mjcf(sport)?)

@@ -42,6 +42,10 @@ class Engine:
     def action_size(self) -> int:
         """Values in one player's action: the sport model's (fencing: 10)."""
     @property
+    def action_bounds(self) -> tuple[list[float], list[float]]:
+        """One player's control limits per motor, in action order: (lows, highs) (fencing: -2 and 2
+        each; sumo: -1 and 1); the engine clamps a control to them."""
+    @property
     def ring(self) -> int: ...
     @property
     def last_ended(self) -> int: ...
@@ -77,6 +81,9 @@ class Arena:
     def reset(self) -> None: ...
     @property
     def action_size(self) -> int: ...
+    @property
+    def action_bounds(self) -> tuple[list[float], list[float]]:
+        """One player's control limits per motor: (lows, highs); `step_controls` clamps to them."""
     @property
     def player(self) -> dict[str, Any]: ...
     def step_controls(self, left: npt.ArrayLike, right: npt.ArrayLike) -> None: ...
@@ -171,6 +178,9 @@ class ShmClient:
     @property
     def action_size(self) -> int:
         """Values in one action: the served sport's, from the engine's meta."""
+    @property
+    def action_bounds(self) -> tuple[list[float], list[float]]:
+        """One action's control limits per motor, (lows, highs): the served sport's, from the meta."""
     @property
     def meta_json(self) -> str: ...
     @property

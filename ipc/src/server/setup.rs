@@ -236,6 +236,8 @@ pub(super) fn describe(
         threads: args.threads,
         obs_size: batch.obs_size(),
         action_size: batch.action_size(),
+        action_low: batch.action_bounds().iter().map(|b| b[0]).collect(),
+        action_high: batch.action_bounds().iter().map(|b| b[1]).collect(),
         term_names: rules
             .reward_terms()
             .iter()
