@@ -164,11 +164,11 @@ class ZeroEnv:
         sweep = np.zeros(150_000)
         # Foil's sizes, as its engine reports them.
         foil = _native.Engine(str(sport_path("foil")), 1, 1, [], 0.0, "learner", "learner")
-        obs_size, action_size = foil.obs_size, foil.action_size
+        obs_size, action_bounds = foil.obs_size, foil.action_bounds
 
         class _Zero(VecEnv):
             def __init__(self) -> None:
-                super().__init__(n, observation_space(obs_size), action_space(action_size))
+                super().__init__(n, observation_space(obs_size), action_space(action_bounds))
                 self._obs = np.zeros((n, obs_size), np.float32)
                 self._rew = np.zeros(n, np.float32)
                 self._t = 0

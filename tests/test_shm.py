@@ -35,7 +35,7 @@ class Procs:
     def __init__(self) -> None:
         self.procs: list[subprocess.Popen] = []
 
-    def serve(self, name: str, *args: str) -> subprocess.Popen:
+    def serve(self, name: str, *args: str, rules: str = FOIL) -> subprocess.Popen:
         p = subprocess.Popen(
             [
                 sys.executable,
@@ -43,7 +43,7 @@ class Procs:
                 "piste.cli",
                 "serve",
                 "--rules",
-                FOIL,
+                rules,
                 "--name",
                 name,
                 "--attach-timeout",
@@ -137,6 +137,7 @@ def test_connected_vec_env_matches_the_in_process_vec_env(procs):
     # The sizes come from the served sport through the engine's meta, as the in-process engine's do.
     assert (env._client.obs_size, env._client.action_size) == (local.engine.obs_size, local.engine.action_size)
     assert (env._client.obs_size, env._client.action_size) == (60, 10)
+    assert env._client.action_bounds == local.engine.action_bounds == ([-2.0] * 10, [2.0] * 10)
     assert env.observation_space == local.observation_space and env.action_space == local.action_space
     env.seed(4)
     assert np.array_equal(env.reset(), local.reset())
@@ -149,6 +150,27 @@ def test_connected_vec_env_matches_the_in_process_vec_env(procs):
     assert env.state_hashes() == local.state_hashes()
     assert not env.reset().flags.writeable  # views of the engine's memory
     env.close()
+
+
+def test_a_served_sport_s_action_space_is_its_motors_control_ranges(procs):
+    import piste
+
+    name = _name("sumo")
+    procs.serve(name, "--n-envs", "2", "--right", "random", rules=str(ROOT / "rules" / "sports" / "sumo.rules"))
+    env = connect(name, timeout=20)
+    local = piste.make_vec_env(2, 1, rules="sumo", opponent="random")
+    # An ant's 8 motors in [-1, 1], carried by the engine's meta, not fencing's 10 in [-2, 2].
+    assert env._client.action_bounds == ([-1.0] * 8, [1.0] * 8)
+    assert (env.meta["action_low"], env.meta["action_high"]) == env._client.action_bounds
+    assert env.action_space == local.action_space and repr(env.action_space) == "Box(-1.0, 1.0, (8,), float32)"
+    assert env.observation_space == local.observation_space
+    env.seed(3)
+    local.seed(3)
+    assert np.array_equal(env.reset(), local.reset())
+    a = np.random.default_rng(3).uniform(-1, 1, size=(2, 8)).astype(np.float32)
+    assert np.array_equal(env.step(a)[0], local.step(a)[0])
+    env.close()
+    local.close()
 
 
 def test_both_vec_envs_answer_sb3s_per_env_calls_alike(procs):

@@ -28,10 +28,16 @@ Opponent = Union[str, "os.PathLike[str]", BatchPolicy]
 Params = Mapping[str, float] | Iterable[tuple[str, float]] | None
 
 
-def action_space(size: int) -> spaces.Box:
-    """`size` motor controls (the sport's `Engine.action_size`; fencing: 10), each in [-2, 2] (values
-    outside are clamped by the engine)."""
-    return spaces.Box(-2.0, 2.0, (size,), np.float32)
+#: One player's control limits per motor, (lows, highs), as the engine reports them
+#: (`Engine.action_bounds`, `Arena.action_bounds`, `ShmClient.action_bounds`).
+Bounds = tuple[list[float], list[float]]
+
+
+def action_space(bounds: Bounds) -> spaces.Box:
+    """One float32 control per motor of the sport's player, each within its motor's control range
+    (fencing: 10 in [-2, 2]; sumo: 8 in [-1, 1]); the engine clamps values outside it."""
+    low, high = (np.asarray(b, np.float32) for b in bounds)
+    return spaces.Box(low, high, low.shape, np.float32)
 
 
 def observation_space(size: int) -> spaces.Box:

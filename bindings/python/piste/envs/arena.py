@@ -33,9 +33,16 @@ class Arena:
         self._arena.reset()
 
     def step_controls(self, left: np.ndarray, right: np.ndarray) -> None:
-        """One env step: each fencer's 10 controls (clamped to [-2, 2]), held for 5 physics steps of
-        0.01 s. Non-finite values or a wrong length raise `piste.ActionError`."""
+        """One env step: each player's controls (a fencer's 10, clamped to [-2, 2]; in general one
+        per motor, clamped to `action_bounds`), held for 5 physics steps of 0.01 s. Non-finite values
+        or a wrong length raise `piste.ActionError`."""
         self._arena.step_controls(left, right)
+
+    @property
+    def action_bounds(self) -> tuple[list[float], list[float]]:
+        """One player's control limits per motor, in action order: (lows, highs), the model's control
+        ranges (a fencer's -2 and 2 each, sumo's ant's -1 and 1)."""
+        return self._arena.action_bounds
 
     def joint_positions(self, agent: str) -> np.ndarray:
         """`agent`'s ("left" or "right") joint positions (a new float64 array): a fencer's 10; a model

@@ -17,7 +17,7 @@ import numpy as np
 from stable_baselines3.common.monitor import Monitor
 from stable_baselines3.common.vec_env.base_vec_env import VecEnv, VecEnvIndices
 
-from piste.arguments import action_space, check_seed, check_side, observation_space
+from piste.arguments import Bounds, action_space, check_seed, check_side, observation_space
 from piste.errors import ConfigError
 
 
@@ -71,13 +71,14 @@ class BatchVecEnv(VecEnv):
     #: the rule file the engine plays, where this process knows it
     rules: str | None = None
 
-    def __init__(self, n_envs: int, side: str, obs_size: int, action_size: int) -> None:
-        """`obs_size` and `action_size` are the sport's, as its engine reports them."""
+    def __init__(self, n_envs: int, side: str, obs_size: int, action_bounds: Bounds) -> None:
+        """`obs_size` and `action_bounds` (each motor's control limits) are the sport's, as its engine
+        reports them."""
         self._side = check_side(side)
         self.side = side
         self._next_seed: int | None = None
         self._closed = False
-        super().__init__(n_envs, observation_space(obs_size), action_space(action_size))
+        super().__init__(n_envs, observation_space(obs_size), action_space(action_bounds))
 
     # ---- what a subclass provides ----------------------------------------------------------------
 

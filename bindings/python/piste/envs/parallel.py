@@ -39,7 +39,9 @@ class PisteParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):
 
     ## Action Space
 
-    Per agent `Box(-2, 2, (10,), float32)`, the 10 motor controls in the canonical joint order.
+    Per agent `Box(-2, 2, (10,), float32)` for fencing, the 10 motor controls in the canonical joint
+    order; another sport's is one control per motor within its control range (sumo: `Box(-1, 1, (8,),
+    float32)`).
 
     ## Rewards
 
@@ -104,7 +106,7 @@ class PisteParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):
         self.possible_agents = list(SIDES)
         self.agents: list[str] = []
         self._obs_spaces = {a: observation_space(self._engine.obs_size) for a in SIDES}
-        self._act_spaces = {a: action_space(self._engine.action_size) for a in SIDES}
+        self._act_spaces = {a: action_space(self._engine.action_bounds) for a in SIDES}
         self.observation_spaces = self._obs_spaces
         self.action_spaces = self._act_spaces
         self.render_mode = render_mode

@@ -60,7 +60,7 @@ class ShmVecEnv(BatchVecEnv):
         self.step_timeout = step_timeout
         self._request: int | None = None
         self._reset_done = False
-        super().__init__(self.meta["n_envs"], side, self._client.obs_size, self._client.action_size)
+        super().__init__(self.meta["n_envs"], side, self._client.obs_size, self._client.action_bounds)
         # who plays the other side, as this learner last set it (the engine applies it at each reset)
         self._opponent_names = [self.players[1 - self._side]] * self.num_envs
         self._pending: dict[int, str] = {}  # set, and played from the env's next reset on

@@ -61,11 +61,13 @@ class PisteEnv(gym.Env[np.ndarray, np.ndarray]):
 
     ## Action Space
 
-    `Box(-2, 2, (10,), float32)`: one motor control per joint, in the canonical order `x_slide`,
-    `y_slide`, `shoulder_pan`, `shoulder_lift`, `shoulder_turn`, `upper_arm_roll`, `elbow_flex`,
-    `forearm_roll`, `wrist_flex`, `wrist_roll`; each held for 5 physics steps of 0.01 s (one env step
-    is 0.05 s). Values outside [-2, 2] are clamped. A wrong shape or dtype (float32 and float64 are
-    accepted), NaN or infinity raise `piste.ActionError`.
+    For fencing `Box(-2, 2, (10,), float32)`: one motor control per joint, in the canonical order
+    `x_slide`, `y_slide`, `shoulder_pan`, `shoulder_lift`, `shoulder_turn`, `upper_arm_roll`,
+    `elbow_flex`, `forearm_roll`, `wrist_flex`, `wrist_roll`; each held for 5 physics steps of 0.01 s
+    (one env step is 0.05 s). Values outside [-2, 2] are clamped. Another sport's space is one control
+    per motor of its model, bounded by each motor's control range (sumo: `Box(-1, 1, (8,), float32)`).
+    A wrong shape or dtype (float32 and float64 are accepted), NaN or infinity raise
+    `piste.ActionError`.
 
     ## Rewards
 
@@ -156,7 +158,7 @@ class PisteEnv(gym.Env[np.ndarray, np.ndarray]):
         self._slot: int | None = None
         self._done = False
         self._seeded = False
-        self.action_space = action_space(self._engine.action_size)
+        self.action_space = action_space(self._engine.action_bounds)
         self.observation_space = observation_space(self._engine.obs_size)
         self.render_mode = render_mode
         self._view = EngineRenderer(render_mode, width, height, camera)

@@ -83,7 +83,7 @@ class PisteVecEnv(BatchVecEnv):
             positive_int("ring", ring),
             rules_seed=check_seed(rules_seed, "rules_seed"),
         )
-        super().__init__(n_envs, side, self._engine.obs_size, self._engine.action_size)
+        super().__init__(n_envs, side, self._engine.obs_size, self._engine.action_bounds)
         self._opponents = OpponentTable(self._engine, self.opponent_side, opponent)
         s = self._side
         # Every array handed out is made here, once per slot; a step only picks the slot's arrays.
