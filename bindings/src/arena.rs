@@ -84,6 +84,13 @@ impl Arena {
         self.arena.model().action_size()
     }
 
+    /// One player's control limits, per motor in action order: (lows, highs) (fencing: -2 and 2
+    /// each); `step_controls` clamps to them.
+    #[getter]
+    fn action_bounds(&self) -> (Vec<f64>, Vec<f64>) {
+        crate::split_bounds(self.arena.model().action_bounds())
+    }
+
     /// The player record an actor file trained on this sport carries (docs/checkpoints.md): the
     /// model the players' bodies are, its sha256, and one player's observation and action sizes.
     #[getter]
@@ -128,7 +135,9 @@ impl Arena {
         ))
     }
 
-    /// Sets a fencer's joint positions and velocities; the solver's warm start is kept.
+    /// Sets a player's joint positions and velocities (as many as `joint_positions` and
+    /// `joint_velocities` give: a fencer's 10 and 10, an ant's 15 and 14); the solver's warm start is
+    /// kept.
     fn set_joint_state(
         &mut self,
         agent_name: &str,
@@ -136,10 +145,10 @@ impl Arena {
         velocities: &Bound<'_, PyAny>,
     ) -> PyResult<()> {
         let a = agent(agent_name)?;
-        let n = self.action_size();
+        let (nq, nv) = self.arena.model().layout.joint_sizes();
         let (q, v) = (
-            values("positions", positions, n)?,
-            values("velocities", velocities, n)?,
+            values("positions", positions, nq)?,
+            values("velocities", velocities, nv)?,
         );
         self.arena.set_joint_state(a, &q, &v);
         Ok(())
