@@ -182,7 +182,7 @@ def test_a_render_killed_by_sigkill_takes_its_ffmpeg_child_with_it(replay: Path,
 # a header it serializes), not something a user's input can reach. Any other one fails this test:
 # user-reachable failures are errors (PyResult), never panics that reach Python as PanicException.
 INVARIANTS = {
-    "sized n x NJ",
+    "sized n x act_dim",
     "env index below n_envs",
     "buffer sized at construction",
     "sized",
