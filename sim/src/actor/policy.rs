@@ -105,14 +105,44 @@ fn check_sizes(
     Ok(())
 }
 
+/// What a policy loaded from a file is, whatever its network: the name it plays under, its file, the
+/// player it was trained as and its sizes, from which it is checked against a sport's players.
+#[derive(Debug)]
+struct PolicyFile {
+    name: String,
+    path: String,
+    player: Option<PlayerModel>,
+    obs: usize,
+    act: usize,
+}
+
+impl PolicyFile {
+    fn read(
+        path: &Path,
+        metadata: &serde_json::Map<String, serde_json::Value>,
+        obs: usize,
+        act: usize,
+    ) -> Result<PolicyFile, SimError> {
+        Ok(PolicyFile {
+            name: policy_name(path),
+            path: path.display().to_string(),
+            player: player_record(path, metadata, obs, act)?,
+            obs,
+            act,
+        })
+    }
+
+    fn check_fits(&self, model: &SportModel) -> Result<(), SimError> {
+        check_sizes(&self.path, self.obs, self.act, self.player.as_ref(), model)
+    }
+}
+
 /// An actor file as an opponent: the engine's observation to the player's controls (fencing: 60
 /// values to 10). A sampled player (`load_sampled`) draws its controls from the file's action
 /// distribution.
 #[derive(Debug)]
 pub struct ActorPolicy {
-    name: String,
-    path: String,
-    player: Option<PlayerModel>,
+    file: PolicyFile,
     actor: Actor,
     sampler: Option<Sampler>,
 }
@@ -121,11 +151,8 @@ impl ActorPolicy {
     /// Loads an actor file; whether it fits a sport's players is `Policy::check_fits`.
     pub fn load(path: &Path) -> Result<ActorPolicy, SimError> {
         let actor = Actor::load(path)?;
-        let player = player_record(path, &actor.metadata, actor.obs_dim, actor.act_dim)?;
         Ok(ActorPolicy {
-            name: policy_name(path),
-            path: path.display().to_string(),
-            player,
+            file: PolicyFile::read(path, &actor.metadata, actor.obs_dim, actor.act_dim)?,
             actor,
             sampler: None,
         })
@@ -151,19 +178,13 @@ impl ActorPolicy {
 
 impl Policy for ActorPolicy {
     fn name(&self) -> &str {
-        &self.name
+        &self.file.name
     }
     fn check_fits(&self, model: &SportModel) -> Result<(), SimError> {
-        check_sizes(
-            &self.path,
-            self.actor.obs_dim,
-            self.actor.act_dim,
-            self.player.as_ref(),
-            model,
-        )
+        self.file.check_fits(model)
     }
     fn sizes(&self) -> Option<(usize, usize)> {
-        Some((self.actor.obs_dim, self.actor.act_dim))
+        Some((self.file.obs, self.file.act))
     }
     fn act(&self, obs: &[f32], rng: &mut Rng, out: &mut [f64]) {
         match &self.sampler {
@@ -189,9 +210,7 @@ const NO_OPTION: f64 = -1.0;
 /// An options file as an opponent: the observation in, the controls out, the option kept per env.
 #[derive(Debug)]
 pub struct OptionsPolicy {
-    name: String,
-    path: String,
-    player: Option<PlayerModel>,
+    file: PolicyFile,
     actor: OptionsActor,
 }
 
@@ -199,11 +218,8 @@ impl OptionsPolicy {
     /// Loads an options file; whether it fits a sport's players is `Policy::check_fits`.
     pub fn load(path: &Path) -> Result<OptionsPolicy, SimError> {
         let actor = OptionsActor::load(path)?;
-        let player = player_record(path, &actor.metadata, actor.obs_dim, actor.act_dim)?;
         Ok(OptionsPolicy {
-            name: policy_name(path),
-            path: path.display().to_string(),
-            player,
+            file: PolicyFile::read(path, &actor.metadata, actor.obs_dim, actor.act_dim)?,
             actor,
         })
     }
@@ -226,19 +242,13 @@ impl OptionsPolicy {
 
 impl Policy for OptionsPolicy {
     fn name(&self) -> &str {
-        &self.name
+        &self.file.name
     }
     fn check_fits(&self, model: &SportModel) -> Result<(), SimError> {
-        check_sizes(
-            &self.path,
-            self.actor.obs_dim,
-            self.actor.act_dim,
-            self.player.as_ref(),
-            model,
-        )
+        self.file.check_fits(model)
     }
     fn sizes(&self) -> Option<(usize, usize)> {
-        Some((self.actor.obs_dim, self.actor.act_dim))
+        Some((self.file.obs, self.file.act))
     }
     /// Without a state slot every step is an episode's first (the master policy's choice).
     fn act(&self, obs: &[f32], rng: &mut Rng, out: &mut [f64]) {
