@@ -153,10 +153,24 @@ def _eval_facts(r: dict[str, Any]) -> dict[str, Any]:
     else:
         mode = "deterministic (the evaluation predates sampled actions: both players act on their policy's mean)"
     distinct = r.get("distinct_matches")
+    drift, r0 = r.get("drift"), r.get("random_init", 0.0)
+    if isinstance(drift, dict):  # the reference protocol's start, which accumulates over resets
+        noise = (
+            f"U(-{drift.get('qpos')}, {drift.get('qpos')}) on joint positions and U(-{drift.get('qvel')}, "
+            f"{drift.get('qvel')}) on velocities added to the start at every reset from the env's "
+            f"{drift.get('after_steps'):,}th step on, accumulating"
+        )
+    elif r0:
+        noise = f"U(-{r0:g}, {r0:g}) on joint positions and velocities"
+    else:
+        noise = "none (the fixed start)"
+    faults = r.get("counts", {}).get("physics_fault", 0)
     return {
         "episodes": r["episodes"],
         "seed": r.get("seed"),
-        "random_init": r.get("random_init", 0.0),
+        "random_init": r0,
+        "start_noise": noise,
+        "physics_faults": faults if isinstance(faults, int) else 0,
         "mode": mode,
         "distinct": distinct if isinstance(distinct, int) else None,
         "a": r.get("a"),

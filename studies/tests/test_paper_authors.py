@@ -139,6 +139,18 @@ def test_a_run_read_as_some_of_its_stages_counts_their_wall_time_alone(tmp_path:
     assert run.wall_seconds() == 11.0
 
 
+def test_a_reference_protocol_tables_start_noise_and_physics_faults_are_stated() -> None:
+    from studies.paper.build import _eval_facts
+
+    r = _evaluation(60, 30, 5, 3, 2)
+    assert _eval_facts(r)["start_noise"] == "none (the fixed start)" and _eval_facts(r)["physics_faults"] == 0
+    r["drift"] = {"qpos": 0.5, "qvel": 0.1, "after_steps": 50_000}
+    r["counts"]["physics_fault"] = 7
+    facts = _eval_facts(r)
+    assert facts["start_noise"].startswith("U(-0.5, 0.5) on joint positions and U(-0.1, 0.1) on velocities")
+    assert "50,000th step" in facts["start_noise"] and facts["physics_faults"] == 7
+
+
 def test_stages_that_are_not_the_runs_or_not_consecutive_are_described_not_read() -> None:
     for stages, says in ((("s1", "s3"), "not consecutive"), (("s1", "step9"), "no stage 'step9'")):
         run = _two_step_run(["s1", "s2", "s3"])
