@@ -309,6 +309,9 @@ def judge_attribution(claim: C.AttributionClaim, sources: dict[int, Source]) -> 
             + (
                 "; it changes at " + "; ".join(changes)
                 if changes
+                else "; it holds on some rows run and fails on others, but the rows between them have not run, "
+                "so which difference changes it is not measured yet"
+                if len({x["holds"] for x in done}) > 1
                 else "; no difference run changes it"
                 if len(done) > 1
                 else "; no other row has run, so no difference is measured yet"

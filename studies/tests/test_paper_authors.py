@@ -173,8 +173,11 @@ def test_the_attribution_table_names_the_difference_that_changes_the_claim() -> 
     )
     assert [r["holds"] for r in j["rows"]] == [False, None, True, True, None, None]
     assert j["rows"][1]["status"].startswith("not run")
-    # Row 1 is not run, so the change is not pinned on row 2: only neighbouring rows that ran are compared.
-    assert "no difference run changes it" in j["verdict"] and "2 of 3 rows run" in j["verdict"]
+    # Row 1 is not run, so the change is not pinned on row 2: only neighbouring rows that ran are compared,
+    # and the verdict says that the claim does change somewhere between rows 0 and 2.
+    assert "which difference changes it is not measured yet" in j["verdict"] and "2 of 3 rows run" in j["verdict"]
+    same = judge_attribution(C.ATTRIBUTION, {0: ("a", holds, "complete", {}), 5: ("b", holds, "complete", {})})
+    assert "no difference run changes it" in same["verdict"]
     j = judge_attribution(C.ATTRIBUTION, {2: ("a", fails, "complete", {}), 3: ("b", holds, "complete", {})})
     assert C.ATTRIBUTION.rows[3][0] in j["verdict"] and "holds there and failed on the row before" in j["verdict"]
     assert "no other row has run" in judge_attribution(C.ATTRIBUTION, {0: ("a", fails, "complete", {})})["verdict"]
