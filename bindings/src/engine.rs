@@ -122,7 +122,9 @@ impl Engine {
         let spec = MatchSpec::new(set.clone(), p, random_init)
             .map_err(to_py)?
             .with_rules_seed(rules_seed);
-        let players = [player_named(left)?, player_named(right)?];
+        // Fitted here, so the slots name the policy objects the batch plays.
+        let fit = |name| player_named(name)?.fitted(spec.model()).map_err(to_py);
+        let players = [fit(left)?, fit(right)?];
         let batch = Batch::new(
             BatchSpec::new(spec, players.clone())
                 .n_envs(n_envs)
@@ -422,7 +424,10 @@ impl Engine {
         env: Option<usize>,
     ) -> PyResult<()> {
         let s = side(side_name)?;
-        let c = player_named(opponent)?;
+        // Fitted once, so every env it is given to shares the one policy object.
+        let c = player_named(opponent)?
+            .fitted(self.batch.model())
+            .map_err(to_py)?;
         let envs: Vec<usize> = match env {
             Some(e) => vec![e],
             None => (0..self.n).collect(),

@@ -40,6 +40,17 @@ impl Player {
             Player::Policy(p) => p.check_fits(model),
         }
     }
+
+    /// This player as it plays a side of `model`: refused where it does not fit (`check_fits`), made
+    /// for the model where the policy depends on it (`Policy::for_model`: `random` draws from the
+    /// model's control ranges), else itself, the same policy object.
+    pub fn fitted(self, model: &SportModel) -> Result<Player, SimError> {
+        self.check_fits(model)?;
+        Ok(match &self {
+            Player::Policy(p) => p.for_model(model).map_or(self, Player::Policy),
+            Player::External => self,
+        })
+    }
 }
 
 /// One env's facts after a step, laid out for a zero-copy view from Python.
@@ -209,9 +220,9 @@ impl Batch {
         } else {
             None
         };
-        for p in &b.players {
-            p.check_fits(b.spec.model())?;
-        }
+        let [left, right] = b.players;
+        let players = [left.fitted(b.spec.model())?, right.fitted(b.spec.model())?];
+        let b = BatchSpec { players, ..b };
         let n_terms = b.spec.rules().reward_terms().len();
         let (obs_size, action_size) = (b.spec.model().obs_size(), b.spec.model().action_size());
         let state = |s| PolicyState {
@@ -290,6 +301,11 @@ impl Batch {
         self.envs[0].m.spec().model().action_bounds()
     }
 
+    /// The sport model every env plays.
+    pub fn model(&self) -> &SportModel {
+        self.envs[0].m.spec().model()
+    }
+
     pub fn matches(&self) -> impl Iterator<Item = &Match> {
         self.envs.iter().map(|e| &e.m)
     }
@@ -304,14 +320,16 @@ impl Batch {
     }
 
     /// Changes who plays `side` in one env, from its next reset on (never in mid-episode). A player
-    /// made for another layout is refused (`Player::check_fits`).
+    /// made for another layout is refused, and one that depends on the model is made for it
+    /// (`Player::fitted`): callers that give many envs one player fit it first, so the envs share
+    /// one policy object (`Batch::model`).
     pub fn set_player(&mut self, env: usize, side: Agent, c: Player) -> Result<(), SimError> {
         let n = self.envs.len();
         let e = self
             .envs
             .get_mut(env)
             .ok_or(SimError::EnvOutOfRange { env, n_envs: n })?;
-        c.check_fits(e.m.spec().model())?;
+        let c = c.fitted(e.m.spec().model())?;
         e.pending[side.index()] = Some(c);
         Ok(())
     }

@@ -43,6 +43,22 @@ pub enum SimError {
         sport_obs: usize,
         sport_act: usize,
     },
+    /// A built-in policy written for one model's bodies (the sumo pusher, for the ant), asked to play
+    /// a sport whose players are other bodies.
+    #[error(
+        "the built-in opponent `{policy}` plays the `{bodies}` of {made_for} ({obs} observations, {act} controls); a {sport} player is a `{sport_bodies}` ({sport_obs} observations, {sport_act} controls)"
+    )]
+    PolicyBodies {
+        policy: String,
+        bodies: &'static str,
+        made_for: &'static str,
+        obs: usize,
+        act: usize,
+        sport: String,
+        sport_bodies: String,
+        sport_obs: usize,
+        sport_act: usize,
+    },
     /// An action array of the wrong length.
     #[error("{who}'s action has {got} values; the {sport} fencer has {expected} motors")]
     ActionShape {
@@ -434,7 +450,7 @@ mod tests {
         assert_eq!(
             e.to_string(),
             "unknown opponent `lungee`; did you mean `lunge`? The built-in opponents are stationary, \
-             random, lunge, retreat, or give the path of an actor file (*.piste-actor) or, from Python \
+             random, lunge, retreat, pusher, or give the path of an actor file (*.piste-actor) or, from Python \
              and the piste command, of an SB3 checkpoint (*.zip)"
         );
         // A name close to a built-in one is taken for its typo; one far from all is not.

@@ -1,6 +1,11 @@
-//! Built-in opponents: policies that run inside the engine, from a fencer's own observation to its
+//! Built-in opponents: policies that run inside the engine, from a player's own observation to its
 //! controls, with no Python per step. `stationary` is the paper's first-stage opponent; `random`,
-//! `lunge` and `retreat` serve tests and as rating anchors.
+//! `lunge` and `retreat` serve tests and as rating anchors; `pusher` is sumo's scripted ant
+//! (`pusher.rs`). `stationary` and `random` play every sport, the others their own.
+
+mod pusher;
+
+use std::sync::Arc;
 
 use rand::Rng as _;
 
@@ -30,6 +35,13 @@ pub trait Policy: Send + Sync + std::fmt::Debug {
     /// plays any layout.
     fn check_fits(&self, _model: &SportModel) -> Result<(), crate::SimError> {
         Ok(())
+    }
+    /// The policy as it plays `model`'s players, where it depends on the model beyond its sizes
+    /// (`random` draws from each motor's control range): `None` for one that plays as it is, as
+    /// most do. The engine asks once, after `check_fits`, when a policy is given a side
+    /// (`crate::Player::fitted`).
+    fn for_model(&self, _model: &SportModel) -> Option<Arc<dyn Policy>> {
+        None
     }
     /// The observation and action sizes the policy was made for, where it has its own (a network's
     /// input and output); `None` for one that plays whatever sizes it is given.
@@ -77,7 +89,7 @@ pub struct PolicyState {
 }
 
 /// The names of the built-in opponents.
-pub const BUILT_IN: [&str; 4] = ["stationary", "random", "lunge", "retreat"];
+pub const BUILT_IN: [&str; 5] = ["stationary", "random", "lunge", "retreat", "pusher"];
 
 /// An opponent by what a user names: a built-in opponent's name, or the path of an actor file (an
 /// exported SB3 checkpoint, see docs/checkpoints.md): one ending in `.piste-actor`, or any file that
@@ -149,9 +161,10 @@ fn p_name(name: &str) -> String {
 pub fn built_in(name: &str) -> Option<std::sync::Arc<dyn Policy>> {
     Some(match name {
         "stationary" => std::sync::Arc::new(Stationary),
-        "random" => std::sync::Arc::new(Random),
+        "random" => std::sync::Arc::new(Random::fencing()),
         "lunge" => std::sync::Arc::new(Lunge),
         "retreat" => std::sync::Arc::new(Retreat),
+        "pusher" => std::sync::Arc::new(pusher::Pusher),
         _ => return None,
     })
 }
@@ -169,17 +182,55 @@ impl Policy for Stationary {
     }
 }
 
-/// Uniform controls over the whole control range (±2), drawn afresh each step.
+/// Uniform controls over each motor's whole control range, drawn afresh each step, motor after
+/// motor. As `built_in` makes it, it draws from fencing's range, [-2, 2] for every motor; given a
+/// side of a sport with other ranges (sumo's [-1, 1]), the engine plays it as made for that sport's
+/// (`Policy::for_model`).
 #[derive(Debug)]
-pub struct Random;
+pub struct Random {
+    /// Each motor's (low, high), in action order; `None`: fencing's [-2, 2] for every motor.
+    bounds: Option<Vec<[f64; 2]>>,
+}
+
+/// Fencing's control range, every motor's (`sim/models/arena.xml`).
+const FENCING_RANGE: [f64; 2] = [-2.0, 2.0];
+
+impl Random {
+    /// Drawing from fencing's range.
+    pub fn fencing() -> Random {
+        Random { bounds: None }
+    }
+
+    /// Drawing from `model`'s control ranges.
+    pub fn for_model(model: &SportModel) -> Random {
+        let b = model.action_bounds();
+        Random {
+            bounds: (!b.iter().all(|r| *r == FENCING_RANGE)).then(|| b.to_vec()),
+        }
+    }
+}
 
 impl Policy for Random {
     fn name(&self) -> &str {
         "random"
     }
+    fn for_model(&self, model: &SportModel) -> Option<Arc<dyn Policy>> {
+        let fitted = Random::for_model(model);
+        (fitted.bounds != self.bounds).then(|| Arc::new(fitted) as Arc<dyn Policy>)
+    }
     fn act(&self, _: &[f32], rng: &mut Rng, out: &mut [f64]) {
-        for v in out.iter_mut() {
-            *v = rng.random_range(-2.0..=2.0);
+        match &self.bounds {
+            // Fencing's draws, one per motor, as they always were.
+            None => {
+                for v in out.iter_mut() {
+                    *v = rng.random_range(FENCING_RANGE[0]..=FENCING_RANGE[1]);
+                }
+            }
+            Some(bounds) => {
+                for (v, [lo, hi]) in out.iter_mut().zip(bounds) {
+                    *v = rng.random_range(*lo..=*hi);
+                }
+            }
         }
     }
 }

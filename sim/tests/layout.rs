@@ -76,11 +76,19 @@ fn a_player_of_another_layout_is_refused_with_both_sizes() {
     .unwrap();
     let e = b.set_player(0, Agent::Left, other).unwrap_err().to_string();
     assert!(e.contains("a foil player has 60"), "{e}");
-    // The built-in opponents fit the fencers.
+    // The built-in opponents fit the fencers, but for sumo's pusher, written for the ant.
     for name in piste_sim::BUILT_IN_POLICIES {
         let p = resolve_policy(name).unwrap();
-        p.check_fits(&SportModel::load("foil").unwrap()).unwrap();
-        b.set_player(0, Agent::Right, Player::Policy(p)).unwrap();
+        let fits = p.check_fits(&SportModel::load("foil").unwrap());
+        let set = b.set_player(0, Agent::Right, Player::Policy(p));
+        if name == "pusher" {
+            let e = set.unwrap_err().to_string();
+            assert!(e.contains("plays the `ant` of sumo"), "{e}");
+            assert!(fits.is_err());
+        } else {
+            fits.unwrap();
+            set.unwrap();
+        }
     }
 }
 

@@ -10,7 +10,7 @@ use std::sync::Arc;
 
 use piste_rules::{Agent, RuleSet};
 use piste_sim::{
-    Match, MatchSpec, ObservationKind, SimulateArgs, SportModel, built_in_policy, mjcf, simulate,
+    Match, MatchSpec, ObservationKind, Policy, SimulateArgs, SportModel, built_in_policy, mjcf, simulate,
     vocabulary,
 };
 use sha2::{Digest, Sha256};
@@ -100,7 +100,7 @@ fn both_ants_observe_the_same_values_at_the_mirrored_start() {
 #[test]
 fn mirrored_controls_give_mirrored_observations() {
     let mut m = Match::new(sumo(0.0));
-    let policy = built_in_policy("random").unwrap();
+    let policy = random_for(&m);
     let mut rng = piste_sim::episode_rng(3, 0, 0, piste_sim::RngStream::StartNoise);
     let mut a = [0.0; ACT];
     let mut worst = 0.0f32;
@@ -120,11 +120,17 @@ fn mirrored_controls_give_mirrored_observations() {
     );
 }
 
+/// The built-in `random` player as the engine plays it in `m`'s sport: drawing from the ant's [-1, 1].
+fn random_for(m: &Match) -> Arc<dyn Policy> {
+    let p = built_in_policy("random").unwrap();
+    p.for_model(m.spec().model()).expect("sumo's range is not fencing's")
+}
+
 /// Plays a match of random players from `seed` to its end; the state hash after every step.
 fn random_bout(seed: u64) -> (Vec<u64>, Match) {
     let mut m = Match::new(sumo(0.1));
     m.reset_episode(seed, 0, 0);
-    let policy = built_in_policy("random").unwrap();
+    let policy = random_for(&m);
     let mut rngs = [Agent::Left, Agent::Right].map(|a| {
         piste_sim::episode_rng(seed, 0, a.index() as u64, piste_sim::RngStream::LeftPolicy)
     });
@@ -312,17 +318,24 @@ fn a_recorded_sumo_bout_re_simulates_to_the_bit() {
         );
     }
     // One left control of step 3 turned the other way (a step holds left's 8, then right's 8) is
-    // caught.
+    // caught: by a state hash that differs, or, where the changed bout ends before the replay's
+    // first stored hash, by controls left over past its end.
     let path = dir.join("match_000000.replay");
     let mut replay = piste_sim::Replay::load(&path).unwrap();
     let c = &mut replay.controls[2 * 2 * ACT + 1];
     *c = if *c > 0.0 { -0.5 } else { 0.5 };
     let changed = dir.join("changed.replay");
     replay.save(&changed).unwrap();
-    let (v, _) = piste_sim::verify_file(&changed, None).unwrap();
+    let verdict = piste_sim::verify_file(&changed, None);
     assert!(
-        matches!(v, piste_sim::Verification::Differs { .. }),
-        "{v:?}"
+        matches!(
+            verdict,
+            Ok((piste_sim::Verification::Differs { .. }, _))
+                | Err(piste_sim::ReplayMatchError::Sim(
+                    piste_sim::SimError::ReplayPastEnd { .. }
+                ))
+        ),
+        "{verdict:?}"
     );
     let _ = std::fs::remove_dir_all(&dir);
 }

@@ -173,8 +173,10 @@ impl Server {
                 "a side served by an engine cannot become a learner side".to_string(),
             ));
         }
+        // Fitted once, so every env it is given to shares the one policy object.
         let c = resolve_policy(name)
             .map(Player::Policy)
+            .and_then(|c| c.fitted(self.engine.batch.model()))
             .map_err(|e| (ErrorCode::Config, e.to_string()))?;
         let n = self.engine.n;
         let envs: Vec<usize> = match h.env {

@@ -13,7 +13,7 @@ from piste import _native
 from piste.actor_file import is_actor_file
 from piste.players.actor import actor_for_checkpoint, probe_actor
 
-#: The built-in opponents, as the engine names them: stationary, random, lunge, retreat.
+#: The built-in opponents, as the engine names them: stationary, random, lunge, retreat, pusher.
 BUILT_IN: tuple[str, ...] = tuple(_native.BUILT_IN_OPPONENTS)
 #: The side a learner (Python) plays.
 LEARNER = "learner"
