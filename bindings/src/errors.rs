@@ -76,6 +76,7 @@ pub fn kind(e: &piste_sim::SimError) -> &'static str {
         | E::EnvOutOfRange { .. }
         | E::UnknownOpponent { .. }
         | E::PolicySizes { .. }
+        | E::PolicyBodies { .. }
         | E::Sb3Checkpoint { .. }
         | E::NotAFilePath { .. }
         | E::ReplayPastEnd { .. } => "ConfigError",

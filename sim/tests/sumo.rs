@@ -10,8 +10,8 @@ use std::sync::Arc;
 
 use piste_rules::{Agent, RuleSet};
 use piste_sim::{
-    Match, MatchSpec, ObservationKind, Policy, SimulateArgs, SportModel, built_in_policy, mjcf, simulate,
-    vocabulary,
+    Match, MatchSpec, ObservationKind, Policy, SimulateArgs, SportModel, built_in_policy, mjcf,
+    simulate, vocabulary,
 };
 use sha2::{Digest, Sha256};
 
@@ -123,7 +123,8 @@ fn mirrored_controls_give_mirrored_observations() {
 /// The built-in `random` player as the engine plays it in `m`'s sport: drawing from the ant's [-1, 1].
 fn random_for(m: &Match) -> Arc<dyn Policy> {
     let p = built_in_policy("random").unwrap();
-    p.for_model(m.spec().model()).expect("sumo's range is not fencing's")
+    p.for_model(m.spec().model())
+        .expect("sumo's range is not fencing's")
 }
 
 /// Plays a match of random players from `seed` to its end; the state hash after every step.

@@ -42,10 +42,10 @@ const CTRL: [f64; 2] = [-1.0, 1.0];
 /// Each leg in action order: its diagonal (the signs of x and y in the ant's frame, the ant facing
 /// +x), the sign that bends its ankle downward (its range's), and its trot pair's half-stride.
 const LEGS: [([f64; 2], f64, f64); 4] = [
-    ([1.0, 1.0], -1.0, 0.0),   // front_left
-    ([1.0, -1.0], 1.0, 1.0),   // front_right
-    ([-1.0, 1.0], -1.0, 1.0),  // back_left
-    ([-1.0, -1.0], 1.0, 0.0),  // back_right
+    ([1.0, 1.0], -1.0, 0.0),  // front_left
+    ([1.0, -1.0], 1.0, 1.0),  // front_right
+    ([-1.0, 1.0], -1.0, 1.0), // back_left
+    ([-1.0, -1.0], 1.0, 0.0), // back_right
 ];
 
 /// Where the law reads sumo's 32 values (docs/observation.md).
@@ -159,7 +159,10 @@ mod tests {
     #[test]
     fn the_own_frame_turns_with_the_torso() {
         // Unturned: world axes. Turned by pi/2 about z: world +y is the torso's +x.
-        assert_eq!(into_own_frame([1.0, 0.0, 0.0, 0.0], [1.0, 2.0, 3.0]), [1.0, 2.0, 3.0]);
+        assert_eq!(
+            into_own_frame([1.0, 0.0, 0.0, 0.0], [1.0, 2.0, 3.0]),
+            [1.0, 2.0, 3.0]
+        );
         let h = (PI / 4.0).cos();
         let v = into_own_frame([h, 0.0, 0.0, h], [0.0, 1.0, 0.0]);
         assert!((v[0] - 1.0).abs() < 1e-12 && v[1].abs() < 1e-12, "{v:?}");
