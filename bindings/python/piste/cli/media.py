@@ -3,6 +3,7 @@
 from __future__ import annotations
 
 import argparse
+import shlex
 import sys
 import time
 from pathlib import Path
@@ -144,6 +145,18 @@ def render(args: argparse.Namespace) -> int:
     return 0
 
 
+def _rules_arg(path: Path) -> str:
+    """A rule file as `--rules` takes it back: a shipped sport by its name, any other file by its path."""
+    from piste.shipped import sport_path
+
+    try:
+        if sport_path(path.stem) == path:
+            return path.stem
+    except PisteError:
+        pass
+    return shlex.quote(str(path))
+
+
 def watch(args: argparse.Namespace) -> int:
     from piste.envs.render import has_display
 
@@ -151,7 +164,8 @@ def watch(args: argparse.Namespace) -> int:
         sys.stderr.write(
             "error: piste watch opens MuJoCo's viewer window, and there is no display here (DISPLAY and "
             "WAYLAND_DISPLAY are unset).\nOn a headless machine, record matches and render them to video:\n"
-            f"  piste simulate --left {args.a} --right {args.b} --episodes 1 --record matches/\n"
+            f"  piste simulate --rules {_rules_arg(args.rules)} --left {args.a} --right {args.b} --episodes 1 "
+            "--record matches/\n"
             "  piste replay render matches/match_000000.replay --out match.mp4\n"
         )
         return 2

@@ -20,8 +20,16 @@ import numpy as np
 from piste.errors import ConfigError
 
 RENDER_MODES = ("human", "rgb_array")
-#: "side" and "top" are cameras of the model; "follow" is a side view that tracks the two fencers.
+#: "side" and "top" are cameras of the model; "follow" is a side view that tracks the two players.
 CAMERAS = ("side", "top", "follow")
+#: The follow camera over fencers: from +x, as fencing's side camera (the left fencer on the left), a little
+#: above them; its distance is `near + per_gap * gap` for fencers `gap` apart.
+FENCING_FOLLOW = {"azimuth": 180.0, "elevation": -12.0, "near": 1.2, "per_gap": 1.1}
+#: Over players on a free root (a model file's, sumo's ants, whose legs span about 1.6 m): the direction is
+#: the model's own `side` camera's, so the follow view turns as the side view does; further back.
+FREE_FOLLOW = {"near": 2.5, "per_gap": 1.2}
+#: Where such a model has no `side` camera: from -y, looking down at 30 degrees.
+FREE_FOLLOW_DIRECTION = (90.0, -30.0)
 #: One env step is 0.05 s of simulated time.
 RENDER_FPS = 20
 
@@ -96,6 +104,53 @@ def check_display(mode: str) -> None:
         raise ConfigError(NO_DISPLAY)
 
 
+def on_free_roots(mujoco: ModuleType, model) -> bool:
+    """Whether the players' torsos are on free joints (a model file's players, sumo's ants), where fencers
+    stand on slides."""
+    torso = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_BODY, "left/torso")
+    joint = int(model.body_jntadr[torso]) if torso >= 0 else -1
+    return joint >= 0 and model.jnt_type[joint] == mujoco.mjtJoint.mjJNT_FREE
+
+
+def side_direction(mujoco: ModuleType, model) -> tuple[float, float]:
+    """The azimuth and elevation (degrees) the model's `side` camera looks in; `FREE_FOLLOW_DIRECTION` where
+    the model has none."""
+    side = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, "side")
+    if side < 0:
+        return FREE_FOLLOW_DIRECTION
+    # A camera looks along its frame's -z axis: the third column of its orientation matrix, negated.
+    forward = -np.asarray(model.cam_mat0[side]).reshape(3, 3)[:, 2]
+    azimuth = float(np.degrees(np.arctan2(forward[1], forward[0])))
+    return azimuth, float(np.degrees(np.arcsin(np.clip(forward[2], -1.0, 1.0))))
+
+
+def follow_camera(mujoco: ModuleType, model) -> tuple[Any, tuple[float, float]]:
+    """The follow view's free camera (its direction set) and its (near, per_gap) distance law: fencing's
+    (`FENCING_FOLLOW`) for fencers; for players on free roots, the direction of the model's `side` camera
+    (`FREE_FOLLOW`)."""
+    cam = mujoco.MjvCamera()
+    cam.type = mujoco.mjtCamera.mjCAMERA_FREE
+    if not on_free_roots(mujoco, model):
+        f = FENCING_FOLLOW
+        cam.azimuth, cam.elevation = f["azimuth"], f["elevation"]
+        return cam, (f["near"], f["per_gap"])
+    cam.azimuth, cam.elevation = side_direction(mujoco, model)
+    return cam, (FREE_FOLLOW["near"], FREE_FOLLOW["per_gap"])
+
+
+def aim_viewer(mujoco: ModuleType, model, cam) -> None:
+    """Starts the viewer's free camera `cam` where the model's `side` camera looks from, aimed at the model's
+    centre, for players on free roots (the viewer's default view of sumo takes in the whole floor, the
+    tatami small in its middle); fencing's viewer keeps MuJoCo's default view. The user moves it from there."""
+    side = mujoco.mj_name2id(model, mujoco.mjtObj.mjOBJ_CAMERA, "side")
+    # A camera of the world body: its position is in world axes.
+    if side < 0 or model.cam_bodyid[side] != 0 or not on_free_roots(mujoco, model):
+        return
+    cam.lookat[:] = model.stat.center
+    cam.distance = float(np.linalg.norm(model.cam_pos[side] - model.stat.center))
+    cam.azimuth, cam.elevation = side_direction(mujoco, model)
+
+
 class MatchRenderer:
     """Draws one env of an engine, as an RGB frame or in MuJoCo's passive viewer.
 
@@ -103,9 +158,10 @@ class MatchRenderer:
         model_xml: the engine's `model_xml`.
         mode: "rgb_array" or "human".
         width, height: the frame's size in pixels (rgb_array).
-        camera: "side" (along the piste, from the side, the left fencer on the left), "top" (from
-            above) or "follow" (a side view aimed at the midpoint of the two fencers, drawing back as
-            they part); rgb_array only, the viewer's camera is the user's.
+        camera: "side" (the model's side camera: for fencing along the piste, from the side, the left
+            fencer on the left; for sumo across the tatami), "top" (the model's camera from above) or
+            "follow" (a side view aimed at the midpoint of the two players' torsos, drawing back as they
+            part); rgb_array only, the viewer's camera is the user's.
     """
 
     def __init__(self, model_xml: str, mode: str, width: int = 640, height: int = 480, camera: str = "side") -> None:
@@ -119,14 +175,10 @@ class MatchRenderer:
         self.data = mujoco.MjData(self.model)
         self.camera: Any = camera  # a name, or a mujoco.MjvCamera (mujoco has no type stubs)
         if camera == "follow":
-            cam = mujoco.MjvCamera()
-            cam.type = mujoco.mjtCamera.mjCAMERA_FREE
-            # From +x, as the model's side camera: the left fencer on the left of the picture.
-            cam.azimuth, cam.elevation = 180.0, -12.0
-            self.camera = cam
             self._torsos = [
                 mujoco.mj_name2id(self.model, mujoco.mjtObj.mjOBJ_BODY, f"{s}/torso") for s in ("left", "right")
             ]
+            self.camera, self._follow = follow_camera(mujoco, self.model)
         self._renderer = None
         self._viewer: Any = None
         self._viewer_threads: list = []
@@ -144,7 +196,8 @@ class MatchRenderer:
             if not isinstance(self.camera, str):
                 a, b = (self.data.xpos[i] for i in self._torsos)
                 self.camera.lookat[:] = (a + b) / 2.0
-                self.camera.distance = 1.2 + 1.1 * float(np.linalg.norm(a - b))
+                near, per_gap = self._follow
+                self.camera.distance = near + per_gap * float(np.linalg.norm(a - b))
             self._renderer.update_scene(self.data, camera=self.camera)
             return self._renderer.render()
         if self._viewer is None:
@@ -157,6 +210,8 @@ class MatchRenderer:
             before = set(threading.enumerate())
             self._viewer = mujoco.viewer.launch_passive(self.model, self.data)
             self._viewer_threads = [t for t in threading.enumerate() if t not in before]
+            with self._viewer.lock():
+                aim_viewer(self._mujoco, self.model, self._viewer.cam)
         self._viewer.sync()
         return None
 

@@ -1,0 +1,107 @@
+"""Sumo's built-in players through the command line: the engine's `pusher` gives the controls of the Python
+reference gait (tests/oracle/sumo_pusher.py) on every state of its recorded bouts, from either side; it wins
+most bouts against a stationary ant, the same results for the same seed; `random` draws from the ant's
+[-1, 1]; and each sport's scripted players are refused on the other's."""
+
+from __future__ import annotations
+
+import json
+import struct
+from pathlib import Path
+
+import mujoco
+import numpy as np
+import pytest
+
+from conftest import piste_json, run_piste
+from oracle.sumo import FRAME_SKIP
+from oracle.sumo_pusher import Pusher
+from piste import _native
+
+#: How far the engine's controls may stray from the reference's: the engine reads its observation, whose
+#: values are float32, where the reference reads MuJoCo's float64 state (measured: about 1e-7).
+TOLERANCE = 1e-5
+
+
+def recorded_controls(path: Path) -> np.ndarray:
+    """A replay's controls, (steps, 2, action size): the file's layout (sim/src/replay.rs `to_bytes`), the
+    magic and format version, the header's length and JSON, the step count, then the controls as float64."""
+    raw = path.read_bytes()
+    (header_len,) = struct.unpack_from("<I", raw, 12)
+    header = json.loads(raw[16 : 16 + header_len])
+    at = 16 + header_len
+    (steps,) = struct.unpack_from("<I", raw, at)
+    width = header["action_size"]
+    return np.frombuffer(raw, "<f8", steps * 2 * width, at + 4).reshape(steps, 2, width)
+
+
+def engine_step(model: mujoco.MjModel, data: mujoco.MjData) -> None:
+    """One physics step as the engine takes it (sim/src/arena.rs `physics_step`): the second half of MuJoCo's
+    step, then the first half of the next."""
+    mujoco.mj_step2(model, data)
+    mujoco.mj_step1(model, data)
+
+
+@pytest.mark.parametrize(("left", "right"), [("pusher", "stationary"), ("stationary", "pusher"), ("pusher", "pusher")])
+def test_the_engine_s_pusher_gives_the_reference_s_controls(tmp_path: Path, left: str, right: str) -> None:
+    args = ("simulate", "--rules", "sumo", "--left", left, "--right", right, "--episodes", "1")
+    piste_json(*args, "--record", str(tmp_path))
+    path = tmp_path / "match_000000.replay"
+    controls = recorded_controls(path)
+    played = _native.replay_playback(str(path))
+    model = mujoco.MjModel.from_xml_string(played["model_xml"])
+    data = mujoco.MjData(model)
+    # Without start noise the bout starts at rest from the recorded pose; the engine's steps are re-taken
+    # here, each checked against the replay's pose, so the reference sees the engine's states.
+    data.qpos[:] = played["qpos"][0]
+    mujoco.mj_forward(model, data)
+    sides = [
+        (k, Pusher(model, side)) for k, (side, who) in enumerate((("left", left), ("right", right))) if who == "pusher"
+    ]
+    worst = 0.0
+    for t, step in enumerate(controls):
+        for k, pusher in sides:
+            worst = max(worst, float(np.abs(pusher.controls(data, t) - step[k]).max()))
+        data.ctrl[:] = step.ravel()  # the actuators are left's 8, then right's 8
+        for _ in range(FRAME_SKIP):
+            engine_step(model, data)
+        np.testing.assert_array_equal(data.qpos, played["qpos"][t + 1], err_msg=f"step {t}")
+    assert worst < TOLERANCE, worst
+    assert len(controls) > 100  # a bout long enough to walk, turn the trot's phase and push
+
+
+def test_simulate_the_pusher_wins_most_bouts_against_a_stationary_ant() -> None:
+    args = ("simulate", "--rules", "sumo", "--left", "pusher", "--right", "stationary", "--episodes", "8")
+    out = piste_json(*args, "--random-init", "0.1")
+    assert out["counts"]["win"] >= 6, out["counts"]
+    assert out["mean_length"] < 500
+    again = piste_json(*args, "--random-init", "0.1")
+    assert (again["state_hash"], again["counts"]) == (out["state_hash"], out["counts"])
+    assert out["modes"]["left"] == "deterministic"
+
+
+def test_random_plays_the_ant_s_range(tmp_path: Path) -> None:
+    args = ("simulate", "--rules", "sumo", "--left", "random", "--right", "stationary", "--episodes", "1")
+    piste_json(*args, "--random-init", "0.1", "--record", str(tmp_path))
+    left = recorded_controls(tmp_path / "match_000000.replay")[:, 0]
+    # Drawn from [-1, 1]: none held at a bound, as fencing's [-2, 2] clamped to it would half the time.
+    assert np.abs(left).max() < 1.0 and np.abs(left).max() > 0.9
+    assert np.mean(np.abs(left)) < 0.6
+
+
+@pytest.mark.parametrize(
+    ("rules", "player", "expected"),
+    [
+        (
+            "foil",
+            "pusher",
+            "`pusher` plays the `ant` of sumo (32 observations, 8 controls); a foil player is a `fencer`",
+        ),
+        ("sumo", "lunge", "`lunge` plays 60 observations and 10 controls; a sumo player has 32"),
+        ("sumo", "retreat", "`retreat` plays 60 observations and 10 controls; a sumo player has 32"),
+    ],
+)
+def test_a_scripted_player_is_refused_on_another_sport_s_bodies(rules: str, player: str, expected: str) -> None:
+    proc = run_piste("simulate", "--rules", rules, "--left", player, "--right", "stationary", "--episodes", "1")
+    assert proc.returncode != 0
+    assert expected in proc.stderr, proc.stderr
