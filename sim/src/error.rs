@@ -384,6 +384,15 @@ pub enum ActorFormatError {
         sport: String,
         sport_player: Box<PlayerModel>,
     },
+    /// A fencer's file asked to play a fencing model whose motors have other control ranges than the
+    /// [-2, 2] it was trained in (the fencer's record does not cover the arena's ranges).
+    #[error(
+        "its player is a fencer, trained with every control in [-2, 2]; this {sport} model's control ranges are {bounds:?}: re-train it for that model"
+    )]
+    OtherRange {
+        sport: String,
+        bounds: Vec<[f64; 2]>,
+    },
     /// A player record that is not `{"model": name, "model_sha256": hex, "obs_size": n,
     /// "action_size": n}` with the network's own sizes.
     #[error("its player record {detail}")]

@@ -38,7 +38,7 @@ pub use events::EventBinding;
 pub use layout::{
     FENCER_NJ as FENCING_ACTION_SIZE, FencerPoints, JOINTS, Layout, ObservationKind, PlayerIds,
 };
-pub use model::{PlayerModel, SportModel, mjcf};
+pub use model::{FENCING_CONTROL_RANGE, PlayerModel, SportModel, mjcf};
 pub use vocabulary::vocabulary;
 
 // What a fencer observes: the size of fencing's observation and where each part of it begins

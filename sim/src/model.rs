@@ -21,6 +21,9 @@ const SUMO: &str = include_str!("../models/sumo.xml");
 /// The fencers' name prefixes in the model, in agent order (left = agent 0, right = agent 1).
 pub const PREFIXES: [&str; 2] = ["left/", "right/"];
 
+/// Every fencing motor's control range (`sim/models/arena.xml`, the `fencer` motor class).
+pub const FENCING_CONTROL_RANGE: [f64; 2] = [-2.0, 2.0];
+
 /// The models piste ships, by the name a rule file gives.
 pub const SPORT_MODELS: [&str; 4] = ["foil", "epee", "sabre", "sumo"];
 

@@ -11,7 +11,7 @@ use rand::Rng as _;
 
 use crate::actor;
 use crate::layout::{FENCER_NJ, ObservationKind};
-use crate::model::SportModel;
+use crate::model::{FENCING_CONTROL_RANGE as FENCING_RANGE, SportModel};
 use crate::observation::{FENCING_OBS_SIZE, QPOS};
 use crate::rng::Rng;
 
@@ -191,9 +191,6 @@ pub struct Random {
     /// Each motor's (low, high), in action order; `None`: fencing's [-2, 2] for every motor.
     bounds: Option<Vec<[f64; 2]>>,
 }
-
-/// Fencing's control range, every motor's (`sim/models/arena.xml`).
-const FENCING_RANGE: [f64; 2] = [-2.0, 2.0];
 
 impl Random {
     /// Drawing from fencing's range.

@@ -507,3 +507,37 @@ fn refusals_carry_the_field_and_the_offset() {
         "{e:?}"
     );
 }
+
+#[test]
+fn a_fencer_s_file_is_refused_on_a_fencing_model_of_other_control_ranges() {
+    // The fencer's record covers its bodies and motors, not the arena's ranges for them: a variant
+    // whose motors take [-1, 1] has the same record, and a fencer trained in [-2, 2] is refused.
+    let xml = crate::model::mjcf("foil").unwrap();
+    let narrow = xml.replace(r#"ctrlrange="-2 2""#, r#"ctrlrange="-1 1""#);
+    assert_ne!(narrow, xml);
+    let variant = crate::model::SportModel::from_xml("foil", narrow).unwrap();
+    assert_eq!(variant.player, crate::model::PlayerModel::fencer());
+    assert_eq!(variant.action_bounds()[0], [-1.0, 1.0]);
+    let dir = std::env::temp_dir().join(format!("piste-range-test-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let own = format!(
+        r#"{{"model":"fencer","model_sha256":"{}","obs_size":60,"action_size":10}}"#,
+        crate::model::PlayerModel::fencer().sha256
+    );
+    for (name, bytes) in [
+        ("recorded.piste-actor", fencer_with_player(&own)),
+        ("unrecorded.piste-actor", fencer().bytes()),
+    ] {
+        let path = dir.join(name);
+        std::fs::write(&path, bytes).unwrap();
+        let p = crate::opponent::resolve(path.to_str().unwrap()).unwrap();
+        p.check_fits(&crate::model::SportModel::load("foil").unwrap())
+            .unwrap();
+        let e = p.check_fits(&variant).unwrap_err().to_string();
+        assert!(
+            e.contains("trained with every control in [-2, 2]; this foil model's control ranges are [[-1.0, 1.0]"),
+            "{name}: {e}"
+        );
+    }
+    let _ = std::fs::remove_dir_all(&dir);
+}

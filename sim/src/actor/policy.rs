@@ -9,7 +9,7 @@ use super::distribution::{NoDistribution, Sampler, standard_normals};
 use super::network::Actor;
 use super::options::OptionsActor;
 use crate::error::{ActorFormatError as F, SimError};
-use crate::model::{PlayerModel, SportModel};
+use crate::model::{FENCING_CONTROL_RANGE, PlayerModel, SportModel};
 use crate::opponent::{Policy, PolicyState};
 use crate::rng::Rng;
 
@@ -62,6 +62,11 @@ fn player_record(
 /// Whether a network of `obs` observations in and `act` controls out, loaded from `path`, whose
 /// player was trained on `player` (`None`: a file without the record, a fencer's), fits a player of
 /// `model`: an error naming the file and both layouts, or both models, where it does not.
+///
+/// A model file's record is the file's sha256, which covers its motors' control ranges. The fencer's
+/// covers its bodies and motors (`PlayerModel::fencer`) but not the range the arena gives them, so a
+/// fencer's file is also refused where the range is not fencing's (a variant built with
+/// `SportModel::from_xml`): it was trained to act in [-2, 2].
 fn check_sizes(
     path: &str,
     obs: usize,
@@ -84,22 +89,22 @@ fn check_sizes(
             sport_act: model.action_size(),
         });
     }
-    let fencer;
-    let player = match player {
-        Some(p) => p,
-        None => {
-            fencer = PlayerModel::fencer();
-            if model.player.name == fencer.name {
-                return Ok(()); // an unrecorded file is a fencer's, whichever version of it
-            }
-            &fencer
-        }
-    };
-    if *player != model.player {
+    let fencer = PlayerModel::fencer();
+    // An unrecorded file is a fencer's, whichever version of it.
+    let unrecorded_fencer = player.is_none() && model.player.name == fencer.name;
+    let player = player.unwrap_or(&fencer);
+    if !unrecorded_fencer && *player != model.player {
         return err(F::OtherModel {
             file: Box::new(player.clone()),
             sport: model.sport.clone(),
             sport_player: Box::new(model.player.clone()),
+        });
+    }
+    let bounds = model.action_bounds();
+    if player.name == fencer.name && bounds.iter().any(|b| *b != FENCING_CONTROL_RANGE) {
+        return err(F::OtherRange {
+            sport: model.sport.clone(),
+            bounds: bounds.to_vec(),
         });
     }
     Ok(())
