@@ -17,6 +17,8 @@ from piste.players.resolve import BUILT_IN
 from piste.shipped import SPORTS, sport_path
 
 OPPONENTS = BUILT_IN  # the engine's list (piste.players.resolve)
+#: The built-in players written for one kind of sport (the engine refuses them on another).
+SCRIPTED_FOR = "lunge and retreat play fencing, pusher sumo"
 
 
 def _emit(result: tuple[str, str, int]) -> int:
@@ -82,7 +84,7 @@ def _parser() -> argparse.ArgumentParser:
     sim.add_argument("--episodes", type=argtypes.episodes, default=10, help="matches to play")
     sim.add_argument("--n-envs", type=argtypes.n_envs, default=1, help=argtypes.BATCH)
     sim.add_argument("--threads", type=argtypes.threads, default=1, help=argtypes.THREADS)
-    who = f"one of {', '.join(OPPONENTS)}, an actor file, or an SB3 .zip checkpoint"
+    who = f"one of {', '.join(OPPONENTS)} ({SCRIPTED_FOR}), an actor file, or an SB3 .zip checkpoint"
     sim.add_argument("--left", type=_opponent, default="random", help=who)
     sim.add_argument("--right", type=_opponent, default="random", help=who)
     sim.add_argument("--set", dest="sets", action="append", default=[], metavar="NAME=VALUE", help=argtypes.SET)
