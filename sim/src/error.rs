@@ -45,19 +45,13 @@ pub enum SimError {
     },
     /// A built-in policy written for one model's bodies (the sumo pusher, for the ant), asked to play
     /// a sport whose players are other bodies.
-    #[error(
-        "the built-in opponent `{policy}` plays the `{bodies}` of {made_for} ({obs} observations, {act} controls); a {sport} player is a `{sport_bodies}` ({sport_obs} observations, {sport_act} controls)"
-    )]
+    /// `plays` and `sport_player` say which bodies (of which sport) and their sizes.
+    #[error("the built-in opponent `{policy}` plays {plays}; a {sport} player is {sport_player}")]
     PolicyBodies {
         policy: String,
-        bodies: &'static str,
-        made_for: &'static str,
-        obs: usize,
-        act: usize,
+        plays: &'static str,
         sport: String,
-        sport_bodies: String,
-        sport_obs: usize,
-        sport_act: usize,
+        sport_player: String,
     },
     /// An action array of the wrong length.
     #[error("{who}'s action has {got} values; the {sport} fencer has {expected} motors")]

@@ -58,6 +58,8 @@ const OBS: usize = 32;
 const ACT: usize = 8;
 /// The bodies the pusher is written for: sumo's (`crate::PlayerModel::name`).
 const BODIES: &str = "ant";
+/// What it plays, as its refusal says it (the names and sizes above).
+const PLAYS: &str = "the `ant` of sumo (32 observations, 8 controls)";
 
 /// Sumo's scripted pusher (the module's doc).
 #[derive(Debug)]
@@ -125,14 +127,12 @@ impl Policy for Pusher {
         }
         Err(SimError::PolicyBodies {
             policy: self.name().to_string(),
-            bodies: BODIES,
-            made_for: "sumo",
-            obs: OBS,
-            act: ACT,
+            plays: PLAYS,
             sport: model.sport.clone(),
-            sport_bodies: model.player.name.clone(),
-            sport_obs: obs,
-            sport_act: act,
+            sport_player: format!(
+                "a `{}` ({obs} observations, {act} controls)",
+                model.player.name
+            ),
         })
     }
     /// Without a state slot every step is an episode's first (the stride's phase 0).
