@@ -199,7 +199,7 @@ impl Random {
     }
 
     /// Drawing from `model`'s control ranges.
-    pub fn for_model(model: &SportModel) -> Random {
+    pub fn for_ranges_of(model: &SportModel) -> Random {
         let b = model.action_bounds();
         Random {
             bounds: (!b.iter().all(|r| *r == FENCING_RANGE)).then(|| b.to_vec()),
@@ -212,7 +212,7 @@ impl Policy for Random {
         "random"
     }
     fn for_model(&self, model: &SportModel) -> Option<Arc<dyn Policy>> {
-        let fitted = Random::for_model(model);
+        let fitted = Random::for_ranges_of(model);
         (fitted.bounds != self.bounds).then(|| Arc::new(fitted) as Arc<dyn Policy>)
     }
     fn act(&self, _: &[f32], rng: &mut Rng, out: &mut [f64]) {
