@@ -67,7 +67,7 @@ impl Arena {
     fn new(rules: PathBuf) -> PyResult<Arena> {
         let set = RuleSet::from_file_in(&rules, piste_sim::vocabulary())
             .map_err(|d| raise("RulesError", d.to_string()))?;
-        let model = SportModel::load(set.model()).map_err(to_py)?;
+        let model = SportModel::for_rules(&set).map_err(to_py)?;
         Ok(Arena {
             arena: piste_sim::Arena::new(model),
         })

@@ -63,6 +63,7 @@ pub fn kind(e: &piste_sim::SimError) -> &'static str {
         E::Actor { .. } | E::PlayerActionNotFinite { .. } => "CheckpointError",
         E::UnknownModel { .. }
         | E::Model { .. }
+        | E::ModelFile { .. }
         | E::MissingName { .. }
         | E::UnevenPlayers { .. }
         | E::RandomInit { .. }

@@ -59,8 +59,8 @@ pub enum Item {
     Include { path: String, span: Span },
     /// `agents left, right`.
     Agents { names: [Ident; 2], span: Span },
-    /// `model foil`.
-    Model(Ident),
+    /// `model foil`, or `model "pushers.xml"` (a model file by its path).
+    Model(ModelRef),
     /// `param name = value`.
     Param {
         name: Ident,
@@ -145,6 +145,16 @@ pub enum ContactTarget {
     Points(PointGroup),
     /// Geoms of the arena (`arena.{rail_left, rail_right}`).
     Arena(Vec<Ident>, Span),
+}
+
+/// What a `model` line names.
+#[derive(Debug, Clone, PartialEq)]
+pub struct ModelRef {
+    /// The name (`foil`) or the path as written, without its quotes; `name.span` covers what was
+    /// written (with the quotes, for a path).
+    pub name: Ident,
+    /// Whether it is a path to a model file (written in quotes) rather than a model piste builds.
+    pub path: bool,
 }
 
 /// `OWNER.name` or `OWNER.{a, b}`.

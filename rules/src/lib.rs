@@ -37,8 +37,8 @@ pub use outcome::{Ending, Fouler};
 pub use params::{ParamDecl, Params, parse_set};
 pub use referee::{Event, NonFinite, NonFiniteKind, Referee, Verdict};
 pub use ruleset::{
-    CauseId, Condition, EventDecl, EventId, EventKind, PointId, RewardTermDecl, RuleSet, StateId,
-    TermId, VarDecl,
+    CauseId, Condition, EventDecl, EventId, EventKind, ModelFile, PointId, RewardTermDecl, RuleSet,
+    StateId, TermId, VarDecl,
 };
 
 /// The key of the draw stream (`random()`, `coin()`) of one episode of one env under a match's
@@ -59,4 +59,4 @@ pub use script::{
 pub use suggest::closest;
 pub use summary::describe_event;
 pub use timer::TimerState;
-pub use vocabulary::{ModelParts, Vocabulary};
+pub use vocabulary::{ModelParts, ModelProblem, ReadModelFile, Vocabulary};

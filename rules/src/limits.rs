@@ -8,6 +8,10 @@ pub const MAX_FILE_BYTES: usize = 1 << 20;
 /// Largest total of all files of one rule set (the file and its includes), in bytes.
 pub const MAX_TOTAL_BYTES: usize = 4 << 20;
 
+/// Largest model file a `model "PATH"` line may name, in bytes. The shipped sumo model is 8 kB;
+/// the cap stops a rule file from making the checker read a huge file.
+pub const MAX_MODEL_FILE_BYTES: usize = 4 << 20;
+
 /// Most files one rule set may load through `include` (each file counts once).
 pub const MAX_FILES: usize = 64;
 

@@ -357,7 +357,15 @@ impl Builder {
                     span,
                 }
             }
-            Rule::model_decl => Item::Model(self.ident(it.next().expect("grammar: ident"))),
+            Rule::model_decl => {
+                let p = it.next().expect("grammar: string or ident");
+                let path = p.as_rule() == Rule::string;
+                let mut name = self.ident(p);
+                if path {
+                    name.name = name.name[1..name.name.len() - 1].to_string();
+                }
+                Item::Model(ModelRef { name, path })
+            }
             Rule::param_decl => {
                 let name = self.ident(it.next().expect("grammar: ident"));
                 let v = it.next().expect("grammar: number");

@@ -243,6 +243,7 @@ pub(crate) struct Compiled {
     pub hash: [u8; 32],
     pub agents: [String; 2],
     pub model: String,
+    pub model_file: Option<ModelFile>,
     pub params: Vec<ParamDecl>,
     pub param_names: Arc<[String]>,
     pub points: Vec<String>,
@@ -273,6 +274,27 @@ pub(crate) struct Compiled {
     pub warnings: Vec<crate::diagnostics::Diagnostic>,
     /// The warnings about contacts the model never reports (also in `warnings`).
     pub contact_warnings: Vec<crate::diagnostics::Diagnostic>,
+}
+
+/// The model file a `model "PATH"` line names, as it was read when the rule file was loaded: the
+/// engine builds the match from this text, and the rule set's hash covers it.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ModelFile {
+    /// Where it was read: the path as written, joined to the folder of the rule file that names it.
+    pub path: std::path::PathBuf,
+    /// Its text (MJCF).
+    pub text: String,
+}
+
+impl ModelFile {
+    /// The name of the players' bodies: the file's name without its extension (`pushers` for
+    /// `pushers.xml`), what an actor file records as its player's `model`.
+    pub fn bodies(&self) -> String {
+        self.path
+            .file_stem()
+            .map(|s| s.to_string_lossy().into_owned())
+            .unwrap_or_default()
+    }
 }
 
 /// A compiled rule file with its includes. Cheap to clone (shared).
@@ -345,9 +367,15 @@ impl RuleSet {
             .and_then(Agent::from_index)
     }
 
-    /// The sport model the file names (`foil`, `epee`, `sabre`, `sumo`).
+    /// The sport model the file names (`foil`, `epee`, `sabre`, `sumo`), or the path of its model
+    /// file as written (`pushers.xml`).
     pub fn model(&self) -> &str {
         &self.c.model
+    }
+
+    /// The model file, where the `model` line names one by its path.
+    pub fn model_file(&self) -> Option<&ModelFile> {
+        self.c.model_file.as_ref()
     }
 
     /// Whether the engine reads contacts once per step, after its last physics substep
@@ -356,7 +384,8 @@ impl RuleSet {
         self.c.contacts_per_step
     }
 
-    /// SHA-256 over the file and all its includes, in load order (see `source::Loaded::hash`).
+    /// SHA-256 over the file and all its includes, in load order, and the model file a `model
+    /// "PATH"` line names (see `source::Loaded::hash`).
     pub fn source_hash(&self) -> [u8; 32] {
         self.c.hash
     }

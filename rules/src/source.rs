@@ -103,7 +103,7 @@ fn too_big(name: &str, len: u64) -> Diagnostic {
 
 /// Why a rule file could not be read (the sentence ends "cannot read `x`: ..." in a diagnostic).
 #[derive(Debug, thiserror::Error)]
-enum ReadError {
+pub(crate) enum ReadError {
     #[error("{0}")]
     Io(#[from] std::io::Error),
     #[error("it is a directory")]
@@ -111,15 +111,28 @@ enum ReadError {
     /// A device or a pipe (`/dev/stdin`, a FIFO), which could block or never end.
     #[error("it is not a regular file")]
     NotRegular,
-    #[error("it is {len} bytes, more than the {max} a rule file may have")]
-    TooLarge { len: u64, max: usize },
+    #[error("it is {len} bytes, more than the {max} a {what} may have")]
+    TooLarge {
+        len: u64,
+        max: usize,
+        what: &'static str,
+    },
     /// `at` is the offset of the first byte that is not UTF-8.
     #[error("it is not valid UTF-8 (the first bad byte is at offset {at})")]
     NotUtf8 { at: usize },
 }
 
-/// Reads a file with the size cap checked before reading, and UTF-8 checked after.
+/// Reads a rule file with the size cap checked before reading, and UTF-8 checked after.
 fn read_file(path: &Path) -> Result<String, ReadError> {
+    read_capped(path, MAX_FILE_BYTES, "rule file")
+}
+
+/// Reads a text file of at most `max` bytes (`what` names the kind of file in the error).
+pub(crate) fn read_capped(
+    path: &Path,
+    max: usize,
+    what: &'static str,
+) -> Result<String, ReadError> {
     use std::io::Read;
     let meta = std::fs::metadata(path)?;
     if meta.is_dir() {
@@ -131,11 +144,12 @@ fn read_file(path: &Path) -> Result<String, ReadError> {
     let f = std::fs::File::open(path)?;
     // Read at most one byte past the cap: the metadata length of a pipe or a growing file can lie.
     let mut bytes = Vec::new();
-    f.take(MAX_FILE_BYTES as u64 + 1).read_to_end(&mut bytes)?;
-    if bytes.len() > MAX_FILE_BYTES {
+    f.take(max as u64 + 1).read_to_end(&mut bytes)?;
+    if bytes.len() > max {
         return Err(ReadError::TooLarge {
             len: meta.len().max(bytes.len() as u64),
-            max: MAX_FILE_BYTES,
+            max,
+            what,
         });
     }
     String::from_utf8(bytes).map_err(|e| ReadError::NotUtf8 {
@@ -274,11 +288,13 @@ impl Loaded {
     }
 
     /// SHA-256 over every loaded file in load order, each as its byte length (u64, little endian)
-    /// and its bytes. Names are left out so that moving a folder keeps the hash.
-    pub fn hash(&self) -> [u8; 32] {
+    /// and its bytes, then the same for the model file a `model "PATH"` line names (none for a
+    /// model piste builds, so those files keep their hashes). Names are left out so that moving a
+    /// folder keeps the hash.
+    pub fn hash(&self, model_file: Option<&str>) -> [u8; 32] {
         let mut h = Sha256::new();
-        for &i in &self.order {
-            let text = &self.sources[i].text;
+        let texts = self.order.iter().map(|&i| self.sources[i].text.as_str());
+        for text in texts.chain(model_file) {
             h.update((text.len() as u64).to_le_bytes());
             h.update(text.as_bytes());
         }

@@ -68,7 +68,21 @@ pub fn summary(rules: &RuleSet) -> String {
     let mut s = String::new();
     let hash: String = c.hash.iter().map(|b| format!("{b:02x}")).collect();
     let _ = writeln!(s, "{}: ok", c.root_name);
-    let _ = writeln!(s, "model: {}", c.model);
+    match &c.model_file {
+        // The file read, as the source hash covers it (a model piste builds is one line, as before).
+        Some(f) => {
+            let _ = writeln!(
+                s,
+                "model: {} (the model file {}, {} bytes)",
+                c.model,
+                f.path.display(),
+                f.text.len()
+            );
+        }
+        None => {
+            let _ = writeln!(s, "model: {}", c.model);
+        }
+    }
     if c.contacts_per_step {
         let _ = writeln!(s, "contacts: read once per step, after its last substep");
     }

@@ -3,6 +3,8 @@
 //! it to checking; this crate knows no model by itself.
 
 use std::collections::BTreeMap;
+use std::fmt;
+use std::sync::Arc;
 
 use serde::{Deserialize, Serialize};
 
@@ -59,10 +61,49 @@ impl ModelParts {
     }
 }
 
-/// Every model an engine builds, by the name a rule file's `model` line gives.
+/// One thing wrong with a model file a rule file names: it does not compile, or it breaks the
+/// naming scheme (docs/sports.md). `line` is the line of the model file it is on, where known.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct ModelProblem {
+    /// The sentence, naming the element (`body \`right/arm\` is part of right but not named ...`).
+    pub message: String,
+    /// 1-based line in the model file.
+    pub line: Option<usize>,
+}
+
+/// How an engine reads a model file's text into its parts, or every problem it finds.
+pub type ReadModelFile = dyn Fn(&str) -> Result<ModelParts, Vec<ModelProblem>> + Send + Sync;
+
+/// The engine's reader of model files, kept apart so that a vocabulary stays plain data to compare
+/// and serialize (two vocabularies are equal by their named models alone).
+#[derive(Clone, Default)]
+struct FileReader(Option<Arc<ReadModelFile>>);
+
+impl fmt::Debug for FileReader {
+    fn fmt(&self, f: &mut fmt::Formatter<'_>) -> fmt::Result {
+        f.write_str(if self.0.is_some() {
+            "FileReader(..)"
+        } else {
+            "None"
+        })
+    }
+}
+
+impl PartialEq for FileReader {
+    fn eq(&self, _: &FileReader) -> bool {
+        true
+    }
+}
+
+impl Eq for FileReader {}
+
+/// Every model an engine builds, by the name a rule file's `model` line gives, and how it reads a
+/// model file that a `model "PATH"` line names.
 #[derive(Debug, Clone, Default, PartialEq, Eq, Serialize, Deserialize)]
 pub struct Vocabulary {
     models: BTreeMap<String, ModelParts>,
+    #[serde(skip)]
+    files: FileReader,
 }
 
 impl Vocabulary {
@@ -75,6 +116,21 @@ impl Vocabulary {
     pub fn with_model(mut self, name: impl Into<String>, parts: ModelParts) -> Vocabulary {
         self.models.insert(name.into(), parts);
         self
+    }
+
+    /// The same with a reader of model files: a rule file's `model "PATH"` is checked by what it
+    /// returns (the parts, or every problem, each shown at the `model` line).
+    pub fn with_model_files(
+        mut self,
+        read: impl Fn(&str) -> Result<ModelParts, Vec<ModelProblem>> + Send + Sync + 'static,
+    ) -> Vocabulary {
+        self.files = FileReader(Some(Arc::new(read)));
+        self
+    }
+
+    /// A model file's parts by the engine's reader (`None`: this vocabulary reads no model files).
+    pub fn read_model_file(&self, text: &str) -> Option<Result<ModelParts, Vec<ModelProblem>>> {
+        self.files.0.as_ref().map(|read| read(text))
     }
 
     /// The parts of model `name`.

@@ -2,19 +2,10 @@
      docs/sumo_model.md; tests/oracle/sumo.py builds the same bodies independently and tests/test_sumo_model.py
      checks the two against each other.
 
-     The model-file contract (every sport's model file follows it; piste.model_file checks it):
-     - One MJCF file holds the arena and both players.
-     - Every element of player 0 (bodies, joints, geoms, sites, actuators) is named `left/<part>`, every element
-       of player 1 `right/<part>`; the arena's elements carry no player prefix. Every body, joint, geom, site
-       and actuator is named.
-     - Both players have the same parts under their prefix, in the same order, with the same numbers (only
-       colours may differ). Player 1 is player 0's mirror: its root body is player 0's rotated 180 degrees
-       about the vertical axis through the centre (x, y -> -x, -y), so one policy can play either side.
-     - A player's root body, its torso, is `left/torso` / `right/torso`, a child of the world body; every
-       other part of the player is inside it.
-     - Each player's actuators are its action, in model order, each bounded by its ctrlrange; an actuator
-       drives a joint of its own player.
-     - The timestep and the integrator are set in <option>.
+     This file is a model file: it follows the naming scheme that every sport's model file follows, written
+     once in docs/sports.md (players' elements under `left/` and `right/`, each player's root body `<prefix>torso`,
+     player 1 the mirror of player 0, each player's actuators its action); `piste rules check` and
+     piste.model_file check it.
 
      Sumo's own facts (the rules' and the engine's job, written here only so the model reads whole): a player
      is out when max(|x|, |y|) of its torso >= 2.1, and has fallen when its torso's height is below 0.29,

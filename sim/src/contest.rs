@@ -108,7 +108,7 @@ impl MatchSpecBuilder {
                 return Err(SimError::RandomInit { value });
             }
         }
-        let model = SportModel::load(self.rules.model())?;
+        let model = SportModel::for_rules(&self.rules)?;
         let binding = Arc::new(EventBinding::bind(&self.rules, &model)?);
         let time_limit = self
             .params

@@ -13,6 +13,12 @@ pub enum SimError {
     /// MuJoCo refused the generated model.
     #[error("the `{sport}` model did not compile: {message}")]
     Model { sport: String, message: String },
+    /// A model file a rule file names by its path that breaks the naming scheme (docs/sports.md).
+    #[error("the model file `{model}` breaks the naming scheme (docs/sports.md): {}", problems.join("; "))]
+    ModelFile {
+        model: String,
+        problems: Vec<String>,
+    },
     /// A model file whose two players differ in coordinates or motors: one policy could not play
     /// either side.
     #[error("the model's players differ: left has {} positions, {} velocities and {} motors, right {}, {} and {} (both players need the same parts under their prefix)", left.0, left.1, left.2, right.0, right.1, right.2)]

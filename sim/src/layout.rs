@@ -5,8 +5,8 @@
 //! [`ObservationKind`]) and the action's size (one control per motor). Every buffer of a match, a
 //! batch, the engine server and the bindings is sized from it when it is built. Fencing's layout is
 //! the 60-value observation of `crate::observation` and the 10 joints of [`JOINTS`]. A model file
-//! that follows the model-file contract (docs/sumo_model.md: each player's parts under its prefix,
-//! its root body `torso`) gets [`Layout::from_model_file`]: every joint and motor of each player in
+//! that follows the naming scheme of docs/sports.md (each player's parts under its prefix, its root
+//! body `torso`) gets [`Layout::from_model_file`]: every joint and motor of each player in
 //! model order, and an observation derived from them ([`ObservationKind::ModelFile`]).
 
 use mujoco_rs::mujoco_c::mjtJoint;

@@ -13,6 +13,7 @@ mod hash;
 mod layout;
 mod limits;
 mod model;
+mod model_file;
 mod observation;
 mod opponent;
 mod pool;

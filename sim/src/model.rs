@@ -1,8 +1,9 @@
 //! The sports' MuJoCo models. Fencing's: one fencer definition placed twice in one arena, with the
 //! contact pairs each sport's targets need, generated from the templates in `sim/models/` so the
 //! fencer exists once in the source. Sumo's: a model file (`sim/models/sumo.xml`) that follows the
-//! model-file contract (docs/sumo_model.md), embedded as it is. The MJCF text is what the model hash
-//! covers.
+//! naming scheme of a model file (docs/sports.md), embedded as it is. A rule file can also name a
+//! model file of its own by its path (`model "pushers.xml"`); the rule set carries its text. The
+//! MJCF text is what the model hash covers.
 
 use std::sync::Arc;
 
@@ -24,7 +25,7 @@ pub const PREFIXES: [&str; 2] = ["left/", "right/"];
 /// The models piste ships, by the name a rule file gives.
 pub const SPORT_MODELS: [&str; 4] = ["foil", "epee", "sabre", "sumo"];
 
-/// The shipped models that are model files (the contract of docs/sumo_model.md), with the name of
+/// The shipped models that are model files (the naming scheme of docs/sports.md), with the name of
 /// their players' bodies: their layout is read from the file by the naming scheme.
 const MODEL_FILES: [(&str, &str, &str); 1] = [("sumo", SUMO, "ant")];
 
@@ -136,8 +137,41 @@ impl SportModel {
         Self::from_xml(sport, mjcf(sport)?)
     }
 
+    /// Builds the model a rule set names: a model piste ships by its name, or the model file its
+    /// `model "PATH"` line names, from the text the rule set read.
+    pub fn for_rules(rules: &piste_rules::RuleSet) -> Result<Arc<SportModel>, SimError> {
+        match rules.model_file() {
+            Some(file) => Self::from_model_file(rules.model(), &file.bodies(), file.text.clone()),
+            None => Self::load(rules.model()),
+        }
+    }
+
+    /// Compiles a model file that is not one piste ships, held to the naming scheme first:
+    /// `sport` is how the rule file names it (its path as written), `bodies` its players' name.
+    pub fn from_model_file(
+        sport: &str,
+        bodies: &str,
+        xml: String,
+    ) -> Result<Arc<SportModel>, SimError> {
+        quiet_mujoco_log();
+        let mj = MjModel::from_xml_string(&xml).map_err(|e| SimError::Model {
+            sport: sport.to_string(),
+            message: e.to_string(),
+        })?;
+        let problems = crate::model_file::problems(&mj, &xml);
+        if !problems.is_empty() {
+            return Err(SimError::ModelFile {
+                model: sport.to_string(),
+                problems: problems.into_iter().map(|p| p.message).collect(),
+            });
+        }
+        let layout = Layout::from_model_file(&mj)?;
+        let player = PlayerModel::model_file(bodies, &xml);
+        Ok(Self::assemble(sport, xml, mj, layout, player))
+    }
+
     /// Compiles a model text of the sport's shape (for fencing, both fencers with piste's names; for a
-    /// model-file sport, a file that follows the contract): for model authors trying a variant, and
+    /// model-file sport, a file that follows the naming scheme of docs/sports.md): for model authors trying a variant, and
     /// for the tests that show the physics oracle catches one.
     pub fn from_xml(sport: &str, xml: String) -> Result<Arc<SportModel>, SimError> {
         quiet_mujoco_log();
@@ -152,15 +186,25 @@ impl SportModel {
             ),
             None => (Layout::resolve(&mj)?, PlayerModel::fencer()),
         };
+        Ok(Self::assemble(sport, xml, mj, layout, player))
+    }
+
+    fn assemble(
+        sport: &str,
+        xml: String,
+        mj: MjModel,
+        layout: Layout,
+        player: PlayerModel,
+    ) -> Arc<SportModel> {
         let hash = Sha256::digest(xml.as_bytes()).into();
-        Ok(Arc::new(SportModel {
+        Arc::new(SportModel {
             sport: sport.to_string(),
             xml,
             hash,
             mj: Arc::new(mj),
             layout,
             player,
-        }))
+        })
     }
 }
 

@@ -5,19 +5,21 @@
 use std::sync::OnceLock;
 
 use mujoco_rs::prelude::*;
-use piste_rules::{ModelParts, Vocabulary};
+use piste_rules::{ModelParts, ModelProblem, Vocabulary};
 
 use crate::events::can_collide;
 use crate::layout::ObservationKind;
 use crate::model::{PREFIXES, SPORT_MODELS, SportModel};
+use crate::model_file;
 
-/// The vocabulary of every model in `SPORT_MODELS`, built once per process (it compiles each model).
-/// A model that fails to build is left out, so a rule file naming it gets the "not one piste builds"
-/// warning; building the match then reports the model's own error.
+/// The vocabulary of every model in `SPORT_MODELS`, built once per process (it compiles each model),
+/// with the reader of the model files a rule file names by their path. A model that fails to build
+/// is left out, so a rule file naming it gets the "not one piste builds" warning; building the match
+/// then reports the model's own error.
 pub fn vocabulary() -> &'static Vocabulary {
     static V: OnceLock<Vocabulary> = OnceLock::new();
     V.get_or_init(|| {
-        let mut v = Vocabulary::new();
+        let mut v = Vocabulary::new().with_model_files(read_model_file);
         for sport in SPORT_MODELS {
             if let Ok(model) = SportModel::load(sport) {
                 v = v.with_model(sport, parts(&model));
@@ -25,6 +27,23 @@ pub fn vocabulary() -> &'static Vocabulary {
         }
         v
     })
+}
+
+/// A model file's parts, or every way it fails to compile or breaks the naming scheme.
+fn read_model_file(xml: &str) -> Result<ModelParts, Vec<ModelProblem>> {
+    let mj = MjModel::from_xml_string(xml)
+        .map_err(|e| vec![model_file::compile_problem(&e.to_string())])?;
+    let problems = model_file::problems(&mj, xml);
+    if !problems.is_empty() {
+        return Err(problems);
+    }
+    let model = SportModel::from_model_file("", "", xml.to_string()).map_err(|e| {
+        vec![ModelProblem {
+            message: e.to_string(),
+            line: None,
+        }]
+    })?;
+    Ok(parts(&model))
 }
 
 /// One model's parts: the left player's geoms stand for either player's (the players are one

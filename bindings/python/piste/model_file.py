@@ -1,20 +1,11 @@
-"""A sport's model file: the contract every sport's MJCF follows, and the checker that holds a model to it.
+"""A sport's model file: the naming scheme every sport's MJCF follows, and the checker that holds a model to it.
 
-The contract (written also at the top of `sim/models/sumo.xml`, the first model file that follows it):
-
-- One MJCF file holds the arena and both players.
-- Every element of player 0 (its bodies, joints, geoms, sites and actuators) is named `left/<part>`, every
-  element of player 1 `right/<part>`; the arena's elements carry no player prefix. Every body, joint, geom,
-  site and actuator is named.
-- A player's root body, its torso, is `left/torso` / `right/torso`, a child of the world body, and every other
-  body of the player is inside it. A joint, geom or site belongs to the player of its body; an actuator to
-  the player of what it drives (a joint, a site, a body or a tendon's joints and sites).
-- Both players have the same parts under their prefix, in the same order, with the same numbers (colours
-  and materials may differ). Player 1 is player 0's mirror: its root body is player 0's rotated 180 degrees
-  about the vertical axis through the centre ((x, y, z) -> (-x, -y, z)), so one policy can play either side.
-- Each player's actuators are its action, in model order, each bounded by its ctrlrange.
-- The timestep and the integrator are set in `<option>` (checked on the file's text: the compiled model
-  cannot tell a default from a choice).
+The scheme (the contract) is written once, in docs/sports.md: each player's elements named `left/<part>` /
+`right/<part>`, its root body `<prefix>torso` a child of the world, both players the same parts in the same
+order with the same numbers, player 1 the mirror of player 0, each player's actuators its action, bounded by
+their ctrlrange, and the timestep and integrator set in `<option>` (checked on the file's text: the compiled
+model cannot tell a default from a choice). The engine checks the naming part of it too, for `piste rules
+check` (sim/src/model_file.rs); this module also compares every number of a part with its counterpart's.
 
 `contract_violations` returns every violation at once, each a sentence naming the element; `load_model_file`
 loads a file and raises `ModelError` with all of them. This module is in the package's base layer because it

@@ -13,7 +13,7 @@ impl<'a> Compiler<'a> {
         if let Some(&p) = self.point_index.get(&id.name) {
             return p;
         }
-        if let Some(parts) = self.parts
+        if let Some(parts) = self.parts.clone()
             && !parts.is_point(&id.name)
         {
             // A model that offers only geoms (fencing's) says so in those words.
@@ -129,7 +129,7 @@ impl<'a> Compiler<'a> {
     /// A point a contact names: MuJoCo reports contacts between geoms, so a body or site of the
     /// model is refused here, in words, rather than when the engine binds the event.
     fn contact_point(&mut self, id: &ast::Ident) -> PointId {
-        if let Some(parts) = self.parts
+        if let Some(parts) = self.parts.clone()
             && !parts.fencer.contains(&id.name)
             && parts.is_point(&id.name)
         {
@@ -155,7 +155,9 @@ impl<'a> Compiler<'a> {
     /// Each arena part a contact names must be one of the model's, and some part must be able to
     /// touch it.
     fn check_arena_parts(&mut self, fencer: &[ast::Ident], arena: &[ast::Ident]) {
-        let Some(model) = self.parts else { return };
+        let Some(model) = self.parts.clone() else {
+            return;
+        };
         for a in arena {
             if !model.arena.contains(&a.name) {
                 let list: Vec<String> = model.arena.iter().map(|n| format!("`{n}`")).collect();
@@ -199,7 +201,9 @@ impl<'a> Compiler<'a> {
     /// A target no listed part can touch in the model (no contact pair, no matching collision bits)
     /// makes that part of the event one that never fires: say so, at the target.
     fn check_touches(&mut self, parts: &[ast::Ident], targets: &[ast::Ident]) {
-        let Some(model) = self.parts else { return };
+        let Some(model) = self.parts.clone() else {
+            return;
+        };
         let parts: Vec<&str> = parts
             .iter()
             .map(|p| p.name.as_str())

@@ -58,6 +58,7 @@ impl<'a> Compiler<'a> {
             hash: [0; 32],
             agents: self.agents.clone(),
             model: self.model.clone(),
+            model_file: self.model_file.take(),
             params: self.params.clone(),
             param_names,
             points: self.points.clone(),
@@ -107,20 +108,24 @@ impl<'a> Compiler<'a> {
                 }
                 Item::Model(m) => {
                     have_model = true;
-                    self.model = m.name.clone();
+                    self.model = m.name.name.clone();
+                    if m.path {
+                        self.read_model_file(&m.name);
+                        continue;
+                    }
                     // Without a vocabulary (a caller that only parses and runs the referee), the
                     // model's names are not checked and an unknown model is not worth a warning.
                     let Some(vocab) = self.vocab else { continue };
-                    self.parts = vocab.model(&m.name);
+                    self.parts = vocab.model(&m.name.name).cloned().map(Arc::new);
                     if self.parts.is_none() {
                         let mut d = Diagnostic::warning(
                             format!(
                                 "model `{}` is not one piste builds; point names are not checked",
-                                m.name
+                                m.name.name
                             ),
-                            Some(m.span.clone()),
+                            Some(m.name.span.clone()),
                         );
-                        if let Some(s) = closest(&m.name, vocab.model_names()) {
+                        if let Some(s) = closest(&m.name.name, vocab.model_names()) {
                             d = d.with_label(format!("did you mean `{s}`?"));
                         }
                         self.warnings.push(d);

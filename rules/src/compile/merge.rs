@@ -183,7 +183,7 @@ pub(super) fn single_span(item: &Item) -> Span {
         | Item::End { span, .. }
         | Item::Contacts { span, .. }
         | Item::Start { span, .. } => span.clone(),
-        Item::Model(m) => m.span.clone(),
+        Item::Model(m) => m.name.span.clone(),
         _ => Span::new(0, 0..0),
     }
 }

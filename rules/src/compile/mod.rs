@@ -22,6 +22,7 @@ mod driver;
 mod lets;
 mod machine;
 mod merge;
+mod model_file;
 mod names;
 mod priority;
 mod terminal;
@@ -63,7 +64,7 @@ pub fn compile(loaded: Loaded, vocab: Option<&Vocabulary>) -> Result<RuleSet, Di
     match result {
         Some(mut compiled) if !diags.has_errors() => {
             compiled.sources = sources;
-            compiled.hash = loaded.hash();
+            compiled.hash = loaded.hash(compiled.model_file.as_ref().map(|f| f.text.as_str()));
             compiled.warnings = diags.warnings.clone();
             compiled.contact_warnings = contact_warnings;
             Ok(RuleSet {
@@ -101,8 +102,10 @@ struct Compiler<'a> {
     vocab: Option<&'a Vocabulary>,
     /// Contacts the model never reports (kept apart so that engine builds can repeat them).
     contact_warnings: Vec<Diagnostic>,
-    /// The parts of the model the file names, if the vocabulary has it.
-    parts: Option<&'a ModelParts>,
+    /// The parts of the model the file names, if the vocabulary has it (or read its model file).
+    parts: Option<Arc<ModelParts>>,
+    /// The model file a `model "PATH"` line names, once read.
+    model_file: Option<ModelFile>,
     params: Vec<ParamDecl>,
     param_index: HashMap<String, usize>,
     lets: Vec<(ast::Ident, &'a ast::Expr)>,
@@ -150,6 +153,7 @@ impl<'a> Compiler<'a> {
             model: String::new(),
             vocab,
             parts: None,
+            model_file: None,
             contact_warnings: Vec::new(),
             params: Vec::new(),
             param_index: HashMap::new(),
