@@ -78,6 +78,7 @@ def test_the_observation_and_action_follow_from_the_model(sport: Path) -> None:
     env = gymnasium.make("piste/Match-v0", rules=str(sport / "pushers.rules"))
     try:
         assert env.observation_space.shape == (nq + nv + 3,)
+        assert isinstance(env.action_space, gymnasium.spaces.Box)
         assert env.action_space.shape == (len(motors),)
         assert list(env.action_space.low) == [m.actuator_ctrlrange[a][0] for a in motors]
     finally:

@@ -128,6 +128,9 @@ impl<'a> Compiler<'a> {
                         if let Some(s) = closest(&m.name.name, vocab.model_names()) {
                             d = d.with_label(format!("did you mean `{s}`?"));
                         }
+                        d = d.with_note(
+                            "a model file of your own is named by its path, in quotes: `model \"my_sport.xml\"`",
+                        );
                         self.warnings.push(d);
                     }
                 }
