@@ -54,6 +54,29 @@ fn a_ten_megabyte_file() {
 }
 
 #[test]
+fn a_model_file_past_its_cap_or_not_a_file() {
+    let dir = std::env::temp_dir().join(format!("piste-rules-model-cap-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let rules = dir.join("big.rules");
+    std::fs::write(&rules, "agents left, right\nmodel \"big.xml\"\n").unwrap();
+    let cap = piste_rules::limits::MAX_MODEL_FILE_BYTES;
+    std::fs::write(dir.join("big.xml"), " ".repeat(cap + 1)).unwrap();
+    let err = RuleSet::from_file(&rules).unwrap_err().to_string();
+    assert!(
+        err.contains(&format!("more than the {cap} a model file may have")),
+        "{err}"
+    );
+    std::fs::write(&rules, "agents left, right\nmodel \"/dev/zero\"\n").unwrap();
+    let err = RuleSet::from_file(&rules).unwrap_err().to_string();
+    assert!(err.contains("it is not a regular file"), "{err}");
+    std::fs::write(dir.join("bad.xml"), b"<mujoco>\xff</mujoco>").unwrap();
+    std::fs::write(&rules, "agents left, right\nmodel \"bad.xml\"\n").unwrap();
+    let err = RuleSet::from_file(&rules).unwrap_err().to_string();
+    assert!(err.contains("not valid UTF-8"), "{err}");
+    std::fs::remove_dir_all(&dir).ok();
+}
+
+#[test]
 fn invalid_utf8_and_odd_files() {
     let dir = std::env::temp_dir().join(format!("piste-rules-utf8-{}", std::process::id()));
     std::fs::create_dir_all(&dir).unwrap();
