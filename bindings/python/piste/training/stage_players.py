@@ -54,8 +54,7 @@ class StagePlayers:
             out = self.oppdir / f"v{FORMAT_VERSION}" / out.name
             out.parent.mkdir(exist_ok=True)
         if not out.exists():
-            # The run's sport names the player record, so a sport of other bodies than the fencer's
-            # (sumo, a model file's) records its own model and the engine accepts the file for it.
+            # The run's sport names the player record (a sumo learner is an ant, not a fencer).
             algorithm = self.algo if src.parent == self.ckdir else None
             export_actor(src, out, algorithm=algorithm, sport=self.data["env"]["rules"])
         return str(out)
