@@ -125,12 +125,15 @@ impl<'a> Compiler<'a> {
                             ),
                             Some(m.name.span.clone()),
                         );
+                        // A near miss of a shipped name is a typo; anything else may be meant
+                        // as a model of the user's own.
                         if let Some(s) = closest(&m.name.name, vocab.model_names()) {
                             d = d.with_label(format!("did you mean `{s}`?"));
+                        } else {
+                            d = d.with_note(
+                                "a model file of your own is named by its path, in quotes: `model \"my_sport.xml\"`",
+                            );
                         }
-                        d = d.with_note(
-                            "a model file of your own is named by its path, in quotes: `model \"my_sport.xml\"`",
-                        );
                         self.warnings.push(d);
                     }
                 }
