@@ -58,6 +58,7 @@ impl<'a> Compiler<'a> {
             hash: [0; 32],
             agents: self.agents.clone(),
             model: self.model.clone(),
+            model_file: self.model_file.take(),
             params: self.params.clone(),
             param_names,
             points: self.points.clone(),
@@ -107,21 +108,31 @@ impl<'a> Compiler<'a> {
                 }
                 Item::Model(m) => {
                     have_model = true;
-                    self.model = m.name.clone();
+                    self.model = m.name.name.clone();
+                    if m.path {
+                        self.read_model_file(&m.name);
+                        continue;
+                    }
                     // Without a vocabulary (a caller that only parses and runs the referee), the
                     // model's names are not checked and an unknown model is not worth a warning.
                     let Some(vocab) = self.vocab else { continue };
-                    self.parts = vocab.model(&m.name);
+                    self.parts = vocab.model(&m.name.name).cloned().map(Arc::new);
                     if self.parts.is_none() {
                         let mut d = Diagnostic::warning(
                             format!(
                                 "model `{}` is not one piste builds; point names are not checked",
-                                m.name
+                                m.name.name
                             ),
-                            Some(m.span.clone()),
+                            Some(m.name.span.clone()),
                         );
-                        if let Some(s) = closest(&m.name, vocab.model_names()) {
+                        // A near miss of a shipped name is a typo; anything else may be meant
+                        // as a model of the user's own.
+                        if let Some(s) = closest(&m.name.name, vocab.model_names()) {
                             d = d.with_label(format!("did you mean `{s}`?"));
+                        } else {
+                            d = d.with_note(
+                                "a model file of your own is named by its path, in quotes: `model \"my_sport.xml\"`",
+                            );
                         }
                         self.warnings.push(d);
                     }
