@@ -56,7 +56,10 @@ pub fn to_py(e: piste_sim::SimError) -> PyErr {
 pub fn kind(e: &piste_sim::SimError) -> &'static str {
     use piste_sim::SimError as E;
     match e {
-        E::TooManyEvents { .. } | E::UnboundName { .. } | E::NonFinite { .. } => "RulesError",
+        E::TooManyEvents { .. }
+        | E::UnboundName { .. }
+        | E::NonFinite { .. }
+        | E::StartTurn { .. } => "RulesError",
         E::ActionShape { .. } | E::ActionNotFinite { .. } | E::Buffer { .. } => "ActionError",
         E::Replay { .. } => "ReplayError",
         E::Io { .. } => "PisteIOError",

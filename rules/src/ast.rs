@@ -75,6 +75,14 @@ pub enum Item {
     Priority { names: Vec<Ident>, span: Span },
     /// `at start do-list`.
     Start { actions: Vec<Action>, span: Span },
+    /// `start turn uniform(lo, hi)`: the start's turn, in degrees.
+    StartTurn {
+        lo: TurnBound,
+        hi: TurnBound,
+        span: Span,
+    },
+    /// `start velocity noise normal` (`true`) or `... uniform`.
+    StartNoise { normal: bool, span: Span },
     /// `end after N`.
     End { after: Duration, span: Span },
     /// `contacts per step` (`true`) or `contacts per substep`.
@@ -398,4 +406,11 @@ pub enum ExprKind {
 pub struct FileAst {
     /// Its declarations in order.
     pub items: Vec<Item>,
+}
+
+/// A bound of `start turn uniform(lo, hi)`: a number of degrees or a parameter's name.
+#[derive(Debug, Clone, PartialEq)]
+pub enum TurnBound {
+    Degrees(f64),
+    Param(Ident),
 }

@@ -23,6 +23,7 @@ mod referee;
 mod ruleset;
 mod script;
 mod source;
+mod start;
 mod suggest;
 mod summary;
 mod timer;
@@ -56,6 +57,7 @@ pub use script::{
     EventProblem, EventsError, Script, ScriptError, ScriptRun, ScriptedEvent, VarValues,
     run_script, run_script_file,
 };
+pub use start::{Bound, MAX_TURN_RANGE, NoiseKind, StartDecl, turn_range_problem};
 pub use suggest::closest;
 pub use summary::describe_event;
 pub use timer::TimerState;

@@ -88,6 +88,12 @@ fn describe(rule: Rule) -> Option<&'static str> {
         R::priority_decl | R::k_priority => "`priority`",
         R::start_decl | R::k_at => "`at start`",
         R::end_decl | R::k_end => "`end after`",
+        R::start_turn_decl | R::kw_turn => "`start turn`",
+        R::turn_bound => "a number or a parameter",
+        R::start_noise_decl | R::kw_velocity => "`start velocity noise`",
+        R::kw_noise => "`noise`",
+        R::kw_uniform => "`uniform`",
+        R::kw_normal => "`normal`",
         R::let_decl | R::k_let => "`let`",
         R::term_decl | R::term_sign | R::kw_bonus => "`bonus`",
         R::kw_penalty => "`penalty`",
@@ -395,6 +401,25 @@ impl Builder {
             }
             Rule::contacts_decl => Item::Contacts {
                 per_step: it.next().expect("grammar: step or substep").as_rule() == Rule::kw_step,
+                span,
+            },
+            Rule::start_turn_decl => {
+                let mut bounds = Vec::with_capacity(2);
+                for p in it.filter(|p| p.as_rule() == Rule::turn_bound) {
+                    let b = p.into_inner().next().expect("grammar: number or name");
+                    bounds.push(match b.as_rule() {
+                        Rule::signed_number => {
+                            crate::ast::TurnBound::Degrees(self.number(b.as_str(), &self.span(&b))?)
+                        }
+                        _ => crate::ast::TurnBound::Param(self.ident(b)),
+                    });
+                }
+                let [lo, hi]: [crate::ast::TurnBound; 2] =
+                    bounds.try_into().expect("grammar: two bounds");
+                Item::StartTurn { lo, hi, span }
+            }
+            Rule::start_noise_decl => Item::StartNoise {
+                normal: it.last().expect("grammar: kind").as_rule() == Rule::kw_normal,
                 span,
             },
             Rule::end_decl => Item::End {

@@ -257,6 +257,8 @@ pub(crate) struct Compiled {
     pub end_after: StepLength,
     /// `contacts per step`: the engine reads contacts once per step, after its last substep.
     pub contacts_per_step: bool,
+    /// `start turn` and `start velocity noise`.
+    pub start: crate::StartDecl,
     pub initial: StateId,
     pub prev_exprs: Vec<Node>,
     /// Where each `prev` slot's memory starts (a list keeps one value per element).
@@ -354,6 +356,12 @@ impl RuleSet {
     /// (`contacts per step`), rather than after every substep (the default).
     pub fn contacts_per_step(&self) -> bool {
         self.c.contacts_per_step
+    }
+
+    /// The file's start declarations: the turn the engine draws per episode and the kind of its
+    /// velocity noise (defaults: no turn, uniform noise).
+    pub fn start(&self) -> &crate::StartDecl {
+        &self.c.start
     }
 
     /// SHA-256 over the file and all its includes, in load order (see `source::Loaded::hash`).

@@ -5,7 +5,7 @@ use std::hash::Hasher;
 use std::sync::Arc;
 
 use mujoco_rs::mujoco_c::mjtWarning;
-use piste_rules::{Agent, Event, Params, Referee, RuleSet, Verdict};
+use piste_rules::{Agent, Event, NoiseKind, Params, Referee, RuleSet, Verdict};
 use rand::Rng as _;
 
 use crate::arena::{Arena, FRAME_SKIP};
@@ -30,6 +30,8 @@ pub struct MatchSpec {
     time_limit: f64,
     step_cap: u32,
     rules_seed: Option<u64>,
+    /// The rules' `start turn`, resolved under the parameters; `None` where they declare none.
+    turn: Option<crate::start::Turn>,
 }
 
 /// Start noise that accumulates: once a match has taken more than `after_steps` steps in all, every
@@ -110,6 +112,7 @@ impl MatchSpecBuilder {
         }
         let model = SportModel::load(self.rules.model())?;
         let binding = Arc::new(EventBinding::bind(&self.rules, &model)?);
+        let turn = crate::start::Turn::resolve(&self.rules, &self.params, &model)?;
         let time_limit = self
             .params
             .get("time_limit")
@@ -128,6 +131,7 @@ impl MatchSpecBuilder {
             time_limit,
             step_cap,
             rules_seed: self.rules_seed,
+            turn,
         })
     }
 }
@@ -277,6 +281,8 @@ struct Progress {
     env_index: u64,
     episode: u64,
     noise_rng: Rng,
+    /// This episode's `start turn`, in radians (0 where the rules declare none).
+    turn: f64,
     step: u32,
     /// Steps taken over every episode of this match (what `Drift::after_steps` counts).
     total_steps: u64,
@@ -328,6 +334,7 @@ impl Match {
                 env_index: 0,
                 episode: 0,
                 noise_rng: rng::episode_rng(0, 0, 0, Stream::StartNoise),
+                turn: 0.0,
                 step: 0,
                 total_steps: 0,
                 drift: [vec![0.0; nq + nv], vec![0.0; nq + nv]],
@@ -363,6 +370,11 @@ impl Match {
         self.p.env_index = env_index;
         self.p.episode = episode;
         self.p.noise_rng = rng::episode_rng(seed, env_index, episode, Stream::StartNoise);
+        // The turn is the episode's first draw; rules without one draw nothing here.
+        self.p.turn = match &self.spec.turn {
+            Some(t) => t.draw(&mut self.p.noise_rng),
+            None => 0.0,
+        };
         if let Some(d) = self.spec.drift
             && self.p.total_steps > d.after_steps
         {
@@ -404,24 +416,39 @@ impl Match {
 
     /// Both players to the start pose plus the start noise: a fencer's on-guard pose (every joint at
     /// 0, at rest), or a model file's own start (`Layout::home`: the bodies where the file places
-    /// them, at rest).
+    /// them, at rest), turned by the episode's `start turn` where the rules declare one.
     fn on_guard(&mut self) {
         let r = self.spec.random_init;
         let nq = self.spec.model.layout.joint_sizes().0;
+        let normal = self.spec.rules.start().velocity_noise == NoiseKind::Normal;
         for agent in 0..2 {
             // Positions then velocities, drawn in that order.
             self.pose.copy_from_slice(&self.p.drift[agent]);
             if r > 0.0 {
                 // Without drift the offsets are 0 and the noise is assigned as it always was.
                 let drifts = self.spec.drift.is_some();
-                for x in self.pose.iter_mut() {
-                    let u = self.p.noise_rng.random_range(-r..=r);
+                for (i, x) in self.pose.iter_mut().enumerate() {
+                    let u = if normal && i >= nq {
+                        r * crate::start::standard_normal(&mut self.p.noise_rng)
+                    } else {
+                        self.p.noise_rng.random_range(-r..=r)
+                    };
                     *x = if drifts { *x + u } else { u };
                 }
             }
             if let Some(home) = &self.spec.model.layout.home {
-                for (x, h) in self.pose[..nq].iter_mut().zip(&home[agent]) {
-                    *x += h;
+                let home = &home[agent];
+                // Under a `start turn` the root's place and orientation are the file's turned; the
+                // noise stays in world axes, added after the placing, as RoboSumo adds it.
+                let turned = self.spec.turn.as_ref().map(|t| {
+                    let f = t.roots[agent];
+                    (f, crate::start::turn_root(&home[f..f + 7], self.p.turn))
+                });
+                for (i, (x, h)) in self.pose[..nq].iter_mut().zip(home).enumerate() {
+                    *x += match turned {
+                        Some((f, t)) if (f..f + 7).contains(&i) => t[i - f],
+                        _ => *h,
+                    };
                 }
             }
             let (q, v) = self.pose.split_at(nq);

@@ -94,6 +94,10 @@ pub enum SimError {
         crate::limits::MAX_RANDOM_INIT
     )]
     RandomInit { value: f64 },
+    /// A rule file's `start turn` that cannot be made: its range under the parameters' overrides
+    /// is not one, or the model's players have no free root joint to turn.
+    #[error("the rules turn sport `{sport}`'s start (`start turn`), but {problem}")]
+    StartTurn { sport: String, problem: String },
     /// A step asked of a match whose episode has ended.
     #[error("the episode is over; reset the match before stepping it")]
     EpisodeOver,

@@ -20,6 +20,7 @@ mod replay;
 mod rng;
 mod scoreboard;
 mod simulate;
+mod start;
 mod tally;
 mod vocabulary;
 

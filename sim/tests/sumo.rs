@@ -21,6 +21,11 @@ fn sumo(random_init: f64) -> MatchSpec {
     common::spec_with("sumo", &[], random_init)
 }
 
+/// Sumo from the model file's own start: the start's turn switched off (`turn_max` 0).
+fn sumo_unturned(random_init: f64) -> MatchSpec {
+    common::spec_with("sumo", &[("turn_max", 0.0)], random_init)
+}
+
 #[test]
 fn the_sumo_model_is_the_model_file_with_its_layout_read_from_the_names() {
     let path = format!("{}/models/sumo.xml", env!("CARGO_MANIFEST_DIR"));
@@ -88,7 +93,7 @@ fn the_vocabulary_holds_an_ants_parts_and_the_tatami() {
 
 #[test]
 fn both_ants_observe_the_same_values_at_the_mirrored_start() {
-    let m = Match::new(sumo(0.0));
+    let m = Match::new(sumo_unturned(0.0));
     let (l, r) = (m.observation(Agent::Left), m.observation(Agent::Right));
     assert_eq!(l.len(), 32);
     // Own torso at (-1.15, 0, 1.25), unrotated, every hinge at 0, at rest; the opponent 2.3 ahead.
@@ -99,7 +104,7 @@ fn both_ants_observe_the_same_values_at_the_mirrored_start() {
 
 #[test]
 fn mirrored_controls_give_mirrored_observations() {
-    let mut m = Match::new(sumo(0.0));
+    let mut m = Match::new(sumo_unturned(0.0));
     let policy = built_in_policy("random").unwrap();
     let mut rng = piste_sim::episode_rng(3, 0, 0, piste_sim::RngStream::StartNoise);
     let mut a = [0.0; ACT];
@@ -180,7 +185,7 @@ fn two_stationary_ants_draw_at_the_time_limit() {
 /// A match with the left ant's torso placed at `x` (on the x axis, at the start's height and
 /// orientation, at rest), stepped with zero controls until it ends or `steps` pass.
 fn left_placed_at(x: f64, steps: u32) -> Match {
-    let mut m = Match::new(sumo(0.0));
+    let mut m = Match::new(sumo_unturned(0.0));
     let mut q = m.arena().joint_positions(0);
     q[0] = x;
     m.set_joint_state(Agent::Left, &q, &[0.0; 14]);
@@ -210,8 +215,8 @@ fn an_ant_out_of_the_ring_loses() {
 
 #[test]
 fn an_ant_pushed_off_the_tatami_loses() {
-    // The left ant thrown west at 3 m/s from its start slides and tumbles out of the ring.
-    let mut m = Match::new(sumo(0.0));
+    // The left ant thrown west at 3 m/s from the file's start slides and tumbles out of the ring.
+    let mut m = Match::new(sumo_unturned(0.0));
     let q = m.arena().joint_positions(0);
     let mut v = [0.0; 14];
     v[0] = -3.0;
@@ -271,15 +276,22 @@ fn simulate_args(left: &str, right: &str, seed: u64, threads: usize) -> Simulate
 
 #[test]
 fn simulate_plays_sumo_with_the_built_in_players_to_outcomes() {
-    // Stationary ants, even from a noisy start, stand their ground until the time limit.
+    // Stationary ants, even from a noisy, turned start, stand their ground until the time limit.
     let still = simulate_sumo("stationary", "stationary", 0);
     assert_eq!(still.counts["draw"], 4, "{:?}", still.counts);
     assert_eq!(still.mean_length, 500.0);
-    // Random controls throw an ant about: every bout is decided before the time limit, and the
-    // same seed gives the same matches.
+    // Random controls throw an ant about: most bouts are decided before the time limit (about 9 in
+    // 10: 35 of the first 40 of seed 0; three of these four).
     let random = simulate_sumo("stationary", "random", 0);
-    assert_eq!(random.counts["draw"], 0, "{:?}", random.counts);
+    let decided = random.counts["win"] + random.counts["lose"];
+    assert!(decided >= 3, "{:?}", random.counts);
     assert!(random.mean_length < 500.0);
+    // The turn is part of the start: without it the same seed plays other matches.
+    let mut args = simulate_args("stationary", "random", 0, 1);
+    args.sets = vec!["turn_max=0".into()];
+    let unturned = simulate(&args).unwrap();
+    // The same seed gives the same matches, turned the same way, at 1 and 2 threads.
+    assert_ne!(random.state_hash, unturned.state_hash);
     assert_eq!(
         simulate_sumo("stationary", "random", 0).state_hash,
         random.state_hash
@@ -324,5 +336,116 @@ fn a_recorded_sumo_bout_re_simulates_to_the_bit() {
         matches!(v, piste_sim::Verification::Differs { .. }),
         "{v:?}"
     );
+    let _ = std::fs::remove_dir_all(&dir);
+}
+
+/// The left and right torsos' (x, y) and the left torso's heading (radians) after a reset.
+fn start_of(m: &Match) -> ([f64; 2], [f64; 2], f64) {
+    let (l, r) = (m.arena().joint_positions(0), m.arena().joint_positions(1));
+    // The yaw of a turn about z alone, quaternion (w, 0, 0, z).
+    let heading = 2.0 * l[6].atan2(l[3]);
+    ([l[0], l[1]], [r[0], r[1]], heading)
+}
+
+#[test]
+fn the_start_is_turned_about_the_centre_by_an_angle_drawn_per_episode() {
+    let mut m = Match::new(sumo(0.0));
+    let mut angles = Vec::new();
+    for episode in 0..12 {
+        m.reset_episode(4, 1, episode);
+        let (l, r, heading) = start_of(&m);
+        // At radius 1.15, opposite each other, at the file's height; the left ant faces the centre
+        // (its heading is the direction from it to the right ant) and the right one is the left
+        // turned by pi.
+        assert!(((l[0].hypot(l[1])) - 1.15).abs() < 1e-12, "{l:?}");
+        assert!(
+            (l[0] + r[0]).abs() < 1e-12 && (l[1] + r[1]).abs() < 1e-12,
+            "{l:?} {r:?}"
+        );
+        assert_eq!(m.arena().joint_positions(0)[2], 1.25);
+        let to_right = (r[1] - l[1]).atan2(r[0] - l[0]);
+        let off = (heading - to_right).rem_euclid(std::f64::consts::TAU);
+        assert!(
+            off.min(std::f64::consts::TAU - off) < 1e-9,
+            "{heading} {to_right}"
+        );
+        assert_eq!(m.observation(Agent::Left), m.observation(Agent::Right));
+        angles.push(l[1].atan2(l[0]));
+    }
+    // The angle varies over the episodes and covers the circle (12 draws from U(0, 360) degrees fall
+    // in at least three quadrants unless the draw is broken).
+    let quadrants: std::collections::BTreeSet<i32> = angles
+        .iter()
+        .map(|a| (a.rem_euclid(std::f64::consts::TAU) / std::f64::consts::FRAC_PI_2) as i32)
+        .collect();
+    assert!(quadrants.len() >= 3, "{angles:?}");
+    // The same seed, env and episode turn the same way, to the bit, in a fresh match.
+    let mut again = Match::new(sumo(0.0));
+    again.reset_episode(4, 1, 5);
+    m.reset_episode(4, 1, 5);
+    assert_eq!(m.arena().data().qpos(), again.arena().data().qpos());
+    assert_eq!(m.state_hash(), again.state_hash());
+    // Another seed turns another way.
+    again.reset_episode(5, 1, 5);
+    assert_ne!(start_of(&m).0, start_of(&again).0);
+}
+
+#[test]
+fn a_turn_of_zero_is_the_model_files_start() {
+    let m = Match::new(sumo_unturned(0.0));
+    let (l, r, heading) = start_of(&m);
+    assert_eq!((l, r, heading), ([-1.15, 0.0], [1.15, 0.0], 0.0));
+    assert_eq!(&m.arena().joint_positions(1)[3..7], &[0.0, 0.0, 0.0, 1.0]);
+}
+
+#[test]
+fn sumos_start_noise_is_uniform_on_positions_and_normal_on_velocities() {
+    let r = 0.1;
+    let mut m = Match::new(sumo_unturned(r));
+    let home = m.spec().model().layout.home.clone().unwrap();
+    let (mut beyond, mut n) = (0, 0);
+    for episode in 0..20 {
+        m.reset_episode(0, 0, episode);
+        for (agent, home) in home.iter().enumerate() {
+            let q = m.arena().joint_positions(agent);
+            for (x, h) in q.iter().zip(home) {
+                assert!((x - h).abs() <= r + 1e-12, "{x} from {h}");
+            }
+        }
+        // Both ants' velocities.
+        let v = m.arena().data().qvel();
+        beyond += v.iter().filter(|x| x.abs() > r).count();
+        n += v.len();
+    }
+    // N(0, 0.1) puts about 32% of the draws beyond 0.1; U(-0.1, 0.1) none.
+    let share = beyond as f64 / n as f64;
+    assert!((0.25..0.40).contains(&share), "{share}");
+}
+
+#[test]
+fn a_turn_that_cannot_be_made_is_refused() {
+    // Overrides that reverse the range or widen it past a full turn.
+    let rules = common::rules("sumo");
+    for bad in [-10.0, 400.0] {
+        let params = rules
+            .resolve_params(&[("turn_max".to_string(), bad)])
+            .unwrap();
+        let err = MatchSpec::new(rules.clone(), params, 0.0).unwrap_err();
+        assert!(err.to_string().contains("start turn"), "{err}");
+    }
+    // A fencer has no free root to turn.
+    let dir = std::env::temp_dir().join(format!("piste-sumo-turn-{}", std::process::id()));
+    std::fs::create_dir_all(&dir).unwrap();
+    let file = dir.join("turned_foil.rules");
+    let foil = std::fs::read_to_string(common::sport_file("foil")).unwrap();
+    std::fs::write(&file, format!("{foil}\nstart turn uniform(0, 90)\n")).unwrap();
+    let rules = Arc::new(RuleSet::from_file(&file).unwrap_or_else(|d| panic!("{d}")));
+    let params = rules.resolve_params(&[]).unwrap();
+    let err = MatchSpec::new(rules, params, 0.0).unwrap_err();
+    assert!(err.to_string().contains("no free root joint"), "{err}");
+    // A reversed range in the file itself is refused where it is written.
+    std::fs::write(&file, format!("{foil}\nstart turn uniform(90, 0)\n")).unwrap();
+    let err = RuleSet::from_file(&file).unwrap_err();
+    assert!(err.to_string().contains("U(90, 0)"), "{err}");
     let _ = std::fs::remove_dir_all(&dir);
 }

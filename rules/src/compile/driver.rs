@@ -73,6 +73,7 @@ impl<'a> Compiler<'a> {
             contacts_per_step: items
                 .iter()
                 .any(|(_, i)| matches!(i, Item::Contacts { per_step: true, .. })),
+            start: self.start_decl(items),
             initial: initial?,
             prev_exprs: std::mem::take(&mut self.prev_exprs),
             prev_offsets: std::mem::take(&mut self.prev_offsets),
@@ -280,6 +281,53 @@ impl<'a> Compiler<'a> {
             }
         }
         terms
+    }
+
+    /// `start turn` and `start velocity noise`; a turn range that is reversed or wider than a full
+    /// turn is refused at its place.
+    fn start_decl(&mut self, items: &[(usize, &'a Item)]) -> crate::StartDecl {
+        let mut start = crate::StartDecl::default();
+        for (_, item) in items {
+            match item {
+                Item::StartTurn { lo, hi, span } => {
+                    let (Some(lo), Some(hi)) = (self.turn_bound(lo), self.turn_bound(hi)) else {
+                        continue;
+                    };
+                    let defaults = |b: &crate::Bound| match b {
+                        crate::Bound::Degrees(d) => *d,
+                        crate::Bound::Param(n) => self.params[self.param_index[n]].default,
+                    };
+                    if let Some(problem) = crate::turn_range_problem(defaults(&lo), defaults(&hi)) {
+                        self.err(Diagnostic::error(problem, Some(span.clone())));
+                    } else {
+                        start.turn_degrees = Some([lo, hi]);
+                    }
+                }
+                Item::StartNoise { normal, .. } => {
+                    start.velocity_noise = if *normal {
+                        crate::NoiseKind::Normal
+                    } else {
+                        crate::NoiseKind::Uniform
+                    };
+                }
+                _ => {}
+            }
+        }
+        start
+    }
+
+    /// A turn bound: its degrees, or a declared parameter (an unknown one is reported).
+    fn turn_bound(&mut self, b: &ast::TurnBound) -> Option<crate::Bound> {
+        match b {
+            ast::TurnBound::Degrees(d) => Some(crate::Bound::Degrees(*d)),
+            ast::TurnBound::Param(id) if self.param_index.contains_key(&id.name) => {
+                Some(crate::Bound::Param(id.name.clone()))
+            }
+            ast::TurnBound::Param(id) => {
+                self.unknown_param(id);
+                None
+            }
+        }
     }
 
     /// The singletons: `at start`, `end after` and `priority`.

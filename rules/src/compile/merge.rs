@@ -80,6 +80,8 @@ impl<'a> Compiler<'a> {
                     Item::Priority { .. } => "priority",
                     Item::End { .. } => "end after",
                     Item::Contacts { .. } => "contacts",
+                    Item::StartTurn { .. } => "start turn",
+                    Item::StartNoise { .. } => "start velocity noise",
                     Item::Start { .. } => "at start",
                     _ => continue,
                 };
@@ -182,6 +184,8 @@ pub(super) fn single_span(item: &Item) -> Span {
         | Item::Priority { span, .. }
         | Item::End { span, .. }
         | Item::Contacts { span, .. }
+        | Item::StartTurn { span, .. }
+        | Item::StartNoise { span, .. }
         | Item::Start { span, .. } => span.clone(),
         Item::Model(m) => m.span.clone(),
         _ => Span::new(0, 0..0),

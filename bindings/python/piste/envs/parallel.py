@@ -59,7 +59,8 @@ class PisteParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):
     Args:
         rules: a shipped sport's name or a rule file's path.
         params: overrides of the rule file's parameters.
-        random_init: start noise U(-r, r) on every joint position and velocity (0 <= r <= 100).
+        random_init: start noise U(-r, r) on every joint position and velocity (0 <= r <= 100; N(0, r) on
+            velocities where the rule file says `start velocity noise normal`, as sumo's does).
         max_episode_steps: a step limit from outside the rules (truncation).
         render_mode: None, "rgb_array" or "human".
         width, height: the size of rgb_array frames.

@@ -221,7 +221,8 @@ def make_vec_env(
             the returned observations are).
         seed: the seed of the first `reset()` (SB3's `seed()` sets the next one).
         params: overrides of the rule file's parameters, e.g. `{"time_limit": 300}`.
-        random_init: start noise U(-r, r) on every joint position and velocity (0 <= r <= 100).
+        random_init: start noise U(-r, r) on every joint position and velocity (0 <= r <= 100; N(0, r) on
+            velocities where the rule file says `start velocity noise normal`, as sumo's does).
         max_episode_steps: a step limit from outside the rules; reaching it truncates.
         ring: buffer sets in the ring (at least 2): an array returned by step t is rewritten by step
             t + ring.
