@@ -313,7 +313,7 @@ def render_table(rounds: int, frames: int) -> None:
     print()
 
 
-TABLES = ("goals", "sizes", "pauses", "self_play", "ppo", "dac", "peers", "shm", "render")
+TABLES = ("goals", "sumo", "sizes", "pauses", "self_play", "ppo", "dac", "peers", "shm", "render")
 
 
 def main() -> None:
@@ -332,9 +332,12 @@ def main() -> None:
     rounds, steps = (2, 50) if args.quick else (5, 400)
     from bench.goals import dac_table, pauses_table, physics_table, ppo_table, sizes_table
     from bench.peers import peers_table
+    from bench.sumo import sumo_table
 
     if "goals" in only:
         physics_table(3 if args.quick else 7, 400 if args.quick else 3200)
+    if "sumo" in only:
+        sumo_table(3 if args.quick else 7, 200 if args.quick else 2000)
     if "sizes" in only:
         sizes_table(3 if args.quick else 5, 400 if args.quick else 3200)
     if "pauses" in only:
