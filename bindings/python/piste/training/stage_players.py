@@ -54,7 +54,9 @@ class StagePlayers:
             out = self.oppdir / f"v{FORMAT_VERSION}" / out.name
             out.parent.mkdir(exist_ok=True)
         if not out.exists():
-            export_actor(src, out, algorithm=self.algo if src.parent == self.ckdir else None)
+            # The run's sport names the player record (a sumo learner is an ant, not a fencer).
+            algorithm = self.algo if src.parent == self.ckdir else None
+            export_actor(src, out, algorithm=algorithm, sport=self.data["env"]["rules"])
         return str(out)
 
     def at_stage_start(self, stage: dict[str, Any], latest_zip: Path | None) -> tuple[list[str], str | None]:
