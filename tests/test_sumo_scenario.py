@@ -1,0 +1,42 @@
+"""The sumo training scenario (scenarios/sumo/ppo_self_play.toml) end to end at a tiny scale: PPO trains an
+ant against the stationary one and in self-play, the final model is evaluated against the stationary and the
+random ant, its checkpoints carry the ant's player record, and `piste report` writes the run's page."""
+
+from __future__ import annotations
+
+import json
+from pathlib import Path
+
+import pytest
+
+from conftest import ROOT, run_piste
+from piste.actor_file import read_actor_metadata
+
+SCENARIO = ROOT / "scenarios" / "sumo" / "ppo_self_play.toml"
+
+
+@pytest.fixture(scope="module")
+def sumo_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
+    out = tmp_path_factory.mktemp("sumo") / "run"
+    args = ("run", str(SCENARIO), "--out", str(out), "--steps-scale", "0.0004", "--no-floor", "--no-progress")
+    run_piste(*args, check=True)
+    return out
+
+
+def test_the_sumo_scenario_trains_an_ant_and_evaluates_it_against_stationary_and_random(sumo_run: Path) -> None:
+    run = json.loads((sumo_run / "run.json").read_text())
+    assert run["scenario"]["env"]["rules"] == "sumo"
+    assert [s["name"] for s in run["scenario"]["stage"]] == ["vs_stationary", "self_play"]
+    for name, opponent in (("final_vs_stationary", "stationary"), ("final_vs_random", "random")):
+        result = json.loads((sumo_run / "evaluation" / f"{name}.json").read_text())
+        assert result["b"] == opponent, result
+        assert (result["rules"], result["random_init"]) == ("sumo", 0.1)
+    # The learner exported for self-play and evaluation is an ant, not a fencer.
+    actors = sorted((sumo_run / "opponents").rglob("*.piste-actor"))
+    assert actors
+    assert all(read_actor_metadata(a)["player"]["model"] == "ant" for a in actors)
+
+
+def test_piste_report_writes_the_sumo_run_s_page(sumo_run: Path) -> None:
+    proc = run_piste("report", str(sumo_run), check=True)
+    assert (sumo_run / "report.html").stat().st_size > 0, proc.stdout
