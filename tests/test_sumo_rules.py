@@ -16,6 +16,9 @@ def test_sumo_rules_check_clean() -> None:
     assert proc.returncode == 0, proc.stderr
     assert "sumo.rules: ok" in proc.stdout
     assert "model: sumo" in proc.stdout
+    # RoboSumo's start, as the file declares it.
+    assert "start: turned about the centre by U(0, turn_max) degrees per episode" in proc.stdout
+    assert "start: velocity noise N(0, random_init)" in proc.stdout
     assert "warning" not in proc.stdout + proc.stderr
 
 

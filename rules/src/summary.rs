@@ -72,6 +72,21 @@ pub fn summary(rules: &RuleSet) -> String {
     if c.contacts_per_step {
         let _ = writeln!(s, "contacts: read once per step, after its last substep");
     }
+    if let Some([lo, hi]) = &c.start.turn_degrees {
+        let bound = |b: &crate::Bound| match b {
+            crate::Bound::Degrees(d) => d.to_string(),
+            crate::Bound::Param(n) => n.clone(),
+        };
+        let _ = writeln!(
+            s,
+            "start: turned about the centre by U({}, {}) degrees per episode",
+            bound(lo),
+            bound(hi)
+        );
+    }
+    if c.start.velocity_noise == crate::NoiseKind::Normal {
+        let _ = writeln!(s, "start: velocity noise N(0, random_init)");
+    }
     let _ = writeln!(s, "agents: {}, {}", c.agents[0], c.agents[1]);
     let files: Vec<&str> = c.sources.iter().map(|f| f.name.as_str()).collect();
     let _ = writeln!(s, "files: {}", files.join(", "));
