@@ -4,11 +4,9 @@ same model, side by side in one run (interleaved rounds, medians).
 - the ceiling: `sim/models/sumo.xml` compiled by the `mujoco` package, MuJoCo's own C loop
   (`mujoco.rollout`, one thread), 5 physics steps per env step, both ants' 16 motors driven by controls
   drawn from U(-1, 1) (their control range), held for the env step;
-- the same loop with the model's integrator set to Euler: what piste integrates. The engine steps the
-  physics as `mj_step2` then `mj_step1` (so that contacts and positions are current after every physics
-  step), and MuJoCo's split step integrates an RK4 model with Euler; piste's sumo trajectories are
-  bit for bit `mj_step`'s with `integrator="Euler"` (checked below, `euler_is_what_piste_steps`). This
-  row is the like-for-like ceiling; the RK4 row is what the file's `<option>` asks for;
+- the same loop with the model's integrator set to implicitfast: the cheaper physics a copy of the file
+  could ask for (docs/sumo_model.md says why sumo keeps RK4). The engine integrates by the file's RK4,
+  bit for bit `mj_step`'s (checked below, `piste_steps_mj_step`);
 - the same physics as a Python loop of `mujoco.mj_step` calls (what a hand-written env's inner loop is);
 - piste, the same kind of play: `make_vec_env(1, 1, rules="sumo", opponent="random")` with the learner's
   actions drawn from U(-1, 1) and the built-in random ant on the other side (U(-1, 1) per motor), and the
@@ -38,18 +36,18 @@ def _controls(model: object, steps: int) -> np.ndarray:
     return np.repeat(rng.uniform(-1.0, 1.0, (steps, model.nu)), SUBSTEPS, axis=0)  # type: ignore[attr-defined]
 
 
-def _model(euler: bool = False) -> object:
+def _model(implicitfast: bool = False) -> object:
     import mujoco
 
     model = mujoco.MjModel.from_xml_path(str(SUMO_XML))
-    if euler:
-        model.opt.integrator = mujoco.mjtIntegrator.mjINT_EULER
+    if implicitfast:
+        model.opt.integrator = mujoco.mjtIntegrator.mjINT_IMPLICITFAST
     return model
 
 
-def euler_is_what_piste_steps(steps: int = 20) -> tuple[float, float]:
+def piste_steps_mj_step(steps: int = 20) -> float:
     """The largest difference of the left ant's positions between piste's `Arena` and `mj_step` on
-    sumo.xml after `steps` env steps of the same controls: (with RK4, with Euler)."""
+    sumo.xml after `steps` env steps of the same controls."""
     import mujoco
 
     import piste
@@ -59,25 +57,22 @@ def euler_is_what_piste_steps(steps: int = 20) -> tuple[float, float]:
     for c in ctrl:
         arena.step_controls(c[:8], c[8:])
     got = arena.joint_positions("left")
-    diffs = []
-    for euler in (False, True):
-        model = _model(euler)
-        data = mujoco.MjData(model)
-        mujoco.mj_forward(model, data)
-        for c in ctrl:
-            data.ctrl[:] = c
-            for _ in range(SUBSTEPS):
-                mujoco.mj_step(model, data)
-        diffs.append(float(np.abs(data.qpos[: len(got)] - got).max()))
-    return diffs[0], diffs[1]
+    model = _model()
+    data = mujoco.MjData(model)
+    mujoco.mj_forward(model, data)
+    for c in ctrl:
+        data.ctrl[:] = c
+        for _ in range(SUBSTEPS):
+            mujoco.mj_step(model, data)
+    return float(np.abs(data.qpos[: len(got)] - got).max())
 
 
-def bare_rollout(steps: int, euler: bool = False) -> Callable[[], float]:
+def bare_rollout(steps: int, implicitfast: bool = False) -> Callable[[], float]:
     """Env steps/s of MuJoCo's single-threaded C loop (`mujoco.rollout`) on sumo.xml."""
     import mujoco
     from mujoco import rollout
 
-    model = _model(euler)
+    model = _model(implicitfast)
     data = mujoco.MjData(model)
     state = np.zeros((1, mujoco.mj_stateSize(model, mujoco.mjtState.mjSTATE_FULLPHYSICS)))
     mujoco.mj_getState(model, data, state[0], mujoco.mjtState.mjSTATE_FULLPHYSICS)
@@ -148,7 +143,7 @@ def piste_engine(n: int, steps: int) -> Callable[[], float]:
 def sumo_table(rounds: int, steps: int) -> None:
     configs = {
         "ceiling: bare mj_step loop (mujoco.rollout, 1 thread)": bare_rollout(steps),
-        "ceiling, Euler: the same loop, integrator Euler": bare_rollout(steps, euler=True),
+        "the same loop, integrator implicitfast": bare_rollout(steps, implicitfast=True),
         "bare mj_step loop in Python (1 thread)": bare_python_loop(steps),
         "piste make_vec_env 1 env, random opponent": piste_vec_env(steps),
         "piste Rust batch of 1, 1 thread (random play)": piste_engine(1, steps),
@@ -160,13 +155,12 @@ def sumo_table(rounds: int, steps: int) -> None:
         f"sumo rows (sim/models/sumo.xml, RK4, {SUBSTEPS} physics steps of 0.01 s per env step, both ants'"
         f" controls from U(-1, 1)); median of {rounds} interleaved rounds of ~{steps} env steps"
     )
-    print(f"{'configuration':<58} {'env steps/s':>12} {'of RK4':>8} {'of Euler':>9}")
+    print(f"{'configuration':<58} {'env steps/s':>12} {'of ceiling':>11}")
     for name in names:
-        print(f"{name:<58} {m[name]:>12.0f} {m[name] / m[names[0]]:>7.2f}x {m[name] / m[names[1]]:>8.2f}x")
-    rk4, euler = euler_is_what_piste_steps()
+        print(f"{name:<58} {m[name]:>12.0f} {m[name] / m[names[0]]:>10.2f}x")
+    apart = piste_steps_mj_step()
     print(
-        f"piste's left ant after 20 env steps of random controls, against mj_step on sumo.xml: {rk4:.3g} apart"
-        f" from the RK4 trajectory, {euler:.3g} from the Euler one (piste's physics step, mj_step2 then"
-        " mj_step1, integrates RK4 with Euler: the Euler ceiling is the like-for-like one)"
+        f"piste's left ant after 20 env steps of random controls, against mj_step on sumo.xml: {apart:.3g} apart"
+        " (piste integrates by the file's RK4, as mj_step does)"
     )
     print()

@@ -14,6 +14,7 @@ import mujoco
 import numpy as np
 import pytest
 
+import piste
 from conftest import ROOT
 from oracle import sumo as oracle
 from oracle.sumo_pusher import Pusher, bout, play
@@ -113,6 +114,67 @@ def test_the_oracle_catches_one_changed_number(oracle_model: mujoco.MjModel, wha
             worst, float(np.abs(oracle.rollout(changed, short)[0] - oracle.rollout(oracle_model, short)[0]).max())
         )
     assert worst > TOLERANCE, f"{what} passed the oracle (worst joint difference {worst:e})"
+
+
+def _addresses(model: mujoco.MjModel, joints: tuple[int, ...]) -> tuple[list[int], list[int]]:
+    """The qpos and qvel addresses of `joints`, in their order (the engine's canonical order)."""
+    sizes = {mujoco.mjtJoint.mjJNT_FREE: (7, 6), mujoco.mjtJoint.mjJNT_BALL: (4, 3)}
+    qpos: list[int] = []
+    dofs: list[int] = []
+    for j in joints:
+        nq, nv = sizes.get(mujoco.mjtJoint(model.jnt_type[j]), (1, 1))
+        qpos += range(model.jnt_qposadr[j], model.jnt_qposadr[j] + nq)
+        dofs += range(model.jnt_dofadr[j], model.jnt_dofadr[j] + nv)
+    return qpos, dofs
+
+
+def _engine_rollout(rules: str, model: mujoco.MjModel, case: oracle.Case) -> tuple[np.ndarray, np.ndarray]:
+    """qpos and qvel after each env step of piste's engine (`piste.Arena`) from the case's start, driven
+    by the case's controls: the engine's own physics step, not MuJoCo's `mj_step`."""
+    data = mujoco.MjData(model)
+    oracle.start(model, data, case)
+    arena = piste.Arena(rules)
+    sides = players(model)
+    at = {p: _addresses(model, sides[p].joints) for p in ("left", "right")}
+    for p, (q, v) in at.items():
+        arena.set_joint_state(p, data.qpos[q], data.qvel[v])
+    qpos, qvel = [], []
+    for ctrl in case.controls(model.nu):
+        arena.step_controls(ctrl[list(sides["left"].actuators)], ctrl[list(sides["right"].actuators)])
+        pos, vel = np.zeros(model.nq), np.zeros(model.nv)
+        for p, (q, v) in at.items():
+            pos[q] = arena.joint_positions(p)
+            vel[v] = arena.joint_velocities(p)
+        qpos.append(pos)
+        qvel.append(vel)
+    return np.array(qpos), np.array(qvel)
+
+
+@pytest.mark.parametrize("case", oracle.CASES[::3], ids=lambda c: f"seed{c.seed}-{c.kind}-x{c.start_x}")
+def test_the_engine_steps_the_oracle_s_trajectories(oracle_model: mujoco.MjModel, case: oracle.Case) -> None:
+    """The engine's physics step, by the integrator sumo.xml sets, against the oracle's `mj_step`."""
+    qpos, qvel = _engine_rollout("sumo", load_model_file(MODEL), case)
+    want_qpos, want_qvel, _ = oracle.rollout(oracle_model, case)
+    for t in range(case.steps):
+        err = max(np.abs(qpos[t] - want_qpos[t]).max(), np.abs(qvel[t] - want_qvel[t]).max())
+        assert err <= TOLERANCE, f"step {t + 1}: the engine and the oracle differ by {err:e}"
+
+
+@pytest.mark.parametrize("integrator", ["Euler", "implicitfast"])
+def test_the_engine_integrates_by_the_model_file_s_integrator(tmp_path: Path, integrator: str) -> None:
+    """A model file's `<option integrator>` is what the engine integrates by: its trajectory is `mj_step`'s
+    on the same file, and not the trajectory of sumo's RK4."""
+    (tmp_path / "sumo_x.xml").write_text(_edited(('integrator="RK4"', f'integrator="{integrator}"')))
+    rules = (ROOT / "rules" / "sports" / "sumo.rules").read_text().replace("\nmodel sumo\n", '\nmodel "sumo_x.xml"\n')
+    assert 'model "sumo_x.xml"' in rules
+    (tmp_path / "sumo_x.rules").write_text(rules)
+    changed = mujoco.MjModel.from_xml_path(str(tmp_path / "sumo_x.xml"))
+    case = dataclasses.replace(oracle.CASES[2], steps=40)
+    qpos, _ = _engine_rollout(str(tmp_path / "sumo_x.rules"), changed, case)
+    want_qpos, _, _ = oracle.rollout(changed, case)
+    np.testing.assert_allclose(qpos, want_qpos, rtol=0, atol=TOLERANCE)
+    rk4_qpos, _, _ = oracle.rollout(load_model_file(MODEL), case)
+    assert np.abs(qpos - rk4_qpos).max() > 1e-3, f"{integrator} stepped as RK4"
 
 
 # ---- the physics is sane ----------------------------------------------------------------------------------

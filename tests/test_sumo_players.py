@@ -36,9 +36,9 @@ def recorded_controls(path: Path) -> np.ndarray:
 
 
 def engine_step(model: mujoco.MjModel, data: mujoco.MjData) -> None:
-    """One physics step as the engine takes it (sim/src/arena.rs `physics_step`): the second half of MuJoCo's
-    step, then the first half of the next."""
-    mujoco.mj_step2(model, data)
+    """One physics step as the engine takes it on sumo's RK4 model (sim/src/arena.rs `physics_step`): a whole
+    `mj_step`, then the first half of the next, so positions and contacts describe the state reached."""
+    mujoco.mj_step(model, data)
     mujoco.mj_step1(model, data)
 
 

@@ -53,8 +53,8 @@ def test_every_camera_frames_the_tatami(replay: Path, camera: str) -> None:
     assert np.any(first != last)
     centre = _centre(first)
     # The tatami's hue in the middle (from above, the light washes it towards white, but it stays yellow: blue
-    # well below red and green).
-    assert _cosine(centre, TATAMI) > (0.98 if camera == "top" else 0.995), (camera, centre)
+    # well below red and green; the follow view comes closer, so the ants take more of the middle).
+    assert _cosine(centre, TATAMI) > {"top": 0.98, "follow": 0.99}.get(camera, 0.995), (camera, centre)
     assert centre[2] < 0.85 * min(centre[0], centre[1]), (camera, centre)
     # The model's cameras take in the whole tatami: the floor's grey beyond it, at the bottom corners from
     # the side, at the picture's sides from above (the follow view comes closer: the tatami fills it).

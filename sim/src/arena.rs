@@ -3,7 +3,7 @@
 
 use std::sync::Arc;
 
-use mujoco_rs::mujoco_c::{mj_forward, mj_resetData, mj_step1, mj_step2};
+use mujoco_rs::mujoco_c::{mj_forward, mj_resetData, mj_step, mj_step1, mj_step2, mjtIntegrator};
 use mujoco_rs::prelude::*;
 
 use crate::model::SportModel;
@@ -15,6 +15,8 @@ pub const FRAME_SKIP: usize = 5;
 pub struct Arena {
     model: Arc<SportModel>,
     data: MjData<Arc<MjModel>>,
+    /// The model integrates by RK4 (read once from its `<option>`).
+    rk4: bool,
 }
 
 impl std::fmt::Debug for Arena {
@@ -29,7 +31,8 @@ impl Arena {
     /// A fresh arena in the model's initial state (every joint at 0).
     pub fn new(model: Arc<SportModel>) -> Arena {
         let data = MjData::new(model.mj.clone());
-        let mut arena = Arena { model, data };
+        let rk4 = model.mj.ffi().opt.integrator == mjtIntegrator::mjINT_RK4 as i32;
+        let mut arena = Arena { model, data, rk4 };
         arena.reset();
         arena
     }
@@ -60,16 +63,24 @@ impl Arena {
         }
     }
 
-    /// One physics step (0.01 s) with the controls in place. MuJoCo's step is split in two: the
-    /// second half (actuation, constraints, integration) runs first, then the first half of the next
-    /// step (kinematics, collision, velocities) on the new state. The sequence is the same as repeated
-    /// `mj_step`, but after each call positions, contacts and body velocities describe the state the
-    /// step ended in, so events, rewards and observations need no extra forward pass.
+    /// One physics step (0.01 s) with the controls in place, by the integrator the model's `<option>`
+    /// sets. After each call positions, contacts and body velocities describe the state the step
+    /// ended in, so events, rewards and observations need no extra forward pass.
+    ///
+    /// Euler and the implicit integrators split MuJoCo's step in two: the second half (actuation,
+    /// constraints, integration) runs first, then the first half of the next step (kinematics,
+    /// collision, velocities) on the new state, the same sequence as repeated `mj_step` at no extra
+    /// cost. RK4 has no second half of its own (`mj_step2` integrates by Euler), so an RK4 model
+    /// takes a whole `mj_step` and then the first half on the state it reached.
     pub fn physics_step(&mut self) {
         // SAFETY: model and data belong together; every state change (reset, set_joint_state) ends
         // with a forward pass, so the first half is always current when the second half runs.
         unsafe {
-            mj_step2(self.model.mj.ffi(), self.data.ffi_mut());
+            if self.rk4 {
+                mj_step(self.model.mj.ffi(), self.data.ffi_mut());
+            } else {
+                mj_step2(self.model.mj.ffi(), self.data.ffi_mut());
+            }
             mj_step1(self.model.mj.ffi(), self.data.ffi_mut());
         }
     }

@@ -109,16 +109,20 @@ fn mirrored_controls_give_mirrored_observations() {
     let mut rng = piste_sim::episode_rng(3, 0, 0, piste_sim::RngStream::StartNoise);
     let mut a = [0.0; ACT];
     let mut worst = 0.0f32;
-    for _ in 0..40 {
+    let mut steps = 0;
+    // Up to 40 steps, or until the mirrored ants leave the ring together.
+    while steps < 40 && !m.outcome().terminated() {
         policy.act(m.observation(Agent::Left), &mut rng, &mut a);
         m.step(&a, &a).unwrap();
+        steps += 1;
         let (l, r) = (m.observation(Agent::Left), m.observation(Agent::Right));
         for (x, y) in l.iter().zip(r) {
             worst = worst.max((x - y).abs());
         }
     }
+    assert!(steps >= 20, "the bout ended after {steps} steps");
     // The right ant is the left one turned by pi, so only rounding tells the two apart (about
-    // 2e-12 over these 40 steps; an unmirrored orientation would differ by 1).
+    // 2e-12 over these steps; an unmirrored orientation would differ by 1).
     assert!(
         worst < 1e-6,
         "left and right observations differ by {worst}"
