@@ -6,15 +6,17 @@ physics-only `piste.Arena` takes an ant's joint state."""
 from __future__ import annotations
 
 import numpy as np
+import pytest
 
 import piste
 from conftest import SPORTS, piste_json, run_piste
 
 
-def test_sumo_rules_check_clean() -> None:
-    proc = run_piste("rules", "check", str(SPORTS / "sumo.rules"))
+@pytest.mark.parametrize("sport", ["sumo", "sumo_bout"])
+def test_sumo_rules_check_clean(sport: str) -> None:
+    proc = run_piste("rules", "check", str(SPORTS / f"{sport}.rules"))
     assert proc.returncode == 0, proc.stderr
-    assert "sumo.rules: ok" in proc.stdout
+    assert f"{sport}.rules: ok" in proc.stdout
     assert "model: sumo" in proc.stdout
     # RoboSumo's start, as the file declares it.
     assert "start: turned about the centre by U(0, turn_max) degrees per episode" in proc.stdout
@@ -51,3 +53,28 @@ def test_an_ant_s_joint_state_round_trips_through_the_arena() -> None:
     arena.set_joint_state("left", moved, spin)
     assert arena.joint_positions("left").tolist() == moved.tolist()
     assert arena.joint_velocities("left").tolist() == spin.tolist()
+
+
+def test_a_sumo_bout_goes_on_after_each_point_until_one_ant_has_three() -> None:
+    """rules/sports/sumo_bout.rules: an ant out or fallen gives its opponent a point and both go back to the
+    start; the bout is won at 3 points. The scripted pusher against a stationary ant: each bout runs
+    through several points (longer than one round), and ends with the winner at 3."""
+    import gymnasium as gym
+
+    env = gym.make("piste/Match-v0", rules=str(SPORTS / "sumo_bout.rules"), opponent="pusher", random_init=0.1)
+    wins = 0
+    for episode in range(3):
+        env.reset(seed=episode)
+        scores, steps, info = [], 0, {}
+        done = False
+        while not done:
+            _, _, terminated, truncated, info = env.step(np.zeros(8, np.float32))
+            steps += 1
+            if not scores or tuple(info["score"]) != scores[-1]:
+                scores.append(tuple(info["score"]))
+            done = terminated or truncated
+        assert max(info["score"]) == 3 or info["cause"] == "time_limit", (episode, info)
+        # The score rose a point at a time, as the bout resumed after each.
+        assert len(scores) >= 3, (episode, scores)
+        wins += info["score"][1] == 3
+    assert wins >= 2, wins
