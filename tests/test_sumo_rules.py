@@ -5,6 +5,8 @@ physics-only `piste.Arena` takes an ant's joint state."""
 
 from __future__ import annotations
 
+from typing import Any
+
 import numpy as np
 import pytest
 
@@ -65,11 +67,11 @@ def test_a_sumo_bout_goes_on_after_each_point_until_one_ant_has_three() -> None:
     wins = 0
     for episode in range(3):
         env.reset(seed=episode)
-        scores, steps, info = [], 0, {}
+        scores: list[tuple[int, ...]] = []
+        info: dict[str, Any] = {}
         done = False
         while not done:
             _, _, terminated, truncated, info = env.step(np.zeros(8, np.float32))
-            steps += 1
             if not scores or tuple(info["score"]) != scores[-1]:
                 scores.append(tuple(info["score"]))
             done = terminated or truncated
