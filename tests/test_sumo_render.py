@@ -5,16 +5,13 @@ fencing's videos (tests/test_video.py: MUJOCO_GL as the environment sets it, els
 
 from __future__ import annotations
 
-import os
-import subprocess
-import sys
 from pathlib import Path
 
 import numpy as np
 import pytest
 
 import piste
-from conftest import ROOT, piste_json
+from conftest import piste_json
 from piste.envs import render
 from piste.media import video
 
@@ -89,48 +86,10 @@ def test_the_follow_view_looks_as_the_side_camera_and_fencing_s_is_as_it_was() -
 
 
 def test_watch_plays_sumo_in_the_viewer_window() -> None:
-    import shutil
-    import time
+    from test_video import watch_on_a_display
 
-    from test_video import _free_display
-
-    if not (shutil.which("Xvfb") and shutil.which("xwininfo")):
-        pytest.fail("Xvfb and xwininfo are missing: `make setup` installs them (xvfb, x11-utils)")
-    n = _free_display()
-    xvfb = subprocess.Popen(
-        ["Xvfb", f":{n}", "-screen", "0", "1024x768x24", "-nolisten", "tcp"],
-        stdout=subprocess.DEVNULL,
-        stderr=subprocess.DEVNULL,
-    )
-    env = {k: v for k, v in os.environ.items() if k not in ("MUJOCO_GL", "WAYLAND_DISPLAY")}
-    env["DISPLAY"] = f":{n}"
-    watch = None
-    try:
-        deadline = time.monotonic() + 20
-        while not Path(f"/tmp/.X11-unix/X{n}").exists():
-            assert time.monotonic() < deadline and xvfb.poll() is None, "Xvfb did not start"
-            time.sleep(0.1)
-        # The pusher's bout from the model's start, at 4 times real time.
-        args = ["watch", "pusher", "stationary", "--rules", "sumo", "--episodes", "1", "--random-init", "0"]
-        watch = subprocess.Popen(
-            [sys.executable, "-m", "piste.cli", *args, "--speed", "4"],
-            cwd=ROOT,
-            env=env,
-            stdout=subprocess.PIPE,
-            stderr=subprocess.PIPE,
-            text=True,
-        )
-        seen = False
-        while watch.poll() is None and not seen:
-            tree = subprocess.run(["xwininfo", "-root", "-tree"], capture_output=True, text=True, env=env).stdout
-            seen = "MuJoCo : piste-sumo" in tree
-            time.sleep(0.2)
-        out, err = watch.communicate(timeout=120)
-        assert watch.returncode == 0, err
-        assert seen, "no MuJoCo viewer window appeared"
-        assert "episode 1:" in out and "won by left" in out, out
-    finally:
-        for p in (watch, xvfb):
-            if p is not None and p.poll() is None:
-                p.kill()
-                p.wait()
+    # The pusher's bout from the model's start, at 4 times real time.
+    args = ["pusher", "stationary", "--rules", "sumo", "--episodes", "1", "--random-init", "0", "--speed", "4"]
+    seen, out = watch_on_a_display(args, "piste-sumo", timeout=120)
+    assert seen, "no MuJoCo viewer window appeared"
+    assert "episode 1:" in out and "won by left" in out, out

@@ -330,7 +330,10 @@ def _free_display() -> int:
     raise AssertionError("no free X display number")
 
 
-def test_watch_opens_the_viewer_window_on_a_display():
+def watch_on_a_display(args: list[str], model: str, timeout: float) -> tuple[bool, str]:
+    """Runs `piste watch ARGS` on a fresh Xvfb display and waits for it to end: whether a MuJoCo viewer
+    window of `model` (the MJCF's model name) appeared, and what the command printed. Fails the test if
+    the command fails."""
     import shutil
     import time
 
@@ -350,20 +353,8 @@ def test_watch_opens_the_viewer_window_on_a_display():
         while not Path(f"/tmp/.X11-unix/X{n}").exists():
             assert time.monotonic() < deadline and xvfb.poll() is None, "Xvfb did not start"
             time.sleep(0.1)
-        # One deterministic lunge episode (68 steps), in real time: about 3.4 s with the window open.
         watch = subprocess.Popen(
-            [
-                sys.executable,
-                "-m",
-                "piste.cli",
-                "watch",
-                "lunge",
-                "stationary",
-                "--episodes",
-                "1",
-                "--random-init",
-                "0",
-            ],
+            [sys.executable, "-m", "piste.cli", "watch", *args],
             cwd=ROOT,
             env=env,
             stdout=subprocess.PIPE,
@@ -373,17 +364,25 @@ def test_watch_opens_the_viewer_window_on_a_display():
         seen = False
         while watch.poll() is None and not seen:
             tree = subprocess.run(["xwininfo", "-root", "-tree"], capture_output=True, text=True, env=env).stdout
-            seen = "MuJoCo : piste-foil" in tree
+            seen = f"MuJoCo : {model}" in tree
             time.sleep(0.2)
-        out, err = watch.communicate(timeout=60)
+        out, err = watch.communicate(timeout=timeout)
         assert watch.returncode == 0, err
-        assert seen, "no MuJoCo viewer window appeared"
-        assert "episode 1: hit(left) (touch), won by left, score 1-0, 68 steps" in out, out
+        return seen, out
     finally:
         for p in (watch, xvfb):
             if p is not None and p.poll() is None:
                 p.kill()
                 p.wait()
+
+
+def test_watch_opens_the_viewer_window_on_a_display():
+    # One deterministic lunge episode (68 steps), in real time: about 3.4 s with the window open.
+    seen, out = watch_on_a_display(
+        ["lunge", "stationary", "--episodes", "1", "--random-init", "0"], "piste-foil", timeout=60
+    )
+    assert seen, "no MuJoCo viewer window appeared"
+    assert "episode 1: hit(left) (touch), won by left, score 1-0, 68 steps" in out, out
 
 
 def test_a_replay_whose_rule_file_moved_falls_back_to_the_shipped_sport_by_hash(tmp_path):

@@ -267,21 +267,12 @@ fn simulate_threads(left: &str, right: &str, seed: u64, threads: usize) -> piste
 
 fn simulate_args(left: &str, right: &str, seed: u64, threads: usize) -> SimulateArgs {
     SimulateArgs {
-        rules: common::sport_file("sumo").into(),
         seed,
         episodes: 4,
         n_envs: 2,
         threads,
-        left: left.into(),
-        right: right.into(),
-        sets: vec![],
-        record: None,
-        record_count: None,
         random_init: 0.1,
-        sample: [false, false],
-        drift: None,
-        episode_cap: None,
-        rules_seed: None,
+        ..common::simulate_args("sumo", left, right)
     }
 }
 

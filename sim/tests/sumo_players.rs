@@ -16,21 +16,11 @@ const BOUTS: u64 = 20;
 
 fn args(left: &str, right: &str, seed: u64) -> SimulateArgs {
     SimulateArgs {
-        rules: common::sport_file("sumo").into(),
         seed,
         episodes: BOUTS,
         n_envs: 4,
-        threads: 1,
-        left: left.into(),
-        right: right.into(),
-        sets: vec![],
-        record: None,
-        record_count: None,
         random_init: 0.1,
-        sample: [false, false],
-        drift: None,
-        episode_cap: None,
-        rules_seed: None,
+        ..common::simulate_args("sumo", left, right)
     }
 }
 

@@ -5,7 +5,7 @@
 use std::sync::Arc;
 
 use piste_rules::RuleSet;
-use piste_sim::{FENCING_ACTION_SIZE, MatchSpec};
+use piste_sim::{FENCING_ACTION_SIZE, MatchSpec, SimulateArgs};
 use rand::{Rng, SeedableRng};
 use rand_pcg::Pcg64Mcg;
 
@@ -29,6 +29,29 @@ pub fn spec_with(name: &str, sets: &[(&str, f64)], random_init: f64) -> MatchSpe
 
 pub fn spec(name: &str) -> MatchSpec {
     spec_with(name, &[], 0.0)
+}
+
+/// `piste simulate`'s arguments for a shipped sport, `left` against `right`, with the command's
+/// defaults otherwise (one episode, one env, one thread, no start noise, nothing recorded); tests
+/// change the fields they need with struct update syntax.
+pub fn simulate_args(sport: &str, left: &str, right: &str) -> SimulateArgs {
+    SimulateArgs {
+        rules: sport_file(sport).into(),
+        seed: 0,
+        episodes: 1,
+        n_envs: 1,
+        threads: 1,
+        left: left.into(),
+        right: right.into(),
+        sets: vec![],
+        record: None,
+        record_count: None,
+        random_init: 0.0,
+        sample: [false, false],
+        drift: None,
+        episode_cap: None,
+        rules_seed: None,
+    }
 }
 
 /// A reproducible stream of actions for both fencers.
