@@ -97,11 +97,14 @@ def _vec_rate(env: Any, steps: int, n: int) -> Callable[[], float]:
     return run
 
 
-def _engine_rate(n: int, threads: int, steps: int) -> Callable[[], float]:
+def _engine_rate(
+    n: int, threads: int, steps: int, sport: str = "foil", random_init: float = 0.0
+) -> Callable[[], float]:
+    """Env steps/s of the Rust batch of `n` envs of `sport`, the built-in random player on both sides."""
     import piste
     from piste import _native
 
-    e = _native.Engine(str(piste.sport_path("foil")), n, threads, [], 0.0, "random", "random")
+    e = _native.Engine(str(piste.sport_path(sport)), n, threads, [], random_init, "random", "random")
     e.reset(0)
     rounds = max(1, steps // n)
 

@@ -24,7 +24,7 @@ from pathlib import Path
 
 import numpy as np
 
-from bench.goals import SUBSTEPS, _rounds
+from bench.goals import SUBSTEPS, _engine_rate, _rounds
 
 SUMO_XML = Path(__file__).resolve().parents[1] / "sim" / "models" / "sumo.xml"
 RANDOM_INIT = 0.1
@@ -122,32 +122,14 @@ def piste_vec_env(steps: int) -> Callable[[], float]:
     return run
 
 
-def piste_engine(n: int, steps: int) -> Callable[[], float]:
-    """Env steps/s of the Rust batch of `n` sumo envs on 1 thread, the random ant on both sides."""
-    import piste
-    from piste import _native
-
-    e = _native.Engine(str(piste.sport_path("sumo")), n, 1, [], RANDOM_INIT, "random", "random")
-    e.reset(0)
-    rounds = max(1, steps // n)
-
-    def run() -> float:
-        t0 = time.perf_counter()
-        for _ in range(rounds):
-            e.step()
-        return rounds * n / (time.perf_counter() - t0)
-
-    return run
-
-
 def sumo_table(rounds: int, steps: int) -> None:
     configs = {
         "ceiling: bare mj_step loop (mujoco.rollout, 1 thread)": bare_rollout(steps),
         "the same loop, integrator implicitfast": bare_rollout(steps, implicitfast=True),
         "bare mj_step loop in Python (1 thread)": bare_python_loop(steps),
         "piste make_vec_env 1 env, random opponent": piste_vec_env(steps),
-        "piste Rust batch of 1, 1 thread (random play)": piste_engine(1, steps),
-        "piste Rust batch of 64, 1 thread (random play)": piste_engine(64, steps),
+        "piste Rust batch of 1, 1 thread (random play)": _engine_rate(1, 1, steps, "sumo", RANDOM_INIT),
+        "piste Rust batch of 64, 1 thread (random play)": _engine_rate(64, 1, steps, "sumo", RANDOM_INIT),
     }
     m = _rounds(configs, rounds)
     names = list(configs)
