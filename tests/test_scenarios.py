@@ -453,6 +453,26 @@ def test_a_grid_resumed_before_its_later_cells_began_starts_them(tmp_path: Path)
         assert alone.returncode != 0 and "nothing to resume" in alone.stderr, alone.stderr
 
 
+def test_a_grid_cell_whose_rule_file_is_a_grid_value_resumes(tmp_path: Path) -> None:
+    # The cell's override names the file as the scenario spells it (relative to the scenario file).
+    from piste.shipped import sport_path
+
+    for name in ("a.rules", "b.rules"):
+        (tmp_path / name).write_text(sport_path("foil").read_text())
+    sc = tmp_path / "grid.toml"
+    sc.write_text(GRID.replace('"env.random_init" = [0.0, 0.05]', '"env.rules" = ["a.rules", "b.rules"]'))
+    out = tmp_path / "run"
+    first = run_piste("run", str(sc), "--cell", "1", "--out", str(out), "--no-progress")
+    assert first.returncode == 0, first.stderr[-3000:]
+    resumed = run_piste("run", str(sc), "--cell", "1", "--out", str(out), "--resume", "--no-progress")
+    assert resumed.returncode == 0, resumed.stderr[-3000:]
+    # A different file as the grid value is still refused.
+    edited = sport_path("foil").read_text().replace("param win_reward     = 10", "param win_reward     = 11")
+    (tmp_path / "b.rules").write_text(edited)
+    refused = run_piste("run", str(sc), "--cell", "1", "--out", str(out), "--resume", "--no-progress")
+    assert refused.returncode != 0 and "--resume refused" in refused.stderr, refused.stderr[-3000:]
+
+
 def test_a_grid_report_shows_its_cross_evaluations(tmp_path: Path) -> None:
     sc = tmp_path / "grid.toml"
     sc.write_text(GRID + '\n[[cross_evaluation]]\nname = "cross_0"\na = 0\nb = 1\nepisodes = 2\n')

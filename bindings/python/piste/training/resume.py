@@ -15,8 +15,10 @@ from typing import Any
 from piste.errors import ConfigError
 from piste.run_folder import RunFolder
 
-# Where the scenario file was read from says nothing about what the run does.
-_IGNORED = {("run", "source"), ("run", "source_sha256")}
+# Where the scenario file was read from says nothing about what the run does. A grid cell's overrides
+# are compared where they apply (`env.rules` and the rest); their record keeps the scenario file's own
+# spelling, whose file paths are relative to the scenario file, not to the run folder.
+_IGNORED = {("run", "source"), ("run", "source_sha256"), ("run", "overrides")}
 
 
 def read_run_json(out: Path, run_format: int, *older: int) -> dict[str, Any]:
