@@ -1,7 +1,8 @@
 """Sumo's built-in players through the command line: the engine's `pusher` gives the controls of the Python
 reference gait (tests/oracle/sumo_pusher.py) on every state of its recorded bouts, from either side; it wins
 most bouts against a stationary ant, the same results for the same seed; `random` draws from the ant's
-[-1, 1]; and each sport's scripted players are refused on the other's."""
+[-1, 1]; each sport's scripted players are refused on the other's; and the outcome tables and the
+progress bar show the outcomes sumo's rules can give (no fouls, no timeouts), where foil's show all."""
 
 from __future__ import annotations
 
@@ -78,6 +79,37 @@ def test_simulate_the_pusher_wins_most_bouts_against_a_stationary_ant() -> None:
     again = piste_json(*args, "--random-init", "0.1")
     assert (again["state_hash"], again["counts"]) == (out["state_hash"], out["counts"])
     assert out["modes"]["left"] == "deterministic"
+
+
+def test_tables_show_the_outcomes_the_sport_s_rules_can_give() -> None:
+    from piste.training.metrics import sport_outcomes
+    from piste.training.progress import bar_postfix
+
+    args = ("--left", "pusher", "--right", "stationary", "--episodes", "4")
+    sim = run_piste("simulate", "--rules", "sumo", *args, check=True).stdout
+    assert "win " in sim and "draw " in sim and "foul" not in sim and "timeout" not in sim, sim
+    assert piste_json("simulate", "--rules", "sumo", *args)["possible"] == ["win", "lose", "draw"]
+    ev = run_piste("eval", "pusher", "stationary", "--rules", "sumo", "--episodes", "4", "--seed", "0", check=True)
+    assert "foul" not in ev.stdout and "score of A (draw 1/2)" in ev.stdout, ev.stdout
+    # Foil's tables keep every row, a zero count included.
+    foil = run_piste("simulate", "--rules", "foil", "--episodes", "2", check=True).stdout
+    for row in ("foul by left", "foul by right", "foul by both", "timeout"):
+        assert row in foil, foil
+    assert piste_json("simulate", "--rules", "foil", "--episodes", "2")["possible"] == [
+        "win",
+        "lose",
+        "draw",
+        "foul_by_left",
+        "foul_by_right",
+        "foul_by_both",
+        "timeout",
+    ]
+    shown = sport_outcomes("sumo")
+    assert shown == ("win", "lose", "draw")
+    rates = {"win": 0.25, "lose": 0.5, "draw": 0.25, "foul_by_learner": 0.0, "timeout": 0.0}
+    assert bar_postfix(rates, 4, shown) == "win 0.25 lose 0.50 draw 0.25"
+    # An outcome the rules do not declare still shows when it happened (a match cut at a step cap).
+    assert bar_postfix(rates | {"timeout": 0.25}, 4, shown).endswith("timeout 0.25")
 
 
 def test_random_plays_the_ant_s_range(tmp_path: Path) -> None:

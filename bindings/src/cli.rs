@@ -119,12 +119,13 @@ fn simulation_warnings(s: &piste_sim::Simulation) -> String {
 }
 
 /// The outcome counts, one row per category with count and share, then the mean episode length.
-fn tally_table(t: &piste_sim::Tally) -> String {
+fn tally_table(t: &piste_sim::Tally, possible: &[&str]) -> String {
     use piste_sim::Category;
     let n = t.episodes().max(1) as f64;
     let mut s = format!("{:<15} {:>8} {:>8}\n", "outcome", "count", "share");
     for c in Category::ALL {
-        if c == Category::Fault && t.count(c) == 0 {
+        // A row for what the sport can give (sumo has no fouls), and for whatever else occurred.
+        if !possible.contains(&c.name()) && t.count(c) == 0 {
             continue;
         }
         // The text table reads as `piste eval`'s does (`foul by left`); the JSON keeps the names.
@@ -158,7 +159,7 @@ fn simulation_table(s: &piste_sim::Simulation) -> String {
         s.left,
         s.right
     );
-    out.push_str(&tally_table(&s.tally));
+    out.push_str(&tally_table(&s.tally, &s.possible));
     let _ = writeln!(
         out,
         "distinct matches: {} of {} episode{} (distinct final states)",

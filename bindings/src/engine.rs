@@ -194,6 +194,22 @@ impl Engine {
             .collect()
     }
 
+    /// The outcomes this sport's terminal states can give, from either player's view, as
+    /// `info["outcome"]` names them, in `SIDE_OUTCOMES`' order (foil: all seven, sumo: win, lose and
+    /// draw): the columns an outcome table shows.
+    #[getter]
+    fn outcomes(&self) -> Vec<&'static str> {
+        let possible = piste_sim::Category::of_endings(&self.rules.endings());
+        piste_sim::Category::SIDE_NAMES
+            .into_iter()
+            .filter(|n| {
+                possible
+                    .iter()
+                    .any(|c| c.side_name(Agent::Left) == *n || c.side_name(Agent::Right) == *n)
+            })
+            .collect()
+    }
+
     #[getter]
     fn agent_names(&self) -> Vec<String> {
         self.rules

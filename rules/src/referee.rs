@@ -21,10 +21,10 @@ use crate::agent::Agent;
 use crate::ast::VarOp;
 use crate::expr::{EvalContext, FencerRef};
 use crate::measure::Measure;
-use crate::outcome::{Ending, Fouler};
+use crate::outcome::Ending;
 use crate::params::{Params, steps_of};
 use crate::ruleset::{
-    COutcome, CauseId, Compiled, Effect, EventId, EventKind, RuleSet, Source, StateId, StepLength,
+    CauseId, Compiled, Effect, EventId, EventKind, RuleSet, Source, StateId, StepLength,
     Transition, Whom,
 };
 use crate::timer::TimerState;
@@ -859,13 +859,7 @@ impl Referee {
         } else {
             (None, None)
         };
-        let ending = decl.outcome.filter(|_| decl.terminal).map(|o| match o {
-            COutcome::Win => winner.map_or(Ending::Draw, Ending::Win),
-            COutcome::Draw => Ending::Draw,
-            COutcome::Timeout => Ending::Timeout,
-            COutcome::Foul(Whom::Both) => Ending::Foul(Fouler::Both),
-            COutcome::Foul(Whom::One(a)) => Ending::Foul(Fouler::One(a.resolve(inst.owner))),
-        });
+        let ending = self.c.ending_of(inst);
         Verdict {
             step: self.step,
             state: self.state,

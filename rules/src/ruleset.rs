@@ -8,6 +8,7 @@ use crate::agent::Agent;
 use crate::diagnostics::{Diagnostics, SourceFile, Span};
 use crate::error::RulesError;
 use crate::expr::{FencerRef, Node};
+use crate::outcome::{Ending, Fouler};
 use crate::params::{ParamDecl, Params, check_value};
 use crate::source::{Root, load};
 use crate::suggest::closest;
@@ -288,6 +289,22 @@ pub struct ModelFile {
     pub text: String,
 }
 
+impl Compiled {
+    /// How a match that stops in state instance `inst` ended, as its terminal state declares it
+    /// (None for a state that is not terminal or declares no outcome).
+    pub(crate) fn ending_of(&self, inst: &StateInst) -> Option<Ending> {
+        let decl = &self.states[inst.decl];
+        let winner = decl.winner.map(|w| w.resolve(inst.owner));
+        decl.outcome.filter(|_| decl.terminal).map(|o| match o {
+            COutcome::Win => winner.map_or(Ending::Draw, Ending::Win),
+            COutcome::Draw => Ending::Draw,
+            COutcome::Timeout => Ending::Timeout,
+            COutcome::Foul(Whom::Both) => Ending::Foul(Fouler::Both),
+            COutcome::Foul(Whom::One(a)) => Ending::Foul(Fouler::One(a.resolve(inst.owner))),
+        })
+    }
+}
+
 impl ModelFile {
     /// The name of the players' bodies: the file's name without its extension (`pushers` for
     /// `pushers.xml`), what an actor file records as its player's `model`.
@@ -522,6 +539,22 @@ impl RuleSet {
     /// Every cause, by `CauseId`.
     pub fn causes(&self) -> &[String] {
         &self.c.causes
+    }
+
+    /// Every ending a reachable terminal state can give, each once, in the order the states are
+    /// declared: what a sport's outcome tables show (sumo's have no fouls). A match the engine cuts
+    /// at its step cap ends undecided, which is none of these.
+    pub fn endings(&self) -> Vec<Ending> {
+        let mut out = Vec::new();
+        for inst in &self.c.instances {
+            if !self.c.states[inst.decl].reachable {
+                continue;
+            }
+            if let Some(e) = self.c.ending_of(inst).filter(|e| !out.contains(e)) {
+                out.push(e);
+            }
+        }
+        out
     }
 
     /// Warnings found while compiling (the rule set is usable).

@@ -106,6 +106,9 @@ pub struct Simulation {
     /// (accumulating start noise); left out otherwise.
     #[serde(skip_serializing_if = "Vec::is_empty")]
     pub outcomes: Vec<&'static str>,
+    /// The names of the categories the rules' terminal states can give (left's view): the table's
+    /// rows, with any other category that occurred.
+    pub possible: Vec<&'static str>,
     /// The recorded matches, in match order (only when replays were recorded).
     #[serde(skip_serializing_if = "Option::is_none")]
     pub recorded: Option<Vec<RecordedMatch>>,
@@ -377,6 +380,10 @@ pub fn simulate(a: &SimulateArgs) -> Result<Simulation, SimulateError> {
         state_hash: format!("{state_hash:016x}"),
         rules: a.rules.clone(),
         tally,
+        possible: Category::of_endings(&rules.endings())
+            .into_iter()
+            .map(Category::name)
+            .collect(),
         rule_warnings,
         binding_warnings,
     })

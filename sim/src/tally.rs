@@ -72,6 +72,19 @@ impl Category {
         }
     }
 
+    /// The categories that `endings` (a rule set's, `RuleSet::endings`) give from the left's view, in
+    /// `ALL`'s order.
+    pub fn of_endings(endings: &[Ending]) -> Vec<Category> {
+        let given: Vec<Category> = endings
+            .iter()
+            .map(|e| Category::of_ending(Some(*e)))
+            .collect();
+        Category::ALL
+            .into_iter()
+            .filter(|c| given.contains(c))
+            .collect()
+    }
+
     /// The names of `ALL` from one fencer's view rather than the left's: what Python's `info["outcome"]`
     /// holds (a foul by that fencer is `foul_by_self`).
     pub const SIDE_NAMES: [&'static str; 8] = [

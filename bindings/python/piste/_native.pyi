@@ -52,6 +52,10 @@ class Engine:
     @property
     def term_names(self) -> list[str]: ...
     @property
+    def outcomes(self) -> list[str]:
+        """The outcomes the sport's terminal states can give, from either player's view, as
+        `info["outcome"]` names them, in `SIDE_OUTCOMES`' order (sumo: win, lose, draw)."""
+    @property
     def agent_names(self) -> list[str]: ...
     @property
     def rules_hash(self) -> str: ...

@@ -294,11 +294,13 @@ def _print_cell(folder: Path, evaluations: list[dict], report: str | None) -> No
 def closing_lines(folder: Path, evaluations: list[dict], report: str | None) -> list[str]:
     """A cell's last lines: one per final evaluation table (its name, A's score and win share, so the
     outcome is read without scrolling back), then what to open next, each by its path."""
+    from piste.evaluation import scoring
+
     lines = [f"final evaluations of {folder}:"]
     for r in evaluations:
         win = 100.0 * r["counts"]["win"] / r["episodes"] if r["episodes"] else 0.0
         lines.append(
-            f"  {r['name']}: score of A {r['score']:.4f} (foul counts as loss; draw and timeout 1/2), "
+            f"  {r['name']}: score of A {r['score']:.4f} ({scoring(r)}), "
             f"A wins {win:.1f}% of {plural(r['episodes'], 'episode')} against {r['b']}"
         )
     if not evaluations:

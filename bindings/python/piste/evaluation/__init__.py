@@ -216,6 +216,7 @@ def evaluate(
                 (half, n, left, right, a_left, None if record is None else make_folder(record / HALF_FOLDERS[half]))
             )
     finals: set[str] = set()
+    possible: set[str] = set()
     modes: dict[str, str] = {}
     notes: list[str] = []
     # Each half is a seeded chunk of its own: where it runs cannot change which seed plays which match.
@@ -251,6 +252,7 @@ def evaluate(
         counts["physics_fault"] += c.get("physics_fault", 0)
         lengths += r["mean_length"] * n
         finals.update(r["final_state_hashes"])
+        possible.update(x for name in r["possible"] for x in _A_VIEW.get(name, (name,)))
         modes.setdefault("a", r["modes"][me])
         modes.setdefault("b", r["modes"][them])
         notes += [x for x in r["mode_notes"] if x not in notes]
@@ -294,6 +296,7 @@ def evaluate(
         "params": params,
         "random_init": random_init,
         "counts": counts,
+        "possible": [k for k in A_OUTCOMES if k in possible],
         "foul_as_loss": foul_as_loss(counts),
         "score": score(counts, episodes),
         "mean_length": lengths / episodes,
@@ -331,6 +334,30 @@ def evaluate(
     return result
 
 
+#: A left-view category's names from A's view, over the halves where A plays either side.
+_A_VIEW = {
+    "win": ("win", "lose"),
+    "lose": ("win", "lose"),
+    "foul_by_left": ("foul_by_a", "foul_by_b"),
+    "foul_by_right": ("foul_by_a", "foul_by_b"),
+}
+
+
+def shown_outcomes(r: dict[str, Any]) -> list[str]:
+    """The outcomes (`A_OUTCOMES` names) a table of the result `r` shows: those its sport's rules can
+    give (sumo's bouts have no fouls or timeouts) and any other that occurred. A result written before
+    piste recorded the sport's outcomes shows all."""
+    possible = r.get("possible", A_OUTCOMES)
+    return [k for k in A_OUTCOMES if k in possible or r["counts"].get(k)]
+
+
+def scoring(r: dict[str, Any]) -> str:
+    """How A's score counts the outcomes its table shows."""
+    shown = shown_outcomes(r)
+    fouls = "foul counts as loss; " if any(k.startswith("foul_") for k in shown) else ""
+    return fouls + ("draw and timeout 1/2" if "timeout" in shown else "draw 1/2")
+
+
 def foul_as_loss(counts: dict[str, int]) -> dict[str, int]:
     """A's counts with a foul scored as a loss for its fencer (a foul by both as a draw): the second
     scoring of the paper's tables."""
@@ -362,14 +389,16 @@ def table(r: dict[str, Any]) -> str:
         f"A = {r['a']}\nB = {r['b']}\n"
         f"(A left in {plural(r['halves'][0]['episodes'], 'episode')}, right in {n - r['halves'][0]['episodes']})\n\n"
     )
-    cols = ["win", "lose", "draw", "foul by A", "foul by B", "foul by both", "timeout"]
-    w = [8, 8, 8, 10, 10, 13, 8]
-    line = f"{'scoring':<22}" + "".join(f"{h:>{x}}" for h, x in zip(cols, w)) + "\n"
-    normal = [c["win"], c["lose"], c["draw"], c["foul_by_a"], c["foul_by_b"], c["foul_by_both"], c["timeout"]]
-    row1 = f"{'normal':<22}" + "".join(f"{pct(v):>{x}}" for v, x in zip(normal, w)) + "\n"
-    fl = [pct(f["win"]), pct(f["lose"]), pct(f["draw"]), "n/a", "n/a", "n/a", pct(f["timeout"])]
-    row2 = f"{'foul counts as loss':<22}" + "".join(f"{v:>{x}}" for v, x in zip(fl, w)) + "\n"
-    tail = f"\nscore of A (foul counts as loss; draw and timeout 1/2): {r['score']:.4f}\nmean length {r['mean_length']:.1f} steps\n"
+    labels = dict(zip(A_OUTCOMES, ("win", "lose", "draw", "foul by A", "foul by B", "foul by both", "timeout")))
+    widths = dict(zip(A_OUTCOMES, (8, 8, 8, 10, 10, 13, 8)))
+    shown = shown_outcomes(r)
+    line = f"{'scoring':<22}" + "".join(f"{labels[k]:>{widths[k]}}" for k in shown) + "\n"
+    row1 = f"{'normal':<22}" + "".join(f"{pct(c[k]):>{widths[k]}}" for k in shown) + "\n"
+    row2 = ""
+    if any(k.startswith("foul_") for k in shown):
+        fl = {k: pct(f[k]) if k in f else "n/a" for k in shown}
+        row2 = f"{'foul counts as loss':<22}" + "".join(f"{fl[k]:>{widths[k]}}" for k in shown) + "\n"
+    tail = f"\nscore of A ({scoring(r)}): {r['score']:.4f}\nmean length {r['mean_length']:.1f} steps\n"
     tail += distinct_line(r)
     if c.get("physics_fault"):
         tail += f"physics faults: {c['physics_fault']}\n"

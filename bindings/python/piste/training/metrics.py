@@ -21,6 +21,15 @@ FAULT = _native.SIDE_OUTCOMES[-1]
 _BY_ENGINE_NAME = dict(zip(_native.SIDE_OUTCOMES, (*LEARNER_OUTCOMES, FAULT)))
 
 
+def sport_outcomes(rules: str) -> tuple[str, ...]:
+    """The outcomes (`LEARNER_OUTCOMES` names) the terminal states of the rule file `rules` can give,
+    in table order: what the progress bar shows (sumo's bouts have no fouls or timeouts)."""
+    from piste.arguments import rules_path
+
+    engine = _native.Engine(rules_path(rules), 1, 1, [], 0.0, "stationary", "stationary")
+    return tuple(_BY_ENGINE_NAME[o] for o in engine.outcomes)
+
+
 def classify(info: Mapping[str, Any], side: str) -> str:
     """The outcome of a finished episode from the view of the fencer whose info this is (`side`, "left"
     or "right", is that fencer: the engine already gave the info from its view)."""

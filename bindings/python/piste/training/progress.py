@@ -12,7 +12,7 @@ from typing import TYPE_CHECKING, Any
 import numpy as np
 
 from piste.files import append_rows
-from piste.run_folder import METRICS_COLUMNS, TIMES_COLUMNS, RunFolder
+from piste.run_folder import LEARNER_OUTCOMES, METRICS_COLUMNS, TIMES_COLUMNS, RunFolder
 from piste.training import metrics as M
 
 if TYPE_CHECKING:
@@ -24,8 +24,9 @@ class MetricRows:
     """metrics.csv rows, written at each checkpoint (so the file's length is part of its state), and
     times.csv, the wall time at each row (the only file with a clock in it)."""
 
-    def __init__(self, out: Path, window: M.Window, every: int) -> None:
+    def __init__(self, out: Path, window: M.Window, every: int, shown: tuple[str, ...] = LEARNER_OUTCOMES) -> None:
         folder = RunFolder(out)
+        self.shown = shown  # the outcomes the progress bar shows
         self.metrics_csv = folder.metrics
         self.times_csv = folder.times
         self.window = window
@@ -60,17 +61,24 @@ class MetricRows:
             self.pending = []
 
 
-def bar_postfix(rates: dict[str, float], episodes: int) -> str:
+def bar_postfix(rates: dict[str, float], episodes: int, shown: tuple[str, ...] = LEARNER_OUTCOMES) -> str:
     """The progress bar's outcome shares over the metrics window (`episodes` in it), from the
-    learner's view; each foul figure is named by who fouled, as the metrics.csv columns are. An empty
+    learner's view: those in `shown` (the sport's, `metrics.sport_outcomes`) and any other that
+    occurred. Each foul figure is named by who fouled, as the metrics.csv columns are. An empty
     window says so rather than showing shares of nothing as zeros."""
     if not episodes:
         return "no episode has ended yet"
-    return (
-        f"win {rates['win']:.2f} lose {rates['lose']:.2f} draw {rates['draw']:.2f} "
-        f"foul by learner {rates['foul_by_learner']:.2f} by opponent {rates['foul_by_opponent']:.2f} "
-        f"by both {rates['foul_by_both']:.2f} timeout {rates['timeout']:.2f}"
-    )
+    parts, after_foul = [], False
+    for k in LEARNER_OUTCOMES:
+        if k not in shown and not rates.get(k):
+            after_foul = False
+            continue
+        label = k.replace("_", " ")
+        # Consecutive foul figures read as one phrase: "foul by learner 0.30 by opponent 0.25".
+        foul = label.startswith("foul ")
+        parts.append(f"{label.removeprefix('foul ') if foul and after_foul else label} {rates.get(k, 0.0):.2f}")
+        after_foul = foul
+    return " ".join(parts)
 
 
 def rollout_callback(
@@ -123,7 +131,7 @@ def rollout_callback(
             rows.steps_this_process += done
             if bar is not None:
                 bar.set_description(f"{stage['name']}", refresh=False)
-                bar.set_postfix_str(bar_postfix(rates, len(rows.window.episodes)), refresh=False)
+                bar.set_postfix_str(bar_postfix(rates, len(rows.window.episodes), rows.shown), refresh=False)
                 bar.update(done)
             opp = stage["opponent"]
             if isinstance(opp, dict) and opp["kind"] == "pool":

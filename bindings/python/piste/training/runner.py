@@ -202,7 +202,9 @@ class Runner:
             state = RunState.from_file(load_state(spath, entry.get("state_sha256")), spath)
             truncate(self.metrics_csv, state.metrics_bytes)
             truncate(self.evals_csv, state.evals_bytes)
-        self.rows = MetricRows(self.out, M.Window.from_state(state.window), every)
+        self.rows = MetricRows(
+            self.out, M.Window.from_state(state.window), every, M.sport_outcomes(self.data["env"]["rules"])
+        )
         if self.progress:
             from tqdm import tqdm
 
