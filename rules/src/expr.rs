@@ -46,7 +46,7 @@ impl Ty {
             Ty::Point => "a point",
             Ty::Nums(_) => "a list of numbers",
             Ty::Points(_) => "a set of points",
-            Ty::Agent => "a fencer",
+            Ty::Agent => "a player",
             Ty::Timer => "a timer",
         }
     }

@@ -140,12 +140,12 @@ fn describe(rule: Rule) -> Option<&'static str> {
         R::act_lower | R::k_lower => "`lower`",
         R::var_decl | R::k_var => "`var`",
         R::flag_decl | R::k_flag => "`flag`",
-        R::var_ref => "a variable of a fencer (`cards(self)`)",
-        R::var_arg => "a fencer in brackets after the variable's name (`cards(self)`)",
+        R::var_ref => "a variable of a player (`cards(self)`)",
+        R::var_arg => "a player in brackets after the variable's name (`cards(self)`)",
         R::action_list => "an action",
         R::ident | R::fname => "a name",
         R::agent_ref | R::agent_atom | R::kw_self | R::kw_opponent => {
-            "a fencer (`self`, `opponent` or a name)"
+            "a player (`self`, `opponent` or a name)"
         }
         R::kw_both => "`both`",
         R::kw_none => "`none`",
@@ -153,7 +153,7 @@ fn describe(rule: Rule) -> Option<&'static str> {
         R::point_group | R::point_ref | R::point_expr => "a point (`self.name`)",
         R::name_set => "a set of names in braces",
         R::state_param => "`(self)`",
-        R::reward_share => "a fencer and its reward",
+        R::reward_share => "a player and its reward",
         R::integer => "a whole number",
         R::number | R::signed_number => "a number",
         R::string => "a quoted path",

@@ -139,7 +139,7 @@ pub fn summary(rules: &RuleSet) -> String {
     if !c.vars.is_empty() {
         let _ = writeln!(
             s,
-            "\nvariables of each fencer ({}), reset at every episode's start:",
+            "\nvariables of each player ({}), reset at every episode's start:",
             c.vars.len()
         );
         for v in &c.vars {

@@ -60,7 +60,7 @@ pub enum SimError {
         sport_player: String,
     },
     /// An action array of the wrong length.
-    #[error("{who}'s action has {got} values; the {sport} fencer has {expected} motors")]
+    #[error("{who}'s action has {got} values; the {sport} player has {expected} motors")]
     ActionShape {
         who: String,
         expected: usize,

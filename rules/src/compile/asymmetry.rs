@@ -32,7 +32,7 @@ impl<'a> Compiler<'a> {
                 ),
                 Some(cond.span.clone()),
             )
-            .with_label(format!("both fencers may satisfy this, and `{effect}` depends on which"))
+            .with_label(format!("both players may satisfy this, and `{effect}` depends on which"))
             .with_note(
                 "make the condition exclusive (e.g. `and score(self) > score(opponent)`, or `recorded(self)`), or settle a tie in a rule before this one",
             ),
@@ -85,9 +85,9 @@ impl<'a> Compiler<'a> {
                 ),
                 Some(source.span.clone()),
             )
-            .with_label(format!("both fencers may have this, and `{effect}` depends on which"))
+            .with_label(format!("both players may have this, and `{effect}` depends on which"))
             .with_note(format!(
-                "decide such a step first, with a rule `on {ev} by both ...` in this state, or take the other fencer's `{ev}` in `{}`",
+                "decide such a step first, with a rule `on {ev} by both ...` in this state, or take the other player's `{ev}` in `{}`",
                 next.name.name
             )),
         );

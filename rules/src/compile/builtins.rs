@@ -374,7 +374,7 @@ impl<'a> Compiler<'a> {
                 if !self.order_ok {
                     self.err(
                         Diagnostic::error(
-                            "`first` compares when the two fencers' instances of the rule's event happened, so only an `on EVENT` rule can read it",
+                            "`first` compares when the two players' instances of the rule's event happened, so only an `on EVENT` rule can read it",
                             Some(span.clone()),
                         )
                         .with_note("use it in the guard or the actions of a rule such as `on touch by opponent if first(self) ...`"),

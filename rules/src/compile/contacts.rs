@@ -54,7 +54,7 @@ impl<'a> Compiler<'a> {
                 )
                 .with_label(format!("write `{want_s}` here"))
                 .with_note(
-                    "a contact event fires for the fencer whose parts touch the opponent's geoms",
+                    "a contact event fires for the player whose parts touch the opponent's geoms",
                 ),
             );
         }

@@ -355,7 +355,7 @@ impl<'a> Compiler<'a> {
             match item {
                 Item::Start { actions, .. } => {
                     start_actions =
-                        self.actions(actions, false, "`at start` happens before any fencer acts");
+                        self.actions(actions, false, "`at start` happens before any player acts");
                 }
                 Item::End { after, .. } => end_after = self.duration(after),
                 Item::Priority { names, span } => priority_item = Some((names, span)),

@@ -74,7 +74,7 @@ impl<'a> Compiler<'a> {
             }
             if s.per_fencer && s.initial && Some(i) == initial_decl {
                 self.err(Diagnostic::error(
-                    "the initial state cannot be a per-fencer state",
+                    "the initial state cannot be a per-player state",
                     Some(s.name.span.clone()),
                 ));
             }
@@ -116,7 +116,7 @@ impl<'a> Compiler<'a> {
         let f_of = |i: usize| &files[i];
         for (i, (_, s)) in decls.iter().enumerate() {
             let me_why_plain =
-                "this state is not a per-fencer state; write it `state NAME(self)` to make it one";
+                "this state is not a per-player state; write it `state NAME(self)` to make it one";
             if s.terminal {
                 match s.winners.len() {
                     0 => self.err(
@@ -276,7 +276,7 @@ impl<'a> Compiler<'a> {
                 });
                 match by {
                     Some(_) if is_timer => self.err(Diagnostic::error(
-                        "a timer's expiry belongs to no fencer; drop `by`",
+                        "a timer's expiry belongs to no player; drop `by`",
                         by_span,
                     )),
                     Some(ast::Who::Both(_)) => cr.both = true,
@@ -284,8 +284,8 @@ impl<'a> Compiler<'a> {
                         if !s.per_fencer && !matches!(b.kind, AgentRefKind::Named(_)) =>
                     {
                         self.err(
-                            Diagnostic::error("`by self` or `by opponent` needs a per-fencer state", Some(b.span.clone()))
-                                .with_note("in a plain state `self` already is the fencer of the event; name a fencer to filter, or say `by both`"),
+                            Diagnostic::error("`by self` or `by opponent` needs a per-player state", Some(b.span.clone()))
+                                .with_note("in a plain state `self` already is the player of the event; name a player to filter, or say `by both`"),
                         );
                     }
                     Some(ast::Who::Agent(b)) => cr.by = Some(self.aref(b, true, "")),
@@ -296,12 +296,12 @@ impl<'a> Compiler<'a> {
                 } else if cr.both {
                     (
                         false,
-                        "an event `by both` belongs to both fencers, and this state is not a per-fencer state",
+                        "an event `by both` belongs to both players, and this state is not a per-player state",
                     )
                 } else if is_timer {
                     (
                         false,
-                        "a timer's expiry belongs to no fencer, and this state is not a per-fencer state",
+                        "a timer's expiry belongs to no player, and this state is not a per-player state",
                     )
                 } else {
                     (true, "")
@@ -353,7 +353,7 @@ impl<'a> Compiler<'a> {
                             self.err(
                                 Diagnostic::error(
                                     format!(
-                                        "state `{}` is per fencer: say for whom",
+                                        "state `{}` is per player: say for whom",
                                         target.name.name
                                     ),
                                     Some(t.span.clone()),
@@ -368,7 +368,7 @@ impl<'a> Compiler<'a> {
                         (Some(a), false) => {
                             self.err(Diagnostic::error(
                                 format!(
-                                    "state `{}` is not per fencer and takes no fencer",
+                                    "state `{}` is not per player and takes no player",
                                     target.name.name
                                 ),
                                 Some(a.span.clone()),

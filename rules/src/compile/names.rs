@@ -118,12 +118,12 @@ impl<'a> Compiler<'a> {
                     };
                     self.err(
                         Diagnostic::error(
-                            format!("`{word}` means no fencer here"),
+                            format!("`{word}` means no player here"),
                             Some(r.span.clone()),
                         )
                         .with_note(me_why.to_string())
                         .with_note(format!(
-                            "name a fencer instead: `{}` or `{}`",
+                            "name a player instead: `{}` or `{}`",
                             self.agents[0], self.agents[1]
                         )),
                     );
@@ -139,7 +139,7 @@ impl<'a> Compiler<'a> {
                 Some(i) => FencerRef::Fixed(Agent::from_index(i).expect("two agents")),
                 None => {
                     let mut d =
-                        Diagnostic::error(format!("unknown fencer `{n}`"), Some(r.span.clone()));
+                        Diagnostic::error(format!("unknown player `{n}`"), Some(r.span.clone()));
                     // `slef` is as likely a typo of the keyword as `lefft` is of a fencer's name.
                     let words = ["self", "opponent"].into_iter();
                     if let Some(s) = closest(n, words.chain(self.agents.iter().map(String::as_str)))
@@ -147,7 +147,7 @@ impl<'a> Compiler<'a> {
                         d = d.with_label(format!("did you mean `{s}`?"));
                     } else {
                         d = d.with_note(format!(
-                            "the fencers are `self`, `opponent`, `{}` and `{}`",
+                            "the players are `self`, `opponent`, `{}` and `{}`",
                             self.agents[0], self.agents[1]
                         ));
                     }

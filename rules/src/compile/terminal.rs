@@ -161,7 +161,7 @@ impl<'a> Compiler<'a> {
                 for t in targets {
                     if slots[t].is_some() {
                         self.err(Diagnostic::error(
-                            "this fencer's reward is given twice",
+                            "this player's reward is given twice",
                             Some(span.clone()),
                         ));
                         complete = false;
@@ -183,7 +183,7 @@ impl<'a> Compiler<'a> {
             );
         if relative && fixed {
             self.err(Diagnostic::error(
-                "name the fencers either as `self`/`opponent` or by name, not both",
+                "name the players either as `self`/`opponent` or by name, not both",
                 Some(s.rewards[0].span.clone()),
             ));
             return None;
@@ -194,9 +194,9 @@ impl<'a> Compiler<'a> {
             (a, _) => {
                 if complete {
                     let missing = if a.is_none() {
-                        "the first fencer (`self`)"
+                        "the first player (`self`)"
                     } else {
-                        "the second fencer (`opponent`)"
+                        "the second player (`opponent`)"
                     };
                     let missing = if relative || !fixed {
                         missing.to_string()

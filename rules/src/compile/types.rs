@@ -336,7 +336,7 @@ impl<'a> Compiler<'a> {
                 .type_err(
                     &e.span,
                     format!(
-                        "expected a fencer (`self`, `opponent` or a name), found {}",
+                        "expected a player (`self`, `opponent` or a name), found {}",
                         t.describe()
                     ),
                 )

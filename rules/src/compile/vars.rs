@@ -119,7 +119,7 @@ impl<'a> Compiler<'a> {
             self.err(
                 Diagnostic::error(
                     format!(
-                        "variable `{}` takes 1 argument, a fencer, found {}",
+                        "variable `{}` takes 1 argument, a player, found {}",
                         name.name,
                         args.len()
                     ),

@@ -172,7 +172,7 @@ fn parse(rules: &RuleSet, value: Value) -> Result<Vec<ScriptedEvent>, EventsErro
             None => Err(err(P::Missing { field })),
         };
         let event_name = name("event", "an event's name")?;
-        let agent_name = name("agent", "a fencer's name")?;
+        let agent_name = name("agent", "a player's name")?;
         let Some(event) = rules.event_by_name(&event_name) else {
             return Err(err(P::UnknownEvent {
                 suggestion: closest(&event_name, event_names.iter().copied()).map(str::to_string),

@@ -42,7 +42,7 @@ def add_render_parser(rpsub: argparse._SubParsersAction) -> None:
         "--camera",
         choices=CAMERAS,
         default="side",
-        help="side (along the piste), top (from above) or follow (a side view tracking both fencers)",
+        help="side (along the piste), top (from above) or follow (a side view tracking both players)",
     )
     r.add_argument(
         "--size", type=_size, default=(640, 480), metavar="WxH", help="frame size in pixels (default 640x480)"

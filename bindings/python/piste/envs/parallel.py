@@ -148,7 +148,7 @@ class PisteParallelEnv(ParallelEnv[str, np.ndarray, np.ndarray]):
             raise ConfigError(f'the agents are "left" and "right"; got actions for {sorted(unknown)}')
         missing = [a for a in SIDES if a not in actions]
         if missing:
-            raise ActionError(f"every step takes both fencers' actions (lockstep); missing {missing}")
+            raise ActionError(f"every step takes both players' actions (lockstep); missing {missing}")
         left, right = (check_action(actions[a], self._engine.action_size, f"{a}'s action") for a in SIDES)
         k = self._engine.step(left, right)
         v = self._views[k]
