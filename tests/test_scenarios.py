@@ -17,7 +17,10 @@ import pytest
 
 from conftest import ROOT, run_piste
 
-SCENARIOS = sorted((ROOT / "scenarios").rglob("*.toml"))
+#: Shipped scenarios another test file already runs at a tiny scale with these checks, so the suite
+#: trains each once.
+RUN_ELSEWHERE = {ROOT / "scenarios" / "sumo" / "ppo_self_play.toml": "tests/test_sumo_scenario.py"}
+SCENARIOS = [p for p in sorted((ROOT / "scenarios").rglob("*.toml")) if p not in RUN_ELSEWHERE]
 
 TINY = """
 [scenario]
@@ -115,6 +118,17 @@ def _tiny_scale(path: Path) -> float:
 @pytest.mark.parametrize("path", SCENARIOS, ids=[str(p.relative_to(ROOT / "scenarios")) for p in SCENARIOS])
 def test_every_shipped_scenario_runs_at_a_tiny_scale(path: Path, tmp_path: Path) -> None:
     out = tmp_path / "run"
+    _run_tiny(path, out)
+
+
+def test_the_scenarios_run_elsewhere_are_shipped_and_named_by_their_tests() -> None:
+    for path, test in RUN_ELSEWHERE.items():
+        assert path.is_file() and str(path.relative_to(ROOT)) in (ROOT / test).read_text(), (path, test)
+
+
+def _run_tiny(path: Path, out: Path) -> Path:
+    """Runs the shipped scenario `path` into `out` at a tiny scale and checks what every run writes;
+    returns the (first cell's) run folder."""
     proc = run_piste(
         "run",
         str(path),
@@ -140,6 +154,7 @@ def test_every_shipped_scenario_runs_at_a_tiny_scale(path: Path, tmp_path: Path)
         # Shrunk, the learner trains past its schedule's horizon: its optimizer ends at the last rate.
         last = sorted((out / "checkpoints").glob("*.zip"))[-1]
         assert _optimizer_rate(last) == pytest.approx(learner["lr_points"][-1][1])
+    return out
 
 
 def _optimizer_rate(checkpoint: Path) -> float:

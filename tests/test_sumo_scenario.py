@@ -17,10 +17,10 @@ SCENARIO = ROOT / "scenarios" / "sumo" / "ppo_self_play.toml"
 
 @pytest.fixture(scope="module")
 def sumo_run(tmp_path_factory: pytest.TempPathFactory) -> Path:
-    out = tmp_path_factory.mktemp("sumo") / "run"
-    args = ("run", str(SCENARIO), "--out", str(out), "--steps-scale", "0.0004", "--no-floor", "--no-progress")
-    run_piste(*args, check=True)
-    return out
+    # The checks every shipped scenario gets (test_scenarios runs this one only here).
+    from test_scenarios import _run_tiny
+
+    return _run_tiny(SCENARIO, tmp_path_factory.mktemp("sumo") / "run")
 
 
 def test_the_sumo_scenario_trains_an_ant_and_evaluates_it_against_stationary_and_random(sumo_run: Path) -> None:
