@@ -1,6 +1,6 @@
 """The sumo training scenario (scenarios/sumo/ppo_self_play.toml) end to end at a tiny scale: PPO trains an
 ant against the stationary one and in self-play, the final model is evaluated against the stationary and the
-random ant, its checkpoints carry the ant's player record, and `piste report` writes the run's page."""
+random ant, its checkpoints carry the ant's player record, and `piste report` writes the run's page, whose tables have sumo's outcomes only."""
 
 from __future__ import annotations
 
@@ -39,4 +39,9 @@ def test_the_sumo_scenario_trains_an_ant_and_evaluates_it_against_stationary_and
 
 def test_piste_report_writes_the_sumo_run_s_page(sumo_run: Path) -> None:
     proc = run_piste("report", str(sumo_run), check=True)
-    assert (sumo_run / "report.html").stat().st_size > 0, proc.stdout
+    page = (sumo_run / "report.html").read_text()
+    assert page, proc.stdout
+    # Its tables have the columns of sumo's outcomes: no fouls, no timeouts (foil's: tests/test_report.py).
+    for column in ("foul by A", "foul by learner", "foul counts as loss", "timeout"):
+        assert column not in page, column
+    assert "draw 1/2, loss 0)" in page

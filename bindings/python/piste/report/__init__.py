@@ -50,7 +50,7 @@ def render_report(run_dir: Path) -> str:
                 )
             )
         evals, notes = p.guarded("the final evaluations", sections.load_evaluations, p) or ([], [])
-        p.guarded("the outcome curves", sections.curves, p)
+        p.guarded("the outcome curves", sections.curves, p, evals)
         p.guarded("the evaluations", sections.evaluations, p, evals, notes)
         p.guarded("the ratings", sections.ratings, p, evals)
         p.guarded("the clips", sections.clips, p)

@@ -12,10 +12,11 @@ import json
 import re
 import shlex
 import tomllib
+from collections.abc import Callable
 from pathlib import Path
 from typing import Any
 
-from piste.evaluation import shown_mode
+from piste.evaluation import shown_mode, shown_outcomes
 from piste.report.blocks import (
     Bold,
     Bullets,
@@ -229,11 +230,32 @@ def header(p: Page, kind: str) -> dict[str, Any]:
     return scenario
 
 
-def curves(p: Page) -> None:
+def sport_outcomes(evals: list[tuple[str, dict[str, Any]]]) -> tuple[str, ...]:
+    """The outcomes (`A_OUTCOMES` names) the run's sport can give, as its final evaluations record them
+    (`possible`; sumo's bouts have no fouls or timeouts); every outcome for a run whose evaluations
+    predate the record or that has none."""
+    seen = [r["possible"] for _, r in evals if isinstance(r.get("possible"), list)]
+    return tuple(k for k in A_OUTCOMES if any(k in s for s in seen)) if seen else A_OUTCOMES
+
+
+def _shown(possible: tuple[str, ...], rows: list[dict[str, Any]], key: Callable[[str], str]) -> list[int]:
+    """Indices into `A_OUTCOMES` of the columns a table of `rows` shows (`key` names an outcome's
+    column): the sport's, and any other whose value is not zero in some row."""
+
+    def nonzero(v: Any) -> bool:
+        try:
+            return float(v) != 0.0
+        except (TypeError, ValueError):
+            return v not in (None, "")
+
+    return [i for i, k in enumerate(A_OUTCOMES) if k in possible or any(nonzero(r.get(key(k))) for r in rows)]
+
+
+def curves(p: Page, evals: list[tuple[str, dict[str, Any]]] | None = None) -> None:
     p.section(
         "curves",
         "Outcomes during training",
-        "How often the learner won, lost, drew, fouled, was fouled or timed out, over a rolling window of its "
+        "How often each outcome of the learner's training episodes happened, over a rolling window of its "
         "most recent training episodes, against training steps (as in the paper's Figs. 4-7).",
     )
     plots = [f for f in files(p.root / PLOTS) if f.suffix.lower() == ".png"]
@@ -268,12 +290,14 @@ def curves(p: Page) -> None:
             rows = read_csv(p.root / METRICS, ("step", "stage", "episodes", *METRIC_COLUMNS))
             last = {r["stage"]: r for r in rows}
             if last:
+                learner = dict(zip(A_OUTCOMES, METRIC_COLUMNS))
+                shown = _shown(sport_outcomes(evals or []), list(last.values()), lambda k: learner[k])
                 body = [
                     [
                         stage,
                         str(num(r, "step", int)),
                         str(num(r, "episodes", int)),
-                        *(pct(num(r, c), 1) for c in METRIC_COLUMNS),
+                        *(pct(num(r, METRIC_COLUMNS[i]), 1) for i in shown),
                     ]
                     for stage, r in last.items()
                 ]
@@ -284,18 +308,7 @@ def curves(p: Page) -> None:
                         "episodes (episodes is how many finished episodes that window held)."
                     ),
                     table(
-                        [
-                            "stage",
-                            "step",
-                            "episodes",
-                            "win",
-                            "lose",
-                            "draw",
-                            "foul by learner",
-                            "foul by opponent",
-                            "foul by both",
-                            "timeout",
-                        ],
+                        ["stage", "step", "episodes", *(METRIC_COLUMNS[i].replace("_", " ") for i in shown)],
                         body,
                         left=1,
                     ),
@@ -314,13 +327,14 @@ def evaluation_table(r: Any) -> list[Any]:
     try:
         n = int(r["episodes"])
         c, f = r["counts"], r["foul_as_loss"]
-        normal = [pct(float(c[k]), n) for _, k in TABLE_COLUMNS]
-        as_loss = [pct(float(f[k]), n) if k in f else "n/a" for _, k in TABLE_COLUMNS]
+        columns = [(h, k) for h, k in TABLE_COLUMNS if k in shown_outcomes(r)]
+        normal = [pct(float(c[k]), n) for _, k in columns]
+        as_loss = [pct(float(f[k]), n) if k in f else "n/a" for _, k in columns]
         score, length = float(r["score"]), float(r["mean_length"])
         a, b = str(r["a"]), str(r["b"])
     except KeyError as e:
         raise Damaged(f"no key {e}") from None
-    except (TypeError, ValueError) as e:
+    except (TypeError, ValueError, AttributeError) as e:
         raise Damaged(f"a value of the wrong type ({e})") from None
     if n < 1:
         raise Damaged(f"episodes = {n}")
@@ -335,10 +349,12 @@ def evaluation_table(r: Any) -> list[Any]:
         and isinstance(halves[0].get("episodes"), int)
     ):
         sides = f", A on the left in {halves[0]['episodes']} and on the right in {n - halves[0]['episodes']}"
+    fouls = any(k.startswith("foul_") for _, k in columns)
     extra: list[Span] = [
         "Score of A: ",
         Bold(f"{score:.4f}"),
-        f" (win 1, draw or timeout 1/2, loss 0; a foul counts as a loss). Mean length: {length:.1f} steps.",
+        f" (win 1, {'draw or timeout' if 'timeout' in dict(columns).values() else 'draw'} 1/2, loss 0"
+        f"{'; a foul counts as a loss' if fouls else ''}). Mean length: {length:.1f} steps.",
     ]
     if isinstance(c, dict) and c.get("physics_fault"):
         extra.append(f" Physics faults: {c['physics_fault']}.")
@@ -354,8 +370,8 @@ def evaluation_table(r: Any) -> list[Any]:
         Heading(3, f"{r.get('name', '')}: {a} against {b}"),
         what(f"A = {a}, B = {b}; {plural(n, 'episode')}{sides}; seed {r.get('seed', '?')}"),
         table(
-            ["scoring", *(h for h, _ in TABLE_COLUMNS)],
-            [["normal", *normal], ["foul counts as loss", *as_loss]],
+            ["scoring", *(h for h, _ in columns)],
+            [["normal", *normal], *([["foul counts as loss", *as_loss]] if fouls else [])],
             left=1,
         ),
         Para("", tuple(extra)),
@@ -382,10 +398,10 @@ def evaluations(p: Page, evals: list[tuple[str, dict[str, Any]]], notes: list[st
     p.section(
         "evaluation",
         "Final evaluations",
-        'At the end of the run, player A (the final model, "learner") fenced each opponent B of the '
+        'At the end of the run, player A (the final model, "learner") played each opponent B of the '
         "scenario's [[evaluation]] list for a fixed number of seeded matches, half on each side; the shares "
-        "of each outcome are from A's view, first by the rules' own verdicts, then with a foul counted as a "
-        "loss for whoever committed it (the paper's Tables 2 and 3).",
+        "of each outcome are from A's view, first by the rules' own verdicts, then, in a sport with fouls, "
+        "with a foul counted as a loss for whoever committed it (the paper's Tables 2 and 3).",
     )
     p.add(*(note(n) for n in notes))
     if evals:
@@ -403,7 +419,7 @@ def evaluations(p: Page, evals: list[tuple[str, dict[str, Any]]], notes: list[st
     p.section(
         "periodic",
         "Evaluations during training",
-        "Every eval_every steps of a stage, the checkpoint of that moment fenced the stage's eval_against "
+        "Every eval_every steps of a stage, the checkpoint of that moment played the stage's eval_against "
         "opponents; shares are from the checkpoint's view (A), score as above.",
     )
     if not p.exists(EVALUATIONS):
@@ -414,6 +430,7 @@ def evaluations(p: Page, evals: list[tuple[str, dict[str, Any]]], notes: list[st
             # Runs begun before the column existed have no distinct-match counts.
             distinct = bool(rows) and "distinct_matches" in rows[0]
             body = []
+            columns = [TABLE_COLUMNS[i] for i in _shown(sport_outcomes(evals), rows, lambda k: k)]
             for r in rows:
                 n = num(r, "episodes", int)
                 body.append(
@@ -423,7 +440,7 @@ def evaluations(p: Page, evals: list[tuple[str, dict[str, Any]]], notes: list[st
                         r["a"],
                         r["b"],
                         str(n),
-                        *(pct(num(r, k), n) for _, k in TABLE_COLUMNS),
+                        *(pct(num(r, k), n) for _, k in columns),
                         f"{num(r, 'score'):.3f}",
                         *([r["distinct_matches"] or "?"] if distinct else []),
                     ]
@@ -437,7 +454,7 @@ def evaluations(p: Page, evals: list[tuple[str, dict[str, Any]]], notes: list[st
                             "checkpoint (A)",
                             "opponent (B)",
                             "episodes",
-                            *(h for h, _ in TABLE_COLUMNS),
+                            *(h for h, _ in columns),
                             "score",
                             *(["distinct matches"] if distinct else []),
                         ],
