@@ -1,6 +1,7 @@
 """The sumo training scenario (scenarios/sumo/ppo_self_play.toml) end to end at a tiny scale: PPO trains an
 ant against the stationary one and in self-play, the final model is evaluated against the stationary and the
-random ant, its checkpoints carry the ant's player record, and `piste report` writes the run's page, whose tables have sumo's outcomes only."""
+random ant, its checkpoints carry the ant's player record, and `piste report` writes the run's page, whose
+tables have sumo's outcomes only."""
 
 from __future__ import annotations
 
