@@ -112,6 +112,30 @@ def test_tables_show_the_outcomes_the_sport_s_rules_can_give() -> None:
     assert bar_postfix(rates | {"timeout": 0.25}, 4, shown).endswith("timeout 0.25")
 
 
+def test_the_outcome_plot_draws_the_sport_s_outcomes(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
+    import matplotlib.figure
+
+    from piste.files import append_rows
+    from piste.media.plots import plot_metrics
+    from piste.run_folder import METRICS_COLUMNS
+
+    legends: list[list[str]] = []
+    save = matplotlib.figure.Figure.savefig
+
+    def spy(fig: matplotlib.figure.Figure, *args: object, **kwargs: object) -> None:
+        legends.append([t.get_text() for t in fig.axes[0].get_legend().get_texts()])
+        save(fig, *args, **kwargs)
+
+    monkeypatch.setattr(matplotlib.figure.Figure, "savefig", spy)
+    row = dict.fromkeys(METRICS_COLUMNS, "0") | {"step": "100", "stage": "s", "win": "0.5", "draw": "0.5"}
+    csv = tmp_path / "metrics.csv"
+    append_rows(csv, [row, row | {"step": "200", "timeout": "0.1"}], METRICS_COLUMNS)
+    plot_metrics(csv, tmp_path / "sumo.png", shown=("win", "lose", "draw"))
+    plot_metrics(csv, tmp_path / "foil.png")
+    assert legends[0] == ["win", "lose", "draw", "timeout"]  # a timeout happened, so it is drawn
+    assert len(legends[1]) == 7 and (tmp_path / "sumo.png").stat().st_size > 0
+
+
 def test_random_plays_the_ant_s_range(tmp_path: Path) -> None:
     args = ("simulate", "--rules", "sumo", "--left", "random", "--right", "stationary", "--episodes", "1")
     piste_json(*args, "--random-init", "0.1", "--record", str(tmp_path))

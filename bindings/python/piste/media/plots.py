@@ -30,8 +30,15 @@ def _pyplot() -> Any:
     return plt
 
 
-def plot_metrics(csv_path: str | os.PathLike[str], png_path: str | os.PathLike[str], title: str = "") -> Path | None:
-    """Outcome probabilities over the rolling window against training steps, stage starts marked."""
+def plot_metrics(
+    csv_path: str | os.PathLike[str],
+    png_path: str | os.PathLike[str],
+    title: str = "",
+    shown: tuple[str, ...] = LEARNER_OUTCOMES,
+) -> Path | None:
+    """Outcome probabilities over the rolling window against training steps, stage starts marked: a
+    line for each outcome in `shown` (the sport's, `metrics.sport_outcomes`) and any other that
+    occurred."""
     if not Path(csv_path).exists():
         return None
     rows = read_rows(csv_path)
@@ -41,7 +48,9 @@ def plot_metrics(csv_path: str | os.PathLike[str], png_path: str | os.PathLike[s
     steps = [int(r["step"]) for r in rows]
     fig, ax = plt.subplots(figsize=(9, 4.5), dpi=100)
     for k in LEARNER_OUTCOMES:
-        ax.plot(steps, [float(r[k]) for r in rows], label=_LABELS[k], linewidth=1.4)
+        values = [float(r[k]) for r in rows]
+        if k in shown or any(values):
+            ax.plot(steps, values, label=_LABELS[k], linewidth=1.4)
     prev = None
     for r in rows:
         if r["stage"] != prev:

@@ -381,8 +381,11 @@ class Runner:
                 self.metrics_csv,
                 self.folder.stage_plot(si, stage["name"]),
                 title=f"{self.data['scenario']['name']} after stage {stage['name']}",
+                shown=self.rows.shown,
             )
-            plot_metrics(self.metrics_csv, self.folder.metrics_plot, title=self.data["scenario"]["name"])
+            plot_metrics(
+                self.metrics_csv, self.folder.metrics_plot, title=self.data["scenario"]["name"], shown=self.rows.shown
+            )
 
     def _rel(self, p: str | None) -> str | None:
         """A path inside the run folder as `run:RELATIVE` (state files do not depend on where the run is)."""
