@@ -9,6 +9,7 @@ from __future__ import annotations
 import json
 import struct
 from pathlib import Path
+from typing import Any
 
 import mujoco
 import numpy as np
@@ -122,8 +123,10 @@ def test_the_outcome_plot_draws_the_sport_s_outcomes(tmp_path: Path, monkeypatch
     legends: list[list[str]] = []
     save = matplotlib.figure.Figure.savefig
 
-    def spy(fig: matplotlib.figure.Figure, *args: object, **kwargs: object) -> None:
-        legends.append([t.get_text() for t in fig.axes[0].get_legend().get_texts()])
+    def spy(fig: matplotlib.figure.Figure, *args: Any, **kwargs: Any) -> None:
+        legend = fig.axes[0].get_legend()
+        assert legend is not None
+        legends.append([t.get_text() for t in legend.get_texts()])
         save(fig, *args, **kwargs)
 
     monkeypatch.setattr(matplotlib.figure.Figure, "savefig", spy)
