@@ -113,6 +113,28 @@ def test_tables_show_the_outcomes_the_sport_s_rules_can_give() -> None:
     assert bar_postfix(rates | {"timeout": 0.25}, 4, shown).endswith("timeout 0.25")
 
 
+def test_a_grid_page_shows_the_sport_s_outcomes() -> None:
+    from piste.report.grid import _outcomes
+    from piste.report.html import render_page
+    from piste.run_folder import A_OUTCOMES
+
+    counts = dict.fromkeys(A_OUTCOMES, 0) | {"win": 3, "draw": 1}
+    as_loss = {"win": 3, "lose": 0, "draw": 1, "timeout": 0}
+    sumo = {
+        "episodes": 4,
+        "counts": counts,
+        "foul_as_loss": as_loss,
+        "score": 0.875,
+        "possible": ["win", "lose", "draw"],
+    }
+    page = render_page("grid", _outcomes(["cell 0", "cell 1"], [sumo, "cell_001 cannot be read"]))
+    assert "foul" not in page and "timeout" not in page and "0.8750" in page, page
+    # A result written before `possible` was recorded shows every outcome.
+    old = {k: v for k, v in sumo.items() if k != "possible"}
+    page = render_page("grid", _outcomes(["cell 0"], [old]))
+    assert "foul by A" in page and "foul counts as loss" in page and "0.8750" in page
+
+
 def test_the_outcome_plot_draws_the_sport_s_outcomes(tmp_path: Path, monkeypatch: pytest.MonkeyPatch) -> None:
     import matplotlib.figure
 

@@ -15,6 +15,7 @@ from pathlib import Path
 from typing import Any
 
 from piste.errors import PisteIOError
+from piste.evaluation import shown_outcomes
 from piste.files import write_atomically
 from piste.report.blocks import Block, Bold, Heading, Link, missing, note, table, what
 from piste.report.files import pct
@@ -32,9 +33,9 @@ def _evaluation(f: Path) -> dict[str, Any] | str:
     """An evaluation's JSON, or why it cannot be read (a string)."""
     try:
         r = json.loads(f.read_text(encoding="utf-8"))
-        int(r["episodes"]), r["counts"], r["foul_as_loss"], float(r["score"])
+        int(r["episodes"]), r["counts"], r["foul_as_loss"], float(r["score"]), shown_outcomes(r)
         return r
-    except (OSError, ValueError, KeyError, TypeError) as e:
+    except (OSError, ValueError, KeyError, TypeError, AttributeError) as e:
         return f"{f.name} cannot be read: {e}"
 
 
@@ -45,17 +46,22 @@ def _evaluations(folder: Path) -> dict[str, dict[str, Any] | str]:
 
 def _outcomes(head: list[str], results: list[dict[str, Any] | str]) -> list[Block]:
     """The two outcome tables (normal scoring, a foul as a loss) with one column per result ("-" for
-    one that is missing or damaged)."""
+    one that is missing or damaged); a row per outcome the sport can give or that occurred, and for a
+    sport without fouls (sumo) the first table only, with the score."""
     blocks: list[Block] = []
-    for title, key in (("normal scoring", "counts"), ("foul counts as loss", "foul_as_loss")):
+    shown = {k for r in results if isinstance(r, dict) for k in shown_outcomes(r)}
+    tables = [("normal scoring", "counts")]
+    if not shown or any(k.startswith("foul_") for k in shown):
+        tables.append(("foul counts as loss", "foul_as_loss"))
+    for title, key in tables:
         body: list[list[Any]] = []
         for col, field in TABLE_COLUMNS:
-            if key == "foul_as_loss" and field.startswith("foul_by"):
+            if (shown and field not in shown) or (key == "foul_as_loss" and field.startswith("foul_by")):
                 continue
             body.append(
                 [col, *(pct(float(r[key][field]), int(r["episodes"])) if isinstance(r, dict) else "-" for r in results)]
             )
-        if key == "foul_as_loss":
+        if key == tables[-1][1]:
             body.append(
                 [
                     Bold("score of A"),
