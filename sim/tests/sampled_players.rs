@@ -7,7 +7,7 @@ mod common;
 
 use std::path::PathBuf;
 
-use common::sport_file;
+use common::simulate_args;
 use piste_sim::{SimulateArgs, Verification, simulate};
 use sha2::{Digest, Sha256};
 
@@ -41,21 +41,12 @@ fn args(
     threads: usize,
 ) -> SimulateArgs {
     SimulateArgs {
-        rules: sport_file("foil").into(),
         seed,
         episodes: 6,
         n_envs,
         threads,
-        left: left.into(),
-        right: right.into(),
-        sets: vec![],
-        record: None,
-        record_count: None,
-        random_init: 0.0,
         sample,
-        drift: None,
-        episode_cap: None,
-        rules_seed: None,
+        ..simulate_args("foil", left, right)
     }
 }
 
